@@ -1,0 +1,5 @@
+foreach(client armpc plant supervisor monitor)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${client}/CMakeLists.txt)
+    add_subdirectory(${client})
+  endif()
+endforeach()

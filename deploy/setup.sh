@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# Installs every Debian package armpc needs. Idempotent and quiet: safe to run on every build.
+set -euo pipefail
+pkgs=(
+  build-essential cmake pkg-config git
+  libeigen3-dev
+  cyclonedds-dev cyclonedds-tools libddsc0debian
+  coinor-libipopt-dev
+  libnlopt-dev libnlopt-cxx-dev
+  libyaml-cpp-dev libcli11-dev libspdlog-dev libfmt-dev
+  googletest libgtest-dev libgmock-dev libbenchmark-dev
+  gnuplot-nox
+  iproute2 procps openssl
+)
+missing=()
+for p in "${pkgs[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -eq 0 ]; then
+  exit 0
+fi
+SUDO=""
+[ "$(id -u)" -eq 0 ] || SUDO=sudo
+export DEBIAN_FRONTEND=noninteractive
+echo "setup: installing ${missing[*]}" >&2
+$SUDO apt-get update -qq
+$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
