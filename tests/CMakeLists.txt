@@ -1,10 +1,15 @@
+if(TARGET armpc_config)
+  set(ARMPC_TEST_LIB armpc_config)
+else()
+  set(ARMPC_TEST_LIB armpc_core)
+endif()
 # Every tests/unit/**/test_*.cpp becomes one gtest executable, discovered by ctest.
 file(GLOB_RECURSE ARMPC_UNIT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/test_*.cpp)
 foreach(src ${ARMPC_UNIT_TESTS})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-  target_link_libraries(${name} PRIVATE armpc_config GTest::gtest_main GTest::gmock)
+  target_link_libraries(${name} PRIVATE ${ARMPC_TEST_LIB} GTest::gtest_main GTest::gmock)
   armpc_target_defaults(${name})
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
     PROPERTIES ENVIRONMENT "ARMPC_SOURCE_DIR=${CMAKE_SOURCE_DIR};ARMPC_BINARY_DIR=${CMAKE_BINARY_DIR}")

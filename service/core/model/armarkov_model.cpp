@@ -1,0 +1,128 @@
+#include "core/model/armarkov_model.hpp"
+
+#include <sstream>
+
+namespace armpc {
+
+Validation ArmarkovModel::validate() const {
+  if (markov_blocks.empty()) return std::string("model: mu must be >= 1 (no Markov blocks given)");
+  const auto rows = markov_blocks[0].rows(), cols = markov_blocks[0].cols();
+  if (rows < 1 || cols < 1) return std::string("model: Markov block H_0 must be at least 1x1");
+  for (std::size_t j = 0; j < markov_blocks.size(); ++j) {
+    std::ostringstream where;
+    where << "model: H_" << j;
+    if (markov_blocks[j].rows() != rows || markov_blocks[j].cols() != cols)
+      return where.str() + " has size " + std::to_string(markov_blocks[j].rows()) + "x" +
+             std::to_string(markov_blocks[j].cols()) + ", expected " + std::to_string(rows) + "x" +
+             std::to_string(cols);
+    if (!markov_blocks[j].allFinite()) return where.str() + " has a non-finite entry";
+  }
+  if (ar_blocks.size() != input_blocks.size())
+    return "model: " + std::to_string(ar_blocks.size()) + " A blocks but " +
+           std::to_string(input_blocks.size()) + " B blocks (both must number n)";
+  for (std::size_t j = 0; j < ar_blocks.size(); ++j) {
+    const std::string a = "model: A_" + std::to_string(j + 1), b = "model: B_" + std::to_string(j + 1);
+    if (ar_blocks[j].rows() != rows || ar_blocks[j].cols() != rows)
+      return a + " must be " + std::to_string(rows) + "x" + std::to_string(rows);
+    if (input_blocks[j].rows() != rows || input_blocks[j].cols() != cols)
+      return b + " must be " + std::to_string(rows) + "x" + std::to_string(cols);
+    if (!ar_blocks[j].allFinite()) return a + " has a non-finite entry";
+    if (!input_blocks[j].allFinite()) return b + " has a non-finite entry";
+  }
+  return std::nullopt;
+}
+
+bool ArmarkovModel::has_feedthrough(double tol) const {
+  return !markov_blocks.empty() && markov_blocks[0].cwiseAbs().maxCoeff() > tol;
+}
+
+Matrix simulate(const ArmarkovModel& model, const Matrix& inputs) {
+  const int ny = model.ny(), nu = model.nu(), mu = model.mu(), n = model.n();
+  if (inputs.rows() != nu) throw DesignError("simulate: inputs must have nu rows");
+  const Eigen::Index T = inputs.cols();
+  Matrix y = Matrix::Zero(ny, T);
+  for (Eigen::Index k = 0; k < T; ++k) {
+    Vector yk = Vector::Zero(ny);
+    for (int j = 0; j < mu; ++j)
+      if (k - j >= 0) yk.noalias() += model.markov_blocks[j] * inputs.col(k - j);
+    for (int j = 1; j <= n; ++j) {
+      const Eigen::Index lag = model.output_lag(j);
+      if (k - lag >= 0) {
+        yk.noalias() -= model.ar_blocks[j - 1] * y.col(k - lag);
+        yk.noalias() += model.input_blocks[j - 1] * inputs.col(k - lag);
+      }
+    }
+    y.col(k) = yk;
+  }
+  return y;
+}
+
+std::vector<Matrix> impulse_response(const ArmarkovModel& model, int length) {
+  const int ny = model.ny(), nu = model.nu();
+  std::vector<Matrix> h(static_cast<std::size_t>(std::max(length, 0)), Matrix::Zero(ny, nu));
+  if (length <= 0) return h;
+  // One simulation per input channel with a unit pulse at k = 0.
+  for (int i = 0; i < nu; ++i) {
+    Matrix u = Matrix::Zero(nu, length);
+    u(i, 0) = 1.0;
+    const Matrix y = simulate(model, u);
+    for (int k = 0; k < length; ++k) h[static_cast<std::size_t>(k)].col(i) = y.col(k);
+  }
+  return h;
+}
+
+std::vector<Matrix> step_response(const ArmarkovModel& model, int length) {
+  std::vector<Matrix> s = impulse_response(model, length);
+  for (std::size_t k = 1; k < s.size(); ++k) s[k] += s[k - 1];
+  return s;
+}
+
+Matrix steady_state_gain(const ArmarkovModel& model) {
+  const int ny = model.ny(), nu = model.nu();
+  Matrix a1 = Matrix::Identity(ny, ny);
+  Matrix b1 = Matrix::Zero(ny, nu);
+  for (const auto& h : model.markov_blocks) b1 += h;
+  for (int j = 0; j < model.n(); ++j) {
+    a1 += model.ar_blocks[static_cast<std::size_t>(j)];
+    b1 += model.input_blocks[static_cast<std::size_t>(j)];
+  }
+  Eigen::FullPivLU<Matrix> lu(a1);
+  if (!lu.isInvertible())
+    throw DesignError("steady-state gain: I + sum A_j is singular (the model has an integrator)");
+  return lu.solve(b1);
+}
+
+Matrix steady_state_gain_state_space(const ArmarkovModel& model) {
+  // Integrator-free observer-form realization of the model as written (8.58): the state is the
+  // vector of partial sums x_i(k) = sum over the terms of y(k+i) already determined at time k;
+  // x(k+1) = Phi x(k) + theta u(k), y(k) = Hx x(k) + H_0 u(k). With d = memory() the state has d
+  // blocks of ny; block i (1-based) collects lag-i coefficients:
+  //   Phi(i, 1) = -A at lag i, Phi(i, i+1) = I, theta_i = H_i or B at lag i.
+  // The gain at z = 1 is H_0 + Hx (I - Phi)^{-1} theta (8.60).
+  const int ny = model.ny(), nu = model.nu(), d = model.memory();
+  if (d == 0) return model.markov_blocks[0];
+  Matrix phi = Matrix::Zero(d * ny, d * ny);
+  Matrix theta = Matrix::Zero(d * ny, nu);
+  for (int i = 1; i <= d; ++i) {
+    const int r = (i - 1) * ny;
+    if (i < d) phi.block(r, i * ny, ny, ny).setIdentity();
+    Matrix a = Matrix::Zero(ny, ny), b = Matrix::Zero(ny, nu);
+    if (i < model.mu()) b += model.markov_blocks[static_cast<std::size_t>(i)];
+    const int j = i - model.mu() + 1;  // residual index with lag mu + j - 1 = i
+    if (j >= 1 && j <= model.n()) {
+      a += model.ar_blocks[static_cast<std::size_t>(j - 1)];
+      b += model.input_blocks[static_cast<std::size_t>(j - 1)];
+    }
+    phi.block(r, 0, ny, ny) = -a;
+    theta.block(r, 0, ny, nu) = b - a * model.markov_blocks[0];
+  }
+  Matrix hx = Matrix::Zero(ny, d * ny);
+  hx.block(0, 0, ny, ny).setIdentity();
+  const Matrix i_minus_phi = Matrix::Identity(d * ny, d * ny) - phi;
+  Eigen::FullPivLU<Matrix> lu(i_minus_phi);
+  if (!lu.isInvertible())
+    throw DesignError("steady-state gain: I - Phi_1 is singular (the model has an integrator)");
+  return model.markov_blocks[0] + hx * lu.solve(theta);
+}
+
+}  // namespace armpc

@@ -1,0 +1,56 @@
+// The MIMO ARMarkov model (thesis 2.18, 2.29; DESIGN.md section 4):
+//
+//   y(k) = - sum_{j=1..n} A_j y(k-mu-j+1) + sum_{j=0..mu-1} H_j u(k-j) + sum_{j=1..n} B_j u(k-mu-j+1)
+//
+// so the regressor is (2.19)/(2.30): [y(k-mu) .. y(k-mu-n+1), u(k) .. u(k-mu-n+1)]. mu Markov
+// blocks carry the fast dynamics exactly; the order-n residual carries the slow tail. mu = 1 is
+// ARX (GPC), n = 0 is a truncated FIR (DMC).
+#pragma once
+
+#include "core/common.hpp"
+
+namespace armpc {
+
+struct ArmarkovModel {
+  std::vector<Matrix> markov_blocks;  ///< H_0 .. H_{mu-1}, each ny x nu (H_0: direct feedthrough)
+  std::vector<Matrix> ar_blocks;      ///< A_1 .. A_n, each ny x ny (residual denominator)
+  std::vector<Matrix> input_blocks;   ///< B_1 .. B_n, each ny x nu (residual numerator)
+
+  int ny() const { return markov_blocks.empty() ? 0 : static_cast<int>(markov_blocks[0].rows()); }
+  int nu() const { return markov_blocks.empty() ? 0 : static_cast<int>(markov_blocks[0].cols()); }
+  int mu() const { return static_cast<int>(markov_blocks.size()); }
+  int n() const { return static_cast<int>(ar_blocks.size()); }
+
+  /// Lag of the output multiplied by A_j (j = 1..n): y(k - output_lag(j)).
+  int output_lag(int j) const { return mu() + j - 1; }
+  /// Lag of the input multiplied by B_j (j = 1..n): u(k - input_lag(j)).
+  int input_lag(int j) const { return mu() + j - 1; }
+  /// Longest lag the model looks back on (outputs and inputs).
+  int memory() const { return mu() + n() - 1; }
+
+  /// Dimensions and finiteness; empty when the model can be used.
+  Validation validate() const;
+  /// True when H_0 != 0 (a controller design must reject it: the move could not be computed
+  /// before the output it affects is measured).
+  bool has_feedthrough(double tol = 0.0) const;
+};
+
+/// Impulse response blocks h_0 .. h_{length-1} (ny x nu each): the first mu are the Markov
+/// blocks, the rest come from running the model (2.12).
+std::vector<Matrix> impulse_response(const ArmarkovModel& model, int length);
+
+/// Step response blocks S_0 .. S_{length-1}, S_i = sum_{j<=i} h_j (6.14).
+std::vector<Matrix> step_response(const ArmarkovModel& model, int length);
+
+/// Steady-state gain from the integrator-free state-space form, (8.60)-(8.61):
+/// H (I - Phi_1)^{-1} theta_1 (sign convention of this code: G(1) = H (I - Phi)^{-1} theta).
+Matrix steady_state_gain_state_space(const ArmarkovModel& model);
+
+/// Steady-state gain from the transfer function at z = 1, (8.62):
+/// (I + sum A_j)^{-1} (sum H_j + sum B_j).
+Matrix steady_state_gain(const ArmarkovModel& model);
+
+/// Output of the model over an input sequence (columns are samples), zero initial conditions.
+Matrix simulate(const ArmarkovModel& model, const Matrix& inputs);
+
+}  // namespace armpc
