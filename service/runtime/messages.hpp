@@ -1,0 +1,235 @@
+// Plain C++ mirrors of the wire types in idl/armpc.idl. The runtime, the clients and the
+// tests work with these; only service/dds (convert.hpp) knows the generated C types, so
+// nothing here includes a DDS header.
+//
+// Field meanings are documented once, in idl/armpc.idl. Vectors and strings are reused
+// across samples by the converters (assign, not reallocate), so keeping one sample object
+// per reader keeps the hot path free of heap growth once it has seen the largest sample.
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace armpc {
+
+// Longest loop id and requester name the wire carries (bounded strings in the IDL).
+inline constexpr std::size_t loop_id_max_length = 63;
+inline constexpr std::size_t name_max_length = 63;
+// At most three controllers take part in one move (two blended plus the fail-safe).
+inline constexpr std::size_t max_controllers_per_move = 3;
+
+enum class Quality : std::uint8_t { good, uncertain, bad };
+
+enum class LoopState : std::uint8_t { waiting, running, holding, faulted };
+
+enum class SolverPath : std::uint8_t { none, unconstrained, shortcut, active_set, ipopt, nlopt, clip };
+
+enum class SolverStatus : std::uint8_t {
+  solved,
+  solved_inaccurate,
+  infeasible,
+  iteration_limit,
+  time_limit,
+  numerical_error,
+  invalid_input,
+  fallback,
+};
+
+enum class RejectReason : std::uint8_t {
+  none,
+  dimension,
+  nonfinite,
+  duplicate,
+  reordered,
+  stale,
+  unknown_loop,
+  bad_alpha,
+  bad_controller,
+  bad_quality,
+  not_permitted,
+};
+
+// Lower-case words as used in logs, the monitor and configuration files ("holding").
+constexpr const char* to_string(Quality q) noexcept {
+  switch (q) {
+    case Quality::good: return "good";
+    case Quality::uncertain: return "uncertain";
+    case Quality::bad: return "bad";
+  }
+  return "unknown";
+}
+
+constexpr const char* to_string(LoopState s) noexcept {
+  switch (s) {
+    case LoopState::waiting: return "waiting";
+    case LoopState::running: return "running";
+    case LoopState::holding: return "holding";
+    case LoopState::faulted: return "faulted";
+  }
+  return "unknown";
+}
+
+constexpr const char* to_string(SolverPath p) noexcept {
+  switch (p) {
+    case SolverPath::none: return "none";
+    case SolverPath::unconstrained: return "unconstrained";
+    case SolverPath::shortcut: return "shortcut";
+    case SolverPath::active_set: return "active-set";
+    case SolverPath::ipopt: return "ipopt";
+    case SolverPath::nlopt: return "nlopt";
+    case SolverPath::clip: return "clip";
+  }
+  return "unknown";
+}
+
+constexpr const char* to_string(SolverStatus s) noexcept {
+  switch (s) {
+    case SolverStatus::solved: return "solved";
+    case SolverStatus::solved_inaccurate: return "solved-inaccurate";
+    case SolverStatus::infeasible: return "infeasible";
+    case SolverStatus::iteration_limit: return "iteration-limit";
+    case SolverStatus::time_limit: return "time-limit";
+    case SolverStatus::numerical_error: return "numerical-error";
+    case SolverStatus::invalid_input: return "invalid-input";
+    case SolverStatus::fallback: return "fallback";
+  }
+  return "unknown";
+}
+
+constexpr const char* to_string(RejectReason r) noexcept {
+  switch (r) {
+    case RejectReason::none: return "none";
+    case RejectReason::dimension: return "dimension";
+    case RejectReason::nonfinite: return "nonfinite";
+    case RejectReason::duplicate: return "duplicate";
+    case RejectReason::reordered: return "reordered";
+    case RejectReason::stale: return "stale";
+    case RejectReason::unknown_loop: return "unknown-loop";
+    case RejectReason::bad_alpha: return "bad-alpha";
+    case RejectReason::bad_controller: return "bad-controller";
+    case RejectReason::bad_quality: return "bad-quality";
+    case RejectReason::not_permitted: return "not-permitted";
+  }
+  return "unknown";
+}
+
+struct MeasurementSample {
+  std::string loop_id;
+  std::uint64_t seq = 0;
+  std::int64_t source_stamp_ns = 0;
+  std::vector<double> y;
+  std::vector<double> u_applied;
+  std::vector<double> measured_disturbance;  // empty when the loop has none
+  Quality quality = Quality::good;
+};
+
+struct SetpointSample {
+  std::string loop_id;
+  std::uint64_t seq = 0;
+  std::int64_t source_stamp_ns = 0;
+  std::vector<double> r;
+  std::vector<double> r_trajectory;  // step-major, trajectory_steps * ny values
+  std::uint32_t trajectory_steps = 0;  // 0: constant reference r
+};
+
+struct ControllerSolve {
+  std::uint32_t controller = 0;
+  SolverPath path = SolverPath::none;
+  SolverStatus status = SolverStatus::solved;
+  std::uint32_t iterations = 0;
+  std::int64_t solve_time_ns = 0;
+};
+
+struct MoveSample {
+  std::string loop_id;
+  std::uint64_t seq = 0;  // the measurement this move answers
+  std::int64_t source_stamp_ns = 0;
+  std::int64_t measurement_stamp_ns = 0;
+  std::vector<double> du;
+  std::vector<double> u;
+  double alpha = 0.0;
+  double alpha1 = 0.0;
+  std::vector<ControllerSolve> controllers;  // at most max_controllers_per_move
+  std::int64_t total_solve_time_ns = 0;
+  LoopState state = LoopState::waiting;
+};
+
+struct TuningSample {
+  std::string loop_id;
+  std::uint64_t seq = 0;
+  std::int64_t source_stamp_ns = 0;
+  std::string requester;
+  double alpha = 0.0;
+  std::uint32_t controller_low = 0;
+  std::uint32_t controller_high = 1;
+  bool surface = false;
+  double alpha1 = 0.0;
+  bool hold = false;
+};
+
+struct RejectCounters {
+  std::uint64_t dimension = 0;
+  std::uint64_t nonfinite = 0;
+  std::uint64_t duplicate = 0;
+  std::uint64_t reordered = 0;
+  std::uint64_t stale = 0;
+  std::uint64_t unknown_loop = 0;
+  std::uint64_t bad_alpha = 0;
+  std::uint64_t bad_controller = 0;
+  std::uint64_t bad_quality = 0;
+  std::uint64_t not_permitted = 0;
+};
+
+struct StatusCounters {
+  std::uint64_t accepted = 0;
+  std::uint64_t answered = 0;
+  RejectCounters rejected;
+  std::uint64_t tunings_applied = 0;
+  std::uint64_t setpoints_applied = 0;
+  std::uint64_t solver_fallbacks = 0;
+  std::uint64_t deadline_missed = 0;
+  std::uint64_t samples_lost = 0;
+};
+
+// Lemma 11.1 certificate; index 0 is the controller at alpha = 0, index 1 the one at 1.
+struct Certificate {
+  bool certified = false;
+  std::array<double, 2> norm_1{};
+  std::array<double, 2> norm_2{};
+  std::array<double, 2> norm_inf{};
+  double max_spectral_radius = 0.0;
+  double alpha_at_max_spectral_radius = 0.0;
+  std::uint32_t alpha_grid_points = 0;
+};
+
+struct RunningMetrics {
+  std::uint64_t steps = 0;
+  double mean_solve_time_us = 0.0;
+  double max_solve_time_us = 0.0;
+  double p99_solve_time_us = 0.0;
+  double mean_cost = 0.0;
+  double mean_abs_tracking_error = 0.0;
+};
+
+struct StatusSample {
+  std::string loop_id;
+  std::uint64_t seq = 0;
+  std::int64_t source_stamp_ns = 0;
+  std::uint64_t heartbeat = 0;
+  LoopState state = LoopState::waiting;
+  StatusCounters counters;
+  RejectReason last_reject_reason = RejectReason::none;
+  std::uint64_t last_reject_seq = 0;
+  std::string last_error;
+  double alpha = 0.0;
+  double alpha1 = 0.0;
+  std::uint32_t controller_low = 0;
+  std::uint32_t controller_high = 1;
+  Certificate certificate;
+  RunningMetrics metrics;
+};
+
+}  // namespace armpc
