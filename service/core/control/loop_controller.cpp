@@ -1,0 +1,118 @@
+#include "core/control/loop_controller.hpp"
+
+#include <cmath>
+#include <limits>
+
+namespace armpc {
+
+MoveLimits MoveLimits::unlimited(int nu) {
+  const double inf = std::numeric_limits<double>::infinity();
+  return {Vector::Constant(nu, -inf), Vector::Constant(nu, inf), Vector::Constant(nu, -inf), Vector::Constant(nu, inf)};
+}
+
+bool MoveLimits::any_finite() const {
+  auto finite = [](const Vector& v) { return v.size() && v.array().isFinite().any(); };
+  return finite(du_min) || finite(du_max) || finite(u_min) || finite(u_max);
+}
+
+Validation MoveLimits::validate(int nu) const {
+  const std::pair<const char*, const Vector*> all[] = {{"du_min", &du_min}, {"du_max", &du_max}, {"u_min", &u_min}, {"u_max", &u_max}};
+  for (const auto& [name, v] : all) {
+    if (v->size() != nu) return std::string("limits: ") + name + " needs " + std::to_string(nu) + " entries";
+    for (Eigen::Index i = 0; i < nu; ++i)
+      if (std::isnan((*v)(i))) return std::string("limits: ") + name + " is NaN";
+  }
+  for (Eigen::Index i = 0; i < nu; ++i) {
+    const std::string in = " for input " + std::to_string(i + 1);
+    if (du_min(i) > 0.0 || du_max(i) < 0.0) return "limits: du_min <= 0 <= du_max must hold" + in + " (holding the input must be allowed)";
+    if (u_min(i) > u_max(i)) return "limits: u_min > u_max" + in;
+  }
+  return std::nullopt;
+}
+
+Validation LoopDesign::validate() const {
+  if (auto e = model.validate()) return e;
+  if (controllers.size() < 1 || controllers.size() > 3)
+    return "loop needs one, two or three controllers, got " + std::to_string(controllers.size());
+  for (const auto& c : controllers)
+    if (auto e = c.validate(model.ny(), model.nu())) return e;
+  const bool no_limits = !limits.du_min.size() && !limits.du_max.size() && !limits.u_min.size() && !limits.u_max.size();
+  if (!no_limits)
+    if (auto e = limits.validate(model.nu())) return e;
+  return std::nullopt;
+}
+
+LoopController::LoopController(LoopDesign design) : design_(std::move(design)) {
+  if (design_.limits.du_min.size() == 0) design_.limits = MoveLimits::unlimited(design_.model.nu());
+  if (auto e = design_.validate()) throw DesignError(*e);
+  const ArmarkovModel& model = design_.model;
+  int longest_n2 = 0;
+  for (const auto& t : design_.controllers) {
+    designs_.push_back(std::make_unique<ControllerDesign>(model, t));
+    longest_m_ = std::max(longest_m_, t.control_horizon);
+    longest_n2 = std::max(longest_n2, t.prediction_horizon);
+  }
+  history_ = LoopHistory(design_.model, 0);
+  for (std::size_t i = 0; i < designs_.size(); ++i) {
+    const auto& t = design_.controllers[i];
+    predictors_.emplace_back(design_.model, t);
+    free_.push_back(Vector::Zero(t.prediction_horizon * model.ny()));
+    error_.push_back(Vector::Zero(t.prediction_horizon * model.ny()));
+    steady_.push_back(Vector::Zero(model.ny()));
+    steady_error_.push_back(Vector::Zero(model.ny()));
+    move_.controller_moves.push_back(Vector::Zero(t.control_horizon * model.nu()));
+  }
+  blended_ = Vector::Zero(longest_m_ * model.nu());
+  next_prediction_ = Vector::Zero(model.ny());
+  move_.du = Vector::Zero(model.nu());
+  move_.u = Vector::Zero(model.nu());
+  move_.prediction_error = Vector::Zero(model.ny());
+  reset(Vector::Zero(model.ny()), Vector::Zero(model.nu()));
+}
+
+void LoopController::reset(const Vector& y, const Vector& u_applied) {
+  history_.reset(y, u_applied);
+  for (auto& p : predictors_) p.reset(history_);
+  next_prediction_ = y;
+  move_.u = u_applied;
+  move_.du.setZero();
+}
+
+const LoopMove& LoopController::step(const Vector& y, const Vector& u_applied_prev, const Vector& setpoint,
+                                     double alpha, double failsafe) {
+  const int ny = design_.model.ny(), nu = design_.model.nu();
+  move_.prediction_error = y - next_prediction_;
+  history_.push(y, u_applied_prev);
+  for (std::size_t i = 0; i < designs_.size(); ++i) {
+    FreeResponsePredictor& p = predictors_[i];
+    p.update(history_);
+    p.predict(history_, free_[i], steady_[i]);
+    const int n2 = designs_[i]->n2();
+    for (int t = 0; t < n2; ++t) error_[i].segment(t * ny, ny) = setpoint - free_[i].segment(t * ny, ny);
+    steady_error_[i] = setpoint - steady_[i];
+    designs_[i]->unconstrained_moves(error_[i], steady_error_[i], move_.controller_moves[i]);
+  }
+  // Blend (11.1): shorter horizons are padded with zeros (their moves beyond M are zero).
+  auto add = [&](std::size_t i, double w) {
+    const Vector& d = move_.controller_moves[i];
+    blended_.head(d.size()) += w * d;
+  };
+  blended_.setZero();
+  if (designs_.size() == 1) {
+    add(0, 1.0);
+  } else {
+    add(0, (1.0 - alpha) * (1.0 - failsafe));
+    add(1, alpha * (1.0 - failsafe));
+    if (designs_.size() == 3) add(2, failsafe);
+  }
+  move_.alpha = alpha;
+  move_.failsafe = designs_.size() == 3 ? failsafe : 0.0;
+  move_.du = blended_.head(nu);
+  move_.u = u_applied_prev + move_.du;
+  // One-step prediction for the next sample's residual check: f(k+1|k) + S_1 du(k).
+  next_prediction_ = free_[0].head(ny);
+  next_prediction_.noalias() += designs_[0]->dynamic().topLeftCorner(ny, nu) * move_.du;
+  return move_;
+}
+
+}  // namespace armpc

@@ -1,0 +1,70 @@
+// One loop's controllers working together every interval: shared history, each controller's
+// free response and move, and the alpha blend (11.1; the tuning surface of 11.8 with three).
+#pragma once
+
+#include <memory>
+
+#include "core/control/controller.hpp"
+#include "core/control/predictor.hpp"
+
+namespace armpc {
+
+/// Move limits of a loop (per input); +-infinity where absent. All four empty means unlimited.
+struct MoveLimits {
+  Vector du_min, du_max, u_min, u_max;
+  static MoveLimits unlimited(int nu);
+  bool any_finite() const;
+  Validation validate(int nu) const;
+};
+
+struct LoopDesign {
+  ArmarkovModel model;
+  /// Two controllers: alpha blends controllers[0] (alpha = 0) and controllers[1] (alpha = 1).
+  /// Three: controllers[2] is the fail-safe; `failsafe` weight blends toward it (11.8).
+  std::vector<ControllerTuning> controllers;
+  MoveLimits limits;
+  Validation validate() const;
+};
+
+/// What one interval produced.
+struct LoopMove {
+  Vector du;        ///< applied move du(k) (nu)
+  Vector u;         ///< u(k) = u(k-1) + du(k)
+  double alpha = 0.0;
+  double failsafe = 0.0;
+  std::vector<Vector> controller_moves;  ///< each controller's full dU (M_c nu)
+  Vector prediction_error;  ///< y(k) - y(k|k-1) of controller 0: model residual for supervision
+};
+
+class LoopController {
+ public:
+  /// Setup: validates and designs every controller. Throws DesignError.
+  explicit LoopController(LoopDesign design);
+
+  const LoopDesign& design() const { return design_; }
+  const ControllerDesign& controller(std::size_t i) const { return *designs_[i]; }
+  std::size_t controllers() const { return designs_.size(); }
+  int ny() const { return design_.model.ny(); }
+  int nu() const { return design_.model.nu(); }
+
+  /// Start (or re-anchor after a gap) from a steady operating point: bumpless.
+  void reset(const Vector& y, const Vector& u_applied);
+  /// One interval: y(k) measured, u(k-1) applied (as the plant reports), setpoint r (ny),
+  /// alpha in [0,1], failsafe weight in [0,1] (three controllers). No heap allocation.
+  const LoopMove& step(const Vector& y, const Vector& u_applied_prev, const Vector& setpoint, double alpha,
+                       double failsafe = 0.0);
+  const LoopMove& last() const { return move_; }
+  const FreeResponsePredictor& predictor(std::size_t i) const { return predictors_[i]; }
+
+ private:
+  LoopDesign design_;
+  std::vector<std::unique_ptr<ControllerDesign>> designs_;
+  LoopHistory history_;
+  std::vector<FreeResponsePredictor> predictors_;
+  std::vector<Vector> free_, steady_, error_, steady_error_;
+  Vector blended_, next_prediction_;
+  int longest_m_ = 0;
+  LoopMove move_;
+};
+
+}  // namespace armpc

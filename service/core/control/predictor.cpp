@@ -1,0 +1,149 @@
+#include "core/control/predictor.hpp"
+
+#include <algorithm>
+
+namespace armpc {
+
+LoopHistory::LoopHistory(const ArmarkovModel& model, int extra_lags) : model_(&model) {
+  const int lags = model.memory() + 2 + std::max(extra_lags, 0);
+  y_ = Matrix::Zero(model.ny(), lags);
+  u_ = Matrix::Zero(model.nu(), lags);
+  residual_ = Vector::Zero(model.ny());
+  scratch_ = Vector::Zero(model.ny());
+}
+
+void LoopHistory::reset(const Vector& y0, const Vector& u0) {
+  y_.colwise() = y0;
+  u_.colwise() = u0;
+  // Residual of a steady operating point: x = (I + sum A) y0 - (sum H + sum B) u0.
+  const ArmarkovModel& m = *model_;
+  residual_ = y0;
+  for (int j = 1; j <= m.n(); ++j) {
+    residual_.noalias() += m.ar_blocks[static_cast<std::size_t>(j - 1)] * y0;
+    residual_.noalias() -= m.input_blocks[static_cast<std::size_t>(j - 1)] * u0;
+  }
+  for (const auto& h : m.markov_blocks) residual_.noalias() -= h * u0;
+}
+
+void LoopHistory::push(const Vector& y, const Vector& u_applied_prev) {
+  for (Eigen::Index l = y_.cols() - 1; l > 0; --l) {
+    y_.col(l) = y_.col(l - 1);
+    u_.col(l) = u_.col(l - 1);
+  }
+  y_.col(0) = y;
+  u_.col(0) = u_applied_prev;
+  // x(k) = y(k) - [ -sum A_j y(k-lag_j) + sum_{l>=1} H_l u(k-l) + sum B_j u(k-lag_j) ]  (7.9);
+  // H_0 u(k) is absent: designs require H_0 = 0.
+  const ArmarkovModel& m = *model_;
+  scratch_.setZero();
+  for (int l = 1; l < m.mu(); ++l) scratch_.noalias() += m.markov_blocks[static_cast<std::size_t>(l)] * u(l);
+  for (int j = 1; j <= m.n(); ++j) {
+    const int lag = m.output_lag(j);
+    scratch_.noalias() -= m.ar_blocks[static_cast<std::size_t>(j - 1)] * this->y(lag);
+    scratch_.noalias() += m.input_blocks[static_cast<std::size_t>(j - 1)] * u(lag);
+  }
+  residual_ = y - scratch_;
+}
+
+FreeResponsePredictor::FreeResponsePredictor(const ArmarkovModel& model, const ControllerTuning& tuning)
+    : model_(&model),
+      ny_(model.ny()),
+      nu_(model.nu()),
+      n2_(tuning.prediction_horizon),
+      nd_(tuning.nd()),
+      beyond_(tuning.beyond_disturbance_horizon) {
+  for (int i = 0; i < ny_; ++i) {
+    const Polynomial* c = tuning.c_poly(i);
+    c_.push_back(c ? *c : Polynomial{1.0});
+    nc_ = std::max(nc_, static_cast<int>(c_.back().size()) - 1);
+  }
+  // Beyond this index the disturbance prediction is constant and future inputs are held, so
+  // the increments obey the autonomous recursion and the tail sum has a closed form.
+  const int settled = std::max({n2_, nd_, nc_});
+  extended_ = settled + model.memory() + 1;
+  past_ = model.memory() + 1;
+  xf_ = Matrix::Zero(ny_, nc_ + 1);
+  traj_ = Matrix::Zero(ny_, past_ + extended_ + 1);
+  disturbance_ = Matrix::Zero(ny_, extended_ + 1);
+  Matrix a1 = Matrix::Identity(ny_, ny_);
+  for (const auto& a : model.ar_blocks) a1 += a;
+  a_at_one_.compute(a1);
+  tail_ = Vector::Zero(ny_);
+  tail_sum_ = Vector::Zero(ny_);
+}
+
+void FreeResponsePredictor::reset(const LoopHistory& history) {
+  // Steady filter state: x^f = x / C(1) everywhere.
+  for (int i = 0; i < ny_; ++i) {
+    double c1 = 0.0;
+    for (double v : c_[static_cast<std::size_t>(i)]) c1 += v;
+    xf_.row(i).setConstant(history.residual()(i) / c1);
+  }
+}
+
+void FreeResponsePredictor::update(const LoopHistory& history) {
+  for (Eigen::Index l = xf_.cols() - 1; l > 0; --l) xf_.col(l) = xf_.col(l - 1);
+  for (int i = 0; i < ny_; ++i) {
+    const Polynomial& c = c_[static_cast<std::size_t>(i)];
+    double v = history.residual()(i);
+    for (std::size_t l = 1; l < c.size(); ++l) v -= c[l] * xf_(i, static_cast<Eigen::Index>(l));
+    xf_(i, 0) = v;
+  }
+}
+
+void FreeResponsePredictor::predict(const LoopHistory& history, Eigen::Ref<Vector> free_response,
+                                    Eigen::Ref<Vector> steady_state) {
+  const ArmarkovModel& m = *model_;
+  // Disturbance prediction d(k+i) = F_i x^f(k) (7.5-7.10), F_i = g_i + sum_{l>=1} c_{i+l} z^-l,
+  // g_i = c_0 + ... + c_i. Held or faded beyond Nd.
+  for (int i = 0; i < ny_; ++i) {
+    const Polynomial& c = c_[static_cast<std::size_t>(i)];
+    const int nci = static_cast<int>(c.size()) - 1;
+    double g = 0.0;
+    for (int t = 0; t <= extended_; ++t) {
+      if (t <= nci) g += c[static_cast<std::size_t>(t)];
+      double d = g * xf_(i, 0);
+      for (int l = 1; t + l <= nci; ++l) d += c[static_cast<std::size_t>(t + l)] * xf_(i, l);
+      disturbance_(i, t) = d;
+    }
+    for (int t = nd_ + 1; t <= extended_; ++t) {
+      if (beyond_ == DisturbanceBeyondHorizon::hold) {
+        disturbance_(i, t) = disturbance_(i, nd_);
+      } else {  // linear fade from d(k+Nd) to zero at N2 (and zero beyond)
+        const double w = nd_ >= n2_ ? 0.0 : std::max(0.0, 1.0 - double(t - nd_) / double(n2_ - nd_));
+        disturbance_(i, t) = w * disturbance_(i, nd_);
+      }
+    }
+  }
+  // Trajectory: measured outputs for t <= 0, predictions for t > 0:
+  // y(k+t) = -sum A_j y(k+t-lag_j) + sum_{l>=1} H_l u(k+t-l) + sum B_j u(k+t-lag_j) + d(k+t),
+  // with u(k+t) = u(k-1) for t >= 0 (future moves zero) (6.15, 7.10).
+  for (int t = -past_; t <= 0; ++t) traj_.col(past_ + t) = history.y(-t);
+  auto input = [&](int t) { return history.u(t <= -1 ? -t : 1); };
+  for (int t = 1; t <= extended_; ++t) {
+    auto out = traj_.col(past_ + t);
+    out = disturbance_.col(t);
+    for (int l = 1; l < m.mu(); ++l) out.noalias() += m.markov_blocks[static_cast<std::size_t>(l)] * input(t - l);
+    for (int j = 1; j <= m.n(); ++j) {
+      const int lag = m.output_lag(j);
+      out.noalias() -= m.ar_blocks[static_cast<std::size_t>(j - 1)] * traj_.col(past_ + t - lag);
+      out.noalias() += m.input_blocks[static_cast<std::size_t>(j - 1)] * input(t - lag);
+    }
+  }
+  for (int t = 1; t <= n2_; ++t) free_response.segment((t - 1) * ny_, ny_) = traj_.col(past_ + t);
+  // Steady state: beyond index T the increments follow dy(t) = -sum A_j dy(t - lag_j); summing
+  // over t > T gives (I + sum A) S = -sum_j A_j (y(T) - y(T - lag_j)), y(inf) = y(T) + S.
+  const int T = extended_;
+  tail_.setZero();
+  for (int j = 1; j <= m.n(); ++j) {
+    const int lag = m.output_lag(j);
+    tail_.noalias() -= m.ar_blocks[static_cast<std::size_t>(j - 1)] * (traj_.col(past_ + T) - traj_.col(past_ + T - lag));
+  }
+  steady_state = traj_.col(past_ + T);
+  if (m.n() > 0) {
+    tail_sum_ = a_at_one_.solve(tail_);
+    steady_state += tail_sum_;
+  }
+}
+
+}  // namespace armpc

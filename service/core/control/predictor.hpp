@@ -1,0 +1,73 @@
+// Output prediction for ARM-MPC: the free response f of Y = G dU + f (6.13-6.22) with the
+// separated disturbance predictor of chapter 7 (7.8-7.13) and the predicted steady state (8.55).
+#pragma once
+
+#include "core/common.hpp"
+#include "core/control/tuning.hpp"
+#include "core/model/armarkov_model.hpp"
+
+namespace armpc {
+
+/// Past measured outputs, applied inputs and model residuals x(k) of one loop (shared by its
+/// controllers). Lag-indexed: column l holds the value at k - l. Sized once; push() only
+/// shifts columns.
+class LoopHistory {
+ public:
+  LoopHistory() = default;
+  LoopHistory(const ArmarkovModel& model, int extra_lags);
+
+  /// Fill with a steady operating point (y0 measured with u0 applied for ever): bumpless start.
+  void reset(const Vector& y0, const Vector& u0);
+  /// New sample: y(k) measured and u(k-1) the input the plant reports it applied.
+  /// Also computes the model residual x(k) = y(k) - y_m(k) of (7.2)/(7.9).
+  void push(const Vector& y, const Vector& u_applied_prev);
+
+  const Vector& residual() const { return residual_; }  ///< x(k)
+  /// y(k - lag), lag >= 0.
+  auto y(int lag) const { return y_.col(lag); }
+  /// u(k - lag), lag >= 1 (u(k) is being decided).
+  auto u(int lag) const { return u_.col(lag - 1); }
+  int lags() const { return static_cast<int>(y_.cols()); }
+  const ArmarkovModel& model() const { return *model_; }
+
+ private:
+  const ArmarkovModel* model_ = nullptr;
+  Matrix y_;  // ny x L: y(k - l)
+  Matrix u_;  // nu x L: u(k - 1 - l)
+  Vector residual_;
+  Vector scratch_;
+};
+
+/// Free response and steady-state prediction of one controller. Holds the controller's own
+/// disturbance-filter state x^f (it depends on C). All workspaces sized at construction.
+class FreeResponsePredictor {
+ public:
+  FreeResponsePredictor() = default;
+  FreeResponsePredictor(const ArmarkovModel& model, const ControllerTuning& tuning);
+
+  /// Advance the filtered residual x^f(k) = x(k) / C (7.9) after history.push().
+  void update(const LoopHistory& history);
+  /// Re-initialise the filter state from the current residual (after reset or a gap).
+  void reset(const LoopHistory& history);
+  /// Free response over the prediction horizon, stacked [y(k+1|k); ...; y(k+N2|k)] (N2 ny),
+  /// and the predicted steady state y(k+inf|k) with future moves zero.
+  void predict(const LoopHistory& history, Eigen::Ref<Vector> free_response, Eigen::Ref<Vector> steady_state);
+
+  int horizon() const { return n2_; }
+  /// Disturbance prediction d(k+i) of the last predict() (i = 1..N2), for diagnostics.
+  auto disturbance_prediction(int i) const { return disturbance_.col(i); }
+
+ private:
+  const ArmarkovModel* model_ = nullptr;
+  int ny_ = 0, nu_ = 0, n2_ = 0, nd_ = 0, extended_ = 0, past_ = 0;
+  DisturbanceBeyondHorizon beyond_ = DisturbanceBeyondHorizon::hold;
+  std::vector<Polynomial> c_;  // per output, c_[i][0] = 1
+  int nc_ = 0;                 // max degree of C
+  Matrix xf_;                  // ny x (nc+1): x^f(k - l)
+  Matrix traj_;                // ny x (past + extended + 1): y(k + t), column past + t
+  Matrix disturbance_;         // ny x (extended + 1): d(k + t)
+  Eigen::PartialPivLU<Matrix> a_at_one_;  // I + sum A_j, for the steady-state tail
+  Vector tail_, tail_sum_;
+};
+
+}  // namespace armpc

@@ -1,0 +1,252 @@
+// Ipopt stage of the move-problem chain (DESIGN.md sections 3 and 4): the chain's row-form QP
+// as a TNLP with constant Hessian and Jacobians, one IpoptApplication for the life of the
+// chain (Initialize once in setup, OptimizeTNLP per solve).
+#include "core/qp/qp_backends.hpp"
+
+#include <IpIpoptApplication.hpp>
+#include <IpSolveStatistics.hpp>
+#include <IpTNLP.hpp>
+
+#include <cmath>
+#include <string>
+
+namespace armpc::qp::detail {
+
+namespace {
+
+using Ipopt::Index;
+using Ipopt::Number;
+
+// Ipopt treats |bound| >= 1e19 (nlp_lower/upper_bound_inf) as no bound.
+constexpr Number kIpoptInf = 1e20;
+
+Number to_ipopt(double b) {
+  if (b <= -kIpoptInf) return -kIpoptInf;
+  if (b >= kIpoptInf) return kIpoptInf;
+  return b;
+}
+
+// The TNLP reads the chain's workspace through the DenseQp pointers, so the same object
+// serves every interval; only the bounds' and c's values change between solves.
+class MoveQpTnlp : public Ipopt::TNLP {
+ public:
+  explicit MoveQpTnlp(const DenseQp& qp) : qp_(qp) {
+    const Eigen::Index nx = qp.H->rows();
+    const Eigen::Index m = qp.A->rows();
+    x0_ = Eigen::VectorXd::Zero(nx);
+    x_ = Eigen::VectorXd::Zero(nx);
+    z_l_ = Eigen::VectorXd::Zero(nx);
+    z_u_ = Eigen::VectorXd::Zero(nx);
+    lambda_ = Eigen::VectorXd::Zero(qp.general_rows->size());
+    row_mult_ = Eigen::VectorXd::Zero(m);
+  }
+
+  bool get_nlp_info(Index& n, Index& m, Index& nnz_jac_g, Index& nnz_h_lag,
+                    IndexStyleEnum& index_style) override {
+    n = static_cast<Index>(qp_.H->rows());
+    m = static_cast<Index>(qp_.general_rows->size());
+    nnz_jac_g = static_cast<Index>(qp_.jac_row->size());
+    nnz_h_lag = static_cast<Index>(qp_.hess_row->size());
+    index_style = C_STYLE;
+    return true;
+  }
+
+  bool get_bounds_info(Index n, Number* x_l, Number* x_u, Index m, Number* g_l,
+                       Number* g_u) override {
+    for (Index v = 0; v < n; ++v) {
+      const int row = (*qp_.var_row)[v];
+      x_l[v] = row >= 0 ? to_ipopt((*qp_.lo)[row]) : -kIpoptInf;
+      x_u[v] = row >= 0 ? to_ipopt((*qp_.hi)[row]) : kIpoptInf;
+    }
+    for (Index g = 0; g < m; ++g) {
+      const int row = (*qp_.general_rows)[g];
+      g_l[g] = to_ipopt((*qp_.lo)[row]);
+      g_u[g] = to_ipopt((*qp_.hi)[row]);
+    }
+    return true;
+  }
+
+  bool get_starting_point(Index n, bool init_x, Number* x, bool init_z, Number* z_L,
+                          Number* z_U, Index m, bool init_lambda, Number* lambda) override {
+    if (init_x)
+      for (Index v = 0; v < n; ++v) x[v] = warm_ ? x_[v] : x0_[v];
+    if (init_z)
+      for (Index v = 0; v < n; ++v) {
+        z_L[v] = z_l_[v];
+        z_U[v] = z_u_[v];
+      }
+    if (init_lambda)
+      for (Index g = 0; g < m; ++g) lambda[g] = lambda_[g];
+    return true;
+  }
+
+  bool eval_f(Index n, const Number* x, bool, Number& obj_value) override {
+    const Eigen::Map<const Eigen::VectorXd> xv(x, n);
+    obj_value = 0.5 * xv.dot(*qp_.H * xv) + qp_.c->dot(xv);
+    return true;
+  }
+
+  bool eval_grad_f(Index n, const Number* x, bool, Number* grad_f) override {
+    const Eigen::Map<const Eigen::VectorXd> xv(x, n);
+    Eigen::Map<Eigen::VectorXd> g(grad_f, n);
+    g.noalias() = *qp_.H * xv;
+    g += *qp_.c;
+    return true;
+  }
+
+  bool eval_g(Index n, const Number* x, bool, Index m, Number* g) override {
+    const Eigen::Map<const Eigen::VectorXd> xv(x, n);
+    for (Index i = 0; i < m; ++i) g[i] = qp_.A->row((*qp_.general_rows)[i]).dot(xv);
+    return true;
+  }
+
+  bool eval_jac_g(Index, const Number*, bool, Index, Index nele_jac, Index* iRow, Index* jCol,
+                  Number* values) override {
+    if (values == nullptr) {
+      for (Index e = 0; e < nele_jac; ++e) {
+        iRow[e] = (*qp_.jac_row)[e];
+        jCol[e] = (*qp_.jac_col)[e];
+      }
+    } else {
+      for (Index e = 0; e < nele_jac; ++e)
+        values[e] = (*qp_.A)((*qp_.general_rows)[(*qp_.jac_row)[e]], (*qp_.jac_col)[e]);
+    }
+    return true;
+  }
+
+  bool eval_h(Index, const Number*, bool, Number obj_factor, Index, const Number*, bool,
+              Index nele_hess, Index* iRow, Index* jCol, Number* values) override {
+    // Constraints are linear: the Lagrangian Hessian is obj_factor * H.
+    if (values == nullptr) {
+      for (Index e = 0; e < nele_hess; ++e) {
+        iRow[e] = (*qp_.hess_row)[e];
+        jCol[e] = (*qp_.hess_col)[e];
+      }
+    } else {
+      for (Index e = 0; e < nele_hess; ++e)
+        values[e] = obj_factor * (*qp_.H)((*qp_.hess_row)[e], (*qp_.hess_col)[e]);
+    }
+    return true;
+  }
+
+  void finalize_solution(Ipopt::SolverReturn status, Index n, const Number* x, const Number* z_L,
+                         const Number* z_U, Index m, const Number*, const Number* lambda,
+                         Number, const Ipopt::IpoptData*, Ipopt::IpoptCalculatedQuantities*) override {
+    final_status_ = status;
+    for (Index v = 0; v < n; ++v) {
+      x_[v] = x[v];
+      z_l_[v] = z_L[v];
+      z_u_[v] = z_U[v];
+    }
+    for (Index g = 0; g < m; ++g) lambda_[g] = lambda[g];
+    // Row multipliers in the chain's convention (>= 0 at an upper bound, <= 0 at a lower).
+    row_mult_.setZero();
+    for (Index v = 0; v < n; ++v) {
+      const int row = (*qp_.var_row)[v];
+      if (row >= 0) row_mult_[row] = z_U[v] - z_L[v];
+    }
+    for (Index g = 0; g < m; ++g) row_mult_[(*qp_.general_rows)[g]] = lambda[g];
+    have_solution_ = true;
+  }
+
+  Eigen::VectorXd x0_, x_, z_l_, z_u_, lambda_, row_mult_;
+  bool warm_ = false;
+  bool have_solution_ = false;
+  Ipopt::SolverReturn final_status_ = Ipopt::INTERNAL_ERROR;
+
+ private:
+  DenseQp qp_;
+};
+
+SolveStatus map_status(Ipopt::ApplicationReturnStatus s) {
+  switch (s) {
+    case Ipopt::Solve_Succeeded: return SolveStatus::solved;
+    case Ipopt::Solved_To_Acceptable_Level: return SolveStatus::solved_inaccurate;
+    case Ipopt::Infeasible_Problem_Detected: return SolveStatus::infeasible;
+    case Ipopt::Maximum_Iterations_Exceeded: return SolveStatus::iteration_limit;
+    case Ipopt::Maximum_CpuTime_Exceeded: return SolveStatus::time_limit;
+    case Ipopt::Invalid_Problem_Definition:
+    case Ipopt::Invalid_Option:
+    case Ipopt::Invalid_Number_Detected: return SolveStatus::invalid_input;
+    default: return SolveStatus::numerical_error;
+  }
+}
+
+}  // namespace
+
+struct IpoptBackend::Impl {
+  Ipopt::SmartPtr<Ipopt::IpoptApplication> app;
+  Ipopt::SmartPtr<MoveQpTnlp> tnlp;
+  bool warm_start = false;
+};
+
+IpoptBackend::IpoptBackend() : impl_(std::make_unique<Impl>()) {}
+IpoptBackend::~IpoptBackend() = default;
+
+bool IpoptBackend::apply_options(const MoveSolverOptions& o) {
+  if (!Ipopt::IsValid(impl_->app)) return false;
+  Ipopt::SmartPtr<Ipopt::OptionsList> ol = impl_->app->Options();
+  bool ok = true;
+  ok &= ol->SetStringValue("sb", "yes");  // no banner
+  ok &= ol->SetIntegerValue("print_level", 0);
+  ok &= ol->SetStringValue("hessian_constant", "yes");
+  ok &= ol->SetStringValue("jac_c_constant", "yes");
+  ok &= ol->SetStringValue("jac_d_constant", "yes");
+  // Bounds are the plant's limits: Ipopt must not relax them.
+  ok &= ol->SetNumericValue("bound_relax_factor", 0.0);
+  ok &= ol->SetNumericValue("tol", o.ipopt_tolerance);
+  ok &= ol->SetIntegerValue("max_iter", o.ipopt_max_iterations);
+  if (o.ipopt_warm_start) {
+    ok &= ol->SetNumericValue("warm_start_bound_push", 1e-9);
+    ok &= ol->SetNumericValue("warm_start_mult_bound_push", 1e-9);
+    ok &= ol->SetNumericValue("mu_init", 1e-6);
+  }
+  impl_->warm_start = o.ipopt_warm_start;
+  return ok;
+}
+
+bool IpoptBackend::setup(const DenseQp& qp, const MoveSolverOptions& o) {
+  impl_->app = IpoptApplicationFactory();
+  if (!apply_options(o)) return false;
+  // "" skips the ipopt.opt params file: the core reads no files.
+  if (impl_->app->Initialize(std::string()) != Ipopt::Solve_Succeeded) return false;
+  impl_->tnlp = new MoveQpTnlp(qp);
+  return true;
+}
+
+BackendResult IpoptBackend::solve(const Eigen::VectorXd& x0, double time_limit_s,
+                                  Eigen::VectorXd& x, Eigen::VectorXd& row_mult) {
+  BackendResult r;
+  Impl& s = *impl_;
+  if (!Ipopt::IsValid(s.app) || !Ipopt::IsValid(s.tnlp)) {
+    r.status = SolveStatus::numerical_error;
+    return r;
+  }
+  Ipopt::SmartPtr<Ipopt::OptionsList> ol = s.app->Options();
+  // max_cpu_time is Ipopt's own budget; 1e6 s stands for none.
+  ol->SetNumericValue("max_cpu_time", time_limit_s > 0.0 ? time_limit_s : 1e6);
+  const bool warm = s.warm_start && s.tnlp->have_solution_;
+  ol->SetStringValue("warm_start_init_point", warm ? "yes" : "no");
+  s.tnlp->warm_ = warm;
+  s.tnlp->x0_ = x0;
+  s.tnlp->have_solution_ = false;
+  Ipopt::ApplicationReturnStatus st = Ipopt::Internal_Error;
+  try {
+    st = s.app->OptimizeTNLP(Ipopt::SmartPtr<Ipopt::TNLP>(GetRawPtr(s.tnlp)));
+  } catch (...) {
+    st = Ipopt::Internal_Error;
+  }
+  r.status = map_status(st);
+  Ipopt::SmartPtr<Ipopt::SolveStatistics> stats = s.app->Statistics();
+  r.iterations = Ipopt::IsValid(stats) ? stats->IterationCount() : 0;
+  if (!s.tnlp->have_solution_) {
+    if (r.status == SolveStatus::solved || r.status == SolveStatus::solved_inaccurate)
+      r.status = SolveStatus::numerical_error;
+    return r;
+  }
+  x = s.tnlp->x_;
+  row_mult = s.tnlp->row_mult_;
+  return r;
+}
+
+}  // namespace armpc::qp::detail

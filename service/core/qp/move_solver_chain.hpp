@@ -1,0 +1,112 @@
+// MoveSolverChain: the per-controller solver of the constrained move problem
+// (DESIGN.md section 4), reused every sampling interval.
+//
+// Usage from the controller (one chain per controller):
+//
+//   armpc::qp::MoveSolverChain chain;
+//   chain.setup(dims, limits, options);      // allocates every workspace; Ipopt/NLopt created
+//   chain.update_hessian(P);                 // P = G'QG + Lambda (+ gamma_inf terms), SPD
+//   chain.set_soft_output_matrix(Gy);        // only with soft rows: the dynamic matrix rows
+//   ...every interval:
+//   const auto& sol = chain.solve(q, u_applied, free_response_of_soft_rows);
+//   apply sol.dU.head(nu);                   // sol.status / sol.stage / sol.stages for the wire
+//
+// The chain tries, in order, the stages enabled in MoveSolverOptions::stages:
+//   shortcut   -P^{-1} q from the Cholesky factor of P (computed in update_hessian, never an
+//              explicit inverse), accepted only when it satisfies every row within tolerance;
+//              then it is the constrained optimum because the problem is strictly convex.
+//   active_set the previous interval's active set shifted one block in time (block j+1 -> j,
+//              last block inactive), solved as an equality-constrained QP and accepted only
+//              when the KKT conditions certify it (primal feasible, multiplier signs right);
+//              if not, a few one-row-at-a-time active-set changes from that guess
+//              (active_set_max_iterations KKT solves in all) before it declines.
+//   ipopt      TNLP with constant derivatives, one IpoptApplication per chain; the answer is
+//              polished by an exact KKT solve on the active set Ipopt found.
+//   nlopt      LD_SLSQP with analytic gradients; polished the same way.
+//   clip       the unconstrained move clipped block by block to the rate and absolute limits
+//              (cumulatively), status fallback. Always available; never NaN.
+//
+// Heap: setup/update_* allocate; solve() does not allocate when the shortcut or active-set
+// stage answers (tests/unit/qp/test_qp_allocations.cpp checks it). Ipopt and NLopt allocate
+// internally.
+//
+// Not thread-safe: one chain belongs to one controller and is used by one thread at a time.
+#pragma once
+
+#include "core/qp/move_problem.hpp"
+
+#include <Eigen/Core>
+
+#include <memory>
+
+namespace armpc::qp {
+
+class MoveSolverChain {
+ public:
+  MoveSolverChain();
+  ~MoveSolverChain();
+  MoveSolverChain(MoveSolverChain&&) noexcept;
+  MoveSolverChain& operator=(MoveSolverChain&&) noexcept;
+  MoveSolverChain(const MoveSolverChain&) = delete;
+  MoveSolverChain& operator=(const MoveSolverChain&) = delete;
+
+  /// Validates and stores dims, limits and options, allocates every workspace, creates and
+  /// initialises the IpoptApplication and the NLopt optimiser. Discards any previous Hessian,
+  /// soft matrix and active set. Soft rows start with Gy = 0 until set_soft_output_matrix.
+  MoveSolverError setup(const MoveProblemDims& dims, const MoveLimits& limits,
+                        const MoveSolverOptions& options = MoveSolverOptions{});
+
+  /// New Hessian P ((M nu) x (M nu), symmetric positive definite; only the lower triangle is
+  /// read). Refactors (Cholesky) and rebuilds the projected constraint products. On error the
+  /// chain keeps no Hessian and solve() returns invalid_input with the clipped hold move.
+  MoveSolverError update_hessian(const Eigen::Ref<const Eigen::MatrixXd>& P);
+
+  /// Soft output rows' matrix Gy ((n_soft_rows) x (M nu)), i.e. the dynamic matrix rows of the
+  /// outputs that carry soft limits. Needs a Hessian first (it rebuilds the same products).
+  MoveSolverError set_soft_output_matrix(const Eigen::Ref<const Eigen::MatrixXd>& Gy);
+
+  /// New limits of the same dims (operator changed a limit). Does not allocate.
+  MoveSolverError update_limits(const MoveLimits& limits);
+
+  /// New options (stage mask, budget, tolerances, fault injection). Ipopt options are
+  /// re-applied to the existing application.
+  MoveSolverError update_options(const MoveSolverOptions& options);
+
+  /// Solves one interval. q has M nu entries, u_prev nu, free_response n_soft_rows (the free
+  /// response f of the soft rows; may be empty when there are none).
+  /// NaN/Inf in q, u_prev or f, or no valid Hessian: status invalid_input and the clip of a
+  /// zero (hold) move (with a non-finite u_prev the move is exactly zero).
+  /// If u_prev lies so far outside [u_min, u_max] that one rate-limited move cannot reach the
+  /// box, the hard problem is infeasible: the affected inputs move toward the box at their
+  /// rate limit (fixed moves) until the block in which it becomes reachable, all other moves
+  /// are optimised by the chain as usual, `recovering` is set and `status` is `infeasible`;
+  /// the stage reports then describe the recovery problem. The rate limits always hold.
+  /// The returned reference stays valid until the next solve / setup.
+  const MoveSolution& solve(const Eigen::Ref<const Eigen::VectorXd>& q,
+                            const Eigen::Ref<const Eigen::VectorXd>& u_prev,
+                            const Eigen::Ref<const Eigen::VectorXd>& free_response =
+                                Eigen::VectorXd());
+
+  /// The active set of the last answer (the guess the next solve shifts and tries).
+  const ActiveSet& active_set() const;
+  /// Replace the guess for the next solve; it is used as given (not shifted).
+  MoveSolverError seed_active_set(const ActiveSet& guess);
+  /// Forget the guess (next solve starts the active-set stage from the empty set).
+  void reset_active_set();
+
+  /// Empty ActiveSet with this chain's layout (all rows inactive).
+  ActiveSet make_active_set() const;
+
+  bool is_set_up() const;
+  bool has_hessian() const;
+  const MoveProblemDims& dims() const;
+  const MoveLimits& limits() const;
+  const MoveSolverOptions& options() const;
+  const MoveSolution& last_solution() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace armpc::qp

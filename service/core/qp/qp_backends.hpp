@@ -1,0 +1,78 @@
+// Internal to service/core/qp: the Ipopt and NLopt stages behind a small interface, so the
+// chain (move_solver_chain.cpp) never includes a solver header and the public headers never
+// mention Ipopt or NLopt (both are PRIVATE dependencies of armpc_core).
+#pragma once
+
+#include "core/qp/move_problem.hpp"
+
+#include <Eigen/Core>
+
+#include <memory>
+
+namespace armpc::qp::detail {
+
+/// The chain's QP in row form: minimize 1/2 x'Hx + c'x subject to lo <= A x <= hi (entries
+/// may be +-infinity). Pointers into the chain's workspace, stable from setup on; the values
+/// behind them change between solves, the structure does not.
+struct DenseQp {
+  const Eigen::MatrixXd* H = nullptr;  ///< nx x nx, block diagonal [P, w I]
+  const Eigen::VectorXd* c = nullptr;  ///< nx
+  const Eigen::MatrixXd* A = nullptr;  ///< m x nx
+  const Eigen::VectorXd* lo = nullptr;
+  const Eigen::VectorXd* hi = nullptr;
+  /// var_row[v]: the row that is a simple bound on variable v (A.row == e_v), or -1.
+  const Eigen::VectorXi* var_row = nullptr;
+  /// Rows that are not simple bounds (the solvers' general linear constraints).
+  const Eigen::VectorXi* general_rows = nullptr;
+  /// Structural nonzeros of A(general_rows, :): (index into general_rows, column).
+  const Eigen::VectorXi* jac_row = nullptr;
+  const Eigen::VectorXi* jac_col = nullptr;
+  /// Structural nonzeros of the lower triangle of H.
+  const Eigen::VectorXi* hess_row = nullptr;
+  const Eigen::VectorXi* hess_col = nullptr;
+};
+
+struct BackendResult {
+  SolveStatus status = SolveStatus::not_run;
+  int iterations = 0;
+};
+
+/// One IpoptApplication for the life of the chain (created and initialised in setup,
+/// OptimizeTNLP per solve).
+class IpoptBackend {
+ public:
+  IpoptBackend();
+  ~IpoptBackend();
+  IpoptBackend(const IpoptBackend&) = delete;
+  IpoptBackend& operator=(const IpoptBackend&) = delete;
+
+  bool setup(const DenseQp& qp, const MoveSolverOptions& options);
+  bool apply_options(const MoveSolverOptions& options);
+  /// x0: starting point (nx). Writes the solution x (nx) and the row multipliers
+  /// row_mult (m) in the chain's sign convention: >= 0 at an upper bound, <= 0 at a lower one.
+  BackendResult solve(const Eigen::VectorXd& x0, double time_limit_s, Eigen::VectorXd& x,
+                      Eigen::VectorXd& row_mult);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// LD_SLSQP with the analytic objective gradient and the constraint Jacobian.
+class NloptBackend {
+ public:
+  NloptBackend();
+  ~NloptBackend();
+  NloptBackend(const NloptBackend&) = delete;
+  NloptBackend& operator=(const NloptBackend&) = delete;
+
+  bool setup(const DenseQp& qp, const MoveSolverOptions& options);
+  bool apply_options(const MoveSolverOptions& options);
+  BackendResult solve(const Eigen::VectorXd& x0, double time_limit_s, Eigen::VectorXd& x);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace armpc::qp::detail

@@ -1,0 +1,65 @@
+// Closed loops of the thesis examples: offset-free tracking and disturbance rejection.
+#include <gtest/gtest.h>
+
+#include "core/sim/closed_loop.hpp"
+
+using namespace armpc;
+
+namespace {
+TransferMatrix thesis_plant() {
+  // (8.78): 1/((s+1)(3s+1)(5s+1)) with Ts = 1, discretized here by ZOH.
+  return {1, 1, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0)}};
+}
+
+// Samples after `from` until |r - y| stays below tol for the rest of [from, to).
+long settle_samples(const sim::ClosedLoopTrace& tr, int out, long from, long to, double tol) {
+  long last_bad = from - 1;
+  for (long k = from; k < to; ++k)
+    if (std::abs(tr.r(out, k) - tr.y(out, k)) >= tol) last_bad = k;
+  return last_bad + 1 - from;
+}
+}  // namespace
+
+TEST(ThesisExample, SisoOffsetFreeTrackingAndDisturbanceRejection) {
+  sim::ClosedLoopScenario s;
+  s.plant = thesis_plant();
+  s.loop.model = armarkov_from_transfer_matrix(s.plant, 10, 3);
+  ControllerTuning t;  // N2 = 10, M = 1, Q = I, lambda = 0 (Example 6.1/8.1)
+  t.prediction_horizon = 10;
+  t.control_horizon = 1;
+  s.loop.controllers = {t};
+  s.samples = 200;
+  s.setpoint.points = {{10, Vector::Constant(1, 1.0)}, {50, Vector::Constant(1, 0.5)}};
+  s.disturbances = {{sim::DisturbanceShape::step, 0, 100, 1.0, 1}};
+  const auto tr = sim::run_closed_loop(s);
+  // Each step of size 1 or 0.5 and the unit disturbance: error below 2 % of the step in 30 samples.
+  EXPECT_LE(settle_samples(tr, 0, 10, 50, 0.02 * 1.0), 30);
+  EXPECT_LE(settle_samples(tr, 0, 50, 100, 0.02 * 0.5), 30);
+  EXPECT_LE(settle_samples(tr, 0, 100, 200, 0.02 * 1.0), 30);
+  EXPECT_NEAR(tr.y(0, 199), 0.5, 1e-6);  // offset-free
+}
+
+TEST(ThesisExample, Mimo2x2TracksBothSetpoints) {
+  // Wood-Berry-like 2x2 plant sampled at Ts = 1 (first-order channels with delays).
+  TransferMatrix p{2, 2, {}};
+  p.channels = {c2d_zero_order_hold({12.8}, {16.7, 1.0}, 1.0, 1), c2d_zero_order_hold({-18.9}, {21.0, 1.0}, 1.0, 3),
+                c2d_zero_order_hold({6.6}, {10.9, 1.0}, 1.0, 7), c2d_zero_order_hold({-19.4}, {14.4, 1.0}, 1.0, 3)};
+  sim::ClosedLoopScenario s;
+  s.plant = p;
+  s.loop.model = armarkov_from_transfer_matrix(p, 26, minimum_residual_order(p));
+  ControllerTuning t;
+  t.prediction_horizon = 30;
+  t.control_horizon = 5;
+  t.move_weight = Vector::Constant(2, 1.0);
+  s.loop.controllers = {t};
+  s.samples = 300;
+  Vector r1(2), r2(2);
+  r1 << 1.0, 0.0;
+  r2 << 1.0, -1.0;
+  s.setpoint.points = {{10, r1}, {150, r2}};
+  const auto tr = sim::run_closed_loop(s);
+  EXPECT_NEAR(tr.y(0, 149), 1.0, 1e-3);
+  EXPECT_NEAR(tr.y(1, 149), 0.0, 1e-3);
+  EXPECT_NEAR(tr.y(0, 299), 1.0, 1e-3);
+  EXPECT_NEAR(tr.y(1, 299), -1.0, 1e-3);
+}
