@@ -1,0 +1,411 @@
+#include "dds/convert.hpp"
+
+#include <cstring>
+#include <string>
+#include <vector>
+
+namespace armpc::dds {
+
+namespace {
+
+static_assert(sizeof(armpc_LoopId) == loop_id_max_length + 1, "messages.hpp and armpc.idl disagree on the loop id bound");
+static_assert(sizeof(armpc_Name) == name_max_length + 1, "messages.hpp and armpc.idl disagree on the name bound");
+static_assert(armpc_MAX_CONTROLLERS_PER_MOVE == max_controllers_per_move,
+              "messages.hpp and armpc.idl disagree on controllers per move");
+
+template <std::size_t N>
+void copy_bounded(const std::string& in, char (&out)[N], const char* field) {
+  if (in.size() >= N) {
+    throw ConversionError(std::string(field) + " is " + std::to_string(in.size()) + " characters, the wire carries at most " +
+                          std::to_string(N - 1));
+  }
+  std::memcpy(out, in.data(), in.size());
+  out[in.size()] = '\0';
+}
+
+template <std::size_t N>
+void assign_bounded(const char (&in)[N], std::string& out) {
+  // A conforming writer terminates within the bound; strnlen keeps a broken one from
+  // running past it.
+  out.assign(in, strnlen(in, N));
+}
+
+// The sequence points into the vector; _release = false tells Cyclone it owns nothing.
+void borrow_sequence(const std::vector<double>& in, dds_sequence_double& out) {
+  out._maximum = static_cast<uint32_t>(in.size());
+  out._length = static_cast<uint32_t>(in.size());
+  out._buffer = const_cast<double*>(in.data());
+  out._release = false;
+}
+
+void assign_sequence(const dds_sequence_double& in, std::vector<double>& out) {
+  if (in._length == 0 || in._buffer == nullptr) {
+    out.clear();
+    return;
+  }
+  out.assign(in._buffer, in._buffer + in._length);
+}
+
+const char* string_or_empty(const char* s) { return s == nullptr ? "" : s; }
+
+}  // namespace
+
+Quality from_wire(armpc_Quality q) noexcept {
+  switch (q) {
+    case armpc_QUALITY_GOOD: return Quality::good;
+    case armpc_QUALITY_UNCERTAIN: return Quality::uncertain;
+    case armpc_QUALITY_BAD: return Quality::bad;
+  }
+  return Quality::bad;
+}
+
+LoopState from_wire(armpc_LoopState s) noexcept {
+  switch (s) {
+    case armpc_LOOP_STATE_WAITING: return LoopState::waiting;
+    case armpc_LOOP_STATE_RUNNING: return LoopState::running;
+    case armpc_LOOP_STATE_HOLDING: return LoopState::holding;
+    case armpc_LOOP_STATE_FAULTED: return LoopState::faulted;
+  }
+  return LoopState::faulted;
+}
+
+SolverPath from_wire(armpc_SolverPath p) noexcept {
+  switch (p) {
+    case armpc_SOLVER_PATH_NONE: return SolverPath::none;
+    case armpc_SOLVER_PATH_UNCONSTRAINED: return SolverPath::unconstrained;
+    case armpc_SOLVER_PATH_SHORTCUT: return SolverPath::shortcut;
+    case armpc_SOLVER_PATH_ACTIVE_SET: return SolverPath::active_set;
+    case armpc_SOLVER_PATH_IPOPT: return SolverPath::ipopt;
+    case armpc_SOLVER_PATH_NLOPT: return SolverPath::nlopt;
+    case armpc_SOLVER_PATH_CLIP: return SolverPath::clip;
+  }
+  return SolverPath::none;
+}
+
+SolverStatus from_wire(armpc_SolverStatus s) noexcept {
+  switch (s) {
+    case armpc_SOLVER_STATUS_SOLVED: return SolverStatus::solved;
+    case armpc_SOLVER_STATUS_SOLVED_INACCURATE: return SolverStatus::solved_inaccurate;
+    case armpc_SOLVER_STATUS_INFEASIBLE: return SolverStatus::infeasible;
+    case armpc_SOLVER_STATUS_ITERATION_LIMIT: return SolverStatus::iteration_limit;
+    case armpc_SOLVER_STATUS_TIME_LIMIT: return SolverStatus::time_limit;
+    case armpc_SOLVER_STATUS_NUMERICAL_ERROR: return SolverStatus::numerical_error;
+    case armpc_SOLVER_STATUS_INVALID_INPUT: return SolverStatus::invalid_input;
+    case armpc_SOLVER_STATUS_FALLBACK: return SolverStatus::fallback;
+  }
+  return SolverStatus::invalid_input;
+}
+
+RejectReason from_wire(armpc_RejectReason r) noexcept {
+  switch (r) {
+    case armpc_REJECT_REASON_NONE: return RejectReason::none;
+    case armpc_REJECT_REASON_DIMENSION: return RejectReason::dimension;
+    case armpc_REJECT_REASON_NONFINITE: return RejectReason::nonfinite;
+    case armpc_REJECT_REASON_DUPLICATE: return RejectReason::duplicate;
+    case armpc_REJECT_REASON_REORDERED: return RejectReason::reordered;
+    case armpc_REJECT_REASON_STALE: return RejectReason::stale;
+    case armpc_REJECT_REASON_UNKNOWN_LOOP: return RejectReason::unknown_loop;
+    case armpc_REJECT_REASON_BAD_ALPHA: return RejectReason::bad_alpha;
+    case armpc_REJECT_REASON_BAD_CONTROLLER: return RejectReason::bad_controller;
+    case armpc_REJECT_REASON_BAD_QUALITY: return RejectReason::bad_quality;
+    case armpc_REJECT_REASON_NOT_PERMITTED: return RejectReason::not_permitted;
+  }
+  return RejectReason::none;
+}
+
+armpc_Quality to_wire(Quality q) noexcept {
+  switch (q) {
+    case Quality::good: return armpc_QUALITY_GOOD;
+    case Quality::uncertain: return armpc_QUALITY_UNCERTAIN;
+    case Quality::bad: return armpc_QUALITY_BAD;
+  }
+  return armpc_QUALITY_BAD;
+}
+
+armpc_LoopState to_wire(LoopState s) noexcept {
+  switch (s) {
+    case LoopState::waiting: return armpc_LOOP_STATE_WAITING;
+    case LoopState::running: return armpc_LOOP_STATE_RUNNING;
+    case LoopState::holding: return armpc_LOOP_STATE_HOLDING;
+    case LoopState::faulted: return armpc_LOOP_STATE_FAULTED;
+  }
+  return armpc_LOOP_STATE_FAULTED;
+}
+
+armpc_SolverPath to_wire(SolverPath p) noexcept {
+  switch (p) {
+    case SolverPath::none: return armpc_SOLVER_PATH_NONE;
+    case SolverPath::unconstrained: return armpc_SOLVER_PATH_UNCONSTRAINED;
+    case SolverPath::shortcut: return armpc_SOLVER_PATH_SHORTCUT;
+    case SolverPath::active_set: return armpc_SOLVER_PATH_ACTIVE_SET;
+    case SolverPath::ipopt: return armpc_SOLVER_PATH_IPOPT;
+    case SolverPath::nlopt: return armpc_SOLVER_PATH_NLOPT;
+    case SolverPath::clip: return armpc_SOLVER_PATH_CLIP;
+  }
+  return armpc_SOLVER_PATH_NONE;
+}
+
+armpc_SolverStatus to_wire(SolverStatus s) noexcept {
+  switch (s) {
+    case SolverStatus::solved: return armpc_SOLVER_STATUS_SOLVED;
+    case SolverStatus::solved_inaccurate: return armpc_SOLVER_STATUS_SOLVED_INACCURATE;
+    case SolverStatus::infeasible: return armpc_SOLVER_STATUS_INFEASIBLE;
+    case SolverStatus::iteration_limit: return armpc_SOLVER_STATUS_ITERATION_LIMIT;
+    case SolverStatus::time_limit: return armpc_SOLVER_STATUS_TIME_LIMIT;
+    case SolverStatus::numerical_error: return armpc_SOLVER_STATUS_NUMERICAL_ERROR;
+    case SolverStatus::invalid_input: return armpc_SOLVER_STATUS_INVALID_INPUT;
+    case SolverStatus::fallback: return armpc_SOLVER_STATUS_FALLBACK;
+  }
+  return armpc_SOLVER_STATUS_INVALID_INPUT;
+}
+
+armpc_RejectReason to_wire(RejectReason r) noexcept {
+  switch (r) {
+    case RejectReason::none: return armpc_REJECT_REASON_NONE;
+    case RejectReason::dimension: return armpc_REJECT_REASON_DIMENSION;
+    case RejectReason::nonfinite: return armpc_REJECT_REASON_NONFINITE;
+    case RejectReason::duplicate: return armpc_REJECT_REASON_DUPLICATE;
+    case RejectReason::reordered: return armpc_REJECT_REASON_REORDERED;
+    case RejectReason::stale: return armpc_REJECT_REASON_STALE;
+    case RejectReason::unknown_loop: return armpc_REJECT_REASON_UNKNOWN_LOOP;
+    case RejectReason::bad_alpha: return armpc_REJECT_REASON_BAD_ALPHA;
+    case RejectReason::bad_controller: return armpc_REJECT_REASON_BAD_CONTROLLER;
+    case RejectReason::bad_quality: return armpc_REJECT_REASON_BAD_QUALITY;
+    case RejectReason::not_permitted: return armpc_REJECT_REASON_NOT_PERMITTED;
+  }
+  return armpc_REJECT_REASON_NONE;
+}
+
+// ---- receiving ----
+
+void from_wire(const armpc_Measurement& in, MeasurementSample& out) {
+  assign_bounded(in.loop_id, out.loop_id);
+  out.seq = in.seq;
+  out.source_stamp_ns = in.source_stamp_ns;
+  assign_sequence(in.y, out.y);
+  assign_sequence(in.u_applied, out.u_applied);
+  assign_sequence(in.measured_disturbance, out.measured_disturbance);
+  out.quality = from_wire(in.quality);
+}
+
+void from_wire(const armpc_Setpoint& in, SetpointSample& out) {
+  assign_bounded(in.loop_id, out.loop_id);
+  out.seq = in.seq;
+  out.source_stamp_ns = in.source_stamp_ns;
+  assign_sequence(in.r, out.r);
+  assign_sequence(in.r_trajectory, out.r_trajectory);
+  out.trajectory_steps = in.trajectory_steps;
+}
+
+void from_wire(const armpc_Move& in, MoveSample& out) {
+  assign_bounded(in.loop_id, out.loop_id);
+  out.seq = in.seq;
+  out.source_stamp_ns = in.source_stamp_ns;
+  out.measurement_stamp_ns = in.measurement_stamp_ns;
+  assign_sequence(in.du, out.du);
+  assign_sequence(in.u, out.u);
+  out.alpha = in.alpha;
+  out.alpha1 = in.alpha1;
+  const std::size_t n = in.controllers._buffer == nullptr ? 0 : in.controllers._length;
+  out.controllers.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const armpc_ControllerSolve& c = in.controllers._buffer[i];
+    out.controllers[i] = ControllerSolve{c.controller, from_wire(c.path), from_wire(c.status), c.iterations, c.solve_time_ns};
+  }
+  out.total_solve_time_ns = in.total_solve_time_ns;
+  out.state = from_wire(in.state);
+}
+
+void from_wire(const armpc_Tuning& in, TuningSample& out) {
+  assign_bounded(in.loop_id, out.loop_id);
+  out.seq = in.seq;
+  out.source_stamp_ns = in.source_stamp_ns;
+  assign_bounded(in.requester, out.requester);
+  out.alpha = in.alpha;
+  out.controller_low = in.controller_low;
+  out.controller_high = in.controller_high;
+  out.surface = in.surface;
+  out.alpha1 = in.alpha1;
+  out.hold = in.hold;
+}
+
+void from_wire(const armpc_Status& in, StatusSample& out) {
+  assign_bounded(in.loop_id, out.loop_id);
+  out.seq = in.seq;
+  out.source_stamp_ns = in.source_stamp_ns;
+  out.heartbeat = in.heartbeat;
+  out.state = from_wire(in.state);
+
+  const armpc_Counters& c = in.counters;
+  StatusCounters& oc = out.counters;
+  oc.accepted = c.accepted;
+  oc.answered = c.answered;
+  oc.rejected.dimension = c.rejected.dimension;
+  oc.rejected.nonfinite = c.rejected.nonfinite;
+  oc.rejected.duplicate = c.rejected.duplicate;
+  oc.rejected.reordered = c.rejected.reordered;
+  oc.rejected.stale = c.rejected.stale;
+  oc.rejected.unknown_loop = c.rejected.unknown_loop;
+  oc.rejected.bad_alpha = c.rejected.bad_alpha;
+  oc.rejected.bad_controller = c.rejected.bad_controller;
+  oc.rejected.bad_quality = c.rejected.bad_quality;
+  oc.rejected.not_permitted = c.rejected.not_permitted;
+  oc.tunings_applied = c.tunings_applied;
+  oc.setpoints_applied = c.setpoints_applied;
+  oc.solver_fallbacks = c.solver_fallbacks;
+  oc.deadline_missed = c.deadline_missed;
+  oc.samples_lost = c.samples_lost;
+
+  out.last_reject_reason = from_wire(in.last_reject_reason);
+  out.last_reject_seq = in.last_reject_seq;
+  out.last_error.assign(string_or_empty(in.last_error));
+  out.alpha = in.alpha;
+  out.alpha1 = in.alpha1;
+  out.controller_low = in.controller_low;
+  out.controller_high = in.controller_high;
+
+  const armpc_Certificate& k = in.certificate;
+  Certificate& ok = out.certificate;
+  ok.certified = k.certified;
+  for (std::size_t i = 0; i < 2; ++i) {
+    ok.norm_1[i] = k.norm_1[i];
+    ok.norm_2[i] = k.norm_2[i];
+    ok.norm_inf[i] = k.norm_inf[i];
+  }
+  ok.max_spectral_radius = k.max_spectral_radius;
+  ok.alpha_at_max_spectral_radius = k.alpha_at_max_spectral_radius;
+  ok.alpha_grid_points = k.alpha_grid_points;
+
+  const armpc_Metrics& m = in.metrics;
+  RunningMetrics& om = out.metrics;
+  om.steps = m.steps;
+  om.mean_solve_time_us = m.mean_solve_time_us;
+  om.max_solve_time_us = m.max_solve_time_us;
+  om.p99_solve_time_us = m.p99_solve_time_us;
+  om.mean_cost = m.mean_cost;
+  om.mean_abs_tracking_error = m.mean_abs_tracking_error;
+}
+
+// ---- sending ----
+
+const armpc_Measurement& WireView<MeasurementSample>::borrow(const MeasurementSample& in) {
+  copy_bounded(in.loop_id, wire_.loop_id, "Measurement.loop_id");
+  wire_.seq = in.seq;
+  wire_.source_stamp_ns = in.source_stamp_ns;
+  borrow_sequence(in.y, wire_.y);
+  borrow_sequence(in.u_applied, wire_.u_applied);
+  borrow_sequence(in.measured_disturbance, wire_.measured_disturbance);
+  wire_.quality = to_wire(in.quality);
+  return wire_;
+}
+
+const armpc_Setpoint& WireView<SetpointSample>::borrow(const SetpointSample& in) {
+  copy_bounded(in.loop_id, wire_.loop_id, "Setpoint.loop_id");
+  wire_.seq = in.seq;
+  wire_.source_stamp_ns = in.source_stamp_ns;
+  borrow_sequence(in.r, wire_.r);
+  borrow_sequence(in.r_trajectory, wire_.r_trajectory);
+  wire_.trajectory_steps = in.trajectory_steps;
+  return wire_;
+}
+
+const armpc_Move& WireView<MoveSample>::borrow(const MoveSample& in) {
+  copy_bounded(in.loop_id, wire_.loop_id, "Move.loop_id");
+  if (in.controllers.size() > controllers_.size()) {
+    throw ConversionError("Move.controllers has " + std::to_string(in.controllers.size()) +
+                          " entries, the wire carries at most " + std::to_string(controllers_.size()));
+  }
+  wire_.seq = in.seq;
+  wire_.source_stamp_ns = in.source_stamp_ns;
+  wire_.measurement_stamp_ns = in.measurement_stamp_ns;
+  borrow_sequence(in.du, wire_.du);
+  borrow_sequence(in.u, wire_.u);
+  wire_.alpha = in.alpha;
+  wire_.alpha1 = in.alpha1;
+  for (std::size_t i = 0; i < in.controllers.size(); ++i) {
+    const ControllerSolve& c = in.controllers[i];
+    controllers_[i] = armpc_ControllerSolve{c.controller, to_wire(c.path), to_wire(c.status), c.iterations, c.solve_time_ns};
+  }
+  wire_.controllers._maximum = static_cast<uint32_t>(controllers_.size());
+  wire_.controllers._length = static_cast<uint32_t>(in.controllers.size());
+  wire_.controllers._buffer = controllers_.data();
+  wire_.controllers._release = false;
+  wire_.total_solve_time_ns = in.total_solve_time_ns;
+  wire_.state = to_wire(in.state);
+  return wire_;
+}
+
+const armpc_Tuning& WireView<TuningSample>::borrow(const TuningSample& in) {
+  copy_bounded(in.loop_id, wire_.loop_id, "Tuning.loop_id");
+  copy_bounded(in.requester, wire_.requester, "Tuning.requester");
+  wire_.seq = in.seq;
+  wire_.source_stamp_ns = in.source_stamp_ns;
+  wire_.alpha = in.alpha;
+  wire_.controller_low = in.controller_low;
+  wire_.controller_high = in.controller_high;
+  wire_.surface = in.surface;
+  wire_.alpha1 = in.alpha1;
+  wire_.hold = in.hold;
+  return wire_;
+}
+
+const armpc_Status& WireView<StatusSample>::borrow(const StatusSample& in) {
+  copy_bounded(in.loop_id, wire_.loop_id, "Status.loop_id");
+  wire_.seq = in.seq;
+  wire_.source_stamp_ns = in.source_stamp_ns;
+  wire_.heartbeat = in.heartbeat;
+  wire_.state = to_wire(in.state);
+
+  const StatusCounters& c = in.counters;
+  armpc_Counters& wc = wire_.counters;
+  wc.accepted = c.accepted;
+  wc.answered = c.answered;
+  wc.rejected.dimension = c.rejected.dimension;
+  wc.rejected.nonfinite = c.rejected.nonfinite;
+  wc.rejected.duplicate = c.rejected.duplicate;
+  wc.rejected.reordered = c.rejected.reordered;
+  wc.rejected.stale = c.rejected.stale;
+  wc.rejected.unknown_loop = c.rejected.unknown_loop;
+  wc.rejected.bad_alpha = c.rejected.bad_alpha;
+  wc.rejected.bad_controller = c.rejected.bad_controller;
+  wc.rejected.bad_quality = c.rejected.bad_quality;
+  wc.rejected.not_permitted = c.rejected.not_permitted;
+  wc.tunings_applied = c.tunings_applied;
+  wc.setpoints_applied = c.setpoints_applied;
+  wc.solver_fallbacks = c.solver_fallbacks;
+  wc.deadline_missed = c.deadline_missed;
+  wc.samples_lost = c.samples_lost;
+
+  wire_.last_reject_reason = to_wire(in.last_reject_reason);
+  wire_.last_reject_seq = in.last_reject_seq;
+  // Serialization only reads the string; the cast does not let anything write to it.
+  wire_.last_error = const_cast<char*>(in.last_error.c_str());
+  wire_.alpha = in.alpha;
+  wire_.alpha1 = in.alpha1;
+  wire_.controller_low = in.controller_low;
+  wire_.controller_high = in.controller_high;
+
+  const Certificate& k = in.certificate;
+  armpc_Certificate& wk = wire_.certificate;
+  wk.certified = k.certified;
+  for (std::size_t i = 0; i < 2; ++i) {
+    wk.norm_1[i] = k.norm_1[i];
+    wk.norm_2[i] = k.norm_2[i];
+    wk.norm_inf[i] = k.norm_inf[i];
+  }
+  wk.max_spectral_radius = k.max_spectral_radius;
+  wk.alpha_at_max_spectral_radius = k.alpha_at_max_spectral_radius;
+  wk.alpha_grid_points = k.alpha_grid_points;
+
+  const RunningMetrics& m = in.metrics;
+  armpc_Metrics& wm = wire_.metrics;
+  wm.steps = m.steps;
+  wm.mean_solve_time_us = m.mean_solve_time_us;
+  wm.max_solve_time_us = m.max_solve_time_us;
+  wm.p99_solve_time_us = m.p99_solve_time_us;
+  wm.mean_cost = m.mean_cost;
+  wm.mean_abs_tracking_error = m.mean_abs_tracking_error;
+  return wire_;
+}
+
+}  // namespace armpc::dds

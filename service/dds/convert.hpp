@@ -1,0 +1,123 @@
+// Conversion between the generated C wire types (idl/armpc.idl) and the plain C++ structs
+// of runtime/messages.hpp. This is the only place that knows both.
+//
+// Receiving: from_wire() copies a taken sample into a C++ sample, assigning into its
+// vectors and strings so their capacity is reused (no heap traffic once warmed up).
+// Sending: WireView<Sample>::borrow() builds a C sample whose sequences and strings point
+// into the C++ sample: nothing is copied or allocated, and dds_write serializes it before
+// returning. The view is valid only while the C++ sample is alive and unchanged, and must
+// never be passed to dds_sample_free.
+#pragma once
+
+#include <array>
+#include <stdexcept>
+
+#include "armpc.h"
+#include "runtime/messages.hpp"
+
+namespace armpc::dds {
+
+// A C++ sample that cannot be put on the wire (a loop id longer than the IDL bound, more
+// controllers than a Move carries). The message names the field.
+class ConversionError : public std::invalid_argument {
+ public:
+  using std::invalid_argument::invalid_argument;
+};
+
+// The wire type of each C++ sample type.
+template <class Sample>
+struct WireTypeOf;
+template <>
+struct WireTypeOf<MeasurementSample> {
+  using type = armpc_Measurement;
+};
+template <>
+struct WireTypeOf<SetpointSample> {
+  using type = armpc_Setpoint;
+};
+template <>
+struct WireTypeOf<MoveSample> {
+  using type = armpc_Move;
+};
+template <>
+struct WireTypeOf<TuningSample> {
+  using type = armpc_Tuning;
+};
+template <>
+struct WireTypeOf<StatusSample> {
+  using type = armpc_Status;
+};
+template <class Sample>
+using WireType = typename WireTypeOf<Sample>::type;
+
+void from_wire(const armpc_Measurement& in, MeasurementSample& out);
+void from_wire(const armpc_Setpoint& in, SetpointSample& out);
+void from_wire(const armpc_Move& in, MoveSample& out);
+void from_wire(const armpc_Tuning& in, TuningSample& out);
+void from_wire(const armpc_Status& in, StatusSample& out);
+
+// Enumerations one by one. A value outside the enumeration (a foreign or newer writer)
+// maps to the safe end: bad quality, faulted loop, no solver path, invalid input.
+Quality from_wire(armpc_Quality q) noexcept;
+LoopState from_wire(armpc_LoopState s) noexcept;
+SolverPath from_wire(armpc_SolverPath p) noexcept;
+SolverStatus from_wire(armpc_SolverStatus s) noexcept;
+RejectReason from_wire(armpc_RejectReason r) noexcept;
+armpc_Quality to_wire(Quality q) noexcept;
+armpc_LoopState to_wire(LoopState s) noexcept;
+armpc_SolverPath to_wire(SolverPath p) noexcept;
+armpc_SolverStatus to_wire(SolverStatus s) noexcept;
+armpc_RejectReason to_wire(RejectReason r) noexcept;
+
+template <class Sample>
+class WireView;
+
+template <>
+class WireView<MeasurementSample> {
+ public:
+  // Throws ConversionError when the sample does not fit the wire type.
+  const armpc_Measurement& borrow(const MeasurementSample& in);
+
+ private:
+  armpc_Measurement wire_{};
+};
+
+template <>
+class WireView<SetpointSample> {
+ public:
+  const armpc_Setpoint& borrow(const SetpointSample& in);
+
+ private:
+  armpc_Setpoint wire_{};
+};
+
+template <>
+class WireView<MoveSample> {
+ public:
+  const armpc_Move& borrow(const MoveSample& in);
+
+ private:
+  armpc_Move wire_{};
+  // ControllerSolve differs in layout from its C counterpart, so these few are copied.
+  std::array<armpc_ControllerSolve, max_controllers_per_move> controllers_{};
+};
+
+template <>
+class WireView<TuningSample> {
+ public:
+  const armpc_Tuning& borrow(const TuningSample& in);
+
+ private:
+  armpc_Tuning wire_{};
+};
+
+template <>
+class WireView<StatusSample> {
+ public:
+  const armpc_Status& borrow(const StatusSample& in);
+
+ private:
+  armpc_Status wire_{};
+};
+
+}  // namespace armpc::dds

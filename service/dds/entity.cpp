@@ -1,0 +1,94 @@
+#include "dds/entity.hpp"
+
+#include <utility>
+
+namespace armpc::dds {
+
+Entity::Entity(Entity&& other) noexcept : handle_(std::exchange(other.handle_, 0)) {}
+
+Entity& Entity::operator=(Entity&& other) noexcept {
+  if (this != &other) {
+    reset();
+    handle_ = std::exchange(other.handle_, 0);
+  }
+  return *this;
+}
+
+Entity::~Entity() { reset(); }
+
+void Entity::reset() noexcept {
+  if (handle_ > 0) {
+    // The parent may have deleted this entity already; that return code is expected and
+    // there is nothing else a destructor could do about a failure.
+    (void)dds_delete(handle_);
+    handle_ = 0;
+  }
+}
+
+void Entity::set_status_mask(std::uint32_t mask) { check(dds_set_status_mask(handle_, mask), "dds_set_status_mask"); }
+
+std::uint32_t Entity::take_status_changes(std::uint32_t mask) {
+  std::uint32_t status = 0;
+  check(dds_take_status(handle_, &status, mask), "dds_take_status");
+  return status;
+}
+
+Participant::Participant(dds_domainid_t domain)
+    : Entity(check(dds_create_participant(domain, nullptr, nullptr), "dds_create_participant")) {}
+
+dds_domainid_t Participant::domain_id() const {
+  dds_domainid_t id = 0;
+  check(dds_get_domainid(handle_, &id), "dds_get_domainid");
+  return id;
+}
+
+GuardCondition::GuardCondition(const Participant& owner)
+    : Entity(check(dds_create_guardcondition(owner.handle()), "dds_create_guardcondition")) {}
+
+void GuardCondition::set(bool triggered) { check(dds_set_guardcondition(handle_, triggered), "dds_set_guardcondition"); }
+
+bool GuardCondition::triggered() const {
+  bool value = false;
+  check(dds_read_guardcondition(handle_, &value), "dds_read_guardcondition");
+  return value;
+}
+
+bool GuardCondition::take() {
+  bool value = false;
+  check(dds_take_guardcondition(handle_, &value), "dds_take_guardcondition");
+  return value;
+}
+
+ReadCondition::ReadCondition(const Entity& reader, std::uint32_t mask)
+    : Entity(check(dds_create_readcondition(reader.handle(), mask), "dds_create_readcondition")) {}
+
+WaitSet::WaitSet(const Participant& owner)
+    : Entity(check(dds_create_waitset(owner.handle()), "dds_create_waitset")) {}
+
+void WaitSet::attach(const Entity& condition, dds_attach_t token) {
+  check(dds_waitset_attach(handle_, condition.handle(), token), "dds_waitset_attach");
+  triggered_.resize(triggered_.size() + 1);
+}
+
+void WaitSet::detach(const Entity& condition) {
+  check(dds_waitset_detach(handle_, condition.handle()), "dds_waitset_detach");
+  // Keeping the storage is harmless; it only bounds how many results one wait reports.
+}
+
+WaitSet::Triggered WaitSet::wait(std::chrono::nanoseconds timeout) {
+  const dds_return_t n = check(
+      dds_waitset_wait(handle_, triggered_.data(), triggered_.size(), static_cast<dds_duration_t>(timeout.count())),
+      "dds_waitset_wait");
+  return Triggered{triggered_.data(), static_cast<std::size_t>(n) < triggered_.size() ? static_cast<std::size_t>(n)
+                                                                                       : triggered_.size()};
+}
+
+WaitSet::Triggered WaitSet::wait_until(std::int64_t deadline_ns) {
+  const dds_return_t n = check(
+      dds_waitset_wait_until(handle_, triggered_.data(), triggered_.size(), static_cast<dds_time_t>(deadline_ns)),
+      "dds_waitset_wait_until");
+  return Triggered{triggered_.data(), static_cast<std::size_t>(n) < triggered_.size() ? static_cast<std::size_t>(n)
+                                                                                       : triggered_.size()};
+}
+
+}  // namespace armpc::dds

@@ -1,0 +1,78 @@
+#include "dds/qos.hpp"
+
+#include <new>
+#include <utility>
+
+namespace armpc::dds {
+
+namespace {
+
+dds_qos_t* create_or_throw() {
+  dds_qos_t* qos = dds_create_qos();
+  if (qos == nullptr) {
+    throw std::bad_alloc();
+  }
+  return qos;
+}
+
+Qos reliable_keep_last(std::int32_t depth, dds_durability_kind_t durability) {
+  Qos q;
+  dds_qset_reliability(q.get(), DDS_RELIABILITY_RELIABLE, to_duration(reliable_max_blocking));
+  dds_qset_history(q.get(), DDS_HISTORY_KEEP_LAST, depth);
+  dds_qset_durability(q.get(), durability);
+  return q;
+}
+
+}  // namespace
+
+Qos::Qos() : qos_(create_or_throw()) {}
+
+Qos::Qos(const Qos& other) : qos_(create_or_throw()) {
+  dds_copy_qos(qos_, other.qos_);
+}
+
+Qos& Qos::operator=(const Qos& other) {
+  if (this != &other) {
+    if (qos_ == nullptr) {
+      qos_ = create_or_throw();
+    }
+    dds_copy_qos(qos_, other.qos_);
+  }
+  return *this;
+}
+
+// A moved-from Qos holds nullptr; dds_delete_qos accepts it.
+Qos::Qos(Qos&& other) noexcept : qos_(std::exchange(other.qos_, nullptr)) {}
+
+Qos& Qos::operator=(Qos&& other) noexcept {
+  std::swap(qos_, other.qos_);
+  return *this;
+}
+
+Qos::~Qos() { dds_delete_qos(qos_); }
+
+std::int64_t to_duration(std::chrono::nanoseconds d) noexcept { return static_cast<std::int64_t>(d.count()); }
+
+Qos measurement_qos(std::chrono::nanoseconds sampling_interval) {
+  Qos q = reliable_keep_last(measurement_history_depth, DDS_DURABILITY_VOLATILE);
+  dds_qset_deadline(q.get(), to_duration(2 * sampling_interval));
+  return q;
+}
+
+Qos setpoint_qos() { return reliable_keep_last(1, DDS_DURABILITY_TRANSIENT_LOCAL); }
+
+Qos move_qos(std::chrono::nanoseconds sampling_interval) {
+  Qos q = reliable_keep_last(1, DDS_DURABILITY_VOLATILE);
+  dds_qset_lifespan(q.get(), to_duration(sampling_interval));
+  return q;
+}
+
+Qos tuning_qos() { return reliable_keep_last(1, DDS_DURABILITY_TRANSIENT_LOCAL); }
+
+Qos status_qos(std::chrono::nanoseconds liveliness_lease) {
+  Qos q = reliable_keep_last(1, DDS_DURABILITY_TRANSIENT_LOCAL);
+  dds_qset_liveliness(q.get(), DDS_LIVELINESS_MANUAL_BY_TOPIC, to_duration(liveliness_lease));
+  return q;
+}
+
+}  // namespace armpc::dds

@@ -1,0 +1,59 @@
+// Every QoS armpc uses, in one place (DESIGN.md section 5). Each topic's readers and writers
+// use the same QoS object, which makes them compatible by construction: request/offer
+// checks (deadline, durability, liveliness) pass when both sides ask for the same thing.
+#pragma once
+
+#include <dds/dds.h>
+
+#include <chrono>
+#include <cstdint>
+
+namespace armpc::dds {
+
+// Owns a dds_qos_t. Copyable, so a QoS function can return one by value.
+class Qos {
+ public:
+  Qos();
+  Qos(const Qos& other);
+  Qos& operator=(const Qos& other);
+  Qos(Qos&& other) noexcept;
+  Qos& operator=(Qos&& other) noexcept;
+  ~Qos();
+
+  dds_qos_t* get() noexcept { return qos_; }
+  const dds_qos_t* get() const noexcept { return qos_; }
+
+ private:
+  dds_qos_t* qos_;
+};
+
+// Keep-last depth of a measurement reader per loop: a few samples absorb a burst while the
+// service is busy without letting an old one be answered long after it was taken.
+inline constexpr std::int32_t measurement_history_depth = 4;
+// Bound on how long a reliable write may block for a slow reader before it fails.
+inline constexpr std::chrono::milliseconds reliable_max_blocking{100};
+
+std::int64_t to_duration(std::chrono::nanoseconds d) noexcept;
+
+// armpc_Measurement: reliable, volatile, keep-last measurement_history_depth,
+// deadline 2 Ts (the reader is told when a plant skips an interval).
+Qos measurement_qos(std::chrono::nanoseconds sampling_interval);
+
+// armpc_Setpoint: reliable, transient-local, keep-last 1 (a late service gets the last one).
+Qos setpoint_qos();
+
+// armpc_Move: reliable, volatile, keep-last 1, lifespan Ts (a move older than one interval
+// must never be applied, so it expires instead of being delivered late).
+Qos move_qos(std::chrono::nanoseconds sampling_interval);
+
+// armpc_Tuning: reliable, transient-local, keep-last 1 (a restarted service gets the last
+// supervisor order).
+Qos tuning_qos();
+
+// armpc_Status: reliable, transient-local, keep-last 1, liveliness MANUAL_BY_TOPIC with the
+// given lease. Manual so that a service whose loop thread hangs is seen as not alive even
+// though its process still answers discovery: the writer must write a Status or call
+// Writer::assert_liveliness() at least once per lease.
+Qos status_qos(std::chrono::nanoseconds liveliness_lease);
+
+}  // namespace armpc::dds

@@ -1,0 +1,54 @@
+# Integration tests: real Cyclone DDS, loopback only.
+#
+# Every test runs with CYCLONEDDS_URI pointing at deploy/cyclonedds/loopback.xml (lo only,
+# no multicast, peer 127.0.0.1) and its own ARMPC_DDS_DOMAIN, so executables running in
+# parallel (ctest -j) never see each other's samples. Tests of one executable share its
+# domain and are serialized by a RESOURCE_LOCK on it.
+#
+# Domain id ranges (keep them apart; each must stay within 0..230):
+#   dds/      10..39   (assigned below in file order), and 160..189 for a check that an
+#             explicit domain id (own + 150) gets the loopback settings too
+#   others:   pick a free range, e.g. runtime 40..69, clients 70..99, fault 100..149
+
+# armpc_add_dds_test(<target> DOMAIN <id> SOURCES <files...> [LIBRARIES <libs...>])
+function(armpc_add_dds_test target)
+  cmake_parse_arguments(T "" "DOMAIN" "SOURCES;LIBRARIES" ${ARGN})
+  if(NOT DEFINED T_DOMAIN)
+    message(FATAL_ERROR "armpc_add_dds_test(${target}): DOMAIN is required")
+  endif()
+  add_executable(${target} ${T_SOURCES})
+  target_include_directories(${target} PRIVATE ${CMAKE_CURRENT_FUNCTION_LIST_DIR})
+  target_link_libraries(${target} PRIVATE ${T_LIBRARIES} GTest::gtest_main GTest::gmock)
+  armpc_target_defaults(${target})
+  # gtest_add_tests (scanning the sources at configure time) rather than
+  # gtest_discover_tests: CMake 3.25's discovery flattens a list-valued ENVIRONMENT
+  # property, so only the first variable would reach the test.
+  gtest_add_tests(TARGET ${target} SOURCES ${T_SOURCES} TEST_LIST discovered)
+  set_tests_properties(${discovered} PROPERTIES
+    ENVIRONMENT "CYCLONEDDS_URI=file://${ARMPC_LOOPBACK_XML};ARMPC_DDS_DOMAIN=${T_DOMAIN};ARMPC_SOURCE_DIR=${PROJECT_SOURCE_DIR};ARMPC_BINARY_DIR=${PROJECT_BINARY_DIR}"
+    RESOURCE_LOCK armpc_dds_domain_${T_DOMAIN}
+    TIMEOUT 180
+    LABELS "integration;dds")
+endfunction()
+
+if(TARGET armpc_dds)
+  # Helper process for the two-process tests: answers measurements with moves.
+  add_executable(armpc_dds_echo_peer dds/echo_peer.cpp)
+  target_link_libraries(armpc_dds_echo_peer PRIVATE armpc_dds)
+  armpc_target_defaults(armpc_dds_echo_peer)
+
+  file(GLOB ARMPC_DDS_INTEGRATION_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/dds/test_*.cpp)
+  list(SORT ARMPC_DDS_INTEGRATION_TESTS)
+  set(domain 10)
+  foreach(src ${ARMPC_DDS_INTEGRATION_TESTS})
+    get_filename_component(name ${src} NAME_WE)
+    armpc_add_dds_test(dds_${name} DOMAIN ${domain} SOURCES ${src} LIBRARIES armpc_dds)
+    target_compile_definitions(dds_${name} PRIVATE ARMPC_DDS_ECHO_PEER="$<TARGET_FILE:armpc_dds_echo_peer>")
+    add_dependencies(dds_${name} armpc_dds_echo_peer)
+    math(EXPR domain "${domain} + 1")
+  endforeach()
+endif()
+
+# Other folders append here, e.g.:
+#   file(GLOB ... ${CMAKE_CURRENT_SOURCE_DIR}/runtime/test_*.cpp)
+#   armpc_add_dds_test(runtime_${name} DOMAIN 40 SOURCES ${src} LIBRARIES armpc_runtime)

@@ -1,0 +1,310 @@
+// Round trips of every wire type through service/dds/convert (no network): a C++ sample is
+// borrowed into its C form and copied back, and must come back unchanged.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "dds/convert.hpp"
+
+namespace {
+
+using namespace armpc;
+using armpc::dds::from_wire;
+using armpc::dds::WireView;
+
+std::vector<double> ramp(std::size_t n, double scale) {
+  std::vector<double> v(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    v[i] = scale * static_cast<double>(i) - 0.5;
+  }
+  return v;
+}
+
+template <class Sample>
+Sample round_trip(const Sample& in) {
+  WireView<Sample> view;
+  Sample out;
+  from_wire(view.borrow(in), out);
+  return out;
+}
+
+void expect_equal(const MeasurementSample& a, const MeasurementSample& b) {
+  EXPECT_EQ(a.loop_id, b.loop_id);
+  EXPECT_EQ(a.seq, b.seq);
+  EXPECT_EQ(a.source_stamp_ns, b.source_stamp_ns);
+  EXPECT_EQ(a.y, b.y);
+  EXPECT_EQ(a.u_applied, b.u_applied);
+  EXPECT_EQ(a.measured_disturbance, b.measured_disturbance);
+  EXPECT_EQ(a.quality, b.quality);
+}
+
+MeasurementSample measurement(std::size_t n) {
+  MeasurementSample m;
+  m.loop_id = "distillation-2x2";
+  m.seq = 0xfedcba9876543210ull;
+  m.source_stamp_ns = -1234567890123ll;
+  m.y = ramp(n, 1.5);
+  m.u_applied = ramp(n + 1, -0.25);
+  m.measured_disturbance = ramp(n / 2, 3.0);
+  m.quality = Quality::uncertain;
+  return m;
+}
+
+TEST(Convert, MeasurementRoundTripsWithShortEmptyAndLongSequences) {
+  for (std::size_t n : {0u, 1u, 2u, 100000u}) {
+    SCOPED_TRACE(n);
+    const MeasurementSample in = measurement(n);
+    expect_equal(in, round_trip(in));
+  }
+}
+
+TEST(Convert, NonFiniteValuesPassUnchangedForTheServiceToReject) {
+  MeasurementSample in = measurement(3);
+  in.y[0] = std::numeric_limits<double>::quiet_NaN();
+  in.y[1] = std::numeric_limits<double>::infinity();
+  in.y[2] = -std::numeric_limits<double>::infinity();
+  const MeasurementSample out = round_trip(in);
+  EXPECT_TRUE(std::isnan(out.y[0]));
+  EXPECT_EQ(out.y[1], std::numeric_limits<double>::infinity());
+  EXPECT_EQ(out.y[2], -std::numeric_limits<double>::infinity());
+}
+
+TEST(Convert, BorrowedViewPointsIntoTheSampleWithoutCopying) {
+  const MeasurementSample in = measurement(8);
+  WireView<MeasurementSample> view;
+  const armpc_Measurement& wire = view.borrow(in);
+  EXPECT_EQ(wire.y._buffer, in.y.data());
+  EXPECT_EQ(wire.y._length, in.y.size());
+  EXPECT_FALSE(wire.y._release);
+}
+
+TEST(Convert, ReceivingReusesTheSampleCapacity) {
+  WireView<MeasurementSample> view;
+  MeasurementSample out;
+  const MeasurementSample big = measurement(64);
+  from_wire(view.borrow(big), out);
+  const double* storage = out.y.data();
+  const MeasurementSample small = measurement(2);
+  from_wire(view.borrow(small), out);
+  EXPECT_EQ(out.y.data(), storage);
+  expect_equal(small, out);
+}
+
+TEST(Convert, SetpointRoundTripsWithAndWithoutTrajectory) {
+  SetpointSample in;
+  in.loop_id = "loop";
+  in.seq = 7;
+  in.source_stamp_ns = 42;
+  in.r = {1.0, -2.0};
+  SetpointSample out = round_trip(in);
+  EXPECT_EQ(out.loop_id, in.loop_id);
+  EXPECT_EQ(out.seq, in.seq);
+  EXPECT_EQ(out.source_stamp_ns, in.source_stamp_ns);
+  EXPECT_EQ(out.r, in.r);
+  EXPECT_TRUE(out.r_trajectory.empty());
+  EXPECT_EQ(out.trajectory_steps, 0u);
+
+  in.r_trajectory = ramp(2 * 500, 0.01);
+  in.trajectory_steps = 500;
+  out = round_trip(in);
+  EXPECT_EQ(out.r_trajectory, in.r_trajectory);
+  EXPECT_EQ(out.trajectory_steps, 500u);
+}
+
+TEST(Convert, MoveRoundTripsWithZeroToThreeControllers) {
+  MoveSample in;
+  in.loop_id = std::string(loop_id_max_length, 'x');  // the longest id the wire carries
+  in.seq = 99;
+  in.source_stamp_ns = 1000;
+  in.measurement_stamp_ns = 900;
+  in.du = {0.1, -0.2};
+  in.u = {1.1, 0.8};
+  in.alpha = 0.25;
+  in.alpha1 = 0.75;
+  in.total_solve_time_ns = 12345;
+  in.state = LoopState::holding;
+  const ControllerSolve solves[] = {
+      {0, SolverPath::shortcut, SolverStatus::solved, 0, 150},
+      {1, SolverPath::ipopt, SolverStatus::solved_inaccurate, 17, 4000000},
+      {2, SolverPath::clip, SolverStatus::fallback, 3, 99},
+  };
+  for (std::size_t n = 0; n <= 3; ++n) {
+    SCOPED_TRACE(n);
+    in.controllers.assign(solves, solves + n);
+    const MoveSample out = round_trip(in);
+    EXPECT_EQ(out.loop_id, in.loop_id);
+    EXPECT_EQ(out.seq, in.seq);
+    EXPECT_EQ(out.source_stamp_ns, in.source_stamp_ns);
+    EXPECT_EQ(out.measurement_stamp_ns, in.measurement_stamp_ns);
+    EXPECT_EQ(out.du, in.du);
+    EXPECT_EQ(out.u, in.u);
+    EXPECT_EQ(out.alpha, in.alpha);
+    EXPECT_EQ(out.alpha1, in.alpha1);
+    EXPECT_EQ(out.total_solve_time_ns, in.total_solve_time_ns);
+    EXPECT_EQ(out.state, in.state);
+    ASSERT_EQ(out.controllers.size(), n);
+    for (std::size_t i = 0; i < n; ++i) {
+      EXPECT_EQ(out.controllers[i].controller, in.controllers[i].controller);
+      EXPECT_EQ(out.controllers[i].path, in.controllers[i].path);
+      EXPECT_EQ(out.controllers[i].status, in.controllers[i].status);
+      EXPECT_EQ(out.controllers[i].iterations, in.controllers[i].iterations);
+      EXPECT_EQ(out.controllers[i].solve_time_ns, in.controllers[i].solve_time_ns);
+    }
+  }
+}
+
+TEST(Convert, TuningRoundTrips) {
+  TuningSample in;
+  in.loop_id = "loop-7";
+  in.seq = 3;
+  in.source_stamp_ns = 5;
+  in.requester = "supervisor@host-a";
+  in.alpha = 0.4;
+  in.controller_low = 2;
+  in.controller_high = 0;
+  in.surface = true;
+  in.alpha1 = 0.9;
+  in.hold = true;
+  const TuningSample out = round_trip(in);
+  EXPECT_EQ(out.loop_id, in.loop_id);
+  EXPECT_EQ(out.seq, in.seq);
+  EXPECT_EQ(out.source_stamp_ns, in.source_stamp_ns);
+  EXPECT_EQ(out.requester, in.requester);
+  EXPECT_EQ(out.alpha, in.alpha);
+  EXPECT_EQ(out.controller_low, in.controller_low);
+  EXPECT_EQ(out.controller_high, in.controller_high);
+  EXPECT_EQ(out.surface, in.surface);
+  EXPECT_EQ(out.alpha1, in.alpha1);
+  EXPECT_EQ(out.hold, in.hold);
+}
+
+TEST(Convert, StatusRoundTripsEveryCounterAndTheCertificate) {
+  StatusSample in;
+  in.loop_id = "loop";
+  in.seq = 11;
+  in.source_stamp_ns = 12;
+  in.heartbeat = 13;
+  in.state = LoopState::faulted;
+  in.counters = {1, 2, {3, 4, 5, 6, 7, 8, 9, 10, 11, 12}, 13, 14, 15, 16, 17};
+  in.last_reject_reason = RejectReason::bad_alpha;
+  in.last_reject_seq = 18;
+  in.last_error = "alpha 1.5 outside [0, 1] from supervisor@host-a";
+  in.alpha = 0.3;
+  in.alpha1 = 0.6;
+  in.controller_low = 1;
+  in.controller_high = 2;
+  in.certificate = {true, {0.5, 0.6}, {0.7, 0.8}, {0.9, 0.95}, 0.97, 0.4, 101};
+  in.metrics = {1000, 12.5, 80.0, 40.0, 3.25, 0.01};
+  StatusSample out = round_trip(in);
+  EXPECT_EQ(out.loop_id, in.loop_id);
+  EXPECT_EQ(out.seq, in.seq);
+  EXPECT_EQ(out.source_stamp_ns, in.source_stamp_ns);
+  EXPECT_EQ(out.heartbeat, in.heartbeat);
+  EXPECT_EQ(out.state, in.state);
+  EXPECT_EQ(out.counters.accepted, 1u);
+  EXPECT_EQ(out.counters.answered, 2u);
+  EXPECT_EQ(out.counters.rejected.dimension, 3u);
+  EXPECT_EQ(out.counters.rejected.nonfinite, 4u);
+  EXPECT_EQ(out.counters.rejected.duplicate, 5u);
+  EXPECT_EQ(out.counters.rejected.reordered, 6u);
+  EXPECT_EQ(out.counters.rejected.stale, 7u);
+  EXPECT_EQ(out.counters.rejected.unknown_loop, 8u);
+  EXPECT_EQ(out.counters.rejected.bad_alpha, 9u);
+  EXPECT_EQ(out.counters.rejected.bad_controller, 10u);
+  EXPECT_EQ(out.counters.rejected.bad_quality, 11u);
+  EXPECT_EQ(out.counters.rejected.not_permitted, 12u);
+  EXPECT_EQ(out.counters.tunings_applied, 13u);
+  EXPECT_EQ(out.counters.setpoints_applied, 14u);
+  EXPECT_EQ(out.counters.solver_fallbacks, 15u);
+  EXPECT_EQ(out.counters.deadline_missed, 16u);
+  EXPECT_EQ(out.counters.samples_lost, 17u);
+  EXPECT_EQ(out.last_reject_reason, in.last_reject_reason);
+  EXPECT_EQ(out.last_reject_seq, in.last_reject_seq);
+  EXPECT_EQ(out.last_error, in.last_error);
+  EXPECT_EQ(out.alpha, in.alpha);
+  EXPECT_EQ(out.alpha1, in.alpha1);
+  EXPECT_EQ(out.controller_low, in.controller_low);
+  EXPECT_EQ(out.controller_high, in.controller_high);
+  EXPECT_EQ(out.certificate.certified, true);
+  EXPECT_EQ(out.certificate.norm_1, in.certificate.norm_1);
+  EXPECT_EQ(out.certificate.norm_2, in.certificate.norm_2);
+  EXPECT_EQ(out.certificate.norm_inf, in.certificate.norm_inf);
+  EXPECT_EQ(out.certificate.max_spectral_radius, in.certificate.max_spectral_radius);
+  EXPECT_EQ(out.certificate.alpha_at_max_spectral_radius, in.certificate.alpha_at_max_spectral_radius);
+  EXPECT_EQ(out.certificate.alpha_grid_points, in.certificate.alpha_grid_points);
+  EXPECT_EQ(out.metrics.steps, in.metrics.steps);
+  EXPECT_EQ(out.metrics.mean_solve_time_us, in.metrics.mean_solve_time_us);
+  EXPECT_EQ(out.metrics.max_solve_time_us, in.metrics.max_solve_time_us);
+  EXPECT_EQ(out.metrics.p99_solve_time_us, in.metrics.p99_solve_time_us);
+  EXPECT_EQ(out.metrics.mean_cost, in.metrics.mean_cost);
+  EXPECT_EQ(out.metrics.mean_abs_tracking_error, in.metrics.mean_abs_tracking_error);
+
+  in.last_error.clear();
+  out = round_trip(in);
+  EXPECT_EQ(out.last_error, "");
+}
+
+TEST(Convert, SamplesThatDoNotFitTheWireAreRefusedWithTheFieldName) {
+  MeasurementSample m = measurement(1);
+  m.loop_id = std::string(loop_id_max_length + 1, 'x');
+  WireView<MeasurementSample> mv;
+  try {
+    mv.borrow(m);
+    FAIL() << "an over-long loop id was accepted";
+  } catch (const armpc::dds::ConversionError& e) {
+    EXPECT_NE(std::string(e.what()).find("Measurement.loop_id"), std::string::npos) << e.what();
+  }
+
+  MoveSample move;
+  move.loop_id = "loop";
+  move.controllers.resize(max_controllers_per_move + 1);
+  WireView<MoveSample> view;
+  EXPECT_THROW(view.borrow(move), armpc::dds::ConversionError);
+
+  TuningSample t;
+  t.loop_id = "loop";
+  t.requester = std::string(name_max_length + 1, 'r');
+  WireView<TuningSample> tv;
+  EXPECT_THROW(tv.borrow(t), armpc::dds::ConversionError);
+}
+
+TEST(Convert, UnknownEnumeratorsFromTheWireMapToTheSafeEnd) {
+  EXPECT_EQ(from_wire(static_cast<armpc_Quality>(77)), Quality::bad);
+  EXPECT_EQ(from_wire(static_cast<armpc_LoopState>(77)), LoopState::faulted);
+  EXPECT_EQ(from_wire(static_cast<armpc_SolverPath>(77)), SolverPath::none);
+  EXPECT_EQ(from_wire(static_cast<armpc_SolverStatus>(77)), SolverStatus::invalid_input);
+}
+
+TEST(Convert, EveryEnumeratorSurvivesTheRoundTripAndHasAName) {
+  for (int i = 0; i <= static_cast<int>(LoopState::faulted); ++i) {
+    const auto s = static_cast<LoopState>(i);
+    EXPECT_EQ(from_wire(armpc::dds::to_wire(s)), s);
+    EXPECT_STRNE(to_string(s), "unknown");
+  }
+  for (int i = 0; i <= static_cast<int>(SolverPath::clip); ++i) {
+    const auto p = static_cast<SolverPath>(i);
+    EXPECT_EQ(from_wire(armpc::dds::to_wire(p)), p);
+    EXPECT_STRNE(to_string(p), "unknown");
+  }
+  for (int i = 0; i <= static_cast<int>(SolverStatus::fallback); ++i) {
+    const auto s = static_cast<SolverStatus>(i);
+    EXPECT_EQ(from_wire(armpc::dds::to_wire(s)), s);
+    EXPECT_STRNE(to_string(s), "unknown");
+  }
+  for (int i = 0; i <= static_cast<int>(RejectReason::not_permitted); ++i) {
+    const auto r = static_cast<RejectReason>(i);
+    EXPECT_EQ(from_wire(armpc::dds::to_wire(r)), r);
+    EXPECT_STRNE(to_string(r), "unknown");
+  }
+  for (int i = 0; i <= static_cast<int>(Quality::bad); ++i) {
+    const auto q = static_cast<Quality>(i);
+    EXPECT_EQ(from_wire(armpc::dds::to_wire(q)), q);
+    EXPECT_STRNE(to_string(q), "unknown");
+  }
+  EXPECT_STREQ(to_string(LoopState::holding), "holding");
+}
+
+}  // namespace

@@ -1,0 +1,140 @@
+// Two processes over the loopback network: this test plays the plant, a helper process
+// (echo_peer) the service. Processes are always ended by their PID.
+#include <gtest/gtest.h>
+
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <string>
+
+#include "dds/qos.hpp"
+#include "dds/sample_endpoints.hpp"
+#include "dds/status.hpp"
+#include "dds_test_support.hpp"
+
+extern char** environ;
+
+namespace {
+
+using namespace std::chrono_literals;
+using namespace armpc;
+using namespace armpc::dds;
+using armpc::dds::testing::eventually;
+using armpc::dds::testing::unique_loop_id;
+
+// A child process that is killed (by PID) and reaped when this goes out of scope, so a
+// failing assertion never leaves it behind.
+class ChildProcess {
+ public:
+  explicit ChildProcess(const char* path) {
+    char* argv[] = {const_cast<char*>(path), nullptr};
+    if (posix_spawn(&pid_, path, nullptr, nullptr, argv, environ) != 0) {
+      pid_ = -1;
+    }
+  }
+  ChildProcess(const ChildProcess&) = delete;
+  ChildProcess& operator=(const ChildProcess&) = delete;
+  ~ChildProcess() {
+    if (running()) {
+      kill(pid_, SIGKILL);
+      wait_for_exit(10s);
+    }
+  }
+
+  bool started() const { return pid_ > 0; }
+  bool running() const { return pid_ > 0 && !exited_; }
+  void signal(int sig) {
+    if (running()) {
+      kill(pid_, sig);
+    }
+  }
+  // Returns the wait status, or -1 if it did not exit in time.
+  int wait_for_exit(std::chrono::milliseconds bound) {
+    int status = -1;
+    eventually(
+        [&] {
+          const pid_t r = waitpid(pid_, &status, WNOHANG);
+          if (r == pid_) {
+            exited_ = true;
+          }
+          return exited_;
+        },
+        bound);
+    return exited_ ? status : -1;
+  }
+
+ private:
+  pid_t pid_ = -1;
+  bool exited_ = false;
+};
+
+constexpr auto ts = 100ms;
+
+struct TwoProcesses : ::testing::Test {
+  Participant participant;
+  Topics topics{participant};
+  SampleWriter<MeasurementSample> measurements{participant, topics.measurement, measurement_qos(ts)};
+  SampleReader<MoveSample> moves{participant, topics.move, move_qos(ts)};
+};
+
+TEST_F(TwoProcesses, EveryMeasurementIsAnsweredInLockStep) {
+  ChildProcess peer(ARMPC_DDS_ECHO_PEER);
+  ASSERT_TRUE(peer.started());
+  ASSERT_TRUE(measurements.writer().wait_for_readers(1, 20s)) << "the peer process was not discovered";
+  ASSERT_TRUE(wait_for_writers(moves.reader(), 1, 20s));
+
+  MeasurementSample m;
+  m.loop_id = unique_loop_id("two-process");
+  m.y = {0.0, 0.0};
+  m.u_applied = {0.0, 0.0};
+  const int steps = 100;
+  for (int k = 1; k <= steps; ++k) {
+    m.seq = static_cast<std::uint64_t>(k);
+    m.source_stamp_ns = now_ns();
+    m.u_applied = {0.01 * k, -0.01 * k};
+    measurements.write(m);
+    MoveSample answer;
+    bool answered = false;
+    ASSERT_TRUE(eventually([&] {
+      moves.take_each([&](const MoveSample& mv, const dds_sample_info_t&) {
+        if (mv.seq == m.seq) {
+          answer = mv;
+          answered = true;
+        }
+      });
+      return answered;
+    }))
+        << "no move for seq " << k;
+    EXPECT_EQ(answer.loop_id, m.loop_id);
+    EXPECT_EQ(answer.u, m.u_applied);
+    EXPECT_EQ(answer.measurement_stamp_ns, m.source_stamp_ns);
+  }
+
+  peer.signal(SIGTERM);
+  const int status = peer.wait_for_exit(10s);
+  ASSERT_NE(status, -1) << "the peer ignored SIGTERM";
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+  // A clean exit says goodbye: the match goes away without waiting for a lease.
+  EXPECT_TRUE(eventually([&] { return measurements.writer().publication_matched().current_count == 0; }, 10s));
+}
+
+TEST_F(TwoProcesses, AKilledPeerIsDetectedWithinTheParticipantLease) {
+  StatusCounter counter(moves.reader());
+  ChildProcess peer(ARMPC_DDS_ECHO_PEER);
+  ASSERT_TRUE(peer.started());
+  ASSERT_TRUE(wait_for_writers(moves.reader(), 1, 20s));
+  ASSERT_TRUE(eventually([&] { return moves.reader().liveliness_changed().alive_count == 1; }, 10s));
+
+  peer.signal(SIGKILL);
+  ASSERT_NE(peer.wait_for_exit(10s), -1);
+  // No goodbye from a killed process: loopback.xml's 5 s participant lease must expire.
+  // Allow three leases for a loaded machine.
+  EXPECT_TRUE(eventually([&] { return moves.reader().liveliness_changed().alive_count == 0; }, 15s));
+  EXPECT_TRUE(eventually([&] { return moves.reader().subscription_matched().current_count == 0; }, 15s));
+  EXPECT_TRUE(eventually([&] { return counter.counts().alive_writers == 0; }, 5s));
+}
+
+}  // namespace
