@@ -35,6 +35,7 @@ if(TARGET armpc_dds)
   # Helper process for the two-process tests: answers measurements with moves.
   add_executable(armpc_dds_echo_peer dds/echo_peer.cpp)
   target_link_libraries(armpc_dds_echo_peer PRIVATE armpc_dds)
+  target_compile_definitions(armpc_dds_echo_peer PRIVATE ARMPC_LOOPBACK_XML="${ARMPC_LOOPBACK_XML}")
   armpc_target_defaults(armpc_dds_echo_peer)
 
   file(GLOB ARMPC_DDS_INTEGRATION_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/dds/test_*.cpp)

@@ -3,6 +3,7 @@
 // CYCLONEDDS_URI and ARMPC_DDS_DOMAIN from the test that starts it.
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <exception>
 
 #include "dds/qos.hpp"
@@ -17,6 +18,8 @@ void request_stop(int) { stop_requested = 1; }
 }  // namespace
 
 int main() {
+  // Run by hand without the test's environment, it must still stay on the loopback.
+  setenv("CYCLONEDDS_URI", "file://" ARMPC_LOOPBACK_XML, 0);
   std::signal(SIGTERM, request_stop);
   std::signal(SIGINT, request_stop);
   try {

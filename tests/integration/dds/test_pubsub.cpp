@@ -307,6 +307,34 @@ TEST_F(TwoParticipants, WaitSetLoopWakesForDataAndForTheStopGuard) {
   EXPECT_EQ(received.load(), count);
 }
 
+TEST_F(TwoParticipants, TakingReusesThePreallocatedSampleBuffers) {
+  SampleWriter<MeasurementSample> writer(plant_side, plant_topics.measurement, measurement_qos(sampling_interval));
+  // Batch of one, so every take lands in the same preallocated sample.
+  Reader<armpc_Measurement> reader(service_side, service_topics.measurement, measurement_qos(sampling_interval), 1);
+  ASSERT_TRUE(writer.writer().wait_for_readers(1, 10s));
+
+  MeasurementSample m;
+  m.loop_id = unique_loop_id("reuse");
+  m.y = {1.0, 2.0};
+  m.u_applied = {3.0, 4.0};
+  const double* y_storage = nullptr;
+  for (std::uint64_t seq = 1; seq <= 5; ++seq) {
+    m.seq = seq;
+    m.y[0] = static_cast<double>(seq);
+    writer.write(m);
+    ASSERT_TRUE(eventually([&] { return reader.take() == 1; }));
+    const armpc_Measurement& got = reader.sample(0);
+    ASSERT_EQ(got.seq, seq);
+    ASSERT_EQ(got.y._length, 2u);
+    EXPECT_EQ(got.y._buffer[0], static_cast<double>(seq));
+    if (y_storage == nullptr) {
+      y_storage = got.y._buffer;
+    }
+    // Cyclone deserializes into the buffer it allocated for the first sample.
+    EXPECT_EQ(got.y._buffer, y_storage) << "take reallocated a sequence of unchanged length";
+  }
+}
+
 TEST(Participant, DomainComesFromTheConfiguration) {
   // ctest sets ARMPC_DDS_DOMAIN for this executable; loopback.xml turns it into the
   // default domain.

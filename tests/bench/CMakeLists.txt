@@ -1,0 +1,27 @@
+# Benchmarks (DESIGN.md section 7): built only with -DARMPC_BUILD_BENCHMARKS=ON, never run
+# as tests. Report medians and p99 with the command that produced them.
+if(NOT ARMPC_BUILD_BENCHMARKS)
+  return()
+endif()
+find_package(benchmark REQUIRED)
+
+# armpc_add_benchmark(<target> SOURCES <files...> [LIBRARIES <libs...>])
+# For Google Benchmark sources add benchmark::benchmark_main to LIBRARIES.
+function(armpc_add_benchmark target)
+  cmake_parse_arguments(B "" "" "SOURCES;LIBRARIES" ${ARGN})
+  add_executable(${target} ${B_SOURCES})
+  target_link_libraries(${target} PRIVATE ${B_LIBRARIES})
+  armpc_target_defaults(${target})
+endfunction()
+
+# Raw Cyclone DDS C ping-pong of a 2x2 loop's Measurement and Move: the floor any armpc
+# round trip is measured against. Deliberately independent of service/dds.
+if(TARGET armpc_wire)
+  armpc_add_benchmark(dds_pingpong SOURCES dds_pingpong.cpp LIBRARIES armpc_wire CycloneDDS::ddsc)
+  # The benchmark falls back to the loopback configuration when CYCLONEDDS_URI is unset,
+  # so running it by hand cannot put traffic on a real network.
+  target_compile_definitions(dds_pingpong PRIVATE ARMPC_LOOPBACK_XML="${ARMPC_LOOPBACK_XML}")
+endif()
+
+# Other benchmarks append here, e.g.:
+#   armpc_add_benchmark(bench_qp SOURCES bench_qp.cpp LIBRARIES armpc_core benchmark::benchmark_main)
