@@ -9,10 +9,18 @@ foreach(src ${ARMPC_UNIT_TESTS})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-  target_link_libraries(${name} PRIVATE ${ARMPC_TEST_LIB} GTest::gtest_main GTest::gmock)
+  # Core tests link the core alone; tests of the configuration layer and the tools link it too.
+  if(src MATCHES "/unit/(config|tools)/")
+    target_link_libraries(${name} PRIVATE ${ARMPC_TEST_LIB} GTest::gtest_main GTest::gmock)
+  else()
+    target_link_libraries(${name} PRIVATE armpc_core GTest::gtest_main GTest::gmock)
+  endif()
   armpc_target_defaults(${name})
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
-    PROPERTIES ENVIRONMENT "ARMPC_SOURCE_DIR=${CMAKE_SOURCE_DIR};ARMPC_BINARY_DIR=${CMAKE_BINARY_DIR}")
+  # Paths reach the tests as compile definitions: CMake 3.25's gtest_discover_tests splits a
+  # multi-variable ENVIRONMENT property.
+  target_compile_definitions(${name} PRIVATE ARMPC_SOURCE_DIR="${CMAKE_SOURCE_DIR}" ARMPC_BINARY_DIR="${CMAKE_BINARY_DIR}"
+    ARMPC_LOOPBACK_XML="${ARMPC_LOOPBACK_XML}")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "CYCLONEDDS_URI=file://${ARMPC_LOOPBACK_XML}")
 endforeach()
 foreach(part integration fault bench)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt)
