@@ -137,7 +137,8 @@ void FreeResponsePredictor::predict(const LoopHistory& history, Eigen::Ref<Vecto
   tail_.setZero();
   for (int j = 1; j <= m.n(); ++j) {
     const int lag = m.output_lag(j);
-    tail_.noalias() -= m.ar_blocks[static_cast<std::size_t>(j - 1)] * (traj_.col(past_ + T) - traj_.col(past_ + T - lag));
+    tail_sum_ = traj_.col(past_ + T) - traj_.col(past_ + T - lag);  // scratch: keeps the product temporary-free
+    tail_.noalias() -= m.ar_blocks[static_cast<std::size_t>(j - 1)] * tail_sum_;
   }
   steady_state = traj_.col(past_ + T);
   if (m.n() > 0) {

@@ -140,6 +140,7 @@ StateSpaceController::StateSpaceController(const ControllerDesign& design, const
   x_post_ = x_prior_;
   moves_ = Vector::Zero(design.moves_size());
   du_ = Vector::Zero(ss.nu);
+  innovation_ = Vector::Zero(ss.ny);
 }
 
 void StateSpaceController::reset(const Vector& y0) {
@@ -150,7 +151,9 @@ void StateSpaceController::reset(const Vector& y0) {
 const Vector& StateSpaceController::step(const Vector& y, const Vector& r) {
   // Measurement update (8.39), control (8.43), time update with the applied move (8.30).
   x_post_ = x_prior_;
-  x_post_.noalias() += k_obs_ * (y - ss_->h * x_prior_);
+  innovation_ = y;
+  innovation_.noalias() -= ss_->h * x_prior_;
+  x_post_.noalias() += k_obs_ * innovation_;
   moves_.noalias() = fb_.k_ref * r;
   moves_.noalias() -= fb_.k_state * x_post_;
   du_ = moves_.head(ss_->nu);

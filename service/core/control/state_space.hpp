@@ -71,7 +71,7 @@ class StateSpaceController {
   const DualModelStateSpace* ss_;
   StateFeedback fb_;
   Matrix k_obs_;
-  Vector x_prior_, x_post_, moves_, du_;
+  Vector x_prior_, x_post_, moves_, du_, innovation_;
 };
 
 }  // namespace armpc
