@@ -93,7 +93,7 @@ struct MoveSolverChain::Impl {
   bool recovering = false;
   double q_scale = 1.0;
 
-  ActiveSet guess, shifted;
+  ActiveSet guess, shifted, unshifted;
   bool seeded = false;
   MoveSolution sol;
 
@@ -143,6 +143,7 @@ struct MoveSolverChain::Impl {
     recover_blocks = VectorXi::Zero(nu);
     guess = make_active_set();
     shifted = make_active_set();
+    unshifted = make_active_set();
     sol = MoveSolution{};
     sol.dU = VectorXd::Zero(n);
     sol.slack = VectorXd::Zero(ns);
@@ -302,6 +303,29 @@ struct MoveSolverChain::Impl {
     return true;
   }
 
+  // push_row, but only when the row is independent of the rows already in W: extends the
+  // Cholesky factor of S(W, W) in Sw by one row (the first k rows must be factored). At a
+  // degenerate vertex (more rows at their bounds than needed, e.g. every rate row of an input
+  // and its absolute row) this keeps an independent subset.
+  bool push_row_independent(Index row, int side) {
+    if (!push_row(row, side)) return false;
+    const Index j = k - 1;
+    double d = S(W[j], W[j]);
+    for (Index p = 0; p < j; ++p) {
+      double v = S(W[j], W[p]);
+      for (Index r = 0; r < p; ++r) v -= Sw(j, r) * Sw(p, r);
+      v /= Sw(p, p);
+      Sw(j, p) = v;
+      d -= v * v;
+    }
+    if (!(d > 1e-11 * std::max(S(W[j], W[j]), 1e-300))) {
+      remove_at(j);
+      return false;
+    }
+    Sw(j, j) = std::sqrt(d);
+    return true;
+  }
+
   void remove_at(Index t) {
     in_W[W[t]] = -1;
     --k;
@@ -320,7 +344,7 @@ struct MoveSolverChain::Impl {
       // Absolute row of block 0 lives in the merged rate row (see compute_bounds).
       Index target = row;
       if (row >= n && row < n + nu) target = row - n;
-      if (!push_row(target, side > 0 ? kAtUpper : kAtLower)) continue;
+      push_row_independent(target, side > 0 ? kAtUpper : kAtLower);
     }
   }
 
@@ -349,7 +373,7 @@ struct MoveSolverChain::Impl {
         const double mu = (*mult)[row] * side;  // positive when the sign is right
         if (!(mu > mult_floor)) continue;
       }
-      push_row(row, side);
+      push_row_independent(row, side);
     }
   }
 
@@ -766,12 +790,26 @@ struct MoveSolverChain::Impl {
     // 2. active set from the previous interval's, shifted one block.
     if (run_gate(Stage::active_set)) {
       const std::int64_t t0 = now_ns();
-      if (!seeded && opt.shift_active_set) shift_guess();
+      // Two guesses: the previous interval's set shifted one block (the plan moves with the
+      // horizon), then, if that fails, the same set unshifted (an input resting on a limit for
+      // many intervals, or the same interval solved again). Each gets the iteration budget.
+      const bool shift = !seeded && opt.shift_active_set;
+      if (shift) {
+        unshifted.side = guess.side;
+        shift_guess();
+      }
       load_working_set(guess);
       int solves = 0;
       double residual = kInf;
       StageReport& r = rep(Stage::active_set);
-      if (run_active_set(opt.active_set_max_iterations, solves, residual)) {
+      bool ok = run_active_set(opt.active_set_max_iterations, solves, residual);
+      if (!ok && shift && unshifted.side != guess.side) {
+        int more = 0;
+        load_working_set(unshifted);
+        ok = run_active_set(opt.active_set_max_iterations, more, residual);
+        solves += more;
+      }
+      if (ok) {
         r.kkt_residual = residual;
         store_working_set(guess);
         finish_with_point(x);

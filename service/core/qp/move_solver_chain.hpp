@@ -19,7 +19,8 @@
 //              last block inactive), solved as an equality-constrained QP and accepted only
 //              when the KKT conditions certify it (primal feasible, multiplier signs right);
 //              if not, a few one-row-at-a-time active-set changes from that guess
-//              (active_set_max_iterations KKT solves in all) before it declines.
+//              (active_set_max_iterations KKT solves), then the same from the unshifted
+//              previous set (an input resting on a limit), before it declines.
 //   ipopt      TNLP with constant derivatives, one IpoptApplication per chain; the answer is
 //              polished by an exact KKT solve on the active set Ipopt found.
 //   nlopt      LD_SLSQP with analytic gradients; polished the same way.

@@ -1,0 +1,142 @@
+// "Setup allocates, step does not" (DESIGN.md 8): after setup and a warm-up, solves answered
+// by the shortcut or the active-set stage make no heap allocation.
+//
+// Counting: the global operator new/delete are replaced, and (outside sanitizer builds) so are
+// malloc/calloc/realloc, forwarding to glibc's __libc_* entry points, because Eigen allocates
+// with malloc, not operator new. ASan supplies its own malloc, so there only operator new is
+// counted.
+#include "core/qp/move_solver_chain.hpp"
+#include "unit/qp/qp_reference.hpp"
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <functional>
+#include <cstdlib>
+#include <new>
+#include <random>
+
+#if defined(__SANITIZE_ADDRESS__)
+#define QP_TEST_COUNT_MALLOC 0
+#else
+#define QP_TEST_COUNT_MALLOC 1
+#endif
+
+namespace {
+std::atomic<bool> g_counting{false};
+std::atomic<long> g_allocations{0};
+inline void note() {
+  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
+}
+}  // namespace
+
+#if QP_TEST_COUNT_MALLOC
+extern "C" {
+void* __libc_malloc(std::size_t);
+void* __libc_calloc(std::size_t, std::size_t);
+void* __libc_realloc(void*, std::size_t);
+void __libc_free(void*);
+void* malloc(std::size_t size) {
+  note();
+  return __libc_malloc(size);
+}
+void* calloc(std::size_t n, std::size_t size) {
+  note();
+  return __libc_calloc(n, size);
+}
+void* realloc(void* p, std::size_t size) {
+  note();
+  return __libc_realloc(p, size);
+}
+void free(void* p) { __libc_free(p); }
+}
+#endif
+
+void* operator new(std::size_t size) {
+  note();
+  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t size) { return operator new(size); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+
+namespace {
+
+using armpc::qp::MoveLimits;
+using armpc::qp::MoveProblemDims;
+using armpc::qp::MoveSolverChain;
+using armpc::qp::MoveSolverError;
+using armpc::qp::Stage;
+
+long count_during(const std::function<void()>& body) {
+  g_allocations = 0;
+  g_counting = true;
+  body();
+  g_counting = false;
+  return g_allocations.load();
+}
+
+TEST(QpAllocations, CounterSeesAllocations) {
+  // The counter itself must work, or zero below proves nothing.
+  const long n = count_during([] {
+    auto* p = new int(3);
+    delete p;
+    Eigen::VectorXd v(50);  // Eigen: malloc (counted only outside ASan builds)
+    v.setZero();
+  });
+  EXPECT_GE(n, QP_TEST_COUNT_MALLOC ? 2 : 1);
+}
+
+TEST(QpAllocations, ShortcutAndActiveSetSolvesDoNotAllocate) {
+  const int nu = 2, M = 5, ny = 2, N2 = 4;
+  const MoveProblemDims dims{nu, M, ny * N2, ny};
+  std::mt19937 rng(5u);
+  const Eigen::MatrixXd P = qp_test::random_spd(rng, nu * M);
+  Eigen::MatrixXd Gy(ny * N2, nu * M);
+  std::normal_distribution<double> N(0.0, 0.3);
+  for (int r = 0; r < Gy.rows(); ++r)
+    for (int col = 0; col < Gy.cols(); ++col) Gy(r, col) = N(rng);
+  MoveLimits l = MoveLimits::unbounded(dims);
+  l.du_min.setConstant(-0.2);
+  l.du_max.setConstant(0.2);
+  l.u_min.setConstant(-1.0);
+  l.u_max.setConstant(1.0);
+  l.y_min.setConstant(-50.0);  // loose soft limits: inactive, but the rows are in the problem
+  l.y_max.setConstant(50.0);
+  MoveSolverChain chain;
+  ASSERT_EQ(chain.setup(dims, l), MoveSolverError::none);
+  ASSERT_EQ(chain.update_hessian(P), MoveSolverError::none);
+  ASSERT_EQ(chain.set_soft_output_matrix(Gy), MoveSolverError::none);
+
+  const Eigen::VectorXd u = Eigen::VectorXd::Zero(nu);
+  const Eigen::VectorXd f = Eigen::VectorXd::Zero(ny * N2);
+  Eigen::VectorXd x_small = Eigen::VectorXd::Constant(nu * M, 0.01);
+  const Eigen::VectorXd q_free = -P * x_small;     // unconstrained optimum feasible
+  Eigen::VectorXd x_big = Eigen::VectorXd::Zero(nu * M);
+  x_big[0] = 2.0;
+  x_big[3] = -1.5;
+  const Eigen::VectorXd q_bound = -P * x_big;      // rate limits bind
+
+  // Warm up both paths.
+  for (int k = 0; k < 3; ++k) {
+    chain.solve(q_free, u, f);
+    chain.solve(q_bound, u, f);
+  }
+  int shortcut = 0, active = 0;
+  const long n_short = count_during([&] {
+    for (int k = 0; k < 50; ++k) shortcut += chain.solve(q_free, u, f).stage == Stage::shortcut;
+  });
+  EXPECT_EQ(shortcut, 50);
+  EXPECT_EQ(n_short, 0);
+  chain.solve(q_bound, u, f);  // the last answer was a shortcut: give the active set its guess
+  const long n_active = count_during([&] {
+    for (int k = 0; k < 50; ++k) active += chain.solve(q_bound, u, f).stage == Stage::active_set;
+  });
+  EXPECT_EQ(active, 50);
+  EXPECT_EQ(n_active, 0);
+}
+
+}  // namespace

@@ -1,0 +1,345 @@
+// Every stage of the move-problem chain against an exhaustive active-set enumeration
+// (tests/unit/qp/qp_reference.hpp) on 500 random feasible problems, and the shortcut /
+// active-set stages declining wrong guesses.
+#include "core/qp/move_solver_chain.hpp"
+#include "unit/qp/qp_reference.hpp"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <random>
+#include <vector>
+
+namespace {
+
+using armpc::qp::ActiveSet;
+using armpc::qp::MoveLimits;
+using armpc::qp::MoveProblemDims;
+using armpc::qp::MoveSolution;
+using armpc::qp::MoveSolverChain;
+using armpc::qp::MoveSolverError;
+using armpc::qp::MoveSolverOptions;
+using armpc::qp::SolveStatus;
+using armpc::qp::Stage;
+using armpc::qp::stage_bit;
+using qp_test::kInf;
+
+struct RandomProblem {
+  int nu = 1, M = 1;
+  Eigen::MatrixXd P;
+  Eigen::VectorXd q, u_prev;
+  qp_test::Limits lim;
+};
+
+RandomProblem make_problem(std::mt19937& rng) {
+  std::uniform_int_distribution<int> nu_d(1, 3);
+  std::uniform_real_distribution<double> U(0.0, 1.0);
+  std::normal_distribution<double> N(0.0, 1.0);
+  RandomProblem p;
+  p.nu = nu_d(rng);
+  std::uniform_int_distribution<int> M_d(1, std::min(8, 6 / p.nu));
+  p.M = M_d(rng);
+  const int n = p.nu * p.M;
+  p.P = qp_test::random_spd(rng, n);
+  // Choose the unconstrained optimum directly; a quarter are small so that no limit binds.
+  const double scale = U(rng) < 0.25 ? 0.05 : 1.2;
+  Eigen::VectorXd x_star(n);
+  for (int t = 0; t < n; ++t) x_star[t] = scale * N(rng);
+  p.q = -p.P * x_star;
+  p.lim.du_min.resize(p.nu);
+  p.lim.du_max.resize(p.nu);
+  p.lim.u_min.resize(p.nu);
+  p.lim.u_max.resize(p.nu);
+  p.u_prev.resize(p.nu);
+  for (int i = 0; i < p.nu; ++i) {
+    p.u_prev[i] = 2.0 * U(rng) - 1.0;
+    p.lim.du_min[i] = U(rng) < 0.15 ? -kInf : -(0.3 + 1.2 * U(rng));
+    p.lim.du_max[i] = U(rng) < 0.15 ? kInf : (0.3 + 1.2 * U(rng));
+    p.lim.u_min[i] = U(rng) < 0.15 ? -kInf : p.u_prev[i] - (0.2 + 2.8 * U(rng));
+    p.lim.u_max[i] = U(rng) < 0.15 ? kInf : p.u_prev[i] + (0.2 + 2.8 * U(rng));
+  }
+  return p;
+}
+
+MoveLimits to_limits(const qp_test::Limits& l) {
+  MoveLimits m;
+  m.du_min = l.du_min;
+  m.du_max = l.du_max;
+  m.u_min = l.u_min;
+  m.u_max = l.u_max;
+  m.y_min.resize(0);
+  m.y_max.resize(0);
+  return m;
+}
+
+MoveSolverOptions only(std::uint32_t stages) {
+  MoveSolverOptions o;
+  o.stages = stages;
+  return o;
+}
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+TEST(QpChain, EveryStageMatchesExhaustiveEnumerationOn500RandomProblems) {
+  std::mt19937 rng(20240611u);
+  int constrained = 0, unconstrained = 0, active_from_empty = 0;
+  std::vector<double> t_short, t_active, t_ipopt, t_nlopt;
+  long max_active = 0;
+  for (int trial = 0; trial < 500; ++trial) {
+    SCOPED_TRACE("trial " + std::to_string(trial));
+    const RandomProblem p = make_problem(rng);
+    const int n = p.nu * p.M;
+    const qp_test::DenseProblem dense = qp_test::hard_problem(p.P, p.q, p.lim, p.u_prev, p.nu, p.M);
+    const qp_test::Reference ref = qp_test::Enumerator(dense).solve();
+    ASSERT_TRUE(ref.found) << "the reference found no KKT point";
+    ASSERT_TRUE(qp_test::within_limits(ref.x, p.u_prev, p.lim, p.nu, 1e-9));
+    const bool binding = !ref.rows.empty();
+    (binding ? constrained : unconstrained)++;
+    max_active = std::max<long>(max_active, static_cast<long>(ref.rows.size()));
+
+    MoveSolverChain chain;
+    ASSERT_EQ(chain.setup(MoveProblemDims{p.nu, p.M, 0, 0}, to_limits(p.lim)), MoveSolverError::none);
+    ASSERT_EQ(chain.update_hessian(p.P), MoveSolverError::none);
+
+    // Default chain, empty guess.
+    {
+      const MoveSolution& s = chain.solve(p.q, p.u_prev);
+      ASSERT_EQ(s.status, SolveStatus::solved) << to_string(s.stage);
+      EXPECT_LT((s.dU - ref.x).lpNorm<Eigen::Infinity>(), 1e-8) << to_string(s.stage);
+      EXPECT_LT(s.report(s.stage).kkt_residual, 1e-9);
+      if (s.stage == Stage::active_set) ++active_from_empty;
+    }
+    // Shortcut alone: accepted exactly when no constraint binds at the optimum.
+    {
+      ASSERT_EQ(chain.update_options(only(stage_bit(Stage::shortcut))), MoveSolverError::none);
+      const MoveSolution& s = chain.solve(p.q, p.u_prev);
+      const bool took = s.stage == Stage::shortcut;
+      if (!binding) {
+        EXPECT_TRUE(took);
+      } else {
+        // A binding row may still be exactly weakly active (multiplier 0); then the
+        // unconstrained optimum is feasible. Otherwise the shortcut must decline.
+        const Eigen::VectorXd x_unc = p.P.llt().solve(-p.q);
+        if (!qp_test::within_limits(x_unc, p.u_prev, p.lim, p.nu, 1e-9)) {
+          EXPECT_FALSE(took);
+          EXPECT_EQ(s.report(Stage::shortcut).status, SolveStatus::declined);
+          EXPECT_EQ(s.status, SolveStatus::fallback);
+        }
+      }
+      if (took) {
+        EXPECT_LT((s.dU - ref.x).lpNorm<Eigen::Infinity>(), 1e-8);
+        EXPECT_LT(s.report(Stage::shortcut).kkt_residual, 1e-9);
+        t_short.push_back(static_cast<double>(s.report(Stage::shortcut).time_ns));
+      }
+    }
+    // Active set alone, seeded with the reference's active set: certified in one KKT solve.
+    {
+      MoveSolverOptions o = only(stage_bit(Stage::active_set));
+      o.active_set_max_iterations = 1;
+      ASSERT_EQ(chain.update_options(o), MoveSolverError::none);
+      ActiveSet g = chain.make_active_set();
+      for (std::size_t t = 0; t < ref.rows.size(); ++t) g.side[ref.rows[t]] = ref.sides[t];
+      ASSERT_EQ(chain.seed_active_set(g), MoveSolverError::none);
+      const MoveSolution& s = chain.solve(p.q, p.u_prev);
+      ASSERT_EQ(s.stage, Stage::active_set);
+      EXPECT_EQ(s.status, SolveStatus::solved);
+      EXPECT_EQ(s.report(Stage::active_set).iterations, 1);
+      EXPECT_LT((s.dU - ref.x).lpNorm<Eigen::Infinity>(), 1e-8);
+      EXPECT_LT(s.report(Stage::active_set).kkt_residual, 1e-9);
+      t_active.push_back(static_cast<double>(s.report(Stage::active_set).time_ns));
+    }
+    // Ipopt alone (after its polish).
+    {
+      ASSERT_EQ(chain.update_options(only(stage_bit(Stage::ipopt))), MoveSolverError::none);
+      chain.reset_active_set();
+      const MoveSolution& s = chain.solve(p.q, p.u_prev);
+      ASSERT_EQ(s.stage, Stage::ipopt) << to_string(s.report(Stage::ipopt).status);
+      EXPECT_EQ(s.status, SolveStatus::solved);
+      EXPECT_LT((s.dU - ref.x).lpNorm<Eigen::Infinity>(), 1e-8);
+      EXPECT_LT(s.report(Stage::ipopt).kkt_residual, 1e-9);
+      t_ipopt.push_back(static_cast<double>(s.report(Stage::ipopt).time_ns));
+    }
+    // NLopt alone (after its polish).
+    {
+      ASSERT_EQ(chain.update_options(only(stage_bit(Stage::nlopt))), MoveSolverError::none);
+      chain.reset_active_set();
+      const MoveSolution& s = chain.solve(p.q, p.u_prev);
+      ASSERT_EQ(s.stage, Stage::nlopt) << to_string(s.report(Stage::nlopt).status);
+      EXPECT_EQ(s.status, SolveStatus::solved);
+      EXPECT_LT((s.dU - ref.x).lpNorm<Eigen::Infinity>(), 1e-8);
+      EXPECT_LT(s.report(Stage::nlopt).kkt_residual, 1e-9);
+      t_nlopt.push_back(static_cast<double>(s.report(Stage::nlopt).time_ns));
+    }
+    (void)n;
+  }
+  // The sample must exercise both regimes, or the test proves little.
+  EXPECT_GE(constrained, 200);
+  EXPECT_GE(unconstrained, 50);
+  std::printf("[ qp ] problems: %d constrained, %d unconstrained, max active %ld; "
+              "active set from empty answered %d\n",
+              constrained, unconstrained, max_active, active_from_empty);
+  std::printf("[ qp ] median stage time (ns, n<=6, unoptimised by warm state): shortcut %.0f, "
+              "active_set %.0f, ipopt %.0f, nlopt %.0f\n",
+              median(t_short), median(t_active), median(t_ipopt), median(t_nlopt));
+}
+
+// nu = 1, M = 2, P = I, q = (-5, 0): unconstrained (5, 0); with du_max = 1 the optimum is
+// (1, 0) with the rate row of block 0 active (multiplier 4 > 0).
+struct TinyProblem {
+  MoveSolverChain chain;
+  Eigen::VectorXd q = Eigen::Vector2d(-5.0, 0.0);
+  Eigen::VectorXd u_prev = Eigen::VectorXd::Zero(1);
+  TinyProblem(const MoveSolverOptions& o) {
+    MoveLimits l = MoveLimits::unbounded(MoveProblemDims{1, 2, 0, 0});
+    l.du_min[0] = -1.0;
+    l.du_max[0] = 1.0;
+    EXPECT_EQ(chain.setup(MoveProblemDims{1, 2, 0, 0}, l, o), MoveSolverError::none);
+    EXPECT_EQ(chain.update_hessian(Eigen::Matrix2d::Identity()), MoveSolverError::none);
+  }
+};
+
+TEST(QpChain, ShortcutDeclinesInfeasibleUnconstrainedOptimum) {
+  TinyProblem t(only(stage_bit(Stage::shortcut)));
+  const MoveSolution& s = t.chain.solve(t.q, t.u_prev);
+  EXPECT_TRUE(s.report(Stage::shortcut).ran);
+  EXPECT_FALSE(s.report(Stage::shortcut).accepted);
+  EXPECT_EQ(s.report(Stage::shortcut).status, SolveStatus::declined);
+  EXPECT_EQ(s.stage, Stage::clip);
+  EXPECT_EQ(s.status, SolveStatus::fallback);
+  // The clip of (5, 0) to |du| <= 1 is (1, 0), here also the optimum.
+  EXPECT_DOUBLE_EQ(s.dU[0], 1.0);
+  EXPECT_DOUBLE_EQ(s.dU[1], 0.0);
+}
+
+TEST(QpChain, ActiveSetDeclinesWrongGuesses) {
+  MoveSolverOptions o = only(stage_bit(Stage::active_set));
+  o.active_set_max_iterations = 1;  // certify the guess only
+  TinyProblem t(o);
+  // Wrong: rate row of block 1 at its upper bound -> du(1) = 1, multiplier -1 (wrong sign).
+  ActiveSet g = t.chain.make_active_set();
+  g.side[g.rate(0, 0)] = armpc::qp::kAtUpper;
+  g.side[g.rate(1, 0)] = armpc::qp::kAtUpper;
+  ASSERT_EQ(t.chain.seed_active_set(g), MoveSolverError::none);
+  const MoveSolution& s1 = t.chain.solve(t.q, t.u_prev);
+  EXPECT_EQ(s1.report(Stage::active_set).status, SolveStatus::declined);
+  EXPECT_EQ(s1.stage, Stage::clip);
+  // Wrong: empty guess -> (5, 0) violates du_max.
+  t.chain.reset_active_set();
+  ActiveSet empty = t.chain.make_active_set();
+  ASSERT_EQ(t.chain.seed_active_set(empty), MoveSolverError::none);
+  const MoveSolution& s2 = t.chain.solve(t.q, t.u_prev);
+  EXPECT_EQ(s2.report(Stage::active_set).status, SolveStatus::declined);
+  // Wrong side: rate row of block 0 at its LOWER bound -> du(0) = -1, multiplier 6 wrong sign.
+  ActiveSet lower = t.chain.make_active_set();
+  lower.side[lower.rate(0, 0)] = armpc::qp::kAtLower;
+  ASSERT_EQ(t.chain.seed_active_set(lower), MoveSolverError::none);
+  const MoveSolution& s3 = t.chain.solve(t.q, t.u_prev);
+  EXPECT_EQ(s3.report(Stage::active_set).status, SolveStatus::declined);
+  // Right guess: accepted, exact.
+  ActiveSet right = t.chain.make_active_set();
+  right.side[right.rate(0, 0)] = armpc::qp::kAtUpper;
+  ASSERT_EQ(t.chain.seed_active_set(right), MoveSolverError::none);
+  const MoveSolution& s4 = t.chain.solve(t.q, t.u_prev);
+  ASSERT_EQ(s4.stage, Stage::active_set);
+  EXPECT_NEAR(s4.dU[0], 1.0, 1e-14);
+  EXPECT_NEAR(s4.dU[1], 0.0, 1e-14);
+  // With a few iterations the wrong guess is repaired (drop the wrong-sign row).
+  MoveSolverOptions o8 = o;
+  o8.active_set_max_iterations = 4;
+  ASSERT_EQ(t.chain.update_options(o8), MoveSolverError::none);
+  ASSERT_EQ(t.chain.seed_active_set(g), MoveSolverError::none);
+  const MoveSolution& s5 = t.chain.solve(t.q, t.u_prev);
+  ASSERT_EQ(s5.stage, Stage::active_set);
+  EXPECT_EQ(s5.report(Stage::active_set).iterations, 2);
+  EXPECT_NEAR(s5.dU[0], 1.0, 1e-14);
+  EXPECT_NEAR(s5.dU[1], 0.0, 1e-14);
+}
+
+TEST(QpChain, ShiftedActiveSetAnswersAClosedLoopSequence) {
+  // A receding-horizon sequence whose optimal plan moves one block per interval: P diagonal,
+  // rate limits only, so the optimum is the unconstrained target clipped entry by entry and
+  // its active set at interval k+1 is the one of interval k shifted by one block. After the
+  // first interval the shifted guess must be certified in one KKT solve.
+  const int nu = 2, M = 4, steps = 30;
+  std::mt19937 rng(7u);
+  std::uniform_real_distribution<double> U(0.0, 1.0);
+  Eigen::VectorXd pdiag(nu * M);
+  for (int t = 0; t < nu * M; ++t) pdiag[t] = 0.5 + U(rng);
+  const Eigen::MatrixXd P = pdiag.asDiagonal();
+  std::vector<double> target((steps + M + 1) * nu);
+  for (double& v : target) v = (U(rng) < 0.5 ? -1.0 : 1.0) * (U(rng) < 0.5 ? 0.1 : 0.6);
+  MoveLimits l = MoveLimits::unbounded(MoveProblemDims{nu, M, 0, 0});
+  l.du_min.setConstant(-0.3);
+  l.du_max.setConstant(0.3);
+  MoveSolverChain chain;
+  ASSERT_EQ(chain.setup(MoveProblemDims{nu, M, 0, 0}, l), MoveSolverError::none);
+  ASSERT_EQ(chain.update_hessian(P), MoveSolverError::none);
+  const Eigen::VectorXd u = Eigen::VectorXd::Zero(nu);
+  // The last block is new every interval: the shifted guess has it inactive, so each of its
+  // rows that binds costs exactly one more KKT solve (one add each).
+  int constrained = 0, first_try = 0;
+  for (int k = 0; k < steps; ++k) {
+    SCOPED_TRACE("interval " + std::to_string(k));
+    Eigen::VectorXd x_star(nu * M), expect(nu * M);
+    for (int t = 0; t < nu * M; ++t) {
+      x_star[t] = target[k * nu + t];
+      expect[t] = std::min(0.3, std::max(-0.3, x_star[t]));
+    }
+    const MoveSolution& s = chain.solve(-P * x_star, u);
+    ASSERT_EQ(s.status, SolveStatus::solved);
+    EXPECT_LT((s.dU - expect).lpNorm<Eigen::Infinity>(), 1e-12);
+    if (k == 0 || s.stage == Stage::shortcut) continue;
+    ++constrained;
+    int new_rows = 0;
+    for (int i = 0; i < nu; ++i) new_rows += std::abs(x_star[(M - 1) * nu + i]) > 0.3 ? 1 : 0;
+    ASSERT_EQ(s.stage, Stage::active_set);
+    EXPECT_EQ(s.report(Stage::active_set).iterations, 1 + new_rows);
+    first_try += new_rows == 0 ? 1 : 0;
+  }
+  EXPECT_GE(constrained, steps / 2);
+  EXPECT_GE(first_try, 3) << "some intervals must be certified by the shifted guess alone";
+}
+
+TEST(QpChain, OptionsAndLimitsValidationSayWhatIsWrong) {
+  MoveSolverOptions o;
+  EXPECT_EQ(o.validate(), "");
+  o.feasibility_tolerance = -1.0;
+  EXPECT_NE(o.validate().find("feasibility_tolerance"), std::string::npos);
+  o = MoveSolverOptions{};
+  o.force_fail = stage_bit(Stage::clip);
+  EXPECT_NE(o.validate().find("clip"), std::string::npos);
+  const MoveProblemDims d{2, 3, 0, 0};
+  EXPECT_EQ(d.validate(), "");
+  EXPECT_NE((MoveProblemDims{0, 3, 0, 0}.validate().find("nu")), std::string::npos);
+  MoveLimits l = MoveLimits::unbounded(d);
+  EXPECT_EQ(l.validate(d), "");
+  l.du_min[1] = 0.5;
+  EXPECT_NE(l.validate(d).find("du_min[1]"), std::string::npos);
+  MoveSolverChain chain;
+  EXPECT_EQ(chain.setup(d, l), MoveSolverError::invalid_limits);
+  EXPECT_EQ(chain.update_hessian(Eigen::MatrixXd::Identity(6, 6)), MoveSolverError::not_set_up);
+  for (int s = 0; s < armpc::qp::kStageCount; ++s)
+    EXPECT_STRNE(to_string(static_cast<Stage>(s)), "unknown_stage");
+  for (int s = 0; s <= static_cast<int>(SolveStatus::not_run); ++s)
+    EXPECT_STRNE(to_string(static_cast<SolveStatus>(s)), "unknown_status");
+  for (int e = 0; e <= static_cast<int>(MoveSolverError::nlopt_setup_failed); ++e)
+    EXPECT_STRNE(to_string(static_cast<MoveSolverError>(e)), "unknown error");
+}
+
+TEST(QpChain, HessianMustBePositiveDefinite) {
+  MoveSolverChain chain;
+  const MoveProblemDims d{1, 2, 0, 0};
+  ASSERT_EQ(chain.setup(d, MoveLimits::unbounded(d)), MoveSolverError::none);
+  Eigen::Matrix2d P;
+  P << 1.0, 2.0, 2.0, 1.0;  // eigenvalues 3 and -1
+  EXPECT_EQ(chain.update_hessian(P), MoveSolverError::not_positive_definite);
+  EXPECT_FALSE(chain.has_hessian());
+  EXPECT_EQ(chain.update_hessian(Eigen::Matrix3d::Identity()), MoveSolverError::size_mismatch);
+}
+
+}  // namespace
