@@ -1,0 +1,131 @@
+// armpc simulate CONFIG.yaml [--csv OUT.csv] [--quiet]: closed loop without a network, metrics
+// per setpoint step and over the run, the trace as CSV.
+#include <algorithm>
+#include <iostream>
+#include <memory>
+#include <set>
+#include <sstream>
+
+#include <spdlog/spdlog.h>
+
+#include "config/simulation_config.hpp"
+#include "config/trace_csv.hpp"
+#include "core/analysis/response_metrics.hpp"
+#include "subcommand.hpp"
+#include "table.hpp"
+
+namespace armpc::tool {
+
+namespace {
+
+struct SimulateOptions {
+  std::string config;
+  std::string csv;
+  bool quiet = false;
+};
+
+std::string describe_model(const config::ModelConfig& m) {
+  std::ostringstream s;
+  s << "mu = " << m.model.mu() << ", n = " << m.model.n() << " (";
+  switch (m.form) {
+    case config::ModelForm::markov: s << "ARMarkov blocks"; break;
+    case config::ModelForm::transfer_function: s << "exact from the transfer function"; break;
+    case config::ModelForm::model_file: s << m.model_file; break;
+  }
+  return s.str() + ")";
+}
+
+std::string describe_controller(const ControllerTuning& t) {
+  std::ostringstream s;
+  s << t.id << ": N2 = " << t.prediction_horizon << ", M = " << t.control_horizon;
+  if (t.move_weight.size()) s << ", lambda = " << format_value(t.move_weight.maxCoeff(), 3);
+  if (t.steady_state_weight > 0.0) s << ", gamma_inf = " << format_value(t.steady_state_weight, 3);
+  return s.str();
+}
+
+void print_report(std::ostream& out, const config::SimulationConfig& sc, const sim::ClosedLoopTrace& tr,
+                  const std::string& csv, std::size_t csv_columns) {
+  const auto& s = sc.scenario;
+  const int ny = s.plant.ny, nu = s.plant.nu;
+  out << "armpc simulate " << sc.file << "\n";
+  if (!sc.description.empty()) out << "  " << sc.description << "\n";
+  out << "  plant " << ny << "x" << nu << " (outputs x inputs), Ts = " << format_value(sc.sample_time) << ", "
+      << s.samples << " samples\n";
+  out << "  model " << describe_model(sc.model) << "\n";
+  for (std::size_t i = 0; i < s.loop.controllers.size(); ++i) {
+    const char* role = s.loop.controllers.size() == 1 ? ""
+                       : i == 0                         ? "  (alpha = 0)"
+                       : i == 1                         ? "  (alpha = 1)"
+                                                        : "  (fail-safe)";
+    out << "  controller " << describe_controller(s.loop.controllers[i]) << role << "\n";
+  }
+
+  // Windows of the step metrics end at the next event of any kind.
+  std::vector<long> boundaries;
+  for (const auto& d : s.disturbances) boundaries.push_back(d.start);
+  for (const auto& p : s.alpha.points) boundaries.push_back(p.first);
+  for (const auto& p : s.failsafe.points) boundaries.push_back(p.first);
+  const Vector r_before = Vector::Zero(ny);  // the setpoint schedule is zero before its first point
+  const auto steps = analysis::setpoint_step_metrics(tr.r, tr.y, boundaries, &r_before);
+
+  out << "\nSetpoint steps (times in samples; rise 10-90 %, settling into the 2 % band)\n";
+  if (steps.empty()) {
+    out << "  none: the setpoint does not change\n";
+  } else {
+    TextTable t;
+    t.column("output", TextTable::Align::left).column("k").column("r from").column("r to").column("rise")
+        .column("settling").column("overshoot %").column("window");
+    for (const auto& m : steps) {
+      const long window = m.end - m.step.k;
+      t.row({"y" + std::to_string(m.step.output + 1), std::to_string(m.step.k), format_value(m.step.from),
+             format_value(m.step.to), m.rise_time ? format_value(*m.rise_time, 3) : "not reached",
+             m.settling_time ? std::to_string(*m.settling_time) : "> " + std::to_string(window),
+             format_value(m.overshoot_percent, 3), std::to_string(m.step.k) + ".." + std::to_string(m.end - 1)});
+    }
+    t.print(out);
+  }
+
+  out << "\nInputs over the run\n";
+  const Vector var_u = analysis::row_variance(tr.u), var_du = analysis::row_variance(tr.du);
+  TextTable ti;
+  ti.column("input", TextTable::Align::left).column("var(u)").column("var(du)").column("min u").column("max u")
+      .column("max |du|");
+  for (int i = 0; i < nu; ++i)
+    ti.row({"u" + std::to_string(i + 1), format_value(var_u(i)), format_value(var_du(i)),
+            format_value(tr.u.row(i).minCoeff()), format_value(tr.u.row(i).maxCoeff()),
+            format_value(tr.du.row(i).cwiseAbs().maxCoeff())});
+  ti.print(out);
+
+  const double j = analysis::performance_cost(tr.r, tr.y, tr.u, sc.cost_input_weight);
+  out << "\nCost J (6.35) = sum (r-y)'(r-y) + lambda u'u = " << format_value(j, 6)
+      << "   (lambda = cost_input_weight = " << format_value(sc.cost_input_weight) << ")\n";
+  if (!csv.empty()) out << "CSV: " << csv << " (" << tr.k.size() << " rows, " << csv_columns << " columns)\n";
+}
+
+}  // namespace
+
+Subcommand add_simulate_command(CLI::App& app) {
+  auto opt = std::make_shared<SimulateOptions>();
+  CLI::App* cmd = app.add_subcommand("simulate", "Run a closed-loop simulation from a simulation file");
+  cmd->add_option("config", opt->config, "Simulation file (YAML; README: configuration reference)")->required();
+  cmd->add_option("--csv", opt->csv, "Write the trace to this CSV file (one row per sample)");
+  cmd->add_flag("-q,--quiet", opt->quiet, "Print nothing but errors");
+  return {cmd, [opt]() {
+            const config::SimulationConfig sc = config::load_simulation(opt->config);
+            const sim::ClosedLoopTrace tr = sim::run_closed_loop(sc.scenario);
+            const bool failsafe = sc.scenario.loop.controllers.size() == 3;
+            std::size_t columns = 0;
+            if (!opt->csv.empty()) {
+              config::write_trace_csv(opt->csv, tr, failsafe);
+              columns = config::trace_columns(tr, failsafe).size();
+            }
+            if (!opt->quiet) print_report(std::cout, sc, tr, opt->csv, columns);
+            if (!tr.y.allFinite() || !tr.u.allFinite()) {
+              spdlog::error("the closed loop produced non-finite values (unstable or diverging loop)");
+              return int(exit_runtime_failure);
+            }
+            return int(exit_ok);
+          }};
+}
+
+}  // namespace armpc::tool

@@ -1,0 +1,213 @@
+#include "config/loop_config.hpp"
+
+#include <cmath>
+#include <limits>
+
+namespace armpc::config {
+
+namespace {
+
+
+std::string num(double v) { return format_number(v); }
+
+std::vector<std::string> default_names(const char* prefix, int count) {
+  std::vector<std::string> names;
+  for (int i = 0; i < count; ++i) names.push_back(prefix + std::to_string(i + 1));
+  return names;
+}
+
+Vector nonnegative_weights(const ConfigNode& node, int size, const std::string& what) {
+  const Vector v = node.as_vector(size, true, what);
+  for (int i = 0; i < size; ++i)
+    if (v(i) < 0.0) (node.is_sequence() ? node.at(static_cast<std::size_t>(i)) : node).fail("weights must be >= 0, got " + num(v(i)));
+  return v;
+}
+
+Polynomial observer(const ConfigNode& node) {
+  Polynomial c = node.as_polynomial();
+  if (c[0] != 1.0)
+    (node.is_sequence() ? node.at(0) : node).fail("an observer polynomial C(z^-1) starts with c_0 = 1, got " + num(c[0]));
+  return c;
+}
+
+}  // namespace
+
+ControllerTuning parse_controller(const ConfigNode& node, std::size_t index, int ny, int nu) {
+  node.expect_keys({"id", "prediction_horizon", "control_horizon", "output_weight", "move_weight",
+                    "steady_state_weight", "steady_state_weight_2", "observer_polynomial", "disturbance_horizon",
+                    "beyond_disturbance_horizon"});
+  ControllerTuning t;
+  t.id = node.has("id") ? node["id"].as_string() : "C" + std::to_string(index);
+  if (t.id.empty()) node["id"].fail("the id must not be empty");
+  t.prediction_horizon = node.required("prediction_horizon").as_int(1, 100000);
+  const ConfigNode m = node.required("control_horizon");
+  t.control_horizon = m.as_int(1, 100000);
+  if (t.control_horizon > t.prediction_horizon)
+    m.fail("control_horizon (M) = " + std::to_string(t.control_horizon) + " exceeds prediction_horizon (N2) = " +
+           std::to_string(t.prediction_horizon));
+  const std::string per_output = "ny = " + std::to_string(ny) + " (one per output)";
+  const std::string per_input = "nu = " + std::to_string(nu) + " (one per input)";
+  if (node.has("output_weight")) t.output_weight = nonnegative_weights(node["output_weight"], ny, per_output);
+  if (node.has("move_weight")) t.move_weight = nonnegative_weights(node["move_weight"], nu, per_input);
+  if (node.has("steady_state_weight")) {
+    const ConfigNode g = node["steady_state_weight"];
+    t.steady_state_weight = g.as_double();
+    if (t.steady_state_weight < 0.0) g.fail("steady_state_weight (gamma_inf) must be >= 0, got " + num(t.steady_state_weight));
+  }
+  if (node.has("steady_state_weight_2")) {
+    const ConfigNode g2 = node["steady_state_weight_2"];
+    t.steady_state_weight_2 = g2.as_double();
+    if (t.steady_state_weight_2 < 0.0)
+      g2.fail("steady_state_weight_2 (gamma_inf2) must be >= 0, got " + num(t.steady_state_weight_2));
+    if (t.steady_state_weight_2 > t.steady_state_weight)
+      g2.fail("steady_state_weight_2 (gamma_inf2) = " + num(t.steady_state_weight_2) +
+              " exceeds steady_state_weight (gamma_inf) = " + num(t.steady_state_weight));
+  }
+  if (node.has("observer_polynomial")) {
+    const ConfigNode c = node["observer_polynomial"];
+    if (c.is_sequence() && c.size() > 0 && c.at(0).is_sequence()) {
+      if (static_cast<int>(c.size()) != ny)
+        c.fail("expected one polynomial per output (ny = " + std::to_string(ny) + "), got " + std::to_string(c.size()));
+      for (std::size_t i = 0; i < c.size(); ++i) t.observer_polynomial.push_back(observer(c.at(i)));
+    } else {
+      t.observer_polynomial.assign(static_cast<std::size_t>(ny), observer(c));
+    }
+  }
+  if (node.has("disturbance_horizon")) {
+    const ConfigNode nd = node["disturbance_horizon"];
+    t.disturbance_horizon = nd.as_int(0, 100000);
+    if (t.disturbance_horizon > t.prediction_horizon)
+      nd.fail("disturbance_horizon (Nd) = " + std::to_string(t.disturbance_horizon) +
+              " exceeds prediction_horizon (N2) = " + std::to_string(t.prediction_horizon) + " (0 means N2)");
+  }
+  if (node.has("beyond_disturbance_horizon"))
+    t.beyond_disturbance_horizon = node["beyond_disturbance_horizon"].as_enum({"hold", "fade"}) == "hold"
+                                       ? DisturbanceBeyondHorizon::hold
+                                       : DisturbanceBeyondHorizon::fade;
+  if (auto e = t.validate(ny, nu)) node.fail(*e);
+  return t;
+}
+
+std::vector<ControllerTuning> parse_controllers(const ConfigNode& node, int ny, int nu) {
+  if (!node.is_sequence() || node.size() < 1 || node.size() > 3)
+    node.fail("expected a list of one, two or three controllers, got " + node.describe());
+  std::vector<ControllerTuning> out;
+  for (std::size_t i = 0; i < node.size(); ++i) {
+    out.push_back(parse_controller(node.at(i), i, ny, nu));
+    for (std::size_t j = 0; j < i; ++j)
+      if (out[j].id == out[i].id)
+        node.at(i).fail("controller id \"" + out[i].id + "\" is used twice (controllers[" + std::to_string(j) + "])");
+  }
+  return out;
+}
+
+MoveLimits parse_limits(const ConfigNode& node, int nu) {
+  MoveLimits l = MoveLimits::unlimited(nu);
+  if (!node.defined()) return l;
+  node.expect_keys({"du_min", "du_max", "u_min", "u_max"});
+  const std::string per_input = "nu = " + std::to_string(nu) + " (one per input)";
+  auto read = [&](const char* key, Vector& v) {
+    if (node.has(key)) v = node[key].as_vector(nu, true, per_input, true);
+  };
+  read("du_min", l.du_min);
+  read("du_max", l.du_max);
+  read("u_min", l.u_min);
+  read("u_max", l.u_max);
+  auto entry = [&](const char* key, int i) {
+    const ConfigNode v = node[key];
+    return v.is_sequence() ? v.at(static_cast<std::size_t>(i)) : v;
+  };
+  for (int i = 0; i < nu; ++i) {
+    const std::string in = nu > 1 ? " for input " + std::to_string(i + 1) : "";
+    if (l.du_min(i) > 0.0) entry("du_min", i).fail("du_min must be <= 0 (holding the input must be allowed), got " + num(l.du_min(i)) + in);
+    if (l.du_max(i) < 0.0) entry("du_max", i).fail("du_max must be >= 0 (holding the input must be allowed), got " + num(l.du_max(i)) + in);
+    if (l.u_min(i) > l.u_max(i))
+      (node.has("u_max") ? entry("u_max", i) : entry("u_min", i))
+          .fail("u_min = " + num(l.u_min(i)) + " exceeds u_max = " + num(l.u_max(i)) + in);
+  }
+  return l;
+}
+
+LoopConfig parse_loop(const ConfigNode& node) {
+  node.expect_keys({"loop_id", "description", "sample_time", "model", "controllers", "limits", "alpha", "failsafe",
+                    "timeouts", "certification", "input_names", "output_names"});
+  LoopConfig lc;
+  lc.source = node.file() + ":" + std::to_string(node.line());
+  const ConfigNode id = node.required("loop_id");
+  lc.loop_id = id.as_string();
+  if (lc.loop_id.empty() || lc.loop_id.find_first_of(" \t\n") != std::string::npos)
+    id.fail("loop_id must be a non-empty name without spaces, got " + id.describe());
+  if (node.has("description")) lc.description = node["description"].as_string();
+  lc.sample_time = node.required("sample_time").as_double();
+  if (!(lc.sample_time > 0.0)) node["sample_time"].fail("sample_time must be > 0, got " + num(lc.sample_time));
+  lc.model = parse_model(node.required("model"), lc.sample_time);
+  lc.design.model = lc.model.model;
+  const int ny = lc.design.model.ny(), nu = lc.design.model.nu();
+  const ConfigNode controllers = node.required("controllers");
+  lc.design.controllers = parse_controllers(controllers, ny, nu);
+  lc.design.limits = parse_limits(node["limits"], nu);
+  if (node.has("alpha")) lc.alpha = node["alpha"].as_double_in(0.0, 1.0);
+  if (node.has("failsafe")) {
+    if (lc.design.controllers.size() != 3) node["failsafe"].fail("failsafe needs three controllers (the third is the fail-safe)");
+    lc.failsafe = node["failsafe"].as_double_in(0.0, 1.0);
+  }
+  if (lc.design.controllers.size() == 1 && lc.alpha != 0.0)
+    node["alpha"].fail("alpha blends two controllers; this loop has one");
+  lc.timeouts.max_sample_age = 2.0 * lc.sample_time;
+  if (node.has("timeouts")) {
+    const ConfigNode t = node["timeouts"];
+    t.expect_keys({"max_sample_age", "hold_after_missing"});
+    if (t.has("max_sample_age")) {
+      lc.timeouts.max_sample_age = t["max_sample_age"].as_double();
+      if (!(lc.timeouts.max_sample_age > 0.0)) t["max_sample_age"].fail("max_sample_age must be > 0 (seconds)");
+    }
+    if (t.has("hold_after_missing")) lc.timeouts.hold_after_missing = t["hold_after_missing"].as_int(1, 1000000);
+  }
+  if (node.has("certification")) {
+    const ConfigNode c = node["certification"];
+    c.expect_keys({"require"});
+    if (c.has("require")) lc.certification.require = c["require"].as_bool();
+  }
+  const auto names = [&](const char* key, int count, const std::vector<std::string>& from_model, const char* prefix) {
+    const ConfigNode n = node[key];
+    if (!n.defined()) return from_model.empty() ? default_names(prefix, count) : from_model;
+    auto v = n.as_string_list();
+    if (static_cast<int>(v.size()) != count)
+      n.fail("expected " + std::to_string(count) + " names, got " + std::to_string(v.size()));
+    return v;
+  };
+  lc.input_names = names("input_names", nu, lc.model.metadata.input_names, "u");
+  lc.output_names = names("output_names", ny, lc.model.metadata.output_names, "y");
+  if (auto e = lc.design.validate()) node.fail(*e);
+  try {
+    LoopController check(lc.design);  // every design error surfaces here, with the loop's line
+  } catch (const DesignError& e) {
+    controllers.fail(std::string("the controller design failed: ") + e.what());
+  }
+  return lc;
+}
+
+LoopConfig parse_loop(const YAML::Node& node, const ParseContext& context) {
+  const std::filesystem::path base = context.base_dir.empty() ? std::filesystem::path(".") : context.base_dir;
+  return parse_loop(ConfigNode(node, context.file, base, context.key_path, 0));
+}
+
+std::vector<LoopConfig> parse_loops(const ConfigNode& list) {
+  if (!list.is_sequence() || list.size() == 0) list.fail("expected a list of loops, got " + list.describe());
+  std::vector<LoopConfig> loops;
+  for (std::size_t i = 0; i < list.size(); ++i) {
+    loops.push_back(parse_loop(list.at(i)));
+    for (std::size_t j = 0; j < i; ++j)
+      if (loops[j].loop_id == loops[i].loop_id)
+        list.at(i)["loop_id"].fail("loop_id \"" + loops[i].loop_id + "\" is already used at " + loops[j].source);
+  }
+  return loops;
+}
+
+std::vector<LoopConfig> load_loops_file(const std::string& path) {
+  const ConfigNode root = ConfigNode::load_file(path);
+  root.expect_keys({"loops"});
+  return parse_loops(root.required("loops"));
+}
+
+}  // namespace armpc::config

@@ -1,0 +1,68 @@
+// Loop definitions: what the DDS service (and the offline tools) need to run one loop, parsed and
+// validated from YAML. A loops file is `loops: [<loop>, ...]`; a loop is self-contained (README
+// "Configuration reference" lists every key).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "config/config_node.hpp"
+#include "config/model_config.hpp"
+#include "core/control/loop_controller.hpp"
+
+namespace armpc::config {
+
+/// When a loop stops trusting its input (DESIGN.md section 6).
+struct LoopTimeouts {
+  /// A measurement older than this (seconds, source stamp to arrival) is stale. Default 2 Ts.
+  double max_sample_age = 0.0;
+  /// Consecutive missing or rejected samples after which the loop goes to `holding`.
+  int hold_after_missing = 2;
+};
+
+/// Lemma 11.1 policy: whether an uncertified controller pair may be blended at all.
+struct CertificationPolicy {
+  bool require = true;  ///< true: an uncertified pair is not blended (alpha stays at its limit controller)
+};
+
+struct LoopConfig {
+  std::string loop_id;
+  double sample_time = 0.0;  ///< Ts (seconds)
+  /// Model, controllers (1-3; [0] at alpha = 0, [1] at alpha = 1, [2] the fail-safe) and limits
+  /// (always four vectors of nu entries, +-inf where unlimited). Designed once at load time.
+  LoopDesign design;
+  ModelConfig model;  ///< how the model was given (design.model is the model itself)
+  double alpha = 0.0;     ///< alpha at start
+  double failsafe = 0.0;  ///< fail-safe weight at start (three controllers)
+  LoopTimeouts timeouts;
+  CertificationPolicy certification;
+  std::vector<std::string> input_names;   ///< nu names (default: the model file's, else u1 ..)
+  std::vector<std::string> output_names;  ///< ny names (default: the model file's, else y1 ..)
+  std::string description;
+  std::string source;  ///< `file:line` where the loop is defined, for messages at run time
+};
+
+/// Where a bare YAML node came from, for parse_loop on a document read elsewhere.
+struct ParseContext {
+  std::string file;                 ///< name used in messages
+  std::filesystem::path base_dir;   ///< resolves relative model_file paths
+  std::string key_path;             ///< key path of the node, e.g. `loops[3]`
+};
+
+/// One controller mapping (index is its position, for the default id C<index>).
+ControllerTuning parse_controller(const ConfigNode& node, std::size_t index, int ny, int nu);
+/// A list of 1-3 controllers with distinct ids.
+std::vector<ControllerTuning> parse_controllers(const ConfigNode& node, int ny, int nu);
+/// du_min, du_max, u_min, u_max (each a number for all inputs or one per input; .inf allowed).
+/// An absent node gives unlimited limits.
+MoveLimits parse_limits(const ConfigNode& node, int nu);
+
+/// One loop mapping. Also designs the controllers, so any design error is a ConfigError here.
+LoopConfig parse_loop(const ConfigNode& node);
+LoopConfig parse_loop(const YAML::Node& node, const ParseContext& context);
+/// A list of loops with distinct loop_id.
+std::vector<LoopConfig> parse_loops(const ConfigNode& list);
+/// A loops file: a mapping with the single key `loops`.
+std::vector<LoopConfig> load_loops_file(const std::string& path);
+
+}  // namespace armpc::config

@@ -1,0 +1,340 @@
+#include "config/model_config.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+
+namespace armpc::config {
+
+const char* to_string(ModelForm f) {
+  switch (f) {
+    case ModelForm::markov: return "markov";
+    case ModelForm::transfer_function: return "transfer_function";
+    case ModelForm::model_file: return "model_file";
+  }
+  return "unknown";
+}
+
+namespace {
+
+std::string dims(int r, int c) { return std::to_string(r) + "x" + std::to_string(c); }
+
+DiscreteTransferFunction parse_channel(const ConfigNode& ch, double sample_time) {
+  ch.expect_keys({"num", "den", "delay", "num_s", "den_s", "dead_time"});
+  const bool discrete = ch.has("num") || ch.has("den");
+  const bool continuous = ch.has("num_s") || ch.has("den_s");
+  if (discrete && continuous)
+    ch.fail("a channel is either discrete (num, den, delay) or continuous (num_s, den_s, delay or dead_time), not both");
+  if (!discrete && !continuous)
+    ch.fail("a channel needs num (discrete, in powers of z^-1) or num_s and den_s (continuous, in descending powers of s)");
+  int delay = 0;
+  if (ch.has("delay")) delay = ch["delay"].as_int(0, 100000);
+  if (discrete) {
+    if (ch.has("dead_time")) ch["dead_time"].fail("dead_time applies to continuous channels (num_s/den_s); use delay (samples)");
+    DiscreteTransferFunction tf;
+    tf.numerator = ch.required("num").as_polynomial();
+    if (ch.has("den")) {
+      tf.denominator = ch["den"].as_polynomial();
+      if (tf.denominator[0] == 0.0) ch["den"].fail("the first denominator coefficient must be nonzero");
+    }
+    tf.delay = delay;
+    if (auto e = tf.validate()) ch.fail(*e);
+    return tf.normalized();
+  }
+  const Polynomial num_s = ch.required("num_s").as_polynomial();
+  const ConfigNode den_node = ch.required("den_s");
+  const Polynomial den_s = den_node.as_polynomial();
+  if (den_s[0] == 0.0) den_node.fail("the leading denominator coefficient must be nonzero");
+  if (num_s.size() > den_s.size())
+    ch["num_s"].fail("the transfer function is improper (numerator degree " + std::to_string(num_s.size() - 1) +
+                     " > denominator degree " + std::to_string(den_s.size() - 1) + ")");
+  if (ch.has("dead_time")) {
+    const ConfigNode dt = ch["dead_time"];
+    if (ch.has("delay")) dt.fail("give either dead_time (time units) or delay (samples), not both");
+    const double t = dt.as_double_in(0.0, 1e12);
+    const double samples = t / sample_time;
+    const double whole = std::round(samples);
+    if (std::abs(samples - whole) > 1e-9 * std::max(1.0, samples)) {
+      std::ostringstream m;
+      m << "dead_time " << t << " is not a whole number of samples (sample_time = " << sample_time
+        << "); armpc models dead time in whole samples";
+      dt.fail(m.str());
+    }
+    delay = static_cast<int>(whole);
+  }
+  try {
+    return c2d_zero_order_hold(num_s, den_s, sample_time, delay);
+  } catch (const DesignError& e) {
+    ch.fail(e.what());
+  }
+}
+
+/// A list of `count`-less blocks, each rows x cols (what names the shape).
+std::vector<Matrix> parse_blocks(const ConfigNode& list, int rows, int cols, const std::string& what, bool may_be_empty) {
+  if (!list.is_sequence()) list.fail("expected a list of " + what + " matrices, got " + list.describe());
+  if (!may_be_empty && list.size() == 0) list.fail("expected at least one " + what + " matrix");
+  std::vector<Matrix> blocks;
+  for (std::size_t j = 0; j < list.size(); ++j) blocks.push_back(list.at(j).as_matrix(rows, cols, what));
+  return blocks;
+}
+
+/// Blocks of form (a) / the model file, given ny and nu (-1: infer from H_0).
+ArmarkovModel parse_armarkov_blocks(const ConfigNode& node, int ny, int nu) {
+  const ConfigNode markov = node.required("markov");
+  if (!markov.is_sequence() || markov.size() == 0)
+    markov.fail("expected a list of the Markov blocks H_0 .. H_{mu-1} (each ny x nu), got " + markov.describe());
+  if (ny < 0) {
+    const Matrix h0 = markov.at(0).as_matrix();
+    ny = static_cast<int>(h0.rows());
+    nu = static_cast<int>(h0.cols());
+  }
+  const std::string yu = "ny x nu = " + dims(ny, nu);
+  ArmarkovModel m;
+  m.markov_blocks = parse_blocks(markov, ny, nu, yu, false);
+  const ConfigNode ar = node["ar"], input = node["input"];
+  if (ar.defined() != input.defined()) {
+    const ConfigNode& present = ar.defined() ? ar : input;
+    present.fail(std::string("the residual needs both ar (A_1 .. A_n) and input (B_1 .. B_n); ") +
+                 (ar.defined() ? "input" : "ar") + " is missing");
+  }
+  if (ar.defined()) {
+    m.ar_blocks = parse_blocks(ar, ny, ny, "ny x ny = " + dims(ny, ny), true);
+    m.input_blocks = parse_blocks(input, ny, nu, yu, true);
+    if (m.ar_blocks.size() != m.input_blocks.size())
+      input.fail("input has " + std::to_string(m.input_blocks.size()) + " blocks but ar has " +
+                 std::to_string(m.ar_blocks.size()) + " (both must number n)");
+  }
+  if (node.has("mu") && node["mu"].as_int(1) != m.mu())
+    node["mu"].fail("mu = " + std::to_string(node["mu"].as_int(1)) + " but markov has " + std::to_string(m.mu()) +
+                    " blocks");
+  if (node.has("n") && node["n"].as_int(0) != m.n())
+    node["n"].fail("n = " + std::to_string(node["n"].as_int(0)) + " but ar and input have " + std::to_string(m.n()) +
+                   " blocks");
+  if (auto e = m.validate()) node.fail(*e);
+  return m;
+}
+
+std::vector<std::string> parse_names(const ConfigNode& node, int count, const std::string& what) {
+  if (!node.defined()) return {};
+  auto names = node.as_string_list();
+  if (static_cast<int>(names.size()) != count)
+    node.fail("expected " + std::to_string(count) + " names (" + what + "), got " + std::to_string(names.size()));
+  for (std::size_t i = 0; i < names.size(); ++i) {
+    if (names[i].empty()) node.at(i).fail("a name must not be empty");
+    for (std::size_t j = 0; j < i; ++j)
+      if (names[j] == names[i]) node.at(i).fail("the name \"" + names[i] + "\" is used twice");
+  }
+  return names;
+}
+
+}  // namespace
+
+TransferMatrix parse_transfer_matrix(const ConfigNode& node, double sample_time) {
+  TransferMatrix tm;
+  if (node.is_map()) {
+    tm.ny = tm.nu = 1;
+    tm.channels.push_back(parse_channel(node, sample_time));
+    return tm;
+  }
+  if (!node.is_sequence() || node.size() == 0)
+    node.fail("expected a channel mapping, a list of channels (one row) or a list of rows of channels, got " +
+              node.describe());
+  const bool rows = node.at(0).is_sequence();
+  tm.ny = rows ? static_cast<int>(node.size()) : 1;
+  tm.nu = rows ? static_cast<int>(node.at(0).size()) : static_cast<int>(node.size());
+  if (tm.nu == 0) node.at(0).fail("a row of channels must not be empty");
+  for (int i = 0; i < tm.ny; ++i) {
+    const ConfigNode row = rows ? node.at(static_cast<std::size_t>(i)) : node;
+    if (!row.is_sequence()) row.fail("expected a row (a list of channels), got " + row.describe());
+    if (static_cast<int>(row.size()) != tm.nu)
+      row.fail("row " + std::to_string(i + 1) + " has " + std::to_string(row.size()) + " channels but row 1 has " +
+               std::to_string(tm.nu) + " (every row needs one channel per input)");
+    for (int j = 0; j < tm.nu; ++j) tm.channels.push_back(parse_channel(row.at(static_cast<std::size_t>(j)), sample_time));
+  }
+  return tm;
+}
+
+ModelConfig parse_model(const ConfigNode& node, double sample_time, const TransferMatrix* same_as_plant) {
+  node.expect_keys({"markov", "ar", "input", "ny", "nu", "transfer_function", "mu", "n", "model_file"});
+  const int forms = int(node.has("markov")) + int(node.has("transfer_function")) + int(node.has("model_file"));
+  if (forms != 1)
+    node.fail(std::string(forms ? "give only one of" : "give one of") +
+              " markov (ARMarkov blocks), transfer_function (with mu and n) or model_file");
+  ModelConfig mc;
+  if (node.has("model_file")) {
+    for (const char* k : {"ar", "input", "ny", "nu", "mu", "n"})
+      if (node.has(k)) node[k].fail("the model file fixes the model; remove this key");
+    mc.form = ModelForm::model_file;
+    const ConfigNode f = node["model_file"];
+    std::filesystem::path p(f.as_string());
+    if (p.is_relative()) p = node.base_dir() / p;
+    mc.model_file = p.lexically_normal().string();
+    if (!std::filesystem::exists(p)) f.fail("model file " + mc.model_file + " does not exist");
+    ModelFile file = read_model_file(mc.model_file);
+    if (std::abs(file.metadata.sample_time - sample_time) > 1e-12 * std::max(1.0, sample_time)) {
+      std::ostringstream m;
+      m << "the model file has sample_time " << file.metadata.sample_time << " but this configuration runs at "
+        << sample_time;
+      f.fail(m.str());
+    }
+    mc.model = std::move(file.model);
+    mc.metadata = std::move(file.metadata);
+    return mc;
+  }
+  if (node.has("markov")) {
+    if (node.has("ny") != node.has("nu")) node.fail("give both ny and nu (or neither: then H_0's shape decides)");
+    const int ny = node.has("ny") ? node["ny"].as_int(1, 10000) : -1;
+    const int nu = node.has("nu") ? node["nu"].as_int(1, 10000) : -1;
+    mc.form = ModelForm::markov;
+    mc.model = parse_armarkov_blocks(node, ny, nu);
+    return mc;
+  }
+  for (const char* k : {"ar", "input", "ny", "nu"})
+    if (node.has(k)) node[k].fail("this key belongs to the markov form; a transfer_function model has mu and n only");
+  mc.form = ModelForm::transfer_function;
+  const ConfigNode tf = node["transfer_function"];
+  if (tf.is_scalar() && tf.as_string() == "same_as_plant") {
+    if (!same_as_plant) tf.fail("same_as_plant is only meaningful in a simulation file (there is no plant here)");
+    mc.transfer_function = *same_as_plant;
+  } else {
+    mc.transfer_function = parse_transfer_matrix(tf, sample_time);
+  }
+  const int mu = node.required("mu").as_int(1, 100000);
+  const ConfigNode n_node = node.required("n");
+  const int n_min = minimum_residual_order(mc.transfer_function);
+  int n = n_min;
+  if (!(n_node.is_scalar() && n_node.yaml().Scalar() == "auto")) {
+    if (!n_node.is_scalar() || n_node.yaml().Tag() == "!" ||
+        n_node.yaml().Scalar().find_first_not_of("+0123456789") != std::string::npos)
+      n_node.fail("expected an integer >= 0 or auto, got " + n_node.describe());
+    n = n_node.as_int(0, 100000);
+    if (n < n_min)
+      n_node.fail("n = " + std::to_string(n) + " is too small for the exact conversion of this transfer function: it needs n >= " +
+                  std::to_string(n_min) + " (or write n: auto)");
+  }
+  try {
+    mc.model = armarkov_from_transfer_matrix(mc.transfer_function, mu, n);
+  } catch (const DesignError& e) {
+    node.fail(e.what());
+  }
+  return mc;
+}
+
+ModelFile parse_model_file(const ConfigNode& root) {
+  root.expect_keys({"format", "description", "sample_time", "ny", "nu", "mu", "n", "input_names", "output_names",
+                    "markov", "ar", "input"});
+  if (root.has("format") && root["format"].as_string() != kModelFileFormat)
+    root["format"].fail(std::string("unknown model file format; this armpc reads ") + kModelFileFormat);
+  ModelFile f;
+  f.metadata.sample_time = root.required("sample_time").as_double_in(1e-300, 1e300);
+  const int ny = root.required("ny").as_int(1, 10000), nu = root.required("nu").as_int(1, 10000);
+  const ConfigNode mu = root.required("mu");
+  const ConfigNode n = root.required("n");
+  mu.as_int(1);
+  if (n.as_int(0) > 0 && !root.has("ar")) root.required("ar");
+  f.model = parse_armarkov_blocks(root, ny, nu);
+  f.metadata.input_names = parse_names(root["input_names"], nu, "one per input");
+  f.metadata.output_names = parse_names(root["output_names"], ny, "one per output");
+  if (root.has("description")) f.metadata.description = root["description"].as_string();
+  return f;
+}
+
+ModelFile read_model_file(const std::string& path) { return parse_model_file(ConfigNode::load_file(path)); }
+
+std::string format_number(double v) {
+  if (std::isnan(v)) return ".nan";
+  if (std::isinf(v)) return v > 0 ? ".inf" : "-.inf";
+  char buf[40];
+  for (int precision = 15; precision <= 17; ++precision) {
+    std::snprintf(buf, sizeof buf, "%.*g", precision, v);
+    if (std::strtod(buf, nullptr) == v) break;
+  }
+  return buf;
+}
+
+namespace {
+std::string yaml_quoted(const std::string& s) {
+  std::string out = "\"";
+  for (char c : s) {
+    if (c == '"' || c == '\\') out += '\\';
+    if (c == '\n') {
+      out += "\\n";
+      continue;
+    }
+    out += c;
+  }
+  return out + "\"";
+}
+
+void write_matrix(std::ostream& os, const Matrix& m) {
+  os << "[";
+  for (Eigen::Index i = 0; i < m.rows(); ++i) {
+    os << (i ? ", [" : "[");
+    for (Eigen::Index j = 0; j < m.cols(); ++j) os << (j ? ", " : "") << format_number(m(i, j));
+    os << "]";
+  }
+  os << "]";
+}
+
+void write_blocks(std::ostream& os, const char* key, const char* comment, const std::vector<Matrix>& blocks) {
+  os << key << ":  # " << comment << "\n";
+  if (blocks.empty()) {
+    os << "  []\n";
+    return;
+  }
+  for (const Matrix& b : blocks) {
+    os << "  - ";
+    write_matrix(os, b);
+    os << "\n";
+  }
+}
+
+void write_names(std::ostream& os, const char* key, const std::vector<std::string>& names, const char* prefix,
+                 int count) {
+  os << key << ": [";
+  for (int i = 0; i < count; ++i) {
+    const std::string name = names.empty() ? prefix + std::to_string(i + 1) : names[static_cast<std::size_t>(i)];
+    os << (i ? ", " : "") << yaml_quoted(name);
+  }
+  os << "]\n";
+}
+}  // namespace
+
+std::string format_model_file(const ArmarkovModel& model, const ModelMetadata& md) {
+  if (auto e = model.validate()) throw DesignError("write_model_file: " + *e);
+  if (!(md.sample_time > 0.0) || !std::isfinite(md.sample_time))
+    throw DesignError("write_model_file: sample_time must be > 0");
+  if (!md.input_names.empty() && static_cast<int>(md.input_names.size()) != model.nu())
+    throw DesignError("write_model_file: input_names needs nu = " + std::to_string(model.nu()) + " names");
+  if (!md.output_names.empty() && static_cast<int>(md.output_names.size()) != model.ny())
+    throw DesignError("write_model_file: output_names needs ny = " + std::to_string(model.ny()) + " names");
+  std::ostringstream os;
+  os << "# armpc ARMarkov model (README: model file format)\n"
+     << "# y(k) = - sum_{j=1..n} A_j y(k-mu-j+1) + sum_{j=0..mu-1} H_j u(k-j) + sum_{j=1..n} B_j u(k-mu-j+1)\n"
+     << "# Each block is a list of rows.\n"
+     << "format: " << kModelFileFormat << "\n";
+  if (!md.description.empty()) os << "description: " << yaml_quoted(md.description) << "\n";
+  os << "sample_time: " << format_number(md.sample_time) << "\n"
+     << "ny: " << model.ny() << "\n"
+     << "nu: " << model.nu() << "\n"
+     << "mu: " << model.mu() << "\n"
+     << "n: " << model.n() << "\n";
+  write_names(os, "input_names", md.input_names, "u", model.nu());
+  write_names(os, "output_names", md.output_names, "y", model.ny());
+  write_blocks(os, "markov", "H_0 .. H_{mu-1}, each ny x nu", model.markov_blocks);
+  write_blocks(os, "ar", "A_1 .. A_n, each ny x ny", model.ar_blocks);
+  write_blocks(os, "input", "B_1 .. B_n, each ny x nu", model.input_blocks);
+  return os.str();
+}
+
+void write_model_file(const std::string& path, const ArmarkovModel& model, const ModelMetadata& metadata) {
+  const std::string text = format_model_file(model, metadata);
+  std::ofstream out(path, std::ios::trunc);
+  if (!out) throw std::runtime_error("cannot open " + path + " for writing");
+  out << text;
+  out.close();
+  if (!out) throw std::runtime_error("writing " + path + " failed");
+}
+
+}  // namespace armpc::config

@@ -1,0 +1,68 @@
+// Models in configuration files, in three forms (README "Configuration reference"):
+//   (a) ARMarkov parameters:   markov: [H_0 ..], ar: [A_1 ..], input: [B_1 ..]
+//   (b) a transfer function:   transfer_function: <channel or rows of channels>, mu, n (or auto),
+//       converted exactly (armarkov_from_transfer_matrix); continuous channels by ZOH first
+//   (c) a model file:          model_file: path.yaml (the format armpc identify writes)
+// and the model file itself: read_model_file / write_model_file.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "config/config_node.hpp"
+#include "core/model/armarkov_model.hpp"
+#include "core/model/transfer_function.hpp"
+
+namespace armpc::config {
+
+/// What a model file carries besides the blocks.
+struct ModelMetadata {
+  double sample_time = 0.0;               ///< Ts of the model (> 0 in a model file)
+  std::vector<std::string> input_names;   ///< nu names; empty means u1 .. u_nu
+  std::vector<std::string> output_names;  ///< ny names; empty means y1 .. y_ny
+  std::string description;               ///< free text (e.g. how it was identified)
+};
+
+/// The `format` value model files carry.
+inline constexpr const char* kModelFileFormat = "armpc-model-1";
+
+struct ModelFile {
+  ArmarkovModel model;
+  ModelMetadata metadata;
+};
+
+/// A model as a configuration gave it.
+enum class ModelForm { markov, transfer_function, model_file };
+const char* to_string(ModelForm f);
+
+struct ModelConfig {
+  ArmarkovModel model;
+  ModelForm form = ModelForm::markov;
+  TransferMatrix transfer_function;  ///< the transfer matrix converted (form transfer_function only)
+  ModelMetadata metadata;            ///< from the model file (form model_file only); else empty
+  std::string model_file;            ///< resolved path (form model_file only)
+};
+
+/// One channel, a single channel mapping (1x1), a list of channels (one row), or a list of rows
+/// of channels. Continuous channels (num_s/den_s) are discretized with sample_time by ZOH.
+TransferMatrix parse_transfer_matrix(const ConfigNode& node, double sample_time);
+
+/// The `model` mapping in any of the three forms. `sample_time` discretizes continuous channels and
+/// must match a model file's. `same_as_plant`, when given, is what `transfer_function:
+/// same_as_plant` refers to (simulation files); otherwise that value is an error.
+ModelConfig parse_model(const ConfigNode& node, double sample_time, const TransferMatrix* same_as_plant = nullptr);
+
+/// Parse a model file (ConfigError with file:line: key on anything wrong).
+ModelFile read_model_file(const std::string& path);
+ModelFile parse_model_file(const ConfigNode& root);
+
+/// Write `model` in the model-file format; numbers are written so that they read back exactly.
+/// Throws DesignError when the model or metadata is inconsistent, std::runtime_error when the
+/// file cannot be written.
+void write_model_file(const std::string& path, const ArmarkovModel& model, const ModelMetadata& metadata);
+std::string format_model_file(const ArmarkovModel& model, const ModelMetadata& metadata);
+
+/// Shortest decimal text that reads back as exactly `v` (YAML spelling .inf / -.inf / .nan).
+std::string format_number(double v);
+
+}  // namespace armpc::config

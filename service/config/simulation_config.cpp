@@ -1,0 +1,160 @@
+#include "config/simulation_config.hpp"
+
+namespace armpc::config {
+
+namespace {
+
+bool is_schedule(const ConfigNode& node) { return node.is_sequence() && node.size() > 0 && node.at(0).is_map(); }
+
+/// Walk the {k, value} entries, checking k; `read` parses the value of each.
+template <typename T, typename Read>
+sim::Schedule<T> walk_schedule(const ConfigNode& node, const char* value_key, long samples, Read read) {
+  sim::Schedule<T> s;
+  for (std::size_t i = 0; i < node.size(); ++i) {
+    const ConfigNode e = node.at(i);
+    e.expect_keys({"k", value_key});
+    const ConfigNode k = e.required("k");
+    const long when = k.as_integer(0, samples - 1);
+    if (!s.points.empty() && when <= s.points.back().first)
+      k.fail("k = " + std::to_string(when) + " must be after the previous entry's k = " +
+             std::to_string(s.points.back().first) + " (entries in increasing k)");
+    s.points.emplace_back(when, read(e.required(value_key)));
+  }
+  return s;
+}
+
+std::vector<sim::OutputDisturbance> parse_disturbances(const ConfigNode& node, int ny, long samples) {
+  if (!node.is_sequence()) node.fail("expected a list of disturbances, got " + node.describe());
+  std::vector<sim::OutputDisturbance> out;
+  for (std::size_t i = 0; i < node.size(); ++i) {
+    const ConfigNode d = node.at(i);
+    d.expect_keys({"shape", "output", "start", "amplitude", "duration"});
+    sim::OutputDisturbance od;
+    const std::string shape = d.required("shape").as_enum({"step", "ramp", "pulse"});
+    od.shape = shape == "step" ? sim::DisturbanceShape::step
+               : shape == "ramp" ? sim::DisturbanceShape::ramp
+                                 : sim::DisturbanceShape::pulse;
+    od.output = d.required("output").as_int(1, ny) - 1;
+    od.start = d.required("start").as_integer(0, samples - 1);
+    od.amplitude = d.required("amplitude").as_double();
+    if (d.has("duration")) {
+      if (od.shape != sim::DisturbanceShape::pulse) d["duration"].fail("duration applies to shape: pulse only");
+      od.duration = d["duration"].as_integer(1);
+    } else if (od.shape == sim::DisturbanceShape::pulse) {
+      d.required("duration");
+    }
+    out.push_back(od);
+  }
+  return out;
+}
+
+std::vector<sim::NoiseSpec> parse_noise(const ConfigNode& node, int ny) {
+  if (!node.is_sequence()) node.fail("expected a list of noise sources, got " + node.describe());
+  std::vector<sim::NoiseSpec> out;
+  for (std::size_t i = 0; i < node.size(); ++i) {
+    const ConfigNode n = node.at(i);
+    n.expect_keys({"output", "variance", "num", "den"});
+    sim::NoiseSpec s;
+    s.output = n.required("output").as_int(1, ny) - 1;
+    const ConfigNode var = n.required("variance");
+    s.variance = var.as_double();
+    if (s.variance < 0.0) var.fail("variance must be >= 0");
+    if (n.has("num")) s.numerator = n["num"].as_polynomial();
+    if (n.has("den")) {
+      s.denominator = n["den"].as_polynomial();
+      if (s.denominator[0] == 0.0) n["den"].fail("the first denominator coefficient must be nonzero");
+    }
+    out.push_back(s);
+  }
+  return out;
+}
+
+}  // namespace
+
+sim::Schedule<double> parse_scalar_schedule(const ConfigNode& node, const char* value_key, double min, double max,
+                                            long samples) {
+  if (node.is_scalar()) return sim::Schedule<double>{{{0L, node.as_double_in(min, max)}}};
+  if (!is_schedule(node))
+    node.fail(std::string("expected a number or a list of {k, ") + value_key + "} entries, got " + node.describe());
+  return walk_schedule<double>(node, value_key, samples, [&](const ConfigNode& v) { return v.as_double_in(min, max); });
+}
+
+sim::Schedule<Vector> parse_vector_schedule(const ConfigNode& node, const char* value_key, int size,
+                                            const std::string& what, long samples) {
+  if (!is_schedule(node)) return sim::Schedule<Vector>{{{0L, node.as_vector(size, false, what)}}};
+  return walk_schedule<Vector>(node, value_key, samples, [&](const ConfigNode& v) { return v.as_vector(size, false, what); });
+}
+
+SimulationConfig parse_simulation(const ConfigNode& root) {
+  root.expect_keys({"description", "sample_time", "samples", "seed", "plant", "model", "controllers", "limits",
+                    "alpha", "failsafe", "setpoint", "disturbances", "noise", "u0", "cost_input_weight"});
+  SimulationConfig sc;
+  sc.file = root.file();
+  if (root.has("description")) sc.description = root["description"].as_string();
+  sc.sample_time = root.required("sample_time").as_double();
+  if (!(sc.sample_time > 0.0)) root["sample_time"].fail("sample_time must be > 0");
+  auto& s = sc.scenario;
+  s.samples = root.required("samples").as_integer(1, 100000000);
+  if (root.has("seed")) s.seed = static_cast<unsigned>(root["seed"].as_integer(0, 4294967295L));
+
+  const ConfigNode plant = root.required("plant");
+  plant.expect_keys({"transfer_function"});
+  s.plant = parse_transfer_matrix(plant.required("transfer_function"), sc.sample_time);
+  for (int i = 0; i < s.plant.ny; ++i)
+    for (int j = 0; j < s.plant.nu; ++j) {
+      const Polynomial b = s.plant.channel(i, j).delayed_numerator();
+      if (!b.empty() && b[0] != 0.0)
+        plant["transfer_function"].fail("channel (" + std::to_string(i + 1) + "," + std::to_string(j + 1) +
+                                        ") has direct feedthrough; the closed loop needs a strictly proper plant "
+                                        "(a sampled plant with its hold: add delay: 1 or a leading 0 in num)");
+    }
+
+  const ConfigNode model = root.required("model");
+  sc.model = parse_model(model, sc.sample_time, &s.plant);
+  s.loop.model = sc.model.model;
+  const int ny = s.loop.model.ny(), nu = s.loop.model.nu();
+  if (ny != s.plant.ny || nu != s.plant.nu)
+    model.fail("the model is " + std::to_string(ny) + "x" + std::to_string(nu) + " (ny x nu) but the plant is " +
+               std::to_string(s.plant.ny) + "x" + std::to_string(s.plant.nu));
+
+  const ConfigNode controllers = root.required("controllers");
+  s.loop.controllers = parse_controllers(controllers, ny, nu);
+  s.loop.limits = parse_limits(root["limits"], nu);
+
+  const std::string per_output = "ny = " + std::to_string(ny) + " (one per output)";
+  const std::string per_input = "nu = " + std::to_string(nu) + " (one per input)";
+  if (root.has("setpoint")) s.setpoint = parse_vector_schedule(root["setpoint"], "r", ny, per_output, s.samples);
+  if (root.has("alpha")) {
+    s.alpha = parse_scalar_schedule(root["alpha"], "value", 0.0, 1.0, s.samples);
+    bool nonzero = false;
+    for (const auto& p : s.alpha.points) nonzero = nonzero || p.second != 0.0;
+    if (nonzero && s.loop.controllers.size() == 1) root["alpha"].fail("alpha blends two controllers; this simulation has one");
+  }
+  if (root.has("failsafe")) {
+    if (s.loop.controllers.size() != 3) root["failsafe"].fail("failsafe needs three controllers (the third is the fail-safe)");
+    s.failsafe = parse_scalar_schedule(root["failsafe"], "value", 0.0, 1.0, s.samples);
+  }
+  if (root.has("disturbances")) s.disturbances = parse_disturbances(root["disturbances"], ny, s.samples);
+  if (root.has("noise")) s.noise = parse_noise(root["noise"], ny);
+  if (root.has("u0")) s.u0 = root["u0"].as_vector(nu, true, per_input);
+  if (root.has("cost_input_weight")) {
+    sc.cost_input_weight = root["cost_input_weight"].as_double();
+    if (sc.cost_input_weight < 0.0) root["cost_input_weight"].fail("cost_input_weight (lambda of 6.35) must be >= 0");
+  }
+  if (s.u0.size())
+    for (int i = 0; i < nu; ++i)
+      if (s.u0(i) < s.loop.limits.u_min(i) || s.u0(i) > s.loop.limits.u_max(i))
+        root["u0"].fail("u0 = " + format_number(s.u0(i)) + " for input " + std::to_string(i + 1) +
+                        " lies outside [u_min, u_max]");
+  if (auto e = s.validate()) root.fail(*e);
+  try {
+    LoopController check(s.loop);  // design errors surface here, with the controllers' line
+  } catch (const DesignError& e) {
+    controllers.fail(std::string("the controller design failed: ") + e.what());
+  }
+  return sc;
+}
+
+SimulationConfig load_simulation(const std::string& path) { return parse_simulation(ConfigNode::load_file(path)); }
+
+}  // namespace armpc::config

@@ -1,0 +1,34 @@
+// Simulation files for `armpc simulate`: a transfer-function plant, a model and 1-3 controllers
+// (the same keys as a loop), schedules for setpoint, alpha and fail-safe weight, disturbances
+// and noise. README "Configuration reference" lists every key.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "config/loop_config.hpp"
+#include "core/sim/closed_loop.hpp"
+
+namespace armpc::config {
+
+struct SimulationConfig {
+  std::string file;           ///< the file it was read from
+  std::string description;
+  double sample_time = 0.0;   ///< Ts
+  sim::ClosedLoopScenario scenario;  ///< validated; ready for run_closed_loop
+  ModelConfig model;          ///< how the controller model was given
+  /// lambda of the performance cost J (6.35): J = sum (r-y)'(r-y) + lambda u'u. Default 0.
+  double cost_input_weight = 0.0;
+};
+
+SimulationConfig parse_simulation(const ConfigNode& root);
+SimulationConfig load_simulation(const std::string& path);
+
+/// Event schedules: a constant, or a list of {k, <value_key>} entries with strictly increasing k
+/// in [0, samples).
+sim::Schedule<double> parse_scalar_schedule(const ConfigNode& node, const char* value_key, double min, double max,
+                                            long samples);
+sim::Schedule<Vector> parse_vector_schedule(const ConfigNode& node, const char* value_key, int size,
+                                            const std::string& what, long samples);
+
+}  // namespace armpc::config
