@@ -133,10 +133,11 @@ AudiResult audi_order_selection(const Matrix& outputs, const Matrix& inputs, con
     out.losses.push_back(row);
   }
   const double j_last = out.losses.back().loss;
+  const double whole_drop = out.losses.front().loss - j_last;
   out.suggested_order = nmax;
   for (int order = 0; order <= nmax; ++order) {
     const double jm = out.losses[static_cast<std::size_t>(order)].loss;
-    if (out.losses[static_cast<std::size_t>(order)].full_rank && jm - j_last <= options.knee_fraction * jm) {
+    if (out.losses[static_cast<std::size_t>(order)].full_rank && jm - j_last <= options.knee_fraction * whole_drop) {
       out.suggested_order = order;
       break;
     }

@@ -28,8 +28,9 @@ struct AudiOptions {
   int max_order = 4;                 ///< n_max: residual orders 0 .. n_max are evaluated
   bool type_I = false;               ///< differenced form (6.4)
   bool include_feedthrough = false;  ///< estimate H_0 (default forced zero)
-  /// Suggested order: the smallest m with J_m - J_nmax <= knee_fraction * J_m (the loss stops
-  /// falling significantly after m).
+  /// Suggested order (the knee of the loss curve, Figures 3.1 / 3.2): the smallest full-rank m
+  /// whose remaining loss reduction J_m - J_nmax is at most knee_fraction of the whole
+  /// reduction J_0 - J_nmax.
   double knee_fraction = 0.05;
   /// |R_jj| (of a unit-norm column) below this marks the column as dependent on the earlier ones.
   double rank_tolerance = 1e-10;
