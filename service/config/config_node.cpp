@@ -172,7 +172,13 @@ long ConfigNode::as_integer(long min, long max) const {
   return v;
 }
 
-int ConfigNode::as_int(int min, int max) const { return static_cast<int>(as_integer(min, max)); }
+int ConfigNode::as_int(int min, int max) const {
+  // An int bound at the type's limit is no bound the user needs to read about.
+  const long lo = min == INT_MIN ? LONG_MIN : min, hi = max == INT_MAX ? LONG_MAX : max;
+  const long v = as_integer(lo, hi);
+  if (v < INT_MIN || v > INT_MAX) fail("the integer " + describe() + " is too large");
+  return static_cast<int>(v);
+}
 
 bool ConfigNode::as_bool() const {
   if (is_scalar() && !is_quoted(node_)) {
@@ -199,14 +205,13 @@ std::string ConfigNode::as_enum(std::initializer_list<const char*> choices) cons
 Vector ConfigNode::as_vector(int size, bool broadcast, const std::string& what, bool allow_infinite) const {
   if (is_scalar()) {
     if (!broadcast && size != 1)
-      fail("expected a list of " + what + " numbers, got the single value " + describe());
+      fail("expected a list of " + what + ", got the single value " + describe());
     return Vector::Constant(size, as_double(allow_infinite));
   }
   if (!is_sequence())
-    fail(std::string(broadcast ? "expected a number or a list of " : "expected a list of ") + what + " numbers, got " +
-         describe());
+    fail(std::string(broadcast ? "expected a number or a list of " : "expected a list of ") + what + ", got " + describe());
   if (static_cast<int>(size_t(node_.size())) != size)
-    fail("expected " + what + " entries, got " + std::to_string(node_.size()));
+    fail("expected " + what + ", got " + std::to_string(node_.size()));
   Vector v(size);
   for (int i = 0; i < size; ++i) v(i) = at(static_cast<std::size_t>(i)).as_double(allow_infinite);
   return v;

@@ -79,7 +79,7 @@ class ConfigNode {
 
   // Arrays.
   /// `size` numbers: a list of exactly `size`, or (broadcast) one number for all. `what` names
-  /// the count in messages, e.g. "nu = 2 (one per input)".
+  /// the count in messages, e.g. "nu = 2 entries (one per input)".
   Vector as_vector(int size, bool broadcast, const std::string& what, bool allow_infinite = false) const;
   /// A matrix of any shape: a number is 1x1, a list is one row, a list of lists is rows.
   Matrix as_matrix() const;

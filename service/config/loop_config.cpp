@@ -39,14 +39,14 @@ ControllerTuning parse_controller(const ConfigNode& node, std::size_t index, int
   ControllerTuning t;
   t.id = node.has("id") ? node["id"].as_string() : "C" + std::to_string(index);
   if (t.id.empty()) node["id"].fail("the id must not be empty");
-  t.prediction_horizon = node.required("prediction_horizon").as_int(1, 100000);
+  t.prediction_horizon = node.required("prediction_horizon").as_int(1);
   const ConfigNode m = node.required("control_horizon");
-  t.control_horizon = m.as_int(1, 100000);
+  t.control_horizon = m.as_int(1);
   if (t.control_horizon > t.prediction_horizon)
     m.fail("control_horizon (M) = " + std::to_string(t.control_horizon) + " exceeds prediction_horizon (N2) = " +
            std::to_string(t.prediction_horizon));
-  const std::string per_output = "ny = " + std::to_string(ny) + " (one per output)";
-  const std::string per_input = "nu = " + std::to_string(nu) + " (one per input)";
+  const std::string per_output = "ny = " + std::to_string(ny) + " entries (one per output)";
+  const std::string per_input = "nu = " + std::to_string(nu) + " entries (one per input)";
   if (node.has("output_weight")) t.output_weight = nonnegative_weights(node["output_weight"], ny, per_output);
   if (node.has("move_weight")) t.move_weight = nonnegative_weights(node["move_weight"], nu, per_input);
   if (node.has("steady_state_weight")) {
@@ -75,7 +75,7 @@ ControllerTuning parse_controller(const ConfigNode& node, std::size_t index, int
   }
   if (node.has("disturbance_horizon")) {
     const ConfigNode nd = node["disturbance_horizon"];
-    t.disturbance_horizon = nd.as_int(0, 100000);
+    t.disturbance_horizon = nd.as_int(0);
     if (t.disturbance_horizon > t.prediction_horizon)
       nd.fail("disturbance_horizon (Nd) = " + std::to_string(t.disturbance_horizon) +
               " exceeds prediction_horizon (N2) = " + std::to_string(t.prediction_horizon) + " (0 means N2)");
@@ -105,7 +105,7 @@ MoveLimits parse_limits(const ConfigNode& node, int nu) {
   MoveLimits l = MoveLimits::unlimited(nu);
   if (!node.defined()) return l;
   node.expect_keys({"du_min", "du_max", "u_min", "u_max"});
-  const std::string per_input = "nu = " + std::to_string(nu) + " (one per input)";
+  const std::string per_input = "nu = " + std::to_string(nu) + " entries (one per input)";
   auto read = [&](const char* key, Vector& v) {
     if (node.has(key)) v = node[key].as_vector(nu, true, per_input, true);
   };
@@ -161,7 +161,7 @@ LoopConfig parse_loop(const ConfigNode& node) {
       lc.timeouts.max_sample_age = t["max_sample_age"].as_double();
       if (!(lc.timeouts.max_sample_age > 0.0)) t["max_sample_age"].fail("max_sample_age must be > 0 (seconds)");
     }
-    if (t.has("hold_after_missing")) lc.timeouts.hold_after_missing = t["hold_after_missing"].as_int(1, 1000000);
+    if (t.has("hold_after_missing")) lc.timeouts.hold_after_missing = t["hold_after_missing"].as_int(1);
   }
   if (node.has("certification")) {
     const ConfigNode c = node["certification"];

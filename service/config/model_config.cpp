@@ -29,7 +29,7 @@ DiscreteTransferFunction parse_channel(const ConfigNode& ch, double sample_time)
   if (!discrete && !continuous)
     ch.fail("a channel needs num (discrete, in powers of z^-1) or num_s and den_s (continuous, in descending powers of s)");
   int delay = 0;
-  if (ch.has("delay")) delay = ch["delay"].as_int(0, 100000);
+  if (ch.has("delay")) delay = ch["delay"].as_int(0);
   if (discrete) {
     if (ch.has("dead_time")) ch["dead_time"].fail("dead_time applies to continuous channels (num_s/den_s); use delay (samples)");
     DiscreteTransferFunction tf;
@@ -184,8 +184,8 @@ ModelConfig parse_model(const ConfigNode& node, double sample_time, const Transf
   }
   if (node.has("markov")) {
     if (node.has("ny") != node.has("nu")) node.fail("give both ny and nu (or neither: then H_0's shape decides)");
-    const int ny = node.has("ny") ? node["ny"].as_int(1, 10000) : -1;
-    const int nu = node.has("nu") ? node["nu"].as_int(1, 10000) : -1;
+    const int ny = node.has("ny") ? node["ny"].as_int(1) : -1;
+    const int nu = node.has("nu") ? node["nu"].as_int(1) : -1;
     mc.form = ModelForm::markov;
     mc.model = parse_armarkov_blocks(node, ny, nu);
     return mc;
@@ -200,7 +200,7 @@ ModelConfig parse_model(const ConfigNode& node, double sample_time, const Transf
   } else {
     mc.transfer_function = parse_transfer_matrix(tf, sample_time);
   }
-  const int mu = node.required("mu").as_int(1, 100000);
+  const int mu = node.required("mu").as_int(1);
   const ConfigNode n_node = node.required("n");
   const int n_min = minimum_residual_order(mc.transfer_function);
   int n = n_min;
@@ -208,7 +208,7 @@ ModelConfig parse_model(const ConfigNode& node, double sample_time, const Transf
     if (!n_node.is_scalar() || n_node.yaml().Tag() == "!" ||
         n_node.yaml().Scalar().find_first_not_of("+0123456789") != std::string::npos)
       n_node.fail("expected an integer >= 0 or auto, got " + n_node.describe());
-    n = n_node.as_int(0, 100000);
+    n = n_node.as_int(0);
     if (n < n_min)
       n_node.fail("n = " + std::to_string(n) + " is too small for the exact conversion of this transfer function: it needs n >= " +
                   std::to_string(n_min) + " (or write n: auto)");
@@ -228,7 +228,7 @@ ModelFile parse_model_file(const ConfigNode& root) {
     root["format"].fail(std::string("unknown model file format; this armpc reads ") + kModelFileFormat);
   ModelFile f;
   f.metadata.sample_time = root.required("sample_time").as_double_in(1e-300, 1e300);
-  const int ny = root.required("ny").as_int(1, 10000), nu = root.required("nu").as_int(1, 10000);
+  const int ny = root.required("ny").as_int(1), nu = root.required("nu").as_int(1);
   const ConfigNode mu = root.required("mu");
   const ConfigNode n = root.required("n");
   mu.as_int(1);

@@ -121,8 +121,8 @@ SimulationConfig parse_simulation(const ConfigNode& root) {
   s.loop.controllers = parse_controllers(controllers, ny, nu);
   s.loop.limits = parse_limits(root["limits"], nu);
 
-  const std::string per_output = "ny = " + std::to_string(ny) + " (one per output)";
-  const std::string per_input = "nu = " + std::to_string(nu) + " (one per input)";
+  const std::string per_output = "ny = " + std::to_string(ny) + " entries (one per output)";
+  const std::string per_input = "nu = " + std::to_string(nu) + " entries (one per input)";
   if (root.has("setpoint")) s.setpoint = parse_vector_schedule(root["setpoint"], "r", ny, per_output, s.samples);
   if (root.has("alpha")) {
     s.alpha = parse_scalar_schedule(root["alpha"], "value", 0.0, 1.0, s.samples);

@@ -1,0 +1,543 @@
+// service/config: every error names the file, the line and the key; model files round-trip
+// exactly; the shipped examples load and run through `armpc simulate`.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <limits>
+#include <sstream>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "config/loop_config.hpp"
+#include "config/simulation_config.hpp"
+#include "config/trace_csv.hpp"
+
+using namespace armpc;
+using namespace armpc::config;
+
+namespace {
+
+// The environment wins (ctest's ENVIRONMENT); else the paths compiled in by tests/CMakeLists.txt.
+std::string env_dir(const char* name, const char* compiled) {
+  const char* s = std::getenv(name);
+  if (s) return s;
+  if (compiled && *compiled) return compiled;
+  ADD_FAILURE() << name << " is neither set nor compiled in";
+  return "/nonexistent";
+}
+#ifndef ARMPC_SOURCE_DIR
+#define ARMPC_SOURCE_DIR ""
+#endif
+#ifndef ARMPC_BINARY_DIR
+#define ARMPC_BINARY_DIR ""
+#endif
+std::string source_dir() { return env_dir("ARMPC_SOURCE_DIR", ARMPC_SOURCE_DIR); }
+
+std::filesystem::path scratch_dir() {
+  auto p = std::filesystem::temp_directory_path() /
+           ("armpc_test_config_" + std::to_string(::getpid()) + "_" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+  std::filesystem::create_directories(p);
+  return p;
+}
+
+// The ConfigError f throws (the test fails when it throws nothing or something else).
+ConfigError error_of(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const ConfigError& e) {
+    return e;
+  } catch (const std::exception& e) {
+    ADD_FAILURE() << "expected a ConfigError, got: " << e.what();
+    return ConfigError("", 0, "", "");
+  }
+  ADD_FAILURE() << "expected a ConfigError, nothing was thrown";
+  return ConfigError("", 0, "", "");
+}
+
+ConfigError loops_error(const std::string& text) {
+  return error_of([&] { parse_loops(ConfigNode::load_string(text, "loops.yaml")["loops"]); });
+}
+ConfigError simulation_error(const std::string& text) {
+  return error_of([&] { parse_simulation(ConfigNode::load_string(text, "sim.yaml")); });
+}
+
+// A valid loops file; line numbers matter to the tests below.
+const std::string kLoops = R"(loops:
+  - loop_id: a
+    sample_time: 1.0
+    model:
+      transfer_function: {num_s: [1], den_s: [15, 23, 9, 1]}
+      mu: 10
+      n: 3
+    controllers:
+      - id: slow
+        prediction_horizon: 10
+        control_horizon: 1
+      - id: fast
+        prediction_horizon: 10
+        control_horizon: 2
+)";
+
+std::string replace(std::string text, const std::string& from, const std::string& to) {
+  const auto at = text.find(from);
+  EXPECT_NE(at, std::string::npos) << from;
+  if (at != std::string::npos) text.replace(at, from.size(), to);
+  return text;
+}
+
+// A valid 2x2 simulation in the markov form (H_0 = 0, H_1 = G, n = 0).
+const std::string kSim = R"(sample_time: 1
+samples: 50
+plant:
+  transfer_function:
+    - [{num: [0, 1], den: [1, -0.5]}, {num: [0, 0.2], den: [1, -0.5]}]
+    - [{num: [0, 0.1], den: [1, -0.6]}, {num: [0, 1], den: [1, -0.6]}]
+model:
+  transfer_function: same_as_plant
+  mu: 5
+  n: auto
+controllers:
+  - {id: c0, prediction_horizon: 10, control_horizon: 2, move_weight: [0.1, 0.1], output_weight: 1}
+setpoint:
+  - {k: 5, r: [1, 0]}
+  - {k: 25, r: [1, 1]}
+)";
+
+}  // namespace
+
+TEST(ConfigLoops, ValidLoopParses) {
+  const auto loops = parse_loops(ConfigNode::load_string(kLoops, "loops.yaml")["loops"]);
+  ASSERT_EQ(loops.size(), 1u);
+  const LoopConfig& l = loops[0];
+  EXPECT_EQ(l.loop_id, "a");
+  EXPECT_EQ(l.design.model.mu(), 10);
+  EXPECT_EQ(l.design.model.n(), 3);
+  ASSERT_EQ(l.design.controllers.size(), 2u);
+  EXPECT_EQ(l.design.controllers[1].id, "fast");
+  EXPECT_EQ(l.design.controllers[1].control_horizon, 2);
+  EXPECT_EQ(l.design.limits.u_max.size(), 1);
+  EXPECT_TRUE(std::isinf(l.design.limits.u_max(0)));
+  EXPECT_DOUBLE_EQ(l.timeouts.max_sample_age, 2.0);  // default 2 Ts
+  EXPECT_TRUE(l.certification.require);
+  EXPECT_EQ(l.input_names, std::vector<std::string>{"u1"});
+  EXPECT_EQ(l.source, "loops.yaml:2");
+}
+
+TEST(ConfigErrors, WrongTypeNamesKeyLineAndValue) {
+  const auto e = loops_error(replace(kLoops, "control_horizon: 2", "control_horizon: x"));
+  EXPECT_EQ(e.file(), "loops.yaml");
+  EXPECT_EQ(e.line(), 14);
+  EXPECT_EQ(e.key_path(), "loops[0].controllers[1].control_horizon");
+  EXPECT_STREQ(e.what(), "loops.yaml:14: loops[0].controllers[1].control_horizon: expected an integer >= 1, got \"x\"");
+}
+
+TEST(ConfigErrors, NumbersAreStrict) {
+  // 1.5 is not an integer, "3" quoted is text, 010 is not octal 8, .nan is never a value.
+  EXPECT_EQ(loops_error(replace(kLoops, "control_horizon: 2", "control_horizon: 1.5")).key_path(),
+            "loops[0].controllers[1].control_horizon");
+  EXPECT_NE(std::string(loops_error(replace(kLoops, "mu: 10", "mu: \"10\"")).what()).find("got \"10\""), std::string::npos);
+  const auto loops = parse_loops(ConfigNode::load_string(replace(kLoops, "mu: 10", "mu: 010"), "loops.yaml")["loops"]);
+  EXPECT_EQ(loops[0].design.model.mu(), 10);
+  const auto nan = loops_error(replace(kLoops, "sample_time: 1.0", "sample_time: .nan"));
+  EXPECT_EQ(nan.line(), 3);
+  EXPECT_NE(nan.message().find("NaN"), std::string::npos);
+  const auto inf = loops_error(replace(kLoops, "sample_time: 1.0", "sample_time: .inf"));
+  EXPECT_NE(inf.message().find("infinity is not allowed"), std::string::npos);
+}
+
+TEST(ConfigErrors, UnknownKeyIsNamedWithTheAllowedKeys) {
+  const auto e = loops_error(replace(kLoops, "control_horizon: 2", "control_horizon: 2\n        controlhorizon: 3"));
+  EXPECT_EQ(e.line(), 15);
+  EXPECT_EQ(e.key_path(), "loops[0].controllers[1].controlhorizon");
+  EXPECT_NE(e.message().find("unknown key"), std::string::npos);
+  EXPECT_NE(e.message().find("control_horizon"), std::string::npos);
+  EXPECT_NE(e.message().find("beyond_disturbance_horizon"), std::string::npos);
+
+  const auto top = error_of([] { parse_simulation(ConfigNode::load_string(kSim + "sampels: 3\n", "sim.yaml")); });
+  EXPECT_EQ(top.line(), 16);
+  EXPECT_EQ(top.key_path(), "sampels");
+}
+
+TEST(ConfigErrors, DuplicateKey) {
+  const auto e = loops_error(replace(kLoops, "    sample_time: 1.0\n", "    sample_time: 1.0\n    sample_time: 2.0\n"));
+  EXPECT_EQ(e.line(), 4);
+  EXPECT_EQ(e.key_path(), "loops[0].sample_time");
+  EXPECT_NE(e.message().find("twice"), std::string::npos);
+}
+
+TEST(ConfigErrors, MissingKeyNamesTheKeyAtTheMappingsLine) {
+  const auto e = loops_error(replace(kLoops, "        prediction_horizon: 10\n        control_horizon: 1\n", "        control_horizon: 1\n"));
+  EXPECT_EQ(e.key_path(), "loops[0].controllers[0].prediction_horizon");
+  EXPECT_EQ(e.line(), 9);  // the controller's mapping starts at `id: slow`
+  EXPECT_EQ(e.message(), "missing required key");
+  EXPECT_EQ(loops_error(replace(kLoops, "    sample_time: 1.0\n", "")).key_path(), "loops[0].sample_time");
+}
+
+TEST(ConfigErrors, BadEnumListsTheChoices) {
+  const auto e = loops_error(replace(kLoops, "control_horizon: 2", "control_horizon: 2\n        beyond_disturbance_horizon: forever"));
+  EXPECT_EQ(e.line(), 15);
+  EXPECT_EQ(e.key_path(), "loops[0].controllers[1].beyond_disturbance_horizon");
+  EXPECT_EQ(e.message(), "expected one of (hold, fade), got \"forever\"");
+  const auto d = simulation_error(kSim + "disturbances:\n  - {shape: sine, output: 1, start: 3, amplitude: 1}\n");
+  EXPECT_EQ(d.key_path(), "disturbances[0].shape");
+  EXPECT_EQ(d.line(), 17);
+}
+
+TEST(ConfigErrors, WrongDimensionsSaySizes) {
+  const auto w = simulation_error(replace(kSim, "move_weight: [0.1, 0.1]", "move_weight: [0.1, 0.1, 0.1]"));
+  EXPECT_EQ(w.key_path(), "controllers[0].move_weight");
+  EXPECT_EQ(w.line(), 12);
+  EXPECT_NE(w.message().find("nu = 2"), std::string::npos);
+  EXPECT_NE(w.message().find("got 3"), std::string::npos);
+
+  const auto r = simulation_error(replace(kSim, "r: [1, 0]", "r: [1, 0, 2]"));
+  EXPECT_EQ(r.key_path(), "setpoint[0].r");
+  EXPECT_EQ(r.line(), 14);
+
+  const auto row = simulation_error(replace(kSim, "{num: [0, 1], den: [1, -0.6]}]", "{num: [0, 1], den: [1, -0.6]}, {num: [0, 1]}]"));
+  EXPECT_EQ(row.key_path(), "plant.transfer_function[1]");
+  EXPECT_EQ(row.line(), 6);
+  EXPECT_NE(row.message().find("row 2 has 3 channels but row 1 has 2"), std::string::npos);
+
+  // Markov blocks must all be ny x nu (ny and nu from H_0 when not given).
+  const std::string blocks = replace(kLoops, "transfer_function: {num_s: [1], den_s: [15, 23, 9, 1]}\n      mu: 10\n      n: 3",
+                                     "markov: [[[0, 0]], [[1, 2]], [[1, 2], [3, 4]]]");
+  const auto m = loops_error(blocks);
+  EXPECT_EQ(m.key_path(), "loops[0].model.markov[2]");
+  EXPECT_EQ(m.line(), 5);
+  EXPECT_NE(m.message().find("expected a 1x2 matrix (ny x nu = 1x2), got 2x2"), std::string::npos);
+}
+
+TEST(ConfigErrors, ConsistencyBetweenKeys) {
+  const auto m = loops_error(replace(kLoops, "control_horizon: 2", "control_horizon: 12"));
+  EXPECT_EQ(m.key_path(), "loops[0].controllers[1].control_horizon");
+  EXPECT_NE(m.message().find("exceeds prediction_horizon (N2) = 10"), std::string::npos);
+
+  const auto n = loops_error(replace(kLoops, "n: 3", "n: 2"));
+  EXPECT_EQ(n.key_path(), "loops[0].model.n");
+  EXPECT_EQ(n.line(), 7);
+  EXPECT_NE(n.message().find("needs n >= 3"), std::string::npos);
+
+  const auto forms = loops_error(replace(kLoops, "      mu: 10\n", "      mu: 10\n      markov: [0, 1]\n"));
+  EXPECT_EQ(forms.key_path(), "loops[0].model");
+  EXPECT_NE(forms.message().find("only one of"), std::string::npos);
+
+  const auto dead = simulation_error(replace(kSim, "{num: [0, 1], den: [1, -0.5]}", "{num_s: [1], den_s: [2, 1], dead_time: 1.5}"));
+  EXPECT_EQ(dead.key_path(), "plant.transfer_function[0][0].dead_time");
+  EXPECT_NE(dead.message().find("not a whole number of samples"), std::string::npos);
+
+  const auto feed = simulation_error(replace(kSim, "{num: [0, 1], den: [1, -0.5]}", "{num: [1], den: [1, -0.5]}"));
+  EXPECT_EQ(feed.key_path(), "plant.transfer_function");
+  EXPECT_NE(feed.message().find("channel (1,1) has direct feedthrough"), std::string::npos);
+
+  const auto order = simulation_error(replace(kSim, "  - {k: 25, r: [1, 1]}", "  - {k: 3, r: [1, 1]}"));
+  EXPECT_EQ(order.key_path(), "setpoint[1].k");
+  EXPECT_EQ(order.line(), 15);
+
+  const auto late = simulation_error(replace(kSim, "k: 25", "k: 50"));
+  EXPECT_EQ(late.message(), "expected an integer in [0, 49], got \"50\"");
+
+  const auto alpha = simulation_error(kSim + "alpha: 0.5\n");
+  EXPECT_EQ(alpha.key_path(), "alpha");
+  EXPECT_NE(alpha.message().find("this simulation has one"), std::string::npos);
+
+  const auto lim = loops_error(kLoops + "    limits: {du_min: 0.1}\n");
+  EXPECT_EQ(lim.key_path(), "loops[0].limits.du_min");
+  EXPECT_EQ(lim.line(), 15);
+
+  const auto same = loops_error(replace(kLoops, "transfer_function: {num_s: [1], den_s: [15, 23, 9, 1]}", "transfer_function: same_as_plant"));
+  EXPECT_EQ(same.key_path(), "loops[0].model.transfer_function");
+
+  const auto dup = loops_error(replace(kLoops, "id: fast", "id: slow"));
+  EXPECT_EQ(dup.key_path(), "loops[0].controllers[1]");
+  EXPECT_EQ(dup.line(), 12);
+
+  const auto two = loops_error(kLoops + replace(replace(kLoops, "loops:\n", ""), "sample_time: 1.0", "sample_time: 2.0"));
+  EXPECT_EQ(two.key_path(), "loops[1].loop_id");
+  EXPECT_NE(two.message().find("already used at loops.yaml:2"), std::string::npos);
+}
+
+TEST(ConfigErrors, YamlSyntaxAndFileErrors) {
+  const auto syntax = error_of([] { ConfigNode::load_string("a: [1, 2\nb: 3\n", "bad.yaml"); });
+  EXPECT_EQ(syntax.file(), "bad.yaml");
+  EXPECT_GE(syntax.line(), 1);
+  EXPECT_NE(syntax.message().find("YAML syntax error"), std::string::npos);
+  const auto missing = error_of([] { load_simulation("/nonexistent/armpc.yaml"); });
+  EXPECT_EQ(missing.file(), "/nonexistent/armpc.yaml");
+  EXPECT_EQ(std::string(missing.what()), "/nonexistent/armpc.yaml: cannot open the file for reading");
+}
+
+TEST(ConfigLimits, BroadcastPerInputAndInfinity) {
+  const auto sc = parse_simulation(ConfigNode::load_string(kSim + "limits: {du_max: 0.5, du_min: [-0.5, -.inf], u_max: [.inf, 3]}\n", "sim.yaml"));
+  const MoveLimits& l = sc.scenario.loop.limits;
+  EXPECT_EQ(l.du_max, Vector::Constant(2, 0.5));
+  EXPECT_EQ(l.du_min(0), -0.5);
+  EXPECT_EQ(l.du_min(1), -std::numeric_limits<double>::infinity());
+  EXPECT_EQ(l.u_max(0), std::numeric_limits<double>::infinity());
+  EXPECT_EQ(l.u_max(1), 3.0);
+  EXPECT_EQ(l.u_min(1), -std::numeric_limits<double>::infinity());
+}
+
+TEST(ConfigController, EveryKeyReachesTheTuning) {
+  const std::string text = R"(- id: c
+  prediction_horizon: 12
+  control_horizon: 3
+  output_weight: [1, 2]
+  move_weight: 0.5
+  steady_state_weight: 4
+  steady_state_weight_2: 1
+  observer_polynomial: [[1, -0.8], [1]]
+  disturbance_horizon: 6
+  beyond_disturbance_horizon: fade
+)";
+  const auto cs = parse_controllers(ConfigNode::load_string(text, "c.yaml"), 2, 2);
+  const ControllerTuning& t = cs.at(0);
+  EXPECT_EQ(t.prediction_horizon, 12);
+  EXPECT_EQ(t.control_horizon, 3);
+  EXPECT_EQ(t.output_weight, (Vector(2) << 1, 2).finished());
+  EXPECT_EQ(t.move_weight, Vector::Constant(2, 0.5));
+  EXPECT_EQ(t.steady_state_weight, 4.0);
+  EXPECT_EQ(t.gamma_inf2(), 1.0);
+  ASSERT_EQ(t.observer_polynomial.size(), 2u);
+  EXPECT_EQ(t.observer_polynomial[0], (Polynomial{1, -0.8}));
+  EXPECT_EQ(t.observer_polynomial[1], (Polynomial{1}));
+  EXPECT_EQ(t.nd(), 6);
+  EXPECT_EQ(t.beyond_disturbance_horizon, DisturbanceBeyondHorizon::fade);
+  const auto c0 = error_of([&] { parse_controllers(ConfigNode::load_string(replace(text, "[1, -0.8]", "[2, -0.8]"), "c.yaml"), 2, 2); });
+  EXPECT_EQ(c0.key_path(), "[0].observer_polynomial[0][0]");
+  EXPECT_EQ(c0.line(), 8);
+}
+
+TEST(ConfigModel, MarkovFormWithExplicitDimensions) {
+  // A 2x1 model: flat lists are columns when ny and nu say so.
+  const std::string text = R"(ny: 2
+nu: 1
+markov: [[0, 0], [1, 0.5]]
+ar: [[[-0.5, 0], [0, -0.4]]]
+input: [[0.2, 0.1]]
+)";
+  const ModelConfig m = parse_model(ConfigNode::load_string(text, "m.yaml"), 1.0);
+  EXPECT_EQ(m.form, ModelForm::markov);
+  EXPECT_EQ(m.model.ny(), 2);
+  EXPECT_EQ(m.model.nu(), 1);
+  EXPECT_EQ(m.model.mu(), 2);
+  EXPECT_EQ(m.model.n(), 1);
+  EXPECT_EQ(m.model.markov_blocks[1](1, 0), 0.5);
+  EXPECT_EQ(m.model.input_blocks[0](1, 0), 0.1);
+  const auto e = error_of([&] { parse_model(ConfigNode::load_string(replace(text, "input: [[0.2, 0.1]]\n", ""), "m.yaml"), 1.0); });
+  EXPECT_EQ(e.key_path(), "ar");
+  EXPECT_NE(e.message().find("input is missing"), std::string::npos);
+}
+
+TEST(ConfigModelFile, RoundTripIsExact) {
+  TransferMatrix tm{2, 2, {}};
+  tm.channels = {c2d_zero_order_hold({12.8}, {16.7, 1.0}, 1.0, 1), c2d_zero_order_hold({-18.9}, {21.0, 1.0}, 1.0, 3),
+                 c2d_zero_order_hold({6.6}, {10.9, 1.0}, 1.0, 7), c2d_zero_order_hold({-19.4}, {14.4, 1.0}, 1.0, 3)};
+  const ArmarkovModel model = armarkov_from_transfer_matrix(tm, 7, minimum_residual_order(tm));
+  ModelMetadata md;
+  md.sample_time = 1.0;
+  md.input_names = {"reflux", "steam \"low pressure\""};
+  md.output_names = {"top", "bottom"};
+  md.description = "Wood-Berry, exact form";
+  const auto path = (scratch_dir() / "model.yaml").string();
+  write_model_file(path, model, md);
+  const ModelFile back = read_model_file(path);
+  ASSERT_EQ(back.model.mu(), model.mu());
+  ASSERT_EQ(back.model.n(), model.n());
+  for (int j = 0; j < model.mu(); ++j) EXPECT_EQ(back.model.markov_blocks[j], model.markov_blocks[j]) << "H_" << j;
+  for (int j = 0; j < model.n(); ++j) {
+    EXPECT_EQ(back.model.ar_blocks[j], model.ar_blocks[j]) << "A_" << j + 1;
+    EXPECT_EQ(back.model.input_blocks[j], model.input_blocks[j]) << "B_" << j + 1;
+  }
+  EXPECT_EQ(back.metadata.sample_time, 1.0);
+  EXPECT_EQ(back.metadata.input_names, md.input_names);
+  EXPECT_EQ(back.metadata.output_names, md.output_names);
+  EXPECT_EQ(back.metadata.description, md.description);
+
+  // A loop referring to it by a relative path, from a file in the same directory.
+  std::ofstream(scratch_dir() / "loops.yaml")
+      << "loops:\n  - loop_id: wb\n    sample_time: 1\n    model: {model_file: model.yaml}\n"
+         "    controllers: [{prediction_horizon: 30, control_horizon: 5, move_weight: 1}]\n";
+  const auto loops = load_loops_file((scratch_dir() / "loops.yaml").string());
+  EXPECT_EQ(loops[0].model.form, ModelForm::model_file);
+  EXPECT_EQ(loops[0].design.model.markov_blocks[3], model.markov_blocks[3]);
+  EXPECT_EQ(loops[0].output_names, md.output_names);  // names come from the model file
+  EXPECT_EQ(loops[0].design.controllers[0].id, "C0");
+
+  // A sample-time mismatch names the key in the loop file.
+  std::ofstream(scratch_dir() / "loops2.yaml")
+      << "loops:\n  - loop_id: wb\n    sample_time: 2\n    model: {model_file: model.yaml}\n"
+         "    controllers: [{prediction_horizon: 30, control_horizon: 5}]\n";
+  const auto e = error_of([&] { load_loops_file((scratch_dir() / "loops2.yaml").string()); });
+  EXPECT_EQ(e.key_path(), "loops[0].model.model_file");
+  EXPECT_EQ(e.line(), 4);
+  std::filesystem::remove_all(scratch_dir());
+}
+
+TEST(ConfigModelFile, ErrorsPointIntoTheModelFile) {
+  const std::string text = "format: armpc-model-1\nsample_time: 1\nny: 1\nnu: 1\nmu: 3\nn: 0\nmarkov: [0, 1, 2]\n";
+  EXPECT_EQ(parse_model_file(ConfigNode::load_string(text, "m.yaml")).model.mu(), 3);
+  const auto mu = error_of([&] { parse_model_file(ConfigNode::load_string(replace(text, "mu: 3", "mu: 4"), "m.yaml")); });
+  EXPECT_EQ(mu.key_path(), "mu");
+  EXPECT_EQ(mu.line(), 5);
+  EXPECT_NE(mu.message().find("markov has 3 blocks"), std::string::npos);
+  const auto fmt = error_of([&] { parse_model_file(ConfigNode::load_string(replace(text, "armpc-model-1", "armpc-model-9"), "m.yaml")); });
+  EXPECT_EQ(fmt.key_path(), "format");
+  const auto ts = error_of([&] { parse_model_file(ConfigNode::load_string(replace(text, "sample_time: 1\n", ""), "m.yaml")); });
+  EXPECT_EQ(ts.key_path(), "sample_time");
+}
+
+TEST(ConfigExamples, ShippedExamplesLoad) {
+  const std::string dir = source_dir() + "/deploy/examples/";
+  const SimulationConfig siso = load_simulation(dir + "thesis-siso.yaml");
+  EXPECT_EQ(siso.scenario.samples, 200);
+  EXPECT_EQ(siso.scenario.loop.model.mu(), 10);
+  EXPECT_EQ(siso.scenario.loop.model.n(), 3);
+  EXPECT_EQ(siso.scenario.loop.controllers.at(0).prediction_horizon, 10);
+  ASSERT_EQ(siso.scenario.disturbances.size(), 1u);
+  EXPECT_EQ(siso.scenario.disturbances[0].start, 100);
+  // (8.78): the ZOH numerator printed in the thesis to four decimals.
+  const auto& ch = siso.scenario.plant.channel(0, 0);
+  const Polynomial b = ch.delayed_numerator();
+  ASSERT_GE(b.size(), 4u);
+  EXPECT_NEAR(b[1], 0.0077, 5e-5);
+  EXPECT_NEAR(b[2], 0.0212, 5e-5);
+  EXPECT_NEAR(b[3], 0.0036, 5e-5);
+  EXPECT_NEAR(ch.denominator[1], -1.9031, 5e-5);
+
+  const SimulationConfig mimo = load_simulation(dir + "mimo-2x2.yaml");
+  EXPECT_EQ(mimo.scenario.plant.ny, 2);
+  EXPECT_EQ(mimo.scenario.loop.model.mu(), 26);
+  EXPECT_EQ(mimo.scenario.loop.model.n(), minimum_residual_order(mimo.scenario.plant));
+  EXPECT_EQ(mimo.scenario.loop.controllers.size(), 2u);
+  EXPECT_EQ(mimo.scenario.alpha.at(200, -1.0), 1.0);
+  EXPECT_EQ(mimo.scenario.plant.channel(1, 0).delay, 7);
+
+  const auto loops = load_loops_file(dir + "loops.yaml");
+  ASSERT_EQ(loops.size(), 2u);
+  EXPECT_EQ(loops[0].model.form, ModelForm::model_file);
+  EXPECT_EQ(loops[0].input_names, std::vector<std::string>{"heater"});
+  EXPECT_EQ(loops[1].design.controllers.size(), 3u);
+  EXPECT_FALSE(loops[1].certification.require);
+  EXPECT_EQ(loops[1].output_names, (std::vector<std::string>{"top", "bottom"}));
+  // The shipped model file is the exact form of the thesis plant.
+  const ArmarkovModel exact = armarkov_from_transfer_matrix(siso.scenario.plant, 10, 3);
+  for (int j = 0; j < 10; ++j) EXPECT_NEAR(loops[0].design.model.markov_blocks[j](0, 0), exact.markov_blocks[j](0, 0), 1e-15);
+}
+
+TEST(ConfigParseContext, BareYamlNodeKeepsFileAndPath) {
+  const YAML::Node doc = YAML::Load(kLoops);
+  const LoopConfig l = parse_loop(doc["loops"][0], ParseContext{"service.yaml", ".", "service.loops[0]"});
+  EXPECT_EQ(l.loop_id, "a");
+  const YAML::Node bad = YAML::Load(replace(kLoops, "control_horizon: 2", "control_horizon: -1"));
+  const auto e = error_of([&] { parse_loop(bad["loops"][0], ParseContext{"service.yaml", ".", "service.loops[0]"}); });
+  EXPECT_STREQ(e.what(), "service.yaml:14: service.loops[0].controllers[1].control_horizon: expected an integer >= 1, got \"-1\"");
+}
+
+TEST(TraceCsv, StandardAndExtraColumns) {
+  sim::ClosedLoopTrace tr;
+  tr.k = {0, 1};
+  tr.r = Matrix::Constant(2, 2, 1.0);
+  tr.y = (Matrix(2, 2) << 0.1, 0.2, 0.3, 0.4).finished();
+  tr.u = Matrix::Constant(1, 2, -0.5);
+  tr.du = (Matrix(1, 2) << 0.25, 0).finished();
+  tr.alpha = {0, 1};
+  tr.failsafe = {0, 0.5};
+  std::ostringstream out;
+  auto cols = trace_columns(tr, true);
+  cols.push_back({"solver", std::vector<std::string>{"shortcut", "active-set, warm"}});
+  write_csv(out, cols);
+  EXPECT_EQ(out.str(),
+            "k,r1,r2,y1,y2,u1,du1,alpha,failsafe,solver\n"
+            "0,1,1,0.1,0.3,-0.5,0.25,0,0,shortcut\n"
+            "1,1,1,0.2,0.4,-0.5,0,1,0.5,\"active-set, warm\"\n");
+  cols.push_back({"short", std::vector<long>{1}});
+  EXPECT_THROW(write_csv(out, cols), std::invalid_argument);
+}
+
+// --- armpc simulate as a process -------------------------------------------------------------
+
+namespace {
+struct ProcessResult {
+  int exit_code = -1;
+  std::string output;
+};
+ProcessResult run_armpc(const std::string& args) {
+  const std::string binary = env_dir("ARMPC_BINARY_DIR", ARMPC_BINARY_DIR) + "/clients/armpc/armpc";
+  const auto log = scratch_dir() / "armpc.out";
+  const std::string cmd = "'" + binary + "' " + args + " > '" + log.string() + "' 2>&1";
+  const int status = std::system(cmd.c_str());
+  ProcessResult r;
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  std::ifstream in(log);
+  std::stringstream s;
+  s << in.rdbuf();
+  r.output = s.str();
+  return r;
+}
+}  // namespace
+
+TEST(ArmpcSimulate, ThesisExampleWritesTheTrace) {
+  const auto csv = scratch_dir() / "thesis.csv";
+  const ProcessResult r = run_armpc("simulate '" + source_dir() + "/deploy/examples/thesis-siso.yaml' --csv '" + csv.string() + "'");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("Setpoint steps"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("Cost J (6.35)"), std::string::npos) << r.output;
+  std::ifstream in(csv);
+  std::string header, line;
+  std::getline(in, header);
+  EXPECT_EQ(header, "k,r1,y1,u1,du1,alpha");
+  long rows = 0;
+  std::string last;
+  while (std::getline(in, line)) {
+    ++rows;
+    last = line;
+  }
+  EXPECT_EQ(rows, 200);
+  EXPECT_EQ(last.substr(0, 8), "199,0.5,");  // k = 199 with the last setpoint r = 0.5
+  std::filesystem::remove_all(scratch_dir());
+}
+
+TEST(ArmpcSimulate, BrokenConfigExitsTwoNamingTheKey) {
+  const auto file = scratch_dir() / "broken.yaml";
+  std::ifstream src(source_dir() + "/deploy/examples/thesis-siso.yaml");
+  std::stringstream text;
+  text << src.rdbuf();
+  std::ofstream(file) << replace(text.str(), "control_horizon: 1 ", "control_horizon: one ");
+  const ProcessResult r = run_armpc("simulate '" + file.string() + "' --quiet");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("broken.yaml:"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("controllers[0].control_horizon: expected an integer >= 1, got \"one\""), std::string::npos)
+      << r.output;
+  const ProcessResult usage = run_armpc("simulate");
+  EXPECT_EQ(usage.exit_code, 2) << usage.output;
+  std::filesystem::remove_all(scratch_dir());
+}
+
+TEST(ConfigReadme, ExamplesInTheConfigurationReferenceParse) {
+  std::ifstream in(source_dir() + "/README.md");
+  std::stringstream s;
+  s << in.rdbuf();
+  const std::string text = s.str();
+  const auto begin = text.find("<!-- config-reference:begin -->"), end = text.find("<!-- config-reference:end -->");
+  ASSERT_NE(begin, std::string::npos);
+  ASSERT_NE(end, std::string::npos);
+  const std::string section = text.substr(begin, end - begin);
+  std::vector<std::string> blocks;
+  for (auto at = section.find("```yaml\n"); at != std::string::npos; at = section.find("```yaml\n", at + 1)) {
+    const auto from = at + 8;
+    blocks.push_back(section.substr(from, section.find("```", from) - from));
+  }
+  ASSERT_EQ(blocks.size(), 2u);
+  const SimulationConfig sim = parse_simulation(ConfigNode::load_string(blocks[0], "README simulation example"));
+  EXPECT_EQ(sim.scenario.samples, 200);
+  const ModelFile model = parse_model_file(ConfigNode::load_string(blocks[1], "README model-file example"));
+  EXPECT_EQ(model.model.mu(), 2);
+  EXPECT_EQ(model.model.ar_blocks[0](0, 0), -0.8);
+  EXPECT_EQ(model.metadata.output_names, std::vector<std::string>{"temperature"});
+}
