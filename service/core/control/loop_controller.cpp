@@ -5,6 +5,10 @@
 
 namespace armpc {
 
+const char* solver_path_name(const ControllerSolveReport& r) {
+  return r.constrained ? qp::to_string(r.stage) : "unconstrained";
+}
+
 MoveLimits MoveLimits::unlimited(int nu) {
   const double inf = std::numeric_limits<double>::infinity();
   return {Vector::Constant(nu, -inf), Vector::Constant(nu, inf), Vector::Constant(nu, -inf), Vector::Constant(nu, inf)};
@@ -62,6 +66,25 @@ LoopController::LoopController(LoopDesign design) : design_(std::move(design)) {
     steady_error_.push_back(Vector::Zero(model.ny()));
     move_.controller_moves.push_back(Vector::Zero(t.control_horizon * model.nu()));
   }
+  // Constrained: one solver chain per controller, set up once with that controller's Hessian.
+  if (design_.limits.any_finite()) {
+    qp::MoveLimits limits;
+    limits.du_min = design_.limits.du_min;
+    limits.du_max = design_.limits.du_max;
+    limits.u_min = design_.limits.u_min;
+    limits.u_max = design_.limits.u_max;
+    for (std::size_t i = 0; i < designs_.size(); ++i) {
+      qp::MoveSolverChain chain;
+      const qp::MoveProblemDims dims{model.nu(), designs_[i]->m(), 0, 0};
+      if (const auto e = chain.setup(dims, limits, design_.solver); e != qp::MoveSolverError::none)
+        throw DesignError("controller '" + designs_[i]->tuning().id + "': solver setup: " + qp::to_string(e));
+      if (const auto e = chain.update_hessian(designs_[i]->hessian()); e != qp::MoveSolverError::none)
+        throw DesignError("controller '" + designs_[i]->tuning().id + "': solver Hessian: " + qp::to_string(e));
+      chains_.push_back(std::move(chain));
+      linear_.push_back(Vector::Zero(designs_[i]->moves_size()));
+    }
+  }
+  move_.reports.assign(designs_.size(), ControllerSolveReport{});
   blended_ = Vector::Zero(longest_m_ * model.nu());
   next_prediction_ = Vector::Zero(model.ny());
   move_.du = Vector::Zero(model.nu());
@@ -72,6 +95,7 @@ LoopController::LoopController(LoopDesign design) : design_(std::move(design)) {
 
 void LoopController::reset(const Vector& y, const Vector& u_applied) {
   history_.reset(y, u_applied);
+  for (auto& c : chains_) c.reset_active_set();
   for (auto& p : predictors_) p.reset(history_);
   next_prediction_ = y;
   move_.u = u_applied;
@@ -90,8 +114,24 @@ const LoopMove& LoopController::step(const Vector& y, const Vector& u_applied_pr
     const int n2 = designs_[i]->n2();
     for (int t = 0; t < n2; ++t) error_[i].segment(t * ny, ny) = setpoint - free_[i].segment(t * ny, ny);
     steady_error_[i] = setpoint - steady_[i];
-    designs_[i]->unconstrained_moves(error_[i], steady_error_[i], move_.controller_moves[i]);
+    if (chains_.empty()) {
+      designs_[i]->unconstrained_moves(error_[i], steady_error_[i], move_.controller_moves[i]);
+      continue;
+    }
+    designs_[i]->linear_term(error_[i], steady_error_[i], linear_[i]);
+    const qp::MoveSolution& sol = chains_[i].solve(linear_[i], u_applied_prev);
+    move_.controller_moves[i] = sol.dU;
+    ControllerSolveReport& rep = move_.reports[i];
+    rep.constrained = true;
+    rep.stage = sol.stage;
+    rep.status = sol.status;
+    rep.iterations = sol.report(sol.stage).iterations;
+    rep.time_ns = sol.time_ns;
+    rep.recovering = sol.recovering;
   }
+  // Under constraints each controller's move is a feasible point of the same convex set (the
+  // controllers share u(k-1) and the limits, and a shorter horizon padded with zero moves holds
+  // u constant, which stays inside the box), so the convex blend below obeys every limit.
   // Blend (11.1): shorter horizons are padded with zeros (their moves beyond M are zero).
   auto add = [&](std::size_t i, double w) {
     const Vector& d = move_.controller_moves[i];

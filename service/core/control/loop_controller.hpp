@@ -6,6 +6,7 @@
 
 #include "core/control/controller.hpp"
 #include "core/control/predictor.hpp"
+#include "core/qp/move_solver_chain.hpp"
 
 namespace armpc {
 
@@ -23,8 +24,21 @@ struct LoopDesign {
   /// Three: controllers[2] is the fail-safe; `failsafe` weight blends toward it (11.8).
   std::vector<ControllerTuning> controllers;
   MoveLimits limits;
+  /// Options of every controller's constrained solver chain (used when any limit is finite).
+  qp::MoveSolverOptions solver;
   Validation validate() const;
 };
+
+/// How one controller's move was found this interval.
+struct ControllerSolveReport {
+  bool constrained = false;  ///< false: unconstrained gain (no finite limit)
+  qp::Stage stage = qp::Stage::shortcut;
+  qp::SolveStatus status = qp::SolveStatus::solved;
+  int iterations = 0;
+  std::int64_t time_ns = 0;
+  bool recovering = false;   ///< u(k-1) outside the limits: moving back at the rate limit
+};
+const char* solver_path_name(const ControllerSolveReport& r);
 
 /// What one interval produced.
 struct LoopMove {
@@ -33,6 +47,7 @@ struct LoopMove {
   double alpha = 0.0;
   double failsafe = 0.0;
   std::vector<Vector> controller_moves;  ///< each controller's full dU (M_c nu)
+  std::vector<ControllerSolveReport> reports;  ///< one per controller
   Vector prediction_error;  ///< y(k) - y(k|k-1) of controller 0: model residual for supervision
 };
 
@@ -61,7 +76,8 @@ class LoopController {
   std::vector<std::unique_ptr<ControllerDesign>> designs_;
   LoopHistory history_;
   std::vector<FreeResponsePredictor> predictors_;
-  std::vector<Vector> free_, steady_, error_, steady_error_;
+  std::vector<Vector> free_, steady_, error_, steady_error_, linear_;
+  std::vector<qp::MoveSolverChain> chains_;  // empty when every limit is infinite
   Vector blended_, next_prediction_;
   int longest_m_ = 0;
   LoopMove move_;

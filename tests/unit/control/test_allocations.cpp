@@ -49,7 +49,7 @@ TEST(Allocations, LoopStepAllocatesNothing) {
   c.observer_polynomial = {{1.0, -0.8}, {1.0, -0.5}};
   c.disturbance_horizon = 5;
   c.beyond_disturbance_horizon = DisturbanceBeyondHorizon::fade;
-  LoopController loop(LoopDesign{model, {a, b, c}, {}});
+  LoopController loop(LoopDesign{model, {a, b, c}, {}, {}});
   const ControllerDesign base(model, b);
   HorizonExtension ext(base, model, 3);
   const DualModelStateSpace ss = dual_model_state_space(model);

@@ -22,8 +22,8 @@ ControllerTuning tuning(const char* id, int m, double gamma, double lambda) {
 TEST(Alpha, BlendedMoveAndGainAreExactlyTheConvexCombination) {
   const ArmarkovModel model = armarkov_from_transfer_matrix(thesis_plant(), 10, 3);
   const auto c0 = tuning("conservative", 1, 1.0, 0.5), c1 = tuning("aggressive", 2, 0.0, 0.0);
-  LoopController blend(LoopDesign{model, {c0, c1}, {}});
-  LoopController only0(LoopDesign{model, {c0}, {}}), only1(LoopDesign{model, {c1}, {}});
+  LoopController blend(LoopDesign{model, {c0, c1}, {}, {}});
+  LoopController only0(LoopDesign{model, {c0}, {}, {}}), only1(LoopDesign{model, {c1}, {}, {}});
   Vector y = Vector::Zero(1), u = Vector::Zero(1);
   const Vector r = Vector::Constant(1, 1.0);
   for (int k = 0; k < 20; ++k) {
@@ -98,8 +98,8 @@ TEST(Alpha, ThesisPairIsStableOverTheGridAndTheMinimalRealizationHasThePlantOrde
 TEST(Alpha, ThreeControllerSurfaceBlendsTowardTheFailSafe) {
   const ArmarkovModel model = armarkov_from_transfer_matrix(thesis_plant(), 10, 3);
   const auto c1 = tuning("C1", 1, 0.0, 0.0), c3 = tuning("C3", 2, 0.0, 0.0), c2 = tuning("C2-failsafe", 1, 1.0, 1.0);
-  LoopController surface(LoopDesign{model, {c1, c3, c2}, {}});
-  LoopController a(LoopDesign{model, {c1}, {}}), b(LoopDesign{model, {c3}, {}}), f(LoopDesign{model, {c2}, {}});
+  LoopController surface(LoopDesign{model, {c1, c3, c2}, {}, {}});
+  LoopController a(LoopDesign{model, {c1}, {}, {}}), b(LoopDesign{model, {c3}, {}, {}}), f(LoopDesign{model, {c2}, {}, {}});
   const Vector y = Vector::Constant(1, 0.2), u = Vector::Zero(1), r = Vector::Constant(1, 1.0);
   const double alpha1 = 0.5, w = 0.25;
   const double expect = (1 - w) * ((1 - alpha1) * a.step(y, u, r, 0).du(0) + alpha1 * b.step(y, u, r, 0).du(0)) +

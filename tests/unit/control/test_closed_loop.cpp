@@ -63,3 +63,36 @@ TEST(ThesisExample, Mimo2x2TracksBothSetpoints) {
   EXPECT_NEAR(tr.y(0, 299), 1.0, 1e-3);
   EXPECT_NEAR(tr.y(1, 299), -1.0, 1e-3);
 }
+
+TEST(ThesisExample, ConstrainedLimitsHoldAndReachableSetpointsAreReached) {
+  // |du| <= 0.2, 0 <= u <= 1.5 (issue 4): the solver chain answers every interval.
+  sim::ClosedLoopScenario s;
+  s.plant = thesis_plant();
+  s.loop.model = armarkov_from_transfer_matrix(s.plant, 10, 3);
+  ControllerTuning c0, c1;
+  c0.id = "conservative";
+  c0.control_horizon = 1;
+  c0.steady_state_weight = 1.0;
+  c1.id = "aggressive";
+  c1.control_horizon = 3;
+  s.loop.controllers = {c0, c1};
+  s.loop.limits = {Vector::Constant(1, -0.2), Vector::Constant(1, 0.2), Vector::Constant(1, 0.0), Vector::Constant(1, 1.5)};
+  s.samples = 300;
+  s.setpoint.points = {{10, Vector::Constant(1, 1.0)}, {80, Vector::Constant(1, 2.0)}, {160, Vector::Constant(1, 0.5)}};
+  s.alpha.points = {{0, 0.0}, {40, 0.6}, {200, 1.0}};
+  s.disturbances = {{sim::DisturbanceShape::step, 0, 230, 0.3, 1}};
+  const auto tr = sim::run_closed_loop(s);
+  double u_prev = 0.0;
+  for (long k = 0; k < s.samples; ++k) {
+    ASSERT_TRUE(std::isfinite(tr.u(0, k)));
+    EXPECT_GE(tr.u(0, k), -1e-9) << k;
+    EXPECT_LE(tr.u(0, k), 1.5 + 1e-9) << k;
+    EXPECT_LE(std::abs(tr.u(0, k) - u_prev), 0.2 + 1e-9) << k;
+    u_prev = tr.u(0, k);
+  }
+  EXPECT_NEAR(tr.y(0, 79), 1.0, 1e-3);   // reachable
+  EXPECT_NEAR(tr.u(0, 159), 1.5, 1e-9);  // r = 2 is not: the input rests on its limit
+  EXPECT_NEAR(tr.y(0, 159), 1.5, 1e-3);  // and the output at the gain times the limit
+  EXPECT_NEAR(tr.y(0, 229), 0.5, 1e-3);
+  EXPECT_NEAR(tr.y(0, 299), 0.5, 1e-3);  // after the disturbance, offset-free
+}

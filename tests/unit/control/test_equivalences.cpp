@@ -48,7 +48,7 @@ TEST(Equivalence, MuOneEqualsDiophantineGpc) {
   t.prediction_horizon = n2;
   t.control_horizon = m;
   t.move_weight = Vector::Constant(1, lambda);
-  LoopController loop(LoopDesign{model, {t}, {}});
+  LoopController loop(LoopDesign{model, {t}, {}, {}});
 
   // Independent GPC: A y = B u + e / Delta, A~ = A Delta, 1 = E_j A~ + z^-j F_j, G_j = E_j B'.
   const Poly a = {1.0, model.ar_blocks[0](0, 0), model.ar_blocks[1](0, 0), model.ar_blocks[2](0, 0)};
@@ -108,7 +108,7 @@ TEST(Equivalence, MuN2PlusOneNoResidualEqualsTextbookDmc) {
   t.prediction_horizon = n2;
   t.control_horizon = m;
   t.move_weight = Vector::Constant(1, 0.05);
-  LoopController loop(LoopDesign{fir, {t}, {}});
+  LoopController loop(LoopDesign{fir, {t}, {}, {}});
 
   // Textbook DMC: S_j from the FIR, f_i = y(k) + sum_{j=1}^{N-1} (S_{i+j} - S_j) du(k-j), S_j = S_N beyond N.
   std::vector<double> s(3 * n2 + 2, 0.0);
@@ -240,7 +240,7 @@ TEST(Equivalence, StateSpaceWithDeadbeatObserverEqualsInputOutputForm) {
       t.control_horizon = 2;
       t.move_weight = Vector::Constant(1, 0.01);
       t.steady_state_weight = gamma;
-      LoopController loop(LoopDesign{model, {t}, {}});
+      LoopController loop(LoopDesign{model, {t}, {}, {}});
       const ControllerDesign design(model, t);
       const DualModelStateSpace ss = dual_model_state_space(model);
       StateSpaceController sc(design, ss, deadbeat_observer_gain(model, ss));
