@@ -102,6 +102,49 @@ void print_report(std::ostream& out, const config::SimulationConfig& sc, const s
   if (!csv.empty()) out << "CSV: " << csv << " (" << tr.k.size() << " rows, " << csv_columns << " columns)\n";
 }
 
+// Solver path and status of every controller per sample: "path_<id>", "status_<id>" (and the
+// solve time in microseconds when the loop is constrained).
+std::vector<config::CsvColumn> solver_columns(const LoopDesign& loop, const sim::ClosedLoopTrace& tr) {
+  std::vector<config::CsvColumn> cols;
+  for (std::size_t c = 0; c < loop.controllers.size(); ++c) {
+    std::vector<std::string> path, status;
+    std::vector<double> time_us;
+    for (const auto& reps : tr.reports) {
+      path.emplace_back(solver_path_name(reps[c]));
+      status.emplace_back(reps[c].constrained ? qp::to_string(reps[c].status) : "solved");
+      time_us.push_back(double(reps[c].time_ns) * 1e-3);
+    }
+    const std::string& id = loop.controllers[c].id;
+    cols.push_back({"path_" + id, std::move(path)});
+    cols.push_back({"status_" + id, std::move(status)});
+    if (loop.limits.any_finite()) cols.push_back({"solve_us_" + id, std::move(time_us)});
+  }
+  return cols;
+}
+
+// How often each solver stage answered, per controller (constrained loops only).
+void print_solver_summary(std::ostream& out, const LoopDesign& loop, const sim::ClosedLoopTrace& tr) {
+  if (!loop.limits.any_finite() || tr.reports.empty()) return;
+  out << "\nSolver stages that answered (share of intervals)\n";
+  TextTable t;
+  t.column("controller", TextTable::Align::left);
+  for (int s = 0; s < qp::kStageCount; ++s) t.column(qp::to_string(static_cast<qp::Stage>(s)));
+  t.column("recovering");
+  for (std::size_t c = 0; c < loop.controllers.size(); ++c) {
+    std::vector<long> count(qp::kStageCount, 0);
+    long recovering = 0;
+    for (const auto& reps : tr.reports) {
+      ++count[static_cast<std::size_t>(reps[c].stage)];
+      recovering += reps[c].recovering ? 1 : 0;
+    }
+    std::vector<std::string> row{loop.controllers[c].id};
+    for (long n : count) row.push_back(format_value(100.0 * double(n) / double(tr.reports.size()), 3) + " %");
+    row.push_back(std::to_string(recovering));
+    t.row(row);
+  }
+  t.print(out);
+}
+
 }  // namespace
 
 Subcommand add_simulate_command(CLI::App& app) {
@@ -116,10 +159,14 @@ Subcommand add_simulate_command(CLI::App& app) {
             const bool failsafe = sc.scenario.loop.controllers.size() == 3;
             std::size_t columns = 0;
             if (!opt->csv.empty()) {
-              config::write_trace_csv(opt->csv, tr, failsafe);
-              columns = config::trace_columns(tr, failsafe).size();
+              const auto extra = solver_columns(sc.scenario.loop, tr);
+              config::write_trace_csv(opt->csv, tr, failsafe, extra);
+              columns = config::trace_columns(tr, failsafe).size() + extra.size();
             }
-            if (!opt->quiet) print_report(std::cout, sc, tr, opt->csv, columns);
+            if (!opt->quiet) {
+              print_report(std::cout, sc, tr, opt->csv, columns);
+              print_solver_summary(std::cout, sc.scenario.loop, tr);
+            }
             if (!tr.y.allFinite() || !tr.u.allFinite()) {
               spdlog::error("the closed loop produced non-finite values (unstable or diverging loop)");
               return int(exit_runtime_failure);

@@ -45,6 +45,7 @@ ClosedLoopTrace run_closed_loop(const ClosedLoopScenario& s) {
     tr.du.col(k) = mv.du;
     tr.alpha.push_back(a);
     tr.failsafe.push_back(fs);
+    tr.reports.push_back(mv.reports);
     plant.apply(mv.u);
   }
   return tr;

@@ -38,6 +38,8 @@ struct ClosedLoopTrace {
   std::vector<long> k;
   Matrix r, y, u, du;  ///< columns are samples
   std::vector<double> alpha, failsafe;
+  /// Per sample, how each controller's move was found (solver path, status, iterations, time).
+  std::vector<std::vector<ControllerSolveReport>> reports;
 };
 
 ClosedLoopTrace run_closed_loop(const ClosedLoopScenario& scenario);
