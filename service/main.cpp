@@ -1,0 +1,111 @@
+// armpc-service: hosts the loops of a loops file over DDS (DESIGN.md sections 5 and 6).
+//
+//   armpc-service --config loops.yaml [--domain N] [--workers N] [--log-level info]
+//                 [--status-period-ms 1000] [--liveliness-lease-ms 3000]
+//
+// Exit codes: 0 after SIGINT/SIGTERM, 2 on a configuration error (the message names the
+// file, line and key), 1 on any other failure.
+#include <pthread.h>
+#include <signal.h>
+
+#include <CLI/CLI.hpp>
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
+
+#include <cstdio>
+#include <thread>
+
+#include "config/config_error.hpp"
+#include "config/loop_config.hpp"
+#include "runtime/registry.hpp"
+#include "runtime/service.hpp"
+
+int main(int argc, char** argv) {
+  CLI::App app{"armpc-service: ARMarkov MPC loops over DDS"};
+  std::string config_path;
+  std::string log_level = "info";
+  armpc::runtime::ServiceOptions options;
+  int status_ms = static_cast<int>(options.status_period.count());
+  int lease_ms = static_cast<int>(options.liveliness_lease.count());
+  app.add_option("--config", config_path, "loops file (loops: [...])")->required();
+  app.add_option("--domain", options.domain, "DDS domain id (default: the one CYCLONEDDS_URI selects)")
+      ->check(CLI::Range(0, 230));
+  app.add_option("--workers", options.workers, "worker threads; loops are partitioned across them")
+      ->check(CLI::Range(1, 256));
+  app.add_option("--log-level", log_level, "trace, debug, info, warn, error, critical, off")
+      ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "critical", "off"}));
+  app.add_option("--status-period-ms", status_ms, "Status heartbeat period")->check(CLI::Range(10, 600000));
+  app.add_option("--liveliness-lease-ms", lease_ms, "Status writer liveliness lease")->check(CLI::Range(20, 3600000));
+  CLI11_PARSE(app, argc, argv);
+  options.status_period = std::chrono::milliseconds(status_ms);
+  options.liveliness_lease = std::chrono::milliseconds(lease_ms);
+
+  auto logger = spdlog::stderr_color_mt("armpc-service");
+  spdlog::set_default_logger(logger);
+  spdlog::set_level(spdlog::level::from_str(log_level));
+  spdlog::set_pattern("%Y-%m-%dT%H:%M:%S.%e %^%l%$ %v");
+
+  // Signals are taken by one thread with sigwait; every other thread (ours and Cyclone's,
+  // created after this) has them blocked.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGINT);
+  sigaddset(&signals, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+
+  std::vector<armpc::config::LoopConfig> loops;
+  std::unique_ptr<armpc::runtime::LoopRegistry> registry;
+  try {
+    loops = armpc::config::load_loops_file(config_path);
+    if (loops.empty()) throw armpc::config::ConfigError(config_path, 0, "loops", "the file defines no loop");
+    registry = std::make_unique<armpc::runtime::LoopRegistry>(loops);
+  } catch (const armpc::config::ConfigError& e) {
+    std::fprintf(stderr, "armpc-service: configuration error: %s\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "armpc-service: configuration error: %s: %s\n", config_path.c_str(), e.what());
+    return 2;
+  }
+  if (auto e = options.validate()) {
+    std::fprintf(stderr, "armpc-service: %s\n", e->c_str());
+    return 2;
+  }
+  for (std::size_t i = 0; i < registry->size(); ++i) {
+    const auto& rt = registry->at(i);
+    const auto& c = rt.config();
+    std::string certs;
+    for (const auto& pc : rt.certificates())
+      certs += fmt::format(" ({},{}): {}{}", pc.low, pc.high, pc.certificate.certified ? "certified" : "NOT certified",
+                           pc.error.empty() ? "" : " [" + pc.error + "]");
+    spdlog::info("loop {} ({}): Ts {} s, {}x{}, {} controller(s), alpha {}, max sample age {} s, certification {};{}",
+                 c.loop_id, c.source, c.sample_time, rt.controller().ny(), rt.controller().nu(),
+                 rt.controller().controllers(), rt.alpha(), static_cast<double>(rt.max_sample_age_ns()) * 1e-9,
+                 c.certification.require ? "required" : "not required", certs);
+  }
+
+  try {
+    armpc::runtime::Service service(*registry, options);
+    std::thread waiter([&service, &signals] {
+      int sig = 0;
+      sigwait(&signals, &sig);
+      spdlog::info("signal {}: shutting down", sig);
+      service.stop();
+    });
+    spdlog::info("armpc-service: {} loop(s) on {} worker(s); ready", registry->size(), service.workers());
+    int rc = 0;
+    try {
+      service.run();
+    } catch (const std::exception& e) {
+      spdlog::critical("worker failed: {}", e.what());
+      rc = 1;
+    }
+    // Wake the signal thread if the workers ended on their own.
+    pthread_kill(waiter.native_handle(), SIGTERM);
+    waiter.join();
+    spdlog::info("armpc-service: stopped");
+    return rc;
+  } catch (const std::exception& e) {
+    spdlog::critical("armpc-service: {}", e.what());
+    return 1;
+  }
+}

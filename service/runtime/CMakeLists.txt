@@ -1,0 +1,11 @@
+# service/runtime: a loop's life (validate -> step -> answer), the loop registry, and the DDS
+# wiring of armpc-service on top of it.
+find_package(Threads REQUIRED)
+add_library(armpc_runtime STATIC
+  loop_runtime.cpp
+  registry.cpp
+  service.cpp)
+target_include_directories(armpc_runtime PUBLIC ${PROJECT_SOURCE_DIR}/service)
+target_link_libraries(armpc_runtime PUBLIC armpc_core armpc_config armpc_dds spdlog::spdlog Threads::Threads)
+set_target_properties(armpc_runtime PROPERTIES POSITION_INDEPENDENT_CODE ON)
+armpc_target_defaults(armpc_runtime)

@@ -1,0 +1,535 @@
+#include "runtime/loop_runtime.hpp"
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <string>
+
+#include "config/config_error.hpp"
+
+namespace armpc::runtime {
+namespace {
+
+bool finite(const std::vector<double>& v) {
+  for (double x : v)
+    if (!std::isfinite(x)) return false;
+  return true;
+}
+
+Certificate to_wire_certificate(const AlphaCertificate& ac) {
+  Certificate c;
+  c.certified = ac.certified();
+  c.norm_1 = {ac.norms0.one, ac.norms1.one};
+  c.norm_2 = {ac.norms0.two, ac.norms1.two};
+  c.norm_inf = {ac.norms0.inf, ac.norms1.inf};
+  c.alpha_grid_points = static_cast<std::uint32_t>(ac.radius_grid.size());
+  c.max_spectral_radius = std::max(ac.radius0, ac.radius1);
+  c.alpha_at_max_spectral_radius = ac.radius1 > ac.radius0 ? 1.0 : 0.0;
+  for (std::size_t i = 0; i < ac.radius_grid.size(); ++i)
+    if (ac.radius_grid[i] > c.max_spectral_radius) {
+      c.max_spectral_radius = ac.radius_grid[i];
+      c.alpha_at_max_spectral_radius = i < ac.alpha_grid.size() ? ac.alpha_grid[i] : 0.0;
+    }
+  return c;
+}
+
+Certificate swapped(Certificate c) {
+  std::swap(c.norm_1[0], c.norm_1[1]);
+  std::swap(c.norm_2[0], c.norm_2[1]);
+  std::swap(c.norm_inf[0], c.norm_inf[1]);
+  c.alpha_at_max_spectral_radius = 1.0 - c.alpha_at_max_spectral_radius;
+  return c;
+}
+
+// "file:line" of LoopConfig::source, split for ConfigError.
+config::ConfigError config_error(const config::LoopConfig& c, const std::string& key, const std::string& message) {
+  std::string file = c.source;
+  int line = 0;
+  const auto colon = c.source.rfind(':');
+  if (colon != std::string::npos) {
+    try {
+      line = std::stoi(c.source.substr(colon + 1));
+      file = c.source.substr(0, colon);
+    } catch (const std::exception&) {
+      line = 0;
+    }
+  }
+  return config::ConfigError(file, line, key, message);
+}
+
+bool strictly_between(double a) { return a > 0.0 && a < 1.0; }
+
+}  // namespace
+
+LoopRuntime::LoopRuntime(const config::LoopConfig& config)
+    : config_(config), controller_(config.design) {
+  ny_ = controller_.ny();
+  nu_ = controller_.nu();
+  ts_ns_ = static_cast<std::int64_t>(std::llround(config_.sample_time * 1e9));
+  const double age = config_.timeouts.max_sample_age > 0.0 ? config_.timeouts.max_sample_age : 2.0 * config_.sample_time;
+  max_age_ns_ = static_cast<std::int64_t>(std::llround(age * 1e9));
+
+  // Lemma 11.1 certificates of every controller pair, at configuration time. One controller:
+  // the pair (0, 0), whose norms and radius are those of its own closed loop.
+  const std::size_t n = controller_.controllers();
+  for (std::size_t a = 0; a < n; ++a)
+    for (std::size_t b = (n == 1 ? a : a + 1); b < n; ++b) {
+      PairCertificate pc;
+      pc.low = static_cast<std::uint32_t>(a);
+      pc.high = static_cast<std::uint32_t>(b);
+      try {
+        const AlphaCertificate ac = certify_alpha_pair(config_.design.model, controller_.controller(pc.low),
+                                                       controller_.controller(pc.high));
+        pc.certificate = to_wire_certificate(ac);
+      } catch (const std::exception& e) {
+        pc.error = e.what();
+      }
+      certificates_.push_back(pc);
+    }
+
+  // Initial blend from the configuration.
+  if (n == 3 && config_.failsafe != 0.0) {
+    surface_ = true;
+    alpha1_ = config_.alpha;
+    alpha_ = config_.failsafe;
+  } else {
+    alpha_ = n >= 2 ? config_.alpha : 0.0;
+  }
+  low_ = 0;
+  high_ = n >= 2 ? 1 : 0;
+  requester_ = "configuration";
+  if (config_.certification.require) {
+    if (surface_ && (strictly_between(alpha1_) || alpha_ > 0.0) && !pair_certified(0, 1))
+      throw config_error(config_, "alpha", "blends controllers 0 and 1, whose pair is not certified (Lemma 11.1), "
+                                           "and certification.require is true");
+    if (!surface_ && strictly_between(alpha_) && !pair_certified(0, 1)) {
+      const PairCertificate* pc = certificate_of(0, 1);
+      throw config_error(config_, "alpha",
+                         "alpha = " + std::to_string(alpha_) +
+                             " blends an uncertified controller pair (Lemma 11.1" +
+                             (pc && !pc->error.empty() ? ": " + pc->error : std::string()) +
+                             ") and certification.require is true; use 0 or 1, or certification: {require: false}");
+    }
+  }
+
+  setpoint_ = Vector::Zero(ny_);
+  y_ = Vector::Zero(ny_);
+  u_prev_ = Vector::Zero(nu_);
+  du_ = Vector::Zero(nu_);
+  u_ = Vector::Zero(nu_);
+
+  move_.loop_id = config_.loop_id;
+  move_.du.assign(static_cast<std::size_t>(nu_), 0.0);
+  move_.u.assign(static_cast<std::size_t>(nu_), 0.0);
+  move_.controllers.reserve(max_controllers_per_move);
+  status_.loop_id = config_.loop_id;
+  last_error_.reserve(256);
+}
+
+const PairCertificate* LoopRuntime::certificate_of(std::uint32_t a, std::uint32_t b) const {
+  const std::uint32_t lo = std::min(a, b), hi = std::max(a, b);
+  for (const auto& pc : certificates_)
+    if (pc.low == lo && pc.high == hi) return &pc;
+  return nullptr;
+}
+
+bool LoopRuntime::pair_certified(std::uint32_t a, std::uint32_t b) const {
+  const PairCertificate* pc = certificate_of(a, b);
+  return pc && pc->error.empty() && pc->certificate.certified;
+}
+
+void LoopRuntime::controller_weights(double& alpha, double& failsafe) const {
+  const std::size_t n = controller_.controllers();
+  alpha = 0.0;
+  failsafe = 0.0;
+  if (n == 1) return;
+  if (surface_) {  // alpha1 between controllers 0 and 1, alpha toward the fail-safe 2 (11.8)
+    alpha = alpha1_;
+    failsafe = alpha_;
+    return;
+  }
+  // (1 - a) C[low] + a C[high], written as LoopController's (alpha, failsafe) weights
+  // (1 - alpha)(1 - failsafe) C0 + alpha (1 - failsafe) C1 + failsafe C2.
+  const double a = alpha_;
+  const std::uint32_t lo = low_, hi = high_;
+  if (lo == 0 && hi == 1) alpha = a;
+  else if (lo == 1 && hi == 0) alpha = 1.0 - a;
+  else if (lo == 0 && hi == 2) failsafe = a;
+  else if (lo == 2 && hi == 0) failsafe = 1.0 - a;
+  else if (lo == 1 && hi == 2) { alpha = 1.0; failsafe = a; }
+  else if (lo == 2 && hi == 1) { alpha = 1.0; failsafe = 1.0 - a; }
+}
+
+void LoopRuntime::count(RejectReason reason) {
+  RejectCounters& r = counters_.rejected;
+  switch (reason) {
+    case RejectReason::dimension: ++r.dimension; break;
+    case RejectReason::nonfinite: ++r.nonfinite; break;
+    case RejectReason::duplicate: ++r.duplicate; break;
+    case RejectReason::reordered: ++r.reordered; break;
+    case RejectReason::stale: ++r.stale; break;
+    case RejectReason::unknown_loop: ++r.unknown_loop; break;
+    case RejectReason::bad_alpha: ++r.bad_alpha; break;
+    case RejectReason::bad_controller: ++r.bad_controller; break;
+    case RejectReason::bad_quality: ++r.bad_quality; break;
+    case RejectReason::not_permitted: ++r.not_permitted; break;
+    case RejectReason::none: break;
+  }
+}
+
+Outcome LoopRuntime::reject(RejectReason reason, std::uint64_t seq, const std::string& why, bool counts_as_missing) {
+  count(reason);
+  last_reason_ = reason;
+  last_reject_seq_ = seq;
+  last_error_ = why;
+  if (counts_as_missing && state_ == LoopState::running &&
+      ++consecutive_bad_ >= config_.timeouts.hold_after_missing) {
+    set_state(LoopState::holding);
+    reanchor_ = true;
+  }
+  return Outcome::rejected;
+}
+
+Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now_ns) {
+  if (state_ == LoopState::faulted) return reject(RejectReason::not_permitted, m.seq, "loop is faulted", false);
+  // Validation at the edge, before any mathematics (DESIGN.md section 6).
+  if (m.y.size() != static_cast<std::size_t>(ny_) || m.u_applied.size() != static_cast<std::size_t>(nu_) ||
+      !m.measured_disturbance.empty())
+    return reject(RejectReason::dimension, m.seq,
+                  "measurement has " + std::to_string(m.y.size()) + " outputs, " + std::to_string(m.u_applied.size()) +
+                      " applied inputs and " + std::to_string(m.measured_disturbance.size()) +
+                      " measured disturbances; the loop needs " + std::to_string(ny_) + ", " + std::to_string(nu_) +
+                      " and 0",
+                  true);
+  if (!finite(m.y) || !finite(m.u_applied))
+    return reject(RejectReason::nonfinite, m.seq, "measurement carries a NaN or infinite value", true);
+  if (m.quality == Quality::bad)
+    return reject(RejectReason::bad_quality, m.seq, "measurement quality is bad", true);
+  if (m.seq == last_seq_)
+    return reject(RejectReason::duplicate, m.seq, "measurement seq " + std::to_string(m.seq) + " already answered", false);
+  if (m.seq < last_seq_)
+    return reject(RejectReason::reordered, m.seq,
+                  "measurement seq " + std::to_string(m.seq) + " arrived after seq " + std::to_string(last_seq_), false);
+  const std::int64_t age = now_ns - m.source_stamp_ns;
+  if (age > max_age_ns_ || age < -max_age_ns_)
+    return reject(RejectReason::stale, m.seq,
+                  "measurement seq " + std::to_string(m.seq) + " is " + std::to_string(static_cast<double>(age) * 1e-9) +
+                      " s old; the limit is " + std::to_string(static_cast<double>(max_age_ns_) * 1e-9) + " s",
+                  true);
+
+  // Accepted.
+  ++counters_.accepted;
+  if (last_seq_ != 0 && m.seq > last_seq_ + 1) {
+    // Samples missing in between: the controller's history has a gap, so re-anchor.
+    counters_.samples_lost += m.seq - last_seq_ - 1;
+    reanchor_ = true;
+  }
+  last_seq_ = m.seq;
+  last_accept_ns_ = now_ns;
+  consecutive_bad_ = 0;
+  for (int i = 0; i < ny_; ++i) y_(i) = m.y[static_cast<std::size_t>(i)];
+  for (int j = 0; j < nu_; ++j) u_prev_(j) = m.u_applied[static_cast<std::size_t>(j)];
+
+  if (supervisor_hold_) {
+    // Hold: no new control action; the move keeps the applied input. Re-anchor on release.
+    set_state(LoopState::holding);
+    reanchor_ = true;
+    du_.setZero();
+    u_ = u_prev_;
+    LoopMove hold;  // not on the hot path of a running loop
+    hold.du = du_;
+    hold.u = u_;
+    hold.alpha = alpha_;
+    fill_move(m, hold, now_ns, 0, false, false);
+    ++counters_.answered;
+    return Outcome::move;
+  }
+
+  const auto t0 = std::chrono::steady_clock::now();
+  if (reanchor_) {
+    // Bumpless start / return from a gap: the model is anchored on the applied input and the
+    // current output as a steady operating point.
+    controller_.reset(y_, u_prev_);
+    reanchor_ = false;
+  }
+  double alpha = 0.0, failsafe = 0.0;
+  controller_weights(alpha, failsafe);
+  const LoopMove& mv = controller_.step(y_, u_prev_, setpoint_, alpha, failsafe);
+  // Each controller's move is feasible (the QP chain of core/qp when a limit is finite), and so
+  // is their convex blend. The runtime still guards the applied move: it never leaves the
+  // limits. A violation beyond rounding is reported as a clip fallback; rounding-level ones
+  // (the blend of two moves on a bound) are clamped silently.
+  const MoveLimits& lim = controller_.design().limits;
+  bool outside = false, clipped = false;
+  for (int j = 0; j < nu_; ++j) {
+    const double du = mv.du(j), u = mv.u(j);
+    auto excess = [](double v, double lo, double hi) { return std::max({lo - v, v - hi, 0.0}); };
+    const double e = std::max(excess(du, lim.du_min(j), lim.du_max(j)), excess(u, lim.u_min(j), lim.u_max(j)));
+    if (!(e == 0.0)) outside = true;
+    if (!(e <= 1e-9 * (1.0 + std::abs(u)))) clipped = true;
+  }
+  if (outside)
+    for (int j = 0; j < nu_; ++j) {
+      const double target = std::clamp(u_prev_(j) + mv.du(j), lim.u_min(j), lim.u_max(j));
+      du_(j) = std::clamp(target - u_prev_(j), lim.du_min(j), lim.du_max(j));
+    }
+  const auto solve_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count();
+  if (outside)  // u = u(k-1) + du exactly when the move was changed.
+    for (int j = 0; j < nu_; ++j) u_(j) = u_prev_(j) + du_(j);
+  bool fallback = clipped;
+  for (const auto& r : mv.reports) fallback = fallback || (r.constrained && r.stage == qp::Stage::clip);
+  if (fallback) ++counters_.solver_fallbacks;
+  set_state(LoopState::running);
+  fill_move(m, mv, now_ns, solve_ns, outside, clipped);
+  record_metrics(solve_ns);
+  ++counters_.answered;
+  return Outcome::move;
+}
+
+namespace {
+
+SolverPath path_of(const ControllerSolveReport& r) {
+  if (!r.constrained) return SolverPath::unconstrained;
+  switch (r.stage) {
+    case qp::Stage::shortcut: return SolverPath::shortcut;
+    case qp::Stage::active_set: return SolverPath::active_set;
+    case qp::Stage::ipopt: return SolverPath::ipopt;
+    case qp::Stage::nlopt: return SolverPath::nlopt;
+    case qp::Stage::clip: return SolverPath::clip;
+  }
+  return SolverPath::none;
+}
+
+SolverStatus status_of(qp::SolveStatus s) {
+  switch (s) {
+    case qp::SolveStatus::solved: return SolverStatus::solved;
+    case qp::SolveStatus::solved_inaccurate: return SolverStatus::solved_inaccurate;
+    case qp::SolveStatus::infeasible: return SolverStatus::infeasible;
+    case qp::SolveStatus::iteration_limit: return SolverStatus::iteration_limit;
+    case qp::SolveStatus::time_limit: return SolverStatus::time_limit;
+    case qp::SolveStatus::numerical_error: return SolverStatus::numerical_error;
+    case qp::SolveStatus::invalid_input: return SolverStatus::invalid_input;
+    case qp::SolveStatus::fallback: return SolverStatus::fallback;
+    case qp::SolveStatus::declined:
+    case qp::SolveStatus::not_run: return SolverStatus::numerical_error;  // never the outcome of a whole solve
+  }
+  return SolverStatus::invalid_input;
+}
+
+}  // namespace
+
+void LoopRuntime::fill_move(const MeasurementSample& m, const LoopMove& mv, std::int64_t now_ns, std::int64_t solve_ns,
+                            bool changed, bool clipped) {
+  move_.seq = m.seq;
+  move_.measurement_stamp_ns = m.source_stamp_ns;
+  move_.source_stamp_ns = now_ns;
+  for (int j = 0; j < nu_; ++j) {
+    move_.du[static_cast<std::size_t>(j)] = changed ? du_(j) : mv.du(j);
+    move_.u[static_cast<std::size_t>(j)] = changed ? u_(j) : mv.u(j);
+  }
+  move_.alpha = alpha_;
+  move_.alpha1 = surface_ ? alpha1_ : 0.0;
+  move_.total_solve_time_ns = solve_ns;
+  move_.state = state_;
+  move_.controllers.clear();  // keeps capacity (reserved at setup)
+  auto add = [&](std::uint32_t c) {
+    ControllerSolve s;
+    s.controller = c;
+    if (c < mv.reports.size()) {
+      const ControllerSolveReport& r = mv.reports[c];
+      s.path = path_of(r);
+      s.status = r.constrained ? status_of(r.status) : SolverStatus::solved;
+      s.iterations = static_cast<std::uint32_t>(std::max(r.iterations, 0));
+      s.solve_time_ns = r.time_ns;
+    } else {  // a held move: no controller ran
+      s.path = SolverPath::none;
+      s.status = SolverStatus::solved;
+    }
+    if (clipped) {  // the runtime's guard changed the blended move
+      s.path = SolverPath::clip;
+      s.status = SolverStatus::fallback;
+    }
+    move_.controllers.push_back(s);
+  };
+  const std::size_t n = controller_.controllers();
+  if (n == 1) {
+    add(0);
+  } else if (surface_) {
+    add(0);
+    add(1);
+    add(2);
+  } else {
+    add(low_);
+    add(high_);
+  }
+}
+
+void LoopRuntime::record_metrics(std::int64_t solve_ns) {
+  const double us = static_cast<double>(solve_ns) * 1e-3;
+  solve_us_[solve_count_ % metric_window] = us;
+  ++solve_count_;
+  solve_sum_us_ += us;
+  solve_max_us_ = std::max(solve_max_us_, us);
+  double cost = 0.0, abs_err = 0.0;
+  for (int i = 0; i < ny_; ++i) {
+    const double e = setpoint_(i) - y_(i);
+    cost += e * e;
+    abs_err += std::abs(e);
+  }
+  cost_sum_ += cost;
+  abs_error_sum_ += abs_err / ny_;
+}
+
+Outcome LoopRuntime::on_tuning(const TuningSample& t, std::int64_t /*now_ns*/) {
+  const std::size_t n = controller_.controllers();
+  if (!std::isfinite(t.alpha) || t.alpha < 0.0 || t.alpha > 1.0 || !std::isfinite(t.alpha1) || t.alpha1 < 0.0 ||
+      t.alpha1 > 1.0)
+    return reject(RejectReason::bad_alpha, t.seq, "tuning from " + t.requester + ": alpha and alpha1 must be in [0, 1]",
+                  false);
+  if (t.surface && n != 3)
+    return reject(RejectReason::bad_controller, t.seq,
+                  "tuning from " + t.requester + ": a tuning surface needs three controllers, the loop has " +
+                      std::to_string(n),
+                  false);
+  if (!t.surface && n >= 2 &&
+      (t.controller_low >= n || t.controller_high >= n || t.controller_low == t.controller_high))
+    return reject(RejectReason::bad_controller, t.seq,
+                  "tuning from " + t.requester + ": controller pair (" + std::to_string(t.controller_low) + ", " +
+                      std::to_string(t.controller_high) + ") is not two distinct controllers of " + std::to_string(n),
+                  false);
+  if (n == 1 && t.alpha != 0.0)
+    return reject(RejectReason::bad_alpha, t.seq, "tuning from " + t.requester + ": the loop has one controller", false);
+  if (t.seq == tuning_seq_)
+    return reject(RejectReason::duplicate, t.seq, "tuning seq " + std::to_string(t.seq) + " already applied", false);
+  if (t.seq < tuning_seq_)
+    return reject(RejectReason::reordered, t.seq,
+                  "tuning seq " + std::to_string(t.seq) + " from " + t.requester + " is older than the applied seq " +
+                      std::to_string(tuning_seq_),
+                  false);
+  if (config_.certification.require) {
+    bool refused = false;
+    if (t.surface) {
+      // Lemma 11.1 for a convex combination of three closed loops: one induced norm below 1 for
+      // all three. The pair certificates hold each closed loop's norms.
+      const PairCertificate* a = certificate_of(0, 1);
+      const PairCertificate* b = certificate_of(0, 2);
+      auto below = [&](auto norm_of) {
+        return a && b && a->error.empty() && b->error.empty() && norm_of(a->certificate, 0) < 1.0 &&
+               norm_of(a->certificate, 1) < 1.0 && norm_of(b->certificate, 1) < 1.0;
+      };
+      const bool certified = below([](const Certificate& c, int i) { return c.norm_1[i]; }) ||
+                             below([](const Certificate& c, int i) { return c.norm_2[i]; }) ||
+                             below([](const Certificate& c, int i) { return c.norm_inf[i]; });
+      const bool blends = (t.alpha < 1.0 && strictly_between(t.alpha1)) || strictly_between(t.alpha);
+      refused = blends && !certified;
+    } else if (n >= 2) {
+      refused = strictly_between(t.alpha) && !pair_certified(t.controller_low, t.controller_high);
+    }
+    if (refused)
+      return reject(RejectReason::not_permitted, t.seq,
+                    "tuning from " + t.requester + ": alpha " + std::to_string(t.alpha) +
+                        " blends controllers that are not certified (Lemma 11.1) and the loop requires certification",
+                    false);
+  }
+  // Applied atomically, between two steps.
+  tuning_seq_ = t.seq;
+  alpha_ = t.alpha;
+  alpha1_ = t.alpha1;
+  surface_ = t.surface;
+  if (!t.surface && n >= 2) {
+    low_ = t.controller_low;
+    high_ = t.controller_high;
+  }
+  requester_ = t.requester;
+  const bool was_hold = supervisor_hold_;
+  supervisor_hold_ = t.hold;
+  if (t.hold && state_ == LoopState::running) {
+    set_state(LoopState::holding);
+    reanchor_ = true;
+  }
+  if (was_hold && !t.hold && state_ == LoopState::holding) reanchor_ = true;
+  ++counters_.tunings_applied;
+  spdlog::info("loop {}: tuning seq {} from '{}' applied: alpha {} alpha1 {} pair ({}, {}){}{}", config_.loop_id, t.seq,
+               t.requester, alpha_, alpha1_, low_, high_, surface_ ? " surface" : "", t.hold ? " HOLD" : "");
+  return Outcome::applied;
+}
+
+Outcome LoopRuntime::on_setpoint(const SetpointSample& s, std::int64_t /*now_ns*/) {
+  if (s.trajectory_steps != 0 || !s.r_trajectory.empty())
+    return reject(RejectReason::dimension, s.seq,
+                  "setpoint seq " + std::to_string(s.seq) +
+                      " carries a reference trajectory; this loop's controllers take a constant reference r",
+                  false);
+  if (s.r.size() != static_cast<std::size_t>(ny_))
+    return reject(RejectReason::dimension, s.seq,
+                  "setpoint has " + std::to_string(s.r.size()) + " entries, the loop has " + std::to_string(ny_) +
+                      " outputs",
+                  false);
+  if (!finite(s.r)) return reject(RejectReason::nonfinite, s.seq, "setpoint carries a NaN or infinite value", false);
+  if (s.seq == setpoint_seq_)
+    return reject(RejectReason::duplicate, s.seq, "setpoint seq " + std::to_string(s.seq) + " already applied", false);
+  if (s.seq < setpoint_seq_)
+    return reject(RejectReason::reordered, s.seq,
+                  "setpoint seq " + std::to_string(s.seq) + " is older than the applied seq " +
+                      std::to_string(setpoint_seq_),
+                  false);
+  setpoint_seq_ = s.seq;
+  for (int i = 0; i < ny_; ++i) setpoint_(i) = s.r[static_cast<std::size_t>(i)];
+  ++counters_.setpoints_applied;
+  return Outcome::applied;
+}
+
+bool LoopRuntime::on_tick(std::int64_t now_ns) {
+  if (state_ != LoopState::running) return false;
+  const std::int64_t limit = (static_cast<std::int64_t>(config_.timeouts.hold_after_missing) + 1) * ts_ns_;
+  if (now_ns - last_accept_ns_ > limit) {
+    set_state(LoopState::holding);
+    reanchor_ = true;
+    last_error_ = "no measurement for " + std::to_string(static_cast<double>(now_ns - last_accept_ns_) * 1e-9) + " s";
+    return true;
+  }
+  return false;
+}
+
+const StatusSample& LoopRuntime::status(std::int64_t now_ns) {
+  ++status_.seq;
+  ++status_.heartbeat;
+  status_.source_stamp_ns = now_ns;
+  status_.state = state_;
+  status_.counters = counters_;
+  status_.last_reject_reason = last_reason_;
+  status_.last_reject_seq = last_reject_seq_;
+  status_.last_error = last_error_;
+  status_.alpha = alpha_;
+  status_.alpha1 = surface_ ? alpha1_ : 0.0;
+  status_.controller_low = surface_ ? 0 : low_;
+  status_.controller_high = surface_ ? 2 : high_;
+  const std::uint32_t a = surface_ ? 0 : low_, b = surface_ ? 1 : high_;
+  if (const PairCertificate* pc = certificate_of(a, b)) {
+    status_.certificate = (a > b) ? swapped(pc->certificate) : pc->certificate;
+  }
+  RunningMetrics& mt = status_.metrics;
+  mt.steps = solve_count_;
+  if (solve_count_ > 0) {
+    const double n = static_cast<double>(solve_count_);
+    mt.mean_solve_time_us = solve_sum_us_ / n;
+    mt.max_solve_time_us = solve_max_us_;
+    mt.mean_cost = cost_sum_ / n;
+    mt.mean_abs_tracking_error = abs_error_sum_ / n;
+    const std::size_t w = std::min(solve_count_, metric_window);
+    std::copy(solve_us_.begin(), solve_us_.begin() + static_cast<std::ptrdiff_t>(w), sort_scratch_.begin());
+    const std::size_t idx = std::min(w - 1, static_cast<std::size_t>(std::ceil(0.99 * static_cast<double>(w))) - 1);
+    std::nth_element(sort_scratch_.begin(), sort_scratch_.begin() + static_cast<std::ptrdiff_t>(idx),
+                     sort_scratch_.begin() + static_cast<std::ptrdiff_t>(w));
+    mt.p99_solve_time_us = sort_scratch_[idx];
+  }
+  return status_;
+}
+
+std::string describe(RejectReason reason, std::uint64_t seq, const std::string& why) {
+  return std::string("rejected seq ") + std::to_string(seq) + " (" + to_string(reason) + "): " + why;
+}
+
+}  // namespace armpc::runtime

@@ -1,0 +1,149 @@
+// One loop's life (DESIGN.md section 6), free of DDS: validate a sample at the edge, step the
+// controllers, and say what happened as a MoveSample or a StatusSample. The DDS layer
+// (runtime/service.hpp) only moves these samples on and off the wire, so everything here is
+// unit-testable without a network.
+//
+// Life of a loop:
+//   waiting  --first valid measurement-->  running   (LoopController::reset on it, then step)
+//   running  --no accepted measurement for hold_after_missing intervals, a seq gap,
+//              hold_after_missing consecutive rejected samples, or Tuning.hold-->  holding
+//   holding  --valid measurement (and no supervisor hold)-->  running, re-anchored: reset on the
+//              applied input and the current output before the step, so the first move is bumpless
+//   faulted  when the loop cannot go on (its configuration failed at start-up); it answers nothing
+//
+// Contract kept by on_measurement():
+//   - accepted (Outcome::move): exactly one MoveSample carrying the measurement's seq;
+//   - rejected (Outcome::rejected): no controller state, sequence number or reference changes,
+//     the reject counter of the reason is incremented and status() says why (reason, seq, text).
+// A loop under a supervisor-ordered hold still answers every accepted measurement, with a Move
+// that holds the input (du = 0, u = u_applied, state holding, solver path none): no new control
+// action, yet no plant waits for an answer that never comes.
+//
+// Tuning and Setpoint samples are applied when they are handed in, which is between two steps
+// (the caller never steps a loop concurrently): an interval boundary, atomically. The last by seq
+// wins: a sample whose seq is not above the last applied one of its topic is rejected (duplicate
+// when equal, reordered when lower), whoever wrote it.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "config/loop_config.hpp"
+#include "core/control/certificate.hpp"
+#include "core/control/loop_controller.hpp"
+#include "runtime/messages.hpp"
+
+namespace armpc::runtime {
+
+enum class Outcome : std::uint8_t {
+  move,      ///< accepted: move() holds the answer
+  rejected,  ///< refused: status() says why
+  applied,   ///< (tuning, setpoint) accepted and in force from the next step
+};
+
+/// A certificate of one unordered controller pair, computed at configuration time.
+struct PairCertificate {
+  std::uint32_t low = 0, high = 1;
+  Certificate certificate;  ///< index 0 is `low`, 1 is `high`
+  std::string error;        ///< non-empty when the certificate could not be computed
+};
+
+class LoopRuntime {
+ public:
+  /// Setup: designs the controllers (LoopController) and certifies every controller pair
+  /// (certify_alpha_pair). Throws config::ConfigError (naming the loop's file:line and key) when
+  /// the configured alpha blends an uncertified pair although the loop requires certification.
+  explicit LoopRuntime(const config::LoopConfig& config);
+
+  const std::string& loop_id() const { return config_.loop_id; }
+  const config::LoopConfig& config() const { return config_; }
+  double sample_time() const { return config_.sample_time; }
+  /// Sample age limit in ns (timeouts.max_sample_age, default 2 Ts).
+  std::int64_t max_sample_age_ns() const { return max_age_ns_; }
+  LoopState state() const { return state_; }
+  const LoopController& controller() const { return controller_; }
+  const std::vector<PairCertificate>& certificates() const { return certificates_; }
+
+  /// One measurement arriving at `now_ns` (DDS clock, the plant's source stamps use the same one).
+  /// No heap allocation once the sample sizes have been seen.
+  Outcome on_measurement(const MeasurementSample& m, std::int64_t now_ns);
+  Outcome on_tuning(const TuningSample& t, std::int64_t now_ns);
+  Outcome on_setpoint(const SetpointSample& s, std::int64_t now_ns);
+  /// Time passing without samples: goes to holding when no measurement was accepted for
+  /// hold_after_missing intervals while running. Returns true when the state changed.
+  bool on_tick(std::int64_t now_ns);
+  /// Measurement deadlines DDS reported missed since the last call (counted in Status).
+  void add_deadline_missed(std::uint64_t n) { counters_.deadline_missed += n; }
+  void add_samples_lost(std::uint64_t n) { counters_.samples_lost += n; }
+
+  /// The answer to the last accepted measurement.
+  const MoveSample& move() const { return move_; }
+  /// A fresh Status (next seq and heartbeat, stamped now_ns). Valid until the next call.
+  const StatusSample& status(std::int64_t now_ns);
+  /// What the next status() will say, without advancing seq/heartbeat.
+  const StatusCounters& counters() const { return counters_; }
+  RejectReason last_reject_reason() const { return last_reason_; }
+  const std::string& last_error() const { return last_error_; }
+  double alpha() const { return alpha_; }
+  double alpha1() const { return alpha1_; }
+  const Vector& setpoint() const { return setpoint_; }
+  bool supervisor_hold() const { return supervisor_hold_; }
+
+ private:
+  Outcome reject(RejectReason reason, std::uint64_t seq, const std::string& why, bool counts_as_missing);
+  void count(RejectReason reason);
+  void set_state(LoopState s) { state_ = s; }
+  const PairCertificate* certificate_of(std::uint32_t a, std::uint32_t b) const;
+  bool pair_certified(std::uint32_t a, std::uint32_t b) const;
+  /// alpha / failsafe for LoopController::step from the active pair (or surface).
+  void controller_weights(double& alpha, double& failsafe) const;
+  /// changed: the runtime's limit guard replaced the move (du_, u_); clipped: beyond rounding.
+  void fill_move(const MeasurementSample& m, const LoopMove& mv, std::int64_t now_ns, std::int64_t solve_ns,
+                 bool changed, bool clipped);
+  void record_metrics(std::int64_t solve_ns);
+
+  config::LoopConfig config_;
+  LoopController controller_;
+  std::vector<PairCertificate> certificates_;
+  int ny_ = 0, nu_ = 0;
+  std::int64_t max_age_ns_ = 0;
+  std::int64_t ts_ns_ = 0;
+
+  LoopState state_ = LoopState::waiting;
+  bool supervisor_hold_ = false;
+  bool reanchor_ = true;          // reset the controller on the next accepted measurement
+  std::uint64_t last_seq_ = 0;    // last accepted measurement seq
+  std::uint64_t tuning_seq_ = 0;  // last applied tuning seq
+  std::uint64_t setpoint_seq_ = 0;
+  std::int64_t last_accept_ns_ = 0;
+  int consecutive_bad_ = 0;
+
+  double alpha_ = 0.0, alpha1_ = 0.0;
+  std::uint32_t low_ = 0, high_ = 1;
+  bool surface_ = false;
+  std::string requester_;
+  Vector setpoint_;
+
+  Vector y_, u_prev_, du_, u_;  // workspaces sized at setup
+  StatusCounters counters_;
+  RejectReason last_reason_ = RejectReason::none;
+  std::uint64_t last_reject_seq_ = 0;
+  std::string last_error_;
+
+  // Running metrics: sums and a ring of the latest solve times for the p99.
+  static constexpr std::size_t metric_window = 1024;
+  std::array<double, metric_window> solve_us_{};
+  std::array<double, metric_window> sort_scratch_{};
+  std::size_t solve_count_ = 0;
+  double solve_sum_us_ = 0.0, solve_max_us_ = 0.0, cost_sum_ = 0.0, abs_error_sum_ = 0.0;
+
+  MoveSample move_;
+  StatusSample status_;
+};
+
+/// Text of a whole measurement-reject decision, for logs.
+std::string describe(RejectReason reason, std::uint64_t seq, const std::string& why);
+
+}  // namespace armpc::runtime

@@ -1,0 +1,337 @@
+#include "runtime/service.hpp"
+
+#include <dds/dds.h>
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <exception>
+#include <map>
+#include <mutex>
+#include <optional>
+#include <string_view>
+
+#include "dds/qos.hpp"
+#include "dds/sample_endpoints.hpp"
+
+namespace armpc::runtime {
+
+Validation ServiceOptions::validate() const {
+  if (workers < 1 || workers > 256) return "workers must be in 1..256, got " + std::to_string(workers);
+  if (status_period.count() <= 0) return std::string("status period must be > 0");
+  if (liveliness_lease <= status_period)
+    return std::string("the liveliness lease must be longer than the status period (the status heartbeat keeps the writer alive)");
+  if (domain < -1 || domain > 230) return "domain must be in 0..230, got " + std::to_string(domain);
+  return std::nullopt;
+}
+
+namespace {
+
+std::chrono::nanoseconds to_ns(double seconds) {
+  return std::chrono::nanoseconds(static_cast<std::int64_t>(std::llround(seconds * 1e9)));
+}
+
+std::string_view bounded(const char* s) { return std::string_view(s, strnlen(s, loop_id_max_length + 1)); }
+
+constexpr std::size_t max_unknown_loops = 64;
+
+// Tuning and Setpoint readers of the service: the topics' QoS (transient-local, reliable) with
+// a deeper reader history. With keep-last 1 per instance, the last samples of two writers of
+// one loop (e.g. both delivered as historical data to a service that starts late) would
+// overwrite each other in arrival order before the worker takes them, and the newest by seq
+// could be the one lost. The runtime decides by seq (LoopRuntime::on_tuning), so it must see both.
+constexpr std::int32_t command_history_depth = 32;
+dds::Qos command_reader_qos(dds::Qos qos) {
+  dds_qset_history(qos.get(), DDS_HISTORY_KEEP_LAST, command_history_depth);
+  return qos;
+}
+
+}  // namespace
+
+class Worker {
+ public:
+  Worker(std::size_t index, const dds::Participant& participant, LoopRegistry& registry,
+         const std::vector<std::size_t>& loops, const std::vector<std::size_t>& owner, const ServiceOptions& options,
+         double reader_ts)
+      : index_(index),
+        registry_(registry),
+        owner_(owner),
+        options_(options),
+        topics_(participant),
+        slot_of_(registry.size(), no_slot),
+        stop_(participant),
+        waitset_(participant) {
+    // Filters first, readers after (Cyclone applies a topic filter to readers created later).
+    check(dds_set_topic_filter_and_arg(topics_.measurement.handle(), &Worker::filter<armpc_Measurement>, this),
+          "dds_set_topic_filter_and_arg(measurement)");
+    check(dds_set_topic_filter_and_arg(topics_.tuning.handle(), &Worker::filter<armpc_Tuning>, this),
+          "dds_set_topic_filter_and_arg(tuning)");
+    check(dds_set_topic_filter_and_arg(topics_.setpoint.handle(), &Worker::filter<armpc_Setpoint>, this),
+          "dds_set_topic_filter_and_arg(setpoint)");
+    // One reader serves all loops of the worker: its deadline is the longest loop's 2 Ts, so
+    // every plant's offered deadline (2 Ts of its own loop) is compatible.
+    measurements_.emplace(participant, topics_.measurement, dds::measurement_qos(to_ns(reader_ts)));
+    tunings_.emplace(participant, topics_.tuning, command_reader_qos(dds::tuning_qos()));
+    setpoints_.emplace(participant, topics_.setpoint, command_reader_qos(dds::setpoint_qos()));
+    statuses_.emplace(participant, topics_.status, dds::status_qos(options.liveliness_lease));
+    measurement_ready_.emplace(measurements_->reader());
+    tuning_ready_.emplace(tunings_->reader());
+    setpoint_ready_.emplace(setpoints_->reader());
+    waitset_.attach(stop_, 0);
+    waitset_.attach(*measurement_ready_, 1);
+    waitset_.attach(*tuning_ready_, 2);
+    waitset_.attach(*setpoint_ready_, 3);
+
+    tick_ns_ = std::chrono::nanoseconds(options.status_period).count() / 2;
+    for (std::size_t i : loops) {
+      LoopRuntime& rt = registry.at(i);
+      Slot s;
+      s.loop = &rt;
+      // One Move writer per distinct sampling interval (Move lifespan = Ts).
+      const double ts = rt.sample_time();
+      auto it = std::find_if(move_writers_.begin(), move_writers_.end(), [&](const auto& w) { return w.first == ts; });
+      if (it == move_writers_.end()) {
+        move_writers_.emplace_back(ts, std::make_unique<dds::SampleWriter<MoveSample>>(participant, topics_.move,
+                                                                                     dds::move_qos(to_ns(ts))));
+        it = move_writers_.end() - 1;
+      }
+      s.moves = it->second.get();
+      slot_of_[i] = slots_.size();
+      slots_.push_back(s);
+      tick_ns_ = std::min<std::int64_t>(tick_ns_, to_ns(ts).count() / 2);
+    }
+    tick_ns_ = std::max<std::int64_t>(tick_ns_, 10'000'000);  // 10 ms
+  }
+
+  void stop() { stop_.set(true); }
+  std::size_t loops() const { return slots_.size(); }
+
+  void run() {
+    std::int64_t now = dds::now_ns();
+    for (Slot& s : slots_) publish_status(s, now);
+    std::int64_t next_tick = now + tick_ns_;
+    while (!stop_.triggered()) {
+      waitset_.wait_until(next_tick);
+      if (stop_.triggered()) break;
+      tunings_->take_each([&](const TuningSample& t, const dds_sample_info_t&) { on_tuning(t); });
+      setpoints_->take_each([&](const SetpointSample& sp, const dds_sample_info_t&) { on_setpoint(sp); });
+      measurements_->take_each([&](const MeasurementSample& m, const dds_sample_info_t&) { on_measurement(m); });
+      now = dds::now_ns();
+      if (now >= next_tick) {
+        for (Slot& s : slots_) {
+          const bool changed = s.loop->on_tick(now);
+          if (changed) spdlog::warn("loop {}: {} -> holding ({})", s.loop->loop_id(), "running", s.loop->last_error());
+          if (changed || now - s.last_status_ns >= std::chrono::nanoseconds(options_.status_period).count())
+            publish_status(s, now);
+        }
+        next_tick = now + tick_ns_;
+      }
+    }
+    spdlog::debug("worker {} stopped", index_);
+  }
+
+ private:
+  struct Slot {
+    LoopRuntime* loop = nullptr;
+    dds::SampleWriter<MoveSample>* moves = nullptr;
+    std::int64_t last_status_ns = 0;
+  };
+  static constexpr std::size_t no_slot = static_cast<std::size_t>(-1);
+
+  static void check(dds_return_t rc, const char* what) {
+    if (rc < 0) throw dds::Error(what, rc);
+  }
+
+  // Runs on Cyclone's receive threads; reads only immutable data.
+  template <class Wire>
+  static bool filter(const void* sample, void* arg) {
+    const auto* self = static_cast<const Worker*>(arg);
+    const std::size_t i = self->registry_.index_of(bounded(static_cast<const Wire*>(sample)->loop_id));
+    if (i >= self->owner_.size()) return self->index_ == 0;  // unknown loop ids: worker 0 answers
+    return self->owner_[i] == self->index_;
+  }
+
+  Slot* slot(const std::string& loop_id) {
+    const std::size_t i = registry_.index_of(loop_id);
+    if (i >= slot_of_.size() || slot_of_[i] == no_slot) return nullptr;
+    return &slots_[slot_of_[i]];
+  }
+
+  void publish_status(Slot& s, std::int64_t now) {
+    try {
+      statuses_->write(s.loop->status(now));
+    } catch (const std::exception& e) {
+      spdlog::error("loop {}: status write failed: {}", s.loop->loop_id(), e.what());
+    }
+    s.last_status_ns = now;
+  }
+
+  void log_reject(const LoopRuntime& rt, std::uint64_t seq, const char* what) {
+    const auto level = rt.last_reject_reason() == RejectReason::duplicate ? spdlog::level::debug : spdlog::level::warn;
+    spdlog::log(level, "loop {}: {} {}", rt.loop_id(), what, describe(rt.last_reject_reason(), seq, rt.last_error()));
+  }
+
+  void on_measurement(const MeasurementSample& m) {
+    const std::int64_t now = dds::now_ns();
+    Slot* s = slot(m.loop_id);
+    if (!s) {
+      on_unknown(m.loop_id, m.seq, "measurement", now);
+      return;
+    }
+    const LoopState before = s->loop->state();
+    const Outcome o = s->loop->on_measurement(m, now);
+    if (o == Outcome::move) {
+      try {
+        s->moves->write(s->loop->move());
+      } catch (const std::exception& e) {
+        spdlog::error("loop {}: move write for seq {} failed: {}", s->loop->loop_id(), m.seq, e.what());
+      }
+      if (s->loop->state() != before) {
+        spdlog::info("loop {}: {} -> {}", s->loop->loop_id(), to_string(before), to_string(s->loop->state()));
+        publish_status(*s, now);
+      }
+    } else {
+      log_reject(*s->loop, m.seq, "measurement");
+      if (s->loop->state() != before)
+        spdlog::warn("loop {}: {} -> {}", s->loop->loop_id(), to_string(before), to_string(s->loop->state()));
+      publish_status(*s, now);
+    }
+  }
+
+  void on_tuning(const TuningSample& t) {
+    const std::int64_t now = dds::now_ns();
+    Slot* s = slot(t.loop_id);
+    if (!s) {
+      on_unknown(t.loop_id, t.seq, "tuning", now);
+      return;
+    }
+    if (s->loop->on_tuning(t, now) == Outcome::rejected) log_reject(*s->loop, t.seq, "tuning");
+    publish_status(*s, now);
+  }
+
+  void on_setpoint(const SetpointSample& sp) {
+    const std::int64_t now = dds::now_ns();
+    Slot* s = slot(sp.loop_id);
+    if (!s) {
+      on_unknown(sp.loop_id, sp.seq, "setpoint", now);
+      return;
+    }
+    if (s->loop->on_setpoint(sp, now) == Outcome::rejected) log_reject(*s->loop, sp.seq, "setpoint");
+    else spdlog::info("loop {}: setpoint seq {} applied", s->loop->loop_id(), sp.seq);
+    publish_status(*s, now);
+  }
+
+  // A sample for a loop nobody hosts: counted per id and answered with a Status keyed by it.
+  void on_unknown(const std::string& loop_id, std::uint64_t seq, const char* what, std::int64_t now) {
+    auto it = unknown_.find(loop_id);
+    if (it == unknown_.end()) {
+      if (unknown_.size() >= max_unknown_loops) {
+        ++unknown_overflow_;
+        spdlog::warn("{} for unknown loop '{}' (seq {}); {} unknown ids seen, not tracking more", what, loop_id, seq,
+                     unknown_.size() + unknown_overflow_);
+        return;
+      }
+      it = unknown_.emplace(loop_id, StatusSample{}).first;
+      it->second.loop_id = loop_id;
+      it->second.state = LoopState::faulted;
+    }
+    StatusSample& st = it->second;
+    ++st.counters.rejected.unknown_loop;
+    ++st.seq;
+    ++st.heartbeat;
+    st.source_stamp_ns = now;
+    st.last_reject_reason = RejectReason::unknown_loop;
+    st.last_reject_seq = seq;
+    st.last_error = std::string(what) + " for loop id '" + loop_id + "', which this service does not host";
+    spdlog::warn("{}", st.last_error);
+    try {
+      statuses_->write(st);
+    } catch (const std::exception& e) {
+      spdlog::error("status write for unknown loop '{}' failed: {}", loop_id, e.what());
+    }
+  }
+
+  std::size_t index_;
+  LoopRegistry& registry_;
+  const std::vector<std::size_t>& owner_;
+  const ServiceOptions& options_;
+  dds::Topics topics_;
+  std::optional<dds::SampleReader<MeasurementSample>> measurements_;
+  std::optional<dds::SampleReader<TuningSample>> tunings_;
+  std::optional<dds::SampleReader<SetpointSample>> setpoints_;
+  std::optional<dds::SampleWriter<StatusSample>> statuses_;
+  std::vector<std::pair<double, std::unique_ptr<dds::SampleWriter<MoveSample>>>> move_writers_;
+  std::optional<dds::ReadCondition> measurement_ready_, tuning_ready_, setpoint_ready_;
+  std::vector<Slot> slots_;
+  std::vector<std::size_t> slot_of_;
+  std::map<std::string, StatusSample> unknown_;
+  std::uint64_t unknown_overflow_ = 0;
+  dds::GuardCondition stop_;
+  dds::WaitSet waitset_;
+  std::int64_t tick_ns_ = 0;
+};
+
+struct Service::Impl {
+  Impl(LoopRegistry& r, ServiceOptions o)
+      : registry(r),
+        options(std::move(o)),
+        participant(options.domain < 0 ? DDS_DOMAIN_DEFAULT : static_cast<dds_domainid_t>(options.domain)) {}
+
+  LoopRegistry& registry;
+  ServiceOptions options;
+  dds::Participant participant;
+  std::vector<std::size_t> owner;  // registry index -> worker
+  std::vector<std::unique_ptr<Worker>> workers;
+  std::mutex mutex;
+  std::exception_ptr failure;
+};
+
+Service::Service(LoopRegistry& registry, ServiceOptions options) {
+  if (auto e = options.validate()) throw std::invalid_argument(*e);
+  impl_ = std::make_unique<Impl>(registry, std::move(options));
+  const auto parts = registry.partition(impl_->options.workers);
+  impl_->owner.assign(registry.size(), 0);
+  double max_ts = 0.0;
+  for (std::size_t i = 0; i < registry.size(); ++i) max_ts = std::max(max_ts, registry.at(i).sample_time());
+  if (max_ts <= 0.0) max_ts = 1.0;
+  for (std::size_t w = 0; w < parts.size(); ++w)
+    for (std::size_t i : parts[w]) impl_->owner[i] = w;
+  for (std::size_t w = 0; w < parts.size(); ++w) {
+    impl_->workers.push_back(std::make_unique<Worker>(w, impl_->participant, registry, parts[w], impl_->owner,
+                                                      impl_->options, max_ts));
+    std::string ids;
+    for (std::size_t i : parts[w]) ids += (ids.empty() ? "" : ", ") + registry.at(i).loop_id();
+    spdlog::info("worker {}: loops {}", w, ids.empty() ? "(none)" : ids);
+  }
+}
+
+Service::~Service() = default;
+
+std::size_t Service::workers() const { return impl_->workers.size(); }
+
+void Service::stop() {
+  for (auto& w : impl_->workers) w->stop();
+}
+
+void Service::run() {
+  std::vector<std::thread> threads;
+  for (auto& w : impl_->workers) {
+    Worker* worker = w.get();
+    threads.emplace_back([this, worker] {
+      try {
+        worker->run();
+      } catch (...) {
+        {
+          std::lock_guard<std::mutex> lock(impl_->mutex);
+          if (!impl_->failure) impl_->failure = std::current_exception();
+        }
+        stop();
+      }
+    });
+  }
+  for (auto& t : threads) t.join();
+  if (impl_->failure) std::rethrow_exception(impl_->failure);
+}
+
+}  // namespace armpc::runtime

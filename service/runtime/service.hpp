@@ -1,0 +1,62 @@
+// The DDS wiring of armpc-service: a thin layer over LoopRuntime.
+//
+// One participant; `workers` threads, each owning a disjoint set of loops (LoopRegistry::
+// partition), so one loop is never stepped concurrently. Every worker has its own topic
+// entities with a content filter on loop_id (Cyclone's topic filter: a worker's readers only
+// ever see its own loops' samples), its own Measurement/Tuning/Setpoint readers, Move writers
+// (one per distinct sampling interval: the Move lifespan is Ts) and a Status writer, and a
+// waitset that wakes on measurement, tuning and setpoint arrival, on stop, and on its tick.
+//
+// Per wake-up a worker first applies tunings and setpoints (between two steps: an interval
+// boundary), then answers measurements: Move for an accepted one, Status for a rejected one.
+// Status is also published on every tuning/setpoint decision, on every state change and at
+// least every status_period (heartbeat; it also asserts the Status writer's liveliness).
+// Worker 0 also answers samples for loop ids nobody hosts, with a Status keyed by that id
+// (state faulted, reason unknown-loop, counted per id).
+#pragma once
+
+#include <atomic>
+#include <chrono>
+#include <cstdint>
+#include <memory>
+#include <thread>
+#include <vector>
+
+#include "runtime/registry.hpp"
+
+namespace armpc::runtime {
+
+struct ServiceOptions {
+  std::size_t workers = 1;
+  std::chrono::milliseconds status_period{1000};
+  std::chrono::milliseconds liveliness_lease{3000};
+  /// DDS domain; -1: the one CYCLONEDDS_URI / ARMPC_DDS_DOMAIN selects.
+  int domain = -1;
+  /// Empty when usable, else what is wrong.
+  Validation validate() const;
+};
+
+class Worker;
+
+class Service {
+ public:
+  /// Creates the participant, topics, readers and writers (throws dds::Error). The registry
+  /// must outlive the service.
+  Service(LoopRegistry& registry, ServiceOptions options);
+  ~Service();
+  Service(const Service&) = delete;
+  Service& operator=(const Service&) = delete;
+
+  /// Runs the workers until stop(); returns when they have all finished. Rethrows the first
+  /// exception a worker ended with.
+  void run();
+  /// Thread-safe; wakes every worker.
+  void stop();
+  std::size_t workers() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace armpc::runtime

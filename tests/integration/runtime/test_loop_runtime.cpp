@@ -1,0 +1,368 @@
+// LoopRuntime without a network: validation at the edge, the loop's life, tuning by seq, the
+// certificate policy, and the clip stage.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+
+#include "config/config_error.hpp"
+#include "config/config_node.hpp"
+#include "config/loop_config.hpp"
+#include "core/sim/plant.hpp"
+#include "runtime/loop_runtime.hpp"
+#include "runtime/registry.hpp"
+#include "runtime_test_support.hpp"
+
+using namespace armpc;
+using runtime::LoopRuntime;
+using runtime::Outcome;
+
+namespace {
+
+constexpr std::int64_t s = 1'000'000'000;
+
+config::LoopConfig siso_config(const std::string& extra = "") {
+  const auto root = config::ConfigNode::load_string(armpc::testing::siso_loops_yaml("siso", extra), "test.yaml");
+  return config::parse_loops(root["loops"]).at(0);
+}
+
+TransferMatrix siso_plant() { return {1, 1, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0)}}; }
+
+MeasurementSample measurement(std::uint64_t seq, double y, double u, std::int64_t stamp) {
+  MeasurementSample m;
+  m.loop_id = "siso";
+  m.seq = seq;
+  m.source_stamp_ns = stamp;
+  m.y = {y};
+  m.u_applied = {u};
+  return m;
+}
+
+TuningSample tuning(std::uint64_t seq, double alpha, const std::string& who = "test") {
+  TuningSample t;
+  t.loop_id = "siso";
+  t.seq = seq;
+  t.requester = who;
+  t.alpha = alpha;
+  return t;
+}
+
+SetpointSample setpoint(std::uint64_t seq, double r) {
+  SetpointSample sp;
+  sp.loop_id = "siso";
+  sp.seq = seq;
+  sp.r = {r};
+  return sp;
+}
+
+// Drives the runtime in closed loop with the thesis plant for `n` samples from seq `first`.
+struct ClosedLoop {
+  sim::TransferFunctionPlant plant{siso_plant()};
+  std::uint64_t seq = 0;
+  std::int64_t t = 100 * s;
+  ClosedLoop() { plant.reset(Vector::Zero(1)); }
+  MeasurementSample next() {
+    t += s;
+    return measurement(++seq, plant.measure()(0), plant.applied_input()(0), t);
+  }
+  void apply(const MoveSample& mv) { plant.apply(Vector::Constant(1, mv.u[0])); }
+};
+
+}  // namespace
+
+TEST(LoopRuntime, AnswersEachAcceptedMeasurementWithItsSeqAndRunsFromWaiting) {
+  LoopRuntime rt(siso_config());
+  EXPECT_EQ(rt.state(), LoopState::waiting);
+  ASSERT_EQ(rt.on_setpoint(setpoint(1, 1.0), 0), Outcome::applied);
+  ClosedLoop cl;
+  for (int k = 0; k < 60; ++k) {
+    const auto m = cl.next();
+    ASSERT_EQ(rt.on_measurement(m, cl.t), Outcome::move);
+    EXPECT_EQ(rt.move().seq, m.seq);
+    EXPECT_EQ(rt.move().loop_id, "siso");
+    EXPECT_EQ(rt.move().state, LoopState::running);
+    ASSERT_EQ(rt.move().controllers.size(), 2u);
+    EXPECT_EQ(rt.move().controllers[0].controller, 0u);
+    EXPECT_EQ(rt.move().controllers[1].controller, 1u);
+    EXPECT_EQ(rt.move().controllers[0].path, SolverPath::unconstrained);
+    EXPECT_EQ(rt.move().controllers[0].status, SolverStatus::solved);
+    EXPECT_NEAR(rt.move().u[0], m.u_applied[0] + rt.move().du[0], 1e-15);
+    cl.apply(rt.move());
+  }
+  EXPECT_EQ(rt.state(), LoopState::running);
+  EXPECT_NEAR(cl.plant.measure()(0), 1.0, 1e-3);  // tracks the setpoint
+  const StatusSample& st = rt.status(cl.t);
+  EXPECT_EQ(st.counters.accepted, 60u);
+  EXPECT_EQ(st.counters.answered, 60u);
+  EXPECT_EQ(st.counters.setpoints_applied, 1u);
+  EXPECT_EQ(st.metrics.steps, 60u);
+  EXPECT_EQ(st.heartbeat, 1u);
+  EXPECT_EQ(rt.status(cl.t).heartbeat, 2u);
+}
+
+// A rejected sample changes nothing: the run with bad samples injected gives the same moves
+// as the clean run, and every rejection is counted under its reason.
+TEST(LoopRuntime, RejectedSamplesChangeNoStateAndAreCounted) {
+  LoopRuntime clean(siso_config()), dirty(siso_config());
+  clean.on_setpoint(setpoint(1, 1.0), 0);
+  dirty.on_setpoint(setpoint(1, 1.0), 0);
+  ClosedLoop cl;
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  for (int k = 0; k < 30; ++k) {
+    const auto m = cl.next();
+    if (k > 0) {
+      auto wrong_dims = m;
+      wrong_dims.y.push_back(0.0);
+      EXPECT_EQ(dirty.on_measurement(wrong_dims, cl.t), Outcome::rejected);
+      EXPECT_EQ(dirty.last_reject_reason(), RejectReason::dimension);
+      auto not_finite = m;
+      not_finite.y[0] = nan;
+      EXPECT_EQ(dirty.on_measurement(not_finite, cl.t), Outcome::rejected);
+      EXPECT_EQ(dirty.last_reject_reason(), RejectReason::nonfinite);
+      auto stale = m;
+      stale.source_stamp_ns = cl.t - 31 * s;  // limit 30 s
+      EXPECT_EQ(dirty.on_measurement(stale, cl.t), Outcome::rejected);
+      EXPECT_EQ(dirty.last_reject_reason(), RejectReason::stale);
+      auto bad = m;
+      bad.quality = Quality::bad;
+      EXPECT_EQ(dirty.on_measurement(bad, cl.t), Outcome::rejected);
+      EXPECT_EQ(dirty.last_reject_reason(), RejectReason::bad_quality);
+      auto old = measurement(m.seq - 1, 5.0, 5.0, cl.t);
+      EXPECT_EQ(dirty.on_measurement(old, cl.t), Outcome::rejected);
+      EXPECT_EQ(dirty.last_reject_reason(), RejectReason::duplicate);
+      if (m.seq > 2) {
+        auto older = measurement(m.seq - 2, 5.0, 5.0, cl.t);
+        EXPECT_EQ(dirty.on_measurement(older, cl.t), Outcome::rejected);
+        EXPECT_EQ(dirty.last_reject_reason(), RejectReason::reordered);
+      }
+      EXPECT_EQ(dirty.state(), LoopState::running);
+    }
+    ASSERT_EQ(clean.on_measurement(m, cl.t), Outcome::move);
+    ASSERT_EQ(dirty.on_measurement(m, cl.t), Outcome::move);
+    EXPECT_EQ(dirty.move().du, clean.move().du);
+    EXPECT_EQ(dirty.move().u, clean.move().u);
+    // The same measurement again is a duplicate and is not answered a second time.
+    EXPECT_EQ(dirty.on_measurement(m, cl.t), Outcome::rejected);
+    cl.apply(clean.move());
+  }
+  const auto& c = dirty.status(cl.t).counters;
+  EXPECT_EQ(c.accepted, 30u);
+  EXPECT_EQ(c.answered, 30u);
+  EXPECT_EQ(c.rejected.dimension, 29u);
+  EXPECT_EQ(c.rejected.nonfinite, 29u);
+  EXPECT_EQ(c.rejected.stale, 29u);
+  EXPECT_EQ(c.rejected.bad_quality, 29u);
+  EXPECT_EQ(c.rejected.duplicate, 29u + 30u);
+  EXPECT_EQ(c.rejected.reordered, 28u);
+  EXPECT_EQ(dirty.status(cl.t).last_reject_reason, RejectReason::duplicate);
+  EXPECT_FALSE(dirty.status(cl.t).last_error.empty());
+}
+
+TEST(LoopRuntime, ConsecutiveBadSamplesHoldAndTheReturnIsBumpless) {
+  auto cfg = siso_config();
+  cfg.timeouts.hold_after_missing = 3;
+  LoopRuntime loop(cfg);
+  loop.on_setpoint(setpoint(1, 1.0), 0);
+  ClosedLoop cl;
+  for (int k = 0; k < 20; ++k) {
+    ASSERT_EQ(loop.on_measurement(cl.next(), cl.t), Outcome::move);
+    cl.apply(loop.move());
+  }
+  for (int i = 0; i < 3; ++i) {
+    auto m = cl.next();
+    m.quality = Quality::bad;
+    EXPECT_EQ(loop.on_measurement(m, cl.t), Outcome::rejected);
+    cl.plant.apply(cl.plant.applied_input());  // the plant holds its input meanwhile
+  }
+  EXPECT_EQ(loop.state(), LoopState::holding);
+  // Back: the first move after the gap equals the first move of a loop started fresh on the
+  // same applied input and output (re-anchored, bumpless).
+  const auto back = cl.next();
+  LoopRuntime fresh(cfg);
+  fresh.on_setpoint(setpoint(1, 1.0), 0);
+  ASSERT_EQ(loop.on_measurement(back, cl.t), Outcome::move);
+  ASSERT_EQ(fresh.on_measurement(back, cl.t), Outcome::move);
+  EXPECT_EQ(loop.state(), LoopState::running);
+  EXPECT_EQ(loop.move().du, fresh.move().du);
+  EXPECT_EQ(loop.status(cl.t).counters.samples_lost, 3u);  // seq gap over the bad samples
+}
+
+TEST(LoopRuntime, SilenceHoldsOnTick) {
+  LoopRuntime loop(siso_config());
+  ClosedLoop cl;
+  ASSERT_EQ(loop.on_measurement(cl.next(), cl.t), Outcome::move);
+  EXPECT_FALSE(loop.on_tick(cl.t + 30 * s));
+  EXPECT_TRUE(loop.on_tick(cl.t + 32 * s));  // hold_after_missing 30, Ts 1: (30 + 1) s
+  EXPECT_EQ(loop.state(), LoopState::holding);
+}
+
+TEST(LoopRuntime, TuningLastBySeqWinsWhoeverWroteIt) {
+  LoopRuntime loop(siso_config());
+  EXPECT_EQ(loop.on_tuning(tuning(1, 0.2, "a"), 0), Outcome::applied);
+  EXPECT_EQ(loop.on_tuning(tuning(5, 0.8, "b"), 0), Outcome::applied);
+  EXPECT_EQ(loop.on_tuning(tuning(2, 0.4, "a"), 0), Outcome::rejected);
+  EXPECT_EQ(loop.last_reject_reason(), RejectReason::reordered);
+  EXPECT_EQ(loop.on_tuning(tuning(5, 0.1, "a"), 0), Outcome::rejected);
+  EXPECT_EQ(loop.last_reject_reason(), RejectReason::duplicate);
+  EXPECT_DOUBLE_EQ(loop.alpha(), 0.8);
+  auto bad = tuning(9, 1.5);
+  EXPECT_EQ(loop.on_tuning(bad, 0), Outcome::rejected);
+  EXPECT_EQ(loop.last_reject_reason(), RejectReason::bad_alpha);
+  auto nan = tuning(9, std::numeric_limits<double>::quiet_NaN());
+  EXPECT_EQ(loop.on_tuning(nan, 0), Outcome::rejected);
+  auto pair = tuning(9, 0.5);
+  pair.controller_high = 7;
+  EXPECT_EQ(loop.on_tuning(pair, 0), Outcome::rejected);
+  EXPECT_EQ(loop.last_reject_reason(), RejectReason::bad_controller);
+  EXPECT_DOUBLE_EQ(loop.alpha(), 0.8);
+  const auto& st = loop.status(0);
+  EXPECT_EQ(st.counters.tunings_applied, 2u);
+  EXPECT_DOUBLE_EQ(st.alpha, 0.8);
+}
+
+// The applied move at alpha = a is (1 - a) move(C0) + a move(C1), for every sample of a run.
+TEST(LoopRuntime, AlphaBlendsTheTwoControllersMoves) {
+  auto cfg = siso_config();
+  auto only = [&](std::size_t i) {
+    auto c = cfg;
+    c.design.controllers = {cfg.design.controllers[i]};
+    c.alpha = 0.0;
+    return c;
+  };
+  LoopRuntime blended(cfg), c0(only(0)), c1(only(1));
+  ASSERT_EQ(blended.on_tuning(tuning(1, 0.3), 0), Outcome::applied);
+  for (auto* r : {&blended, &c0, &c1}) r->on_setpoint(setpoint(1, 1.0), 0);
+  ClosedLoop cl;
+  for (int k = 0; k < 40; ++k) {
+    const auto m = cl.next();
+    ASSERT_EQ(blended.on_measurement(m, cl.t), Outcome::move);
+    ASSERT_EQ(c0.on_measurement(m, cl.t), Outcome::move);
+    ASSERT_EQ(c1.on_measurement(m, cl.t), Outcome::move);
+    const double expected = 0.7 * c0.move().du[0] + 0.3 * c1.move().du[0];
+    EXPECT_NEAR(blended.move().du[0], expected, 1e-12 * (1.0 + std::abs(expected))) << "k = " << k;
+    EXPECT_DOUBLE_EQ(blended.move().alpha, 0.3);
+    cl.apply(blended.move());
+  }
+}
+
+TEST(LoopRuntime, UncertifiedPairIsNotBlendedWhenCertificationIsRequired) {
+  auto cfg = siso_config();
+  cfg.certification.require = true;
+  LoopRuntime loop(cfg);
+  ASSERT_EQ(loop.certificates().size(), 1u);
+  const auto& pc = loop.certificates()[0];
+  EXPECT_TRUE(pc.error.empty()) << pc.error;
+  EXPECT_GT(pc.certificate.alpha_grid_points, 0u);
+  EXPECT_GT(pc.certificate.norm_2[0], 0.0);
+  const Outcome o = loop.on_tuning(tuning(1, 0.5), 0);
+  if (pc.certificate.certified) {
+    EXPECT_EQ(o, Outcome::applied);
+  } else {
+    EXPECT_EQ(o, Outcome::rejected);
+    EXPECT_EQ(loop.last_reject_reason(), RejectReason::not_permitted);
+    EXPECT_EQ(loop.on_tuning(tuning(2, 1.0), 0), Outcome::applied);  // the limits are always allowed
+  }
+  EXPECT_EQ(loop.status(0).certificate.certified, pc.certificate.certified);
+}
+
+TEST(LoopRuntime, ConfiguredBlendOfAnUncertifiedPairIsAConfigurationError) {
+  auto cfg = siso_config();
+  cfg.certification.require = true;
+  cfg.alpha = 0.5;
+  cfg.source = "loops.yaml:7";
+  LoopRuntime probe(siso_config());
+  if (probe.certificates()[0].certificate.certified) GTEST_SKIP() << "this pair is certified";
+  try {
+    LoopRuntime loop(cfg);
+    FAIL() << "expected a ConfigError";
+  } catch (const config::ConfigError& e) {
+    EXPECT_EQ(e.file(), "loops.yaml");
+    EXPECT_EQ(e.line(), 7);
+    EXPECT_EQ(e.key_path(), "alpha");
+  }
+}
+
+TEST(LoopRuntime, SupervisorHoldAnswersWithTheHeldInputAndResumesBumpless) {
+  LoopRuntime loop(siso_config());
+  loop.on_setpoint(setpoint(1, 1.0), 0);
+  ClosedLoop cl;
+  for (int k = 0; k < 10; ++k) {
+    ASSERT_EQ(loop.on_measurement(cl.next(), cl.t), Outcome::move);
+    cl.apply(loop.move());
+  }
+  auto hold = tuning(1, 0.0);
+  hold.hold = true;
+  ASSERT_EQ(loop.on_tuning(hold, 0), Outcome::applied);
+  EXPECT_EQ(loop.state(), LoopState::holding);
+  const auto m = cl.next();
+  ASSERT_EQ(loop.on_measurement(m, cl.t), Outcome::move);
+  EXPECT_EQ(loop.move().du[0], 0.0);
+  EXPECT_EQ(loop.move().u[0], m.u_applied[0]);
+  EXPECT_EQ(loop.move().state, LoopState::holding);
+  EXPECT_EQ(loop.move().controllers[0].path, SolverPath::none);
+  cl.apply(loop.move());
+  ASSERT_EQ(loop.on_tuning(tuning(2, 0.0), 0), Outcome::applied);
+  const auto back = cl.next();
+  LoopRuntime fresh(siso_config());
+  fresh.on_setpoint(setpoint(1, 1.0), 0);
+  ASSERT_EQ(loop.on_measurement(back, cl.t), Outcome::move);
+  ASSERT_EQ(fresh.on_measurement(back, cl.t), Outcome::move);
+  EXPECT_EQ(loop.state(), LoopState::running);
+  EXPECT_EQ(loop.move().du, fresh.move().du);
+}
+
+// With finite limits every controller's move comes from the constrained chain (core/qp); the
+// Move says which stage answered, and the applied move never leaves the limits.
+TEST(LoopRuntime, ConstrainedMovesStayInsideTheLimitsAndReportTheirSolverPath) {
+  auto cfg = siso_config();
+  cfg.design.limits.du_min = Vector::Constant(1, -0.05);
+  cfg.design.limits.du_max = Vector::Constant(1, 0.05);
+  cfg.design.limits.u_min = Vector::Constant(1, -0.5);
+  cfg.design.limits.u_max = Vector::Constant(1, 0.7);
+  LoopRuntime loop(cfg);
+  loop.on_setpoint(setpoint(1, 5.0), 0);
+  ClosedLoop cl;
+  bool on_bound = false;
+  for (int k = 0; k < 40; ++k) {
+    const auto m = cl.next();
+    ASSERT_EQ(loop.on_measurement(m, cl.t), Outcome::move);
+    const auto& mv = loop.move();
+    EXPECT_GE(mv.du[0], -0.05);
+    EXPECT_LE(mv.du[0], 0.05);
+    EXPECT_GE(mv.u[0], -0.5);
+    EXPECT_LE(mv.u[0], 0.7);
+    EXPECT_DOUBLE_EQ(mv.u[0], m.u_applied[0] + mv.du[0]);
+    ASSERT_EQ(mv.controllers.size(), 2u);
+    for (const auto& c : mv.controllers) {
+      EXPECT_NE(c.path, SolverPath::unconstrained);
+      EXPECT_NE(c.path, SolverPath::none);
+      EXPECT_TRUE(c.status == SolverStatus::solved || c.status == SolverStatus::solved_inaccurate) << to_string(c.status);
+    }
+    on_bound = on_bound || std::abs(mv.du[0] - 0.05) < 1e-9 || std::abs(mv.u[0] - 0.7) < 1e-9;
+    cl.apply(mv);
+  }
+  EXPECT_TRUE(on_bound);  // the limits were active, not just present
+  // Applied input outside the box (limits changed, plant in manual): move toward it at the rate limit.
+  const auto outside = measurement(cl.seq + 1, 0.0, 2.0, cl.t + s);
+  ASSERT_EQ(loop.on_measurement(outside, cl.t + s), Outcome::move);
+  EXPECT_NEAR(loop.move().du[0], -0.05, 1e-9);
+  EXPECT_LE(loop.move().u[0], 2.0);
+}
+
+TEST(LoopRegistry, FindsLoopsByIdAndPartitionsThemAcrossWorkers) {
+  const auto root = config::ConfigNode::load_string(
+      armpc::testing::siso_loops_yaml("a") +
+          "  - loop_id: b\n    sample_time: 0.5\n" + armpc::testing::siso_model_yaml + armpc::testing::siso_controllers_yaml +
+          "  - loop_id: c\n    sample_time: 2.0\n" + armpc::testing::siso_model_yaml + armpc::testing::siso_controllers_yaml,
+      "test.yaml");
+  runtime::LoopRegistry reg(config::parse_loops(root["loops"]));
+  ASSERT_EQ(reg.size(), 3u);
+  ASSERT_NE(reg.find("b"), nullptr);
+  EXPECT_EQ(reg.find("b")->loop_id(), "b");
+  EXPECT_EQ(reg.find("zz"), nullptr);
+  const auto parts = reg.partition(2);
+  ASSERT_EQ(parts.size(), 2u);
+  EXPECT_EQ(parts[0].size() + parts[1].size(), 3u);
+  EXPECT_EQ(reg.partition(8).size(), 3u);  // never a worker without a loop
+  EXPECT_EQ(reg.find("b")->max_sample_age_ns(), 1'000'000'000);  // default 2 Ts
+}

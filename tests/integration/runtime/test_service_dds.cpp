@@ -1,0 +1,297 @@
+// armpc-service as a real process over loopback DDS, driven by this test's own participant:
+// exactly one Move per accepted measurement, Status for rejected ones, the alpha blend on the
+// wire, Tuning by seq across writers and for a service started later (transient-local),
+// unknown loop ids, configuration errors.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <map>
+#include <optional>
+
+#include "config/config_node.hpp"
+#include "config/loop_config.hpp"
+#include "dds/qos.hpp"
+#include "dds/sample_endpoints.hpp"
+#include "runtime/loop_runtime.hpp"
+#include "runtime_test_support.hpp"
+
+using namespace armpc;
+using armpc::testing::ChildProcess;
+using armpc::testing::eventually;
+using armpc::testing::TempDir;
+
+namespace {
+
+constexpr auto ts = std::chrono::seconds(1);
+
+// This test's side of the wire: a plant and a supervisor in one participant.
+struct Peer {
+  dds::Participant participant;
+  dds::Topics topics{participant};
+  dds::SampleWriter<MeasurementSample> measurements{participant, topics.measurement, dds::measurement_qos(ts)};
+  dds::SampleReader<MoveSample> moves{participant, topics.move, dds::move_qos(ts)};
+  dds::SampleReader<StatusSample> statuses{participant, topics.status, dds::status_qos(std::chrono::seconds(3))};
+  dds::SampleWriter<TuningSample> tunings{participant, topics.tuning, dds::tuning_qos()};
+  dds::SampleWriter<SetpointSample> setpoints{participant, topics.setpoint, dds::setpoint_qos()};
+  std::map<std::string, StatusSample> last_status;
+  std::map<std::string, dds_instance_handle_t> status_writer;  // of the last status per loop
+  std::vector<dds_instance_handle_t> ignored_writers;         // e.g. of a service that has stopped
+  std::vector<MoveSample> received;
+
+  void poll() {
+    statuses.take_each([&](const StatusSample& s, const dds_sample_info_t& info) {
+      if (std::find(ignored_writers.begin(), ignored_writers.end(), info.publication_handle) != ignored_writers.end()) return;
+      last_status[s.loop_id] = s;
+      status_writer[s.loop_id] = info.publication_handle;
+    });
+    moves.take_each([&](const MoveSample& m, const dds_sample_info_t&) { received.push_back(m); });
+  }
+  template <class Pred>
+  bool status_where(const std::string& loop, Pred pred, std::chrono::milliseconds bound = std::chrono::milliseconds(20000)) {
+    return eventually(
+        [&] {
+          poll();
+          auto it = last_status.find(loop);
+          return it != last_status.end() && pred(it->second);
+        },
+        bound);
+  }
+  // Waits until the service hosting `loop` is up and both directions of the loop are matched.
+  bool connected(const std::string& loop) {
+    return status_where(loop, [](const StatusSample&) { return true; }) && eventually([&] {
+             return measurements.writer().publication_matched().current_count >= 1 &&
+                    moves.reader().subscription_matched().current_count >= 1;
+           });
+  }
+  void send(const std::string& loop, std::uint64_t seq, double y, double u) {
+    MeasurementSample m;
+    m.loop_id = loop;
+    m.seq = seq;
+    m.source_stamp_ns = dds::now_ns();
+    m.y = {y};
+    m.u_applied = {u};
+    measurements.write(m);
+  }
+  std::optional<MoveSample> move_for(const std::string& loop, std::uint64_t seq) {
+    std::optional<MoveSample> found;
+    eventually([&] {
+      poll();
+      for (const auto& m : received)
+        if (m.loop_id == loop && m.seq == seq) found = m;
+      return found.has_value();
+    });
+    return found;
+  }
+  void tune(const std::string& loop, std::uint64_t seq, double alpha, const std::string& who) {
+    TuningSample t;
+    t.loop_id = loop;
+    t.seq = seq;
+    t.source_stamp_ns = dds::now_ns();
+    t.requester = who;
+    t.alpha = alpha;
+    tunings.write(t);
+  }
+};
+
+std::vector<std::string> service_args(const std::string& config) {
+  return {ARMPC_SERVICE_EXE, "--config", config, "--log-level", "debug", "--status-period-ms", "200"};
+}
+
+config::LoopConfig loop_config(const std::string& text, std::size_t i = 0) {
+  return config::parse_loops(config::ConfigNode::load_string(text, "loops.yaml")["loops"]).at(i);
+}
+
+}  // namespace
+
+TEST(ServiceDds, EveryAcceptedMeasurementIsAnsweredExactlyOnceAndRejectedOnesByStatus) {
+  TempDir dir("svc-once");
+  const std::string text = armpc::testing::siso_loops_yaml("siso");
+  ChildProcess service(service_args(dir.write("loops.yaml", text)), dir.file("service.log"));
+  Peer peer;
+  ASSERT_TRUE(peer.connected("siso")) << service.log();
+
+  // seq 1..40, with duplicates and one reordered sample injected; lock-step with the answers.
+  runtime::LoopRuntime reference(loop_config(text));
+  std::uint64_t duplicates = 0, reordered = 0;
+  double y = 0.0, u = 0.0;
+  for (std::uint64_t seq = 1; seq <= 40; ++seq) {
+    peer.send("siso", seq, y, u);
+    auto mv = peer.move_for("siso", seq);
+    ASSERT_TRUE(mv) << "no move for seq " << seq << "\n" << service.log();
+    MeasurementSample m;
+    m.loop_id = "siso";
+    m.seq = seq;
+    m.source_stamp_ns = dds::now_ns();
+    m.y = {y};
+    m.u_applied = {u};
+    ASSERT_EQ(reference.on_measurement(m, m.source_stamp_ns), runtime::Outcome::move);
+    EXPECT_EQ(mv->du, reference.move().du) << "seq " << seq;  // the wire adds nothing
+    if (seq % 7 == 0) {
+      peer.send("siso", seq, y, u);  // duplicate
+      ++duplicates;
+      ASSERT_TRUE(peer.status_where("siso", [&](const StatusSample& s) { return s.counters.rejected.duplicate == duplicates; }));
+      EXPECT_EQ(peer.last_status["siso"].last_reject_reason, RejectReason::duplicate);
+      EXPECT_EQ(peer.last_status["siso"].last_reject_seq, seq);
+    }
+    if (seq == 20) {
+      peer.send("siso", 3, y, u);  // reordered
+      ++reordered;
+      ASSERT_TRUE(peer.status_where("siso", [&](const StatusSample& s) { return s.counters.rejected.reordered == reordered; }));
+    }
+    u = mv->u[0];
+    y = 0.9 * y + 0.1 * u;  // any deterministic response will do
+  }
+  ASSERT_TRUE(peer.status_where("siso", [](const StatusSample& s) { return s.counters.answered == 40; }));
+  const StatusSample st = peer.last_status["siso"];
+  EXPECT_EQ(st.counters.accepted, 40u);
+  EXPECT_EQ(st.state, LoopState::running);
+  // Exactly once: every seq 1..40 has one move, none has two.
+  std::map<std::uint64_t, int> per_seq;
+  peer.poll();
+  for (const auto& m : peer.received) ++per_seq[m.seq];
+  EXPECT_EQ(per_seq.size(), 40u);
+  for (const auto& [seq, n] : per_seq) EXPECT_EQ(n, 1) << "seq " << seq;
+  EXPECT_EQ(service.stop(), 0) << service.log();
+}
+
+TEST(ServiceDds, MoveAtAlphaPointThreeIsTheBlendOfTheTwoControllersMoves) {
+  TempDir dir("svc-alpha");
+  const std::string text = armpc::testing::siso_loops_yaml("siso");
+  ChildProcess service(service_args(dir.write("loops.yaml", text)), dir.file("service.log"));
+  Peer peer;
+  ASSERT_TRUE(peer.connected("siso")) << service.log();
+  peer.tune("siso", 1, 0.3, "test-supervisor");
+  ASSERT_TRUE(peer.status_where("siso", [](const StatusSample& s) { return s.counters.tunings_applied == 1; }))
+      << service.log();
+  EXPECT_DOUBLE_EQ(peer.last_status["siso"].alpha, 0.3);
+  SetpointSample sp;
+  sp.loop_id = "siso";
+  sp.seq = 1;
+  sp.r = {1.0};
+  peer.setpoints.write(sp);
+  ASSERT_TRUE(peer.status_where("siso", [](const StatusSample& s) { return s.counters.setpoints_applied == 1; }));
+
+  auto cfg = loop_config(text);
+  auto only = [&](std::size_t i) {
+    auto c = cfg;
+    c.design.controllers = {cfg.design.controllers[i]};
+    return c;
+  };
+  runtime::LoopRuntime c0(only(0)), c1(only(1));
+  SetpointSample r1 = sp;
+  c0.on_setpoint(r1, 0);
+  c1.on_setpoint(r1, 0);
+  double y = 0.0, u = 0.0;
+  for (std::uint64_t seq = 1; seq <= 25; ++seq) {
+    peer.send("siso", seq, y, u);
+    auto mv = peer.move_for("siso", seq);
+    ASSERT_TRUE(mv) << service.log();
+    MeasurementSample m;
+    m.loop_id = "siso";
+    m.seq = seq;
+    m.source_stamp_ns = dds::now_ns();
+    m.y = {y};
+    m.u_applied = {u};
+    ASSERT_EQ(c0.on_measurement(m, m.source_stamp_ns), runtime::Outcome::move);
+    ASSERT_EQ(c1.on_measurement(m, m.source_stamp_ns), runtime::Outcome::move);
+    const double expected = 0.7 * c0.move().du[0] + 0.3 * c1.move().du[0];
+    EXPECT_NEAR(mv->du[0], expected, 1e-12 * (1.0 + std::abs(expected))) << "seq " << seq;
+    EXPECT_DOUBLE_EQ(mv->alpha, 0.3);
+    ASSERT_EQ(mv->controllers.size(), 2u);
+    EXPECT_EQ(mv->controllers[0].controller, 0u);
+    EXPECT_EQ(mv->controllers[1].controller, 1u);
+    EXPECT_EQ(mv->controllers[0].path, SolverPath::unconstrained);
+    EXPECT_EQ(mv->state, LoopState::running);
+    EXPECT_GT(mv->total_solve_time_ns, 0);
+    u = mv->u[0];
+    y = 0.8 * y + 0.2 * u;
+  }
+  // The move differs from both limits (the blend is not a limit in disguise).
+  EXPECT_GT(std::abs(c0.move().du[0] - c1.move().du[0]), 1e-6);
+  EXPECT_EQ(service.stop(), 0) << service.log();
+}
+
+// Two supervisors: the last by seq wins, whatever order the samples arrive in, and a service
+// started afterwards (transient-local Tuning) ends at the same alpha.
+TEST(ServiceDds, TuningLastBySeqWinsAcrossWritersAndReachesALateService) {
+  TempDir dir("svc-tuning");
+  const std::string config = dir.write("loops.yaml", armpc::testing::siso_loops_yaml("siso"));
+  Peer peer;
+  dds::SampleWriter<TuningSample> second(peer.participant, peer.topics.tuning, dds::tuning_qos());
+  // Published before any service runs: a late joiner must still get the current alpha.
+  peer.tune("siso", 1, 0.2, "supervisor-a");
+  TuningSample b;
+  b.loop_id = "siso";
+  b.seq = 5;
+  b.requester = "supervisor-b";
+  b.alpha = 0.8;
+  second.write(b);
+  peer.tune("siso", 2, 0.4, "supervisor-a");  // newer in time, older by seq
+  {
+    ChildProcess service(service_args(config), dir.file("service1.log"));
+    ASSERT_TRUE(peer.status_where("siso", [](const StatusSample& s) { return s.alpha == 0.8 && s.counters.tunings_applied >= 1; }))
+        << service.log();
+    // Live: a newer seq from writer a wins, an older one from b is refused.
+    peer.tune("siso", 6, 0.6, "supervisor-a");
+    ASSERT_TRUE(peer.status_where("siso", [](const StatusSample& s) { return s.alpha == 0.6; })) << service.log();
+    b.seq = 4;
+    b.alpha = 0.1;
+    second.write(b);
+    ASSERT_TRUE(peer.status_where("siso", [](const StatusSample& s) {
+      return s.last_reject_reason == RejectReason::reordered && s.last_reject_seq == 4;
+    })) << service.log();
+    EXPECT_DOUBLE_EQ(peer.last_status["siso"].alpha, 0.6);
+    EXPECT_NE(service.log().find("supervisor-a"), std::string::npos);  // logged with who asked
+    EXPECT_EQ(service.stop(), 0) << service.log();
+  }
+  // The writers' last samples are now seq 6 (a, 0.6) and seq 4 (b, 0.1): a service started now
+  // must apply 0.6 whichever arrives first.
+  peer.poll();
+  peer.ignored_writers.push_back(peer.status_writer["siso"]);
+  peer.last_status.clear();
+  ChildProcess late(service_args(config), dir.file("service2.log"));
+  ASSERT_TRUE(peer.status_where("siso", [](const StatusSample& s) { return s.alpha == 0.6 && s.heartbeat >= 2; }))
+      << late.log();
+  ASSERT_TRUE(peer.connected("siso"));
+  peer.send("siso", 1, 0.0, 0.0);
+  auto mv = peer.move_for("siso", 1);
+  ASSERT_TRUE(mv) << late.log();
+  EXPECT_DOUBLE_EQ(mv->alpha, 0.6);
+  EXPECT_EQ(late.stop(), 0) << late.log();
+}
+
+TEST(ServiceDds, UnknownLoopIdIsAnsweredByStatus) {
+  TempDir dir("svc-unknown");
+  ChildProcess service(service_args(dir.write("loops.yaml", armpc::testing::siso_loops_yaml("siso"))),
+                       dir.file("service.log"));
+  Peer peer;
+  ASSERT_TRUE(peer.connected("siso")) << service.log();
+  peer.send("nosuchloop", 1, 0.0, 0.0);
+  ASSERT_TRUE(peer.status_where("nosuchloop", [](const StatusSample& s) {
+    return s.last_reject_reason == RejectReason::unknown_loop && s.counters.rejected.unknown_loop == 1;
+  })) << service.log();
+  EXPECT_EQ(peer.last_status["nosuchloop"].state, LoopState::faulted);
+  EXPECT_EQ(service.stop(), 0) << service.log();
+}
+
+TEST(ServiceDds, ConfigurationErrorExitsWithCodeTwoNamingKeyAndLine) {
+  TempDir dir("svc-config");
+  std::string text = armpc::testing::siso_loops_yaml("siso");
+  text.replace(text.find("sample_time: 1.0"), 16, "sample_time: -1.0");
+  ChildProcess service(service_args(dir.write("loops.yaml", text)), dir.file("service.log"));
+  EXPECT_EQ(service.wait(std::chrono::seconds(30)), 2) << service.log();
+  const std::string log = service.log();
+  EXPECT_NE(log.find("loops.yaml:3"), std::string::npos) << log;
+  EXPECT_NE(log.find("sample_time"), std::string::npos) << log;
+}
+
+TEST(ServiceDds, StopsCleanlyOnSigint) {
+  TempDir dir("svc-sigint");
+  ChildProcess service(service_args(dir.write("loops.yaml", armpc::testing::siso_loops_yaml("siso"))),
+                       dir.file("service.log"));
+  Peer peer;
+  ASSERT_TRUE(peer.connected("siso")) << service.log();
+  kill(service.pid(), SIGINT);
+  EXPECT_EQ(service.wait(std::chrono::seconds(10)), 0) << service.log();
+  EXPECT_NE(service.log().find("stopped"), std::string::npos);
+}
