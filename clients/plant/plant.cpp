@@ -1,0 +1,562 @@
+// armpc-plant: a simulated plant (the core simulator on a simulation file's scenario) or a CSV
+// replay, on the wire: publishes Measurement with the input it actually applied, applies the
+// Move that answers it, and writes a trace CSV (the columns of `armpc simulate`).
+//
+//   armpc-plant --config plant.yaml
+//   armpc-plant --loop ID (--simulation SIM.yaml | --replay DATA.csv --sample-time TS)
+//               [--csv OUT.csv] [--mode lockstep|realtime] [--timeout S] [--samples N]
+//               [--no-schedules] [--requester NAME] [--domain N] [--log-level info]
+//
+// plant.yaml:
+//   mode: lockstep            # or realtime
+//   timeout: 2.0              # lock-step wait for each Move (s)
+//   loops:
+//     - loop_id: siso
+//       simulation: siso-sim.yaml   # or replay: data.csv with sample_time: 1.0
+//       csv: siso-trace.csv
+//       schedules: true             # publish the file's setpoint and alpha schedules
+//       samples: 200                # default: the simulation's samples / the replay's rows
+//
+// lockstep: sample k+1 is measured only after the Move answering sample k arrived (or the
+// timeout passed: then the plant holds its input and counts a missing move). Schedule changes
+// (Setpoint, Tuning) are published before the measurement of their sample and the plant waits
+// until the service's Status says they were applied: the run is deterministic, and equals
+// run_closed_loop on the same scenario. realtime: one measurement every Ts; a move that arrives
+// before the next sample is applied, otherwise the input is held.
+//
+// Exit codes: 0 all measurements answered; 3 some moves were missing (lockstep timeouts or
+// realtime intervals without an answer); 2 configuration errors; 1 other failures.
+#include <pthread.h>
+#include <signal.h>
+
+#include <CLI/CLI.hpp>
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
+
+#include <atomic>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <optional>
+#include <sstream>
+#include <thread>
+
+#include "config/config_error.hpp"
+#include "config/config_node.hpp"
+#include "config/simulation_config.hpp"
+#include "config/trace_csv.hpp"
+#include "core/sim/plant.hpp"
+#include "dds/qos.hpp"
+#include "dds/sample_endpoints.hpp"
+
+using namespace armpc;
+
+namespace {
+
+std::atomic<bool> g_stop{false};
+
+enum class Mode { lockstep, realtime };
+
+struct LoopSpec {
+  std::string loop_id;
+  std::string simulation;  // simulation file
+  std::string replay;      // CSV with y1..y_ny and u1..u_nu columns
+  double sample_time = 0.0;  // replay only (simulation files carry it)
+  std::string csv;
+  bool schedules = true;
+  long samples = 0;
+  std::string source;  // for messages
+};
+
+struct Options {
+  Mode mode = Mode::lockstep;
+  double timeout = 2.0;
+  std::string requester = "armpc-plant";
+  std::vector<LoopSpec> loops;
+};
+
+// Replayed outputs: one row per sample. The inputs (u1..u_nu columns, e.g. of a trace CSV)
+// only give nu: a replay reports the inputs it actually applied, which are the moves.
+struct Replay {
+  std::vector<std::vector<double>> y;
+  int ny = 0, nu = 0;
+};
+
+std::vector<std::string> split_csv_line(const std::string& line) {
+  std::vector<std::string> cells;
+  std::string cell;
+  std::istringstream in(line);
+  while (std::getline(in, cell, ',')) {
+    while (!cell.empty() && (cell.back() == '\r' || cell.back() == ' ')) cell.pop_back();
+    while (!cell.empty() && cell.front() == ' ') cell.erase(cell.begin());
+    if (cell.size() >= 2 && cell.front() == '"' && cell.back() == '"') cell = cell.substr(1, cell.size() - 2);
+    cells.push_back(cell);
+  }
+  return cells;
+}
+
+Replay read_replay(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw config::ConfigError(path, 0, "", "cannot open the replay file");
+  std::string line;
+  if (!std::getline(in, line)) throw config::ConfigError(path, 1, "", "the replay file is empty");
+  const auto header = split_csv_line(line);
+  std::vector<std::size_t> cols;
+  for (int i = 1;; ++i) {
+    const std::string name = "y" + std::to_string(i);
+    auto it = std::find(header.begin(), header.end(), name);
+    if (it == header.end()) break;
+    cols.push_back(static_cast<std::size_t>(it - header.begin()));
+  }
+  if (cols.empty()) throw config::ConfigError(path, 1, "", "the header has no y1 column (outputs are y1, y2, ...)");
+  Replay r;
+  r.ny = static_cast<int>(cols.size());
+  while (std::find(header.begin(), header.end(), "u" + std::to_string(r.nu + 1)) != header.end()) ++r.nu;
+  if (r.nu == 0) throw config::ConfigError(path, 1, "", "the header has no u1 column (its u1..u_nu columns give nu)");
+  int line_no = 1;
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (line.empty()) continue;
+    const auto cells = split_csv_line(line);
+    std::vector<double> y;
+    for (std::size_t c : cols) {
+      if (c >= cells.size()) throw config::ConfigError(path, line_no, "", "row has too few cells");
+      char* end = nullptr;
+      const double v = std::strtod(cells[c].c_str(), &end);
+      if (end == cells[c].c_str() || *end != '\0' || !std::isfinite(v))
+        throw config::ConfigError(path, line_no, header[c], "not a finite number: '" + cells[c] + "'");
+      y.push_back(v);
+    }
+    r.y.push_back(std::move(y));
+  }
+  if (r.y.empty()) throw config::ConfigError(path, line_no, "", "the replay file has no rows");
+  return r;
+}
+
+Options read_plant_file(const std::string& path) {
+  const config::ConfigNode root = config::ConfigNode::load_file(path);
+  root.expect_keys({"mode", "timeout", "requester", "loops"});
+  Options o;
+  if (root.has("mode")) o.mode = root["mode"].as_enum({"lockstep", "realtime"}) == "lockstep" ? Mode::lockstep : Mode::realtime;
+  if (root.has("timeout")) o.timeout = root["timeout"].as_double_in(1e-3, 3600.0);
+  if (root.has("requester")) o.requester = root["requester"].as_string();
+  const config::ConfigNode loops = root.required("loops");
+  loops.expect_sequence();
+  if (loops.size() == 0) loops.fail("at least one loop is needed");
+  for (std::size_t i = 0; i < loops.size(); ++i) {
+    const config::ConfigNode n = loops.at(i);
+    n.expect_keys({"loop_id", "simulation", "replay", "sample_time", "csv", "schedules", "samples"});
+    LoopSpec s;
+    s.loop_id = n.required("loop_id").as_string();
+    if (s.loop_id.empty() || s.loop_id.size() > loop_id_max_length) n["loop_id"].fail("loop_id must have 1..63 characters");
+    auto resolve = [&](const std::string& p) {
+      const std::filesystem::path fp(p);
+      return fp.is_absolute() ? p : (root.base_dir() / fp).string();
+    };
+    if (n.has("simulation") == n.has("replay")) n.fail("a loop needs exactly one of simulation and replay");
+    if (n.has("simulation")) s.simulation = resolve(n["simulation"].as_string());
+    if (n.has("replay")) {
+      s.replay = resolve(n["replay"].as_string());
+      s.sample_time = n.required("sample_time").as_double_in(1e-6, 1e6);
+    } else if (n.has("sample_time")) {
+      n["sample_time"].fail("sample_time is for replay; a simulation file has its own");
+    }
+    if (n.has("csv")) s.csv = resolve(n["csv"].as_string());
+    if (n.has("schedules")) s.schedules = n["schedules"].as_bool();
+    if (n.has("samples")) s.samples = n["samples"].as_integer(1, 100000000);
+    s.source = path + ":" + std::to_string(n.line());
+    for (const auto& other : o.loops)
+      if (other.loop_id == s.loop_id) n["loop_id"].fail("loop_id \"" + s.loop_id + "\" is driven twice");
+    o.loops.push_back(std::move(s));
+  }
+  return o;
+}
+
+std::chrono::nanoseconds to_ns(double s) { return std::chrono::nanoseconds(static_cast<std::int64_t>(std::llround(s * 1e9))); }
+
+template <class Wire>
+bool same_loop(const void* sample, void* arg) {
+  const auto* id = static_cast<const std::string*>(arg);
+  const char* s = static_cast<const Wire*>(sample)->loop_id;
+  return std::strncmp(s, id->c_str(), loop_id_max_length + 1) == 0;
+}
+
+// One loop driven by this process: its plant, its own filtered readers and its writers.
+class LoopDriver {
+ public:
+  LoopDriver(const dds::Participant& participant, const LoopSpec& spec, const Options& options)
+      : spec_(spec), options_(options), id_(spec.loop_id), topics_(participant) {
+    if (!spec.simulation.empty()) {
+      sim_ = config::load_simulation(spec.simulation);
+      ts_ = sim_->sample_time;
+      const auto& sc = sim_->scenario;
+      plant_.emplace(sc.plant, sc.disturbances, sc.noise, sc.seed);
+      ny_ = sc.plant.ny;
+      nu_ = sc.plant.nu;
+      samples_ = spec.samples > 0 ? spec.samples : sc.samples;
+      u0_ = sc.u0.size() ? sc.u0 : Vector::Zero(nu_);
+    } else {
+      replay_ = read_replay(spec.replay);
+      ts_ = spec.sample_time;
+      ny_ = replay_.ny;
+      nu_ = replay_.nu;
+      u0_ = Vector::Zero(nu_);
+      samples_ = spec.samples > 0 ? std::min<long>(spec.samples, static_cast<long>(replay_.y.size()))
+                                  : static_cast<long>(replay_.y.size());
+    }
+    dds_set_topic_filter_and_arg(topics_.move.handle(), &same_loop<armpc_Move>, &id_);
+    dds_set_topic_filter_and_arg(topics_.status.handle(), &same_loop<armpc_Status>, &id_);
+    dds_set_topic_filter_and_arg(topics_.tuning.handle(), &same_loop<armpc_Tuning>, &id_);
+    dds_set_topic_filter_and_arg(topics_.setpoint.handle(), &same_loop<armpc_Setpoint>, &id_);
+    measurements_.emplace(participant, topics_.measurement, dds::measurement_qos(to_ns(ts_)));
+    moves_.emplace(participant, topics_.move, dds::move_qos(to_ns(ts_)));
+    statuses_.emplace(participant, topics_.status, dds::status_qos(std::chrono::seconds(3)));
+    tunings_.emplace(participant, topics_.tuning, dds::tuning_qos());
+    setpoints_.emplace(participant, topics_.setpoint, dds::setpoint_qos());
+    tuning_history_.emplace(participant, topics_.tuning, dds::tuning_qos());
+    setpoint_history_.emplace(participant, topics_.setpoint, dds::setpoint_qos());
+    move_ready_.emplace(moves_->reader());
+    status_ready_.emplace(statuses_->reader());
+    waitset_.emplace(participant);
+    waitset_->attach(*move_ready_, 1);
+    waitset_->attach(*status_ready_, 2);
+  }
+
+  // Runs the whole trajectory; returns the number of measurements without an answer.
+  long run() {
+    wait_for_service();
+    const auto& sched = sim_ ? &sim_->scenario : nullptr;
+    Vector r = Vector::Zero(ny_);
+    double alpha = status_.alpha;
+    if (plant_) plant_->reset(u0_);
+    Vector u_applied = u0_;
+    trace_.r.resize(ny_, samples_);
+    trace_.y.resize(ny_, samples_);
+    MeasurementSample m;
+    m.loop_id = id_;
+    const Vector zero_r = Vector::Zero(ny_);
+    auto next = std::chrono::steady_clock::now();
+    for (long k = 0; k < samples_ && !g_stop; ++k) {
+      if (sched && spec_.schedules) {
+        // The simulation's schedules (zero reference and alpha 0 before their first points),
+        // published before the measurement of the sample they start at.
+        // (Schedule::at by pointer: GCC 12 flags a false use-after-free in the copying version.)
+        const Vector* rp = &zero_r;
+        for (const auto& point : sched->setpoint.points)
+          if (point.first <= k) rp = &point.second;
+        const Vector& rk = *rp;
+        if (k == 0 || rk != r) publish_setpoint(rk);
+        r = rk;
+        const double ak = sched->alpha.at(k, 0.0);
+        if ((k == 0 && ak != status_.alpha) || (k > 0 && ak != alpha)) publish_tuning(ak);
+        alpha = ak;
+      }
+      if (options_.mode == Mode::realtime) {
+        std::this_thread::sleep_until(next);
+        next += to_ns(ts_);
+      }
+      // y(k), and the input the plant applied over the last interval.
+      Vector y;
+      if (plant_) {
+        y = plant_->measure();
+        u_applied = plant_->applied_input();
+      } else {
+        y = Eigen::Map<const Vector>(replay_.y[static_cast<std::size_t>(k)].data(), ny_);
+      }
+      m.seq = ++seq_;
+      m.source_stamp_ns = dds::now_ns();
+      m.y.assign(y.data(), y.data() + y.size());
+      m.u_applied.assign(u_applied.data(), u_applied.data() + u_applied.size());
+      measurements_->write(m);
+
+      const std::int64_t wait_ns = options_.mode == Mode::lockstep
+                                       ? static_cast<std::int64_t>(options_.timeout * 1e9)
+                                       : std::chrono::duration_cast<std::chrono::nanoseconds>(next - std::chrono::steady_clock::now()).count();
+      const bool got = wait_for_move(m.seq, dds::now_ns() + std::max<std::int64_t>(wait_ns, 0));
+      if (!got) {
+        ++missing_;
+        spdlog::warn("loop {}: no move for seq {} (last status: {}, reason {}: {})", id_, m.seq, to_string(status_.state),
+                     to_string(status_.last_reject_reason), status_.last_error);
+      }
+      // Apply the move (or hold the input), record the row.
+      Vector u = u_applied;  // held unless a move arrives
+      Vector du = Vector::Zero(u.size());
+      double used_alpha = alpha;
+      if (got && static_cast<int>(move_.u.size()) == u.size()) {
+        for (Eigen::Index j = 0; j < u.size(); ++j) {
+          u(j) = move_.u[static_cast<std::size_t>(j)];
+          du(j) = move_.du[static_cast<std::size_t>(j)];
+        }
+        used_alpha = move_.alpha;
+      }
+      record(k, r, y, u, du, used_alpha);
+      if (plant_) plant_->apply(u);
+      else u_applied = u;
+    }
+    write_trace();
+    spdlog::info("loop {}: {} samples, {} without a move", id_, trace_.k.size(), missing_);
+    return missing_;
+  }
+
+  const std::string& loop_id() const { return id_; }
+
+ private:
+  void wait_for_service() {
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+    bool have_status = false;
+    while (!g_stop && std::chrono::steady_clock::now() < deadline) {
+      take_statuses();
+      have_status = have_status || status_seen_;
+      if (have_status && measurements_->writer().publication_matched().current_count >= 1 &&
+          moves_->reader().subscription_matched().current_count >= 1)
+        break;
+      waitset_->wait(std::chrono::milliseconds(50));
+    }
+    if (!have_status) throw std::runtime_error("loop " + id_ + ": no Status from a service within 30 s");
+    // The Tuning and Setpoint seq continue from the highest already on the topics (transient-local),
+    // so that this writer's samples are the newest by seq (the service applies the last by seq).
+    tuning_history_->reader().wait_for_historical_data(std::chrono::seconds(2));
+    setpoint_history_->reader().wait_for_historical_data(std::chrono::seconds(2));
+    tuning_history_->take_each([&](const TuningSample& t, const dds_sample_info_t&) { tuning_seq_ = std::max(tuning_seq_, t.seq); });
+    setpoint_history_->take_each([&](const SetpointSample& s, const dds_sample_info_t&) { setpoint_seq_ = std::max(setpoint_seq_, s.seq); });
+    spdlog::info("loop {}: service found (state {}, alpha {}); tuning seq from {}, setpoint seq from {}", id_,
+                 to_string(status_.state), status_.alpha, tuning_seq_, setpoint_seq_);
+  }
+
+  void take_statuses() {
+    statuses_->take_each([&](const StatusSample& s, const dds_sample_info_t&) {
+      status_ = s;
+      status_seen_ = true;
+    });
+  }
+
+  std::uint64_t rejected_total() const {
+    const auto& r = status_.counters.rejected;
+    return r.dimension + r.nonfinite + r.duplicate + r.reordered + r.stale + r.unknown_loop + r.bad_alpha +
+           r.bad_controller + r.bad_quality + r.not_permitted;
+  }
+
+  // Waits until the service's Status reports the change applied (or rejected).
+  template <class Applied>
+  void wait_for_ack(Applied applied_count, std::uint64_t before_applied, std::uint64_t before_rejected, const char* what,
+                    std::uint64_t seq) {
+    const std::int64_t deadline = dds::now_ns() + static_cast<std::int64_t>(options_.timeout * 1e9);
+    for (;;) {
+      take_statuses();
+      if (applied_count() > before_applied) return;
+      if (rejected_total() > before_rejected && status_.last_reject_seq == seq) {
+        spdlog::error("loop {}: {} seq {} rejected: {}", id_, what, seq, status_.last_error);
+        return;
+      }
+      if (dds::now_ns() >= deadline || g_stop) {
+        spdlog::warn("loop {}: {} seq {} not acknowledged within {} s", id_, what, seq, options_.timeout);
+        return;
+      }
+      waitset_->wait_until(deadline);
+    }
+  }
+
+  void publish_setpoint(const Vector& r) {
+    take_statuses();
+    const std::uint64_t before = status_.counters.setpoints_applied, rejected = rejected_total();
+    SetpointSample s;
+    s.loop_id = id_;
+    s.seq = ++setpoint_seq_;
+    s.source_stamp_ns = dds::now_ns();
+    s.r.assign(r.data(), r.data() + r.size());
+    setpoints_->write(s);
+    if (options_.mode == Mode::lockstep)
+      wait_for_ack([&] { return status_.counters.setpoints_applied; }, before, rejected, "setpoint", s.seq);
+  }
+
+  void publish_tuning(double alpha) {
+    take_statuses();
+    const std::uint64_t before = status_.counters.tunings_applied, rejected = rejected_total();
+    TuningSample t;
+    t.loop_id = id_;
+    t.seq = ++tuning_seq_;
+    t.source_stamp_ns = dds::now_ns();
+    t.requester = options_.requester;
+    t.alpha = alpha;
+    t.controller_low = 0;
+    t.controller_high = 1;
+    tunings_->write(t);
+    if (options_.mode == Mode::lockstep)
+      wait_for_ack([&] { return status_.counters.tunings_applied; }, before, rejected, "tuning", t.seq);
+  }
+
+  bool wait_for_move(std::uint64_t seq, std::int64_t deadline) {
+    bool got = false;
+    for (;;) {
+      moves_->take_each([&](const MoveSample& mv, const dds_sample_info_t&) {
+        if (mv.seq == seq) {
+          move_ = mv;
+          got = true;
+        } else {
+          ++stray_moves_;
+        }
+      });
+      if (got) return true;
+      take_statuses();
+      if (dds::now_ns() >= deadline || g_stop) return false;
+      waitset_->wait_until(deadline);
+    }
+  }
+
+  void record(long k, const Vector& r, const Vector& y, const Vector& u, const Vector& du, double alpha) {
+    trace_.k.push_back(k);
+    trace_.r.col(k) = r;
+    trace_.y.col(k) = y;
+    if (trace_.u.rows() != u.size()) {
+      trace_.u.resize(u.size(), samples_);
+      trace_.du.resize(u.size(), samples_);
+    }
+    trace_.u.col(k) = u;
+    trace_.du.col(k) = du;
+    trace_.alpha.push_back(alpha);
+    trace_.failsafe.push_back(0.0);
+  }
+
+  void write_trace() {
+    if (spec_.csv.empty()) return;
+    const long n = static_cast<long>(trace_.k.size());
+    trace_.r.conservativeResize(Eigen::NoChange, n);
+    trace_.y.conservativeResize(Eigen::NoChange, n);
+    trace_.u.conservativeResize(Eigen::NoChange, n);
+    trace_.du.conservativeResize(Eigen::NoChange, n);
+    config::write_trace_csv(spec_.csv, trace_, false);
+    spdlog::info("loop {}: trace written to {}", id_, spec_.csv);
+  }
+
+  LoopSpec spec_;
+  const Options& options_;
+  std::string id_;
+  dds::Topics topics_;
+  std::optional<config::SimulationConfig> sim_;
+  std::optional<sim::TransferFunctionPlant> plant_;
+  Replay replay_;
+  double ts_ = 1.0;
+  int ny_ = 0, nu_ = 0;
+  long samples_ = 0;
+  Vector u0_;
+  std::optional<dds::SampleWriter<MeasurementSample>> measurements_;
+  std::optional<dds::SampleReader<MoveSample>> moves_;
+  std::optional<dds::SampleReader<StatusSample>> statuses_;
+  std::optional<dds::SampleWriter<TuningSample>> tunings_;
+  std::optional<dds::SampleWriter<SetpointSample>> setpoints_;
+  std::optional<dds::SampleReader<TuningSample>> tuning_history_;
+  std::optional<dds::SampleReader<SetpointSample>> setpoint_history_;
+  std::optional<dds::ReadCondition> move_ready_, status_ready_;
+  std::optional<dds::WaitSet> waitset_;
+  StatusSample status_;
+  bool status_seen_ = false;
+  MoveSample move_;
+  std::uint64_t seq_ = 0, tuning_seq_ = 0, setpoint_seq_ = 0;
+  long missing_ = 0, stray_moves_ = 0;
+  sim::ClosedLoopTrace trace_;
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"armpc-plant: simulated or replayed plant on the armpc wire"};
+  std::string config_path, mode = "lockstep", log_level = "info";
+  LoopSpec single;
+  Options options;
+  int domain = -1;
+  bool no_schedules = false;
+  app.add_option("--config", config_path, "plant file (several loops)");
+  app.add_option("--loop", single.loop_id, "loop id (single loop without --config)");
+  app.add_option("--simulation", single.simulation, "simulation file: plant, disturbances, noise, u0, schedules");
+  app.add_option("--replay", single.replay, "CSV with columns y1..y_ny, one row per sample");
+  app.add_option("--sample-time", single.sample_time, "Ts for --replay (s)");
+  app.add_option("--csv", single.csv, "trace CSV to write");
+  app.add_option("--samples", single.samples, "number of samples (default: all)");
+  app.add_flag("--no-schedules", no_schedules, "do not publish the simulation's setpoint and alpha schedules");
+  app.add_option("--mode", mode, "lockstep or realtime")->check(CLI::IsMember({"lockstep", "realtime"}));
+  app.add_option("--timeout", options.timeout, "lock-step wait for each move (s)")->check(CLI::PositiveNumber);
+  app.add_option("--requester", options.requester, "requester name on the Tuning samples it publishes");
+  app.add_option("--domain", domain, "DDS domain id (default: the one CYCLONEDDS_URI selects)")->check(CLI::Range(0, 230));
+  app.add_option("--log-level", log_level, "trace, debug, info, warn, error")
+      ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "critical", "off"}));
+  CLI11_PARSE(app, argc, argv);
+  spdlog::set_default_logger(spdlog::stderr_color_mt("armpc-plant"));
+  spdlog::set_level(spdlog::level::from_str(log_level));
+  spdlog::set_pattern("%Y-%m-%dT%H:%M:%S.%e %^%l%$ %v");
+
+  try {
+    if (!config_path.empty()) {
+      const bool cli_mode = app.count("--mode") > 0, cli_timeout = app.count("--timeout") > 0;
+      const double timeout = options.timeout;
+      const std::string requester = options.requester;
+      options = read_plant_file(config_path);
+      if (cli_mode) options.mode = mode == "lockstep" ? Mode::lockstep : Mode::realtime;
+      if (cli_timeout) options.timeout = timeout;
+      if (app.count("--requester")) options.requester = requester;
+    } else {
+      if (single.loop_id.empty()) throw config::ConfigError("command line", 0, "--loop", "give --config or --loop");
+      if (single.simulation.empty() == single.replay.empty())
+        throw config::ConfigError("command line", 0, "--simulation", "give exactly one of --simulation and --replay");
+      if (!single.replay.empty() && !(single.sample_time > 0.0))
+        throw config::ConfigError("command line", 0, "--sample-time", "--replay needs --sample-time > 0");
+      single.schedules = !no_schedules;
+      single.source = "command line";
+      options.mode = mode == "lockstep" ? Mode::lockstep : Mode::realtime;
+      options.loops.push_back(single);
+    }
+  } catch (const config::ConfigError& e) {
+    std::fprintf(stderr, "armpc-plant: configuration error: %s\n", e.what());
+    return 2;
+  }
+
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGINT);
+  sigaddset(&signals, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+  std::thread waiter([&signals] {
+    int sig = 0;
+    sigwait(&signals, &sig);
+    g_stop = true;
+  });
+
+  int rc = 0;
+  try {
+    dds::Participant participant(domain < 0 ? DDS_DOMAIN_DEFAULT : static_cast<dds_domainid_t>(domain));
+    std::vector<std::unique_ptr<LoopDriver>> drivers;
+    try {
+      for (const auto& spec : options.loops) drivers.push_back(std::make_unique<LoopDriver>(participant, spec, options));
+    } catch (const config::ConfigError& e) {
+      std::fprintf(stderr, "armpc-plant: configuration error: %s\n", e.what());
+      rc = 2;
+    }
+    if (rc == 0) {
+      std::vector<long> missing(drivers.size(), 0);
+      std::vector<std::string> errors(drivers.size());
+      std::vector<std::thread> threads;
+      for (std::size_t i = 0; i < drivers.size(); ++i)
+        threads.emplace_back([&, i] {
+          try {
+            missing[i] = drivers[i]->run();
+          } catch (const std::exception& e) {
+            errors[i] = e.what();
+          }
+        });
+      for (auto& t : threads) t.join();
+      for (std::size_t i = 0; i < drivers.size(); ++i) {
+        if (!errors[i].empty()) {
+          spdlog::error("loop {}: {}", drivers[i]->loop_id(), errors[i]);
+          rc = 1;
+        } else if (missing[i] > 0 && rc == 0) {
+          rc = 3;
+        }
+      }
+    }
+  } catch (const std::exception& e) {
+    spdlog::critical("{}", e.what());
+    rc = 1;
+  }
+  pthread_kill(waiter.native_handle(), SIGTERM);
+  waiter.join();
+  return rc;
+}

@@ -1,0 +1,157 @@
+// armpc-service + armpc-plant as real processes over loopback DDS: the lock-step closed loop
+// gives the trajectory of run_closed_loop on the same configuration (the wire adds nothing),
+// every measurement is answered exactly once, and one plant process drives two loops.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+#include "config/simulation_config.hpp"
+#include "core/sim/closed_loop.hpp"
+#include "dds/qos.hpp"
+#include "dds/sample_endpoints.hpp"
+#include "runtime_test_support.hpp"
+
+using namespace armpc;
+using armpc::testing::ChildProcess;
+using armpc::testing::eventually;
+using armpc::testing::TempDir;
+
+namespace {
+
+// Same plant, model and controllers as the loop; schedules for setpoint and alpha (the plant
+// publishes them and waits for the service to apply them), a disturbance and noise.
+std::string siso_simulation_yaml(long samples) {
+  return "sample_time: 1.0\nsamples: " + std::to_string(samples) +
+         "\nseed: 7\n"
+         "plant:\n  transfer_function: {num_s: [1], den_s: [15, 23, 9, 1]}\n" +
+         std::string(armpc::testing::siso_model_yaml).replace(std::string(armpc::testing::siso_model_yaml).find("    model:"), 10, "model:") +
+         "controllers:\n"
+         "  - {id: conservative, prediction_horizon: 10, control_horizon: 1, move_weight: [1.0]}\n"
+         "  - {id: aggressive, prediction_horizon: 10, control_horizon: 2, move_weight: [0.05]}\n"
+         "setpoint: [{k: 5, r: [1.0]}, {k: 60, r: [0.5]}]\n"
+         "alpha: [{k: 30, value: 0.3}, {k: 70, value: 1.0}, {k: 100, value: 0.0}]\n"
+         "disturbances: [{shape: step, output: 1, start: 90, amplitude: 0.2}]\n"
+         "noise: [{output: 1, variance: 0.0001}]\n";
+}
+
+struct Csv {
+  std::vector<std::string> header;
+  std::vector<std::vector<double>> rows;
+  std::size_t col(const std::string& name) const {
+    for (std::size_t i = 0; i < header.size(); ++i)
+      if (header[i] == name) return i;
+    throw std::runtime_error("no column " + name);
+  }
+};
+
+Csv read_csv(const std::string& path) {
+  Csv c;
+  std::ifstream in(path);
+  std::string line;
+  if (!std::getline(in, line)) return c;
+  std::stringstream h(line);
+  for (std::string cell; std::getline(h, cell, ',');) c.header.push_back(cell);
+  while (std::getline(in, line)) {
+    std::stringstream r(line);
+    std::vector<double> row;
+    for (std::string cell; std::getline(r, cell, ',');) row.push_back(std::stod(cell));
+    c.rows.push_back(row);
+  }
+  return c;
+}
+
+std::vector<std::string> service_args(const std::string& config) {
+  return {ARMPC_SERVICE_EXE, "--config", config, "--status-period-ms", "200", "--workers", "2"};
+}
+
+}  // namespace
+
+TEST(PlantLockstep, ClosedLoopOverDdsEqualsTheSimulation) {
+  TempDir dir("plant-lockstep");
+  const long samples = 130;
+  const std::string loops = dir.write("loops.yaml", armpc::testing::siso_loops_yaml("siso"));
+  const std::string simfile = dir.write("sim.yaml", siso_simulation_yaml(samples));
+  ChildProcess service(service_args(loops), dir.file("service.log"));
+  ChildProcess plant({ARMPC_PLANT_EXE, "--loop", "siso", "--simulation", simfile, "--csv", dir.file("trace.csv"),
+                      "--mode", "lockstep", "--timeout", "5"},
+                     dir.file("plant.log"));
+  ASSERT_EQ(plant.wait(std::chrono::seconds(150)), 0) << plant.log() << "\n--- service\n" << service.log();
+
+  const auto expected = sim::run_closed_loop(config::load_simulation(simfile).scenario);
+  const Csv got = read_csv(dir.file("trace.csv"));
+  ASSERT_EQ(got.rows.size(), static_cast<std::size_t>(samples)) << plant.log();
+  double max_diff = 0.0;
+  for (long k = 0; k < samples; ++k) {
+    const auto& row = got.rows[static_cast<std::size_t>(k)];
+    EXPECT_EQ(row[got.col("k")], static_cast<double>(k));
+    max_diff = std::max(max_diff, std::abs(row[got.col("y1")] - expected.y(0, k)));
+    max_diff = std::max(max_diff, std::abs(row[got.col("u1")] - expected.u(0, k)));
+    max_diff = std::max(max_diff, std::abs(row[got.col("du1")] - expected.du(0, k)));
+    max_diff = std::max(max_diff, std::abs(row[got.col("r1")] - expected.r(0, k)));
+    EXPECT_EQ(row[got.col("alpha")], expected.alpha[static_cast<std::size_t>(k)]) << "k = " << k;
+  }
+  EXPECT_LE(max_diff, 1e-12);
+  // The run did something: it tracked the setpoint at alpha = 1 before the disturbance.
+  EXPECT_NEAR(expected.y(0, 89), 0.5, 0.05);
+
+  // Every measurement answered exactly once: the service's own accounting.
+  dds::Participant participant;
+  dds::Topics topics(participant);
+  dds::SampleReader<StatusSample> statuses(participant, topics.status, dds::status_qos(std::chrono::seconds(3)));
+  StatusSample st;
+  ASSERT_TRUE(eventually([&] {
+    statuses.take_each([&](const StatusSample& s, const dds_sample_info_t&) {
+      if (s.loop_id == "siso") st = s;
+    });
+    return st.counters.answered == static_cast<std::uint64_t>(samples);
+  })) << service.log();
+  EXPECT_EQ(st.counters.accepted, static_cast<std::uint64_t>(samples));
+  EXPECT_EQ(st.counters.samples_lost, 0u);
+  EXPECT_EQ(st.counters.rejected.duplicate + st.counters.rejected.reordered + st.counters.rejected.stale, 0u);
+  EXPECT_EQ(st.counters.tunings_applied, 3u);   // 0.3, 1.0, 0.0; none at k = 0 (alpha already 0)
+  EXPECT_EQ(st.counters.setpoints_applied, 3u);  // k = 0 (zero), 5, 60
+  EXPECT_EQ(service.stop(), 0) << service.log();
+}
+
+TEST(PlantLockstep, OnePlantProcessDrivesTwoLoopsOfOneService) {
+  TempDir dir("plant-two");
+  const long samples = 40;
+  std::string loops = armpc::testing::siso_loops_yaml("a");
+  loops += "  - loop_id: b\n    sample_time: 1.0\n" + std::string(armpc::testing::siso_model_yaml) +
+           armpc::testing::siso_controllers_yaml + "    alpha: 1.0\n    timeouts: {max_sample_age: 30.0, hold_after_missing: 30}\n";
+  const std::string loops_file = dir.write("loops.yaml", loops);
+  const std::string simfile = dir.write("sim.yaml", siso_simulation_yaml(130));
+  const std::string plant_file = dir.write("plant.yaml",
+                                           "mode: lockstep\ntimeout: 5\nloops:\n"
+                                           "  - {loop_id: a, simulation: sim.yaml, csv: a.csv, samples: 40}\n"
+                                           "  - {loop_id: b, simulation: sim.yaml, csv: b.csv, schedules: false, samples: 40}\n");
+  ChildProcess service(service_args(loops_file), dir.file("service.log"));
+  ChildProcess plant({ARMPC_PLANT_EXE, "--config", plant_file}, dir.file("plant.log"));
+  ASSERT_EQ(plant.wait(std::chrono::seconds(150)), 0) << plant.log() << "\n--- service\n" << service.log();
+  const Csv a = read_csv(dir.file("a.csv")), b = read_csv(dir.file("b.csv"));
+  ASSERT_EQ(a.rows.size(), static_cast<std::size_t>(samples));
+  ASSERT_EQ(b.rows.size(), static_cast<std::size_t>(samples));
+  // a follows the schedules; b runs at its configured alpha 1 with r = 0 (no schedules).
+  EXPECT_EQ(a.rows[10][a.col("r1")], 1.0);
+  EXPECT_EQ(b.rows[10][b.col("r1")], 0.0);
+  EXPECT_EQ(b.rows[10][b.col("alpha")], 1.0);
+  const auto expected = sim::run_closed_loop(config::load_simulation(simfile).scenario);
+  double max_diff = 0.0;
+  for (long k = 0; k < samples; ++k)
+    max_diff = std::max(max_diff, std::abs(a.rows[static_cast<std::size_t>(k)][a.col("y1")] - expected.y(0, k)));
+  EXPECT_LE(max_diff, 1e-12);
+  EXPECT_EQ(service.stop(), 0) << service.log();
+}
+
+TEST(PlantLockstep, MissingServiceIsReportedNotHung) {
+  TempDir dir("plant-noservice");
+  const std::string simfile = dir.write("sim.yaml", siso_simulation_yaml(130));
+  ChildProcess plant({ARMPC_PLANT_EXE, "--loop", "nobody", "--simulation", simfile, "--samples", "10", "--timeout", "0.2"},
+                     dir.file("plant.log"));
+  // No service: the plant gives up waiting for a Status (30 s) with exit code 1.
+  EXPECT_EQ(plant.wait(std::chrono::seconds(60)), 1) << plant.log();
+  EXPECT_NE(plant.log().find("no Status"), std::string::npos) << plant.log();
+}
