@@ -117,7 +117,9 @@ struct MoveSolverChain::Impl {
     Z = MatrixXd::Zero(nx, m);
     S = MatrixXd::Zero(m, m);
     Gy = MatrixXd::Zero(ns, n);
-    llt = Eigen::LLT<MatrixXd>(nx);
+    // Size the factor's storage now (and give it a defined state: LLT(Index) leaves its info
+    // member uninitialised, so it must not be copied around before a compute()).
+    llt.compute(MatrixXd::Identity(nx, nx));
     c = VectorXd::Zero(nx);
     lo = VectorXd::Constant(m, -kInf);
     hi = VectorXd::Constant(m, kInf);

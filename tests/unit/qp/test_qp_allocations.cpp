@@ -52,16 +52,21 @@ void free(void* p) { __libc_free(p); }
 }
 #endif
 
+// Out-of-line helpers: GCC pairs an inlined `new` with the `free` in `delete` and warns
+// (-Wmismatched-new-delete) although both sides are the malloc family here.
+[[gnu::noinline]] void* acquire(std::size_t size) { return std::malloc(size == 0 ? 1 : size); }
+[[gnu::noinline]] void release(void* p) noexcept { std::free(p); }
+
 void* operator new(std::size_t size) {
   note();
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
+  if (void* p = acquire(size)) return p;
   throw std::bad_alloc();
 }
 void* operator new[](std::size_t size) { return operator new(size); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+void operator delete(void* p) noexcept { release(p); }
+void operator delete[](void* p) noexcept { release(p); }
+void operator delete(void* p, std::size_t) noexcept { release(p); }
+void operator delete[](void* p, std::size_t) noexcept { release(p); }
 
 namespace {
 
