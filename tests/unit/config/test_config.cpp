@@ -491,7 +491,8 @@ TEST(ArmpcSimulate, ThesisExampleWritesTheTrace) {
   std::ifstream in(csv);
   std::string header, line;
   std::getline(in, header);
-  EXPECT_EQ(header, "k,r1,y1,u1,du1,alpha");
+  // Trace columns, then how each controller's move was found (unconstrained example: no solve time).
+  EXPECT_EQ(header, "k,r1,y1,u1,du1,alpha,path_armpc,status_armpc");
   long rows = 0;
   std::string last;
   while (std::getline(in, line)) {
