@@ -1,40 +1,20 @@
 // Setup allocates, the per-interval step does not: count heap allocations during steps.
 #include <gtest/gtest.h>
 
-#include <atomic>
-#include <cstdlib>
-#include <new>
-
 #include "core/control/horizon_extension.hpp"
 #include "core/control/loop_controller.hpp"
 #include "core/control/state_space.hpp"
-
-// Count every heap allocation of the process, Eigen's included (Eigen calls malloc directly, so
-// replacing operator new alone would miss it): interpose malloc/calloc/realloc over glibc's.
-namespace {
-std::atomic<long> g_allocations{0};
-}
-extern "C" {
-void* __libc_malloc(std::size_t);
-void* __libc_calloc(std::size_t, std::size_t);
-void* __libc_realloc(void*, std::size_t);
-void* malloc(std::size_t n) {
-  ++g_allocations;
-  return __libc_malloc(n);
-}
-void* calloc(std::size_t n, std::size_t s) {
-  ++g_allocations;
-  return __libc_calloc(n, s);
-}
-void* realloc(void* p, std::size_t n) {
-  ++g_allocations;
-  return __libc_realloc(p, n);
-}
-}
+#include "support/allocation_counter.hpp"
 
 using namespace armpc;
 
 TEST(Allocations, LoopStepAllocatesNothing) {
+  if (!test::counts_malloc()) GTEST_SKIP() << "AddressSanitizer owns malloc: Eigen's allocations cannot be counted";
+  {  // the counter must see an Eigen allocation, or zero below proves nothing
+    test::CountAllocations probe;
+    Vector v = Vector::Zero(64);
+    EXPECT_GT(probe.count(), 0) << v.sum();
+  }
   TransferMatrix p2{2, 2, {}};
   p2.channels = {c2d_zero_order_hold({12.8}, {16.7, 1.0}, 1.0, 1), c2d_zero_order_hold({-18.9}, {21.0, 1.0}, 1.0, 3),
                  c2d_zero_order_hold({6.6}, {10.9, 1.0}, 1.0, 7), c2d_zero_order_hold({-19.4}, {14.4, 1.0}, 1.0, 3)};
@@ -59,27 +39,27 @@ TEST(Allocations, LoopStepAllocatesNothing) {
   r << 1.0, -0.5;
   y << 0.1, 0.2;
   loop.step(y, u, r, 0.3, 0.1);  // warm-up
-  const long before = g_allocations.load();
+  test::CountAllocations all;
   long in_loop = 0, in_design = 0, in_extension = 0, in_state_space = 0;
   for (int k = 0; k < 200; ++k) {
     y(0) = 0.01 * k;
-    long mark = g_allocations.load();
+    long mark = test::g_allocations.load();
     const LoopMove& mv = loop.step(y, u, r, 0.3, 0.1);
-    in_loop += g_allocations.load() - mark;
+    in_loop += test::g_allocations.load() - mark;
     u = mv.u;
-    mark = g_allocations.load();
+    mark = test::g_allocations.load();
     base.unconstrained_moves(e, y, du_b);
-    in_design += g_allocations.load() - mark;
-    mark = g_allocations.load();
+    in_design += test::g_allocations.load() - mark;
+    mark = test::g_allocations.load();
     ext.extend(du_b, e, du_x);
-    in_extension += g_allocations.load() - mark;
-    mark = g_allocations.load();
+    in_extension += test::g_allocations.load() - mark;
+    mark = test::g_allocations.load();
     sc.step(y, r);
-    in_state_space += g_allocations.load() - mark;
+    in_state_space += test::g_allocations.load() - mark;
   }
   EXPECT_EQ(in_loop, 0) << "LoopController::step";
   EXPECT_EQ(in_design, 0) << "ControllerDesign::unconstrained_moves";
   EXPECT_EQ(in_extension, 0) << "HorizonExtension::extend";
   EXPECT_EQ(in_state_space, 0) << "StateSpaceController::step";
-  EXPECT_EQ(g_allocations.load() - before, 0);
+  EXPECT_EQ(all.count(), 0);
 }

@@ -1,11 +1,10 @@
 // "Setup allocates, step does not" (DESIGN.md 8): after setup and a warm-up, solves answered
 // by the shortcut or the active-set stage make no heap allocation.
 //
-// Counting: the global operator new/delete are replaced, and (outside sanitizer builds) so are
-// malloc/calloc/realloc, forwarding to glibc's __libc_* entry points, because Eigen allocates
-// with malloc, not operator new. ASan supplies its own malloc, so there only operator new is
-// counted.
+// Counting: tests/support/allocation_counter.hpp (malloc and operator new; operator new only
+// under ASan).
 #include "core/qp/move_solver_chain.hpp"
+#include "support/allocation_counter.hpp"
 #include "unit/qp/qp_reference.hpp"
 
 #include <gtest/gtest.h>
@@ -16,58 +15,6 @@
 #include <new>
 #include <random>
 
-#if defined(__SANITIZE_ADDRESS__)
-#define QP_TEST_COUNT_MALLOC 0
-#else
-#define QP_TEST_COUNT_MALLOC 1
-#endif
-
-namespace {
-std::atomic<bool> g_counting{false};
-std::atomic<long> g_allocations{0};
-inline void note() {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
-}
-}  // namespace
-
-#if QP_TEST_COUNT_MALLOC
-extern "C" {
-void* __libc_malloc(std::size_t);
-void* __libc_calloc(std::size_t, std::size_t);
-void* __libc_realloc(void*, std::size_t);
-void __libc_free(void*);
-void* malloc(std::size_t size) {
-  note();
-  return __libc_malloc(size);
-}
-void* calloc(std::size_t n, std::size_t size) {
-  note();
-  return __libc_calloc(n, size);
-}
-void* realloc(void* p, std::size_t size) {
-  note();
-  return __libc_realloc(p, size);
-}
-void free(void* p) { __libc_free(p); }
-}
-#endif
-
-// Out-of-line helpers: GCC pairs an inlined `new` with the `free` in `delete` and warns
-// (-Wmismatched-new-delete) although both sides are the malloc family here.
-[[gnu::noinline]] void* acquire(std::size_t size) { return std::malloc(size == 0 ? 1 : size); }
-[[gnu::noinline]] void release(void* p) noexcept { std::free(p); }
-
-void* operator new(std::size_t size) {
-  note();
-  if (void* p = acquire(size)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t size) { return operator new(size); }
-void operator delete(void* p) noexcept { release(p); }
-void operator delete[](void* p) noexcept { release(p); }
-void operator delete(void* p, std::size_t) noexcept { release(p); }
-void operator delete[](void* p, std::size_t) noexcept { release(p); }
-
 namespace {
 
 using armpc::qp::MoveLimits;
@@ -77,11 +24,9 @@ using armpc::qp::MoveSolverError;
 using armpc::qp::Stage;
 
 long count_during(const std::function<void()>& body) {
-  g_allocations = 0;
-  g_counting = true;
+  armpc::test::CountAllocations counter;
   body();
-  g_counting = false;
-  return g_allocations.load();
+  return counter.count();
 }
 
 TEST(QpAllocations, CounterSeesAllocations) {
@@ -92,7 +37,7 @@ TEST(QpAllocations, CounterSeesAllocations) {
     Eigen::VectorXd v(50);  // Eigen: malloc (counted only outside ASan builds)
     v.setZero();
   });
-  EXPECT_GE(n, QP_TEST_COUNT_MALLOC ? 2 : 1);
+  EXPECT_GE(n, armpc::test::counts_malloc() ? 2 : 1);
 }
 
 TEST(QpAllocations, ShortcutAndActiveSetSolvesDoNotAllocate) {
