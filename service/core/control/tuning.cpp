@@ -1,5 +1,6 @@
 #include "core/control/tuning.hpp"
 
+#include <Eigen/Eigenvalues>
 #include <cmath>
 
 namespace armpc {
@@ -39,6 +40,17 @@ Validation ControllerTuning::validate(int ny, int nu) const {
         return who + "observer_polynomial for output " + std::to_string(i + 1) + " must start with 1";
       for (double v : c)
         if (!std::isfinite(v)) return who + "observer_polynomial has a non-finite coefficient";
+      // x^f = x / C is a filter: C must be stable (every root inside the unit circle).
+      const int deg = static_cast<int>(c.size()) - 1;
+      if (deg > 0) {
+        Matrix companion = Matrix::Zero(deg, deg);
+        for (int j = 0; j < deg; ++j) companion(0, j) = -c[static_cast<std::size_t>(j + 1)];
+        for (int j = 1; j < deg; ++j) companion(j, j - 1) = 1.0;
+        const double r = companion.eigenvalues().cwiseAbs().maxCoeff();
+        if (!(r < 1.0))
+          return who + "observer_polynomial for output " + std::to_string(i + 1) +
+                 " has a root on or outside the unit circle (|z| = " + std::to_string(r) + "); C must be stable";
+      }
     }
   }
   if (disturbance_horizon < 0 || disturbance_horizon > prediction_horizon)

@@ -106,3 +106,22 @@ TEST(Alpha, ThreeControllerSurfaceBlendsTowardTheFailSafe) {
                         w * f.step(y, u, r, 0).du(0);
   EXPECT_NEAR(surface.step(y, u, r, alpha1, w).du(0), expect, 1e-12);
 }
+
+TEST(Tuning, ValidateNamesTheFieldAndRejectsAnUnstableObserverPolynomial) {
+  ControllerTuning t;
+  t.id = "c";
+  EXPECT_FALSE(t.validate(1, 1));
+  t.control_horizon = 11;
+  ASSERT_TRUE(t.validate(1, 1));
+  EXPECT_NE(t.validate(1, 1)->find("control_horizon"), std::string::npos);
+  t.control_horizon = 1;
+  t.observer_polynomial = {{1.0, -0.8}};
+  EXPECT_FALSE(t.validate(1, 1));
+  t.observer_polynomial = {{1.0, -1.2}};  // root at z = 1.2
+  ASSERT_TRUE(t.validate(1, 1));
+  EXPECT_NE(t.validate(1, 1)->find("unit circle"), std::string::npos);
+  t.observer_polynomial = {{1.0, -0.8}};
+  t.move_weight = Vector::Constant(2, 1.0);
+  ASSERT_TRUE(t.validate(1, 1));
+  EXPECT_NE(t.validate(1, 1)->find("move_weight"), std::string::npos);
+}
