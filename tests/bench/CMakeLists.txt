@@ -25,3 +25,9 @@ endif()
 
 # Other benchmarks append here, e.g.:
 #   armpc_add_benchmark(bench_qp SOURCES bench_qp.cpp LIBRARIES armpc_core benchmark::benchmark_main)
+
+# The constrained move problem on recorded closed-loop QP sequences (issue 4, issue 9
+# "solvers"): every stage alone, the whole chain per interval, Ipopt untuned vs tuned, and
+# the Cholesky / mat-vec floors. A plain driver printing markdown tables (per-interval p50/p99).
+# Includes core/qp/qp_backends.hpp (internal) for the Ipopt speed-settings hook.
+armpc_add_benchmark(bench_qp SOURCES bench_qp.cpp LIBRARIES armpc_core)

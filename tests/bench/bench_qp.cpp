@@ -1,0 +1,567 @@
+// bench_qp: the constrained move problem on recorded closed-loop QP sequences (issue 4, issue 9
+// "solvers"; DESIGN.md sections 4 and 7). A plain driver, not Google Benchmark: the figures
+// wanted are per-interval distributions (median and p99 over the 1000 intervals of a closed
+// loop), not a mean over a tight loop of one problem.
+//
+// 1. Record. Two 1000-step closed loops, each driven by a LoopController whose chain closes
+//    the loop (setpoint steps, disturbances, measurement noise, limits tight enough to bind on
+//    roughly half the intervals):
+//      siso  thesis plant 1/((s+1)(3s+1)(5s+1)), Ts 1, mu 10, n 3, N2 10, M 5
+//      2x2   Wood-Berry, Ts 1, mu 26, n = minimum_residual_order, N2 30, M 5 (10 variables)
+//    Beside the loop a shadow LoopHistory / FreeResponsePredictor / ControllerDesign fed the
+//    same y and u(k-1) rebuilds each interval's q; P is the design's Hessian. The replay of the
+//    whole chain must reproduce the loop's own moves (checked: "max |dU - loop|").
+// 2. Replay each sequence through each stage alone (a fresh chain with only that stage
+//    enabled; clip answers when the stage declines), and the whole chain, timing every
+//    solve() call. Ipopt variants (untuned vs tuned, each knob) run in forked children so
+//    that a process-wide mallopt of one variant cannot flatter another.
+// 3. Floors: the unconstrained Cholesky solve and the bare gain matrix-vector product.
+//
+// Run: deploy/bench.sh (or build-bench/tests/bench/bench_qp [--quick]).
+#include "core/control/controller.hpp"
+#include "core/control/loop_controller.hpp"
+#include "core/control/predictor.hpp"
+#include "core/model/transfer_function.hpp"
+#include "core/qp/move_solver_chain.hpp"
+#include "core/qp/qp_backends.hpp"
+#include "core/sim/closed_loop.hpp"
+#include "core/sim/plant.hpp"
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <string>
+#include <vector>
+
+using namespace armpc;
+namespace qpns = armpc::qp;
+
+namespace {
+
+std::int64_t now_ns() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(
+             std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
+std::string load_average() {
+  std::ifstream f("/proc/loadavg");
+  std::string a, b, c;
+  f >> a >> b >> c;
+  return a + " " + b + " " + c;
+}
+
+// ---- recorded sequences ------------------------------------------------------------------
+
+struct Sequence {
+  std::string name;
+  int nu = 0, M = 0;
+  Matrix P;                  // Hessian (M nu)^2
+  Matrix K;                  // unconstrained gain K_e (M nu x N2 ny), for the floor
+  std::vector<Vector> q, u_prev, error, loop_dU;
+  std::vector<qpns::Stage> loop_stage;
+  qpns::MoveProblemDims dims;
+  qpns::MoveLimits limits;
+  double active_share = 0.0;  // intervals whose unconstrained optimum violates a limit
+  double first_move_at_limit = 0.0;
+  double u_at_limit = 0.0;
+};
+
+struct Scenario {
+  std::string name;
+  TransferMatrix plant;
+  ArmarkovModel model;
+  ControllerTuning tuning;
+  armpc::MoveLimits limits;
+  sim::Schedule<Vector> setpoint;
+  std::vector<sim::OutputDisturbance> disturbances;
+  std::vector<sim::NoiseSpec> noise;
+  long samples = 1000;
+};
+
+qpns::MoveSolverOptions capture_options() {
+  qpns::MoveSolverOptions o;
+  // No mallopt in the recording process: the untuned Ipopt variant must see glibc's defaults.
+  o.tune_heap = false;
+  return o;
+}
+
+Sequence record(const Scenario& sc) {
+  const int ny = sc.plant.ny, nu = sc.plant.nu;
+  LoopDesign ld;
+  ld.model = sc.model;
+  ld.controllers = {sc.tuning};
+  ld.limits = sc.limits;
+  ld.solver = capture_options();
+  LoopController loop(ld);
+  // Shadow of the loop's controller 0: same model, tuning, inputs -> same q every interval.
+  const ArmarkovModel& model = loop.design().model;
+  ControllerDesign design(model, sc.tuning);
+  LoopHistory hist(model, 0);
+  FreeResponsePredictor pred(model, sc.tuning);
+  const int n2 = design.n2();
+  Vector f = Vector::Zero(n2 * ny), ss = Vector::Zero(ny), E = Vector::Zero(n2 * ny), e_inf(ny);
+  Vector q = Vector::Zero(design.moves_size());
+
+  sim::TransferFunctionPlant plant(sc.plant, sc.disturbances, sc.noise, 7);
+  const Vector u0 = Vector::Zero(nu);
+  plant.reset(u0);
+  const Vector y0 = plant.measure();
+  loop.reset(y0, u0);
+  hist.reset(y0, u0);
+  pred.reset(hist);
+
+  Sequence s;
+  s.name = sc.name;
+  s.nu = nu;
+  s.M = design.m();
+  s.P = design.hessian();
+  s.K = design.gain_error();
+  s.dims = qpns::MoveProblemDims{nu, design.m(), 0, 0};
+  s.limits.du_min = sc.limits.du_min;
+  s.limits.du_max = sc.limits.du_max;
+  s.limits.u_min = sc.limits.u_min;
+  s.limits.u_max = sc.limits.u_max;
+  const Vector zero_r = Vector::Zero(ny);
+  long active = 0, first_at = 0, u_at = 0;
+  for (long k = 0; k < sc.samples; ++k) {
+    const Vector y = plant.measure();
+    const Vector up = plant.applied_input();
+    const Vector r = sc.setpoint.at(k, zero_r);
+    hist.push(y, up);
+    pred.update(hist);
+    pred.predict(hist, f, ss);
+    for (int t = 0; t < n2; ++t) E.segment(t * ny, ny) = r - f.segment(t * ny, ny);
+    e_inf = r - ss;
+    design.linear_term(E, e_inf, q);
+    const LoopMove& mv = loop.step(y, up, r, 0.0);
+    s.q.push_back(q);
+    s.u_prev.push_back(up);
+    s.error.push_back(E);
+    s.loop_dU.push_back(mv.controller_moves[0]);
+    s.loop_stage.push_back(mv.reports[0].stage);
+    if (mv.reports[0].stage != qpns::Stage::shortcut) ++active;
+    bool fa = false, ua = false;
+    for (int i = 0; i < nu; ++i) {
+      const double du = mv.du[i], u = mv.u[i], tol = 1e-9;
+      fa |= std::abs(du - sc.limits.du_min[i]) < tol || std::abs(du - sc.limits.du_max[i]) < tol;
+      ua |= std::abs(u - sc.limits.u_min[i]) < tol || std::abs(u - sc.limits.u_max[i]) < tol;
+    }
+    first_at += fa || ua;
+    u_at += ua;
+    plant.apply(mv.u);
+  }
+  s.active_share = static_cast<double>(active) / static_cast<double>(sc.samples);
+  s.first_move_at_limit = static_cast<double>(first_at) / static_cast<double>(sc.samples);
+  s.u_at_limit = static_cast<double>(u_at) / static_cast<double>(sc.samples);
+  return s;
+}
+
+Scenario siso_scenario(long samples) {
+  Scenario sc;
+  sc.name = "siso";
+  sc.samples = samples;
+  sc.plant = {1, 1, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0)}};
+  sc.model = armarkov_from_transfer_matrix(sc.plant, 10, 3);
+  sc.tuning.id = "siso";
+  sc.tuning.prediction_horizon = 10;
+  sc.tuning.control_horizon = 5;
+  sc.tuning.move_weight = Vector::Constant(1, 0.1);
+  sc.limits = {Vector::Constant(1, -0.2), Vector::Constant(1, 0.2), Vector::Constant(1, 0.0),
+               Vector::Constant(1, 1.5)};
+  // A setpoint step every 50 samples, some beyond the reachable 1.5 (u rests on u_max).
+  const double r[] = {1.0, 0.3, 1.4, 2.0, 0.6, 1.2, 0.0, 1.6, 0.8, 0.2};
+  for (long k = 10, i = 0; k < samples; k += 50, ++i)
+    sc.setpoint.points.push_back({k, Vector::Constant(1, r[i % 10])});
+  for (long k = 35; k < samples; k += 100)
+    sc.disturbances.push_back({sim::DisturbanceShape::step, 0, k, (k / 100) % 2 ? -0.3 : 0.3, 1});
+  for (long k = 70; k < samples; k += 200)
+    sc.disturbances.push_back({sim::DisturbanceShape::pulse, 0, k, 0.4, 8});
+  sc.noise.push_back({0, 1e-4, {1.0}, {1.0, -0.8}});
+  return sc;
+}
+
+Scenario mimo_scenario(long samples) {
+  Scenario sc;
+  sc.name = "2x2";
+  sc.samples = samples;
+  TransferMatrix p{2, 2, {}};
+  p.channels = {c2d_zero_order_hold({12.8}, {16.7, 1.0}, 1.0, 1),
+                c2d_zero_order_hold({-18.9}, {21.0, 1.0}, 1.0, 3),
+                c2d_zero_order_hold({6.6}, {10.9, 1.0}, 1.0, 7),
+                c2d_zero_order_hold({-19.4}, {14.4, 1.0}, 1.0, 3)};
+  sc.plant = p;
+  sc.model = armarkov_from_transfer_matrix(p, 26, minimum_residual_order(p));
+  sc.tuning.id = "2x2";
+  sc.tuning.prediction_horizon = 30;
+  sc.tuning.control_horizon = 5;
+  sc.tuning.move_weight = Vector::Constant(2, 1.0);
+  Vector dmin(2), dmax(2), umin(2), umax(2);
+  dmin << -0.1, -0.1;
+  dmax << 0.1, 0.1;
+  umin << -0.3, -0.3;
+  umax << 0.3, 0.3;
+  sc.limits = {dmin, dmax, umin, umax};
+  const double r1[] = {1.0, 0.5, -0.5, 2.0, 0.0, 1.0, -1.0, 0.5};
+  const double r2[] = {0.0, -0.5, 0.5, 1.0, 0.0, -1.0, 0.3, 0.0};
+  for (long k = 10, i = 0; k < samples; k += 60, ++i) {
+    Vector r(2);
+    r << r1[i % 8], r2[i % 8];
+    sc.setpoint.points.push_back({k, r});
+  }
+  for (long k = 40; k < samples; k += 120) {
+    sc.disturbances.push_back({sim::DisturbanceShape::step, 0, k, (k / 120) % 2 ? -0.4 : 0.4, 1});
+    sc.disturbances.push_back({sim::DisturbanceShape::pulse, 1, k + 30, 0.5, 10});
+  }
+  sc.noise.push_back({0, 1e-4, {1.0}, {1.0, -0.8}});
+  sc.noise.push_back({1, 1e-4, {1.0}, {1.0, -0.8}});
+  return sc;
+}
+
+// ---- replay ------------------------------------------------------------------------------
+
+struct Dist {
+  double p50 = 0.0, p99 = 0.0, max = 0.0;
+  long n = 0;
+};
+
+Dist dist_of(std::vector<std::int64_t> v) {
+  Dist d;
+  d.n = static_cast<long>(v.size());
+  if (v.empty()) return d;
+  std::sort(v.begin(), v.end());
+  auto at = [&](double p) {
+    const std::size_t i = std::min(v.size() - 1, static_cast<std::size_t>(p * static_cast<double>(v.size() - 1) + 0.5));
+    return static_cast<double>(v[i]);
+  };
+  d.p50 = at(0.5);
+  d.p99 = at(0.99);
+  d.max = static_cast<double>(v.back());
+  return d;
+}
+
+// Fixed-size summary of one replay, so a forked child can send it through a pipe.
+struct ReplaySummary {
+  Dist call;                                  // every solve() call
+  std::array<long, qpns::kStageCount> answered{};
+  std::array<long, qpns::kStageCount> ran{};
+  std::array<Dist, qpns::kStageCount> stage;  // stage time_ns where the stage ran
+  Dist iterations;                            // Ipopt iterations where Ipopt ran
+  long calls = 0;
+  long solved = 0;           // overall status solved (certified)
+  double max_dev = 0.0;      // max |dU - loop's dU| over answered-by-an-optimiser intervals
+  long compared = 0;
+  char load[32] = {};
+};
+
+ReplaySummary replay(const Sequence& s, const qpns::MoveSolverOptions& opt, int repeats) {
+  qpns::MoveSolverChain chain;
+  if (chain.setup(s.dims, s.limits, opt) != qpns::MoveSolverError::none ||
+      chain.update_hessian(s.P) != qpns::MoveSolverError::none) {
+    std::fprintf(stderr, "bench_qp: chain setup failed for %s\n", s.name.c_str());
+    std::exit(2);
+  }
+  ReplaySummary r;
+  std::vector<std::int64_t> calls;
+  std::array<std::vector<std::int64_t>, qpns::kStageCount> stage_t;
+  std::vector<std::int64_t> iters;
+  calls.reserve(s.q.size() * static_cast<std::size_t>(repeats));
+  for (int rep = 0; rep < repeats; ++rep) {
+    chain.reset_active_set();
+    for (std::size_t i = 0; i < s.q.size(); ++i) {
+      const std::int64_t t0 = now_ns();
+      const qpns::MoveSolution& sol = chain.solve(s.q[i], s.u_prev[i]);
+      const std::int64_t t1 = now_ns();
+      calls.push_back(t1 - t0);
+      ++r.answered[static_cast<int>(sol.stage)];
+      if (sol.status == qpns::SolveStatus::solved) ++r.solved;
+      for (int st = 0; st < qpns::kStageCount; ++st) {
+        const qpns::StageReport& sr = sol.stages[static_cast<std::size_t>(st)];
+        if (!sr.ran) continue;
+        ++r.ran[static_cast<std::size_t>(st)];
+        stage_t[static_cast<std::size_t>(st)].push_back(sr.time_ns);
+      }
+      if (sol.report(qpns::Stage::ipopt).ran) iters.push_back(sol.report(qpns::Stage::ipopt).iterations);
+      if (sol.stage != qpns::Stage::clip) {
+        r.max_dev = std::max(r.max_dev, (sol.dU - s.loop_dU[i]).lpNorm<Eigen::Infinity>());
+        ++r.compared;
+      }
+    }
+  }
+  r.calls = static_cast<long>(calls.size());
+  r.call = dist_of(calls);
+  for (int st = 0; st < qpns::kStageCount; ++st) r.stage[static_cast<std::size_t>(st)] = dist_of(stage_t[static_cast<std::size_t>(st)]);
+  r.iterations = dist_of(iters);
+  std::snprintf(r.load, sizeof r.load, "%s", load_average().c_str());
+  return r;
+}
+
+// Runs fn in a forked child (fresh copy of this process: no mallopt of a sibling variant).
+template <typename Fn>
+ReplaySummary in_child(Fn fn) {
+  int fds[2];
+  if (pipe(fds) != 0) std::exit(3);
+  std::fflush(nullptr);
+  const pid_t pid = fork();
+  if (pid < 0) std::exit(3);
+  if (pid == 0) {
+    close(fds[0]);
+    const ReplaySummary r = fn();
+    const char* p = reinterpret_cast<const char*>(&r);
+    std::size_t left = sizeof r;
+    while (left > 0) {
+      const ssize_t w = write(fds[1], p, left);
+      if (w <= 0) _exit(4);
+      p += w;
+      left -= static_cast<std::size_t>(w);
+    }
+    _exit(0);
+  }
+  close(fds[1]);
+  ReplaySummary r;
+  char* p = reinterpret_cast<char*>(&r);
+  std::size_t left = sizeof r;
+  while (left > 0) {
+    const ssize_t n = read(fds[0], p, left);
+    if (n <= 0) break;
+    p += n;
+    left -= static_cast<std::size_t>(n);
+  }
+  close(fds[0]);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  if (left != 0 || !WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+    std::fprintf(stderr, "bench_qp: child replay failed\n");
+    std::exit(3);
+  }
+  return r;
+}
+
+// ---- floors ------------------------------------------------------------------------------
+
+// Sub-microsecond operations: time batches of one pass over the sequence and divide; the
+// distribution is over batches (per-call clock reads would cost more than the operation).
+template <typename Op>
+Dist batched(std::size_t n, int batches, Op op) {
+  std::vector<std::int64_t> per_call;
+  for (int b = 0; b < batches; ++b) {
+    const std::int64_t t0 = now_ns();
+    for (std::size_t i = 0; i < n; ++i) op(i);
+    const std::int64_t t1 = now_ns();
+    per_call.push_back((t1 - t0) * 1000 / static_cast<std::int64_t>(n));  // ps per call
+  }
+  Dist d = dist_of(per_call);
+  d.p50 /= 1000.0;
+  d.p99 /= 1000.0;
+  d.max /= 1000.0;
+  return d;
+}
+
+// ---- printing ----------------------------------------------------------------------------
+
+const char* stage_name(int st) { return qpns::to_string(static_cast<qpns::Stage>(st)); }
+
+std::string us(double ns) {
+  char b[32];
+  if (ns < 1000.0) std::snprintf(b, sizeof b, "%.3f", ns / 1000.0);
+  else if (ns < 100000.0) std::snprintf(b, sizeof b, "%.2f", ns / 1000.0);
+  else std::snprintf(b, sizeof b, "%.0f", ns / 1000.0);
+  return b;
+}
+
+std::string pct(long a, long b) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.1f %%", b > 0 ? 100.0 * static_cast<double>(a) / static_cast<double>(b) : 0.0);
+  return buf;
+}
+
+std::string answered_text(const ReplaySummary& r) {
+  std::string t;
+  for (int st = 0; st < qpns::kStageCount; ++st) {
+    if (r.answered[static_cast<std::size_t>(st)] == 0) continue;
+    if (!t.empty()) t += ", ";
+    t += std::string(stage_name(st)) + " " + pct(r.answered[static_cast<std::size_t>(st)], r.calls);
+  }
+  return t;
+}
+
+std::string dev_text(double d) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.1e", d);
+  return b;
+}
+
+void row(const std::string& seq, const std::string& what, const Dist& d, const std::string& answered,
+         const std::string& dev, const std::string& load) {
+  std::printf("| %s | %s | %s | %s | %s | %s | %s |\n", seq.c_str(), what.c_str(), us(d.p50).c_str(),
+              us(d.p99).c_str(), answered.c_str(), dev.c_str(), load.c_str());
+}
+
+struct IpoptVariant {
+  const char* name;
+  bool tune_heap;
+  bool warm;
+  qpns::detail::IpoptSpeedSettings speed;
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  bool quick = false;
+  bool ipopt_sweep = true;
+  bool shares_only = false;
+  for (int a = 1; a < argc; ++a) {
+    if (std::strcmp(argv[a], "--quick") == 0) quick = true;
+    else if (std::strcmp(argv[a], "--no-ipopt-sweep") == 0) ipopt_sweep = false;
+    else if (std::strcmp(argv[a], "--sequences-only") == 0) shares_only = true;
+    else {
+      std::fprintf(stderr, "usage: bench_qp [--quick] [--no-ipopt-sweep] [--sequences-only]\n");
+      return 1;
+    }
+  }
+  const long samples = 1000;
+  const int fast_repeats = quick ? 3 : 20;  // shortcut / active set / chain: many passes
+  const int slow_repeats = 1;               // Ipopt / NLopt: one pass of 1000 intervals
+
+  std::printf("bench_qp: %ld-interval closed-loop QP sequences; times in us per solve() call "
+              "(steady_clock), load average (1/5/15 min) at the end of each row's run\n\n",
+              samples);
+  const qpns::detail::IpoptSpeedSettings untuned_speed{};  // Ipopt's defaults
+  const qpns::detail::IpoptSpeedSettings tuned_speed = qpns::detail::ipopt_speed_settings();
+
+  std::vector<Sequence> seqs;
+  seqs.push_back(record(siso_scenario(samples)));
+  seqs.push_back(record(mimo_scenario(samples)));
+
+  std::printf("| sequence | variables | intervals with a limit active (shortcut declines) | "
+              "applied move on a limit | u on a limit |\n|---|---|---|---|---|\n");
+  for (const auto& s : seqs)
+    std::printf("| %s | %d | %.1f %% | %.1f %% | %.1f %% |\n", s.name.c_str(), s.nu * s.M,
+                100.0 * s.active_share, 100.0 * s.first_move_at_limit, 100.0 * s.u_at_limit);
+  if (shares_only) return 0;
+
+  std::printf("\n| sequence | solver | p50 us | p99 us | answered by | max abs(dU - loop) | load |\n"
+              "|---|---|---|---|---|---|---|\n");
+  for (const auto& s : seqs) {
+    auto only = [](qpns::Stage st) {
+      qpns::MoveSolverOptions o = capture_options();
+      o.tune_heap = true;
+      o.stages = qpns::stage_bit(st);
+      return o;
+    };
+    // Floors.
+    {
+      Eigen::LLT<Matrix> llt(s.P);
+      Vector x = Vector::Zero(s.P.rows());
+      const Dist d = batched(s.q.size(), quick ? 50 : 300, [&](std::size_t i) {
+        x = -s.q[i];
+        llt.solveInPlace(x);
+      });
+      row(s.name, "floor: unconstrained Cholesky solve (batched)", d, "-", "-", load_average());
+      Vector du = Vector::Zero(s.K.rows());
+      const Dist g = batched(s.q.size(), quick ? 50 : 300, [&](std::size_t i) { du.noalias() = s.K * s.error[i]; });
+      row(s.name, "floor: gain K_e x E mat-vec (batched)", g, "-", "-", load_average());
+    }
+    const ReplaySummary sc = in_child([&] { return replay(s, only(qpns::Stage::shortcut), fast_repeats); });
+    row(s.name, "shortcut alone", sc.call, answered_text(sc), "-", sc.load);
+    const ReplaySummary as = in_child([&] { return replay(s, only(qpns::Stage::active_set), fast_repeats); });
+    row(s.name, "active-set alone (its own previous set, shifted)", as.call, answered_text(as), dev_text(as.max_dev), as.load);
+    const ReplaySummary ip = in_child([&] {
+      qpns::detail::set_ipopt_speed_settings(tuned_speed);
+      return replay(s, only(qpns::Stage::ipopt), slow_repeats);
+    });
+    row(s.name, "ipopt alone, tuned (one reused chain)", ip.call, answered_text(ip), dev_text(ip.max_dev), ip.load);
+    const ReplaySummary ipu = in_child([&] {
+      qpns::detail::set_ipopt_speed_settings(untuned_speed);
+      qpns::MoveSolverOptions o = only(qpns::Stage::ipopt);
+      o.tune_heap = false;
+      return replay(s, o, slow_repeats);
+    });
+    row(s.name, "ipopt alone, untuned (no mallopt, Ipopt defaults)", ipu.call, answered_text(ipu), dev_text(ipu.max_dev), ipu.load);
+    const ReplaySummary nl = in_child([&] { return replay(s, only(qpns::Stage::nlopt), slow_repeats); });
+    row(s.name, "nlopt alone (LD_SLSQP)", nl.call, answered_text(nl), dev_text(nl.max_dev), nl.load);
+    const ReplaySummary ch = in_child([&] {
+      qpns::detail::set_ipopt_speed_settings(tuned_speed);
+      qpns::MoveSolverOptions o = capture_options();
+      o.tune_heap = true;
+      return replay(s, o, fast_repeats);
+    });
+    row(s.name, "**whole chain, per interval**", ch.call, answered_text(ch), dev_text(ch.max_dev), ch.load);
+    for (int st = 0; st < qpns::kStageCount; ++st) {
+      const auto u = static_cast<std::size_t>(st);
+      if (ch.ran[u] == 0) continue;
+      row(s.name, std::string("  in chain: ") + stage_name(st) + " when it ran (ran " + pct(ch.ran[u], ch.calls) + ")",
+          ch.stage[u], pct(ch.answered[u], ch.calls), "-", ch.load);
+    }
+  }
+
+  if (ipopt_sweep) {
+    // Each knob against Ipopt's defaults, Ipopt alone on both sequences, each in its own child.
+    using S = qpns::detail::IpoptSpeedSettings;
+    std::vector<IpoptVariant> variants;
+    variants.push_back({"untuned: no mallopt, Ipopt defaults", false, false, untuned_speed});
+    variants.push_back({"+ mallopt TOP_PAD/TRIM (chain's tune_heap)", true, false, untuned_speed});
+    {
+      S v = untuned_speed;
+      v.mmap_threshold = true;
+      variants.push_back({"+ mallopt TOP_PAD/TRIM/MMAP_THRESHOLD", true, false, v});
+    }
+    {
+      S v = untuned_speed;
+      v.mumps_mem_percent = 5;
+      variants.push_back({"+ tune_heap, mumps_mem_percent 5", true, false, v});
+    }
+    {
+      S v = untuned_speed;
+      v.mehrotra = true;
+      variants.push_back({"+ tune_heap, mehrotra_algorithm yes", true, false, v});
+    }
+    {
+      S v = untuned_speed;
+      v.adaptive_mu = true;
+      variants.push_back({"+ tune_heap, mu_strategy adaptive", true, false, v});
+    }
+    {
+      S v = untuned_speed;
+      v.mu_init = 1e-3;
+      variants.push_back({"+ tune_heap, mu_init 1e-3", true, false, v});
+    }
+    {
+      S v = untuned_speed;
+      v.no_nlp_scaling = true;
+      variants.push_back({"+ tune_heap, nlp_scaling_method none", true, false, v});
+    }
+    variants.push_back({"+ tune_heap, warm start", true, true, untuned_speed});
+    variants.push_back({"tuned (the defaults now)", true, false, tuned_speed});
+    variants.push_back({"tuned + warm start", true, true, tuned_speed});
+    std::printf("\nIpopt alone, one reused chain, one pass of each sequence; every answer polished "
+                "(exact KKT solve on Ipopt's active set) and compared with the loop's move.\n\n"
+                "| sequence | Ipopt variant | p50 us | p99 us | iterations p50 / p99 | certified | max abs(dU - loop) | load |\n"
+                "|---|---|---|---|---|---|---|---|\n");
+    for (const auto& s : seqs)
+      for (const auto& v : variants) {
+        const ReplaySummary r = in_child([&] {
+          qpns::detail::set_ipopt_speed_settings(v.speed);
+          qpns::MoveSolverOptions o = capture_options();
+          o.tune_heap = v.tune_heap;
+          o.ipopt_warm_start = v.warm;
+          o.stages = qpns::stage_bit(qpns::Stage::ipopt);
+          return replay(s, o, slow_repeats);
+        });
+        std::printf("| %s | %s | %s | %s | %.0f / %.0f | %s | %s | %s |\n", s.name.c_str(), v.name, us(r.call.p50).c_str(),
+                    us(r.call.p99).c_str(), r.iterations.p50, r.iterations.p99, pct(r.solved, r.calls).c_str(),
+                    dev_text(r.max_dev).c_str(), r.load);
+        std::fflush(stdout);
+      }
+  }
+  return 0;
+}
