@@ -419,12 +419,17 @@ int main(int argc, char** argv) {
   bool quick = false;
   bool ipopt_sweep = true;
   bool shares_only = false;
+  long profile_intervals = 0;
   for (int a = 1; a < argc; ++a) {
     if (std::strcmp(argv[a], "--quick") == 0) quick = true;
     else if (std::strcmp(argv[a], "--no-ipopt-sweep") == 0) ipopt_sweep = false;
     else if (std::strcmp(argv[a], "--sequences-only") == 0) shares_only = true;
+    else if (std::strcmp(argv[a], "--profile-ipopt") == 0 && a + 1 < argc) profile_intervals = std::atol(argv[++a]);
     else {
-      std::fprintf(stderr, "usage: bench_qp [--quick] [--no-ipopt-sweep] [--sequences-only]\n");
+      std::fprintf(stderr, "usage: bench_qp [--quick] [--no-ipopt-sweep] [--sequences-only] "
+                           "[--profile-ipopt N]\n"
+                           "  --profile-ipopt N: only Ipopt alone (tuned) on the first N intervals of the 2x2\n"
+                           "                     sequence, in this process (for valgrind --tool=callgrind)\n");
       return 1;
     }
   }
@@ -448,6 +453,19 @@ int main(int argc, char** argv) {
     std::printf("| %s | %d | %.1f %% | %.1f %% | %.1f %% |\n", s.name.c_str(), s.nu * s.M,
                 100.0 * s.active_share, 100.0 * s.first_move_at_limit, 100.0 * s.u_at_limit);
   if (shares_only) return 0;
+  if (profile_intervals > 0) {
+    Sequence s = seqs[1];
+    const std::size_t n = std::min<std::size_t>(s.q.size(), static_cast<std::size_t>(profile_intervals));
+    s.q.resize(n);
+    s.u_prev.resize(n);
+    qpns::MoveSolverOptions o = capture_options();
+    o.tune_heap = true;
+    o.stages = qpns::stage_bit(qpns::Stage::ipopt);
+    const ReplaySummary r = replay(s, o, 1);
+    std::printf("\nIpopt alone on %zu intervals of %s: p50 %s us, p99 %s us, iterations p50 %.0f\n", n,
+                s.name.c_str(), us(r.call.p50).c_str(), us(r.call.p99).c_str(), r.iterations.p50);
+    return 0;
+  }
 
   std::printf("\n| sequence | solver | p50 us | p99 us | answered by | max abs(dU - loop) | load |\n"
               "|---|---|---|---|---|---|---|\n");
@@ -539,6 +557,11 @@ int main(int argc, char** argv) {
       S v = untuned_speed;
       v.no_nlp_scaling = true;
       variants.push_back({"+ tune_heap, nlp_scaling_method none", true, false, v});
+    }
+    {
+      S v = untuned_speed;
+      v.reoptimize = true;
+      variants.push_back({"+ tune_heap, ReOptimizeTNLP", true, false, v});
     }
     variants.push_back({"+ tune_heap, warm start", true, true, untuned_speed});
     variants.push_back({"tuned (the defaults now)", true, false, tuned_speed});

@@ -7,6 +7,8 @@
 #include <IpSolveStatistics.hpp>
 #include <IpTNLP.hpp>
 
+#include <malloc.h>
+
 #include <cmath>
 #include <string>
 
@@ -172,12 +174,21 @@ SolveStatus map_status(Ipopt::ApplicationReturnStatus s) {
   }
 }
 
+IpoptSpeedSettings g_speed{};
+
 }  // namespace
+
+const IpoptSpeedSettings& ipopt_speed_settings() { return g_speed; }
+void set_ipopt_speed_settings(const IpoptSpeedSettings& s) { g_speed = s; }
 
 struct IpoptBackend::Impl {
   Ipopt::SmartPtr<Ipopt::IpoptApplication> app;
   Ipopt::SmartPtr<MoveQpTnlp> tnlp;
+  DenseQp qp;
   bool warm_start = false;
+  // ReOptimizeTNLP bookkeeping (IpoptSpeedSettings::reoptimize).
+  bool can_reoptimize = false;  // an OptimizeTNLP succeeded and nothing changed since
+  Eigen::MatrixXd H_seen, A_seen;
 };
 
 IpoptBackend::IpoptBackend() : impl_(std::make_unique<Impl>()) {}
@@ -201,16 +212,28 @@ bool IpoptBackend::apply_options(const MoveSolverOptions& o) {
     ok &= ol->SetNumericValue("warm_start_mult_bound_push", 1e-9);
     ok &= ol->SetNumericValue("mu_init", 1e-6);
   }
+  const IpoptSpeedSettings& sp = g_speed;
+  if (sp.mehrotra) ok &= ol->SetStringValue("mehrotra_algorithm", "yes");
+  if (sp.adaptive_mu || sp.mehrotra) ok &= ol->SetStringValue("mu_strategy", "adaptive");
+  ok &= ol->SetIntegerValue("mumps_mem_percent", sp.mumps_mem_percent);
+  if (sp.mu_init > 0.0 && !o.ipopt_warm_start) ok &= ol->SetNumericValue("mu_init", sp.mu_init);
+  if (sp.no_nlp_scaling) ok &= ol->SetStringValue("nlp_scaling_method", "none");
   impl_->warm_start = o.ipopt_warm_start;
+  impl_->can_reoptimize = false;  // options take effect through a fresh OptimizeTNLP
   return ok;
 }
 
 bool IpoptBackend::setup(const DenseQp& qp, const MoveSolverOptions& o) {
+  if (o.tune_heap && g_speed.mmap_threshold) mallopt(M_MMAP_THRESHOLD, 64 * 1024 * 1024);
   impl_->app = IpoptApplicationFactory();
   if (!apply_options(o)) return false;
   // "" skips the ipopt.opt params file: the core reads no files.
   if (impl_->app->Initialize(std::string()) != Ipopt::Solve_Succeeded) return false;
   impl_->tnlp = new MoveQpTnlp(qp);
+  impl_->qp = qp;
+  impl_->H_seen = *qp.H;
+  impl_->A_seen = *qp.A;
+  impl_->can_reoptimize = false;
   return true;
 }
 
@@ -230,13 +253,29 @@ BackendResult IpoptBackend::solve(const Eigen::VectorXd& x0, double time_limit_s
   s.tnlp->warm_ = warm;
   s.tnlp->x0_ = x0;
   s.tnlp->have_solution_ = false;
+  // Same matrices as the last successful solve: reuse its algorithm objects. The compare
+  // touches n^2 + m n doubles (a few hundred here), nothing next to one Ipopt iteration.
+  bool reopt = false;
+  if (g_speed.reoptimize) {
+    const bool same = s.H_seen == *s.qp.H && s.A_seen == *s.qp.A;
+    if (!same) {
+      s.H_seen = *s.qp.H;  // same sizes: copies, no allocation
+      s.A_seen = *s.qp.A;
+    }
+    reopt = same && s.can_reoptimize;
+  }
   Ipopt::ApplicationReturnStatus st = Ipopt::Internal_Error;
   try {
-    st = s.app->OptimizeTNLP(Ipopt::SmartPtr<Ipopt::TNLP>(GetRawPtr(s.tnlp)));
+    const Ipopt::SmartPtr<Ipopt::TNLP> nlp(GetRawPtr(s.tnlp));
+    st = reopt ? s.app->ReOptimizeTNLP(nlp) : s.app->OptimizeTNLP(nlp);
   } catch (...) {
     st = Ipopt::Internal_Error;
   }
   r.status = map_status(st);
+  // After any failure the next solve rebuilds everything (a failed build may leave stale
+  // algorithm objects behind).
+  s.can_reoptimize = g_speed.reoptimize && (r.status == SolveStatus::solved ||
+                                            r.status == SolveStatus::solved_inaccurate);
   Ipopt::SmartPtr<Ipopt::SolveStatistics> stats = s.app->Statistics();
   r.iterations = Ipopt::IsValid(stats) ? stats->IterationCount() : 0;
   if (!s.tnlp->have_solution_) {

@@ -37,6 +37,36 @@ struct BackendResult {
   int iterations = 0;
 };
 
+/// Ipopt settings that change its speed, not its answer (the chain polishes every Ipopt point
+/// by an exact KKT solve and keeps only what verifies). Process-wide, read by
+/// IpoptBackend::setup / apply_options; the defaults are the combination measured fastest on
+/// the closed-loop sequences of tests/bench/bench_qp.cpp (README "Benchmarks"). Only the
+/// benchmark changes them, to measure each one's effect against Ipopt's own defaults.
+struct IpoptSpeedSettings {
+  /// mehrotra_algorithm yes (Mehrotra predictor-corrector; Ipopt recommends it for convex QPs).
+  bool mehrotra = false;
+  /// mu_strategy adaptive (mehrotra implies it).
+  bool adaptive_mu = false;
+  /// mumps_mem_percent: MUMPS workspace growth reserve in percent; Ipopt's default 1000.
+  int mumps_mem_percent = 1000;
+  /// mu_init when > 0 (Ipopt's default 0.1), for a cold start from the clipped point.
+  double mu_init = 0.0;
+  /// nlp_scaling_method none (the chain's rows and P are already of order one).
+  bool no_nlp_scaling = false;
+  /// With MoveSolverOptions::tune_heap, also mallopt(M_MMAP_THRESHOLD) so MUMPS's larger
+  /// blocks come from the (kept) heap rather than a fresh mmap/munmap every solve.
+  bool mmap_threshold = false;
+  /// Solve every interval after the first with IpoptApplication::ReOptimizeTNLP: the
+  /// algorithm objects (strategies, KKT solver, MUMPS instance) built by the first
+  /// OptimizeTNLP are kept instead of rebuilt per solve. A fresh OptimizeTNLP is used after
+  /// setup, after apply_options, after any failed solve, and whenever H or A changed (the
+  /// backend keeps a copy of both and compares them: about n^2 + m n doubles).
+  bool reoptimize = false;
+};
+const IpoptSpeedSettings& ipopt_speed_settings();
+/// Benchmark hook: takes effect at the next IpoptBackend::setup / apply_options.
+void set_ipopt_speed_settings(const IpoptSpeedSettings& s);
+
 /// One IpoptApplication for the life of the chain (created and initialised in setup,
 /// OptimizeTNLP per solve).
 class IpoptBackend {
