@@ -361,7 +361,8 @@ class LoopDriver {
     const std::uint64_t before = status_.counters.setpoints_applied, rejected = rejected_total();
     SetpointSample s;
     s.loop_id = id_;
-    s.seq = ++setpoint_seq_;
+    setpoint_seq_ = std::max<std::uint64_t>(setpoint_seq_ + 1, static_cast<std::uint64_t>(dds::now_ns() / 1000));
+    s.seq = setpoint_seq_;  // history + 1, never behind the clock (us): a restarted plant is newer
     s.source_stamp_ns = dds::now_ns();
     s.r.assign(r.data(), r.data() + r.size());
     setpoints_->write(s);
@@ -374,7 +375,8 @@ class LoopDriver {
     const std::uint64_t before = status_.counters.tunings_applied, rejected = rejected_total();
     TuningSample t;
     t.loop_id = id_;
-    t.seq = ++tuning_seq_;
+    tuning_seq_ = std::max<std::uint64_t>(tuning_seq_ + 1, static_cast<std::uint64_t>(dds::now_ns() / 1000));
+    t.seq = tuning_seq_;  // history + 1, never behind the clock (us)
     t.source_stamp_ns = dds::now_ns();
     t.requester = options_.requester;
     t.alpha = alpha;

@@ -192,7 +192,7 @@ Outcome LoopRuntime::reject(RejectReason reason, std::uint64_t seq, const std::s
   return Outcome::rejected;
 }
 
-Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now_ns) {
+Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now_ns, std::uint64_t writer) {
   if (state_ == LoopState::faulted) return reject(RejectReason::not_permitted, m.seq, "loop is faulted", false);
   // Validation at the edge, before any mathematics (DESIGN.md section 6).
   if (m.y.size() != static_cast<std::size_t>(ny_) || m.u_applied.size() != static_cast<std::size_t>(nu_) ||
@@ -207,9 +207,17 @@ Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now
     return reject(RejectReason::nonfinite, m.seq, "measurement carries a NaN or infinite value", true);
   if (m.quality == Quality::bad)
     return reject(RejectReason::bad_quality, m.seq, "measurement quality is bad", true);
-  if (m.seq == last_seq_)
+  const bool new_writer = writer != writer_ && last_seq_ != 0;
+  if (new_writer) {
+    const std::int64_t silent = now_ns - last_accept_ns_;
+    const std::int64_t limit = static_cast<std::int64_t>(config_.timeouts.hold_after_missing) * ts_ns_;
+    if (state_ == LoopState::running && silent < limit)
+      return reject(RejectReason::not_permitted, m.seq,
+                    "measurement from a second writer while the loop's writer is active", false);
+  }
+  if (!new_writer && m.seq == last_seq_)
     return reject(RejectReason::duplicate, m.seq, "measurement seq " + std::to_string(m.seq) + " already answered", false);
-  if (m.seq < last_seq_)
+  if (!new_writer && m.seq < last_seq_)
     return reject(RejectReason::reordered, m.seq,
                   "measurement seq " + std::to_string(m.seq) + " arrived after seq " + std::to_string(last_seq_), false);
   const std::int64_t age = now_ns - m.source_stamp_ns;
@@ -221,12 +229,16 @@ Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now
 
   // Accepted.
   ++counters_.accepted;
-  if (last_seq_ != 0 && m.seq > last_seq_ + 1) {
+  if (new_writer) {
+    reanchor_ = true;  // a new plant connection: a new sequence and a gap
+    writer_ = writer;
+  } else if (last_seq_ != 0 && m.seq > last_seq_ + 1) {
     // Samples missing in between: the controller's history has a gap, so re-anchor.
     counters_.samples_lost += m.seq - last_seq_ - 1;
     reanchor_ = true;
   }
   last_seq_ = m.seq;
+  writer_ = writer;
   last_accept_ns_ = now_ns;
   consecutive_bad_ = 0;
   for (int i = 0; i < ny_; ++i) y_(i) = m.y[static_cast<std::size_t>(i)];

@@ -68,7 +68,12 @@ class LoopRuntime {
 
   /// One measurement arriving at `now_ns` (DDS clock, the plant's source stamps use the same one).
   /// No heap allocation once the sample sizes have been seen.
-  Outcome on_measurement(const MeasurementSample& m, std::int64_t now_ns);
+  /// `writer` identifies the sample's writer (the DDS publication handle; 0 when unknown). seq
+  /// is a per-writer counter: a new writer (a restarted plant) starts a new sequence, accepted
+  /// when the loop is not running or the previous writer has been silent for
+  /// hold_after_missing intervals (then re-anchored); while another writer feeds a running
+  /// loop it is refused (not-permitted).
+  Outcome on_measurement(const MeasurementSample& m, std::int64_t now_ns, std::uint64_t writer = 0);
   Outcome on_tuning(const TuningSample& t, std::int64_t now_ns);
   Outcome on_setpoint(const SetpointSample& s, std::int64_t now_ns);
   /// Time passing without samples: goes to holding when no measurement was accepted for
@@ -115,6 +120,7 @@ class LoopRuntime {
   bool supervisor_hold_ = false;
   bool reanchor_ = true;          // reset the controller on the next accepted measurement
   std::uint64_t last_seq_ = 0;    // last accepted measurement seq
+  std::uint64_t writer_ = 0;      // writer of the last accepted measurement
   std::uint64_t tuning_seq_ = 0;  // last applied tuning seq
   std::uint64_t setpoint_seq_ = 0;
   std::int64_t last_accept_ns_ = 0;

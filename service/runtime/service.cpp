@@ -116,7 +116,9 @@ class Worker {
       if (stop_.triggered()) break;
       tunings_->take_each([&](const TuningSample& t, const dds_sample_info_t&) { on_tuning(t); });
       setpoints_->take_each([&](const SetpointSample& sp, const dds_sample_info_t&) { on_setpoint(sp); });
-      measurements_->take_each([&](const MeasurementSample& m, const dds_sample_info_t&) { on_measurement(m); });
+      measurements_->take_each([&](const MeasurementSample& m, const dds_sample_info_t& info) {
+        on_measurement(m, info.publication_handle);
+      });
       now = dds::now_ns();
       if (now >= next_tick) {
         for (Slot& s : slots_) {
@@ -172,7 +174,7 @@ class Worker {
     spdlog::log(level, "loop {}: {} {}", rt.loop_id(), what, describe(rt.last_reject_reason(), seq, rt.last_error()));
   }
 
-  void on_measurement(const MeasurementSample& m) {
+  void on_measurement(const MeasurementSample& m, std::uint64_t writer) {
     const std::int64_t now = dds::now_ns();
     Slot* s = slot(m.loop_id);
     if (!s) {
@@ -180,7 +182,7 @@ class Worker {
       return;
     }
     const LoopState before = s->loop->state();
-    const Outcome o = s->loop->on_measurement(m, now);
+    const Outcome o = s->loop->on_measurement(m, now, writer);
     if (o == Outcome::move) {
       try {
         s->moves->write(s->loop->move());

@@ -366,3 +366,23 @@ TEST(LoopRegistry, FindsLoopsByIdAndPartitionsThemAcrossWorkers) {
   EXPECT_EQ(reg.partition(8).size(), 3u);  // never a worker without a loop
   EXPECT_EQ(reg.find("b")->max_sample_age_ns(), 1'000'000'000);  // default 2 Ts
 }
+
+// seq is per writer: a restarted plant (new writer, seq from 1) is accepted once the old writer
+// has gone quiet, and re-anchored; a second writer on a running loop is refused.
+TEST(LoopRuntime, NewWriterStartsANewSequenceOnlyWhenTheOldOneIsSilent) {
+  LoopRuntime loop(siso_config());
+  ClosedLoop cl;
+  for (int k = 0; k < 5; ++k) {
+    ASSERT_EQ(loop.on_measurement(cl.next(), cl.t, 1), Outcome::move);
+    cl.apply(loop.move());
+  }
+  EXPECT_EQ(loop.on_measurement(measurement(1, 0.0, 0.0, cl.t), cl.t, 2), Outcome::rejected);
+  EXPECT_EQ(loop.last_reject_reason(), RejectReason::not_permitted);
+  const std::int64_t later = cl.t + 31 * s;  // hold_after_missing 30 intervals of 1 s
+  const auto restart = measurement(1, cl.plant.measure()(0), cl.plant.applied_input()(0), later);
+  ASSERT_EQ(loop.on_measurement(restart, later, 2), Outcome::move);
+  LoopRuntime fresh(siso_config());
+  ASSERT_EQ(fresh.on_measurement(restart, later, 7), Outcome::move);
+  EXPECT_EQ(loop.move().du, fresh.move().du);  // re-anchored: bumpless
+  EXPECT_EQ(loop.on_measurement(measurement(6, 0.0, 0.0, later), later, 1), Outcome::rejected);  // the old writer is now foreign
+}
