@@ -11,6 +11,7 @@
 
 // The subcommands, in the order `armpc --help` lists them. Adding one is one line here: X(name).
 #define ARMPC_SUBCOMMANDS(X) \
+  X(identify)                \
   X(simulate)
 
 namespace armpc::tool {

@@ -5,53 +5,6 @@
 
 namespace armpc {
 
-Realization minimal_realization(const ArmarkovModel& model, double tol) {
-  // Observer-form realization of y(k) = sum_i (-a_i y(k-i) + b_i u(k-i)), lag i = 1..memory:
-  // x_i(k+1) = x_{i+1}(k) - a_i y(k) + b_i u(k), y = x_1 (H_0 = 0 required by the caller).
-  const int ny = model.ny(), nu = model.nu(), d = model.memory();
-  Matrix a = Matrix::Zero(d * ny, d * ny), b = Matrix::Zero(d * ny, nu), c = Matrix::Zero(ny, d * ny);
-  for (int i = 1; i <= d; ++i) {
-    const int r = (i - 1) * ny;
-    if (i < d) a.block(r, i * ny, ny, ny).setIdentity();
-    if (i < model.mu()) b.block(r, 0, ny, nu) += model.markov_blocks[static_cast<std::size_t>(i)];
-    const int j = i - model.mu() + 1;
-    if (j >= 1 && j <= model.n()) {
-      a.block(r, 0, ny, ny) -= model.ar_blocks[static_cast<std::size_t>(j - 1)];
-      b.block(r, 0, ny, nu) += model.input_blocks[static_cast<std::size_t>(j - 1)];
-    }
-  }
-  if (d > 0) c.leftCols(ny).setIdentity();
-  // Orthonormal basis of the controllable subspace by block Krylov iteration with twice-repeated
-  // Gram-Schmidt; directions below tol (relative) are dropped.
-  const Eigen::Index n = a.rows();
-  Matrix basis(n, 0);
-  auto absorb = [&](const Matrix& candidates) {
-    Matrix fresh(n, 0);
-    for (Eigen::Index col = 0; col < candidates.cols(); ++col) {
-      Vector v = candidates.col(col);
-      const double scale = std::max(1.0, v.norm());
-      for (int pass = 0; pass < 2; ++pass) {
-        if (basis.cols()) v -= basis * (basis.transpose() * v);
-        if (fresh.cols()) v -= fresh * (fresh.transpose() * v);
-      }
-      if (v.norm() > tol * scale) {
-        fresh.conservativeResize(n, fresh.cols() + 1);
-        fresh.col(fresh.cols() - 1) = v.normalized();
-      }
-    }
-    basis.conservativeResize(n, basis.cols() + fresh.cols());
-    basis.rightCols(fresh.cols()) = fresh;
-    return fresh;
-  };
-  Matrix frontier = absorb(b);
-  while (frontier.cols() > 0 && basis.cols() < n) frontier = absorb(a * frontier);
-  Realization r;
-  r.a = basis.transpose() * a * basis;
-  r.b = basis.transpose() * b;
-  r.c = c * basis;
-  return r;
-}
-
 Matrix closed_loop_matrix(const Realization& p, const DualModelStateSpace& ss, const Matrix& k_obs,
                           const Matrix& k_first) {
   // y = Cp xp; X* = (I - K H) X~ + K Cp xp; du = -Kc X*; u = u_prev + du;

@@ -4,17 +4,9 @@
 #pragma once
 
 #include "core/control/state_space.hpp"
+#include "core/model/realization.hpp"
 
 namespace armpc {
-
-/// A minimal (controllable and observable) realization x+ = A x + B u, y = C x of the model,
-/// with absolute inputs. The exact ARMarkov form of a plant carries mu - 1 extra poles that
-/// cancel against zeros (some outside the unit circle); they are uncontrollable in the
-/// observer form and removed here, so the closed loop shows only the true dynamics.
-struct Realization {
-  Matrix a, b, c;
-};
-Realization minimal_realization(const ArmarkovModel& model, double tol = 1e-9);
 
 /// Closed-loop matrix of plant (realization p), deadbeat-or-Kalman observer gain k_obs and the
 /// first-move state feedback k_first (nu x state), state [x_plant; X~(k); u(k-1)].

@@ -1,4 +1,5 @@
 #include "core/ident/fit.hpp"
+#include "core/model/realization.hpp"
 
 #include <cmath>
 #include <limits>
@@ -68,14 +69,15 @@ FitReport evaluate_fit(const ArmarkovModel& model, const Matrix& outputs, const 
     model_equation(model, ys, us, k, v);
     rep.prediction.col(k) = options.type_I ? Vector(outputs.col(k - 1) + v) : v;
   }
-  // Free run: the model's outputs replace the measurements from `first` on.
-  Matrix sim_vars = ys;  // absolute outputs, or differenced ones in the type-I form
+  // Free run through a minimal realization from rest at sample 0: the ARMarkov recursion itself
+  // carries mu - 1 cancelling extra poles, some outside the unit circle for middle mu, and a
+  // long free run of it would amplify rounding without bound. A type-I model is the same plant
+  // model in increments: it runs on the absolute inputs and is anchored to the measured level at
+  // sample first - 1 (the offset the differenced data do not see).
+  const Matrix free_run = simulate(minimal_realization(model), inputs);
   rep.simulation = outputs;
-  for (Eigen::Index k = first; k < N; ++k) {
-    model_equation(model, sim_vars, us, k, v);
-    sim_vars.col(k) = v;
-    rep.simulation.col(k) = options.type_I ? Vector(rep.simulation.col(k - 1) + v) : v;
-  }
+  const Vector level = options.type_I ? Vector(outputs.col(first - 1) - free_run.col(first - 1)) : Vector::Zero(ny);
+  for (Eigen::Index k = first; k < N; ++k) rep.simulation.col(k) = free_run.col(k) + level;
   rep.simulation_finite = rep.simulation.allFinite();
   rep.prediction_nrmse_percent = nrmse_percent(outputs, rep.prediction, first);
   rep.simulation_nrmse_percent = nrmse_percent(outputs, rep.simulation, first);

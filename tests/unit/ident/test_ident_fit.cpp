@@ -125,18 +125,18 @@ TEST(IdentFit, TypeIModelPredictsThroughTheIntegrator) {
   EXPECT_TRUE(rep.simulation_finite);
 }
 
-TEST(IdentFit, LongFreeRunOfAnArmarkovModelWithUnstableCancellingRootsIsFlagged) {
+TEST(IdentFit, LongFreeRunOfAnArmarkovModelWithUnstableCancellingRootsIsExact) {
   // mu = 2 on (2.38): the exact ARMarkov denominator has a root at |z| = 1.9 that cancels a
-  // numerator zero; the mu-step predictor is exact, but a 1500-sample free run amplifies
-  // rounding like 1.9^k. The report says so instead of returning a number that looks valid.
+  // numerator zero; a 1500-sample free run of the ARMarkov recursion would amplify rounding like
+  // 1.9^k, so the free run goes through the minimal realization and stays exact.
   const TransferMatrix tm{1, 1, {thesis_plant_2_38()}};
   const Matrix u = prbs(1, 1500, 192);
   const Matrix y = simulate(tm, u);
   const ArmarkovModel exact = armarkov_from_transfer_matrix(tm, 2, 3);
   const FitReport rep = evaluate_fit(exact, y, u);
   EXPECT_LT(rep.prediction_nrmse_percent(0), 1e-9);
-  EXPECT_FALSE(rep.simulation_finite);
-  EXPECT_TRUE(std::isinf(rep.simulation_nrmse_percent(0)));
+  EXPECT_TRUE(rep.simulation_finite);
+  EXPECT_LT(rep.simulation_nrmse_percent(0), 1e-6);
   // Over a short horizon the same free run is accurate.
   const FitReport short_run = evaluate_fit(exact, y.leftCols(30), u.leftCols(30));
   EXPECT_LT(short_run.simulation_nrmse_percent(0), 1e-6);
