@@ -9,62 +9,13 @@
 
 #include "core/ident/least_squares.hpp"
 #include "core/ident/recursive_least_squares.hpp"
+#include "support/allocation_counter.hpp"
 #include "unit/ident/ident_test_support.hpp"
 
-// Counting: operator new/delete are replaced and, outside sanitizer builds, malloc/calloc/
-// realloc too (forwarding to glibc's __libc_* entry points), because Eigen allocates with
-// malloc. Under ASan (its own malloc) only operator new is counted.
-#if defined(__SANITIZE_ADDRESS__)
-#define IDENT_TEST_COUNT_MALLOC 0
-#else
-#define IDENT_TEST_COUNT_MALLOC 1
-#endif
-
-namespace {
-std::atomic<long> g_allocations{0};
-std::atomic<bool> g_counting{false};
-inline void note_allocation() {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
-}
-}  // namespace
-
-#if IDENT_TEST_COUNT_MALLOC
-extern "C" {
-void* __libc_malloc(std::size_t);
-void* __libc_calloc(std::size_t, std::size_t);
-void* __libc_realloc(void*, std::size_t);
-void __libc_free(void*);
-void* malloc(std::size_t size) {
-  note_allocation();
-  return __libc_malloc(size);
-}
-void* calloc(std::size_t n, std::size_t size) {
-  note_allocation();
-  return __libc_calloc(n, size);
-}
-void* realloc(void* p, std::size_t size) {
-  note_allocation();
-  return __libc_realloc(p, size);
-}
-void free(void* p) { __libc_free(p); }
-}
-#endif
-
-// The replaced new/delete pair is malloc/free by construction; GCC's heuristic still flags the
-// free() inside a replaced operator delete after inlining.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-void* operator new(std::size_t size) {
-  note_allocation();
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t size) { return operator new(size); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
-#pragma GCC diagnostic pop
+// Counting: tests/support/allocation_counter.hpp (malloc and operator new; operator new only
+// under ASan).
+using armpc::test::g_allocations;
+using armpc::test::g_counting;
 
 using namespace armpc;
 using namespace armpc::ident;
@@ -182,7 +133,7 @@ TEST(IdentRls, UpdateDoesNotAllocate) {
     (void)v;
   }
   g_counting = false;
-  EXPECT_GE(g_allocations.load(), IDENT_TEST_COUNT_MALLOC ? 2 : 1);
+  EXPECT_GE(g_allocations.load(), armpc::test::counts_malloc() ? 2 : 1);
 }
 
 TEST(IdentRls, RejectsBadInputWithoutChangingTheEstimate) {
