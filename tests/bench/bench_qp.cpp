@@ -28,6 +28,7 @@
 #include "core/sim/plant.hpp"
 
 #include <sys/wait.h>
+#include <time.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -51,6 +52,12 @@ std::int64_t now_ns() {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(
              std::chrono::steady_clock::now().time_since_epoch())
       .count();
+}
+
+std::int64_t thread_cpu_ns() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<std::int64_t>(ts.tv_sec) * 1000000000 + ts.tv_nsec;
 }
 
 std::string load_average() {
@@ -251,7 +258,8 @@ Dist dist_of(std::vector<std::int64_t> v) {
 
 // Fixed-size summary of one replay, so a forked child can send it through a pipe.
 struct ReplaySummary {
-  Dist call;                                  // every solve() call
+  Dist call;                                  // every solve() call (wall clock)
+  Dist cpu;                                   // the same calls, this thread's CPU time
   std::array<long, qpns::kStageCount> answered{};
   std::array<long, qpns::kStageCount> ran{};
   std::array<Dist, qpns::kStageCount> stage;  // stage time_ns where the stage ran
@@ -271,17 +279,20 @@ ReplaySummary replay(const Sequence& s, const qpns::MoveSolverOptions& opt, int 
     std::exit(2);
   }
   ReplaySummary r;
-  std::vector<std::int64_t> calls;
+  std::vector<std::int64_t> calls, cpu;
   std::array<std::vector<std::int64_t>, qpns::kStageCount> stage_t;
   std::vector<std::int64_t> iters;
   calls.reserve(s.q.size() * static_cast<std::size_t>(repeats));
   for (int rep = 0; rep < repeats; ++rep) {
     chain.reset_active_set();
     for (std::size_t i = 0; i < s.q.size(); ++i) {
+      const std::int64_t c0 = thread_cpu_ns();
       const std::int64_t t0 = now_ns();
       const qpns::MoveSolution& sol = chain.solve(s.q[i], s.u_prev[i]);
       const std::int64_t t1 = now_ns();
+      const std::int64_t c1 = thread_cpu_ns();
       calls.push_back(t1 - t0);
+      cpu.push_back(c1 - c0);
       ++r.answered[static_cast<int>(sol.stage)];
       if (sol.status == qpns::SolveStatus::solved) ++r.solved;
       for (int st = 0; st < qpns::kStageCount; ++st) {
@@ -299,6 +310,7 @@ ReplaySummary replay(const Sequence& s, const qpns::MoveSolverOptions& opt, int 
   }
   r.calls = static_cast<long>(calls.size());
   r.call = dist_of(calls);
+  r.cpu = dist_of(cpu);
   for (int st = 0; st < qpns::kStageCount; ++st) r.stage[static_cast<std::size_t>(st)] = dist_of(stage_t[static_cast<std::size_t>(st)]);
   r.iterations = dist_of(iters);
   std::snprintf(r.load, sizeof r.load, "%s", load_average().c_str());
@@ -413,6 +425,67 @@ struct IpoptVariant {
   qpns::detail::IpoptSpeedSettings speed;
 };
 
+// The Ipopt sweep: Ipopt's defaults, each knob alone on top of the chain's heap setting, and
+// the tuned defaults (IpoptSpeedSettings{} is Ipopt's own defaults; the backend's defaults
+// are what ipopt_speed_settings() returns before the benchmark changes anything).
+std::vector<IpoptVariant> ipopt_variants() {
+  const qpns::detail::IpoptSpeedSettings untuned_speed{};
+  const qpns::detail::IpoptSpeedSettings tuned_speed = qpns::detail::ipopt_speed_settings();
+  using S = qpns::detail::IpoptSpeedSettings;
+  std::vector<IpoptVariant> variants;
+  variants.push_back({"untuned: no mallopt, Ipopt defaults", false, false, untuned_speed});
+  variants.push_back({"+ mallopt TOP_PAD/TRIM (chain's tune_heap)", true, false, untuned_speed});
+  {
+    S v = untuned_speed;
+    v.mmap_threshold = true;
+    variants.push_back({"+ mallopt TOP_PAD/TRIM/MMAP_THRESHOLD", true, false, v});
+  }
+  {
+    S v = untuned_speed;
+    v.mumps_mem_percent = 5;
+    variants.push_back({"+ tune_heap, mumps_mem_percent 5", true, false, v});
+  }
+  {
+    S v = untuned_speed;
+    v.mehrotra = true;
+    variants.push_back({"+ tune_heap, mehrotra_algorithm yes", true, false, v});
+  }
+  {
+    S v = untuned_speed;
+    v.adaptive_mu = true;
+    variants.push_back({"+ tune_heap, mu_strategy adaptive", true, false, v});
+  }
+  {
+    S v = untuned_speed;
+    v.mu_init = 1e-3;
+    variants.push_back({"+ tune_heap, mu_init 1e-3", true, false, v});
+  }
+  {
+    S v = untuned_speed;
+    v.no_nlp_scaling = true;
+    variants.push_back({"+ tune_heap, nlp_scaling_method none", true, false, v});
+  }
+  {
+    S v = untuned_speed;
+    v.reoptimize = true;
+    variants.push_back({"+ tune_heap, ReOptimizeTNLP", true, false, v});
+  }
+  {
+    S v = untuned_speed;
+    v.fast_step = true;
+    variants.push_back({"+ tune_heap, fast_step_computation yes", true, false, v});
+  }
+  {
+    S v = untuned_speed;
+    v.no_ls_mult_init = true;
+    variants.push_back({"+ tune_heap, constr_mult_init_max 0", true, false, v});
+  }
+  variants.push_back({"+ tune_heap, warm start", true, true, untuned_speed});
+  variants.push_back({"tuned (the defaults now)", true, false, tuned_speed});
+  variants.push_back({"tuned + warm start", true, true, tuned_speed});
+  return variants;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -420,16 +493,19 @@ int main(int argc, char** argv) {
   bool ipopt_sweep = true;
   bool shares_only = false;
   long profile_intervals = 0;
+  std::size_t profile_variant = 0;
   for (int a = 1; a < argc; ++a) {
     if (std::strcmp(argv[a], "--quick") == 0) quick = true;
     else if (std::strcmp(argv[a], "--no-ipopt-sweep") == 0) ipopt_sweep = false;
     else if (std::strcmp(argv[a], "--sequences-only") == 0) shares_only = true;
     else if (std::strcmp(argv[a], "--profile-ipopt") == 0 && a + 1 < argc) profile_intervals = std::atol(argv[++a]);
+    else if (std::strcmp(argv[a], "--variant") == 0 && a + 1 < argc) profile_variant = std::strtoul(argv[++a], nullptr, 10);
     else {
       std::fprintf(stderr, "usage: bench_qp [--quick] [--no-ipopt-sweep] [--sequences-only] "
-                           "[--profile-ipopt N]\n"
-                           "  --profile-ipopt N: only Ipopt alone (tuned) on the first N intervals of the 2x2\n"
-                           "                     sequence, in this process (for valgrind --tool=callgrind)\n");
+                           "[--profile-ipopt N [--variant K]]\n"
+                           "  --profile-ipopt N: only Ipopt alone on the first N intervals of the 2x2 sequence,\n"
+                           "                     in this process (for valgrind --tool=callgrind); K indexes the\n"
+                           "                     Ipopt sweep's variants (default 0: untuned)\n");
       return 1;
     }
   }
@@ -454,16 +530,25 @@ int main(int argc, char** argv) {
                 100.0 * s.active_share, 100.0 * s.first_move_at_limit, 100.0 * s.u_at_limit);
   if (shares_only) return 0;
   if (profile_intervals > 0) {
+    const std::vector<IpoptVariant> variants = ipopt_variants();
+    if (profile_variant >= variants.size()) {
+      std::fprintf(stderr, "bench_qp: --variant must be below %zu\n", variants.size());
+      return 1;
+    }
+    const IpoptVariant& v = variants[profile_variant];
     Sequence s = seqs[1];
     const std::size_t n = std::min<std::size_t>(s.q.size(), static_cast<std::size_t>(profile_intervals));
     s.q.resize(n);
     s.u_prev.resize(n);
+    qpns::detail::set_ipopt_speed_settings(v.speed);
     qpns::MoveSolverOptions o = capture_options();
-    o.tune_heap = true;
+    o.tune_heap = v.tune_heap;
+    o.ipopt_warm_start = v.warm;
     o.stages = qpns::stage_bit(qpns::Stage::ipopt);
     const ReplaySummary r = replay(s, o, 1);
-    std::printf("\nIpopt alone on %zu intervals of %s: p50 %s us, p99 %s us, iterations p50 %.0f\n", n,
-                s.name.c_str(), us(r.call.p50).c_str(), us(r.call.p99).c_str(), r.iterations.p50);
+    std::printf("\nIpopt alone (%s) on %zu intervals of %s: p50 %s us (cpu %s us), p99 %s us, iterations p50 %.0f\n",
+                v.name, n, s.name.c_str(), us(r.call.p50).c_str(), us(r.cpu.p50).c_str(), us(r.call.p99).c_str(),
+                r.iterations.p50);
     return 0;
   }
 
@@ -524,52 +609,11 @@ int main(int argc, char** argv) {
 
   if (ipopt_sweep) {
     // Each knob against Ipopt's defaults, Ipopt alone on both sequences, each in its own child.
-    using S = qpns::detail::IpoptSpeedSettings;
-    std::vector<IpoptVariant> variants;
-    variants.push_back({"untuned: no mallopt, Ipopt defaults", false, false, untuned_speed});
-    variants.push_back({"+ mallopt TOP_PAD/TRIM (chain's tune_heap)", true, false, untuned_speed});
-    {
-      S v = untuned_speed;
-      v.mmap_threshold = true;
-      variants.push_back({"+ mallopt TOP_PAD/TRIM/MMAP_THRESHOLD", true, false, v});
-    }
-    {
-      S v = untuned_speed;
-      v.mumps_mem_percent = 5;
-      variants.push_back({"+ tune_heap, mumps_mem_percent 5", true, false, v});
-    }
-    {
-      S v = untuned_speed;
-      v.mehrotra = true;
-      variants.push_back({"+ tune_heap, mehrotra_algorithm yes", true, false, v});
-    }
-    {
-      S v = untuned_speed;
-      v.adaptive_mu = true;
-      variants.push_back({"+ tune_heap, mu_strategy adaptive", true, false, v});
-    }
-    {
-      S v = untuned_speed;
-      v.mu_init = 1e-3;
-      variants.push_back({"+ tune_heap, mu_init 1e-3", true, false, v});
-    }
-    {
-      S v = untuned_speed;
-      v.no_nlp_scaling = true;
-      variants.push_back({"+ tune_heap, nlp_scaling_method none", true, false, v});
-    }
-    {
-      S v = untuned_speed;
-      v.reoptimize = true;
-      variants.push_back({"+ tune_heap, ReOptimizeTNLP", true, false, v});
-    }
-    variants.push_back({"+ tune_heap, warm start", true, true, untuned_speed});
-    variants.push_back({"tuned (the defaults now)", true, false, tuned_speed});
-    variants.push_back({"tuned + warm start", true, true, tuned_speed});
+    const std::vector<IpoptVariant> variants = ipopt_variants();
     std::printf("\nIpopt alone, one reused chain, one pass of each sequence; every answer polished "
                 "(exact KKT solve on Ipopt's active set) and compared with the loop's move.\n\n"
-                "| sequence | Ipopt variant | p50 us | p99 us | iterations p50 / p99 | certified | max abs(dU - loop) | load |\n"
-                "|---|---|---|---|---|---|---|---|\n");
+                "| sequence | Ipopt variant | p50 us | p99 us | CPU p50 us | iterations p50 / p99 | certified | max abs(dU - loop) | load |\n"
+                "|---|---|---|---|---|---|---|---|---|\n");
     for (const auto& s : seqs)
       for (const auto& v : variants) {
         const ReplaySummary r = in_child([&] {
@@ -580,8 +624,8 @@ int main(int argc, char** argv) {
           o.stages = qpns::stage_bit(qpns::Stage::ipopt);
           return replay(s, o, slow_repeats);
         });
-        std::printf("| %s | %s | %s | %s | %.0f / %.0f | %s | %s | %s |\n", s.name.c_str(), v.name, us(r.call.p50).c_str(),
-                    us(r.call.p99).c_str(), r.iterations.p50, r.iterations.p99, pct(r.solved, r.calls).c_str(),
+        std::printf("| %s | %s | %s | %s | %s | %.0f / %.0f | %s | %s | %s |\n", s.name.c_str(), v.name, us(r.call.p50).c_str(),
+                    us(r.call.p99).c_str(), us(r.cpu.p50).c_str(), r.iterations.p50, r.iterations.p99, pct(r.solved, r.calls).c_str(),
                     dev_text(r.max_dev).c_str(), r.load);
         std::fflush(stdout);
       }

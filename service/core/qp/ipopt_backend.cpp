@@ -174,7 +174,21 @@ SolveStatus map_status(Ipopt::ApplicationReturnStatus s) {
   }
 }
 
-IpoptSpeedSettings g_speed{};
+// The backend's settings: measured by tests/bench/bench_qp (instruction counts under
+// callgrind and CPU time per solve, both sequences; README "Benchmarks").
+IpoptSpeedSettings tuned_speed_settings() {
+  IpoptSpeedSettings s;
+  s.mumps_mem_percent = 5;
+  s.mu_init = 1e-3;
+  s.no_nlp_scaling = true;
+  s.mmap_threshold = true;
+  s.reoptimize = true;
+  s.fast_step = true;
+  s.no_ls_mult_init = true;
+  return s;
+}
+
+IpoptSpeedSettings g_speed = tuned_speed_settings();
 
 }  // namespace
 
@@ -218,6 +232,8 @@ bool IpoptBackend::apply_options(const MoveSolverOptions& o) {
   ok &= ol->SetIntegerValue("mumps_mem_percent", sp.mumps_mem_percent);
   if (sp.mu_init > 0.0 && !o.ipopt_warm_start) ok &= ol->SetNumericValue("mu_init", sp.mu_init);
   if (sp.no_nlp_scaling) ok &= ol->SetStringValue("nlp_scaling_method", "none");
+  if (sp.fast_step) ok &= ol->SetStringValue("fast_step_computation", "yes");
+  if (sp.no_ls_mult_init) ok &= ol->SetNumericValue("constr_mult_init_max", 0.0);
   impl_->warm_start = o.ipopt_warm_start;
   impl_->can_reoptimize = false;  // options take effect through a fresh OptimizeTNLP
   return ok;

@@ -62,6 +62,12 @@ struct IpoptSpeedSettings {
   /// setup, after apply_options, after any failed solve, and whenever H or A changed (the
   /// backend keeps a copy of both and compares them: about n^2 + m n doubles).
   bool reoptimize = false;
+  /// fast_step_computation yes: no residuals and no iterative refinement of the search
+  /// direction, one MUMPS solve per direction instead of two or more.
+  bool fast_step = false;
+  /// constr_mult_init_max 0: start the constraint multipliers at zero instead of a least-
+  /// squares estimate (which costs one more MUMPS factorization and solve per call).
+  bool no_ls_mult_init = false;
 };
 const IpoptSpeedSettings& ipopt_speed_settings();
 /// Benchmark hook: takes effect at the next IpoptBackend::setup / apply_options.
