@@ -413,9 +413,13 @@ std::string dev_text(double d) {
 }
 
 void row(const std::string& seq, const std::string& what, const Dist& d, const std::string& answered,
-         const std::string& dev, const std::string& load) {
-  std::printf("| %s | %s | %s | %s | %s | %s | %s |\n", seq.c_str(), what.c_str(), us(d.p50).c_str(),
-              us(d.p99).c_str(), answered.c_str(), dev.c_str(), load.c_str());
+         const std::string& certified, const std::string& dev, const std::string& load) {
+  std::printf("| %s | %s | %s | %s | %s | %s | %s | %s |\n", seq.c_str(), what.c_str(), us(d.p50).c_str(),
+              us(d.p99).c_str(), answered.c_str(), certified.c_str(), dev.c_str(), load.c_str());
+}
+
+void row(const std::string& seq, const std::string& what, const ReplaySummary& r) {
+  row(seq, what, r.call, answered_text(r), pct(r.solved, r.calls), dev_text(r.max_dev), r.load);
 }
 
 struct IpoptVariant {
@@ -511,7 +515,7 @@ int main(int argc, char** argv) {
   }
   const long samples = 1000;
   const int fast_repeats = quick ? 3 : 20;  // shortcut / active set / chain: many passes
-  const int slow_repeats = 1;               // Ipopt / NLopt: one pass of 1000 intervals
+  const int slow_repeats = quick ? 1 : 3;   // Ipopt / NLopt: passes of 1000 intervals
 
   std::printf("bench_qp: %ld-interval closed-loop QP sequences; times in us per solve() call "
               "(steady_clock), load average (1/5/15 min) at the end of each row's run\n\n",
@@ -552,8 +556,8 @@ int main(int argc, char** argv) {
     return 0;
   }
 
-  std::printf("\n| sequence | solver | p50 us | p99 us | answered by | max abs(dU - loop) | load |\n"
-              "|---|---|---|---|---|---|---|\n");
+  std::printf("\n| sequence | solver | p50 us | p99 us | answered by | certified optimum | max abs(dU - loop) | load |\n"
+              "|---|---|---|---|---|---|---|---|\n");
   for (const auto& s : seqs) {
     auto only = [](qpns::Stage st) {
       qpns::MoveSolverOptions o = capture_options();
@@ -569,42 +573,46 @@ int main(int argc, char** argv) {
         x = -s.q[i];
         llt.solveInPlace(x);
       });
-      row(s.name, "floor: unconstrained Cholesky solve (batched)", d, "-", "-", load_average());
+      row(s.name, "floor: unconstrained Cholesky solve (batched)", d, "-", "-", "-", load_average());
       Vector du = Vector::Zero(s.K.rows());
       const Dist g = batched(s.q.size(), quick ? 50 : 300, [&](std::size_t i) { du.noalias() = s.K * s.error[i]; });
-      row(s.name, "floor: gain K_e x E mat-vec (batched)", g, "-", "-", load_average());
+      row(s.name, "floor: gain K_e x E mat-vec (batched)", g, "-", "-", "-", load_average());
     }
-    const ReplaySummary sc = in_child([&] { return replay(s, only(qpns::Stage::shortcut), fast_repeats); });
-    row(s.name, "shortcut alone", sc.call, answered_text(sc), "-", sc.load);
-    const ReplaySummary as = in_child([&] { return replay(s, only(qpns::Stage::active_set), fast_repeats); });
-    row(s.name, "active-set alone (its own previous set, shifted)", as.call, answered_text(as), dev_text(as.max_dev), as.load);
+    row(s.name, "shortcut alone", in_child([&] { return replay(s, only(qpns::Stage::shortcut), fast_repeats); }));
+    row(s.name, "active-set alone (its own previous set, shifted)",
+        in_child([&] { return replay(s, only(qpns::Stage::active_set), fast_repeats); }));
     const ReplaySummary ip = in_child([&] {
       qpns::detail::set_ipopt_speed_settings(tuned_speed);
       return replay(s, only(qpns::Stage::ipopt), slow_repeats);
     });
-    row(s.name, "ipopt alone, tuned (one reused chain)", ip.call, answered_text(ip), dev_text(ip.max_dev), ip.load);
+    row(s.name, "ipopt alone, tuned (one reused chain; CPU p50 " + us(ip.cpu.p50) + ")", ip);
     const ReplaySummary ipu = in_child([&] {
       qpns::detail::set_ipopt_speed_settings(untuned_speed);
       qpns::MoveSolverOptions o = only(qpns::Stage::ipopt);
       o.tune_heap = false;
       return replay(s, o, slow_repeats);
     });
-    row(s.name, "ipopt alone, untuned (no mallopt, Ipopt defaults)", ipu.call, answered_text(ipu), dev_text(ipu.max_dev), ipu.load);
-    const ReplaySummary nl = in_child([&] { return replay(s, only(qpns::Stage::nlopt), slow_repeats); });
-    row(s.name, "nlopt alone (LD_SLSQP)", nl.call, answered_text(nl), dev_text(nl.max_dev), nl.load);
+    row(s.name, "ipopt alone, untuned (no mallopt, Ipopt defaults; CPU p50 " + us(ipu.cpu.p50) + ")", ipu);
+    row(s.name, "nlopt alone (LD_SLSQP)", in_child([&] { return replay(s, only(qpns::Stage::nlopt), slow_repeats); }));
     const ReplaySummary ch = in_child([&] {
       qpns::detail::set_ipopt_speed_settings(tuned_speed);
       qpns::MoveSolverOptions o = capture_options();
       o.tune_heap = true;
       return replay(s, o, fast_repeats);
     });
-    row(s.name, "**whole chain, per interval**", ch.call, answered_text(ch), dev_text(ch.max_dev), ch.load);
+    row(s.name, "**whole chain, per interval**", ch);
     for (int st = 0; st < qpns::kStageCount; ++st) {
       const auto u = static_cast<std::size_t>(st);
       if (ch.ran[u] == 0) continue;
-      row(s.name, std::string("  in chain: ") + stage_name(st) + " when it ran (ran " + pct(ch.ran[u], ch.calls) + ")",
-          ch.stage[u], pct(ch.answered[u], ch.calls), "-", ch.load);
+      std::string what = std::string("  in chain: ") + stage_name(st) + " when it ran (ran " + pct(ch.ran[u], ch.calls);
+      if (static_cast<qpns::Stage>(st) == qpns::Stage::ipopt) {
+        char it[64];
+        std::snprintf(it, sizeof it, "; iterations p50 %.0f, p99 %.0f", ch.iterations.p50, ch.iterations.p99);
+        what += it;
+      }
+      row(s.name, what + ")", ch.stage[u], pct(ch.answered[u], ch.calls), "-", "-", ch.load);
     }
+    std::fflush(stdout);
   }
 
   if (ipopt_sweep) {
