@@ -150,8 +150,13 @@ int run_identify(const IdentifyOptions& o) {
     if (have_valid)
       valid_fit = ident::evaluate_fit(model, yd.trend.remove(split.validation_outputs, split.split),
                                       ud.trend.remove(split.validation_inputs, split.split), fo);
-    auto cell = [](const ident::FitReport& r, const Vector& v, int i) {
-      if (&v == &r.simulation_nrmse_percent && !r.simulation_finite) return std::string("diverges");
+    bool diverged = false;
+    auto cell = [&diverged](const ident::FitReport& r, const Vector& v, int i) {
+      // A free run far off the data (NRMSE above 1000 %) is a diverging run, not a fit figure.
+      if (&v == &r.simulation_nrmse_percent && (!r.simulation_finite || !(v(i) < 1e3))) {
+        diverged = true;
+        return std::string("diverges");
+      }
       return v.size() ? num(v(i)) : std::string("-");
     };
     for (int i = 0; i < ny; ++i)
@@ -160,9 +165,11 @@ int run_identify(const IdentifyOptions& o) {
              have_valid ? cell(valid_fit, valid_fit.prediction_nrmse_percent, i) : "-",
              have_valid ? cell(valid_fit, valid_fit.simulation_nrmse_percent, i) : "-"});
     t.print(std::cout);
-    if (!train_fit.simulation_finite)
-      std::cout << "  note: the free run of the exact ARMarkov recursion can diverge when some of its mu - 1 cancelling\n"
-                   "  extra poles lie outside the unit circle; predictions over a finite horizon are unaffected.\n";
+    if (diverged)
+      std::cout << "  note: an ARMarkov model carries mu - 1 extra poles that cancel against zeros only for exact data;\n"
+                   "  identified from noisy data, some lie outside the unit circle and no longer cancel, so a long free\n"
+                   "  run diverges. MPC uses the model over its prediction horizon from measured data, where the\n"
+                   "  prediction column is the figure that matters.\n";
   }
 
   config::ModelMetadata meta;
