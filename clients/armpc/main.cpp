@@ -12,7 +12,9 @@
 // The subcommands, in the order `armpc --help` lists them. Adding one is one line here: X(name).
 #define ARMPC_SUBCOMMANDS(X) \
   X(identify)                \
-  X(simulate)
+  X(simulate)                \
+  X(analyze)                 \
+  X(tune)
 
 namespace armpc::tool {
 #define ARMPC_DECLARE_SUBCOMMAND(name) Subcommand add_##name##_command(CLI::App& app);
