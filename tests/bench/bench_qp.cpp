@@ -618,10 +618,11 @@ int main(int argc, char** argv) {
   if (ipopt_sweep) {
     // Each knob against Ipopt's defaults, Ipopt alone on both sequences, each in its own child.
     const std::vector<IpoptVariant> variants = ipopt_variants();
-    std::printf("\nIpopt alone, one reused chain, one pass of each sequence; every answer polished "
+    std::printf("\nIpopt alone, one reused chain, %d pass(es) of each sequence; every answer polished "
                 "(exact KKT solve on Ipopt's active set) and compared with the loop's move.\n\n"
                 "| sequence | Ipopt variant | p50 us | p99 us | CPU p50 us | iterations p50 / p99 | certified | max abs(dU - loop) | load |\n"
-                "|---|---|---|---|---|---|---|---|---|\n");
+                "|---|---|---|---|---|---|---|---|---|\n",
+                slow_repeats);
     for (const auto& s : seqs)
       for (const auto& v : variants) {
         const ReplaySummary r = in_child([&] {
