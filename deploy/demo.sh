@@ -70,7 +70,7 @@ start supervisor "$supervisor_exe" schedule "$work/demo-supervisor.yaml"
 deadline=$((SECONDS + limit))
 while alive plant; do
   alive service || fail "armpc-service exited while the plant was running"
-  [ $SECONDS -lt $deadline ] || fail "armpc-plant did not finish within $limit s (service and supervisor still running: $(alive service && echo service) $(alive supervisor && echo supervisor))"
+  [ $SECONDS -lt $deadline ] || fail "armpc-plant did not finish within $limit s (still running:$(alive service && echo " armpc-service")$(alive supervisor && echo " armpc-supervisor"))"
   sleep 0.2
 done
 plant_rc=0; wait "${pids[plant]}" || plant_rc=$?; unset 'pids[plant]'

@@ -1,0 +1,250 @@
+// armpc-monitor: reads the Status (and Move) topics of every loop on the domain.
+//
+//   armpc-monitor [watch] [--period-ms 1000] [--duration S]   live table, one block per period
+//   armpc-monitor record --csv OUT.csv [--duration S]          one row per Status sample
+//   armpc-monitor plot RECORDING.csv [--out DIR]               gnuplot PNG per loop (alpha, answered)
+//   common: [--domain N] [--log-level warn]
+//
+// The table shows per loop: state, alpha, the controller pair, the last move's solve time and
+// solver path, and the service's counters. --duration 0 runs until SIGINT / SIGTERM.
+// Exit codes: 0 ok, 1 runtime failure, 2 bad arguments.
+#include <CLI/CLI.hpp>
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
+
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <set>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "dds/qos.hpp"
+#include "dds/sample_endpoints.hpp"
+
+using namespace armpc;
+
+namespace {
+
+std::atomic<bool> g_stop{false};
+void on_signal(int) { g_stop = true; }
+
+std::uint64_t rejected_total(const StatusCounters& c) {
+  const auto& r = c.rejected;
+  return r.dimension + r.nonfinite + r.duplicate + r.reordered + r.stale + r.unknown_loop + r.bad_alpha +
+         r.bad_controller + r.bad_quality + r.not_permitted;
+}
+
+struct LastMove {
+  double solve_us = 0.0;
+  std::string path = "-";
+  std::uint64_t seq = 0;
+};
+
+class Monitor {
+ public:
+  explicit Monitor(int domain)
+      : participant_(domain < 0 ? DDS_DOMAIN_DEFAULT : static_cast<dds_domainid_t>(domain)) {}
+
+  // Takes what arrived; calls on_status for every Status sample.
+  template <class F>
+  void poll(F&& on_status) {
+    statuses_.take_each([&](const StatusSample& s, const dds_sample_info_t&) {
+      status_[s.loop_id] = s;
+      on_status(s);
+    });
+    moves_.take_each([&](const MoveSample& m, const dds_sample_info_t&) {
+      LastMove& lm = move_[m.loop_id];
+      lm.seq = m.seq;
+      lm.solve_us = static_cast<double>(m.total_solve_time_ns) / 1e3;
+      lm.path = m.controllers.empty() ? "-" : to_string(m.controllers.front().path);
+      for (std::size_t i = 1; i < m.controllers.size(); ++i) lm.path += std::string("/") + to_string(m.controllers[i].path);
+    });
+  }
+  void poll() {
+    poll([](const StatusSample&) {});
+  }
+
+  void print_table(std::ostream& os) const {
+    char line[512];
+    std::snprintf(line, sizeof line, "%-14s %-9s %6s %5s %10s %-14s %9s %9s %8s %7s %7s %6s %6s %5s %9s\n", "loop",
+                  "state", "alpha", "pair", "solve_us", "path", "accepted", "answered", "rejected", "tuning", "setpt",
+                  "fallbk", "missed", "lost", "p99_us");
+    os << line;
+    for (const auto& [id, s] : status_) {
+      const auto it = move_.find(id);
+      const LastMove lm = it == move_.end() ? LastMove{} : it->second;
+      std::snprintf(line, sizeof line, "%-14s %-9s %6.3f %2u-%-2u %10.1f %-14s %9llu %9llu %8llu %7llu %7llu %6llu %6llu %5llu %9.1f\n",
+                    id.c_str(), to_string(s.state), s.alpha, static_cast<unsigned>(s.controller_low),
+                    static_cast<unsigned>(s.controller_high), lm.solve_us, lm.path.c_str(),
+                    static_cast<unsigned long long>(s.counters.accepted),
+                    static_cast<unsigned long long>(s.counters.answered),
+                    static_cast<unsigned long long>(rejected_total(s.counters)),
+                    static_cast<unsigned long long>(s.counters.tunings_applied),
+                    static_cast<unsigned long long>(s.counters.setpoints_applied),
+                    static_cast<unsigned long long>(s.counters.solver_fallbacks),
+                    static_cast<unsigned long long>(s.counters.deadline_missed),
+                    static_cast<unsigned long long>(s.counters.samples_lost), s.metrics.p99_solve_time_us);
+      os << line;
+      if (!s.last_error.empty()) os << "  last error: " << s.last_error << "\n";
+    }
+    if (status_.empty()) os << "(no Status received yet)\n";
+  }
+
+  const LastMove* last_move(const std::string& id) const {
+    const auto it = move_.find(id);
+    return it == move_.end() ? nullptr : &it->second;
+  }
+
+ private:
+  dds::Participant participant_;
+  dds::Topics topics_{participant_};
+  dds::SampleReader<StatusSample> statuses_{participant_, topics_.status, dds::status_qos(std::chrono::seconds(3))};
+  dds::SampleReader<MoveSample> moves_{participant_, topics_.move, dds::move_qos(std::chrono::seconds(1))};
+  std::map<std::string, StatusSample> status_;
+  std::map<std::string, LastMove> move_;
+};
+
+bool running(std::chrono::steady_clock::time_point end, bool forever) {
+  return !g_stop && (forever || std::chrono::steady_clock::now() < end);
+}
+
+int watch(int domain, int period_ms, double duration) {
+  Monitor mon(domain);
+  const bool forever = duration <= 0.0;
+  const auto end = std::chrono::steady_clock::now() + std::chrono::milliseconds(static_cast<long>(duration * 1e3));
+  auto next = std::chrono::steady_clock::now();
+  while (running(end, forever)) {
+    mon.poll();
+    if (std::chrono::steady_clock::now() >= next) {
+      std::ostringstream os;
+      mon.print_table(os);
+      std::cout << os.str() << std::endl;
+      next += std::chrono::milliseconds(period_ms);
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return 0;
+}
+
+int record(int domain, const std::string& path, double duration) {
+  std::ofstream out(path);
+  if (!out) {
+    spdlog::error("cannot write {}", path);
+    return 1;
+  }
+  out << "time_s,loop,state,alpha,controller_low,controller_high,accepted,answered,rejected,tunings_applied,"
+         "setpoints_applied,solver_fallbacks,deadline_missed,samples_lost,mean_solve_us,p99_solve_us,max_solve_us,"
+         "last_solve_us,mean_abs_tracking_error\n";
+  Monitor mon(domain);
+  const bool forever = duration <= 0.0;
+  const auto start = std::chrono::steady_clock::now();
+  const auto end = start + std::chrono::milliseconds(static_cast<long>(duration * 1e3));
+  long rows = 0;
+  while (running(end, forever)) {
+    mon.poll([&](const StatusSample& s) {
+      const double t = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      const LastMove* lm = mon.last_move(s.loop_id);
+      out << t << ',' << s.loop_id << ',' << to_string(s.state) << ',' << s.alpha << ',' << s.controller_low << ','
+          << s.controller_high << ',' << s.counters.accepted << ',' << s.counters.answered << ','
+          << rejected_total(s.counters) << ',' << s.counters.tunings_applied << ',' << s.counters.setpoints_applied
+          << ',' << s.counters.solver_fallbacks << ',' << s.counters.deadline_missed << ','
+          << s.counters.samples_lost << ',' << s.metrics.mean_solve_time_us << ',' << s.metrics.p99_solve_time_us
+          << ',' << s.metrics.max_solve_time_us << ',' << (lm ? lm->solve_us : 0.0) << ','
+          << s.metrics.mean_abs_tracking_error << '\n';
+      ++rows;
+    });
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  out.flush();
+  spdlog::info("{} Status rows written to {}", rows, path);
+  std::cerr << rows << " Status rows written to " << path << "\n";
+  return out ? 0 : 1;
+}
+
+int plot(const std::string& csv, const std::string& dir) {
+  std::ifstream in(csv);
+  if (!in) {
+    std::cerr << "cannot read " << csv << "\n";
+    return 2;
+  }
+  std::string line;
+  std::getline(in, line);
+  std::set<std::string> loops;
+  while (std::getline(in, line)) {
+    const auto a = line.find(',');
+    const auto b = a == std::string::npos ? a : line.find(',', a + 1);
+    if (b != std::string::npos) loops.insert(line.substr(a + 1, b - a - 1));
+  }
+  if (loops.empty()) {
+    std::cerr << csv << ": no Status rows\n";
+    return 1;
+  }
+  int rc = 0;
+  for (const auto& loop : loops) {
+    const std::string png = dir + "/monitor-" + loop + ".png";
+    // The rows of this loop only (a NaN filter would break the lines between other loops' rows).
+    const std::string src = "\"< grep -F -- '," + loop + ",' '" + csv + "'\"";
+    std::ostringstream gp;
+    gp << "set terminal pngcairo size 1000,700\nset output '" << png << "'\nset datafile separator ','\nset grid\n"
+       << "set multiplot layout 2,1 title 'armpc-monitor: " << loop << "'\n"
+       << "set ylabel 'alpha'\nset yrange [-0.05:1.05]\n"
+       << "plot " << src << " using 1:4 with steps lw 2 title 'alpha'\n"
+       << "set ylabel 'count'\nset autoscale y\nset xlabel 'time (s)'\n"
+       << "plot " << src << " using 1:8 with lines lw 2 title 'answered', '' using 1:9 with lines title 'rejected', "
+       << "'' using 1:13 with lines title 'deadline missed'\n"
+       << "unset multiplot\n";
+    const std::string script = gp.str();
+    FILE* g = popen("gnuplot", "w");
+    if (!g) {
+      std::cerr << "cannot run gnuplot\n";
+      return 1;
+    }
+    std::fputs(script.c_str(), g);
+    if (pclose(g) != 0) rc = 1;
+    else std::cout << "plot: " << png << "\n";
+  }
+  return rc;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"armpc-monitor: live Status of every loop, recording and plots"};
+  app.fallthrough();  // inherited by the subcommands: --domain, --duration, ... also after them
+  int domain = -1, period_ms = 1000;
+  double duration = 0.0;
+  std::string log_level = "warn", csv, recording, out_dir = ".";
+  app.add_option("--domain", domain, "DDS domain id")->check(CLI::Range(0, 230));
+  app.add_option("--log-level", log_level)->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}));
+  app.add_option("--period-ms", period_ms, "table period (watch)")->check(CLI::Range(50, 60000));
+  app.add_option("--duration", duration, "seconds to run; 0 until SIGINT")->check(CLI::NonNegativeNumber);
+  auto* watch_cmd = app.add_subcommand("watch", "live table (the default)");
+  auto* record_cmd = app.add_subcommand("record", "write every Status sample to a CSV");
+  record_cmd->add_option("--csv", csv, "output CSV")->required();
+  auto* plot_cmd = app.add_subcommand("plot", "gnuplot PNGs of a recording");
+  plot_cmd->add_option("recording", recording, "CSV written by record")->required();
+  plot_cmd->add_option("--out", out_dir, "directory of the PNGs");
+  app.require_subcommand(0, 1);
+  CLI11_PARSE(app, argc, argv);
+  (void)watch_cmd;
+  spdlog::set_default_logger(spdlog::stderr_color_mt("armpc-monitor"));
+  spdlog::set_level(spdlog::level::from_str(log_level));
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+  try {
+    if (*plot_cmd) return plot(recording, out_dir);
+    if (*record_cmd) return record(domain, csv, duration);
+    return watch(domain, period_ms, duration);
+  } catch (const std::exception& e) {
+    spdlog::error("{}", e.what());
+    std::cerr << "armpc-monitor: " << e.what() << "\n";
+    return 1;
+  }
+}
