@@ -20,6 +20,7 @@ export ARMPC_DDS_DOMAIN=${ARMPC_DDS_DOMAIN:-7}
 service_exe="$build/service/armpc-service"
 plant_exe="$build/clients/plant/armpc-plant"
 supervisor_exe="$build/clients/supervisor/armpc-supervisor"
+monitor_exe="$build/clients/monitor/armpc-monitor"  # optional: Status recording and final table
 for exe in "$service_exe" "$plant_exe" "$supervisor_exe"; do
   [ -x "$exe" ] || { echo "demo: $exe not built" >&2; exit 1; }
 done
@@ -63,6 +64,7 @@ echo "domain $ARMPC_DDS_DOMAIN on loopback ($CYCLONEDDS_URI); logs and traces in
 start service "$service_exe" --config "$work/demo-loops.yaml" --workers 2 --status-period-ms 500
 sleep 1
 alive service || fail "armpc-service exited at start-up"
+[ -x "$monitor_exe" ] && start monitor "$monitor_exe" record --csv "$work/monitor.csv"
 start plant "$plant_exe" --config "$work/demo-plant.yaml"
 start supervisor "$supervisor_exe" schedule "$work/demo-supervisor.yaml"
 
@@ -81,7 +83,13 @@ while alive supervisor; do
 done
 sup_rc=0; wait "${pids[supervisor]}" || sup_rc=$?; unset 'pids[supervisor]'
 [ "$sup_rc" -eq 0 ] || fail "armpc-supervisor exited with code $sup_rc"
+if [ -x "$monitor_exe" ]; then
+  echo
+  echo "service Status at the end (armpc-monitor):"
+  "$monitor_exe" watch --duration 1.2 --period-ms 1000 | awk 'BEGIN { RS = ""; ORS = "\n" } { last = $0 } END { print last }'
+fi
 cleanup
+[ -s "$work/monitor.csv" ] && "$monitor_exe" plot "$work/monitor.csv" --out "$out" || true
 
 # Summary per loop from the trace CSVs (columns k, r1.., y1.., u1.., du1.., alpha).
 summary() {  # summary LOOP CSV
