@@ -2,6 +2,11 @@
 //
 //   armpc-service --config loops.yaml [--domain N] [--workers N] [--log-level info]
 //                 [--status-period-ms 1000] [--liveliness-lease-ms 3000]
+//                 [--role solo|primary|standby] [--rank N] [--answer-slot-ms MS]
+//
+// Hot standby (runtime/standby.hpp): run the primary with --role primary and a second service
+// on the same loops with --role standby; the standby tracks the loops and answers when the
+// primary's answers stop.
 //
 // Exit codes: 0 after SIGINT/SIGTERM, 2 on a configuration error (the message names the
 // file, line and key), 1 on any other failure.
@@ -36,7 +41,24 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "critical", "off"}));
   app.add_option("--status-period-ms", status_ms, "Status heartbeat period")->check(CLI::Range(10, 600000));
   app.add_option("--liveliness-lease-ms", lease_ms, "Status writer liveliness lease")->check(CLI::Range(20, 3600000));
+  std::string role = "solo";
+  int rank = -1, slot_ms = 0;
+  app.add_option("--role", role,
+                 "solo (the only service of its loops), primary or standby (hot standby: arbitrated with the "
+                 "other services hosting the same loops)")
+      ->check(CLI::IsMember({"solo", "primary", "standby"}));
+  app.add_option("--rank", rank, "arbitration rank, lower is preferred (default: primary 0, standby 1)")
+      ->check(CLI::Range(0, 99));
+  app.add_option("--answer-slot-ms", slot_ms,
+                 "a tracking service waits (rank + 1) slots for another service's Move before answering itself "
+                 "(default: Ts / 4 of each loop)")
+      ->check(CLI::Range(1, 3600000));
   CLI11_PARSE(app, argc, argv);
+  options.standby.role = role == "primary"   ? armpc::runtime::Role::primary
+                         : role == "standby" ? armpc::runtime::Role::standby
+                                             : armpc::runtime::Role::solo;
+  options.standby.rank = rank;
+  options.standby.answer_slot = std::chrono::milliseconds(slot_ms);
   options.status_period = std::chrono::milliseconds(status_ms);
   options.liveliness_lease = std::chrono::milliseconds(lease_ms);
 
@@ -91,7 +113,9 @@ int main(int argc, char** argv) {
       spdlog::info("signal {}: shutting down", sig);
       service.stop();
     });
-    spdlog::info("armpc-service: {} loop(s) on {} worker(s); ready", registry->size(), service.workers());
+    spdlog::info("armpc-service: {} loop(s) on {} worker(s), role {}{}; ready", registry->size(), service.workers(),
+                 armpc::runtime::to_string(options.standby.role),
+                 options.standby.arbitrated() ? fmt::format(" rank {}", options.standby.effective_rank()) : "");
     int rc = 0;
     try {
       service.run();
@@ -104,6 +128,9 @@ int main(int argc, char** argv) {
     waiter.join();
     spdlog::info("armpc-service: stopped");
     return rc;
+  } catch (const std::invalid_argument& e) {
+    std::fprintf(stderr, "armpc-service: %s\n", e.what());
+    return 2;
   } catch (const std::exception& e) {
     spdlog::critical("armpc-service: {}", e.what());
     return 1;

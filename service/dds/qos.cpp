@@ -1,6 +1,8 @@
 #include "dds/qos.hpp"
 
 #include <new>
+#include <stdexcept>
+#include <string>
 #include <utility>
 
 namespace armpc::dds {
@@ -64,6 +66,36 @@ Qos setpoint_qos() { return reliable_keep_last(1, DDS_DURABILITY_TRANSIENT_LOCAL
 Qos move_qos(std::chrono::nanoseconds sampling_interval) {
   Qos q = reliable_keep_last(1, DDS_DURABILITY_VOLATILE);
   dds_qset_lifespan(q.get(), to_duration(sampling_interval));
+  return q;
+}
+
+Qos move_writer_qos(std::chrono::nanoseconds sampling_interval, int standby_rank) {
+  Qos q = move_qos(sampling_interval);
+  const std::string text = "armpc-rank=" + std::to_string(standby_rank);
+  dds_qset_userdata(q.get(), text.data(), text.size());
+  return q;
+}
+
+int standby_rank_of(const dds_qos_t* qos) {
+  void* value = nullptr;
+  std::size_t size = 0;
+  if (qos == nullptr || !dds_qget_userdata(qos, &value, &size) || value == nullptr) return -1;
+  const std::string text(static_cast<const char*>(value), size);
+  dds_free(value);
+  const std::string prefix = "armpc-rank=";
+  if (text.compare(0, prefix.size(), prefix) != 0) return -1;
+  try {
+    const int rank = std::stoi(text.substr(prefix.size()));
+    return rank >= 0 ? rank : -1;
+  } catch (const std::exception&) {
+    return -1;
+  }
+}
+
+Qos move_tracking_qos(std::chrono::nanoseconds sampling_interval) {
+  Qos q = move_qos(sampling_interval);
+  dds_qset_history(q.get(), DDS_HISTORY_KEEP_LAST, move_tracking_depth);
+  dds_qset_ignorelocal(q.get(), DDS_IGNORELOCAL_PARTICIPANT);
   return q;
 }
 

@@ -46,6 +46,19 @@ Qos setpoint_qos();
 // must never be applied, so it expires instead of being delivered late).
 Qos move_qos(std::chrono::nanoseconds sampling_interval);
 
+// armpc_Move of an arbitrated armpc-service (runtime/standby.hpp): move_qos with the service's
+// arbitration rank in the writer's USER_DATA ("armpc-rank=N"), so that the other services read it
+// from discovery (standby_rank_of) without a field on the wire type.
+Qos move_writer_qos(std::chrono::nanoseconds sampling_interval, int standby_rank);
+// The rank a Move writer announced with move_writer_qos, or -1 when it announced none (a solo
+// service). `qos` is the writer's QoS as discovery reports it.
+int standby_rank_of(const dds_qos_t* qos);
+// armpc_Move reader of an arbitrated service: the other services' Moves (its own participant's
+// are ignored), keep-last move_tracking_depth per loop so that a busy worker still sees the
+// answer to the measurement it holds a move for.
+inline constexpr std::int32_t move_tracking_depth = 8;
+Qos move_tracking_qos(std::chrono::nanoseconds sampling_interval);
+
 // armpc_Tuning: reliable, transient-local, keep-last 1 (a restarted service gets the last
 // supervisor order).
 Qos tuning_qos();

@@ -4,7 +4,8 @@ find_package(Threads REQUIRED)
 add_library(armpc_runtime STATIC
   loop_runtime.cpp
   registry.cpp
-  service.cpp)
+  service.cpp
+  standby.cpp)
 target_include_directories(armpc_runtime PUBLIC ${PROJECT_SOURCE_DIR}/service)
 target_link_libraries(armpc_runtime PUBLIC armpc_core armpc_config armpc_dds spdlog::spdlog Threads::Threads)
 set_target_properties(armpc_runtime PROPERTIES POSITION_INDEPENDENT_CODE ON)

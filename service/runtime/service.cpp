@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstring>
 #include <exception>
+#include <limits>
 #include <map>
 #include <mutex>
 #include <optional>
@@ -23,7 +24,7 @@ Validation ServiceOptions::validate() const {
   if (liveliness_lease <= status_period)
     return std::string("the liveliness lease must be longer than the status period (the status heartbeat keeps the writer alive)");
   if (domain < -1 || domain > 230) return "domain must be in 0..230, got " + std::to_string(domain);
-  return std::nullopt;
+  return standby.validate();
 }
 
 namespace {
@@ -69,6 +70,10 @@ class Worker {
           "dds_set_topic_filter_and_arg(tuning)");
     check(dds_set_topic_filter_and_arg(topics_.setpoint.handle(), &Worker::filter<armpc_Setpoint>, this),
           "dds_set_topic_filter_and_arg(setpoint)");
+    const bool arbitrated = options.standby.arbitrated();
+    if (arbitrated)
+      check(dds_set_topic_filter_and_arg(topics_.move.handle(), &Worker::filter<armpc_Move>, this),
+            "dds_set_topic_filter_and_arg(move)");
     // One reader serves all loops of the worker: its deadline is the longest loop's 2 Ts, so
     // every plant's offered deadline (2 Ts of its own loop) is compatible.
     measurements_.emplace(participant, topics_.measurement, dds::measurement_qos(to_ns(reader_ts)));
@@ -82,6 +87,11 @@ class Worker {
     waitset_.attach(*measurement_ready_, 1);
     waitset_.attach(*tuning_ready_, 2);
     waitset_.attach(*setpoint_ready_, 3);
+    if (arbitrated) {
+      peer_moves_.emplace(participant, topics_.move, dds::move_tracking_qos(to_ns(reader_ts)));
+      peer_move_ready_.emplace(peer_moves_->reader());
+      waitset_.attach(*peer_move_ready_, 4);
+    }
 
     tick_ns_ = std::chrono::nanoseconds(options.status_period).count() / 2;
     for (std::size_t i : loops) {
@@ -92,11 +102,21 @@ class Worker {
       const double ts = rt.sample_time();
       auto it = std::find_if(move_writers_.begin(), move_writers_.end(), [&](const auto& w) { return w.first == ts; });
       if (it == move_writers_.end()) {
-        move_writers_.emplace_back(ts, std::make_unique<dds::SampleWriter<MoveSample>>(participant, topics_.move,
-                                                                                     dds::move_qos(to_ns(ts))));
+        move_writers_.emplace_back(
+            ts, std::make_unique<dds::SampleWriter<MoveSample>>(
+                    participant, topics_.move,
+                    arbitrated ? dds::move_writer_qos(to_ns(ts), options.standby.effective_rank())
+                               : dds::move_qos(to_ns(ts))));
         it = move_writers_.end() - 1;
       }
       s.moves = it->second.get();
+      if (arbitrated) {
+        const std::int64_t ts_ns = to_ns(ts).count();
+        const std::int64_t window = (static_cast<std::int64_t>(rt.config().timeouts.hold_after_missing) + 1) * ts_ns;
+        s.arbiter.emplace(options.standby.answer_wait_ns(ts_ns), window);
+        check(dds_get_guid(s.moves->writer().handle(), &s.guid), "dds_get_guid(move writer)");
+        s.held = rt.move();  // sized at setup
+      }
       slot_of_[i] = slots_.size();
       slots_.push_back(s);
       tick_ns_ = std::min<std::int64_t>(tick_ns_, to_ns(ts).count() / 2);
@@ -112,14 +132,20 @@ class Worker {
     for (Slot& s : slots_) publish_status(s, now);
     std::int64_t next_tick = now + tick_ns_;
     while (!stop_.triggered()) {
-      waitset_.wait_until(next_tick);
+      waitset_.wait_until(std::min(next_tick, next_answer_deadline()));
       if (stop_.triggered()) break;
       tunings_->take_each([&](const TuningSample& t, const dds_sample_info_t&) { on_tuning(t); });
       setpoints_->take_each([&](const SetpointSample& sp, const dds_sample_info_t&) { on_setpoint(sp); });
+      // Other services' answers before our measurements: a held move they answered is dropped.
+      if (peer_moves_)
+        peer_moves_->take_each([&](const MoveSample& mv, const dds_sample_info_t& info) {
+          on_peer_move(mv, info.publication_handle);
+        });
       measurements_->take_each([&](const MeasurementSample& m, const dds_sample_info_t& info) {
         on_measurement(m, info.publication_handle);
       });
       now = dds::now_ns();
+      if (peer_moves_) answer_unanswered(now);
       if (now >= next_tick) {
         for (Slot& s : slots_) {
           const bool changed = s.loop->on_tick(now);
@@ -138,6 +164,17 @@ class Worker {
     LoopRuntime* loop = nullptr;
     dds::SampleWriter<MoveSample>* moves = nullptr;
     std::int64_t last_status_ns = 0;
+    bool status_written = false;
+    bool status_silent = false;  // tracking while another service answers: its Status unregistered
+    // Hot standby only:
+    std::optional<LoopArbiter> arbiter;
+    MoveSample held;  // the move held while tracking (a copy: the runtime's is overwritten next step)
+    dds_guid_t guid{};  // of this loop's Move writer (rule 4 tie-break)
+  };
+  // What discovery says about another service's Move writer.
+  struct PeerWriter {
+    int rank = -1;  // -1: none announced (a solo service)
+    dds_guid_t guid{};
   };
   static constexpr std::size_t no_slot = static_cast<std::size_t>(-1);
 
@@ -161,12 +198,98 @@ class Worker {
   }
 
   void publish_status(Slot& s, std::int64_t now) {
+    s.last_status_ns = now;
+    if (s.arbiter && s.arbiter->status_silent(now)) {
+      // The loop's Status is the answering service's: take ours off the topic (late joiners
+      // would otherwise get this writer's last one too).
+      if (!s.status_silent && s.status_written) {
+        spdlog::info("loop {}: tracking, another service answers; Status left to it", s.loop->loop_id());
+        try {
+          StatusSample key;
+          key.loop_id = s.loop->loop_id();
+          statuses_->unregister(key);
+        } catch (const std::exception& e) {
+          spdlog::warn("loop {}: status unregister failed: {}", s.loop->loop_id(), e.what());
+        }
+      }
+      s.status_silent = true;
+      return;
+    }
+    s.status_silent = false;
     try {
       statuses_->write(s.loop->status(now));
+      s.status_written = true;
     } catch (const std::exception& e) {
       spdlog::error("loop {}: status write failed: {}", s.loop->loop_id(), e.what());
     }
-    s.last_status_ns = now;
+  }
+
+  void write_move(Slot& s, const MoveSample& mv) {
+    try {
+      s.moves->write(mv);
+    } catch (const std::exception& e) {
+      spdlog::error("loop {}: move write for seq {} failed: {}", s.loop->loop_id(), mv.seq, e.what());
+    }
+  }
+
+  // Earliest end of a held move's wait (INT64_MAX when none is held).
+  std::int64_t next_answer_deadline() const {
+    std::int64_t t = std::numeric_limits<std::int64_t>::max();
+    if (peer_moves_)
+      for (const Slot& s : slots_)
+        if (s.arbiter->pending()) t = std::min(t, s.arbiter->deadline_ns());
+    return t;
+  }
+
+  void log_takeover(const Slot& s, std::uint64_t seq) {
+    spdlog::warn("loop {}: TAKEOVER at seq {}: no other service answered within {} ms; this {} (rank {}) answers now",
+                 s.loop->loop_id(), seq, static_cast<double>(s.arbiter->wait_ns()) * 1e-6,
+                 to_string(options_.standby.role), options_.standby.effective_rank());
+  }
+
+  // Held moves whose wait is over without another service's answer: publish them, take over.
+  void answer_unanswered(std::int64_t now) {
+    for (Slot& s : slots_) {
+      if (!s.arbiter->pending() || !s.arbiter->take_over_due(now)) continue;
+      write_move(s, s.held);
+      log_takeover(s, s.held.seq);
+      publish_status(s, now);
+    }
+  }
+
+  const PeerWriter& peer_writer(dds_instance_handle_t handle) {
+    auto it = peers_.find(handle);
+    if (it != peers_.end()) return it->second;
+    PeerWriter p;
+    dds_builtintopic_endpoint_t* ep = dds_get_matched_publication_data(peer_moves_->reader().handle(), handle);
+    if (ep == nullptr) {
+      unknown_peer_ = PeerWriter{};  // not in discovery yet: treated as preferred, asked again next time
+      return unknown_peer_;
+    }
+    p.rank = dds::standby_rank_of(ep->qos);
+    std::memcpy(p.guid.v, ep->key.v, sizeof p.guid.v);
+    dds_builtintopic_free_endpoint(ep);
+    spdlog::info("another service's Move writer: rank {}", p.rank < 0 ? std::string("none (solo)") : std::to_string(p.rank));
+    return peers_.emplace(handle, p).first->second;
+  }
+
+  void on_peer_move(const MoveSample& mv, dds_instance_handle_t writer) {
+    Slot* s = slot(mv.loop_id);
+    if (!s || !s->arbiter) return;
+    const std::int64_t now = dds::now_ns();
+    const PeerWriter& peer = peer_writer(writer);
+    const int rank = options_.standby.effective_rank();
+    const bool preferred = peer.rank < 0 || peer.rank < rank ||
+                           (peer.rank == rank && std::memcmp(peer.guid.v, s->guid.v, sizeof peer.guid.v) < 0);
+    const bool was_answering = s->arbiter->answering();
+    if (s->arbiter->on_peer_move(MeasurementId{mv.seq, mv.measurement_stamp_ns}, preferred, now)) {
+      spdlog::warn("loop {}: another service (rank {}) answers too (seq {}); this one (rank {}) yields and tracks",
+                   s->loop->loop_id(), peer.rank, mv.seq, rank);
+      publish_status(*s, now);
+    } else if (was_answering) {
+      spdlog::warn("loop {}: another service (rank {}) answered seq {} too; it yields to this one (rank {})",
+                   s->loop->loop_id(), peer.rank, mv.seq, rank);
+    }
   }
 
   void log_reject(const LoopRuntime& rt, std::uint64_t seq, const char* what) {
@@ -184,11 +307,16 @@ class Worker {
     const LoopState before = s->loop->state();
     const Outcome o = s->loop->on_measurement(m, now, writer);
     if (o == Outcome::move) {
-      try {
-        s->moves->write(s->loop->move());
-      } catch (const std::exception& e) {
-        spdlog::error("loop {}: move write for seq {} failed: {}", s->loop->loop_id(), m.seq, e.what());
+      bool answer = true;
+      if (s->arbiter) {
+        // A move still held for the previous measurement is never sent late.
+        if (s->arbiter->supersede(now)) log_takeover(*s, m.seq);
+        const bool was_answering = s->arbiter->answering();
+        answer = s->arbiter->on_accepted(MeasurementId{m.seq, m.source_stamp_ns}, now);
+        if (s->arbiter->pending()) s->held = s->loop->move();  // assign: no allocation once sized
+        if (answer && !was_answering) publish_status(*s, now);
       }
+      if (answer) write_move(*s, s->loop->move());
       if (s->loop->state() != before) {
         spdlog::info("loop {}: {} -> {}", s->loop->loop_id(), to_string(before), to_string(s->loop->state()));
         publish_status(*s, now);
@@ -226,6 +354,10 @@ class Worker {
 
   // A sample for a loop nobody hosts: counted per id and answered with a Status keyed by it.
   void on_unknown(const std::string& loop_id, std::uint64_t seq, const char* what, std::int64_t now) {
+    if (options_.standby.arbitrated()) {  // another service may host it
+      spdlog::debug("{} for loop '{}' (seq {}), which this service does not host", what, loop_id, seq);
+      return;
+    }
     auto it = unknown_.find(loop_id);
     if (it == unknown_.end()) {
       if (unknown_.size() >= max_unknown_loops) {
@@ -265,6 +397,10 @@ class Worker {
   std::optional<dds::SampleWriter<StatusSample>> statuses_;
   std::vector<std::pair<double, std::unique_ptr<dds::SampleWriter<MoveSample>>>> move_writers_;
   std::optional<dds::ReadCondition> measurement_ready_, tuning_ready_, setpoint_ready_;
+  std::optional<dds::SampleReader<MoveSample>> peer_moves_;  // arbitrated only
+  std::optional<dds::ReadCondition> peer_move_ready_;
+  std::map<dds_instance_handle_t, PeerWriter> peers_;
+  PeerWriter unknown_peer_;
   std::vector<Slot> slots_;
   std::vector<std::size_t> slot_of_;
   std::map<std::string, StatusSample> unknown_;
@@ -299,6 +435,9 @@ Service::Service(LoopRegistry& registry, ServiceOptions options) {
   if (max_ts <= 0.0) max_ts = 1.0;
   for (std::size_t w = 0; w < parts.size(); ++w)
     for (std::size_t i : parts[w]) impl_->owner[i] = w;
+  for (std::size_t i = 0; i < registry.size(); ++i)
+    if (auto e = impl_->options.standby.validate_for(registry.at(i).loop_id(), to_ns(registry.at(i).sample_time()).count()))
+      throw std::invalid_argument(*e);
   for (std::size_t w = 0; w < parts.size(); ++w) {
     impl_->workers.push_back(std::make_unique<Worker>(w, impl_->participant, registry, parts[w], impl_->owner,
                                                       impl_->options, max_ts));

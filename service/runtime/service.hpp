@@ -12,7 +12,12 @@
 // Status is also published on every tuning/setpoint decision, on every state change and at
 // least every status_period (heartbeat; it also asserts the Status writer's liveliness).
 // Worker 0 also answers samples for loop ids nobody hosts, with a Status keyed by that id
-// (state faulted, reason unknown-loop, counted per id).
+// (state faulted, reason unknown-loop, counted per id) unless the service is arbitrated: then
+// other services may host those loops, and the ids are only logged.
+//
+// Hot standby (options.standby, runtime/standby.hpp): an arbitrated worker also reads the other
+// services' Moves of its loops, holds its own move while it tracks a loop, and publishes it when
+// nobody answered within its wait (takeover); its Move writers carry its rank in USER_DATA.
 #pragma once
 
 #include <atomic>
@@ -23,6 +28,7 @@
 #include <vector>
 
 #include "runtime/registry.hpp"
+#include "runtime/standby.hpp"
 
 namespace armpc::runtime {
 
@@ -32,6 +38,8 @@ struct ServiceOptions {
   std::chrono::milliseconds liveliness_lease{3000};
   /// DDS domain; -1: the one CYCLONEDDS_URI / ARMPC_DDS_DOMAIN selects.
   int domain = -1;
+  /// Role and rank among the services hosting the same loops (hot standby).
+  StandbyOptions standby;
   /// Empty when usable, else what is wrong.
   Validation validate() const;
 };
@@ -41,7 +49,8 @@ class Worker;
 class Service {
  public:
   /// Creates the participant, topics, readers and writers (throws dds::Error). The registry
-  /// must outlive the service.
+  /// must outlive the service. Throws std::invalid_argument when the options do not fit a loop
+  /// (a standby wait not below its sampling interval).
   Service(LoopRegistry& registry, ServiceOptions options);
   ~Service();
   Service(const Service&) = delete;

@@ -16,7 +16,9 @@
 
 using namespace armpc;
 using armpc::testing::ChildProcess;
+using armpc::testing::Csv;
 using armpc::testing::eventually;
+using armpc::testing::read_csv;
 using armpc::testing::TempDir;
 
 namespace {
@@ -35,32 +37,6 @@ std::string siso_simulation_yaml(long samples) {
          "alpha: [{k: 30, value: 0.3}, {k: 70, value: 1.0}, {k: 100, value: 0.0}]\n"
          "disturbances: [{shape: step, output: 1, start: 90, amplitude: 0.2}]\n"
          "noise: [{output: 1, variance: 0.0001}]\n";
-}
-
-struct Csv {
-  std::vector<std::string> header;
-  std::vector<std::vector<double>> rows;
-  std::size_t col(const std::string& name) const {
-    for (std::size_t i = 0; i < header.size(); ++i)
-      if (header[i] == name) return i;
-    throw std::runtime_error("no column " + name);
-  }
-};
-
-Csv read_csv(const std::string& path) {
-  Csv c;
-  std::ifstream in(path);
-  std::string line;
-  if (!std::getline(in, line)) return c;
-  std::stringstream h(line);
-  for (std::string cell; std::getline(h, cell, ',');) c.header.push_back(cell);
-  while (std::getline(in, line)) {
-    std::stringstream r(line);
-    std::vector<double> row;
-    for (std::string cell; std::getline(r, cell, ',');) row.push_back(std::stod(cell));
-    c.rows.push_back(row);
-  }
-  return c;
 }
 
 std::vector<std::string> service_args(const std::string& config) {

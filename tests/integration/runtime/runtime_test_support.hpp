@@ -64,6 +64,33 @@ inline std::string read_text(const std::string& path) {
   return s.str();
 }
 
+// A CSV of numbers with a header row (e.g. an armpc-plant trace).
+struct Csv {
+  std::vector<std::string> header;
+  std::vector<std::vector<double>> rows;
+  std::size_t col(const std::string& name) const {
+    for (std::size_t i = 0; i < header.size(); ++i)
+      if (header[i] == name) return i;
+    throw std::runtime_error("no column " + name);
+  }
+};
+
+inline Csv read_csv(const std::string& path) {
+  Csv c;
+  std::ifstream in(path);
+  std::string line;
+  if (!std::getline(in, line)) return c;
+  std::stringstream h(line);
+  for (std::string cell; std::getline(h, cell, ',');) c.header.push_back(cell);
+  while (std::getline(in, line)) {
+    std::stringstream r(line);
+    std::vector<double> row;
+    for (std::string cell; std::getline(r, cell, ',');) row.push_back(std::stod(cell));
+    c.rows.push_back(row);
+  }
+  return c;
+}
+
 // A child process (inheriting the environment: CYCLONEDDS_URI and ARMPC_DDS_DOMAIN come from
 // ctest) with stdout and stderr in a log file. The destructor ends it by its PID: SIGTERM, then
 // SIGKILL if it has not exited within the grace period.

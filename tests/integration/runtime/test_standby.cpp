@@ -1,0 +1,328 @@
+// Hot standby (issue 7, runtime/standby.hpp): the arbitration rule on its own, then real
+// processes: a primary and a standby armpc-service on one loop driven by armpc-plant in real
+// time; the primary is SIGKILLed (the standby answers the first unanswered measurement within its
+// interval, and the trajectory is the one of a service that never failed: bumpless), then started
+// again (it tracks; the standby keeps answering: one writer). Every measurement is answered
+// exactly once, counted per seq by this test's own Move reader.
+#include <gtest/gtest.h>
+#include <signal.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <fstream>
+#include <map>
+#include <mutex>
+#include <set>
+#include <sstream>
+#include <thread>
+
+#include "config/simulation_config.hpp"
+#include "core/sim/closed_loop.hpp"
+#include "dds/qos.hpp"
+#include "dds/sample_endpoints.hpp"
+#include "runtime/standby.hpp"
+#include "runtime_test_support.hpp"
+
+using namespace armpc;
+using armpc::runtime::LoopArbiter;
+using armpc::runtime::MeasurementId;
+using armpc::runtime::Role;
+using armpc::runtime::StandbyOptions;
+using armpc::testing::ChildProcess;
+using armpc::testing::Csv;
+using armpc::testing::eventually;
+using armpc::testing::read_csv;
+using armpc::testing::TempDir;
+
+namespace {
+
+constexpr std::int64_t ms = 1'000'000;
+
+// ---------------------------------------------------------------------------------------------
+// The rule, without DDS.
+
+TEST(StandbyArbiter, TrackingHoldsTheMoveAndDropsItWhenAnotherServiceAnswers) {
+  LoopArbiter a(500 * ms, 10'000 * ms);
+  EXPECT_FALSE(a.answering());
+  EXPECT_FALSE(a.on_accepted({1, 100}, 0));
+  ASSERT_TRUE(a.pending());
+  EXPECT_EQ(a.deadline_ns(), 500 * ms);
+  EXPECT_FALSE(a.on_peer_move({1, 100}, true, 10 * ms));
+  EXPECT_FALSE(a.pending());
+  EXPECT_FALSE(a.take_over_due(600 * ms));  // nothing held any more
+  EXPECT_FALSE(a.answering());
+  EXPECT_EQ(a.counters().answered_by_peer, 1u);
+  EXPECT_EQ(a.counters().takeovers, 0u);
+}
+
+TEST(StandbyArbiter, AnAnswerToAnotherMeasurementDoesNotCount) {
+  LoopArbiter a(500 * ms, 10'000 * ms);
+  a.on_accepted({7, 1000}, 0);
+  a.on_peer_move({6, 900}, true, 1 * ms);    // the previous sample
+  a.on_peer_move({7, 555}, true, 2 * ms);    // seq 7 of another plant (restarted): other stamp
+  EXPECT_TRUE(a.pending());
+  EXPECT_FALSE(a.take_over_due(499 * ms));
+  EXPECT_TRUE(a.take_over_due(500 * ms));
+  EXPECT_TRUE(a.answering());
+  EXPECT_EQ(a.counters().takeovers, 1u);
+  // Answering: every further measurement is answered at once.
+  EXPECT_TRUE(a.on_accepted({8, 2000}, 600 * ms));
+  EXPECT_FALSE(a.pending());
+}
+
+TEST(StandbyArbiter, AnAnswerSeenBeforeTheMeasurementIsRemembered) {
+  LoopArbiter a(500 * ms, 10'000 * ms);
+  a.on_peer_move({3, 30}, true, 0);
+  EXPECT_FALSE(a.on_accepted({3, 30}, 1 * ms));
+  EXPECT_FALSE(a.pending());
+  EXPECT_EQ(a.counters().answered_by_peer, 1u);
+}
+
+TEST(StandbyArbiter, TheNextMeasurementSupersedesAHeldMoveAndTakesOverWhenItsWaitWasOver) {
+  LoopArbiter a(500 * ms, 10'000 * ms);
+  a.on_accepted({1, 10}, 0);
+  EXPECT_FALSE(a.supersede(100 * ms));  // still within the wait: dropped, still tracking
+  EXPECT_FALSE(a.pending());
+  EXPECT_FALSE(a.answering());
+  a.on_accepted({2, 20}, 1000 * ms);
+  EXPECT_TRUE(a.supersede(1600 * ms));  // wait over, nobody answered seq 2
+  EXPECT_TRUE(a.answering());
+  EXPECT_EQ(a.counters().superseded, 2u);
+  EXPECT_EQ(a.counters().takeovers, 1u);
+}
+
+TEST(StandbyArbiter, TwoAnsweringServicesTheLessPreferredYields) {
+  LoopArbiter a(500 * ms, 10'000 * ms);
+  a.on_accepted({1, 10}, 0);
+  ASSERT_TRUE(a.take_over_due(500 * ms));
+  EXPECT_FALSE(a.on_peer_move({1, 10}, false, 510 * ms));  // a less preferred one: it yields, not us
+  EXPECT_TRUE(a.answering());
+  EXPECT_TRUE(a.on_peer_move({2, 20}, true, 1510 * ms));  // a preferred one: we yield
+  EXPECT_FALSE(a.answering());
+  EXPECT_EQ(a.counters().yields, 1u);
+}
+
+TEST(StandbyArbiter, StatusIsLeftToTheAnsweringServiceWhileItAnswers) {
+  LoopArbiter a(500 * ms, 3000 * ms);
+  EXPECT_FALSE(a.status_silent(0));  // nobody else seen: publish (a plant waits for a Status)
+  a.on_peer_move({1, 10}, true, 1000 * ms);
+  EXPECT_TRUE(a.status_silent(1500 * ms));
+  EXPECT_TRUE(a.status_silent(4000 * ms));
+  EXPECT_FALSE(a.status_silent(4001 * ms));  // the other service's answers stopped long ago
+  a.on_accepted({2, 20}, 5000 * ms);
+  a.take_over_due(5500 * ms);
+  EXPECT_FALSE(a.status_silent(5600 * ms));  // answering
+}
+
+TEST(StandbyOptionsTest, RanksWaitsAndValidation) {
+  StandbyOptions o;
+  EXPECT_FALSE(o.arbitrated());
+  EXPECT_FALSE(o.validate());
+  o.rank = 2;
+  EXPECT_TRUE(o.validate()) << "a rank without a role";
+  o.role = Role::standby;
+  o.rank = -1;
+  EXPECT_EQ(o.effective_rank(), 1);
+  EXPECT_EQ(o.answer_wait_ns(1000 * ms), 500 * ms);  // (1 + 1) * Ts / 4
+  EXPECT_FALSE(o.validate_for("siso", 1000 * ms));
+  o.role = Role::primary;
+  EXPECT_EQ(o.effective_rank(), 0);
+  EXPECT_EQ(o.answer_wait_ns(1000 * ms), 250 * ms);
+  o.rank = 3;  // 4 * Ts / 4 = Ts: the wait would not end within the interval
+  const auto e = o.validate_for("siso", 1000 * ms);
+  ASSERT_TRUE(e);
+  EXPECT_NE(e->find("loop siso"), std::string::npos) << *e;
+  o.answer_slot = std::chrono::milliseconds(100);
+  EXPECT_EQ(o.answer_wait_ns(1000 * ms), 400 * ms);
+  EXPECT_FALSE(o.validate_for("siso", 1000 * ms));
+  o.rank = 100;
+  EXPECT_TRUE(o.validate());
+}
+
+TEST(StandbyQos, TheRankTravelsInTheMoveWritersUserData) {
+  const dds::Qos q = dds::move_writer_qos(std::chrono::seconds(1), 7);
+  EXPECT_EQ(dds::standby_rank_of(q.get()), 7);
+  const dds::Qos plain = dds::move_qos(std::chrono::seconds(1));
+  EXPECT_EQ(dds::standby_rank_of(plain.get()), -1);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Real processes.
+
+// The thesis SISO plant under a rate limit, pushed by two output disturbances; r = 0 and alpha
+// from the loop (no schedules: in real time the plant does not wait for their acknowledgement).
+constexpr double du_limit = 0.1;
+std::string limits_yaml(const char* indent) {
+  return std::string(indent) + "limits: {du_min: [-" + std::to_string(du_limit) + "], du_max: [" +
+         std::to_string(du_limit) + "]}\n";
+}
+
+std::string simulation_yaml(long samples) {
+  std::string model = armpc::testing::siso_model_yaml;
+  model.replace(model.find("    model:"), 10, "model:");
+  return "sample_time: 1.0\nsamples: " + std::to_string(samples) + "\nseed: 11\n" +
+         "plant:\n  transfer_function: {num_s: [1], den_s: [15, 23, 9, 1]}\n" + model +
+         "controllers:\n"
+         "  - {id: conservative, prediction_horizon: 10, control_horizon: 1, move_weight: [1.0]}\n"
+         "  - {id: aggressive, prediction_horizon: 10, control_horizon: 2, move_weight: [0.05]}\n" +
+         limits_yaml("") +
+         "disturbances: [{shape: step, output: 1, start: 2, amplitude: 1.0}, "
+         "{shape: step, output: 1, start: 11, amplitude: -1.5}]\n"
+         "noise: [{output: 1, variance: 0.0001}]\n";
+}
+
+// Every Move on the loop, with the writer that sent it (a keep-all reader polled by a thread).
+class MoveRecorder {
+ public:
+  struct Answer {
+    MoveSample move;
+    dds_instance_handle_t writer = 0;
+  };
+
+  MoveRecorder() : reader_(participant_, topics_.move, keep_all()) {
+    thread_ = std::thread([this] {
+      while (!stop_) {
+        reader_.take_each([&](const MoveSample& m, const dds_sample_info_t& info) {
+          std::lock_guard<std::mutex> lock(mutex_);
+          answers_.push_back({m, info.publication_handle});
+        });
+        std::this_thread::sleep_for(std::chrono::milliseconds(2));
+      }
+    });
+  }
+  ~MoveRecorder() {
+    stop_ = true;
+    thread_.join();
+  }
+  std::vector<Answer> answers() const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return answers_;
+  }
+  std::uint64_t last_seq() const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return answers_.empty() ? 0 : answers_.back().move.seq;
+  }
+
+ private:
+  static dds::Qos keep_all() {
+    dds::Qos q = dds::move_qos(std::chrono::seconds(1));
+    dds_qset_history(q.get(), DDS_HISTORY_KEEP_ALL, 0);
+    return q;
+  }
+  dds::Participant participant_;
+  dds::Topics topics_{participant_};
+  dds::SampleReader<MoveSample> reader_;
+  mutable std::mutex mutex_;
+  std::vector<Answer> answers_;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
+std::vector<std::string> service_args(const std::string& config, const std::string& role) {
+  return {ARMPC_SERVICE_EXE, "--config", config, "--role", role, "--status-period-ms", "200"};
+}
+
+TEST(StandbyFailover, PrimaryKilledStandbyTakesOverBumplessPrimaryBackTracks) {
+  TempDir dir("standby");
+  const std::string loop = "standby-siso";  // an id no other test uses
+  const long samples = 34;
+  const std::uint64_t kill_after = 9;      // SIGKILL the primary once it answered this seq
+  const std::uint64_t restart_after = 14;  // start it again once the standby answered this seq
+  const std::string loops = dir.write("loops.yaml", armpc::testing::siso_loops_yaml(loop, limits_yaml("    ")));
+  const std::string simfile = dir.write("sim.yaml", simulation_yaml(samples));
+
+  MoveRecorder recorder;
+  auto primary = std::make_unique<ChildProcess>(service_args(loops, "primary"), dir.file("primary.log"));
+  ChildProcess standby(service_args(loops, "standby"), dir.file("standby.log"));
+  ASSERT_TRUE(eventually([&] { return primary->log().find("ready") != std::string::npos &&
+                                      standby.log().find("ready") != std::string::npos; }))
+      << primary->log() << standby.log();
+  ChildProcess plant({ARMPC_PLANT_EXE, "--loop", loop, "--simulation", simfile, "--csv", dir.file("trace.csv"),
+                      "--mode", "realtime", "--no-schedules"},
+                     dir.file("plant.log"));
+
+  ASSERT_TRUE(eventually([&] { return recorder.last_seq() >= kill_after; }, std::chrono::seconds(60)))
+      << plant.log() << primary->log();
+  kill(primary->pid(), SIGKILL);
+  EXPECT_EQ(primary->wait(std::chrono::seconds(10)), 128 + SIGKILL);
+  const std::string primary_log = primary->log();
+
+  ASSERT_TRUE(eventually([&] { return recorder.last_seq() >= restart_after; }, std::chrono::seconds(60)))
+      << plant.log() << standby.log();
+  primary = std::make_unique<ChildProcess>(service_args(loops, "primary"), dir.file("primary-again.log"));
+
+  ASSERT_EQ(plant.wait(std::chrono::seconds(120)), 0)
+      << plant.log() << "\n--- primary\n" << primary_log << "\n--- standby\n" << standby.log() << "\n--- primary again\n"
+      << primary->log();
+  const std::string again_log = primary->log();
+  const std::string standby_log = standby.log();
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // the last moves reach the recorder
+  const auto answers = recorder.answers();
+  const std::string logs = "--- plant\n" + plant.log() + "\n--- primary\n" + primary_log + "\n--- standby\n" +
+                           standby_log + "\n--- primary again\n" + again_log;
+
+  // Every measurement answered exactly once; answers come from two writers, the first primary's
+  // up to the kill and the standby's after it; the restarted primary never answers.
+  std::map<std::uint64_t, int> per_seq;
+  std::vector<dds_instance_handle_t> writers;
+  for (const auto& a : answers) {
+    ASSERT_EQ(a.move.loop_id, loop);
+    ++per_seq[a.move.seq];
+    if (std::find(writers.begin(), writers.end(), a.writer) == writers.end()) writers.push_back(a.writer);
+  }
+  bool each_once = true;
+  for (std::uint64_t seq = 1; seq <= static_cast<std::uint64_t>(samples); ++seq) {
+    EXPECT_EQ(per_seq[seq], 1) << "seq " << seq;
+    each_once = each_once && per_seq[seq] == 1;
+  }
+  EXPECT_TRUE(each_once) << logs;
+  EXPECT_EQ(per_seq.size(), static_cast<std::size_t>(samples));
+  ASSERT_EQ(writers.size(), 2u) << "the primary, then the standby\n" << logs;
+  std::uint64_t first_standby_seq = 0, last_primary_seq = 0;
+  for (const auto& a : answers) {
+    if (a.writer == writers[0]) {
+      EXPECT_EQ(first_standby_seq, 0u) << "the primary answered after the standby took over";
+      last_primary_seq = a.move.seq;
+    }
+    if (a.writer == writers[1] && first_standby_seq == 0) first_standby_seq = a.move.seq;
+  }
+  // The standby answers the first measurement the primary left unanswered, within its interval
+  // (the plant applied it: it exited 0, no move missing).
+  EXPECT_GE(last_primary_seq, kill_after);
+  EXPECT_EQ(first_standby_seq, last_primary_seq + 1);
+  for (const auto& a : answers) {
+    if (a.move.seq == first_standby_seq) {
+      EXPECT_LT(a.move.source_stamp_ns - a.move.measurement_stamp_ns, 1'000'000'000) << "answered within Ts";
+    }
+  }
+  EXPECT_NE(standby_log.find("TAKEOVER at seq " + std::to_string(first_standby_seq)), std::string::npos) << standby_log;
+  // The restarted primary tracked the loop (it saw the standby's answers) and took nothing over.
+  EXPECT_NE(again_log.find("tracking, another service answers"), std::string::npos) << again_log;
+  EXPECT_EQ(again_log.find("TAKEOVER"), std::string::npos) << again_log;
+
+  // Bumpless, and more: the standby's controller was the primary's, so the closed loop across the
+  // failover is the closed loop of one service that never failed.
+  const auto expected = sim::run_closed_loop(config::load_simulation(simfile).scenario);
+  const Csv got = read_csv(dir.file("trace.csv"));
+  ASSERT_EQ(got.rows.size(), static_cast<std::size_t>(samples)) << plant.log();
+  double max_diff = 0.0, max_du = 0.0;
+  for (long k = 0; k < samples; ++k) {
+    const auto& row = got.rows[static_cast<std::size_t>(k)];
+    max_diff = std::max(max_diff, std::abs(row[got.col("y1")] - expected.y(0, k)));
+    max_diff = std::max(max_diff, std::abs(row[got.col("u1")] - expected.u(0, k)));
+    max_du = std::max(max_du, std::abs(row[got.col("du1")]));
+  }
+  EXPECT_LE(max_diff, 1e-9);
+  EXPECT_LE(max_du, du_limit + 1e-12);
+  // The run exercised the rate limit right after the takeover (not a quiet loop handed over).
+  const long k_takeover = static_cast<long>(first_standby_seq) - 1;
+  bool limit_active = false;
+  for (long k = k_takeover; k < std::min(samples, k_takeover + 5); ++k)
+    limit_active = limit_active || std::abs(std::abs(expected.du(0, k)) - du_limit) < 1e-9;
+  EXPECT_TRUE(limit_active) << "k_takeover " << k_takeover;
+  EXPECT_EQ(primary->stop(), 0) << again_log;
+  EXPECT_EQ(standby.stop(), 0) << standby_log;
+}
+
+}  // namespace
