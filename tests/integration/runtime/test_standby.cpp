@@ -11,6 +11,7 @@
 #include <atomic>
 #include <cmath>
 #include <fstream>
+#include <iostream>
 #include <map>
 #include <mutex>
 #include <set>
@@ -186,6 +187,13 @@ class MoveRecorder {
         reader_.take_each([&](const MoveSample& m, const dds_sample_info_t& info) {
           std::lock_guard<std::mutex> lock(mutex_);
           answers_.push_back({m, info.publication_handle});
+          if (!rank_.count(info.publication_handle)) {
+            if (dds_builtintopic_endpoint_t* ep =
+                    dds_get_matched_publication_data(reader_.reader().handle(), info.publication_handle)) {
+              rank_[info.publication_handle] = dds::standby_rank_of(ep->qos);
+              dds_builtintopic_free_endpoint(ep);
+            }
+          }
         });
         std::this_thread::sleep_for(std::chrono::milliseconds(2));
       }
@@ -198,6 +206,12 @@ class MoveRecorder {
   std::vector<Answer> answers() const {
     std::lock_guard<std::mutex> lock(mutex_);
     return answers_;
+  }
+  // The rank the writer announced (USER_DATA), -1 when none or unknown.
+  int rank_of(dds_instance_handle_t writer) const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    auto it = rank_.find(writer);
+    return it == rank_.end() ? -1 : it->second;
   }
   std::uint64_t last_seq() const {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -215,6 +229,7 @@ class MoveRecorder {
   dds::SampleReader<MoveSample> reader_;
   mutable std::mutex mutex_;
   std::vector<Answer> answers_;
+  std::map<dds_instance_handle_t, int> rank_;
   std::atomic<bool> stop_{false};
   std::thread thread_;
 };
@@ -323,6 +338,60 @@ TEST(StandbyFailover, PrimaryKilledStandbyTakesOverBumplessPrimaryBackTracks) {
   EXPECT_TRUE(limit_active) << "k_takeover " << k_takeover;
   EXPECT_EQ(primary->stop(), 0) << again_log;
   EXPECT_EQ(standby.stop(), 0) << standby_log;
+}
+
+// Rule 4: two services that both answer (here forced: the same wait of 300 ms, ranks 1 and 2)
+// settle on one writer within a sample or two, and it is the preferred one when both answered.
+TEST(StandbyFailover, TwoServicesAnsweringAtOnceSettleOnOneWriter) {
+  TempDir dir("standby-two");
+  const std::string loop = "standby-two";
+  const long samples = 20;
+  const std::string loops = dir.write("loops.yaml", armpc::testing::siso_loops_yaml(loop, limits_yaml("    ")));
+  const std::string simfile = dir.write("sim.yaml", simulation_yaml(samples));
+  MoveRecorder recorder;
+  ChildProcess a({ARMPC_SERVICE_EXE, "--config", loops, "--role", "standby", "--rank", "2", "--answer-slot-ms", "100"},
+                 dir.file("a.log"));
+  ChildProcess b({ARMPC_SERVICE_EXE, "--config", loops, "--role", "standby", "--rank", "1", "--answer-slot-ms", "150"},
+                 dir.file("b.log"));
+  ASSERT_TRUE(eventually([&] { return a.log().find("ready") != std::string::npos && b.log().find("ready") != std::string::npos; }))
+      << a.log() << b.log();
+  ChildProcess plant({ARMPC_PLANT_EXE, "--loop", loop, "--simulation", simfile, "--csv", dir.file("trace.csv"), "--mode",
+                      "lockstep", "--timeout", "5", "--no-schedules"},
+                     dir.file("plant.log"));
+  ASSERT_EQ(plant.wait(std::chrono::seconds(120)), 0) << plant.log() << "\n--- a\n" << a.log() << "\n--- b\n" << b.log();
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  const auto answers = recorder.answers();
+  const std::string logs = "--- a\n" + a.log() + "\n--- b\n" + b.log();
+
+  std::map<std::uint64_t, std::set<dds_instance_handle_t>> writers_of;
+  for (const auto& ans : answers) writers_of[ans.move.seq].insert(ans.writer);
+  std::uint64_t last_double = 0;
+  for (std::uint64_t seq = 1; seq <= static_cast<std::uint64_t>(samples); ++seq) {
+    ASSERT_GE(writers_of[seq].size(), 1u) << "seq " << seq << " unanswered\n" << logs;
+    if (writers_of[seq].size() > 1) last_double = seq;
+  }
+  EXPECT_LE(last_double, 3u) << "both answered after the first samples\n" << logs;
+  // One writer from then on.
+  std::set<dds_instance_handle_t> tail;
+  for (std::uint64_t seq = last_double + 1; seq <= static_cast<std::uint64_t>(samples); ++seq)
+    tail.insert(writers_of[seq].begin(), writers_of[seq].end());
+  ASSERT_EQ(tail.size(), 1u) << logs;
+  if (last_double > 0) {  // both answered: the rank-2 service yielded to the rank-1 one
+    EXPECT_EQ(recorder.rank_of(*tail.begin()), 1) << logs;
+    EXPECT_NE(a.log().find("yields and tracks"), std::string::npos) << logs;
+  }
+  // The plant applied the first answer of each seq; both services computed the same moves.
+  const auto expected = sim::run_closed_loop(config::load_simulation(simfile).scenario);
+  const Csv got = read_csv(dir.file("trace.csv"));
+  ASSERT_EQ(got.rows.size(), static_cast<std::size_t>(samples));
+  double max_diff = 0.0;
+  for (long k = 0; k < samples; ++k)
+    max_diff = std::max(max_diff, std::abs(got.rows[static_cast<std::size_t>(k)][got.col("u1")] - expected.u(0, k)));
+  EXPECT_LE(max_diff, 1e-9);
+  std::cout << "double answers up to seq " << last_double << "; the tail's writer has rank "
+            << recorder.rank_of(*tail.begin()) << "\n";
+  EXPECT_EQ(a.stop(), 0);
+  EXPECT_EQ(b.stop(), 0);
 }
 
 }  // namespace
