@@ -2,8 +2,9 @@
 // processes: a primary and a standby armpc-service on one loop driven by armpc-plant in real
 // time; the primary is SIGKILLed (the standby answers the first unanswered measurement within its
 // interval, and the trajectory is the one of a service that never failed: bumpless), then started
-// again (it tracks; the standby keeps answering: one writer). Every measurement is answered
-// exactly once, counted per seq by this test's own Move reader.
+// again (it tracks; the standby keeps answering: one writer), then the standby is stopped (the
+// primary takes the loop back, bumpless too). Every measurement is answered exactly once,
+// counted per seq by this test's own Move reader.
 #include <gtest/gtest.h>
 #include <signal.h>
 
@@ -238,12 +239,13 @@ std::vector<std::string> service_args(const std::string& config, const std::stri
   return {ARMPC_SERVICE_EXE, "--config", config, "--role", role, "--status-period-ms", "200"};
 }
 
-TEST(StandbyFailover, PrimaryKilledStandbyTakesOverBumplessPrimaryBackTracks) {
+TEST(StandbyFailover, PrimaryKilledStandbyTakesOverBumplessPrimaryBackTracksThenTakesBack) {
   TempDir dir("standby");
   const std::string loop = "standby-siso";  // an id no other test uses
-  const long samples = 34;
+  const long samples = 40;
   const std::uint64_t kill_after = 9;      // SIGKILL the primary once it answered this seq
-  const std::uint64_t restart_after = 14;  // start it again once the standby answered this seq
+  const std::uint64_t restart_after = 13;  // start it again once the standby answered this seq
+  const std::uint64_t handback_after = 29;  // then stop the standby (SIGTERM) once it answered this seq
   const std::string loops = dir.write("loops.yaml", armpc::testing::siso_loops_yaml(loop, limits_yaml("    ")));
   const std::string simfile = dir.write("sim.yaml", simulation_yaml(samples));
 
@@ -266,6 +268,15 @@ TEST(StandbyFailover, PrimaryKilledStandbyTakesOverBumplessPrimaryBackTracks) {
   ASSERT_TRUE(eventually([&] { return recorder.last_seq() >= restart_after; }, std::chrono::seconds(60)))
       << plant.log() << standby.log();
   primary = std::make_unique<ChildProcess>(service_args(loops, "primary"), dir.file("primary-again.log"));
+  // The restarted primary tracks (it saw the standby's answers) ...
+  EXPECT_TRUE(eventually([&] { return primary->log().find("tracking, another service answers") != std::string::npos; },
+                         std::chrono::seconds(60)))
+      << primary->log();
+  // ... and takes the loop back, bumpless, when the standby is stopped.
+  ASSERT_TRUE(eventually([&] { return recorder.last_seq() >= handback_after; }, std::chrono::seconds(60)))
+      << plant.log() << standby.log();
+  EXPECT_EQ(primary->log().find("TAKEOVER"), std::string::npos) << "took over while the standby answered";
+  EXPECT_EQ(standby.stop(), 0) << standby.log();
 
   ASSERT_EQ(plant.wait(std::chrono::seconds(120)), 0)
       << plant.log() << "\n--- primary\n" << primary_log << "\n--- standby\n" << standby.log() << "\n--- primary again\n"
@@ -277,14 +288,22 @@ TEST(StandbyFailover, PrimaryKilledStandbyTakesOverBumplessPrimaryBackTracks) {
   const std::string logs = "--- plant\n" + plant.log() + "\n--- primary\n" + primary_log + "\n--- standby\n" +
                            standby_log + "\n--- primary again\n" + again_log;
 
-  // Every measurement answered exactly once; answers come from two writers, the first primary's
-  // up to the kill and the standby's after it; the restarted primary never answers.
+  // Every measurement answered exactly once, by three writers in turn: the primary up to the
+  // kill, the standby up to its stop, the restarted primary after it.
   std::map<std::uint64_t, int> per_seq;
   std::vector<dds_instance_handle_t> writers;
+  std::vector<std::uint64_t> first_seq, last_seq;
   for (const auto& a : answers) {
     ASSERT_EQ(a.move.loop_id, loop);
     ++per_seq[a.move.seq];
-    if (std::find(writers.begin(), writers.end(), a.writer) == writers.end()) writers.push_back(a.writer);
+    if (writers.empty() || writers.back() != a.writer) {
+      ASSERT_EQ(std::find(writers.begin(), writers.end(), a.writer), writers.end())
+          << "a writer answered again after another one took over\n" << logs;
+      writers.push_back(a.writer);
+      first_seq.push_back(a.move.seq);
+      last_seq.push_back(a.move.seq);
+    }
+    last_seq.back() = a.move.seq;
   }
   bool each_once = true;
   for (std::uint64_t seq = 1; seq <= static_cast<std::uint64_t>(samples); ++seq) {
@@ -293,31 +312,24 @@ TEST(StandbyFailover, PrimaryKilledStandbyTakesOverBumplessPrimaryBackTracks) {
   }
   EXPECT_TRUE(each_once) << logs;
   EXPECT_EQ(per_seq.size(), static_cast<std::size_t>(samples));
-  ASSERT_EQ(writers.size(), 2u) << "the primary, then the standby\n" << logs;
-  std::uint64_t first_standby_seq = 0, last_primary_seq = 0;
+  ASSERT_EQ(writers.size(), 3u) << "the primary, the standby, the primary again\n" << logs;
+  // Each handover answers the first measurement the previous writer left unanswered, within its
+  // interval (the plant applied it: it exited 0, no move missing).
+  EXPECT_GE(last_seq[0], kill_after);
+  EXPECT_EQ(first_seq[1], last_seq[0] + 1);
+  EXPECT_GE(last_seq[1], handback_after);
+  EXPECT_EQ(first_seq[2], last_seq[1] + 1);
   for (const auto& a : answers) {
-    if (a.writer == writers[0]) {
-      EXPECT_EQ(first_standby_seq, 0u) << "the primary answered after the standby took over";
-      last_primary_seq = a.move.seq;
-    }
-    if (a.writer == writers[1] && first_standby_seq == 0) first_standby_seq = a.move.seq;
-  }
-  // The standby answers the first measurement the primary left unanswered, within its interval
-  // (the plant applied it: it exited 0, no move missing).
-  EXPECT_GE(last_primary_seq, kill_after);
-  EXPECT_EQ(first_standby_seq, last_primary_seq + 1);
-  for (const auto& a : answers) {
-    if (a.move.seq == first_standby_seq) {
+    if (a.move.seq == first_seq[1] || a.move.seq == first_seq[2]) {
       EXPECT_LT(a.move.source_stamp_ns - a.move.measurement_stamp_ns, 1'000'000'000) << "answered within Ts";
     }
   }
-  EXPECT_NE(standby_log.find("TAKEOVER at seq " + std::to_string(first_standby_seq)), std::string::npos) << standby_log;
-  // The restarted primary tracked the loop (it saw the standby's answers) and took nothing over.
-  EXPECT_NE(again_log.find("tracking, another service answers"), std::string::npos) << again_log;
-  EXPECT_EQ(again_log.find("TAKEOVER"), std::string::npos) << again_log;
+  EXPECT_NE(standby_log.find("TAKEOVER at seq " + std::to_string(first_seq[1])), std::string::npos) << standby_log;
+  EXPECT_NE(again_log.find("TAKEOVER at seq " + std::to_string(first_seq[2])), std::string::npos) << again_log;
 
-  // Bumpless, and more: the standby's controller was the primary's, so the closed loop across the
-  // failover is the closed loop of one service that never failed.
+  // Bumpless, and more: the standby's controller was the primary's, and the restarted primary's
+  // was the standby's once its history had filled, so the closed loop across both handovers is
+  // the closed loop of one service that never failed.
   const auto expected = sim::run_closed_loop(config::load_simulation(simfile).scenario);
   const Csv got = read_csv(dir.file("trace.csv"));
   ASSERT_EQ(got.rows.size(), static_cast<std::size_t>(samples)) << plant.log();
@@ -330,14 +342,13 @@ TEST(StandbyFailover, PrimaryKilledStandbyTakesOverBumplessPrimaryBackTracks) {
   }
   EXPECT_LE(max_diff, 1e-9);
   EXPECT_LE(max_du, du_limit + 1e-12);
-  // The run exercised the rate limit right after the takeover (not a quiet loop handed over).
-  const long k_takeover = static_cast<long>(first_standby_seq) - 1;
+  // The run exercised the rate limit right after the first takeover (not a quiet loop handed over).
+  const long k_takeover = static_cast<long>(first_seq[1]) - 1;
   bool limit_active = false;
   for (long k = k_takeover; k < std::min(samples, k_takeover + 5); ++k)
     limit_active = limit_active || std::abs(std::abs(expected.du(0, k)) - du_limit) < 1e-9;
   EXPECT_TRUE(limit_active) << "k_takeover " << k_takeover;
   EXPECT_EQ(primary->stop(), 0) << again_log;
-  EXPECT_EQ(standby.stop(), 0) << standby_log;
 }
 
 // Rule 4: two services that both answer (here forced: the same wait of 300 ms, ranks 1 and 2)
