@@ -8,6 +8,7 @@
 #include "core/analysis/lqg_benchmark.hpp"
 #include "core/analysis/loop_analysis.hpp"
 #include "core/control/loop_controller.hpp"
+#include "support/sanitizer.hpp"
 #include "unit/analysis/analysis_test_support.hpp"
 
 using namespace armpc;
@@ -89,7 +90,10 @@ TEST(Lqg, LyapunovVariancesMatchALongSimulationOfTheLoopController) {
   Vector x = Vector::Zero(plant.a.rows()), u = Vector::Zero(1), y(1);
   const Vector r = Vector::Zero(1);
   double d = 0.0, sy = 0, syy = 0, sdu = 0, sdudu = 0;
-  const long burn = 2000, n = 400000;
+  // 400k samples: the estimates are then within ~1 % of the exact variances; 4 % is the bound.
+  // Sanitized: 50k samples and a bound widened by sqrt(8) (the standard error grows so).
+  const long burn = 2000, n = armpc::test::kSanitized ? 50000 : 400000;
+  const double tolerance = armpc::test::kSanitized ? 0.12 : 0.04;
   for (long k = 0; k < burn + n; ++k) {
     const double y_true = (plant.c * x)(0) + d;
     y(0) = y_true + v(rng);
@@ -105,8 +109,8 @@ TEST(Lqg, LyapunovVariancesMatchALongSimulationOfTheLoopController) {
     }
   }
   const double var_y = syy / n - (sy / n) * (sy / n), var_du = sdudu / n - (sdu / n) * (sdu / n);
-  EXPECT_NEAR(var_y / exact.var_y(0), 1.0, 0.04) << "simulated " << var_y << " exact " << exact.var_y(0);
-  EXPECT_NEAR(var_du / exact.var_du(0), 1.0, 0.04) << "simulated " << var_du << " exact " << exact.var_du(0);
+  EXPECT_NEAR(var_y / exact.var_y(0), 1.0, tolerance) << "simulated " << var_y << " exact " << exact.var_y(0);
+  EXPECT_NEAR(var_du / exact.var_du(0), 1.0, tolerance) << "simulated " << var_du << " exact " << exact.var_du(0);
 }
 
 TEST(Lqg, TradeoffCurveIsMonotoneAndBoundsEveryMpcPoint) {

@@ -2,6 +2,7 @@
 // (tests/unit/qp/qp_reference.hpp) on 500 random feasible problems, and the shortcut /
 // active-set stages declining wrong guesses.
 #include "core/qp/move_solver_chain.hpp"
+#include "support/sanitizer.hpp"
 #include "unit/qp/qp_reference.hpp"
 
 #include <gtest/gtest.h>
@@ -90,7 +91,9 @@ TEST(QpChain, EveryStageMatchesExhaustiveEnumerationOn500RandomProblems) {
   int constrained = 0, unconstrained = 0, active_from_empty = 0;
   std::vector<double> t_short, t_active, t_ipopt, t_nlopt;
   long max_active = 0;
-  for (int trial = 0; trial < 500; ++trial) {
+  // Sanitized builds run the first 100 problems (same seed): the memory checks need no more.
+  const int trials = armpc::test::kSanitized ? 100 : 500;
+  for (int trial = 0; trial < trials; ++trial) {
     SCOPED_TRACE("trial " + std::to_string(trial));
     const RandomProblem p = make_problem(rng);
     const int n = p.nu * p.M;
@@ -178,8 +181,8 @@ TEST(QpChain, EveryStageMatchesExhaustiveEnumerationOn500RandomProblems) {
     (void)n;
   }
   // The sample must exercise both regimes, or the test proves little.
-  EXPECT_GE(constrained, 200);
-  EXPECT_GE(unconstrained, 50);
+  EXPECT_GE(constrained, trials * 2 / 5);
+  EXPECT_GE(unconstrained, trials / 10);
   std::printf("[ qp ] problems: %d constrained, %d unconstrained, max active %ld; "
               "active set from empty answered %d\n",
               constrained, unconstrained, max_active, active_from_empty);
