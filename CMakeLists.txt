@@ -47,3 +47,53 @@ if(ARMPC_BUILD_TESTS)
   include(GoogleTest)
   add_subdirectory(tests)
 endif()
+
+# ---- Installation and the Debian package (cpack -G DEB) --------------------------------------
+# The executables install themselves (install(TARGETS ... DESTINATION bin) beside each target).
+# The systemd units (deploy/systemd) name /usr/bin/armpc-*, /etc/armpc/armpc.env and
+# /usr/share/armpc/cyclonedds/*.xml, so the package installs under the prefix /usr and puts the
+# site configuration in /etc/armpc (absolute: /etc, not /usr/etc). README "Deploying on several
+# machines" describes the layout; tests/package/check_deb.sh checks it against the units.
+set(ARMPC_SYSCONF_DIR /etc/armpc)
+# `install` and cpack do not build the whole tree (every test) first: build the executables
+# (or everything), then package. A missing executable fails the install, naming it.
+set(CMAKE_SKIP_INSTALL_ALL_DEPENDENCY ON)
+set(ARMPC_SITE_FILES
+  deploy/site/armpc.env deploy/site/service-line1.yaml deploy/site/service-line2.yaml
+  deploy/site/plant.yaml deploy/site/line1-sim.yaml deploy/site/line2-sim.yaml deploy/site/supervisor.yaml)
+install(FILES ${ARMPC_SITE_FILES} DESTINATION ${ARMPC_SYSCONF_DIR} COMPONENT runtime)
+install(FILES deploy/systemd/armpc-service.service deploy/systemd/armpc-plant.service
+              deploy/systemd/armpc-supervisor.service
+        DESTINATION lib/systemd/system COMPONENT runtime)
+# The sandbox shared by the three units (a prefix drop-in: applies to every armpc-*.service).
+install(FILES deploy/systemd/armpc-.service.d/10-sandbox.conf
+        DESTINATION lib/systemd/system/armpc-.service.d COMPONENT runtime)
+install(FILES deploy/cyclonedds/loopback.xml deploy/cyclonedds/multihost.xml
+        DESTINATION share/armpc/cyclonedds COMPONENT runtime)
+install(DIRECTORY deploy/examples/ DESTINATION share/armpc/examples COMPONENT runtime FILES_MATCHING PATTERN "*.yaml")
+install(FILES README.md DESTINATION share/doc/armpc COMPONENT runtime)
+
+# Everything under /etc/armpc is a conffile: an upgrade keeps the site's edits.
+set(ARMPC_CONFFILES "")
+foreach(f ${ARMPC_SITE_FILES})
+  get_filename_component(name ${f} NAME)
+  string(APPEND ARMPC_CONFFILES "${ARMPC_SYSCONF_DIR}/${name}\n")
+endforeach()
+file(WRITE ${CMAKE_BINARY_DIR}/debian/conffiles "${ARMPC_CONFFILES}")
+
+set(CPACK_PACKAGE_NAME armpc)
+set(CPACK_PACKAGE_VENDOR "armpc")
+set(CPACK_PACKAGE_CONTACT "armpc maintainers")
+set(CPACK_PACKAGE_DESCRIPTION_SUMMARY "ARMarkov model predictive control service over Cyclone DDS")
+set(CPACK_PACKAGE_DESCRIPTION
+  "armpc-service hosts constrained ARMarkov MPC loops over Cyclone DDS; armpc-plant (plant gateway), armpc-supervisor (alpha blending), armpc-monitor and the offline tool armpc; systemd units and multi-host Cyclone DDS configuration.")
+set(CPACK_PACKAGING_INSTALL_PREFIX /usr)
+set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
+# Stripped executables (the build keeps its debug information).
+set(CPACK_STRIP_FILES ON)
+set(CPACK_DEBIAN_PACKAGE_SECTION misc)
+# Library dependencies from the binaries (dpkg-shlibdeps): libddsc, Ipopt, NLopt, yaml-cpp, ...
+set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
+set(CPACK_DEBIAN_PACKAGE_CONTROL_EXTRA ${CMAKE_BINARY_DIR}/debian/conffiles)
+set(CPACK_GENERATOR DEB)
+include(CPack)

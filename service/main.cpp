@@ -3,13 +3,18 @@
 //   armpc-service --config loops.yaml [--domain N] [--workers N] [--log-level info]
 //                 [--status-period-ms 1000] [--liveliness-lease-ms 3000]
 //                 [--role solo|primary|standby] [--rank N] [--answer-slot-ms MS]
+//   armpc-service --check-config --config loops.yaml [the options above]
 //
 // Hot standby (runtime/standby.hpp): run the primary with --role primary and a second service
 // on the same loops with --role standby; the standby tracks the loops and answers when the
 // primary's answers stop.
 //
-// Exit codes: 0 after SIGINT/SIGTERM, 2 on a configuration error (the message names the
-// file, line and key), 1 on any other failure.
+// --check-config loads the loops, designs every controller and computes the Lemma 11.1
+// certificates exactly as a start would, prints one line per loop and exits, without touching
+// the network (the systemd unit runs it as ExecStartPre; a package install can dry-run it).
+//
+// Exit codes: 0 after SIGINT/SIGTERM (or a valid configuration with --check-config), 2 on a
+// configuration error (the message names the file, line and key), 1 on any other failure.
 #include <pthread.h>
 #include <signal.h>
 
@@ -17,6 +22,7 @@
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
+#include <cmath>
 #include <cstdio>
 #include <thread>
 
@@ -32,6 +38,7 @@ int main(int argc, char** argv) {
   armpc::runtime::ServiceOptions options;
   int status_ms = static_cast<int>(options.status_period.count());
   int lease_ms = static_cast<int>(options.liveliness_lease.count());
+  bool check_config = false;
   app.add_option("--config", config_path, "loops file (loops: [...])")->required();
   app.add_option("--domain", options.domain, "DDS domain id (default: the one CYCLONEDDS_URI selects)")
       ->check(CLI::Range(0, 230));
@@ -53,6 +60,8 @@ int main(int argc, char** argv) {
                  "a tracking service waits (rank + 1) slots for another service's Move before answering itself "
                  "(default: Ts / 4 of each loop)")
       ->check(CLI::Range(1, 3600000));
+  app.add_flag("--check-config", check_config,
+               "load, design and certify the loops, print them and exit (0 valid, 2 not); no DDS");
   CLI11_PARSE(app, argc, argv);
   options.standby.role = role == "primary"   ? armpc::runtime::Role::primary
                          : role == "standby" ? armpc::runtime::Role::standby
@@ -103,6 +112,21 @@ int main(int argc, char** argv) {
                  c.loop_id, c.source, c.sample_time, rt.controller().ny(), rt.controller().nu(),
                  rt.controller().controllers(), rt.alpha(), static_cast<double>(rt.max_sample_age_ns()) * 1e-9,
                  c.certification.require ? "required" : "not required", certs);
+  }
+  if (check_config) {
+    // The start-up checks of the service that need no DDS: a standby's answer wait within Ts.
+    for (std::size_t i = 0; i < registry->size(); ++i) {
+      const auto& rt = registry->at(i);
+      const auto ts_ns = static_cast<std::int64_t>(std::llround(rt.sample_time() * 1e9));
+      if (auto e = options.standby.validate_for(rt.loop_id(), ts_ns)) {
+        std::fprintf(stderr, "armpc-service: %s\n", e->c_str());
+        return 2;
+      }
+    }
+    std::printf("armpc-service: %s: configuration valid, %zu loop(s):", config_path.c_str(), registry->size());
+    for (std::size_t i = 0; i < registry->size(); ++i) std::printf(" %s", registry->at(i).loop_id().c_str());
+    std::printf("\n");
+    return 0;
   }
 
   try {

@@ -1,0 +1,100 @@
+// armpc-service --check-config: the dry run the systemd unit (ExecStartPre) and a package
+// install use. It designs and certifies exactly as a start does, and never touches DDS.
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <string>
+
+#include "runtime_test_support.hpp"
+
+using armpc::testing::ChildProcess;
+using armpc::testing::TempDir;
+
+namespace {
+
+#ifdef ARMPC_SERVICE_EXE
+// Every test runs under a Cyclone configuration that cannot be loaded: any process that creates a participant with
+// it fails, so a check that exits 0 under it has not gone near the network.
+class ServiceCheckConfig : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const char* uri = std::getenv("CYCLONEDDS_URI");
+    saved_ = uri ? uri : "";
+    setenv("CYCLONEDDS_URI", "file:///nonexistent/armpc-check-config/cyclonedds.xml", 1);
+  }
+  void TearDown() override { setenv("CYCLONEDDS_URI", saved_.c_str(), 1); }
+  std::string saved_;
+};
+
+int run(ChildProcess& p) { return p.wait(std::chrono::seconds(60)); }
+
+TEST_F(ServiceCheckConfig, ValidConfigurationExitsZeroNamingTheLoopsWithoutDds) {
+  TempDir dir("check-config");
+  const std::string text = armpc::testing::siso_loops_yaml("line1") +
+                           armpc::testing::siso_loops_yaml("line2").substr(std::string("loops:\n").size());
+  const std::string file = dir.write("loops.yaml", text);
+  ChildProcess check({ARMPC_SERVICE_EXE, "--check-config", "--config", file}, dir.file("check.log"));
+  EXPECT_EQ(run(check), 0) << check.log();
+  const std::string log = check.log();
+  EXPECT_NE(log.find("configuration valid, 2 loop(s): line1 line2"), std::string::npos) << log;
+  EXPECT_NE(log.find("certification not required"), std::string::npos) << log;
+
+  // The same file without --check-config does go to DDS, and the unusable configuration stops it.
+  ChildProcess start({ARMPC_SERVICE_EXE, "--config", file}, dir.file("start.log"));
+  EXPECT_EQ(run(start), 1) << start.log();
+}
+
+TEST_F(ServiceCheckConfig, SyntaxErrorExitsTwoNamingLineAndKey) {
+  TempDir dir("check-config-bad");
+  std::string text = armpc::testing::siso_loops_yaml("siso");
+  text.replace(text.find("sample_time: 1.0"), 16, "sample_time: -1.0");
+  ChildProcess check({ARMPC_SERVICE_EXE, "--check-config", "--config", dir.write("loops.yaml", text)},
+                     dir.file("check.log"));
+  EXPECT_EQ(run(check), 2) << check.log();
+  const std::string log = check.log();
+  EXPECT_NE(log.find("loops.yaml:3"), std::string::npos) << log;
+  EXPECT_NE(log.find("sample_time"), std::string::npos) << log;
+  EXPECT_EQ(log.find("configuration valid"), std::string::npos) << log;
+}
+
+TEST_F(ServiceCheckConfig, UncertifiedBlendWithCertificationRequiredExitsTwo) {
+  // The thesis SISO pair is not certified by Lemma 11.1 (see the LoopRuntime tests): blending
+  // it at alpha 0.5 with certification required is a configuration error found by the check.
+  TempDir dir("check-config-cert");
+  std::string text = armpc::testing::siso_loops_yaml("strict", "    alpha: 0.5\n");
+  text.replace(text.find("{require: false}"), 16, "{require: true}");
+  ChildProcess check({ARMPC_SERVICE_EXE, "--check-config", "--config", dir.write("loops.yaml", text)},
+                     dir.file("check.log"));
+  EXPECT_EQ(run(check), 2) << check.log();
+  EXPECT_NE(check.log().find("uncertified controller pair"), std::string::npos) << check.log();
+
+  // At alpha 0 the uncertified pair is not blended: the same loop is valid.
+  text.replace(text.find("alpha: 0.5"), 10, "alpha: 0.0");
+  ChildProcess ok({ARMPC_SERVICE_EXE, "--check-config", "--config", dir.write("loops0.yaml", text)},
+                  dir.file("ok.log"));
+  EXPECT_EQ(run(ok), 0) << ok.log();
+  EXPECT_NE(ok.log().find("certification required"), std::string::npos) << ok.log();
+}
+
+TEST_F(ServiceCheckConfig, StandbyAnswerWaitMustEndWithinTheSamplingInterval) {
+  // A standby (rank 1) waits 2 answer slots: 2 x 400 ms fits Ts = 1 s, 2 x 600 ms does not.
+  TempDir dir("check-config-standby");
+  const std::string file = dir.write("loops.yaml", armpc::testing::siso_loops_yaml("siso"));
+  ChildProcess fits({ARMPC_SERVICE_EXE, "--check-config", "--config", file, "--role", "standby", "--answer-slot-ms", "400"},
+                    dir.file("fits.log"));
+  EXPECT_EQ(run(fits), 0) << fits.log();
+  ChildProcess late({ARMPC_SERVICE_EXE, "--check-config", "--config", file, "--role", "standby", "--answer-slot-ms", "600"},
+                    dir.file("late.log"));
+  EXPECT_EQ(run(late), 2) << late.log();
+  EXPECT_NE(late.log().find("not less than the sampling interval"), std::string::npos) << late.log();
+}
+
+TEST_F(ServiceCheckConfig, MissingFileExitsTwo) {
+  TempDir dir("check-config-missing");
+  ChildProcess check({ARMPC_SERVICE_EXE, "--check-config", "--config", dir.file("nope.yaml")}, dir.file("check.log"));
+  EXPECT_EQ(run(check), 2) << check.log();
+  EXPECT_NE(check.log().find("nope.yaml"), std::string::npos) << check.log();
+}
+#endif
+
+}  // namespace
