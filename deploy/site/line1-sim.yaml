@@ -14,6 +14,6 @@ setpoint:
   - {k: 5, r: 1.0}
   - {k: 90, r: 0.5}
 disturbances:
-  - {shape: step, output: 1, start: 40, amplitude: 0.2}
+  - {shape: step, output: 1, start: 100, amplitude: 0.2}
 noise:
   - {output: 1, variance: 0.0001}
