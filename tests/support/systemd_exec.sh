@@ -10,7 +10,11 @@ unit_env_load() {
   local file=$1 line
   shift
   while IFS= read -r line || [ -n "$line" ]; do
-    [[ "$line" =~ ^([A-Za-z_][A-Za-z_0-9]*)=(.*)$ ]] && UNIT_ENV[${BASH_REMATCH[1]}]=${BASH_REMATCH[2]}
+    [[ "$line" =~ ^([A-Za-z_][A-Za-z_0-9]*)=(.*)$ ]] || continue
+    local key=${BASH_REMATCH[1]} value=${BASH_REMATCH[2]}
+    # systemd takes the quotes off a "double-quoted value", as a shell does.
+    [[ "$value" =~ ^\"(.*)\"$ ]] && value=${BASH_REMATCH[1]}
+    UNIT_ENV[$key]=$value
   done <"$file"
   for line in "$@"; do UNIT_ENV[${line%%=*}]=${line#*=}; done
 }
