@@ -15,7 +15,8 @@
 # domain and a discovery tag of its own. Both lines run 150 samples of Ts = 0.2 s in real time.
 # The checks, from the plant's traces and the wire trace recorded on the plant host
 # (armpc_wire_recorder: every Measurement and Move with the GUID of its writer):
-#   - every measurement of both lines answered by exactly one move, none answered twice;
+#   - every measurement of both lines answered by exactly one move, none answered twice (line1
+#     may leave the one measurement of the takeover unanswered);
 #   - line2 answered by one writer only, on mpc2, line1 by mpc1's (scale-out: disjoint loops);
 #   - hot standby: line1's primary is killed (SIGKILL) 12 s in
 #     and started again 6 s later. The standby's first move comes at most one measurement after
@@ -275,7 +276,9 @@ awk -F, -v samples="$samples" -v handover=line1 '
       printf "  %-6s %4d measurements (from seq %d), %4d moves, %d writer(s) %s; unanswered %d, answered twice %d, stray %d; latency median %.1f ms, max %.1f ms\n",
              l, nm[l], first[l], nv[l], nw[l], writer[l], unanswered, twice, stray, n ? x[int((n + 1) / 2)] : 0, n ? x[n] : 0
       if (first[l] > 5 || missing) { print "  " l ": measurements missing from the trace"; bad = 1 }
-      if (unanswered || twice || stray) bad = 1
+      # The loop with a standby may leave the one measurement of the takeover unanswered
+      # (checked below: then it lies between the last primary and the first standby move).
+      if (unanswered > (l == handover ? 1 : 0) || twice || stray) bad = 1
       # The loop with a standby is handed over once (checked below); every other has one writer.
       if (l != handover && nw[l] != 1) { print "  " l ": expected one writer of moves"; bad = 1 }
     }
@@ -302,6 +305,7 @@ echo "hot standby of line1 (primary killed at +12 s, started again at +18 s):"
       if (data[1] != "armpc-rank=0" || data[2] != "armpc-rank=1") { print "  expected the rank-0 primary, then the rank-1 standby"; bad = 1 }
       # One switch-over: every primary move precedes every standby move, so one writer at a time.
       if (hi[1] >= lo[2]) { print "  the primary and the standby both answered between seq " lo[2] " and " hi[1]; bad = 1 }
+      if (lo[1] != 1 || cnt[1] != hi[1]) { print "  the primary left measurements unanswered before it was killed"; bad = 1 }
       gap = lo[2] - hi[1] - 1
       printf "  takeover: last primary move seq %d, first standby move seq %d: %d measurement(s) without an answer (limit 1: within two samples)\n", hi[1], lo[2], gap
       if (gap > 1) bad = 1
