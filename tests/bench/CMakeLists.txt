@@ -31,3 +31,16 @@ endif()
 # the Cholesky / mat-vec floors. A plain driver printing markdown tables (per-interval p50/p99).
 # Includes core/qp/qp_backends.hpp (internal) for the Ipopt speed-settings hook.
 armpc_add_benchmark(bench_qp SOURCES bench_qp.cpp LIBRARIES armpc_core)
+
+# The unconstrained step against its matrix-vector floor, and identification (issue 9).
+armpc_add_benchmark(bench_core SOURCES bench_core.cpp LIBRARIES armpc_core benchmark::benchmark)
+
+# Load driver: one process simulating N plants against one armpc-service (latency in
+# lock-step, scale at a rate, search for the largest clean N). Reuses the runtime tests'
+# ChildProcess / TempDir (ended by PID, removed on exit).
+if(TARGET armpc_dds AND TARGET armpc-service)
+  armpc_add_benchmark(armpc_load SOURCES load_driver.cpp LIBRARIES armpc_dds armpc_core CLI11::CLI11 Threads::Threads)
+  target_include_directories(armpc_load PRIVATE ${PROJECT_SOURCE_DIR}/tests/integration/runtime)
+  target_compile_definitions(armpc_load PRIVATE ARMPC_LOOPBACK_XML="${ARMPC_LOOPBACK_XML}")
+  add_dependencies(armpc_load armpc-service)
+endif()

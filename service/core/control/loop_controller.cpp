@@ -57,17 +57,42 @@ LoopController::LoopController(LoopDesign design) : design_(std::move(design)) {
     longest_n2 = std::max(longest_n2, t.prediction_horizon);
   }
   history_ = LoopHistory(design_.model, 0);
+  const bool constrained = design_.limits.any_finite();
+  const int ny = model.ny();
   for (std::size_t i = 0; i < designs_.size(); ++i) {
     const auto& t = design_.controllers[i];
+    const ControllerDesign& d = *designs_[i];
     predictors_.emplace_back(design_.model, t);
-    free_.push_back(Vector::Zero(t.prediction_horizon * model.ny()));
-    error_.push_back(Vector::Zero(t.prediction_horizon * model.ny()));
-    steady_.push_back(Vector::Zero(model.ny()));
-    steady_error_.push_back(Vector::Zero(model.ny()));
     move_.controller_moves.push_back(Vector::Zero(t.control_horizon * model.nu()));
+    // With E = 1 (x) r - f and e_inf = r - y_inf, both the unconstrained optimum
+    // K_e E + K_inf e_inf (8.65, 8.74) and the QP's linear term -(G'Q E + gamma_inf2 x_inf' e_inf)
+    // are [A_e A_inf] ([1 (x) I; I] r - [f; y_inf]) with [f; y_inf] = PredictionMap z: fold it.
+    const PredictionMap pm = predictors_.back().prediction_map(history_);
+    Matrix a(d.moves_size(), pm.outputs.rows());
+    if (constrained) {
+      // ControllerDesign::linear_term's matrices: G'Q and gamma_inf2 x_inf', x_inf = [S_inf 0 .. 0].
+      a.leftCols(d.n2() * ny) = -(d.dynamic().transpose() * d.q_stacked().asDiagonal());
+      a.rightCols(ny).setZero();
+      a.rightCols(ny).topRows(d.nu()) = -t.gamma_inf2() * d.steady_state_gain().transpose();
+    } else {
+      a.leftCols(d.n2() * ny) = d.gain_error();
+      a.rightCols(ny) = d.gain_steady_state();
+    }
+    StepMap sm;
+    sm.setpoint = a.rightCols(ny);
+    for (int k = 0; k < d.n2(); ++k) sm.setpoint += a.middleCols(k * ny, ny);
+    sm.outputs = -a * pm.outputs;
+    sm.inputs = -a * pm.inputs;
+    sm.filter = -a * pm.filter;
+    step_maps_.push_back(std::move(sm));
+    if (i == 0) {
+      one_step_.outputs = pm.outputs.topRows(ny);
+      one_step_.inputs = pm.inputs.topRows(ny);
+      one_step_.filter = pm.filter.topRows(ny);
+    }
   }
   // Constrained: one solver chain per controller, set up once with that controller's Hessian.
-  if (design_.limits.any_finite()) {
+  if (constrained) {
     qp::MoveLimits limits;
     limits.du_min = design_.limits.du_min;
     limits.du_max = design_.limits.du_max;
@@ -107,18 +132,28 @@ const LoopMove& LoopController::step(const Vector& y, const Vector& u_applied_pr
   const int ny = design_.model.ny(), nu = design_.model.nu();
   move_.prediction_error = y - next_prediction_;
   history_.push(y, u_applied_prev);
+  const Matrix& ylags = history_.outputs_by_lag();
+  const Matrix& ulags = history_.inputs_by_lag();
+  const Eigen::Map<const Vector> yv(ylags.data(), ylags.size()), uv(ulags.data(), ulags.size());
   for (std::size_t i = 0; i < designs_.size(); ++i) {
     FreeResponsePredictor& p = predictors_[i];
     p.update(history_);
-    p.predict(history_, free_[i], steady_[i]);
-    const int n2 = designs_[i]->n2();
-    for (int t = 0; t < n2; ++t) error_[i].segment(t * ny, ny) = setpoint - free_[i].segment(t * ny, ny);
-    steady_error_[i] = setpoint - steady_[i];
-    if (chains_.empty()) {
-      designs_[i]->unconstrained_moves(error_[i], steady_error_[i], move_.controller_moves[i]);
-      continue;
+    const Matrix& xf = p.filter_state();
+    const Eigen::Map<const Vector> xv(xf.data(), xf.size());
+    const StepMap& sm = step_maps_[i];
+    // dU* (unconstrained) or q (constrained) of this interval: the free response, the errors
+    // and the gain in one pass (see StepMap).
+    Vector& v = chains_.empty() ? move_.controller_moves[i] : linear_[i];
+    v.noalias() = sm.setpoint * setpoint;
+    v.noalias() += sm.outputs * yv;
+    v.noalias() += sm.inputs * uv;
+    v.noalias() += sm.filter * xv;
+    if (i == 0) {
+      next_prediction_.noalias() = one_step_.outputs * yv;
+      next_prediction_.noalias() += one_step_.inputs * uv;
+      next_prediction_.noalias() += one_step_.filter * xv;
     }
-    designs_[i]->linear_term(error_[i], steady_error_[i], linear_[i]);
+    if (chains_.empty()) continue;
     const qp::MoveSolution& sol = chains_[i].solve(linear_[i], u_applied_prev);
     move_.controller_moves[i] = sol.dU;
     ControllerSolveReport& rep = move_.reports[i];
@@ -150,7 +185,6 @@ const LoopMove& LoopController::step(const Vector& y, const Vector& u_applied_pr
   move_.du = blended_.head(nu);
   move_.u = u_applied_prev + move_.du;
   // One-step prediction for the next sample's residual check: f(k+1|k) + S_1 du(k).
-  next_prediction_ = free_[0].head(ny);
   next_prediction_.noalias() += designs_[0]->dynamic().topLeftCorner(ny, nu) * move_.du;
   return move_;
 }

@@ -76,7 +76,15 @@ class LoopController {
   std::vector<std::unique_ptr<ControllerDesign>> designs_;
   LoopHistory history_;
   std::vector<FreeResponsePredictor> predictors_;
-  std::vector<Vector> free_, steady_, error_, steady_error_, linear_;
+  // Per controller, the interval's vector (dU* unconstrained, the QP's q constrained) as one
+  // linear map of the setpoint and the loop's state (PredictionMap folded into the gain or the
+  // linear term at setup): v = r_map r + outputs vec(y lags) + inputs vec(u lags) + filter vec(x^f).
+  struct StepMap {
+    Matrix setpoint, outputs, inputs, filter;
+  };
+  std::vector<StepMap> step_maps_;
+  StepMap one_step_;  // f(k+1|k) of controller 0 (setpoint part unused)
+  std::vector<Vector> linear_;
   std::vector<qp::MoveSolverChain> chains_;  // empty when every limit is infinite
   Vector blended_, next_prediction_;
   int longest_m_ = 0;

@@ -10,6 +10,18 @@ LoopHistory::LoopHistory(const ArmarkovModel& model, int extra_lags) : model_(&m
   u_ = Matrix::Zero(model.nu(), lags);
   residual_ = Vector::Zero(model.ny());
   scratch_ = Vector::Zero(model.ny());
+  // The model output y_m(k) of (7.9) as one map of the stored lags (after push): H_l u(k-l),
+  // -A_j y(k-lag_j), B_j u(k-lag_j); u(k-l) is column l-1 of u_, y(k-l) column l of y_.
+  const int ny = model.ny(), nu = model.nu();
+  model_of_outputs_ = Matrix::Zero(ny, ny * lags);
+  model_of_inputs_ = Matrix::Zero(ny, nu * lags);
+  for (int l = 1; l < model.mu(); ++l)
+    model_of_inputs_.middleCols((l - 1) * nu, nu) += model.markov_blocks[static_cast<std::size_t>(l)];
+  for (int j = 1; j <= model.n(); ++j) {
+    const int lag = model.output_lag(j);
+    model_of_outputs_.middleCols(lag * ny, ny) -= model.ar_blocks[static_cast<std::size_t>(j - 1)];
+    model_of_inputs_.middleCols((lag - 1) * nu, nu) += model.input_blocks[static_cast<std::size_t>(j - 1)];
+  }
 }
 
 void LoopHistory::reset(const Vector& y0, const Vector& u0) {
@@ -25,23 +37,24 @@ void LoopHistory::reset(const Vector& y0, const Vector& u0) {
   for (const auto& h : m.markov_blocks) residual_.noalias() -= h * u0;
 }
 
+void LoopHistory::set_lags(const Matrix& outputs_by_lag, const Matrix& inputs_by_lag) {
+  if (outputs_by_lag.rows() != y_.rows() || outputs_by_lag.cols() != y_.cols() || inputs_by_lag.rows() != u_.rows() ||
+      inputs_by_lag.cols() != u_.cols())
+    throw DesignError("LoopHistory::set_lags: sizes differ from the history's");
+  y_ = outputs_by_lag;
+  u_ = inputs_by_lag;
+}
+
 void LoopHistory::push(const Vector& y, const Vector& u_applied_prev) {
-  for (Eigen::Index l = y_.cols() - 1; l > 0; --l) {
-    y_.col(l) = y_.col(l - 1);
-    u_.col(l) = u_.col(l - 1);
-  }
+  // Shift every lag by one column (column-major storage: one block move each).
+  std::copy_backward(y_.data(), y_.data() + y_.size() - y_.rows(), y_.data() + y_.size());
+  std::copy_backward(u_.data(), u_.data() + u_.size() - u_.rows(), u_.data() + u_.size());
   y_.col(0) = y;
   u_.col(0) = u_applied_prev;
   // x(k) = y(k) - [ -sum A_j y(k-lag_j) + sum_{l>=1} H_l u(k-l) + sum B_j u(k-lag_j) ]  (7.9);
-  // H_0 u(k) is absent: designs require H_0 = 0.
-  const ArmarkovModel& m = *model_;
-  scratch_.setZero();
-  for (int l = 1; l < m.mu(); ++l) scratch_.noalias() += m.markov_blocks[static_cast<std::size_t>(l)] * u(l);
-  for (int j = 1; j <= m.n(); ++j) {
-    const int lag = m.output_lag(j);
-    scratch_.noalias() -= m.ar_blocks[static_cast<std::size_t>(j - 1)] * this->y(lag);
-    scratch_.noalias() += m.input_blocks[static_cast<std::size_t>(j - 1)] * u(lag);
-  }
+  // H_0 u(k) is absent: designs require H_0 = 0. y(k) itself (column 0) has no weight.
+  scratch_.noalias() = model_of_outputs_ * Eigen::Map<const Vector>(y_.data(), y_.size());
+  scratch_.noalias() += model_of_inputs_ * Eigen::Map<const Vector>(u_.data(), u_.size());
   residual_ = y - scratch_;
 }
 
@@ -89,6 +102,42 @@ void FreeResponsePredictor::update(const LoopHistory& history) {
     for (std::size_t l = 1; l < c.size(); ++l) v -= c[l] * xf_(i, static_cast<Eigen::Index>(l));
     xf_(i, 0) = v;
   }
+}
+
+PredictionMap FreeResponsePredictor::prediction_map(const LoopHistory& shape) const {
+  LoopHistory h = shape;
+  FreeResponsePredictor p = *this;
+  const Eigen::Index rows = (n2_ + 1) * ny_, lags = h.lags();
+  Matrix y = Matrix::Zero(ny_, lags), u = Matrix::Zero(nu_, lags);
+  Vector f = Vector::Zero(n2_ * ny_), ss = Vector::Zero(ny_);
+  PredictionMap map{Matrix(rows, y.size()), Matrix(rows, u.size()), Matrix(rows, p.xf_.size())};
+  auto column = [&](Matrix& dst, Eigen::Index c) {
+    p.predict(h, f, ss);
+    dst.col(c).head(f.size()) = f;
+    dst.col(c).tail(ny_) = ss;
+  };
+  p.xf_.setZero();
+  for (Eigen::Index c = 0; c < y.size(); ++c) {
+    y.setZero();
+    y(c) = 1.0;
+    h.set_lags(y, u);
+    column(map.outputs, c);
+  }
+  y.setZero();
+  for (Eigen::Index c = 0; c < u.size(); ++c) {
+    u.setZero();
+    u(c) = 1.0;
+    h.set_lags(y, u);
+    column(map.inputs, c);
+  }
+  u.setZero();
+  h.set_lags(y, u);
+  for (Eigen::Index c = 0; c < p.xf_.size(); ++c) {
+    p.xf_.setZero();
+    p.xf_(c) = 1.0;
+    column(map.filter, c);
+  }
+  return map;
 }
 
 void FreeResponsePredictor::predict(const LoopHistory& history, Eigen::Ref<Vector> free_response,

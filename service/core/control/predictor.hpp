@@ -29,6 +29,12 @@ class LoopHistory {
   auto u(int lag) const { return u_.col(lag - 1); }
   int lags() const { return static_cast<int>(y_.cols()); }
   const ArmarkovModel& model() const { return *model_; }
+  /// The stored lags: column l of outputs_by_lag() is y(k - l), of inputs_by_lag() u(k - 1 - l).
+  const Matrix& outputs_by_lag() const { return y_; }
+  const Matrix& inputs_by_lag() const { return u_; }
+  /// Overwrites the stored lags (same sizes as above); the residual is left as it is. For
+  /// building linear maps of the history at setup (FreeResponsePredictor::prediction_map).
+  void set_lags(const Matrix& outputs_by_lag, const Matrix& inputs_by_lag);
 
  private:
   const ArmarkovModel* model_ = nullptr;
@@ -36,6 +42,17 @@ class LoopHistory {
   Matrix u_;  // nu x L: u(k - 1 - l)
   Vector residual_;
   Vector scratch_;
+  Matrix model_of_outputs_, model_of_inputs_;  // y_m(k) = these times vec(y_), vec(u_) (7.9)
+};
+
+/// The free response and steady state as one linear map of a loop's state: with
+/// z = [vec(y lags); vec(u lags); vec(x^f lags)] (column-major vec of outputs_by_lag(),
+/// inputs_by_lag(), filter_state()), [f; y(k+inf|k)] = [outputs inputs filter] z. Exact: the
+/// prediction is linear and homogeneous in that state (6.15, 7.10, 8.55).
+struct PredictionMap {
+  Matrix outputs;  ///< (N2 + 1) ny x ny L
+  Matrix inputs;   ///< (N2 + 1) ny x nu L
+  Matrix filter;   ///< (N2 + 1) ny x ny (nc + 1)
 };
 
 /// Free response and steady-state prediction of one controller. Holds the controller's own
@@ -52,6 +69,12 @@ class FreeResponsePredictor {
   /// Free response over the prediction horizon, stacked [y(k+1|k); ...; y(k+N2|k)] (N2 ny),
   /// and the predicted steady state y(k+inf|k) with future moves zero.
   void predict(const LoopHistory& history, Eigen::Ref<Vector> free_response, Eigen::Ref<Vector> steady_state);
+
+  /// The linear map of predict() for histories shaped like `shape` (setup: allocates; built by
+  /// running predict() on unit states, so it is the same computation, folded).
+  PredictionMap prediction_map(const LoopHistory& shape) const;
+  /// x^f(k - l) in column l (ny x (nc + 1)).
+  const Matrix& filter_state() const { return xf_; }
 
   int horizon() const { return n2_; }
   /// Disturbance prediction d(k+i) of the last predict() (i = 1..N2), for diagnostics.

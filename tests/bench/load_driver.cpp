@@ -1,0 +1,528 @@
+// armpc_load: drives one real armpc-service over DDS (loopback) and measures it (issue 9).
+//
+//   armpc_load latency --service EXE [--round-trips 2000] [--workers 1]
+//       One 2x2 loop (Wood-Berry, two controllers blended at alpha 0.5: the Move carries two
+//       controller reports, the payload of dds_pingpong), closed with a simulated plant in
+//       lock-step: publish a Measurement, wait for the Move answering its seq, apply it, repeat.
+//       Prints the sample-published -> move-received time (p50, p90, p99, max) and the
+//       service's own time per step (Move.total_solve_time_ns).
+//   armpc_load scale --service EXE --loops N [--rate 10] [--seconds 20] [--constrained]
+//       N SISO loops (thesis plant, time-scaled so that Ts = 1/rate is its Ts = 1 in samples,
+//       two controllers), each plant publishing one Measurement per interval at its own phase
+//       (spread evenly over the interval) and applying the Move that answers it; setpoints
+//       toggle 0 <-> 1 every 30 intervals per loop (phases spread). --constrained adds rate and
+//       input limits that bind after every setpoint step (shortcut / active set / Ipopt).
+//       A deadline miss is a Move received more than Ts after its Measurement was published,
+//       or never received. Prints misses, answer counts, latency, the solver paths of the
+//       Moves, and the service's CPU from /proc/PID/stat over the measured window.
+//   armpc_load search --service EXE [--rate 10] [--seconds 20] [--constrained] [--start 250] [--max 8000]
+//       scale runs with N doubling from --start while clean (zero misses, every measurement
+//       answered), then bisection between the last clean and the first failing N (to 10 %).
+//
+// Every run starts its own armpc-service (fresh config in a temporary directory), ends it by
+// its PID (SIGTERM, SIGKILL after a grace period), and uses the loopback Cyclone config
+// (CYCLONEDDS_URI, defaulting to deploy/cyclonedds/loopback.xml) and the domain of
+// ARMPC_DDS_DOMAIN (deploy/bench.sh uses 200..209). Lines starting with RESULT are read by
+// deploy/bench.sh.
+#include <CLI/CLI.hpp>
+#include <unistd.h>
+
+#include <algorithm>
+#include <array>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <memory>
+#include <mutex>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "core/model/transfer_function.hpp"
+#include "core/sim/plant.hpp"
+#include "dds/qos.hpp"
+#include "dds/sample_endpoints.hpp"
+#include "runtime_test_support.hpp"
+
+using namespace armpc;
+using armpc::testing::ChildProcess;
+using armpc::testing::TempDir;
+
+namespace {
+
+std::chrono::nanoseconds to_ns(double seconds) {
+  return std::chrono::nanoseconds(static_cast<std::int64_t>(std::llround(seconds * 1e9)));
+}
+
+double percentile(std::vector<double> v, double p) {
+  if (v.empty()) return NAN;
+  std::sort(v.begin(), v.end());
+  const std::size_t i = std::min(v.size() - 1, static_cast<std::size_t>(std::ceil(p * static_cast<double>(v.size()))) - 1);
+  return v[i];
+}
+
+// utime + stime of a process in seconds (/proc/PID/stat fields 14 and 15).
+double process_cpu_seconds(pid_t pid) {
+  std::ifstream f("/proc/" + std::to_string(pid) + "/stat");
+  std::string text((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  const auto close = text.rfind(')');  // the command name may contain spaces
+  if (close == std::string::npos) return NAN;
+  std::istringstream rest(text.substr(close + 2));
+  std::string field;
+  unsigned long long utime = 0, stime = 0;
+  for (int i = 3; i <= 15 && rest >> field; ++i) {
+    if (i == 14) utime = std::stoull(field);
+    if (i == 15) stime = std::stoull(field);
+  }
+  return static_cast<double>(utime + stime) / static_cast<double>(sysconf(_SC_CLK_TCK));
+}
+
+std::string load_average() {
+  std::ifstream f("/proc/loadavg");
+  std::string a, b, c;
+  f >> a >> b >> c;
+  return a + " " + b + " " + c;
+}
+
+struct ServiceRun {
+  std::string exe;
+  std::size_t workers = 1;
+};
+
+// armpc-service on a generated loops file; ended by its PID when this goes.
+class Service {
+ public:
+  Service(const ServiceRun& run, const std::string& loops_yaml)
+      : dir_("load"),
+        config_(dir_.write("loops.yaml", loops_yaml)),
+        child_({run.exe, "--config", config_, "--workers", std::to_string(run.workers), "--log-level", "warn"},
+               dir_.file("service.log")) {}
+  ~Service() { stop(); }
+  pid_t pid() const { return child_.pid(); }
+  bool running() { return child_.running(); }
+  std::string log() const { return child_.log(); }
+  int stop() { return child_.stop(); }
+
+ private:
+  TempDir dir_;
+  std::string config_;
+  ChildProcess child_;
+};
+
+// Waits for the service's Status of `loops` distinct loops and for the readers / writers to
+// match. Throws when the service died or did not come up in `timeout`.
+void wait_for_service(Service& service, dds::SampleReader<StatusSample>& statuses,
+                      dds::Writer<armpc_Measurement>& measurements, dds::Reader<armpc_Move>& moves, std::size_t loops,
+                      std::chrono::seconds timeout) {
+  std::vector<std::string> seen;
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  while (std::chrono::steady_clock::now() < deadline) {
+    if (!service.running()) throw std::runtime_error("armpc-service exited during start-up:\n" + service.log());
+    statuses.take_each([&](const StatusSample& s, const dds_sample_info_t&) { seen.push_back(s.loop_id); });
+    std::sort(seen.begin(), seen.end());
+    seen.erase(std::unique(seen.begin(), seen.end()), seen.end());
+    if (seen.size() >= loops && measurements.publication_matched().current_count >= 1 &&
+        moves.subscription_matched().current_count >= 1)
+      return;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  throw std::runtime_error("armpc-service: Status of " + std::to_string(seen.size()) + " of " + std::to_string(loops) +
+                           " loops within " + std::to_string(timeout.count()) + " s\n" + service.log());
+}
+
+// ---- latency ----------------------------------------------------------------------------
+
+const char* wood_berry_yaml = R"(loops:
+  - loop_id: e2e-2x2
+    sample_time: 1.0
+    model:
+      transfer_function:
+        - - {num_s: [12.8], den_s: [16.7, 1], dead_time: 1}
+          - {num_s: [-18.9], den_s: [21.0, 1], dead_time: 3}
+        - - {num_s: [6.6], den_s: [10.9, 1], dead_time: 7}
+          - {num_s: [-19.4], den_s: [14.4, 1], dead_time: 3}
+      mu: 26
+      n: auto
+    controllers:
+      - {id: conservative, prediction_horizon: 30, control_horizon: 5, move_weight: 10}
+      - {id: aggressive, prediction_horizon: 30, control_horizon: 5, move_weight: 1}
+    alpha: 0.5
+    timeouts: {max_sample_age: 30.0, hold_after_missing: 30}
+    certification: {require: false}
+)";
+
+int run_latency(const ServiceRun& run, int round_trips) {
+  TransferMatrix wb{2, 2, {}};
+  wb.channels = {c2d_zero_order_hold({12.8}, {16.7, 1.0}, 1.0, 1), c2d_zero_order_hold({-18.9}, {21.0, 1.0}, 1.0, 3),
+                 c2d_zero_order_hold({6.6}, {10.9, 1.0}, 1.0, 7), c2d_zero_order_hold({-19.4}, {14.4, 1.0}, 1.0, 3)};
+  sim::TransferFunctionPlant plant(wb, {}, {{0, 1e-4}, {1, 1e-4}}, 3);
+  plant.reset(Vector::Zero(2));
+
+  Service service(run, wood_berry_yaml);
+  dds::Participant participant;
+  dds::Topics topics(participant);
+  dds::SampleWriter<MeasurementSample> measurements(participant, topics.measurement, dds::measurement_qos(to_ns(1.0)));
+  dds::SampleWriter<SetpointSample> setpoints(participant, topics.setpoint, dds::setpoint_qos());
+  dds::SampleReader<MoveSample> moves(participant, topics.move, dds::move_qos(to_ns(1.0)));
+  dds::SampleReader<StatusSample> statuses(participant, topics.status, dds::status_qos(std::chrono::seconds(3)));
+  dds::ReadCondition move_ready(moves.reader());
+  dds::WaitSet waitset(participant);
+  waitset.attach(move_ready, 1);
+  wait_for_service(service, statuses, measurements.writer(), moves.reader(), 1, std::chrono::seconds(60));
+
+  SetpointSample sp;
+  sp.loop_id = "e2e-2x2";
+  sp.seq = 1;
+  sp.r = {1.0, 0.5};
+  setpoints.write(sp);
+
+  MeasurementSample m;
+  m.loop_id = "e2e-2x2";
+  m.y.assign(2, 0.0);
+  m.u_applied.assign(2, 0.0);
+  std::vector<double> rtt_us, solve_us;
+  rtt_us.reserve(static_cast<std::size_t>(round_trips));
+  const int warmup = std::max(20, round_trips / 20);
+  int lost = 0;
+  Vector u = Vector::Zero(2);
+  for (int k = 1; k <= warmup + round_trips; ++k) {
+    const Vector& y = plant.measure();
+    m.seq = static_cast<std::uint64_t>(k);
+    for (int i = 0; i < 2; ++i) {
+      m.y[static_cast<std::size_t>(i)] = y(i);
+      m.u_applied[static_cast<std::size_t>(i)] = plant.applied_input()(i);
+    }
+    const std::int64_t t0 = dds::now_ns();
+    m.source_stamp_ns = t0;
+    measurements.write(m);
+    bool answered = false;
+    std::int64_t t1 = 0, solve = 0;
+    const std::int64_t give_up = t0 + 2'000'000'000;
+    while (!answered && dds::now_ns() < give_up) {
+      waitset.wait_until(give_up);
+      moves.take_each([&](const MoveSample& mv, const dds_sample_info_t&) {
+        if (mv.seq != m.seq) return;
+        t1 = dds::now_ns();
+        answered = true;
+        solve = mv.total_solve_time_ns;
+        u << mv.u[0], mv.u[1];
+      });
+    }
+    if (!answered) {
+      ++lost;
+      continue;
+    }
+    plant.apply(u);
+    if (k > warmup) {
+      rtt_us.push_back(static_cast<double>(t1 - t0) * 1e-3);
+      solve_us.push_back(static_cast<double>(solve) * 1e-3);
+    }
+  }
+  const int rc = service.stop();
+  std::printf("armpc_load latency: %d lock-step round trips (after %d warm-up) through armpc-service, loop 2x2, "
+              "load average %s\n",
+              round_trips, warmup, load_average().c_str());
+  std::printf("| figure | p50 us | p90 us | p99 us | max us |\n|---|---|---|---|---|\n");
+  std::printf("| sample published -> move received | %.1f | %.1f | %.1f | %.1f |\n", percentile(rtt_us, 0.5),
+              percentile(rtt_us, 0.9), percentile(rtt_us, 0.99), percentile(rtt_us, 1.0));
+  std::printf("| service step (Move.total_solve_time) | %.1f | %.1f | %.1f | %.1f |\n", percentile(solve_us, 0.5),
+              percentile(solve_us, 0.9), percentile(solve_us, 0.99), percentile(solve_us, 1.0));
+  std::printf("lost (no move within 2 s): %d; service exit status %d\n", lost, rc);
+  std::printf("RESULT dds_e2e_service p50=%.2f p99=%.2f unit=us lost=%d\n", percentile(rtt_us, 0.5),
+              percentile(rtt_us, 0.99), lost);
+  std::printf("RESULT dds_e2e_service_step p50=%.2f p99=%.2f unit=us\n", percentile(solve_us, 0.5),
+              percentile(solve_us, 0.99));
+  return lost == 0 && rc == 0 ? 0 : 1;
+}
+
+// ---- scale ------------------------------------------------------------------------------
+
+struct ScaleOptions {
+  int loops = 100;
+  double rate = 10.0;
+  double seconds = 20.0;
+  bool constrained = false;
+};
+
+struct ScaleResult {
+  int loops = 0;
+  long sent = 0, answered = 0, misses = 0, unanswered = 0, wrong_seq = 0;
+  double p50_us = NAN, p99_us = NAN, max_us = NAN;
+  double cpu_seconds = 0.0, wall_seconds = 0.0;
+  std::array<long, 7> paths{};  // by SolverPath, per controller report
+  std::uint64_t service_rejected = 0, service_deadline_missed = 0, service_lost = 0;
+  double startup_seconds = 0.0;
+  bool clean() const { return misses == 0 && unanswered == 0 && answered == sent && service_rejected == 0; }
+};
+
+std::string loop_name(int i) {
+  char buf[16];
+  std::snprintf(buf, sizeof buf, "s%05d", i);
+  return buf;
+}
+
+std::string scale_yaml(const ScaleOptions& o) {
+  const double ts = 1.0 / o.rate;
+  std::ostringstream y;
+  y.precision(17);
+  // The thesis plant with s scaled by Ts: the same discrete plant as at Ts = 1.
+  y << "loops:\n";
+  for (int i = 0; i < o.loops; ++i) {
+    y << "  - loop_id: " << loop_name(i) << "\n    sample_time: " << ts << "\n"
+      << "    model: {transfer_function: {num_s: [1], den_s: [" << 15 * ts * ts * ts << ", " << 23 * ts * ts << ", "
+      << 9 * ts << ", 1]}, mu: 10, n: 3}\n"
+      << "    controllers:\n"
+      << "      - {id: conservative, prediction_horizon: 10, control_horizon: 1, move_weight: 1.0}\n"
+      << "      - {id: aggressive, prediction_horizon: 10, control_horizon: 2, move_weight: 0.1}\n"
+      << "    timeouts: {hold_after_missing: 3}\n"
+      << "    certification: {require: false}\n";
+    if (o.constrained) y << "    limits: {du_min: -0.05, du_max: 0.05, u_min: -1.1, u_max: 1.1}\n";
+  }
+  return y.str();
+}
+
+ScaleResult run_scale(const ServiceRun& run, const ScaleOptions& o) {
+  const double ts = 1.0 / o.rate;
+  const std::int64_t ts_ns = to_ns(ts).count();
+  const int n = o.loops;
+  ScaleResult res;
+  res.loops = n;
+  const TransferMatrix tf{1, 1, {c2d_zero_order_hold({1.0}, {15 * ts * ts * ts, 23 * ts * ts, 9 * ts, 1.0}, ts)}};
+  std::vector<std::unique_ptr<sim::TransferFunctionPlant>> plants;
+  for (int i = 0; i < n; ++i) {
+    plants.push_back(std::make_unique<sim::TransferFunctionPlant>(tf, std::vector<sim::OutputDisturbance>{},
+                                                                  std::vector<sim::NoiseSpec>{{0, 1e-6}},
+                                                                  static_cast<unsigned>(i + 1)));
+    plants.back()->reset(Vector::Zero(1));
+  }
+  std::vector<std::atomic<double>> latest_u(static_cast<std::size_t>(n));
+  std::vector<std::atomic<std::uint64_t>> answered_seq(static_cast<std::size_t>(n));
+  for (auto& u : latest_u) u = 0.0;
+  for (auto& a : answered_seq) a = 0;
+
+  const auto t_start = std::chrono::steady_clock::now();
+  Service service(run, scale_yaml(o));
+  dds::Participant participant;
+  dds::Topics topics(participant);
+  dds::SampleWriter<MeasurementSample> measurements(participant, topics.measurement, dds::measurement_qos(to_ns(ts)));
+  dds::SampleWriter<SetpointSample> setpoints(participant, topics.setpoint, dds::setpoint_qos());
+  dds::SampleReader<MoveSample> moves(participant, topics.move, dds::move_qos(to_ns(ts)));
+  dds::SampleReader<StatusSample> statuses(participant, topics.status, dds::status_qos(std::chrono::seconds(3)));
+  wait_for_service(service, statuses, measurements.writer(), moves.reader(), static_cast<std::size_t>(n),
+                   std::chrono::seconds(600));
+  res.startup_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+
+  // Receiver: every Move, its latency against its measurement's stamp.
+  std::atomic<bool> stop{false};
+  std::vector<double> latency_us;
+  latency_us.reserve(static_cast<std::size_t>(o.seconds * o.rate * n * 1.1));
+  std::array<long, 7> paths{};
+  long received = 0, late = 0, wrong = 0;
+  std::thread receiver([&] {
+    dds::ReadCondition ready(moves.reader());
+    dds::WaitSet ws(participant);
+    ws.attach(ready, 1);
+    while (!stop.load()) {
+      ws.wait(std::chrono::milliseconds(50));
+      moves.take_each([&](const MoveSample& mv, const dds_sample_info_t&) {
+        const std::int64_t now = dds::now_ns();
+        const int i = std::atoi(mv.loop_id.c_str() + 1);
+        if (mv.loop_id.size() != 6 || i < 0 || i >= n) return;
+        const std::uint64_t prev = answered_seq[static_cast<std::size_t>(i)].load();
+        if (mv.seq <= prev) {
+          ++wrong;
+          return;
+        }
+        answered_seq[static_cast<std::size_t>(i)] = mv.seq;
+        if (!mv.u.empty()) latest_u[static_cast<std::size_t>(i)] = mv.u[0];
+        const std::int64_t lat = now - mv.measurement_stamp_ns;
+        latency_us.push_back(static_cast<double>(lat) * 1e-3);
+        if (lat > ts_ns) ++late;
+        ++received;
+        for (const auto& c : mv.controllers) ++paths[static_cast<std::size_t>(c.path) % paths.size()];
+      });
+    }
+  });
+
+  // Sender: loop i publishes at t0 + k Ts + i Ts / n; setpoint toggles every 30 intervals.
+  MeasurementSample m;
+  m.y.assign(1, 0.0);
+  m.u_applied.assign(1, 0.0);
+  SetpointSample sp;
+  sp.r.assign(1, 0.0);
+  std::vector<std::uint64_t> setpoint_seq(static_cast<std::size_t>(n), 0);
+  const long intervals = std::lround(o.seconds * o.rate);
+  const auto t0 = std::chrono::steady_clock::now() + std::chrono::milliseconds(200);
+  const double cpu0 = process_cpu_seconds(service.pid());
+  for (long k = 0; k < intervals; ++k) {
+    for (int i = 0; i < n; ++i) {
+      const auto due = t0 + std::chrono::nanoseconds(k * ts_ns + static_cast<std::int64_t>(i) * ts_ns / n);
+      if (std::chrono::steady_clock::now() < due) std::this_thread::sleep_until(due);
+      const std::size_t ii = static_cast<std::size_t>(i);
+      if ((k + i) % 30 == 0) {
+        sp.loop_id = loop_name(i);
+        sp.seq = ++setpoint_seq[ii];
+        sp.r[0] = (sp.seq % 2) ? 1.0 : 0.0;
+        setpoints.write(sp);
+      }
+      sim::TransferFunctionPlant& plant = *plants[ii];
+      if (k > 0) {
+        // A plant whose previous measurement is unanswered keeps its input (a deadline miss).
+        plant.apply(Vector::Constant(1, latest_u[ii].load()));
+      }
+      m.loop_id = loop_name(i);
+      m.seq = static_cast<std::uint64_t>(k + 1);
+      m.y[0] = plant.measure()(0);
+      m.u_applied[0] = plant.applied_input()(0);
+      m.source_stamp_ns = dds::now_ns();
+      measurements.write(m);
+      ++res.sent;
+    }
+  }
+  const auto t_end = std::chrono::steady_clock::now();
+  const double cpu1 = process_cpu_seconds(service.pid());
+  std::this_thread::sleep_for(std::chrono::nanoseconds(2 * ts_ns) + std::chrono::milliseconds(500));
+  // The service's own counters (its last Status per loop).
+  std::this_thread::sleep_for(std::chrono::milliseconds(1200));
+  std::vector<StatusCounters> last(static_cast<std::size_t>(n));
+  statuses.take_each([&](const StatusSample& s, const dds_sample_info_t&) {
+    const int i = std::atoi(s.loop_id.c_str() + 1);
+    if (s.loop_id.size() == 6 && i >= 0 && i < n) last[static_cast<std::size_t>(i)] = s.counters;
+  });
+  stop = true;
+  receiver.join();
+  service.stop();
+
+  for (const auto& c : last) {
+    const RejectCounters& r = c.rejected;
+    res.service_rejected += r.dimension + r.nonfinite + r.duplicate + r.reordered + r.stale + r.unknown_loop +
+                            r.bad_alpha + r.bad_controller + r.bad_quality + r.not_permitted;
+    res.service_deadline_missed += c.deadline_missed;
+    res.service_lost += c.samples_lost;
+  }
+  res.answered = received;
+  res.wrong_seq = wrong;
+  res.unanswered = res.sent - received;
+  res.misses = late + res.unanswered;
+  res.p50_us = percentile(latency_us, 0.5);
+  res.p99_us = percentile(latency_us, 0.99);
+  res.max_us = percentile(latency_us, 1.0);
+  res.cpu_seconds = cpu1 - cpu0;
+  res.wall_seconds = std::chrono::duration<double>(t_end - t0).count();
+  res.paths = paths;
+  return res;
+}
+
+void print_scale(const ScaleOptions& o, const ScaleResult& r, std::size_t workers) {
+  const double cpu_share = r.cpu_seconds / r.wall_seconds;  // cores busy
+  const double per_sample_us = r.sent ? r.cpu_seconds / static_cast<double>(r.sent) * 1e6 : NAN;
+  std::printf("scale %s: %d loops at %.3g Hz, %.0f s, workers %zu (start-up %.1f s, load average %s)\n",
+              o.constrained ? "constrained" : "unconstrained", r.loops, o.rate, r.wall_seconds, workers,
+              r.startup_seconds, load_average().c_str());
+  std::printf("  measurements %ld, moves %ld, unanswered %ld, late (> Ts) %ld, out of order %ld; service: rejected %llu, "
+              "deadline missed %llu, lost %llu -> %s\n",
+              r.sent, r.answered, r.unanswered, r.misses - r.unanswered, r.wrong_seq,
+              static_cast<unsigned long long>(r.service_rejected), static_cast<unsigned long long>(r.service_deadline_missed),
+              static_cast<unsigned long long>(r.service_lost), r.clean() ? "CLEAN" : "MISSED");
+  std::printf("  sample -> move latency p50 %.0f us, p99 %.0f us, max %.0f us\n", r.p50_us, r.p99_us, r.max_us);
+  std::printf("  service CPU %.2f s over %.1f s = %.3f cores; per loop %.3f %% of a core; per sample %.1f us\n",
+              r.cpu_seconds, r.wall_seconds, cpu_share, 100.0 * cpu_share / r.loops, per_sample_us);
+  std::printf("  controller paths:");
+  const char* names[] = {"none", "unconstrained", "shortcut", "active-set", "ipopt", "nlopt", "clip"};
+  for (std::size_t i = 0; i < r.paths.size(); ++i)
+    if (r.paths[i]) std::printf(" %s %ld", names[i], r.paths[i]);
+  std::printf("\n");
+  std::fflush(stdout);
+}
+
+void print_scale_result(const char* tag, const ScaleOptions& o, const ScaleResult& r) {
+  const double cpu_share = r.cpu_seconds / r.wall_seconds;
+  std::printf("RESULT %s loops=%d rate=%.3g clean=%d p50=%.0f p99=%.0f unit=us cpu_cores=%.3f cpu_per_loop_pct=%.4f "
+              "cpu_per_sample_us=%.1f ipopt=%ld active_set=%ld shortcut=%ld\n",
+              tag, r.loops, o.rate, r.clean() ? 1 : 0, r.p50_us, r.p99_us, cpu_share, 100.0 * cpu_share / r.loops,
+              r.sent ? r.cpu_seconds / static_cast<double>(r.sent) * 1e6 : NAN, r.paths[4], r.paths[3], r.paths[2]);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"armpc_load: drives armpc-service over DDS and measures it"};
+  ServiceRun run;
+  int round_trips = 2000;
+  ScaleOptions so;
+  int start = 250, max_loops = 8000;
+  app.require_subcommand(1);
+  auto add_common = [&](CLI::App* sub) {
+    sub->add_option("--service", run.exe, "armpc-service executable")->required()->check(CLI::ExistingFile);
+    sub->add_option("--workers", run.workers, "armpc-service --workers")->check(CLI::Range(1, 64));
+  };
+  CLI::App* lat = app.add_subcommand("latency", "lock-step sample -> move through the service, one 2x2 loop");
+  add_common(lat);
+  lat->add_option("--round-trips", round_trips, "measured round trips")->check(CLI::Range(10, 1000000));
+  CLI::App* scale = app.add_subcommand("scale", "N SISO loops at a rate");
+  CLI::App* search = app.add_subcommand("search", "largest clean N at a rate");
+  for (CLI::App* sub : {scale, search}) {
+    add_common(sub);
+    sub->add_option("--rate", so.rate, "samples per second per loop")->check(CLI::Range(0.1, 1000.0));
+    sub->add_option("--seconds", so.seconds, "measured time per run")->check(CLI::Range(1.0, 3600.0));
+    sub->add_flag("--constrained", so.constrained, "rate and input limits that bind (constrained move problem)");
+  }
+  scale->add_option("--loops", so.loops, "loops")->required()->check(CLI::Range(1, 100000));
+  search->add_option("--start", start, "first N")->check(CLI::Range(1, 100000));
+  search->add_option("--max", max_loops, "largest N tried")->check(CLI::Range(1, 100000));
+  CLI11_PARSE(app, argc, argv);
+
+  // Loopback only, whatever the caller's environment lacks; the child service inherits both.
+  if (!std::getenv("CYCLONEDDS_URI")) setenv("CYCLONEDDS_URI", "file://" ARMPC_LOOPBACK_XML, 1);
+  if (!std::getenv("ARMPC_DDS_DOMAIN")) setenv("ARMPC_DDS_DOMAIN", "200", 1);
+  try {
+    if (lat->parsed()) return run_latency(run, round_trips);
+    const char* tag = so.constrained ? "scale_constrained" : "scale_unconstrained";
+    if (scale->parsed()) {
+      const ScaleResult r = run_scale(run, so);
+      print_scale(so, r, run.workers);
+      print_scale_result(tag, so, r);
+      return r.clean() ? 0 : 1;
+    }
+    // search: doubling, then bisection to 10 %.
+    int good = 0, bad = 0;
+    ScaleResult best;
+    for (int n = start; n <= max_loops; n *= 2) {
+      so.loops = n;
+      const ScaleResult r = run_scale(run, so);
+      print_scale(so, r, run.workers);
+      if (r.clean()) {
+        good = n;
+        best = r;
+      } else {
+        bad = n;
+        break;
+      }
+    }
+    while (bad && good && bad - good > std::max(1, good / 10)) {
+      so.loops = (good + bad) / 2;
+      const ScaleResult r = run_scale(run, so);
+      print_scale(so, r, run.workers);
+      if (r.clean()) {
+        good = so.loops;
+        best = r;
+      } else {
+        bad = so.loops;
+      }
+    }
+    if (!good) {
+      std::printf("RESULT %s loops=0 rate=%.3g clean=0 (no clean run from %d loops)\n", tag, so.rate, start);
+      return 1;
+    }
+    std::printf("largest clean N: %d%s\n", good, bad ? "" : " (the --max bound; not a limit found)");
+    print_scale_result(tag, so, best);
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "armpc_load: %s\n", e.what());
+    return 2;
+  }
+}

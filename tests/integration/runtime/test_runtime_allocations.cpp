@@ -1,0 +1,115 @@
+// "Setup allocates, step does not" (DESIGN.md 8) for the runtime's per-sample path: once a
+// loop has seen its sample sizes, LoopRuntime::on_measurement (validation, controller step,
+// limit guard, the Move) and LoopRuntime::status (the Status with its running metrics) make no
+// heap allocation, for an unconstrained loop and for a constrained one whose limits bind
+// (shortcut and active-set intervals; Ipopt, a fallback stage, is outside this promise).
+// No network: the DDS layer's own buffers are Cyclone's.
+//
+// Counting: tests/support/allocation_counter.hpp (malloc and operator new; under ASan only
+// operator new, so the test skips there).
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "config/config_node.hpp"
+#include "config/loop_config.hpp"
+#include "core/sim/plant.hpp"
+#include "runtime/loop_runtime.hpp"
+#include "runtime_test_support.hpp"
+#include "../../support/allocation_counter.hpp"
+
+using namespace armpc;
+using runtime::LoopRuntime;
+using runtime::Outcome;
+
+namespace {
+
+constexpr std::int64_t s = 1'000'000'000;
+
+config::LoopConfig siso_config(const std::string& extra) {
+  const auto root = config::ConfigNode::load_string(armpc::testing::siso_loops_yaml("siso", extra), "test.yaml");
+  return config::parse_loops(root["loops"]).at(0);
+}
+
+struct Counts {
+  long measurement = 0, status = 0, moves = 0;
+  int constrained_stages = 0;  // intervals answered by shortcut or active set under binding limits
+  int bound_active = 0;        // of which the applied move sat on a limit
+};
+
+// Closed loop of the runtime with the thesis plant: setpoint steps so that limits bind.
+Counts run_closed_loop(const config::LoopConfig& config, int warmup, int counted) {
+  LoopRuntime rt(config);
+  sim::TransferFunctionPlant plant({1, 1, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0)}});
+  plant.reset(Vector::Zero(1));
+  SetpointSample sp;
+  sp.loop_id = "siso";
+  sp.r = {0.0};
+  MeasurementSample m;
+  m.loop_id = "siso";
+  m.y.assign(1, 0.0);
+  m.u_applied.assign(1, 0.0);
+  std::int64_t t = 100 * s;
+  Counts c;
+  std::uint64_t setpoint_seq = 0;
+  for (int k = 0; k < warmup + counted; ++k) {
+    if (k % 40 == 0) {  // setpoint steps between interval boundaries (not counted: a config event)
+      sp.seq = ++setpoint_seq;
+      sp.r[0] = (k / 40) % 2 ? 0.0 : 3.0;
+      EXPECT_EQ(rt.on_setpoint(sp, t), Outcome::applied);
+    }
+    t += s;
+    m.seq = static_cast<std::uint64_t>(k + 1);
+    m.source_stamp_ns = t;
+    m.y[0] = plant.measure()(0);
+    m.u_applied[0] = plant.applied_input()(0);
+    const bool counting = k >= warmup;
+    long mark = test::g_allocations.load();
+    const Outcome o = rt.on_measurement(m, t);
+    if (counting) c.measurement += test::g_allocations.load() - mark;
+    EXPECT_EQ(o, Outcome::move) << rt.last_error();
+    mark = test::g_allocations.load();
+    const StatusSample& st = rt.status(t);
+    if (counting) c.status += test::g_allocations.load() - mark;
+    EXPECT_EQ(st.counters.answered, static_cast<std::uint64_t>(k + 1));
+    const MoveSample& mv = rt.move();
+    if (counting) {
+      ++c.moves;
+      for (const auto& cs : mv.controllers)
+        if (cs.path == SolverPath::shortcut || cs.path == SolverPath::active_set) ++c.constrained_stages;
+      if (std::abs(std::abs(mv.du[0]) - 0.05) < 1e-9 || std::abs(mv.u[0] - 2.0) < 1e-9) ++c.bound_active;
+    }
+    plant.apply(Vector::Constant(1, mv.u[0]));
+  }
+  return c;
+}
+
+}  // namespace
+
+TEST(RuntimeAllocations, CounterSeesAllocations) {
+  if (!test::counts_malloc()) GTEST_SKIP() << "AddressSanitizer owns malloc: Eigen's allocations cannot be counted";
+  test::CountAllocations probe;
+  Vector v = Vector::Zero(64);
+  EXPECT_GT(probe.count(), 0) << v.sum();
+}
+
+TEST(RuntimeAllocations, UnconstrainedMeasurementAndStatusAllocateNothing) {
+  if (!test::counts_malloc()) GTEST_SKIP() << "AddressSanitizer owns malloc: Eigen's allocations cannot be counted";
+  test::CountAllocations all;
+  const Counts c = run_closed_loop(siso_config(""), 5, 200);
+  EXPECT_EQ(c.moves, 200);
+  EXPECT_EQ(c.measurement, 0) << "LoopRuntime::on_measurement";
+  EXPECT_EQ(c.status, 0) << "LoopRuntime::status";
+}
+
+TEST(RuntimeAllocations, ConstrainedMeasurementAndStatusAllocateNothing) {
+  if (!test::counts_malloc()) GTEST_SKIP() << "AddressSanitizer owns malloc: Eigen's allocations cannot be counted";
+  // Tight rate limit and an upper input limit below what the 3.0 setpoint needs: both bind.
+  const Counts c = run_closed_loop(siso_config("    limits: {du_min: -0.05, du_max: 0.05, u_min: -2, u_max: 2}\n"), 40, 160);
+  EXPECT_EQ(c.moves, 160);
+  // Two controllers per move; every counted interval answered by shortcut or active set.
+  EXPECT_EQ(c.constrained_stages, 2 * 160) << "a slower stage answered: the count below would not be about the hot path";
+  EXPECT_GT(c.bound_active, 20) << "the limits must bind, or this is the unconstrained test again";
+  EXPECT_EQ(c.measurement, 0) << "LoopRuntime::on_measurement";
+  EXPECT_EQ(c.status, 0) << "LoopRuntime::status";
+}
