@@ -113,6 +113,13 @@ const StepCase& step_case(int which) {
   return which == 0 ? siso : mimo;
 }
 
+// A slow output ripple, tabulated so that no sin() is timed.
+std::vector<double> output_ripple() {
+  std::vector<double> v(1024);
+  for (std::size_t k = 0; k < v.size(); ++k) v[k] = 0.5 + 0.1 * std::sin(0.01 * static_cast<double>(k));
+  return v;
+}
+
 // Closed-loop-like inputs: a slow output ripple around the setpoint and the last move applied.
 void BM_StepUnconstrained(benchmark::State& state) {
   const StepCase& c = step_case(static_cast<int>(state.range(0)));
@@ -120,9 +127,10 @@ void BM_StepUnconstrained(benchmark::State& state) {
   const int ny = loop.ny(), nu = loop.nu();
   Vector y = Vector::Zero(ny), u = Vector::Zero(nu), r = Vector::Constant(ny, 1.0);
   loop.reset(y, u);
-  long k = 0;
+  const std::vector<double> ripple = output_ripple();
+  std::size_t k = 0;
   for (auto _ : state) {
-    y(0) = 0.5 + 0.1 * std::sin(0.01 * static_cast<double>(k++));
+    y(0) = ripple[k++ % ripple.size()];
     const LoopMove& mv = loop.step(y, u, r, 0.0);
     u = mv.u;
     benchmark::DoNotOptimize(u.data());
@@ -143,9 +151,10 @@ void BM_StepExplicit(benchmark::State& state) {
   Vector f = Vector::Zero(n2 * ny), ss = Vector::Zero(ny), e = f, einf = ss, moves = Vector::Zero(design.moves_size());
   history.reset(y, u);
   predictor.reset(history);
-  long k = 0;
+  const std::vector<double> ripple = output_ripple();
+  std::size_t k = 0;
   for (auto _ : state) {
-    y(0) = 0.5 + 0.1 * std::sin(0.01 * static_cast<double>(k++));
+    y(0) = ripple[k++ % ripple.size()];
     history.push(y, u);
     predictor.update(history);
     predictor.predict(history, f, ss);

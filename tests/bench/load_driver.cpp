@@ -9,9 +9,10 @@
 //   armpc_load scale --service EXE --loops N [--rate 10] [--seconds 20] [--constrained]
 //       N SISO loops (thesis plant, time-scaled so that Ts = 1/rate is its Ts = 1 in samples,
 //       two controllers), each plant publishing one Measurement per interval at its own phase
-//       (spread evenly over the interval) and applying the Move that answers it; setpoints
-//       toggle 0 <-> 1 every 30 intervals per loop (phases spread). --constrained adds rate and
-//       input limits that bind after every setpoint step (shortcut / active set / Ipopt).
+//       (spread evenly over the interval) and applying the Move that answers it, with output
+//       noise (variance 1e-4); setpoints step through 0, 1, 0.3, 1.05 every 20 intervals per
+//       loop (phases spread). --constrained adds |du| <= 0.05 and |u| <= 1.1, which bind after
+//       every step (shortcut / active set / Ipopt answer; the Moves say which).
 //       A deadline miss is a Move received more than Ts after its Measurement was published,
 //       or never received. Prints misses, answer counts, latency, the solver paths of the
 //       Moves, and the service's CPU from /proc/PID/stat over the measured window.
@@ -295,7 +296,7 @@ ScaleResult run_scale(const ServiceRun& run, const ScaleOptions& o) {
   std::vector<std::unique_ptr<sim::TransferFunctionPlant>> plants;
   for (int i = 0; i < n; ++i) {
     plants.push_back(std::make_unique<sim::TransferFunctionPlant>(tf, std::vector<sim::OutputDisturbance>{},
-                                                                  std::vector<sim::NoiseSpec>{{0, 1e-6}},
+                                                                  std::vector<sim::NoiseSpec>{{0, 1e-4}},
                                                                   static_cast<unsigned>(i + 1)));
     plants.back()->reset(Vector::Zero(1));
   }
@@ -348,13 +349,17 @@ ScaleResult run_scale(const ServiceRun& run, const ScaleOptions& o) {
     }
   });
 
-  // Sender: loop i publishes at t0 + k Ts + i Ts / n; setpoint toggles every 30 intervals.
+  // Sender: loop i publishes at t0 + k Ts + i Ts / n; a setpoint step every 20 intervals.
   MeasurementSample m;
   m.y.assign(1, 0.0);
   m.u_applied.assign(1, 0.0);
   SetpointSample sp;
   sp.r.assign(1, 0.0);
   std::vector<std::uint64_t> setpoint_seq(static_cast<std::size_t>(n), 0);
+  // Steps up, down and to just below u_max (static gain 1): rate limits bind after every step,
+  // the input limit around r = 1.05, and the active set changes often.
+  const std::array<double, 4> setpoint_cycle{0.0, 1.0, 0.3, 1.05};
+  const long setpoint_period = 20;
   const long intervals = std::lround(o.seconds * o.rate);
   const auto t0 = std::chrono::steady_clock::now() + std::chrono::milliseconds(200);
   const double cpu0 = process_cpu_seconds(service.pid());
@@ -363,10 +368,10 @@ ScaleResult run_scale(const ServiceRun& run, const ScaleOptions& o) {
       const auto due = t0 + std::chrono::nanoseconds(k * ts_ns + static_cast<std::int64_t>(i) * ts_ns / n);
       if (std::chrono::steady_clock::now() < due) std::this_thread::sleep_until(due);
       const std::size_t ii = static_cast<std::size_t>(i);
-      if ((k + i) % 30 == 0) {
+      if ((k + i) % setpoint_period == 0) {
         sp.loop_id = loop_name(i);
         sp.seq = ++setpoint_seq[ii];
-        sp.r[0] = (sp.seq % 2) ? 1.0 : 0.0;
+        sp.r[0] = setpoint_cycle[sp.seq % setpoint_cycle.size()];
         setpoints.write(sp);
       }
       sim::TransferFunctionPlant& plant = *plants[ii];

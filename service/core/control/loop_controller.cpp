@@ -59,6 +59,11 @@ LoopController::LoopController(LoopDesign design) : design_(std::move(design)) {
   history_ = LoopHistory(design_.model, 0);
   const bool constrained = design_.limits.any_finite();
   const int ny = model.ny();
+  struct Piece {
+    Matrix a;           // dU* or q = a [E; e_inf]
+    PredictionMap map;  // [f; y_inf] = map z
+  };
+  std::vector<Piece> pieces;
   for (std::size_t i = 0; i < designs_.size(); ++i) {
     const auto& t = design_.controllers[i];
     const ControllerDesign& d = *designs_[i];
@@ -78,18 +83,43 @@ LoopController::LoopController(LoopDesign design) : design_(std::move(design)) {
       a.leftCols(d.n2() * ny) = d.gain_error();
       a.rightCols(ny) = d.gain_steady_state();
     }
-    StepMap sm;
-    sm.setpoint = a.rightCols(ny);
-    for (int k = 0; k < d.n2(); ++k) sm.setpoint += a.middleCols(k * ny, ny);
-    sm.outputs = -a * pm.outputs;
-    sm.inputs = -a * pm.inputs;
-    sm.filter = -a * pm.filter;
-    step_maps_.push_back(std::move(sm));
+    pieces.push_back({std::move(a), pm});
+  }
+  // One matrix for the whole interval: rows [v_0; v_1; ..; f(k+1|k) of controller 0], columns
+  // the state [r; vec(y lags); vec(u lags); vec(x^f_0); vec(x^f_1); ..] (see step_map_).
+  const Eigen::Index ys = history_.outputs_by_lag().size(), us = history_.inputs_by_lag().size();
+  Eigen::Index rows = ny, cols = ny + ys + us;
+  for (const auto& pc : pieces) {
+    rows += pc.a.rows();
+    cols += pc.map.filter.cols();
+  }
+  step_map_.setZero(rows, cols);
+  state_ = Vector::Zero(cols);
+  step_out_ = Vector::Zero(rows);
+  y_at_ = ny;
+  u_at_ = ny + ys;
+  Eigen::Index row = 0, col = ny + ys + us;
+  for (std::size_t i = 0; i < pieces.size(); ++i) {
+    const Matrix& a = pieces[i].a;
+    const PredictionMap& pm = pieces[i].map;
+    const int n2 = designs_[i]->n2();
+    // v = a ([1 (x) I; I] r - PredictionMap z).
+    auto rows_i = step_map_.middleRows(row, a.rows());
+    rows_i.leftCols(ny) = a.rightCols(ny);
+    for (int k = 0; k < n2; ++k) rows_i.leftCols(ny) += a.middleCols(k * ny, ny);
+    rows_i.middleCols(y_at_, ys).noalias() = -a * pm.outputs;
+    rows_i.middleCols(u_at_, us).noalias() = -a * pm.inputs;
+    rows_i.middleCols(col, pm.filter.cols()).noalias() = -a * pm.filter;
+    out_at_.push_back(row);
+    xf_at_.push_back(col);
     if (i == 0) {
-      one_step_.outputs = pm.outputs.topRows(ny);
-      one_step_.inputs = pm.inputs.topRows(ny);
-      one_step_.filter = pm.filter.topRows(ny);
+      auto f1 = step_map_.bottomRows(ny);
+      f1.middleCols(y_at_, ys) = pm.outputs.topRows(ny);
+      f1.middleCols(u_at_, us) = pm.inputs.topRows(ny);
+      f1.middleCols(col, pm.filter.cols()) = pm.filter.topRows(ny);
     }
+    row += a.rows();
+    col += pm.filter.cols();
   }
   // Constrained: one solver chain per controller, set up once with that controller's Hessian.
   if (constrained) {
@@ -134,26 +164,25 @@ const LoopMove& LoopController::step(const Vector& y, const Vector& u_applied_pr
   history_.push(y, u_applied_prev);
   const Matrix& ylags = history_.outputs_by_lag();
   const Matrix& ulags = history_.inputs_by_lag();
-  const Eigen::Map<const Vector> yv(ylags.data(), ylags.size()), uv(ulags.data(), ulags.size());
+  state_.head(ny) = setpoint;
+  state_.segment(y_at_, ylags.size()) = Eigen::Map<const Vector>(ylags.data(), ylags.size());
+  state_.segment(u_at_, ulags.size()) = Eigen::Map<const Vector>(ulags.data(), ulags.size());
   for (std::size_t i = 0; i < designs_.size(); ++i) {
-    FreeResponsePredictor& p = predictors_[i];
-    p.update(history_);
-    const Matrix& xf = p.filter_state();
-    const Eigen::Map<const Vector> xv(xf.data(), xf.size());
-    const StepMap& sm = step_maps_[i];
-    // dU* (unconstrained) or q (constrained) of this interval: the free response, the errors
-    // and the gain in one pass (see StepMap).
-    Vector& v = chains_.empty() ? move_.controller_moves[i] : linear_[i];
-    v.noalias() = sm.setpoint * setpoint;
-    v.noalias() += sm.outputs * yv;
-    v.noalias() += sm.inputs * uv;
-    v.noalias() += sm.filter * xv;
-    if (i == 0) {
-      next_prediction_.noalias() = one_step_.outputs * yv;
-      next_prediction_.noalias() += one_step_.inputs * uv;
-      next_prediction_.noalias() += one_step_.filter * xv;
+    predictors_[i].update(history_);
+    const Matrix& xf = predictors_[i].filter_state();
+    state_.segment(xf_at_[i], xf.size()) = Eigen::Map<const Vector>(xf.data(), xf.size());
+  }
+  // Every controller's dU* (unconstrained) or q (constrained), and f(k+1|k): the free response,
+  // the error vectors and the gains in one product (see step_map_).
+  step_out_.noalias() = step_map_ * state_;
+  next_prediction_ = step_out_.tail(ny);
+  for (std::size_t i = 0; i < designs_.size(); ++i) {
+    const auto v = step_out_.segment(out_at_[i], designs_[i]->moves_size());
+    if (chains_.empty()) {
+      move_.controller_moves[i] = v;
+      continue;
     }
-    if (chains_.empty()) continue;
+    linear_[i] = v;
     const qp::MoveSolution& sol = chains_[i].solve(linear_[i], u_applied_prev);
     move_.controller_moves[i] = sol.dU;
     ControllerSolveReport& rep = move_.reports[i];

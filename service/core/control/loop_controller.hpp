@@ -76,14 +76,15 @@ class LoopController {
   std::vector<std::unique_ptr<ControllerDesign>> designs_;
   LoopHistory history_;
   std::vector<FreeResponsePredictor> predictors_;
-  // Per controller, the interval's vector (dU* unconstrained, the QP's q constrained) as one
-  // linear map of the setpoint and the loop's state (PredictionMap folded into the gain or the
-  // linear term at setup): v = r_map r + outputs vec(y lags) + inputs vec(u lags) + filter vec(x^f).
-  struct StepMap {
-    Matrix setpoint, outputs, inputs, filter;
-  };
-  std::vector<StepMap> step_maps_;
-  StepMap one_step_;  // f(k+1|k) of controller 0 (setpoint part unused)
+  // The interval as one linear map (PredictionMap folded into each controller's gain or QP
+  // linear term at setup): step_out_ = step_map_ state_ with
+  //   state_    = [r; vec(y lags); vec(u lags); vec(x^f of controller 0); vec(x^f of 1); ..]
+  //   step_out_ = [dU*_0 or q_0; dU*_1 or q_1; ..; f(k+1|k) of controller 0].
+  // Row-major: a few outputs of a long state, so each output is one contiguous dot product.
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> step_map_;
+  Vector state_, step_out_;
+  Eigen::Index y_at_ = 0, u_at_ = 0;
+  std::vector<Eigen::Index> xf_at_, out_at_;
   std::vector<Vector> linear_;
   std::vector<qp::MoveSolverChain> chains_;  // empty when every limit is infinite
   Vector blended_, next_prediction_;

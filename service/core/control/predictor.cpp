@@ -13,8 +13,8 @@ LoopHistory::LoopHistory(const ArmarkovModel& model, int extra_lags) : model_(&m
   // The model output y_m(k) of (7.9) as one map of the stored lags (after push): H_l u(k-l),
   // -A_j y(k-lag_j), B_j u(k-lag_j); u(k-l) is column l-1 of u_, y(k-l) column l of y_.
   const int ny = model.ny(), nu = model.nu();
-  model_of_outputs_ = Matrix::Zero(ny, ny * lags);
-  model_of_inputs_ = Matrix::Zero(ny, nu * lags);
+  model_of_outputs_.setZero(ny, ny * lags);
+  model_of_inputs_.setZero(ny, nu * lags);
   for (int l = 1; l < model.mu(); ++l)
     model_of_inputs_.middleCols((l - 1) * nu, nu) += model.markov_blocks[static_cast<std::size_t>(l)];
   for (int j = 1; j <= model.n(); ++j) {

@@ -42,7 +42,8 @@ class LoopHistory {
   Matrix u_;  // nu x L: u(k - 1 - l)
   Vector residual_;
   Vector scratch_;
-  Matrix model_of_outputs_, model_of_inputs_;  // y_m(k) = these times vec(y_), vec(u_) (7.9)
+  // y_m(k) = these times vec(y_), vec(u_) (7.9); row-major: ny dot products over the lags.
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> model_of_outputs_, model_of_inputs_;
 };
 
 /// The free response and steady state as one linear map of a loop's state: with

@@ -152,7 +152,15 @@ LeastSquaresResult solve_regression(const Regression& reg, const LeastSquaresOpt
     if (col_norm(j) == 0.0) throw_rank_deficient(reg, 0, options.rank_tolerance);
   }
   const Matrix phi_scaled = reg.regressors * col_norm.cwiseInverse().asDiagonal();
-  Eigen::ColPivHouseholderQR<Matrix> qr(phi_scaled);
+  // Tall regressors (rows >> p): a blocked Householder QR first, Phi_s = Q1 R1, then the
+  // column-pivoting QR (the rank decision) on the p x p factor only, R1 = Q2 R P'. Then
+  // Phi_s = (Q1 Q2) R P': the same R, P and rank as pivoting on Phi_s itself, without the
+  // unblocked pivoting sweep over every row (most of the time before: issue 9, profile).
+  Eigen::HouseholderQR<Matrix> tall(phi_scaled);
+  const Matrix r1 = tall.matrixQR().topRows(p).triangularView<Eigen::Upper>();
+  Matrix q1t_targets = reg.targets;
+  q1t_targets.applyOnTheLeft(tall.householderQ().adjoint());
+  Eigen::ColPivHouseholderQR<Matrix> qr(r1);
   qr.setThreshold(options.rank_tolerance);
   const int rank = static_cast<int>(qr.rank());
   if (rank < p) throw_rank_deficient(reg, rank, options.rank_tolerance);
@@ -164,7 +172,7 @@ LeastSquaresResult solve_regression(const Regression& reg, const LeastSquaresOpt
   out.parameters = p;
   out.confidence_level = options.confidence_level;
   // theta = D^-1 argmin ||Phi_s theta_s - T||  (2.32 without forming Phi'Phi).
-  const Matrix theta = col_norm.cwiseInverse().asDiagonal() * qr.solve(reg.targets);
+  const Matrix theta = col_norm.cwiseInverse().asDiagonal() * qr.solve(q1t_targets.topRows(p));
   out.weights = theta.transpose();
   out.model = model_from_weights(out.weights, reg.layout);
   out.residuals = reg.targets - reg.regressors * theta;
