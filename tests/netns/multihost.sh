@@ -149,7 +149,9 @@ command_of() {  # command_of HOST UNIT [KEY=VALUE...]
 start() {
   local name=$1 h=$2
   shift 2
-  ip netns exec "$prefix-$h" env "${host_env[@]}" "$@" >"$work/$name.log" 2>&1 &
+  # At the priority the units give them (Nice=-10): a loaded machine's compile jobs must not
+  # make a real-time loop miss its interval, here as on a plant's host.
+  ip netns exec "$prefix-$h" nice -n -10 env "${host_env[@]}" "$@" >"$work/$name.log" 2>&1 &
   pids[$name]=$!
   echo "  $name on $h (${addr[$h]}), pid ${pids[$name]}: $*" >>"$work/commands.txt"
   echo "    env: ${host_env[*]}" >>"$work/commands.txt"
@@ -190,16 +192,27 @@ service_on() {  # service_on NAME HOST CONFIG ROLE
 }
 service_on mpc1 mpc1 service-line1.yaml primary
 service_on mpc2 mpc2 service-line2.yaml primary
-service_on standby standby service-line1.yaml standby
 command_of plant armpc-plant
 start recorder plant "$recorder_exe" --out "$work/wire.csv" --sample-time 0.2
-for name in mpc1 mpc2 standby; do wait_log "$name" "ready" 60; done
+for name in mpc1 mpc2; do wait_log "$name" "ready" 60; done
 wait_log recorder "recording" 30
 
 t0=$SECONDS
 start plant plant "${cmd[@]}"
 command_of supervisor armpc-supervisor
 start supervisor supervisor "${cmd[@]}"
+# The standby joins a running loop, as it would in a plant: once the primary answers line1 (every
+# arbitrated service starts tracking, so started together with the primary it could take the
+# loop at the first measurement), and it is in step (it has seen the primary's Move writer)
+# long before the primary is killed.
+deadline=$((SECONDS + 60))
+until [ "$(awk -F, '$1 == "V" && $2 == "line1"' "$work/wire.csv" | wc -l)" -ge 5 ]; do
+  alive plant || fail "armpc-plant exited before line1 was answered"
+  [ $SECONDS -lt $deadline ] || fail "no moves of line1 within 60 s"
+  sleep 0.1
+done
+service_on standby standby service-line1.yaml standby
+wait_log standby "another service's Move writer: rank 0" 30
 echo "processes:"; cat "$work/commands.txt"
 
 # The plant exits when both lines have run their samples. With a standby: line1's primary is
