@@ -104,9 +104,12 @@ class Monitor {
 
  private:
   dds::Participant participant_;
-  dds::Topics topics_{participant_};
-  dds::SampleReader<StatusSample> statuses_{participant_, topics_.status, dds::status_qos(std::chrono::seconds(3))};
-  dds::SampleReader<MoveSample> moves_{participant_, topics_.move, dds::move_qos(std::chrono::seconds(1))};
+  // Only the topics it reads: under DDS Security a participant may create only topics its
+  // permissions name (deploy/security/make-pki.sh).
+  dds::Topic<armpc_Status> status_topic_{participant_};
+  dds::Topic<armpc_Move> move_topic_{participant_};
+  dds::SampleReader<StatusSample> statuses_{participant_, status_topic_, dds::status_qos(std::chrono::seconds(3))};
+  dds::SampleReader<MoveSample> moves_{participant_, move_topic_, dds::move_qos(std::chrono::seconds(1))};
   std::map<std::string, StatusSample> status_;
   std::map<std::string, LastMove> move_;
 };

@@ -211,10 +211,14 @@ class LoopDriver {
     measurements_.emplace(participant, topics_.measurement, dds::measurement_qos(to_ns(ts_)));
     moves_.emplace(participant, topics_.move, dds::move_qos(to_ns(ts_)));
     statuses_.emplace(participant, topics_.status, dds::status_qos(std::chrono::seconds(3)));
-    tunings_.emplace(participant, topics_.tuning, dds::tuning_qos());
-    setpoints_.emplace(participant, topics_.setpoint, dds::setpoint_qos());
-    tuning_history_.emplace(participant, topics_.tuning, dds::tuning_qos());
-    setpoint_history_.emplace(participant, topics_.setpoint, dds::setpoint_qos());
+    if (publishes_schedules()) {
+      // Only a plant that publishes its schedules writes Tuning and Setpoint: under DDS Security
+      // a plain plant's identity may not (deploy/security/make-pki.sh grants).
+      tunings_.emplace(participant, topics_.tuning, dds::tuning_qos());
+      setpoints_.emplace(participant, topics_.setpoint, dds::setpoint_qos());
+      tuning_history_.emplace(participant, topics_.tuning, dds::tuning_qos());
+      setpoint_history_.emplace(participant, topics_.setpoint, dds::setpoint_qos());
+    }
     move_ready_.emplace(moves_->reader());
     status_ready_.emplace(statuses_->reader());
     waitset_.emplace(participant);
@@ -237,7 +241,7 @@ class LoopDriver {
     const Vector zero_r = Vector::Zero(ny_);
     auto next = std::chrono::steady_clock::now();
     for (long k = 0; k < samples_ && !g_stop; ++k) {
-      if (sched && spec_.schedules) {
+      if (sched && publishes_schedules()) {
         // The simulation's schedules (zero reference and alpha 0 before their first points),
         // published before the measurement of the sample they start at.
         // (Schedule::at by pointer: GCC 12 flags a false use-after-free in the copying version.)
@@ -315,13 +319,17 @@ class LoopDriver {
     if (!have_status) throw std::runtime_error("loop " + id_ + ": no Status from a service within 30 s");
     // The Tuning and Setpoint seq continue from the highest already on the topics (transient-local),
     // so that this writer's samples are the newest by seq (the service applies the last by seq).
-    tuning_history_->reader().wait_for_historical_data(std::chrono::seconds(2));
-    setpoint_history_->reader().wait_for_historical_data(std::chrono::seconds(2));
-    tuning_history_->take_each([&](const TuningSample& t, const dds_sample_info_t&) { tuning_seq_ = std::max(tuning_seq_, t.seq); });
-    setpoint_history_->take_each([&](const SetpointSample& s, const dds_sample_info_t&) { setpoint_seq_ = std::max(setpoint_seq_, s.seq); });
+    if (publishes_schedules()) {
+      tuning_history_->reader().wait_for_historical_data(std::chrono::seconds(2));
+      setpoint_history_->reader().wait_for_historical_data(std::chrono::seconds(2));
+      tuning_history_->take_each([&](const TuningSample& t, const dds_sample_info_t&) { tuning_seq_ = std::max(tuning_seq_, t.seq); });
+      setpoint_history_->take_each([&](const SetpointSample& s, const dds_sample_info_t&) { setpoint_seq_ = std::max(setpoint_seq_, s.seq); });
+    }
     spdlog::info("loop {}: service found (state {}, alpha {}); tuning seq from {}, setpoint seq from {}", id_,
                  to_string(status_.state), status_.alpha, tuning_seq_, setpoint_seq_);
   }
+
+  bool publishes_schedules() const { return sim_.has_value() && spec_.schedules; }
 
   void take_statuses() {
     statuses_->take_each([&](const StatusSample& s, const dds_sample_info_t&) {

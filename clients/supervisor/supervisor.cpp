@@ -99,10 +99,13 @@ class Supervisor {
   }
 
   dds::Participant participant_;
-  dds::Topics topics_{participant_};
-  dds::SampleWriter<TuningSample> writer_{participant_, topics_.tuning, dds::tuning_qos()};
-  dds::SampleReader<TuningSample> history_{participant_, topics_.tuning, dds::tuning_qos()};
-  dds::SampleReader<StatusSample> statuses_{participant_, topics_.status, dds::status_qos(std::chrono::seconds(3))};
+  // Only the topics it uses: under DDS Security a participant may create only topics its
+  // permissions name (deploy/security/make-pki.sh).
+  dds::Topic<armpc_Tuning> tuning_topic_{participant_};
+  dds::Topic<armpc_Status> status_topic_{participant_};
+  dds::SampleWriter<TuningSample> writer_{participant_, tuning_topic_, dds::tuning_qos()};
+  dds::SampleReader<TuningSample> history_{participant_, tuning_topic_, dds::tuning_qos()};
+  dds::SampleReader<StatusSample> statuses_{participant_, status_topic_, dds::status_qos(std::chrono::seconds(3))};
   std::string requester_;
   double wait_;
   std::map<std::string, StatusSample> status_;

@@ -95,3 +95,21 @@ if(TARGET armpc_runtime AND TARGET armpc-plant)
     math(EXPR domain "${domain} + 1")
   endforeach()
 endif()
+
+# DDS Security (domains 190..199): the real service and clients with the builtin plugins and a
+# PKI that deploy/security/make-pki.sh makes at test time (needs openssl).
+find_program(ARMPC_OPENSSL openssl)
+if(TARGET armpc_runtime AND TARGET armpc-plant AND TARGET armpc-supervisor AND ARMPC_OPENSSL)
+  add_executable(armpc_security_probe security/security_probe.cpp)
+  target_link_libraries(armpc_security_probe PRIVATE armpc_dds)
+  armpc_target_defaults(armpc_security_probe)
+  armpc_add_dds_test(security_test_security DOMAIN 190 SOURCES security/test_security.cpp LIBRARIES armpc_runtime)
+  target_include_directories(security_test_security PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/runtime)
+  target_compile_definitions(security_test_security PRIVATE
+    ARMPC_SERVICE_EXE="$<TARGET_FILE:armpc-service>" ARMPC_PLANT_EXE="$<TARGET_FILE:armpc-plant>"
+    ARMPC_SUPERVISOR_EXE="$<TARGET_FILE:armpc-supervisor>" ARMPC_SECURITY_PROBE_EXE="$<TARGET_FILE:armpc_security_probe>"
+    ARMPC_MAKE_PKI="${PROJECT_SOURCE_DIR}/deploy/security/make-pki.sh"
+    ARMPC_SECURE_XML="${PROJECT_SOURCE_DIR}/deploy/cyclonedds/secure.xml"
+    ARMPC_LOOPBACK_XML="${ARMPC_LOOPBACK_XML}")
+  add_dependencies(security_test_security armpc-service armpc-plant armpc-supervisor armpc_security_probe)
+endif()

@@ -1,0 +1,70 @@
+<?xml version="1.0" encoding="UTF-8"?>
+<!--
+  armpc loopback configuration with DDS Security: deploy/cyclonedds/loopback.xml (keep the two
+  in step: everything below up to <Security> is that file) plus the Security section of the
+  builtin plugins Debian ships in /usr/lib/x86_64-linux-gnu/libddsc0debian/ (Debian's libddsc
+  looks there for the plugin names dds_security_auth, dds_security_ac and dds_security_crypto).
+
+    CYCLONEDDS_URI=file://<repo>/deploy/cyclonedds/secure.xml
+    ARMPC_SECURITY_DIR=<dir made by deploy/security/make-pki.sh>
+    ARMPC_SECURITY_IDENTITY=service | plant | supervisor | monitor | rogue
+
+  Each process names its identity: its certificate, private key and signed permissions are
+  $ARMPC_SECURITY_DIR/$ARMPC_SECURITY_IDENTITY.{cert.pem,key.pem,permissions.p7s}. A participant
+  without valid credentials (e.g. one on loopback.xml) neither discovers nor is discovered by
+  these. Nothing leaves 127.0.0.1, as with loopback.xml.
+-->
+<CycloneDDS xmlns="https://cdds.io/config">
+  <Domain Id="any">
+    <General>
+      <Interfaces>
+        <NetworkInterface name="lo"/>
+      </Interfaces>
+      <AllowMulticast>false</AllowMulticast>
+      <!-- Belt and braces: even a misrouted packet must not leave the host. -->
+      <DontRoute>true</DontRoute>
+      <MaxMessageSize>65500B</MaxMessageSize>
+    </General>
+    <Discovery>
+      <!-- Unicast discovery needs a participant index per process; "auto" takes the
+           lowest free one. 100 indices fit 50+ processes with room to spare and keep
+           every port (7400 + 250 * domain + 10 + 2 * index + 1) inside the domain's
+           own 250-port block. -->
+      <ParticipantIndex>auto</ParticipantIndex>
+      <MaxAutoParticipantIndex>100</MaxAutoParticipantIndex>
+      <Peers>
+        <Peer Address="127.0.0.1"/>
+      </Peers>
+      <!-- Peers that vanish without saying goodbye (killed processes in fault tests)
+           are dropped after this lease. -->
+      <LeaseDuration>5s</LeaseDuration>
+      <SPDPInterval>1s</SPDPInterval>
+    </Discovery>
+    <Security>
+      <Authentication>
+        <Library path="dds_security_auth" initFunction="init_authentication" finalizeFunction="finalize_authentication"/>
+        <IdentityCA>file:${ARMPC_SECURITY_DIR}/identity_ca.pem</IdentityCA>
+        <IdentityCertificate>file:${ARMPC_SECURITY_DIR}/${ARMPC_SECURITY_IDENTITY}.cert.pem</IdentityCertificate>
+        <PrivateKey>file:${ARMPC_SECURITY_DIR}/${ARMPC_SECURITY_IDENTITY}.key.pem</PrivateKey>
+      </Authentication>
+      <Cryptographic>
+        <Library path="dds_security_crypto" initFunction="init_crypto" finalizeFunction="finalize_crypto"/>
+      </Cryptographic>
+      <AccessControl>
+        <Library path="dds_security_ac" initFunction="init_access_control" finalizeFunction="finalize_access_control"/>
+        <PermissionsCA>file:${ARMPC_SECURITY_DIR}/permissions_ca.pem</PermissionsCA>
+        <Governance>file:${ARMPC_SECURITY_DIR}/governance.p7s</Governance>
+        <Permissions>file:${ARMPC_SECURITY_DIR}/${ARMPC_SECURITY_IDENTITY}.permissions.p7s</Permissions>
+      </AccessControl>
+    </Security>
+    <Tracing>
+      <Verbosity>warning</Verbosity>
+      <OutputFile>stderr</OutputFile>
+    </Tracing>
+  </Domain>
+  <!-- An empty element with a concrete id: it adds no settings, but it is the id a
+       participant created with DDS_DOMAIN_DEFAULT joins. The settings above apply to
+       every domain id ("any"), so a participant that names its domain explicitly gets
+       them too and can never fall back to Cyclone's multicast-on-every-interface default. -->
+  <Domain Id="${ARMPC_DDS_DOMAIN:-0}"/>
+</CycloneDDS>
