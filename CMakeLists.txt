@@ -13,6 +13,7 @@ option(ARMPC_BUILD_TESTS "Build the test suite" ON)
 option(ARMPC_BUILD_BENCHMARKS "Build the benchmarks under tests/bench" OFF)
 option(ARMPC_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(ARMPC_WERROR "Treat warnings as errors on the project's own code" ON)
+option(ARMPC_BUILD_FUZZERS "Build the libFuzzer targets under tests/fuzz (clang; see deploy/fuzz.sh)" OFF)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(PkgConfig REQUIRED)
@@ -24,7 +25,12 @@ find_package(CLI11 REQUIRED)
 find_package(CycloneDDS REQUIRED)
 
 # Warning flags for the project's own targets only (never for third-party headers).
-set(ARMPC_WARNINGS -Wall -Wextra -Wpedantic -Wshadow=local -Wnon-virtual-dtor)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  # clang's name for GCC's -Wshadow=local (the fuzz build, deploy/fuzz.sh, uses clang).
+  set(ARMPC_WARNINGS -Wall -Wextra -Wpedantic -Wshadow-uncaptured-local -Wnon-virtual-dtor)
+else()
+  set(ARMPC_WARNINGS -Wall -Wextra -Wpedantic -Wshadow=local -Wnon-virtual-dtor)
+endif()
 if(ARMPC_WERROR)
   list(APPEND ARMPC_WARNINGS -Werror)
 endif()
@@ -40,6 +46,10 @@ set(ARMPC_LOOPBACK_XML ${CMAKE_SOURCE_DIR}/deploy/cyclonedds/loopback.xml)
 
 add_subdirectory(service)
 add_subdirectory(clients)
+
+if(ARMPC_BUILD_FUZZERS)
+  add_subdirectory(tests/fuzz)
+endif()
 
 if(ARMPC_BUILD_TESTS)
   enable_testing()

@@ -11,6 +11,7 @@ pkgs=(
   googletest libgtest-dev libgmock-dev libbenchmark-dev
   gnuplot-nox
   iproute2 procps openssl
+  clang-14 libclang-rt-14-dev   # deploy/fuzz.sh (libFuzzer, ASan, UBSan)
 )
 missing=()
 for p in "${pkgs[@]}"; do

@@ -204,10 +204,11 @@ std::vector<LoopConfig> parse_loops(const ConfigNode& list) {
   return loops;
 }
 
-std::vector<LoopConfig> load_loops_file(const std::string& path) {
-  const ConfigNode root = ConfigNode::load_file(path);
+std::vector<LoopConfig> parse_loops_file(const ConfigNode& root) {
   root.expect_keys({"loops"});
   return parse_loops(root.required("loops"));
 }
+
+std::vector<LoopConfig> load_loops_file(const std::string& path) { return parse_loops_file(ConfigNode::load_file(path)); }
 
 }  // namespace armpc::config

@@ -64,5 +64,7 @@ LoopConfig parse_loop(const YAML::Node& node, const ParseContext& context);
 std::vector<LoopConfig> parse_loops(const ConfigNode& list);
 /// A loops file: a mapping with the single key `loops`.
 std::vector<LoopConfig> load_loops_file(const std::string& path);
+/// The same from a document read elsewhere (e.g. ConfigNode::load_string on a buffer).
+std::vector<LoopConfig> parse_loops_file(const ConfigNode& root);
 
 }  // namespace armpc::config

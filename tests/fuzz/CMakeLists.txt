@@ -1,0 +1,30 @@
+# libFuzzer targets (clang only). deploy/fuzz.sh configures a separate build directory with
+# -fsanitize=fuzzer-no-link,address,undefined and links these with -fsanitize=fuzzer.
+if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  message(FATAL_ERROR "ARMPC_BUILD_FUZZERS needs clang (CC=clang-14 CXX=clang++-14): run deploy/fuzz.sh")
+endif()
+set(ARMPC_FUZZ_CORE_LIBRARY "" CACHE FILEPATH
+  "libarmpc_core.a of another build to link instead of compiling the core with the fuzz flags")
+if(ARMPC_FUZZ_CORE_LIBRARY)
+  # The code under test (service/config, runtime/loop_runtime.cpp) is compiled here with the fuzz
+  # flags; the mathematics come prebuilt and uninstrumented (deploy/fuzz.sh --core-from).
+  file(GLOB fuzz_config_sources CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/service/config/*.cpp)
+  add_library(fuzz_code_under_test STATIC ${fuzz_config_sources} ${PROJECT_SOURCE_DIR}/service/runtime/loop_runtime.cpp)
+  target_include_directories(fuzz_code_under_test PUBLIC ${PROJECT_SOURCE_DIR}/service)
+  target_link_libraries(fuzz_code_under_test PUBLIC ${ARMPC_FUZZ_CORE_LIBRARY} Eigen3::Eigen PkgConfig::IPOPT
+    NLopt::nlopt yaml-cpp spdlog::spdlog)
+  armpc_target_defaults(fuzz_code_under_test)
+  set(fuzz_config_lib fuzz_code_under_test)
+  set(fuzz_runtime_lib fuzz_code_under_test)
+else()
+  set(fuzz_config_lib armpc_config)
+  set(fuzz_runtime_lib armpc_runtime)
+endif()
+add_executable(fuzz_config fuzz_config.cpp)
+target_link_libraries(fuzz_config PRIVATE ${fuzz_config_lib})
+add_executable(fuzz_sample_validator fuzz_sample_validator.cpp)
+target_link_libraries(fuzz_sample_validator PRIVATE ${fuzz_runtime_lib})
+foreach(target fuzz_config fuzz_sample_validator)
+  armpc_target_defaults(${target})
+  target_link_options(${target} PRIVATE -fsanitize=fuzzer)
+endforeach()
