@@ -8,6 +8,7 @@
 #   ARMPC_BENCH_JOBS=N ...          # parallel compile jobs (default 2)
 #   ARMPC_BENCH_QUICK=1 ...         # fewer repetitions and short scale runs, for a smoke run
 #   ARMPC_BENCH_ONLY="a b" ...      # only these parts: core qp dds scale
+#   ARMPC_BENCH_SUMMARY_OF=file     # only print the summary table of a saved bench.sh output
 #
 # Parts:
 #   core   bench_core (Google Benchmark): unconstrained step vs its mat-vec floor, identification
@@ -28,6 +29,10 @@ only=${ARMPC_BENCH_ONLY:-core qp dds scale}
 quick=${ARMPC_BENCH_QUICK:-}
 want() { [[ " $only " == *" $1 "* ]]; }
 
+if [ -n "${ARMPC_BENCH_SUMMARY_OF:-}" ]; then
+  only=""
+  log=$ARMPC_BENCH_SUMMARY_OF
+else
 cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release -DARMPC_BUILD_BENCHMARKS=ON >/dev/null
 cmake --build "$build" -j"$jobs" --target bench_core bench_qp dds_pingpong armpc_load armpc-service
 
@@ -36,8 +41,10 @@ bin=$build/tests/bench
 service=$build/service/armpc-service
 log=$(mktemp "${TMPDIR:-/tmp}/armpc-bench-XXXXXX.log")
 trap 'rm -f "$log"' EXIT
+fi
 
 loadavg() { cut -d' ' -f1-3 /proc/loadavg; }
+if [ -z "${ARMPC_BENCH_SUMMARY_OF:-}" ]; then
 echo "## machine"
 echo
 echo "- nproc: $(nproc)"
@@ -46,6 +53,7 @@ echo "- load average before the run (1/5/15 min): $(loadavg)"
 echo "- commit: $(git rev-parse --short HEAD 2>/dev/null || echo unknown)"
 echo "- command: deploy/bench.sh${quick:+ (ARMPC_BENCH_QUICK=1)}"
 echo
+fi
 
 status=0
 # run <title> <command...>: prints the command's output and keeps it for the summary.
@@ -65,7 +73,7 @@ run() {
 }
 
 if want core; then
-  args=()
+  args=(--benchmark_color=false)
   [ -n "$quick" ] && args+=(--benchmark_min_time=0.05)
   run bench_core "$bin/bench_core" "${args[@]}"
 fi
@@ -93,7 +101,7 @@ fi
 
 # ---- summary: one table of every figure against its target ----------------------------
 kv() {  # kv <RESULT name> <key>: value of key=... on the RESULT line of that name
-  sed -n "s/^RESULT $1 .*[[:space:]]$2=\([^[:space:]]*\).*/\1/p" "$log" | tail -n1
+  sed -n "s/^RESULT $1 \(.* \)\{0,1\}$2=\([^[:space:]]*\).*/\2/p" "$log" | tail -n1
 }
 verdict() {  # verdict <value> <op> <target>
   awk -v v="$1" -v t="$3" -v op="$2" 'BEGIN {
@@ -135,5 +143,5 @@ for kind in unconstrained constrained; do
   echo "| SISO loops at 10 Hz, zero misses, $kind (service CPU ${c} % of a core per loop, ${s} us per sample$extra) | N = $n (latency p50 $lp us) | $lq us | - | >= 1000 loops | $(verdict "$n" ">=" 1000) |"
 done
 echo
-echo "- load average at the end: $(loadavg)"
+[ -z "${ARMPC_BENCH_SUMMARY_OF:-}" ] && echo "- load average at the end: $(loadavg)"
 exit $status
