@@ -99,6 +99,19 @@ Qos move_tracking_qos(std::chrono::nanoseconds sampling_interval) {
   return q;
 }
 
+Qos status_tracking_qos(std::chrono::nanoseconds liveliness_lease) {
+  Qos q = status_qos(liveliness_lease);
+  dds_qset_liveliness(q.get(), DDS_LIVELINESS_AUTOMATIC, DDS_INFINITY);
+  dds_qset_ignorelocal(q.get(), DDS_IGNORELOCAL_PARTICIPANT);
+  return q;
+}
+
+Qos arbitrated_status_writer_qos(std::chrono::nanoseconds liveliness_lease) {
+  Qos q = status_qos(liveliness_lease);
+  dds_qset_writer_data_lifecycle(q.get(), false);
+  return q;
+}
+
 Qos tuning_qos() { return reliable_keep_last(1, DDS_DURABILITY_TRANSIENT_LOCAL); }
 
 Qos status_qos(std::chrono::nanoseconds liveliness_lease) {

@@ -58,6 +58,15 @@ int standby_rank_of(const dds_qos_t* qos);
 // answer to the measurement it holds a move for.
 inline constexpr std::int32_t move_tracking_depth = 8;
 Qos move_tracking_qos(std::chrono::nanoseconds sampling_interval);
+// armpc_Status reader of an arbitrated service: the other services' Status (its own
+// participant's ignored), requesting AUTOMATIC liveliness with an infinite lease so that it
+// matches every service's writer whatever lease it offers; the writers' own leases still tell
+// the reader when they are lost (the instance goes not-alive).
+Qos status_tracking_qos(std::chrono::nanoseconds liveliness_lease);
+// armpc_Status writer of an arbitrated service: status_qos without auto-dispose on unregister,
+// so that a tracking service taking its Status off a loop (unregister) does not dispose the
+// loop's instance that the answering service keeps writing.
+Qos arbitrated_status_writer_qos(std::chrono::nanoseconds liveliness_lease);
 
 // armpc_Tuning: reliable, transient-local, keep-last 1 (a restarted service gets the last
 // supervisor order).

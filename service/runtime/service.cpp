@@ -71,15 +71,20 @@ class Worker {
     check(dds_set_topic_filter_and_arg(topics_.setpoint.handle(), &Worker::filter<armpc_Setpoint>, this),
           "dds_set_topic_filter_and_arg(setpoint)");
     const bool arbitrated = options.standby.arbitrated();
-    if (arbitrated)
+    if (arbitrated) {
       check(dds_set_topic_filter_and_arg(topics_.move.handle(), &Worker::filter<armpc_Move>, this),
             "dds_set_topic_filter_and_arg(move)");
+      check(dds_set_topic_filter_and_arg(topics_.status.handle(), &Worker::filter<armpc_Status>, this),
+            "dds_set_topic_filter_and_arg(status)");
+    }
     // One reader serves all loops of the worker: its deadline is the longest loop's 2 Ts, so
     // every plant's offered deadline (2 Ts of its own loop) is compatible.
     measurements_.emplace(participant, topics_.measurement, dds::measurement_qos(to_ns(reader_ts)));
     tunings_.emplace(participant, topics_.tuning, command_reader_qos(dds::tuning_qos()));
     setpoints_.emplace(participant, topics_.setpoint, command_reader_qos(dds::setpoint_qos()));
-    statuses_.emplace(participant, topics_.status, dds::status_qos(options.liveliness_lease));
+    statuses_.emplace(participant, topics_.status,
+                      options.standby.arbitrated() ? dds::arbitrated_status_writer_qos(options.liveliness_lease)
+                                                   : dds::status_qos(options.liveliness_lease));
     measurement_ready_.emplace(measurements_->reader());
     tuning_ready_.emplace(tunings_->reader());
     setpoint_ready_.emplace(setpoints_->reader());
@@ -91,6 +96,9 @@ class Worker {
       peer_moves_.emplace(participant, topics_.move, dds::move_tracking_qos(to_ns(reader_ts)));
       peer_move_ready_.emplace(peer_moves_->reader());
       waitset_.attach(*peer_move_ready_, 4);
+      peer_statuses_.emplace(participant, topics_.status, dds::status_tracking_qos(options.liveliness_lease));
+      peer_status_ready_.emplace(*peer_statuses_);
+      waitset_.attach(*peer_status_ready_, 5);
     }
 
     tick_ns_ = std::chrono::nanoseconds(options.status_period).count() / 2;
@@ -145,7 +153,10 @@ class Worker {
         on_measurement(m, info.publication_handle);
       });
       now = dds::now_ns();
-      if (peer_moves_) answer_unanswered(now);
+      if (peer_moves_) {
+        answer_unanswered(now);
+        take_peer_statuses(now);
+      }
       if (now >= next_tick) {
         for (Slot& s : slots_) {
           const bool changed = s.loop->on_tick(now);
@@ -254,6 +265,29 @@ class Worker {
       write_move(s, s.held);
       log_takeover(s, s.held.seq);
       publish_status(s, now);
+    }
+  }
+
+  // Other services' Status: only whether any of them is still alive per loop matters (rule 5).
+  void take_peer_statuses(std::int64_t now) {
+    for (;;) {
+      const std::size_t n = peer_statuses_->take();
+      for (std::size_t i = 0; i < n; ++i) {
+        const dds_sample_info_t& info = peer_statuses_->info(i);
+        // A remote Status writer whose lease expired leaves the instance not-alive: disposed
+        // (Cyclone auto-disposes what a lost writer registered) or no-writers.
+        if (info.instance_state == DDS_IST_ALIVE) continue;
+        Slot* s = slot(std::string(bounded(peer_statuses_->sample(i).loop_id)));
+        if (!s || !s->arbiter || s->arbiter->answering()) continue;
+        s->arbiter->on_peers_lost();
+        if (s->status_silent) {
+          spdlog::warn("loop {}: no other service's Status writer is alive (liveliness lost); this one publishes "
+                       "the loop's Status again",
+                       s->loop->loop_id());
+          publish_status(*s, now);
+        }
+      }
+      if (n < peer_statuses_->batch()) return;
     }
   }
 
@@ -399,6 +433,8 @@ class Worker {
   std::optional<dds::ReadCondition> measurement_ready_, tuning_ready_, setpoint_ready_;
   std::optional<dds::SampleReader<MoveSample>> peer_moves_;  // arbitrated only
   std::optional<dds::ReadCondition> peer_move_ready_;
+  std::optional<dds::Reader<armpc_Status>> peer_statuses_;  // arbitrated only
+  std::optional<dds::ReadCondition> peer_status_ready_;
   std::map<dds_instance_handle_t, PeerWriter> peers_;
   PeerWriter unknown_peer_;
   std::vector<Slot> slots_;

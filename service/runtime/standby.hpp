@@ -28,8 +28,9 @@
 //     yields (equal ranks: the larger writer GUID). The plant can meanwhile see one measurement
 //     answered twice; it applies the first (armpc-plant takes the first Move of a seq).
 //  5. A tracking service publishes no Status for a loop while another service answers it (a Move
-//     from another service within the last (hold_after_missing + 1) Ts): the loop's Status comes
-//     from the service whose Moves the plant applies.
+//     from another service within the last (hold_after_missing + 1) Ts, and that service's Status
+//     writer alive: its liveliness lease, --liveliness-lease-ms, not expired): the loop's Status
+//     comes from the service whose Moves the plant applies.
 //
 // Everything here is free of DDS (the wiring is in service.cpp) and does not allocate per step.
 #pragma once
@@ -115,6 +116,10 @@ class LoopArbiter {
   /// (returns true).
   bool supersede(std::int64_t now_ns);
 
+  /// No other service's Status writer of the loop is alive any more (their liveliness lease
+  /// expired or they left): this service publishes the loop's Status again, without waiting for
+  /// the window of rule 5 to pass.
+  void on_peers_lost() { last_peer_ns_ = 0; }
   /// True while this service must not publish the loop's Status (rule 5).
   bool status_silent(std::int64_t now_ns) const {
     return !answering_ && last_peer_ns_ != 0 && now_ns - last_peer_ns_ <= window_ns_;

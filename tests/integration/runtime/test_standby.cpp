@@ -405,4 +405,83 @@ TEST(StandbyFailover, TwoServicesAnsweringAtOnceSettleOnOneWriter) {
   EXPECT_EQ(b.stop(), 0);
 }
 
+// Rule 5 and liveliness: the standby leaves the loop's Status to the answering primary, and
+// publishes it again as soon as the primary's Status writer is lost (its liveliness lease), not
+// only after the (hold_after_missing + 1) Ts window (31 s here) with no Move.
+TEST(StandbyFailover, StandbyPublishesTheLoopStatusAgainWhenThePrimaryIsLost) {
+  TempDir dir("standby-status");
+  const std::string loop = "standby-status";
+  const std::string loops = dir.write("loops.yaml", armpc::testing::siso_loops_yaml(loop));
+  auto args = [&](const char* role) {
+    return std::vector<std::string>{ARMPC_SERVICE_EXE, "--config", loops, "--role", role, "--status-period-ms", "200",
+                                    "--liveliness-lease-ms", "800"};
+  };
+  ChildProcess primary(args("primary"), dir.file("primary.log"));
+  ChildProcess standby(args("standby"), dir.file("standby.log"));
+  ASSERT_TRUE(eventually([&] { return primary.log().find("ready") != std::string::npos &&
+                                      standby.log().find("ready") != std::string::npos; }))
+      << primary.log() << standby.log();
+
+  dds::Participant participant;
+  dds::Topics topics(participant);
+  dds::SampleWriter<MeasurementSample> measurements(participant, topics.measurement, dds::measurement_qos(std::chrono::seconds(1)));
+  dds::SampleReader<MoveSample> moves(participant, topics.move, dds::move_qos(std::chrono::seconds(1)));
+  dds::SampleReader<StatusSample> statuses(participant, topics.status, dds::status_qos(std::chrono::seconds(3)));
+  std::map<dds_instance_handle_t, std::int64_t> last_status_from;  // writer -> arrival (ns)
+  std::size_t instance_notifications = 0;  // disposed / no-writers seen by this plant-side reader
+  auto poll_status = [&] {
+    instance_notifications += statuses.take_each([&](const StatusSample& st, const dds_sample_info_t& info) {
+      if (st.loop_id == loop) last_status_from[info.publication_handle] = dds::now_ns();
+    }).notifications;
+  };
+  ASSERT_TRUE(eventually([&] {
+    return measurements.writer().publication_matched().current_count >= 2 &&
+           moves.reader().subscription_matched().current_count >= 1;
+  }));
+  // Three samples answered by the primary: the standby sees its Moves and goes quiet.
+  for (std::uint64_t seq = 1; seq <= 3; ++seq) {
+    MeasurementSample m;
+    m.loop_id = loop;
+    m.seq = seq;
+    m.source_stamp_ns = dds::now_ns();
+    m.y = {0.1 * static_cast<double>(seq)};
+    m.u_applied = {0.0};
+    measurements.write(m);
+    bool answered = false;
+    ASSERT_TRUE(eventually([&] {
+      moves.take_each([&](const MoveSample& mv, const dds_sample_info_t&) {
+        if (mv.loop_id == loop && mv.seq == seq) answered = true;
+      });
+      return answered;
+    })) << primary.log() << standby.log();
+  }
+  ASSERT_TRUE(eventually([&] { return standby.log().find("tracking, another service answers") != std::string::npos; }))
+      << standby.log();
+  // While the primary is alive, Status of the loop comes from one writer only.
+  std::this_thread::sleep_for(std::chrono::milliseconds(1000));
+  last_status_from.clear();
+  std::this_thread::sleep_for(std::chrono::milliseconds(1000));
+  poll_status();
+  ASSERT_EQ(last_status_from.size(), 1u) << standby.log();
+  // The standby took its Status off the loop without disposing the primary's instance.
+  EXPECT_EQ(instance_notifications, 0u);
+  const dds_instance_handle_t primary_status = last_status_from.begin()->first;
+
+  kill(primary.pid(), SIGKILL);
+  EXPECT_EQ(primary.wait(std::chrono::seconds(10)), 128 + SIGKILL);
+  const std::int64_t killed = dds::now_ns();
+  // The standby's Status again, well before the 31 s window of rule 5 would have let it.
+  EXPECT_TRUE(eventually([&] {
+    poll_status();
+    for (const auto& [writer, at] : last_status_from)
+      if (writer != primary_status && at > killed) return true;
+    return false;
+  }, std::chrono::seconds(15)))
+      << standby.log();
+  for (const auto& [writer, at] : last_status_from)
+    if (writer != primary_status) std::cout << "standby Status " << static_cast<double>(at - killed) * 1e-9 << " s after the kill\n";
+  EXPECT_NE(standby.log().find("liveliness lost"), std::string::npos) << standby.log();
+  EXPECT_EQ(standby.stop(), 0) << standby.log();
+}
+
 }  // namespace
