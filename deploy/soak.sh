@@ -54,9 +54,10 @@ trap cleanup EXIT INT TERM
 "$service_exe" --config "$config" --status-period-ms 500 --log-level warn >"$build/soak-service.log" 2>&1 &
 service_pid=$!
 echo "soak: armpc-service pid $service_pid, domain $domain, $samples samples"
-rc=0
+set +e
 "$driver_exe" --config "$config" --loop soak --service-pid "$service_pid" --samples "$samples" \
-  --rss-csv "$build/soak-rss.csv" "${extra[@]}" 2>&1 | tee "$build/soak.log" || rc=$?
-rc=${PIPESTATUS[0]}
+  --rss-csv "$build/soak-rss.csv" "${extra[@]}" 2>&1 | tee "$build/soak.log"
+rc=${PIPESTATUS[0]}  # the driver's verdict, not tee's
+set -e
 kill -0 "$service_pid" 2>/dev/null || { echo "soak: armpc-service died (see $build/soak-service.log)"; rc=1; }
 exit "$rc"
