@@ -4,6 +4,7 @@
 
 #include <fcntl.h>
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -93,13 +94,19 @@ inline Csv read_csv(const std::string& path) {
 
 // A child process (inheriting the environment: CYCLONEDDS_URI and ARMPC_DDS_DOMAIN come from
 // ctest) with stdout and stderr in a log file. The destructor ends it by its PID: SIGTERM, then
-// SIGKILL if it has not exited within the grace period.
+// SIGKILL if it has not exited within the grace period. A test that is itself killed (a ctest
+// timeout sends SIGKILL: no destructor runs) takes its children with it (PR_SET_PDEATHSIG):
+// an orphaned service would otherwise go on answering in the test's DDS domain and disturb
+// the next test run there.
 class ChildProcess {
  public:
   ChildProcess(const std::vector<std::string>& argv, std::string log_path) : log_(std::move(log_path)) {
+    const pid_t parent = getpid();
     pid_ = fork();
     if (pid_ < 0) throw std::runtime_error("fork failed");
     if (pid_ == 0) {
+      // The death signal follows the forking thread: ChildProcess lives on the test's thread.
+      if (prctl(PR_SET_PDEATHSIG, SIGKILL) != 0 || getppid() != parent) _exit(126);
       const int fd = open(log_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
       if (fd >= 0) {
         dup2(fd, 1);
