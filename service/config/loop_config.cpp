@@ -130,7 +130,7 @@ MoveLimits parse_limits(const ConfigNode& node, int nu) {
 
 LoopConfig parse_loop(const ConfigNode& node) {
   node.expect_keys({"loop_id", "description", "sample_time", "model", "controllers", "limits", "alpha", "failsafe",
-                    "timeouts", "certification", "input_names", "output_names"});
+                    "timeouts", "certification", "solver", "input_names", "output_names"});
   LoopConfig lc;
   lc.source = node.file() + ":" + std::to_string(node.line());
   const ConfigNode id = node.required("loop_id");
@@ -163,6 +163,22 @@ LoopConfig parse_loop(const ConfigNode& node) {
     }
     if (t.has("hold_after_missing")) lc.timeouts.hold_after_missing = t["hold_after_missing"].as_int(1);
   }
+  // A move is due every interval: the solver chain gets half of Ts by default (the rest is for
+  // the wire and the other loops of the worker). When the budget is spent the chain stops
+  // descending and clips; Ipopt and NLopt get what is left of it as their own time limit.
+  double time_budget = 0.5 * lc.sample_time;
+  if (node.has("solver")) {
+    const ConfigNode s = node["solver"];
+    s.expect_keys({"time_budget", "ipopt_max_iterations"});
+    if (s.has("time_budget")) {
+      time_budget = s["time_budget"].as_double();
+      if (!(time_budget > 0.0 && time_budget <= lc.sample_time))
+        s["time_budget"].fail("time_budget must be in (0, sample_time = " + num(lc.sample_time) + "] seconds, got " +
+                              num(time_budget));
+    }
+    if (s.has("ipopt_max_iterations")) lc.design.solver.ipopt_max_iterations = s["ipopt_max_iterations"].as_int(1, 100000);
+  }
+  lc.design.solver.time_budget_ns = static_cast<std::int64_t>(time_budget * 1e9);
   if (node.has("certification")) {
     const ConfigNode c = node["certification"];
     c.expect_keys({"require"});

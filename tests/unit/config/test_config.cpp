@@ -128,6 +128,21 @@ TEST(ConfigLoops, ValidLoopParses) {
   EXPECT_EQ(l.source, "loops.yaml:2");
 }
 
+TEST(ConfigLoops, SolverBudgetDefaultsToHalfTheIntervalAndIsChecked) {
+  const auto def = parse_loops(ConfigNode::load_string(kLoops, "loops.yaml")["loops"]);
+  EXPECT_EQ(def[0].design.solver.time_budget_ns, 500000000);  // 0.5 Ts, Ts = 1 s
+  const std::string given = replace(kLoops, "    controllers:\n", "    solver: {time_budget: 0.02, ipopt_max_iterations: 50}\n    controllers:\n");
+  const auto set = parse_loops(ConfigNode::load_string(given, "loops.yaml")["loops"]);
+  EXPECT_EQ(set[0].design.solver.time_budget_ns, 20000000);
+  EXPECT_EQ(set[0].design.solver.ipopt_max_iterations, 50);
+  const auto e = loops_error(replace(kLoops, "    controllers:\n", "    solver: {time_budget: 2.5}\n    controllers:\n"));
+  EXPECT_EQ(e.key_path(), "loops[0].solver.time_budget");
+  EXPECT_EQ(e.line(), 8);
+  EXPECT_NE(e.message().find("(0, sample_time = 1] seconds, got 2.5"), std::string::npos) << e.what();
+  const auto k = loops_error(replace(kLoops, "    controllers:\n", "    solver: {budget: 0.1}\n    controllers:\n"));
+  EXPECT_EQ(k.key_path(), "loops[0].solver.budget");
+}
+
 TEST(ConfigErrors, WrongTypeNamesKeyLineAndValue) {
   const auto e = loops_error(replace(kLoops, "control_horizon: 2", "control_horizon: x"));
   EXPECT_EQ(e.file(), "loops.yaml");
