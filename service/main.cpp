@@ -3,6 +3,7 @@
 //   armpc-service --config loops.yaml [--domain N] [--workers N] [--log-level info]
 //                 [--status-period-ms 1000] [--liveliness-lease-ms 3000]
 //                 [--role solo|primary|standby] [--rank N] [--answer-slot-ms MS]
+//                 [--inject-solver-failure STAGE,...]   (test only: fault injection)
 //   armpc-service --check-config --config loops.yaml [the options above]
 //
 // Hot standby (runtime/standby.hpp): run the primary with --role primary and a second service
@@ -62,12 +63,31 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1, 3600000));
   app.add_flag("--check-config", check_config,
                "load, design and certify the loops, print them and exit (0 valid, 2 not); no DDS");
+  // Test-only fault injection (issue 6, scenario 13): the named stages of every loop's solver
+  // chain report numerical_error without running (MoveSolverOptions::force_fail), so the chain
+  // falls back to the next stage; clip, the last resort, cannot be failed.
+  std::vector<std::string> failed_stages;
+  app.add_option("--inject-solver-failure", failed_stages,
+                 "TEST ONLY: make these solver stages fail in every loop (shortcut, active-set, ipopt, nlopt)")
+      ->delimiter(',')
+      ->check(CLI::IsMember({"shortcut", "active-set", "ipopt", "nlopt"}));
   CLI11_PARSE(app, argc, argv);
   options.standby.role = role == "primary"   ? armpc::runtime::Role::primary
                          : role == "standby" ? armpc::runtime::Role::standby
                                              : armpc::runtime::Role::solo;
   options.standby.rank = rank;
   options.standby.answer_slot = std::chrono::milliseconds(slot_ms);
+  std::uint32_t force_fail = 0;
+  std::string failed_list;
+  for (const auto& name : failed_stages) {
+    using armpc::qp::Stage;
+    const Stage stage = name == "shortcut" ? Stage::shortcut
+                        : name == "active-set" ? Stage::active_set
+                        : name == "ipopt" ? Stage::ipopt
+                                          : Stage::nlopt;
+    force_fail |= armpc::qp::stage_bit(stage);
+    failed_list += (failed_list.empty() ? "" : ", ") + name;
+  }
   options.status_period = std::chrono::milliseconds(status_ms);
   options.liveliness_lease = std::chrono::milliseconds(lease_ms);
 
@@ -89,6 +109,10 @@ int main(int argc, char** argv) {
   try {
     loops = armpc::config::load_loops_file(config_path);
     if (loops.empty()) throw armpc::config::ConfigError(config_path, 0, "loops", "the file defines no loop");
+    if (force_fail != 0) {
+      for (auto& l : loops) l.design.solver.force_fail = force_fail;
+      spdlog::warn("TEST ONLY: solver stages {} of every loop are forced to fail", failed_list);
+    }
     registry = std::make_unique<armpc::runtime::LoopRegistry>(loops);
   } catch (const armpc::config::ConfigError& e) {
     std::fprintf(stderr, "armpc-service: configuration error: %s\n", e.what());

@@ -32,6 +32,15 @@ Polynomial observer(const ConfigNode& node) {
 
 }  // namespace
 
+const char* to_string(SupervisorLostAction a) {
+  switch (a) {
+    case SupervisorLostAction::keep: return "keep";
+    case SupervisorLostAction::failsafe: return "failsafe";
+    case SupervisorLostAction::hold: return "hold";
+  }
+  return "unknown";
+}
+
 ControllerTuning parse_controller(const ConfigNode& node, std::size_t index, int ny, int nu) {
   node.expect_keys({"id", "prediction_horizon", "control_horizon", "output_weight", "move_weight",
                     "steady_state_weight", "steady_state_weight_2", "observer_polynomial", "disturbance_horizon",
@@ -130,7 +139,7 @@ MoveLimits parse_limits(const ConfigNode& node, int nu) {
 
 LoopConfig parse_loop(const ConfigNode& node) {
   node.expect_keys({"loop_id", "description", "sample_time", "model", "controllers", "limits", "alpha", "failsafe",
-                    "timeouts", "certification", "solver", "input_names", "output_names"});
+                    "timeouts", "certification", "solver", "supervisor", "input_names", "output_names"});
   LoopConfig lc;
   lc.source = node.file() + ":" + std::to_string(node.line());
   const ConfigNode id = node.required("loop_id");
@@ -183,6 +192,23 @@ LoopConfig parse_loop(const ConfigNode& node) {
     const ConfigNode c = node["certification"];
     c.expect_keys({"require"});
     if (c.has("require")) lc.certification.require = c["require"].as_bool();
+  }
+  if (node.has("supervisor")) {
+    const ConfigNode sv = node["supervisor"];
+    sv.expect_keys({"on_liveliness_lost", "failsafe_alpha"});
+    if (sv.has("on_liveliness_lost")) {
+      const std::string a = sv["on_liveliness_lost"].as_enum({"keep", "failsafe", "hold"});
+      lc.supervisor.on_liveliness_lost = a == "keep"       ? SupervisorLostAction::keep
+                                         : a == "failsafe" ? SupervisorLostAction::failsafe
+                                                           : SupervisorLostAction::hold;
+      if (lc.supervisor.on_liveliness_lost == SupervisorLostAction::failsafe && lc.design.controllers.size() == 1)
+        sv["on_liveliness_lost"].fail("failsafe needs two or three controllers; this loop has one");
+    }
+    if (sv.has("failsafe_alpha")) {
+      if (lc.design.controllers.size() != 2)
+        sv["failsafe_alpha"].fail("failsafe_alpha is for two controllers (three go to the fail-safe controller)");
+      lc.supervisor.failsafe_alpha = sv["failsafe_alpha"].as_double_in(0.0, 1.0);
+    }
   }
   const auto names = [&](const char* key, int count, const std::vector<std::string>& from_model, const char* prefix) {
     const ConfigNode n = node[key];

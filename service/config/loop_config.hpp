@@ -25,6 +25,19 @@ struct CertificationPolicy {
   bool require = true;  ///< true: an uncertified pair is not blended (alpha stays at its limit controller)
 };
 
+/// What a loop does when the writer of its last applied Tuning (its supervisor) loses DDS
+/// liveliness: the supervisor process died or left (Tuning liveliness lease, dds/qos.hpp).
+enum class SupervisorLostAction { keep, failsafe, hold };
+struct SupervisorPolicy {
+  /// keep: alpha and the pair stay as last ordered (logged). failsafe: two controllers go to
+  /// alpha = failsafe_alpha on the pair (0, 1); three go entirely to the fail-safe controller
+  /// (surface with failsafe weight 1). hold: a supervisor-ordered hold (moves keep the input)
+  /// until a new Tuning releases it.
+  SupervisorLostAction on_liveliness_lost = SupervisorLostAction::keep;
+  double failsafe_alpha = 0.0;
+};
+const char* to_string(SupervisorLostAction a);
+
 struct LoopConfig {
   std::string loop_id;
   double sample_time = 0.0;  ///< Ts (seconds)
@@ -36,6 +49,7 @@ struct LoopConfig {
   double failsafe = 0.0;  ///< fail-safe weight at start (three controllers)
   LoopTimeouts timeouts;
   CertificationPolicy certification;
+  SupervisorPolicy supervisor;
   std::vector<std::string> input_names;   ///< nu names (default: the model file's, else u1 ..)
   std::vector<std::string> output_names;  ///< ny names (default: the model file's, else y1 ..)
   std::string description;

@@ -112,7 +112,11 @@ Qos arbitrated_status_writer_qos(std::chrono::nanoseconds liveliness_lease) {
   return q;
 }
 
-Qos tuning_qos() { return reliable_keep_last(1, DDS_DURABILITY_TRANSIENT_LOCAL); }
+Qos tuning_qos() {
+  Qos q = reliable_keep_last(1, DDS_DURABILITY_TRANSIENT_LOCAL);
+  dds_qset_liveliness(q.get(), DDS_LIVELINESS_AUTOMATIC, to_duration(tuning_liveliness_lease));
+  return q;
+}
 
 Qos status_qos(std::chrono::nanoseconds liveliness_lease) {
   Qos q = reliable_keep_last(1, DDS_DURABILITY_TRANSIENT_LOCAL);

@@ -69,7 +69,10 @@ Qos status_tracking_qos(std::chrono::nanoseconds liveliness_lease);
 Qos arbitrated_status_writer_qos(std::chrono::nanoseconds liveliness_lease);
 
 // armpc_Tuning: reliable, transient-local, keep-last 1 (a restarted service gets the last
-// supervisor order).
+// supervisor order), liveliness AUTOMATIC with tuning_liveliness_lease: the service learns
+// within about one lease that a supervisor process died (its loops then apply their
+// supervisor.on_liveliness_lost policy). Readers request the same lease (compatible).
+inline constexpr std::chrono::milliseconds tuning_liveliness_lease{2000};
 Qos tuning_qos();
 
 // armpc_Status: reliable, transient-local, keep-last 1, liveliness MANUAL_BY_TOPIC with the

@@ -114,6 +114,13 @@ LoopRuntime::LoopRuntime(const config::LoopConfig& config)
     }
   }
 
+  if (config_.certification.require && n == 2 &&
+      config_.supervisor.on_liveliness_lost == config::SupervisorLostAction::failsafe &&
+      strictly_between(config_.supervisor.failsafe_alpha) && !pair_certified(0, 1))
+    throw config_error(config_, "supervisor.failsafe_alpha",
+                       "failsafe_alpha = " + std::to_string(config_.supervisor.failsafe_alpha) +
+                           " blends an uncertified controller pair (Lemma 11.1) and certification.require is true");
+
   setpoint_ = Vector::Zero(ny_);
   y_ = Vector::Zero(ny_);
   u_prev_ = Vector::Zero(nu_);
@@ -394,7 +401,7 @@ void LoopRuntime::record_metrics(std::int64_t solve_ns) {
   abs_error_sum_ += abs_err / ny_;
 }
 
-Outcome LoopRuntime::on_tuning(const TuningSample& t, std::int64_t /*now_ns*/) {
+Outcome LoopRuntime::on_tuning(const TuningSample& t, std::int64_t /*now_ns*/, std::uint64_t writer) {
   const std::size_t n = controller_.controllers();
   if (!std::isfinite(t.alpha) || t.alpha < 0.0 || t.alpha > 1.0 || !std::isfinite(t.alpha1) || t.alpha1 < 0.0 ||
       t.alpha1 > 1.0)
@@ -455,6 +462,7 @@ Outcome LoopRuntime::on_tuning(const TuningSample& t, std::int64_t /*now_ns*/) {
     high_ = t.controller_high;
   }
   requester_ = t.requester;
+  tuning_writer_ = writer;
   const bool was_hold = supervisor_hold_;
   supervisor_hold_ = t.hold;
   if (t.hold && state_ == LoopState::running) {
@@ -491,6 +499,41 @@ Outcome LoopRuntime::on_setpoint(const SetpointSample& s, std::int64_t /*now_ns*
   for (int i = 0; i < ny_; ++i) setpoint_(i) = s.r[static_cast<std::size_t>(i)];
   ++counters_.setpoints_applied;
   return Outcome::applied;
+}
+
+bool LoopRuntime::on_supervisor_lost(std::uint64_t writer, bool every_writer_lost, std::int64_t /*now_ns*/) {
+  if (tuning_writer_ == 0 || !(writer == tuning_writer_ || every_writer_lost)) return false;
+  tuning_writer_ = 0;
+  const std::size_t n = controller_.controllers();
+  const double alpha_before = alpha_;
+  switch (config_.supervisor.on_liveliness_lost) {
+    case config::SupervisorLostAction::keep:
+      break;
+    case config::SupervisorLostAction::failsafe:
+      // alpha 0 or 1 selects one controller; a blend was certified at configuration time.
+      if (n == 3) {
+        surface_ = true;
+        alpha1_ = 0.0;
+        alpha_ = 1.0;  // the fail-safe weight: controller 2 alone
+      } else if (n == 2) {
+        surface_ = false;
+        low_ = 0;
+        high_ = 1;
+        alpha_ = config_.supervisor.failsafe_alpha;
+      }
+      break;
+    case config::SupervisorLostAction::hold:
+      supervisor_hold_ = true;
+      if (state_ == LoopState::running) set_state(LoopState::holding);
+      reanchor_ = true;
+      break;
+  }
+  last_error_ = "supervisor '" + requester_ + "' lost (Tuning writer liveliness); policy " +
+                to_string(config_.supervisor.on_liveliness_lost) + ": alpha " + std::to_string(alpha_before) + " -> " +
+                std::to_string(alpha_) + (supervisor_hold_ ? ", holding" : "");
+  spdlog::warn("loop {}: {}", config_.loop_id, last_error_);
+  if (config_.supervisor.on_liveliness_lost != config::SupervisorLostAction::keep) requester_ = "liveliness-policy";
+  return true;
 }
 
 bool LoopRuntime::on_tick(std::int64_t now_ns) {

@@ -74,7 +74,18 @@ class LoopRuntime {
   /// hold_after_missing intervals (then re-anchored); while another writer feeds a running
   /// loop it is refused (not-permitted).
   Outcome on_measurement(const MeasurementSample& m, std::int64_t now_ns, std::uint64_t writer = 0);
-  Outcome on_tuning(const TuningSample& t, std::int64_t now_ns);
+  /// `writer`: the Tuning's DDS publication handle (0 when unknown); the writer of the last
+  /// applied Tuning is the loop's supervisor for on_supervisor_lost().
+  Outcome on_tuning(const TuningSample& t, std::int64_t now_ns, std::uint64_t writer = 0);
+  /// A Tuning writer lost its DDS liveliness (or left). When it is the loop's supervisor (or
+  /// `every_writer_lost`: no Tuning writer is alive any more), the loop applies its
+  /// supervisor.on_liveliness_lost policy (keep / failsafe / hold) at this interval boundary,
+  /// logs it with the supervisor's name and says so in last_error(). Returns true when it was
+  /// the loop's supervisor (a Status should go out).
+  bool on_supervisor_lost(std::uint64_t writer, bool every_writer_lost, std::int64_t now_ns);
+  /// Writer of the last applied Tuning (0: none yet, or lost).
+  std::uint64_t supervisor_writer() const { return tuning_writer_; }
+  const std::string& requester() const { return requester_; }
   Outcome on_setpoint(const SetpointSample& s, std::int64_t now_ns);
   /// Time passing without samples: goes to holding when no measurement was accepted for
   /// hold_after_missing intervals while running. Returns true when the state changed.
@@ -122,6 +133,7 @@ class LoopRuntime {
   std::uint64_t last_seq_ = 0;    // last accepted measurement seq
   std::uint64_t writer_ = 0;      // writer of the last accepted measurement
   std::uint64_t tuning_seq_ = 0;  // last applied tuning seq
+  std::uint64_t tuning_writer_ = 0;  // writer of the last applied tuning (the supervisor)
   std::uint64_t setpoint_seq_ = 0;
   std::int64_t last_accept_ns_ = 0;
   int consecutive_bad_ = 0;

@@ -100,6 +100,9 @@ class Worker {
       peer_status_ready_.emplace(*peer_statuses_);
       waitset_.attach(*peer_status_ready_, 5);
     }
+    // A supervisor (Tuning writer) that dies or leaves: liveliness-changed on the tuning reader.
+    tunings_->reader().set_status_mask(DDS_LIVELINESS_CHANGED_STATUS);
+    waitset_.attach(tunings_->reader(), 5);
 
     tick_ns_ = std::chrono::nanoseconds(options.status_period).count() / 2;
     for (std::size_t i : loops) {
@@ -142,7 +145,10 @@ class Worker {
     while (!stop_.triggered()) {
       waitset_.wait_until(std::min(next_tick, next_answer_deadline()));
       if (stop_.triggered()) break;
-      tunings_->take_each([&](const TuningSample& t, const dds_sample_info_t&) { on_tuning(t); });
+      tunings_->take_each([&](const TuningSample& t, const dds_sample_info_t& info) {
+        on_tuning(t, info.publication_handle);
+      });
+      check_tuning_liveliness();
       setpoints_->take_each([&](const SetpointSample& sp, const dds_sample_info_t&) { on_setpoint(sp); });
       // Other services' answers before our measurements: a held move they answered is dropped.
       if (peer_moves_)
@@ -363,15 +369,30 @@ class Worker {
     }
   }
 
-  void on_tuning(const TuningSample& t) {
+  void on_tuning(const TuningSample& t, std::uint64_t writer) {
     const std::int64_t now = dds::now_ns();
     Slot* s = slot(t.loop_id);
     if (!s) {
-      on_unknown(t.loop_id, t.seq, "tuning", now);
+      on_unknown(t.loop_id, t.seq, ("tuning from '" + t.requester + "'").c_str(), now);
       return;
     }
-    if (s->loop->on_tuning(t, now) == Outcome::rejected) log_reject(*s->loop, t.seq, "tuning");
+    if (s->loop->on_tuning(t, now, writer) == Outcome::rejected) log_reject(*s->loop, t.seq, "tuning");
     publish_status(*s, now);
+  }
+
+  // Reading the status resets it, so each loss is seen once. A lost writer is matched by its
+  // handle against each loop's supervisor; when no Tuning writer is alive at all, every loop
+  // with a supervisor lost it (several losses may have been folded into one status change).
+  void check_tuning_liveliness() {
+    dds_liveliness_changed_status_t st{};
+    if (dds_get_liveliness_changed_status(tunings_->reader().handle(), &st) < 0) return;
+    if (st.alive_count_change >= 0 && st.not_alive_count_change <= 0) return;
+    const std::int64_t now = dds::now_ns();
+    spdlog::info("tuning writer {:x} {} (alive Tuning writers: {})", st.last_publication_handle,
+                 st.not_alive_count_change > 0 ? "lost its liveliness" : "is gone (deleted, or its participant's lease expired)",
+                 st.alive_count);
+    for (Slot& s : slots_)
+      if (s.loop->on_supervisor_lost(st.last_publication_handle, st.alive_count == 0, now)) publish_status(s, now);
   }
 
   void on_setpoint(const SetpointSample& sp) {
