@@ -6,6 +6,10 @@
 //   armpc-plant --loop ID (--simulation SIM.yaml | --replay DATA.csv --sample-time TS)
 //               [--csv OUT.csv] [--mode lockstep|realtime] [--timeout S] [--samples N]
 //               [--no-schedules] [--requester NAME] [--domain N] [--log-level info]
+//               [fault injection: --fault-seed N --drop P --burst-loss F --burst-length L
+//                --delay S --delay-jitter S --delay-probability P --duplicate P --reorder P
+//                --nan P --inf P --wrong-length P --stale P --stale-age S --freeze-at K
+//                --freeze-samples N --fault-start K --fault-log FAULTS.csv]
 //
 // plant.yaml:
 //   mode: lockstep            # or realtime
@@ -16,6 +20,8 @@
 //       csv: siso-trace.csv
 //       schedules: true             # publish the file's setpoint and alpha schedules
 //       samples: 200                # default: the simulation's samples / the replay's rows
+//       faults: {seed: 7, drop: 0.1}  # fault injection (fault_injector.hpp), default none
+//       fault_log: siso-faults.csv    # per sample: fault, copies sent, answer (move/rejected/...)
 //
 // lockstep: sample k+1 is measured only after the Move answering sample k arrived (or the
 // timeout passed: then the plant holds its input and counts a missing move). Schedule changes
@@ -24,8 +30,12 @@
 // run_closed_loop on the same scenario. realtime: one measurement every Ts; a move that arrives
 // before the next sample is applied, otherwise the input is held.
 //
+// A sample the service rejects is answered by its Status (last_reject_seq): the plant stops
+// waiting for a Move then. Samples the fault injector withholds are not waited for.
+//
 // Exit codes: 0 all measurements answered; 3 some moves were missing (lockstep timeouts or
-// realtime intervals without an answer); 2 configuration errors; 1 other failures.
+// realtime intervals without an answer) or a sample without injected fault was rejected;
+// 2 configuration errors; 1 other failures.
 #include <pthread.h>
 #include <signal.h>
 
@@ -37,6 +47,7 @@
 #include <cmath>
 #include <cstring>
 #include <fstream>
+#include <limits>
 #include <optional>
 #include <sstream>
 #include <thread>
@@ -48,6 +59,7 @@
 #include "core/sim/plant.hpp"
 #include "dds/qos.hpp"
 #include "dds/sample_endpoints.hpp"
+#include "fault_injector.hpp"
 
 using namespace armpc;
 
@@ -57,6 +69,20 @@ std::atomic<bool> g_stop{false};
 
 enum class Mode { lockstep, realtime };
 
+// What became of one sample: answered by a Move, rejected by a Status, nothing by the deadline,
+// or never sent (withheld by the fault injector) / held back to be sent late (reordered).
+enum class Answer { move, rejected, none, withheld, held };
+const char* to_string(Answer a) {
+  switch (a) {
+    case Answer::move: return "move";
+    case Answer::rejected: return "rejected";
+    case Answer::none: return "none";
+    case Answer::withheld: return "withheld";
+    case Answer::held: return "held";
+  }
+  return "unknown";
+}
+
 struct LoopSpec {
   std::string loop_id;
   std::string simulation;  // simulation file
@@ -65,6 +91,8 @@ struct LoopSpec {
   std::string csv;
   bool schedules = true;
   long samples = 0;
+  plant::FaultOptions faults;  // none by default
+  std::string fault_log;       // per-sample record of faults and answers (CSV)
   std::string source;  // for messages
 };
 
@@ -133,6 +161,34 @@ Replay read_replay(const std::string& path) {
   return r;
 }
 
+// faults: {seed: 7, drop: 0.1, ...}: the FaultOptions fields by name (fault_injector.hpp).
+plant::FaultOptions read_faults(const config::ConfigNode& n) {
+  n.expect_keys({"seed", "start", "drop", "burst_loss", "burst_length", "delay", "delay_jitter", "delay_probability",
+                 "duplicate", "reorder", "nan", "inf", "wrong_length", "stale", "stale_age", "freeze_at",
+                 "freeze_samples"});
+  plant::FaultOptions f;
+  if (n.has("seed")) f.seed = static_cast<std::uint64_t>(n["seed"].as_integer(0, 1000000000000L));
+  if (n.has("start")) f.start = n["start"].as_integer(0, 100000000);
+  if (n.has("freeze_at")) f.freeze_at = n["freeze_at"].as_integer(0, 100000000);
+  if (n.has("freeze_samples")) f.freeze_samples = n["freeze_samples"].as_integer(0, 100000000);
+  for (const auto& [key, field] : {std::pair<const char*, double*>{"drop", &f.drop},
+                                   {"burst_loss", &f.burst_loss},
+                                   {"burst_length", &f.burst_length},
+                                   {"delay", &f.delay},
+                                   {"delay_jitter", &f.delay_jitter},
+                                   {"delay_probability", &f.delay_probability},
+                                   {"duplicate", &f.duplicate},
+                                   {"reorder", &f.reorder},
+                                   {"nan", &f.nan},
+                                   {"inf", &f.inf},
+                                   {"wrong_length", &f.wrong_length},
+                                   {"stale", &f.stale},
+                                   {"stale_age", &f.stale_age}})
+    if (n.has(key)) *field = n[key].as_double();
+  if (auto e = f.validate()) n.fail(*e);
+  return f;
+}
+
 Options read_plant_file(const std::string& path) {
   const config::ConfigNode root = config::ConfigNode::load_file(path);
   root.expect_keys({"mode", "timeout", "requester", "loops"});
@@ -145,7 +201,8 @@ Options read_plant_file(const std::string& path) {
   if (loops.size() == 0) loops.fail("at least one loop is needed");
   for (std::size_t i = 0; i < loops.size(); ++i) {
     const config::ConfigNode n = loops.at(i);
-    n.expect_keys({"loop_id", "simulation", "replay", "sample_time", "csv", "schedules", "samples"});
+    n.expect_keys({"loop_id", "simulation", "replay", "sample_time", "csv", "schedules", "samples", "faults",
+                   "fault_log"});
     LoopSpec s;
     s.loop_id = n.required("loop_id").as_string();
     if (s.loop_id.empty() || s.loop_id.size() > loop_id_max_length) n["loop_id"].fail("loop_id must have 1..63 characters");
@@ -164,6 +221,8 @@ Options read_plant_file(const std::string& path) {
     if (n.has("csv")) s.csv = resolve(n["csv"].as_string());
     if (n.has("schedules")) s.schedules = n["schedules"].as_bool();
     if (n.has("samples")) s.samples = n["samples"].as_integer(1, 100000000);
+    if (n.has("faults")) s.faults = read_faults(n["faults"]);
+    if (n.has("fault_log")) s.fault_log = resolve(n["fault_log"].as_string());
     s.source = path + ":" + std::to_string(n.line());
     for (const auto& other : o.loops)
       if (other.loop_id == s.loop_id) n["loop_id"].fail("loop_id \"" + s.loop_id + "\" is driven twice");
@@ -219,6 +278,17 @@ class LoopDriver {
       tuning_history_.emplace(participant, topics_.tuning, dds::tuning_qos());
       setpoint_history_.emplace(participant, topics_.setpoint, dds::setpoint_qos());
     }
+    if (spec.faults.any()) injector_.emplace(spec.faults, samples_);
+    if (!spec.fault_log.empty()) {
+      fault_log_.open(spec.fault_log);
+      if (!fault_log_) throw config::ConfigError(spec.fault_log, 0, "fault_log", "cannot write the fault log");
+      fault_log_.precision(17);
+      fault_log_ << "k,seq,fault,delay_s,copies,answer,state,path,alpha";
+      for (int i = 0; i < ny_; ++i) fault_log_ << ",y" << i + 1;
+      for (int j = 0; j < nu_; ++j) fault_log_ << ",u" << j + 1;
+      for (int j = 0; j < nu_; ++j) fault_log_ << ",du" << j + 1;
+      fault_log_ << '\n' << std::flush;
+    }
     move_ready_.emplace(moves_->reader());
     status_ready_.emplace(statuses_->reader());
     waitset_.emplace(participant);
@@ -267,21 +337,54 @@ class LoopDriver {
       } else {
         y = Eigen::Map<const Vector>(replay_.y[static_cast<std::size_t>(k)].data(), ny_);
       }
-      m.seq = ++seq_;
-      m.source_stamp_ns = dds::now_ns();
-      m.y.assign(y.data(), y.data() + y.size());
-      m.u_applied.assign(u_applied.data(), u_applied.data() + u_applied.size());
-      measurements_->write(m);
-
-      const std::int64_t wait_ns = options_.mode == Mode::lockstep
-                                       ? static_cast<std::int64_t>(options_.timeout * 1e9)
-                                       : std::chrono::duration_cast<std::chrono::nanoseconds>(next - std::chrono::steady_clock::now()).count();
-      const bool got = wait_for_move(m.seq, dds::now_ns() + std::max<std::int64_t>(wait_ns, 0));
-      if (!got) {
-        ++missing_;
-        spdlog::warn("loop {}: no move for seq {} (last status: {}, reason {}: {})", id_, m.seq, to_string(status_.state),
-                     to_string(status_.last_reject_reason), status_.last_error);
+      const plant::SampleFault fault = injector_ ? injector_->next(k) : plant::SampleFault{};
+      Answer answer = Answer::withheld;
+      int copies = 0;
+      std::uint64_t seq = 0;
+      if (fault.kind == plant::Fault::freeze) {
+        // Silent for one interval: no sample, no seq. Lock-step lets the interval pass in real
+        // time too, so the service sees the silence.
+        if (options_.mode == Mode::lockstep) std::this_thread::sleep_for(to_ns(ts_));
+      } else {
+        seq = m.seq = ++seq_;
+        m.source_stamp_ns = dds::now_ns();
+        m.y.assign(y.data(), y.data() + y.size());
+        m.u_applied.assign(u_applied.data(), u_applied.data() + u_applied.size());
+        corrupt(m, fault);
+        if (fault.kind == plant::Fault::reorder) {
+          held_ = m;  // sent right after the next sample
+          answer = Answer::held;
+        } else if (!fault.withheld()) {
+          if (fault.kind == plant::Fault::delay) std::this_thread::sleep_for(to_ns(fault.delay_s));
+          take_statuses();
+          const std::uint64_t rejected_before = rejected_total();
+          measurements_->write(m);
+          copies = 1;
+          if (fault.kind == plant::Fault::duplicate) {
+            measurements_->write(m);
+            copies = 2;
+          }
+          if (held_) {
+            measurements_->write(*held_);
+            held_.reset();
+          }
+          const std::int64_t wait_ns =
+              options_.mode == Mode::lockstep
+                  ? static_cast<std::int64_t>(options_.timeout * 1e9)
+                  : std::chrono::duration_cast<std::chrono::nanoseconds>(next - std::chrono::steady_clock::now()).count();
+          answer = wait_for_answer(m.seq, dds::now_ns() + std::max<std::int64_t>(wait_ns, 0), rejected_before);
+          if (answer == Answer::none) {
+            ++missing_;
+            spdlog::warn("loop {}: no move for seq {} (last status: {}, reason {}: {})", id_, m.seq,
+                         to_string(status_.state), to_string(status_.last_reject_reason), status_.last_error);
+          } else if (answer == Answer::rejected && fault.kind == plant::Fault::none) {
+            ++unexpected_rejects_;
+            spdlog::warn("loop {}: seq {} rejected ({}): {}", id_, m.seq, to_string(status_.last_reject_reason),
+                         status_.last_error);
+          }
+        }
       }
+      const bool got = answer == Answer::move;
       // Apply the move (or hold the input), record the row.
       Vector u = u_applied;  // held unless a move arrives
       Vector du = Vector::Zero(u.size());
@@ -294,12 +397,18 @@ class LoopDriver {
         used_alpha = move_.alpha;
       }
       record(k, r, y, u, du, used_alpha);
+      log_sample(k, seq, fault, copies, answer, y, u, du, used_alpha);
       if (plant_) plant_->apply(u);
       else u_applied = u;
     }
+    if (held_) {  // a sample held back at the very end: it goes out late all the same
+      measurements_->write(*held_);
+      held_.reset();
+    }
     write_trace();
-    spdlog::info("loop {}: {} samples, {} without a move", id_, trace_.k.size(), missing_);
-    return missing_;
+    spdlog::info("loop {}: {} samples, {} without a move{}", id_, trace_.k.size(), missing_,
+                 injector_ ? " (fault injection on)" : "");
+    return missing_ + unexpected_rejects_;
   }
 
   const std::string& loop_id() const { return id_; }
@@ -395,7 +504,9 @@ class LoopDriver {
       wait_for_ack([&] { return status_.counters.tunings_applied; }, before, rejected, "tuning", t.seq);
   }
 
-  bool wait_for_move(std::uint64_t seq, std::int64_t deadline) {
+  // The Move answering seq, or the service's Status saying it rejected seq (it never answers
+  // a rejected sample with a Move), or nothing by the deadline.
+  Answer wait_for_answer(std::uint64_t seq, std::int64_t deadline, std::uint64_t rejected_before) {
     bool got = false;
     for (;;) {
       moves_->take_each([&](const MoveSample& mv, const dds_sample_info_t&) {
@@ -404,13 +515,44 @@ class LoopDriver {
           got = true;
         } else {
           ++stray_moves_;
+          if (fault_log_.is_open())
+            fault_log_ << "-1," << mv.seq << ",stray-move,0,0,move," << to_string(mv.state) << ",," << mv.alpha << "\n";
         }
       });
-      if (got) return true;
+      if (got) return Answer::move;
       take_statuses();
-      if (dds::now_ns() >= deadline || g_stop) return false;
+      if (rejected_total() > rejected_before && status_.last_reject_seq == seq) return Answer::rejected;
+      // Not cut short by SIGINT/SIGTERM: the sample in flight is answered and recorded first.
+      if (dds::now_ns() >= deadline) return Answer::none;
       waitset_->wait_until(deadline);
     }
+  }
+
+  void corrupt(MeasurementSample& m, const plant::SampleFault& f) const {
+    switch (f.kind) {
+      case plant::Fault::nan: m.y[0] = std::numeric_limits<double>::quiet_NaN(); break;
+      case plant::Fault::inf: m.u_applied[0] = std::numeric_limits<double>::infinity(); break;
+      case plant::Fault::wrong_length: m.y.push_back(m.y.back()); break;
+      case plant::Fault::stale:
+        m.source_stamp_ns -= static_cast<std::int64_t>(std::llround(1e9 * injector_->options().stale_age));
+        break;
+      default: break;
+    }
+  }
+
+  void log_sample(long k, std::uint64_t seq, const plant::SampleFault& f, int copies, Answer answer, const Vector& y,
+                  const Vector& u, const Vector& du, double alpha) {
+    if (!fault_log_.is_open()) return;
+    fault_log_ << k << ',' << seq << ',' << plant::to_string(f.kind) << ',' << f.delay_s << ',' << copies << ','
+               << to_string(answer) << ',' << (answer == Answer::move ? to_string(move_.state) : "") << ',';
+    if (answer == Answer::move)  // each controller's solver path, e.g. "nlopt/nlopt"
+      for (std::size_t c = 0; c < move_.controllers.size(); ++c)
+        fault_log_ << (c ? "/" : "") << to_string(move_.controllers[c].path);
+    fault_log_ << ',' << alpha;
+    for (int i = 0; i < y.size(); ++i) fault_log_ << ',' << y(i);
+    for (int j = 0; j < u.size(); ++j) fault_log_ << ',' << u(j);
+    for (int j = 0; j < du.size(); ++j) fault_log_ << ',' << du(j);
+    fault_log_ << '\n' << std::flush;  // flushed per sample: a killed plant's log is complete up to its end
   }
 
   void record(long k, const Vector& r, const Vector& y, const Vector& u, const Vector& du, double alpha) {
@@ -458,6 +600,10 @@ class LoopDriver {
   std::optional<dds::SampleReader<SetpointSample>> setpoint_history_;
   std::optional<dds::ReadCondition> move_ready_, status_ready_;
   std::optional<dds::WaitSet> waitset_;
+  std::optional<plant::FaultInjector> injector_;
+  std::optional<MeasurementSample> held_;  // a reordered sample, sent after the next one
+  std::ofstream fault_log_;
+  long unexpected_rejects_ = 0;
   StatusSample status_;
   bool status_seen_ = false;
   MoveSample move_;
@@ -489,7 +635,35 @@ int main(int argc, char** argv) {
   app.add_option("--domain", domain, "DDS domain id (default: the one CYCLONEDDS_URI selects)")->check(CLI::Range(0, 230));
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "critical", "off"}));
+  // Fault injection (fault_injector.hpp); with --config these replace every loop's `faults:`.
+  plant::FaultOptions faults;
+  std::string fault_log;
+  std::vector<CLI::Option*> fault_flags{
+      app.add_option("--fault-seed", faults.seed, "seed of the fault decisions (reproducible runs)"),
+      app.add_option("--fault-start", faults.start, "first sample index a fault may hit"),
+      app.add_option("--drop", faults.drop, "probability a sample is lost"),
+      app.add_option("--burst-loss", faults.burst_loss, "fraction of samples lost in bursts"),
+      app.add_option("--burst-length", faults.burst_length, "mean burst length (samples)"),
+      app.add_option("--delay", faults.delay, "seconds a delayed sample is sent after its stamp"),
+      app.add_option("--delay-jitter", faults.delay_jitter, "extra uniform delay in [0, J] s"),
+      app.add_option("--delay-probability", faults.delay_probability, "fraction of samples delayed"),
+      app.add_option("--duplicate", faults.duplicate, "probability a sample is sent twice"),
+      app.add_option("--reorder", faults.reorder, "probability a sample is sent after the next one"),
+      app.add_option("--nan", faults.nan, "probability y1 is NaN"),
+      app.add_option("--inf", faults.inf, "probability u_applied1 is +Inf"),
+      app.add_option("--wrong-length", faults.wrong_length, "probability a sample has one output too many"),
+      app.add_option("--stale", faults.stale, "probability the stamp lies --stale-age s in the past"),
+      app.add_option("--stale-age", faults.stale_age, "age of a stale stamp (s)"),
+      app.add_option("--freeze-at", faults.freeze_at, "sample index at which the plant goes silent"),
+      app.add_option("--freeze-samples", faults.freeze_samples, "intervals the plant stays silent")};
+  app.add_option("--fault-log", fault_log, "per-sample CSV of injected faults and the answers");
   CLI11_PARSE(app, argc, argv);
+  bool cli_faults = false;
+  for (const auto* o : fault_flags) cli_faults = cli_faults || o->count() > 0;
+  if (auto e = faults.validate()) {
+    std::fprintf(stderr, "armpc-plant: configuration error: command line: fault options: %s\n", e->c_str());
+    return 2;
+  }
   spdlog::set_default_logger(spdlog::stderr_color_mt("armpc-plant"));
   spdlog::set_level(spdlog::level::from_str(log_level));
   spdlog::set_pattern("%Y-%m-%dT%H:%M:%S.%e %^%l%$ %v");
@@ -503,6 +677,13 @@ int main(int argc, char** argv) {
       if (cli_mode) options.mode = mode == "lockstep" ? Mode::lockstep : Mode::realtime;
       if (cli_timeout) options.timeout = timeout;
       if (app.count("--requester")) options.requester = requester;
+      for (auto& l : options.loops) {
+        if (cli_faults) l.faults = faults;
+        if (!fault_log.empty()) {
+          if (options.loops.size() > 1) throw config::ConfigError("command line", 0, "--fault-log", "one fault log per loop: use fault_log in the plant file");
+          l.fault_log = fault_log;
+        }
+      }
     } else {
       if (single.loop_id.empty()) throw config::ConfigError("command line", 0, "--loop", "give --config or --loop");
       if (single.simulation.empty() == single.replay.empty())
@@ -510,6 +691,8 @@ int main(int argc, char** argv) {
       if (!single.replay.empty() && !(single.sample_time > 0.0))
         throw config::ConfigError("command line", 0, "--sample-time", "--replay needs --sample-time > 0");
       single.schedules = !no_schedules;
+      single.faults = faults;
+      single.fault_log = fault_log;
       single.source = "command line";
       options.mode = mode == "lockstep" ? Mode::lockstep : Mode::realtime;
       options.loops.push_back(single);
