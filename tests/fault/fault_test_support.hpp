@@ -5,6 +5,7 @@
 #pragma once
 
 #include <gtest/gtest.h>
+#include <signal.h>
 
 #include <cmath>
 #include <fstream>
@@ -70,6 +71,18 @@ inline std::vector<std::string> service_args(const std::string& config) {
   return {ARMPC_SERVICE_EXE, "--config", config, "--status-period-ms", "200"};
 }
 
+// A lock-step armpc-plant on loop f writing its fault log.
+inline std::vector<std::string> plant_args(const std::string& sim, const std::string& log, const std::string& samples) {
+  return {ARMPC_PLANT_EXE, "--loop", "f", "--simulation", sim, "--mode", "lockstep", "--fault-log", log,
+          "--samples", samples};
+}
+
+// A crash: SIGKILL by PID, and reaped.
+inline void kill_hard(ChildProcess& p) {
+  ::kill(p.pid(), SIGKILL);
+  EXPECT_EQ(p.wait(std::chrono::seconds(10)), 128 + SIGKILL);
+}
+
 // One row of armpc-plant's fault log.
 struct FaultRow {
   long k = 0;
@@ -110,6 +123,21 @@ inline std::vector<FaultRow> read_fault_log(const std::string& path) {
   }
   return rows;
 }
+
+// Samples the plant has recorded so far (it flushes every row).
+inline long rows_logged(const std::string& path) {
+  long n = 0;
+  for (const auto& r : read_fault_log(path)) n += r.k >= 0;
+  return n;
+}
+
+// What a scenario run leaves for its checks.
+struct ScenarioRun {
+  int plant_rc = -1;
+  std::vector<FaultRow> rows;
+  StatusSample status;
+  std::string plant_log, service_log;
+};
 
 inline long count_fault(const std::vector<FaultRow>& rows, const std::string& fault) {
   long n = 0;

@@ -3,32 +3,10 @@
 // 1) is accepted and re-anchored; a service killed with SIGKILL and started again resumes from
 // the durable Tuning (transient-local, kept by the supervisor's writer) and the measurements.
 // The processes are ended by PID (RAII), also when an assertion fails.
-#include <signal.h>
-
 #include "fault_test_support.hpp"
 
 using namespace armpc;
 using namespace armpc::fault_testing;
-
-namespace {
-
-std::vector<std::string> plant_args(const std::string& sim, const std::string& log, const std::string& samples) {
-  return {ARMPC_PLANT_EXE, "--loop", "f", "--simulation", sim, "--mode", "lockstep", "--fault-log", log,
-          "--samples", samples};
-}
-
-void kill_hard(ChildProcess& p) {
-  ::kill(p.pid(), SIGKILL);
-  EXPECT_EQ(p.wait(std::chrono::seconds(10)), 128 + SIGKILL);
-}
-
-long rows_logged(const std::string& path) {
-  long n = 0;
-  for (const auto& r : read_fault_log(path)) n += r.k >= 0;
-  return n;
-}
-
-}  // namespace
 
 TEST(FaultScenario, S09_FrozenPlantHoldsThenResumesBumplessly) {
   TempDir dir("s09");

@@ -9,15 +9,8 @@ using namespace armpc::fault_testing;
 
 namespace {
 
-struct FaultRun {
-  int plant_rc = -1;
-  std::vector<FaultRow> rows;
-  StatusSample status;
-  std::string plant_log, service_log;
-};
-
 // One service, one plant with the given fault options (seeded), until the plant is done.
-FaultRun run_with_faults(const std::string& tag, const std::vector<std::string>& faults, long samples) {
+ScenarioRun run_with_faults(const std::string& tag, const std::vector<std::string>& faults, long samples) {
   TempDir dir(tag);
   const std::string loops = dir.write("loops.yaml", fault_loops_yaml());
   const std::string sim = dir.write("sim.yaml", fault_simulation_yaml(samples));
@@ -28,7 +21,7 @@ FaultRun run_with_faults(const std::string& tag, const std::vector<std::string>&
                                 "--timeout", "5", "--fault-log", dir.file("faults.csv"), "--fault-start", "5"};
   args.insert(args.end(), faults.begin(), faults.end());
   ChildProcess plant(args, dir.file("plant.log"));
-  FaultRun run;
+  ScenarioRun run;
   run.plant_rc = plant.wait(std::chrono::seconds(150));
   const std::int64_t end = dds::now_ns();
   run.status = watch.after("f", end);
@@ -39,12 +32,12 @@ FaultRun run_with_faults(const std::string& tag, const std::vector<std::string>&
   return run;
 }
 
-std::string logs(const FaultRun& r) { return "--- plant\n" + r.plant_log + "\n--- service\n" + r.service_log; }
+std::string logs(const ScenarioRun& r) { return "--- plant\n" + r.plant_log + "\n--- service\n" + r.service_log; }
 
 }  // namespace
 
 TEST(FaultScenario, S01_Loss10Percent) {
-  const FaultRun r = run_with_faults("s01", {"--fault-seed", "11", "--drop", "0.1"}, 150);
+  const ScenarioRun r = run_with_faults("s01", {"--fault-seed", "11", "--drop", "0.1"}, 150);
   ASSERT_EQ(r.plant_rc, 0) << logs(r);
   ASSERT_EQ(r.rows.size(), 150u) << logs(r);
   const long dropped = count_fault(r.rows, "drop");
@@ -56,7 +49,7 @@ TEST(FaultScenario, S01_Loss10Percent) {
 }
 
 TEST(FaultScenario, S02_Loss50PercentInBursts) {
-  const FaultRun r = run_with_faults("s02", {"--fault-seed", "12", "--burst-loss", "0.5", "--burst-length", "6"}, 200);
+  const ScenarioRun r = run_with_faults("s02", {"--fault-seed", "12", "--burst-loss", "0.5", "--burst-length", "6"}, 200);
   ASSERT_EQ(r.plant_rc, 0) << logs(r);
   const long lost = count_fault(r.rows, "burst");
   EXPECT_GE(lost, 50);
@@ -75,7 +68,7 @@ TEST(FaultScenario, S02_Loss50PercentInBursts) {
 TEST(FaultScenario, S03_DelayBeyondTheSamplingInterval) {
   // 20 % of the samples arrive 0.15 .. 1.35 s (1.5 .. 13.5 Ts) after their stamp: those
   // under the age limit (1 s) are answered late, the others are rejected as stale.
-  const FaultRun r = run_with_faults("s03",
+  const ScenarioRun r = run_with_faults("s03",
                                 {"--fault-seed", "13", "--delay", "0.15", "--delay-jitter", "1.2",
                                  "--delay-probability", "0.2"},
                                 80);
@@ -94,7 +87,7 @@ TEST(FaultScenario, S03_DelayBeyondTheSamplingInterval) {
 }
 
 TEST(FaultScenario, S04_Duplicates) {
-  const FaultRun r = run_with_faults("s04", {"--fault-seed", "14", "--duplicate", "0.2"}, 120);
+  const ScenarioRun r = run_with_faults("s04", {"--fault-seed", "14", "--duplicate", "0.2"}, 120);
   ASSERT_EQ(r.plant_rc, 0) << logs(r);
   const long dups = count_fault(r.rows, "duplicate");
   EXPECT_GE(dups, 8);
@@ -110,7 +103,7 @@ TEST(FaultScenario, S04_Duplicates) {
 }
 
 TEST(FaultScenario, S05_Reordering) {
-  const FaultRun r = run_with_faults("s05", {"--fault-seed", "15", "--reorder", "0.15"}, 120);
+  const ScenarioRun r = run_with_faults("s05", {"--fault-seed", "15", "--reorder", "0.15"}, 120);
   ASSERT_EQ(r.plant_rc, 0) << logs(r);
   const long reordered = count_fault(r.rows, "reorder");
   EXPECT_GE(reordered, 5);
@@ -120,7 +113,7 @@ TEST(FaultScenario, S05_Reordering) {
 }
 
 TEST(FaultScenario, S06_NanAndInf) {
-  const FaultRun r = run_with_faults("s06", {"--fault-seed", "16", "--nan", "0.1", "--inf", "0.1"}, 120);
+  const ScenarioRun r = run_with_faults("s06", {"--fault-seed", "16", "--nan", "0.1", "--inf", "0.1"}, 120);
   ASSERT_EQ(r.plant_rc, 0) << logs(r);
   EXPECT_GE(count_fault(r.rows, "nan"), 3);
   EXPECT_GE(count_fault(r.rows, "inf"), 3);
@@ -130,7 +123,7 @@ TEST(FaultScenario, S06_NanAndInf) {
 }
 
 TEST(FaultScenario, S07_WrongDimension) {
-  const FaultRun r = run_with_faults("s07", {"--fault-seed", "17", "--wrong-length", "0.15"}, 120);
+  const ScenarioRun r = run_with_faults("s07", {"--fault-seed", "17", "--wrong-length", "0.15"}, 120);
   ASSERT_EQ(r.plant_rc, 0) << logs(r);
   EXPECT_GE(count_fault(r.rows, "wrong-length"), 5);
   check_counters(r.rows, r.status);
@@ -139,7 +132,7 @@ TEST(FaultScenario, S07_WrongDimension) {
 }
 
 TEST(FaultScenario, S08_StaleStamps) {
-  const FaultRun r = run_with_faults("s08", {"--fault-seed", "18", "--stale", "0.15", "--stale-age", "30"}, 120);
+  const ScenarioRun r = run_with_faults("s08", {"--fault-seed", "18", "--stale", "0.15", "--stale-age", "30"}, 120);
   ASSERT_EQ(r.plant_rc, 0) << logs(r);
   EXPECT_GE(count_fault(r.rows, "stale"), 5);
   check_counters(r.rows, r.status);

@@ -3,8 +3,6 @@
 // solver failures injected into the chain (armpc-service --inject-solver-failure, test only:
 // the fallback chain answers), and bad Tuning / unknown loop ids (rejected, counted, logged
 // with the requester).
-#include <signal.h>
-
 #include <limits>
 
 #include "fault_test_support.hpp"
@@ -14,26 +12,9 @@ using namespace armpc::fault_testing;
 
 namespace {
 
-std::vector<std::string> plant_args(const std::string& sim, const std::string& log, const std::string& samples) {
-  return {ARMPC_PLANT_EXE, "--loop", "f", "--simulation", sim, "--mode", "lockstep", "--fault-log", log,
-          "--samples", samples, "--timeout", "5"};
-}
-
-long rows_logged(const std::string& path) {
-  long n = 0;
-  for (const auto& r : read_fault_log(path)) n += r.k >= 0;
-  return n;
-}
-
 // Scenario 12 with the given policy: the supervisor sets alpha 0.7 and is killed (SIGKILL)
 // while a paced lock-step plant runs; returns the rows and the final Status.
-struct SupervisorRun {
-  std::vector<FaultRow> rows;
-  StatusSample status;
-  std::string service_log;
-};
-
-SupervisorRun supervisor_dies(const std::string& tag, const std::string& policy) {
+ScenarioRun supervisor_dies(const std::string& tag, const std::string& policy) {
   TempDir dir(tag);
   const std::string loops = dir.write("loops.yaml", fault_loops_yaml("    supervisor: {on_liveliness_lost: " + policy + "}\n"));
   const std::string sim = dir.write("sim.yaml", fault_simulation_yaml(200));
@@ -48,7 +29,7 @@ SupervisorRun supervisor_dies(const std::string& tag, const std::string& policy)
   EXPECT_TRUE(eventually([&] { return watch.latest("f").alpha == 0.7; })) << supervisor.log() << service.log();
   // Paced (every sample 20 ms late): the plant outlives the liveliness lease; stopped below.
   auto args = plant_args(sim, dir.file("faults.csv"), "5000");
-  args.insert(args.end(), {"--no-schedules", "--delay", "0.02"});
+  args.insert(args.end(), {"--timeout", "5", "--no-schedules", "--delay", "0.02"});
   ChildProcess plant(args, dir.file("plant.log"));
   EXPECT_TRUE(eventually([&] { return rows_logged(dir.file("faults.csv")) >= 30; }, std::chrono::seconds(60)))
       << plant.log();
@@ -64,7 +45,7 @@ SupervisorRun supervisor_dies(const std::string& tag, const std::string& policy)
   const long seen_at = rows_logged(dir.file("faults.csv"));
   EXPECT_TRUE(eventually([&] { return rows_logged(dir.file("faults.csv")) >= seen_at + 30; }, std::chrono::seconds(60)));
   EXPECT_EQ(plant.stop(), 0) << plant.log();
-  SupervisorRun run;
+  ScenarioRun run;
   run.status = watch.after("f", dds::now_ns());
   run.rows = read_fault_log(dir.file("faults.csv"));
   EXPECT_EQ(service.stop(), 0);
@@ -75,7 +56,7 @@ SupervisorRun supervisor_dies(const std::string& tag, const std::string& policy)
 }  // namespace
 
 TEST(FaultScenario, S12_SupervisorDiesFailsafePolicy) {
-  const SupervisorRun r = supervisor_dies("s12f", "failsafe");
+  const ScenarioRun r = supervisor_dies("s12f", "failsafe");
   EXPECT_NE(r.service_log.find("supervisor 'fault-supervisor' lost (Tuning writer liveliness); policy failsafe"),
             std::string::npos)
       << r.service_log;
@@ -99,7 +80,7 @@ TEST(FaultScenario, S12_SupervisorDiesFailsafePolicy) {
 }
 
 TEST(FaultScenario, S12_SupervisorDiesKeepPolicy) {
-  const SupervisorRun r = supervisor_dies("s12k", "keep");
+  const ScenarioRun r = supervisor_dies("s12k", "keep");
   EXPECT_NE(r.service_log.find("supervisor 'fault-supervisor' lost (Tuning writer liveliness); policy keep"),
             std::string::npos)
       << r.service_log;
@@ -114,13 +95,7 @@ TEST(FaultScenario, S12_SupervisorDiesKeepPolicy) {
 
 namespace {
 
-struct SolverRun {
-  std::vector<FaultRow> rows;
-  StatusSample status;
-  std::string service_log;
-};
-
-SolverRun with_failed_stages(const std::string& tag, const std::string& stages) {
+ScenarioRun with_failed_stages(const std::string& tag, const std::string& stages) {
   TempDir dir(tag);
   const std::string loops = dir.write("loops.yaml", fault_loops_yaml());
   const std::string sim = dir.write("sim.yaml", fault_simulation_yaml(80));
@@ -131,7 +106,7 @@ SolverRun with_failed_stages(const std::string& tag, const std::string& stages) 
   EXPECT_TRUE(eventually([&] { return watch.seen("f"); })) << service.log();
   ChildProcess plant(plant_args(sim, dir.file("faults.csv"), "80"), dir.file("plant.log"));
   EXPECT_EQ(plant.wait(std::chrono::seconds(150)), 0) << plant.log() << service.log();
-  SolverRun run;
+  ScenarioRun run;
   run.status = watch.after("f", dds::now_ns());
   run.rows = read_fault_log(dir.file("faults.csv"));
   EXPECT_EQ(service.stop(), 0);
@@ -150,7 +125,7 @@ std::vector<std::string> paths(const FaultRow& r) {
 }  // namespace
 
 TEST(FaultScenario, S13_SolverFailureFallsBackToNlopt) {
-  const SolverRun r = with_failed_stages("s13n", "shortcut,active-set,ipopt");
+  const ScenarioRun r = with_failed_stages("s13n", "shortcut,active-set,ipopt");
   ASSERT_EQ(r.rows.size(), 80u);
   EXPECT_NE(r.service_log.find("TEST ONLY: solver stages shortcut, active-set, ipopt"), std::string::npos);
   long nlopt = 0, clipped_moves = 0;
@@ -174,7 +149,7 @@ TEST(FaultScenario, S13_SolverFailureFallsBackToNlopt) {
 }
 
 TEST(FaultScenario, S13_EverySolverFailsTheClipStageAnswers) {
-  const SolverRun r = with_failed_stages("s13c", "shortcut,active-set,ipopt,nlopt");
+  const ScenarioRun r = with_failed_stages("s13c", "shortcut,active-set,ipopt,nlopt");
   ASSERT_EQ(r.rows.size(), 80u);
   for (const auto& row : r.rows) {
     ASSERT_TRUE(row.move()) << "k = " << row.k;
@@ -194,7 +169,7 @@ TEST(FaultScenario, S14_BadAlphaAndUnknownLoopIdsAreRejectedAndAudited) {
   ChildProcess service(service_args(loops), dir.file("service.log"));
   ASSERT_TRUE(eventually([&] { return watch.seen("f"); })) << service.log();
   auto args = plant_args(sim, dir.file("faults.csv"), "100");
-  args.insert(args.end(), {"--delay", "0.02"});
+  args.insert(args.end(), {"--timeout", "5", "--delay", "0.02"});
   ChildProcess plant(args, dir.file("plant.log"));
   ASSERT_TRUE(eventually([&] { return rows_logged(dir.file("faults.csv")) >= 10; }, std::chrono::seconds(60)));
 
