@@ -284,6 +284,8 @@ void from_wire(const armpc_Status& in, StatusSample& out) {
   om.p99_solve_time_us = m.p99_solve_time_us;
   om.mean_cost = m.mean_cost;
   om.mean_abs_tracking_error = m.mean_abs_tracking_error;
+  om.prediction_residual = m.prediction_residual;
+  om.saturation = m.saturation;
 }
 
 // ---- sending ----
@@ -405,6 +407,8 @@ const armpc_Status& WireView<StatusSample>::borrow(const StatusSample& in) {
   wm.p99_solve_time_us = m.p99_solve_time_us;
   wm.mean_cost = m.mean_cost;
   wm.mean_abs_tracking_error = m.mean_abs_tracking_error;
+  wm.prediction_residual = m.prediction_residual;
+  wm.saturation = m.saturation;
   return wire_;
 }
 

@@ -300,9 +300,18 @@ Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now
   bool fallback = clipped;
   for (const auto& r : mv.reports) fallback = fallback || (r.constrained && r.stage == qp::Stage::clip);
   if (fallback) ++counters_.solver_fallbacks;
+  // Saturated: the applied move puts an input on one of its limits (rate or absolute), or a
+  // controller is steering u(k-1) back inside them.
+  bool saturated = false;
+  for (const auto& r : mv.reports) saturated = saturated || r.recovering;
+  for (int j = 0; j < nu_; ++j) {
+    const double du = outside ? du_(j) : mv.du(j), u = outside ? u_(j) : mv.u(j);
+    auto on = [](double v, double bound) { return std::isfinite(bound) && std::abs(v - bound) <= 1e-9 * (1.0 + std::abs(bound)); };
+    saturated = saturated || on(du, lim.du_min(j)) || on(du, lim.du_max(j)) || on(u, lim.u_min(j)) || on(u, lim.u_max(j));
+  }
   set_state(LoopState::running);
   fill_move(m, mv, now_ns, solve_ns, outside, clipped);
-  record_metrics(solve_ns);
+  record_metrics(solve_ns, mv.prediction_error, saturated);
   ++counters_.answered;
   return Outcome::move;
 }
@@ -385,7 +394,12 @@ void LoopRuntime::fill_move(const MeasurementSample& m, const LoopMove& mv, std:
   }
 }
 
-void LoopRuntime::record_metrics(std::int64_t solve_ns) {
+void LoopRuntime::record_metrics(std::int64_t solve_ns, const Vector& prediction_error, bool saturated) {
+  // Exponentially weighted over about 1 / (1 - recent_forgetting) intervals: recent enough for
+  // a supervisor to react within a second or two, smooth enough not to follow every sample.
+  recent_residual_sq_ = recent_forgetting * recent_residual_sq_ +
+                        (1.0 - recent_forgetting) * prediction_error.squaredNorm() / static_cast<double>(ny_);
+  recent_saturation_ = recent_forgetting * recent_saturation_ + (1.0 - recent_forgetting) * (saturated ? 1.0 : 0.0);
   const double us = static_cast<double>(solve_ns) * 1e-3;
   solve_us_[solve_count_ % metric_window] = us;
   ++solve_count_;
@@ -580,6 +594,8 @@ const StatusSample& LoopRuntime::status(std::int64_t now_ns) {
                      sort_scratch_.begin() + static_cast<std::ptrdiff_t>(w));
     mt.p99_solve_time_us = sort_scratch_[idx];
   }
+  mt.prediction_residual = std::sqrt(recent_residual_sq_);
+  mt.saturation = recent_saturation_;
   return status_;
 }
 

@@ -118,7 +118,7 @@ class LoopRuntime {
   /// changed: the runtime's limit guard replaced the move (du_, u_); clipped: beyond rounding.
   void fill_move(const MeasurementSample& m, const LoopMove& mv, std::int64_t now_ns, std::int64_t solve_ns,
                  bool changed, bool clipped);
-  void record_metrics(std::int64_t solve_ns);
+  void record_metrics(std::int64_t solve_ns, const Vector& prediction_error, bool saturated);
 
   config::LoopConfig config_;
   LoopController controller_;
@@ -156,6 +156,9 @@ class LoopRuntime {
   std::array<double, metric_window> sort_scratch_{};
   std::size_t solve_count_ = 0;
   double solve_sum_us_ = 0.0, solve_max_us_ = 0.0, cost_sum_ = 0.0, abs_error_sum_ = 0.0;
+  // Recent prediction residual (mean square) and saturation share for Status (idl/armpc.idl).
+  static constexpr double recent_forgetting = 0.9;
+  double recent_residual_sq_ = 0.0, recent_saturation_ = 0.0;
 
   MoveSample move_;
   StatusSample status_;

@@ -212,6 +212,8 @@ struct RunningMetrics {
   double p99_solve_time_us = 0.0;
   double mean_cost = 0.0;
   double mean_abs_tracking_error = 0.0;
+  double prediction_residual = 0.0;  // recent RMS of y(k) - y(k|k-1), output units (supervision)
+  double saturation = 0.0;           // recent share of intervals with an input on a limit, 0..1
 };
 
 struct StatusSample {

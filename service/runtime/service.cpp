@@ -4,6 +4,7 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstring>
 #include <exception>
@@ -80,6 +81,16 @@ class Worker {
     // One reader serves all loops of the worker: its deadline is the longest loop's 2 Ts, so
     // every plant's offered deadline (2 Ts of its own loop) is compatible.
     measurements_.emplace(participant, topics_.measurement, dds::measurement_qos(to_ns(reader_ts)));
+    slots_count_ = loops.size();  // one slot per loop (below)
+    deadlines_ = std::make_unique<DeadlineSlot[]>(slots_count_);
+    {
+      // Measurement deadlines missed, per instance (loop), counted on Cyclone's thread and
+      // handed to the loops on the worker's tick (Status counters.deadline_missed).
+      std::unique_ptr<dds_listener_t, void (*)(dds_listener_t*)> l(dds_create_listener(this), &dds_delete_listener);
+      if (!l) throw std::bad_alloc();
+      dds_lset_requested_deadline_missed(l.get(), &Worker::on_deadline_missed);
+      check(dds_set_listener(measurements_->reader().handle(), l.get()), "dds_set_listener(measurement)");
+    }
     tunings_.emplace(participant, topics_.tuning, command_reader_qos(dds::tuning_qos()));
     setpoints_.emplace(participant, topics_.setpoint, command_reader_qos(dds::setpoint_qos()));
     statuses_.emplace(participant, topics_.status,
@@ -135,6 +146,13 @@ class Worker {
     tick_ns_ = std::max<std::int64_t>(tick_ns_, 10'000'000);  // 10 ms
   }
 
+  ~Worker() {
+    // Cyclone waits for a callback in progress, so none runs once deadlines_ goes.
+    if (measurements_) dds_set_listener(measurements_->reader().handle(), nullptr);
+  }
+  Worker(const Worker&) = delete;
+  Worker& operator=(const Worker&) = delete;
+
   void stop() { stop_.set(true); }
   std::size_t loops() const { return slots_.size(); }
 
@@ -156,7 +174,7 @@ class Worker {
           on_peer_move(mv, info.publication_handle);
         });
       measurements_->take_each([&](const MeasurementSample& m, const dds_sample_info_t& info) {
-        on_measurement(m, info.publication_handle);
+        on_measurement(m, info.publication_handle, info.instance_handle);
       });
       now = dds::now_ns();
       if (peer_moves_) {
@@ -164,6 +182,15 @@ class Worker {
         take_peer_statuses(now);
       }
       if (now >= next_tick) {
+        // Missed measurement deadlines count while the loop runs: a loop that waits or holds
+        // already says by its state that no plant feeds it (and a finished plant disposes its instance).
+        for (std::size_t i = 0; i < slots_.size(); ++i)
+          if (const std::uint64_t n = deadlines_[i].missed.exchange(0, std::memory_order_relaxed)) {
+            LoopRuntime& rt = *slots_[i].loop;
+            if (rt.state() != LoopState::running) continue;
+            rt.add_deadline_missed(n);
+            spdlog::warn("loop {}: measurement deadline missed ({} in total)", rt.loop_id(), rt.counters().deadline_missed);
+          }
         for (Slot& s : slots_) {
           const bool changed = s.loop->on_tick(now);
           if (changed) spdlog::warn("loop {}: {} -> holding ({})", s.loop->loop_id(), "running", s.loop->last_error());
@@ -194,6 +221,23 @@ class Worker {
     dds_guid_t guid{};
   };
   static constexpr std::size_t no_slot = static_cast<std::size_t>(-1);
+  // The measurement instance of a slot's loop (set by the worker when it takes a sample) and
+  // the deadlines Cyclone reported missed on it since the last tick.
+  struct DeadlineSlot {
+    std::atomic<dds_instance_handle_t> instance{0};
+    std::atomic<std::uint64_t> missed{0};
+  };
+
+  // Runs on Cyclone's thread, once per instance whose deadline passed without a sample.
+  static void on_deadline_missed(dds_entity_t, const dds_requested_deadline_missed_status_t st, void* arg) {
+    auto* self = static_cast<Worker*>(arg);
+    for (std::size_t i = 0; i < self->slots_count_; ++i)
+      if (self->deadlines_[i].instance.load(std::memory_order_relaxed) == st.last_instance_handle) {
+        self->deadlines_[i].missed.fetch_add(st.total_count_change, std::memory_order_relaxed);
+        return;
+      }
+    // An instance no loop of this worker has taken a sample of (an unknown loop id): ignored.
+  }
 
   static void check(dds_return_t rc, const char* what) {
     if (rc < 0) throw dds::Error(what, rc);
@@ -337,13 +381,14 @@ class Worker {
     spdlog::log(level, "loop {}: {} {}", rt.loop_id(), what, describe(rt.last_reject_reason(), seq, rt.last_error()));
   }
 
-  void on_measurement(const MeasurementSample& m, std::uint64_t writer) {
+  void on_measurement(const MeasurementSample& m, std::uint64_t writer, dds_instance_handle_t instance) {
     const std::int64_t now = dds::now_ns();
     Slot* s = slot(m.loop_id);
     if (!s) {
       on_unknown(m.loop_id, m.seq, "measurement", now);
       return;
     }
+    deadlines_[static_cast<std::size_t>(s - slots_.data())].instance.store(instance, std::memory_order_relaxed);
     const LoopState before = s->loop->state();
     const Outcome o = s->loop->on_measurement(m, now, writer);
     if (o == Outcome::move) {
@@ -446,6 +491,8 @@ class Worker {
   const std::vector<std::size_t>& owner_;
   const ServiceOptions& options_;
   dds::Topics topics_;
+  std::unique_ptr<DeadlineSlot[]> deadlines_;  // before measurements_: outlives its listener
+  std::size_t slots_count_ = 0;                // slots_.size(), fixed before the listener is set
   std::optional<dds::SampleReader<MeasurementSample>> measurements_;
   std::optional<dds::SampleReader<TuningSample>> tunings_;
   std::optional<dds::SampleReader<SetpointSample>> setpoints_;

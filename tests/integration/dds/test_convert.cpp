@@ -197,7 +197,7 @@ TEST(Convert, StatusRoundTripsEveryCounterAndTheCertificate) {
   in.controller_low = 1;
   in.controller_high = 2;
   in.certificate = {true, {0.5, 0.6}, {0.7, 0.8}, {0.9, 0.95}, 0.97, 0.4, 101};
-  in.metrics = {1000, 12.5, 80.0, 40.0, 3.25, 0.01};
+  in.metrics = {1000, 12.5, 80.0, 40.0, 3.25, 0.01, 0.125, 0.75};
   StatusSample out = round_trip(in);
   EXPECT_EQ(out.loop_id, in.loop_id);
   EXPECT_EQ(out.seq, in.seq);
@@ -241,6 +241,8 @@ TEST(Convert, StatusRoundTripsEveryCounterAndTheCertificate) {
   EXPECT_EQ(out.metrics.p99_solve_time_us, in.metrics.p99_solve_time_us);
   EXPECT_EQ(out.metrics.mean_cost, in.metrics.mean_cost);
   EXPECT_EQ(out.metrics.mean_abs_tracking_error, in.metrics.mean_abs_tracking_error);
+  EXPECT_EQ(out.metrics.prediction_residual, in.metrics.prediction_residual);
+  EXPECT_EQ(out.metrics.saturation, in.metrics.saturation);
 
   in.last_error.clear();
   out = round_trip(in);

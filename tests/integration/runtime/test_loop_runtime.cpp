@@ -349,6 +349,56 @@ TEST(LoopRuntime, ConstrainedMovesStayInsideTheLimitsAndReportTheirSolverPath) {
   EXPECT_LE(loop.move().u[0], 2.0);
 }
 
+// Status carries the recent one-step prediction residual and saturation share that a
+// supervisor watches: zero on the model's own plant, about the ramp's slope while an output
+// ramp disturbance runs (the type-I predictor holds the model residual x = A(z^-1) d constant,
+// so the one-step error is A(1) times the slope, 0.83 here), back to zero after it.
+TEST(LoopRuntime, StatusReportsTheRecentPredictionResidualAndSaturation) {
+  LoopRuntime loop(siso_config());
+  loop.on_setpoint(setpoint(1, 1.0), 0);
+  const double slope = 0.02;
+  sim::OutputDisturbance up, level;
+  up.shape = level.shape = sim::DisturbanceShape::ramp;
+  up.start = 40;
+  up.amplitude = slope;
+  level.start = 80;
+  level.amplitude = -slope;  // the two ramps add up to a constant from k = 80 on
+  sim::TransferFunctionPlant plant(siso_plant(), {up, level});
+  plant.reset(Vector::Zero(1));
+  std::int64_t t = 100 * s;
+  auto step = [&](std::uint64_t k) {
+    t += s;
+    const double y = plant.measure()(0);
+    ASSERT_EQ(loop.on_measurement(measurement(k, y, plant.applied_input()(0), t), t), Outcome::move);
+    plant.apply(Vector::Constant(1, loop.move().u[0]));
+  };
+  std::uint64_t k = 1;
+  for (; k <= 40; ++k) step(k);  // samples 0..39: the model's own plant
+  EXPECT_LT(loop.status(t).metrics.prediction_residual, 1e-9);
+  EXPECT_EQ(loop.status(t).metrics.saturation, 0.0);  // no limits
+  for (; k <= 80; ++k) step(k);  // the ramp
+  const double ramping = loop.status(t).metrics.prediction_residual;
+  EXPECT_GT(ramping, 0.5 * slope);
+  EXPECT_LT(ramping, 2.0 * slope);
+  for (; k <= 180; ++k) step(k);  // a constant disturbance again: predicted exactly once its
+                                   // step has passed the model's lags (mu + n), then forgotten
+  EXPECT_LT(loop.status(t).metrics.prediction_residual, 0.05 * slope);
+
+  // Tight rate limit, large setpoint step: the moves sit on du_max, the share approaches 1.
+  auto cfg = siso_config();
+  cfg.design.limits.du_min = Vector::Constant(1, -0.01);
+  cfg.design.limits.du_max = Vector::Constant(1, 0.01);
+  LoopRuntime limited(cfg);
+  limited.on_setpoint(setpoint(1, 5.0), 0);
+  ClosedLoop cl;
+  for (int i = 0; i < 30; ++i) {
+    ASSERT_EQ(limited.on_measurement(cl.next(), cl.t), Outcome::move);
+    ASSERT_NEAR(limited.move().du[0], 0.01, 1e-9);
+    cl.apply(limited.move());
+  }
+  EXPECT_NEAR(limited.status(cl.t).metrics.saturation, 1.0 - std::pow(0.9, 30), 1e-9);
+}
+
 TEST(LoopRegistry, FindsLoopsByIdAndPartitionsThemAcrossWorkers) {
   const auto root = config::ConfigNode::load_string(
       armpc::testing::siso_loops_yaml("a") +

@@ -260,6 +260,48 @@ TEST(ServiceDds, TuningLastBySeqWinsAcrossWritersAndReachesALateService) {
   EXPECT_EQ(late.stop(), 0) << late.log();
 }
 
+// The measurement deadline (2 Ts, DDS deadline QoS) is watched per loop: a loop whose plant
+// falls silent counts its missed deadlines in Status, a loop fed in time on the same reader none.
+TEST(ServiceDds, MissedMeasurementDeadlinesAreCountedPerLoop) {
+  TempDir dir("svc-deadline");
+  std::string text = "loops:\n";
+  for (const char* id : {"quiet", "busy"})
+    text += std::string("  - loop_id: ") + id + "\n    sample_time: 0.1\n" + armpc::testing::siso_model_yaml +
+            armpc::testing::siso_controllers_yaml +
+            "    timeouts: {max_sample_age: 5.0, hold_after_missing: 1000}\n    certification: {require: false}\n";
+  ChildProcess service(service_args(dir.write("loops.yaml", text)), dir.file("service.log"));
+  Peer peer;
+  dds::SampleWriter<MeasurementSample> fast(peer.participant, peer.topics.measurement,
+                                            dds::measurement_qos(std::chrono::milliseconds(100)));
+  ASSERT_TRUE(peer.status_where("quiet", [](const StatusSample&) { return true; })) << service.log();
+  ASSERT_TRUE(eventually([&] { return fast.writer().publication_matched().current_count >= 1; }));
+  MeasurementSample m;
+  m.y = {0.0};
+  m.u_applied = {0.0};
+  auto send = [&](const char* loop, std::uint64_t seq) {
+    m.loop_id = loop;
+    m.seq = seq;
+    m.source_stamp_ns = dds::now_ns();
+    fast.write(m);
+  };
+  std::uint64_t seq = 0;
+  send("quiet", 1);
+  // busy every 50 ms (a quarter of its deadline) for 1.5 s; quiet never again.
+  const auto end = std::chrono::steady_clock::now() + std::chrono::milliseconds(1500);
+  while (std::chrono::steady_clock::now() < end) {
+    send("busy", ++seq);
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  m.loop_id = "busy";
+  fast.dispose(m);  // a plant that is done: no deadline is watched for a disposed instance
+  ASSERT_TRUE(peer.status_where("quiet", [](const StatusSample& s) { return s.counters.deadline_missed >= 3; }))
+      << peer.last_status["quiet"].counters.deadline_missed << "\n" << service.log();
+  ASSERT_TRUE(peer.status_where("busy", [&](const StatusSample& s) { return s.counters.accepted == seq; }));
+  EXPECT_EQ(peer.last_status["busy"].counters.deadline_missed, 0u);
+  EXPECT_NE(service.log().find("loop quiet: "), std::string::npos);
+  EXPECT_EQ(service.stop(), 0) << service.log();
+}
+
 TEST(ServiceDds, UnknownLoopIdIsAnsweredByStatus) {
   TempDir dir("svc-unknown");
   ChildProcess service(service_args(dir.write("loops.yaml", armpc::testing::siso_loops_yaml("siso"))),
