@@ -28,7 +28,8 @@
 // (Setpoint, Tuning) are published before the measurement of their sample and the plant waits
 // until the service's Status says they were applied: the run is deterministic, and equals
 // run_closed_loop on the same scenario. realtime: one measurement every Ts; a move that arrives
-// before the next sample is applied, otherwise the input is held.
+// before the next sample is applied, otherwise the input is held. At the end of its run each
+// loop's Measurement instance is disposed, so the service stops watching its deadline.
 //
 // A sample the service rejects is answered by its Status (last_reject_seq): the plant stops
 // waiting for a Move then. Samples the fault injector withholds are not waited for.
@@ -405,9 +406,12 @@ class LoopDriver {
       measurements_->write(*held_);
       held_.reset();
     }
+    // Done with this loop: dispose its measurement instance, so the service stops watching the
+    // loop's measurement deadline (a finished run is not a missed sample).
+    if (seq_ > 0) measurements_->dispose(m);
     write_trace();
-    spdlog::info("loop {}: {} samples, {} without a move{}", id_, trace_.k.size(), missing_,
-                 injector_ ? " (fault injection on)" : "");
+    spdlog::info("loop {}: {} samples, {} without a move, {} stray moves{}", id_, trace_.k.size(), missing_,
+                 stray_moves_, injector_ ? " (fault injection on)" : "");
     return missing_ + unexpected_rejects_;
   }
 
