@@ -3,18 +3,29 @@
 //
 //   armpc-supervisor set --loop ID --alpha A [--low 0 --high 1] [--hold] [--wait S]
 //   armpc-supervisor schedule FILE     (FILE: entries: [{at: seconds, loop: ID, alpha: A, hold: false}])
+//   armpc-supervisor auto --loop ID [--loop ID2 ...] [--config AUTO.yaml] [policy options]
 //   common: [--requester NAME] [--domain N] [--log-level info]
+//
+// auto: the fail-safe policy of auto_policy.hpp on every Status of the loops: alpha toward the
+// safe end when the prediction residual or the saturation share is high, back when calm, with
+// hysteresis, a calm time and a rate limit; options from the YAML file, then the flags.
 //
 // The seq of each Tuning is above the highest already on the topic for that loop (read from
 // the transient-local history first) and never behind the clock in microseconds, so a
-// restarted or second supervisor is not ignored as "older" (the service applies the last by seq). Exit codes: 0 applied, 4 rejected by the service (reason printed), 1 no
-// acknowledgement within --wait, 2 bad arguments or schedule file.
+// restarted or second supervisor is not ignored as "older" (the service applies the last by
+// seq). Exit codes: 0 applied, 4 rejected by the service (reason printed), 5 superseded by a
+// newer Tuning of another requester (set / schedule), 1 no acknowledgement within --wait,
+// 2 bad arguments or schedule file. `set --watch S` then logs the loop's alpha for S seconds.
 #include <CLI/CLI.hpp>
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
+#include <atomic>
+#include <csignal>
 #include <map>
 #include <thread>
+
+#include "auto_policy.hpp"
 
 #include "config/config_error.hpp"
 #include "config/config_node.hpp"
@@ -33,6 +44,9 @@ struct Order {
   bool hold = false;
 };
 
+std::atomic<bool> g_stop{false};
+void on_signal(int) { g_stop = true; }
+
 std::uint64_t rejected_total(const StatusCounters& c) {
   const auto& r = c.rejected;
   return r.dimension + r.nonfinite + r.duplicate + r.reordered + r.stale + r.unknown_loop + r.bad_alpha +
@@ -46,7 +60,8 @@ class Supervisor {
         requester_(std::move(requester)),
         wait_(wait) {}
 
-  // 0 applied, 4 rejected, 1 not acknowledged.
+  // 0 applied, 4 rejected, 5 superseded by a newer Tuning (higher seq) of another requester,
+  // 1 not acknowledged.
   int send(const Order& o) {
     const std::int64_t deadline = dds::now_ns() + static_cast<std::int64_t>(wait_ * 1e9);
     // Current Status of the loop (transient-local), so the acknowledgement is recognised.
@@ -55,24 +70,14 @@ class Supervisor {
       spdlog::error("loop {}: no Status from a service within {} s", o.loop, wait_);
       return 1;
     }
-    history_.reader().wait_for_historical_data(std::chrono::seconds(1));
-    history_.take_each([&](const TuningSample& t, const dds_sample_info_t&) {
-      seq_[t.loop_id] = std::max(seq_[t.loop_id], t.seq);
-    });
     const StatusSample before = status_[o.loop];
     TuningSample t;
     t.loop_id = o.loop;
-    // Last by seq wins: the seq continues from the topic's history and never falls behind the
-    // clock (microseconds), so a restarted supervisor is not taken for an older one.
-    seq_[o.loop] = std::max<std::uint64_t>(seq_[o.loop] + 1, static_cast<std::uint64_t>(dds::now_ns() / 1000));
-    t.seq = seq_[o.loop];
-    t.source_stamp_ns = dds::now_ns();
-    t.requester = requester_;
     t.alpha = o.alpha;
     t.controller_low = o.low;
     t.controller_high = o.high;
     t.hold = o.hold;
-    writer_.write(t);
+    publish(t, dds::now_ns());
     while (dds::now_ns() < deadline) {
       poll(o.loop);
       const StatusSample& s = status_[o.loop];
@@ -86,13 +91,77 @@ class Supervisor {
                       s.last_error);
         return 4;
       }
+      // Last by seq wins: a newer order from someone else, in force, replaces ours (which may
+      // have been applied for an interval, or refused as older, without this process seeing it).
+      read_history();
+      const auto newer = newest_.find(o.loop);
+      if (newer != newest_.end() && newer->second.seq > t.seq && s.alpha == newer->second.alpha &&
+          s.counters.tunings_applied > before.counters.tunings_applied) {
+        spdlog::warn("loop {}: tuning seq {} superseded by seq {} from '{}': alpha {}", o.loop, t.seq, newer->second.seq,
+                     newer->second.requester, s.alpha);
+        return 5;
+      }
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
     }
     spdlog::error("loop {}: tuning seq {} not acknowledged within {} s", o.loop, t.seq, wait_);
     return 1;
   }
 
+  // Writes t with the next seq of its loop and the given stamp.
+  void publish(TuningSample& t, std::int64_t stamp_ns) {
+    read_history();
+    // Last by seq wins: the seq continues from the topic's history and never falls behind the
+    // clock (microseconds), so a restarted supervisor is not taken for an older one.
+    seq_[t.loop_id] = std::max<std::uint64_t>(seq_[t.loop_id] + 1, static_cast<std::uint64_t>(dds::now_ns() / 1000));
+    t.seq = seq_[t.loop_id];
+    t.source_stamp_ns = stamp_ns;
+    t.requester = requester_;
+    writer_.write(t);
+  }
+
+  // Logs every alpha the loop's Status reports for `seconds`, then the final one.
+  void watch(const std::string& loop, double seconds) {
+    const std::int64_t end = dds::now_ns() + static_cast<std::int64_t>(seconds * 1e9);
+    double last = status_.count(loop) ? status_[loop].alpha : -1.0;
+    while (dds::now_ns() < end && !g_stop) {
+      poll(loop);
+      if (status_.count(loop) && status_[loop].alpha != last) {
+        last = status_[loop].alpha;
+        spdlog::info("loop {}: alpha {} (watching)", loop, last);
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    if (!status_.count(loop)) {
+      spdlog::error("loop {}: no Status while watching", loop);
+      return;
+    }
+    const StatusSample& st = status_[loop];
+    spdlog::info("loop {}: final alpha {} (pair {}-{}, state {}, {} tunings applied)", loop, st.alpha, st.controller_low,
+                 st.controller_high, to_string(st.state), st.counters.tunings_applied);
+  }
+
+  // Takes every Status that arrived; on_status(s) for each.
+  template <class F>
+  void poll_all(F&& on_status) {
+    statuses_.take_each([&](const StatusSample& s, const dds_sample_info_t&) {
+      status_[s.loop_id] = s;
+      on_status(s);
+    });
+  }
+
  private:
+  // The highest Tuning seq on the topic per loop (transient-local history, and whatever other
+  // supervisors wrote since).
+  void read_history() {
+    if (!history_read_) history_.reader().wait_for_historical_data(std::chrono::seconds(1));
+    history_read_ = true;
+    history_.take_each([&](const TuningSample& t, const dds_sample_info_t&) {
+      seq_[t.loop_id] = std::max(seq_[t.loop_id], t.seq);
+      auto& n = newest_[t.loop_id];
+      if (t.seq > n.seq) n = t;
+    });
+  }
+
   bool poll(const std::string& loop) {
     statuses_.take_each([&](const StatusSample& s, const dds_sample_info_t&) { status_[s.loop_id] = s; });
     return status_.count(loop) > 0;
@@ -110,6 +179,8 @@ class Supervisor {
   double wait_;
   std::map<std::string, StatusSample> status_;
   std::map<std::string, std::uint64_t> seq_;
+  bool history_read_ = false;
+  std::map<std::string, TuningSample> newest_;  // highest-seq Tuning seen on the topic per loop
 };
 
 std::vector<Order> read_schedule(const std::string& path) {
@@ -134,6 +205,106 @@ std::vector<Order> read_schedule(const std::string& path) {
   return out;
 }
 
+// auto.yaml: every key optional, names as in AutoOptions (see the README). Whatever the file
+// does not set keeps its default; the command line then overrides the file.
+void read_auto_file(const std::string& path, supervisor::AutoOptions& o, bool& nominal_set, bool& safe_set) {
+  const auto root = config::ConfigNode::load_file(path);
+  root.expect_keys({"loops", "failsafe", "nominal_alpha", "safe_alpha", "low", "high", "alpha1", "residual_enter",
+                    "residual_leave", "saturation_enter", "saturation_leave", "calm_time", "max_rate", "min_step",
+                    "period", "duration"});
+  if (root.has("loops")) o.loops = root["loops"].as_string_list();
+  if (root.has("failsafe")) o.failsafe = root["failsafe"].as_bool();
+  if (root.has("nominal_alpha")) {
+    o.nominal_alpha = root["nominal_alpha"].as_double_in(0.0, 1.0);
+    nominal_set = true;
+  }
+  if (root.has("safe_alpha")) {
+    o.safe_alpha = root["safe_alpha"].as_double_in(0.0, 1.0);
+    safe_set = true;
+  }
+  if (root.has("low")) o.low = static_cast<std::uint32_t>(root["low"].as_int(0, 2));
+  if (root.has("high")) o.high = static_cast<std::uint32_t>(root["high"].as_int(0, 2));
+  if (root.has("alpha1")) o.alpha1 = root["alpha1"].as_double_in(0.0, 1.0);
+  if (root.has("residual_enter")) o.residual_enter = root["residual_enter"].as_double_in(0.0, 1e12);
+  if (root.has("residual_leave")) o.residual_leave = root["residual_leave"].as_double_in(0.0, 1e12);
+  if (root.has("saturation_enter")) o.saturation_enter = root["saturation_enter"].as_double_in(0.0, 1.0);
+  if (root.has("saturation_leave")) o.saturation_leave = root["saturation_leave"].as_double_in(0.0, 1.0);
+  if (root.has("calm_time")) o.calm_time = root["calm_time"].as_double_in(0.0, 1e6);
+  if (root.has("max_rate")) o.max_rate = root["max_rate"].as_double_in(1e-9, 1e9);
+  if (root.has("min_step")) o.min_step = root["min_step"].as_double_in(1e-9, 1.0);
+  if (root.has("period")) o.period = root["period"].as_double_in(0.001, 60.0);
+  if (root.has("duration")) o.duration = root["duration"].as_double_in(0.0, 1e9);
+}
+
+// Runs the policy of every loop until --duration or SIGINT / SIGTERM. 0, or 4 when the service
+// refused one of its Tuning samples, 1 when a loop never reported a Status.
+int run_auto(Supervisor& sup, const supervisor::AutoOptions& o) {
+  std::map<std::string, supervisor::AutoPolicy> policies;
+  std::map<std::string, std::uint64_t> last_seq;  // this supervisor's last Tuning seq per loop
+  std::string loop_list;
+  for (const auto& l : o.loops) {
+    policies.emplace(l, supervisor::AutoPolicy(o));
+    loop_list += (loop_list.empty() ? "" : ", ") + l;
+  }
+  spdlog::info("auto: loops {}; residual enter/leave {}/{}, saturation enter/leave {}/{}, calm {} s, max rate {}/s, "
+               "alpha nominal {} safe {}{}",
+               loop_list, o.residual_enter, o.residual_leave, o.saturation_enter, o.saturation_leave,
+               o.calm_time, o.max_rate, o.nominal_alpha, o.safe_alpha, o.failsafe ? " (fail-safe weight)" : "");
+  const auto start = std::chrono::steady_clock::now();
+  const auto period = std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(o.period));
+  auto next = start;
+  int rc = 0;
+  std::map<std::string, double> alpha1;
+  while (!g_stop && (o.duration <= 0.0 || std::chrono::steady_clock::now() - start <
+                                              std::chrono::duration<double>(o.duration))) {
+    const std::int64_t now = dds::now_ns();
+    sup.poll_all([&](const StatusSample& s) {
+      const auto it = policies.find(s.loop_id);
+      if (it == policies.end()) return;
+      if (!it->second.started()) {
+        alpha1[s.loop_id] = o.alpha1 ? *o.alpha1 : s.alpha1;
+        spdlog::info("loop {}: auto starts at alpha {} (state {})", s.loop_id, s.alpha, to_string(s.state));
+      }
+      const auto auto_seq = last_seq.find(s.loop_id);
+      if (auto_seq != last_seq.end() && s.last_reject_seq == auto_seq->second && s.last_reject_reason != RejectReason::none &&
+          rc == 0) {
+        spdlog::error("loop {}: tuning seq {} rejected ({}): {}", s.loop_id, auto_seq->second,
+                      to_string(s.last_reject_reason), s.last_error);
+        rc = 4;
+      }
+      if (const auto tr = it->second.on_status(s, now))
+        spdlog::warn("loop {}: {} -> alpha toward {} ({})", s.loop_id,
+                     tr->to == supervisor::AutoPolicy::Mode::alarm ? "ALARM" : "calm", it->second.target(), tr->why);
+    });
+    for (auto& [loop, policy] : policies) {
+      const auto alpha = policy.command(now);
+      if (!alpha) continue;
+      TuningSample t;
+      t.loop_id = loop;
+      t.alpha = *alpha;
+      if (o.failsafe) {
+        t.surface = true;
+        t.alpha1 = alpha1[loop];
+      } else {
+        t.controller_low = o.low;
+        t.controller_high = o.high;
+      }
+      sup.publish(t, now);
+      last_seq[loop] = t.seq;
+      spdlog::info("loop {}: tuning seq {} alpha {:.4f} ({})", loop, t.seq, t.alpha,
+                   policy.mode() == supervisor::AutoPolicy::Mode::alarm ? "alarm" : "nominal");
+    }
+    next += period;
+    std::this_thread::sleep_until(next);
+  }
+  for (const auto& [loop, policy] : policies)
+    if (!policy.started()) {
+      spdlog::error("loop {}: no Status from a service", loop);
+      if (rc == 0) rc = 1;
+    }
+  return rc;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -154,13 +325,90 @@ int main(int argc, char** argv) {
   set->add_option("--low", order.low, "controller at alpha = 0")->check(CLI::Range(0, 2));
   set->add_option("--high", order.high, "controller at alpha = 1")->check(CLI::Range(0, 2));
   set->add_flag("--hold", order.hold, "supervisor-ordered hold");
+  double watch_seconds = 0.0;
+  set->add_option("--watch", watch_seconds, "then watch the loop's alpha for S seconds and log the final one")
+      ->check(CLI::NonNegativeNumber);
   std::string schedule_file;
   auto* schedule = app.add_subcommand("schedule", "publish the Tuning entries of a file at their times");
   schedule->add_option("file", schedule_file, "schedule YAML")->required();
+  supervisor::AutoOptions ao;
+  std::string auto_file;
+  std::vector<std::string> auto_loops;
+  double alpha1 = 0.0;
+  auto* autopilot = app.add_subcommand("auto", "fail-safe policy: alpha toward the safe end on a high prediction residual "
+                                               "or saturation, back when calm (hysteresis, calm time, rate limit)");
+  autopilot->add_option("--config", auto_file, "policy YAML (keys as the long options, with _ for -)");
+  autopilot->add_option("--loop", auto_loops, "loop id (repeat for several loops)");
+  autopilot->add_flag("--failsafe", ao.failsafe, "three-controller loop: alpha is the fail-safe weight (tuning surface)");
+  autopilot->add_option("--nominal-alpha", ao.nominal_alpha, "alpha when calm (default 1; --failsafe: 0)");
+  autopilot->add_option("--safe-alpha", ao.safe_alpha, "alpha under alarm (default 0; --failsafe: 1)");
+  autopilot->add_option("--low", ao.low, "controller at alpha = 0")->check(CLI::Range(0, 2));
+  autopilot->add_option("--high", ao.high, "controller at alpha = 1")->check(CLI::Range(0, 2));
+  autopilot->add_option("--alpha1", alpha1, "tuning-surface weight kept with --failsafe (default: the loop's)");
+  autopilot->add_option("--residual-enter", ao.residual_enter, "alarm above this prediction residual");
+  autopilot->add_option("--residual-leave", ao.residual_leave, "calm needs the residual below this");
+  autopilot->add_option("--saturation-enter", ao.saturation_enter, "alarm above this saturation share");
+  autopilot->add_option("--saturation-leave", ao.saturation_leave, "calm needs the saturation share below this");
+  autopilot->add_option("--calm-time", ao.calm_time, "seconds of calm before returning to nominal");
+  autopilot->add_option("--max-rate", ao.max_rate, "largest alpha change per second");
+  autopilot->add_option("--min-step", ao.min_step, "smallest alpha change worth a Tuning");
+  autopilot->add_option("--period", ao.period, "seconds between evaluations");
+  autopilot->add_option("--duration", ao.duration, "seconds to run; 0 until SIGINT / SIGTERM");
   CLI11_PARSE(app, argc, argv);
   spdlog::set_default_logger(spdlog::stderr_color_mt("armpc-supervisor"));
   spdlog::set_level(spdlog::level::from_str(log_level));
   spdlog::set_pattern("%Y-%m-%dT%H:%M:%S.%e %^%l%$ %v");
+  if (*autopilot) {
+    // Defaults < file < command line: the flags given are applied over the file's values.
+    supervisor::AutoOptions cli = ao;
+    bool nominal_set = autopilot->count("--nominal-alpha") > 0, safe_set = autopilot->count("--safe-alpha") > 0;
+    if (!auto_file.empty()) {
+      supervisor::AutoOptions file;
+      try {
+        read_auto_file(auto_file, file, nominal_set, safe_set);
+      } catch (const config::ConfigError& e) {
+        std::fprintf(stderr, "armpc-supervisor: %s\n", e.what());
+        return 2;
+      }
+      ao = file;
+      auto take = [&](const char* flag, auto member) {
+        if (autopilot->count(flag)) ao.*member = cli.*member;
+      };
+      take("--failsafe", &supervisor::AutoOptions::failsafe);
+      take("--nominal-alpha", &supervisor::AutoOptions::nominal_alpha);
+      take("--safe-alpha", &supervisor::AutoOptions::safe_alpha);
+      take("--low", &supervisor::AutoOptions::low);
+      take("--high", &supervisor::AutoOptions::high);
+      take("--residual-enter", &supervisor::AutoOptions::residual_enter);
+      take("--residual-leave", &supervisor::AutoOptions::residual_leave);
+      take("--saturation-enter", &supervisor::AutoOptions::saturation_enter);
+      take("--saturation-leave", &supervisor::AutoOptions::saturation_leave);
+      take("--calm-time", &supervisor::AutoOptions::calm_time);
+      take("--max-rate", &supervisor::AutoOptions::max_rate);
+      take("--min-step", &supervisor::AutoOptions::min_step);
+      take("--period", &supervisor::AutoOptions::period);
+      take("--duration", &supervisor::AutoOptions::duration);
+    }
+    if (!auto_loops.empty()) ao.loops = auto_loops;
+    if (autopilot->count("--alpha1")) ao.alpha1 = alpha1;
+    // A fail-safe weight: calm is 0 (no fail-safe share), alarm is 1 (the fail-safe controller alone).
+    if (ao.failsafe && !nominal_set) ao.nominal_alpha = 0.0;
+    if (ao.failsafe && !safe_set) ao.safe_alpha = 1.0;
+    if (const auto e = ao.validate()) {
+      std::fprintf(stderr, "armpc-supervisor auto%s: %s\n", auto_file.empty() ? "" : (" (" + auto_file + " and flags)").c_str(),
+                   e->c_str());
+      return 2;
+    }
+    std::signal(SIGINT, on_signal);
+    std::signal(SIGTERM, on_signal);
+    try {
+      Supervisor sup(domain, requester, wait);
+      return run_auto(sup, ao);
+    } catch (const std::exception& e) {
+      spdlog::critical("{}", e.what());
+      return 1;
+    }
+  }
   try {
     std::vector<Order> orders;
     if (*set) {
@@ -181,6 +429,11 @@ int main(int argc, char** argv) {
                                                 std::chrono::duration<double>(o.at)));
       const int r = sup.send(o);
       if (r != 0 && rc == 0) rc = r;
+    }
+    if (*set && watch_seconds > 0.0) {
+      std::signal(SIGINT, on_signal);
+      std::signal(SIGTERM, on_signal);
+      sup.watch(order.loop, watch_seconds);
     }
     return rc;
   } catch (const std::exception& e) {
