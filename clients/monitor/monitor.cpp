@@ -6,7 +6,8 @@
 //   common: [--domain N] [--log-level warn]
 //
 // The table shows per loop: state, alpha, the controller pair, the last move's solve time and
-// solver path, and the service's counters. --duration 0 runs until SIGINT / SIGTERM.
+// solver path, the service's counters, and the recent prediction residual and saturation share
+// (what armpc-supervisor auto watches). --duration 0 runs until SIGINT / SIGTERM.
 // Exit codes: 0 ok, 1 runtime failure, 2 bad arguments.
 #include <CLI/CLI.hpp>
 #include <spdlog/sinks/stdout_color_sinks.h>
@@ -73,14 +74,15 @@ class Monitor {
 
   void print_table(std::ostream& os) const {
     char line[512];
-    std::snprintf(line, sizeof line, "%-14s %-9s %6s %5s %10s %-14s %9s %9s %8s %7s %7s %6s %6s %5s %9s\n", "loop",
-                  "state", "alpha", "pair", "solve_us", "path", "accepted", "answered", "rejected", "tuning", "setpt",
-                  "fallbk", "missed", "lost", "p99_us");
+    std::snprintf(line, sizeof line, "%-14s %-9s %6s %5s %10s %-14s %9s %9s %8s %7s %7s %6s %6s %5s %9s %9s %5s\n",
+                  "loop", "state", "alpha", "pair", "solve_us", "path", "accepted", "answered", "rejected", "tuning",
+                  "setpt", "fallbk", "missed", "lost", "p99_us", "residual", "sat");
     os << line;
     for (const auto& [id, s] : status_) {
       const auto it = move_.find(id);
       const LastMove lm = it == move_.end() ? LastMove{} : it->second;
-      std::snprintf(line, sizeof line, "%-14s %-9s %6.3f %2u-%-2u %10.1f %-14s %9llu %9llu %8llu %7llu %7llu %6llu %6llu %5llu %9.1f\n",
+      std::snprintf(line, sizeof line,
+                    "%-14s %-9s %6.3f %2u-%-2u %10.1f %-14s %9llu %9llu %8llu %7llu %7llu %6llu %6llu %5llu %9.1f %9.3g %5.2f\n",
                     id.c_str(), to_string(s.state), s.alpha, static_cast<unsigned>(s.controller_low),
                     static_cast<unsigned>(s.controller_high), lm.solve_us, lm.path.c_str(),
                     static_cast<unsigned long long>(s.counters.accepted),
@@ -90,7 +92,8 @@ class Monitor {
                     static_cast<unsigned long long>(s.counters.setpoints_applied),
                     static_cast<unsigned long long>(s.counters.solver_fallbacks),
                     static_cast<unsigned long long>(s.counters.deadline_missed),
-                    static_cast<unsigned long long>(s.counters.samples_lost), s.metrics.p99_solve_time_us);
+                    static_cast<unsigned long long>(s.counters.samples_lost), s.metrics.p99_solve_time_us,
+                    s.metrics.prediction_residual, s.metrics.saturation);
       os << line;
       if (!s.last_error.empty()) os << "  last error: " << s.last_error << "\n";
     }
@@ -144,7 +147,7 @@ int record(int domain, const std::string& path, double duration) {
   }
   out << "time_s,loop,state,alpha,controller_low,controller_high,accepted,answered,rejected,tunings_applied,"
          "setpoints_applied,solver_fallbacks,deadline_missed,samples_lost,mean_solve_us,p99_solve_us,max_solve_us,"
-         "last_solve_us,mean_abs_tracking_error\n";
+         "last_solve_us,mean_abs_tracking_error,status_seq,prediction_residual,saturation\n";
   Monitor mon(domain);
   const bool forever = duration <= 0.0;
   const auto start = std::chrono::steady_clock::now();
@@ -160,7 +163,8 @@ int record(int domain, const std::string& path, double duration) {
           << ',' << s.counters.solver_fallbacks << ',' << s.counters.deadline_missed << ','
           << s.counters.samples_lost << ',' << s.metrics.mean_solve_time_us << ',' << s.metrics.p99_solve_time_us
           << ',' << s.metrics.max_solve_time_us << ',' << (lm ? lm->solve_us : 0.0) << ','
-          << s.metrics.mean_abs_tracking_error << '\n';
+          << s.metrics.mean_abs_tracking_error << ',' << s.seq << ',' << s.metrics.prediction_residual << ','
+          << s.metrics.saturation << '\n';
       ++rows;
     });
     std::this_thread::sleep_for(std::chrono::milliseconds(20));

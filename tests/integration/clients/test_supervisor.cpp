@@ -1,7 +1,11 @@
 // armpc-supervisor against a real armpc-service: set is acknowledged through Status, refused
 // orders exit 4 with the reason, a schedule is applied in order, and a second supervisor
-// process continues the seq (it is not ignored as older).
+// process continues the seq (it is not ignored as older). Two supervisors racing on one loop
+// and a monitor recording it: the last Tuning by seq wins and all of them see it.
 #include <gtest/gtest.h>
+
+#include <fstream>
+#include <sstream>
 
 #include "dds/qos.hpp"
 #include "dds/sample_endpoints.hpp"
@@ -63,4 +67,62 @@ TEST(Supervisor, SetScheduleAndRefusal) {
   EXPECT_EQ(run({ARMPC_SUPERVISOR_EXE, "schedule", bad}, dir, "s6.log"), 2);
   EXPECT_EQ(service.stop(), 0) << service.log();
 }
+
+#ifdef ARMPC_MONITOR_EXE
+TEST(Supervisor, TwoSupervisorsAndAMonitorOnOneLoopAllSeeTheLastTuningBySeq) {
+  TempDir dir("supervisor-race");
+  ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", armpc::testing::siso_loops_yaml("race")),
+                        "--status-period-ms", "100"},
+                       dir.file("service.log"));
+  dds::Participant participant;
+  dds::Topics topics(participant);
+  dds::SampleReader<StatusSample> statuses(participant, topics.status, dds::status_qos(std::chrono::seconds(3)));
+  dds::Qos deep = dds::tuning_qos();
+  dds_qset_history(deep.get(), DDS_HISTORY_KEEP_LAST, 64);
+  dds::SampleReader<TuningSample> tunings(participant, topics.tuning, deep);
+  double alpha = -1.0;
+  ASSERT_TRUE(eventually([&] { return status_alpha(statuses, "race", alpha) == 0.0; })) << service.log();
+  const std::string csv = dir.file("monitor.csv");
+  ChildProcess monitor({ARMPC_MONITOR_EXE, "record", "--csv", csv}, dir.file("monitor.log"));
+
+  // Both at once: whichever Tuning has the higher seq must win, in whatever order they arrive.
+  ChildProcess a({ARMPC_SUPERVISOR_EXE, "set", "--loop", "race", "--alpha", "0.25", "--requester", "op-a", "--watch", "2"},
+                 dir.file("a.log"));
+  ChildProcess b({ARMPC_SUPERVISOR_EXE, "set", "--loop", "race", "--alpha", "0.75", "--requester", "op-b", "--watch", "2"},
+                 dir.file("b.log"));
+  const int rc_a = a.wait(std::chrono::seconds(60)), rc_b = b.wait(std::chrono::seconds(60));
+  std::map<std::string, TuningSample> sent;
+  tunings.take_each([&](const TuningSample& t, const dds_sample_info_t&) { sent[t.requester] = t; });
+  ASSERT_EQ(sent.count("op-a"), 1u) << a.log();
+  ASSERT_EQ(sent.count("op-b"), 1u) << b.log();
+  const TuningSample& win = sent["op-a"].seq > sent["op-b"].seq ? sent["op-a"] : sent["op-b"];
+  const bool a_wins = &win == &sent["op-a"];
+  const std::string won = a_wins ? "0.25" : "0.75";
+  SCOPED_TRACE("winner " + win.requester + " seq " + std::to_string(win.seq) + "\n--- a\n" + a.log() + "\n--- b\n" + b.log());
+  // The winner's order was applied; the other was applied first and replaced (0), refused as
+  // older (4), or seen superseded (5).
+  EXPECT_EQ(a_wins ? rc_a : rc_b, 0);
+  const int rc_loser = a_wins ? rc_b : rc_a;
+  EXPECT_TRUE(rc_loser == 0 || rc_loser == 4 || rc_loser == 5) << rc_loser;
+  // The service and this test see the winner's alpha.
+  EXPECT_TRUE(eventually([&] { return status_alpha(statuses, "race", alpha) == win.alpha; }));
+  EXPECT_NE(service.log().find("tuning seq " + std::to_string(win.seq) + " from '" + win.requester + "' applied"),
+            std::string::npos);
+  // Both supervisors watched the loop and ended on the winner's alpha.
+  EXPECT_NE(a.log().find("final alpha " + won), std::string::npos);
+  EXPECT_NE(b.log().find("final alpha " + won), std::string::npos);
+  // The monitor's last row is the winner's alpha.
+  EXPECT_EQ(monitor.stop(), 0) << monitor.log();
+  std::ifstream in(csv);
+  std::string line, last;
+  while (std::getline(in, line))
+    if (line.find(",race,") != std::string::npos) last = line;
+  ASSERT_FALSE(last.empty()) << monitor.log();
+  std::stringstream cells(last);
+  std::string cell;
+  for (int i = 0; i < 4; ++i) std::getline(cells, cell, ',');  // time_s, loop, state, alpha
+  EXPECT_EQ(std::stod(cell), win.alpha) << last;
+  EXPECT_EQ(service.stop(), 0) << service.log();
+}
+#endif
 #endif

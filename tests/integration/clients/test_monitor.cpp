@@ -1,0 +1,178 @@
+// armpc-monitor against a real armpc-service and armpc-plant: `record --csv` writes the Status
+// samples the service published (compared field by field with the ones this test received,
+// matched by Status seq, and the final counters and alpha), and `plot` turns the recording
+// into a PNG.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+#include "dds/qos.hpp"
+#include "dds/sample_endpoints.hpp"
+#include "runtime_test_support.hpp"
+
+using namespace armpc;
+using armpc::testing::ChildProcess;
+using armpc::testing::eventually;
+using armpc::testing::TempDir;
+
+#ifdef ARMPC_MONITOR_EXE
+namespace {
+
+struct Table {
+  std::vector<std::string> header;
+  std::vector<std::vector<std::string>> rows;
+  std::size_t col(const std::string& name) const {
+    for (std::size_t i = 0; i < header.size(); ++i)
+      if (header[i] == name) return i;
+    throw std::runtime_error("no column " + name);
+  }
+};
+
+Table read_table(const std::string& path) {
+  Table t;
+  std::ifstream in(path);
+  std::string line;
+  auto split = [](const std::string& l) {
+    std::vector<std::string> cells;
+    std::stringstream ss(l);
+    for (std::string c; std::getline(ss, c, ',');) cells.push_back(c);
+    return cells;
+  };
+  if (std::getline(in, line)) t.header = split(line);
+  while (std::getline(in, line)) t.rows.push_back(split(line));
+  return t;
+}
+
+std::string simulation_yaml(long samples) {
+  return "sample_time: 1.0\nsamples: " + std::to_string(samples) +
+         "\nseed: 5\n"
+         "plant:\n  transfer_function: {num_s: [1], den_s: [15, 23, 9, 1]}\n"
+         "model: {transfer_function: same_as_plant, mu: 10, n: auto}\n"
+         "controllers:\n"
+         "  - {id: conservative, prediction_horizon: 10, control_horizon: 1, move_weight: [1.0]}\n"
+         "  - {id: aggressive, prediction_horizon: 10, control_horizon: 2, move_weight: [0.05]}\n"
+         "setpoint: [{k: 3, r: [1.0]}]\n"
+         "alpha: [{k: 20, value: 0.3}, {k: 40, value: 0.8}]\n";
+}
+
+}  // namespace
+
+TEST(Monitor, RecordsWhatTheServicePublishedAndPlotsIt) {
+  TempDir dir("monitor");
+  const long samples = 60;
+  ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", armpc::testing::siso_loops_yaml("mon")),
+                        "--status-period-ms", "100"},
+                       dir.file("service.log"));
+  dds::Participant participant;
+  dds::Topics topics(participant);
+  dds::Qos deep = dds::status_qos(std::chrono::seconds(3));
+  dds_qset_history(deep.get(), DDS_HISTORY_KEEP_LAST, 4096);
+  dds::SampleReader<StatusSample> statuses(participant, topics.status, deep);
+  std::map<std::uint64_t, StatusSample> published;  // by Status seq
+  auto poll = [&] {
+    statuses.take_each([&](const StatusSample& s, const dds_sample_info_t&) {
+      if (s.loop_id == "mon") published[s.seq] = s;
+    });
+  };
+  ASSERT_TRUE(eventually([&] {
+    poll();
+    return !published.empty();
+  })) << service.log();
+
+  const std::string csv = dir.file("recording.csv");
+  ChildProcess monitor({ARMPC_MONITOR_EXE, "record", "--csv", csv}, dir.file("monitor.log"));
+  ChildProcess plant({ARMPC_PLANT_EXE, "--loop", "mon", "--simulation", dir.write("sim.yaml", simulation_yaml(samples)),
+                      "--mode", "lockstep", "--timeout", "5"},
+                     dir.file("plant.log"));
+  while (plant.running()) {
+    poll();
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  ASSERT_EQ(plant.wait(std::chrono::seconds(0)), 0) << plant.log();
+  ASSERT_TRUE(eventually([&] {
+    poll();
+    return published.rbegin()->second.counters.answered == static_cast<std::uint64_t>(samples);
+  })) << service.log();
+  // A few more periodic Status samples, so the monitor has surely seen the final counts too.
+  const std::uint64_t final_seq = published.rbegin()->first;
+  ASSERT_TRUE(eventually([&] {
+    poll();
+    return published.rbegin()->first >= final_seq + 3;
+  }));
+  EXPECT_EQ(monitor.stop(), 0) << monitor.log();
+  poll();
+
+  const Table t = read_table(csv);
+  ASSERT_FALSE(t.rows.empty()) << monitor.log();
+  const std::size_t c_loop = t.col("loop"), c_seq = t.col("status_seq"), c_alpha = t.col("alpha"),
+                    c_state = t.col("state"), c_accepted = t.col("accepted"), c_answered = t.col("answered"),
+                    c_tunings = t.col("tunings_applied"), c_setpoints = t.col("setpoints_applied"),
+                    c_missed = t.col("deadline_missed");
+  std::size_t matched = 0;
+  std::uint64_t last_seq = 0, last_answered = 0;
+  const std::vector<std::string>* last = nullptr;
+  for (const auto& row : t.rows) {
+    ASSERT_EQ(row.size(), t.header.size());
+    ASSERT_EQ(row[c_loop], "mon");
+    const std::uint64_t seq = std::stoull(row[c_seq]);
+    EXPECT_GT(seq, last_seq);  // in the service's order, none twice
+    last_seq = seq;
+    const std::uint64_t answered = std::stoull(row[c_answered]);
+    EXPECT_GE(answered, last_answered);
+    last_answered = answered;
+    last = &row;
+    const auto it = published.find(seq);
+    if (it == published.end()) continue;  // keep-last 1: either side may skip a sample
+    ++matched;
+    const StatusSample& s = it->second;
+    EXPECT_EQ(std::stod(row[c_alpha]), s.alpha) << "seq " << seq;
+    EXPECT_EQ(row[c_state], to_string(s.state)) << "seq " << seq;
+    EXPECT_EQ(std::stoull(row[c_accepted]), s.counters.accepted) << "seq " << seq;
+    EXPECT_EQ(answered, s.counters.answered) << "seq " << seq;
+    EXPECT_EQ(std::stoull(row[c_tunings]), s.counters.tunings_applied) << "seq " << seq;
+    EXPECT_EQ(std::stoull(row[c_setpoints]), s.counters.setpoints_applied) << "seq " << seq;
+    EXPECT_EQ(std::stoull(row[c_missed]), s.counters.deadline_missed) << "seq " << seq;
+  }
+  EXPECT_GE(matched, t.rows.size() / 2) << "the recording and the service's Status hardly overlap";
+  // The final state, as the service published it: all answered, alpha 0.8 after two Tunings.
+  ASSERT_NE(last, nullptr);
+  const StatusSample& fin = published.rbegin()->second;
+  EXPECT_EQ(std::stoull((*last)[c_answered]), static_cast<std::uint64_t>(samples));
+  EXPECT_EQ(std::stoull((*last)[c_accepted]), fin.counters.accepted);
+  EXPECT_EQ(std::stod((*last)[c_alpha]), 0.8);
+  EXPECT_EQ(fin.alpha, 0.8);
+  EXPECT_EQ(std::stoull((*last)[c_tunings]), 2u);
+  EXPECT_EQ(std::stoull((*last)[c_setpoints]), fin.counters.setpoints_applied);
+  // Alpha steps 0 -> 0.3 -> 0.8 appear in the recording in that order.
+  std::vector<double> alphas;
+  for (const auto& row : t.rows)
+    if (alphas.empty() || alphas.back() != std::stod(row[c_alpha])) alphas.push_back(std::stod(row[c_alpha]));
+  EXPECT_EQ(alphas, (std::vector<double>{0.0, 0.3, 0.8}));
+
+  // plot: one PNG for the loop, a real one.
+  ChildProcess plot({ARMPC_MONITOR_EXE, "plot", csv, "--out", dir.path().string()}, dir.file("plot.log"));
+  ASSERT_EQ(plot.wait(std::chrono::seconds(60)), 0) << plot.log();
+  const std::string png = dir.file("monitor-mon.png");
+  ASSERT_TRUE(std::filesystem::exists(png)) << plot.log();
+  EXPECT_GT(std::filesystem::file_size(png), 2000u);
+  std::ifstream in(png, std::ios::binary);
+  char magic[8] = {};
+  in.read(magic, 8);
+  EXPECT_EQ(std::string(magic + 1, 3), "PNG");
+  EXPECT_EQ(service.stop(), 0) << service.log();
+}
+
+TEST(Monitor, PlotOfAMissingOrEmptyRecordingFails) {
+  TempDir dir("monitor-bad");
+  ChildProcess missing({ARMPC_MONITOR_EXE, "plot", dir.file("nothing.csv"), "--out", dir.path().string()},
+                       dir.file("missing.log"));
+  EXPECT_EQ(missing.wait(std::chrono::seconds(30)), 2);
+  const std::string empty = dir.write("empty.csv", "time_s,loop,state,alpha\n");
+  ChildProcess none({ARMPC_MONITOR_EXE, "plot", empty, "--out", dir.path().string()}, dir.file("empty.log"));
+  EXPECT_EQ(none.wait(std::chrono::seconds(30)), 1);
+  EXPECT_NE(none.log().find("no Status rows"), std::string::npos) << none.log();
+}
+#endif
