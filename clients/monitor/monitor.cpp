@@ -111,7 +111,14 @@ class Monitor {
   // permissions name (deploy/security/make-pki.sh).
   dds::Topic<armpc_Status> status_topic_{participant_};
   dds::Topic<armpc_Move> move_topic_{participant_};
-  dds::SampleReader<StatusSample> statuses_{participant_, status_topic_, dds::status_qos(std::chrono::seconds(3))};
+  // A deep reader history: a recording keeps every Status sample, also those published in a
+  // burst between two polls (a Tuning applied in the middle of a fast lock-step run).
+  static dds::Qos deep_status_qos() {
+    dds::Qos q = dds::status_qos(std::chrono::seconds(3));
+    dds_qset_history(q.get(), DDS_HISTORY_KEEP_LAST, 256);
+    return q;
+  }
+  dds::SampleReader<StatusSample> statuses_{participant_, status_topic_, deep_status_qos()};
   dds::SampleReader<MoveSample> moves_{participant_, move_topic_, dds::move_qos(std::chrono::seconds(1))};
   std::map<std::string, StatusSample> status_;
   std::map<std::string, LastMove> move_;

@@ -2,6 +2,14 @@
 // 10 Hz (Ts = 0.1 s) for 10 s, over the loopback configuration: every measurement answered
 // exactly once (the plant's own accounting per loop and the service's Status counters) and no
 // measurement deadline (2 Ts) missed.
+//
+// Both processes run with real-time scheduling (SCHED_RR priority 10, through chrt), as a
+// control service is deployed. Measured here (README, Tests): the two need about 8 % of one core
+// each, but at the default policy on a 2-core machine with some 15 compiler processes runnable,
+// a 10 ms sleep overshoots by up to 110 ms (p99.9 66 ms), and a measurement -> move round trip
+// crosses five such wake-ups (plant thread, service receive thread, worker, plant receive
+// thread, plant thread): every loop then misses the same intervals at once. Under SCHED_RR the
+// overshoot stays below 13 ms.
 #include <gtest/gtest.h>
 
 #include <fstream>
@@ -64,6 +72,18 @@ std::string simulation_yaml(int i) {
          "noise: [{output: 1, variance: 1.0e-6}]\n";
 }
 
+// chrt -r 10 when this machine allows it (root or CAP_SYS_NICE), else nothing.
+std::vector<std::string> realtime_prefix() {
+  if (std::system("chrt -r 10 true > /dev/null 2>&1") == 0) return {"/usr/bin/chrt", "-r", "10"};
+  std::fprintf(stderr, "chrt -r 10 is not permitted here: the loops run at the default scheduling policy\n");
+  return {};
+}
+
+std::vector<std::string> operator+(std::vector<std::string> a, const std::vector<std::string>& b) {
+  a.insert(a.end(), b.begin(), b.end());
+  return a;
+}
+
 }  // namespace
 
 TEST(FiftyLoops, OneServiceOnePlantProcessEveryMeasurementAnsweredOnceNoDeadlineMissed) {
@@ -74,8 +94,9 @@ TEST(FiftyLoops, OneServiceOnePlantProcessEveryMeasurementAnsweredOnceNoDeadline
     dir.write(id + "-sim.yaml", simulation_yaml(i));
     plant += "  - {loop_id: " + id + ", simulation: " + id + "-sim.yaml, csv: " + id + ".csv}\n";
   }
-  ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", loops_yaml()), "--workers", "2",
-                        "--status-period-ms", "500"},
+  const auto rt = realtime_prefix();
+  ChildProcess service(rt + std::vector<std::string>{ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", loops_yaml()),
+                                                     "--workers", "2", "--status-period-ms", "500"},
                        dir.file("service.log"));
   dds::Participant participant;
   dds::Topics topics(participant);
@@ -89,7 +110,8 @@ TEST(FiftyLoops, OneServiceOnePlantProcessEveryMeasurementAnsweredOnceNoDeadline
     return last.size() == static_cast<std::size_t>(loops);
   }, std::chrono::seconds(60))) << last.size() << " loops up\n" << service.log();
 
-  ChildProcess plant_process({ARMPC_PLANT_EXE, "--config", dir.write("plant.yaml", plant)}, dir.file("plant.log"));
+  ChildProcess plant_process(rt + std::vector<std::string>{ARMPC_PLANT_EXE, "--config", dir.write("plant.yaml", plant)},
+                             dir.file("plant.log"));
   const int rc = plant_process.wait(std::chrono::seconds(120));
   const std::string plant_log = plant_process.log();
   ASSERT_EQ(rc, 0) << plant_log << "\n--- service\n" << service.log();
