@@ -36,12 +36,6 @@ namespace {
 std::atomic<bool> g_stop{false};
 void on_signal(int) { g_stop = true; }
 
-std::uint64_t rejected_total(const StatusCounters& c) {
-  const auto& r = c.rejected;
-  return r.dimension + r.nonfinite + r.duplicate + r.reordered + r.stale + r.unknown_loop + r.bad_alpha +
-         r.bad_controller + r.bad_quality + r.not_permitted;
-}
-
 struct LastMove {
   double solve_us = 0.0;
   std::string path = "-";
@@ -87,7 +81,7 @@ class Monitor {
                     static_cast<unsigned>(s.controller_high), lm.solve_us, lm.path.c_str(),
                     static_cast<unsigned long long>(s.counters.accepted),
                     static_cast<unsigned long long>(s.counters.answered),
-                    static_cast<unsigned long long>(rejected_total(s.counters)),
+                    static_cast<unsigned long long>(s.counters.rejected.total()),
                     static_cast<unsigned long long>(s.counters.tunings_applied),
                     static_cast<unsigned long long>(s.counters.setpoints_applied),
                     static_cast<unsigned long long>(s.counters.solver_fallbacks),
@@ -166,7 +160,7 @@ int record(int domain, const std::string& path, double duration) {
       const LastMove* lm = mon.last_move(s.loop_id);
       out << t << ',' << s.loop_id << ',' << to_string(s.state) << ',' << s.alpha << ',' << s.controller_low << ','
           << s.controller_high << ',' << s.counters.accepted << ',' << s.counters.answered << ','
-          << rejected_total(s.counters) << ',' << s.counters.tunings_applied << ',' << s.counters.setpoints_applied
+          << s.counters.rejected.total() << ',' << s.counters.tunings_applied << ',' << s.counters.setpoints_applied
           << ',' << s.counters.solver_fallbacks << ',' << s.counters.deadline_missed << ','
           << s.counters.samples_lost << ',' << s.metrics.mean_solve_time_us << ',' << s.metrics.p99_solve_time_us
           << ',' << s.metrics.max_solve_time_us << ',' << (lm ? lm->solve_us : 0.0) << ','

@@ -451,11 +451,7 @@ class LoopDriver {
     });
   }
 
-  std::uint64_t rejected_total() const {
-    const auto& r = status_.counters.rejected;
-    return r.dimension + r.nonfinite + r.duplicate + r.reordered + r.stale + r.unknown_loop + r.bad_alpha +
-           r.bad_controller + r.bad_quality + r.not_permitted;
-  }
+  std::uint64_t rejected_total() const { return status_.counters.rejected.total(); }
 
   // Waits until the service's Status reports the change applied (or rejected).
   template <class Applied>

@@ -47,12 +47,6 @@ struct Order {
 std::atomic<bool> g_stop{false};
 void on_signal(int) { g_stop = true; }
 
-std::uint64_t rejected_total(const StatusCounters& c) {
-  const auto& r = c.rejected;
-  return r.dimension + r.nonfinite + r.duplicate + r.reordered + r.stale + r.unknown_loop + r.bad_alpha +
-         r.bad_controller + r.bad_quality + r.not_permitted;
-}
-
 class Supervisor {
  public:
   Supervisor(int domain, std::string requester, double wait)
@@ -86,7 +80,7 @@ class Supervisor {
                      to_string(s.state));
         return 0;
       }
-      if (rejected_total(s.counters) > rejected_total(before.counters) && s.last_reject_seq == t.seq) {
+      if (s.counters.rejected.total() > before.counters.rejected.total() && s.last_reject_seq == t.seq) {
         spdlog::error("loop {}: tuning seq {} rejected ({}): {}", o.loop, t.seq, to_string(s.last_reject_reason),
                       s.last_error);
         return 4;

@@ -181,6 +181,11 @@ struct RejectCounters {
   std::uint64_t bad_controller = 0;
   std::uint64_t bad_quality = 0;
   std::uint64_t not_permitted = 0;
+  /// Every refusal, whatever its reason: a client sees its sample refused when this grows.
+  std::uint64_t total() const {
+    return dimension + nonfinite + duplicate + reordered + stale + unknown_loop + bad_alpha + bad_controller +
+           bad_quality + not_permitted;
+  }
 };
 
 struct StatusCounters {
