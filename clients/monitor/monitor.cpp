@@ -113,7 +113,7 @@ class Monitor {
     return q;
   }
   dds::SampleReader<StatusSample> statuses_{participant_, status_topic_, deep_status_qos()};
-  dds::SampleReader<MoveSample> moves_{participant_, move_topic_, dds::move_qos(std::chrono::seconds(1))};
+  dds::SampleReader<MoveSample> moves_{participant_, move_topic_, dds::move_reader_qos(std::chrono::seconds(1))};
   std::map<std::string, StatusSample> status_;
   std::map<std::string, LastMove> move_;
 };

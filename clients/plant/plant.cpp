@@ -269,7 +269,7 @@ class LoopDriver {
     dds_set_topic_filter_and_arg(topics_.tuning.handle(), &same_loop<armpc_Tuning>, &id_);
     dds_set_topic_filter_and_arg(topics_.setpoint.handle(), &same_loop<armpc_Setpoint>, &id_);
     measurements_.emplace(participant, topics_.measurement, dds::measurement_qos(to_ns(ts_)));
-    moves_.emplace(participant, topics_.move, dds::move_qos(to_ns(ts_)));
+    moves_.emplace(participant, topics_.move, dds::move_reader_qos(to_ns(ts_)));
     statuses_.emplace(participant, topics_.status, dds::status_qos(std::chrono::seconds(3)));
     if (publishes_schedules()) {
       // Only a plant that publishes its schedules writes Tuning and Setpoint: under DDS Security

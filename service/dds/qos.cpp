@@ -69,6 +69,12 @@ Qos move_qos(std::chrono::nanoseconds sampling_interval) {
   return q;
 }
 
+Qos move_reader_qos(std::chrono::nanoseconds sampling_interval) {
+  Qos q = move_qos(sampling_interval);
+  dds_qset_history(q.get(), DDS_HISTORY_KEEP_LAST, move_reader_depth);
+  return q;
+}
+
 Qos move_writer_qos(std::chrono::nanoseconds sampling_interval, int standby_rank) {
   Qos q = move_qos(sampling_interval);
   const std::string text = "armpc-rank=" + std::to_string(standby_rank);

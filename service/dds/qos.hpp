@@ -45,6 +45,12 @@ Qos setpoint_qos();
 // armpc_Move: reliable, volatile, keep-last 1, lifespan Ts (a move older than one interval
 // must never be applied, so it expires instead of being delivered late).
 Qos move_qos(std::chrono::nanoseconds sampling_interval);
+// armpc_Move reader of a plant or a monitor: move_qos with keep-last move_reader_depth per loop.
+// During a handover two services can answer the same measurement; the late copy of seq k can
+// reach the plant after the answer to seq k+1, and with depth 1 it would replace that answer in
+// the reader's cache before the plant takes it (the plant would see a stray move and none for k+1).
+inline constexpr std::int32_t move_reader_depth = 8;
+Qos move_reader_qos(std::chrono::nanoseconds sampling_interval);
 
 // armpc_Move of an arbitrated armpc-service (runtime/standby.hpp): move_qos with the service's
 // arbitration rank in the writer's USER_DATA ("armpc-rank=N"), so that the other services read it

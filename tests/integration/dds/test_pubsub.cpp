@@ -260,6 +260,33 @@ TEST_F(TwoParticipants, MoveOlderThanItsLifespanIsNeverDelivered) {
       << "a move outlived its lifespan in the reader cache";
 }
 
+// A handover (runtime/standby.hpp rule 4): two services answer seq 1, the late copy reaches the
+// plant after the answer to seq 2. Taken together, the plant's reader must still hold seq 2.
+TEST_F(TwoParticipants, ALateSecondAnswerDoesNotHideTheNextAnswerFromThePlant) {
+  Participant other_service;
+  Topics other_topics{other_service};
+  SampleWriter<MoveSample> first(service_side, service_topics.move, move_qos(sampling_interval * 10));
+  SampleWriter<MoveSample> second(other_service, other_topics.move, move_qos(sampling_interval * 10));
+  SampleReader<MoveSample> plant(plant_side, plant_topics.move, move_reader_qos(sampling_interval * 10));
+  ASSERT_TRUE(first.writer().wait_for_readers(1, 10s));
+  ASSERT_TRUE(second.writer().wait_for_readers(1, 10s));
+
+  MoveSample mv;
+  mv.loop_id = unique_loop_id("handover");
+  mv.du = {0.0};
+  mv.u = {0.0};
+  mv.seq = 2;
+  first.write(mv);  // the answer to seq 2 ...
+  ASSERT_TRUE(eventually([&] { return plant.reader().read() == 1; }));
+  mv.seq = 1;
+  second.write(mv);  // ... and then the other service's late answer to seq 1
+  ASSERT_TRUE(eventually([&] { return plant.reader().read() == 2; }))
+      << "the late answer replaced the next one in the plant's cache";
+  std::vector<std::uint64_t> seqs;
+  plant.take_each([&](const MoveSample& s, const dds_sample_info_t&) { seqs.push_back(s.seq); });
+  EXPECT_EQ(seqs, (std::vector<std::uint64_t>{2, 1}));
+}
+
 TEST_F(TwoParticipants, WaitSetLoopWakesForDataAndForTheStopGuard) {
   SampleWriter<MeasurementSample> writer(plant_side, plant_topics.measurement, measurement_qos(sampling_interval));
   SampleReader<MeasurementSample> reader(service_side, service_topics.measurement, measurement_qos(sampling_interval));
