@@ -53,7 +53,6 @@ LoopController::LoopController(LoopDesign design) : design_(std::move(design)) {
   int longest_n2 = 0;
   for (const auto& t : design_.controllers) {
     designs_.push_back(std::make_unique<ControllerDesign>(model, t));
-    longest_m_ = std::max(longest_m_, t.control_horizon);
     longest_n2 = std::max(longest_n2, t.prediction_horizon);
   }
   history_ = LoopHistory(design_.model, 0);
@@ -139,8 +138,10 @@ LoopController::LoopController(LoopDesign design) : design_(std::move(design)) {
       linear_.push_back(Vector::Zero(designs_[i]->moves_size()));
     }
   }
+  residual_map_ = history_.residual_map();
+  residual_ = Vector::Zero(ny);
+  for (const auto& p : predictors_) filter_poly_.push_back(p.filter_coefficients());
   move_.reports.assign(designs_.size(), ControllerSolveReport{});
-  blended_ = Vector::Zero(longest_m_ * model.nu());
   next_prediction_ = Vector::Zero(model.ny());
   move_.du = Vector::Zero(model.nu());
   move_.u = Vector::Zero(model.nu());
@@ -152,29 +153,80 @@ void LoopController::reset(const Vector& y, const Vector& u_applied) {
   history_.reset(y, u_applied);
   for (auto& c : chains_) c.reset_active_set();
   for (auto& p : predictors_) p.reset(history_);
+  const Matrix& ylags = history_.outputs_by_lag();
+  const Matrix& ulags = history_.inputs_by_lag();
+  state_.segment(y_at_, ylags.size()) = Eigen::Map<const Vector>(ylags.data(), ylags.size());
+  state_.segment(u_at_, ulags.size()) = Eigen::Map<const Vector>(ulags.data(), ulags.size());
+  for (std::size_t i = 0; i < predictors_.size(); ++i) {
+    const Matrix& xf = predictors_[i].filter_state();
+    state_.segment(xf_at_[i], xf.size()) = Eigen::Map<const Vector>(xf.data(), xf.size());
+  }
   next_prediction_ = y;
   move_.u = u_applied;
   move_.du.setZero();
 }
 
+namespace {
+
+// Step maps with at most this many rows are applied as dot products (see step()).
+constexpr Eigen::Index few_rows = 4;
+
+// v[0 .. n) moves up by `by` entries (the oldest `by` drop out); short: a loop, not memmove.
+inline void shift_up(double* v, Eigen::Index n, Eigen::Index by) {
+  for (Eigen::Index i = n - 1; i >= by; --i) v[i] = v[i - by];
+}
+
+// a . b over n entries, four partial sums (short rows: no set-up, the adds pipeline).
+inline double dot(const double* a, const double* b, Eigen::Index n) {
+  double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+  Eigen::Index i = 0;
+  for (; i + 3 < n; i += 4) {
+    s0 += a[i] * b[i];
+    s1 += a[i + 1] * b[i + 1];
+    s2 += a[i + 2] * b[i + 2];
+    s3 += a[i + 3] * b[i + 3];
+  }
+  for (; i < n; ++i) s0 += a[i] * b[i];
+  return (s0 + s1) + (s2 + s3);
+}
+
+}  // namespace
+
 const LoopMove& LoopController::step(const Vector& y, const Vector& u_applied_prev, const Vector& setpoint,
                                      double alpha, double failsafe) {
-  const int ny = design_.model.ny(), nu = design_.model.nu();
+  const Eigen::Index ny = design_.model.ny(), nu = design_.model.nu();
+  const Eigen::Index ys = u_at_ - y_at_, us = xf_at_[0] - u_at_;
   move_.prediction_error = y - next_prediction_;
-  history_.push(y, u_applied_prev);
-  const Matrix& ylags = history_.outputs_by_lag();
-  const Matrix& ulags = history_.inputs_by_lag();
+  // The history lives in state_: shift its lags one interval in place (y(k-l) becomes
+  // y(k-l-1)), then the new sample. Same as LoopHistory::push without copying the lags out.
+  double* z = state_.data();
+  shift_up(z + y_at_, ys, ny);
+  shift_up(z + u_at_, us, nu);
   state_.head(ny) = setpoint;
-  state_.segment(y_at_, ylags.size()) = Eigen::Map<const Vector>(ylags.data(), ylags.size());
-  state_.segment(u_at_, ulags.size()) = Eigen::Map<const Vector>(ulags.data(), ulags.size());
-  for (std::size_t i = 0; i < designs_.size(); ++i) {
-    predictors_[i].update(history_);
-    const Matrix& xf = predictors_[i].filter_state();
-    state_.segment(xf_at_[i], xf.size()) = Eigen::Map<const Vector>(xf.data(), xf.size());
+  state_.segment(y_at_, ny) = y;
+  state_.segment(u_at_, nu) = u_applied_prev;
+  // x(k) = y(k) - y_m(k) (7.9) and each controller's x^f(k) = x(k) / C (7.9), in place.
+  for (Eigen::Index o = 0; o < ny; ++o) residual_(o) = dot(residual_map_.row(o).data(), z + y_at_, ys + us);
+  for (std::size_t i = 0; i < filter_poly_.size(); ++i) {
+    const Matrix& c = filter_poly_[i];
+    double* xf = z + xf_at_[i];  // ny x (nc + 1), column-major: x^f(k - l) is column l
+    shift_up(xf, c.size(), ny);
+    for (Eigen::Index o = 0; o < ny; ++o) {
+      double v = residual_(o);
+      for (Eigen::Index l = 1; l < c.cols(); ++l) v -= c(o, l) * xf[l * ny + o];
+      xf[o] = v;
+    }
   }
   // Every controller's dU* (unconstrained) or q (constrained), and f(k+1|k): the free response,
-  // the error vectors and the gains in one product (see step_map_).
-  step_out_.noalias() = step_map_ * state_;
+  // the error vectors and the gains in one product (see step_map_). A few rows (SISO): one dot
+  // product each, where a general gemv costs more in set-up than in arithmetic; more rows: the
+  // gemv, which keeps several rows in flight (measured, bench_core).
+  if (step_out_.size() <= few_rows) {
+    const Eigen::Index cols = state_.size();
+    for (Eigen::Index r = 0; r < step_out_.size(); ++r) step_out_(r) = dot(step_map_.row(r).data(), z, cols);
+  } else {
+    step_out_.noalias() = step_map_ * state_;
+  }
   next_prediction_ = step_out_.tail(ny);
   for (std::size_t i = 0; i < designs_.size(); ++i) {
     const auto v = step_out_.segment(out_at_[i], designs_[i]->moves_size());
@@ -196,25 +248,27 @@ const LoopMove& LoopController::step(const Vector& y, const Vector& u_applied_pr
   // Under constraints each controller's move is a feasible point of the same convex set (the
   // controllers share u(k-1) and the limits, and a shorter horizon padded with zero moves holds
   // u constant, which stays inside the box), so the convex blend below obeys every limit.
-  // Blend (11.1): shorter horizons are padded with zeros (their moves beyond M are zero).
-  auto add = [&](std::size_t i, double w) {
-    const Vector& d = move_.controller_moves[i];
-    blended_.head(d.size()) += w * d;
-  };
-  blended_.setZero();
-  if (designs_.size() == 1) {
-    add(0, 1.0);
-  } else {
-    add(0, (1.0 - alpha) * (1.0 - failsafe));
-    add(1, alpha * (1.0 - failsafe));
-    if (designs_.size() == 3) add(2, failsafe);
+  // Blend (11.1) of the moves applied now, du(k): the first nu entries of each controller's dU
+  // (receding horizon: the rest of the blended sequence is never applied).
+  double w[3] = {1.0, 0.0, 0.0};
+  if (designs_.size() > 1) {
+    w[0] = (1.0 - alpha) * (1.0 - failsafe);
+    w[1] = alpha * (1.0 - failsafe);
+    w[2] = designs_.size() == 3 ? failsafe : 0.0;
+  }
+  for (Eigen::Index j = 0; j < nu; ++j) {
+    double du = 0.0;
+    for (std::size_t i = 0; i < designs_.size(); ++i) du += w[i] * move_.controller_moves[i](j);
+    move_.du(j) = du;
+    move_.u(j) = u_applied_prev(j) + du;
   }
   move_.alpha = alpha;
   move_.failsafe = designs_.size() == 3 ? failsafe : 0.0;
-  move_.du = blended_.head(nu);
-  move_.u = u_applied_prev + move_.du;
-  // One-step prediction for the next sample's residual check: f(k+1|k) + S_1 du(k).
-  next_prediction_.noalias() += designs_[0]->dynamic().topLeftCorner(ny, nu) * move_.du;
+  // One-step prediction for the next sample's residual check: f(k+1|k) + S_1 du(k) (a few
+  // multiply-adds: written out, a dynamic-size product costs more in dispatch than in flops).
+  const Matrix& s1 = designs_[0]->dynamic();
+  for (Eigen::Index j = 0; j < nu; ++j)
+    for (Eigen::Index o = 0; o < ny; ++o) next_prediction_(o) += s1(o, j) * move_.du(j);
   return move_;
 }
 

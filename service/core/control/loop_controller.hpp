@@ -69,11 +69,12 @@ class LoopController {
   const LoopMove& step(const Vector& y, const Vector& u_applied_prev, const Vector& setpoint, double alpha,
                        double failsafe = 0.0);
   const LoopMove& last() const { return move_; }
-  const FreeResponsePredictor& predictor(std::size_t i) const { return predictors_[i]; }
 
  private:
   LoopDesign design_;
   std::vector<std::unique_ptr<ControllerDesign>> designs_;
+  // Setup and reset only: they build the maps and the steady start. Per interval the loop's
+  // history lives in state_ alone (its lags and filter states are shifted there in place).
   LoopHistory history_;
   std::vector<FreeResponsePredictor> predictors_;
   // The interval as one linear map (PredictionMap folded into each controller's gain or QP
@@ -85,10 +86,15 @@ class LoopController {
   Vector state_, step_out_;
   Eigen::Index y_at_ = 0, u_at_ = 0;
   std::vector<Eigen::Index> xf_at_, out_at_;
+  // The model residual x(k) = y(k) - y_m(k) (7.9) as one map of state_'s [vec(y lags); vec(u
+  // lags)] after the shift (LoopHistory's two maps side by side), and each controller's filter
+  // 1/C (7.9) as ny x (nc + 1) coefficients [1 c_1 .. c_nc] per output, zero-padded.
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> residual_map_;
+  std::vector<Matrix> filter_poly_;
+  Vector residual_;
   std::vector<Vector> linear_;
   std::vector<qp::MoveSolverChain> chains_;  // empty when every limit is infinite
-  Vector blended_, next_prediction_;
-  int longest_m_ = 0;
+  Vector next_prediction_;
   LoopMove move_;
 };
 

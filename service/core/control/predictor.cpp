@@ -58,6 +58,24 @@ void LoopHistory::push(const Vector& y, const Vector& u_applied_prev) {
   residual_ = y - scratch_;
 }
 
+Matrix LoopHistory::residual_map() const {
+  const Eigen::Index ny = y_.rows();
+  Matrix m(ny, y_.size() + u_.size());
+  m.leftCols(y_.size()) = -model_of_outputs_;
+  m.leftCols(ny) += Matrix::Identity(ny, ny);  // y(k): column 0 of the output lags
+  m.rightCols(u_.size()) = -model_of_inputs_;
+  return m;
+}
+
+Matrix FreeResponsePredictor::filter_coefficients() const {
+  Matrix c = Matrix::Zero(ny_, nc_ + 1);
+  for (int i = 0; i < ny_; ++i) {
+    const Polynomial& p = c_[static_cast<std::size_t>(i)];
+    for (std::size_t l = 0; l < p.size(); ++l) c(i, static_cast<Eigen::Index>(l)) = p[l];
+  }
+  return c;
+}
+
 FreeResponsePredictor::FreeResponsePredictor(const ArmarkovModel& model, const ControllerTuning& tuning)
     : model_(&model),
       ny_(model.ny()),

@@ -35,6 +35,9 @@ class LoopHistory {
   /// Overwrites the stored lags (same sizes as above); the residual is left as it is. For
   /// building linear maps of the history at setup (FreeResponsePredictor::prediction_map).
   void set_lags(const Matrix& outputs_by_lag, const Matrix& inputs_by_lag);
+  /// The residual x(k) of push() as one map of [vec(outputs_by_lag()); vec(inputs_by_lag())]
+  /// after the shift (setup: allocates).
+  Matrix residual_map() const;
 
  private:
   const ArmarkovModel* model_ = nullptr;
@@ -76,6 +79,9 @@ class FreeResponsePredictor {
   PredictionMap prediction_map(const LoopHistory& shape) const;
   /// x^f(k - l) in column l (ny x (nc + 1)).
   const Matrix& filter_state() const { return xf_; }
+  /// The filter 1/C of update() as ny x (nc + 1) coefficients, row i = [1 c_1 .. c_nc] of
+  /// output i's C, zero-padded to the longest (setup: allocates).
+  Matrix filter_coefficients() const;
 
   int horizon() const { return n2_; }
   /// Disturbance prediction d(k+i) of the last predict() (i = 1..N2), for diagnostics.
