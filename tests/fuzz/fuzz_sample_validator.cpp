@@ -11,6 +11,12 @@
 //   - a decoded Status never carries a NaN alpha.
 // A failed check prints what was wrong and aborts (libFuzzer keeps the input).
 //
+// Both loops give the solver chain 5 ms per interval (solver.time_budget): raw-double samples of
+// magnitude 1e150 and more are finite, so they are accepted, and their QPs send the chain down to
+// Ipopt, which under ASan's allocator spends tens of milliseconds per such solve. The contract
+// checked holds whichever stage answers (a spent budget clips: feasible, status fallback), and
+// the budget keeps a run of 1e6 inputs to hours.
+//
 // The two loops are built once and live across inputs, as a service's loop lives across a stream
 // of samples (building one, with its certificates, costs far more than a thousand operations), so
 // the clock and the sequence numbers carry on from input to input and a finding may need the
@@ -52,6 +58,7 @@ loops:
     limits: {du_min: -0.2, du_max: 0.2, u_min: 0.0, u_max: 1.5}
     timeouts: {max_sample_age: 2.0, hold_after_missing: 2}
     certification: {require: false}
+    solver: {time_budget: 0.005}
   - loop_id: mimo
     sample_time: 0.5
     model:
@@ -64,6 +71,7 @@ loops:
       - {id: failsafe, prediction_horizon: 8, control_horizon: 1, move_weight: [5.0, 5.0]}
     limits: {du_min: [-0.5, -0.1], du_max: [0.3, 0.1], u_min: [-1.0, 0.0], u_max: [1.0, 2.0]}
     certification: {require: true}
+    solver: {time_budget: 0.005}
 )";
 
 // One loop under test with the writers' counters that carry across inputs.
