@@ -111,6 +111,7 @@ LoopController::LoopController(LoopDesign design) : design_(std::move(design)) {
     rows_i.middleCols(col, pm.filter.cols()).noalias() = -a * pm.filter;
     out_at_.push_back(row);
     xf_at_.push_back(col);
+    xf_size_.push_back(pm.filter.cols());
     if (i == 0) {
       auto f1 = step_map_.bottomRows(ny);
       f1.middleCols(y_at_, ys) = pm.outputs.topRows(ny);
@@ -120,6 +121,7 @@ LoopController::LoopController(LoopDesign design) : design_(std::move(design)) {
     row += a.rows();
     col += pm.filter.cols();
   }
+  fold_filter_update();
   // Constrained: one solver chain per controller, set up once with that controller's Hessian.
   if (constrained) {
     qp::MoveLimits limits;
@@ -138,15 +140,55 @@ LoopController::LoopController(LoopDesign design) : design_(std::move(design)) {
       linear_.push_back(Vector::Zero(designs_[i]->moves_size()));
     }
   }
-  residual_map_ = history_.residual_map();
-  residual_ = Vector::Zero(ny);
-  for (const auto& p : predictors_) filter_poly_.push_back(p.filter_coefficients());
   move_.reports.assign(designs_.size(), ControllerSolveReport{});
   next_prediction_ = Vector::Zero(model.ny());
   move_.du = Vector::Zero(model.nu());
   move_.u = Vector::Zero(model.nu());
   move_.prediction_error = Vector::Zero(model.ny());
   reset(Vector::Zero(model.ny()), Vector::Zero(model.nu()));
+}
+
+// The map above reads x^f(k), which the interval would first have to compute from the new lags:
+// x^f(k) = x(k) - sum_l c_l x^f(k - l) with the residual x(k) = R [y lags; u lags] (7.9). Both are
+// linear in the shifted state, so each row's weight on x^f(k) moves onto what x^f(k) is made
+// of, and x^f(k) itself, needed again next interval only when C has lags (nc > 0), becomes an
+// extra row of the same product (written back into the state after it). With C = 1 the residual
+// and the filter cost nothing per interval.
+void LoopController::fold_filter_update() {
+  const Eigen::Index ny = design_.model.ny();
+  const Eigen::Index lags_at = y_at_, lags = xf_at_[0] - y_at_;
+  const Matrix r = history_.residual_map();  // ny x lags
+  const Eigen::Index rows = step_map_.rows(), cols = step_map_.cols();
+  Eigen::Index extra = 0;
+  std::vector<Matrix> c;
+  for (const auto& p : predictors_) {
+    c.push_back(p.filter_coefficients());
+    if (c.back().cols() > 1) extra += ny;
+  }
+  // Rows: the controllers' rows, then the x^f(k) rows, then f(k+1|k) (kept last: step_out_.tail).
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> f =
+      Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>::Zero(rows + extra, cols);
+  f.topRows(rows - ny) = step_map_.topRows(rows - ny);
+  f.bottomRows(ny) = step_map_.bottomRows(ny);
+  Eigen::Index xr = rows - ny;
+  for (std::size_t i = 0; i < c.size(); ++i) {
+    const Eigen::Index nl = c[i].cols();
+    xf_row_.push_back(nl > 1 ? xr : -1);
+    for (Eigen::Index o = 0; o < ny; ++o) {
+      const Eigen::Index now = xf_at_[i] + o;  // x^f_o(k): column 0 of the filter state
+      if (nl > 1) {  // the row that computes x^f_o(k) for the next interval
+        f.row(xr + o).segment(lags_at, lags) = r.row(o);
+        for (Eigen::Index l = 1; l < nl; ++l) f(xr + o, xf_at_[i] + l * ny + o) = -c[i](o, l);
+      }
+      const Vector w = f.col(now);
+      f.middleCols(lags_at, lags).noalias() += w * r.row(o);
+      for (Eigen::Index l = 1; l < nl; ++l) f.col(xf_at_[i] + l * ny + o) -= c[i](o, l) * w;
+      f.col(now).setZero();
+    }
+    if (nl > 1) xr += ny;
+  }
+  step_map_ = std::move(f);
+  step_out_ = Vector::Zero(step_map_.rows());
 }
 
 void LoopController::reset(const Vector& y, const Vector& u_applied) {
@@ -205,18 +247,10 @@ const LoopMove& LoopController::step(const Vector& y, const Vector& u_applied_pr
   state_.head(ny) = setpoint;
   state_.segment(y_at_, ny) = y;
   state_.segment(u_at_, nu) = u_applied_prev;
-  // x(k) = y(k) - y_m(k) (7.9) and each controller's x^f(k) = x(k) / C (7.9), in place.
-  for (Eigen::Index o = 0; o < ny; ++o) residual_(o) = dot(residual_map_.row(o).data(), z + y_at_, ys + us);
-  for (std::size_t i = 0; i < filter_poly_.size(); ++i) {
-    const Matrix& c = filter_poly_[i];
-    double* xf = z + xf_at_[i];  // ny x (nc + 1), column-major: x^f(k - l) is column l
-    shift_up(xf, c.size(), ny);
-    for (Eigen::Index o = 0; o < ny; ++o) {
-      double v = residual_(o);
-      for (Eigen::Index l = 1; l < c.cols(); ++l) v -= c(o, l) * xf[l * ny + o];
-      xf[o] = v;
-    }
-  }
+  // The filter states with lags move one interval too; x^f(k) itself comes out of the product
+  // (fold_filter_update), its slot's stale value has no weight.
+  for (std::size_t i = 0; i < xf_row_.size(); ++i)
+    if (xf_row_[i] >= 0) shift_up(z + xf_at_[i], xf_size_[i], ny);
   // Every controller's dU* (unconstrained) or q (constrained), and f(k+1|k): the free response,
   // the error vectors and the gains in one product (see step_map_). A few rows (SISO): one dot
   // product each, where a general gemv costs more in set-up than in arithmetic; more rows: the
@@ -227,6 +261,8 @@ const LoopMove& LoopController::step(const Vector& y, const Vector& u_applied_pr
   } else {
     step_out_.noalias() = step_map_ * state_;
   }
+  for (std::size_t i = 0; i < xf_row_.size(); ++i)
+    if (xf_row_[i] >= 0) state_.segment(xf_at_[i], ny) = step_out_.segment(xf_row_[i], ny);
   next_prediction_ = step_out_.tail(ny);
   for (std::size_t i = 0; i < designs_.size(); ++i) {
     const auto v = step_out_.segment(out_at_[i], designs_[i]->moves_size());

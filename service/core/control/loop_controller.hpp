@@ -71,6 +71,8 @@ class LoopController {
   const LoopMove& last() const { return move_; }
 
  private:
+  void fold_filter_update();
+
   LoopDesign design_;
   std::vector<std::unique_ptr<ControllerDesign>> designs_;
   // Setup and reset only: they build the maps and the steady start. Per interval the loop's
@@ -86,12 +88,9 @@ class LoopController {
   Vector state_, step_out_;
   Eigen::Index y_at_ = 0, u_at_ = 0;
   std::vector<Eigen::Index> xf_at_, out_at_;
-  // The model residual x(k) = y(k) - y_m(k) (7.9) as one map of state_'s [vec(y lags); vec(u
-  // lags)] after the shift (LoopHistory's two maps side by side), and each controller's filter
-  // 1/C (7.9) as ny x (nc + 1) coefficients [1 c_1 .. c_nc] per output, zero-padded.
-  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> residual_map_;
-  std::vector<Matrix> filter_poly_;
-  Vector residual_;
+  // Per controller: the first row of step_out_ that holds x^f(k) (-1 when C = 1: no filter
+  // state is carried) and the size of its filter state in state_ (see fold_filter_update).
+  std::vector<Eigen::Index> xf_row_, xf_size_;
   std::vector<Vector> linear_;
   std::vector<qp::MoveSolverChain> chains_;  // empty when every limit is infinite
   Vector next_prediction_;
