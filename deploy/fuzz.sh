@@ -2,12 +2,16 @@
 # libFuzzer runs of the YAML loaders and the sample validator (tests/fuzz), in a separate clang
 # build directory with -fsanitize=fuzzer,address,undefined:
 #
-#   deploy/fuzz.sh [--runs N] [--timeout S] [--build DIR] [--core-from GCC_BUILD] [TARGET ...]
+#   deploy/fuzz.sh [--runs N] [--timeout S] [--build DIR] [--light-asan] [--core-from GCC_BUILD] [TARGET ...]
 #
 #   TARGET       fuzz_config, fuzz_sample_validator (default: both)
 #   --runs       inputs per target (default 1000000)
 #   --timeout    seconds one input may take before it counts as a hang (default 10)
 #   --build      build directory (default build-fuzz)
+#   --light-asan no allocation stacks and no fill of new blocks (ASAN_OPTIONS malloc_context_size=0,
+#                max_malloc_fill_size=0): the validator's Ipopt solves allocate so much that ASan's
+#                stack depot was most of its time. Every error is still caught; a heap report then
+#                names the access but not the allocation: rerun the artifact without it for that.
 #   --core-from  link GCC_BUILD/service/core/libarmpc_core.a instead of compiling the core with
 #                the fuzz flags: the code under test (service/config, the loop runtime, the
 #                harnesses) is still instrumented, the mathematics are not. A clang ASan build of
@@ -26,13 +30,15 @@ runs=1000000
 timeout=10
 targets=()
 core_lib=
+light_asan=
 while [[ $# -gt 0 ]]; do
   case $1 in
     --runs) runs=$2; shift 2 ;;
     --timeout) timeout=$2; shift 2 ;;
     --build) build=$2; shift 2 ;;
+    --light-asan) light_asan=1; shift ;;
     --core-from) core_lib=$(cd "$2" && pwd)/service/core/libarmpc_core.a; shift 2 ;;
-    -h|--help) sed -n '2,23p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,27p' "$0"; exit 0 ;;
     fuzz_*) targets+=("$1"); shift ;;
     *) echo "$0: unknown argument $1" >&2; exit 2 ;;
   esac
@@ -69,7 +75,7 @@ done
 
 # UBSan aborts on the first report (halt_on_error) so libFuzzer records it as a crash.
 export UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1
-export ASAN_OPTIONS=detect_leaks=1:allocator_may_return_null=0
+export ASAN_OPTIONS=detect_leaks=1:allocator_may_return_null=0${light_asan:+:malloc_context_size=0:max_malloc_fill_size=0}
 status=0
 summary=()
 for t in "${targets[@]}"; do

@@ -18,7 +18,8 @@
 //       Moves, and the service's CPU from /proc/PID/stat over the measured window.
 //   armpc_load search --service EXE [--rate 10] [--seconds 20] [--constrained] [--start 250] [--max 8000]
 //       scale runs with N doubling from --start while clean (zero misses, every measurement
-//       answered), then bisection between the last clean and the first failing N (to 10 %).
+//       answered, nothing rejected, no measurement deadline missed at the service), then
+//       bisection between the last clean and the first failing N (to 10 %).
 //
 // Every run starts its own armpc-service (fresh config in a temporary directory), ends it by
 // its PID (SIGTERM, SIGKILL after a grace period), and uses the loopback Cyclone config
@@ -257,7 +258,9 @@ struct ScaleResult {
   std::array<long, 7> paths{};  // by SolverPath, per controller report
   std::uint64_t service_rejected = 0, service_deadline_missed = 0, service_lost = 0;
   double startup_seconds = 0.0;
-  bool clean() const { return misses == 0 && unanswered == 0 && answered == sent && service_rejected == 0; }
+  bool clean() const {
+    return misses == 0 && unanswered == 0 && answered == sent && service_rejected == 0 && service_deadline_missed == 0;
+  }
 };
 
 std::string loop_name(int i) {
@@ -390,6 +393,12 @@ ScaleResult run_scale(const ServiceRun& run, const ScaleOptions& o) {
   }
   const auto t_end = std::chrono::steady_clock::now();
   const double cpu1 = process_cpu_seconds(service.pid());
+  // The run is over: dispose every loop's measurement instance (as armpc-plant does), so that the
+  // service stops watching those deadlines and its deadline_missed counts the run only.
+  for (int i = 0; i < n; ++i) {
+    m.loop_id = loop_name(i);
+    measurements.dispose(m);
+  }
   std::this_thread::sleep_for(std::chrono::nanoseconds(2 * ts_ns) + std::chrono::milliseconds(500));
   // The service's own counters (its last Status per loop).
   std::this_thread::sleep_for(std::chrono::milliseconds(1200));
@@ -404,8 +413,7 @@ ScaleResult run_scale(const ServiceRun& run, const ScaleOptions& o) {
 
   for (const auto& c : last) {
     const RejectCounters& r = c.rejected;
-    res.service_rejected += r.dimension + r.nonfinite + r.duplicate + r.reordered + r.stale + r.unknown_loop +
-                            r.bad_alpha + r.bad_controller + r.bad_quality + r.not_permitted;
+    res.service_rejected += r.total();
     res.service_deadline_missed += c.deadline_missed;
     res.service_lost += c.samples_lost;
   }
