@@ -82,8 +82,10 @@ class LoopController {
   // The interval as one linear map (PredictionMap folded into each controller's gain or QP
   // linear term at setup): step_out_ = step_map_ state_ with
   //   state_    = [r; vec(y lags); vec(u lags); vec(x^f of controller 0); vec(x^f of 1); ..]
-  //   step_out_ = [dU*_0 or q_0; dU*_1 or q_1; ..; f(k+1|k) of controller 0].
-  // Row-major: a few outputs of a long state, so each output is one contiguous dot product.
+  //   step_out_ = [dU*_0 or q_0; dU*_1 or q_1; ..; x^f(k) of each controller whose C has lags;
+  //                f(k+1|k) of controller 0],
+  // state_ taken after the lags are shifted, with the residual and the filter (7.9) folded in
+  // (fold_filter_update). Row-major: a few outputs of a long state, each a contiguous dot product.
   Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> step_map_;
   Vector state_, step_out_;
   Eigen::Index y_at_ = 0, u_at_ = 0;
