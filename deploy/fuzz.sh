@@ -2,7 +2,7 @@
 # libFuzzer runs of the YAML loaders and the sample validator (tests/fuzz), in a separate clang
 # build directory with -fsanitize=fuzzer,address,undefined:
 #
-#   deploy/fuzz.sh [--runs N] [--timeout S] [--build DIR] [--light-asan] [--core-from GCC_BUILD] [TARGET ...]
+#   deploy/fuzz.sh [--runs N] [--timeout S] [--build DIR] [--light-asan | --no-asan] [--core-from GCC_BUILD] [TARGET ...]
 #
 #   TARGET       fuzz_config, fuzz_sample_validator (default: both)
 #   --runs       inputs per target (default 1000000)
@@ -12,6 +12,10 @@
 #                max_malloc_fill_size=0): the validator's Ipopt solves allocate so much that ASan's
 #                stack depot was most of its time. Every error is still caught; a heap report then
 #                names the access but not the allocation: rerun the artifact without it for that.
+#   --no-asan    UBSan and libFuzzer only (default build directory build-fuzz-ubsan): memory errors
+#                are caught only when they crash, every check of the harnesses still runs. For
+#                long runs of fuzz_sample_validator, whose Ipopt solves spend most of an ASan
+#                run in ASan's allocator (about 100 inputs/s with it).
 #   --core-from  link GCC_BUILD/service/core/libarmpc_core.a instead of compiling the core with
 #                the fuzz flags: the code under test (service/config, the loop runtime, the
 #                harnesses) is still instrumented, the mathematics are not. A clang ASan build of
@@ -31,14 +35,17 @@ timeout=10
 targets=()
 core_lib=
 light_asan=
+no_asan=
+build_set=
 while [[ $# -gt 0 ]]; do
   case $1 in
     --runs) runs=$2; shift 2 ;;
     --timeout) timeout=$2; shift 2 ;;
-    --build) build=$2; shift 2 ;;
+    --build) build=$2; build_set=1; shift 2 ;;
     --light-asan) light_asan=1; shift ;;
+    --no-asan) no_asan=1; shift ;;
     --core-from) core_lib=$(cd "$2" && pwd)/service/core/libarmpc_core.a; shift 2 ;;
-    -h|--help) sed -n '2,27p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,31p' "$0"; exit 0 ;;
     fuzz_*) targets+=("$1"); shift ;;
     *) echo "$0: unknown argument $1" >&2; exit 2 ;;
   esac
@@ -46,7 +53,12 @@ done
 [[ ${#targets[@]} -gt 0 ]] || targets=(fuzz_config fuzz_sample_validator)
 command -v clang++-14 >/dev/null || { echo "$0: clang++-14 not found (apt-get install clang-14)" >&2; exit 1; }
 
-flags="-O1 -gline-tables-only -fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer"
+sanitizers=address,undefined
+if [[ -n $no_asan ]]; then
+  sanitizers=undefined
+  [[ -n $build_set ]] || build=$root/build-fuzz-ubsan
+fi
+flags="-O1 -gline-tables-only -fsanitize=fuzzer-no-link,$sanitizers -fno-sanitize-recover=undefined -fno-omit-frame-pointer"
 launcher=()
 command -v ccache >/dev/null && launcher=(-DCMAKE_C_COMPILER_LAUNCHER=ccache -DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
 export CCACHE_BASEDIR=${CCACHE_BASEDIR:-$root}
@@ -56,7 +68,7 @@ export CCACHE_BASEDIR=${CCACHE_BASEDIR:-$root}
 CC=clang-14 CXX=clang++-14 cmake -S "$root" -B "$build" -DCMAKE_BUILD_TYPE=Fuzz \
   -DARMPC_BUILD_TESTS=OFF -DARMPC_BUILD_FUZZERS=ON -DARMPC_WERROR=OFF \
   -DCMAKE_C_FLAGS="$flags" -DCMAKE_CXX_FLAGS="$flags" \
-  -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" -DARMPC_FUZZ_CORE_LIBRARY="$core_lib" \
+  -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=$sanitizers" -DARMPC_FUZZ_CORE_LIBRARY="$core_lib" \
   "${launcher[@]}" >/dev/null
 if [[ -n $core_lib ]]; then
   [[ -f $core_lib ]] || { echo "$0: $core_lib not found (build armpc_core there first)" >&2; exit 1; }
