@@ -196,10 +196,7 @@ class StatusWatch {
   std::map<std::string, std::set<LoopState>> states_;
 };
 
-inline std::uint64_t rejected_total(const RejectCounters& r) {
-  return r.dimension + r.nonfinite + r.duplicate + r.reordered + r.stale + r.unknown_loop + r.bad_alpha +
-         r.bad_controller + r.bad_quality + r.not_permitted;
-}
+inline std::uint64_t rejected_total(const RejectCounters& r) { return r.total(); }
 
 // The trace never carries a NaN, an input outside [-u_max, u_max] or a move beyond the rate
 // limit; a row the service answered is the one that applied the move. Returns the number of

@@ -118,11 +118,7 @@ std::uint64_t shifted(std::uint64_t base, std::int64_t delta) {
   return base + static_cast<std::uint64_t>(delta);
 }
 
-std::uint64_t rejected_total(const StatusCounters& c) {
-  const auto& r = c.rejected;
-  return r.dimension + r.nonfinite + r.duplicate + r.reordered + r.stale + r.unknown_loop + r.bad_alpha +
-         r.bad_controller + r.bad_quality + r.not_permitted;
-}
+std::uint64_t rejected_total(const StatusCounters& c) { return c.rejected.total(); }
 
 struct Snapshot {
   LoopState state;

@@ -151,11 +151,7 @@ class Security : public ::testing::Test {
   StatusSample status_;
 };
 
-std::uint64_t rejected_total(const StatusCounters& c) {
-  const auto& r = c.rejected;
-  return r.dimension + r.nonfinite + r.duplicate + r.reordered + r.stale + r.unknown_loop + r.bad_alpha +
-         r.bad_controller + r.bad_quality + r.not_permitted;
-}
+std::uint64_t rejected_total(const StatusCounters& c) { return c.rejected.total(); }
 
 }  // namespace
 
