@@ -155,6 +155,7 @@ int record(int domain, const std::string& path, double duration) {
   const auto end = start + std::chrono::milliseconds(static_cast<long>(duration * 1e3));
   long rows = 0;
   while (running(end, forever)) {
+    const long before = rows;
     mon.poll([&](const StatusSample& s) {
       const double t = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
       const LastMove* lm = mon.last_move(s.loop_id);
@@ -168,6 +169,7 @@ int record(int domain, const std::string& path, double duration) {
           << s.metrics.saturation << '\n';
       ++rows;
     });
+    if (rows != before) out.flush();  // rows are on disk as they arrive: `tail -f` works, a kill loses nothing
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   out.flush();

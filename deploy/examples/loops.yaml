@@ -21,6 +21,11 @@ loops:
       u_min: -5
       u_max: 5
     alpha: 0.0
+    measurement_range:                   # sensor span and actuator travel: a sample outside is refused
+      y_min: -20
+      y_max: 20
+      u_applied_min: -6                  # a little wider than u_min/u_max
+      u_applied_max: 6
     timeouts:
       max_sample_age: 2.0                # seconds
       hold_after_missing: 2              # samples

@@ -137,9 +137,36 @@ MoveLimits parse_limits(const ConfigNode& node, int nu) {
   return l;
 }
 
+MeasurementRange MeasurementRange::unbounded(int ny, int nu) {
+  const double inf = std::numeric_limits<double>::infinity();
+  return {Vector::Constant(ny, -inf), Vector::Constant(ny, inf), Vector::Constant(nu, -inf), Vector::Constant(nu, inf)};
+}
+
+MeasurementRange parse_measurement_range(const ConfigNode& node, int ny, int nu) {
+  MeasurementRange r = MeasurementRange::unbounded(ny, nu);
+  if (!node.defined()) return r;
+  node.expect_keys({"y_min", "y_max", "u_applied_min", "u_applied_max"});
+  auto read = [&](const char* min_key, const char* max_key, Vector& min, Vector& max, int count, const char* what) {
+    const std::string per = std::string(what[0] == 'o' ? "ny = " : "nu = ") + std::to_string(count) +
+                            " entries (one per " + what + ")";
+    if (node.has(min_key)) min = node[min_key].as_vector(count, true, per, true);
+    if (node.has(max_key)) max = node[max_key].as_vector(count, true, per, true);
+    for (int i = 0; i < count; ++i) {
+      if (min(i) <= max(i)) continue;
+      const ConfigNode v = node.has(max_key) ? node[max_key] : node[min_key];
+      (v.is_sequence() ? v.at(static_cast<std::size_t>(i)) : v)
+          .fail(std::string(min_key) + " = " + num(min(i)) + " exceeds " + max_key + " = " + num(max(i)) +
+                (count > 1 ? std::string(" for ") + what + " " + std::to_string(i + 1) : std::string()));
+    }
+  };
+  read("y_min", "y_max", r.y_min, r.y_max, ny, "output");
+  read("u_applied_min", "u_applied_max", r.u_applied_min, r.u_applied_max, nu, "input");
+  return r;
+}
+
 LoopConfig parse_loop(const ConfigNode& node) {
   node.expect_keys({"loop_id", "description", "sample_time", "model", "controllers", "limits", "alpha", "failsafe",
-                    "timeouts", "certification", "solver", "supervisor", "input_names", "output_names"});
+                    "timeouts", "measurement_range", "certification", "solver", "supervisor", "input_names", "output_names"});
   LoopConfig lc;
   lc.source = node.file() + ":" + std::to_string(node.line());
   const ConfigNode id = node.required("loop_id");
@@ -172,6 +199,7 @@ LoopConfig parse_loop(const ConfigNode& node) {
     }
     if (t.has("hold_after_missing")) lc.timeouts.hold_after_missing = t["hold_after_missing"].as_int(1);
   }
+  lc.measurement_range = parse_measurement_range(node["measurement_range"], ny, nu);
   // A move is due every interval: the solver chain gets half of Ts by default (the rest is for
   // the wire and the other loops of the worker). When the budget is spent the chain stops
   // descending and clips; Ipopt and NLopt get what is left of it as their own time limit.

@@ -20,6 +20,17 @@ struct LoopTimeouts {
   int hold_after_missing = 2;
 };
 
+/// Where a measurement can physically be: the sensors' spans and the actuators' travel. A
+/// sample outside is refused at the edge like a NaN (DESIGN.md section 6), before any
+/// mathematics: a finite but absurd value (a wrapped counter, 1e200) would otherwise enter
+/// the loop's history and drive every solve of the next intervals to the fallback.
+/// Always ny (y) and nu (u_applied) entries, +-inf where unbounded (the default).
+struct MeasurementRange {
+  Vector y_min, y_max;                  ///< per measured output
+  Vector u_applied_min, u_applied_max;  ///< per applied input u(k-1)
+  static MeasurementRange unbounded(int ny, int nu);
+};
+
 /// Lemma 11.1 policy: whether an uncertified controller pair may be blended at all.
 struct CertificationPolicy {
   bool require = true;  ///< true: an uncertified pair is not blended (alpha stays at its limit controller)
@@ -48,6 +59,7 @@ struct LoopConfig {
   double alpha = 0.0;     ///< alpha at start
   double failsafe = 0.0;  ///< fail-safe weight at start (three controllers)
   LoopTimeouts timeouts;
+  MeasurementRange measurement_range;
   CertificationPolicy certification;
   SupervisorPolicy supervisor;
   std::vector<std::string> input_names;   ///< nu names (default: the model file's, else u1 ..)
@@ -70,6 +82,9 @@ std::vector<ControllerTuning> parse_controllers(const ConfigNode& node, int ny, 
 /// du_min, du_max, u_min, u_max (each a number for all inputs or one per input; .inf allowed).
 /// An absent node gives unlimited limits.
 MoveLimits parse_limits(const ConfigNode& node, int nu);
+/// y_min, y_max (ny entries), u_applied_min, u_applied_max (nu entries), each a number for all
+/// entries or one per entry, .inf allowed; min <= max. An absent node gives an unbounded range.
+MeasurementRange parse_measurement_range(const ConfigNode& node, int ny, int nu);
 
 /// One loop mapping. Also designs the controllers, so any design error is a ConfigError here.
 LoopConfig parse_loop(const ConfigNode& node);

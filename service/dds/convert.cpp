@@ -109,6 +109,7 @@ RejectReason from_wire(armpc_RejectReason r) noexcept {
     case armpc_REJECT_REASON_BAD_CONTROLLER: return RejectReason::bad_controller;
     case armpc_REJECT_REASON_BAD_QUALITY: return RejectReason::bad_quality;
     case armpc_REJECT_REASON_NOT_PERMITTED: return RejectReason::not_permitted;
+    case armpc_REJECT_REASON_OUT_OF_RANGE: return RejectReason::out_of_range;
   }
   return RejectReason::none;
 }
@@ -172,6 +173,7 @@ armpc_RejectReason to_wire(RejectReason r) noexcept {
     case RejectReason::bad_controller: return armpc_REJECT_REASON_BAD_CONTROLLER;
     case RejectReason::bad_quality: return armpc_REJECT_REASON_BAD_QUALITY;
     case RejectReason::not_permitted: return armpc_REJECT_REASON_NOT_PERMITTED;
+    case RejectReason::out_of_range: return armpc_REJECT_REASON_OUT_OF_RANGE;
   }
   return armpc_REJECT_REASON_NONE;
 }
@@ -250,6 +252,7 @@ void from_wire(const armpc_Status& in, StatusSample& out) {
   oc.rejected.bad_controller = c.rejected.bad_controller;
   oc.rejected.bad_quality = c.rejected.bad_quality;
   oc.rejected.not_permitted = c.rejected.not_permitted;
+  oc.rejected.out_of_range = c.rejected.out_of_range;
   oc.tunings_applied = c.tunings_applied;
   oc.setpoints_applied = c.setpoints_applied;
   oc.solver_fallbacks = c.solver_fallbacks;
@@ -372,6 +375,7 @@ const armpc_Status& WireView<StatusSample>::borrow(const StatusSample& in) {
   wc.rejected.bad_controller = c.rejected.bad_controller;
   wc.rejected.bad_quality = c.rejected.bad_quality;
   wc.rejected.not_permitted = c.rejected.not_permitted;
+  wc.rejected.out_of_range = c.rejected.out_of_range;
   wc.tunings_applied = c.tunings_applied;
   wc.setpoints_applied = c.setpoints_applied;
   wc.solver_fallbacks = c.solver_fallbacks;

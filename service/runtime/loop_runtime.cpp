@@ -18,6 +18,13 @@ bool finite(const std::vector<double>& v) {
   return true;
 }
 
+// The first entry of v outside [lo, hi], or -1.
+int outside(const std::vector<double>& v, const Vector& lo, const Vector& hi) {
+  for (std::size_t i = 0; i < v.size(); ++i)
+    if (v[i] < lo(static_cast<Eigen::Index>(i)) || v[i] > hi(static_cast<Eigen::Index>(i))) return static_cast<int>(i);
+  return -1;
+}
+
 Certificate to_wire_certificate(const AlphaCertificate& ac) {
   Certificate c;
   c.certified = ac.certified();
@@ -70,6 +77,15 @@ LoopRuntime::LoopRuntime(const config::LoopConfig& config)
   ts_ns_ = static_cast<std::int64_t>(std::llround(config_.sample_time * 1e9));
   const double age = config_.timeouts.max_sample_age > 0.0 ? config_.timeouts.max_sample_age : 2.0 * config_.sample_time;
   max_age_ns_ = static_cast<std::int64_t>(std::llround(age * 1e9));
+  // A LoopConfig built in code may leave the range empty: unbounded.
+  config::MeasurementRange& range = config_.measurement_range;
+  if (range.y_min.size() == 0 && range.y_max.size() == 0 && range.u_applied_min.size() == 0 &&
+      range.u_applied_max.size() == 0)
+    range = config::MeasurementRange::unbounded(ny_, nu_);
+  if (range.y_min.size() != ny_ || range.y_max.size() != ny_ || range.u_applied_min.size() != nu_ ||
+      range.u_applied_max.size() != nu_)
+    throw config_error(config_, "measurement_range",
+                       "needs ny = " + std::to_string(ny_) + " output and nu = " + std::to_string(nu_) + " input entries");
 
   // Lemma 11.1 certificates of every controller pair, at configuration time. One controller:
   // the pair (0, 0), whose norms and radius are those of its own closed loop.
@@ -182,6 +198,7 @@ void LoopRuntime::count(RejectReason reason) {
     case RejectReason::bad_controller: ++r.bad_controller; break;
     case RejectReason::bad_quality: ++r.bad_quality; break;
     case RejectReason::not_permitted: ++r.not_permitted; break;
+    case RejectReason::out_of_range: ++r.out_of_range; break;
     case RejectReason::none: break;
   }
 }
@@ -212,6 +229,21 @@ Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now
                   true);
   if (!finite(m.y) || !finite(m.u_applied))
     return reject(RejectReason::nonfinite, m.seq, "measurement carries a NaN or infinite value", true);
+  const config::MeasurementRange& range = config_.measurement_range;
+  if (const int i = outside(m.y, range.y_min, range.y_max); i >= 0)
+    return reject(RejectReason::out_of_range, m.seq,
+                  "measurement y[" + std::to_string(i) + "] (" + config_.output_names[static_cast<std::size_t>(i)] +
+                      ") = " + config::format_number(m.y[static_cast<std::size_t>(i)]) +
+                      " is outside measurement_range [" + config::format_number(range.y_min(i)) + ", " +
+                      config::format_number(range.y_max(i)) + "]",
+                  true);
+  if (const int j = outside(m.u_applied, range.u_applied_min, range.u_applied_max); j >= 0)
+    return reject(RejectReason::out_of_range, m.seq,
+                  "measurement u_applied[" + std::to_string(j) + "] (" + config_.input_names[static_cast<std::size_t>(j)] +
+                      ") = " + config::format_number(m.u_applied[static_cast<std::size_t>(j)]) +
+                      " is outside measurement_range [" + config::format_number(range.u_applied_min(j)) + ", " +
+                      config::format_number(range.u_applied_max(j)) + "]",
+                  true);
   if (m.quality == Quality::bad)
     return reject(RejectReason::bad_quality, m.seq, "measurement quality is bad", true);
   const bool new_writer = writer != writer_ && last_seq_ != 0;

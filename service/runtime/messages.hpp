@@ -50,6 +50,7 @@ enum class RejectReason : std::uint8_t {
   bad_controller,
   bad_quality,
   not_permitted,
+  out_of_range,  ///< finite, but outside the loop's measurement_range (sensor span, actuator travel)
 };
 
 // Lower-case words as used in logs, the monitor and configuration files ("holding").
@@ -112,6 +113,7 @@ constexpr const char* to_string(RejectReason r) noexcept {
     case RejectReason::bad_controller: return "bad-controller";
     case RejectReason::bad_quality: return "bad-quality";
     case RejectReason::not_permitted: return "not-permitted";
+    case RejectReason::out_of_range: return "out-of-range";
   }
   return "unknown";
 }
@@ -181,10 +183,11 @@ struct RejectCounters {
   std::uint64_t bad_controller = 0;
   std::uint64_t bad_quality = 0;
   std::uint64_t not_permitted = 0;
+  std::uint64_t out_of_range = 0;
   /// Every refusal, whatever its reason: a client sees its sample refused when this grows.
   std::uint64_t total() const {
     return dimension + nonfinite + duplicate + reordered + stale + unknown_loop + bad_alpha + bad_controller +
-           bad_quality + not_permitted;
+           bad_quality + not_permitted + out_of_range;
   }
 };
 

@@ -6,6 +6,7 @@
 //   - a move is finite, its du inside [du_min, du_max], and its u = u(k-1) + du inside
 //     [u_min, u_max] (or, when the plant reports u(k-1) outside them, no farther outside);
 //   - every accepted measurement is answered by exactly one move carrying its seq;
+//   - a measurement outside its loop's measurement_range is never accepted;
 //   - a rejected sample is counted once, under its reason, and changes neither alpha, the
 //     controller pair, the setpoint nor the hold (only the documented running -> holding step);
 //   - a decoded Status never carries a NaN alpha.
@@ -42,8 +43,9 @@ using namespace armpc;
 
 namespace {
 
-// The thesis process (8.78) under |du| <= 0.2, 0 <= u <= 1.5, two controllers; and a small 2x2
-// loop with three controllers (the tuning surface) and asymmetric limits.
+// The thesis process (8.78) under |du| <= 0.2, 0 <= u <= 1.5, two controllers, no measurement
+// range (so absurd finite samples reach the solver chain); and a small 2x2 loop with three
+// controllers (the tuning surface), asymmetric limits and a measurement range.
 const char* loops_yaml = R"(
 loops:
   - loop_id: siso
@@ -70,6 +72,7 @@ loops:
       - {id: fast, prediction_horizon: 8, control_horizon: 3, move_weight: [0.1, 0.1]}
       - {id: failsafe, prediction_horizon: 8, control_horizon: 1, move_weight: [5.0, 5.0]}
     limits: {du_min: [-0.5, -0.1], du_max: [0.3, 0.1], u_min: [-1.0, 0.0], u_max: [1.0, 2.0]}
+    measurement_range: {y_min: -50, y_max: [50, 40], u_applied_min: -10, u_applied_max: [10, 12]}
     certification: {require: true}
     solver: {time_budget: 0.005}
 )";
@@ -148,6 +151,14 @@ void check_move(const runtime::LoopRuntime& rt, const MeasurementSample& m, cons
   const MoveSample& mv = rt.move();
   const MoveLimits& lim = rt.controller().design().limits;
   if (mv.seq != m.seq) fail("the move does not carry the measurement's seq", static_cast<double>(mv.seq), static_cast<double>(m.seq));
+  const config::MeasurementRange& range = rt.config().measurement_range;
+  for (std::size_t i = 0; i < m.y.size(); ++i)
+    if (!(m.y[i] >= range.y_min(static_cast<Eigen::Index>(i)) && m.y[i] <= range.y_max(static_cast<Eigen::Index>(i))))
+      fail("a measurement outside measurement_range was accepted", m.y[i], static_cast<double>(i));
+  for (std::size_t j = 0; j < m.u_applied.size(); ++j)
+    if (!(m.u_applied[j] >= range.u_applied_min(static_cast<Eigen::Index>(j)) &&
+          m.u_applied[j] <= range.u_applied_max(static_cast<Eigen::Index>(j))))
+      fail("an applied input outside measurement_range was accepted", m.u_applied[j], static_cast<double>(j));
   if (rt.counters().accepted != before.counters.accepted + 1 || rt.counters().answered != before.counters.answered + 1)
     fail("an accepted measurement was not answered exactly once");
   for (std::size_t j = 0; j < mv.du.size(); ++j) {

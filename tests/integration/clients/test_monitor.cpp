@@ -84,6 +84,9 @@ TEST(Monitor, RecordsWhatTheServicePublishedAndPlotsIt) {
 
   const std::string csv = dir.file("recording.csv");
   ChildProcess monitor({ARMPC_MONITOR_EXE, "record", "--csv", csv}, dir.file("monitor.log"));
+  // The monitor records from its first Status on (rows are flushed as they arrive): a lock-step
+  // run of 60 samples may be over before a monitor started with it has even matched the topic.
+  ASSERT_TRUE(eventually([&] { return read_table(csv).rows.size() >= 1; })) << monitor.log();
   ChildProcess plant({ARMPC_PLANT_EXE, "--loop", "mon", "--simulation", dir.write("sim.yaml", simulation_yaml(samples)),
                       "--mode", "lockstep", "--timeout", "5"},
                      dir.file("plant.log"));

@@ -188,7 +188,7 @@ TEST(Convert, StatusRoundTripsEveryCounterAndTheCertificate) {
   in.source_stamp_ns = 12;
   in.heartbeat = 13;
   in.state = LoopState::faulted;
-  in.counters = {1, 2, {3, 4, 5, 6, 7, 8, 9, 10, 11, 12}, 13, 14, 15, 16, 17};
+  in.counters = {1, 2, {3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 19}, 13, 14, 15, 16, 17};
   in.last_reject_reason = RejectReason::bad_alpha;
   in.last_reject_seq = 18;
   in.last_error = "alpha 1.5 outside [0, 1] from supervisor@host-a";
@@ -216,6 +216,7 @@ TEST(Convert, StatusRoundTripsEveryCounterAndTheCertificate) {
   EXPECT_EQ(out.counters.rejected.bad_controller, 10u);
   EXPECT_EQ(out.counters.rejected.bad_quality, 11u);
   EXPECT_EQ(out.counters.rejected.not_permitted, 12u);
+  EXPECT_EQ(out.counters.rejected.out_of_range, 19u);
   EXPECT_EQ(out.counters.tunings_applied, 13u);
   EXPECT_EQ(out.counters.setpoints_applied, 14u);
   EXPECT_EQ(out.counters.solver_fallbacks, 15u);
@@ -296,7 +297,7 @@ TEST(Convert, EveryEnumeratorSurvivesTheRoundTripAndHasAName) {
     EXPECT_EQ(from_wire(armpc::dds::to_wire(s)), s);
     EXPECT_STRNE(to_string(s), "unknown");
   }
-  for (int i = 0; i <= static_cast<int>(RejectReason::not_permitted); ++i) {
+  for (int i = 0; i <= static_cast<int>(RejectReason::out_of_range); ++i) {
     const auto r = static_cast<RejectReason>(i);
     EXPECT_EQ(from_wire(armpc::dds::to_wire(r)), r);
     EXPECT_STRNE(to_string(r), "unknown");

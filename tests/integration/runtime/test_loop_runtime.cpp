@@ -158,6 +158,61 @@ TEST(LoopRuntime, RejectedSamplesChangeNoStateAndAreCounted) {
   EXPECT_FALSE(dirty.status(cl.t).last_error.empty());
 }
 
+// A finite sample outside the loop's measurement_range (a sensor's span, an actuator's travel)
+// is refused before any mathematics, like a NaN: counted as out-of-range with the field named,
+// changing nothing. The ends of the range are inside. Without the range the same absurd sample
+// would be accepted (finite) and solved.
+TEST(LoopRuntime, MeasurementOutsideItsRangeIsRefusedAndChangesNothing) {
+  LoopRuntime clean(siso_config()),
+      ranged(siso_config("    measurement_range: {y_min: -5, y_max: 5, u_applied_min: -1000, u_applied_max: 1000}\n"));
+  clean.on_setpoint(setpoint(1, 1.0), 0);
+  ranged.on_setpoint(setpoint(1, 1.0), 0);
+  ClosedLoop cl;
+  std::uint64_t refused = 0;
+  for (int k = 0; k < 30; ++k) {
+    const auto m = cl.next();
+    if (k > 0) {
+      for (double y : {5.0 + 1e-9, -5.0 - 1e-9, 1e200, -1e200}) {
+        auto bad = m;
+        bad.y[0] = y;
+        ASSERT_EQ(ranged.on_measurement(bad, cl.t), Outcome::rejected) << y;
+        EXPECT_EQ(ranged.last_reject_reason(), RejectReason::out_of_range);
+        ++refused;
+      }
+      EXPECT_NE(ranged.status(cl.t).last_error.find("measurement y[0] (y1) = -1e+200 is outside measurement_range [-5, 5]"),
+                std::string::npos)
+          << ranged.status(cl.t).last_error;
+      for (double u : {1000.5, -1e200}) {
+        auto bad = m;
+        bad.u_applied[0] = u;
+        ASSERT_EQ(ranged.on_measurement(bad, cl.t), Outcome::rejected) << u;
+        EXPECT_EQ(ranged.last_reject_reason(), RejectReason::out_of_range);
+        ++refused;
+      }
+      EXPECT_NE(ranged.status(cl.t).last_error.find("u_applied[0] (u1) = -1e+200 is outside measurement_range [-1000, 1000]"),
+                std::string::npos)
+          << ranged.status(cl.t).last_error;
+      EXPECT_EQ(ranged.state(), LoopState::running);
+    }
+    ASSERT_EQ(clean.on_measurement(m, cl.t), Outcome::move);
+    ASSERT_EQ(ranged.on_measurement(m, cl.t), Outcome::move);
+    EXPECT_EQ(ranged.move().du, clean.move().du);
+    EXPECT_EQ(ranged.move().u, clean.move().u);
+    cl.apply(clean.move());
+  }
+  const auto& c = ranged.status(cl.t).counters;
+  EXPECT_EQ(c.accepted, 30u);
+  EXPECT_EQ(c.answered, 30u);
+  EXPECT_EQ(c.rejected.out_of_range, refused);
+  EXPECT_EQ(c.rejected.total(), refused);
+  // The ends are inside the range.
+  cl.t += s;
+  EXPECT_EQ(ranged.on_measurement(measurement(cl.seq + 1, 5.0, 1000.0, cl.t), cl.t), Outcome::move);
+  // The loop without a range takes the absurd sample: it is finite.
+  EXPECT_EQ(clean.on_measurement(measurement(cl.seq + 1, 1e200, 0.0, cl.t), cl.t), Outcome::move);
+  EXPECT_EQ(clean.status(cl.t).counters.rejected.total(), 0u);
+}
+
 TEST(LoopRuntime, ConsecutiveBadSamplesHoldAndTheReturnIsBumpless) {
   auto cfg = siso_config();
   cfg.timeouts.hold_after_missing = 3;

@@ -143,6 +143,41 @@ TEST(ConfigLoops, SolverBudgetDefaultsToHalfTheIntervalAndIsChecked) {
   EXPECT_EQ(k.key_path(), "loops[0].solver.budget");
 }
 
+// The plausibility range of a measurement: unbounded by default, broadcast or per entry,
+// infinite ends allowed, min <= max checked at the offending entry's line.
+TEST(ConfigLoops, MeasurementRangeDefaultsToUnboundedAndIsChecked) {
+  const double inf = std::numeric_limits<double>::infinity();
+  const auto def = parse_loops(ConfigNode::load_string(kLoops, "loops.yaml")["loops"]);
+  const MeasurementRange& d = def[0].measurement_range;
+  ASSERT_EQ(d.y_min.size(), 1);
+  ASSERT_EQ(d.u_applied_max.size(), 1);
+  EXPECT_EQ(d.y_min(0), -inf);
+  EXPECT_EQ(d.y_max(0), inf);
+  EXPECT_EQ(d.u_applied_min(0), -inf);
+  EXPECT_EQ(d.u_applied_max(0), inf);
+
+  const auto set = parse_loops(ConfigNode::load_string(
+      kLoops + "    measurement_range: {y_min: -5, y_max: [120], u_applied_max: .inf, u_applied_min: -2.5}\n",
+      "loops.yaml")["loops"]);
+  const MeasurementRange& r = set[0].measurement_range;
+  EXPECT_EQ(r.y_min(0), -5.0);
+  EXPECT_EQ(r.y_max(0), 120.0);
+  EXPECT_EQ(r.u_applied_min(0), -2.5);
+  EXPECT_EQ(r.u_applied_max(0), inf);
+
+  const auto crossed = loops_error(kLoops + "    measurement_range:\n      y_min: 10\n      y_max: 9\n");
+  EXPECT_EQ(crossed.key_path(), "loops[0].measurement_range.y_max");
+  EXPECT_EQ(crossed.line(), 17);
+  EXPECT_NE(crossed.message().find("y_min = 10 exceeds y_max = 9"), std::string::npos) << crossed.what();
+  const auto size = loops_error(kLoops + "    measurement_range: {u_applied_min: [-1, -2]}\n");
+  EXPECT_EQ(size.key_path(), "loops[0].measurement_range.u_applied_min");
+  EXPECT_NE(size.message().find("nu = 1 entries"), std::string::npos) << size.what();
+  const auto nan = loops_error(kLoops + "    measurement_range: {y_max: .nan}\n");
+  EXPECT_EQ(nan.key_path(), "loops[0].measurement_range.y_max");
+  const auto key = loops_error(kLoops + "    measurement_range: {y_maximum: 3}\n");
+  EXPECT_EQ(key.key_path(), "loops[0].measurement_range.y_maximum");
+}
+
 TEST(ConfigErrors, WrongTypeNamesKeyLineAndValue) {
   const auto e = loops_error(replace(kLoops, "control_horizon: 2", "control_horizon: x"));
   EXPECT_EQ(e.file(), "loops.yaml");
