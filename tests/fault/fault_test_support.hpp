@@ -274,7 +274,7 @@ inline void check_counters(const std::vector<FaultRow>& rows, const StatusSample
   EXPECT_EQ(c.rejected.duplicate, e.duplicate);
   EXPECT_EQ(c.rejected.reordered, e.reordered);
   EXPECT_EQ(c.rejected.unknown_loop + c.rejected.bad_alpha + c.rejected.bad_controller + c.rejected.bad_quality +
-                c.rejected.not_permitted,
+                c.rejected.not_permitted + c.rejected.out_of_range,
             0u);
   EXPECT_EQ(c.samples_lost, e.lost) << "every seq never accepted below the last accepted one is counted lost";
   EXPECT_EQ(c.solver_fallbacks, 0u);

@@ -150,7 +150,9 @@ TEST(FiftyLoops, OneServiceOnePlantProcessEveryMeasurementAnsweredOnceNoDeadline
     EXPECT_EQ(s.counters.accepted, static_cast<std::uint64_t>(samples));
     EXPECT_EQ(s.counters.answered, static_cast<std::uint64_t>(samples));
     const auto& r = s.counters.rejected;
-    EXPECT_EQ(r.dimension + r.nonfinite + r.duplicate + r.reordered + r.stale + r.unknown_loop + r.not_permitted, 0u);
+    EXPECT_EQ(r.dimension + r.nonfinite + r.duplicate + r.reordered + r.stale + r.unknown_loop + r.not_permitted +
+                  r.out_of_range,
+              0u);
     EXPECT_EQ(s.counters.samples_lost, 0u);
     EXPECT_EQ(s.counters.deadline_missed, 0u);
     EXPECT_EQ(s.counters.setpoints_applied, 3u);  // k = 0 (zero), 5, 50
