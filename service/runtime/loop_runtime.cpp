@@ -18,11 +18,19 @@ bool finite(const std::vector<double>& v) {
   return true;
 }
 
-// The first entry of v outside [lo, hi], or -1.
-int outside(const std::vector<double>& v, const Vector& lo, const Vector& hi) {
-  for (std::size_t i = 0; i < v.size(); ++i)
-    if (v[i] < lo(static_cast<Eigen::Index>(i)) || v[i] > hi(static_cast<Eigen::Index>(i))) return static_cast<int>(i);
-  return -1;
+// "field[i] (name) = v is outside measurement_range [lo, hi]" for the first entry of v outside
+// its range, else empty (no allocation on the good path).
+std::string range_violation(const char* field, const std::vector<double>& v, const Vector& lo, const Vector& hi,
+                            const std::vector<std::string>& names) {
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    const auto e = static_cast<Eigen::Index>(i);
+    if (v[i] >= lo(e) && v[i] <= hi(e)) continue;
+    // A LoopConfig built in code may have no names.
+    const std::string name = i < names.size() ? " (" + names[i] + ")" : std::string();
+    return std::string(field) + "[" + std::to_string(i) + "]" + name + " = " + config::format_number(v[i]) +
+           " is outside measurement_range [" + config::format_number(lo(e)) + ", " + config::format_number(hi(e)) + "]";
+  }
+  return std::string();
 }
 
 Certificate to_wire_certificate(const AlphaCertificate& ac) {
@@ -230,20 +238,10 @@ Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now
   if (!finite(m.y) || !finite(m.u_applied))
     return reject(RejectReason::nonfinite, m.seq, "measurement carries a NaN or infinite value", true);
   const config::MeasurementRange& range = config_.measurement_range;
-  if (const int i = outside(m.y, range.y_min, range.y_max); i >= 0)
-    return reject(RejectReason::out_of_range, m.seq,
-                  "measurement y[" + std::to_string(i) + "] (" + config_.output_names[static_cast<std::size_t>(i)] +
-                      ") = " + config::format_number(m.y[static_cast<std::size_t>(i)]) +
-                      " is outside measurement_range [" + config::format_number(range.y_min(i)) + ", " +
-                      config::format_number(range.y_max(i)) + "]",
-                  true);
-  if (const int j = outside(m.u_applied, range.u_applied_min, range.u_applied_max); j >= 0)
-    return reject(RejectReason::out_of_range, m.seq,
-                  "measurement u_applied[" + std::to_string(j) + "] (" + config_.input_names[static_cast<std::size_t>(j)] +
-                      ") = " + config::format_number(m.u_applied[static_cast<std::size_t>(j)]) +
-                      " is outside measurement_range [" + config::format_number(range.u_applied_min(j)) + ", " +
-                      config::format_number(range.u_applied_max(j)) + "]",
-                  true);
+  std::string violation = range_violation("y", m.y, range.y_min, range.y_max, config_.output_names);
+  if (violation.empty())
+    violation = range_violation("u_applied", m.u_applied, range.u_applied_min, range.u_applied_max, config_.input_names);
+  if (!violation.empty()) return reject(RejectReason::out_of_range, m.seq, "measurement " + violation, true);
   if (m.quality == Quality::bad)
     return reject(RejectReason::bad_quality, m.seq, "measurement quality is bad", true);
   const bool new_writer = writer != writer_ && last_seq_ != 0;
