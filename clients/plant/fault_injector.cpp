@@ -16,7 +16,7 @@ Validation probability(const char* name, double p) {
 
 bool FaultOptions::any() const {
   return drop > 0.0 || burst_loss > 0.0 || ((delay > 0.0 || delay_jitter > 0.0) && delay_probability > 0.0) ||
-         duplicate > 0.0 || reorder > 0.0 || nan > 0.0 || inf > 0.0 || wrong_length > 0.0 || stale > 0.0 ||
+         duplicate > 0.0 || reorder > 0.0 || nan > 0.0 || inf > 0.0 || spike > 0.0 || wrong_length > 0.0 || stale > 0.0 ||
          (freeze_at >= 0 && freeze_samples > 0);
 }
 
@@ -28,6 +28,7 @@ Validation FaultOptions::validate() const {
                                 {"reorder", reorder},
                                 {"nan", nan},
                                 {"inf", inf},
+                                {"spike", spike},
                                 {"wrong_length", wrong_length},
                                 {"stale", stale}})
     if (auto e = probability(name, p)) return e;
@@ -36,6 +37,8 @@ Validation FaultOptions::validate() const {
   if (!(delay >= 0.0 && delay <= 3600.0)) return "delay must be in [0, 3600] s, got " + std::to_string(delay);
   if (!(delay_jitter >= 0.0 && delay_jitter <= 3600.0)) return "delay_jitter must be in [0, 3600] s, got " + std::to_string(delay_jitter);
   if (!(stale_age > 0.0 && stale_age <= 1e6)) return "stale_age must be in (0, 1e6] s, got " + std::to_string(stale_age);
+  if (!std::isfinite(spike_value))
+    return "spike_value must be finite (NaN and Inf are the nan and inf faults), got " + std::to_string(spike_value);
   if (start < 0) return "start must be >= 0, got " + std::to_string(start);
   if (freeze_at < -1) return "freeze_at must be a sample index >= 0 (or -1: none), got " + std::to_string(freeze_at);
   if (freeze_samples < 0) return "freeze_samples must be >= 0, got " + std::to_string(freeze_samples);
@@ -53,6 +56,7 @@ const char* to_string(Fault f) {
     case Fault::duplicate: return "duplicate";
     case Fault::nan: return "nan";
     case Fault::inf: return "inf";
+    case Fault::spike: return "spike";
     case Fault::wrong_length: return "wrong-length";
     case Fault::stale: return "stale";
     case Fault::delay: return "delay";
@@ -61,7 +65,7 @@ const char* to_string(Fault f) {
 }
 
 FaultInjector::FaultInjector(const FaultOptions& options, long samples)
-    : options_(options), samples_(samples), rng_(options.seed) {
+    : options_(options), samples_(samples), rng_(options.seed), spike_rng_(options.seed ^ 0x5b1ce5b1ce5b1ceULL) {
   if (auto e = options_.validate()) throw std::invalid_argument("fault options: " + *e);
 }
 
@@ -88,6 +92,7 @@ SampleFault FaultInjector::next(long k) {
     const double enter = options_.burst_loss / ((1.0 - options_.burst_loss) * options_.burst_length);
     in_burst_ = in_burst_ ? !(u_burst < exit) : (u_burst < enter);
   }
+  const double u_spike = uniform_(spike_rng_);
   const bool after_hold = previous_held_;
   previous_held_ = false;
   if (k < options_.start || after_hold) return f;  // warm-up; the sample after a held one goes intact
@@ -97,6 +102,7 @@ SampleFault FaultInjector::next(long k) {
   else if (u_duplicate < options_.duplicate) f.kind = Fault::duplicate;
   else if (u_nan < options_.nan) f.kind = Fault::nan;
   else if (u_inf < options_.inf) f.kind = Fault::inf;
+  else if (u_spike < options_.spike) f.kind = Fault::spike;
   else if (u_length < options_.wrong_length) f.kind = Fault::wrong_length;
   else if (u_stale < options_.stale) f.kind = Fault::stale;
   else if ((options_.delay > 0.0 || options_.delay_jitter > 0.0) && u_delay < options_.delay_probability) {

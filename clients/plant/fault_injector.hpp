@@ -13,6 +13,9 @@
 //   reorder    held back and sent right after the next sample (the service sees it late)
 //   duplicate  sent twice
 //   nan / inf  y1 set to NaN / u_applied1 set to +Inf
+//   spike      y1 set to spike_value (default 1e200): finite, but no sensor reads it. Drawn
+//              from a stream of its own (seed-derived), so a seed's draws for the other faults
+//              are the same with or without it
 //   length     one output too many (wrong dimension)
 //   stale      source stamp moved stale_age seconds into the past
 //   delay      sent delay + U(0, delay_jitter) seconds after its source stamp
@@ -40,6 +43,8 @@ struct FaultOptions {
   double reorder = 0.0;
   double nan = 0.0;
   double inf = 0.0;
+  double spike = 0.0;
+  double spike_value = 1e200;  ///< the finite, physically impossible value of a spike
   double wrong_length = 0.0;
   double stale = 0.0;
   double stale_age = 60.0;     ///< seconds a stale sample's stamp lies in the past
@@ -51,7 +56,7 @@ struct FaultOptions {
   Validation validate() const;
 };
 
-enum class Fault : std::uint8_t { none, freeze, burst, drop, reorder, duplicate, nan, inf, wrong_length, stale, delay };
+enum class Fault : std::uint8_t { none, freeze, burst, drop, reorder, duplicate, nan, inf, spike, wrong_length, stale, delay };
 /// The word used in the fault log and in option names ("wrong-length").
 const char* to_string(Fault f);
 
@@ -78,6 +83,7 @@ class FaultInjector {
   FaultOptions options_;
   long samples_ = 0;
   std::mt19937_64 rng_;
+  std::mt19937_64 spike_rng_;  // its own stream: the other faults of a seed stay where they were
   std::uniform_real_distribution<double> uniform_{0.0, 1.0};
   bool in_burst_ = false;
   bool previous_held_ = false;

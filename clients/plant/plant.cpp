@@ -8,7 +8,7 @@
 //               [--no-schedules] [--requester NAME] [--domain N] [--log-level info]
 //               [fault injection: --fault-seed N --drop P --burst-loss F --burst-length L
 //                --delay S --delay-jitter S --delay-probability P --duplicate P --reorder P
-//                --nan P --inf P --wrong-length P --stale P --stale-age S --freeze-at K
+//                --nan P --inf P --spike P --spike-value V --wrong-length P --stale P --stale-age S --freeze-at K
 //                --freeze-samples N --fault-start K --fault-log FAULTS.csv]
 //
 // plant.yaml:
@@ -165,8 +165,8 @@ Replay read_replay(const std::string& path) {
 // faults: {seed: 7, drop: 0.1, ...}: the FaultOptions fields by name (fault_injector.hpp).
 plant::FaultOptions read_faults(const config::ConfigNode& n) {
   n.expect_keys({"seed", "start", "drop", "burst_loss", "burst_length", "delay", "delay_jitter", "delay_probability",
-                 "duplicate", "reorder", "nan", "inf", "wrong_length", "stale", "stale_age", "freeze_at",
-                 "freeze_samples"});
+                 "duplicate", "reorder", "nan", "inf", "spike", "spike_value", "wrong_length", "stale", "stale_age",
+                 "freeze_at", "freeze_samples"});
   plant::FaultOptions f;
   if (n.has("seed")) f.seed = static_cast<std::uint64_t>(n["seed"].as_integer(0, 1000000000000L));
   if (n.has("start")) f.start = n["start"].as_integer(0, 100000000);
@@ -182,6 +182,8 @@ plant::FaultOptions read_faults(const config::ConfigNode& n) {
                                    {"reorder", &f.reorder},
                                    {"nan", &f.nan},
                                    {"inf", &f.inf},
+                                   {"spike", &f.spike},
+                                   {"spike_value", &f.spike_value},
                                    {"wrong_length", &f.wrong_length},
                                    {"stale", &f.stale},
                                    {"stale_age", &f.stale_age}})
@@ -532,6 +534,7 @@ class LoopDriver {
     switch (f.kind) {
       case plant::Fault::nan: m.y[0] = std::numeric_limits<double>::quiet_NaN(); break;
       case plant::Fault::inf: m.u_applied[0] = std::numeric_limits<double>::infinity(); break;
+      case plant::Fault::spike: m.y[0] = injector_->options().spike_value; break;
       case plant::Fault::wrong_length: m.y.push_back(m.y.back()); break;
       case plant::Fault::stale:
         m.source_stamp_ns -= static_cast<std::int64_t>(std::llround(1e9 * injector_->options().stale_age));
@@ -651,6 +654,8 @@ int main(int argc, char** argv) {
       app.add_option("--reorder", faults.reorder, "probability a sample is sent after the next one"),
       app.add_option("--nan", faults.nan, "probability y1 is NaN"),
       app.add_option("--inf", faults.inf, "probability u_applied1 is +Inf"),
+      app.add_option("--spike", faults.spike, "probability y1 is --spike-value (finite, impossible)"),
+      app.add_option("--spike-value", faults.spike_value, "the value of a spike (default 1e200)"),
       app.add_option("--wrong-length", faults.wrong_length, "probability a sample has one output too many"),
       app.add_option("--stale", faults.stale, "probability the stamp lies --stale-age s in the past"),
       app.add_option("--stale-age", faults.stale_age, "age of a stale stamp (s)"),

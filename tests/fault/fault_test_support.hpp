@@ -228,7 +228,8 @@ inline int check_trace(const std::vector<FaultRow>& rows) {
 // What the service must have counted for one plant run (one writer, seq from 1), from the
 // plant's own record of what it injected.
 struct Expected {
-  std::uint64_t accepted = 0, dimension = 0, nonfinite = 0, duplicate = 0, reordered = 0, stale = 0, lost = 0;
+  std::uint64_t accepted = 0, dimension = 0, nonfinite = 0, out_of_range = 0, duplicate = 0, reordered = 0, stale = 0,
+                lost = 0;
 };
 
 inline Expected expected_counts(const std::vector<FaultRow>& rows, double stale_after_s = max_sample_age) {
@@ -244,6 +245,7 @@ inline Expected expected_counts(const std::vector<FaultRow>& rows, double stale_
     }
     if (r.fault == "nan" || r.fault == "inf") ++e.nonfinite;
     if (r.fault == "wrong-length") ++e.dimension;
+    if (r.fault == "spike") ++e.out_of_range;
     if (r.fault == "stale") ++e.stale;
     if (r.fault == "duplicate") ++e.duplicate;
     if (r.fault == "reorder") ++e.reordered;
@@ -270,11 +272,12 @@ inline void check_counters(const std::vector<FaultRow>& rows, const StatusSample
   EXPECT_EQ(c.answered, c.accepted) << "every accepted sample answered exactly once";
   EXPECT_EQ(c.rejected.nonfinite, e.nonfinite);
   EXPECT_EQ(c.rejected.dimension, e.dimension);
+  EXPECT_EQ(c.rejected.out_of_range, e.out_of_range);
   EXPECT_EQ(c.rejected.stale, e.stale);
   EXPECT_EQ(c.rejected.duplicate, e.duplicate);
   EXPECT_EQ(c.rejected.reordered, e.reordered);
   EXPECT_EQ(c.rejected.unknown_loop + c.rejected.bad_alpha + c.rejected.bad_controller + c.rejected.bad_quality +
-                c.rejected.not_permitted + c.rejected.out_of_range,
+                c.rejected.not_permitted,
             0u);
   EXPECT_EQ(c.samples_lost, e.lost) << "every seq never accepted below the last accepted one is counted lost";
   EXPECT_EQ(c.solver_fallbacks, 0u);
@@ -282,7 +285,7 @@ inline void check_counters(const std::vector<FaultRow>& rows, const StatusSample
   // A sample rejected by the service was answered by a Status naming it (the plant saw it).
   long rejected_rows = 0;
   for (const auto& r : rows) rejected_rows += r.answer == "rejected";
-  EXPECT_EQ(static_cast<std::uint64_t>(rejected_rows), e.nonfinite + e.dimension + e.stale);
+  EXPECT_EQ(static_cast<std::uint64_t>(rejected_rows), e.nonfinite + e.dimension + e.out_of_range + e.stale);
 }
 
 }  // namespace armpc::fault_testing

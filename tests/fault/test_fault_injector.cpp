@@ -2,6 +2,7 @@
 // and the rates and shapes it was asked for.
 #include <gtest/gtest.h>
 
+#include <limits>
 #include <map>
 #include <vector>
 
@@ -78,6 +79,35 @@ TEST(FaultInjector, RatesMatchTheOptions) {
   o.seed = 6;
   o.stale = 0.2;
   EXPECT_NEAR(static_cast<double>(count(run(o, 20000), Fault::stale)) / 20000.0, 0.2, 0.015);
+}
+
+// A spike is drawn from a stream of its own: turning it on takes samples only from the faults
+// after it in the order (here stale), never moves those before it (drop, nan), and comes at its
+// rate. Its value must be finite.
+TEST(FaultInjector, SpikesHaveTheirOwnStreamAndRate) {
+  FaultOptions o;
+  o.seed = 9;
+  o.drop = 0.1;
+  o.nan = 0.1;
+  o.stale = 0.1;
+  const auto without = run(o, 20000);
+  o.spike = 0.2;
+  const auto with = run(o, 20000);
+  long spikes = 0, from_stale = 0;
+  for (std::size_t k = 0; k < with.size(); ++k) {
+    if (without[k] == Fault::drop || without[k] == Fault::nan) {
+      EXPECT_EQ(with[k], without[k]) << "k = " << k;
+    }
+    if (with[k] != Fault::spike) continue;
+    ++spikes;
+    EXPECT_TRUE(without[k] == Fault::none || without[k] == Fault::stale) << "k = " << k;
+    from_stale += without[k] == Fault::stale;
+  }
+  EXPECT_GT(from_stale, 0);
+  // Samples the earlier faults leave: 0.9 * 0.9 of them.
+  EXPECT_NEAR(static_cast<double>(spikes) / 20000.0, 0.2 * 0.81, 0.015);
+  o.spike_value = std::numeric_limits<double>::infinity();
+  EXPECT_NE(o.validate().value_or("").find("spike_value"), std::string::npos);
 }
 
 TEST(FaultInjector, BurstsCoverTheFractionWithTheMeanLength) {

@@ -10,9 +10,10 @@ using namespace armpc::fault_testing;
 namespace {
 
 // One service, one plant with the given fault options (seeded), until the plant is done.
-ScenarioRun run_with_faults(const std::string& tag, const std::vector<std::string>& faults, long samples) {
+ScenarioRun run_with_faults(const std::string& tag, const std::vector<std::string>& faults, long samples,
+                            const std::string& loop_extra = "") {
   TempDir dir(tag);
-  const std::string loops = dir.write("loops.yaml", fault_loops_yaml());
+  const std::string loops = dir.write("loops.yaml", fault_loops_yaml(loop_extra));
   const std::string sim = dir.write("sim.yaml", fault_simulation_yaml(samples));
   StatusWatch watch;
   ChildProcess service(service_args(loops), dir.file("service.log"));
@@ -120,6 +121,24 @@ TEST(FaultScenario, S06_NanAndInf) {
   check_counters(r.rows, r.status);
   EXPECT_GE(check_trace(r.rows), 5);
   EXPECT_NE(r.service_log.find("(nonfinite)"), std::string::npos);
+}
+
+// Beyond scenario 6: y1 = 1e200 is finite, so only the loop's measurement_range tells it from a
+// reading; refused as out-of-range, answered by a Status, the loop runs on.
+TEST(FaultScenario, S06b_FiniteButImpossibleValuesAreOutOfRange) {
+  const ScenarioRun r = run_with_faults("s06b", {"--fault-seed", "26", "--spike", "0.1"}, 120,
+                                        "    measurement_range: {y_min: -100, y_max: 100}\n");
+  ASSERT_EQ(r.plant_rc, 0) << logs(r);
+  EXPECT_GE(count_fault(r.rows, "spike"), 5);
+  for (const auto& row : r.rows)
+    if (row.fault == "spike") {
+      EXPECT_EQ(row.answer, "rejected") << "k = " << row.k;
+    }
+  check_counters(r.rows, r.status);
+  EXPECT_GE(check_trace(r.rows), 5);
+  EXPECT_NE(r.service_log.find("(out-of-range)"), std::string::npos);
+  EXPECT_NE(r.service_log.find("y[0] (y1) = 1e+200 is outside measurement_range [-100, 100]"), std::string::npos)
+      << r.service_log;
 }
 
 TEST(FaultScenario, S07_WrongDimension) {
