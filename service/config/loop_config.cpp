@@ -10,6 +10,21 @@ namespace {
 
 std::string num(double v) { return format_number(v); }
 
+// Entry i of a vector key: the list item, or the broadcast number itself.
+ConfigNode entry(const ConfigNode& node, const char* key, int i) {
+  const ConfigNode v = node[key];
+  return v.is_sequence() ? v.at(static_cast<std::size_t>(i)) : v;
+}
+
+// A min/max pair must be ordered; the error points at entry i of max_key (of min_key when only it
+// is given). `suffix` names the entry when there are several (" for input 2").
+void check_ordered(const ConfigNode& node, const char* min_key, const char* max_key, double lo, double hi, int i,
+                   const std::string& suffix) {
+  if (lo <= hi) return;
+  entry(node, node.has(max_key) ? max_key : min_key, i)
+      .fail(std::string(min_key) + " = " + num(lo) + " exceeds " + max_key + " = " + num(hi) + suffix);
+}
+
 std::vector<std::string> default_names(const char* prefix, int count) {
   std::vector<std::string> names;
   for (int i = 0; i < count; ++i) names.push_back(prefix + std::to_string(i + 1));
@@ -122,17 +137,11 @@ MoveLimits parse_limits(const ConfigNode& node, int nu) {
   read("du_max", l.du_max);
   read("u_min", l.u_min);
   read("u_max", l.u_max);
-  auto entry = [&](const char* key, int i) {
-    const ConfigNode v = node[key];
-    return v.is_sequence() ? v.at(static_cast<std::size_t>(i)) : v;
-  };
   for (int i = 0; i < nu; ++i) {
     const std::string in = nu > 1 ? " for input " + std::to_string(i + 1) : "";
-    if (l.du_min(i) > 0.0) entry("du_min", i).fail("du_min must be <= 0 (holding the input must be allowed), got " + num(l.du_min(i)) + in);
-    if (l.du_max(i) < 0.0) entry("du_max", i).fail("du_max must be >= 0 (holding the input must be allowed), got " + num(l.du_max(i)) + in);
-    if (l.u_min(i) > l.u_max(i))
-      (node.has("u_max") ? entry("u_max", i) : entry("u_min", i))
-          .fail("u_min = " + num(l.u_min(i)) + " exceeds u_max = " + num(l.u_max(i)) + in);
+    if (l.du_min(i) > 0.0) entry(node, "du_min", i).fail("du_min must be <= 0 (holding the input must be allowed), got " + num(l.du_min(i)) + in);
+    if (l.du_max(i) < 0.0) entry(node, "du_max", i).fail("du_max must be >= 0 (holding the input must be allowed), got " + num(l.du_max(i)) + in);
+    check_ordered(node, "u_min", "u_max", l.u_min(i), l.u_max(i), i, in);
   }
   return l;
 }
@@ -151,13 +160,9 @@ MeasurementRange parse_measurement_range(const ConfigNode& node, int ny, int nu)
                             " entries (one per " + what + ")";
     if (node.has(min_key)) min = node[min_key].as_vector(count, true, per, true);
     if (node.has(max_key)) max = node[max_key].as_vector(count, true, per, true);
-    for (int i = 0; i < count; ++i) {
-      if (min(i) <= max(i)) continue;
-      const ConfigNode v = node.has(max_key) ? node[max_key] : node[min_key];
-      (v.is_sequence() ? v.at(static_cast<std::size_t>(i)) : v)
-          .fail(std::string(min_key) + " = " + num(min(i)) + " exceeds " + max_key + " = " + num(max(i)) +
-                (count > 1 ? std::string(" for ") + what + " " + std::to_string(i + 1) : std::string()));
-    }
+    for (int i = 0; i < count; ++i)
+      check_ordered(node, min_key, max_key, min(i), max(i), i,
+                    count > 1 ? std::string(" for ") + what + " " + std::to_string(i + 1) : std::string());
   };
   read("y_min", "y_max", r.y_min, r.y_max, ny, "output");
   read("u_applied_min", "u_applied_max", r.u_applied_min, r.u_applied_max, nu, "input");

@@ -196,8 +196,6 @@ class StatusWatch {
   std::map<std::string, std::set<LoopState>> states_;
 };
 
-inline std::uint64_t rejected_total(const RejectCounters& r) { return r.total(); }
-
 // The trace never carries a NaN, an input outside [-u_max, u_max] or a move beyond the rate
 // limit; a row the service answered is the one that applied the move. Returns the number of
 // resumes checked (first move after a gap: a withheld, rejected, held or frozen sample, or

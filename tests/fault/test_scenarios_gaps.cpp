@@ -73,7 +73,7 @@ TEST(FaultScenario, S10_PlantRestart) {
   EXPECT_GE(st.counters.accepted, static_cast<std::uint64_t>(moves1 + moves2));
   EXPECT_LE(st.counters.accepted, static_cast<std::uint64_t>(moves1 + moves2 + 1));
   EXPECT_EQ(st.counters.answered, st.counters.accepted);
-  EXPECT_EQ(rejected_total(st.counters.rejected), 0u);
+  EXPECT_EQ(st.counters.rejected.total(), 0u);
   EXPECT_EQ(st.counters.samples_lost, 0u) << "a new writer's sequence is not a gap";
   EXPECT_EQ(st.counters.solver_fallbacks, 0u);
   check_trace(rows1);

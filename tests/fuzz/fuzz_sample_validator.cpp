@@ -121,8 +121,6 @@ std::uint64_t shifted(std::uint64_t base, std::int64_t delta) {
   return base + static_cast<std::uint64_t>(delta);
 }
 
-std::uint64_t rejected_total(const StatusCounters& c) { return c.rejected.total(); }
-
 struct Snapshot {
   LoopState state;
   double alpha, alpha1;
@@ -141,7 +139,7 @@ void check_rejected(const Snapshot& before, const runtime::LoopRuntime& rt) {
   if (rt.supervisor_hold() != before.hold) fail("a rejected sample changed the hold");
   const bool held = before.state == LoopState::running && rt.state() == LoopState::holding;
   if (rt.state() != before.state && !held) fail("a rejected sample changed the loop state");
-  if (rejected_total(rt.counters()) != rejected_total(before.counters) + 1) fail("a rejection was not counted once");
+  if (rt.counters().rejected.total() != before.counters.rejected.total() + 1) fail("a rejection was not counted once");
   if (rt.counters().accepted != before.counters.accepted || rt.counters().answered != before.counters.answered)
     fail("a rejected sample counted as accepted or answered");
   if (rt.last_reject_reason() == RejectReason::none) fail("a rejection without a reason");
@@ -152,13 +150,14 @@ void check_move(const runtime::LoopRuntime& rt, const MeasurementSample& m, cons
   const MoveLimits& lim = rt.controller().design().limits;
   if (mv.seq != m.seq) fail("the move does not carry the measurement's seq", static_cast<double>(mv.seq), static_cast<double>(m.seq));
   const config::MeasurementRange& range = rt.config().measurement_range;
-  for (std::size_t i = 0; i < m.y.size(); ++i)
-    if (!(m.y[i] >= range.y_min(static_cast<Eigen::Index>(i)) && m.y[i] <= range.y_max(static_cast<Eigen::Index>(i))))
-      fail("a measurement outside measurement_range was accepted", m.y[i], static_cast<double>(i));
-  for (std::size_t j = 0; j < m.u_applied.size(); ++j)
-    if (!(m.u_applied[j] >= range.u_applied_min(static_cast<Eigen::Index>(j)) &&
-          m.u_applied[j] <= range.u_applied_max(static_cast<Eigen::Index>(j))))
-      fail("an applied input outside measurement_range was accepted", m.u_applied[j], static_cast<double>(j));
+  auto check_inside = [](const std::vector<double>& v, const Vector& lo, const Vector& hi, const char* what) {
+    for (std::size_t i = 0; i < v.size(); ++i)
+      if (!(v[i] >= lo(static_cast<Eigen::Index>(i)) && v[i] <= hi(static_cast<Eigen::Index>(i))))
+        fail(what, v[i], static_cast<double>(i));
+  };
+  check_inside(m.y, range.y_min, range.y_max, "a measurement outside measurement_range was accepted");
+  check_inside(m.u_applied, range.u_applied_min, range.u_applied_max,
+               "an applied input outside measurement_range was accepted");
   if (rt.counters().accepted != before.counters.accepted + 1 || rt.counters().answered != before.counters.answered + 1)
     fail("an accepted measurement was not answered exactly once");
   for (std::size_t j = 0; j < mv.du.size(); ++j) {

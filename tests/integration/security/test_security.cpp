@@ -151,8 +151,6 @@ class Security : public ::testing::Test {
   StatusSample status_;
 };
 
-std::uint64_t rejected_total(const StatusCounters& c) { return c.rejected.total(); }
-
 }  // namespace
 
 TEST(SecurityConfig, SecureXmlIsLoopbackXmlPlusTheSecuritySection) {
@@ -239,7 +237,7 @@ TEST_F(Security, ParticipantWithoutCredentialsNeitherReadsNorWrites) {
   EXPECT_GT(std::stol(plain["measurements-written"]), 50);
   StatusSample s = settle();
   EXPECT_EQ(s.counters.accepted, 0u);
-  EXPECT_EQ(rejected_total(s.counters), 0u);
+  EXPECT_EQ(s.counters.rejected.total(), 0u);
   EXPECT_EQ(s.counters.tunings_applied, 0u);
   EXPECT_EQ(s.alpha, 0.0);
   // Meanwhile the loop serves a plant with credentials.
