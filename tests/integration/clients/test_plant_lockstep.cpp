@@ -1,12 +1,17 @@
 // armpc-service + armpc-plant as real processes over loopback DDS: the lock-step closed loop
-// gives the trajectory of run_closed_loop on the same configuration (the wire adds nothing),
+// gives the trajectory of `armpc simulate` (and of run_closed_loop, which it calls) on the same
+// configuration (the wire adds nothing),
 // every measurement is answered exactly once, and one plant process drives two loops.
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <map>
 #include <sstream>
+#include <stdexcept>
+#include <string>
+#include <vector>
 
 #include "config/simulation_config.hpp"
 #include "core/sim/closed_loop.hpp"
@@ -37,6 +42,27 @@ std::string siso_simulation_yaml(long samples) {
          "alpha: [{k: 30, value: 0.3}, {k: 70, value: 1.0}, {k: 100, value: 0.0}]\n"
          "disturbances: [{shape: step, output: 1, start: 90, amplitude: 0.2}]\n"
          "noise: [{output: 1, variance: 0.0001}]\n";
+}
+
+// Some numeric columns of a CSV with a header row (other columns, e.g. solver paths, are text).
+std::map<std::string, std::vector<double>> read_columns(const std::string& path, const std::vector<std::string>& names) {
+  std::ifstream in(path);
+  std::string line;
+  std::map<std::string, std::vector<double>> out;
+  if (!std::getline(in, line)) return out;
+  std::map<std::string, std::size_t> index;
+  std::stringstream h(line);
+  std::size_t i = 0;
+  for (std::string cell; std::getline(h, cell, ','); ++i) index[cell] = i;
+  for (const auto& n : names)
+    if (!index.count(n)) throw std::runtime_error(path + ": no column " + n);
+  while (std::getline(in, line)) {
+    std::vector<std::string> cells;
+    std::stringstream r(line);
+    for (std::string cell; std::getline(r, cell, ',');) cells.push_back(cell);
+    for (const auto& n : names) out[n].push_back(std::stod(cells.at(index[n])));
+  }
+  return out;
 }
 
 std::vector<std::string> service_args(const std::string& config) {
@@ -72,6 +98,25 @@ TEST(PlantLockstep, ClosedLoopOverDdsEqualsTheSimulation) {
   EXPECT_LE(max_diff, 1e-12);
   // The run did something: it tracked the setpoint at alpha = 1 before the disturbance.
   EXPECT_NEAR(expected.y(0, 89), 0.5, 0.05);
+
+  // The same file through the offline tool, `armpc simulate`: its trace is the plant's.
+  ChildProcess simulate({ARMPC_CLI_EXE, "simulate", simfile, "--csv", dir.file("simulate.csv"), "--quiet"},
+                        dir.file("simulate.log"));
+  ASSERT_EQ(simulate.wait(std::chrono::seconds(60)), 0) << simulate.log();
+  const std::vector<std::string> columns = {"k", "r1", "y1", "u1", "du1", "alpha"};
+  const auto offline = read_columns(dir.file("simulate.csv"), columns);
+  const auto over_dds = read_columns(dir.file("trace.csv"), columns);
+  double max_diff_cli = 0.0;
+  for (const auto& c : columns) {
+    ASSERT_EQ(offline.at(c).size(), static_cast<std::size_t>(samples)) << c;
+    for (long k = 0; k < samples; ++k) {
+      const auto kk = static_cast<std::size_t>(k);
+      max_diff_cli = std::max(max_diff_cli, std::abs(offline.at(c)[kk] - over_dds.at(c)[kk]));
+    }
+  }
+  std::printf("lock-step over DDS against armpc simulate: %ld samples, max |difference| %.3g (y, u, du, r, alpha)\n",
+              samples, max_diff_cli);
+  EXPECT_LE(max_diff_cli, 1e-12);
 
   // Every measurement answered exactly once: the service's own accounting.
   dds::Participant participant;
