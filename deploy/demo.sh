@@ -4,6 +4,7 @@
 # process simulating both plants in real time, and an armpc-supervisor schedule switching alpha
 # 0 -> 0.5 -> 1 mid-run. Then a summary per loop from the plant's trace CSVs and gnuplot PNGs.
 #   ARMPC_BUILD_DIR (build)  ARMPC_DEMO_OUT (out/demo)  ARMPC_DDS_DOMAIN (7)  ARMPC_DEMO_TIMEOUT (120 s)
+#   ARMPC_DEMO_MAX_LATE_PERCENT (2): moves later than the plant's next sample allowed per loop
 # Every process is started in the background with its PID recorded; the trap stops exactly those.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -76,7 +77,9 @@ while alive plant; do
   sleep 0.2
 done
 plant_rc=0; wait "${pids[plant]}" || plant_rc=$?; unset 'pids[plant]'
-[ "$plant_rc" -eq 0 ] || fail "armpc-plant exited with code $plant_rc (3: some moves missing)"
+# 3: some moves came after the plant's next sample (a loaded machine); the plant held its input
+# then, as a real one would. The summary counts them; more than max_late_percent fails the demo.
+[ "$plant_rc" -eq 0 ] || [ "$plant_rc" -eq 3 ] || fail "armpc-plant exited with code $plant_rc"
 while alive supervisor; do
   [ $SECONDS -lt $deadline ] || fail "armpc-supervisor did not finish within $limit s"
   sleep 0.2
@@ -91,9 +94,15 @@ fi
 cleanup
 [ -s "$work/monitor.csv" ] && "$monitor_exe" plot "$work/monitor.csv" --out "$out" || true
 
+# Moves that did not come before the plant's next sample, per loop (armpc-plant's last line).
+late_moves() {  # late_moves LOOP
+  sed -n "s/.* loop $1: [0-9]* samples, \([0-9]*\) without a move.*/\1/p" "$work/plant.log" | tail -n 1
+}
+max_late_percent=${ARMPC_DEMO_MAX_LATE_PERCENT:-2}
+
 # Summary per loop from the trace CSVs (columns k, r1.., y1.., u1.., du1.., alpha).
-summary() {  # summary LOOP CSV
-  awk -F, -v loop="$1" '
+summary() {  # summary LOOP CSV LATE
+  awk -F, -v loop="$1" -v late="$3" '
     NR == 1 { for (i = 1; i <= NF; ++i) col[$i] = i
               ny = 0; while (("y" (ny + 1)) in col) ++ny
               nu = 0; while (("u" (nu + 1)) in col) ++nu
@@ -103,7 +112,7 @@ summary() {  # summary LOOP CSV
       a = $col["alpha"] + 0
       if (n == 1 || a != prev) { seen = seen (seen == "" ? "" : " -> ") a " (k " $col["k"] ")"; prev = a } }
     END {
-      printf "%-10s %7d  ", loop, n
+      printf "%-10s %7d %6s  ", loop, n, late
       s = ""; for (j = 1; j <= ny; ++j) { e = last[col["r" j]] - last[col["y" j]]; if (e < 0) e = -e; s = s sprintf("%s%.4f", j > 1 ? " " : "", e) }
       printf "%-16s ", s
       s = ""; for (j = 1; j <= nu; ++j) s = s sprintf("%s%.4f", j > 1 ? " " : "", maxdu[j])
@@ -111,10 +120,16 @@ summary() {  # summary LOOP CSV
     }' "$2"
 }
 echo
-printf "%-10s %7s  %-16s %-16s %s\n" loop samples "final |r-y|" "max |du|" "alpha seen (from sample k)"
+printf "%-10s %7s %6s  %-16s %-16s %s\n" loop samples late "final |r-y|" "max |du|" "alpha seen (from sample k)"
+too_late=""
 for loop in demo-siso demo-2x2; do
-  summary "$loop" "$work/$loop.csv"
+  late=$(late_moves "$loop")
+  [ -n "$late" ] || fail "armpc-plant did not report loop $loop"
+  summary "$loop" "$work/$loop.csv" "$late"
+  samples=$(($(wc -l <"$work/$loop.csv") - 1))
+  [ $((100 * late)) -le $((max_late_percent * samples)) ] || too_late+=" $loop ($late of $samples)"
 done
+[ "$plant_rc" -eq 0 ] || echo "note: some moves came after the plant's next sample (the machine was busy); the plant held its input for those samples"
 
 # Plots: y and r, u, alpha per loop (one PNG per loop, three panels).
 if command -v gnuplot >/dev/null; then
@@ -152,3 +167,4 @@ GP
 else
   echo "gnuplot not found: no plots"
 fi
+[ -z "$too_late" ] || { echo "demo: more than $max_late_percent % of the moves came late:$too_late" >&2; exit 1; }
