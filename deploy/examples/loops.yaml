@@ -21,6 +21,7 @@ loops:
       u_min: -5
       u_max: 5
     alpha: 0.0
+    setpoint: 1.0                        # r from the first interval until a Setpoint sample replaces it
     measurement_range:                   # sensor span and actuator travel: a sample outside is refused
       y_min: -20
       y_max: 20

@@ -171,7 +171,8 @@ MeasurementRange parse_measurement_range(const ConfigNode& node, int ny, int nu)
 
 LoopConfig parse_loop(const ConfigNode& node) {
   node.expect_keys({"loop_id", "description", "sample_time", "model", "controllers", "limits", "alpha", "failsafe",
-                    "timeouts", "measurement_range", "certification", "solver", "supervisor", "input_names", "output_names"});
+                    "timeouts", "measurement_range", "setpoint", "certification", "solver", "supervisor", "input_names",
+                    "output_names"});
   LoopConfig lc;
   lc.source = node.file() + ":" + std::to_string(node.line());
   const ConfigNode id = node.required("loop_id");
@@ -205,6 +206,17 @@ LoopConfig parse_loop(const ConfigNode& node) {
     if (t.has("hold_after_missing")) lc.timeouts.hold_after_missing = t["hold_after_missing"].as_int(1);
   }
   lc.measurement_range = parse_measurement_range(node["measurement_range"], ny, nu);
+  lc.setpoint = Vector::Zero(ny);
+  if (node.has("setpoint")) {
+    lc.setpoint = node["setpoint"].as_vector(ny, true, "ny = " + std::to_string(ny) + " entries (one per output)");
+    for (int i = 0; i < ny; ++i) {
+      const double lo = lc.measurement_range.y_min(i), hi = lc.measurement_range.y_max(i);
+      if (lc.setpoint(i) < lo || lc.setpoint(i) > hi)
+        entry(node, "setpoint", i)
+            .fail("setpoint " + num(lc.setpoint(i)) + (ny > 1 ? " for output " + std::to_string(i + 1) : std::string()) +
+                  " is outside measurement_range [" + num(lo) + ", " + num(hi) + "]: the output cannot be measured there");
+    }
+  }
   // A move is due every interval: the solver chain gets half of Ts by default (the rest is for
   // the wire and the other loops of the worker). When the budget is spent the chain stops
   // descending and clips; Ipopt and NLopt get what is left of it as their own time limit.

@@ -60,6 +60,9 @@ struct LoopConfig {
   double failsafe = 0.0;  ///< fail-safe weight at start (three controllers)
   LoopTimeouts timeouts;
   MeasurementRange measurement_range;
+  /// The reference r in force from the start until the first Setpoint sample (ny entries, inside
+  /// measurement_range's y span; zero when not given). Empty in a LoopConfig built in code: zero.
+  Vector setpoint;
   CertificationPolicy certification;
   SupervisorPolicy supervisor;
   std::vector<std::string> input_names;   ///< nu names (default: the model file's, else u1 ..)

@@ -145,7 +145,12 @@ LoopRuntime::LoopRuntime(const config::LoopConfig& config)
                        "failsafe_alpha = " + std::to_string(config_.supervisor.failsafe_alpha) +
                            " blends an uncertified controller pair (Lemma 11.1) and certification.require is true");
 
-  setpoint_ = Vector::Zero(ny_);
+  // The configured reference until the first Setpoint sample (a LoopConfig built in code may
+  // leave it empty: zero).
+  if (config_.setpoint.size() == 0) config_.setpoint = Vector::Zero(ny_);
+  if (config_.setpoint.size() != ny_)
+    throw config_error(config_, "setpoint", "needs ny = " + std::to_string(ny_) + " entries");
+  setpoint_ = config_.setpoint;
   y_ = Vector::Zero(ny_);
   u_prev_ = Vector::Zero(nu_);
   du_ = Vector::Zero(nu_);
@@ -532,6 +537,10 @@ Outcome LoopRuntime::on_setpoint(const SetpointSample& s, std::int64_t /*now_ns*
                       " outputs",
                   false);
   if (!finite(s.r)) return reject(RejectReason::nonfinite, s.seq, "setpoint carries a NaN or infinite value", false);
+  // A reference the sensors cannot read is a mistake, not a target.
+  const config::MeasurementRange& range = config_.measurement_range;
+  const std::string violation = range_violation("r", s.r, range.y_min, range.y_max, config_.output_names);
+  if (!violation.empty()) return reject(RejectReason::out_of_range, s.seq, "setpoint " + violation, false);
   if (s.seq == setpoint_seq_)
     return reject(RejectReason::duplicate, s.seq, "setpoint seq " + std::to_string(s.seq) + " already applied", false);
   if (s.seq < setpoint_seq_)

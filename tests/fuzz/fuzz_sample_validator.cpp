@@ -6,7 +6,7 @@
 //   - a move is finite, its du inside [du_min, du_max], and its u = u(k-1) + du inside
 //     [u_min, u_max] (or, when the plant reports u(k-1) outside them, no farther outside);
 //   - every accepted measurement is answered by exactly one move carrying its seq;
-//   - a measurement outside its loop's measurement_range is never accepted;
+//   - a measurement (or a setpoint) outside its loop's measurement_range is never accepted;
 //   - a rejected sample is counted once, under its reason, and changes neither alpha, the
 //     controller pair, the setpoint nor the hold (only the documented running -> holding step);
 //   - a decoded Status never carries a NaN alpha.
@@ -73,6 +73,7 @@ loops:
       - {id: failsafe, prediction_horizon: 8, control_horizon: 1, move_weight: [5.0, 5.0]}
     limits: {du_min: [-0.5, -0.1], du_max: [0.3, 0.1], u_min: [-1.0, 0.0], u_max: [1.0, 2.0]}
     measurement_range: {y_min: -50, y_max: [50, 40], u_applied_min: -10, u_applied_max: [10, 12]}
+    setpoint: [1, -1]
     certification: {require: true}
     solver: {time_budget: 0.005}
 )";
@@ -257,6 +258,12 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         s.trajectory_steps = in.u8() % 16 == 0 ? 1 : 0;
         s.r_trajectory.assign(s.trajectory_steps * ny, 0.0);
         outcome = rt.on_setpoint(s, now);
+        if (outcome == runtime::Outcome::applied) {
+          const config::MeasurementRange& range = rt.config().measurement_range;
+          for (Eigen::Index i = 0; i < rt.setpoint().size(); ++i)
+            if (!(rt.setpoint()(i) >= range.y_min(i) && rt.setpoint()(i) <= range.y_max(i)))
+              fail("a setpoint outside measurement_range was applied", rt.setpoint()(i), static_cast<double>(i));
+        }
         break;
       }
       default:  // time passes

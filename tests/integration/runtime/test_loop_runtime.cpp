@@ -162,6 +162,46 @@ TEST(LoopRuntime, RejectedSamplesChangeNoStateAndAreCounted) {
 // is refused before any mathematics, like a NaN: counted as out-of-range with the field named,
 // changing nothing. The ends of the range are inside. Without the range the same absurd sample
 // would be accepted (finite) and solved.
+// The configured setpoint is the reference from the first interval: the run equals a run that
+// got the same r as a Setpoint sample before its first measurement, and a Setpoint sample
+// later replaces it. A Setpoint the sensors cannot read is refused and changes nothing.
+TEST(LoopRuntime, ConfiguredSetpointIsTheReferenceUntilASetpointSampleReplacesIt) {
+  LoopRuntime configured(siso_config("    setpoint: [0.8]\n    measurement_range: {y_min: -2, y_max: 2}\n")),
+      sent(siso_config());
+  EXPECT_EQ(configured.setpoint()(0), 0.8);
+  EXPECT_EQ(sent.setpoint()(0), 0.0);
+  ASSERT_EQ(sent.on_setpoint(setpoint(1, 0.8), 0), Outcome::applied);
+  ClosedLoop cl;
+  for (int k = 0; k < 50; ++k) {
+    const auto m = cl.next();
+    ASSERT_EQ(configured.on_measurement(m, cl.t), Outcome::move);
+    ASSERT_EQ(sent.on_measurement(m, cl.t), Outcome::move);
+    EXPECT_EQ(configured.move().du, sent.move().du) << "k = " << k;
+    cl.apply(configured.move());
+  }
+  EXPECT_NEAR(cl.plant.measure()(0), 0.8, 1e-3);  // tracks the configured setpoint
+  EXPECT_EQ(configured.status(cl.t).counters.setpoints_applied, 0u);
+
+  // Outside measurement_range's y span: refused as out-of-range, the reference stays.
+  ASSERT_EQ(configured.on_setpoint(setpoint(1, 2.5), cl.t), Outcome::rejected);
+  EXPECT_EQ(configured.last_reject_reason(), RejectReason::out_of_range);
+  EXPECT_NE(configured.status(cl.t).last_error.find("setpoint r[0] (y1) = 2.5 is outside measurement_range [-2, 2]"),
+            std::string::npos)
+      << configured.status(cl.t).last_error;
+  EXPECT_EQ(configured.setpoint()(0), 0.8);
+  EXPECT_EQ(configured.status(cl.t).counters.rejected.out_of_range, 1u);
+
+  // A Setpoint sample replaces the configured reference (seq 1 is newer than none).
+  ASSERT_EQ(configured.on_setpoint(setpoint(1, -0.5), cl.t), Outcome::applied);
+  EXPECT_EQ(configured.setpoint()(0), -0.5);
+  for (int k = 0; k < 50; ++k) {
+    const auto m = cl.next();
+    ASSERT_EQ(configured.on_measurement(m, cl.t), Outcome::move);
+    cl.apply(configured.move());
+  }
+  EXPECT_NEAR(cl.plant.measure()(0), -0.5, 1e-3);
+}
+
 TEST(LoopRuntime, MeasurementOutsideItsRangeIsRefusedAndChangesNothing) {
   LoopRuntime clean(siso_config()),
       ranged(siso_config("    measurement_range: {y_min: -5, y_max: 5, u_applied_min: -1000, u_applied_max: 1000}\n"));

@@ -31,13 +31,18 @@ int run(ChildProcess& p) { return p.wait(std::chrono::seconds(60)); }
 TEST_F(ServiceCheckConfig, ValidConfigurationExitsZeroNamingTheLoopsWithoutDds) {
   TempDir dir("check-config");
   const std::string text = armpc::testing::siso_loops_yaml("line1") +
-                           armpc::testing::siso_loops_yaml("line2").substr(std::string("loops:\n").size());
+                           armpc::testing::siso_loops_yaml("line2", "    setpoint: 0.7\n")
+                               .substr(std::string("loops:\n").size());
   const std::string file = dir.write("loops.yaml", text);
   ChildProcess check({ARMPC_SERVICE_EXE, "--check-config", "--config", file}, dir.file("check.log"));
   EXPECT_EQ(run(check), 0) << check.log();
   const std::string log = check.log();
   EXPECT_NE(log.find("configuration valid, 2 loop(s): line1 line2"), std::string::npos) << log;
   EXPECT_NE(log.find("certification not required"), std::string::npos) << log;
+  EXPECT_NE(log.find("loop line1 (" + file + ":2): Ts 1 s, 1x1, 2 controller(s), alpha 0, setpoint [0],"), std::string::npos)
+      << log;
+  EXPECT_NE(log.find("loop line2 ("), std::string::npos) << log;
+  EXPECT_NE(log.find("alpha 0, setpoint [0.7],"), std::string::npos) << log;
 
   // The same file without --check-config does go to DDS, and the unusable configuration stops it.
   ChildProcess start({ARMPC_SERVICE_EXE, "--config", file}, dir.file("start.log"));

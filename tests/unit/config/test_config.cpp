@@ -178,6 +178,29 @@ TEST(ConfigLoops, MeasurementRangeDefaultsToUnboundedAndIsChecked) {
   EXPECT_EQ(key.key_path(), "loops[0].measurement_range.y_maximum");
 }
 
+TEST(ConfigLoops, SetpointDefaultsToZeroAndMustBeMeasurable) {
+  const auto def = parse_loops(ConfigNode::load_string(kLoops, "loops.yaml")["loops"]);
+  ASSERT_EQ(def[0].setpoint.size(), 1);
+  EXPECT_EQ(def[0].setpoint(0), 0.0);
+  const auto one = parse_loops(ConfigNode::load_string(kLoops + "    setpoint: 1.5\n", "loops.yaml")["loops"]);
+  EXPECT_EQ(one[0].setpoint(0), 1.5);
+  const auto list = parse_loops(ConfigNode::load_string(kLoops + "    setpoint: [-0.25]\n", "loops.yaml")["loops"]);
+  EXPECT_EQ(list[0].setpoint(0), -0.25);
+
+  const auto size = loops_error(kLoops + "    setpoint: [1, 2]\n");
+  EXPECT_EQ(size.key_path(), "loops[0].setpoint");
+  EXPECT_NE(size.message().find("ny = 1 entries"), std::string::npos) << size.what();
+  const auto nan = loops_error(kLoops + "    setpoint: .nan\n");
+  EXPECT_EQ(nan.key_path(), "loops[0].setpoint");
+  const auto inf = loops_error(kLoops + "    setpoint: .inf\n");
+  EXPECT_NE(inf.message().find("infinity is not allowed"), std::string::npos) << inf.what();
+  const auto outside = loops_error(kLoops + "    measurement_range: {y_min: 0, y_max: 10}\n    setpoint:\n      - -1\n");
+  EXPECT_EQ(outside.key_path(), "loops[0].setpoint[0]");
+  EXPECT_EQ(outside.line(), 17);
+  EXPECT_NE(outside.message().find("setpoint -1 is outside measurement_range [0, 10]"), std::string::npos)
+      << outside.what();
+}
+
 TEST(ConfigErrors, WrongTypeNamesKeyLineAndValue) {
   const auto e = loops_error(replace(kLoops, "control_horizon: 2", "control_horizon: x"));
   EXPECT_EQ(e.file(), "loops.yaml");
