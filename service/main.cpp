@@ -2,7 +2,7 @@
 //
 //   armpc-service --config loops.yaml [--domain N] [--workers N] [--log-level info]
 //                 [--status-period-ms 1000] [--liveliness-lease-ms 3000]
-//                 [--role solo|primary|standby] [--rank N] [--answer-slot-ms MS]
+//                 [--role solo|primary|standby] [--rank N] [--answer-slot-ms MS] [--discovery-grace-ms MS]
 //                 [--inject-solver-failure STAGE,...]   (test only: fault injection)
 //   armpc-service --check-config --config loops.yaml [the options above]
 //
@@ -50,7 +50,7 @@ int main(int argc, char** argv) {
   app.add_option("--status-period-ms", status_ms, "Status heartbeat period")->check(CLI::Range(10, 600000));
   app.add_option("--liveliness-lease-ms", lease_ms, "Status writer liveliness lease")->check(CLI::Range(20, 3600000));
   std::string role = "solo";
-  int rank = -1, slot_ms = 0;
+  int rank = -1, slot_ms = 0, grace_ms = -1;
   app.add_option("--role", role,
                  "solo (the only service of its loops), primary or standby (hot standby: arbitrated with the "
                  "other services hosting the same loops)")
@@ -61,6 +61,10 @@ int main(int argc, char** argv) {
                  "a tracking service waits (rank + 1) slots for another service's Move before answering itself "
                  "(default: Ts / 4 of each loop)")
       ->check(CLI::Range(1, 3600000));
+  app.add_option("--discovery-grace-ms", grace_ms,
+                 "an arbitrated service takes over no loop for this long after its start, time to discover a "
+                 "service that already answers (default 3000)")
+      ->check(CLI::Range(0, 3600000));
   app.add_flag("--check-config", check_config,
                "load, design and certify the loops, print them and exit (0 valid, 2 not); no DDS");
   // Test-only fault injection (issue 6, scenario 13): the named stages of every loop's solver
@@ -77,6 +81,7 @@ int main(int argc, char** argv) {
                                              : armpc::runtime::Role::solo;
   options.standby.rank = rank;
   options.standby.answer_slot = std::chrono::milliseconds(slot_ms);
+  options.standby.discovery_grace = std::chrono::milliseconds(grace_ms);
   std::uint32_t force_fail = 0;
   std::string failed_list;
   for (const auto& name : failed_stages) {
@@ -166,7 +171,11 @@ int main(int argc, char** argv) {
     });
     spdlog::info("armpc-service: {} loop(s) on {} worker(s), role {}{}; ready", registry->size(), service.workers(),
                  armpc::runtime::to_string(options.standby.role),
-                 options.standby.arbitrated() ? fmt::format(" rank {}", options.standby.effective_rank()) : "");
+                 options.standby.arbitrated()
+                     ? fmt::format(" rank {} (no takeover in the first {} ms: discovery grace)",
+                                   options.standby.effective_rank(),
+                                   options.standby.effective_discovery_grace().count())
+                     : "");
     int rc = 0;
     try {
       service.run();

@@ -135,7 +135,9 @@ class Worker {
       if (arbitrated) {
         const std::int64_t ts_ns = to_ns(ts).count();
         const std::int64_t window = (static_cast<std::int64_t>(rt.config().timeouts.hold_after_missing) + 1) * ts_ns;
-        s.arbiter.emplace(options.standby.answer_wait_ns(ts_ns), window);
+        // The grace runs from here: the participant exists, discovery has begun (rule 3).
+        const std::int64_t grace_ns = std::chrono::nanoseconds(options.standby.effective_discovery_grace()).count();
+        s.arbiter.emplace(options.standby.answer_wait_ns(ts_ns), window, dds::now_ns() + grace_ns);
         check(dds_get_guid(s.moves->writer().handle(), &s.guid), "dds_get_guid(move writer)");
         s.held = rt.move();  // sized at setup
       }
@@ -309,9 +311,21 @@ class Worker {
   }
 
   // Held moves whose wait is over without another service's answer: publish them, take over.
+  void log_unanswered_in_grace(const Slot& s, std::uint64_t seq, std::int64_t now) {
+    spdlog::warn("loop {}: seq {} unanswered by any service seen so far; no takeover in the first {} ms after the "
+                 "start ({} ms left: another service may answer that discovery has not shown yet)",
+                 s.loop->loop_id(), seq, options_.standby.effective_discovery_grace().count(),
+                 (s.arbiter->takeover_not_before_ns() - now) / 1'000'000);
+  }
+
   void answer_unanswered(std::int64_t now) {
     for (Slot& s : slots_) {
-      if (!s.arbiter->pending() || !s.arbiter->take_over_due(now)) continue;
+      if (!s.arbiter->pending()) continue;
+      const std::uint64_t in_grace = s.arbiter->counters().unanswered_in_grace;
+      if (!s.arbiter->take_over_due(now)) {
+        if (s.arbiter->counters().unanswered_in_grace != in_grace) log_unanswered_in_grace(s, s.held.seq, now);
+        continue;
+      }
       write_move(s, s.held);
       log_takeover(s, s.held.seq);
       publish_status(s, now);
@@ -395,7 +409,9 @@ class Worker {
       bool answer = true;
       if (s->arbiter) {
         // A move still held for the previous measurement is never sent late.
+        const std::uint64_t in_grace = s->arbiter->counters().unanswered_in_grace;
         if (s->arbiter->supersede(now)) log_takeover(*s, m.seq);
+        if (s->arbiter->counters().unanswered_in_grace != in_grace) log_unanswered_in_grace(*s, s->held.seq, now);
         const bool was_answering = s->arbiter->answering();
         answer = s->arbiter->on_accepted(MeasurementId{m.seq, m.source_stamp_ns}, now);
         if (s->arbiter->pending()) s->held = s->loop->move();  // assign: no allocation once sized

@@ -10,8 +10,9 @@ std::int64_t StandbyOptions::answer_wait_ns(std::int64_t ts_ns) const {
 Validation StandbyOptions::validate() const {
   if (rank < -1 || rank > 99) return "rank must be in 0..99, got " + std::to_string(rank);
   if (answer_slot.count() < 0) return std::string("the answer slot must be >= 0 ms (0: Ts / 4)");
-  if (!arbitrated() && (rank >= 0 || answer_slot.count() > 0))
-    return std::string("--rank and --answer-slot-ms need --role primary or --role standby");
+  if (discovery_grace.count() < -1) return std::string("the discovery grace must be >= 0 ms");
+  if (!arbitrated() && (rank >= 0 || answer_slot.count() > 0 || discovery_grace.count() >= 0))
+    return std::string("--rank, --answer-slot-ms and --discovery-grace-ms need --role primary or --role standby");
   return std::nullopt;
 }
 
@@ -65,6 +66,10 @@ bool LoopArbiter::on_peer_move(const MeasurementId& answered, bool peer_preferre
 bool LoopArbiter::take_over_due(std::int64_t now_ns) {
   if (!pending_ || now_ns < deadline_ns_) return false;
   pending_ = false;
+  if (now_ns < not_before_ns_) {  // another service may answer that this one has not discovered yet
+    ++counters_.unanswered_in_grace;
+    return false;
+  }
   answering_ = true;
   ++counters_.takeovers;
   return true;
@@ -75,6 +80,10 @@ bool LoopArbiter::supersede(std::int64_t now_ns) {
   pending_ = false;
   ++counters_.superseded;
   if (now_ns < deadline_ns_) return false;
+  if (now_ns < not_before_ns_) {
+    ++counters_.unanswered_in_grace;
+    return false;
+  }
   answering_ = true;
   ++counters_.takeovers;
   return true;

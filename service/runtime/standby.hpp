@@ -23,6 +23,14 @@
 //     answering within its wait and keeps tracking: the answering service keeps the loop until its
 //     answers stop (no automatic failback: handing a loop back is a second handover, with its own
 //     risk, that an operator orders by stopping the standby). Exactly one service writes Moves.
+//     A service that has just started cannot know yet whether another one answers: DDS discovery
+//     of the other service's Move writer takes up to about two SPDP intervals (1 s in the shipped
+//     configurations). So during its first discovery_grace (default 3 s) a tracking service
+//     never takes over: a held move whose wait ends unanswered is dropped. Without this, a
+//     primary restarted while the standby answers can take over before it has seen the standby's
+//     Moves, and one measurement is answered twice (seen under ASan across namespaces). The
+//     price: when no service answers at all, an arbitrated service's first answer comes one grace
+//     after its start.
 //  4. Two services answering at once (both took over in the same interval, or a network partition
 //     healed): when an answering service sees another service's Move for its loop, the higher rank
 //     yields (equal ranks: the larger writer GUID). The plant can meanwhile see one measurement
@@ -62,9 +70,15 @@ struct StandbyOptions {
   int rank = -1;
   /// Unit of a tracking service's wait for another service's answer; 0: Ts / 4 of each loop.
   std::chrono::milliseconds answer_slot{0};
+  /// How long after its start a tracking service never takes over (rule 3); -1: the default.
+  std::chrono::milliseconds discovery_grace{-1};
+  static constexpr std::chrono::milliseconds default_discovery_grace{3000};
 
   bool arbitrated() const { return role != Role::solo; }
   int effective_rank() const { return rank >= 0 ? rank : (role == Role::standby ? 1 : 0); }
+  std::chrono::milliseconds effective_discovery_grace() const {
+    return discovery_grace.count() >= 0 ? discovery_grace : default_discovery_grace;
+  }
   /// A tracking service's wait for another service's answer on a loop of sampling interval ts_ns.
   std::int64_t answer_wait_ns(std::int64_t ts_ns) const;
   Validation validate() const;
@@ -86,6 +100,7 @@ struct ArbiterCounters {
   std::uint64_t held = 0;        ///< moves held while tracking
   std::uint64_t answered_by_peer = 0;  ///< held moves dropped because another service answered
   std::uint64_t superseded = 0;  ///< held moves dropped because the next measurement came first
+  std::uint64_t unanswered_in_grace = 0;  ///< held moves nobody answered, dropped in the discovery grace
 };
 
 /// One loop's side of the arbitration in one service (rule 2 to 5 above).
@@ -93,7 +108,9 @@ class LoopArbiter {
  public:
   /// wait_ns: (rank + 1) * answer slot; peer_window_ns: how long a peer's Move keeps this service's
   /// Status silent while tracking.
-  LoopArbiter(std::int64_t wait_ns, std::int64_t peer_window_ns) : wait_ns_(wait_ns), window_ns_(peer_window_ns) {}
+  /// takeover_not_before_ns: end of the discovery grace (rule 3); no takeover before it.
+  LoopArbiter(std::int64_t wait_ns, std::int64_t peer_window_ns, std::int64_t takeover_not_before_ns = 0)
+      : wait_ns_(wait_ns), window_ns_(peer_window_ns), not_before_ns_(takeover_not_before_ns) {}
 
   bool answering() const { return answering_; }
   std::int64_t wait_ns() const { return wait_ns_; }
@@ -109,12 +126,14 @@ class LoopArbiter {
   const MeasurementId& pending_id() const { return pending_id_; }
   std::int64_t deadline_ns() const { return deadline_ns_; }
   /// The wait of the held move is over and nobody answered it: this service takes over. True:
-  /// publish the held move now.
+  /// publish the held move now. Within the discovery grace the move is dropped instead (false,
+  /// counters().unanswered_in_grace counts it).
   bool take_over_due(std::int64_t now_ns);
   /// The next measurement was accepted: the held move is dropped (never sent late). When its
   /// wait was already over, nobody answered it: this service takes over from this measurement on
-  /// (returns true).
+  /// (returns true), unless that is within the discovery grace.
   bool supersede(std::int64_t now_ns);
+  std::int64_t takeover_not_before_ns() const { return not_before_ns_; }
 
   /// No other service's Status writer of the loop is alive any more (their liveliness lease
   /// expired or they left): this service publishes the loop's Status again, without waiting for
@@ -129,7 +148,7 @@ class LoopArbiter {
  private:
   bool answered_by_peer(const MeasurementId& id) const;
 
-  std::int64_t wait_ns_, window_ns_;
+  std::int64_t wait_ns_, window_ns_, not_before_ns_;
   bool answering_ = false;
   bool pending_ = false;
   MeasurementId pending_id_;

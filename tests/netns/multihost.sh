@@ -196,6 +196,9 @@ command_of plant armpc-plant
 start recorder plant "$recorder_exe" --out "$work/wire.csv" --sample-time 0.2
 for name in mpc1 mpc2; do wait_log "$name" "ready" 60; done
 wait_log recorder "recording" 30
+# An arbitrated service takes over no loop in its first 3 s (discovery grace, counted from
+# before "ready"): the plant starts after it, so that its first samples are answered.
+sleep 3
 
 t0=$SECONDS
 start plant plant "${cmd[@]}"

@@ -94,6 +94,44 @@ TEST(StandbyArbiter, TheNextMeasurementSupersedesAHeldMoveAndTakesOverWhenItsWai
   EXPECT_EQ(a.counters().takeovers, 1u);
 }
 
+// Rule 3's discovery grace: before it ends a held move nobody answered is dropped, never
+// published (by its wait's end or by the next measurement); a peer's answer still counts; after
+// it the service takes over as usual.
+TEST(StandbyArbiter, NoTakeoverWithinTheDiscoveryGrace) {
+  LoopArbiter a(50 * ms, 10'000 * ms, 1'000 * ms);
+  EXPECT_EQ(a.takeover_not_before_ns(), 1'000 * ms);
+  EXPECT_FALSE(a.on_accepted({1, 100}, 0));
+  EXPECT_FALSE(a.take_over_due(60 * ms));  // wait over, nobody answered: dropped in the grace
+  EXPECT_FALSE(a.pending());
+  EXPECT_FALSE(a.answering());
+  EXPECT_EQ(a.counters().unanswered_in_grace, 1u);
+  EXPECT_FALSE(a.on_accepted({2, 200}, 200 * ms));
+  EXPECT_FALSE(a.supersede(900 * ms));  // the next measurement, its wait over, still in the grace
+  EXPECT_FALSE(a.answering());
+  EXPECT_EQ(a.counters().unanswered_in_grace, 2u);
+  EXPECT_FALSE(a.on_accepted({3, 300}, 950 * ms));
+  EXPECT_FALSE(a.on_peer_move({3, 300}, true, 960 * ms));  // answered by a peer: as outside the grace
+  EXPECT_EQ(a.counters().answered_by_peer, 1u);
+  EXPECT_FALSE(a.on_accepted({4, 400}, 1'000 * ms));
+  EXPECT_TRUE(a.take_over_due(1'050 * ms));  // the grace is over: takeover
+  EXPECT_TRUE(a.answering());
+  EXPECT_EQ(a.counters().takeovers, 1u);
+  EXPECT_EQ(a.counters().unanswered_in_grace, 2u);
+
+  LoopArbiter b(50 * ms, 10'000 * ms, 1'000 * ms);
+  EXPECT_FALSE(b.on_accepted({1, 100}, 900 * ms));
+  EXPECT_TRUE(b.supersede(1'100 * ms));  // the wait ended in the grace, the next one after it
+  EXPECT_TRUE(b.answering());
+
+  StandbyOptions o;
+  EXPECT_EQ(o.effective_discovery_grace(), StandbyOptions::default_discovery_grace);
+  o.discovery_grace = std::chrono::milliseconds(0);
+  EXPECT_TRUE(o.validate().has_value()) << "a grace needs an arbitrated role";
+  o.role = Role::primary;
+  EXPECT_FALSE(o.validate().has_value());
+  EXPECT_EQ(o.effective_discovery_grace().count(), 0);
+}
+
 TEST(StandbyArbiter, TwoAnsweringServicesTheLessPreferredYields) {
   LoopArbiter a(500 * ms, 10'000 * ms);
   a.on_accepted({1, 10}, 0);
@@ -239,6 +277,12 @@ std::vector<std::string> service_args(const std::string& config, const std::stri
   return {ARMPC_SERVICE_EXE, "--config", config, "--role", role, "--status-period-ms", "200"};
 }
 
+// Arbitrated services take over no loop in their first discovery grace (rule 3), counted from
+// before they log "ready": a plant started earlier would see its first samples unanswered.
+void let_discovery_grace_pass() {
+  std::this_thread::sleep_for(StandbyOptions::default_discovery_grace + std::chrono::milliseconds(100));
+}
+
 TEST(StandbyFailover, PrimaryKilledStandbyTakesOverBumplessPrimaryBackTracksThenTakesBack) {
   TempDir dir("standby");
   const std::string loop = "standby-siso";  // an id no other test uses
@@ -255,6 +299,7 @@ TEST(StandbyFailover, PrimaryKilledStandbyTakesOverBumplessPrimaryBackTracksThen
   ASSERT_TRUE(eventually([&] { return primary->log().find("ready") != std::string::npos &&
                                       standby.log().find("ready") != std::string::npos; }))
       << primary->log() << standby.log();
+  let_discovery_grace_pass();
   ChildProcess plant({ARMPC_PLANT_EXE, "--loop", loop, "--simulation", simfile, "--csv", dir.file("trace.csv"),
                       "--mode", "realtime", "--no-schedules"},
                      dir.file("plant.log"));
@@ -367,6 +412,7 @@ TEST(StandbyFailover, TwoServicesAnsweringAtOnceSettleOnOneWriter) {
                  dir.file("b.log"));
   ASSERT_TRUE(eventually([&] { return a.log().find("ready") != std::string::npos && b.log().find("ready") != std::string::npos; }))
       << a.log() << b.log();
+  let_discovery_grace_pass();
   ChildProcess plant({ARMPC_PLANT_EXE, "--loop", loop, "--simulation", simfile, "--csv", dir.file("trace.csv"), "--mode",
                       "lockstep", "--timeout", "5", "--no-schedules"},
                      dir.file("plant.log"));
@@ -413,6 +459,59 @@ TEST(StandbyFailover, TwoServicesAnsweringAtOnceSettleOnOneWriter) {
   EXPECT_EQ(b.stop(), 0);
 }
 
+// Rule 3 over DDS: a primary alone, just started, leaves a measurement unanswered while its
+// discovery grace runs (another service may answer that it has not discovered yet) and says so;
+// after the grace it takes the loop over at the next measurement.
+TEST(StandbyFailover, AJustStartedServiceTakesOverOnlyAfterItsDiscoveryGrace) {
+  TempDir dir("standby-grace");
+  const std::string loop = "standby-grace";
+  const std::string loops = dir.write("loops.yaml", armpc::testing::siso_loops_yaml(loop));
+  ChildProcess primary({ARMPC_SERVICE_EXE, "--config", loops, "--role", "primary", "--discovery-grace-ms", "3000"},
+                       dir.file("primary.log"));
+  ASSERT_TRUE(eventually([&] { return primary.log().find("ready") != std::string::npos; })) << primary.log();
+  const auto ready = std::chrono::steady_clock::now();
+  EXPECT_NE(primary.log().find("no takeover in the first 3000 ms: discovery grace"), std::string::npos) << primary.log();
+
+  dds::Participant participant;
+  dds::Topics topics(participant);
+  dds::SampleWriter<MeasurementSample> measurements(participant, topics.measurement, dds::measurement_qos(std::chrono::seconds(1)));
+  dds::SampleReader<MoveSample> moves(participant, topics.move, dds::move_qos(std::chrono::seconds(1)));
+  ASSERT_TRUE(eventually([&] {
+    return measurements.writer().publication_matched().current_count >= 1 &&
+           moves.reader().subscription_matched().current_count >= 1;
+  }));
+  auto send = [&](std::uint64_t seq) {
+    MeasurementSample m;
+    m.loop_id = loop;
+    m.seq = seq;
+    m.source_stamp_ns = dds::now_ns();
+    m.y = {0.1};
+    m.u_applied = {0.0};
+    measurements.write(m);
+  };
+  auto answered = [&](std::uint64_t seq) {
+    bool got = false;
+    moves.take_each([&](const MoveSample& mv, const dds_sample_info_t&) {
+      if (mv.loop_id == loop && mv.seq == seq) got = true;
+    });
+    return got;
+  };
+  send(1);  // its wait (Ts / 4 = 250 ms) ends inside the grace
+  EXPECT_FALSE(eventually([&] { return answered(1); }, std::chrono::milliseconds(1000))) << primary.log();
+  EXPECT_TRUE(eventually([&] {
+    return primary.log().find("seq 1 unanswered by any service seen so far; no takeover in the first 3000 ms") !=
+           std::string::npos;
+  })) << primary.log();
+  ASSERT_LT(std::chrono::steady_clock::now() - ready, std::chrono::milliseconds(2500)) << "too slow to test the grace";
+
+  std::this_thread::sleep_until(ready + std::chrono::milliseconds(3100));
+  send(2);
+  EXPECT_TRUE(eventually([&] { return answered(2); }, std::chrono::seconds(5))) << primary.log();
+  EXPECT_NE(primary.log().find("TAKEOVER at seq 2"), std::string::npos) << primary.log();
+  EXPECT_EQ(primary.log().find("TAKEOVER at seq 1"), std::string::npos) << primary.log();
+  EXPECT_EQ(primary.stop(), 0) << primary.log();
+}
+
 // Rule 5 and liveliness: the standby leaves the loop's Status to the answering primary, and
 // publishes it again as soon as the primary's Status writer is lost (its liveliness lease), not
 // only after the (hold_after_missing + 1) Ts window (31 s here) with no Move.
@@ -429,6 +528,7 @@ TEST(StandbyFailover, StandbyPublishesTheLoopStatusAgainWhenThePrimaryIsLost) {
   ASSERT_TRUE(eventually([&] { return primary.log().find("ready") != std::string::npos &&
                                       standby.log().find("ready") != std::string::npos; }))
       << primary.log() << standby.log();
+  let_discovery_grace_pass();
 
   dds::Participant participant;
   dds::Topics topics(participant);
