@@ -74,24 +74,24 @@ ProbeRun run_probe(const std::string& mode) {
   return run;
 }
 
-TEST(ChildProcesses, AFailingAssertionEndsTheTestsChildren) {
-  const ProbeRun run = run_probe("assert");
+// A probe run that failed in its test body (mode assert or throw, printing `message`): its
+// child was ended by the failed test's destructors, before the probe's next test ran.
+void expect_the_failed_test_ended_its_child(const std::string& mode, const std::string& message) {
+  const ProbeRun run = run_probe(mode);
   EXPECT_EQ(run.exit_status, 1) << run.log;
-  EXPECT_NE(run.log.find("deliberate failure with a child running"), std::string::npos) << run.log;
+  EXPECT_NE(run.log.find(message), std::string::npos) << run.log;
   ASSERT_GT(run.child, 0) << "the probe wrote no PID\n" << run.log;
   EXPECT_TRUE(wait_until_gone(run.child, std::chrono::seconds(10)).ended)
       << "sleep " << run.child << " outlived the failed test";
   EXPECT_EQ(run.after, "gone") << "the failed test's destructors left its child running";
 }
 
+TEST(ChildProcesses, AFailingAssertionEndsTheTestsChildren) {
+  expect_the_failed_test_ended_its_child("assert", "deliberate failure with a child running");
+}
+
 TEST(ChildProcesses, AnExceptionOutOfTheTestEndsItsChildren) {
-  const ProbeRun run = run_probe("throw");
-  EXPECT_EQ(run.exit_status, 1) << run.log;
-  EXPECT_NE(run.log.find("deliberate exception with a child running"), std::string::npos) << run.log;
-  ASSERT_GT(run.child, 0) << "the probe wrote no PID\n" << run.log;
-  EXPECT_TRUE(wait_until_gone(run.child, std::chrono::seconds(10)).ended)
-      << "sleep " << run.child << " outlived the failed test";
-  EXPECT_EQ(run.after, "gone") << "the failed test's destructors left its child running";
+  expect_the_failed_test_ended_its_child("throw", "deliberate exception with a child running");
 }
 
 TEST(ChildProcesses, AKilledTestTakesItsChildrenWithIt) {
