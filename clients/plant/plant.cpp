@@ -5,7 +5,7 @@
 //   armpc-plant --config plant.yaml
 //   armpc-plant --loop ID (--simulation SIM.yaml | --replay DATA.csv --sample-time TS)
 //               [--csv OUT.csv] [--mode lockstep|realtime] [--timeout S] [--samples N]
-//               [--no-schedules] [--requester NAME] [--domain N] [--log-level info]
+//               [--no-schedules] [--min-readers N] [--requester NAME] [--domain N] [--log-level info]
 //               [fault injection: --fault-seed N --drop P --burst-loss F --burst-length L
 //                --delay S --delay-jitter S --delay-probability P --duplicate P --reorder P
 //                --nan P --inf P --spike P --spike-value V --wrong-length P --stale P --stale-age S --freeze-at K
@@ -14,6 +14,7 @@
 // plant.yaml:
 //   mode: lockstep            # or realtime
 //   timeout: 2.0              # lock-step wait for each Move (s)
+//   min_readers: 1            # Measurement readers to find before the first sample (one per service worker)
 //   loops:
 //     - loop_id: siso
 //       simulation: siso-sim.yaml   # or replay: data.csv with sample_time: 1.0
@@ -100,6 +101,10 @@ struct LoopSpec {
 struct Options {
   Mode mode = Mode::lockstep;
   double timeout = 2.0;
+  /// Matched Measurement readers to wait for before the first sample (a service has one per
+  /// worker): a sample written before a service's reader has matched never reaches it, so with
+  /// a primary and a standby the first samples could reach only one of them.
+  int min_readers = 1;
   std::string requester = "armpc-plant";
   std::vector<LoopSpec> loops;
 };
@@ -194,10 +199,11 @@ plant::FaultOptions read_faults(const config::ConfigNode& n) {
 
 Options read_plant_file(const std::string& path) {
   const config::ConfigNode root = config::ConfigNode::load_file(path);
-  root.expect_keys({"mode", "timeout", "requester", "loops"});
+  root.expect_keys({"mode", "timeout", "min_readers", "requester", "loops"});
   Options o;
   if (root.has("mode")) o.mode = root["mode"].as_enum({"lockstep", "realtime"}) == "lockstep" ? Mode::lockstep : Mode::realtime;
   if (root.has("timeout")) o.timeout = root["timeout"].as_double_in(1e-3, 3600.0);
+  if (root.has("min_readers")) o.min_readers = root["min_readers"].as_int(1);
   if (root.has("requester")) o.requester = root["requester"].as_string();
   const config::ConfigNode loops = root.required("loops");
   loops.expect_sequence();
@@ -426,7 +432,8 @@ class LoopDriver {
     while (!g_stop && std::chrono::steady_clock::now() < deadline) {
       take_statuses();
       have_status = have_status || status_seen_;
-      if (have_status && measurements_->writer().publication_matched().current_count >= 1 &&
+      if (have_status &&
+          measurements_->writer().publication_matched().current_count >= static_cast<std::uint32_t>(options_.min_readers) &&
           moves_->reader().subscription_matched().current_count >= 1)
         break;
       waitset_->wait(std::chrono::milliseconds(50));
@@ -634,6 +641,10 @@ int main(int argc, char** argv) {
   app.add_flag("--no-schedules", no_schedules, "do not publish the simulation's setpoint and alpha schedules");
   app.add_option("--mode", mode, "lockstep or realtime")->check(CLI::IsMember({"lockstep", "realtime"}));
   app.add_option("--timeout", options.timeout, "lock-step wait for each move (s)")->check(CLI::PositiveNumber);
+  app.add_option("--min-readers", options.min_readers,
+                 "matched Measurement readers to wait for before the first sample; a service has one per "
+                 "worker (default 1)")
+      ->check(CLI::Range(1, 1024));
   app.add_option("--requester", options.requester, "requester name on the Tuning samples it publishes");
   app.add_option("--domain", domain, "DDS domain id (default: the one CYCLONEDDS_URI selects)")->check(CLI::Range(0, 230));
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error")
@@ -678,7 +689,9 @@ int main(int argc, char** argv) {
       const bool cli_mode = app.count("--mode") > 0, cli_timeout = app.count("--timeout") > 0;
       const double timeout = options.timeout;
       const std::string requester = options.requester;
+      const int min_readers = options.min_readers;
       options = read_plant_file(config_path);
+      if (app.count("--min-readers")) options.min_readers = min_readers;
       if (cli_mode) options.mode = mode == "lockstep" ? Mode::lockstep : Mode::realtime;
       if (cli_timeout) options.timeout = timeout;
       if (app.count("--requester")) options.requester = requester;

@@ -301,7 +301,7 @@ TEST(StandbyFailover, PrimaryKilledStandbyTakesOverBumplessPrimaryBackTracksThen
       << primary->log() << standby.log();
   let_discovery_grace_pass();
   ChildProcess plant({ARMPC_PLANT_EXE, "--loop", loop, "--simulation", simfile, "--csv", dir.file("trace.csv"),
-                      "--mode", "realtime", "--no-schedules"},
+                      "--mode", "realtime", "--no-schedules", "--min-readers", "2"},
                      dir.file("plant.log"));
 
   ASSERT_TRUE(eventually([&] { return recorder.last_seq() >= kill_after; }, std::chrono::seconds(60)))
@@ -414,7 +414,7 @@ TEST(StandbyFailover, TwoServicesAnsweringAtOnceSettleOnOneWriter) {
       << a.log() << b.log();
   let_discovery_grace_pass();
   ChildProcess plant({ARMPC_PLANT_EXE, "--loop", loop, "--simulation", simfile, "--csv", dir.file("trace.csv"), "--mode",
-                      "lockstep", "--timeout", "5", "--no-schedules"},
+                      "lockstep", "--timeout", "5", "--no-schedules", "--min-readers", "2"},
                      dir.file("plant.log"));
   ASSERT_EQ(plant.wait(std::chrono::seconds(120)), 0) << plant.log() << "\n--- a\n" << a.log() << "\n--- b\n" << b.log();
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
