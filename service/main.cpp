@@ -20,6 +20,7 @@
 #include <signal.h>
 
 #include <CLI/CLI.hpp>
+#include <fmt/format.h>
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
@@ -137,12 +138,11 @@ int main(int argc, char** argv) {
     for (const auto& pc : rt.certificates())
       certs += fmt::format(" ({},{}): {}{}", pc.low, pc.high, pc.certificate.certified ? "certified" : "NOT certified",
                            pc.error.empty() ? "" : " [" + pc.error + "]");
-    std::string setpoint;
-    for (Eigen::Index j = 0; j < rt.setpoint().size(); ++j) setpoint += fmt::format("{}{}", j ? ", " : "", rt.setpoint()(j));
+    const auto& setpoint = rt.setpoint();
     spdlog::info("loop {} ({}): Ts {} s, {}x{}, {} controller(s), alpha {}, setpoint [{}], max sample age {} s, "
                  "certification {};{}",
                  c.loop_id, c.source, c.sample_time, rt.controller().ny(), rt.controller().nu(),
-                 rt.controller().controllers(), rt.alpha(), setpoint, static_cast<double>(rt.max_sample_age_ns()) * 1e-9,
+                 rt.controller().controllers(), rt.alpha(), fmt::join(setpoint.begin(), setpoint.end(), ", "), static_cast<double>(rt.max_sample_age_ns()) * 1e-9,
                  c.certification.require ? "required" : "not required", certs);
   }
   if (check_config) {

@@ -310,7 +310,6 @@ class Worker {
                  to_string(options_.standby.role), options_.standby.effective_rank());
   }
 
-  // Held moves whose wait is over without another service's answer: publish them, take over.
   void log_unanswered_in_grace(const Slot& s, std::uint64_t seq, std::int64_t now) {
     spdlog::warn("loop {}: seq {} unanswered by any service seen so far; no takeover in the first {} ms after the "
                  "start ({} ms left: another service may answer that discovery has not shown yet)",
@@ -318,6 +317,8 @@ class Worker {
                  (s.arbiter->takeover_not_before_ns() - now) / 1'000'000);
   }
 
+  // Held moves whose wait is over without another service's answer: publish them, take over
+  // (or, within the discovery grace, drop them).
   void answer_unanswered(std::int64_t now) {
     for (Slot& s : slots_) {
       if (!s.arbiter->pending()) continue;

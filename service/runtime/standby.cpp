@@ -66,13 +66,7 @@ bool LoopArbiter::on_peer_move(const MeasurementId& answered, bool peer_preferre
 bool LoopArbiter::take_over_due(std::int64_t now_ns) {
   if (!pending_ || now_ns < deadline_ns_) return false;
   pending_ = false;
-  if (now_ns < not_before_ns_) {  // another service may answer that this one has not discovered yet
-    ++counters_.unanswered_in_grace;
-    return false;
-  }
-  answering_ = true;
-  ++counters_.takeovers;
-  return true;
+  return take_over_unless_in_grace(now_ns);
 }
 
 bool LoopArbiter::supersede(std::int64_t now_ns) {
@@ -80,7 +74,11 @@ bool LoopArbiter::supersede(std::int64_t now_ns) {
   pending_ = false;
   ++counters_.superseded;
   if (now_ns < deadline_ns_) return false;
-  if (now_ns < not_before_ns_) {
+  return take_over_unless_in_grace(now_ns);
+}
+
+bool LoopArbiter::take_over_unless_in_grace(std::int64_t now_ns) {
+  if (now_ns < not_before_ns_) {  // another service may answer that this one has not discovered yet
     ++counters_.unanswered_in_grace;
     return false;
   }

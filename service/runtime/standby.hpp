@@ -147,6 +147,8 @@ class LoopArbiter {
 
  private:
   bool answered_by_peer(const MeasurementId& id) const;
+  /// A held move's wait ended unanswered: take the loop over, or drop it within the grace.
+  bool take_over_unless_in_grace(std::int64_t now_ns);
 
   std::int64_t wait_ns_, window_ns_, not_before_ns_;
   bool answering_ = false;

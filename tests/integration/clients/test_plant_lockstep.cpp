@@ -9,7 +9,6 @@
 #include <fstream>
 #include <map>
 #include <sstream>
-#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -24,6 +23,7 @@ using armpc::testing::ChildProcess;
 using armpc::testing::Csv;
 using armpc::testing::eventually;
 using armpc::testing::read_csv;
+using armpc::testing::read_csv_columns;
 using armpc::testing::TempDir;
 
 namespace {
@@ -42,27 +42,6 @@ std::string siso_simulation_yaml(long samples) {
          "alpha: [{k: 30, value: 0.3}, {k: 70, value: 1.0}, {k: 100, value: 0.0}]\n"
          "disturbances: [{shape: step, output: 1, start: 90, amplitude: 0.2}]\n"
          "noise: [{output: 1, variance: 0.0001}]\n";
-}
-
-// Some numeric columns of a CSV with a header row (other columns, e.g. solver paths, are text).
-std::map<std::string, std::vector<double>> read_columns(const std::string& path, const std::vector<std::string>& names) {
-  std::ifstream in(path);
-  std::string line;
-  std::map<std::string, std::vector<double>> out;
-  if (!std::getline(in, line)) return out;
-  std::map<std::string, std::size_t> index;
-  std::stringstream h(line);
-  std::size_t i = 0;
-  for (std::string cell; std::getline(h, cell, ','); ++i) index[cell] = i;
-  for (const auto& n : names)
-    if (!index.count(n)) throw std::runtime_error(path + ": no column " + n);
-  while (std::getline(in, line)) {
-    std::vector<std::string> cells;
-    std::stringstream r(line);
-    for (std::string cell; std::getline(r, cell, ',');) cells.push_back(cell);
-    for (const auto& n : names) out[n].push_back(std::stod(cells.at(index[n])));
-  }
-  return out;
 }
 
 std::vector<std::string> service_args(const std::string& config) {
@@ -104,8 +83,8 @@ TEST(PlantLockstep, ClosedLoopOverDdsEqualsTheSimulation) {
                         dir.file("simulate.log"));
   ASSERT_EQ(simulate.wait(std::chrono::seconds(60)), 0) << simulate.log();
   const std::vector<std::string> columns = {"k", "r1", "y1", "u1", "du1", "alpha"};
-  const auto offline = read_columns(dir.file("simulate.csv"), columns);
-  const auto over_dds = read_columns(dir.file("trace.csv"), columns);
+  const auto offline = read_csv_columns(dir.file("simulate.csv"), columns);
+  const auto over_dds = read_csv_columns(dir.file("trace.csv"), columns);
   double max_diff_cli = 0.0;
   for (const auto& c : columns) {
     ASSERT_EQ(offline.at(c).size(), static_cast<std::size_t>(samples)) << c;

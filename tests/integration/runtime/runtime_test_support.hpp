@@ -8,11 +8,13 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -76,20 +78,47 @@ struct Csv {
   }
 };
 
+inline std::vector<std::string> csv_cells(const std::string& line) {
+  std::vector<std::string> cells;
+  std::stringstream r(line);
+  for (std::string cell; std::getline(r, cell, ',');) cells.push_back(cell);
+  return cells;
+}
+
 inline Csv read_csv(const std::string& path) {
   Csv c;
   std::ifstream in(path);
   std::string line;
   if (!std::getline(in, line)) return c;
-  std::stringstream h(line);
-  for (std::string cell; std::getline(h, cell, ',');) c.header.push_back(cell);
+  c.header = csv_cells(line);
   while (std::getline(in, line)) {
-    std::stringstream r(line);
     std::vector<double> row;
-    for (std::string cell; std::getline(r, cell, ',');) row.push_back(std::stod(cell));
+    for (const std::string& cell : csv_cells(line)) row.push_back(std::stod(cell));
     c.rows.push_back(row);
   }
   return c;
+}
+
+// Some numeric columns of a CSV with a header row whose other columns may be text (an
+// `armpc simulate` trace has solver paths), by name.
+inline std::map<std::string, std::vector<double>> read_csv_columns(const std::string& path,
+                                                                   const std::vector<std::string>& names) {
+  std::ifstream in(path);
+  std::string line;
+  std::map<std::string, std::vector<double>> out;
+  if (!std::getline(in, line)) return out;
+  const std::vector<std::string> header = csv_cells(line);
+  std::map<std::string, std::size_t> index;
+  for (const auto& n : names) {
+    const auto it = std::find(header.begin(), header.end(), n);
+    if (it == header.end()) throw std::runtime_error(path + ": no column " + n);
+    index[n] = static_cast<std::size_t>(it - header.begin());
+  }
+  while (std::getline(in, line)) {
+    const std::vector<std::string> cells = csv_cells(line);
+    for (const auto& n : names) out[n].push_back(std::stod(cells.at(index[n])));
+  }
+  return out;
 }
 
 // A child process (inheriting the environment: CYCLONEDDS_URI and ARMPC_DDS_DOMAIN come from
