@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
-# libFuzzer runs of the YAML loaders and the sample validator (tests/fuzz), in a separate clang
+# libFuzzer runs of the YAML loaders, the sample validator and the wire's strings (tests/fuzz), in a separate clang
 # build directory with -fsanitize=fuzzer,address,undefined:
 #
 #   deploy/fuzz.sh [--runs N] [--timeout S] [--build DIR] [--light-asan | --no-asan] [--core-from GCC_BUILD] [TARGET ...]
 #
-#   TARGET       fuzz_config, fuzz_sample_validator (default: both)
+#   TARGET       fuzz_config, fuzz_sample_validator, fuzz_wire_strings (default: all three)
 #   --runs       inputs per target (default 1000000)
 #   --timeout    seconds one input may take before it counts as a hang (default 10)
 #   --build      build directory (default build-fuzz)
@@ -22,7 +22,7 @@
 #                the Eigen-heavy core takes hours on a loaded 2-core machine; this takes minutes.
 #
 # Each target keeps its corpus in DIR/fuzz-corpus/TARGET (fuzz_config is seeded with
-# deploy/examples/*.yaml), writes crashing inputs to DIR/fuzz-artifacts/ and its log to
+# deploy/examples/*.yaml, fuzz_wire_strings with loop ids and a recording), writes crashing inputs to DIR/fuzz-artifacts/ and its log to
 # DIR/fuzz-TARGET.log, and the script prints the inputs executed and the findings. Exit status 1
 # when a target found a crash, a leak, a timeout or an out-of-memory input. Reproduce one with
 #   DIR/tests/fuzz/TARGET DIR/fuzz-artifacts/TARGET-crash-...
@@ -50,7 +50,7 @@ while [[ $# -gt 0 ]]; do
     *) echo "$0: unknown argument $1" >&2; exit 2 ;;
   esac
 done
-[[ ${#targets[@]} -gt 0 ]] || targets=(fuzz_config fuzz_sample_validator)
+[[ ${#targets[@]} -gt 0 ]] || targets=(fuzz_config fuzz_sample_validator fuzz_wire_strings)
 command -v clang++-14 >/dev/null || { echo "$0: clang++-14 not found (apt-get install clang-14)" >&2; exit 1; }
 
 sanitizers=address,undefined
@@ -85,6 +85,14 @@ for f in "$root"/deploy/examples/*.yaml; do
   { printf "$kind"; cat "$f"; } >"$seeds/$(basename "$f")"
 done
 
+# Seeds of fuzz_wire_strings: loop ids, hostile ones among them, and a monitor recording.
+string_seeds=$build/fuzz-seeds-strings
+mkdir -p "$string_seeds"
+printf '%s' thesis-siso >"$string_seeds/id"
+printf '%s' "x';print system('touch /tmp/x');'" >"$string_seeds/gnuplot"
+printf '%s' 'a$(touch /tmp/x);b' >"$string_seeds/shell"
+printf 'time_s,loop,state,alpha\n0.1,demo-siso,running,0.5\n0.2,../x,running,0\n0.3,a\tb,held,1\n' >"$string_seeds/recording"
+
 # UBSan aborts on the first report (halt_on_error) so libFuzzer records it as a crash.
 export UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1
 export ASAN_OPTIONS=detect_leaks=1:allocator_may_return_null=0${light_asan:+:malloc_context_size=0:max_malloc_fill_size=0}
@@ -95,6 +103,7 @@ for t in "${targets[@]}"; do
   mkdir -p "$corpus"
   extra=()
   [[ $t == fuzz_config ]] && extra=("$seeds")
+  [[ $t == fuzz_wire_strings ]] && extra=("$string_seeds")
   log=$build/fuzz-$t.log
   echo "== $t: $runs inputs (log $log)"
   start=$(date +%s)

@@ -12,6 +12,7 @@
 
 #include "config/config_error.hpp"
 #include "config/csv_table.hpp"
+#include "config/limits.hpp"
 #include "config/model_config.hpp"
 #include "core/ident/audi.hpp"
 #include "core/ident/data.hpp"
@@ -55,6 +56,18 @@ int run_identify(const IdentifyOptions& o) {
   const auto input_names = split_names(o.inputs, "--inputs"), output_names = split_names(o.outputs, "--outputs");
   if (o.mu < 1) throw config::ConfigError("", 0, "--mu", "mu must be >= 1");
   if (!(o.validation >= 0.0 && o.validation < 0.9)) throw config::ConfigError("", 0, "--validation", "must be in [0, 0.9)");
+  const bool automatic = o.n == "auto";
+  int n_fixed = 0;
+  if (!automatic) {
+    try {
+      std::size_t used = 0;
+      n_fixed = std::stoi(o.n, &used);
+      if (used != o.n.size() || n_fixed < 0 || n_fixed > config::max_residual_order) throw std::invalid_argument("n");
+    } catch (const std::exception&) {
+      throw config::ConfigError("", 0, "--n", "expected a whole number in 0.." + std::to_string(config::max_residual_order) +
+                                                  " or auto, got \"" + o.n + "\"");
+    }
+  }
   if (!o.quiet) std::cout << "armpc identify " << o.data << "\n";
   progress("reading " + o.data);
   const config::CsvTable table = config::read_csv_table(o.data);
@@ -66,6 +79,7 @@ int run_identify(const IdentifyOptions& o) {
 
   // Split first, so trends and scales come from the training part only.
   const ident::DataSplit split = ident::split_train_validation(y_raw, u_raw, 1.0 - o.validation);
+  ident::check_excitation(split.train_outputs, split.train_inputs, output_names, input_names);
   const ident::DetrendKind kind = o.detrend == "none"   ? ident::DetrendKind::kNone
                                   : o.detrend == "linear" ? ident::DetrendKind::kLinear
                                                           : ident::DetrendKind::kMean;
@@ -81,17 +95,6 @@ int run_identify(const IdentifyOptions& o) {
   ident::check_data(y_train, u_train, 1, output_names, input_names);
 
   // AUDI: the loss of every residual order 0..n_max in one factorization (chapter 3).
-  const bool automatic = o.n == "auto";
-  int n_fixed = 0;
-  if (!automatic) {
-    try {
-      std::size_t used = 0;
-      n_fixed = std::stoi(o.n, &used);
-      if (used != o.n.size() || n_fixed < 0) throw std::invalid_argument("n");
-    } catch (const std::exception&) {
-      throw config::ConfigError("", 0, "--n", "expected a whole number >= 0 or auto, got \"" + o.n + "\"");
-    }
-  }
   progress("AUDI order selection, residual orders 0.." + std::to_string(std::max(o.n_max, n_fixed)));
   ident::AudiOptions audi_opt;
   audi_opt.mu = o.mu;
@@ -118,6 +121,7 @@ int run_identify(const IdentifyOptions& o) {
   ls.confidence_level = o.confidence;
   const ident::LeastSquaresResult fit = ident::estimate_armarkov(y_train, u_train, ls);
   const ArmarkovModel model = ident::to_engineering_units(fit.model, y_scale, u_scale);
+  if (auto e = config::inert_signal(model)) throw DesignError("the identified model is unusable: " + *e);
 
   if (!o.quiet) {
     std::cout << "\nMarkov blocks with " << num(100 * o.confidence, 3) << " % confidence bounds (H_0 fixed at 0)\n";
@@ -194,11 +198,15 @@ Subcommand add_identify_command(CLI::App& app) {
   cmd->add_option("data", o->data, "CSV file with a header line, one row per sample")->required();
   cmd->add_option("--inputs", o->inputs, "Input columns, comma separated (e.g. u1,u2)")->required();
   cmd->add_option("--outputs", o->outputs, "Output columns, comma separated (e.g. y1,y2)")->required();
-  cmd->add_option("--mu", o->mu, "Number of Markov blocks mu")->required();
+  cmd->add_option("--mu", o->mu, "Number of Markov blocks mu")->required()->check(CLI::Range(1, config::max_markov_blocks));
   cmd->add_option("--n", o->n, "Residual order n, or auto (AUDI knee)")->capture_default_str();
-  cmd->add_option("--n-max", o->n_max, "Largest residual order in the AUDI table")->capture_default_str();
+  cmd->add_option("--n-max", o->n_max, "Largest residual order in the AUDI table")
+      ->check(CLI::Range(0, config::max_residual_order))
+      ->capture_default_str();
   cmd->add_option("--out,-o", o->out, "Model file to write (YAML, armpc-model-1)")->required();
-  cmd->add_option("--sample-time", o->sample_time, "Sample time Ts of the data, seconds")->capture_default_str();
+  cmd->add_option("--sample-time", o->sample_time, "Sample time Ts of the data, seconds")
+      ->check(CLI::Range(config::min_duration_s, config::max_duration_s))
+      ->capture_default_str();
   cmd->add_option("--validation", o->validation, "Share of samples held out for validation (the last ones)")
       ->capture_default_str();
   cmd->add_option("--detrend", o->detrend, "Remove none, mean or linear trend (fitted on the training part)")
@@ -206,7 +214,9 @@ Subcommand add_identify_command(CLI::App& app) {
       ->capture_default_str();
   cmd->add_flag("--scale", o->scale, "Scale signals to unit variance for the fit (the model is written unscaled)");
   cmd->add_flag("--type-i", o->type_i, "Differenced form (6.4) for data with trends or drifting disturbances");
-  cmd->add_option("--confidence", o->confidence, "Confidence level of the Markov-parameter bounds")->capture_default_str();
+  cmd->add_option("--confidence", o->confidence, "Confidence level of the Markov-parameter bounds")
+      ->check(CLI::Range(0.5, 0.9999))
+      ->capture_default_str();
   cmd->add_flag("-q,--quiet", o->quiet, "Print nothing but errors");
   return {cmd, [o]() {
             try {

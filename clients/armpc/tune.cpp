@@ -52,8 +52,30 @@ struct Evaluated {
   bool stable = false;
 };
 
+// The search bounds from the command line, checked before any file is read: alpha in [0, 1],
+// a weight (lambda, gamma_inf) >= 0.
+analysis::ScalarSearchOptions search_options(const TuneOptions& opt) {
+  analysis::ScalarSearchOptions so;
+  so.lower = std::isfinite(opt.lower) ? opt.lower : 0.0;
+  so.upper = std::isfinite(opt.upper) ? opt.upper : opt.parameter == Parameter::alpha ? 1.0 : 10.0;
+  so.grid_points = opt.grid_points;
+  so.max_evaluations = opt.max_evaluations;
+  so.constrained = opt.target == Target::min_cost && std::isfinite(opt.max_var_du);
+  so.algorithm = opt.algorithm;
+  if (auto e = so.validate()) throw usage_error(opt.config, *e);
+  if (opt.parameter == Parameter::alpha && (so.lower < 0.0 || so.upper > 1.0))
+    throw usage_error(opt.config, "tune: alpha bounds must lie in [0, 1]");
+  if (opt.parameter != Parameter::alpha && so.lower < 0.0)
+    throw usage_error(opt.config, std::string("tune --min: ") + parameter_name(opt.parameter) +
+                                      " is a weight and must be >= 0, got " + std::to_string(so.lower));
+  if (opt.target == Target::settling && !(opt.settling_time > 0))
+    throw usage_error(opt.config, "tune --target settling needs --settling-time > 0");
+  return so;
+}
+
 int tune(const TuneOptions& opt, std::ostream& out) {
   if (auto e = opt.noise.validate()) throw usage_error(opt.config, *e);
+  const analysis::ScalarSearchOptions so = search_options(opt);
   const config::SimulationConfig sc = config::load_simulation(opt.config);
   const sim::ClosedLoopScenario& base = sc.scenario;
   const auto& tunings = base.loop.controllers;
@@ -66,19 +88,7 @@ int tune(const TuneOptions& opt, std::ostream& out) {
       if (tunings[i].id == opt.controller) index = i;
     if (index == tunings.size()) throw usage_error(opt.config, "tune: no controller with id '" + opt.controller + "'");
   }
-  if (opt.target == Target::settling && !(opt.settling_time > 0))
-    throw usage_error(opt.config, "tune --target settling needs --settling-time > 0");
-  const bool constrained = opt.target == Target::min_cost && std::isfinite(opt.max_var_du);
-  analysis::ScalarSearchOptions so;
-  so.lower = std::isfinite(opt.lower) ? opt.lower : 0.0;
-  so.upper = std::isfinite(opt.upper) ? opt.upper : opt.parameter == Parameter::alpha ? 1.0 : 10.0;
-  so.grid_points = opt.grid_points;
-  so.max_evaluations = opt.max_evaluations;
-  so.constrained = constrained;
-  so.algorithm = opt.algorithm;
-  if (auto e = so.validate()) throw usage_error(opt.config, *e);
-  if (opt.parameter == Parameter::alpha && (so.lower < 0.0 || so.upper > 1.0))
-    throw usage_error(opt.config, "tune: alpha bounds must lie in [0, 1]");
+  const bool constrained = so.constrained;
 
   // The LQG curve of the plant (same noise model) for the distance target.
   const std::vector<analysis::LoopMatrices> loops = analysis::controller_loops(base);

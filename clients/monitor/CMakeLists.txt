@@ -2,7 +2,7 @@
 if(NOT TARGET armpc_dds OR NOT TARGET armpc_runtime)
   return()
 endif()
-add_executable(armpc-monitor monitor.cpp)
+add_executable(armpc-monitor monitor.cpp recording.cpp)
 target_link_libraries(armpc-monitor PRIVATE armpc_dds armpc_runtime CLI11::CLI11 spdlog::spdlog)
 armpc_target_defaults(armpc-monitor)
 install(TARGETS armpc-monitor RUNTIME DESTINATION bin)

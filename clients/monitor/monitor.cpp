@@ -8,26 +8,36 @@
 // The table shows per loop: state, alpha, the controller pair, the last move's solve time and
 // solver path, the service's counters, and the recent prediction residual and saturation share
 // (what armpc-supervisor auto watches). --duration 0 runs until SIGINT / SIGTERM.
-// Exit codes: 0 ok, 1 runtime failure, 2 bad arguments.
+// Loop ids from the wire or a recording are identifiers (config/identifier.hpp) or are dropped;
+// other text from the wire (last_error) is shown escaped.
+// Exit codes: 0 ok, 1 runtime failure, 2 bad arguments or a recording with refused rows (the
+// valid loops are still plotted).
 #include <CLI/CLI.hpp>
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <atomic>
 #include <chrono>
+#include <cerrno>
 #include <csignal>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <map>
-#include <set>
 #include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
 
+#include "config/identifier.hpp"
 #include "dds/qos.hpp"
 #include "dds/sample_endpoints.hpp"
+#include "recording.hpp"
 
 using namespace armpc;
 
@@ -51,10 +61,12 @@ class Monitor {
   template <class F>
   void poll(F&& on_status) {
     statuses_.take_each([&](const StatusSample& s, const dds_sample_info_t&) {
+      if (refused(s.loop_id, "Status")) return;
       status_[s.loop_id] = s;
       on_status(s);
     });
     moves_.take_each([&](const MoveSample& m, const dds_sample_info_t&) {
+      if (refused(m.loop_id, "Move")) return;
       LastMove& lm = move_[m.loop_id];
       lm.seq = m.seq;
       lm.solve_us = static_cast<double>(m.total_solve_time_ns) / 1e3;
@@ -89,7 +101,7 @@ class Monitor {
                     static_cast<unsigned long long>(s.counters.samples_lost), s.metrics.p99_solve_time_us,
                     s.metrics.prediction_residual, s.metrics.saturation);
       os << line;
-      if (!s.last_error.empty()) os << "  last error: " << s.last_error << "\n";
+      if (!s.last_error.empty()) os << "  last error: " << config::escaped(s.last_error, 300) << "\n";
     }
     if (status_.empty()) os << "(no Status received yet)\n";
   }
@@ -100,6 +112,17 @@ class Monitor {
   }
 
  private:
+  // A sample whose loop id is not an identifier (config/identifier.hpp) is dropped: the id would
+  // reach the table, the recording and from there the plot's file names. Counted, and logged
+  // escaped (the first ten, then every thousandth: a flood cannot fill the log).
+  bool refused(const std::string& loop_id, const char* topic) {
+    if (config::is_identifier(loop_id)) return false;
+    if (++refused_ <= 10 || refused_ % 1000 == 0)
+      spdlog::warn("{} sample dropped ({} so far): {}", topic, refused_,
+                   config::identifier_problem(loop_id, "loop id").value_or(""));
+    return true;
+  }
+
   dds::Participant participant_;
   // Only the topics it reads: under DDS Security a participant may create only topics its
   // permissions name (deploy/security/make-pki.sh).
@@ -116,6 +139,7 @@ class Monitor {
   dds::SampleReader<MoveSample> moves_{participant_, move_topic_, dds::move_reader_qos(std::chrono::seconds(1))};
   std::map<std::string, StatusSample> status_;
   std::map<std::string, LastMove> move_;
+  std::uint64_t refused_ = 0;
 };
 
 bool running(std::chrono::steady_clock::time_point end, bool forever) {
@@ -178,49 +202,82 @@ int record(int domain, const std::string& path, double duration) {
   return out ? 0 : 1;
 }
 
+// The gnuplot program of every plot: fixed text. The PNG, the loop's rows and its id reach it as
+// the string arguments ARG1..ARG3 of `gnuplot -c` (absolute paths, so neither can start with
+// gnuplot's '<' or '|' pipe prefixes), never as script text, and gnuplot is started without a
+// shell: nothing from a recording is ever parsed as a command.
+constexpr const char* plot_program =
+    "set terminal pngcairo size 1000,700 noenhanced\nset output ARG1\nset datafile separator ','\nset grid\n"
+    "set multiplot layout 2,1 title 'armpc-monitor: '.ARG3\n"
+    "set ylabel 'alpha'\nset yrange [-0.05:1.05]\n"
+    "plot ARG2 using 1:4 with steps lw 2 title 'alpha'\n"
+    "set ylabel 'count'\nset autoscale y\nset xlabel 'time (s)'\n"
+    "plot ARG2 using 1:8 with lines lw 2 title 'answered', '' using 1:9 with lines title 'rejected', "
+    "'' using 1:13 with lines title 'deadline missed'\n"
+    "unset multiplot\n";
+
+// Runs gnuplot with argv as given (posix_spawnp: no shell) and waits; true when it exited 0.
+bool run_gnuplot(const std::vector<std::string>& args) {
+  std::vector<char*> argv;
+  for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+  argv.push_back(nullptr);
+  pid_t pid = 0;
+  if (posix_spawnp(&pid, "gnuplot", nullptr, nullptr, argv.data(), environ) != 0) return false;
+  int status = 0;
+  while (waitpid(pid, &status, 0) < 0)
+    if (errno != EINTR) return false;
+  return WIFEXITED(status) && WEXITSTATUS(status) == 0;
+}
+
+// A private scratch directory, removed with its files when the plot is done.
+class ScratchDir {
+ public:
+  ScratchDir() {
+    std::string pattern =
+        std::filesystem::absolute(std::filesystem::temp_directory_path() / "armpc-monitor-plot-XXXXXX").string();
+    if (!mkdtemp(pattern.data())) throw std::runtime_error("cannot create a scratch directory in " + pattern);
+    path_ = pattern;
+  }
+  ~ScratchDir() {
+    std::error_code ec;
+    std::filesystem::remove_all(path_, ec);
+  }
+  ScratchDir(const ScratchDir&) = delete;
+  ScratchDir& operator=(const ScratchDir&) = delete;
+  std::string file(const std::string& name) const { return (path_ / name).string(); }
+
+ private:
+  std::filesystem::path path_;
+};
+
 int plot(const std::string& csv, const std::string& dir) {
   std::ifstream in(csv);
   if (!in) {
     std::cerr << "cannot read " << csv << "\n";
     return 2;
   }
-  std::string line;
-  std::getline(in, line);
-  std::set<std::string> loops;
-  while (std::getline(in, line)) {
-    const auto a = line.find(',');
-    const auto b = a == std::string::npos ? a : line.find(',', a + 1);
-    if (b != std::string::npos) loops.insert(line.substr(a + 1, b - a - 1));
+  long refused = 0;
+  const std::map<std::string, std::string> rows = monitor::rows_by_loop(in, csv, std::cerr, refused);
+  if (rows.empty()) {
+    std::cerr << csv << ": no Status rows" << (refused ? " with a valid loop id" : "") << "\n";
+    return refused ? 2 : 1;
   }
-  if (loops.empty()) {
-    std::cerr << csv << ": no Status rows\n";
-    return 1;
-  }
+  const ScratchDir scratch;
+  const std::string program = scratch.file("plot.gp");
+  std::ofstream(program) << plot_program;
   int rc = 0;
-  for (const auto& loop : loops) {
-    const std::string png = dir + "/monitor-" + loop + ".png";
-    // The rows of this loop only (a NaN filter would break the lines between other loops' rows).
-    const std::string src = "\"< grep -F -- '," + loop + ",' '" + csv + "'\"";
-    std::ostringstream gp;
-    gp << "set terminal pngcairo size 1000,700\nset output '" << png << "'\nset datafile separator ','\nset grid\n"
-       << "set multiplot layout 2,1 title 'armpc-monitor: " << loop << "'\n"
-       << "set ylabel 'alpha'\nset yrange [-0.05:1.05]\n"
-       << "plot " << src << " using 1:4 with steps lw 2 title 'alpha'\n"
-       << "set ylabel 'count'\nset autoscale y\nset xlabel 'time (s)'\n"
-       << "plot " << src << " using 1:8 with lines lw 2 title 'answered', '' using 1:9 with lines title 'rejected', "
-       << "'' using 1:13 with lines title 'deadline missed'\n"
-       << "unset multiplot\n";
-    const std::string script = gp.str();
-    FILE* g = popen("gnuplot", "w");
-    if (!g) {
-      std::cerr << "cannot run gnuplot\n";
-      return 1;
+  for (const auto& [loop, data] : rows) {
+    const std::string png = monitor::plot_file(dir, loop).string();
+    const std::string rows_file = scratch.file(loop + ".csv");
+    std::ofstream(rows_file) << data;
+    if (run_gnuplot({"gnuplot", "-c", program, png, rows_file, loop})) {
+      std::cout << "plot: " << png << "\n";
+    } else {
+      std::cerr << "gnuplot failed for loop " << loop << "\n";
+      rc = 1;
     }
-    std::fputs(script.c_str(), g);
-    if (pclose(g) != 0) rc = 1;
-    else std::cout << "plot: " << png << "\n";
   }
-  return rc;
+  return refused && rc == 0 ? 2 : rc;
 }
 
 }  // namespace
@@ -242,7 +299,11 @@ int main(int argc, char** argv) {
   plot_cmd->add_option("recording", recording, "CSV written by record")->required();
   plot_cmd->add_option("--out", out_dir, "directory of the PNGs");
   app.require_subcommand(0, 1);
-  CLI11_PARSE(app, argc, argv);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
   (void)watch_cmd;
   spdlog::set_default_logger(spdlog::stderr_color_mt("armpc-monitor"));
   spdlog::set_level(spdlog::level::from_str(log_level));

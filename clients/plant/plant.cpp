@@ -56,6 +56,7 @@
 
 #include "config/config_error.hpp"
 #include "config/config_node.hpp"
+#include "config/identifier.hpp"
 #include "config/simulation_config.hpp"
 #include "config/trace_csv.hpp"
 #include "core/sim/plant.hpp"
@@ -204,7 +205,10 @@ Options read_plant_file(const std::string& path) {
   if (root.has("mode")) o.mode = root["mode"].as_enum({"lockstep", "realtime"}) == "lockstep" ? Mode::lockstep : Mode::realtime;
   if (root.has("timeout")) o.timeout = root["timeout"].as_double_in(1e-3, 3600.0);
   if (root.has("min_readers")) o.min_readers = root["min_readers"].as_int(1);
-  if (root.has("requester")) o.requester = root["requester"].as_string();
+  if (root.has("requester")) {
+    o.requester = root["requester"].as_string();
+    if (auto e = config::identifier_problem(o.requester, "requester")) root["requester"].fail(*e);
+  }
   const config::ConfigNode loops = root.required("loops");
   loops.expect_sequence();
   if (loops.size() == 0) loops.fail("at least one loop is needed");
@@ -214,7 +218,7 @@ Options read_plant_file(const std::string& path) {
                    "fault_log"});
     LoopSpec s;
     s.loop_id = n.required("loop_id").as_string();
-    if (s.loop_id.empty() || s.loop_id.size() > loop_id_max_length) n["loop_id"].fail("loop_id must have 1..63 characters");
+    if (auto e = config::identifier_problem(s.loop_id, "loop_id")) n["loop_id"].fail(*e);
     auto resolve = [&](const std::string& p) {
       const std::filesystem::path fp(p);
       return fp.is_absolute() ? p : (root.base_dir() / fp).string();
@@ -385,11 +389,11 @@ class LoopDriver {
           if (answer == Answer::none) {
             ++missing_;
             spdlog::warn("loop {}: no move for seq {} (last status: {}, reason {}: {})", id_, m.seq,
-                         to_string(status_.state), to_string(status_.last_reject_reason), status_.last_error);
+                         to_string(status_.state), to_string(status_.last_reject_reason), config::escaped(status_.last_error, 300));
           } else if (answer == Answer::rejected && fault.kind == plant::Fault::none) {
             ++unexpected_rejects_;
             spdlog::warn("loop {}: seq {} rejected ({}): {}", id_, m.seq, to_string(status_.last_reject_reason),
-                         status_.last_error);
+                         config::escaped(status_.last_error, 300));
           }
         }
       }
@@ -471,7 +475,7 @@ class LoopDriver {
       take_statuses();
       if (applied_count() > before_applied) return;
       if (rejected_total() > before_rejected && status_.last_reject_seq == seq) {
-        spdlog::error("loop {}: {} seq {} rejected: {}", id_, what, seq, status_.last_error);
+        spdlog::error("loop {}: {} seq {} rejected: {}", id_, what, seq, config::escaped(status_.last_error, 300));
         return;
       }
       if (dds::now_ns() >= deadline || g_stop) {
@@ -524,8 +528,12 @@ class LoopDriver {
           got = true;
         } else {
           ++stray_moves_;
-          if (fault_log_.is_open())
-            fault_log_ << "-1," << mv.seq << ",stray-move,0,0,move," << to_string(mv.state) << ",," << mv.alpha << "\n";
+          if (fault_log_.is_open()) {
+            std::ostringstream row;
+            row.precision(17);
+            row << "-1," << mv.seq << ",stray-move,0,0,move," << to_string(mv.state) << ",," << mv.alpha << "\n";
+            write_fault_row(row.str());
+          }
         }
       });
       if (got) return Answer::move;
@@ -553,17 +561,24 @@ class LoopDriver {
   void log_sample(long k, std::uint64_t seq, const plant::SampleFault& f, int copies, Answer answer, const Vector& y,
                   const Vector& u, const Vector& du, double alpha) {
     if (!fault_log_.is_open()) return;
-    fault_log_ << k << ',' << seq << ',' << plant::to_string(f.kind) << ',' << f.delay_s << ',' << copies << ','
-               << to_string(answer) << ',' << (answer == Answer::move ? to_string(move_.state) : "") << ',';
+    std::ostringstream row;
+    row.precision(17);
+    row << k << ',' << seq << ',' << plant::to_string(f.kind) << ',' << f.delay_s << ',' << copies << ','
+        << to_string(answer) << ',' << (answer == Answer::move ? to_string(move_.state) : "") << ',';
     if (answer == Answer::move)  // each controller's solver path, e.g. "nlopt/nlopt"
       for (std::size_t c = 0; c < move_.controllers.size(); ++c)
-        fault_log_ << (c ? "/" : "") << to_string(move_.controllers[c].path);
-    fault_log_ << ',' << alpha;
-    for (int i = 0; i < y.size(); ++i) fault_log_ << ',' << y(i);
-    for (int j = 0; j < u.size(); ++j) fault_log_ << ',' << u(j);
-    for (int j = 0; j < du.size(); ++j) fault_log_ << ',' << du(j);
-    fault_log_ << '\n' << std::flush;  // flushed per sample: a killed plant's log is complete up to its end
+        row << (c ? "/" : "") << to_string(move_.controllers[c].path);
+    row << ',' << alpha;
+    for (int i = 0; i < y.size(); ++i) row << ',' << y(i);
+    for (int j = 0; j < u.size(); ++j) row << ',' << u(j);
+    for (int j = 0; j < du.size(); ++j) row << ',' << du(j);
+    row << '\n';
+    write_fault_row(row.str());
   }
+
+  // One whole row per write, flushed: a killed plant's log is complete up to its end, and a
+  // reader of the growing file sees whole rows plus at most one unfinished last line.
+  void write_fault_row(const std::string& row) { fault_log_.write(row.data(), static_cast<std::streamsize>(row.size())).flush(); }
 
   void record(long k, const Vector& r, const Vector& y, const Vector& u, const Vector& du, double alpha) {
     trace_.k.push_back(k);
@@ -637,7 +652,7 @@ int main(int argc, char** argv) {
   app.add_option("--replay", single.replay, "CSV with columns y1..y_ny, one row per sample");
   app.add_option("--sample-time", single.sample_time, "Ts for --replay (s)");
   app.add_option("--csv", single.csv, "trace CSV to write");
-  app.add_option("--samples", single.samples, "number of samples (default: all)");
+  app.add_option("--samples", single.samples, "number of samples (default: all)")->check(CLI::Range(1L, 100000000L));
   app.add_flag("--no-schedules", no_schedules, "do not publish the simulation's setpoint and alpha schedules");
   app.add_option("--mode", mode, "lockstep or realtime")->check(CLI::IsMember({"lockstep", "realtime"}));
   app.add_option("--timeout", options.timeout, "lock-step wait for each move (s)")->check(CLI::PositiveNumber);
@@ -673,7 +688,11 @@ int main(int argc, char** argv) {
       app.add_option("--freeze-at", faults.freeze_at, "sample index at which the plant goes silent"),
       app.add_option("--freeze-samples", faults.freeze_samples, "intervals the plant stays silent")};
   app.add_option("--fault-log", fault_log, "per-sample CSV of injected faults and the answers");
-  CLI11_PARSE(app, argc, argv);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;  // a command-line error is exit 2, as a configuration error
+  }
   bool cli_faults = false;
   for (const auto* o : fault_flags) cli_faults = cli_faults || o->count() > 0;
   if (auto e = faults.validate()) {
@@ -695,6 +714,10 @@ int main(int argc, char** argv) {
       if (cli_mode) options.mode = mode == "lockstep" ? Mode::lockstep : Mode::realtime;
       if (cli_timeout) options.timeout = timeout;
       if (app.count("--requester")) options.requester = requester;
+    }
+    if (auto e = config::identifier_problem(options.requester, "requester"))
+      throw config::ConfigError("command line", 0, "--requester", *e);
+    if (!config_path.empty()) {
       for (auto& l : options.loops) {
         if (cli_faults) l.faults = faults;
         if (!fault_log.empty()) {
@@ -704,6 +727,7 @@ int main(int argc, char** argv) {
       }
     } else {
       if (single.loop_id.empty()) throw config::ConfigError("command line", 0, "--loop", "give --config or --loop");
+      if (auto e = config::identifier_problem(single.loop_id, "loop id")) throw config::ConfigError("command line", 0, "--loop", *e);
       if (single.simulation.empty() == single.replay.empty())
         throw config::ConfigError("command line", 0, "--simulation", "give exactly one of --simulation and --replay");
       if (!single.replay.empty() && !(single.sample_time > 0.0))

@@ -22,6 +22,7 @@
 #include <string>
 #include <vector>
 
+#include "config/identifier.hpp"
 #include "runtime/messages.hpp"
 
 namespace armpc::supervisor {
@@ -51,7 +52,7 @@ struct AutoOptions {
     auto in01 = [](double v) { return std::isfinite(v) && v >= 0.0 && v <= 1.0; };
     if (loops.empty()) return std::string("auto needs at least one loop (--loop ID)");
     for (const auto& l : loops)
-      if (l.empty() || l.size() > loop_id_max_length) return "loop id '" + l + "' must have 1..63 characters";
+      if (auto e = config::identifier_problem(l, "loop id")) return e;
     if (!in01(nominal_alpha)) return "nominal_alpha must be in [0, 1], got " + std::to_string(nominal_alpha);
     if (!in01(safe_alpha)) return "safe_alpha must be in [0, 1], got " + std::to_string(safe_alpha);
     if (nominal_alpha == safe_alpha) return std::string("nominal_alpha and safe_alpha are equal: nothing to steer");

@@ -29,6 +29,7 @@
 
 #include "config/config_error.hpp"
 #include "config/config_node.hpp"
+#include "config/identifier.hpp"
 #include "dds/qos.hpp"
 #include "dds/sample_endpoints.hpp"
 
@@ -82,7 +83,7 @@ class Supervisor {
       }
       if (s.counters.rejected.total() > before.counters.rejected.total() && s.last_reject_seq == t.seq) {
         spdlog::error("loop {}: tuning seq {} rejected ({}): {}", o.loop, t.seq, to_string(s.last_reject_reason),
-                      s.last_error);
+                      config::escaped(s.last_error, 300));
         return 4;
       }
       // Last by seq wins: a newer order from someone else, in force, replaces ours (which may
@@ -92,7 +93,7 @@ class Supervisor {
       if (newer != newest_.end() && newer->second.seq > t.seq && s.alpha == newer->second.alpha &&
           s.counters.tunings_applied > before.counters.tunings_applied) {
         spdlog::warn("loop {}: tuning seq {} superseded by seq {} from '{}': alpha {}", o.loop, t.seq, newer->second.seq,
-                     newer->second.requester, s.alpha);
+                     config::escaped(newer->second.requester), s.alpha);
         return 5;
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
@@ -189,6 +190,7 @@ std::vector<Order> read_schedule(const std::string& path) {
     Order o;
     o.at = e.required("at").as_double_in(0.0, 1e7);
     o.loop = e.required("loop").as_string();
+    if (auto problem = config::identifier_problem(o.loop, "loop")) e["loop"].fail(*problem);
     o.alpha = e.required("alpha").as_double_in(0.0, 1.0);
     if (e.has("low")) o.low = static_cast<std::uint32_t>(e["low"].as_int(0, 2));
     if (e.has("high")) o.high = static_cast<std::uint32_t>(e["high"].as_int(0, 2));
@@ -263,7 +265,7 @@ int run_auto(Supervisor& sup, const supervisor::AutoOptions& o) {
       if (auto_seq != last_seq.end() && s.last_reject_seq == auto_seq->second && s.last_reject_reason != RejectReason::none &&
           rc == 0) {
         spdlog::error("loop {}: tuning seq {} rejected ({}): {}", s.loop_id, auto_seq->second,
-                      to_string(s.last_reject_reason), s.last_error);
+                      to_string(s.last_reject_reason), config::escaped(s.last_error, 300));
         rc = 4;
       }
       if (const auto tr = it->second.on_status(s, now))
@@ -306,7 +308,11 @@ int main(int argc, char** argv) {
   std::string requester = "armpc-supervisor", log_level = "info";
   int domain = -1;
   double wait = 10.0;
-  app.add_option("--requester", requester, "name logged by the service with each change");
+  // Loop ids and the requester name have one syntax (config/identifier.hpp), checked here first.
+  const auto identifier = [](const char* what) {
+    return CLI::Validator([what](std::string& v) { return config::identifier_problem(v, what).value_or(""); }, "ID");
+  };
+  app.add_option("--requester", requester, "name logged by the service with each change")->check(identifier("requester"));
   app.add_option("--domain", domain, "DDS domain id")->check(CLI::Range(0, 230));
   app.add_option("--wait", wait, "seconds to wait for the service's acknowledgement")->check(CLI::PositiveNumber);
   app.add_option("--log-level", log_level)->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}));
@@ -314,7 +320,7 @@ int main(int argc, char** argv) {
   app.fallthrough();  // common options may follow the subcommand
   Order order;
   auto* set = app.add_subcommand("set", "publish one Tuning and wait until it is applied");
-  set->add_option("--loop", order.loop, "loop id")->required();
+  set->add_option("--loop", order.loop, "loop id")->required()->check(identifier("loop id"));
   set->add_option("--alpha", order.alpha, "alpha in [0, 1]")->required()->check(CLI::Range(0.0, 1.0));
   set->add_option("--low", order.low, "controller at alpha = 0")->check(CLI::Range(0, 2));
   set->add_option("--high", order.high, "controller at alpha = 1")->check(CLI::Range(0, 2));
@@ -332,7 +338,7 @@ int main(int argc, char** argv) {
   auto* autopilot = app.add_subcommand("auto", "fail-safe policy: alpha toward the safe end on a high prediction residual "
                                                "or saturation, back when calm (hysteresis, calm time, rate limit)");
   autopilot->add_option("--config", auto_file, "policy YAML (keys as the long options, with _ for -)");
-  autopilot->add_option("--loop", auto_loops, "loop id (repeat for several loops)");
+  autopilot->add_option("--loop", auto_loops, "loop id (repeat for several loops)")->check(identifier("loop id"));
   autopilot->add_flag("--failsafe", ao.failsafe, "three-controller loop: alpha is the fail-safe weight (tuning surface)");
   autopilot->add_option("--nominal-alpha", ao.nominal_alpha, "alpha when calm (default 1; --failsafe: 0)");
   autopilot->add_option("--safe-alpha", ao.safe_alpha, "alpha under alarm (default 0; --failsafe: 1)");
@@ -348,7 +354,11 @@ int main(int argc, char** argv) {
   autopilot->add_option("--min-step", ao.min_step, "smallest alpha change worth a Tuning");
   autopilot->add_option("--period", ao.period, "seconds between evaluations");
   autopilot->add_option("--duration", ao.duration, "seconds to run; 0 until SIGINT / SIGTERM");
-  CLI11_PARSE(app, argc, argv);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;  // 2: bad arguments
+  }
   spdlog::set_default_logger(spdlog::stderr_color_mt("armpc-supervisor"));
   spdlog::set_level(spdlog::level::from_str(log_level));
   spdlog::set_pattern("%Y-%m-%dT%H:%M:%S.%e %^%l%$ %v");

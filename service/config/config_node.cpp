@@ -7,6 +7,9 @@
 #include <regex>
 #include <set>
 #include <sstream>
+#include <string>
+
+#include "config/limits.hpp"
 
 namespace armpc::config {
 
@@ -25,13 +28,24 @@ bool is_quoted(const YAML::Node& n) { return n.Tag() == "!"; }
 }  // namespace
 
 ConfigNode ConfigNode::load_file(const std::string& path) {
-  std::ifstream in(path);
+  std::error_code ec;
+  if (std::filesystem::exists(path, ec) && !std::filesystem::is_regular_file(path, ec))
+    throw ConfigError(path, 0, "", "not a regular file (a device, a directory or a pipe is never a configuration)");
+  std::ifstream in(path, std::ios::binary);
   if (!in) throw ConfigError(path, 0, "", "cannot open the file for reading");
-  std::stringstream text;
-  text << in.rdbuf();
+  // Read in chunks up to the limit: a huge file (or /proc's size-0 ones) is refused without
+  // being held in memory.
+  std::string text;
+  char chunk[1 << 16];
+  while (in.read(chunk, sizeof chunk) || in.gcount() > 0) {
+    text.append(chunk, static_cast<std::size_t>(in.gcount()));
+    if (text.size() > max_file_bytes)
+      throw ConfigError(path, 0, "",
+                        "the file is larger than " + std::to_string(max_file_bytes >> 20) + " MiB (the limit of a configuration file)");
+  }
   std::filesystem::path dir = std::filesystem::path(path).parent_path();
   if (dir.empty()) dir = ".";
-  return load_string(text.str(), path, dir);
+  return load_string(text, path, dir);
 }
 
 ConfigNode ConfigNode::load_string(const std::string& text, const std::string& name,
@@ -151,6 +165,16 @@ double ConfigNode::as_double_in(double min, double max) const {
   if (v < min || v > max) {
     std::ostringstream m;
     m << "expected a number in [" << min << ", " << max << "], got " << describe();
+    fail(m.str());
+  }
+  return v;
+}
+
+double ConfigNode::as_seconds() const {
+  const double v = as_double();
+  if (v < min_duration_s || v > max_duration_s) {
+    std::ostringstream m;
+    m << "expected a duration in seconds in [" << min_duration_s << ", " << max_duration_s << "], got " << describe();
     fail(m.str());
   }
   return v;

@@ -69,6 +69,8 @@ class ConfigNode {
   /// NaN never.
   double as_double(bool allow_infinite = false) const;
   double as_double_in(double min, double max) const;
+  /// A duration in seconds within [min_duration_s, max_duration_s] (config/limits.hpp).
+  double as_seconds() const;
   /// A whole number in [min, max] (decimal only: `010` is not octal here, `1.0` is not an integer).
   long as_integer(long min = LONG_MIN, long max = LONG_MAX) const;
   int as_int(int min = INT_MIN, int max = INT_MAX) const;

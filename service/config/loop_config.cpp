@@ -3,6 +3,9 @@
 #include <cmath>
 #include <limits>
 
+#include "config/identifier.hpp"
+#include "config/limits.hpp"
+
 namespace armpc::config {
 
 namespace {
@@ -63,9 +66,16 @@ ControllerTuning parse_controller(const ConfigNode& node, std::size_t index, int
   ControllerTuning t;
   t.id = node.has("id") ? node["id"].as_string() : "C" + std::to_string(index);
   if (t.id.empty()) node["id"].fail("the id must not be empty");
-  t.prediction_horizon = node.required("prediction_horizon").as_int(1);
+  const ConfigNode n2 = node.required("prediction_horizon");
+  t.prediction_horizon = n2.as_int(1, max_prediction_horizon);
+  if (ny * t.prediction_horizon > max_predicted_outputs)
+    n2.fail("ny * N2 = " + std::to_string(ny) + " * " + std::to_string(t.prediction_horizon) + " predicted outputs exceed the limit of " +
+            std::to_string(max_predicted_outputs));
   const ConfigNode m = node.required("control_horizon");
-  t.control_horizon = m.as_int(1);
+  t.control_horizon = m.as_int(1, max_control_horizon);
+  if (nu * t.control_horizon > max_moves)
+    m.fail("nu * M = " + std::to_string(nu) + " * " + std::to_string(t.control_horizon) + " moves exceed the limit of " +
+           std::to_string(max_moves));
   if (t.control_horizon > t.prediction_horizon)
     m.fail("control_horizon (M) = " + std::to_string(t.control_horizon) + " exceeds prediction_horizon (N2) = " +
            std::to_string(t.prediction_horizon));
@@ -169,6 +179,29 @@ MeasurementRange parse_measurement_range(const ConfigNode& node, int ny, int nu)
   return r;
 }
 
+namespace {
+
+// Every input the move problem may command (limits.u_min .. u_max) must be one the plant may
+// report back (measurement_range.u_applied_*): otherwise the service commands u = 1.5, refuses
+// every sample reporting it as out of range, and the loop holds with u frozen.
+void check_limits_inside_range(const ConfigNode& loop, const MoveLimits& l, const MeasurementRange& r) {
+  const ConfigNode range = loop["measurement_range"];
+  const int nu = static_cast<int>(l.u_min.size());
+  for (int i = 0; i < nu; ++i) {
+    const std::string in = nu > 1 ? " for input " + std::to_string(i + 1) : "";
+    if (r.u_applied_min(i) > l.u_min(i))
+      entry(range, "u_applied_min", i)
+          .fail("u_applied_min = " + num(r.u_applied_min(i)) + in + " is above limits.u_min = " + num(l.u_min(i)) +
+                ": the service could command an input it then refuses when the plant reports it (set limits.u_min >= u_applied_min)");
+    if (r.u_applied_max(i) < l.u_max(i))
+      entry(range, "u_applied_max", i)
+          .fail("u_applied_max = " + num(r.u_applied_max(i)) + in + " is below limits.u_max = " + num(l.u_max(i)) +
+                ": the service could command an input it then refuses when the plant reports it (set limits.u_max <= u_applied_max)");
+  }
+}
+
+}  // namespace
+
 LoopConfig parse_loop(const ConfigNode& node) {
   node.expect_keys({"loop_id", "description", "sample_time", "model", "controllers", "limits", "alpha", "failsafe",
                     "timeouts", "measurement_range", "setpoint", "certification", "solver", "supervisor", "input_names",
@@ -177,11 +210,9 @@ LoopConfig parse_loop(const ConfigNode& node) {
   lc.source = node.file() + ":" + std::to_string(node.line());
   const ConfigNode id = node.required("loop_id");
   lc.loop_id = id.as_string();
-  if (lc.loop_id.empty() || lc.loop_id.find_first_of(" \t\n") != std::string::npos)
-    id.fail("loop_id must be a non-empty name without spaces, got " + id.describe());
+  if (auto e = identifier_problem(lc.loop_id, "loop_id")) id.fail(*e);
   if (node.has("description")) lc.description = node["description"].as_string();
-  lc.sample_time = node.required("sample_time").as_double();
-  if (!(lc.sample_time > 0.0)) node["sample_time"].fail("sample_time must be > 0, got " + num(lc.sample_time));
+  lc.sample_time = node.required("sample_time").as_seconds();
   lc.model = parse_model(node.required("model"), lc.sample_time);
   lc.design.model = lc.model.model;
   const int ny = lc.design.model.ny(), nu = lc.design.model.nu();
@@ -200,12 +231,12 @@ LoopConfig parse_loop(const ConfigNode& node) {
     const ConfigNode t = node["timeouts"];
     t.expect_keys({"max_sample_age", "hold_after_missing"});
     if (t.has("max_sample_age")) {
-      lc.timeouts.max_sample_age = t["max_sample_age"].as_double();
-      if (!(lc.timeouts.max_sample_age > 0.0)) t["max_sample_age"].fail("max_sample_age must be > 0 (seconds)");
+      lc.timeouts.max_sample_age = t["max_sample_age"].as_seconds();
     }
-    if (t.has("hold_after_missing")) lc.timeouts.hold_after_missing = t["hold_after_missing"].as_int(1);
+    if (t.has("hold_after_missing")) lc.timeouts.hold_after_missing = t["hold_after_missing"].as_int(1, 1000000);
   }
   lc.measurement_range = parse_measurement_range(node["measurement_range"], ny, nu);
+  check_limits_inside_range(node, lc.design.limits, lc.measurement_range);
   lc.setpoint = Vector::Zero(ny);
   if (node.has("setpoint")) {
     lc.setpoint = node["setpoint"].as_vector(ny, true, "ny = " + std::to_string(ny) + " entries (one per output)");
@@ -225,7 +256,7 @@ LoopConfig parse_loop(const ConfigNode& node) {
     const ConfigNode s = node["solver"];
     s.expect_keys({"time_budget", "ipopt_max_iterations"});
     if (s.has("time_budget")) {
-      time_budget = s["time_budget"].as_double();
+      time_budget = s["time_budget"].as_seconds();
       if (!(time_budget > 0.0 && time_budget <= lc.sample_time))
         s["time_budget"].fail("time_budget must be in (0, sample_time = " + num(lc.sample_time) + "] seconds, got " +
                               num(time_budget));

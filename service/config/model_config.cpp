@@ -5,6 +5,8 @@
 #include <fstream>
 #include <sstream>
 
+#include "config/limits.hpp"
+
 namespace armpc::config {
 
 const char* to_string(ModelForm f) {
@@ -29,7 +31,7 @@ DiscreteTransferFunction parse_channel(const ConfigNode& ch, double sample_time)
   if (!discrete && !continuous)
     ch.fail("a channel needs num (discrete, in powers of z^-1) or num_s and den_s (continuous, in descending powers of s)");
   int delay = 0;
-  if (ch.has("delay")) delay = ch["delay"].as_int(0);
+  if (ch.has("delay")) delay = ch["delay"].as_int(0, max_delay_samples);
   if (discrete) {
     if (ch.has("dead_time")) ch["dead_time"].fail("dead_time applies to continuous channels (num_s/den_s); use delay (samples)");
     DiscreteTransferFunction tf;
@@ -61,6 +63,8 @@ DiscreteTransferFunction parse_channel(const ConfigNode& ch, double sample_time)
         << "); armpc models dead time in whole samples";
       dt.fail(m.str());
     }
+    if (whole > max_delay_samples)
+      dt.fail("dead_time is " + format_number(whole) + " samples, more than the limit of " + std::to_string(max_delay_samples));
     delay = static_cast<int>(whole);
   }
   try {
@@ -71,12 +75,24 @@ DiscreteTransferFunction parse_channel(const ConfigNode& ch, double sample_time)
 }
 
 /// A list of `count`-less blocks, each rows x cols (what names the shape).
-std::vector<Matrix> parse_blocks(const ConfigNode& list, int rows, int cols, const std::string& what, bool may_be_empty) {
+std::vector<Matrix> parse_blocks(const ConfigNode& list, int rows, int cols, const std::string& what, bool may_be_empty,
+                                 std::size_t max_blocks) {
   if (!list.is_sequence()) list.fail("expected a list of " + what + " matrices, got " + list.describe());
   if (!may_be_empty && list.size() == 0) list.fail("expected at least one " + what + " matrix");
+  if (list.size() > max_blocks)
+    list.fail("expected at most " + std::to_string(max_blocks) + " " + what + " matrices (the limit), got " +
+              std::to_string(list.size()));
   std::vector<Matrix> blocks;
   for (std::size_t j = 0; j < list.size(); ++j) blocks.push_back(list.at(j).as_matrix(rows, cols, what));
   return blocks;
+}
+
+/// ny * (mu + n) within max_model_memory: the observer's state and the certificate's closed
+/// loop grow with it (their cost with its cube).
+void check_memory(const ConfigNode& node, int ny, int mu, int n) {
+  if (ny * (mu + n) > max_model_memory)
+    node.fail("ny * (mu + n) = " + std::to_string(ny) + " * (" + std::to_string(mu) + " + " + std::to_string(n) +
+              ") exceeds the limit of " + std::to_string(max_model_memory) + " (the output history the model carries)");
 }
 
 /// Blocks of form (a) / the model file, given ny and nu (-1: infer from H_0).
@@ -88,10 +104,13 @@ ArmarkovModel parse_armarkov_blocks(const ConfigNode& node, int ny, int nu) {
     const Matrix h0 = markov.at(0).as_matrix();
     ny = static_cast<int>(h0.rows());
     nu = static_cast<int>(h0.cols());
+    if (ny > max_signals || nu > max_signals)
+      markov.at(0).fail("H_0 is " + dims(ny, nu) + "; a model has at most " + std::to_string(max_signals) +
+                        " outputs and inputs (the limit)");
   }
   const std::string yu = "ny x nu = " + dims(ny, nu);
   ArmarkovModel m;
-  m.markov_blocks = parse_blocks(markov, ny, nu, yu, false);
+  m.markov_blocks = parse_blocks(markov, ny, nu, yu, false, max_markov_blocks);
   const ConfigNode ar = node["ar"], input = node["input"];
   if (ar.defined() != input.defined()) {
     const ConfigNode& present = ar.defined() ? ar : input;
@@ -99,8 +118,8 @@ ArmarkovModel parse_armarkov_blocks(const ConfigNode& node, int ny, int nu) {
                  (ar.defined() ? "input" : "ar") + " is missing");
   }
   if (ar.defined()) {
-    m.ar_blocks = parse_blocks(ar, ny, ny, "ny x ny = " + dims(ny, ny), true);
-    m.input_blocks = parse_blocks(input, ny, nu, yu, true);
+    m.ar_blocks = parse_blocks(ar, ny, ny, "ny x ny = " + dims(ny, ny), true, max_residual_order);
+    m.input_blocks = parse_blocks(input, ny, nu, yu, true, max_residual_order);
     if (m.ar_blocks.size() != m.input_blocks.size())
       input.fail("input has " + std::to_string(m.input_blocks.size()) + " blocks but ar has " +
                  std::to_string(m.ar_blocks.size()) + " (both must number n)");
@@ -112,6 +131,8 @@ ArmarkovModel parse_armarkov_blocks(const ConfigNode& node, int ny, int nu) {
     node["n"].fail("n = " + std::to_string(node["n"].as_int(0)) + " but ar and input have " + std::to_string(m.n()) +
                    " blocks");
   if (auto e = m.validate()) node.fail(*e);
+  check_memory(markov, m.ny(), m.mu(), m.n());
+  if (auto e = inert_signal(m)) markov.fail(*e);
   return m;
 }
 
@@ -171,6 +192,7 @@ ModelConfig parse_model(const ConfigNode& node, double sample_time, const Transf
     if (p.is_relative()) p = node.base_dir() / p;
     mc.model_file = p.lexically_normal().string();
     if (!std::filesystem::exists(p)) f.fail("model file " + mc.model_file + " does not exist");
+    if (!std::filesystem::is_regular_file(p)) f.fail("model file " + mc.model_file + " is not a regular file");
     ModelFile file = read_model_file(mc.model_file);
     if (std::abs(file.metadata.sample_time - sample_time) > 1e-12 * std::max(1.0, sample_time)) {
       std::ostringstream m;
@@ -184,8 +206,8 @@ ModelConfig parse_model(const ConfigNode& node, double sample_time, const Transf
   }
   if (node.has("markov")) {
     if (node.has("ny") != node.has("nu")) node.fail("give both ny and nu (or neither: then H_0's shape decides)");
-    const int ny = node.has("ny") ? node["ny"].as_int(1) : -1;
-    const int nu = node.has("nu") ? node["nu"].as_int(1) : -1;
+    const int ny = node.has("ny") ? node["ny"].as_int(1, max_signals) : -1;
+    const int nu = node.has("nu") ? node["nu"].as_int(1, max_signals) : -1;
     mc.form = ModelForm::markov;
     mc.model = parse_armarkov_blocks(node, ny, nu);
     return mc;
@@ -200,7 +222,10 @@ ModelConfig parse_model(const ConfigNode& node, double sample_time, const Transf
   } else {
     mc.transfer_function = parse_transfer_matrix(tf, sample_time);
   }
-  const int mu = node.required("mu").as_int(1);
+  if (mc.transfer_function.ny > max_signals || mc.transfer_function.nu > max_signals)
+    tf.fail("the transfer matrix is " + dims(mc.transfer_function.ny, mc.transfer_function.nu) + "; a model has at most " +
+            std::to_string(max_signals) + " outputs and inputs (the limit)");
+  const int mu = node.required("mu").as_int(1, max_markov_blocks);
   const ConfigNode n_node = node.required("n");
   const int n_min = minimum_residual_order(mc.transfer_function);
   int n = n_min;
@@ -208,16 +233,21 @@ ModelConfig parse_model(const ConfigNode& node, double sample_time, const Transf
     if (!n_node.is_scalar() || n_node.yaml().Tag() == "!" ||
         n_node.yaml().Scalar().find_first_not_of("+0123456789") != std::string::npos)
       n_node.fail("expected an integer >= 0 or auto, got " + n_node.describe());
-    n = n_node.as_int(0);
+    n = n_node.as_int(0, max_residual_order);
     if (n < n_min)
       n_node.fail("n = " + std::to_string(n) + " is too small for the exact conversion of this transfer function: it needs n >= " +
                   std::to_string(n_min) + " (or write n: auto)");
   }
+  check_memory(node["mu"], mc.transfer_function.ny, mu, n);
+  if (n > max_residual_order)
+    n_node.fail("the exact conversion of this transfer function needs n = " + std::to_string(n) + ", more than the limit of " +
+                std::to_string(max_residual_order));
   try {
     mc.model = armarkov_from_transfer_matrix(mc.transfer_function, mu, n);
   } catch (const DesignError& e) {
     node.fail(e.what());
   }
+  if (auto e = inert_signal(mc.model)) tf.fail(*e);
   return mc;
 }
 
@@ -228,16 +258,33 @@ ModelFile parse_model_file(const ConfigNode& root) {
     root["format"].fail(std::string("unknown model file format; this armpc reads ") + kModelFileFormat);
   ModelFile f;
   f.metadata.sample_time = root.required("sample_time").as_double_in(1e-300, 1e300);
-  const int ny = root.required("ny").as_int(1), nu = root.required("nu").as_int(1);
+  const int ny = root.required("ny").as_int(1, max_signals), nu = root.required("nu").as_int(1, max_signals);
   const ConfigNode mu = root.required("mu");
   const ConfigNode n = root.required("n");
-  mu.as_int(1);
-  if (n.as_int(0) > 0 && !root.has("ar")) root.required("ar");
+  mu.as_int(1, max_markov_blocks);
+  if (n.as_int(0, max_residual_order) > 0 && !root.has("ar")) root.required("ar");
   f.model = parse_armarkov_blocks(root, ny, nu);
   f.metadata.input_names = parse_names(root["input_names"], nu, "one per input");
   f.metadata.output_names = parse_names(root["output_names"], ny, "one per output");
   if (root.has("description")) f.metadata.description = root["description"].as_string();
   return f;
+}
+
+std::optional<std::string> inert_signal(const ArmarkovModel& m) {
+  // Column j of every H and B block is u_j's whole effect on the outputs; row i is y_i's
+  // whole response (A only shapes a response that the H and B blocks start).
+  Matrix effect = Matrix::Zero(m.ny(), m.nu());
+  for (const Matrix& h : m.markov_blocks) effect += h.cwiseAbs();
+  for (const Matrix& b : m.input_blocks) effect += b.cwiseAbs();
+  for (int j = 0; j < m.nu(); ++j)
+    if (effect.col(j).maxCoeff() == 0.0)
+      return "input " + std::to_string(j + 1) + " moves no output (every Markov and input block entry of its column is 0): "
+             "a zero-gain model, the controller would never move it";
+  for (int i = 0; i < m.ny(); ++i)
+    if (effect.row(i).maxCoeff() == 0.0)
+      return "output " + std::to_string(i + 1) + " responds to no input (every Markov and input block entry of its row is 0): "
+             "a zero-gain model, the controller could never steer it";
+  return std::nullopt;
 }
 
 ModelFile read_model_file(const std::string& path) { return parse_model_file(ConfigNode::load_file(path)); }

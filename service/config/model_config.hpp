@@ -6,6 +6,7 @@
 // and the model file itself: read_model_file / write_model_file.
 #pragma once
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -61,6 +62,10 @@ ModelFile parse_model_file(const ConfigNode& root);
 /// file cannot be written.
 void write_model_file(const std::string& path, const ArmarkovModel& model, const ModelMetadata& metadata);
 std::string format_model_file(const ArmarkovModel& model, const ModelMetadata& metadata);
+
+/// Why the model cannot be controlled at all (an input that moves no output, an output no input
+/// moves: the model identified from a stuck sensor, `markov: [[[0]], [[0]]]`); nullopt otherwise.
+std::optional<std::string> inert_signal(const ArmarkovModel& model);
 
 /// Shortest decimal text that reads back as exactly `v` (YAML spelling .inf / -.inf / .nan).
 std::string format_number(double v);

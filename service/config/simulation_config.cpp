@@ -6,6 +6,18 @@ namespace {
 
 bool is_schedule(const ConfigNode& node) { return node.is_sequence() && node.size() > 0 && node.at(0).is_map(); }
 
+// Largest |z| among the roots of den(z^-1) = d_0 + d_1 z^-1 + .. (d_0 != 0): the eigenvalues of
+// the companion matrix of z^n + (d_1/d_0) z^(n-1) + .. + d_n/d_0. Noise through 1/den is
+// stationary only when it is below 1.
+double pole_radius(const Polynomial& den) {
+  const int n = static_cast<int>(den.size()) - 1;
+  if (n < 1) return 0.0;
+  Matrix companion = Matrix::Zero(n, n);
+  for (int j = 0; j < n; ++j) companion(0, j) = -den[static_cast<std::size_t>(j + 1)] / den[0];
+  for (int i = 1; i < n; ++i) companion(i, i - 1) = 1.0;
+  return companion.eigenvalues().cwiseAbs().maxCoeff();
+}
+
 /// Walk the {k, value} entries, checking k; `read` parses the value of each.
 template <typename T, typename Read>
 sim::Schedule<T> walk_schedule(const ConfigNode& node, const char* value_key, long samples, Read read) {
@@ -63,6 +75,10 @@ std::vector<sim::NoiseSpec> parse_noise(const ConfigNode& node, int ny) {
     if (n.has("den")) {
       s.denominator = n["den"].as_polynomial();
       if (s.denominator[0] == 0.0) n["den"].fail("the first denominator coefficient must be nonzero");
+      const double radius = pole_radius(s.denominator);
+      if (!(radius < 1.0))
+        n["den"].fail("the noise filter 1/den(z^-1) must be stable (poles inside the unit circle), its largest pole has |z| = " +
+                      format_number(radius));
     }
     out.push_back(s);
   }

@@ -8,6 +8,7 @@
 #include <string>
 
 #include "config/config_error.hpp"
+#include "config/identifier.hpp"
 
 namespace armpc::runtime {
 namespace {
@@ -452,6 +453,9 @@ void LoopRuntime::record_metrics(std::int64_t solve_ns, const Vector& prediction
 
 Outcome LoopRuntime::on_tuning(const TuningSample& t, std::int64_t /*now_ns*/, std::uint64_t writer) {
   const std::size_t n = controller_.controllers();
+  // The requester is logged and shown in Status: one syntax with loop ids, checked first.
+  if (auto e = config::identifier_problem(t.requester, "requester"))
+    return reject(RejectReason::not_permitted, t.seq, "tuning seq " + std::to_string(t.seq) + " refused: " + *e, false);
   if (!std::isfinite(t.alpha) || t.alpha < 0.0 || t.alpha > 1.0 || !std::isfinite(t.alpha1) || t.alpha1 < 0.0 ||
       t.alpha1 > 1.0)
     return reject(RejectReason::bad_alpha, t.seq, "tuning from " + t.requester + ": alpha and alpha1 must be in [0, 1]",

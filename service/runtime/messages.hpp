@@ -13,11 +13,14 @@
 #include <string>
 #include <vector>
 
+#include "config/identifier.hpp"
+
 namespace armpc {
 
-// Longest loop id and requester name the wire carries (bounded strings in the IDL).
-inline constexpr std::size_t loop_id_max_length = 63;
-inline constexpr std::size_t name_max_length = 63;
+// Longest loop id and requester name the wire carries (bounded strings in the IDL); their
+// syntax is config::is_identifier.
+inline constexpr std::size_t loop_id_max_length = config::identifier_max_length;
+inline constexpr std::size_t name_max_length = config::identifier_max_length;
 // At most three controllers take part in one move (two blended plus the fail-safe).
 inline constexpr std::size_t max_controllers_per_move = 3;
 

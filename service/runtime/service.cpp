@@ -14,6 +14,7 @@
 #include <optional>
 #include <string_view>
 
+#include "config/identifier.hpp"
 #include "dds/qos.hpp"
 #include "dds/sample_endpoints.hpp"
 
@@ -435,7 +436,7 @@ class Worker {
     const std::int64_t now = dds::now_ns();
     Slot* s = slot(t.loop_id);
     if (!s) {
-      on_unknown(t.loop_id, t.seq, ("tuning from '" + t.requester + "'").c_str(), now);
+      on_unknown(t.loop_id, t.seq, ("tuning from '" + config::escaped(t.requester) + "'").c_str(), now);
       return;
     }
     if (s->loop->on_tuning(t, now, writer) == Outcome::rejected) log_reject(*s->loop, t.seq, "tuning");
@@ -471,6 +472,14 @@ class Worker {
 
   // A sample for a loop nobody hosts: counted per id and answered with a Status keyed by it.
   void on_unknown(const std::string& loop_id, std::uint64_t seq, const char* what, std::int64_t now) {
+    // An id that is no identifier is never echoed in a Status: from there it would reach the
+    // monitor's recording, file names and plots. Logged escaped only.
+    if (!config::is_identifier(loop_id)) {
+      if (++refused_ids_ <= 10 || refused_ids_ % 1000 == 0)
+        spdlog::warn("{} (seq {}) refused ({} so far): {}", what, seq, refused_ids_,
+                     config::identifier_problem(loop_id, "loop id").value_or(""));
+      return;
+    }
     if (options_.standby.arbitrated()) {  // another service may host it
       spdlog::debug("{} for loop '{}' (seq {}), which this service does not host", what, loop_id, seq);
       return;
@@ -526,6 +535,7 @@ class Worker {
   std::vector<std::size_t> slot_of_;
   std::map<std::string, StatusSample> unknown_;
   std::uint64_t unknown_overflow_ = 0;
+  std::uint64_t refused_ids_ = 0;  // samples whose loop id is no identifier
   dds::GuardCondition stop_;
   dds::WaitSet waitset_;
   std::int64_t tick_ns_ = 0;

@@ -94,12 +94,14 @@ struct FaultRow {
   bool move() const { return answer == "move"; }
 };
 
+// The rows of a fault log, also of one the plant is still writing: a last line without its
+// '\n' is a row being written (the reader can see part of a write), not a row.
 inline std::vector<FaultRow> read_fault_log(const std::string& path) {
   std::vector<FaultRow> rows;
   std::ifstream in(path);
   std::string line;
   std::getline(in, line);  // header: k,seq,fault,delay_s,copies,answer,state,path,alpha,y1,u1,du1
-  while (std::getline(in, line)) {
+  while (std::getline(in, line) && !in.eof()) {
     std::vector<std::string> c;
     std::stringstream ss(line);
     for (std::string cell; std::getline(ss, cell, ',');) c.push_back(cell);

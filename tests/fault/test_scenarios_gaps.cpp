@@ -152,3 +152,24 @@ TEST(FaultScenario, S11_ServiceKilledAndRestartedResumesFromDurableTuning) {
   check_trace(rows);
   EXPECT_EQ(service->stop(), 0) << service->log();
 }
+
+// The scenarios poll the plant's fault log while it is written (rows_logged): a reader can see
+// part of the plant's last write. That unfinished line once reached std::stod ("stod" about one
+// run in ten of S10 and S11); it is not a row.
+TEST(FaultLog, AnUnfinishedLastLineIsNotARow) {
+  TempDir dir("fault-log");
+  const std::string header = "k,seq,fault,delay_s,copies,answer,state,path,alpha,y1,u1,du1\n";
+  const std::string rows = "0,1,none,0,1,move,running,shortcut,0,0.5,0.1,0.1\n1,2,drop,0,0,none,,,0,0.6,0.1,0\n";
+  for (const std::string partial : {"2,3,none,0,1,mo", "2,3,none,0,1,move,running,shortcut,0,0.7,0.", "2"}) {
+    const std::string path = dir.write("faults.csv", header + rows + partial);
+    const auto read = read_fault_log(path);
+    ASSERT_EQ(read.size(), 2u) << partial;
+    EXPECT_EQ(read[1].seq, 2u);
+    EXPECT_EQ(read[1].fault, "drop");
+    EXPECT_EQ(rows_logged(path), 2);
+  }
+  // Once the line is finished, it counts.
+  const std::string done = dir.write("faults.csv", header + rows + "2,3,none,0,1,move,running,shortcut,0,0.7,0.1,0\n");
+  ASSERT_EQ(read_fault_log(done).size(), 3u);
+  EXPECT_DOUBLE_EQ(read_fault_log(done)[2].y, 0.7);
+}

@@ -24,7 +24,12 @@ add_executable(fuzz_config fuzz_config.cpp)
 target_link_libraries(fuzz_config PRIVATE ${fuzz_config_lib})
 add_executable(fuzz_sample_validator fuzz_sample_validator.cpp)
 target_link_libraries(fuzz_sample_validator PRIVATE ${fuzz_runtime_lib})
-foreach(target fuzz_config fuzz_sample_validator)
+# The wire's strings: the identifier syntax and the monitor's recording reader, compiled from
+# their sources alone (no core, no DDS), so this target builds in seconds.
+add_executable(fuzz_wire_strings fuzz_wire_strings.cpp ${PROJECT_SOURCE_DIR}/service/config/identifier.cpp
+  ${PROJECT_SOURCE_DIR}/clients/monitor/recording.cpp)
+target_include_directories(fuzz_wire_strings PRIVATE ${PROJECT_SOURCE_DIR}/service ${PROJECT_SOURCE_DIR}/clients/monitor)
+foreach(target fuzz_config fuzz_sample_validator fuzz_wire_strings)
   armpc_target_defaults(${target})
   target_link_options(${target} PRIVATE -fsanitize=fuzzer)
 endforeach()

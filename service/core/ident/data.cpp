@@ -1,5 +1,6 @@
 #include "core/ident/data.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 
@@ -45,6 +46,25 @@ void check_data(const Matrix& outputs, const Matrix& inputs, Eigen::Index min_sa
   if (outputs.cols() < min_samples)
     throw DesignError("identification data: too few samples: " + std::to_string(outputs.cols()) + " given, " +
                       std::to_string(min_samples) + " needed");
+}
+
+void check_excitation(const Matrix& outputs, const Matrix& inputs, const std::vector<std::string>& output_names,
+                      const std::vector<std::string>& input_names) {
+  auto check = [](const Matrix& signals, const char* what, const char* prefix, const std::vector<std::string>& names,
+                  const char* why) {
+    for (Eigen::Index i = 0; i < signals.rows(); ++i) {
+      const double lo = signals.row(i).minCoeff(), hi = signals.row(i).maxCoeff();
+      if (hi - lo <= 1e-12 * std::max({1.0, std::abs(lo), std::abs(hi)})) {
+        std::ostringstream os;
+        os << "identification data: " << what << " " << signal_name(names, prefix, i) << " is constant (" << lo << ") over all "
+           << signals.cols() << " samples: " << why;
+        throw DesignError(os.str());
+      }
+    }
+  };
+  if (outputs.cols() < 2 || inputs.cols() < 2) return;  // check_data reports too few samples
+  check(outputs, "output", "y", output_names, "a stuck sensor or a disconnected signal; there is nothing to identify");
+  check(inputs, "input", "u", input_names, "it excites nothing; step or perturb it while logging");
 }
 
 Matrix Trend::values(Eigen::Index first, Eigen::Index count) const {

@@ -16,6 +16,12 @@ void check_data(const Matrix& outputs, const Matrix& inputs, Eigen::Index min_sa
                 const std::vector<std::string>& output_names = {},
                 const std::vector<std::string>& input_names = {});
 
+/// Throws DesignError when a signal does not vary over the record (max - min at most 1e-12 of
+/// its magnitude): a constant output (a stuck sensor) carries nothing to identify, a constant
+/// input excites nothing. Least squares would return an all-zero model that fits exactly.
+void check_excitation(const Matrix& outputs, const Matrix& inputs, const std::vector<std::string>& output_names = {},
+                      const std::vector<std::string>& input_names = {});
+
 /// Throws DesignError naming `what` + 1-based row and the 0-based sample of the first
 /// non-finite entry of `signals` (rows are signals, columns samples).
 void check_finite(const Matrix& signals, const std::string& what, const std::vector<std::string>& names = {});

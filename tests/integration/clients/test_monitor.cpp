@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <set>
 #include <sstream>
 
 #include "dds/qos.hpp"
@@ -58,19 +59,28 @@ std::string simulation_yaml(long samples) {
          "alpha: [{k: 20, value: 0.3}, {k: 40, value: 0.8}]\n";
 }
 
+// The service of these tests: loop "mon", a Status every 100 ms.
+std::vector<std::string> service_args(const TempDir& dir) {
+  return {ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", armpc::testing::siso_loops_yaml("mon")),
+          "--status-period-ms", "100"};
+}
+
+// A Status reader's QoS that keeps every sample of a test run.
+dds::Qos deep_status_qos() {
+  dds::Qos deep = dds::status_qos(std::chrono::seconds(3));
+  dds_qset_history(deep.get(), DDS_HISTORY_KEEP_LAST, 4096);
+  return deep;
+}
+
 }  // namespace
 
 TEST(Monitor, RecordsWhatTheServicePublishedAndPlotsIt) {
   TempDir dir("monitor");
   const long samples = 60;
-  ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", armpc::testing::siso_loops_yaml("mon")),
-                        "--status-period-ms", "100"},
-                       dir.file("service.log"));
+  ChildProcess service(service_args(dir), dir.file("service.log"));
   dds::Participant participant;
   dds::Topics topics(participant);
-  dds::Qos deep = dds::status_qos(std::chrono::seconds(3));
-  dds_qset_history(deep.get(), DDS_HISTORY_KEEP_LAST, 4096);
-  dds::SampleReader<StatusSample> statuses(participant, topics.status, deep);
+  dds::SampleReader<StatusSample> statuses(participant, topics.status, deep_status_qos());
   std::map<std::uint64_t, StatusSample> published;  // by Status seq
   auto poll = [&] {
     statuses.take_each([&](const StatusSample& s, const dds_sample_info_t&) {
@@ -177,5 +187,142 @@ TEST(Monitor, PlotOfAMissingOrEmptyRecordingFails) {
   ChildProcess none({ARMPC_MONITOR_EXE, "plot", empty, "--out", dir.path().string()}, dir.file("empty.log"));
   EXPECT_EQ(none.wait(std::chrono::seconds(30)), 1);
   EXPECT_NE(none.log().find("no Status rows"), std::string::npos) << none.log();
+}
+#endif
+
+#ifdef ARMPC_MONITOR_EXE
+namespace {
+
+// Loop ids a peer on the domain may put in a Measurement, each meant to run `touch MARKER`
+// through a recording and its plot (gnuplot's `system`, its `<` shell pipe, the shell's
+// `$(...)` and backquotes), or to break the recording's rows (a comma, a newline) or leave the
+// plot directory (`..`). None is an identifier.
+std::vector<std::string> hostile_loop_ids(const std::string& marker) {
+  return {"x'; print system('touch " + marker + "'); '",  // into set output '...'
+          "x'; touch " + marker + "; echo '",              // into "< grep -F -- ',LOOP,' ..."
+          "x\"; touch " + marker + "; \"",
+          "$(touch " + marker + ")",
+          "`touch " + marker + "`",
+          "a,b;touch " + marker,
+          "line\nbreak;touch " + marker,
+          "../../x"};
+}
+
+}  // namespace
+
+// A crafted loop id once ran a shell command on the monitoring host: the service answered the
+// unknown id with a faulted Status carrying it, `record` wrote it, and `plot` pasted it into
+// the gnuplot script. Now the service never echoes an id that is not an identifier, the
+// monitor drops such Status samples, and the plot gets its data through files and arguments.
+TEST(Monitor, HostileLoopIdsFromTheWireRunNothingAndLeaveThePlotIntact) {
+  TempDir dir("hostile");
+  const std::string marker = dir.file("pwned");
+  const auto hostile = hostile_loop_ids(marker);
+  for (const auto& id : hostile) ASSERT_LE(id.size(), loop_id_max_length) << id;
+  ChildProcess service(service_args(dir), dir.file("service.log"));
+  dds::Participant participant;
+  dds::Topics topics(participant);
+  dds::SampleReader<StatusSample> statuses(participant, topics.status, deep_status_qos());
+  std::set<std::string> status_ids;
+  auto poll = [&] { statuses.take_each([&](const StatusSample& s, const dds_sample_info_t&) { status_ids.insert(s.loop_id); }); };
+  ASSERT_TRUE(eventually([&] {
+    poll();
+    return status_ids.count("mon") > 0;
+  })) << service.log();
+
+  const std::string csv = dir.file("recording.csv");
+  ChildProcess monitor({ARMPC_MONITOR_EXE, "record", "--csv", csv}, dir.file("monitor.log"));
+  ASSERT_TRUE(eventually([&] { return read_table(csv).rows.size() >= 1; })) << monitor.log();
+
+  // The crafted Measurements, then one for an unknown but well-formed id: its faulted Status
+  // arriving means the ones before it were taken too (one writer, reliable, in order).
+  dds::SampleWriter<MeasurementSample> measurements(participant, topics.measurement,
+                                                    dds::measurement_qos(std::chrono::seconds(1)));
+  dds::SampleWriter<TuningSample> tunings(participant, topics.tuning, dds::tuning_qos());
+  ASSERT_TRUE(eventually([&] {
+    return measurements.writer().publication_matched().current_count > 0 &&
+           tunings.writer().publication_matched().current_count > 0;
+  })) << service.log();
+  auto measurement = [](const std::string& id) {
+    MeasurementSample m;
+    m.loop_id = id;
+    m.seq = 1;
+    m.source_stamp_ns = dds::now_ns();
+    m.y = {0.0};
+    m.u_applied = {0.0};
+    return m;
+  };
+  for (const auto& id : hostile) measurements.write(measurement(id));
+  measurements.write(measurement("ghost-loop"));
+  // A Tuning for the real loop whose requester carries a terminal escape and a command.
+  TuningSample t;
+  t.loop_id = "mon";
+  t.seq = 1;
+  t.alpha = 0.5;
+  t.controller_low = 0;
+  t.controller_high = 1;
+  t.requester = "\x1b[2J$(touch " + marker + ")";
+  tunings.write(t);
+  StatusSample mon;
+  ASSERT_TRUE(eventually([&] {
+    statuses.take_each([&](const StatusSample& s, const dds_sample_info_t&) {
+      status_ids.insert(s.loop_id);
+      if (s.loop_id == "mon") mon = s;
+    });
+    return status_ids.count("ghost-loop") > 0 && mon.last_reject_seq == 1 &&
+           mon.last_reject_reason == RejectReason::not_permitted;
+  })) << service.log();
+  EXPECT_EQ(mon.alpha, 0.0) << "the tuning with a hostile requester must change nothing";
+  EXPECT_NE(mon.last_error.find("requester \"\\x1b[2J$(touch"), std::string::npos) << mon.last_error;
+  for (const auto& id : hostile) EXPECT_EQ(status_ids.count(id), 0u) << "a Status echoed the id " << id;
+  ASSERT_TRUE(eventually([&] {
+    const Table tab = read_table(csv);
+    for (const auto& row : tab.rows)
+      if (row.size() > 1 && row[1] == "ghost-loop") return true;
+    return false;
+  })) << monitor.log();
+  EXPECT_EQ(monitor.stop(), 0) << monitor.log();
+
+  // The recording holds the well-formed ids only, in whole rows.
+  const Table recorded = read_table(csv);
+  for (const auto& row : recorded.rows) {
+    ASSERT_EQ(row.size(), recorded.header.size());
+    EXPECT_TRUE(row[recorded.col("loop")] == "mon" || row[recorded.col("loop")] == "ghost-loop") << row[1];
+  }
+  ChildProcess plot({ARMPC_MONITOR_EXE, "plot", csv, "--out", dir.path().string()}, dir.file("plot.log"));
+  ASSERT_EQ(plot.wait(std::chrono::seconds(60)), 0) << plot.log();
+  EXPECT_FALSE(std::filesystem::exists(marker)) << "a loop id ran a command";
+  for (const char* png : {"monitor-mon.png", "monitor-ghost-loop.png"}) {
+    ASSERT_TRUE(std::filesystem::exists(dir.file(png))) << png << "\n" << plot.log();
+    EXPECT_GT(std::filesystem::file_size(dir.file(png)), 2000u);
+  }
+  EXPECT_NE(service.log().find("refused"), std::string::npos) << service.log();
+  EXPECT_EQ(service.stop(), 0) << service.log();
+}
+
+// A recording can come from anywhere (an old monitor, a copied file): `plot` checks each row's
+// loop id itself, names the refused rows by line, plots the rest, and runs nothing.
+TEST(Monitor, PlotRefusesHostileRowsOfARecordingAndPlotsTheRest) {
+  TempDir dir("hostile-csv");
+  const std::string marker = dir.file("pwned");
+  std::string text =
+      "time_s,loop,state,alpha,controller_low,controller_high,accepted,answered,rejected,tunings_applied,"
+      "setpoints_applied,solver_fallbacks,deadline_missed\n";
+  for (int k = 0; k < 20; ++k)
+    text += std::to_string(0.1 * k) + ",good-loop,running," + (k < 10 ? "0" : "0.5") + ",0,1," + std::to_string(k) + "," +
+            std::to_string(k) + ",0,1,0,0,0\n";
+  for (const auto& id : hostile_loop_ids(marker))
+    if (id.find_first_of(",\n") == std::string::npos) text += "2.5," + id + ",faulted,0,0,0,0,0,1,0,0,0,0\n";
+  const std::string csv = dir.write("recording.csv", text);
+  ChildProcess plot({ARMPC_MONITOR_EXE, "plot", csv, "--out", dir.path().string()}, dir.file("plot.log"));
+  EXPECT_EQ(plot.wait(std::chrono::seconds(60)), 2) << plot.log();
+  EXPECT_FALSE(std::filesystem::exists(marker)) << "a loop id ran a command\n" << plot.log();
+  EXPECT_NE(plot.log().find(csv + ":22: loop: row refused: loop id \"x'; print system("), std::string::npos) << plot.log();
+  ASSERT_TRUE(std::filesystem::exists(dir.file("monitor-good-loop.png"))) << plot.log();
+  EXPECT_GT(std::filesystem::file_size(dir.file("monitor-good-loop.png")), 2000u);
+  // Only the one PNG: nothing was written under a crafted name.
+  long pngs = 0;
+  for (const auto& e : std::filesystem::recursive_directory_iterator(dir.path())) pngs += e.path().extension() == ".png";
+  EXPECT_EQ(pngs, 1);
 }
 #endif

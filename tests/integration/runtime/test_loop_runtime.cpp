@@ -203,8 +203,10 @@ TEST(LoopRuntime, ConfiguredSetpointIsTheReferenceUntilASetpointSampleReplacesIt
 }
 
 TEST(LoopRuntime, MeasurementOutsideItsRangeIsRefusedAndChangesNothing) {
-  LoopRuntime clean(siso_config()),
-      ranged(siso_config("    measurement_range: {y_min: -5, y_max: 5, u_applied_min: -1000, u_applied_max: 1000}\n"));
+  // The input limits lie inside the applied-input range (a configuration rule); both loops have them.
+  const std::string limits = "    limits: {u_min: -1000, u_max: 1000}\n";
+  LoopRuntime clean(siso_config(limits)),
+      ranged(siso_config(limits + "    measurement_range: {y_min: -5, y_max: 5, u_applied_min: -1000, u_applied_max: 1000}\n"));
   clean.on_setpoint(setpoint(1, 1.0), 0);
   ranged.on_setpoint(setpoint(1, 1.0), 0);
   ClosedLoop cl;

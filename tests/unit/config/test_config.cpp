@@ -12,7 +12,9 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "config/limits.hpp"
 #include "config/loop_config.hpp"
+#include "config/model_config.hpp"
 #include "config/simulation_config.hpp"
 #include "config/trace_csv.hpp"
 
@@ -157,7 +159,7 @@ TEST(ConfigLoops, MeasurementRangeDefaultsToUnboundedAndIsChecked) {
   EXPECT_EQ(d.u_applied_max(0), inf);
 
   const auto set = parse_loops(ConfigNode::load_string(
-      kLoops + "    measurement_range: {y_min: -5, y_max: [120], u_applied_max: .inf, u_applied_min: -2.5}\n",
+      kLoops + "    limits: {u_min: -2.5}\n    measurement_range: {y_min: -5, y_max: [120], u_applied_max: .inf, u_applied_min: -2.5}\n",
       "loops.yaml")["loops"]);
   const MeasurementRange& r = set[0].measurement_range;
   EXPECT_EQ(r.y_min(0), -5.0);
@@ -206,7 +208,7 @@ TEST(ConfigErrors, WrongTypeNamesKeyLineAndValue) {
   EXPECT_EQ(e.file(), "loops.yaml");
   EXPECT_EQ(e.line(), 14);
   EXPECT_EQ(e.key_path(), "loops[0].controllers[1].control_horizon");
-  EXPECT_STREQ(e.what(), "loops.yaml:14: loops[0].controllers[1].control_horizon: expected an integer >= 1, got \"x\"");
+  EXPECT_STREQ(e.what(), "loops.yaml:14: loops[0].controllers[1].control_horizon: expected an integer in [1, 50], got \"x\"");
 }
 
 TEST(ConfigErrors, NumbersAreStrict) {
@@ -465,6 +467,116 @@ TEST(ConfigModelFile, ErrorsPointIntoTheModelFile) {
   EXPECT_EQ(ts.key_path(), "sample_time");
 }
 
+// A model file is external data too: sizes are checked before the blocks are read, an input no
+// output depends on (the all-zero model a stuck sensor yields) is refused.
+TEST(ConfigModelFile, LimitsAndZeroGain) {
+  const std::string text = "format: armpc-model-1\nsample_time: 1\nny: 1\nnu: 1\nmu: 3\nn: 0\nmarkov: [0, 1, 2]\n";
+  const auto ny = error_of([&] { parse_model_file(ConfigNode::load_string(replace(text, "ny: 1", "ny: 1000000"), "m.yaml")); });
+  EXPECT_EQ(ny.key_path(), "ny");
+  EXPECT_NE(ny.message().find("[1, 16]"), std::string::npos) << ny.what();
+  const auto mu = error_of([&] { parse_model_file(ConfigNode::load_string(replace(text, "mu: 3", "mu: 201"), "m.yaml")); });
+  EXPECT_EQ(mu.key_path(), "mu");
+  const auto zero = error_of([&] {
+    parse_model_file(ConfigNode::load_string(replace(text, "markov: [0, 1, 2]", "markov: [0, 0, 0]"), "m.yaml"));
+  });
+  EXPECT_EQ(zero.key_path(), "markov");
+  EXPECT_EQ(zero.line(), 7);
+  EXPECT_NE(zero.message().find("zero-gain model"), std::string::npos) << zero.what();
+  // A 2x2 model whose second input reaches nothing, and one whose second output nothing reaches.
+  const std::string mimo = "format: armpc-model-1\nsample_time: 1\nny: 2\nnu: 2\nmu: 2\nn: 0\n";
+  const auto input = error_of([&] {
+    parse_model_file(ConfigNode::load_string(mimo + "markov: [[[0, 0], [0, 0]], [[1, 0], [0.5, 0]]]\n", "m.yaml"));
+  });
+  EXPECT_NE(input.message().find("input 2 moves no output"), std::string::npos) << input.what();
+  const auto output = error_of([&] {
+    parse_model_file(ConfigNode::load_string(mimo + "markov: [[[0, 0], [0, 0]], [[1, 0.2], [0, 0]]]\n", "m.yaml"));
+  });
+  EXPECT_NE(output.message().find("output 2 responds to no input"), std::string::npos) << output.what();
+  // Coupled but nonzero everywhere it matters: accepted.
+  EXPECT_EQ(parse_model_file(ConfigNode::load_string(mimo + "markov: [[[0, 0], [0, 0]], [[1, 0], [0, 1]]]\n", "m.yaml"))
+                .model.nu(),
+            2);
+}
+
+TEST(ConfigLimits, SizesDurationsAndIdentifiersAreBounded) {
+  const auto mu = loops_error(replace(kLoops, "mu: 10", "mu: 1000"));
+  EXPECT_EQ(mu.key_path(), "loops[0].model.mu");
+  EXPECT_EQ(mu.line(), 6);
+  // A 2x2 model carries 2 (mu + n) past outputs: mu 200 is too long for it, not for SISO.
+  const auto memory = simulation_error(replace(kSim, "mu: 5", "mu: 200"));
+  EXPECT_EQ(memory.key_path(), "model.mu");
+  EXPECT_NE(memory.message().find("ny * (mu + n) = 2 * (200 + 1)"), std::string::npos) << memory.what();
+  const auto n = loops_error(replace(kLoops, "n: 3", "n: 21"));
+  EXPECT_EQ(n.key_path(), "loops[0].model.n");
+  const auto n2 = loops_error(replace(kLoops, "prediction_horizon: 10\n        control_horizon: 1",
+                                      "prediction_horizon: 20000\n        control_horizon: 1"));
+  EXPECT_EQ(n2.key_path(), "loops[0].controllers[0].prediction_horizon");
+  const auto m = loops_error(replace(kLoops, "control_horizon: 2", "control_horizon: 51"));
+  EXPECT_EQ(m.key_path(), "loops[0].controllers[1].control_horizon");
+  const auto delay = loops_error(replace(kLoops, "den_s: [15, 23, 9, 1]}", "den_s: [15, 23, 9, 1], delay: 100000}"));
+  EXPECT_EQ(delay.key_path(), "loops[0].model.transfer_function.delay");
+  const auto age = loops_error(replace(kLoops, "    controllers:", "    timeouts: {max_sample_age: 1e10}\n    controllers:"));
+  EXPECT_EQ(age.key_path(), "loops[0].timeouts.max_sample_age");
+  EXPECT_NE(age.message().find("duration in seconds"), std::string::npos) << age.what();
+  // The largest duration accepted still fits int64 nanoseconds.
+  EXPECT_LT(max_duration_s * 1e9, static_cast<double>(std::numeric_limits<std::int64_t>::max()));
+  const auto tiny = loops_error(replace(kLoops, "sample_time: 1.0", "sample_time: 1e-9"));
+  EXPECT_EQ(tiny.key_path(), "loops[0].sample_time");
+  const auto id = loops_error(replace(kLoops, "loop_id: a", "loop_id: " + std::string(64, 'a')));
+  EXPECT_EQ(id.key_path(), "loops[0].loop_id");
+  EXPECT_EQ(id.line(), 2);
+  EXPECT_NE(id.message().find("at most 63"), std::string::npos) << id.what();
+  EXPECT_EQ(loops_error(replace(kLoops, "loop_id: a", "loop_id: \"a\\0b\"")).key_path(), "loops[0].loop_id");
+  EXPECT_EQ(loops_error(replace(kLoops, "loop_id: a", "loop_id: ../a")).key_path(), "loops[0].loop_id");
+  // At the limits themselves: accepted (63 characters, the widest punctuation allowed).
+  EXPECT_EQ(parse_loops(ConfigNode::load_string(replace(kLoops, "loop_id: a", "loop_id: A" + std::string(62, '-')),
+                                                "loops.yaml")["loops"])[0]
+                .loop_id.size(),
+            63u);
+}
+
+TEST(ConfigLoops, InputLimitsMustLieInsideTheMeasurementRange) {
+  // kLoops has no limits; with 0 <= u <= 1.5 the range must include [0, 1.5].
+  const std::string limited = replace(kLoops, "    controllers:", "    limits: {u_min: 0, u_max: 1.5}\n    controllers:");
+  const auto narrow = loops_error(replace(limited, "    controllers:",
+                                          "    measurement_range: {u_applied_min: -1, u_applied_max: 1.2}\n    controllers:"));
+  EXPECT_EQ(narrow.key_path(), "loops[0].measurement_range.u_applied_max");
+  EXPECT_NE(narrow.message().find("below limits.u_max = 1.5"), std::string::npos) << narrow.what();
+  // Unbounded limits but a bounded range: the controller could command beyond it.
+  const auto unbounded = loops_error(replace(kLoops, "    controllers:", "    measurement_range: {u_applied_min: -1}\n    controllers:"));
+  EXPECT_EQ(unbounded.key_path(), "loops[0].measurement_range.u_applied_min");
+  // Equal ends and a wider range are fine.
+  for (const char* range : {"{u_applied_min: 0, u_applied_max: 1.5}", "{u_applied_min: -1, u_applied_max: 2}"})
+    EXPECT_NO_THROW(parse_loops(ConfigNode::load_string(
+        replace(limited, "    controllers:", std::string("    measurement_range: ") + range + "\n    controllers:"),
+        "loops.yaml")["loops"]))
+        << range;
+}
+
+TEST(ConfigSimulation, NoiseFilterMustBeStable) {
+  // 1/(1 - 1.01 z^-1): a pole at z = 1.01, the output drifts off to 1e16.
+  const auto unstable = simulation_error(kSim + "noise: [{output: 1, variance: 0.1, den: [1, -1.01]}]\n");
+  EXPECT_EQ(unstable.key_path(), "noise[0].den");
+  EXPECT_NE(unstable.message().find("|z| = 1.01"), std::string::npos) << unstable.what();
+  // A double pole at 0.9 is stable, a pair on the unit circle (z^2 + 1) is not.
+  EXPECT_NO_THROW(parse_simulation(ConfigNode::load_string(kSim + "noise: [{output: 1, variance: 0.1, den: [1, -1.8, 0.81]}]\n", "s.yaml")));
+  EXPECT_EQ(simulation_error(kSim + "noise: [{output: 2, variance: 0.1, den: [1, 0, 1]}]\n").key_path(), "noise[0].den");
+}
+
+TEST(ConfigFiles, DevicesAndHugeFilesAreRefusedUnread) {
+  const auto dev = error_of([] { ConfigNode::load_file("/dev/zero"); });
+  EXPECT_NE(dev.message().find("not a regular file"), std::string::npos) << dev.what();
+  const std::filesystem::path big = scratch_dir() / "big.yaml";
+  {
+    std::ofstream out(big);
+    const std::string line = "# " + std::string(1000, 'x') + "\n";
+    for (std::size_t written = 0; written <= max_file_bytes; written += line.size()) out << line;
+  }
+  const auto huge = error_of([&] { ConfigNode::load_file(big.string()); });
+  EXPECT_NE(huge.message().find("larger than 16 MiB"), std::string::npos) << huge.what();
+  std::filesystem::remove_all(big.parent_path());
+}
+
 TEST(ConfigExamples, ShippedExamplesLoad) {
   const std::string dir = source_dir() + "/deploy/examples/";
   const SimulationConfig siso = load_simulation(dir + "thesis-siso.yaml");
@@ -509,7 +621,7 @@ TEST(ConfigParseContext, BareYamlNodeKeepsFileAndPath) {
   EXPECT_EQ(l.loop_id, "a");
   const YAML::Node bad = YAML::Load(replace(kLoops, "control_horizon: 2", "control_horizon: -1"));
   const auto e = error_of([&] { parse_loop(bad["loops"][0], ParseContext{"service.yaml", ".", "service.loops[0]"}); });
-  EXPECT_STREQ(e.what(), "service.yaml:14: service.loops[0].controllers[1].control_horizon: expected an integer >= 1, got \"-1\"");
+  EXPECT_STREQ(e.what(), "service.yaml:14: service.loops[0].controllers[1].control_horizon: expected an integer in [1, 50], got \"-1\"");
 }
 
 TEST(TraceCsv, StandardAndExtraColumns) {
@@ -586,7 +698,7 @@ TEST(ArmpcSimulate, BrokenConfigExitsTwoNamingTheKey) {
   const ProcessResult r = run_armpc("simulate '" + file.string() + "' --quiet");
   EXPECT_EQ(r.exit_code, 2) << r.output;
   EXPECT_NE(r.output.find("broken.yaml:"), std::string::npos) << r.output;
-  EXPECT_NE(r.output.find("controllers[0].control_horizon: expected an integer >= 1, got \"one\""), std::string::npos)
+  EXPECT_NE(r.output.find("controllers[0].control_horizon: expected an integer in [1, 50], got \"one\""), std::string::npos)
       << r.output;
   const ProcessResult usage = run_armpc("simulate");
   EXPECT_EQ(usage.exit_code, 2) << usage.output;

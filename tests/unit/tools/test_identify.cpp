@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -108,4 +109,57 @@ TEST_F(Identify, BadDataNamesTheColumnAndLine) {
   const ToolRun few = run("identify " + data.string() + " --inputs u1 --outputs y1 --mu 10 --n 3 --out " + (dir_ / "m.yaml").string());
   EXPECT_EQ(few.status, 2) << few.output;
   EXPECT_FALSE(fs::exists(dir_ / "m.yaml"));
+}
+
+// A stuck sensor under an exciting input: least squares fits it exactly with an all-zero
+// model (NRMSE 0 %), which the service would accept and the controller never move. And an
+// input that never moves excites nothing.
+TEST_F(Identify, ConstantOutputOrInputIsRefused) {
+  const fs::path data = dir_ / "stuck.csv", model = dir_ / "m.yaml";
+  {
+    std::ofstream out(data);
+    out << "time,u1,y1\n";
+    for (int k = 0; k < 400; ++k) out << k << "," << ((k / 7) % 2 ? 1.0 : -1.0) << ",5.25\n";
+  }
+  const ToolRun stuck = run("identify " + data.string() + " --inputs u1 --outputs y1 --mu 5 --n 2 --out " + model.string());
+  EXPECT_EQ(stuck.status, 2) << stuck.output;
+  EXPECT_NE(stuck.output.find("output y1 is constant (5.25) over all"), std::string::npos) << stuck.output;
+  EXPECT_FALSE(fs::exists(model));
+  {
+    std::ofstream out(data);
+    out << "time,u1,y1\n";
+    for (int k = 0; k < 400; ++k) out << k << ",2," << std::sin(0.3 * k) << "\n";
+  }
+  const ToolRun idle = run("identify " + data.string() + " --inputs u1 --outputs y1 --mu 5 --n 2 --out " + model.string());
+  EXPECT_EQ(idle.status, 2) << idle.output;
+  EXPECT_NE(idle.output.find("input u1 is constant (2)"), std::string::npos) << idle.output;
+  EXPECT_FALSE(fs::exists(model));
+}
+
+// Every option is checked before the data is read (the file here does not even exist): exit 2
+// naming the option. --sample-time 0 was once noticed only after the whole fit.
+TEST(ArmpcOptions, IdentifyChecksItsOptionsFirst) {
+  const std::string base = "identify /nonexistent/plant.csv --inputs u1 --outputs y1 --out /nonexistent/m.yaml ";
+  for (const std::string bad : {"--mu 5 --sample-time 0", "--mu 5 --sample-time -1", "--mu 0", "--mu 1000",
+                                 "--mu 5 --n 50", "--mu 5 --n-max 100", "--mu 5 --confidence 1", "--mu 5 --validation 0.95"}) {
+    const ToolRun r = run(base + bad);
+    EXPECT_EQ(r.status, 2) << bad << "\n" << r.output;
+    const std::string option = bad.substr(bad.rfind("--"), bad.find(' ', bad.rfind("--")) - bad.rfind("--"));
+    EXPECT_NE(r.output.find(option), std::string::npos) << bad << "\n" << r.output;
+    EXPECT_EQ(r.output.find("/nonexistent/plant.csv"), std::string::npos) << "the data was read first: " << r.output;
+  }
+}
+
+// A weight's search range starts at 0: --min -1 once evaluated negative move weights and
+// exited 0. Checked before the simulation file is read.
+TEST(ArmpcOptions, TuneRefusesANegativeWeightBound) {
+  const std::string config = std::string(ARMPC_SOURCE_DIR) + "/deploy/examples/thesis-alpha.yaml";
+  for (const char* parameter : {"lambda", "gamma_inf"}) {
+    const ToolRun r = run("tune " + config + " --target min-cost --parameter " + parameter + " --min -1 --max 2");
+    EXPECT_EQ(r.status, 2) << r.output;
+    EXPECT_NE(r.output.find(std::string(parameter) + " is a weight and must be >= 0"), std::string::npos) << r.output;
+  }
+  const ToolRun alpha = run("tune /nonexistent.yaml --target min-cost --min -0.5");
+  EXPECT_EQ(alpha.status, 2) << alpha.output;
+  EXPECT_NE(alpha.output.find("alpha bounds must lie in [0, 1]"), std::string::npos) << alpha.output;
 }
