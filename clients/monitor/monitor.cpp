@@ -4,6 +4,13 @@
 //   armpc-monitor record --csv OUT.csv [--duration S]          one row per Status sample
 //   armpc-monitor plot RECORDING.csv [--out DIR]               gnuplot PNG per loop (alpha, answered)
 //   common: [--domain N] [--log-level warn]
+//   watch: [--stale-after-ms 3000]: a loop whose Status stopped for that long shows as `stale`
+//
+// A service publishes each loop's Status at least once per status period (1 s by default) and
+// its Status writer's liveliness lease is 3 s: a loop without Status for longer is shown as
+// `stale` with the age of its last Status, whatever state that one said (a SIGKILLed service
+// says nothing more). A Move writer conflict and a refused Measurement writer are shown
+// under the loop's row.
 //
 // The table shows per loop: state, alpha, the controller pair, the last move's solve time and
 // solver path, the service's counters, and the recent prediction residual and saturation share
@@ -52,6 +59,7 @@ class Monitor {
   void poll(F&& on_status) {
     statuses_.take_each([&](const StatusSample& s, const dds_sample_info_t&) {
       status_[s.loop_id] = s;
+      received_[s.loop_id] = std::chrono::steady_clock::now();
       on_status(s);
     });
     moves_.take_each([&](const MoveSample& m, const dds_sample_info_t&) {
@@ -66,18 +74,20 @@ class Monitor {
     poll([](const StatusSample&) {});
   }
 
-  void print_table(std::ostream& os) const {
+  void print_table(std::ostream& os, std::chrono::milliseconds stale_after) const {
     char line[512];
-    std::snprintf(line, sizeof line, "%-14s %-9s %6s %5s %10s %-14s %9s %9s %8s %7s %7s %6s %6s %5s %9s %9s %5s\n",
-                  "loop", "state", "alpha", "pair", "solve_us", "path", "accepted", "answered", "rejected", "tuning",
+    std::snprintf(line, sizeof line, "%-14s %-9s %6s %6s %5s %10s %-14s %9s %9s %8s %7s %7s %6s %6s %5s %9s %9s %5s\n",
+                  "loop", "state", "age_s", "alpha", "pair", "solve_us", "path", "accepted", "answered", "rejected", "tuning",
                   "setpt", "fallbk", "missed", "lost", "p99_us", "residual", "sat");
     os << line;
     for (const auto& [id, s] : status_) {
       const auto it = move_.find(id);
       const LastMove lm = it == move_.end() ? LastMove{} : it->second;
+      const auto age = std::chrono::steady_clock::now() - received_.at(id);
+      const bool stale = age > stale_after;
       std::snprintf(line, sizeof line,
-                    "%-14s %-9s %6.3f %2u-%-2u %10.1f %-14s %9llu %9llu %8llu %7llu %7llu %6llu %6llu %5llu %9.1f %9.3g %5.2f\n",
-                    id.c_str(), to_string(s.state), s.alpha, static_cast<unsigned>(s.controller_low),
+                    "%-14s %-9s %6.1f %6.3f %2u-%-2u %10.1f %-14s %9llu %9llu %8llu %7llu %7llu %6llu %6llu %5llu %9.1f %9.3g %5.2f\n",
+                    id.c_str(), stale ? "stale" : to_string(s.state), std::chrono::duration<double>(age).count(), s.alpha, static_cast<unsigned>(s.controller_low),
                     static_cast<unsigned>(s.controller_high), lm.solve_us, lm.path.c_str(),
                     static_cast<unsigned long long>(s.counters.accepted),
                     static_cast<unsigned long long>(s.counters.answered),
@@ -89,6 +99,11 @@ class Monitor {
                     static_cast<unsigned long long>(s.counters.samples_lost), s.metrics.p99_solve_time_us,
                     s.metrics.prediction_residual, s.metrics.saturation);
       os << line;
+      if (stale)
+        os << "  STALE: no Status for " << std::chrono::duration_cast<std::chrono::milliseconds>(age).count()
+           << " ms (the last one said " << to_string(s.state) << "): its service is gone or hangs\n";
+      if (s.move_writer_conflict) os << "  MOVE WRITER CONFLICT: two services answer this loop\n";
+      if (!s.refused_writer.empty()) os << "  refused Measurement writer: " << s.refused_writer << "\n";
       if (!s.last_error.empty()) os << "  last error: " << s.last_error << "\n";
     }
     if (status_.empty()) os << "(no Status received yet)\n";
@@ -115,6 +130,7 @@ class Monitor {
   dds::SampleReader<StatusSample> statuses_{participant_, status_topic_, deep_status_qos()};
   dds::SampleReader<MoveSample> moves_{participant_, move_topic_, dds::move_reader_qos(std::chrono::seconds(1))};
   std::map<std::string, StatusSample> status_;
+  std::map<std::string, std::chrono::steady_clock::time_point> received_;  // of each loop's last Status
   std::map<std::string, LastMove> move_;
 };
 
@@ -122,7 +138,7 @@ bool running(std::chrono::steady_clock::time_point end, bool forever) {
   return !g_stop && (forever || std::chrono::steady_clock::now() < end);
 }
 
-int watch(int domain, int period_ms, double duration) {
+int watch(int domain, int period_ms, double duration, std::chrono::milliseconds stale_after) {
   Monitor mon(domain);
   const bool forever = duration <= 0.0;
   const auto end = std::chrono::steady_clock::now() + std::chrono::milliseconds(static_cast<long>(duration * 1e3));
@@ -131,7 +147,7 @@ int watch(int domain, int period_ms, double duration) {
     mon.poll();
     if (std::chrono::steady_clock::now() >= next) {
       std::ostringstream os;
-      mon.print_table(os);
+      mon.print_table(os, stale_after);
       std::cout << os.str() << std::endl;
       next += std::chrono::milliseconds(period_ms);
     }
@@ -228,7 +244,7 @@ int plot(const std::string& csv, const std::string& dir) {
 int main(int argc, char** argv) {
   CLI::App app{"armpc-monitor: live Status of every loop, recording and plots"};
   app.fallthrough();  // inherited by the subcommands: --domain, --duration, ... also after them
-  int domain = -1, period_ms = 1000;
+  int domain = -1, period_ms = 1000, stale_after_ms = 3000;
   double duration = 0.0;
   std::string log_level = "warn", csv, recording, out_dir = ".";
   app.add_option("--domain", domain, "DDS domain id")->check(CLI::Range(0, 230));
@@ -236,6 +252,8 @@ int main(int argc, char** argv) {
   app.add_option("--period-ms", period_ms, "table period (watch)")->check(CLI::Range(50, 60000));
   app.add_option("--duration", duration, "seconds to run; 0 until SIGINT")->check(CLI::NonNegativeNumber);
   auto* watch_cmd = app.add_subcommand("watch", "live table (the default)");
+  app.add_option("--stale-after-ms", stale_after_ms, "a loop without Status for this long shows as stale (watch)")
+      ->check(CLI::Range(100, 3600000));
   auto* record_cmd = app.add_subcommand("record", "write every Status sample to a CSV");
   record_cmd->add_option("--csv", csv, "output CSV")->required();
   auto* plot_cmd = app.add_subcommand("plot", "gnuplot PNGs of a recording");
@@ -251,7 +269,7 @@ int main(int argc, char** argv) {
   try {
     if (*plot_cmd) return plot(recording, out_dir);
     if (*record_cmd) return record(domain, csv, duration);
-    return watch(domain, period_ms, duration);
+    return watch(domain, period_ms, duration, std::chrono::milliseconds(stale_after_ms));
   } catch (const std::exception& e) {
     spdlog::error("{}", e.what());
     std::cerr << "armpc-monitor: " << e.what() << "\n";

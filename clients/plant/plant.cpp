@@ -276,7 +276,8 @@ class LoopDriver {
     dds_set_topic_filter_and_arg(topics_.status.handle(), &same_loop<armpc_Status>, &id_);
     dds_set_topic_filter_and_arg(topics_.tuning.handle(), &same_loop<armpc_Tuning>, &id_);
     dds_set_topic_filter_and_arg(topics_.setpoint.handle(), &same_loop<armpc_Setpoint>, &id_);
-    measurements_.emplace(participant, topics_.measurement, dds::measurement_qos(to_ns(ts_)));
+    // Its name in the writer's USER_DATA: a loop configured with `plant: NAME` accepts only it.
+    measurements_.emplace(participant, topics_.measurement, dds::measurement_writer_qos(to_ns(ts_), options_.requester));
     moves_.emplace(participant, topics_.move, dds::move_reader_qos(to_ns(ts_)));
     statuses_.emplace(participant, topics_.status, dds::status_qos(std::chrono::seconds(3)));
     if (publishes_schedules()) {
@@ -420,6 +421,11 @@ class LoopDriver {
     write_trace();
     spdlog::info("loop {}: {} samples, {} without a move, {} stray moves{}", id_, trace_.k.size(), missing_,
                  stray_moves_, injector_ ? " (fault injection on)" : "");
+    // Two services answering one loop (a split brain): never applied, always reported.
+    if (second_writer_moves_ > 0 || writer_switches_ > 0)
+      spdlog::warn("loop {}: {} moves from a second writer (another service answered a seq too; not applied), "
+                   "{} switches of the answering writer",
+                   id_, second_writer_moves_, writer_switches_);
     return missing_ + unexpected_rejects_;
   }
 
@@ -434,7 +440,7 @@ class LoopDriver {
       have_status = have_status || status_seen_;
       if (have_status &&
           measurements_->writer().publication_matched().current_count >= static_cast<std::uint32_t>(options_.min_readers) &&
-          moves_->reader().subscription_matched().current_count >= 1)
+          moves_->reader().subscription_matched().current_count >= 1 && loop_worker_matched())
         break;
       waitset_->wait(std::chrono::milliseconds(50));
     }
@@ -444,19 +450,46 @@ class LoopDriver {
     if (publishes_schedules()) {
       tuning_history_->reader().wait_for_historical_data(std::chrono::seconds(2));
       setpoint_history_->reader().wait_for_historical_data(std::chrono::seconds(2));
-      tuning_history_->take_each([&](const TuningSample& t, const dds_sample_info_t&) { tuning_seq_ = std::max(tuning_seq_, t.seq); });
-      setpoint_history_->take_each([&](const SetpointSample& s, const dds_sample_info_t&) { setpoint_seq_ = std::max(setpoint_seq_, s.seq); });
+      // Seqs the service refuses as implausible (seq-jump) are not continued from.
+      const std::uint64_t ceiling = command_seq_ceiling(dds::now_ns(), default_command_seq_window_s);
+      tuning_history_->take_each([&](const TuningSample& t, const dds_sample_info_t&) {
+        if (t.seq <= ceiling) tuning_seq_ = std::max(tuning_seq_, t.seq);
+      });
+      setpoint_history_->take_each([&](const SetpointSample& s, const dds_sample_info_t&) {
+        if (s.seq <= ceiling) setpoint_seq_ = std::max(setpoint_seq_, s.seq);
+      });
     }
     spdlog::info("loop {}: service found (state {}, alpha {}); tuning seq from {}, setpoint seq from {}", id_,
                  to_string(status_.state), status_.alpha, tuning_seq_, setpoint_seq_);
   }
 
+  // The worker hosting this loop (the writer of its Status) names its Measurement reader and
+  // Move writers in USER_DATA: matched with all of them, seq 1 reaches it and its answer comes
+  // back. (Matched with some service reader is not enough: with several workers, or services
+  // hosting other loops, that reader may not be this loop's.)
+  bool loop_worker_matched() {
+    if (status_writer_ == 0) return false;
+    dds_builtintopic_endpoint_t* ep = dds_get_matched_publication_data(statuses_->reader().handle(), status_writer_);
+    if (ep == nullptr) return false;
+    const std::optional<std::string> endpoints = dds::user_data_field(ep->qos, "armpc-endpoints");
+    dds_builtintopic_free_endpoint(ep);
+    if (!endpoints) return true;  // a service that names none
+    std::istringstream in(*endpoints);
+    std::string guid;
+    for (bool reader = true; in >> guid; reader = false)
+      if (!(reader ? dds::matched_with(measurements_->writer().handle(), true, guid)
+                   : dds::matched_with(moves_->reader().handle(), false, guid)))
+        return false;
+    return true;
+  }
+
   bool publishes_schedules() const { return sim_.has_value() && spec_.schedules; }
 
   void take_statuses() {
-    statuses_->take_each([&](const StatusSample& s, const dds_sample_info_t&) {
+    statuses_->take_each([&](const StatusSample& s, const dds_sample_info_t& info) {
       status_ = s;
       status_seen_ = true;
+      status_writer_ = info.publication_handle;
     });
   }
 
@@ -487,7 +520,7 @@ class LoopDriver {
     const std::uint64_t before = status_.counters.setpoints_applied, rejected = rejected_total();
     SetpointSample s;
     s.loop_id = id_;
-    setpoint_seq_ = std::max<std::uint64_t>(setpoint_seq_ + 1, static_cast<std::uint64_t>(dds::now_ns() / 1000));
+    setpoint_seq_ = next_command_seq(setpoint_seq_, dds::now_ns());
     s.seq = setpoint_seq_;  // history + 1, never behind the clock (us): a restarted plant is newer
     s.source_stamp_ns = dds::now_ns();
     s.r.assign(r.data(), r.data() + r.size());
@@ -501,7 +534,7 @@ class LoopDriver {
     const std::uint64_t before = status_.counters.tunings_applied, rejected = rejected_total();
     TuningSample t;
     t.loop_id = id_;
-    tuning_seq_ = std::max<std::uint64_t>(tuning_seq_ + 1, static_cast<std::uint64_t>(dds::now_ns() / 1000));
+    tuning_seq_ = next_command_seq(tuning_seq_, dds::now_ns());
     t.seq = tuning_seq_;  // history + 1, never behind the clock (us)
     t.source_stamp_ns = dds::now_ns();
     t.requester = options_.requester;
@@ -515,25 +548,51 @@ class LoopDriver {
 
   // The Move answering seq, or the service's Status saying it rejected seq (it never answers
   // a rejected sample with a Move), or nothing by the deadline.
+  // Moves of one seq from two writers (two services answering one loop) are never mixed: the
+  // plant applies the writer whose moves it has been applying; another writer's move is applied
+  // only when that writer has not answered within an eighth of an interval after it (a takeover), and
+  // from then on that writer is the one applied. Every other copy counts as a second writer's.
   Answer wait_for_answer(std::uint64_t seq, std::int64_t deadline, std::uint64_t rejected_before) {
     bool got = false;
+    std::uint64_t got_writer = 0;
+    std::int64_t foreign_until = 0;
     for (;;) {
-      moves_->take_each([&](const MoveSample& mv, const dds_sample_info_t&) {
+      moves_->take_each([&](const MoveSample& mv, const dds_sample_info_t& info) {
+        const std::uint64_t w = info.publication_handle;
         if (mv.seq == seq) {
-          move_ = mv;
-          got = true;
+          const bool replaces = !got || (got_writer != move_writer_ && w == move_writer_);
+          if (got && w != got_writer) ++second_writer_moves_;  // one of the two copies is never applied
+          if (replaces) {
+            move_ = mv;
+            got = true;
+            got_writer = w;
+            if (w != move_writer_ && move_writer_ != 0) foreign_until = dds::now_ns() + to_ns(ts_).count() / 8;
+          }
         } else {
           ++stray_moves_;
+          if (w != move_writer_ && mv.seq == applied_seq_) ++second_writer_moves_;
           if (fault_log_.is_open())
             fault_log_ << "-1," << mv.seq << ",stray-move,0,0,move," << to_string(mv.state) << ",," << mv.alpha << "\n";
         }
       });
-      if (got) return Answer::move;
+      const std::int64_t now = dds::now_ns();
+      if (got && (move_writer_ == 0 || got_writer == move_writer_ || now >= std::min(foreign_until, deadline))) {
+        if (got_writer != move_writer_) {
+          if (move_writer_ != 0) {
+            ++writer_switches_;
+            spdlog::warn("loop {}: seq {} answered by another writer ({:x}) than the previous moves; applying its moves from now on",
+                         id_, seq, got_writer);
+          }
+          move_writer_ = got_writer;
+        }
+        applied_seq_ = seq;
+        return Answer::move;
+      }
       take_statuses();
-      if (rejected_total() > rejected_before && status_.last_reject_seq == seq) return Answer::rejected;
+      if (!got && rejected_total() > rejected_before && status_.last_reject_seq == seq) return Answer::rejected;
       // Not cut short by SIGINT/SIGTERM: the sample in flight is answered and recorded first.
-      if (dds::now_ns() >= deadline) return Answer::none;
-      waitset_->wait_until(deadline);
+      if (!got && now >= deadline) return Answer::none;
+      waitset_->wait_until(got ? std::min(foreign_until, deadline) : deadline);
     }
   }
 
@@ -616,9 +675,13 @@ class LoopDriver {
   long unexpected_rejects_ = 0;
   StatusSample status_;
   bool status_seen_ = false;
+  dds_instance_handle_t status_writer_ = 0;  // of the last Status of this loop
   MoveSample move_;
   std::uint64_t seq_ = 0, tuning_seq_ = 0, setpoint_seq_ = 0;
   long missing_ = 0, stray_moves_ = 0;
+  long second_writer_moves_ = 0, writer_switches_ = 0;
+  std::uint64_t move_writer_ = 0;  // writer of the moves applied (0: none yet)
+  std::uint64_t applied_seq_ = 0;
   sim::ClosedLoopTrace trace_;
 };
 

@@ -106,7 +106,7 @@ class Supervisor {
     read_history();
     // Last by seq wins: the seq continues from the topic's history and never falls behind the
     // clock (microseconds), so a restarted supervisor is not taken for an older one.
-    seq_[t.loop_id] = std::max<std::uint64_t>(seq_[t.loop_id] + 1, static_cast<std::uint64_t>(dds::now_ns() / 1000));
+    seq_[t.loop_id] = next_command_seq(seq_[t.loop_id], dds::now_ns());
     t.seq = seq_[t.loop_id];
     t.source_stamp_ns = stamp_ns;
     t.requester = requester_;
@@ -150,6 +150,12 @@ class Supervisor {
     if (!history_read_) history_.reader().wait_for_historical_data(std::chrono::seconds(1));
     history_read_ = true;
     history_.take_each([&](const TuningSample& t, const dds_sample_info_t&) {
+      // A seq the services refuse as implausible (seq-jump) must not become ours.
+      if (t.seq > command_seq_ceiling(dds::now_ns(), default_command_seq_window_s)) {
+        spdlog::warn("loop {}: ignoring Tuning seq {} from '{}' on the topic: beyond the seq window", t.loop_id, t.seq,
+                     t.requester);
+        return;
+      }
       seq_[t.loop_id] = std::max(seq_[t.loop_id], t.seq);
       auto& n = newest_[t.loop_id];
       if (t.seq > n.seq) n = t;

@@ -1,5 +1,7 @@
 #include "config/loop_config.hpp"
 
+#include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <limits>
 
@@ -169,9 +171,24 @@ MeasurementRange parse_measurement_range(const ConfigNode& node, int ny, int nu)
   return r;
 }
 
+static SeqWindows parse_seq_windows(const ConfigNode& node) {
+  node.expect_keys({"measurement", "tuning", "setpoint", "resync"});
+  SeqWindows w;
+  // Bounded so that last seq + window + elapsed intervals stays far below 2^63.
+  if (node.has("measurement"))
+    w.measurement = static_cast<std::uint64_t>(node["measurement"].as_integer(1, 1'000'000'000));
+  if (node.has("tuning")) w.tuning = node["tuning"].as_double_in(1.0, 1e7);
+  if (node.has("setpoint")) w.setpoint = node["setpoint"].as_double_in(1.0, 1e7);
+  if (node.has("resync")) w.resync = node["resync"].as_int(2, 1000);
+  return w;
+}
+
+// The wire's bound of a Name (idl/armpc.idl): a plant name travels in Status.refused_writer.
+constexpr std::size_t plant_name_max_length = 63;
+
 LoopConfig parse_loop(const ConfigNode& node) {
-  node.expect_keys({"loop_id", "description", "sample_time", "model", "controllers", "limits", "alpha", "failsafe",
-                    "timeouts", "measurement_range", "setpoint", "certification", "solver", "supervisor", "input_names",
+  node.expect_keys({"loop_id", "plant", "description", "sample_time", "model", "controllers", "limits", "alpha", "failsafe",
+                    "timeouts", "seq_window", "measurement_range", "setpoint", "certification", "solver", "supervisor", "input_names",
                     "output_names"});
   LoopConfig lc;
   lc.source = node.file() + ":" + std::to_string(node.line());
@@ -179,6 +196,16 @@ LoopConfig parse_loop(const ConfigNode& node) {
   lc.loop_id = id.as_string();
   if (lc.loop_id.empty() || lc.loop_id.find_first_of(" \t\n") != std::string::npos)
     id.fail("loop_id must be a non-empty name without spaces, got " + id.describe());
+  if (node.has("plant")) {
+    lc.plant = node["plant"].as_string();
+    const bool ok = !lc.plant.empty() && lc.plant.size() <= plant_name_max_length &&
+                    std::all_of(lc.plant.begin(), lc.plant.end(), [](char c) {
+                      return std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_' || c == '.';
+                    });
+    if (!ok) node["plant"].fail("plant must be 1.." + std::to_string(plant_name_max_length) +
+                                " letters, digits, '-', '_' or '.' (the name armpc-plant --requester gives), got " +
+                                node["plant"].describe());
+  }
   if (node.has("description")) lc.description = node["description"].as_string();
   lc.sample_time = node.required("sample_time").as_double();
   if (!(lc.sample_time > 0.0)) node["sample_time"].fail("sample_time must be > 0, got " + num(lc.sample_time));
@@ -205,6 +232,7 @@ LoopConfig parse_loop(const ConfigNode& node) {
     }
     if (t.has("hold_after_missing")) lc.timeouts.hold_after_missing = t["hold_after_missing"].as_int(1);
   }
+  if (node.has("seq_window")) lc.seq_window = parse_seq_windows(node["seq_window"]);
   lc.measurement_range = parse_measurement_range(node["measurement_range"], ny, nu);
   lc.setpoint = Vector::Zero(ny);
   if (node.has("setpoint")) {

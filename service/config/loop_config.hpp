@@ -3,6 +3,7 @@
 // "Configuration reference" lists every key).
 #pragma once
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -18,6 +19,22 @@ struct LoopTimeouts {
   double max_sample_age = 0.0;
   /// Consecutive missing or rejected samples after which the loop goes to `holding`.
   int hold_after_missing = 2;
+};
+
+/// How far a sample's seq may jump ahead before it is refused as implausible (reason seq-jump):
+/// one sample with seq 1000000 or UINT64_MAX must never stall a loop or lock out later Tunings.
+struct SeqWindows {
+  /// Measurement: a seq above last + 1 + (intervals elapsed since the last accepted sample) +
+  /// `measurement` is refused. A writer's first sample (a new plant run) starts a new sequence.
+  std::uint64_t measurement = 100;
+  /// Tuning and Setpoint writers number their samples max(highest on the topic + 1, clock in
+  /// us): a seq more than this many seconds of that clock ahead of now is refused.
+  double tuning = 600.0;
+  double setpoint = 600.0;
+  /// That many consecutive Measurements of the loop's writer, each the previous one's seq + 1,
+  /// all beyond the window, re-synchronise the loop on the new sequence (re-anchored): the
+  /// writer's counter really jumped. One stray sample never does.
+  int resync = 3;
 };
 
 /// Where a measurement can physically be: the sensors' spans and the actuators' travel. A
@@ -51,6 +68,9 @@ const char* to_string(SupervisorLostAction a);
 
 struct LoopConfig {
   std::string loop_id;
+  /// The loop's plant: the name its Measurement writer gives (armpc-plant --requester, USER_DATA
+  /// "armpc-plant=NAME"). Empty: any writer, by the takeover rule (LoopRuntime::on_measurement).
+  std::string plant;
   double sample_time = 0.0;  ///< Ts (seconds)
   /// Model, controllers (1-3; [0] at alpha = 0, [1] at alpha = 1, [2] the fail-safe) and limits
   /// (always four vectors of nu entries, +-inf where unlimited). Designed once at load time.
@@ -59,6 +79,7 @@ struct LoopConfig {
   double alpha = 0.0;     ///< alpha at start
   double failsafe = 0.0;  ///< fail-safe weight at start (three controllers)
   LoopTimeouts timeouts;
+  SeqWindows seq_window;
   MeasurementRange measurement_range;
   /// The reference r in force from the start until the first Setpoint sample (ny entries, inside
   /// measurement_range's y span; zero when not given). Empty in a LoopConfig built in code: zero.

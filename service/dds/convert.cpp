@@ -110,6 +110,7 @@ RejectReason from_wire(armpc_RejectReason r) noexcept {
     case armpc_REJECT_REASON_BAD_QUALITY: return RejectReason::bad_quality;
     case armpc_REJECT_REASON_NOT_PERMITTED: return RejectReason::not_permitted;
     case armpc_REJECT_REASON_OUT_OF_RANGE: return RejectReason::out_of_range;
+    case armpc_REJECT_REASON_SEQ_JUMP: return RejectReason::seq_jump;
   }
   return RejectReason::none;
 }
@@ -174,6 +175,7 @@ armpc_RejectReason to_wire(RejectReason r) noexcept {
     case RejectReason::bad_quality: return armpc_REJECT_REASON_BAD_QUALITY;
     case RejectReason::not_permitted: return armpc_REJECT_REASON_NOT_PERMITTED;
     case RejectReason::out_of_range: return armpc_REJECT_REASON_OUT_OF_RANGE;
+    case RejectReason::seq_jump: return armpc_REJECT_REASON_SEQ_JUMP;
   }
   return armpc_REJECT_REASON_NONE;
 }
@@ -253,6 +255,7 @@ void from_wire(const armpc_Status& in, StatusSample& out) {
   oc.rejected.bad_quality = c.rejected.bad_quality;
   oc.rejected.not_permitted = c.rejected.not_permitted;
   oc.rejected.out_of_range = c.rejected.out_of_range;
+  oc.rejected.seq_jump = c.rejected.seq_jump;
   oc.tunings_applied = c.tunings_applied;
   oc.setpoints_applied = c.setpoints_applied;
   oc.solver_fallbacks = c.solver_fallbacks;
@@ -262,6 +265,8 @@ void from_wire(const armpc_Status& in, StatusSample& out) {
   out.last_reject_reason = from_wire(in.last_reject_reason);
   out.last_reject_seq = in.last_reject_seq;
   out.last_error.assign(string_or_empty(in.last_error));
+  assign_bounded(in.refused_writer, out.refused_writer);
+  out.move_writer_conflict = in.move_writer_conflict;
   out.alpha = in.alpha;
   out.alpha1 = in.alpha1;
   out.controller_low = in.controller_low;
@@ -376,6 +381,7 @@ const armpc_Status& WireView<StatusSample>::borrow(const StatusSample& in) {
   wc.rejected.bad_quality = c.rejected.bad_quality;
   wc.rejected.not_permitted = c.rejected.not_permitted;
   wc.rejected.out_of_range = c.rejected.out_of_range;
+  wc.rejected.seq_jump = c.rejected.seq_jump;
   wc.tunings_applied = c.tunings_applied;
   wc.setpoints_applied = c.setpoints_applied;
   wc.solver_fallbacks = c.solver_fallbacks;
@@ -386,6 +392,8 @@ const armpc_Status& WireView<StatusSample>::borrow(const StatusSample& in) {
   wire_.last_reject_seq = in.last_reject_seq;
   // Serialization only reads the string; the cast does not let anything write to it.
   wire_.last_error = const_cast<char*>(in.last_error.c_str());
+  copy_bounded(in.refused_writer, wire_.refused_writer, "Status.refused_writer");
+  wire_.move_writer_conflict = in.move_writer_conflict;
   wire_.alpha = in.alpha;
   wire_.alpha1 = in.alpha1;
   wire_.controller_low = in.controller_low;

@@ -1,6 +1,9 @@
 #include "dds/entity.hpp"
 
+#include <cstring>
+#include <string>
 #include <utility>
+#include <vector>
 
 namespace armpc::dds {
 
@@ -89,6 +92,47 @@ WaitSet::Triggered WaitSet::wait_until(std::int64_t deadline_ns) {
       "dds_waitset_wait_until");
   return Triggered{triggered_.data(), static_cast<std::size_t>(n) < triggered_.size() ? static_cast<std::size_t>(n)
                                                                                        : triggered_.size()};
+}
+
+std::string guid_hex(const dds_guid_t& guid) {
+  static constexpr char hex[] = "0123456789abcdef";
+  std::string t;
+  t.reserve(2 * sizeof guid.v);
+  for (unsigned char b : guid.v) {
+    t += hex[b >> 4];
+    t += hex[b & 15];
+  }
+  return t;
+}
+
+std::string guid_hex_of(dds_entity_t entity) {
+  dds_guid_t g;
+  check(dds_get_guid(entity, &g), "dds_get_guid");
+  return guid_hex(g);
+}
+
+bool matched_with(dds_entity_t endpoint, bool is_writer, const std::string& remote_guid_hex) {
+  std::vector<dds_instance_handle_t> handles(64);
+  for (;;) {
+    const dds_return_t n = is_writer ? dds_get_matched_subscriptions(endpoint, handles.data(), handles.size())
+                                     : dds_get_matched_publications(endpoint, handles.data(), handles.size());
+    if (n < 0) return false;
+    if (static_cast<std::size_t>(n) <= handles.size()) {
+      handles.resize(static_cast<std::size_t>(n));
+      break;
+    }
+    handles.resize(static_cast<std::size_t>(n));
+  }
+  for (dds_instance_handle_t h : handles) {
+    dds_builtintopic_endpoint_t* ep =
+        is_writer ? dds_get_matched_subscription_data(endpoint, h) : dds_get_matched_publication_data(endpoint, h);
+    if (ep == nullptr) continue;
+    dds_guid_t g;
+    std::memcpy(g.v, ep->key.v, sizeof g.v);
+    dds_builtintopic_free_endpoint(ep);
+    if (guid_hex(g) == remote_guid_hex) return true;
+  }
+  return false;
 }
 
 }  // namespace armpc::dds

@@ -11,6 +11,7 @@
 #include <chrono>
 #include <cstddef>
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "dds/error.hpp"
@@ -104,5 +105,13 @@ class WaitSet : public Entity {
  private:
   std::vector<dds_attach_t> triggered_;
 };
+
+// A GUID as 32 lower-case hex digits (logs, Status.refused_writer, USER_DATA).
+std::string guid_hex(const dds_guid_t& guid);
+// GUID of a local entity.
+std::string guid_hex_of(dds_entity_t entity);
+// Whether a local writer (its matched subscriptions) or reader (its matched publications) is
+// matched with the remote endpoint of that GUID.
+bool matched_with(dds_entity_t endpoint, bool is_writer, const std::string& remote_guid_hex);
 
 }  // namespace armpc::dds

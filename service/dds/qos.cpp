@@ -75,24 +75,51 @@ Qos move_reader_qos(std::chrono::nanoseconds sampling_interval) {
   return q;
 }
 
-Qos move_writer_qos(std::chrono::nanoseconds sampling_interval, int standby_rank) {
-  Qos q = move_qos(sampling_interval);
-  const std::string text = "armpc-rank=" + std::to_string(standby_rank);
+Qos with_user_data(Qos q, const std::string& text) {
   dds_qset_userdata(q.get(), text.data(), text.size());
   return q;
 }
 
-int standby_rank_of(const dds_qos_t* qos) {
+Qos move_writer_qos(std::chrono::nanoseconds sampling_interval, int standby_rank) {
+  return with_user_data(move_qos(sampling_interval), "armpc-rank=" + std::to_string(standby_rank));
+}
+
+Qos solo_move_writer_qos(std::chrono::nanoseconds sampling_interval, std::int64_t started_ns) {
+  return with_user_data(move_qos(sampling_interval), "armpc-started=" + std::to_string(started_ns));
+}
+
+Qos measurement_writer_qos(std::chrono::nanoseconds sampling_interval, const std::string& plant) {
+  return with_user_data(measurement_qos(sampling_interval), "armpc-plant=" + plant);
+}
+
+std::optional<std::string> user_data_field(const dds_qos_t* qos, const std::string& key) {
   void* value = nullptr;
   std::size_t size = 0;
-  if (qos == nullptr || !dds_qget_userdata(qos, &value, &size) || value == nullptr) return -1;
+  if (qos == nullptr || !dds_qget_userdata(qos, &value, &size) || value == nullptr) return std::nullopt;
   const std::string text(static_cast<const char*>(value), size);
   dds_free(value);
-  const std::string prefix = "armpc-rank=";
-  if (text.compare(0, prefix.size(), prefix) != 0) return -1;
+  const std::string prefix = key + "=";
+  if (text.compare(0, prefix.size(), prefix) != 0) return std::nullopt;
+  return text.substr(prefix.size());
+}
+
+int standby_rank_of(const dds_qos_t* qos) {
+  const auto text = user_data_field(qos, "armpc-rank");
+  if (!text) return -1;
   try {
-    const int rank = std::stoi(text.substr(prefix.size()));
+    const int rank = std::stoi(*text);
     return rank >= 0 ? rank : -1;
+  } catch (const std::exception&) {
+    return -1;
+  }
+}
+
+std::int64_t solo_start_of(const dds_qos_t* qos) {
+  const auto text = user_data_field(qos, "armpc-started");
+  if (!text) return -1;
+  try {
+    const long long started = std::stoll(*text);
+    return started >= 0 ? started : -1;
   } catch (const std::exception&) {
     return -1;
   }

@@ -162,6 +162,8 @@ LoopRuntime::LoopRuntime(const config::LoopConfig& config)
   move_.controllers.reserve(max_controllers_per_move);
   status_.loop_id = config_.loop_id;
   last_error_.reserve(256);
+  refused_writer_.reserve(name_max_length);
+  status_.refused_writer.reserve(name_max_length);
 }
 
 const PairCertificate* LoopRuntime::certificate_of(std::uint32_t a, std::uint32_t b) const {
@@ -198,6 +200,14 @@ void LoopRuntime::controller_weights(double& alpha, double& failsafe) const {
   else if (lo == 2 && hi == 1) { alpha = 1.0; failsafe = 1.0 - a; }
 }
 
+std::uint64_t LoopRuntime::measurement_seq_ceiling(std::int64_t now_ns) const {
+  // One seq per interval since the last accepted sample, plus the window.
+  const std::int64_t silent = std::max<std::int64_t>(now_ns - last_accept_ns_, 0);
+  const auto elapsed = static_cast<std::uint64_t>(ts_ns_ > 0 ? silent / ts_ns_ : 0);
+  const std::uint64_t ahead = elapsed + config_.seq_window.measurement + 1;
+  return last_seq_ > UINT64_MAX - ahead ? UINT64_MAX : last_seq_ + ahead;
+}
+
 void LoopRuntime::count(RejectReason reason) {
   RejectCounters& r = counters_.rejected;
   switch (reason) {
@@ -212,6 +222,7 @@ void LoopRuntime::count(RejectReason reason) {
     case RejectReason::bad_quality: ++r.bad_quality; break;
     case RejectReason::not_permitted: ++r.not_permitted; break;
     case RejectReason::out_of_range: ++r.out_of_range; break;
+    case RejectReason::seq_jump: ++r.seq_jump; break;
     case RejectReason::none: break;
   }
 }
@@ -229,7 +240,22 @@ Outcome LoopRuntime::reject(RejectReason reason, std::uint64_t seq, const std::s
   return Outcome::rejected;
 }
 
-Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now_ns, std::uint64_t writer) {
+Outcome LoopRuntime::refuse_writer(std::uint64_t seq, std::uint64_t writer, const std::string& why) {
+  refused_writer_handle_ = writer;
+  return reject(RejectReason::not_permitted, seq, why, false);
+}
+
+void LoopRuntime::note_refused_writer(const std::string& identity) {
+  refused_writer_.assign(identity, 0, std::min(identity.size(), name_max_length));
+}
+
+void LoopRuntime::set_move_writer_conflict(bool conflict, const std::string& why) {
+  move_writer_conflict_ = conflict;
+  if (!why.empty()) last_error_ = why;
+}
+
+Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now_ns, std::uint64_t writer,
+                                    std::string_view writer_plant) {
   if (state_ == LoopState::faulted) return reject(RejectReason::not_permitted, m.seq, "loop is faulted", false);
   // Validation at the edge, before any mathematics (DESIGN.md section 6).
   if (m.y.size() != static_cast<std::size_t>(ny_) || m.u_applied.size() != static_cast<std::size_t>(nu_) ||
@@ -249,16 +275,37 @@ Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now
   if (!violation.empty()) return reject(RejectReason::out_of_range, m.seq, "measurement " + violation, true);
   if (m.quality == Quality::bad)
     return reject(RejectReason::bad_quality, m.seq, "measurement quality is bad", true);
+  // The loop's plant (config `plant`): only its Measurement writers feed the loop.
+  if (!config_.plant.empty() && writer_plant != config_.plant)
+    return refuse_writer(m.seq, writer,
+                         "measurement from a writer that is not the loop's plant '" + config_.plant + "' (it names " +
+                             (writer_plant.empty() ? std::string("no plant") : "'" + std::string(writer_plant) + "'") +
+                             ")");
   const bool new_writer = writer != writer_ && last_seq_ != 0;
   if (new_writer) {
+    // Takeover rule: another writer (a restarted plant) gets the loop once its writer has been
+    // silent for hold_after_missing intervals, or when the loop is not running.
     const std::int64_t silent = now_ns - last_accept_ns_;
     const std::int64_t limit = static_cast<std::int64_t>(config_.timeouts.hold_after_missing) * ts_ns_;
     if (state_ == LoopState::running && silent < limit)
-      return reject(RejectReason::not_permitted, m.seq,
-                    "measurement from a second writer while the loop's writer is active", false);
+      return refuse_writer(m.seq, writer, "measurement from a second writer while the loop's writer is active");
   }
   if (!new_writer && m.seq == last_seq_)
     return reject(RejectReason::duplicate, m.seq, "measurement seq " + std::to_string(m.seq) + " already answered", false);
+  bool resync = false;
+  if (!new_writer && last_seq_ != 0 && m.seq > measurement_seq_ceiling(now_ns)) {
+    // One implausible seq must not become the loop's last (every later sample would be
+    // "reordered"): refused, unless the writer's counter really moved (seq_window.resync).
+    jump_run_ = m.seq == jump_seq_ + 1 && jump_run_ > 0 ? jump_run_ + 1 : 1;
+    jump_seq_ = m.seq;
+    if (jump_run_ < config_.seq_window.resync)
+      return reject(RejectReason::seq_jump, m.seq,
+                    "measurement seq " + std::to_string(m.seq) + " jumps beyond the seq window (last accepted " +
+                        std::to_string(last_seq_) + ", at most " + std::to_string(measurement_seq_ceiling(now_ns)) +
+                        " now)",
+                    false);
+    resync = true;
+  }
   if (!new_writer && m.seq < last_seq_)
     return reject(RejectReason::reordered, m.seq,
                   "measurement seq " + std::to_string(m.seq) + " arrived after seq " + std::to_string(last_seq_), false);
@@ -271,10 +318,17 @@ Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now
 
   // Accepted.
   ++counters_.accepted;
-  if (new_writer) {
-    reanchor_ = true;  // a new plant connection: a new sequence and a gap
-    writer_ = writer;
-  } else if (last_seq_ != 0 && m.seq > last_seq_ + 1) {
+  jump_run_ = 0;
+  if (new_writer || last_seq_ == 0) {
+    // A writer's first accepted sample: the seqs before it never reached the loop (refused, or
+    // lost at start-up) unless the plant ran before this service came (beyond the window).
+    if (m.seq > 1 && m.seq - 1 <= config_.seq_window.measurement) counters_.samples_lost += m.seq - 1;
+    if (new_writer) reanchor_ = true;  // a new plant connection: a new sequence and a gap
+  } else if (resync) {
+    spdlog::warn("loop {}: measurement seq re-synchronised from {} to {} ({} consecutive samples beyond the window)",
+                 config_.loop_id, last_seq_, m.seq, config_.seq_window.resync);
+    reanchor_ = true;
+  } else if (m.seq > last_seq_ + 1) {
     // Samples missing in between: the controller's history has a gap, so re-anchor.
     counters_.samples_lost += m.seq - last_seq_ - 1;
     reanchor_ = true;
@@ -450,7 +504,7 @@ void LoopRuntime::record_metrics(std::int64_t solve_ns, const Vector& prediction
   abs_error_sum_ += abs_err / ny_;
 }
 
-Outcome LoopRuntime::on_tuning(const TuningSample& t, std::int64_t /*now_ns*/, std::uint64_t writer) {
+Outcome LoopRuntime::on_tuning(const TuningSample& t, std::int64_t now_ns, std::uint64_t writer) {
   const std::size_t n = controller_.controllers();
   if (!std::isfinite(t.alpha) || t.alpha < 0.0 || t.alpha > 1.0 || !std::isfinite(t.alpha1) || t.alpha1 < 0.0 ||
       t.alpha1 > 1.0)
@@ -471,6 +525,11 @@ Outcome LoopRuntime::on_tuning(const TuningSample& t, std::int64_t /*now_ns*/, s
     return reject(RejectReason::bad_alpha, t.seq, "tuning from " + t.requester + ": the loop has one controller", false);
   if (t.seq == tuning_seq_)
     return reject(RejectReason::duplicate, t.seq, "tuning seq " + std::to_string(t.seq) + " already applied", false);
+  if (t.seq > command_seq_ceiling(now_ns, config_.seq_window.tuning))
+    return reject(RejectReason::seq_jump, t.seq,
+                  "tuning seq " + std::to_string(t.seq) + " from " + t.requester + " is beyond the seq window (" +
+                      config::format_number(config_.seq_window.tuning) + " s ahead of the clock in us)",
+                  false);
   if (t.seq < tuning_seq_)
     return reject(RejectReason::reordered, t.seq,
                   "tuning seq " + std::to_string(t.seq) + " from " + t.requester + " is older than the applied seq " +
@@ -525,7 +584,7 @@ Outcome LoopRuntime::on_tuning(const TuningSample& t, std::int64_t /*now_ns*/, s
   return Outcome::applied;
 }
 
-Outcome LoopRuntime::on_setpoint(const SetpointSample& s, std::int64_t /*now_ns*/) {
+Outcome LoopRuntime::on_setpoint(const SetpointSample& s, std::int64_t now_ns) {
   if (s.trajectory_steps != 0 || !s.r_trajectory.empty())
     return reject(RejectReason::dimension, s.seq,
                   "setpoint seq " + std::to_string(s.seq) +
@@ -543,6 +602,11 @@ Outcome LoopRuntime::on_setpoint(const SetpointSample& s, std::int64_t /*now_ns*
   if (!violation.empty()) return reject(RejectReason::out_of_range, s.seq, "setpoint " + violation, false);
   if (s.seq == setpoint_seq_)
     return reject(RejectReason::duplicate, s.seq, "setpoint seq " + std::to_string(s.seq) + " already applied", false);
+  if (s.seq > command_seq_ceiling(now_ns, config_.seq_window.setpoint))
+    return reject(RejectReason::seq_jump, s.seq,
+                  "setpoint seq " + std::to_string(s.seq) + " is beyond the seq window (" +
+                      config::format_number(config_.seq_window.setpoint) + " s ahead of the clock in us)",
+                  false);
   if (s.seq < setpoint_seq_)
     return reject(RejectReason::reordered, s.seq,
                   "setpoint seq " + std::to_string(s.seq) + " is older than the applied seq " +
@@ -610,6 +674,8 @@ const StatusSample& LoopRuntime::status(std::int64_t now_ns) {
   status_.last_reject_reason = last_reason_;
   status_.last_reject_seq = last_reject_seq_;
   status_.last_error = last_error_;
+  status_.refused_writer = refused_writer_;
+  status_.move_writer_conflict = move_writer_conflict_;
   status_.alpha = alpha_;
   status_.alpha1 = surface_ ? alpha1_ : 0.0;
   status_.controller_low = surface_ ? 0 : low_;

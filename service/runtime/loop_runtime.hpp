@@ -22,12 +22,15 @@
 // Tuning and Setpoint samples are applied when they are handed in, which is between two steps
 // (the caller never steps a loop concurrently): an interval boundary, atomically. The last by seq
 // wins: a sample whose seq is not above the last applied one of its topic is rejected (duplicate
-// when equal, reordered when lower), whoever wrote it.
+// when equal, reordered when lower), whoever wrote it; so is one whose seq lies beyond the
+// topic's plausibility window (seq-jump, LoopConfig::seq_window), which would otherwise lock
+// out every later sample.
 #pragma once
 
 #include <array>
 #include <cstdint>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "config/loop_config.hpp"
@@ -68,12 +71,26 @@ class LoopRuntime {
 
   /// One measurement arriving at `now_ns` (DDS clock, the plant's source stamps use the same one).
   /// No heap allocation once the sample sizes have been seen.
-  /// `writer` identifies the sample's writer (the DDS publication handle; 0 when unknown). seq
-  /// is a per-writer counter: a new writer (a restarted plant) starts a new sequence, accepted
-  /// when the loop is not running or the previous writer has been silent for
+  /// `writer` identifies the sample's writer (the DDS publication handle; 0 when unknown) and
+  /// `writer_plant` the plant name it gives (USER_DATA of its writer; empty when none). A loop
+  /// with a configured `plant` refuses (not-permitted) every writer that does not give that
+  /// name. seq is a per-writer counter: a new writer (a restarted plant) starts a new sequence,
+  /// accepted when the loop is not running or the previous writer has been silent for
   /// hold_after_missing intervals (then re-anchored); while another writer feeds a running
-  /// loop it is refused (not-permitted).
-  Outcome on_measurement(const MeasurementSample& m, std::int64_t now_ns, std::uint64_t writer = 0);
+  /// loop it is refused (not-permitted). A refused writer's handle is refused_writer_handle().
+  /// A seq beyond seq_window ahead of the last accepted one is refused (seq-jump), unless
+  /// seq_window.resync consecutive ones continue each other. A writer's first accepted seq s
+  /// counts s - 1 samples lost (when s - 1 is within the window).
+  Outcome on_measurement(const MeasurementSample& m, std::int64_t now_ns, std::uint64_t writer = 0,
+                         std::string_view writer_plant = {});
+  /// Handle of the last Measurement writer refused as not-permitted (0: none yet).
+  std::uint64_t refused_writer_handle() const { return refused_writer_handle_; }
+  /// How Status names that writer (GUID, plant name: at most name_max_length characters).
+  void note_refused_writer(const std::string& identity);
+  /// Another service writes Moves for this loop (solo services, runtime/service.hpp): Status
+  /// says so (move_writer_conflict, and `why` in last_error when not empty).
+  void set_move_writer_conflict(bool conflict, const std::string& why);
+  bool move_writer_conflict() const { return move_writer_conflict_; }
   /// `writer`: the Tuning's DDS publication handle (0 when unknown); the writer of the last
   /// applied Tuning is the loop's supervisor for on_supervisor_lost().
   Outcome on_tuning(const TuningSample& t, std::int64_t now_ns, std::uint64_t writer = 0);
@@ -109,7 +126,10 @@ class LoopRuntime {
 
  private:
   Outcome reject(RejectReason reason, std::uint64_t seq, const std::string& why, bool counts_as_missing);
+  Outcome refuse_writer(std::uint64_t seq, std::uint64_t writer, const std::string& why);
   void count(RejectReason reason);
+  /// Highest plausible measurement seq at now_ns (seq_window.measurement).
+  std::uint64_t measurement_seq_ceiling(std::int64_t now_ns) const;
   void set_state(LoopState s) { state_ = s; }
   const PairCertificate* certificate_of(std::uint32_t a, std::uint32_t b) const;
   bool pair_certified(std::uint32_t a, std::uint32_t b) const;
@@ -132,6 +152,8 @@ class LoopRuntime {
   bool reanchor_ = true;          // reset the controller on the next accepted measurement
   std::uint64_t last_seq_ = 0;    // last accepted measurement seq
   std::uint64_t writer_ = 0;      // writer of the last accepted measurement
+  std::uint64_t jump_seq_ = 0;    // last seq refused as a jump, and how many consecutive ones led to it
+  int jump_run_ = 0;
   std::uint64_t tuning_seq_ = 0;  // last applied tuning seq
   std::uint64_t tuning_writer_ = 0;  // writer of the last applied tuning (the supervisor)
   std::uint64_t setpoint_seq_ = 0;
@@ -149,6 +171,9 @@ class LoopRuntime {
   RejectReason last_reason_ = RejectReason::none;
   std::uint64_t last_reject_seq_ = 0;
   std::string last_error_;
+  std::uint64_t refused_writer_handle_ = 0;
+  std::string refused_writer_;
+  bool move_writer_conflict_ = false;
 
   // Running metrics: sums and a ring of the latest solve times for the p99.
   static constexpr std::size_t metric_window = 1024;

@@ -21,6 +21,21 @@ inline constexpr std::size_t name_max_length = 63;
 // At most three controllers take part in one move (two blended plus the fail-safe).
 inline constexpr std::size_t max_controllers_per_move = 3;
 
+// Tuning and Setpoint writers number their samples max(highest seq on the topic + 1, the clock
+// in us), so that a restarted writer is newer than its last run. A seq more than a window of
+// that clock ahead of now is implausible (LoopConfig::seq_window): refused by the service, and
+// ignored by a client reading the topic's history for its next seq. The window is counted from
+// the clock, not from the applied seq, so a run of samples cannot ratchet it forward.
+inline constexpr double default_command_seq_window_s = 600.0;
+inline std::uint64_t command_seq_ceiling(std::int64_t now_ns, double window_s) {
+  const std::uint64_t now_us = now_ns > 0 ? static_cast<std::uint64_t>(now_ns / 1000) : 0;
+  return now_us + static_cast<std::uint64_t>(window_s * 1e6);
+}
+inline std::uint64_t next_command_seq(std::uint64_t highest_on_topic, std::int64_t now_ns) {
+  const std::uint64_t now_us = now_ns > 0 ? static_cast<std::uint64_t>(now_ns / 1000) : 0;
+  return highest_on_topic + 1 > now_us ? highest_on_topic + 1 : now_us;
+}
+
 enum class Quality : std::uint8_t { good, uncertain, bad };
 
 enum class LoopState : std::uint8_t { waiting, running, holding, faulted };
@@ -51,6 +66,7 @@ enum class RejectReason : std::uint8_t {
   bad_quality,
   not_permitted,
   out_of_range,  ///< finite, but outside the loop's measurement_range (sensor span, actuator travel)
+  seq_jump,      ///< seq beyond the loop's plausibility window (LoopConfig::seq_window)
 };
 
 // Lower-case words as used in logs, the monitor and configuration files ("holding").
@@ -114,6 +130,7 @@ constexpr const char* to_string(RejectReason r) noexcept {
     case RejectReason::bad_quality: return "bad-quality";
     case RejectReason::not_permitted: return "not-permitted";
     case RejectReason::out_of_range: return "out-of-range";
+    case RejectReason::seq_jump: return "seq-jump";
   }
   return "unknown";
 }
@@ -184,10 +201,11 @@ struct RejectCounters {
   std::uint64_t bad_quality = 0;
   std::uint64_t not_permitted = 0;
   std::uint64_t out_of_range = 0;
+  std::uint64_t seq_jump = 0;
   /// Every refusal, whatever its reason: a client sees its sample refused when this grows.
   std::uint64_t total() const {
     return dimension + nonfinite + duplicate + reordered + stale + unknown_loop + bad_alpha + bad_controller +
-           bad_quality + not_permitted + out_of_range;
+           bad_quality + not_permitted + out_of_range + seq_jump;
   }
 };
 
@@ -234,6 +252,8 @@ struct StatusSample {
   RejectReason last_reject_reason = RejectReason::none;
   std::uint64_t last_reject_seq = 0;
   std::string last_error;
+  std::string refused_writer;  // at most name_max_length characters
+  bool move_writer_conflict = false;
   double alpha = 0.0;
   double alpha1 = 0.0;
   std::uint32_t controller_low = 0;

@@ -4,6 +4,7 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <cmath>
 #include <cstring>
@@ -16,6 +17,7 @@
 
 #include "dds/qos.hpp"
 #include "dds/sample_endpoints.hpp"
+#include "runtime/log_throttle.hpp"
 
 namespace armpc::runtime {
 
@@ -55,8 +57,9 @@ class Worker {
  public:
   Worker(std::size_t index, const dds::Participant& participant, LoopRegistry& registry,
          const std::vector<std::size_t>& loops, const std::vector<std::size_t>& owner, const ServiceOptions& options,
-         double reader_ts)
+         double reader_ts, std::int64_t started_ns)
       : index_(index),
+        started_ns_(started_ns),
         registry_(registry),
         owner_(owner),
         options_(options),
@@ -72,9 +75,11 @@ class Worker {
     check(dds_set_topic_filter_and_arg(topics_.setpoint.handle(), &Worker::filter<armpc_Setpoint>, this),
           "dds_set_topic_filter_and_arg(setpoint)");
     const bool arbitrated = options.standby.arbitrated();
+    // Every service reads the other services' Moves of its loops: arbitrated ones to arbitrate,
+    // solo ones to detect a second solo service on a loop (a conflict).
+    check(dds_set_topic_filter_and_arg(topics_.move.handle(), &Worker::filter<armpc_Move>, this),
+          "dds_set_topic_filter_and_arg(move)");
     if (arbitrated) {
-      check(dds_set_topic_filter_and_arg(topics_.move.handle(), &Worker::filter<armpc_Move>, this),
-            "dds_set_topic_filter_and_arg(move)");
       check(dds_set_topic_filter_and_arg(topics_.status.handle(), &Worker::filter<armpc_Status>, this),
             "dds_set_topic_filter_and_arg(status)");
     }
@@ -93,9 +98,6 @@ class Worker {
     }
     tunings_.emplace(participant, topics_.tuning, command_reader_qos(dds::tuning_qos()));
     setpoints_.emplace(participant, topics_.setpoint, command_reader_qos(dds::setpoint_qos()));
-    statuses_.emplace(participant, topics_.status,
-                      options.standby.arbitrated() ? dds::arbitrated_status_writer_qos(options.liveliness_lease)
-                                                   : dds::status_qos(options.liveliness_lease));
     measurement_ready_.emplace(measurements_->reader());
     tuning_ready_.emplace(tunings_->reader());
     setpoint_ready_.emplace(setpoints_->reader());
@@ -103,10 +105,10 @@ class Worker {
     waitset_.attach(*measurement_ready_, 1);
     waitset_.attach(*tuning_ready_, 2);
     waitset_.attach(*setpoint_ready_, 3);
+    peer_moves_.emplace(participant, topics_.move, dds::move_tracking_qos(to_ns(reader_ts)));
+    peer_move_ready_.emplace(peer_moves_->reader());
+    waitset_.attach(*peer_move_ready_, 4);
     if (arbitrated) {
-      peer_moves_.emplace(participant, topics_.move, dds::move_tracking_qos(to_ns(reader_ts)));
-      peer_move_ready_.emplace(peer_moves_->reader());
-      waitset_.attach(*peer_move_ready_, 4);
       peer_statuses_.emplace(participant, topics_.status, dds::status_tracking_qos(options.liveliness_lease));
       peer_status_ready_.emplace(*peer_statuses_);
       waitset_.attach(*peer_status_ready_, 5);
@@ -128,7 +130,7 @@ class Worker {
             ts, std::make_unique<dds::SampleWriter<MoveSample>>(
                     participant, topics_.move,
                     arbitrated ? dds::move_writer_qos(to_ns(ts), options.standby.effective_rank())
-                               : dds::move_qos(to_ns(ts))));
+                               : dds::solo_move_writer_qos(to_ns(ts), started_ns)));
         it = move_writers_.end() - 1;
       }
       s.moves = it->second.get();
@@ -137,15 +139,28 @@ class Worker {
         const std::int64_t window = (static_cast<std::int64_t>(rt.config().timeouts.hold_after_missing) + 1) * ts_ns;
         // The grace runs from here: the participant exists, discovery has begun (rule 3).
         const std::int64_t grace_ns = std::chrono::nanoseconds(options.standby.effective_discovery_grace()).count();
-        s.arbiter.emplace(options.standby.answer_wait_ns(ts_ns), window, dds::now_ns() + grace_ns);
-        check(dds_get_guid(s.moves->writer().handle(), &s.guid), "dds_get_guid(move writer)");
+        const std::int64_t wait_ns = options.standby.answer_wait_ns(ts_ns);
+        s.arbiter.emplace(wait_ns, window, dds::now_ns() + grace_ns, (ts_ns + wait_ns) / 2);
         s.held = rt.move();  // sized at setup
       }
+      check(dds_get_guid(s.moves->writer().handle(), &s.guid), "dds_get_guid(move writer)");
+      s.conflict_window_ns = (static_cast<std::int64_t>(rt.config().timeouts.hold_after_missing) + 1) * to_ns(ts).count();
       slot_of_[i] = slots_.size();
       slots_.push_back(s);
       tick_ns_ = std::min<std::int64_t>(tick_ns_, to_ns(ts).count() / 2);
     }
     tick_ns_ = std::max<std::int64_t>(tick_ns_, 10'000'000);  // 10 ms
+    // The Status writer names this worker's Measurement reader and Move writers (USER_DATA
+    // "armpc-endpoints=GUID GUID.."): a plant waits until its Measurement writer is matched with
+    // that reader and its Move reader with those writers before its first sample. Any reader
+    // matching is not enough with several workers: the sample would reach another worker only,
+    // and the loop's seq 1 go unanswered.
+    std::string endpoints = dds::guid_hex_of(measurements_->reader().handle());
+    for (const auto& w : move_writers_) endpoints += " " + dds::guid_hex_of(w.second->writer().handle());
+    statuses_.emplace(participant, topics_.status,
+                      dds::with_user_data(arbitrated ? dds::arbitrated_status_writer_qos(options.liveliness_lease)
+                                                     : dds::status_qos(options.liveliness_lease),
+                                          "armpc-endpoints=" + endpoints));
   }
 
   ~Worker() {
@@ -179,7 +194,7 @@ class Worker {
         on_measurement(m, info.publication_handle, info.instance_handle);
       });
       now = dds::now_ns();
-      if (peer_moves_) {
+      if (peer_statuses_) {
         answer_unanswered(now);
         take_peer_statuses(now);
       }
@@ -194,6 +209,7 @@ class Worker {
             spdlog::warn("loop {}: measurement deadline missed ({} in total)", rt.loop_id(), rt.counters().deadline_missed);
           }
         for (Slot& s : slots_) {
+          if (!s.arbiter) end_conflict_when_peer_silent(s, now);
           const bool changed = s.loop->on_tick(now);
           if (changed) spdlog::warn("loop {}: {} -> holding ({})", s.loop->loop_id(), "running", s.loop->last_error());
           if (changed || now - s.last_status_ns >= std::chrono::nanoseconds(options_.status_period).count())
@@ -215,11 +231,23 @@ class Worker {
     // Hot standby only:
     std::optional<LoopArbiter> arbiter;
     MoveSample held;  // the move held while tracking (a copy: the runtime's is overwritten next step)
-    dds_guid_t guid{};  // of this loop's Move writer (rule 4 tie-break)
+    dds_guid_t guid{};  // of this loop's Move writer (rule 4 tie-break, solo conflicts)
+    // Solo only: another service's Moves of this loop (a conflict) and whether this one refuses.
+    std::int64_t conflict_window_ns = 0;
+    std::int64_t last_conflict_ns = 0;  // 0: no conflict
+    bool refusing = false;
+    std::uint64_t refused_writer = 0;  // the last Measurement writer whose identity Status names
+    std::array<LogThrottle, static_cast<std::size_t>(RejectReason::seq_jump) + 1> reject_log{};
+  };
+  // A Measurement writer as discovery shows it: its GUID and the plant name it gives.
+  struct MeasurementWriter {
+    std::string guid;
+    std::string plant;
   };
   // What discovery says about another service's Move writer.
   struct PeerWriter {
     int rank = -1;  // -1: none announced (a solo service)
+    std::int64_t started_ns = -1;  // a solo service's start; -1: none announced
     dds_guid_t guid{};
   };
   static constexpr std::size_t no_slot = static_cast<std::size_t>(-1);
@@ -298,9 +326,8 @@ class Worker {
   // Earliest end of a held move's wait (INT64_MAX when none is held).
   std::int64_t next_answer_deadline() const {
     std::int64_t t = std::numeric_limits<std::int64_t>::max();
-    if (peer_moves_)
-      for (const Slot& s : slots_)
-        if (s.arbiter->pending()) t = std::min(t, s.arbiter->deadline_ns());
+    for (const Slot& s : slots_)
+      if (s.arbiter && s.arbiter->pending()) t = std::min(t, s.arbiter->deadline_ns());
     return t;
   }
 
@@ -356,25 +383,81 @@ class Worker {
     }
   }
 
-  const PeerWriter& peer_writer(dds_instance_handle_t handle) {
-    auto it = peers_.find(handle);
-    if (it != peers_.end()) return it->second;
-    PeerWriter p;
-    dds_builtintopic_endpoint_t* ep = dds_get_matched_publication_data(peer_moves_->reader().handle(), handle);
+  // What discovery shows of a remote writer that `reader` matched: looked up once per writer
+  // (discovery data allocates), then from `cache`; `unknown` (asked again next time) while
+  // discovery has not shown it yet.
+  template <class Info, class Fill>
+  static const Info& discovered(std::map<dds_instance_handle_t, Info>& cache, Info& unknown, dds_entity_t reader,
+                                dds_instance_handle_t handle, Fill&& fill) {
+    auto it = cache.find(handle);
+    if (it != cache.end()) return it->second;
+    dds_builtintopic_endpoint_t* ep = dds_get_matched_publication_data(reader, handle);
     if (ep == nullptr) {
-      unknown_peer_ = PeerWriter{};  // not in discovery yet: treated as preferred, asked again next time
-      return unknown_peer_;
+      unknown = Info{};
+      return unknown;
     }
-    p.rank = dds::standby_rank_of(ep->qos);
-    std::memcpy(p.guid.v, ep->key.v, sizeof p.guid.v);
+    Info info;
+    fill(*ep, info);
     dds_builtintopic_free_endpoint(ep);
-    spdlog::info("another service's Move writer: rank {}", p.rank < 0 ? std::string("none (solo)") : std::to_string(p.rank));
-    return peers_.emplace(handle, p).first->second;
+    return cache.emplace(handle, std::move(info)).first->second;
+  }
+
+  // An undiscovered peer is treated as preferred.
+  const PeerWriter& peer_writer(dds_instance_handle_t handle) {
+    return discovered(peers_, unknown_peer_, peer_moves_->reader().handle(), handle,
+                      [](const dds_builtintopic_endpoint_t& ep, PeerWriter& p) {
+                        p.rank = dds::standby_rank_of(ep.qos);
+                        p.started_ns = dds::solo_start_of(ep.qos);
+                        std::memcpy(p.guid.v, ep.key.v, sizeof p.guid.v);
+                        spdlog::info("another service's Move writer: rank {} ({})",
+                                     p.rank < 0 ? std::string("none (solo)") : std::to_string(p.rank),
+                                     dds::guid_hex(p.guid));
+                      });
+  }
+
+  // Solo: another service answers this loop too. The one started later (equal starts: the
+  // larger Move writer GUID; a service that announces no start: this one) refuses to answer.
+  void on_conflicting_move(Slot& s, const MoveSample& mv, const PeerWriter& peer, std::int64_t now) {
+    const bool first = s.last_conflict_ns == 0;
+    s.last_conflict_ns = now;
+    const bool peer_first = peer.started_ns >= 0 &&
+                            (peer.started_ns < started_ns_ ||
+                             (peer.started_ns == started_ns_ && std::memcmp(peer.guid.v, s.guid.v, sizeof peer.guid.v) < 0));
+    if (!first && peer_first == s.refusing) return;
+    s.refusing = peer_first;
+    const std::string why =
+        "MOVE WRITER CONFLICT: another service (Move writer " + dds::guid_hex(peer.guid) + ", " +
+        (peer.started_ns >= 0 ? "solo, started " + std::to_string((started_ns_ - peer.started_ns) / 1'000'000) +
+                                    " ms before this one"
+                              : std::string(peer.rank >= 0 ? "arbitrated" : "not yet discovered")) +
+        ") answered seq " + std::to_string(mv.seq) + "; " +
+        (peer_first ? "this service refuses to answer the loop while it does"
+                    : "this service started first and answers; the other must refuse");
+    s.loop->set_move_writer_conflict(true, why);
+    spdlog::error("loop {}: {}", s.loop->loop_id(), why);
+    publish_status(s, now);
+  }
+
+  // A conflict ends when the other service's Moves have stopped for (hold_after_missing + 1) Ts.
+  void end_conflict_when_peer_silent(Slot& s, std::int64_t now) {
+    if (s.last_conflict_ns == 0 || now - s.last_conflict_ns <= s.conflict_window_ns) return;
+    s.last_conflict_ns = 0;
+    const bool was_refusing = s.refusing;
+    s.refusing = false;
+    s.loop->set_move_writer_conflict(false, std::string("move writer conflict over: no other service's Move for ") +
+                                                std::to_string(s.conflict_window_ns / 1'000'000) + " ms" +
+                                                (was_refusing ? "; this service answers the loop again" : ""));
+    spdlog::warn("loop {}: {}", s.loop->loop_id(), s.loop->last_error());
+    publish_status(s, now);
   }
 
   void on_peer_move(const MoveSample& mv, dds_instance_handle_t writer) {
     Slot* s = slot(mv.loop_id);
-    if (!s || !s->arbiter) return;
+    if (!s) return;
+    if (!s->arbiter) {
+      on_conflicting_move(*s, mv, peer_writer(writer), dds::now_ns());
+      return;
+    }
     const std::int64_t now = dds::now_ns();
     const PeerWriter& peer = peer_writer(writer);
     const int rank = options_.standby.effective_rank();
@@ -391,9 +474,24 @@ class Worker {
     }
   }
 
-  void log_reject(const LoopRuntime& rt, std::uint64_t seq, const char* what) {
+  const MeasurementWriter& measurement_writer(dds_instance_handle_t handle) {
+    return discovered(measurement_writers_, unknown_writer_, measurements_->reader().handle(), handle,
+                      [](const dds_builtintopic_endpoint_t& ep, MeasurementWriter& w) {
+                        dds_guid_t g;
+                        std::memcpy(g.v, ep.key.v, sizeof g.v);
+                        w.guid = dds::guid_hex(g);
+                        w.plant = dds::user_data_field(ep.qos, "armpc-plant").value_or("");
+                      });
+  }
+
+  // Once per LogThrottle period per loop and reason, with the number left out in between.
+  void log_reject(Slot& s, std::uint64_t seq, const char* what) {
+    const LoopRuntime& rt = *s.loop;
     const auto level = rt.last_reject_reason() == RejectReason::duplicate ? spdlog::level::debug : spdlog::level::warn;
-    spdlog::log(level, "loop {}: {} {}", rt.loop_id(), what, describe(rt.last_reject_reason(), seq, rt.last_error()));
+    std::uint64_t left_out = 0;
+    if (!s.reject_log[static_cast<std::size_t>(rt.last_reject_reason())].allow(dds::now_ns(), left_out)) return;
+    spdlog::log(level, "loop {}: {} {}{}", rt.loop_id(), what, describe(rt.last_reject_reason(), seq, rt.last_error()),
+                left_out ? fmt::format(" ({} more refusals of this kind since the last line)", left_out) : std::string());
   }
 
   void on_measurement(const MeasurementSample& m, std::uint64_t writer, dds_instance_handle_t instance) {
@@ -405,9 +503,10 @@ class Worker {
     }
     deadlines_[static_cast<std::size_t>(s - slots_.data())].instance.store(instance, std::memory_order_relaxed);
     const LoopState before = s->loop->state();
-    const Outcome o = s->loop->on_measurement(m, now, writer);
+    const MeasurementWriter* w = s->loop->config().plant.empty() ? nullptr : &measurement_writer(writer);
+    const Outcome o = s->loop->on_measurement(m, now, writer, w ? std::string_view(w->plant) : std::string_view());
     if (o == Outcome::move) {
-      bool answer = true;
+      bool answer = !s->refusing;  // a solo service in a conflict it lost answers nothing
       if (s->arbiter) {
         // A move still held for the previous measurement is never sent late.
         const std::uint64_t in_grace = s->arbiter->counters().unanswered_in_grace;
@@ -424,7 +523,13 @@ class Worker {
         publish_status(*s, now);
       }
     } else {
-      log_reject(*s->loop, m.seq, "measurement");
+      if (s->loop->last_reject_reason() == RejectReason::not_permitted && s->loop->refused_writer_handle() == writer &&
+          writer != s->refused_writer) {
+        s->refused_writer = writer;
+        const MeasurementWriter& r = measurement_writer(writer);
+        s->loop->note_refused_writer(r.plant.empty() ? r.guid : r.guid.substr(0, 32) + " " + r.plant);
+      }
+      log_reject(*s, m.seq, "measurement");
       if (s->loop->state() != before)
         spdlog::warn("loop {}: {} -> {}", s->loop->loop_id(), to_string(before), to_string(s->loop->state()));
       publish_status(*s, now);
@@ -438,7 +543,7 @@ class Worker {
       on_unknown(t.loop_id, t.seq, ("tuning from '" + t.requester + "'").c_str(), now);
       return;
     }
-    if (s->loop->on_tuning(t, now, writer) == Outcome::rejected) log_reject(*s->loop, t.seq, "tuning");
+    if (s->loop->on_tuning(t, now, writer) == Outcome::rejected) log_reject(*s, t.seq, "tuning");
     publish_status(*s, now);
   }
 
@@ -464,7 +569,7 @@ class Worker {
       on_unknown(sp.loop_id, sp.seq, "setpoint", now);
       return;
     }
-    if (s->loop->on_setpoint(sp, now) == Outcome::rejected) log_reject(*s->loop, sp.seq, "setpoint");
+    if (s->loop->on_setpoint(sp, now) == Outcome::rejected) log_reject(*s, sp.seq, "setpoint");
     else spdlog::info("loop {}: setpoint seq {} applied", s->loop->loop_id(), sp.seq);
     publish_status(*s, now);
   }
@@ -479,15 +584,18 @@ class Worker {
     if (it == unknown_.end()) {
       if (unknown_.size() >= max_unknown_loops) {
         ++unknown_overflow_;
-        spdlog::warn("{} for unknown loop '{}' (seq {}); {} unknown ids seen, not tracking more", what, loop_id, seq,
-                     unknown_.size() + unknown_overflow_);
+        std::uint64_t left_out = 0;
+        if (overflow_log_.allow(now, left_out))
+          spdlog::warn("{} for unknown loop '{}' (seq {}); {} unknown ids seen, not tracking more ({} such samples not "
+                       "logged since the last line)",
+                       what, loop_id, seq, unknown_.size() + unknown_overflow_, left_out);
         return;
       }
-      it = unknown_.emplace(loop_id, StatusSample{}).first;
-      it->second.loop_id = loop_id;
-      it->second.state = LoopState::faulted;
+      it = unknown_.emplace(loop_id, UnknownLoop{}).first;
+      it->second.status.loop_id = loop_id;
+      it->second.status.state = LoopState::faulted;
     }
-    StatusSample& st = it->second;
+    StatusSample& st = it->second.status;
     ++st.counters.rejected.unknown_loop;
     ++st.seq;
     ++st.heartbeat;
@@ -495,7 +603,10 @@ class Worker {
     st.last_reject_reason = RejectReason::unknown_loop;
     st.last_reject_seq = seq;
     st.last_error = std::string(what) + " for loop id '" + loop_id + "', which this service does not host";
-    spdlog::warn("{}", st.last_error);
+    std::uint64_t left_out = 0;
+    if (it->second.log.allow(now, left_out))
+      spdlog::warn("{} ({} samples for this id in all, {} not logged since the last line)", st.last_error,
+                   st.counters.rejected.unknown_loop, left_out);
     try {
       statuses_->write(st);
     } catch (const std::exception& e) {
@@ -504,6 +615,7 @@ class Worker {
   }
 
   std::size_t index_;
+  std::int64_t started_ns_;  // the service's start (solo Move writers announce it)
   LoopRegistry& registry_;
   const std::vector<std::size_t>& owner_;
   const ServiceOptions& options_;
@@ -516,16 +628,23 @@ class Worker {
   std::optional<dds::SampleWriter<StatusSample>> statuses_;
   std::vector<std::pair<double, std::unique_ptr<dds::SampleWriter<MoveSample>>>> move_writers_;
   std::optional<dds::ReadCondition> measurement_ready_, tuning_ready_, setpoint_ready_;
-  std::optional<dds::SampleReader<MoveSample>> peer_moves_;  // arbitrated only
+  std::optional<dds::SampleReader<MoveSample>> peer_moves_;  // other services' Moves of this worker's loops
   std::optional<dds::ReadCondition> peer_move_ready_;
   std::optional<dds::Reader<armpc_Status>> peer_statuses_;  // arbitrated only
   std::optional<dds::ReadCondition> peer_status_ready_;
   std::map<dds_instance_handle_t, PeerWriter> peers_;
   PeerWriter unknown_peer_;
+  std::map<dds_instance_handle_t, MeasurementWriter> measurement_writers_;
+  MeasurementWriter unknown_writer_;
   std::vector<Slot> slots_;
   std::vector<std::size_t> slot_of_;
-  std::map<std::string, StatusSample> unknown_;
+  struct UnknownLoop {
+    StatusSample status;
+    LogThrottle log;
+  };
+  std::map<std::string, UnknownLoop> unknown_;
   std::uint64_t unknown_overflow_ = 0;
+  LogThrottle overflow_log_;
   dds::GuardCondition stop_;
   dds::WaitSet waitset_;
   std::int64_t tick_ns_ = 0;
@@ -559,9 +678,10 @@ Service::Service(LoopRegistry& registry, ServiceOptions options) {
   for (std::size_t i = 0; i < registry.size(); ++i)
     if (auto e = impl_->options.standby.validate_for(registry.at(i).loop_id(), to_ns(registry.at(i).sample_time()).count()))
       throw std::invalid_argument(*e);
+  const std::int64_t started_ns = dds::now_ns();
   for (std::size_t w = 0; w < parts.size(); ++w) {
     impl_->workers.push_back(std::make_unique<Worker>(w, impl_->participant, registry, parts[w], impl_->owner,
-                                                      impl_->options, max_ts));
+                                                      impl_->options, max_ts, started_ns));
     std::string ids;
     for (std::size_t i : parts[w]) ids += (ids.empty() ? "" : ", ") + registry.at(i).loop_id();
     spdlog::info("worker {}: loops {}", w, ids.empty() ? "(none)" : ids);

@@ -19,6 +19,12 @@
 //     a measurement left unanswered by a lost service is answered within its own interval.
 //     A held move is dropped, never sent late, when the next measurement is accepted (and if its
 //     wait was over by then, the service takes over with that next measurement).
+//     While another service answers (its Move for this loop came within the peer window), the
+//     wait is (Ts + wait) / 2 instead: an answer late by more than the short wait (a loaded
+//     host, the namespace test) is not taken for a lost service. A restarted primary (rank 0,
+//     wait Ts/4) tracking a standby once took over when one of the standby's answers took longer
+//     than Ts/4 to reach it, and that measurement was answered twice. Still within Ts, and the
+//     order of the ranks' waits is kept.
 //  3. Every arbitrated service starts tracking. A restarted primary therefore finds the standby
 //     answering within its wait and keeps tracking: the answering service keeps the loop until its
 //     answers stop (no automatic failback: handing a loop back is a second handover, with its own
@@ -43,6 +49,7 @@
 // Everything here is free of DDS (the wiring is in service.cpp) and does not allocate per step.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <chrono>
 #include <cstdint>
@@ -109,8 +116,15 @@ class LoopArbiter {
   /// wait_ns: (rank + 1) * answer slot; peer_window_ns: how long a peer's Move keeps this service's
   /// Status silent while tracking.
   /// takeover_not_before_ns: end of the discovery grace (rule 3); no takeover before it.
-  LoopArbiter(std::int64_t wait_ns, std::int64_t peer_window_ns, std::int64_t takeover_not_before_ns = 0)
-      : wait_ns_(wait_ns), window_ns_(peer_window_ns), not_before_ns_(takeover_not_before_ns) {}
+  /// answering_peer_wait_ns: the wait while another service answers (its Move within the peer
+  /// window); 0: wait_ns. The service gives (Ts + wait) / 2: longer than wait, still within Ts,
+  /// in the same order of ranks.
+  LoopArbiter(std::int64_t wait_ns, std::int64_t peer_window_ns, std::int64_t takeover_not_before_ns = 0,
+              std::int64_t answering_peer_wait_ns = 0)
+      : wait_ns_(wait_ns),
+        window_ns_(peer_window_ns),
+        not_before_ns_(takeover_not_before_ns),
+        peer_wait_ns_(std::max(wait_ns, answering_peer_wait_ns)) {}
 
   bool answering() const { return answering_; }
   std::int64_t wait_ns() const { return wait_ns_; }
@@ -150,7 +164,7 @@ class LoopArbiter {
   /// A held move's wait ended unanswered: take the loop over, or drop it within the grace.
   bool take_over_unless_in_grace(std::int64_t now_ns);
 
-  std::int64_t wait_ns_, window_ns_, not_before_ns_;
+  std::int64_t wait_ns_, window_ns_, not_before_ns_, peer_wait_ns_;
   bool answering_ = false;
   bool pending_ = false;
   MeasurementId pending_id_;

@@ -188,10 +188,12 @@ TEST(Convert, StatusRoundTripsEveryCounterAndTheCertificate) {
   in.source_stamp_ns = 12;
   in.heartbeat = 13;
   in.state = LoopState::faulted;
-  in.counters = {1, 2, {3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 19}, 13, 14, 15, 16, 17};
+  in.counters = {1, 2, {3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 19, 20}, 13, 14, 15, 16, 17};
   in.last_reject_reason = RejectReason::bad_alpha;
   in.last_reject_seq = 18;
   in.last_error = "alpha 1.5 outside [0, 1] from supervisor@host-a";
+  in.refused_writer = "0110d64a816e9121f585416400000b02 line-plant";
+  in.move_writer_conflict = true;
   in.alpha = 0.3;
   in.alpha1 = 0.6;
   in.controller_low = 1;
@@ -217,6 +219,9 @@ TEST(Convert, StatusRoundTripsEveryCounterAndTheCertificate) {
   EXPECT_EQ(out.counters.rejected.bad_quality, 11u);
   EXPECT_EQ(out.counters.rejected.not_permitted, 12u);
   EXPECT_EQ(out.counters.rejected.out_of_range, 19u);
+  EXPECT_EQ(out.counters.rejected.seq_jump, 20u);
+  EXPECT_EQ(out.refused_writer, in.refused_writer);
+  EXPECT_TRUE(out.move_writer_conflict);
   EXPECT_EQ(out.counters.tunings_applied, 13u);
   EXPECT_EQ(out.counters.setpoints_applied, 14u);
   EXPECT_EQ(out.counters.solver_fallbacks, 15u);
@@ -297,7 +302,7 @@ TEST(Convert, EveryEnumeratorSurvivesTheRoundTripAndHasAName) {
     EXPECT_EQ(from_wire(armpc::dds::to_wire(s)), s);
     EXPECT_STRNE(to_string(s), "unknown");
   }
-  for (int i = 0; i <= static_cast<int>(RejectReason::out_of_range); ++i) {
+  for (int i = 0; i <= static_cast<int>(RejectReason::seq_jump); ++i) {
     const auto r = static_cast<RejectReason>(i);
     EXPECT_EQ(from_wire(armpc::dds::to_wire(r)), r);
     EXPECT_STRNE(to_string(r), "unknown");

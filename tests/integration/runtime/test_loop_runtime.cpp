@@ -531,3 +531,92 @@ TEST(LoopRuntime, NewWriterStartsANewSequenceOnlyWhenTheOldOneIsSilent) {
   EXPECT_EQ(loop.move().du, fresh.move().du);  // re-anchored: bumpless
   EXPECT_EQ(loop.on_measurement(measurement(6, 0.0, 0.0, later), later, 1), Outcome::rejected);  // the old writer is now foreign
 }
+
+// seq_window.measurement: a seq more than the elapsed intervals + window ahead is refused
+// (seq-jump) and changes nothing; seq_window.resync consecutive ones re-synchronise the loop.
+TEST(LoopRuntime, MeasurementSeqJumpsBeyondTheWindowAreRefusedUnlessTheyContinueEachOther) {
+  LoopRuntime rt(siso_config("    seq_window: {measurement: 10, resync: 3}\n"));
+  std::int64_t t = 100 * s;
+  for (std::uint64_t seq = 1; seq <= 5; ++seq, t += s) ASSERT_EQ(rt.on_measurement(measurement(seq, 0, 0, t), t), Outcome::move);
+  t -= s;  // the last accepted one was at t
+  // One interval later, the ceiling is 5 + 1 + 1 + 10 = 17.
+  const std::int64_t later = t + s;
+  EXPECT_EQ(rt.on_measurement(measurement(18, 0, 0, later), later), Outcome::rejected);
+  EXPECT_EQ(rt.last_reject_reason(), RejectReason::seq_jump);
+  EXPECT_EQ(rt.on_measurement(measurement(std::numeric_limits<std::uint64_t>::max(), 0, 0, later), later),
+            Outcome::rejected);
+  EXPECT_EQ(rt.counters().rejected.seq_jump, 2u);
+  EXPECT_EQ(rt.counters().samples_lost, 0u);
+  ASSERT_EQ(rt.on_measurement(measurement(17, 0, 0, later), later), Outcome::move);  // on the ceiling: a gap
+  EXPECT_EQ(rt.counters().samples_lost, 11u);
+  // After ten silent intervals the window is ten seqs wider.
+  const std::int64_t silent = later + 10 * s;
+  ASSERT_EQ(rt.on_measurement(measurement(17 + 1 + 10 + 10, 0, 0, silent), silent), Outcome::move);
+  // A counter that really jumped: refused twice, accepted at the third consecutive seq.
+  const std::uint64_t jumped = 1'000'000;
+  std::int64_t u = silent;
+  for (std::uint64_t i = 0; i < 2; ++i) {
+    u += s;
+    EXPECT_EQ(rt.on_measurement(measurement(jumped + i, 0, 0, u), u), Outcome::rejected) << i;
+  }
+  const std::uint64_t lost = rt.counters().samples_lost;
+  u += s;
+  ASSERT_EQ(rt.on_measurement(measurement(jumped + 2, 0, 0, u), u), Outcome::move);
+  EXPECT_EQ(rt.counters().samples_lost, lost) << "a re-synchronisation is no gap";
+  EXPECT_EQ(rt.counters().rejected.seq_jump, 4u);
+  u += s;
+  EXPECT_EQ(rt.on_measurement(measurement(jumped + 3, 0, 0, u), u), Outcome::move);
+  // Two stray jumps that do not continue each other never re-synchronise.
+  u += s;
+  EXPECT_EQ(rt.on_measurement(measurement(5'000'000, 0, 0, u), u), Outcome::rejected);
+  EXPECT_EQ(rt.on_measurement(measurement(7'000'000, 0, 0, u), u), Outcome::rejected);
+  EXPECT_EQ(rt.on_measurement(measurement(9'000'000, 0, 0, u), u), Outcome::rejected);
+  EXPECT_EQ(rt.on_measurement(measurement(jumped + 4, 0, 0, u), u), Outcome::move);
+}
+
+TEST(LoopRuntime, AWritersFirstAcceptedSeqCountsTheSeqsBeforeItAsLostWithinTheWindow) {
+  LoopRuntime rt(siso_config("    seq_window: {measurement: 10}\n"));
+  const std::int64_t t = 100 * s;
+  ASSERT_EQ(rt.on_measurement(measurement(1, 0, 0, 0), t), Outcome::rejected);  // stale: seq 1 used up
+  ASSERT_EQ(rt.on_measurement(measurement(4, 0, 0, t), t), Outcome::move);
+  EXPECT_EQ(rt.counters().samples_lost, 3u);
+  // A service started on a plant that ran long before: its earlier samples are not this loop's loss.
+  LoopRuntime late(siso_config("    seq_window: {measurement: 10}\n"));
+  ASSERT_EQ(late.on_measurement(measurement(5000, 0, 0, t), t), Outcome::move);
+  EXPECT_EQ(late.counters().samples_lost, 0u);
+}
+
+// Tuning and Setpoint: a seq beyond the window ahead of the clock in us is refused; a plain
+// counter and the clients' clock numbering are not; the window does not move with applied seqs.
+TEST(LoopRuntime, TuningAndSetpointSeqsBeyondTheClockWindowAreRefused) {
+  LoopRuntime rt(siso_config("    seq_window: {tuning: 60, setpoint: 60}\n"));
+  const std::int64_t now = 1'800'000'000LL * s;  // 2027
+  const std::uint64_t now_us = static_cast<std::uint64_t>(now / 1000);
+  EXPECT_EQ(rt.on_tuning(tuning(std::numeric_limits<std::uint64_t>::max(), 1.0), now), Outcome::rejected);
+  EXPECT_EQ(rt.last_reject_reason(), RejectReason::seq_jump);
+  EXPECT_EQ(rt.alpha(), 0.0);
+  EXPECT_EQ(rt.on_tuning(tuning(now_us + 60'000'001, 1.0), now), Outcome::rejected);
+  EXPECT_EQ(rt.on_tuning(tuning(1'000'000, 0.25), now), Outcome::applied);  // a counter
+  EXPECT_EQ(rt.on_tuning(tuning(now_us + 60'000'000, 0.5), now), Outcome::applied);  // on the edge
+  EXPECT_EQ(rt.on_tuning(tuning(now_us + 60'000'000 + 60'000'000, 1.0), now), Outcome::rejected) << "no ratchet";
+  EXPECT_EQ(rt.alpha(), 0.5);
+  EXPECT_EQ(rt.on_setpoint(setpoint(std::numeric_limits<std::uint64_t>::max(), 1.0), now), Outcome::rejected);
+  EXPECT_EQ(rt.on_setpoint(setpoint(next_command_seq(0, now), 1.0), now), Outcome::applied);
+  EXPECT_EQ(rt.setpoint()(0), 1.0);
+  EXPECT_EQ(rt.counters().rejected.seq_jump, 4u);
+}
+
+// A loop bound to its plant (`plant`) refuses every writer that does not give that name, also
+// while it waits; the refused writer's handle is kept for Status.
+TEST(LoopRuntime, ALoopBoundToItsPlantRefusesOtherWriters) {
+  LoopRuntime rt(siso_config("    plant: line-plant\n"));
+  const std::int64_t t = 100 * s;
+  EXPECT_EQ(rt.on_measurement(measurement(1, 0, 0, t), t, 7, ""), Outcome::rejected);
+  EXPECT_EQ(rt.last_reject_reason(), RejectReason::not_permitted);
+  EXPECT_EQ(rt.refused_writer_handle(), 7u);
+  EXPECT_EQ(rt.on_measurement(measurement(1, 0, 0, t), t, 8, "other-plant"), Outcome::rejected);
+  EXPECT_EQ(rt.state(), LoopState::waiting);
+  EXPECT_EQ(rt.on_measurement(measurement(1, 0, 0, t), t, 9, "line-plant"), Outcome::move);
+  rt.note_refused_writer(std::string(100, 'x'));
+  EXPECT_EQ(rt.status(t).refused_writer.size(), name_max_length);
+}

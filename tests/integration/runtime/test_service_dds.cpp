@@ -5,11 +5,14 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <limits>
 #include <map>
 #include <optional>
+#include <sstream>
 
 #include "config/config_node.hpp"
 #include "config/loop_config.hpp"
+#include "dds/dds_test_support.hpp"
 #include "dds/qos.hpp"
 #include "dds/sample_endpoints.hpp"
 #include "runtime/loop_runtime.hpp"
@@ -336,4 +339,222 @@ TEST(ServiceDds, StopsCleanlyOnSigint) {
   kill(service.pid(), SIGINT);
   EXPECT_EQ(service.wait(std::chrono::seconds(10)), 0) << service.log();
   EXPECT_NE(service.log().find("stopped"), std::string::npos);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Hostile peers: crafted samples from a hand-written writer on the domain.
+
+namespace {
+
+std::string unique_id(const char* what) { return armpc::dds::testing::unique_loop_id(what); }
+
+TuningSample tuning(const std::string& loop, std::uint64_t seq, double alpha) {
+  TuningSample t;
+  t.loop_id = loop;
+  t.seq = seq;
+  t.source_stamp_ns = dds::now_ns();
+  t.requester = "hostile-test";
+  t.alpha = alpha;
+  return t;
+}
+
+SetpointSample setpoint(const std::string& loop, std::uint64_t seq, double r) {
+  SetpointSample s;
+  s.loop_id = loop;
+  s.seq = seq;
+  s.source_stamp_ns = dds::now_ns();
+  s.r = {r};
+  return s;
+}
+
+// A service with one SISO loop of a unique id (`extra` appended to it), and this test's peer.
+struct ServedLoop {
+  explicit ServedLoop(const char* tag, const std::string& extra = "")
+      : dir(tag),
+        loop(unique_id(tag)),
+        service(service_args(dir.write("loops.yaml", armpc::testing::siso_loops_yaml(loop, extra))),
+                dir.file("service.log")) {}
+  TempDir dir;
+  std::string loop;
+  ChildProcess service;
+  Peer peer;
+};
+
+}  // namespace
+
+TEST(ServiceDds, OneMeasurementWithAHugeSeqIsRefusedAndTheLoopGoesOn) {
+  ServedLoop served("seqjump");
+  const std::string& loop = served.loop;
+  ChildProcess& service = served.service;
+  Peer& peer = served.peer;
+  ASSERT_TRUE(peer.connected(loop)) << service.log();
+  for (std::uint64_t seq = 1; seq <= 5; ++seq) {
+    peer.send(loop, seq, 0.0, 0.0);
+    ASSERT_TRUE(peer.move_for(loop, seq)) << "seq " << seq << "\n" << service.log();
+  }
+  // One sample at seq 1000000 and one at UINT64_MAX: each refused, neither becomes the loop's last.
+  std::uint64_t jumps = 0;
+  for (std::uint64_t crafted : {std::uint64_t{1000000}, std::numeric_limits<std::uint64_t>::max()}) {
+    peer.send(loop, crafted, 0.0, 0.0);
+    ++jumps;
+    ASSERT_TRUE(peer.status_where(loop, [&](const StatusSample& s) { return s.counters.rejected.seq_jump == jumps; }))
+        << service.log();
+    EXPECT_EQ(peer.last_status[loop].last_reject_reason, RejectReason::seq_jump);
+    EXPECT_EQ(peer.last_status[loop].last_reject_seq, crafted);
+  }
+  for (std::uint64_t seq = 6; seq <= 10; ++seq) {
+    peer.send(loop, seq, 0.0, 0.0);
+    ASSERT_TRUE(peer.move_for(loop, seq)) << "seq " << seq << " after the crafted ones\n" << service.log();
+  }
+  ASSERT_TRUE(peer.status_where(loop, [](const StatusSample& s) { return s.counters.answered == 10; }));
+  const StatusCounters& c = peer.last_status[loop].counters;
+  EXPECT_EQ(c.rejected.reordered, 0u);
+  EXPECT_EQ(c.samples_lost, 0u);  // a refused jump is no gap
+  EXPECT_EQ(peer.last_status[loop].state, LoopState::running);
+  EXPECT_EQ(service.stop(), 0) << service.log();
+}
+
+TEST(ServiceDds, TuningAndSetpointWithSeqUint64MaxAreRefusedAndLaterOnesApplied) {
+  ServedLoop served("cmdjump");
+  const std::string& loop = served.loop;
+  ChildProcess& service = served.service;
+  Peer& peer = served.peer;
+  ASSERT_TRUE(peer.connected(loop)) << service.log();
+  const std::uint64_t max = std::numeric_limits<std::uint64_t>::max();
+  peer.tunings.write(tuning(loop, max, 1.0));
+  ASSERT_TRUE(peer.status_where(loop, [](const StatusSample& s) { return s.counters.rejected.seq_jump == 1; }))
+      << service.log();
+  EXPECT_EQ(peer.last_status[loop].alpha, 0.0);
+  peer.setpoints.write(setpoint(loop, max, 2.0));
+  ASSERT_TRUE(peer.status_where(loop, [](const StatusSample& s) { return s.counters.rejected.seq_jump == 2; }))
+      << service.log();
+  EXPECT_EQ(peer.last_status[loop].counters.setpoints_applied, 0u);
+  // The clients' numbering (next_command_seq: the clock in us) is applied afterwards.
+  peer.tunings.write(tuning(loop, next_command_seq(0, dds::now_ns()), 0.5));
+  ASSERT_TRUE(peer.status_where(loop, [](const StatusSample& s) { return s.counters.tunings_applied == 1; }))
+      << service.log();
+  EXPECT_EQ(peer.last_status[loop].alpha, 0.5);
+  peer.setpoints.write(setpoint(loop, next_command_seq(0, dds::now_ns()), 1.5));
+  ASSERT_TRUE(peer.status_where(loop, [](const StatusSample& s) { return s.counters.setpoints_applied == 1; }))
+      << service.log();
+  // A plain counter (seq 1000000, far below the clock) is plausible: last by seq still wins.
+  peer.tunings.write(tuning(loop, 1000000, 1.0));
+  ASSERT_TRUE(peer.status_where(loop, [](const StatusSample& s) { return s.counters.rejected.reordered == 1; }));
+  EXPECT_EQ(service.stop(), 0) << service.log();
+}
+
+TEST(ServiceDds, ALoopBoundToItsPlantRefusesEveryOtherWriterAndNamesItInStatus) {
+  ServedLoop served("bound", "    plant: line-plant\n");
+  const std::string& loop = served.loop;
+  ChildProcess& service = served.service;
+  Peer& peer = served.peer;
+  ASSERT_TRUE(peer.connected(loop)) << service.log();
+  for (std::uint64_t seq = 1; seq <= 3; ++seq) peer.send(loop, seq, 0.0, 0.0);
+  ASSERT_TRUE(peer.status_where(loop, [](const StatusSample& s) { return s.counters.rejected.not_permitted == 3; }))
+      << service.log();
+  const StatusSample refused = peer.last_status[loop];
+  EXPECT_EQ(refused.state, LoopState::waiting);
+  EXPECT_EQ(refused.counters.accepted, 0u);
+  EXPECT_EQ(refused.refused_writer.size(), 32u) << refused.refused_writer;  // the rogue's GUID
+  EXPECT_NE(refused.last_error.find("not the loop's plant 'line-plant'"), std::string::npos) << refused.last_error;
+
+  // The plant: a writer giving the configured name owns the loop from its first sample.
+  dds::SampleWriter<MeasurementSample> plant(peer.participant, peer.topics.measurement,
+                                             dds::measurement_writer_qos(ts, "line-plant"));
+  ASSERT_TRUE(eventually([&] { return plant.writer().publication_matched().current_count >= 1; }));
+  MeasurementSample m;
+  m.loop_id = loop;
+  m.y = {0.0};
+  m.u_applied = {0.0};
+  for (std::uint64_t seq = 1; seq <= 3; ++seq) {
+    m.seq = seq;
+    m.source_stamp_ns = dds::now_ns();
+    plant.write(m);
+    ASSERT_TRUE(peer.move_for(loop, seq)) << "plant seq " << seq << "\n" << service.log();
+    peer.send(loop, 100 + seq, 0.0, 0.0);  // the rogue keeps trying: refused every time
+  }
+  ASSERT_TRUE(peer.status_where(loop, [](const StatusSample& s) { return s.counters.rejected.not_permitted == 6; }));
+  EXPECT_EQ(peer.last_status[loop].counters.answered, 3u);
+  EXPECT_EQ(service.stop(), 0) << service.log();
+}
+
+TEST(ServiceDds, WarningsForUnknownLoopIdsAreRateLimitedWithACount) {
+  ServedLoop served("flood");
+  const std::string& loop = served.loop;
+  ChildProcess& service = served.service;
+  Peer& peer = served.peer;
+  ASSERT_TRUE(peer.connected(loop)) << service.log();
+  const std::string ghost = loop + "-ghost";
+  const std::uint64_t n = 2000;
+  for (std::uint64_t seq = 1; seq <= n; ++seq) {
+    peer.send(ghost, seq, 0.0, 0.0);
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  // The last one has been handled (a keep-last reader may have dropped a few of a burst).
+  ASSERT_TRUE(peer.status_where(ghost, [&](const StatusSample& s) { return s.last_reject_seq == n; }))
+      << peer.last_status[ghost].counters.rejected.unknown_loop;
+  EXPECT_GE(peer.last_status[ghost].counters.rejected.unknown_loop, n / 2);
+  const std::string log = service.log();
+  std::size_t lines = 0;
+  for (std::size_t at = log.find("which this service does not host"); at != std::string::npos;
+       at = log.find("which this service does not host", at + 1))
+    ++lines;
+  EXPECT_GE(lines, 1u);
+  EXPECT_LE(lines, 3u) << "one line per 10 s, the run takes a few seconds";
+  EXPECT_NE(log.find("samples for this id in all"), std::string::npos) << log;
+  EXPECT_EQ(service.stop(), 0) << service.log();
+}
+
+TEST(ServiceDds, SeqsBeforeTheFirstAcceptedMeasurementCountAsLost) {
+  ServedLoop served("firstlost");
+  const std::string& loop = served.loop;
+  ChildProcess& service = served.service;
+  Peer& peer = served.peer;
+  ASSERT_TRUE(peer.connected(loop)) << service.log();
+  peer.send(loop, 3, 0.0, 0.0);  // seq 1 and 2 never reached the service
+  ASSERT_TRUE(peer.move_for(loop, 3)) << service.log();
+  ASSERT_TRUE(peer.status_where(loop, [](const StatusSample& s) { return s.counters.samples_lost == 2; }))
+      << peer.last_status[loop].counters.samples_lost;
+  EXPECT_EQ(service.stop(), 0) << service.log();
+}
+
+namespace {
+
+// Every state the monitor's table showed for `loop`, in order.
+std::vector<std::string> states_shown(const std::string& table, const std::string& loop) {
+  std::vector<std::string> states;
+  std::istringstream in(table);
+  for (std::string line; std::getline(in, line);) {
+    std::istringstream row(line);
+    std::string id, state;
+    if (row >> id >> state && id == loop) states.push_back(state);
+  }
+  return states;
+}
+
+}  // namespace
+
+TEST(ServiceDds, TheMonitorShowsAKilledServicesLoopsAsStale) {
+  ServedLoop served("stale");
+  const std::string& loop = served.loop;
+  ChildProcess& service = served.service;
+  Peer& peer = served.peer;
+  ASSERT_TRUE(peer.connected(loop)) << service.log();
+  peer.send(loop, 1, 0.0, 0.0);
+  ASSERT_TRUE(peer.move_for(loop, 1)) << service.log();
+  ChildProcess monitor({ARMPC_MONITOR_EXE, "watch", "--duration", "8", "--period-ms", "250", "--stale-after-ms", "1500"},
+                       served.dir.file("monitor.log"));
+  auto shown = [&](const char* state) {
+    const auto states = states_shown(monitor.log(), loop);
+    return std::find(states.begin(), states.end(), state) != states.end();
+  };
+  ASSERT_TRUE(eventually([&] { return shown("running"); }, std::chrono::seconds(20))) << monitor.log();
+  EXPECT_EQ(monitor.log().find("STALE"), std::string::npos) << monitor.log();
+  kill(service.pid(), SIGKILL);
+  ASSERT_EQ(service.wait(std::chrono::seconds(10)), 128 + SIGKILL);
+  EXPECT_EQ(monitor.wait(std::chrono::seconds(30)), 0) << monitor.log();
+  const std::string log = monitor.log();
+  EXPECT_TRUE(shown("stale")) << log;
+  EXPECT_EQ(states_shown(log, loop).back(), "stale") << log;
+  EXPECT_NE(log.find("(the last one said running)"), std::string::npos) << log;
 }

@@ -132,6 +132,32 @@ TEST(StandbyArbiter, NoTakeoverWithinTheDiscoveryGrace) {
   EXPECT_EQ(o.effective_discovery_grace().count(), 0);
 }
 
+// While another service answers, a tracking service waits (Ts + wait) / 2 for its answer: a
+// late answer from a loaded host is not taken for a lost service (the namespace test's double
+// answer after the primary's restart). Without a recent peer answer, the short wait.
+TEST(StandbyArbiter, WhileAnotherServiceAnswersTheWaitIsLongerButWithinTheInterval) {
+  const std::int64_t ts = 200 * ms, wait = ts / 4, window = 3 * ts;
+  LoopArbiter a(wait, window, 0, (ts + wait) / 2);
+  a.on_accepted({1, 10}, 0);
+  EXPECT_EQ(a.deadline_ns(), wait);  // nobody seen answering yet
+  a.on_peer_move({1, 10}, true, 10 * ms);
+  a.on_accepted({2, 20}, 200 * ms);
+  EXPECT_EQ(a.deadline_ns(), 200 * ms + 125 * ms);
+  EXPECT_FALSE(a.take_over_due(200 * ms + 60 * ms)) << "a standby answer 60 ms late is no loss";
+  EXPECT_FALSE(a.on_peer_move({2, 20}, true, 200 * ms + 60 * ms));
+  EXPECT_FALSE(a.answering());
+  // The answering service stops: the next measurement is taken over within its interval.
+  a.on_accepted({3, 30}, 400 * ms);
+  EXPECT_FALSE(a.take_over_due(400 * ms + 124 * ms));
+  EXPECT_TRUE(a.take_over_due(400 * ms + 125 * ms));
+  EXPECT_LT(125 * ms, ts);
+  // Long after the last peer answer: the short wait again.
+  LoopArbiter b(wait, window, 0, (ts + wait) / 2);
+  b.on_peer_move({1, 10}, true, 0);
+  b.on_accepted({9, 90}, window + 1);
+  EXPECT_EQ(b.deadline_ns(), window + 1 + wait);
+}
+
 TEST(StandbyArbiter, TwoAnsweringServicesTheLessPreferredYields) {
   LoopArbiter a(500 * ms, 10'000 * ms);
   a.on_accepted({1, 10}, 0);
@@ -593,3 +619,62 @@ TEST(StandbyFailover, StandbyPublishesTheLoopStatusAgainWhenThePrimaryIsLost) {
 }
 
 }  // namespace
+
+// Split brain: two services started `--role solo` on one loop. The second one sees the first
+// one's Moves (the solo Move writers read the others' too), refuses to answer within one
+// sampling interval and says so in its Status; the monitor shows the conflict; the plant never
+// applies a move of the second writer (each has its own alpha here, which the moves carry).
+TEST(SoloConflict, TheSecondSoloServiceRefusesAndThePlantNeverAppliesItsMoves) {
+  TempDir dir("solo-conflict");
+  const std::string loop = "solo-conflict";  // an id no other test uses
+  const long samples = 60;
+  const double ts = 0.25;
+  auto at_ts = [&](std::string text) {
+    text.replace(text.find("sample_time: 1.0"), 16, "sample_time: " + std::to_string(ts));
+    return text;
+  };
+  const std::string first = dir.write("first.yaml", at_ts(armpc::testing::siso_loops_yaml(loop, "    alpha: 0.0\n")));
+  const std::string second = dir.write("second.yaml", at_ts(armpc::testing::siso_loops_yaml(loop, "    alpha: 1.0\n")));
+  const std::string simfile = dir.write("sim.yaml", at_ts(simulation_yaml(samples)));
+
+  MoveRecorder recorder;
+  ChildProcess a(service_args(first, "solo"), dir.file("a.log"));
+  ASSERT_TRUE(eventually([&] { return a.log().find("ready") != std::string::npos; })) << a.log();
+  ChildProcess plant({ARMPC_PLANT_EXE, "--loop", loop, "--simulation", simfile, "--csv", dir.file("trace.csv"),
+                      "--mode", "realtime", "--no-schedules"},
+                     dir.file("plant.log"));
+  ASSERT_TRUE(eventually([&] { return recorder.last_seq() >= 8; }, std::chrono::seconds(60))) << plant.log();
+  ChildProcess b(service_args(second, "solo"), dir.file("b.log"));
+  ASSERT_TRUE(eventually([&] { return b.log().find("refuses to answer") != std::string::npos; },
+                         std::chrono::seconds(30)))
+      << b.log();
+  // The monitor shows the conflict while both run.
+  ChildProcess monitor({ARMPC_MONITOR_EXE, "watch", "--duration", "2", "--period-ms", "500"}, dir.file("monitor.log"));
+  EXPECT_EQ(monitor.wait(std::chrono::seconds(30)), 0) << monitor.log();
+  EXPECT_NE(monitor.log().find("MOVE WRITER CONFLICT"), std::string::npos) << monitor.log();
+
+  const int plant_rc = plant.wait(std::chrono::seconds(120));
+  EXPECT_TRUE(plant_rc == 0 || plant_rc == 3) << plant_rc << "\n" << plant.log();
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  const std::string logs = "--- a\n" + a.log() + "\n--- b\n" + b.log() + "\n--- plant\n" + plant.log();
+
+  // The first service answered every seq; the second one's moves (alpha 1) span at most two
+  // consecutive seqs: its first answers before it saw the other's Moves, then it refused.
+  std::set<std::uint64_t> first_seqs, second_seqs;
+  for (const auto& ans : recorder.answers()) (ans.move.alpha == 0.0 ? first_seqs : second_seqs).insert(ans.move.seq);
+  for (std::uint64_t seq = 1; seq <= static_cast<std::uint64_t>(samples); ++seq)
+    EXPECT_TRUE(first_seqs.count(seq)) << "seq " << seq << " not answered by the first service\n" << logs;
+  ASSERT_FALSE(second_seqs.empty()) << "the second service never answered: no conflict to detect\n" << logs;
+  EXPECT_LE(*second_seqs.rbegin() - *second_seqs.begin(), 1u) << "the second service answered for more than one interval\n"
+                                                               << logs;
+  // Both say so: the second refuses, the first knows it is the one that answers.
+  EXPECT_NE(a.log().find("this service started first and answers"), std::string::npos) << logs;
+  // The plant applied no move of the second writer, and counted each of its answers.
+  const Csv trace = read_csv(dir.file("trace.csv"));
+  ASSERT_EQ(trace.rows.size(), static_cast<std::size_t>(samples)) << logs;
+  for (const auto& row : trace.rows) EXPECT_EQ(row[trace.col("alpha")], 0.0) << "k " << row[0] << "\n" << logs;
+  const std::string count = std::to_string(second_seqs.size()) + " moves from a second writer";
+  EXPECT_NE(plant.log().find(count), std::string::npos) << count << "\n" << logs;
+  EXPECT_EQ(a.stop(), 0);
+  EXPECT_EQ(b.stop(), 0);
+}

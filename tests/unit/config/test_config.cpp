@@ -178,6 +178,38 @@ TEST(ConfigLoops, MeasurementRangeDefaultsToUnboundedAndIsChecked) {
   EXPECT_EQ(key.key_path(), "loops[0].measurement_range.y_maximum");
 }
 
+TEST(ConfigLoops, SeqWindowAndPlantDefaultAndAreChecked) {
+  const auto def = parse_loops(ConfigNode::load_string(kLoops, "loops.yaml")["loops"]);
+  EXPECT_EQ(def[0].seq_window.measurement, 100u);
+  EXPECT_EQ(def[0].seq_window.tuning, 600.0);
+  EXPECT_EQ(def[0].seq_window.setpoint, 600.0);
+  EXPECT_EQ(def[0].seq_window.resync, 3);
+  EXPECT_TRUE(def[0].plant.empty());
+  const auto set = parse_loops(ConfigNode::load_string(
+      kLoops + "    plant: line1.plant-A\n    seq_window: {measurement: 5, tuning: 30, setpoint: 40, resync: 4}\n",
+      "loops.yaml")["loops"]);
+  EXPECT_EQ(set[0].plant, "line1.plant-A");
+  EXPECT_EQ(set[0].seq_window.measurement, 5u);
+  EXPECT_EQ(set[0].seq_window.tuning, 30.0);
+  EXPECT_EQ(set[0].seq_window.setpoint, 40.0);
+  EXPECT_EQ(set[0].seq_window.resync, 4);
+  const auto zero = loops_error(kLoops + "    seq_window: {measurement: 0}\n");
+  EXPECT_EQ(zero.key_path(), "loops[0].seq_window.measurement");
+  EXPECT_EQ(zero.line(), 15);
+  const auto resync = loops_error(kLoops + "    seq_window: {resync: 1}\n");
+  EXPECT_EQ(resync.key_path(), "loops[0].seq_window.resync");
+  const auto huge = loops_error(kLoops + "    seq_window: {tuning: 1e300}\n");
+  EXPECT_EQ(huge.key_path(), "loops[0].seq_window.tuning");
+  const auto key = loops_error(kLoops + "    seq_window: {measurements: 3}\n");
+  EXPECT_EQ(key.key_path(), "loops[0].seq_window.measurements");
+  const auto spaced = loops_error(kLoops + "    plant: \"a b\"\n");
+  EXPECT_EQ(spaced.key_path(), "loops[0].plant");
+  EXPECT_EQ(spaced.line(), 15);
+  EXPECT_NE(spaced.message().find("letters, digits"), std::string::npos) << spaced.what();
+  const auto long_name = loops_error(kLoops + "    plant: " + std::string(64, 'p') + "\n");
+  EXPECT_EQ(long_name.key_path(), "loops[0].plant");
+}
+
 TEST(ConfigLoops, SetpointDefaultsToZeroAndMustBeMeasurable) {
   const auto def = parse_loops(ConfigNode::load_string(kLoops, "loops.yaml")["loops"]);
   ASSERT_EQ(def[0].setpoint.size(), 1);
