@@ -202,15 +202,32 @@ void check_limits_inside_range(const ConfigNode& loop, const MoveLimits& l, cons
 
 }  // namespace
 
+static SeqWindows parse_seq_windows(const ConfigNode& node) {
+  node.expect_keys({"measurement", "tuning", "setpoint", "resync"});
+  SeqWindows w;
+  // Bounded so that last seq + window + elapsed intervals stays far below 2^63.
+  if (node.has("measurement"))
+    w.measurement = static_cast<std::uint64_t>(node["measurement"].as_integer(1, 1'000'000'000));
+  if (node.has("tuning")) w.tuning = node["tuning"].as_double_in(1.0, 1e7);
+  if (node.has("setpoint")) w.setpoint = node["setpoint"].as_double_in(1.0, 1e7);
+  if (node.has("resync")) w.resync = node["resync"].as_int(2, 1000);
+  return w;
+}
+
 LoopConfig parse_loop(const ConfigNode& node) {
-  node.expect_keys({"loop_id", "description", "sample_time", "model", "controllers", "limits", "alpha", "failsafe",
-                    "timeouts", "measurement_range", "setpoint", "certification", "solver", "supervisor", "input_names",
+  node.expect_keys({"loop_id", "plant", "description", "sample_time", "model", "controllers", "limits", "alpha", "failsafe",
+                    "timeouts", "seq_window", "measurement_range", "setpoint", "certification", "solver", "supervisor", "input_names",
                     "output_names"});
   LoopConfig lc;
   lc.source = node.file() + ":" + std::to_string(node.line());
   const ConfigNode id = node.required("loop_id");
   lc.loop_id = id.as_string();
   if (auto e = identifier_problem(lc.loop_id, "loop_id")) id.fail(*e);
+  if (node.has("plant")) {
+    // The plant's name (armpc-plant --requester) travels in Status.refused_writer: an identifier too.
+    lc.plant = node["plant"].as_string();
+    if (auto e = identifier_problem(lc.plant, "plant")) node["plant"].fail(*e);
+  }
   if (node.has("description")) lc.description = node["description"].as_string();
   lc.sample_time = node.required("sample_time").as_seconds();
   lc.model = parse_model(node.required("model"), lc.sample_time);
@@ -235,6 +252,7 @@ LoopConfig parse_loop(const ConfigNode& node) {
     }
     if (t.has("hold_after_missing")) lc.timeouts.hold_after_missing = t["hold_after_missing"].as_int(1, 1000000);
   }
+  if (node.has("seq_window")) lc.seq_window = parse_seq_windows(node["seq_window"]);
   lc.measurement_range = parse_measurement_range(node["measurement_range"], ny, nu);
   check_limits_inside_range(node, lc.design.limits, lc.measurement_range);
   lc.setpoint = Vector::Zero(ny);
