@@ -193,7 +193,13 @@ service_on() {  # service_on NAME HOST CONFIG ROLE
 service_on mpc1 mpc1 service-line1.yaml primary
 service_on mpc2 mpc2 service-line2.yaml primary
 command_of plant armpc-plant
-start recorder plant "$recorder_exe" --out "$work/wire.csv" --sample-time 0.2
+# The recorder is the test's instrument, not a unit: it runs under SCHED_RR where this machine
+# allows it. A Move lives one Ts (lifespan): a recorder stalled longer by a loaded machine (once
+# 360 ms, seq 129 of both lines) never sees a move the service sent in time, and the check would
+# count it unanswered.
+recorder_rt=()
+chrt -r 10 true 2>/dev/null && recorder_rt=(chrt -r 10)
+start recorder plant "${recorder_rt[@]}" "$recorder_exe" --out "$work/wire.csv" --sample-time 0.2
 for name in mpc1 mpc2; do wait_log "$name" "ready" 60; done
 wait_log recorder "recording" 30
 # An arbitrated service takes over no loop in its first 3 s (discovery grace, counted from
