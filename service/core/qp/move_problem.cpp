@@ -72,8 +72,8 @@ std::string MoveSolverOptions::validate() const {
     return "feasibility_tolerance must be in (0, 1e-3)";
   if (!(multiplier_tolerance > 0.0 && multiplier_tolerance < 1e-3))
     return "multiplier_tolerance must be in (0, 1e-3)";
-  if (active_set_max_iterations < 1 || active_set_max_iterations > 1000)
-    return "active_set_max_iterations must be in [1, 1000]";
+  if (active_set_max_iterations < 1 || active_set_max_iterations > 100000)
+    return "active_set_max_iterations must be in [1, 100000]";
   if (!(soft_l1_weight > 0.0 && std::isfinite(soft_l1_weight)))
     return "soft_l1_weight must be positive and finite";
   if (!(soft_l2_weight > 0.0 && std::isfinite(soft_l2_weight)))

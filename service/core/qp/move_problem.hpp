@@ -106,9 +106,14 @@ struct MoveSolverOptions {
   double feasibility_tolerance = 1e-9;
   /// Multiplier sign tolerance, scaled by max(1, ||q||_inf).
   double multiplier_tolerance = 1e-9;
-  /// KKT solves the active-set stage may spend, starting from the shifted guess
-  /// (1 = certify the guess only).
-  int active_set_max_iterations = 8;
+  /// Iterations the dual active-set stage may spend: its first solve on the starting working
+  /// set plus one per working-set change (1 = certify the starting set only). The method
+  /// terminates by itself (see move_solver_chain.cpp); the cap is the net for numerical
+  /// trouble, far above what the recorded sequences need.
+  int active_set_max_iterations = 500;
+  /// Start the dual active-set stage from the previous interval's working set (after
+  /// dropping rows whose multiplier has the wrong sign); false = from the empty set.
+  bool warm_start_active_set = true;
   /// Shift the previous interval's active set one block in time before using it.
   bool shift_active_set = true;
 

@@ -13,10 +13,12 @@
 // active-set stage needs from A and H is precomputed when P or Gy change:
 //   Z = H^{-1} A'  (two triangular solves with the Cholesky factor; no explicit inverse)
 //   S = A Z        (the projected Gram matrix)
-// A working set W then costs one |W| x |W| Cholesky of S(W,W) (range-space method):
-//   lam = S_WW^{-1} (A_W x_unc - b_W),  x = x_unc - Z_W lam,  x_unc = -H^{-1} c,
-// followed by one step of iterative refinement on the full KKT system, which restores the
-// digits lost to the large unconstrained slack value -rho/w.
+// On a working set W (range-space method) lam = S_WW^{-1} (A_W x_unc - b_W) and
+// x = x_unc - Z_W lam, x_unc = -H^{-1} c, with S_WW = R'R kept as a factor that each added
+// or removed row updates (never refactored inside a solve). Per solve, constraint values
+// come from the structure (rate rows are simple bounds, absolute rows running sums): no
+// product with A. Iterative refinement on the full KKT system runs only when the
+// stationarity residual asks for it (the unconstrained slack value -rho/w costs digits).
 #include "core/qp/move_solver_chain.hpp"
 
 #include "core/qp/qp_backends.hpp"
@@ -40,6 +42,18 @@ using Eigen::VectorXd;
 using Eigen::VectorXi;
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
+// A row joins the working set only when its Schur complement against W exceeds this share of
+// S(row,row): below it the row is (numerically) a combination of the rows already there.
+constexpr double kDependence = 1e-11;
+// Dual-direction entries below this share of the largest are rounding, not a blocking row.
+constexpr double kDirectionFloor = 1e-12;
+// Iterative refinement runs only when the stationarity residual exceeds kRefineResidual
+// (absolute) or a row of the working set misses its bound by more than the feasibility
+// tolerance, at most kMaxRefinements times; a point whose residual stays above
+// kAcceptResidual * max(1, |c|_inf) is not certified.
+constexpr double kRefineResidual = 1e-10;
+constexpr int kMaxRefinements = 2;
+constexpr double kAcceptResidual = 1e-7;
 
 std::int64_t now_ns() {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(
@@ -84,8 +98,9 @@ struct MoveSolverChain::Impl {
   VectorXd u_prev, f;
   VectorXd x_unc, Ax_unc;       // unconstrained point and A times it
   VectorXd x, Ax, lam;          // current working-set solution
-  VectorXd r1, h, r2, dl;       // refinement
-  MatrixXd Sw;                  // Cholesky factor of S(W, W), top-left k x k used
+  VectorXd r1, h, hx, dl;       // stationarity residual, refinement, H x
+  VectorXd v_new, r_dir, gy;    // new factor column, dual direction, Gy dU
+  MatrixXd R;                   // upper Cholesky factor of S(W, W) = R'R, top-left k x k used
   VectorXi W, W_side, in_W;     // working set: rows, sides, membership (-1 = not in W)
   Index k = 0;
   VectorXd clip_dU, x_start, x_backend, mult_backend;
@@ -93,7 +108,7 @@ struct MoveSolverChain::Impl {
   bool recovering = false;
   double q_scale = 1.0;
 
-  ActiveSet guess, shifted, unshifted;
+  ActiveSet guess, shifted;
   bool seeded = false;
   MoveSolution sol;
 
@@ -132,9 +147,12 @@ struct MoveSolverChain::Impl {
     lam = VectorXd::Zero(nx);
     r1 = VectorXd::Zero(nx);
     h = VectorXd::Zero(nx);
-    r2 = VectorXd::Zero(nx);
+    hx = VectorXd::Zero(nx);
     dl = VectorXd::Zero(nx);
-    Sw = MatrixXd::Zero(nx, nx);
+    v_new = VectorXd::Zero(nx);
+    r_dir = VectorXd::Zero(nx);
+    gy = VectorXd::Zero(ns);
+    R = MatrixXd::Zero(nx, nx);
     W = VectorXi::Zero(nx);
     W_side = VectorXi::Zero(nx);
     in_W = VectorXi::Constant(m, -1);
@@ -145,7 +163,6 @@ struct MoveSolverChain::Impl {
     recover_blocks = VectorXi::Zero(nu);
     guess = make_active_set();
     shifted = make_active_set();
-    unshifted = make_active_set();
     sol = MoveSolution{};
     sol.dU = VectorXd::Zero(n);
     sol.slack = VectorXd::Zero(ns);
@@ -287,54 +304,151 @@ struct MoveSolverChain::Impl {
     }
   }
 
-  // ---- working-set machinery -------------------------------------------------------------
+  // ---- rows by structure -----------------------------------------------------------------
+  // Constraint values A x without a product with A: rate rows are the moves themselves
+  // (simple bounds), absolute rows their running sums per input (the cumulative-sum
+  // structure, linear time), soft rows Gy dU -+ s, slack rows s.
+  void eval_rows(const VectorXd& xp, VectorXd& out) {
+    for (Index i = 0; i < nu; ++i) {
+      double u = 0.0;
+      for (Index j = 0; j < M; ++j) {
+        const double d = xp[j * nu + i];
+        u += d;
+        out[rate_row(j, i)] = d;
+        out[abs_row(j, i)] = u;
+      }
+    }
+    if (ns == 0) return;
+    gy.noalias() = Gy * xp.head(n);
+    for (Index r = 0; r < ns; ++r) {
+      const double s = xp[n + r];
+      out[soft_up_row(r)] = gy[r] - s;
+      out[soft_lo_row(r)] = gy[r] + s;
+      out[slack_row(r)] = s;
+    }
+  }
+
+  // a_row . xp by structure.
+  double row_value(Index row, const VectorXd& xp) const {
+    if (row < n) return xp[row];
+    if (row < 2 * n) {
+      const Index v = row - n, i = v % nu;
+      double u = 0.0;
+      for (Index l = i; l <= v; l += nu) u += xp[l];
+      return u;
+    }
+    const Index r = (row - 2 * n) % ns;
+    const double s = xp[n + r];
+    if (row >= slack_row(0)) return s;
+    const double g = Gy.row(r).dot(xp.head(n));
+    return row < soft_lo_row(0) ? g - s : g + s;
+  }
+
+  // out += coef * a_row' by structure.
+  void add_row_transpose(Index row, double coef, VectorXd& out) const {
+    if (row < n) {
+      out[row] += coef;
+    } else if (row < 2 * n) {
+      const Index v = row - n, i = v % nu;
+      for (Index l = i; l <= v; l += nu) out[l] += coef;
+    } else {
+      const Index r = (row - 2 * n) % ns;
+      if (row >= slack_row(0)) {
+        out[n + r] += coef;
+        return;
+      }
+      out.head(n).noalias() += coef * Gy.row(r).transpose();
+      out[n + r] += row < soft_lo_row(0) ? -coef : coef;
+    }
+  }
+
+  // ---- the working set and its factor ----------------------------------------------------
+  // W holds k linearly independent rows with their sides; R (upper, k x k used) is the
+  // Cholesky factor of S(W, W) = R'R, kept up to date by one column per added row and one
+  // Givens sweep per removed row: never refactored during the iterations.
   double bound_of(Index row, int side) const { return side > 0 ? hi[row] : lo[row]; }
+  bool is_equality(Index row) const { return lo[row] == hi[row]; }
 
   void clear_working_set() {
     for (Index t = 0; t < k; ++t) in_W[W[t]] = -1;
     k = 0;
   }
 
-  bool push_row(Index row, int side) {
-    if (k >= nx || in_W[row] >= 0 || side == kInactive) return false;
-    if (!std::isfinite(bound_of(row, side))) return false;
+  // W = every slack row at s >= 0 (the shortcut's set). These rows are orthogonal in the
+  // H^{-1} metric (H is diagonal on the slacks), so their factor is the diagonal sqrt(1/w).
+  void load_slack_working_set() {
+    clear_working_set();
+    for (Index r = 0; r < ns; ++r) {
+      R.col(k).head(k).setZero();
+      R(k, k) = std::sqrt(S(slack_row(r), slack_row(r)));
+      W[k] = static_cast<int>(slack_row(r));
+      W_side[k] = kAtLower;
+      in_W[slack_row(r)] = static_cast<int>(k);
+      ++k;
+    }
+  }
+
+  // Column of R the row would get: v = R'^{-1} S(W, row) into v_new; returns the Schur
+  // complement d = S(row,row) - v'v (zero when the row depends on W).
+  double factor_column(Index row) {
+    for (Index p = 0; p < k; ++p) {
+      double s = S(W[p], row);
+      for (Index r = 0; r < p; ++r) s -= R(r, p) * v_new[r];
+      v_new[p] = s / R(p, p);
+    }
+    double d = S(row, row);
+    for (Index p = 0; p < k; ++p) d -= v_new[p] * v_new[p];
+    return d;
+  }
+
+  bool independent(Index row, double d) const {
+    return k < nx && d > kDependence * std::max(S(row, row), 1e-300);
+  }
+
+  // Appends row (with the column factor_column just computed and its Schur complement d).
+  void append_row(Index row, int side, double d) {
+    for (Index p = 0; p < k; ++p) R(p, k) = v_new[p];
+    R(k, k) = std::sqrt(d);
     W[k] = static_cast<int>(row);
     W_side[k] = side;
     in_W[row] = static_cast<int>(k);
     ++k;
-    return true;
   }
 
-  // push_row, but only when the row is independent of the rows already in W: extends the
-  // Cholesky factor of S(W, W) in Sw by one row (the first k rows must be factored). At a
-  // degenerate vertex (more rows at their bounds than needed, e.g. every rate row of an input
-  // and its absolute row) this keeps an independent subset.
+  // Appends the row when it has a finite bound on that side and is independent of W (at a
+  // degenerate vertex, e.g. every rate row of an input and its absolute row, this keeps an
+  // independent subset).
   bool push_row_independent(Index row, int side) {
-    if (!push_row(row, side)) return false;
-    const Index j = k - 1;
-    double d = S(W[j], W[j]);
-    for (Index p = 0; p < j; ++p) {
-      double v = S(W[j], W[p]);
-      for (Index r = 0; r < p; ++r) v -= Sw(j, r) * Sw(p, r);
-      v /= Sw(p, p);
-      Sw(j, p) = v;
-      d -= v * v;
-    }
-    if (!(d > 1e-11 * std::max(S(W[j], W[j]), 1e-300))) {
-      remove_at(j);
-      return false;
-    }
-    Sw(j, j) = std::sqrt(d);
+    if (in_W[row] >= 0 || side == kInactive || !std::isfinite(bound_of(row, side))) return false;
+    const double d = factor_column(row);
+    if (!independent(row, d)) return false;
+    append_row(row, side, d);
     return true;
   }
 
+  // Removes W[t] keeping the order of the others: column t leaves R, and one Givens rotation
+  // per later row restores the triangle (S(W,W) without row t is still R'R).
   void remove_at(Index t) {
     in_W[W[t]] = -1;
+    for (Index c = t; c + 1 < k; ++c) {
+      for (Index r = 0; r <= c + 1; ++r) R(r, c) = R(r, c + 1);
+      W[c] = W[c + 1];
+      W_side[c] = W_side[c + 1];
+      lam[c] = lam[c + 1];
+      in_W[W[c]] = static_cast<int>(c);
+    }
     --k;
-    if (t != k) {
-      W[t] = W[k];
-      W_side[t] = W_side[k];
-      in_W[W[t]] = static_cast<int>(t);
+    for (Index j = t; j < k; ++j) {
+      const double a = R(j, j), b = R(j + 1, j);
+      const double rr = std::sqrt(a * a + b * b);
+      const double cs = a / rr, sn = b / rr;
+      R(j, j) = rr;
+      R(j + 1, j) = 0.0;
+      for (Index c = j + 1; c < k; ++c) {
+        const double x1 = R(j, c), x2 = R(j + 1, c);
+        R(j, c) = cs * x1 + sn * x2;
+        R(j + 1, c) = cs * x2 - sn * x1;
+      }
     }
   }
 
@@ -360,18 +474,18 @@ struct MoveSolverChain::Impl {
   // sign larger than mult_floor to be taken.
   void working_set_from_point(const VectorXd& xp, const VectorXd* mult, double mult_floor) {
     clear_working_set();
-    Ax.noalias() = A * xp;
+    eval_rows(xp, Ax);
     const double tol = opt.polish_activity_tolerance;
     for (Index row = 0; row < m && k < nx; ++row) {
       if (row >= n && row < n + nu) continue;  // merged into the rate row
       const bool near_lo = std::isfinite(lo[row]) && std::abs(Ax[row] - lo[row]) <= tol * scale_of(lo[row]);
       const bool near_hi = std::isfinite(hi[row]) && std::abs(Ax[row] - hi[row]) <= tol * scale_of(hi[row]);
       int side = kInactive;
-      if (near_lo && near_hi) side = (lo[row] == hi[row]) ? kAtLower : (Ax[row] - lo[row] < hi[row] - Ax[row] ? kAtLower : kAtUpper);
+      if (near_lo && near_hi) side = is_equality(row) ? kAtLower : (Ax[row] - lo[row] < hi[row] - Ax[row] ? kAtLower : kAtUpper);
       else if (near_lo) side = kAtLower;
       else if (near_hi) side = kAtUpper;
       if (side == kInactive) continue;
-      if (mult != nullptr && lo[row] != hi[row]) {
+      if (mult != nullptr && !is_equality(row)) {
         const double mu = (*mult)[row] * side;  // positive when the sign is right
         if (!(mu > mult_floor)) continue;
       }
@@ -379,62 +493,32 @@ struct MoveSolverChain::Impl {
     }
   }
 
-  // Cholesky of S(W, W) into Sw; false when the rows of W are (numerically) dependent.
-  bool factor_working_set() {
-    for (Index a = 0; a < k; ++a)
-      for (Index b = 0; b <= a; ++b) Sw(a, b) = S(W[a], W[b]);
-    for (Index j = 0; j < k; ++j) {
-      double d = Sw(j, j);
-      for (Index p = 0; p < j; ++p) d -= Sw(j, p) * Sw(j, p);
-      if (!(d > 1e-11 * std::max(S(W[j], W[j]), 1e-300))) return false;
-      const double ljj = std::sqrt(d);
-      Sw(j, j) = ljj;
-      for (Index i = j + 1; i < k; ++i) {
-        double s = Sw(i, j);
-        for (Index p = 0; p < j; ++p) s -= Sw(i, p) * Sw(j, p);
-        Sw(i, j) = s / ljj;
-      }
-    }
-    return true;
-  }
-
-  // Solve Sw_factor * y = b in place on the first k entries of v.
+  // R'R y = v on the first k entries.
   void chol_solve(VectorXd& v) const {
     for (Index i = 0; i < k; ++i) {
       double s = v[i];
-      for (Index p = 0; p < i; ++p) s -= Sw(i, p) * v[p];
-      v[i] = s / Sw(i, i);
+      for (Index p = 0; p < i; ++p) s -= R(p, i) * v[p];
+      v[i] = s / R(i, i);
     }
-    for (Index i = k - 1; i >= 0; --i) {
-      double s = v[i];
-      for (Index p = i + 1; p < k; ++p) s -= Sw(p, i) * v[p];
-      v[i] = s / Sw(i, i);
+    back_solve(v);
+  }
+
+  // R y = v in place (column-oriented: R is stored by columns).
+  void back_solve(VectorXd& v) const {
+    for (Index c = k - 1; c >= 0; --c) {
+      v[c] /= R(c, c);
+      const double vc = v[c];
+      for (Index r = 0; r < c; ++r) v[r] -= R(r, c) * vc;
     }
   }
 
-  // Equality-constrained QP on W: x, lam (first k), Ax. False when W is dependent.
-  bool solve_working_set() {
-    if (!factor_working_set()) return false;
+  // The exact equality-constrained solution on W from the factor (range-space method):
+  //   lam = S_WW^{-1} (A_W x_unc - b_W),  x = x_unc - Z_W lam.
+  void solve_on_working_set() {
     for (Index t = 0; t < k; ++t) lam[t] = Ax_unc[W[t]] - bound_of(W[t], W_side[t]);
     chol_solve(lam);
     x = x_unc;
     for (Index t = 0; t < k; ++t) x.noalias() -= lam[t] * Z.col(W[t]);
-    // One step of iterative refinement on [H A_W'; A_W 0].
-    r1.noalias() = H * x;
-    r1 += c;
-    for (Index t = 0; t < k; ++t) r1.noalias() += lam[t] * A.row(W[t]).transpose();
-    for (Index t = 0; t < k; ++t)
-      dl[t] = A.row(W[t]).dot(x) - bound_of(W[t], W_side[t]) - Z.col(W[t]).dot(r1);
-    chol_solve(dl);
-    h = r1;
-    llt.solveInPlace(h);
-    x -= h;
-    for (Index t = 0; t < k; ++t) {
-      x.noalias() -= dl[t] * Z.col(W[t]);
-      lam[t] += dl[t];
-    }
-    Ax.noalias() = A * x;
-    return true;
   }
 
   struct Check {
@@ -445,6 +529,24 @@ struct MoveSolverChain::Impl {
     Index dual_pos = -1;
     double primal_abs = 0.0, dual_abs = 0.0;
   };
+
+  // Worst scaled violation among the rows not in W (what the dual method adds next).
+  // Ax must be current.
+  Index most_violated(int& side) const {
+    Index best = -1;
+    double worst = opt.feasibility_tolerance;
+    for (Index row = 0; row < m; ++row) {
+      if (in_W[row] >= 0) continue;
+      if (Ax[row] < lo[row]) {
+        const double v = (lo[row] - Ax[row]) / scale_of(lo[row]);
+        if (v > worst) { worst = v; best = row; side = kAtLower; }
+      } else if (Ax[row] > hi[row]) {
+        const double v = (Ax[row] - hi[row]) / scale_of(hi[row]);
+        if (v > worst) { worst = v; best = row; side = kAtUpper; }
+      }
+    }
+    return best;
+  }
 
   Check check_point() const {
     Check ch;
@@ -460,7 +562,7 @@ struct MoveSolverChain::Impl {
       }
     }
     for (Index t = 0; t < k; ++t) {
-      if (lo[W[t]] == hi[W[t]]) continue;  // equality: either sign
+      if (is_equality(W[t])) continue;  // equality: either sign
       const double wrong = -lam[t] * W_side[t];
       if (wrong > 0.0) {
         ch.dual_abs = std::max(ch.dual_abs, wrong);
@@ -474,37 +576,152 @@ struct MoveSolverChain::Impl {
     return ch.primal <= opt.feasibility_tolerance && ch.dual <= opt.multiplier_tolerance;
   }
 
-  // KKT residual of the current (x, lam on W): stationarity, primal and sign violations;
-  // complementarity is zero by construction (rows in W are at their bound, others have
-  // zero multiplier).
-  double kkt_residual(const Check& ch) {
-    r1.noalias() = H * x;
-    r1 += c;
-    for (Index t = 0; t < k; ++t) r1.noalias() += lam[t] * A.row(W[t]).transpose();
-    return std::max({r1.lpNorm<Eigen::Infinity>(), ch.primal_abs, ch.dual_abs});
+  // Stationarity H x + c + A_W' lam into r1 and H x into hx (also used for the objective).
+  double stationarity() {
+    hx.noalias() = H * x;
+    r1 = hx + c;
+    for (Index t = 0; t < k; ++t) add_row_transpose(W[t], lam[t], r1);
+    return r1.lpNorm<Eigen::Infinity>();
   }
 
-  // Active-set iterations from the current W: at most max_solves KKT solves; each change
-  // adds the most violated row or, when the point is feasible, drops the row with the worst
-  // multiplier sign. True only with a certificate.
-  bool run_active_set(int max_solves, int& solves, double& residual) {
-    solves = 0;
-    while (solves < max_solves) {
-      ++solves;
-      if (!solve_working_set()) return false;
-      const Check ch = check_point();
-      if (certified(ch)) {
-        residual = kkt_residual(ch);
+  // Largest |a_t x - b_t| over the rows of W (Ax current).
+  double working_set_gap() const {
+    double g = 0.0;
+    for (Index t = 0; t < k; ++t) g = std::max(g, std::abs(Ax[W[t]] - bound_of(W[t], W_side[t])));
+    return g;
+  }
+
+  // One step of iterative refinement on [H A_W'; A_W 0] from the residual in r1.
+  void refine() {
+    for (Index t = 0; t < k; ++t)
+      dl[t] = row_value(W[t], x) - bound_of(W[t], W_side[t]) - Z.col(W[t]).dot(r1);
+    chol_solve(dl);
+    h = r1;
+    llt.solveInPlace(h);
+    x -= h;
+    for (Index t = 0; t < k; ++t) {
+      x.noalias() -= dl[t] * Z.col(W[t]);
+      lam[t] += dl[t];
+    }
+  }
+
+  // The exact KKT certificate of the current (x, lam on W): primal rows, multiplier signs,
+  // stationarity (complementarity is zero by construction: rows in W sit at their bound,
+  // the others have zero multiplier). Refines only when the stationarity residual or a row
+  // of W asks (the slack of an unconstrained soft row, -rho/w, costs digits). True when
+  // certified.
+  bool certify(double& residual) {
+    eval_rows(x, Ax);
+    Check ch = check_point();
+    // A wrong sign or a violated row outside W is no rounding: refinement cannot mend it.
+    if (!certified(ch) && (ch.dual > opt.multiplier_tolerance || in_W[ch.primal_row] < 0))
+      return false;
+    double st = stationarity();
+    // Refine when stationarity or a row of W (at its bound by construction) is off by more
+    // than rounding should leave.
+    for (int pass = 0; pass < kMaxRefinements && std::max(st, working_set_gap()) > kRefineResidual; ++pass) {
+      refine();
+      eval_rows(x, Ax);
+      ch = check_point();
+      st = stationarity();
+    }
+    residual = std::max({st, ch.primal_abs, ch.dual_abs});
+    return certified(ch) && st <= kAcceptResidual * std::max(1.0, c.lpNorm<Eigen::Infinity>());
+  }
+
+  // Drops wrong-sign rows one at a time (the worst first, re-solving after each) until every
+  // multiplier has its sign: then (x, W) solves the problem restricted to W's rows, the
+  // starting point the dual method needs. Counts one iteration per drop.
+  bool drop_wrong_signs(int max_iterations, int& iterations) {
+    for (;;) {
+      solve_on_working_set();
+      Index worst = -1;
+      double worst_v = opt.multiplier_tolerance * q_scale;
+      for (Index t = 0; t < k; ++t) {
+        if (is_equality(W[t])) continue;
+        const double wrong = -lam[t] * W_side[t];
+        if (wrong > worst_v) { worst_v = wrong; worst = t; }
+      }
+      if (worst < 0) return true;
+      if (iterations >= max_iterations) return false;
+      remove_at(worst);
+      ++iterations;
+    }
+  }
+
+  // One Goldfarb-Idnani major iteration: add the violated row p (side sp). Its multiplier
+  // grows from zero along the dual direction; each row of W whose multiplier would change
+  // sign first is dropped (partial step), until p's own row is met (full step) and p joins W.
+  // Directions from the factor: v = R'^{-1} S(W,p), r = S_WW^{-1} S(W,p) = R^{-1} v,
+  // d = S_pp - v'v (the Schur complement), primal step dx = -sp (Z_p - Z_W r).
+  // False on a numerically infeasible row (dependent and nothing to drop) or at the cap.
+  bool add_row(Index p, int sp, int max_iterations, int& iterations) {
+    double mu_p = 0.0;
+    for (;;) {
+      const double d = factor_column(p);
+      double r_max = 0.0;
+      for (Index t = 0; t < k; ++t) r_dir[t] = v_new[t];
+      back_solve(r_dir);
+      for (Index t = 0; t < k; ++t) r_max = std::max(r_max, std::abs(r_dir[t]));
+      const double floor = kDirectionFloor * r_max;
+      double t_partial = kInf;
+      Index block = -1;
+      for (Index t = 0; t < k; ++t) {
+        if (is_equality(W[t])) continue;  // equality rows are never dropped
+        const double rate = W_side[t] * sp * r_dir[t];
+        if (!(rate > floor)) continue;
+        const double ratio = std::max(0.0, W_side[t] * lam[t]) / rate;
+        if (ratio < t_partial) { t_partial = ratio; block = t; }
+      }
+      const bool indep = independent(p, d);
+      const double gap = sp * (row_value(p, x) - bound_of(p, sp));  // > 0: p violated
+      const double t_full = indep ? std::max(gap, 0.0) / d : kInf;
+      if (!std::isfinite(t_full) && !std::isfinite(t_partial)) return false;
+      const double step = std::min(t_full, t_partial);
+      if (step > 0.0) {
+        const double a = step * sp;
+        x.noalias() -= a * Z.col(p);
+        for (Index t = 0; t < k; ++t) {
+          x.noalias() += (a * r_dir[t]) * Z.col(W[t]);
+          lam[t] -= a * r_dir[t];
+        }
+        mu_p += step;
+      }
+      ++iterations;
+      if (t_full <= t_partial) {
+        append_row(p, sp, d);
+        lam[k - 1] = sp * mu_p;
         return true;
       }
-      if (solves >= max_solves) return false;
-      if (ch.primal > opt.feasibility_tolerance) {
-        if (!push_row(ch.primal_row, ch.primal_side)) return false;
-      } else {
-        remove_at(ch.dual_pos);
-      }
+      remove_at(block);
+      if (iterations >= max_iterations) return false;
     }
-    return false;
+  }
+
+  // The dual active-set method (Goldfarb-Idnani) from the current W. Terminates: every full
+  // step raises the dual objective strictly (the added row is violated by more than the
+  // tolerance), so no working set recurs at the end of a major iteration, and a major
+  // iteration makes at most nx partial steps (each removes a row) before its full step.
+  // iterations counts the first solve plus every working-set change. True only with the
+  // exact KKT certificate.
+  bool run_dual(int max_iterations, int& iterations, double& residual) {
+    iterations = 1;
+    if (!drop_wrong_signs(max_iterations, iterations)) return false;
+    for (;;) {
+      eval_rows(x, Ax);
+      int side = kInactive;
+      Index p = most_violated(side);
+      if (p < 0) {
+        // Exact solve on the final W (the loop's updates accumulate rounding), then the
+        // certificate; a row the exact point still violates continues the iterations.
+        solve_on_working_set();
+        eval_rows(x, Ax);
+        p = most_violated(side);
+        if (p < 0) return certify(residual);
+      }
+      if (iterations >= max_iterations) return false;
+      if (!add_row(p, side, max_iterations, iterations)) return false;
+    }
   }
 
   void shift_guess() {
@@ -577,18 +794,19 @@ struct MoveSolverChain::Impl {
     return 0.5 * xp.dot(r1) + c.dot(xp);
   }
 
-  void finish_with_point(const VectorXd& xp) {
+  // hx_current: hx holds H xp (the certificate computed it), so the objective costs no
+  // second product with H.
+  void finish_with_point(const VectorXd& xp, bool hx_current = false) {
     sol.dU = xp.head(n);
     // Final guard: the accepted point satisfies the limits to the tolerance; clipping makes it
     // satisfy them exactly (changes of at most the tolerance, none for an interior point).
     clip_moves(sol.dU, sol.dU);
     sol.slack = xp.tail(ns);
-    sol.objective = objective_of(xp);
+    sol.objective = hx_current ? 0.5 * xp.dot(hx) + c.dot(xp) : objective_of(xp);
   }
 
   void finish_with_clip(SolveStatus report_status) {
     enter(Stage::clip);
-    const std::int64_t t0 = now_ns();
     StageReport& r = rep(Stage::clip);
     r.status = SolveStatus::fallback;
     r.iterations = 1;
@@ -600,7 +818,6 @@ struct MoveSolverChain::Impl {
     x.head(n) = sol.dU;
     x.tail(ns) = sol.slack;
     sol.objective = hess_ok ? objective_of(x) : 0.0;
-    r.time_ns = now_ns() - t0;
     r.accepted = true;
     sol.stage = Stage::clip;
     sol.status = report_status;
@@ -626,7 +843,7 @@ struct MoveSolverChain::Impl {
   bool polish_from(const VectorXd& xp, const VectorXd* mult, int& solves, double& residual) {
     int s1 = 0;
     working_set_from_point(xp, mult, 0.0);
-    if (run_active_set(opt.active_set_max_iterations, s1, residual)) {
+    if (run_dual(opt.active_set_max_iterations, s1, residual)) {
       solves = s1;
       return true;
     }
@@ -634,7 +851,7 @@ struct MoveSolverChain::Impl {
       // Second try: distance only (a weakly active row with a tiny multiplier may be needed).
       int s2 = 0;
       working_set_from_point(xp, nullptr, 0.0);
-      const bool ok = run_active_set(opt.active_set_max_iterations, s2, residual);
+      const bool ok = run_dual(opt.active_set_max_iterations, s2, residual);
       solves = s1 + s2;
       return ok;
     }
@@ -644,7 +861,7 @@ struct MoveSolverChain::Impl {
 
   // Raw point within accept_tolerance of every row.
   bool raw_acceptable(const VectorXd& xp) {
-    Ax.noalias() = A * xp;
+    eval_rows(xp, Ax);
     for (Index row = 0; row < m; ++row) {
       if (Ax[row] < lo[row] - opt.accept_tolerance * scale_of(lo[row])) return false;
       if (Ax[row] > hi[row] + opt.accept_tolerance * scale_of(hi[row])) return false;
@@ -670,7 +887,7 @@ struct MoveSolverChain::Impl {
       if (polish_from(xp, mult, solves, residual)) {
         r.kkt_residual = residual;
         store_working_set(guess);
-        finish_with_point(x);
+        finish_with_point(x, true);
         accept(s, SolveStatus::solved);
         return true;
       }
@@ -736,6 +953,7 @@ struct MoveSolverChain::Impl {
       clip_moves(clip_dU, clip_dU);
       finish_with_clip(SolveStatus::invalid_input);
       sol.time_ns = now_ns() - t_start;
+      rep(Stage::clip).time_ns = sol.time_ns;
       return sol;
     }
 
@@ -743,12 +961,20 @@ struct MoveSolverChain::Impl {
     q_scale = std::max(1.0, q.lpNorm<Eigen::Infinity>());
     x_unc = -c;
     llt.solveInPlace(x_unc);
-    Ax_unc.noalias() = A * x_unc;
+    eval_rows(x_unc, Ax_unc);
     clip_moves(x_unc, clip_dU);  // uses the first n entries: the unconstrained dU
 
     const SolveStatus overall_if_ok = recovering ? SolveStatus::infeasible : SolveStatus::solved;
     bool done = false;
     double remaining_s = 0.0;
+    // One clock read per stage boundary: a stage's time runs from the end of the previous
+    // one (the first stage's includes the common preparation above).
+    std::int64_t t_mark = t_start;
+    auto stage_done = [&](Stage s) {
+      const std::int64_t t = now_ns();
+      rep(s).time_ns = t - t_mark;
+      t_mark = t;
+    };
 
     auto run_gate = [&](Stage s) -> bool {
       if (done || !stage_enabled(s)) return false;
@@ -767,67 +993,51 @@ struct MoveSolverChain::Impl {
 
     // 1. shortcut: [-P^{-1} q; s = 0], i.e. the working set of all slack lower bounds.
     if (run_gate(Stage::shortcut)) {
-      const std::int64_t t0 = now_ns();
-      clear_working_set();
-      for (Index r = 0; r < ns; ++r) push_row(slack_row(r), kAtLower);
+      load_slack_working_set();
       x.head(n) = x_unc.head(n);
       x.tail(ns).setZero();
       for (Index t = 0; t < k; ++t) lam[t] = -opt.soft_l1_weight;  // s-row multipliers: -rho
-      Ax.noalias() = A * x;
-      const Check ch = check_point();
       StageReport& r = rep(Stage::shortcut);
       r.iterations = 1;
-      if (certified(ch)) {
-        r.kkt_residual = kkt_residual(ch);
+      double residual = kInf;
+      if (certify(residual)) {
+        r.kkt_residual = residual;
         store_working_set(guess);
-        finish_with_point(x);
+        finish_with_point(x, true);
         accept(Stage::shortcut, SolveStatus::solved);
         done = true;
       } else {
         r.status = SolveStatus::declined;
       }
-      r.time_ns = now_ns() - t0;
+      stage_done(Stage::shortcut);
     }
 
-    // 2. active set from the previous interval's, shifted one block.
+    // 2. dual active set, from the previous interval's working set shifted one block.
     if (run_gate(Stage::active_set)) {
-      const std::int64_t t0 = now_ns();
-      // Two guesses: the previous interval's set shifted one block (the plan moves with the
-      // horizon), then, if that fails, the same set unshifted (an input resting on a limit for
-      // many intervals, or the same interval solved again). Each gets the iteration budget.
-      const bool shift = !seeded && opt.shift_active_set;
-      if (shift) {
-        unshifted.side = guess.side;
-        shift_guess();
+      if (!seeded) {
+        if (!opt.warm_start_active_set) reset_guess();
+        else if (opt.shift_active_set) shift_guess();
       }
       load_working_set(guess);
-      int solves = 0;
+      int iterations = 0;
       double residual = kInf;
       StageReport& r = rep(Stage::active_set);
-      bool ok = run_active_set(opt.active_set_max_iterations, solves, residual);
-      if (!ok && shift && unshifted.side != guess.side) {
-        int more = 0;
-        load_working_set(unshifted);
-        ok = run_active_set(opt.active_set_max_iterations, more, residual);
-        solves += more;
-      }
-      if (ok) {
+      if (run_dual(opt.active_set_max_iterations, iterations, residual)) {
         r.kkt_residual = residual;
         store_working_set(guess);
-        finish_with_point(x);
+        finish_with_point(x, true);
         accept(Stage::active_set, SolveStatus::solved);
         done = true;
       } else {
         r.status = SolveStatus::declined;
       }
-      r.iterations = solves;
-      r.time_ns = now_ns() - t0;
+      r.iterations = iterations;
+      stage_done(Stage::active_set);
     }
     seeded = false;
 
     // 3. Ipopt.
     if (run_gate(Stage::ipopt)) {
-      const std::int64_t t0 = now_ns();
       if (!ipopt_ready) {
         rep(Stage::ipopt).status = SolveStatus::numerical_error;
       } else {
@@ -835,12 +1045,11 @@ struct MoveSolverChain::Impl {
         const detail::BackendResult br = ipopt.solve(x_start, remaining_s, x_backend, mult_backend);
         done = conclude_backend(Stage::ipopt, br, x_backend, &mult_backend);
       }
-      rep(Stage::ipopt).time_ns = now_ns() - t0;
+      stage_done(Stage::ipopt);
     }
 
     // 4. NLopt.
     if (run_gate(Stage::nlopt)) {
-      const std::int64_t t0 = now_ns();
       if (!nlopt_ready) {
         rep(Stage::nlopt).status = SolveStatus::numerical_error;
       } else {
@@ -848,7 +1057,7 @@ struct MoveSolverChain::Impl {
         const detail::BackendResult br = nlopt.solve(x_start, remaining_s, x_backend);
         done = conclude_backend(Stage::nlopt, br, x_backend, nullptr);
       }
-      rep(Stage::nlopt).time_ns = now_ns() - t0;
+      stage_done(Stage::nlopt);
     }
 
     if (done) {
@@ -856,12 +1065,12 @@ struct MoveSolverChain::Impl {
     } else {
       // 5. clip: always available.
       finish_with_clip(recovering ? SolveStatus::infeasible : SolveStatus::fallback);
+      stage_done(Stage::clip);
     }
-    sol.time_ns = now_ns() - t_start;
+    sol.time_ns = t_mark - t_start;
     return sol;
   }
 };
-
 // ---- public API ------------------------------------------------------------------------
 
 MoveSolverChain::MoveSolverChain() : impl_(std::make_unique<Impl>()) {}
@@ -986,6 +1195,13 @@ void MoveSolverChain::reset_active_set() {
 }
 
 ActiveSet MoveSolverChain::make_active_set() const { return impl_->make_active_set(); }
+Eigen::Ref<const Eigen::MatrixXd> MoveSolverChain::hessian() const {
+  return impl_->H.topLeftCorner(impl_->n, impl_->n);
+}
+Eigen::Ref<const Eigen::MatrixXd> MoveSolverChain::soft_output_matrix() const { return impl_->Gy; }
+Eigen::Ref<const Eigen::VectorXd> MoveSolverChain::last_linear_term() const { return impl_->c.head(impl_->n); }
+Eigen::Ref<const Eigen::VectorXd> MoveSolverChain::last_u_prev() const { return impl_->u_prev; }
+Eigen::Ref<const Eigen::VectorXd> MoveSolverChain::last_free_response() const { return impl_->f; }
 bool MoveSolverChain::is_set_up() const { return impl_->set_up; }
 bool MoveSolverChain::has_hessian() const { return impl_->hess_ok; }
 const MoveProblemDims& MoveSolverChain::dims() const { return impl_->dims; }

@@ -15,12 +15,14 @@
 //   shortcut   -P^{-1} q from the Cholesky factor of P (computed in update_hessian, never an
 //              explicit inverse), accepted only when it satisfies every row within tolerance;
 //              then it is the constrained optimum because the problem is strictly convex.
-//   active_set the previous interval's active set shifted one block in time (block j+1 -> j,
-//              last block inactive), solved as an equality-constrained QP and accepted only
-//              when the KKT conditions certify it (primal feasible, multiplier signs right);
-//              if not, a few one-row-at-a-time active-set changes from that guess
-//              (active_set_max_iterations KKT solves), then the same from the unshifted
-//              previous set (an input resting on a limit), before it declines.
+//   active_set the dual active-set method (Goldfarb-Idnani): from the previous interval's
+//              working set shifted one block in time (block j+1 -> j, last block
+//              inactive), rows whose multiplier has the wrong sign dropped, it adds the most
+//              violated row with a step-length test that drops any row whose multiplier
+//              would change sign first. It terminates (no cycling) on every strictly convex
+//              problem; the working set's Cholesky factor is updated by one row per change.
+//              Accepted only with the exact KKT certificate; declines on numerical trouble or
+//              at active_set_max_iterations.
 //   ipopt      TNLP with constant derivatives, one IpoptApplication per chain; the answer is
 //              polished by an exact KKT solve on the active set Ipopt found.
 //   nlopt      LD_SLSQP with analytic gradients; polished the same way.
@@ -97,6 +99,14 @@ class MoveSolverChain {
 
   /// Empty ActiveSet with this chain's layout (all rows inactive).
   ActiveSet make_active_set() const;
+
+  /// The Hessian P held (after update_hessian), the soft rows' Gy, and the last solve's
+  /// q, u_prev and free response: the problem an audit re-solves.
+  Eigen::Ref<const Eigen::MatrixXd> hessian() const;
+  Eigen::Ref<const Eigen::MatrixXd> soft_output_matrix() const;
+  Eigen::Ref<const Eigen::VectorXd> last_linear_term() const;
+  Eigen::Ref<const Eigen::VectorXd> last_u_prev() const;
+  Eigen::Ref<const Eigen::VectorXd> last_free_response() const;
 
   bool is_set_up() const;
   bool has_hessian() const;

@@ -149,6 +149,40 @@ inline Eigen::MatrixXd random_spd(std::mt19937& rng, int n) {
   return 0.5 * (P + P.transpose());
 }
 
+// KKT certificate of x written from the definitions: rows within act_tol of a bound are taken
+// as active, their multipliers fitted to H x + c + C_A' nu = 0 by least squares (column-
+// pivoted QR); returns max(stationarity residual, primal violation, wrong-sign multiplier).
+// Meant for generic problems (a degenerate vertex may need NNLS to find right-signed
+// multipliers; use the Enumerator there).
+inline double kkt_violation(const DenseProblem& p, const Eigen::VectorXd& x, double act_tol = 1e-8) {
+  const Eigen::VectorXd Cx = p.C * x;
+  std::vector<int> rows, sides;
+  double primal = 0.0;
+  for (int r = 0; r < Cx.size(); ++r) {
+    primal = std::max({primal, p.lo[r] - Cx[r], Cx[r] - p.hi[r]});
+    if (std::isfinite(p.lo[r]) && std::abs(Cx[r] - p.lo[r]) <= act_tol * std::max(1.0, std::abs(p.lo[r]))) {
+      rows.push_back(r);
+      sides.push_back(-1);
+    } else if (std::isfinite(p.hi[r]) && std::abs(Cx[r] - p.hi[r]) <= act_tol * std::max(1.0, std::abs(p.hi[r]))) {
+      rows.push_back(r);
+      sides.push_back(+1);
+    }
+  }
+  const Eigen::VectorXd g = p.H * x + p.c;
+  Eigen::MatrixXd CA(x.size(), static_cast<Eigen::Index>(rows.size()));
+  for (std::size_t t = 0; t < rows.size(); ++t) CA.col(static_cast<Eigen::Index>(t)) = p.C.row(rows[t]).transpose();
+  Eigen::VectorXd nu = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(rows.size()));
+  if (!rows.empty()) nu = CA.colPivHouseholderQr().solve(-g);
+  const double stationarity = (g + CA * nu).lpNorm<Eigen::Infinity>();
+  double wrong = 0.0;
+  for (std::size_t t = 0; t < rows.size(); ++t) {
+    const int r = rows[t];
+    if (p.lo[r] == p.hi[r]) continue;
+    wrong = std::max(wrong, -sides[t] * nu[static_cast<Eigen::Index>(t)]);
+  }
+  return std::max({stationarity, primal, wrong});
+}
+
 // Absolute input trajectory u_prev + cumulative moves; true when every limit holds to tol.
 inline bool within_limits(const Eigen::VectorXd& dU, const Eigen::VectorXd& u_prev,
                           const Limits& lim, int nu, double tol) {

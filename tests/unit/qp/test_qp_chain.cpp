@@ -3,6 +3,7 @@
 // active-set stages declining wrong guesses.
 #include "core/qp/move_solver_chain.hpp"
 #include "support/sanitizer.hpp"
+#include "unit/qp/chain_test_support.hpp"
 #include "unit/qp/qp_reference.hpp"
 
 #include <gtest/gtest.h>
@@ -25,6 +26,8 @@ using armpc::qp::SolveStatus;
 using armpc::qp::Stage;
 using armpc::qp::stage_bit;
 using qp_test::kInf;
+using qp_test::only;
+using qp_test::to_limits;
 
 struct RandomProblem {
   int nu = 1, M = 1;
@@ -61,23 +64,6 @@ RandomProblem make_problem(std::mt19937& rng) {
     p.lim.u_max[i] = U(rng) < 0.15 ? kInf : p.u_prev[i] + (0.2 + 2.8 * U(rng));
   }
   return p;
-}
-
-MoveLimits to_limits(const qp_test::Limits& l) {
-  MoveLimits m;
-  m.du_min = l.du_min;
-  m.du_max = l.du_max;
-  m.u_min = l.u_min;
-  m.u_max = l.u_max;
-  m.y_min.resize(0);
-  m.y_max.resize(0);
-  return m;
-}
-
-MoveSolverOptions only(std::uint32_t stages) {
-  MoveSolverOptions o;
-  o.stages = stages;
-  return o;
 }
 
 double median(std::vector<double> v) {

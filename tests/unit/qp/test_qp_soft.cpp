@@ -132,9 +132,10 @@ TEST(QpSoft, EveryStageMatchesEnumerationWithSoftRows) {
       EXPECT_LT(s.report(s.stage).kkt_residual, 1e-9);
     }
   }
-  // Regression floor, not a target: measured 40 of 120 (Ipopt and the default chain verify
-  // all). Slack scaling in the NLopt backend is the open fix.
-  EXPECT_GE(nlopt_solved, nlopt_runs / 4) << nlopt_solved << " of " << nlopt_runs;
+  // Regression floor, not a target: 40 of 120 verified while the polish was a few primal
+  // active-set changes from SLSQP's point; the polish is now the dual active-set method from
+  // that point, which reaches the optimum from any start (measured 120 of 120).
+  EXPECT_GE(nlopt_solved, nlopt_runs * 3 / 4) << nlopt_solved << " of " << nlopt_runs;
   std::printf("[ qp ] soft rows: %d of 120 need slack; NLopt alone verified %d of %d\n", violated,
               nlopt_solved, nlopt_runs);
   EXPECT_GE(violated, 20) << "some problems must need positive slacks";
