@@ -1,7 +1,11 @@
 // armpc analyze CONFIG.yaml [--out DIR]: the closed loop of every controller with the true plant
 // (eigenvalues, Lemma 11.1 certificate, robustness bounds 10.41 / 10.52 / Table 10.2), the LQG
 // benchmark (10.5) with the controllers' points, and the alpha sweep between controllers 0 and 1
-// (Figures 11.5, 11.6). With --out, data files, gnuplot scripts and PNG plots go to DIR.
+// (Figures 11.5, 11.6); with --steady-state-weights, rho_rb of controller 0 redesigned at each
+// gamma_inf (Example 11.2, Table 11.1). rho_rb is printed in two coordinates: the plant's (the
+// closed loop with the plant's minimal realization) and the thesis' (10.43, the model as the
+// process with the observer error states). With --out, data files, gnuplot scripts and PNG plots
+// go to DIR.
 #include <cmath>
 #include <complex>
 #include <cstdlib>
@@ -35,6 +39,7 @@ struct AnalyzeOptions {
   int lqg_points = 17;
   double lambda_min = 1e-5, lambda_max = 1e3;
   analysis::NoiseModel noise;
+  std::vector<double> steady_state_weights;  ///< gamma_inf sweep of controller 0 (empty: none)
 };
 
 struct ControllerAnalysis {
@@ -88,12 +93,13 @@ void write_plots(const std::filesystem::path& dir, const std::string& title, con
   }
   {
     std::ofstream f(dir / "alpha_sweep.dat");
-    f << "# alpha spectral_radius rho_rb rho_gain var_du var_y J settling\n";
+    f << "# alpha spectral_radius rho_rb rho_gain var_du var_y J settling rho_rb_thesis\n";
     for (const auto& p : sweep)
       f << p.alpha << ' ' << p.spectral_radius << ' ' << p.rho_rb.rho << ' ' << p.rho_gain.rho << ' '
         << (p.variances ? p.variances->sum_du() : NAN) << ' ' << (p.variances ? p.variances->sum_y() : NAN) << ' '
         << (p.simulated ? p.simulated->cost_j : NAN) << ' '
-        << (p.simulated && p.simulated->settling_time ? double(*p.simulated->settling_time) : NAN) << '\n';
+        << (p.simulated && p.simulated->settling_time ? double(*p.simulated->settling_time) : NAN) << ' '
+        << p.rho_rb_thesis.rho << '\n';
   }
   {
     // sigma_min(A_cl - e^{jw} I) (10.41) and the structured margin (10.52) over frequency.
@@ -163,6 +169,26 @@ void write_plots(const std::filesystem::path& dir, const std::string& title, con
   out << " (data *.dat, scripts *.gp)\n";
 }
 
+// rho_rb in both coordinates with controller 0 redesigned at each gamma_inf (Example 11.2).
+void print_steady_state_weight_sweep(const sim::ClosedLoopScenario& s, double cost_input_weight,
+                                     const AnalyzeOptions& opt, std::ostream& out) {
+  analysis::SteadyStateWeightSweepOptions o;
+  o.cost_input_weight = cost_input_weight;
+  const auto sweep = analysis::steady_state_weight_sweep(s, opt.steady_state_weights, o);
+  out << "\nSteady-state weighting sweep of controller " << s.loop.controllers[0].id
+      << " (gamma_inf = gamma_inf2, the rest of its tuning kept; Example 11.2): rho_rb (10.41) in both coordinates\n";
+  TextTable t;
+  t.column("gamma_inf").column("spectral radius").column("rho_rb plant").column("at w").column("rho_rb thesis")
+      .column("at w").column("J sim (6.35)").column("settling");
+  for (const auto& p : sweep) {
+    const auto& sp = p.simulated;
+    t.row({format_value(p.gamma_inf, 3), format_value(p.spectral_radius, 5), format_value(p.rho_rb.rho),
+           format_value(p.rho_rb.frequency, 3), format_value(p.rho_rb_thesis.rho), format_value(p.rho_rb_thesis.frequency, 3),
+           sp ? format_value(sp->cost_j, 5) : "-", sp && sp->settling_time ? std::to_string(*sp->settling_time) : "-"});
+  }
+  t.print(out);
+}
+
 int analyze(const AnalyzeOptions& opt, std::ostream& out) {
   if (auto e = opt.noise.validate()) throw usage_error(opt.config, *e);
   const config::SimulationConfig sc = config::load_simulation(opt.config);
@@ -218,14 +244,21 @@ int analyze(const AnalyzeOptions& opt, std::ostream& out) {
     else out << "NOT certified (no induced norm below 1 for both); see the alpha sweep's spectral radii\n";
   }
 
-  out << "\nRobustness bounds (sufficient; larger is more robust): min over w, at w in rad/sample\n";
+  out << "\nRobustness bounds (sufficient; larger is more robust): min over w, at w in rad/sample\n"
+      << "  rho_rb (10.41) in two coordinates: plant = the closed loop above (" << loops[0].a_cl.rows()
+      << " states, with the plant's minimal realization);\n  thesis = (10.43), the model as the process, state [X; X - X*] ("
+      << loops[0].a_cl_thesis.rows() << " states: trajectory and observer error). The structured bounds are in plant coordinates\n";
   TextTable tr;
-  tr.column("controller", TextTable::Align::left).column("rho_rb (10.41)").column("at w").column("general k_c (10.52)")
-      .column("slow dA_p").column("fast dB_p").column("gain |dk|");
-  for (const auto& c : ctrl)
-    tr.row({c.id, format_value(c.bounds[0].rho), format_value(c.bounds[0].frequency, 3), format_value(c.bounds[1].rho),
-            format_value(c.bounds[2].rho), format_value(c.bounds[3].rho), format_value(c.bounds[4].rho)});
+  tr.column("controller", TextTable::Align::left).column("rho_rb plant").column("at w").column("rho_rb thesis")
+      .column("at w").column("general k_c (10.52)").column("slow dA_p").column("fast dB_p").column("gain |dk|");
+  for (const auto& c : ctrl) {
+    const analysis::RobustnessBound thesis = analysis::robustness_bound(c.loop.a_cl_thesis);
+    tr.row({c.id, format_value(c.bounds[0].rho), format_value(c.bounds[0].frequency, 3), format_value(thesis.rho),
+            format_value(thesis.frequency, 3), format_value(c.bounds[1].rho), format_value(c.bounds[2].rho),
+            format_value(c.bounds[3].rho), format_value(c.bounds[4].rho)});
+  }
   tr.print(out);
+  if (!opt.steady_state_weights.empty()) print_steady_state_weight_sweep(s, sc.cost_input_weight, opt, out);
 
   out << "\nLQG benchmark (10.5): stationary variances under the noise model (Lyapunov, exact)\n";
   TextTable tl;
@@ -263,12 +296,13 @@ int analyze(const AnalyzeOptions& opt, std::ostream& out) {
     out << "\nAlpha sweep " << ctrl[0].id << " (alpha = 0) -> " << ctrl[1].id
         << " (alpha = 1); J, settling, overshoot from simulating the file's scenario at that alpha\n";
     TextTable ta;
-    ta.column("alpha").column("spectral radius").column("rho_rb").column("rho gain").column("var(y)").column("var(du)")
+    ta.column("alpha").column("spectral radius").column("rho_rb plant").column("rho_rb thesis").column("rho gain")
+        .column("var(y)").column("var(du)")
         .column("J sim").column("settling").column("overshoot %");
     for (const auto& p : sweep) {
       const auto& sp = p.simulated;
       ta.row({format_value(p.alpha, 3), format_value(p.spectral_radius, 5), format_value(p.rho_rb.rho),
-              format_value(p.rho_gain.rho), p.variances ? format_value(p.variances->sum_y()) : "unstable",
+              format_value(p.rho_rb_thesis.rho), format_value(p.rho_gain.rho), p.variances ? format_value(p.variances->sum_y()) : "unstable",
               p.variances ? format_value(p.variances->sum_du()) : "-", sp ? format_value(sp->cost_j, 5) : "-",
               sp && sp->settling_time ? std::to_string(*sp->settling_time) : "-",
               sp ? format_value(sp->overshoot_percent, 3) : "-"});
@@ -300,6 +334,9 @@ Subcommand add_analyze_command(CLI::App& app) {
                   "var of w in the type-I disturbance d(k+1) = d(k) + w(k)")->capture_default_str();
   cmd->add_option("--measurement-variance", opt->noise.measurement_variance, "var of the white measurement noise")
       ->capture_default_str();
+  cmd->add_option("--steady-state-weights", opt->steady_state_weights,
+                  "Comma-separated gamma_inf values: rho_rb of controller 0 redesigned at each (Example 11.2)")
+      ->delimiter(',')->check(CLI::NonNegativeNumber);
   return {cmd, [opt]() { return analyze(*opt, std::cout); }};
 }
 

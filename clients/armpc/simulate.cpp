@@ -96,9 +96,15 @@ void print_report(std::ostream& out, const config::SimulationConfig& sc, const s
             format_value(tr.du.row(i).cwiseAbs().maxCoeff())});
   ti.print(out);
 
-  const double j = analysis::performance_cost(tr.r, tr.y, tr.u, sc.cost_input_weight);
-  out << "\nCost J (6.35) = sum (r-y)'(r-y) + lambda u'u = " << format_value(j, 6)
-      << "   (lambda = cost_input_weight = " << format_value(sc.cost_input_weight) << ")\n";
+  const double lambda = sc.cost_input_weight;
+  const double j = analysis::performance_cost(tr.r, tr.y, tr.u, lambda);
+  const std::string last = std::to_string(tr.y.cols() - 1);
+  out << "\nCost J (6.35), samples i = 1.." << last << ": sum (r(i-1) - y(i))'(r(i-1) - y(i)) + lambda u(i)'u(i) = "
+      << format_value(j, 6) << "   (lambda = cost_input_weight = " << format_value(lambda) << ")\n"
+      << "  as the thesis counts it: y(i) against the setpoint r(i-1) the controller aimed it at, so the sample at\n"
+      << "  which a setpoint step arrives (no controller can react to it) does not count\n"
+      << "  same-sample sum over k = 0.." << last << ", (r(k) - y(k))'(r(k) - y(k)) + lambda u(k)'u(k), which counts it: "
+      << format_value(analysis::same_sample_cost(tr.r, tr.y, tr.u, lambda), 6) << "\n";
   if (!csv.empty()) out << "CSV: " << csv << " (" << tr.k.size() << " rows, " << csv_columns << " columns)\n";
 }
 

@@ -125,6 +125,18 @@ std::vector<ControllerTuning> parse_controllers(const ConfigNode& node, int ny, 
   return out;
 }
 
+void check_steady_state_weights(const ConfigNode& controllers, const std::vector<ControllerTuning>& tunings,
+                                const ArmarkovModel& model) {
+  if (!has_singular_steady_state(model)) return;
+  for (std::size_t i = 0; i < tunings.size(); ++i)
+    if (tunings[i].steady_state_weight > 0.0)
+      controllers.at(i)["steady_state_weight"].fail(
+          "steady_state_weight (gamma_inf) = " + num(tunings[i].steady_state_weight) +
+          " weighs the predicted steady state, but the model integrates (I + sum A_j is singular: relative "
+          "sigma_min " + num(steady_state_conditioning(model)) + " < " + num(kSingularSteadyState) +
+          ", a pole at z = 1) and has none; remove steady_state_weight for an integrating output");
+}
+
 MoveLimits parse_limits(const ConfigNode& node, int nu) {
   MoveLimits l = MoveLimits::unlimited(nu);
   if (!node.defined()) return l;
@@ -187,6 +199,7 @@ LoopConfig parse_loop(const ConfigNode& node) {
   const int ny = lc.design.model.ny(), nu = lc.design.model.nu();
   const ConfigNode controllers = node.required("controllers");
   lc.design.controllers = parse_controllers(controllers, ny, nu);
+  check_steady_state_weights(controllers, lc.design.controllers, lc.design.model);
   lc.design.limits = parse_limits(node["limits"], nu);
   if (node.has("alpha")) lc.alpha = node["alpha"].as_double_in(0.0, 1.0);
   if (node.has("failsafe")) {

@@ -82,6 +82,10 @@ struct ParseContext {
 ControllerTuning parse_controller(const ConfigNode& node, std::size_t index, int ny, int nu);
 /// A list of 1-3 controllers with distinct ids.
 std::vector<ControllerTuning> parse_controllers(const ConfigNode& node, int ny, int nu);
+/// gamma_inf weights the predicted steady state (8.64), which an integrating model does not have:
+/// a controller with steady_state_weight > 0 on such a model fails at its steady_state_weight key.
+void check_steady_state_weights(const ConfigNode& controllers, const std::vector<ControllerTuning>& tunings,
+                                const ArmarkovModel& model);
 /// du_min, du_max, u_min, u_max (each a number for all inputs or one per input; .inf allowed).
 /// An absent node gives unlimited limits.
 MoveLimits parse_limits(const ConfigNode& node, int nu);

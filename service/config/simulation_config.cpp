@@ -119,6 +119,7 @@ SimulationConfig parse_simulation(const ConfigNode& root) {
 
   const ConfigNode controllers = root.required("controllers");
   s.loop.controllers = parse_controllers(controllers, ny, nu);
+  check_steady_state_weights(controllers, s.loop.controllers, s.loop.model);
   s.loop.limits = parse_limits(root["limits"], nu);
 
   const std::string per_output = "ny = " + std::to_string(ny) + " entries (one per output)";

@@ -63,9 +63,21 @@ Realization plant_realization(const TransferMatrix& plant) {
 
 LoopMatrices loop_matrices(const Realization& plant, const DualModelStateSpace& ss, const Matrix& k_obs,
                            const Matrix& k_first) {
-  LoopMatrices l{plant, ss, k_obs, k_first, Matrix()};
+  LoopMatrices l{plant, ss, k_obs, k_first, Matrix(), Matrix()};
   l.a_cl = closed_loop_matrix(plant, ss, k_obs, k_first);
+  l.a_cl_thesis = thesis_closed_loop_matrix(ss, k_obs, k_first);
   return l;
+}
+
+Matrix thesis_closed_loop_matrix(const DualModelStateSpace& ss, const Matrix& k_obs, const Matrix& k_first) {
+  // X(k+1) = Phi X + theta du, du = -K X* = -K X + K X_e; X_e(k+1) = (I - K_obs H) Phi X_e (8.40).
+  const Eigen::Index n = ss.phi.rows();
+  const Matrix theta_k = ss.theta * k_first;
+  Matrix a = Matrix::Zero(2 * n, 2 * n);
+  a.topLeftCorner(n, n) = ss.phi - theta_k;
+  a.topRightCorner(n, n) = theta_k;
+  a.bottomRightCorner(n, n) = (Matrix::Identity(n, n) - k_obs * ss.h) * ss.phi;
+  return a;
 }
 
 LoopMatrices loop_matrices(const Realization& plant, const ArmarkovModel& model, const ControllerDesign& design) {

@@ -25,6 +25,15 @@
 //   fast dynamics (dtheta):  Left = E,     Right = L_u        bound on ||dB_p||
 //   gain (dk, B_p(1 + dk)):  Left = E B_p, Right = L_u        bound on |dk|
 // Every bound is a sufficient condition (small gain theorem, 10.35-10.40).
+//
+// The thesis' own coordinates (10.43), for comparison with its figures: the controller model's
+// dual-model state space (8.30) is the process (nominal, 8.44) and the state is
+// [X(k); X_e(k)], X the trajectory state and X_e = X - X* the observer's estimation error (8.40):
+//   A_cl = [Phi - theta K, theta K; 0, (I - K_obs H) Phi].
+// It keeps the model's cancelled extra poles and the integrator of Phi (moved by K), and the
+// coupling theta K weighs in sigma_min, so its rho_rb differs from the plant-coordinates one.
+// armpc's trajectory runs to mu + n points where the thesis appends n - 1 auxiliary states for
+// n <= 3 (8.33-8.37); the first mu + 1 states are the same.
 #pragma once
 
 #include <complex>
@@ -47,6 +56,7 @@ struct LoopMatrices {
   Matrix k_obs;
   Matrix k_first;
   Matrix a_cl;  ///< closed_loop_matrix(plant, ss, k_obs, k_first), state [x_p; X~; u(k-1)]
+  Matrix a_cl_thesis;  ///< thesis_closed_loop_matrix(ss, k_obs, k_first), state [X; X_e] (10.43)
   int np() const { return static_cast<int>(plant.a.rows()); }
 };
 /// Deadbeat observer (8.3.1): the observer of the input-output ARM-MPC the service runs.
@@ -55,6 +65,10 @@ LoopMatrices loop_matrices(const Realization& plant, const DualModelStateSpace& 
                            const Matrix& k_first);
 /// The blended loop of alpha (11.1, 11.3): k_first = (1 - alpha) k0 + alpha k1.
 LoopMatrices blended_loop(const LoopMatrices& c0, const LoopMatrices& c1, double alpha);
+
+/// The closed loop in the thesis' coordinates (10.43), the model as the process (see the header
+/// comment): [Phi - theta K, theta K; 0, (I - K_obs H) Phi], K = k_first.
+Matrix thesis_closed_loop_matrix(const DualModelStateSpace& ss, const Matrix& k_obs, const Matrix& k_first);
 
 /// Eigenvalues of a closed-loop matrix, largest modulus first.
 std::vector<std::complex<double>> closed_loop_eigenvalues(const Matrix& a_cl);

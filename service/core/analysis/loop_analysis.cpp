@@ -49,9 +49,40 @@ std::vector<AlphaSweepPoint> alpha_sweep(const sim::ClosedLoopScenario& scenario
     const LoopMatrices l = blended_loop(loops[0], loops[1], p.alpha);  // K_a (11.3)
     p.spectral_radius = spectral_radius(l.a_cl);
     p.rho_rb = robustness_bound(l, Mismatch::unstructured, o.frequency);
+    p.rho_rb_thesis = robustness_bound(l.a_cl_thesis, o.frequency);
     p.rho_gain = robustness_bound(l, Mismatch::gain, o.frequency);
     if (p.spectral_radius < 1.0) p.variances = closed_loop_variances(l, o.noise);
     if (o.simulate) p.simulated = simulated_performance(scenario, p.alpha, o.cost_input_weight);
+    sweep.push_back(std::move(p));
+  }
+  return sweep;
+}
+
+std::vector<SteadyStateWeightPoint> steady_state_weight_sweep(const sim::ClosedLoopScenario& scenario,
+                                                              const std::vector<double>& gamma_inf,
+                                                              const SteadyStateWeightSweepOptions& o) {
+  if (auto e = scenario.validate()) throw DesignError(*e);
+  if (o.controller >= scenario.loop.controllers.size())
+    throw DesignError("steady-state weight sweep: the loop has no controller " + std::to_string(o.controller));
+  const Realization plant = plant_realization(scenario.plant);
+  std::vector<SteadyStateWeightPoint> sweep;
+  for (double g : gamma_inf) {
+    if (!(g >= 0.0) || !std::isfinite(g))
+      throw DesignError("steady-state weight sweep: gamma_inf must be finite and >= 0, got " + std::to_string(g));
+    ControllerTuning t = scenario.loop.controllers[o.controller];
+    t.steady_state_weight = g;
+    t.steady_state_weight_2 = -1.0;  // gamma_inf2 = gamma_inf
+    const LoopMatrices l = loop_matrices(plant, scenario.loop.model, ControllerDesign(scenario.loop.model, t));
+    SteadyStateWeightPoint p;
+    p.gamma_inf = g;
+    p.spectral_radius = spectral_radius(l.a_cl);
+    p.rho_rb = robustness_bound(l.a_cl, o.frequency);
+    p.rho_rb_thesis = robustness_bound(l.a_cl_thesis, o.frequency);
+    if (o.simulate) {
+      sim::ClosedLoopScenario alone = scenario;
+      alone.loop.controllers = {t};
+      p.simulated = simulated_performance(alone, 0.0, o.cost_input_weight);
+    }
     sweep.push_back(std::move(p));
   }
   return sweep;

@@ -39,7 +39,8 @@ struct AlphaSweepOptions {
 struct AlphaSweepPoint {
   double alpha = 0.0;
   double spectral_radius = 0.0;
-  RobustnessBound rho_rb;          ///< unstructured (10.41)
+  RobustnessBound rho_rb;          ///< unstructured (10.41), plant coordinates (a_cl)
+  RobustnessBound rho_rb_thesis;   ///< unstructured (10.41), thesis coordinates (a_cl_thesis, 10.43)
   RobustnessBound rho_gain;        ///< gain mismatch (Table 10.2)
   std::optional<LoopVariances> variances;  ///< empty when the blended loop is unstable
   std::optional<SimulatedPerformance> simulated;
@@ -47,5 +48,27 @@ struct AlphaSweepPoint {
 
 /// The sweep over alpha between controllers 0 and 1 of the scenario (needs two or more).
 std::vector<AlphaSweepPoint> alpha_sweep(const sim::ClosedLoopScenario& scenario, const AlphaSweepOptions& options);
+
+struct SteadyStateWeightSweepOptions {
+  std::size_t controller = 0;      ///< the controller of the scenario that is redesigned
+  FrequencyGridOptions frequency;
+  double cost_input_weight = 0.0;  ///< lambda of J (6.35)
+  bool simulate = true;            ///< also run the scenario with that controller alone
+};
+
+struct SteadyStateWeightPoint {
+  double gamma_inf = 0.0;
+  double spectral_radius = 0.0;    ///< of the loop with the plant (a_cl)
+  RobustnessBound rho_rb;          ///< (10.41) in plant coordinates (a_cl)
+  RobustnessBound rho_rb_thesis;   ///< (10.41) in the thesis' coordinates (a_cl_thesis, 10.43)
+  std::optional<SimulatedPerformance> simulated;
+};
+
+/// One controller redesigned at each steady-state weight gamma_inf (gamma_inf2 = gamma_inf, full
+/// weighting 8.65), the rest of its tuning kept: the robustness bound in both coordinates, as in
+/// Example 11.2 / Table 11.1.
+std::vector<SteadyStateWeightPoint> steady_state_weight_sweep(const sim::ClosedLoopScenario& scenario,
+                                                              const std::vector<double>& gamma_inf,
+                                                              const SteadyStateWeightSweepOptions& options = {});
 
 }  // namespace armpc::analysis

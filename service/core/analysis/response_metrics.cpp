@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <string>
 
 namespace armpc::analysis {
 
@@ -74,10 +75,23 @@ Vector row_variance(const Matrix& x) {
   return (x.colwise() - mean).array().square().rowwise().sum() / static_cast<double>(x.cols());
 }
 
-double performance_cost(const Matrix& r, const Matrix& y, const Matrix& u, double lambda) {
+namespace {
+void check_cost_trace(const char* what, const Matrix& r, const Matrix& y, const Matrix& u) {
   if (r.rows() != y.rows() || r.cols() != y.cols() || u.cols() != y.cols())
-    throw DesignError("performance_cost: r, y and u must cover the same samples");
-  return (r - y).squaredNorm() + lambda * u.squaredNorm();  // (6.35)
+    throw DesignError(std::string(what) + ": r, y and u must cover the same samples");
+}
+}  // namespace
+
+double performance_cost(const Matrix& r, const Matrix& y, const Matrix& u, double lambda) {
+  check_cost_trace("performance_cost", r, y, u);
+  const Eigen::Index n = y.cols() - 1;  // i = 1 .. N-1 (6.35)
+  if (n <= 0) return 0.0;
+  return (r.leftCols(n) - y.rightCols(n)).squaredNorm() + lambda * u.rightCols(n).squaredNorm();
+}
+
+double same_sample_cost(const Matrix& r, const Matrix& y, const Matrix& u, double lambda) {
+  check_cost_trace("same_sample_cost", r, y, u);
+  return (r - y).squaredNorm() + lambda * u.squaredNorm();
 }
 
 }  // namespace armpc::analysis

@@ -54,7 +54,15 @@ std::vector<StepMetrics> setpoint_step_metrics(const Matrix& r, const Matrix& y,
 /// Variance of each row over the columns (population variance, 1/N).
 Vector row_variance(const Matrix& x);
 
-/// Performance cost (6.35): J = sum_k (r(k) - y(k))'(r(k) - y(k)) + lambda u(k)'u(k).
+/// Performance cost (6.35) as the thesis counts it, over the samples i = 1 .. N-1 of a trace of N:
+///   J = sum_{i>=1} (y_sp(i) - y(i))'(y_sp(i) - y(i)) + lambda u(i)'u(i),  y_sp(i) = r(i-1).
+/// armpc's r(k) is the setpoint the controller at k aims y(k+1..k+N2) at, the thesis' y_sp(k+1)
+/// (8.13); so each output is paired with the setpoint a controller could have acted on, and the
+/// sample at which a setpoint step arrives (which no controller can react to) does not count it.
 double performance_cost(const Matrix& r, const Matrix& y, const Matrix& u, double lambda);
+
+/// The same-sample sum over k = 0 .. N-1, sum (r(k) - y(k))'(r(k) - y(k)) + lambda u(k)'u(k):
+/// it also counts the arrival sample of every setpoint step (|step|^2 more per step from rest).
+double same_sample_cost(const Matrix& r, const Matrix& y, const Matrix& u, double lambda);
 
 }  // namespace armpc::analysis

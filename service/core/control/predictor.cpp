@@ -99,6 +99,7 @@ FreeResponsePredictor::FreeResponsePredictor(const ArmarkovModel& model, const C
   Matrix a1 = Matrix::Identity(ny_, ny_);
   for (const auto& a : model.ar_blocks) a1 += a;
   a_at_one_.compute(a1);
+  integrating_ = has_singular_steady_state(model);
   tail_ = Vector::Zero(ny_);
   tail_sum_ = Vector::Zero(ny_);
 }
@@ -208,7 +209,9 @@ void FreeResponsePredictor::predict(const LoopHistory& history, Eigen::Ref<Vecto
     tail_.noalias() -= m.ar_blocks[static_cast<std::size_t>(j - 1)] * tail_sum_;
   }
   steady_state = traj_.col(past_ + T);
-  if (m.n() > 0) {
+  // An integrating model has no steady state (I + sum A singular): the last predicted point is
+  // returned instead, finite, and unused (gamma_inf is refused for such a model).
+  if (m.n() > 0 && !integrating_) {
     tail_sum_ = a_at_one_.solve(tail_);
     steady_state += tail_sum_;
   }

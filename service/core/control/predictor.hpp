@@ -97,6 +97,7 @@ class FreeResponsePredictor {
   Matrix traj_;                // ny x (past + extended + 1): y(k + t), column past + t
   Matrix disturbance_;         // ny x (extended + 1): d(k + t)
   Eigen::PartialPivLU<Matrix> a_at_one_;  // I + sum A_j, for the steady-state tail
+  bool integrating_ = false;              // I + sum A_j singular: no steady state
   Vector tail_, tail_sum_;
 };
 

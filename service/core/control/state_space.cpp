@@ -38,7 +38,7 @@ DualModelStateSpace dual_model_state_space(const ArmarkovModel& model) {
   }
   ss.steady_row = Matrix::Zero(ny, d * ny);
   ss.steady_row.block(0, (d - 1) * ny, ny, ny).setIdentity();
-  if (model.n() > 0) ss.steady_row += a1.partialPivLu().solve(tail);
+  if (model.n() > 0 && !has_singular_steady_state(model)) ss.steady_row += a1.partialPivLu().solve(tail);
   return ss;
 }
 

@@ -17,7 +17,8 @@ namespace armpc {
 struct DualModelStateSpace {
   Matrix phi, theta, h;  ///< Phi_arm, theta_arm, H_arm
   int ny = 0, nu = 0, blocks = 0;
-  /// Steady state y(k+inf|k) = steady_row X (the tail of the free response with du = 0).
+  /// Steady state y(k+inf|k) = steady_row X (the tail of the free response with du = 0); for an
+  /// integrating model (no steady state) the last trajectory point.
   Matrix steady_row;
   /// N2 ny x state: free response [y(k+1|k); ...] = free_map X (8.8-8.9).
   Matrix free_map(int n2) const;

@@ -1,5 +1,6 @@
 #include "core/model/armarkov_model.hpp"
 
+#include <iomanip>
 #include <sstream>
 
 namespace armpc {
@@ -77,19 +78,42 @@ std::vector<Matrix> step_response(const ArmarkovModel& model, int length) {
   return s;
 }
 
+namespace {
+Matrix ar_sum_at_one(const ArmarkovModel& model) {  // A(1) = I + sum A_j
+  Matrix a1 = Matrix::Identity(model.ny(), model.ny());
+  for (const auto& a : model.ar_blocks) a1 += a;
+  return a1;
+}
+
+void require_steady_state(const ArmarkovModel& model) {
+  // A FullPivLU of I + sum A_j is "invertible" whenever no pivot is exactly zero, which round-off
+  // guarantees for a sampled integrator (1 + a_1 + ... ~ 1e-17): test the conditioning instead.
+  const double c = steady_state_conditioning(model);
+  if (c >= kSingularSteadyState) return;
+  std::ostringstream m;
+  m << "steady-state gain: I + sum A_j is singular or nearly so (sigma_min relative to the AR coefficients "
+    << std::setprecision(3) << c << " < " << kSingularSteadyState
+    << "): the model integrates (a pole at z = 1) and has no steady state";
+  throw DesignError(m.str());
+}
+}  // namespace
+
+double steady_state_conditioning(const ArmarkovModel& model) {
+  double scale = 1.0;
+  for (const auto& a : model.ar_blocks) scale += Eigen::JacobiSVD<Matrix>(a).singularValues()(0);
+  return Eigen::JacobiSVD<Matrix>(ar_sum_at_one(model)).singularValues().minCoeff() / scale;
+}
+
+bool has_singular_steady_state(const ArmarkovModel& model) {
+  return !(steady_state_conditioning(model) >= kSingularSteadyState);
+}
+
 Matrix steady_state_gain(const ArmarkovModel& model) {
-  const int ny = model.ny(), nu = model.nu();
-  Matrix a1 = Matrix::Identity(ny, ny);
-  Matrix b1 = Matrix::Zero(ny, nu);
+  require_steady_state(model);
+  Matrix b1 = Matrix::Zero(model.ny(), model.nu());
   for (const auto& h : model.markov_blocks) b1 += h;
-  for (int j = 0; j < model.n(); ++j) {
-    a1 += model.ar_blocks[static_cast<std::size_t>(j)];
-    b1 += model.input_blocks[static_cast<std::size_t>(j)];
-  }
-  Eigen::FullPivLU<Matrix> lu(a1);
-  if (!lu.isInvertible())
-    throw DesignError("steady-state gain: I + sum A_j is singular (the model has an integrator)");
-  return lu.solve(b1);
+  for (const auto& b : model.input_blocks) b1 += b;
+  return ar_sum_at_one(model).fullPivLu().solve(b1);
 }
 
 Matrix steady_state_gain_state_space(const ArmarkovModel& model) {
@@ -118,11 +142,10 @@ Matrix steady_state_gain_state_space(const ArmarkovModel& model) {
   }
   Matrix hx = Matrix::Zero(ny, d * ny);
   hx.block(0, 0, ny, ny).setIdentity();
+  // det(I - Phi_1) = det(I + sum A_j) (8.61): the same singularity test applies.
+  require_steady_state(model);
   const Matrix i_minus_phi = Matrix::Identity(d * ny, d * ny) - phi;
-  Eigen::FullPivLU<Matrix> lu(i_minus_phi);
-  if (!lu.isInvertible())
-    throw DesignError("steady-state gain: I - Phi_1 is singular (the model has an integrator)");
-  return model.markov_blocks[0] + hx * lu.solve(theta);
+  return model.markov_blocks[0] + hx * i_minus_phi.fullPivLu().solve(theta);
 }
 
 }  // namespace armpc

@@ -42,12 +42,23 @@ std::vector<Matrix> impulse_response(const ArmarkovModel& model, int length);
 /// Step response blocks S_0 .. S_{length-1}, S_i = sum_{j<=i} h_j (6.14).
 std::vector<Matrix> step_response(const ArmarkovModel& model, int length);
 
+/// How far the model is from integrating: sigma_min(I + sum A_j) / (1 + sum ||A_j||_2), a
+/// relative measure that is 0 when A(z^-1) has a root at z = 1 (a pole at z = 1: no steady state)
+/// and round-off small (~1e-16) for an integrator sampled in floating point.
+double steady_state_conditioning(const ArmarkovModel& model);
+/// Below this conditioning the steady state is treated as singular (an integrating output);
+/// a slow stable pole at z = 1 - eps has a conditioning of about eps / (1 + sum ||A_j||).
+inline constexpr double kSingularSteadyState = 1e-9;
+/// True when the model has no usable steady state (conditioning below kSingularSteadyState).
+bool has_singular_steady_state(const ArmarkovModel& model);
+
 /// Steady-state gain from the integrator-free state-space form, (8.60)-(8.61):
 /// H (I - Phi_1)^{-1} theta_1 (sign convention of this code: G(1) = H (I - Phi)^{-1} theta).
 Matrix steady_state_gain_state_space(const ArmarkovModel& model);
 
 /// Steady-state gain from the transfer function at z = 1, (8.62):
-/// (I + sum A_j)^{-1} (sum H_j + sum B_j).
+/// (I + sum A_j)^{-1} (sum H_j + sum B_j). Both forms throw DesignError when the steady state is
+/// singular or nearly so (has_singular_steady_state).
 Matrix steady_state_gain(const ArmarkovModel& model);
 
 /// Output of the model over an input sequence (columns are samples), zero initial conditions.

@@ -100,13 +100,16 @@ inline Csv read_csv(const std::string& path) {
 }
 
 // Some numeric columns of a CSV with a header row whose other columns may be text (an
-// `armpc simulate` trace has solver paths), by name.
+// `armpc simulate` trace has solver paths), by name. Lines starting with `#` before the header
+// are comments (as `armpc identify` reads them).
 inline std::map<std::string, std::vector<double>> read_csv_columns(const std::string& path,
                                                                    const std::vector<std::string>& names) {
   std::ifstream in(path);
   std::string line;
   std::map<std::string, std::vector<double>> out;
-  if (!std::getline(in, line)) return out;
+  do {
+    if (!std::getline(in, line)) return out;
+  } while (!line.empty() && line[0] == '#');
   const std::vector<std::string> header = csv_cells(line);
   std::map<std::string, std::size_t> index;
   for (const auto& n : names) {

@@ -152,3 +152,57 @@ TEST(Robustness, ThesisTrendsRhoRbRisesWithGammaInfAndFallsWithM) {
     for (std::size_t i = 1; i < by_m.size(); ++i) EXPECT_LT(by_m[i], by_m[i - 1]) << to_string(kind) << " M step " << i;
   }
 }
+
+// --- the thesis' coordinates (10.43) ------------------------------------------------------------
+
+TEST(ThesisCoordinates, ClosedLoopMatrixPropagatesTheModelStateAndTheObserverError) {
+  // Built a second way, from the definitions: the model's state space (8.30) as the process,
+  // X(k+1) = Phi X(k) + theta du(k), y = H X, closed by the stepping StateSpaceController (observer
+  // 8.39, control 8.43) from a random state and a wrong estimate; s(k) = [X(k); X(k) - X*(k)] must
+  // follow s(k+1) = A_cl s(k) (10.43) with r = 0.
+  for (double gamma_inf : {0.0, 0.5}) {
+    const ArmarkovModel model = thesis_model();
+    const ControllerDesign design(model, thesis_tuning(1, gamma_inf, 0.0, 5));
+    const LoopMatrices l = thesis_loop(thesis_tuning(1, gamma_inf, 0.0, 5));
+    ASSERT_EQ(l.a_cl_thesis.rows(), 2 * l.ss.phi.rows());
+    StateSpaceController c(design, l.ss, l.k_obs);
+    c.reset(Vector::Constant(1, 0.3));
+    std::mt19937 rng(5);
+    Vector x = random_matrix(l.ss.phi.rows(), 1, rng);
+    const Eigen::Index n = x.size();
+    Vector s_prev;
+    for (int k = 0; k < 8; ++k) {
+      const Vector du = c.step(l.ss.h * x, Vector::Zero(1));
+      Vector s(2 * n);
+      s << x, x - c.estimate();
+      if (k > 0) {
+        EXPECT_LT((s - l.a_cl_thesis * s_prev).norm(), 1e-10 * std::max(1.0, s_prev.norm())) << "k = " << k;
+      }
+      s_prev = s;
+      x = l.ss.phi * x + l.ss.theta * du;
+    }
+    // The deadbeat observer's error block is nilpotent: ((I - K H) Phi)^(mu + n) = 0.
+    Matrix p = Matrix::Identity(n, n);
+    for (int i = 0; i < l.ss.blocks; ++i) p = l.a_cl_thesis.bottomRightCorner(n, n) * p;
+    EXPECT_LT(p.cwiseAbs().maxCoeff(), 1e-8);
+  }
+}
+
+TEST(ThesisCoordinates, RhoRbIsTheMinimumOfADenseEigenvalueSweep) {
+  // rho_rb (10.41) on A_cl (10.43) against sigma_min computed another way: the square root of the
+  // smallest eigenvalue of (A - e^{jw} I)^H (A - e^{jw} I) on 20001 frequencies.
+  for (double gamma_inf : {0.0, 1.0}) {
+    const LoopMatrices l = thesis_loop(thesis_tuning(1, gamma_inf, 0.0, 5));
+    const RobustnessBound b = robustness_bound(l.a_cl_thesis);
+    double dense = INFINITY;
+    for (int i = 0; i <= 20000; ++i) {
+      const double w = kPi * i / 20000.0;
+      Eigen::MatrixXcd m = l.a_cl_thesis.cast<std::complex<double>>();
+      m.diagonal().array() -= std::polar(1.0, w);
+      const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXcd> es(m.adjoint() * m, Eigen::EigenvaluesOnly);
+      dense = std::min(dense, std::sqrt(std::max(0.0, es.eigenvalues()(0))));
+    }
+    EXPECT_LE(b.rho, dense * (1.0 + 1e-9) + 1e-12) << "gamma_inf " << gamma_inf;
+    EXPECT_NEAR(b.rho, dense, 1e-4 * dense) << "gamma_inf " << gamma_inf;
+  }
+}

@@ -64,7 +64,7 @@ TEST(AlphaSweep, SimulatedCostEqualsASeparateRunAtThatAlpha) {
   half.alpha.points = {{0, 0.5}};
   const sim::ClosedLoopTrace tr = sim::run_closed_loop(half);
   double j = 0.0;
-  for (long k = 0; k < s.samples; ++k) j += std::pow(tr.r(0, k) - tr.y(0, k), 2);
+  for (long k = 1; k < s.samples; ++k) j += std::pow(tr.r(0, k - 1) - tr.y(0, k), 2);  // (6.35), y_sp(k) = r(k-1)
   ASSERT_TRUE(sweep[1].simulated.has_value());
   EXPECT_NEAR(sweep[1].simulated->cost_j, j, 1e-9 * j);
   ASSERT_TRUE(sweep[1].simulated->settling_time.has_value());

@@ -91,9 +91,19 @@ TEST(ResponseMetrics, VarianceAndCost) {
   const Vector v = row_variance(u);
   EXPECT_DOUBLE_EQ(v(0), 1.25);  // mean 2.5: (2.25 + 0.25 + 0.25 + 2.25) / 4
   EXPECT_DOUBLE_EQ(v(1), 0.0);
-  // (6.35): errors 1, 0, -2 -> 5; u'u = 1 + 4 + 9 = 14; lambda = 0.5 -> 5 + 7.
-  const Matrix r = row({1, 1, 1}), y = row({0, 1, 3}), uu = row({1, 2, 3});
-  EXPECT_DOUBLE_EQ(performance_cost(r, y, uu, 0.0), 5.0);
-  EXPECT_DOUBLE_EQ(performance_cost(r, y, uu, 0.5), 12.0);
+  // (6.35) over i = 1, 2 with y_sp(i) = r(i-1): errors r(0) - y(1) = 1 - 1, r(1) - y(2) = 2 - 3
+  // -> 1; u(1)'u(1) + u(2)'u(2) = 4 + 9 = 13; lambda = 0.5 -> 1 + 6.5. The same-sample sum:
+  // errors 1 - 0, 2 - 1, 2 - 3 -> 3; u'u = 1 + 4 + 9 = 14 -> 3 + 7.
+  const Matrix r = row({1, 2, 2}), y = row({0, 1, 3}), uu = row({1, 2, 3});
+  EXPECT_DOUBLE_EQ(performance_cost(r, y, uu, 0.0), 1.0);
+  EXPECT_DOUBLE_EQ(performance_cost(r, y, uu, 0.5), 7.5);
+  EXPECT_DOUBLE_EQ(same_sample_cost(r, y, uu, 0.0), 3.0);
+  EXPECT_DOUBLE_EQ(same_sample_cost(r, y, uu, 0.5), 10.0);
   EXPECT_THROW(performance_cost(r, row({1, 2}), uu, 0.0), DesignError);
+  EXPECT_THROW(same_sample_cost(r, row({1, 2}), uu, 0.0), DesignError);
+  // A unit step arriving at rest at sample 2, answered perfectly one sample later: the thesis
+  // count is 0, the same-sample sum 1 (the arrival sample, which no controller can react to).
+  const Matrix step_r = row({0, 0, 1, 1}), step_y = row({0, 0, 0, 1}), zero_u = row({0, 0, 0, 0});
+  EXPECT_DOUBLE_EQ(performance_cost(step_r, step_y, zero_u, 1.0), 0.0);
+  EXPECT_DOUBLE_EQ(same_sample_cost(step_r, step_y, zero_u, 1.0), 1.0);
 }

@@ -15,6 +15,7 @@
 #include "config/loop_config.hpp"
 #include "config/simulation_config.hpp"
 #include "config/trace_csv.hpp"
+#include "integration/runtime/runtime_test_support.hpp"
 
 using namespace armpc;
 using namespace armpc::config;
@@ -614,4 +615,92 @@ TEST(ConfigReadme, ExamplesInTheConfigurationReferenceParse) {
   EXPECT_EQ(model.model.mu(), 2);
   EXPECT_EQ(model.model.ar_blocks[0](0, 0), -0.8);
   EXPECT_EQ(model.metadata.output_names, std::vector<std::string>{"temperature"});
+}
+
+// --- the cost J (6.35) as the thesis counts it ------------------------------------------------
+
+namespace {
+// The number after `label` in the tool's output (-1 when absent).
+double number_after(const std::string& text, const std::string& label) {
+  const auto at = text.find(label);
+  return at == std::string::npos ? -1.0 : std::stod(text.substr(at + label.size()));
+}
+}  // namespace
+
+TEST(ArmpcSimulate, PrintedCostIsTheThesisSumOverTheTrace) {
+  const auto csv = scratch_dir() / "thesis.csv";
+  const ProcessResult r = run_armpc("simulate '" + source_dir() + "/deploy/examples/thesis-siso.yaml' --csv '" + csv.string() + "'");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  // (6.35) from the trace: sum over i = 1 .. N-1 of (y_sp(i) - y(i))^2, y_sp(i) = r(i-1), lambda = 0.
+  const auto trace = armpc::testing::read_csv_columns(csv.string(), {"r1", "y1"});
+  const std::vector<double>& rs = trace.at("r1");
+  const std::vector<double>& ys = trace.at("y1");
+  ASSERT_EQ(rs.size(), 200u);
+  double thesis = 0.0, same_sample = 0.0;
+  for (std::size_t i = 1; i < ys.size(); ++i) thesis += (rs[i - 1] - ys[i]) * (rs[i - 1] - ys[i]);
+  for (std::size_t k = 0; k < ys.size(); ++k) same_sample += (rs[k] - ys[k]) * (rs[k] - ys[k]);
+  const double printed = number_after(r.output, "lambda u(i)'u(i) = ");
+  EXPECT_NEAR(printed, thesis, 1e-5 * thesis) << r.output;
+  EXPECT_NE(r.output.find("Cost J (6.35), samples i = 1..199"), std::string::npos) << r.output;
+  EXPECT_NEAR(number_after(r.output, "which counts it: "), same_sample, 1e-5 * same_sample) << r.output;
+  // The steps 0 -> 1 (k = 10) and 1 -> 0.5 (k = 50) arrive at rest: |step|^2 = 1 + 0.25 apart.
+  EXPECT_NEAR(same_sample - thesis, 1.25, 1e-3);
+  std::filesystem::remove_all(scratch_dir());
+}
+
+// --- integrating outputs and gamma_inf -------------------------------------------------------
+
+namespace {
+// 0.1 / (s (5 s + 1)) at Ts = 1: an integrating output (a pole at z = 1); line numbers matter.
+const std::string kIntegrating = R"(sample_time: 1
+samples: 120
+plant:
+  transfer_function: {num_s: [0.1], den_s: [5, 1, 0]}
+model:
+  transfer_function: same_as_plant
+  mu: 4
+  n: auto
+controllers:
+  - id: c
+    prediction_horizon: 10
+    control_horizon: 2
+    move_weight: 0.1
+setpoint:
+  - {k: 10, r: 1.0}
+)";
+}  // namespace
+
+TEST(ConfigController, SteadyStateWeightOnAnIntegratingOutputNamesTheKey) {
+  const ConfigError e =
+      simulation_error(replace(kIntegrating, "    move_weight: 0.1\n", "    move_weight: 0.1\n    steady_state_weight: 1\n"));
+  EXPECT_EQ(e.key_path(), "controllers[0].steady_state_weight") << e.what();
+  EXPECT_EQ(e.line(), 14);
+  EXPECT_NE(e.message().find("the model integrates"), std::string::npos) << e.what();
+  // The same on a service loop.
+  const std::string loop = "loops:\n  - loop_id: tank\n    sample_time: 1\n    model:\n"
+                           "      transfer_function: {num_s: [0.1], den_s: [5, 1, 0]}\n      mu: 4\n      n: auto\n"
+                           "    controllers:\n      - {id: c, prediction_horizon: 10, control_horizon: 2, steady_state_weight: 0.5}\n";
+  const ConfigError l = loops_error(loop);
+  EXPECT_EQ(l.key_path(), "loops[0].controllers[0].steady_state_weight") << l.what();
+  EXPECT_EQ(l.line(), 9);
+  // The core refuses the steady-state gain itself (a 1 x 1 FullPivLU never reports singular).
+  const SimulationConfig sc = parse_simulation(ConfigNode::load_string(kIntegrating, "sim.yaml"));
+  EXPECT_TRUE(has_singular_steady_state(sc.scenario.loop.model));
+  EXPECT_LT(steady_state_conditioning(sc.scenario.loop.model), 1e-12);
+  EXPECT_THROW(steady_state_gain(sc.scenario.loop.model), DesignError);
+  EXPECT_THROW(steady_state_gain_state_space(sc.scenario.loop.model), DesignError);
+}
+
+TEST(ConfigController, IntegratingOutputWithoutSteadyStateWeightTracksTheSetpoint) {
+  const SimulationConfig sc = parse_simulation(ConfigNode::load_string(kIntegrating, "sim.yaml"));
+  const sim::ClosedLoopTrace tr = sim::run_closed_loop(sc.scenario);
+  ASSERT_TRUE(tr.y.allFinite() && tr.u.allFinite());
+  // The output leaves rest after the step and settles on the setpoint; the input of an
+  // integrating plant returns to zero at rest.
+  EXPECT_EQ(tr.y(0, 10), 0.0);
+  EXPECT_GT(tr.y(0, 20), 0.3);
+  for (long k = 100; k < 120; ++k) {
+    EXPECT_NEAR(tr.y(0, k), 1.0, 1e-3) << k;
+    EXPECT_NEAR(tr.u(0, k), 0.0, 1e-3) << k;
+  }
 }

@@ -2,38 +2,23 @@
 // controls its plant in `armpc simulate` as well as the exact model (cost J within 5 %).
 #include <gtest/gtest.h>
 
-#include <array>
-#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <random>
 #include <regex>
-#include <sys/wait.h>
 
 #include "core/sim/plant.hpp"
+#include "unit/tools/tool_test_support.hpp"
 
 using namespace armpc;
 namespace fs = std::filesystem;
 
 namespace {
-struct ToolRun {
-  int status = -1;
-  std::string output;
-};
-ToolRun run(const std::string& args) {
-  const std::string cmd = std::string(ARMPC_BINARY_DIR) + "/clients/armpc/armpc " + args + " 2>&1";
-  ToolRun r;
-  FILE* p = popen(cmd.c_str(), "r");
-  if (!p) return r;
-  std::array<char, 4096> buf{};
-  while (fgets(buf.data(), buf.size(), p)) r.output += buf.data();
-  const int st = pclose(p);
-  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return r;
-}
+using armpc::testing::ToolRun;
+ToolRun run(const std::string& args) { return armpc::testing::run_armpc_tool(args); }
 double cost_of(const std::string& output) {
   std::smatch m;
-  const std::regex re("Cost J \\(6\\.35\\).*u'u = ([-0-9.eE+]+)");
+  const std::regex re("Cost J \\(6\\.35\\).*u\\(i\\)'u\\(i\\) = ([-0-9.eE+]+)");
   return std::regex_search(output, m, re) ? std::stod(m[1]) : -1.0;
 }
 
