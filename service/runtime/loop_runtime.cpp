@@ -323,7 +323,12 @@ Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now
     // A writer's first accepted sample: the seqs before it never reached the loop (refused, or
     // lost at start-up) unless the plant ran before this service came (beyond the window).
     if (m.seq > 1 && m.seq - 1 <= config_.seq_window.measurement) counters_.samples_lost += m.seq - 1;
-    if (new_writer) reanchor_ = true;  // a new plant connection: a new sequence and a gap
+    if (new_writer) {  // a new plant connection: a new sequence and a gap
+      reanchor_ = true;
+      spdlog::warn("loop {}: measurement writer {:x} takes the loop over from {:x} at seq {} (takeover rule: the loop "
+                   "was not running or its writer silent for hold_after_missing intervals)",
+                   config_.loop_id, writer, writer_, m.seq);
+    }
   } else if (resync) {
     spdlog::warn("loop {}: measurement seq re-synchronised from {} to {} ({} consecutive samples beyond the window)",
                  config_.loop_id, last_seq_, m.seq, config_.seq_window.resync);

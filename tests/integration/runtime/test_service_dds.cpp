@@ -558,3 +558,58 @@ TEST(ServiceDds, TheMonitorShowsAKilledServicesLoopsAsStale) {
   EXPECT_EQ(states_shown(log, loop).back(), "stale") << log;
   EXPECT_NE(log.find("(the last one said running)"), std::string::npos) << log;
 }
+
+// Seq 1 at start-up with several workers: a plant whose writer is matched with *some* reader of
+// the service may write seq 1 before the reader of its loop's worker has matched it (137 of 300
+// loops once missed their seq 1). Each worker's Status writer names its Measurement reader and
+// Move writers (USER_DATA armpc-endpoints); the plant waits for exactly those.
+TEST(ServiceDds, EachWorkersStatusWriterNamesItsEndpointsAndAPlantStartedAtOnceGetsSeqOneAnswered) {
+  TempDir dir("svc-endpoints");
+  const std::string a = unique_id("ep-a"), b = a + "-b";  // loop 0 on worker 0, loop 1 on worker 1
+  const std::string loops = armpc::testing::siso_loops_yaml(a) +
+                            armpc::testing::siso_loops_yaml(b).substr(std::string("loops:\n").size());
+  const std::string sim = dir.write("sim.yaml", [] {
+    std::string model = armpc::testing::siso_model_yaml;
+    model.replace(model.find("    model:"), 10, "model:");
+    return "sample_time: 1.0\nsamples: 3\nplant:\n  transfer_function: {num_s: [1], den_s: [15, 23, 9, 1]}\n" + model +
+           "controllers:\n  - {id: c, prediction_horizon: 10, control_horizon: 1, move_weight: [1.0]}\n";
+  }());
+  const std::string plant_file = dir.write("plant.yaml", "mode: lockstep\ntimeout: 5\nloops:\n  - {loop_id: " + a +
+                                                             ", simulation: sim.yaml}\n  - {loop_id: " + b +
+                                                             ", simulation: sim.yaml}\n");
+  ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", loops), "--workers", "2"},
+                       dir.file("service.log"));
+  ChildProcess plant({ARMPC_PLANT_EXE, "--config", plant_file, "--no-schedules"}, dir.file("plant.log"));
+
+  Peer peer;
+  std::map<std::string, std::string> endpoints;  // per loop, from its Status writer's discovery data
+  ASSERT_TRUE(eventually([&] {
+    peer.poll();
+    for (const std::string& loop : {a, b}) {
+      const auto w = peer.status_writer.find(loop);
+      if (w == peer.status_writer.end()) continue;
+      dds_builtintopic_endpoint_t* ep = dds_get_matched_publication_data(peer.statuses.reader().handle(), w->second);
+      if (ep == nullptr) continue;
+      endpoints[loop] = dds::user_data_field(ep->qos, "armpc-endpoints").value_or("");
+      dds_builtintopic_free_endpoint(ep);
+    }
+    return endpoints.size() == 2;
+  })) << service.log();
+  auto guids = [](const std::string& text) {
+    std::vector<std::string> g;
+    std::istringstream in(text);
+    for (std::string s; in >> s;) g.push_back(s);
+    return g;
+  };
+  const auto ga = guids(endpoints[a]), gb = guids(endpoints[b]);
+  ASSERT_EQ(ga.size(), 2u) << endpoints[a];  // one Measurement reader, one Move writer (one Ts)
+  ASSERT_EQ(gb.size(), 2u) << endpoints[b];
+  EXPECT_NE(ga[0], gb[0]) << "two workers, two Measurement readers";
+  EXPECT_TRUE(eventually([&] { return dds::matched_with(peer.measurements.writer().handle(), true, ga[0]); }));
+  EXPECT_TRUE(eventually([&] { return dds::matched_with(peer.moves.reader().handle(), false, gb[1]); }));
+
+  ASSERT_EQ(plant.wait(std::chrono::seconds(60)), 0) << plant.log() << "\n--- service\n" << service.log();
+  for (const std::string& loop : {a, b})
+    EXPECT_NE(plant.log().find("loop " + loop + ": 3 samples, 0 without a move"), std::string::npos) << plant.log();
+  EXPECT_EQ(service.stop(), 0) << service.log();
+}
