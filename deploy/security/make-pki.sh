@@ -15,7 +15,8 @@
 #                                by a permissions CA of its own (the service must refuse it)
 #
 # Grants (topic level: README "DDS Security" says why not per loop):
-#   service     publish Move, Status;          subscribe Measurement, Tuning, Setpoint
+#   service     publish Move, Status;          subscribe Measurement, Tuning, Setpoint, Move, Status
+#               (the other services' Moves and Status: hot standby, solo conflicts)
 #   plant       publish Measurement;           subscribe Move, Status, Tuning, Setpoint
 #   supervisor  publish Tuning, Setpoint;      subscribe Tuning, Setpoint, Status
 #   monitor     (nothing);                     subscribe Status, Move
@@ -155,7 +156,7 @@ declare -A publish=(
   [rogue]=""
 )
 declare -A subscribe=(
-  [service]="Measurement Tuning Setpoint"
+  [service]="Measurement Tuning Setpoint Move Status"
   [plant]="Move Status Tuning Setpoint"
   [supervisor]="Tuning Setpoint Status"
   [monitor]="Status Move"

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <array>
 #include <atomic>
+#include <cctype>
 #include <cmath>
 #include <cstring>
 #include <exception>
@@ -39,6 +40,17 @@ std::chrono::nanoseconds to_ns(double seconds) {
 std::string_view bounded(const char* s) { return std::string_view(s, strnlen(s, loop_id_max_length + 1)); }
 
 constexpr std::size_t max_unknown_loops = 64;
+
+// A name from the wire (a writer's USER_DATA) as logs and Status may carry it: at most
+// name_max_length characters of the plant-name alphabet, anything else as '?' (no control
+// character or escape sequence reaches a terminal, a log or a CSV). A configured `plant` is of
+// that alphabet, so a name that needed a '?' never matches one.
+std::string printable_name(const std::string& raw) {
+  std::string out = raw.substr(0, name_max_length);
+  for (char& c : out)
+    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_' || c == '.')) c = '?';
+  return out;
+}
 
 // Tuning and Setpoint readers of the service: the topics' QoS (transient-local, reliable) with
 // a deeper reader history. With keep-last 1 per instance, the last samples of two writers of
@@ -480,7 +492,7 @@ class Worker {
                         dds_guid_t g;
                         std::memcpy(g.v, ep.key.v, sizeof g.v);
                         w.guid = dds::guid_hex(g);
-                        w.plant = dds::user_data_field(ep.qos, "armpc-plant").value_or("");
+                        w.plant = printable_name(dds::user_data_field(ep.qos, "armpc-plant").value_or(""));
                       });
   }
 

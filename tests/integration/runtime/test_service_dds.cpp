@@ -475,6 +475,19 @@ TEST(ServiceDds, ALoopBoundToItsPlantRefusesEveryOtherWriterAndNamesItInStatus) 
   }
   ASSERT_TRUE(peer.status_where(loop, [](const StatusSample& s) { return s.counters.rejected.not_permitted == 6; }));
   EXPECT_EQ(peer.last_status[loop].counters.answered, 3u);
+
+  // A name from the wire with escape and control characters reaches Status only as '?'.
+  dds::SampleWriter<MeasurementSample> rogue(peer.participant, peer.topics.measurement,
+                                             dds::measurement_writer_qos(ts, "evil\x1b]0;x\x07\nname"));
+  ASSERT_TRUE(eventually([&] { return rogue.writer().publication_matched().current_count >= 1; }));
+  m.seq = 1;
+  m.source_stamp_ns = dds::now_ns();
+  rogue.write(m);
+  ASSERT_TRUE(peer.status_where(loop, [](const StatusSample& s) { return s.counters.rejected.not_permitted == 7; }));
+  const StatusSample named = peer.last_status[loop];
+  EXPECT_EQ(named.refused_writer.substr(33), "evil??0?x??name") << named.refused_writer;
+  for (const std::string* text : {&named.refused_writer, &named.last_error})
+    for (char c : *text) EXPECT_GE(static_cast<unsigned char>(c), 0x20) << *text;
   EXPECT_EQ(service.stop(), 0) << service.log();
 }
 
