@@ -42,6 +42,7 @@
 #include <vector>
 
 #include "config/identifier.hpp"
+#include "config/limits.hpp"
 #include "dds/qos.hpp"
 #include "dds/sample_endpoints.hpp"
 #include "recording.hpp"
@@ -307,7 +308,7 @@ int main(int argc, char** argv) {
   app.add_option("--domain", domain, "DDS domain id")->check(CLI::Range(0, 230));
   app.add_option("--log-level", log_level)->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}));
   app.add_option("--period-ms", period_ms, "table period (watch)")->check(CLI::Range(50, 60000));
-  app.add_option("--duration", duration, "seconds to run; 0 until SIGINT")->check(CLI::NonNegativeNumber);
+  app.add_option("--duration", duration, "seconds to run; 0 until SIGINT")->check(CLI::Range(0.0, config::max_duration_s));
   auto* watch_cmd = app.add_subcommand("watch", "live table (the default)");
   app.add_option("--stale-after-ms", stale_after_ms, "a loop without Status for this long shows as stale (watch)")
       ->check(CLI::Range(100, 3600000));

@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "config/identifier.hpp"
+#include "config/limits.hpp"
 #include "runtime/messages.hpp"
 
 namespace armpc::supervisor {
@@ -69,13 +70,15 @@ struct AutoOptions {
     if (!(in01(saturation_leave) && in01(saturation_enter) && saturation_enter > saturation_leave))
       return "saturation_leave < saturation_enter, both in [0, 1], are needed; got " + std::to_string(saturation_leave) +
              " and " + std::to_string(saturation_enter);
-    if (!(std::isfinite(calm_time) && calm_time >= 0.0)) return "calm_time must be >= 0 s, got " + std::to_string(calm_time);
+    if (!(std::isfinite(calm_time) && calm_time >= 0.0 && calm_time <= config::max_duration_s))
+      return "calm_time must be in [0, 1e6] s, got " + std::to_string(calm_time);
     if (!(std::isfinite(max_rate) && max_rate > 0.0)) return "max_rate must be > 0 per s, got " + std::to_string(max_rate);
     if (!(std::isfinite(min_step) && min_step > 0.0 && min_step <= 1.0))
       return "min_step must be in (0, 1], got " + std::to_string(min_step);
     if (!(std::isfinite(period) && period >= 0.001 && period <= 60.0))
       return "period must be in [0.001, 60] s, got " + std::to_string(period);
-    if (!(std::isfinite(duration) && duration >= 0.0)) return "duration must be >= 0 s, got " + std::to_string(duration);
+    if (!(std::isfinite(duration) && duration >= 0.0 && duration <= config::max_duration_s))
+      return "duration must be in [0, 1e6] s, got " + std::to_string(duration);
     return std::nullopt;
   }
 };

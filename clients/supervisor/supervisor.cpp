@@ -30,6 +30,7 @@
 #include "config/config_error.hpp"
 #include "config/config_node.hpp"
 #include "config/identifier.hpp"
+#include "config/limits.hpp"
 #include "dds/qos.hpp"
 #include "dds/sample_endpoints.hpp"
 
@@ -320,7 +321,9 @@ int main(int argc, char** argv) {
   };
   app.add_option("--requester", requester, "name logged by the service with each change")->check(identifier("requester"));
   app.add_option("--domain", domain, "DDS domain id")->check(CLI::Range(0, 230));
-  app.add_option("--wait", wait, "seconds to wait for the service's acknowledgement")->check(CLI::PositiveNumber);
+  // Durations become int64 nanoseconds: bounded as in the configuration files (config/limits.hpp).
+  const auto seconds = CLI::Range(config::min_duration_s, config::max_duration_s);
+  app.add_option("--wait", wait, "seconds to wait for the service's acknowledgement")->check(seconds);
   app.add_option("--log-level", log_level)->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}));
   app.require_subcommand(1);
   app.fallthrough();  // common options may follow the subcommand
@@ -333,7 +336,7 @@ int main(int argc, char** argv) {
   set->add_flag("--hold", order.hold, "supervisor-ordered hold");
   double watch_seconds = 0.0;
   set->add_option("--watch", watch_seconds, "then watch the loop's alpha for S seconds and log the final one")
-      ->check(CLI::NonNegativeNumber);
+      ->check(CLI::Range(0.0, config::max_duration_s));
   std::string schedule_file;
   auto* schedule = app.add_subcommand("schedule", "publish the Tuning entries of a file at their times");
   schedule->add_option("file", schedule_file, "schedule YAML")->required();

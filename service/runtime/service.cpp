@@ -481,7 +481,10 @@ class Worker {
                         dds_guid_t g;
                         std::memcpy(g.v, ep.key.v, sizeof g.v);
                         w.guid = dds::guid_hex(g);
-                        w.plant = dds::user_data_field(ep.qos, "armpc-plant").value_or("");
+                        // A peer's name is hostile text: kept when it is an identifier (a configured
+                        // plant always is), else only shown escaped in Status.refused_writer.
+                        const std::string name = dds::user_data_field(ep.qos, "armpc-plant").value_or("");
+                        w.plant = name.empty() || config::is_identifier(name) ? name : "invalid:" + config::escaped(name, 40);
                       });
   }
 

@@ -478,6 +478,32 @@ TEST(ServiceDds, ALoopBoundToItsPlantRefusesEveryOtherWriterAndNamesItInStatus) 
   EXPECT_EQ(service.stop(), 0) << service.log();
 }
 
+// A writer's USER_DATA name is hostile text too: one carrying a terminal escape and a command is
+// refused like any other stranger and reaches Status only escaped (printable ASCII).
+TEST(ServiceDds, AHostileWriterNameReachesStatusOnlyEscaped) {
+  ServedLoop served("badname", "    plant: line-plant\n");
+  const std::string& loop = served.loop;
+  Peer& peer = served.peer;
+  ASSERT_TRUE(peer.connected(loop)) << served.service.log();
+  dds::SampleWriter<MeasurementSample> rogue(peer.participant, peer.topics.measurement,
+                                             dds::measurement_writer_qos(ts, "p\x1b[2J$(id)"));
+  ASSERT_TRUE(eventually([&] { return rogue.writer().publication_matched().current_count >= 1; }));
+  MeasurementSample m;
+  m.loop_id = loop;
+  m.seq = 1;
+  m.source_stamp_ns = dds::now_ns();
+  m.y = {0.0};
+  m.u_applied = {0.0};
+  rogue.write(m);
+  ASSERT_TRUE(peer.status_where(loop, [](const StatusSample& s) { return s.counters.rejected.not_permitted == 1; }))
+      << served.service.log();
+  const std::string& name = peer.last_status[loop].refused_writer;
+  EXPECT_NE(name.find("invalid:p\\x1b[2J$(id)"), std::string::npos) << name;
+  for (char c : name) EXPECT_TRUE(c >= 0x20 && c < 0x7f) << static_cast<int>(c);
+  EXPECT_EQ(peer.last_status[loop].counters.accepted, 0u);
+  EXPECT_EQ(served.service.stop(), 0) << served.service.log();
+}
+
 TEST(ServiceDds, WarningsForUnknownLoopIdsAreRateLimitedWithACount) {
   ServedLoop served("flood");
   const std::string& loop = served.loop;

@@ -92,6 +92,16 @@ TEST(SupervisorAutoOptions, ValidateNamesWhatIsWrong) {
   o = options();
   o.low = o.high = 1;
   EXPECT_NE(o.validate().value_or("").find("distinct"), std::string::npos);
+  // Durations end up as int64 nanoseconds; loop ids are identifiers.
+  o = options();
+  o.duration = 1e10;
+  EXPECT_NE(o.validate().value_or("").find("duration must be in [0, 1e6] s"), std::string::npos);
+  o = options();
+  o.calm_time = 1e300;
+  EXPECT_NE(o.validate().value_or("").find("calm_time"), std::string::npos);
+  o = options();
+  o.loops = {"line1", "x';touch y'"};
+  EXPECT_NE(o.validate().value_or("").find("loop id \"x';touch y'\" may contain only"), std::string::npos);
 }
 
 // Calm, a residual above enter, then one inside the band [leave, enter] (stays in alarm: the
