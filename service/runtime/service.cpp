@@ -6,7 +6,6 @@
 #include <algorithm>
 #include <array>
 #include <atomic>
-#include <cctype>
 #include <cmath>
 #include <cstring>
 #include <exception>
@@ -41,17 +40,6 @@ std::chrono::nanoseconds to_ns(double seconds) {
 std::string_view bounded(const char* s) { return std::string_view(s, strnlen(s, loop_id_max_length + 1)); }
 
 constexpr std::size_t max_unknown_loops = 64;
-
-// A name from the wire (a writer's USER_DATA) as logs and Status may carry it: at most
-// name_max_length characters of the plant-name alphabet, anything else as '?' (no control
-// character or escape sequence reaches a terminal, a log or a CSV). A configured `plant` is of
-// that alphabet, so a name that needed a '?' never matches one.
-std::string printable_name(const std::string& raw) {
-  std::string out = raw.substr(0, name_max_length);
-  for (char& c : out)
-    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_' || c == '.')) c = '?';
-  return out;
-}
 
 // Tuning and Setpoint readers of the service: the topics' QoS (transient-local, reliable) with
 // a deeper reader history. With keep-last 1 per instance, the last samples of two writers of
@@ -493,7 +481,10 @@ class Worker {
                         dds_guid_t g;
                         std::memcpy(g.v, ep.key.v, sizeof g.v);
                         w.guid = dds::guid_hex(g);
-                        w.plant = printable_name(dds::user_data_field(ep.qos, "armpc-plant").value_or(""));
+                        // A peer's name is hostile text: kept when it is an identifier (a configured
+                        // plant always is), else only shown escaped in Status.refused_writer.
+                        const std::string name = dds::user_data_field(ep.qos, "armpc-plant").value_or("");
+                        w.plant = name.empty() || config::is_identifier(name) ? name : "invalid:" + config::escaped(name, 40);
                       });
   }
 
