@@ -263,6 +263,8 @@ class Worker {
     dds_guid_t guid{};
   };
   static constexpr std::size_t no_slot = static_cast<std::size_t>(-1);
+  // Which topic a sample for an unknown loop id came on (one log throttle each).
+  enum class UnknownKind : std::uint8_t { measurement, tuning, setpoint };
   // The measurement instance of a slot's loop (set by the worker when it takes a sample) and
   // the deadlines Cyclone reported missed on it since the last tick.
   struct DeadlineSlot {
@@ -345,7 +347,7 @@ class Worker {
 
   void log_takeover(const Slot& s, std::uint64_t seq) {
     spdlog::warn("loop {}: TAKEOVER at seq {}: no other service answered within {} ms; this {} (rank {}) answers now",
-                 s.loop->loop_id(), seq, static_cast<double>(s.arbiter->wait_ns()) * 1e-6,
+                 s.loop->loop_id(), seq, static_cast<double>(s.arbiter->held_wait_ns()) * 1e-6,
                  to_string(options_.standby.role), options_.standby.effective_rank());
   }
 
@@ -496,12 +498,15 @@ class Worker {
                       });
   }
 
-  // Once per LogThrottle period per loop and reason, with the number left out in between.
-  void log_reject(Slot& s, std::uint64_t seq, const char* what) {
+  // A refused Measurement (one per interval from a broken or rogue writer) is logged once per
+  // LogThrottle period per loop and reason, with the number left out in between; a refused
+  // Tuning or Setpoint (an order someone gave) every time: they are the audit trail.
+  void log_reject(Slot& s, std::uint64_t seq, const char* what, bool throttled) {
     const LoopRuntime& rt = *s.loop;
     const auto level = rt.last_reject_reason() == RejectReason::duplicate ? spdlog::level::debug : spdlog::level::warn;
     std::uint64_t left_out = 0;
-    if (!s.reject_log[static_cast<std::size_t>(rt.last_reject_reason())].allow(dds::now_ns(), left_out)) return;
+    if (throttled && !s.reject_log[static_cast<std::size_t>(rt.last_reject_reason())].allow(dds::now_ns(), left_out))
+      return;
     spdlog::log(level, "loop {}: {} {}{}", rt.loop_id(), what, describe(rt.last_reject_reason(), seq, rt.last_error()),
                 left_out ? fmt::format(" ({} more refusals of this kind since the last line)", left_out) : std::string());
   }
@@ -510,7 +515,7 @@ class Worker {
     const std::int64_t now = dds::now_ns();
     Slot* s = slot(m.loop_id);
     if (!s) {
-      on_unknown(m.loop_id, m.seq, "measurement", now);
+      on_unknown(m.loop_id, m.seq, "measurement", UnknownKind::measurement, now);
       return;
     }
     deadlines_[static_cast<std::size_t>(s - slots_.data())].instance.store(instance, std::memory_order_relaxed);
@@ -541,7 +546,7 @@ class Worker {
         const MeasurementWriter& r = measurement_writer(writer);
         s->loop->note_refused_writer(r.plant.empty() ? r.guid : r.guid.substr(0, 32) + " " + r.plant);
       }
-      log_reject(*s, m.seq, "measurement");
+      log_reject(*s, m.seq, "measurement", true);
       if (s->loop->state() != before)
         spdlog::warn("loop {}: {} -> {}", s->loop->loop_id(), to_string(before), to_string(s->loop->state()));
       publish_status(*s, now);
@@ -552,10 +557,10 @@ class Worker {
     const std::int64_t now = dds::now_ns();
     Slot* s = slot(t.loop_id);
     if (!s) {
-      on_unknown(t.loop_id, t.seq, ("tuning from '" + t.requester + "'").c_str(), now);
+      on_unknown(t.loop_id, t.seq, ("tuning from '" + t.requester + "'").c_str(), UnknownKind::tuning, now);
       return;
     }
-    if (s->loop->on_tuning(t, now, writer) == Outcome::rejected) log_reject(*s, t.seq, "tuning");
+    if (s->loop->on_tuning(t, now, writer) == Outcome::rejected) log_reject(*s, t.seq, "tuning", false);
     publish_status(*s, now);
   }
 
@@ -578,16 +583,16 @@ class Worker {
     const std::int64_t now = dds::now_ns();
     Slot* s = slot(sp.loop_id);
     if (!s) {
-      on_unknown(sp.loop_id, sp.seq, "setpoint", now);
+      on_unknown(sp.loop_id, sp.seq, "setpoint", UnknownKind::setpoint, now);
       return;
     }
-    if (s->loop->on_setpoint(sp, now) == Outcome::rejected) log_reject(*s, sp.seq, "setpoint");
+    if (s->loop->on_setpoint(sp, now) == Outcome::rejected) log_reject(*s, sp.seq, "setpoint", false);
     else spdlog::info("loop {}: setpoint seq {} applied", s->loop->loop_id(), sp.seq);
     publish_status(*s, now);
   }
 
   // A sample for a loop nobody hosts: counted per id and answered with a Status keyed by it.
-  void on_unknown(const std::string& loop_id, std::uint64_t seq, const char* what, std::int64_t now) {
+  void on_unknown(const std::string& loop_id, std::uint64_t seq, const char* what, UnknownKind kind, std::int64_t now) {
     if (options_.standby.arbitrated()) {  // another service may host it
       spdlog::debug("{} for loop '{}' (seq {}), which this service does not host", what, loop_id, seq);
       return;
@@ -616,7 +621,7 @@ class Worker {
     st.last_reject_seq = seq;
     st.last_error = std::string(what) + " for loop id '" + loop_id + "', which this service does not host";
     std::uint64_t left_out = 0;
-    if (it->second.log.allow(now, left_out))
+    if (it->second.log[static_cast<std::size_t>(kind)].allow(now, left_out))
       spdlog::warn("{} ({} samples for this id in all, {} not logged since the last line)", st.last_error,
                    st.counters.rejected.unknown_loop, left_out);
     try {
@@ -652,7 +657,7 @@ class Worker {
   std::vector<std::size_t> slot_of_;
   struct UnknownLoop {
     StatusSample status;
-    LogThrottle log;
+    std::array<LogThrottle, 3> log;  // per UnknownKind
   };
   std::map<std::string, UnknownLoop> unknown_;
   std::uint64_t unknown_overflow_ = 0;

@@ -43,7 +43,8 @@ bool LoopArbiter::on_accepted(const MeasurementId& id, std::int64_t now_ns) {
   pending_ = true;
   pending_id_ = id;
   const bool peer_answers = last_peer_ns_ != 0 && now_ns - last_peer_ns_ <= window_ns_;
-  deadline_ns_ = now_ns + (peer_answers ? peer_wait_ns_ : wait_ns_);
+  held_wait_ns_ = peer_answers ? peer_wait_ns_ : wait_ns_;
+  deadline_ns_ = now_ns + held_wait_ns_;
   ++counters_.held;
   return false;
 }

@@ -128,6 +128,8 @@ class LoopArbiter {
 
   bool answering() const { return answering_; }
   std::int64_t wait_ns() const { return wait_ns_; }
+  /// The wait of the last held move (wait_ns, or the longer one while another service answers).
+  std::int64_t held_wait_ns() const { return held_wait_ns_; }
 
   /// A measurement was accepted and the runtime's move answers it. True: publish it now. False:
   /// held until deadline() (take_over_due) unless another service answers it (on_peer_move).
@@ -169,6 +171,7 @@ class LoopArbiter {
   bool pending_ = false;
   MeasurementId pending_id_;
   std::int64_t deadline_ns_ = 0;
+  std::int64_t held_wait_ns_ = 0;
   std::int64_t last_peer_ns_ = 0;
   // The latest measurements other services answered (a peer's Move can arrive before this
   // service's copy of the measurement).

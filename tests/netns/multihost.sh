@@ -299,8 +299,9 @@ awk -F, -v samples="$samples" -v handover=line1 '
              l, nm[l], first[l], nv[l], nw[l], writer[l], unanswered, twice, stray, n ? x[int((n + 1) / 2)] : 0, n ? x[n] : 0
       if (first[l] > 5 || missing) { print "  " l ": measurements missing from the trace"; bad = 1 }
       # The loop with a standby may leave the one measurement of the takeover unanswered
-      # (checked below: then it lies between the last primary and the first standby move).
-      if (unanswered > (l == handover ? 1 : 0) || twice || stray) bad = 1
+      # (checked below: then it lies between the last primary and the first standby move), or
+      # answer it twice with the same move (checked below: the primary was killed while sending it).
+      if (unanswered > (l == handover ? 1 : 0) || twice > (l == handover ? 1 : 0) || stray) bad = 1
       # The loop with a standby is handed over once (checked below); every other has one writer.
       if (l != handover && nw[l] != 1) { print "  " l ": expected one writer of moves"; bad = 1 }
     }
@@ -315,7 +316,7 @@ echo "hot standby of line1 (primary killed at +12 s, started again at +18 s):"
     $1 == "M" && $2 == "line1" { ua[$3] = $7 }
     $1 == "V" && $2 == "line1" {
       if (!($4 in order)) { order[$4] = ++nw; name[nw] = $4; data[nw] = $11; lo[nw] = $3 }
-      w = order[$4]; hi[w] = $3; cnt[w]++; du[$3] = $8 + 0; u[$3] = $7 + 0; by[$3] = w
+      w = order[$4]; hi[w] = $3; cnt[w]++; du[$3] = $8 + 0; u[$3] = $7 + 0; by[$3] = w; uw[w, $3] = $7 + 0
     }
     function abs(x) { return x < 0 ? -x : x }
     END {
@@ -326,6 +327,13 @@ echo "hot standby of line1 (primary killed at +12 s, started again at +18 s):"
       # The writers are the primary (rank 0) and then the standby (rank 1), by their USER_DATA.
       if (data[1] != "armpc-rank=0" || data[2] != "armpc-rank=1") { print "  expected the rank-0 primary, then the rank-1 standby"; bad = 1 }
       # One switch-over: every primary move precedes every standby move, so one writer at a time.
+      # One exception: SIGKILL can land while the primary sends its move to one host after the
+      # other (unicast): the plant got it, the standby did not and answers that seq too, with the
+      # same move (the same controller). The plant applies the first.
+      if (hi[1] == lo[2] && abs(uw[1, lo[2]] - uw[2, lo[2]]) <= 1e-9) {
+        printf "  seq %d answered by both with the same move u %.6f: the primary was killed while sending it\n", lo[2], uw[2, lo[2]]
+        hi[1] = lo[2] - 1; cnt[1]--
+      }
       if (hi[1] >= lo[2]) { print "  the primary and the standby both answered between seq " lo[2] " and " hi[1]; bad = 1 }
       if (lo[1] != 1 || cnt[1] != hi[1]) { print "  the primary left measurements unanswered before it was killed"; bad = 1 }
       gap = lo[2] - hi[1] - 1
