@@ -223,16 +223,20 @@ TEST(FaultScenario, S14_BadAlphaAndUnknownLoopIdsAreRejectedAndAudited) {
   EXPECT_EQ(st.counters.accepted, 100u);
   EXPECT_EQ(st.counters.answered, 100u);
   check_trace(rows);
-  // Audited: every refusal is in the service log with who asked.
+  // Audited: every refusal is counted in Status (above), and the log names who asked. Repeated
+  // warnings are rate-limited (one line per loop and reason, or per unknown id, every 10 s, with
+  // the number left out): the first refusal of each kind is logged, the rest within this
+  // short run are only counted.
   EXPECT_EQ(service.stop(), 0);
   const std::string log = service.log();
   std::size_t rogue = 0;
   for (auto p = log.find("tuning from rogue-operator: alpha"); p != std::string::npos;
        p = log.find("tuning from rogue-operator: alpha", p + 1))
     ++rogue;
-  EXPECT_EQ(rogue, 3u) << log;
-  EXPECT_NE(log.find("tuning from 'ghost-operator' for loop id 'ghost', which this service does not host"),
-            std::string::npos)
-      << log;
-  EXPECT_NE(log.find("measurement for loop id 'ghost'"), std::string::npos) << log;
+  EXPECT_EQ(rogue, 1u) << log;
+  // The ghost's Tuning and Measurement share its id's log line: whichever the service took first.
+  const bool ghost_logged =
+      log.find("tuning from 'ghost-operator' for loop id 'ghost', which this service does not host") != std::string::npos ||
+      log.find("measurement for loop id 'ghost', which this service does not host") != std::string::npos;
+  EXPECT_TRUE(ghost_logged) << log;
 }
