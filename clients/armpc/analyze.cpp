@@ -106,6 +106,7 @@ void write_plots(const std::filesystem::path& dir, const std::string& title, con
     std::ofstream f(dir / "robustness.dat");
     f << "# w";
     for (const auto& c : ctrl) f << " sigma_min_" << c.id << " general_" << c.id;
+    for (const auto& c : ctrl) f << " sigma_min_thesis_" << c.id;  // (10.41) on A_cl (10.43)
     f << '\n';
     std::vector<analysis::MismatchStructure> general;
     for (const auto& c : ctrl) general.push_back(analysis::mismatch_structure(c.loop, analysis::Mismatch::general));
@@ -115,6 +116,7 @@ void write_plots(const std::filesystem::path& dir, const std::string& title, con
       for (std::size_t c = 0; c < ctrl.size(); ++c)
         f << ' ' << analysis::unstructured_margin_at(ctrl[c].loop.a_cl, w) << ' '
           << analysis::robustness_margin_at(ctrl[c].loop.a_cl, general[c], w);
+      for (const auto& c : ctrl) f << ' ' << analysis::unstructured_margin_at(c.loop.a_cl_thesis, w);
       f << '\n';
     }
   }
@@ -140,7 +142,9 @@ void write_plots(const std::filesystem::path& dir, const std::string& title, con
     for (std::size_t c = 0; c < ctrl.size(); ++c)
       g << (c ? ", " : "") << "'" << (dir / "robustness.dat").string() << "' using 1:" << 2 + 2 * c
         << " with lines lw 2 dt 2 lc " << c + 1 << " title '" << ctrl[c].id << ": sigma_min(A_cl - e^(jw) I)  (10.41)' noenhanced, '' using 1:"
-        << 3 + 2 * c << " with lines lw 2 lc " << c + 1 << " title '" << ctrl[c].id << ": 1/sigma_max(M(w) E)  (10.52)' noenhanced";
+        << 3 + 2 * c << " with lines lw 2 lc " << c + 1 << " title '" << ctrl[c].id << ": 1/sigma_max(M(w) E)  (10.52)' noenhanced"
+        << ", '' using 1:" << 2 + 2 * ctrl.size() + c << " with lines lw 1.5 dt 3 lc " << c + 1 << " title '" << ctrl[c].id
+        << ": sigma_min, thesis coordinates (10.43)' noenhanced";
     g << "\n";
   }
   std::vector<std::string> pngs{"lqg.png", "robustness.png"};

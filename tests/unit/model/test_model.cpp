@@ -117,6 +117,39 @@ TEST(ArmarkovModel, SteadyStateGainTwoWaysAgreeAndEqualTransferFunctionAtOne) {
   }
 }
 
+TEST(ArmarkovModel, SingularSteadyStateIsDetectedRelativeToTheArCoefficients) {
+  // y(k) = p y(k-1) + 0.5 u(k-1) (mu = 1, n = 1, A_1 = -p): A(1) = 1 - p, conditioning
+  // (1 - p) / (1 + p), gain 0.5 / (1 - p).
+  auto first_order = [](double p) {
+    ArmarkovModel m;
+    m.markov_blocks = {Matrix::Zero(1, 1)};
+    m.ar_blocks = {Matrix::Constant(1, 1, -p)};
+    m.input_blocks = {Matrix::Constant(1, 1, 0.5)};
+    return m;
+  };
+  for (double p : {0.9, 0.999, 0.999999}) {
+    const ArmarkovModel m = first_order(p);
+    EXPECT_NEAR(steady_state_conditioning(m), (1.0 - p) / (1.0 + p), 1e-12) << p;
+    EXPECT_FALSE(has_singular_steady_state(m)) << p;
+    EXPECT_NEAR(steady_state_gain(m)(0, 0), 0.5 / (1.0 - p), 1e-6 * 0.5 / (1.0 - p)) << p;
+  }
+  // An integrator, exactly and after round-off (1 - (1 - 1e-13)): a 1 x 1 FullPivLU would call
+  // both invertible and return 0.5 / 1e-13.
+  for (double p : {1.0, 1.0 - 1e-13}) {
+    const ArmarkovModel m = first_order(p);
+    EXPECT_TRUE(has_singular_steady_state(m)) << p;
+    EXPECT_THROW(steady_state_gain(m), DesignError) << p;
+    EXPECT_THROW(steady_state_gain_state_space(m), DesignError) << p;
+  }
+  // 2 x 2 with one integrating output: A(1) = diag(1 - 1, 1 - 0.5) is singular as a whole.
+  ArmarkovModel mimo;
+  mimo.markov_blocks = {Matrix::Zero(2, 2)};
+  mimo.ar_blocks = {Matrix(Eigen::DiagonalMatrix<double, 2>(-1.0, -0.5))};
+  mimo.input_blocks = {Matrix::Identity(2, 2)};
+  EXPECT_TRUE(has_singular_steady_state(mimo));
+  EXPECT_THROW(steady_state_gain(mimo), DesignError);
+}
+
 TEST(ArmarkovModel, ValidateNamesTheBadBlock) {
   ArmarkovModel m;
   EXPECT_TRUE(m.validate().has_value());
