@@ -238,11 +238,8 @@ TEST(Monitor, HostileLoopIdsFromTheWireRunNothingAndLeaveThePlotIntact) {
   // arriving means the ones before it were taken too (one writer, reliable, in order).
   dds::SampleWriter<MeasurementSample> measurements(participant, topics.measurement,
                                                     dds::measurement_qos(std::chrono::seconds(1)));
-  dds::SampleWriter<TuningSample> tunings(participant, topics.tuning, dds::tuning_qos());
-  ASSERT_TRUE(eventually([&] {
-    return measurements.writer().publication_matched().current_count > 0 &&
-           tunings.writer().publication_matched().current_count > 0;
-  })) << service.log();
+  ASSERT_TRUE(eventually([&] { return measurements.writer().publication_matched().current_count > 0; }))
+      << service.log();
   auto measurement = [](const std::string& id) {
     MeasurementSample m;
     m.loop_id = id;
@@ -254,26 +251,10 @@ TEST(Monitor, HostileLoopIdsFromTheWireRunNothingAndLeaveThePlotIntact) {
   };
   for (const auto& id : hostile) measurements.write(measurement(id));
   measurements.write(measurement("ghost-loop"));
-  // A Tuning for the real loop whose requester carries a terminal escape and a command.
-  TuningSample t;
-  t.loop_id = "mon";
-  t.seq = 1;
-  t.alpha = 0.5;
-  t.controller_low = 0;
-  t.controller_high = 1;
-  t.requester = "\x1b[2J$(touch " + marker + ")";
-  tunings.write(t);
-  StatusSample mon;
   ASSERT_TRUE(eventually([&] {
-    statuses.take_each([&](const StatusSample& s, const dds_sample_info_t&) {
-      status_ids.insert(s.loop_id);
-      if (s.loop_id == "mon") mon = s;
-    });
-    return status_ids.count("ghost-loop") > 0 && mon.last_reject_seq == 1 &&
-           mon.last_reject_reason == RejectReason::not_permitted;
+    poll();
+    return status_ids.count("ghost-loop") > 0;
   })) << service.log();
-  EXPECT_EQ(mon.alpha, 0.0) << "the tuning with a hostile requester must change nothing";
-  EXPECT_NE(mon.last_error.find("requester \"\\x1b[2J$(touch"), std::string::npos) << mon.last_error;
   for (const auto& id : hostile) EXPECT_EQ(status_ids.count(id), 0u) << "a Status echoed the id " << id;
   ASSERT_TRUE(eventually([&] {
     const Table tab = read_table(csv);

@@ -478,6 +478,34 @@ TEST(ServiceDds, ALoopBoundToItsPlantRefusesEveryOtherWriterAndNamesItInStatus) 
   EXPECT_EQ(service.stop(), 0) << service.log();
 }
 
+// A requester name is logged and shown in Status: one with a terminal escape and a command is
+// refused (not-permitted), changes nothing, and reaches Status only escaped.
+TEST(ServiceDds, ATuningWithAHostileRequesterIsRefusedAndShownEscaped) {
+  ServedLoop served("badreq");
+  const std::string& loop = served.loop;
+  Peer& peer = served.peer;
+  ASSERT_TRUE(peer.connected(loop)) << served.service.log();
+  TuningSample t = tuning(loop, next_command_seq(0, dds::now_ns()), 0.5);
+  t.requester = "\x1b[2J$(touch x)";
+  peer.tunings.write(t);
+  ASSERT_TRUE(peer.status_where(loop, [&](const StatusSample& s) {
+    return s.last_reject_seq == t.seq && s.last_reject_reason == RejectReason::not_permitted;
+  })) << served.service.log();
+  const StatusSample& st = peer.last_status[loop];
+  EXPECT_EQ(st.alpha, 0.0);
+  EXPECT_EQ(st.counters.tunings_applied, 0u);
+  EXPECT_NE(st.last_error.find("requester \"\\x1b[2J$(touch x)\" must start with a letter"), std::string::npos) << st.last_error;
+  for (char c : st.last_error) EXPECT_TRUE(c >= 0x20 && c < 0x7f) << static_cast<int>(c);
+  // The same order from a well-named requester is applied.
+  t.seq += 1;
+  t.requester = "operator-1";
+  peer.tunings.write(t);
+  ASSERT_TRUE(peer.status_where(loop, [](const StatusSample& s) { return s.counters.tunings_applied == 1; }))
+      << served.service.log();
+  EXPECT_EQ(peer.last_status[loop].alpha, 0.5);
+  EXPECT_EQ(served.service.stop(), 0) << served.service.log();
+}
+
 // A writer's USER_DATA name is hostile text too: one carrying a terminal escape and a command is
 // refused like any other stranger and reaches Status only escaped (printable ASCII).
 TEST(ServiceDds, AHostileWriterNameReachesStatusOnlyEscaped) {
