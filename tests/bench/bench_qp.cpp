@@ -173,15 +173,16 @@ Sequence record(const Scenario& sc) {
   return s;
 }
 
-Scenario siso_scenario(long samples) {
+// M = 5: N2 10 (the recorded sequence of the earlier tables); M = 20: N2 30.
+Scenario siso_scenario(long samples, int M) {
   Scenario sc;
-  sc.name = "siso";
+  sc.name = "siso M" + std::to_string(M);
   sc.samples = samples;
   sc.plant = {1, 1, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0)}};
   sc.model = armarkov_from_transfer_matrix(sc.plant, 10, 3);
   sc.tuning.id = "siso";
-  sc.tuning.prediction_horizon = 10;
-  sc.tuning.control_horizon = 5;
+  sc.tuning.prediction_horizon = M <= 10 ? 10 : 30;
+  sc.tuning.control_horizon = M;
   sc.tuning.move_weight = Vector::Constant(1, 0.1);
   sc.limits = {Vector::Constant(1, -0.2), Vector::Constant(1, 0.2), Vector::Constant(1, 0.0),
                Vector::Constant(1, 1.5)};
@@ -197,9 +198,9 @@ Scenario siso_scenario(long samples) {
   return sc;
 }
 
-Scenario mimo_scenario(long samples) {
+Scenario mimo_scenario(long samples, int M) {
   Scenario sc;
-  sc.name = "2x2";
+  sc.name = "2x2 M" + std::to_string(M);
   sc.samples = samples;
   TransferMatrix p{2, 2, {}};
   p.channels = {c2d_zero_order_hold({12.8}, {16.7, 1.0}, 1.0, 1),
@@ -210,7 +211,7 @@ Scenario mimo_scenario(long samples) {
   sc.model = armarkov_from_transfer_matrix(p, 26, minimum_residual_order(p));
   sc.tuning.id = "2x2";
   sc.tuning.prediction_horizon = 30;
-  sc.tuning.control_horizon = 5;
+  sc.tuning.control_horizon = M;
   sc.tuning.move_weight = Vector::Constant(2, 1.0);
   Vector dmin(2), dmax(2), umin(2), umax(2);
   dmin << -0.1, -0.1;
@@ -231,6 +232,46 @@ Scenario mimo_scenario(long samples) {
   }
   sc.noise.push_back({0, 1e-4, {1.0}, {1.0, -0.8}});
   sc.noise.push_back({1, 1e-4, {1.0}, {1.0, -0.8}});
+  return sc;
+}
+
+// A 4x4 plant with a different first-order time constant (and gain) on every channel,
+// delays 1-3 samples, Ts 1: row-wise common denominators give each output a fourth-order
+// denominator. mu 20, n = minimum_residual_order, N2 20, M 10 (40 variables).
+TransferMatrix plant_4x4() {
+  TransferMatrix p{4, 4, {}};
+  const double gain[4][4] = {{1.0, 0.4, -0.3, 0.2}, {0.3, 1.2, 0.25, -0.2},
+                             {-0.2, 0.3, 0.9, 0.35}, {0.25, -0.15, 0.3, 1.1}};
+  const double tau[4][4] = {{5.0, 8.0, 12.0, 6.5}, {9.0, 4.0, 7.0, 11.0},
+                            {10.0, 6.0, 3.5, 8.5}, {7.5, 13.0, 5.5, 4.5}};
+  for (int i = 0; i < 4; ++i)
+    for (int j = 0; j < 4; ++j)
+      p.channels.push_back(c2d_zero_order_hold({gain[i][j]}, {tau[i][j], 1.0}, 1.0, 1 + (i + j) % 3));
+  return p;
+}
+
+Scenario mimo4_scenario(long samples) {
+  Scenario sc;
+  sc.name = "4x4 M10";
+  sc.samples = samples;
+  sc.plant = plant_4x4();
+  sc.model = armarkov_from_transfer_matrix(sc.plant, 20, minimum_residual_order(sc.plant));
+  sc.tuning.id = "4x4";
+  sc.tuning.prediction_horizon = 20;
+  sc.tuning.control_horizon = 10;
+  sc.tuning.move_weight = Vector::Constant(4, 0.5);
+  sc.limits = {Vector::Constant(4, -0.1), Vector::Constant(4, 0.1), Vector::Constant(4, -0.5),
+               Vector::Constant(4, 0.5)};
+  const double r[4][6] = {{1.0, 0.0, -0.5, 0.5, 0.2, -0.3}, {0.0, 0.5, 0.5, -0.5, 0.4, 0.0},
+                          {-0.5, 0.3, 0.0, 0.4, -0.4, 0.2}, {0.4, -0.4, 0.3, 0.0, 0.0, 0.5}};
+  for (long k = 10, t = 0; k < samples; k += 80, ++t) {
+    Vector v(4);
+    for (int i = 0; i < 4; ++i) v[i] = r[i][t % 6];
+    sc.setpoint.points.push_back({k, v});
+  }
+  for (long k = 50; k < samples; k += 160)
+    sc.disturbances.push_back({sim::DisturbanceShape::step, static_cast<int>((k / 160) % 4), k, 0.2, 1});
+  for (int i = 0; i < 4; ++i) sc.noise.push_back({i, 1e-4, {1.0}, {1.0, -0.8}});
   return sc;
 }
 
@@ -264,6 +305,8 @@ struct ReplaySummary {
   std::array<long, qpns::kStageCount> ran{};
   std::array<Dist, qpns::kStageCount> stage;  // stage time_ns where the stage ran
   Dist iterations;                            // Ipopt iterations where Ipopt ran
+  Dist as_iterations;                         // active-set iterations where it ran
+  long as_declined = 0;                       // active set ran and declined
   long calls = 0;
   long solved = 0;           // overall status solved (certified)
   double max_dev = 0.0;      // max |dU - loop's dU| over answered-by-an-optimiser intervals
@@ -281,7 +324,7 @@ ReplaySummary replay(const Sequence& s, const qpns::MoveSolverOptions& opt, int 
   ReplaySummary r;
   std::vector<std::int64_t> calls, cpu;
   std::array<std::vector<std::int64_t>, qpns::kStageCount> stage_t;
-  std::vector<std::int64_t> iters;
+  std::vector<std::int64_t> iters, as_iters;
   calls.reserve(s.q.size() * static_cast<std::size_t>(repeats));
   for (int rep = 0; rep < repeats; ++rep) {
     chain.reset_active_set();
@@ -302,6 +345,11 @@ ReplaySummary replay(const Sequence& s, const qpns::MoveSolverOptions& opt, int 
         stage_t[static_cast<std::size_t>(st)].push_back(sr.time_ns);
       }
       if (sol.report(qpns::Stage::ipopt).ran) iters.push_back(sol.report(qpns::Stage::ipopt).iterations);
+      const qpns::StageReport& as = sol.report(qpns::Stage::active_set);
+      if (as.ran) {
+        as_iters.push_back(as.iterations);
+        if (as.status == qpns::SolveStatus::declined) ++r.as_declined;
+      }
       if (sol.stage != qpns::Stage::clip) {
         r.max_dev = std::max(r.max_dev, (sol.dU - s.loop_dU[i]).lpNorm<Eigen::Infinity>());
         ++r.compared;
@@ -313,6 +361,7 @@ ReplaySummary replay(const Sequence& s, const qpns::MoveSolverOptions& opt, int 
   r.cpu = dist_of(cpu);
   for (int st = 0; st < qpns::kStageCount; ++st) r.stage[static_cast<std::size_t>(st)] = dist_of(stage_t[static_cast<std::size_t>(st)]);
   r.iterations = dist_of(iters);
+  r.as_iterations = dist_of(as_iters);
   std::snprintf(r.load, sizeof r.load, "%s", load_average().c_str());
   return r;
 }
@@ -422,6 +471,49 @@ void row(const std::string& seq, const std::string& what, const ReplaySummary& r
   row(seq, what, r.call, answered_text(r), pct(r.solved, r.calls), dev_text(r.max_dev), r.load);
 }
 
+std::string iterations_text(const Dist& d) {
+  char b[48];
+  std::snprintf(b, sizeof b, "p50 %.0f, p99 %.0f, max %.0f", d.p50, d.p99, d.max);
+  return b;
+}
+
+// The floor timed exactly as the chain is: one clock pair around each call, the same passes.
+Dist per_call_floor(const Sequence& s, int repeats) {
+  Eigen::LLT<Matrix> llt(s.P);
+  Vector x = Vector::Zero(s.P.rows());
+  std::vector<std::int64_t> t;
+  t.reserve(s.q.size() * static_cast<std::size_t>(repeats));
+  double sink = 0.0;
+  for (int rep = 0; rep < repeats; ++rep)
+    for (std::size_t i = 0; i < s.q.size(); ++i) {
+      const std::int64_t t0 = now_ns();
+      x = -s.q[i];
+      llt.solveInPlace(x);
+      const std::int64_t t1 = now_ns();
+      sink += x[0];
+      t.push_back(t1 - t0);
+    }
+  if (!std::isfinite(sink)) std::fprintf(stderr, "bench_qp: non-finite floor solve\n");
+  return dist_of(t);
+}
+
+// The whole chain against the per-call floor, one line per sequence.
+void summary(const std::vector<Sequence>& seqs, const std::vector<Dist>& floors,
+             const std::vector<ReplaySummary>& chains) {
+  std::printf("\nWhole chain against the per-call floor (ratios chain / floor):\n\n"
+              "| sequence | variables | chain p50 / p99 us | floor per call p50 / p99 us | p50 ratio | p99 ratio | "
+              "Ipopt share | active-set declines | active-set iterations | load |\n|---|---|---|---|---|---|---|---|---|---|\n");
+  for (std::size_t i = 0; i < seqs.size() && i < floors.size() && i < chains.size(); ++i) {
+    const ReplaySummary& ch = chains[i];
+    const Dist& fl = floors[i];
+    std::printf("| %s | %d | %s / %s | %s / %s | %.2f | %.1f | %s | %s | %s | %s |\n", seqs[i].name.c_str(),
+                seqs[i].nu * seqs[i].M, us(ch.call.p50).c_str(), us(ch.call.p99).c_str(), us(fl.p50).c_str(),
+                us(fl.p99).c_str(), ch.call.p50 / fl.p50, ch.call.p99 / fl.p99,
+                pct(ch.ran[static_cast<std::size_t>(qpns::Stage::ipopt)], ch.calls).c_str(),
+                pct(ch.as_declined, ch.calls).c_str(), iterations_text(ch.as_iterations).c_str(), ch.load);
+  }
+}
+
 struct IpoptVariant {
   const char* name;
   bool tune_heap;
@@ -524,8 +616,11 @@ int main(int argc, char** argv) {
   const qpns::detail::IpoptSpeedSettings tuned_speed = qpns::detail::ipopt_speed_settings();
 
   std::vector<Sequence> seqs;
-  seqs.push_back(record(siso_scenario(samples)));
-  seqs.push_back(record(mimo_scenario(samples)));
+  seqs.push_back(record(siso_scenario(samples, 5)));
+  seqs.push_back(record(mimo_scenario(samples, 5)));
+  seqs.push_back(record(siso_scenario(samples, 20)));
+  seqs.push_back(record(mimo_scenario(samples, 20)));
+  seqs.push_back(record(mimo4_scenario(samples)));
 
   std::printf("| sequence | variables | intervals with a limit active (shortcut declines) | "
               "applied move on a limit | u on a limit |\n|---|---|---|---|---|\n");
@@ -556,6 +651,8 @@ int main(int argc, char** argv) {
     return 0;
   }
 
+  std::vector<Dist> floors;
+  std::vector<ReplaySummary> chains;
   std::printf("\n| sequence | solver | p50 us | p99 us | answered by | certified optimum | max abs(dU - loop) | load |\n"
               "|---|---|---|---|---|---|---|---|\n");
   for (const auto& s : seqs) {
@@ -574,13 +671,23 @@ int main(int argc, char** argv) {
         llt.solveInPlace(x);
       });
       row(s.name, "floor: unconstrained Cholesky solve (batched)", d, "-", "-", "-", load_average());
+      floors.push_back(per_call_floor(s, fast_repeats));
+      row(s.name, "floor: unconstrained Cholesky solve (per call)", floors.back(), "-", "-", "-", load_average());
       Vector du = Vector::Zero(s.K.rows());
       const Dist g = batched(s.q.size(), quick ? 50 : 300, [&](std::size_t i) { du.noalias() = s.K * s.error[i]; });
       row(s.name, "floor: gain K_e x E mat-vec (batched)", g, "-", "-", "-", load_average());
     }
     row(s.name, "shortcut alone", in_child([&] { return replay(s, only(qpns::Stage::shortcut), fast_repeats); }));
-    row(s.name, "active-set alone (its own previous set, shifted)",
-        in_child([&] { return replay(s, only(qpns::Stage::active_set), fast_repeats); }));
+    const ReplaySummary warm = in_child([&] { return replay(s, only(qpns::Stage::active_set), fast_repeats); });
+    row(s.name, "active set alone, warm (its previous set shifted; iterations " + iterations_text(warm.as_iterations) +
+        ", declined " + pct(warm.as_declined, warm.calls) + ")", warm);
+    const ReplaySummary cold = in_child([&] {
+      qpns::MoveSolverOptions o = only(qpns::Stage::active_set);
+      o.warm_start_active_set = false;
+      return replay(s, o, fast_repeats);
+    });
+    row(s.name, "active set alone, cold (from the empty set; iterations " + iterations_text(cold.as_iterations) +
+        ", declined " + pct(cold.as_declined, cold.calls) + ")", cold);
     const ReplaySummary ip = in_child([&] {
       qpns::detail::set_ipopt_speed_settings(tuned_speed);
       return replay(s, only(qpns::Stage::ipopt), slow_repeats);
@@ -601,6 +708,7 @@ int main(int argc, char** argv) {
       return replay(s, o, fast_repeats);
     });
     row(s.name, "**whole chain, per interval**", ch);
+    chains.push_back(ch);
     for (int st = 0; st < qpns::kStageCount; ++st) {
       const auto u = static_cast<std::size_t>(st);
       if (ch.ran[u] == 0) continue;
@@ -614,6 +722,8 @@ int main(int argc, char** argv) {
     }
     std::fflush(stdout);
   }
+
+  summary(seqs, floors, chains);
 
   if (ipopt_sweep) {
     // Each knob against Ipopt's defaults, Ipopt alone on both sequences, each in its own child.

@@ -765,6 +765,7 @@ struct MoveSolverChain::Impl {
 
   // Starting point for Ipopt / NLopt: the clipped move and the slacks it needs.
   void make_start_point() {
+    clip_moves(x_unc, clip_dU);  // uses the first n entries: the unconstrained dU
     x_start.head(n) = clip_dU;
     for (Index r = 0; r < ns; ++r) {
       const double g = Gy.row(r).dot(clip_dU) + f[r];
@@ -962,7 +963,6 @@ struct MoveSolverChain::Impl {
     x_unc = -c;
     llt.solveInPlace(x_unc);
     eval_rows(x_unc, Ax_unc);
-    clip_moves(x_unc, clip_dU);  // uses the first n entries: the unconstrained dU
 
     const SolveStatus overall_if_ok = recovering ? SolveStatus::infeasible : SolveStatus::solved;
     bool done = false;
@@ -1064,6 +1064,7 @@ struct MoveSolverChain::Impl {
       if (recovering) sol.status = overall_if_ok;
     } else {
       // 5. clip: always available.
+      clip_moves(x_unc, clip_dU);
       finish_with_clip(recovering ? SolveStatus::infeasible : SolveStatus::fallback);
       stage_done(Stage::clip);
     }
