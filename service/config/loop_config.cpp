@@ -223,7 +223,7 @@ LoopConfig parse_loop(const ConfigNode& node) {
   double time_budget = 0.5 * lc.sample_time;
   if (node.has("solver")) {
     const ConfigNode s = node["solver"];
-    s.expect_keys({"time_budget", "ipopt_max_iterations"});
+    s.expect_keys({"time_budget", "ipopt_max_iterations", "mode", "audit_share", "audit_tolerance"});
     if (s.has("time_budget")) {
       time_budget = s["time_budget"].as_double();
       if (!(time_budget > 0.0 && time_budget <= lc.sample_time))
@@ -231,6 +231,23 @@ LoopConfig parse_loop(const ConfigNode& node) {
                               num(time_budget));
     }
     if (s.has("ipopt_max_iterations")) lc.design.solver.ipopt_max_iterations = s["ipopt_max_iterations"].as_int(1, 100000);
+    if (s.has("mode") && !qp::parse_solver_mode(s["mode"].as_string(), lc.solver_mode))
+      s["mode"].fail("mode must be chain, ipopt or audit, got '" + s["mode"].as_string() + "'");
+    lc.design.solver.stages = qp::stages_of(lc.solver_mode);
+    if (s.has("audit_share") || s.has("audit_tolerance")) {
+      if (lc.solver_mode != qp::SolverMode::audit)
+        s.fail("audit_share and audit_tolerance need mode: audit");
+      if (s.has("audit_share")) {
+        lc.audit.share = s["audit_share"].as_double();
+        if (!(lc.audit.share > 0.0 && lc.audit.share <= 1.0))
+          s["audit_share"].fail("audit_share must be in (0, 1], got " + num(lc.audit.share));
+      }
+      if (s.has("audit_tolerance")) {
+        lc.audit.tolerance = s["audit_tolerance"].as_double();
+        if (!(lc.audit.tolerance > 0.0 && lc.audit.tolerance < 1.0))
+          s["audit_tolerance"].fail("audit_tolerance must be in (0, 1), got " + num(lc.audit.tolerance));
+      }
+    }
   }
   lc.design.solver.time_budget_ns = static_cast<std::int64_t>(time_budget * 1e9);
   if (node.has("certification")) {

@@ -9,6 +9,7 @@
 #include "config/config_node.hpp"
 #include "config/model_config.hpp"
 #include "core/control/loop_controller.hpp"
+#include "core/qp/move_audit.hpp"
 
 namespace armpc::config {
 
@@ -64,6 +65,10 @@ struct LoopConfig {
   /// measurement_range's y span; zero when not given). Empty in a LoopConfig built in code: zero.
   Vector setpoint;
   CertificationPolicy certification;
+  /// `solver.mode` (chain, ipopt, audit) and, for audit, the share of intervals Ipopt
+  /// re-solves and the disagreement tolerance (`solver.audit_share`, `solver.audit_tolerance`).
+  qp::SolverMode solver_mode = qp::SolverMode::chain;
+  qp::AuditOptions audit;
   SupervisorPolicy supervisor;
   std::vector<std::string> input_names;   ///< nu names (default: the model file's, else u1 ..)
   std::vector<std::string> output_names;  ///< ny names (default: the model file's, else y1 ..)

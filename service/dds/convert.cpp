@@ -258,6 +258,8 @@ void from_wire(const armpc_Status& in, StatusSample& out) {
   oc.solver_fallbacks = c.solver_fallbacks;
   oc.deadline_missed = c.deadline_missed;
   oc.samples_lost = c.samples_lost;
+  oc.solver_audits = c.solver_audits;
+  oc.solver_audit_disagreements = c.solver_audit_disagreements;
 
   out.last_reject_reason = from_wire(in.last_reject_reason);
   out.last_reject_seq = in.last_reject_seq;
@@ -381,6 +383,8 @@ const armpc_Status& WireView<StatusSample>::borrow(const StatusSample& in) {
   wc.solver_fallbacks = c.solver_fallbacks;
   wc.deadline_missed = c.deadline_missed;
   wc.samples_lost = c.samples_lost;
+  wc.solver_audits = c.solver_audits;
+  wc.solver_audit_disagreements = c.solver_audit_disagreements;
 
   wire_.last_reject_reason = to_wire(in.last_reject_reason);
   wire_.last_reject_seq = in.last_reject_seq;

@@ -1,5 +1,6 @@
 #include "runtime/loop_runtime.hpp"
 
+#include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
@@ -124,6 +125,15 @@ LoopRuntime::LoopRuntime(const config::LoopConfig& config)
   low_ = 0;
   high_ = n >= 2 ? 1 : 0;
   requester_ = "configuration";
+  if (config_.solver_mode == qp::SolverMode::audit)
+    for (std::size_t i = 0; i < n; ++i) {
+      const qp::MoveSolverChain* chain = controller_.chain(i);
+      if (chain == nullptr) continue;  // unconstrained: no move problem to audit
+      qp::MoveAudit a;
+      if (const auto e = a.setup(*chain, config_.audit); e != qp::MoveSolverError::none)
+        throw config_error(config_, "solver", std::string("the audit's Ipopt chain: ") + qp::to_string(e));
+      audits_.push_back(std::move(a));
+    }
   if (config_.certification.require) {
     if (surface_ && (strictly_between(alpha1_) || alpha_ > 0.0) && !pair_certified(0, 1))
       throw config_error(config_, "alpha", "blends controllers 0 and 1, whose pair is not certified (Lemma 11.1), "
@@ -230,6 +240,7 @@ Outcome LoopRuntime::reject(RejectReason reason, std::uint64_t seq, const std::s
 }
 
 Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now_ns, std::uint64_t writer) {
+  audit_pending_ = false;
   if (state_ == LoopState::faulted) return reject(RejectReason::not_permitted, m.seq, "loop is faulted", false);
   // Validation at the edge, before any mathematics (DESIGN.md section 6).
   if (m.y.size() != static_cast<std::size_t>(ny_) || m.u_applied.size() != static_cast<std::size_t>(nu_) ||
@@ -347,8 +358,37 @@ Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now
   set_state(LoopState::running);
   fill_move(m, mv, now_ns, solve_ns, outside, clipped);
   record_metrics(solve_ns, mv.prediction_error, saturated);
+  audit_pending_ = !audits_.empty();
   ++counters_.answered;
   return Outcome::move;
+}
+
+void LoopRuntime::audit_last_move() {
+  if (!audit_pending_) return;
+  audit_pending_ = false;
+  for (std::size_t i = 0; i < audits_.size(); ++i) {
+    qp::MoveAudit& audit = audits_[i];
+    if (!audit.due()) continue;
+    const qp::MoveSolverChain& chain = *controller_.chain(i);
+    const qp::AuditResult& r = audit.audit(chain);
+    if (!r.ran) {
+      spdlog::warn("loop {}: audit of controller {} at seq {}: Ipopt gave no answer ({}); not counted", config_.loop_id,
+                   i, move_.seq, qp::to_string(r.ipopt_status));
+      continue;
+    }
+    ++counters_.solver_audits;
+    if (!r.disagrees) continue;
+    ++counters_.solver_audit_disagreements;
+    const auto q = chain.last_linear_term();
+    const auto up = chain.last_u_prev();
+    const auto& mine = chain.last_solution().dU;
+    const auto& ipopt = audit.ipopt_solution().dU;
+    spdlog::warn("loop {}: audit of controller {} at seq {}: the chain's move ({}) and Ipopt's differ by {:.3g} "
+                 "(tolerance {:.3g}); q = [{}], u(k-1) = [{}], chain dU = [{}], Ipopt dU = [{}]",
+                 config_.loop_id, i, move_.seq, qp::to_string(r.chain_stage), r.max_difference,
+                 audit.options().tolerance, fmt::join(q.begin(), q.end(), ", "), fmt::join(up.begin(), up.end(), ", "),
+                 fmt::join(mine.begin(), mine.end(), ", "), fmt::join(ipopt.begin(), ipopt.end(), ", "));
+  }
 }
 
 namespace {

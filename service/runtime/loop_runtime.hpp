@@ -96,6 +96,11 @@ class LoopRuntime {
 
   /// The answer to the last accepted measurement.
   const MoveSample& move() const { return move_; }
+  /// solver.mode audit, called after the move was published (off the sampling path): when
+  /// this interval is due, Ipopt re-solves each controller's last problem; the audits and the
+  /// disagreements beyond solver.audit_tolerance are counted in Status, each disagreement
+  /// logged with its problem. Does nothing in the other modes or after a held move.
+  void audit_last_move();
   /// A fresh Status (next seq and heartbeat, stamped now_ns). Valid until the next call.
   const StatusSample& status(std::int64_t now_ns);
   /// What the next status() will say, without advancing seq/heartbeat.
@@ -162,6 +167,9 @@ class LoopRuntime {
 
   MoveSample move_;
   StatusSample status_;
+
+  std::vector<qp::MoveAudit> audits_;  // one per constrained controller in audit mode
+  bool audit_pending_ = false;         // the last accepted measurement ran the controllers
 };
 
 /// Text of a whole measurement-reject decision, for logs.

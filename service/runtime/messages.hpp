@@ -200,6 +200,8 @@ struct StatusCounters {
   std::uint64_t solver_fallbacks = 0;
   std::uint64_t deadline_missed = 0;
   std::uint64_t samples_lost = 0;
+  std::uint64_t solver_audits = 0;               ///< solver.mode audit: intervals Ipopt re-solved
+  std::uint64_t solver_audit_disagreements = 0;  ///< ... whose move differed beyond tolerance
 };
 
 // Lemma 11.1 certificate; index 0 is the controller at alpha = 0, index 1 the one at 1.

@@ -423,6 +423,7 @@ class Worker {
         spdlog::info("loop {}: {} -> {}", s->loop->loop_id(), to_string(before), to_string(s->loop->state()));
         publish_status(*s, now);
       }
+      s->loop->audit_last_move();  // solver.mode audit: after the move is out
     } else {
       log_reject(*s->loop, m.seq, "measurement");
       if (s->loop->state() != before)

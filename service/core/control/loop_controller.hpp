@@ -69,6 +69,8 @@ class LoopController {
   const LoopMove& step(const Vector& y, const Vector& u_applied_prev, const Vector& setpoint, double alpha,
                        double failsafe = 0.0);
   const LoopMove& last() const { return move_; }
+  /// Controller i's solver chain; nullptr when the loop is unconstrained (no chain).
+  const qp::MoveSolverChain* chain(std::size_t i) const { return i < chains_.size() ? &chains_[i] : nullptr; }
 
  private:
   void fold_filter_update();

@@ -531,3 +531,43 @@ TEST(LoopRuntime, NewWriterStartsANewSequenceOnlyWhenTheOldOneIsSilent) {
   EXPECT_EQ(loop.move().du, fresh.move().du);  // re-anchored: bumpless
   EXPECT_EQ(loop.on_measurement(measurement(6, 0.0, 0.0, later), later, 1), Outcome::rejected);  // the old writer is now foreign
 }
+
+// solver.mode audit: after each published move Ipopt re-solves the share of intervals due;
+// agreement with the certified chain, and every disagreement counted when the chain's
+// optimisers are forced to fail (the clip stage answers, which is not the optimum once a
+// limit binds).
+TEST(LoopRuntime, AuditModeCountsIpoptResolvesAndDisagreements) {
+  for (const bool broken : {false, true}) {
+    SCOPED_TRACE(broken ? "optimisers forced to fail" : "chain as is");
+    auto cfg = siso_config();
+    cfg.design.limits.du_min = Vector::Constant(1, -0.05);
+    cfg.design.limits.du_max = Vector::Constant(1, 0.05);
+    cfg.design.limits.u_min = Vector::Constant(1, -0.5);
+    cfg.design.limits.u_max = Vector::Constant(1, 0.7);
+    cfg.solver_mode = qp::SolverMode::audit;
+    cfg.audit.share = 0.5;
+    if (broken)
+      cfg.design.solver.force_fail = qp::stage_bit(qp::Stage::shortcut) | qp::stage_bit(qp::Stage::active_set) |
+                                     qp::stage_bit(qp::Stage::ipopt) | qp::stage_bit(qp::Stage::nlopt);
+    LoopRuntime loop(cfg);
+    loop.on_setpoint(setpoint(1, 5.0), 0);
+    ClosedLoop cl;
+    const int samples = 20;
+    for (int k = 0; k < samples; ++k) {
+      ASSERT_EQ(loop.on_measurement(cl.next(), cl.t), Outcome::move);
+      loop.audit_last_move();
+      loop.audit_last_move();  // a second call for the same move does nothing
+      cl.apply(loop.move());
+    }
+    // Two controllers, every second interval: 2 x 10 audits.
+    EXPECT_EQ(loop.counters().solver_audits, 20u);
+    if (broken) EXPECT_GE(loop.counters().solver_audit_disagreements, 10u);  // the setpoint step binds the limits
+    else EXPECT_EQ(loop.counters().solver_audit_disagreements, 0u);
+  }
+  // The other modes audit nothing.
+  LoopRuntime plain(siso_config());
+  ClosedLoop cl;
+  ASSERT_EQ(plain.on_measurement(cl.next(), cl.t), Outcome::move);
+  plain.audit_last_move();
+  EXPECT_EQ(plain.counters().solver_audits, 0u);
+}

@@ -143,6 +143,38 @@ TEST(ConfigLoops, SolverBudgetDefaultsToHalfTheIntervalAndIsChecked) {
   EXPECT_EQ(k.key_path(), "loops[0].solver.budget");
 }
 
+// solver.mode: chain by default (every stage), ipopt (Ipopt then NLopt then clip), audit with
+// its share and tolerance; anything else names the key and the line.
+TEST(ConfigLoops, SolverModeSelectsTheStagesAndTheAudit) {
+  using armpc::qp::SolverMode;
+  using armpc::qp::Stage;
+  using armpc::qp::stage_bit;
+  const auto def = parse_loops(ConfigNode::load_string(kLoops, "loops.yaml")["loops"]);
+  EXPECT_EQ(def[0].solver_mode, SolverMode::chain);
+  EXPECT_EQ(def[0].design.solver.stages, armpc::qp::kAllStages);
+  auto with = [&](const std::string& solver) {
+    return replace(kLoops, "    controllers:\n", "    solver: " + solver + "\n    controllers:\n");
+  };
+  const auto ip = parse_loops(ConfigNode::load_string(with("{mode: ipopt}"), "loops.yaml")["loops"]);
+  EXPECT_EQ(ip[0].solver_mode, SolverMode::ipopt);
+  EXPECT_EQ(ip[0].design.solver.stages, stage_bit(Stage::ipopt) | stage_bit(Stage::nlopt) | stage_bit(Stage::clip));
+  const auto au = parse_loops(
+      ConfigNode::load_string(with("{mode: audit, audit_share: 0.25, audit_tolerance: 1e-7}"), "loops.yaml")["loops"]);
+  EXPECT_EQ(au[0].solver_mode, SolverMode::audit);
+  EXPECT_EQ(au[0].design.solver.stages, armpc::qp::kAllStages);  // the chain answers
+  EXPECT_DOUBLE_EQ(au[0].audit.share, 0.25);
+  EXPECT_DOUBLE_EQ(au[0].audit.tolerance, 1e-7);
+  const auto bad = loops_error(with("{mode: fastest}"));
+  EXPECT_EQ(bad.key_path(), "loops[0].solver.mode");
+  EXPECT_EQ(bad.line(), 8);
+  EXPECT_NE(bad.message().find("chain, ipopt or audit, got 'fastest'"), std::string::npos) << bad.what();
+  const auto share = loops_error(with("{mode: audit, audit_share: 0}"));
+  EXPECT_EQ(share.key_path(), "loops[0].solver.audit_share");
+  const auto lonely = loops_error(with("{audit_share: 0.5}"));
+  EXPECT_EQ(lonely.key_path(), "loops[0].solver");
+  EXPECT_NE(lonely.message().find("need mode: audit"), std::string::npos) << lonely.what();
+}
+
 // The plausibility range of a measurement: unbounded by default, broadcast or per entry,
 // infinite ends allowed, min <= max checked at the offending entry's line.
 TEST(ConfigLoops, MeasurementRangeDefaultsToUnboundedAndIsChecked) {
