@@ -531,6 +531,7 @@ class Worker {
         spdlog::info("loop {}: {} -> {}", s->loop->loop_id(), to_string(before), to_string(s->loop->state()));
         publish_status(*s, now);
       }
+      s->loop->audit_last_move();  // solver.mode audit: after the move is out
     } else {
       if (s->loop->last_reject_reason() == RejectReason::not_permitted && s->loop->refused_writer_handle() == writer &&
           writer != s->refused_writer) {
