@@ -62,8 +62,8 @@ endif()
 # The executables install themselves (install(TARGETS ... DESTINATION bin) beside each target).
 # The systemd units (deploy/systemd) name /usr/bin/armpc-*, /etc/armpc/armpc.env and
 # /usr/share/armpc/cyclonedds/*.xml, so the package installs under the prefix /usr and puts the
-# site configuration in /etc/armpc (absolute: /etc, not /usr/etc). README "Deploying on several
-# machines" describes the layout; tests/package/check_deb.sh checks it against the units.
+# site configuration in /etc/armpc (absolute: /etc, not /usr/etc). docs/deploy.md describes
+# the layout; tests/package/check_deb.sh checks it against the units.
 set(ARMPC_SYSCONF_DIR /etc/armpc)
 # `install` and cpack do not build the whole tree (every test) first: build the executables
 # (or everything), then package. A missing executable fails the install, naming it.
@@ -82,6 +82,7 @@ install(FILES deploy/cyclonedds/loopback.xml deploy/cyclonedds/multihost.xml
         DESTINATION share/armpc/cyclonedds COMPONENT runtime)
 install(DIRECTORY deploy/examples/ DESTINATION share/armpc/examples COMPONENT runtime FILES_MATCHING PATTERN "*.yaml")
 install(FILES README.md DESTINATION share/doc/armpc COMPONENT runtime)
+install(DIRECTORY docs/ DESTINATION share/doc/armpc/docs COMPONENT runtime)
 
 # Everything under /etc/armpc is a conffile: an upgrade keeps the site's edits.
 set(ARMPC_CONFFILES "")

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The README's benchmark command (DESIGN.md section 7, issues 4 and 9): builds the tree in
+# The README's benchmark command (docs/design.md section 7; docs/benchmarks.md): builds the tree in
 # Release with -DARMPC_BUILD_BENCHMARKS=ON, runs every benchmark, and ends with one table of
 # every figure against its target (medians, p99, ratios).
 #
@@ -114,7 +114,7 @@ ratio() { awk -v a="$1" -v b="$2" 'BEGIN { if (a == "" || b == "" || b + 0 == 0)
 chain() { sed -n "s/^| $1 | \*\*whole chain, per interval\*\* | \([^ ]*\) | \([^ ]*\) |.*/\\$2/p" "$log" | tail -n1; }
 pingpong() { sed -n "s/^$1 .* p50=\([0-9.]*\) us.* p99=\([0-9.]*\) us.*/\\$2/p" "$log" | tail -n1; }
 
-echo "## summary against the targets (issue 9)"
+echo "## summary against the targets (docs/benchmarks.md)"
 echo
 echo "| figure | median / p50 | p99 | ratio | target | result |"
 echo "|---|---|---|---|---|---|"

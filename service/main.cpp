@@ -1,4 +1,4 @@
-// armpc-service: hosts the loops of a loops file over DDS (DESIGN.md sections 5 and 6).
+// armpc-service: hosts the loops of a loops file over DDS (docs/design.md sections 5 and 6).
 //
 //   armpc-service --config loops.yaml [--domain N] [--workers N] [--log-level info]
 //                 [--status-period-ms 1000] [--liveliness-lease-ms 3000]
@@ -68,7 +68,7 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 3600000));
   app.add_flag("--check-config", check_config,
                "load, design and certify the loops, print them and exit (0 valid, 2 not); no DDS");
-  // Test-only fault injection (issue 6, scenario 13): the named stages of every loop's solver
+  // Test-only fault injection (fault scenario 13, docs/testing.md): the named stages of every loop's solver
   // chain report numerical_error without running (MoveSolverOptions::force_fail), so the chain
   // falls back to the next stage; clip, the last resort, cannot be failed.
   std::vector<std::string> failed_stages;

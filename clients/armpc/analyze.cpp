@@ -325,7 +325,7 @@ Subcommand add_analyze_command(CLI::App& app) {
   auto opt = std::make_shared<AnalyzeOptions>();
   CLI::App* cmd = app.add_subcommand(
       "analyze", "Closed-loop eigenvalues, certificate, robustness bounds, LQG benchmark and alpha sweep of a simulation file");
-  cmd->add_option("config", opt->config, "Simulation file (YAML; README: configuration reference)")->required();
+  cmd->add_option("config", opt->config, "Simulation file (YAML; docs/configuration.md)")->required();
   cmd->add_option("--out", opt->out, "Write data, gnuplot scripts and PNG plots to this directory");
   cmd->add_option("--alpha-points", opt->alpha_points, "Points of the alpha sweep on [0, 1]")->capture_default_str()
       ->check(CLI::Range(2, 1001));

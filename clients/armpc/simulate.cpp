@@ -156,7 +156,7 @@ void print_solver_summary(std::ostream& out, const LoopDesign& loop, const sim::
 Subcommand add_simulate_command(CLI::App& app) {
   auto opt = std::make_shared<SimulateOptions>();
   CLI::App* cmd = app.add_subcommand("simulate", "Run a closed-loop simulation from a simulation file");
-  cmd->add_option("config", opt->config, "Simulation file (YAML; README: configuration reference)")->required();
+  cmd->add_option("config", opt->config, "Simulation file (YAML; docs/configuration.md)")->required();
   cmd->add_option("--csv", opt->csv, "Write the trace to this CSV file (one row per sample)");
   cmd->add_flag("-q,--quiet", opt->quiet, "Print nothing but errors");
   return {cmd, [opt]() {

@@ -188,7 +188,7 @@ int tune(const TuneOptions& opt, std::ostream& out) {
 Subcommand add_tune_command(CLI::App& app) {
   auto opt = std::make_shared<TuneOptions>();
   CLI::App* cmd = app.add_subcommand("tune", "Pick alpha, lambda or gamma_inf for a target by an NLopt search");
-  cmd->add_option("config", opt->config, "Simulation file (YAML; README: configuration reference)")->required();
+  cmd->add_option("config", opt->config, "Simulation file (YAML; docs/configuration.md)")->required();
   const std::map<std::string, Target> targets{
       {"min-cost", Target::min_cost}, {"settling", Target::settling}, {"lqg-distance", Target::lqg_distance}};
   cmd->add_option("--target", opt->target, "min-cost | settling | lqg-distance")

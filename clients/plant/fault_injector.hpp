@@ -1,4 +1,4 @@
-// Fault injection on a plant's measurement path (issue 6): what armpc-plant does to the
+// Fault injection on a plant's measurement path (docs/testing.md, the fault suite): what armpc-plant does to the
 // samples it publishes when asked (`faults:` in a plant file, --fault-* on the command line).
 // The decisions come from one seeded generator, so a run with the same seed and options
 // injects the same faults into the same samples.

@@ -31,7 +31,7 @@ namespace armpc::supervisor {
 struct AutoOptions {
   std::vector<std::string> loops;   ///< loop ids steered (each by its own policy)
   /// false: alpha blends controllers (low, high), nominal = 1 (the aggressive one), safe = 0.
-  /// true: three-controller loop as a tuning surface (DESIGN.md 11.8): alpha is the weight of
+  /// true: three-controller loop as a tuning surface (thesis section 11.8): alpha is the weight of
   /// the fail-safe controller C2, nominal = 0, safe = 1, and alpha1 (C1/C3 blend) is kept.
   bool failsafe = false;
   double nominal_alpha = 1.0;       ///< commanded when calm

@@ -208,7 +208,7 @@ std::vector<Order> read_schedule(const std::string& path) {
   return out;
 }
 
-// auto.yaml: every key optional, names as in AutoOptions (see the README). Whatever the file
+// auto.yaml: every key optional, names as in AutoOptions (docs/cli.md). Whatever the file
 // does not set keeps its default; the command line then overrides the file.
 void read_auto_file(const std::string& path, supervisor::AutoOptions& o, bool& nominal_set, bool& safe_set) {
   const auto root = config::ConfigNode::load_file(path);

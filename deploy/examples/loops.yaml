@@ -1,5 +1,5 @@
 # Loop definitions for armpc-service: one entry per loop, keyed by loop_id.
-# README "Configuration reference" lists every key.
+# docs/configuration.md lists every key.
 loops:
   - loop_id: thesis-siso
     description: "Thesis plant (8.78) from its model file; conservative and aggressive tuning"

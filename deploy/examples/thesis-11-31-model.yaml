@@ -1,4 +1,4 @@
-# armpc ARMarkov model (README: model file format)
+# armpc ARMarkov model (docs/configuration.md: model file)
 # y(k) = - sum_{j=1..n} A_j y(k-mu-j+1) + sum_{j=0..mu-1} H_j u(k-j) + sum_{j=1..n} B_j u(k-mu-j+1)
 # Each block is a list of rows.
 format: armpc-model-1

@@ -1,4 +1,4 @@
-# The thesis process (8.78) with input limits |du| <= 0.2 and 0 <= u <= 1.5 (issue 4), two
+# The thesis process (8.78) with input limits |du| <= 0.2 and 0 <= u <= 1.5, two
 # controllers blended by alpha: every interval each controller solves its constrained move
 # problem (shortcut, active set, Ipopt, NLopt, clip) and the service applies the blend.
 # Run:  armpc simulate deploy/examples/thesis-siso-constrained.yaml --csv constrained.csv

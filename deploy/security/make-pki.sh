@@ -14,7 +14,7 @@
 #   forged/                      the rogue identity with permissions that grant everything, signed
 #                                by a permissions CA of its own (the service must refuse it)
 #
-# Grants (topic level: README "DDS Security" says why not per loop):
+# Grants (topic level: docs/security.md says why not per loop):
 #   service     publish Move, Status;          subscribe Measurement, Tuning, Setpoint, Move, Status
 #               (the other services' Moves and Status: hot standby, solo conflicts)
 #   plant       publish Measurement;           subscribe Move, Status, Tuning, Setpoint

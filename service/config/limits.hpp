@@ -1,4 +1,4 @@
-// The documented limits of a configuration (README "Configuration reference", "Limits"). A
+// The documented limits of a configuration (docs/configuration.md, "Limits"). A
 // loader checks each number against them before it allocates anything sized by it, so a typo
 // (mu: 100000, control_horizon: 20000, model_file: /dev/zero) ends in an error naming the file,
 // line and key instead of minutes of work or std::bad_alloc. They are far above the thesis

@@ -1,6 +1,6 @@
 // Loop definitions: what the DDS service (and the offline tools) need to run one loop, parsed and
-// validated from YAML. A loops file is `loops: [<loop>, ...]`; a loop is self-contained (README
-// "Configuration reference" lists every key).
+// validated from YAML. A loops file is `loops: [<loop>, ...]`; a loop is self-contained (docs/configuration.md
+// lists every key).
 #pragma once
 
 #include <cstdint>
@@ -14,7 +14,7 @@
 
 namespace armpc::config {
 
-/// When a loop stops trusting its input (DESIGN.md section 6).
+/// When a loop stops trusting its input (docs/design.md section 6).
 struct LoopTimeouts {
   /// A measurement older than this (seconds, source stamp to arrival) is stale. Default 2 Ts.
   double max_sample_age = 0.0;
@@ -39,7 +39,7 @@ struct SeqWindows {
 };
 
 /// Where a measurement can physically be: the sensors' spans and the actuators' travel. A
-/// sample outside is refused at the edge like a NaN (DESIGN.md section 6), before any
+/// sample outside is refused at the edge like a NaN (docs/design.md section 6), before any
 /// mathematics: a finite but absurd value (a wrapped counter, 1e200) would otherwise enter
 /// the loop's history and drive every solve of the next intervals to the fallback.
 /// Always ny (y) and nu (u_applied) entries, +-inf where unbounded (the default).

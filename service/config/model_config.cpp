@@ -357,7 +357,7 @@ std::string format_model_file(const ArmarkovModel& model, const ModelMetadata& m
   if (!md.output_names.empty() && static_cast<int>(md.output_names.size()) != model.ny())
     throw DesignError("write_model_file: output_names needs ny = " + std::to_string(model.ny()) + " names");
   std::ostringstream os;
-  os << "# armpc ARMarkov model (README: model file format)\n"
+  os << "# armpc ARMarkov model (docs/configuration.md: model file)\n"
      << "# y(k) = - sum_{j=1..n} A_j y(k-mu-j+1) + sum_{j=0..mu-1} H_j u(k-j) + sum_{j=1..n} B_j u(k-mu-j+1)\n"
      << "# Each block is a list of rows.\n"
      << "format: " << kModelFileFormat << "\n";

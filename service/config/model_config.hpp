@@ -1,4 +1,4 @@
-// Models in configuration files, in three forms (README "Configuration reference"):
+// Models in configuration files, in three forms (docs/configuration.md):
 //   (a) ARMarkov parameters:   markov: [H_0 ..], ar: [A_1 ..], input: [B_1 ..]
 //   (b) a transfer function:   transfer_function: <channel or rows of channels>, mu, n (or auto),
 //       converted exactly (armarkov_from_transfer_matrix); continuous channels by ZOH first

@@ -1,6 +1,6 @@
 // Simulation files for `armpc simulate`: a transfer-function plant, a model and 1-3 controllers
 // (the same keys as a loop), schedules for setpoint, alpha and fail-safe weight, disturbances
-// and noise. README "Configuration reference" lists every key.
+// and noise. docs/configuration.md lists every key.
 #pragma once
 
 #include <string>

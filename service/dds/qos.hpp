@@ -1,4 +1,4 @@
-// Every QoS armpc uses, in one place (DESIGN.md section 5). Each topic's readers and writers
+// Every QoS armpc uses, in one place (docs/design.md section 5). Each topic's readers and writers
 // use the same QoS object, which makes them compatible by construction: request/offer
 // checks (deadline, durability, liveliness) pass when both sides ask for the same thing.
 #pragma once

@@ -269,7 +269,7 @@ Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now
                                     std::string_view writer_plant) {
   audit_pending_ = false;
   if (state_ == LoopState::faulted) return reject(RejectReason::not_permitted, m.seq, "loop is faulted", false);
-  // Validation at the edge, before any mathematics (DESIGN.md section 6).
+  // Validation at the edge, before any mathematics (docs/design.md section 6).
   if (m.y.size() != static_cast<std::size_t>(ny_) || m.u_applied.size() != static_cast<std::size_t>(nu_) ||
       !m.measured_disturbance.empty())
     return reject(RejectReason::dimension, m.seq,

@@ -1,4 +1,4 @@
-// One loop's life (DESIGN.md section 6), free of DDS: validate a sample at the edge, step the
+// One loop's life (docs/design.md section 6), free of DDS: validate a sample at the edge, step the
 // controllers, and say what happened as a MoveSample or a StatusSample. The DDS layer
 // (runtime/service.hpp) only moves these samples on and off the wire, so everything here is
 // unit-testable without a network.

@@ -1,4 +1,4 @@
-// Hot standby (issue 7): which of the services hosting a loop answers its measurements.
+// Hot standby (docs/deploy.md, "Hot standby"): which of the services hosting a loop answers its measurements.
 //
 // Roles (armpc-service --role): `solo` (the default: the only service of its loops; answers every
 // accepted measurement at once and reads no Moves), `primary` and `standby` (arbitrated). An

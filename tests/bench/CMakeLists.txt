@@ -1,4 +1,4 @@
-# Benchmarks (DESIGN.md section 7): built only with -DARMPC_BUILD_BENCHMARKS=ON, never run
+# Benchmarks (docs/design.md section 7): built only with -DARMPC_BUILD_BENCHMARKS=ON, never run
 # as tests. Report medians and p99 with the command that produced them.
 if(NOT ARMPC_BUILD_BENCHMARKS)
   return()
@@ -26,13 +26,13 @@ endif()
 # Other benchmarks append here, e.g.:
 #   armpc_add_benchmark(bench_qp SOURCES bench_qp.cpp LIBRARIES armpc_core benchmark::benchmark_main)
 
-# The constrained move problem on recorded closed-loop QP sequences (issue 4, issue 9
+# The constrained move problem on recorded closed-loop QP sequences (docs/benchmarks.md,
 # "solvers"): every stage alone, the whole chain per interval, Ipopt untuned vs tuned, and
 # the Cholesky / mat-vec floors. A plain driver printing markdown tables (per-interval p50/p99).
 # Includes core/qp/qp_backends.hpp (internal) for the Ipopt speed-settings hook.
 armpc_add_benchmark(bench_qp SOURCES bench_qp.cpp LIBRARIES armpc_core)
 
-# The unconstrained step against its matrix-vector floor, and identification (issue 9).
+# The unconstrained step against its matrix-vector floor, and identification (docs/benchmarks.md).
 armpc_add_benchmark(bench_core SOURCES bench_core.cpp LIBRARIES armpc_core benchmark::benchmark)
 
 # Load driver: one process simulating N plants against one armpc-service (latency in

@@ -1,5 +1,5 @@
 // bench_core (Google Benchmark): the unconstrained controller step against its floor, and the
-// identification figures of issue 9.
+// identification figures of docs/benchmarks.md.
 //
 // Step: LoopController::step with one controller and no limits (history push, free response,
 // steady-state prediction, error vectors, gain, blend) for

@@ -1,5 +1,5 @@
-// bench_qp: the constrained move problem on recorded closed-loop QP sequences (issue 4, issue 9
-// "solvers"; DESIGN.md sections 4 and 7). A plain driver, not Google Benchmark: the figures
+// bench_qp: the constrained move problem on recorded closed-loop QP sequences (docs/benchmarks.md,
+// "solvers"; docs/design.md sections 4 and 7). A plain driver, not Google Benchmark: the figures
 // wanted are per-interval distributions (median and p99 over the 1000 intervals of a closed
 // loop), not a mean over a tight loop of one problem.
 //

@@ -1,4 +1,4 @@
-// armpc_load: drives one real armpc-service over DDS (loopback) and measures it (issue 9).
+// armpc_load: drives one real armpc-service over DDS (loopback) and measures it (docs/benchmarks.md).
 //
 //   armpc_load latency --service EXE [--round-trips 2000] [--workers 1]
 //       One 2x2 loop (Wood-Berry, two controllers blended at alpha 0.5: the Move carries two

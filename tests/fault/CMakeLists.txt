@@ -1,4 +1,4 @@
-# Fault-injection suite (issue 6): the scenarios of the issue with real armpc-service,
+# Fault-injection suite (docs/testing.md, the fault suite): the scenarios of the issue with real armpc-service,
 # armpc-plant (its fault injector) and armpc-supervisor processes over loopback DDS, the
 # configuration-error exits, and the injector itself. Domains 100..149, one per executable.
 # Run them alone with: ctest --test-dir build -L fault

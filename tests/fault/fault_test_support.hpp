@@ -1,4 +1,4 @@
-// Helpers of the fault-injection scenarios (issue 6): the fault loop, its simulation, the
+// Helpers of the fault-injection scenarios (docs/testing.md, the fault suite): the fault loop, its simulation, the
 // plant's fault log, the service's Status as the test sees it, and the checks every scenario
 // makes (every accepted sample answered exactly once, every rejected one counted with its
 // reason, no NaN or out-of-limit move, bumpless resume after a gap).

@@ -1,4 +1,4 @@
-// Configuration errors (issue 6): the real armpc-service on bad loops files exits with code 2
+// Configuration errors (docs/testing.md, the fault suite): the real armpc-service on bad loops files exits with code 2
 // and a message that names the file, the line and the key, before it touches DDS.
 #include "fault_test_support.hpp"
 

@@ -1,4 +1,4 @@
-// Fault scenarios 9-11 (issue 6): silences and dead processes. A frozen plant sends the loop
+// Fault scenarios 9-11 (docs/testing.md, the fault suite): silences and dead processes. A frozen plant sends the loop
 // to holding and it resumes bumplessly; a plant killed and restarted (a new writer, seq from
 // 1) is accepted and re-anchored; a service killed with SIGKILL and started again resumes from
 // the durable Tuning (transient-local, kept by the supervisor's writer) and the measurements.

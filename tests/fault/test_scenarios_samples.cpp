@@ -1,4 +1,4 @@
-// Fault scenarios 1-8 (issue 6): faults on the measurement path, injected by armpc-plant into
+// Fault scenarios 1-8 (docs/testing.md, the fault suite): faults on the measurement path, injected by armpc-plant into
 // a lock-step closed loop with armpc-service, both real processes over loopback DDS. Each
 // run checks the plant's fault log (its trace: what it injected, what came back, the input it
 // applied) against the service's Status counters.

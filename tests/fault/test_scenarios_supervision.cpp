@@ -1,4 +1,4 @@
-// Fault scenarios 12-14 (issue 6): a supervisor that dies (the Tuning writer's liveliness is
+// Fault scenarios 12-14 (docs/testing.md, the fault suite): a supervisor that dies (the Tuning writer's liveliness is
 // lost: the loop keeps alpha or goes fail-safe, as its supervisor.on_liveliness_lost says),
 // solver failures injected into the chain (armpc-service --inject-solver-failure, test only:
 // the fallback chain answers), and bad Tuning / unknown loop ids (rejected, counted, logged

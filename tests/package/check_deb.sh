@@ -69,6 +69,7 @@ for u in "${units[@]}"; do
   unit=/usr/lib/systemd/system/$u.service
   has "$unit" "unit"
   for ef in $(sed -n 's/^EnvironmentFile=-\{0,1\}//p' "$root$unit"); do has "$ef" "EnvironmentFile of $u"; done
+  for doc in $(sed -n 's|^Documentation=file://||p' "$root$unit"); do has "$doc" "Documentation of $u"; done
   while IFS= read -r cmd; do
     exe=${cmd%% *}
     has "$exe" "executable of $u"

@@ -1,4 +1,4 @@
-// Heap-allocation counter for "setup allocates, step does not" tests (DESIGN.md section 8).
+// Heap-allocation counter for "setup allocates, step does not" tests (docs/design.md section 8).
 // Include from exactly one source file of a test executable: it replaces malloc/calloc/realloc
 // (forwarding to glibc's __libc_* entry points, because Eigen allocates with malloc, not
 // operator new) and the global operator new/delete. Under AddressSanitizer, which brings its

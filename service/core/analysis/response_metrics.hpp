@@ -1,4 +1,4 @@
-// Response metrics of closed-loop traces (DESIGN.md section 4, "Analysis"): per setpoint step
+// Response metrics of closed-loop traces (docs/design.md section 4, "Analysis"): per setpoint step
 // the rise time (10-90 %), the settling time (2 % band) and the overshoot; over a run the
 // variances of u and du and the performance cost J of (6.35). Pure functions over traces whose
 // columns are samples.

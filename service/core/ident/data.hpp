@@ -1,5 +1,5 @@
 // Identification data: checks on logged input-output records, detrending, scaling and the
-// train / validation split (DESIGN.md section 4 "Identification"; thesis 2.7: the CSTH data
+// train / validation split (docs/design.md section 4 "Identification"; thesis 2.7: the CSTH data
 // were detrended and split 1500 / 1500). Data are matrices with one row per signal and one
 // column per sample: outputs Y (ny x N), inputs U (nu x N). Everything that is removed is
 // returned so that it can be undone (and recorded with the identified model).

@@ -155,7 +155,7 @@ LeastSquaresResult solve_regression(const Regression& reg, const LeastSquaresOpt
   // Tall regressors (rows >> p): a blocked Householder QR first, Phi_s = Q1 R1, then the
   // column-pivoting QR (the rank decision) on the p x p factor only, R1 = Q2 R P'. Then
   // Phi_s = (Q1 Q2) R P': the same R, P and rank as pivoting on Phi_s itself, without the
-  // unblocked pivoting sweep over every row (most of the time before: issue 9, profile).
+  // unblocked pivoting sweep over every row (most of the time before: docs/performance-notes.md).
   Eigen::HouseholderQR<Matrix> tall(phi_scaled);
   const Matrix r1 = tall.matrixQR().topRows(p).triangularView<Eigen::Upper>();
   Matrix q1t_targets = reg.targets;

@@ -1,4 +1,4 @@
-// The MIMO ARMarkov model (thesis 2.18, 2.29; DESIGN.md section 4):
+// The MIMO ARMarkov model (thesis 2.18, 2.29; docs/design.md section 4):
 //
 //   y(k) = - sum_{j=1..n} A_j y(k-mu-j+1) + sum_{j=0..mu-1} H_j u(k-j) + sum_{j=1..n} B_j u(k-mu-j+1)
 //

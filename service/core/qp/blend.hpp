@@ -1,4 +1,4 @@
-// Alpha blending of constrained moves (DESIGN.md section 4 "Alpha"; thesis 11.1, 11.8).
+// Alpha blending of constrained moves (docs/design.md section 4 "Alpha"; thesis 11.1, 11.8).
 //
 // Why a blend of two constrained optima is feasible. Each controller solves its own move
 // problem with the SAME limits (du_min, du_max, u_min, u_max) and the same u_prev. Pad the
@@ -39,7 +39,7 @@ Eigen::VectorXd blend_moves(const Eigen::Ref<const Eigen::VectorXd>& dU0,
 /// then the fail-safe blend with C2
 ///   out   = (1 - alpha) dU_c2 + alpha dU_a1,
 /// so alpha = 0 is the fail-safe (most conservative) controller C2 and alpha = 1 the normal
-/// blend, matching DESIGN.md's "alpha = 0 conservative". All padded to the longest horizon;
+/// blend, matching docs/design.md's "alpha = 0 conservative". All padded to the longest horizon;
 /// feasible for the same reason as blend_moves (a convex combination of three points of the
 /// same convex set). `out` must have the longest size. Same error rules as blend_moves.
 bool blend_surface(const Eigen::Ref<const Eigen::VectorXd>& dU_c1,

@@ -1,4 +1,4 @@
-// Ipopt stage of the move-problem chain (DESIGN.md sections 3 and 4): the chain's row-form QP
+// Ipopt stage of the move-problem chain (docs/design.md sections 3 and 4): the chain's row-form QP
 // as a TNLP with constant Hessian and Jacobians, one IpoptApplication for the life of the
 // chain (Initialize once in setup, OptimizeTNLP per solve).
 #include "core/qp/qp_backends.hpp"
@@ -175,7 +175,7 @@ SolveStatus map_status(Ipopt::ApplicationReturnStatus s) {
 }
 
 // The backend's settings: measured by tests/bench/bench_qp (instruction counts under
-// callgrind and CPU time per solve, both sequences; README "Benchmarks").
+// callgrind and CPU time per solve, both sequences; docs/benchmarks.md).
 IpoptSpeedSettings tuned_speed_settings() {
   IpoptSpeedSettings s;
   s.mumps_mem_percent = 5;

@@ -1,4 +1,4 @@
-// The constrained move problem of one controller for one sampling interval (DESIGN.md
+// The constrained move problem of one controller for one sampling interval (docs/design.md
 // section 4, "The constrained move problem"), and the plain structs that describe it:
 // dimensions, limits, solver options, status enums and the solution record.
 //
@@ -130,7 +130,7 @@ struct MoveSolverOptions {
   double ipopt_tolerance = 1e-9;
   int ipopt_max_iterations = 200;
   /// warm_start_init_point from the previous interval's primal and dual point. Off by
-  /// default: DESIGN.md measured it helping a SISO sequence and hurting a 2x2 one.
+  /// default: docs/design.md (section 3) records it helping a SISO sequence and hurting a 2x2 one.
   bool ipopt_warm_start = false;
 
   // NLopt stage (LD_SLSQP).
@@ -148,7 +148,7 @@ struct MoveSolverOptions {
   double accept_tolerance = 1e-6;
 
   /// Call mallopt(M_TOP_PAD, M_TRIM_THRESHOLD) at setup so glibc keeps heap Ipopt grows
-  /// instead of trimming and regrowing it every solve (process-wide setting; DESIGN.md 3).
+  /// instead of trimming and regrowing it every solve (process-wide setting; docs/design.md section 3).
   bool tune_heap = true;
 
   std::string validate() const;

@@ -1,4 +1,4 @@
-// The solver chain of the constrained move problem (DESIGN.md section 4).
+// The solver chain of the constrained move problem (docs/design.md section 4).
 //
 // Internally the problem is kept in one row form over x = [dU; s] (nx = M nu + n_soft):
 //   minimize 1/2 x'Hx + c'x,  H = blkdiag(P, w I),  c = [q; rho 1]
@@ -1097,7 +1097,7 @@ MoveSolverError MoveSolverChain::setup(const MoveProblemDims& dims, const MoveLi
   s.set_slack_weights();
   if (options.tune_heap) {
     // Keep the heap Ipopt/MUMPS grow on every solve instead of trimming it back to the OS
-    // and regrowing it next interval (DESIGN.md 3: about 30 % of Ipopt's per-call time).
+    // and regrowing it next interval (docs/design.md section 3: about 30 % of Ipopt's per-call time).
     mallopt(M_TOP_PAD, 16 * 1024 * 1024);
     mallopt(M_TRIM_THRESHOLD, 64 * 1024 * 1024);
   }

@@ -1,5 +1,5 @@
 // MoveSolverChain: the per-controller solver of the constrained move problem
-// (DESIGN.md section 4), reused every sampling interval.
+// (docs/design.md section 4), reused every sampling interval.
 //
 // Usage from the controller (one chain per controller):
 //

@@ -1,5 +1,5 @@
 // NLopt stage of the move-problem chain: LD_SLSQP (sequential least squares QP) with the
-// analytic objective gradient H x + c and the constant constraint Jacobian (DESIGN.md 3: it
+// analytic objective gradient H x + c and the constant constraint Jacobian (docs/design.md section 3: it
 // handles the linear inequalities; LD_CCSAQ / LD_MMA would need the same rows but converge
 // slower). The fallback when Ipopt fails, and a cross-check.
 #include "core/qp/qp_backends.hpp"

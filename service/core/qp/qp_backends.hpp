@@ -40,7 +40,7 @@ struct BackendResult {
 /// Ipopt settings that change its speed, not its answer (the chain polishes every Ipopt point
 /// by an exact KKT solve and keeps only what verifies). Process-wide, read by
 /// IpoptBackend::setup / apply_options; the defaults are the combination measured fastest on
-/// the closed-loop sequences of tests/bench/bench_qp.cpp (README "Benchmarks"). Only the
+/// the closed-loop sequences of tests/bench/bench_qp.cpp (docs/benchmarks.md). Only the
 /// benchmark changes them, to measure each one's effect against Ipopt's own defaults.
 struct IpoptSpeedSettings {
   /// mehrotra_algorithm yes (Mehrotra predictor-corrector; Ipopt recommends it for convex QPs).

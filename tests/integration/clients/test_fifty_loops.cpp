@@ -4,7 +4,7 @@
 // measurement deadline (2 Ts) missed.
 //
 // Both processes run with real-time scheduling (SCHED_RR priority 10, through chrt), as a
-// control service is deployed. Measured here (README, Tests): the two need about 8 % of one core
+// control service is deployed. Measured here (docs/testing.md): the two need about 8 % of one core
 // each, but at the default policy on a 2-core machine with some 15 compiler processes runnable,
 // a 10 ms sleep overshoots by up to 110 ms (p99.9 66 ms), and a measurement -> move round trip
 // crosses five such wake-ups (plant thread, service receive thread, worker, plant receive

@@ -1,4 +1,4 @@
-// "Setup allocates, step does not" (DESIGN.md 8) for the runtime's per-sample path: once a
+// "Setup allocates, step does not" (docs/design.md section 8) for the runtime's per-sample path: once a
 // loop has seen its sample sizes, LoopRuntime::on_measurement (validation, controller step,
 // limit guard, the Move) and LoopRuntime::status (the Status with its running metrics) make no
 // heap allocation, for an unconstrained loop and for a constrained one whose limits bind

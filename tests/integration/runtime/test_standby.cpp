@@ -1,4 +1,4 @@
-// Hot standby (issue 7, runtime/standby.hpp): the arbitration rule on its own, then real
+// Hot standby (docs/deploy.md, runtime/standby.hpp): the arbitration rule on its own, then real
 // processes: a primary and a standby armpc-service on one loop driven by armpc-plant in real
 // time; the primary is SIGKILLed (the standby answers the first unanswered measurement within its
 // interval, and the trajectory is the one of a service that never failed: bumpless), then started

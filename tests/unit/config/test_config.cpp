@@ -771,7 +771,7 @@ TEST(ArmpcSimulate, BrokenConfigExitsTwoNamingTheKey) {
 }
 
 TEST(ConfigReadme, ExamplesInTheConfigurationReferenceParse) {
-  std::ifstream in(source_dir() + "/README.md");
+  std::ifstream in(source_dir() + "/docs/configuration.md");
   std::stringstream s;
   s << in.rdbuf();
   const std::string text = s.str();
@@ -785,9 +785,9 @@ TEST(ConfigReadme, ExamplesInTheConfigurationReferenceParse) {
     blocks.push_back(section.substr(from, section.find("```", from) - from));
   }
   ASSERT_EQ(blocks.size(), 2u);
-  const SimulationConfig sim = parse_simulation(ConfigNode::load_string(blocks[0], "README simulation example"));
+  const SimulationConfig sim = parse_simulation(ConfigNode::load_string(blocks[0], "docs/configuration.md simulation example"));
   EXPECT_EQ(sim.scenario.samples, 200);
-  const ModelFile model = parse_model_file(ConfigNode::load_string(blocks[1], "README model-file example"));
+  const ModelFile model = parse_model_file(ConfigNode::load_string(blocks[1], "docs/configuration.md model-file example"));
   EXPECT_EQ(model.model.mu(), 2);
   EXPECT_EQ(model.model.ar_blocks[0](0, 0), -0.8);
   EXPECT_EQ(model.metadata.output_names, std::vector<std::string>{"temperature"});

@@ -65,7 +65,7 @@ TEST(ThesisExample, Mimo2x2TracksBothSetpoints) {
 }
 
 TEST(ThesisExample, ConstrainedLimitsHoldAndReachableSetpointsAreReached) {
-  // |du| <= 0.2, 0 <= u <= 1.5 (issue 4): the solver chain answers every interval.
+  // |du| <= 0.2, 0 <= u <= 1.5: the solver chain answers every interval.
   sim::ClosedLoopScenario s;
   s.plant = thesis_plant();
   s.loop.model = armarkov_from_transfer_matrix(s.plant, 10, 3);

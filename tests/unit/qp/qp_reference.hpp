@@ -1,5 +1,5 @@
 // Independent reference for the move-problem tests: the constraints written straight from the
-// problem statement (DESIGN.md 4), and an exhaustive active-set enumeration that solves every
+// problem statement (docs/design.md section 4), and an exhaustive active-set enumeration that solves every
 // equality-constrained QP with a dense LU of the full KKT matrix. Shares no code with
 // service/core/qp.
 #pragma once

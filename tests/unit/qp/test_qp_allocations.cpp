@@ -1,4 +1,4 @@
-// "Setup allocates, step does not" (DESIGN.md 8): after setup and a warm-up, solves answered
+// "Setup allocates, step does not" (docs/design.md section 8): after setup and a warm-up, solves answered
 // by the shortcut or the active-set stage make no heap allocation.
 //
 // Counting: tests/support/allocation_counter.hpp (malloc and operator new; operator new only

@@ -1,4 +1,4 @@
-// Alpha blending under constraints (DESIGN.md 4 "Alpha"): the blend of two (three) constrained
+// Alpha blending under constraints (docs/design.md section 4 "Alpha"): the blend of two (three) constrained
 // optima with the same limits satisfies every limit, also when the horizons differ.
 #include "core/qp/blend.hpp"
 #include "core/qp/move_solver_chain.hpp"
