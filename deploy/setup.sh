@@ -7,6 +7,7 @@ pkgs=(
   cyclonedds-dev cyclonedds-tools libddsc0debian
   coinor-libipopt-dev
   libnlopt-dev libnlopt-cxx-dev
+  libdsdp-dev                   # the certificate's SDP solver (common Lyapunov function)
   libyaml-cpp-dev libcli11-dev libspdlog-dev libfmt-dev
   googletest libgtest-dev libgmock-dev libbenchmark-dev
   gnuplot-nox

@@ -33,6 +33,14 @@
 #include "runtime/registry.hpp"
 #include "runtime/service.hpp"
 
+namespace {
+// "switching, rho .., margin ..: method" of one pair or the surface, or why none.
+std::string certificate_line(const armpc::runtime::PairCertificate& pc, double sample_time) {
+  if (!pc.error.empty()) return "none (" + pc.error + ")";
+  return armpc::summary(pc.stability, sample_time);
+}
+}  // namespace
+
 int main(int argc, char** argv) {
   CLI::App app{"armpc-service: ARMarkov MPC loops over DDS"};
   std::string config_path;
@@ -135,15 +143,19 @@ int main(int argc, char** argv) {
     const auto& rt = registry->at(i);
     const auto& c = rt.config();
     std::string certs;
+    if (rt.controller().controllers() == 1) certs = " nothing to certify (one controller)";
     for (const auto& pc : rt.certificates())
-      certs += fmt::format(" ({},{}): {}{}", pc.low, pc.high, pc.certificate.certified ? "certified" : "NOT certified",
-                           pc.error.empty() ? "" : " [" + pc.error + "]");
+      if (pc.low != pc.high) certs += fmt::format(" ({},{}): {};", pc.low, pc.high, certificate_line(pc, c.sample_time));
+    if (const auto& sc = rt.surface_certificate())
+      certs += fmt::format(" surface (0,1,2): {};", certificate_line(*sc, c.sample_time));
     const auto& setpoint = rt.setpoint();
     spdlog::info("loop {} ({}): Ts {} s, {}x{}, {} controller(s), alpha {}, setpoint [{}], max sample age {} s, "
                  "certification {};{}",
                  c.loop_id, c.source, c.sample_time, rt.controller().ny(), rt.controller().nu(),
                  rt.controller().controllers(), rt.alpha(), fmt::join(setpoint.begin(), setpoint.end(), ", "), static_cast<double>(rt.max_sample_age_ns()) * 1e-9,
-                 c.certification.require ? "required" : "not required", certs);
+                 c.certification.required() ? fmt::format("required ({})", to_string(c.certification.require))
+                                            : std::string("not required"),
+                 certs);
   }
   if (check_config) {
     // The start-up checks of the service that need no DDS: a standby's answer wait within Ts.

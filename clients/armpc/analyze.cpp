@@ -163,6 +163,27 @@ void write_plots(const std::filesystem::path& dir, const std::string& title, con
   out << " (data *.dat, scripts *.gp)\n";
 }
 
+// The certificate levels, strongest first: switching (a common quadratic Lyapunov function:
+// any alpha(k)), frozen (the exact segment test: every constant alpha), none.
+void print_certificate_levels(std::ostream& out, const std::vector<ControllerAnalysis>& ctrl,
+                              const std::optional<AlphaCertificate>& cert, double sample_time) {
+  out << "Certificate levels (switching: any alpha(k) in [0, 1]; frozen: every constant alpha; none)\n";
+  if (!cert) {
+    out << "  nothing to certify (one controller)\n";
+    return;
+  }
+  out << "  pair " << ctrl[0].id << " / " << ctrl[1].id << ": " << summary(cert->stability, sample_time) << "\n";
+  out << "    exact segment test: "
+      << (cert->segment.stable ? std::string("every constant alpha in [0, 1] is stable")
+                               : "unstable from alpha = " + format_value(cert->segment.unstable_from, 9))
+      << "\n";
+  if (ctrl.size() == 3) {
+    const BlendStability surface = certify_blend({ctrl[0].loop.a_cl, ctrl[1].loop.a_cl, ctrl[2].loop.a_cl});
+    out << "  surface " << ctrl[0].id << " / " << ctrl[1].id << " / " << ctrl[2].id << ": "
+        << summary(surface, sample_time) << "\n";
+  }
+}
+
 int analyze(const AnalyzeOptions& opt, std::ostream& out) {
   if (auto e = opt.noise.validate()) throw usage_error(opt.config, *e);
   const config::SimulationConfig sc = config::load_simulation(opt.config);
@@ -200,7 +221,7 @@ int analyze(const AnalyzeOptions& opt, std::ostream& out) {
   for (const auto& c : ctrl) te.row({c.id, format_value(std::abs(c.eigenvalues.front()), 5), largest_eigenvalues(c.eigenvalues, 4)});
   te.print(out);
 
-  out << "\nCertificate (Lemma 11.1): induced norms of each closed-loop matrix (< 1 certifies every alpha)\n";
+  out << "\nCertificate (Lemma 11.1): induced norms of each closed-loop matrix (< 1 for all certifies every alpha(k))\n";
   TextTable tc;
   tc.column("controller", TextTable::Align::left).column("||A||_1").column("||A||_2").column("||A||_inf").column("weighted 2-norm");
   std::optional<AlphaCertificate> cert;
@@ -211,12 +232,7 @@ int analyze(const AnalyzeOptions& opt, std::ostream& out) {
     tc.row({ctrl[i].id, format_value(n.one), format_value(n.two), format_value(n.inf), w});
   }
   tc.print(out);
-  if (cert) {
-    out << "  pair " << ctrl[0].id << " / " << ctrl[1].id << ": ";
-    if (cert->certified_plain) out << "certified by the induced " << cert->plain_norm << "-norm\n";
-    else if (cert->certified_weighted) out << "certified by a Lyapunov-weighted 2-norm (plain norms are >= 1)\n";
-    else out << "NOT certified (no induced norm below 1 for both); see the alpha sweep's spectral radii\n";
-  }
+  print_certificate_levels(out, ctrl, cert, sc.sample_time);
 
   out << "\nRobustness bounds (sufficient; larger is more robust): min over w, at w in rad/sample\n";
   TextTable tr;

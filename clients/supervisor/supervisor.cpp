@@ -75,9 +75,16 @@ class Supervisor {
     while (dds::now_ns() < deadline) {
       poll(o.loop);
       const StatusSample& s = status_[o.loop];
-      if (s.counters.tunings_applied > before.counters.tunings_applied && s.alpha == o.alpha) {
+      const bool applied = s.counters.tunings_applied > before.counters.tunings_applied;
+      if (applied && s.alpha == o.alpha) {
         spdlog::info("loop {}: tuning seq {} applied: alpha {}{} (state {})", o.loop, t.seq, s.alpha, o.hold ? " hold" : "",
                      to_string(s.state));
+        return 0;
+      }
+      // A pair certified 'frozen' only: the loop ramps alpha at its rate limit (README).
+      if (applied && (s.alpha - before.alpha) * (o.alpha - s.alpha) > 0.0) {
+        spdlog::info("loop {}: tuning seq {} applied: alpha ramping {} -> {} at the loop's rate limit, now {} (state {})",
+                     o.loop, t.seq, before.alpha, o.alpha, s.alpha, to_string(s.state));
         return 0;
       }
       if (s.counters.rejected.total() > before.counters.rejected.total() && s.last_reject_seq == t.seq) {

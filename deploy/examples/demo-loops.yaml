@@ -16,7 +16,8 @@ loops:
     limits: {du_min: -0.5, du_max: 0.5, u_min: -5, u_max: 5}
     alpha: 0.0
     timeouts: {max_sample_age: 1.0, hold_after_missing: 20}
-    certification: {require: false}
+    # certification.require defaults to frozen; this pair is certified 'switching' (a common
+    # quadratic Lyapunov function), so the supervisor's alpha 0.5 is applied at once.
 
   - loop_id: demo-2x2
     description: "Wood-Berry column 2x2, mu 26, n auto; move_weight 10 (alpha 0) vs 1 (alpha 1)"
@@ -37,4 +38,7 @@ loops:
     limits: {du_min: -0.5, du_max: 0.5}
     alpha: 0.0
     timeouts: {max_sample_age: 1.0, hold_after_missing: 20}
-    certification: {require: false}
+    # Not certified: this 2x2 loop has 86 closed-loop states, 48 of which the blend moves, more
+    # than the start-up checks take (SDP up to 40 states, exact segment test up to 32 moved
+    # states); its blends are not checked (README "Stability certificates").
+    certification: {require: none}

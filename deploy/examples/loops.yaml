@@ -31,7 +31,7 @@ loops:
       max_sample_age: 2.0                # seconds
       hold_after_missing: 2              # samples
     certification:
-      require: true
+      require: switching                 # a common Lyapunov function: any alpha(k) (README)
 
   - loop_id: wood-berry
     description: "Wood-Berry column, exact model from its transfer functions"
@@ -57,5 +57,8 @@ loops:
       u_max: .inf
     alpha: 0.5
     failsafe: 0.0
+    # Not certified: this 2x2 loop (mu 26) has more closed-loop states than the start-up checks
+    # take (SDP up to 40 states, exact segment test up to 32 states moved by the blend); its
+    # blends are not checked (README "Stability certificates").
     certification:
-      require: false
+      require: none

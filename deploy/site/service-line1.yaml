@@ -17,6 +17,6 @@ loops:
     alpha: 0.0
     # A plant that stops reporting for 10 samples puts the loop on hold (no new moves).
     timeouts: {max_sample_age: 2.0, hold_after_missing: 10}
-    # Only the certified limiting controllers (alpha 0 or 1) may run: a blend of this pair
-    # is refused. `armpc-service --check-config` shows the certificate.
-    certification: {require: true}
+    # Blends need a 'switching' certificate (a common Lyapunov function: any alpha(k)); this
+    # pair has one. `armpc-service --check-config` shows the certificate.
+    certification: {require: switching}

@@ -21,5 +21,7 @@ loops:
     limits: {du_min: -0.5, du_max: 0.5}
     alpha: 0.0
     timeouts: {max_sample_age: 2.0, hold_after_missing: 10}
-    # Blends between the two are allowed (the supervisor schedules alpha 0.5).
-    certification: {require: false}
+    # Not certified: this 2x2 loop has 86 closed-loop states, 48 of which the blend moves, more
+    # than the start-up checks take (SDP up to 40 states, exact segment test up to 32 moved
+    # states); its blends are not checked (README "Stability certificates").
+    certification: {require: none}

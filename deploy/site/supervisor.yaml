@@ -1,5 +1,5 @@
 # /etc/armpc/supervisor.yaml: alpha schedule of the supervisor host (seconds after it starts).
-# Line 1 may only switch between its certified limits; line 2 blends.
+# Line 1's pair is certified 'switching' (any alpha); line 2's blends are not checked.
 entries:
   - {at: 4.0, loop: line1, alpha: 1.0}
   - {at: 4.0, loop: line2, alpha: 0.5}

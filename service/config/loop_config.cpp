@@ -235,8 +235,14 @@ LoopConfig parse_loop(const ConfigNode& node) {
   lc.design.solver.time_budget_ns = static_cast<std::int64_t>(time_budget * 1e9);
   if (node.has("certification")) {
     const ConfigNode c = node["certification"];
-    c.expect_keys({"require"});
-    if (c.has("require")) lc.certification.require = c["require"].as_bool();
+    c.expect_keys({"require", "sdp_max_states"});
+    if (c.has("sdp_max_states")) lc.certification.options.sdp_max_states = c["sdp_max_states"].as_int(0, 1000);
+    if (c.has("require")) {
+      const std::string level = c["require"].as_enum({"switching", "frozen", "none", "true", "false"});
+      lc.certification.require = level == "switching" ? CertificateLevel::switching
+                                 : level == "none" || level == "false" ? CertificateLevel::none
+                                                                       : CertificateLevel::frozen;
+    }
   }
   if (node.has("supervisor")) {
     const ConfigNode sv = node["supervisor"];

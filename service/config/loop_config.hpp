@@ -8,6 +8,7 @@
 
 #include "config/config_node.hpp"
 #include "config/model_config.hpp"
+#include "core/control/certificate.hpp"
 #include "core/control/loop_controller.hpp"
 
 namespace armpc::config {
@@ -31,9 +32,14 @@ struct MeasurementRange {
   static MeasurementRange unbounded(int ny, int nu);
 };
 
-/// Lemma 11.1 policy: whether an uncertified controller pair may be blended at all.
+/// The certificate a blend of controllers needs (certificate.hpp): `switching` (a common
+/// Lyapunov function: any alpha(k)), `frozen` (every constant alpha stable; alpha then moves
+/// at most the pair's rate limit per sample) or `none` (blends are not checked). The YAML
+/// aliases: true = frozen (some certificate), false = none.
 struct CertificationPolicy {
-  bool require = true;  ///< true: an uncertified pair is not blended (alpha stays at its limit controller)
+  CertificateLevel require = CertificateLevel::frozen;
+  CertificateOptions options;  ///< `sdp_max_states` from the file; the rest are defaults
+  bool required() const { return require != CertificateLevel::none; }
 };
 
 /// What a loop does when the writer of its last applied Tuning (its supervisor) loses DDS

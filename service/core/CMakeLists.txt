@@ -1,4 +1,4 @@
-# libarmpc_core: pure mathematics over Eigen (qp/ adds Ipopt and NLopt).
+# libarmpc_core: pure mathematics over Eigen (qp/ adds Ipopt and NLopt, the certificate DSDP).
 # No DDS, no files, no threads. Each subfolder's sources are picked up by glob so that
 # parts can grow independently.
 file(GLOB ARMPC_CORE_SOURCES CONFIGURE_DEPENDS
@@ -10,6 +10,7 @@ file(GLOB ARMPC_CORE_SOURCES CONFIGURE_DEPENDS
   ${CMAKE_CURRENT_SOURCE_DIR}/sim/*.cpp)
 add_library(armpc_core STATIC ${ARMPC_CORE_SOURCES})
 target_include_directories(armpc_core PUBLIC ${CMAKE_SOURCE_DIR}/service)
-target_link_libraries(armpc_core PUBLIC Eigen3::Eigen PRIVATE PkgConfig::IPOPT NLopt::nlopt)
+target_link_libraries(armpc_core PUBLIC Eigen3::Eigen PRIVATE PkgConfig::IPOPT NLopt::nlopt ${DSDP_LIBRARY})
+target_include_directories(armpc_core SYSTEM PRIVATE ${DSDP_INCLUDE_DIR})
 set_target_properties(armpc_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 armpc_target_defaults(armpc_core)

@@ -95,23 +95,50 @@ LoopRuntime::LoopRuntime(const config::LoopConfig& config)
     throw config_error(config_, "measurement_range",
                        "needs ny = " + std::to_string(ny_) + " output and nu = " + std::to_string(nu_) + " input entries");
 
-  // Lemma 11.1 certificates of every controller pair, at configuration time. One controller:
-  // the pair (0, 0), whose norms and radius are those of its own closed loop.
+  // Certificates of every controller pair (and of the three controllers' surface), at
+  // configuration time. One controller: the pair (0, 0), its own closed loop (nothing to blend).
   const std::size_t n = controller_.controllers();
+  // A loop that requires no certificate skips the SDP (start-up time): its level is what the
+  // cheap norms and the exact segment test prove.
+  CertificateOptions options = config_.certification.options;
+  if (!config_.certification.required()) options.sdp_max_states = 0;
+  std::vector<Matrix> loops;
+  std::string loop_error;
+  try {
+    for (std::size_t i = 0; i < n; ++i) loops.push_back(design_closed_loop(config_.design.model, controller_.controller(i)));
+  } catch (const std::exception& e) {
+    loop_error = e.what();
+  }
   for (std::size_t a = 0; a < n; ++a)
     for (std::size_t b = (n == 1 ? a : a + 1); b < n; ++b) {
       PairCertificate pc;
       pc.low = static_cast<std::uint32_t>(a);
       pc.high = static_cast<std::uint32_t>(b);
-      try {
-        const AlphaCertificate ac = certify_alpha_pair(config_.design.model, controller_.controller(pc.low),
-                                                       controller_.controller(pc.high));
-        pc.certificate = to_wire_certificate(ac);
+      pc.error = loop_error;
+      if (pc.error.empty()) try {
+          CertificateOptions pair_options = options;
+          if (a == b) pair_options.sdp_max_states = 0;  // one controller: nothing to blend
+          const AlphaCertificate ac = certify_alpha_pair(loops[a], loops[b], 21, pair_options);
+          pc.certificate = to_wire_certificate(ac);
+          pc.stability = ac.stability;
+        } catch (const std::exception& e) {
+          pc.error = e.what();
+        }
+      certificates_.push_back(pc);
+    }
+  if (n == 3) {
+    PairCertificate pc;
+    pc.low = 0;
+    pc.high = 2;
+    pc.surface = true;
+    pc.error = loop_error;
+    if (pc.error.empty()) try {
+        pc.stability = certify_blend(loops, options);
       } catch (const std::exception& e) {
         pc.error = e.what();
       }
-      certificates_.push_back(pc);
-    }
+    surface_certificate_ = pc;
+  }
 
   // Initial blend from the configuration.
   if (n == 3 && config_.failsafe != 0.0) {
@@ -121,29 +148,31 @@ LoopRuntime::LoopRuntime(const config::LoopConfig& config)
   } else {
     alpha_ = n >= 2 ? config_.alpha : 0.0;
   }
+  alpha_target_ = alpha_;
+  alpha1_target_ = alpha1_;
   low_ = 0;
   high_ = n >= 2 ? 1 : 0;
   requester_ = "configuration";
-  if (config_.certification.require) {
-    if (surface_ && (strictly_between(alpha1_) || alpha_ > 0.0) && !pair_certified(0, 1))
-      throw config_error(config_, "alpha", "blends controllers 0 and 1, whose pair is not certified (Lemma 11.1), "
-                                           "and certification.require is true");
-    if (!surface_ && strictly_between(alpha_) && !pair_certified(0, 1)) {
-      const PairCertificate* pc = certificate_of(0, 1);
-      throw config_error(config_, "alpha",
-                         "alpha = " + std::to_string(alpha_) +
-                             " blends an uncertified controller pair (Lemma 11.1" +
-                             (pc && !pc->error.empty() ? ": " + pc->error : std::string()) +
-                             ") and certification.require is true; use 0 or 1, or certification: {require: false}");
-    }
+  const bool blends = surface_ ? (strictly_between(alpha1_) && alpha_ < 1.0) || strictly_between(alpha_)
+                               : strictly_between(alpha_);
+  if (blends && !blend_permitted(surface_, 0, 1)) {
+    const PairCertificate* pc = blend_certificate(surface_, 0, 1);
+    throw config_error(config_, "alpha",
+                       "alpha = " + std::to_string(surface_ ? alpha1_ : alpha_) + " blends controllers whose " +
+                           (surface_ ? "tuning surface" : "pair (0, 1)") + " is certified '" +
+                           to_string(pc ? pc->level() : CertificateLevel::none) +
+                           (pc && !pc->error.empty() ? "' (" + pc->error + ")" : "'") + ", certification.require is '" +
+                           to_string(config_.certification.require) +
+                           "'; use 0 or 1, another controller pair, or certification: {require: none}");
   }
 
-  if (config_.certification.require && n == 2 &&
-      config_.supervisor.on_liveliness_lost == config::SupervisorLostAction::failsafe &&
-      strictly_between(config_.supervisor.failsafe_alpha) && !pair_certified(0, 1))
+  if (n == 2 && config_.supervisor.on_liveliness_lost == config::SupervisorLostAction::failsafe &&
+      strictly_between(config_.supervisor.failsafe_alpha) && !blend_permitted(false, 0, 1))
     throw config_error(config_, "supervisor.failsafe_alpha",
                        "failsafe_alpha = " + std::to_string(config_.supervisor.failsafe_alpha) +
-                           " blends an uncertified controller pair (Lemma 11.1) and certification.require is true");
+                           " blends controllers whose pair is certified '" +
+                           to_string(certificate_of(0, 1)->level()) + "', certification.require is '" +
+                           to_string(config_.certification.require) + "'");
 
   // The configured reference until the first Setpoint sample (a LoopConfig built in code may
   // leave it empty: zero).
@@ -171,9 +200,67 @@ const PairCertificate* LoopRuntime::certificate_of(std::uint32_t a, std::uint32_
   return nullptr;
 }
 
-bool LoopRuntime::pair_certified(std::uint32_t a, std::uint32_t b) const {
-  const PairCertificate* pc = certificate_of(a, b);
-  return pc && pc->error.empty() && pc->certificate.certified;
+const PairCertificate* LoopRuntime::blend_certificate(bool surface, std::uint32_t a, std::uint32_t b) const {
+  if (surface) return surface_certificate_ ? &*surface_certificate_ : nullptr;
+  return certificate_of(a, b);
+}
+
+bool LoopRuntime::blend_permitted(bool surface, std::uint32_t a, std::uint32_t b) const {
+  if (!config_.certification.required()) return true;
+  const PairCertificate* pc = blend_certificate(surface, a, b);
+  return pc && pc->level() >= config_.certification.require;
+}
+
+double LoopRuntime::alpha_rate_limit() const {
+  if (config_.certification.require != CertificateLevel::frozen) return 1.0;  // switching or unchecked
+  const PairCertificate* pc = controller_.controllers() >= 2 ? blend_certificate(surface_, low_, high_) : nullptr;
+  return pc && pc->level() == CertificateLevel::frozen ? pc->stability.alpha_rate_limit : 1.0;
+}
+
+bool LoopRuntime::command_blend(bool surface, std::uint32_t low, std::uint32_t high, double alpha, double alpha1) {
+  const std::size_t n = controller_.controllers();
+  const PairCertificate* next = n >= 2 ? blend_certificate(surface, low, high) : nullptr;
+  alpha_target_ = alpha;
+  alpha1_target_ = alpha1;
+  if (!next || next->level() != CertificateLevel::frozen || config_.certification.require != CertificateLevel::frozen) {
+    alpha_ = alpha;
+    alpha1_ = alpha1;
+  } else if (surface != surface_ || (!surface && !(low == low_ && high == high_))) {
+    // A frozen ramp is proved along one pair (or the surface): start it where the current
+    // blend sits on the new one, which it can only do at a single controller.
+    if (!surface && low == high_ && high == low_) {
+      alpha_ = 1.0 - alpha_;
+    } else {
+      double a = 0.0, f = 0.0;
+      controller_weights(a, f);
+      const double w[3] = {(1.0 - a) * (1.0 - f), a * (1.0 - f), f};
+      int at = -1;
+      for (int i = 0; i < 3; ++i)
+        if (w[i] == 1.0) at = i;
+      if (at < 0) return false;
+      if (surface) {
+        alpha1_ = at == 1 ? 1.0 : at == 2 ? alpha1 : 0.0;
+        alpha_ = at == 2 ? 1.0 : 0.0;
+      } else if (static_cast<std::uint32_t>(at) == low || static_cast<std::uint32_t>(at) == high) {
+        alpha_ = static_cast<std::uint32_t>(at) == low ? 0.0 : 1.0;
+      } else {
+        return false;
+      }
+    }
+  }
+  surface_ = surface;
+  if (!surface && n >= 2) {
+    low_ = low;
+    high_ = high;
+  }
+  return true;
+}
+
+void LoopRuntime::ramp_alpha() {
+  if (alpha_ == alpha_target_ && alpha1_ == alpha1_target_) return;
+  const double r = alpha_rate_limit();
+  alpha_ += std::clamp(alpha_target_ - alpha_, -r, r);
+  alpha1_ += std::clamp(alpha1_target_ - alpha1_, -r, r);
 }
 
 void LoopRuntime::controller_weights(double& alpha, double& failsafe) const {
@@ -308,6 +395,7 @@ Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now
     controller_.reset(y_, u_prev_);
     reanchor_ = false;
   }
+  ramp_alpha();
   double alpha = 0.0, failsafe = 0.0;
   controller_weights(alpha, failsafe);
   const LoopMove& mv = controller_.step(y_, u_prev_, setpoint_, alpha, failsafe);
@@ -476,40 +564,27 @@ Outcome LoopRuntime::on_tuning(const TuningSample& t, std::int64_t /*now_ns*/, s
                   "tuning seq " + std::to_string(t.seq) + " from " + t.requester + " is older than the applied seq " +
                       std::to_string(tuning_seq_),
                   false);
-  if (config_.certification.require) {
-    bool refused = false;
-    if (t.surface) {
-      // Lemma 11.1 for a convex combination of three closed loops: one induced norm below 1 for
-      // all three. The pair certificates hold each closed loop's norms.
-      const PairCertificate* a = certificate_of(0, 1);
-      const PairCertificate* b = certificate_of(0, 2);
-      auto below = [&](auto norm_of) {
-        return a && b && a->error.empty() && b->error.empty() && norm_of(a->certificate, 0) < 1.0 &&
-               norm_of(a->certificate, 1) < 1.0 && norm_of(b->certificate, 1) < 1.0;
-      };
-      const bool certified = below([](const Certificate& c, int i) { return c.norm_1[i]; }) ||
-                             below([](const Certificate& c, int i) { return c.norm_2[i]; }) ||
-                             below([](const Certificate& c, int i) { return c.norm_inf[i]; });
-      const bool blends = (t.alpha < 1.0 && strictly_between(t.alpha1)) || strictly_between(t.alpha);
-      refused = blends && !certified;
-    } else if (n >= 2) {
-      refused = strictly_between(t.alpha) && !pair_certified(t.controller_low, t.controller_high);
-    }
-    if (refused)
+  if (n >= 2) {
+    const bool blends = t.surface ? (t.alpha < 1.0 && strictly_between(t.alpha1)) || strictly_between(t.alpha)
+                                  : strictly_between(t.alpha);
+    if (blends && !blend_permitted(t.surface, t.controller_low, t.controller_high)) {
+      const PairCertificate* pc = blend_certificate(t.surface, t.controller_low, t.controller_high);
       return reject(RejectReason::not_permitted, t.seq,
-                    "tuning from " + t.requester + ": alpha " + std::to_string(t.alpha) +
-                        " blends controllers that are not certified (Lemma 11.1) and the loop requires certification",
+                    "tuning from " + t.requester + ": alpha " + std::to_string(t.alpha) + " blends controllers whose " +
+                        (t.surface ? std::string("tuning surface") : "pair") + " is certified '" +
+                        to_string(pc ? pc->level() : CertificateLevel::none) + "' and the loop requires '" +
+                        to_string(config_.certification.require) + "'",
                     false);
+    }
   }
-  // Applied atomically, between two steps.
+  // Applied atomically, between two steps (a frozen-certified blend ramps from here).
+  if (!command_blend(t.surface, n >= 2 ? t.controller_low : 0, n >= 2 ? t.controller_high : 0, t.alpha, t.alpha1))
+    return reject(RejectReason::not_permitted, t.seq,
+                  "tuning from " + t.requester +
+                      ": the new blend is certified 'frozen' only (its alpha ramps along one pair) and the current "
+                      "blend mixes controllers outside it: order a single controller of the new pair first",
+                  false);
   tuning_seq_ = t.seq;
-  alpha_ = t.alpha;
-  alpha1_ = t.alpha1;
-  surface_ = t.surface;
-  if (!t.surface && n >= 2) {
-    low_ = t.controller_low;
-    high_ = t.controller_high;
-  }
   requester_ = t.requester;
   tuning_writer_ = writer;
   const bool was_hold = supervisor_hold_;
@@ -564,15 +639,14 @@ bool LoopRuntime::on_supervisor_lost(std::uint64_t writer, bool every_writer_los
       break;
     case config::SupervisorLostAction::failsafe:
       // alpha 0 or 1 selects one controller; a blend was certified at configuration time.
-      if (n == 3) {
+      // A frozen-certified blend ramps there; a blend it cannot ramp from goes at once (the
+      // fail-safe controller is the safe one).
+      if (n == 3 && !command_blend(true, 0, 2, 1.0, 0.0)) {
         surface_ = true;
-        alpha1_ = 0.0;
-        alpha_ = 1.0;  // the fail-safe weight: controller 2 alone
+        alpha1_ = alpha1_target_ = 0.0;
+        alpha_ = alpha_target_ = 1.0;  // the fail-safe weight: controller 2 alone
       } else if (n == 2) {
-        surface_ = false;
-        low_ = 0;
-        high_ = 1;
-        alpha_ = config_.supervisor.failsafe_alpha;
+        command_blend(false, 0, 1, config_.supervisor.failsafe_alpha, 0.0);
       }
       break;
     case config::SupervisorLostAction::hold:

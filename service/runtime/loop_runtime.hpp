@@ -27,6 +27,7 @@
 
 #include <array>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -43,18 +44,23 @@ enum class Outcome : std::uint8_t {
   applied,   ///< (tuning, setpoint) accepted and in force from the next step
 };
 
-/// A certificate of one unordered controller pair, computed at configuration time.
+/// A certificate of one unordered controller pair (or, with `surface`, of the three
+/// controllers' tuning surface), computed at configuration time.
 struct PairCertificate {
   std::uint32_t low = 0, high = 1;
-  Certificate certificate;  ///< index 0 is `low`, 1 is `high`
+  bool surface = false;
+  Certificate certificate;  ///< index 0 is `low`, 1 is `high` (wire summary)
+  BlendStability stability; ///< level (switching, frozen, none), rho, method, alpha rate limit
   std::string error;        ///< non-empty when the certificate could not be computed
+  CertificateLevel level() const { return error.empty() ? stability.level : CertificateLevel::none; }
 };
 
 class LoopRuntime {
  public:
   /// Setup: designs the controllers (LoopController) and certifies every controller pair
-  /// (certify_alpha_pair). Throws config::ConfigError (naming the loop's file:line and key) when
-  /// the configured alpha blends an uncertified pair although the loop requires certification.
+  /// (certify_alpha_pair) and, with three, the tuning surface (certify_blend). Throws
+  /// config::ConfigError (naming the loop's file:line and key) when the configured alpha blends
+  /// controllers whose certificate is weaker than certification.require.
   explicit LoopRuntime(const config::LoopConfig& config);
 
   const std::string& loop_id() const { return config_.loop_id; }
@@ -65,6 +71,13 @@ class LoopRuntime {
   LoopState state() const { return state_; }
   const LoopController& controller() const { return controller_; }
   const std::vector<PairCertificate>& certificates() const { return certificates_; }
+  /// Three controllers: the certificate of the whole tuning surface (surface = true).
+  const std::optional<PairCertificate>& surface_certificate() const { return surface_certificate_; }
+  /// Largest |alpha(k+1) - alpha(k)| per sample of the blend in force: 1 unless the loop
+  /// requires `frozen` and its pair is certified `frozen` only, when alpha ramps toward an
+  /// ordered value at the certificate's slowly-varying rate limit (alpha_target()).
+  double alpha_rate_limit() const;
+  double alpha_target() const { return alpha_target_; }
 
   /// One measurement arriving at `now_ns` (DDS clock, the plant's source stamps use the same one).
   /// No heap allocation once the sample sizes have been seen.
@@ -112,7 +125,16 @@ class LoopRuntime {
   void count(RejectReason reason);
   void set_state(LoopState s) { state_ = s; }
   const PairCertificate* certificate_of(std::uint32_t a, std::uint32_t b) const;
-  bool pair_certified(std::uint32_t a, std::uint32_t b) const;
+  /// The certificate of a blend: the surface, or the pair (a, b).
+  const PairCertificate* blend_certificate(bool surface, std::uint32_t a, std::uint32_t b) const;
+  /// Whether the blend's certificate meets certification.require.
+  bool blend_permitted(bool surface, std::uint32_t a, std::uint32_t b) const;
+  /// Orders a blend: applied at once, or (frozen certificate) ramped from the current blend's
+  /// position on the new pair. False when a ramp cannot start there (a different pair while
+  /// the current blend mixes controllers).
+  bool command_blend(bool surface, std::uint32_t low, std::uint32_t high, double alpha, double alpha1);
+  /// One sample of the ramp toward the ordered blend (no allocation).
+  void ramp_alpha();
   /// alpha / failsafe for LoopController::step from the active pair (or surface).
   void controller_weights(double& alpha, double& failsafe) const;
   /// changed: the runtime's limit guard replaced the move (du_, u_); clipped: beyond rounding.
@@ -123,6 +145,7 @@ class LoopRuntime {
   config::LoopConfig config_;
   LoopController controller_;
   std::vector<PairCertificate> certificates_;
+  std::optional<PairCertificate> surface_certificate_;
   int ny_ = 0, nu_ = 0;
   std::int64_t max_age_ns_ = 0;
   std::int64_t ts_ns_ = 0;
@@ -139,6 +162,7 @@ class LoopRuntime {
   int consecutive_bad_ = 0;
 
   double alpha_ = 0.0, alpha1_ = 0.0;
+  double alpha_target_ = 0.0, alpha1_target_ = 0.0;  // where a rate-limited ramp goes
   std::uint32_t low_ = 0, high_ = 1;
   bool surface_ = false;
   std::string requester_;

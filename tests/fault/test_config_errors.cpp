@@ -75,11 +75,12 @@ TEST(ServiceConfigErrors, InconsistentLimitDimensions) {
   expect_rejected("cfg-limits", text, "limits:", "loops[0].limits.du_min", "nu = 1");
 }
 
-TEST(ServiceConfigErrors, UncertifiedAlphaPairWhenCertificationIsRequired) {
-  // The conservative / aggressive pair of the fault loop is not certified by Lemma 11.1 (the
-  // service's own log says so when it is not required); a blend of it with certification
-  // required is refused at start-up. The message names the loop's line and the key alpha.
-  std::string text = replaced(fault_loops_yaml(), "certification: {require: false}", "certification: {require: true}");
+TEST(ServiceConfigErrors, BlendWeakerThanTheRequiredCertificate) {
+  // Without the SDP (sdp_max_states 0) the fault loop's pair is certified 'frozen' only (its
+  // induced norms are above 1); a blend of it on a loop that requires 'switching' is refused at
+  // start-up. The message names the loop's line and the key alpha.
+  std::string text = replaced(fault_loops_yaml(), "certification: {require: false}",
+                              "certification: {require: switching, sdp_max_states: 0}");
   text = replaced(text, "    timeouts:", "    alpha: 0.5\n    timeouts:");
-  expect_rejected("cfg-cert", text, "loop_id: f", "alpha", "uncertified controller pair");
+  expect_rejected("cfg-cert", text, "loop_id: f", "alpha", "certified 'frozen'");
 }

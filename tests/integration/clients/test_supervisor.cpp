@@ -36,7 +36,7 @@ TEST(Supervisor, SetScheduleAndRefusal) {
   TempDir dir("supervisor");
   std::string loops = armpc::testing::siso_loops_yaml("free");
   loops += "  - loop_id: strict\n    sample_time: 1.0\n" + std::string(armpc::testing::siso_model_yaml) +
-           armpc::testing::siso_controllers_yaml + "    certification: {require: true}\n";
+           armpc::testing::siso_controllers_yaml + "    certification: {require: switching, sdp_max_states: 0}\n";
   ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", loops), "--status-period-ms", "200"},
                        dir.file("service.log"));
   dds::Participant participant;
@@ -51,7 +51,8 @@ TEST(Supervisor, SetScheduleAndRefusal) {
   EXPECT_TRUE(eventually([&] { return status_alpha(statuses, "free", alpha) == 0.9; }));
   EXPECT_NE(service.log().find("op-2"), std::string::npos);
 
-  // The strict loop's pair is not certified (see LoopRuntime tests): blending is refused, the limits are not.
+  // Without the SDP the strict loop's pair is certified 'frozen' only and the loop requires
+  // 'switching' (see the LoopRuntime tests): blending is refused, the limits are not.
   const int refused = run({ARMPC_SUPERVISOR_EXE, "set", "--loop", "strict", "--alpha", "0.5"}, dir, "s3.log");
   EXPECT_EQ(refused, 4) << armpc::testing::read_text(dir.file("s3.log"));
   EXPECT_NE(armpc::testing::read_text(dir.file("s3.log")).find("not-permitted"), std::string::npos);
@@ -66,6 +67,32 @@ TEST(Supervisor, SetScheduleAndRefusal) {
   const std::string bad = dir.write("bad.yaml", "entries:\n  - {at: 1.0, loop: free, alpha: 1.5}\n");
   EXPECT_EQ(run({ARMPC_SUPERVISOR_EXE, "schedule", bad}, dir, "s6.log"), 2);
   EXPECT_EQ(service.stop(), 0) << service.log();
+}
+
+TEST(Supervisor, DemoLoopsBlendAtHalf) {
+  // The shipped demo loops file as it is: alpha 0.5 on both loops is applied. demo-siso
+  // requires a certificate (the default, frozen) and its pair is certified 'switching' (a
+  // common Lyapunov function), so the blend goes at once; demo-2x2 is too large for the
+  // start-up checks and ships with require: none.
+  TempDir dir("supervisor-demo");
+  const char* source = std::getenv("ARMPC_SOURCE_DIR");
+  ASSERT_NE(source, nullptr);
+  const std::string demo = std::string(source) + "/deploy/examples/demo-loops.yaml";
+  ASSERT_EQ(armpc::testing::read_text(demo).find("require: false"), std::string::npos);
+  ChildProcess service({ARMPC_SERVICE_EXE, "--config", demo, "--status-period-ms", "200"}, dir.file("service.log"));
+  dds::Participant participant;
+  dds::Topics topics(participant);
+  dds::SampleReader<StatusSample> statuses(participant, topics.status, dds::status_qos(std::chrono::seconds(3)));
+  for (const std::string loop : {"demo-siso", "demo-2x2"}) {
+    double alpha = -1.0;
+    EXPECT_EQ(run({ARMPC_SUPERVISOR_EXE, "set", "--loop", loop, "--alpha", "0.5", "--wait", "30"}, dir, loop + ".log"), 0)
+        << armpc::testing::read_text(dir.file(loop + ".log"));
+    EXPECT_TRUE(eventually([&] { return status_alpha(statuses, loop, alpha) == 0.5; })) << loop << " alpha " << alpha;
+  }
+  const std::string log = service.log();
+  EXPECT_NE(log.find("loop demo-siso: tuning seq"), std::string::npos) << log;
+  EXPECT_NE(log.find("certification required (frozen); (0,1): switching, rho"), std::string::npos) << log;
+  EXPECT_EQ(service.stop(), 0) << log;
 }
 
 #ifdef ARMPC_MONITOR_EXE

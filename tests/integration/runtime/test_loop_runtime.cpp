@@ -340,41 +340,95 @@ TEST(LoopRuntime, AlphaBlendsTheTwoControllersMoves) {
   }
 }
 
-TEST(LoopRuntime, UncertifiedPairIsNotBlendedWhenCertificationIsRequired) {
-  auto cfg = siso_config();
-  cfg.certification.require = true;
-  LoopRuntime loop(cfg);
+// The test loop with its certification mapping replaced (the fixture ships require: false).
+config::LoopConfig certified_siso_config(const std::string& certification, const std::string& extra = "") {
+  std::string text = armpc::testing::siso_loops_yaml("siso", extra);
+  const std::string plain = "certification: {require: false}";
+  text.replace(text.find(plain), plain.size(), "certification: " + certification);
+  return config::parse_loops(config::ConfigNode::load_string(text, "test.yaml")["loops"]).at(0);
+}
+
+TEST(LoopRuntime, SwitchingCertifiedPairAppliesAnyAlphaAtOnce) {
+  LoopRuntime loop(certified_siso_config("{require: switching}"));
   ASSERT_EQ(loop.certificates().size(), 1u);
   const auto& pc = loop.certificates()[0];
   EXPECT_TRUE(pc.error.empty()) << pc.error;
+  ASSERT_EQ(pc.level(), CertificateLevel::switching) << pc.stability.detail;
+  EXPECT_LT(pc.stability.rho, 1.0);
   EXPECT_GT(pc.certificate.alpha_grid_points, 0u);
   EXPECT_GT(pc.certificate.norm_2[0], 0.0);
-  const Outcome o = loop.on_tuning(tuning(1, 0.5), 0);
-  if (pc.certificate.certified) {
-    EXPECT_EQ(o, Outcome::applied);
-  } else {
-    EXPECT_EQ(o, Outcome::rejected);
-    EXPECT_EQ(loop.last_reject_reason(), RejectReason::not_permitted);
-    EXPECT_EQ(loop.on_tuning(tuning(2, 1.0), 0), Outcome::applied);  // the limits are always allowed
-  }
-  EXPECT_EQ(loop.status(0).certificate.certified, pc.certificate.certified);
+  EXPECT_EQ(loop.alpha_rate_limit(), 1.0);
+  EXPECT_EQ(loop.on_tuning(tuning(1, 0.5), 0), Outcome::applied);
+  EXPECT_EQ(loop.alpha(), 0.5);
+  EXPECT_EQ(loop.on_tuning(tuning(2, 0.05), 0), Outcome::applied);  // any jump, any time
+  EXPECT_EQ(loop.alpha(), 0.05);
+  EXPECT_TRUE(loop.status(0).certificate.certified);
 }
 
-TEST(LoopRuntime, ConfiguredBlendOfAnUncertifiedPairIsAConfigurationError) {
-  auto cfg = siso_config();
-  cfg.certification.require = true;
-  cfg.alpha = 0.5;
-  cfg.source = "loops.yaml:7";
-  LoopRuntime probe(siso_config());
-  if (probe.certificates()[0].certificate.certified) GTEST_SKIP() << "this pair is certified";
+TEST(LoopRuntime, FrozenCertifiedPairRampsAlphaAtItsRateLimit) {
+  // Without the SDP (sdp_max_states 0) this pair's certificate is the exact segment test alone:
+  // its plain and weighted norms are above 1 (Lemma 11.1 with them fails).
+  LoopRuntime loop(certified_siso_config("{require: frozen, sdp_max_states: 0}"));
+  const auto& pc = loop.certificates()[0];
+  ASSERT_EQ(pc.level(), CertificateLevel::frozen) << pc.stability.detail;
+  const double rate = pc.stability.alpha_rate_limit;
+  ASSERT_GT(rate, 0.0);
+  ASSERT_LT(rate, 0.25);
+  const double target = 0.5;  // reached after ceil(0.5 / rate) >= 3 steps
+  EXPECT_EQ(loop.on_tuning(tuning(1, target), 0), Outcome::applied);
+  EXPECT_EQ(loop.alpha(), 0.0);  // not yet: it ramps with the steps
+  EXPECT_EQ(loop.alpha_target(), target);
+  ClosedLoop cl;
+  double last = 0.0;
+  for (int k = 1; k <= 40; ++k) {
+    ASSERT_EQ(loop.on_measurement(cl.next(), cl.t), Outcome::move);
+    EXPECT_NEAR(loop.alpha(), std::min(target, k * rate), 1e-12);
+    EXPECT_LE(loop.alpha() - last, rate * (1.0 + 1e-12));
+    EXPECT_EQ(loop.move().alpha, loop.alpha());
+    last = loop.alpha();
+    cl.apply(loop.move());
+  }
+  EXPECT_EQ(loop.status(cl.t).alpha, target);
+  // The same pair on a loop that does not require a certificate jumps at once.
+  LoopRuntime free(certified_siso_config("{require: none}"));
+  EXPECT_EQ(free.on_tuning(tuning(1, 0.5), 0), Outcome::applied);
+  EXPECT_EQ(free.alpha(), 0.5);
+
+  // A loop that requires switching refuses the same blend (its pair is frozen only).
+  LoopRuntime strict(certified_siso_config("{require: switching, sdp_max_states: 0}"));
+  EXPECT_EQ(strict.on_tuning(tuning(1, 0.5), 0), Outcome::rejected);
+  EXPECT_EQ(strict.last_reject_reason(), RejectReason::not_permitted);
+  EXPECT_NE(strict.last_error().find("certified 'frozen'"), std::string::npos) << strict.last_error();
+  EXPECT_EQ(strict.on_tuning(tuning(2, 1.0), 0), Outcome::applied);  // the limits are always allowed
+  EXPECT_EQ(strict.alpha(), 1.0);
+}
+
+TEST(LoopRuntime, ConfiguredBlendWeakerThanRequiredIsAConfigurationError) {
   try {
+    auto cfg = certified_siso_config("{require: switching, sdp_max_states: 0}", "    alpha: 0.5\n");
+    cfg.source = "loops.yaml:7";
     LoopRuntime loop(cfg);
     FAIL() << "expected a ConfigError";
   } catch (const config::ConfigError& e) {
     EXPECT_EQ(e.file(), "loops.yaml");
     EXPECT_EQ(e.line(), 7);
     EXPECT_EQ(e.key_path(), "alpha");
+    EXPECT_NE(std::string(e.what()).find("certified 'frozen'"), std::string::npos) << e.what();
   }
+  // The same blend on a loop that requires frozen is valid (it ramps from there).
+  LoopRuntime ok(certified_siso_config("{require: frozen, sdp_max_states: 0}", "    alpha: 0.5\n"));
+  EXPECT_EQ(ok.alpha(), 0.5);
+}
+
+TEST(LoopRuntime, OneControllerHasNothingToCertify) {
+  std::string text = armpc::testing::siso_loops_yaml("siso");
+  const std::string two = "      - {id: aggressive, prediction_horizon: 10, control_horizon: 2, move_weight: [0.05]}\n";
+  text.erase(text.find(two), two.size());
+  LoopRuntime loop(config::parse_loops(config::ConfigNode::load_string(text, "test.yaml")["loops"]).at(0));
+  ASSERT_EQ(loop.certificates().size(), 1u);  // the pair (0, 0): its own closed loop
+  EXPECT_EQ(loop.certificates()[0].low, loop.certificates()[0].high);
+  EXPECT_FALSE(loop.surface_certificate().has_value());
+  EXPECT_EQ(loop.alpha_rate_limit(), 1.0);
 }
 
 TEST(LoopRuntime, SupervisorHoldAnswersWithTheHeldInputAndResumesBumpless) {

@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cstdlib>
+#include <utility>
+#include <vector>
 #include <string>
 
 #include "runtime_test_support.hpp"
@@ -62,23 +64,73 @@ TEST_F(ServiceCheckConfig, SyntaxErrorExitsTwoNamingLineAndKey) {
   EXPECT_EQ(log.find("configuration valid"), std::string::npos) << log;
 }
 
-TEST_F(ServiceCheckConfig, UncertifiedBlendWithCertificationRequiredExitsTwo) {
-  // The thesis SISO pair is not certified by Lemma 11.1 (see the LoopRuntime tests): blending
-  // it at alpha 0.5 with certification required is a configuration error found by the check.
+TEST_F(ServiceCheckConfig, BlendWeakerThanRequiredExitsTwo) {
+  // Without the SDP (sdp_max_states 0) the test pair is certified 'frozen' only (its norms are
+  // above 1): blending it at alpha 0.5 on a loop that requires switching is a configuration error.
   TempDir dir("check-config-cert");
   std::string text = armpc::testing::siso_loops_yaml("strict", "    alpha: 0.5\n");
-  text.replace(text.find("{require: false}"), 16, "{require: true}");
+  text.replace(text.find("{require: false}"), 16, "{require: switching, sdp_max_states: 0}");
   ChildProcess check({ARMPC_SERVICE_EXE, "--check-config", "--config", dir.write("loops.yaml", text)},
                      dir.file("check.log"));
   EXPECT_EQ(run(check), 2) << check.log();
-  EXPECT_NE(check.log().find("uncertified controller pair"), std::string::npos) << check.log();
+  EXPECT_NE(check.log().find("certified 'frozen'"), std::string::npos) << check.log();
+  EXPECT_NE(check.log().find("loops.yaml:2: alpha"), std::string::npos) << check.log();
 
-  // At alpha 0 the uncertified pair is not blended: the same loop is valid.
+  // At alpha 0 the pair is not blended: the same loop is valid, and the check prints the level.
   text.replace(text.find("alpha: 0.5"), 10, "alpha: 0.0");
   ChildProcess ok({ARMPC_SERVICE_EXE, "--check-config", "--config", dir.write("loops0.yaml", text)},
                   dir.file("ok.log"));
   EXPECT_EQ(run(ok), 0) << ok.log();
-  EXPECT_NE(ok.log().find("certification required"), std::string::npos) << ok.log();
+  EXPECT_NE(ok.log().find("certification required (switching); (0,1): frozen, rho "), std::string::npos) << ok.log();
+  EXPECT_NE(ok.log().find("exact segment test"), std::string::npos) << ok.log();
+  EXPECT_NE(ok.log().find("alpha rate limit"), std::string::npos) << ok.log();
+}
+
+// Every shipped loops file passes the check and prints each loop's level as the README states
+// ("Stability certificates"): the SISO pairs 'switching', the Wood-Berry loops unchecked.
+TEST_F(ServiceCheckConfig, ShippedLoopsFilesCertifyAtTheDocumentedLevel) {
+  TempDir dir("check-config-shipped");
+  const char* source_dir = std::getenv("ARMPC_SOURCE_DIR");
+  ASSERT_NE(source_dir, nullptr);
+  const std::string source = source_dir;
+  const std::vector<std::pair<std::string, std::vector<std::pair<std::string, std::string>>>> files = {
+      {"deploy/examples/loops.yaml",
+       {{"thesis-siso", "certification required (switching); (0,1): switching, rho "},
+        {"wood-berry", "certification not required;"}}},
+      {"deploy/examples/demo-loops.yaml",
+       {{"demo-siso", "certification required (frozen); (0,1): switching, rho "},
+        {"demo-2x2", "certification not required;"}}},
+      {"deploy/site/service-line1.yaml", {{"line1", "certification required (switching); (0,1): switching, rho "}}},
+      {"deploy/site/service-line2.yaml", {{"line2", "certification not required;"}}},
+  };
+  int i = 0;
+  for (const auto& [file, loops] : files) {
+    const std::string log_name = "check" + std::to_string(i++) + ".log";
+    ChildProcess check({ARMPC_SERVICE_EXE, "--check-config", "--config", source + "/" + file}, dir.file(log_name));
+    ASSERT_EQ(run(check), 0) << file << "\n" << check.log();
+    const std::string log = check.log();
+    EXPECT_EQ(log.find("require: false"), std::string::npos);
+    for (const auto& [loop, level] : loops) {
+      const auto at = log.find("loop " + loop + " (");
+      ASSERT_NE(at, std::string::npos) << file << ": " << loop << "\n" << log;
+      const std::string line = log.substr(at, log.find('\n', at) - at);
+      EXPECT_NE(line.find(level), std::string::npos) << file << ": " << line;
+      if (level.find("not required") == std::string::npos)
+        EXPECT_EQ(line.find(": none"), std::string::npos) << file << ": " << line;
+    }
+  }
+}
+
+TEST_F(ServiceCheckConfig, OneControllerHasNothingToCertify) {
+  TempDir dir("check-config-one");
+  std::string text = armpc::testing::siso_loops_yaml("single");
+  const std::string two = "      - {id: aggressive, prediction_horizon: 10, control_horizon: 2, move_weight: [0.05]}\n";
+  text.erase(text.find(two), two.size());
+  ChildProcess check({ARMPC_SERVICE_EXE, "--check-config", "--config", dir.write("loops.yaml", text)},
+                     dir.file("check.log"));
+  EXPECT_EQ(run(check), 0) << check.log();
+  EXPECT_NE(check.log().find("nothing to certify (one controller)"), std::string::npos) << check.log();
+  EXPECT_EQ(check.log().find("(0,0)"), std::string::npos) << check.log();
 }
 
 TEST_F(ServiceCheckConfig, StandbyAnswerWaitMustEndWithinTheSamplingInterval) {

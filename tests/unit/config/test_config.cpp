@@ -123,9 +123,27 @@ TEST(ConfigLoops, ValidLoopParses) {
   EXPECT_EQ(l.design.limits.u_max.size(), 1);
   EXPECT_TRUE(std::isinf(l.design.limits.u_max(0)));
   EXPECT_DOUBLE_EQ(l.timeouts.max_sample_age, 2.0);  // default 2 Ts
-  EXPECT_TRUE(l.certification.require);
+  EXPECT_EQ(l.certification.require, CertificateLevel::frozen);  // the default: some certificate
   EXPECT_EQ(l.input_names, std::vector<std::string>{"u1"});
   EXPECT_EQ(l.source, "loops.yaml:2");
+}
+
+// certification.require takes a level; true and false are aliases of frozen and none.
+TEST(ConfigLoops, CertificationRequireTakesALevelOrTheBooleanAliases) {
+  const std::pair<const char*, CertificateLevel> cases[] = {{"switching", CertificateLevel::switching},
+                                                            {"frozen", CertificateLevel::frozen},
+                                                            {"none", CertificateLevel::none},
+                                                            {"true", CertificateLevel::frozen},
+                                                            {"false", CertificateLevel::none}};
+  for (const auto& [text, level] : cases) {
+    const auto loops = parse_loops(ConfigNode::load_string(
+        kLoops + "    certification: {require: " + text + "}\n", "loops.yaml")["loops"]);
+    EXPECT_EQ(loops[0].certification.require, level) << text;
+  }
+  const auto e = loops_error(kLoops + "    certification:\n      require: always\n");
+  EXPECT_EQ(e.key_path(), "loops[0].certification.require");
+  EXPECT_EQ(e.line(), 17);
+  EXPECT_NE(e.message().find("switching, frozen, none, true, false"), std::string::npos) << e.what();
 }
 
 TEST(ConfigLoops, SolverBudgetDefaultsToHalfTheIntervalAndIsChecked) {
