@@ -549,13 +549,16 @@ class LoopDriver {
   // The Move answering seq, or the service's Status saying it rejected seq (it never answers
   // a rejected sample with a Move), or nothing by the deadline.
   // Moves of one seq from two writers (two services answering one loop) are never mixed: the
-  // plant applies the writer whose moves it has been applying; another writer's move is applied
-  // only when that writer has not answered within an eighth of an interval after it (a takeover), and
-  // from then on that writer is the one applied. Every other copy counts as a second writer's.
+  // plant applies the writer whose moves it has been applying. Another writer's move that comes
+  // as early as an answer does (within an eighth of an interval of the measurement: a second
+  // service answering at once) waits that long for the usual writer's; one that comes later is a
+  // takeover (a standby answers only after its wait) and is applied at once. From then on its
+  // writer is the one applied. Every other copy counts as a second writer's.
   Answer wait_for_answer(std::uint64_t seq, std::int64_t deadline, std::uint64_t rejected_before) {
     bool got = false;
     std::uint64_t got_writer = 0;
     std::int64_t foreign_until = 0;
+    const std::int64_t sent_ns = dds::now_ns(), early_ns = to_ns(ts_).count() / 8;
     for (;;) {
       moves_->take_each([&](const MoveSample& mv, const dds_sample_info_t& info) {
         const std::uint64_t w = info.publication_handle;
@@ -566,7 +569,8 @@ class LoopDriver {
             move_ = mv;
             got = true;
             got_writer = w;
-            if (w != move_writer_ && move_writer_ != 0) foreign_until = dds::now_ns() + to_ns(ts_).count() / 8;
+            const std::int64_t arrived = dds::now_ns();
+            if (w != move_writer_ && move_writer_ != 0) foreign_until = arrived - sent_ns < early_ns ? sent_ns + 2 * early_ns : arrived;
           }
         } else {
           ++stray_moves_;
