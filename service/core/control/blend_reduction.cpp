@@ -8,7 +8,7 @@ namespace {
 
 // Orthonormal basis of the range of m (singular values above tol).
 Matrix range_basis(const Matrix& m, double tol) {
-  if (m.cols() == 0) return Matrix(m.rows(), 0);
+  if (m.rows() == 0 || m.cols() == 0) return Matrix(m.rows(), 0);
   const Eigen::JacobiSVD<Matrix> svd(m, Eigen::ComputeThinU);
   Eigen::Index r = 0;
   while (r < svd.singularValues().size() && svd.singularValues()(r) > tol) ++r;

@@ -366,15 +366,20 @@ TEST(LoopRuntime, SwitchingCertifiedPairAppliesAnyAlphaAtOnce) {
 }
 
 TEST(LoopRuntime, FrozenCertifiedPairRampsAlphaAtItsRateLimit) {
-  // Without the SDP (sdp_max_states 0) this pair's certificate is the exact segment test alone:
-  // its plain and weighted norms are above 1 (Lemma 11.1 with them fails).
-  LoopRuntime loop(certified_siso_config("{require: frozen, sdp_max_states: 0}"));
+  // Example 11.1's pair (M = 1 / M = 2, lambda 0). Without the SDP (sdp_max_states 0) its
+  // certificate is the exact segment test alone: its plain and weighted norms are above 1.
+  std::string text = armpc::testing::siso_loops_yaml("siso");
+  text.replace(text.find(armpc::testing::siso_controllers_yaml), std::string(armpc::testing::siso_controllers_yaml).size(),
+               "\n    controllers:\n      - {id: m1, prediction_horizon: 10, control_horizon: 1}\n"
+               "      - {id: m2, prediction_horizon: 10, control_horizon: 2}\n");
+  text.replace(text.find("{require: false}"), 16, "{require: frozen, sdp_max_states: 0}");
+  LoopRuntime loop(config::parse_loops(config::ConfigNode::load_string(text, "test.yaml")["loops"]).at(0));
   const auto& pc = loop.certificates()[0];
   ASSERT_EQ(pc.level(), CertificateLevel::frozen) << pc.stability.detail;
   const double rate = pc.stability.alpha_rate_limit;
   ASSERT_GT(rate, 0.0);
-  ASSERT_LT(rate, 0.25);
-  const double target = 0.5;  // reached after ceil(0.5 / rate) >= 3 steps
+  ASSERT_LT(rate, 0.5);
+  const double target = 0.5;  // reached after ceil(0.5 / rate) >= 2 steps
   EXPECT_EQ(loop.on_tuning(tuning(1, target), 0), Outcome::applied);
   EXPECT_EQ(loop.alpha(), 0.0);  // not yet: it ramps with the steps
   EXPECT_EQ(loop.alpha_target(), target);

@@ -115,8 +115,9 @@ TEST_F(ServiceCheckConfig, ShippedLoopsFilesCertifyAtTheDocumentedLevel) {
       ASSERT_NE(at, std::string::npos) << file << ": " << loop << "\n" << log;
       const std::string line = log.substr(at, log.find('\n', at) - at);
       EXPECT_NE(line.find(level), std::string::npos) << file << ": " << line;
-      if (level.find("not required") == std::string::npos)
+      if (level.find("not required") == std::string::npos) {
         EXPECT_EQ(line.find(": none"), std::string::npos) << file << ": " << line;
+      }
     }
   }
 }

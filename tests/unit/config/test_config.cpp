@@ -142,7 +142,7 @@ TEST(ConfigLoops, CertificationRequireTakesALevelOrTheBooleanAliases) {
   }
   const auto e = loops_error(kLoops + "    certification:\n      require: always\n");
   EXPECT_EQ(e.key_path(), "loops[0].certification.require");
-  EXPECT_EQ(e.line(), 17);
+  EXPECT_EQ(e.line(), 16);
   EXPECT_NE(e.message().find("switching, frozen, none, true, false"), std::string::npos) << e.what();
 }
 
@@ -514,7 +514,7 @@ TEST(ConfigExamples, ShippedExamplesLoad) {
   EXPECT_EQ(loops[0].model.form, ModelForm::model_file);
   EXPECT_EQ(loops[0].input_names, std::vector<std::string>{"heater"});
   EXPECT_EQ(loops[1].design.controllers.size(), 3u);
-  EXPECT_FALSE(loops[1].certification.require);
+  EXPECT_EQ(loops[1].certification.require, CertificateLevel::none);  // too large for the start-up checks
   EXPECT_EQ(loops[1].output_names, (std::vector<std::string>{"top", "bottom"}));
   // The shipped model file is the exact form of the thesis plant.
   const ArmarkovModel exact = armarkov_from_transfer_matrix(siso.scenario.plant, 10, 3);
