@@ -145,7 +145,7 @@ TEST(ConfigLoops, CertificationRequireTakesALevelOrTheBooleanAliases) {
   }
   const auto e = loops_error(kLoops + "    certification:\n      require: always\n");
   EXPECT_EQ(e.key_path(), "loops[0].certification.require");
-  EXPECT_EQ(e.line(), 17);
+  EXPECT_EQ(e.line(), 16);
   EXPECT_NE(e.message().find("switching, frozen, none, true, false"), std::string::npos) << e.what();
 }
 
