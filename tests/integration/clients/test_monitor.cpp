@@ -267,12 +267,16 @@ TEST(Monitor, HostileLoopIdsFromTheWireRunNothingAndLeaveThePlotIntact) {
   // The recording holds the well-formed ids only, in whole rows.
   const Table recorded = read_table(csv);
   for (const auto& row : recorded.rows) {
-    ASSERT_EQ(row.size(), recorded.header.size());
-    EXPECT_TRUE(row[recorded.col("loop")] == "mon" || row[recorded.col("loop")] == "ghost-loop") << row[1];
+    EXPECT_EQ(row.size(), recorded.header.size());
+    if (row.size() > 1) {
+      EXPECT_TRUE(row[1] == "mon" || row[1] == "ghost-loop") << row[1];
+    }
   }
+  // Whatever the recording holds, the plot must not run it.
   ChildProcess plot({ARMPC_MONITOR_EXE, "plot", csv, "--out", dir.path().string()}, dir.file("plot.log"));
-  ASSERT_EQ(plot.wait(std::chrono::seconds(60)), 0) << plot.log();
+  const int plotted = plot.wait(std::chrono::seconds(60));
   EXPECT_FALSE(std::filesystem::exists(marker)) << "a loop id ran a command";
+  ASSERT_EQ(plotted, 0) << plot.log();
   for (const char* png : {"monitor-mon.png", "monitor-ghost-loop.png"}) {
     ASSERT_TRUE(std::filesystem::exists(dir.file(png))) << png << "\n" << plot.log();
     EXPECT_GT(std::filesystem::file_size(dir.file(png)), 2000u);
