@@ -19,6 +19,9 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt)
 find_package(NLopt REQUIRED)
+# DSDP (libdsdp-dev): the SDP behind the common-Lyapunov certificate; no CMake or pkg-config file.
+find_path(DSDP_INCLUDE_DIR dsdp5.h PATH_SUFFIXES dsdp REQUIRED)
+find_library(DSDP_LIBRARY dsdp REQUIRED)
 find_package(yaml-cpp REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(CLI11 REQUIRED)
@@ -62,8 +65,8 @@ endif()
 # The executables install themselves (install(TARGETS ... DESTINATION bin) beside each target).
 # The systemd units (deploy/systemd) name /usr/bin/armpc-*, /etc/armpc/armpc.env and
 # /usr/share/armpc/cyclonedds/*.xml, so the package installs under the prefix /usr and puts the
-# site configuration in /etc/armpc (absolute: /etc, not /usr/etc). README "Deploying on several
-# machines" describes the layout; tests/package/check_deb.sh checks it against the units.
+# site configuration in /etc/armpc (absolute: /etc, not /usr/etc). docs/deploy.md describes
+# the layout; tests/package/check_deb.sh checks it against the units.
 set(ARMPC_SYSCONF_DIR /etc/armpc)
 # `install` and cpack do not build the whole tree (every test) first: build the executables
 # (or everything), then package. A missing executable fails the install, naming it.
@@ -82,6 +85,7 @@ install(FILES deploy/cyclonedds/loopback.xml deploy/cyclonedds/multihost.xml
         DESTINATION share/armpc/cyclonedds COMPONENT runtime)
 install(DIRECTORY deploy/examples/ DESTINATION share/armpc/examples COMPONENT runtime FILES_MATCHING PATTERN "*.yaml")
 install(FILES README.md DESTINATION share/doc/armpc COMPONENT runtime)
+install(DIRECTORY docs/ DESTINATION share/doc/armpc/docs COMPONENT runtime)
 
 # Everything under /etc/armpc is a conffile: an upgrade keeps the site's edits.
 set(ARMPC_CONFFILES "")
@@ -104,6 +108,8 @@ set(CPACK_STRIP_FILES ON)
 set(CPACK_DEBIAN_PACKAGE_SECTION misc)
 # Library dependencies from the binaries (dpkg-shlibdeps): libddsc, Ipopt, NLopt, yaml-cpp, ...
 set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
+# Named as well, so the package states what the certificate's SDP needs even without shlibs.
+set(CPACK_DEBIAN_PACKAGE_DEPENDS "libdsdp-5.8gf")
 set(CPACK_DEBIAN_PACKAGE_CONTROL_EXTRA ${CMAKE_BINARY_DIR}/debian/conffiles)
 set(CPACK_GENERATOR DEB)
 include(CPack)

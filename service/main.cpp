@@ -1,4 +1,4 @@
-// armpc-service: hosts the loops of a loops file over DDS (DESIGN.md sections 5 and 6).
+// armpc-service: hosts the loops of a loops file over DDS (docs/design.md sections 5 and 6).
 //
 //   armpc-service --config loops.yaml [--domain N] [--workers N] [--log-level info]
 //                 [--status-period-ms 1000] [--liveliness-lease-ms 3000]
@@ -32,6 +32,14 @@
 #include "config/loop_config.hpp"
 #include "runtime/registry.hpp"
 #include "runtime/service.hpp"
+
+namespace {
+// "switching, rho .., margin ..: method" of one pair or the surface, or why none.
+std::string certificate_line(const armpc::runtime::PairCertificate& pc, double sample_time) {
+  if (!pc.error.empty()) return "none (" + pc.error + ")";
+  return armpc::summary(pc.stability, sample_time);
+}
+}  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"armpc-service: ARMarkov MPC loops over DDS"};
@@ -68,7 +76,7 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 3600000));
   app.add_flag("--check-config", check_config,
                "load, design and certify the loops, print them and exit (0 valid, 2 not); no DDS");
-  // Test-only fault injection (issue 6, scenario 13): the named stages of every loop's solver
+  // Test-only fault injection (fault scenario 13, docs/testing.md): the named stages of every loop's solver
   // chain report numerical_error without running (MoveSolverOptions::force_fail), so the chain
   // falls back to the next stage; clip, the last resort, cannot be failed.
   std::vector<std::string> failed_stages;
@@ -135,15 +143,19 @@ int main(int argc, char** argv) {
     const auto& rt = registry->at(i);
     const auto& c = rt.config();
     std::string certs;
+    if (rt.controller().controllers() == 1) certs = " nothing to certify (one controller)";
     for (const auto& pc : rt.certificates())
-      certs += fmt::format(" ({},{}): {}{}", pc.low, pc.high, pc.certificate.certified ? "certified" : "NOT certified",
-                           pc.error.empty() ? "" : " [" + pc.error + "]");
+      if (pc.low != pc.high) certs += fmt::format(" ({},{}): {};", pc.low, pc.high, certificate_line(pc, c.sample_time));
+    if (const auto& sc = rt.surface_certificate())
+      certs += fmt::format(" surface (0,1,2): {};", certificate_line(*sc, c.sample_time));
     const auto& setpoint = rt.setpoint();
     spdlog::info("loop {} ({}): Ts {} s, {}x{}, {} controller(s), alpha {}, setpoint [{}], max sample age {} s, "
                  "certification {};{}",
                  c.loop_id, c.source, c.sample_time, rt.controller().ny(), rt.controller().nu(),
                  rt.controller().controllers(), rt.alpha(), fmt::join(setpoint.begin(), setpoint.end(), ", "), static_cast<double>(rt.max_sample_age_ns()) * 1e-9,
-                 c.certification.require ? "required" : "not required", certs);
+                 c.certification.required() ? fmt::format("required ({})", to_string(c.certification.require))
+                                            : std::string("not required"),
+                 certs);
   }
   if (check_config) {
     // The start-up checks of the service that need no DDS: a standby's answer wait within Ts.

@@ -1,7 +1,11 @@
 // armpc analyze CONFIG.yaml [--out DIR]: the closed loop of every controller with the true plant
 // (eigenvalues, Lemma 11.1 certificate, robustness bounds 10.41 / 10.52 / Table 10.2), the LQG
 // benchmark (10.5) with the controllers' points, and the alpha sweep between controllers 0 and 1
-// (Figures 11.5, 11.6). With --out, data files, gnuplot scripts and PNG plots go to DIR.
+// (Figures 11.5, 11.6); with --steady-state-weights, rho_rb of controller 0 redesigned at each
+// gamma_inf (Example 11.2, Table 11.1). rho_rb is printed in two coordinates: the plant's (the
+// closed loop with the plant's minimal realization) and the thesis' (10.43, the model as the
+// process with the observer error states). With --out, data files, gnuplot scripts and PNG plots
+// go to DIR.
 #include <cmath>
 #include <complex>
 #include <cstdlib>
@@ -35,6 +39,7 @@ struct AnalyzeOptions {
   int lqg_points = 17;
   double lambda_min = 1e-5, lambda_max = 1e3;
   analysis::NoiseModel noise;
+  std::vector<double> steady_state_weights;  ///< gamma_inf sweep of controller 0 (empty: none)
 };
 
 struct ControllerAnalysis {
@@ -88,18 +93,20 @@ void write_plots(const std::filesystem::path& dir, const std::string& title, con
   }
   {
     std::ofstream f(dir / "alpha_sweep.dat");
-    f << "# alpha spectral_radius rho_rb rho_gain var_du var_y J settling\n";
+    f << "# alpha spectral_radius rho_rb rho_gain var_du var_y J settling rho_rb_thesis\n";
     for (const auto& p : sweep)
       f << p.alpha << ' ' << p.spectral_radius << ' ' << p.rho_rb.rho << ' ' << p.rho_gain.rho << ' '
         << (p.variances ? p.variances->sum_du() : NAN) << ' ' << (p.variances ? p.variances->sum_y() : NAN) << ' '
         << (p.simulated ? p.simulated->cost_j : NAN) << ' '
-        << (p.simulated && p.simulated->settling_time ? double(*p.simulated->settling_time) : NAN) << '\n';
+        << (p.simulated && p.simulated->settling_time ? double(*p.simulated->settling_time) : NAN) << ' '
+        << p.rho_rb_thesis.rho << '\n';
   }
   {
     // sigma_min(A_cl - e^{jw} I) (10.41) and the structured margin (10.52) over frequency.
     std::ofstream f(dir / "robustness.dat");
     f << "# w";
     for (const auto& c : ctrl) f << " sigma_min_" << c.id << " general_" << c.id;
+    for (const auto& c : ctrl) f << " sigma_min_thesis_" << c.id;  // (10.41) on A_cl (10.43)
     f << '\n';
     std::vector<analysis::MismatchStructure> general;
     for (const auto& c : ctrl) general.push_back(analysis::mismatch_structure(c.loop, analysis::Mismatch::general));
@@ -109,6 +116,7 @@ void write_plots(const std::filesystem::path& dir, const std::string& title, con
       for (std::size_t c = 0; c < ctrl.size(); ++c)
         f << ' ' << analysis::unstructured_margin_at(ctrl[c].loop.a_cl, w) << ' '
           << analysis::robustness_margin_at(ctrl[c].loop.a_cl, general[c], w);
+      for (const auto& c : ctrl) f << ' ' << analysis::unstructured_margin_at(c.loop.a_cl_thesis, w);
       f << '\n';
     }
   }
@@ -134,7 +142,9 @@ void write_plots(const std::filesystem::path& dir, const std::string& title, con
     for (std::size_t c = 0; c < ctrl.size(); ++c)
       g << (c ? ", " : "") << "'" << (dir / "robustness.dat").string() << "' using 1:" << 2 + 2 * c
         << " with lines lw 2 dt 2 lc " << c + 1 << " title '" << ctrl[c].id << ": sigma_min(A_cl - e^(jw) I)  (10.41)' noenhanced, '' using 1:"
-        << 3 + 2 * c << " with lines lw 2 lc " << c + 1 << " title '" << ctrl[c].id << ": 1/sigma_max(M(w) E)  (10.52)' noenhanced";
+        << 3 + 2 * c << " with lines lw 2 lc " << c + 1 << " title '" << ctrl[c].id << ": 1/sigma_max(M(w) E)  (10.52)' noenhanced"
+        << ", '' using 1:" << 2 + 2 * ctrl.size() + c << " with lines lw 1.5 dt 3 lc " << c + 1 << " title '" << ctrl[c].id
+        << ": sigma_min, thesis coordinates (10.43)' noenhanced";
     g << "\n";
   }
   std::vector<std::string> pngs{"lqg.png", "robustness.png"};
@@ -161,6 +171,47 @@ void write_plots(const std::filesystem::path& dir, const std::string& title, con
   out << "\nPlots in " << dir.string() << ":";
   for (const auto& p : pngs) out << ' ' << p;
   out << " (data *.dat, scripts *.gp)\n";
+}
+
+// rho_rb in both coordinates with controller 0 redesigned at each gamma_inf (Example 11.2).
+void print_steady_state_weight_sweep(const sim::ClosedLoopScenario& s, double cost_input_weight,
+                                     const AnalyzeOptions& opt, std::ostream& out) {
+  analysis::SteadyStateWeightSweepOptions o;
+  o.cost_input_weight = cost_input_weight;
+  const auto sweep = analysis::steady_state_weight_sweep(s, opt.steady_state_weights, o);
+  out << "\nSteady-state weighting sweep of controller " << s.loop.controllers[0].id
+      << " (gamma_inf = gamma_inf2, the rest of its tuning kept; Example 11.2): rho_rb (10.41) in both coordinates\n";
+  TextTable t;
+  t.column("gamma_inf").column("spectral radius").column("rho_rb plant").column("at w").column("rho_rb thesis")
+      .column("at w").column("J sim (6.35)").column("settling");
+  for (const auto& p : sweep) {
+    const auto& sp = p.simulated;
+    t.row({format_value(p.gamma_inf, 3), format_value(p.spectral_radius, 5), format_value(p.rho_rb.rho),
+           format_value(p.rho_rb.frequency, 3), format_value(p.rho_rb_thesis.rho), format_value(p.rho_rb_thesis.frequency, 3),
+           sp ? format_value(sp->cost_j, 5) : "-", sp && sp->settling_time ? std::to_string(*sp->settling_time) : "-"});
+  }
+  t.print(out);
+}
+
+// The certificate levels, strongest first: switching (a common quadratic Lyapunov function:
+// any alpha(k)), frozen (the exact segment test: every constant alpha), none.
+void print_certificate_levels(std::ostream& out, const std::vector<ControllerAnalysis>& ctrl,
+                              const std::optional<AlphaCertificate>& cert, double sample_time) {
+  out << "Certificate levels (switching: any alpha(k) in [0, 1]; frozen: every constant alpha; none)\n";
+  if (!cert) {
+    out << "  nothing to certify (one controller)\n";
+    return;
+  }
+  out << "  pair " << ctrl[0].id << " / " << ctrl[1].id << ": " << summary(cert->stability, sample_time) << "\n";
+  out << "    exact segment test: "
+      << (cert->segment.stable ? std::string("every constant alpha in [0, 1] is stable")
+                               : "unstable from alpha = " + format_value(cert->segment.unstable_from, 9))
+      << "\n";
+  if (ctrl.size() == 3) {
+    const BlendStability surface = certify_blend({ctrl[0].loop.a_cl, ctrl[1].loop.a_cl, ctrl[2].loop.a_cl});
+    out << "  surface " << ctrl[0].id << " / " << ctrl[1].id << " / " << ctrl[2].id << ": "
+        << summary(surface, sample_time) << "\n";
+  }
 }
 
 int analyze(const AnalyzeOptions& opt, std::ostream& out) {
@@ -200,7 +251,7 @@ int analyze(const AnalyzeOptions& opt, std::ostream& out) {
   for (const auto& c : ctrl) te.row({c.id, format_value(std::abs(c.eigenvalues.front()), 5), largest_eigenvalues(c.eigenvalues, 4)});
   te.print(out);
 
-  out << "\nCertificate (Lemma 11.1): induced norms of each closed-loop matrix (< 1 certifies every alpha)\n";
+  out << "\nCertificate (Lemma 11.1): induced norms of each closed-loop matrix (< 1 for all certifies every alpha(k))\n";
   TextTable tc;
   tc.column("controller", TextTable::Align::left).column("||A||_1").column("||A||_2").column("||A||_inf").column("weighted 2-norm");
   std::optional<AlphaCertificate> cert;
@@ -211,21 +262,23 @@ int analyze(const AnalyzeOptions& opt, std::ostream& out) {
     tc.row({ctrl[i].id, format_value(n.one), format_value(n.two), format_value(n.inf), w});
   }
   tc.print(out);
-  if (cert) {
-    out << "  pair " << ctrl[0].id << " / " << ctrl[1].id << ": ";
-    if (cert->certified_plain) out << "certified by the induced " << cert->plain_norm << "-norm\n";
-    else if (cert->certified_weighted) out << "certified by a Lyapunov-weighted 2-norm (plain norms are >= 1)\n";
-    else out << "NOT certified (no induced norm below 1 for both); see the alpha sweep's spectral radii\n";
-  }
+  print_certificate_levels(out, ctrl, cert, sc.sample_time);
 
-  out << "\nRobustness bounds (sufficient; larger is more robust): min over w, at w in rad/sample\n";
+  out << "\nRobustness bounds (sufficient; larger is more robust): min over w, at w in rad/sample\n"
+      << "  rho_rb (10.41) in two coordinates: plant = the closed loop above (" << loops[0].a_cl.rows()
+      << " states, with the plant's minimal realization);\n  thesis = (10.43), the model as the process, state [X; X - X*] ("
+      << loops[0].a_cl_thesis.rows() << " states: trajectory and observer error). The structured bounds are in plant coordinates\n";
   TextTable tr;
-  tr.column("controller", TextTable::Align::left).column("rho_rb (10.41)").column("at w").column("general k_c (10.52)")
-      .column("slow dA_p").column("fast dB_p").column("gain |dk|");
-  for (const auto& c : ctrl)
-    tr.row({c.id, format_value(c.bounds[0].rho), format_value(c.bounds[0].frequency, 3), format_value(c.bounds[1].rho),
-            format_value(c.bounds[2].rho), format_value(c.bounds[3].rho), format_value(c.bounds[4].rho)});
+  tr.column("controller", TextTable::Align::left).column("rho_rb plant").column("at w").column("rho_rb thesis")
+      .column("at w").column("general k_c (10.52)").column("slow dA_p").column("fast dB_p").column("gain |dk|");
+  for (const auto& c : ctrl) {
+    const analysis::RobustnessBound thesis = analysis::robustness_bound(c.loop.a_cl_thesis);
+    tr.row({c.id, format_value(c.bounds[0].rho), format_value(c.bounds[0].frequency, 3), format_value(thesis.rho),
+            format_value(thesis.frequency, 3), format_value(c.bounds[1].rho), format_value(c.bounds[2].rho),
+            format_value(c.bounds[3].rho), format_value(c.bounds[4].rho)});
+  }
   tr.print(out);
+  if (!opt.steady_state_weights.empty()) print_steady_state_weight_sweep(s, sc.cost_input_weight, opt, out);
 
   out << "\nLQG benchmark (10.5): stationary variances under the noise model (Lyapunov, exact)\n";
   TextTable tl;
@@ -263,12 +316,13 @@ int analyze(const AnalyzeOptions& opt, std::ostream& out) {
     out << "\nAlpha sweep " << ctrl[0].id << " (alpha = 0) -> " << ctrl[1].id
         << " (alpha = 1); J, settling, overshoot from simulating the file's scenario at that alpha\n";
     TextTable ta;
-    ta.column("alpha").column("spectral radius").column("rho_rb").column("rho gain").column("var(y)").column("var(du)")
+    ta.column("alpha").column("spectral radius").column("rho_rb plant").column("rho_rb thesis").column("rho gain")
+        .column("var(y)").column("var(du)")
         .column("J sim").column("settling").column("overshoot %");
     for (const auto& p : sweep) {
       const auto& sp = p.simulated;
       ta.row({format_value(p.alpha, 3), format_value(p.spectral_radius, 5), format_value(p.rho_rb.rho),
-              format_value(p.rho_gain.rho), p.variances ? format_value(p.variances->sum_y()) : "unstable",
+              format_value(p.rho_rb_thesis.rho), format_value(p.rho_gain.rho), p.variances ? format_value(p.variances->sum_y()) : "unstable",
               p.variances ? format_value(p.variances->sum_du()) : "-", sp ? format_value(sp->cost_j, 5) : "-",
               sp && sp->settling_time ? std::to_string(*sp->settling_time) : "-",
               sp ? format_value(sp->overshoot_percent, 3) : "-"});
@@ -287,7 +341,7 @@ Subcommand add_analyze_command(CLI::App& app) {
   auto opt = std::make_shared<AnalyzeOptions>();
   CLI::App* cmd = app.add_subcommand(
       "analyze", "Closed-loop eigenvalues, certificate, robustness bounds, LQG benchmark and alpha sweep of a simulation file");
-  cmd->add_option("config", opt->config, "Simulation file (YAML; README: configuration reference)")->required();
+  cmd->add_option("config", opt->config, "Simulation file (YAML; docs/configuration.md)")->required();
   cmd->add_option("--out", opt->out, "Write data, gnuplot scripts and PNG plots to this directory");
   cmd->add_option("--alpha-points", opt->alpha_points, "Points of the alpha sweep on [0, 1]")->capture_default_str()
       ->check(CLI::Range(2, 1001));
@@ -300,6 +354,9 @@ Subcommand add_analyze_command(CLI::App& app) {
                   "var of w in the type-I disturbance d(k+1) = d(k) + w(k)")->capture_default_str();
   cmd->add_option("--measurement-variance", opt->noise.measurement_variance, "var of the white measurement noise")
       ->capture_default_str();
+  cmd->add_option("--steady-state-weights", opt->steady_state_weights,
+                  "Comma-separated gamma_inf values: rho_rb of controller 0 redesigned at each (Example 11.2)")
+      ->delimiter(',')->check(CLI::NonNegativeNumber);
   return {cmd, [opt]() { return analyze(*opt, std::cout); }};
 }
 

@@ -14,8 +14,9 @@
 #   forged/                      the rogue identity with permissions that grant everything, signed
 #                                by a permissions CA of its own (the service must refuse it)
 #
-# Grants (topic level: README "DDS Security" says why not per loop):
-#   service     publish Move, Status;          subscribe Measurement, Tuning, Setpoint
+# Grants (topic level: docs/security.md says why not per loop):
+#   service     publish Move, Status;          subscribe Measurement, Tuning, Setpoint, Move, Status
+#               (the other services' Moves and Status: hot standby, solo conflicts)
 #   plant       publish Measurement;           subscribe Move, Status, Tuning, Setpoint
 #   supervisor  publish Tuning, Setpoint;      subscribe Tuning, Setpoint, Status
 #   monitor     (nothing);                     subscribe Status, Move
@@ -155,7 +156,7 @@ declare -A publish=(
   [rogue]=""
 )
 declare -A subscribe=(
-  [service]="Measurement Tuning Setpoint"
+  [service]="Measurement Tuning Setpoint Move Status"
   [plant]="Move Status Tuning Setpoint"
   [supervisor]="Tuning Setpoint Status"
   [monitor]="Status Move"

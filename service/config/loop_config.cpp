@@ -135,6 +135,18 @@ std::vector<ControllerTuning> parse_controllers(const ConfigNode& node, int ny, 
   return out;
 }
 
+void check_steady_state_weights(const ConfigNode& controllers, const std::vector<ControllerTuning>& tunings,
+                                const ArmarkovModel& model) {
+  if (!has_singular_steady_state(model)) return;
+  for (std::size_t i = 0; i < tunings.size(); ++i)
+    if (tunings[i].steady_state_weight > 0.0)
+      controllers.at(i)["steady_state_weight"].fail(
+          "steady_state_weight (gamma_inf) = " + num(tunings[i].steady_state_weight) +
+          " weighs the predicted steady state, but the model integrates (I + sum A_j is singular: relative "
+          "sigma_min " + num(steady_state_conditioning(model)) + " < " + num(kSingularSteadyState) +
+          ", a pole at z = 1) and has none; remove steady_state_weight for an integrating output");
+}
+
 MoveLimits parse_limits(const ConfigNode& node, int nu) {
   MoveLimits l = MoveLimits::unlimited(nu);
   if (!node.defined()) return l;
@@ -235,6 +247,7 @@ LoopConfig parse_loop(const ConfigNode& node) {
   const int ny = lc.design.model.ny(), nu = lc.design.model.nu();
   const ConfigNode controllers = node.required("controllers");
   lc.design.controllers = parse_controllers(controllers, ny, nu);
+  check_steady_state_weights(controllers, lc.design.controllers, lc.design.model);
   lc.design.limits = parse_limits(node["limits"], nu);
   if (node.has("alpha")) lc.alpha = node["alpha"].as_double_in(0.0, 1.0);
   if (node.has("failsafe")) {
@@ -272,7 +285,7 @@ LoopConfig parse_loop(const ConfigNode& node) {
   double time_budget = 0.5 * lc.sample_time;
   if (node.has("solver")) {
     const ConfigNode s = node["solver"];
-    s.expect_keys({"time_budget", "ipopt_max_iterations"});
+    s.expect_keys({"time_budget", "ipopt_max_iterations", "mode", "audit_share", "audit_tolerance"});
     if (s.has("time_budget")) {
       time_budget = s["time_budget"].as_seconds();
       if (!(time_budget > 0.0 && time_budget <= lc.sample_time))
@@ -280,12 +293,35 @@ LoopConfig parse_loop(const ConfigNode& node) {
                               num(time_budget));
     }
     if (s.has("ipopt_max_iterations")) lc.design.solver.ipopt_max_iterations = s["ipopt_max_iterations"].as_int(1, 100000);
+    if (s.has("mode") && !qp::parse_solver_mode(s["mode"].as_string(), lc.solver_mode))
+      s["mode"].fail("mode must be chain, ipopt or audit, got '" + s["mode"].as_string() + "'");
+    lc.design.solver.stages = qp::stages_of(lc.solver_mode);
+    if (s.has("audit_share") || s.has("audit_tolerance")) {
+      if (lc.solver_mode != qp::SolverMode::audit)
+        s.fail("audit_share and audit_tolerance need mode: audit");
+      if (s.has("audit_share")) {
+        lc.audit.share = s["audit_share"].as_double();
+        if (!(lc.audit.share > 0.0 && lc.audit.share <= 1.0))
+          s["audit_share"].fail("audit_share must be in (0, 1], got " + num(lc.audit.share));
+      }
+      if (s.has("audit_tolerance")) {
+        lc.audit.tolerance = s["audit_tolerance"].as_double();
+        if (!(lc.audit.tolerance > 0.0 && lc.audit.tolerance < 1.0))
+          s["audit_tolerance"].fail("audit_tolerance must be in (0, 1), got " + num(lc.audit.tolerance));
+      }
+    }
   }
   lc.design.solver.time_budget_ns = static_cast<std::int64_t>(time_budget * 1e9);
   if (node.has("certification")) {
     const ConfigNode c = node["certification"];
-    c.expect_keys({"require"});
-    if (c.has("require")) lc.certification.require = c["require"].as_bool();
+    c.expect_keys({"require", "sdp_max_states"});
+    if (c.has("sdp_max_states")) lc.certification.options.sdp_max_states = c["sdp_max_states"].as_int(0, 1000);
+    if (c.has("require")) {
+      const std::string level = c["require"].as_enum({"switching", "frozen", "none", "true", "false"});
+      lc.certification.require = level == "switching" ? CertificateLevel::switching
+                                 : level == "none" || level == "false" ? CertificateLevel::none
+                                                                       : CertificateLevel::frozen;
+    }
   }
   if (node.has("supervisor")) {
     const ConfigNode sv = node["supervisor"];

@@ -1,6 +1,6 @@
 // Loop definitions: what the DDS service (and the offline tools) need to run one loop, parsed and
-// validated from YAML. A loops file is `loops: [<loop>, ...]`; a loop is self-contained (README
-// "Configuration reference" lists every key).
+// validated from YAML. A loops file is `loops: [<loop>, ...]`; a loop is self-contained (docs/configuration.md
+// lists every key).
 #pragma once
 
 #include <cstdint>
@@ -9,11 +9,13 @@
 
 #include "config/config_node.hpp"
 #include "config/model_config.hpp"
+#include "core/control/certificate.hpp"
 #include "core/control/loop_controller.hpp"
+#include "core/qp/move_audit.hpp"
 
 namespace armpc::config {
 
-/// When a loop stops trusting its input (DESIGN.md section 6).
+/// When a loop stops trusting its input (docs/design.md section 6).
 struct LoopTimeouts {
   /// A measurement older than this (seconds, source stamp to arrival) is stale. Default 2 Ts.
   double max_sample_age = 0.0;
@@ -38,7 +40,7 @@ struct SeqWindows {
 };
 
 /// Where a measurement can physically be: the sensors' spans and the actuators' travel. A
-/// sample outside is refused at the edge like a NaN (DESIGN.md section 6), before any
+/// sample outside is refused at the edge like a NaN (docs/design.md section 6), before any
 /// mathematics: a finite but absurd value (a wrapped counter, 1e200) would otherwise enter
 /// the loop's history and drive every solve of the next intervals to the fallback.
 /// Always ny (y) and nu (u_applied) entries, +-inf where unbounded (the default).
@@ -48,9 +50,14 @@ struct MeasurementRange {
   static MeasurementRange unbounded(int ny, int nu);
 };
 
-/// Lemma 11.1 policy: whether an uncertified controller pair may be blended at all.
+/// The certificate a blend of controllers needs (certificate.hpp): `switching` (a common
+/// Lyapunov function: any alpha(k)), `frozen` (every constant alpha stable; alpha then moves
+/// at most the pair's rate limit per sample) or `none` (blends are not checked). The YAML
+/// aliases: true = frozen (some certificate), false = none.
 struct CertificationPolicy {
-  bool require = true;  ///< true: an uncertified pair is not blended (alpha stays at its limit controller)
+  CertificateLevel require = CertificateLevel::frozen;
+  CertificateOptions options;  ///< `sdp_max_states` from the file; the rest are defaults
+  bool required() const { return require != CertificateLevel::none; }
 };
 
 /// What a loop does when the writer of its last applied Tuning (its supervisor) loses DDS
@@ -85,6 +92,10 @@ struct LoopConfig {
   /// measurement_range's y span; zero when not given). Empty in a LoopConfig built in code: zero.
   Vector setpoint;
   CertificationPolicy certification;
+  /// `solver.mode` (chain, ipopt, audit) and, for audit, the share of intervals Ipopt
+  /// re-solves and the disagreement tolerance (`solver.audit_share`, `solver.audit_tolerance`).
+  qp::SolverMode solver_mode = qp::SolverMode::chain;
+  qp::AuditOptions audit;
   SupervisorPolicy supervisor;
   std::vector<std::string> input_names;   ///< nu names (default: the model file's, else u1 ..)
   std::vector<std::string> output_names;  ///< ny names (default: the model file's, else y1 ..)
@@ -103,6 +114,10 @@ struct ParseContext {
 ControllerTuning parse_controller(const ConfigNode& node, std::size_t index, int ny, int nu);
 /// A list of 1-3 controllers with distinct ids.
 std::vector<ControllerTuning> parse_controllers(const ConfigNode& node, int ny, int nu);
+/// gamma_inf weights the predicted steady state (8.64), which an integrating model does not have:
+/// a controller with steady_state_weight > 0 on such a model fails at its steady_state_weight key.
+void check_steady_state_weights(const ConfigNode& controllers, const std::vector<ControllerTuning>& tunings,
+                                const ArmarkovModel& model);
 /// du_min, du_max, u_min, u_max (each a number for all inputs or one per input; .inf allowed).
 /// An absent node gives unlimited limits.
 MoveLimits parse_limits(const ConfigNode& node, int nu);

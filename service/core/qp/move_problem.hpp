@@ -1,4 +1,4 @@
-// The constrained move problem of one controller for one sampling interval (DESIGN.md
+// The constrained move problem of one controller for one sampling interval (docs/design.md
 // section 4, "The constrained move problem"), and the plain structs that describe it:
 // dimensions, limits, solver options, status enums and the solution record.
 //
@@ -106,9 +106,14 @@ struct MoveSolverOptions {
   double feasibility_tolerance = 1e-9;
   /// Multiplier sign tolerance, scaled by max(1, ||q||_inf).
   double multiplier_tolerance = 1e-9;
-  /// KKT solves the active-set stage may spend, starting from the shifted guess
-  /// (1 = certify the guess only).
-  int active_set_max_iterations = 8;
+  /// Iterations the dual active-set stage may spend: its first solve on the starting working
+  /// set plus one per working-set change (1 = certify the starting set only). The method
+  /// terminates by itself (see move_solver_chain.cpp); the cap is the net for numerical
+  /// trouble, far above what the recorded sequences need.
+  int active_set_max_iterations = 500;
+  /// Start the dual active-set stage from the previous interval's working set (after
+  /// dropping rows whose multiplier has the wrong sign); false = from the empty set.
+  bool warm_start_active_set = true;
   /// Shift the previous interval's active set one block in time before using it.
   bool shift_active_set = true;
 
@@ -125,7 +130,7 @@ struct MoveSolverOptions {
   double ipopt_tolerance = 1e-9;
   int ipopt_max_iterations = 200;
   /// warm_start_init_point from the previous interval's primal and dual point. Off by
-  /// default: DESIGN.md measured it helping a SISO sequence and hurting a 2x2 one.
+  /// default: docs/design.md (section 3) records it helping a SISO sequence and hurting a 2x2 one.
   bool ipopt_warm_start = false;
 
   // NLopt stage (LD_SLSQP).
@@ -143,7 +148,7 @@ struct MoveSolverOptions {
   double accept_tolerance = 1e-6;
 
   /// Call mallopt(M_TOP_PAD, M_TRIM_THRESHOLD) at setup so glibc keeps heap Ipopt grows
-  /// instead of trimming and regrowing it every solve (process-wide setting; DESIGN.md 3).
+  /// instead of trimming and regrowing it every solve (process-wide setting; docs/design.md section 3).
   bool tune_heap = true;
 
   std::string validate() const;

@@ -17,6 +17,7 @@
 #include "config/model_config.hpp"
 #include "config/simulation_config.hpp"
 #include "config/trace_csv.hpp"
+#include "integration/runtime/runtime_test_support.hpp"
 
 using namespace armpc;
 using namespace armpc::config;
@@ -125,9 +126,27 @@ TEST(ConfigLoops, ValidLoopParses) {
   EXPECT_EQ(l.design.limits.u_max.size(), 1);
   EXPECT_TRUE(std::isinf(l.design.limits.u_max(0)));
   EXPECT_DOUBLE_EQ(l.timeouts.max_sample_age, 2.0);  // default 2 Ts
-  EXPECT_TRUE(l.certification.require);
+  EXPECT_EQ(l.certification.require, CertificateLevel::frozen);  // the default: some certificate
   EXPECT_EQ(l.input_names, std::vector<std::string>{"u1"});
   EXPECT_EQ(l.source, "loops.yaml:2");
+}
+
+// certification.require takes a level; true and false are aliases of frozen and none.
+TEST(ConfigLoops, CertificationRequireTakesALevelOrTheBooleanAliases) {
+  const std::pair<const char*, CertificateLevel> cases[] = {{"switching", CertificateLevel::switching},
+                                                            {"frozen", CertificateLevel::frozen},
+                                                            {"none", CertificateLevel::none},
+                                                            {"true", CertificateLevel::frozen},
+                                                            {"false", CertificateLevel::none}};
+  for (const auto& [text, level] : cases) {
+    const auto loops = parse_loops(ConfigNode::load_string(
+        kLoops + "    certification: {require: " + text + "}\n", "loops.yaml")["loops"]);
+    EXPECT_EQ(loops[0].certification.require, level) << text;
+  }
+  const auto e = loops_error(kLoops + "    certification:\n      require: always\n");
+  EXPECT_EQ(e.key_path(), "loops[0].certification.require");
+  EXPECT_EQ(e.line(), 17);
+  EXPECT_NE(e.message().find("switching, frozen, none, true, false"), std::string::npos) << e.what();
 }
 
 TEST(ConfigLoops, SolverBudgetDefaultsToHalfTheIntervalAndIsChecked) {
@@ -143,6 +162,38 @@ TEST(ConfigLoops, SolverBudgetDefaultsToHalfTheIntervalAndIsChecked) {
   EXPECT_NE(e.message().find("(0, sample_time = 1] seconds, got 2.5"), std::string::npos) << e.what();
   const auto k = loops_error(replace(kLoops, "    controllers:\n", "    solver: {budget: 0.1}\n    controllers:\n"));
   EXPECT_EQ(k.key_path(), "loops[0].solver.budget");
+}
+
+// solver.mode: chain by default (every stage), ipopt (Ipopt then NLopt then clip), audit with
+// its share and tolerance; anything else names the key and the line.
+TEST(ConfigLoops, SolverModeSelectsTheStagesAndTheAudit) {
+  using armpc::qp::SolverMode;
+  using armpc::qp::Stage;
+  using armpc::qp::stage_bit;
+  const auto def = parse_loops(ConfigNode::load_string(kLoops, "loops.yaml")["loops"]);
+  EXPECT_EQ(def[0].solver_mode, SolverMode::chain);
+  EXPECT_EQ(def[0].design.solver.stages, armpc::qp::kAllStages);
+  auto with = [&](const std::string& solver) {
+    return replace(kLoops, "    controllers:\n", "    solver: " + solver + "\n    controllers:\n");
+  };
+  const auto ip = parse_loops(ConfigNode::load_string(with("{mode: ipopt}"), "loops.yaml")["loops"]);
+  EXPECT_EQ(ip[0].solver_mode, SolverMode::ipopt);
+  EXPECT_EQ(ip[0].design.solver.stages, stage_bit(Stage::ipopt) | stage_bit(Stage::nlopt) | stage_bit(Stage::clip));
+  const auto au = parse_loops(
+      ConfigNode::load_string(with("{mode: audit, audit_share: 0.25, audit_tolerance: 1e-7}"), "loops.yaml")["loops"]);
+  EXPECT_EQ(au[0].solver_mode, SolverMode::audit);
+  EXPECT_EQ(au[0].design.solver.stages, armpc::qp::kAllStages);  // the chain answers
+  EXPECT_DOUBLE_EQ(au[0].audit.share, 0.25);
+  EXPECT_DOUBLE_EQ(au[0].audit.tolerance, 1e-7);
+  const auto bad = loops_error(with("{mode: fastest}"));
+  EXPECT_EQ(bad.key_path(), "loops[0].solver.mode");
+  EXPECT_EQ(bad.line(), 8);
+  EXPECT_NE(bad.message().find("chain, ipopt or audit, got 'fastest'"), std::string::npos) << bad.what();
+  const auto share = loops_error(with("{mode: audit, audit_share: 0}"));
+  EXPECT_EQ(share.key_path(), "loops[0].solver.audit_share");
+  const auto lonely = loops_error(with("{audit_share: 0.5}"));
+  EXPECT_EQ(lonely.key_path(), "loops[0].solver");
+  EXPECT_NE(lonely.message().find("need mode: audit"), std::string::npos) << lonely.what();
 }
 
 // The plausibility range of a measurement: unbounded by default, broadcast or per entry,
@@ -738,7 +789,7 @@ TEST(ArmpcSimulate, BrokenConfigExitsTwoNamingTheKey) {
 }
 
 TEST(ConfigReadme, ExamplesInTheConfigurationReferenceParse) {
-  std::ifstream in(source_dir() + "/README.md");
+  std::ifstream in(source_dir() + "/docs/configuration.md");
   std::stringstream s;
   s << in.rdbuf();
   const std::string text = s.str();
@@ -752,10 +803,98 @@ TEST(ConfigReadme, ExamplesInTheConfigurationReferenceParse) {
     blocks.push_back(section.substr(from, section.find("```", from) - from));
   }
   ASSERT_EQ(blocks.size(), 2u);
-  const SimulationConfig sim = parse_simulation(ConfigNode::load_string(blocks[0], "README simulation example"));
+  const SimulationConfig sim = parse_simulation(ConfigNode::load_string(blocks[0], "docs/configuration.md simulation example"));
   EXPECT_EQ(sim.scenario.samples, 200);
-  const ModelFile model = parse_model_file(ConfigNode::load_string(blocks[1], "README model-file example"));
+  const ModelFile model = parse_model_file(ConfigNode::load_string(blocks[1], "docs/configuration.md model-file example"));
   EXPECT_EQ(model.model.mu(), 2);
   EXPECT_EQ(model.model.ar_blocks[0](0, 0), -0.8);
   EXPECT_EQ(model.metadata.output_names, std::vector<std::string>{"temperature"});
+}
+
+// --- the cost J (6.35) as the thesis counts it ------------------------------------------------
+
+namespace {
+// The number after `label` in the tool's output (-1 when absent).
+double number_after(const std::string& text, const std::string& label) {
+  const auto at = text.find(label);
+  return at == std::string::npos ? -1.0 : std::stod(text.substr(at + label.size()));
+}
+}  // namespace
+
+TEST(ArmpcSimulate, PrintedCostIsTheThesisSumOverTheTrace) {
+  const auto csv = scratch_dir() / "thesis.csv";
+  const ProcessResult r = run_armpc("simulate '" + source_dir() + "/deploy/examples/thesis-siso.yaml' --csv '" + csv.string() + "'");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  // (6.35) from the trace: sum over i = 1 .. N-1 of (y_sp(i) - y(i))^2, y_sp(i) = r(i-1), lambda = 0.
+  const auto trace = armpc::testing::read_csv_columns(csv.string(), {"r1", "y1"});
+  const std::vector<double>& rs = trace.at("r1");
+  const std::vector<double>& ys = trace.at("y1");
+  ASSERT_EQ(rs.size(), 200u);
+  double thesis = 0.0, same_sample = 0.0;
+  for (std::size_t i = 1; i < ys.size(); ++i) thesis += (rs[i - 1] - ys[i]) * (rs[i - 1] - ys[i]);
+  for (std::size_t k = 0; k < ys.size(); ++k) same_sample += (rs[k] - ys[k]) * (rs[k] - ys[k]);
+  const double printed = number_after(r.output, "lambda u(i)'u(i) = ");
+  EXPECT_NEAR(printed, thesis, 1e-5 * thesis) << r.output;
+  EXPECT_NE(r.output.find("Cost J (6.35), samples i = 1..199"), std::string::npos) << r.output;
+  EXPECT_NEAR(number_after(r.output, "which counts it: "), same_sample, 1e-5 * same_sample) << r.output;
+  // The steps 0 -> 1 (k = 10) and 1 -> 0.5 (k = 50) arrive at rest: |step|^2 = 1 + 0.25 apart.
+  EXPECT_NEAR(same_sample - thesis, 1.25, 1e-3);
+  std::filesystem::remove_all(scratch_dir());
+}
+
+// --- integrating outputs and gamma_inf -------------------------------------------------------
+
+namespace {
+// 0.1 / (s (5 s + 1)) at Ts = 1: an integrating output (a pole at z = 1); line numbers matter.
+const std::string kIntegrating = R"(sample_time: 1
+samples: 120
+plant:
+  transfer_function: {num_s: [0.1], den_s: [5, 1, 0]}
+model:
+  transfer_function: same_as_plant
+  mu: 4
+  n: auto
+controllers:
+  - id: c
+    prediction_horizon: 10
+    control_horizon: 2
+    move_weight: 0.1
+setpoint:
+  - {k: 10, r: 1.0}
+)";
+}  // namespace
+
+TEST(ConfigController, SteadyStateWeightOnAnIntegratingOutputNamesTheKey) {
+  const ConfigError e =
+      simulation_error(replace(kIntegrating, "    move_weight: 0.1\n", "    move_weight: 0.1\n    steady_state_weight: 1\n"));
+  EXPECT_EQ(e.key_path(), "controllers[0].steady_state_weight") << e.what();
+  EXPECT_EQ(e.line(), 14);
+  EXPECT_NE(e.message().find("the model integrates"), std::string::npos) << e.what();
+  // The same on a service loop.
+  const std::string loop = "loops:\n  - loop_id: tank\n    sample_time: 1\n    model:\n"
+                           "      transfer_function: {num_s: [0.1], den_s: [5, 1, 0]}\n      mu: 4\n      n: auto\n"
+                           "    controllers:\n      - {id: c, prediction_horizon: 10, control_horizon: 2, steady_state_weight: 0.5}\n";
+  const ConfigError l = loops_error(loop);
+  EXPECT_EQ(l.key_path(), "loops[0].controllers[0].steady_state_weight") << l.what();
+  EXPECT_EQ(l.line(), 9);
+  // The core refuses the steady-state gain itself (a 1 x 1 FullPivLU never reports singular).
+  const SimulationConfig sc = parse_simulation(ConfigNode::load_string(kIntegrating, "sim.yaml"));
+  EXPECT_TRUE(has_singular_steady_state(sc.scenario.loop.model));
+  EXPECT_LT(steady_state_conditioning(sc.scenario.loop.model), 1e-12);
+  EXPECT_THROW(steady_state_gain(sc.scenario.loop.model), DesignError);
+  EXPECT_THROW(steady_state_gain_state_space(sc.scenario.loop.model), DesignError);
+}
+
+TEST(ConfigController, IntegratingOutputWithoutSteadyStateWeightTracksTheSetpoint) {
+  const SimulationConfig sc = parse_simulation(ConfigNode::load_string(kIntegrating, "sim.yaml"));
+  const sim::ClosedLoopTrace tr = sim::run_closed_loop(sc.scenario);
+  ASSERT_TRUE(tr.y.allFinite() && tr.u.allFinite());
+  // The output leaves rest after the step and settles on the setpoint; the input of an
+  // integrating plant returns to zero at rest.
+  EXPECT_EQ(tr.y(0, 10), 0.0);
+  EXPECT_GT(tr.y(0, 20), 0.3);
+  for (long k = 100; k < 120; ++k) {
+    EXPECT_NEAR(tr.y(0, k), 1.0, 1e-3) << k;
+    EXPECT_NEAR(tr.u(0, k), 0.0, 1e-3) << k;
+  }
 }
