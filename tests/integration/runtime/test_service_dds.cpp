@@ -485,7 +485,9 @@ TEST(ServiceDds, ALoopBoundToItsPlantRefusesEveryOtherWriterAndNamesItInStatus) 
   rogue.write(m);
   ASSERT_TRUE(peer.status_where(loop, [](const StatusSample& s) { return s.counters.rejected.not_permitted == 7; }));
   const StatusSample named = peer.last_status[loop];
-  EXPECT_EQ(named.refused_writer.substr(33), "invalid:evil\\x1b]0;x\\x07\\x0aname") << named.refused_writer;
+  // Escaped, then cut to the Status field's name length: the escape and the newline are text.
+  EXPECT_EQ(named.refused_writer.substr(33, 28), "invalid:evil\\x1b]0;x\\x07\\x0a") << named.refused_writer;
+  for (const char c : named.refused_writer) EXPECT_TRUE(c >= 0x20 && c < 0x7f) << named.refused_writer;
   for (const std::string* text : {&named.refused_writer, &named.last_error})
     for (char c : *text) EXPECT_GE(static_cast<unsigned char>(c), 0x20) << *text;
   EXPECT_EQ(service.stop(), 0) << service.log();
