@@ -20,6 +20,7 @@
 #include "config/config_error.hpp"
 #include "config/simulation_config.hpp"
 #include "core/analysis/loop_analysis.hpp"
+#include "gnuplot.hpp"
 #include "subcommand.hpp"
 #include "table.hpp"
 
@@ -69,11 +70,9 @@ std::string largest_eigenvalues(const std::vector<std::complex<double>>& ev, std
   return s;
 }
 
-int run_gnuplot(const std::filesystem::path& script) {
-  const std::string cmd = "gnuplot '" + script.string() + "'";
-  const int rc = std::system(cmd.c_str());
-  if (rc != 0) spdlog::warn("gnuplot failed on {} (exit {}); the data and script are kept", script.string(), rc);
-  return rc;
+void plot_script(const std::filesystem::path& script) {
+  if (!clients::run_gnuplot({"gnuplot", script.string()}))
+    spdlog::warn("gnuplot failed on {}; the data and script are kept", script.string());
 }
 
 void write_plots(const std::filesystem::path& dir, const std::string& title, const analysis::LqgCurve& curve,
@@ -167,7 +166,7 @@ void write_plots(const std::filesystem::path& dir, const std::string& title, con
     pngs.push_back("alpha.png");
   }
   for (const char* s : {"lqg.gp", "robustness.gp", "alpha.gp"})
-    if (std::filesystem::exists(dir / s)) run_gnuplot(dir / s);
+    if (std::filesystem::exists(dir / s)) plot_script(dir / s);
   out << "\nPlots in " << dir.string() << ":";
   for (const auto& p : pngs) out << ' ' << p;
   out << " (data *.dat, scripts *.gp)\n";

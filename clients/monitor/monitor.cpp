@@ -23,8 +23,6 @@
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
-#include <spawn.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <atomic>
@@ -45,6 +43,7 @@
 #include "config/limits.hpp"
 #include "dds/qos.hpp"
 #include "dds/sample_endpoints.hpp"
+#include "gnuplot.hpp"
 #include "recording.hpp"
 
 using namespace armpc;
@@ -233,19 +232,6 @@ constexpr const char* plot_program =
     "'' using 1:13 with lines title 'deadline missed'\n"
     "unset multiplot\n";
 
-// Runs gnuplot with argv as given (posix_spawnp: no shell) and waits; true when it exited 0.
-bool run_gnuplot(const std::vector<std::string>& args) {
-  std::vector<char*> argv;
-  for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-  argv.push_back(nullptr);
-  pid_t pid = 0;
-  if (posix_spawnp(&pid, "gnuplot", nullptr, nullptr, argv.data(), environ) != 0) return false;
-  int status = 0;
-  while (waitpid(pid, &status, 0) < 0)
-    if (errno != EINTR) return false;
-  return WIFEXITED(status) && WEXITSTATUS(status) == 0;
-}
-
 // A private scratch directory, removed with its files when the plot is done.
 class ScratchDir {
  public:
@@ -287,7 +273,7 @@ int plot(const std::string& csv, const std::string& dir) {
     const std::string png = monitor::plot_file(dir, loop).string();
     const std::string rows_file = scratch.file(loop + ".csv");
     std::ofstream(rows_file) << data;
-    if (run_gnuplot({"gnuplot", "-c", program, png, rows_file, loop})) {
+    if (clients::run_gnuplot({"gnuplot", "-c", program, png, rows_file, loop})) {
       std::cout << "plot: " << png << "\n";
     } else {
       std::cerr << "gnuplot failed for loop " << loop << "\n";
