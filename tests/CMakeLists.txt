@@ -1,3 +1,8 @@
+# A discovery tag unique to this build tree (the <Tag> of loopback.xml and secure.xml): two
+# checkouts testing at once share domain ids but never discover each other's participants.
+string(MD5 ARMPC_TEST_DDS_TAG "${PROJECT_BINARY_DIR}")
+string(SUBSTRING "${ARMPC_TEST_DDS_TAG}" 0 12 ARMPC_TEST_DDS_TAG)
+set(ARMPC_TEST_DDS_TAG "armpc-test-${ARMPC_TEST_DDS_TAG}")
 if(TARGET armpc_config)
   set(ARMPC_TEST_LIB armpc_config)
 else()

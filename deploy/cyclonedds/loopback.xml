@@ -8,7 +8,7 @@
   Domain id: a participant created with DDS_DOMAIN_DEFAULT joins ARMPC_DDS_DOMAIN (default
   0), so concurrent tests on one machine each get their own domain and never see each
   other's samples. Keep it in 0..230: each domain owns a block of 250 UDP ports starting
-  at 7400 + 250 * id.
+  at 7400 + 250 * id. Discovery tag: ARMPC_DDS_TAG (default armpc), see below.
 -->
 <CycloneDDS xmlns="https://cdds.io/config">
   <Domain Id="any">
@@ -35,6 +35,10 @@
            are dropped after this lease. -->
       <LeaseDuration>5s</LeaseDuration>
       <SPDPInterval>1s</SPDPInterval>
+      <!-- Participants with a different tag ignore each other even on the same domain id
+           and ports: the test suite sets one per build tree (ARMPC_DDS_TAG), so two
+           checkouts testing at once never see each other's samples. -->
+      <Tag>${ARMPC_DDS_TAG:-armpc}</Tag>
     </Discovery>
     <Tracing>
       <Verbosity>warning</Verbosity>

@@ -39,6 +39,10 @@
            are dropped after this lease. -->
       <LeaseDuration>5s</LeaseDuration>
       <SPDPInterval>1s</SPDPInterval>
+      <!-- Participants with a different tag ignore each other even on the same domain id
+           and ports: the test suite sets one per build tree (ARMPC_DDS_TAG), so two
+           checkouts testing at once never see each other's samples. -->
+      <Tag>${ARMPC_DDS_TAG:-armpc}</Tag>
     </Discovery>
     <Security>
       <Authentication>

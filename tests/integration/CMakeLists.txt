@@ -2,8 +2,9 @@
 #
 # Every test runs with CYCLONEDDS_URI pointing at deploy/cyclonedds/loopback.xml (lo only,
 # no multicast, peer 127.0.0.1) and its own ARMPC_DDS_DOMAIN, so executables running in
-# parallel (ctest -j) never see each other's samples. Tests of one executable share its
-# domain and are serialized by a RESOURCE_LOCK on it.
+# parallel (ctest -j) never see each other's samples, and the build tree's ARMPC_DDS_TAG, so
+# two checkouts testing at the same time never see each other either. Tests of one
+# executable share its domain and are serialized by a RESOURCE_LOCK on it.
 #
 # Domain id ranges (keep them apart; each must stay within 0..230):
 #   dds/      10..39   (assigned below in file order), and 160..189 for a check that an
@@ -25,7 +26,7 @@ function(armpc_add_dds_test target)
   # property, so only the first variable would reach the test.
   gtest_add_tests(TARGET ${target} SOURCES ${T_SOURCES} TEST_LIST discovered)
   set_tests_properties(${discovered} PROPERTIES
-    ENVIRONMENT "CYCLONEDDS_URI=file://${ARMPC_LOOPBACK_XML};ARMPC_DDS_DOMAIN=${T_DOMAIN};ARMPC_SOURCE_DIR=${PROJECT_SOURCE_DIR};ARMPC_BINARY_DIR=${PROJECT_BINARY_DIR}"
+    ENVIRONMENT "CYCLONEDDS_URI=file://${ARMPC_LOOPBACK_XML};ARMPC_DDS_DOMAIN=${T_DOMAIN};ARMPC_DDS_TAG=${ARMPC_TEST_DDS_TAG};ARMPC_SOURCE_DIR=${PROJECT_SOURCE_DIR};ARMPC_BINARY_DIR=${PROJECT_BINARY_DIR}"
     RESOURCE_LOCK armpc_dds_domain_${T_DOMAIN}
     TIMEOUT 180
     LABELS "integration;dds")

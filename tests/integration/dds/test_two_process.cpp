@@ -8,6 +8,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cstdlib>
 #include <string>
 
 #include "dds/qos.hpp"
@@ -135,6 +136,28 @@ TEST_F(TwoProcesses, AKilledPeerIsDetectedWithinTheParticipantLease) {
   EXPECT_TRUE(eventually([&] { return moves.reader().liveliness_changed().alive_count == 0; }, 15s));
   EXPECT_TRUE(eventually([&] { return moves.reader().subscription_matched().current_count == 0; }, 15s));
   EXPECT_TRUE(eventually([&] { return counter.counts().alive_writers == 0; }, 5s));
+}
+
+// The discovery tag of loopback.xml (ARMPC_DDS_TAG) separates two test runs that share a
+// domain id: a peer with another tag is never discovered, so its echo never arrives.
+TEST_F(TwoProcesses, APeerWithAnotherDiscoveryTagIsNeverSeen) {
+  const char* own = std::getenv("ARMPC_DDS_TAG");
+  ASSERT_NE(own, nullptr) << "run through ctest, which sets ARMPC_DDS_TAG per build tree";
+  const std::string saved = own;
+  setenv("ARMPC_DDS_TAG", (saved + "-other").c_str(), 1);
+  ChildProcess stranger(ARMPC_DDS_ECHO_PEER);
+  setenv("ARMPC_DDS_TAG", saved.c_str(), 1);
+  ASSERT_TRUE(stranger.started());
+  // Discovery on loopback takes well under a second (SPDP every 1 s); a same-tag peer is
+  // matched within that time in the tests above. Give the stranger five SPDP periods.
+  EXPECT_FALSE(eventually([&] { return measurements.writer().publication_matched().current_count > 0; }, 5s))
+      << "a participant with another discovery tag was matched";
+  EXPECT_EQ(moves.reader().subscription_matched().current_count, 0u);
+
+  ChildProcess peer(ARMPC_DDS_ECHO_PEER);
+  ASSERT_TRUE(peer.started());
+  EXPECT_TRUE(measurements.writer().wait_for_readers(1, 20s)) << "the same-tag peer was not discovered";
+  EXPECT_EQ(measurements.writer().publication_matched().current_count, 1u) << "the stranger matched too";
 }
 
 }  // namespace
