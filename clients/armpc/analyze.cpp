@@ -70,9 +70,11 @@ std::string largest_eigenvalues(const std::vector<std::complex<double>>& ev, std
   return s;
 }
 
-void plot_script(const std::filesystem::path& script) {
-  if (!clients::run_gnuplot({"gnuplot", script.string()}))
-    spdlog::warn("gnuplot failed on {}; the data and script are kept", script.string());
+// Runs one script inside dir; the plot title reaches it as ARG1 (gnuplot -c), never as text
+// of the script, so no quote or backquote in a description can become a gnuplot command.
+void plot_script(const std::filesystem::path& dir, const std::string& script, const std::string& title) {
+  if (!clients::run_gnuplot({"gnuplot", "-c", script, title}, dir.string()))
+    spdlog::warn("gnuplot failed on {}; the data and script are kept", (dir / script).string());
 }
 
 void write_plots(const std::filesystem::path& dir, const std::string& title, const analysis::LqgCurve& curve,
@@ -122,24 +124,22 @@ void write_plots(const std::filesystem::path& dir, const std::string& title, con
   const std::string head = "set terminal pngcairo size 900,640 enhanced font 'DejaVu Sans,11'\nset grid\nset key outside right top box opaque\n";
   {
     std::ofstream g(dir / "lqg.gp");
-    g << head << "set output '" << (dir / "lqg.png").string() << "'\n"
-      << "set title \"LQG trade-off curve and the controllers' points (10.5)\\n" << title << "\" noenhanced\n"
+    g << head << "set output 'lqg.png'\n"
+      << "set title \"LQG trade-off curve and the controllers' points (10.5)\\n\".ARG1 noenhanced\n"
       << "set logscale xy\nset xlabel 'var(du)  (stationary, under the noise model)'\nset ylabel 'var(y)'\n"
       << "set format x '10^{%L}'\nset format y '%g'\n"
-      << "plot '" << (dir / "lqg_curve.dat").string() << "' using 2:3 with linespoints lw 2 pt 7 ps 0.6 lc rgb '#1f4e99' title 'LQG (lambda " << format_value(curve.points.front().weight) << " .. " << format_value(curve.points.back().weight) << ")'";
+      << "plot 'lqg_curve.dat' using 2:3 with linespoints lw 2 pt 7 ps 0.6 lc rgb '#1f4e99' title 'LQG (lambda " << format_value(curve.points.front().weight) << " .. " << format_value(curve.points.back().weight) << ")'";
     if (!sweep.empty())
-      g << ", '" << (dir / "alpha_sweep.dat").string()
-        << "' using 5:6 with linespoints lw 1.5 pt 6 ps 1.0 lc rgb '#d95f02' title 'alpha sweep 0 -> 1'";
-    g << ", '" << (dir / "controllers.dat").string()
-      << "' using 2:3 with points pt 5 ps 1.6 lc rgb '#1b9e77' title 'controllers', '' using 2:3:1 with labels offset 1.2,0.9 left notitle\n";
+      g << ", 'alpha_sweep.dat' using 5:6 with linespoints lw 1.5 pt 6 ps 1.0 lc rgb '#d95f02' title 'alpha sweep 0 -> 1'";
+    g << ", 'controllers.dat' using 2:3 with points pt 5 ps 1.6 lc rgb '#1b9e77' title 'controllers', '' using 2:3:1 with labels offset 1.2,0.9 left notitle\n";
   }
   {
     std::ofstream g(dir / "robustness.gp");
-    g << head << "set output '" << (dir / "robustness.png").string() << "'\n"
-      << "set title \"Robustness margin over frequency\\n" << title << "\" noenhanced\n"
+    g << head << "set output 'robustness.png'\n"
+      << "set title \"Robustness margin over frequency\\n\".ARG1 noenhanced\n"
       << "set key inside bottom right box opaque\nset xlabel 'w (rad/sample)'\nset ylabel 'margin (log)'\nset logscale y\nset xrange [0:pi]\nplot ";
     for (std::size_t c = 0; c < ctrl.size(); ++c)
-      g << (c ? ", " : "") << "'" << (dir / "robustness.dat").string() << "' using 1:" << 2 + 2 * c
+      g << (c ? ", " : "") << "'robustness.dat' using 1:" << 2 + 2 * c
         << " with lines lw 2 dt 2 lc " << c + 1 << " title '" << ctrl[c].id << ": sigma_min(A_cl - e^(jw) I)  (10.41)' noenhanced, '' using 1:"
         << 3 + 2 * c << " with lines lw 2 lc " << c + 1 << " title '" << ctrl[c].id << ": 1/sigma_max(M(w) E)  (10.52)' noenhanced"
         << ", '' using 1:" << 2 + 2 * ctrl.size() + c << " with lines lw 1.5 dt 3 lc " << c + 1 << " title '" << ctrl[c].id
@@ -149,11 +149,11 @@ void write_plots(const std::filesystem::path& dir, const std::string& title, con
   std::vector<std::string> pngs{"lqg.png", "robustness.png"};
   if (!sweep.empty()) {
     std::ofstream g(dir / "alpha.gp");
-    const std::string d = "'" + (dir / "alpha_sweep.dat").string() + "'";
+    const std::string d = "'alpha_sweep.dat'";
     g << "set terminal pngcairo size 900,900 enhanced font 'DejaVu Sans,11'\nset grid\n"
-      << "set output '" << (dir / "alpha.png").string() << "'\n"
+      << "set output 'alpha.png'\n"
       << "set multiplot layout 3,1 title \"Alpha sweep " << ctrl[0].id << " (alpha = 0) -> " << ctrl[1].id
-      << " (alpha = 1)\\n" << title << "\" noenhanced\n"
+      << " (alpha = 1)\\n\".ARG1 noenhanced\n"
       << "set key outside right top\nset xrange [0:1]\nset lmargin 12\nset rmargin 30\n"
       << "set ylabel 'robustness'\nplot " << d << " using 1:2 with linespoints lw 2 pt 7 title 'spectral radius', "
       << d << " using 1:4 with linespoints lw 2 pt 5 title 'rho gain (Table 10.2)'\n"
@@ -166,7 +166,7 @@ void write_plots(const std::filesystem::path& dir, const std::string& title, con
     pngs.push_back("alpha.png");
   }
   for (const char* s : {"lqg.gp", "robustness.gp", "alpha.gp"})
-    if (std::filesystem::exists(dir / s)) plot_script(dir / s);
+    if (std::filesystem::exists(dir / s)) plot_script(dir, s, title);
   out << "\nPlots in " << dir.string() << ":";
   for (const auto& p : pngs) out << ' ' << p;
   out << " (data *.dat, scripts *.gp)\n";

@@ -65,7 +65,8 @@ ControllerTuning parse_controller(const ConfigNode& node, std::size_t index, int
                     "beyond_disturbance_horizon"});
   ControllerTuning t;
   t.id = node.has("id") ? node["id"].as_string() : "C" + std::to_string(index);
-  if (t.id.empty()) node["id"].fail("the id must not be empty");
+  // Controller ids reach Status, plots and logs: the same identifier rule as loop ids.
+  if (auto e = identifier_problem(t.id, "controller id")) node["id"].fail(*e);
   const ConfigNode n2 = node.required("prediction_horizon");
   t.prediction_horizon = n2.as_int(1, max_prediction_horizon);
   if (ny * t.prediction_horizon > max_predicted_outputs)

@@ -611,6 +611,10 @@ TEST(ConfigLimits, SizesDurationsAndIdentifiersAreBounded) {
   EXPECT_NE(id.message().find("at most 63"), std::string::npos) << id.what();
   EXPECT_EQ(loops_error(replace(kLoops, "loop_id: a", "loop_id: \"a\\0b\"")).key_path(), "loops[0].loop_id");
   EXPECT_EQ(loops_error(replace(kLoops, "loop_id: a", "loop_id: ../a")).key_path(), "loops[0].loop_id");
+  // Controller ids reach Status and the plots' scripts: the same rule, named where it is.
+  const auto ctrl = loops_error(replace(kLoops, "id: slow", "id: \"slow `x` 'y'\""));
+  EXPECT_EQ(ctrl.key_path(), "loops[0].controllers[0].id");
+  EXPECT_NE(ctrl.message().find("controller id"), std::string::npos) << ctrl.what();
   // At the limits themselves: accepted (63 characters, the widest punctuation allowed).
   EXPECT_EQ(parse_loops(ConfigNode::load_string(replace(kLoops, "loop_id: a", "loop_id: A" + std::string(62, '-')),
                                                 "loops.yaml")["loops"])[0]

@@ -3,6 +3,8 @@
 // (10.41) in both coordinates, the thesis-coordinates column (10.43) increasing with gamma_inf.
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -103,4 +105,39 @@ TEST(ThesisExample11_2, AnalyzePrintsRhoRbInBothCoordinatesOverGammaInf) {
       EXPECT_GT(thesis, std::stod(rows[i - 1][4])) << r.output;
     }
   }
+}
+
+// The plots' scripts name their files relative to the output directory and take the title as
+// a gnuplot argument: a description with quotes and backquotes (gnuplot's command
+// substitution) is drawn as text and never runs, and a directory name with a quote works.
+TEST(AnalyzePlots, AHostileDescriptionAndOutputPathNeverBecomeGnuplotCommands) {
+  const fs::path dir = fs::temp_directory_path() / ("armpc-analyze-plots-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  const fs::path out = dir / "it's out";
+  const fs::path marker = dir / "PWNED";
+  fs::create_directories(dir);
+  std::ifstream in(kExamples + "thesis-alpha.yaml");
+  std::stringstream text;
+  text << in.rdbuf();
+  std::string scenario = text.str();
+  const std::string hostile = "description: \"x\\\" `touch " + marker.string() + "` ' \\\"\"\n";
+  scenario = hostile + scenario.substr(0, scenario.find("description:")) +
+             scenario.substr(scenario.find('\n', scenario.find("description:")) + 1);
+  const fs::path file = dir / "scenario.yaml";
+  std::ofstream(file) << scenario;
+  const auto r = armpc::testing::run_armpc_tool("analyze '" + file.string() + "' --out \"" + out.string() + "\"");
+  ASSERT_EQ(r.status, 0) << r.output;
+  for (const char* png : {"lqg.png", "robustness.png", "alpha.png"}) {
+    ASSERT_TRUE(fs::exists(out / png)) << png << "\n" << r.output;
+    EXPECT_GT(fs::file_size(out / png), 1000u) << png;
+  }
+  EXPECT_FALSE(fs::exists(marker)) << "a backquote in the description ran as a command";
+  for (const char* gp : {"lqg.gp", "robustness.gp", "alpha.gp"}) {
+    std::ifstream g(out / gp);
+    std::stringstream body;
+    body << g.rdbuf();
+    EXPECT_EQ(body.str().find(out.string()), std::string::npos) << gp << " names the output path";
+    EXPECT_EQ(body.str().find("touch"), std::string::npos) << gp << " carries the description";
+  }
+  fs::remove_all(dir);
 }
