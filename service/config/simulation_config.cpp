@@ -107,8 +107,7 @@ SimulationConfig parse_simulation(const ConfigNode& root) {
   SimulationConfig sc;
   sc.file = root.file();
   if (root.has("description")) sc.description = root["description"].as_string();
-  sc.sample_time = root.required("sample_time").as_double();
-  if (!(sc.sample_time > 0.0)) root["sample_time"].fail("sample_time must be > 0");
+  sc.sample_time = root.required("sample_time").as_seconds();
   auto& s = sc.scenario;
   s.samples = root.required("samples").as_integer(1, 100000000);
   if (root.has("seed")) s.seed = static_cast<unsigned>(root["seed"].as_integer(0, 4294967295L));

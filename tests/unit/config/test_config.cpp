@@ -586,6 +586,12 @@ TEST(ConfigLimits, SizesDurationsAndIdentifiersAreBounded) {
   EXPECT_EQ(mu.key_path(), "loops[0].model.mu");
   EXPECT_EQ(mu.line(), 6);
   // A 2x2 model carries 2 (mu + n) past outputs: mu 200 is too long for it, not for SISO.
+  // A simulation's sample_time is a duration like a loop's: inside [1e-6 s, 1e6 s].
+  for (const char* ts : {"1e-9", "1e7", "0", ".nan"}) {
+    const auto e = simulation_error(replace(kSim, "sample_time: 1\n", std::string("sample_time: ") + ts + "\n"));
+    EXPECT_EQ(e.key_path(), "sample_time") << ts;
+    EXPECT_EQ(e.line(), 1) << ts;
+  }
   const auto memory = simulation_error(replace(kSim, "mu: 5", "mu: 200"));
   EXPECT_EQ(memory.key_path(), "model.mu");
   EXPECT_NE(memory.message().find("ny * (mu + n) = 2 * (200 + 1)"), std::string::npos) << memory.what();
