@@ -1,5 +1,3 @@
 foreach(client armpc plant supervisor monitor)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${client}/CMakeLists.txt)
-    add_subdirectory(${client})
-  endif()
+  add_subdirectory(${client})
 endforeach()

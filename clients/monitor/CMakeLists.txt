@@ -1,7 +1,4 @@
 # armpc-monitor: live table of every loop's Status, recording to CSV, gnuplot of a recording.
-if(NOT TARGET armpc_dds OR NOT TARGET armpc_runtime)
-  return()
-endif()
 add_executable(armpc-monitor monitor.cpp recording.cpp)
 target_link_libraries(armpc-monitor PRIVATE armpc_dds armpc_runtime CLI11::CLI11 spdlog::spdlog)
 target_include_directories(armpc-monitor PRIVATE ${CMAKE_SOURCE_DIR}/clients)

@@ -1,7 +1,4 @@
 # armpc-plant: simulated plant or CSV replay on the armpc wire (lock-step or real-time).
-if(NOT TARGET armpc_config OR NOT TARGET armpc_dds)
-  return()
-endif()
 find_package(Threads REQUIRED)
 # The fault injector of the measurement path, also linked by the fault tests.
 add_library(armpc_plant_faults STATIC fault_injector.cpp)

@@ -16,12 +16,10 @@ endfunction()
 
 # Raw Cyclone DDS C ping-pong of a 2x2 loop's Measurement and Move: the floor any armpc
 # round trip is measured against. Deliberately independent of service/dds.
-if(TARGET armpc_wire)
-  armpc_add_benchmark(dds_pingpong SOURCES dds_pingpong.cpp LIBRARIES armpc_wire CycloneDDS::ddsc)
-  # The benchmark falls back to the loopback configuration when CYCLONEDDS_URI is unset,
-  # so running it by hand cannot put traffic on a real network.
-  target_compile_definitions(dds_pingpong PRIVATE ARMPC_LOOPBACK_XML="${ARMPC_LOOPBACK_XML}")
-endif()
+armpc_add_benchmark(dds_pingpong SOURCES dds_pingpong.cpp LIBRARIES armpc_wire CycloneDDS::ddsc)
+# The benchmark falls back to the loopback configuration when CYCLONEDDS_URI is unset,
+# so running it by hand cannot put traffic on a real network.
+target_compile_definitions(dds_pingpong PRIVATE ARMPC_LOOPBACK_XML="${ARMPC_LOOPBACK_XML}")
 
 # Other benchmarks append here, e.g.:
 #   armpc_add_benchmark(bench_qp SOURCES bench_qp.cpp LIBRARIES armpc_core benchmark::benchmark_main)
@@ -38,9 +36,7 @@ armpc_add_benchmark(bench_core SOURCES bench_core.cpp LIBRARIES armpc_core bench
 # Load driver: one process simulating N plants against one armpc-service (latency in
 # lock-step, scale at a rate, search for the largest clean N). Reuses the runtime tests'
 # ChildProcess / TempDir (ended by PID, removed on exit).
-if(TARGET armpc_dds AND TARGET armpc-service)
-  armpc_add_benchmark(armpc_load SOURCES load_driver.cpp LIBRARIES armpc_dds armpc_core CLI11::CLI11 Threads::Threads)
-  target_include_directories(armpc_load PRIVATE ${PROJECT_SOURCE_DIR}/tests/integration/runtime)
-  target_compile_definitions(armpc_load PRIVATE ARMPC_LOOPBACK_XML="${ARMPC_LOOPBACK_XML}")
-  add_dependencies(armpc_load armpc-service)
-endif()
+armpc_add_benchmark(armpc_load SOURCES load_driver.cpp LIBRARIES armpc_dds armpc_core CLI11::CLI11 Threads::Threads)
+target_include_directories(armpc_load PRIVATE ${PROJECT_SOURCE_DIR}/tests/integration/runtime)
+target_compile_definitions(armpc_load PRIVATE ARMPC_LOOPBACK_XML="${ARMPC_LOOPBACK_XML}")
+add_dependencies(armpc_load armpc-service)

@@ -2,19 +2,12 @@
 # armpc-plant (its fault injector) and armpc-supervisor processes over loopback DDS, the
 # configuration-error exits, and the injector itself. Domains 100..149, one per executable.
 # Run them alone with: ctest --test-dir build -L fault
-if(NOT TARGET armpc_plant_faults)
-  return()
-endif()
 
 add_executable(fault_test_injector test_fault_injector.cpp)
 target_link_libraries(fault_test_injector PRIVATE armpc_plant_faults GTest::gtest_main)
 armpc_target_defaults(fault_test_injector)
 gtest_add_tests(TARGET fault_test_injector SOURCES test_fault_injector.cpp TEST_LIST injector_tests)
 
-if(NOT COMMAND armpc_add_dds_test OR NOT TARGET armpc_runtime OR NOT TARGET armpc-service OR NOT TARGET armpc-plant OR NOT TARGET armpc-supervisor)
-  set_tests_properties(${injector_tests} PROPERTIES LABELS "fault")
-  return()
-endif()
 set(domain 101)
 foreach(name supervisor_policy config_errors scenarios_samples scenarios_gaps scenarios_supervision)
   armpc_add_dds_test(fault_${name} DOMAIN ${domain} SOURCES test_${name}.cpp LIBRARIES armpc_runtime)

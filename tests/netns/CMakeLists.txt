@@ -2,9 +2,6 @@
 # `ip netns`; without them it exits 77 and ctest reports it as skipped, with the reason.
 # Its DDS traffic stays inside the namespaces it creates (198.51.100.0/24 on a bridge in its own
 # "switch" namespace), so its domain cannot meet the loopback tests'; 195 keeps it apart anyway.
-if(NOT TARGET armpc_dds OR NOT TARGET armpc-service OR NOT TARGET armpc-plant OR NOT TARGET armpc-supervisor)
-  return()
-endif()
 add_executable(armpc_wire_recorder wire_recorder.cpp)
 target_link_libraries(armpc_wire_recorder PRIVATE armpc_dds CLI11::CLI11)
 armpc_target_defaults(armpc_wire_recorder)
