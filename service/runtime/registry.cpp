@@ -6,12 +6,15 @@
 namespace armpc::runtime {
 
 LoopRegistry::LoopRegistry(const std::vector<config::LoopConfig>& loops) {
-  for (const auto& c : loops) {
-    if (known(c.loop_id)) throw std::invalid_argument("loop_id \"" + c.loop_id + "\" is defined twice");
-    loops_.push_back(std::make_unique<LoopRuntime>(c));
-    sorted_.emplace_back(c.loop_id, loops_.size() - 1);
-    std::sort(sorted_.begin(), sorted_.end());
-  }
+  // Duplicates first (before any design work), then one sort: 10,000 loops start in
+  // O(N log N) here, not O(N^2 log N).
+  for (std::size_t i = 0; i < loops.size(); ++i) sorted_.emplace_back(loops[i].loop_id, i);
+  std::sort(sorted_.begin(), sorted_.end());
+  for (std::size_t i = 1; i < sorted_.size(); ++i)
+    if (sorted_[i].first == sorted_[i - 1].first)
+      throw std::invalid_argument("loop_id \"" + sorted_[i].first + "\" is defined twice");
+  loops_.reserve(loops.size());
+  for (const auto& c : loops) loops_.push_back(std::make_unique<LoopRuntime>(c));
 }
 
 std::size_t LoopRegistry::index_of(std::string_view loop_id) const {

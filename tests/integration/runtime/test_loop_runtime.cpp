@@ -571,6 +571,19 @@ TEST(LoopRegistry, FindsLoopsByIdAndPartitionsThemAcrossWorkers) {
   EXPECT_EQ(parts[0].size() + parts[1].size(), 3u);
   EXPECT_EQ(reg.partition(8).size(), 3u);  // never a worker without a loop
   EXPECT_EQ(reg.find("b")->max_sample_age_ns(), 1'000'000'000);  // default 2 Ts
+  // Built in code (no parser in front): any order is found, a duplicate id is refused by name
+  // before anything is designed.
+  auto configs = config::parse_loops(root["loops"]);
+  std::swap(configs[0], configs[2]);
+  const runtime::LoopRegistry reordered(configs);
+  for (const char* id : {"a", "b", "c"}) EXPECT_TRUE(reordered.known(id)) << id;
+  configs.push_back(configs[1]);
+  try {
+    runtime::LoopRegistry twice(configs);
+    FAIL() << "a duplicate loop id was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("loop_id \"b\" is defined twice"), std::string::npos) << e.what();
+  }
 }
 
 // seq is per writer: a restarted plant (new writer, seq from 1) is accepted once the old writer
