@@ -18,6 +18,8 @@ option(ARMPC_BUILD_FUZZERS "Build the libFuzzer targets under tests/fuzz (clang;
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt)
+# libsystemd (libsystemd-dev): sd_notify READY and watchdog pings of armpc-service (Type=notify).
+pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
 find_package(NLopt REQUIRED)
 # DSDP (libdsdp-dev): the SDP behind the common-Lyapunov certificate; no CMake or pkg-config file.
 find_path(DSDP_INCLUDE_DIR dsdp5.h PATH_SUFFIXES dsdp REQUIRED)
@@ -109,7 +111,7 @@ set(CPACK_DEBIAN_PACKAGE_SECTION misc)
 # Library dependencies from the binaries (dpkg-shlibdeps): libddsc, Ipopt, NLopt, yaml-cpp, ...
 set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
 # Named as well, so the package states what the certificate's SDP needs even without shlibs.
-set(CPACK_DEBIAN_PACKAGE_DEPENDS "libdsdp-5.8gf")
+set(CPACK_DEBIAN_PACKAGE_DEPENDS "libdsdp-5.8gf, libsystemd0")
 set(CPACK_DEBIAN_PACKAGE_CONTROL_EXTRA ${CMAKE_BINARY_DIR}/debian/conffiles)
 set(CPACK_GENERATOR DEB)
 include(CPack)

@@ -11,6 +11,7 @@ pkgs=(
   libyaml-cpp-dev libcli11-dev libspdlog-dev libfmt-dev
   googletest libgtest-dev libgmock-dev libbenchmark-dev
   gnuplot-nox
+  libsystemd-dev                # sd_notify: READY and watchdog pings of armpc-service
   iproute2 procps openssl
   clang-14 libclang-rt-14-dev   # deploy/fuzz.sh (libFuzzer, ASan, UBSan)
 )

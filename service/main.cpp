@@ -14,8 +14,9 @@
 // certificates exactly as a start would, prints one line per loop and exits, without touching
 // the network (the systemd unit runs it as ExecStartPre; a package install can dry-run it).
 //
-// Exit codes: 0 after SIGINT/SIGTERM (or a valid configuration with --check-config), 2 on a
-// configuration error (the message names the file, line and key), 1 on any other failure.
+// Exit codes: 0 after SIGINT/SIGTERM (or a valid configuration with --check-config, or --help,
+// --version), 2 on a configuration or command-line error (the message names the file, line and
+// key, or the option), 1 on any other failure.
 #include <pthread.h>
 #include <signal.h>
 
@@ -28,10 +29,12 @@
 #include <cstdio>
 #include <thread>
 
+#include "config/command_line.hpp"
 #include "config/config_error.hpp"
 #include "config/loop_config.hpp"
 #include "runtime/registry.hpp"
 #include "runtime/service.hpp"
+#include "runtime/systemd_notifier.hpp"
 
 namespace {
 // "switching, rho .., margin ..: method" of one pair or the surface, or why none.
@@ -84,7 +87,8 @@ int main(int argc, char** argv) {
                  "TEST ONLY: make these solver stages fail in every loop (shortcut, active-set, ipopt, nlopt)")
       ->delimiter(',')
       ->check(CLI::IsMember({"shortcut", "active-set", "ipopt", "nlopt"}));
-  CLI11_PARSE(app, argc, argv);
+  armpc::config::add_version_flag(app, "armpc-service");
+  if (const auto rc = armpc::config::parse_command_line(app, argc, argv)) return *rc;
   options.standby.role = role == "primary"   ? armpc::runtime::Role::primary
                          : role == "standby" ? armpc::runtime::Role::standby
                                              : armpc::runtime::Role::solo;
@@ -190,6 +194,7 @@ int main(int argc, char** argv) {
                      : "");
     int rc = 0;
     try {
+      const armpc::runtime::SystemdNotifier notifier(service);
       service.run();
     } catch (const std::exception& e) {
       spdlog::critical("worker failed: {}", e.what());

@@ -6,6 +6,7 @@
 #include <exception>
 #include <vector>
 
+#include "config/command_line.hpp"
 #include "config/config_error.hpp"
 #include "subcommand.hpp"
 
@@ -37,11 +38,8 @@ int main(int argc, char** argv) {
   ARMPC_SUBCOMMANDS(ARMPC_ADD_SUBCOMMAND)
 #undef ARMPC_ADD_SUBCOMMAND
 
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e) == 0 ? exit_ok : exit_configuration_error;
-  }
+  armpc::config::add_version_flag(app, "armpc");
+  if (const auto rc = armpc::config::parse_command_line(app, argc, argv)) return *rc;
   for (const auto& s : subcommands) {
     if (!s.command->parsed()) continue;
     try {

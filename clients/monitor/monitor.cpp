@@ -39,6 +39,7 @@
 #include <thread>
 #include <vector>
 
+#include "config/command_line.hpp"
 #include "config/identifier.hpp"
 #include "config/limits.hpp"
 #include "dds/qos.hpp"
@@ -302,13 +303,10 @@ int main(int argc, char** argv) {
   record_cmd->add_option("--csv", csv, "output CSV")->required();
   auto* plot_cmd = app.add_subcommand("plot", "gnuplot PNGs of a recording");
   plot_cmd->add_option("recording", recording, "CSV written by record")->required();
-  plot_cmd->add_option("--out", out_dir, "directory of the PNGs");
+  plot_cmd->add_option("--out", out_dir, "directory of the PNGs (must exist)")->check(CLI::ExistingDirectory);
   app.require_subcommand(0, 1);
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e) == 0 ? 0 : 2;
-  }
+  config::add_version_flag(app, "armpc-monitor");
+  if (const auto rc = config::parse_command_line(app, argc, argv)) return *rc;
   (void)watch_cmd;
   spdlog::set_default_logger(spdlog::stderr_color_mt("armpc-monitor"));
   spdlog::set_level(spdlog::level::from_str(log_level));

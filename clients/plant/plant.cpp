@@ -54,6 +54,7 @@
 #include <sstream>
 #include <thread>
 
+#include "config/command_line.hpp"
 #include "config/config_error.hpp"
 #include "config/config_node.hpp"
 #include "config/identifier.hpp"
@@ -755,11 +756,8 @@ int main(int argc, char** argv) {
       app.add_option("--freeze-at", faults.freeze_at, "sample index at which the plant goes silent"),
       app.add_option("--freeze-samples", faults.freeze_samples, "intervals the plant stays silent")};
   app.add_option("--fault-log", fault_log, "per-sample CSV of injected faults and the answers");
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e) == 0 ? 0 : 2;  // a command-line error is exit 2, as a configuration error
-  }
+  config::add_version_flag(app, "armpc-plant");
+  if (const auto rc = config::parse_command_line(app, argc, argv)) return *rc;
   bool cli_faults = false;
   for (const auto* o : fault_flags) cli_faults = cli_faults || o->count() > 0;
   if (auto e = faults.validate()) {

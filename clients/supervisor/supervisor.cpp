@@ -27,6 +27,7 @@
 
 #include "auto_policy.hpp"
 
+#include "config/command_line.hpp"
 #include "config/config_error.hpp"
 #include "config/config_node.hpp"
 #include "config/identifier.hpp"
@@ -370,11 +371,8 @@ int main(int argc, char** argv) {
   autopilot->add_option("--min-step", ao.min_step, "smallest alpha change worth a Tuning");
   autopilot->add_option("--period", ao.period, "seconds between evaluations");
   autopilot->add_option("--duration", ao.duration, "seconds to run; 0 until SIGINT / SIGTERM");
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e) == 0 ? 0 : 2;  // 2: bad arguments
-  }
+  config::add_version_flag(app, "armpc-supervisor");
+  if (const auto rc = config::parse_command_line(app, argc, argv)) return *rc;
   spdlog::set_default_logger(spdlog::stderr_color_mt("armpc-supervisor"));
   spdlog::set_level(spdlog::level::from_str(log_level));
   spdlog::set_pattern("%Y-%m-%dT%H:%M:%S.%e %^%l%$ %v");

@@ -5,6 +5,9 @@ if(NOT ARMPC_CONFIG_SOURCES)
 endif()
 add_library(armpc_config STATIC ${ARMPC_CONFIG_SOURCES})
 target_include_directories(armpc_config PUBLIC ${CMAKE_SOURCE_DIR}/service)
-target_link_libraries(armpc_config PUBLIC armpc_core yaml-cpp)
+target_link_libraries(armpc_config PUBLIC armpc_core yaml-cpp CLI11::CLI11)
+# config::version() (command_line.cpp): the one place the release number enters the code.
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/command_line.cpp PROPERTIES
+  COMPILE_DEFINITIONS ARMPC_VERSION="${PROJECT_VERSION}")
 set_target_properties(armpc_config PROPERTIES POSITION_INDEPENDENT_CODE ON)
 armpc_target_defaults(armpc_config)

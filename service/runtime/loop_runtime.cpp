@@ -742,6 +742,12 @@ Outcome LoopRuntime::on_setpoint(const SetpointSample& s, std::int64_t now_ns) {
   return Outcome::applied;
 }
 
+bool LoopRuntime::on_supervisor_ended(std::uint64_t writer) {
+  if (tuning_writer_ == 0 || writer != tuning_writer_) return false;
+  tuning_writer_ = 0;
+  return true;
+}
+
 bool LoopRuntime::on_supervisor_lost(std::uint64_t writer, bool every_writer_lost, std::int64_t /*now_ns*/) {
   if (tuning_writer_ == 0 || !(writer == tuning_writer_ || every_writer_lost)) return false;
   tuning_writer_ = 0;

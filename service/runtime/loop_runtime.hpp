@@ -107,7 +107,11 @@ class LoopRuntime {
   /// `writer`: the Tuning's DDS publication handle (0 when unknown); the writer of the last
   /// applied Tuning is the loop's supervisor for on_supervisor_lost().
   Outcome on_tuning(const TuningSample& t, std::int64_t now_ns, std::uint64_t writer = 0);
-  /// A Tuning writer lost its DDS liveliness (or left). When it is the loop's supervisor (or
+  /// A Tuning writer was deleted (its supervisor ended normally, e.g. after `armpc-supervisor
+  /// set`): when it is the loop's supervisor the loop has none any more, without a loss. The
+  /// applied tuning stays. Returns true when it was the loop's supervisor.
+  bool on_supervisor_ended(std::uint64_t writer);
+  /// A Tuning writer lost its DDS liveliness. When it is the loop's supervisor (or
   /// `every_writer_lost`: no Tuning writer is alive any more), the loop applies its
   /// supervisor.on_liveliness_lost policy (keep / failsafe / hold) at this interval boundary,
   /// logs it with the supervisor's name and says so in last_error(). Returns true when it was

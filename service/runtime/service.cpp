@@ -173,14 +173,17 @@ class Worker {
 
   void stop() { stop_.set(true); }
   std::size_t loops() const { return slots_.size(); }
+  std::int64_t last_wake_ns() const { return last_wake_ns_.load(std::memory_order_relaxed); }
 
   void run() {
     std::int64_t now = dds::now_ns();
     for (Slot& s : slots_) publish_status(s, now);
     std::int64_t next_tick = now + tick_ns_;
+    last_wake_ns_.store(now, std::memory_order_relaxed);
     while (!stop_.triggered()) {
       waitset_.wait_until(std::min(next_tick, next_answer_deadline()));
       if (stop_.triggered()) break;
+      last_wake_ns_.store(dds::now_ns(), std::memory_order_relaxed);
       tunings_->take_each([&](const TuningSample& t, const dds_sample_info_t& info) {
         on_tuning(t, info.publication_handle);
       });
@@ -557,19 +560,29 @@ class Worker {
     publish_status(*s, now);
   }
 
-  // Reading the status resets it, so each loss is seen once. A lost writer is matched by its
-  // handle against each loop's supervisor; when no Tuning writer is alive at all, every loop
-  // with a supervisor lost it (several losses may have been folded into one status change).
+  // Reading the status resets it, so each change is seen once. A writer that lost its
+  // liveliness (alive -> not alive: its process died or hangs, or its host is cut off; the
+  // Tuning lease is shorter than any participant lease we ship, so this comes first) is matched
+  // by its handle against each loop's supervisor; when no Tuning writer is alive at all, every
+  // loop with a supervisor lost it (several losses may have been folded into one status
+  // change). A writer that is gone while alive was deleted: its supervisor ended normally
+  // (`armpc-supervisor set` exits after the acknowledgement), which is no loss.
   void check_tuning_liveliness() {
     dds_liveliness_changed_status_t st{};
     if (dds_get_liveliness_changed_status(tunings_->reader().handle(), &st) < 0) return;
-    if (st.alive_count_change >= 0 && st.not_alive_count_change <= 0) return;
     const std::int64_t now = dds::now_ns();
-    spdlog::info("tuning writer {:x} {} (alive Tuning writers: {})", st.last_publication_handle,
-                 st.not_alive_count_change > 0 ? "lost its liveliness" : "is gone (deleted, or its participant's lease expired)",
-                 st.alive_count);
-    for (Slot& s : slots_)
-      if (s.loop->on_supervisor_lost(st.last_publication_handle, st.alive_count == 0, now)) publish_status(s, now);
+    if (st.not_alive_count_change > 0) {
+      spdlog::info("tuning writer {:x} lost its liveliness (alive Tuning writers: {})", st.last_publication_handle,
+                   st.alive_count);
+      for (Slot& s : slots_)
+        if (s.loop->on_supervisor_lost(st.last_publication_handle, st.alive_count == 0, now)) publish_status(s, now);
+    } else if (st.alive_count_change < 0) {
+      spdlog::info("tuning writer {:x} ended (deleted; alive Tuning writers: {})", st.last_publication_handle,
+                   st.alive_count);
+      for (Slot& s : slots_)
+        if (s.loop->on_supervisor_ended(st.last_publication_handle))
+          spdlog::info("loop {}: supervisor '{}' ended; the loop keeps its tuning", s.loop->loop_id(), s.loop->requester());
+    }
   }
 
   void on_setpoint(const SetpointSample& sp) {
@@ -670,6 +683,7 @@ class Worker {
   dds::GuardCondition stop_;
   dds::WaitSet waitset_;
   std::int64_t tick_ns_ = 0;
+  std::atomic<std::int64_t> last_wake_ns_{0};  // 0 until run() has entered its loop
 };
 
 struct Service::Impl {
@@ -713,6 +727,12 @@ Service::Service(LoopRegistry& registry, ServiceOptions options) {
 Service::~Service() = default;
 
 std::size_t Service::workers() const { return impl_->workers.size(); }
+
+std::int64_t Service::oldest_worker_wake_ns() const {
+  std::int64_t oldest = std::numeric_limits<std::int64_t>::max();
+  for (const auto& w : impl_->workers) oldest = std::min(oldest, w->last_wake_ns());
+  return impl_->workers.empty() ? 0 : oldest;
+}
 
 void Service::stop() {
   for (auto& w : impl_->workers) w->stop();

@@ -62,6 +62,10 @@ class Service {
   /// Thread-safe; wakes every worker.
   void stop();
   std::size_t workers() const;
+  /// The oldest of the workers' last wake-ups (dds::now_ns), 0 while a worker has not yet
+  /// entered its loop. Every worker wakes at least once per tick (half the status period, or
+  /// half the shortest Ts), so a stale value means a hung worker. Thread-safe.
+  std::int64_t oldest_worker_wake_ns() const;
 
  private:
   struct Impl;

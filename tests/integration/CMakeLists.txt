@@ -95,7 +95,7 @@ if(TARGET armpc_runtime AND TARGET armpc-plant)
     armpc_add_dds_test(clients_${name} DOMAIN ${domain} SOURCES ${src} LIBRARIES armpc_runtime)
     target_include_directories(clients_${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/runtime)
     target_compile_definitions(clients_${name} PRIVATE ARMPC_SERVICE_EXE="$<TARGET_FILE:armpc-service>"
-      ARMPC_PLANT_EXE="$<TARGET_FILE:armpc-plant>")
+      ARMPC_PLANT_EXE="$<TARGET_FILE:armpc-plant>" ARMPC_PROJECT_VERSION="${PROJECT_VERSION}")
     add_dependencies(clients_${name} armpc-service armpc-plant)
     if(TARGET armpc)
       target_compile_definitions(clients_${name} PRIVATE ARMPC_CLI_EXE="$<TARGET_FILE:armpc>")

@@ -151,5 +151,43 @@ TEST(Supervisor, TwoSupervisorsAndAMonitorOnOneLoopAllSeeTheLastTuningBySeq) {
   EXPECT_EQ(std::stod(cell), win.alpha) << last;
   EXPECT_EQ(service.stop(), 0) << service.log();
 }
+
+TEST(Supervisor, ANormalSetThatEndsIsNoSupervisorLoss) {
+  // The fail-safe policy makes a wrong "supervisor lost" visible: alpha would go to 0. After
+  // `set` exits (its Tuning writer deleted) and well past the Tuning liveliness lease, the loop
+  // keeps the ordered alpha and its Status shows no loss; a supervisor killed afterwards is
+  // still a loss.
+  TempDir dir("supervisor-ends");
+  const std::string loops =
+      armpc::testing::siso_loops_yaml("ends", "    supervisor: {on_liveliness_lost: failsafe, failsafe_alpha: 0}\n");
+  ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", loops), "--status-period-ms", "200"},
+                       dir.file("service.log"));
+  dds::Participant participant;
+  dds::Topics topics(participant);
+  dds::SampleReader<StatusSample> statuses(participant, topics.status, dds::status_qos(std::chrono::seconds(3)));
+  StatusSample last;
+  auto latest = [&] {
+    statuses.take_each([&](const StatusSample& s, const dds_sample_info_t&) {
+      if (s.loop_id == "ends") last = s;
+    });
+    return last;
+  };
+  ASSERT_EQ(run({ARMPC_SUPERVISOR_EXE, "set", "--loop", "ends", "--alpha", "0.4", "--requester", "op"}, dir, "s1.log"), 0);
+  const std::uint64_t heartbeat = latest().heartbeat;
+  // Three leases (dds::tuning_liveliness_lease) of Status heartbeats after the exit.
+  EXPECT_TRUE(eventually([&] { return latest().heartbeat >= heartbeat + 30; }, std::chrono::seconds(30)));
+  EXPECT_EQ(latest().alpha, 0.4) << service.log();
+  EXPECT_EQ(last.last_error.find("lost"), std::string::npos) << last.last_error;
+  EXPECT_EQ(service.log().find("lost"), std::string::npos) << service.log();
+  EXPECT_NE(service.log().find("supervisor 'op' ended"), std::string::npos) << service.log();
+
+  ChildProcess killed({ARMPC_SUPERVISOR_EXE, "set", "--loop", "ends", "--alpha", "0.8", "--requester", "op-2", "--watch", "60"},
+                      dir.file("s2.log"));
+  ASSERT_TRUE(eventually([&] { return latest().alpha == 0.8; })) << killed.log() << service.log();
+  ::kill(killed.pid(), SIGKILL);
+  EXPECT_TRUE(eventually([&] { return latest().last_error.find("lost") != std::string::npos; })) << service.log();
+  EXPECT_TRUE(eventually([&] { return latest().alpha == 0.0; })) << service.log();
+  EXPECT_EQ(service.stop(), 0) << service.log();
+}
 #endif
 #endif
