@@ -15,11 +15,12 @@
 #                                by a permissions CA of its own (the service must refuse it)
 #
 # Grants (topic level: docs/security.md says why not per loop):
-#   service     publish Move, Status;          subscribe Measurement, Tuning, Setpoint, Move, Status
+#   service     publish Move, Status, Trend, Performance;
+#               subscribe Measurement, Tuning, Setpoint, Move, Status
 #               (the other services' Moves and Status: hot standby, solo conflicts)
 #   plant       publish Measurement;           subscribe Move, Status, Tuning, Setpoint
 #   supervisor  publish Tuning, Setpoint;      subscribe Tuning, Setpoint, Status
-#   monitor     (nothing);                     subscribe Status, Move
+#   monitor     (nothing);                     subscribe Status, Move, Trend, Performance
 #   rogue       (nothing);                     subscribe Status   (valid certificate, no Tuning)
 #
 # Select an identity at run time with deploy/cyclonedds/secure.xml:
@@ -149,7 +150,7 @@ governance_xml >"$out/governance.xml"
 sign "$out" permissions_ca "$out/governance.xml" "$out/governance.p7s"
 
 declare -A publish=(
-  [service]="Move Status"
+  [service]="Move Status Trend Performance"
   [plant]="Measurement"
   [supervisor]="Tuning Setpoint"
   [monitor]=""
@@ -159,7 +160,7 @@ declare -A subscribe=(
   [service]="Measurement Tuning Setpoint Move Status"
   [plant]="Move Status Tuning Setpoint"
   [supervisor]="Tuning Setpoint Status"
-  [monitor]="Status Move"
+  [monitor]="Status Move Trend Performance"
   [rogue]="Status"
 )
 for id in service plant supervisor monitor rogue; do
@@ -175,7 +176,7 @@ cp "$out/identity_ca.pem" "$out/rogue.cert.pem" "$out/rogue.key.pem" "$forged/"
 new_ca "$forged" permissions_ca "forged permissions CA"
 cp "$out/governance.xml" "$forged/governance.xml"
 sign "$forged" permissions_ca "$forged/governance.xml" "$forged/governance.p7s"
-all="Measurement Setpoint Move Tuning Status"
+all="Measurement Setpoint Move Tuning Status Trend Performance"
 permissions_xml rogue "$all" "$all" >"$forged/rogue.permissions.xml"
 sign "$forged" permissions_ca "$forged/rogue.permissions.xml" "$forged/rogue.permissions.p7s"
 

@@ -24,6 +24,9 @@ inline constexpr int max_moves = 200;              ///< nu * M: columns of the d
 /// 9.2e9 s) and a microsecond is below any sample interval DDS can serve.
 inline constexpr double min_duration_s = 1e-6;
 inline constexpr double max_duration_s = 1e6;
+/// `trend.decimation`: a Trend every N answered intervals (0: none). Above this a loop's trend
+/// would be too sparse to plot; it also keeps the countdown far from overflow.
+inline constexpr int max_trend_decimation = 100000;
 /// A configuration, model or simulation file is read only when it is a regular file of at most
 /// this many bytes.
 inline constexpr std::size_t max_file_bytes = std::size_t{16} << 20;

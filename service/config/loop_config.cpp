@@ -229,7 +229,7 @@ static SeqWindows parse_seq_windows(const ConfigNode& node) {
 LoopConfig parse_loop(const ConfigNode& node) {
   node.expect_keys({"loop_id", "plant", "description", "sample_time", "model", "controllers", "limits", "alpha", "failsafe",
                     "timeouts", "seq_window", "measurement_range", "setpoint", "certification", "solver", "supervisor", "input_names",
-                    "output_names"});
+                    "output_names", "trend"});
   LoopConfig lc;
   lc.source = node.file() + ":" + std::to_string(node.line());
   const ConfigNode id = node.required("loop_id");
@@ -339,6 +339,11 @@ LoopConfig parse_loop(const ConfigNode& node) {
         sv["failsafe_alpha"].fail("failsafe_alpha is for two controllers (three go to the fail-safe controller)");
       lc.supervisor.failsafe_alpha = sv["failsafe_alpha"].as_double_in(0.0, 1.0);
     }
+  }
+  if (node.has("trend")) {
+    const ConfigNode t = node["trend"];
+    t.expect_keys({"decimation"});
+    if (t.has("decimation")) lc.trend_decimation = static_cast<std::uint32_t>(t["decimation"].as_int(0, max_trend_decimation));
   }
   const auto names = [&](const char* key, int count, const std::vector<std::string>& from_model, const char* prefix) {
     const ConfigNode n = node[key];

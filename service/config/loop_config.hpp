@@ -97,6 +97,9 @@ struct LoopConfig {
   qp::SolverMode solver_mode = qp::SolverMode::chain;
   qp::AuditOptions audit;
   SupervisorPolicy supervisor;
+  /// `trend.decimation`: the loop publishes a Trend (r, y, u, du, alpha, solver path, state)
+  /// every this many answered intervals, starting with the first; 0: no Trend.
+  std::uint32_t trend_decimation = 1;
   std::vector<std::string> input_names;   ///< nu names (default: the model file's, else u1 ..)
   std::vector<std::string> output_names;  ///< ny names (default: the model file's, else y1 ..)
   std::string description;

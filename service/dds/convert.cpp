@@ -1,8 +1,11 @@
 #include "dds/convert.hpp"
 
+#include <algorithm>
 #include <cstring>
 #include <string>
 #include <vector>
+
+#include "config/limits.hpp"
 
 namespace armpc::dds {
 
@@ -12,6 +15,8 @@ static_assert(sizeof(armpc_LoopId) == loop_id_max_length + 1, "messages.hpp and 
 static_assert(sizeof(armpc_Name) == name_max_length + 1, "messages.hpp and armpc.idl disagree on the name bound");
 static_assert(armpc_MAX_CONTROLLERS_PER_MOVE == max_controllers_per_move,
               "messages.hpp and armpc.idl disagree on controllers per move");
+static_assert(armpc_MAX_TREND_SIGNALS == static_cast<unsigned>(config::max_signals),
+              "config/limits.hpp and armpc.idl disagree on the signals a Trend carries");
 
 template <std::size_t N>
 void copy_bounded(const std::string& in, char (&out)[N], const char* field) {
@@ -47,6 +52,53 @@ void assign_sequence(const dds_sequence_double& in, std::vector<double>& out) {
 }
 
 const char* string_or_empty(const char* s) { return s == nullptr ? "" : s; }
+
+// A Trend vector within the IDL bound (sequence<double, MAX_TREND_SIGNALS>).
+void borrow_trend_signals(const std::vector<double>& in, dds_sequence_double& out, const char* field) {
+  if (in.size() > armpc_MAX_TREND_SIGNALS)
+    throw ConversionError(std::string(field) + " has " + std::to_string(in.size()) + " entries, the wire carries at most " +
+                          std::to_string(armpc_MAX_TREND_SIGNALS));
+  borrow_sequence(in, out);
+}
+
+// Received: at most the bound is taken, whatever a foreign writer sent.
+void assign_trend_signals(const dds_sequence_double& in, std::vector<double>& out) {
+  dds_sequence_double bounded = in;
+  bounded._length = std::min<uint32_t>(in._length, armpc_MAX_TREND_SIGNALS);
+  assign_sequence(bounded, out);
+}
+
+// A Move's or Trend's controllers fit the wire (sequence<ControllerSolve, 3>), before anything is written.
+void check_controllers(const std::vector<ControllerSolve>& in, const char* field) {
+  if (in.size() > max_controllers_per_move)
+    throw ConversionError(std::string(field) + " has " + std::to_string(in.size()) + " entries, the wire carries at most " +
+                          std::to_string(max_controllers_per_move));
+}
+
+// ControllerSolve differs in layout from its C counterpart: copied into `storage`, which the
+// sequence then points into.
+void borrow_controllers(const std::vector<ControllerSolve>& in,
+                        std::array<armpc_ControllerSolve, max_controllers_per_move>& storage,
+                        dds_sequence_armpc_ControllerSolve& out) {
+  for (std::size_t i = 0; i < in.size(); ++i) {
+    const ControllerSolve& c = in[i];
+    storage[i] = armpc_ControllerSolve{c.controller, to_wire(c.path), to_wire(c.status), c.iterations, c.solve_time_ns};
+  }
+  out._maximum = static_cast<uint32_t>(storage.size());
+  out._length = static_cast<uint32_t>(in.size());
+  out._buffer = storage.data();
+  out._release = false;
+}
+
+// The controllers of a Move or Trend, at most max_controllers_per_move of them.
+void assign_controllers(const dds_sequence_armpc_ControllerSolve& in, std::vector<ControllerSolve>& out) {
+  const std::size_t n = in._buffer == nullptr ? 0 : std::min<std::size_t>(in._length, max_controllers_per_move);
+  out.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const armpc_ControllerSolve& c = in._buffer[i];
+    out[i] = ControllerSolve{c.controller, from_wire(c.path), from_wire(c.status), c.iterations, c.solve_time_ns};
+  }
+}
 
 }  // namespace
 
@@ -210,12 +262,7 @@ void from_wire(const armpc_Move& in, MoveSample& out) {
   assign_sequence(in.u, out.u);
   out.alpha = in.alpha;
   out.alpha1 = in.alpha1;
-  const std::size_t n = in.controllers._buffer == nullptr ? 0 : in.controllers._length;
-  out.controllers.resize(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    const armpc_ControllerSolve& c = in.controllers._buffer[i];
-    out.controllers[i] = ControllerSolve{c.controller, from_wire(c.path), from_wire(c.status), c.iterations, c.solve_time_ns};
-  }
+  assign_controllers(in.controllers, out.controllers);
   out.total_solve_time_ns = in.total_solve_time_ns;
   out.state = from_wire(in.state);
 }
@@ -323,10 +370,7 @@ const armpc_Setpoint& WireView<SetpointSample>::borrow(const SetpointSample& in)
 
 const armpc_Move& WireView<MoveSample>::borrow(const MoveSample& in) {
   copy_bounded(in.loop_id, wire_.loop_id, "Move.loop_id");
-  if (in.controllers.size() > controllers_.size()) {
-    throw ConversionError("Move.controllers has " + std::to_string(in.controllers.size()) +
-                          " entries, the wire carries at most " + std::to_string(controllers_.size()));
-  }
+  check_controllers(in.controllers, "Move.controllers");
   wire_.seq = in.seq;
   wire_.source_stamp_ns = in.source_stamp_ns;
   wire_.measurement_stamp_ns = in.measurement_stamp_ns;
@@ -334,14 +378,7 @@ const armpc_Move& WireView<MoveSample>::borrow(const MoveSample& in) {
   borrow_sequence(in.u, wire_.u);
   wire_.alpha = in.alpha;
   wire_.alpha1 = in.alpha1;
-  for (std::size_t i = 0; i < in.controllers.size(); ++i) {
-    const ControllerSolve& c = in.controllers[i];
-    controllers_[i] = armpc_ControllerSolve{c.controller, to_wire(c.path), to_wire(c.status), c.iterations, c.solve_time_ns};
-  }
-  wire_.controllers._maximum = static_cast<uint32_t>(controllers_.size());
-  wire_.controllers._length = static_cast<uint32_t>(in.controllers.size());
-  wire_.controllers._buffer = controllers_.data();
-  wire_.controllers._release = false;
+  borrow_controllers(in.controllers, controllers_, wire_.controllers);
   wire_.total_solve_time_ns = in.total_solve_time_ns;
   wire_.state = to_wire(in.state);
   return wire_;
@@ -425,6 +462,38 @@ const armpc_Status& WireView<StatusSample>::borrow(const StatusSample& in) {
   wm.mean_abs_tracking_error = m.mean_abs_tracking_error;
   wm.prediction_residual = m.prediction_residual;
   wm.saturation = m.saturation;
+  return wire_;
+}
+
+void from_wire(const armpc_Trend& in, TrendSample& out) {
+  assign_bounded(in.loop_id, out.loop_id);
+  out.seq = in.seq;
+  out.source_stamp_ns = in.source_stamp_ns;
+  out.k = in.k;
+  assign_trend_signals(in.r, out.r);
+  assign_trend_signals(in.y, out.y);
+  assign_trend_signals(in.u, out.u);
+  assign_trend_signals(in.du, out.du);
+  out.alpha = in.alpha;
+  out.alpha1 = in.alpha1;
+  assign_controllers(in.controllers, out.controllers);
+  out.state = from_wire(in.state);
+}
+
+const armpc_Trend& WireView<TrendSample>::borrow(const TrendSample& in) {
+  copy_bounded(in.loop_id, wire_.loop_id, "Trend.loop_id");
+  check_controllers(in.controllers, "Trend.controllers");
+  wire_.seq = in.seq;
+  wire_.source_stamp_ns = in.source_stamp_ns;
+  wire_.k = in.k;
+  borrow_trend_signals(in.r, wire_.r, "Trend.r");
+  borrow_trend_signals(in.y, wire_.y, "Trend.y");
+  borrow_trend_signals(in.u, wire_.u, "Trend.u");
+  borrow_trend_signals(in.du, wire_.du, "Trend.du");
+  wire_.alpha = in.alpha;
+  wire_.alpha1 = in.alpha1;
+  borrow_controllers(in.controllers, controllers_, wire_.controllers);
+  wire_.state = to_wire(in.state);
   return wire_;
 }
 

@@ -47,6 +47,10 @@ template <>
 struct WireTypeOf<StatusSample> {
   using type = armpc_Status;
 };
+template <>
+struct WireTypeOf<TrendSample> {
+  using type = armpc_Trend;
+};
 template <class Sample>
 using WireType = typename WireTypeOf<Sample>::type;
 
@@ -55,6 +59,7 @@ void from_wire(const armpc_Setpoint& in, SetpointSample& out);
 void from_wire(const armpc_Move& in, MoveSample& out);
 void from_wire(const armpc_Tuning& in, TuningSample& out);
 void from_wire(const armpc_Status& in, StatusSample& out);
+void from_wire(const armpc_Trend& in, TrendSample& out);
 
 // Enumerations one by one. A value outside the enumeration (a foreign or newer writer)
 // maps to the safe end: bad quality, faulted loop, no solver path, invalid input.
@@ -118,6 +123,17 @@ class WireView<StatusSample> {
 
  private:
   armpc_Status wire_{};
+};
+
+template <>
+class WireView<TrendSample> {
+ public:
+  // Throws ConversionError when a vector is longer than the wire's bound (MAX_TREND_SIGNALS).
+  const armpc_Trend& borrow(const TrendSample& in);
+
+ private:
+  armpc_Trend wire_{};
+  std::array<armpc_ControllerSolve, max_controllers_per_move> controllers_{};
 };
 
 }  // namespace armpc::dds

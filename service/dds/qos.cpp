@@ -151,6 +151,14 @@ Qos tuning_qos() {
   return q;
 }
 
+Qos trend_qos() {
+  Qos q;
+  dds_qset_reliability(q.get(), DDS_RELIABILITY_BEST_EFFORT, 0);
+  dds_qset_history(q.get(), DDS_HISTORY_KEEP_LAST, 1);
+  dds_qset_durability(q.get(), DDS_DURABILITY_VOLATILE);
+  return q;
+}
+
 Qos status_qos(std::chrono::nanoseconds liveliness_lease) {
   Qos q = reliable_keep_last(1, DDS_DURABILITY_TRANSIENT_LOCAL);
   dds_qset_liveliness(q.get(), DDS_LIVELINESS_MANUAL_BY_TOPIC, to_duration(liveliness_lease));

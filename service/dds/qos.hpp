@@ -102,4 +102,9 @@ Qos tuning_qos();
 // Writer::assert_liveliness() at least once per lease.
 Qos status_qos(std::chrono::nanoseconds liveliness_lease);
 
+// armpc_Trend (writer and readers): best-effort, volatile, keep-last 1 per loop. A write never
+// waits for a reader (no acknowledgement, no resend, no history kept for one), so a slow or
+// stalled reader cannot hold up a loop; a reader that falls behind sees the newest interval.
+Qos trend_qos();
+
 }  // namespace armpc::dds

@@ -40,4 +40,10 @@ struct TopicTraits<armpc_Status> {
   static constexpr const char* name = "armpc_Status";
 };
 
+template <>
+struct TopicTraits<armpc_Trend> {
+  static const dds_topic_descriptor_t* descriptor() noexcept { return &armpc_Trend_desc; }
+  static constexpr const char* name = "armpc_Trend";
+};
+
 }  // namespace armpc::dds

@@ -267,4 +267,20 @@ struct StatusSample {
   RunningMetrics metrics;
 };
 
+// ---- Trend: the operator's live view of a loop (idl/armpc.idl, Trend) ----
+struct TrendSample {
+  std::string loop_id;
+  std::uint64_t seq = 0;  // per loop, +1 per Trend sample
+  std::int64_t source_stamp_ns = 0;
+  std::uint64_t k = 0;    // seq of the measurement and Move of the interval
+  std::vector<double> r;  // ny
+  std::vector<double> y;  // ny
+  std::vector<double> u;  // nu
+  std::vector<double> du; // nu
+  double alpha = 0.0;
+  double alpha1 = 0.0;
+  std::vector<ControllerSolve> controllers;  // at most max_controllers_per_move
+  LoopState state = LoopState::waiting;
+};
+
 }  // namespace armpc

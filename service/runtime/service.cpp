@@ -1,4 +1,5 @@
 #include "runtime/service.hpp"
+#include "runtime/trend.hpp"
 
 #include <dds/dds.h>
 #include <spdlog/spdlog.h>
@@ -65,6 +66,7 @@ class Worker {
         owner_(owner),
         options_(options),
         topics_(participant),
+        trend_topic_(participant),
         slot_of_(registry.size(), no_slot),
         stop_(participant),
         waitset_(participant) {
@@ -145,6 +147,7 @@ class Worker {
         s.held = rt.move();  // sized at setup
       }
       check(dds_get_guid(s.moves->writer().handle(), &s.guid), "dds_get_guid(move writer)");
+      s.trend.emplace(rt.loop_id(), rt.controller().ny(), rt.controller().nu(), rt.config().trend_decimation);
       s.conflict_window_ns = (static_cast<std::int64_t>(rt.config().timeouts.hold_after_missing) + 1) * to_ns(ts).count();
       slot_of_[i] = slots_.size();
       slots_.push_back(s);
@@ -162,6 +165,7 @@ class Worker {
                       dds::with_user_data(arbitrated ? dds::arbitrated_status_writer_qos(options.liveliness_lease)
                                                      : dds::status_qos(options.liveliness_lease),
                                           "armpc-endpoints=" + endpoints));
+    trends_.emplace(participant, trend_topic_, dds::trend_qos());
   }
 
   ~Worker() {
@@ -232,6 +236,7 @@ class Worker {
     std::int64_t last_status_ns = 0;
     bool status_written = false;
     bool status_silent = false;  // tracking while another service answers: its Status unregistered
+    std::optional<TrendRecorder> trend;  // sized at setup
     // Hot standby only:
     std::optional<LoopArbiter> arbiter;
     MoveSample held;  // the move held while tracking (a copy: the runtime's is overwritten next step)
@@ -326,6 +331,18 @@ class Worker {
       s.moves->write(mv);
     } catch (const std::exception& e) {
       spdlog::error("loop {}: move write for seq {} failed: {}", s.loop->loop_id(), mv.seq, e.what());
+    }
+  }
+
+  // The loop's Trend of this interval, when it is one to publish (best-effort: never waits).
+  void write_trend(Slot& s, const MeasurementSample& m) {
+    const LoopRuntime& rt = *s.loop;
+    const TrendSample* t = s.trend->on_answer(m, rt.move(), rt.setpoint());
+    if (!t) return;
+    try {
+      trends_->write(*t);
+    } catch (const std::exception& e) {
+      spdlog::error("loop {}: trend write for seq {} failed: {}", rt.loop_id(), t->k, e.what());
     }
   }
 
@@ -529,7 +546,10 @@ class Worker {
         if (s->arbiter->pending()) s->held = s->loop->move();  // assign: no allocation once sized
         if (answer && !was_answering) publish_status(*s, now);
       }
-      if (answer) write_move(*s, s->loop->move());
+      if (answer) {
+        write_move(*s, s->loop->move());
+        write_trend(*s, m);
+      }
       if (s->loop->state() != before) {
         spdlog::info("loop {}: {} -> {}", s->loop->loop_id(), to_string(before), to_string(s->loop->state()));
         publish_status(*s, now);
@@ -653,12 +673,15 @@ class Worker {
   const std::vector<std::size_t>& owner_;
   const ServiceOptions& options_;
   dds::Topics topics_;
+  // Only the service writes these (and under DDS Security only it may create them).
+  dds::Topic<armpc_Trend> trend_topic_;
   std::unique_ptr<DeadlineSlot[]> deadlines_;  // before measurements_: outlives its listener
   std::size_t slots_count_ = 0;                // slots_.size(), fixed before the listener is set
   std::optional<dds::SampleReader<MeasurementSample>> measurements_;
   std::optional<dds::SampleReader<TuningSample>> tunings_;
   std::optional<dds::SampleReader<SetpointSample>> setpoints_;
   std::optional<dds::SampleWriter<StatusSample>> statuses_;
+  std::optional<dds::SampleWriter<TrendSample>> trends_;
   std::vector<std::pair<double, std::unique_ptr<dds::SampleWriter<MoveSample>>>> move_writers_;
   std::optional<dds::ReadCondition> measurement_ready_, tuning_ready_, setpoint_ready_;
   std::optional<dds::SampleReader<MoveSample>> peer_moves_;  // other services' Moves of this worker's loops

@@ -316,3 +316,54 @@ TEST(Convert, EveryEnumeratorSurvivesTheRoundTripAndHasAName) {
 }
 
 }  // namespace
+
+TEST(Convert, TrendRoundTripsAndItsVectorsAreBoundedBothWays) {
+  TrendSample t;
+  t.loop_id = "trended";
+  t.seq = 7;
+  t.source_stamp_ns = 123456789;
+  t.k = 13;
+  t.r = ramp(2, 0.5);
+  t.y = ramp(2, 0.25);
+  t.u = ramp(3, -1.0);
+  t.du = ramp(3, 0.125);
+  t.alpha = 0.25;
+  t.alpha1 = 0.75;
+  t.controllers = {{0, SolverPath::active_set, SolverStatus::solved, 4, 1200}, {1, SolverPath::clip, SolverStatus::fallback, 0, 90}};
+  t.state = LoopState::holding;
+  WireView<TrendSample> view;
+  TrendSample back;
+  from_wire(view.borrow(t), back);
+  EXPECT_EQ(back.loop_id, t.loop_id);
+  EXPECT_EQ(back.seq, t.seq);
+  EXPECT_EQ(back.source_stamp_ns, t.source_stamp_ns);
+  EXPECT_EQ(back.k, t.k);
+  EXPECT_EQ(back.r, t.r);
+  EXPECT_EQ(back.y, t.y);
+  EXPECT_EQ(back.u, t.u);
+  EXPECT_EQ(back.du, t.du);
+  EXPECT_EQ(back.alpha, t.alpha);
+  EXPECT_EQ(back.alpha1, t.alpha1);
+  ASSERT_EQ(back.controllers.size(), 2u);
+  EXPECT_EQ(back.controllers[1].path, SolverPath::clip);
+  EXPECT_EQ(back.controllers[1].status, SolverStatus::fallback);
+  EXPECT_EQ(back.controllers[0].solve_time_ns, 1200);
+  EXPECT_EQ(back.state, LoopState::holding);
+
+  // Sending: more signals than the IDL bound is refused, naming the field.
+  TrendSample wide = t;
+  wide.y = ramp(17, 1.0);
+  try {
+    view.borrow(wide);
+    FAIL() << "17 outputs were accepted";
+  } catch (const armpc::dds::ConversionError& e) {
+    EXPECT_NE(std::string(e.what()).find("Trend.y"), std::string::npos) << e.what();
+  }
+  // Receiving: a foreign writer's longer sequence is cut to the bound, never read past it.
+  std::vector<double> many = ramp(40, 1.0);
+  armpc_Trend hostile = view.borrow(t);
+  hostile.y._buffer = many.data();
+  hostile.y._length = hostile.y._maximum = 40;
+  from_wire(hostile, back);
+  EXPECT_EQ(back.y.size(), 16u);
+}

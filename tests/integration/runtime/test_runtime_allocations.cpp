@@ -2,7 +2,8 @@
 // loop has seen its sample sizes, LoopRuntime::on_measurement (validation, controller step,
 // limit guard, the Move) and LoopRuntime::status (the Status with its running metrics) make no
 // heap allocation, for an unconstrained loop and for a constrained one whose limits bind
-// (shortcut and active-set intervals; Ipopt, a fallback stage, is outside this promise).
+// (shortcut and active-set intervals; Ipopt, a fallback stage, is outside this promise). The
+// Trend the service writes beside the Move (TrendRecorder::on_answer) allocates nothing either.
 // No network: the DDS layer's own buffers are Cyclone's.
 //
 // Counting: tests/support/allocation_counter.hpp (malloc and operator new; under ASan only
@@ -15,6 +16,7 @@
 #include "config/loop_config.hpp"
 #include "core/sim/plant.hpp"
 #include "runtime/loop_runtime.hpp"
+#include "runtime/trend.hpp"
 #include "runtime_test_support.hpp"
 #include "../../support/allocation_counter.hpp"
 
@@ -32,7 +34,8 @@ config::LoopConfig siso_config(const std::string& extra) {
 }
 
 struct Counts {
-  long measurement = 0, status = 0, moves = 0;
+  long measurement = 0, status = 0, moves = 0, trend = 0;
+  int trends = 0;  // Trend samples made (decimation 3: the first interval, then every third)
   int constrained_stages = 0;  // intervals answered by shortcut or active set under binding limits
   int bound_active = 0;        // of which the applied move sat on a limit
 };
@@ -40,6 +43,7 @@ struct Counts {
 // Closed loop of the runtime with the thesis plant: setpoint steps so that limits bind.
 Counts run_closed_loop(const config::LoopConfig& config, int warmup, int counted) {
   LoopRuntime rt(config);
+  runtime::TrendRecorder trend(config.loop_id, 1, 1, 3);
   sim::TransferFunctionPlant plant({1, 1, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0)}});
   plant.reset(Vector::Zero(1));
   SetpointSample sp;
@@ -73,6 +77,22 @@ Counts run_closed_loop(const config::LoopConfig& config, int warmup, int counted
     if (counting) c.status += test::g_allocations.load() - mark;
     EXPECT_EQ(st.counters.answered, static_cast<std::uint64_t>(k + 1));
     const MoveSample& mv = rt.move();
+    mark = test::g_allocations.load();
+    const TrendSample* ts = trend.on_answer(m, mv, rt.setpoint());
+    if (counting) c.trend += test::g_allocations.load() - mark;
+    EXPECT_EQ(ts != nullptr, k % 3 == 0) << k;
+    if (ts) {
+      ++c.trends;
+      EXPECT_EQ(ts->k, m.seq);
+      EXPECT_EQ(ts->seq, static_cast<std::uint64_t>(k / 3 + 1));
+      EXPECT_EQ(ts->y[0], m.y[0]);
+      EXPECT_EQ(ts->r[0], rt.setpoint()(0));
+      EXPECT_EQ(ts->u[0], mv.u[0]);
+      EXPECT_EQ(ts->du[0], mv.du[0]);
+      EXPECT_EQ(ts->alpha, mv.alpha);
+      EXPECT_EQ(ts->controllers.size(), mv.controllers.size());
+      EXPECT_EQ(ts->state, mv.state);
+    }
     if (counting) {
       ++c.moves;
       for (const auto& cs : mv.controllers)
@@ -100,6 +120,8 @@ TEST(RuntimeAllocations, UnconstrainedMeasurementAndStatusAllocateNothing) {
   EXPECT_EQ(c.moves, 200);
   EXPECT_EQ(c.measurement, 0) << "LoopRuntime::on_measurement";
   EXPECT_EQ(c.status, 0) << "LoopRuntime::status";
+  EXPECT_EQ(c.trend, 0) << "TrendRecorder::on_answer";
+  EXPECT_EQ(c.trends, (205 + 2) / 3);
 }
 
 TEST(RuntimeAllocations, ConstrainedMeasurementAndStatusAllocateNothing) {
@@ -112,4 +134,5 @@ TEST(RuntimeAllocations, ConstrainedMeasurementAndStatusAllocateNothing) {
   EXPECT_GT(c.bound_active, 20) << "the limits must bind, or this is the unconstrained test again";
   EXPECT_EQ(c.measurement, 0) << "LoopRuntime::on_measurement";
   EXPECT_EQ(c.status, 0) << "LoopRuntime::status";
+  EXPECT_EQ(c.trend, 0) << "TrendRecorder::on_answer";
 }
