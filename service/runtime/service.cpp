@@ -1,4 +1,5 @@
 #include "runtime/service.hpp"
+#include "runtime/trend.hpp"
 
 #include <dds/dds.h>
 #include <spdlog/spdlog.h>
@@ -65,6 +66,7 @@ class Worker {
         owner_(owner),
         options_(options),
         topics_(participant),
+        trend_topic_(participant),
         slot_of_(registry.size(), no_slot),
         stop_(participant),
         waitset_(participant) {
@@ -145,6 +147,7 @@ class Worker {
         s.held = rt.move();  // sized at setup
       }
       check(dds_get_guid(s.moves->writer().handle(), &s.guid), "dds_get_guid(move writer)");
+      s.trend.emplace(rt.loop_id(), rt.controller().ny(), rt.controller().nu(), rt.config().trend_decimation);
       s.conflict_window_ns = (static_cast<std::int64_t>(rt.config().timeouts.hold_after_missing) + 1) * to_ns(ts).count();
       slot_of_[i] = slots_.size();
       slots_.push_back(s);
@@ -162,6 +165,7 @@ class Worker {
                       dds::with_user_data(arbitrated ? dds::arbitrated_status_writer_qos(options.liveliness_lease)
                                                      : dds::status_qos(options.liveliness_lease),
                                           "armpc-endpoints=" + endpoints));
+    trends_.emplace(participant, trend_topic_, dds::trend_qos());
   }
 
   ~Worker() {
@@ -173,14 +177,17 @@ class Worker {
 
   void stop() { stop_.set(true); }
   std::size_t loops() const { return slots_.size(); }
+  std::int64_t last_wake_ns() const { return last_wake_ns_.load(std::memory_order_relaxed); }
 
   void run() {
     std::int64_t now = dds::now_ns();
     for (Slot& s : slots_) publish_status(s, now);
     std::int64_t next_tick = now + tick_ns_;
+    last_wake_ns_.store(now, std::memory_order_relaxed);
     while (!stop_.triggered()) {
       waitset_.wait_until(std::min(next_tick, next_answer_deadline()));
       if (stop_.triggered()) break;
+      last_wake_ns_.store(dds::now_ns(), std::memory_order_relaxed);
       tunings_->take_each([&](const TuningSample& t, const dds_sample_info_t& info) {
         on_tuning(t, info.publication_handle);
       });
@@ -229,6 +236,7 @@ class Worker {
     std::int64_t last_status_ns = 0;
     bool status_written = false;
     bool status_silent = false;  // tracking while another service answers: its Status unregistered
+    std::optional<TrendRecorder> trend;  // sized at setup
     // Hot standby only:
     std::optional<LoopArbiter> arbiter;
     MoveSample held;  // the move held while tracking (a copy: the runtime's is overwritten next step)
@@ -323,6 +331,18 @@ class Worker {
       s.moves->write(mv);
     } catch (const std::exception& e) {
       spdlog::error("loop {}: move write for seq {} failed: {}", s.loop->loop_id(), mv.seq, e.what());
+    }
+  }
+
+  // The loop's Trend of this interval, when it is one to publish (best-effort: never waits).
+  void write_trend(Slot& s, const MeasurementSample& m) {
+    const LoopRuntime& rt = *s.loop;
+    const TrendSample* t = s.trend->on_answer(m, rt.move(), rt.setpoint());
+    if (!t) return;
+    try {
+      trends_->write(*t);
+    } catch (const std::exception& e) {
+      spdlog::error("loop {}: trend write for seq {} failed: {}", rt.loop_id(), t->k, e.what());
     }
   }
 
@@ -526,7 +546,10 @@ class Worker {
         if (s->arbiter->pending()) s->held = s->loop->move();  // assign: no allocation once sized
         if (answer && !was_answering) publish_status(*s, now);
       }
-      if (answer) write_move(*s, s->loop->move());
+      if (answer) {
+        write_move(*s, s->loop->move());
+        write_trend(*s, m);
+      }
       if (s->loop->state() != before) {
         spdlog::info("loop {}: {} -> {}", s->loop->loop_id(), to_string(before), to_string(s->loop->state()));
         publish_status(*s, now);
@@ -557,19 +580,29 @@ class Worker {
     publish_status(*s, now);
   }
 
-  // Reading the status resets it, so each loss is seen once. A lost writer is matched by its
-  // handle against each loop's supervisor; when no Tuning writer is alive at all, every loop
-  // with a supervisor lost it (several losses may have been folded into one status change).
+  // Reading the status resets it, so each change is seen once. A writer that lost its
+  // liveliness (alive -> not alive: its process died or hangs, or its host is cut off; the
+  // Tuning lease is shorter than any participant lease we ship, so this comes first) is matched
+  // by its handle against each loop's supervisor; when no Tuning writer is alive at all, every
+  // loop with a supervisor lost it (several losses may have been folded into one status
+  // change). A writer that is gone while alive was deleted: its supervisor ended normally
+  // (`armpc-supervisor set` exits after the acknowledgement), which is no loss.
   void check_tuning_liveliness() {
     dds_liveliness_changed_status_t st{};
     if (dds_get_liveliness_changed_status(tunings_->reader().handle(), &st) < 0) return;
-    if (st.alive_count_change >= 0 && st.not_alive_count_change <= 0) return;
     const std::int64_t now = dds::now_ns();
-    spdlog::info("tuning writer {:x} {} (alive Tuning writers: {})", st.last_publication_handle,
-                 st.not_alive_count_change > 0 ? "lost its liveliness" : "is gone (deleted, or its participant's lease expired)",
-                 st.alive_count);
-    for (Slot& s : slots_)
-      if (s.loop->on_supervisor_lost(st.last_publication_handle, st.alive_count == 0, now)) publish_status(s, now);
+    if (st.not_alive_count_change > 0) {
+      spdlog::info("tuning writer {:x} lost its liveliness (alive Tuning writers: {})", st.last_publication_handle,
+                   st.alive_count);
+      for (Slot& s : slots_)
+        if (s.loop->on_supervisor_lost(st.last_publication_handle, st.alive_count == 0, now)) publish_status(s, now);
+    } else if (st.alive_count_change < 0) {
+      spdlog::info("tuning writer {:x} ended (deleted; alive Tuning writers: {})", st.last_publication_handle,
+                   st.alive_count);
+      for (Slot& s : slots_)
+        if (s.loop->on_supervisor_ended(st.last_publication_handle))
+          spdlog::info("loop {}: supervisor '{}' ended; the loop keeps its tuning", s.loop->loop_id(), s.loop->requester());
+    }
   }
 
   void on_setpoint(const SetpointSample& sp) {
@@ -640,12 +673,15 @@ class Worker {
   const std::vector<std::size_t>& owner_;
   const ServiceOptions& options_;
   dds::Topics topics_;
+  // Only the service writes these (and under DDS Security only it may create them).
+  dds::Topic<armpc_Trend> trend_topic_;
   std::unique_ptr<DeadlineSlot[]> deadlines_;  // before measurements_: outlives its listener
   std::size_t slots_count_ = 0;                // slots_.size(), fixed before the listener is set
   std::optional<dds::SampleReader<MeasurementSample>> measurements_;
   std::optional<dds::SampleReader<TuningSample>> tunings_;
   std::optional<dds::SampleReader<SetpointSample>> setpoints_;
   std::optional<dds::SampleWriter<StatusSample>> statuses_;
+  std::optional<dds::SampleWriter<TrendSample>> trends_;
   std::vector<std::pair<double, std::unique_ptr<dds::SampleWriter<MoveSample>>>> move_writers_;
   std::optional<dds::ReadCondition> measurement_ready_, tuning_ready_, setpoint_ready_;
   std::optional<dds::SampleReader<MoveSample>> peer_moves_;  // other services' Moves of this worker's loops
@@ -670,6 +706,7 @@ class Worker {
   dds::GuardCondition stop_;
   dds::WaitSet waitset_;
   std::int64_t tick_ns_ = 0;
+  std::atomic<std::int64_t> last_wake_ns_{0};  // 0 until run() has entered its loop
 };
 
 struct Service::Impl {
@@ -713,6 +750,12 @@ Service::Service(LoopRegistry& registry, ServiceOptions options) {
 Service::~Service() = default;
 
 std::size_t Service::workers() const { return impl_->workers.size(); }
+
+std::int64_t Service::oldest_worker_wake_ns() const {
+  std::int64_t oldest = std::numeric_limits<std::int64_t>::max();
+  for (const auto& w : impl_->workers) oldest = std::min(oldest, w->last_wake_ns());
+  return impl_->workers.empty() ? 0 : oldest;
+}
 
 void Service::stop() {
   for (auto& w : impl_->workers) w->stop();
