@@ -1,4 +1,9 @@
 cmake_minimum_required(VERSION 3.20)
+# RelWithDebInfo with line tables only (-g1): backtraces keep function names and lines, and the
+# Eigen-heavy sources compile with about 40 % less CPU than with full -g (certificate.cpp: 42 s
+# -> 26 s of CPU, objects 8x smaller). Initial cache values: an existing build keeps its flags.
+set(CMAKE_C_FLAGS_RELWITHDEBINFO "-O2 -g1 -DNDEBUG" CACHE STRING "Flags of RelWithDebInfo builds (C)")
+set(CMAKE_CXX_FLAGS_RELWITHDEBINFO "-O2 -g1 -DNDEBUG" CACHE STRING "Flags of RelWithDebInfo builds (C++)")
 project(armpc VERSION 0.1.0 LANGUAGES C CXX)
 
 set(CMAKE_CXX_STANDARD 17)
