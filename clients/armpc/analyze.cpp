@@ -19,6 +19,7 @@
 
 #include "config/config_error.hpp"
 #include "config/simulation_config.hpp"
+#include "core/analysis/design_benchmark.hpp"
 #include "core/analysis/loop_analysis.hpp"
 #include "gnuplot.hpp"
 #include "subcommand.hpp"
@@ -231,13 +232,12 @@ int analyze(const AnalyzeOptions& opt, std::ostream& out) {
   const analysis::LqgCurve curve =
       analysis::lqg_tradeoff_curve(loops[0].plant, loops[0].plant, tunings[0].q(s.plant.ny), opt.noise,
                                    {opt.lambda_min, opt.lambda_max, opt.lqg_points});
+  const std::vector<analysis::ControllerBenchmark> benchmarks = analysis::controller_benchmarks(loops, curve, opt.noise);
   for (std::size_t i = 0; i < loops.size(); ++i) {
     ControllerAnalysis c{tunings[i].id, loops[i], analysis::closed_loop_eigenvalues(loops[i].a_cl), {}, {}, {}, {}};
     for (analysis::Mismatch m : analysis::kAllMismatches) c.bounds.push_back(analysis::robustness_bound(c.loop, m));
-    if (std::abs(c.eigenvalues.front()) < 1.0) {
-      c.variances = analysis::closed_loop_variances(c.loop, opt.noise);
-      c.distance = analysis::distance_to_curve(curve, c.variances->sum_du(), c.variances->sum_y());
-    }
+    c.variances = benchmarks[i].variances;
+    c.distance = benchmarks[i].distance;
     if (i < 2) c.simulated = analysis::simulated_performance(s, i == 0 ? 0.0 : 1.0, sc.cost_input_weight);
     ctrl.push_back(std::move(c));
   }

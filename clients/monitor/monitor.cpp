@@ -74,6 +74,9 @@ class Monitor {
       received_[s.loop_id] = std::chrono::steady_clock::now();
       on_status(s);
     });
+    performances_.take_each([&](const PerformanceSample& p, const dds_sample_info_t&) {
+      if (!refused(p.loop_id, "Performance")) performance_[p.loop_id] = p;
+    });
     moves_.take_each([&](const MoveSample& m, const dds_sample_info_t&) {
       if (refused(m.loop_id, "Move")) return;
       LastMove& lm = move_[m.loop_id];
@@ -118,8 +121,29 @@ class Monitor {
       if (s.move_writer_conflict) os << "  MOVE WRITER CONFLICT: two services answer this loop\n";
       if (!s.refused_writer.empty()) os << "  refused Measurement writer: " << config::escaped(s.refused_writer) << "\n";
       if (!s.last_error.empty()) os << "  last error: " << config::escaped(s.last_error, 300) << "\n";
+      if (const auto p = performance_.find(id); p != performance_.end()) print_performance(os, p->second);
     }
     if (status_.empty()) os << "(no Status received yet)\n";
+  }
+
+  // The loop's last assessment (chapter 10): one line, and one more when the model disagrees.
+  static void print_performance(std::ostream& os, const PerformanceSample& p) {
+    os << "  performance (last " << p.window << " intervals, to seq " << p.k << "): harris";
+    for (std::size_t i = 0; i < p.harris_index.size(); ++i)
+      os << " " << fmt_number(p.harris_index[i], "%.3f") << "+-"
+         << fmt_number(i < p.harris_half_width.size() ? p.harris_half_width[i] : 0.0, "%.3f");
+    os << ", LQG distance " << fmt_number(p.lqg_log_distance, "%.3g") << " (var y " << fmt_number(p.var_y, "%.3g")
+       << ", var du " << fmt_number(p.var_du, "%.3g");
+    if (p.predicted)
+      os << "; design " << fmt_number(p.predicted_var_y, "%.3g") << ", " << fmt_number(p.predicted_var_du, "%.3g");
+    os << ")\n";
+    if (p.model_mismatch)
+      os << "  MODEL MISMATCH: measured variances differ from the design's prediction beyond performance.mismatch_ratio\n";
+  }
+  static std::string fmt_number(double v, const char* format) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, format, v);
+    return buf;
   }
 
   const LastMove* last_move(const std::string& id) const {
@@ -144,6 +168,7 @@ class Monitor {
   // permissions name (deploy/security/make-pki.sh).
   dds::Topic<armpc_Status> status_topic_{participant_};
   dds::Topic<armpc_Move> move_topic_{participant_};
+  dds::Topic<armpc_Performance> performance_topic_{participant_};
   // A deep reader history: a recording keeps every Status sample, also those published in a
   // burst between two polls (a Tuning applied in the middle of a fast lock-step run).
   static dds::Qos deep_status_qos() {
@@ -153,6 +178,8 @@ class Monitor {
   }
   dds::SampleReader<StatusSample> statuses_{participant_, status_topic_, deep_status_qos()};
   dds::SampleReader<MoveSample> moves_{participant_, move_topic_, dds::move_reader_qos(std::chrono::seconds(1))};
+  dds::SampleReader<PerformanceSample> performances_{participant_, performance_topic_, dds::performance_qos()};
+  std::map<std::string, PerformanceSample> performance_;
   std::map<std::string, StatusSample> status_;
   std::map<std::string, std::chrono::steady_clock::time_point> received_;  // of each loop's last Status
   std::map<std::string, LastMove> move_;

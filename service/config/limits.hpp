@@ -27,6 +27,8 @@ inline constexpr double max_duration_s = 1e6;
 /// `trend.decimation`: a Trend every N answered intervals (0: none). Above this a loop's trend
 /// would be too sparse to plot; it also keeps the countdown far from overflow.
 inline constexpr int max_trend_decimation = 100000;
+/// `performance.window`: intervals in the assessment's sliding window (its buffers are sized by it).
+inline constexpr int max_performance_window = 100000;
 /// A configuration, model or simulation file is read only when it is a regular file of at most
 /// this many bytes.
 inline constexpr std::size_t max_file_bytes = std::size_t{16} << 20;

@@ -193,6 +193,24 @@ MeasurementRange parse_measurement_range(const ConfigNode& node, int ny, int nu)
 
 namespace {
 
+// `performance: {window, every, ar_order, mismatch_ratio, disturbance_variance, measurement_variance}`.
+void parse_performance(const ConfigNode& node, PerformanceConfig& p) {
+  node.expect_keys({"window", "every", "ar_order", "mismatch_ratio", "disturbance_variance", "measurement_variance"});
+  auto& mv = p.assessment.minimum_variance;
+  if (node.has("ar_order")) mv.ar_order = node["ar_order"].as_int(1, 50);
+  if (node.has("window")) {
+    const auto shortest = static_cast<int>(mv.min_samples());
+    p.window = static_cast<std::uint32_t>(node["window"].as_int(0, max_performance_window));
+    if (p.window > 0 && static_cast<int>(p.window) < shortest)
+      node["window"].fail("window must be 0 (off) or at least " + std::to_string(shortest) + " intervals (" +
+                          std::to_string(mv.batches) + " batches of 10 ar_order), got " + std::to_string(p.window));
+  }
+  if (node.has("every")) p.every = static_cast<std::uint32_t>(node["every"].as_int(1, max_performance_window));
+  if (node.has("mismatch_ratio")) p.assessment.mismatch_ratio = node["mismatch_ratio"].as_double_in(1.01, 1e6);
+  if (node.has("disturbance_variance")) p.noise.disturbance_variance = node["disturbance_variance"].as_double_in(1e-12, 1e12);
+  if (node.has("measurement_variance")) p.noise.measurement_variance = node["measurement_variance"].as_double_in(1e-12, 1e12);
+}
+
 // Every input the move problem may command (limits.u_min .. u_max) must be one the plant may
 // report back (measurement_range.u_applied_*): otherwise the service commands u = 1.5, refuses
 // every sample reporting it as out of range, and the loop holds with u frozen.
@@ -229,7 +247,7 @@ static SeqWindows parse_seq_windows(const ConfigNode& node) {
 LoopConfig parse_loop(const ConfigNode& node) {
   node.expect_keys({"loop_id", "plant", "description", "sample_time", "model", "controllers", "limits", "alpha", "failsafe",
                     "timeouts", "seq_window", "measurement_range", "setpoint", "certification", "solver", "supervisor", "input_names",
-                    "output_names", "trend"});
+                    "output_names", "trend", "performance"});
   LoopConfig lc;
   lc.source = node.file() + ":" + std::to_string(node.line());
   const ConfigNode id = node.required("loop_id");
@@ -345,6 +363,7 @@ LoopConfig parse_loop(const ConfigNode& node) {
     t.expect_keys({"decimation"});
     if (t.has("decimation")) lc.trend_decimation = static_cast<std::uint32_t>(t["decimation"].as_int(0, max_trend_decimation));
   }
+  if (node.has("performance")) parse_performance(node["performance"], lc.performance);
   const auto names = [&](const char* key, int count, const std::vector<std::string>& from_model, const char* prefix) {
     const ConfigNode n = node[key];
     if (!n.defined()) return from_model.empty() ? default_names(prefix, count) : from_model;

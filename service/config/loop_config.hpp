@@ -3,12 +3,14 @@
 // lists every key).
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
 #include <string>
 #include <vector>
 
 #include "config/config_node.hpp"
 #include "config/model_config.hpp"
+#include "core/analysis/loop_assessment.hpp"
 #include "core/control/certificate.hpp"
 #include "core/control/loop_controller.hpp"
 #include "core/qp/move_audit.hpp"
@@ -73,6 +75,20 @@ struct SupervisorPolicy {
 };
 const char* to_string(SupervisorLostAction a);
 
+/// `performance`: the live assessment of chapter 10 (runtime/performance_monitor.hpp).
+struct PerformanceConfig {
+  /// Intervals in the sliding window; 0: no assessment (and no Performance topic samples).
+  std::uint32_t window = 0;
+  /// Intervals between two assessments; 0: a quarter of the window.
+  std::uint32_t every = 0;
+  analysis::LoopAssessmentOptions assessment;
+  /// The noise model of the design's predicted variances (should describe the plant's).
+  analysis::NoiseModel noise;
+  /// The LQG curve's lambda range and points: those of `armpc analyze`'s defaults.
+  analysis::LqgCurveOptions lqg_curve{1e-5, 1e3, 17};
+  std::uint64_t every_intervals() const { return every > 0 ? every : std::max<std::uint32_t>(1, window / 4); }
+};
+
 struct LoopConfig {
   std::string loop_id;
   /// The loop's plant: the name its Measurement writer gives (armpc-plant --requester, USER_DATA
@@ -100,6 +116,7 @@ struct LoopConfig {
   /// `trend.decimation`: the loop publishes a Trend (r, y, u, du, alpha, solver path, state)
   /// every this many answered intervals, starting with the first; 0: no Trend.
   std::uint32_t trend_decimation = 1;
+  PerformanceConfig performance;
   std::vector<std::string> input_names;   ///< nu names (default: the model file's, else u1 ..)
   std::vector<std::string> output_names;  ///< ny names (default: the model file's, else y1 ..)
   std::string description;

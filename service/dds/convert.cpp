@@ -497,4 +497,41 @@ const armpc_Trend& WireView<TrendSample>::borrow(const TrendSample& in) {
   return wire_;
 }
 
+void from_wire(const armpc_Performance& in, PerformanceSample& out) {
+  assign_bounded(in.loop_id, out.loop_id);
+  out.seq = in.seq;
+  out.source_stamp_ns = in.source_stamp_ns;
+  out.k = in.k;
+  out.window = in.window;
+  assign_trend_signals(in.harris_index, out.harris_index);
+  assign_trend_signals(in.harris_half_width, out.harris_half_width);
+  out.var_y = in.var_y;
+  out.var_du = in.var_du;
+  out.lqg_log_distance = in.lqg_log_distance;
+  out.lqg_variance_ratio = in.lqg_variance_ratio;
+  out.predicted = in.predicted;
+  out.predicted_var_y = in.predicted_var_y;
+  out.predicted_var_du = in.predicted_var_du;
+  out.model_mismatch = in.model_mismatch;
+}
+
+const armpc_Performance& WireView<PerformanceSample>::borrow(const PerformanceSample& in) {
+  copy_bounded(in.loop_id, wire_.loop_id, "Performance.loop_id");
+  wire_.seq = in.seq;
+  wire_.source_stamp_ns = in.source_stamp_ns;
+  wire_.k = in.k;
+  wire_.window = in.window;
+  borrow_trend_signals(in.harris_index, wire_.harris_index, "Performance.harris_index");
+  borrow_trend_signals(in.harris_half_width, wire_.harris_half_width, "Performance.harris_half_width");
+  wire_.var_y = in.var_y;
+  wire_.var_du = in.var_du;
+  wire_.lqg_log_distance = in.lqg_log_distance;
+  wire_.lqg_variance_ratio = in.lqg_variance_ratio;
+  wire_.predicted = in.predicted;
+  wire_.predicted_var_y = in.predicted_var_y;
+  wire_.predicted_var_du = in.predicted_var_du;
+  wire_.model_mismatch = in.model_mismatch;
+  return wire_;
+}
+
 }  // namespace armpc::dds

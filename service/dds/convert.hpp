@@ -51,6 +51,10 @@ template <>
 struct WireTypeOf<TrendSample> {
   using type = armpc_Trend;
 };
+template <>
+struct WireTypeOf<PerformanceSample> {
+  using type = armpc_Performance;
+};
 template <class Sample>
 using WireType = typename WireTypeOf<Sample>::type;
 
@@ -60,6 +64,7 @@ void from_wire(const armpc_Move& in, MoveSample& out);
 void from_wire(const armpc_Tuning& in, TuningSample& out);
 void from_wire(const armpc_Status& in, StatusSample& out);
 void from_wire(const armpc_Trend& in, TrendSample& out);
+void from_wire(const armpc_Performance& in, PerformanceSample& out);
 
 // Enumerations one by one. A value outside the enumeration (a foreign or newer writer)
 // maps to the safe end: bad quality, faulted loop, no solver path, invalid input.
@@ -134,6 +139,15 @@ class WireView<TrendSample> {
  private:
   armpc_Trend wire_{};
   std::array<armpc_ControllerSolve, max_controllers_per_move> controllers_{};
+};
+
+template <>
+class WireView<PerformanceSample> {
+ public:
+  const armpc_Performance& borrow(const PerformanceSample& in);
+
+ private:
+  armpc_Performance wire_{};
 };
 
 }  // namespace armpc::dds

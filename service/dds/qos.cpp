@@ -159,6 +159,8 @@ Qos trend_qos() {
   return q;
 }
 
+Qos performance_qos() { return reliable_keep_last(1, DDS_DURABILITY_TRANSIENT_LOCAL); }
+
 Qos status_qos(std::chrono::nanoseconds liveliness_lease) {
   Qos q = reliable_keep_last(1, DDS_DURABILITY_TRANSIENT_LOCAL);
   dds_qset_liveliness(q.get(), DDS_LIVELINESS_MANUAL_BY_TOPIC, to_duration(liveliness_lease));

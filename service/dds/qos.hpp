@@ -107,4 +107,8 @@ Qos status_qos(std::chrono::nanoseconds liveliness_lease);
 // stalled reader cannot hold up a loop; a reader that falls behind sees the newest interval.
 Qos trend_qos();
 
+// armpc_Performance: reliable, transient-local, keep-last 1 per loop (a monitor started later
+// gets each loop's last assessment). Written once per performance.every intervals.
+Qos performance_qos();
+
 }  // namespace armpc::dds

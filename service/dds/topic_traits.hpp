@@ -46,4 +46,10 @@ struct TopicTraits<armpc_Trend> {
   static constexpr const char* name = "armpc_Trend";
 };
 
+template <>
+struct TopicTraits<armpc_Performance> {
+  static const dds_topic_descriptor_t* descriptor() noexcept { return &armpc_Performance_desc; }
+  static constexpr const char* name = "armpc_Performance";
+};
+
 }  // namespace armpc::dds

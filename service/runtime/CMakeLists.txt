@@ -7,7 +7,8 @@ add_library(armpc_runtime STATIC
   service.cpp
   standby.cpp
   systemd_notifier.cpp
-  trend.cpp)
+  trend.cpp
+  performance_monitor.cpp)
 target_include_directories(armpc_runtime PUBLIC ${PROJECT_SOURCE_DIR}/service)
 target_link_libraries(armpc_runtime PUBLIC armpc_core armpc_config armpc_dds spdlog::spdlog Threads::Threads PkgConfig::SYSTEMD)
 set_target_properties(armpc_runtime PROPERTIES POSITION_INDEPENDENT_CODE ON)

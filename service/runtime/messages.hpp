@@ -283,4 +283,19 @@ struct TrendSample {
   LoopState state = LoopState::waiting;
 };
 
+struct PerformanceSample {
+  std::string loop_id;
+  std::uint64_t seq = 0;
+  std::int64_t source_stamp_ns = 0;
+  std::uint64_t k = 0;
+  std::uint32_t window = 0;
+  std::vector<double> harris_index;       // ny
+  std::vector<double> harris_half_width;  // ny
+  double var_y = 0.0, var_du = 0.0;
+  double lqg_log_distance = 0.0, lqg_variance_ratio = 0.0;
+  bool predicted = false;
+  double predicted_var_y = 0.0, predicted_var_du = 0.0;
+  bool model_mismatch = false;
+};
+
 }  // namespace armpc

@@ -1,4 +1,5 @@
 #include "runtime/service.hpp"
+#include "runtime/performance_monitor.hpp"
 #include "runtime/trend.hpp"
 
 #include <dds/dds.h>
@@ -67,6 +68,7 @@ class Worker {
         options_(options),
         topics_(participant),
         trend_topic_(participant),
+        performance_topic_(participant),
         slot_of_(registry.size(), no_slot),
         stop_(participant),
         waitset_(participant) {
@@ -148,6 +150,7 @@ class Worker {
       }
       check(dds_get_guid(s.moves->writer().handle(), &s.guid), "dds_get_guid(move writer)");
       s.trend.emplace(rt.loop_id(), rt.controller().ny(), rt.controller().nu(), rt.config().trend_decimation);
+      if (rt.config().performance.window > 0) s.performance.emplace(rt.config());
       s.conflict_window_ns = (static_cast<std::int64_t>(rt.config().timeouts.hold_after_missing) + 1) * to_ns(ts).count();
       slot_of_[i] = slots_.size();
       slots_.push_back(s);
@@ -166,6 +169,7 @@ class Worker {
                                                      : dds::status_qos(options.liveliness_lease),
                                           "armpc-endpoints=" + endpoints));
     trends_.emplace(participant, trend_topic_, dds::trend_qos());
+    performances_.emplace(participant, performance_topic_, dds::performance_qos());
   }
 
   ~Worker() {
@@ -217,6 +221,7 @@ class Worker {
             spdlog::warn("loop {}: measurement deadline missed ({} in total)", rt.loop_id(), rt.counters().deadline_missed);
           }
         for (Slot& s : slots_) {
+          if (s.performance && s.performance->due()) publish_performance(s, now);
           if (!s.arbiter) end_conflict_when_peer_silent(s, now);
           const bool changed = s.loop->on_tick(now);
           if (changed) spdlog::warn("loop {}: {} -> holding ({})", s.loop->loop_id(), "running", s.loop->last_error());
@@ -237,6 +242,8 @@ class Worker {
     bool status_written = false;
     bool status_silent = false;  // tracking while another service answers: its Status unregistered
     std::optional<TrendRecorder> trend;  // sized at setup
+    std::optional<PerformanceMonitor> performance;  // performance.window > 0
+    bool performance_failing = false;    // the last assessment failed (logged once)
     // Hot standby only:
     std::optional<LoopArbiter> arbiter;
     MoveSample held;  // the move held while tracking (a copy: the runtime's is overwritten next step)
@@ -343,6 +350,27 @@ class Worker {
       trends_->write(*t);
     } catch (const std::exception& e) {
       spdlog::error("loop {}: trend write for seq {} failed: {}", rt.loop_id(), t->k, e.what());
+    }
+  }
+
+  // The loop's assessment over its window (on the tick, between samples: it allocates).
+  void publish_performance(Slot& s, std::int64_t now) {
+    const std::string& id = s.loop->loop_id();
+    try {
+      const auto started = std::chrono::steady_clock::now();
+      const PerformanceSample& p = s.performance->assess(now);
+      const bool finite = std::isfinite(p.var_y) && std::isfinite(p.var_du) && std::isfinite(p.lqg_log_distance) &&
+                          std::all_of(p.harris_index.begin(), p.harris_index.end(), [](double v) { return std::isfinite(v); });
+      if (!finite) throw DesignError("an index is not finite");
+      performances_->write(p);
+      s.performance_failing = false;
+      spdlog::debug("loop {}: performance seq {} assessed in {:.2f} ms: harris {}, LQG distance {:.3g}{}", id, p.seq,
+                    std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - started).count(),
+                    fmt::join(p.harris_index.begin(), p.harris_index.end(), "/"), p.lqg_log_distance,
+                    p.model_mismatch ? ", MODEL MISMATCH" : "");
+    } catch (const std::exception& e) {
+      if (!s.performance_failing) spdlog::warn("loop {}: performance assessment skipped: {}", id, e.what());
+      s.performance_failing = true;
     }
   }
 
@@ -549,6 +577,7 @@ class Worker {
       if (answer) {
         write_move(*s, s->loop->move());
         write_trend(*s, m);
+        if (s->performance) s->performance->record(m, s->loop->move(), s->loop->setpoint());
       }
       if (s->loop->state() != before) {
         spdlog::info("loop {}: {} -> {}", s->loop->loop_id(), to_string(before), to_string(s->loop->state()));
@@ -675,6 +704,7 @@ class Worker {
   dds::Topics topics_;
   // Only the service writes these (and under DDS Security only it may create them).
   dds::Topic<armpc_Trend> trend_topic_;
+  dds::Topic<armpc_Performance> performance_topic_;
   std::unique_ptr<DeadlineSlot[]> deadlines_;  // before measurements_: outlives its listener
   std::size_t slots_count_ = 0;                // slots_.size(), fixed before the listener is set
   std::optional<dds::SampleReader<MeasurementSample>> measurements_;
@@ -682,6 +712,7 @@ class Worker {
   std::optional<dds::SampleReader<SetpointSample>> setpoints_;
   std::optional<dds::SampleWriter<StatusSample>> statuses_;
   std::optional<dds::SampleWriter<TrendSample>> trends_;
+  std::optional<dds::SampleWriter<PerformanceSample>> performances_;
   std::vector<std::pair<double, std::unique_ptr<dds::SampleWriter<MoveSample>>>> move_writers_;
   std::optional<dds::ReadCondition> measurement_ready_, tuning_ready_, setpoint_ready_;
   std::optional<dds::SampleReader<MoveSample>> peer_moves_;  // other services' Moves of this worker's loops

@@ -3,7 +3,8 @@
 // limit guard, the Move) and LoopRuntime::status (the Status with its running metrics) make no
 // heap allocation, for an unconstrained loop and for a constrained one whose limits bind
 // (shortcut and active-set intervals; Ipopt, a fallback stage, is outside this promise). The
-// Trend the service writes beside the Move (TrendRecorder::on_answer) allocates nothing either.
+// Trend the service writes beside the Move (TrendRecorder::on_answer) and the performance
+// window's record (PerformanceMonitor::record) allocate nothing either.
 // No network: the DDS layer's own buffers are Cyclone's.
 //
 // Counting: tests/support/allocation_counter.hpp (malloc and operator new; under ASan only
@@ -16,6 +17,7 @@
 #include "config/loop_config.hpp"
 #include "core/sim/plant.hpp"
 #include "runtime/loop_runtime.hpp"
+#include "runtime/performance_monitor.hpp"
 #include "runtime/trend.hpp"
 #include "runtime_test_support.hpp"
 #include "../../support/allocation_counter.hpp"
@@ -34,7 +36,7 @@ config::LoopConfig siso_config(const std::string& extra) {
 }
 
 struct Counts {
-  long measurement = 0, status = 0, moves = 0, trend = 0;
+  long measurement = 0, status = 0, moves = 0, trend = 0, performance = 0;
   int trends = 0;  // Trend samples made (decimation 3: the first interval, then every third)
   int constrained_stages = 0;  // intervals answered by shortcut or active set under binding limits
   int bound_active = 0;        // of which the applied move sat on a limit
@@ -44,6 +46,9 @@ struct Counts {
 Counts run_closed_loop(const config::LoopConfig& config, int warmup, int counted) {
   LoopRuntime rt(config);
   runtime::TrendRecorder trend(config.loop_id, 1, 1, 3);
+  config::LoopConfig assessed = config;
+  assessed.performance.window = 800;
+  runtime::PerformanceMonitor performance(assessed);
   sim::TransferFunctionPlant plant({1, 1, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0)}});
   plant.reset(Vector::Zero(1));
   SetpointSample sp;
@@ -80,6 +85,9 @@ Counts run_closed_loop(const config::LoopConfig& config, int warmup, int counted
     mark = test::g_allocations.load();
     const TrendSample* ts = trend.on_answer(m, mv, rt.setpoint());
     if (counting) c.trend += test::g_allocations.load() - mark;
+    mark = test::g_allocations.load();
+    performance.record(m, mv, rt.setpoint());
+    if (counting) c.performance += test::g_allocations.load() - mark;
     EXPECT_EQ(ts != nullptr, k % 3 == 0) << k;
     if (ts) {
       ++c.trends;
@@ -122,6 +130,7 @@ TEST(RuntimeAllocations, UnconstrainedMeasurementAndStatusAllocateNothing) {
   EXPECT_EQ(c.status, 0) << "LoopRuntime::status";
   EXPECT_EQ(c.trend, 0) << "TrendRecorder::on_answer";
   EXPECT_EQ(c.trends, (205 + 2) / 3);
+  EXPECT_EQ(c.performance, 0) << "PerformanceMonitor::record";
 }
 
 TEST(RuntimeAllocations, ConstrainedMeasurementAndStatusAllocateNothing) {

@@ -898,3 +898,31 @@ TEST(ConfigController, IntegratingOutputWithoutSteadyStateWeightTracksTheSetpoin
     EXPECT_NEAR(tr.u(0, k), 0.0, 1e-3) << k;
   }
 }
+
+TEST(ConfigLoops, TrendAndPerformanceDefaultAndAreChecked) {
+  const auto def = parse_loops(ConfigNode::load_string(kLoops, "loops.yaml")["loops"]);
+  EXPECT_EQ(def[0].trend_decimation, 1u);
+  EXPECT_EQ(def[0].performance.window, 0u) << "the assessment is off unless asked for";
+  const auto set = parse_loops(ConfigNode::load_string(
+      kLoops + "    trend: {decimation: 0}\n    performance: {window: 1000, every: 50, ar_order: 5, mismatch_ratio: 2,"
+               " disturbance_variance: 0.01, measurement_variance: 0.001}\n",
+      "loops.yaml")["loops"]);
+  EXPECT_EQ(set[0].trend_decimation, 0u);
+  EXPECT_EQ(set[0].performance.window, 1000u);
+  EXPECT_EQ(set[0].performance.every_intervals(), 50u);
+  EXPECT_EQ(set[0].performance.assessment.minimum_variance.ar_order, 5);
+  EXPECT_EQ(set[0].performance.assessment.mismatch_ratio, 2.0);
+  EXPECT_EQ(set[0].performance.noise.disturbance_variance, 0.01);
+  EXPECT_EQ(set[0].performance.noise.measurement_variance, 0.001);
+  const auto quarter = parse_loops(ConfigNode::load_string(kLoops + "    performance: {window: 800}\n", "loops.yaml")["loops"]);
+  EXPECT_EQ(quarter[0].performance.every_intervals(), 200u);
+  EXPECT_EQ(loops_error(kLoops + "    trend: {decimation: -1}\n").key_path(), "loops[0].trend.decimation");
+  EXPECT_EQ(loops_error(kLoops + "    trend: {every: 2}\n").key_path(), "loops[0].trend.every");
+  // 8 batches of 10 p samples at least: 800 for p = 10.
+  const auto short_window = loops_error(kLoops + "    performance: {window: 799}\n");
+  EXPECT_EQ(short_window.key_path(), "loops[0].performance.window");
+  EXPECT_NE(short_window.message().find("at least 800"), std::string::npos) << short_window.what();
+  EXPECT_EQ(loops_error(kLoops + "    performance: {window: 200000}\n").key_path(), "loops[0].performance.window");
+  EXPECT_EQ(loops_error(kLoops + "    performance: {mismatch_ratio: 1}\n").key_path(), "loops[0].performance.mismatch_ratio");
+  EXPECT_EQ(loops_error(kLoops + "    performance: {windows: 800}\n").key_path(), "loops[0].performance.windows");
+}

@@ -104,3 +104,29 @@ TEST(ThesisExample11_2, AnalyzePrintsRhoRbInBothCoordinatesOverGammaInf) {
     }
   }
 }
+
+TEST(ThesisExample11_1, TheDesignBenchmarkIsWhatAnalyzePrints) {
+  // The loop's own model as the plant (thesis-alpha.yaml: model same_as_plant, exact with
+  // mu 10, n 3): design_benchmark, which armpc-service computes at configuration time, gives
+  // each controller the var(y), var(du) and LQG distance `armpc analyze` prints.
+  const std::string file = kExamples + "thesis-alpha.yaml";
+  const auto r = armpc::testing::run_armpc_tool("analyze " + file + " --lqg-points 17 --lambda-min 1e-5 --lambda-max 1e3");
+  ASSERT_EQ(r.status, 0) << r.output;
+  const auto rows = table_after(r.output, "LQG benchmark (10.5)");
+  const config::SimulationConfig sc = config::load_simulation(file);
+  const auto& loop = sc.scenario.loop;
+  const analysis::DesignBenchmark d = analysis::design_benchmark(loop.model, loop.controllers, {}, {1e-5, 1e3, 17});
+  // The controllers' rows come first (the curve's own table follows, indented like them).
+  ASSERT_GE(rows.size(), loop.controllers.size()) << r.output;
+  ASSERT_EQ(d.controllers.size(), loop.controllers.size());
+  for (std::size_t i = 0; i < loop.controllers.size(); ++i) {
+    ASSERT_GE(rows[i].size(), 5u) << r.output;
+    EXPECT_EQ(rows[i][0], loop.controllers[i].id);
+    const auto& b = d.controllers[i];
+    ASSERT_TRUE(b.variances && b.distance) << loop.controllers[i].id;
+    // Printed with 4 significant digits (var) and 3 (distance).
+    EXPECT_NEAR(std::stod(rows[i][1]), b.variances->sum_y(), 5e-4 * b.variances->sum_y()) << r.output;
+    EXPECT_NEAR(std::stod(rows[i][2]), b.variances->sum_du(), 5e-4 * b.variances->sum_du()) << r.output;
+    EXPECT_NEAR(std::stod(rows[i][4]), b.distance->log_distance, 5e-3 * std::max(1e-3, b.distance->log_distance)) << r.output;
+  }
+}
