@@ -22,6 +22,9 @@ find_package(NLopt REQUIRED)
 # DSDP (libdsdp-dev): the SDP behind the common-Lyapunov certificate; no CMake or pkg-config file.
 find_path(DSDP_INCLUDE_DIR dsdp5.h PATH_SUFFIXES dsdp REQUIRED)
 find_library(DSDP_LIBRARY dsdp REQUIRED)
+# As an imported target so that the installed armpc::core names it (armpcConfig.cmake finds it again).
+add_library(armpc::dsdp UNKNOWN IMPORTED)
+set_target_properties(armpc::dsdp PROPERTIES IMPORTED_LOCATION ${DSDP_LIBRARY})
 find_package(yaml-cpp REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(CLI11 REQUIRED)
@@ -47,6 +50,8 @@ endfunction()
 
 set(ARMPC_LOOPBACK_XML ${CMAKE_SOURCE_DIR}/deploy/cyclonedds/loopback.xml)
 
+# Executables and files installed without a COMPONENT belong to the runtime package.
+set(CMAKE_INSTALL_DEFAULT_COMPONENT_NAME runtime)
 add_subdirectory(service)
 add_subdirectory(clients)
 
@@ -84,8 +89,59 @@ install(FILES deploy/systemd/armpc-.service.d/10-sandbox.conf
 install(FILES deploy/cyclonedds/loopback.xml deploy/cyclonedds/multihost.xml
         DESTINATION share/armpc/cyclonedds COMPONENT runtime)
 install(DIRECTORY deploy/examples/ DESTINATION share/armpc/examples COMPONENT runtime FILES_MATCHING PATTERN "*.yaml")
+# The plant integration kit: the wire types, every DDS configuration, the PKI script.
+install(FILES idl/armpc.idl DESTINATION share/armpc/idl COMPONENT runtime)
+install(FILES deploy/cyclonedds/secure.xml DESTINATION share/armpc/cyclonedds COMPONENT runtime)
+install(PROGRAMS deploy/security/make-pki.sh DESTINATION share/armpc/security COMPONENT runtime)
 install(FILES README.md DESTINATION share/doc/armpc COMPONENT runtime)
 install(DIRECTORY docs/ DESTINATION share/doc/armpc/docs COMPONENT runtime)
+
+# ---- The installed C++ library (component dev: armpc-dev) -------------------------------------
+# armpc::core (the mathematics), armpc::config (YAML files into core structs), armpc::wire and
+# armpc::dds (the generated wire types and the RAII layer a C++ gateway uses). Headers under
+# include/armpc, so a consumer writes #include <armpc/core/...>.
+include(CMakePackageConfigHelpers)
+set(ARMPC_CMAKE_DIR lib/cmake/armpc)
+set(ARMPC_EXPORTED armpc_core)
+foreach(t armpc_config armpc_wire armpc_dds)
+  if(TARGET ${t})
+    list(APPEND ARMPC_EXPORTED ${t})
+  endif()
+endforeach()
+foreach(t ${ARMPC_EXPORTED})
+  string(REPLACE "armpc_" "" name ${t})
+  set_target_properties(${t} PROPERTIES EXPORT_NAME ${name})
+endforeach()
+install(TARGETS ${ARMPC_EXPORTED} EXPORT armpcTargets ARCHIVE DESTINATION lib COMPONENT dev
+        INCLUDES DESTINATION include)
+install(EXPORT armpcTargets NAMESPACE armpc:: DESTINATION ${ARMPC_CMAKE_DIR} COMPONENT dev)
+foreach(part core config dds)
+  install(DIRECTORY service/${part} DESTINATION include/armpc COMPONENT dev FILES_MATCHING PATTERN "*.hpp")
+endforeach()
+# dds/convert.hpp speaks the runtime's plain message structs.
+install(FILES service/runtime/messages.hpp DESTINATION include/armpc/runtime COMPONENT dev)
+if(TARGET armpc_wire)
+  install(FILES ${CMAKE_BINARY_DIR}/service/dds/armpc.h DESTINATION include/armpc COMPONENT dev)
+endif()
+configure_package_config_file(deploy/package/armpcConfig.cmake.in ${CMAKE_BINARY_DIR}/armpcConfig.cmake
+  INSTALL_DESTINATION ${ARMPC_CMAKE_DIR})
+write_basic_package_version_file(${CMAKE_BINARY_DIR}/armpcConfigVersion.cmake COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_BINARY_DIR}/armpcConfig.cmake ${CMAKE_BINARY_DIR}/armpcConfigVersion.cmake
+        DESTINATION ${ARMPC_CMAKE_DIR} COMPONENT dev)
+configure_file(deploy/package/armpc.pc.in ${CMAKE_BINARY_DIR}/armpc.pc @ONLY)
+install(FILES ${CMAKE_BINARY_DIR}/armpc.pc DESTINATION lib/pkgconfig COMPONENT dev)
+
+# Every package carries the licences of what it links, and a changelog (Debian policy 12.5, 12.7).
+set(ARMPC_DEB_PACKAGES runtime armpc dev armpc-dev python python3-armpc)
+string(TIMESTAMP ARMPC_BUILD_DATE "%a, %d %b %Y %H:%M:%S +0000" UTC)
+file(WRITE ${CMAKE_BINARY_DIR}/debian/changelog
+  "armpc (${PROJECT_VERSION}) unstable; urgency=medium\n\n  * Built from the armpc source tree.\n\n -- armpc maintainers <armpc@localhost>  ${ARMPC_BUILD_DATE}\n")
+execute_process(COMMAND gzip -9nf -k ${CMAKE_BINARY_DIR}/debian/changelog)
+while(ARMPC_DEB_PACKAGES)
+  list(POP_FRONT ARMPC_DEB_PACKAGES component package)
+  install(FILES deploy/package/copyright ${CMAKE_BINARY_DIR}/debian/changelog.gz
+          DESTINATION share/doc/${package} COMPONENT ${component})
+endwhile()
 
 # Everything under /etc/armpc is a conffile: an upgrade keeps the site's edits.
 set(ARMPC_CONFFILES "")
@@ -96,6 +152,26 @@ endforeach()
 file(WRITE ${CMAKE_BINARY_DIR}/debian/conffiles "${ARMPC_CONFFILES}")
 
 set(CPACK_PACKAGE_NAME armpc)
+# Three packages: armpc (programs, units, configurations, IDL, docs), armpc-dev (headers, static
+# libraries, CMake and pkg-config files), python3-armpc (the Python module).
+set(CPACK_DEB_COMPONENT_INSTALL ON)
+set(CPACK_COMPONENTS_ALL runtime dev python)
+set(CPACK_DEBIAN_RUNTIME_PACKAGE_NAME armpc)
+set(CPACK_DEBIAN_DEV_PACKAGE_NAME armpc-dev)
+set(CPACK_DEBIAN_PYTHON_PACKAGE_NAME python3-armpc)
+set(CPACK_DEBIAN_DEV_PACKAGE_SECTION libdevel)
+set(CPACK_DEBIAN_PYTHON_PACKAGE_SECTION python)
+set(CPACK_COMPONENT_DEV_DESCRIPTION
+  "armpc: C++ development files\n Headers (include/armpc), static libraries armpc::core, armpc::config, armpc::wire and armpc::dds, armpcConfig.cmake and armpc.pc for building against the ARMarkov MPC core and the armpc DDS wire.")
+set(CPACK_COMPONENT_PYTHON_DESCRIPTION
+  "armpc: Python 3 module\n The armpc module over the ARMarkov MPC core: models, identification, controller design, closed-loop simulation, analysis and the constrained move solver, with numpy arrays in and out.")
+set(CPACK_COMPONENT_RUNTIME_DESCRIPTION
+  "ARMarkov model predictive control service over Cyclone DDS\n armpc-service hosts constrained ARMarkov MPC loops over Cyclone DDS; armpc-plant (plant gateway), armpc-supervisor (alpha blending), armpc-monitor and the offline tool armpc; systemd units, Cyclone DDS configurations, the IDL of the wire.")
+# The development files build against the same Debian libraries the package was built with.
+set(CPACK_DEBIAN_DEV_PACKAGE_DEPENDS
+  "armpc (= ${PROJECT_VERSION}), libeigen3-dev, coinor-libipopt-dev, libnlopt-dev, libdsdp-dev, libyaml-cpp-dev, cyclonedds-dev, pkg-config")
+set(CPACK_DEBIAN_PYTHON_PACKAGE_DEPENDS "python3 (>= 3.11), python3 (<< 3.12), python3-numpy")
+set(CPACK_DEBIAN_PYTHON_PACKAGE_SUGGESTS "python3-matplotlib")
 set(CPACK_PACKAGE_VENDOR "armpc")
 set(CPACK_PACKAGE_CONTACT "armpc maintainers")
 set(CPACK_PACKAGE_DESCRIPTION_SUMMARY "ARMarkov model predictive control service over Cyclone DDS")
@@ -110,6 +186,8 @@ set(CPACK_DEBIAN_PACKAGE_SECTION misc)
 set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
 # Named as well, so the package states what the certificate's SDP needs even without shlibs.
 set(CPACK_DEBIAN_PACKAGE_DEPENDS "libdsdp-5.8gf")
-set(CPACK_DEBIAN_PACKAGE_CONTROL_EXTRA ${CMAKE_BINARY_DIR}/debian/conffiles)
+# gnuplot draws the plots of `armpc analyze --out` and `armpc-monitor plot` (armpc package only).
+set(CPACK_DEBIAN_RUNTIME_PACKAGE_DEPENDS "${CPACK_DEBIAN_PACKAGE_DEPENDS}, gnuplot-nox | gnuplot")
+set(CPACK_DEBIAN_RUNTIME_PACKAGE_CONTROL_EXTRA ${CMAKE_BINARY_DIR}/debian/conffiles)
 set(CPACK_GENERATOR DEB)
 include(CPack)

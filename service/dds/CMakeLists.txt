@@ -5,8 +5,9 @@
 # compiles it exactly once: link armpc_wire (or armpc_dds), never armpc_idl directly.
 idlc_generate(TARGET armpc_idl FILES ${PROJECT_SOURCE_DIR}/idl/armpc.idl DEFAULT_EXTENSIBILITY final)
 add_library(armpc_wire STATIC)
-target_link_libraries(armpc_wire PRIVATE armpc_idl PUBLIC CycloneDDS::ddsc)
-target_include_directories(armpc_wire PUBLIC ${CMAKE_CURRENT_BINARY_DIR})
+# armpc.c is compiled into armpc_wire, so an installed armpc_wire needs nothing of armpc_idl.
+target_link_libraries(armpc_wire PRIVATE $<BUILD_INTERFACE:armpc_idl> PUBLIC CycloneDDS::ddsc)
+target_include_directories(armpc_wire PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}> $<INSTALL_INTERFACE:include/armpc>)
 set_target_properties(armpc_wire PROPERTIES POSITION_INDEPENDENT_CODE ON)
 if(ARMPC_SANITIZE)
   target_compile_options(armpc_wire PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer)
@@ -19,7 +20,7 @@ add_library(armpc_dds STATIC
   error.cpp
   qos.cpp
   status.cpp)
-target_include_directories(armpc_dds PUBLIC ${PROJECT_SOURCE_DIR}/service)
+target_include_directories(armpc_dds PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/service>)
 target_link_libraries(armpc_dds PUBLIC armpc_wire CycloneDDS::ddsc)
 set_target_properties(armpc_dds PROPERTIES POSITION_INDEPENDENT_CODE ON)
 armpc_target_defaults(armpc_dds)

@@ -6,3 +6,7 @@ endif()
 add_test(NAME package_deb COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check_deb.sh ${PROJECT_BINARY_DIR})
 set_tests_properties(package_deb PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 LABELS "package"
   RESOURCE_LOCK armpc_cpack)
+# The installed C++ library (components runtime + dev in a scratch prefix) from an out-of-tree
+# project with find_package(armpc) and with pkg-config (tests/package/check_consumer.sh).
+add_test(NAME package_consumer COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check_consumer.sh ${PROJECT_BINARY_DIR})
+set_tests_properties(package_consumer PROPERTIES TIMEOUT 600 LABELS "package")

@@ -22,7 +22,8 @@ fail() { echo "FAIL: $*" >&2; exit 1; }
 
 echo "== cpack -G DEB"
 (cd "$build" && cpack -G DEB -B "$work/out" >"$work/cpack.log" 2>&1) || { cat "$work/cpack.log" >&2; fail "cpack failed"; }
-deb=$(ls "$work"/out/*.deb)
+# Three packages (CPack components): armpc (the runtime), armpc-dev, python3-armpc.
+deb=$(ls "$work"/out/armpc_*.deb)
 echo "package: $(basename "$deb")"
 dpkg-deb -f "$deb" Package Version Architecture Depends | sed 's/^/  /'
 dpkg -c "$deb" >"$work/listing"
