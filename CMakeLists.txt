@@ -93,6 +93,8 @@ install(DIRECTORY deploy/examples/ DESTINATION share/armpc/examples COMPONENT ru
 install(FILES idl/armpc.idl DESTINATION share/armpc/idl COMPONENT runtime)
 install(FILES deploy/cyclonedds/secure.xml DESTINATION share/armpc/cyclonedds COMPONENT runtime)
 install(PROGRAMS deploy/security/make-pki.sh DESTINATION share/armpc/security COMPONENT runtime)
+# The plant gateway in C, as source to build against the installed tree (clients/gateway).
+install(FILES clients/gateway/CMakeLists.txt clients/gateway/gateway.c DESTINATION share/doc/armpc-dev/gateway COMPONENT dev)
 install(FILES README.md DESTINATION share/doc/armpc COMPONENT runtime)
 install(DIRECTORY docs/ DESTINATION share/doc/armpc/docs COMPONENT runtime)
 
@@ -155,7 +157,10 @@ set(CPACK_PACKAGE_NAME armpc)
 # Three packages: armpc (programs, units, configurations, IDL, docs), armpc-dev (headers, static
 # libraries, CMake and pkg-config files), python3-armpc (the Python module).
 set(CPACK_DEB_COMPONENT_INSTALL ON)
-set(CPACK_COMPONENTS_ALL runtime dev python)
+set(CPACK_COMPONENTS_ALL runtime dev)
+if(TARGET armpc_python)
+  list(APPEND CPACK_COMPONENTS_ALL python)
+endif()
 set(CPACK_DEBIAN_RUNTIME_PACKAGE_NAME armpc)
 set(CPACK_DEBIAN_DEV_PACKAGE_NAME armpc-dev)
 set(CPACK_DEBIAN_PYTHON_PACKAGE_NAME python3-armpc)

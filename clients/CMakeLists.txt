@@ -1,4 +1,4 @@
-foreach(client armpc plant supervisor monitor)
+foreach(client armpc plant supervisor monitor python)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${client}/CMakeLists.txt)
     add_subdirectory(${client})
   endif()

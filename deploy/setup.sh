@@ -11,6 +11,8 @@ pkgs=(
   libyaml-cpp-dev libcli11-dev libspdlog-dev libfmt-dev
   googletest libgtest-dev libgmock-dev libbenchmark-dev
   gnuplot-nox
+  pybind11-dev python3-dev python3-numpy python3-pytest python3-matplotlib   # the Python module
+  lintian                       # checks the .deb packages (docs/deploy.md)
   iproute2 procps openssl
   clang-14 libclang-rt-14-dev   # deploy/fuzz.sh (libFuzzer, ASan, UBSan)
 )

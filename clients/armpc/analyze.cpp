@@ -81,17 +81,20 @@ void write_plots(const std::filesystem::path& dir, const std::string& title, con
   std::filesystem::create_directories(dir);
   {
     std::ofstream f(dir / "lqg_curve.dat");
+    f.precision(17);  // round-trip digits: the data files are compared with other computations
     f << "# lambda var_du var_y (LQG benchmark, 10.5)\n";
     for (const auto& p : curve.points) f << p.weight << ' ' << p.var_du << ' ' << p.var_y << '\n';
   }
   {
     std::ofstream f(dir / "controllers.dat");
+    f.precision(17);
     f << "# id var_du var_y\n";
     for (const auto& c : ctrl)
       if (c.variances) f << '"' << c.id << "\" " << c.variances->sum_du() << ' ' << c.variances->sum_y() << '\n';
   }
   {
     std::ofstream f(dir / "alpha_sweep.dat");
+    f.precision(17);
     f << "# alpha spectral_radius rho_rb rho_gain var_du var_y J settling rho_rb_thesis\n";
     for (const auto& p : sweep)
       f << p.alpha << ' ' << p.spectral_radius << ' ' << p.rho_rb.rho << ' ' << p.rho_gain.rho << ' '
@@ -103,6 +106,7 @@ void write_plots(const std::filesystem::path& dir, const std::string& title, con
   {
     // sigma_min(A_cl - e^{jw} I) (10.41) and the structured margin (10.52) over frequency.
     std::ofstream f(dir / "robustness.dat");
+    f.precision(17);
     f << "# w";
     for (const auto& c : ctrl) f << " sigma_min_" << c.id << " general_" << c.id;
     for (const auto& c : ctrl) f << " sigma_min_thesis_" << c.id;  // (10.41) on A_cl (10.43)
@@ -170,6 +174,16 @@ void write_plots(const std::filesystem::path& dir, const std::string& title, con
   out << "\nPlots in " << dir.string() << ":";
   for (const auto& p : pngs) out << ' ' << p;
   out << " (data *.dat, scripts *.gp)\n";
+}
+
+// The pair's certificate (controllers 0 and 1) with its level, in round-trip digits.
+void write_certificate(const std::filesystem::path& dir, const AlphaCertificate& cert) {
+  std::ofstream f(dir / "certificate.dat");
+  f.precision(17);
+  f << "# level rho alpha_rate_limit radius0 radius1 weighted_norm0 weighted_norm1 segment_stable\n"
+    << to_string(cert.stability.level) << ' ' << cert.stability.rho << ' ' << cert.stability.alpha_rate_limit << ' '
+    << cert.radius0 << ' ' << cert.radius1 << ' ' << cert.weighted_norm0 << ' ' << cert.weighted_norm1 << ' '
+    << (cert.segment.stable ? 1 : 0) << '\n';
 }
 
 // rho_rb in both coordinates with controller 0 redesigned at each gamma_inf (Example 11.2).
@@ -330,7 +344,10 @@ int analyze(const AnalyzeOptions& opt, std::ostream& out) {
   } else {
     out << "\nAlpha sweep: the file has one controller (add a second to sweep alpha)\n";
   }
-  if (!opt.out.empty()) write_plots(opt.out, sc.description.empty() ? sc.file : sc.description, curve, ctrl, sweep, out);
+  if (!opt.out.empty()) {
+    write_plots(opt.out, sc.description.empty() ? sc.file : sc.description, curve, ctrl, sweep, out);
+    if (cert) write_certificate(opt.out, *cert);
+  }
   return exit_ok;
 }
 

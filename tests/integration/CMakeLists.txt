@@ -9,6 +9,7 @@
 #   dds/      10..39   (assigned below in file order), and 160..189 for a check that an
 #             explicit domain id (own + 150) gets the loopback settings too
 #   others:   pick a free range, e.g. runtime 40..69, clients 70..99, fault 100..149
+#   tests/package: 200 (the C gateway against a real service)
 
 # armpc_add_dds_test(<target> DOMAIN <id> SOURCES <files...> [LIBRARIES <libs...>])
 function(armpc_add_dds_test target)

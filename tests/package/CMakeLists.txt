@@ -3,10 +3,21 @@
 if(NOT TARGET armpc-service OR NOT TARGET armpc-plant OR NOT TARGET armpc-supervisor)
   return()
 endif()
-add_test(NAME package_deb COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check_deb.sh ${PROJECT_BINARY_DIR})
+# With the Python module built, its package python3-armpc is checked too.
+if(TARGET armpc_python)
+  set(ARMPC_DEB_PYTHON python)
+endif()
+add_test(NAME package_deb COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check_deb.sh ${PROJECT_BINARY_DIR} ${ARMPC_DEB_PYTHON})
 set_tests_properties(package_deb PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 LABELS "package"
   RESOURCE_LOCK armpc_cpack)
 # The installed C++ library (components runtime + dev in a scratch prefix) from an out-of-tree
 # project with find_package(armpc) and with pkg-config (tests/package/check_consumer.sh).
 add_test(NAME package_consumer COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check_consumer.sh ${PROJECT_BINARY_DIR})
 set_tests_properties(package_consumer PROPERTIES TIMEOUT 600 LABELS "package")
+# The C plant gateway built from the installed tree against a real armpc-service on loopback
+# (tests/package/check_gateway.sh; DDS domain 200, see tests/integration/CMakeLists.txt).
+if(TARGET armpc_python)
+  add_test(NAME package_gateway COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check_gateway.sh ${PROJECT_BINARY_DIR})
+  set_tests_properties(package_gateway PROPERTIES TIMEOUT 600 LABELS "package;dds"
+    ENVIRONMENT "CYCLONEDDS_URI=file://${ARMPC_LOOPBACK_XML};ARMPC_DDS_DOMAIN=200" RESOURCE_LOCK armpc_dds_domain_200)
+endif()

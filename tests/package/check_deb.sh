@@ -8,11 +8,15 @@
 #   4. dry run of the service unit: its ExecStartPre and ExecStart command lines, with the
 #      variables of armpc.env expanded as systemd does, run with the packaged binary and
 #      --check-config on every packaged loops file (exit 0, loops designed and certified)
+#   5. armpc-dev and python3-armpc: headers, CMake and pkg-config files, the gateway source, the
+#      module; `import armpc` from the extracted package alone; lintian errors only those
+#      explained in docs/deploy.md (tests/package/lintian-explained.txt)
 # Exit 0 all good, 1 a check failed, 77 skipped (a tool missing), with the reason.
 set -euo pipefail
 build=${1:-build}
 build=$(cd "$build" && pwd)
-for tool in cpack dpkg-deb systemd-analyze; do
+python=${2:-}  # "python": the build has the Python module, so python3-armpc must be there too
+for tool in cpack dpkg-deb systemd-analyze lintian; do
   command -v "$tool" >/dev/null || { echo "SKIP: $tool not found"; exit 77; }
 done
 
@@ -24,6 +28,9 @@ echo "== cpack -G DEB"
 (cd "$build" && cpack -G DEB -B "$work/out" >"$work/cpack.log" 2>&1) || { cat "$work/cpack.log" >&2; fail "cpack failed"; }
 # Three packages (CPack components): armpc (the runtime), armpc-dev, python3-armpc.
 deb=$(ls "$work"/out/armpc_*.deb)
+dev_deb=$(ls "$work"/out/armpc-dev_*.deb)
+py_deb=""
+[ "$python" != python ] || py_deb=$(ls "$work"/out/python3-armpc_*.deb)
 echo "package: $(basename "$deb")"
 dpkg-deb -f "$deb" Package Version Architecture Depends | sed 's/^/  /'
 dpkg -c "$deb" >"$work/listing"
@@ -70,7 +77,9 @@ for u in "${units[@]}"; do
   unit=/usr/lib/systemd/system/$u.service
   has "$unit" "unit"
   for ef in $(sed -n 's/^EnvironmentFile=-\{0,1\}//p' "$root$unit"); do has "$ef" "EnvironmentFile of $u"; done
-  for doc in $(sed -n 's|^Documentation=file://||p' "$root$unit"); do has "$doc" "Documentation of $u"; done
+  for doc in $(sed -n 's|^Documentation=||p' "$root$unit" | grep -o 'file://[^ ]*' | sed 's|^file://||'); do
+    has "$doc" "Documentation of $u"
+  done
   while IFS= read -r cmd; do
     exe=${cmd%% *}
     has "$exe" "executable of $u"
@@ -114,4 +123,50 @@ for cfg in "${service_configs[@]}"; do
     echo "$out" | grep -E "configuration valid|certification" | sed 's/^.*\(loop \|armpc-service: \)/    \1/'
   done
 done
-echo "package check passed: $(basename "$deb"), $(wc -l <"$work/files") files"
+echo "== armpc-dev and python3-armpc"
+listing() { dpkg -c "$1" | awk '$1 !~ /^d/ { p = $6; sub(/^\./, "", p); print p }' | sort; }
+listing "$dev_deb" >"$work/dev-files"
+in_pkg() { grep -qxF "$2" "$work/$1" || fail "$2 is not in $3"; }
+for f in /usr/share/armpc/idl/armpc.idl /usr/share/armpc/cyclonedds/secure.xml /usr/share/armpc/security/make-pki.sh \
+         /usr/share/doc/armpc/copyright /usr/share/doc/armpc/docs/integration.md; do
+  in_pkg files "$f" "$(basename "$deb")"
+done
+for f in /usr/include/armpc/core/control/loop_controller.hpp /usr/include/armpc/dds/qos.hpp /usr/include/armpc/armpc.h \
+         /usr/lib/libarmpc_core.a /usr/lib/cmake/armpc/armpcConfig.cmake /usr/lib/cmake/armpc/armpcConfigVersion.cmake \
+         /usr/lib/cmake/armpc/armpcTargets.cmake /usr/lib/pkgconfig/armpc.pc /usr/share/doc/armpc-dev/gateway/gateway.c \
+         /usr/share/doc/armpc-dev/copyright; do
+  in_pkg dev-files "$f" "$(basename "$dev_deb")"
+done
+echo "  $(basename "$dev_deb"): $(wc -l <"$work/dev-files") files ($(grep -c '^/usr/include/armpc/' "$work/dev-files") headers); depends: $(dpkg-deb -f "$dev_deb" Depends)"
+if [ -n "$py_deb" ]; then
+  listing "$py_deb" >"$work/py-files"
+  for f in /usr/lib/python3/dist-packages/armpc/__init__.py /usr/share/doc/python3-armpc/copyright \
+           /usr/share/doc/python3-armpc/examples/identify_design_certify.py; do
+    in_pkg py-files "$f" "$(basename "$py_deb")"
+  done
+  grep -q '^/usr/lib/python3/dist-packages/armpc/_armpc\..*\.so$' "$work/py-files" || fail "the compiled module is not in $(basename "$py_deb")"
+  echo "  $(basename "$py_deb"): $(wc -l <"$work/py-files") files; depends: $(dpkg-deb -f "$py_deb" Depends)"
+  # The module from the installed tree alone (the build tree is not on the path): import and use it.
+  dpkg-deb -x "$py_deb" "$root"
+  out=$(cd "$work" && env -u PYTHONPATH PYTHONPATH="$root/usr/lib/python3/dist-packages" PYTHONNOUSERSITE=1 /usr/bin/python3 -c "
+import armpc, numpy as np
+assert armpc.__file__.startswith('$root'), armpc.__file__
+tm = armpc.TransferMatrix([[armpc.DiscreteTransferFunction([0.0, 0.5], [1.0, -0.8])]])
+loop = armpc.LoopController(armpc.model_from_transfer_function(tm, mu=1, n=1), [armpc.ControllerTuning('c', 1, 1)])
+loop.reset(np.zeros(1), np.zeros(1))
+print(armpc.__file__, loop.step(np.zeros(1), np.zeros(1), np.ones(1))['du'][0])
+  ") || fail "python3 -c 'import armpc' from the installed python3-armpc failed"
+  # N2 = M = 1, no move weight, from rest: du = r / b = 2.
+  [ "${out##* }" = "2" ] || fail "the installed module's first move is ${out##* }, expected r / b = 2"
+  echo "  import armpc from the package: ${out% *}; first move ${out##* } (= r / b)"
+fi
+
+echo "== lintian"
+for d in "$deb" "$dev_deb" $py_deb; do
+  lintian --no-tag-display-limit "$d" >"$work/lintian.log" 2>&1 || true
+  errors=$(grep -E '^E: ' "$work/lintian.log" | grep -vFf "$(dirname "$0")/lintian-explained.txt" || true)
+  [ -z "$errors" ] || fail "lintian errors on $(basename "$d") not explained in docs/deploy.md:
+$errors"
+  echo "  $(basename "$d"): $(grep -c '^E: ' "$work/lintian.log" || true) error(s) (each explained in docs/deploy.md), $(grep -c '^W: ' "$work/lintian.log" || true) warning(s)"
+done
+echo "package check passed: $(basename "$deb"), $(wc -l <"$work/files") files; $(basename "$dev_deb")${py_deb:+, $(basename "$py_deb")}"
