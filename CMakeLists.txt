@@ -133,11 +133,14 @@ install(FILES ${CMAKE_BINARY_DIR}/armpcConfig.cmake ${CMAKE_BINARY_DIR}/armpcCon
 configure_file(deploy/package/armpc.pc.in ${CMAKE_BINARY_DIR}/armpc.pc @ONLY)
 install(FILES ${CMAKE_BINARY_DIR}/armpc.pc DESTINATION lib/pkgconfig COMPONENT dev)
 
+# Debian wants "Name <address>" (lintian: malformed-contact); the project has no address of its
+# own, so a build for distribution sets one (docs/deploy.md).
+set(ARMPC_DEB_MAINTAINER "armpc maintainers" CACHE STRING "Maintainer of the .deb packages: Name <address>")
 # Every package carries the licences of what it links, and a changelog (Debian policy 12.5, 12.7).
 set(ARMPC_DEB_PACKAGES runtime armpc dev armpc-dev python python3-armpc)
 string(TIMESTAMP ARMPC_BUILD_DATE "%a, %d %b %Y %H:%M:%S +0000" UTC)
 file(WRITE ${CMAKE_BINARY_DIR}/debian/changelog
-  "armpc (${PROJECT_VERSION}) unstable; urgency=medium\n\n  * Built from the armpc source tree.\n\n -- armpc maintainers <armpc@localhost>  ${ARMPC_BUILD_DATE}\n")
+  "armpc (${PROJECT_VERSION}) unstable; urgency=medium\n\n  * Built from the armpc source tree.\n\n -- ${ARMPC_DEB_MAINTAINER}  ${ARMPC_BUILD_DATE}\n")
 execute_process(COMMAND gzip -9nf -k ${CMAKE_BINARY_DIR}/debian/changelog)
 while(ARMPC_DEB_PACKAGES)
   list(POP_FRONT ARMPC_DEB_PACKAGES component package)
@@ -166,22 +169,29 @@ set(CPACK_DEBIAN_DEV_PACKAGE_NAME armpc-dev)
 set(CPACK_DEBIAN_PYTHON_PACKAGE_NAME python3-armpc)
 set(CPACK_DEBIAN_DEV_PACKAGE_SECTION libdevel)
 set(CPACK_DEBIAN_PYTHON_PACKAGE_SECTION python)
-set(CPACK_COMPONENT_DEV_DESCRIPTION
-  "armpc: C++ development files\n Headers (include/armpc), static libraries armpc::core, armpc::config, armpc::wire and armpc::dds, armpcConfig.cmake and armpc.pc for building against the ARMarkov MPC core and the armpc DDS wire.")
-set(CPACK_COMPONENT_PYTHON_DESCRIPTION
-  "armpc: Python 3 module\n The armpc module over the ARMarkov MPC core: models, identification, controller design, closed-loop simulation, analysis and the constrained move solver, with numpy arrays in and out.")
-set(CPACK_COMPONENT_RUNTIME_DESCRIPTION
-  "ARMarkov model predictive control service over Cyclone DDS\n armpc-service hosts constrained ARMarkov MPC loops over Cyclone DDS; armpc-plant (plant gateway), armpc-supervisor (alpha blending), armpc-monitor and the offline tool armpc; systemd units, Cyclone DDS configurations, the IDL of the wire.")
+# Each package's first description line is its synopsis (so CPACK_PACKAGE_DESCRIPTION_SUMMARY,
+# which CPack would put before every component's, stays unset).
+set(CPACK_COMPONENT_RUNTIME_DESCRIPTION "ARMarkov model predictive control service over Cyclone DDS
+armpc-service hosts constrained ARMarkov MPC loops over Cyclone DDS;
+armpc-plant (plant gateway), armpc-supervisor (alpha blending), armpc-monitor
+and the offline tool armpc; systemd units, Cyclone DDS configurations and the
+IDL of the wire.")
+set(CPACK_COMPONENT_DEV_DESCRIPTION "armpc: C++ headers, static libraries, CMake and pkg-config files
+Headers under include/armpc and the static libraries armpc::core,
+armpc::config, armpc::wire and armpc::dds, with armpcConfig.cmake and
+armpc.pc, for building against the ARMarkov MPC core and the armpc DDS wire;
+the source of a plant gateway in C.")
+set(CPACK_COMPONENT_PYTHON_DESCRIPTION "armpc: Python 3 module over the ARMarkov MPC core
+Models, identification, controller design, closed-loop simulation, analysis
+(LQG curve, robustness bounds, the stability certificate) and the constrained
+move solver, with numpy arrays in and out.")
 # The development files build against the same Debian libraries the package was built with.
 set(CPACK_DEBIAN_DEV_PACKAGE_DEPENDS
   "armpc (= ${PROJECT_VERSION}), libeigen3-dev, coinor-libipopt-dev, libnlopt-dev, libdsdp-dev, libyaml-cpp-dev, cyclonedds-dev, pkg-config")
 set(CPACK_DEBIAN_PYTHON_PACKAGE_DEPENDS "python3 (>= 3.11), python3 (<< 3.12), python3-numpy")
 set(CPACK_DEBIAN_PYTHON_PACKAGE_SUGGESTS "python3-matplotlib")
 set(CPACK_PACKAGE_VENDOR "armpc")
-set(CPACK_PACKAGE_CONTACT "armpc maintainers")
-set(CPACK_PACKAGE_DESCRIPTION_SUMMARY "ARMarkov model predictive control service over Cyclone DDS")
-set(CPACK_PACKAGE_DESCRIPTION
-  "armpc-service hosts constrained ARMarkov MPC loops over Cyclone DDS; armpc-plant (plant gateway), armpc-supervisor (alpha blending), armpc-monitor and the offline tool armpc; systemd units and multi-host Cyclone DDS configuration.")
+set(CPACK_PACKAGE_CONTACT "${ARMPC_DEB_MAINTAINER}")
 set(CPACK_PACKAGING_INSTALL_PREFIX /usr)
 set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
 # Stripped executables (the build keeps its debug information).

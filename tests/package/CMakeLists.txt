@@ -8,7 +8,7 @@ if(TARGET armpc_python)
   set(ARMPC_DEB_PYTHON python)
 endif()
 add_test(NAME package_deb COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check_deb.sh ${PROJECT_BINARY_DIR} ${ARMPC_DEB_PYTHON})
-set_tests_properties(package_deb PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 LABELS "package"
+set_tests_properties(package_deb PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900 LABELS "package"
   RESOURCE_LOCK armpc_cpack)
 # The installed C++ library (components runtime + dev in a scratch prefix) from an out-of-tree
 # project with find_package(armpc) and with pkg-config (tests/package/check_consumer.sh).

@@ -154,10 +154,11 @@ assert armpc.__file__.startswith('$root'), armpc.__file__
 tm = armpc.TransferMatrix([[armpc.DiscreteTransferFunction([0.0, 0.5], [1.0, -0.8])]])
 loop = armpc.LoopController(armpc.model_from_transfer_function(tm, mu=1, n=1), [armpc.ControllerTuning('c', 1, 1)])
 loop.reset(np.zeros(1), np.zeros(1))
-print(armpc.__file__, loop.step(np.zeros(1), np.zeros(1), np.ones(1))['du'][0])
+du = loop.step(np.zeros(1), np.zeros(1), np.ones(1))['du'][0]
+# N2 = M = 1, no move weight, from rest: du = r / b = 2.
+assert abs(du - 2.0) <= 1e-12, f'first move {du!r}, expected r / b = 2'
+print(armpc.__file__, du)
   ") || fail "python3 -c 'import armpc' from the installed python3-armpc failed"
-  # N2 = M = 1, no move weight, from rest: du = r / b = 2.
-  [ "${out##* }" = "2" ] || fail "the installed module's first move is ${out##* }, expected r / b = 2"
   echo "  import armpc from the package: ${out% *}; first move ${out##* } (= r / b)"
 fi
 
