@@ -104,12 +104,14 @@ def test_audi_losses_agree_with_least_squares_of_each_order():
     for row in audi.losses:
         m = audi.model(row["order"])
         assert (m.mu, m.n) == (3, row["order"])
-    # Order 2 from AUDI's factor and from the direct LS agree (same samples: the largest order's).
-    first = 3 + 3 - 1
-    direct = armpc.least_squares(y, u, mu=3, n=2)
-    np.testing.assert_allclose(audi.model(2).markov[1], direct.model.markov[1], atol=1e-3)
-    assert audi.losses[2]["loss"] < audi.losses[0]["loss"]
-    assert first == 5
+    # Order 2 from AUDI's one factor and from a direct LS over the same samples (AUDI fits every
+    # order from the largest order's first sample, mu + n_max - 1 = 5; LS of order 2 starts at
+    # mu + 2 - 1 = 4, so it gets the record from sample 1 on).
+    direct = armpc.least_squares(y[:, 1:], u[:, 1:], mu=3, n=2)
+    assert direct.samples == audi.samples
+    np.testing.assert_allclose(audi.weights(2), direct.weights, atol=1e-9)
+    assert audi.losses[2]["loss"] == pytest.approx(direct.loss, rel=1e-9)
+    assert audi.losses[2]["loss"] < audi.losses[1]["loss"] < audi.losses[0]["loss"]
 
 
 def test_era_realizes_the_markov_blocks():
