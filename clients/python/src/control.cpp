@@ -16,6 +16,12 @@ namespace armpc::python {
 
 namespace {
 
+// Sizes are checked here: the core's per-interval calls take them on trust (no throw, no check).
+void require_size(const Vector& v, Eigen::Index n, const std::string& what) {
+  if (v.size() != n)
+    throw DesignError(what + " needs " + std::to_string(n) + " values, got " + std::to_string(v.size()));
+}
+
 // Absent limits (None) are unbounded: +-infinity for each of the nu inputs.
 MoveLimits loop_limits(int nu, std::optional<Vector> du_min, std::optional<Vector> du_max,
                        std::optional<Vector> u_min, std::optional<Vector> u_max) {
@@ -98,6 +104,8 @@ void bind_design(py::module_& m) {
       .def_property_readonly("gain_steady_state", &ControllerDesign::gain_steady_state)
       .def_property_readonly("steady_state_gain", &ControllerDesign::steady_state_gain)
       .def("unconstrained_moves", [](const ControllerDesign& d, const Vector& error, const Vector& steady_error) {
+        require_size(error, d.n2() * d.ny(), "unconstrained_moves: error (N2 ny)");
+        require_size(steady_error, d.ny(), "unconstrained_moves: steady_error (ny)");
         Vector du(d.moves_size());
         d.unconstrained_moves(error, steady_error, du);
         return du;
@@ -115,12 +123,16 @@ void bind_design(py::module_& m) {
            }),
            py::arg("model"), py::arg("controllers"), py::arg("du_min") = py::none(), py::arg("du_max") = py::none(),
            py::arg("u_min") = py::none(), py::arg("u_max") = py::none())
-      .def("reset", &LoopController::reset, py::arg("y"), py::arg("u_applied"))
+      .def("reset", [](LoopController& l, const Vector& y, const Vector& u) {
+        require_size(y, l.ny(), "reset: y");
+        require_size(u, l.nu(), "reset: u_applied");
+        l.reset(y, u);
+      }, py::arg("y"), py::arg("u_applied"))
       .def("step", [](LoopController& l, const Vector& y, const Vector& u_prev, const Vector& r, double alpha,
                       double failsafe) {
-        if (y.size() != l.ny() || u_prev.size() != l.nu() || r.size() != l.ny())
-          throw DesignError("step: y and setpoint need " + std::to_string(l.ny()) + " values, u_applied " +
-                            std::to_string(l.nu()));
+        require_size(y, l.ny(), "step: y");
+        require_size(u_prev, l.nu(), "step: u_applied");
+        require_size(r, l.ny(), "step: setpoint");
         return move_dict(l.step(y, u_prev, r, alpha, failsafe));
       }, py::arg("y"), py::arg("u_applied"), py::arg("setpoint"), py::arg("alpha") = 0.0, py::arg("failsafe") = 0.0)
       .def("controller", &LoopController::controller, py::arg("index"), py::return_value_policy::reference_internal)
@@ -147,6 +159,8 @@ void bind_move_solver(py::module_& m) {
            py::arg("hessian"), py::arg("nu"), py::arg("control_horizon"), py::arg("du_min"), py::arg("du_max"),
            py::arg("u_min"), py::arg("u_max"))
       .def("solve", [](MoveSolverChain& c, const Vector& q, const Vector& u_prev) {
+        require_size(q, c.dims().n_moves(), "MoveSolver.solve: q (M nu)");
+        require_size(u_prev, c.dims().nu, "MoveSolver.solve: u_prev (nu)");
         const qp::MoveSolution& s = c.solve(q, u_prev);
         py::dict d;
         d["dU"] = s.dU;

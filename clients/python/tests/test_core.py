@@ -173,9 +173,14 @@ def test_core_errors_are_python_exceptions_with_the_message():
         armpc.check_data(np.zeros((1, 5)), np.array([[0.0, 1.0, np.nan, 0.0, 1.0]]))
     with pytest.raises(armpc.ConfigError, match="cannot|open|no such"):
         armpc.load_model("/nonexistent/model.yaml")
-    with pytest.raises(armpc.DesignError, match="step"):
-        loop = armpc.LoopController(first_order(0.8, 0.5), [armpc.ControllerTuning("c", 5, 1)])
+    loop = armpc.LoopController(first_order(0.8, 0.5), [armpc.ControllerTuning("c", 5, 1)])
+    with pytest.raises(armpc.DesignError, match="step: y needs 1 values, got 2"):
         loop.step(np.zeros(2), np.zeros(1), np.zeros(1))
+    with pytest.raises(armpc.DesignError, match="reset: u_applied needs 1 values, got 3"):
+        loop.reset(np.zeros(1), np.zeros(3))
+    solver = armpc.MoveSolver(np.eye(2), 1, 2, -np.ones(1), np.ones(1), -np.ones(1), np.ones(1))
+    with pytest.raises(armpc.DesignError, match="q"):
+        solver.solve(np.zeros(3), np.zeros(1))
 
 
 def test_example_script_writes_its_plot(examples, tmp_path):
