@@ -1,3 +1,3 @@
-foreach(client armpc plant supervisor monitor)
+foreach(client armpc plant supervisor monitor python)
   add_subdirectory(${client})
 endforeach()

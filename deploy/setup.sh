@@ -12,6 +12,8 @@ pkgs=(
   googletest libgtest-dev libgmock-dev libbenchmark-dev
   gnuplot-nox
   libsystemd-dev                # sd_notify: READY and watchdog pings of armpc-service
+  pybind11-dev python3-dev python3-numpy python3-pytest python3-matplotlib   # the Python module
+  lintian                       # checks the .deb packages (docs/deploy.md)
   iproute2 procps openssl
   clang-14 libclang-rt-14-dev   # deploy/fuzz.sh (libFuzzer, ASan, UBSan)
 )
