@@ -150,7 +150,7 @@ void check_steady_state_weights(const ConfigNode& controllers, const std::vector
 MoveLimits parse_limits(const ConfigNode& node, int nu) {
   MoveLimits l = MoveLimits::unlimited(nu);
   if (!node.defined()) return l;
-  node.expect_keys({"du_min", "du_max", "u_min", "u_max"});
+  node.expect_keys({"du_min", "du_max", "u_min", "u_max", "y_min", "y_max", "y_min_weight", "y_max_weight"});
   const std::string per_input = "nu = " + std::to_string(nu) + " entries (one per input)";
   auto read = [&](const char* key, Vector& v) {
     if (node.has(key)) v = node[key].as_vector(nu, true, per_input, true);
@@ -165,6 +165,33 @@ MoveLimits parse_limits(const ConfigNode& node, int nu) {
     if (l.du_max(i) < 0.0) entry(node, "du_max", i).fail("du_max must be >= 0 (holding the input must be allowed), got " + num(l.du_max(i)) + in);
     check_ordered(node, "u_min", "u_max", l.u_min(i), l.u_max(i), i, in);
   }
+  return l;
+}
+
+OutputLimits parse_output_limits(const ConfigNode& node, int ny) {
+  OutputLimits l = OutputLimits::none(ny);
+  if (!node.defined()) return l;
+  const std::string per_output = "ny = " + std::to_string(ny) + " entries (one per output)";
+  auto read = [&](const char* key, Vector& v, bool infinite) {
+    if (node.has(key)) v = node[key].as_vector(ny, true, per_output, infinite);
+  };
+  read("y_min", l.y_min, true);
+  read("y_max", l.y_max, true);
+  read("y_min_weight", l.y_min_weight, false);
+  read("y_max_weight", l.y_max_weight, false);
+  for (int i = 0; i < ny; ++i) {
+    const std::string out = ny > 1 ? " for output " + std::to_string(i + 1) : "";
+    check_ordered(node, "y_min", "y_max", l.y_min(i), l.y_max(i), i, out);
+    if (l.y_min(i) == l.y_max(i))
+      entry(node, "y_max", i).fail("y_min = y_max = " + num(l.y_max(i)) + out + ": a soft output band needs width (use a setpoint)");
+    for (const char* key : {"y_min_weight", "y_max_weight"}) {
+      const double w = std::string(key) == "y_min_weight" ? l.y_min_weight(i) : l.y_max_weight(i);
+      if (!(w > 0.0)) entry(node, key, i).fail(std::string(key) + " must be > 0 (the penalty per unit of violation), got " + num(w) + out);
+    }
+  }
+  for (const char* key : {"y_min", "y_max"})
+    if (node.has(std::string(key) + "_weight") && !node.has(key))
+      node[std::string(key) + "_weight"].fail(std::string(key) + "_weight weighs " + key + ", which is not given");
   return l;
 }
 
@@ -229,7 +256,7 @@ static SeqWindows parse_seq_windows(const ConfigNode& node) {
 LoopConfig parse_loop(const ConfigNode& node) {
   node.expect_keys({"loop_id", "plant", "description", "sample_time", "model", "controllers", "limits", "alpha", "failsafe",
                     "timeouts", "seq_window", "measurement_range", "setpoint", "certification", "solver", "supervisor", "input_names",
-                    "output_names"});
+                    "output_names", "reference_preview"});
   LoopConfig lc;
   lc.source = node.file() + ":" + std::to_string(node.line());
   const ConfigNode id = node.required("loop_id");
@@ -249,6 +276,8 @@ LoopConfig parse_loop(const ConfigNode& node) {
   lc.design.controllers = parse_controllers(controllers, ny, nu);
   check_steady_state_weights(controllers, lc.design.controllers, lc.design.model);
   lc.design.limits = parse_limits(node["limits"], nu);
+  lc.design.output_limits = parse_output_limits(node["limits"], ny);
+  if (node.has("reference_preview")) lc.design.reference_preview = node["reference_preview"].as_bool();
   if (node.has("alpha")) lc.alpha = node["alpha"].as_double_in(0.0, 1.0);
   if (node.has("failsafe")) {
     if (lc.design.controllers.size() != 3) node["failsafe"].fail("failsafe needs three controllers (the third is the fail-safe)");

@@ -121,6 +121,10 @@ void check_steady_state_weights(const ConfigNode& controllers, const std::vector
 /// du_min, du_max, u_min, u_max (each a number for all inputs or one per input; .inf allowed).
 /// An absent node gives unlimited limits.
 MoveLimits parse_limits(const ConfigNode& node, int nu);
+/// The soft output limits of the same `limits` node: y_min, y_max (a number for all outputs or one
+/// per output; .inf allowed) and their weights y_min_weight, y_max_weight (> 0, default
+/// kDefaultOutputLimitWeight). An absent node gives no output limits.
+OutputLimits parse_output_limits(const ConfigNode& node, int ny);
 /// y_min, y_max (ny entries), u_applied_min, u_applied_max (nu entries), each a number for all
 /// entries or one per entry, .inf allowed; min <= max. An absent node gives an unbounded range.
 MeasurementRange parse_measurement_range(const ConfigNode& node, int ny, int nu);

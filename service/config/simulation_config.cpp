@@ -103,7 +103,8 @@ sim::Schedule<Vector> parse_vector_schedule(const ConfigNode& node, const char* 
 
 SimulationConfig parse_simulation(const ConfigNode& root) {
   root.expect_keys({"description", "sample_time", "samples", "seed", "plant", "model", "controllers", "limits",
-                    "alpha", "failsafe", "setpoint", "disturbances", "noise", "u0", "cost_input_weight"});
+                    "alpha", "failsafe", "setpoint", "disturbances", "noise", "u0", "cost_input_weight",
+                    "reference_preview"});
   SimulationConfig sc;
   sc.file = root.file();
   if (root.has("description")) sc.description = root["description"].as_string();
@@ -137,6 +138,8 @@ SimulationConfig parse_simulation(const ConfigNode& root) {
   s.loop.controllers = parse_controllers(controllers, ny, nu);
   check_steady_state_weights(controllers, s.loop.controllers, s.loop.model);
   s.loop.limits = parse_limits(root["limits"], nu);
+  s.loop.output_limits = parse_output_limits(root["limits"], ny);
+  if (root.has("reference_preview")) s.loop.reference_preview = root["reference_preview"].as_bool();
 
   const std::string per_output = "ny = " + std::to_string(ny) + " entries (one per output)";
   const std::string per_input = "nu = " + std::to_string(nu) + " entries (one per input)";

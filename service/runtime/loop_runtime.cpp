@@ -191,6 +191,7 @@ LoopRuntime::LoopRuntime(const config::LoopConfig& config)
   if (config_.setpoint.size() != ny_)
     throw config_error(config_, "setpoint", "needs ny = " + std::to_string(ny_) + " entries");
   setpoint_ = config_.setpoint;
+  preview_ = Vector::Zero(controller_.reference_steps() * ny_);
   y_ = Vector::Zero(ny_);
   u_prev_ = Vector::Zero(nu_);
   du_ = Vector::Zero(nu_);
@@ -469,7 +470,7 @@ Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now
   ramp_alpha();
   double alpha = 0.0, failsafe = 0.0;
   controller_weights(alpha, failsafe);
-  const LoopMove& mv = controller_.step(y_, u_prev_, setpoint_, alpha, failsafe);
+  const LoopMove& mv = controller_.step(y_, u_prev_, reference_for(m.seq), alpha, failsafe);
   // Each controller's move is feasible (the QP chain of core/qp when a limit is finite), and so
   // is their convex blend. The runtime still guards the applied move: it never leaves the
   // limits. A violation beyond rounding is reported as a clip fallback; rounding-level ones
@@ -709,21 +710,40 @@ Outcome LoopRuntime::on_tuning(const TuningSample& t, std::int64_t now_ns, std::
 }
 
 Outcome LoopRuntime::on_setpoint(const SetpointSample& s, std::int64_t now_ns) {
-  if (s.trajectory_steps != 0 || !s.r_trajectory.empty())
+  const bool trajectory = s.trajectory_steps != 0 || !s.r_trajectory.empty();
+  if (trajectory && !config_.design.reference_preview)
     return reject(RejectReason::dimension, s.seq,
                   "setpoint seq " + std::to_string(s.seq) +
-                      " carries a reference trajectory; this loop's controllers take a constant reference r",
+                      " carries a reference trajectory; this loop takes a constant reference r (set reference_preview: "
+                      "true on the loop to accept one)",
                   false);
-  if (s.r.size() != static_cast<std::size_t>(ny_))
+  const std::size_t ny = static_cast<std::size_t>(ny_);
+  if (trajectory && (s.trajectory_steps == 0 || s.trajectory_steps > max_trajectory_steps ||
+                     s.r_trajectory.size() != std::size_t{s.trajectory_steps} * ny))
+    return reject(RejectReason::dimension, s.seq,
+                  "setpoint seq " + std::to_string(s.seq) + ": r_trajectory has " + std::to_string(s.r_trajectory.size()) +
+                      " entries for trajectory_steps " + std::to_string(s.trajectory_steps) + "; it needs trajectory_steps x ny = " +
+                      std::to_string(ny_) + " entries, 1 <= trajectory_steps <= " + std::to_string(max_trajectory_steps),
+                  false);
+  if (!trajectory && s.r.size() != ny)
     return reject(RejectReason::dimension, s.seq,
                   "setpoint has " + std::to_string(s.r.size()) + " entries, the loop has " + std::to_string(ny_) +
                       " outputs",
                   false);
-  if (!finite(s.r)) return reject(RejectReason::nonfinite, s.seq, "setpoint carries a NaN or infinite value", false);
+  const std::vector<double>& values = trajectory ? s.r_trajectory : s.r;
+  if (!finite(values))
+    return reject(RejectReason::nonfinite, s.seq,
+                  std::string("setpoint carries a NaN or infinite value") + (trajectory ? " in r_trajectory" : ""), false);
   // A reference the sensors cannot read is a mistake, not a target.
   const config::MeasurementRange& range = config_.measurement_range;
-  const std::string violation = range_violation("r", s.r, range.y_min, range.y_max, config_.output_names);
-  if (!violation.empty()) return reject(RejectReason::out_of_range, s.seq, "setpoint " + violation, false);
+  std::vector<double> row(ny);
+  for (std::size_t i = 0; i < values.size(); i += ny) {
+    std::copy_n(values.begin() + static_cast<std::ptrdiff_t>(i), ny, row.begin());
+    const std::string violation = range_violation(trajectory ? "r_trajectory" : "r", row, range.y_min, range.y_max, config_.output_names);
+    if (!violation.empty())
+      return reject(RejectReason::out_of_range, s.seq,
+                    "setpoint " + violation + (trajectory ? " at step " + std::to_string(i / ny + 1) : std::string()), false);
+  }
   if (s.seq == setpoint_seq_)
     return reject(RejectReason::duplicate, s.seq, "setpoint seq " + std::to_string(s.seq) + " already applied", false);
   if (s.seq > command_seq_ceiling(now_ns, config_.seq_window.setpoint))
@@ -737,9 +757,30 @@ Outcome LoopRuntime::on_setpoint(const SetpointSample& s, std::int64_t now_ns) {
                       std::to_string(setpoint_seq_),
                   false);
   setpoint_seq_ = s.seq;
-  for (int i = 0; i < ny_; ++i) setpoint_(i) = s.r[static_cast<std::size_t>(i)];
+  // A trajectory's first row is the reference one sample ahead of the next measurement; until
+  // then (and once it is used up) setpoint_ holds the row in force.
+  for (int i = 0; i < ny_; ++i) setpoint_(i) = values[static_cast<std::size_t>(i)];
+  trajectory_steps_ = trajectory ? s.trajectory_steps : 0;
+  trajectory_.assign(values.begin(), trajectory ? values.end() : values.begin());
+  trajectory_base_seq_ = 0;
   ++counters_.setpoints_applied;
   return Outcome::applied;
+}
+
+const Vector& LoopRuntime::reference_for(std::uint64_t seq) {
+  if (trajectory_steps_ == 0) return setpoint_;
+  if (trajectory_base_seq_ == 0 || seq < trajectory_base_seq_) trajectory_base_seq_ = seq;
+  // Measurement seq counts sampling intervals: the sample k0 + j reads rows j, j + 1, ...
+  const std::uint64_t offset = seq - trajectory_base_seq_;
+  const std::uint64_t last = trajectory_steps_ - 1;
+  const Eigen::Index steps = controller_.reference_steps();
+  for (Eigen::Index t = 0; t < steps; ++t) {
+    const std::uint64_t row = std::min<std::uint64_t>(offset + static_cast<std::uint64_t>(t), last);
+    for (int i = 0; i < ny_; ++i) preview_(t * ny_ + i) = trajectory_[row * static_cast<std::uint64_t>(ny_) + static_cast<std::uint64_t>(i)];
+  }
+  setpoint_ = preview_.head(ny_);
+  if (offset >= last) trajectory_steps_ = 0;  // used up: its last row is the constant setpoint_ from now on
+  return preview_;
 }
 
 bool LoopRuntime::on_supervisor_lost(std::uint64_t writer, bool every_writer_lost, std::int64_t /*now_ns*/) {

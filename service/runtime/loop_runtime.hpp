@@ -166,6 +166,10 @@ class LoopRuntime {
   void fill_move(const MeasurementSample& m, const LoopMove& mv, std::int64_t now_ns, std::int64_t solve_ns,
                  bool changed, bool clipped);
   void record_metrics(std::int64_t solve_ns, const Vector& prediction_error, bool saturated);
+  /// The reference step() gets for the measurement with this seq: setpoint_, or with a
+  /// trajectory in force the preview r(k+1..k+N) from it (rows past its end hold the last one).
+  /// No allocation.
+  const Vector& reference_for(std::uint64_t seq);
 
   config::LoopConfig config_;
   LoopController controller_;
@@ -194,6 +198,13 @@ class LoopRuntime {
   bool surface_ = false;
   std::string requester_;
   Vector setpoint_;
+  // Setpoint preview (reference_preview): the trajectory in force, step-major as on the wire,
+  // row i the reference at k0 + 1 + i, k0 the first measurement taken after it was applied
+  // (its seq in trajectory_base_seq_; 0 until then). Empty: the constant setpoint_.
+  std::vector<double> trajectory_;
+  std::uint32_t trajectory_steps_ = 0;
+  std::uint64_t trajectory_base_seq_ = 0;
+  Vector preview_;  // reference_steps() ny, sized at setup
 
   Vector y_, u_prev_, du_, u_;  // workspaces sized at setup
   StatusCounters counters_;
@@ -220,6 +231,10 @@ class LoopRuntime {
   std::vector<qp::MoveAudit> audits_;  // one per constrained controller in audit mode
   bool audit_pending_ = false;         // the last accepted measurement ran the controllers
 };
+
+/// Longest reference trajectory a Setpoint may carry (trajectory_steps): beyond the horizon only
+/// the timing of later changes matters, and this bounds what one sample can make a loop store.
+inline constexpr std::uint32_t max_trajectory_steps = 100000;
 
 /// Text of a whole measurement-reject decision, for logs.
 std::string describe(RejectReason reason, std::uint64_t seq, const std::string& why);

@@ -34,6 +34,35 @@ Validation MoveLimits::validate(int nu) const {
   return std::nullopt;
 }
 
+OutputLimits OutputLimits::none(int ny) {
+  const double inf = std::numeric_limits<double>::infinity();
+  return {Vector::Constant(ny, -inf), Vector::Constant(ny, inf), Vector::Constant(ny, kDefaultOutputLimitWeight),
+          Vector::Constant(ny, kDefaultOutputLimitWeight)};
+}
+
+bool OutputLimits::any_finite() const {
+  auto finite = [](const Vector& v) { return v.size() && v.array().isFinite().any(); };
+  return finite(y_min) || finite(y_max);
+}
+
+Validation OutputLimits::validate(int ny) const {
+  const std::pair<const char*, const Vector*> all[] = {
+      {"y_min", &y_min}, {"y_max", &y_max}, {"y_min_weight", &y_min_weight}, {"y_max_weight", &y_max_weight}};
+  for (const auto& [name, v] : all) {
+    if (v->size() != ny) return std::string("limits: ") + name + " needs " + std::to_string(ny) + " entries";
+    for (Eigen::Index i = 0; i < ny; ++i)
+      if (std::isnan((*v)(i))) return std::string("limits: ") + name + " is NaN";
+  }
+  for (Eigen::Index i = 0; i < ny; ++i) {
+    const std::string out = " for output " + std::to_string(i + 1);
+    if (y_min(i) > y_max(i)) return "limits: y_min > y_max" + out;
+    if (y_min(i) == y_max(i)) return "limits: y_min = y_max" + out + " (a soft band needs width)";
+    if (!(y_min_weight(i) > 0.0 && std::isfinite(y_min_weight(i))) || !(y_max_weight(i) > 0.0 && std::isfinite(y_max_weight(i))))
+      return "limits: y_min_weight and y_max_weight must be positive and finite" + out;
+  }
+  return std::nullopt;
+}
+
 Validation LoopDesign::validate() const {
   if (auto e = model.validate()) return e;
   if (controllers.size() < 1 || controllers.size() > 3)
@@ -43,11 +72,14 @@ Validation LoopDesign::validate() const {
   const bool no_limits = !limits.du_min.size() && !limits.du_max.size() && !limits.u_min.size() && !limits.u_max.size();
   if (!no_limits)
     if (auto e = limits.validate(model.nu())) return e;
+  if (output_limits.y_min.size() || output_limits.y_max.size())
+    if (auto e = output_limits.validate(model.ny())) return e;
   return std::nullopt;
 }
 
 LoopController::LoopController(LoopDesign design) : design_(std::move(design)) {
   if (design_.limits.du_min.size() == 0) design_.limits = MoveLimits::unlimited(design_.model.nu());
+  if (design_.output_limits.y_min.size() == 0) design_.output_limits = OutputLimits::none(design_.model.ny());
   if (auto e = design_.validate()) throw DesignError(*e);
   const ArmarkovModel& model = design_.model;
   int longest_n2 = 0;
@@ -55,9 +87,12 @@ LoopController::LoopController(LoopDesign design) : design_(std::move(design)) {
     designs_.push_back(std::make_unique<ControllerDesign>(model, t));
     longest_n2 = std::max(longest_n2, t.prediction_horizon);
   }
+  reference_steps_ = design_.reference_preview ? longest_n2 : 1;
   history_ = LoopHistory(design_.model, 0);
-  const bool constrained = design_.limits.any_finite();
+  const std::vector<SoftRow> soft = soft_rows_per_step();
+  const bool constrained = design_.limits.any_finite() || !soft.empty();
   const int ny = model.ny();
+  const Eigen::Index nr = reference_steps_ * ny;  // reference entries at the head of the state
   struct Piece {
     Matrix a;           // dU* or q = a [E; e_inf]
     PredictionMap map;  // [f; y_inf] = map z
@@ -72,12 +107,18 @@ LoopController::LoopController(LoopDesign design) : design_(std::move(design)) {
     // K_e E + K_inf e_inf (8.65, 8.74) and the QP's linear term -(G'Q E + gamma_inf2 x_inf' e_inf)
     // are [A_e A_inf] ([1 (x) I; I] r - [f; y_inf]) with [f; y_inf] = PredictionMap z: fold it.
     const PredictionMap pm = predictors_.back().prediction_map(history_);
-    Matrix a(d.moves_size(), pm.outputs.rows());
+    // With soft rows, their scaled free response c f (6.15) follows the linear term.
+    const Eigen::Index ns = constrained ? d.n2() * static_cast<Eigen::Index>(soft.size()) : 0;
+    Matrix a = Matrix::Zero(d.moves_size() + ns, pm.outputs.rows());
+    for (int step = 0; step < d.n2(); ++step)
+      for (std::size_t s = 0; s < soft.size(); ++s)
+        a(d.moves_size() + step * Eigen::Index(soft.size()) + Eigen::Index(s), step * ny + soft[s].output) = -soft[s].scale;
     if (constrained) {
       // ControllerDesign::linear_term's matrices: G'Q and gamma_inf2 x_inf', x_inf = [S_inf 0 .. 0].
-      a.leftCols(d.n2() * ny) = -(d.dynamic().transpose() * d.q_stacked().asDiagonal());
-      a.rightCols(ny).setZero();
-      a.rightCols(ny).topRows(d.nu()) = -t.gamma_inf2() * d.steady_state_gain().transpose();
+      auto lin = a.topRows(d.moves_size());
+      lin.leftCols(d.n2() * ny) = -(d.dynamic().transpose() * d.q_stacked().asDiagonal());
+      lin.rightCols(ny).setZero();
+      lin.rightCols(ny).topRows(d.nu()) = -t.gamma_inf2() * d.steady_state_gain().transpose();
     } else {
       a.leftCols(d.n2() * ny) = d.gain_error();
       a.rightCols(ny) = d.gain_steady_state();
@@ -87,7 +128,7 @@ LoopController::LoopController(LoopDesign design) : design_(std::move(design)) {
   // One matrix for the whole interval: rows [v_0; v_1; ..; f(k+1|k) of controller 0], columns
   // the state [r; vec(y lags); vec(u lags); vec(x^f_0); vec(x^f_1); ..] (see step_map_).
   const Eigen::Index ys = history_.outputs_by_lag().size(), us = history_.inputs_by_lag().size();
-  Eigen::Index rows = ny, cols = ny + ys + us;
+  Eigen::Index rows = ny, cols = nr + ys + us;
   for (const auto& pc : pieces) {
     rows += pc.a.rows();
     cols += pc.map.filter.cols();
@@ -95,21 +136,26 @@ LoopController::LoopController(LoopDesign design) : design_(std::move(design)) {
   step_map_.setZero(rows, cols);
   state_ = Vector::Zero(cols);
   step_out_ = Vector::Zero(rows);
-  y_at_ = ny;
-  u_at_ = ny + ys;
-  Eigen::Index row = 0, col = ny + ys + us;
+  y_at_ = nr;
+  u_at_ = nr + ys;
+  Eigen::Index row = 0, col = nr + ys + us;
   for (std::size_t i = 0; i < pieces.size(); ++i) {
     const Matrix& a = pieces[i].a;
     const PredictionMap& pm = pieces[i].map;
     const int n2 = designs_[i]->n2();
-    // v = a ([1 (x) I; I] r - PredictionMap z).
+    // v = a ([1 (x) I; I] r - PredictionMap z); with a preview, v = a ([r(k+1); ..; r(k+N2);
+    // r(k+N2)] - PredictionMap z): the reference at the end of the horizon is the steady one.
     auto rows_i = step_map_.middleRows(row, a.rows());
-    rows_i.leftCols(ny) = a.rightCols(ny);
-    for (int k = 0; k < n2; ++k) rows_i.leftCols(ny) += a.middleCols(k * ny, ny);
+    const auto r_at = [&](int k) { return rows_i.middleCols(reference_steps_ > 1 ? k * ny : 0, ny); };
+    r_at(n2 - 1) += a.rightCols(ny);
+    for (int k = 0; k < n2; ++k) r_at(k) += a.middleCols(k * ny, ny);
+    rows_i.bottomRows(a.rows() - designs_[i]->moves_size()).leftCols(nr).setZero();  // c f: no reference
     rows_i.middleCols(y_at_, ys).noalias() = -a * pm.outputs;
     rows_i.middleCols(u_at_, us).noalias() = -a * pm.inputs;
     rows_i.middleCols(col, pm.filter.cols()).noalias() = -a * pm.filter;
     out_at_.push_back(row);
+    soft_at_.push_back(row + designs_[i]->moves_size());
+    soft_rows_.push_back(a.rows() - designs_[i]->moves_size());
     xf_at_.push_back(col);
     xf_size_.push_back(pm.filter.cols());
     if (i == 0) {
@@ -129,13 +175,30 @@ LoopController::LoopController(LoopDesign design) : design_(std::move(design)) {
     limits.du_max = design_.limits.du_max;
     limits.u_min = design_.limits.u_min;
     limits.u_max = design_.limits.u_max;
+    const Eigen::Index per_step = static_cast<Eigen::Index>(soft.size());
     for (std::size_t i = 0; i < designs_.size(); ++i) {
+      const ControllerDesign& d = *designs_[i];
       qp::MoveSolverChain chain;
-      const qp::MoveProblemDims dims{model.nu(), designs_[i]->m(), 0, 0};
+      const qp::MoveProblemDims dims{model.nu(), d.m(), soft_rows_[i], per_step};
+      // Soft row (t, s): scale times output soft[s].output at k + 1 + t, i.e. row t ny + o of G.
+      Matrix gy(soft_rows_[i], d.moves_size());
+      limits.y_min.resize(soft_rows_[i]);
+      limits.y_max.resize(soft_rows_[i]);
+      for (Eigen::Index t = 0; t < d.n2(); ++t)
+        for (Eigen::Index s = 0; s < per_step; ++s) {
+          const SoftRow& sr = soft[static_cast<std::size_t>(s)];
+          gy.row(t * per_step + s) = sr.scale * d.dynamic().row(t * ny + sr.output);
+          limits.y_min(t * per_step + s) = sr.lower;
+          limits.y_max(t * per_step + s) = sr.upper;
+        }
+      const std::string who = "controller '" + d.tuning().id + "': ";
       if (const auto e = chain.setup(dims, limits, design_.solver); e != qp::MoveSolverError::none)
-        throw DesignError("controller '" + designs_[i]->tuning().id + "': solver setup: " + qp::to_string(e));
-      if (const auto e = chain.update_hessian(designs_[i]->hessian()); e != qp::MoveSolverError::none)
-        throw DesignError("controller '" + designs_[i]->tuning().id + "': solver Hessian: " + qp::to_string(e));
+        throw DesignError(who + "solver setup: " + qp::to_string(e));
+      if (const auto e = chain.update_hessian(d.hessian()); e != qp::MoveSolverError::none)
+        throw DesignError(who + "solver Hessian: " + qp::to_string(e));
+      if (per_step > 0)
+        if (const auto e = chain.set_soft_output_matrix(gy); e != qp::MoveSolverError::none)
+          throw DesignError(who + "soft output rows: " + qp::to_string(e));
       chains_.push_back(std::move(chain));
       linear_.push_back(Vector::Zero(designs_[i]->moves_size()));
     }
@@ -146,6 +209,23 @@ LoopController::LoopController(LoopDesign design) : design_(std::move(design)) {
   move_.u = Vector::Zero(model.nu());
   move_.prediction_error = Vector::Zero(model.ny());
   reset(Vector::Zero(model.ny()), Vector::Zero(model.nu()));
+}
+
+std::vector<LoopController::SoftRow> LoopController::soft_rows_per_step() const {
+  const OutputLimits& ol = design_.output_limits;
+  const double rho = design_.solver.soft_l1_weight, inf = std::numeric_limits<double>::infinity();
+  std::vector<SoftRow> rows;
+  for (Eigen::Index o = 0; o < ol.y_min.size(); ++o) {
+    const bool lo = std::isfinite(ol.y_min(o)), hi = std::isfinite(ol.y_max(o));
+    if (lo && hi && ol.y_min_weight(o) == ol.y_max_weight(o)) {
+      const double c = ol.y_min_weight(o) / rho;
+      rows.push_back({o, c, c * ol.y_min(o), c * ol.y_max(o)});
+      continue;
+    }
+    if (lo) rows.push_back({o, ol.y_min_weight(o) / rho, ol.y_min_weight(o) / rho * ol.y_min(o), inf});
+    if (hi) rows.push_back({o, ol.y_max_weight(o) / rho, -inf, ol.y_max_weight(o) / rho * ol.y_max(o)});
+  }
+  return rows;
 }
 
 // The map above reads x^f(k), which the interval would first have to compute from the new lags:
@@ -244,7 +324,11 @@ const LoopMove& LoopController::step(const Vector& y, const Vector& u_applied_pr
   double* z = state_.data();
   shift_up(z + y_at_, ys, ny);
   shift_up(z + u_at_, us, nu);
-  state_.head(ny) = setpoint;
+  if (setpoint.size() == y_at_) {
+    state_.head(y_at_) = setpoint;
+  } else {
+    for (Eigen::Index b = 0; b < y_at_; b += ny) state_.segment(b, ny) = setpoint.head(ny);
+  }
   state_.segment(y_at_, ny) = y;
   state_.segment(u_at_, nu) = u_applied_prev;
   // The filter states with lags move one interval too; x^f(k) itself comes out of the product
@@ -271,7 +355,7 @@ const LoopMove& LoopController::step(const Vector& y, const Vector& u_applied_pr
       continue;
     }
     linear_[i] = v;
-    const qp::MoveSolution& sol = chains_[i].solve(linear_[i], u_applied_prev);
+    const qp::MoveSolution& sol = chains_[i].solve(linear_[i], u_applied_prev, step_out_.segment(soft_at_[i], soft_rows_[i]));
     move_.controller_moves[i] = sol.dU;
     ControllerSolveReport& rep = move_.reports[i];
     rep.constrained = true;

@@ -18,6 +18,20 @@ struct MoveLimits {
   Validation validate(int nu) const;
 };
 
+/// Soft output limits of a loop (per output; 6.13's predicted outputs y(k+1..k+N2|k) of every
+/// controller): kept inside [y_min, y_max] whenever the input limits allow it, otherwise violated
+/// by the least weighted amount. Exact L1 penalty: a weight is the cost of one unit of violation
+/// at one predicted sample, so it must exceed the multiplier the limit would have as a hard row
+/// (the default, kDefaultOutputLimitWeight, does for outputs of order one). Empty vectors: none.
+struct OutputLimits {
+  Vector y_min, y_max;                ///< ny each; +-infinity where absent
+  Vector y_min_weight, y_max_weight;  ///< ny each; > 0 and finite
+  static OutputLimits none(int ny);
+  bool any_finite() const;
+  Validation validate(int ny) const;
+};
+inline constexpr double kDefaultOutputLimitWeight = 1e5;
+
 struct LoopDesign {
   ArmarkovModel model;
   /// Two controllers: alpha blends controllers[0] (alpha = 0) and controllers[1] (alpha = 1).
@@ -26,6 +40,12 @@ struct LoopDesign {
   MoveLimits limits;
   /// Options of every controller's constrained solver chain (used when any limit is finite).
   qp::MoveSolverOptions solver;
+  /// Soft output limits (empty vectors: none). They make the loop constrained (a solver chain
+  /// per controller, with one soft row per limited output and predicted sample).
+  OutputLimits output_limits{};
+  /// Setpoint preview: step() takes the reference trajectory r(k+1..k+N) over the longest
+  /// horizon N (reference_steps()), not one constant r.
+  bool reference_preview = false;
   Validation validate() const;
 };
 
@@ -64,16 +84,30 @@ class LoopController {
 
   /// Start (or re-anchor after a gap) from a steady operating point: bumpless.
   void reset(const Vector& y, const Vector& u_applied);
-  /// One interval: y(k) measured, u(k-1) applied (as the plant reports), setpoint r (ny),
-  /// alpha in [0,1], failsafe weight in [0,1] (three controllers). No heap allocation.
+  /// One interval: y(k) measured, u(k-1) applied (as the plant reports), setpoint r: ny entries
+  /// (a constant reference) or, with reference_preview, reference_steps() ny entries stacked
+  /// [r(k+1); ..; r(k+N)] (each controller reads its own N2 of them; r(k+N2) is its steady-state
+  /// reference); alpha in [0,1], failsafe weight in [0,1] (three controllers). No heap allocation.
   const LoopMove& step(const Vector& y, const Vector& u_applied_prev, const Vector& setpoint, double alpha,
                        double failsafe = 0.0);
   const LoopMove& last() const { return move_; }
+  /// Reference samples step() reads: the longest prediction horizon with a preview, else 1.
+  int reference_steps() const { return reference_steps_; }
+  /// Soft output rows of controller i's move problem (0 without output limits).
+  Eigen::Index soft_rows(std::size_t i) const { return i < soft_rows_.size() ? soft_rows_[i] : 0; }
   /// Controller i's solver chain; nullptr when the loop is unconstrained (no chain).
   const qp::MoveSolverChain* chain(std::size_t i) const { return i < chains_.size() ? &chains_[i] : nullptr; }
 
  private:
   void fold_filter_update();
+  /// Controller i's soft output rows: one per limited output (two when its limits weigh
+  /// differently) and predicted sample, each row scaled by weight / soft_l1_weight so that the
+  /// chain's one L1 weight becomes the limit's own (a row scaled by c has slack c |violation|).
+  struct SoftRow {
+    Eigen::Index output = 0;
+    double scale = 1.0, lower = 0.0, upper = 0.0;  // bounds already scaled
+  };
+  std::vector<SoftRow> soft_rows_per_step() const;
 
   LoopDesign design_;
   std::vector<std::unique_ptr<ControllerDesign>> designs_;
@@ -92,6 +126,10 @@ class LoopController {
   Vector state_, step_out_;
   Eigen::Index y_at_ = 0, u_at_ = 0;
   std::vector<Eigen::Index> xf_at_, out_at_;
+  int reference_steps_ = 1;
+  // Per controller: the first row of step_out_ that holds its soft rows' scaled free response
+  // (scale times f of (6.15) at the limited outputs), and how many there are.
+  std::vector<Eigen::Index> soft_at_, soft_rows_;
   // Per controller: the first row of step_out_ that holds x^f(k) (-1 when C = 1: no filter
   // state is carried) and the size of its filter state in state_ (see fold_filter_update).
   std::vector<Eigen::Index> xf_row_, xf_size_;

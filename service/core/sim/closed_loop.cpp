@@ -33,11 +33,15 @@ ClosedLoopTrace run_closed_loop(const ClosedLoopScenario& s) {
   tr.u.resize(nu, s.samples);
   tr.du.resize(nu, s.samples);
   const Vector zero_r = Vector::Zero(ny);
+  // With a preview the controller sees the schedule ahead, r(k+1..k+N); without, r(k) held.
+  Vector preview(loop.reference_steps() * ny);
   for (long k = 0; k < s.samples; ++k) {
     const Vector& y = plant.measure();
     const Vector r = s.setpoint.at(k, zero_r);
     const double a = s.alpha.at(k, 0.0), fs = s.failsafe.at(k, 0.0);
-    const LoopMove& mv = loop.step(y, plant.applied_input(), r, a, fs);
+    if (s.loop.reference_preview)
+      for (int t = 0; t < loop.reference_steps(); ++t) preview.segment(t * ny, ny) = s.setpoint.at(k + 1 + t, zero_r);
+    const LoopMove& mv = loop.step(y, plant.applied_input(), s.loop.reference_preview ? preview : r, a, fs);
     tr.k.push_back(k);
     tr.r.col(k) = r;
     tr.y.col(k) = y;

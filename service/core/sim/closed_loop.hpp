@@ -27,7 +27,8 @@ struct ClosedLoopScenario {
   LoopDesign loop;
   long samples = 200;
   Vector u0;                        ///< initial input (steady); zeros when empty
-  Schedule<Vector> setpoint;        ///< r(k); zeros before the first point
+  Schedule<Vector> setpoint;        ///< r(k); zeros before the first point (with loop.reference_preview
+                                    ///< the controller sees it ahead: r(k+1..k+N) at sample k)
   Schedule<double> alpha;           ///< alpha(k); 0 before the first point
   Schedule<double> failsafe;        ///< fail-safe weight (three controllers)
   Validation validate() const;

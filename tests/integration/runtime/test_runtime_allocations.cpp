@@ -37,8 +37,9 @@ struct Counts {
   int bound_active = 0;        // of which the applied move sat on a limit
 };
 
-// Closed loop of the runtime with the thesis plant: setpoint steps so that limits bind.
-Counts run_closed_loop(const config::LoopConfig& config, int warmup, int counted) {
+// Closed loop of the runtime with the thesis plant: setpoint steps so that limits bind (with
+// `trajectory`, each step a Setpoint trajectory: a ramp over 20 rows to the new value).
+Counts run_closed_loop(const config::LoopConfig& config, int warmup, int counted, bool trajectory = false) {
   LoopRuntime rt(config);
   sim::TransferFunctionPlant plant({1, 1, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0)}});
   plant.reset(Vector::Zero(1));
@@ -56,6 +57,11 @@ Counts run_closed_loop(const config::LoopConfig& config, int warmup, int counted
     if (k % 40 == 0) {  // setpoint steps between interval boundaries (not counted: a config event)
       sp.seq = ++setpoint_seq;
       sp.r[0] = (k / 40) % 2 ? 0.0 : 3.0;
+      if (trajectory) {
+        sp.trajectory_steps = 20;
+        sp.r_trajectory.resize(20);
+        for (int i = 0; i < 20; ++i) sp.r_trajectory[static_cast<std::size_t>(i)] = sp.r[0] * (i + 1) / 20.0;
+      }
       EXPECT_EQ(rt.on_setpoint(sp, t), Outcome::applied);
     }
     t += s;
@@ -110,6 +116,19 @@ TEST(RuntimeAllocations, ConstrainedMeasurementAndStatusAllocateNothing) {
   // Two controllers per move; every counted interval answered by shortcut or active set.
   EXPECT_EQ(c.constrained_stages, 2 * 160) << "a slower stage answered: the count below would not be about the hot path";
   EXPECT_GT(c.bound_active, 20) << "the limits must bind, or this is the unconstrained test again";
+  EXPECT_EQ(c.measurement, 0) << "LoopRuntime::on_measurement";
+  EXPECT_EQ(c.status, 0) << "LoopRuntime::status";
+}
+
+TEST(RuntimeAllocations, OutputLimitsAndPreviewMeasurementAndStatusAllocateNothing) {
+  if (!test::counts_malloc()) GTEST_SKIP() << "AddressSanitizer owns malloc: Eigen's allocations cannot be counted";
+  // Setpoint trajectories to 3.0 on a loop with a preview, the rate limit and a soft y_max of
+  // 2.5 that the trajectory crosses: soft rows in every solve, binding ones in many.
+  const Counts c = run_closed_loop(
+      siso_config("    reference_preview: true\n    limits: {du_min: -0.05, du_max: 0.05, y_max: 2.5}\n"), 40, 160, true);
+  EXPECT_EQ(c.moves, 160);
+  EXPECT_EQ(c.constrained_stages, 2 * 160) << "a slower stage answered: the count below would not be about the hot path";
+  EXPECT_GT(c.bound_active, 20) << "the rate limit must bind";
   EXPECT_EQ(c.measurement, 0) << "LoopRuntime::on_measurement";
   EXPECT_EQ(c.status, 0) << "LoopRuntime::status";
 }

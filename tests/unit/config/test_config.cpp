@@ -286,6 +286,40 @@ TEST(ConfigLoops, SetpointDefaultsToZeroAndMustBeMeasurable) {
       << outside.what();
 }
 
+TEST(ConfigLoops, OutputLimitsAndPreviewReachTheDesignAndAreChecked) {
+  const auto def = parse_loops(ConfigNode::load_string(kLoops, "loops.yaml")["loops"]);
+  EXPECT_FALSE(def[0].design.reference_preview);
+  EXPECT_FALSE(def[0].design.output_limits.any_finite());
+  const auto set = parse_loops(ConfigNode::load_string(
+      kLoops + "    reference_preview: true\n    limits: {du_max: 0.5, y_min: -1, y_max: 2.5, y_max_weight: 300}\n",
+      "loops.yaml")["loops"]);
+  const OutputLimits& ol = set[0].design.output_limits;
+  EXPECT_TRUE(set[0].design.reference_preview);
+  EXPECT_EQ(ol.y_min(0), -1.0);
+  EXPECT_EQ(ol.y_max(0), 2.5);
+  EXPECT_EQ(ol.y_min_weight(0), kDefaultOutputLimitWeight);
+  EXPECT_EQ(ol.y_max_weight(0), 300.0);
+  EXPECT_EQ(set[0].design.limits.du_max(0), 0.5);
+
+  const auto order = loops_error(kLoops + "    limits: {y_min: 3, y_max: 2}\n");
+  EXPECT_EQ(order.key_path(), "loops[0].limits.y_max");
+  EXPECT_EQ(order.line(), 15);
+  EXPECT_NE(order.message().find("y_min = 3 exceeds y_max = 2"), std::string::npos) << order.what();
+  const auto equal = loops_error(kLoops + "    limits: {y_min: 2, y_max: 2}\n");
+  EXPECT_NE(equal.message().find("needs width"), std::string::npos) << equal.what();
+  const auto weight = loops_error(kLoops + "    limits:\n      y_max: 1\n      y_max_weight: 0\n");
+  EXPECT_EQ(weight.key_path(), "loops[0].limits.y_max_weight");
+  EXPECT_EQ(weight.line(), 17);
+  EXPECT_NE(weight.message().find("must be > 0"), std::string::npos) << weight.what();
+  const auto lonely = loops_error(kLoops + "    limits: {y_min_weight: 10}\n");
+  EXPECT_EQ(lonely.key_path(), "loops[0].limits.y_min_weight");
+  EXPECT_NE(lonely.message().find("which is not given"), std::string::npos) << lonely.what();
+  const auto size = loops_error(kLoops + "    limits: {y_max: [1, 2]}\n");
+  EXPECT_NE(size.message().find("ny = 1 entries"), std::string::npos) << size.what();
+  const auto preview = loops_error(kLoops + "    reference_preview: maybe\n");
+  EXPECT_EQ(preview.key_path(), "loops[0].reference_preview");
+}
+
 TEST(ConfigErrors, WrongTypeNamesKeyLineAndValue) {
   const auto e = loops_error(replace(kLoops, "control_horizon: 2", "control_horizon: x"));
   EXPECT_EQ(e.file(), "loops.yaml");

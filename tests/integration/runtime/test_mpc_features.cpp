@@ -1,0 +1,132 @@
+// The MPC features an integrator expects, over DDS with armpc-service as a process and the
+// thesis plant (8.78) simulated here in lock-step: setpoint preview (a reference trajectory on
+// the Setpoint topic) and soft output limits. Every Move on the wire is also checked against an
+// in-process LoopRuntime fed the same samples.
+#include <gtest/gtest.h>
+
+#include "config/config_node.hpp"
+#include "config/loop_config.hpp"
+#include "core/sim/plant.hpp"
+#include "runtime/loop_runtime.hpp"
+#include "runtime_test_support.hpp"
+#include "service_peer.hpp"
+
+using namespace armpc;
+using armpc::testing::ChildProcess;
+using armpc::testing::Peer;
+using armpc::testing::TempDir;
+
+namespace {
+
+config::LoopConfig loop_config(const std::string& text, std::size_t i = 0) {
+  return config::parse_loops(config::ConfigNode::load_string(text, "loops.yaml")["loops"]).at(i);
+}
+
+TransferMatrix thesis_plant() { return {1, 1, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0)}}; }
+
+std::vector<double> as_std(const Vector& v) { return {v.data(), v.data() + v.size()}; }
+
+// Lock-step run of `samples` intervals of loop `id`: the plant here, the controller in the service.
+// Returns y(k); every wire move is compared with `reference` (an in-process LoopRuntime).
+std::vector<double> run_lockstep(Peer& peer, const ChildProcess& service, const std::string& id,
+                                 runtime::LoopRuntime& reference, int samples, std::vector<double>* u_out = nullptr) {
+  sim::TransferFunctionPlant plant(thesis_plant());
+  plant.reset(Vector::Zero(1));
+  std::vector<double> ys;
+  for (int k = 0; k < samples; ++k) {
+    const std::uint64_t seq = static_cast<std::uint64_t>(k) + 1;
+    const Vector y = plant.measure();
+    ys.push_back(y(0));
+    MeasurementSample m;
+    m.loop_id = id;
+    m.seq = seq;
+    m.source_stamp_ns = dds::now_ns();
+    m.y = as_std(y);
+    m.u_applied = as_std(plant.applied_input());
+    peer.measurements.write(m);
+    const auto mv = peer.move_for(id, seq);
+    if (!mv) {
+      ADD_FAILURE() << "no move for seq " << seq << "\n" << service.log();
+      return ys;
+    }
+    EXPECT_EQ(reference.on_measurement(m, m.source_stamp_ns), runtime::Outcome::move);
+    EXPECT_NEAR(mv->du.at(0), reference.move().du.at(0), 1e-12) << "seq " << seq;
+    if (u_out) u_out->push_back(mv->u.at(0));
+    plant.apply(Vector::Constant(1, mv->u.at(0)));
+  }
+  return ys;
+}
+
+SetpointSample trajectory(const std::string& loop, std::uint64_t seq, const std::vector<double>& rows) {
+  SetpointSample s;
+  s.loop_id = loop;
+  s.seq = seq;
+  s.source_stamp_ns = dds::now_ns();
+  s.r = {rows.front()};
+  s.r_trajectory = rows;
+  s.trajectory_steps = static_cast<std::uint32_t>(rows.size());
+  return s;
+}
+
+}  // namespace
+
+// A trajectory stepping from 0 to 1 at row 10 (held at 1 after its 15 rows): the loop moves
+// before the step reaches it (it sees it ahead), ends at the last row, and a loop without
+// reference_preview refuses the same trajectory, saying how to accept it.
+TEST(MpcFeatures, SetpointPreviewOverDds) {
+  TempDir dir("mpc-preview");
+  const std::string text = armpc::testing::siso_loops_yaml("preview", "    reference_preview: true\n") +
+                           armpc::testing::siso_loops_yaml("flat").substr(std::string("loops:\n").size());
+  ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", text), "--status-period-ms", "200"},
+                       dir.file("service.log"));
+  Peer peer;
+  ASSERT_TRUE(peer.connected("preview")) << service.log();
+  ASSERT_TRUE(peer.status_where("flat", [](const StatusSample&) { return true; })) << service.log();
+
+  std::vector<double> rows(15, 0.0);
+  std::fill(rows.begin() + 10, rows.end(), 1.0);
+  peer.setpoints.write(trajectory("flat", 1, rows));
+  ASSERT_TRUE(peer.status_where("flat", [](const StatusSample& s) { return s.counters.rejected.dimension == 1; }))
+      << service.log();
+  EXPECT_NE(peer.last_status["flat"].last_error.find("reference_preview: true"), std::string::npos)
+      << peer.last_status["flat"].last_error;
+  EXPECT_EQ(peer.last_status["flat"].counters.setpoints_applied, 0u);
+
+  const SetpointSample sp = trajectory("preview", 1, rows);
+  peer.setpoints.write(sp);
+  ASSERT_TRUE(peer.status_where("preview", [](const StatusSample& s) { return s.counters.setpoints_applied == 1; }))
+      << service.log();
+  runtime::LoopRuntime reference(loop_config(text, 0));
+  ASSERT_EQ(reference.on_setpoint(sp, dds::now_ns()), runtime::Outcome::applied);
+  std::vector<double> u;
+  const std::vector<double> y = run_lockstep(peer, service, "preview", reference, 60, &u);
+  ASSERT_EQ(y.size(), 60u);
+  // Sample k reads rows k.. (row i is the reference at k + 1 + i from the first sample k = 0):
+  // the reference reaches 1 at sample 11; a loop without preview would not move before it.
+  EXPECT_GT(u.at(5), 0.01) << "the loop moves ahead of the step";
+  EXPECT_NEAR(y.back(), 1.0, 0.02) << "held at the trajectory's last row";
+  EXPECT_LT(std::abs(y.at(3)), 0.05);
+}
+
+// y_max 0.6 below the setpoint 1: the output approaches the limit and never exceeds it
+// (exact model, no disturbance); the rate limit holds on every move.
+TEST(MpcFeatures, SoftOutputLimitOverDds) {
+  TempDir dir("mpc-ylim");
+  const std::string text = armpc::testing::siso_loops_yaml(
+      "ylim", "    limits: {du_min: -0.5, du_max: 0.5, y_max: 0.6, y_max_weight: 1e5}\n    setpoint: 1.0\n");
+  ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", text), "--status-period-ms", "200"},
+                       dir.file("service.log"));
+  Peer peer;
+  ASSERT_TRUE(peer.connected("ylim")) << service.log();
+  runtime::LoopRuntime reference(loop_config(text));
+  std::vector<double> u;
+  const std::vector<double> y = run_lockstep(peer, service, "ylim", reference, 50, &u);
+  ASSERT_EQ(y.size(), 50u);
+  EXPECT_LE(*std::max_element(y.begin(), y.end()), 0.6 + 1e-6);
+  EXPECT_GT(*std::max_element(y.begin(), y.end()), 0.55);
+  double prev = 0.0;
+  for (double v : u) {
+    EXPECT_LE(std::abs(v - prev), 0.5 + 1e-12);
+    prev = v;
+  }
+}
