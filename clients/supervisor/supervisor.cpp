@@ -2,6 +2,7 @@
 // checks the service's Status to see that each order was applied.
 //
 //   armpc-supervisor set --loop ID --alpha A [--low 0 --high 1] [--hold] [--wait S]
+//   armpc-supervisor setpoint LOOP r1,r2,..   (a Setpoint: the loop's new constant reference r)
 //   armpc-supervisor schedule FILE     (FILE: entries: [{at: seconds, loop: ID, alpha: A, hold: false}])
 //   armpc-supervisor auto --loop ID [--loop ID2 ...] [--config AUTO.yaml] [policy options]
 //   common: [--requester NAME] [--domain N] [--log-level info]
@@ -21,8 +22,11 @@
 #include <spdlog/spdlog.h>
 
 #include <atomic>
+#include <cmath>
 #include <csignal>
 #include <map>
+#include <optional>
+#include <sstream>
 #include <thread>
 
 #include "auto_policy.hpp"
@@ -110,6 +114,49 @@ class Supervisor {
     return 1;
   }
 
+  // Publishes a constant reference r for the loop (Setpoint, last by seq) and waits for the
+  // Status that says it was applied (0) or refused (4, reason printed); 1 not acknowledged.
+  int send_setpoint(const std::string& loop, const std::vector<double>& r) {
+    const std::int64_t deadline = dds::now_ns() + static_cast<std::int64_t>(wait_ * 1e9);
+    while (!poll(loop) && dds::now_ns() < deadline) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    if (!status_.count(loop)) {
+      spdlog::error("loop {}: no Status from a service within {} s", loop, wait_);
+      return 1;
+    }
+    const StatusSample before = status_[loop];
+    if (!setpoints_) setpoints_.emplace(participant_);
+    // The seq continues above the topic's transient-local history (another operator's last
+    // Setpoint) and never behind the clock in microseconds, as for Tuning.
+    std::uint64_t highest = 0;
+    setpoints_->history.reader().wait_for_historical_data(std::chrono::seconds(1));
+    setpoints_->history.take_each([&](const SetpointSample& sp, const dds_sample_info_t&) {
+      if (sp.loop_id == loop && sp.seq <= command_seq_ceiling(dds::now_ns(), default_command_seq_window_s))
+        highest = std::max(highest, sp.seq);
+    });
+    SetpointSample sp;
+    sp.loop_id = loop;
+    sp.seq = next_command_seq(highest, dds::now_ns());
+    sp.source_stamp_ns = dds::now_ns();
+    sp.r = r;
+    setpoints_->writer.write(sp);
+    while (dds::now_ns() < deadline) {
+      poll(loop);
+      const StatusSample& s = status_[loop];
+      if (s.counters.setpoints_applied > before.counters.setpoints_applied) {
+        spdlog::info("loop {}: setpoint seq {} applied (state {})", loop, sp.seq, to_string(s.state));
+        return 0;
+      }
+      if (s.counters.rejected.total() > before.counters.rejected.total() && s.last_reject_seq == sp.seq) {
+        spdlog::error("loop {}: setpoint seq {} rejected ({}): {}", loop, sp.seq, to_string(s.last_reject_reason),
+                      config::escaped(s.last_error, 300));
+        return 4;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    spdlog::error("loop {}: setpoint seq {} not acknowledged within {} s", loop, sp.seq, wait_);
+    return 1;
+  }
+
   // Writes t with the next seq of its loop and the given stamp.
   void publish(TuningSample& t, std::int64_t stamp_ns) {
     read_history();
@@ -190,6 +237,15 @@ class Supervisor {
   std::map<std::string, std::uint64_t> seq_;
   bool history_read_ = false;
   std::map<std::string, TuningSample> newest_;  // highest-seq Tuning seen on the topic per loop
+  // The Setpoint topic, created only by the setpoint verb.
+  struct SetpointEndpoints {
+    explicit SetpointEndpoints(const dds::Participant& p)
+        : topic(p), writer(p, topic, dds::setpoint_qos()), history(p, topic, dds::setpoint_qos()) {}
+    dds::Topic<armpc_Setpoint> topic;
+    dds::SampleWriter<SetpointSample> writer;
+    dds::SampleReader<SetpointSample> history;
+  };
+  std::optional<SetpointEndpoints> setpoints_;
 };
 
 std::vector<Order> read_schedule(const std::string& path) {
@@ -344,6 +400,10 @@ int main(int argc, char** argv) {
   double watch_seconds = 0.0;
   set->add_option("--watch", watch_seconds, "then watch the loop's alpha for S seconds and log the final one")
       ->check(CLI::Range(0.0, config::max_duration_s));
+  std::string setpoint_loop, setpoint_values;
+  auto* setpoint = app.add_subcommand("setpoint", "publish a Setpoint (the loop's constant reference) and wait until it is applied");
+  setpoint->add_option("loop", setpoint_loop, "loop id")->required()->check(identifier("loop id"));
+  setpoint->add_option("r", setpoint_values, "the reference, one number per output: r1,r2,..")->required();
   std::string schedule_file;
   auto* schedule = app.add_subcommand("schedule", "publish the Tuning entries of a file at their times");
   schedule->add_option("file", schedule_file, "schedule YAML")->required();
@@ -424,6 +484,32 @@ int main(int argc, char** argv) {
     try {
       Supervisor sup(domain, requester, wait);
       return run_auto(sup, ao);
+    } catch (const std::exception& e) {
+      spdlog::critical("{}", e.what());
+      return 1;
+    }
+  }
+  if (*setpoint) {
+    std::vector<double> r;
+    std::stringstream in(setpoint_values);
+    for (std::string cell; std::getline(in, cell, ',');) {
+      std::size_t used = 0;
+      double v = 0.0;
+      try {
+        v = std::stod(cell, &used);
+      } catch (const std::exception&) {
+        used = 0;
+      }
+      if (used == 0 || used != cell.size() || !std::isfinite(v)) {
+        std::fprintf(stderr, "armpc-supervisor setpoint: entry %zu of r is \"%s\", not a finite number\n", r.size() + 1,
+                     config::escaped(cell, 40).c_str());
+        return 2;
+      }
+      r.push_back(v);
+    }
+    try {
+      Supervisor sup(domain, requester, wait);
+      return sup.send_setpoint(setpoint_loop, r);
     } catch (const std::exception& e) {
       spdlog::critical("{}", e.what());
       return 1;

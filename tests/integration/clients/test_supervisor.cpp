@@ -9,7 +9,11 @@
 
 #include "dds/qos.hpp"
 #include "dds/sample_endpoints.hpp"
+#include "config/config_node.hpp"
+#include "config/loop_config.hpp"
+#include "runtime/loop_runtime.hpp"
 #include "runtime_test_support.hpp"
+#include "service_peer.hpp"
 
 using namespace armpc;
 using armpc::testing::ChildProcess;
@@ -66,6 +70,48 @@ TEST(Supervisor, SetScheduleAndRefusal) {
 
   const std::string bad = dir.write("bad.yaml", "entries:\n  - {at: 1.0, loop: free, alpha: 1.5}\n");
   EXPECT_EQ(run({ARMPC_SUPERVISOR_EXE, "schedule", bad}, dir, "s6.log"), 2);
+  EXPECT_EQ(service.stop(), 0) << service.log();
+}
+
+// `setpoint LOOP r1,..`: applied (the next move aims at it, as an in-process loop with that
+// setpoint computes), a wrong size refused with the reason (exit 4), a bad number exit 2.
+TEST(Supervisor, SetpointVerbIsAppliedOrRefusedWithTheReason) {
+  TempDir dir("supervisor-setpoint");
+  const std::string loops = armpc::testing::siso_loops_yaml("sp");
+  ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", loops), "--status-period-ms", "200"},
+                       dir.file("service.log"));
+  armpc::testing::Peer peer;
+  ASSERT_TRUE(peer.connected("sp")) << service.log();
+  EXPECT_EQ(run({ARMPC_SUPERVISOR_EXE, "setpoint", "sp", "1.5"}, dir, "p1.log"), 0);
+  EXPECT_NE(armpc::testing::read_text(dir.file("p1.log")).find("applied"), std::string::npos);
+  ASSERT_TRUE(peer.status_where("sp", [](const StatusSample& s) { return s.counters.setpoints_applied == 1; }));
+
+  runtime::LoopRuntime reference(
+      config::parse_loops(config::ConfigNode::load_string(loops, "loops.yaml")["loops"]).at(0));
+  SetpointSample r;
+  r.loop_id = "sp";
+  r.seq = 1;
+  r.r = {1.5};
+  ASSERT_EQ(reference.on_setpoint(r, dds::now_ns()), runtime::Outcome::applied);
+  peer.send("sp", 1, 0.0, 0.0);
+  const auto mv = peer.move_for("sp", 1);
+  ASSERT_TRUE(mv) << service.log();
+  MeasurementSample m;
+  m.loop_id = "sp";
+  m.seq = 1;
+  m.source_stamp_ns = dds::now_ns();
+  m.y = {0.0};
+  m.u_applied = {0.0};
+  ASSERT_EQ(reference.on_measurement(m, m.source_stamp_ns), runtime::Outcome::move);
+  EXPECT_EQ(mv->du, reference.move().du);
+  EXPECT_GT(mv->du.at(0), 0.0) << "toward the new setpoint";
+
+  const int wrong = run({ARMPC_SUPERVISOR_EXE, "setpoint", "sp", "1,2"}, dir, "p2.log");
+  EXPECT_EQ(wrong, 4);
+  EXPECT_NE(armpc::testing::read_text(dir.file("p2.log")).find("dimension"), std::string::npos)
+      << armpc::testing::read_text(dir.file("p2.log"));
+  EXPECT_EQ(run({ARMPC_SUPERVISOR_EXE, "setpoint", "sp", "1,x"}, dir, "p3.log"), 2);
+  EXPECT_NE(armpc::testing::read_text(dir.file("p3.log")).find("entry 2 of r"), std::string::npos);
   EXPECT_EQ(service.stop(), 0) << service.log();
 }
 
