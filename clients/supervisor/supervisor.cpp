@@ -124,36 +124,55 @@ class Supervisor {
       return 1;
     }
     const StatusSample before = status_[loop];
-    if (!setpoints_) setpoints_.emplace(participant_);
-    // The seq continues above the topic's transient-local history (another operator's last
-    // Setpoint) and never behind the clock in microseconds, as for Tuning.
-    std::uint64_t highest = 0;
-    setpoints_->history.reader().wait_for_historical_data(std::chrono::seconds(1));
-    setpoints_->history.take_each([&](const SetpointSample& sp, const dds_sample_info_t&) {
-      if (sp.loop_id == loop && sp.seq <= command_seq_ceiling(dds::now_ns(), default_command_seq_window_s))
-        highest = std::max(highest, sp.seq);
-    });
+    if (!setpoints_) setpoints_.emplace(participant_, &dds::setpoint_qos);
     SetpointSample sp;
     sp.loop_id = loop;
-    sp.seq = next_command_seq(highest, dds::now_ns());
+    sp.seq = setpoints_->next_seq(loop);
     sp.source_stamp_ns = dds::now_ns();
     sp.r = r;
     setpoints_->writer.write(sp);
+    return acknowledged(loop, before, sp.seq, "setpoint", deadline,
+                        [&](const StatusSample& s) { return s.counters.setpoints_applied > before.counters.setpoints_applied; });
+  }
+
+  // Publishes new limits for the loop (Limits, last by seq; empty vectors unchanged) and waits
+  // for the Status that says they were applied (0) or refused (4, reason printed); 1 not acknowledged.
+  int send_limits(LimitsSample l) {
+    const std::int64_t deadline = dds::now_ns() + static_cast<std::int64_t>(wait_ * 1e9);
+    while (!poll(l.loop_id) && dds::now_ns() < deadline) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    if (!status_.count(l.loop_id)) {
+      spdlog::error("loop {}: no Status from a service within {} s", l.loop_id, wait_);
+      return 1;
+    }
+    const StatusSample before = status_[l.loop_id];
+    if (!limits_) limits_.emplace(participant_, &dds::limits_qos);
+    l.seq = limits_->next_seq(l.loop_id);
+    l.source_stamp_ns = dds::now_ns();
+    l.requester = requester_;
+    limits_->writer.write(l);
+    return acknowledged(l.loop_id, before, l.seq, "limits", deadline,
+                        [&](const StatusSample& s) { return s.counters.limits_applied > before.counters.limits_applied; });
+  }
+
+  // Waits for the Status of a command sample: 0 applied, 4 refused (the reason logged), 1 none by the deadline.
+  template <class Applied>
+  int acknowledged(const std::string& loop, const StatusSample& before, std::uint64_t seq, const char* what,
+                   std::int64_t deadline, Applied applied) {
     while (dds::now_ns() < deadline) {
       poll(loop);
       const StatusSample& s = status_[loop];
-      if (s.counters.setpoints_applied > before.counters.setpoints_applied) {
-        spdlog::info("loop {}: setpoint seq {} applied (state {})", loop, sp.seq, to_string(s.state));
+      if (applied(s)) {
+        spdlog::info("loop {}: {} seq {} applied (state {})", loop, what, seq, to_string(s.state));
         return 0;
       }
-      if (s.counters.rejected.total() > before.counters.rejected.total() && s.last_reject_seq == sp.seq) {
-        spdlog::error("loop {}: setpoint seq {} rejected ({}): {}", loop, sp.seq, to_string(s.last_reject_reason),
+      if (s.counters.rejected.total() > before.counters.rejected.total() && s.last_reject_seq == seq) {
+        spdlog::error("loop {}: {} seq {} rejected ({}): {}", loop, what, seq, to_string(s.last_reject_reason),
                       config::escaped(s.last_error, 300));
         return 4;
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
     }
-    spdlog::error("loop {}: setpoint seq {} not acknowledged within {} s", loop, sp.seq, wait_);
+    spdlog::error("loop {}: {} seq {} not acknowledged within {} s", loop, what, seq, wait_);
     return 1;
   }
 
@@ -237,16 +256,54 @@ class Supervisor {
   std::map<std::string, std::uint64_t> seq_;
   bool history_read_ = false;
   std::map<std::string, TuningSample> newest_;  // highest-seq Tuning seen on the topic per loop
-  // The Setpoint topic, created only by the setpoint verb.
-  struct SetpointEndpoints {
-    explicit SetpointEndpoints(const dds::Participant& p)
-        : topic(p), writer(p, topic, dds::setpoint_qos()), history(p, topic, dds::setpoint_qos()) {}
-    dds::Topic<armpc_Setpoint> topic;
-    dds::SampleWriter<SetpointSample> writer;
-    dds::SampleReader<SetpointSample> history;
+  // A command topic other than Tuning (Setpoint, Limits), created only by the verb that uses it:
+  // its writer and a reader of its transient-local history (for the next seq).
+  template <class Sample>
+  struct CommandEndpoints {
+    CommandEndpoints(const dds::Participant& p, dds::Qos (*qos)()) : topic(p), writer(p, topic, qos()), history(p, topic, qos()) {}
+    dds::Topic<dds::WireType<Sample>> topic;
+    dds::SampleWriter<Sample> writer;
+    dds::SampleReader<Sample> history;
+    // Last by seq wins: the next seq is above the topic's history for the loop (another
+    // operator's last sample) and never behind the clock in microseconds, as for Tuning.
+    std::uint64_t next_seq(const std::string& loop) {
+      std::uint64_t highest = 0;
+      history.reader().wait_for_historical_data(std::chrono::seconds(1));
+      history.take_each([&](const Sample& h, const dds_sample_info_t&) {
+        if (h.loop_id == loop && h.seq <= command_seq_ceiling(dds::now_ns(), default_command_seq_window_s))
+          highest = std::max(highest, h.seq);
+      });
+      return next_command_seq(highest, dds::now_ns());
+    }
   };
-  std::optional<SetpointEndpoints> setpoints_;
+  std::optional<CommandEndpoints<SetpointSample>> setpoints_;
+  std::optional<CommandEndpoints<LimitsSample>> limits_;
 };
+
+// "r1,r2,.." into numbers; `infinite`: .inf, inf, -inf allowed. On a bad entry the message says
+// which and returns false.
+bool parse_numbers(const std::string& text, bool infinite, const char* what, std::vector<double>& out) {
+  out.clear();
+  std::stringstream in(text);
+  for (std::string cell; std::getline(in, cell, ',');) {
+    std::string c = cell;
+    if (infinite && (c == ".inf" || c == "-.inf" || c == "+.inf")) c.erase(c.find('.'), 1);
+    std::size_t used = 0;
+    double v = 0.0;
+    try {
+      v = std::stod(c, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used == 0 || used != c.size() || std::isnan(v) || (!infinite && std::isinf(v))) {
+      std::fprintf(stderr, "armpc-supervisor: entry %zu of %s is \"%s\", not a %snumber\n", out.size() + 1, what,
+                   config::escaped(cell, 40).c_str(), infinite ? "" : "finite ");
+      return false;
+    }
+    out.push_back(v);
+  }
+  return true;
+}
 
 std::vector<Order> read_schedule(const std::string& path) {
   const auto root = config::ConfigNode::load_file(path);
@@ -404,6 +461,13 @@ int main(int argc, char** argv) {
   auto* setpoint = app.add_subcommand("setpoint", "publish a Setpoint (the loop's constant reference) and wait until it is applied");
   setpoint->add_option("loop", setpoint_loop, "loop id")->required()->check(identifier("loop id"));
   setpoint->add_option("r", setpoint_values, "the reference, one number per output: r1,r2,..")->required();
+  LimitsSample new_limits;
+  std::map<std::string, std::string> limit_text;
+  auto* limits = app.add_subcommand("limits", "publish new limits of a loop (those given; the others unchanged) and wait "
+                                             "until they are applied");
+  limits->add_option("loop", new_limits.loop_id, "loop id")->required()->check(identifier("loop id"));
+  for (const char* key : {"du-min", "du-max", "u-min", "u-max", "y-min", "y-max"})
+    limits->add_option(std::string("--") + key, limit_text[key], "one number per input (du, u) or output (y): v1,v2,..; .inf allowed");
   std::string schedule_file;
   auto* schedule = app.add_subcommand("schedule", "publish the Tuning entries of a file at their times");
   schedule->add_option("file", schedule_file, "schedule YAML")->required();
@@ -491,25 +555,32 @@ int main(int argc, char** argv) {
   }
   if (*setpoint) {
     std::vector<double> r;
-    std::stringstream in(setpoint_values);
-    for (std::string cell; std::getline(in, cell, ',');) {
-      std::size_t used = 0;
-      double v = 0.0;
-      try {
-        v = std::stod(cell, &used);
-      } catch (const std::exception&) {
-        used = 0;
-      }
-      if (used == 0 || used != cell.size() || !std::isfinite(v)) {
-        std::fprintf(stderr, "armpc-supervisor setpoint: entry %zu of r is \"%s\", not a finite number\n", r.size() + 1,
-                     config::escaped(cell, 40).c_str());
-        return 2;
-      }
-      r.push_back(v);
-    }
+    if (!parse_numbers(setpoint_values, false, "r", r)) return 2;
     try {
       Supervisor sup(domain, requester, wait);
       return sup.send_setpoint(setpoint_loop, r);
+    } catch (const std::exception& e) {
+      spdlog::critical("{}", e.what());
+      return 1;
+    }
+  }
+  if (*limits) {
+    const std::pair<const char*, std::vector<double>*> keys[] = {
+        {"du-min", &new_limits.du_min}, {"du-max", &new_limits.du_max}, {"u-min", &new_limits.u_min},
+        {"u-max", &new_limits.u_max},   {"y-min", &new_limits.y_min},   {"y-max", &new_limits.y_max}};
+    bool any = false;
+    for (const auto& [key, v] : keys) {
+      if (limit_text[key].empty()) continue;
+      if (!parse_numbers(limit_text[key], true, key, *v)) return 2;
+      any = true;
+    }
+    if (!any) {
+      std::fprintf(stderr, "armpc-supervisor limits: give at least one of --du-min .. --y-max\n");
+      return 2;
+    }
+    try {
+      Supervisor sup(domain, requester, wait);
+      return sup.send_limits(new_limits);
     } catch (const std::exception& e) {
       spdlog::critical("{}", e.what());
       return 1;

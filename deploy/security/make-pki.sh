@@ -15,10 +15,10 @@
 #                                by a permissions CA of its own (the service must refuse it)
 #
 # Grants (topic level: docs/security.md says why not per loop):
-#   service     publish Move, Status;          subscribe Measurement, Tuning, Setpoint, Move, Status
+#   service     publish Move, Status;          subscribe Measurement, Tuning, Setpoint, Limits, Move, Status
 #               (the other services' Moves and Status: hot standby, solo conflicts)
 #   plant       publish Measurement;           subscribe Move, Status, Tuning, Setpoint
-#   supervisor  publish Tuning, Setpoint;      subscribe Tuning, Setpoint, Status
+#   supervisor  publish Tuning, Setpoint, Limits; subscribe Tuning, Setpoint, Limits, Status
 #   monitor     (nothing);                     subscribe Status, Move
 #   rogue       (nothing);                     subscribe Status   (valid certificate, no Tuning)
 #
@@ -151,14 +151,14 @@ sign "$out" permissions_ca "$out/governance.xml" "$out/governance.p7s"
 declare -A publish=(
   [service]="Move Status"
   [plant]="Measurement"
-  [supervisor]="Tuning Setpoint"
+  [supervisor]="Tuning Setpoint Limits"
   [monitor]=""
   [rogue]=""
 )
 declare -A subscribe=(
-  [service]="Measurement Tuning Setpoint Move Status"
+  [service]="Measurement Tuning Setpoint Limits Move Status"
   [plant]="Move Status Tuning Setpoint"
-  [supervisor]="Tuning Setpoint Status"
+  [supervisor]="Tuning Setpoint Limits Status"
   [monitor]="Status Move"
   [rogue]="Status"
 )
@@ -175,7 +175,7 @@ cp "$out/identity_ca.pem" "$out/rogue.cert.pem" "$out/rogue.key.pem" "$forged/"
 new_ca "$forged" permissions_ca "forged permissions CA"
 cp "$out/governance.xml" "$forged/governance.xml"
 sign "$forged" permissions_ca "$forged/governance.xml" "$forged/governance.p7s"
-all="Measurement Setpoint Move Tuning Status"
+all="Measurement Setpoint Limits Move Tuning Status"
 permissions_xml rogue "$all" "$all" >"$forged/rogue.permissions.xml"
 sign "$forged" permissions_ca "$forged/rogue.permissions.xml" "$forged/rogue.permissions.p7s"
 

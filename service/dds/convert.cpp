@@ -201,6 +201,19 @@ void from_wire(const armpc_Setpoint& in, SetpointSample& out) {
   out.trajectory_steps = in.trajectory_steps;
 }
 
+void from_wire(const armpc_Limits& in, LimitsSample& out) {
+  assign_bounded(in.loop_id, out.loop_id);
+  out.seq = in.seq;
+  out.source_stamp_ns = in.source_stamp_ns;
+  assign_bounded(in.requester, out.requester);
+  assign_sequence(in.du_min, out.du_min);
+  assign_sequence(in.du_max, out.du_max);
+  assign_sequence(in.u_min, out.u_min);
+  assign_sequence(in.u_max, out.u_max);
+  assign_sequence(in.y_min, out.y_min);
+  assign_sequence(in.y_max, out.y_max);
+}
+
 void from_wire(const armpc_Move& in, MoveSample& out) {
   assign_bounded(in.loop_id, out.loop_id);
   out.seq = in.seq;
@@ -263,6 +276,7 @@ void from_wire(const armpc_Status& in, StatusSample& out) {
   oc.samples_lost = c.samples_lost;
   oc.solver_audits = c.solver_audits;
   oc.solver_audit_disagreements = c.solver_audit_disagreements;
+  oc.limits_applied = c.limits_applied;
 
   out.last_reject_reason = from_wire(in.last_reject_reason);
   out.last_reject_seq = in.last_reject_seq;
@@ -318,6 +332,20 @@ const armpc_Setpoint& WireView<SetpointSample>::borrow(const SetpointSample& in)
   borrow_sequence(in.r, wire_.r);
   borrow_sequence(in.r_trajectory, wire_.r_trajectory);
   wire_.trajectory_steps = in.trajectory_steps;
+  return wire_;
+}
+
+const armpc_Limits& WireView<LimitsSample>::borrow(const LimitsSample& in) {
+  copy_bounded(in.loop_id, wire_.loop_id, "Limits.loop_id");
+  copy_bounded(in.requester, wire_.requester, "Limits.requester");
+  wire_.seq = in.seq;
+  wire_.source_stamp_ns = in.source_stamp_ns;
+  borrow_sequence(in.du_min, wire_.du_min);
+  borrow_sequence(in.du_max, wire_.du_max);
+  borrow_sequence(in.u_min, wire_.u_min);
+  borrow_sequence(in.u_max, wire_.u_max);
+  borrow_sequence(in.y_min, wire_.y_min);
+  borrow_sequence(in.y_max, wire_.y_max);
   return wire_;
 }
 
@@ -391,6 +419,7 @@ const armpc_Status& WireView<StatusSample>::borrow(const StatusSample& in) {
   wc.samples_lost = c.samples_lost;
   wc.solver_audits = c.solver_audits;
   wc.solver_audit_disagreements = c.solver_audit_disagreements;
+  wc.limits_applied = c.limits_applied;
 
   wire_.last_reject_reason = to_wire(in.last_reject_reason);
   wire_.last_reject_seq = in.last_reject_seq;

@@ -44,6 +44,10 @@ struct WireTypeOf<TuningSample> {
   using type = armpc_Tuning;
 };
 template <>
+struct WireTypeOf<LimitsSample> {
+  using type = armpc_Limits;
+};
+template <>
 struct WireTypeOf<StatusSample> {
   using type = armpc_Status;
 };
@@ -55,6 +59,7 @@ void from_wire(const armpc_Setpoint& in, SetpointSample& out);
 void from_wire(const armpc_Move& in, MoveSample& out);
 void from_wire(const armpc_Tuning& in, TuningSample& out);
 void from_wire(const armpc_Status& in, StatusSample& out);
+void from_wire(const armpc_Limits& in, LimitsSample& out);
 
 // Enumerations one by one. A value outside the enumeration (a foreign or newer writer)
 // maps to the safe end: bad quality, faulted loop, no solver path, invalid input.
@@ -109,6 +114,15 @@ class WireView<TuningSample> {
 
  private:
   armpc_Tuning wire_{};
+};
+
+template <>
+class WireView<LimitsSample> {
+ public:
+  const armpc_Limits& borrow(const LimitsSample& in);
+
+ private:
+  armpc_Limits wire_{};
 };
 
 template <>

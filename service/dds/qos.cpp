@@ -63,6 +63,8 @@ Qos measurement_qos(std::chrono::nanoseconds sampling_interval) {
 
 Qos setpoint_qos() { return reliable_keep_last(1, DDS_DURABILITY_TRANSIENT_LOCAL); }
 
+Qos limits_qos() { return reliable_keep_last(1, DDS_DURABILITY_TRANSIENT_LOCAL); }
+
 Qos move_qos(std::chrono::nanoseconds sampling_interval) {
   Qos q = reliable_keep_last(1, DDS_DURABILITY_VOLATILE);
   dds_qset_lifespan(q.get(), to_duration(sampling_interval));

@@ -44,6 +44,10 @@ Qos measurement_qos(std::chrono::nanoseconds sampling_interval);
 // armpc_Setpoint: reliable, transient-local, keep-last 1 (a late service gets the last one).
 Qos setpoint_qos();
 
+// armpc_Limits: as Setpoint (reliable, transient-local, keep-last 1): a restarted service gets
+// the operator's last limits.
+Qos limits_qos();
+
 // armpc_Move: reliable, volatile, keep-last 1, lifespan Ts (a move older than one interval
 // must never be applied, so it expires instead of being delivered late).
 Qos move_qos(std::chrono::nanoseconds sampling_interval);

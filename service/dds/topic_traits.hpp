@@ -39,5 +39,10 @@ struct TopicTraits<armpc_Status> {
   static const dds_topic_descriptor_t* descriptor() noexcept { return &armpc_Status_desc; }
   static constexpr const char* name = "armpc_Status";
 };
+template <>
+struct TopicTraits<armpc_Limits> {
+  static const dds_topic_descriptor_t* descriptor() noexcept { return &armpc_Limits_desc; }
+  static constexpr const char* name = "armpc_Limits";
+};
 
 }  // namespace armpc::dds

@@ -767,6 +767,51 @@ Outcome LoopRuntime::on_setpoint(const SetpointSample& s, std::int64_t now_ns) {
   return Outcome::applied;
 }
 
+Outcome LoopRuntime::on_limits(const LimitsSample& s, std::int64_t now_ns) {
+  const std::string what = "limits seq " + std::to_string(s.seq) + " from " + s.requester;
+  MoveLimits in = controller_.design().limits;
+  Vector y_min = controller_.design().output_limits.y_min, y_max = controller_.design().output_limits.y_max;
+  const std::pair<const char*, const std::vector<double>*> fields[] = {{"du_min", &s.du_min}, {"du_max", &s.du_max},
+                                                                      {"u_min", &s.u_min},   {"u_max", &s.u_max},
+                                                                      {"y_min", &s.y_min},   {"y_max", &s.y_max}};
+  Vector* targets[] = {&in.du_min, &in.du_max, &in.u_min, &in.u_max, &y_min, &y_max};
+  for (std::size_t f = 0; f < 6; ++f) {
+    const std::vector<double>& v = *fields[f].second;
+    if (v.empty()) continue;
+    const std::size_t n = static_cast<std::size_t>(targets[f]->size());
+    if (v.size() != n)
+      return reject(RejectReason::dimension, s.seq,
+                    what + ": " + fields[f].first + " has " + std::to_string(v.size()) + " entries, the loop needs " +
+                        std::to_string(n) + " (or none: unchanged)",
+                    false);
+    for (std::size_t i = 0; i < n; ++i) {
+      if (std::isnan(v[i]))
+        return reject(RejectReason::nonfinite, s.seq, what + ": " + fields[f].first + "[" + std::to_string(i) + "] is NaN", false);
+      (*targets[f])(static_cast<Eigen::Index>(i)) = v[i];
+    }
+  }
+  if (s.seq == limits_seq_) return reject(RejectReason::duplicate, s.seq, what + " already applied", false);
+  if (s.seq > command_seq_ceiling(now_ns, config_.seq_window.tuning))
+    return reject(RejectReason::seq_jump, s.seq, what + " is beyond the seq window", false);
+  if (s.seq < limits_seq_)
+    return reject(RejectReason::reordered, s.seq, what + " is older than the applied seq " + std::to_string(limits_seq_), false);
+  // As at configuration: never command an input the plant's reports would then be refused for.
+  const config::MeasurementRange& range = config_.measurement_range;
+  for (int j = 0; j < nu_; ++j)
+    if (in.u_min(j) < range.u_applied_min(j) || in.u_max(j) > range.u_applied_max(j))
+      return reject(RejectReason::out_of_range, s.seq,
+                    what + ": [u_min, u_max] of input " + std::to_string(j + 1) +
+                        " leaves measurement_range [" + config::format_number(range.u_applied_min(j)) + ", " +
+                        config::format_number(range.u_applied_max(j)) + "]",
+                    false);
+  if (const auto e = controller_.update_limits(in, y_min, y_max))
+    return reject(RejectReason::out_of_range, s.seq, what + ": " + *e, false);
+  limits_seq_ = s.seq;
+  ++counters_.limits_applied;
+  spdlog::info("loop {}: {} applied", config_.loop_id, what);
+  return Outcome::applied;
+}
+
 const Vector& LoopRuntime::reference_for(std::uint64_t seq) {
   if (trajectory_steps_ == 0) return setpoint_;
   if (trajectory_base_seq_ == 0 || seq < trajectory_base_seq_) trajectory_base_seq_ = seq;

@@ -117,6 +117,10 @@ class LoopRuntime {
   std::uint64_t supervisor_writer() const { return tuning_writer_; }
   const std::string& requester() const { return requester_; }
   Outcome on_setpoint(const SetpointSample& s, std::int64_t now_ns);
+  /// An operator's new limits (empty vectors: unchanged), applied from the next step when valid
+  /// (last by seq; seq window seq_window.tuning); otherwise refused with the reason, nothing
+  /// changed. Input limits must stay inside measurement_range's u_applied span.
+  Outcome on_limits(const LimitsSample& s, std::int64_t now_ns);
   /// Time passing without samples: goes to holding when no measurement was accepted for
   /// hold_after_missing intervals while running. Returns true when the state changed.
   bool on_tick(std::int64_t now_ns);
@@ -189,6 +193,7 @@ class LoopRuntime {
   std::uint64_t tuning_seq_ = 0;  // last applied tuning seq
   std::uint64_t tuning_writer_ = 0;  // writer of the last applied tuning (the supervisor)
   std::uint64_t setpoint_seq_ = 0;
+  std::uint64_t limits_seq_ = 0;
   std::int64_t last_accept_ns_ = 0;
   int consecutive_bad_ = 0;
 

@@ -179,6 +179,16 @@ struct MoveSample {
   LoopState state = LoopState::waiting;
 };
 
+// An operator's change of a loop's limits (idl/armpc.idl, Limits): empty vectors leave that
+// limit as it is.
+struct LimitsSample {
+  std::string loop_id;
+  std::uint64_t seq = 0;
+  std::int64_t source_stamp_ns = 0;
+  std::string requester;
+  std::vector<double> du_min, du_max, u_min, u_max, y_min, y_max;
+};
+
 struct TuningSample {
   std::string loop_id;
   std::uint64_t seq = 0;
@@ -223,6 +233,7 @@ struct StatusCounters {
   std::uint64_t samples_lost = 0;
   std::uint64_t solver_audits = 0;               ///< solver.mode audit: intervals Ipopt re-solved
   std::uint64_t solver_audit_disagreements = 0;  ///< ... whose move differed beyond tolerance
+  std::uint64_t limits_applied = 0;              ///< Limits samples applied (live limit changes)
 };
 
 // Lemma 11.1 certificate; index 0 is the controller at alpha = 0, index 1 the one at 1.

@@ -65,6 +65,7 @@ class Worker {
         owner_(owner),
         options_(options),
         topics_(participant),
+        limits_topic_(participant),
         slot_of_(registry.size(), no_slot),
         stop_(participant),
         waitset_(participant) {
@@ -75,6 +76,8 @@ class Worker {
           "dds_set_topic_filter_and_arg(tuning)");
     check(dds_set_topic_filter_and_arg(topics_.setpoint.handle(), &Worker::filter<armpc_Setpoint>, this),
           "dds_set_topic_filter_and_arg(setpoint)");
+    check(dds_set_topic_filter_and_arg(limits_topic_.handle(), &Worker::filter<armpc_Limits>, this),
+          "dds_set_topic_filter_and_arg(limits)");
     const bool arbitrated = options.standby.arbitrated();
     // Every service reads the other services' Moves of its loops: arbitrated ones to arbitrate,
     // solo ones to detect a second solo service on a loop (a conflict).
@@ -102,6 +105,9 @@ class Worker {
     measurement_ready_.emplace(measurements_->reader());
     tuning_ready_.emplace(tunings_->reader());
     setpoint_ready_.emplace(setpoints_->reader());
+    limits_.emplace(participant, limits_topic_, command_reader_qos(dds::limits_qos()));
+    limits_ready_.emplace(limits_->reader());
+    waitset_.attach(*limits_ready_, 6);
     waitset_.attach(stop_, 0);
     waitset_.attach(*measurement_ready_, 1);
     waitset_.attach(*tuning_ready_, 2);
@@ -186,6 +192,7 @@ class Worker {
       });
       check_tuning_liveliness();
       setpoints_->take_each([&](const SetpointSample& sp, const dds_sample_info_t&) { on_setpoint(sp); });
+      limits_->take_each([&](const LimitsSample& l, const dds_sample_info_t&) { on_limits(l); });
       // Other services' answers before our measurements: a held move they answered is dropped.
       if (peer_moves_)
         peer_moves_->take_each([&](const MoveSample& mv, const dds_sample_info_t& info) {
@@ -584,6 +591,17 @@ class Worker {
     publish_status(*s, now);
   }
 
+  void on_limits(const LimitsSample& l) {
+    const std::int64_t now = dds::now_ns();
+    Slot* s = slot(l.loop_id);
+    if (!s) {
+      on_unknown(l.loop_id, l.seq, "limits", UnknownKind::tuning, now);
+      return;
+    }
+    if (s->loop->on_limits(l, now) == Outcome::rejected) log_reject(*s, l.seq, "limits", false);
+    publish_status(*s, now);
+  }
+
   // A sample for a loop nobody hosts: counted per id and answered with a Status keyed by it.
   void on_unknown(const std::string& loop_id, std::uint64_t seq, const char* what, UnknownKind kind, std::int64_t now) {
     // An id that is no identifier is never echoed in a Status: from there it would reach the
@@ -645,6 +663,9 @@ class Worker {
   std::optional<dds::SampleReader<MeasurementSample>> measurements_;
   std::optional<dds::SampleReader<TuningSample>> tunings_;
   std::optional<dds::SampleReader<SetpointSample>> setpoints_;
+  dds::Topic<armpc_Limits> limits_topic_;  // not in dds::Topics: only the service and supervisors use it
+  std::optional<dds::SampleReader<LimitsSample>> limits_;
+  std::optional<dds::ReadCondition> limits_ready_;
   std::optional<dds::SampleWriter<StatusSample>> statuses_;
   std::vector<std::pair<double, std::unique_ptr<dds::SampleWriter<MoveSample>>>> move_writers_;
   std::optional<dds::ReadCondition> measurement_ready_, tuning_ready_, setpoint_ready_;

@@ -89,7 +89,8 @@ LoopController::LoopController(LoopDesign design) : design_(std::move(design)) {
   }
   reference_steps_ = design_.reference_preview ? longest_n2 : 1;
   history_ = LoopHistory(design_.model, 0);
-  const std::vector<SoftRow> soft = soft_rows_per_step();
+  soft_ = soft_rows_per_step();
+  const std::vector<SoftRow>& soft = soft_;
   const bool constrained = design_.limits.any_finite() || !soft.empty();
   const int ny = model.ny();
   const Eigen::Index nr = reference_steps_ * ny;  // reference entries at the head of the state
@@ -170,11 +171,6 @@ LoopController::LoopController(LoopDesign design) : design_(std::move(design)) {
   fold_filter_update();
   // Constrained: one solver chain per controller, set up once with that controller's Hessian.
   if (constrained) {
-    qp::MoveLimits limits;
-    limits.du_min = design_.limits.du_min;
-    limits.du_max = design_.limits.du_max;
-    limits.u_min = design_.limits.u_min;
-    limits.u_max = design_.limits.u_max;
     const Eigen::Index per_step = static_cast<Eigen::Index>(soft.size());
     for (std::size_t i = 0; i < designs_.size(); ++i) {
       const ControllerDesign& d = *designs_[i];
@@ -182,15 +178,13 @@ LoopController::LoopController(LoopDesign design) : design_(std::move(design)) {
       const qp::MoveProblemDims dims{model.nu(), d.m(), soft_rows_[i], per_step};
       // Soft row (t, s): scale times output soft[s].output at k + 1 + t, i.e. row t ny + o of G.
       Matrix gy(soft_rows_[i], d.moves_size());
-      limits.y_min.resize(soft_rows_[i]);
-      limits.y_max.resize(soft_rows_[i]);
       for (Eigen::Index t = 0; t < d.n2(); ++t)
         for (Eigen::Index s = 0; s < per_step; ++s) {
           const SoftRow& sr = soft[static_cast<std::size_t>(s)];
           gy.row(t * per_step + s) = sr.scale * d.dynamic().row(t * ny + sr.output);
-          limits.y_min(t * per_step + s) = sr.lower;
-          limits.y_max(t * per_step + s) = sr.upper;
         }
+      const qp::MoveLimits limits =
+          chain_limits(i, design_.limits, design_.output_limits.y_min, design_.output_limits.y_max);
       const std::string who = "controller '" + d.tuning().id + "': ";
       if (const auto e = chain.setup(dims, limits, design_.solver); e != qp::MoveSolverError::none)
         throw DesignError(who + "solver setup: " + qp::to_string(e));
@@ -213,19 +207,65 @@ LoopController::LoopController(LoopDesign design) : design_(std::move(design)) {
 
 std::vector<LoopController::SoftRow> LoopController::soft_rows_per_step() const {
   const OutputLimits& ol = design_.output_limits;
-  const double rho = design_.solver.soft_l1_weight, inf = std::numeric_limits<double>::infinity();
+  const double rho = design_.solver.soft_l1_weight;
   std::vector<SoftRow> rows;
   for (Eigen::Index o = 0; o < ol.y_min.size(); ++o) {
     const bool lo = std::isfinite(ol.y_min(o)), hi = std::isfinite(ol.y_max(o));
     if (lo && hi && ol.y_min_weight(o) == ol.y_max_weight(o)) {
-      const double c = ol.y_min_weight(o) / rho;
-      rows.push_back({o, c, c * ol.y_min(o), c * ol.y_max(o)});
+      rows.push_back({o, ol.y_min_weight(o) / rho, true, true});
       continue;
     }
-    if (lo) rows.push_back({o, ol.y_min_weight(o) / rho, ol.y_min_weight(o) / rho * ol.y_min(o), inf});
-    if (hi) rows.push_back({o, ol.y_max_weight(o) / rho, -inf, ol.y_max_weight(o) / rho * ol.y_max(o)});
+    if (lo) rows.push_back({o, ol.y_min_weight(o) / rho, true, false});
+    if (hi) rows.push_back({o, ol.y_max_weight(o) / rho, false, true});
   }
   return rows;
+}
+
+qp::MoveLimits LoopController::chain_limits(std::size_t i, const MoveLimits& in, const Vector& y_min,
+                                            const Vector& y_max) const {
+  const double inf = std::numeric_limits<double>::infinity();
+  qp::MoveLimits l{in.du_min, in.du_max, in.u_min, in.u_max, Vector(soft_rows_[i]), Vector(soft_rows_[i])};
+  const Eigen::Index per_step = static_cast<Eigen::Index>(soft_.size());
+  for (Eigen::Index r = 0; r < soft_rows_[i]; ++r) {
+    const SoftRow& sr = soft_[static_cast<std::size_t>(r % per_step)];
+    l.y_min(r) = sr.lower ? sr.scale * y_min(sr.output) : -inf;
+    l.y_max(r) = sr.upper ? sr.scale * y_max(sr.output) : inf;
+  }
+  return l;
+}
+
+Validation LoopController::update_limits(const MoveLimits& limits, const Vector& y_min, const Vector& y_max) {
+  if (auto e = limits.validate(nu())) return e;
+  OutputLimits out = design_.output_limits;
+  out.y_min = y_min;
+  out.y_max = y_max;
+  if (auto e = out.validate(ny())) return e;
+  if (chains_.empty()) {
+    if (limits.any_finite() || out.any_finite())
+      return std::string("the loop was configured without limits, so its controllers have no move problem to "
+                         "limit: configure one finite limit to change limits live");
+  } else {
+    for (Eigen::Index o = 0; o < ny(); ++o) {
+      bool lower = false, upper = false;
+      for (const SoftRow& sr : soft_)
+        if (sr.output == o) lower = lower || sr.lower, upper = upper || sr.upper;
+      const std::string which = " for output " + std::to_string(o + 1);
+      if (std::isfinite(y_min(o)) && !lower)
+        return "limits: y_min" + which + " was not configured (its soft rows do not exist); configure it to change it live";
+      if (std::isfinite(y_max(o)) && !upper)
+        return "limits: y_max" + which + " was not configured (its soft rows do not exist); configure it to change it live";
+    }
+    for (std::size_t i = 0; i < chains_.size(); ++i)  // all checked before any chain changes
+      if (const std::string e = chain_limits(i, limits, y_min, y_max).validate(chains_[i].dims()); !e.empty())
+        return "controller '" + designs_[i]->tuning().id + "': " + e;
+    for (std::size_t i = 0; i < chains_.size(); ++i)
+      if (const auto e = chains_[i].update_limits(chain_limits(i, limits, y_min, y_max)); e != qp::MoveSolverError::none)
+        return std::string("controller '") + designs_[i]->tuning().id + "': " + qp::to_string(e);
+    for (auto& c : chains_) c.reset_active_set();  // the old working set describes the old limits
+  }
+  design_.limits = limits;
+  design_.output_limits = out;
+  return std::nullopt;
 }
 
 // The map above reads x^f(k), which the interval would first have to compute from the new lags:

@@ -91,6 +91,13 @@ class LoopController {
   const LoopMove& step(const Vector& y, const Vector& u_applied_prev, const Vector& setpoint, double alpha,
                        double failsafe = 0.0);
   const LoopMove& last() const { return move_; }
+  /// Between two intervals (an operator's change): new input limits and soft output limit values
+  /// (the weights stay the configured ones). The next step's move obeys them, its rate limit
+  /// counted from the input the plant reports (bumpless; outside a narrowed box the inputs
+  /// recover at their rate limit). Nothing changes and the reason is returned when they are
+  /// invalid, when the loop has no move problem (configured without any limit) or when an
+  /// output limit was not configured (its soft rows do not exist).
+  Validation update_limits(const MoveLimits& limits, const Vector& y_min, const Vector& y_max);
   /// Reference samples step() reads: the longest prediction horizon with a preview, else 1.
   int reference_steps() const { return reference_steps_; }
   /// Soft output rows of controller i's move problem (0 without output limits).
@@ -105,9 +112,13 @@ class LoopController {
   /// chain's one L1 weight becomes the limit's own (a row scaled by c has slack c |violation|).
   struct SoftRow {
     Eigen::Index output = 0;
-    double scale = 1.0, lower = 0.0, upper = 0.0;  // bounds already scaled
+    double scale = 1.0;
+    bool lower = false, upper = false;  // which of the output's limits the row carries
   };
   std::vector<SoftRow> soft_rows_per_step() const;
+  /// The chain's limits of controller i from the loop's (soft rows scaled as SoftRow says).
+  qp::MoveLimits chain_limits(std::size_t i, const MoveLimits& in, const Vector& y_min, const Vector& y_max) const;
+  std::vector<SoftRow> soft_;
 
   LoopDesign design_;
   std::vector<std::unique_ptr<ControllerDesign>> designs_;

@@ -115,6 +115,29 @@ TEST(Supervisor, SetpointVerbIsAppliedOrRefusedWithTheReason) {
   EXPECT_EQ(service.stop(), 0) << service.log();
 }
 
+// `limits LOOP --u-max ..`: applied (Status counters.limits_applied), a limit the loop was not
+// configured with refused with the reason (4), a bad number 2.
+TEST(Supervisor, LimitsVerbIsAppliedOrRefusedWithTheReason) {
+  TempDir dir("supervisor-limits");
+  const std::string loops = armpc::testing::siso_loops_yaml("lim", "    limits: {du_min: -0.5, du_max: 0.5}\n");
+  ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", loops), "--status-period-ms", "200"},
+                       dir.file("service.log"));
+  armpc::testing::Peer peer;
+  ASSERT_TRUE(peer.connected("lim")) << service.log();
+  EXPECT_EQ(run({ARMPC_SUPERVISOR_EXE, "limits", "lim", "--u-max", "0.5", "--du-min", "-.inf", "--requester", "op-7"}, dir,
+                "l1.log"),
+            0);
+  ASSERT_TRUE(peer.status_where("lim", [](const StatusSample& s) { return s.counters.limits_applied == 1; }));
+  EXPECT_NE(service.log().find("op-7"), std::string::npos);
+  const int refused = run({ARMPC_SUPERVISOR_EXE, "limits", "lim", "--y-max", "2"}, dir, "l2.log");
+  EXPECT_EQ(refused, 4);
+  EXPECT_NE(armpc::testing::read_text(dir.file("l2.log")).find("was not configured"), std::string::npos)
+      << armpc::testing::read_text(dir.file("l2.log"));
+  EXPECT_EQ(run({ARMPC_SUPERVISOR_EXE, "limits", "lim", "--u-max", "0.5,a"}, dir, "l3.log"), 2);
+  EXPECT_EQ(run({ARMPC_SUPERVISOR_EXE, "limits", "lim"}, dir, "l4.log"), 2);
+  EXPECT_EQ(service.stop(), 0) << service.log();
+}
+
 TEST(Supervisor, DemoLoopsBlendAtHalf) {
   // The shipped demo loops file as it is: alpha 0.5 on both loops is applied. demo-siso
   // requires a certificate (the default, frozen) and its pair is certified 'switching' (a

@@ -4,8 +4,12 @@
 // in-process LoopRuntime fed the same samples.
 #include <gtest/gtest.h>
 
+#include <functional>
+#include <map>
+
 #include "config/config_node.hpp"
 #include "config/loop_config.hpp"
+#include "dds/qos.hpp"
 #include "core/sim/plant.hpp"
 #include "runtime/loop_runtime.hpp"
 #include "runtime_test_support.hpp"
@@ -28,12 +32,15 @@ std::vector<double> as_std(const Vector& v) { return {v.data(), v.data() + v.siz
 
 // Lock-step run of `samples` intervals of loop `id`: the plant here, the controller in the service.
 // Returns y(k); every wire move is compared with `reference` (an in-process LoopRuntime).
+// `before(k)` runs before sample k is sent (live changes).
 std::vector<double> run_lockstep(Peer& peer, const ChildProcess& service, const std::string& id,
-                                 runtime::LoopRuntime& reference, int samples, std::vector<double>* u_out = nullptr) {
+                                 runtime::LoopRuntime& reference, int samples, std::vector<double>* u_out = nullptr,
+                                 const std::function<void(int)>& before = {}) {
   sim::TransferFunctionPlant plant(thesis_plant());
   plant.reset(Vector::Zero(1));
   std::vector<double> ys;
   for (int k = 0; k < samples; ++k) {
+    if (before) before(k);
     const std::uint64_t seq = static_cast<std::uint64_t>(k) + 1;
     const Vector y = plant.measure();
     ys.push_back(y(0));
@@ -129,4 +136,78 @@ TEST(MpcFeatures, SoftOutputLimitOverDds) {
     EXPECT_LE(std::abs(v - prev), 0.5 + 1e-12);
     prev = v;
   }
+}
+
+// Live changes during a run, each applied between two intervals and obeyed by the next move:
+// the input limits (u_max 0.3 below where u is, du 0.05: u comes down at the new rate limit
+// from the last applied input, then stays inside), then a setpoint. Every sample is answered
+// exactly once; every move equals the in-process loop's with the same changes.
+TEST(MpcFeatures, LiveLimitsAndSetpointDuringARun) {
+  TempDir dir("mpc-live");
+  const std::string text =
+      armpc::testing::siso_loops_yaml("live", "    limits: {du_min: -0.5, du_max: 0.5, u_min: -5, u_max: 5}\n    setpoint: 1.0\n");
+  ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", text), "--status-period-ms", "200"},
+                       dir.file("service.log"));
+  Peer peer;
+  dds::Topic<armpc_Limits> limits_topic(peer.participant);
+  dds::SampleWriter<LimitsSample> limits_writer(peer.participant, limits_topic, dds::limits_qos());
+  ASSERT_TRUE(peer.connected("live")) << service.log();
+  ASSERT_TRUE(armpc::testing::eventually([&] { return limits_writer.writer().publication_matched().current_count >= 1; }));
+  runtime::LoopRuntime reference(loop_config(text));
+  const int change = 12, setpoint_change = 40;
+  auto before = [&](int k) {
+    if (k == change) {
+      LimitsSample l;
+      l.loop_id = "live";
+      l.seq = 1;
+      l.source_stamp_ns = dds::now_ns();
+      l.requester = "operator";
+      l.du_min = {-0.05};
+      l.du_max = {0.05};
+      l.u_max = {0.3};
+      limits_writer.write(l);
+      ASSERT_TRUE(peer.status_where("live", [](const StatusSample& s) { return s.counters.limits_applied == 1; }))
+          << service.log();
+      ASSERT_EQ(reference.on_limits(l, dds::now_ns()), runtime::Outcome::applied) << reference.last_error();
+    }
+    if (k == setpoint_change) {
+      SetpointSample sp;
+      sp.loop_id = "live";
+      sp.seq = 1;
+      sp.source_stamp_ns = dds::now_ns();
+      sp.r = {-0.2};
+      peer.setpoints.write(sp);
+      ASSERT_TRUE(peer.status_where("live", [](const StatusSample& s) { return s.counters.setpoints_applied == 1; }));
+      ASSERT_EQ(reference.on_setpoint(sp, dds::now_ns()), runtime::Outcome::applied);
+    }
+  };
+  std::vector<double> u;
+  const std::vector<double> y = run_lockstep(peer, service, "live", reference, 70, &u, before);
+  ASSERT_EQ(u.size(), 70u);
+  ASSERT_GT(u.at(change - 1), 0.3 + 0.1) << "the new u_max must cut below where the input is";
+  for (int k = change; k < 70; ++k) {
+    const double du = u[static_cast<std::size_t>(k)] - u[static_cast<std::size_t>(k - 1)];
+    EXPECT_LE(std::abs(du), 0.05 + 1e-12) << "k " << k << ": the new rate limit from the last applied input";
+    if (u[static_cast<std::size_t>(k - 1)] > 0.3 + 0.05) EXPECT_NEAR(du, -0.05, 1e-12) << "k " << k << ": back at the rate limit";
+    else EXPECT_LE(u[static_cast<std::size_t>(k)], 0.3 + 1e-12) << "k " << k;
+  }
+  EXPECT_LT(u.at(setpoint_change + 1), u.at(setpoint_change - 1)) << "toward the new setpoint -0.2";
+  peer.poll();
+  std::map<std::uint64_t, int> answers;
+  for (const MoveSample& m : peer.received)
+    if (m.loop_id == "live") ++answers[m.seq];
+  EXPECT_EQ(answers.size(), 70u);
+  for (const auto& [seq, n] : answers) EXPECT_EQ(n, 1) << "seq " << seq;
+  // Refused, with the reason, changing nothing: a y_max the loop was configured without.
+  LimitsSample bad;
+  bad.loop_id = "live";
+  bad.seq = 2;
+  bad.source_stamp_ns = dds::now_ns();
+  bad.requester = "operator";
+  bad.y_max = {0.5};
+  limits_writer.write(bad);
+  ASSERT_TRUE(peer.status_where("live", [](const StatusSample& s) { return s.last_reject_seq == 2; })) << service.log();
+  EXPECT_NE(peer.last_status["live"].last_error.find("was not configured"), std::string::npos)
+      << peer.last_status["live"].last_error;
+  EXPECT_EQ(peer.last_status["live"].counters.limits_applied, 1u);
 }

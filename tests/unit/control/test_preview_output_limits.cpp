@@ -299,3 +299,54 @@ TEST(OutputLimitsSoft, RandomStatesSatisfyThePenaltyProblemsKkt) {
   }
   EXPECT_GT(violated, 3) << "some states must start outside the band";
 }
+
+// Limits changed between intervals: the next move is the one a loop configured with the new
+// limits from the start computes on the same history (the history depends only on the measured
+// outputs and applied inputs); invalid or impossible changes are refused and change nothing.
+TEST(LiveLimits, UpdatedLoopMovesAsOneConfiguredWithTheNewLimits) {
+  const int n2 = 10, m = 3;
+  LoopDesign first = siso_design(n2, m, 0.1);
+  first.limits = rate_limits(0.5);
+  first.output_limits = output_limits(-qp_test::kInf, 0.8);
+  LoopDesign second = first;
+  second.limits = rate_limits(0.08);
+  second.limits.u_max(0) = 0.4;
+  second.output_limits.y_max(0) = 0.3;
+  LoopController updated(first), configured(second);
+  sim::TransferFunctionPlant plant(thesis_plant());
+  plant.reset(Vector::Zero(1));
+  const Vector r = Vector::Ones(1);
+  for (int k = 0; k < 12; ++k) {
+    const Vector y = plant.measure();
+    configured.step(y, plant.applied_input(), r, 0.0);
+    plant.apply(updated.step(y, plant.applied_input(), r, 0.0).u);
+  }
+  ASSERT_GT(plant.applied_input()(0), 0.4 + 0.08) << "u must start outside the new box";
+  EXPECT_FALSE(updated.update_limits(second.limits, second.output_limits.y_min, second.output_limits.y_max));
+  double worst = 0.0;
+  for (int k = 0; k < 30; ++k) {
+    const Vector y = plant.measure();
+    const Vector u_prev = plant.applied_input();
+    const LoopMove& a = updated.step(y, u_prev, r, 0.0);
+    const LoopMove& b = configured.step(y, u_prev, r, 0.0);
+    worst = std::max(worst, std::abs(a.du(0) - b.du(0)));
+    EXPECT_LE(std::abs(a.du(0)), 0.08 + 1e-12) << "k " << k;
+    plant.apply(a.u);
+  }
+  EXPECT_LT(worst, 1e-9);
+  EXPECT_LE(plant.applied_input()(0), 0.4 + 1e-12);
+
+  // A y_min this loop has no soft rows for; a rate range that excludes holding; an unconstrained loop.
+  const Vector y_min = Vector::Constant(1, -1.0), y_max = second.output_limits.y_max;
+  const auto no_rows = updated.update_limits(second.limits, y_min, y_max);
+  ASSERT_TRUE(no_rows);
+  EXPECT_NE(no_rows->find("y_min for output 1 was not configured"), std::string::npos) << *no_rows;
+  MoveLimits bad = second.limits;
+  bad.du_min(0) = 0.1;
+  EXPECT_TRUE(updated.update_limits(bad, second.output_limits.y_min, y_max));
+  EXPECT_EQ(updated.design().limits.du_min(0), -0.08) << "a refused change changes nothing";
+  LoopController free_loop(siso_design(n2, m, 0.1));
+  const auto none = free_loop.update_limits(rate_limits(0.1), OutputLimits::none(1).y_min, OutputLimits::none(1).y_max);
+  ASSERT_TRUE(none);
+  EXPECT_NE(none->find("configured without limits"), std::string::npos) << *none;
+}
