@@ -806,6 +806,37 @@ TEST(ArmpcSimulate, ThesisExampleWritesTheTrace) {
   std::filesystem::remove_all(scratch_dir());
 }
 
+// The preview example: the input moves before the first setpoint step reaches the loop (at k = 20,
+// seen N2 = 10 samples ahead), and the output never passes the soft y_max 1.2 (exact model, the
+// limit can be met), resting on it while the setpoint 1.5 lies above.
+TEST(ArmpcSimulate, PreviewExampleMovesAheadAndKeepsTheOutputLimit) {
+  const auto csv = scratch_dir() / "preview.csv";
+  const ProcessResult r = run_armpc("simulate '" + source_dir() + "/deploy/examples/thesis-siso-preview.yaml' --csv '" + csv.string() + "'");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  std::ifstream in(csv);
+  std::string line;
+  std::getline(in, line);
+  std::vector<std::string> header;
+  std::stringstream hs(line);
+  for (std::string c; std::getline(hs, c, ',');) header.push_back(c);
+  const auto col = [&](const char* name) { return std::find(header.begin(), header.end(), name) - header.begin(); };
+  const auto iy = col("y1"), iu = col("u1");
+  ASSERT_LT(static_cast<std::size_t>(std::max(iy, iu)), header.size()) << line;
+  std::vector<double> y, u;
+  while (std::getline(in, line)) {
+    std::vector<std::string> cells;
+    std::stringstream ls(line);
+    for (std::string c; std::getline(ls, c, ',');) cells.push_back(c);
+    y.push_back(std::stod(cells.at(static_cast<std::size_t>(iy))));
+    u.push_back(std::stod(cells.at(static_cast<std::size_t>(iu))));
+  }
+  ASSERT_EQ(y.size(), 160u);
+  EXPECT_GT(u.at(15), 0.05) << "moving before the step at k = 20";
+  EXPECT_EQ(u.at(5), 0.0) << "not before it is within the horizon";
+  EXPECT_LE(*std::max_element(y.begin(), y.end()), 1.2 + 1e-6);
+  EXPECT_NEAR(y.back(), 1.2, 1e-3);
+}
+
 TEST(ArmpcSimulate, BrokenConfigExitsTwoNamingTheKey) {
   const auto file = scratch_dir() / "broken.yaml";
   std::ifstream src(source_dir() + "/deploy/examples/thesis-siso.yaml");
