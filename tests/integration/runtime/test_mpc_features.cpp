@@ -211,3 +211,82 @@ TEST(MpcFeatures, LiveLimitsAndSetpointDuringARun) {
       << peer.last_status["live"].last_error;
   EXPECT_EQ(peer.last_status["live"].counters.limits_applied, 1u);
 }
+
+// An MV out of service: the operator sets its rate limits to zero (armpc-supervisor limits
+// LOOP --du-min -0.5,0 --du-max 0.5,0): that input stays where it is while the other keeps
+// controlling (a 2x2 Wood-Berry loop in lock-step); back in service with its limits restored.
+TEST(MpcFeatures, MvOutOfServiceIsHeldWhileTheOtherControls) {
+  TempDir dir("mpc-mv");
+  const std::string text = R"(loops:
+  - loop_id: mv
+    sample_time: 1.0
+    model:
+      transfer_function:
+        - - {num_s: [12.8], den_s: [16.7, 1], delay: 1}
+          - {num_s: [-18.9], den_s: [21.0, 1], delay: 3}
+        - - {num_s: [6.6], den_s: [10.9, 1], delay: 7}
+          - {num_s: [-19.4], den_s: [14.4, 1], delay: 3}
+      mu: 26
+      n: auto
+    controllers:
+      - {id: only, prediction_horizon: 30, control_horizon: 3, move_weight: 1}
+    limits: {du_min: -0.5, du_max: 0.5}
+    setpoint: [1.0, 0.0]
+    timeouts: {max_sample_age: 30.0, hold_after_missing: 30}
+    certification: {require: none}
+)";
+  ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", text), "--status-period-ms", "200"},
+                       dir.file("service.log"));
+  Peer peer;
+  dds::Topic<armpc_Limits> limits_topic(peer.participant);
+  dds::SampleWriter<LimitsSample> limits_writer(peer.participant, limits_topic, dds::limits_qos());
+  ASSERT_TRUE(peer.connected("mv")) << service.log();
+  ASSERT_TRUE(armpc::testing::eventually([&] { return limits_writer.writer().publication_matched().current_count >= 1; }));
+  runtime::LoopRuntime reference(loop_config(text));
+  TransferMatrix wb{2, 2, {}};
+  wb.channels = {c2d_zero_order_hold({12.8}, {16.7, 1.0}, 1.0, 1), c2d_zero_order_hold({-18.9}, {21.0, 1.0}, 1.0, 3),
+                 c2d_zero_order_hold({6.6}, {10.9, 1.0}, 1.0, 7), c2d_zero_order_hold({-19.4}, {14.4, 1.0}, 1.0, 3)};
+  sim::TransferFunctionPlant plant(wb);
+  plant.reset(Vector::Zero(2));
+  auto limits = [&](std::uint64_t seq, double du2) {
+    LimitsSample l;
+    l.loop_id = "mv";
+    l.seq = seq;
+    l.source_stamp_ns = dds::now_ns();
+    l.requester = "operator";
+    l.du_min = {-0.5, -du2};
+    l.du_max = {0.5, du2};
+    limits_writer.write(l);
+    ASSERT_TRUE(peer.status_where("mv", [&](const StatusSample& s) { return s.counters.limits_applied == seq; }))
+        << service.log();
+    ASSERT_EQ(reference.on_limits(l, dds::now_ns()), runtime::Outcome::applied) << reference.last_error();
+  };
+  const int out = 10, back = 50, samples = 70;
+  std::vector<Vector> u;
+  for (int k = 0; k < samples; ++k) {
+    if (k == out) limits(1, 0.0);
+    if (k == back) limits(2, 0.5);
+    MeasurementSample m;
+    m.loop_id = "mv";
+    m.seq = static_cast<std::uint64_t>(k) + 1;
+    m.source_stamp_ns = dds::now_ns();
+    m.y = as_std(plant.measure());
+    m.u_applied = as_std(plant.applied_input());
+    peer.measurements.write(m);
+    const auto mv = peer.move_for("mv", m.seq);
+    ASSERT_TRUE(mv) << "seq " << m.seq << "\n" << service.log();
+    ASSERT_EQ(reference.on_measurement(m, m.source_stamp_ns), runtime::Outcome::move);
+    for (std::size_t j = 0; j < 2; ++j) EXPECT_NEAR(mv->du.at(j), reference.move().du.at(j), 1e-12) << "seq " << m.seq;
+    u.push_back(Eigen::Map<const Vector>(mv->u.data(), 2));
+    plant.apply(u.back());
+  }
+  double u1_travel = 0.0, u2_after_back = 0.0;
+  for (int k = out; k < back; ++k) {
+    EXPECT_EQ(u[static_cast<std::size_t>(k)](1), u[static_cast<std::size_t>(out - 1)](1)) << "k " << k << ": u2 held";
+    u1_travel = std::max(u1_travel, std::abs(u[static_cast<std::size_t>(k)](0) - u[static_cast<std::size_t>(out - 1)](0)));
+  }
+  for (int k = back; k < samples; ++k)
+    u2_after_back = std::max(u2_after_back, std::abs(u[static_cast<std::size_t>(k)](1) - u[static_cast<std::size_t>(back - 1)](1)));
+  EXPECT_GT(u1_travel, 0.01) << "u1 keeps controlling";
+  EXPECT_GT(u2_after_back, 1e-3) << "u2 back in service moves again";
+}
