@@ -44,6 +44,10 @@ struct WireTypeOf<TuningSample> {
   using type = armpc_Tuning;
 };
 template <>
+struct WireTypeOf<LimitsSample> {
+  using type = armpc_Limits;
+};
+template <>
 struct WireTypeOf<StatusSample> {
   using type = armpc_Status;
 };
@@ -65,6 +69,7 @@ void from_wire(const armpc_Tuning& in, TuningSample& out);
 void from_wire(const armpc_Status& in, StatusSample& out);
 void from_wire(const armpc_Trend& in, TrendSample& out);
 void from_wire(const armpc_Performance& in, PerformanceSample& out);
+void from_wire(const armpc_Limits& in, LimitsSample& out);
 
 // Enumerations one by one. A value outside the enumeration (a foreign or newer writer)
 // maps to the safe end: bad quality, faulted loop, no solver path, invalid input.
@@ -119,6 +124,15 @@ class WireView<TuningSample> {
 
  private:
   armpc_Tuning wire_{};
+};
+
+template <>
+class WireView<LimitsSample> {
+ public:
+  const armpc_Limits& borrow(const LimitsSample& in);
+
+ private:
+  armpc_Limits wire_{};
 };
 
 template <>

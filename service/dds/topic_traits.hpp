@@ -39,6 +39,11 @@ struct TopicTraits<armpc_Status> {
   static const dds_topic_descriptor_t* descriptor() noexcept { return &armpc_Status_desc; }
   static constexpr const char* name = "armpc_Status";
 };
+template <>
+struct TopicTraits<armpc_Limits> {
+  static const dds_topic_descriptor_t* descriptor() noexcept { return &armpc_Limits_desc; }
+  static constexpr const char* name = "armpc_Limits";
+};
 
 template <>
 struct TopicTraits<armpc_Trend> {

@@ -121,6 +121,10 @@ class LoopRuntime {
   std::uint64_t supervisor_writer() const { return tuning_writer_; }
   const std::string& requester() const { return requester_; }
   Outcome on_setpoint(const SetpointSample& s, std::int64_t now_ns);
+  /// An operator's new limits (empty vectors: unchanged), applied from the next step when valid
+  /// (last by seq; seq window seq_window.tuning); otherwise refused with the reason, nothing
+  /// changed. Input limits must stay inside measurement_range's u_applied span.
+  Outcome on_limits(const LimitsSample& s, std::int64_t now_ns);
   /// Time passing without samples: goes to holding when no measurement was accepted for
   /// hold_after_missing intervals while running. Returns true when the state changed.
   bool on_tick(std::int64_t now_ns);
@@ -170,6 +174,10 @@ class LoopRuntime {
   void fill_move(const MeasurementSample& m, const LoopMove& mv, std::int64_t now_ns, std::int64_t solve_ns,
                  bool changed, bool clipped);
   void record_metrics(std::int64_t solve_ns, const Vector& prediction_error, bool saturated);
+  /// The reference step() gets for the measurement with this seq: setpoint_, or with a
+  /// trajectory in force the preview r(k+1..k+N) from it (rows past its end hold the last one).
+  /// No allocation.
+  const Vector& reference_for(std::uint64_t seq);
 
   config::LoopConfig config_;
   LoopController controller_;
@@ -189,6 +197,7 @@ class LoopRuntime {
   std::uint64_t tuning_seq_ = 0;  // last applied tuning seq
   std::uint64_t tuning_writer_ = 0;  // writer of the last applied tuning (the supervisor)
   std::uint64_t setpoint_seq_ = 0;
+  std::uint64_t limits_seq_ = 0;
   std::int64_t last_accept_ns_ = 0;
   int consecutive_bad_ = 0;
 
@@ -198,6 +207,13 @@ class LoopRuntime {
   bool surface_ = false;
   std::string requester_;
   Vector setpoint_;
+  // Setpoint preview (reference_preview): the trajectory in force, step-major as on the wire,
+  // row i the reference at k0 + 1 + i, k0 the first measurement taken after it was applied
+  // (its seq in trajectory_base_seq_; 0 until then). Empty: the constant setpoint_.
+  std::vector<double> trajectory_;
+  std::uint32_t trajectory_steps_ = 0;
+  std::uint64_t trajectory_base_seq_ = 0;
+  Vector preview_;  // reference_steps() ny, sized at setup
 
   Vector y_, u_prev_, du_, u_;  // workspaces sized at setup
   StatusCounters counters_;
@@ -224,6 +240,10 @@ class LoopRuntime {
   std::vector<qp::MoveAudit> audits_;  // one per constrained controller in audit mode
   bool audit_pending_ = false;         // the last accepted measurement ran the controllers
 };
+
+/// Longest reference trajectory a Setpoint may carry (trajectory_steps): beyond the horizon only
+/// the timing of later changes matters, and this bounds what one sample can make a loop store.
+inline constexpr std::uint32_t max_trajectory_steps = 100000;
 
 /// Text of a whole measurement-reject decision, for logs.
 std::string describe(RejectReason reason, std::uint64_t seq, const std::string& why);
