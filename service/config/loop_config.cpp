@@ -312,6 +312,8 @@ LoopConfig parse_loop(const ConfigNode& node) {
     }
   }
   lc.design.solver.time_budget_ns = static_cast<std::int64_t>(time_budget * 1e9);
+  // Every Move reports each controller's solve time (ControllerSolve.solve_time_ns).
+  lc.design.solver.measure_time = true;
   if (node.has("certification")) {
     const ConfigNode c = node["certification"];
     c.expect_keys({"require", "sdp_max_states"});

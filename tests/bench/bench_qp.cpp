@@ -588,17 +588,23 @@ int main(int argc, char** argv) {
   bool quick = false;
   bool ipopt_sweep = true;
   bool shares_only = false;
+  bool chain_only = false;
+  std::string only_sequence;
   long profile_intervals = 0;
   std::size_t profile_variant = 0;
   for (int a = 1; a < argc; ++a) {
     if (std::strcmp(argv[a], "--quick") == 0) quick = true;
     else if (std::strcmp(argv[a], "--no-ipopt-sweep") == 0) ipopt_sweep = false;
     else if (std::strcmp(argv[a], "--sequences-only") == 0) shares_only = true;
+    else if (std::strcmp(argv[a], "--chain-only") == 0) chain_only = true;
+    else if (std::strcmp(argv[a], "--sequence") == 0 && a + 1 < argc) only_sequence = argv[++a];
     else if (std::strcmp(argv[a], "--profile-ipopt") == 0 && a + 1 < argc) profile_intervals = std::atol(argv[++a]);
     else if (std::strcmp(argv[a], "--variant") == 0 && a + 1 < argc) profile_variant = std::strtoul(argv[++a], nullptr, 10);
     else {
-      std::fprintf(stderr, "usage: bench_qp [--quick] [--no-ipopt-sweep] [--sequences-only] "
-                           "[--profile-ipopt N [--variant K]]\n"
+      std::fprintf(stderr, "usage: bench_qp [--quick] [--no-ipopt-sweep] [--sequences-only] [--chain-only] "
+                           "[--sequence NAME] [--profile-ipopt N [--variant K]]\n"
+                           "  --chain-only: only the floors and the whole chain (no stage alone, Ipopt, NLopt)\n"
+                           "  --sequence NAME: only that sequence (e.g. \"siso M5\")\n"
                            "  --profile-ipopt N: only Ipopt alone on the first N intervals of the 2x2 sequence,\n"
                            "                     in this process (for valgrind --tool=callgrind); K indexes the\n"
                            "                     Ipopt sweep's variants (default 0: untuned)\n");
@@ -615,12 +621,15 @@ int main(int argc, char** argv) {
   const qpns::detail::IpoptSpeedSettings untuned_speed{};  // Ipopt's defaults
   const qpns::detail::IpoptSpeedSettings tuned_speed = qpns::detail::ipopt_speed_settings();
 
+  std::vector<Scenario> scenarios = {siso_scenario(samples, 5), mimo_scenario(samples, 5), siso_scenario(samples, 20),
+                                     mimo_scenario(samples, 20), mimo4_scenario(samples)};
   std::vector<Sequence> seqs;
-  seqs.push_back(record(siso_scenario(samples, 5)));
-  seqs.push_back(record(mimo_scenario(samples, 5)));
-  seqs.push_back(record(siso_scenario(samples, 20)));
-  seqs.push_back(record(mimo_scenario(samples, 20)));
-  seqs.push_back(record(mimo4_scenario(samples)));
+  for (const Scenario& sc : scenarios)
+    if (only_sequence.empty() || sc.name == only_sequence) seqs.push_back(record(sc));
+  if (seqs.empty()) {
+    std::fprintf(stderr, "bench_qp: no sequence named '%s'\n", only_sequence.c_str());
+    return 1;
+  }
 
   std::printf("| sequence | variables | intervals with a limit active (shortcut declines) | "
               "applied move on a limit | u on a limit |\n|---|---|---|---|---|\n");
@@ -677,30 +686,32 @@ int main(int argc, char** argv) {
       const Dist g = batched(s.q.size(), quick ? 50 : 300, [&](std::size_t i) { du.noalias() = s.K * s.error[i]; });
       row(s.name, "floor: gain K_e x E mat-vec (batched)", g, "-", "-", "-", load_average());
     }
-    row(s.name, "shortcut alone", in_child([&] { return replay(s, only(qpns::Stage::shortcut), fast_repeats); }));
-    const ReplaySummary warm = in_child([&] { return replay(s, only(qpns::Stage::active_set), fast_repeats); });
-    row(s.name, "active set alone, warm (its previous set shifted; iterations " + iterations_text(warm.as_iterations) +
-        ", declined " + pct(warm.as_declined, warm.calls) + ")", warm);
-    const ReplaySummary cold = in_child([&] {
-      qpns::MoveSolverOptions o = only(qpns::Stage::active_set);
-      o.warm_start_active_set = false;
-      return replay(s, o, fast_repeats);
-    });
-    row(s.name, "active set alone, cold (from the empty set; iterations " + iterations_text(cold.as_iterations) +
-        ", declined " + pct(cold.as_declined, cold.calls) + ")", cold);
-    const ReplaySummary ip = in_child([&] {
-      qpns::detail::set_ipopt_speed_settings(tuned_speed);
-      return replay(s, only(qpns::Stage::ipopt), slow_repeats);
-    });
-    row(s.name, "ipopt alone, tuned (one reused chain; CPU p50 " + us(ip.cpu.p50) + ")", ip);
-    const ReplaySummary ipu = in_child([&] {
-      qpns::detail::set_ipopt_speed_settings(untuned_speed);
-      qpns::MoveSolverOptions o = only(qpns::Stage::ipopt);
-      o.tune_heap = false;
-      return replay(s, o, slow_repeats);
-    });
-    row(s.name, "ipopt alone, untuned (no mallopt, Ipopt defaults; CPU p50 " + us(ipu.cpu.p50) + ")", ipu);
-    row(s.name, "nlopt alone (LD_SLSQP)", in_child([&] { return replay(s, only(qpns::Stage::nlopt), slow_repeats); }));
+    if (!chain_only) {
+      row(s.name, "shortcut alone", in_child([&] { return replay(s, only(qpns::Stage::shortcut), fast_repeats); }));
+      const ReplaySummary warm = in_child([&] { return replay(s, only(qpns::Stage::active_set), fast_repeats); });
+      row(s.name, "active set alone, warm (its previous set shifted; iterations " + iterations_text(warm.as_iterations) +
+          ", declined " + pct(warm.as_declined, warm.calls) + ")", warm);
+      const ReplaySummary cold = in_child([&] {
+        qpns::MoveSolverOptions o = only(qpns::Stage::active_set);
+        o.warm_start_active_set = false;
+        return replay(s, o, fast_repeats);
+      });
+      row(s.name, "active set alone, cold (from the empty set; iterations " + iterations_text(cold.as_iterations) +
+          ", declined " + pct(cold.as_declined, cold.calls) + ")", cold);
+      const ReplaySummary ip = in_child([&] {
+        qpns::detail::set_ipopt_speed_settings(tuned_speed);
+        return replay(s, only(qpns::Stage::ipopt), slow_repeats);
+      });
+      row(s.name, "ipopt alone, tuned (one reused chain; CPU p50 " + us(ip.cpu.p50) + ")", ip);
+      const ReplaySummary ipu = in_child([&] {
+        qpns::detail::set_ipopt_speed_settings(untuned_speed);
+        qpns::MoveSolverOptions o = only(qpns::Stage::ipopt);
+        o.tune_heap = false;
+        return replay(s, o, slow_repeats);
+      });
+      row(s.name, "ipopt alone, untuned (no mallopt, Ipopt defaults; CPU p50 " + us(ipu.cpu.p50) + ")", ipu);
+      row(s.name, "nlopt alone (LD_SLSQP)", in_child([&] { return replay(s, only(qpns::Stage::nlopt), slow_repeats); }));
+    }
     const ReplaySummary ch = in_child([&] {
       qpns::detail::set_ipopt_speed_settings(tuned_speed);
       qpns::MoveSolverOptions o = capture_options();
@@ -709,6 +720,16 @@ int main(int argc, char** argv) {
     });
     row(s.name, "**whole chain, per interval**", ch);
     chains.push_back(ch);
+    // As the service configures it: a time budget (0.5 Ts) and every stage timed for the Move.
+    const ReplaySummary served = in_child([&] {
+      qpns::detail::set_ipopt_speed_settings(tuned_speed);
+      qpns::MoveSolverOptions o = capture_options();
+      o.tune_heap = true;
+      o.measure_time = true;
+      o.time_budget_ns = 500000000;
+      return replay(s, o, fast_repeats);
+    });
+    row(s.name, "whole chain as the service runs it (time budget 0.5 s, stages timed)", served);
     for (int st = 0; st < qpns::kStageCount; ++st) {
       const auto u = static_cast<std::size_t>(st);
       if (ch.ran[u] == 0) continue;

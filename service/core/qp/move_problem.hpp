@@ -101,6 +101,11 @@ struct MoveSolverOptions {
   /// exhausted the chain stops descending and clips. Ipopt and NLopt get the remainder as
   /// their own time limit.
   std::int64_t time_budget_ns = 0;
+  /// Read the clock for MoveSolution::time_ns and every StageReport::time_ns. Off by default:
+  /// one steady_clock read costs about 0.1 us on the target VM (kvm-clock), as much as a whole
+  /// 5-variable solve, and the chain would read it once per stage boundary. Off, both stay 0
+  /// and the clock is read only for a time budget (time_budget_ns > 0).
+  bool measure_time = false;
 
   /// Primal tolerance: a row is satisfied when it is within tol * max(1, |bound|).
   double feasibility_tolerance = 1e-9;

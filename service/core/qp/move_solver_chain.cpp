@@ -107,6 +107,7 @@ struct MoveSolverChain::Impl {
   VectorXi recover_blocks;      // per input: blocks with a fixed full-rate move
   bool recovering = false;
   double q_scale = 1.0;
+  double c_scale = 1.0;  // max(1, |c|_inf): the stationarity acceptance scale
 
   ActiveSet guess, shifted;
   bool seeded = false;
@@ -309,14 +310,16 @@ struct MoveSolverChain::Impl {
   // (simple bounds), absolute rows their running sums per input (the cumulative-sum
   // structure, linear time), soft rows Gy dU -+ s, slack rows s.
   void eval_rows(const VectorXd& xp, VectorXd& out) {
-    for (Index i = 0; i < nu; ++i) {
-      double u = 0.0;
-      for (Index j = 0; j < M; ++j) {
-        const double d = xp[j * nu + i];
-        u += d;
-        out[rate_row(j, i)] = d;
-        out[abs_row(j, i)] = u;
-      }
+    const double* xd = xp.data();
+    double* rate = out.data();
+    double* cum = rate + n;
+    for (Index v = 0; v < nu; ++v) {  // block 0: the running sum starts at the move
+      rate[v] = xd[v];
+      cum[v] = xd[v];
+    }
+    for (Index v = nu; v < n; ++v) {  // the running sum per input: block j adds du(j)
+      rate[v] = xd[v];
+      cum[v] = cum[v - nu] + xd[v];
     }
     if (ns == 0) return;
     gy.noalias() = Gy * xp.head(n);
@@ -518,7 +521,7 @@ struct MoveSolverChain::Impl {
     for (Index t = 0; t < k; ++t) lam[t] = Ax_unc[W[t]] - bound_of(W[t], W_side[t]);
     chol_solve(lam);
     x = x_unc;
-    for (Index t = 0; t < k; ++t) x.noalias() -= lam[t] * Z.col(W[t]);
+    for (Index t = 0; t < k; ++t) add_z(W[t], -lam[t], x);
   }
 
   struct Check {
@@ -576,12 +579,35 @@ struct MoveSolverChain::Impl {
     return ch.primal <= opt.feasibility_tolerance && ch.dual <= opt.multiplier_tolerance;
   }
 
+  // out = H xp by columns in plain loops: at these sizes a general product costs more in
+  // set-up than in arithmetic.
+  void hessian_times(const VectorXd& xp, VectorXd& out) const {
+    const double* col = H.data();
+    const double* xd = xp.data();
+    double* o = out.data();
+    for (Index i = 0; i < nx; ++i) o[i] = col[i] * xd[0];
+    for (Index j = 1; j < nx; ++j) {
+      col += nx;
+      const double xj = xd[j];
+      for (Index i = 0; i < nx; ++i) o[i] += col[i] * xj;
+    }
+  }
+
+  // xp += a * Z.col(row): Z = H^{-1} A' holds one column per row.
+  void add_z(Index row, double a, VectorXd& xp) const {
+    const double* z = Z.data() + row * nx;
+    double* xd = xp.data();
+    for (Index i = 0; i < nx; ++i) xd[i] += a * z[i];
+  }
+
   // Stationarity H x + c + A_W' lam into r1 and H x into hx (also used for the objective).
   double stationarity() {
-    hx.noalias() = H * x;
-    r1 = hx + c;
+    hessian_times(x, hx);
+    for (Index i = 0; i < nx; ++i) r1[i] = hx[i] + c[i];
     for (Index t = 0; t < k; ++t) add_row_transpose(W[t], lam[t], r1);
-    return r1.lpNorm<Eigen::Infinity>();
+    double worst = 0.0;
+    for (Index i = 0; i < nx; ++i) worst = std::max(worst, std::abs(r1[i]));
+    return worst;
   }
 
   // Largest |a_t x - b_t| over the rows of W (Ax current).
@@ -600,7 +626,7 @@ struct MoveSolverChain::Impl {
     llt.solveInPlace(h);
     x -= h;
     for (Index t = 0; t < k; ++t) {
-      x.noalias() -= dl[t] * Z.col(W[t]);
+      add_z(W[t], -dl[t], x);
       lam[t] += dl[t];
     }
   }
@@ -609,9 +635,8 @@ struct MoveSolverChain::Impl {
   // stationarity (complementarity is zero by construction: rows in W sit at their bound,
   // the others have zero multiplier). Refines only when the stationarity residual or a row
   // of W asks (the slack of an unconstrained soft row, -rho/w, costs digits). True when
-  // certified.
+  // certified. Ax must hold A x.
   bool certify(double& residual) {
-    eval_rows(x, Ax);
     Check ch = check_point();
     // A wrong sign or a violated row outside W is no rounding: refinement cannot mend it.
     if (!certified(ch) && (ch.dual > opt.multiplier_tolerance || in_W[ch.primal_row] < 0))
@@ -626,7 +651,7 @@ struct MoveSolverChain::Impl {
       st = stationarity();
     }
     residual = std::max({st, ch.primal_abs, ch.dual_abs});
-    return certified(ch) && st <= kAcceptResidual * std::max(1.0, c.lpNorm<Eigen::Infinity>());
+    return certified(ch) && st <= kAcceptResidual * c_scale;
   }
 
   // Drops wrong-sign rows one at a time (the worst first, re-solving after each) until every
@@ -680,9 +705,9 @@ struct MoveSolverChain::Impl {
       const double step = std::min(t_full, t_partial);
       if (step > 0.0) {
         const double a = step * sp;
-        x.noalias() -= a * Z.col(p);
+        add_z(p, -a, x);
         for (Index t = 0; t < k; ++t) {
-          x.noalias() += (a * r_dir[t]) * Z.col(W[t]);
+          add_z(W[t], a * r_dir[t], x);
           lam[t] -= a * r_dir[t];
         }
         mu_p += step;
@@ -707,20 +732,22 @@ struct MoveSolverChain::Impl {
   bool run_dual(int max_iterations, int& iterations, double& residual) {
     iterations = 1;
     if (!drop_wrong_signs(max_iterations, iterations)) return false;
+    bool exact = true;  // (x, lam) solved on W directly, no step updates since
     for (;;) {
       eval_rows(x, Ax);
       int side = kInactive;
-      Index p = most_violated(side);
+      const Index p = most_violated(side);
       if (p < 0) {
-        // Exact solve on the final W (the loop's updates accumulate rounding), then the
-        // certificate; a row the exact point still violates continues the iterations.
+        if (exact) return certify(residual);
+        // Exact solve on the final W (the steps accumulate rounding), then look again: a row
+        // the exact point still violates continues the iterations.
         solve_on_working_set();
-        eval_rows(x, Ax);
-        p = most_violated(side);
-        if (p < 0) return certify(residual);
+        exact = true;
+        continue;
       }
       if (iterations >= max_iterations) return false;
       if (!add_row(p, side, max_iterations, iterations)) return false;
+      exact = false;
     }
   }
 
@@ -791,7 +818,7 @@ struct MoveSolverChain::Impl {
   }
 
   double objective_of(const VectorXd& xp) {
-    r1.noalias() = H * xp;
+    hessian_times(xp, r1);
     return 0.5 * xp.dot(r1) + c.dot(xp);
   }
 
@@ -826,6 +853,7 @@ struct MoveSolverChain::Impl {
     reset_guess();
   }
 
+  // The clock is read only with a budget (one read per stage gate).
   bool budget_left(std::int64_t t_start, double& remaining_s) const {
     if (opt.time_budget_ns <= 0) {
       remaining_s = 0.0;  // no limit
@@ -913,12 +941,15 @@ struct MoveSolverChain::Impl {
     sol.status = SolveStatus::not_run;
     sol.stage = Stage::clip;
     sol.objective = 0.0;
+    sol.time_ns = 0;
   }
 
   const MoveSolution& solve(const Eigen::Ref<const VectorXd>& q,
                             const Eigen::Ref<const VectorXd>& up,
                             const Eigen::Ref<const VectorXd>& fr) {
-    const std::int64_t t_start = now_ns();
+    // The clock only when asked for times or a budget: a read costs as much as a small solve.
+    const bool timed = opt.measure_time;
+    const std::int64_t t_start = (timed || opt.time_budget_ns > 0) ? now_ns() : 0;
     reset_solution();
     if (!set_up) {
       sol.status = SolveStatus::invalid_input;
@@ -936,7 +967,7 @@ struct MoveSolverChain::Impl {
       sol.status = SolveStatus::invalid_input;
       clear_working_set();
       reset_guess();
-      sol.time_ns = now_ns() - t_start;
+      if (timed) sol.time_ns = now_ns() - t_start;
       return sol;
     }
     u_prev = up;
@@ -953,13 +984,14 @@ struct MoveSolverChain::Impl {
       clip_dU.setZero();
       clip_moves(clip_dU, clip_dU);
       finish_with_clip(SolveStatus::invalid_input);
-      sol.time_ns = now_ns() - t_start;
+      if (timed) sol.time_ns = now_ns() - t_start;
       rep(Stage::clip).time_ns = sol.time_ns;
       return sol;
     }
 
     c.head(n) = q;
     q_scale = std::max(1.0, q.lpNorm<Eigen::Infinity>());
+    c_scale = ns > 0 ? std::max(q_scale, opt.soft_l1_weight) : q_scale;
     x_unc = -c;
     llt.solveInPlace(x_unc);
     eval_rows(x_unc, Ax_unc);
@@ -971,6 +1003,7 @@ struct MoveSolverChain::Impl {
     // one (the first stage's includes the common preparation above).
     std::int64_t t_mark = t_start;
     auto stage_done = [&](Stage s) {
+      if (!timed) return;
       const std::int64_t t = now_ns();
       rep(s).time_ns = t - t_mark;
       t_mark = t;
@@ -1000,6 +1033,8 @@ struct MoveSolverChain::Impl {
       StageReport& r = rep(Stage::shortcut);
       r.iterations = 1;
       double residual = kInf;
+      if (ns == 0) Ax = Ax_unc;  // x is x_unc
+      else eval_rows(x, Ax);
       if (certify(residual)) {
         r.kkt_residual = residual;
         store_working_set(guess);
@@ -1068,7 +1103,7 @@ struct MoveSolverChain::Impl {
       finish_with_clip(recovering ? SolveStatus::infeasible : SolveStatus::fallback);
       stage_done(Stage::clip);
     }
-    sol.time_ns = t_mark - t_start;
+    sol.time_ns = timed ? t_mark - t_start : 0;
     return sol;
   }
 };

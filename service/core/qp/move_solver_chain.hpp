@@ -33,6 +33,9 @@
 // stage answers (tests/unit/qp/test_qp_allocations.cpp checks it). Ipopt and NLopt allocate
 // internally.
 //
+// Clock: solve() reads steady_clock only with MoveSolverOptions::measure_time (then time_ns
+// of the solution and of each stage are filled) or a time budget; otherwise not at all.
+//
 // Not thread-safe: one chain belongs to one controller and is used by one thread at a time.
 #pragma once
 

@@ -89,4 +89,46 @@ TEST(QpAllocations, ShortcutAndActiveSetSolvesDoNotAllocate) {
   EXPECT_EQ(n_active, 0);
 }
 
+// Hard rows only (the recorded closed loops' class): shortcut, one-row and many-row active-set
+// answers, untimed (the default) and as the service runs the chain (timed, with a budget).
+TEST(QpAllocations, HardRowSolvesDoNotAllocateTimedOrNot) {
+  const int nu = 2, M = 10;
+  const MoveProblemDims dims{nu, M, 0, 0};
+  std::mt19937 rng(11u);
+  const Eigen::MatrixXd P = qp_test::random_spd(rng, nu * M);
+  MoveLimits l = MoveLimits::unbounded(dims);
+  l.du_min.setConstant(-0.2);
+  l.du_max.setConstant(0.2);
+  l.u_min.setConstant(-0.5);
+  l.u_max.setConstant(0.5);
+  const Eigen::VectorXd u = Eigen::VectorXd::Zero(nu);
+  const Eigen::VectorXd q_free = -P * Eigen::VectorXd::Constant(nu * M, 0.01);
+  Eigen::VectorXd x_one = Eigen::VectorXd::Zero(nu * M);
+  x_one[0] = 0.5;  // one rate row binds
+  const Eigen::VectorXd q_one = -P * x_one;
+  const Eigen::VectorXd q_many = -P * Eigen::VectorXd::Constant(nu * M, 0.3);  // rates and |u|
+  for (const bool timed : {false, true}) {
+    SCOPED_TRACE(timed ? "timed, with a budget" : "untimed");
+    armpc::qp::MoveSolverOptions o;
+    o.measure_time = timed;
+    o.time_budget_ns = timed ? 500000000 : 0;
+    MoveSolverChain chain;
+    ASSERT_EQ(chain.setup(dims, l, o), MoveSolverError::none);
+    ASSERT_EQ(chain.update_hessian(P), MoveSolverError::none);
+    for (int k = 0; k < 3; ++k)
+      for (const Eigen::VectorXd* q : {&q_free, &q_one, &q_many}) chain.solve(*q, u);
+    int shortcut = 0, active = 0;
+    const long n = count_during([&] {
+      for (int k = 0; k < 20; ++k) {
+        shortcut += chain.solve(q_free, u).stage == Stage::shortcut;
+        active += chain.solve(q_one, u).stage == Stage::active_set;
+        active += chain.solve(q_many, u).stage == Stage::active_set;
+      }
+    });
+    EXPECT_EQ(shortcut, 20);
+    EXPECT_EQ(active, 40);
+    EXPECT_EQ(n, 0);
+  }
+}
+
 }  // namespace

@@ -66,6 +66,13 @@ RandomProblem make_problem(std::mt19937& rng) {
   return p;
 }
 
+// only() with every stage timed (MoveSolverOptions::measure_time): the test prints stage times.
+MoveSolverOptions timed_only(std::uint32_t stages) {
+  MoveSolverOptions o = only(stages);
+  o.measure_time = true;
+  return o;
+}
+
 double median(std::vector<double> v) {
   if (v.empty()) return 0.0;
   std::sort(v.begin(), v.end());
@@ -105,7 +112,7 @@ TEST(QpChain, EveryStageMatchesExhaustiveEnumerationOn500RandomProblems) {
     }
     // Shortcut alone: accepted exactly when no constraint binds at the optimum.
     {
-      ASSERT_EQ(chain.update_options(only(stage_bit(Stage::shortcut))), MoveSolverError::none);
+      ASSERT_EQ(chain.update_options(timed_only(stage_bit(Stage::shortcut))), MoveSolverError::none);
       const MoveSolution& s = chain.solve(p.q, p.u_prev);
       const bool took = s.stage == Stage::shortcut;
       if (!binding) {
@@ -128,7 +135,7 @@ TEST(QpChain, EveryStageMatchesExhaustiveEnumerationOn500RandomProblems) {
     }
     // Active set alone, seeded with the reference's active set: certified in one KKT solve.
     {
-      MoveSolverOptions o = only(stage_bit(Stage::active_set));
+      MoveSolverOptions o = timed_only(stage_bit(Stage::active_set));
       o.active_set_max_iterations = 1;
       ASSERT_EQ(chain.update_options(o), MoveSolverError::none);
       ActiveSet g = chain.make_active_set();
@@ -144,7 +151,7 @@ TEST(QpChain, EveryStageMatchesExhaustiveEnumerationOn500RandomProblems) {
     }
     // Ipopt alone (after its polish).
     {
-      ASSERT_EQ(chain.update_options(only(stage_bit(Stage::ipopt))), MoveSolverError::none);
+      ASSERT_EQ(chain.update_options(timed_only(stage_bit(Stage::ipopt))), MoveSolverError::none);
       chain.reset_active_set();
       const MoveSolution& s = chain.solve(p.q, p.u_prev);
       ASSERT_EQ(s.stage, Stage::ipopt) << to_string(s.report(Stage::ipopt).status);
@@ -155,7 +162,7 @@ TEST(QpChain, EveryStageMatchesExhaustiveEnumerationOn500RandomProblems) {
     }
     // NLopt alone (after its polish).
     {
-      ASSERT_EQ(chain.update_options(only(stage_bit(Stage::nlopt))), MoveSolverError::none);
+      ASSERT_EQ(chain.update_options(timed_only(stage_bit(Stage::nlopt))), MoveSolverError::none);
       chain.reset_active_set();
       const MoveSolution& s = chain.solve(p.q, p.u_prev);
       ASSERT_EQ(s.stage, Stage::nlopt) << to_string(s.report(Stage::nlopt).status);
@@ -203,6 +210,28 @@ TEST(QpChain, ShortcutDeclinesInfeasibleUnconstrainedOptimum) {
   // The clip of (5, 0) to |du| <= 1 is (1, 0), here also the optimum.
   EXPECT_DOUBLE_EQ(s.dU[0], 1.0);
   EXPECT_DOUBLE_EQ(s.dU[1], 0.0);
+}
+
+// measure_time off (the default): no time is reported, with or without a time budget (the
+// budget reads the clock for itself); on: the solve and every stage that ran are timed.
+TEST(QpChain, TimesAreReportedOnlyWhenMeasured) {
+  for (const std::int64_t budget : {std::int64_t{0}, std::int64_t{1000000000}}) {
+    MoveSolverOptions o;
+    o.time_budget_ns = budget;
+    TinyProblem untimed(o);
+    const MoveSolution& s = untimed.chain.solve(untimed.q, untimed.u_prev);
+    EXPECT_EQ(s.stage, Stage::active_set);
+    EXPECT_EQ(s.time_ns, 0);
+    for (const auto& r : s.stages) EXPECT_EQ(r.time_ns, 0);
+    o.measure_time = true;
+    TinyProblem timed(o);
+    const MoveSolution& st = timed.chain.solve(timed.q, timed.u_prev);
+    EXPECT_EQ(st.stage, Stage::active_set);
+    EXPECT_GT(st.time_ns, 0);
+    EXPECT_GT(st.report(Stage::shortcut).time_ns, 0);
+    EXPECT_GT(st.report(Stage::active_set).time_ns, 0);
+    EXPECT_LE(st.report(Stage::shortcut).time_ns + st.report(Stage::active_set).time_ns, st.time_ns);
+  }
 }
 
 TEST(QpChain, ActiveSetDeclinesWrongGuesses) {
