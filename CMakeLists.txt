@@ -117,6 +117,13 @@ endforeach()
 install(TARGETS ${ARMPC_EXPORTED} EXPORT armpcTargets ARCHIVE DESTINATION lib COMPONENT dev
         INCLUDES DESTINATION include)
 install(EXPORT armpcTargets NAMESPACE armpc:: DESTINATION ${ARMPC_CMAKE_DIR} COMPONENT dev)
+# A stripped install (cpack) drops the static libraries' debug information, as Debian does
+# (dh_strip --strip-debug): several hundred MB of DWARF in a RelWithDebInfo build.
+foreach(t ${ARMPC_EXPORTED})
+  install(CODE "if(CMAKE_INSTALL_DO_STRIP)
+    execute_process(COMMAND \"${CMAKE_STRIP}\" --strip-debug \"\$ENV{DESTDIR}\${CMAKE_INSTALL_PREFIX}/lib/$<TARGET_FILE_NAME:${t}>\" COMMAND_ERROR_IS_FATAL ANY)
+  endif()" COMPONENT dev)
+endforeach()
 foreach(part core config dds)
   install(DIRECTORY service/${part} DESTINATION include/armpc COMPONENT dev FILES_MATCHING PATTERN "*.hpp")
 endforeach()
