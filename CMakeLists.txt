@@ -111,7 +111,7 @@ set(CPACK_DEBIAN_PACKAGE_SECTION misc)
 # Library dependencies from the binaries (dpkg-shlibdeps): libddsc, Ipopt, NLopt, yaml-cpp, ...
 set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
 # Named as well, so the package states what the certificate's SDP needs even without shlibs.
-set(CPACK_DEBIAN_PACKAGE_DEPENDS "libdsdp-5.8gf, libsystemd0")
+set(CPACK_DEBIAN_PACKAGE_DEPENDS "libdsdp-5.8gf, libsystemd0, libcpp-httplib0.11")
 set(CPACK_DEBIAN_PACKAGE_CONTROL_EXTRA ${CMAKE_BINARY_DIR}/debian/conffiles)
 set(CPACK_GENERATOR DEB)
 include(CPack)

@@ -12,6 +12,7 @@ pkgs=(
   googletest libgtest-dev libgmock-dev libbenchmark-dev
   gnuplot-nox
   libsystemd-dev                # sd_notify: READY and watchdog pings of armpc-service
+  libcpp-httplib-dev            # armpc-monitor serve (overview page, /metrics)
   iproute2 procps openssl
   clang-14 libclang-rt-14-dev   # deploy/fuzz.sh (libFuzzer, ASan, UBSan)
 )

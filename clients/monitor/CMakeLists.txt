@@ -2,8 +2,10 @@
 if(NOT TARGET armpc_dds OR NOT TARGET armpc_runtime)
   return()
 endif()
-add_executable(armpc-monitor monitor.cpp recording.cpp)
-target_link_libraries(armpc-monitor PRIVATE armpc_dds armpc_runtime CLI11::CLI11 spdlog::spdlog)
+# cpp-httplib (libcpp-httplib-dev): `armpc-monitor serve`.
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+add_executable(armpc-monitor monitor.cpp recording.cpp metrics.cpp)
+target_link_libraries(armpc-monitor PRIVATE armpc_dds armpc_runtime CLI11::CLI11 spdlog::spdlog PkgConfig::HTTPLIB)
 target_include_directories(armpc-monitor PRIVATE ${CMAKE_SOURCE_DIR}/clients)
 armpc_target_defaults(armpc-monitor)
 install(TARGETS armpc-monitor RUNTIME DESTINATION bin)

@@ -3,6 +3,7 @@
 //   armpc-monitor [watch] [--period-ms 1000] [--duration S]   live table, one block per period
 //   armpc-monitor record --csv OUT.csv [--duration S]          one row per Status sample
 //   armpc-monitor plot RECORDING.csv [--out DIR]               gnuplot PNG per loop (alpha, answered)
+//   armpc-monitor serve [--listen 127.0.0.1:8080]              HTTP: overview page and /metrics (Prometheus)
 //   common: [--domain N] [--log-level warn]
 //   watch: [--stale-after-ms 3000]: a loop whose Status stopped for that long shows as `stale`
 //
@@ -31,6 +32,7 @@
 #include <csignal>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
 #include <fstream>
 #include <iostream>
 #include <map>
@@ -42,10 +44,16 @@
 #include "config/command_line.hpp"
 #include "config/identifier.hpp"
 #include "config/limits.hpp"
+#include "config/model_config.hpp"
 #include "dds/qos.hpp"
 #include "dds/sample_endpoints.hpp"
 #include "gnuplot.hpp"
+#include "metrics.hpp"
 #include "recording.hpp"
+
+#include <httplib.h>
+
+#include <mutex>
 
 using namespace armpc;
 
@@ -79,6 +87,7 @@ class Monitor {
     });
     moves_.take_each([&](const MoveSample& m, const dds_sample_info_t&) {
       if (refused(m.loop_id, "Move")) return;
+      if (on_move_) on_move_(m);
       LastMove& lm = move_[m.loop_id];
       lm.seq = m.seq;
       lm.solve_us = static_cast<double>(m.total_solve_time_ns) / 1e3;
@@ -146,6 +155,13 @@ class Monitor {
     return buf;
   }
 
+  void on_move(std::function<void(const MoveSample&)> f) { on_move_ = std::move(f); }
+  const std::map<std::string, StatusSample>& statuses() const { return status_; }
+  const std::map<std::string, PerformanceSample>& performances() const { return performance_; }
+  std::chrono::steady_clock::duration status_age(const std::string& id) const {
+    return std::chrono::steady_clock::now() - received_.at(id);
+  }
+
   const LastMove* last_move(const std::string& id) const {
     const auto it = move_.find(id);
     return it == move_.end() ? nullptr : &it->second;
@@ -184,6 +200,7 @@ class Monitor {
   std::map<std::string, std::chrono::steady_clock::time_point> received_;  // of each loop's last Status
   std::map<std::string, LastMove> move_;
   std::uint64_t refused_ = 0;
+  std::function<void(const MoveSample&)> on_move_;
 };
 
 bool running(std::chrono::steady_clock::time_point end, bool forever) {
@@ -244,6 +261,106 @@ int record(int domain, const std::string& path, double duration) {
   spdlog::info("{} Status rows written to {}", rows, path);
   std::cerr << rows << " Status rows written to " << path << "\n";
   return out ? 0 : 1;
+}
+
+// Text from the wire in an HTML page: every character that could open markup is escaped.
+std::string html_escaped(const std::string& s) {
+  std::string out;
+  for (const char c : config::escaped(s, 300)) {
+    switch (c) {
+      case '&': out += "&amp;"; break;
+      case '<': out += "&lt;"; break;
+      case '>': out += "&gt;"; break;
+      case '"': out += "&quot;"; break;
+      case '\'': out += "&#39;"; break;
+      default: out += c;
+    }
+  }
+  return out;
+}
+
+// The overview page: one row per loop, reloaded every 2 s; no script, no asset from elsewhere.
+std::string overview_page(const Monitor& mon, std::chrono::milliseconds stale_after) {
+  std::ostringstream os;
+  os << "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><meta http-equiv=\"refresh\" content=\"2\">"
+        "<title>armpc loops</title><style>body{font-family:sans-serif}td,th{padding:2px 8px;text-align:right}"
+        "td:first-child{text-align:left}.stale{color:#a00}</style></head><body>\n<h1>armpc loops</h1>\n"
+        "<table><tr><th>loop</th><th>state</th><th>alpha</th><th>accepted</th><th>answered</th><th>rejected</th>"
+        "<th>deadline missed</th><th>harris</th><th>LQG distance</th><th>last error</th></tr>\n";
+  for (const auto& [id, s] : mon.statuses()) {
+    const bool stale = mon.status_age(id) > stale_after;
+    const auto p = mon.performances().find(id);
+    std::string harris = "-", distance = "-";
+    if (p != mon.performances().end()) {
+      harris.clear();
+      for (double v : p->second.harris_index) harris += (harris.empty() ? "" : " ") + config::format_number(v);
+      distance = config::format_number(p->second.lqg_log_distance) + (p->second.model_mismatch ? " MODEL MISMATCH" : "");
+    }
+    os << "<tr" << (stale ? " class=\"stale\"" : "") << "><td>" << html_escaped(id) << "</td><td>"
+       << (stale ? "stale" : to_string(s.state)) << "</td><td>" << config::format_number(s.alpha) << "</td><td>"
+       << s.counters.accepted << "</td><td>" << s.counters.answered << "</td><td>" << s.counters.rejected.total()
+       << "</td><td>" << s.counters.deadline_missed << "</td><td>" << html_escaped(harris) << "</td><td>"
+       << html_escaped(distance) << "</td><td>" << html_escaped(s.last_error) << "</td></tr>\n";
+  }
+  os << "</table>\n<p><a href=\"/metrics\">/metrics</a> (Prometheus text)</p></body></html>\n";
+  return os.str();
+}
+
+// armpc-monitor serve: the DDS side polls here; the HTTP threads read under the same mutex.
+int serve(int domain, const std::string& listen, double duration, std::chrono::milliseconds stale_after) {
+  const auto colon = listen.rfind(':');
+  int port = -1;
+  try {
+    if (colon != std::string::npos) port = std::stoi(listen.substr(colon + 1));
+  } catch (const std::exception&) {
+  }
+  if (colon == std::string::npos || port < 0 || port > 65535) {
+    std::cerr << "armpc-monitor serve: --listen must be HOST:PORT (port 0: any free one), got '" << config::escaped(listen)
+              << "'\n";
+    return 2;
+  }
+  const std::string host = listen.substr(0, colon);
+  Monitor mon(domain);
+  std::mutex mutex;
+  std::map<std::string, monitor::LoopMetrics> loops;
+  mon.on_move([&](const MoveSample& m) { loops[m.loop_id].on_move(m); });
+  httplib::Server http;
+  http.Get("/metrics", [&](const httplib::Request&, httplib::Response& res) {
+    std::lock_guard<std::mutex> lock(mutex);
+    for (const auto& [id, s] : mon.statuses()) {
+      monitor::LoopMetrics& l = loops[id];
+      l.status = s;
+      l.status_age_s = std::chrono::duration<double>(mon.status_age(id)).count();
+      l.stale = mon.status_age(id) > stale_after;
+    }
+    for (const auto& [id, p] : mon.performances()) loops[id].performance = p;
+    std::ostringstream os;
+    monitor::write_prometheus(os, loops);
+    res.set_content(os.str(), "text/plain; version=0.0.4; charset=utf-8");
+  });
+  http.Get("/", [&](const httplib::Request&, httplib::Response& res) {
+    std::lock_guard<std::mutex> lock(mutex);
+    res.set_content(overview_page(mon, stale_after), "text/html; charset=utf-8");
+  });
+  const int bound = port == 0 ? http.bind_to_any_port(host) : (http.bind_to_port(host, port) ? port : -1);
+  if (bound <= 0) {
+    std::cerr << "armpc-monitor serve: cannot listen on " << config::escaped(listen) << "\n";
+    return 1;
+  }
+  std::thread server([&http] { http.listen_after_bind(); });
+  std::cout << "armpc-monitor: serving http://" << host << ":" << bound << "/ (metrics at /metrics)" << std::endl;
+  const bool forever = duration <= 0.0;
+  const auto end = std::chrono::steady_clock::now() + std::chrono::milliseconds(static_cast<long>(duration * 1e3));
+  while (running(end, forever)) {
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      mon.poll();
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  http.stop();
+  server.join();
+  return 0;
 }
 
 // The gnuplot program of every plot: fixed text. The PNG, the loop's rows and its id reach it as
@@ -328,6 +445,9 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(100, 3600000));
   auto* record_cmd = app.add_subcommand("record", "write every Status sample to a CSV");
   record_cmd->add_option("--csv", csv, "output CSV")->required();
+  std::string listen = "127.0.0.1:8080";
+  auto* serve_cmd = app.add_subcommand("serve", "HTTP: an overview page of every loop and GET /metrics (Prometheus text)");
+  serve_cmd->add_option("--listen", listen, "HOST:PORT to listen on (port 0: any free one, printed)");
   auto* plot_cmd = app.add_subcommand("plot", "gnuplot PNGs of a recording");
   plot_cmd->add_option("recording", recording, "CSV written by record")->required();
   plot_cmd->add_option("--out", out_dir, "directory of the PNGs (must exist)")->check(CLI::ExistingDirectory);
@@ -342,6 +462,7 @@ int main(int argc, char** argv) {
   try {
     if (*plot_cmd) return plot(recording, out_dir);
     if (*record_cmd) return record(domain, csv, duration);
+    if (*serve_cmd) return serve(domain, listen, duration, std::chrono::milliseconds(stale_after_ms));
     return watch(domain, period_ms, duration, std::chrono::milliseconds(stale_after_ms));
   } catch (const std::exception& e) {
     spdlog::error("{}", e.what());

@@ -14,9 +14,7 @@
 #include "core/analysis/minimum_variance.hpp"
 #include "core/model/transfer_function.hpp"
 #include "core/sim/plant.hpp"
-#include "dds/qos.hpp"
-#include "dds/sample_endpoints.hpp"
-#include "runtime_test_support.hpp"
+#include "wire_peer.hpp"
 
 using namespace armpc;
 using armpc::testing::ChildProcess;
@@ -28,20 +26,13 @@ TEST(ServicePerformance, TheAssessmentOnTheWireIsTheWindowsAndTheMonitorShowsIt)
   const std::string text = armpc::testing::siso_loops_yaml("assessed", "    performance: {window: 800, every: 200}\n");
   ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", text), "--status-period-ms", "200"},
                        dir.file("service.log"));
-  dds::Participant participant;
-  dds::Topics topics(participant);
-  const auto ts = std::chrono::seconds(1);
-  dds::SampleWriter<MeasurementSample> measurements(participant, topics.measurement, dds::measurement_qos(ts));
-  dds::SampleReader<MoveSample> moves(participant, topics.move, dds::move_reader_qos(ts));
-  const dds::Topic<armpc_Performance> performance_topic(participant);
+  armpc::testing::WirePeer peer;
+  const dds::Topic<armpc_Performance> performance_topic(peer.participant);
   dds::Qos deep = dds::performance_qos();
   dds_qset_history(deep.get(), DDS_HISTORY_KEEP_LAST, 16);
-  dds::SampleReader<PerformanceSample> performances(participant, performance_topic, deep);
-  ASSERT_TRUE(eventually([&] {
-    return measurements.writer().publication_matched().current_count >= 1 &&
-           moves.reader().subscription_matched().current_count >= 1 &&
-           performances.reader().subscription_matched().current_count >= 1;
-  })) << service.log();
+  dds::SampleReader<PerformanceSample> performances(peer.participant, performance_topic, deep);
+  ASSERT_TRUE(peer.matched([&] { return performances.reader().subscription_matched().current_count >= 1; }))
+      << service.log();
 
   sim::TransferFunctionPlant plant({1, 1, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0)}});
   plant.reset(Vector::Zero(1));
@@ -53,14 +44,8 @@ TEST(ServicePerformance, TheAssessmentOnTheWireIsTheWindowsAndTheMonitorShowsIt)
   for (std::uint64_t seq = 1; seq <= 1000; ++seq) {
     d += w(rng);
     const double y = plant.measure()(0) + d + v(rng);
-    measurements.write(MeasurementSample{"assessed", seq, dds::now_ns(), {y}, {u}, {}, Quality::good});
-    std::optional<MoveSample> answer;
-    ASSERT_TRUE(eventually([&] {
-      moves.take_each([&](const MoveSample& m, const dds_sample_info_t&) {
-        if (m.loop_id == "assessed" && m.seq == seq) answer = m;
-      });
-      return answer.has_value();
-    })) << "seq " << seq << "\n" << service.log();
+    const auto answer = peer.step("assessed", seq, y, u);
+    ASSERT_TRUE(answer) << "seq " << seq << "\n" << service.log();
     error.push_back(y);
     du.push_back(answer->du[0]);
     u = answer->u[0];

@@ -7,9 +7,7 @@
 
 #include <map>
 
-#include "dds/qos.hpp"
-#include "dds/sample_endpoints.hpp"
-#include "runtime_test_support.hpp"
+#include "wire_peer.hpp"
 
 using namespace armpc;
 using armpc::testing::ChildProcess;
@@ -22,21 +20,13 @@ TEST(ServiceTrend, DecimatedTrendEqualsTheMovesAndTheWriterNeverWaits) {
                             armpc::testing::siso_loops_yaml("quiet", "    trend: {decimation: 0}\n").substr(std::string("loops:\n").size());
   ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", loops), "--status-period-ms", "200"},
                        dir.file("service.log"));
-  dds::Participant participant;
-  dds::Topics topics(participant);
-  const auto ts = std::chrono::seconds(1);
-  dds::SampleWriter<MeasurementSample> measurements(participant, topics.measurement, dds::measurement_qos(ts));
-  dds::SampleReader<MoveSample> moves(participant, topics.move, dds::move_reader_qos(ts));
+  armpc::testing::WirePeer peer;
   // Deeper than the writer's keep-last 1 so that this test sees every sample that arrives.
   dds::Qos deep = dds::trend_qos();
   dds_qset_history(deep.get(), DDS_HISTORY_KEEP_LAST, 64);
-  const dds::Topic<armpc_Trend> trend_topic(participant);
-  dds::SampleReader<TrendSample> trends(participant, trend_topic, deep);
-  ASSERT_TRUE(eventually([&] {
-    return measurements.writer().publication_matched().current_count >= 1 &&
-           moves.reader().subscription_matched().current_count >= 1 &&
-           trends.reader().subscription_matched().current_count >= 1;
-  })) << service.log();
+  const dds::Topic<armpc_Trend> trend_topic(peer.participant);
+  dds::SampleReader<TrendSample> trends(peer.participant, trend_topic, deep);
+  ASSERT_TRUE(peer.matched([&] { return trends.reader().subscription_matched().current_count >= 1; })) << service.log();
 
   // The Trend writer's QoS as discovery reports it.
   dds_instance_handle_t writers[4];
@@ -61,13 +51,10 @@ TEST(ServiceTrend, DecimatedTrendEqualsTheMovesAndTheWriterNeverWaits) {
   std::map<std::string, double> u{{"trended", 0.0}, {"quiet", 0.0}};
   for (std::uint64_t seq = 1; seq <= 12; ++seq) {
     for (const std::string loop : {"trended", "quiet"}) {
-      const double y = 0.1 * static_cast<double>(seq);
-      measurements.write(MeasurementSample{loop, seq, dds::now_ns(), {y}, {u[loop]}, {}, Quality::good});
-      ASSERT_TRUE(eventually([&] {
-        moves.take_each([&](const MoveSample& m, const dds_sample_info_t&) { answered[m.loop_id][m.seq] = m; });
-        return answered[loop].count(seq) == 1;
-      })) << loop << " seq " << seq << "\n" << service.log();
-      u[loop] = answered[loop][seq].u[0];
+      const auto answer = peer.step(loop, seq, 0.1 * static_cast<double>(seq), u[loop]);
+      ASSERT_TRUE(answer) << loop << " seq " << seq << "\n" << service.log();
+      answered[loop][seq] = *answer;
+      u[loop] = answer->u[0];
     }
   }
   // Best-effort over loopback: allow a lost sample, but not a pattern of them.

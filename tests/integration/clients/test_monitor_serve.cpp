@@ -1,0 +1,204 @@
+// armpc-monitor serve against a running service with two loops, driven lock-step by this test:
+// GET /metrics is valid Prometheus text (parsed here by a small parser of the exposition
+// format: HELP and TYPE before each family's samples, names and labels by the grammar, numeric
+// values, cumulative histogram buckets ending in +Inf = _count), its counters are the loops'
+// (20 measurements each, two controllers per move), and the overview page names both loops
+// and loads nothing (no script).
+#include <gtest/gtest.h>
+
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+
+#include <cmath>
+#include <cstring>
+#include <map>
+#include <regex>
+#include <set>
+#include <sstream>
+
+#include "wire_peer.hpp"
+
+using namespace armpc;
+using armpc::testing::ChildProcess;
+using armpc::testing::eventually;
+using armpc::testing::TempDir;
+
+namespace {
+
+// GET path from 127.0.0.1:port; the body ("" on any failure).
+std::string http_get(int port, const std::string& path) {
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  if (fd < 0) return "";
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_port = htons(static_cast<std::uint16_t>(port));
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  std::string response;
+  if (::connect(fd, reinterpret_cast<const sockaddr*>(&addr), sizeof addr) == 0) {
+    const std::string request = "GET " + path + " HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n";
+    if (::send(fd, request.data(), request.size(), 0) == static_cast<ssize_t>(request.size())) {
+      char buf[8192];
+      for (ssize_t n; (n = ::recv(fd, buf, sizeof buf, 0)) > 0;) response.append(buf, static_cast<std::size_t>(n));
+    }
+  }
+  ::close(fd);
+  const auto body = response.find("\r\n\r\n");
+  return body == std::string::npos ? "" : response.substr(body + 4);
+}
+
+struct Sample {
+  std::string name;
+  std::map<std::string, std::string> labels;
+  double value = 0.0;
+};
+
+// The text exposition format, strictly: returns the samples, or fails the test naming the line.
+std::vector<Sample> parse_prometheus(const std::string& text, std::map<std::string, std::string>& types) {
+  static const std::regex help(R"(# HELP ([a-zA-Z_:][a-zA-Z0-9_:]*) .+)");
+  static const std::regex type(R"(# TYPE ([a-zA-Z_:][a-zA-Z0-9_:]*) (counter|gauge|histogram|summary|untyped))");
+  static const std::regex sample(R"(([a-zA-Z_:][a-zA-Z0-9_:]*)(\{(.*)\})? (\S+))");
+  static const std::regex label(R"(([a-zA-Z_][a-zA-Z0-9_]*)="((?:[^"\\\n]|\\\\|\\"|\\n)*)\"(,|$))");
+  std::vector<Sample> out;
+  std::set<std::string> helped;
+  std::istringstream in(text);
+  std::string line;
+  int number = 0;
+  while (std::getline(in, line)) {
+    ++number;
+    std::smatch m;
+    if (line.empty()) continue;
+    if (std::regex_match(line, m, help)) {
+      helped.insert(m[1]);
+      continue;
+    }
+    if (std::regex_match(line, m, type)) {
+      EXPECT_TRUE(helped.count(m[1])) << "line " << number << ": TYPE before HELP";
+      EXPECT_FALSE(types.count(m[1])) << "line " << number << ": a second TYPE for " << m[1];
+      types[m[1]] = m[2];
+      continue;
+    }
+    EXPECT_NE(line[0], '#') << "line " << number << ": a comment that is neither HELP nor TYPE: " << line;
+    if (!std::regex_match(line, m, sample)) {
+      ADD_FAILURE() << "line " << number << ": not a sample: " << line;
+      continue;
+    }
+    Sample s;
+    s.name = m[1];
+    std::string rest = m[3];
+    while (!rest.empty()) {
+      std::smatch l;
+      if (!std::regex_search(rest, l, label) || l.position(0) != 0) {
+        ADD_FAILURE() << "line " << number << ": bad labels: " << line;
+        break;
+      }
+      s.labels[l[1]] = l[2];
+      rest = l.suffix();
+    }
+    const std::string v = m[4];
+    try {
+      std::size_t used = 0;
+      s.value = v == "+Inf" ? INFINITY : v == "-Inf" ? -INFINITY : std::stod(v, &used);
+      if (used != 0) {
+        EXPECT_EQ(used, v.size()) << "line " << number;
+      }
+    } catch (const std::exception&) {
+      ADD_FAILURE() << "line " << number << ": value " << v;
+    }
+    std::string family = s.name;
+    for (const char* suffix : {"_bucket", "_sum", "_count"})
+      if (!types.count(family) && family.size() > std::strlen(suffix) &&
+          family.compare(family.size() - std::strlen(suffix), std::string::npos, suffix) == 0)
+        family.resize(family.size() - std::strlen(suffix));
+    EXPECT_TRUE(types.count(family)) << "line " << number << ": sample before its TYPE: " << line;
+    if (types[family] == "counter") {
+      EXPECT_GE(s.value, 0.0) << line;
+    }
+    out.push_back(s);
+  }
+  return out;
+}
+
+double value_of(const std::vector<Sample>& samples, const std::string& name, const std::map<std::string, std::string>& labels) {
+  for (const auto& s : samples) {
+    if (s.name != name) continue;
+    bool match = true;
+    for (const auto& [k, v] : labels) match &= s.labels.count(k) && s.labels.at(k) == v;
+    if (match) return s.value;
+  }
+  return NAN;
+}
+
+}  // namespace
+
+TEST(MonitorServe, MetricsAreValidPrometheusTextWithTheLoopsCountersAndThePageNamesThem) {
+  TempDir dir("monitor-serve");
+  const std::string loops = armpc::testing::siso_loops_yaml("left") +
+                            armpc::testing::siso_loops_yaml("right").substr(std::string("loops:\n").size());
+  ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", loops), "--status-period-ms", "200"},
+                       dir.file("service.log"));
+  armpc::testing::WirePeer peer;
+  ASSERT_TRUE(peer.matched()) << service.log();
+  ChildProcess monitor({ARMPC_MONITOR_EXE, "serve", "--listen", "127.0.0.1:0"}, dir.file("monitor.log"));
+  int port = 0;
+  ASSERT_TRUE(eventually([&] {
+    std::smatch m;
+    const std::string log = monitor.log();
+    if (!std::regex_search(log, m, std::regex(R"(serving http://127\.0\.0\.1:(\d+)/)"))) return false;
+    port = std::stoi(m[1]);
+    return true;
+  })) << monitor.log();
+  // The monitor has discovered the service (its Status is in /metrics) before the first sample:
+  // its Move reader, discovered with it, sees all 40 moves.
+  ASSERT_TRUE(eventually([&] { return http_get(port, "/metrics").find("armpc_loop_state{loop=\"right\"") != std::string::npos; }))
+      << monitor.log();
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+
+  std::map<std::string, double> u{{"left", 0.0}, {"right", 0.0}};
+  for (std::uint64_t seq = 1; seq <= 20; ++seq)
+    for (const std::string loop : {"left", "right"}) {
+      const auto answer = peer.step(loop, seq, 0.1, u[loop]);
+      ASSERT_TRUE(answer) << service.log();
+      u[loop] = answer->u[0];
+    }
+
+  std::map<std::string, std::string> types;
+  std::vector<Sample> samples;
+  ASSERT_TRUE(eventually([&] {
+    types.clear();
+    samples = parse_prometheus(http_get(port, "/metrics"), types);
+    return value_of(samples, "armpc_loop_moves_answered_total", {{"loop", "right"}}) == 20 &&
+           value_of(samples, "armpc_loop_solve_seconds_count", {{"loop", "right"}}) == 20;
+  })) << http_get(port, "/metrics") << monitor.log();
+  for (const std::string loop : {"left", "right"}) {
+    EXPECT_EQ(value_of(samples, "armpc_loop_measurements_accepted_total", {{"loop", loop}}), 20);
+    EXPECT_EQ(value_of(samples, "armpc_loop_state", {{"loop", loop}, {"state", "running"}}), 1);
+    EXPECT_EQ(value_of(samples, "armpc_loop_state", {{"loop", loop}, {"state", "holding"}}), 0);
+    EXPECT_EQ(value_of(samples, "armpc_loop_stale", {{"loop", loop}}), 0);
+    // Unconstrained loops: both controllers' moves by the linear gain, 2 x 20.
+    EXPECT_EQ(value_of(samples, "armpc_loop_solver_path_total", {{"loop", loop}, {"path", "unconstrained"}}), 40);
+  }
+  EXPECT_EQ(types["armpc_loop_solve_seconds"], "histogram");
+  EXPECT_EQ(types["armpc_loop_moves_answered_total"], "counter");
+  // Histograms: buckets cumulative, ending in +Inf equal to _count.
+  for (const std::string family : {"armpc_loop_solve_seconds", "armpc_loop_measurement_to_move_seconds"})
+    for (const std::string loop : {"left", "right"}) {
+      double last = 0.0;
+      bool inf = false;
+      for (const auto& s : samples)
+        if (s.name == family + "_bucket" && s.labels.at("loop") == loop) {
+          EXPECT_GE(s.value, last) << family;
+          last = s.value;
+          inf = s.labels.at("le") == "+Inf";
+        }
+      EXPECT_TRUE(inf) << family << ": the last bucket is le=\"+Inf\"";
+      EXPECT_EQ(last, value_of(samples, family + "_count", {{"loop", loop}}));
+    }
+
+  const std::string page = http_get(port, "/");
+  EXPECT_NE(page.find("<td>left</td>"), std::string::npos) << page;
+  EXPECT_NE(page.find("<td>right</td>"), std::string::npos) << page;
+  EXPECT_EQ(page.find("<script"), std::string::npos) << "no script: nothing to load from elsewhere";
+  EXPECT_EQ(monitor.stop(), 0) << monitor.log();
+  EXPECT_EQ(service.stop(), 0) << service.log();
+}
