@@ -216,8 +216,8 @@ set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
 # Named as well, so the package states what the certificate's SDP needs even without shlibs.
 set(CPACK_DEBIAN_PACKAGE_DEPENDS "libdsdp-5.8gf")
 # gnuplot draws the plots of `armpc analyze --out` and `armpc-monitor plot` (armpc package only).
-# libsystemd0: sd_notify of armpc-service (READY, watchdog).
-set(CPACK_DEBIAN_RUNTIME_PACKAGE_DEPENDS "${CPACK_DEBIAN_PACKAGE_DEPENDS}, libsystemd0, gnuplot-nox | gnuplot")
+# libsystemd0: sd_notify of armpc-service (READY, watchdog); libcpp-httplib0.11: armpc-monitor serve.
+set(CPACK_DEBIAN_RUNTIME_PACKAGE_DEPENDS "${CPACK_DEBIAN_PACKAGE_DEPENDS}, libsystemd0, libcpp-httplib0.11, gnuplot-nox | gnuplot")
 set(CPACK_DEBIAN_RUNTIME_PACKAGE_CONTROL_EXTRA ${CMAKE_BINARY_DIR}/debian/conffiles)
 set(CPACK_GENERATOR DEB)
 include(CPack)

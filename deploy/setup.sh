@@ -14,6 +14,7 @@ pkgs=(
   libsystemd-dev                # sd_notify: READY and watchdog pings of armpc-service
   pybind11-dev python3-dev python3-numpy python3-pytest python3-matplotlib   # the Python module
   lintian                       # checks the .deb packages (docs/deploy.md)
+  libcpp-httplib-dev            # armpc-monitor serve (overview page, /metrics)
   iproute2 procps openssl
   clang-14 libclang-rt-14-dev   # deploy/fuzz.sh (libFuzzer, ASan, UBSan)
 )
