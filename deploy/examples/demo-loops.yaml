@@ -38,7 +38,8 @@ loops:
     limits: {du_min: -0.5, du_max: 0.5}
     alpha: 0.0
     timeouts: {max_sample_age: 1.0, hold_after_missing: 20}
-    # Not certified: this 2x2 loop has 86 closed-loop states, 48 of which the blend moves, more
-    # than the start-up checks take (SDP up to 40 states, exact segment test up to 32 moved
-    # states); its blends are not checked (README "Stability certificates").
-    certification: {require: none}
+    # Certified 'frozen' (docs/mathematics.md "Stability certificates"): the blend moves 73 of
+    # the 86 closed-loop states through a change of rank 2 (two inputs), and the exact segment
+    # test on that rank-2 change proves every constant alpha stable; a new alpha is approached
+    # at the slowly-varying rate limit. An SDP ('switching') of that size takes minutes.
+    certification: {require: frozen}

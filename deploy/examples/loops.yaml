@@ -57,8 +57,10 @@ loops:
       u_max: .inf
     alpha: 0.5
     failsafe: 0.0
-    # Not certified: this 2x2 loop (mu 26) has more closed-loop states than the start-up checks
-    # take (SDP up to 40 states, exact segment test up to 32 states moved by the blend); its
-    # blends are not checked (README "Stability certificates").
+    # Certified 'frozen' (docs/mathematics.md "Stability certificates"): every constant blend
+    # of the three controllers is stable (the exact segment test on each pair, through its
+    # rank-2 change, and the surface's edges), and alpha ramps at the slowly-varying rate limit.
+    # 'switching' is out of reach at start-up: the blend moves 48 of the 86 closed-loop states
+    # and an SDP of that size takes minutes.
     certification:
-      require: none
+      require: frozen

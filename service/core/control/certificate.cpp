@@ -157,7 +157,8 @@ BlendStability certify_blend_with(const std::vector<Matrix>& vertices, const Cer
       return b;
     }
     b.level = CertificateLevel::frozen;
-    b.method = "exact segment test (unit-circle crossings by generalized eigenproblems)";
+    b.method = "exact segment test (unit-circle crossings, " + std::string(to_string(s.method)) + " of size " +
+               std::to_string(s.pencil_size) + ")";
     b.rho = max_radius_on_segment(vertices[0], vertices[1], options.sweep_points);
     b.alpha_rate_limit = frozen_alpha_rate_limit(vertices, {1.0}, options.sweep_points / 2 + 1);
     return b;
@@ -191,15 +192,6 @@ BlendStability certify_blend_with(const std::vector<Matrix>& vertices, const Cer
 }
 
 }  // namespace
-
-const char* to_string(CertificateLevel level) {
-  switch (level) {
-    case CertificateLevel::switching: return "switching";
-    case CertificateLevel::frozen: return "frozen";
-    case CertificateLevel::none: break;
-  }
-  return "none";
-}
 
 std::string summary(const BlendStability& b, double sample_time) {
   char buf[96];
@@ -244,30 +236,38 @@ double frozen_alpha_rate_limit(const std::vector<Matrix>& vertices, const std::v
     if (k == 2) a += w2 * (s[2] - s[0]);
     return a;
   };
-  // The grid of frozen blends, each with its Lyapunov matrix P(w) (A' P A - P = -I).
-  struct Point { double w1, w2; Matrix a; Eigen::LLT<Matrix> p; };
+  // The grid of frozen blends, each with its Lyapunov matrix P(w) = sum_k (A'/r)^k (A/r)^k, so
+  // A' P A = r^2 (P - I): every frozen blend shrinks V by r^2 at least, and the slack 1 - r^2
+  // (not only 1 / lambda_max(P), as with A' P A - P = -I) is what the change of P may use.
+  // r halfway between the largest frozen spectral radius and 1.
+  struct Point { double w1, w2; Matrix a; };
   std::vector<Point> grid;
+  double largest = 0.0;
   for (int i = 0; i < points; ++i)
     for (int j = 0; j < (k == 1 ? 1 : points - i); ++j) {
       const double w1 = double(i) / (points - 1), w2 = k == 1 ? 0.0 : double(j) / (points - 1);
-      Point pt{w1, w2, blend(w1, w2), Eigen::LLT<Matrix>()};
-      if (!(spectral_radius(pt.a) < 1.0)) return 0.0;
-      pt.p.compute(lyapunov_sum(pt.a, eye));
-      grid.push_back(std::move(pt));
+      grid.push_back(Point{w1, w2, blend(w1, w2)});
+      largest = std::max(largest, spectral_radius(grid.back().a));
+      if (!(largest < 1.0)) return 0.0;
     }
+  const double r = 0.5 * (1.0 + largest);
+  auto lyapunov = [&](const Matrix& a) { return lyapunov_sum(a / r, eye); };
+  std::vector<Eigen::LLT<Matrix>> chol;
+  for (const Point& pt : grid) chol.emplace_back(lyapunov(pt.a));
   // V = x' P(w) x decreases from w to every w' with |w'_j - w_j| <= weights_j delta (checked at
   // the ends and middles of that box): lambda_max(P(w)^-1 A' P(w') A) < 1.
   auto decreases = [&](double delta) {
-    for (const Point& pt : grid)
+    for (std::size_t i = 0; i < grid.size(); ++i)
       for (double f1 : {-1.0, -0.5, 0.5, 1.0})
         for (double f2 : {-1.0, 0.0, 1.0}) {
           if (k == 1 && f2 != 0.0) continue;
+          const Point& pt = grid[i];
           const double v1 = std::clamp(pt.w1 + f1 * weights[0] * delta, 0.0, 1.0);
           const double v2 = k == 1 ? 0.0 : std::clamp(pt.w2 + f2 * weights[1] * delta, 0.0, 1.0 - v1);
           const Matrix next = blend(v1, v2);
           if (!(spectral_radius(next) < 1.0)) return false;
-          const Matrix l = pt.p.matrixL();
-          const Matrix m = l.triangularView<Eigen::Lower>().solve(pt.a.transpose() * lyapunov_sum(next, eye) * pt.a);
+          const Matrix l = chol[i].matrixL();
+          const Matrix m = l.triangularView<Eigen::Lower>().solve(pt.a.transpose() * lyapunov(next) * pt.a);
           const Matrix g = l.triangularView<Eigen::Lower>().solve(m.transpose());  // L^-1 A'P'A L^-T
           if (!(Eigen::SelfAdjointEigenSolver<Matrix>(0.5 * (g + g.transpose()), Eigen::EigenvaluesOnly)
                     .eigenvalues()
@@ -277,11 +277,12 @@ double frozen_alpha_rate_limit(const std::vector<Matrix>& vertices, const std::v
     return true;
   };
   if (decreases(1.0)) return 1.0;
-  // Bisection on log(delta) in [1e-6, 1], then half of it: a margin for the blends between the
-  // grid points and the box's corners not checked.
+  // Bisection on log(delta) in [1e-6, 1] to a factor of 1.25 (6 steps: start-up time), then
+  // half of it: a margin for the blends between the grid points and the box's corners not
+  // checked.
   double lo = 1e-6, hi = 1.0;
   if (!decreases(lo)) return 0.0;
-  for (int it = 0; it < 12; ++it) {
+  for (int it = 0; it < 6; ++it) {
     const double mid = std::sqrt(lo * hi);
     (decreases(mid) ? lo : hi) = mid;
   }

@@ -11,6 +11,7 @@
 
 #include <limits>
 
+#include "core/control/certificate_level.hpp"
 #include "core/control/lyapunov_sdp.hpp"
 #include "core/control/segment_stability.hpp"
 #include "core/control/state_space.hpp"
@@ -30,9 +31,6 @@ struct NormSet {
 NormSet induced_norms(const Matrix& a);
 double spectral_radius(const Matrix& a);
 
-/// Ordered weakest to strongest, so `level >= required` reads as "good enough".
-enum class CertificateLevel { none = 0, frozen = 1, switching = 2 };
-const char* to_string(CertificateLevel level);
 
 /// The verdict on the blends of two (a pair) or three (the tuning surface) closed loops.
 struct BlendStability {
@@ -85,8 +83,8 @@ std::string summary(const BlendStability& b, double sample_time = 0.0);
 BlendStability certify_blend(const std::vector<Matrix>& vertices, const CertificateOptions& options = {});
 
 /// Slowly varying blends (the frozen-time Lyapunov argument of slowly varying systems, with
-/// the constants checked numerically): with P(w) solving A(w)' P A(w) - P = -I for each frozen
-/// blend w, V = x' P(w(k)) x decreases at every sample while each blend coordinate moves by at
+/// the constants checked numerically): with P(w) solving A(w)' P A(w) - r^2 P = -r^2 I for each
+/// frozen blend w (r halfway between the largest frozen spectral radius and 1), V = x' P(w(k)) x decreases at every sample while each blend coordinate moves by at
 /// most weights_j delta per sample: lambda_max(P(w)^-1 A(w)' P(w') A(w)) < 1, checked on a grid
 /// of `points` blends per edge (and w' at the ends and middles of the allowed moves), in
 /// balanced coordinates. Returns half the largest such delta found by bisection (the margin

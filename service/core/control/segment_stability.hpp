@@ -7,6 +7,12 @@
 // is quadratic in alpha), linearized to a generalized eigenproblem of twice its size. Their real
 // roots in [0, 1], checked against the eigenvalues of A(alpha) there, are every crossing: no
 // grid, and the answer is necessary and sufficient for every constant alpha.
+// Two controllers of one loop share the plant and the predictor, so D = A1 - A0 = G E has rank
+// r <= nu. Then the same roots come from a pencil of size 2 (v r + r(r-1)/2) instead of v(v-1)
+// (v moved states): det(A(alpha) (.) A(alpha) - I) = det(M0) det(I + alpha P1 + alpha^2 P2),
+// with P1, P2 the restriction of M0^-1 = (A0 (.) A0 - I)^-1 to the range of the rank-r terms
+// (Sylvester's determinant identity, M0 applied by Stein equations A0 X A0' - X = C), and
+// det(A(alpha) -+ I) = det(A0 -+ I) det(I_r + alpha E (A0 -+ I)^-1 G).
 #pragma once
 
 #include <array>
@@ -15,6 +21,10 @@
 
 namespace armpc {
 
+/// Which pencil finds the complex-pair crossings (automatic: the smaller one).
+enum class SegmentMethod { automatic, bialternate, low_rank };
+const char* to_string(SegmentMethod method);
+
 struct SegmentStability {
   /// Every constant alpha in [0, 1] gives a spectral radius below 1.
   bool stable = false;
@@ -22,9 +32,17 @@ struct SegmentStability {
   double unstable_from = 0.0;
   /// Every alpha in [0, 1] where an eigenvalue of A(alpha) is on the unit circle, ascending.
   std::vector<double> crossings;
+  SegmentMethod method = SegmentMethod::automatic;  ///< the pencil used (never automatic once run)
+  Eigen::Index varying_states = 0;  ///< v: states the blend moves (blend_reduction)
+  Eigen::Index change_rank = 0;     ///< r: numerical rank of A1 - A0 on those states
+  Eigen::Index pencil_size = 0;     ///< size of the complex-pair pencil solved
 };
 
-SegmentStability frozen_segment_test(const Matrix& a0, const Matrix& a1);
+/// Largest complex-pair pencil solved at start-up (the bialternate one of 32 moved states).
+constexpr Eigen::Index kMaxSegmentPencil = 992;
+
+SegmentStability frozen_segment_test(const Matrix& a0, const Matrix& a1,
+                                     SegmentMethod method = SegmentMethod::automatic);
 
 /// Bialternate product F (.) G on the antisymmetric basis e_p ^ e_q (p > q), size n(n-1)/2;
 /// A (.) A has the eigenvalues lambda_i lambda_j (i < j) of A.

@@ -691,7 +691,7 @@ TEST(ConfigExamples, ShippedExamplesLoad) {
   EXPECT_EQ(loops[0].model.form, ModelForm::model_file);
   EXPECT_EQ(loops[0].input_names, std::vector<std::string>{"heater"});
   EXPECT_EQ(loops[1].design.controllers.size(), 3u);
-  EXPECT_EQ(loops[1].certification.require, CertificateLevel::none);  // too large for the start-up checks
+  EXPECT_EQ(loops[1].certification.require, CertificateLevel::frozen);  // the exact rank-2 segment test
   EXPECT_EQ(loops[1].output_names, (std::vector<std::string>{"top", "bottom"}));
   // The shipped model file is the exact form of the thesis plant.
   const ArmarkovModel exact = armarkov_from_transfer_matrix(siso.scenario.plant, 10, 3);

@@ -279,3 +279,147 @@ TEST(CertificateLevels, ThesisAlphaPairHasACommonLyapunovFunction) {
   expect_common_lyapunov({a0, a1}, c.stability.lyapunov.p, c.stability.rho);
   EXPECT_TRUE(c.segment.stable);  // switching implies frozen
 }
+
+namespace {
+
+// A random stable non-normal n x n matrix (spectral radius `r`) and a change of rank `rank`.
+Matrix random_stable(std::mt19937& rng, int n, double r) {
+  const Matrix v = random_matrix(rng, n);
+  const Matrix a = v * random_matrix(rng, n) * v.inverse();
+  return a * (r / radius(a));
+}
+
+// The Wood-Berry column (Ts = 1 min), mu 26, n auto: the shipped 2x2 loops' model.
+ArmarkovModel wood_berry_model() {
+  TransferMatrix p{2, 2, {}};
+  p.channels = {c2d_zero_order_hold({12.8}, {16.7, 1.0}, 1.0, 1), c2d_zero_order_hold({-18.9}, {21.0, 1.0}, 1.0, 3),
+                c2d_zero_order_hold({6.6}, {10.9, 1.0}, 1.0, 7), c2d_zero_order_hold({-19.4}, {14.4, 1.0}, 1.0, 3)};
+  return armarkov_from_transfer_matrix(p, 26, minimum_residual_order(p));
+}
+
+Matrix wood_berry_closed_loop(const ArmarkovModel& model, double move_weight) {
+  ControllerTuning t;
+  t.prediction_horizon = 30;
+  t.control_horizon = 5;
+  t.move_weight = Vector::Constant(2, move_weight);
+  return design_closed_loop(model, ControllerDesign(model, t));
+}
+
+// min_i | |lambda_i(a)| - 1 |.
+double distance_from_circle(const Matrix& a) {
+  const Eigen::ComplexEigenSolver<Eigen::MatrixXcd> es(a.cast<std::complex<double>>());
+  return (es.eigenvalues().cwiseAbs().array() - 1.0).abs().minCoeff();
+}
+
+// The first alpha of a dense sweep with spectral radius >= 1 (infinity if none).
+double first_unstable_on_sweep(const Matrix& a0, const Matrix& a1, int points) {
+  for (int i = 0; i < points; ++i) {
+    const double alpha = double(i) / (points - 1);
+    if (radius(a0 + alpha * (a1 - a0)) >= 1.0) return alpha;
+  }
+  return INFINITY;
+}
+
+}  // namespace
+
+TEST(SegmentTest, LowRankPencilAgreesWithASweepAndTheBialternatePencilOnRandomLowRankChanges) {
+  // A1 = A0 + G E with G, E of rank 1 or 2, as two controllers of a loop with one or two inputs:
+  // the low-rank pencil's verdict and first crossing agree with a dense sweep, and it finds every
+  // crossing the bialternate pencil finds.
+  std::mt19937 rng(77);
+  int stable = 0, unstable = 0, compared = 0;
+  for (int trial = 0; trial < 24; ++trial) {
+    const int n = 6 + trial % 9, r = 1 + trial % 2;
+    const Matrix a0 = random_stable(rng, n, 0.9);
+    const Matrix d = random_matrix(rng, n).leftCols(r) * random_matrix(rng, n).topRows(r);
+    // Half the trials: the largest change 2^-k d that leaves A1 stable (the blends mostly stay
+    // stable); the other half: a change 2^k d that makes A1 unstable (a crossing inside).
+    double scale = 1.0;
+    if (trial % 4 < 2)
+      while (!(radius(a0 + scale * d) < 0.98)) scale *= 0.5;
+    else
+      while (radius(a0 + scale * d) < 1.05) scale *= 2.0;
+    const Matrix a1 = a0 + scale * d;
+    const SegmentStability lr = frozen_segment_test(a0, a1, SegmentMethod::low_rank);
+    EXPECT_EQ(lr.method, SegmentMethod::low_rank);
+    EXPECT_EQ(lr.change_rank, r) << "trial " << trial;
+    // Every crossing found has an eigenvalue on the circle (not necessarily the largest one).
+    for (double x : lr.crossings) EXPECT_LT(distance_from_circle(a0 + x * (a1 - a0)), 1e-8) << "trial " << trial;
+    try {
+      // The bialternate pencil's crossings are among them (its large QZ can also lose one).
+      const SegmentStability bi = frozen_segment_test(a0, a1, SegmentMethod::bialternate);
+      EXPECT_EQ(bi.method, SegmentMethod::bialternate);
+      for (double x : bi.crossings) {
+        double nearest = INFINITY;
+        for (double y : lr.crossings) nearest = std::min(nearest, std::abs(x - y));
+        EXPECT_LT(nearest, 1e-9) << "trial " << trial << ": bialternate crossing " << x;
+      }
+      ++compared;
+    } catch (const DesignError& e) {
+      // Its QZ can fail to converge on these sizes; the sweep below still checks.
+      std::printf("trial %d (n %d): bialternate not compared: %s\n", trial, n, e.what());
+    }
+    const double first = first_unstable_on_sweep(a0, a1, 2001);
+    if (lr.stable) {
+      ++stable;
+      EXPECT_FALSE(std::isfinite(first)) << "trial " << trial;
+    } else {
+      ++unstable;
+      ASSERT_TRUE(std::isfinite(first)) << "trial " << trial;
+      EXPECT_LE(lr.unstable_from, first + 1e-12);
+      EXPECT_GT(lr.unstable_from, first - 1.0 / 2000);
+      EXPECT_NEAR(radius(a0 + lr.unstable_from * (a1 - a0)), 1.0, 1e-8);
+    }
+  }
+  EXPECT_GT(stable, 2);
+  EXPECT_GT(unstable, 2);
+  EXPECT_GE(compared, 16);
+}
+
+TEST(SegmentTest, LowRankPencilFindsARankTwoComplexPairCrossingInClosedForm) {
+  // Two companion blocks z^2 - 0.6 z + (0.5 + alpha) and z^2 + 0.4 z + (0.7 + alpha), coupled by
+  // a fixed upper block, in random coordinates: complex pairs on the circle at alpha = 0.3 and 0.5.
+  std::mt19937 rng(19);
+  const int n = 10;
+  Matrix b0 = Matrix::Zero(n, n), b1;
+  b0.block(0, 0, 2, 2) << 0.6, -0.5, 1.0, 0.0;
+  b0.block(2, 2, 2, 2) << -0.4, -0.7, 1.0, 0.0;
+  b0.block(4, 4, 6, 6) = random_stable(rng, 6, 0.5);
+  b0.block(0, 4, 4, 6) = 0.3 * random_matrix(rng, 6).topRows(4);
+  b1 = b0;
+  b1(0, 1) -= 1.0;
+  b1(2, 3) -= 1.0;
+  const Matrix t = random_matrix(rng, n) + 3.0 * Matrix::Identity(n, n), ti = t.inverse();
+  const SegmentStability s = frozen_segment_test(ti * b0 * t, ti * b1 * t);
+  EXPECT_EQ(s.method, SegmentMethod::low_rank);
+  EXPECT_EQ(s.change_rank, 2);
+  EXPECT_FALSE(s.stable);
+  EXPECT_NEAR(s.unstable_from, 0.3, 1e-9);
+  ASSERT_EQ(s.crossings.size(), 2u);
+  EXPECT_NEAR(s.crossings[1], 0.5, 1e-9);
+}
+
+TEST(SegmentTest, WoodBerryPairIsFrozenStableAndItsExtrapolationCrossesWhereTheSweepDoes) {
+  // The shipped 2x2 pair (move_weight 10 vs 1): 86 states, most moved by the blend, a change of
+  // rank 2 (two inputs): only the low-rank pencil is small enough.
+  const ArmarkovModel model = wood_berry_model();
+  const Matrix a0 = wood_berry_closed_loop(model, 10.0), a1 = wood_berry_closed_loop(model, 1.0);
+  const SegmentStability s = frozen_segment_test(a0, a1);
+  EXPECT_EQ(s.method, SegmentMethod::low_rank);
+  EXPECT_EQ(s.change_rank, 2);
+  EXPECT_GT(s.varying_states, 32);
+  EXPECT_TRUE(s.stable);
+  EXPECT_FALSE(std::isfinite(first_unstable_on_sweep(a0, a1, 401)));
+  // Far beyond alpha = 1 (move weight towards 0 and past it) the loop goes unstable: the segment
+  // A0 -> A0 + c (A1 - A0) must cross exactly where its eigenvalues reach the circle.
+  double c = 2.0;
+  while (c < 1e4 && radius(a0 + c * (a1 - a0)) < 1.0) c *= 2.0;
+  ASSERT_LT(c, 1e4) << "no unstable extrapolation found";
+  const Matrix far = a0 + c * (a1 - a0);
+  const SegmentStability x = frozen_segment_test(a0, far);
+  ASSERT_FALSE(x.stable);
+  EXPECT_NEAR(radius(a0 + x.unstable_from * (far - a0)), 1.0, 1e-8);
+  const double first = first_unstable_on_sweep(a0, far, 801);
+  EXPECT_LE(x.unstable_from, first + 1e-12);
+  EXPECT_GT(x.unstable_from, first - 1.0 / 800);
+}
