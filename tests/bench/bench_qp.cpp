@@ -314,7 +314,10 @@ struct ReplaySummary {
   char load[32] = {};
 };
 
-ReplaySummary replay(const Sequence& s, const qpns::MoveSolverOptions& opt, int repeats) {
+// cpu_per_call: also read this thread's CPU clock around each call (the Ipopt rows print it).
+// It is a system call, and with PTI every system call flushes the TLB: the solve after it
+// starts on cold translations. The floor is timed without one, so the exact stages are too.
+ReplaySummary replay(const Sequence& s, const qpns::MoveSolverOptions& opt, int repeats, bool cpu_per_call = false) {
   qpns::MoveSolverChain chain;
   if (chain.setup(s.dims, s.limits, opt) != qpns::MoveSolverError::none ||
       chain.update_hessian(s.P) != qpns::MoveSolverError::none) {
@@ -325,17 +328,20 @@ ReplaySummary replay(const Sequence& s, const qpns::MoveSolverOptions& opt, int 
   std::vector<std::int64_t> calls, cpu;
   std::array<std::vector<std::int64_t>, qpns::kStageCount> stage_t;
   std::vector<std::int64_t> iters, as_iters;
-  calls.reserve(s.q.size() * static_cast<std::size_t>(repeats));
+  const std::size_t total = s.q.size() * static_cast<std::size_t>(repeats);
+  calls.reserve(total);
+  cpu.reserve(cpu_per_call ? total : 0);
+  for (auto& v : stage_t) v.reserve(total);
+  as_iters.reserve(total);
   for (int rep = 0; rep < repeats; ++rep) {
     chain.reset_active_set();
     for (std::size_t i = 0; i < s.q.size(); ++i) {
-      const std::int64_t c0 = thread_cpu_ns();
+      const std::int64_t c0 = cpu_per_call ? thread_cpu_ns() : 0;
       const std::int64_t t0 = now_ns();
       const qpns::MoveSolution& sol = chain.solve(s.q[i], s.u_prev[i]);
       const std::int64_t t1 = now_ns();
-      const std::int64_t c1 = thread_cpu_ns();
       calls.push_back(t1 - t0);
-      cpu.push_back(c1 - c0);
+      if (cpu_per_call) cpu.push_back(thread_cpu_ns() - c0);
       ++r.answered[static_cast<int>(sol.stage)];
       if (sol.status == qpns::SolveStatus::solved) ++r.solved;
       for (int st = 0; st < qpns::kStageCount; ++st) {
@@ -589,6 +595,8 @@ int main(int argc, char** argv) {
   bool ipopt_sweep = true;
   bool shares_only = false;
   bool chain_only = false;
+  bool ipopt_sweep_off = false;
+  int passes = 0;
   std::string only_sequence;
   long profile_intervals = 0;
   std::size_t profile_variant = 0;
@@ -596,14 +604,16 @@ int main(int argc, char** argv) {
     if (std::strcmp(argv[a], "--quick") == 0) quick = true;
     else if (std::strcmp(argv[a], "--no-ipopt-sweep") == 0) ipopt_sweep = false;
     else if (std::strcmp(argv[a], "--sequences-only") == 0) shares_only = true;
-    else if (std::strcmp(argv[a], "--chain-only") == 0) chain_only = true;
+    else if (std::strcmp(argv[a], "--chain-only") == 0) chain_only = ipopt_sweep_off = true;
+    else if (std::strcmp(argv[a], "--passes") == 0 && a + 1 < argc) passes = std::atoi(argv[++a]);
     else if (std::strcmp(argv[a], "--sequence") == 0 && a + 1 < argc) only_sequence = argv[++a];
     else if (std::strcmp(argv[a], "--profile-ipopt") == 0 && a + 1 < argc) profile_intervals = std::atol(argv[++a]);
     else if (std::strcmp(argv[a], "--variant") == 0 && a + 1 < argc) profile_variant = std::strtoul(argv[++a], nullptr, 10);
     else {
       std::fprintf(stderr, "usage: bench_qp [--quick] [--no-ipopt-sweep] [--sequences-only] [--chain-only] "
-                           "[--sequence NAME] [--profile-ipopt N [--variant K]]\n"
-                           "  --chain-only: only the floors and the whole chain (no stage alone, Ipopt, NLopt)\n"
+                           "[--passes N] [--sequence NAME] [--profile-ipopt N [--variant K]]\n"
+                           "  --chain-only: only the floors and the whole chain (no stage alone, Ipopt, NLopt, sweep)\n"
+                           "  --passes N: N passes of each sequence for the floors and the chain (perf record)\n"
                            "  --sequence NAME: only that sequence (e.g. \"siso M5\")\n"
                            "  --profile-ipopt N: only Ipopt alone on the first N intervals of the 2x2 sequence,\n"
                            "                     in this process (for valgrind --tool=callgrind); K indexes the\n"
@@ -612,7 +622,8 @@ int main(int argc, char** argv) {
     }
   }
   const long samples = 1000;
-  const int fast_repeats = quick ? 3 : 20;  // shortcut / active set / chain: many passes
+  if (ipopt_sweep_off) ipopt_sweep = false;
+  const int fast_repeats = passes > 0 ? passes : (quick ? 3 : 20);  // shortcut / active set / chain
   const int slow_repeats = quick ? 1 : 3;   // Ipopt / NLopt: passes of 1000 intervals
 
   std::printf("bench_qp: %ld-interval closed-loop QP sequences; times in us per solve() call "
@@ -653,7 +664,7 @@ int main(int argc, char** argv) {
     o.tune_heap = v.tune_heap;
     o.ipopt_warm_start = v.warm;
     o.stages = qpns::stage_bit(qpns::Stage::ipopt);
-    const ReplaySummary r = replay(s, o, 1);
+    const ReplaySummary r = replay(s, o, 1, true);
     std::printf("\nIpopt alone (%s) on %zu intervals of %s: p50 %s us (cpu %s us), p99 %s us, iterations p50 %.0f\n",
                 v.name, n, s.name.c_str(), us(r.call.p50).c_str(), us(r.cpu.p50).c_str(), us(r.call.p99).c_str(),
                 r.iterations.p50);
@@ -700,14 +711,14 @@ int main(int argc, char** argv) {
           ", declined " + pct(cold.as_declined, cold.calls) + ")", cold);
       const ReplaySummary ip = in_child([&] {
         qpns::detail::set_ipopt_speed_settings(tuned_speed);
-        return replay(s, only(qpns::Stage::ipopt), slow_repeats);
+        return replay(s, only(qpns::Stage::ipopt), slow_repeats, true);
       });
       row(s.name, "ipopt alone, tuned (one reused chain; CPU p50 " + us(ip.cpu.p50) + ")", ip);
       const ReplaySummary ipu = in_child([&] {
         qpns::detail::set_ipopt_speed_settings(untuned_speed);
         qpns::MoveSolverOptions o = only(qpns::Stage::ipopt);
         o.tune_heap = false;
-        return replay(s, o, slow_repeats);
+        return replay(s, o, slow_repeats, true);
       });
       row(s.name, "ipopt alone, untuned (no mallopt, Ipopt defaults; CPU p50 " + us(ipu.cpu.p50) + ")", ipu);
       row(s.name, "nlopt alone (LD_SLSQP)", in_child([&] { return replay(s, only(qpns::Stage::nlopt), slow_repeats); }));
@@ -730,16 +741,27 @@ int main(int argc, char** argv) {
       return replay(s, o, fast_repeats);
     });
     row(s.name, "whole chain as the service runs it (time budget 0.5 s, stages timed)", served);
+    // The same chain with a system call before every solve (the CPU clock read), as in the
+    // service, where the DDS take and write precede each solve: PTI flushes the TLB each time.
+    const ReplaySummary after_syscall = in_child([&] {
+      qpns::detail::set_ipopt_speed_settings(tuned_speed);
+      qpns::MoveSolverOptions o = capture_options();
+      o.tune_heap = true;
+      return replay(s, o, fast_repeats, true);
+    });
+    row(s.name, "whole chain, each call right after a system call (TLB flushed by PTI)", after_syscall);
+    // Stage times exist only where the chain measured them: the service-configured replay.
     for (int st = 0; st < qpns::kStageCount; ++st) {
       const auto u = static_cast<std::size_t>(st);
-      if (ch.ran[u] == 0) continue;
-      std::string what = std::string("  in chain: ") + stage_name(st) + " when it ran (ran " + pct(ch.ran[u], ch.calls);
+      if (served.ran[u] == 0) continue;
+      std::string what = std::string("  in the service-configured chain: ") + stage_name(st) + " when it ran (ran " +
+                         pct(served.ran[u], served.calls);
       if (static_cast<qpns::Stage>(st) == qpns::Stage::ipopt) {
         char it[64];
-        std::snprintf(it, sizeof it, "; iterations p50 %.0f, p99 %.0f", ch.iterations.p50, ch.iterations.p99);
+        std::snprintf(it, sizeof it, "; iterations p50 %.0f, p99 %.0f", served.iterations.p50, served.iterations.p99);
         what += it;
       }
-      row(s.name, what + ")", ch.stage[u], pct(ch.answered[u], ch.calls), "-", "-", ch.load);
+      row(s.name, what + ")", served.stage[u], pct(served.answered[u], served.calls), "-", "-", served.load);
     }
     std::fflush(stdout);
   }
@@ -762,7 +784,7 @@ int main(int argc, char** argv) {
           o.tune_heap = v.tune_heap;
           o.ipopt_warm_start = v.warm;
           o.stages = qpns::stage_bit(qpns::Stage::ipopt);
-          return replay(s, o, slow_repeats);
+          return replay(s, o, slow_repeats, true);
         });
         std::printf("| %s | %s | %s | %s | %s | %.0f / %.0f | %s | %s | %s |\n", s.name.c_str(), v.name, us(r.call.p50).c_str(),
                     us(r.call.p99).c_str(), us(r.cpu.p50).c_str(), r.iterations.p50, r.iterations.p99, pct(r.solved, r.calls).c_str(),

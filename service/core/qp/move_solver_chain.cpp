@@ -14,8 +14,9 @@
 //   Z = H^{-1} A'  (two triangular solves with the Cholesky factor; no explicit inverse)
 //   S = A Z        (the projected Gram matrix)
 // On a working set W (range-space method) lam = S_WW^{-1} (A_W x_unc - b_W) and
-// x = x_unc - Z_W lam, x_unc = -H^{-1} c, with S_WW = R'R kept as a factor that each added
-// or removed row updates (never refactored inside a solve). Per solve, constraint values
+// x = x_unc - Z_W lam, x_unc = -H^{-1} c (one product with the columns of Z that belong
+// to the simple-bound rows: unconstrained_point), with S_WW = R'R kept as a factor that
+// each added or removed row updates (never refactored inside a solve). Per solve, values
 // come from the structure (rate rows are simple bounds, absolute rows running sums): no
 // product with A. Iterative refinement on the full KKT system runs only when the
 // stationarity residual asks for it (the unconstrained slack value -rho/w costs digits).
@@ -593,6 +594,17 @@ struct MoveSolverChain::Impl {
     }
   }
 
+  // x_unc = -H^{-1} c as one product with columns Z already holds: every variable has a
+  // simple-bound row (a rate row for a move, a slack row for a slack) whose row of A is the
+  // unit vector, so Z.col(var_row[v]) = H^{-1} e_v. One vectorised pass instead of two
+  // dependent triangular sweeps; the certificate's stationarity residual (H x + c, with H
+  // itself) asks for refinement with the factor when this product lost digits.
+  void unconstrained_point() {
+    double* xd = x_unc.data();
+    for (Index i = 0; i < nx; ++i) xd[i] = 0.0;
+    for (Index v = 0; v < nx; ++v) add_z(var_row[v], -c[v], x_unc);
+  }
+
   // xp += a * Z.col(row): Z = H^{-1} A' holds one column per row.
   void add_z(Index row, double a, VectorXd& xp) const {
     const double* z = Z.data() + row * nx;
@@ -738,9 +750,11 @@ struct MoveSolverChain::Impl {
       int side = kInactive;
       const Index p = most_violated(side);
       if (p < 0) {
-        if (exact) return certify(residual);
-        // Exact solve on the final W (the steps accumulate rounding), then look again: a row
-        // the exact point still violates continues the iterations.
+        // The stepped point is certified as it is (refined only when its residual asks).
+        if (certify(residual)) return true;
+        if (exact) return false;
+        // The steps' rounding hid a violation or a sign: solve exactly on the final W and
+        // look again; a row the exact point still violates continues the iterations.
         solve_on_working_set();
         exact = true;
         continue;
@@ -753,10 +767,13 @@ struct MoveSolverChain::Impl {
 
   void shift_guess() {
     shifted.side.setZero();
-    for (Index j = 0; j + 1 < M; ++j)
+    // Block j takes block j+1's rows; the last block keeps its own (a limit that holds at the
+    // end of the horizon usually holds one block later too: a wrong guess costs one drop).
+    for (Index j = 0; j < M; ++j)
       for (Index i = 0; i < nu; ++i) {
-        shifted.side[rate_row(j, i)] = guess.side[rate_row(j + 1, i)];
-        shifted.side[abs_row(j, i)] = guess.side[abs_row(j + 1, i)];
+        const Index from = std::min(j + 1, M - 1);
+        shifted.side[rate_row(j, i)] = guess.side[rate_row(from, i)];
+        shifted.side[abs_row(j, i)] = guess.side[abs_row(from, i)];
       }
     for (Index i = 0; i < nu; ++i)  // block 0's absolute row is the merged rate row
       if (shifted.side[abs_row(0, i)] != 0) {
@@ -992,8 +1009,7 @@ struct MoveSolverChain::Impl {
     c.head(n) = q;
     q_scale = std::max(1.0, q.lpNorm<Eigen::Infinity>());
     c_scale = ns > 0 ? std::max(q_scale, opt.soft_l1_weight) : q_scale;
-    x_unc = -c;
-    llt.solveInPlace(x_unc);
+    unconstrained_point();
     eval_rows(x_unc, Ax_unc);
 
     const SolveStatus overall_if_ok = recovering ? SolveStatus::infeasible : SolveStatus::solved;
@@ -1098,8 +1114,11 @@ struct MoveSolverChain::Impl {
     if (done) {
       if (recovering) sol.status = overall_if_ok;
     } else {
-      // 5. clip: always available.
-      clip_moves(x_unc, clip_dU);
+      // 5. clip: always available. Its unconstrained move from the factor (two triangular
+      // solves): x_unc is the fast product, refined only where a certificate asked.
+      h = -c;
+      llt.solveInPlace(h);
+      clip_moves(h, clip_dU);
       finish_with_clip(recovering ? SolveStatus::infeasible : SolveStatus::fallback);
       stage_done(Stage::clip);
     }

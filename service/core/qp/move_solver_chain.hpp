@@ -12,12 +12,14 @@
 //   apply sol.dU.head(nu);                   // sol.status / sol.stage / sol.stages for the wire
 //
 // The chain tries, in order, the stages enabled in MoveSolverOptions::stages:
-//   shortcut   -P^{-1} q from the Cholesky factor of P (computed in update_hessian, never an
-//              explicit inverse), accepted only when it satisfies every row within tolerance;
-//              then it is the constrained optimum because the problem is strictly convex.
+//   shortcut   -P^{-1} q as one product with the columns of H^{-1} A' that belong to the
+//              simple-bound rows (computed in update_hessian by triangular solves with the
+//              Cholesky factor of P), refined with the factor when the stationarity residual
+//              asks; accepted only when it satisfies every row within tolerance and the KKT
+//              certificate: then it is the constrained optimum (the problem is strictly convex).
 //   active_set the dual active-set method (Goldfarb-Idnani): from the previous interval's
-//              working set shifted one block in time (block j+1 -> j, last block
-//              inactive), rows whose multiplier has the wrong sign dropped, it adds the most
+//              working set shifted one block in time (block j+1 -> j, the last block
+//              keeps its own), rows whose multiplier has the wrong sign dropped, it adds the most
 //              violated row with a step-length test that drops any row whose multiplier
 //              would change sign first. It terminates (no cycling) on every strictly convex
 //              problem; the working set's Cholesky factor is updated by one row per change.

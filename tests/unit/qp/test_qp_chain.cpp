@@ -298,8 +298,10 @@ TEST(QpChain, ShiftedActiveSetAnswersAClosedLoopSequence) {
   ASSERT_EQ(chain.setup(MoveProblemDims{nu, M, 0, 0}, l), MoveSolverError::none);
   ASSERT_EQ(chain.update_hessian(P), MoveSolverError::none);
   const Eigen::VectorXd u = Eigen::VectorXd::Zero(nu);
-  // The last block is new every interval: the shifted guess has it inactive, so each of its
-  // rows that binds costs exactly one more KKT solve (one add each).
+  // The last block is new every interval and the shifted guess gives it the previous last
+  // block's rows: each of its rows that binds now and not then costs one more KKT solve (an
+  // add), one that bound then and not now one (a drop), a change of side two.
+  auto side_of = [](double wanted) { return wanted > 0.3 ? 1 : (wanted < -0.3 ? -1 : 0); };
   int constrained = 0, first_try = 0;
   for (int k = 0; k < steps; ++k) {
     SCOPED_TRACE("interval " + std::to_string(k));
@@ -313,11 +315,15 @@ TEST(QpChain, ShiftedActiveSetAnswersAClosedLoopSequence) {
     EXPECT_LT((s.dU - expect).lpNorm<Eigen::Infinity>(), 1e-12);
     if (k == 0 || s.stage == Stage::shortcut) continue;
     ++constrained;
-    int new_rows = 0;
-    for (int i = 0; i < nu; ++i) new_rows += std::abs(x_star[(M - 1) * nu + i]) > 0.3 ? 1 : 0;
+    int changes = 0;
+    for (int i = 0; i < nu; ++i) {
+      const int before = side_of(target[(k - 1) * nu + (M - 1) * nu + i]);
+      const int now = side_of(x_star[(M - 1) * nu + i]);
+      if (before != now) changes += (before != 0 && now != 0) ? 2 : 1;
+    }
     ASSERT_EQ(s.stage, Stage::active_set);
-    EXPECT_EQ(s.report(Stage::active_set).iterations, 1 + new_rows);
-    first_try += new_rows == 0 ? 1 : 0;
+    EXPECT_EQ(s.report(Stage::active_set).iterations, 1 + changes);
+    first_try += changes == 0 ? 1 : 0;
   }
   EXPECT_GE(constrained, steps / 2);
   EXPECT_GE(first_try, 3) << "some intervals must be certified by the shifted guess alone";
