@@ -152,6 +152,7 @@ TEST(ConfigLoops, CertificationRequireTakesALevelOrTheBooleanAliases) {
 TEST(ConfigLoops, SolverBudgetDefaultsToHalfTheIntervalAndIsChecked) {
   const auto def = parse_loops(ConfigNode::load_string(kLoops, "loops.yaml")["loops"]);
   EXPECT_EQ(def[0].design.solver.time_budget_ns, 500000000);  // 0.5 Ts, Ts = 1 s
+  EXPECT_TRUE(def[0].design.solver.measure_time);  // each Move carries every controller's solve time
   const std::string given = replace(kLoops, "    controllers:\n", "    solver: {time_budget: 0.02, ipopt_max_iterations: 50}\n    controllers:\n");
   const auto set = parse_loops(ConfigNode::load_string(given, "loops.yaml")["loops"]);
   EXPECT_EQ(set[0].design.solver.time_budget_ns, 20000000);
