@@ -137,6 +137,7 @@ SimulationConfig parse_simulation(const ConfigNode& root) {
   s.loop.controllers = parse_controllers(controllers, ny, nu);
   check_steady_state_weights(controllers, s.loop.controllers, s.loop.model);
   s.loop.limits = parse_limits(root["limits"], nu);
+  s.loop.solver.measure_time = true;  // the trace and the summary report every solve's time
 
   const std::string per_output = "ny = " + std::to_string(ny) + " entries (one per output)";
   const std::string per_input = "nu = " + std::to_string(nu) + " entries (one per input)";
