@@ -139,6 +139,7 @@ SimulationConfig parse_simulation(const ConfigNode& root) {
   s.loop.limits = parse_limits(root["limits"], nu);
   s.loop.output_limits = parse_output_limits(root["limits"], ny);
   if (root.has("reference_preview")) s.loop.reference_preview = root["reference_preview"].as_bool();
+  s.loop.solver.measure_time = true;  // the trace and the summary report every solve's time
 
   const std::string per_output = "ny = " + std::to_string(ny) + " entries (one per output)";
   const std::string per_input = "nu = " + std::to_string(nu) + " entries (one per input)";
