@@ -12,7 +12,8 @@
 // says nothing more). A Move writer conflict and a refused Measurement writer are shown
 // under the loop's row.
 //
-// The table shows per loop: state, alpha, the controller pair, the last move's solve time and
+// The table shows per loop: state, alpha, the controller pair and the level its blend is
+// certified at with rho (switching / frozen / none), the last move's solve time and
 // solver path, the service's counters, and the recent prediction residual and saturation share
 // (what armpc-supervisor auto watches). --duration 0 runs until SIGINT / SIGTERM.
 // Loop ids from the wire or a recording are identifiers (config/identifier.hpp) or are dropped;
@@ -88,8 +89,8 @@ class Monitor {
 
   void print_table(std::ostream& os, std::chrono::milliseconds stale_after) const {
     char line[512];
-    std::snprintf(line, sizeof line, "%-14s %-9s %6s %6s %5s %10s %-14s %9s %9s %8s %7s %7s %6s %6s %5s %9s %9s %5s\n",
-                  "loop", "state", "age_s", "alpha", "pair", "solve_us", "path", "accepted", "answered", "rejected", "tuning",
+    std::snprintf(line, sizeof line, "%-14s %-9s %6s %6s %5s %-16s %10s %-14s %9s %9s %8s %7s %7s %6s %6s %5s %9s %9s %5s\n",
+                  "loop", "state", "age_s", "alpha", "pair", "certificate", "solve_us", "path", "accepted", "answered", "rejected", "tuning",
                   "setpt", "fallbk", "missed", "lost", "p99_us", "residual", "sat");
     os << line;
     for (const auto& [id, s] : status_) {
@@ -97,10 +98,15 @@ class Monitor {
       const LastMove lm = it == move_.end() ? LastMove{} : it->second;
       const auto age = std::chrono::steady_clock::now() - received_.at(id);
       const bool stale = age > stale_after;
+      char certificate[32];
+      if (s.certificate_level == CertificateLevel::none)
+        std::snprintf(certificate, sizeof certificate, "none");
+      else
+        std::snprintf(certificate, sizeof certificate, "%s %.4f", to_string(s.certificate_level), s.certificate_rho);
       std::snprintf(line, sizeof line,
-                    "%-14s %-9s %6.1f %6.3f %2u-%-2u %10.1f %-14s %9llu %9llu %8llu %7llu %7llu %6llu %6llu %5llu %9.1f %9.3g %5.2f\n",
+                    "%-14s %-9s %6.1f %6.3f %2u-%-2u %-16s %10.1f %-14s %9llu %9llu %8llu %7llu %7llu %6llu %6llu %5llu %9.1f %9.3g %5.2f\n",
                     id.c_str(), stale ? "stale" : to_string(s.state), std::chrono::duration<double>(age).count(), s.alpha, static_cast<unsigned>(s.controller_low),
-                    static_cast<unsigned>(s.controller_high), lm.solve_us, lm.path.c_str(),
+                    static_cast<unsigned>(s.controller_high), certificate, lm.solve_us, lm.path.c_str(),
                     static_cast<unsigned long long>(s.counters.accepted),
                     static_cast<unsigned long long>(s.counters.answered),
                     static_cast<unsigned long long>(s.counters.rejected.total()),

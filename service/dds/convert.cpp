@@ -1,5 +1,6 @@
 #include "dds/convert.hpp"
 
+#include <cmath>
 #include <cstring>
 #include <string>
 #include <vector>
@@ -57,6 +58,24 @@ Quality from_wire(armpc_Quality q) noexcept {
     case armpc_QUALITY_BAD: return Quality::bad;
   }
   return Quality::bad;
+}
+
+CertificateLevel from_wire(armpc_CertificateLevel l) noexcept {
+  switch (l) {
+    case armpc_CERTIFICATE_LEVEL_SWITCHING: return CertificateLevel::switching;
+    case armpc_CERTIFICATE_LEVEL_FROZEN: return CertificateLevel::frozen;
+    case armpc_CERTIFICATE_LEVEL_NONE: break;
+  }
+  return CertificateLevel::none;
+}
+
+armpc_CertificateLevel to_wire(CertificateLevel l) noexcept {
+  switch (l) {
+    case CertificateLevel::switching: return armpc_CERTIFICATE_LEVEL_SWITCHING;
+    case CertificateLevel::frozen: return armpc_CERTIFICATE_LEVEL_FROZEN;
+    case CertificateLevel::none: break;
+  }
+  return armpc_CERTIFICATE_LEVEL_NONE;
 }
 
 LoopState from_wire(armpc_LoopState s) noexcept {
@@ -296,6 +315,12 @@ void from_wire(const armpc_Status& in, StatusSample& out) {
   om.mean_abs_tracking_error = m.mean_abs_tracking_error;
   om.prediction_residual = m.prediction_residual;
   om.saturation = m.saturation;
+  // A level the enum does not know reads as none; a rho that is not a finite contraction
+  // figure (hostile or garbled) as none with 0.
+  out.certificate_level = from_wire(in.certificate_level);
+  const bool rho_ok = std::isfinite(in.certificate_rho) && in.certificate_rho > 0.0;
+  if (!rho_ok) out.certificate_level = CertificateLevel::none;
+  out.certificate_rho = out.certificate_level == CertificateLevel::none ? 0.0 : in.certificate_rho;
 }
 
 // ---- sending ----
@@ -425,6 +450,8 @@ const armpc_Status& WireView<StatusSample>::borrow(const StatusSample& in) {
   wm.mean_abs_tracking_error = m.mean_abs_tracking_error;
   wm.prediction_residual = m.prediction_residual;
   wm.saturation = m.saturation;
+  wire_.certificate_level = to_wire(in.certificate_level);
+  wire_.certificate_rho = std::isfinite(in.certificate_rho) ? in.certificate_rho : 0.0;
   return wire_;
 }
 

@@ -57,13 +57,16 @@ void from_wire(const armpc_Tuning& in, TuningSample& out);
 void from_wire(const armpc_Status& in, StatusSample& out);
 
 // Enumerations one by one. A value outside the enumeration (a foreign or newer writer)
-// maps to the safe end: bad quality, faulted loop, no solver path, invalid input.
+// maps to the safe end: bad quality, faulted loop, no solver path, invalid input, no
+// certificate.
 Quality from_wire(armpc_Quality q) noexcept;
+CertificateLevel from_wire(armpc_CertificateLevel l) noexcept;
 LoopState from_wire(armpc_LoopState s) noexcept;
 SolverPath from_wire(armpc_SolverPath p) noexcept;
 SolverStatus from_wire(armpc_SolverStatus s) noexcept;
 RejectReason from_wire(armpc_RejectReason r) noexcept;
 armpc_Quality to_wire(Quality q) noexcept;
+armpc_CertificateLevel to_wire(CertificateLevel l) noexcept;
 armpc_LoopState to_wire(LoopState s) noexcept;
 armpc_SolverPath to_wire(SolverPath p) noexcept;
 armpc_SolverStatus to_wire(SolverStatus s) noexcept;

@@ -271,9 +271,13 @@ bool LoopRuntime::command_blend(bool surface, std::uint32_t low, std::uint32_t h
 
 void LoopRuntime::ramp_alpha() {
   if (alpha_ == alpha_target_ && alpha1_ == alpha1_target_) return;
+  // The last step lands on the target exactly (a + (b - a) need not be b in floating point).
   const double r = alpha_rate_limit();
-  alpha_ += std::clamp(alpha_target_ - alpha_, -r, r);
-  alpha1_ += std::clamp(alpha1_target_ - alpha1_, -r, r);
+  auto toward = [r](double now, double target) {
+    return std::abs(target - now) <= r ? target : now + std::clamp(target - now, -r, r);
+  };
+  alpha_ = toward(alpha_, alpha_target_);
+  alpha1_ = toward(alpha1_, alpha1_target_);
 }
 
 void LoopRuntime::controller_weights(double& alpha, double& failsafe) const {
@@ -807,6 +811,9 @@ const StatusSample& LoopRuntime::status(std::int64_t now_ns) {
   if (const PairCertificate* pc = certificate_of(a, b)) {
     status_.certificate = (a > b) ? swapped(pc->certificate) : pc->certificate;
   }
+  const PairCertificate* blend = blend_certificate(surface_, low_, high_);
+  status_.certificate_level = blend ? blend->level() : CertificateLevel::none;
+  status_.certificate_rho = status_.certificate_level == CertificateLevel::none ? 0.0 : blend->stability.rho;
   RunningMetrics& mt = status_.metrics;
   mt.steps = solve_count_;
   if (solve_count_ > 0) {

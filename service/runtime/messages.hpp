@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "config/identifier.hpp"
+#include "core/control/certificate_level.hpp"
 
 namespace armpc {
 
@@ -265,6 +266,8 @@ struct StatusSample {
   std::uint32_t controller_high = 1;
   Certificate certificate;
   RunningMetrics metrics;
+  CertificateLevel certificate_level = CertificateLevel::none;
+  double certificate_rho = 0.0;  // 0 when the level is none
 };
 
 }  // namespace armpc

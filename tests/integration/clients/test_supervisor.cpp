@@ -4,7 +4,9 @@
 // and a monitor recording it: the last Tuning by seq wins and all of them see it.
 #include <gtest/gtest.h>
 
+#include <cstdio>
 #include <fstream>
+#include <map>
 #include <sstream>
 
 #include "dds/qos.hpp"
@@ -70,28 +72,63 @@ TEST(Supervisor, SetScheduleAndRefusal) {
 }
 
 TEST(Supervisor, DemoLoopsBlendAtHalf) {
-  // The shipped demo loops file as it is: alpha 0.5 on both loops is applied. demo-siso
-  // requires a certificate (the default, frozen) and its pair is certified 'switching' (a
-  // common Lyapunov function), so the blend goes at once; demo-2x2 is too large for the
-  // start-up checks and ships with require: none.
+  // The shipped demo loops file as it is: alpha 0.5 on both loops is applied with certification
+  // required (the default, frozen). demo-siso's pair is certified 'switching' (a common
+  // Lyapunov function), so its blend goes at once; demo-2x2's is certified 'frozen' (the exact
+  // segment test on its rank-2 change), so its alpha ramps at the rate limit while the loop
+  // runs: a plant simulates both loops in real time, as the networked demo does.
   TempDir dir("supervisor-demo");
   const char* source = std::getenv("ARMPC_SOURCE_DIR");
   ASSERT_NE(source, nullptr);
-  const std::string demo = std::string(source) + "/deploy/examples/demo-loops.yaml";
-  ASSERT_EQ(armpc::testing::read_text(demo).find("require: false"), std::string::npos);
+  const std::string examples = std::string(source) + "/deploy/examples/";
+  const std::string demo = examples + "demo-loops.yaml";
+  const std::string text = armpc::testing::read_text(demo);
+  ASSERT_EQ(text.find("require: false"), std::string::npos);
+  ASSERT_EQ(text.find("require: none"), std::string::npos);
   ChildProcess service({ARMPC_SERVICE_EXE, "--config", demo, "--status-period-ms", "200"}, dir.file("service.log"));
+  const std::string plant_file =
+      dir.write("plant.yaml", "mode: realtime\nloops:\n  - {loop_id: demo-siso, simulation: " + examples +
+                                  "demo-siso.yaml, samples: 2000}\n  - {loop_id: demo-2x2, simulation: " + examples +
+                                  "demo-2x2.yaml, samples: 2000}\n");
+  ChildProcess plant({ARMPC_PLANT_EXE, "--config", plant_file, "--no-schedules"}, dir.file("plant.log"));
   dds::Participant participant;
   dds::Topics topics(participant);
   dds::SampleReader<StatusSample> statuses(participant, topics.status, dds::status_qos(std::chrono::seconds(3)));
+  std::map<std::string, StatusSample> last;
+  auto alpha_of = [&](const std::string& loop) {
+    statuses.take_each([&](const StatusSample& s, const dds_sample_info_t&) { last[s.loop_id] = s; });
+    return last.count(loop) ? last[loop].alpha : -1.0;
+  };
   for (const std::string loop : {"demo-siso", "demo-2x2"}) {
-    double alpha = -1.0;
     EXPECT_EQ(run({ARMPC_SUPERVISOR_EXE, "set", "--loop", loop, "--alpha", "0.5", "--wait", "30"}, dir, loop + ".log"), 0)
         << armpc::testing::read_text(dir.file(loop + ".log"));
-    EXPECT_TRUE(eventually([&] { return status_alpha(statuses, loop, alpha) == 0.5; })) << loop << " alpha " << alpha;
+    EXPECT_TRUE(eventually([&] { return alpha_of(loop) == 0.5; }, std::chrono::seconds(60)))
+        << loop << " alpha " << alpha_of(loop) << "\n" << service.log();
   }
+  // Status carries each blend's certificate level and rho.
+  ASSERT_EQ(last.count("demo-2x2"), 1u);
+  EXPECT_EQ(last["demo-siso"].certificate_level, CertificateLevel::switching);
+  EXPECT_EQ(last["demo-2x2"].certificate_level, CertificateLevel::frozen);
+  EXPECT_GT(last["demo-2x2"].certificate_rho, 0.5);
+  EXPECT_LT(last["demo-2x2"].certificate_rho, 1.0);
+  EXPECT_NE(armpc::testing::read_text(dir.file("demo-2x2.log")).find("ramping"), std::string::npos);
+#ifdef ARMPC_MONITOR_EXE
+  // armpc-monitor watch shows the level and rho in each loop's row.
+  ChildProcess monitor({ARMPC_MONITOR_EXE, "watch", "--duration", "2", "--period-ms", "500"}, dir.file("monitor.log"));
+  EXPECT_EQ(monitor.wait(std::chrono::seconds(30)), 0) << monitor.log();
+  char rho[32];
+  std::snprintf(rho, sizeof rho, "frozen %.4f", last["demo-2x2"].certificate_rho);
+  const std::string table = monitor.log();
+  EXPECT_NE(table.find("certificate"), std::string::npos) << table;
+  const auto row = table.rfind("demo-2x2 ");
+  ASSERT_NE(row, std::string::npos) << table;
+  EXPECT_NE(table.substr(row, table.find('\n', row) - row).find(rho), std::string::npos) << table;
+  EXPECT_NE(table.find("switching 0."), std::string::npos) << table;
+#endif
   const std::string log = service.log();
   EXPECT_NE(log.find("loop demo-siso: tuning seq"), std::string::npos) << log;
   EXPECT_NE(log.find("certification required (frozen); (0,1): switching, rho"), std::string::npos) << log;
+  EXPECT_NE(log.find("certification required (frozen); (0,1): frozen, rho"), std::string::npos) << log;
   EXPECT_EQ(service.stop(), 0) << log;
 }
 

@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cstdlib>
+#include <filesystem>
+#include <map>
 #include <utility>
 #include <vector>
 #include <string>
@@ -86,38 +88,49 @@ TEST_F(ServiceCheckConfig, BlendWeakerThanRequiredExitsTwo) {
   EXPECT_NE(ok.log().find("alpha rate limit"), std::string::npos) << ok.log();
 }
 
-// Every shipped loops file passes the check and prints each loop's level as the README states
-// ("Stability certificates"): the SISO pairs 'switching', the Wood-Berry loops unchecked.
+// Every shipped service loops file (each file in deploy/examples and deploy/site with
+// controllers) passes the check and prints each blended loop's level as docs/mathematics.md
+// ("Stability certificates") states: the SISO pairs 'switching', the Wood-Berry 2x2 loops
+// 'frozen' (the exact segment test on their rank-2 change), none of them 'none'.
 TEST_F(ServiceCheckConfig, ShippedLoopsFilesCertifyAtTheDocumentedLevel) {
   TempDir dir("check-config-shipped");
   const char* source_dir = std::getenv("ARMPC_SOURCE_DIR");
   ASSERT_NE(source_dir, nullptr);
   const std::string source = source_dir;
-  const std::vector<std::pair<std::string, std::vector<std::pair<std::string, std::string>>>> files = {
+  const std::string frozen = "certification required (frozen); (0,1): frozen, rho ";
+  const std::map<std::string, std::vector<std::pair<std::string, std::string>>> files = {
       {"deploy/examples/loops.yaml",
        {{"thesis-siso", "certification required (switching); (0,1): switching, rho "},
-        {"wood-berry", "certification not required;"}}},
+        {"wood-berry", frozen},
+        {"wood-berry", "surface (0,1,2): frozen, rho "}}},
       {"deploy/examples/demo-loops.yaml",
-       {{"demo-siso", "certification required (frozen); (0,1): switching, rho "},
-        {"demo-2x2", "certification not required;"}}},
+       {{"demo-siso", "certification required (frozen); (0,1): switching, rho "}, {"demo-2x2", frozen}}},
+      {"deploy/examples/quickstart.yaml", {{"quickstart", "certification required (frozen); (0,1): switching, rho "}}},
       {"deploy/site/service-line1.yaml", {{"line1", "certification required (switching); (0,1): switching, rho "}}},
-      {"deploy/site/service-line2.yaml", {{"line2", "certification not required;"}}},
+      {"deploy/site/service-line2.yaml", {{"line2", frozen}}},
   };
+  // No shipped service file is left out of the table.
+  for (const char* sub : {"deploy/examples", "deploy/site"})
+    for (const auto& e : std::filesystem::directory_iterator(source + "/" + sub)) {
+      if (e.path().extension() != ".yaml") continue;
+      const std::string text = armpc::testing::read_text(e.path().string());
+      EXPECT_EQ(text.find("require: false"), std::string::npos) << e.path();
+      EXPECT_EQ(text.find("require: none"), std::string::npos) << e.path();
+      if (text.find("loops:") == std::string::npos || text.find("controllers:") == std::string::npos) continue;
+      EXPECT_EQ(files.count(std::string(sub) + "/" + e.path().filename().string()), 1u) << e.path() << " is not checked";
+    }
   int i = 0;
   for (const auto& [file, loops] : files) {
     const std::string log_name = "check" + std::to_string(i++) + ".log";
     ChildProcess check({ARMPC_SERVICE_EXE, "--check-config", "--config", source + "/" + file}, dir.file(log_name));
     ASSERT_EQ(run(check), 0) << file << "\n" << check.log();
     const std::string log = check.log();
-    EXPECT_EQ(log.find("require: false"), std::string::npos);
     for (const auto& [loop, level] : loops) {
       const auto at = log.find("loop " + loop + " (");
       ASSERT_NE(at, std::string::npos) << file << ": " << loop << "\n" << log;
       const std::string line = log.substr(at, log.find('\n', at) - at);
       EXPECT_NE(line.find(level), std::string::npos) << file << ": " << line;
-      if (level.find("not required") == std::string::npos) {
-        EXPECT_EQ(line.find(": none"), std::string::npos) << file << ": " << line;
-      }
+      EXPECT_EQ(line.find(": none"), std::string::npos) << file << ": " << line;
     }
   }
 }
