@@ -200,6 +200,8 @@ TEST(Convert, StatusRoundTripsEveryCounterAndTheCertificate) {
   in.controller_high = 2;
   in.certificate = {true, {0.5, 0.6}, {0.7, 0.8}, {0.9, 0.95}, 0.97, 0.4, 101};
   in.metrics = {1000, 12.5, 80.0, 40.0, 3.25, 0.01, 0.125, 0.75};
+  in.certificate_level = CertificateLevel::switching;
+  in.certificate_rho = 0.7963;
   StatusSample out = round_trip(in);
   EXPECT_EQ(out.loop_id, in.loop_id);
   EXPECT_EQ(out.seq, in.seq);
@@ -249,6 +251,16 @@ TEST(Convert, StatusRoundTripsEveryCounterAndTheCertificate) {
   EXPECT_EQ(out.metrics.mean_abs_tracking_error, in.metrics.mean_abs_tracking_error);
   EXPECT_EQ(out.metrics.prediction_residual, in.metrics.prediction_residual);
   EXPECT_EQ(out.metrics.saturation, in.metrics.saturation);
+  EXPECT_EQ(out.certificate_level, CertificateLevel::switching);
+  EXPECT_EQ(out.certificate_rho, 0.7963);
+
+  // A hostile rho (NaN, negative) reads as no certificate, whatever level it came with.
+  for (const double bad : {std::nan(""), -0.5, 0.0}) {
+    in.certificate_rho = bad;
+    out = round_trip(in);
+    EXPECT_EQ(out.certificate_level, CertificateLevel::none) << bad;
+    EXPECT_EQ(out.certificate_rho, 0.0) << bad;
+  }
 
   in.last_error.clear();
   out = round_trip(in);
@@ -284,6 +296,9 @@ TEST(Convert, UnknownEnumeratorsFromTheWireMapToTheSafeEnd) {
   EXPECT_EQ(from_wire(static_cast<armpc_LoopState>(77)), LoopState::faulted);
   EXPECT_EQ(from_wire(static_cast<armpc_SolverPath>(77)), SolverPath::none);
   EXPECT_EQ(from_wire(static_cast<armpc_SolverStatus>(77)), SolverStatus::invalid_input);
+  EXPECT_EQ(from_wire(static_cast<armpc_CertificateLevel>(77)), CertificateLevel::none);
+  for (const auto l : {CertificateLevel::none, CertificateLevel::frozen, CertificateLevel::switching})
+    EXPECT_EQ(from_wire(armpc::dds::to_wire(l)), l);
 }
 
 TEST(Convert, EveryEnumeratorSurvivesTheRoundTripAndHasAName) {

@@ -128,6 +128,8 @@ TEST_F(TwoParticipants, SetpointMoveTuningAndStatusArrive) {
   st.counters.accepted = 8;
   st.last_error = "none so far";
   st.certificate.certified = true;
+  st.certificate_level = CertificateLevel::frozen;
+  st.certificate_rho = 0.9608;
   statuses.write(st);
 
   const auto sps = take_until(setpoint_reader, 1);
@@ -156,6 +158,8 @@ TEST_F(TwoParticipants, SetpointMoveTuningAndStatusArrive) {
   EXPECT_EQ(sts[0].counters.accepted, 8u);
   EXPECT_EQ(sts[0].last_error, "none so far");
   EXPECT_TRUE(sts[0].certificate.certified);
+  EXPECT_EQ(sts[0].certificate_level, CertificateLevel::frozen);
+  EXPECT_EQ(sts[0].certificate_rho, 0.9608);
 }
 
 TEST_F(TwoParticipants, LateJoinerGetsTheLastTuningOfEveryLoop) {
