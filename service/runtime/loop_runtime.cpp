@@ -778,6 +778,9 @@ bool LoopRuntime::on_supervisor_ended(std::uint64_t writer) {
 }
 
 Outcome LoopRuntime::on_limits(const LimitsSample& s, std::int64_t now_ns) {
+  // The requester is logged and shown in Status: the identifier rule of Tuning, checked first.
+  if (auto e = config::identifier_problem(s.requester, "requester"))
+    return reject(RejectReason::not_permitted, s.seq, "limits seq " + std::to_string(s.seq) + " refused: " + *e, false);
   const std::string what = "limits seq " + std::to_string(s.seq) + " from " + s.requester;
   MoveLimits in = controller_.design().limits;
   Vector y_min = controller_.design().output_limits.y_min, y_max = controller_.design().output_limits.y_max;

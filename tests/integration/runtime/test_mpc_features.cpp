@@ -290,3 +290,23 @@ TEST(MpcFeatures, MvOutOfServiceIsHeldWhileTheOtherControls) {
   EXPECT_GT(u1_travel, 0.01) << "u1 keeps controlling";
   EXPECT_GT(u2_after_back, 1e-3) << "u2 back in service moves again";
 }
+
+// A Limits sample's requester reaches the log and Status: a name that is not an identifier is
+// refused before anything else and changes nothing; the same limits from "operator" apply.
+TEST(MpcFeatures, LimitsFromARequesterThatIsNoIdentifierAreRefused) {
+  const std::string text = armpc::testing::siso_loops_yaml("named", "    limits: {du_min: -0.5, du_max: 0.5}\n");
+  runtime::LoopRuntime loop(loop_config(text));
+  LimitsSample l;
+  l.loop_id = "named";
+  l.seq = 1;
+  l.source_stamp_ns = dds::now_ns();
+  l.requester = "op\n\x1b[2J";
+  l.du_max = {0.1};
+  EXPECT_EQ(loop.on_limits(l, dds::now_ns()), runtime::Outcome::rejected);
+  EXPECT_EQ(loop.last_reject_reason(), runtime::RejectReason::not_permitted);
+  EXPECT_EQ(loop.last_error().find('\x1b'), std::string::npos) << "the requester reached the error unescaped";
+  EXPECT_EQ(loop.counters().limits_applied, 0u);
+  l.requester = "operator";
+  EXPECT_EQ(loop.on_limits(l, dds::now_ns()), runtime::Outcome::applied) << loop.last_error();
+  EXPECT_EQ(loop.counters().limits_applied, 1u);
+}
