@@ -303,7 +303,7 @@ TEST(MpcFeatures, LimitsFromARequesterThatIsNoIdentifierAreRefused) {
   l.requester = "op\n\x1b[2J";
   l.du_max = {0.1};
   EXPECT_EQ(loop.on_limits(l, dds::now_ns()), runtime::Outcome::rejected);
-  EXPECT_EQ(loop.last_reject_reason(), runtime::RejectReason::not_permitted);
+  EXPECT_EQ(loop.last_reject_reason(), armpc::RejectReason::not_permitted);
   EXPECT_EQ(loop.last_error().find('\x1b'), std::string::npos) << "the requester reached the error unescaped";
   EXPECT_EQ(loop.counters().limits_applied, 0u);
   l.requester = "operator";
