@@ -24,7 +24,8 @@
 #     increment like the primary's last ones (bumpless), and from then on the standby alone
 #     answers: the restarted primary writes no move (exactly one writer);
 #   - tracking: mean |r - y| over the last 30 samples small; the alpha the supervisor ordered
-#     from its own host reached the moves (0 -> 1 -> 0 on line1, 0 -> 0.5 -> 1 on line2).
+#     from its own host reached the moves (0 -> 1 -> 0 on line1 in steps; 0 -> 0.5 -> 0.3 on
+#     line2, ramped at its certified rate, no step above it).
 # Names carry this run's PID, so parallel runs cannot collide; a trap ends every process by
 # its PID and deletes every namespace on every exit path. Exit 0 pass, 1 fail, 77 skipped.
 #   ARMPC_BUILD_DIR (build)  ARMPC_DDS_DOMAIN (195)  ARMPC_RECORDER_EXE  ARMPC_NETNS_KEEP=1 keeps the logs
@@ -373,23 +374,31 @@ grep -q "ready" "$work/mpc1.log" || fail "the restarted primary did not come up"
 
 # Tracking, from the plant's traces (columns k, r1.., y1.., u1.., du1.., alpha), and the alpha
 # the moves used, from the wire (the plant's trace shows its own alpha where a move came late).
-trace_check() {  # trace_check LOOP TOLERANCE EXPECTED_ALPHAS
+trace_check() {  # trace_check LOOP TOLERANCE EXPECTED_PLATEAUS MAX_STEP
+  # The alphas the moves used, as plateaus (a value held by at least 3 consecutive moves):
+  # a 'switching' loop steps between them, a 'frozen' one ramps at its rate limit (MAX_STEP).
   local seen
-  seen=$(awk -F, -v loop="$1" '$1 == "V" && $2 == loop { a = $10 + 0; if (n++ == 0 || a != prev) { s = s (s == "" ? "" : " ") a; prev = a } }
-                               END { print s }' "$work/wire.csv")
+  seen=$(awk -F, -v loop="$1" -v max_step="$4" '
+    function close_run() { if (run >= 3 && (s == "" || last_plateau != prev)) { s = s (s == "" ? "" : " ") prev; last_plateau = prev } }
+    $1 == "V" && $2 == loop { a = $10 + 0
+      if (n++ > 0 && a != prev) { d = a - prev; d = d < 0 ? -d : d; if (d > step) step = d; close_run(); run = 0 }
+      prev = a; ++run }
+    END { close_run(); if (step > max_step + 1e-9) s = s " (step " step " above " max_step ")"; print s }' "$work/wire.csv")
   awk -F, -v loop="$1" -v tol="$2" -v expected="$3" -v seen="$seen" '
     NR == 1 { for (i = 1; i <= NF; ++i) col[$i] = i; ny = 0; while (("y" (ny + 1)) in col) ++ny; next }
     { n++; for (j = 1; j <= ny; ++j) { e = $col["r" j] - $col["y" j]; err[n, j] = e < 0 ? -e : e } }
     END {
       worst = 0
       for (j = 1; j <= ny; ++j) { s = 0; for (i = n - 29; i <= n; ++i) s += err[i, j]; s /= 30; if (s > worst) worst = s }
-      printf "  %-6s %d samples, mean |r - y| over the last 30: %.4f (limit %s); alpha of the moves: %s\n", loop, n, worst, tol, seen
+      printf "  %-6s %d samples, mean |r - y| over the last 30: %.4f (limit %s); alpha plateaus of the moves: %s\n", loop, n, worst, tol, seen
       exit !(worst < tol && seen == expected)
     }' "$work/var/$1.csv"
 }
 echo "plant traces:"
-trace_check line1 0.05 "0 1 0" || fail "line1 does not track, or the supervisor's alpha 0 -> 1 -> 0 did not reach its moves"
-trace_check line2 0.1 "0 0.5 1" || fail "line2 does not track, or the supervisor's alpha 0 -> 0.5 -> 1 did not reach its moves"
+trace_check line1 0.05 "0 1 0" 1 || fail "line1 does not track, or the supervisor's alpha 0 -> 1 -> 0 did not reach its moves"
+# line2 is certified 'frozen': alpha ramps at 0.00827409 per sample (--check-config prints it).
+trace_check line2 0.1 "0 0.5 0.3" 0.0082741 ||
+  fail "line2 does not track, or the supervisor's alpha 0 -> 0.5 -> 0.3 did not reach its moves at the certified rate"
 echo "supervisor: $(grep -c "applied" "$work/supervisor.log") orders acknowledged by the services' Status"
 for h in mpc1 mpc2; do
   echo "$h eth0: $(ip -n "$prefix-$h" -s link show eth0 | awk '/RX:/ { getline; rx = $2 } /TX:/ { getline; tx = $2 } END { print rx " packets in, " tx " out" }')"
