@@ -237,7 +237,11 @@ Scenario mimo_scenario(long samples, int M) {
 
 // A 4x4 plant with a different first-order time constant (and gain) on every channel,
 // delays 1-3 samples, Ts 1: row-wise common denominators give each output a fourth-order
-// denominator. mu 20, n = minimum_residual_order, N2 20, M 10 (40 variables).
+// denominator a_i, n = minimum_residual_order (7), N2 20, M 10 (40 variables). The model is
+// mu 1 with the observer polynomial C = a_i (chapter 7): the exact form at mu 20 with C = 1
+// weighs the measured outputs by the tail of 1/a_i and amplifies the measurement noise in the
+// free response about 740 times (QpLimitCycle.ExactFormAmplifiesMeasurementNoiseInTheFreeResponse);
+// that loop rides its rate limits bang-bang and is kept as the sequence "4x4 M10 cycle".
 TransferMatrix plant_4x4() {
   TransferMatrix p{4, 4, {}};
   const double gain[4][4] = {{1.0, 0.4, -0.3, 0.2}, {0.3, 1.2, 0.25, -0.2},
@@ -250,12 +254,14 @@ TransferMatrix plant_4x4() {
   return p;
 }
 
-Scenario mimo4_scenario(long samples) {
+Scenario mimo4_scenario(long samples, bool cycling) {
   Scenario sc;
-  sc.name = "4x4 M10";
+  sc.name = cycling ? "4x4 M10 cycle" : "4x4 M10";
   sc.samples = samples;
   sc.plant = plant_4x4();
-  sc.model = armarkov_from_transfer_matrix(sc.plant, 20, minimum_residual_order(sc.plant));
+  sc.model = armarkov_from_transfer_matrix(sc.plant, cycling ? 20 : 1, minimum_residual_order(sc.plant));
+  if (!cycling)
+    for (int i = 0; i < 4; ++i) sc.tuning.observer_polynomial.push_back(common_denominator_row(sc.plant, i).denominator);
   sc.tuning.id = "4x4";
   sc.tuning.prediction_horizon = 20;
   sc.tuning.control_horizon = 10;
@@ -633,7 +639,8 @@ int main(int argc, char** argv) {
   const qpns::detail::IpoptSpeedSettings tuned_speed = qpns::detail::ipopt_speed_settings();
 
   std::vector<Scenario> scenarios = {siso_scenario(samples, 5), mimo_scenario(samples, 5), siso_scenario(samples, 20),
-                                     mimo_scenario(samples, 20), mimo4_scenario(samples)};
+                                     mimo_scenario(samples, 20), mimo4_scenario(samples, false),
+                                     mimo4_scenario(samples, true)};
   std::vector<Sequence> seqs;
   for (const Scenario& sc : scenarios)
     if (only_sequence.empty() || sc.name == only_sequence) seqs.push_back(record(sc));
