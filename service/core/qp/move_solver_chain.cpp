@@ -110,7 +110,7 @@ struct MoveSolverChain::Impl {
   double q_scale = 1.0;
   double c_scale = 1.0;  // max(1, |c|_inf): the stationarity acceptance scale
 
-  ActiveSet guess, shifted;
+  ActiveSet guess;
   bool seeded = false;
   MoveSolution sol;
 
@@ -164,7 +164,6 @@ struct MoveSolverChain::Impl {
     mult_backend = VectorXd::Zero(m);
     recover_blocks = VectorXi::Zero(nu);
     guess = make_active_set();
-    shifted = make_active_set();
     sol = MoveSolution{};
     sol.dU = VectorXd::Zero(n);
     sol.slack = VectorXd::Zero(ns);
@@ -532,38 +531,33 @@ struct MoveSolverChain::Impl {
     double dual = 0.0;    // worst scaled multiplier-sign violation
     Index dual_pos = -1;
     double primal_abs = 0.0, dual_abs = 0.0;
+    // The worst row outside W violated by more than the tolerance (what the dual method adds
+    // next), -1 when there is none.
+    Index add_row = -1;
+    int add_side = kInactive;
   };
 
-  // Worst scaled violation among the rows not in W (what the dual method adds next).
-  // Ax must be current.
-  Index most_violated(int& side) const {
-    Index best = -1;
-    double worst = opt.feasibility_tolerance;
-    for (Index row = 0; row < m; ++row) {
-      if (in_W[row] >= 0) continue;
-      if (Ax[row] < lo[row]) {
-        const double v = (lo[row] - Ax[row]) / scale_of(lo[row]);
-        if (v > worst) { worst = v; best = row; side = kAtLower; }
-      } else if (Ax[row] > hi[row]) {
-        const double v = (Ax[row] - hi[row]) / scale_of(hi[row]);
-        if (v > worst) { worst = v; best = row; side = kAtUpper; }
-      }
-    }
-    return best;
-  }
-
+  // One pass over the rows (Ax current) and the multipliers of W: the certificate's primal
+  // and sign checks and the dual method's next row together.
   Check check_point() const {
     Check ch;
+    double add_worst = opt.feasibility_tolerance;
     for (Index row = 0; row < m; ++row) {
+      int side = kInactive;
+      double v = 0.0;
       if (Ax[row] < lo[row]) {
-        const double v = (lo[row] - Ax[row]) / scale_of(lo[row]);
+        v = (lo[row] - Ax[row]) / scale_of(lo[row]);
         ch.primal_abs = std::max(ch.primal_abs, lo[row] - Ax[row]);
-        if (v > ch.primal) { ch.primal = v; ch.primal_row = row; ch.primal_side = kAtLower; }
+        side = kAtLower;
       } else if (Ax[row] > hi[row]) {
-        const double v = (Ax[row] - hi[row]) / scale_of(hi[row]);
+        v = (Ax[row] - hi[row]) / scale_of(hi[row]);
         ch.primal_abs = std::max(ch.primal_abs, Ax[row] - hi[row]);
-        if (v > ch.primal) { ch.primal = v; ch.primal_row = row; ch.primal_side = kAtUpper; }
+        side = kAtUpper;
+      } else {
+        continue;
       }
+      if (v > ch.primal) { ch.primal = v; ch.primal_row = row; ch.primal_side = side; }
+      if (in_W[row] < 0 && v > add_worst) { add_worst = v; ch.add_row = row; ch.add_side = side; }
     }
     for (Index t = 0; t < k; ++t) {
       if (is_equality(W[t])) continue;  // equality: either sign
@@ -576,6 +570,17 @@ struct MoveSolverChain::Impl {
     return ch;
   }
 
+  // A rate or absolute row of ax (the moves' rows) missing its bound by more than the
+  // tolerance, scaled as in check_point; stops at the first.
+  bool hard_row_violated(const VectorXd& ax) const {
+    const double tol = opt.feasibility_tolerance;
+    for (Index row = 0; row < 2 * n; ++row) {
+      if (ax[row] < lo[row] && (lo[row] - ax[row]) / scale_of(lo[row]) > tol) return true;
+      if (ax[row] > hi[row] && (ax[row] - hi[row]) / scale_of(hi[row]) > tol) return true;
+    }
+    return false;
+  }
+
   bool certified(const Check& ch) const {
     return ch.primal <= opt.feasibility_tolerance && ch.dual <= opt.multiplier_tolerance;
   }
@@ -585,12 +590,11 @@ struct MoveSolverChain::Impl {
   void hessian_times(const VectorXd& xp, VectorXd& out) const {
     const double* col = H.data();
     const double* xd = xp.data();
-    double* o = out.data();
-    for (Index i = 0; i < nx; ++i) o[i] = col[i] * xd[0];
+    Eigen::Map<VectorXd> o(out.data(), nx);
+    o = xd[0] * Eigen::Map<const VectorXd>(col, nx);
     for (Index j = 1; j < nx; ++j) {
       col += nx;
-      const double xj = xd[j];
-      for (Index i = 0; i < nx; ++i) o[i] += col[i] * xj;
+      o += xd[j] * Eigen::Map<const VectorXd>(col, nx);  // packet axpy (SSE2 at -O2 too)
     }
   }
 
@@ -607,9 +611,7 @@ struct MoveSolverChain::Impl {
 
   // xp += a * Z.col(row): Z = H^{-1} A' holds one column per row.
   void add_z(Index row, double a, VectorXd& xp) const {
-    const double* z = Z.data() + row * nx;
-    double* xd = xp.data();
-    for (Index i = 0; i < nx; ++i) xd[i] += a * z[i];
+    Eigen::Map<VectorXd>(xp.data(), nx) += a * Eigen::Map<const VectorXd>(Z.data() + row * nx, nx);
   }
 
   // Stationarity H x + c + A_W' lam into r1 and H x into hx (also used for the objective).
@@ -648,8 +650,8 @@ struct MoveSolverChain::Impl {
   // the others have zero multiplier). Refines only when the stationarity residual or a row
   // of W asks (the slack of an unconstrained soft row, -rho/w, costs digits). True when
   // certified. Ax must hold A x.
-  bool certify(double& residual) {
-    Check ch = check_point();
+  bool certify(double& residual) { return certify(residual, check_point()); }
+  bool certify(double& residual, Check ch) {
     // A wrong sign or a violated row outside W is no rounding: refinement cannot mend it.
     if (!certified(ch) && (ch.dual > opt.multiplier_tolerance || in_W[ch.primal_row] < 0))
       return false;
@@ -747,11 +749,11 @@ struct MoveSolverChain::Impl {
     bool exact = true;  // (x, lam) solved on W directly, no step updates since
     for (;;) {
       eval_rows(x, Ax);
-      int side = kInactive;
-      const Index p = most_violated(side);
+      const Check ch = check_point();
+      const Index p = ch.add_row;
       if (p < 0) {
         // The stepped point is certified as it is (refined only when its residual asks).
-        if (certify(residual)) return true;
+        if (certify(residual, ch)) return true;
         if (exact) return false;
         // The steps' rounding hid a violation or a sign: solve exactly on the final W and
         // look again; a row the exact point still violates continues the iterations.
@@ -760,35 +762,34 @@ struct MoveSolverChain::Impl {
         continue;
       }
       if (iterations >= max_iterations) return false;
-      if (!add_row(p, side, max_iterations, iterations)) return false;
+      if (!add_row(p, ch.add_side, max_iterations, iterations)) return false;
       exact = false;
     }
   }
 
+  // In place: every row reads a later one (block j+1, soft row r + step), which ascending
+  // order has not overwritten yet.
   void shift_guess() {
-    shifted.side.setZero();
+    int* side = guess.side.data();
     // Block j takes block j+1's rows; the last block keeps its own (a limit that holds at the
     // end of the horizon usually holds one block later too: a wrong guess costs one drop).
-    for (Index j = 0; j < M; ++j)
-      for (Index i = 0; i < nu; ++i) {
-        const Index from = std::min(j + 1, M - 1);
-        shifted.side[rate_row(j, i)] = guess.side[rate_row(from, i)];
-        shifted.side[abs_row(j, i)] = guess.side[abs_row(from, i)];
-      }
+    for (Index v = 0; v + nu < n; ++v) {
+      side[v] = side[v + nu];          // rate rows
+      side[n + v] = side[n + v + nu];  // absolute rows
+    }
     for (Index i = 0; i < nu; ++i)  // block 0's absolute row is the merged rate row
-      if (shifted.side[abs_row(0, i)] != 0) {
-        if (shifted.side[rate_row(0, i)] == 0) shifted.side[rate_row(0, i)] = shifted.side[abs_row(0, i)];
-        shifted.side[abs_row(0, i)] = 0;
+      if (side[abs_row(0, i)] != 0) {
+        if (side[rate_row(0, i)] == 0) side[rate_row(0, i)] = side[abs_row(0, i)];
+        side[abs_row(0, i)] = 0;
       }
     const Index step = dims.soft_rows_per_step;
     for (Index r = 0; r < ns; ++r) {
       const Index from = (step > 0) ? r + step : r;
       const bool have = from < ns;
-      shifted.side[soft_up_row(r)] = have ? guess.side[soft_up_row(from)] : 0;
-      shifted.side[soft_lo_row(r)] = have ? guess.side[soft_lo_row(from)] : 0;
-      shifted.side[slack_row(r)] = have ? guess.side[slack_row(from)] : kAtLower;
+      side[soft_up_row(r)] = have ? side[soft_up_row(from)] : 0;
+      side[soft_lo_row(r)] = have ? side[soft_lo_row(from)] : 0;
+      side[slack_row(r)] = have ? side[slack_row(from)] : kAtLower;
     }
-    guess.side = shifted.side;
   }
 
   // ---- clip ------------------------------------------------------------------------------
@@ -1042,23 +1043,26 @@ struct MoveSolverChain::Impl {
 
     // 1. shortcut: [-P^{-1} q; s = 0], i.e. the working set of all slack lower bounds.
     if (run_gate(Stage::shortcut)) {
-      load_slack_working_set();
-      x.head(n) = x_unc.head(n);
-      x.tail(ns).setZero();
-      for (Index t = 0; t < k; ++t) lam[t] = -opt.soft_l1_weight;  // s-row multipliers: -rho
       StageReport& r = rep(Stage::shortcut);
       r.iterations = 1;
-      double residual = kInf;
-      if (ns == 0) Ax = Ax_unc;  // x is x_unc
-      else eval_rows(x, Ax);
-      if (certify(residual)) {
-        r.kkt_residual = residual;
-        store_working_set(guess);
-        finish_with_point(x, true);
-        accept(Stage::shortcut, SolveStatus::solved);
-        done = true;
-      } else {
-        r.status = SolveStatus::declined;
+      r.status = SolveStatus::declined;
+      // Its moves are x_unc's: a rate or absolute row they miss rules it out, whatever the
+      // slacks, before any bookkeeping.
+      if (!hard_row_violated(Ax_unc)) {
+        load_slack_working_set();
+        x.head(n) = x_unc.head(n);
+        x.tail(ns).setZero();
+        for (Index t = 0; t < k; ++t) lam[t] = -opt.soft_l1_weight;  // s-row multipliers: -rho
+        double residual = kInf;
+        if (ns == 0) Ax = Ax_unc;  // x is x_unc
+        else eval_rows(x, Ax);
+        if (certify(residual)) {
+          r.kkt_residual = residual;
+          store_working_set(guess);
+          finish_with_point(x, true);
+          accept(Stage::shortcut, SolveStatus::solved);
+          done = true;
+        }
       }
       stage_done(Stage::shortcut);
     }
