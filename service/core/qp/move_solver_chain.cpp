@@ -48,10 +48,11 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kDependence = 1e-11;
 // Dual-direction entries below this share of the largest are rounding, not a blocking row.
 constexpr double kDirectionFloor = 1e-12;
-// Iterative refinement runs only when the stationarity residual exceeds kRefineResidual
-// (absolute) or a row of the working set misses its bound by more than the feasibility
-// tolerance, at most kMaxRefinements times; a point whose residual stays above
-// kAcceptResidual * max(1, |c|_inf) is not certified.
+// Iterative refinement runs only when the stationarity residual exceeds
+// kRefineResidual * max(1, |c|_inf) (relative to the data, as rounding in H x + c is) or a
+// row of the working set misses its bound by more than kRefineResidual, at most
+// kMaxRefinements times; a point whose residual stays above kAcceptResidual * max(1, |c|_inf)
+// is not certified.
 constexpr double kRefineResidual = 1e-10;
 constexpr int kMaxRefinements = 2;
 constexpr double kAcceptResidual = 1e-7;
@@ -259,16 +260,33 @@ struct MoveSolverChain::Impl {
   }
 
   // ---- per-solve bounds ------------------------------------------------------------------
+  // The bounds that depend on neither u_prev nor f: rate rows of blocks 1.., block 0's
+  // absolute row (merged into its rate row), slack rows. Set at setup and on new limits, and
+  // again after a recovering solve fixed some rate rows.
+  void set_constant_bounds() {
+    for (Index i = 0; i < nu; ++i) {
+      lo[abs_row(0, i)] = -kInf;
+      hi[abs_row(0, i)] = kInf;
+      for (Index j = 1; j < M; ++j) {
+        lo[rate_row(j, i)] = limits.du_min[i];
+        hi[rate_row(j, i)] = limits.du_max[i];
+      }
+    }
+    for (Index r = 0; r < ns; ++r) {
+      lo[slack_row(r)] = 0.0;
+      hi[slack_row(r)] = kInf;
+    }
+  }
+
   void compute_bounds() {
+    if (recovering) set_constant_bounds();  // the last solve fixed rate rows
     recovering = false;
     for (Index i = 0; i < nu; ++i) {
       const double dmin = limits.du_min[i], dmax = limits.du_max[i];
       const double umin = limits.u_min[i] - u_prev[i], umax = limits.u_max[i] - u_prev[i];
-      for (Index j = 0; j < M; ++j) {
-        lo[rate_row(j, i)] = dmin;
-        hi[rate_row(j, i)] = dmax;
-        lo[abs_row(j, i)] = (j == 0) ? -kInf : umin;
-        hi[abs_row(j, i)] = (j == 0) ? kInf : umax;
+      for (Index j = 1; j < M; ++j) {
+        lo[abs_row(j, i)] = umin;
+        hi[abs_row(j, i)] = umax;
       }
       // Block 0: rate and absolute rows are the same function du(0,i); keep one row.
       lo[rate_row(0, i)] = std::max(dmin, umin);
@@ -300,8 +318,6 @@ struct MoveSolverChain::Impl {
       hi[soft_up_row(r)] = limits.y_max[r] - f[r];
       lo[soft_lo_row(r)] = limits.y_min[r] - f[r];
       hi[soft_lo_row(r)] = kInf;
-      lo[slack_row(r)] = 0.0;
-      hi[slack_row(r)] = kInf;
     }
   }
 
@@ -611,7 +627,13 @@ struct MoveSolverChain::Impl {
 
   // xp += a * Z.col(row): Z = H^{-1} A' holds one column per row.
   void add_z(Index row, double a, VectorXd& xp) const {
-    Eigen::Map<VectorXd>(xp.data(), nx) += a * Eigen::Map<const VectorXd>(Z.data() + row * nx, nx);
+    const double* z = Z.data() + row * nx;
+    if (nx < 8) {  // below two packets' worth the packet loop's set-up costs more than it saves
+      double* xd = xp.data();
+      for (Index i = 0; i < nx; ++i) xd[i] += a * z[i];
+      return;
+    }
+    Eigen::Map<VectorXd>(xp.data(), nx) += a * Eigen::Map<const VectorXd>(z, nx);
   }
 
   // Stationarity H x + c + A_W' lam into r1 and H x into hx (also used for the objective).
@@ -658,7 +680,7 @@ struct MoveSolverChain::Impl {
     double st = stationarity();
     // Refine when stationarity or a row of W (at its bound by construction) is off by more
     // than rounding should leave.
-    for (int pass = 0; pass < kMaxRefinements && std::max(st, working_set_gap()) > kRefineResidual; ++pass) {
+    for (int pass = 0; pass < kMaxRefinements && std::max(st / c_scale, working_set_gap()) > kRefineResidual; ++pass) {
       refine();
       eval_rows(x, Ax);
       ch = check_point();
@@ -819,7 +841,12 @@ struct MoveSolverChain::Impl {
   }
 
   // ---- the chain -------------------------------------------------------------------------
-  StageReport& rep(Stage s) { return sol.stages[static_cast<int>(s)]; }
+  // Stage reports written since the last reset_solution (bit per stage): only those are reset.
+  unsigned touched_reports = ~0u;
+  StageReport& rep(Stage s) {
+    touched_reports |= 1u << static_cast<int>(s);
+    return sol.stages[static_cast<int>(s)];
+  }
 
   void enter(Stage s) {
     StageReport& r = rep(s);
@@ -953,7 +980,9 @@ struct MoveSolverChain::Impl {
   }
 
   void reset_solution() {
-    for (auto& r : sol.stages) r = StageReport{};
+    for (int st = 0; st < kStageCount; ++st)
+      if (touched_reports & (1u << st)) sol.stages[static_cast<std::size_t>(st)] = StageReport{};
+    touched_reports = 0;
     sol.path_length = 0;
     sol.recovering = false;
     sol.status = SolveStatus::not_run;
@@ -1152,6 +1181,7 @@ MoveSolverError MoveSolverChain::setup(const MoveProblemDims& dims, const MoveLi
   s.M = dims.M;
   s.ns = dims.n_soft_rows;
   s.allocate();
+  s.set_constant_bounds();
   s.set_slack_weights();
   if (options.tune_heap) {
     // Keep the heap Ipopt/MUMPS grow on every solve instead of trimming it back to the OS
@@ -1207,6 +1237,7 @@ MoveSolverError MoveSolverChain::update_limits(const MoveLimits& limits) {
   s.limits.u_max = limits.u_max;
   s.limits.y_min = limits.y_min;
   s.limits.y_max = limits.y_max;
+  s.set_constant_bounds();
   return MoveSolverError::none;
 }
 
