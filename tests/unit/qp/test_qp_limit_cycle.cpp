@@ -12,9 +12,9 @@
 //    a unit of measurement noise moves the free response by about 740 units (mu 20, C = 1;
 //    8400 at mu 1 with C = 1, where the recursion through A does it). The free response is
 //    then off by hundreds of noise widths and the moves chase it on their rate limits. At
-//    mu >= N2 an observer polynomial cannot help (those terms bypass 1/C); at mu 1 the
-//    observer C = A (chapter 7: an output-additive disturbance) makes the gain exactly 1 and
-//    the same loop is calm. A configuration choice, not a defect of the code: bench_qp's
+//    mu >= N2 an observer polynomial cannot help (those terms bypass 1/C: 396 with C = a_i);
+//    at mu 1 the observer C = A (chapter 7: an output-additive disturbance) makes the gain
+//    exactly 1 and the same loop is calm. A configuration choice, not a defect of the code: bench_qp's
 //    4x4 sequence now uses mu 1, C = A and keeps the cycling loop as "4x4 M10 cycle".
 #include "core/control/controller.hpp"
 #include "core/control/loop_controller.hpp"
@@ -178,13 +178,17 @@ TEST(QpLimitCycle, ExactFormAmplifiesMeasurementNoiseInTheFreeResponse) {
   const ArmarkovModel m1 = armarkov_from_transfer_matrix(tm, 1, n);
   const double g20 = free_response_noise_gain(m20, tuning_4x4(m20, false));
   const double g20_closed = noise_gain_closed_form(m20, 20);
+  ControllerTuning t20_observer = tuning_4x4(m20, false);  // C = a_i, the row's common denominator
+  for (int i = 0; i < 4; ++i) t20_observer.observer_polynomial.push_back(common_denominator_row(tm, i).denominator);
+  const double g20_observer = free_response_noise_gain(m20, t20_observer);
   const double g1 = free_response_noise_gain(m1, tuning_4x4(m1, false));
   const double g1_observer = free_response_noise_gain(m1, tuning_4x4(m1, true));
-  std::printf("[ qp ] 4x4 free-response noise gain: mu 20, C = 1: %.4g (closed form %.4g); mu 1, C = 1: "
-              "%.4g; mu 1, C = A: %.4g\n",
-              g20, g20_closed, g1, g1_observer);
+  std::printf("[ qp ] 4x4 free-response noise gain: mu 20, C = 1: %.4g (closed form %.4g); mu 20, C = a_i: "
+              "%.4g; mu 1, C = 1: %.4g; mu 1, C = A: %.4g\n",
+              g20, g20_closed, g20_observer, g1, g1_observer);
   EXPECT_NEAR(g20, g20_closed, 1e-9 * g20_closed);
   EXPECT_GT(g20, 100.0);
+  EXPECT_GT(g20_observer, 100.0);  // the measured outputs mu back bypass 1/C
   EXPECT_GT(g1, 100.0);
   // With C = A at mu 1 the predictor is the independent model plus the current offset
   // y(k) - y_m(k): a unit of noise moves the free response by exactly one unit.
