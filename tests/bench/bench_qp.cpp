@@ -3,11 +3,13 @@
 // wanted are per-interval distributions (median and p99 over the 1000 intervals of a closed
 // loop), not a mean over a tight loop of one problem.
 //
-// 1. Record. Two 1000-step closed loops, each driven by a LoopController whose chain closes
+// 1. Record. Six 1000-step closed loops, each driven by a LoopController whose chain closes
 //    the loop (setpoint steps, disturbances, measurement noise, limits tight enough to bind on
-//    roughly half the intervals):
-//      siso  thesis plant 1/((s+1)(3s+1)(5s+1)), Ts 1, mu 10, n 3, N2 10, M 5
-//      2x2   Wood-Berry, Ts 1, mu 26, n = minimum_residual_order, N2 30, M 5 (10 variables)
+//    roughly half the intervals or more):
+//      siso M5, M20   thesis plant 1/((s+1)(3s+1)(5s+1)), Ts 1, mu 10, n 3, N2 10 / 30
+//      2x2 M5, M20    Wood-Berry, Ts 1, mu 26, n = minimum_residual_order, N2 30
+//      4x4 M10        a 4x4 plant, mu 1, C = each row's common denominator, N2 20 (40 variables)
+//      4x4 M10 cycle  the same plant's exact mu 20 form with C = 1: the limit cycle
 //    Beside the loop a shadow LoopHistory / FreeResponsePredictor / ControllerDesign fed the
 //    same y and u(k-1) rebuilds each interval's q; P is the design's Hessian. The replay of the
 //    whole chain must reproduce the loop's own moves (checked: "max |dU - loop|").
