@@ -16,6 +16,7 @@ pkgs=(
   lintian                       # checks the .deb packages (docs/deploy.md)
   libcpp-httplib-dev            # armpc-monitor serve (overview page, /metrics)
   iproute2 procps openssl
+  chromium                      # the operator page's browser test (headless, tests/integration/clients)
   clang-14 libclang-rt-14-dev   # deploy/fuzz.sh (libFuzzer, ASan, UBSan)
 )
 missing=()

@@ -22,6 +22,8 @@ foreach(src ${ARMPC_UNIT_TESTS})
     ARMPC_LOOPBACK_XML="${ARMPC_LOOPBACK_XML}")
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "CYCLONEDDS_URI=file://${ARMPC_LOOPBACK_XML}")
 endforeach()
+# The operator page's formatting is a library of the monitor's.
+target_link_libraries(test_monitor_page PRIVATE armpc_monitor_page)
 foreach(part integration fault bench netns package soak python)
   add_subdirectory(${part})
 endforeach()

@@ -28,6 +28,7 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <cmath>
 #include <chrono>
 #include <cerrno>
 #include <csignal>
@@ -50,11 +51,15 @@
 #include "dds/sample_endpoints.hpp"
 #include "gnuplot.hpp"
 #include "metrics.hpp"
+#include "page.hpp"
 #include "recording.hpp"
+#include "supervisor/tuning_writer.hpp"
 
 #include <httplib.h>
 
+#include <memory>
 #include <mutex>
+#include <optional>
 
 using namespace armpc;
 
@@ -85,6 +90,9 @@ class Monitor {
     });
     performances_.take_each([&](const PerformanceSample& p, const dds_sample_info_t&) {
       if (!refused(p.loop_id, "Performance")) performance_[p.loop_id] = p;
+    });
+    trends_.take_each([&](const TrendSample& t, const dds_sample_info_t&) {
+      if (!refused(t.loop_id, "Trend")) trend_[t.loop_id].add(t);
     });
     moves_.take_each([&](const MoveSample& m, const dds_sample_info_t&) {
       if (refused(m.loop_id, "Move")) return;
@@ -168,6 +176,12 @@ class Monitor {
     return std::chrono::steady_clock::now() - received_.at(id);
   }
 
+  const monitor::TrendHistory* trend(const std::string& id) const {
+    const auto it = trend_.find(id);
+    return it == trend_.end() ? nullptr : &it->second;
+  }
+  const dds::Participant& participant() const { return participant_; }
+
   const LastMove* last_move(const std::string& id) const {
     const auto it = move_.find(id);
     return it == move_.end() ? nullptr : &it->second;
@@ -191,6 +205,7 @@ class Monitor {
   dds::Topic<armpc_Status> status_topic_{participant_};
   dds::Topic<armpc_Move> move_topic_{participant_};
   dds::Topic<armpc_Performance> performance_topic_{participant_};
+  dds::Topic<armpc_Trend> trend_topic_{participant_};
   // A deep reader history: a recording keeps every Status sample, also those published in a
   // burst between two polls (a Tuning applied in the middle of a fast lock-step run).
   static dds::Qos deep_status_qos() {
@@ -201,6 +216,15 @@ class Monitor {
   dds::SampleReader<StatusSample> statuses_{participant_, status_topic_, deep_status_qos()};
   dds::SampleReader<MoveSample> moves_{participant_, move_topic_, dds::move_reader_qos(std::chrono::seconds(1))};
   dds::SampleReader<PerformanceSample> performances_{participant_, performance_topic_, dds::performance_qos()};
+  // Best-effort like the writer; deeper than its keep-last 1 so a poll every 20 ms keeps every
+  // point of a loop trending faster than that.
+  static dds::Qos trend_reader_qos() {
+    dds::Qos q = dds::trend_qos();
+    dds_qset_history(q.get(), DDS_HISTORY_KEEP_LAST, 64);
+    return q;
+  }
+  dds::SampleReader<TrendSample> trends_{participant_, trend_topic_, trend_reader_qos()};
+  std::map<std::string, monitor::TrendHistory> trend_;
   std::map<std::string, PerformanceSample> performance_;
   std::map<std::string, StatusSample> status_;
   std::map<std::string, std::chrono::steady_clock::time_point> received_;  // of each loop's last Status
@@ -269,22 +293,6 @@ int record(int domain, const std::string& path, double duration) {
   return out ? 0 : 1;
 }
 
-// Text from the wire in an HTML page: every character that could open markup is escaped.
-std::string html_escaped(const std::string& s) {
-  std::string out;
-  for (const char c : config::escaped(s, 300)) {
-    switch (c) {
-      case '&': out += "&amp;"; break;
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '"': out += "&quot;"; break;
-      case '\'': out += "&#39;"; break;
-      default: out += c;
-    }
-  }
-  return out;
-}
-
 // The overview page: one row per loop, reloaded every 2 s; no script, no asset from elsewhere.
 std::string overview_page(const Monitor& mon, std::chrono::milliseconds stale_after) {
   std::ostringstream os;
@@ -302,18 +310,96 @@ std::string overview_page(const Monitor& mon, std::chrono::milliseconds stale_af
       for (double v : p->second.harris_index) harris += (harris.empty() ? "" : " ") + config::format_number(v);
       distance = config::format_number(p->second.lqg_log_distance) + (p->second.model_mismatch ? " MODEL MISMATCH" : "");
     }
-    os << "<tr" << (stale ? " class=\"stale\"" : "") << "><td>" << html_escaped(id) << "</td><td>"
+    os << "<tr" << (stale ? " class=\"stale\"" : "") << "><td><a href=\"/loop/" << monitor::html_escaped(id) << "\">"
+       << monitor::html_escaped(id) << "</a></td><td>"
        << (stale ? "stale" : to_string(s.state)) << "</td><td>" << config::format_number(s.alpha) << "</td><td>"
        << s.counters.accepted << "</td><td>" << s.counters.answered << "</td><td>" << s.counters.rejected.total()
-       << "</td><td>" << s.counters.deadline_missed << "</td><td>" << html_escaped(harris) << "</td><td>"
-       << html_escaped(distance) << "</td><td>" << html_escaped(s.last_error) << "</td></tr>\n";
+       << "</td><td>" << s.counters.deadline_missed << "</td><td>" << monitor::html_escaped(harris) << "</td><td>"
+       << monitor::html_escaped(distance) << "</td><td>" << monitor::html_escaped(s.last_error) << "</td></tr>\n";
   }
   os << "</table>\n<p><a href=\"/metrics\">/metrics</a> (Prometheus text)</p></body></html>\n";
   return os.str();
 }
 
+// What `serve` needs besides the DDS side: the page's options, who it writes Tuning as.
+struct ServeOptions {
+  std::string listen = "127.0.0.1:8080";
+  double duration = 0.0;
+  std::chrono::milliseconds stale_after{3000};
+  monitor::PageOptions page;
+  std::string requester = "armpc-monitor";
+  std::chrono::milliseconds event_period{250};
+};
+
+// The alpha slider's Tuning writer, or why there is none: under DDS Security a participant may
+// create only the topics its permissions grant, and the monitor's identity grants no Tuning.
+struct SliderWriter {
+  std::optional<supervisor::TuningWriter> writer;
+  std::string note;
+  explicit SliderWriter(const dds::Participant& participant) {
+    try {
+      writer.emplace(participant);
+      writer->newest("");  // reads the topic's history now, not at the first order
+    } catch (const std::exception& e) {
+      note = "alpha slider disabled: this monitor may not write Tuning (" + config::escaped(e.what(), 160) +
+             "); under DDS Security run armpc-monitor serve with the supervisor's credentials";
+      spdlog::warn("{}", note);
+    }
+  }
+};
+
+monitor::LoopView loop_view(const Monitor& mon, const std::string& id, const SliderWriter& slider,
+                            std::chrono::milliseconds stale_after, std::uint64_t trend_after) {
+  monitor::LoopView v;
+  v.loop_id = id;
+  if (const auto s = mon.statuses().find(id); s != mon.statuses().end()) {
+    v.status = s->second;
+    v.status_age_s = std::chrono::duration<double>(mon.status_age(id)).count();
+    v.stale = mon.status_age(id) > stale_after;
+  }
+  if (const auto p = mon.performances().find(id); p != mon.performances().end()) v.performance = p->second;
+  if (const monitor::TrendHistory* t = mon.trend(id)) v.trend = t->since(trend_after);
+  v.tuning_enabled = slider.writer.has_value();
+  v.tuning_note = slider.note;
+  return v;
+}
+
+// POST /tuning?loop=ID&alpha=A: a Tuning for the loop's current pair, alpha in the certified
+// range, through the supervisor's seq rules. 200 with the seq; 400 / 403 / 404 naming what is wrong.
+void order_alpha(Monitor& mon, SliderWriter& slider, const std::string& requester, const httplib::Request& req,
+                 httplib::Response& res) {
+  auto refuse = [&](int code, const std::string& why) {
+    res.status = code;
+    res.set_content(why, "text/plain; charset=utf-8");
+  };
+  const std::string loop = req.get_param_value("loop"), text = req.get_param_value("alpha");
+  if (auto problem = config::identifier_problem(loop, "loop")) return refuse(400, config::escaped(*problem, 200));
+  const auto s = mon.statuses().find(loop);
+  if (s == mon.statuses().end()) return refuse(404, "no Status of loop " + loop + " seen");
+  if (!slider.writer) return refuse(403, slider.note);
+  std::size_t used = 0;
+  double alpha = NAN;
+  try {
+    alpha = std::stod(text, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  const monitor::AlphaRange range = monitor::certified_alpha_range(s->second);
+  if (used == 0 || used != text.size()) return refuse(400, "alpha \"" + config::escaped(text, 40) + "\" is not a number");
+  if (auto problem = monitor::alpha_problem(range, alpha)) return refuse(400, *problem);
+  TuningSample t;
+  t.loop_id = loop;
+  t.alpha = alpha;
+  t.controller_low = s->second.controller_low;
+  t.controller_high = s->second.controller_high;
+  slider.writer->publish(t, dds::now_ns(), requester);
+  spdlog::info("loop {}: tuning seq {} alpha {} from the page", loop, t.seq, alpha);
+  res.set_content("tuning seq " + std::to_string(t.seq) + " alpha " + config::format_number(alpha), "text/plain; charset=utf-8");
+}
+
 // armpc-monitor serve: the DDS side polls here; the HTTP threads read under the same mutex.
-int serve(int domain, const std::string& listen, double duration, std::chrono::milliseconds stale_after) {
+int serve(int domain, const ServeOptions& o) {
+  const std::string& listen = o.listen;
   const auto colon = listen.rfind(':');
   int port = -1;
   try {
@@ -327,7 +413,9 @@ int serve(int domain, const std::string& listen, double duration, std::chrono::m
   }
   const std::string host = listen.substr(0, colon);
   Monitor mon(domain);
+  SliderWriter slider(mon.participant());
   std::mutex mutex;
+  std::atomic<bool> stopping{false};
   std::map<std::string, monitor::LoopMetrics> loops;
   mon.on_move([&](const MoveSample& m) { loops[m.loop_id].on_move(m); });
   httplib::Server http;
@@ -337,7 +425,7 @@ int serve(int domain, const std::string& listen, double duration, std::chrono::m
       monitor::LoopMetrics& l = loops[id];
       l.status = s;
       l.status_age_s = std::chrono::duration<double>(mon.status_age(id)).count();
-      l.stale = mon.status_age(id) > stale_after;
+      l.stale = mon.status_age(id) > o.stale_after;
     }
     for (const auto& [id, p] : mon.performances()) loops[id].performance = p;
     std::ostringstream os;
@@ -346,7 +434,46 @@ int serve(int domain, const std::string& listen, double duration, std::chrono::m
   });
   http.Get("/", [&](const httplib::Request&, httplib::Response& res) {
     std::lock_guard<std::mutex> lock(mutex);
-    res.set_content(overview_page(mon, stale_after), "text/html; charset=utf-8");
+    res.set_content(overview_page(mon, o.stale_after), "text/html; charset=utf-8");
+  });
+  http.Get(R"(/loop/([^/]+))", [&](const httplib::Request& req, httplib::Response& res) {
+    const std::string id = req.matches[1];
+    if (auto problem = config::identifier_problem(id, "loop")) {
+      res.status = 404;
+      res.set_content(monitor::html_escaped(*problem), "text/plain; charset=utf-8");
+      return;
+    }
+    res.set_content(monitor::loop_page(id), "text/html; charset=utf-8");
+  });
+  http.Get("/assets/loop.js", [](const httplib::Request&, httplib::Response& res) {
+    res.set_content(monitor::loop_script, "text/javascript; charset=utf-8");
+  });
+  // Server-sent events: one per event period with what changed since the last one.
+  http.Get("/events", [&](const httplib::Request& req, httplib::Response& res) {
+    const std::string id = req.get_param_value("loop");
+    if (auto problem = config::identifier_problem(id, "loop")) {
+      res.status = 400;
+      res.set_content(config::escaped(*problem, 200), "text/plain; charset=utf-8");
+      return;
+    }
+    res.set_header("Cache-Control", "no-cache");
+    auto sent = std::make_shared<std::uint64_t>(0);  // the newest Trend seq this client has
+    res.set_chunked_content_provider("text/event-stream", [&, id, sent](std::size_t offset, httplib::DataSink& sink) {
+      if (offset > 0) std::this_thread::sleep_for(o.event_period);
+      if (stopping) return false;
+      std::string data;
+      {
+        std::lock_guard<std::mutex> lock(mutex);
+        const monitor::LoopView v = loop_view(mon, id, slider, o.stale_after, *sent);
+        if (!v.trend.empty()) *sent = v.trend.back().seq;
+        data = "data: " + monitor::loop_event_json(v, o.page) + "\n\n";
+      }
+      return sink.write(data.data(), data.size());
+    });
+  });
+  http.Post("/tuning", [&](const httplib::Request& req, httplib::Response& res) {
+    std::lock_guard<std::mutex> lock(mutex);
+    order_alpha(mon, slider, o.requester, req, res);
   });
   const int bound = port == 0 ? http.bind_to_any_port(host) : (http.bind_to_port(host, port) ? port : -1);
   if (bound <= 0) {
@@ -355,8 +482,8 @@ int serve(int domain, const std::string& listen, double duration, std::chrono::m
   }
   std::thread server([&http] { http.listen_after_bind(); });
   std::cout << "armpc-monitor: serving http://" << host << ":" << bound << "/ (metrics at /metrics)" << std::endl;
-  const bool forever = duration <= 0.0;
-  const auto end = std::chrono::steady_clock::now() + std::chrono::milliseconds(static_cast<long>(duration * 1e3));
+  const bool forever = o.duration <= 0.0;
+  const auto end = std::chrono::steady_clock::now() + std::chrono::milliseconds(static_cast<long>(o.duration * 1e3));
   while (running(end, forever)) {
     {
       std::lock_guard<std::mutex> lock(mutex);
@@ -364,6 +491,7 @@ int serve(int domain, const std::string& listen, double duration, std::chrono::m
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
+  stopping = true;
   http.stop();
   server.join();
   return 0;
@@ -451,9 +579,14 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(100, 3600000));
   auto* record_cmd = app.add_subcommand("record", "write every Status sample to a CSV");
   record_cmd->add_option("--csv", csv, "output CSV")->required();
-  std::string listen = "127.0.0.1:8080";
-  auto* serve_cmd = app.add_subcommand("serve", "HTTP: an overview page of every loop and GET /metrics (Prometheus text)");
-  serve_cmd->add_option("--listen", listen, "HOST:PORT to listen on (port 0: any free one, printed)");
+  ServeOptions so;
+  auto* serve_cmd = app.add_subcommand("serve", "HTTP: an overview page, a page per loop (trends, alarms, the alpha slider) "
+                                                "and GET /metrics (Prometheus text)");
+  serve_cmd->add_option("--listen", so.listen, "HOST:PORT to listen on (port 0: any free one, printed)");
+  serve_cmd->add_option("--harris-alarm", so.page.harris_alarm, "a Harris index below this is an alarm on the loop's page")
+      ->check(CLI::Range(0.0, 1.0));
+  serve_cmd->add_option("--requester", so.requester, "the name the alpha slider's Tuning samples carry")
+      ->check(CLI::Validator([](std::string& v) { return config::identifier_problem(v, "requester").value_or(""); }, "ID"));
   auto* plot_cmd = app.add_subcommand("plot", "gnuplot PNGs of a recording");
   plot_cmd->add_option("recording", recording, "CSV written by record")->required();
   plot_cmd->add_option("--out", out_dir, "directory of the PNGs (must exist)")->check(CLI::ExistingDirectory);
@@ -468,7 +601,11 @@ int main(int argc, char** argv) {
   try {
     if (*plot_cmd) return plot(recording, out_dir);
     if (*record_cmd) return record(domain, csv, duration);
-    if (*serve_cmd) return serve(domain, listen, duration, std::chrono::milliseconds(stale_after_ms));
+    if (*serve_cmd) {
+      so.duration = duration;
+      so.stale_after = std::chrono::milliseconds(stale_after_ms);
+      return serve(domain, so);
+    }
     return watch(domain, period_ms, duration, std::chrono::milliseconds(stale_after_ms));
   } catch (const std::exception& e) {
     spdlog::error("{}", e.what());

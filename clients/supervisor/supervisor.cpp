@@ -30,6 +30,7 @@
 #include <thread>
 
 #include "auto_policy.hpp"
+#include "tuning_writer.hpp"
 
 #include "config/command_line.hpp"
 #include "config/config_error.hpp"
@@ -101,12 +102,11 @@ class Supervisor {
       }
       // Last by seq wins: a newer order from someone else, in force, replaces ours (which may
       // have been applied for an interval, or refused as older, without this process seeing it).
-      read_history();
-      const auto newer = newest_.find(o.loop);
-      if (newer != newest_.end() && newer->second.seq > t.seq && s.alpha == newer->second.alpha &&
+      const TuningSample* newer = tunings_.newest(o.loop);
+      if (newer && newer->seq > t.seq && s.alpha == newer->alpha &&
           s.counters.tunings_applied > before.counters.tunings_applied) {
-        spdlog::warn("loop {}: tuning seq {} superseded by seq {} from '{}': alpha {}", o.loop, t.seq, newer->second.seq,
-                     config::escaped(newer->second.requester), s.alpha);
+        spdlog::warn("loop {}: tuning seq {} superseded by seq {} from '{}': alpha {}", o.loop, t.seq, newer->seq,
+                     config::escaped(newer->requester), s.alpha);
         return 5;
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
@@ -177,17 +177,8 @@ class Supervisor {
     return 1;
   }
 
-  // Writes t with the next seq of its loop and the given stamp.
-  void publish(TuningSample& t, std::int64_t stamp_ns) {
-    read_history();
-    // Last by seq wins: the seq continues from the topic's history and never falls behind the
-    // clock (microseconds), so a restarted supervisor is not taken for an older one.
-    seq_[t.loop_id] = next_command_seq(seq_[t.loop_id], dds::now_ns());
-    t.seq = seq_[t.loop_id];
-    t.source_stamp_ns = stamp_ns;
-    t.requester = requester_;
-    writer_.write(t);
-  }
+  // Writes t with the next seq of its loop and the given stamp (tuning_writer.hpp: the seq rules).
+  void publish(TuningSample& t, std::int64_t stamp_ns) { tunings_.publish(t, stamp_ns, requester_); }
 
   // Logs every alpha the loop's Status reports for `seconds`, then the final one.
   void watch(const std::string& loop, double seconds) {
@@ -220,24 +211,6 @@ class Supervisor {
   }
 
  private:
-  // The highest Tuning seq on the topic per loop (transient-local history, and whatever other
-  // supervisors wrote since).
-  void read_history() {
-    if (!history_read_) history_.reader().wait_for_historical_data(std::chrono::seconds(1));
-    history_read_ = true;
-    history_.take_each([&](const TuningSample& t, const dds_sample_info_t&) {
-      // A seq the services refuse as implausible (seq-jump) must not become ours.
-      if (t.seq > command_seq_ceiling(dds::now_ns(), default_command_seq_window_s)) {
-        spdlog::warn("loop {}: ignoring Tuning seq {} from '{}' on the topic: beyond the seq window", t.loop_id, t.seq,
-                     t.requester);
-        return;
-      }
-      seq_[t.loop_id] = std::max(seq_[t.loop_id], t.seq);
-      auto& n = newest_[t.loop_id];
-      if (t.seq > n.seq) n = t;
-    });
-  }
-
   bool poll(const std::string& loop) {
     statuses_.take_each([&](const StatusSample& s, const dds_sample_info_t&) { status_[s.loop_id] = s; });
     return status_.count(loop) > 0;
@@ -246,17 +219,12 @@ class Supervisor {
   dds::Participant participant_;
   // Only the topics it uses: under DDS Security a participant may create only topics its
   // permissions name (deploy/security/make-pki.sh).
-  dds::Topic<armpc_Tuning> tuning_topic_{participant_};
+  supervisor::TuningWriter tunings_{participant_};
   dds::Topic<armpc_Status> status_topic_{participant_};
-  dds::SampleWriter<TuningSample> writer_{participant_, tuning_topic_, dds::tuning_qos()};
-  dds::SampleReader<TuningSample> history_{participant_, tuning_topic_, dds::tuning_qos()};
   dds::SampleReader<StatusSample> statuses_{participant_, status_topic_, dds::status_qos(std::chrono::seconds(3))};
   std::string requester_;
   double wait_;
   std::map<std::string, StatusSample> status_;
-  std::map<std::string, std::uint64_t> seq_;
-  bool history_read_ = false;
-  std::map<std::string, TuningSample> newest_;  // highest-seq Tuning seen on the topic per loop
   // A command topic other than Tuning (Setpoint, Limits), created only by the verb that uses it:
   // its writer and a reader of its transient-local history (for the next seq).
   template <class Sample>

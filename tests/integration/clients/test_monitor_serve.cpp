@@ -196,8 +196,8 @@ TEST(MonitorServe, MetricsAreValidPrometheusTextWithTheLoopsCountersAndThePageNa
     }
 
   const std::string page = http_get(port, "/");
-  EXPECT_NE(page.find("<td>left</td>"), std::string::npos) << page;
-  EXPECT_NE(page.find("<td>right</td>"), std::string::npos) << page;
+  EXPECT_NE(page.find("<a href=\"/loop/left\">left</a>"), std::string::npos) << page;
+  EXPECT_NE(page.find("<a href=\"/loop/right\">right</a>"), std::string::npos) << page;
   EXPECT_EQ(page.find("<script"), std::string::npos) << "no script: nothing to load from elsewhere";
   EXPECT_EQ(monitor.stop(), 0) << monitor.log();
   EXPECT_EQ(service.stop(), 0) << service.log();
