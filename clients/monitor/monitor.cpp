@@ -364,7 +364,7 @@ monitor::LoopView loop_view(const Monitor& mon, const std::string& id, const Sli
   return v;
 }
 
-// POST /tuning?loop=ID&alpha=A: a Tuning for the loop's current pair, alpha in the certified
+// POST /tuning with loop=ID&alpha=A (a form body): a Tuning for the loop's current pair, alpha in the certified
 // range, through the supervisor's seq rules. 200 with the seq; 400 / 403 / 404 naming what is wrong.
 void order_alpha(Monitor& mon, SliderWriter& slider, const std::string& requester, const httplib::Request& req,
                  httplib::Response& res) {
@@ -419,6 +419,14 @@ int serve(int domain, const ServeOptions& o) {
   std::map<std::string, monitor::LoopMetrics> loops;
   mon.on_move([&](const MoveSample& m) { loops[m.loop_id].on_move(m); });
   httplib::Server http;
+  // A connection holds a worker thread for as long as it is open: each page's event stream, and
+  // every idle keep-alive socket a browser opens ahead. The default 8 threads would make a page
+  // wait for the keep-alive timeout of another's idle sockets.
+  http.new_task_queue = [] { return new httplib::ThreadPool(32); };
+  http.set_keep_alive_timeout(2);
+  // Every asset is this server's own: a browser loads nothing from elsewhere, and takes no reply
+  // for another type than the one it says.
+  http.set_default_headers({{"Content-Security-Policy", "default-src 'self'; style-src 'self' 'unsafe-inline'"}, {"X-Content-Type-Options", "nosniff"}});
   http.Get("/metrics", [&](const httplib::Request&, httplib::Response& res) {
     std::lock_guard<std::mutex> lock(mutex);
     for (const auto& [id, s] : mon.statuses()) {

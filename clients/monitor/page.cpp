@@ -199,13 +199,13 @@ std::vector<TrendSample> TrendHistory::since(std::uint64_t after) const {
 
 // The page's script. Each event replaces the loop's figures and appends its Trend points; the
 // plots keep the last 300. An event stream silent for 3 s marks the page stale (the monitor or
-// the network is gone; the monitor itself marks a loop whose Status stopped). ?alpha=A orders A
-// once the first event has given the certified range, through the slider's own path.
+// the network is gone; the monitor itself marks a loop whose Status stopped). Moving the slider
+// (its change event) orders the alpha it shows.
 const char* const loop_script = R"JS('use strict';
 const loop = document.body.dataset.loop;
 const keep = 300;
 const series = {k: [], r: [], y: [], u: [], du: [], alpha: []};
-let points = 0, lastEvent = Date.now(), ordered = false, range = null;
+let points = 0, lastEvent = Date.now(), range = null;
 const colours = ['#1f77b4', '#d62728', '#2ca02c', '#9467bd', '#ff7f0e', '#8c564b'];
 function text(id, value) { document.getElementById(id).textContent = value; }
 function plot(id, title, lines) {
@@ -247,7 +247,7 @@ function redraw() {
 function order(alpha) {
   text('alpha-order', alpha);
   text('tuning-result', 'sending');
-  fetch('/tuning?loop=' + encodeURIComponent(loop) + '&alpha=' + encodeURIComponent(alpha), {method: 'POST'})
+  fetch('/tuning', {method: 'POST', body: new URLSearchParams({loop: loop, alpha: alpha})})
     .then(r => r.text().then(t => text('tuning-result', (r.ok ? 'sent: ' : 'refused: ') + t)))
     .catch(e => text('tuning-result', 'failed: ' + e));
 }
@@ -285,11 +285,6 @@ function update(e) {
     ++points;
   }
   if (e.trend.length) { text('last-k', series.k[series.k.length - 1]); text('points', points); redraw(); }
-  const wanted = new URLSearchParams(location.search).get('alpha');
-  if (wanted !== null && !ordered && range) {
-    ordered = true;
-    if (range.enabled) { slider.value = wanted; order(slider.value); } else text('tuning-result', 'not sent: ' + range.note);
-  }
 }
 const events = new EventSource('/events?loop=' + encodeURIComponent(loop));
 events.onmessage = m => update(JSON.parse(m.data));

@@ -91,6 +91,11 @@ foreach(src ${ARMPC_CLIENT_INTEGRATION_TESTS})
   math(EXPR domain "${domain} + 1")
 endforeach()
 
+# The operator page's browser test: Debian's chromium, headless (deploy/setup.sh installs it).
+find_program(ARMPC_CHROMIUM chromium REQUIRED)
+target_compile_definitions(clients_test_monitor_page PRIVATE ARMPC_CHROMIUM="${ARMPC_CHROMIUM}"
+  ARMPC_BINARY_DIR="${PROJECT_BINARY_DIR}")
+
 # DDS Security (domains 190..199): the real service and clients with the builtin plugins and a
 # PKI that deploy/security/make-pki.sh makes at test time (needs openssl).
 find_program(ARMPC_OPENSSL openssl REQUIRED)

@@ -6,10 +6,6 @@
 // and loads nothing (no script).
 #include <gtest/gtest.h>
 
-#include <arpa/inet.h>
-#include <netinet/in.h>
-#include <sys/socket.h>
-
 #include <cmath>
 #include <cstring>
 #include <map>
@@ -17,35 +13,16 @@
 #include <set>
 #include <sstream>
 
+#include "clients/monitor_http.hpp"
 #include "wire_peer.hpp"
 
 using namespace armpc;
 using armpc::testing::ChildProcess;
 using armpc::testing::eventually;
 using armpc::testing::TempDir;
+using armpc::testing::http_get;
 
 namespace {
-
-// GET path from 127.0.0.1:port; the body ("" on any failure).
-std::string http_get(int port, const std::string& path) {
-  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  if (fd < 0) return "";
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_port = htons(static_cast<std::uint16_t>(port));
-  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  std::string response;
-  if (::connect(fd, reinterpret_cast<const sockaddr*>(&addr), sizeof addr) == 0) {
-    const std::string request = "GET " + path + " HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n";
-    if (::send(fd, request.data(), request.size(), 0) == static_cast<ssize_t>(request.size())) {
-      char buf[8192];
-      for (ssize_t n; (n = ::recv(fd, buf, sizeof buf, 0)) > 0;) response.append(buf, static_cast<std::size_t>(n));
-    }
-  }
-  ::close(fd);
-  const auto body = response.find("\r\n\r\n");
-  return body == std::string::npos ? "" : response.substr(body + 4);
-}
 
 struct Sample {
   std::string name;
@@ -140,14 +117,8 @@ TEST(MonitorServe, MetricsAreValidPrometheusTextWithTheLoopsCountersAndThePageNa
   armpc::testing::WirePeer peer;
   ASSERT_TRUE(peer.matched()) << service.log();
   ChildProcess monitor({ARMPC_MONITOR_EXE, "serve", "--listen", "127.0.0.1:0"}, dir.file("monitor.log"));
-  int port = 0;
-  ASSERT_TRUE(eventually([&] {
-    std::smatch m;
-    const std::string log = monitor.log();
-    if (!std::regex_search(log, m, std::regex(R"(serving http://127\.0\.0\.1:(\d+)/)"))) return false;
-    port = std::stoi(m[1]);
-    return true;
-  })) << monitor.log();
+  const int port = armpc::testing::served_port(monitor);
+  ASSERT_GT(port, 0) << monitor.log();
   // The monitor has discovered the service (its Status is in /metrics) before the first sample:
   // its Move reader, discovered with it, sees all 40 moves.
   ASSERT_TRUE(eventually([&] { return http_get(port, "/metrics").find("armpc_loop_state{loop=\"right\"") != std::string::npos; }))
