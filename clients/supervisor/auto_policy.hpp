@@ -12,6 +12,19 @@
 // Alpha never moves faster than max_rate per second between two commands, measured on the
 // commands' own stamps, and a command is issued only for a change of at least min_step (or the
 // last step onto the target), so the service is not flooded with tiny Tuning samples.
+//
+// With `assessment` on, the nominal alpha is not fixed: AssessmentTuner moves it, from the
+// loop's Performance (thesis chapter 10, section 11.4), toward the point of the design's LQG
+// trade-off curve, i.e. the alpha whose measured (var du, var y) lies nearest the curve
+// (smallest lqg_log_distance). It searches [min, max] of (nominal_alpha, safe_alpha) only, so it
+// never goes past the fail-safe end, and the fail-safe policy above it still wins: in alarm
+// alpha goes to safe_alpha whatever the tuner says. It waits for an assessment of data taken
+// entirely at the alpha it tried, keeps a step that lowered the distance by more than
+// assessment_tolerance, otherwise goes back to the best alpha so far and tries the other side
+// with half the step, and stops once the step is below min_step. An assessment that flags
+// model mismatch, a loop not running, or a pair whose blends are not certified (Status'
+// certificate level none) freezes it: nothing is tuned on a model the data contradict or on an
+// uncertified blend.
 #pragma once
 
 #include <algorithm>
@@ -46,6 +59,9 @@ struct AutoOptions {
   double max_rate = 0.2;            ///< largest |d alpha / dt| in 1/s between two commands
   double min_step = 0.02;           ///< smallest alpha change worth a Tuning (the last step onto the target excepted)
   double period = 0.1;              ///< seconds between two evaluations
+  bool assessment = false;          ///< nominal alpha from the Performance assessment (AssessmentTuner)
+  double assessment_step = 0.25;    ///< the tuner's first trial step of alpha
+  double assessment_tolerance = 0.05;  ///< a change of lqg_log_distance below this is no change
   double duration = 0.0;            ///< seconds to run; 0 until SIGINT / SIGTERM
 
   /// What is wrong, or nothing.
@@ -77,6 +93,12 @@ struct AutoOptions {
       return "min_step must be in (0, 1], got " + std::to_string(min_step);
     if (!(std::isfinite(period) && period >= 0.001 && period <= 60.0))
       return "period must be in [0.001, 60] s, got " + std::to_string(period);
+    if (assessment && failsafe)
+      return std::string("assessment tunes the blend of a pair: it cannot be combined with failsafe");
+    if (!(std::isfinite(assessment_step) && assessment_step >= min_step && assessment_step <= 1.0))
+      return "assessment_step must be in [min_step, 1], got " + std::to_string(assessment_step);
+    if (!(std::isfinite(assessment_tolerance) && assessment_tolerance >= 0.0))
+      return "assessment_tolerance must be >= 0, got " + std::to_string(assessment_tolerance);
     if (!(std::isfinite(duration) && duration >= 0.0 && duration <= config::max_duration_s))
       return "duration must be in [0, 1e6] s, got " + std::to_string(duration);
     return std::nullopt;
@@ -99,6 +121,8 @@ class AutoPolicy {
   Mode mode() const { return mode_; }
   double alpha() const { return alpha_; }
   double target() const { return mode_ == Mode::alarm ? o_.safe_alpha : o_.nominal_alpha; }
+  /// The alpha commanded when calm (AssessmentTuner moves it); the safe one is not affected.
+  void set_nominal(double alpha) { o_.nominal_alpha = alpha; }
   std::uint64_t transitions() const { return transitions_; }
 
   /// A Status of the loop taken at now_ns (any clock, ns; the same one as command()). The first
@@ -171,6 +195,90 @@ class AutoPolicy {
   std::uint64_t last_status_seq_ = 0;
   std::optional<std::int64_t> calm_since_ns_;
   std::uint64_t transitions_ = 0;
+};
+
+/// The assessment's search of one loop's nominal alpha (see the top of this file). Feed it every
+/// Status (for the loop's state and certificate) and every Performance sample; it returns the
+/// new nominal alpha when it decides one.
+class AssessmentTuner {
+ public:
+  struct Decision {
+    double nominal = 0.0;
+    std::string why;
+  };
+
+  explicit AssessmentTuner(const AutoOptions& o)
+      : lo_(std::min(o.nominal_alpha, o.safe_alpha)),
+        hi_(std::max(o.nominal_alpha, o.safe_alpha)),
+        tolerance_(o.assessment_tolerance),
+        min_step_(o.min_step),
+        trial_(o.nominal_alpha),
+        // The first trial goes from the nominal end toward the safe one.
+        step_(o.safe_alpha > o.nominal_alpha ? o.assessment_step : -o.assessment_step) {}
+
+  double nominal() const { return trial_; }
+  bool converged() const { return converged_; }
+  std::optional<double> best_alpha() const { return best_ ? std::optional<double>(best_alpha_) : std::nullopt; }
+
+  void on_status(const StatusSample& s) {
+    usable_ = s.state == LoopState::running && s.certificate_level != CertificateLevel::none;
+    applied_ = s.alpha == trial_;
+    if (!applied_) settled_after_.reset();  // not (or no longer: an alarm) at the trial's alpha
+  }
+
+  /// A Performance sample of the loop. It counts for the trial only when its window starts
+  /// after the first assessment seen at the trial's alpha ended: it holds no interval from
+  /// before the trial.
+  std::optional<Decision> on_performance(const PerformanceSample& p) {
+    if (p.seq == last_seq_) return std::nullopt;
+    last_seq_ = p.seq;
+    if (converged_ || !usable_ || p.model_mismatch || !applied_) return std::nullopt;
+    if (!settled_after_) {                   // the first assessment at the trial: its window is mixed
+      settled_after_ = p.k;
+      return std::nullopt;
+    }
+    if (p.k < *settled_after_ + p.window || !std::isfinite(p.lqg_log_distance)) return std::nullopt;
+    const double d = p.lqg_log_distance;
+    std::string why = "LQG distance " + fmt(d) + " at alpha " + fmt(trial_);
+    if (!best_ || d < best_distance_ - tolerance_) {
+      why += best_ ? " (better than " + fmt(best_distance_) + ")" : " (first)";
+      best_ = true;
+      best_alpha_ = trial_;
+      best_distance_ = d;
+    } else {
+      why += " (not better than " + fmt(best_distance_) + " at " + fmt(best_alpha_) + ")";
+      step_ = -step_ / 2.0;
+    }
+    double next = std::clamp(best_alpha_ + step_, lo_, hi_);
+    if (next == best_alpha_) {  // at an end of the range: the other side
+      step_ = -step_ / 2.0;
+      next = std::clamp(best_alpha_ + step_, lo_, hi_);
+    }
+    if (std::abs(step_) < min_step_ || next == best_alpha_) {
+      converged_ = true;
+      next = best_alpha_;
+      why += "; converged";
+    }
+    trial_ = next;
+    settled_after_.reset();
+    applied_ = false;
+    return Decision{trial_, why};
+  }
+
+ private:
+  static std::string fmt(double v) {
+    char b[32];
+    std::snprintf(b, sizeof b, "%.4g", v);
+    return b;
+  }
+
+  double lo_, hi_, tolerance_, min_step_;
+  double trial_, step_;
+  bool best_ = false;
+  double best_alpha_ = 0.0, best_distance_ = 0.0;
+  bool usable_ = false, applied_ = false, converged_ = false;
+  std::optional<std::uint64_t> settled_after_;
+  std::uint64_t last_seq_ = 0;
 };
 
 }  // namespace armpc::supervisor

@@ -9,7 +9,8 @@
 //
 // auto: the fail-safe policy of auto_policy.hpp on every Status of the loops: alpha toward the
 // safe end when the prediction residual or the saturation share is high, back when calm, with
-// hysteresis, a calm time and a rate limit; options from the YAML file, then the flags.
+// hysteresis, a calm time and a rate limit; options from the YAML file, then the flags. With
+// --assessment the calm alpha is searched from the loops' Performance (AssessmentTuner).
 //
 // The seq of each Tuning is above the highest already on the topic for that loop (read from
 // the transient-local history first) and never behind the clock in microseconds, so a
@@ -201,6 +202,14 @@ class Supervisor {
                  st.controller_high, to_string(st.state), st.counters.tunings_applied);
   }
 
+  // Takes every Performance sample that arrived (auto with assessment); the reader is created at
+  // the first call, so the other verbs need no grant of the topic under DDS Security.
+  template <class F>
+  void poll_performance(F&& on_performance) {
+    if (!performances_) performances_.emplace(participant_);
+    performances_->reader.take_each([&](const PerformanceSample& p, const dds_sample_info_t&) { on_performance(p); });
+  }
+
   // Takes every Status that arrived; on_status(s) for each.
   template <class F>
   void poll_all(F&& on_status) {
@@ -245,6 +254,12 @@ class Supervisor {
       return next_command_seq(highest, dds::now_ns());
     }
   };
+  struct PerformanceEndpoints {
+    explicit PerformanceEndpoints(const dds::Participant& p) : topic(p), reader(p, topic, dds::performance_qos()) {}
+    dds::Topic<armpc_Performance> topic;
+    dds::SampleReader<PerformanceSample> reader;
+  };
+  std::optional<PerformanceEndpoints> performances_;
   std::optional<CommandEndpoints<SetpointSample>> setpoints_;
   std::optional<CommandEndpoints<LimitsSample>> limits_;
 };
@@ -303,7 +318,7 @@ void read_auto_file(const std::string& path, supervisor::AutoOptions& o, bool& n
   const auto root = config::ConfigNode::load_file(path);
   root.expect_keys({"loops", "failsafe", "nominal_alpha", "safe_alpha", "low", "high", "alpha1", "residual_enter",
                     "residual_leave", "saturation_enter", "saturation_leave", "calm_time", "max_rate", "min_step",
-                    "period", "duration"});
+                    "period", "duration", "assessment", "assessment_step", "assessment_tolerance"});
   if (root.has("loops")) o.loops = root["loops"].as_string_list();
   if (root.has("failsafe")) o.failsafe = root["failsafe"].as_bool();
   if (root.has("nominal_alpha")) {
@@ -326,16 +341,21 @@ void read_auto_file(const std::string& path, supervisor::AutoOptions& o, bool& n
   if (root.has("min_step")) o.min_step = root["min_step"].as_double_in(1e-9, 1.0);
   if (root.has("period")) o.period = root["period"].as_double_in(0.001, 60.0);
   if (root.has("duration")) o.duration = root["duration"].as_double_in(0.0, 1e9);
+  if (root.has("assessment")) o.assessment = root["assessment"].as_bool();
+  if (root.has("assessment_step")) o.assessment_step = root["assessment_step"].as_double_in(1e-9, 1.0);
+  if (root.has("assessment_tolerance")) o.assessment_tolerance = root["assessment_tolerance"].as_double_in(0.0, 1e3);
 }
 
 // Runs the policy of every loop until --duration or SIGINT / SIGTERM. 0, or 4 when the service
 // refused one of its Tuning samples, 1 when a loop never reported a Status.
 int run_auto(Supervisor& sup, const supervisor::AutoOptions& o) {
   std::map<std::string, supervisor::AutoPolicy> policies;
+  std::map<std::string, supervisor::AssessmentTuner> tuners;  // with o.assessment
   std::map<std::string, std::uint64_t> last_seq;  // this supervisor's last Tuning seq per loop
   std::string loop_list;
   for (const auto& l : o.loops) {
     policies.emplace(l, supervisor::AutoPolicy(o));
+    if (o.assessment) tuners.emplace(l, supervisor::AssessmentTuner(o));
     loop_list += (loop_list.empty() ? "" : ", ") + l;
   }
   spdlog::info("auto: loops {}; residual enter/leave {}/{}, saturation enter/leave {}/{}, calm {} s, max rate {}/s, "
@@ -367,7 +387,17 @@ int run_auto(Supervisor& sup, const supervisor::AutoOptions& o) {
       if (const auto tr = it->second.on_status(s, now))
         spdlog::warn("loop {}: {} -> alpha toward {} ({})", s.loop_id,
                      tr->to == supervisor::AutoPolicy::Mode::alarm ? "ALARM" : "calm", it->second.target(), tr->why);
+      if (const auto t = tuners.find(s.loop_id); t != tuners.end()) t->second.on_status(s);
     });
+    if (o.assessment)
+      sup.poll_performance([&](const PerformanceSample& p) {
+        const auto t = tuners.find(p.loop_id);
+        if (t == tuners.end()) return;
+        if (const auto d = t->second.on_performance(p)) {
+          policies.at(p.loop_id).set_nominal(d->nominal);
+          spdlog::info("loop {}: assessment: {} -> nominal alpha {}", p.loop_id, d->why, d->nominal);
+        }
+      });
     for (auto& [loop, policy] : policies) {
       const auto alpha = policy.command(now);
       if (!alpha) continue;
@@ -463,6 +493,11 @@ int main(int argc, char** argv) {
   autopilot->add_option("--min-step", ao.min_step, "smallest alpha change worth a Tuning");
   autopilot->add_option("--period", ao.period, "seconds between evaluations");
   autopilot->add_option("--duration", ao.duration, "seconds to run; 0 until SIGINT / SIGTERM");
+  autopilot->add_flag("--assessment", ao.assessment,
+                      "move the nominal alpha toward the design's LQG curve from the loop's Performance assessment");
+  autopilot->add_option("--assessment-step", ao.assessment_step, "the assessment search's first alpha step");
+  autopilot->add_option("--assessment-tolerance", ao.assessment_tolerance,
+                        "a change of the LQG distance (log10) below this is no change");
   config::add_version_flag(app, "armpc-supervisor");
   if (const auto rc = config::parse_command_line(app, argc, argv)) return *rc;
   spdlog::set_default_logger(spdlog::stderr_color_mt("armpc-supervisor"));
@@ -498,6 +533,9 @@ int main(int argc, char** argv) {
       take("--min-step", &supervisor::AutoOptions::min_step);
       take("--period", &supervisor::AutoOptions::period);
       take("--duration", &supervisor::AutoOptions::duration);
+      take("--assessment", &supervisor::AutoOptions::assessment);
+      take("--assessment-step", &supervisor::AutoOptions::assessment_step);
+      take("--assessment-tolerance", &supervisor::AutoOptions::assessment_tolerance);
     }
     if (!auto_loops.empty()) ao.loops = auto_loops;
     if (autopilot->count("--alpha1")) ao.alpha1 = alpha1;

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <functional>
 #include <vector>
 
 #include "../../../clients/supervisor/auto_policy.hpp"
@@ -194,4 +195,145 @@ TEST(SupervisorAutoPolicy, FailsafeWeightGoesUpUnderAlarm) {
   const auto b = p.command(150 * ms);
   ASSERT_TRUE(b);
   EXPECT_NEAR(*b, 0.075, 1e-12);
+}
+
+// ---- The assessment tuner (auto --assessment) on a recorded sequence of Performance samples ----
+namespace {
+
+using supervisor::AssessmentTuner;
+
+// A loop whose measured LQG distance at a constant alpha is `curve(alpha)`; a window that mixes
+// alphas reads 99 (a decision taken on it would show in the log as 99). Every interval: a
+// Status with the alpha in force (the tuner's nominal, 5 intervals after it decided it); every
+// 20 intervals: a Performance of the last 80.
+struct RecordedLoop {
+  std::function<double(double)> curve;
+  bool mismatch = false;
+  CertificateLevel level = CertificateLevel::switching;
+  std::vector<double> alpha_at;  // per interval k
+  std::vector<AssessmentTuner::Decision> decisions;
+
+  void run(AssessmentTuner& t, long intervals, double start_alpha) {
+    double commanded = start_alpha;
+    long commanded_at = 0;
+    std::uint64_t perf_seq = 0;
+    for (long k = 0; k < intervals; ++k) {
+      const double in_force = k >= commanded_at + 5 ? commanded : (alpha_at.empty() ? start_alpha : alpha_at.back());
+      alpha_at.push_back(in_force);
+      StatusSample s;
+      s.loop_id = "siso";
+      s.seq = static_cast<std::uint64_t>(k + 1);
+      s.state = LoopState::running;
+      s.alpha = in_force;
+      s.certificate_level = level;
+      t.on_status(s);
+      if (k >= 79 && k % 20 == 19) {
+        PerformanceSample p;
+        p.loop_id = "siso";
+        p.seq = ++perf_seq;
+        p.k = static_cast<std::uint64_t>(k);
+        p.window = 80;
+        bool constant = true;
+        for (long i = k - 79; i <= k; ++i) constant &= alpha_at[static_cast<std::size_t>(i)] == in_force;
+        p.lqg_log_distance = constant ? curve(in_force) : 99.0;
+        p.model_mismatch = mismatch;
+        if (const auto d = t.on_performance(p)) {
+          decisions.push_back(*d);
+          commanded = d->nominal;
+          commanded_at = k;
+        }
+      }
+    }
+  }
+};
+
+AutoOptions assessment_options() {
+  AutoOptions o = options();
+  o.assessment = true;
+  o.nominal_alpha = 1.0;
+  o.safe_alpha = 0.0;
+  o.assessment_step = 0.25;
+  o.assessment_tolerance = 0.001;
+  o.min_step = 0.02;
+  return o;
+}
+
+}  // namespace
+
+TEST(AssessmentTuner, ConvergesToTheAlphaNearestTheCurveOnSettledWindowsOnly) {
+  const AutoOptions o = assessment_options();
+  ASSERT_FALSE(o.validate());
+  AssessmentTuner t(o);
+  RecordedLoop loop;
+  loop.curve = [](double a) { return 0.2 + 2.0 * (a - 0.4) * (a - 0.4); };
+  loop.run(t, 20000, 1.0);
+  ASSERT_TRUE(t.converged()) << loop.decisions.size() << " decisions";
+  ASSERT_TRUE(t.best_alpha());
+  // The search's resolution is its last step (below min_step after halvings from 0.25).
+  EXPECT_NEAR(*t.best_alpha(), 0.4, 0.05);
+  EXPECT_EQ(t.nominal(), *t.best_alpha()) << "converged: the nominal stays at the best alpha";
+  for (const auto& d : loop.decisions) {
+    EXPECT_EQ(d.why.find("99"), std::string::npos) << "a decision on a window that mixed alphas: " << d.why;
+    EXPECT_GE(d.nominal, 0.0);
+    EXPECT_LE(d.nominal, 1.0);
+  }
+  // Each trial waited for an assessment whose window lies wholly at the trial's alpha: at most
+  // one decision per (window + first assessment at the alpha) = 80 + 25 intervals.
+  EXPECT_LE(loop.decisions.size(), 20000u / 100u);
+  EXPECT_NE(loop.decisions.front().why.find("at alpha 1"), std::string::npos) << loop.decisions.front().why;
+}
+
+TEST(AssessmentTuner, AMonotoneCurveEndsAtTheRangesEndNeverPastIt) {
+  AutoOptions o = assessment_options();
+  o.nominal_alpha = 0.8;  // the search range is [safe, nominal] = [0.2, 0.8]
+  o.safe_alpha = 0.2;
+  AssessmentTuner t(o);
+  RecordedLoop loop;
+  loop.curve = [](double a) { return 1.0 - a; };  // more aggressive is always nearer the curve
+  loop.run(t, 20000, 0.8);
+  ASSERT_TRUE(t.converged());
+  EXPECT_EQ(*t.best_alpha(), 0.8);
+  for (const auto& d : loop.decisions) {
+    EXPECT_GE(d.nominal, 0.2) << d.why;
+    EXPECT_LE(d.nominal, 0.8) << d.why;
+  }
+}
+
+TEST(AssessmentTuner, ModelMismatchOrAnUncertifiedPairFreezesIt) {
+  for (const bool mismatch : {true, false}) {
+    AssessmentTuner t(assessment_options());
+    RecordedLoop loop;
+    loop.curve = [](double a) { return a; };
+    loop.mismatch = mismatch;
+    loop.level = mismatch ? CertificateLevel::switching : CertificateLevel::none;
+    loop.run(t, 2000, 1.0);
+    EXPECT_TRUE(loop.decisions.empty()) << (mismatch ? "model mismatch" : "certificate none");
+    EXPECT_EQ(t.nominal(), 1.0);
+  }
+}
+
+TEST(AssessmentTuner, TheFailSafePolicyStillWinsOverTheTunersNominal) {
+  AutoOptions o = assessment_options();
+  AutoPolicy p(o);
+  p.on_status(status(1, 0.0, 0.0, 1.0), 0);
+  p.on_status(status(2, 0.5), 100 * ms);  // residual 0.5 > enter: alarm
+  ASSERT_EQ(p.mode(), AutoPolicy::Mode::alarm);
+  p.set_nominal(0.6);
+  EXPECT_EQ(p.target(), o.safe_alpha) << "in alarm alpha goes to the safe end whatever the tuner says";
+  // Calm again for calm_time: the tuner's nominal, not the configured one.
+  for (std::uint64_t i = 3; i < 40; ++i) p.on_status(status(i, 0.0), static_cast<std::int64_t>(i) * 100 * ms);
+  ASSERT_EQ(p.mode(), AutoPolicy::Mode::nominal);
+  EXPECT_EQ(p.target(), 0.6);
+}
+
+TEST(AssessmentTuner, OptionsAreValidated) {
+  AutoOptions o = assessment_options();
+  o.failsafe = true;
+  EXPECT_TRUE(o.validate());
+  o = assessment_options();
+  o.assessment_step = 0.01;  // below min_step
+  EXPECT_TRUE(o.validate());
+  o = assessment_options();
+  o.assessment_tolerance = -1.0;
+  EXPECT_TRUE(o.validate());
 }
