@@ -19,7 +19,8 @@
 #               subscribe Measurement, Tuning, Setpoint, Limits, Move, Status
 #               (the other services' Moves and Status: hot standby, solo conflicts)
 #   plant       publish Measurement;           subscribe Move, Status, Tuning, Setpoint
-#   supervisor  publish Tuning, Setpoint, Limits; subscribe Tuning, Setpoint, Limits, Status
+#   supervisor  publish Tuning, Setpoint, Limits; subscribe Tuning, Setpoint, Limits, Status,
+#               Move, Trend, Performance (auto --assessment; armpc-monitor serve with its slider)
 #   monitor     (nothing);                     subscribe Status, Move, Trend, Performance
 #   rogue       (nothing);                     subscribe Status   (valid certificate, no Tuning)
 #
@@ -159,7 +160,7 @@ declare -A publish=(
 declare -A subscribe=(
   [service]="Measurement Tuning Setpoint Limits Move Status"
   [plant]="Move Status Tuning Setpoint"
-  [supervisor]="Tuning Setpoint Limits Status"
+  [supervisor]="Tuning Setpoint Limits Status Move Trend Performance"
   [monitor]="Status Move Trend Performance"
   [rogue]="Status"
 )
