@@ -217,6 +217,8 @@ class AssessmentTuner {
         step_(o.safe_alpha > o.nominal_alpha ? o.assessment_step : -o.assessment_step) {}
 
   double nominal() const { return trial_; }
+  /// Why the last assessment was not used ("" when it was, or only waited for a settled window).
+  const std::string& paused() const { return paused_; }
   bool converged() const { return converged_; }
   std::optional<double> best_alpha() const { return best_ ? std::optional<double>(best_alpha_) : std::nullopt; }
 
@@ -232,7 +234,10 @@ class AssessmentTuner {
   std::optional<Decision> on_performance(const PerformanceSample& p) {
     if (p.seq == last_seq_) return std::nullopt;
     last_seq_ = p.seq;
-    if (converged_ || !usable_ || p.model_mismatch || !applied_) return std::nullopt;
+    paused_ = !usable_ ? "the loop is not running, or its pair's blends are not certified"
+              : p.model_mismatch ? "the assessment flags a model mismatch"
+                                 : "";
+    if (converged_ || !paused_.empty() || !applied_) return std::nullopt;
     if (!settled_after_) {                   // the first assessment at the trial: its window is mixed
       settled_after_ = p.k;
       return std::nullopt;
@@ -279,6 +284,7 @@ class AssessmentTuner {
   bool usable_ = false, applied_ = false, converged_ = false;
   std::optional<std::uint64_t> settled_after_;
   std::uint64_t last_seq_ = 0;
+  std::string paused_;
 };
 
 }  // namespace armpc::supervisor

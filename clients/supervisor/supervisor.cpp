@@ -393,7 +393,12 @@ int run_auto(Supervisor& sup, const supervisor::AutoOptions& o) {
       sup.poll_performance([&](const PerformanceSample& p) {
         const auto t = tuners.find(p.loop_id);
         if (t == tuners.end()) return;
-        if (const auto d = t->second.on_performance(p)) {
+        const std::string before = t->second.paused();
+        const auto d = t->second.on_performance(p);
+        if (t->second.paused() != before)
+          spdlog::warn("loop {}: assessment search {}{}", p.loop_id, t->second.paused().empty() ? "resumed" : "paused: ",
+                       t->second.paused());
+        if (d) {
           policies.at(p.loop_id).set_nominal(d->nominal);
           spdlog::info("loop {}: assessment: {} -> nominal alpha {}", p.loop_id, d->why, d->nominal);
         }

@@ -107,7 +107,8 @@ target_include_directories(security_test_security PRIVATE ${CMAKE_CURRENT_SOURCE
 target_compile_definitions(security_test_security PRIVATE
   ARMPC_SERVICE_EXE="$<TARGET_FILE:armpc-service>" ARMPC_PLANT_EXE="$<TARGET_FILE:armpc-plant>"
   ARMPC_SUPERVISOR_EXE="$<TARGET_FILE:armpc-supervisor>" ARMPC_SECURITY_PROBE_EXE="$<TARGET_FILE:armpc_security_probe>"
+  ARMPC_MONITOR_EXE="$<TARGET_FILE:armpc-monitor>"
   ARMPC_MAKE_PKI="${PROJECT_SOURCE_DIR}/deploy/security/make-pki.sh"
   ARMPC_SECURE_XML="${PROJECT_SOURCE_DIR}/deploy/cyclonedds/secure.xml"
   ARMPC_LOOPBACK_XML="${ARMPC_LOOPBACK_XML}")
-add_dependencies(security_test_security armpc-service armpc-plant armpc-supervisor armpc_security_probe)
+add_dependencies(security_test_security armpc-service armpc-plant armpc-supervisor armpc-monitor armpc_security_probe)

@@ -13,7 +13,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <map>
+#include <regex>
 
 #include "dds/qos.hpp"
 #include "dds/sample_endpoints.hpp"
@@ -191,5 +193,93 @@ TEST(SupervisorAuto, BadOptionsAreRefusedWithTheReason) {
   ChildProcess q({ARMPC_SUPERVISOR_EXE, "auto", "--config", file}, dir.file("bad2.log"));
   EXPECT_EQ(q.wait(std::chrono::seconds(30)), 2);
   EXPECT_NE(q.log().find("calm_tme"), std::string::npos) << q.log();
+}
+#endif
+
+#ifdef ARMPC_SUPERVISOR_EXE
+// auto --assessment over DDS: the loop publishes a Performance every 20 intervals of the last 80;
+// the supervisor's search decides on assessments whose window lies wholly at the alpha it tried
+// (checked against the Moves the service published), logs the distance it read from the wire,
+// and its Tunings stay within [safe, nominal] and the rate limit.
+TEST(SupervisorAuto, TheAssessmentSearchDecidesOnSettledWindowsOfThePerformanceTopic) {
+  TempDir dir("supervisor-auto-assessment");
+  const long samples = 380;
+  const double max_rate = 1.0;
+  const std::string loops = std::string("loops:\n  - loop_id: tuned\n    sample_time: 0.1\n") + model_yaml +
+                            armpc::testing::siso_controllers_yaml +
+                            "    alpha: 1.0\n    setpoint: 1.0\n"
+                            "    timeouts: {max_sample_age: 1.0, hold_after_missing: 20}\n"
+                            // The search mechanics, not the noise model: no mismatch flag.
+                            "    performance: {window: 80, ar_order: 1, every: 20, mismatch_ratio: 1.0e6}\n";
+  ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", loops), "--status-period-ms", "100"},
+                       dir.file("service.log"));
+  dds::Participant participant;
+  dds::Topics topics(participant);
+  dds::SampleReader<MoveSample> moves(participant, topics.move, deep(dds::move_qos(std::chrono::seconds(1))));
+  dds::SampleReader<TuningSample> tunings(participant, topics.tuning, deep(dds::tuning_qos()));
+  const dds::Topic<armpc_Performance> performance_topic(participant);
+  dds::SampleReader<PerformanceSample> performances(participant, performance_topic, deep(dds::performance_qos()));
+  std::map<std::uint64_t, double> move_alpha;
+  std::vector<TuningSample> sent;
+  std::vector<PerformanceSample> assessed;
+  auto poll = [&] {
+    moves.take_each([&](const MoveSample& m, const dds_sample_info_t&) { move_alpha[m.seq] = m.alpha; });
+    tunings.take_each([&](const TuningSample& t, const dds_sample_info_t&) {
+      if (t.requester == "assess-test") sent.push_back(t);
+    });
+    performances.take_each([&](const PerformanceSample& p, const dds_sample_info_t&) { assessed.push_back(p); });
+  };
+  ChildProcess supervisor({ARMPC_SUPERVISOR_EXE, "auto", "--loop", "tuned", "--assessment", "--assessment-step", "0.4",
+                           "--assessment-tolerance", "0", "--max-rate", std::to_string(max_rate), "--min-step", "0.05",
+                           "--residual-enter", "10", "--residual-leave", "5", "--period", "0.05", "--requester",
+                           "assess-test"},
+                          dir.file("supervisor.log"));
+  std::string sim = simulation_yaml(samples);
+  sim = sim.substr(0, sim.find("disturbances:")) + "noise: [{output: 1, variance: 1.0e-3}]\n";
+  ChildProcess plant({ARMPC_PLANT_EXE, "--loop", "tuned", "--simulation", dir.write("sim.yaml", sim), "--mode", "realtime",
+                      "--no-schedules"},
+                     dir.file("plant.log"));
+  while (plant.running()) {
+    poll();
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  EXPECT_EQ(supervisor.stop(), 0) << supervisor.log();
+  poll();
+  const std::string log = supervisor.log();
+  SCOPED_TRACE("--- supervisor\n" + log + "\n--- plant\n" + plant.log());
+
+  // Every decision: its distance is one the wire carried, for a window whose Moves all used the
+  // alpha the decision names.
+  const std::regex decision(R"(assessment: LQG distance (\S+) at alpha (\S+) )");
+  int decisions = 0;
+  for (std::sregex_iterator it(log.begin(), log.end(), decision), end; it != end; ++it, ++decisions) {
+    const double distance = std::stod((*it)[1]), alpha = std::stod((*it)[2]);
+    if (decisions == 0) {
+      EXPECT_EQ(alpha, 1.0) << "the search starts at the nominal alpha";
+    }
+    bool found = false;
+    for (const auto& p : assessed) {
+      char printed[32];
+      std::snprintf(printed, sizeof printed, "%.4g", p.lqg_log_distance);
+      if (std::stod(printed) != distance) continue;
+      bool settled = true;
+      for (std::uint64_t seq = p.k - p.window + 1; seq <= p.k; ++seq)
+        if (move_alpha.count(seq)) settled &= move_alpha[seq] == alpha;
+      found |= settled;
+    }
+    EXPECT_TRUE(found) << "decision " << decisions << ": no Performance of distance " << distance
+                       << " over a window wholly at alpha " << alpha;
+  }
+  EXPECT_GE(decisions, 2);
+  ASSERT_FALSE(sent.empty());
+  for (std::size_t i = 0; i < sent.size(); ++i) {
+    EXPECT_GE(sent[i].alpha, 0.0);
+    EXPECT_LE(sent[i].alpha, 1.0);
+    if (i > 0) {
+      const double dt = static_cast<double>(sent[i].source_stamp_ns - sent[i - 1].source_stamp_ns) * 1e-9;
+      EXPECT_LE(std::abs(sent[i].alpha - sent[i - 1].alpha), max_rate * dt + 1e-9) << "tuning " << i;
+    }
+  }
+  EXPECT_EQ(service.stop(), 0) << service.log();
 }
 #endif

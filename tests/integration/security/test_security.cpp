@@ -7,7 +7,9 @@
 //     Tuning grant, or from the rogue with permissions signed by a permissions CA of its own,
 //     never reaches the loop;
 //   - a participant without credentials neither reads Moves/Status nor gets Measurements or
-//     Tuning in.
+//     Tuning in;
+//   - armpc-monitor serve's alpha slider is disabled (and says why) with the monitor identity,
+//     and reaches the loop with the supervisor's.
 // The test process reads Status with the monitor identity.
 #include <gtest/gtest.h>
 
@@ -17,6 +19,7 @@
 
 #include "dds/qos.hpp"
 #include "dds/sample_endpoints.hpp"
+#include "clients/monitor_http.hpp"
 #include "runtime_test_support.hpp"
 
 using namespace armpc;
@@ -220,6 +223,45 @@ TEST_F(Security, TuningFromANonSupervisorIdentityNeverReachesTheLoop) {
   s = settle();
   EXPECT_EQ(s.alpha, 0.25);
   EXPECT_EQ(s.counters.tunings_applied, 1u);
+}
+
+// The operator page's alpha slider: with the monitor's identity (read-only grants) the page says
+// the slider is disabled and why, and POST /tuning is refused with the same words; with the
+// supervisor's identity the page's order reaches the loop.
+TEST_F(Security, TheMonitorPagesSliderNeedsTheSupervisorsCredentials) {
+  ChildProcess readonly(as("monitor", {ARMPC_MONITOR_EXE, "serve", "--listen", "127.0.0.1:0"}), dir_->file("monitor-ro.log"));
+  const int ro = armpc::testing::served_port(readonly);
+  ASSERT_GT(ro, 0) << readonly.log();
+  const std::string events = std::string("/events?loop=") + loop;
+  armpc::testing::HttpReply page;
+  ASSERT_TRUE(eventually([&] {
+    page = armpc::testing::http_request(ro, "GET", events);
+    return page.body.find("\"counters\"") != std::string::npos;
+  }, std::chrono::seconds(60))) << page.body << readonly.log();
+  EXPECT_NE(page.body.find("\"enabled\":false"), std::string::npos) << page.body;
+  EXPECT_NE(page.body.find("alpha slider disabled: this monitor may not write Tuning"), std::string::npos) << page.body;
+  const auto refused = armpc::testing::http_request(ro, "POST", "/tuning", std::string("loop=") + loop + "&alpha=1");
+  EXPECT_EQ(refused.status, 403) << refused.body;
+  EXPECT_NE(refused.body.find("run armpc-monitor serve with the supervisor's credentials"), std::string::npos) << refused.body;
+
+  const std::uint64_t applied = settle().counters.tunings_applied;
+  ChildProcess operator_page(as("supervisor", {ARMPC_MONITOR_EXE, "serve", "--listen", "127.0.0.1:0", "--requester", "page"}),
+                             dir_->file("monitor-rw.log"));
+  const int rw = armpc::testing::served_port(operator_page);
+  ASSERT_GT(rw, 0) << operator_page.log();
+  ASSERT_TRUE(eventually([&] {
+    page = armpc::testing::http_request(rw, "GET", events);
+    return page.body.find("\"counters\"") != std::string::npos;
+  }, std::chrono::seconds(60))) << page.body << operator_page.log();
+  EXPECT_NE(page.body.find("\"enabled\":true"), std::string::npos) << page.body;
+  const auto sent = armpc::testing::http_request(rw, "POST", "/tuning", std::string("loop=") + loop + "&alpha=1");
+  EXPECT_EQ(sent.status, 200) << sent.body << operator_page.log();
+  EXPECT_TRUE(eventually([&] { return poll() && status_.counters.tunings_applied > applied && status_.alpha == 1.0; },
+                         std::chrono::seconds(30)))
+      << service_->log();
+  EXPECT_NE(service_->log().find("from 'page' applied: alpha 1"), std::string::npos) << service_->log();
+  EXPECT_EQ(readonly.stop(), 0) << readonly.log();
+  EXPECT_EQ(operator_page.stop(), 0) << operator_page.log();
 }
 
 TEST_F(Security, ParticipantWithoutCredentialsNeitherReadsNorWrites) {

@@ -308,6 +308,7 @@ TEST(AssessmentTuner, ModelMismatchOrAnUncertifiedPairFreezesIt) {
     loop.level = mismatch ? CertificateLevel::switching : CertificateLevel::none;
     loop.run(t, 2000, 1.0);
     EXPECT_TRUE(loop.decisions.empty()) << (mismatch ? "model mismatch" : "certificate none");
+    EXPECT_NE(t.paused().find(mismatch ? "model mismatch" : "not certified"), std::string::npos) << t.paused();
     EXPECT_EQ(t.nominal(), 1.0);
   }
 }
