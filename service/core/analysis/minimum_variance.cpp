@@ -4,6 +4,8 @@
 #include <cmath>
 #include <string>
 
+#include <Eigen/SVD>
+
 #include "core/ident/least_squares.hpp"
 
 namespace armpc::analysis {
@@ -77,6 +79,84 @@ std::vector<int> output_delays(const std::vector<Matrix>& markov_blocks, double 
         break;
       }
   return delays;
+}
+
+UnitaryInteractor unitary_interactor(const std::vector<Matrix>& markov_blocks, double rank_tolerance) {
+  if (markov_blocks.empty()) throw DesignError("unitary interactor: no Markov blocks");
+  std::vector<Matrix> t = markov_blocks;  // D(q) T(q) so far, coefficient j of q^-j
+  const Eigen::Index ny = t.front().rows();
+  double scale = 0.0;
+  for (const auto& h : t) scale = std::max(scale, h.norm());
+  if (!(scale > 0.0) || !std::isfinite(scale)) throw DesignError("unitary interactor: the Markov blocks are zero or not finite");
+  std::vector<Matrix> d{Matrix::Identity(ny, ny)};
+  for (std::size_t step = 0; step < markov_blocks.size(); ++step) {
+    const Eigen::JacobiSVD<Matrix> svd(t.front(), Eigen::ComputeFullU);
+    Eigen::Index rank = 0;
+    for (Eigen::Index i = 0; i < svd.singularValues().size(); ++i) rank += svd.singularValues()(i) > rank_tolerance * scale;
+    if (rank == ny) return {d, t.front()};
+    // The rows U' puts last span the left null space of the leading coefficient: shift them.
+    const Matrix rotation = svd.matrixU().transpose();
+    const Eigen::Index shifted = ny - rank;
+    for (auto& c : t) c = rotation * c;
+    for (auto& c : d) c = rotation * c;
+    for (std::size_t j = 0; j < t.size(); ++j)
+      t[j].bottomRows(shifted) = j + 1 < t.size() ? Matrix(t[j + 1].bottomRows(shifted)) : Matrix::Zero(shifted, t[j].cols());
+    d.push_back(Matrix::Zero(ny, ny));
+    for (std::size_t i = d.size() - 1; i > 0; --i) d[i].bottomRows(shifted) = d[i - 1].bottomRows(shifted);
+    d[0].bottomRows(shifted).setZero();
+  }
+  throw DesignError("unitary interactor: the transfer matrix is not of full row rank within its " +
+                    std::to_string(markov_blocks.size()) + " Markov blocks");
+}
+
+MultivariableMinimumVarianceIndex multivariable_minimum_variance_index(const Matrix& error,
+                                                                       const UnitaryInteractor& interactor,
+                                                                       const MinimumVarianceOptions& options) {
+  if (auto e = options.validate()) throw DesignError("multivariable minimum-variance index: " + *e);
+  const int d = interactor.order();
+  if (d < 1) throw DesignError("multivariable minimum-variance index: the interactor's order must be at least 1");
+  const Eigen::Index ny = error.rows();
+  for (const auto& c : interactor.coefficients)
+    if (c.rows() != ny || c.cols() != ny)
+      throw DesignError("multivariable minimum-variance index: an interactor for " + std::to_string(c.rows()) +
+                        " outputs, the error has " + std::to_string(ny));
+  const int p = options.ar_order;
+  if (error.cols() < options.min_samples() * ny)
+    throw DesignError("multivariable minimum-variance index: " + std::to_string(error.cols()) + " samples, at least " +
+                      std::to_string(options.min_samples() * ny) + " needed");
+  if (!error.allFinite()) throw DesignError("multivariable minimum-variance index: the error is not finite");
+  const Matrix e = error.colwise() - error.rowwise().mean();
+  const double variance = e.squaredNorm() / static_cast<double>(e.cols());
+  if (!(variance > 0.0)) throw DesignError("multivariable minimum-variance index: the error is constant");
+  // Vector AR(p) by least squares: e(k)' = sum_j e(k-j)' A_j' + a(k)'.
+  const Eigen::Index rows = e.cols() - p;
+  Matrix phi(rows, ny * p);
+  for (int j = 0; j < p; ++j) phi.middleCols(j * ny, ny) = e.middleCols(p - 1 - j, rows).transpose();
+  const Matrix target = e.rightCols(rows).transpose();
+  const Matrix b = phi.colPivHouseholderQr().solve(target);
+  const Matrix residual = target - phi * b;
+  const Matrix sigma_a = residual.transpose() * residual / static_cast<double>(rows - ny * p);
+  // Psi_m (m < d): the closed loop's impulse response in its innovations, Psi_0 = I.
+  std::vector<Matrix> psi{Matrix::Identity(ny, ny)};
+  for (int m = 1; m < d; ++m) {
+    Matrix next = Matrix::Zero(ny, ny);
+    for (int j = 1; j <= std::min(m, p); ++j)
+      next += b.middleRows((j - 1) * ny, ny).transpose() * psi[static_cast<std::size_t>(m - j)];
+    psi.push_back(next);
+  }
+  // F_j, j < d: the terms of q^-d D(q) Psi(q^-1) no controller changes (Psi_{j-d+i} for D_i).
+  MultivariableMinimumVarianceIndex r;
+  r.mv_covariance = Matrix::Zero(ny, ny);
+  for (int j = 0; j < d; ++j) {
+    Matrix f = Matrix::Zero(ny, ny);
+    for (int i = d - j; i <= d; ++i)
+      f += interactor.coefficients[static_cast<std::size_t>(i)] * psi[static_cast<std::size_t>(j - d + i)];
+    r.mv_covariance += f * sigma_a * f.transpose();
+  }
+  r.variance = variance;
+  r.mv_variance = r.mv_covariance.trace();
+  r.index = r.mv_variance / variance;
+  return r;
 }
 
 }  // namespace armpc::analysis

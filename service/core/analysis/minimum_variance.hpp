@@ -48,4 +48,41 @@ MinimumVarianceIndex minimum_variance_index(const Eigen::Ref<const Vector>& erro
 /// interactor's (chapter 5). An output no block reaches gets mu.
 std::vector<int> output_delays(const std::vector<Matrix>& markov_blocks, double zero_tolerance = 1e-12);
 
+/// The unitary interactor of a transfer matrix T(q) = sum_j H_j q^-j given by its Markov blocks
+/// (thesis chapters 3 and 10; Peng and Kinnaert 1992, Huang and Shah 1999, ch. 3): the matrix
+/// polynomial D(q) = sum_{i=0}^{d} D_i q^i with lim_{q->inf} D(q) T(q) = K of full row rank and
+/// D^T(q^-1) D(q) = I. Its order d is the multivariable delay: what no controller can act on.
+/// Built step by step: rotate the rows by an orthogonal matrix so that the left null space of
+/// the current leading coefficient takes the last rows, then multiply those rows by q.
+struct UnitaryInteractor {
+  std::vector<Matrix> coefficients;  ///< D_0 .. D_d (ny x ny), D_i multiplies q^i
+  Matrix leading;                    ///< K = lim D(q) T(q) (ny x nu, full row rank)
+  int order() const { return static_cast<int>(coefficients.size()) - 1; }
+};
+
+/// Throws DesignError when T is not of full row rank within the given blocks (no interactor of
+/// an order below their number).
+UnitaryInteractor unitary_interactor(const std::vector<Matrix>& markov_blocks, double rank_tolerance = 1e-9);
+
+/// The multivariable minimum-variance index (Huang and Shah 1999): a vector AR(p) model of the
+/// error, e(k) = sum_j A_j e(k-j) + a(k), gives the closed loop's impulse response Psi_m
+/// (Psi_0 = I) in its innovations a; the first d terms of q^-d D(q) Psi(q^-1),
+/// F_j = sum_i D_i Psi_{j-d+i} (j < d), are what no controller changes, and since D is all-pass
+/// the minimum variance of e has the trace of theirs:
+///   Sigma_mv = sum_{j<d} F_j Sigma_a F_j',     eta = trace(Sigma_mv) / trace(cov(e)),
+/// 1 for a loop at minimum variance. With a diagonal interactor and independent outputs the
+/// trace is the sum of the outputs' minimum variances (minimum_variance_index).
+struct MultivariableMinimumVarianceIndex {
+  double index = 0.0;        ///< eta
+  double variance = 0.0;     ///< trace cov(e) of the window (means removed)
+  double mv_variance = 0.0;  ///< trace Sigma_mv
+  Matrix mv_covariance;      ///< Sigma_mv of the interactor-filtered error q^-d D(q) e
+};
+
+/// `error` is ny x N (one column per interval). Throws DesignError on invalid options, an
+/// interactor of another size, too few samples, non-finite data or a constant series.
+MultivariableMinimumVarianceIndex multivariable_minimum_variance_index(const Matrix& error,
+                                                                       const UnitaryInteractor& interactor,
+                                                                       const MinimumVarianceOptions& options = {});
+
 }  // namespace armpc::analysis
