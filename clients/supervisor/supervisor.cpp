@@ -9,7 +9,8 @@
 //
 // auto: the fail-safe policy of auto_policy.hpp on every Status of the loops: alpha toward the
 // safe end when the prediction residual or the saturation share is high, back when calm, with
-// hysteresis, a calm time and a rate limit; options from the YAML file, then the flags.
+// hysteresis, a calm time and a rate limit; options from the YAML file, then the flags. With
+// --assessment the calm alpha is searched from the loops' Performance (AssessmentTuner).
 //
 // The seq of each Tuning is above the highest already on the topic for that loop (read from
 // the transient-local history first) and never behind the clock in microseconds, so a
@@ -30,6 +31,7 @@
 #include <thread>
 
 #include "auto_policy.hpp"
+#include "tuning_writer.hpp"
 
 #include "config/command_line.hpp"
 #include "config/config_error.hpp"
@@ -101,12 +103,11 @@ class Supervisor {
       }
       // Last by seq wins: a newer order from someone else, in force, replaces ours (which may
       // have been applied for an interval, or refused as older, without this process seeing it).
-      read_history();
-      const auto newer = newest_.find(o.loop);
-      if (newer != newest_.end() && newer->second.seq > t.seq && s.alpha == newer->second.alpha &&
+      const TuningSample* newer = tunings_.newest(o.loop);
+      if (newer && newer->seq > t.seq && s.alpha == newer->alpha &&
           s.counters.tunings_applied > before.counters.tunings_applied) {
-        spdlog::warn("loop {}: tuning seq {} superseded by seq {} from '{}': alpha {}", o.loop, t.seq, newer->second.seq,
-                     config::escaped(newer->second.requester), s.alpha);
+        spdlog::warn("loop {}: tuning seq {} superseded by seq {} from '{}': alpha {}", o.loop, t.seq, newer->seq,
+                     config::escaped(newer->requester), s.alpha);
         return 5;
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
@@ -177,17 +178,8 @@ class Supervisor {
     return 1;
   }
 
-  // Writes t with the next seq of its loop and the given stamp.
-  void publish(TuningSample& t, std::int64_t stamp_ns) {
-    read_history();
-    // Last by seq wins: the seq continues from the topic's history and never falls behind the
-    // clock (microseconds), so a restarted supervisor is not taken for an older one.
-    seq_[t.loop_id] = next_command_seq(seq_[t.loop_id], dds::now_ns());
-    t.seq = seq_[t.loop_id];
-    t.source_stamp_ns = stamp_ns;
-    t.requester = requester_;
-    writer_.write(t);
-  }
+  // Writes t with the next seq of its loop and the given stamp (tuning_writer.hpp: the seq rules).
+  void publish(TuningSample& t, std::int64_t stamp_ns) { tunings_.publish(t, stamp_ns, requester_); }
 
   // Logs every alpha the loop's Status reports for `seconds`, then the final one.
   void watch(const std::string& loop, double seconds) {
@@ -210,6 +202,14 @@ class Supervisor {
                  st.controller_high, to_string(st.state), st.counters.tunings_applied);
   }
 
+  // Takes every Performance sample that arrived (auto with assessment); the reader is created at
+  // the first call, so the other verbs need no grant of the topic under DDS Security.
+  template <class F>
+  void poll_performance(F&& on_performance) {
+    if (!performances_) performances_.emplace(participant_);
+    performances_->reader.take_each([&](const PerformanceSample& p, const dds_sample_info_t&) { on_performance(p); });
+  }
+
   // Takes every Status that arrived; on_status(s) for each.
   template <class F>
   void poll_all(F&& on_status) {
@@ -220,24 +220,6 @@ class Supervisor {
   }
 
  private:
-  // The highest Tuning seq on the topic per loop (transient-local history, and whatever other
-  // supervisors wrote since).
-  void read_history() {
-    if (!history_read_) history_.reader().wait_for_historical_data(std::chrono::seconds(1));
-    history_read_ = true;
-    history_.take_each([&](const TuningSample& t, const dds_sample_info_t&) {
-      // A seq the services refuse as implausible (seq-jump) must not become ours.
-      if (t.seq > command_seq_ceiling(dds::now_ns(), default_command_seq_window_s)) {
-        spdlog::warn("loop {}: ignoring Tuning seq {} from '{}' on the topic: beyond the seq window", t.loop_id, t.seq,
-                     t.requester);
-        return;
-      }
-      seq_[t.loop_id] = std::max(seq_[t.loop_id], t.seq);
-      auto& n = newest_[t.loop_id];
-      if (t.seq > n.seq) n = t;
-    });
-  }
-
   bool poll(const std::string& loop) {
     statuses_.take_each([&](const StatusSample& s, const dds_sample_info_t&) { status_[s.loop_id] = s; });
     return status_.count(loop) > 0;
@@ -246,17 +228,12 @@ class Supervisor {
   dds::Participant participant_;
   // Only the topics it uses: under DDS Security a participant may create only topics its
   // permissions name (deploy/security/make-pki.sh).
-  dds::Topic<armpc_Tuning> tuning_topic_{participant_};
+  supervisor::TuningWriter tunings_{participant_};
   dds::Topic<armpc_Status> status_topic_{participant_};
-  dds::SampleWriter<TuningSample> writer_{participant_, tuning_topic_, dds::tuning_qos()};
-  dds::SampleReader<TuningSample> history_{participant_, tuning_topic_, dds::tuning_qos()};
   dds::SampleReader<StatusSample> statuses_{participant_, status_topic_, dds::status_qos(std::chrono::seconds(3))};
   std::string requester_;
   double wait_;
   std::map<std::string, StatusSample> status_;
-  std::map<std::string, std::uint64_t> seq_;
-  bool history_read_ = false;
-  std::map<std::string, TuningSample> newest_;  // highest-seq Tuning seen on the topic per loop
   // A command topic other than Tuning (Setpoint, Limits), created only by the verb that uses it:
   // its writer and a reader of its transient-local history (for the next seq).
   template <class Sample>
@@ -277,6 +254,12 @@ class Supervisor {
       return next_command_seq(highest, dds::now_ns());
     }
   };
+  struct PerformanceEndpoints {
+    explicit PerformanceEndpoints(const dds::Participant& p) : topic(p), reader(p, topic, dds::performance_qos()) {}
+    dds::Topic<armpc_Performance> topic;
+    dds::SampleReader<PerformanceSample> reader;
+  };
+  std::optional<PerformanceEndpoints> performances_;
   std::optional<CommandEndpoints<SetpointSample>> setpoints_;
   std::optional<CommandEndpoints<LimitsSample>> limits_;
 };
@@ -335,7 +318,7 @@ void read_auto_file(const std::string& path, supervisor::AutoOptions& o, bool& n
   const auto root = config::ConfigNode::load_file(path);
   root.expect_keys({"loops", "failsafe", "nominal_alpha", "safe_alpha", "low", "high", "alpha1", "residual_enter",
                     "residual_leave", "saturation_enter", "saturation_leave", "calm_time", "max_rate", "min_step",
-                    "period", "duration"});
+                    "period", "duration", "assessment", "assessment_step", "assessment_tolerance"});
   if (root.has("loops")) o.loops = root["loops"].as_string_list();
   if (root.has("failsafe")) o.failsafe = root["failsafe"].as_bool();
   if (root.has("nominal_alpha")) {
@@ -358,16 +341,21 @@ void read_auto_file(const std::string& path, supervisor::AutoOptions& o, bool& n
   if (root.has("min_step")) o.min_step = root["min_step"].as_double_in(1e-9, 1.0);
   if (root.has("period")) o.period = root["period"].as_double_in(0.001, 60.0);
   if (root.has("duration")) o.duration = root["duration"].as_double_in(0.0, 1e9);
+  if (root.has("assessment")) o.assessment = root["assessment"].as_bool();
+  if (root.has("assessment_step")) o.assessment_step = root["assessment_step"].as_double_in(1e-9, 1.0);
+  if (root.has("assessment_tolerance")) o.assessment_tolerance = root["assessment_tolerance"].as_double_in(0.0, 1e3);
 }
 
 // Runs the policy of every loop until --duration or SIGINT / SIGTERM. 0, or 4 when the service
 // refused one of its Tuning samples, 1 when a loop never reported a Status.
 int run_auto(Supervisor& sup, const supervisor::AutoOptions& o) {
   std::map<std::string, supervisor::AutoPolicy> policies;
+  std::map<std::string, supervisor::AssessmentTuner> tuners;  // with o.assessment
   std::map<std::string, std::uint64_t> last_seq;  // this supervisor's last Tuning seq per loop
   std::string loop_list;
   for (const auto& l : o.loops) {
     policies.emplace(l, supervisor::AutoPolicy(o));
+    if (o.assessment) tuners.emplace(l, supervisor::AssessmentTuner(o));
     loop_list += (loop_list.empty() ? "" : ", ") + l;
   }
   spdlog::info("auto: loops {}; residual enter/leave {}/{}, saturation enter/leave {}/{}, calm {} s, max rate {}/s, "
@@ -399,7 +387,22 @@ int run_auto(Supervisor& sup, const supervisor::AutoOptions& o) {
       if (const auto tr = it->second.on_status(s, now))
         spdlog::warn("loop {}: {} -> alpha toward {} ({})", s.loop_id,
                      tr->to == supervisor::AutoPolicy::Mode::alarm ? "ALARM" : "calm", it->second.target(), tr->why);
+      if (const auto t = tuners.find(s.loop_id); t != tuners.end()) t->second.on_status(s);
     });
+    if (o.assessment)
+      sup.poll_performance([&](const PerformanceSample& p) {
+        const auto t = tuners.find(p.loop_id);
+        if (t == tuners.end()) return;
+        const std::string before = t->second.paused();
+        const auto d = t->second.on_performance(p);
+        if (t->second.paused() != before)
+          spdlog::warn("loop {}: assessment search {}{}", p.loop_id, t->second.paused().empty() ? "resumed" : "paused: ",
+                       t->second.paused());
+        if (d) {
+          policies.at(p.loop_id).set_nominal(d->nominal);
+          spdlog::info("loop {}: assessment: {} -> nominal alpha {}", p.loop_id, d->why, d->nominal);
+        }
+      });
     for (auto& [loop, policy] : policies) {
       const auto alpha = policy.command(now);
       if (!alpha) continue;
@@ -495,6 +498,11 @@ int main(int argc, char** argv) {
   autopilot->add_option("--min-step", ao.min_step, "smallest alpha change worth a Tuning");
   autopilot->add_option("--period", ao.period, "seconds between evaluations");
   autopilot->add_option("--duration", ao.duration, "seconds to run; 0 until SIGINT / SIGTERM");
+  autopilot->add_flag("--assessment", ao.assessment,
+                      "move the nominal alpha toward the design's LQG curve from the loop's Performance assessment");
+  autopilot->add_option("--assessment-step", ao.assessment_step, "the assessment search's first alpha step");
+  autopilot->add_option("--assessment-tolerance", ao.assessment_tolerance,
+                        "a change of the LQG distance (log10) below this is no change");
   config::add_version_flag(app, "armpc-supervisor");
   if (const auto rc = config::parse_command_line(app, argc, argv)) return *rc;
   spdlog::set_default_logger(spdlog::stderr_color_mt("armpc-supervisor"));
@@ -530,6 +538,9 @@ int main(int argc, char** argv) {
       take("--min-step", &supervisor::AutoOptions::min_step);
       take("--period", &supervisor::AutoOptions::period);
       take("--duration", &supervisor::AutoOptions::duration);
+      take("--assessment", &supervisor::AutoOptions::assessment);
+      take("--assessment-step", &supervisor::AutoOptions::assessment_step);
+      take("--assessment-tolerance", &supervisor::AutoOptions::assessment_tolerance);
     }
     if (!auto_loops.empty()) ao.loops = auto_loops;
     if (autopilot->count("--alpha1")) ao.alpha1 = alpha1;

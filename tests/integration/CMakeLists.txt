@@ -91,6 +91,11 @@ foreach(src ${ARMPC_CLIENT_INTEGRATION_TESTS})
   math(EXPR domain "${domain} + 1")
 endforeach()
 
+# The operator page's browser test: Debian's chromium, headless (deploy/setup.sh installs it).
+find_program(ARMPC_CHROMIUM chromium REQUIRED)
+target_compile_definitions(clients_test_monitor_page PRIVATE ARMPC_CHROMIUM="${ARMPC_CHROMIUM}"
+  ARMPC_BINARY_DIR="${PROJECT_BINARY_DIR}")
+
 # DDS Security (domains 190..199): the real service and clients with the builtin plugins and a
 # PKI that deploy/security/make-pki.sh makes at test time (needs openssl).
 find_program(ARMPC_OPENSSL openssl REQUIRED)
@@ -102,7 +107,8 @@ target_include_directories(security_test_security PRIVATE ${CMAKE_CURRENT_SOURCE
 target_compile_definitions(security_test_security PRIVATE
   ARMPC_SERVICE_EXE="$<TARGET_FILE:armpc-service>" ARMPC_PLANT_EXE="$<TARGET_FILE:armpc-plant>"
   ARMPC_SUPERVISOR_EXE="$<TARGET_FILE:armpc-supervisor>" ARMPC_SECURITY_PROBE_EXE="$<TARGET_FILE:armpc_security_probe>"
+  ARMPC_MONITOR_EXE="$<TARGET_FILE:armpc-monitor>"
   ARMPC_MAKE_PKI="${PROJECT_SOURCE_DIR}/deploy/security/make-pki.sh"
   ARMPC_SECURE_XML="${PROJECT_SOURCE_DIR}/deploy/cyclonedds/secure.xml"
   ARMPC_LOOPBACK_XML="${ARMPC_LOOPBACK_XML}")
-add_dependencies(security_test_security armpc-service armpc-plant armpc-supervisor armpc_security_probe)
+add_dependencies(security_test_security armpc-service armpc-plant armpc-supervisor armpc-monitor armpc_security_probe)
