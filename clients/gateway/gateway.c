@@ -100,6 +100,9 @@ static int open_wire(struct wire *w, const struct options *o) {
   w->writer = dds_create_writer(w->participant, mt, mq, NULL);
   dds_qos_t *vq = reliable_keep_last(8);
   dds_qset_lifespan(vq, ts);
+  /* Transient-local as the service's Move writer: its answer to a sample sent before that writer
+     discovered this reader still arrives (discovery runs separately in each direction). */
+  dds_qset_durability(vq, DDS_DURABILITY_TRANSIENT_LOCAL);
   w->reader = dds_create_reader(w->participant, vt, vq, NULL);
   dds_delete_qos(mq);
   dds_delete_qos(vq);
@@ -123,15 +126,17 @@ static int wait_for_service(const struct wire *w, double seconds) {
   return -1;
 }
 
-/* The Move for our loop with this seq, within the timeout: 1 found (u filled), 0 not. */
-static int await_move(const struct wire *w, const char *loop, uint64_t seq, double timeout, double *u, size_t nu) {
+/* The Move for our loop answering this seq and stamp, within the timeout: 1 found (u filled), 0 not. */
+static int await_move(const struct wire *w, const char *loop, uint64_t seq, int64_t stamp, double timeout, double *u,
+                      size_t nu) {
   const dds_time_t deadline = dds_time() + (dds_duration_t)(timeout * 1e9);
   for (;;) {
     void *samples[1] = {NULL};
     dds_sample_info_t info;
     while (dds_take(w->reader, samples, &info, 1, 1) > 0) {
       const armpc_Move *mv = samples[0];
-      int ours = info.valid_data && !strcmp(mv->loop_id, loop) && mv->seq == seq && mv->u._length == nu;
+      int ours = info.valid_data && !strcmp(mv->loop_id, loop) && mv->seq == seq &&
+                 mv->measurement_stamp_ns == stamp && mv->u._length == nu;
       for (size_t j = 0; ours && j < nu; ++j) ours = mv->u._buffer[j] == mv->u._buffer[j]; /* no NaN */
       if (ours) memcpy(u, mv->u._buffer, nu * sizeof *u);
       dds_return_loan(w->reader, samples, 1);
@@ -188,7 +193,7 @@ int main(int argc, char **argv) {
     }
     printf("%llu", (unsigned long long)seq);
     for (long i = 0; i < ny; ++i) printf(" %.17g", y[i]);
-    if (await_move(&w, o.loop, seq, o.timeout, u, o.nu)) {
+    if (await_move(&w, o.loop, seq, m.source_stamp_ns, o.timeout, u, o.nu)) {
       printf(" |");
       for (size_t j = 0; j < o.nu; ++j) printf(" %.17g", u[j]);
       printf("\n");

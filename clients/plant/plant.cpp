@@ -363,6 +363,7 @@ class LoopDriver {
       } else {
         seq = m.seq = ++seq_;
         m.source_stamp_ns = dds::now_ns();
+        if (seq == 1) first_stamp_ns_ = m.source_stamp_ns;
         m.y.assign(y.data(), y.data() + y.size());
         m.u_applied.assign(u_applied.data(), u_applied.data() + u_applied.size());
         corrupt(m, fault);
@@ -567,7 +568,9 @@ class LoopDriver {
     for (;;) {
       moves_->take_each([&](const MoveSample& mv, const dds_sample_info_t& info) {
         const std::uint64_t w = info.publication_handle;
-        if (mv.seq == seq) {
+        if (mv.measurement_stamp_ns < first_stamp_ns_) {
+          // The last move of an earlier plant on this loop (Move is transient-local): not ours.
+        } else if (mv.seq == seq) {
           const bool replaces = !got || (got_writer != move_writer_ && w == move_writer_);
           if (got && w != got_writer) ++second_writer_moves_;  // one of the two copies is never applied
           if (replaces) {
@@ -602,7 +605,11 @@ class LoopDriver {
         return Answer::move;
       }
       take_statuses();
-      if (!got && rejected_total() > rejected_before && status_.last_reject_seq == seq) return Answer::rejected;
+      // A refused copy of a duplicated sample is no answer: its first copy was accepted and its
+      // Move may arrive after this Status (another writer, another topic).
+      if (!got && rejected_total() > rejected_before && status_.last_reject_seq == seq &&
+          status_.last_reject_reason != RejectReason::duplicate)
+        return Answer::rejected;
       // Not cut short by SIGINT/SIGTERM: the sample in flight is answered and recorded first.
       if (!got && now >= deadline) return Answer::none;
       waitset_->wait_until(got ? std::min(foreign_until, deadline) : deadline);
@@ -698,6 +705,7 @@ class LoopDriver {
   dds_instance_handle_t status_writer_ = 0;  // of the last Status of this loop
   MoveSample move_;
   std::uint64_t seq_ = 0, tuning_seq_ = 0, setpoint_seq_ = 0;
+  std::int64_t first_stamp_ns_ = 0;  // of this plant's seq 1
   long missing_ = 0, stray_moves_ = 0;
   long second_writer_moves_ = 0, writer_switches_ = 0;
   std::uint64_t move_writer_ = 0;  // writer of the moves applied (0: none yet)

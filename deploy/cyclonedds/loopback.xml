@@ -40,6 +40,13 @@
            checkouts testing at once never see each other's samples. -->
       <Tag>${ARMPC_DDS_TAG:-armpc}</Tag>
     </Discovery>
+    <Internal>
+      <!-- A reader that learns of a writer after that writer's first heartbeat drops the first
+           sample it then receives and asks for it again only NackDelay later (100 ms by
+           default). A Move lives for one sampling interval (its lifespan), so with the default
+           the answer to a plant's first sample could expire before it is resent. -->
+      <NackDelay>10ms</NackDelay>
+    </Internal>
     <Tracing>
       <Verbosity>warning</Verbosity>
       <OutputFile>stderr</OutputFile>

@@ -60,6 +60,13 @@
       <LeaseDuration>10s</LeaseDuration>
       <SPDPInterval>1s</SPDPInterval>
     </Discovery>
+    <Internal>
+      <!-- A reader that learns of a writer after that writer's first heartbeat drops the first
+           sample it then receives and asks for it again only NackDelay later (100 ms by
+           default). A Move lives for one sampling interval (its lifespan), so with the default
+           the answer to a plant's first sample could expire before it is resent. -->
+      <NackDelay>10ms</NackDelay>
+    </Internal>
     <Tracing>
       <Verbosity>warning</Verbosity>
       <OutputFile>stderr</OutputFile>

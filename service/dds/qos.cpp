@@ -66,7 +66,7 @@ Qos setpoint_qos() { return reliable_keep_last(1, DDS_DURABILITY_TRANSIENT_LOCAL
 Qos limits_qos() { return reliable_keep_last(1, DDS_DURABILITY_TRANSIENT_LOCAL); }
 
 Qos move_qos(std::chrono::nanoseconds sampling_interval) {
-  Qos q = reliable_keep_last(1, DDS_DURABILITY_VOLATILE);
+  Qos q = reliable_keep_last(1, DDS_DURABILITY_TRANSIENT_LOCAL);
   dds_qset_lifespan(q.get(), to_duration(sampling_interval));
   return q;
 }

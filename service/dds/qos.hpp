@@ -48,8 +48,12 @@ Qos setpoint_qos();
 // the operator's last limits.
 Qos limits_qos();
 
-// armpc_Move: reliable, volatile, keep-last 1, lifespan Ts (a move older than one interval
-// must never be applied, so it expires instead of being delivered late).
+// armpc_Move: reliable, transient-local, keep-last 1, lifespan Ts (a move older than one
+// interval must never be applied, so it expires instead of being delivered late).
+// Transient-local because discovery runs separately in each direction: a plant's reader can
+// match the service's Move writer before that writer has matched the reader, and a volatile
+// reader would then never get the answer to the sample it sent at once (seq 1). The writer
+// delivers its last move of each loop to a reader it discovers later, within the lifespan.
 Qos move_qos(std::chrono::nanoseconds sampling_interval);
 // armpc_Move reader of a plant or a monitor: move_qos with keep-last move_reader_depth per loop.
 // During a handover two services can answer the same measurement; the late copy of seq k can
