@@ -12,6 +12,7 @@
 
 // The subcommands, in the order `armpc --help` lists them. Adding one is one line here: X(name).
 #define ARMPC_SUBCOMMANDS(X) \
+  X(excite)                  \
   X(identify)                \
   X(simulate)                \
   X(analyze)                 \
@@ -29,7 +30,7 @@ int main(int argc, char** argv) {
   log->set_pattern("armpc: %^%l%$: %v");
   spdlog::set_default_logger(log);
 
-  CLI::App app{"armpc: offline tool for ARMarkov MPC (identify, design, simulate, analyze, tune).\n"
+  CLI::App app{"armpc: offline tool for ARMarkov MPC (excite, identify, design, simulate, analyze, tune).\n"
                "Exit codes: 0 ok, 1 runtime failure, 2 configuration or command-line error.",
                "armpc"};
   app.require_subcommand(1);

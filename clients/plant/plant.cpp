@@ -3,7 +3,7 @@
 // Move that answers it, and writes a trace CSV (the columns of `armpc simulate`).
 //
 //   armpc-plant --config plant.yaml
-//   armpc-plant --loop ID (--simulation SIM.yaml | --replay DATA.csv --sample-time TS)
+//   armpc-plant --loop ID (--simulation SIM.yaml [--open-loop TEST.csv] | --replay DATA.csv --sample-time TS)
 //               [--csv OUT.csv] [--mode lockstep|realtime] [--timeout S] [--samples N]
 //               [--no-schedules] [--min-readers N] [--requester NAME] [--domain N] [--log-level info]
 //               [fault injection: --fault-seed N --drop P --burst-loss F --burst-length L
@@ -18,6 +18,7 @@
 //   loops:
 //     - loop_id: siso
 //       simulation: siso-sim.yaml   # or replay: data.csv with sample_time: 1.0
+//       open_loop: test.csv         # simulation only: apply the file's u1..u_nu (armpc excite), no service
 //       csv: siso-trace.csv
 //       schedules: true             # publish the file's setpoint and alpha schedules
 //       samples: 200                # default: the simulation's samples / the replay's rows
@@ -31,6 +32,10 @@
 // run_closed_loop on the same scenario. realtime: one measurement every Ts; a move that arrives
 // before the next sample is applied, otherwise the input is held. At the end of its run each
 // loop's Measurement instance is disposed, so the service stops watching its deadline.
+//
+// open_loop (a plant test, the service off): the simulated plant applies the test signal's
+// u1..u_nu, one row per sample, instead of moves; it publishes its Measurements (a monitor can
+// watch the test) and waits for nothing. Its trace CSV is the data `armpc identify` reads.
 //
 // A sample the service rejects is answered by its Status (last_reject_seq): the plant stops
 // waiting for a Move then. Samples the fault injector withholds are not waited for.
@@ -57,6 +62,7 @@
 #include "config/command_line.hpp"
 #include "config/config_error.hpp"
 #include "config/config_node.hpp"
+#include "config/csv_table.hpp"
 #include "config/identifier.hpp"
 #include "config/simulation_config.hpp"
 #include "config/trace_csv.hpp"
@@ -91,6 +97,7 @@ struct LoopSpec {
   std::string loop_id;
   std::string simulation;  // simulation file
   std::string replay;      // CSV with y1..y_ny and u1..u_nu columns
+  std::string open_loop;   // simulation only: CSV with u1..u_nu, applied instead of moves
   double sample_time = 0.0;  // replay only (simulation files carry it)
   std::string csv;
   bool schedules = true;
@@ -111,62 +118,34 @@ struct Options {
   std::vector<LoopSpec> loops;
 };
 
-// Replayed outputs: one row per sample. The inputs (u1..u_nu columns, e.g. of a trace CSV)
+// Replayed outputs: one column per sample. The inputs (u1..u_nu columns, e.g. of a trace CSV)
 // only give nu: a replay reports the inputs it actually applied, which are the moves.
 struct Replay {
-  std::vector<std::vector<double>> y;
+  Matrix y;  // ny x samples
   int ny = 0, nu = 0;
 };
 
-std::vector<std::string> split_csv_line(const std::string& line) {
-  std::vector<std::string> cells;
-  std::string cell;
-  std::istringstream in(line);
-  while (std::getline(in, cell, ',')) {
-    while (!cell.empty() && (cell.back() == '\r' || cell.back() == ' ')) cell.pop_back();
-    while (!cell.empty() && cell.front() == ' ') cell.erase(cell.begin());
-    if (cell.size() >= 2 && cell.front() == '"' && cell.back() == '"') cell = cell.substr(1, cell.size() - 2);
-    cells.push_back(cell);
-  }
-  return cells;
+Replay read_replay(const std::string& path) {
+  const config::CsvTable table = config::read_csv_table(path);
+  std::vector<std::string> outputs;
+  while (table.has("y" + std::to_string(outputs.size() + 1))) outputs.push_back("y" + std::to_string(outputs.size() + 1));
+  if (outputs.empty()) throw config::ConfigError(path, 0, "", "the header has no y1 column (outputs are y1, y2, ...)");
+  Replay r;
+  r.ny = static_cast<int>(outputs.size());
+  while (table.has("u" + std::to_string(r.nu + 1))) ++r.nu;
+  if (r.nu == 0) throw config::ConfigError(path, 0, "", "the header has no u1 column (its u1..u_nu columns give nu)");
+  if (table.rows() == 0) throw config::ConfigError(path, 0, "", "the replay file has no rows");
+  r.y = table.signals(outputs);
+  return r;
 }
 
-Replay read_replay(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw config::ConfigError(path, 0, "", "cannot open the replay file");
-  std::string line;
-  if (!std::getline(in, line)) throw config::ConfigError(path, 1, "", "the replay file is empty");
-  const auto header = split_csv_line(line);
-  std::vector<std::size_t> cols;
-  for (int i = 1;; ++i) {
-    const std::string name = "y" + std::to_string(i);
-    auto it = std::find(header.begin(), header.end(), name);
-    if (it == header.end()) break;
-    cols.push_back(static_cast<std::size_t>(it - header.begin()));
-  }
-  if (cols.empty()) throw config::ConfigError(path, 1, "", "the header has no y1 column (outputs are y1, y2, ...)");
-  Replay r;
-  r.ny = static_cast<int>(cols.size());
-  while (std::find(header.begin(), header.end(), "u" + std::to_string(r.nu + 1)) != header.end()) ++r.nu;
-  if (r.nu == 0) throw config::ConfigError(path, 1, "", "the header has no u1 column (its u1..u_nu columns give nu)");
-  int line_no = 1;
-  while (std::getline(in, line)) {
-    ++line_no;
-    if (line.empty()) continue;
-    const auto cells = split_csv_line(line);
-    std::vector<double> y;
-    for (std::size_t c : cols) {
-      if (c >= cells.size()) throw config::ConfigError(path, line_no, "", "row has too few cells");
-      char* end = nullptr;
-      const double v = std::strtod(cells[c].c_str(), &end);
-      if (end == cells[c].c_str() || *end != '\0' || !std::isfinite(v))
-        throw config::ConfigError(path, line_no, header[c], "not a finite number: '" + cells[c] + "'");
-      y.push_back(v);
-    }
-    r.y.push_back(std::move(y));
-  }
-  if (r.y.empty()) throw config::ConfigError(path, line_no, "", "the replay file has no rows");
-  return r;
+// A test signal (armpc excite): columns u1..u_nu for the plant's nu inputs, one row per sample.
+Matrix read_test_signal(const std::string& path, int nu) {
+  const config::CsvTable table = config::read_csv_table(path);
+  std::vector<std::string> inputs;
+  for (int j = 1; j <= nu; ++j) inputs.push_back("u" + std::to_string(j));
+  if (table.rows() == 0) throw config::ConfigError(path, 0, "", "the test signal has no rows");
+  return table.signals(inputs);
 }
 
 // faults: {seed: 7, drop: 0.1, ...}: the FaultOptions fields by name (fault_injector.hpp).
@@ -216,7 +195,7 @@ Options read_plant_file(const std::string& path) {
   for (std::size_t i = 0; i < loops.size(); ++i) {
     const config::ConfigNode n = loops.at(i);
     n.expect_keys({"loop_id", "simulation", "replay", "sample_time", "csv", "schedules", "samples", "faults",
-                   "fault_log"});
+                   "fault_log", "open_loop"});
     LoopSpec s;
     s.loop_id = n.required("loop_id").as_string();
     if (auto e = config::identifier_problem(s.loop_id, "loop_id")) n["loop_id"].fail(*e);
@@ -231,6 +210,10 @@ Options read_plant_file(const std::string& path) {
       s.sample_time = n.required("sample_time").as_double_in(1e-6, 1e6);
     } else if (n.has("sample_time")) {
       n["sample_time"].fail("sample_time is for replay; a simulation file has its own");
+    }
+    if (n.has("open_loop")) {
+      if (!n.has("simulation")) n["open_loop"].fail("open_loop drives a simulated plant; give simulation too");
+      s.open_loop = resolve(n["open_loop"].as_string());
     }
     if (n.has("csv")) s.csv = resolve(n["csv"].as_string());
     if (n.has("schedules")) s.schedules = n["schedules"].as_bool();
@@ -268,14 +251,19 @@ class LoopDriver {
       nu_ = sc.plant.nu;
       samples_ = spec.samples > 0 ? spec.samples : sc.samples;
       u0_ = sc.u0.size() ? sc.u0 : Vector::Zero(nu_);
+      if (!spec.open_loop.empty()) {
+        open_loop_ = read_test_signal(spec.open_loop, nu_);
+        samples_ = spec.samples > 0 ? std::min<long>(spec.samples, static_cast<long>(open_loop_.cols()))
+                                    : static_cast<long>(open_loop_.cols());
+      }
     } else {
       replay_ = read_replay(spec.replay);
       ts_ = spec.sample_time;
       ny_ = replay_.ny;
       nu_ = replay_.nu;
       u0_ = Vector::Zero(nu_);
-      samples_ = spec.samples > 0 ? std::min<long>(spec.samples, static_cast<long>(replay_.y.size()))
-                                  : static_cast<long>(replay_.y.size());
+      samples_ = spec.samples > 0 ? std::min<long>(spec.samples, static_cast<long>(replay_.y.cols()))
+                                  : static_cast<long>(replay_.y.cols());
     }
     dds_set_topic_filter_and_arg(topics_.move.handle(), &same_loop<armpc_Move>, &id_);
     dds_set_topic_filter_and_arg(topics_.status.handle(), &same_loop<armpc_Status>, &id_);
@@ -313,6 +301,7 @@ class LoopDriver {
 
   // Runs the whole trajectory; returns the number of measurements without an answer.
   long run() {
+    if (open_loop_.size()) return run_open_loop();
     wait_for_service();
     const auto& sched = sim_ ? &sim_->scenario : nullptr;
     Vector r = Vector::Zero(ny_);
@@ -350,7 +339,7 @@ class LoopDriver {
         y = plant_->measure();
         u_applied = plant_->applied_input();
       } else {
-        y = Eigen::Map<const Vector>(replay_.y[static_cast<std::size_t>(k)].data(), ny_);
+        y = replay_.y.col(k);
       }
       const plant::SampleFault fault = injector_ ? injector_->next(k) : plant::SampleFault{};
       Answer answer = Answer::withheld;
@@ -437,6 +426,37 @@ class LoopDriver {
   const std::string& loop_id() const { return id_; }
 
  private:
+  // The plant test: u(k) from the test signal, y(k) measured and published, nothing awaited.
+  long run_open_loop() {
+    plant_->reset(u0_);
+    trace_.r = Matrix::Zero(ny_, samples_);
+    trace_.y.resize(ny_, samples_);
+    MeasurementSample m;
+    m.loop_id = id_;
+    Vector u_prev = u0_;
+    auto next = std::chrono::steady_clock::now();
+    for (long k = 0; k < samples_ && !g_stop; ++k) {
+      if (options_.mode == Mode::realtime) {
+        std::this_thread::sleep_until(next);
+        next += to_ns(ts_);
+      }
+      const Vector y = plant_->measure();
+      m.seq = ++seq_;
+      m.source_stamp_ns = dds::now_ns();
+      m.y.assign(y.data(), y.data() + y.size());
+      m.u_applied.assign(plant_->applied_input().data(), plant_->applied_input().data() + nu_);
+      measurements_->write(m);
+      const Vector u = open_loop_.col(k);
+      record(k, Vector::Zero(ny_), y, u, u - u_prev, 0.0);
+      plant_->apply(u);
+      u_prev = u;
+    }
+    if (seq_ > 0) measurements_->dispose(m);
+    write_trace();
+    spdlog::info("loop {}: open-loop test, {} samples of {}", id_, trace_.k.size(), spec_.open_loop);
+    return 0;
+  }
+
   void wait_for_service() {
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
     bool have_status = false;
@@ -676,6 +696,7 @@ class LoopDriver {
   std::optional<config::SimulationConfig> sim_;
   std::optional<sim::TransferFunctionPlant> plant_;
   Replay replay_;
+  Matrix open_loop_;  // nu x samples test signal (open_loop only)
   double ts_ = 1.0;
   int ny_ = 0, nu_ = 0;
   long samples_ = 0;
@@ -720,6 +741,8 @@ int main(int argc, char** argv) {
   app.add_option("--replay", single.replay, "CSV with columns y1..y_ny, one row per sample");
   app.add_option("--sample-time", single.sample_time, "Ts for --replay (s)");
   app.add_option("--csv", single.csv, "trace CSV to write");
+  app.add_option("--open-loop", single.open_loop,
+                 "with --simulation: apply this test signal's u1..u_nu (armpc excite) instead of moves, no service");
   app.add_option("--samples", single.samples, "number of samples (default: all)")->check(CLI::Range(1L, 100000000L));
   app.add_flag("--no-schedules", no_schedules, "do not publish the simulation's setpoint and alpha schedules");
   app.add_option("--mode", mode, "lockstep or realtime")->check(CLI::IsMember({"lockstep", "realtime"}));
@@ -795,6 +818,8 @@ int main(int argc, char** argv) {
       if (auto e = config::identifier_problem(single.loop_id, "loop id")) throw config::ConfigError("command line", 0, "--loop", *e);
       if (single.simulation.empty() == single.replay.empty())
         throw config::ConfigError("command line", 0, "--simulation", "give exactly one of --simulation and --replay");
+      if (!single.open_loop.empty() && single.simulation.empty())
+        throw config::ConfigError("command line", 0, "--open-loop", "--open-loop drives a simulated plant; give --simulation");
       if (!single.replay.empty() && !(single.sample_time > 0.0))
         throw config::ConfigError("command line", 0, "--sample-time", "--replay needs --sample-time > 0");
       single.schedules = !no_schedules;

@@ -95,6 +95,41 @@ void check_memory(const ConfigNode& node, int ny, int mu, int n) {
               ") exceeds the limit of " + std::to_string(max_model_memory) + " (the output history the model carries)");
 }
 
+/// noise_model: one polynomial [1, c_1 .. c_nc] per output (7.1), its roots inside the unit
+/// circle (1/C filters the data and the predictor: an unstable 1/C would blow up).
+std::vector<Polynomial> parse_noise_model(const ConfigNode& node, int ny) {
+  if (!node.is_sequence() || static_cast<int>(node.size()) != ny)
+    node.fail("expected one polynomial [1, c_1 .. c_nc] per output (ny = " + std::to_string(ny) + "), got " + node.describe());
+  std::vector<Polynomial> out;
+  for (std::size_t i = 0; i < node.size(); ++i) {
+    const ConfigNode c = node.at(i);
+    Polynomial p = c.as_polynomial();
+    if (p[0] != 1.0) c.fail("C_" + std::to_string(i + 1) + " must start with 1 (monic, thesis 7.1)");
+    for (double v : p)
+      if (!std::isfinite(v)) c.fail("C_" + std::to_string(i + 1) + " has a non-finite coefficient");
+    if (p.size() > 1 && largest_root_modulus(p) >= 1.0)
+      c.fail("C_" + std::to_string(i + 1) + " has a root on or outside the unit circle (1/C would be unstable)");
+    out.push_back(std::move(p));
+  }
+  return out;
+}
+
+/// realization: {order, a, b, c, d}, sizes order x order, order x nu, ny x order, ny x nu.
+Realization parse_realization(const ConfigNode& node, int ny, int nu) {
+  node.expect_keys({"order", "a", "b", "c", "d"});
+  const int order = node.required("order").as_int(1, max_model_memory);
+  const std::string n = std::to_string(order);
+  Realization r;
+  r.a = node.required("a").as_matrix(order, order, "order x order (" + n + "x" + n + ")");
+  r.b = node.required("b").as_matrix(order, nu, "order x nu (" + n + "x" + std::to_string(nu) + ")");
+  r.c = node.required("c").as_matrix(ny, order, "ny x order (" + std::to_string(ny) + "x" + n + ")");
+  r.d = node.required("d").as_matrix(ny, nu, "ny x nu (" + dims(ny, nu) + ")");
+  for (const char* k : {"a", "b", "c", "d"})
+    if (!node[k].as_matrix().allFinite()) node[k].fail("every entry must be finite");
+  if (r.d.cwiseAbs().maxCoeff() != 0.0) node["d"].fail("d must be zero: a sampled plant with its hold has no direct feedthrough");
+  return r;
+}
+
 /// Blocks of form (a) / the model file, given ny and nu (-1: infer from H_0).
 ArmarkovModel parse_armarkov_blocks(const ConfigNode& node, int ny, int nu) {
   const ConfigNode markov = node.required("markov");
@@ -176,31 +211,92 @@ TransferMatrix parse_transfer_matrix(const ConfigNode& node, double sample_time)
   return tm;
 }
 
+namespace {
+// The model file a `model_file:` node names (relative to the node's file), read and checked
+// against the configuration's sample time.
+ModelFile load_model_file(const ConfigNode& f, double sample_time, std::string& resolved) {
+  std::filesystem::path p(f.as_string());
+  if (p.is_relative()) p = f.base_dir() / p;
+  resolved = p.lexically_normal().string();
+  if (!std::filesystem::exists(p)) f.fail("model file " + resolved + " does not exist");
+  if (!std::filesystem::is_regular_file(p)) f.fail("model file " + resolved + " is not a regular file");
+  ModelFile file = read_model_file(resolved);
+  if (std::abs(file.metadata.sample_time - sample_time) > 1e-12 * std::max(1.0, sample_time)) {
+    std::ostringstream m;
+    m << "the model file has sample_time " << file.metadata.sample_time << " but this configuration runs at "
+      << sample_time;
+    f.fail(m.str());
+  }
+  return file;
+}
+
+const Realization& realization_of(const ConfigNode& f, const ModelFile& file, const std::string& resolved) {
+  if (!file.metadata.realization)
+    f.fail("model file " + resolved + " has no realization (armpc identify writes one from the Markov blocks, ERA)");
+  return *file.metadata.realization;
+}
+
+// n: an integer >= n_min, or auto (n_min).
+int parse_residual_order(const ConfigNode& n_node, int n_min) {
+  if (n_node.is_scalar() && n_node.yaml().Scalar() == "auto") return n_min;
+  if (!n_node.is_scalar() || n_node.yaml().Tag() == "!" ||
+      n_node.yaml().Scalar().find_first_not_of("+0123456789") != std::string::npos)
+    n_node.fail("expected an integer >= 0 or auto, got " + n_node.describe());
+  const int n = n_node.as_int(0, max_residual_order);
+  if (n < n_min)
+    n_node.fail("n = " + std::to_string(n) + " is too small for the exact conversion of this transfer function: it needs n >= " +
+                std::to_string(n_min) + " (or write n: auto)");
+  return n;
+}
+
+// The exact ARMarkov form of a transfer matrix with the node's mu and n.
+ArmarkovModel exact_armarkov(const ConfigNode& node, const TransferMatrix& tm, const ConfigNode& what) {
+  const int mu = node.required("mu").as_int(1, max_markov_blocks);
+  const int n = parse_residual_order(node.required("n"), minimum_residual_order(tm));
+  check_memory(node["mu"], tm.ny, mu, n);
+  if (n > max_residual_order)
+    node["n"].fail("the exact conversion of this transfer function needs n = " + std::to_string(n) +
+                   ", more than the limit of " + std::to_string(max_residual_order));
+  ArmarkovModel m;
+  try {
+    m = armarkov_from_transfer_matrix(tm, mu, n);
+  } catch (const DesignError& e) {
+    node.fail(e.what());
+  }
+  if (auto e = inert_signal(m)) what.fail(*e);
+  return m;
+}
+}  // namespace
+
+TransferMatrix parse_realization_plant(const ConfigNode& f, double sample_time) {
+  std::string resolved;
+  const ModelFile file = load_model_file(f, sample_time, resolved);
+  return transfer_matrix(realization_of(f, file, resolved));
+}
+
 ModelConfig parse_model(const ConfigNode& node, double sample_time, const TransferMatrix* same_as_plant) {
-  node.expect_keys({"markov", "ar", "input", "ny", "nu", "transfer_function", "mu", "n", "model_file"});
+  node.expect_keys({"markov", "ar", "input", "ny", "nu", "transfer_function", "mu", "n", "model_file", "use"});
   const int forms = int(node.has("markov")) + int(node.has("transfer_function")) + int(node.has("model_file"));
   if (forms != 1)
     node.fail(std::string(forms ? "give only one of" : "give one of") +
               " markov (ARMarkov blocks), transfer_function (with mu and n) or model_file");
   ModelConfig mc;
+  if (node.has("use") && !node.has("model_file")) node["use"].fail("use belongs to the model_file form");
   if (node.has("model_file")) {
+    mc.from_realization = node.has("use") && node["use"].as_enum({"armarkov", "realization"}) == "realization";
     for (const char* k : {"ar", "input", "ny", "nu", "mu", "n"})
-      if (node.has(k)) node[k].fail("the model file fixes the model; remove this key");
+      if (node.has(k) && !(mc.from_realization && (std::string(k) == "mu" || std::string(k) == "n")))
+        node[k].fail(mc.from_realization ? "use: realization takes mu and n only; remove this key"
+                                         : "the model file fixes the model; remove this key (or use: realization with mu and n)");
     mc.form = ModelForm::model_file;
     const ConfigNode f = node["model_file"];
-    std::filesystem::path p(f.as_string());
-    if (p.is_relative()) p = node.base_dir() / p;
-    mc.model_file = p.lexically_normal().string();
-    if (!std::filesystem::exists(p)) f.fail("model file " + mc.model_file + " does not exist");
-    if (!std::filesystem::is_regular_file(p)) f.fail("model file " + mc.model_file + " is not a regular file");
-    ModelFile file = read_model_file(mc.model_file);
-    if (std::abs(file.metadata.sample_time - sample_time) > 1e-12 * std::max(1.0, sample_time)) {
-      std::ostringstream m;
-      m << "the model file has sample_time " << file.metadata.sample_time << " but this configuration runs at "
-        << sample_time;
-      f.fail(m.str());
+    ModelFile file = load_model_file(f, sample_time, mc.model_file);
+    if (mc.from_realization) {
+      mc.transfer_function = transfer_matrix(realization_of(f, file, mc.model_file));
+      mc.model = exact_armarkov(node, mc.transfer_function, f);
+    } else {
+      mc.model = std::move(file.model);
     }
-    mc.model = std::move(file.model);
     mc.metadata = std::move(file.metadata);
     return mc;
   }
@@ -225,35 +321,13 @@ ModelConfig parse_model(const ConfigNode& node, double sample_time, const Transf
   if (mc.transfer_function.ny > max_signals || mc.transfer_function.nu > max_signals)
     tf.fail("the transfer matrix is " + dims(mc.transfer_function.ny, mc.transfer_function.nu) + "; a model has at most " +
             std::to_string(max_signals) + " outputs and inputs (the limit)");
-  const int mu = node.required("mu").as_int(1, max_markov_blocks);
-  const ConfigNode n_node = node.required("n");
-  const int n_min = minimum_residual_order(mc.transfer_function);
-  int n = n_min;
-  if (!(n_node.is_scalar() && n_node.yaml().Scalar() == "auto")) {
-    if (!n_node.is_scalar() || n_node.yaml().Tag() == "!" ||
-        n_node.yaml().Scalar().find_first_not_of("+0123456789") != std::string::npos)
-      n_node.fail("expected an integer >= 0 or auto, got " + n_node.describe());
-    n = n_node.as_int(0, max_residual_order);
-    if (n < n_min)
-      n_node.fail("n = " + std::to_string(n) + " is too small for the exact conversion of this transfer function: it needs n >= " +
-                  std::to_string(n_min) + " (or write n: auto)");
-  }
-  check_memory(node["mu"], mc.transfer_function.ny, mu, n);
-  if (n > max_residual_order)
-    n_node.fail("the exact conversion of this transfer function needs n = " + std::to_string(n) + ", more than the limit of " +
-                std::to_string(max_residual_order));
-  try {
-    mc.model = armarkov_from_transfer_matrix(mc.transfer_function, mu, n);
-  } catch (const DesignError& e) {
-    node.fail(e.what());
-  }
-  if (auto e = inert_signal(mc.model)) tf.fail(*e);
+  mc.model = exact_armarkov(node, mc.transfer_function, tf);
   return mc;
 }
 
 ModelFile parse_model_file(const ConfigNode& root) {
   root.expect_keys({"format", "description", "sample_time", "ny", "nu", "mu", "n", "input_names", "output_names",
-                    "markov", "ar", "input"});
+                    "markov", "ar", "input", "noise_model", "realization"});
   if (root.has("format") && root["format"].as_string() != kModelFileFormat)
     root["format"].fail(std::string("unknown model file format; this armpc reads ") + kModelFileFormat);
   ModelFile f;
@@ -267,6 +341,8 @@ ModelFile parse_model_file(const ConfigNode& root) {
   f.metadata.input_names = parse_names(root["input_names"], nu, "one per input");
   f.metadata.output_names = parse_names(root["output_names"], ny, "one per output");
   if (root.has("description")) f.metadata.description = root["description"].as_string();
+  if (root.has("noise_model")) f.metadata.noise_model = parse_noise_model(root["noise_model"], ny);
+  if (root.has("realization")) f.metadata.realization = parse_realization(root["realization"], ny, nu);
   return f;
 }
 
@@ -337,6 +413,27 @@ void write_blocks(std::ostream& os, const char* key, const char* comment, const 
   }
 }
 
+void write_noise_model(std::ostream& os, const std::vector<Polynomial>& c) {
+  if (c.empty()) return;
+  os << "noise_model:  # C_i(z^-1) = [1, c_1 .. c_nc] per output: y_i carries C_i / D e_i (thesis 7.1)\n";
+  for (const Polynomial& p : c) {
+    os << "  - [";
+    for (std::size_t j = 0; j < p.size(); ++j) os << (j ? ", " : "") << format_number(p[j]);
+    os << "]\n";
+  }
+}
+
+void write_realization(std::ostream& os, const Realization& r) {
+  os << "realization:  # minimal state-space model x(k+1) = A x + B u, y = C x + D u (ERA, thesis 9.9)\n"
+     << "  order: " << r.a.rows() << "\n";
+  const std::pair<const char*, const Matrix*> parts[] = {{"a", &r.a}, {"b", &r.b}, {"c", &r.c}, {"d", &r.d}};
+  for (const auto& [key, m] : parts) {
+    os << "  " << key << ": ";
+    write_matrix(os, *m);
+    os << "\n";
+  }
+}
+
 void write_names(std::ostream& os, const char* key, const std::vector<std::string>& names, const char* prefix,
                  int count) {
   os << key << ": [";
@@ -356,6 +453,10 @@ std::string format_model_file(const ArmarkovModel& model, const ModelMetadata& m
     throw DesignError("write_model_file: input_names needs nu = " + std::to_string(model.nu()) + " names");
   if (!md.output_names.empty() && static_cast<int>(md.output_names.size()) != model.ny())
     throw DesignError("write_model_file: output_names needs ny = " + std::to_string(model.ny()) + " names");
+  if (!md.noise_model.empty() && static_cast<int>(md.noise_model.size()) != model.ny())
+    throw DesignError("write_model_file: noise_model needs one C polynomial per output (ny = " + std::to_string(model.ny()) + ")");
+  if (md.realization && (md.realization->c.rows() != model.ny() || md.realization->b.cols() != model.nu()))
+    throw DesignError("write_model_file: the realization's C must have ny rows and B nu columns");
   std::ostringstream os;
   os << "# armpc ARMarkov model (docs/configuration.md: model file)\n"
      << "# y(k) = - sum_{j=1..n} A_j y(k-mu-j+1) + sum_{j=0..mu-1} H_j u(k-j) + sum_{j=1..n} B_j u(k-mu-j+1)\n"
@@ -372,6 +473,8 @@ std::string format_model_file(const ArmarkovModel& model, const ModelMetadata& m
   write_blocks(os, "markov", "H_0 .. H_{mu-1}, each ny x nu", model.markov_blocks);
   write_blocks(os, "ar", "A_1 .. A_n, each ny x ny", model.ar_blocks);
   write_blocks(os, "input", "B_1 .. B_n, each ny x nu", model.input_blocks);
+  write_noise_model(os, md.noise_model);
+  if (md.realization) write_realization(os, *md.realization);
   return os.str();
 }
 

@@ -12,6 +12,7 @@
 
 #include "config/config_node.hpp"
 #include "core/model/armarkov_model.hpp"
+#include "core/model/realization.hpp"
 #include "core/model/transfer_function.hpp"
 
 namespace armpc::config {
@@ -22,6 +23,11 @@ struct ModelMetadata {
   std::vector<std::string> input_names;   ///< nu names; empty means u1 .. u_nu
   std::vector<std::string> output_names;  ///< ny names; empty means y1 .. y_ny
   std::string description;               ///< free text (e.g. how it was identified)
+  /// Per output C_i(z^-1) = [1, c_1 .. c_nc] of the disturbance model (thesis 7.1); empty: C = 1.
+  std::vector<Polynomial> noise_model;
+  /// A minimal state-space model of the same plant (ERA from the identified Markov blocks, 9.9),
+  /// for free-run simulation: it has none of the ARMarkov form's extra poles.
+  std::optional<Realization> realization;
 };
 
 /// The `format` value model files carry.
@@ -39,6 +45,7 @@ const char* to_string(ModelForm f);
 struct ModelConfig {
   ArmarkovModel model;
   ModelForm form = ModelForm::markov;
+  bool from_realization = false;     ///< model_file with `use: realization`: the model is its realization's exact ARMarkov form
   TransferMatrix transfer_function;  ///< the transfer matrix converted (form transfer_function only)
   ModelMetadata metadata;            ///< from the model file (form model_file only); else empty
   std::string model_file;            ///< resolved path (form model_file only)
@@ -47,6 +54,11 @@ struct ModelConfig {
 /// One channel, a single channel mapping (1x1), a list of channels (one row), or a list of rows
 /// of channels. Continuous channels (num_s/den_s) are discretized with sample_time by ZOH.
 TransferMatrix parse_transfer_matrix(const ConfigNode& node, double sample_time);
+
+/// The plant of a simulation file given as `model_file: path` (relative to the node's file): the
+/// model file's realization as a transfer matrix; ConfigError when it has none or its sample
+/// time differs from `sample_time`.
+TransferMatrix parse_realization_plant(const ConfigNode& model_file, double sample_time);
 
 /// The `model` mapping in any of the three forms. `sample_time` discretizes continuous channels and
 /// must match a model file's. `same_as_plant`, when given, is what `transfer_function:

@@ -114,13 +114,16 @@ SimulationConfig parse_simulation(const ConfigNode& root) {
   if (root.has("seed")) s.seed = static_cast<unsigned>(root["seed"].as_integer(0, 4294967295L));
 
   const ConfigNode plant = root.required("plant");
-  plant.expect_keys({"transfer_function"});
-  s.plant = parse_transfer_matrix(plant.required("transfer_function"), sc.sample_time);
+  plant.expect_keys({"transfer_function", "model_file"});
+  if (plant.has("transfer_function") == plant.has("model_file"))
+    plant.fail("give one of transfer_function and model_file (a model file's realization)");
+  s.plant = plant.has("model_file") ? parse_realization_plant(plant["model_file"], sc.sample_time)
+                                    : parse_transfer_matrix(plant["transfer_function"], sc.sample_time);
   for (int i = 0; i < s.plant.ny; ++i)
     for (int j = 0; j < s.plant.nu; ++j) {
       const Polynomial b = s.plant.channel(i, j).delayed_numerator();
       if (!b.empty() && b[0] != 0.0)
-        plant["transfer_function"].fail("channel (" + std::to_string(i + 1) + "," + std::to_string(j + 1) +
+        plant[plant.has("model_file") ? "model_file" : "transfer_function"].fail("channel (" + std::to_string(i + 1) + "," + std::to_string(j + 1) +
                                         ") has direct feedthrough; the closed loop needs a strictly proper plant "
                                         "(a sampled plant with its hold: add delay: 1 or a leading 0 in num)");
     }

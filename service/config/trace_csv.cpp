@@ -84,6 +84,10 @@ void write_trace_csv(const std::string& path, const sim::ClosedLoopTrace& trace,
                      const std::vector<CsvColumn>& extra) {
   auto columns = trace_columns(trace, with_failsafe);
   columns.insert(columns.end(), extra.begin(), extra.end());
+  write_csv_file(path, columns);
+}
+
+void write_csv_file(const std::string& path, const std::vector<CsvColumn>& columns) {
   std::ofstream out(path, std::ios::trunc);
   if (!out) throw std::runtime_error("cannot open " + path + " for writing");
   write_csv(out, columns);

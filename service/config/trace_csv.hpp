@@ -26,6 +26,9 @@ std::vector<CsvColumn> trace_columns(const sim::ClosedLoopTrace& trace, bool wit
 /// form. Throws std::invalid_argument when the columns do not line up.
 void write_csv(std::ostream& out, const std::vector<CsvColumn>& columns);
 
+/// The columns written to `path`. Throws std::runtime_error when it cannot be written.
+void write_csv_file(const std::string& path, const std::vector<CsvColumn>& columns);
+
 /// trace_columns + `extra`, written to `path`. Throws std::runtime_error when it cannot be written.
 void write_trace_csv(const std::string& path, const sim::ClosedLoopTrace& trace, bool with_failsafe,
                      const std::vector<CsvColumn>& extra = {});

@@ -14,15 +14,7 @@ Validation EraOptions::validate() const {
 }
 
 std::vector<Matrix> StateSpaceRealization::markov_blocks(int length) const {
-  std::vector<Matrix> h;
-  if (length <= 0) return h;
-  h.push_back(D);
-  Matrix a_pow_b = B;
-  for (int k = 1; k < length; ++k) {
-    h.push_back(C * a_pow_b);
-    a_pow_b = A * a_pow_b;
-  }
-  return h;
+  return armpc::markov_blocks(system(), length);
 }
 
 StateSpaceRealization era_realization(const std::vector<Matrix>& blocks, const EraOptions& options) {

@@ -12,6 +12,7 @@
 #pragma once
 
 #include "core/common.hpp"
+#include "core/model/realization.hpp"
 
 namespace armpc::ident {
 
@@ -35,6 +36,8 @@ struct StateSpaceRealization {
 
   /// Markov blocks D, CB, CAB, .. (length blocks).
   std::vector<Matrix> markov_blocks(int length) const;
+  /// The system alone (A, B, C, D), as the model and simulation code take it.
+  Realization system() const { return {A, B, C, D}; }
 };
 
 /// Throws DesignError when the blocks are empty, of unequal sizes, non-finite, too few for the

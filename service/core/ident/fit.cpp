@@ -44,6 +44,15 @@ Vector nrmse_percent(const Matrix& measured, const Matrix& estimated, Eigen::Ind
   return out;
 }
 
+Matrix free_run(const Realization& plant, const Matrix& outputs, const Matrix& inputs, Eigen::Index first, bool type_I) {
+  const Matrix run = simulate(plant, inputs);
+  Matrix out = outputs;
+  const Vector level = type_I && first > 0 ? Vector(outputs.col(first - 1) - run.col(first - 1))
+                                           : Vector::Zero(outputs.rows());
+  for (Eigen::Index k = first; k < outputs.cols(); ++k) out.col(k) = run.col(k) + level;
+  return out;
+}
+
 FitReport evaluate_fit(const ArmarkovModel& model, const Matrix& outputs, const Matrix& inputs, const FitOptions& options) {
   if (auto e = options.validate()) throw DesignError(*e);
   if (auto e = model.validate()) throw DesignError("fit: " + *e);
@@ -74,10 +83,7 @@ FitReport evaluate_fit(const ArmarkovModel& model, const Matrix& outputs, const 
   // long free run of it would amplify rounding without bound. A type-I model is the same plant
   // model in increments: it runs on the absolute inputs and is anchored to the measured level at
   // sample first - 1 (the offset the differenced data do not see).
-  const Matrix free_run = simulate(minimal_realization(model), inputs);
-  rep.simulation = outputs;
-  const Vector level = options.type_I ? Vector(outputs.col(first - 1) - free_run.col(first - 1)) : Vector::Zero(ny);
-  for (Eigen::Index k = first; k < N; ++k) rep.simulation.col(k) = free_run.col(k) + level;
+  rep.simulation = free_run(minimal_realization(model), outputs, inputs, first, options.type_I);
   rep.simulation_finite = rep.simulation.allFinite();
   rep.prediction_nrmse_percent = nrmse_percent(outputs, rep.prediction, first);
   rep.simulation_nrmse_percent = nrmse_percent(outputs, rep.simulation, first);

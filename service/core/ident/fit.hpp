@@ -17,6 +17,7 @@
 
 #include "core/common.hpp"
 #include "core/model/armarkov_model.hpp"
+#include "core/model/realization.hpp"
 
 namespace armpc::ident {
 
@@ -41,6 +42,11 @@ struct FitReport {
 /// NaN/Inf in the data (naming signal and sample) or too few samples for the model's memory.
 FitReport evaluate_fit(const ArmarkovModel& model, const Matrix& outputs, const Matrix& inputs,
                        const FitOptions& options = {});
+
+/// Free run of a state-space model of the plant from rest at sample 0 on the measured inputs:
+/// columns before `first` are the measurements; a type-I model is anchored to the measured level
+/// at sample first - 1 (the offset the differenced data do not see).
+Matrix free_run(const Realization& plant, const Matrix& outputs, const Matrix& inputs, Eigen::Index first, bool type_I);
 
 /// 100 ||y - y^|| / ||y - mean(y)|| per row over columns first .. end (infinity when y is
 /// constant and y^ differs from it, 0 when both agree).

@@ -1,5 +1,9 @@
 #include "core/model/realization.hpp"
 
+#include <complex>
+
+#include <Eigen/Eigenvalues>
+
 namespace armpc {
 
 Realization minimal_realization(const ArmarkovModel& model, double tol) {
@@ -62,6 +66,61 @@ Matrix simulate(const Realization& r, const Matrix& inputs) {
     x = next;
   }
   return y;
+}
+
+std::vector<Matrix> markov_blocks(const Realization& r, int length) {
+  std::vector<Matrix> h;
+  if (length <= 0) return h;
+  h.push_back(r.d);
+  Matrix ak_b = r.b;  // A^(k-1) B
+  for (int k = 1; k < length; ++k) {
+    h.push_back(r.c * ak_b);
+    ak_b = r.a * ak_b;
+  }
+  return h;
+}
+
+Polynomial characteristic_polynomial(const Matrix& a) {
+  std::vector<std::complex<double>> p{1.0};
+  if (a.rows() > 0) {
+    const Eigen::VectorXcd eig = a.eigenvalues();
+    for (Eigen::Index i = 0; i < eig.size(); ++i) {
+      p.push_back(0.0);
+      for (std::size_t j = p.size() - 1; j > 0; --j) p[j] -= eig(i) * p[j - 1];  // times (1 - lambda z^-1)
+    }
+  }
+  Polynomial out(p.size());
+  for (std::size_t j = 0; j < p.size(); ++j) out[j] = p[j].real();  // conjugate pairs: imaginary parts cancel
+  return out;
+}
+
+double largest_root_modulus(const Polynomial& p) {
+  const Eigen::Index n = static_cast<Eigen::Index>(p.size()) - 1;
+  if (n < 1) return 0.0;
+  Matrix companion = Matrix::Zero(n, n);  // characteristic polynomial z^n + (p_1/p_0) z^(n-1) + ..
+  for (Eigen::Index j = 0; j < n; ++j) companion(0, j) = -p[static_cast<std::size_t>(j + 1)] / p[0];
+  if (n > 1) companion.bottomLeftCorner(n - 1, n - 1).setIdentity();
+  return companion.eigenvalues().cwiseAbs().maxCoeff();
+}
+
+TransferMatrix transfer_matrix(const Realization& r) {
+  const int ny = static_cast<int>(r.c.rows()), nu = static_cast<int>(r.b.cols());
+  const Polynomial den = characteristic_polynomial(r.a);
+  const std::size_t terms = den.size();
+  const std::vector<Matrix> h = markov_blocks(r, static_cast<int>(terms));
+  TransferMatrix tm;
+  tm.ny = ny;
+  tm.nu = nu;
+  for (int i = 0; i < ny; ++i)
+    for (int j = 0; j < nu; ++j) {
+      DiscreteTransferFunction ch;
+      ch.denominator = den;
+      ch.numerator.assign(terms, 0.0);
+      for (std::size_t k = 0; k < terms; ++k)
+        for (std::size_t l = 0; l <= k; ++l) ch.numerator[k] += den[l] * h[k - l](i, j);
+      tm.channels.push_back(std::move(ch));
+    }
+  return tm;
 }
 
 }  // namespace armpc

@@ -2,6 +2,7 @@
 #pragma once
 
 #include "core/model/armarkov_model.hpp"
+#include "core/model/transfer_function.hpp"
 
 namespace armpc {
 
@@ -17,5 +18,22 @@ Realization minimal_realization(const ArmarkovModel& model, double tol = 1e-9);
 /// Output of a realization over an input sequence (columns are samples), zero initial state:
 /// numerically safe for any length, unlike the free run of the non-minimal ARMarkov recursion.
 Matrix simulate(const Realization& r, const Matrix& inputs);
+
+/// Markov blocks D, CB, CAB, .. (length blocks).
+std::vector<Matrix> markov_blocks(const Realization& r, int length);
+
+/// det(I - A z^-1) = 1 + a_1 z^-1 + .. + a_n z^-n, from the eigenvalues of A.
+Polynomial characteristic_polynomial(const Matrix& a);
+
+/// Largest |z| over the roots of p[0] z^n + p[1] z^(n-1) + .. + p[n] (p in z^-1, p[0] != 0): the
+/// poles of 1/p; 0 for a constant.
+double largest_root_modulus(const Polynomial& p);
+
+/// The realization's transfer matrix G(z) = C (zI - A)^-1 B + D, every channel over the common
+/// denominator det(I - A z^-1): its numerator is the first n + 1 terms of det(I - A z^-1) times
+/// the impulse response D, CB, CAB, .. (the higher terms vanish by Cayley-Hamilton). So a
+/// state-space model (an ERA realization, thesis 9.9) runs as a transfer-function plant and
+/// converts exactly to ARMarkov form (2.11-2.18).
+TransferMatrix transfer_matrix(const Realization& r);
 
 }  // namespace armpc

@@ -10,7 +10,12 @@
 #include <random>
 #include <regex>
 
+#include "config/csv_table.hpp"
+#include "config/model_config.hpp"
+#include "core/ident/fit.hpp"
+#include "core/model/realization.hpp"
 #include "core/sim/plant.hpp"
+#include "unit/ident/ident_test_support.hpp"
 #include "unit/tools/tool_test_support.hpp"
 
 using namespace armpc;
@@ -149,4 +154,188 @@ TEST(ArmpcOptions, TuneRefusesANegativeWeightBound) {
   const ToolRun alpha = run("tune /nonexistent.yaml --target min-cost --min -0.5");
   EXPECT_EQ(alpha.status, 2) << alpha.output;
   EXPECT_NE(alpha.output.find("alpha bounds must lie in [0, 1]"), std::string::npos) << alpha.output;
+}
+
+namespace {
+// Open-loop PRBS data of a transfer-matrix plant with white measurement noise (the core
+// simulator, not the ARMarkov recursion), written as a CSV with a text column.
+// noise_num / noise_den: the filter of the noise e on each output (white by default).
+void write_plant_data(const fs::path& path, const TransferMatrix& tm, long samples, double sigma, unsigned seed,
+                      const Polynomial& noise_num = {1.0}, const Polynomial& noise_den = {1.0}) {
+  std::vector<sim::NoiseSpec> noise;
+  for (int i = 0; i < tm.ny; ++i) noise.push_back({i, sigma * sigma, noise_num, noise_den});
+  sim::TransferFunctionPlant plant(tm, {}, noise, seed);
+  plant.reset(Vector::Zero(tm.nu));
+  std::mt19937 rng(seed + 1);
+  std::bernoulli_distribution coin(0.5);
+  std::ofstream out(path);
+  out << "k,note";
+  for (int j = 0; j < tm.nu; ++j) out << ",u" << j + 1;
+  for (int i = 0; i < tm.ny; ++i) out << ",y" << i + 1;
+  out << "\n";
+  out.precision(17);
+  for (long k = 0; k < samples; ++k) {
+    const Vector y = plant.measure();
+    Vector u(tm.nu);
+    for (int j = 0; j < tm.nu; ++j) u(j) = coin(rng) ? 1.0 : -1.0;
+    out << k << ",open loop";
+    for (int j = 0; j < tm.nu; ++j) out << "," << u(j);
+    for (int i = 0; i < tm.ny; ++i) out << "," << y(i);
+    out << "\n";
+    plant.apply(u);
+  }
+}
+
+double max_abs_difference(const std::vector<Matrix>& a, const std::vector<Matrix>& b) {
+  double d = 0.0;
+  for (std::size_t k = 0; k < std::min(a.size(), b.size()); ++k) d = std::max(d, (a[k] - b[k]).cwiseAbs().maxCoeff());
+  return d;
+}
+}  // namespace
+
+// The issue that started the one CSV reader: simulate's trace has text columns (solver path,
+// status); identify reads it as written.
+TEST_F(Identify, ReadsTheCsvThatSimulateWrites) {
+  const fs::path csv = dir_ / "out.csv", model = dir_ / "m.yaml";
+  const ToolRun sim = run("simulate " + std::string(ARMPC_SOURCE_DIR) + "/deploy/examples/thesis-siso.yaml --csv " +
+                          csv.string() + " --quiet");
+  ASSERT_EQ(sim.status, 0) << sim.output;
+  const ToolRun id = run("identify " + csv.string() + " --inputs u1 --outputs y1 --mu 10 --n 3 --out " + model.string());
+  ASSERT_EQ(id.status, 0) << id.output;
+  EXPECT_TRUE(fs::exists(model));
+  // A selected text column is named with its line and column.
+  const ToolRun text = run("identify " + csv.string() + " --inputs path_armpc --outputs y1 --mu 10 --n 3 --out " +
+                           (dir_ / "x.yaml").string());
+  EXPECT_EQ(text.status, 2) << text.output;
+  EXPECT_NE(text.output.find("out.csv:2: path_armpc (column 7): expected a number, got \"unconstrained\""), std::string::npos)
+      << text.output;
+}
+
+// Each method recovers the thesis plant (2.38) from its noisy data: the model file's Markov
+// blocks and its realization's impulse response against the plant's own, and for ERA the
+// realization's order. (Beyond the mu blocks an ARMarkov model from noisy data extends its
+// response through extra poles that no longer cancel exactly: not compared.)
+TEST_F(Identify, EachMethodRecoversAKnownPlant) {
+  const TransferMatrix tm{1, 1, {ident_test::thesis_plant_2_38()}};
+  const fs::path data = dir_ / "siso.csv";
+  write_plant_data(data, tm, 3000, 0.002, 21);
+  const auto h_true = impulse_response(tm, 30);
+  double h_max = 0.0;
+  for (const auto& h : h_true) h_max = std::max(h_max, h.cwiseAbs().maxCoeff());
+  for (const std::string method : {"ls", "rls", "era"}) {
+    const fs::path model = dir_ / ("m-" + method + ".yaml");
+    const ToolRun id = run("identify " + data.string() + " --inputs u1 --outputs y1 --mu 10 --n 3 --detrend none --method " +
+                           method + (method == "era" ? " --era-order 3" : "") + " --out " + model.string());
+    ASSERT_EQ(id.status, 0) << method << "\n" << id.output;
+    const config::ModelFile f = config::read_model_file(model.string());
+    const double err = max_abs_difference(f.model.markov_blocks, h_true);
+    ASSERT_TRUE(f.metadata.realization.has_value()) << method;
+    const double err_r = max_abs_difference(markov_blocks(*f.metadata.realization, 30), h_true);
+    std::printf("[ %s ] max |h_j - h_j true|: Markov blocks %.3g, realization over 30 blocks %.3g (max |h| %.3g)\n",
+                method.c_str(), err, err_r, h_max);
+    EXPECT_LT(err, 0.02 * h_max) << method;
+    EXPECT_LT(err_r, 0.02 * h_max) << method << ": the realization";
+    if (method == "era") {
+      EXPECT_EQ(f.metadata.realization->a.rows(), 3);
+    }
+  }
+}
+
+// --noise-model: C of the disturbance model (7.1) is estimated, written into the model file and
+// read back. The data follow A y = B u + C e with C = 1 + 0.7 z^-1 (noise through C / A); with
+// mu = 1 the ARMarkov equation error is C e itself (for mu > 1 it is C e times the first mu
+// terms of 1 / A, of higher order than C).
+TEST_F(Identify, NoiseModelIsWrittenAndReadBack) {
+  const TransferMatrix tm{1, 1, {ident_test::thesis_plant_2_38()}};
+  const fs::path data = dir_ / "coloured.csv", model = dir_ / "m.yaml";
+  write_plant_data(data, tm, 5000, 0.05, 31, {1.0, 0.7}, tm.channels[0].denominator);
+  const ToolRun id = run("identify " + data.string() + " --inputs u1 --outputs y1 --mu 1 --n 3 --noise-model 1 --detrend none --out " +
+                         model.string());
+  ASSERT_EQ(id.status, 0) << id.output;
+  EXPECT_NE(id.output.find("Noise model C_i(z^-1) (7.1)"), std::string::npos) << id.output;
+  const config::ModelFile f = config::read_model_file(model.string());
+  ASSERT_EQ(f.metadata.noise_model.size(), 1u);
+  ASSERT_EQ(f.metadata.noise_model[0].size(), 2u);
+  std::printf("C(z^-1) = 1 + %.4f z^-1 (true 1 + 0.7 z^-1)\n", f.metadata.noise_model[0][1]);
+  EXPECT_NEAR(f.metadata.noise_model[0][1], 0.7, 0.08);
+  // And --method rls has no noise model to offer.
+  const ToolRun rls = run("identify " + data.string() + " --inputs u1 --outputs y1 --mu 6 --n 3 --noise-model 1 --method rls --out " +
+                          model.string());
+  EXPECT_EQ(rls.status, 2);
+  EXPECT_NE(rls.output.find("--noise-model"), std::string::npos) << rls.output;
+}
+
+namespace {
+// The thesis 2x2 plant (2.40) as a simulation file's plant: row 1's channels over a common
+// denominator of order 4, row 2's of order 5.
+const char* kThesis2x2Plant =
+    "plant:\n  transfer_function:\n"
+    "    - - {num: [0, 0.1091, 0.07], den: [1, -1.0844, 0.2636]}\n"
+    "      - {num: [0, 0.0406, -0.0113, 0.0009], den: [1, -0.6495, 0.0482]}\n"
+    "    - - {num: [0, 0.0406, -0.0299, -0.0047], den: [1, -0.7849, 0.7902]}\n"
+    "      - {num: [0, 0, 0.0077, 0.0212, 0.0036], den: [1, -1.9031, 1.1514, -0.2158]}\n";
+
+std::string closed_loop_file(const std::string& plant, const std::string& model) {
+  return "sample_time: 1.0\nsamples: 150\n" + plant + model +
+         "controllers:\n  - {id: c, prediction_horizon: 15, control_horizon: 3, move_weight: 0.5}\n"
+         "limits: {du_min: -0.5, du_max: 0.5}\n"
+         "setpoint:\n  - {k: 5, r: [1.0, 0.0]}\n  - {k: 75, r: [1.0, -0.5]}\n";
+}
+}  // namespace
+
+// A usable simulation model: on noisy data of the 2x2 plant (2.40), the ERA realization of the
+// identified Markov blocks (order from the singular values) validates in free run as well as
+// the ARMarkov predictor does with measured outputs; it then serves `armpc simulate` as the
+// plant and as the model, and `armpc analyze`. Figures computed here from the model file.
+TEST_F(Identify, RealizationFreeRunMatchesThePredictorOnA2x2Plant) {
+  const fs::path data = dir_ / "plant2x2.csv", model = dir_ / "m.yaml";
+  write_plant_data(data, ident_test::thesis_plant_2_40(), 3000, 0.05, 41);
+  const ToolRun id = run("identify " + data.string() + " --inputs u1,u2 --outputs y1,y2 --mu 20 --n auto --detrend none "
+                         "--validation 0.3 --out " + model.string() + " --plots " + (dir_ / "plots").string());
+  ASSERT_EQ(id.status, 0) << id.output;
+  const config::ModelFile f = config::read_model_file(model.string());
+  ASSERT_TRUE(f.metadata.realization.has_value());
+  const Realization& r = *f.metadata.realization;
+  const double radius = r.a.eigenvalues().cwiseAbs().maxCoeff();
+  EXPECT_LT(radius, 1.0);
+
+  // The validation record: the last 30 % of the samples, as identify splits it.
+  const config::CsvTable t = config::read_csv_table(data.string());
+  const Matrix y = t.signals({"y1", "y2"}), u = t.signals({"u1", "u2"});
+  const Eigen::Index split = 2100, nv = y.cols() - split;
+  const Matrix yv = y.rightCols(nv), uv = u.rightCols(nv);
+  const ident::FitReport armarkov = ident::evaluate_fit(f.model, yv, uv);
+  const Matrix free_run = simulate(r, uv);  // from rest at the record's start, inputs only
+  const Vector era = ident::nrmse_percent(yv, free_run, armarkov.first_sample);
+  for (int i = 0; i < 2; ++i) {
+    std::printf("y%d: NRMSE %%, validation: predictor %.2f, ARMarkov free run %.2f, realization (order %ld) free run %.2f\n",
+                i + 1, armarkov.prediction_nrmse_percent(i), armarkov.simulation_nrmse_percent(i),
+                static_cast<long>(r.a.rows()), era(i));
+    EXPECT_LT(era(i), armarkov.prediction_nrmse_percent(i) + 1.0) << "y" << i + 1;
+  }
+  EXPECT_TRUE(fs::exists(dir_ / "plots" / "fit.dat"));
+  EXPECT_TRUE(fs::exists(dir_ / "plots" / "steps.dat"));
+
+  // The realization as the plant and as the model: the closed loop on it costs what the true
+  // plant's does (same controller, same realization model).
+  const std::string use_realization = "model: {model_file: m.yaml, use: realization, mu: 15, n: auto}\n";
+  std::ofstream(dir_ / "true-plant.yaml") << closed_loop_file(kThesis2x2Plant, use_realization);
+  std::ofstream(dir_ / "realization-plant.yaml") << closed_loop_file("plant: {model_file: m.yaml}\n", use_realization);
+  const ToolRun on_true = run("simulate " + (dir_ / "true-plant.yaml").string());
+  const ToolRun on_real = run("simulate " + (dir_ / "realization-plant.yaml").string());
+  ASSERT_EQ(on_true.status, 0) << on_true.output;
+  ASSERT_EQ(on_real.status, 0) << on_real.output;
+  const double j_true = cost_of(on_true.output), j_real = cost_of(on_real.output);
+  std::printf("cost J: true plant %.5g, realization as the plant %.5g\n", j_true, j_real);
+  ASSERT_GT(j_true, 0.0);
+  EXPECT_LT(std::abs(j_real - j_true), 0.1 * j_true);
+  const ToolRun analyze = run("analyze " + (dir_ / "realization-plant.yaml").string() + " --out " + (dir_ / "an").string());
+  EXPECT_EQ(analyze.status, 0) << analyze.output;
+  // A model file without a realization cannot be a plant; the message says why.
+  const fs::path short_mu = dir_ / "short.yaml";
+  ASSERT_EQ(run("identify " + data.string() + " --inputs u1,u2 --outputs y1,y2 --mu 2 --n 4 --out " + short_mu.string()).status, 0);
+  std::ofstream(dir_ / "no-realization.yaml") << closed_loop_file("plant: {model_file: short.yaml}\n", use_realization);
+  const ToolRun none = run("simulate " + (dir_ / "no-realization.yaml").string());
+  EXPECT_EQ(none.status, 2);
+  EXPECT_NE(none.output.find("has no realization"), std::string::npos) << none.output;
 }
