@@ -222,12 +222,35 @@ void print_realization(const ident::StateSpaceRealization& r, bool quiet) {
             << num(100 * r.share, 5) << " % of the singular values, 9.10)\n";
 }
 
+double spectral_radius(const Matrix& a) { return a.rows() ? a.eigenvalues().cwiseAbs().maxCoeff() : 0.0; }
+
+// ERA with the order from the singular values (9.10); with --era-order auto, the largest order
+// up to that one whose realization is stable: the last states of a short, noisy record of
+// Markov blocks can model the noise with a pole outside the unit circle.
+ident::StateSpaceRealization stable_era(const IdentifyOptions& o, const std::vector<Matrix>& blocks) {
+  ident::EraOptions eo = era_options(o);
+  ident::StateSpaceRealization r = ident::era_realization(blocks, eo);
+  const int share_order = r.order;
+  while (eo.order == 0 && r.order > 1 && spectral_radius(r.A) >= 1.0) {
+    ident::EraOptions lower = eo;
+    lower.order = r.order - 1;
+    r = ident::era_realization(blocks, lower);
+  }
+  if (r.order < share_order && !o.quiet)
+    std::cout << "\n  the share's order " << share_order << " gave an unstable realization; the largest stable order is "
+              << r.order << "\n";
+  if (spectral_radius(r.A) >= 1.0 && !o.quiet)
+    std::cout << "  note: the realization is unstable (spectral radius " << num(spectral_radius(r.A))
+              << "): the Markov blocks do not\n  cover the plant's slow dynamics; identify with a larger --mu\n";
+  return r;
+}
+
 // ERA from the least-squares Markov blocks; the model is the realization's exact ARMarkov form
 // with the same mu (its residual order the realization's minimum), so its mu - 1 extra poles
 // cancel exactly and its free run is the realization's.
 Estimate estimate_era(const IdentifyOptions& o, const PreparedData& d, int n) {
   Estimate e = estimate_least_squares(o, d, n);
-  const ident::StateSpaceRealization r = ident::era_realization(e.model.markov_blocks, era_options(o));
+  const ident::StateSpaceRealization r = stable_era(o, e.model.markov_blocks);
   print_realization(r, o.quiet);
   const TransferMatrix tm = transfer_matrix(r.system());
   const int n_era = minimum_residual_order(tm);
@@ -346,12 +369,8 @@ std::optional<Realization> realize(const IdentifyOptions& o, const ArmarkovModel
     if (!o.quiet) std::cout << "\nno realization: ERA needs mu >= 3 Markov blocks (9.2.1)\n";
     return std::nullopt;
   }
-  const ident::StateSpaceRealization r = ident::era_realization(model.markov_blocks, era_options(o));
+  const ident::StateSpaceRealization r = stable_era(o, model.markov_blocks);
   if (o.method != "era") print_realization(r, o.quiet);
-  const double radius = r.A.eigenvalues().cwiseAbs().maxCoeff();
-  if (radius >= 1.0 && !o.quiet)
-    std::cout << "  note: the realization is unstable (spectral radius " << num(radius) << "): the Markov blocks do not\n"
-                 "  cover the plant's slow dynamics; identify with a larger --mu or give --era-order\n";
   return r.system();
 }
 

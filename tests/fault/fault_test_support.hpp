@@ -18,6 +18,7 @@
 
 #include "dds/qos.hpp"
 #include "dds/sample_endpoints.hpp"
+#include "../support/csv.hpp"
 #include "runtime_test_support.hpp"
 
 namespace armpc::fault_testing {
@@ -98,13 +99,8 @@ struct FaultRow {
 // '\n' is a row being written (the reader can see part of a write), not a row.
 inline std::vector<FaultRow> read_fault_log(const std::string& path) {
   std::vector<FaultRow> rows;
-  std::ifstream in(path);
-  std::string line;
-  std::getline(in, line);  // header: k,seq,fault,delay_s,copies,answer,state,path,alpha,y1,u1,du1
-  while (std::getline(in, line) && !in.eof()) {
-    std::vector<std::string> c;
-    std::stringstream ss(line);
-    for (std::string cell; std::getline(ss, cell, ',');) c.push_back(cell);
+  // header: k,seq,fault,delay_s,copies,answer,state,path,alpha,y1,u1,du1
+  for (std::vector<std::string> c : armpc::testing::read_text_csv(path).rows) {
     while (c.size() < 12) c.emplace_back();
     FaultRow r;
     r.k = std::stol(c[0]);

@@ -91,6 +91,17 @@ foreach(src ${ARMPC_CLIENT_INTEGRATION_TESTS})
   math(EXPR domain "${domain} + 1")
 endforeach()
 
+# The tutorial (docs/tutorial.md) as a user runs it, domain 99 (the top of the clients' range):
+# armpc excite -> armpc-plant --open-loop -> armpc identify -> loops file -> --check-config ->
+# armpc-service with armpc-plant in lock-step. The script runs the document's command block.
+add_test(NAME clients_tutorial
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/clients/tutorial.sh ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
+set_tests_properties(clients_tutorial PROPERTIES
+  ENVIRONMENT "CYCLONEDDS_URI=file://${ARMPC_LOOPBACK_XML};ARMPC_DDS_DOMAIN=99;ARMPC_DDS_TAG=${ARMPC_TEST_DDS_TAG}"
+  RESOURCE_LOCK armpc_dds_domain_99
+  TIMEOUT 300
+  LABELS "integration;dds")
+
 # DDS Security (domains 190..199): the real service and clients with the builtin plugins and a
 # PKI that deploy/security/make-pki.sh makes at test time (needs openssl).
 find_program(ARMPC_OPENSSL openssl REQUIRED)

@@ -12,6 +12,7 @@
 
 #include "dds/qos.hpp"
 #include "dds/sample_endpoints.hpp"
+#include "../../support/csv.hpp"
 #include "runtime_test_support.hpp"
 
 using namespace armpc;
@@ -22,30 +23,8 @@ using armpc::testing::TempDir;
 #ifdef ARMPC_MONITOR_EXE
 namespace {
 
-struct Table {
-  std::vector<std::string> header;
-  std::vector<std::vector<std::string>> rows;
-  std::size_t col(const std::string& name) const {
-    for (std::size_t i = 0; i < header.size(); ++i)
-      if (header[i] == name) return i;
-    throw std::runtime_error("no column " + name);
-  }
-};
-
-Table read_table(const std::string& path) {
-  Table t;
-  std::ifstream in(path);
-  std::string line;
-  auto split = [](const std::string& l) {
-    std::vector<std::string> cells;
-    std::stringstream ss(l);
-    for (std::string c; std::getline(ss, c, ',');) cells.push_back(c);
-    return cells;
-  };
-  if (std::getline(in, line)) t.header = split(line);
-  while (std::getline(in, line)) t.rows.push_back(split(line));
-  return t;
-}
+using Table = armpc::testing::TextCsv;
+Table read_table(const std::string& path) { return armpc::testing::read_text_csv(path); }
 
 std::string simulation_yaml(long samples) {
   return "sample_time: 1.0\nsamples: " + std::to_string(samples) +

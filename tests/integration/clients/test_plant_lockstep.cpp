@@ -16,6 +16,7 @@
 #include "core/sim/closed_loop.hpp"
 #include "dds/qos.hpp"
 #include "dds/sample_endpoints.hpp"
+#include "../../support/csv.hpp"
 #include "runtime_test_support.hpp"
 
 using namespace armpc;

@@ -14,6 +14,7 @@
 #include "config/config_node.hpp"
 #include "config/loop_config.hpp"
 #include "runtime/loop_runtime.hpp"
+#include "../../support/csv.hpp"
 #include "runtime_test_support.hpp"
 #include "service_peer.hpp"
 
@@ -246,15 +247,12 @@ TEST(Supervisor, TwoSupervisorsAndAMonitorOnOneLoopAllSeeTheLastTuningBySeq) {
   EXPECT_NE(b.log().find("final alpha " + won), std::string::npos);
   // The monitor's last row is the winner's alpha.
   EXPECT_EQ(monitor.stop(), 0) << monitor.log();
-  std::ifstream in(csv);
-  std::string line, last;
-  while (std::getline(in, line))
-    if (line.find(",race,") != std::string::npos) last = line;
-  ASSERT_FALSE(last.empty()) << monitor.log();
-  std::stringstream cells(last);
-  std::string cell;
-  for (int i = 0; i < 4; ++i) std::getline(cells, cell, ',');  // time_s, loop, state, alpha
-  EXPECT_EQ(std::stod(cell), win.alpha) << last;
+  const armpc::testing::TextCsv rec = armpc::testing::read_text_csv(csv);
+  const std::vector<std::string>* last = nullptr;
+  for (const auto& row : rec.rows)
+    if (row[rec.col("loop")] == "race") last = &row;
+  ASSERT_NE(last, nullptr) << monitor.log();
+  EXPECT_EQ(std::stod((*last)[rec.col("alpha")]), win.alpha);
   EXPECT_EQ(service.stop(), 0) << service.log();
 }
 

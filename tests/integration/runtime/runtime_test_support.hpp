@@ -67,63 +67,6 @@ inline std::string read_text(const std::string& path) {
   return s.str();
 }
 
-// A CSV of numbers with a header row (e.g. an armpc-plant trace).
-struct Csv {
-  std::vector<std::string> header;
-  std::vector<std::vector<double>> rows;
-  std::size_t col(const std::string& name) const {
-    for (std::size_t i = 0; i < header.size(); ++i)
-      if (header[i] == name) return i;
-    throw std::runtime_error("no column " + name);
-  }
-};
-
-inline std::vector<std::string> csv_cells(const std::string& line) {
-  std::vector<std::string> cells;
-  std::stringstream r(line);
-  for (std::string cell; std::getline(r, cell, ',');) cells.push_back(cell);
-  return cells;
-}
-
-inline Csv read_csv(const std::string& path) {
-  Csv c;
-  std::ifstream in(path);
-  std::string line;
-  if (!std::getline(in, line)) return c;
-  c.header = csv_cells(line);
-  while (std::getline(in, line)) {
-    std::vector<double> row;
-    for (const std::string& cell : csv_cells(line)) row.push_back(std::stod(cell));
-    c.rows.push_back(row);
-  }
-  return c;
-}
-
-// Some numeric columns of a CSV with a header row whose other columns may be text (an
-// `armpc simulate` trace has solver paths), by name. Lines starting with `#` before the header
-// are comments (as `armpc identify` reads them).
-inline std::map<std::string, std::vector<double>> read_csv_columns(const std::string& path,
-                                                                   const std::vector<std::string>& names) {
-  std::ifstream in(path);
-  std::string line;
-  std::map<std::string, std::vector<double>> out;
-  do {
-    if (!std::getline(in, line)) return out;
-  } while (!line.empty() && line[0] == '#');
-  const std::vector<std::string> header = csv_cells(line);
-  std::map<std::string, std::size_t> index;
-  for (const auto& n : names) {
-    const auto it = std::find(header.begin(), header.end(), n);
-    if (it == header.end()) throw std::runtime_error(path + ": no column " + n);
-    index[n] = static_cast<std::size_t>(it - header.begin());
-  }
-  while (std::getline(in, line)) {
-    const std::vector<std::string> cells = csv_cells(line);
-    for (const auto& n : names) out[n].push_back(std::stod(cells.at(index[n])));
-  }
-  return out;
-}
-
 // A child process (inheriting the environment: CYCLONEDDS_URI and ARMPC_DDS_DOMAIN come from
 // ctest) with stdout and stderr in a log file. The destructor ends it by its PID: SIGTERM, then
 // SIGKILL if it has not exited within the grace period. A test that is itself killed (a ctest

@@ -24,6 +24,7 @@
 #include "dds/qos.hpp"
 #include "dds/sample_endpoints.hpp"
 #include "runtime/standby.hpp"
+#include "../../support/csv.hpp"
 #include "runtime_test_support.hpp"
 
 using namespace armpc;

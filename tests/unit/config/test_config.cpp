@@ -18,6 +18,7 @@
 #include "config/simulation_config.hpp"
 #include "config/trace_csv.hpp"
 #include "integration/runtime/runtime_test_support.hpp"
+#include "support/csv.hpp"
 
 using namespace armpc;
 using namespace armpc::config;
@@ -824,23 +825,8 @@ TEST(ArmpcSimulate, PreviewExampleMovesAheadAndKeepsTheOutputLimit) {
   const auto csv = scratch_dir() / "preview.csv";
   const ProcessResult r = run_armpc("simulate '" + source_dir() + "/deploy/examples/thesis-siso-preview.yaml' --csv '" + csv.string() + "'");
   ASSERT_EQ(r.exit_code, 0) << r.output;
-  std::ifstream in(csv);
-  std::string line;
-  std::getline(in, line);
-  std::vector<std::string> header;
-  std::stringstream hs(line);
-  for (std::string c; std::getline(hs, c, ',');) header.push_back(c);
-  const auto col = [&](const char* name) { return std::find(header.begin(), header.end(), name) - header.begin(); };
-  const auto iy = col("y1"), iu = col("u1");
-  ASSERT_LT(static_cast<std::size_t>(std::max(iy, iu)), header.size()) << line;
-  std::vector<double> y, u;
-  while (std::getline(in, line)) {
-    std::vector<std::string> cells;
-    std::stringstream ls(line);
-    for (std::string c; std::getline(ls, c, ',');) cells.push_back(c);
-    y.push_back(std::stod(cells.at(static_cast<std::size_t>(iy))));
-    u.push_back(std::stod(cells.at(static_cast<std::size_t>(iu))));
-  }
+  auto trace = armpc::testing::read_csv_columns(csv.string(), {"y1", "u1"});
+  const std::vector<double> y = trace["y1"], u = trace["u1"];
   ASSERT_EQ(y.size(), 160u);
   EXPECT_GT(u.at(15), 0.05) << "moving before the step at k = 20";
   EXPECT_EQ(u.at(5), 0.0) << "not before it is within the horizon";
@@ -885,6 +871,7 @@ TEST(ConfigReadme, ExamplesInTheConfigurationReferenceParse) {
   EXPECT_EQ(model.model.mu(), 2);
   EXPECT_EQ(model.model.ar_blocks[0](0, 0), -0.8);
   EXPECT_EQ(model.metadata.output_names, std::vector<std::string>{"temperature"});
+  EXPECT_EQ(model.metadata.noise_model, (std::vector<Polynomial>{{1.0, -0.5}}));
 }
 
 // --- the cost J (6.35) as the thesis counts it ------------------------------------------------

@@ -13,6 +13,7 @@
 #include "config/simulation_config.hpp"
 #include "core/analysis/loop_analysis.hpp"
 #include "integration/runtime/runtime_test_support.hpp"
+#include "support/csv.hpp"
 #include "unit/tools/tool_test_support.hpp"
 
 using namespace armpc;
