@@ -89,7 +89,8 @@ int run_excite(const ExciteOptions& o) {
   if (!o.quiet)
     std::cout << "armpc excite: " << o.signal << ", " << o.inputs << " input(s), " << o.samples << " samples, switching every "
               << e.switching_samples << " sample(s)" << (o.signal == "prbs" ? ", seed " + std::to_string(o.seed) : "")
-              << "\n  " << o.out << " (columns k, t, u1..u" << o.inputs << ")\n";
+              << "\n  " << o.out << " (columns k, t, " << (o.inputs == 1 ? std::string("u1") : "u1..u" + std::to_string(o.inputs))
+              << ")\n";
   return exit_ok;
 }
 

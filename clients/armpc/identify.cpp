@@ -362,6 +362,32 @@ void print_fit_table(const PreparedData& d, const RecordFit& train, const Record
                  "  is the model to simulate with.\n";
 }
 
+// The step responses in figures: the identified Markov blocks summed to k = mu - 1 (the data's
+// estimate, with its band) and the realization's steady-state gain C (I - A)^-1 B.
+void print_step_table(const IdentifyOptions& o, const PreparedData& d, const Estimate& e, const ArmarkovModel& model,
+                      const std::optional<Realization>& realization) {
+  if (o.quiet) return;
+  const int last = model.mu() - 1;
+  Matrix step = Matrix::Zero(model.ny(), model.nu());
+  for (const Matrix& h : model.markov_blocks) step += h;
+  const bool stable = realization && spectral_radius(realization->a) < 1.0;
+  const Matrix gain = stable ? Matrix(realization->c * (Matrix::Identity(realization->a.rows(), realization->a.rows()) -
+                                                        realization->a).inverse() * realization->b + realization->d)
+                             : Matrix();
+  const bool band = !e.rows.empty() && o.method == "ls" && last > 0;
+  std::cout << "\nStep responses (" << (o.plots.empty() ? "--plots DIR draws them" : "steps.png") << "): at k = " << last
+            << " from the Markov blocks, and the realization's steady-state gain\n";
+  TextTable t;
+  t.column("output", TextTable::Align::left).column("input", TextTable::Align::left).column("step(" + std::to_string(last) + ")")
+      .column("+-").column("realization gain");
+  for (int i = 0; i < model.ny(); ++i)
+    for (int c = 0; c < model.nu(); ++c)
+      t.row({d.output_names[static_cast<std::size_t>(i)], d.input_names[static_cast<std::size_t>(c)], num(step(i, c)),
+             band ? num(d.y_scale(i) / d.u_scale(c) * step_halfwidth(e, i, c, last)) : "-",
+             stable ? num(gain(i, c)) : "-"});
+  t.print(std::cout);
+}
+
 // The minimal realization written beside the ARMarkov model: ERA of the model's Markov blocks
 // (plant units). None when the blocks are too few for a Hankel matrix (mu < 3).
 std::optional<Realization> realize(const IdentifyOptions& o, const ArmarkovModel& model) {
@@ -422,7 +448,7 @@ void write_plots(const IdentifyOptions& o, const PreparedData& d, const Estimate
       for (int i = 0; i < ny; ++i)
         for (int c = 0; c < nu; ++c) {
           const bool in_data = k < model.mu();
-          const bool band = in_data && k > 0 && !e.rows.empty() && o.method != "rls";
+          const bool band = in_data && k > 0 && !e.rows.empty() && o.method == "ls";
           f << ' ' << (in_data ? steps[static_cast<std::size_t>(k)](i, c) : NAN) << ' '
             << (band ? d.y_scale(i) / d.u_scale(c) * step_halfwidth(e, i, c, k) : 0.0) << ' '
             << (realization ? real_step[static_cast<std::size_t>(k)](i, c) : NAN);
@@ -488,6 +514,7 @@ int run_identify(const IdentifyOptions& o) {
   const RecordFit valid = fit_record(model, realization, d.yd.trend.remove(d.split.validation_outputs, d.split.split),
                                      d.ud.trend.remove(d.split.validation_inputs, d.split.split), o.type_i);
   if (!o.quiet) print_fit_table(d, train, valid, o.mu);
+  print_step_table(o, d, e, model, realization);
   if (!o.plots.empty()) write_plots(o, d, e, model, realization, valid);
 
   config::ModelMetadata meta;

@@ -118,7 +118,12 @@ void bind_model(py::module_& m) {
       "write_model",
       [](const std::string& path, const ArmarkovModel& model, double sample_time, std::vector<std::string> inputs,
          std::vector<std::string> outputs, std::string description) {
-        config::write_model_file(path, model, {sample_time, std::move(inputs), std::move(outputs), std::move(description)});
+        config::ModelMetadata md;
+        md.sample_time = sample_time;
+        md.input_names = std::move(inputs);
+        md.output_names = std::move(outputs);
+        md.description = std::move(description);
+        config::write_model_file(path, model, md);
       },
       py::arg("path"), py::arg("model"), py::arg("sample_time"), py::arg("input_names") = std::vector<std::string>{},
       py::arg("output_names") = std::vector<std::string>{}, py::arg("description") = "");

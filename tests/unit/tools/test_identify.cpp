@@ -339,3 +339,35 @@ TEST_F(Identify, RealizationFreeRunMatchesThePredictorOnA2x2Plant) {
   EXPECT_EQ(none.status, 2);
   EXPECT_NE(none.output.find("has no realization"), std::string::npos) << none.output;
 }
+
+// armpc excite writes what armpc-plant --open-loop reads (u1..u_nu by the one CSV reader): the
+// PRBS holds each bit for the switching time, around the offset; bad options are exit 2 naming
+// the option, before anything is written.
+TEST(ArmpcExcite, WritesAHeldPrbsAndRefusesBadOptions) {
+  const fs::path dir = fs::temp_directory_path() / ("armpc-excite-" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const fs::path out = dir / "test.csv";
+  const ToolRun ok = run("excite --inputs 2 --amplitude 0.5,2 --offset 1 --switching-time 4 --sample-time 2 --samples 90 --out " +
+                         out.string());
+  ASSERT_EQ(ok.status, 0) << ok.output;
+  const config::CsvTable t = config::read_csv_table(out.string());
+  const Matrix u = t.signals({"u1", "u2"});
+  ASSERT_EQ(u.cols(), 90);
+  EXPECT_EQ(t.numbers("t")[3], 6.0);
+  for (Eigen::Index k = 0; k < u.cols(); ++k) {
+    EXPECT_EQ(std::abs(u(0, k) - 1.0), 0.5);
+    EXPECT_EQ(std::abs(u(1, k) - 1.0), 2.0);
+    if (k % 2) {
+      EXPECT_EQ(u.col(k), u.col(k - 1)) << "a bit is two samples (4 s at Ts 2 s)";
+    }
+  }
+  for (const std::string bad : {"--switching-time 3 --sample-time 2", "--amplitude 1,2,3 --inputs 2", "--amplitude 0",
+                                "--offset x", "--signal chirp", "--samples 0"}) {
+    const ToolRun r = run("excite " + bad + " --out " + (dir / "bad.csv").string());
+    EXPECT_EQ(r.status, 2) << bad << "\n" << r.output;
+    const std::string option = bad.substr(0, bad.find(' '));
+    EXPECT_NE(r.output.find(option), std::string::npos) << bad << "\n" << r.output;
+    EXPECT_FALSE(fs::exists(dir / "bad.csv")) << bad;
+  }
+  fs::remove_all(dir);
+}
