@@ -1,7 +1,7 @@
 #!/bin/bash
 # Runs docs/tutorial.md's command block exactly as written, from the repository root, with T
 # a temporary directory and build/ the build tree under test; then checks the closed loop
-# reached the setpoint. ctest gives CYCLONEDDS_URI, ARMPC_DDS_DOMAIN and ARMPC_DDS_TAG. The
+# reached the setpoint and that a replay of the test's data runs. ctest gives CYCLONEDDS_URI, ARMPC_DDS_DOMAIN and ARMPC_DDS_TAG. The
 # service the block starts is ended by its PID (svc) whatever happens.
 set -euo pipefail
 src=$1 bin=$2
@@ -29,4 +29,10 @@ awk -F, 'NR == 1 { for (i = 1; i <= NF; i++) if ($i == "y1") c = i; next }
                              exit (m > 0.95 && m < 1.05) ? 0 : 1 }' "$T/closed-loop.csv"
 test -s "$T/plots/fit.png" && test -s "$T/plots/steps.png"
 grep -q '^realization:' "$T/model.yaml"
+# The plant's replay reads the open-loop trace (text-free, y1 and u1 columns) through the one
+# CSV reader: 30 replayed samples, each answered by the service.
+build/service/armpc-service --config "$T/loops.yaml" & svc=$!
+build/clients/plant/armpc-plant --loop tutorial --replay "$T/data.csv" --sample-time 1 --samples 30 --csv "$T/replay.csv"
+kill "$svc"; wait "$svc"; svc=
+test "$(grep -c . "$T/replay.csv")" -eq 31
 echo "tutorial: every step ran"
