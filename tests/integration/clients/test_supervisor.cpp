@@ -169,6 +169,11 @@ TEST(Supervisor, DemoLoopsBlendAtHalf) {
     statuses.take_each([&](const StatusSample& s, const dds_sample_info_t&) { last[s.loop_id] = s; });
     return last.count(loop) ? last[loop].alpha : -1.0;
   };
+  // The service certifies both blends before it publishes a Status (seconds of CPU for the 2x2
+  // pair, more on a loaded machine): the supervisor's 30 s wait starts once the loops are up.
+  ASSERT_TRUE(eventually([&] { return alpha_of("demo-siso") >= 0.0 && alpha_of("demo-2x2") >= 0.0; },
+                         std::chrono::seconds(90)))
+      << service.log();
   for (const std::string loop : {"demo-siso", "demo-2x2"}) {
     EXPECT_EQ(run({ARMPC_SUPERVISOR_EXE, "set", "--loop", loop, "--alpha", "0.5", "--wait", "30"}, dir, loop + ".log"), 0)
         << armpc::testing::read_text(dir.file(loop + ".log"));
