@@ -7,7 +7,7 @@
 #   ARMPC_BENCH_BUILD_DIR=dir ...   # build directory (default build-bench)
 #   ARMPC_BENCH_JOBS=N ...          # parallel compile jobs (default 2)
 #   ARMPC_BENCH_QUICK=1 ...         # fewer repetitions and short scale runs, for a smoke run
-#   ARMPC_BENCH_ONLY="a b" ...      # only these parts: core qp dds scale
+#   ARMPC_BENCH_ONLY="a b" ...      # only these parts: core qp dds startup workers scale
 #   ARMPC_BENCH_SUMMARY_OF=file     # only print the summary table of a saved bench.sh output
 #
 # Parts:
@@ -15,6 +15,9 @@
 #   qp     bench_qp: every stage of the constrained move problem and the whole chain
 #   dds    dds_pingpong (raw Cyclone C, two processes and one) and armpc_load latency (through
 #          armpc-service), run back to back: the ratio of their p50 is the figure
+#   startup  armpc_load scale of 10,000 loops sharing 4 designs (start-up time, every seq 1
+#          answered) and of 1,000 loops
+#   workers  armpc_load scale of 2,000 loops with 1, 2 and 4 workers: service CPU per sample
 #   scale  armpc_load search: the largest number of SISO loops one armpc-service answers at
 #          10 Hz with zero deadline misses, unconstrained and constrained, with its CPU
 #
@@ -25,7 +28,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 build=${ARMPC_BENCH_BUILD_DIR:-build-bench}
 jobs=${ARMPC_BENCH_JOBS:-2}
-only=${ARMPC_BENCH_ONLY:-core qp dds scale}
+only=${ARMPC_BENCH_ONLY:-core qp dds startup workers scale}
 quick=${ARMPC_BENCH_QUICK:-}
 want() { [[ " $only " == *" $1 "* ]]; }
 
@@ -89,6 +92,22 @@ if want dds; then
   ARMPC_DDS_DOMAIN=201 run "dds_pingpong (one process)" "$bin/dds_pingpong" "$rt" --in-process
   ARMPC_DDS_DOMAIN=202 run "armpc_load latency" "$bin/armpc_load" latency --service "$service" --round-trips "$rt"
 fi
+if want startup; then
+  n=10000
+  [ -n "$quick" ] && n=1000
+  ARMPC_DDS_DOMAIN=205 run "armpc_load scale ($n loops, 4 designs: start-up)" "$bin/armpc_load" scale --service "$service" \
+    --loops "$n" --designs 4 --rate 10 --seconds 5 --workers 2 --tag startup_many
+  ARMPC_DDS_DOMAIN=206 run "armpc_load scale (1000 loops: every seq 1)" "$bin/armpc_load" scale --service "$service" \
+    --loops 1000 --rate 10 --seconds 5 --workers 2 --tag startup_1000
+fi
+if want workers; then
+  secs=10
+  [ -n "$quick" ] && secs=3
+  for w in 1 2 4; do
+    ARMPC_DDS_DOMAIN=207 run "armpc_load scale (2000 loops, $w workers)" "$bin/armpc_load" scale --service "$service" \
+      --loops 2000 --rate 10 --seconds "$secs" --workers "$w" --tag "workers_$w"
+  done
+fi
 if want scale; then
   secs=20
   max=16000
@@ -140,7 +159,17 @@ for kind in unconstrained constrained; do
   lp=$(kv "scale_$kind" p50); lq=$(kv "scale_$kind" p99); ip=$(kv "scale_$kind" ipopt)
   extra=""
   [ "$kind" = constrained ] && extra=", Ipopt answered $ip controller solves"
-  echo "| SISO loops at 10 Hz, zero misses, $kind (service CPU ${c} % of a core per loop, ${s} us per sample$extra) | N = $n (latency p50 $lp us) | $lq us | - | >= 1000 loops | $(verdict "$n" ">=" 1000) |"
+  echo "| SISO loops at 10 Hz, zero misses, $kind (service CPU ${c} % of a core per loop$extra) | N = $n (latency p50 $lp us) | $lq us | - | >= 10000 loops | $(verdict "$n" ">=" 10000) |"
+  echo "| service CPU per answered sample at that N, $kind | $s us | - | - | <= 10 us | $(verdict "$s" "<=" 10) |"
+done
+n=$(kv startup_many loops); t=$(kv startup_many startup_s); f=$(kv startup_many first_answered)
+echo "| start-up of $n loops sharing 4 designs (Status of every loop, every worker matched) | $t s | - | - | < 5 s | $(verdict "$t" "<=" 5) |"
+echo "| seq 1 answered within Ts, $n loops | $f of $n | - | - | every loop | $(verdict "$f" ">=" "${n:-1}") |"
+f=$(kv startup_1000 first_answered)
+echo "| seq 1 answered within Ts, 1000 loops | $f of 1000 | - | - | every loop | $(verdict "$f" ">=" 1000) |"
+for w in 1 2 4; do
+  s=$(kv "workers_$w" cpu_per_sample_us); k=$(kv "workers_$w" clean)
+  echo "| service CPU per answered sample, 2000 loops, $w worker(s) (clean run: ${k}) | $s us | - | - | - | - |"
 done
 echo
 [ -z "${ARMPC_BENCH_SUMMARY_OF:-}" ] && echo "- load average at the end: $(loadavg)"

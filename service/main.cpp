@@ -25,6 +25,8 @@
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <thread>
@@ -131,7 +133,13 @@ int main(int argc, char** argv) {
       for (auto& l : loops) l.design.solver.force_fail = force_fail;
       spdlog::warn("TEST ONLY: solver stages {} of every loop are forced to fail", failed_list);
     }
-    registry = std::make_unique<armpc::runtime::LoopRegistry>(loops);
+    // Designs and certificates on every core: the workers do not exist yet, and 10,000 loops
+    // must be up within seconds (certificates once per distinct design).
+    const auto started = std::chrono::steady_clock::now();
+    registry = std::make_unique<armpc::runtime::LoopRegistry>(loops, std::max(1u, std::thread::hardware_concurrency()));
+    spdlog::info("{} loop(s) designed in {:.2f} s; {} distinct certificate computation(s), {} loop(s) reused one",
+                 registry->size(), std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count(),
+                 registry->certificates_computed(), registry->certificates_reused());
   } catch (const armpc::config::ConfigError& e) {
     std::fprintf(stderr, "armpc-service: configuration error: %s\n", e.what());
     return 2;

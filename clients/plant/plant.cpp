@@ -473,19 +473,8 @@ class LoopDriver {
   // back. (Matched with some service reader is not enough: with several workers, or services
   // hosting other loops, that reader may not be this loop's.)
   bool loop_worker_matched() {
-    if (status_writer_ == 0) return false;
-    dds_builtintopic_endpoint_t* ep = dds_get_matched_publication_data(statuses_->reader().handle(), status_writer_);
-    if (ep == nullptr) return false;
-    const std::optional<std::string> endpoints = dds::user_data_field(ep->qos, "armpc-endpoints");
-    dds_builtintopic_free_endpoint(ep);
-    if (!endpoints) return true;  // a service that names none
-    std::istringstream in(*endpoints);
-    std::string guid;
-    for (bool reader = true; in >> guid; reader = false)
-      if (!(reader ? dds::matched_with(measurements_->writer().handle(), true, guid)
-                   : dds::matched_with(moves_->reader().handle(), false, guid)))
-        return false;
-    return true;
+    return dds::service_endpoints_matched(statuses_->reader().handle(), status_writer_, measurements_->writer().handle(),
+                                          moves_->reader().handle());
   }
 
   bool publishes_schedules() const { return sim_.has_value() && spec_.schedules; }

@@ -7,6 +7,8 @@
 #include <chrono>
 #include <cstddef>
 #include <cstdint>
+#include <memory>
+#include <new>
 #include <utility>
 #include <vector>
 
@@ -23,6 +25,13 @@ class Topic : public Entity {
   explicit Topic(const Participant& participant, const char* name = TopicTraits<Wire>::name)
       : Entity(check(dds_create_topic(participant.handle(), TopicTraits<Wire>::descriptor(), name, nullptr, nullptr),
                      "dds_create_topic")) {}
+
+  // A content filter of this topic entity: readers created on it afterwards get only the
+  // samples for which accept(sample, arg) is true. It runs on Cyclone's receive threads.
+  using Filter = bool (*)(const void* sample, void* arg);
+  void set_filter(Filter accept, void* arg) {
+    check(dds_set_topic_filter_and_arg(handle_, accept, arg), "dds_set_topic_filter_and_arg");
+  }
 };
 
 // Default number of samples one take() moves out of the reader cache.
@@ -96,6 +105,17 @@ class Reader : public Entity {
     return true;
   }
 
+  // on_missed(reader, status, arg) on Cyclone's thread, once per instance whose deadline passed
+  // without a sample; clear_listener() before `arg` goes (Cyclone waits for a running callback).
+  using DeadlineMissed = void (*)(dds_entity_t, dds_requested_deadline_missed_status_t, void*);
+  void on_deadline_missed(DeadlineMissed on_missed, void* arg) {
+    std::unique_ptr<dds_listener_t, void (*)(dds_listener_t*)> l(dds_create_listener(arg), &dds_delete_listener);
+    if (!l) throw std::bad_alloc();
+    dds_lset_requested_deadline_missed(l.get(), on_missed);
+    check(dds_set_listener(handle_, l.get()), "dds_set_listener");
+  }
+  void clear_listener() noexcept { dds_set_listener(handle_, nullptr); }
+
   dds_subscription_matched_status_t subscription_matched() const {
     dds_subscription_matched_status_t s{};
     check(dds_get_subscription_matched_status(handle_, &s), "dds_get_subscription_matched_status");
@@ -155,6 +175,10 @@ class Writer : public Entity {
   // Only the key fields of the sample matter for these two.
   void dispose(const Wire& key) { check(dds_dispose(handle_, &key), "dds_dispose"); }
   void unregister(const Wire& key) { check(dds_unregister_instance(handle_, &key), "dds_unregister_instance"); }
+
+  // Sends what this writer has queued while writes are batched (batch_writes); a no-op when
+  // nothing is queued. Without batching every write is sent at once and this does nothing.
+  void flush() noexcept { dds_write_flush(handle_); }
 
   // For MANUAL_BY_TOPIC liveliness (status_qos): proves this writer alive without writing.
   void assert_liveliness() { check(dds_assert_liveliness(handle_), "dds_assert_liveliness"); }

@@ -1,6 +1,10 @@
 #include "dds/entity.hpp"
 
+#include "dds/qos.hpp"
+
 #include <cstring>
+#include <optional>
+#include <sstream>
 #include <string>
 #include <utility>
 #include <vector>
@@ -133,6 +137,44 @@ bool matched_with(dds_entity_t endpoint, bool is_writer, const std::string& remo
     if (guid_hex(g) == remote_guid_hex) return true;
   }
   return false;
+}
+
+dds_guid_t Entity::guid() const {
+  dds_guid_t g;
+  check(dds_get_guid(handle_, &g), "dds_get_guid");
+  return g;
+}
+
+std::optional<MatchedWriter> matched_writer(dds_entity_t reader, dds_instance_handle_t writer) {
+  dds_builtintopic_endpoint_t* ep = dds_get_matched_publication_data(reader, writer);
+  if (ep == nullptr) return std::nullopt;
+  MatchedWriter w;
+  std::memcpy(w.guid.v, ep->key.v, sizeof w.guid.v);
+  void* value = nullptr;
+  std::size_t size = 0;
+  if (ep->qos != nullptr && dds_qget_userdata(ep->qos, &value, &size) && value != nullptr) {
+    w.user_data.assign(static_cast<const char*>(value), size);
+    dds_free(value);
+  }
+  dds_builtintopic_free_endpoint(ep);
+  return w;
+}
+
+void batch_writes(bool enable) { dds_write_set_batch(enable); }
+
+bool service_endpoints_matched(dds_entity_t status_reader, dds_instance_handle_t status_writer,
+                               dds_entity_t measurement_writer, dds_entity_t move_reader) {
+  if (status_writer == 0) return false;
+  dds_builtintopic_endpoint_t* ep = dds_get_matched_publication_data(status_reader, status_writer);
+  if (ep == nullptr) return false;
+  const std::optional<std::string> endpoints = user_data_field(ep->qos, "armpc-endpoints");
+  dds_builtintopic_free_endpoint(ep);
+  if (!endpoints) return true;
+  std::istringstream in(*endpoints);
+  std::string guid;
+  for (bool reader = true; in >> guid; reader = false)
+    if (!(reader ? matched_with(measurement_writer, true, guid) : matched_with(move_reader, false, guid))) return false;
+  return true;
 }
 
 }  // namespace armpc::dds

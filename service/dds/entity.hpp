@@ -11,6 +11,7 @@
 #include <chrono>
 #include <cstddef>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -40,6 +41,9 @@ class Entity {
 
   // Deletes the entity now (and its children). Safe to call twice.
   void reset() noexcept;
+
+  // The entity's GUID (a reader's or writer's identity on the wire).
+  dds_guid_t guid() const;
 
   // Which status changes trigger this entity's status condition in a waitset
   // (e.g. DDS_LIVELINESS_CHANGED_STATUS | DDS_REQUESTED_DEADLINE_MISSED_STATUS).
@@ -106,6 +110,21 @@ class WaitSet : public Entity {
   std::vector<dds_attach_t> triggered_;
 };
 
+// What discovery shows of a remote writer a local reader matched (its GUID and USER_DATA text),
+// or nothing while discovery has not shown it.
+struct MatchedWriter {
+  dds_guid_t guid{};
+  std::string user_data;
+};
+std::optional<MatchedWriter> matched_writer(dds_entity_t reader, dds_instance_handle_t writer);
+
+// Write batching, process-wide (Cyclone 0.10 has no per-writer switch): with it, every writer of
+// every domain of this process, existing or created later, queues its samples until the
+// writer's flush() (or until a datagram is full) instead of sending each write in its own
+// datagram. For a process whose every writer is flushed after each burst of writes
+// (armpc-service's workers: once per wake-up; the load driver: once per send slot).
+void batch_writes(bool enable);
+
 // A GUID as 32 lower-case hex digits (logs, Status.refused_writer, USER_DATA).
 std::string guid_hex(const dds_guid_t& guid);
 // GUID of a local entity.
@@ -113,5 +132,13 @@ std::string guid_hex_of(dds_entity_t entity);
 // Whether a local writer (its matched subscriptions) or reader (its matched publications) is
 // matched with the remote endpoint of that GUID.
 bool matched_with(dds_entity_t endpoint, bool is_writer, const std::string& remote_guid_hex);
+// An armpc-service worker names the endpoints serving its loops in its Status writer's USER_DATA
+// ("armpc-endpoints=GUID GUID..": its Measurement reader, then its Move writers). Whether the
+// local `measurement_writer` is matched with that reader and `move_reader` with those writers,
+// for the Status writer `status_writer` that `status_reader` matched: only then does a loop's
+// seq 1 reach the worker hosting it and its Move come back. False while discovery has not shown
+// the Status writer; true for a writer that names no endpoints.
+bool service_endpoints_matched(dds_entity_t status_reader, dds_instance_handle_t status_writer,
+                               dds_entity_t measurement_writer, dds_entity_t move_reader);
 
 }  // namespace armpc::dds

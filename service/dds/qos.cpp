@@ -77,6 +77,11 @@ Qos move_reader_qos(std::chrono::nanoseconds sampling_interval) {
   return q;
 }
 
+Qos with_history_depth(Qos q, std::int32_t depth) {
+  dds_qset_history(q.get(), DDS_HISTORY_KEEP_LAST, depth);
+  return q;
+}
+
 Qos with_user_data(Qos q, const std::string& text) {
   dds_qset_userdata(q.get(), text.data(), text.size());
   return q;
@@ -94,19 +99,23 @@ Qos measurement_writer_qos(std::chrono::nanoseconds sampling_interval, const std
   return with_user_data(measurement_qos(sampling_interval), "armpc-plant=" + plant);
 }
 
+std::optional<std::string> user_data_field(const std::string& text, const std::string& key) {
+  const std::string prefix = key + "=";
+  if (text.compare(0, prefix.size(), prefix) != 0) return std::nullopt;
+  return text.substr(prefix.size());
+}
+
 std::optional<std::string> user_data_field(const dds_qos_t* qos, const std::string& key) {
   void* value = nullptr;
   std::size_t size = 0;
   if (qos == nullptr || !dds_qget_userdata(qos, &value, &size) || value == nullptr) return std::nullopt;
   const std::string text(static_cast<const char*>(value), size);
   dds_free(value);
-  const std::string prefix = key + "=";
-  if (text.compare(0, prefix.size(), prefix) != 0) return std::nullopt;
-  return text.substr(prefix.size());
+  return user_data_field(text, key);
 }
 
-int standby_rank_of(const dds_qos_t* qos) {
-  const auto text = user_data_field(qos, "armpc-rank");
+namespace {
+int rank_in(const std::optional<std::string>& text) {
   if (!text) return -1;
   try {
     const int rank = std::stoi(*text);
@@ -116,8 +125,7 @@ int standby_rank_of(const dds_qos_t* qos) {
   }
 }
 
-std::int64_t solo_start_of(const dds_qos_t* qos) {
-  const auto text = user_data_field(qos, "armpc-started");
+std::int64_t start_in(const std::optional<std::string>& text) {
   if (!text) return -1;
   try {
     const long long started = std::stoll(*text);
@@ -126,6 +134,12 @@ std::int64_t solo_start_of(const dds_qos_t* qos) {
     return -1;
   }
 }
+}  // namespace
+
+int standby_rank_of(const dds_qos_t* qos) { return rank_in(user_data_field(qos, "armpc-rank")); }
+int standby_rank_of(const std::string& user_data) { return rank_in(user_data_field(user_data, "armpc-rank")); }
+std::int64_t solo_start_of(const dds_qos_t* qos) { return start_in(user_data_field(qos, "armpc-started")); }
+std::int64_t solo_start_of(const std::string& user_data) { return start_in(user_data_field(user_data, "armpc-started")); }
 
 Qos move_tracking_qos(std::chrono::nanoseconds sampling_interval) {
   Qos q = move_qos(sampling_interval);

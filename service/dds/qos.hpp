@@ -37,6 +37,9 @@ inline constexpr std::chrono::milliseconds reliable_max_blocking{100};
 
 std::int64_t to_duration(std::chrono::nanoseconds d) noexcept;
 
+// The same QoS with keep-last `depth` per instance.
+Qos with_history_depth(Qos qos, std::int32_t depth);
+
 // armpc_Measurement: reliable, volatile, keep-last measurement_history_depth,
 // deadline 2 Ts (the reader is told when a plant skips an interval).
 Qos measurement_qos(std::chrono::nanoseconds sampling_interval);
@@ -65,12 +68,14 @@ Qos move_writer_qos(std::chrono::nanoseconds sampling_interval, int standby_rank
 // The rank a Move writer announced with move_writer_qos, or -1 when it announced none (a solo
 // service). `qos` is the writer's QoS as discovery reports it.
 int standby_rank_of(const dds_qos_t* qos);
+int standby_rank_of(const std::string& user_data);  // the same from USER_DATA text (MatchedWriter)
 // armpc_Move of a solo armpc-service: move_qos with its start time (ns, "armpc-started=NS") in
 // USER_DATA. Two solo services answering one loop are a conflict; the one started first keeps
 // answering (runtime/service.hpp).
 Qos solo_move_writer_qos(std::chrono::nanoseconds sampling_interval, std::int64_t started_ns);
 // The start time a Move writer announced with solo_move_writer_qos, or -1 when none.
 std::int64_t solo_start_of(const dds_qos_t* qos);
+std::int64_t solo_start_of(const std::string& user_data);
 // armpc_Measurement of a plant: measurement_qos with the plant's name in USER_DATA
 // ("armpc-plant=NAME"): a loop configured with `plant: NAME` accepts only such writers.
 Qos measurement_writer_qos(std::chrono::nanoseconds sampling_interval, const std::string& plant);
@@ -78,6 +83,7 @@ Qos measurement_writer_qos(std::chrono::nanoseconds sampling_interval, const std
 Qos with_user_data(Qos q, const std::string& text);
 // The value of "KEY=VALUE" in a writer's USER_DATA as discovery reports it, when it is KEY's.
 std::optional<std::string> user_data_field(const dds_qos_t* qos, const std::string& key);
+std::optional<std::string> user_data_field(const std::string& user_data, const std::string& key);
 // armpc_Move reader of an arbitrated service: the other services' Moves (its own participant's
 // are ignored), keep-last move_tracking_depth per loop so that a busy worker still sees the
 // answer to the measurement it holds a move for.

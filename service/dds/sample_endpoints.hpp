@@ -61,6 +61,7 @@ class SampleWriter {
   void write(const Sample& sample) { writer_.write(view_.borrow(sample)); }
   void dispose(const Sample& key) { writer_.dispose(view_.borrow(key)); }
   void unregister(const Sample& key) { writer_.unregister(view_.borrow(key)); }
+  void flush() noexcept { writer_.flush(); }
 
   Writer<Wire>& writer() noexcept { return writer_; }
   const Writer<Wire>& writer() const noexcept { return writer_; }

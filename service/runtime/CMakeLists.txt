@@ -2,6 +2,7 @@
 # wiring of armpc-service on top of it.
 find_package(Threads REQUIRED)
 add_library(armpc_runtime STATIC
+  certificate_cache.cpp
   loop_runtime.cpp
   registry.cpp
   service.cpp

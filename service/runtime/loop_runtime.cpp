@@ -10,6 +10,7 @@
 
 #include "config/config_error.hpp"
 #include "config/identifier.hpp"
+#include "runtime/certificate_cache.hpp"
 
 namespace armpc::runtime {
 namespace {
@@ -33,23 +34,6 @@ std::string range_violation(const char* field, const std::vector<double>& v, con
            " is outside measurement_range [" + config::format_number(lo(e)) + ", " + config::format_number(hi(e)) + "]";
   }
   return std::string();
-}
-
-Certificate to_wire_certificate(const AlphaCertificate& ac) {
-  Certificate c;
-  c.certified = ac.certified();
-  c.norm_1 = {ac.norms0.one, ac.norms1.one};
-  c.norm_2 = {ac.norms0.two, ac.norms1.two};
-  c.norm_inf = {ac.norms0.inf, ac.norms1.inf};
-  c.alpha_grid_points = static_cast<std::uint32_t>(ac.radius_grid.size());
-  c.max_spectral_radius = std::max(ac.radius0, ac.radius1);
-  c.alpha_at_max_spectral_radius = ac.radius1 > ac.radius0 ? 1.0 : 0.0;
-  for (std::size_t i = 0; i < ac.radius_grid.size(); ++i)
-    if (ac.radius_grid[i] > c.max_spectral_radius) {
-      c.max_spectral_radius = ac.radius_grid[i];
-      c.alpha_at_max_spectral_radius = i < ac.alpha_grid.size() ? ac.alpha_grid[i] : 0.0;
-    }
-  return c;
 }
 
 Certificate swapped(Certificate c) {
@@ -80,7 +64,7 @@ bool strictly_between(double a) { return a > 0.0 && a < 1.0; }
 
 }  // namespace
 
-LoopRuntime::LoopRuntime(const config::LoopConfig& config)
+LoopRuntime::LoopRuntime(const config::LoopConfig& config, CertificateCache* cache)
     : config_(config), controller_(config.design) {
   ny_ = controller_.ny();
   nu_ = controller_.nu();
@@ -110,37 +94,14 @@ LoopRuntime::LoopRuntime(const config::LoopConfig& config)
     for (std::size_t i = 0; i < n; ++i) loops.push_back(design_closed_loop(config_.design.model, controller_.controller(i)));
   } catch (const std::exception& e) {
     loop_error = e.what();
+    loops.resize(n);  // one (empty) entry per controller: each certificate says why
   }
-  for (std::size_t a = 0; a < n; ++a)
-    for (std::size_t b = (n == 1 ? a : a + 1); b < n; ++b) {
-      PairCertificate pc;
-      pc.low = static_cast<std::uint32_t>(a);
-      pc.high = static_cast<std::uint32_t>(b);
-      pc.error = loop_error;
-      if (pc.error.empty()) try {
-          CertificateOptions pair_options = options;
-          if (a == b) pair_options.sdp_max_states = 0;  // one controller: nothing to blend
-          const AlphaCertificate ac = certify_alpha_pair(loops[a], loops[b], 21, pair_options);
-          pc.certificate = to_wire_certificate(ac);
-          pc.stability = ac.stability;
-        } catch (const std::exception& e) {
-          pc.error = e.what();
-        }
-      certificates_.push_back(pc);
-    }
-  if (n == 3) {
-    PairCertificate pc;
-    pc.low = 0;
-    pc.high = 2;
-    pc.surface = true;
-    pc.error = loop_error;
-    if (pc.error.empty()) try {
-        pc.stability = certify_blend(loops, options);
-      } catch (const std::exception& e) {
-        pc.error = e.what();
-      }
-    surface_certificate_ = pc;
-  }
+  // Loops sharing a design share its certificates (computed once, runtime/certificate_cache.hpp).
+  LoopCertificates certified;
+  const LoopCertificates& lc = cache ? cache->certify(loops, loop_error, options)
+                                     : (certified = certify_controllers(loops, loop_error, options));
+  certificates_ = lc.pairs;
+  surface_certificate_ = lc.surface;
 
   // Initial blend from the configuration.
   if (n == 3 && config_.failsafe != 0.0) {

@@ -41,6 +41,8 @@
 
 namespace armpc::runtime {
 
+class CertificateCache;
+
 enum class Outcome : std::uint8_t {
   move,      ///< accepted: move() holds the answer
   rejected,  ///< refused: status() says why
@@ -63,8 +65,9 @@ class LoopRuntime {
   /// Setup: designs the controllers (LoopController) and certifies every controller pair
   /// (certify_alpha_pair) and, with three, the tuning surface (certify_blend). Throws
   /// config::ConfigError (naming the loop's file:line and key) when the configured alpha blends
-  /// controllers whose certificate is weaker than certification.require.
-  explicit LoopRuntime(const config::LoopConfig& config);
+  /// controllers whose certificate is weaker than certification.require. With a `cache`, loops
+  /// whose closed loops and certificate options are equal share one computation (thread-safe).
+  explicit LoopRuntime(const config::LoopConfig& config, CertificateCache* cache = nullptr);
 
   const std::string& loop_id() const { return config_.loop_id; }
   const config::LoopConfig& config() const { return config_; }

@@ -1,11 +1,15 @@
 #include "runtime/registry.hpp"
 
 #include <algorithm>
+#include <atomic>
+#include <exception>
+#include <system_error>
+#include <thread>
 #include <stdexcept>
 
 namespace armpc::runtime {
 
-LoopRegistry::LoopRegistry(const std::vector<config::LoopConfig>& loops) {
+LoopRegistry::LoopRegistry(const std::vector<config::LoopConfig>& loops, std::size_t threads) {
   // Duplicates first (before any design work), then one sort: 10,000 loops start in
   // O(N log N) here, not O(N^2 log N).
   for (std::size_t i = 0; i < loops.size(); ++i) sorted_.emplace_back(loops[i].loop_id, i);
@@ -13,8 +17,30 @@ LoopRegistry::LoopRegistry(const std::vector<config::LoopConfig>& loops) {
   for (std::size_t i = 1; i < sorted_.size(); ++i)
     if (sorted_[i].first == sorted_[i - 1].first)
       throw std::invalid_argument("loop_id \"" + sorted_[i].first + "\" is defined twice");
-  loops_.reserve(loops.size());
-  for (const auto& c : loops) loops_.push_back(std::make_unique<LoopRuntime>(c));
+  build(loops, threads);
+}
+
+void LoopRegistry::build(const std::vector<config::LoopConfig>& loops, std::size_t threads) {
+  loops_.resize(loops.size());
+  std::vector<std::exception_ptr> failures(loops.size());
+  std::atomic<std::size_t> next{0};
+  const auto work = [&] {
+    for (std::size_t i = next++; i < loops.size(); i = next++) try {
+        loops_[i] = std::make_unique<LoopRuntime>(loops[i], &certificates_);
+      } catch (...) {
+        failures[i] = std::current_exception();
+      }
+  };
+  std::vector<std::thread> pool;
+  for (std::size_t t = 1; t < std::min(threads, loops.size()); ++t) try {
+      pool.emplace_back(work);
+    } catch (const std::system_error&) {
+      break;  // no more threads: the ones there are do all the work
+    }
+  work();
+  for (auto& t : pool) t.join();
+  for (const auto& f : failures)
+    if (f) std::rethrow_exception(f);
 }
 
 std::size_t LoopRegistry::index_of(std::string_view loop_id) const {

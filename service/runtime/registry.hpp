@@ -7,14 +7,17 @@
 #include <string_view>
 #include <vector>
 
+#include "runtime/certificate_cache.hpp"
 #include "runtime/loop_runtime.hpp"
 
 namespace armpc::runtime {
 
 class LoopRegistry {
  public:
-  /// Builds one LoopRuntime per loop (designs, certificates). Throws config::ConfigError.
-  explicit LoopRegistry(const std::vector<config::LoopConfig>& loops);
+  /// Builds one LoopRuntime per loop (designs, certificates) on `threads` threads, the
+  /// certificates once per distinct design (CertificateCache). Throws what the first loop in
+  /// configuration order that fails throws (config::ConfigError), as one thread would.
+  explicit LoopRegistry(const std::vector<config::LoopConfig>& loops, std::size_t threads = 1);
 
   std::size_t size() const { return loops_.size(); }
   LoopRuntime& at(std::size_t i) { return *loops_[i]; }
@@ -28,8 +31,13 @@ class LoopRegistry {
   /// Loops of each of `workers` workers (round robin over the configuration order; a worker
   /// never gets none while there are loops left). Every loop belongs to exactly one worker.
   std::vector<std::vector<std::size_t>> partition(std::size_t workers) const;
+  /// Distinct certificate computations made for the loops, and loops that reused one.
+  std::size_t certificates_computed() const { return certificates_.computed(); }
+  std::size_t certificates_reused() const { return certificates_.reused(); }
 
  private:
+  void build(const std::vector<config::LoopConfig>& loops, std::size_t threads);
+  CertificateCache certificates_;
   std::vector<std::unique_ptr<LoopRuntime>> loops_;
   std::vector<std::pair<std::string, std::size_t>> sorted_;  // (loop_id, index)
 };

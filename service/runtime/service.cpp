@@ -3,6 +3,7 @@
 #include "runtime/trend.hpp"
 
 #include <dds/dds.h>
+#include <pthread.h>
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
@@ -43,16 +44,18 @@ std::string_view bounded(const char* s) { return std::string_view(s, strnlen(s, 
 
 constexpr std::size_t max_unknown_loops = 64;
 
+// Measurements one dds_take moves out of the reader cache: a worker of thousands of loops finds
+// hundreds at a wake-up, and every take locks the reader once. Each slot's buffers grow to the
+// loop sizes once (the first samples), then the take allocates nothing.
+constexpr std::size_t measurement_take_batch = 256;
+
 // Tuning and Setpoint readers of the service: the topics' QoS (transient-local, reliable) with
 // a deeper reader history. With keep-last 1 per instance, the last samples of two writers of
 // one loop (e.g. both delivered as historical data to a service that starts late) would
 // overwrite each other in arrival order before the worker takes them, and the newest by seq
 // could be the one lost. The runtime decides by seq (LoopRuntime::on_tuning), so it must see both.
 constexpr std::int32_t command_history_depth = 32;
-dds::Qos command_reader_qos(dds::Qos qos) {
-  dds_qset_history(qos.get(), DDS_HISTORY_KEEP_LAST, command_history_depth);
-  return qos;
-}
+dds::Qos command_reader_qos(dds::Qos qos) { return dds::with_history_depth(std::move(qos), command_history_depth); }
 
 }  // namespace
 
@@ -74,36 +77,26 @@ class Worker {
         stop_(participant),
         waitset_(participant) {
     // Filters first, readers after (Cyclone applies a topic filter to readers created later).
-    check(dds_set_topic_filter_and_arg(topics_.measurement.handle(), &Worker::filter<armpc_Measurement>, this),
-          "dds_set_topic_filter_and_arg(measurement)");
-    check(dds_set_topic_filter_and_arg(topics_.tuning.handle(), &Worker::filter<armpc_Tuning>, this),
-          "dds_set_topic_filter_and_arg(tuning)");
-    check(dds_set_topic_filter_and_arg(topics_.setpoint.handle(), &Worker::filter<armpc_Setpoint>, this),
-          "dds_set_topic_filter_and_arg(setpoint)");
-    check(dds_set_topic_filter_and_arg(limits_topic_.handle(), &Worker::filter<armpc_Limits>, this),
-          "dds_set_topic_filter_and_arg(limits)");
+    topics_.measurement.set_filter(&Worker::filter<armpc_Measurement>, this);
+    topics_.tuning.set_filter(&Worker::filter<armpc_Tuning>, this);
+    topics_.setpoint.set_filter(&Worker::filter<armpc_Setpoint>, this);
+    limits_topic_.set_filter(&Worker::filter<armpc_Limits>, this);
     const bool arbitrated = options.standby.arbitrated();
     // Every service reads the other services' Moves of its loops: arbitrated ones to arbitrate,
     // solo ones to detect a second solo service on a loop (a conflict).
-    check(dds_set_topic_filter_and_arg(topics_.move.handle(), &Worker::filter<armpc_Move>, this),
-          "dds_set_topic_filter_and_arg(move)");
+    topics_.move.set_filter(&Worker::filter<armpc_Move>, this);
     if (arbitrated) {
-      check(dds_set_topic_filter_and_arg(topics_.status.handle(), &Worker::filter<armpc_Status>, this),
-            "dds_set_topic_filter_and_arg(status)");
+      topics_.status.set_filter(&Worker::filter<armpc_Status>, this);
     }
     // One reader serves all loops of the worker: its deadline is the longest loop's 2 Ts, so
     // every plant's offered deadline (2 Ts of its own loop) is compatible.
-    measurements_.emplace(participant, topics_.measurement, dds::measurement_qos(to_ns(reader_ts)));
+    measurements_.emplace(participant, topics_.measurement, dds::measurement_qos(to_ns(reader_ts)),
+                          measurement_take_batch);
     slots_count_ = loops.size();  // one slot per loop (below)
     deadlines_ = std::make_unique<DeadlineSlot[]>(slots_count_);
-    {
-      // Measurement deadlines missed, per instance (loop), counted on Cyclone's thread and
-      // handed to the loops on the worker's tick (Status counters.deadline_missed).
-      std::unique_ptr<dds_listener_t, void (*)(dds_listener_t*)> l(dds_create_listener(this), &dds_delete_listener);
-      if (!l) throw std::bad_alloc();
-      dds_lset_requested_deadline_missed(l.get(), &Worker::on_deadline_missed);
-      check(dds_set_listener(measurements_->reader().handle(), l.get()), "dds_set_listener(measurement)");
-    }
+    // Measurement deadlines missed, per instance (loop), counted on Cyclone's thread and
+    // handed to the loops on the worker's tick (Status counters.deadline_missed).
+    measurements_->reader().on_deadline_missed(&Worker::on_deadline_missed, this);
     tunings_.emplace(participant, topics_.tuning, command_reader_qos(dds::tuning_qos()));
     setpoints_.emplace(participant, topics_.setpoint, command_reader_qos(dds::setpoint_qos()));
     measurement_ready_.emplace(measurements_->reader());
@@ -154,7 +147,7 @@ class Worker {
         s.arbiter.emplace(wait_ns, window, dds::now_ns() + grace_ns, (ts_ns + wait_ns) / 2);
         s.held = rt.move();  // sized at setup
       }
-      check(dds_get_guid(s.moves->writer().handle(), &s.guid), "dds_get_guid(move writer)");
+      s.guid = s.moves->writer().guid();
       s.trend.emplace(rt.loop_id(), rt.controller().ny(), rt.controller().nu(), rt.config().trend_decimation);
       if (rt.config().performance.window > 0) s.performance.emplace(rt.config());
       s.conflict_window_ns = (static_cast<std::int64_t>(rt.config().timeouts.hold_after_missing) + 1) * to_ns(ts).count();
@@ -180,7 +173,7 @@ class Worker {
 
   ~Worker() {
     // Cyclone waits for a callback in progress, so none runs once deadlines_ goes.
-    if (measurements_) dds_set_listener(measurements_->reader().handle(), nullptr);
+    if (measurements_) measurements_->reader().clear_listener();
   }
   Worker(const Worker&) = delete;
   Worker& operator=(const Worker&) = delete;
@@ -191,7 +184,14 @@ class Worker {
 
   void run() {
     std::int64_t now = dds::now_ns();
-    for (Slot& s : slots_) publish_status(s, now);
+    const std::int64_t period_ns = std::chrono::nanoseconds(options_.status_period).count();
+    for (std::size_t i = 0; i < slots_.size(); ++i) {
+      publish_status(slots_[i], now);
+      // Heartbeats spread over the period: a tick publishes its share, not every loop's at once
+      // (5,000 Status writes in one wake-up would hold up that many measurements' answers).
+      slots_[i].last_status_ns = now - period_ns * static_cast<std::int64_t>(i) / static_cast<std::int64_t>(slots_.size());
+    }
+    flush();
     std::int64_t next_tick = now + tick_ns_;
     last_wake_ns_.store(now, std::memory_order_relaxed);
     while (!stop_.triggered()) {
@@ -237,6 +237,7 @@ class Worker {
         }
         next_tick = now + tick_ns_;
       }
+      flush();  // this wake-up's Moves and Status in as few datagrams as they fit
     }
     spdlog::debug("worker {} stopped", index_);
   }
@@ -294,8 +295,12 @@ class Worker {
     // An instance no loop of this worker has taken a sample of (an unknown loop id): ignored.
   }
 
-  static void check(dds_return_t rc, const char* what) {
-    if (rc < 0) throw dds::Error(what, rc);
+  // Sends what the writers queued (dds::batch_writes); nothing to do when writes are not batched.
+  void flush() noexcept {
+    for (auto& w : move_writers_) w.second->flush();
+    statuses_->flush();
+    trends_->flush();
+    performances_->flush();
   }
 
   // Runs on Cyclone's receive threads; reads only immutable data.
@@ -449,24 +454,23 @@ class Worker {
                                 dds_instance_handle_t handle, Fill&& fill) {
     auto it = cache.find(handle);
     if (it != cache.end()) return it->second;
-    dds_builtintopic_endpoint_t* ep = dds_get_matched_publication_data(reader, handle);
-    if (ep == nullptr) {
+    const std::optional<dds::MatchedWriter> w = dds::matched_writer(reader, handle);
+    if (!w) {
       unknown = Info{};
       return unknown;
     }
     Info info;
-    fill(*ep, info);
-    dds_builtintopic_free_endpoint(ep);
+    fill(*w, info);
     return cache.emplace(handle, std::move(info)).first->second;
   }
 
   // An undiscovered peer is treated as preferred.
   const PeerWriter& peer_writer(dds_instance_handle_t handle) {
     return discovered(peers_, unknown_peer_, peer_moves_->reader().handle(), handle,
-                      [](const dds_builtintopic_endpoint_t& ep, PeerWriter& p) {
-                        p.rank = dds::standby_rank_of(ep.qos);
-                        p.started_ns = dds::solo_start_of(ep.qos);
-                        std::memcpy(p.guid.v, ep.key.v, sizeof p.guid.v);
+                      [](const dds::MatchedWriter& w, PeerWriter& p) {
+                        p.rank = dds::standby_rank_of(w.user_data);
+                        p.started_ns = dds::solo_start_of(w.user_data);
+                        p.guid = w.guid;
                         spdlog::info("another service's Move writer: rank {} ({})",
                                      p.rank < 0 ? std::string("none (solo)") : std::to_string(p.rank),
                                      dds::guid_hex(p.guid));
@@ -534,13 +538,11 @@ class Worker {
 
   const MeasurementWriter& measurement_writer(dds_instance_handle_t handle) {
     return discovered(measurement_writers_, unknown_writer_, measurements_->reader().handle(), handle,
-                      [](const dds_builtintopic_endpoint_t& ep, MeasurementWriter& w) {
-                        dds_guid_t g;
-                        std::memcpy(g.v, ep.key.v, sizeof g.v);
-                        w.guid = dds::guid_hex(g);
+                      [](const dds::MatchedWriter& m, MeasurementWriter& w) {
+                        w.guid = dds::guid_hex(m.guid);
                         // A peer's name is hostile text: kept when it is an identifier (a configured
                         // plant always is), else only shown escaped in Status.refused_writer.
-                        const std::string name = dds::user_data_field(ep.qos, "armpc-plant").value_or("");
+                        const std::string name = dds::user_data_field(m.user_data, "armpc-plant").value_or("");
                         w.plant = name.empty() || config::is_identifier(name) ? name : "invalid:" + config::escaped(name, 40);
                       });
   }
@@ -624,8 +626,7 @@ class Worker {
   // change). A writer that is gone while alive was deleted: its supervisor ended normally
   // (`armpc-supervisor set` exits after the acknowledgement), which is no loss.
   void check_tuning_liveliness() {
-    dds_liveliness_changed_status_t st{};
-    if (dds_get_liveliness_changed_status(tunings_->reader().handle(), &st) < 0) return;
+    const dds_liveliness_changed_status_t st = tunings_->reader().liveliness_changed();
     const std::int64_t now = dds::now_ns();
     if (st.not_alive_count_change > 0) {
       spdlog::info("tuning writer {:x} lost its liveliness (alive Tuning writers: {})", st.last_publication_handle,
@@ -765,7 +766,10 @@ struct Service::Impl {
   Impl(LoopRegistry& r, ServiceOptions o)
       : registry(r),
         options(std::move(o)),
-        participant(options.domain < 0 ? DDS_DOMAIN_DEFAULT : static_cast<dds_domainid_t>(options.domain)) {}
+        participant(options.domain < 0 ? DDS_DOMAIN_DEFAULT : static_cast<dds_domainid_t>(options.domain)) {
+    // Before any writer exists: each worker flushes its writers once per wake-up.
+    if (options.batch_writes) dds::batch_writes(true);
+  }
 
   LoopRegistry& registry;
   ServiceOptions options;
@@ -817,7 +821,9 @@ void Service::run() {
   std::vector<std::thread> threads;
   for (auto& w : impl_->workers) {
     Worker* worker = w.get();
-    threads.emplace_back([this, worker] {
+    threads.emplace_back([this, worker, index = threads.size()] {
+      // Named for per-thread CPU accounting (top -H, perf, the load driver).
+      pthread_setname_np(pthread_self(), ("armpc-worker-" + std::to_string(index)).substr(0, 15).c_str());
       try {
         worker->run();
       } catch (...) {

@@ -38,6 +38,10 @@ struct ServiceOptions {
   std::chrono::milliseconds liveliness_lease{3000};
   /// DDS domain; -1: the one CYCLONEDDS_URI / ARMPC_DDS_DOMAIN selects.
   int domain = -1;
+  /// Moves and Status written in one wake-up of a worker leave in as few datagrams as they fit
+  /// (dds::batch_writes, flushed at the end of the wake-up) instead of one datagram each.
+  /// Process-wide: only for a process whose every DDS writer is the service's.
+  bool batch_writes = true;
   /// Role and rank among the services hosting the same loops (hot standby).
   StandbyOptions standby;
   /// Empty when usable, else what is wrong.

@@ -6,7 +6,7 @@
 //       lock-step: publish a Measurement, wait for the Move answering its seq, apply it, repeat.
 //       Prints the sample-published -> move-received time (p50, p90, p99, max) and the
 //       service's own time per step (Move.total_solve_time_ns).
-//   armpc_load scale --service EXE --loops N [--rate 10] [--seconds 20] [--constrained]
+//   armpc_load scale --service EXE --loops N [--rate 10] [--seconds 20] [--constrained] [--designs D] [--unbatched]
 //       N SISO loops (thesis plant, time-scaled so that Ts = 1/rate is its Ts = 1 in samples,
 //       two controllers), each plant publishing one Measurement per interval at its own phase
 //       (spread evenly over the interval) and applying the Move that answers it, with output
@@ -14,8 +14,14 @@
 //       loop (phases spread). --constrained adds |du| <= 0.05 and |u| <= 1.1, which bind after
 //       every step (shortcut / active set / Ipopt answer; the Moves say which).
 //       A deadline miss is a Move received more than Ts after its Measurement was published,
-//       or never received. Prints misses, answer counts, latency, the solver paths of the
-//       Moves, and the service's CPU from /proc/PID/stat over the measured window.
+//       or never received; every loop's seq 1 must be answered within Ts too. Before the first
+//       sample the driver waits until it is matched with the endpoints of every worker that
+//       published a Status (as armpc-plant does). Prints misses, answer counts, latency, the
+//       solver paths of the Moves, the service's CPU from /proc/PID/stat over the measured
+//       window (in all and per thread name) and the driver's own. --designs D: the loops share
+//       D designs (the conservative move weight varies; start-up certifies each once).
+//       --unbatched: one datagram per Measurement (default: what is due at one wake-up of the
+//       sender shares datagrams, dds::batch_writes, as a plant gateway sends many loops).
 //   armpc_load search --service EXE [--rate 10] [--seconds 20] [--constrained] [--start 250] [--max 8000]
 //       scale runs with N doubling from --start while clean (zero misses, every measurement
 //       answered, nothing rejected, no measurement deadline missed at the service), then
@@ -36,7 +42,9 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <sstream>
@@ -67,12 +75,13 @@ double percentile(std::vector<double> v, double p) {
   return v[i];
 }
 
-// utime + stime of a process in seconds (/proc/PID/stat fields 14 and 15).
-double process_cpu_seconds(pid_t pid) {
-  std::ifstream f("/proc/" + std::to_string(pid) + "/stat");
+// A /proc stat file (of a process or a thread): its command name and utime + stime in seconds
+// (fields 2, 14 and 15; the name is in parentheses and may contain spaces). NaN when unreadable.
+std::pair<std::string, double> stat_cpu_seconds(const std::filesystem::path& stat) {
+  std::ifstream f(stat);
   std::string text((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-  const auto close = text.rfind(')');  // the command name may contain spaces
-  if (close == std::string::npos) return NAN;
+  const auto open = text.find('('), close = text.rfind(')');
+  if (open == std::string::npos || close == std::string::npos) return {std::string(), NAN};
   std::istringstream rest(text.substr(close + 2));
   std::string field;
   unsigned long long utime = 0, stime = 0;
@@ -80,7 +89,23 @@ double process_cpu_seconds(pid_t pid) {
     if (i == 14) utime = std::stoull(field);
     if (i == 15) stime = std::stoull(field);
   }
-  return static_cast<double>(utime + stime) / static_cast<double>(sysconf(_SC_CLK_TCK));
+  return {text.substr(open + 1, close - open - 1),
+          static_cast<double>(utime + stime) / static_cast<double>(sysconf(_SC_CLK_TCK))};
+}
+
+double process_cpu_seconds(pid_t pid) { return stat_cpu_seconds("/proc/" + std::to_string(pid) + "/stat").second; }
+
+// utime + stime per thread name of a process (/proc/PID/task/TID/stat; Cyclone names its
+// threads: recvUC receives, tev sends heartbeats and acknowledgements and runs the deadline
+// timers, dq.* deliver; armpc-service names its workers armpc-worker-N).
+std::map<std::string, double> thread_cpu_seconds(pid_t pid) {
+  std::map<std::string, double> out;
+  std::error_code ec;
+  for (const auto& task : std::filesystem::directory_iterator("/proc/" + std::to_string(pid) + "/task", ec)) {
+    const auto [name, seconds] = stat_cpu_seconds(task.path() / "stat");
+    if (!name.empty()) out[name] += seconds;
+  }
+  return out;
 }
 
 std::string load_average() {
@@ -115,25 +140,36 @@ class Service {
   ChildProcess child_;
 };
 
-// Waits for the service's Status of `loops` distinct loops and for the readers / writers to
-// match. Throws when the service died or did not come up in `timeout`.
+// Waits for the service's Status of `loops` distinct loops and until this process's Measurement
+// writer and Move reader are matched with the endpoints of every worker that wrote one (as
+// armpc-plant does: matched with some service reader is not enough, seq 1 of a loop would then
+// reach only the other worker). Throws when the service died or did not come up in `timeout`.
 void wait_for_service(Service& service, dds::SampleReader<StatusSample>& statuses,
                       dds::Writer<armpc_Measurement>& measurements, dds::Reader<armpc_Move>& moves, std::size_t loops,
                       std::chrono::seconds timeout) {
   std::vector<std::string> seen;
+  std::vector<dds_instance_handle_t> workers, matched;  // Status writers seen, and those matched
   const auto deadline = std::chrono::steady_clock::now() + timeout;
   while (std::chrono::steady_clock::now() < deadline) {
     if (!service.running()) throw std::runtime_error("armpc-service exited during start-up:\n" + service.log());
-    statuses.take_each([&](const StatusSample& s, const dds_sample_info_t&) { seen.push_back(s.loop_id); });
+    statuses.take_each([&](const StatusSample& s, const dds_sample_info_t& info) {
+      seen.push_back(s.loop_id);
+      if (std::find(workers.begin(), workers.end(), info.publication_handle) == workers.end())
+        workers.push_back(info.publication_handle);
+    });
     std::sort(seen.begin(), seen.end());
     seen.erase(std::unique(seen.begin(), seen.end()), seen.end());
-    if (seen.size() >= loops && measurements.publication_matched().current_count >= 1 &&
-        moves.subscription_matched().current_count >= 1)
-      return;
+    for (dds_instance_handle_t w : workers)
+      if (std::find(matched.begin(), matched.end(), w) == matched.end() &&
+          dds::service_endpoints_matched(statuses.reader().handle(), w, measurements.handle(), moves.handle()))
+        matched.push_back(w);
+    if (seen.size() >= loops && matched.size() == workers.size()) return;
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   throw std::runtime_error("armpc-service: Status of " + std::to_string(seen.size()) + " of " + std::to_string(loops) +
-                           " loops within " + std::to_string(timeout.count()) + " s\n" + service.log());
+                           " loops, endpoints of " + std::to_string(matched.size()) + " of " +
+                           std::to_string(workers.size()) + " workers matched within " +
+                           std::to_string(timeout.count()) + " s\n" + service.log());
 }
 
 // ---- latency ----------------------------------------------------------------------------
@@ -248,18 +284,23 @@ struct ScaleOptions {
   double rate = 10.0;
   double seconds = 20.0;
   bool constrained = false;
+  bool batch_writes = true;  // the sender's writes share datagrams per wake-up (--unbatched: one each)
+  int designs = 1;           // distinct designs among the loops (the conservative move weight varies)
 };
 
 struct ScaleResult {
   int loops = 0;
   long sent = 0, answered = 0, misses = 0, unanswered = 0, wrong_seq = 0;
   double p50_us = NAN, p99_us = NAN, max_us = NAN;
-  double cpu_seconds = 0.0, wall_seconds = 0.0;
+  double cpu_seconds = 0.0, wall_seconds = 0.0, driver_cpu_seconds = 0.0;
+  std::map<std::string, double> thread_cpu;  // service CPU seconds per thread name
   std::array<long, 7> paths{};  // by SolverPath, per controller report
   std::uint64_t service_rejected = 0, service_deadline_missed = 0, service_lost = 0;
   double startup_seconds = 0.0;
+  long first_answered = 0;  // loops whose seq 1 was answered within Ts
   bool clean() const {
-    return misses == 0 && unanswered == 0 && answered == sent && service_rejected == 0 && service_deadline_missed == 0;
+    return misses == 0 && unanswered == 0 && answered == sent && service_rejected == 0 && service_deadline_missed == 0 &&
+           first_answered == loops;
   }
 };
 
@@ -280,7 +321,8 @@ std::string scale_yaml(const ScaleOptions& o) {
       << "    model: {transfer_function: {num_s: [1], den_s: [" << 15 * ts * ts * ts << ", " << 23 * ts * ts << ", "
       << 9 * ts << ", 1]}, mu: 10, n: 3}\n"
       << "    controllers:\n"
-      << "      - {id: conservative, prediction_horizon: 10, control_horizon: 1, move_weight: 1.0}\n"
+      << "      - {id: conservative, prediction_horizon: 10, control_horizon: 1, move_weight: "
+      << std::pow(2.0, -(i % o.designs) / 4.0) << "}\n"
       << "      - {id: aggressive, prediction_horizon: 10, control_horizon: 2, move_weight: 0.1}\n"
       << "    timeouts: {hold_after_missing: 3}\n"
       << "    certification: {require: false}\n";
@@ -311,6 +353,8 @@ ScaleResult run_scale(const ServiceRun& run, const ScaleOptions& o) {
   const auto t_start = std::chrono::steady_clock::now();
   Service service(run, scale_yaml(o));
   dds::Participant participant;
+  // A plant gateway's way: the measurements due at one wake-up of the sender share datagrams.
+  dds::batch_writes(o.batch_writes);
   dds::Topics topics(participant);
   dds::SampleWriter<MeasurementSample> measurements(participant, topics.measurement, dds::measurement_qos(to_ns(ts)));
   dds::SampleWriter<SetpointSample> setpoints(participant, topics.setpoint, dds::setpoint_qos());
@@ -325,7 +369,7 @@ ScaleResult run_scale(const ServiceRun& run, const ScaleOptions& o) {
   std::vector<double> latency_us;
   latency_us.reserve(static_cast<std::size_t>(o.seconds * o.rate * n * 1.1));
   std::array<long, 7> paths{};
-  long received = 0, late = 0, wrong = 0;
+  long received = 0, late = 0, wrong = 0, first = 0;
   std::thread receiver([&] {
     dds::ReadCondition ready(moves.reader());
     dds::WaitSet ws(participant);
@@ -346,6 +390,7 @@ ScaleResult run_scale(const ServiceRun& run, const ScaleOptions& o) {
         const std::int64_t lat = now - mv.measurement_stamp_ns;
         latency_us.push_back(static_cast<double>(lat) * 1e-3);
         if (lat > ts_ns) ++late;
+        else if (mv.seq == 1) ++first;
         ++received;
         for (const auto& c : mv.controllers) ++paths[static_cast<std::size_t>(c.path) % paths.size()];
       });
@@ -366,10 +411,17 @@ ScaleResult run_scale(const ServiceRun& run, const ScaleOptions& o) {
   const long intervals = std::lround(o.seconds * o.rate);
   const auto t0 = std::chrono::steady_clock::now() + std::chrono::milliseconds(200);
   const double cpu0 = process_cpu_seconds(service.pid());
+  const auto threads0 = thread_cpu_seconds(service.pid());
+  const double driver0 = process_cpu_seconds(getpid());
   for (long k = 0; k < intervals; ++k) {
     for (int i = 0; i < n; ++i) {
       const auto due = t0 + std::chrono::nanoseconds(k * ts_ns + static_cast<std::int64_t>(i) * ts_ns / n);
-      if (std::chrono::steady_clock::now() < due) std::this_thread::sleep_until(due);
+      if (std::chrono::steady_clock::now() < due) {
+        // What is due so far leaves now, in as few datagrams as it fits (o.batch_writes).
+        measurements.flush();
+        setpoints.flush();
+        std::this_thread::sleep_until(due);
+      }
       const std::size_t ii = static_cast<std::size_t>(i);
       if ((k + i) % setpoint_period == 0) {
         sp.loop_id = loop_name(i);
@@ -391,14 +443,22 @@ ScaleResult run_scale(const ServiceRun& run, const ScaleOptions& o) {
       ++res.sent;
     }
   }
+  measurements.flush();
+  setpoints.flush();
   const auto t_end = std::chrono::steady_clock::now();
   const double cpu1 = process_cpu_seconds(service.pid());
+  const double driver1 = process_cpu_seconds(getpid());
+  for (const auto& [name, seconds] : thread_cpu_seconds(service.pid())) {
+    const auto it = threads0.find(name);
+    res.thread_cpu[name] = seconds - (it == threads0.end() ? 0.0 : it->second);
+  }
   // The run is over: dispose every loop's measurement instance (as armpc-plant does), so that the
   // service stops watching those deadlines and its deadline_missed counts the run only.
   for (int i = 0; i < n; ++i) {
     m.loop_id = loop_name(i);
     measurements.dispose(m);
   }
+  measurements.flush();
   std::this_thread::sleep_for(std::chrono::nanoseconds(2 * ts_ns) + std::chrono::milliseconds(500));
   // The service's own counters (its last Status per loop).
   std::this_thread::sleep_for(std::chrono::milliseconds(1200));
@@ -419,12 +479,14 @@ ScaleResult run_scale(const ServiceRun& run, const ScaleOptions& o) {
   }
   res.answered = received;
   res.wrong_seq = wrong;
+  res.first_answered = first;
   res.unanswered = res.sent - received;
   res.misses = late + res.unanswered;
   res.p50_us = percentile(latency_us, 0.5);
   res.p99_us = percentile(latency_us, 0.99);
   res.max_us = percentile(latency_us, 1.0);
   res.cpu_seconds = cpu1 - cpu0;
+  res.driver_cpu_seconds = driver1 - driver0;
   res.wall_seconds = std::chrono::duration<double>(t_end - t0).count();
   res.paths = paths;
   return res;
@@ -433,17 +495,23 @@ ScaleResult run_scale(const ServiceRun& run, const ScaleOptions& o) {
 void print_scale(const ScaleOptions& o, const ScaleResult& r, std::size_t workers) {
   const double cpu_share = r.cpu_seconds / r.wall_seconds;  // cores busy
   const double per_sample_us = r.sent ? r.cpu_seconds / static_cast<double>(r.sent) * 1e6 : NAN;
-  std::printf("scale %s: %d loops at %.3g Hz, %.0f s, workers %zu (start-up %.1f s, load average %s)\n",
+  std::printf("scale %s: %d loops at %.3g Hz, %.0f s, workers %zu, driver writes %s (start-up %.1f s, load average %s)\n",
               o.constrained ? "constrained" : "unconstrained", r.loops, o.rate, r.wall_seconds, workers,
-              r.startup_seconds, load_average().c_str());
+              o.batch_writes ? "batched" : "unbatched", r.startup_seconds, load_average().c_str());
   std::printf("  measurements %ld, moves %ld, unanswered %ld, late (> Ts) %ld, out of order %ld; service: rejected %llu, "
               "deadline missed %llu, lost %llu -> %s\n",
               r.sent, r.answered, r.unanswered, r.misses - r.unanswered, r.wrong_seq,
               static_cast<unsigned long long>(r.service_rejected), static_cast<unsigned long long>(r.service_deadline_missed),
               static_cast<unsigned long long>(r.service_lost), r.clean() ? "CLEAN" : "MISSED");
+  std::printf("  seq 1 answered within Ts: %ld of %d loops\n", r.first_answered, r.loops);
   std::printf("  sample -> move latency p50 %.0f us, p99 %.0f us, max %.0f us\n", r.p50_us, r.p99_us, r.max_us);
   std::printf("  service CPU %.2f s over %.1f s = %.3f cores; per loop %.3f %% of a core; per sample %.1f us\n",
               r.cpu_seconds, r.wall_seconds, cpu_share, 100.0 * cpu_share / r.loops, per_sample_us);
+  std::printf("  service CPU per sample by thread:");
+  for (const auto& [name, seconds] : r.thread_cpu)
+    if (seconds > 0.0) std::printf(" %s %.1f us", name.c_str(), r.sent ? seconds / static_cast<double>(r.sent) * 1e6 : NAN);
+  std::printf("\n  load driver CPU %.2f s = %.3f cores (%.1f us per sample)\n", r.driver_cpu_seconds,
+              r.driver_cpu_seconds / r.wall_seconds, r.sent ? r.driver_cpu_seconds / static_cast<double>(r.sent) * 1e6 : NAN);
   std::printf("  controller paths:");
   const char* names[] = {"none", "unconstrained", "shortcut", "active-set", "ipopt", "nlopt", "clip"};
   for (std::size_t i = 0; i < r.paths.size(); ++i)
@@ -455,9 +523,10 @@ void print_scale(const ScaleOptions& o, const ScaleResult& r, std::size_t worker
 void print_scale_result(const char* tag, const ScaleOptions& o, const ScaleResult& r) {
   const double cpu_share = r.cpu_seconds / r.wall_seconds;
   std::printf("RESULT %s loops=%d rate=%.3g clean=%d p50=%.0f p99=%.0f unit=us cpu_cores=%.3f cpu_per_loop_pct=%.4f "
-              "cpu_per_sample_us=%.1f ipopt=%ld active_set=%ld shortcut=%ld\n",
+              "cpu_per_sample_us=%.1f ipopt=%ld active_set=%ld shortcut=%ld startup_s=%.2f first_answered=%ld\n",
               tag, r.loops, o.rate, r.clean() ? 1 : 0, r.p50_us, r.p99_us, cpu_share, 100.0 * cpu_share / r.loops,
-              r.sent ? r.cpu_seconds / static_cast<double>(r.sent) * 1e6 : NAN, r.paths[4], r.paths[3], r.paths[2]);
+              r.sent ? r.cpu_seconds / static_cast<double>(r.sent) * 1e6 : NAN, r.paths[4], r.paths[3], r.paths[2],
+              r.startup_seconds, r.first_answered);
 }
 
 }  // namespace
@@ -483,8 +552,15 @@ int main(int argc, char** argv) {
     sub->add_option("--rate", so.rate, "samples per second per loop")->check(CLI::Range(0.1, 1000.0));
     sub->add_option("--seconds", so.seconds, "measured time per run")->check(CLI::Range(1.0, 3600.0));
     sub->add_flag("--constrained", so.constrained, "rate and input limits that bind (constrained move problem)");
+    sub->add_flag("!--unbatched", so.batch_writes,
+                  "one datagram per Measurement (default: the measurements due at one wake-up of the sender share "
+                  "datagrams, as a plant gateway sends them)");
   }
   scale->add_option("--loops", so.loops, "loops")->required()->check(CLI::Range(1, 100000));
+  std::string scale_tag = "scale_once";
+  scale->add_option("--tag", scale_tag, "name of the RESULT line (deploy/bench.sh reads it)");
+  scale->add_option("--designs", so.designs, "distinct designs among the loops (start-up: one certificate each)")
+      ->check(CLI::Range(1, 1000));
   search->add_option("--start", start, "first N")->check(CLI::Range(1, 100000));
   search->add_option("--max", max_loops, "largest N tried")->check(CLI::Range(1, 100000));
   CLI11_PARSE(app, argc, argv);
@@ -498,7 +574,7 @@ int main(int argc, char** argv) {
     if (scale->parsed()) {
       const ScaleResult r = run_scale(run, so);
       print_scale(so, r, run.workers);
-      print_scale_result(tag, so, r);
+      print_scale_result(scale_tag.c_str(), so, r);
       return r.clean() ? 0 : 1;
     }
     // search: doubling, then bisection to 10 %.

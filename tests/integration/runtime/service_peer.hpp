@@ -48,11 +48,13 @@ struct Peer {
         },
         bound);
   }
-  // Waits until the service hosting `loop` is up and both directions of the loop are matched.
+  // Waits until the service hosting `loop` is up and both directions of the loop are matched
+  // with the worker hosting it (the endpoints its Status writer names).
   bool connected(const std::string& loop) {
     return status_where(loop, [](const StatusSample&) { return true; }) && eventually([&] {
-             return measurements.writer().publication_matched().current_count >= 1 &&
-                    moves.reader().subscription_matched().current_count >= 1;
+             poll();
+             return dds::service_endpoints_matched(statuses.reader().handle(), status_writer[loop],
+                                                   measurements.writer().handle(), moves.reader().handle());
            });
   }
   void send(const std::string& loop, std::uint64_t seq, double y, double u) {
