@@ -31,6 +31,8 @@ Validation ServiceOptions::validate() const {
   if (liveliness_lease <= status_period)
     return std::string("the liveliness lease must be longer than the status period (the status heartbeat keeps the writer alive)");
   if (domain < -1 || domain > 230) return "domain must be in 0..230, got " + std::to_string(domain);
+  if (gather.count() < 0 || gather > std::chrono::milliseconds(100))
+    return "gather must be in 0..100 ms, got " + std::to_string(gather.count()) + " us";
   return standby.validate();
 }
 
@@ -76,17 +78,20 @@ class Worker {
         slot_of_(registry.size(), no_slot),
         stop_(participant),
         waitset_(participant) {
-    // Filters first, readers after (Cyclone applies a topic filter to readers created later).
-    topics_.measurement.set_filter(&Worker::filter<armpc_Measurement>, this);
-    topics_.tuning.set_filter(&Worker::filter<armpc_Tuning>, this);
-    topics_.setpoint.set_filter(&Worker::filter<armpc_Setpoint>, this);
-    limits_topic_.set_filter(&Worker::filter<armpc_Limits>, this);
     const bool arbitrated = options.standby.arbitrated();
-    // Every service reads the other services' Moves of its loops: arbitrated ones to arbitrate,
-    // solo ones to detect a second solo service on a loop (a conflict).
-    topics_.move.set_filter(&Worker::filter<armpc_Move>, this);
-    if (arbitrated) {
-      topics_.status.set_filter(&Worker::filter<armpc_Status>, this);
+    // Filters first, readers after (Cyclone applies a topic filter to readers created later).
+    // A sole worker takes every sample (its own loops' and the unknown ones): no filter, which
+    // also spares Cyclone's receive thread a deserialization of every sample to run it.
+    const bool sole = std::all_of(owner.begin(), owner.end(), [](std::size_t w) { return w == 0; });
+    if (!sole) {
+      topics_.measurement.set_filter(&Worker::filter<armpc_Measurement>, this);
+      topics_.tuning.set_filter(&Worker::filter<armpc_Tuning>, this);
+      topics_.setpoint.set_filter(&Worker::filter<armpc_Setpoint>, this);
+      limits_topic_.set_filter(&Worker::filter<armpc_Limits>, this);
+      // Every service reads the other services' Moves of its loops: arbitrated ones to
+      // arbitrate, solo ones to detect a second solo service on a loop (a conflict).
+      topics_.move.set_filter(&Worker::filter<armpc_Move>, this);
+      if (arbitrated) topics_.status.set_filter(&Worker::filter<armpc_Status>, this);
     }
     // One reader serves all loops of the worker: its deadline is the longest loop's 2 Ts, so
     // every plant's offered deadline (2 Ts of its own loop) is compatible.
@@ -156,6 +161,10 @@ class Worker {
       tick_ns_ = std::min<std::int64_t>(tick_ns_, to_ns(ts).count() / 2);
     }
     tick_ns_ = std::max<std::int64_t>(tick_ns_, 10'000'000);  // 10 ms
+    if (slots_.size() >= options.gather_min_loops) {
+      gather_ns_ = std::chrono::nanoseconds(options.gather).count();
+      for (const Slot& s : slots_) gather_ns_ = std::min<std::int64_t>(gather_ns_, to_ns(s.loop->sample_time()).count() / 100);
+    }
     // The Status writer names this worker's Measurement reader and Move writers (USER_DATA
     // "armpc-endpoints=GUID GUID.."): a plant waits until its Measurement writer is matched with
     // that reader and its Move reader with those writers before its first sample. Any reader
@@ -209,7 +218,7 @@ class Worker {
         peer_moves_->take_each([&](const MoveSample& mv, const dds_sample_info_t& info) {
           on_peer_move(mv, info.publication_handle);
         });
-      measurements_->take_each([&](const MeasurementSample& m, const dds_sample_info_t& info) {
+      const dds::TakeCount taken = measurements_->take_each([&](const MeasurementSample& m, const dds_sample_info_t& info) {
         on_measurement(m, info.publication_handle, info.instance_handle);
       });
       now = dds::now_ns();
@@ -238,6 +247,9 @@ class Worker {
         next_tick = now + tick_ns_;
       }
       flush();  // this wake-up's Moves and Status in as few datagrams as they fit
+      // Let the next measurements gather (ServiceOptions::gather): a busy worker then wakes
+      // once per window, not once per sample.
+      if (gather_ns_ > 0 && taken.samples > 0) std::this_thread::sleep_for(std::chrono::nanoseconds(gather_ns_));
     }
     spdlog::debug("worker {} stopped", index_);
   }
@@ -759,6 +771,7 @@ class Worker {
   dds::GuardCondition stop_;
   dds::WaitSet waitset_;
   std::int64_t tick_ns_ = 0;
+  std::int64_t gather_ns_ = 0;  // 0: wake for every sample
   std::atomic<std::int64_t> last_wake_ns_{0};  // 0 until run() has entered its loop
 };
 

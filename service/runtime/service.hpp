@@ -42,6 +42,14 @@ struct ServiceOptions {
   /// (dds::batch_writes, flushed at the end of the wake-up) instead of one datagram each.
   /// Process-wide: only for a process whose every DDS writer is the service's.
   bool batch_writes = true;
+  /// A worker of at least `gather_min_loops` loops that answered measurements sleeps this long
+  /// before it waits again, so that the next wake-up answers what arrived meanwhile in one go
+  /// (one wake-up, one take, one flush for many samples instead of one each: at thousands of
+  /// loops the per-sample wake-up is most of the service's CPU). At most Ts / 100 of the
+  /// worker's fastest loop; 0: wake for every sample. A worker of fewer loops always wakes at
+  /// once (lock-step latency).
+  std::chrono::microseconds gather{1000};
+  std::size_t gather_min_loops = 16;
   /// Role and rank among the services hosting the same loops (hot standby).
   StandbyOptions standby;
   /// Empty when usable, else what is wrong.

@@ -33,6 +33,7 @@
 // ARMPC_DDS_DOMAIN (deploy/bench.sh uses 200..209). Lines starting with RESULT are read by
 // deploy/bench.sh.
 #include <CLI/CLI.hpp>
+#include <sched.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -41,7 +42,9 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cerrno>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -118,7 +121,18 @@ std::string load_average() {
 struct ServiceRun {
   std::string exe;
   std::size_t workers = 1;
+  bool realtime = false;  // service and driver under SCHED_RR 10 (as a control service is deployed)
 };
+
+std::vector<std::string> service_command(const ServiceRun& run, const std::string& config) {
+  std::vector<std::string> argv;
+  if (run.realtime) argv = {"/usr/bin/chrt", "-r", "10"};
+  for (const char* a : {run.exe.c_str(), "--config", config.c_str(), "--workers"}) argv.emplace_back(a);
+  argv.push_back(std::to_string(run.workers));
+  argv.emplace_back("--log-level");
+  argv.emplace_back("warn");
+  return argv;
+}
 
 // armpc-service on a generated loops file; ended by its PID when this goes.
 class Service {
@@ -126,7 +140,7 @@ class Service {
   Service(const ServiceRun& run, const std::string& loops_yaml)
       : dir_("load"),
         config_(dir_.write("loops.yaml", loops_yaml)),
-        child_({run.exe, "--config", config_, "--workers", std::to_string(run.workers), "--log-level", "warn"},
+        child_(service_command(run, config_),
                dir_.file("service.log")) {}
   ~Service() { stop(); }
   pid_t pid() const { return child_.pid(); }
@@ -492,12 +506,13 @@ ScaleResult run_scale(const ServiceRun& run, const ScaleOptions& o) {
   return res;
 }
 
-void print_scale(const ScaleOptions& o, const ScaleResult& r, std::size_t workers) {
+void print_scale(const ScaleOptions& o, const ScaleResult& r, const ServiceRun& run) {
   const double cpu_share = r.cpu_seconds / r.wall_seconds;  // cores busy
   const double per_sample_us = r.sent ? r.cpu_seconds / static_cast<double>(r.sent) * 1e6 : NAN;
-  std::printf("scale %s: %d loops at %.3g Hz, %.0f s, workers %zu, driver writes %s (start-up %.1f s, load average %s)\n",
-              o.constrained ? "constrained" : "unconstrained", r.loops, o.rate, r.wall_seconds, workers,
-              o.batch_writes ? "batched" : "unbatched", r.startup_seconds, load_average().c_str());
+  std::printf("scale %s: %d loops at %.3g Hz, %.0f s, workers %zu, driver writes %s%s (start-up %.1f s, load average %s)\n",
+              o.constrained ? "constrained" : "unconstrained", r.loops, o.rate, r.wall_seconds, run.workers,
+              o.batch_writes ? "batched" : "unbatched", run.realtime ? ", SCHED_RR" : "", r.startup_seconds,
+              load_average().c_str());
   std::printf("  measurements %ld, moves %ld, unanswered %ld, late (> Ts) %ld, out of order %ld; service: rejected %llu, "
               "deadline missed %llu, lost %llu -> %s\n",
               r.sent, r.answered, r.unanswered, r.misses - r.unanswered, r.wrong_seq,
@@ -541,6 +556,9 @@ int main(int argc, char** argv) {
   auto add_common = [&](CLI::App* sub) {
     sub->add_option("--service", run.exe, "armpc-service executable")->required()->check(CLI::ExistingFile);
     sub->add_option("--workers", run.workers, "armpc-service --workers")->check(CLI::Range(1, 64));
+    sub->add_flag("--realtime", run.realtime,
+                  "run the service (chrt -r 10) and this driver under SCHED_RR priority 10, as a control service is "
+                  "deployed: on a machine shared with builds the figures are then the service's, not the scheduler's");
   };
   CLI::App* lat = app.add_subcommand("latency", "lock-step sample -> move through the service, one 2x2 loop");
   add_common(lat);
@@ -565,6 +583,15 @@ int main(int argc, char** argv) {
   search->add_option("--max", max_loops, "largest N tried")->check(CLI::Range(1, 100000));
   CLI11_PARSE(app, argc, argv);
 
+  if (run.realtime) {
+    // Before any DDS thread exists: Cyclone's threads inherit the policy.
+    sched_param p{};
+    p.sched_priority = 10;
+    if (sched_setscheduler(0, SCHED_RR, &p) != 0) {
+      std::fprintf(stderr, "armpc_load: --realtime: sched_setscheduler(SCHED_RR, 10): %s\n", std::strerror(errno));
+      return 2;
+    }
+  }
   // Loopback only, whatever the caller's environment lacks; the child service inherits both.
   if (!std::getenv("CYCLONEDDS_URI")) setenv("CYCLONEDDS_URI", "file://" ARMPC_LOOPBACK_XML, 1);
   if (!std::getenv("ARMPC_DDS_DOMAIN")) setenv("ARMPC_DDS_DOMAIN", "200", 1);
@@ -573,7 +600,7 @@ int main(int argc, char** argv) {
     const char* tag = so.constrained ? "scale_constrained" : "scale_unconstrained";
     if (scale->parsed()) {
       const ScaleResult r = run_scale(run, so);
-      print_scale(so, r, run.workers);
+      print_scale(so, r, run);
       print_scale_result(scale_tag.c_str(), so, r);
       return r.clean() ? 0 : 1;
     }
@@ -583,7 +610,7 @@ int main(int argc, char** argv) {
     for (int n = start; n <= max_loops; n *= 2) {
       so.loops = n;
       const ScaleResult r = run_scale(run, so);
-      print_scale(so, r, run.workers);
+      print_scale(so, r, run);
       if (r.clean()) {
         good = n;
         best = r;
@@ -595,7 +622,7 @@ int main(int argc, char** argv) {
     while (bad && good && bad - good > std::max(1, good / 10)) {
       so.loops = (good + bad) / 2;
       const ScaleResult r = run_scale(run, so);
-      print_scale(so, r, run.workers);
+      print_scale(so, r, run);
       if (r.clean()) {
         good = so.loops;
         best = r;
