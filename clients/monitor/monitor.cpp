@@ -136,9 +136,30 @@ class Monitor {
       if (s.move_writer_conflict) os << "  MOVE WRITER CONFLICT: two services answer this loop\n";
       if (!s.refused_writer.empty()) os << "  refused Measurement writer: " << config::escaped(s.refused_writer) << "\n";
       if (!s.last_error.empty()) os << "  last error: " << config::escaped(s.last_error, 300) << "\n";
+      print_service(os, s);
       if (const auto p = performance_.find(id); p != performance_.end()) print_performance(os, p->second);
     }
     if (status_.empty()) os << "(no Status received yet)\n";
+  }
+
+  // Variables out of service now or before (one line, only when there are any): which, how
+  // many times, how many intervals without the output; live weight changes.
+  static void print_service(std::ostream& os, const StatusSample& s) {
+    std::string line;
+    auto add = [&](const char* kind, std::uint32_t now, const auto& events, const auto* samples) {
+      for (std::size_t i = 0; i < max_service_signals; ++i) {
+        const bool out = (now >> i) & 1u;
+        if (!out && events[i] == 0) continue;
+        line += std::string(" ") + kind + std::to_string(i + 1) + (out ? " OUT" : " in") + " (out " +
+                std::to_string(events[i]) + "x" +
+                (samples ? ", " + std::to_string((*samples)[i]) + " intervals without it" : std::string()) + ")";
+      }
+    };
+    add("y", s.outputs_out_of_service, s.output_out_events, &s.output_out_samples);
+    add("u", s.inputs_out_of_service, s.input_out_events, static_cast<const decltype(s.output_out_samples)*>(nullptr));
+    if (!line.empty()) os << "  in/out of service:" << line << "\n";
+    if (s.weights_applied || s.weights_refused)
+      os << "  weight changes: " << s.weights_applied << " applied, " << s.weights_refused << " refused\n";
   }
 
   // The loop's last assessment (chapter 10): one line, and one more when the model disagrees.

@@ -151,6 +151,10 @@ class Supervisor {
     l.source_stamp_ns = dds::now_ns();
     l.requester = requester_;
     limits_->writer.write(l);
+    // A weight change is applied when the service has designed, certified and swapped it in.
+    if (!l.move_weight.empty() || !l.output_weight.empty())
+      return acknowledged(l.loop_id, before, l.seq, "weights", deadline,
+                          [&](const StatusSample& s) { return s.weights_applied > before.weights_applied; });
     return acknowledged(l.loop_id, before, l.seq, "limits", deadline,
                         [&](const StatusSample& s) { return s.counters.limits_applied > before.counters.limits_applied; });
   }
@@ -469,6 +473,12 @@ int main(int argc, char** argv) {
   limits->add_option("loop", new_limits.loop_id, "loop id")->required()->check(identifier("loop id"));
   for (const char* key : {"du-min", "du-max", "u-min", "u-max", "y-min", "y-max"})
     limits->add_option(std::string("--") + key, limit_text[key], "one number per input (du, u) or output (y): v1,v2,..; .inf allowed");
+  limits->add_option("--in-service", limit_text["in-service"],
+                     "per input 1 (in service) or 0 (out: held at its last value, moves fixed at zero): 1,0,..");
+  limits->add_option("--move-weight", limit_text["move-weight"], "new move weights lambda of --controller, one per input");
+  limits->add_option("--output-weight", limit_text["output-weight"], "new output weights q of --controller, one per output");
+  limits->add_option("--controller", new_limits.weights_controller, "the controller whose weights change (default 0)")
+      ->check(CLI::Range(0, 2));
   std::string schedule_file;
   auto* schedule = app.add_subcommand("schedule", "publish the Tuning entries of a file at their times");
   schedule->add_option("file", schedule_file, "schedule YAML")->required();
@@ -565,15 +575,28 @@ int main(int argc, char** argv) {
   if (*limits) {
     const std::pair<const char*, std::vector<double>*> keys[] = {
         {"du-min", &new_limits.du_min}, {"du-max", &new_limits.du_max}, {"u-min", &new_limits.u_min},
-        {"u-max", &new_limits.u_max},   {"y-min", &new_limits.y_min},   {"y-max", &new_limits.y_max}};
+        {"u-max", &new_limits.u_max},   {"y-min", &new_limits.y_min},   {"y-max", &new_limits.y_max},
+        {"move-weight", &new_limits.move_weight}, {"output-weight", &new_limits.output_weight}};
     bool any = false;
     for (const auto& [key, v] : keys) {
       if (limit_text[key].empty()) continue;
-      if (!parse_numbers(limit_text[key], true, key, *v)) return 2;
+      if (!parse_numbers(limit_text[key], std::string(key).find("weight") == std::string::npos, key, *v)) return 2;
+      any = true;
+    }
+    if (!limit_text["in-service"].empty()) {
+      std::vector<double> flags;
+      if (!parse_numbers(limit_text["in-service"], false, "in-service", flags)) return 2;
+      for (double f : flags) {
+        if (f != 0.0 && f != 1.0) {
+          std::fprintf(stderr, "armpc-supervisor limits: --in-service takes 1 or 0 per input\n");
+          return 2;
+        }
+        new_limits.input_in_service.push_back(f == 1.0);
+      }
       any = true;
     }
     if (!any) {
-      std::fprintf(stderr, "armpc-supervisor limits: give at least one of --du-min .. --y-max\n");
+      std::fprintf(stderr, "armpc-supervisor limits: give at least one of --du-min .. --y-max, --in-service, --move-weight, --output-weight\n");
       return 2;
     }
     try {

@@ -275,7 +275,7 @@ static SeqWindows parse_seq_windows(const ConfigNode& node) {
 LoopConfig parse_loop(const ConfigNode& node) {
   node.expect_keys({"loop_id", "plant", "description", "sample_time", "model", "controllers", "limits", "alpha", "failsafe",
                     "timeouts", "seq_window", "measurement_range", "setpoint", "certification", "solver", "supervisor", "input_names",
-                    "output_names", "trend", "performance", "reference_preview"});
+                    "output_names", "trend", "performance", "reference_preview", "output_service"});
   LoopConfig lc;
   lc.source = node.file() + ":" + std::to_string(node.line());
   const ConfigNode id = node.required("loop_id");
@@ -314,6 +314,11 @@ LoopConfig parse_loop(const ConfigNode& node) {
     if (t.has("hold_after_missing")) lc.timeouts.hold_after_missing = t["hold_after_missing"].as_int(1, 1000000);
   }
   if (node.has("seq_window")) lc.seq_window = parse_seq_windows(node["seq_window"]);
+  if (node.has("output_service")) {
+    const ConfigNode os = node["output_service"];
+    os.expect_keys({"return_after"});
+    if (os.has("return_after")) lc.output_service.return_after = os["return_after"].as_int(1, 1000000);
+  }
   lc.measurement_range = parse_measurement_range(node["measurement_range"], ny, nu);
   check_limits_inside_range(node, lc.design.limits, lc.measurement_range);
   lc.setpoint = Vector::Zero(ny);

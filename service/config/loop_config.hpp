@@ -52,6 +52,14 @@ struct MeasurementRange {
   static MeasurementRange unbounded(int ny, int nu);
 };
 
+/// `output_service`: an output whose measurement is bad (NaN or infinite, outside its
+/// measurement_range) leaves the objective instead of the whole sample being refused; the
+/// loop goes on with the others (LoopRuntime, docs/design.md section 6).
+struct OutputService {
+  /// Consecutive good samples after which an output out of service returns.
+  int return_after = 10;
+};
+
 /// The certificate a blend of controllers needs (certificate.hpp): `switching` (a common
 /// Lyapunov function: any alpha(k)), `frozen` (every constant alpha stable; alpha then moves
 /// at most the pair's rate limit per sample) or `none` (blends are not checked). The YAML
@@ -103,6 +111,7 @@ struct LoopConfig {
   double failsafe = 0.0;  ///< fail-safe weight at start (three controllers)
   LoopTimeouts timeouts;
   SeqWindows seq_window;
+  OutputService output_service;
   MeasurementRange measurement_range;
   /// The reference r in force from the start until the first Setpoint sample (ny entries, inside
   /// measurement_range's y span; zero when not given). Empty in a LoopConfig built in code: zero.

@@ -18,6 +18,9 @@ static_assert(armpc_MAX_CONTROLLERS_PER_MOVE == max_controllers_per_move,
               "messages.hpp and armpc.idl disagree on controllers per move");
 static_assert(armpc_MAX_TREND_SIGNALS == static_cast<unsigned>(config::max_signals),
               "config/limits.hpp and armpc.idl disagree on the signals a Trend carries");
+static_assert(max_service_signals == static_cast<std::size_t>(config::max_signals) &&
+                  sizeof(armpc_Status::output_out_events) / sizeof(armpc_Status::output_out_events[0]) == max_service_signals,
+              "messages.hpp, config/limits.hpp and armpc.idl disagree on the signals Status accounts for");
 
 template <std::size_t N>
 void copy_bounded(const std::string& in, char (&out)[N], const char* field) {
@@ -283,6 +286,10 @@ void from_wire(const armpc_Limits& in, LimitsSample& out) {
   assign_sequence(in.u_max, out.u_max);
   assign_sequence(in.y_min, out.y_min);
   assign_sequence(in.y_max, out.y_max);
+  out.input_in_service.assign(in.input_in_service._buffer, in.input_in_service._buffer + in.input_in_service._length);
+  out.weights_controller = in.weights_controller;
+  assign_sequence(in.move_weight, out.move_weight);
+  assign_sequence(in.output_weight, out.output_weight);
 }
 
 void from_wire(const armpc_Move& in, MoveSample& out) {
@@ -382,6 +389,15 @@ void from_wire(const armpc_Status& in, StatusSample& out) {
   const bool rho_ok = std::isfinite(in.certificate_rho) && in.certificate_rho > 0.0;
   if (!rho_ok) out.certificate_level = CertificateLevel::none;
   out.certificate_rho = out.certificate_level == CertificateLevel::none ? 0.0 : in.certificate_rho;
+  out.outputs_out_of_service = in.outputs_out_of_service;
+  out.inputs_out_of_service = in.inputs_out_of_service;
+  for (std::size_t i = 0; i < max_service_signals; ++i) {
+    out.output_out_events[i] = in.output_out_events[i];
+    out.output_out_samples[i] = in.output_out_samples[i];
+    out.input_out_events[i] = in.input_out_events[i];
+  }
+  out.weights_applied = in.weights_applied;
+  out.weights_refused = in.weights_refused;
 }
 
 // ---- sending ----
@@ -418,6 +434,16 @@ const armpc_Limits& WireView<LimitsSample>::borrow(const LimitsSample& in) {
   borrow_sequence(in.u_max, wire_.u_max);
   borrow_sequence(in.y_min, wire_.y_min);
   borrow_sequence(in.y_max, wire_.y_max);
+  // std::vector<bool> is packed: copied into this view's own buffer (a command, not the hot path).
+  const std::size_t n_in = in.input_in_service.size();
+  input_in_service_ = std::make_unique<bool[]>(std::max<std::size_t>(n_in, 1));
+  std::copy(in.input_in_service.begin(), in.input_in_service.end(), input_in_service_.get());
+  wire_.input_in_service._buffer = n_in ? input_in_service_.get() : nullptr;
+  wire_.input_in_service._length = wire_.input_in_service._maximum = static_cast<std::uint32_t>(n_in);
+  wire_.input_in_service._release = false;
+  wire_.weights_controller = in.weights_controller;
+  borrow_sequence(in.move_weight, wire_.move_weight);
+  borrow_sequence(in.output_weight, wire_.output_weight);
   return wire_;
 }
 
@@ -518,6 +544,15 @@ const armpc_Status& WireView<StatusSample>::borrow(const StatusSample& in) {
   wm.saturation = m.saturation;
   wire_.certificate_level = to_wire(in.certificate_level);
   wire_.certificate_rho = std::isfinite(in.certificate_rho) ? in.certificate_rho : 0.0;
+  wire_.outputs_out_of_service = in.outputs_out_of_service;
+  wire_.inputs_out_of_service = in.inputs_out_of_service;
+  for (std::size_t i = 0; i < max_service_signals; ++i) {
+    wire_.output_out_events[i] = in.output_out_events[i];
+    wire_.output_out_samples[i] = in.output_out_samples[i];
+    wire_.input_out_events[i] = in.input_out_events[i];
+  }
+  wire_.weights_applied = in.weights_applied;
+  wire_.weights_refused = in.weights_refused;
   return wire_;
 }
 

@@ -10,6 +10,7 @@
 #pragma once
 
 #include <array>
+#include <memory>
 #include <stdexcept>
 
 #include "armpc.h"
@@ -136,6 +137,7 @@ class WireView<LimitsSample> {
 
  private:
   armpc_Limits wire_{};
+  std::unique_ptr<bool[]> input_in_service_;  // unpacked from std::vector<bool>
 };
 
 template <>

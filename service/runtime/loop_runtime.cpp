@@ -78,36 +78,21 @@ config::ConfigError config_error(const config::LoopConfig& c, const std::string&
 
 bool strictly_between(double a) { return a > 0.0 && a < 1.0; }
 
-}  // namespace
-
-LoopRuntime::LoopRuntime(const config::LoopConfig& config)
-    : config_(config), controller_(config.design) {
-  ny_ = controller_.ny();
-  nu_ = controller_.nu();
-  ts_ns_ = static_cast<std::int64_t>(std::llround(config_.sample_time * 1e9));
-  const double age = config_.timeouts.max_sample_age > 0.0 ? config_.timeouts.max_sample_age : 2.0 * config_.sample_time;
-  max_age_ns_ = static_cast<std::int64_t>(std::llround(age * 1e9));
-  // A LoopConfig built in code may leave the range empty: unbounded.
-  config::MeasurementRange& range = config_.measurement_range;
-  if (range.y_min.size() == 0 && range.y_max.size() == 0 && range.u_applied_min.size() == 0 &&
-      range.u_applied_max.size() == 0)
-    range = config::MeasurementRange::unbounded(ny_, nu_);
-  if (range.y_min.size() != ny_ || range.y_max.size() != ny_ || range.u_applied_min.size() != nu_ ||
-      range.u_applied_max.size() != nu_)
-    throw config_error(config_, "measurement_range",
-                       "needs ny = " + std::to_string(ny_) + " output and nu = " + std::to_string(nu_) + " input entries");
-
-  // Certificates of every controller pair (and of the three controllers' surface), at
-  // configuration time. One controller: the pair (0, 0), its own closed loop (nothing to blend).
-  const std::size_t n = controller_.controllers();
+// Certificates of every controller pair (and of the three controllers' surface) of a design.
+// One controller: the pair (0, 0), its own closed loop (nothing to blend).
+void certify_controllers(const config::LoopConfig& config, const LoopController& controller,
+                         std::vector<PairCertificate>& pairs, std::optional<PairCertificate>& surface) {
+  pairs.clear();
+  surface.reset();
+  const std::size_t n = controller.controllers();
   // A loop that requires no certificate skips the SDP (start-up time): its level is what the
   // cheap norms and the exact segment test prove.
-  CertificateOptions options = config_.certification.options;
-  if (!config_.certification.required()) options.sdp_max_states = 0;
+  CertificateOptions options = config.certification.options;
+  if (!config.certification.required()) options.sdp_max_states = 0;
   std::vector<Matrix> loops;
   std::string loop_error;
   try {
-    for (std::size_t i = 0; i < n; ++i) loops.push_back(design_closed_loop(config_.design.model, controller_.controller(i)));
+    for (std::size_t i = 0; i < n; ++i) loops.push_back(design_closed_loop(controller.design().model, controller.controller(i)));
   } catch (const std::exception& e) {
     loop_error = e.what();
   }
@@ -126,7 +111,7 @@ LoopRuntime::LoopRuntime(const config::LoopConfig& config)
         } catch (const std::exception& e) {
           pc.error = e.what();
         }
-      certificates_.push_back(pc);
+      pairs.push_back(pc);
     }
   if (n == 3) {
     PairCertificate pc;
@@ -139,8 +124,33 @@ LoopRuntime::LoopRuntime(const config::LoopConfig& config)
       } catch (const std::exception& e) {
         pc.error = e.what();
       }
-    surface_certificate_ = pc;
+    surface = pc;
   }
+}
+
+}  // namespace
+
+LoopRuntime::LoopRuntime(const config::LoopConfig& config)
+    : config_(config), full_(std::make_unique<LoopController>(config.design)) {
+  ny_ = full_->ny();
+  nu_ = full_->nu();
+  ts_ns_ = static_cast<std::int64_t>(std::llround(config_.sample_time * 1e9));
+  const double age = config_.timeouts.max_sample_age > 0.0 ? config_.timeouts.max_sample_age : 2.0 * config_.sample_time;
+  max_age_ns_ = static_cast<std::int64_t>(std::llround(age * 1e9));
+  // A LoopConfig built in code may leave the range empty: unbounded.
+  config::MeasurementRange& range = config_.measurement_range;
+  if (range.y_min.size() == 0 && range.y_max.size() == 0 && range.u_applied_min.size() == 0 &&
+      range.u_applied_max.size() == 0)
+    range = config::MeasurementRange::unbounded(ny_, nu_);
+  if (range.y_min.size() != ny_ || range.y_max.size() != ny_ || range.u_applied_min.size() != nu_ ||
+      range.u_applied_max.size() != nu_)
+    throw config_error(config_, "measurement_range",
+                       "needs ny = " + std::to_string(ny_) + " output and nu = " + std::to_string(nu_) + " input entries");
+
+  // Certificates of every controller pair (and of the three controllers' surface), at
+  // configuration time.
+  certify_controllers(config_, *full_, certificates_, surface_certificate_);
+  const std::size_t n = full_->controllers();
 
   // Initial blend from the configuration.
   if (n == 3 && config_.failsafe != 0.0) {
@@ -157,7 +167,7 @@ LoopRuntime::LoopRuntime(const config::LoopConfig& config)
   requester_ = "configuration";
   if (config_.solver_mode == qp::SolverMode::audit)
     for (std::size_t i = 0; i < n; ++i) {
-      const qp::MoveSolverChain* chain = controller_.chain(i);
+      const qp::MoveSolverChain* chain = full_->chain(i);
       if (chain == nullptr) continue;  // unconstrained: no move problem to audit
       qp::MoveAudit a;
       if (const auto e = a.setup(*chain, config_.audit); e != qp::MoveSolverError::none)
@@ -191,11 +201,16 @@ LoopRuntime::LoopRuntime(const config::LoopConfig& config)
   if (config_.setpoint.size() != ny_)
     throw config_error(config_, "setpoint", "needs ny = " + std::to_string(ny_) + " entries");
   setpoint_ = config_.setpoint;
-  preview_ = Vector::Zero(controller_.reference_steps() * ny_);
+  preview_ = Vector::Zero(full_->reference_steps() * ny_);
   y_ = Vector::Zero(ny_);
+  y_used_ = Vector::Zero(ny_);
   u_prev_ = Vector::Zero(nu_);
   du_ = Vector::Zero(nu_);
   u_ = Vector::Zero(nu_);
+
+  active_ = full_.get();
+  operator_limits_ = full_->design().limits;
+  reduced_ = reduced_designs(*full_, config_.loop_id);
 
   move_.loop_id = config_.loop_id;
   move_.du.assign(static_cast<std::size_t>(nu_), 0.0);
@@ -227,12 +242,12 @@ bool LoopRuntime::blend_permitted(bool surface, std::uint32_t a, std::uint32_t b
 
 double LoopRuntime::alpha_rate_limit() const {
   if (config_.certification.require != CertificateLevel::frozen) return 1.0;  // switching or unchecked
-  const PairCertificate* pc = controller_.controllers() >= 2 ? blend_certificate(surface_, low_, high_) : nullptr;
+  const PairCertificate* pc = full_->controllers() >= 2 ? blend_certificate(surface_, low_, high_) : nullptr;
   return pc && pc->level() == CertificateLevel::frozen ? pc->stability.alpha_rate_limit : 1.0;
 }
 
 bool LoopRuntime::command_blend(bool surface, std::uint32_t low, std::uint32_t high, double alpha, double alpha1) {
-  const std::size_t n = controller_.controllers();
+  const std::size_t n = full_->controllers();
   const PairCertificate* next = n >= 2 ? blend_certificate(surface, low, high) : nullptr;
   alpha_target_ = alpha;
   alpha1_target_ = alpha1;
@@ -282,7 +297,7 @@ void LoopRuntime::ramp_alpha() {
 }
 
 void LoopRuntime::controller_weights(double& alpha, double& failsafe) const {
-  const std::size_t n = controller_.controllers();
+  const std::size_t n = full_->controllers();
   alpha = 0.0;
   failsafe = 0.0;
   if (n == 1) return;
@@ -360,6 +375,7 @@ void LoopRuntime::set_move_writer_conflict(bool conflict, const std::string& why
 Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now_ns, std::uint64_t writer,
                                     std::string_view writer_plant) {
   audit_pending_ = false;
+  poll_redesign();  // a finished weight change goes in before this interval
   if (state_ == LoopState::faulted) return reject(RejectReason::not_permitted, m.seq, "loop is faulted", false);
   // Validation at the edge, before any mathematics (docs/design.md section 6).
   if (m.y.size() != static_cast<std::size_t>(ny_) || m.u_applied.size() != static_cast<std::size_t>(nu_) ||
@@ -370,13 +386,26 @@ Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now
                       " measured disturbances; the loop needs " + std::to_string(ny_) + ", " + std::to_string(nu_) +
                       " and 0",
                   true);
-  if (!finite(m.y) || !finite(m.u_applied))
-    return reject(RejectReason::nonfinite, m.seq, "measurement carries a NaN or infinite value", true);
+  if (!finite(m.u_applied))
+    return reject(RejectReason::nonfinite, m.seq, "measurement carries a NaN or infinite value in u_applied", true);
   const config::MeasurementRange& range = config_.measurement_range;
-  std::string violation = range_violation("y", m.y, range.y_min, range.y_max, config_.output_names);
-  if (violation.empty())
-    violation = range_violation("u_applied", m.u_applied, range.u_applied_min, range.u_applied_max, config_.input_names);
+  const std::string violation =
+      range_violation("u_applied", m.u_applied, range.u_applied_min, range.u_applied_max, config_.input_names);
   if (!violation.empty()) return reject(RejectReason::out_of_range, m.seq, "measurement " + violation, true);
+  // A bad output leaves the objective (its sensor out of service) while a design for the
+  // outputs left exists; the whole sample is refused only when none is.
+  const std::uint32_t bad = bad_outputs(m, nullptr, nullptr);
+  const std::uint32_t outputs_out = bad ? outputs_out_after(bad) : outputs_out_after(0);
+  if (bad != 0 && (bad == (1u << ny_) - 1u || state_ == LoopState::waiting || design_for(outputs_out) == nullptr)) {
+    RejectReason reason = RejectReason::none;
+    std::string why;
+    bad_outputs(m, &reason, &why);
+    const std::string because = bad == (1u << ny_) - 1u ? std::string()
+                                : state_ == LoopState::waiting
+                                    ? "; a loop starts only with every output valid"
+                                    : "; no reduced design for these outputs out of service (output_service)";
+    return reject(reason, m.seq, "measurement " + why + because, true);
+  }
   if (m.quality == Quality::bad)
     return reject(RejectReason::bad_quality, m.seq, "measurement quality is bad", true);
   // The loop's plant (config `plant`): only its Measurement writers feed the loop.
@@ -448,9 +477,11 @@ Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now
   consecutive_bad_ = 0;
   for (int i = 0; i < ny_; ++i) y_(i) = m.y[static_cast<std::size_t>(i)];
   for (int j = 0; j < nu_; ++j) u_prev_(j) = m.u_applied[static_cast<std::size_t>(j)];
+  LoopController& controller = take_outputs(bad, outputs_out);
 
-  if (supervisor_hold_) {
-    // Hold: no new control action; the move keeps the applied input. Re-anchor on release.
+  if (supervisor_hold_ || inputs_out_ == (1u << nu_) - 1u) {
+    // Hold (ordered, or no input left in service): no new control action; the move keeps the
+    // applied input. Re-anchor on release.
     set_state(LoopState::holding);
     reanchor_ = true;
     du_.setZero();
@@ -468,18 +499,18 @@ Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now
   if (reanchor_) {
     // Bumpless start / return from a gap: the model is anchored on the applied input and the
     // current output as a steady operating point.
-    controller_.reset(y_, u_prev_);
+    controller.reset(y_, u_prev_);
     reanchor_ = false;
   }
   ramp_alpha();
   double alpha = 0.0, failsafe = 0.0;
   controller_weights(alpha, failsafe);
-  const LoopMove& mv = controller_.step(y_, u_prev_, reference_for(m.seq), alpha, failsafe);
+  const LoopMove& mv = controller.step(y_, u_prev_, reference_for(m.seq), alpha, failsafe);
   // Each controller's move is feasible (the QP chain of core/qp when a limit is finite), and so
   // is their convex blend. The runtime still guards the applied move: it never leaves the
   // limits. A violation beyond rounding is reported as a clip fallback; rounding-level ones
   // (the blend of two moves on a bound) are clamped silently.
-  const MoveLimits& lim = controller_.design().limits;
+  const MoveLimits& lim = full_->design().limits;
   bool outside = false, clipped = false;
   for (int j = 0; j < nu_; ++j) {
     const double du = mv.du(j), u = mv.u(j);
@@ -511,7 +542,7 @@ Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now
   set_state(LoopState::running);
   fill_move(m, mv, now_ns, solve_ns, outside, clipped);
   record_metrics(solve_ns, mv.prediction_error, saturated);
-  audit_pending_ = !audits_.empty();
+  audit_pending_ = !audits_.empty() && active_ == full_.get();  // the audits re-solve the full design's problems
   ++counters_.answered;
   return Outcome::move;
 }
@@ -522,7 +553,7 @@ void LoopRuntime::audit_last_move() {
   for (std::size_t i = 0; i < audits_.size(); ++i) {
     qp::MoveAudit& audit = audits_[i];
     if (!audit.due()) continue;
-    const qp::MoveSolverChain& chain = *controller_.chain(i);
+    const qp::MoveSolverChain& chain = *full_->chain(i);
     const qp::AuditResult& r = audit.audit(chain);
     if (!r.ran) {
       spdlog::warn("loop {}: audit of controller {} at seq {}: Ipopt gave no answer ({}); not counted", config_.loop_id,
@@ -609,7 +640,7 @@ void LoopRuntime::fill_move(const MeasurementSample& m, const LoopMove& mv, std:
     }
     move_.controllers.push_back(s);
   };
-  const std::size_t n = controller_.controllers();
+  const std::size_t n = full_->controllers();
   if (n == 1) {
     add(0);
   } else if (surface_) {
@@ -644,7 +675,7 @@ void LoopRuntime::record_metrics(std::int64_t solve_ns, const Vector& prediction
 }
 
 Outcome LoopRuntime::on_tuning(const TuningSample& t, std::int64_t now_ns, std::uint64_t writer) {
-  const std::size_t n = controller_.controllers();
+  const std::size_t n = full_->controllers();
   // The requester is logged and shown in Status: one syntax with loop ids, checked first.
   if (auto e = config::identifier_problem(t.requester, "requester"))
     return reject(RejectReason::not_permitted, t.seq, "tuning seq " + std::to_string(t.seq) + " refused: " + *e, false);
@@ -782,8 +813,12 @@ Outcome LoopRuntime::on_limits(const LimitsSample& s, std::int64_t now_ns) {
   if (auto e = config::identifier_problem(s.requester, "requester"))
     return reject(RejectReason::not_permitted, s.seq, "limits seq " + std::to_string(s.seq) + " refused: " + *e, false);
   const std::string what = "limits seq " + std::to_string(s.seq) + " from " + s.requester;
-  MoveLimits in = controller_.design().limits;
-  Vector y_min = controller_.design().output_limits.y_min, y_max = controller_.design().output_limits.y_max;
+  if (redesign_pending())  // its design carries the limits in force: nothing may change them meanwhile
+    return reject(RejectReason::not_permitted, s.seq, what + ": a weight change is still being designed; send it again",
+                  false);
+  if (!s.move_weight.empty() || !s.output_weight.empty()) return on_weights(s, what, now_ns);
+  MoveLimits in = operator_limits_;
+  Vector y_min = full_->design().output_limits.y_min, y_max = full_->design().output_limits.y_max;
   const std::pair<const char*, const std::vector<double>*> fields[] = {{"du_min", &s.du_min}, {"du_max", &s.du_max},
                                                                       {"u_min", &s.u_min},   {"u_max", &s.u_max},
                                                                       {"y_min", &s.y_min},   {"y_max", &s.y_max}};
@@ -803,6 +838,17 @@ Outcome LoopRuntime::on_limits(const LimitsSample& s, std::int64_t now_ns) {
       (*targets[f])(static_cast<Eigen::Index>(i)) = v[i];
     }
   }
+  std::uint32_t inputs_out = inputs_out_;
+  if (!s.input_in_service.empty()) {
+    if (s.input_in_service.size() != static_cast<std::size_t>(nu_))
+      return reject(RejectReason::dimension, s.seq,
+                    what + ": input_in_service has " + std::to_string(s.input_in_service.size()) +
+                        " entries, the loop needs " + std::to_string(nu_) + " (or none: unchanged)",
+                    false);
+    inputs_out = 0;
+    for (int j = 0; j < nu_; ++j)
+      if (!s.input_in_service[static_cast<std::size_t>(j)]) inputs_out |= 1u << j;
+  }
   if (s.seq == limits_seq_) return reject(RejectReason::duplicate, s.seq, what + " already applied", false);
   if (s.seq > command_seq_ceiling(now_ns, config_.seq_window.tuning))
     return reject(RejectReason::seq_jump, s.seq, what + " is beyond the seq window", false);
@@ -817,12 +863,255 @@ Outcome LoopRuntime::on_limits(const LimitsSample& s, std::int64_t now_ns) {
                         " leaves measurement_range [" + config::format_number(range.u_applied_min(j)) + ", " +
                         config::format_number(range.u_applied_max(j)) + "]",
                     false);
-  if (const auto e = controller_.update_limits(in, y_min, y_max))
+  if (const auto e = apply_limits(in, inputs_out, y_min, y_max)) {
+    apply_limits(operator_limits_, inputs_out_, full_->design().output_limits.y_min,
+                 full_->design().output_limits.y_max);  // nothing changed (a reduced design may have)
     return reject(RejectReason::out_of_range, s.seq, what + ": " + *e, false);
+  }
+  for (int j = 0; j < nu_; ++j) {
+    const std::uint32_t bit = 1u << j;
+    if ((inputs_out & bit) == (inputs_out_ & bit)) continue;
+    if (inputs_out & bit) ++input_out_events_[static_cast<std::size_t>(j)];
+    spdlog::info("loop {}: input {} {} by {}", config_.loop_id, j + 1,
+                 (inputs_out & bit) ? "out of service (held at its value)" : "back in service", s.requester);
+  }
+  operator_limits_ = in;
+  inputs_out_ = inputs_out;
   limits_seq_ = s.seq;
   ++counters_.limits_applied;
   spdlog::info("loop {}: {} applied", config_.loop_id, what);
   return Outcome::applied;
+}
+
+std::vector<LoopRuntime::ReducedDesign> LoopRuntime::reduced_designs(const LoopController& full,
+                                                                     const std::string& loop_id) {
+  std::vector<ReducedDesign> reduced;
+  const int ny = full.ny();
+  if (ny < 2 || ny > static_cast<int>(max_service_signals)) return reduced;
+  const std::uint32_t all = (1u << ny) - 1u;
+  std::vector<std::uint32_t> sets;
+  if (ny <= max_outputs_every_reduced_set) {
+    for (std::uint32_t s = 1; s < all; ++s) sets.push_back(s);
+  } else {
+    for (int o = 0; o < ny; ++o) sets.push_back(1u << o);
+  }
+  for (const std::uint32_t s : sets) try {
+      reduced.push_back({s, std::make_unique<LoopController>(without_outputs(full.design(), s))});
+    } catch (const DesignError& e) {
+      // E.g. no move weight: the outputs left cannot determine every move. Such a sample is refused.
+      spdlog::warn("loop {}: no design with outputs {:#x} out of service ({}); a sample with them bad is refused",
+                   loop_id, s, e.what());
+    }
+  return reduced;
+}
+
+namespace {
+
+template <class Reduced>
+LoopController* find_design(LoopController* full, const std::vector<Reduced>& reduced, std::uint32_t outputs_out) {
+  if (outputs_out == 0) return full;
+  for (const auto& r : reduced)
+    if (r.outputs_out == outputs_out) return r.controller.get();
+  return nullptr;
+}
+
+}  // namespace
+
+LoopController* LoopRuntime::design_for(std::uint32_t outputs_out) {
+  return find_design(full_.get(), reduced_, outputs_out);
+}
+
+Outcome LoopRuntime::on_weights(const LimitsSample& s, const std::string& what, std::int64_t now_ns) {
+  const std::string weights = "weights seq " + std::to_string(s.seq) + " from " + s.requester;
+  if (!s.du_min.empty() || !s.du_max.empty() || !s.u_min.empty() || !s.u_max.empty() || !s.y_min.empty() ||
+      !s.y_max.empty() || !s.input_in_service.empty())
+    return reject(RejectReason::dimension, s.seq, weights + ": a weight change carries no limits (send them in another sample)",
+                  false);
+  LoopDesign design = full_->design();
+  if (s.weights_controller >= design.controllers.size())
+    return reject(RejectReason::bad_controller, s.seq,
+                  weights + ": weights_controller " + std::to_string(s.weights_controller) + " is not one of the loop's " +
+                      std::to_string(design.controllers.size()) + " controllers",
+                  false);
+  ControllerTuning& tuning = design.controllers[s.weights_controller];
+  const std::pair<const char*, const std::vector<double>*> fields[] = {{"move_weight", &s.move_weight},
+                                                                      {"output_weight", &s.output_weight}};
+  Vector* targets[] = {&tuning.move_weight, &tuning.output_weight};
+  const int sizes[] = {nu_, ny_};
+  for (std::size_t f = 0; f < 2; ++f) {
+    const std::vector<double>& v = *fields[f].second;
+    if (v.empty()) continue;
+    if (v.size() != static_cast<std::size_t>(sizes[f]))
+      return reject(RejectReason::dimension, s.seq,
+                    weights + ": " + fields[f].first + " has " + std::to_string(v.size()) + " entries, the loop needs " +
+                        std::to_string(sizes[f]) + " (or none: unchanged)",
+                    false);
+    for (std::size_t i = 0; i < v.size(); ++i)
+      if (!std::isfinite(v[i]) || v[i] < 0.0)
+        return reject(std::isfinite(v[i]) ? RejectReason::out_of_range : RejectReason::nonfinite, s.seq,
+                      weights + ": " + fields[f].first + "[" + std::to_string(i) + "] = " + config::format_number(v[i]) +
+                          " (a weight is finite and >= 0)",
+                      false);
+    *targets[f] = Eigen::Map<const Vector>(v.data(), sizes[f]);
+  }
+  if (s.seq == limits_seq_) return reject(RejectReason::duplicate, s.seq, what + " already applied", false);
+  if (s.seq > command_seq_ceiling(now_ns, config_.seq_window.tuning))
+    return reject(RejectReason::seq_jump, s.seq, what + " is beyond the seq window", false);
+  if (s.seq < limits_seq_)
+    return reject(RejectReason::reordered, s.seq, what + " is older than the applied seq " + std::to_string(limits_seq_), false);
+  limits_seq_ = s.seq;
+  Redesign r;
+  r.seq = s.seq;
+  r.what = weights + ": controller '" + tuning.id + "'" +
+           (s.move_weight.empty() ? std::string() : " move_weight [" + fmt::format("{}", fmt::join(s.move_weight, ", ")) + "]") +
+           (s.output_weight.empty() ? std::string() : " output_weight [" + fmt::format("{}", fmt::join(s.output_weight, ", ")) + "]");
+  r.design = std::move(design);
+  spdlog::info("loop {}: {}: designing and certifying it off the sampling thread", config_.loop_id, r.what);
+  redesign_ = std::async(std::launch::async, &LoopRuntime::redesign, config_, std::move(r));
+  return Outcome::applied;
+}
+
+LoopRuntime::Redesign LoopRuntime::redesign(config::LoopConfig config, Redesign r) {
+  try {
+    r.full = std::make_unique<LoopController>(r.design);
+    certify_controllers(config, *r.full, r.certificates, r.surface);
+    r.reduced = reduced_designs(*r.full, config.loop_id);
+    if (config.solver_mode == qp::SolverMode::audit)
+      for (std::size_t i = 0; i < r.full->controllers(); ++i) {
+        const qp::MoveSolverChain* chain = r.full->chain(i);
+        if (chain == nullptr) continue;
+        qp::MoveAudit a;
+        if (const auto e = a.setup(*chain, config.audit); e != qp::MoveSolverError::none)
+          throw DesignError(std::string("the audit's Ipopt chain: ") + qp::to_string(e));
+        r.audits.push_back(std::move(a));
+      }
+  } catch (const std::exception& e) {
+    r.error = e.what();
+  }
+  return r;
+}
+
+void LoopRuntime::poll_redesign() {
+  if (!redesign_.valid() || redesign_.wait_for(std::chrono::seconds(0)) != std::future_status::ready) return;
+  Redesign r = redesign_.get();
+  swap_design(r);
+}  // the replaced design is freed here, between two intervals
+
+void LoopRuntime::wait_for_redesign() {
+  if (!redesign_.valid()) return;
+  redesign_.wait();
+  poll_redesign();
+}
+
+void LoopRuntime::swap_design(Redesign& r) {
+  LoopController* next = r.error.empty() ? find_design(r.full.get(), r.reduced, outputs_out_) : nullptr;
+  if (r.error.empty() && next == nullptr) r.error = "no design for the outputs out of service now";
+  if (r.error.empty() && config_.certification.required()) {
+    // The blend in force (one controller: its own closed loop) must stay certified.
+    const std::size_t n = r.full->controllers();
+    const std::uint32_t a = n == 1 ? 0 : low_, b = n == 1 ? 0 : high_;
+    const PairCertificate* pc = nullptr;
+    if (n == 3 && surface_) pc = r.surface ? &*r.surface : nullptr;
+    for (const auto& c : r.certificates)
+      if (!(n == 3 && surface_) && c.low == std::min(a, b) && c.high == std::max(a, b)) pc = &c;
+    const CertificateLevel level = pc ? pc->level() : CertificateLevel::none;
+    if (level < config_.certification.require)
+      r.error = std::string("the new design's ") + (n == 1 ? "closed loop" : surface_ ? "tuning surface" : "controller pair") +
+                " is certified '" + to_string(level) + "'" + (pc && !pc->error.empty() ? " (" + pc->error + ")" : "") +
+                " and the loop requires '" + to_string(config_.certification.require) + "'";
+  }
+  if (!r.error.empty()) {
+    ++weights_refused_;
+    spdlog::warn("loop {}: {} refused, nothing changed: {}", config_.loop_id, r.what, r.error);
+    reject(RejectReason::not_permitted, r.seq, r.what + " refused, nothing changed: " + r.error, false);
+    return;
+  }
+  // Between two intervals: the new design continues the history (bumpless; the next move's
+  // rate limit counts from the input the plant reports).
+  if (!reanchor_) next->continue_from(*active_);
+  std::swap(full_, r.full);
+  std::swap(reduced_, r.reduced);
+  certificates_.swap(r.certificates);
+  std::swap(surface_certificate_, r.surface);
+  if (config_.solver_mode == qp::SolverMode::audit) audits_.swap(r.audits);
+  active_ = next;
+  config_.design = r.design;
+  ++weights_applied_;
+  spdlog::info("loop {}: {} swapped in", config_.loop_id, r.what);
+}
+
+std::uint32_t LoopRuntime::bad_outputs(const MeasurementSample& m, RejectReason* reason, std::string* why) const {
+  const config::MeasurementRange& range = config_.measurement_range;
+  std::uint32_t bad = 0;
+  for (int o = 0; o < ny_; ++o) {
+    const double v = m.y[static_cast<std::size_t>(o)];
+    const bool nonfinite = !std::isfinite(v);
+    if (!nonfinite && v >= range.y_min(o) && v <= range.y_max(o)) continue;
+    if (bad == 0 && why) {  // the first bad output says why (the refusal path only: it allocates)
+      *reason = nonfinite ? RejectReason::nonfinite : RejectReason::out_of_range;
+      const std::string name = static_cast<std::size_t>(o) < config_.output_names.size()
+                                   ? " (" + config_.output_names[static_cast<std::size_t>(o)] + ")"
+                                   : std::string();
+      *why = nonfinite ? "carries a NaN or infinite value in y[" + std::to_string(o) + "]" + name
+                       : range_violation("y", m.y, range.y_min, range.y_max, config_.output_names);
+    }
+    bad |= 1u << o;
+  }
+  return bad;
+}
+
+std::uint32_t LoopRuntime::outputs_out_after(std::uint32_t bad) const {
+  std::uint32_t out = bad;
+  for (int o = 0; o < ny_; ++o) {
+    const std::uint32_t bit = 1u << o;
+    if ((outputs_out_ & bit) && !(bad & bit) && good_run_[static_cast<std::size_t>(o)] + 1 < config_.output_service.return_after)
+      out |= bit;
+  }
+  return out;
+}
+
+LoopController& LoopRuntime::take_outputs(std::uint32_t bad, std::uint32_t out) {
+  for (int o = 0; o < ny_; ++o) {
+    const std::uint32_t bit = 1u << o;
+    const auto i = static_cast<std::size_t>(o);
+    if (bad & bit) {
+      // The sensor is out: the history holds its last value. Bounded, where the model's own
+      // prediction would be the ARMarkov free run, which need not be (its mu - 1 extra poles).
+      y_(o) = y_used_(o);
+      good_run_[i] = 0;
+      if (!(outputs_out_ & bit)) {
+        ++output_out_events_[i];
+        spdlog::warn("loop {}: output {} out of service (bad measurement at seq {}); the others keep controlling",
+                     config_.loop_id, o + 1, last_seq_);
+      }
+    } else if (outputs_out_ & bit) {
+      ++good_run_[i];
+      if (!(out & bit)) {
+        good_run_[i] = 0;
+        spdlog::info("loop {}: output {} back in service after {} good samples", config_.loop_id, o + 1,
+                     config_.output_service.return_after);
+      }
+    }
+    if (out & bit) ++output_out_samples_[i];
+  }
+  y_used_ = y_;
+  outputs_out_ = out;
+  LoopController* next = design_for(out);  // exists: on_measurement checked before accepting
+  // Switching designs at this interval boundary: the new one continues the same history.
+  if (next != active_ && !reanchor_) next->continue_from(*active_);
+  active_ = next;
+  return *active_;
+}
+
+Validation LoopRuntime::apply_limits(const MoveLimits& operator_limits, std::uint32_t inputs_out, const Vector& y_min,
+                                     const Vector& y_max) {
+  MoveLimits limits = operator_limits;
+  for (int j = 0; j < nu_; ++j)
+    if ((inputs_out >> j) & 1u) limits.du_min(j) = limits.du_max(j) = 0.0;  // held: its moves fixed at zero
+  if (auto e = full_->update_limits(limits, y_min, y_max)) return e;
+  for (auto& r : reduced_)  // the same problems with fewer objective rows: the same limits fit
+    if (auto e = r.controller->update_limits(limits, y_min, y_max)) return "a reduced design: " + *e;
+  return std::nullopt;
 }
 
 const Vector& LoopRuntime::reference_for(std::uint64_t seq) {
@@ -831,7 +1120,7 @@ const Vector& LoopRuntime::reference_for(std::uint64_t seq) {
   // Measurement seq counts sampling intervals: the sample k0 + j reads rows j, j + 1, ...
   const std::uint64_t offset = seq - trajectory_base_seq_;
   const std::uint64_t last = trajectory_steps_ - 1;
-  const Eigen::Index steps = controller_.reference_steps();
+  const Eigen::Index steps = full_->reference_steps();
   for (Eigen::Index t = 0; t < steps; ++t) {
     const std::uint64_t row = std::min<std::uint64_t>(offset + static_cast<std::uint64_t>(t), last);
     for (int i = 0; i < ny_; ++i) preview_(t * ny_ + i) = trajectory_[row * static_cast<std::uint64_t>(ny_) + static_cast<std::uint64_t>(i)];
@@ -844,7 +1133,7 @@ const Vector& LoopRuntime::reference_for(std::uint64_t seq) {
 bool LoopRuntime::on_supervisor_lost(std::uint64_t writer, bool every_writer_lost, std::int64_t /*now_ns*/) {
   if (tuning_writer_ == 0 || !(writer == tuning_writer_ || every_writer_lost)) return false;
   tuning_writer_ = 0;
-  const std::size_t n = controller_.controllers();
+  const std::size_t n = full_->controllers();
   const double alpha_before = alpha_;
   switch (config_.supervisor.on_liveliness_lost) {
     case config::SupervisorLostAction::keep:
@@ -876,6 +1165,7 @@ bool LoopRuntime::on_supervisor_lost(std::uint64_t writer, bool every_writer_los
 }
 
 bool LoopRuntime::on_tick(std::int64_t now_ns) {
+  poll_redesign();
   if (state_ != LoopState::running) return false;
   const std::int64_t limit = (static_cast<std::int64_t>(config_.timeouts.hold_after_missing) + 1) * ts_ns_;
   if (now_ns - last_accept_ns_ > limit) {
@@ -926,6 +1216,13 @@ const StatusSample& LoopRuntime::status(std::int64_t now_ns) {
   }
   mt.prediction_residual = std::sqrt(recent_residual_sq_);
   mt.saturation = recent_saturation_;
+  status_.outputs_out_of_service = outputs_out_;
+  status_.inputs_out_of_service = inputs_out_;
+  status_.output_out_events = output_out_events_;
+  status_.output_out_samples = output_out_samples_;
+  status_.input_out_events = input_out_events_;
+  status_.weights_applied = weights_applied_;
+  status_.weights_refused = weights_refused_;
   return status_;
 }
 

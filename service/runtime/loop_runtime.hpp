@@ -29,6 +29,8 @@
 
 #include <array>
 #include <cstdint>
+#include <future>
+#include <memory>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -72,7 +74,7 @@ class LoopRuntime {
   /// Sample age limit in ns (timeouts.max_sample_age, default 2 Ts).
   std::int64_t max_sample_age_ns() const { return max_age_ns_; }
   LoopState state() const { return state_; }
-  const LoopController& controller() const { return controller_; }
+  const LoopController& controller() const { return *full_; }
   const std::vector<PairCertificate>& certificates() const { return certificates_; }
   /// Three controllers: the certificate of the whole tuning surface (surface = true).
   const std::optional<PairCertificate>& surface_certificate() const { return surface_certificate_; }
@@ -149,6 +151,18 @@ class LoopRuntime {
   double alpha1() const { return alpha1_; }
   const Vector& setpoint() const { return setpoint_; }
   bool supervisor_hold() const { return supervisor_hold_; }
+  /// Outputs out of the objective now (bit i: output i + 1): a bad value (NaN or infinite,
+  /// outside measurement_range) takes one out, output_service.return_after consecutive good
+  /// samples bring it back. Inputs an operator took out of service (Limits.input_in_service).
+  std::uint32_t outputs_out_of_service() const { return outputs_out_; }
+  std::uint32_t inputs_out_of_service() const { return inputs_out_; }
+  /// A live weight change is being designed and certified (off the sampling thread).
+  bool redesign_pending() const { return redesign_.valid(); }
+  /// Blocks until that redesign is done and swaps it in (or refuses it): for tests and tools,
+  /// never on a sampling thread (the service swaps at the next measurement or tick).
+  void wait_for_redesign();
+  /// The design in force (the full one, or a reduced one while outputs are out of service).
+  const LoopController& active_controller() const { return *active_; }
 
  private:
   Outcome reject(RejectReason reason, std::uint64_t seq, const std::string& why, bool counts_as_missing);
@@ -179,8 +193,45 @@ class LoopRuntime {
   /// No allocation.
   const Vector& reference_for(std::uint64_t seq);
 
+  // Outputs in and out of service: one precomputed reduced design per set of outputs out.
+  struct ReducedDesign {
+    std::uint32_t outputs_out = 0;
+    std::unique_ptr<LoopController> controller;
+  };
+  static std::vector<ReducedDesign> reduced_designs(const LoopController& full, const std::string& loop_id);
+  /// The design for the outputs in `out` out of service (nullptr: none precomputed).
+  LoopController* design_for(std::uint32_t outputs_out);
+  /// Outputs of `m` that cannot be used (the first one's problem in `why`, when asked).
+  std::uint32_t bad_outputs(const MeasurementSample& m, RejectReason* reason, std::string* why) const;
+  /// Outputs out of service at this sample, given its bad ones (no state changes).
+  std::uint32_t outputs_out_after(std::uint32_t bad) const;
+  /// An accepted sample: counts and the good-sample runs; y_ holds the last value used in
+  /// place of each bad output. Returns the design to step.
+  LoopController& take_outputs(std::uint32_t bad, std::uint32_t out);
+  // A live weight change: designed and certified off the sampling thread (redesign()), swapped
+  // in between intervals (swap_design()) when its certificate meets certification.require.
+  struct Redesign {
+    std::uint64_t seq = 0;
+    std::string what;  // "weights seq N from R: controller 'id' ..." for the log and Status
+    LoopDesign design;
+    std::unique_ptr<LoopController> full;
+    std::vector<ReducedDesign> reduced;
+    std::vector<PairCertificate> certificates;
+    std::optional<PairCertificate> surface;
+    std::vector<qp::MoveAudit> audits;
+    std::string error;  // non-empty: the design or its certificate failed
+  };
+  static Redesign redesign(config::LoopConfig config, Redesign r);
+  Outcome on_weights(const LimitsSample& s, const std::string& what, std::int64_t now_ns);
+  /// The finished redesign, if any: swapped in, or refused with the reason (nothing changed).
+  void poll_redesign();
+  void swap_design(Redesign& r);
+  /// The operator's limits with the inputs out of service held (du = 0), into every design.
+  Validation apply_limits(const MoveLimits& operator_limits, std::uint32_t inputs_out, const Vector& y_min,
+                          const Vector& y_max);
+
   config::LoopConfig config_;
-  LoopController controller_;
+  std::unique_ptr<LoopController> full_;  // the full design (a weight change swaps it)
   std::vector<PairCertificate> certificates_;
   std::optional<PairCertificate> surface_certificate_;
   int ny_ = 0, nu_ = 0;
@@ -216,6 +267,7 @@ class LoopRuntime {
   Vector preview_;  // reference_steps() ny, sized at setup
 
   Vector y_, u_prev_, du_, u_;  // workspaces sized at setup
+  Vector y_used_;  // the outputs the last accepted sample stepped with
   StatusCounters counters_;
   RejectReason last_reason_ = RejectReason::none;
   std::uint64_t last_reject_seq_ = 0;
@@ -237,9 +289,23 @@ class LoopRuntime {
   MoveSample move_;
   StatusSample status_;
 
+  std::vector<ReducedDesign> reduced_;
+  LoopController* active_ = nullptr;       // full_ or a reduced design
+  std::uint32_t outputs_out_ = 0, inputs_out_ = 0;
+  std::array<int, max_service_signals> good_run_{};  // consecutive good samples of an output out
+  MoveLimits operator_limits_;             // as the configuration or the last Limits set them
+  std::array<std::uint64_t, max_service_signals> output_out_events_{}, output_out_samples_{}, input_out_events_{};
+
+  std::future<Redesign> redesign_;  // valid while a weight change is being designed
+  std::uint64_t weights_applied_ = 0, weights_refused_ = 0;
+
   std::vector<qp::MoveAudit> audits_;  // one per constrained controller in audit mode
   bool audit_pending_ = false;         // the last accepted measurement ran the controllers
 };
+
+/// Up to this many outputs a loop precomputes a design for every set of outputs out of service
+/// (2^ny - 2 of them); beyond, one per single output out.
+inline constexpr int max_outputs_every_reduced_set = 4;
 
 /// Longest reference trajectory a Setpoint may carry (trajectory_steps): beyond the horizon only
 /// the timing of later changes matters, and this bounds what one sample can make a loop store.

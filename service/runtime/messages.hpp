@@ -24,6 +24,8 @@ inline constexpr std::size_t loop_id_max_length = config::identifier_max_length;
 inline constexpr std::size_t name_max_length = config::identifier_max_length;
 // At most three controllers take part in one move (two blended plus the fail-safe).
 inline constexpr std::size_t max_controllers_per_move = 3;
+// Outputs and inputs Status accounts for one by one (config::max_signals, the IDL's arrays).
+inline constexpr std::size_t max_service_signals = 16;
 
 // Tuning and Setpoint writers number their samples max(highest seq on the topic + 1, the clock
 // in us), so that a restarted writer is newer than its last run. A seq more than a window of
@@ -188,6 +190,9 @@ struct LimitsSample {
   std::int64_t source_stamp_ns = 0;
   std::string requester;
   std::vector<double> du_min, du_max, u_min, u_max, y_min, y_max;
+  std::vector<bool> input_in_service;  ///< empty: unchanged; else nu entries, false: held
+  std::uint32_t weights_controller = 0;
+  std::vector<double> move_weight, output_weight;  ///< empty: unchanged; else nu / ny entries
 };
 
 struct TuningSample {
@@ -279,6 +284,14 @@ struct StatusSample {
   RunningMetrics metrics;
   CertificateLevel certificate_level = CertificateLevel::none;
   double certificate_rho = 0.0;  // 0 when the level is none
+  // Variables in and out of service, live weights (idl/armpc.idl, the block at the end of Status).
+  std::uint32_t outputs_out_of_service = 0;  // bit i: output i + 1 out of the objective
+  std::uint32_t inputs_out_of_service = 0;   // bit j: input j + 1 held by an operator
+  std::array<std::uint64_t, max_service_signals> output_out_events{};
+  std::array<std::uint64_t, max_service_signals> output_out_samples{};
+  std::array<std::uint64_t, max_service_signals> input_out_events{};
+  std::uint64_t weights_applied = 0;
+  std::uint64_t weights_refused = 0;
 };
 
 // ---- Trend: the operator's live view of a loop (idl/armpc.idl, Trend) ----

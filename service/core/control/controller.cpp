@@ -22,6 +22,8 @@ ControllerDesign::ControllerDesign(const ArmarkovModel& model, const ControllerT
   g_ = dynamic_matrix(step_response(model, n2 + 1), n2, m);
   // Steady-state gain by (8.61) on the integrator-free state-space form; only needed when weighted.
   s_inf_ = tuning.steady_state_weight > 0.0 ? armpc::steady_state_gain(model) : Matrix::Zero(ny_, nu_);
+  for (int o = 0; o < ny_; ++o)  // an output out of service has no steady-state row either
+    if (!tuning.output_in_service(o)) s_inf_.row(o).setZero();
   q_ = tuning.q(ny_).replicate(n2, 1);
   const Vector lam = tuning.lambda(nu_).replicate(m, 1);
   // x_inf = [S_inf, 0, ..., 0]: the steady-state row of (8.65).

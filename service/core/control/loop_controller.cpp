@@ -77,6 +77,11 @@ Validation LoopDesign::validate() const {
   return std::nullopt;
 }
 
+LoopDesign without_outputs(LoopDesign design, std::uint32_t outputs_out_of_service) {
+  for (auto& t : design.controllers) t.outputs_out_of_service = outputs_out_of_service;
+  return design;
+}
+
 LoopController::LoopController(LoopDesign design) : design_(std::move(design)) {
   if (design_.limits.du_min.size() == 0) design_.limits = MoveLimits::unlimited(design_.model.nu());
   if (design_.output_limits.y_min.size() == 0) design_.output_limits = OutputLimits::none(design_.model.ny());
@@ -326,6 +331,19 @@ void LoopController::reset(const Vector& y, const Vector& u_applied) {
   next_prediction_ = y;
   move_.u = u_applied;
   move_.du.setZero();
+}
+
+bool LoopController::continue_from(const LoopController& other) {
+  if (other.state_.size() != state_.size() || other.y_at_ != y_at_ || other.u_at_ != u_at_ || other.xf_at_ != xf_at_ ||
+      other.xf_row_.size() != xf_row_.size())
+    return false;
+  state_ = other.state_;
+  next_prediction_ = other.next_prediction_;
+  move_.du = other.move_.du;
+  move_.u = other.move_.u;
+  // The other design's working sets describe its own problems.
+  for (auto& c : chains_) c.reset_active_set();
+  return true;
 }
 
 namespace {

@@ -49,6 +49,10 @@ struct LoopDesign {
   Validation validate() const;
 };
 
+/// The loop's design with some outputs out of service (bit i: output i + 1) in every
+/// controller: their rows deleted from the objective (ControllerTuning::outputs_out_of_service).
+LoopDesign without_outputs(LoopDesign design, std::uint32_t outputs_out_of_service);
+
 /// How one controller's move was found this interval.
 struct ControllerSolveReport {
   bool constrained = false;  ///< false: unconstrained gain (no finite limit)
@@ -91,6 +95,11 @@ class LoopController {
   const LoopMove& step(const Vector& y, const Vector& u_applied_prev, const Vector& setpoint, double alpha,
                        double failsafe = 0.0);
   const LoopMove& last() const { return move_; }
+  /// Takes over `other`'s history, filter states and last move (a design of the same model and
+  /// observers, e.g. the same loop with an output out of service): switching between the two
+  /// at an interval boundary is bumpless. No heap allocation. False (nothing changed) when
+  /// their states differ in shape.
+  bool continue_from(const LoopController& other);
   /// Between two intervals (an operator's change): new input limits and soft output limit values
   /// (the weights stay the configured ones). The next step's move obeys them, its rate limit
   /// counted from the input the plant reports (bumpless; outside a narrowed box the inputs

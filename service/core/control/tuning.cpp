@@ -13,8 +13,19 @@ const char* to_string(DisturbanceBeyondHorizon b) {
   return "unknown";
 }
 
+Vector ControllerTuning::q(int ny) const {
+  Vector w = output_weight.size() ? output_weight : Vector::Ones(ny);
+  for (int i = 0; i < ny; ++i)
+    if (!output_in_service(i)) w(i) = 0.0;
+  return w;
+}
+
 Validation ControllerTuning::validate(int ny, int nu) const {
   const std::string who = "controller '" + id + "': ";
+  if (ny < 32 && (outputs_out_of_service >> ny) != 0u)
+    return who + "outputs_out_of_service names an output beyond ny = " + std::to_string(ny);
+  if (ny < 32 && outputs_out_of_service == (1u << ny) - 1u)
+    return who + "every output is out of service: no objective is left";
   if (prediction_horizon < 1) return who + "prediction_horizon (N2) must be >= 1";
   if (control_horizon < 1) return who + "control_horizon (M) must be >= 1";
   if (control_horizon > prediction_horizon)

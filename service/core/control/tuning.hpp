@@ -2,6 +2,8 @@
 // model and the measurement and differ only in these numbers.
 #pragma once
 
+#include <cstdint>
+
 #include "core/common.hpp"
 #include "core/model/transfer_function.hpp"
 
@@ -31,10 +33,16 @@ struct ControllerTuning {
   /// Disturbance horizon Nd (7.3.1); 0 means N2.
   int disturbance_horizon = 0;
   DisturbanceBeyondHorizon beyond_disturbance_horizon = DisturbanceBeyondHorizon::hold;
+  /// Outputs out of service (bit i: output i + 1): their rows leave the objective, both the
+  /// predicted errors of (6.23) and the steady-state row of (8.64), as if deleted from G, Q and
+  /// S_inf. Set by the runtime for its reduced designs (a bad sensor); 0 in a configuration.
+  std::uint32_t outputs_out_of_service = 0;
 
   double gamma_inf2() const { return steady_state_weight_2 < 0.0 ? steady_state_weight : steady_state_weight_2; }
   int nd() const { return disturbance_horizon > 0 ? disturbance_horizon : prediction_horizon; }
-  Vector q(int ny) const { return output_weight.size() ? output_weight : Vector::Ones(ny); }
+  /// diag(q) with the outputs out of service weighted zero.
+  Vector q(int ny) const;
+  bool output_in_service(int output) const { return ((outputs_out_of_service >> output) & 1u) == 0; }
   Vector lambda(int nu) const { return move_weight.size() ? move_weight : Vector::Zero(nu); }
   const Polynomial* c_poly(int output) const {
     return observer_polynomial.empty() ? nullptr : &observer_polynomial[static_cast<std::size_t>(output)];

@@ -210,6 +210,18 @@ inline const char* siso_controllers_yaml = R"(
       - {id: aggressive, prediction_horizon: 10, control_horizon: 2, move_weight: [0.05]}
 )";
 
+// The Wood-Berry column (2x2, Ts = 1, ZOH; DC gains 12.8, -18.9 / 6.6, -19.4) as a loop's model.
+inline const char* wood_berry_model_yaml = R"(
+    model:
+      transfer_function:
+        - - {num_s: [12.8], den_s: [16.7, 1], delay: 1}
+          - {num_s: [-18.9], den_s: [21.0, 1], delay: 3}
+        - - {num_s: [6.6], den_s: [10.9, 1], delay: 7}
+          - {num_s: [-19.4], den_s: [14.4, 1], delay: 3}
+      mu: 26
+      n: auto
+)";
+
 // A loops file with the SISO loop `id` (and more text appended to the loop mapping).
 inline std::string siso_loops_yaml(const std::string& id, const std::string& extra = "") {
   return std::string("loops:\n  - loop_id: ") + id + "\n    sample_time: 1.0\n" + siso_model_yaml +

@@ -217,18 +217,8 @@ TEST(MpcFeatures, LiveLimitsAndSetpointDuringARun) {
 // controlling (a 2x2 Wood-Berry loop in lock-step); back in service with its limits restored.
 TEST(MpcFeatures, MvOutOfServiceIsHeldWhileTheOtherControls) {
   TempDir dir("mpc-mv");
-  const std::string text = R"(loops:
-  - loop_id: mv
-    sample_time: 1.0
-    model:
-      transfer_function:
-        - - {num_s: [12.8], den_s: [16.7, 1], delay: 1}
-          - {num_s: [-18.9], den_s: [21.0, 1], delay: 3}
-        - - {num_s: [6.6], den_s: [10.9, 1], delay: 7}
-          - {num_s: [-19.4], den_s: [14.4, 1], delay: 3}
-      mu: 26
-      n: auto
-    controllers:
+  const std::string text = std::string("loops:\n  - loop_id: mv\n    sample_time: 1.0") +
+                           armpc::testing::wood_berry_model_yaml + R"(    controllers:
       - {id: only, prediction_horizon: 30, control_horizon: 3, move_weight: 1}
     limits: {du_min: -0.5, du_max: 0.5}
     setpoint: [1.0, 0.0]
