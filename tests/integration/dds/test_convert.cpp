@@ -382,3 +382,44 @@ TEST(Convert, TrendRoundTripsAndItsVectorsAreBoundedBothWays) {
   from_wire(hostile, back);
   EXPECT_EQ(back.y.size(), 16u);
 }
+
+// Variables in and out of service and live weights: the Limits command's input flags and
+// weights, and Status's block at its end, survive the wire.
+TEST(Convert, LimitsInServiceFlagsWeightsAndStatusServiceBlockRoundTrip) {
+  LimitsSample in;
+  in.loop_id = "wb";
+  in.seq = 9;
+  in.requester = "operator";
+  in.input_in_service = {true, false, true};
+  in.weights_controller = 2;
+  in.move_weight = {0.5, 0.25};
+  in.output_weight = {1.0, 2.0, 4.0};
+  LimitsSample out = round_trip(in);
+  EXPECT_EQ(out.input_in_service, in.input_in_service);
+  EXPECT_EQ(out.weights_controller, 2u);
+  EXPECT_EQ(out.move_weight, in.move_weight);
+  EXPECT_EQ(out.output_weight, in.output_weight);
+  in.input_in_service.clear();
+  out = round_trip(in);
+  EXPECT_TRUE(out.input_in_service.empty()) << "empty: unchanged";
+
+  StatusSample st;
+  st.loop_id = "wb";
+  st.outputs_out_of_service = 0b1010;
+  st.inputs_out_of_service = 0b1;
+  for (std::size_t i = 0; i < max_service_signals; ++i) {
+    st.output_out_events[i] = 3 * i + 1;
+    st.output_out_samples[i] = 1000 + i;
+    st.input_out_events[i] = 7 * i;
+  }
+  st.weights_applied = 4;
+  st.weights_refused = 2;
+  const StatusSample back = round_trip(st);
+  EXPECT_EQ(back.outputs_out_of_service, st.outputs_out_of_service);
+  EXPECT_EQ(back.inputs_out_of_service, st.inputs_out_of_service);
+  EXPECT_EQ(back.output_out_events, st.output_out_events);
+  EXPECT_EQ(back.output_out_samples, st.output_out_samples);
+  EXPECT_EQ(back.input_out_events, st.input_out_events);
+  EXPECT_EQ(back.weights_applied, 4u);
+  EXPECT_EQ(back.weights_refused, 2u);
+}

@@ -164,3 +164,62 @@ TEST(RuntimeAllocations, OutputLimitsAndPreviewMeasurementAndStatusAllocateNothi
   EXPECT_EQ(c.measurement, 0) << "LoopRuntime::on_measurement";
   EXPECT_EQ(c.status, 0) << "LoopRuntime::status";
 }
+
+// A 2x2 loop (Wood-Berry, rate limits) whose y2 sensor fails (NaN) for samples 60..119 and
+// whose u1 an operator takes out of service for 140..179: every interval while a variable is out
+// (its reduced design stepping) allocates nothing, nor do those after it returned. The samples
+// where one goes out or comes back are events (logged) and are not counted.
+TEST(RuntimeAllocations, OutputAndInputOutOfServiceMeasurementAndStatusAllocateNothing) {
+  if (!test::counts_malloc()) GTEST_SKIP() << "AddressSanitizer owns malloc: Eigen's allocations cannot be counted";
+  const std::string text = std::string("loops:\n  - loop_id: wb\n    sample_time: 1.0") + armpc::testing::wood_berry_model_yaml +
+                           "    controllers:\n      - {id: only, prediction_horizon: 30, control_horizon: 3, move_weight: 1}\n"
+                           "    limits: {du_min: -0.05, du_max: 0.05}\n    setpoint: [1.0, -0.5]\n"
+                           "    output_service: {return_after: 5}\n    certification: {require: none}\n";
+  LoopRuntime rt(config::parse_loops(config::ConfigNode::load_string(text, "test.yaml")["loops"]).at(0));
+  TransferMatrix wb{2, 2, {}};
+  wb.channels = {c2d_zero_order_hold({12.8}, {16.7, 1.0}, 1.0, 1), c2d_zero_order_hold({-18.9}, {21.0, 1.0}, 1.0, 3),
+                 c2d_zero_order_hold({6.6}, {10.9, 1.0}, 1.0, 7), c2d_zero_order_hold({-19.4}, {14.4, 1.0}, 1.0, 3)};
+  sim::TransferFunctionPlant plant(wb);
+  plant.reset(Vector::Zero(2));
+  MeasurementSample m;
+  m.loop_id = "wb";
+  m.y.assign(2, 0.0);
+  m.u_applied.assign(2, 0.0);
+  LimitsSample l;
+  l.loop_id = "wb";
+  l.requester = "operator";
+  std::int64_t t = 100 * s;
+  long measurement = 0, status = 0;
+  int counted = 0, reduced = 0, held = 0;
+  for (int k = 0; k < 220; ++k) {
+    if (k == 140 || k == 180) {  // between intervals: a command, not counted
+      l.seq = k == 140 ? 1 : 2;
+      l.input_in_service = {k == 180, true};
+      ASSERT_EQ(rt.on_limits(l, t), Outcome::applied) << rt.last_error();
+    }
+    t += s;
+    m.seq = static_cast<std::uint64_t>(k + 1);
+    m.source_stamp_ns = t;
+    const Vector y = plant.measure();
+    m.y[0] = y(0);
+    m.y[1] = k >= 60 && k < 120 ? std::nan("") : y(1);
+    m.u_applied[0] = plant.applied_input()(0);
+    m.u_applied[1] = plant.applied_input()(1);
+    const bool event = k == 60 || k == 120 + 4 || k < 20;
+    long mark = test::g_allocations.load();
+    ASSERT_EQ(rt.on_measurement(m, t), Outcome::move) << rt.last_error();
+    if (!event) measurement += test::g_allocations.load() - mark;
+    mark = test::g_allocations.load();
+    const StatusSample& st = rt.status(t);
+    if (!event) status += test::g_allocations.load() - mark;
+    if (!event) ++counted;
+    if (st.outputs_out_of_service == 0b10) ++reduced;
+    if (st.inputs_out_of_service == 0b01) ++held;
+    plant.apply(Eigen::Map<const Vector>(rt.move().u.data(), 2));
+  }
+  EXPECT_EQ(reduced, 60 + 4) << "y2 out for its 60 bad samples and 4 of the 5 good ones before it returns";
+  EXPECT_EQ(held, 40);
+  EXPECT_EQ(counted, 220 - 20 - 2);
+  EXPECT_EQ(measurement, 0) << "LoopRuntime::on_measurement";
+  EXPECT_EQ(status, 0) << "LoopRuntime::status";
+}

@@ -377,3 +377,21 @@ TEST(VariablesInService, WeightChangesAreValidatedAtOnceAndSwappedWhenDesigned) 
   EXPECT_EQ(loop.controller().design().controllers[1].move_weight(0), 0.01);
   EXPECT_EQ(loop.certificates().at(0).level(), CertificateLevel::switching);
 }
+
+// output_service in a loops file: return_after a count of at least one; an unknown key or a bad
+// value is an error naming the file, the line and the key.
+TEST(VariablesInService, OutputServiceConfigurationIsValidatedWithFileLineAndKey) {
+  EXPECT_EQ(loop_config(wood_berry_yaml("cfg", "    output_service: {return_after: 25}\n")).output_service.return_after, 25);
+  EXPECT_EQ(loop_config(wood_berry_yaml("cfg", "")).output_service.return_after, 10);
+  for (const std::string& bad : {std::string("    output_service: {return_after: 0}\n"),
+                                 std::string("    output_service: {return_after: 2.5}\n"),
+                                 std::string("    output_service: {come_back_after: 3}\n")}) {
+    try {
+      loop_config(wood_berry_yaml("cfg", bad));
+      ADD_FAILURE() << "accepted: " << bad;
+    } catch (const config::ConfigError& e) {
+      const std::string what = e.what();
+      EXPECT_EQ(what.rfind("loops.yaml:18: loops[0].output_service.", 0), 0u) << what;
+    }
+  }
+}
