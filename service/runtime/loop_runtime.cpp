@@ -974,6 +974,11 @@ Outcome LoopRuntime::on_weights(const LimitsSample& s, const std::string& what, 
 LoopRuntime::Redesign LoopRuntime::redesign(config::LoopConfig config, Redesign r) {
   try {
     r.full = std::make_unique<LoopController>(r.design);
+    for (std::size_t i = 0; i < r.full->controllers(); ++i) {  // a hostile weight (1e300) must not reach a move
+      const ControllerDesign& d = r.full->controller(i);
+      if (!d.hessian().allFinite() || !d.gain_error().allFinite() || !d.gain_steady_state().allFinite())
+        throw DesignError("controller '" + d.tuning().id + "': the design with these weights is not finite (a weight too large)");
+    }
     certify_controllers(config, *r.full, r.certificates, r.surface);
     r.reduced = reduced_designs(*r.full, config.loop_id);
     if (config.solver_mode == qp::SolverMode::audit)

@@ -19,6 +19,12 @@
 // that holds the input (du = 0, u = u_applied, state holding, solver path none): no new control
 // action, yet no plant waits for an answer that never comes.
 //
+// Variables in and out of service: a bad output of a loop with several leaves the objective
+// (a reduced design precomputed at setup takes over the same history) instead of the sample
+// being refused, and returns after output_service.return_after good samples; an operator's
+// Limits sample takes an input out (held, its moves zero). A Limits sample with new weights is
+// designed and certified off the sampling thread and swapped in at the next measurement or tick.
+//
 // Tuning and Setpoint samples are applied when they are handed in, which is between two steps
 // (the caller never steps a loop concurrently): an interval boundary, atomically. The last by seq
 // wins: a sample whose seq is not above the last applied one of its topic is rejected (duplicate

@@ -358,6 +358,15 @@ TEST(VariablesInService, WeightChangesAreValidatedAtOnceAndSwappedWhenDesigned) 
   l.move_weight = {-1.0};
   EXPECT_EQ(loop.on_limits(l, dds::now_ns()), runtime::Outcome::rejected);
   EXPECT_NE(loop.last_error().find("move_weight[0] = -1"), std::string::npos) << loop.last_error();
+  l.move_weight.clear();
+  l.output_weight = {1e308};  // finite, but G'QG is not: refused when designed, nothing changed
+  ASSERT_EQ(loop.on_limits(l, dds::now_ns()), runtime::Outcome::applied) << loop.last_error();
+  loop.wait_for_redesign();
+  EXPECT_NE(loop.last_error().find("refused, nothing changed"), std::string::npos) << loop.last_error();
+  EXPECT_EQ(loop.status(dds::now_ns()).weights_refused, 1u);
+  EXPECT_EQ(loop.controller().design().controllers[1].output_weight.size(), 0);
+  l.seq = 2;
+  l.output_weight.clear();
   l.move_weight = {0.01, 0.01};
   EXPECT_EQ(loop.on_limits(l, dds::now_ns()), runtime::Outcome::rejected);
   EXPECT_EQ(loop.last_reject_reason(), RejectReason::dimension);
@@ -367,7 +376,7 @@ TEST(VariablesInService, WeightChangesAreValidatedAtOnceAndSwappedWhenDesigned) 
   l.du_max.clear();
   ASSERT_EQ(loop.on_limits(l, dds::now_ns()), runtime::Outcome::applied) << loop.last_error();
   EXPECT_TRUE(loop.redesign_pending());
-  LimitsSample other = limits_sample("w", 2);
+  LimitsSample other = limits_sample("w", 3);
   other.du_max = {0.2};
   EXPECT_EQ(loop.on_limits(other, dds::now_ns()), runtime::Outcome::rejected);
   EXPECT_NE(loop.last_error().find("still being designed"), std::string::npos) << loop.last_error();
