@@ -1,0 +1,479 @@
+// The working-set KKT solver of the move problem (see working_set_kkt.hpp).
+#include "core/qp/working_set_kkt.hpp"
+
+namespace armpc::qp::detail {
+
+namespace {
+
+// A row joins the working set only when its Schur complement against W exceeds this share of
+// S(row,row): below it the row is (numerically) a combination of the rows already there.
+constexpr double kDependence = 1e-11;
+// Dual-direction entries below this share of the largest are rounding, not a blocking row.
+constexpr double kDirectionFloor = 1e-12;
+// Iterative refinement runs only when the stationarity residual exceeds
+// kRefineResidual * max(1, |c|_inf) (relative to the data, as rounding in H x + c is) or a
+// row of the working set misses its bound by more than kRefineResidual, at most
+// kMaxRefinements times; a point whose residual stays above kAcceptResidual * max(1, |c|_inf)
+// is not certified.
+constexpr double kRefineResidual = 1e-10;
+constexpr int kMaxRefinements = 2;
+constexpr double kAcceptResidual = 1e-7;
+
+}  // namespace
+
+void WorkingSetKkt::allocate_rows() {
+  n = nu * M;
+  nx = n + ns;
+  m = 2 * n + 3 * ns;
+  H = MatrixXd::Zero(nx, nx);
+  A = MatrixXd::Zero(m, nx);
+  Z = MatrixXd::Zero(nx, m);
+  S = MatrixXd::Zero(m, m);
+  Gy = MatrixXd::Zero(ns, n);
+  // Size the factor's storage now (and give it a defined state: LLT(Index) leaves its info
+  // member uninitialised, so it must not be copied around before a compute()).
+  llt.compute(MatrixXd::Identity(nx, nx));
+  c = VectorXd::Zero(nx);
+  lo = VectorXd::Constant(m, -kInf);
+  hi = VectorXd::Constant(m, kInf);
+  x_unc = VectorXd::Zero(nx);
+  Ax_unc = VectorXd::Zero(m);
+  x = VectorXd::Zero(nx);
+  Ax = VectorXd::Zero(m);
+  lam = VectorXd::Zero(nx);
+  r1 = VectorXd::Zero(nx);
+  h = VectorXd::Zero(nx);
+  hx = VectorXd::Zero(nx);
+  dl = VectorXd::Zero(nx);
+  v_new = VectorXd::Zero(nx);
+  r_dir = VectorXd::Zero(nx);
+  gy = VectorXd::Zero(ns);
+  R = MatrixXd::Zero(nx, nx);
+  W = VectorXi::Zero(nx);
+  W_side = VectorXi::Zero(nx);
+  in_W = VectorXi::Constant(m, -1);
+  k = 0;
+
+  // Constant rows of A.
+  for (Index j = 0; j < M; ++j)
+    for (Index i = 0; i < nu; ++i) {
+      A(rate_row(j, i), j * nu + i) = 1.0;
+      for (Index l = 0; l <= j; ++l) A(abs_row(j, i), l * nu + i) = 1.0;
+    }
+  for (Index r = 0; r < ns; ++r) {
+    A(soft_up_row(r), n + r) = -1.0;
+    A(soft_lo_row(r), n + r) = 1.0;
+    A(slack_row(r), n + r) = 1.0;
+  }
+  var_row = VectorXi::Constant(nx, -1);
+  for (Index v = 0; v < n; ++v) var_row[v] = static_cast<int>(rate_row(v / nu, v % nu));
+  for (Index r = 0; r < ns; ++r) var_row[n + r] = static_cast<int>(slack_row(r));
+}
+
+void WorkingSetKkt::rebuild_products() {
+  Z = A.transpose();
+  llt.solveInPlace(Z);
+  S.noalias() = A * Z;
+}
+
+// ---- rows by structure -----------------------------------------------------------------
+void WorkingSetKkt::eval_rows(const VectorXd& xp, VectorXd& out) {
+  const double* xd = xp.data();
+  double* rate = out.data();
+  double* cum = rate + n;
+  for (Index v = 0; v < nu; ++v) {  // block 0: the running sum starts at the move
+    rate[v] = xd[v];
+    cum[v] = xd[v];
+  }
+  for (Index v = nu; v < n; ++v) {  // the running sum per input: block j adds du(j)
+    rate[v] = xd[v];
+    cum[v] = cum[v - nu] + xd[v];
+  }
+  if (ns == 0) return;
+  gy.noalias() = Gy * xp.head(n);
+  for (Index r = 0; r < ns; ++r) {
+    const double s = xp[n + r];
+    out[soft_up_row(r)] = gy[r] - s;
+    out[soft_lo_row(r)] = gy[r] + s;
+    out[slack_row(r)] = s;
+  }
+}
+
+double WorkingSetKkt::row_value(Index row, const VectorXd& xp) const {
+  if (row < n) return xp[row];
+  if (row < 2 * n) {
+    const Index v = row - n, i = v % nu;
+    double u = 0.0;
+    for (Index l = i; l <= v; l += nu) u += xp[l];
+    return u;
+  }
+  const Index r = (row - 2 * n) % ns;
+  const double s = xp[n + r];
+  if (row >= slack_row(0)) return s;
+  const double g = Gy.row(r).dot(xp.head(n));
+  return row < soft_lo_row(0) ? g - s : g + s;
+}
+
+void WorkingSetKkt::add_row_transpose(Index row, double coef, VectorXd& out) const {
+  if (row < n) {
+    out[row] += coef;
+  } else if (row < 2 * n) {
+    const Index v = row - n, i = v % nu;
+    for (Index l = i; l <= v; l += nu) out[l] += coef;
+  } else {
+    const Index r = (row - 2 * n) % ns;
+    if (row >= slack_row(0)) {
+      out[n + r] += coef;
+      return;
+    }
+    out.head(n).noalias() += coef * Gy.row(r).transpose();
+    out[n + r] += row < soft_lo_row(0) ? -coef : coef;
+  }
+}
+
+// ---- the working set and its factor ----------------------------------------------------
+double WorkingSetKkt::bound_of(Index row, int side) const { return side > 0 ? hi[row] : lo[row];
+}
+
+bool WorkingSetKkt::is_equality(Index row) const { return lo[row] == hi[row];
+}
+
+void WorkingSetKkt::clear_working_set() {
+  for (Index t = 0; t < k; ++t) in_W[W[t]] = -1;
+  k = 0;
+}
+
+void WorkingSetKkt::load_slack_working_set() {
+  clear_working_set();
+  for (Index r = 0; r < ns; ++r) {
+    R.col(k).head(k).setZero();
+    R(k, k) = std::sqrt(S(slack_row(r), slack_row(r)));
+    W[k] = static_cast<int>(slack_row(r));
+    W_side[k] = kAtLower;
+    in_W[slack_row(r)] = static_cast<int>(k);
+    ++k;
+  }
+}
+
+double WorkingSetKkt::factor_column(Index row) {
+  for (Index p = 0; p < k; ++p) {
+    double s = S(W[p], row);
+    for (Index r = 0; r < p; ++r) s -= R(r, p) * v_new[r];
+    v_new[p] = s / R(p, p);
+  }
+  double d = S(row, row);
+  for (Index p = 0; p < k; ++p) d -= v_new[p] * v_new[p];
+  return d;
+}
+
+bool WorkingSetKkt::independent(Index row, double d) const {
+  return k < nx && d > kDependence * std::max(S(row, row), 1e-300);
+}
+
+void WorkingSetKkt::append_row(Index row, int side, double d) {
+  for (Index p = 0; p < k; ++p) R(p, k) = v_new[p];
+  R(k, k) = std::sqrt(d);
+  W[k] = static_cast<int>(row);
+  W_side[k] = side;
+  in_W[row] = static_cast<int>(k);
+  ++k;
+}
+
+bool WorkingSetKkt::push_row_independent(Index row, int side) {
+  if (in_W[row] >= 0 || side == kInactive || !std::isfinite(bound_of(row, side))) return false;
+  const double d = factor_column(row);
+  if (!independent(row, d)) return false;
+  append_row(row, side, d);
+  return true;
+}
+
+void WorkingSetKkt::remove_at(Index t) {
+  in_W[W[t]] = -1;
+  for (Index c = t; c + 1 < k; ++c) {
+    for (Index r = 0; r <= c + 1; ++r) R(r, c) = R(r, c + 1);
+    W[c] = W[c + 1];
+    W_side[c] = W_side[c + 1];
+    lam[c] = lam[c + 1];
+    in_W[W[c]] = static_cast<int>(c);
+  }
+  --k;
+  for (Index j = t; j < k; ++j) {
+    const double a = R(j, j), b = R(j + 1, j);
+    const double rr = std::sqrt(a * a + b * b);
+    const double cs = a / rr, sn = b / rr;
+    R(j, j) = rr;
+    R(j + 1, j) = 0.0;
+    for (Index c = j + 1; c < k; ++c) {
+      const double x1 = R(j, c), x2 = R(j + 1, c);
+      R(j, c) = cs * x1 + sn * x2;
+      R(j + 1, c) = cs * x2 - sn * x1;
+    }
+  }
+}
+
+void WorkingSetKkt::load_working_set(const ActiveSet& a) {
+  clear_working_set();
+  for (Index row = 0; row < m; ++row) {
+    int side = a.side[row];
+    if (side == kInactive) continue;
+    // Absolute row of block 0 lives in the merged rate row (see compute_bounds).
+    Index target = row;
+    if (row >= n && row < n + nu) target = row - n;
+    push_row_independent(target, side > 0 ? kAtUpper : kAtLower);
+  }
+}
+
+void WorkingSetKkt::store_working_set(ActiveSet& a) const {
+  a.side.setZero();
+  for (Index t = 0; t < k; ++t) a.side[W[t]] = W_side[t];
+}
+
+void WorkingSetKkt::working_set_from_point(const VectorXd& xp, const VectorXd* mult, double mult_floor) {
+  clear_working_set();
+  eval_rows(xp, Ax);
+  const double tol = opt.polish_activity_tolerance;
+  for (Index row = 0; row < m && k < nx; ++row) {
+    if (row >= n && row < n + nu) continue;  // merged into the rate row
+    const bool near_lo = std::isfinite(lo[row]) && std::abs(Ax[row] - lo[row]) <= tol * scale_of(lo[row]);
+    const bool near_hi = std::isfinite(hi[row]) && std::abs(Ax[row] - hi[row]) <= tol * scale_of(hi[row]);
+    int side = kInactive;
+    if (near_lo && near_hi) side = is_equality(row) ? kAtLower : (Ax[row] - lo[row] < hi[row] - Ax[row] ? kAtLower : kAtUpper);
+    else if (near_lo) side = kAtLower;
+    else if (near_hi) side = kAtUpper;
+    if (side == kInactive) continue;
+    if (mult != nullptr && !is_equality(row)) {
+      const double mu = (*mult)[row] * side;  // positive when the sign is right
+      if (!(mu > mult_floor)) continue;
+    }
+    push_row_independent(row, side);
+  }
+}
+
+void WorkingSetKkt::chol_solve(VectorXd& v) const {
+  for (Index i = 0; i < k; ++i) {
+    double s = v[i];
+    for (Index p = 0; p < i; ++p) s -= R(p, i) * v[p];
+    v[i] = s / R(i, i);
+  }
+  back_solve(v);
+}
+
+void WorkingSetKkt::back_solve(VectorXd& v) const {
+  for (Index c = k - 1; c >= 0; --c) {
+    v[c] /= R(c, c);
+    const double vc = v[c];
+    for (Index r = 0; r < c; ++r) v[r] -= R(r, c) * vc;
+  }
+}
+
+void WorkingSetKkt::solve_on_working_set() {
+  for (Index t = 0; t < k; ++t) lam[t] = Ax_unc[W[t]] - bound_of(W[t], W_side[t]);
+  chol_solve(lam);
+  x = x_unc;
+  for (Index t = 0; t < k; ++t) add_z(W[t], -lam[t], x);
+}
+
+WorkingSetKkt::Check WorkingSetKkt::check_point() const {
+  Check ch;
+  double add_worst = opt.feasibility_tolerance;
+  for (Index row = 0; row < m; ++row) {
+    int side = kInactive;
+    double v = 0.0;
+    if (Ax[row] < lo[row]) {
+      v = (lo[row] - Ax[row]) / scale_of(lo[row]);
+      ch.primal_abs = std::max(ch.primal_abs, lo[row] - Ax[row]);
+      side = kAtLower;
+    } else if (Ax[row] > hi[row]) {
+      v = (Ax[row] - hi[row]) / scale_of(hi[row]);
+      ch.primal_abs = std::max(ch.primal_abs, Ax[row] - hi[row]);
+      side = kAtUpper;
+    } else {
+      continue;
+    }
+    if (v > ch.primal) { ch.primal = v; ch.primal_row = row; ch.primal_side = side; }
+    if (in_W[row] < 0 && v > add_worst) { add_worst = v; ch.add_row = row; ch.add_side = side; }
+  }
+  for (Index t = 0; t < k; ++t) {
+    if (is_equality(W[t])) continue;  // equality: either sign
+    const double wrong = -lam[t] * W_side[t];
+    if (wrong > 0.0) {
+      ch.dual_abs = std::max(ch.dual_abs, wrong);
+      if (wrong / q_scale > ch.dual) { ch.dual = wrong / q_scale; ch.dual_pos = t; }
+    }
+  }
+  return ch;
+}
+
+bool WorkingSetKkt::hard_row_violated(const VectorXd& ax) const {
+  const double tol = opt.feasibility_tolerance;
+  for (Index row = 0; row < 2 * n; ++row) {
+    if (ax[row] < lo[row] && (lo[row] - ax[row]) / scale_of(lo[row]) > tol) return true;
+    if (ax[row] > hi[row] && (ax[row] - hi[row]) / scale_of(hi[row]) > tol) return true;
+  }
+  return false;
+}
+
+bool WorkingSetKkt::certified(const Check& ch) const {
+  return ch.primal <= opt.feasibility_tolerance && ch.dual <= opt.multiplier_tolerance;
+}
+
+void WorkingSetKkt::hessian_times(const VectorXd& xp, VectorXd& out) const {
+  const double* col = H.data();
+  const double* xd = xp.data();
+  Eigen::Map<VectorXd> o(out.data(), nx);
+  o = xd[0] * Eigen::Map<const VectorXd>(col, nx);
+  for (Index j = 1; j < nx; ++j) {
+    col += nx;
+    o += xd[j] * Eigen::Map<const VectorXd>(col, nx);  // packet axpy (SSE2 at -O2 too)
+  }
+}
+
+void WorkingSetKkt::unconstrained_point() {
+  double* xd = x_unc.data();
+  for (Index i = 0; i < nx; ++i) xd[i] = 0.0;
+  for (Index v = 0; v < nx; ++v) add_z(var_row[v], -c[v], x_unc);
+}
+
+void WorkingSetKkt::add_z(Index row, double a, VectorXd& xp) const {
+  const double* z = Z.data() + row * nx;
+  if (nx < 8) {  // below two packets' worth the packet loop's set-up costs more than it saves
+    double* xd = xp.data();
+    for (Index i = 0; i < nx; ++i) xd[i] += a * z[i];
+    return;
+  }
+  Eigen::Map<VectorXd>(xp.data(), nx) += a * Eigen::Map<const VectorXd>(z, nx);
+}
+
+double WorkingSetKkt::stationarity() {
+  hessian_times(x, hx);
+  for (Index i = 0; i < nx; ++i) r1[i] = hx[i] + c[i];
+  for (Index t = 0; t < k; ++t) add_row_transpose(W[t], lam[t], r1);
+  double worst = 0.0;
+  for (Index i = 0; i < nx; ++i) worst = std::max(worst, std::abs(r1[i]));
+  return worst;
+}
+
+double WorkingSetKkt::working_set_gap() const {
+  double g = 0.0;
+  for (Index t = 0; t < k; ++t) g = std::max(g, std::abs(Ax[W[t]] - bound_of(W[t], W_side[t])));
+  return g;
+}
+
+void WorkingSetKkt::refine() {
+  for (Index t = 0; t < k; ++t)
+    dl[t] = row_value(W[t], x) - bound_of(W[t], W_side[t]) - Z.col(W[t]).dot(r1);
+  chol_solve(dl);
+  h = r1;
+  llt.solveInPlace(h);
+  x -= h;
+  for (Index t = 0; t < k; ++t) {
+    add_z(W[t], -dl[t], x);
+    lam[t] += dl[t];
+  }
+}
+
+bool WorkingSetKkt::certify(double& residual) { return certify(residual, check_point());
+}
+
+bool WorkingSetKkt::certify(double& residual, Check ch) {
+  // A wrong sign or a violated row outside W is no rounding: refinement cannot mend it.
+  if (!certified(ch) && (ch.dual > opt.multiplier_tolerance || in_W[ch.primal_row] < 0))
+    return false;
+  double st = stationarity();
+  // Refine when stationarity or a row of W (at its bound by construction) is off by more
+  // than rounding should leave.
+  for (int pass = 0; pass < kMaxRefinements && std::max(st / c_scale, working_set_gap()) > kRefineResidual; ++pass) {
+    refine();
+    eval_rows(x, Ax);
+    ch = check_point();
+    st = stationarity();
+  }
+  residual = std::max({st, ch.primal_abs, ch.dual_abs});
+  return certified(ch) && st <= kAcceptResidual * c_scale;
+}
+
+bool WorkingSetKkt::drop_wrong_signs(int max_iterations, int& iterations) {
+  for (;;) {
+    solve_on_working_set();
+    Index worst = -1;
+    double worst_v = opt.multiplier_tolerance * q_scale;
+    for (Index t = 0; t < k; ++t) {
+      if (is_equality(W[t])) continue;
+      const double wrong = -lam[t] * W_side[t];
+      if (wrong > worst_v) { worst_v = wrong; worst = t; }
+    }
+    if (worst < 0) return true;
+    if (iterations >= max_iterations) return false;
+    remove_at(worst);
+    ++iterations;
+  }
+}
+
+bool WorkingSetKkt::add_row(Index p, int sp, int max_iterations, int& iterations) {
+  double mu_p = 0.0;
+  for (;;) {
+    const double d = factor_column(p);
+    double r_max = 0.0;
+    for (Index t = 0; t < k; ++t) r_dir[t] = v_new[t];
+    back_solve(r_dir);
+    for (Index t = 0; t < k; ++t) r_max = std::max(r_max, std::abs(r_dir[t]));
+    const double floor = kDirectionFloor * r_max;
+    double t_partial = kInf;
+    Index block = -1;
+    for (Index t = 0; t < k; ++t) {
+      if (is_equality(W[t])) continue;  // equality rows are never dropped
+      const double rate = W_side[t] * sp * r_dir[t];
+      if (!(rate > floor)) continue;
+      const double ratio = std::max(0.0, W_side[t] * lam[t]) / rate;
+      if (ratio < t_partial) { t_partial = ratio; block = t; }
+    }
+    const bool indep = independent(p, d);
+    const double gap = sp * (row_value(p, x) - bound_of(p, sp));  // > 0: p violated
+    const double t_full = indep ? std::max(gap, 0.0) / d : kInf;
+    if (!std::isfinite(t_full) && !std::isfinite(t_partial)) return false;
+    const double step = std::min(t_full, t_partial);
+    if (step > 0.0) {
+      const double a = step * sp;
+      add_z(p, -a, x);
+      for (Index t = 0; t < k; ++t) {
+        add_z(W[t], a * r_dir[t], x);
+        lam[t] -= a * r_dir[t];
+      }
+      mu_p += step;
+    }
+    ++iterations;
+    if (t_full <= t_partial) {
+      append_row(p, sp, d);
+      lam[k - 1] = sp * mu_p;
+      return true;
+    }
+    remove_at(block);
+    if (iterations >= max_iterations) return false;
+  }
+}
+
+bool WorkingSetKkt::run_dual(int max_iterations, int& iterations, double& residual) {
+  iterations = 1;
+  if (!drop_wrong_signs(max_iterations, iterations)) return false;
+  bool exact = true;  // (x, lam) solved on W directly, no step updates since
+  for (;;) {
+    eval_rows(x, Ax);
+    const Check ch = check_point();
+    const Index p = ch.add_row;
+    if (p < 0) {
+      // The stepped point is certified as it is (refined only when its residual asks).
+      if (certify(residual, ch)) return true;
+      if (exact) return false;
+      // The steps' rounding hid a violation or a sign: solve exactly on the final W and
+      // look again; a row the exact point still violates continues the iterations.
+      solve_on_working_set();
+      exact = true;
+      continue;
+    }
+    if (iterations >= max_iterations) return false;
+    if (!add_row(p, ch.add_side, max_iterations, iterations)) return false;
+    exact = false;
+  }
+}
+
+}  // namespace armpc::qp::detail
