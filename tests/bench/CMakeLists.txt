@@ -29,6 +29,7 @@ target_compile_definitions(dds_pingpong PRIVATE ARMPC_LOOPBACK_XML="${ARMPC_LOOP
 # the Cholesky / mat-vec floors. A plain driver printing markdown tables (per-interval p50/p99).
 # Includes core/qp/qp_backends.hpp (internal) for the Ipopt speed-settings hook.
 armpc_add_benchmark(bench_qp SOURCES bench_qp.cpp LIBRARIES armpc_core)
+target_include_directories(bench_qp PRIVATE ${PROJECT_SOURCE_DIR}/tests)  # tests/support fixtures
 
 # The unconstrained step against its matrix-vector floor, and identification (docs/benchmarks.md).
 armpc_add_benchmark(bench_core SOURCES bench_core.cpp LIBRARIES armpc_core benchmark::benchmark)

@@ -28,6 +28,7 @@
 #include "core/qp/qp_backends.hpp"
 #include "core/sim/closed_loop.hpp"
 #include "core/sim/plant.hpp"
+#include "support/plant_fixtures.hpp"
 
 #include <sys/wait.h>
 #include <time.h>
@@ -237,25 +238,14 @@ Scenario mimo_scenario(long samples, int M) {
   return sc;
 }
 
-// A 4x4 plant with a different first-order time constant (and gain) on every channel,
-// delays 1-3 samples, Ts 1: row-wise common denominators give each output a fourth-order
-// denominator a_i, n = minimum_residual_order (7), N2 20, M 10 (40 variables). The model is
-// mu 1 with the observer polynomial C = a_i (chapter 7): the exact form at mu 20 with C = 1
-// weighs the measured outputs by the tail of 1/a_i and amplifies the measurement noise in the
-// free response about 740 times (QpLimitCycle.ExactFormAmplifiesMeasurementNoiseInTheFreeResponse);
-// that loop rides its rate limits bang-bang and is kept as the sequence "4x4 M10 cycle".
-TransferMatrix plant_4x4() {
-  TransferMatrix p{4, 4, {}};
-  const double gain[4][4] = {{1.0, 0.4, -0.3, 0.2}, {0.3, 1.2, 0.25, -0.2},
-                             {-0.2, 0.3, 0.9, 0.35}, {0.25, -0.15, 0.3, 1.1}};
-  const double tau[4][4] = {{5.0, 8.0, 12.0, 6.5}, {9.0, 4.0, 7.0, 11.0},
-                            {10.0, 6.0, 3.5, 8.5}, {7.5, 13.0, 5.5, 4.5}};
-  for (int i = 0; i < 4; ++i)
-    for (int j = 0; j < 4; ++j)
-      p.channels.push_back(c2d_zero_order_hold({gain[i][j]}, {tau[i][j], 1.0}, 1.0, 1 + (i + j) % 3));
-  return p;
-}
+using armpc::test::plant_4x4;
 
+// The 4x4 plant (tests/support/plant_fixtures.hpp): n = minimum_residual_order (7), N2 20,
+// M 10 (40 variables). The model is mu 1 with the observer polynomial C = a_i (chapter 7): the
+// exact form at mu 20 with C = 1 weighs the measured outputs by the tail of 1/a_i and amplifies
+// the measurement noise in the free response about 740 times
+// (QpLimitCycle.ExactFormAmplifiesMeasurementNoiseInTheFreeResponse); that loop rides its rate
+// limits bang-bang and is kept as the sequence "4x4 M10 cycle".
 Scenario mimo4_scenario(long samples, bool cycling) {
   Scenario sc;
   sc.name = cycling ? "4x4 M10 cycle" : "4x4 M10";

@@ -4,6 +4,8 @@
 // service/core/qp.
 #pragma once
 
+#include "support/random_qp.hpp"
+
 #include <Eigen/Dense>
 
 #include <cmath>
@@ -23,9 +25,8 @@ struct DenseProblem {
   Eigen::VectorXd lo, hi;
 };
 
-struct Limits {
-  Eigen::VectorXd du_min, du_max, u_min, u_max;
-};
+using Limits = armpc::test::HardLimits;
+using armpc::test::random_spd;
 
 // Rows: rate(j,i) then absolute(j,i) for j = 0..M-1 (block 0's absolute row kept as its own
 // row: the reference does not merge anything).
@@ -139,15 +140,6 @@ class Enumerator {
   std::vector<int> rows_, sides_;
   Reference ref_;
 };
-
-inline Eigen::MatrixXd random_spd(std::mt19937& rng, int n) {
-  std::normal_distribution<double> g(0.0, 1.0);
-  Eigen::MatrixXd B(n, n);
-  for (int i = 0; i < n; ++i)
-    for (int j = 0; j < n; ++j) B(i, j) = g(rng);
-  Eigen::MatrixXd P = B * B.transpose() + 0.2 * Eigen::MatrixXd::Identity(n, n);
-  return 0.5 * (P + P.transpose());
-}
 
 // KKT certificate of x written from the definitions: rows within act_tol of a bound are taken
 // as active, their multipliers fitted to H x + c + C_A' nu = 0 by least squares (column-

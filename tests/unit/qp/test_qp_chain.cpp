@@ -2,6 +2,7 @@
 // (tests/unit/qp/qp_reference.hpp) on 500 random feasible problems, and the shortcut /
 // active-set stages declining wrong guesses.
 #include "core/qp/move_solver_chain.hpp"
+#include "support/random_qp.hpp"
 #include "support/sanitizer.hpp"
 #include "unit/qp/chain_test_support.hpp"
 #include "unit/qp/qp_reference.hpp"
@@ -29,41 +30,26 @@ using qp_test::kInf;
 using qp_test::only;
 using qp_test::to_limits;
 
-struct RandomProblem {
-  int nu = 1, M = 1;
-  Eigen::MatrixXd P;
-  Eigen::VectorXd q, u_prev;
-  qp_test::Limits lim;
-};
+using RandomProblem = armpc::test::RandomHardQp;
 
+// Up to 6 variables (the enumeration is exhaustive); a quarter with an optimum so small that no
+// limit binds; about one limit in seven open.
 RandomProblem make_problem(std::mt19937& rng) {
   std::uniform_int_distribution<int> nu_d(1, 3);
-  std::uniform_real_distribution<double> U(0.0, 1.0);
-  std::normal_distribution<double> N(0.0, 1.0);
-  RandomProblem p;
-  p.nu = nu_d(rng);
-  std::uniform_int_distribution<int> M_d(1, std::min(8, 6 / p.nu));
-  p.M = M_d(rng);
-  const int n = p.nu * p.M;
-  p.P = qp_test::random_spd(rng, n);
-  // Choose the unconstrained optimum directly; a quarter are small so that no limit binds.
-  const double scale = U(rng) < 0.25 ? 0.05 : 1.2;
-  Eigen::VectorXd x_star(n);
-  for (int t = 0; t < n; ++t) x_star[t] = scale * N(rng);
-  p.q = -p.P * x_star;
-  p.lim.du_min.resize(p.nu);
-  p.lim.du_max.resize(p.nu);
-  p.lim.u_min.resize(p.nu);
-  p.lim.u_max.resize(p.nu);
-  p.u_prev.resize(p.nu);
-  for (int i = 0; i < p.nu; ++i) {
-    p.u_prev[i] = 2.0 * U(rng) - 1.0;
-    p.lim.du_min[i] = U(rng) < 0.15 ? -kInf : -(0.3 + 1.2 * U(rng));
-    p.lim.du_max[i] = U(rng) < 0.15 ? kInf : (0.3 + 1.2 * U(rng));
-    p.lim.u_min[i] = U(rng) < 0.15 ? -kInf : p.u_prev[i] - (0.2 + 2.8 * U(rng));
-    p.lim.u_max[i] = U(rng) < 0.15 ? kInf : p.u_prev[i] + (0.2 + 2.8 * U(rng));
-  }
-  return p;
+  const int nu = nu_d(rng);
+  std::uniform_int_distribution<int> M_d(1, std::min(8, 6 / nu));
+  const int M = M_d(rng);
+  armpc::test::RandomHardQpShape shape;
+  shape.small_optimum_share = 0.25;
+  shape.small_scale = 0.05;
+  shape.optimum_scale = 1.2;
+  shape.rate_unbounded_share = 0.15;
+  shape.rate_base = 0.3;
+  shape.rate_span = 1.2;
+  shape.box_unbounded_share = 0.15;
+  shape.box_base = 0.2;
+  shape.box_span = 2.8;
+  return armpc::test::random_hard_qp(rng, nu, M, shape);
 }
 
 // only() with every stage timed (MoveSolverOptions::measure_time): the test prints stage times.

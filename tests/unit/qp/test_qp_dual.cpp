@@ -4,6 +4,7 @@
 // active rows, ties) against the exhaustive enumeration, within the iteration bound of the
 // method's termination proof; and the warm start measured against the cold one.
 #include "core/qp/move_solver_chain.hpp"
+#include "support/random_qp.hpp"
 #include "support/sanitizer.hpp"
 #include "unit/qp/chain_test_support.hpp"
 #include "unit/qp/qp_reference.hpp"
@@ -29,55 +30,21 @@ using qp_test::kInf;
 using qp_test::only;
 using qp_test::to_limits;
 
-struct Problem {
-  int nu = 1, M = 1;
-  Eigen::MatrixXd P;
-  Eigen::VectorXd q, u_prev;
-  qp_test::Limits lim;
-  int n() const { return nu * M; }
+struct Problem : armpc::test::RandomHardQp {
   qp_test::DenseProblem dense() const { return qp_test::hard_problem(P, q, lim, u_prev, nu, M); }
 };
 
-// An MPC-like Hessian: G'G + lambda I with G the lower block-triangular matrix of a random
-// stable step response (nu inputs feeding nu outputs), plus random coupling.
-Eigen::MatrixXd mpc_hessian(std::mt19937& rng, int nu, int M) {
-  std::normal_distribution<double> N(0.0, 1.0);
-  std::uniform_real_distribution<double> U(0.0, 1.0);
-  const int n = nu * M, rows = nu * (M + 5);
-  Eigen::MatrixXd gains(nu, nu);
-  for (int a = 0; a < nu; ++a)
-    for (int b = 0; b < nu; ++b) gains(a, b) = (a == b ? 1.0 : 0.4) * N(rng);
-  const double pole = 0.5 + 0.45 * U(rng);
-  Eigen::MatrixXd G = Eigen::MatrixXd::Zero(rows, n);
-  for (int t = 0; t < M + 5; ++t)
-    for (int j = 0; j <= std::min(t, M - 1); ++j)
-      G.block(t * nu, j * nu, nu, nu) = (1.0 - std::pow(pole, t - j + 1)) * gains;
-  return G.transpose() * G + (0.05 + U(rng)) * Eigen::MatrixXd::Identity(n, n);
-}
-
+// Half random SPD, half MPC-like Hessians; finite rate limits, a tenth of the absolute ones open.
 Problem random_problem(std::mt19937& rng, int nu, int M) {
-  std::uniform_real_distribution<double> U(0.0, 1.0);
-  std::normal_distribution<double> N(0.0, 1.0);
-  Problem p;
-  p.nu = nu;
-  p.M = M;
-  p.P = U(rng) < 0.5 ? qp_test::random_spd(rng, p.n()) : mpc_hessian(rng, nu, M);
-  Eigen::VectorXd x_star(p.n());
-  for (int t = 0; t < p.n(); ++t) x_star[t] = 1.5 * N(rng);
-  p.q = -p.P * x_star;
-  p.u_prev.resize(nu);
-  p.lim.du_min.resize(nu);
-  p.lim.du_max.resize(nu);
-  p.lim.u_min.resize(nu);
-  p.lim.u_max.resize(nu);
-  for (int i = 0; i < nu; ++i) {
-    p.u_prev[i] = 2.0 * U(rng) - 1.0;
-    p.lim.du_min[i] = -(0.2 + U(rng));
-    p.lim.du_max[i] = 0.2 + U(rng);
-    p.lim.u_min[i] = U(rng) < 0.1 ? -kInf : p.u_prev[i] - (0.3 + 2.0 * U(rng));
-    p.lim.u_max[i] = U(rng) < 0.1 ? kInf : p.u_prev[i] + (0.3 + 2.0 * U(rng));
-  }
-  return p;
+  armpc::test::RandomHardQpShape shape;
+  shape.mix_mpc_hessian = true;
+  shape.optimum_scale = 1.5;
+  shape.rate_base = 0.2;
+  shape.rate_span = 1.0;
+  shape.box_unbounded_share = 0.1;
+  shape.box_base = 0.3;
+  shape.box_span = 2.0;
+  return Problem{armpc::test::random_hard_qp(rng, nu, M, shape)};
 }
 
 // Ipopt alone, raw: tight tolerance, no polish (the polish runs the dual stage's own code).
