@@ -2,18 +2,18 @@
 // each proves); light enough for the wire mirrors (runtime/messages.hpp).
 #pragma once
 
+#include "core/enum_names.hpp"
+
 namespace armpc {
 
 /// Ordered weakest to strongest, so `level >= required` reads as "good enough".
 enum class CertificateLevel { none = 0, frozen = 1, switching = 2 };
 
+inline constexpr std::array<EnumName<CertificateLevel>, 3> kCertificateLevelNames{
+    {{CertificateLevel::none, "none"}, {CertificateLevel::frozen, "frozen"}, {CertificateLevel::switching, "switching"}}};
+
 constexpr const char* to_string(CertificateLevel level) noexcept {
-  switch (level) {
-    case CertificateLevel::switching: return "switching";
-    case CertificateLevel::frozen: return "frozen";
-    case CertificateLevel::none: break;
-  }
-  return "none";
+  return name_in(kCertificateLevelNames, level, "none");
 }
 
 }  // namespace armpc

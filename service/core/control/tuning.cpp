@@ -5,13 +5,7 @@
 
 namespace armpc {
 
-const char* to_string(DisturbanceBeyondHorizon b) {
-  switch (b) {
-    case DisturbanceBeyondHorizon::hold: return "hold";
-    case DisturbanceBeyondHorizon::fade: return "fade";
-  }
-  return "unknown";
-}
+const char* to_string(DisturbanceBeyondHorizon b) { return name_in(kDisturbanceBeyondHorizonNames, b, "unknown"); }
 
 Validation ControllerTuning::validate(int ny, int nu) const {
   const std::string who = "controller '" + id + "': ";

@@ -3,12 +3,15 @@
 #pragma once
 
 #include "core/common.hpp"
+#include "core/enum_names.hpp"
 #include "core/model/transfer_function.hpp"
 
 namespace armpc {
 
 /// What the separated disturbance prediction does beyond the disturbance horizon Nd (7.3.1).
 enum class DisturbanceBeyondHorizon { hold, fade };
+inline constexpr std::array<EnumName<DisturbanceBeyondHorizon>, 2> kDisturbanceBeyondHorizonNames{
+    {{DisturbanceBeyondHorizon::hold, "hold"}, {DisturbanceBeyondHorizon::fade, "fade"}}};
 const char* to_string(DisturbanceBeyondHorizon b);
 
 struct ControllerTuning {

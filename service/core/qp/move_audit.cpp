@@ -5,22 +5,12 @@
 
 namespace armpc::qp {
 
-const char* to_string(SolverMode m) {
-  switch (m) {
-    case SolverMode::chain: return "chain";
-    case SolverMode::ipopt: return "ipopt";
-    case SolverMode::audit: return "audit";
-  }
-  return "unknown_mode";
-}
+const char* to_string(SolverMode m) { return name_in(kSolverModeNames, m, "unknown_mode"); }
 
 bool parse_solver_mode(const std::string& text, SolverMode& out) {
-  for (const SolverMode m : {SolverMode::chain, SolverMode::ipopt, SolverMode::audit})
-    if (text == to_string(m)) {
-      out = m;
-      return true;
-    }
-  return false;
+  const std::optional<SolverMode> m = parse_name(kSolverModeNames, text);
+  if (m) out = *m;
+  return m.has_value();
 }
 
 std::uint32_t stages_of(SolverMode m) {

@@ -5,6 +5,7 @@
 #pragma once
 
 #include "core/qp/move_solver_chain.hpp"
+#include "core/enum_names.hpp"
 
 #include <string>
 
@@ -16,6 +17,8 @@ enum class SolverMode : std::uint8_t {
   ipopt,  ///< Ipopt answers every interval (then NLopt, then clip on failure)
   audit,  ///< the chain answers; Ipopt re-solves a share of intervals off the sampling path
 };
+inline constexpr std::array<EnumName<SolverMode>, 3> kSolverModeNames{
+    {{SolverMode::chain, "chain"}, {SolverMode::ipopt, "ipopt"}, {SolverMode::audit, "audit"}}};
 const char* to_string(SolverMode m);
 /// Parses "chain" / "ipopt" / "audit"; false for anything else.
 bool parse_solver_mode(const std::string& text, SolverMode& out);

@@ -90,32 +90,9 @@ std::string MoveSolverOptions::validate() const {
   return {};
 }
 
-const char* to_string(Stage s) {
-  switch (s) {
-    case Stage::shortcut: return "shortcut";
-    case Stage::active_set: return "active_set";
-    case Stage::ipopt: return "ipopt";
-    case Stage::nlopt: return "nlopt";
-    case Stage::clip: return "clip";
-  }
-  return "unknown_stage";
-}
+const char* to_string(Stage s) { return name_in(kStageNames, s, "unknown_stage"); }
 
-const char* to_string(SolveStatus s) {
-  switch (s) {
-    case SolveStatus::solved: return "solved";
-    case SolveStatus::solved_inaccurate: return "solved_inaccurate";
-    case SolveStatus::infeasible: return "infeasible";
-    case SolveStatus::iteration_limit: return "iteration_limit";
-    case SolveStatus::time_limit: return "time_limit";
-    case SolveStatus::numerical_error: return "numerical_error";
-    case SolveStatus::invalid_input: return "invalid_input";
-    case SolveStatus::fallback: return "fallback";
-    case SolveStatus::declined: return "declined";
-    case SolveStatus::not_run: return "not_run";
-  }
-  return "unknown_status";
-}
+const char* to_string(SolveStatus s) { return name_in(kSolveStatusNames, s, "unknown_status"); }
 
 const char* to_string(MoveSolverError e) {
   switch (e) {

@@ -14,6 +14,8 @@
 // Everything here is a plain value type; the solver lives in move_solver_chain.hpp.
 #pragma once
 
+#include "core/enum_names.hpp"
+
 #include <Eigen/Core>
 
 #include <array>
@@ -56,6 +58,11 @@ enum class Stage : std::uint8_t { shortcut = 0, active_set = 1, ipopt = 2, nlopt
 inline constexpr int kStageCount = 5;
 constexpr std::uint32_t stage_bit(Stage s) { return 1u << static_cast<unsigned>(s); }
 inline constexpr std::uint32_t kAllStages = 0x1Fu;
+inline constexpr std::array<EnumName<Stage>, kStageCount> kStageNames{{{Stage::shortcut, "shortcut"},
+                                                                        {Stage::active_set, "active_set"},
+                                                                        {Stage::ipopt, "ipopt"},
+                                                                        {Stage::nlopt, "nlopt"},
+                                                                        {Stage::clip, "clip"}}};
 const char* to_string(Stage s);
 
 /// Outcome of one stage, or of the whole solve. Separate from MoveSolverError (errors are
@@ -73,6 +80,18 @@ enum class SolveStatus : std::uint8_t {
   declined,           ///< shortcut / active set ran and its candidate failed the certificate
   not_run,            ///< stage skipped (disabled, budget exhausted, or an earlier stage answered)
 };
+inline constexpr std::array<EnumName<SolveStatus>, 10> kSolveStatusNames{{
+    {SolveStatus::solved, "solved"},
+    {SolveStatus::solved_inaccurate, "solved_inaccurate"},
+    {SolveStatus::infeasible, "infeasible"},
+    {SolveStatus::iteration_limit, "iteration_limit"},
+    {SolveStatus::time_limit, "time_limit"},
+    {SolveStatus::numerical_error, "numerical_error"},
+    {SolveStatus::invalid_input, "invalid_input"},
+    {SolveStatus::fallback, "fallback"},
+    {SolveStatus::declined, "declined"},
+    {SolveStatus::not_run, "not_run"},
+}};
 const char* to_string(SolveStatus s);
 
 /// API misuse and setup failures (returned by setup / update_*; never by solve).

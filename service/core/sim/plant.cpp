@@ -35,14 +35,7 @@ void DifferenceEquation::reset(double u0, double y0) {
   std::fill(y_hist_.begin(), y_hist_.end(), y0);
 }
 
-const char* to_string(DisturbanceShape s) {
-  switch (s) {
-    case DisturbanceShape::step: return "step";
-    case DisturbanceShape::ramp: return "ramp";
-    case DisturbanceShape::pulse: return "pulse";
-  }
-  return "unknown";
-}
+const char* to_string(DisturbanceShape s) { return name_in(kDisturbanceShapeNames, s, "unknown"); }
 
 double OutputDisturbance::value(long k) const {
   if (k < start) return 0.0;

@@ -5,6 +5,7 @@
 #include <random>
 
 #include "core/common.hpp"
+#include "core/enum_names.hpp"
 #include "core/model/transfer_function.hpp"
 
 namespace armpc::sim {
@@ -26,6 +27,8 @@ class DifferenceEquation {
 };
 
 enum class DisturbanceShape { step, ramp, pulse };
+inline constexpr std::array<EnumName<DisturbanceShape>, 3> kDisturbanceShapeNames{
+    {{DisturbanceShape::step, "step"}, {DisturbanceShape::ramp, "ramp"}, {DisturbanceShape::pulse, "pulse"}}};
 const char* to_string(DisturbanceShape s);
 
 /// Additive output disturbance: from sample `start` on, `amplitude` (step), `amplitude` per
