@@ -5,13 +5,7 @@
 
 namespace armpc {
 
-const char* to_string(DisturbanceBeyondHorizon b) {
-  switch (b) {
-    case DisturbanceBeyondHorizon::hold: return "hold";
-    case DisturbanceBeyondHorizon::fade: return "fade";
-  }
-  return "unknown";
-}
+const char* to_string(DisturbanceBeyondHorizon b) { return name_in(kDisturbanceBeyondHorizonNames, b, "unknown"); }
 
 Vector ControllerTuning::q(int ny) const {
   Vector w = output_weight.size() ? output_weight : Vector::Ones(ny);
