@@ -143,7 +143,9 @@ TEST_F(Statuses, LivelinessLostWhenTheServiceStopsAssertingAndRegainedWhenItWrit
 
 TEST_F(Statuses, MatchingIsCountedAndIncompatibleQosIsNamed) {
   // A writer offering volatile data cannot serve a reader that wants transient-local.
-  SampleWriter<TuningSample> volatile_writer(plant_side, plant_topics.tuning, move_qos(1s));
+  Qos volatile_qos = tuning_qos();  // the reader's QoS but for its durability
+  dds_qset_durability(volatile_qos.get(), DDS_DURABILITY_VOLATILE);
+  SampleWriter<TuningSample> volatile_writer(plant_side, plant_topics.tuning, volatile_qos);
   StatusCounter writer_counter(volatile_writer.writer());
   SampleReader<TuningSample> reader(service_side, service_topics.tuning, tuning_qos());
   StatusCounter reader_counter(reader.reader());
