@@ -86,6 +86,7 @@ class Monitor {
       if (refused(s.loop_id, "Status")) return;
       status_[s.loop_id] = s;
       received_[s.loop_id] = std::chrono::steady_clock::now();
+      if (s.move_writer_conflict) conflict_seen_[s.loop_id] = received_[s.loop_id];
       on_status(s);
     });
     performances_.take_each([&](const PerformanceSample& p, const dds_sample_info_t&) {
@@ -141,7 +142,12 @@ class Monitor {
       if (stale)
         os << "  STALE: no Status for " << std::chrono::duration_cast<std::chrono::milliseconds>(age).count()
            << " ms (the last one said " << to_string(s.state) << "): its service is gone or hangs\n";
-      if (s.move_writer_conflict) os << "  MOVE WRITER CONFLICT: two services answer this loop\n";
+      // Two services publish Status for the loop in a conflict, and the row shows whichever came
+      // last: a conflict any of them reported within the stale window stays on screen.
+      const auto conflict = conflict_seen_.find(id);
+      if (s.move_writer_conflict ||
+          (conflict != conflict_seen_.end() && std::chrono::steady_clock::now() - conflict->second <= stale_after))
+        os << "  MOVE WRITER CONFLICT: two services answer this loop\n";
       if (!s.refused_writer.empty()) os << "  refused Measurement writer: " << config::escaped(s.refused_writer) << "\n";
       if (!s.last_error.empty()) os << "  last error: " << config::escaped(s.last_error, 300) << "\n";
       print_service(os, s);
@@ -249,6 +255,7 @@ class Monitor {
   std::map<std::string, PerformanceSample> performance_;
   std::map<std::string, StatusSample> status_;
   std::map<std::string, std::chrono::steady_clock::time_point> received_;  // of each loop's last Status
+  std::map<std::string, std::chrono::steady_clock::time_point> conflict_seen_;  // last Status reporting one
   std::map<std::string, LastMove> move_;
   std::uint64_t refused_ = 0;
   std::function<void(const MoveSample&)> on_move_;
