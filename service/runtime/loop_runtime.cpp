@@ -80,11 +80,9 @@ void certify_design(const config::LoopConfig& config, const LoopController& cont
     loop_error = e.what();
     loops.resize(n);  // one (empty) entry per controller: each certificate says why
   }
-  LoopCertificates certified;
-  const LoopCertificates& lc = cache ? cache->certify(loops, loop_error, options)
-                                     : (certified = certify_controllers(loops, loop_error, options));
-  pairs = lc.pairs;
-  surface = lc.surface;
+  LoopCertificates lc = cache ? cache->certify(loops, loop_error, options) : certify_controllers(loops, loop_error, options);
+  pairs = std::move(lc.pairs);
+  surface = std::move(lc.surface);
 }
 
 }  // namespace
