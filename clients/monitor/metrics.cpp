@@ -155,6 +155,13 @@ void write_prometheus(std::ostream& out, const std::map<std::string, LoopMetrics
           f.sample(loop_label(id) + ",output=\"" + std::to_string(i) + "\"", l.performance->harris_index[i]);
   }
   {
+    Family f(out, "armpc_loop_harris_multivariable_index", "gauge",
+             "the loop's multivariable minimum-variance index (interactor-filtered error; loops of two or more outputs)");
+    for (const auto& [id, l] : loops)
+      if (l.performance && l.performance->harris_multivariable)
+        f.sample(loop_label(id), l.performance->harris_multivariable_index);
+  }
+  {
     Family f(out, "armpc_loop_lqg_log_distance", "gauge", "distance of the loop's (var du, var y) to the design's LQG curve, log10 plane");
     for (const auto& [id, l] : loops)
       if (l.performance) f.sample(loop_label(id), l.performance->lqg_log_distance);

@@ -182,6 +182,7 @@ class Monitor {
     for (std::size_t i = 0; i < p.harris_index.size(); ++i)
       os << " " << fmt_number(p.harris_index[i], "%.3f") << "+-"
          << fmt_number(i < p.harris_half_width.size() ? p.harris_half_width[i] : 0.0, "%.3f");
+    if (p.harris_multivariable) os << " (multivariable " << fmt_number(p.harris_multivariable_index, "%.3f") << ")";
     os << ", LQG distance " << fmt_number(p.lqg_log_distance, "%.3g") << " (var y " << fmt_number(p.var_y, "%.3g")
        << ", var du " << fmt_number(p.var_du, "%.3g");
     if (p.predicted)

@@ -48,6 +48,7 @@ std::string counters_json(const StatusCounters& c) {
 std::string performance_json(const PerformanceSample& p) {
   return "{\"k\":" + std::to_string(p.k) + ",\"window\":" + std::to_string(p.window) +
          ",\"harris\":" + numbers(p.harris_index) + ",\"harris_half_width\":" + numbers(p.harris_half_width) +
+         ",\"harris_multivariable\":" + (p.harris_multivariable ? number(p.harris_multivariable_index) : "null") +
          ",\"var_y\":" + number(p.var_y) + ",\"var_du\":" + number(p.var_du) +
          ",\"lqg_distance\":" + number(p.lqg_log_distance) + ",\"predicted\":" + (p.predicted ? "true" : "false") +
          ",\"predicted_var_y\":" + number(p.predicted_var_y) + ",\"predicted_var_du\":" + number(p.predicted_var_du) +
@@ -128,6 +129,9 @@ std::vector<std::string> loop_alarms(const LoopView& v, const PageOptions& o) {
       if (h[i] < o.harris_alarm)
         out.push_back("Harris index of output " + std::to_string(i + 1) + " " + number(h[i]) + " below " +
                       number(o.harris_alarm));
+    if (v.performance->harris_multivariable && v.performance->harris_multivariable_index < o.harris_alarm)
+      out.push_back("multivariable Harris index " + number(v.performance->harris_multivariable_index) + " below " +
+                    number(o.harris_alarm));
     if (v.performance->model_mismatch) out.push_back("model mismatch: measured variances differ from the design's");
   }
   if (s.move_writer_conflict) out.push_back("Move writer conflict: two services answer this loop");

@@ -596,6 +596,8 @@ void from_wire(const armpc_Performance& in, PerformanceSample& out) {
   out.window = in.window;
   assign_trend_signals(in.harris_index, out.harris_index);
   assign_trend_signals(in.harris_half_width, out.harris_half_width);
+  out.harris_multivariable = in.harris_multivariable;
+  out.harris_multivariable_index = in.harris_multivariable_index;
   out.var_y = in.var_y;
   out.var_du = in.var_du;
   out.lqg_log_distance = in.lqg_log_distance;
@@ -614,6 +616,8 @@ const armpc_Performance& WireView<PerformanceSample>::borrow(const PerformanceSa
   wire_.window = in.window;
   borrow_trend_signals(in.harris_index, wire_.harris_index, "Performance.harris_index");
   borrow_trend_signals(in.harris_half_width, wire_.harris_half_width, "Performance.harris_half_width");
+  wire_.harris_multivariable = in.harris_multivariable;
+  wire_.harris_multivariable_index = in.harris_multivariable_index;
   wire_.var_y = in.var_y;
   wire_.var_du = in.var_du;
   wire_.lqg_log_distance = in.lqg_log_distance;

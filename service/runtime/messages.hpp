@@ -318,6 +318,8 @@ struct PerformanceSample {
   std::uint32_t window = 0;
   std::vector<double> harris_index;       // ny
   std::vector<double> harris_half_width;  // ny
+  bool harris_multivariable = false;      // the multivariable index below is computed (ny > 1, window >= ny x the per-output minimum)
+  double harris_multivariable_index = 0.0;
   double var_y = 0.0, var_du = 0.0;
   double lqg_log_distance = 0.0, lqg_variance_ratio = 0.0;
   bool predicted = false;

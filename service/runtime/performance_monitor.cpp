@@ -4,11 +4,23 @@
 
 namespace armpc::runtime {
 
+namespace {
+std::optional<analysis::UnitaryInteractor> interactor_of(const std::vector<Matrix>& markov_blocks) {
+  if (markov_blocks.empty() || markov_blocks.front().rows() < 2) return std::nullopt;
+  try {
+    return analysis::unitary_interactor(markov_blocks);
+  } catch (const DesignError&) {
+    return std::nullopt;  // rank-deficient within mu blocks: the per-output indices still hold
+  }
+}
+}  // namespace
+
 PerformanceMonitor::PerformanceMonitor(const config::LoopConfig& config)
     : design_(analysis::design_benchmark(config.design.model, config.design.controllers, config.performance.noise,
                                          config.performance.lqg_curve)),
       options_(config.performance.assessment),
       delays_(analysis::output_delays(config.design.model.markov_blocks)),
+      interactor_(interactor_of(config.design.model.markov_blocks)),
       window_(static_cast<Eigen::Index>(config.performance.window)),
       every_(config.performance.every_intervals()) {
   const Eigen::Index ny = config.design.model.ny(), nu = config.design.model.nu();
@@ -45,7 +57,8 @@ const PerformanceSample& PerformanceMonitor::assess(std::int64_t now_ns) {
   du_ordered_.leftCols(tail) = du_.rightCols(tail);
   du_ordered_.rightCols(next_) = du_.leftCols(next_);
   const analysis::LoopAssessment a =
-      analysis::assess_loop(error_ordered_, du_ordered_, delays_, design_, low_, high_, alpha_, options_);
+      analysis::assess_loop(error_ordered_, du_ordered_, delays_, design_, low_, high_, alpha_, options_,
+                            interactor_ ? &*interactor_ : nullptr);
   PerformanceSample& s = sample_;
   ++s.seq;
   s.source_stamp_ns = now_ns;
@@ -54,6 +67,8 @@ const PerformanceSample& PerformanceMonitor::assess(std::int64_t now_ns) {
     s.harris_index[i] = a.outputs[i].index;
     s.harris_half_width[i] = a.outputs[i].half_width;
   }
+  s.harris_multivariable = a.multivariable.has_value();
+  s.harris_multivariable_index = a.multivariable ? a.multivariable->index : 0.0;
   s.var_y = a.measured.var_y;
   s.var_du = a.measured.var_du;
   s.lqg_log_distance = a.distance.log_distance;

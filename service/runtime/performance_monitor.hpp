@@ -36,6 +36,9 @@ class PerformanceMonitor {
   analysis::DesignBenchmark design_;
   analysis::LoopAssessmentOptions options_;
   std::vector<int> delays_;
+  // The model's unitary interactor for the multivariable index; empty for one output, or when
+  // the Markov blocks have no interactor of full row rank (then only per-output indices).
+  std::optional<analysis::UnitaryInteractor> interactor_;
   Eigen::Index window_ = 0;
   std::uint64_t every_ = 1;
   Matrix error_, du_;                 // ring buffers, ny x window and nu x window

@@ -24,7 +24,7 @@ Validation LoopAssessmentOptions::validate() const {
 
 LoopAssessment assess_loop(const Matrix& error, const Matrix& du, const std::vector<int>& delays,
                            const DesignBenchmark& design, std::size_t low, std::size_t high, double alpha,
-                           const LoopAssessmentOptions& options) {
+                           const LoopAssessmentOptions& options, const UnitaryInteractor* interactor) {
   if (auto e = options.validate()) throw DesignError("loop assessment: " + *e);
   if (static_cast<std::size_t>(error.rows()) != delays.size() || error.cols() != du.cols())
     throw DesignError("loop assessment: " + std::to_string(error.rows()) + " outputs, " + std::to_string(delays.size()) +
@@ -37,6 +37,9 @@ LoopAssessment assess_loop(const Matrix& error, const Matrix& du, const std::vec
   for (Eigen::Index i = 0; i < error.rows(); ++i)
     a.outputs.push_back(minimum_variance_index(error.row(i).transpose(), delays[static_cast<std::size_t>(i)],
                                                options.minimum_variance));
+  // The vector AR model has ny^2 p coefficients: ny times the per-output window (else per-output only).
+  if (interactor && error.cols() >= options.minimum_variance.min_samples() * error.rows())
+    a.multivariable = multivariable_minimum_variance_index(error, *interactor, options.minimum_variance);
   a.measured.weight = alpha;
   a.measured.var_y = row_variance_sum(error);
   a.measured.var_du = row_variance_sum(du);

@@ -24,6 +24,10 @@ struct LoopAssessmentOptions {
 
 struct LoopAssessment {
   std::vector<MinimumVarianceIndex> outputs;  ///< per output
+  /// The loop's multivariable index (interactor-filtered error, Huang and Shah); empty when no
+  /// interactor was given (a single output, or a model without one) or the window is shorter
+  /// than ny times the per-output minimum (the vector AR model's ny^2 p coefficients).
+  std::optional<MultivariableMinimumVarianceIndex> multivariable;
   TradeoffPoint measured;                     ///< sums over outputs / inputs of the window's variances
   CurveDistance distance;                     ///< of the measured point to the design's LQG curve
   std::optional<LoopVariances> predicted;     ///< of the blend in force (empty: that blend is unstable)
@@ -33,9 +37,11 @@ struct LoopAssessment {
 
 /// `error` (ny x N: y - r) and `du` (nu x N) of the window, the outputs' delays, the design and
 /// the blend in force (controllers low, high at alpha). Throws DesignError on a window too short
-/// for the options, or data that is not finite.
+/// for the options, or data that is not finite. With an `interactor` (of the design's model) the
+/// multivariable index is computed beside the per-output ones.
 LoopAssessment assess_loop(const Matrix& error, const Matrix& du, const std::vector<int>& delays,
                            const DesignBenchmark& design, std::size_t low, std::size_t high, double alpha,
-                           const LoopAssessmentOptions& options = {});
+                           const LoopAssessmentOptions& options = {},
+                           const UnitaryInteractor* interactor = nullptr);
 
 }  // namespace armpc::analysis

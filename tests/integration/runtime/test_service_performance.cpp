@@ -14,6 +14,7 @@
 #include "core/analysis/minimum_variance.hpp"
 #include "core/model/transfer_function.hpp"
 #include "core/sim/plant.hpp"
+#include "runtime/performance_monitor.hpp"
 #include "wire_peer.hpp"
 
 using namespace armpc;
@@ -85,6 +86,7 @@ TEST(ServicePerformance, TheAssessmentOnTheWireIsTheWindowsAndTheMonitorShowsIt)
     EXPECT_NEAR(p.lqg_log_distance, analysis::distance_to_curve(design.curve, var_du, var_e).log_distance, 1e-6);
     EXPECT_TRUE(p.predicted) << "alpha 0: controller 0 alone, a stable loop";
     EXPECT_NEAR(p.predicted_var_y, design.controllers[0].variances->sum_y(), 1e-9 * p.predicted_var_y);
+    EXPECT_FALSE(p.harris_multivariable) << "one output: the per-output index is the loop's";
   }
 
   ChildProcess monitor({ARMPC_MONITOR_EXE, "watch", "--duration", "2"}, dir.file("monitor.log"));
@@ -93,4 +95,76 @@ TEST(ServicePerformance, TheAssessmentOnTheWireIsTheWindowsAndTheMonitorShowsIt)
             std::string::npos)
       << monitor.log();
   EXPECT_EQ(service.stop(), 0) << service.log();
+}
+
+// A loop of two coupled outputs: the service's assessment carries the multivariable index of
+// the window's error (Huang and Shah, through the model's unitary interactor), equal to the
+// index computed here from the same window; no DDS (PerformanceMonitor alone).
+TEST(ServicePerformance, ATwoOutputLoopCarriesTheMultivariableIndexOfItsWindow) {
+  const std::string text = R"(loops:
+  - loop_id: coupled
+    sample_time: 1.0
+    model:
+      transfer_function:
+        - - {num_s: [1.0], den_s: [4.0, 1]}
+          - {num_s: [0.5], den_s: [6.0, 1], delay: 1}
+        - - {num_s: [0.3], den_s: [5.0, 1], delay: 1}
+          - {num_s: [1.0], den_s: [3.0, 1]}
+      mu: 8
+      n: auto
+    controllers:
+      - {id: c, prediction_horizon: 10, control_horizon: 2, move_weight: [1.0, 1.0]}
+    timeouts: {max_sample_age: 30.0, hold_after_missing: 30}
+    certification: {require: false}
+    performance: {window: 1600, every: 1600}
+)";
+  const config::LoopConfig config =
+      config::parse_loops(config::ConfigNode::load_string(text, "loops.yaml")["loops"]).at(0);
+  runtime::PerformanceMonitor monitor(config);
+  // A coupled vector AR(1) error and white moves, as routine data would give.
+  std::mt19937_64 rng(7);
+  std::normal_distribution<double> a(0.0, 1.0);
+  Matrix error(2, 1600);
+  Vector e = Vector::Zero(2);
+  MeasurementSample m;
+  m.loop_id = "coupled";
+  m.y.assign(2, 0.0);
+  MoveSample move;
+  move.du.assign(2, 0.0);
+  move.controllers.resize(1);
+  const Vector r = Vector::Zero(2);
+  for (int k = 0; k < 1600; ++k) {
+    const Vector next(Vector{{0.7 * e(0) + 0.2 * e(1) + a(rng), -0.1 * e(0) + 0.5 * e(1) + a(rng)}});
+    e = next;
+    error.col(k) = e;
+    m.y = {e(0), e(1)};
+    move.seq = static_cast<std::uint64_t>(k + 1);
+    move.du = {0.1 * a(rng), 0.1 * a(rng)};
+    monitor.record(m, move, r);
+  }
+  ASSERT_TRUE(monitor.due());
+  const PerformanceSample& p = monitor.assess(1);
+  ASSERT_TRUE(p.harris_multivariable);
+  const auto direct = analysis::multivariable_minimum_variance_index(
+      error, analysis::unitary_interactor(config.design.model.markov_blocks),
+      config.performance.assessment.minimum_variance);
+  EXPECT_NEAR(p.harris_multivariable_index, direct.index, 1e-12);
+  EXPECT_GT(p.harris_multivariable_index, 0.0);
+  EXPECT_LT(p.harris_multivariable_index, 1.0);
+  ASSERT_EQ(p.harris_index.size(), 2u);
+
+  // Half that window: per-output indices only (the vector AR model needs ny x 800 samples).
+  config::LoopConfig shorter = config;
+  shorter.performance.window = 800;
+  shorter.performance.every = 800;
+  runtime::PerformanceMonitor half(shorter);
+  for (int k = 0; k < 800; ++k) {
+    m.y = {error(0, k), error(1, k)};
+    move.seq = static_cast<std::uint64_t>(k + 1);
+    half.record(m, move, r);
+  }
+  ASSERT_TRUE(half.due());
+  const PerformanceSample& q = half.assess(2);
+  EXPECT_FALSE(q.harris_multivariable);
+  EXPECT_EQ(q.harris_index.size(), 2u);
 }
