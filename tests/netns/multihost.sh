@@ -18,7 +18,7 @@
 #   - every measurement of both lines answered by exactly one move, none answered twice (line1
 #     may leave the one measurement of the takeover unanswered);
 #   - line2 answered by one writer only, on mpc2, line1 by mpc1's (scale-out: disjoint loops);
-#   - hot standby: line1's primary is killed (SIGKILL) 12 s in
+#   - hot standby: line1's primary is killed (SIGKILL) 12 s in (or 5 s after the standby started, if later)
 #     and started again 6 s later. The standby's first move comes at most one measurement after
 #     the primary's last (takeover within two samples), continues from the applied input with an
 #     increment like the primary's last ones (bumpless), and from then on the standby alone
@@ -221,13 +221,21 @@ until [ "$(awk -F, '$1 == "V" && $2 == "line1"' "$work/wire.csv" | wc -l)" -ge 5
   [ $SECONDS -lt $deadline ] || fail "no moves of line1 within 60 s"
   sleep 0.1
 done
+standby_started=$SECONDS
 service_on standby standby service-line1.yaml standby
 wait_log standby "another service's Move writer: rank 0" 30
 echo "processes:"; cat "$work/commands.txt"
 
 # The plant exits when both lines have run their samples. With a standby: line1's primary is
 # killed (SIGKILL: no goodbye, as when its host dies) 12 s in, and started again 6 s later.
-kill_at=$((t0 + 12)) restart_at=$((t0 + 18)) killed=0 restarted=0
+# Not before the standby is past its own discovery grace (3 s from its start; 2 s margin): on a
+# loaded machine the plant's first moves, and so the standby's start, can come 13 s in, and a
+# standby still in its grace rightly takes over nothing.
+kill_at=$((t0 + 12)) killed=0 restarted=0
+[ $kill_at -ge $((standby_started + 5)) ] || kill_at=$((standby_started + 5))
+restart_at=$((kill_at + 6))
+[ $restart_at -le $((t0 + samples / 5 - 6)) ] ||
+  fail "the standby started $((standby_started - t0)) s into the run: too late to kill and restart the primary within it"
 deadline=$((SECONDS + samples / 5 + 60))
 while alive plant; do
   if [ $killed -eq 0 ] && [ $SECONDS -ge $kill_at ]; then
@@ -311,7 +319,7 @@ awk -F, -v samples="$samples" -v handover=line1 '
     exit bad
   }' "$work/wire.csv" || fail "the wire trace shows a measurement not answered exactly once, or a wrong writer"
 
-echo "hot standby of line1 (primary killed at +12 s, started again at +18 s):"
+echo "hot standby of line1 (primary killed at +$((kill_at - t0)) s, started again at +$((restart_at - t0)) s):"
   awk -F, -v samples="$samples" -v other="$(awk -F, '$1 == "V" && $2 == "line2" { print substr($4, 1, 24); exit }' "$work/wire.csv")" '
     NR == 1 { next }
     $1 == "M" && $2 == "line1" { ua[$3] = $7 }

@@ -160,7 +160,6 @@ TEST(Supervisor, DemoLoopsBlendAtHalf) {
       dir.write("plant.yaml", "mode: realtime\nloops:\n  - {loop_id: demo-siso, simulation: " + examples +
                                   "demo-siso.yaml, samples: 2000}\n  - {loop_id: demo-2x2, simulation: " + examples +
                                   "demo-2x2.yaml, samples: 2000}\n");
-  ChildProcess plant({ARMPC_PLANT_EXE, "--config", plant_file, "--no-schedules"}, dir.file("plant.log"));
   dds::Participant participant;
   dds::Topics topics(participant);
   dds::SampleReader<StatusSample> statuses(participant, topics.status, dds::status_qos(std::chrono::seconds(3)));
@@ -174,6 +173,10 @@ TEST(Supervisor, DemoLoopsBlendAtHalf) {
   ASSERT_TRUE(eventually([&] { return alpha_of("demo-siso") >= 0.0 && alpha_of("demo-2x2") >= 0.0; },
                          std::chrono::seconds(90)))
       << service.log();
+  // The plant after them: it waits 30 s for a service, and on a loaded machine the design
+  // alone took 39 s (the plant had given up, and the 2x2 loop's alpha, which ramps per sample,
+  // never moved).
+  ChildProcess plant({ARMPC_PLANT_EXE, "--config", plant_file, "--no-schedules"}, dir.file("plant.log"));
   for (const std::string loop : {"demo-siso", "demo-2x2"}) {
     EXPECT_EQ(run({ARMPC_SUPERVISOR_EXE, "set", "--loop", loop, "--alpha", "0.5", "--wait", "30"}, dir, loop + ".log"), 0)
         << armpc::testing::read_text(dir.file(loop + ".log"));

@@ -30,7 +30,9 @@ class ServiceCheckConfig : public ::testing::Test {
   std::string saved_;
 };
 
-int run(ChildProcess& p) { return p.wait(std::chrono::seconds(60)); }
+// A bound for a hung process, not a speed check: the shipped files' certificates (SDPs, segment
+// tests) took over 60 s on a machine loaded 13 deep.
+int run(ChildProcess& p) { return p.wait(std::chrono::seconds(300)); }
 
 TEST_F(ServiceCheckConfig, ValidConfigurationExitsZeroNamingTheLoopsWithoutDds) {
   TempDir dir("check-config");
