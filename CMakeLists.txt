@@ -106,9 +106,9 @@ install(FILES README.md DESTINATION share/doc/armpc COMPONENT runtime)
 install(DIRECTORY docs/ DESTINATION share/doc/armpc/docs COMPONENT runtime)
 
 # ---- The installed C++ library (component dev: armpc-dev) -------------------------------------
-# armpc::core (the mathematics), armpc::config (YAML files into core structs), armpc::wire and
-# armpc::dds (the generated wire types and the RAII layer a C++ gateway uses). Headers under
-# include/armpc, so a consumer writes #include <armpc/core/...>.
+# armpc::core (the mathematics), armpc::config (YAML files into core structs), armpc::wire (the
+# generated wire types and their C++ mirrors) and armpc::dds (the RAII layer a C++ gateway
+# uses). Headers under include/armpc, so a consumer writes #include <armpc/core/...>.
 include(CMakePackageConfigHelpers)
 set(ARMPC_CMAKE_DIR lib/cmake/armpc)
 set(ARMPC_EXPORTED armpc_core)
@@ -131,13 +131,11 @@ foreach(t ${ARMPC_EXPORTED})
     execute_process(COMMAND \"${CMAKE_STRIP}\" --strip-debug \"\$ENV{DESTDIR}\${CMAKE_INSTALL_PREFIX}/lib/$<TARGET_FILE_NAME:${t}>\" COMMAND_ERROR_IS_FATAL ANY)
   endif()" COMPONENT dev)
 endforeach()
-foreach(part core config dds)
+foreach(part core config wire dds)
   install(DIRECTORY service/${part} DESTINATION include/armpc COMPONENT dev FILES_MATCHING PATTERN "*.hpp")
 endforeach()
-# dds/convert.hpp speaks the runtime's plain message structs.
-install(FILES service/runtime/messages.hpp DESTINATION include/armpc/runtime COMPONENT dev)
 if(TARGET armpc_wire)
-  install(FILES ${CMAKE_BINARY_DIR}/service/dds/armpc.h DESTINATION include/armpc COMPONENT dev)
+  install(FILES ${CMAKE_BINARY_DIR}/service/wire/armpc.h DESTINATION include/armpc COMPONENT dev)
 endif()
 configure_package_config_file(deploy/package/armpcConfig.cmake.in ${CMAKE_BINARY_DIR}/armpcConfig.cmake
   INSTALL_DESTINATION ${ARMPC_CMAKE_DIR})

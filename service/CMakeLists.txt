@@ -1,5 +1,6 @@
 add_subdirectory(core)
 add_subdirectory(config)
+add_subdirectory(wire)
 add_subdirectory(dds)
 add_subdirectory(runtime)
 add_executable(armpc-service main.cpp)

@@ -1,6 +1,6 @@
 // `GET /metrics` of `armpc-monitor serve`: every loop's Status, Moves and Performance in the
 // Prometheus text exposition format (version 0.0.4). The names are documented in docs/cli.md.
-// Pure formatting over runtime/messages.hpp: no DDS, no HTTP.
+// Pure formatting over wire/messages.hpp: no DDS, no HTTP.
 #pragma once
 
 #include <array>
@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-#include "runtime/messages.hpp"
+#include "wire/messages.hpp"
 
 namespace armpc::monitor {
 

@@ -1,6 +1,6 @@
 // The operator's page of `armpc-monitor serve`: the per-loop HTML, its script, and the JSON of
 // each server-sent event (state, counters, alarms, the certified alpha range, the last
-// assessment and the new Trend points). Pure formatting over runtime/messages.hpp: no DDS, no
+// assessment and the new Trend points). Pure formatting over wire/messages.hpp: no DDS, no
 // HTTP. Every string from the wire is escaped here: HTML text by html_escaped, JSON strings by
 // json_string (which also escapes <, > and &, so a string cannot close a script or open markup
 // wherever the JSON lands); the script writes them with textContent only.
@@ -12,7 +12,7 @@
 #include <string_view>
 #include <vector>
 
-#include "runtime/messages.hpp"
+#include "wire/messages.hpp"
 
 namespace armpc::monitor {
 

@@ -37,7 +37,7 @@
 
 #include "config/identifier.hpp"
 #include "config/limits.hpp"
-#include "runtime/messages.hpp"
+#include "wire/messages.hpp"
 
 namespace armpc::supervisor {
 

@@ -1,5 +1,5 @@
 // Conversion between the generated C wire types (idl/armpc.idl) and the plain C++ structs
-// of runtime/messages.hpp. This is the only place that knows both.
+// of wire/messages.hpp. This is the only place that knows both.
 //
 // Receiving: from_wire() copies a taken sample into a C++ sample, assigning into its
 // vectors and strings so their capacity is reused (no heap traffic once warmed up).
@@ -14,7 +14,7 @@
 #include <stdexcept>
 
 #include "armpc.h"
-#include "runtime/messages.hpp"
+#include "wire/messages.hpp"
 
 namespace armpc::dds {
 

@@ -1,4 +1,4 @@
-// Readers and writers of the C++ samples of runtime/messages.hpp, and the five armpc topics.
+// Readers and writers of the C++ samples of wire/messages.hpp, and the five armpc topics.
 //
 // Typical loop thread:
 //

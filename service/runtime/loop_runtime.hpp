@@ -45,7 +45,7 @@
 #include "config/loop_config.hpp"
 #include "core/control/certificate.hpp"
 #include "core/control/loop_controller.hpp"
-#include "runtime/messages.hpp"
+#include "wire/messages.hpp"
 
 namespace armpc::runtime {
 

@@ -11,7 +11,7 @@
 
 #include "config/loop_config.hpp"
 #include "core/analysis/loop_assessment.hpp"
-#include "runtime/messages.hpp"
+#include "wire/messages.hpp"
 
 namespace armpc::runtime {
 

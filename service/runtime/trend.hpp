@@ -8,7 +8,7 @@
 #include <string>
 
 #include "core/common.hpp"
-#include "runtime/messages.hpp"
+#include "wire/messages.hpp"
 
 namespace armpc::runtime {
 

@@ -1,5 +1,5 @@
 // The level a blend of closed loops is certified at (core/control/certificate.hpp says what
-// each proves); light enough for the wire mirrors (runtime/messages.hpp).
+// each proves); light enough for the wire mirrors (wire/messages.hpp).
 #pragma once
 
 #include "core/enum_names.hpp"
