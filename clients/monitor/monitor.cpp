@@ -235,22 +235,13 @@ class Monitor {
   dds::Topic<armpc_Trend> trend_topic_{participant_};
   // A deep reader history: a recording keeps every Status sample, also those published in a
   // burst between two polls (a Tuning applied in the middle of a fast lock-step run).
-  static dds::Qos deep_status_qos() {
-    dds::Qos q = dds::status_qos(std::chrono::seconds(3));
-    dds_qset_history(q.get(), DDS_HISTORY_KEEP_LAST, 256);
-    return q;
-  }
-  dds::SampleReader<StatusSample> statuses_{participant_, status_topic_, deep_status_qos()};
+  dds::SampleReader<StatusSample> statuses_{participant_, status_topic_,
+                                            dds::with_history_depth(dds::status_qos(std::chrono::seconds(3)), 256)};
   dds::SampleReader<MoveSample> moves_{participant_, move_topic_, dds::move_reader_qos(std::chrono::seconds(1))};
   dds::SampleReader<PerformanceSample> performances_{participant_, performance_topic_, dds::performance_qos()};
   // Best-effort like the writer; deeper than its keep-last 1 so a poll every 20 ms keeps every
   // point of a loop trending faster than that.
-  static dds::Qos trend_reader_qos() {
-    dds::Qos q = dds::trend_qos();
-    dds_qset_history(q.get(), DDS_HISTORY_KEEP_LAST, 64);
-    return q;
-  }
-  dds::SampleReader<TrendSample> trends_{participant_, trend_topic_, trend_reader_qos()};
+  dds::SampleReader<TrendSample> trends_{participant_, trend_topic_, dds::with_history_depth(dds::trend_qos(), 64)};
   std::map<std::string, monitor::TrendHistory> trend_;
   std::map<std::string, PerformanceSample> performance_;
   std::map<std::string, StatusSample> status_;

@@ -52,7 +52,6 @@
 
 #include <atomic>
 #include <cmath>
-#include <cstring>
 #include <fstream>
 #include <limits>
 #include <optional>
@@ -230,13 +229,6 @@ Options read_plant_file(const std::string& path) {
 
 std::chrono::nanoseconds to_ns(double s) { return std::chrono::nanoseconds(static_cast<std::int64_t>(std::llround(s * 1e9))); }
 
-template <class Wire>
-bool same_loop(const void* sample, void* arg) {
-  const auto* id = static_cast<const std::string*>(arg);
-  const char* s = static_cast<const Wire*>(sample)->loop_id;
-  return std::strncmp(s, id->c_str(), loop_id_max_length + 1) == 0;
-}
-
 // One loop driven by this process: its plant, its own filtered readers and its writers.
 class LoopDriver {
  public:
@@ -265,10 +257,10 @@ class LoopDriver {
       samples_ = spec.samples > 0 ? std::min<long>(spec.samples, static_cast<long>(replay_.y.cols()))
                                   : static_cast<long>(replay_.y.cols());
     }
-    dds_set_topic_filter_and_arg(topics_.move.handle(), &same_loop<armpc_Move>, &id_);
-    dds_set_topic_filter_and_arg(topics_.status.handle(), &same_loop<armpc_Status>, &id_);
-    dds_set_topic_filter_and_arg(topics_.tuning.handle(), &same_loop<armpc_Tuning>, &id_);
-    dds_set_topic_filter_and_arg(topics_.setpoint.handle(), &same_loop<armpc_Setpoint>, &id_);
+    topics_.move.set_loop_filter(id_);
+    topics_.status.set_loop_filter(id_);
+    topics_.tuning.set_loop_filter(id_);
+    topics_.setpoint.set_loop_filter(id_);
     // Its name in the writer's USER_DATA: a loop configured with `plant: NAME` accepts only it.
     measurements_.emplace(participant, topics_.measurement, dds::measurement_writer_qos(to_ns(ts_), options_.requester));
     moves_.emplace(participant, topics_.move, dds::move_reader_qos(to_ns(ts_)));

@@ -7,8 +7,10 @@
 #include <chrono>
 #include <cstddef>
 #include <cstdint>
+#include <cstring>
 #include <memory>
 #include <new>
+#include <string>
 #include <utility>
 #include <vector>
 
@@ -31,6 +33,18 @@ class Topic : public Entity {
   using Filter = bool (*)(const void* sample, void* arg);
   void set_filter(Filter accept, void* arg) {
     check(dds_set_topic_filter_and_arg(handle_, accept, arg), "dds_set_topic_filter_and_arg");
+  }
+  // The filter of a client that serves one loop: readers created afterwards get only the
+  // samples whose loop_id is `loop_id`. The string is read on Cyclone's receive threads, so it
+  // must outlive the readers (and not change while they exist).
+  void set_loop_filter(const std::string& loop_id) {
+    set_filter(&same_loop, const_cast<std::string*>(&loop_id));
+  }
+
+ private:
+  static bool same_loop(const void* sample, void* arg) {
+    const auto& wire_id = static_cast<const Wire*>(sample)->loop_id;  // char[bound + 1]
+    return std::strncmp(wire_id, static_cast<const std::string*>(arg)->c_str(), sizeof wire_id) == 0;
   }
 };
 

@@ -244,6 +244,41 @@ TEST_F(TwoParticipants, KeyedInstancesStayApart) {
   }
 }
 
+// A client serving one loop (armpc-plant) filters its topics by loop id: its readers get only
+// that loop's samples, not another loop's nor one whose id merely starts with it. An unfiltered
+// reader of the same writer gets them all, so the samples were on the wire.
+TEST_F(TwoParticipants, ALoopFilterPassesOnlyThatLoopsSamples) {
+  const std::string loop = unique_loop_id("filtered");
+  Participant client_side;
+  Topic<armpc_Measurement> filtered_topic(client_side);
+  filtered_topic.set_loop_filter(loop);
+  SampleReader<MeasurementSample> filtered(client_side, filtered_topic, measurement_qos(sampling_interval));
+  SampleReader<MeasurementSample> unfiltered(service_side, service_topics.measurement, measurement_qos(sampling_interval));
+  SampleWriter<MeasurementSample> writer(plant_side, plant_topics.measurement, measurement_qos(sampling_interval));
+  ASSERT_TRUE(writer.writer().wait_for_readers(2, 10s));
+
+  MeasurementSample m;
+  m.y = {0.0};
+  m.u_applied = {0.0};
+  const std::vector<std::pair<std::string, std::uint64_t>> sent{
+      {loop, 1}, {loop + "x", 1}, {unique_loop_id("other"), 1}, {loop, 2}};
+  for (const auto& [id, seq] : sent) {
+    m.loop_id = id;
+    m.seq = seq;
+    writer.write(m);
+  }
+  const auto all = take_until(unfiltered, sent.size());
+  ASSERT_EQ(all.size(), sent.size());
+  // The writer's samples arrive in order: once the loop's seq 2 is in, nothing else is coming.
+  const auto got = take_until(filtered, 2);
+  ASSERT_EQ(got.size(), 2u);
+  EXPECT_EQ(got[0].loop_id, loop);
+  EXPECT_EQ(got[0].seq, 1u);
+  EXPECT_EQ(got[1].loop_id, loop);
+  EXPECT_EQ(got[1].seq, 2u);
+  EXPECT_EQ(filtered.reader().take(), 0u);
+}
+
 TEST_F(TwoParticipants, MoveOlderThanItsLifespanIsNeverDelivered) {
   const auto lifespan = 100ms;
   SampleWriter<MoveSample> writer(service_side, service_topics.move, move_qos(lifespan));
