@@ -55,6 +55,20 @@ function(armpc_target_defaults target)
   endif()
 endfunction()
 
+# armpc_include_root(<target>): the library's include root in the build tree, a directory of its
+# own holding one symbolic link named after the library's source directory (armpc_core:
+# core -> service/core). So a source sees "runtime/..." only through a library it links: a
+# wrong-way include (core, config, wire or dds including the runtime; a client including it)
+# fails to compile, and the build enforces the layers of docs/design.md section 2. The check
+# layers_include_roots (tests/layers) compiles such includes with each layer's own flags.
+function(armpc_include_root target)
+  set(root ${PROJECT_BINARY_DIR}/include_roots/${target})
+  get_filename_component(name ${CMAKE_CURRENT_SOURCE_DIR} NAME)
+  file(MAKE_DIRECTORY ${root})
+  file(CREATE_LINK ${CMAKE_CURRENT_SOURCE_DIR} ${root}/${name} SYMBOLIC)
+  target_include_directories(${target} PUBLIC $<BUILD_INTERFACE:${root}>)
+endfunction()
+
 set(ARMPC_LOOPBACK_XML ${CMAKE_SOURCE_DIR}/deploy/cyclonedds/loopback.xml)
 
 # Executables and files installed without a COMPONENT belong to the runtime package.

@@ -24,6 +24,8 @@ foreach(src ${ARMPC_UNIT_TESTS})
 endforeach()
 # The operator page's formatting is a library of the monitor's.
 target_link_libraries(test_monitor_page PRIVATE armpc_monitor_page)
-foreach(part integration fault bench netns package soak python)
+# The supervisor's automatic policy reads Status samples (the wire's C++ mirrors).
+target_link_libraries(test_supervisor_auto_policy PRIVATE armpc_wire)
+foreach(part layers integration fault bench netns package soak python)
   add_subdirectory(${part})
 endforeach()

@@ -1,7 +1,7 @@
 # YAML -> validated core structs; errors name the key and the line.
 file(GLOB ARMPC_CONFIG_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_library(armpc_config STATIC ${ARMPC_CONFIG_SOURCES})
-target_include_directories(armpc_config PUBLIC $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}/service>)
+armpc_include_root(armpc_config)
 target_link_libraries(armpc_config PUBLIC armpc_core yaml-cpp CLI11::CLI11)
 # config::version() (command_line.cpp): the one place the release number enters the code.
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/command_line.cpp PROPERTIES

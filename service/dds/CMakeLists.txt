@@ -7,7 +7,7 @@ add_library(armpc_dds STATIC
   error.cpp
   qos.cpp
   status.cpp)
-target_include_directories(armpc_dds PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/service>)
+armpc_include_root(armpc_dds)
 target_link_libraries(armpc_dds PUBLIC armpc_wire CycloneDDS::ddsc)
 set_target_properties(armpc_dds PROPERTIES POSITION_INDEPENDENT_CODE ON)
 armpc_target_defaults(armpc_dds)

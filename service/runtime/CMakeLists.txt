@@ -10,7 +10,7 @@ add_library(armpc_runtime STATIC
   systemd_notifier.cpp
   trend.cpp
   performance_monitor.cpp)
-target_include_directories(armpc_runtime PUBLIC ${PROJECT_SOURCE_DIR}/service)
+armpc_include_root(armpc_runtime)
 target_link_libraries(armpc_runtime PUBLIC armpc_core armpc_config armpc_dds spdlog::spdlog Threads::Threads PkgConfig::SYSTEMD)
 set_target_properties(armpc_runtime PROPERTIES POSITION_INDEPENDENT_CODE ON)
 armpc_target_defaults(armpc_runtime)

@@ -12,8 +12,8 @@ add_library(armpc_wire STATIC)
 # The mirrors bound their strings by config::identifier_max_length and carry the core's
 # CertificateLevel.
 target_link_libraries(armpc_wire PRIVATE $<BUILD_INTERFACE:armpc_idl> PUBLIC CycloneDDS::ddsc armpc_config)
-target_include_directories(armpc_wire PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}>
-  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/service> $<INSTALL_INTERFACE:include/armpc>)
+armpc_include_root(armpc_wire)
+target_include_directories(armpc_wire PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}> $<INSTALL_INTERFACE:include/armpc>)
 set_target_properties(armpc_wire PROPERTIES POSITION_INDEPENDENT_CODE ON)
 if(ARMPC_SANITIZE)
   target_compile_options(armpc_wire PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer)

@@ -1,0 +1,7 @@
+# The build enforces the layers (docs/design.md section 2): one-line probes compiled with each
+# layer's own compile command (compile_commands.json) must see the layer's headers and must not
+# find the headers of the layers above it (tests/layers/check_include_roots.py).
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+add_test(NAME layers_include_roots
+  COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/check_include_roots.py ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+set_tests_properties(layers_include_roots PROPERTIES TIMEOUT 300 LABELS "layers")
