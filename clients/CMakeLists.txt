@@ -1,3 +1,6 @@
-foreach(client armpc plant supervisor monitor python)
+foreach(client armpc plant supervisor monitor)
   add_subdirectory(${client})
 endforeach()
+if(ARMPC_BUILD_PYTHON)
+  add_subdirectory(python)
+endif()

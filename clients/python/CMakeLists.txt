@@ -1,15 +1,7 @@
 # The armpc Python module (pybind11 over armpc::core and armpc::config): the package `armpc`,
 # built into build/python/armpc (PYTHONPATH=build/python) and installed by the python3-armpc
-# package into Debian's dist-packages. pybind11 missing is a configure error.
-option(ARMPC_BUILD_PYTHON "Build the armpc Python module (pybind11-dev, python3-dev, python3-numpy)" ON)
-if(NOT ARMPC_BUILD_PYTHON OR NOT TARGET armpc_config)
-  return()
-endif()
-if(ARMPC_SANITIZE)
-  # The module would need the sanitizer runtime loaded before the interpreter starts.
-  message(STATUS "ARMPC_SANITIZE: the Python module is not built in a sanitizer build")
-  return()
-endif()
+# package into Debian's dist-packages. Built unless -DARMPC_BUILD_PYTHON=OFF (the top-level
+# CMakeLists.txt); pybind11 missing is a configure error.
 # Debian's interpreter by default (its dist-packages is where the package installs the module;
 # a pyenv or virtualenv python3 first on PATH has neither numpy nor Debian's ABI).
 if(NOT DEFINED Python_EXECUTABLE AND EXISTS /usr/bin/python3)

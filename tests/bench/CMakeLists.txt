@@ -1,8 +1,6 @@
 # Benchmarks (docs/design.md section 7): built only with -DARMPC_BUILD_BENCHMARKS=ON, never run
-# as tests. Report medians and p99 with the command that produced them.
-if(NOT ARMPC_BUILD_BENCHMARKS)
-  return()
-endif()
+# as tests (tests/CMakeLists.txt adds this folder only then). Report medians and p99 with the
+# command that produced them.
 find_package(benchmark REQUIRED)
 
 # armpc_add_benchmark(<target> SOURCES <files...> [LIBRARIES <libs...>])

@@ -1,11 +1,17 @@
 # The Debian package: cpack -G DEB, then its files against what the systemd units expect and a
 # dry run of the units (tests/package/check_deb.sh). Needs every installed executable built.
 # With the Python module built, its package python3-armpc is checked too.
-if(TARGET armpc_python)
+if(ARMPC_BUILD_PYTHON)
   set(ARMPC_DEB_PYTHON python)
 endif()
+# The tools it runs (deploy/setup.sh installs them): one missing is a configure error.
+foreach(tool dpkg-deb systemd-analyze lintian)
+  string(TOUPPER ${tool} var)
+  string(REPLACE "-" "_" var ${var})
+  find_program(ARMPC_${var} ${tool} REQUIRED)
+endforeach()
 add_test(NAME package_deb COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check_deb.sh ${PROJECT_BINARY_DIR} ${ARMPC_DEB_PYTHON})
-set_tests_properties(package_deb PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900 LABELS "package"
+set_tests_properties(package_deb PROPERTIES TIMEOUT 900 LABELS "package"
   RESOURCE_LOCK armpc_cpack)
 # The installed C++ library (components runtime + dev in a scratch prefix) from an out-of-tree
 # project with find_package(armpc) and with pkg-config (tests/package/check_consumer.sh).
@@ -13,7 +19,8 @@ add_test(NAME package_consumer COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check_consume
 set_tests_properties(package_consumer PROPERTIES TIMEOUT 600 LABELS "package")
 # The C plant gateway built from the installed tree against a real armpc-service on loopback
 # (tests/package/check_gateway.sh; DDS domain 200, see tests/integration/CMakeLists.txt).
-if(TARGET armpc_python)
+# It checks the gateway's moves with the Python module, so it comes with the module.
+if(ARMPC_BUILD_PYTHON)
   add_test(NAME package_gateway COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check_gateway.sh ${PROJECT_BINARY_DIR})
   set_tests_properties(package_gateway PROPERTIES TIMEOUT 600 LABELS "package;dds"
     ENVIRONMENT "CYCLONEDDS_URI=file://${ARMPC_LOOPBACK_XML};ARMPC_DDS_DOMAIN=200" RESOURCE_LOCK armpc_dds_domain_200)

@@ -11,13 +11,14 @@
 #   5. armpc-dev and python3-armpc: headers, CMake and pkg-config files, the gateway source, the
 #      module; `import armpc` from the extracted package alone; lintian errors only those
 #      explained in docs/deploy.md (tests/package/lintian-explained.txt)
-# Exit 0 all good, 1 a check failed, 77 skipped (a tool missing), with the reason.
+# Exit 0 all good, 1 a check failed or a tool is missing (deploy/setup.sh installs every one;
+# tests/package/CMakeLists.txt already refuses to configure without them), with the reason.
 set -euo pipefail
 build=${1:-build}
 build=$(cd "$build" && pwd)
 python=${2:-}  # "python": the build has the Python module, so python3-armpc must be there too
 for tool in cpack dpkg-deb systemd-analyze lintian; do
-  command -v "$tool" >/dev/null || { echo "SKIP: $tool not found"; exit 77; }
+  command -v "$tool" >/dev/null || { echo "FAIL: $tool not found (deploy/setup.sh installs it)"; exit 1; }
 done
 
 work=$(mktemp -d "${TMPDIR:-/tmp}/armpc-deb.XXXXXX")

@@ -1,9 +1,7 @@
 # The pytest suite of the Python module (clients/python/tests): the module from the build tree
 # (build/python) against independent computations and against the C++ tools on the shipped
 # examples; the example script of docs/python.md writes its plot.
-if(NOT TARGET armpc_python OR NOT TARGET armpc)
-  return()
-endif()
+# Added with the module (ARMPC_BUILD_PYTHON, tests/CMakeLists.txt).
 execute_process(COMMAND ${ARMPC_PYTHON_EXECUTABLE} -c "import pytest, numpy" RESULT_VARIABLE ARMPC_PYTEST_MISSING OUTPUT_QUIET ERROR_QUIET)
 if(ARMPC_PYTEST_MISSING)
   message(FATAL_ERROR "${ARMPC_PYTHON_EXECUTABLE} lacks pytest or numpy: install python3-pytest python3-numpy (deploy/setup.sh)")
