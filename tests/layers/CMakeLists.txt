@@ -4,4 +4,5 @@
 find_package(Python3 REQUIRED COMPONENTS Interpreter)
 add_test(NAME layers_include_roots
   COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/check_include_roots.py ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
-set_tests_properties(layers_include_roots PROPERTIES TIMEOUT 300 LABELS "layers")
+# About 20 s of CPU (the own-header probes parse Eigen); minutes on a loaded machine.
+set_tests_properties(layers_include_roots PROPERTIES TIMEOUT 900 LABELS "layers")

@@ -74,7 +74,7 @@ def compile_probe(entry, header, work):
 
 
 def main():
-    build, source = sys.argv[1], sys.argv[2]
+    build, source = os.path.abspath(sys.argv[1]), os.path.abspath(sys.argv[2])
     with open(os.path.join(build, "compile_commands.json")) as f:
         entries = json.load(f)
     failures = []
@@ -90,7 +90,7 @@ def main():
             if rc != 0:
                 failures.append("%s: its own header %s does not compile with its flags:\n%s" % (layer, own, log))
                 continue
-            print("%-40s sees %-28s (compiles)" % (layer, own))
+            print("%-40s sees %-28s (compiles)" % (layer, own), flush=True)
             for header in above:
                 if not os.path.exists(os.path.join(source, "service", header)):
                     failures.append("%s: probe header service/%s does not exist" % (layer, header))
@@ -103,7 +103,7 @@ def main():
                     failures.append("%s: #include \"%s\" fails, but not as a header not found:\n%s" % (layer, header, log))
                 else:
                     first = next(line for line in log.splitlines() if header in line)
-                    print("%-40s not %-28s (%s)" % (layer, header, first.split("error: ", 1)[-1]))
+                    print("%-40s not %-28s (%s)" % (layer, header, first.split("error: ", 1)[-1]), flush=True)
     for f in failures:
         print("FAILED " + f)
     return 1 if failures else 0
