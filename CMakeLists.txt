@@ -19,6 +19,18 @@ option(ARMPC_BUILD_BENCHMARKS "Build the benchmarks under tests/bench" OFF)
 option(ARMPC_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(ARMPC_WERROR "Treat warnings as errors on the project's own code" ON)
 option(ARMPC_BUILD_FUZZERS "Build the libFuzzer targets under tests/fuzz (clang; see deploy/fuzz.sh)" OFF)
+# The Python module (clients/python), its tests and its package python3-armpc. Off by default
+# in a sanitizer build only: the module would need the sanitizer runtime loaded before the
+# interpreter starts. Asking for both is a configure error, not a silently missing module.
+if(ARMPC_SANITIZE)
+  set(ARMPC_BUILD_PYTHON_DEFAULT OFF)
+else()
+  set(ARMPC_BUILD_PYTHON_DEFAULT ON)
+endif()
+option(ARMPC_BUILD_PYTHON "Build the armpc Python module (pybind11-dev, python3-dev, python3-numpy)" ${ARMPC_BUILD_PYTHON_DEFAULT})
+if(ARMPC_BUILD_PYTHON AND ARMPC_SANITIZE)
+  message(FATAL_ERROR "ARMPC_SANITIZE=ON cannot build the Python module: configure with -DARMPC_BUILD_PYTHON=OFF")
+endif()
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(PkgConfig REQUIRED)
@@ -53,6 +65,20 @@ function(armpc_target_defaults target)
     target_compile_options(${target} PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
     target_link_options(${target} PRIVATE -fsanitize=address,undefined)
   endif()
+endfunction()
+
+# armpc_include_root(<target>): the library's include root in the build tree, a directory of its
+# own holding one symbolic link named after the library's source directory (armpc_core:
+# core -> service/core). So a source sees "runtime/..." only through a library it links: a
+# wrong-way include (core, config, wire or dds including the runtime; a client including it)
+# fails to compile, and the build enforces the layers of docs/design.md section 2. The check
+# layers_include_roots (tests/layers) compiles such includes with each layer's own flags.
+function(armpc_include_root target)
+  set(root ${PROJECT_BINARY_DIR}/include_roots/${target})
+  get_filename_component(name ${CMAKE_CURRENT_SOURCE_DIR} NAME)
+  file(MAKE_DIRECTORY ${root})
+  file(CREATE_LINK ${CMAKE_CURRENT_SOURCE_DIR} ${root}/${name} SYMBOLIC)
+  target_include_directories(${target} PUBLIC $<BUILD_INTERFACE:${root}>)
 endfunction()
 
 set(ARMPC_LOOPBACK_XML ${CMAKE_SOURCE_DIR}/deploy/cyclonedds/loopback.xml)
@@ -106,17 +132,12 @@ install(FILES README.md DESTINATION share/doc/armpc COMPONENT runtime)
 install(DIRECTORY docs/ DESTINATION share/doc/armpc/docs COMPONENT runtime)
 
 # ---- The installed C++ library (component dev: armpc-dev) -------------------------------------
-# armpc::core (the mathematics), armpc::config (YAML files into core structs), armpc::wire and
-# armpc::dds (the generated wire types and the RAII layer a C++ gateway uses). Headers under
-# include/armpc, so a consumer writes #include <armpc/core/...>.
+# armpc::core (the mathematics), armpc::config (YAML files into core structs), armpc::wire (the
+# generated wire types and their C++ mirrors) and armpc::dds (the RAII layer a C++ gateway
+# uses). Headers under include/armpc, so a consumer writes #include <armpc/core/...>.
 include(CMakePackageConfigHelpers)
 set(ARMPC_CMAKE_DIR lib/cmake/armpc)
-set(ARMPC_EXPORTED armpc_core)
-foreach(t armpc_config armpc_wire armpc_dds)
-  if(TARGET ${t})
-    list(APPEND ARMPC_EXPORTED ${t})
-  endif()
-endforeach()
+set(ARMPC_EXPORTED armpc_core armpc_config armpc_wire armpc_dds)
 foreach(t ${ARMPC_EXPORTED})
   string(REPLACE "armpc_" "" name ${t})
   set_target_properties(${t} PROPERTIES EXPORT_NAME ${name})
@@ -131,14 +152,10 @@ foreach(t ${ARMPC_EXPORTED})
     execute_process(COMMAND \"${CMAKE_STRIP}\" --strip-debug \"\$ENV{DESTDIR}\${CMAKE_INSTALL_PREFIX}/lib/$<TARGET_FILE_NAME:${t}>\" COMMAND_ERROR_IS_FATAL ANY)
   endif()" COMPONENT dev)
 endforeach()
-foreach(part core config dds)
+foreach(part core config wire dds)
   install(DIRECTORY service/${part} DESTINATION include/armpc COMPONENT dev FILES_MATCHING PATTERN "*.hpp")
 endforeach()
-# dds/convert.hpp speaks the runtime's plain message structs.
-install(FILES service/runtime/messages.hpp DESTINATION include/armpc/runtime COMPONENT dev)
-if(TARGET armpc_wire)
-  install(FILES ${CMAKE_BINARY_DIR}/service/dds/armpc.h DESTINATION include/armpc COMPONENT dev)
-endif()
+install(FILES ${CMAKE_BINARY_DIR}/service/wire/armpc.h DESTINATION include/armpc COMPONENT dev)
 configure_package_config_file(deploy/package/armpcConfig.cmake.in ${CMAKE_BINARY_DIR}/armpcConfig.cmake
   INSTALL_DESTINATION ${ARMPC_CMAKE_DIR})
 write_basic_package_version_file(${CMAKE_BINARY_DIR}/armpcConfigVersion.cmake COMPATIBILITY SameMinorVersion)
@@ -175,7 +192,7 @@ set(CPACK_PACKAGE_NAME armpc)
 # libraries, CMake and pkg-config files), python3-armpc (the Python module).
 set(CPACK_DEB_COMPONENT_INSTALL ON)
 set(CPACK_COMPONENTS_ALL runtime dev)
-if(TARGET armpc_python)
+if(ARMPC_BUILD_PYTHON)
   list(APPEND CPACK_COMPONENTS_ALL python)
 endif()
 set(CPACK_DEBIAN_RUNTIME_PACKAGE_NAME armpc)

@@ -24,6 +24,15 @@ foreach(src ${ARMPC_UNIT_TESTS})
 endforeach()
 # The operator page's formatting is a library of the monitor's.
 target_link_libraries(test_monitor_page PRIVATE armpc_monitor_page)
-foreach(part integration fault bench netns package soak python)
+# The supervisor's automatic policy reads Status samples (the wire's C++ mirrors).
+target_link_libraries(test_supervisor_auto_policy PRIVATE armpc_wire)
+foreach(part layers integration fault netns package soak)
   add_subdirectory(${part})
 endforeach()
+# The parts a user option turns off (never a missing dependency: that is a configure error).
+if(ARMPC_BUILD_BENCHMARKS)
+  add_subdirectory(bench)
+endif()
+if(ARMPC_BUILD_PYTHON)
+  add_subdirectory(python)
+endif()
