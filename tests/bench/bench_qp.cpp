@@ -501,6 +501,50 @@ Dist per_call_floor(const Sequence& s, int repeats) {
   return dist_of(t);
 }
 
+// Instruction counts (--instructions, for valgrind --tool=callgrind): one pass of the floor
+// and one of the whole chain over a sequence, each call through its own out-of-line function,
+// so that callgrind_annotate --inclusive=yes prints each one's instructions over exactly
+// s.q.size() calls. Instructions do not depend on the machine's load; times do.
+__attribute__((noinline)) void floor_solve_call(const Eigen::LLT<Matrix>& llt, const Vector& q, Vector& x) {
+  x = -q;
+  llt.solveInPlace(x);
+}
+
+__attribute__((noinline)) const qpns::MoveSolution& chain_solve_call(qpns::MoveSolverChain& chain, const Vector& q,
+                                                                    const Vector& u_prev) {
+  return chain.solve(q, u_prev);
+}
+
+void instruction_passes(const Sequence& s) {
+  Eigen::LLT<Matrix> llt(s.P);
+  Vector x = Vector::Zero(s.P.rows());
+  double sink = 0.0;
+  for (std::size_t i = 0; i < s.q.size(); ++i) {
+    floor_solve_call(llt, s.q[i], x);
+    sink += x[0];
+  }
+  qpns::MoveSolverOptions o = capture_options();
+  o.tune_heap = true;
+  qpns::MoveSolverChain chain;
+  if (chain.setup(s.dims, s.limits, o) != qpns::MoveSolverError::none ||
+      chain.update_hessian(s.P) != qpns::MoveSolverError::none) {
+    std::fprintf(stderr, "bench_qp: chain setup failed for %s\n", s.name.c_str());
+    std::exit(2);
+  }
+  long constrained = 0, solved = 0;
+  double dev = 0.0;
+  for (std::size_t i = 0; i < s.q.size(); ++i) {
+    const qpns::MoveSolution& sol = chain_solve_call(chain, s.q[i], s.u_prev[i]);
+    constrained += sol.stage != qpns::Stage::shortcut;
+    solved += sol.status == qpns::SolveStatus::solved;
+    dev = std::max(dev, (sol.dU - s.loop_dU[i]).lpNorm<Eigen::Infinity>());
+    sink += sol.dU[0];
+  }
+  std::printf("%s: %zu calls of floor_solve_call and of chain_solve_call (%ld answered past the shortcut, "
+              "%ld certified, max abs(dU - loop) %.1e)%s\n",
+              s.name.c_str(), s.q.size(), constrained, solved, dev, std::isfinite(sink) ? "" : " (non-finite!)");
+}
+
 // The whole chain against the per-call floor, one line per sequence.
 void summary(const std::vector<Sequence>& seqs, const std::vector<Dist>& floors,
              const std::vector<ReplaySummary>& chains) {
@@ -593,6 +637,7 @@ int main(int argc, char** argv) {
   bool ipopt_sweep = true;
   bool shares_only = false;
   bool chain_only = false;
+  bool instructions = false;
   bool ipopt_sweep_off = false;
   int passes = 0;
   std::string only_sequence;
@@ -603,16 +648,20 @@ int main(int argc, char** argv) {
     else if (std::strcmp(argv[a], "--no-ipopt-sweep") == 0) ipopt_sweep = false;
     else if (std::strcmp(argv[a], "--sequences-only") == 0) shares_only = true;
     else if (std::strcmp(argv[a], "--chain-only") == 0) chain_only = ipopt_sweep_off = true;
+    else if (std::strcmp(argv[a], "--instructions") == 0) instructions = true;
     else if (std::strcmp(argv[a], "--passes") == 0 && a + 1 < argc) passes = std::atoi(argv[++a]);
     else if (std::strcmp(argv[a], "--sequence") == 0 && a + 1 < argc) only_sequence = argv[++a];
     else if (std::strcmp(argv[a], "--profile-ipopt") == 0 && a + 1 < argc) profile_intervals = std::atol(argv[++a]);
     else if (std::strcmp(argv[a], "--variant") == 0 && a + 1 < argc) profile_variant = std::strtoul(argv[++a], nullptr, 10);
     else {
       std::fprintf(stderr, "usage: bench_qp [--quick] [--no-ipopt-sweep] [--sequences-only] [--chain-only] "
-                           "[--passes N] [--sequence NAME] [--profile-ipopt N [--variant K]]\n"
+                           "[--passes N] [--sequence NAME] [--instructions] [--profile-ipopt N [--variant K]]\n"
                            "  --chain-only: only the floors and the whole chain (no stage alone, Ipopt, NLopt, sweep)\n"
                            "  --passes N: N passes of each sequence for the floors and the chain (perf record)\n"
                            "  --sequence NAME: only that sequence (e.g. \"siso M5\")\n"
+                           "  --instructions: one untimed pass of the floor and of the whole chain per sequence,\n"
+                           "                  through floor_solve_call / chain_solve_call (for valgrind\n"
+                           "                  --tool=callgrind: instructions per call, load-independent)\n"
                            "  --profile-ipopt N: only Ipopt alone on the first N intervals of the 2x2 sequence,\n"
                            "                     in this process (for valgrind --tool=callgrind); K indexes the\n"
                            "                     Ipopt sweep's variants (default 0: untuned)\n");
@@ -647,6 +696,10 @@ int main(int argc, char** argv) {
     std::printf("| %s | %d | %.1f %% | %.1f %% | %.1f %% |\n", s.name.c_str(), s.nu * s.M,
                 100.0 * s.active_share, 100.0 * s.first_move_at_limit, 100.0 * s.u_at_limit);
   if (shares_only) return 0;
+  if (instructions) {
+    for (const auto& s : seqs) instruction_passes(s);
+    return 0;
+  }
   if (profile_intervals > 0) {
     const std::vector<IpoptVariant> variants = ipopt_variants();
     if (profile_variant >= variants.size()) {

@@ -292,20 +292,31 @@ struct MoveSolverChain::Impl : detail::WorkingSetKkt {
     sol.status = status;
   }
 
+  // 1/2 x'Hx + c'x with hxp = H xp, in one pass (plain loop: at 5-10 variables two Eigen
+  // reductions cost more in set-up than in arithmetic).
+  double objective_with(const VectorXd& xp, const VectorXd& hxp) const {
+    const double* xd = xp.data();
+    const double* hd = hxp.data();
+    const double* cd = c.data();
+    double obj = 0.0;
+    for (Index i = 0; i < nx; ++i) obj += xd[i] * (0.5 * hd[i] + cd[i]);
+    return obj;
+  }
+
   double objective_of(const VectorXd& xp) {
     hessian_times(xp, r1);
-    return 0.5 * xp.dot(r1) + c.dot(xp);
+    return objective_with(xp, r1);
   }
 
   // hx_current: hx holds H xp (the certificate computed it), so the objective costs no
   // second product with H.
   void finish_with_point(const VectorXd& xp, bool hx_current = false) {
-    sol.dU = xp.head(n);
     // Final guard: the accepted point satisfies the limits to the tolerance; clipping makes it
     // satisfy them exactly (changes of at most the tolerance, none for an interior point).
-    clip_moves(sol.dU, sol.dU);
-    sol.slack = xp.tail(ns);
-    sol.objective = hx_current ? 0.5 * xp.dot(hx) + c.dot(xp) : objective_of(xp);
+    // clip_moves reads the first n entries of xp (its moves) and writes dU: no copy first.
+    clip_moves(xp, sol.dU);
+    if (ns > 0) sol.slack = xp.tail(ns);
+    sol.objective = hx_current ? objective_with(xp, hx) : objective_of(xp);
   }
 
   void finish_with_clip(SolveStatus report_status) {

@@ -74,6 +74,9 @@ void WorkingSetKkt::rebuild_products() {
   Z = A.transpose();
   llt.solveInPlace(Z);
   S.noalias() = A * Z;
+  // R factors S(W, W) of the old S: a new S starts from the empty set (load_working_set
+  // reuses whatever prefix of W it finds, so R must always belong to the current S).
+  clear_working_set();
 }
 
 // ---- rows by structure -----------------------------------------------------------------
@@ -132,12 +135,6 @@ void WorkingSetKkt::add_row_transpose(Index row, double coef, VectorXd& out) con
 }
 
 // ---- the working set and its factor ----------------------------------------------------
-double WorkingSetKkt::bound_of(Index row, int side) const { return side > 0 ? hi[row] : lo[row];
-}
-
-bool WorkingSetKkt::is_equality(Index row) const { return lo[row] == hi[row];
-}
-
 void WorkingSetKkt::clear_working_set() {
   for (Index t = 0; t < k; ++t) in_W[W[t]] = -1;
   k = 0;
@@ -212,14 +209,34 @@ void WorkingSetKkt::remove_at(Index t) {
 }
 
 void WorkingSetKkt::load_working_set(const ActiveSet& a) {
-  clear_working_set();
+  // The rows are pushed in ascending order. While they are the rows W already holds, in the
+  // same order (the last interval's answer: at a steady limit the shifted set is the same
+  // set), the factor's leading columns are already those of S(W, W) for them (a leading
+  // block of a Cholesky factor factors the leading block of the matrix): only the sides are
+  // set. From the first row that differs on, W is cut and the rest pushed with new columns.
+  Index kept = 0;
+  bool reusing = true;
   for (Index row = 0; row < m; ++row) {
     int side = a.side[row];
     if (side == kInactive) continue;
     // Absolute row of block 0 lives in the merged rate row (see compute_bounds).
     Index target = row;
     if (row >= n && row < n + nu) target = row - n;
-    push_row_independent(target, side > 0 ? kAtUpper : kAtLower);
+    side = side > 0 ? kAtUpper : kAtLower;
+    if (reusing) {
+      if (kept < k && W[kept] == target && std::isfinite(bound_of(target, side))) {
+        W_side[kept++] = side;
+        continue;
+      }
+      reusing = false;
+      for (Index t = kept; t < k; ++t) in_W[W[t]] = -1;
+      k = kept;
+    }
+    push_row_independent(target, side);
+  }
+  if (reusing) {  // every guessed row matched: drop what W held beyond them
+    for (Index t = kept; t < k; ++t) in_W[W[t]] = -1;
+    k = kept;
   }
 }
 
@@ -269,6 +286,10 @@ void WorkingSetKkt::back_solve(VectorXd& v) const {
 void WorkingSetKkt::solve_on_working_set() {
   for (Index t = 0; t < k; ++t) lam[t] = Ax_unc[W[t]] - bound_of(W[t], W_side[t]);
   chol_solve(lam);
+  if (with_fixed_size(nx, [&](auto N) {
+        base_minus_columns_fixed<decltype(N)::value>(x_unc.data(), Z.data(), W.data(), lam.data(), k, x.data());
+      }))
+    return;
   x = x_unc;
   for (Index t = 0; t < k; ++t) add_z(W[t], -lam[t], x);
 }
@@ -320,6 +341,21 @@ bool WorkingSetKkt::certified(const Check& ch) const {
 void WorkingSetKkt::hessian_times(const VectorXd& xp, VectorXd& out) const {
   const double* col = H.data();
   const double* xd = xp.data();
+  if (with_fixed_size(nx, [&](auto N) {
+        constexpr int kN = decltype(N)::value;
+        columns_times_fixed<kN>(col, kN, xd, out.data());
+      }))
+    return;
+  if (nx < 8) {  // as in add_z: below two packets a plain loop costs less than the packet set-up
+    double* od = out.data();
+    for (Index i = 0; i < nx; ++i) od[i] = xd[0] * col[i];
+    for (Index j = 1; j < nx; ++j) {
+      col += nx;
+      const double a = xd[j];
+      for (Index i = 0; i < nx; ++i) od[i] += a * col[i];
+    }
+    return;
+  }
   Eigen::Map<VectorXd> o(out.data(), nx);
   o = xd[0] * Eigen::Map<const VectorXd>(col, nx);
   for (Index j = 1; j < nx; ++j) {
@@ -329,19 +365,18 @@ void WorkingSetKkt::hessian_times(const VectorXd& xp, VectorXd& out) const {
 }
 
 void WorkingSetKkt::unconstrained_point() {
+  // Without slacks the simple-bound rows of the moves are rows 0..n-1 (var_row[v] = v), so
+  // the columns are Z's first n, side by side: one fixed-size product -(Z_0..n-1 c).
+  if (ns == 0 && with_fixed_size(nx, [&](auto N) {
+        constexpr int kN = decltype(N)::value;
+        columns_times_fixed<kN>(Z.data(), kN, c.data(), x_unc.data());
+      })) {
+    for (Index i = 0; i < nx; ++i) x_unc[i] = -x_unc[i];
+    return;
+  }
   double* xd = x_unc.data();
   for (Index i = 0; i < nx; ++i) xd[i] = 0.0;
   for (Index v = 0; v < nx; ++v) add_z(var_row[v], -c[v], x_unc);
-}
-
-void WorkingSetKkt::add_z(Index row, double a, VectorXd& xp) const {
-  const double* z = Z.data() + row * nx;
-  if (nx < 8) {  // below two packets' worth the packet loop's set-up costs more than it saves
-    double* xd = xp.data();
-    for (Index i = 0; i < nx; ++i) xd[i] += a * z[i];
-    return;
-  }
-  Eigen::Map<VectorXd>(xp.data(), nx) += a * Eigen::Map<const VectorXd>(z, nx);
 }
 
 double WorkingSetKkt::stationarity() {

@@ -33,6 +33,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <type_traits>
 
 namespace armpc::qp::detail {
 
@@ -40,6 +41,75 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 
 // The scale a violation of a bound is measured in: relative for large bounds, absolute near 0.
 inline double scale_of(double bound) { return std::max(1.0, std::abs(bound)); }
+
+// ---- fixed-size kernels ----------------------------------------------------------------
+// Problems of at most kFixedMax variables run their vector kernels (the Z-column updates,
+// H x, the unconstrained point, the point on a working set) with nx as a compile-time
+// constant: the loops unroll and vectorise, where a run-time length pays loop and packet
+// set-up on every call, as much as the arithmetic at 5 variables. Same operations in the
+// same order as the run-time loops, so the results are the same to the bit.
+constexpr Eigen::Index kFixedMax = 10;
+
+// Calls f(std::integral_constant<int, nx>) and returns true when nx <= kFixedMax.
+template <class F>
+bool with_fixed_size(Eigen::Index nx, F&& f) {
+  switch (nx) {
+    case 1: f(std::integral_constant<int, 1>{}); return true;
+    case 2: f(std::integral_constant<int, 2>{}); return true;
+    case 3: f(std::integral_constant<int, 3>{}); return true;
+    case 4: f(std::integral_constant<int, 4>{}); return true;
+    case 5: f(std::integral_constant<int, 5>{}); return true;
+    case 6: f(std::integral_constant<int, 6>{}); return true;
+    case 7: f(std::integral_constant<int, 7>{}); return true;
+    case 8: f(std::integral_constant<int, 8>{}); return true;
+    case 9: f(std::integral_constant<int, 9>{}); return true;
+    case 10: f(std::integral_constant<int, 10>{}); return true;
+    default: return false;
+  }
+}
+
+// x += a z (N entries).
+template <int N>
+inline void axpy_fixed(double a, const double* __restrict z, double* __restrict x) {
+#pragma GCC unroll 16
+  for (int i = 0; i < N; ++i) x[i] += a * z[i];
+}
+
+// out = sum_{j < cols} v[j] * column j of the column-major N-row matrix mat (columns j*N),
+// the columns added in order j = 0, 1, ...
+template <int N>
+inline void columns_times_fixed(const double* __restrict mat, int cols, const double* __restrict v,
+                                double* __restrict out) {
+  double acc[N];
+#pragma GCC unroll 16
+  for (int i = 0; i < N; ++i) acc[i] = v[0] * mat[i];
+  for (int j = 1; j < cols; ++j) {
+    const double a = v[j];
+    const double* col = mat + j * N;
+#pragma GCC unroll 16
+    for (int i = 0; i < N; ++i) acc[i] += a * col[i];
+  }
+#pragma GCC unroll 16
+  for (int i = 0; i < N; ++i) out[i] = acc[i];
+}
+
+// out = base - sum_t coef[t] * column rows[t] of mat (columns row*N), in the order t = 0..k-1.
+template <int N>
+inline void base_minus_columns_fixed(const double* __restrict base, const double* __restrict mat,
+                                     const int* __restrict rows, const double* __restrict coef,
+                                     Eigen::Index k, double* __restrict out) {
+  double acc[N];
+#pragma GCC unroll 16
+  for (int i = 0; i < N; ++i) acc[i] = base[i];
+  for (Eigen::Index t = 0; t < k; ++t) {
+    const double a = -coef[t];
+    const double* col = mat + static_cast<Eigen::Index>(rows[t]) * N;
+#pragma GCC unroll 16
+    for (int i = 0; i < N; ++i) acc[i] += a * col[i];
+  }
+#pragma GCC unroll 16
+  for (int i = 0; i < N; ++i) out[i] = acc[i];
+}
 
 // The row-form problem, its precomputed products, the working set with its factor and the
 // dual active-set method over them. Sized once by allocate_rows (setup); no method of it
@@ -112,8 +182,8 @@ struct WorkingSetKkt {
   // W holds k linearly independent rows with their sides; R (upper, k x k used) is the
   // Cholesky factor of S(W, W) = R'R, kept up to date by one column per added row and one
   // Givens sweep per removed row: never refactored during the iterations.
-  double bound_of(Index row, int side) const;
-  bool is_equality(Index row) const;
+  double bound_of(Index row, int side) const { return side > 0 ? hi[row] : lo[row]; }
+  bool is_equality(Index row) const { return lo[row] == hi[row]; }
 
   void clear_working_set();
 
@@ -139,6 +209,8 @@ struct WorkingSetKkt {
   // per later row restores the triangle (S(W,W) without row t is still R'R).
   void remove_at(Index t);
 
+  // W from a guess (rows in ascending order, each kept when independent and bounded on its
+  // side), reusing the factor columns of the rows W already holds in that order.
   void load_working_set(const ActiveSet& a);
 
   void store_working_set(ActiveSet& a) const;
@@ -180,8 +252,18 @@ struct WorkingSetKkt {
   // itself) asks for refinement with the factor when this product lost digits.
   void unconstrained_point();
 
-  // xp += a * Z.col(row): Z = H^{-1} A' holds one column per row.
-  void add_z(Index row, double a, VectorXd& xp) const;
+  // xp += a * Z.col(row): Z = H^{-1} A' holds one column per row. Inline: it runs a few
+  // times per working-set change, and at 5 variables the call costs as much as the loop.
+  void add_z(Index row, double a, VectorXd& xp) const {
+    const double* z = Z.data() + row * nx;
+    if (with_fixed_size(nx, [&](auto N) { axpy_fixed<decltype(N)::value>(a, z, xp.data()); })) return;
+    if (nx < 8) {  // below two packets' worth the packet loop's set-up costs more than it saves
+      double* xd = xp.data();
+      for (Index i = 0; i < nx; ++i) xd[i] += a * z[i];
+      return;
+    }
+    Eigen::Map<VectorXd>(xp.data(), nx) += a * Eigen::Map<const VectorXd>(z, nx);
+  }
 
   // Stationarity H x + c + A_W' lam into r1 and H x into hx (also used for the objective).
   double stationarity();
