@@ -248,13 +248,17 @@ struct MoveSolverChain::Impl : detail::WorkingSetKkt {
   // Clip v (n moves) block by block: cumulative, so every block sees the input the previous
   // blocks produced. Writes out (n). v may alias out.
   void clip_moves(const VectorXd& v, VectorXd& out) const {
+    const double* vd = v.data();
+    double* od = out.data();
     for (Index i = 0; i < nu; ++i) {
+      // Locals: out's stores could otherwise alias the limits, reloaded every block.
+      const double dmin = limits.du_min[i], dmax = limits.du_max[i];
+      const double umin = limits.u_min[i], umax = limits.u_max[i];
       double u = u_prev[i];
       for (Index j = 0; j < M; ++j) {
         const Index idx = j * nu + i;
-        const double d = clip_one(v[idx], u, limits.du_min[i], limits.du_max[i],
-                                  limits.u_min[i], limits.u_max[i]);
-        out[idx] = d;
+        const double d = clip_one(vd[idx], u, dmin, dmax, umin, umax);
+        od[idx] = d;
         u += d;
       }
     }
@@ -418,8 +422,8 @@ struct MoveSolverChain::Impl : detail::WorkingSetKkt {
   }
 
   void reset_solution() {
-    for (int st = 0; st < kStageCount; ++st)
-      if (touched_reports & (1u << st)) sol.stages[static_cast<std::size_t>(st)] = StageReport{};
+    for (unsigned t = touched_reports & ((1u << kStageCount) - 1); t != 0; t &= t - 1)
+      sol.stages[static_cast<std::size_t>(__builtin_ctz(t))] = StageReport{};
     touched_reports = 0;
     sol.path_length = 0;
     sol.recovering = false;

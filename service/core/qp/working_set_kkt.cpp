@@ -49,6 +49,7 @@ void WorkingSetKkt::allocate_rows() {
   r_dir = VectorXd::Zero(nx);
   gy = VectorXd::Zero(ns);
   R = MatrixXd::Zero(nx, nx);
+  R_inv_diag = VectorXd::Zero(nx);
   W = VectorXi::Zero(nx);
   W_side = VectorXi::Zero(nx);
   in_W = VectorXi::Constant(m, -1);
@@ -145,6 +146,7 @@ void WorkingSetKkt::load_slack_working_set() {
   for (Index r = 0; r < ns; ++r) {
     R.col(k).head(k).setZero();
     R(k, k) = std::sqrt(S(slack_row(r), slack_row(r)));
+    R_inv_diag[k] = 1.0 / R(k, k);
     W[k] = static_cast<int>(slack_row(r));
     W_side[k] = kAtLower;
     in_W[slack_row(r)] = static_cast<int>(k);
@@ -156,7 +158,7 @@ double WorkingSetKkt::factor_column(Index row) {
   for (Index p = 0; p < k; ++p) {
     double s = S(W[p], row);
     for (Index r = 0; r < p; ++r) s -= R(r, p) * v_new[r];
-    v_new[p] = s / R(p, p);
+    v_new[p] = s * R_inv_diag[p];
   }
   double d = S(row, row);
   for (Index p = 0; p < k; ++p) d -= v_new[p] * v_new[p];
@@ -170,6 +172,7 @@ bool WorkingSetKkt::independent(Index row, double d) const {
 void WorkingSetKkt::append_row(Index row, int side, double d) {
   for (Index p = 0; p < k; ++p) R(p, k) = v_new[p];
   R(k, k) = std::sqrt(d);
+  R_inv_diag[k] = 1.0 / R(k, k);
   W[k] = static_cast<int>(row);
   W_side[k] = side;
   in_W[row] = static_cast<int>(k);
@@ -199,6 +202,7 @@ void WorkingSetKkt::remove_at(Index t) {
     const double rr = std::sqrt(a * a + b * b);
     const double cs = a / rr, sn = b / rr;
     R(j, j) = rr;
+    R_inv_diag[j] = 1.0 / rr;
     R(j + 1, j) = 0.0;
     for (Index c = j + 1; c < k; ++c) {
       const double x1 = R(j, c), x2 = R(j + 1, c);
@@ -270,14 +274,14 @@ void WorkingSetKkt::chol_solve(VectorXd& v) const {
   for (Index i = 0; i < k; ++i) {
     double s = v[i];
     for (Index p = 0; p < i; ++p) s -= R(p, i) * v[p];
-    v[i] = s / R(i, i);
+    v[i] = s * R_inv_diag[i];
   }
   back_solve(v);
 }
 
 void WorkingSetKkt::back_solve(VectorXd& v) const {
   for (Index c = k - 1; c >= 0; --c) {
-    v[c] /= R(c, c);
+    v[c] *= R_inv_diag[c];
     const double vc = v[c];
     for (Index r = 0; r < c; ++r) v[r] -= R(r, c) * vc;
   }
@@ -295,29 +299,51 @@ void WorkingSetKkt::solve_on_working_set() {
 }
 
 WorkingSetKkt::Check WorkingSetKkt::check_point() const {
-  Check ch;
-  double add_worst = opt.feasibility_tolerance;
+  // Raw pointers and local results: written through the returned struct, every Eigen access
+  // would reload its data pointer (the compiler cannot rule out aliasing).
+  const double* ax = Ax.data();
+  const double* l = lo.data();
+  const double* u = hi.data();
+  const double tol = opt.feasibility_tolerance;
+  double primal = 0.0, primal_abs = 0.0, add_worst = tol;
+  Index primal_row = -1, add_row_found = -1;
+  int primal_side = kInactive, add_side = kInactive;
   for (Index row = 0; row < m; ++row) {
-    int side = kInactive;
-    double v = 0.0;
-    if (Ax[row] < lo[row]) {
-      v = (lo[row] - Ax[row]) / scale_of(lo[row]);
-      ch.primal_abs = std::max(ch.primal_abs, lo[row] - Ax[row]);
+    const double a = ax[row];
+    int side;
+    double miss;
+    double bound;
+    if (a < l[row]) {
+      bound = l[row];
+      miss = bound - a;
       side = kAtLower;
-    } else if (Ax[row] > hi[row]) {
-      v = (Ax[row] - hi[row]) / scale_of(hi[row]);
-      ch.primal_abs = std::max(ch.primal_abs, Ax[row] - hi[row]);
+    } else if (a > u[row]) {
+      bound = u[row];
+      miss = a - bound;
       side = kAtUpper;
     } else {
       continue;
     }
-    if (v > ch.primal) { ch.primal = v; ch.primal_row = row; ch.primal_side = side; }
-    if (in_W[row] < 0 && v > add_worst) { add_worst = v; ch.add_row = row; ch.add_side = side; }
+    primal_abs = std::max(primal_abs, miss);
+    // Within the tolerance (a row at its bound, off by rounding): no division, which is a
+    // long latency on the path of every solve; only rows beyond it are ranked.
+    const double scale = scale_of(bound);
+    if (!(miss > tol * scale)) continue;
+    const double v = miss / scale;
+    if (v > primal) { primal = v; primal_row = row; primal_side = side; }
+    if (v > add_worst && in_W[row] < 0) { add_worst = v; add_row_found = row; add_side = side; }
   }
+  Check ch;
+  ch.primal = primal;
+  ch.primal_abs = primal_abs;
+  ch.primal_row = primal_row;
+  ch.primal_side = primal_side;
+  ch.add_row = add_row_found;
+  ch.add_side = add_side;
+  const double* lm = lam.data();
   for (Index t = 0; t < k; ++t) {
-    if (is_equality(W[t])) continue;  // equality: either sign
-    const double wrong = -lam[t] * W_side[t];
-    if (wrong > 0.0) {
+    const double wrong = -lm[t] * W_side[t];
+    if (wrong > 0.0 && !is_equality(W[t])) {  // equality: either sign
       ch.dual_abs = std::max(ch.dual_abs, wrong);
       if (wrong / q_scale > ch.dual) { ch.dual = wrong / q_scale; ch.dual_pos = t; }
     }
@@ -327,9 +353,13 @@ WorkingSetKkt::Check WorkingSetKkt::check_point() const {
 
 bool WorkingSetKkt::hard_row_violated(const VectorXd& ax) const {
   const double tol = opt.feasibility_tolerance;
+  const double* a = ax.data();
+  const double* l = lo.data();
+  const double* u = hi.data();
   for (Index row = 0; row < 2 * n; ++row) {
-    if (ax[row] < lo[row] && (lo[row] - ax[row]) / scale_of(lo[row]) > tol) return true;
-    if (ax[row] > hi[row] && (ax[row] - hi[row]) / scale_of(hi[row]) > tol) return true;
+    // tol * scale, not a division by the scale: a division's latency is paid on every decline.
+    if (a[row] < l[row] && l[row] - a[row] > tol * scale_of(l[row])) return true;
+    if (a[row] > u[row] && a[row] - u[row] > tol * scale_of(u[row])) return true;
   }
   return false;
 }

@@ -135,6 +135,9 @@ struct WorkingSetKkt {
   VectorXd r1, h, hx, dl;       // stationarity residual, refinement, H x
   VectorXd v_new, r_dir, gy;    // new factor column, dual direction, Gy dU
   MatrixXd R;                   // upper Cholesky factor of S(W, W) = R'R, top-left k x k used
+  // 1 / R(t, t), kept with R: the triangular solves multiply by it. A division is a long
+  // dependent latency, and each solve is a chain of k of them in each direction.
+  VectorXd R_inv_diag;
   VectorXi W, W_side, in_W;     // working set: rows, sides, membership (-1 = not in W)
   Index k = 0;
   double q_scale = 1.0;
@@ -154,7 +157,9 @@ struct WorkingSetKkt {
   void rebuild_products();
 
   struct Check {
-    double primal = 0.0;  // worst scaled primal violation
+    // Worst scaled primal violation among the rows beyond the feasibility tolerance (0 when
+    // none is: certified() needs no more) and its row.
+    double primal = 0.0;
     Index primal_row = -1;
     int primal_side = kInactive;
     double dual = 0.0;    // worst scaled multiplier-sign violation
