@@ -550,6 +550,10 @@ struct MoveSolverChain::Impl : detail::WorkingSetKkt {
     rep(s).kkt_residual = residual;
     store_working_set(guess);
     finish_with_point(x, true);
+    // A slack whose row s >= 0 is in the working set is zero by construction; the factor's
+    // rounding leaves it at +-1e-16 (the moves get the same treatment from the final clip).
+    for (Index r = 0; r < ns; ++r)
+      if (in_W[slack_row(r)] >= 0) sol.slack[r] = 0.0;
     accept(s, SolveStatus::solved);
   }
 
