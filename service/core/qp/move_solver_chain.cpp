@@ -40,7 +40,9 @@ double clip_one(double wanted, double u, double du_min, double du_max, double u_
                 double u_max) {
   const double lo = std::max(du_min, u_min - u);
   const double hi = std::min(du_max, u_max - u);
-  if (lo <= hi) return std::clamp(std::isfinite(wanted) ? wanted : 0.0, lo, hi);
+  // min(max(.)) rather than std::clamp: the same value for lo <= hi, without the branches
+  // (a move at its limit is above or below it by rounding at random).
+  if (lo <= hi) return std::min(std::max(std::isfinite(wanted) ? wanted : 0.0, lo), hi);
   // Empty: the box is out of reach this block. u_min - u > du_max means the box is above.
   return (u_min - u > du_max) ? du_max : du_min;
 }
@@ -496,7 +498,15 @@ struct MoveSolverChain::Impl : detail::WorkingSetKkt {
   bool load_interval(const Eigen::Ref<const VectorXd>& q, const Eigen::Ref<const VectorXd>& up,
                      const Eigen::Ref<const VectorXd>& fr) {
     u_prev = up;
-    const bool data_ok = hess_ok && q.allFinite() && (ns == 0 || fr.allFinite());
+    // One pass over q for both its finiteness and its scale.
+    bool q_finite = true;
+    double q_max = 0.0;
+    for (Index i = 0; i < n; ++i) {
+      const double v = q[i];
+      q_finite = q_finite && std::isfinite(v);
+      q_max = std::max(q_max, std::abs(v));
+    }
+    const bool data_ok = hess_ok && q_finite && (ns == 0 || fr.allFinite());
     if (ns > 0) {
       if (data_ok) f = fr;  // same size: a copy, no allocation
       else f.setZero();
@@ -505,7 +515,7 @@ struct MoveSolverChain::Impl : detail::WorkingSetKkt {
     sol.recovering = recovering;
     if (!data_ok) return false;
     c.head(n) = q;
-    q_scale = std::max(1.0, q.lpNorm<Eigen::Infinity>());
+    q_scale = std::max(1.0, q_max);
     c_scale = ns > 0 ? std::max(q_scale, opt.soft_l1_weight) : q_scale;
     unconstrained_point();
     eval_rows(x_unc, Ax_unc);

@@ -411,10 +411,24 @@ void WorkingSetKkt::unconstrained_point() {
 
 double WorkingSetKkt::stationarity() {
   hessian_times(x, hx);
-  for (Index i = 0; i < nx; ++i) r1[i] = hx[i] + c[i];
-  for (Index t = 0; t < k; ++t) add_row_transpose(W[t], lam[t], r1);
+  double* r = r1.data();
+  for (Index i = 0; i < nx; ++i) r[i] = hx[i] + c[i];
+  for (Index t = 0; t < k; ++t) {
+    // The moves' rows inline (a rate row is a unit vector, an absolute row a running sum
+    // over its input's blocks); soft and slack rows through add_row_transpose.
+    const Index row = W[t];
+    const double l = lam[t];
+    if (row < n) {
+      r[row] += l;
+    } else if (row < 2 * n) {
+      const Index v = row - n;
+      for (Index j = v % nu; j <= v; j += nu) r[j] += l;
+    } else {
+      add_row_transpose(row, l, r1);
+    }
+  }
   double worst = 0.0;
-  for (Index i = 0; i < nx; ++i) worst = std::max(worst, std::abs(r1[i]));
+  for (Index i = 0; i < nx; ++i) worst = std::max(worst, std::abs(r[i]));
   return worst;
 }
 
@@ -447,7 +461,9 @@ bool WorkingSetKkt::certify(double& residual, Check ch) {
   double st = stationarity();
   // Refine when stationarity or a row of W (at its bound by construction) is off by more
   // than rounding should leave.
-  for (int pass = 0; pass < kMaxRefinements && std::max(st / c_scale, working_set_gap()) > kRefineResidual; ++pass) {
+  // (st > kRefineResidual * c_scale, not st / c_scale: no division on every solve's path.)
+  for (int pass = 0; pass < kMaxRefinements && (st > kRefineResidual * c_scale || working_set_gap() > kRefineResidual);
+       ++pass) {
     refine();
     eval_rows(x, Ax);
     ch = check_point();
