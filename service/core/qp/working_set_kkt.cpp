@@ -50,6 +50,10 @@ void WorkingSetKkt::allocate_rows() {
   gy = VectorXd::Zero(ns);
   R = MatrixXd::Zero(nx, nx);
   R_inv_diag = VectorXd::Zero(nx);
+  R_inv = MatrixXd::Zero(nx, nx);
+  r_inv_cols = 0;
+  w_rhs = VectorXd::Zero(nx);
+  w_mid = VectorXd::Zero(nx);
   W = VectorXi::Zero(nx);
   W_side = VectorXi::Zero(nx);
   in_W = VectorXi::Constant(m, -1);
@@ -139,6 +143,7 @@ void WorkingSetKkt::add_row_transpose(Index row, double coef, VectorXd& out) con
 void WorkingSetKkt::clear_working_set() {
   for (Index t = 0; t < k; ++t) in_W[W[t]] = -1;
   k = 0;
+  r_inv_cols = 0;
 }
 
 void WorkingSetKkt::load_slack_working_set() {
@@ -170,6 +175,7 @@ bool WorkingSetKkt::independent(Index row, double d) const {
 }
 
 void WorkingSetKkt::append_row(Index row, int side, double d) {
+  r_inv_cols = std::min(r_inv_cols, k);  // column k of R is new
   for (Index p = 0; p < k; ++p) R(p, k) = v_new[p];
   R(k, k) = std::sqrt(d);
   R_inv_diag[k] = 1.0 / R(k, k);
@@ -188,6 +194,7 @@ bool WorkingSetKkt::push_row_independent(Index row, int side) {
 }
 
 void WorkingSetKkt::remove_at(Index t) {
+  r_inv_cols = std::min(r_inv_cols, t);  // columns t.. of R change
   in_W[W[t]] = -1;
   for (Index c = t; c + 1 < k; ++c) {
     for (Index r = 0; r <= c + 1; ++r) R(r, c) = R(r, c + 1);
@@ -235,12 +242,14 @@ void WorkingSetKkt::load_working_set(const ActiveSet& a) {
       reusing = false;
       for (Index t = kept; t < k; ++t) in_W[W[t]] = -1;
       k = kept;
+      r_inv_cols = std::min(r_inv_cols, k);
     }
     push_row_independent(target, side);
   }
   if (reusing) {  // every guessed row matched: drop what W held beyond them
     for (Index t = kept; t < k; ++t) in_W[W[t]] = -1;
     k = kept;
+    r_inv_cols = std::min(r_inv_cols, k);
   }
 }
 
@@ -287,9 +296,39 @@ void WorkingSetKkt::back_solve(VectorXd& v) const {
   }
 }
 
+void WorkingSetKkt::extend_inverse_factor() {
+  for (Index j = r_inv_cols; j < k; ++j) {
+    // Column j of R^{-1} from R R^{-1} = I, bottom up: (R^{-1})(i, j) =
+    // -sum_{l = i+1..j} R(i, l) (R^{-1})(l, j) / R(i, i).
+    R_inv(j, j) = R_inv_diag[j];
+    for (Index i = j - 1; i >= 0; --i) {
+      double s = 0.0;
+      for (Index l = i + 1; l <= j; ++l) s += R(i, l) * R_inv(l, j);
+      R_inv(i, j) = -s * R_inv_diag[i];
+    }
+  }
+  r_inv_cols = k;
+}
+
 void WorkingSetKkt::solve_on_working_set() {
-  for (Index t = 0; t < k; ++t) lam[t] = Ax_unc[W[t]] - bound_of(W[t], W_side[t]);
-  chol_solve(lam);
+  // lam = S_WW^{-1} b = R^{-1} (R^{-T} b) as two triangular products with R^{-1}: independent
+  // dot products, where substitution is a chain of k dependent steps each way (the latency
+  // of every constrained solve). R^{-1} is extended only for the columns that changed since.
+  extend_inverse_factor();
+  double* b = w_rhs.data();
+  for (Index t = 0; t < k; ++t) b[t] = Ax_unc[W[t]] - bound_of(W[t], W_side[t]);
+  double* y = w_mid.data();
+  for (Index i = 0; i < k; ++i) {
+    const double* col = R_inv.data() + i * nx;  // column i of R^{-1}: entries 0..i
+    double s = 0.0;
+    for (Index p = 0; p <= i; ++p) s += col[p] * b[p];
+    y[i] = s;
+  }
+  for (Index i = 0; i < k; ++i) {
+    double s = 0.0;
+    for (Index j = i; j < k; ++j) s += R_inv(i, j) * y[j];
+    lam[i] = s;
+  }
   if (with_fixed_size(nx, [&](auto N) {
         base_minus_columns_fixed<decltype(N)::value>(x_unc.data(), Z.data(), W.data(), lam.data(), k, x.data());
       }))

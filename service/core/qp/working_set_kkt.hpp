@@ -138,6 +138,12 @@ struct WorkingSetKkt {
   // 1 / R(t, t), kept with R: the triangular solves multiply by it. A division is a long
   // dependent latency, and each solve is a chain of k of them in each direction.
   VectorXd R_inv_diag;
+  // R^{-1} (upper), its first r_inv_cols columns those of the current R: a leading block of
+  // an inverse triangle is the inverse of the leading block, so a row appended or removed
+  // at position t leaves columns 0..t-1 as they are.
+  MatrixXd R_inv;
+  Index r_inv_cols = 0;
+  VectorXd w_rhs, w_mid;  // solve_on_working_set: A_W x_unc - b_W and R^{-T} of it
   VectorXi W, W_side, in_W;     // working set: rows, sides, membership (-1 = not in W)
   Index k = 0;
   double q_scale = 1.0;
@@ -234,6 +240,9 @@ struct WorkingSetKkt {
   // The exact equality-constrained solution on W from the factor (range-space method):
   //   lam = S_WW^{-1} (A_W x_unc - b_W),  x = x_unc - Z_W lam.
   void solve_on_working_set();
+
+  // Brings R_inv's columns up to k.
+  void extend_inverse_factor();
 
 
   // One pass over the rows (Ax current) and the multipliers of W: the certificate's primal
