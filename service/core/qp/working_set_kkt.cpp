@@ -311,9 +311,18 @@ void WorkingSetKkt::extend_inverse_factor() {
 }
 
 void WorkingSetKkt::solve_on_working_set() {
-  // lam = S_WW^{-1} b = R^{-1} (R^{-T} b) as two triangular products with R^{-1}: independent
-  // dot products, where substitution is a chain of k dependent steps each way (the latency
-  // of every constrained solve). R^{-1} is extended only for the columns that changed since.
+  // Small problems: lam = S_WW^{-1} b = R^{-1} (R^{-T} b) as two triangular products with
+  // R^{-1}: independent dot products, where substitution is a chain of k dependent steps each
+  // way (the latency of every constrained solve at 5-10 variables). R^{-1} is extended only
+  // for the columns that changed since, at most k^3/6 multiply-adds: above kFixedMax
+  // variables, where the working set changes more per solve, substitution stays.
+  if (nx > kFixedMax) {
+    for (Index t = 0; t < k; ++t) lam[t] = Ax_unc[W[t]] - bound_of(W[t], W_side[t]);
+    chol_solve(lam);
+    x = x_unc;
+    for (Index t = 0; t < k; ++t) add_z(W[t], -lam[t], x);
+    return;
+  }
   extend_inverse_factor();
   double* b = w_rhs.data();
   for (Index t = 0; t < k; ++t) b[t] = Ax_unc[W[t]] - bound_of(W[t], W_side[t]);
@@ -329,12 +338,9 @@ void WorkingSetKkt::solve_on_working_set() {
     for (Index j = i; j < k; ++j) s += R_inv(i, j) * y[j];
     lam[i] = s;
   }
-  if (with_fixed_size(nx, [&](auto N) {
-        base_minus_columns_fixed<decltype(N)::value>(x_unc.data(), Z.data(), W.data(), lam.data(), k, x.data());
-      }))
-    return;
-  x = x_unc;
-  for (Index t = 0; t < k; ++t) add_z(W[t], -lam[t], x);
+  with_fixed_size(nx, [&](auto N) {  // nx <= kFixedMax here
+    base_minus_columns_fixed<decltype(N)::value>(x_unc.data(), Z.data(), W.data(), lam.data(), k, x.data());
+  });
 }
 
 WorkingSetKkt::Check WorkingSetKkt::check_point() const {
