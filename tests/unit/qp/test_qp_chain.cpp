@@ -185,6 +185,72 @@ struct TinyProblem {
   }
 };
 
+TEST(QpChain, ConsecutiveWarmSolvesOfOneChainMatchEnumeration) {
+  // One chain for a whole receding-horizon walk, as a controller uses it: each solve starts
+  // from the last one's working set shifted, and its factor (and, up to 10 variables, the
+  // inverse of its triangle) is reused for the rows the two sets share in order, cut where
+  // they differ and extended from there. A full, random P couples every row with every other,
+  // so a stale column anywhere shows as a wrong answer. Every interval against the exhaustive
+  // enumeration.
+  std::mt19937 rng(4242u);
+  std::normal_distribution<double> N(0.0, 1.0);
+  int warm_first_try = 0, with_changes = 0, intervals = 0;
+  // Sanitized builds walk 15 intervals per shape (the memory checks need no more).
+  const int steps = armpc::test::kSanitized ? 15 : 40;
+  for (const auto& [nu, M] : {std::pair<int, int>{1, 5}, {2, 2}, {1, 4}}) {
+    SCOPED_TRACE("nu " + std::to_string(nu) + ", M " + std::to_string(M));
+    const int n = nu * M;
+    const Eigen::MatrixXd P = armpc::test::random_spd(rng, n);
+    qp_test::Limits lim;
+    lim.du_min = Eigen::VectorXd::Constant(nu, -0.3);
+    lim.du_max = Eigen::VectorXd::Constant(nu, 0.3);
+    lim.u_min = Eigen::VectorXd::Constant(nu, -0.8);
+    lim.u_max = Eigen::VectorXd::Constant(nu, 0.8);
+    MoveSolverChain chain;
+    ASSERT_EQ(chain.setup(MoveProblemDims{nu, M, 0, 0}, to_limits(lim)), MoveSolverError::none);
+    ASSERT_EQ(chain.update_hessian(P), MoveSolverError::none);
+    Eigen::VectorXd u_prev = Eigen::VectorXd::Zero(nu);
+    Eigen::VectorXd target = Eigen::VectorXd::Zero(n);
+    // A receding horizon: interval k wants the plan plan[k..k+M-1] (piecewise constant over 12
+    // intervals, often beyond the limits), so the optimal set moves one block per interval
+    // with stretches where it repeats and changes between them.
+    std::vector<double> plan(static_cast<std::size_t>((steps + M) * nu));
+    for (std::size_t t = 0; t < plan.size(); t += 12 * nu) {
+      Eigen::VectorXd level(nu);
+      for (int i = 0; i < nu; ++i) level[i] = 0.8 * N(rng);
+      for (std::size_t j = t; j < std::min(plan.size(), t + 12 * nu); ++j) plan[j] = level[static_cast<int>(j % nu)];
+    }
+    for (int k = 0; k < steps; ++k) {
+      SCOPED_TRACE("interval " + std::to_string(k));
+      for (int t = 0; t < n; ++t) target[t] = plan[static_cast<std::size_t>(k * nu + t)];
+      const Eigen::VectorXd q = -P * target;
+      const qp_test::Reference ref =
+          qp_test::Enumerator(qp_test::hard_problem(P, q, lim, u_prev, nu, M)).solve();
+      ASSERT_TRUE(ref.found);
+      const MoveSolution& s = chain.solve(q, u_prev);
+      ASSERT_EQ(s.status, SolveStatus::solved) << to_string(s.stage);
+      // Answered by the exact stages: a dual stage that declined on a stale factor would be
+      // rescued by Ipopt and hide here.
+      EXPECT_TRUE(s.stage == Stage::shortcut || s.stage == Stage::active_set) << to_string(s.stage);
+      EXPECT_LT((s.dU - ref.x).lpNorm<Eigen::Infinity>(), 1e-9) << to_string(s.stage);
+      EXPECT_LT(s.report(s.stage).kkt_residual, 1e-9);
+      ++intervals;
+      if (s.stage == Stage::active_set) {
+        if (s.report(Stage::active_set).iterations == 1) ++warm_first_try;
+        else ++with_changes;
+      }
+      u_prev += s.dU.head(nu);
+    }
+  }
+  // Both kinds ran: guesses certified as they were (the whole factor reused) and guesses
+  // that added or dropped rows (a cut factor, extended and updated). With a full P the
+  // optimal set rarely just shifts, so the first kind is the rare one.
+  EXPECT_GE(warm_first_try, 4);
+  EXPECT_GE(with_changes, intervals / 2);
+  std::printf("[ qp ] warm walk: %d intervals, %d certified on the shifted guess, %d with changes\n", intervals,
+              warm_first_try, with_changes);
+}
+
 TEST(QpChain, ShortcutDeclinesInfeasibleUnconstrainedOptimum) {
   TinyProblem t(only(stage_bit(Stage::shortcut)));
   const MoveSolution& s = t.chain.solve(t.q, t.u_prev);
