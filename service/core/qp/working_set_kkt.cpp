@@ -421,17 +421,7 @@ void WorkingSetKkt::hessian_times(const VectorXd& xp, VectorXd& out) const {
         columns_times_fixed<kN>(col, kN, xd, out.data());
       }))
     return;
-  if (nx < 8) {  // as in add_z: below two packets a plain loop costs less than the packet set-up
-    double* od = out.data();
-    for (Index i = 0; i < nx; ++i) od[i] = xd[0] * col[i];
-    for (Index j = 1; j < nx; ++j) {
-      col += nx;
-      const double a = xd[j];
-      for (Index i = 0; i < nx; ++i) od[i] += a * col[i];
-    }
-    return;
-  }
-  Eigen::Map<VectorXd> o(out.data(), nx);
+  Eigen::Map<VectorXd> o(out.data(), nx);  // above kFixedMax: packet axpys
   o = xd[0] * Eigen::Map<const VectorXd>(col, nx);
   for (Index j = 1; j < nx; ++j) {
     col += nx;

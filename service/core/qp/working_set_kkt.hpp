@@ -255,8 +255,8 @@ struct WorkingSetKkt {
 
   bool certified(const Check& ch) const;
 
-  // out = H xp by columns in plain loops: at these sizes a general product costs more in
-  // set-up than in arithmetic.
+  // out = H xp by columns (fixed-size up to kFixedMax, packet axpys above): at these sizes a
+  // general product costs more in set-up than in arithmetic.
   void hessian_times(const VectorXd& xp, VectorXd& out) const;
 
   // x_unc = -H^{-1} c as one product with columns Z already holds: every variable has a
@@ -271,11 +271,6 @@ struct WorkingSetKkt {
   void add_z(Index row, double a, VectorXd& xp) const {
     const double* z = Z.data() + row * nx;
     if (with_fixed_size(nx, [&](auto N) { axpy_fixed<decltype(N)::value>(a, z, xp.data()); })) return;
-    if (nx < 8) {  // below two packets' worth the packet loop's set-up costs more than it saves
-      double* xd = xp.data();
-      for (Index i = 0; i < nx; ++i) xd[i] += a * z[i];
-      return;
-    }
     Eigen::Map<VectorXd>(xp.data(), nx) += a * Eigen::Map<const VectorXd>(z, nx);
   }
 
