@@ -40,7 +40,9 @@ double clip_one(double wanted, double u, double du_min, double du_max, double u_
                 double u_max) {
   const double lo = std::max(du_min, u_min - u);
   const double hi = std::min(du_max, u_max - u);
-  if (lo <= hi) return std::clamp(std::isfinite(wanted) ? wanted : 0.0, lo, hi);
+  // min(max(.)) rather than std::clamp: the same value for lo <= hi, without the branches
+  // (a move at its limit is above or below it by rounding at random).
+  if (lo <= hi) return std::min(std::max(std::isfinite(wanted) ? wanted : 0.0, lo), hi);
   // Empty: the box is out of reach this block. u_min - u > du_max means the box is above.
   return (u_min - u > du_max) ? du_max : du_min;
 }
@@ -248,13 +250,17 @@ struct MoveSolverChain::Impl : detail::WorkingSetKkt {
   // Clip v (n moves) block by block: cumulative, so every block sees the input the previous
   // blocks produced. Writes out (n). v may alias out.
   void clip_moves(const VectorXd& v, VectorXd& out) const {
+    const double* vd = v.data();
+    double* od = out.data();
     for (Index i = 0; i < nu; ++i) {
+      // Locals: out's stores could otherwise alias the limits, reloaded every block.
+      const double dmin = limits.du_min[i], dmax = limits.du_max[i];
+      const double umin = limits.u_min[i], umax = limits.u_max[i];
       double u = u_prev[i];
       for (Index j = 0; j < M; ++j) {
         const Index idx = j * nu + i;
-        const double d = clip_one(v[idx], u, limits.du_min[i], limits.du_max[i],
-                                  limits.u_min[i], limits.u_max[i]);
-        out[idx] = d;
+        const double d = clip_one(vd[idx], u, dmin, dmax, umin, umax);
+        od[idx] = d;
         u += d;
       }
     }
@@ -292,20 +298,31 @@ struct MoveSolverChain::Impl : detail::WorkingSetKkt {
     sol.status = status;
   }
 
+  // 1/2 x'Hx + c'x with hxp = H xp, in one pass (plain loop: at 5-10 variables two Eigen
+  // reductions cost more in set-up than in arithmetic).
+  double objective_with(const VectorXd& xp, const VectorXd& hxp) const {
+    const double* xd = xp.data();
+    const double* hd = hxp.data();
+    const double* cd = c.data();
+    double obj = 0.0;
+    for (Index i = 0; i < nx; ++i) obj += xd[i] * (0.5 * hd[i] + cd[i]);
+    return obj;
+  }
+
   double objective_of(const VectorXd& xp) {
     hessian_times(xp, r1);
-    return 0.5 * xp.dot(r1) + c.dot(xp);
+    return objective_with(xp, r1);
   }
 
   // hx_current: hx holds H xp (the certificate computed it), so the objective costs no
   // second product with H.
   void finish_with_point(const VectorXd& xp, bool hx_current = false) {
-    sol.dU = xp.head(n);
     // Final guard: the accepted point satisfies the limits to the tolerance; clipping makes it
     // satisfy them exactly (changes of at most the tolerance, none for an interior point).
-    clip_moves(sol.dU, sol.dU);
-    sol.slack = xp.tail(ns);
-    sol.objective = hx_current ? 0.5 * xp.dot(hx) + c.dot(xp) : objective_of(xp);
+    // clip_moves reads the first n entries of xp (its moves) and writes dU: no copy first.
+    clip_moves(xp, sol.dU);
+    if (ns > 0) sol.slack = xp.tail(ns);
+    sol.objective = hx_current ? objective_with(xp, hx) : objective_of(xp);
   }
 
   void finish_with_clip(SolveStatus report_status) {
@@ -407,8 +424,8 @@ struct MoveSolverChain::Impl : detail::WorkingSetKkt {
   }
 
   void reset_solution() {
-    for (int st = 0; st < kStageCount; ++st)
-      if (touched_reports & (1u << st)) sol.stages[static_cast<std::size_t>(st)] = StageReport{};
+    for (unsigned t = touched_reports & ((1u << kStageCount) - 1); t != 0; t &= t - 1)
+      sol.stages[static_cast<std::size_t>(__builtin_ctz(t))] = StageReport{};
     touched_reports = 0;
     sol.path_length = 0;
     sol.recovering = false;
@@ -481,7 +498,15 @@ struct MoveSolverChain::Impl : detail::WorkingSetKkt {
   bool load_interval(const Eigen::Ref<const VectorXd>& q, const Eigen::Ref<const VectorXd>& up,
                      const Eigen::Ref<const VectorXd>& fr) {
     u_prev = up;
-    const bool data_ok = hess_ok && q.allFinite() && (ns == 0 || fr.allFinite());
+    // One pass over q for both its finiteness and its scale.
+    bool q_finite = true;
+    double q_max = 0.0;
+    for (Index i = 0; i < n; ++i) {
+      const double v = q[i];
+      q_finite = q_finite && std::isfinite(v);
+      q_max = std::max(q_max, std::abs(v));
+    }
+    const bool data_ok = hess_ok && q_finite && (ns == 0 || fr.allFinite());
     if (ns > 0) {
       if (data_ok) f = fr;  // same size: a copy, no allocation
       else f.setZero();
@@ -490,7 +515,7 @@ struct MoveSolverChain::Impl : detail::WorkingSetKkt {
     sol.recovering = recovering;
     if (!data_ok) return false;
     c.head(n) = q;
-    q_scale = std::max(1.0, q.lpNorm<Eigen::Infinity>());
+    q_scale = std::max(1.0, q_max);
     c_scale = ns > 0 ? std::max(q_scale, opt.soft_l1_weight) : q_scale;
     unconstrained_point();
     eval_rows(x_unc, Ax_unc);
@@ -535,6 +560,10 @@ struct MoveSolverChain::Impl : detail::WorkingSetKkt {
     rep(s).kkt_residual = residual;
     store_working_set(guess);
     finish_with_point(x, true);
+    // A slack whose row s >= 0 is in the working set is zero by construction; the factor's
+    // rounding leaves it at +-1e-16 (the moves get the same treatment from the final clip).
+    for (Index r = 0; r < ns; ++r)
+      if (in_W[slack_row(r)] >= 0) sol.slack[r] = 0.0;
     accept(s, SolveStatus::solved);
   }
 

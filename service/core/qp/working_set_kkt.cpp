@@ -49,6 +49,11 @@ void WorkingSetKkt::allocate_rows() {
   r_dir = VectorXd::Zero(nx);
   gy = VectorXd::Zero(ns);
   R = MatrixXd::Zero(nx, nx);
+  R_inv_diag = VectorXd::Zero(nx);
+  R_inv = MatrixXd::Zero(nx, nx);
+  r_inv_cols = 0;
+  w_rhs = VectorXd::Zero(nx);
+  w_mid = VectorXd::Zero(nx);
   W = VectorXi::Zero(nx);
   W_side = VectorXi::Zero(nx);
   in_W = VectorXi::Constant(m, -1);
@@ -74,6 +79,9 @@ void WorkingSetKkt::rebuild_products() {
   Z = A.transpose();
   llt.solveInPlace(Z);
   S.noalias() = A * Z;
+  // R factors S(W, W) of the old S: a new S starts from the empty set (load_working_set
+  // reuses whatever prefix of W it finds, so R must always belong to the current S).
+  clear_working_set();
 }
 
 // ---- rows by structure -----------------------------------------------------------------
@@ -132,15 +140,10 @@ void WorkingSetKkt::add_row_transpose(Index row, double coef, VectorXd& out) con
 }
 
 // ---- the working set and its factor ----------------------------------------------------
-double WorkingSetKkt::bound_of(Index row, int side) const { return side > 0 ? hi[row] : lo[row];
-}
-
-bool WorkingSetKkt::is_equality(Index row) const { return lo[row] == hi[row];
-}
-
 void WorkingSetKkt::clear_working_set() {
   for (Index t = 0; t < k; ++t) in_W[W[t]] = -1;
   k = 0;
+  r_inv_cols = 0;
 }
 
 void WorkingSetKkt::load_slack_working_set() {
@@ -148,6 +151,7 @@ void WorkingSetKkt::load_slack_working_set() {
   for (Index r = 0; r < ns; ++r) {
     R.col(k).head(k).setZero();
     R(k, k) = std::sqrt(S(slack_row(r), slack_row(r)));
+    R_inv_diag[k] = 1.0 / R(k, k);
     W[k] = static_cast<int>(slack_row(r));
     W_side[k] = kAtLower;
     in_W[slack_row(r)] = static_cast<int>(k);
@@ -159,7 +163,7 @@ double WorkingSetKkt::factor_column(Index row) {
   for (Index p = 0; p < k; ++p) {
     double s = S(W[p], row);
     for (Index r = 0; r < p; ++r) s -= R(r, p) * v_new[r];
-    v_new[p] = s / R(p, p);
+    v_new[p] = s * R_inv_diag[p];
   }
   double d = S(row, row);
   for (Index p = 0; p < k; ++p) d -= v_new[p] * v_new[p];
@@ -171,8 +175,10 @@ bool WorkingSetKkt::independent(Index row, double d) const {
 }
 
 void WorkingSetKkt::append_row(Index row, int side, double d) {
+  r_inv_cols = std::min(r_inv_cols, k);  // column k of R is new
   for (Index p = 0; p < k; ++p) R(p, k) = v_new[p];
   R(k, k) = std::sqrt(d);
+  R_inv_diag[k] = 1.0 / R(k, k);
   W[k] = static_cast<int>(row);
   W_side[k] = side;
   in_W[row] = static_cast<int>(k);
@@ -188,6 +194,7 @@ bool WorkingSetKkt::push_row_independent(Index row, int side) {
 }
 
 void WorkingSetKkt::remove_at(Index t) {
+  r_inv_cols = std::min(r_inv_cols, t);  // columns t.. of R change
   in_W[W[t]] = -1;
   for (Index c = t; c + 1 < k; ++c) {
     for (Index r = 0; r <= c + 1; ++r) R(r, c) = R(r, c + 1);
@@ -202,6 +209,7 @@ void WorkingSetKkt::remove_at(Index t) {
     const double rr = std::sqrt(a * a + b * b);
     const double cs = a / rr, sn = b / rr;
     R(j, j) = rr;
+    R_inv_diag[j] = 1.0 / rr;
     R(j + 1, j) = 0.0;
     for (Index c = j + 1; c < k; ++c) {
       const double x1 = R(j, c), x2 = R(j + 1, c);
@@ -212,14 +220,36 @@ void WorkingSetKkt::remove_at(Index t) {
 }
 
 void WorkingSetKkt::load_working_set(const ActiveSet& a) {
-  clear_working_set();
+  // The rows are pushed in ascending order. While they are the rows W already holds, in the
+  // same order (the last interval's answer: at a steady limit the shifted set is the same
+  // set), the factor's leading columns are already those of S(W, W) for them (a leading
+  // block of a Cholesky factor factors the leading block of the matrix): only the sides are
+  // set. From the first row that differs on, W is cut and the rest pushed with new columns.
+  Index kept = 0;
+  bool reusing = true;
   for (Index row = 0; row < m; ++row) {
     int side = a.side[row];
     if (side == kInactive) continue;
     // Absolute row of block 0 lives in the merged rate row (see compute_bounds).
     Index target = row;
     if (row >= n && row < n + nu) target = row - n;
-    push_row_independent(target, side > 0 ? kAtUpper : kAtLower);
+    side = side > 0 ? kAtUpper : kAtLower;
+    if (reusing) {
+      if (kept < k && W[kept] == target && std::isfinite(bound_of(target, side))) {
+        W_side[kept++] = side;
+        continue;
+      }
+      reusing = false;
+      for (Index t = kept; t < k; ++t) in_W[W[t]] = -1;
+      k = kept;
+      r_inv_cols = std::min(r_inv_cols, k);
+    }
+    push_row_independent(target, side);
+  }
+  if (reusing) {  // every guessed row matched: drop what W held beyond them
+    for (Index t = kept; t < k; ++t) in_W[W[t]] = -1;
+    k = kept;
+    r_inv_cols = std::min(r_inv_cols, k);
   }
 }
 
@@ -253,50 +283,112 @@ void WorkingSetKkt::chol_solve(VectorXd& v) const {
   for (Index i = 0; i < k; ++i) {
     double s = v[i];
     for (Index p = 0; p < i; ++p) s -= R(p, i) * v[p];
-    v[i] = s / R(i, i);
+    v[i] = s * R_inv_diag[i];
   }
   back_solve(v);
 }
 
 void WorkingSetKkt::back_solve(VectorXd& v) const {
   for (Index c = k - 1; c >= 0; --c) {
-    v[c] /= R(c, c);
+    v[c] *= R_inv_diag[c];
     const double vc = v[c];
     for (Index r = 0; r < c; ++r) v[r] -= R(r, c) * vc;
   }
 }
 
+void WorkingSetKkt::extend_inverse_factor() {
+  for (Index j = r_inv_cols; j < k; ++j) {
+    // Column j of R^{-1} from R R^{-1} = I, bottom up: (R^{-1})(i, j) =
+    // -sum_{l = i+1..j} R(i, l) (R^{-1})(l, j) / R(i, i).
+    R_inv(j, j) = R_inv_diag[j];
+    for (Index i = j - 1; i >= 0; --i) {
+      double s = 0.0;
+      for (Index l = i + 1; l <= j; ++l) s += R(i, l) * R_inv(l, j);
+      R_inv(i, j) = -s * R_inv_diag[i];
+    }
+  }
+  r_inv_cols = k;
+}
+
 void WorkingSetKkt::solve_on_working_set() {
-  for (Index t = 0; t < k; ++t) lam[t] = Ax_unc[W[t]] - bound_of(W[t], W_side[t]);
-  chol_solve(lam);
-  x = x_unc;
-  for (Index t = 0; t < k; ++t) add_z(W[t], -lam[t], x);
+  // Small problems: lam = S_WW^{-1} b = R^{-1} (R^{-T} b) as two triangular products with
+  // R^{-1}: independent dot products, where substitution is a chain of k dependent steps each
+  // way (the latency of every constrained solve at 5-10 variables). R^{-1} is extended only
+  // for the columns that changed since, at most k^3/6 multiply-adds: above kFixedMax
+  // variables, where the working set changes more per solve, substitution stays.
+  if (nx > kFixedMax) {
+    for (Index t = 0; t < k; ++t) lam[t] = Ax_unc[W[t]] - bound_of(W[t], W_side[t]);
+    chol_solve(lam);
+    x = x_unc;
+    for (Index t = 0; t < k; ++t) add_z(W[t], -lam[t], x);
+    return;
+  }
+  extend_inverse_factor();
+  double* b = w_rhs.data();
+  for (Index t = 0; t < k; ++t) b[t] = Ax_unc[W[t]] - bound_of(W[t], W_side[t]);
+  double* y = w_mid.data();
+  for (Index i = 0; i < k; ++i) {
+    const double* col = R_inv.data() + i * nx;  // column i of R^{-1}: entries 0..i
+    double s = 0.0;
+    for (Index p = 0; p <= i; ++p) s += col[p] * b[p];
+    y[i] = s;
+  }
+  for (Index i = 0; i < k; ++i) {
+    double s = 0.0;
+    for (Index j = i; j < k; ++j) s += R_inv(i, j) * y[j];
+    lam[i] = s;
+  }
+  with_fixed_size(nx, [&](auto N) {  // nx <= kFixedMax here
+    base_minus_columns_fixed<decltype(N)::value>(x_unc.data(), Z.data(), W.data(), lam.data(), k, x.data());
+  });
 }
 
 WorkingSetKkt::Check WorkingSetKkt::check_point() const {
-  Check ch;
-  double add_worst = opt.feasibility_tolerance;
+  // Raw pointers and local results: written through the returned struct, every Eigen access
+  // would reload its data pointer (the compiler cannot rule out aliasing).
+  const double* ax = Ax.data();
+  const double* l = lo.data();
+  const double* u = hi.data();
+  const double tol = opt.feasibility_tolerance;
+  double primal = 0.0, primal_abs = 0.0, add_worst = tol;
+  Index primal_row = -1, add_row_found = -1;
+  int primal_side = kInactive, add_side = kInactive;
   for (Index row = 0; row < m; ++row) {
-    int side = kInactive;
-    double v = 0.0;
-    if (Ax[row] < lo[row]) {
-      v = (lo[row] - Ax[row]) / scale_of(lo[row]);
-      ch.primal_abs = std::max(ch.primal_abs, lo[row] - Ax[row]);
+    const double a = ax[row];
+    int side;
+    double miss;
+    double bound;
+    if (a < l[row]) {
+      bound = l[row];
+      miss = bound - a;
       side = kAtLower;
-    } else if (Ax[row] > hi[row]) {
-      v = (Ax[row] - hi[row]) / scale_of(hi[row]);
-      ch.primal_abs = std::max(ch.primal_abs, Ax[row] - hi[row]);
+    } else if (a > u[row]) {
+      bound = u[row];
+      miss = a - bound;
       side = kAtUpper;
     } else {
       continue;
     }
-    if (v > ch.primal) { ch.primal = v; ch.primal_row = row; ch.primal_side = side; }
-    if (in_W[row] < 0 && v > add_worst) { add_worst = v; ch.add_row = row; ch.add_side = side; }
+    primal_abs = std::max(primal_abs, miss);
+    // Within the tolerance (a row at its bound, off by rounding): no division, which is a
+    // long latency on the path of every solve; only rows beyond it are ranked.
+    const double scale = scale_of(bound);
+    if (!(miss > tol * scale)) continue;
+    const double v = miss / scale;
+    if (v > primal) { primal = v; primal_row = row; primal_side = side; }
+    if (v > add_worst && in_W[row] < 0) { add_worst = v; add_row_found = row; add_side = side; }
   }
+  Check ch;
+  ch.primal = primal;
+  ch.primal_abs = primal_abs;
+  ch.primal_row = primal_row;
+  ch.primal_side = primal_side;
+  ch.add_row = add_row_found;
+  ch.add_side = add_side;
+  const double* lm = lam.data();
   for (Index t = 0; t < k; ++t) {
-    if (is_equality(W[t])) continue;  // equality: either sign
-    const double wrong = -lam[t] * W_side[t];
-    if (wrong > 0.0) {
+    const double wrong = -lm[t] * W_side[t];
+    if (wrong > 0.0 && !is_equality(W[t])) {  // equality: either sign
       ch.dual_abs = std::max(ch.dual_abs, wrong);
       if (wrong / q_scale > ch.dual) { ch.dual = wrong / q_scale; ch.dual_pos = t; }
     }
@@ -306,9 +398,13 @@ WorkingSetKkt::Check WorkingSetKkt::check_point() const {
 
 bool WorkingSetKkt::hard_row_violated(const VectorXd& ax) const {
   const double tol = opt.feasibility_tolerance;
+  const double* a = ax.data();
+  const double* l = lo.data();
+  const double* u = hi.data();
   for (Index row = 0; row < 2 * n; ++row) {
-    if (ax[row] < lo[row] && (lo[row] - ax[row]) / scale_of(lo[row]) > tol) return true;
-    if (ax[row] > hi[row] && (ax[row] - hi[row]) / scale_of(hi[row]) > tol) return true;
+    // tol * scale, not a division by the scale: a division's latency is paid on every decline.
+    if (a[row] < l[row] && l[row] - a[row] > tol * scale_of(l[row])) return true;
+    if (a[row] > u[row] && a[row] - u[row] > tol * scale_of(u[row])) return true;
   }
   return false;
 }
@@ -320,7 +416,12 @@ bool WorkingSetKkt::certified(const Check& ch) const {
 void WorkingSetKkt::hessian_times(const VectorXd& xp, VectorXd& out) const {
   const double* col = H.data();
   const double* xd = xp.data();
-  Eigen::Map<VectorXd> o(out.data(), nx);
+  if (with_fixed_size(nx, [&](auto N) {
+        constexpr int kN = decltype(N)::value;
+        columns_times_fixed<kN>(col, kN, xd, out.data());
+      }))
+    return;
+  Eigen::Map<VectorXd> o(out.data(), nx);  // above kFixedMax: packet axpys
   o = xd[0] * Eigen::Map<const VectorXd>(col, nx);
   for (Index j = 1; j < nx; ++j) {
     col += nx;
@@ -329,27 +430,40 @@ void WorkingSetKkt::hessian_times(const VectorXd& xp, VectorXd& out) const {
 }
 
 void WorkingSetKkt::unconstrained_point() {
+  // Without slacks the simple-bound rows of the moves are rows 0..n-1 (var_row[v] = v), so
+  // the columns are Z's first n, side by side: one fixed-size product -(Z_0..n-1 c).
+  if (ns == 0 && with_fixed_size(nx, [&](auto N) {
+        constexpr int kN = decltype(N)::value;
+        columns_times_fixed<kN>(Z.data(), kN, c.data(), x_unc.data());
+      })) {
+    for (Index i = 0; i < nx; ++i) x_unc[i] = -x_unc[i];
+    return;
+  }
   double* xd = x_unc.data();
   for (Index i = 0; i < nx; ++i) xd[i] = 0.0;
   for (Index v = 0; v < nx; ++v) add_z(var_row[v], -c[v], x_unc);
 }
 
-void WorkingSetKkt::add_z(Index row, double a, VectorXd& xp) const {
-  const double* z = Z.data() + row * nx;
-  if (nx < 8) {  // below two packets' worth the packet loop's set-up costs more than it saves
-    double* xd = xp.data();
-    for (Index i = 0; i < nx; ++i) xd[i] += a * z[i];
-    return;
-  }
-  Eigen::Map<VectorXd>(xp.data(), nx) += a * Eigen::Map<const VectorXd>(z, nx);
-}
-
 double WorkingSetKkt::stationarity() {
   hessian_times(x, hx);
-  for (Index i = 0; i < nx; ++i) r1[i] = hx[i] + c[i];
-  for (Index t = 0; t < k; ++t) add_row_transpose(W[t], lam[t], r1);
+  double* r = r1.data();
+  for (Index i = 0; i < nx; ++i) r[i] = hx[i] + c[i];
+  for (Index t = 0; t < k; ++t) {
+    // The moves' rows inline (a rate row is a unit vector, an absolute row a running sum
+    // over its input's blocks); soft and slack rows through add_row_transpose.
+    const Index row = W[t];
+    const double l = lam[t];
+    if (row < n) {
+      r[row] += l;
+    } else if (row < 2 * n) {
+      const Index v = row - n;
+      for (Index j = v % nu; j <= v; j += nu) r[j] += l;
+    } else {
+      add_row_transpose(row, l, r1);
+    }
+  }
   double worst = 0.0;
-  for (Index i = 0; i < nx; ++i) worst = std::max(worst, std::abs(r1[i]));
+  for (Index i = 0; i < nx; ++i) worst = std::max(worst, std::abs(r[i]));
   return worst;
 }
 
@@ -382,7 +496,9 @@ bool WorkingSetKkt::certify(double& residual, Check ch) {
   double st = stationarity();
   // Refine when stationarity or a row of W (at its bound by construction) is off by more
   // than rounding should leave.
-  for (int pass = 0; pass < kMaxRefinements && std::max(st / c_scale, working_set_gap()) > kRefineResidual; ++pass) {
+  // (st > kRefineResidual * c_scale, not st / c_scale: no division on every solve's path.)
+  for (int pass = 0; pass < kMaxRefinements && (st > kRefineResidual * c_scale || working_set_gap() > kRefineResidual);
+       ++pass) {
     refine();
     eval_rows(x, Ax);
     ch = check_point();
