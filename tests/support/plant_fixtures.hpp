@@ -5,6 +5,15 @@
 
 namespace armpc::test {
 
+// The Wood-Berry distillation column (2x2, ZOH at Ts = 1; DC gains 12.8, -18.9 / 6.6, -19.4,
+// delays 1, 3 / 7, 3 samples): the MIMO plant of the examples, the tests and the benchmarks.
+inline TransferMatrix wood_berry() {
+  TransferMatrix p{2, 2, {}};
+  p.channels = {c2d_zero_order_hold({12.8}, {16.7, 1.0}, 1.0, 1), c2d_zero_order_hold({-18.9}, {21.0, 1.0}, 1.0, 3),
+                c2d_zero_order_hold({6.6}, {10.9, 1.0}, 1.0, 7), c2d_zero_order_hold({-19.4}, {14.4, 1.0}, 1.0, 3)};
+  return p;
+}
+
 // A 4x4 plant with a different first-order time constant (and gain) on every channel, delays
 // 1-3 samples, Ts 1: row-wise common denominators give each output a fourth-order
 // denominator a_i (the solver benchmarks' and the limit-cycle tests' MIMO plant).

@@ -6,7 +6,7 @@
 
 namespace armpc::analysis {
 
-const char* to_string(SearchAlgorithm a) { return a == SearchAlgorithm::bobyqa ? "BOBYQA" : "COBYLA"; }
+const char* to_string(SearchAlgorithm a) { return name_in(kSearchAlgorithmNames, a, "unknown"); }
 
 Validation ScalarSearchOptions::validate() const {
   if (!std::isfinite(lower) || !std::isfinite(upper) || !(lower < upper))

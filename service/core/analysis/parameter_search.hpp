@@ -9,6 +9,7 @@
 #include <string>
 
 #include "core/common.hpp"
+#include "core/enum_names.hpp"
 
 namespace armpc::analysis {
 
@@ -22,6 +23,8 @@ using ScalarObjective = std::function<SearchEvaluation(double)>;
 using SearchProgress = std::function<void(int, double, const SearchEvaluation&)>;
 
 enum class SearchAlgorithm { bobyqa, cobyla };
+inline constexpr std::array<EnumName<SearchAlgorithm>, 2> kSearchAlgorithmNames{
+    {{SearchAlgorithm::bobyqa, "BOBYQA"}, {SearchAlgorithm::cobyla, "COBYLA"}}};
 const char* to_string(SearchAlgorithm a);
 
 struct ScalarSearchOptions {

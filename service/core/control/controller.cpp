@@ -1,5 +1,7 @@
 #include "core/control/controller.hpp"
 
+#include "core/control/horizon_extension.hpp"
+
 namespace armpc {
 
 Matrix dynamic_matrix(const std::vector<Matrix>& s, int n2, int m) {
@@ -11,8 +13,33 @@ Matrix dynamic_matrix(const std::vector<Matrix>& s, int n2, int m) {
   return g;
 }
 
+bool extends_horizon_of(const ControllerTuning& longer, const ControllerTuning& base, int ny, int nu) {
+  return longer.control_horizon > base.control_horizon && longer.prediction_horizon == base.prediction_horizon &&
+         longer.q(ny) == base.q(ny) && longer.lambda(nu) == base.lambda(nu) &&
+         longer.steady_state_weight == base.steady_state_weight && longer.gamma_inf2() == base.gamma_inf2() &&
+         longer.outputs_out_of_service == base.outputs_out_of_service;
+}
+
 ControllerDesign::ControllerDesign(const ArmarkovModel& model, const ControllerTuning& tuning)
     : tuning_(tuning), ny_(model.ny()), nu_(model.nu()) {
+  design_objective(model);
+  // Gains by Cholesky solves, never an explicit inverse.
+  k_error_ = llt_.solve(gq_t_);
+  k_inf_ = llt_.solve(xinf_weighted_t_);
+}
+
+ControllerDesign::ControllerDesign(const ControllerDesign& base, const ArmarkovModel& model,
+                                   const ControllerTuning& tuning)
+    : tuning_(tuning), derived_(true), ny_(model.ny()), nu_(model.nu()) {
+  if (!extends_horizon_of(tuning, base.tuning(), ny_, nu_))
+    throw DesignError("controller '" + tuning.id + "': not derivable from '" + base.tuning().id +
+                      "' by the horizon extension (it must differ only in a longer control_horizon)");
+  design_objective(model);
+  HorizonExtension(base, model, tuning.control_horizon - base.m()).extend_gains(k_error_, k_inf_);
+}
+
+void ControllerDesign::design_objective(const ArmarkovModel& model) {
+  const ControllerTuning& tuning = tuning_;
   if (auto e = model.validate()) throw DesignError(*e);
   if (auto e = tuning.validate(ny_, nu_)) throw DesignError(*e);
   if (model.has_feedthrough())
@@ -37,10 +64,7 @@ ControllerDesign::ControllerDesign(const ArmarkovModel& model, const ControllerT
   if (llt_.info() != Eigen::Success)
     throw DesignError("controller '" + tuning.id + "': G'QG + Lambda is not positive definite; "
                       "raise move_weight or the output weights");
-  // Gains by Cholesky solves, never an explicit inverse.
-  k_error_ = llt_.solve(gq_t_);
   xinf_weighted_t_ = tuning.gamma_inf2() * xinf_.transpose();
-  k_inf_ = llt_.solve(xinf_weighted_t_);
 }
 
 void ControllerDesign::linear_term(const Vector& error, const Vector& steady_error, Eigen::Ref<Vector> q) const {

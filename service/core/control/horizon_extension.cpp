@@ -21,6 +21,24 @@ HorizonExtension::HorizonExtension(const ControllerDesign& base, const ArmarkovM
   tail_ = Vector::Zero(extra * nu);
 }
 
+void HorizonExtension::extend_gains(Matrix& gain_error, Matrix& gain_steady_state) const {
+  // Block solve of [P_m B; B' C] [head; tail] = [b_m; b_n], B = G_m'Q x, C = x'Qx + Lambda_n:
+  // y = P_m^-1 b_m (the base's gain), tail = G_2 (b_n - B'y), head = y - G_3 tail (11.25-11.28).
+  const Matrix& gm = base_->dynamic();
+  Matrix rhs_error = xq_t_;  // b_n - B'y for K_e: x'Q (I - G_m K_e,m)
+  rhs_error.noalias() -= xq_t_ * (gm * base_->gain_error());
+  const Matrix tail_error = g2_.solve(rhs_error);
+  const Matrix rhs_inf = -(xq_t_ * (gm * base_->gain_steady_state()));  // b_n = 0 for K_inf
+  const Matrix tail_inf = g2_.solve(rhs_inf);
+  const Eigen::Index mnu = base_->moves_size(), n = tail_error.rows();
+  gain_error.resize(mnu + n, base_->gain_error().cols());
+  gain_error.topRows(mnu) = base_->gain_error() - g3_ * tail_error;
+  gain_error.bottomRows(n) = tail_error;
+  gain_steady_state.resize(mnu + n, base_->gain_steady_state().cols());
+  gain_steady_state.topRows(mnu) = base_->gain_steady_state() - g3_ * tail_inf;
+  gain_steady_state.bottomRows(n) = tail_inf;
+}
+
 void HorizonExtension::extend(const Vector& base_moves, const Vector& error, Eigen::Ref<Vector> out) {
   const int mnu = base_->moves_size();
   // Residual after the m moves: E - G_m dU_m.

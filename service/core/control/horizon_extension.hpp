@@ -16,6 +16,11 @@ class HorizonExtension {
   int extra() const { return extra_; }
   /// dU_{m+n} from dU_m and the error E (8.49-8.50, 11.23-11.24); no allocation.
   void extend(const Vector& base_moves, const Vector& error, Eigen::Ref<Vector> extended_moves);
+  /// The unconstrained gains of the M = m + n design (8.65, 8.74) from the base's, by the same
+  /// block solve (11.25-11.28) applied to every column: K_e's right-hand side G'Q gains the rows
+  /// x'Q, K_inf's gamma_inf2 x_inf' gains zero rows (x_inf acts on the first move only).
+  /// Setup only (allocates).
+  void extend_gains(Matrix& gain_error, Matrix& gain_steady_state) const;
 
  private:
   const ControllerDesign* base_ = nullptr;

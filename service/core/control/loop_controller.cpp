@@ -9,31 +9,6 @@ const char* solver_path_name(const ControllerSolveReport& r) {
   return r.constrained ? qp::to_string(r.stage) : "unconstrained";
 }
 
-MoveLimits MoveLimits::unlimited(int nu) {
-  const double inf = std::numeric_limits<double>::infinity();
-  return {Vector::Constant(nu, -inf), Vector::Constant(nu, inf), Vector::Constant(nu, -inf), Vector::Constant(nu, inf)};
-}
-
-bool MoveLimits::any_finite() const {
-  auto finite = [](const Vector& v) { return v.size() && v.array().isFinite().any(); };
-  return finite(du_min) || finite(du_max) || finite(u_min) || finite(u_max);
-}
-
-Validation MoveLimits::validate(int nu) const {
-  const std::pair<const char*, const Vector*> all[] = {{"du_min", &du_min}, {"du_max", &du_max}, {"u_min", &u_min}, {"u_max", &u_max}};
-  for (const auto& [name, v] : all) {
-    if (v->size() != nu) return std::string("limits: ") + name + " needs " + std::to_string(nu) + " entries";
-    for (Eigen::Index i = 0; i < nu; ++i)
-      if (std::isnan((*v)(i))) return std::string("limits: ") + name + " is NaN";
-  }
-  for (Eigen::Index i = 0; i < nu; ++i) {
-    const std::string in = " for input " + std::to_string(i + 1);
-    if (du_min(i) > 0.0 || du_max(i) < 0.0) return "limits: du_min <= 0 <= du_max must hold" + in + " (holding the input must be allowed)";
-    if (u_min(i) > u_max(i)) return "limits: u_min > u_max" + in;
-  }
-  return std::nullopt;
-}
-
 OutputLimits OutputLimits::none(int ny) {
   const double inf = std::numeric_limits<double>::infinity();
   return {Vector::Constant(ny, -inf), Vector::Constant(ny, inf), Vector::Constant(ny, kDefaultOutputLimitWeight),
@@ -89,7 +64,13 @@ LoopController::LoopController(LoopDesign design) : design_(std::move(design)) {
   const ArmarkovModel& model = design_.model;
   int longest_n2 = 0;
   for (const auto& t : design_.controllers) {
-    designs_.push_back(std::make_unique<ControllerDesign>(model, t));
+    // A controller that differs from an earlier one only in a longer M is derived from it by
+    // the horizon extension (Lemma 8.1), as chapter 11 builds the blended pair.
+    const ControllerDesign* base = nullptr;
+    for (const auto& d : designs_)
+      if (!base && extends_horizon_of(t, d->tuning(), model.ny(), model.nu())) base = d.get();
+    designs_.push_back(base ? std::make_unique<ControllerDesign>(*base, model, t)
+                            : std::make_unique<ControllerDesign>(model, t));
     longest_n2 = std::max(longest_n2, t.prediction_horizon);
   }
   reference_steps_ = design_.reference_preview ? longest_n2 : 1;

@@ -11,12 +11,9 @@
 namespace armpc {
 
 /// Move limits of a loop (per input); +-infinity where absent. All four empty means unlimited.
-struct MoveLimits {
-  Vector du_min, du_max, u_min, u_max;
-  static MoveLimits unlimited(int nu);
-  bool any_finite() const;
-  Validation validate(int nu) const;
-};
+/// The move problem's type (qp::MoveLimits) with no soft rows: one type from the loops file to
+/// the solver chain.
+using MoveLimits = qp::MoveLimits;
 
 /// Soft output limits of a loop (per output; 6.13's predicted outputs y(k+1..k+N2|k) of every
 /// controller): kept inside [y_min, y_max] whenever the input limits allow it, otherwise violated

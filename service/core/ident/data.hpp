@@ -6,6 +6,7 @@
 #pragma once
 
 #include "core/common.hpp"
+#include "core/enum_names.hpp"
 
 namespace armpc::ident {
 
@@ -27,6 +28,8 @@ void check_excitation(const Matrix& outputs, const Matrix& inputs, const std::ve
 void check_finite(const Matrix& signals, const std::string& what, const std::vector<std::string>& names = {});
 
 enum class DetrendKind { kNone, kMean, kLinear };
+inline constexpr std::array<EnumName<DetrendKind>, 3> kDetrendNames{
+    {{DetrendKind::kNone, "none"}, {DetrendKind::kMean, "mean"}, {DetrendKind::kLinear, "linear"}}};
 
 /// What detrend() removed from each signal (row): offset + slope * k, k the 0-based sample.
 struct Trend {

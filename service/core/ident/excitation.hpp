@@ -11,10 +11,13 @@
 #include <cstdint>
 
 #include "core/common.hpp"
+#include "core/enum_names.hpp"
 
 namespace armpc::ident {
 
 enum class ExcitationShape { prbs, steps };
+inline constexpr std::array<EnumName<ExcitationShape>, 2> kExcitationShapeNames{
+    {{ExcitationShape::prbs, "prbs"}, {ExcitationShape::steps, "steps"}}};
 
 struct ExcitationOptions {
   ExcitationShape shape = ExcitationShape::prbs;

@@ -14,6 +14,7 @@
 #include "core/ident/disturbance.hpp"
 #include "core/ident/fit.hpp"
 #include "core/ident/least_squares.hpp"
+#include "core/ident/model_metadata.hpp"
 #include "core/model/armarkov_model.hpp"
 
 namespace armpc::ident {
@@ -46,13 +47,9 @@ struct IdentifiedModel {
   Validation validate() const;
 };
 
-/// What the data went through before identification, and what to call the signals.
-struct ModelMetadata {
-  std::vector<std::string> input_names, output_names;  ///< empty: u1.., y1..
-  double sample_time = 1.0;
-  Trend input_trend, output_trend;  ///< kNone / empty: nothing removed
-  Scaling input_scaling, output_scaling;  ///< empty scale: ones
-};
+// ModelMetadata (core/ident/model_metadata.hpp): what the data went through before
+// identification, and what to call the signals; the identification reads its names, Ts,
+// trends and scales.
 
 /// Throws DesignError when the metadata do not fit the model (counts, Ts, scales).
 IdentifiedModel make_identified_model(const LeastSquaresResult& fit, const ModelMetadata& meta);

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <string>
+#include <utility>
 
 namespace armpc::qp {
 
@@ -33,6 +34,37 @@ MoveLimits MoveLimits::unbounded(const MoveProblemDims& dims) {
   l.y_min = Eigen::VectorXd::Constant(dims.n_soft_rows, -inf);
   l.y_max = Eigen::VectorXd::Constant(dims.n_soft_rows, inf);
   return l;
+}
+
+MoveLimits MoveLimits::unlimited(int nu) {
+  const double inf = std::numeric_limits<double>::infinity();
+  MoveLimits l;
+  l.du_min = Eigen::VectorXd::Constant(nu, -inf);
+  l.du_max = Eigen::VectorXd::Constant(nu, inf);
+  l.u_min = Eigen::VectorXd::Constant(nu, -inf);
+  l.u_max = Eigen::VectorXd::Constant(nu, inf);
+  return l;
+}
+
+bool MoveLimits::any_finite() const {
+  auto finite = [](const Eigen::VectorXd& v) { return v.size() && v.array().isFinite().any(); };
+  return finite(du_min) || finite(du_max) || finite(u_min) || finite(u_max);
+}
+
+std::optional<std::string> MoveLimits::validate(int nu) const {
+  const std::pair<const char*, const Eigen::VectorXd*> all[] = {
+      {"du_min", &du_min}, {"du_max", &du_max}, {"u_min", &u_min}, {"u_max", &u_max}};
+  for (const auto& [name, v] : all) {
+    if (v->size() != nu) return std::string("limits: ") + name + " needs " + std::to_string(nu) + " entries";
+    for (Eigen::Index i = 0; i < nu; ++i)
+      if (std::isnan((*v)(i))) return std::string("limits: ") + name + " is NaN";
+  }
+  for (Eigen::Index i = 0; i < nu; ++i) {
+    const std::string in = " for input " + std::to_string(i + 1);
+    if (du_min(i) > 0.0 || du_max(i) < 0.0) return "limits: du_min <= 0 <= du_max must hold" + in + " (holding the input must be allowed)";
+    if (u_min(i) > u_max(i)) return "limits: u_min > u_max" + in;
+  }
+  return std::nullopt;
 }
 
 std::string MoveLimits::validate(const MoveProblemDims& dims) const {

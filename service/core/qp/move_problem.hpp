@@ -21,6 +21,7 @@
 #include <array>
 #include <cstdint>
 #include <limits>
+#include <optional>
 #include <string>
 
 namespace armpc::qp {
@@ -39,8 +40,11 @@ struct MoveProblemDims {
   std::string validate() const;
 };
 
-/// Input limits (length nu each; +-infinity allowed) and soft output limits (length
-/// n_soft_rows; +-infinity allowed; ignored when there are no soft rows).
+/// The one move-limits type, of a loop (armpc::MoveLimits: its inputs' limits, no soft rows;
+/// its soft output limits are OutputLimits, per output) and of a move problem (the chain's:
+/// the loop's input limits plus one soft limit per soft row, LoopController::chain_limits).
+/// Input limits: length nu each, +-infinity allowed; soft output limits: length n_soft_rows,
+/// +-infinity allowed, empty (ignored) when there are no soft rows.
 /// Rate limits must bracket zero (du_min <= 0 <= du_max): a rate range that excludes holding
 /// the input makes the hard problem infeasible over any long horizon, so it is rejected.
 struct MoveLimits {
@@ -51,15 +55,24 @@ struct MoveLimits {
   /// Limits with no bounds at all for the given dims (every entry +-infinity).
   static MoveLimits unbounded(const MoveProblemDims& dims);
   std::string validate(const MoveProblemDims& dims) const;
+
+  /// A loop's limits without any bound: nu inputs at +-infinity, no soft rows.
+  static MoveLimits unlimited(int nu);
+  /// Whether any input limit (du or u) is finite.
+  bool any_finite() const;
+  /// A loop's input limits for nu inputs (the soft rows are not looked at); nullopt when valid,
+  /// else what is wrong ("limits: ..." naming the key and the input).
+  std::optional<std::string> validate(int nu) const;
 };
 
-/// The stages of the chain, in the order they are tried.
+/// The stages of the chain, in the order they are tried. Their names are the ones the wire's
+/// SolverPath, the monitor's metrics and --inject-solver-failure use (one spelling each).
 enum class Stage : std::uint8_t { shortcut = 0, active_set = 1, ipopt = 2, nlopt = 3, clip = 4 };
 inline constexpr int kStageCount = 5;
 constexpr std::uint32_t stage_bit(Stage s) { return 1u << static_cast<unsigned>(s); }
 inline constexpr std::uint32_t kAllStages = 0x1Fu;
 inline constexpr std::array<EnumName<Stage>, kStageCount> kStageNames{{{Stage::shortcut, "shortcut"},
-                                                                        {Stage::active_set, "active_set"},
+                                                                        {Stage::active_set, "active-set"},
                                                                         {Stage::ipopt, "ipopt"},
                                                                         {Stage::nlopt, "nlopt"},
                                                                         {Stage::clip, "clip"}}};

@@ -10,6 +10,7 @@
 #include "core/control/loop_controller.hpp"
 #include "core/control/state_space.hpp"
 #include "core/sim/plant.hpp"
+#include "support/plant_fixtures.hpp"
 
 using namespace armpc;
 
@@ -289,9 +290,7 @@ TEST(Observer, DeadbeatIsNilpotentAndKalmanSatisfiesRiccati) {
 TEST(HorizonExtension, RecursiveEqualsDirectSolve) {
   std::mt19937 rng(5);
   std::normal_distribution<double> nd(0.0, 1.0);
-  TransferMatrix p2{2, 2, {}};
-  p2.channels = {c2d_zero_order_hold({12.8}, {16.7, 1.0}, 1.0, 1), c2d_zero_order_hold({-18.9}, {21.0, 1.0}, 1.0, 3),
-                 c2d_zero_order_hold({6.6}, {10.9, 1.0}, 1.0, 7), c2d_zero_order_hold({-19.4}, {14.4, 1.0}, 1.0, 3)};
+  const TransferMatrix p2 = armpc::test::wood_berry();
   for (const TransferMatrix& tm : {thesis_plant(), p2}) {
     const ArmarkovModel model = armarkov_from_transfer_matrix(tm, 10, minimum_residual_order(tm));
     for (int m : {1, 2, 3})
@@ -317,5 +316,74 @@ TEST(HorizonExtension, RecursiveEqualsDirectSolve) {
           EXPECT_LT((ux - u1).cwiseAbs().maxCoeff(), 1e-10 * std::max(1.0, u1.cwiseAbs().maxCoeff()));
         }
       }
+  }
+}
+
+// A loop whose second (and third) controller differs from the first only in M derives it by the
+// extension: its gains, Hessian and moves equal the direct design's, with and without limits.
+TEST(HorizonExtension, TheLoopDerivesALongerHorizonAndItEqualsTheDirectDesign) {
+  const TransferMatrix p2 = armpc::test::wood_berry();
+  std::mt19937 rng(11);
+  std::normal_distribution<double> nd(0.0, 1.0);
+  for (const TransferMatrix& tm : {thesis_plant(), p2}) {
+    LoopDesign design;
+    design.model = armarkov_from_transfer_matrix(tm, 10, minimum_residual_order(tm));
+    ControllerTuning t;
+    t.id = "short";
+    t.prediction_horizon = 12;
+    t.control_horizon = 1;
+    t.move_weight = Vector::Constant(tm.nu, 0.3);
+    t.output_weight = Vector::LinSpaced(tm.ny, 1.0, 2.0);
+    t.steady_state_weight = 0.5;
+    t.steady_state_weight_2 = 0.2;
+    ControllerTuning longer = t, longest = t, other = t;
+    longer.id = "longer";
+    longer.control_horizon = 3;
+    longest.id = "longest";
+    longest.control_horizon = 5;
+    other.move_weight *= 2.0;  // differs in a weight: designed directly
+    design.controllers = {t, longer, longest};
+    for (const bool limited : {false, true}) {
+      design.limits = MoveLimits::unlimited(tm.nu);
+      if (limited) design.limits.du_max = Vector::Constant(tm.nu, 0.05);
+      LoopController loop(design);
+      EXPECT_FALSE(loop.controller(0).derived_by_extension());
+      for (std::size_t i : {1u, 2u}) {
+        const ControllerDesign& derived = loop.controller(i);
+        ASSERT_TRUE(derived.derived_by_extension()) << i;
+        const ControllerDesign direct(design.model, design.controllers[i]);
+        const double scale = std::max(1.0, direct.gain_error().cwiseAbs().maxCoeff());
+        EXPECT_LT((derived.gain_error() - direct.gain_error()).cwiseAbs().maxCoeff(), 1e-10 * scale) << i;
+        EXPECT_LT((derived.gain_steady_state() - direct.gain_steady_state()).cwiseAbs().maxCoeff(),
+                  1e-10 * std::max(1.0, direct.gain_steady_state().cwiseAbs().maxCoeff()))
+            << i;
+        EXPECT_EQ(derived.hessian(), direct.hessian()) << i;
+      }
+      // Every controller's moves against a loop of the direct designs: the same controllers
+      // longest first, where none extends an earlier one.
+      LoopDesign direct_design = design;
+      direct_design.controllers = {longest, longer, t};
+      LoopController reference(direct_design);
+      for (std::size_t i = 0; i < 3; ++i) ASSERT_FALSE(reference.controller(i).derived_by_extension()) << i;
+      const Vector y0 = Vector::Zero(tm.ny), u0 = Vector::Zero(tm.nu);
+      loop.reset(y0, u0);
+      reference.reset(y0, u0);
+      Vector u = u0;
+      for (int k = 0; k < 20; ++k) {
+        const Vector y = Vector::NullaryExpr(tm.ny, [&] { return 0.1 * nd(rng); });
+        const Vector r = Vector::Constant(tm.ny, 1.0);
+        const LoopMove& a = loop.step(y, u, r, 0.5);
+        const LoopMove& b = reference.step(y, u, r, 0.5);
+        for (std::size_t i = 0; i < 3; ++i)
+          EXPECT_LT((a.controller_moves[i] - b.controller_moves[2 - i]).cwiseAbs().maxCoeff(), 1e-9)
+              << "k " << k << " controller " << i << (limited ? " limited" : "");
+        u = a.u;
+      }
+    }
+    // Weights that differ are not a horizon extension.
+    EXPECT_FALSE(extends_horizon_of(other, t, tm.ny, tm.nu));
+    EXPECT_FALSE(extends_horizon_of(t, longer, tm.ny, tm.nu));  // shorter
+    EXPECT_TRUE(extends_horizon_of(longer, t, tm.ny, tm.nu));
+    EXPECT_THROW(ControllerDesign(ControllerDesign(design.model, t), design.model, other), DesignError);
   }
 }
