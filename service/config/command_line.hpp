@@ -7,8 +7,13 @@
 
 #include <CLI/CLI.hpp>
 
+#include <array>
+#include <cstddef>
+#include <map>
 #include <optional>
 #include <string>
+
+#include "core/enum_names.hpp"
 
 namespace armpc::config {
 
@@ -24,5 +29,14 @@ void add_version_flag(CLI::App& app, const std::string& program);
 // --help or --version, exit_command_line_error after any error, the message on stderr),
 // nothing when it should go on.
 std::optional<int> parse_command_line(CLI::App& app, int argc, const char* const* argv);
+
+// An enum's name table (core/enum_names.hpp) as CLI11's choices for an option of that enum
+// (CLI::CheckedTransformer): the command line spells every value as files and reports do.
+template <class E, std::size_t N>
+std::map<std::string, E> cli_choices(const std::array<EnumName<E>, N>& table) {
+  std::map<std::string, E> choices;
+  for (const EnumName<E>& entry : table) choices.emplace(entry.name, entry.value);
+  return choices;
+}
 
 }  // namespace armpc::config

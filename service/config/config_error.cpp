@@ -12,11 +12,19 @@ std::string format_error(const std::string& file, int line, const std::string& k
 }
 }  // namespace
 
+std::string SourceLocation::to_string() const { return line > 0 ? file + ":" + std::to_string(line) : file; }
+
 ConfigError::ConfigError(std::string file, int line, std::string key_path, std::string message)
     : std::runtime_error(format_error(file, line, key_path, message)),
       file_(std::move(file)),
       line_(line),
       key_path_(std::move(key_path)),
       message_(std::move(message)) {}
+
+ConfigError::ConfigError(const SourceLocation& where, std::string message)
+    : ConfigError(where.file, where.line, where.key_path, std::move(message)) {}
+
+ConfigError::ConfigError(const SourceLocation& where, std::string key, std::string message)
+    : ConfigError(where.file, where.line, std::move(key), std::move(message)) {}
 
 }  // namespace armpc::config

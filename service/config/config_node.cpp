@@ -223,7 +223,11 @@ std::string ConfigNode::as_enum(std::initializer_list<const char*> choices) cons
   if (is_scalar())
     for (const auto& c : all)
       if (node_.Scalar() == c) return c;
-  fail("expected one of (" + join(all) + "), got " + describe());
+  fail_choices(all);
+}
+
+void ConfigNode::fail_choices(const std::vector<std::string>& choices) const {
+  fail("expected one of (" + join(choices) + "), got " + describe());
 }
 
 Vector ConfigNode::as_vector(int size, bool broadcast, const std::string& what, bool allow_infinite) const {

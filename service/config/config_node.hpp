@@ -5,15 +5,18 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <array>
 #include <climits>
 #include <filesystem>
 #include <initializer_list>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "config/config_error.hpp"
 #include "core/common.hpp"
+#include "core/enum_names.hpp"
 #include "core/model/transfer_function.hpp"
 
 namespace armpc::config {
@@ -35,6 +38,8 @@ class ConfigNode {
   const std::string& path() const { return path_; }
   /// 1-based line of the node (of the enclosing mapping when the key is missing); 0 when unknown.
   int line() const;
+  /// File, line and key path together, for a check made after parsing (LoopConfig::source).
+  SourceLocation location() const { return {file_, line(), path_}; }
   /// Directory of the file the node was read from: relative file names inside resolve against it.
   const std::filesystem::path& base_dir() const { return base_dir_; }
 
@@ -47,6 +52,8 @@ class ConfigNode {
   std::string describe() const;
 
   [[noreturn]] void fail(const std::string& message) const;
+  /// "expected one of (a, b, ...), got ..." at this node.
+  [[noreturn]] void fail_choices(const std::vector<std::string>& choices) const;
 
   // Mappings.
   /// Require a mapping whose keys are all in `allowed` (and none repeated); the error names the
@@ -78,6 +85,14 @@ class ConfigNode {
   std::string as_string() const;
   /// One of `choices` (the error lists them).
   std::string as_enum(std::initializer_list<const char*> choices) const;
+  /// The value of `table` (core/enum_names.hpp) this scalar spells; the error lists the table's
+  /// names, in its order.
+  template <class E, std::size_t N>
+  E as_enum(const std::array<EnumName<E>, N>& table) const {
+    if (is_scalar())
+      if (const std::optional<E> value = parse_name(table, node_.Scalar())) return *value;
+    fail_choices(names_of(table));
+  }
 
   // Arrays.
   /// `size` numbers: a list of exactly `size`, or (broadcast) one number for all. `what` names

@@ -50,14 +50,7 @@ Polynomial observer(const ConfigNode& node) {
 
 }  // namespace
 
-const char* to_string(SupervisorLostAction a) {
-  switch (a) {
-    case SupervisorLostAction::keep: return "keep";
-    case SupervisorLostAction::failsafe: return "failsafe";
-    case SupervisorLostAction::hold: return "hold";
-  }
-  return "unknown";
-}
+const char* to_string(SupervisorLostAction a) { return name_in(kSupervisorLostActionNames, a, "unknown"); }
 
 ControllerTuning parse_controller(const ConfigNode& node, std::size_t index, int ny, int nu) {
   node.expect_keys({"id", "prediction_horizon", "control_horizon", "output_weight", "move_weight",
@@ -116,9 +109,7 @@ ControllerTuning parse_controller(const ConfigNode& node, std::size_t index, int
               " exceeds prediction_horizon (N2) = " + std::to_string(t.prediction_horizon) + " (0 means N2)");
   }
   if (node.has("beyond_disturbance_horizon"))
-    t.beyond_disturbance_horizon = node["beyond_disturbance_horizon"].as_enum({"hold", "fade"}) == "hold"
-                                       ? DisturbanceBeyondHorizon::hold
-                                       : DisturbanceBeyondHorizon::fade;
+    t.beyond_disturbance_horizon = node["beyond_disturbance_horizon"].as_enum(kDisturbanceBeyondHorizonNames);
   if (auto e = t.validate(ny, nu)) node.fail(*e);
   return t;
 }
@@ -272,12 +263,102 @@ static SeqWindows parse_seq_windows(const ConfigNode& node) {
   return w;
 }
 
+namespace {
+
+// "a, b or c": the choices as a message lists them.
+std::string in_words(const std::vector<std::string>& names) {
+  std::string words;
+  for (std::size_t i = 0; i < names.size(); ++i) words += (i == 0 ? "" : i + 1 == names.size() ? " or " : ", ") + names[i];
+  return words;
+}
+
+// `solver`: the chain's time budget (half of Ts by default), Ipopt's iterations, the mode and
+// the audit's share and tolerance.
+void parse_solver(const ConfigNode& node, LoopConfig& lc) {
+  // A move is due every interval: the solver chain gets half of Ts by default (the rest is for
+  // the wire and the other loops of the worker). When the budget is spent the chain stops
+  // descending and clips; Ipopt and NLopt get what is left of it as their own time limit.
+  double time_budget = 0.5 * lc.sample_time;
+  if (node.has("solver")) {
+    const ConfigNode s = node["solver"];
+    s.expect_keys({"time_budget", "ipopt_max_iterations", "mode", "audit_share", "audit_tolerance"});
+    if (s.has("time_budget")) {
+      time_budget = s["time_budget"].as_seconds();
+      if (!(time_budget > 0.0 && time_budget <= lc.sample_time))
+        s["time_budget"].fail("time_budget must be in (0, sample_time = " + num(lc.sample_time) + "] seconds, got " +
+                              num(time_budget));
+    }
+    if (s.has("ipopt_max_iterations")) lc.design.solver.ipopt_max_iterations = s["ipopt_max_iterations"].as_int(1, 100000);
+    if (s.has("mode") && !qp::parse_solver_mode(s["mode"].as_string(), lc.solver_mode))
+      s["mode"].fail("mode must be " + in_words(names_of(qp::kSolverModeNames)) + ", got '" + s["mode"].as_string() + "'");
+    lc.design.solver.stages = qp::stages_of(lc.solver_mode);
+    if (s.has("audit_share") || s.has("audit_tolerance")) {
+      if (lc.solver_mode != qp::SolverMode::audit)
+        s.fail("audit_share and audit_tolerance need mode: audit");
+      if (s.has("audit_share")) {
+        lc.audit.share = s["audit_share"].as_double();
+        if (!(lc.audit.share > 0.0 && lc.audit.share <= 1.0))
+          s["audit_share"].fail("audit_share must be in (0, 1], got " + num(lc.audit.share));
+      }
+      if (s.has("audit_tolerance")) {
+        lc.audit.tolerance = s["audit_tolerance"].as_double();
+        if (!(lc.audit.tolerance > 0.0 && lc.audit.tolerance < 1.0))
+          s["audit_tolerance"].fail("audit_tolerance must be in (0, 1), got " + num(lc.audit.tolerance));
+      }
+    }
+  }
+  lc.design.solver.time_budget_ns = static_cast<std::int64_t>(time_budget * 1e9);
+  // Every Move reports each controller's solve time (ControllerSolve.solve_time_ns).
+  lc.design.solver.measure_time = true;
+}
+
+// `certification` (the level a blend needs; true and false are aliases) and `supervisor` (what
+// a lost supervisor means).
+void parse_certification_and_supervisor(const ConfigNode& node, LoopConfig& lc) {
+  if (node.has("certification")) {
+    const ConfigNode c = node["certification"];
+    c.expect_keys({"require", "sdp_max_states"});
+    if (c.has("sdp_max_states")) lc.certification.options.sdp_max_states = c["sdp_max_states"].as_int(0, 1000);
+    if (c.has("require")) {
+      // A level by its name, or the YAML aliases true (frozen: some certificate) and false (none).
+      const ConfigNode r = c["require"];
+      const std::string text = r.is_scalar() ? r.yaml().Scalar() : std::string();
+      if (text == "true" || text == "false") {
+        lc.certification.require = text == "true" ? CertificateLevel::frozen : CertificateLevel::none;
+      } else if (const auto level = parse_name(kCertificateLevelNames, text); level && r.is_scalar()) {
+        lc.certification.require = *level;
+      } else {
+        std::vector<std::string> choices = names_of(kCertificateLevelNames);
+        std::reverse(choices.begin(), choices.end());  // strongest first, as configuration.md lists them
+        choices.insert(choices.end(), {"true", "false"});
+        r.fail_choices(choices);
+      }
+    }
+  }
+  if (node.has("supervisor")) {
+    const ConfigNode sv = node["supervisor"];
+    sv.expect_keys({"on_liveliness_lost", "failsafe_alpha"});
+    if (sv.has("on_liveliness_lost")) {
+      lc.supervisor.on_liveliness_lost = sv["on_liveliness_lost"].as_enum(kSupervisorLostActionNames);
+      if (lc.supervisor.on_liveliness_lost == SupervisorLostAction::failsafe && lc.design.controllers.size() == 1)
+        sv["on_liveliness_lost"].fail("failsafe needs two or three controllers; this loop has one");
+    }
+    if (sv.has("failsafe_alpha")) {
+      if (lc.design.controllers.size() != 2)
+        sv["failsafe_alpha"].fail("failsafe_alpha is for two controllers (three go to the fail-safe controller)");
+      lc.supervisor.failsafe_alpha = sv["failsafe_alpha"].as_double_in(0.0, 1.0);
+    }
+  }
+}
+
+}  // namespace
+
 LoopConfig parse_loop(const ConfigNode& node) {
   node.expect_keys({"loop_id", "plant", "description", "sample_time", "model", "controllers", "limits", "alpha", "failsafe",
                     "timeouts", "seq_window", "measurement_range", "setpoint", "certification", "solver", "supervisor", "input_names",
                     "output_names", "trend", "performance", "reference_preview", "output_service"});
   LoopConfig lc;
-  lc.source = node.file() + ":" + std::to_string(node.line());
+  lc.source = node.location();
   const ConfigNode id = node.required("loop_id");
   lc.loop_id = id.as_string();
   if (auto e = identifier_problem(lc.loop_id, "loop_id")) id.fail(*e);
@@ -291,12 +372,7 @@ LoopConfig parse_loop(const ConfigNode& node) {
   lc.model = parse_model(node.required("model"), lc.sample_time);
   lc.design.model = lc.model.model;
   const int ny = lc.design.model.ny(), nu = lc.design.model.nu();
-  const ConfigNode controllers = node.required("controllers");
-  lc.design.controllers = parse_controllers(controllers, ny, nu);
-  check_steady_state_weights(controllers, lc.design.controllers, lc.design.model);
-  lc.design.limits = parse_limits(node["limits"], nu);
-  lc.design.output_limits = parse_output_limits(node["limits"], ny);
-  if (node.has("reference_preview")) lc.design.reference_preview = node["reference_preview"].as_bool();
+  lc.controllers_source = parse_controllers_and_limits(node, lc.design).location();
   if (node.has("alpha")) lc.alpha = node["alpha"].as_double_in(0.0, 1.0);
   if (node.has("failsafe")) {
     if (lc.design.controllers.size() != 3) node["failsafe"].fail("failsafe needs three controllers (the third is the fail-safe)");
@@ -332,69 +408,8 @@ LoopConfig parse_loop(const ConfigNode& node) {
                   " is outside measurement_range [" + num(lo) + ", " + num(hi) + "]: the output cannot be measured there");
     }
   }
-  // A move is due every interval: the solver chain gets half of Ts by default (the rest is for
-  // the wire and the other loops of the worker). When the budget is spent the chain stops
-  // descending and clips; Ipopt and NLopt get what is left of it as their own time limit.
-  double time_budget = 0.5 * lc.sample_time;
-  if (node.has("solver")) {
-    const ConfigNode s = node["solver"];
-    s.expect_keys({"time_budget", "ipopt_max_iterations", "mode", "audit_share", "audit_tolerance"});
-    if (s.has("time_budget")) {
-      time_budget = s["time_budget"].as_seconds();
-      if (!(time_budget > 0.0 && time_budget <= lc.sample_time))
-        s["time_budget"].fail("time_budget must be in (0, sample_time = " + num(lc.sample_time) + "] seconds, got " +
-                              num(time_budget));
-    }
-    if (s.has("ipopt_max_iterations")) lc.design.solver.ipopt_max_iterations = s["ipopt_max_iterations"].as_int(1, 100000);
-    if (s.has("mode") && !qp::parse_solver_mode(s["mode"].as_string(), lc.solver_mode))
-      s["mode"].fail("mode must be chain, ipopt or audit, got '" + s["mode"].as_string() + "'");
-    lc.design.solver.stages = qp::stages_of(lc.solver_mode);
-    if (s.has("audit_share") || s.has("audit_tolerance")) {
-      if (lc.solver_mode != qp::SolverMode::audit)
-        s.fail("audit_share and audit_tolerance need mode: audit");
-      if (s.has("audit_share")) {
-        lc.audit.share = s["audit_share"].as_double();
-        if (!(lc.audit.share > 0.0 && lc.audit.share <= 1.0))
-          s["audit_share"].fail("audit_share must be in (0, 1], got " + num(lc.audit.share));
-      }
-      if (s.has("audit_tolerance")) {
-        lc.audit.tolerance = s["audit_tolerance"].as_double();
-        if (!(lc.audit.tolerance > 0.0 && lc.audit.tolerance < 1.0))
-          s["audit_tolerance"].fail("audit_tolerance must be in (0, 1), got " + num(lc.audit.tolerance));
-      }
-    }
-  }
-  lc.design.solver.time_budget_ns = static_cast<std::int64_t>(time_budget * 1e9);
-  // Every Move reports each controller's solve time (ControllerSolve.solve_time_ns).
-  lc.design.solver.measure_time = true;
-  if (node.has("certification")) {
-    const ConfigNode c = node["certification"];
-    c.expect_keys({"require", "sdp_max_states"});
-    if (c.has("sdp_max_states")) lc.certification.options.sdp_max_states = c["sdp_max_states"].as_int(0, 1000);
-    if (c.has("require")) {
-      const std::string level = c["require"].as_enum({"switching", "frozen", "none", "true", "false"});
-      lc.certification.require = level == "switching" ? CertificateLevel::switching
-                                 : level == "none" || level == "false" ? CertificateLevel::none
-                                                                       : CertificateLevel::frozen;
-    }
-  }
-  if (node.has("supervisor")) {
-    const ConfigNode sv = node["supervisor"];
-    sv.expect_keys({"on_liveliness_lost", "failsafe_alpha"});
-    if (sv.has("on_liveliness_lost")) {
-      const std::string a = sv["on_liveliness_lost"].as_enum({"keep", "failsafe", "hold"});
-      lc.supervisor.on_liveliness_lost = a == "keep"       ? SupervisorLostAction::keep
-                                         : a == "failsafe" ? SupervisorLostAction::failsafe
-                                                           : SupervisorLostAction::hold;
-      if (lc.supervisor.on_liveliness_lost == SupervisorLostAction::failsafe && lc.design.controllers.size() == 1)
-        sv["on_liveliness_lost"].fail("failsafe needs two or three controllers; this loop has one");
-    }
-    if (sv.has("failsafe_alpha")) {
-      if (lc.design.controllers.size() != 2)
-        sv["failsafe_alpha"].fail("failsafe_alpha is for two controllers (three go to the fail-safe controller)");
-      lc.supervisor.failsafe_alpha = sv["failsafe_alpha"].as_double_in(0.0, 1.0);
-    }
-  }
+  parse_solver(node, lc);
+  parse_certification_and_supervisor(node, lc);
   if (node.has("trend")) {
     const ConfigNode t = node["trend"];
     t.expect_keys({"decimation"});
@@ -412,12 +427,18 @@ LoopConfig parse_loop(const ConfigNode& node) {
   lc.input_names = names("input_names", nu, lc.model.metadata.input_names, "u");
   lc.output_names = names("output_names", ny, lc.model.metadata.output_names, "y");
   if (auto e = lc.design.validate()) node.fail(*e);
-  try {
-    LoopController check(lc.design);  // every design error surfaces here, with the loop's line
-  } catch (const DesignError& e) {
-    controllers.fail(std::string("the controller design failed: ") + e.what());
-  }
   return lc;
+}
+
+ConfigNode parse_controllers_and_limits(const ConfigNode& node, LoopDesign& design) {
+  const int ny = design.model.ny(), nu = design.model.nu();
+  ConfigNode controllers = node.required("controllers");
+  design.controllers = parse_controllers(controllers, ny, nu);
+  check_steady_state_weights(controllers, design.controllers, design.model);
+  design.limits = parse_limits(node["limits"], nu);
+  design.output_limits = parse_output_limits(node["limits"], ny);
+  if (node.has("reference_preview")) design.reference_preview = node["reference_preview"].as_bool();
+  return controllers;
 }
 
 LoopConfig parse_loop(const YAML::Node& node, const ParseContext& context) {
@@ -428,13 +449,26 @@ LoopConfig parse_loop(const YAML::Node& node, const ParseContext& context) {
 std::vector<LoopConfig> parse_loops(const ConfigNode& list) {
   if (!list.is_sequence() || list.size() == 0) list.fail("expected a list of loops, got " + list.describe());
   std::vector<LoopConfig> loops;
-  for (std::size_t i = 0; i < list.size(); ++i) {
-    loops.push_back(parse_loop(list.at(i)));
-    for (std::size_t j = 0; j < i; ++j)
-      if (loops[j].loop_id == loops[i].loop_id)
-        list.at(i)["loop_id"].fail("loop_id \"" + loops[i].loop_id + "\" is already used at " + loops[j].source);
-  }
+  for (std::size_t i = 0; i < list.size(); ++i) loops.push_back(parse_loop(list.at(i)));
+  if (const auto twice = duplicate_loop_id(loops))
+    list.at(twice->second)["loop_id"].fail("loop_id \"" + loops[twice->second].loop_id + "\" is already used at " +
+                                           loops[twice->first].source.to_string());
   return loops;
+}
+
+std::optional<std::pair<std::size_t, std::size_t>> duplicate_loop_id(const std::vector<LoopConfig>& loops) {
+  std::vector<std::size_t> order(loops.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  // By id, then by position: equal ids end up adjacent, the earlier definition first.
+  std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+    return loops[a].loop_id != loops[b].loop_id ? loops[a].loop_id < loops[b].loop_id : a < b;
+  });
+  std::optional<std::pair<std::size_t, std::size_t>> first;
+  for (std::size_t k = 1; k < order.size(); ++k)
+    if (loops[order[k]].loop_id == loops[order[k - 1]].loop_id &&
+        (!first || order[k] < first->second))  // the earliest second definition in the file
+      first = std::make_pair(order[k - 1], order[k]);
+  return first;
 }
 
 std::vector<LoopConfig> parse_loops_file(const ConfigNode& root) {

@@ -5,6 +5,8 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <optional>
+#include <utility>
 #include <string>
 #include <vector>
 
@@ -73,6 +75,8 @@ struct CertificationPolicy {
 /// What a loop does when the writer of its last applied Tuning (its supervisor) loses DDS
 /// liveliness: the supervisor process died or left (Tuning liveliness lease, dds/qos.hpp).
 enum class SupervisorLostAction { keep, failsafe, hold };
+inline constexpr std::array<EnumName<SupervisorLostAction>, 3> kSupervisorLostActionNames{
+    {{SupervisorLostAction::keep, "keep"}, {SupervisorLostAction::failsafe, "failsafe"}, {SupervisorLostAction::hold, "hold"}}};
 struct SupervisorPolicy {
   /// keep: alpha and the pair stay as last ordered (logged). failsafe: two controllers go to
   /// alpha = failsafe_alpha on the pair (0, 1); three go entirely to the fail-safe controller
@@ -129,7 +133,11 @@ struct LoopConfig {
   std::vector<std::string> input_names;   ///< nu names (default: the model file's, else u1 ..)
   std::vector<std::string> output_names;  ///< ny names (default: the model file's, else y1 ..)
   std::string description;
-  std::string source;  ///< `file:line` where the loop is defined, for messages at run time
+  /// Where the loop is defined (its mapping), and where its controllers are: a check made when
+  /// the loop is designed and certified (LoopRuntime) names the same file, line and key a
+  /// parser would. Empty in a LoopConfig built in code.
+  SourceLocation source;
+  SourceLocation controllers_source;
 };
 
 /// Where a bare YAML node came from, for parse_loop on a document read elsewhere.
@@ -147,6 +155,10 @@ std::vector<ControllerTuning> parse_controllers(const ConfigNode& node, int ny, 
 /// a controller with steady_state_weight > 0 on such a model fails at its steady_state_weight key.
 void check_steady_state_weights(const ConfigNode& controllers, const std::vector<ControllerTuning>& tunings,
                                 const ArmarkovModel& model);
+/// The keys a loop and a simulation share (design.model set first): `controllers` (with the
+/// steady-state weight check), `limits` (input and soft output) and `reference_preview`, into
+/// design. Returns the controllers node (where a design error is reported).
+ConfigNode parse_controllers_and_limits(const ConfigNode& node, LoopDesign& design);
 /// du_min, du_max, u_min, u_max (each a number for all inputs or one per input; .inf allowed).
 /// An absent node gives unlimited limits.
 MoveLimits parse_limits(const ConfigNode& node, int nu);
@@ -158,9 +170,16 @@ OutputLimits parse_output_limits(const ConfigNode& node, int ny);
 /// entries or one per entry, .inf allowed; min <= max. An absent node gives an unbounded range.
 MeasurementRange parse_measurement_range(const ConfigNode& node, int ny, int nu);
 
-/// One loop mapping. Also designs the controllers, so any design error is a ConfigError here.
+/// One loop mapping: every check a loop's keys need on their own and together. The checks that
+/// need the design itself (the controllers' design, the audit's chain, the certificates a blend
+/// needs) are made once, where the loop is designed (LoopRuntime, shared by --check-config and
+/// start-up), and name `source` / `controllers_source`.
 LoopConfig parse_loop(const ConfigNode& node);
 LoopConfig parse_loop(const YAML::Node& node, const ParseContext& context);
+/// Indices (first, second) of the first loop_id used twice (second the later one), in
+/// O(N log N); nullopt when every loop_id is distinct. The one duplicate check, for parsed
+/// lists (parse_loops) and lists built in code (runtime::LoopRegistry).
+std::optional<std::pair<std::size_t, std::size_t>> duplicate_loop_id(const std::vector<LoopConfig>& loops);
 /// A list of loops with distinct loop_id.
 std::vector<LoopConfig> parse_loops(const ConfigNode& list);
 /// A loops file: a mapping with the single key `loops`.

@@ -11,24 +11,16 @@
 #include <vector>
 
 #include "config/config_node.hpp"
+#include "core/ident/model_metadata.hpp"
 #include "core/model/armarkov_model.hpp"
 #include "core/model/realization.hpp"
 #include "core/model/transfer_function.hpp"
 
 namespace armpc::config {
 
-/// What a model file carries besides the blocks.
-struct ModelMetadata {
-  double sample_time = 0.0;               ///< Ts of the model (> 0 in a model file)
-  std::vector<std::string> input_names;   ///< nu names; empty means u1 .. u_nu
-  std::vector<std::string> output_names;  ///< ny names; empty means y1 .. y_ny
-  std::string description;               ///< free text (e.g. how it was identified)
-  /// Per output C_i(z^-1) = [1, c_1 .. c_nc] of the disturbance model (thesis 7.1); empty: C = 1.
-  std::vector<Polynomial> noise_model;
-  /// A minimal state-space model of the same plant (ERA from the identified Markov blocks, 9.9),
-  /// for free-run simulation: it has none of the ARMarkov form's extra poles.
-  std::optional<Realization> realization;
-};
+/// What a model file carries besides the blocks: names, Ts, description, noise model and
+/// realization (the trends and scales of the type are the identification's, not written).
+using ModelMetadata = ident::ModelMetadata;
 
 /// The `format` value model files carry.
 inline constexpr const char* kModelFileFormat = "armpc-model-1";

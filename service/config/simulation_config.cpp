@@ -42,10 +42,7 @@ std::vector<sim::OutputDisturbance> parse_disturbances(const ConfigNode& node, i
     const ConfigNode d = node.at(i);
     d.expect_keys({"shape", "output", "start", "amplitude", "duration"});
     sim::OutputDisturbance od;
-    const std::string shape = d.required("shape").as_enum({"step", "ramp", "pulse"});
-    od.shape = shape == "step" ? sim::DisturbanceShape::step
-               : shape == "ramp" ? sim::DisturbanceShape::ramp
-                                 : sim::DisturbanceShape::pulse;
+    od.shape = d.required("shape").as_enum(sim::kDisturbanceShapeNames);
     od.output = d.required("output").as_int(1, ny) - 1;
     od.start = d.required("start").as_integer(0, samples - 1);
     od.amplitude = d.required("amplitude").as_double();
@@ -136,12 +133,7 @@ SimulationConfig parse_simulation(const ConfigNode& root) {
     model.fail("the model is " + std::to_string(ny) + "x" + std::to_string(nu) + " (ny x nu) but the plant is " +
                std::to_string(s.plant.ny) + "x" + std::to_string(s.plant.nu));
 
-  const ConfigNode controllers = root.required("controllers");
-  s.loop.controllers = parse_controllers(controllers, ny, nu);
-  check_steady_state_weights(controllers, s.loop.controllers, s.loop.model);
-  s.loop.limits = parse_limits(root["limits"], nu);
-  s.loop.output_limits = parse_output_limits(root["limits"], ny);
-  if (root.has("reference_preview")) s.loop.reference_preview = root["reference_preview"].as_bool();
+  const ConfigNode controllers = parse_controllers_and_limits(root, s.loop);
   s.loop.solver.measure_time = true;  // the trace and the summary report every solve's time
 
   const std::string per_output = "ny = " + std::to_string(ny) + " entries (one per output)";

@@ -44,20 +44,22 @@ Certificate swapped(Certificate c) {
   return c;
 }
 
-// "file:line" of LoopConfig::source, split for ConfigError.
+// A refusal of the loop's configuration at its key `key` (relative to the loop), at the line
+// the loop is defined on (LoopConfig::source).
 config::ConfigError config_error(const config::LoopConfig& c, const std::string& key, const std::string& message) {
-  std::string file = c.source;
-  int line = 0;
-  const auto colon = c.source.rfind(':');
-  if (colon != std::string::npos) {
-    try {
-      line = std::stoi(c.source.substr(colon + 1));
-      file = c.source.substr(0, colon);
-    } catch (const std::exception&) {
-      line = 0;
-    }
+  return config::ConfigError(c.source, key, message);
+}
+
+// The loop's one design. A design error of a loop read from a file is a configuration error at
+// its controllers (what --check-config and start-up both print); a LoopConfig built in code
+// keeps the DesignError.
+std::unique_ptr<LoopController> design_loop(const config::LoopConfig& c) {
+  try {
+    return std::make_unique<LoopController>(c.design);
+  } catch (const DesignError& e) {
+    if (c.controllers_source.file.empty()) throw;
+    throw config::ConfigError(c.controllers_source, std::string("the controller design failed: ") + e.what());
   }
-  return config::ConfigError(file, line, key, message);
 }
 
 bool strictly_between(double a) { return a > 0.0 && a < 1.0; }
@@ -88,7 +90,7 @@ void certify_design(const config::LoopConfig& config, const LoopController& cont
 }  // namespace
 
 LoopRuntime::LoopRuntime(const config::LoopConfig& config, CertificateCache* cache)
-    : config_(config), full_(std::make_unique<LoopController>(config.design)) {
+    : config_(config), full_(design_loop(config)) {
   ny_ = full_->ny();
   nu_ = full_->nu();
   ts_ns_ = static_cast<std::int64_t>(std::llround(config_.sample_time * 1e9));
@@ -329,12 +331,12 @@ void LoopRuntime::set_move_writer_conflict(bool conflict, const std::string& why
   if (!why.empty()) last_error_ = why;
 }
 
-Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now_ns, std::uint64_t writer,
-                                    std::string_view writer_plant) {
-  audit_pending_ = false;
-  poll_redesign();  // a finished weight change goes in before this interval
+// The edge (docs/design.md section 6): everything that refuses a sample, before any
+// mathematics. nullopt: accepted, with what the acceptance needs in `admitted`.
+std::optional<Outcome> LoopRuntime::refusal(const MeasurementSample& m, std::int64_t now_ns, std::uint64_t writer,
+                                            std::string_view writer_plant, Admission& admitted) {
+  admitted = Admission{};
   if (state_ == LoopState::faulted) return reject(RejectReason::not_permitted, m.seq, "loop is faulted", false);
-  // Validation at the edge, before any mathematics (docs/design.md section 6).
   if (m.y.size() != static_cast<std::size_t>(ny_) || m.u_applied.size() != static_cast<std::size_t>(nu_) ||
       !m.measured_disturbance.empty())
     return reject(RejectReason::dimension, m.seq,
@@ -353,6 +355,8 @@ Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now
   // outputs left exists; the whole sample is refused only when none is.
   const std::uint32_t bad = bad_outputs(m, nullptr, nullptr);
   const std::uint32_t outputs_out = bad ? outputs_out_after(bad) : outputs_out_after(0);
+  admitted.bad = bad;
+  admitted.outputs_out = outputs_out;
   if (bad != 0 && (bad == (1u << ny_) - 1u || state_ == LoopState::waiting || design_for(outputs_out) == nullptr)) {
     RejectReason reason = RejectReason::none;
     std::string why;
@@ -372,6 +376,7 @@ Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now
                              (writer_plant.empty() ? std::string("no plant") : "'" + std::string(writer_plant) + "'") +
                              ")");
   const bool new_writer = writer != writer_ && last_seq_ != 0;
+  admitted.new_writer = new_writer;
   if (new_writer) {
     // Takeover rule: another writer (a restarted plant) gets the loop once its writer has been
     // silent for hold_after_missing intervals, or when the loop is not running.
@@ -382,7 +387,6 @@ Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now
   }
   if (!new_writer && m.seq == last_seq_)
     return reject(RejectReason::duplicate, m.seq, "measurement seq " + std::to_string(m.seq) + " already answered", false);
-  bool resync = false;
   if (!new_writer && last_seq_ != 0 && m.seq > measurement_seq_ceiling(now_ns)) {
     // One implausible seq must not become the loop's last (every later sample would be
     // "reordered"): refused, unless the writer's counter really moved (seq_window.resync).
@@ -394,7 +398,7 @@ Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now
                         std::to_string(last_seq_) + ", at most " + std::to_string(measurement_seq_ceiling(now_ns)) +
                         " now)",
                     false);
-    resync = true;
+    admitted.resync = true;
   }
   if (!new_writer && m.seq < last_seq_)
     return reject(RejectReason::reordered, m.seq,
@@ -405,21 +409,25 @@ Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now
                   "measurement seq " + std::to_string(m.seq) + " is " + std::to_string(static_cast<double>(age) * 1e-9) +
                       " s old; the limit is " + std::to_string(static_cast<double>(max_age_ns_) * 1e-9) + " s",
                   true);
+  return std::nullopt;
+}
 
-  // Accepted.
+// An accepted sample: counters, the sequence (gaps and takeovers re-anchor), y(k) and u(k-1).
+void LoopRuntime::accept(const MeasurementSample& m, std::int64_t now_ns, std::uint64_t writer,
+                         const Admission& admitted) {
   ++counters_.accepted;
   jump_run_ = 0;
-  if (new_writer || last_seq_ == 0) {
+  if (admitted.new_writer || last_seq_ == 0) {
     // A writer's first accepted sample: the seqs before it never reached the loop (refused, or
     // lost at start-up) unless the plant ran before this service came (beyond the window).
     if (m.seq > 1 && m.seq - 1 <= config_.seq_window.measurement) counters_.samples_lost += m.seq - 1;
-    if (new_writer) {  // a new plant connection: a new sequence and a gap
+    if (admitted.new_writer) {  // a new plant connection: a new sequence and a gap
       reanchor_ = true;
       spdlog::warn("loop {}: measurement writer {:x} takes the loop over from {:x} at seq {} (takeover rule: the loop "
                    "was not running or its writer silent for hold_after_missing intervals)",
                    config_.loop_id, writer, writer_, m.seq);
     }
-  } else if (resync) {
+  } else if (admitted.resync) {
     spdlog::warn("loop {}: measurement seq re-synchronised from {} to {} ({} consecutive samples beyond the window)",
                  config_.loop_id, last_seq_, m.seq, config_.seq_window.resync);
     reanchor_ = true;
@@ -434,25 +442,27 @@ Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now
   consecutive_bad_ = 0;
   for (int i = 0; i < ny_; ++i) y_(i) = m.y[static_cast<std::size_t>(i)];
   for (int j = 0; j < nu_; ++j) u_prev_(j) = m.u_applied[static_cast<std::size_t>(j)];
-  LoopController& controller = take_outputs(bad, outputs_out);
+}
 
-  if (supervisor_hold_ || inputs_out_ == (1u << nu_) - 1u) {
-    // Hold (ordered, or no input left in service): no new control action; the move keeps the
-    // applied input. Re-anchor on release.
-    set_state(LoopState::holding);
-    reanchor_ = true;
-    du_.setZero();
-    u_ = u_prev_;
-    LoopMove hold;  // not on the hot path of a running loop
-    hold.du = du_;
-    hold.u = u_;
-    hold.alpha = alpha_;
-    fill_move(m, hold, now_ns, 0, false, false);
-    ++counters_.answered;
-    return Outcome::move;
-  }
+// Hold (ordered, or no input left in service): no new control action; the move keeps the
+// applied input. Re-anchor on release.
+Outcome LoopRuntime::answer_holding(const MeasurementSample& m, std::int64_t now_ns) {
+  set_state(LoopState::holding);
+  reanchor_ = true;
+  du_.setZero();
+  u_ = u_prev_;
+  LoopMove hold;  // not on the hot path of a running loop
+  hold.du = du_;
+  hold.u = u_;
+  hold.alpha = alpha_;
+  fill_move(m, hold, now_ns, 0, false, false);
+  ++counters_.answered;
+  return Outcome::move;
+}
 
-  const auto t0 = std::chrono::steady_clock::now();
+// The interval's mathematics: re-anchor after a gap, the alpha ramp, every controller's move
+// and the blend (LoopController::step; no allocation).
+const LoopMove& LoopRuntime::step(LoopController& controller, std::uint64_t seq) {
   if (reanchor_) {
     // Bumpless start / return from a gap: the model is anchored on the applied input and the
     // current output as a steady operating point.
@@ -462,13 +472,19 @@ Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now
   ramp_alpha();
   double alpha = 0.0, failsafe = 0.0;
   controller_weights(alpha, failsafe);
-  const LoopMove& mv = controller.step(y_, u_prev_, reference_for(m.seq), alpha, failsafe);
+  return controller.step(y_, u_prev_, reference_for(seq), alpha, failsafe);
+}
+
+// The runtime's guard of the applied move (du_, u_ where it changed it) and what it found.
+LoopRuntime::MoveGuard LoopRuntime::guard(const LoopMove& mv) {
+  MoveGuard result;
   // Each controller's move is feasible (the QP chain of core/qp when a limit is finite), and so
   // is their convex blend. The runtime still guards the applied move: it never leaves the
   // limits. A violation beyond rounding is reported as a clip fallback; rounding-level ones
   // (the blend of two moves on a bound) are clamped silently.
   const MoveLimits& lim = full_->design().limits;
-  bool outside = false, clipped = false;
+  bool& outside = result.outside;
+  bool& clipped = result.clipped;
   for (int j = 0; j < nu_; ++j) {
     const double du = mv.du(j), u = mv.u(j);
     auto excess = [](double v, double lo, double hi) { return std::max({lo - v, v - hi, 0.0}); };
@@ -481,24 +497,41 @@ Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now
       const double target = std::clamp(u_prev_(j) + mv.du(j), lim.u_min(j), lim.u_max(j));
       du_(j) = std::clamp(target - u_prev_(j), lim.du_min(j), lim.du_max(j));
     }
-  const auto solve_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count();
   if (outside)  // u = u(k-1) + du exactly when the move was changed.
     for (int j = 0; j < nu_; ++j) u_(j) = u_prev_(j) + du_(j);
-  bool fallback = clipped;
-  for (const auto& r : mv.reports) fallback = fallback || (r.constrained && r.stage == qp::Stage::clip);
-  if (fallback) ++counters_.solver_fallbacks;
   // Saturated: the applied move puts an input on one of its limits (rate or absolute), or a
   // controller is steering u(k-1) back inside them.
-  bool saturated = false;
+  bool& saturated = result.saturated;
   for (const auto& r : mv.reports) saturated = saturated || r.recovering;
   for (int j = 0; j < nu_; ++j) {
     const double du = outside ? du_(j) : mv.du(j), u = outside ? u_(j) : mv.u(j);
     auto on = [](double v, double bound) { return std::isfinite(bound) && std::abs(v - bound) <= 1e-9 * (1.0 + std::abs(bound)); };
     saturated = saturated || on(du, lim.du_min(j)) || on(du, lim.du_max(j)) || on(u, lim.u_min(j)) || on(u, lim.u_max(j));
   }
+  return result;
+}
+
+Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now_ns, std::uint64_t writer,
+                                    std::string_view writer_plant) {
+  audit_pending_ = false;
+  poll_redesign();  // a finished weight change goes in before this interval
+  // validate -> step -> guard -> fill.
+  Admission admitted;
+  if (const std::optional<Outcome> refused = refusal(m, now_ns, writer, writer_plant, admitted)) return *refused;
+  accept(m, now_ns, writer, admitted);
+  LoopController& controller = take_outputs(admitted.bad, admitted.outputs_out);
+  if (supervisor_hold_ || inputs_out_ == (1u << nu_) - 1u) return answer_holding(m, now_ns);
+
+  const auto t0 = std::chrono::steady_clock::now();
+  const LoopMove& mv = step(controller, m.seq);
+  const MoveGuard guarded = guard(mv);
+  const auto solve_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count();
+  bool fallback = guarded.clipped;
+  for (const auto& r : mv.reports) fallback = fallback || (r.constrained && r.stage == qp::Stage::clip);
+  if (fallback) ++counters_.solver_fallbacks;
   set_state(LoopState::running);
-  fill_move(m, mv, now_ns, solve_ns, outside, clipped);
-  record_metrics(solve_ns, mv.prediction_error, saturated);
+  fill_move(m, mv, now_ns, solve_ns, guarded.outside, guarded.clipped);
+  record_metrics(solve_ns, mv.prediction_error, guarded.saturated);
   audit_pending_ = !audits_.empty() && active_ == full_.get();  // the audits re-solve the full design's problems
   ++counters_.answered;
   return Outcome::move;

@@ -193,6 +193,25 @@ class LoopRuntime {
   void ramp_alpha();
   /// alpha / failsafe for LoopController::step from the active pair (or surface).
   void controller_weights(double& alpha, double& failsafe) const;
+  // on_measurement's parts: validate -> step -> guard -> fill.
+  /// What the edge found of an accepted sample.
+  struct Admission {
+    std::uint32_t bad = 0;          ///< outputs with a bad value (they leave the objective)
+    std::uint32_t outputs_out = 0;  ///< the outputs out of service from this sample on
+    bool new_writer = false;        ///< a new Measurement writer takes the loop over
+    bool resync = false;            ///< the writer's seq really jumped (seq_window.resync)
+  };
+  std::optional<Outcome> refusal(const MeasurementSample& m, std::int64_t now_ns, std::uint64_t writer,
+                                 std::string_view writer_plant, Admission& admitted);
+  void accept(const MeasurementSample& m, std::int64_t now_ns, std::uint64_t writer, const Admission& admitted);
+  Outcome answer_holding(const MeasurementSample& m, std::int64_t now_ns);
+  const LoopMove& step(LoopController& controller, std::uint64_t seq);
+  /// outside: the guard replaced the move (du_, u_); clipped: beyond rounding; saturated: an
+  /// input on one of its limits, or a controller steering u(k-1) back inside them.
+  struct MoveGuard {
+    bool outside = false, clipped = false, saturated = false;
+  };
+  MoveGuard guard(const LoopMove& mv);
   /// changed: the runtime's limit guard replaced the move (du_, u_); clipped: beyond rounding.
   void fill_move(const MeasurementSample& m, const LoopMove& mv, std::int64_t now_ns, std::int64_t solve_ns,
                  bool changed, bool clipped);

@@ -10,13 +10,12 @@
 namespace armpc::runtime {
 
 LoopRegistry::LoopRegistry(const std::vector<config::LoopConfig>& loops, std::size_t threads) {
-  // Duplicates first (before any design work), then one sort: 10,000 loops start in
-  // O(N log N) here, not O(N^2 log N).
+  // Duplicates first (before any design work): the parser's check (a parsed list has none), here
+  // for lists built in code. Then one sort: 10,000 loops start in O(N log N).
+  if (const auto twice = config::duplicate_loop_id(loops))
+    throw std::invalid_argument("loop_id \"" + loops[twice->second].loop_id + "\" is defined twice");
   for (std::size_t i = 0; i < loops.size(); ++i) sorted_.emplace_back(loops[i].loop_id, i);
   std::sort(sorted_.begin(), sorted_.end());
-  for (std::size_t i = 1; i < sorted_.size(); ++i)
-    if (sorted_[i].first == sorted_[i - 1].first)
-      throw std::invalid_argument("loop_id \"" + sorted_[i].first + "\" is defined twice");
   build(loops, threads);
 }
 

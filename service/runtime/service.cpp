@@ -793,8 +793,15 @@ struct Service::Impl {
   std::exception_ptr failure;
 };
 
+Validation ServiceOptions::validate(const LoopRegistry& registry) const {
+  if (auto e = validate()) return e;
+  for (std::size_t i = 0; i < registry.size(); ++i)
+    if (auto e = standby.validate_for(registry.at(i).loop_id(), to_ns(registry.at(i).sample_time()).count())) return e;
+  return std::nullopt;
+}
+
 Service::Service(LoopRegistry& registry, ServiceOptions options) {
-  if (auto e = options.validate()) throw std::invalid_argument(*e);
+  if (auto e = options.validate(registry)) throw std::invalid_argument(*e);
   impl_ = std::make_unique<Impl>(registry, std::move(options));
   const auto parts = registry.partition(impl_->options.workers);
   impl_->owner.assign(registry.size(), 0);
@@ -803,9 +810,6 @@ Service::Service(LoopRegistry& registry, ServiceOptions options) {
   if (max_ts <= 0.0) max_ts = 1.0;
   for (std::size_t w = 0; w < parts.size(); ++w)
     for (std::size_t i : parts[w]) impl_->owner[i] = w;
-  for (std::size_t i = 0; i < registry.size(); ++i)
-    if (auto e = impl_->options.standby.validate_for(registry.at(i).loop_id(), to_ns(registry.at(i).sample_time()).count()))
-      throw std::invalid_argument(*e);
   const std::int64_t started_ns = dds::now_ns();
   for (std::size_t w = 0; w < parts.size(); ++w) {
     impl_->workers.push_back(std::make_unique<Worker>(w, impl_->participant, registry, parts[w], impl_->owner,

@@ -57,6 +57,10 @@ struct ServiceOptions {
   StandbyOptions standby;
   /// Empty when usable, else what is wrong.
   Validation validate() const;
+  /// The same, and for every loop of `registry` what the options need of it (a standby's
+  /// answer wait below its sampling interval): the one check of the options that --check-config
+  /// and start-up (the Service's constructor) both make. Needs no DDS.
+  Validation validate(const LoopRegistry& registry) const;
 };
 
 class Worker;

@@ -57,19 +57,15 @@
 #include <string>
 
 #include "core/common.hpp"
+#include "core/enum_names.hpp"
 
 namespace armpc::runtime {
 
 enum class Role : std::uint8_t { solo, primary, standby };
+inline constexpr std::array<EnumName<Role>, 3> kRoleNames{
+    {{Role::solo, "solo"}, {Role::primary, "primary"}, {Role::standby, "standby"}}};
 
-constexpr const char* to_string(Role r) noexcept {
-  switch (r) {
-    case Role::solo: return "solo";
-    case Role::primary: return "primary";
-    case Role::standby: return "standby";
-  }
-  return "unknown";
-}
+constexpr const char* to_string(Role r) noexcept { return name_in(kRoleNames, r, "unknown"); }
 
 struct StandbyOptions {
   Role role = Role::solo;

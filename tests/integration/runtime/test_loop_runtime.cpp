@@ -413,7 +413,7 @@ TEST(LoopRuntime, FrozenCertifiedPairRampsAlphaAtItsRateLimit) {
 TEST(LoopRuntime, ConfiguredBlendWeakerThanRequiredIsAConfigurationError) {
   try {
     auto cfg = certified_siso_config("{require: switching, sdp_max_states: 0}", "    alpha: 0.5\n");
-    cfg.source = "loops.yaml:7";
+    cfg.source = {"loops.yaml", 7, "loops[0]"};
     LoopRuntime loop(cfg);
     FAIL() << "expected a ConfigError";
   } catch (const config::ConfigError& e) {
@@ -425,6 +425,51 @@ TEST(LoopRuntime, ConfiguredBlendWeakerThanRequiredIsAConfigurationError) {
   // The same blend on a loop that requires frozen is valid (it ramps from there).
   LoopRuntime ok(certified_siso_config("{require: frozen, sdp_max_states: 0}", "    alpha: 0.5\n"));
   EXPECT_EQ(ok.alpha(), 0.5);
+}
+
+// The loop is designed once, where it runs (parse_loop checks keys, not designs): a design that
+// fails is a configuration error at the loop's controllers, with the file and line a parser
+// would name; built in code, the same design keeps its DesignError.
+TEST(LoopRuntime, ADesignThatFailsIsAConfigurationErrorAtTheControllers) {
+  // No output weight and no move weight: G'QG + Lambda is singular (the controller cannot be designed).
+  std::string text = armpc::testing::siso_loops_yaml("siso");
+  const std::string from = "move_weight: [1.0]}";
+  text.replace(text.find(from), from.size(), "move_weight: [0.0], output_weight: [0.0]}");
+  const config::LoopConfig parsed =
+      config::parse_loops(config::ConfigNode::load_string(text, "loops.yaml")["loops"]).at(0);
+  try {
+    LoopRuntime loop(parsed);
+    FAIL() << "expected a ConfigError";
+  } catch (const config::ConfigError& e) {
+    EXPECT_EQ(e.file(), "loops.yaml");
+    EXPECT_EQ(e.line(), parsed.controllers_source.line);
+    EXPECT_EQ(e.key_path(), "loops[0].controllers");
+    EXPECT_EQ(e.message().rfind("the controller design failed: ", 0), 0u) << e.what();
+  }
+  config::LoopConfig in_code = parsed;
+  in_code.source = {};
+  in_code.controllers_source = {};
+  EXPECT_THROW(LoopRuntime{in_code}, DesignError);
+}
+
+// A solver stage has one spelling from the core to the wire: the core's name of each stage is
+// the name of the SolverPath the runtime reports for it (and the monitor's metrics print).
+TEST(LoopRuntime, EverySolverStageHasOneSpellingFromCoreToWire) {
+  const std::pair<qp::Stage, SolverPath> mirrors[] = {{qp::Stage::shortcut, SolverPath::shortcut},
+                                                      {qp::Stage::active_set, SolverPath::active_set},
+                                                      {qp::Stage::ipopt, SolverPath::ipopt},
+                                                      {qp::Stage::nlopt, SolverPath::nlopt},
+                                                      {qp::Stage::clip, SolverPath::clip}};
+  ASSERT_EQ(std::size(mirrors), qp::kStageNames.size());
+  for (const auto& [stage, path] : mirrors) {
+    ControllerSolveReport report;
+    report.constrained = true;
+    report.stage = stage;
+    EXPECT_STREQ(solver_path_name(report), to_string(path));
+    EXPECT_STREQ(qp::to_string(stage), to_string(path));
+  }
+  EXPECT_STREQ(solver_path_name(ControllerSolveReport{}), to_string(SolverPath::unconstrained));
+  EXPECT_STREQ(qp::to_string(qp::Stage::active_set), "active-set");
 }
 
 TEST(LoopRuntime, OneControllerHasNothingToCertify) {

@@ -19,6 +19,7 @@
 #include "config/trace_csv.hpp"
 #include "integration/runtime/runtime_test_support.hpp"
 #include "support/csv.hpp"
+#include "support/plant_fixtures.hpp"
 
 using namespace armpc;
 using namespace armpc::config;
@@ -129,7 +130,7 @@ TEST(ConfigLoops, ValidLoopParses) {
   EXPECT_DOUBLE_EQ(l.timeouts.max_sample_age, 2.0);  // default 2 Ts
   EXPECT_EQ(l.certification.require, CertificateLevel::frozen);  // the default: some certificate
   EXPECT_EQ(l.input_names, std::vector<std::string>{"u1"});
-  EXPECT_EQ(l.source, "loops.yaml:2");
+  EXPECT_EQ(l.source.to_string(), "loops.yaml:2");
 }
 
 // certification.require takes a level; true and false are aliases of frozen and none.
@@ -372,6 +373,47 @@ TEST(ConfigErrors, MissingKeyNamesTheKeyAtTheMappingsLine) {
   EXPECT_EQ(loops_error(replace(kLoops, "    sample_time: 1.0\n", "")).key_path(), "loops[0].sample_time");
 }
 
+// The supervisor policy's names are its to_string's, and a duplicate loop_id is found at its
+// earliest second definition, named with the first one's place.
+TEST(ConfigLoops, OnLivelinessLostReadsItsNameTableAndDuplicateIdsAreFoundOnce) {
+  for (const auto& entry : kSupervisorLostActionNames) {
+    const auto loops = parse_loops(ConfigNode::load_string(
+        kLoops + "    supervisor: {on_liveliness_lost: " + entry.name + "}\n", "loops.yaml")["loops"]);
+    EXPECT_EQ(loops[0].supervisor.on_liveliness_lost, entry.value) << entry.name;
+    EXPECT_STREQ(to_string(entry.value), entry.name);
+  }
+  const auto e = loops_error(kLoops + "    supervisor: {on_liveliness_lost: panic}\n");
+  EXPECT_EQ(e.message(), "expected one of (keep, failsafe, hold), got \"panic\"");
+
+  std::vector<LoopConfig> loops(5);
+  const char* ids[] = {"c", "a", "b", "a", "c"};
+  for (std::size_t i = 0; i < loops.size(); ++i) loops[i].loop_id = ids[i];
+  const auto twice = duplicate_loop_id(loops);
+  ASSERT_TRUE(twice.has_value());
+  EXPECT_EQ(twice->first, 1u);  // "a" again at 3 comes before "c" again at 4
+  EXPECT_EQ(twice->second, 3u);
+  loops[3].loop_id = "d";
+  ASSERT_TRUE(duplicate_loop_id(loops).has_value());
+  EXPECT_EQ(duplicate_loop_id(loops)->first, 0u);
+  EXPECT_EQ(duplicate_loop_id(loops)->second, 4u);
+  loops[4].loop_id = "e";
+  EXPECT_FALSE(duplicate_loop_id(loops).has_value());
+}
+
+// A loop carries where it and its controllers are written, for checks made when it is designed.
+TEST(ConfigLoops, SourceLocationsOfTheLoopAndItsControllers) {
+  const auto loops = parse_loops(ConfigNode::load_string(kLoops, "loops.yaml")["loops"]);
+  EXPECT_EQ(loops[0].source.file, "loops.yaml");
+  EXPECT_EQ(loops[0].source.line, 2);
+  EXPECT_EQ(loops[0].source.key_path, "loops[0]");
+  EXPECT_EQ(loops[0].controllers_source.key_path, "loops[0].controllers");
+  EXPECT_GT(loops[0].controllers_source.line, loops[0].source.line);
+  const ConfigError at(loops[0].controllers_source, "why");
+  EXPECT_EQ(std::string(at.what()), "loops.yaml:" + std::to_string(loops[0].controllers_source.line) +
+                                        ": loops[0].controllers: why");
+  EXPECT_EQ((SourceLocation{"f.yaml", 0, ""}).to_string(), "f.yaml");
+}
+
 TEST(ConfigErrors, BadEnumListsTheChoices) {
   const auto e = loops_error(replace(kLoops, "control_horizon: 2", "control_horizon: 2\n        beyond_disturbance_horizon: forever"));
   EXPECT_EQ(e.line(), 15);
@@ -529,9 +571,7 @@ input: [[0.2, 0.1]]
 }
 
 TEST(ConfigModelFile, RoundTripIsExact) {
-  TransferMatrix tm{2, 2, {}};
-  tm.channels = {c2d_zero_order_hold({12.8}, {16.7, 1.0}, 1.0, 1), c2d_zero_order_hold({-18.9}, {21.0, 1.0}, 1.0, 3),
-                 c2d_zero_order_hold({6.6}, {10.9, 1.0}, 1.0, 7), c2d_zero_order_hold({-19.4}, {14.4, 1.0}, 1.0, 3)};
+  const TransferMatrix tm = armpc::test::wood_berry();
   const ArmarkovModel model = armarkov_from_transfer_matrix(tm, 7, minimum_residual_order(tm));
   ModelMetadata md;
   md.sample_time = 1.0;
