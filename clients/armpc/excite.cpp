@@ -53,7 +53,7 @@ Vector per_input(const std::string& text, int inputs, const char* option) {
 
 ident::ExcitationOptions parse(const ExciteOptions& o) {
   ident::ExcitationOptions e;
-  e.shape = o.signal == "steps" ? ident::ExcitationShape::steps : ident::ExcitationShape::prbs;
+  e.shape = *parse_name(ident::kExcitationShapeNames, o.signal);  // --signal's IsMember checked it
   e.inputs = o.inputs;
   e.samples = o.samples;
   e.amplitude = per_input(o.amplitude, o.inputs, "--amplitude");
@@ -101,7 +101,7 @@ Subcommand add_excite_command(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand("excite", "Write an open-loop test signal (PRBS or steps) for armpc-plant --open-loop");
   cmd->add_option("--out,-o", o->out, "CSV file to write (columns k, t, u1..u_nu)")->required();
   cmd->add_option("--signal", o->signal, "prbs (maximal-length sequence) or steps (one input at a time)")
-      ->check(CLI::IsMember({"prbs", "steps"}))
+      ->check(CLI::IsMember(names_of(ident::kExcitationShapeNames)))
       ->capture_default_str();
   cmd->add_option("--inputs", o->inputs, "Number of inputs nu")->check(CLI::Range(1, 64))->capture_default_str();
   cmd->add_option("--amplitude", o->amplitude, "Amplitude around the offset: one value or one per input")->capture_default_str();

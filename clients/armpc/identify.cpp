@@ -90,9 +90,7 @@ PreparedData prepare(const IdentifyOptions& o, const config::CsvTable& table) {
   // Split first, so trends and scales come from the training part only.
   p.split = ident::split_train_validation(y_raw, u_raw, 1.0 - o.validation);
   ident::check_excitation(p.split.train_outputs, p.split.train_inputs, p.output_names, p.input_names);
-  const ident::DetrendKind kind = o.detrend == "none"   ? ident::DetrendKind::kNone
-                                  : o.detrend == "linear" ? ident::DetrendKind::kLinear
-                                                          : ident::DetrendKind::kMean;
+  const ident::DetrendKind kind = *parse_name(ident::kDetrendNames, o.detrend);  // --detrend's IsMember checked it
   p.yd = ident::detrend(p.split.train_outputs, kind);
   p.ud = ident::detrend(p.split.train_inputs, kind);
   p.y_train = p.yd.signals;
@@ -569,7 +567,7 @@ void add_options(CLI::App* cmd, IdentifyOptions& o) {
   cmd->add_option("--validation", o.validation, "Share of samples held out for validation (the last ones)")
       ->capture_default_str();
   cmd->add_option("--detrend", o.detrend, "Remove none, mean or linear trend (fitted on the training part)")
-      ->check(CLI::IsMember({"none", "mean", "linear"}))
+      ->check(CLI::IsMember(names_of(ident::kDetrendNames)))
       ->capture_default_str();
   cmd->add_flag("--scale", o.scale, "Scale signals to unit variance for the fit (the model is written unscaled)");
   cmd->add_flag("--type-i", o.type_i, "Differenced form (6.4) for data with trends or drifting disturbances");

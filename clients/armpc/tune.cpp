@@ -9,6 +9,7 @@
 #include <map>
 #include <memory>
 
+#include "config/command_line.hpp"
 #include "config/config_error.hpp"
 #include "config/simulation_config.hpp"
 #include "core/analysis/loop_analysis.hpp"
@@ -26,7 +27,11 @@ config::ConfigError usage_error(const std::string& file, const std::string& mess
 }
 
 enum class Target { min_cost, settling, lqg_distance };
+constexpr std::array<EnumName<Target>, 3> kTargetNames{
+    {{Target::min_cost, "min-cost"}, {Target::settling, "settling"}, {Target::lqg_distance, "lqg-distance"}}};
 enum class Parameter { alpha, lambda, gamma_inf };
+constexpr std::array<EnumName<Parameter>, 3> kParameterNames{
+    {{Parameter::alpha, "alpha"}, {Parameter::lambda, "lambda"}, {Parameter::gamma_inf, "gamma_inf"}}};
 
 struct TuneOptions {
   std::string config;
@@ -42,9 +47,7 @@ struct TuneOptions {
   analysis::NoiseModel noise;
 };
 
-const char* parameter_name(Parameter p) {
-  return p == Parameter::alpha ? "alpha" : p == Parameter::lambda ? "lambda" : "gamma_inf";
-}
+const char* parameter_name(Parameter p) { return name_in(kParameterNames, p, "unknown"); }
 
 struct Evaluated {
   double j = NAN, var_du = NAN, var_y = NAN, distance = NAN;
@@ -189,15 +192,11 @@ Subcommand add_tune_command(CLI::App& app) {
   auto opt = std::make_shared<TuneOptions>();
   CLI::App* cmd = app.add_subcommand("tune", "Pick alpha, lambda or gamma_inf for a target by an NLopt search");
   cmd->add_option("config", opt->config, "Simulation file (YAML; docs/configuration.md)")->required();
-  const std::map<std::string, Target> targets{
-      {"min-cost", Target::min_cost}, {"settling", Target::settling}, {"lqg-distance", Target::lqg_distance}};
   cmd->add_option("--target", opt->target, "min-cost | settling | lqg-distance")
       ->required()
-      ->transform(CLI::CheckedTransformer(targets, CLI::ignore_case));
-  const std::map<std::string, Parameter> params{
-      {"alpha", Parameter::alpha}, {"lambda", Parameter::lambda}, {"gamma_inf", Parameter::gamma_inf}};
+      ->transform(CLI::CheckedTransformer(config::cli_choices(kTargetNames), CLI::ignore_case));
   cmd->add_option("--parameter", opt->parameter, "alpha (default) | lambda | gamma_inf")
-      ->transform(CLI::CheckedTransformer(params, CLI::ignore_case));
+      ->transform(CLI::CheckedTransformer(config::cli_choices(kParameterNames), CLI::ignore_case));
   cmd->add_option("--controller", opt->controller, "Controller id for lambda / gamma_inf (default: the first)");
   cmd->add_option("--min", opt->lower, "Lower bound (default 0)");
   cmd->add_option("--max", opt->upper, "Upper bound (default 1 for alpha, 10 otherwise)");
@@ -205,10 +204,9 @@ Subcommand add_tune_command(CLI::App& app) {
   cmd->add_option("--settling-time", opt->settling_time, "settling: the settling time to reach (samples)");
   cmd->add_option("--grid", opt->grid_points, "Coarse grid points before NLopt")->capture_default_str();
   cmd->add_option("--max-evaluations", opt->max_evaluations, "NLopt evaluations")->capture_default_str();
-  const std::map<std::string, analysis::SearchAlgorithm> algs{{"bobyqa", analysis::SearchAlgorithm::bobyqa},
-                                                              {"cobyla", analysis::SearchAlgorithm::cobyla}};
+  // The table's names are the printed ones (BOBYQA, COBYLA); ignore_case lets bobyqa through.
   cmd->add_option("--algorithm", opt->algorithm, "bobyqa (default) | cobyla; a constraint forces cobyla")
-      ->transform(CLI::CheckedTransformer(algs, CLI::ignore_case));
+      ->transform(CLI::CheckedTransformer(config::cli_choices(analysis::kSearchAlgorithmNames), CLI::ignore_case));
   cmd->add_option("--disturbance-variance", opt->noise.disturbance_variance, "var w of the type-I disturbance")
       ->capture_default_str();
   cmd->add_option("--measurement-variance", opt->noise.measurement_variance, "var of the measurement noise")

@@ -78,6 +78,7 @@ namespace {
 std::atomic<bool> g_stop{false};
 
 enum class Mode { lockstep, realtime };
+constexpr std::array<EnumName<Mode>, 2> kModeNames{{{Mode::lockstep, "lockstep"}, {Mode::realtime, "realtime"}}};
 
 // What became of one sample: answered by a Move, rejected by a Status, nothing by the deadline,
 // or never sent (withheld by the fault injector) / held back to be sent late (reordered).
@@ -182,7 +183,7 @@ Options read_plant_file(const std::string& path) {
   const config::ConfigNode root = config::ConfigNode::load_file(path);
   root.expect_keys({"mode", "timeout", "min_readers", "requester", "loops"});
   Options o;
-  if (root.has("mode")) o.mode = root["mode"].as_enum({"lockstep", "realtime"}) == "lockstep" ? Mode::lockstep : Mode::realtime;
+  if (root.has("mode")) o.mode = root["mode"].as_enum(kModeNames);
   if (root.has("timeout")) o.timeout = root["timeout"].as_double_in(1e-3, 3600.0);
   if (root.has("min_readers")) o.min_readers = root["min_readers"].as_int(1);
   if (root.has("requester")) {
@@ -742,7 +743,7 @@ int main(int argc, char** argv) {
                  "with --simulation: apply this test signal's u1..u_nu (armpc excite) instead of moves, no service");
   app.add_option("--samples", single.samples, "number of samples (default: all)")->check(CLI::Range(1L, 100000000L));
   app.add_flag("--no-schedules", no_schedules, "do not publish the simulation's setpoint and alpha schedules");
-  app.add_option("--mode", mode, "lockstep or realtime")->check(CLI::IsMember({"lockstep", "realtime"}));
+  app.add_option("--mode", mode, "lockstep or realtime")->check(CLI::IsMember(names_of(kModeNames)));
   app.add_option("--timeout", options.timeout, "lock-step wait for each move (s)")->check(CLI::PositiveNumber);
   app.add_option("--min-readers", options.min_readers,
                  "matched Measurement readers to wait for before the first sample; a service has one per "
@@ -796,7 +797,7 @@ int main(int argc, char** argv) {
       const int min_readers = options.min_readers;
       options = read_plant_file(config_path);
       if (app.count("--min-readers")) options.min_readers = min_readers;
-      if (cli_mode) options.mode = mode == "lockstep" ? Mode::lockstep : Mode::realtime;
+      if (cli_mode) options.mode = *parse_name(kModeNames, mode);  // IsMember let only its names through
       if (cli_timeout) options.timeout = timeout;
       if (app.count("--requester")) options.requester = requester;
     }
@@ -823,7 +824,7 @@ int main(int argc, char** argv) {
       single.faults = faults;
       single.fault_log = fault_log;
       single.source = "command line";
-      options.mode = mode == "lockstep" ? Mode::lockstep : Mode::realtime;
+      options.mode = *parse_name(kModeNames, mode);
       options.loops.push_back(single);
     }
   } catch (const config::ConfigError& e) {

@@ -436,69 +436,56 @@ int run_auto(Supervisor& sup, const supervisor::AutoOptions& o) {
   return rc;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  CLI::App app{"armpc-supervisor: set or schedule alpha of armpc loops"};
+// Everything the command line sets: the common options, then each verb's.
+struct SupervisorCommand {
   std::string requester = "armpc-supervisor", log_level = "info";
   int domain = -1;
   double wait = 10.0;
-  // Loop ids and the requester name have one syntax (config/identifier.hpp), checked here first.
-  const auto identifier = [](const char* what) {
-    return CLI::Validator([what](std::string& v) { return config::identifier_problem(v, what).value_or(""); }, "ID");
-  };
-  app.add_option("--requester", requester, "name logged by the service with each change")->check(identifier("requester"));
-  app.add_option("--domain", domain, "DDS domain id")->check(CLI::Range(0, 230));
-  // Durations become int64 nanoseconds: bounded as in the configuration files (config/limits.hpp).
-  const auto seconds = CLI::Range(config::min_duration_s, config::max_duration_s);
-  app.add_option("--wait", wait, "seconds to wait for the service's acknowledgement")->check(seconds);
-  app.add_option("--log-level", log_level)->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}));
-  app.require_subcommand(1);
-  app.fallthrough();  // common options may follow the subcommand
-  Order order;
-  auto* set = app.add_subcommand("set", "publish one Tuning and wait until it is applied");
-  set->add_option("--loop", order.loop, "loop id")->required()->check(identifier("loop id"));
-  set->add_option("--alpha", order.alpha, "alpha in [0, 1]")->required()->check(CLI::Range(0.0, 1.0));
-  set->add_option("--low", order.low, "controller at alpha = 0")->check(CLI::Range(0, 2));
-  set->add_option("--high", order.high, "controller at alpha = 1")->check(CLI::Range(0, 2));
-  set->add_flag("--hold", order.hold, "supervisor-ordered hold");
+  enum class Verb { set, setpoint, limits, schedule, autopilot } verb = Verb::set;
+  Order order;  // set
   double watch_seconds = 0.0;
-  set->add_option("--watch", watch_seconds, "then watch the loop's alpha for S seconds and log the final one")
-      ->check(CLI::Range(0.0, config::max_duration_s));
-  std::string setpoint_loop, setpoint_values;
-  auto* setpoint = app.add_subcommand("setpoint", "publish a Setpoint (the loop's constant reference) and wait until it is applied");
-  setpoint->add_option("loop", setpoint_loop, "loop id")->required()->check(identifier("loop id"));
-  setpoint->add_option("r", setpoint_values, "the reference, one number per output: r1,r2,..")->required();
-  LimitsSample new_limits;
+  std::string setpoint_loop, setpoint_values;  // setpoint
+  LimitsSample new_limits;                     // limits
   std::map<std::string, std::string> limit_text;
-  auto* limits = app.add_subcommand("limits", "publish new limits of a loop (those given; the others unchanged) and wait "
-                                             "until they are applied");
-  limits->add_option("loop", new_limits.loop_id, "loop id")->required()->check(identifier("loop id"));
-  for (const char* key : {"du-min", "du-max", "u-min", "u-max", "y-min", "y-max"})
-    limits->add_option(std::string("--") + key, limit_text[key], "one number per input (du, u) or output (y): v1,v2,..; .inf allowed");
-  limits->add_option("--in-service", limit_text["in-service"],
-                     "per input 1 (in service) or 0 (out: held at its last value, moves fixed at zero): 1,0,..");
-  limits->add_option("--move-weight", limit_text["move-weight"], "new move weights lambda of --controller, one per input");
-  limits->add_option("--output-weight", limit_text["output-weight"], "new output weights q of --controller, one per output");
-  limits->add_option("--controller", new_limits.weights_controller, "the controller whose weights change (default 0)")
-      ->check(CLI::Range(0, 2));
-  std::string schedule_file;
-  auto* schedule = app.add_subcommand("schedule", "publish the Tuning entries of a file at their times");
-  schedule->add_option("file", schedule_file, "schedule YAML")->required();
-  supervisor::AutoOptions ao;
+  std::string schedule_file;  // schedule
+  supervisor::AutoOptions ao;  // auto: defaults < file < command line, resolved by parse()
   std::string auto_file;
   std::vector<std::string> auto_loops;
   double alpha1 = 0.0;
+};
+
+// Loop ids and the requester name have one syntax (config/identifier.hpp), checked here first.
+CLI::Validator identifier(const char* what) {
+  return CLI::Validator([what](std::string& v) { return config::identifier_problem(v, what).value_or(""); }, "ID");
+}
+
+CLI::App* add_limits_verb(CLI::App& app, SupervisorCommand& c) {
+  auto* limits = app.add_subcommand("limits", "publish new limits of a loop (those given; the others unchanged) and wait "
+                                             "until they are applied");
+  limits->add_option("loop", c.new_limits.loop_id, "loop id")->required()->check(identifier("loop id"));
+  for (const char* key : {"du-min", "du-max", "u-min", "u-max", "y-min", "y-max"})
+    limits->add_option(std::string("--") + key, c.limit_text[key], "one number per input (du, u) or output (y): v1,v2,..; .inf allowed");
+  limits->add_option("--in-service", c.limit_text["in-service"],
+                     "per input 1 (in service) or 0 (out: held at its last value, moves fixed at zero): 1,0,..");
+  limits->add_option("--move-weight", c.limit_text["move-weight"], "new move weights lambda of --controller, one per input");
+  limits->add_option("--output-weight", c.limit_text["output-weight"], "new output weights q of --controller, one per output");
+  limits->add_option("--controller", c.new_limits.weights_controller, "the controller whose weights change (default 0)")
+      ->check(CLI::Range(0, 2));
+  return limits;
+}
+
+CLI::App* add_auto_verb(CLI::App& app, SupervisorCommand& c) {
+  supervisor::AutoOptions& ao = c.ao;
   auto* autopilot = app.add_subcommand("auto", "fail-safe policy: alpha toward the safe end on a high prediction residual "
                                                "or saturation, back when calm (hysteresis, calm time, rate limit)");
-  autopilot->add_option("--config", auto_file, "policy YAML (keys as the long options, with _ for -)");
-  autopilot->add_option("--loop", auto_loops, "loop id (repeat for several loops)")->check(identifier("loop id"));
+  autopilot->add_option("--config", c.auto_file, "policy YAML (keys as the long options, with _ for -)");
+  autopilot->add_option("--loop", c.auto_loops, "loop id (repeat for several loops)")->check(identifier("loop id"));
   autopilot->add_flag("--failsafe", ao.failsafe, "three-controller loop: alpha is the fail-safe weight (tuning surface)");
   autopilot->add_option("--nominal-alpha", ao.nominal_alpha, "alpha when calm (default 1; --failsafe: 0)");
   autopilot->add_option("--safe-alpha", ao.safe_alpha, "alpha under alarm (default 0; --failsafe: 1)");
   autopilot->add_option("--low", ao.low, "controller at alpha = 0")->check(CLI::Range(0, 2));
   autopilot->add_option("--high", ao.high, "controller at alpha = 1")->check(CLI::Range(0, 2));
-  autopilot->add_option("--alpha1", alpha1, "tuning-surface weight kept with --failsafe (default: the loop's)");
+  autopilot->add_option("--alpha1", c.alpha1, "tuning-surface weight kept with --failsafe (default: the loop's)");
   autopilot->add_option("--residual-enter", ao.residual_enter, "alarm above this prediction residual");
   autopilot->add_option("--residual-leave", ao.residual_leave, "calm needs the residual below this");
   autopilot->add_option("--saturation-enter", ao.saturation_enter, "alarm above this saturation share");
@@ -513,124 +500,151 @@ int main(int argc, char** argv) {
   autopilot->add_option("--assessment-step", ao.assessment_step, "the assessment search's first alpha step");
   autopilot->add_option("--assessment-tolerance", ao.assessment_tolerance,
                         "a change of the LQG distance (log10) below this is no change");
+  return autopilot;
+}
+
+// auto's options: defaults < file < command line (the flags given are applied over the file's
+// values), then checked. The exit code on an error.
+std::optional<int> resolve_auto(const CLI::App& autopilot, SupervisorCommand& c) {
+  supervisor::AutoOptions& ao = c.ao;
+  const supervisor::AutoOptions cli = ao;
+  bool nominal_set = autopilot.count("--nominal-alpha") > 0, safe_set = autopilot.count("--safe-alpha") > 0;
+  if (!c.auto_file.empty()) {
+    supervisor::AutoOptions file;
+    try {
+      read_auto_file(c.auto_file, file, nominal_set, safe_set);
+    } catch (const config::ConfigError& e) {
+      std::fprintf(stderr, "armpc-supervisor: %s\n", e.what());
+      return 2;
+    }
+    ao = file;
+    auto take = [&](const char* flag, auto member) {
+      if (autopilot.count(flag)) ao.*member = cli.*member;
+    };
+    take("--failsafe", &supervisor::AutoOptions::failsafe);
+    take("--nominal-alpha", &supervisor::AutoOptions::nominal_alpha);
+    take("--safe-alpha", &supervisor::AutoOptions::safe_alpha);
+    take("--low", &supervisor::AutoOptions::low);
+    take("--high", &supervisor::AutoOptions::high);
+    take("--residual-enter", &supervisor::AutoOptions::residual_enter);
+    take("--residual-leave", &supervisor::AutoOptions::residual_leave);
+    take("--saturation-enter", &supervisor::AutoOptions::saturation_enter);
+    take("--saturation-leave", &supervisor::AutoOptions::saturation_leave);
+    take("--calm-time", &supervisor::AutoOptions::calm_time);
+    take("--max-rate", &supervisor::AutoOptions::max_rate);
+    take("--min-step", &supervisor::AutoOptions::min_step);
+    take("--period", &supervisor::AutoOptions::period);
+    take("--duration", &supervisor::AutoOptions::duration);
+    take("--assessment", &supervisor::AutoOptions::assessment);
+    take("--assessment-step", &supervisor::AutoOptions::assessment_step);
+    take("--assessment-tolerance", &supervisor::AutoOptions::assessment_tolerance);
+  }
+  if (!c.auto_loops.empty()) ao.loops = c.auto_loops;
+  if (autopilot.count("--alpha1")) ao.alpha1 = c.alpha1;
+  // A fail-safe weight: calm is 0 (no fail-safe share), alarm is 1 (the fail-safe controller alone).
+  if (ao.failsafe && !nominal_set) ao.nominal_alpha = 0.0;
+  if (ao.failsafe && !safe_set) ao.safe_alpha = 1.0;
+  if (const auto e = ao.validate()) {
+    std::fprintf(stderr, "armpc-supervisor auto%s: %s\n", c.auto_file.empty() ? "" : (" (" + c.auto_file + " and flags)").c_str(),
+                 e->c_str());
+    return 2;
+  }
+  return std::nullopt;
+}
+
+// limits' numbers into c.new_limits. The exit code on an error.
+std::optional<int> resolve_limits(SupervisorCommand& c) {
+  LimitsSample& l = c.new_limits;
+  const std::pair<const char*, std::vector<double>*> keys[] = {
+      {"du-min", &l.du_min}, {"du-max", &l.du_max}, {"u-min", &l.u_min},
+      {"u-max", &l.u_max},   {"y-min", &l.y_min},   {"y-max", &l.y_max},
+      {"move-weight", &l.move_weight}, {"output-weight", &l.output_weight}};
+  bool any = false;
+  for (const auto& [key, v] : keys) {
+    if (c.limit_text[key].empty()) continue;
+    if (!parse_numbers(c.limit_text[key], std::string(key).find("weight") == std::string::npos, key, *v)) return 2;
+    any = true;
+  }
+  if (!c.limit_text["in-service"].empty()) {
+    std::vector<double> flags;
+    if (!parse_numbers(c.limit_text["in-service"], false, "in-service", flags)) return 2;
+    for (double f : flags) {
+      if (f != 0.0 && f != 1.0) {
+        std::fprintf(stderr, "armpc-supervisor limits: --in-service takes 1 or 0 per input\n");
+        return 2;
+      }
+      l.input_in_service.push_back(f == 1.0);
+    }
+    any = true;
+  }
+  if (!any) {
+    std::fprintf(stderr, "armpc-supervisor limits: give at least one of --du-min .. --y-max, --in-service, --move-weight, --output-weight\n");
+    return 2;
+  }
+  return std::nullopt;
+}
+
+// The command line into c; the exit code when the program must end now.
+std::optional<int> parse(int argc, char** argv, SupervisorCommand& c) {
+  CLI::App app{"armpc-supervisor: set or schedule alpha of armpc loops"};
+  app.add_option("--requester", c.requester, "name logged by the service with each change")->check(identifier("requester"));
+  app.add_option("--domain", c.domain, "DDS domain id")->check(CLI::Range(0, 230));
+  // Durations become int64 nanoseconds: bounded as in the configuration files (config/limits.hpp).
+  const auto seconds = CLI::Range(config::min_duration_s, config::max_duration_s);
+  app.add_option("--wait", c.wait, "seconds to wait for the service's acknowledgement")->check(seconds);
+  app.add_option("--log-level", c.log_level)->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}));
+  app.require_subcommand(1);
+  app.fallthrough();  // common options may follow the subcommand
+  auto* set = app.add_subcommand("set", "publish one Tuning and wait until it is applied");
+  set->add_option("--loop", c.order.loop, "loop id")->required()->check(identifier("loop id"));
+  set->add_option("--alpha", c.order.alpha, "alpha in [0, 1]")->required()->check(CLI::Range(0.0, 1.0));
+  set->add_option("--low", c.order.low, "controller at alpha = 0")->check(CLI::Range(0, 2));
+  set->add_option("--high", c.order.high, "controller at alpha = 1")->check(CLI::Range(0, 2));
+  set->add_flag("--hold", c.order.hold, "supervisor-ordered hold");
+  set->add_option("--watch", c.watch_seconds, "then watch the loop's alpha for S seconds and log the final one")
+      ->check(CLI::Range(0.0, config::max_duration_s));
+  auto* setpoint = app.add_subcommand("setpoint", "publish a Setpoint (the loop's constant reference) and wait until it is applied");
+  setpoint->add_option("loop", c.setpoint_loop, "loop id")->required()->check(identifier("loop id"));
+  setpoint->add_option("r", c.setpoint_values, "the reference, one number per output: r1,r2,..")->required();
+  auto* limits = add_limits_verb(app, c);
+  auto* schedule = app.add_subcommand("schedule", "publish the Tuning entries of a file at their times");
+  schedule->add_option("file", c.schedule_file, "schedule YAML")->required();
+  auto* autopilot = add_auto_verb(app, c);
   config::add_version_flag(app, "armpc-supervisor");
-  if (const auto rc = config::parse_command_line(app, argc, argv)) return *rc;
-  spdlog::set_default_logger(spdlog::stderr_color_mt("armpc-supervisor"));
-  spdlog::set_level(spdlog::level::from_str(log_level));
-  spdlog::set_pattern("%Y-%m-%dT%H:%M:%S.%e %^%l%$ %v");
-  if (*autopilot) {
-    // Defaults < file < command line: the flags given are applied over the file's values.
-    supervisor::AutoOptions cli = ao;
-    bool nominal_set = autopilot->count("--nominal-alpha") > 0, safe_set = autopilot->count("--safe-alpha") > 0;
-    if (!auto_file.empty()) {
-      supervisor::AutoOptions file;
-      try {
-        read_auto_file(auto_file, file, nominal_set, safe_set);
-      } catch (const config::ConfigError& e) {
-        std::fprintf(stderr, "armpc-supervisor: %s\n", e.what());
-        return 2;
-      }
-      ao = file;
-      auto take = [&](const char* flag, auto member) {
-        if (autopilot->count(flag)) ao.*member = cli.*member;
-      };
-      take("--failsafe", &supervisor::AutoOptions::failsafe);
-      take("--nominal-alpha", &supervisor::AutoOptions::nominal_alpha);
-      take("--safe-alpha", &supervisor::AutoOptions::safe_alpha);
-      take("--low", &supervisor::AutoOptions::low);
-      take("--high", &supervisor::AutoOptions::high);
-      take("--residual-enter", &supervisor::AutoOptions::residual_enter);
-      take("--residual-leave", &supervisor::AutoOptions::residual_leave);
-      take("--saturation-enter", &supervisor::AutoOptions::saturation_enter);
-      take("--saturation-leave", &supervisor::AutoOptions::saturation_leave);
-      take("--calm-time", &supervisor::AutoOptions::calm_time);
-      take("--max-rate", &supervisor::AutoOptions::max_rate);
-      take("--min-step", &supervisor::AutoOptions::min_step);
-      take("--period", &supervisor::AutoOptions::period);
-      take("--duration", &supervisor::AutoOptions::duration);
-      take("--assessment", &supervisor::AutoOptions::assessment);
-      take("--assessment-step", &supervisor::AutoOptions::assessment_step);
-      take("--assessment-tolerance", &supervisor::AutoOptions::assessment_tolerance);
-    }
-    if (!auto_loops.empty()) ao.loops = auto_loops;
-    if (autopilot->count("--alpha1")) ao.alpha1 = alpha1;
-    // A fail-safe weight: calm is 0 (no fail-safe share), alarm is 1 (the fail-safe controller alone).
-    if (ao.failsafe && !nominal_set) ao.nominal_alpha = 0.0;
-    if (ao.failsafe && !safe_set) ao.safe_alpha = 1.0;
-    if (const auto e = ao.validate()) {
-      std::fprintf(stderr, "armpc-supervisor auto%s: %s\n", auto_file.empty() ? "" : (" (" + auto_file + " and flags)").c_str(),
-                   e->c_str());
-      return 2;
-    }
-    std::signal(SIGINT, on_signal);
-    std::signal(SIGTERM, on_signal);
-    try {
-      Supervisor sup(domain, requester, wait);
-      return run_auto(sup, ao);
-    } catch (const std::exception& e) {
-      spdlog::critical("{}", e.what());
-      return 1;
-    }
-  }
-  if (*setpoint) {
-    std::vector<double> r;
-    if (!parse_numbers(setpoint_values, false, "r", r)) return 2;
-    try {
-      Supervisor sup(domain, requester, wait);
-      return sup.send_setpoint(setpoint_loop, r);
-    } catch (const std::exception& e) {
-      spdlog::critical("{}", e.what());
-      return 1;
-    }
-  }
-  if (*limits) {
-    const std::pair<const char*, std::vector<double>*> keys[] = {
-        {"du-min", &new_limits.du_min}, {"du-max", &new_limits.du_max}, {"u-min", &new_limits.u_min},
-        {"u-max", &new_limits.u_max},   {"y-min", &new_limits.y_min},   {"y-max", &new_limits.y_max},
-        {"move-weight", &new_limits.move_weight}, {"output-weight", &new_limits.output_weight}};
-    bool any = false;
-    for (const auto& [key, v] : keys) {
-      if (limit_text[key].empty()) continue;
-      if (!parse_numbers(limit_text[key], std::string(key).find("weight") == std::string::npos, key, *v)) return 2;
-      any = true;
-    }
-    if (!limit_text["in-service"].empty()) {
-      std::vector<double> flags;
-      if (!parse_numbers(limit_text["in-service"], false, "in-service", flags)) return 2;
-      for (double f : flags) {
-        if (f != 0.0 && f != 1.0) {
-          std::fprintf(stderr, "armpc-supervisor limits: --in-service takes 1 or 0 per input\n");
-          return 2;
-        }
-        new_limits.input_in_service.push_back(f == 1.0);
-      }
-      any = true;
-    }
-    if (!any) {
-      std::fprintf(stderr, "armpc-supervisor limits: give at least one of --du-min .. --y-max, --in-service, --move-weight, --output-weight\n");
-      return 2;
-    }
-    try {
-      Supervisor sup(domain, requester, wait);
-      return sup.send_limits(new_limits);
-    } catch (const std::exception& e) {
-      spdlog::critical("{}", e.what());
-      return 1;
-    }
-  }
+  if (const auto rc = config::parse_command_line(app, argc, argv)) return rc;
+  using Verb = SupervisorCommand::Verb;
+  c.verb = *autopilot ? Verb::autopilot : *setpoint ? Verb::setpoint : *limits ? Verb::limits : *schedule ? Verb::schedule : Verb::set;
+  if (c.verb == Verb::autopilot) return resolve_auto(*autopilot, c);
+  if (c.verb == Verb::limits) return resolve_limits(c);
+  return std::nullopt;
+}
+
+// One verb on a Supervisor; a failure of DDS or the service is exit code 1.
+template <class F>
+int with_supervisor(const SupervisorCommand& c, F&& verb) {
   try {
-    std::vector<Order> orders;
-    if (*set) {
-      orders.push_back(order);
-    } else {
-      try {
-        orders = read_schedule(schedule_file);
-      } catch (const config::ConfigError& e) {
-        std::fprintf(stderr, "armpc-supervisor: %s\n", e.what());
-        return 2;
-      }
+    Supervisor sup(c.domain, c.requester, c.wait);
+    return verb(sup);
+  } catch (const std::exception& e) {
+    spdlog::critical("{}", e.what());
+    return 1;
+  }
+}
+
+// set and schedule: the orders at their times, then (set --watch) the loop's alpha.
+int run_orders(const SupervisorCommand& c) {
+  std::vector<Order> orders;
+  if (c.verb == SupervisorCommand::Verb::set) {
+    orders.push_back(c.order);
+  } else {
+    try {
+      orders = read_schedule(c.schedule_file);
+    } catch (const config::ConfigError& e) {
+      std::fprintf(stderr, "armpc-supervisor: %s\n", e.what());
+      return 2;
     }
-    Supervisor sup(domain, requester, wait);
+  }
+  return with_supervisor(c, [&](Supervisor& sup) {
     const auto start = std::chrono::steady_clock::now();
     int rc = 0;
     for (const auto& o : orders) {
@@ -639,14 +653,37 @@ int main(int argc, char** argv) {
       const int r = sup.send(o);
       if (r != 0 && rc == 0) rc = r;
     }
-    if (*set && watch_seconds > 0.0) {
+    if (c.verb == SupervisorCommand::Verb::set && c.watch_seconds > 0.0) {
       std::signal(SIGINT, on_signal);
       std::signal(SIGTERM, on_signal);
-      sup.watch(order.loop, watch_seconds);
+      sup.watch(c.order.loop, c.watch_seconds);
     }
     return rc;
-  } catch (const std::exception& e) {
-    spdlog::critical("{}", e.what());
-    return 1;
+  });
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  SupervisorCommand c;
+  if (const auto rc = parse(argc, argv, c)) return *rc;
+  spdlog::set_default_logger(spdlog::stderr_color_mt("armpc-supervisor"));
+  spdlog::set_level(spdlog::level::from_str(c.log_level));
+  spdlog::set_pattern("%Y-%m-%dT%H:%M:%S.%e %^%l%$ %v");
+  switch (c.verb) {
+    case SupervisorCommand::Verb::autopilot:
+      std::signal(SIGINT, on_signal);
+      std::signal(SIGTERM, on_signal);
+      return with_supervisor(c, [&](Supervisor& sup) { return run_auto(sup, c.ao); });
+    case SupervisorCommand::Verb::setpoint: {
+      std::vector<double> r;
+      if (!parse_numbers(c.setpoint_values, false, "r", r)) return 2;
+      return with_supervisor(c, [&](Supervisor& sup) { return sup.send_setpoint(c.setpoint_loop, r); });
+    }
+    case SupervisorCommand::Verb::limits:
+      return with_supervisor(c, [&](Supervisor& sup) { return sup.send_limits(c.new_limits); });
+    case SupervisorCommand::Verb::set:
+    case SupervisorCommand::Verb::schedule: return run_orders(c);
   }
+  return 1;
 }

@@ -28,11 +28,13 @@ ident::RegressorOptions regressor(int mu, int n, bool type_I, bool feedthrough) 
   return r;
 }
 
+// The kind by its one name (armpc identify --detrend reads the same table).
 ident::DetrendKind detrend_kind(const std::string& kind) {
-  if (kind == "none") return ident::DetrendKind::kNone;
-  if (kind == "mean") return ident::DetrendKind::kMean;
-  if (kind == "linear") return ident::DetrendKind::kLinear;
-  throw DesignError("detrend: kind must be none, mean or linear, got \"" + kind + "\"");
+  if (const auto k = parse_name(ident::kDetrendNames, kind)) return *k;
+  const std::vector<std::string> names = names_of(ident::kDetrendNames);
+  std::string choices;
+  for (std::size_t i = 0; i < names.size(); ++i) choices += (i == 0 ? "" : i + 1 == names.size() ? " or " : ", ") + names[i];
+  throw DesignError("detrend: kind must be " + choices + ", got \"" + kind + "\"");
 }
 
 py::dict audi_row(const ident::AudiLossRow& r) {
