@@ -35,6 +35,7 @@
 #include "core/ident/regressor.hpp"
 #include "core/model/transfer_function.hpp"
 #include "core/sim/plant.hpp"
+#include "../support/plant_fixtures.hpp"
 
 using namespace armpc;
 
@@ -44,12 +45,7 @@ TransferMatrix thesis_siso() {
   return TransferMatrix{1, 1, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0)}};
 }
 
-TransferMatrix wood_berry() {
-  TransferMatrix p{2, 2, {}};
-  p.channels = {c2d_zero_order_hold({12.8}, {16.7, 1.0}, 1.0, 1), c2d_zero_order_hold({-18.9}, {21.0, 1.0}, 1.0, 3),
-                c2d_zero_order_hold({6.6}, {10.9, 1.0}, 1.0, 7), c2d_zero_order_hold({-19.4}, {14.4, 1.0}, 1.0, 3)};
-  return p;
-}
+using armpc::test::wood_berry;
 
 // Identification record: the 2x2 plant driven by a random binary input held 3 samples, with
 // output noise.

@@ -188,7 +188,7 @@ Scenario siso_scenario(long samples, int M) {
   sc.tuning.control_horizon = M;
   sc.tuning.move_weight = Vector::Constant(1, 0.1);
   sc.limits = {Vector::Constant(1, -0.2), Vector::Constant(1, 0.2), Vector::Constant(1, 0.0),
-               Vector::Constant(1, 1.5)};
+               Vector::Constant(1, 1.5), {}, {}};  // no soft rows
   // A setpoint step every 50 samples, some beyond the reachable 1.5 (u rests on u_max).
   const double r[] = {1.0, 0.3, 1.4, 2.0, 0.6, 1.2, 0.0, 1.6, 0.8, 0.2};
   for (long k = 10, i = 0; k < samples; k += 50, ++i)
@@ -205,11 +205,7 @@ Scenario mimo_scenario(long samples, int M) {
   Scenario sc;
   sc.name = "2x2 M" + std::to_string(M);
   sc.samples = samples;
-  TransferMatrix p{2, 2, {}};
-  p.channels = {c2d_zero_order_hold({12.8}, {16.7, 1.0}, 1.0, 1),
-                c2d_zero_order_hold({-18.9}, {21.0, 1.0}, 1.0, 3),
-                c2d_zero_order_hold({6.6}, {10.9, 1.0}, 1.0, 7),
-                c2d_zero_order_hold({-19.4}, {14.4, 1.0}, 1.0, 3)};
+  const TransferMatrix p = armpc::test::wood_berry();
   sc.plant = p;
   sc.model = armarkov_from_transfer_matrix(p, 26, minimum_residual_order(p));
   sc.tuning.id = "2x2";
@@ -221,7 +217,7 @@ Scenario mimo_scenario(long samples, int M) {
   dmax << 0.1, 0.1;
   umin << -0.3, -0.3;
   umax << 0.3, 0.3;
-  sc.limits = {dmin, dmax, umin, umax};
+  sc.limits = {dmin, dmax, umin, umax, {}, {}};
   const double r1[] = {1.0, 0.5, -0.5, 2.0, 0.0, 1.0, -1.0, 0.5};
   const double r2[] = {0.0, -0.5, 0.5, 1.0, 0.0, -1.0, 0.3, 0.0};
   for (long k = 10, i = 0; k < samples; k += 60, ++i) {
@@ -259,7 +255,7 @@ Scenario mimo4_scenario(long samples, bool cycling) {
   sc.tuning.control_horizon = 10;
   sc.tuning.move_weight = Vector::Constant(4, 0.5);
   sc.limits = {Vector::Constant(4, -0.1), Vector::Constant(4, 0.1), Vector::Constant(4, -0.5),
-               Vector::Constant(4, 0.5)};
+               Vector::Constant(4, 0.5), {}, {}};
   const double r[4][6] = {{1.0, 0.0, -0.5, 0.5, 0.2, -0.3}, {0.0, 0.5, 0.5, -0.5, 0.4, 0.0},
                           {-0.5, 0.3, 0.0, 0.4, -0.4, 0.2}, {0.4, -0.4, 0.3, 0.0, 0.0, 0.5}};
   for (long k = 10, t = 0; k < samples; k += 80, ++t) {

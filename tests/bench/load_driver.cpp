@@ -60,6 +60,7 @@
 #include "dds/qos.hpp"
 #include "dds/sample_endpoints.hpp"
 #include "runtime_test_support.hpp"
+#include "../support/plant_fixtures.hpp"
 
 using namespace armpc;
 using armpc::testing::ChildProcess;
@@ -208,9 +209,7 @@ const char* wood_berry_yaml = R"(loops:
 )";
 
 int run_latency(const ServiceRun& run, int round_trips) {
-  TransferMatrix wb{2, 2, {}};
-  wb.channels = {c2d_zero_order_hold({12.8}, {16.7, 1.0}, 1.0, 1), c2d_zero_order_hold({-18.9}, {21.0, 1.0}, 1.0, 3),
-                 c2d_zero_order_hold({6.6}, {10.9, 1.0}, 1.0, 7), c2d_zero_order_hold({-19.4}, {14.4, 1.0}, 1.0, 3)};
+  const TransferMatrix wb = armpc::test::wood_berry();
   sim::TransferFunctionPlant plant(wb, {}, {{0, 1e-4}, {1, 1e-4}}, 3);
   plant.reset(Vector::Zero(2));
 

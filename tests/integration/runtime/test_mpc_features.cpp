@@ -14,6 +14,7 @@
 #include "runtime/loop_runtime.hpp"
 #include "runtime_test_support.hpp"
 #include "service_peer.hpp"
+#include "../../support/plant_fixtures.hpp"
 
 using namespace armpc;
 using armpc::testing::ChildProcess;
@@ -233,9 +234,7 @@ TEST(MpcFeatures, MvOutOfServiceIsHeldWhileTheOtherControls) {
   ASSERT_TRUE(peer.connected("mv")) << service.log();
   ASSERT_TRUE(armpc::testing::eventually([&] { return limits_writer.writer().publication_matched().current_count >= 1; }));
   runtime::LoopRuntime reference(loop_config(text));
-  TransferMatrix wb{2, 2, {}};
-  wb.channels = {c2d_zero_order_hold({12.8}, {16.7, 1.0}, 1.0, 1), c2d_zero_order_hold({-18.9}, {21.0, 1.0}, 1.0, 3),
-                 c2d_zero_order_hold({6.6}, {10.9, 1.0}, 1.0, 7), c2d_zero_order_hold({-19.4}, {14.4, 1.0}, 1.0, 3)};
+  const TransferMatrix wb = armpc::test::wood_berry();
   sim::TransferFunctionPlant plant(wb);
   plant.reset(Vector::Zero(2));
   auto limits = [&](std::uint64_t seq, double du2) {

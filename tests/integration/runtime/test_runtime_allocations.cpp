@@ -21,6 +21,7 @@
 #include "runtime/trend.hpp"
 #include "runtime_test_support.hpp"
 #include "../../support/allocation_counter.hpp"
+#include "../../support/plant_fixtures.hpp"
 
 using namespace armpc;
 using runtime::LoopRuntime;
@@ -176,9 +177,7 @@ TEST(RuntimeAllocations, OutputAndInputOutOfServiceMeasurementAndStatusAllocateN
                            "    limits: {du_min: -0.05, du_max: 0.05}\n    setpoint: [1.0, -0.5]\n"
                            "    output_service: {return_after: 5}\n    certification: {require: none}\n";
   LoopRuntime rt(config::parse_loops(config::ConfigNode::load_string(text, "test.yaml")["loops"]).at(0));
-  TransferMatrix wb{2, 2, {}};
-  wb.channels = {c2d_zero_order_hold({12.8}, {16.7, 1.0}, 1.0, 1), c2d_zero_order_hold({-18.9}, {21.0, 1.0}, 1.0, 3),
-                 c2d_zero_order_hold({6.6}, {10.9, 1.0}, 1.0, 7), c2d_zero_order_hold({-19.4}, {14.4, 1.0}, 1.0, 3)};
+  const TransferMatrix wb = armpc::test::wood_berry();
   sim::TransferFunctionPlant plant(wb);
   plant.reset(Vector::Zero(2));
   MeasurementSample m;

@@ -16,6 +16,7 @@
 #include "runtime/loop_runtime.hpp"
 #include "runtime_test_support.hpp"
 #include "service_peer.hpp"
+#include "../../support/plant_fixtures.hpp"
 
 using namespace armpc;
 using armpc::testing::ChildProcess;
@@ -30,12 +31,7 @@ config::LoopConfig loop_config(const std::string& text) {
 
 std::vector<double> as_std(const Vector& v) { return {v.data(), v.data() + v.size()}; }
 
-TransferMatrix wood_berry() {
-  TransferMatrix p{2, 2, {}};
-  p.channels = {c2d_zero_order_hold({12.8}, {16.7, 1.0}, 1.0, 1), c2d_zero_order_hold({-18.9}, {21.0, 1.0}, 1.0, 3),
-                c2d_zero_order_hold({6.6}, {10.9, 1.0}, 1.0, 7), c2d_zero_order_hold({-19.4}, {14.4, 1.0}, 1.0, 3)};
-  return p;
-}
+using armpc::test::wood_berry;
 
 std::string wood_berry_yaml(const std::string& id, const std::string& extra) {
   return R"(loops:

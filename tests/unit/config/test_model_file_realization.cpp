@@ -49,7 +49,9 @@ TEST(ModelFileRealization, NoiseModelAndRealizationRoundTripExactly) {
   EXPECT_EQ(f.metadata.realization->c, r.c);
   EXPECT_EQ(f.metadata.realization->d, r.d);
   // Without them the file has neither key.
-  const std::string plain = format_model_file(first_order(), ModelMetadata{0.5, {}, {}, "", {}, std::nullopt});
+  ModelMetadata plain_metadata;  // Ts alone: no noise model, no realization
+  plain_metadata.sample_time = 0.5;
+  const std::string plain = format_model_file(first_order(), plain_metadata);
   EXPECT_EQ(plain.find("noise_model"), std::string::npos);
   EXPECT_EQ(plain.find("realization"), std::string::npos);
 }

@@ -5,6 +5,7 @@
 #include "core/control/loop_controller.hpp"
 #include "core/control/state_space.hpp"
 #include "support/allocation_counter.hpp"
+#include "support/plant_fixtures.hpp"
 
 using namespace armpc;
 
@@ -15,9 +16,7 @@ TEST(Allocations, LoopStepAllocatesNothing) {
     Vector v = Vector::Zero(64);
     EXPECT_GT(probe.count(), 0) << v.sum();
   }
-  TransferMatrix p2{2, 2, {}};
-  p2.channels = {c2d_zero_order_hold({12.8}, {16.7, 1.0}, 1.0, 1), c2d_zero_order_hold({-18.9}, {21.0, 1.0}, 1.0, 3),
-                 c2d_zero_order_hold({6.6}, {10.9, 1.0}, 1.0, 7), c2d_zero_order_hold({-19.4}, {14.4, 1.0}, 1.0, 3)};
+  const TransferMatrix p2 = armpc::test::wood_berry();
   const ArmarkovModel model = armarkov_from_transfer_matrix(p2, 26, minimum_residual_order(p2));
   ControllerTuning a, b, c;
   a.prediction_horizon = b.prediction_horizon = c.prediction_horizon = 30;

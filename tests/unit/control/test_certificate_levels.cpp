@@ -11,6 +11,7 @@
 
 #include "core/control/certificate.hpp"
 #include "core/control/loop_controller.hpp"
+#include "support/plant_fixtures.hpp"
 
 using namespace armpc;
 
@@ -291,9 +292,7 @@ Matrix random_stable(std::mt19937& rng, int n, double r) {
 
 // The Wood-Berry column (Ts = 1 min), mu 26, n auto: the shipped 2x2 loops' model.
 ArmarkovModel wood_berry_model() {
-  TransferMatrix p{2, 2, {}};
-  p.channels = {c2d_zero_order_hold({12.8}, {16.7, 1.0}, 1.0, 1), c2d_zero_order_hold({-18.9}, {21.0, 1.0}, 1.0, 3),
-                c2d_zero_order_hold({6.6}, {10.9, 1.0}, 1.0, 7), c2d_zero_order_hold({-19.4}, {14.4, 1.0}, 1.0, 3)};
+  const TransferMatrix p = armpc::test::wood_berry();
   return armarkov_from_transfer_matrix(p, 26, minimum_residual_order(p));
 }
 

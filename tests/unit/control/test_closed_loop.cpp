@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include "core/sim/closed_loop.hpp"
+#include "support/plant_fixtures.hpp"
 
 using namespace armpc;
 
@@ -41,9 +42,7 @@ TEST(ThesisExample, SisoOffsetFreeTrackingAndDisturbanceRejection) {
 
 TEST(ThesisExample, Mimo2x2TracksBothSetpoints) {
   // Wood-Berry-like 2x2 plant sampled at Ts = 1 (first-order channels with delays).
-  TransferMatrix p{2, 2, {}};
-  p.channels = {c2d_zero_order_hold({12.8}, {16.7, 1.0}, 1.0, 1), c2d_zero_order_hold({-18.9}, {21.0, 1.0}, 1.0, 3),
-                c2d_zero_order_hold({6.6}, {10.9, 1.0}, 1.0, 7), c2d_zero_order_hold({-19.4}, {14.4, 1.0}, 1.0, 3)};
+  const TransferMatrix p = armpc::test::wood_berry();
   sim::ClosedLoopScenario s;
   s.plant = p;
   s.loop.model = armarkov_from_transfer_matrix(p, 26, minimum_residual_order(p));
@@ -76,7 +75,7 @@ TEST(ThesisExample, ConstrainedLimitsHoldAndReachableSetpointsAreReached) {
   c1.id = "aggressive";
   c1.control_horizon = 3;
   s.loop.controllers = {c0, c1};
-  s.loop.limits = {Vector::Constant(1, -0.2), Vector::Constant(1, 0.2), Vector::Constant(1, 0.0), Vector::Constant(1, 1.5)};
+  s.loop.limits = {Vector::Constant(1, -0.2), Vector::Constant(1, 0.2), Vector::Constant(1, 0.0), Vector::Constant(1, 1.5), {}, {}};
   s.samples = 300;
   s.setpoint.points = {{10, Vector::Constant(1, 1.0)}, {80, Vector::Constant(1, 2.0)}, {160, Vector::Constant(1, 0.5)}};
   s.alpha.points = {{0, 0.0}, {40, 0.6}, {200, 1.0}};

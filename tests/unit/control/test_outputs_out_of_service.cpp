@@ -7,18 +7,13 @@
 
 #include "core/control/loop_controller.hpp"
 #include "core/sim/plant.hpp"
+#include "support/plant_fixtures.hpp"
 
 using namespace armpc;
 
 namespace {
 
-// Wood-Berry column (ZOH, Ts = 1): DC gains 12.8, -18.9 / 6.6, -19.4.
-TransferMatrix wood_berry() {
-  TransferMatrix p{2, 2, {}};
-  p.channels = {c2d_zero_order_hold({12.8}, {16.7, 1.0}, 1.0, 1), c2d_zero_order_hold({-18.9}, {21.0, 1.0}, 1.0, 3),
-                c2d_zero_order_hold({6.6}, {10.9, 1.0}, 1.0, 7), c2d_zero_order_hold({-19.4}, {14.4, 1.0}, 1.0, 3)};
-  return p;
-}
+using armpc::test::wood_berry;
 
 // G (N2 ny x M nu) from the plant's simulated unit step responses, one input at a time.
 Matrix dynamic_matrix_from_plant(const TransferMatrix& tm, int n2, int m) {

@@ -11,6 +11,7 @@
 #include "core/control/loop_controller.hpp"
 #include "core/sim/plant.hpp"
 #include "unit/qp/qp_reference.hpp"
+#include "support/plant_fixtures.hpp"
 
 using namespace armpc;
 
@@ -133,9 +134,7 @@ qp_test::DenseProblem with_penalised_outputs(const qp_test::DenseProblem& hard, 
 // A constant trajectory with the preview is the constant setpoint without it: a 2x2 loop of three
 // controllers (gamma_inf, an observer polynomial, horizons 30/12/8) in closed loop.
 TEST(Preview, ConstantTrajectoryEqualsConstantSetpoint) {
-  TransferMatrix p2{2, 2, {}};
-  p2.channels = {c2d_zero_order_hold({12.8}, {16.7, 1.0}, 1.0, 1), c2d_zero_order_hold({-18.9}, {21.0, 1.0}, 1.0, 3),
-                 c2d_zero_order_hold({6.6}, {10.9, 1.0}, 1.0, 7), c2d_zero_order_hold({-19.4}, {14.4, 1.0}, 1.0, 3)};
+  const TransferMatrix p2 = armpc::test::wood_berry();
   const ArmarkovModel model = armarkov_from_transfer_matrix(p2, 26, minimum_residual_order(p2));
   ControllerTuning a, b, c;
   a.id = "a", b.id = "b", c.id = "c";

@@ -11,6 +11,7 @@
 #include "core/control/loop_controller.hpp"
 #include "core/model/transfer_function.hpp"
 #include "core/qp/move_solver_chain.hpp"
+#include "support/plant_fixtures.hpp"
 
 using namespace armpc;
 
@@ -47,9 +48,7 @@ struct Explicit {
 };
 
 ArmarkovModel wood_berry(int mu) {
-  TransferMatrix p{2, 2, {}};
-  p.channels = {c2d_zero_order_hold({12.8}, {16.7, 1.0}, 1.0, 1), c2d_zero_order_hold({-18.9}, {21.0, 1.0}, 1.0, 3),
-                c2d_zero_order_hold({6.6}, {10.9, 1.0}, 1.0, 7), c2d_zero_order_hold({-19.4}, {14.4, 1.0}, 1.0, 3)};
+  const TransferMatrix p = armpc::test::wood_berry();
   return armarkov_from_transfer_matrix(p, mu, minimum_residual_order(p));
 }
 

@@ -17,11 +17,7 @@
 
 namespace {
 
-using armpc::qp::MoveLimits;
-using armpc::qp::MoveProblemDims;
-using armpc::qp::MoveSolverChain;
-using armpc::qp::MoveSolverError;
-using armpc::qp::Stage;
+using namespace armpc::qp;
 
 long count_during(const std::function<void()>& body) {
   armpc::test::CountAllocations counter;

@@ -10,11 +10,7 @@
 
 namespace {
 
-using armpc::qp::MoveLimits;
-using armpc::qp::MoveProblemDims;
-using armpc::qp::MoveSolverChain;
-using armpc::qp::MoveSolverError;
-using armpc::qp::SolveStatus;
+using namespace armpc::qp;
 
 struct Controller {
   MoveSolverChain chain;

@@ -16,16 +16,7 @@
 
 namespace {
 
-using armpc::qp::ActiveSet;
-using armpc::qp::MoveLimits;
-using armpc::qp::MoveProblemDims;
-using armpc::qp::MoveSolution;
-using armpc::qp::MoveSolverChain;
-using armpc::qp::MoveSolverError;
-using armpc::qp::MoveSolverOptions;
-using armpc::qp::SolveStatus;
-using armpc::qp::Stage;
-using armpc::qp::stage_bit;
+using namespace armpc::qp;
 using qp_test::kInf;
 using qp_test::only;
 using qp_test::to_limits;

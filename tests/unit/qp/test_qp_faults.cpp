@@ -10,15 +10,7 @@
 
 namespace {
 
-using armpc::qp::MoveLimits;
-using armpc::qp::MoveProblemDims;
-using armpc::qp::MoveSolution;
-using armpc::qp::MoveSolverChain;
-using armpc::qp::MoveSolverError;
-using armpc::qp::MoveSolverOptions;
-using armpc::qp::SolveStatus;
-using armpc::qp::Stage;
-using armpc::qp::stage_bit;
+using namespace armpc::qp;
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 

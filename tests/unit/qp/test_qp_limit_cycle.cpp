@@ -66,7 +66,7 @@ LoopFigures run_loop(int mu, bool c_equals_a, double noise_variance) {
   ld.model = model;
   ld.controllers = {t};
   ld.limits = {Vector::Constant(4, -0.1), Vector::Constant(4, 0.1), Vector::Constant(4, -0.5),
-               Vector::Constant(4, 0.5)};
+               Vector::Constant(4, 0.5), {}, {}};  // no soft rows
   LoopController loop(ld);
   LoopHistory hist(model, 0);
   FreeResponsePredictor pred(model, t);

@@ -11,15 +11,7 @@
 
 namespace {
 
-using armpc::qp::MoveLimits;
-using armpc::qp::MoveProblemDims;
-using armpc::qp::MoveSolution;
-using armpc::qp::MoveSolverChain;
-using armpc::qp::MoveSolverError;
-using armpc::qp::MoveSolverOptions;
-using armpc::qp::SolveStatus;
-using armpc::qp::Stage;
-using armpc::qp::stage_bit;
+using namespace armpc::qp;
 
 // The extended problem written independently: x = [dU; s].
 qp_test::DenseProblem soft_problem(const qp_test::DenseProblem& hard, const Eigen::MatrixXd& Gy,
