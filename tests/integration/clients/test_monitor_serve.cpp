@@ -119,35 +119,62 @@ TEST(MonitorServe, MetricsAreValidPrometheusTextWithTheLoopsCountersAndThePageNa
   ChildProcess monitor({ARMPC_MONITOR_EXE, "serve", "--listen", "127.0.0.1:0"}, dir.file("monitor.log"));
   const int port = armpc::testing::served_port(monitor);
   ASSERT_GT(port, 0) << monitor.log();
-  // The monitor has discovered the service (its Status is in /metrics) before the first sample:
-  // its Move reader, discovered with it, sees all 40 moves.
+  // The monitor has discovered the service (its Status is in /metrics) before the first sample.
   ASSERT_TRUE(eventually([&] { return http_get(port, "/metrics").find("armpc_loop_state{loop=\"right\"") != std::string::npos; }))
       << monitor.log();
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));
-
+  // Its Move reader may match later than its Status reader (on a loaded machine the first moves
+  // went by before it did): warm up until it has seen a move of each loop, then count 20 more.
   std::map<std::string, double> u{{"left", 0.0}, {"right", 0.0}};
-  for (std::uint64_t seq = 1; seq <= 20; ++seq)
+  std::uint64_t seq = 0;
+  auto step_both = [&] {
+    ++seq;
     for (const std::string loop : {"left", "right"}) {
       const auto answer = peer.step(loop, seq, 0.1, u[loop]);
-      ASSERT_TRUE(answer) << service.log();
+      if (!answer) return false;
       u[loop] = answer->u[0];
     }
-
+    return true;
+  };
   std::map<std::string, std::string> types;
   std::vector<Sample> samples;
-  ASSERT_TRUE(eventually([&] {
+  auto moves_seen = [&](const std::string& loop) {
     types.clear();
     samples = parse_prometheus(http_get(port, "/metrics"), types);
-    return value_of(samples, "armpc_loop_moves_answered_total", {{"loop", "right"}}) == 20 &&
-           value_of(samples, "armpc_loop_solve_seconds_count", {{"loop", "right"}}) == 20;
+    return value_of(samples, "armpc_loop_solve_seconds_count", {{"loop", loop}});
+  };
+  bool seen = false;
+  while (!seen && seq < 50) {
+    ASSERT_TRUE(step_both()) << service.log();
+    seen = eventually([&] { return moves_seen("left") >= 1 && moves_seen("right") >= 1; }, std::chrono::milliseconds(500));
+  }
+  ASSERT_TRUE(seen) << "the monitor saw no Move in " << seq << " intervals\n" << monitor.log();
+  const std::uint64_t warm = seq;
+  // The warm-up's last moves may still be on their way to the monitor: count from a steady page.
+  std::map<std::string, double> before;
+  for (std::map<std::string, double> again; before.empty() || before != again;) {
+    before = again;
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    again = {{"left", moves_seen("left")}, {"right", moves_seen("right")}};
+  }
+  for (int i = 0; i < 20; ++i) ASSERT_TRUE(step_both()) << service.log();
+
+  // One /metrics page that shows all of it: the 20 Moves of each loop and their Status.
+  ASSERT_TRUE(eventually([&] {
+    const double left = moves_seen("left");  // refreshes samples
+    bool all = left == before["left"] + 20 &&
+               value_of(samples, "armpc_loop_solve_seconds_count", {{"loop", "right"}}) == before["right"] + 20;
+    for (const std::string loop : {"left", "right"})
+      all = all && value_of(samples, "armpc_loop_moves_answered_total", {{"loop", loop}}) == static_cast<double>(warm + 20);
+    return all;
   })) << http_get(port, "/metrics") << monitor.log();
   for (const std::string loop : {"left", "right"}) {
-    EXPECT_EQ(value_of(samples, "armpc_loop_measurements_accepted_total", {{"loop", loop}}), 20);
+    EXPECT_EQ(value_of(samples, "armpc_loop_measurements_accepted_total", {{"loop", loop}}), static_cast<double>(warm + 20));
     EXPECT_EQ(value_of(samples, "armpc_loop_state", {{"loop", loop}, {"state", "running"}}), 1);
     EXPECT_EQ(value_of(samples, "armpc_loop_state", {{"loop", loop}, {"state", "holding"}}), 0);
     EXPECT_EQ(value_of(samples, "armpc_loop_stale", {{"loop", loop}}), 0);
-    // Unconstrained loops: both controllers' moves by the linear gain, 2 x 20.
-    EXPECT_EQ(value_of(samples, "armpc_loop_solver_path_total", {{"loop", loop}, {"path", "unconstrained"}}), 40);
+    // Unconstrained loops: both controllers' moves by the linear gain, 2 per Move the monitor saw.
+    EXPECT_EQ(value_of(samples, "armpc_loop_solver_path_total", {{"loop", loop}, {"path", "unconstrained"}}),
+              2 * (before[loop] + 20));
   }
   EXPECT_EQ(types["armpc_loop_solve_seconds"], "histogram");
   EXPECT_EQ(types["armpc_loop_moves_answered_total"], "counter");
