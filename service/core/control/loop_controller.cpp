@@ -132,9 +132,10 @@ LoopController::LoopController(LoopDesign design) : design_(std::move(design)) {
     pieces.push_back({std::move(a), pm});
   }
   // One matrix for the whole interval: rows [v_0; v_1; ..; f(k+1|k) of controller 0], columns
-  // the state [r; vec(y lags); vec(u lags); vec(x^f_0); vec(x^f_1); ..] (see step_map_).
-  const Eigen::Index ys = history_.outputs_by_lag().size(), us = history_.inputs_by_lag().size();
-  Eigen::Index rows = ny, cols = nr + ys + us;
+  // the state [r; vec(y lags); vec(u lags); vec(d lags); vec(x^f_0); vec(x^f_1); ..] (see step_map_).
+  const Eigen::Index ys = history_.outputs_by_lag().size(), us = history_.inputs_by_lag().size(),
+                     ds = history_.disturbances_by_lag().size();
+  Eigen::Index rows = ny, cols = nr + ys + us + ds;
   for (const auto& pc : pieces) {
     rows += pc.a.rows();
     cols += pc.map.filter.cols();
@@ -144,7 +145,8 @@ LoopController::LoopController(LoopDesign design) : design_(std::move(design)) {
   step_out_ = Vector::Zero(rows);
   y_at_ = nr;
   u_at_ = nr + ys;
-  Eigen::Index row = 0, col = nr + ys + us;
+  d_at_ = nr + ys + us;
+  Eigen::Index row = 0, col = nr + ys + us + ds;
   for (std::size_t i = 0; i < pieces.size(); ++i) {
     const Matrix& a = pieces[i].a;
     const PredictionMap& pm = pieces[i].map;
@@ -158,6 +160,7 @@ LoopController::LoopController(LoopDesign design) : design_(std::move(design)) {
     rows_i.bottomRows(a.rows() - designs_[i]->moves_size()).leftCols(nr).setZero();  // c f: no reference
     rows_i.middleCols(y_at_, ys).noalias() = -a * pm.outputs;
     rows_i.middleCols(u_at_, us).noalias() = -a * pm.inputs;
+    rows_i.middleCols(d_at_, ds).noalias() = -a * pm.disturbances;
     rows_i.middleCols(col, pm.filter.cols()).noalias() = -a * pm.filter;
     out_at_.push_back(row);
     soft_at_.push_back(row + designs_[i]->moves_size());
@@ -168,6 +171,7 @@ LoopController::LoopController(LoopDesign design) : design_(std::move(design)) {
       auto f1 = step_map_.bottomRows(ny);
       f1.middleCols(y_at_, ys) = pm.outputs.topRows(ny);
       f1.middleCols(u_at_, us) = pm.inputs.topRows(ny);
+      f1.middleCols(d_at_, ds) = pm.disturbances.topRows(ny);
       f1.middleCols(col, pm.filter.cols()) = pm.filter.topRows(ny);
     }
     row += a.rows();
@@ -274,7 +278,7 @@ Validation LoopController::update_limits(const MoveLimits& limits, const Vector&
 }
 
 // The map above reads x^f(k), which the interval would first have to compute from the new lags:
-// x^f(k) = x(k) - sum_l c_l x^f(k - l) with the residual x(k) = R [y lags; u lags] (7.9). Both are
+// x^f(k) = x(k) - sum_l c_l x^f(k - l) with the residual x(k) = R [y lags; u lags; d lags] (7.9). Both are
 // linear in the shifted state, so each row's weight on x^f(k) moves onto what x^f(k) is made
 // of, and x^f(k) itself, needed again next interval only when C has lags (nc > 0), becomes an
 // extra row of the same product (written back into the state after it). With C = 1 the residual
@@ -317,13 +321,19 @@ void LoopController::fold_filter_update() {
 }
 
 void LoopController::reset(const Vector& y, const Vector& u_applied) {
-  history_.reset(y, u_applied);
+  reset(y, u_applied, Vector::Zero(nd()));
+}
+
+void LoopController::reset(const Vector& y, const Vector& u_applied, const Vector& measured_disturbance) {
+  history_.reset(y, u_applied, measured_disturbance);
   for (auto& c : chains_) c.reset_active_set();
   for (auto& p : predictors_) p.reset(history_);
   const Matrix& ylags = history_.outputs_by_lag();
   const Matrix& ulags = history_.inputs_by_lag();
   state_.segment(y_at_, ylags.size()) = Eigen::Map<const Vector>(ylags.data(), ylags.size());
   state_.segment(u_at_, ulags.size()) = Eigen::Map<const Vector>(ulags.data(), ulags.size());
+  const Matrix& dlags = history_.disturbances_by_lag();
+  state_.segment(d_at_, dlags.size()) = Eigen::Map<const Vector>(dlags.data(), dlags.size());
   for (std::size_t i = 0; i < predictors_.size(); ++i) {
     const Matrix& xf = predictors_[i].filter_state();
     state_.segment(xf_at_[i], xf.size()) = Eigen::Map<const Vector>(xf.data(), xf.size());
@@ -334,7 +344,8 @@ void LoopController::reset(const Vector& y, const Vector& u_applied) {
 }
 
 bool LoopController::continue_from(const LoopController& other) {
-  if (other.state_.size() != state_.size() || other.y_at_ != y_at_ || other.u_at_ != u_at_ || other.xf_at_ != xf_at_ ||
+  if (other.state_.size() != state_.size() || other.y_at_ != y_at_ || other.u_at_ != u_at_ || other.d_at_ != d_at_ ||
+      other.xf_at_ != xf_at_ ||
       other.xf_row_.size() != xf_row_.size())
     return false;
   state_ = other.state_;
@@ -374,14 +385,28 @@ inline double dot(const double* a, const double* b, Eigen::Index n) {
 
 const LoopMove& LoopController::step(const Vector& y, const Vector& u_applied_prev, const Vector& setpoint,
                                      double alpha, double failsafe) {
-  const Eigen::Index ny = design_.model.ny(), nu = design_.model.nu();
-  const Eigen::Index ys = u_at_ - y_at_, us = xf_at_[0] - u_at_;
+  return advance(y, u_applied_prev, nullptr, setpoint, alpha, failsafe);
+}
+
+const LoopMove& LoopController::step(const Vector& y, const Vector& u_applied_prev, const Vector& measured_disturbance,
+                                     const Vector& setpoint, double alpha, double failsafe) {
+  return advance(y, u_applied_prev, &measured_disturbance, setpoint, alpha, failsafe);
+}
+
+const LoopMove& LoopController::advance(const Vector& y, const Vector& u_applied_prev, const Vector* measured_disturbance,
+                                        const Vector& setpoint, double alpha, double failsafe) {
+  const Eigen::Index ny = design_.model.ny(), nu = design_.model.nu(), nd = design_.model.nd();
+  const Eigen::Index ys = u_at_ - y_at_, us = d_at_ - u_at_, ds = xf_at_[0] - d_at_;
   move_.prediction_error = y - next_prediction_;
   // The history lives in state_: shift its lags one interval in place (y(k-l) becomes
   // y(k-l-1)), then the new sample. Same as LoopHistory::push without copying the lags out.
   double* z = state_.data();
   shift_up(z + y_at_, ys, ny);
   shift_up(z + u_at_, us, nu);
+  if (nd > 0) {  // d(k): measured, or held at d(k-1) (now in the next slot)
+    shift_up(z + d_at_, ds, nd);
+    if (measured_disturbance && measured_disturbance->size() == nd) state_.segment(d_at_, nd) = *measured_disturbance;
+  }
   if (setpoint.size() == y_at_) {
     state_.head(y_at_) = setpoint;
   } else {

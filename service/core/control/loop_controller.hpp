@@ -85,15 +85,24 @@ class LoopController {
   std::size_t controllers() const { return designs_.size(); }
   int ny() const { return design_.model.ny(); }
   int nu() const { return design_.model.nu(); }
+  /// Measured disturbances of the model (feed-forward; 0: none).
+  int nd() const { return design_.model.nd(); }
 
-  /// Start (or re-anchor after a gap) from a steady operating point: bumpless.
+  /// Start (or re-anchor after a gap) from a steady operating point: bumpless. The measured
+  /// disturbances (nd entries) steady at d; zero when not given.
   void reset(const Vector& y, const Vector& u_applied);
+  void reset(const Vector& y, const Vector& u_applied, const Vector& measured_disturbance);
   /// One interval: y(k) measured, u(k-1) applied (as the plant reports), setpoint r: ny entries
   /// (a constant reference) or, with reference_preview, reference_steps() ny entries stacked
   /// [r(k+1); ..; r(k+N)] (each controller reads its own N2 of them; r(k+N2) is its steady-state
   /// reference); alpha in [0,1], failsafe weight in [0,1] (three controllers). No heap allocation.
+  /// The measured disturbances are held at their last value (a loop with none: nothing to hold).
   const LoopMove& step(const Vector& y, const Vector& u_applied_prev, const Vector& setpoint, double alpha,
                        double failsafe = 0.0);
+  /// The same with the measured disturbances d(k) (nd entries, measured with y(k)): the
+  /// feed-forward, d held at d(k) over the horizon in every controller's free response.
+  const LoopMove& step(const Vector& y, const Vector& u_applied_prev, const Vector& measured_disturbance,
+                       const Vector& setpoint, double alpha, double failsafe = 0.0);
   const LoopMove& last() const { return move_; }
   /// Takes over `other`'s history, filter states and last move (a design of the same model and
   /// observers, e.g. the same loop with an output out of service): switching between the two
@@ -116,6 +125,8 @@ class LoopController {
 
  private:
   void fold_filter_update();
+  const LoopMove& advance(const Vector& y, const Vector& u_applied_prev, const Vector* measured_disturbance,
+                          const Vector& setpoint, double alpha, double failsafe);
   /// Controller i's soft output rows: one per limited output (two when its limits weigh
   /// differently) and predicted sample, each row scaled by weight / soft_l1_weight so that the
   /// chain's one L1 weight becomes the limit's own (a row scaled by c has slack c |violation|).
@@ -137,14 +148,14 @@ class LoopController {
   std::vector<FreeResponsePredictor> predictors_;
   // The interval as one linear map (PredictionMap folded into each controller's gain or QP
   // linear term at setup): step_out_ = step_map_ state_ with
-  //   state_    = [r; vec(y lags); vec(u lags); vec(x^f of controller 0); vec(x^f of 1); ..]
+  //   state_    = [r; vec(y lags); vec(u lags); vec(d lags); vec(x^f of controller 0); vec(x^f of 1); ..]
   //   step_out_ = [dU*_0 or q_0; dU*_1 or q_1; ..; x^f(k) of each controller whose C has lags;
   //                f(k+1|k) of controller 0],
   // state_ taken after the lags are shifted, with the residual and the filter (7.9) folded in
   // (fold_filter_update). Row-major: a few outputs of a long state, each a contiguous dot product.
   Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> step_map_;
   Vector state_, step_out_;
-  Eigen::Index y_at_ = 0, u_at_ = 0;
+  Eigen::Index y_at_ = 0, u_at_ = 0, d_at_ = 0;  // d lags: measured disturbances (empty without)
   std::vector<Eigen::Index> xf_at_, out_at_;
   int reference_steps_ = 1;
   // Per controller: the first row of step_out_ that holds its soft rows' scaled free response

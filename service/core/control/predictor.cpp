@@ -8,25 +8,35 @@ LoopHistory::LoopHistory(const ArmarkovModel& model, int extra_lags) : model_(&m
   const int lags = model.memory() + 2 + std::max(extra_lags, 0);
   y_ = Matrix::Zero(model.ny(), lags);
   u_ = Matrix::Zero(model.nu(), lags);
+  d_ = Matrix::Zero(model.nd(), lags);
   residual_ = Vector::Zero(model.ny());
   scratch_ = Vector::Zero(model.ny());
   // The model output y_m(k) of (7.9) as one map of the stored lags (after push): H_l u(k-l),
   // -A_j y(k-lag_j), B_j u(k-lag_j); u(k-l) is column l-1 of u_, y(k-l) column l of y_.
-  const int ny = model.ny(), nu = model.nu();
+  // Measured disturbances: Hd_l d(k-l) for l = 0..mu-1 (d(k) is measured with y(k)), Bd_j d(k-lag_j).
+  const int ny = model.ny(), nu = model.nu(), nd = model.nd();
   model_of_outputs_.setZero(ny, ny * lags);
   model_of_inputs_.setZero(ny, nu * lags);
+  model_of_disturbances_.setZero(ny, nd * lags);
   for (int l = 1; l < model.mu(); ++l)
     model_of_inputs_.middleCols((l - 1) * nu, nu) += model.markov_blocks[static_cast<std::size_t>(l)];
+  for (int l = 0; l < model.mu() && nd; ++l)
+    model_of_disturbances_.middleCols(l * nd, nd) += model.disturbance_markov_blocks[static_cast<std::size_t>(l)];
   for (int j = 1; j <= model.n(); ++j) {
     const int lag = model.output_lag(j);
     model_of_outputs_.middleCols(lag * ny, ny) -= model.ar_blocks[static_cast<std::size_t>(j - 1)];
     model_of_inputs_.middleCols((lag - 1) * nu, nu) += model.input_blocks[static_cast<std::size_t>(j - 1)];
+    if (nd) model_of_disturbances_.middleCols(lag * nd, nd) += model.disturbance_input_blocks[static_cast<std::size_t>(j - 1)];
   }
 }
 
-void LoopHistory::reset(const Vector& y0, const Vector& u0) {
+void LoopHistory::reset(const Vector& y0, const Vector& u0) { reset(y0, u0, Vector::Zero(d_.rows())); }
+
+void LoopHistory::reset(const Vector& y0, const Vector& u0, const Vector& d0) {
+  if (d0.size() != d_.rows()) throw DesignError("LoopHistory::reset: the measured disturbances need " + std::to_string(d_.rows()) + " entries");
   y_.colwise() = y0;
   u_.colwise() = u0;
+  d_.colwise() = d0;
   // Residual of a steady operating point: x = (I + sum A) y0 - (sum H + sum B) u0.
   const ArmarkovModel& m = *model_;
   residual_ = y0;
@@ -35,17 +45,36 @@ void LoopHistory::reset(const Vector& y0, const Vector& u0) {
     residual_.noalias() -= m.input_blocks[static_cast<std::size_t>(j - 1)] * u0;
   }
   for (const auto& h : m.markov_blocks) residual_.noalias() -= h * u0;
+  for (const auto& h : m.disturbance_markov_blocks) residual_.noalias() -= h * d0;
+  for (const auto& b : m.disturbance_input_blocks) residual_.noalias() -= b * d0;
 }
 
 void LoopHistory::set_lags(const Matrix& outputs_by_lag, const Matrix& inputs_by_lag) {
+  set_lags(outputs_by_lag, inputs_by_lag, d_);
+}
+
+void LoopHistory::set_lags(const Matrix& outputs_by_lag, const Matrix& inputs_by_lag, const Matrix& disturbances_by_lag) {
   if (outputs_by_lag.rows() != y_.rows() || outputs_by_lag.cols() != y_.cols() || inputs_by_lag.rows() != u_.rows() ||
-      inputs_by_lag.cols() != u_.cols())
+      inputs_by_lag.cols() != u_.cols() || disturbances_by_lag.rows() != d_.rows() || disturbances_by_lag.cols() != d_.cols())
     throw DesignError("LoopHistory::set_lags: sizes differ from the history's");
   y_ = outputs_by_lag;
   u_ = inputs_by_lag;
+  if (&disturbances_by_lag != &d_) d_ = disturbances_by_lag;
 }
 
 void LoopHistory::push(const Vector& y, const Vector& u_applied_prev) {
+  // Without a new measurement the disturbances are held at their last value.
+  std::copy_backward(d_.data(), d_.data() + d_.size() - d_.rows(), d_.data() + d_.size());
+  push_shifted(y, u_applied_prev);
+}
+
+void LoopHistory::push(const Vector& y, const Vector& u_applied_prev, const Vector& d) {
+  std::copy_backward(d_.data(), d_.data() + d_.size() - d_.rows(), d_.data() + d_.size());
+  d_.col(0) = d;
+  push_shifted(y, u_applied_prev);
+}
+
+void LoopHistory::push_shifted(const Vector& y, const Vector& u_applied_prev) {
   // Shift every lag by one column (column-major storage: one block move each).
   std::copy_backward(y_.data(), y_.data() + y_.size() - y_.rows(), y_.data() + y_.size());
   std::copy_backward(u_.data(), u_.data() + u_.size() - u_.rows(), u_.data() + u_.size());
@@ -55,15 +84,17 @@ void LoopHistory::push(const Vector& y, const Vector& u_applied_prev) {
   // H_0 u(k) is absent: designs require H_0 = 0. y(k) itself (column 0) has no weight.
   scratch_.noalias() = model_of_outputs_ * Eigen::Map<const Vector>(y_.data(), y_.size());
   scratch_.noalias() += model_of_inputs_ * Eigen::Map<const Vector>(u_.data(), u_.size());
+  scratch_.noalias() += model_of_disturbances_ * Eigen::Map<const Vector>(d_.data(), d_.size());
   residual_ = y - scratch_;
 }
 
 Matrix LoopHistory::residual_map() const {
   const Eigen::Index ny = y_.rows();
-  Matrix m(ny, y_.size() + u_.size());
+  Matrix m(ny, y_.size() + u_.size() + d_.size());
   m.leftCols(y_.size()) = -model_of_outputs_;
   m.leftCols(ny) += Matrix::Identity(ny, ny);  // y(k): column 0 of the output lags
-  m.rightCols(u_.size()) = -model_of_inputs_;
+  m.middleCols(y_.size(), u_.size()) = -model_of_inputs_;
+  m.rightCols(d_.size()) = -model_of_disturbances_;
   return m;
 }
 
@@ -127,9 +158,9 @@ PredictionMap FreeResponsePredictor::prediction_map(const LoopHistory& shape) co
   LoopHistory h = shape;
   FreeResponsePredictor p = *this;
   const Eigen::Index rows = (n2_ + 1) * ny_, lags = h.lags();
-  Matrix y = Matrix::Zero(ny_, lags), u = Matrix::Zero(nu_, lags);
+  Matrix y = Matrix::Zero(ny_, lags), u = Matrix::Zero(nu_, lags), d = Matrix::Zero(model_->nd(), lags);
   Vector f = Vector::Zero(n2_ * ny_), ss = Vector::Zero(ny_);
-  PredictionMap map{Matrix(rows, y.size()), Matrix(rows, u.size()), Matrix(rows, p.xf_.size())};
+  PredictionMap map{Matrix(rows, y.size()), Matrix(rows, u.size()), Matrix(rows, d.size()), Matrix(rows, p.xf_.size())};
   auto column = [&](Matrix& dst, Eigen::Index c) {
     p.predict(h, f, ss);
     dst.col(c).head(f.size()) = f;
@@ -139,18 +170,25 @@ PredictionMap FreeResponsePredictor::prediction_map(const LoopHistory& shape) co
   for (Eigen::Index c = 0; c < y.size(); ++c) {
     y.setZero();
     y(c) = 1.0;
-    h.set_lags(y, u);
+    h.set_lags(y, u, d);
     column(map.outputs, c);
   }
   y.setZero();
   for (Eigen::Index c = 0; c < u.size(); ++c) {
     u.setZero();
     u(c) = 1.0;
-    h.set_lags(y, u);
+    h.set_lags(y, u, d);
     column(map.inputs, c);
   }
   u.setZero();
-  h.set_lags(y, u);
+  for (Eigen::Index c = 0; c < d.size(); ++c) {
+    d.setZero();
+    d(c) = 1.0;
+    h.set_lags(y, u, d);
+    column(map.disturbances, c);
+  }
+  d.setZero();
+  h.set_lags(y, u, d);
   for (Eigen::Index c = 0; c < p.xf_.size(); ++c) {
     p.xf_.setZero();
     p.xf_(c) = 1.0;
@@ -185,17 +223,25 @@ void FreeResponsePredictor::predict(const LoopHistory& history, Eigen::Ref<Vecto
   }
   // Trajectory: measured outputs for t <= 0, predictions for t > 0:
   // y(k+t) = -sum A_j y(k+t-lag_j) + sum_{l>=1} H_l u(k+t-l) + sum B_j u(k+t-lag_j) + d(k+t),
-  // with u(k+t) = u(k-1) for t >= 0 (future moves zero) (6.15, 7.10).
+  // with u(k+t) = u(k-1) for t >= 0 (future moves zero) (6.15, 7.10), and the measured
+  // disturbances' terms + sum_{l>=0} Hd_l d(k+t-l) + sum Bd_j d(k+t-lag_j) with d(k+t) = d(k)
+  // for t >= 0 (held: no preview of d, as MATLAB's MPC Toolbox assumes without one).
   for (int t = -past_; t <= 0; ++t) traj_.col(past_ + t) = history.y(-t);
   auto input = [&](int t) { return history.u(t <= -1 ? -t : 1); };
+  auto measured = [&](int t) { return history.d(t <= 0 ? -t : 0); };
+  const bool feed_forward = m.nd() > 0;
   for (int t = 1; t <= extended_; ++t) {
     auto out = traj_.col(past_ + t);
     out = disturbance_.col(t);
     for (int l = 1; l < m.mu(); ++l) out.noalias() += m.markov_blocks[static_cast<std::size_t>(l)] * input(t - l);
+    if (feed_forward)
+      for (int l = 0; l < m.mu(); ++l)
+        out.noalias() += m.disturbance_markov_blocks[static_cast<std::size_t>(l)] * measured(t - l);
     for (int j = 1; j <= m.n(); ++j) {
       const int lag = m.output_lag(j);
       out.noalias() -= m.ar_blocks[static_cast<std::size_t>(j - 1)] * traj_.col(past_ + t - lag);
       out.noalias() += m.input_blocks[static_cast<std::size_t>(j - 1)] * input(t - lag);
+      if (feed_forward) out.noalias() += m.disturbance_input_blocks[static_cast<std::size_t>(j - 1)] * measured(t - lag);
     }
   }
   for (int t = 1; t <= n2_; ++t) free_response.segment((t - 1) * ny_, ny_) = traj_.col(past_ + t);

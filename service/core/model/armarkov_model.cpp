@@ -30,7 +30,27 @@ Validation ArmarkovModel::validate() const {
     if (!ar_blocks[j].allFinite()) return a + " has a non-finite entry";
     if (!input_blocks[j].allFinite()) return b + " has a non-finite entry";
   }
-  return std::nullopt;
+  if (disturbance_markov_blocks.empty() && disturbance_input_blocks.empty()) return std::nullopt;
+  if (disturbance_markov_blocks.size() != markov_blocks.size())
+    return "model: " + std::to_string(disturbance_markov_blocks.size()) + " measured-disturbance Markov blocks Hd but mu = " +
+           std::to_string(markov_blocks.size());
+  if (disturbance_input_blocks.size() != ar_blocks.size())
+    return "model: " + std::to_string(disturbance_input_blocks.size()) + " measured-disturbance blocks Bd but n = " +
+           std::to_string(ar_blocks.size());
+  const auto nd = disturbance_markov_blocks[0].cols();
+  if (nd < 1) return std::string("model: measured-disturbance blocks need at least one column");
+  auto check = [&](const std::vector<Matrix>& blocks, const std::string& name, std::size_t first) -> Validation {
+    for (std::size_t j = 0; j < blocks.size(); ++j) {
+      const std::string b = "model: " + name + "_" + std::to_string(j + first);
+      if (blocks[j].rows() != rows || blocks[j].cols() != nd)
+        return b + " has size " + std::to_string(blocks[j].rows()) + "x" + std::to_string(blocks[j].cols()) + ", expected " +
+               std::to_string(rows) + "x" + std::to_string(nd);
+      if (!blocks[j].allFinite()) return b + " has a non-finite entry";
+    }
+    return std::nullopt;
+  };
+  if (auto e = check(disturbance_markov_blocks, "Hd", 0)) return e;
+  return check(disturbance_input_blocks, "Bd", 1);
 }
 
 bool ArmarkovModel::has_feedthrough(double tol) const {
@@ -38,24 +58,69 @@ bool ArmarkovModel::has_feedthrough(double tol) const {
 }
 
 Matrix simulate(const ArmarkovModel& model, const Matrix& inputs) {
-  const int ny = model.ny(), nu = model.nu(), mu = model.mu(), n = model.n();
+  return simulate(model, inputs, Matrix::Zero(model.nd(), inputs.cols()));
+}
+
+Matrix simulate(const ArmarkovModel& model, const Matrix& inputs, const Matrix& disturbances) {
+  const int ny = model.ny(), nu = model.nu(), mu = model.mu(), n = model.n(), nd = model.nd();
   if (inputs.rows() != nu) throw DesignError("simulate: inputs must have nu rows");
+  if (disturbances.rows() != nd || disturbances.cols() != inputs.cols())
+    throw DesignError("simulate: measured disturbances must have nd rows and as many samples as the inputs");
   const Eigen::Index T = inputs.cols();
   Matrix y = Matrix::Zero(ny, T);
   for (Eigen::Index k = 0; k < T; ++k) {
     Vector yk = Vector::Zero(ny);
     for (int j = 0; j < mu; ++j)
-      if (k - j >= 0) yk.noalias() += model.markov_blocks[j] * inputs.col(k - j);
+      if (k - j >= 0) {
+        yk.noalias() += model.markov_blocks[j] * inputs.col(k - j);
+        if (nd) yk.noalias() += model.disturbance_markov_blocks[j] * disturbances.col(k - j);
+      }
     for (int j = 1; j <= n; ++j) {
       const Eigen::Index lag = model.output_lag(j);
       if (k - lag >= 0) {
         yk.noalias() -= model.ar_blocks[j - 1] * y.col(k - lag);
         yk.noalias() += model.input_blocks[j - 1] * inputs.col(k - lag);
+        if (nd) yk.noalias() += model.disturbance_input_blocks[j - 1] * disturbances.col(k - lag);
       }
     }
     y.col(k) = yk;
   }
   return y;
+}
+
+ArmarkovModel split_measured_disturbances(const ArmarkovModel& joint, int nu) {
+  const int total = joint.nu();
+  if (joint.nd() != 0) throw DesignError("split_measured_disturbances: the model already has measured disturbances");
+  if (nu < 1 || nu > total) throw DesignError("split_measured_disturbances: nu must be in 1.." + std::to_string(total));
+  ArmarkovModel m;
+  m.ar_blocks = joint.ar_blocks;
+  const int nd = total - nu;
+  for (const auto& h : joint.markov_blocks) {
+    m.markov_blocks.push_back(h.leftCols(nu));
+    if (nd) m.disturbance_markov_blocks.push_back(h.rightCols(nd));
+  }
+  for (const auto& b : joint.input_blocks) {
+    m.input_blocks.push_back(b.leftCols(nu));
+    if (nd) m.disturbance_input_blocks.push_back(b.rightCols(nd));
+  }
+  return m;
+}
+
+ArmarkovModel joint_inputs(const ArmarkovModel& model) {
+  const int nd = model.nd(), nu = model.nu(), ny = model.ny();
+  if (nd == 0) return model;
+  ArmarkovModel m;
+  m.ar_blocks = model.ar_blocks;
+  auto join = [&](const Matrix& u, const Matrix& d) {
+    Matrix j(ny, nu + nd);
+    j << u, d;
+    return j;
+  };
+  for (std::size_t j = 0; j < model.markov_blocks.size(); ++j)
+    m.markov_blocks.push_back(join(model.markov_blocks[j], model.disturbance_markov_blocks[j]));
+  for (std::size_t j = 0; j < model.input_blocks.size(); ++j)
+    m.input_blocks.push_back(join(model.input_blocks[j], model.disturbance_input_blocks[j]));
+  return m;
 }
 
 std::vector<Matrix> impulse_response(const ArmarkovModel& model, int length) {

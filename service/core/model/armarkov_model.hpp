@@ -5,6 +5,10 @@
 // so the regressor is (2.19)/(2.30): [y(k-mu) .. y(k-mu-n+1), u(k) .. u(k-mu-n+1)]. mu Markov
 // blocks carry the fast dynamics exactly; the order-n residual carries the slow tail. mu = 1 is
 // ARX (GPC), n = 0 is a truncated FIR (DMC).
+//
+// Measured disturbances d (nd of them, feed-forward) enter like inputs, with blocks of their own
+// on the same lags: + sum_{j=0..mu-1} Hd_j d(k-j) + sum_{j=1..n} Bd_j d(k-mu-j+1). d(k) is
+// measured with y(k), so Hd_0 (a disturbance acting within the sample) is allowed.
 #pragma once
 
 #include "core/common.hpp"
@@ -15,11 +19,18 @@ struct ArmarkovModel {
   std::vector<Matrix> markov_blocks;  ///< H_0 .. H_{mu-1}, each ny x nu (H_0: direct feedthrough)
   std::vector<Matrix> ar_blocks;      ///< A_1 .. A_n, each ny x ny (residual denominator)
   std::vector<Matrix> input_blocks;   ///< B_1 .. B_n, each ny x nu (residual numerator)
+  /// Measured disturbances (empty: none): Hd_0 .. Hd_{mu-1} and Bd_1 .. Bd_n, each ny x nd.
+  std::vector<Matrix> disturbance_markov_blocks;
+  std::vector<Matrix> disturbance_input_blocks;
 
   int ny() const { return markov_blocks.empty() ? 0 : static_cast<int>(markov_blocks[0].rows()); }
   int nu() const { return markov_blocks.empty() ? 0 : static_cast<int>(markov_blocks[0].cols()); }
   int mu() const { return static_cast<int>(markov_blocks.size()); }
   int n() const { return static_cast<int>(ar_blocks.size()); }
+  /// Number of measured disturbances (0: none).
+  int nd() const {
+    return disturbance_markov_blocks.empty() ? 0 : static_cast<int>(disturbance_markov_blocks[0].cols());
+  }
 
   /// Lag of the output multiplied by A_j (j = 1..n): y(k - output_lag(j)).
   int output_lag(int j) const { return mu() + j - 1; }
@@ -63,5 +74,14 @@ Matrix steady_state_gain(const ArmarkovModel& model);
 
 /// Output of the model over an input sequence (columns are samples), zero initial conditions.
 Matrix simulate(const ArmarkovModel& model, const Matrix& inputs);
+/// The same driven also by the measured disturbances (nd rows, as many columns as inputs).
+Matrix simulate(const ArmarkovModel& model, const Matrix& inputs, const Matrix& disturbances);
+
+/// A model of y from [u; d] (nu + nd input columns, e.g. identified with the disturbances as
+/// extra exogenous inputs, or converted from one transfer matrix) split into the input blocks of
+/// the first `nu` columns and the measured-disturbance blocks of the rest.
+ArmarkovModel split_measured_disturbances(const ArmarkovModel& joint, int nu);
+/// The model of y from [u; d] as one input matrix (the inverse of split_measured_disturbances).
+ArmarkovModel joint_inputs(const ArmarkovModel& model);
 
 }  // namespace armpc

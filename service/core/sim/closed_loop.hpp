@@ -31,6 +31,17 @@ struct ClosedLoopScenario {
                                     ///< the controller sees it ahead: r(k+1..k+N) at sample k)
   Schedule<double> alpha;           ///< alpha(k); 0 before the first point
   Schedule<double> failsafe;        ///< fail-safe weight (three controllers)
+  /// Measured disturbances (nd = loop.model.nd(); none when nd = 0): how each reaches the
+  /// plant's outputs (ny x nd), and its signal d(k): the sum of these shapes (`output` names the
+  /// disturbance, 0-based) and, when given, the samples' column k (nd rows; held after the last).
+  TransferMatrix disturbance_paths;
+  std::vector<OutputDisturbance> measured_disturbances;
+  Matrix measured_disturbance_samples;
+  /// False: the controller is not given d (it sees d = 0, so its model's d blocks add nothing:
+  /// plain feedback), the plant is driven by the same d. For J with and without feed-forward.
+  bool feed_forward = true;
+  /// d(k) of the signals above (nd entries).
+  Vector measured_disturbance(long k) const;
   Validation validate() const;
 };
 
@@ -38,6 +49,7 @@ struct ClosedLoopScenario {
 struct ClosedLoopTrace {
   std::vector<long> k;
   Matrix r, y, u, du;  ///< columns are samples
+  Matrix d;            ///< measured disturbances d(k) (nd rows; none without)
   std::vector<double> alpha, failsafe;
   /// Per sample, how each controller's move was found (solver path, status, iterations, time).
   std::vector<std::vector<ControllerSolveReport>> reports;

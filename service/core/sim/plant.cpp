@@ -68,6 +68,8 @@ TransferFunctionPlant::TransferFunctionPlant(TransferMatrix plant, std::vector<O
     noise_filters_.emplace_back(n.numerator, n.denominator);
   }
   u_prev_ = Vector::Zero(tm_.nu);
+  dm_.ny = tm_.ny;
+  d_ = Vector::Zero(0);
   y_ = Vector::Zero(tm_.ny);
   y_det_ = Vector::Zero(tm_.ny);
 }
@@ -81,9 +83,40 @@ void TransferFunctionPlant::reset(const Vector& u0) {
       for (double v : ch.denominator) sa += v;
       channels_[static_cast<std::size_t>(i * tm_.nu + j)].reset(u0(j), sa != 0.0 ? sb / sa * u0(j) : 0.0);
     }
+  for (int i = 0; i < dm_.ny; ++i)
+    for (int j = 0; j < dm_.nu; ++j) {
+      const auto& ch = dm_.channel(i, j);
+      double sb = 0, sa = 0;
+      for (double v : ch.numerator) sb += v;
+      for (double v : ch.denominator) sa += v;
+      d_channels_[static_cast<std::size_t>(i * dm_.nu + j)].reset(d_(j), sa != 0.0 ? sb / sa * d_(j) : 0.0);
+    }
   u_prev_ = u0;
   k_ = 0;
   measured_ = false;
+}
+
+void TransferFunctionPlant::set_disturbance_paths(TransferMatrix paths) {
+  if (auto e = paths.validate()) throw DesignError("plant: measured-disturbance paths: " + *e);
+  if (paths.ny != tm_.ny)
+    throw DesignError("plant: measured-disturbance paths have " + std::to_string(paths.ny) + " outputs, the plant " +
+                      std::to_string(tm_.ny));
+  dm_ = std::move(paths);
+  d_channels_.clear();
+  for (int i = 0; i < dm_.ny; ++i)
+    for (int j = 0; j < dm_.nu; ++j) {
+      const auto& ch = dm_.channel(i, j);
+      d_channels_.emplace_back(ch.delayed_numerator(), ch.denominator);
+    }
+  d_ = Vector::Zero(dm_.nu);
+}
+
+void TransferFunctionPlant::set_measured_disturbance(const Vector& d) {
+  if (d.size() != dm_.nu)
+    throw DesignError("plant: " + std::to_string(d.size()) + " measured disturbances given, the plant has " +
+                      std::to_string(dm_.nu));
+  if (measured_) throw DesignError("plant: d(k) must be set before y(k) is measured");
+  d_ = d;
 }
 
 const Vector& TransferFunctionPlant::measure() {
@@ -93,6 +126,7 @@ const Vector& TransferFunctionPlant::measure() {
   for (int i = 0; i < tm_.ny; ++i) {
     double y = 0.0;
     for (int j = 0; j < tm_.nu; ++j) y += channels_[static_cast<std::size_t>(i * tm_.nu + j)].peek(0.0);
+    for (int j = 0; j < dm_.nu; ++j) y += d_channels_[static_cast<std::size_t>(i * dm_.nu + j)].peek(d_(j));
     y_det_(i) = y;
   }
   y_ = y_det_;
@@ -109,6 +143,8 @@ void TransferFunctionPlant::apply(const Vector& u) {
   if (!measured_) measure();
   for (int i = 0; i < tm_.ny; ++i)
     for (int j = 0; j < tm_.nu; ++j) channels_[static_cast<std::size_t>(i * tm_.nu + j)].step(u(j));
+  for (int i = 0; i < dm_.ny; ++i)
+    for (int j = 0; j < dm_.nu; ++j) d_channels_[static_cast<std::size_t>(i * dm_.nu + j)].step(d_(j));
   u_prev_ = u;
   ++k_;
   measured_ = false;

@@ -60,8 +60,16 @@ class TransferFunctionPlant {
   int ny() const { return tm_.ny; }
   int nu() const { return tm_.nu; }
   long k() const { return k_; }
-  /// Start at a steady operating point with input u0 applied for ever.
+  /// Start at a steady operating point with input u0 applied for ever (and the measured
+  /// disturbances steady at their current value, zero unless set).
   void reset(const Vector& u0);
+  /// Measured disturbances d (feed-forward studies): how each reaches the outputs, an ny x nd
+  /// transfer matrix whose channels may act within the sample (d(k) is measured with y(k)).
+  void set_disturbance_paths(TransferMatrix paths);
+  int nd() const { return dm_.nu; }
+  /// d(k) for the coming measure() (nd entries), held until set again.
+  void set_measured_disturbance(const Vector& d);
+  const Vector& measured_disturbance() const { return d_; }
   const Vector& measure();
   void apply(const Vector& u);
   /// Noise-free, disturbance-free output of the last measure().
@@ -72,6 +80,9 @@ class TransferFunctionPlant {
  private:
   TransferMatrix tm_;
   std::vector<DifferenceEquation> channels_;  // row-major ny x nu
+  TransferMatrix dm_;                         // ny x nd measured-disturbance paths (nd = 0: none)
+  std::vector<DifferenceEquation> d_channels_;  // row-major ny x nd
+  Vector d_;
   std::vector<OutputDisturbance> disturbances_;
   std::vector<NoiseSpec> noise_specs_;
   std::vector<DifferenceEquation> noise_filters_;
