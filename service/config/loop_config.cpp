@@ -275,7 +275,7 @@ static SeqWindows parse_seq_windows(const ConfigNode& node) {
 LoopConfig parse_loop(const ConfigNode& node) {
   node.expect_keys({"loop_id", "plant", "description", "sample_time", "model", "controllers", "limits", "alpha", "failsafe",
                     "timeouts", "seq_window", "measurement_range", "setpoint", "certification", "solver", "supervisor", "input_names",
-                    "output_names", "trend", "performance", "reference_preview", "output_service"});
+                    "output_names", "trend", "performance", "reference_preview", "output_service", "disturbance_names"});
   LoopConfig lc;
   lc.source = node.file() + ":" + std::to_string(node.line());
   const ConfigNode id = node.required("loop_id");
@@ -411,6 +411,11 @@ LoopConfig parse_loop(const ConfigNode& node) {
   };
   lc.input_names = names("input_names", nu, lc.model.metadata.input_names, "u");
   lc.output_names = names("output_names", ny, lc.model.metadata.output_names, "y");
+  // Measured disturbances: their number is the model's (its disturbance blocks); only names here.
+  const int nd = lc.design.model.nd();
+  if (node.has("disturbance_names") && nd == 0)
+    node["disturbance_names"].fail("the loop's model has no measured disturbances (no disturbance blocks), so there is nothing to name");
+  lc.disturbance_names = names("disturbance_names", nd, lc.model.metadata.disturbance_names, "d");
   if (auto e = lc.design.validate()) node.fail(*e);
   try {
     LoopController check(lc.design);  // every design error surfaces here, with the loop's line

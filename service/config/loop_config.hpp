@@ -128,6 +128,8 @@ struct LoopConfig {
   PerformanceConfig performance;
   std::vector<std::string> input_names;   ///< nu names (default: the model file's, else u1 ..)
   std::vector<std::string> output_names;  ///< ny names (default: the model file's, else y1 ..)
+  /// nd names of the measured disturbances, nd being the model's (default: the model file's, else d1 ..)
+  std::vector<std::string> disturbance_names;
   std::string description;
   std::string source;  ///< `file:line` where the loop is defined, for messages at run time
 };

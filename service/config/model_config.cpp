@@ -130,8 +130,44 @@ Realization parse_realization(const ConfigNode& node, int ny, int nu) {
   return r;
 }
 
-/// Blocks of form (a) / the model file, given ny and nu (-1: infer from H_0).
-ArmarkovModel parse_armarkov_blocks(const ConfigNode& node, int ny, int nu) {
+/// The measured-disturbance blocks disturbance_markov (Hd_0 .. Hd_{mu-1}) and disturbance_input
+/// (Bd_1 .. Bd_n) of form (a) / the model file into m (whose H, A, B are parsed): nd given
+/// (-1: infer from Hd_0, 0: none allowed).
+void parse_disturbance_blocks(const ConfigNode& node, int nd, ArmarkovModel& m) {
+  const ConfigNode dm = node["disturbance_markov"], di = node["disturbance_input"];
+  if (!dm.defined()) {
+    if (di.defined()) di.fail("disturbance_input (Bd_1 .. Bd_n) needs disturbance_markov (Hd_0 .. Hd_{mu-1})");
+    if (nd > 0) node.required("disturbance_markov");
+    return;
+  }
+  if (nd == 0) dm.fail("nd is 0 but measured-disturbance blocks are given; set nd to their number (columns)");
+  if (!dm.is_sequence() || dm.size() == 0)
+    dm.fail("expected a list of the measured-disturbance Markov blocks Hd_0 .. Hd_{mu-1} (each ny x nd), got " + dm.describe());
+  const int ny = m.ny();
+  if (nd < 0) {
+    nd = static_cast<int>(dm.at(0).as_matrix().cols());
+    if (nd < 1 || nd > max_signals)
+      dm.at(0).fail("Hd_0 has " + std::to_string(nd) + " columns; a model has 1 to " + std::to_string(max_signals) +
+                    " measured disturbances (the limit)");
+  }
+  const std::string yd = "ny x nd = " + dims(ny, nd);
+  m.disturbance_markov_blocks = parse_blocks(dm, ny, nd, yd, false, max_markov_blocks);
+  if (m.disturbance_markov_blocks.size() != m.markov_blocks.size())
+    dm.fail("disturbance_markov has " + std::to_string(m.disturbance_markov_blocks.size()) + " blocks but markov has " +
+            std::to_string(m.markov_blocks.size()) + " (both must number mu)");
+  if (m.n() > 0 && !di.defined())
+    node.required("disturbance_input");
+  if (di.defined()) {
+    m.disturbance_input_blocks = parse_blocks(di, ny, nd, yd, true, max_residual_order);
+    if (m.disturbance_input_blocks.size() != m.input_blocks.size())
+      di.fail("disturbance_input has " + std::to_string(m.disturbance_input_blocks.size()) + " blocks but input has " +
+              std::to_string(m.input_blocks.size()) + " (both must number n)");
+  }
+}
+
+/// Blocks of form (a) / the model file, given ny and nu (-1: infer from H_0) and nd (-1: infer
+/// from Hd_0 when given).
+ArmarkovModel parse_armarkov_blocks(const ConfigNode& node, int ny, int nu, int nd = -1) {
   const ConfigNode markov = node.required("markov");
   if (!markov.is_sequence() || markov.size() == 0)
     markov.fail("expected a list of the Markov blocks H_0 .. H_{mu-1} (each ny x nu), got " + markov.describe());
@@ -165,6 +201,7 @@ ArmarkovModel parse_armarkov_blocks(const ConfigNode& node, int ny, int nu) {
   if (node.has("n") && node["n"].as_int(0) != m.n())
     node["n"].fail("n = " + std::to_string(node["n"].as_int(0)) + " but ar and input have " + std::to_string(m.n()) +
                    " blocks");
+  parse_disturbance_blocks(node, nd, m);
   if (auto e = m.validate()) node.fail(*e);
   check_memory(markov, m.ny(), m.mu(), m.n());
   if (auto e = inert_signal(m)) markov.fail(*e);
@@ -249,8 +286,21 @@ int parse_residual_order(const ConfigNode& n_node, int n_min) {
   return n;
 }
 
-// The exact ARMarkov form of a transfer matrix with the node's mu and n.
-ArmarkovModel exact_armarkov(const ConfigNode& node, const TransferMatrix& tm, const ConfigNode& what) {
+// The transfer matrix of y from [u; d]: the inputs' channels, then the measured disturbances'.
+TransferMatrix joint_transfer_matrix(const TransferMatrix& inputs, const TransferMatrix& disturbances) {
+  TransferMatrix joint{inputs.ny, inputs.nu + disturbances.nu, {}};
+  for (int i = 0; i < inputs.ny; ++i) {
+    for (int j = 0; j < inputs.nu; ++j) joint.channels.push_back(inputs.channel(i, j));
+    for (int j = 0; j < disturbances.nu; ++j) joint.channels.push_back(disturbances.channel(i, j));
+  }
+  return joint;
+}
+
+// The exact ARMarkov form of a transfer matrix with the node's mu and n; with measured
+// disturbances (ny x nd paths), of y from [u; d] (one common denominator per row), split.
+ArmarkovModel exact_armarkov(const ConfigNode& node, const TransferMatrix& inputs, const ConfigNode& what,
+                             const TransferMatrix* disturbances = nullptr) {
+  const TransferMatrix tm = disturbances ? joint_transfer_matrix(inputs, *disturbances) : inputs;
   const int mu = node.required("mu").as_int(1, max_markov_blocks);
   const int n = parse_residual_order(node.required("n"), minimum_residual_order(tm));
   check_memory(node["mu"], tm.ny, mu, n);
@@ -260,6 +310,7 @@ ArmarkovModel exact_armarkov(const ConfigNode& node, const TransferMatrix& tm, c
   ArmarkovModel m;
   try {
     m = armarkov_from_transfer_matrix(tm, mu, n);
+    if (disturbances) m = split_measured_disturbances(m, inputs.nu);
   } catch (const DesignError& e) {
     node.fail(e.what());
   }
@@ -268,6 +319,17 @@ ArmarkovModel exact_armarkov(const ConfigNode& node, const TransferMatrix& tm, c
 }
 }  // namespace
 
+TransferMatrix parse_disturbance_paths(const ConfigNode& node, double sample_time, int ny) {
+  // One output: a channel per disturbance is a row; the general form is a row per output.
+  TransferMatrix tm = parse_transfer_matrix(node, sample_time);
+  if (tm.ny != ny)
+    node.fail("expected one row of channels per output (ny = " + std::to_string(ny) + "), one channel per measured "
+              "disturbance; got " + dims(tm.ny, tm.nu));
+  if (tm.nu > max_signals)
+    node.fail(std::to_string(tm.nu) + " measured disturbances; a model has at most " + std::to_string(max_signals) + " (the limit)");
+  return tm;
+}
+
 TransferMatrix parse_realization_plant(const ConfigNode& f, double sample_time) {
   std::string resolved;
   const ModelFile file = load_model_file(f, sample_time, resolved);
@@ -275,7 +337,8 @@ TransferMatrix parse_realization_plant(const ConfigNode& f, double sample_time) 
 }
 
 ModelConfig parse_model(const ConfigNode& node, double sample_time, const TransferMatrix* same_as_plant) {
-  node.expect_keys({"markov", "ar", "input", "ny", "nu", "transfer_function", "mu", "n", "model_file", "use"});
+  node.expect_keys({"markov", "ar", "input", "ny", "nu", "transfer_function", "mu", "n", "model_file", "use",
+                    "disturbance_markov", "disturbance_input", "disturbance_transfer_function"});
   const int forms = int(node.has("markov")) + int(node.has("transfer_function")) + int(node.has("model_file"));
   if (forms != 1)
     node.fail(std::string(forms ? "give only one of" : "give one of") +
@@ -284,16 +347,28 @@ ModelConfig parse_model(const ConfigNode& node, double sample_time, const Transf
   if (node.has("use") && !node.has("model_file")) node["use"].fail("use belongs to the model_file form");
   if (node.has("model_file")) {
     mc.from_realization = node.has("use") && node["use"].as_enum({"armarkov", "realization"}) == "realization";
-    for (const char* k : {"ar", "input", "ny", "nu", "mu", "n"})
+    for (const char* k : {"ar", "input", "ny", "nu", "mu", "n", "disturbance_markov", "disturbance_input"})
       if (node.has(k) && !(mc.from_realization && (std::string(k) == "mu" || std::string(k) == "n")))
         node[k].fail(mc.from_realization ? "use: realization takes mu and n only; remove this key"
                                          : "the model file fixes the model; remove this key (or use: realization with mu and n)");
     mc.form = ModelForm::model_file;
     const ConfigNode f = node["model_file"];
     ModelFile file = load_model_file(f, sample_time, mc.model_file);
+    if (node.has("disturbance_transfer_function") && !mc.from_realization)
+      node["disturbance_transfer_function"].fail(
+          "the model file fixes the model (its disturbance blocks too); this key goes with use: realization or transfer_function");
+    if (mc.from_realization && file.model.nd() > 0 && !node.has("disturbance_transfer_function"))
+      f.fail("model file " + mc.model_file + " has measured disturbances, which its realization does not carry: give their "
+             "paths as disturbance_transfer_function, or use the ARMarkov blocks (use: armarkov)");
     if (mc.from_realization) {
       mc.transfer_function = transfer_matrix(realization_of(f, file, mc.model_file));
-      mc.model = exact_armarkov(node, mc.transfer_function, f);
+      if (node.has("disturbance_transfer_function")) {
+        mc.disturbance_transfer_function = parse_disturbance_paths(node["disturbance_transfer_function"], sample_time,
+                                                                   mc.transfer_function.ny);
+        mc.model = exact_armarkov(node, mc.transfer_function, f, &mc.disturbance_transfer_function);
+      } else {
+        mc.model = exact_armarkov(node, mc.transfer_function, f);
+      }
     } else {
       mc.model = std::move(file.model);
     }
@@ -301,6 +376,9 @@ ModelConfig parse_model(const ConfigNode& node, double sample_time, const Transf
     return mc;
   }
   if (node.has("markov")) {
+    if (node.has("disturbance_transfer_function"))
+      node["disturbance_transfer_function"].fail(
+          "this key belongs to the transfer_function form; the markov form gives disturbance_markov and disturbance_input");
     if (node.has("ny") != node.has("nu")) node.fail("give both ny and nu (or neither: then H_0's shape decides)");
     const int ny = node.has("ny") ? node["ny"].as_int(1, max_signals) : -1;
     const int nu = node.has("nu") ? node["nu"].as_int(1, max_signals) : -1;
@@ -308,8 +386,10 @@ ModelConfig parse_model(const ConfigNode& node, double sample_time, const Transf
     mc.model = parse_armarkov_blocks(node, ny, nu);
     return mc;
   }
-  for (const char* k : {"ar", "input", "ny", "nu"})
-    if (node.has(k)) node[k].fail("this key belongs to the markov form; a transfer_function model has mu and n only");
+  for (const char* k : {"ar", "input", "ny", "nu", "disturbance_markov", "disturbance_input"})
+    if (node.has(k))
+      node[k].fail("this key belongs to the markov form; a transfer_function model has mu and n (and "
+                   "disturbance_transfer_function for measured disturbances) only");
   mc.form = ModelForm::transfer_function;
   const ConfigNode tf = node["transfer_function"];
   if (tf.is_scalar() && tf.as_string() == "same_as_plant") {
@@ -321,13 +401,20 @@ ModelConfig parse_model(const ConfigNode& node, double sample_time, const Transf
   if (mc.transfer_function.ny > max_signals || mc.transfer_function.nu > max_signals)
     tf.fail("the transfer matrix is " + dims(mc.transfer_function.ny, mc.transfer_function.nu) + "; a model has at most " +
             std::to_string(max_signals) + " outputs and inputs (the limit)");
-  mc.model = exact_armarkov(node, mc.transfer_function, tf);
+  if (node.has("disturbance_transfer_function")) {
+    mc.disturbance_transfer_function =
+        parse_disturbance_paths(node["disturbance_transfer_function"], sample_time, mc.transfer_function.ny);
+    mc.model = exact_armarkov(node, mc.transfer_function, tf, &mc.disturbance_transfer_function);
+  } else {
+    mc.model = exact_armarkov(node, mc.transfer_function, tf);
+  }
   return mc;
 }
 
 ModelFile parse_model_file(const ConfigNode& root) {
   root.expect_keys({"format", "description", "sample_time", "ny", "nu", "mu", "n", "input_names", "output_names",
-                    "markov", "ar", "input", "noise_model", "realization"});
+                    "markov", "ar", "input", "noise_model", "realization", "nd", "disturbance_names",
+                    "disturbance_markov", "disturbance_input"});
   if (root.has("format") && root["format"].as_string() != kModelFileFormat)
     root["format"].fail(std::string("unknown model file format; this armpc reads ") + kModelFileFormat);
   ModelFile f;
@@ -337,7 +424,11 @@ ModelFile parse_model_file(const ConfigNode& root) {
   const ConfigNode n = root.required("n");
   mu.as_int(1, max_markov_blocks);
   if (n.as_int(0, max_residual_order) > 0 && !root.has("ar")) root.required("ar");
-  f.model = parse_armarkov_blocks(root, ny, nu);
+  const int nd = root.has("nd") ? root["nd"].as_int(0, max_signals) : (root.has("disturbance_markov") ? -1 : 0);
+  f.model = parse_armarkov_blocks(root, ny, nu, nd);
+  if (root.has("disturbance_names") && f.model.nd() == 0)
+    root["disturbance_names"].fail("the model has no measured disturbances (nd 0, no disturbance_markov)");
+  f.metadata.disturbance_names = parse_names(root["disturbance_names"], f.model.nd(), "one per measured disturbance");
   f.metadata.input_names = parse_names(root["input_names"], nu, "one per input");
   f.metadata.output_names = parse_names(root["output_names"], ny, "one per output");
   if (root.has("description")) f.metadata.description = root["description"].as_string();
@@ -453,6 +544,8 @@ std::string format_model_file(const ArmarkovModel& model, const ModelMetadata& m
     throw DesignError("write_model_file: input_names needs nu = " + std::to_string(model.nu()) + " names");
   if (!md.output_names.empty() && static_cast<int>(md.output_names.size()) != model.ny())
     throw DesignError("write_model_file: output_names needs ny = " + std::to_string(model.ny()) + " names");
+  if (!md.disturbance_names.empty() && static_cast<int>(md.disturbance_names.size()) != model.nd())
+    throw DesignError("write_model_file: disturbance_names needs nd = " + std::to_string(model.nd()) + " names");
   if (!md.noise_model.empty() && static_cast<int>(md.noise_model.size()) != model.ny())
     throw DesignError("write_model_file: noise_model needs one C polynomial per output (ny = " + std::to_string(model.ny()) + ")");
   if (md.realization && (md.realization->c.rows() != model.ny() || md.realization->b.cols() != model.nu()))
@@ -473,6 +566,13 @@ std::string format_model_file(const ArmarkovModel& model, const ModelMetadata& m
   write_blocks(os, "markov", "H_0 .. H_{mu-1}, each ny x nu", model.markov_blocks);
   write_blocks(os, "ar", "A_1 .. A_n, each ny x ny", model.ar_blocks);
   write_blocks(os, "input", "B_1 .. B_n, each ny x nu", model.input_blocks);
+  if (model.nd() > 0) {
+    os << "# measured disturbances (feed-forward): + sum_{j=0..mu-1} Hd_j d(k-j) + sum_{j=1..n} Bd_j d(k-mu-j+1)\n"
+       << "nd: " << model.nd() << "\n";
+    write_names(os, "disturbance_names", md.disturbance_names, "d", model.nd());
+    write_blocks(os, "disturbance_markov", "Hd_0 .. Hd_{mu-1}, each ny x nd", model.disturbance_markov_blocks);
+    write_blocks(os, "disturbance_input", "Bd_1 .. Bd_n, each ny x nd", model.disturbance_input_blocks);
+  }
   write_noise_model(os, md.noise_model);
   if (md.realization) write_realization(os, *md.realization);
   return os.str();

@@ -2,6 +2,8 @@
 //   (a) ARMarkov parameters:   markov: [H_0 ..], ar: [A_1 ..], input: [B_1 ..]
 //   (b) a transfer function:   transfer_function: <channel or rows of channels>, mu, n (or auto),
 //       converted exactly (armarkov_from_transfer_matrix); continuous channels by ZOH first
+// with measured disturbances (feed-forward) as disturbance_markov/disturbance_input blocks in
+// (a) and the model file, disturbance_transfer_function in (b);
 //   (c) a model file:          model_file: path.yaml (the format armpc identify writes)
 // and the model file itself: read_model_file / write_model_file.
 #pragma once
@@ -22,6 +24,7 @@ struct ModelMetadata {
   double sample_time = 0.0;               ///< Ts of the model (> 0 in a model file)
   std::vector<std::string> input_names;   ///< nu names; empty means u1 .. u_nu
   std::vector<std::string> output_names;  ///< ny names; empty means y1 .. y_ny
+  std::vector<std::string> disturbance_names;  ///< nd names of the measured disturbances; empty means d1 .. d_nd
   std::string description;               ///< free text (e.g. how it was identified)
   /// Per output C_i(z^-1) = [1, c_1 .. c_nc] of the disturbance model (thesis 7.1); empty: C = 1.
   std::vector<Polynomial> noise_model;
@@ -47,6 +50,8 @@ struct ModelConfig {
   ModelForm form = ModelForm::markov;
   bool from_realization = false;     ///< model_file with `use: realization`: the model is its realization's exact ARMarkov form
   TransferMatrix transfer_function;  ///< the transfer matrix converted (form transfer_function only)
+  /// The measured disturbances' paths (ny x nd) converted with it (disturbance_transfer_function; nd 0: none).
+  TransferMatrix disturbance_transfer_function;
   ModelMetadata metadata;            ///< from the model file (form model_file only); else empty
   std::string model_file;            ///< resolved path (form model_file only)
 };
@@ -54,6 +59,10 @@ struct ModelConfig {
 /// One channel, a single channel mapping (1x1), a list of channels (one row), or a list of rows
 /// of channels. Continuous channels (num_s/den_s) are discretized with sample_time by ZOH.
 TransferMatrix parse_transfer_matrix(const ConfigNode& node, double sample_time);
+
+/// `disturbance_transfer_function`: the measured disturbances' paths to the ny outputs (a row of
+/// channels per output, a channel per disturbance; a single output may give one row).
+TransferMatrix parse_disturbance_paths(const ConfigNode& node, double sample_time, int ny);
 
 /// The plant of a simulation file given as `model_file: path` (relative to the node's file): the
 /// model file's realization as a transfer matrix; ConfigError when it has none or its sample

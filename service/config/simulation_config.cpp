@@ -1,5 +1,9 @@
 #include "config/simulation_config.hpp"
 
+#include <filesystem>
+
+#include "config/csv_table.hpp"
+
 namespace armpc::config {
 
 namespace {
@@ -35,18 +39,20 @@ sim::Schedule<T> walk_schedule(const ConfigNode& node, const char* value_key, lo
   return s;
 }
 
-std::vector<sim::OutputDisturbance> parse_disturbances(const ConfigNode& node, int ny, long samples) {
+// Shapes on outputs (`output`, 1-based) or, for measured disturbances, on d (`disturbance`).
+std::vector<sim::OutputDisturbance> parse_disturbances(const ConfigNode& node, int ny, long samples,
+                                                       const char* index_key = "output") {
   if (!node.is_sequence()) node.fail("expected a list of disturbances, got " + node.describe());
   std::vector<sim::OutputDisturbance> out;
   for (std::size_t i = 0; i < node.size(); ++i) {
     const ConfigNode d = node.at(i);
-    d.expect_keys({"shape", "output", "start", "amplitude", "duration"});
+    d.expect_keys({"shape", index_key, "start", "amplitude", "duration"});
     sim::OutputDisturbance od;
     const std::string shape = d.required("shape").as_enum({"step", "ramp", "pulse"});
     od.shape = shape == "step" ? sim::DisturbanceShape::step
                : shape == "ramp" ? sim::DisturbanceShape::ramp
                                  : sim::DisturbanceShape::pulse;
-    od.output = d.required("output").as_int(1, ny) - 1;
+    od.output = d.required(index_key).as_int(1, ny) - 1;
     od.start = d.required("start").as_integer(0, samples - 1);
     od.amplitude = d.required("amplitude").as_double();
     if (d.has("duration")) {
@@ -85,6 +91,49 @@ std::vector<sim::NoiseSpec> parse_noise(const ConfigNode& node, int ny) {
   return out;
 }
 
+// measured_disturbances: {transfer_function, schedule, csv, columns}: d's paths to the plant's
+// outputs (default: the model's disturbance_transfer_function) and its signal d(k), the sum of
+// the scheduled shapes and the CSV columns (one row per sample, held after the last).
+void parse_measured_disturbances(const ConfigNode& node, const ConfigNode& model, SimulationConfig& sc) {
+  auto& s = sc.scenario;
+  const int nd = s.loop.model.nd();
+  if (nd == 0)
+    node.fail("the model has no measured disturbances: give their blocks in the model (disturbance_transfer_function, "
+              "disturbance_markov or a model file with them)");
+  node.expect_keys({"transfer_function", "schedule", "csv", "columns"});
+  if (node.has("transfer_function")) {
+    s.disturbance_paths = parse_disturbance_paths(node["transfer_function"], sc.sample_time, s.plant.ny);
+    if (s.disturbance_paths.nu != nd)
+      node["transfer_function"].fail("the plant's measured-disturbance paths have " + std::to_string(s.disturbance_paths.nu) +
+                                     " columns but the model has " + std::to_string(nd) + " measured disturbance(s)");
+  } else if (sc.model.disturbance_transfer_function.nu == nd) {
+    s.disturbance_paths = sc.model.disturbance_transfer_function;  // the model's paths are the plant's
+  } else {
+    node.fail("give the plant's measured-disturbance paths as transfer_function (the model's own are known only when "
+              "it is given with disturbance_transfer_function; line " + std::to_string(model.line()) + ")");
+  }
+  if (node.has("schedule")) s.measured_disturbances = parse_disturbances(node["schedule"], nd, s.samples, "disturbance");
+  if (node.has("columns") && !node.has("csv")) node["columns"].fail("columns name the csv file's columns; give csv too");
+  if (node.has("csv")) {
+    const ConfigNode csv = node["csv"];
+    std::filesystem::path p(csv.as_string());
+    if (p.is_relative()) p = csv.base_dir() / p;
+    const ConfigNode columns = node.required("columns");
+    const std::vector<std::string> names = columns.as_string_list();
+    if (static_cast<int>(names.size()) != nd)
+      columns.fail("expected " + std::to_string(nd) + " column names (one per measured disturbance), got " +
+                   std::to_string(names.size()));
+    try {
+      s.measured_disturbance_samples = read_csv_table(p.lexically_normal().string()).signals(names);
+    } catch (const ConfigError&) {
+      throw;
+    } catch (const std::exception& e) {
+      csv.fail(e.what());
+    }
+  }
+  if (!node.has("schedule") && !node.has("csv")) node.fail("give the disturbance's signal: schedule, csv (with columns), or both");
+}
+
 }  // namespace
 
 sim::Schedule<double> parse_scalar_schedule(const ConfigNode& node, const char* value_key, double min, double max,
@@ -104,7 +153,7 @@ sim::Schedule<Vector> parse_vector_schedule(const ConfigNode& node, const char* 
 SimulationConfig parse_simulation(const ConfigNode& root) {
   root.expect_keys({"description", "sample_time", "samples", "seed", "plant", "model", "controllers", "limits",
                     "alpha", "failsafe", "setpoint", "disturbances", "noise", "u0", "cost_input_weight",
-                    "reference_preview"});
+                    "reference_preview", "measured_disturbances"});
   SimulationConfig sc;
   sc.file = root.file();
   if (root.has("description")) sc.description = root["description"].as_string();
@@ -159,6 +208,12 @@ SimulationConfig parse_simulation(const ConfigNode& root) {
   }
   if (root.has("disturbances")) s.disturbances = parse_disturbances(root["disturbances"], ny, s.samples);
   if (root.has("noise")) s.noise = parse_noise(root["noise"], ny);
+  if (root.has("measured_disturbances")) {
+    parse_measured_disturbances(root["measured_disturbances"], model, sc);
+  } else if (s.loop.model.nd() > 0) {
+    model.fail("the model has " + std::to_string(s.loop.model.nd()) +
+               " measured disturbance(s): give their paths and signal as measured_disturbances");
+  }
   if (root.has("u0")) s.u0 = root["u0"].as_vector(nu, true, per_input);
   if (root.has("cost_input_weight")) {
     sc.cost_input_weight = root["cost_input_weight"].as_double();

@@ -27,6 +27,7 @@ std::vector<CsvColumn> trace_columns(const sim::ClosedLoopTrace& tr, bool with_f
   rows_of(tr.y, "y");
   rows_of(tr.u, "u");
   rows_of(tr.du, "du");
+  rows_of(tr.d, "d");  // measured disturbances d1 .. (none without)
   cols.push_back({"alpha", tr.alpha});
   if (with_failsafe) cols.push_back({"failsafe", tr.failsafe});
   return cols;

@@ -573,6 +573,69 @@ TEST(ConfigModelFile, RoundTripIsExact) {
   std::filesystem::remove_all(scratch_dir());
 }
 
+// Measured disturbances in the model file: written and read back exactly, named, and every
+// inconsistency named with its line and key; in a loop the count comes from the model.
+TEST(ConfigModelFile, MeasuredDisturbanceBlocksRoundTripAndAreChecked) {
+  const TransferMatrix joint{1, 2, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0),
+                                    c2d_zero_order_hold({0.8}, {8.0, 6.0, 1.0}, 1.0)}};
+  const ArmarkovModel model = split_measured_disturbances(armarkov_from_transfer_matrix(joint, 6, minimum_residual_order(joint)), 1);
+  ASSERT_EQ(model.nd(), 1);
+  ModelMetadata md;
+  md.sample_time = 1.0;
+  md.disturbance_names = {"feed flow"};
+  const auto path = (scratch_dir() / "ff.yaml").string();
+  write_model_file(path, model, md);
+  const ModelFile back = read_model_file(path);
+  ASSERT_EQ(back.model.nd(), 1);
+  for (int j = 0; j < model.mu(); ++j) EXPECT_EQ(back.model.disturbance_markov_blocks[j], model.disturbance_markov_blocks[j]);
+  for (int j = 0; j < model.n(); ++j) EXPECT_EQ(back.model.disturbance_input_blocks[j], model.disturbance_input_blocks[j]);
+  EXPECT_EQ(back.metadata.disturbance_names, md.disturbance_names);
+  std::ofstream(scratch_dir() / "loops.yaml")
+      << "loops:\n  - loop_id: ff\n    sample_time: 1\n    model: {model_file: ff.yaml}\n"
+         "    controllers: [{prediction_horizon: 15, control_horizon: 2, move_weight: 1}]\n";
+  const auto loops = load_loops_file((scratch_dir() / "loops.yaml").string());
+  EXPECT_EQ(loops[0].design.model.nd(), 1);
+  EXPECT_EQ(loops[0].disturbance_names, md.disturbance_names);
+
+  const std::string text = "format: armpc-model-1\nsample_time: 1\nny: 1\nnu: 1\nmu: 2\nn: 1\nmarkov: [0, 0.5]\n"
+                           "ar: [-0.8]\ninput: [0.4]\nnd: 1\ndisturbance_markov: [0.1, 0.2]\ndisturbance_input: [0.3]\n";
+  EXPECT_EQ(parse_model_file(ConfigNode::load_string(text, "m.yaml")).model.nd(), 1);
+  const auto count = error_of([&] {
+    parse_model_file(ConfigNode::load_string(replace(text, "disturbance_markov: [0.1, 0.2]", "disturbance_markov: [0.1]"), "m.yaml"));
+  });
+  EXPECT_EQ(count.key_path(), "disturbance_markov");
+  EXPECT_EQ(count.line(), 11);
+  EXPECT_NE(count.message().find("both must number mu"), std::string::npos) << count.what();
+  const auto shape = error_of([&] {
+    parse_model_file(ConfigNode::load_string(replace(text, "disturbance_input: [0.3]", "disturbance_input: [[[0.3, 1]]]"), "m.yaml"));
+  });
+  EXPECT_EQ(shape.key_path(), "disturbance_input[0]");
+  EXPECT_EQ(shape.line(), 12);
+  const auto missing = error_of([&] {
+    parse_model_file(ConfigNode::load_string(replace(text, "disturbance_input: [0.3]\n", ""), "m.yaml"));
+  });
+  EXPECT_EQ(missing.key_path(), "disturbance_input");
+  const auto zero = error_of([&] { parse_model_file(ConfigNode::load_string(replace(text, "nd: 1", "nd: 0"), "m.yaml")); });
+  EXPECT_EQ(zero.key_path(), "disturbance_markov");
+  EXPECT_EQ(zero.line(), 11);
+
+  // The transfer-function form converts y from [u; d] exactly; a loop without disturbances
+  // refuses disturbance_names.
+  const std::string loop = "loops:\n  - loop_id: a\n    sample_time: 1\n    model:\n"
+                           "      transfer_function: {num_s: [1], den_s: [15, 23, 9, 1]}\n      mu: 6\n      n: auto\n"
+                           "      disturbance_transfer_function: {num_s: [0.8], den_s: [8, 6, 1]}\n"
+                           "    controllers: [{prediction_horizon: 15, control_horizon: 2, move_weight: 1}]\n";
+  const auto tf = parse_loops(ConfigNode::load_string(loop, "loops.yaml")["loops"]);
+  ASSERT_EQ(tf[0].design.model.nd(), 1);
+  EXPECT_LT((tf[0].design.model.disturbance_markov_blocks[5] - model.disturbance_markov_blocks[5]).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_EQ(tf[0].disturbance_names, std::vector<std::string>{"d1"});
+  const auto names = loops_error(replace(loop, "      disturbance_transfer_function: {num_s: [0.8], den_s: [8, 6, 1]}\n", "") +
+                                 "    disturbance_names: [x]\n");
+  EXPECT_EQ(names.key_path(), "loops[0].disturbance_names");
+  EXPECT_EQ(names.line(), 9);
+  std::filesystem::remove_all(scratch_dir());
+}
+
 TEST(ConfigModelFile, ErrorsPointIntoTheModelFile) {
   const std::string text = "format: armpc-model-1\nsample_time: 1\nny: 1\nnu: 1\nmu: 3\nn: 0\nmarkov: [0, 1, 2]\n";
   EXPECT_EQ(parse_model_file(ConfigNode::load_string(text, "m.yaml")).model.mu(), 3);
