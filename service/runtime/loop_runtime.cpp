@@ -91,6 +91,7 @@ LoopRuntime::LoopRuntime(const config::LoopConfig& config, CertificateCache* cac
     : config_(config), full_(std::make_unique<LoopController>(config.design)) {
   ny_ = full_->ny();
   nu_ = full_->nu();
+  nd_ = full_->nd();
   ts_ns_ = static_cast<std::int64_t>(std::llround(config_.sample_time * 1e9));
   const double age = config_.timeouts.max_sample_age > 0.0 ? config_.timeouts.max_sample_age : 2.0 * config_.sample_time;
   max_age_ns_ = static_cast<std::int64_t>(std::llround(age * 1e9));
@@ -162,6 +163,7 @@ LoopRuntime::LoopRuntime(const config::LoopConfig& config, CertificateCache* cac
   y_ = Vector::Zero(ny_);
   y_used_ = Vector::Zero(ny_);
   u_prev_ = Vector::Zero(nu_);
+  d_ = Vector::Zero(nd_);
   du_ = Vector::Zero(nu_);
   u_ = Vector::Zero(nu_);
 
@@ -335,14 +337,21 @@ Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now
   poll_redesign();  // a finished weight change goes in before this interval
   if (state_ == LoopState::faulted) return reject(RejectReason::not_permitted, m.seq, "loop is faulted", false);
   // Validation at the edge, before any mathematics (docs/design.md section 6).
-  if (m.y.size() != static_cast<std::size_t>(ny_) || m.u_applied.size() != static_cast<std::size_t>(nu_) ||
-      !m.measured_disturbance.empty())
+  if (m.y.size() != static_cast<std::size_t>(ny_) || m.u_applied.size() != static_cast<std::size_t>(nu_))
     return reject(RejectReason::dimension, m.seq,
-                  "measurement has " + std::to_string(m.y.size()) + " outputs, " + std::to_string(m.u_applied.size()) +
-                      " applied inputs and " + std::to_string(m.measured_disturbance.size()) +
-                      " measured disturbances; the loop needs " + std::to_string(ny_) + ", " + std::to_string(nu_) +
-                      " and 0",
+                  "measurement has " + std::to_string(m.y.size()) + " outputs and " + std::to_string(m.u_applied.size()) +
+                      " applied inputs; the loop needs " + std::to_string(ny_) + " and " + std::to_string(nu_),
                   true);
+  // The feed-forward's measured disturbances: exactly the model's number (none: empty).
+  if (m.measured_disturbance.size() != static_cast<std::size_t>(nd_))
+    return reject(RejectReason::dimension, m.seq,
+                  "measurement for loop " + config_.loop_id + ": measured_disturbance has " +
+                      std::to_string(m.measured_disturbance.size()) + " values; the loop's model has " + std::to_string(nd_) +
+                      " measured disturbance(s)" + (nd_ ? fmt::format(" ({})", fmt::join(config_.disturbance_names, ", ")) : std::string()),
+                  true);
+  if (!finite(m.measured_disturbance))
+    return reject(RejectReason::nonfinite, m.seq,
+                  "measurement for loop " + config_.loop_id + " carries a NaN or infinite value in measured_disturbance", true);
   if (!finite(m.u_applied))
     return reject(RejectReason::nonfinite, m.seq, "measurement carries a NaN or infinite value in u_applied", true);
   const config::MeasurementRange& range = config_.measurement_range;
@@ -434,6 +443,7 @@ Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now
   consecutive_bad_ = 0;
   for (int i = 0; i < ny_; ++i) y_(i) = m.y[static_cast<std::size_t>(i)];
   for (int j = 0; j < nu_; ++j) u_prev_(j) = m.u_applied[static_cast<std::size_t>(j)];
+  for (int j = 0; j < nd_; ++j) d_(j) = m.measured_disturbance[static_cast<std::size_t>(j)];
   LoopController& controller = take_outputs(bad, outputs_out);
 
   if (supervisor_hold_ || inputs_out_ == (1u << nu_) - 1u) {
@@ -456,13 +466,13 @@ Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now
   if (reanchor_) {
     // Bumpless start / return from a gap: the model is anchored on the applied input and the
     // current output as a steady operating point.
-    controller.reset(y_, u_prev_);
+    controller.reset(y_, u_prev_, d_);
     reanchor_ = false;
   }
   ramp_alpha();
   double alpha = 0.0, failsafe = 0.0;
   controller_weights(alpha, failsafe);
-  const LoopMove& mv = controller.step(y_, u_prev_, reference_for(m.seq), alpha, failsafe);
+  const LoopMove& mv = controller.step(y_, u_prev_, d_, reference_for(m.seq), alpha, failsafe);
   // Each controller's move is feasible (the QP chain of core/qp when a limit is finite), and so
   // is their convex blend. The runtime still guards the applied move: it never leaves the
   // limits. A violation beyond rounding is reported as a clip fallback; rounding-level ones

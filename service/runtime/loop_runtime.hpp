@@ -243,7 +243,7 @@ class LoopRuntime {
   std::unique_ptr<LoopController> full_;  // the full design (a weight change swaps it)
   std::vector<PairCertificate> certificates_;
   std::optional<PairCertificate> surface_certificate_;
-  int ny_ = 0, nu_ = 0;
+  int ny_ = 0, nu_ = 0, nd_ = 0;  // nd_: measured disturbances (feed-forward) of the model
   std::int64_t max_age_ns_ = 0;
   std::int64_t ts_ns_ = 0;
 
@@ -275,7 +275,7 @@ class LoopRuntime {
   std::uint64_t trajectory_base_seq_ = 0;
   Vector preview_;  // reference_steps() ny, sized at setup
 
-  Vector y_, u_prev_, du_, u_;  // workspaces sized at setup
+  Vector y_, u_prev_, du_, u_, d_;  // workspaces sized at setup (d_: the measured disturbances)
   Vector y_used_;  // the outputs the last accepted sample stepped with
   StatusCounters counters_;
   RejectReason last_reason_ = RejectReason::none;
