@@ -1,4 +1,4 @@
-// armpc identify DATA.csv --inputs u1,u2 --outputs y1,y2 --mu 26 --n 2|auto --out MODEL.yaml
+// armpc identify DATA.csv --inputs u1,u2 --outputs y1,y2 [--disturbances d1,..] --mu 26 --n 2|auto --out MODEL.yaml
 //                [--method ls|rls|era] [--noise-model NC] [--era-order N|auto] [--plots DIR]
 // ARMarkov identification from logged data (thesis chapters 2-4, 7, 9): AUDI loss table for
 // every residual order, the estimate of the chosen order (batch least squares, recursive least
@@ -9,6 +9,7 @@
 #include <spdlog/spdlog.h>
 
 #include <Eigen/Eigenvalues>
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
@@ -37,7 +38,7 @@ namespace armpc::tool {
 namespace {
 
 struct IdentifyOptions {
-  std::string data, out, inputs, outputs, n = "auto", detrend = "mean", method = "ls", era_order = "auto", plots;
+  std::string data, out, inputs, outputs, disturbances, n = "auto", detrend = "mean", method = "ls", era_order = "auto", plots;
   int mu = 1, n_max = 4, noise_order = 0;
   double sample_time = 1.0, validation = 0.3, confidence = 0.95, forgetting = 1.0, era_share = 0.99;
   bool type_i = false, scale = false, quiet = false;
@@ -74,8 +75,11 @@ std::optional<int> auto_or_int(const std::string& text, const char* option, int 
 
 // The training data in the identification's variables (detrended, optionally scaled) and what
 // was done to them.
+// With --disturbances the measured disturbances are extra exogenous inputs of the regression:
+// input_names and the input rows are the inputs', then the disturbances' (nu of them inputs).
 struct PreparedData {
-  std::vector<std::string> input_names, output_names;
+  std::vector<std::string> input_names, output_names, disturbance_names;
+  int nu = 0;
   ident::DataSplit split;
   ident::Detrended yd, ud;
   Matrix y_train, u_train;
@@ -86,6 +90,23 @@ PreparedData prepare(const IdentifyOptions& o, const config::CsvTable& table) {
   PreparedData p;
   p.input_names = split_names(o.inputs, "--inputs");
   p.output_names = split_names(o.outputs, "--outputs");
+  p.nu = static_cast<int>(p.input_names.size());
+  if (!o.disturbances.empty()) {
+    p.disturbance_names = split_names(o.disturbances, "--disturbances");
+    for (const std::string& name : p.disturbance_names) {
+      for (const auto* group : {&p.input_names, &p.output_names})
+        if (std::find(group->begin(), group->end(), name) != group->end())
+          throw config::ConfigError("", 0, "--disturbances",
+                                    "column " + name + " is also an " + (group == &p.input_names ? "input" : "output") +
+                                        "; a measured disturbance is a column of its own");
+      if (std::count(p.disturbance_names.begin(), p.disturbance_names.end(), name) > 1)
+        throw config::ConfigError("", 0, "--disturbances", "column " + name + " is named twice");
+    }
+    if (p.nu + static_cast<int>(p.disturbance_names.size()) > config::max_signals)
+      throw config::ConfigError("", 0, "--disturbances", "inputs and measured disturbances together exceed the limit of " +
+                                                             std::to_string(config::max_signals) + " signals");
+    p.input_names.insert(p.input_names.end(), p.disturbance_names.begin(), p.disturbance_names.end());
+  }
   const Matrix u_raw = table.signals(p.input_names), y_raw = table.signals(p.output_names);
   // Split first, so trends and scales come from the training part only.
   p.split = ident::split_train_validation(y_raw, u_raw, 1.0 - o.validation);
@@ -503,10 +524,16 @@ int run_identify(const IdentifyOptions& o) {
   const int n = choose_order(o, d, auto_or_int(o.n, "--n", 0, config::max_residual_order));
   progress(o.method + ", mu = " + std::to_string(o.mu) + ", n = " + std::to_string(n));
   const Estimate e = estimate(o, d, n);
+  // The model of y from [u; d] (d: --disturbances); split into input and disturbance blocks for the file.
   const ArmarkovModel model = ident::to_engineering_units(e.model, d.y_scale, d.u_scale);
   if (auto err = config::inert_signal(model)) throw DesignError("the identified model is unusable: " + *err);
   print_markov_table(o, d, e, model);
-  const std::optional<Realization> realization = realize(o, model);
+  const bool disturbances = !d.disturbance_names.empty();
+  const ArmarkovModel written = disturbances ? split_measured_disturbances(model, d.nu) : model;
+  // A model file's realization maps the inputs alone; a free run without d would misjudge it.
+  if (disturbances && !o.quiet)
+    std::cout << "\nno realization: with measured disturbances the model file carries the ARMarkov blocks only\n";
+  const std::optional<Realization> realization = disturbances ? std::nullopt : realize(o, model);
 
   progress("fit on the validation split");
   const RecordFit train = fit_record(model, realization, d.yd.trend.remove(d.split.train_outputs),
@@ -519,18 +546,21 @@ int run_identify(const IdentifyOptions& o) {
 
   config::ModelMetadata meta;
   meta.sample_time = o.sample_time;
-  meta.input_names = d.input_names;
+  meta.input_names.assign(d.input_names.begin(), d.input_names.begin() + d.nu);
+  meta.disturbance_names = d.disturbance_names;
   meta.output_names = d.output_names;
   meta.noise_model = e.noise_model;
   meta.realization = realization;
   std::ostringstream desc;
   desc << "identified by armpc identify from " << o.data << ": " << e.description << ", mu = " << model.mu()
        << ", n = " << model.n() << (o.type_i ? ", differenced (type-I) form" : "") << ", detrend " << o.detrend << ", "
-       << d.split.train_outputs.cols() << " training samples";
+       << d.split.train_outputs.cols() << " training samples"
+       << (disturbances ? ", measured disturbances as exogenous inputs" : "");
   meta.description = desc.str();
-  config::write_model_file(o.out, model, meta);
+  config::write_model_file(o.out, written, meta);
   if (!o.quiet)
     std::cout << "\nmodel file: " << o.out << " (mu = " << model.mu() << ", n = " << model.n()
+              << (disturbances ? ", " + std::to_string(written.nd()) + " measured disturbance(s)" : std::string())
               << (realization ? ", realization of order " + std::to_string(realization->a.rows()) : std::string())
               << (e.noise_model.empty() ? "" : ", noise model") << ")\n";
   return exit_ok;
@@ -540,6 +570,9 @@ void add_options(CLI::App* cmd, IdentifyOptions& o) {
   cmd->add_option("data", o.data, "CSV file with a header line, one row per sample")->required();
   cmd->add_option("--inputs", o.inputs, "Input columns, comma separated (e.g. u1,u2)")->required();
   cmd->add_option("--outputs", o.outputs, "Output columns, comma separated (e.g. y1,y2)")->required();
+  cmd->add_option("--disturbances", o.disturbances,
+                  "Measured-disturbance columns, comma separated (feed-forward): extra exogenous inputs of the "
+                  "regression, written as the model's disturbance blocks");
   cmd->add_option("--mu", o.mu, "Number of Markov blocks mu")->required()->check(CLI::Range(1, config::max_markov_blocks));
   cmd->add_option("--n", o.n, "Residual order n, or auto (AUDI knee)")->capture_default_str();
   cmd->add_option("--n-max", o.n_max, "Largest residual order in the AUDI table")

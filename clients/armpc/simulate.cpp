@@ -1,8 +1,10 @@
 // armpc simulate CONFIG.yaml [--csv OUT.csv] [--quiet]: closed loop without a network, metrics
-// per setpoint step and over the run, the trace as CSV.
+// per setpoint step and over the run, the trace as CSV; with measured disturbances, J with and
+// without the feed-forward.
 #include <algorithm>
 #include <iostream>
 #include <memory>
+#include <optional>
 #include <set>
 #include <sstream>
 
@@ -63,6 +65,7 @@ void print_report(std::ostream& out, const config::SimulationConfig& sc, const s
   // Windows of the step metrics end at the next event of any kind.
   std::vector<long> boundaries;
   for (const auto& d : s.disturbances) boundaries.push_back(d.start);
+  for (const auto& d : s.measured_disturbances) boundaries.push_back(d.start);
   for (const auto& p : s.alpha.points) boundaries.push_back(p.first);
   for (const auto& p : s.failsafe.points) boundaries.push_back(p.first);
   const Vector r_before = Vector::Zero(ny);  // the setpoint schedule is zero before its first point
@@ -151,6 +154,23 @@ void print_solver_summary(std::ostream& out, const LoopDesign& loop, const sim::
   t.print(out);
 }
 
+// J (6.35) of the run with the feed-forward and of the same run without it: the plant driven by
+// the same d, the controller not told it (its d blocks add nothing: plain feedback).
+void print_feed_forward(std::ostream& out, const config::SimulationConfig& sc, const sim::ClosedLoopTrace& with,
+                        const sim::ClosedLoopTrace& without) {
+  const double lambda = sc.cost_input_weight;
+  const double j_ff = analysis::performance_cost(with.r, with.y, with.u, lambda);
+  const double j_noff = analysis::performance_cost(without.r, without.y, without.u, lambda);
+  out << "\nMeasured-disturbance feed-forward (" << sc.scenario.loop.model.nd()
+      << " measured disturbance(s), the same d on the plant in both runs)\n";
+  TextTable t;
+  t.column("run", TextTable::Align::left).column("J (6.35)").column("max |r - y|");
+  t.row({"with feed-forward", format_value(j_ff, 6), format_value((with.r - with.y).cwiseAbs().maxCoeff(), 4)});
+  t.row({"without (feedback only)", format_value(j_noff, 6), format_value((without.r - without.y).cwiseAbs().maxCoeff(), 4)});
+  t.print(out);
+  out << "  J_ff / J_noff = " << (j_noff > 0.0 ? format_value(j_ff / j_noff, 4) : std::string("-")) << "\n";
+}
+
 }  // namespace
 
 Subcommand add_simulate_command(CLI::App& app) {
@@ -162,6 +182,12 @@ Subcommand add_simulate_command(CLI::App& app) {
   return {cmd, [opt]() {
             const config::SimulationConfig sc = config::load_simulation(opt->config);
             const sim::ClosedLoopTrace tr = sim::run_closed_loop(sc.scenario);
+            std::optional<sim::ClosedLoopTrace> without_feed_forward;
+            if (sc.scenario.loop.model.nd() > 0) {
+              sim::ClosedLoopScenario plain = sc.scenario;
+              plain.feed_forward = false;
+              without_feed_forward = sim::run_closed_loop(plain);
+            }
             const bool failsafe = sc.scenario.loop.controllers.size() == 3;
             std::size_t columns = 0;
             if (!opt->csv.empty()) {
@@ -172,6 +198,7 @@ Subcommand add_simulate_command(CLI::App& app) {
             if (!opt->quiet) {
               print_report(std::cout, sc, tr, opt->csv, columns);
               print_solver_summary(std::cout, sc.scenario.loop, tr);
+              if (without_feed_forward) print_feed_forward(std::cout, sc, tr, *without_feed_forward);
             }
             if (!tr.y.allFinite() || !tr.u.allFinite()) {
               spdlog::error("the closed loop produced non-finite values (unstable or diverging loop)");

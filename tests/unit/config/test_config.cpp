@@ -968,6 +968,29 @@ TEST(ArmpcSimulate, PrintedCostIsTheThesisSumOverTheTrace) {
   std::filesystem::remove_all(scratch_dir());
 }
 
+// A simulation with a measured disturbance runs twice on the same d and prints J of both: the
+// feed-forward's J is the thesis sum over its own trace (the CSV, with its d column), and below
+// half the feedback-only J.
+TEST(ArmpcSimulate, MeasuredDisturbanceReportsJWithAndWithoutFeedForward) {
+  const auto csv = scratch_dir() / "ff.csv";
+  const ProcessResult r =
+      run_armpc("simulate '" + source_dir() + "/deploy/examples/thesis-siso-feed-forward.yaml' --csv '" + csv.string() + "'");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const double j_ff = number_after(r.output, "with feed-forward"), j_noff = number_after(r.output, "without (feedback only)");
+  ASSERT_GT(j_ff, 0.0) << r.output;
+  EXPECT_LT(j_ff, 0.5 * j_noff) << r.output;
+  const auto trace = armpc::testing::read_csv_columns(csv.string(), {"r1", "y1", "d1"});
+  const std::vector<double>& rs = trace.at("r1");
+  const std::vector<double>& ys = trace.at("y1");
+  double thesis = 0.0;
+  for (std::size_t i = 1; i < ys.size(); ++i) thesis += (rs[i - 1] - ys[i]) * (rs[i - 1] - ys[i]);
+  EXPECT_NEAR(j_ff, thesis, 1e-4 * thesis) << r.output;
+  EXPECT_EQ(trace.at("d1").at(39), 0.0);
+  EXPECT_EQ(trace.at("d1").at(40), 1.0);
+  EXPECT_EQ(trace.at("d1").at(120), 0.0);
+  std::filesystem::remove_all(scratch_dir());
+}
+
 // --- integrating outputs and gamma_inf -------------------------------------------------------
 
 namespace {

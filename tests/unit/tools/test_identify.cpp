@@ -12,6 +12,7 @@
 
 #include "config/csv_table.hpp"
 #include "config/model_config.hpp"
+#include "core/control/predictor.hpp"
 #include "core/ident/fit.hpp"
 #include "core/model/realization.hpp"
 #include "core/sim/plant.hpp"
@@ -370,4 +371,79 @@ TEST(ArmpcExcite, WritesAHeldPrbsAndRefusesBadOptions) {
     EXPECT_FALSE(fs::exists(dir / "bad.csv")) << bad;
   }
   fs::remove_all(dir);
+}
+
+// --disturbances: a measured disturbance is an extra exogenous input of the regression. From
+// noise-free open-loop data of a plant driven by u and d (the core simulator, independent PRBS
+// on both), the model file's input and disturbance Markov blocks are the plant's impulse
+// responses from u and from d, and the model (its disturbance blocks included) reproduces the
+// data; without --disturbances the same data leave a residual that the disturbance explains.
+TEST_F(Identify, DisturbancesRecoverTheDisturbanceBlocksOfAKnownPlant) {
+  const TransferMatrix inputs{1, 1, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0)}};
+  const TransferMatrix paths{1, 1, {c2d_zero_order_hold({0.8}, {8.0, 6.0, 1.0}, 1.0, 1)}};
+  const TransferMatrix joint{1, 2, {inputs.channel(0, 0), paths.channel(0, 0)}};
+  const int mu = 8, n = minimum_residual_order(joint);
+  sim::TransferFunctionPlant plant(inputs);
+  plant.set_disturbance_paths(paths);
+  plant.reset(Vector::Zero(1));
+  std::mt19937 rng(29);
+  std::bernoulli_distribution coin(0.5);
+  const fs::path data = dir_ / "ff.csv", model = dir_ / "ff.yaml";
+  const int samples = 1500;
+  Matrix u(1, samples), d(1, samples), y(1, samples);
+  {
+    std::ofstream out(data);
+    out.precision(17);
+    out << "k,u1,feed,y1\n";
+    for (int k = 0; k < samples; ++k) {
+      d(0, k) = coin(rng) ? 0.5 : -0.5;
+      plant.set_measured_disturbance(d.col(k));
+      y(0, k) = plant.measure()(0);
+      u(0, k) = coin(rng) ? 1.0 : -1.0;
+      out << k << "," << u(0, k) << "," << d(0, k) << "," << y(0, k) << "\n";
+      plant.apply(u.col(k));
+    }
+  }
+  const ToolRun id = run("identify " + data.string() + " --inputs u1 --outputs y1 --disturbances feed --mu " +
+                         std::to_string(mu) + " --n " + std::to_string(n) + " --detrend none --out " + model.string());
+  ASSERT_EQ(id.status, 0) << id.output;
+  const config::ModelFile f = config::read_model_file(model.string());
+  ASSERT_EQ(f.model.nd(), 1);
+  ASSERT_EQ(f.model.nu(), 1);
+  EXPECT_EQ(f.metadata.disturbance_names, std::vector<std::string>{"feed"});
+  EXPECT_EQ(f.metadata.input_names, std::vector<std::string>{"u1"});
+  const auto h_u = impulse_response(inputs, mu), h_d = impulse_response(paths, mu);
+  double h_max = 0.0;
+  for (const auto& h : h_d) h_max = std::max(h_max, h.cwiseAbs().maxCoeff());
+  EXPECT_LT(max_abs_difference(f.model.markov_blocks, h_u), 1e-7);
+  EXPECT_LT(max_abs_difference(f.model.disturbance_markov_blocks, h_d), 1e-7 * std::max(1.0, h_max));
+  EXPECT_GT(h_max, 0.05) << "the disturbance must act, or its blocks say nothing";
+  // The model with its disturbance blocks predicts the data one step ahead (its residual x(k)
+  // of 7.9; a long free run of an ARMarkov model amplifies rounding through its extra poles).
+  // One-step residual of `m` over the record, after its memory.
+  auto residual = [&](const ArmarkovModel& m) {
+    LoopHistory h(m, 0);
+    h.reset(Vector::Zero(1), Vector::Zero(1), Vector::Zero(m.nd()));
+    double worst = 0.0;
+    for (int k = 0; k < samples; ++k) {
+      if (m.nd()) h.push(y.col(k), k ? Vector(u.col(k - 1)) : Vector::Zero(1), d.col(k));
+      else h.push(y.col(k), k ? Vector(u.col(k - 1)) : Vector::Zero(1));
+      if (k > 2 * m.memory()) worst = std::max(worst, h.residual().cwiseAbs().maxCoeff());
+    }
+    return worst;
+  };
+  EXPECT_LT(residual(f.model), 1e-7);
+  // The same data identified without the disturbance column fit far worse.
+  const ToolRun plain = run("identify " + data.string() + " --inputs u1 --outputs y1 --mu " + std::to_string(mu) +
+                            " --n " + std::to_string(n) + " --detrend none --out " + (dir_ / "plain.yaml").string());
+  ASSERT_EQ(plain.status, 0) << plain.output;
+  const config::ModelFile g = config::read_model_file((dir_ / "plain.yaml").string());
+  EXPECT_EQ(g.model.nd(), 0);
+  const double plain_misfit = residual(g.model);
+  EXPECT_FALSE(plain_misfit < 0.05) << "without d the model cannot predict its effect: " << plain_misfit;
+  // A column that is both an input and a disturbance is refused, naming the option.
+  const ToolRun twice = run("identify " + data.string() + " --inputs u1 --outputs y1 --disturbances u1 --mu 4 --n 1 --out " +
+                            (dir_ / "x.yaml").string());
+  EXPECT_EQ(twice.status, 2) << twice.output;
+  EXPECT_NE(twice.output.find("--disturbances"), std::string::npos) << twice.output;
 }
