@@ -161,9 +161,13 @@ int main(int argc, char** argv) {
     if (const auto& sc = rt.surface_certificate())
       certs += fmt::format(" surface (0,1,2): {};", certificate_line(*sc, c.sample_time));
     const auto& setpoint = rt.setpoint();
-    spdlog::info("loop {} ({}): Ts {} s, {}x{}, {} controller(s), alpha {}, setpoint [{}], max sample age {} s, "
+    const std::string feed_forward =
+        rt.controller().nd() > 0
+            ? fmt::format(" + {} measured disturbance(s) ({})", rt.controller().nd(), fmt::join(c.disturbance_names, ", "))
+            : std::string();
+    spdlog::info("loop {} ({}): Ts {} s, {}x{}{}, {} controller(s), alpha {}, setpoint [{}], max sample age {} s, "
                  "certification {};{}",
-                 c.loop_id, c.source, c.sample_time, rt.controller().ny(), rt.controller().nu(),
+                 c.loop_id, c.source, c.sample_time, rt.controller().ny(), rt.controller().nu(), feed_forward,
                  rt.controller().controllers(), rt.alpha(), fmt::join(setpoint.begin(), setpoint.end(), ", "), static_cast<double>(rt.max_sample_age_ns()) * 1e-9,
                  c.certification.required() ? fmt::format("required ({})", to_string(c.certification.require))
                                             : std::string("not required"),

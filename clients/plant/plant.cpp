@@ -247,6 +247,8 @@ class LoopDriver {
       ts_ = sim_->sample_time;
       const auto& sc = sim_->scenario;
       plant_.emplace(sc.plant, sc.disturbances, sc.noise, sc.seed);
+      // Measured disturbances (feed-forward): the plant is driven by d, every sample carries it.
+      if (sc.loop.model.nd() > 0) plant_->set_disturbance_paths(sc.disturbance_paths);
       ny_ = sc.plant.ny;
       nu_ = sc.plant.nu;
       samples_ = spec.samples > 0 ? spec.samples : sc.samples;
@@ -306,7 +308,10 @@ class LoopDriver {
     const auto& sched = sim_ ? &sim_->scenario : nullptr;
     Vector r = Vector::Zero(ny_);
     double alpha = status_.alpha;
-    if (plant_) plant_->reset(u0_);
+    if (plant_) {
+      measure_disturbance(0);
+      plant_->reset(u0_);
+    }
     Vector u_applied = u0_;
     trace_.r.resize(ny_, samples_);
     trace_.y.resize(ny_, samples_);
@@ -336,6 +341,7 @@ class LoopDriver {
       // y(k), and the input the plant applied over the last interval.
       Vector y;
       if (plant_) {
+        if (k > 0) measure_disturbance(k);
         y = plant_->measure();
         u_applied = plant_->applied_input();
       } else {
@@ -355,6 +361,7 @@ class LoopDriver {
         if (seq == 1) first_stamp_ns_ = m.source_stamp_ns;
         m.y.assign(y.data(), y.data() + y.size());
         m.u_applied.assign(u_applied.data(), u_applied.data() + u_applied.size());
+        if (plant_) m.measured_disturbance.assign(d_.data(), d_.data() + d_.size());
         corrupt(m, fault);
         if (fault.kind == plant::Fault::reorder) {
           held_ = m;  // sent right after the next sample
@@ -427,8 +434,16 @@ class LoopDriver {
   const std::string& loop_id() const { return id_; }
 
  private:
+  // d(k) of the simulation's measured disturbances into the plant and d_ (none: empty).
+  void measure_disturbance(long k) {
+    if (!sim_ || sim_->scenario.loop.model.nd() == 0) return;
+    d_ = sim_->scenario.measured_disturbance(k);
+    plant_->set_measured_disturbance(d_);
+  }
+  Vector d_ = Vector::Zero(0);
   // The plant test: u(k) from the test signal, y(k) measured and published, nothing awaited.
   long run_open_loop() {
+    measure_disturbance(0);
     plant_->reset(u0_);
     trace_.r = Matrix::Zero(ny_, samples_);
     trace_.y.resize(ny_, samples_);
@@ -441,7 +456,9 @@ class LoopDriver {
         std::this_thread::sleep_until(next);
         next += to_ns(ts_);
       }
+      if (k > 0) measure_disturbance(k);
       const Vector y = plant_->measure();
+      m.measured_disturbance.assign(d_.data(), d_.data() + d_.size());
       m.seq = ++seq_;
       m.source_stamp_ns = dds::now_ns();
       m.y.assign(y.data(), y.data() + y.size());
@@ -670,6 +687,8 @@ class LoopDriver {
     }
     trace_.u.col(k) = u;
     trace_.du.col(k) = du;
+    if (trace_.d.rows() != d_.size()) trace_.d.resize(d_.size(), samples_);
+    trace_.d.col(k) = d_;  // the measured disturbances of sample k (d1.. in the CSV)
     trace_.alpha.push_back(alpha);
     trace_.failsafe.push_back(0.0);
   }
@@ -681,6 +700,7 @@ class LoopDriver {
     trace_.y.conservativeResize(Eigen::NoChange, n);
     trace_.u.conservativeResize(Eigen::NoChange, n);
     trace_.du.conservativeResize(Eigen::NoChange, n);
+    trace_.d.conservativeResize(Eigen::NoChange, n);
     config::write_trace_csv(spec_.csv, trace_, false);
     spdlog::info("loop {}: trace written to {}", id_, spec_.csv);
   }

@@ -16,7 +16,10 @@ namespace armpc::python {
 namespace {
 
 ArmarkovModel make_model(std::vector<Matrix> markov, std::vector<Matrix> ar, std::vector<Matrix> input) {
-  ArmarkovModel model{std::move(markov), std::move(ar), std::move(input)};
+  ArmarkovModel model;  // no measured disturbances from Python
+  model.markov_blocks = std::move(markov);
+  model.ar_blocks = std::move(ar);
+  model.input_blocks = std::move(input);
   if (auto e = model.validate()) throw DesignError("ArmarkovModel: " + *e);
   return model;
 }

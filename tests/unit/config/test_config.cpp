@@ -991,6 +991,30 @@ TEST(ArmpcSimulate, MeasuredDisturbanceReportsJWithAndWithoutFeedForward) {
   std::filesystem::remove_all(scratch_dir());
 }
 
+// measured_disturbances in a simulation file goes with a model that has disturbance blocks, and
+// each mistake names its key and line.
+TEST(ConfigSimulation, MeasuredDisturbancesNeedTheModelsBlocksAndASignal) {
+  const std::string base = "sample_time: 1\nsamples: 50\nplant:\n  transfer_function: {num_s: [1], den_s: [15, 23, 9, 1]}\n"
+                           "model:\n  transfer_function: same_as_plant\n  mu: 6\n  n: auto\n"
+                           "  disturbance_transfer_function: {num_s: [0.8], den_s: [8, 6, 1]}\n"
+                           "controllers: [{prediction_horizon: 10, control_horizon: 2, move_weight: 1}]\n";
+  const std::string signal = "measured_disturbances:\n  schedule: [{shape: step, disturbance: 1, start: 10, amplitude: 1}]\n";
+  const SimulationConfig ok = parse_simulation(ConfigNode::load_string(base + signal, "sim.yaml"));
+  EXPECT_EQ(ok.scenario.measured_disturbance(9)(0), 0.0);
+  EXPECT_EQ(ok.scenario.measured_disturbance(10)(0), 1.0);
+  EXPECT_EQ(ok.scenario.disturbance_paths.nu, 1);
+  const auto missing = simulation_error(base);
+  EXPECT_EQ(missing.key_path(), "model");
+  EXPECT_NE(missing.message().find("measured_disturbances"), std::string::npos) << missing.what();
+  const auto index = simulation_error(base + replace(signal, "disturbance: 1", "disturbance: 2"));
+  EXPECT_EQ(index.key_path(), "measured_disturbances.schedule[0].disturbance");
+  EXPECT_EQ(index.line(), 12);
+  const auto none = simulation_error(replace(base, "  disturbance_transfer_function: {num_s: [0.8], den_s: [8, 6, 1]}\n", "") + signal);
+  EXPECT_EQ(none.key_path(), "measured_disturbances");
+  const auto no_signal = simulation_error(base + "measured_disturbances: {}\n");
+  EXPECT_EQ(no_signal.key_path(), "measured_disturbances");
+}
+
 // --- integrating outputs and gamma_inf -------------------------------------------------------
 
 namespace {

@@ -53,6 +53,17 @@ TEST(FeedForward, SplitModelReproducesThePlantDrivenByUAndD) {
   ASSERT_EQ(m.nd(), 2);
   ASSERT_FALSE(m.validate());
   EXPECT_GT(m.disturbance_markov_blocks[0].cwiseAbs().maxCoeff(), 0.4) << "d2 acts within the sample: Hd_0 != 0";
+  // joint_inputs undoes the split: H and B of [u; d] side by side again.
+  const ArmarkovModel joint = joint_inputs(m);
+  ASSERT_EQ(joint.nu(), 4);
+  ASSERT_EQ(joint.nd(), 0);
+  for (int j = 0; j < m.mu(); ++j) {
+    EXPECT_EQ(joint.markov_blocks[j].leftCols(2), m.markov_blocks[j]);
+    EXPECT_EQ(joint.markov_blocks[j].rightCols(2), m.disturbance_markov_blocks[j]);
+  }
+  for (int j = 0; j < m.n(); ++j) EXPECT_EQ(joint.input_blocks[j].rightCols(2), m.disturbance_input_blocks[j]);
+  const ArmarkovModel resplit = split_measured_disturbances(joint, 2);
+  for (int j = 0; j < m.n(); ++j) EXPECT_EQ(resplit.disturbance_input_blocks[j], m.disturbance_input_blocks[j]);
   std::mt19937 rng(3);
   std::normal_distribution<double> g(0.0, 1.0);
   const int T = 120;
