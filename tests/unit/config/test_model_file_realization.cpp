@@ -49,7 +49,7 @@ TEST(ModelFileRealization, NoiseModelAndRealizationRoundTripExactly) {
   EXPECT_EQ(f.metadata.realization->c, r.c);
   EXPECT_EQ(f.metadata.realization->d, r.d);
   // Without them the file has neither key.
-  const std::string plain = format_model_file(first_order(), ModelMetadata{0.5, {}, {}, "", {}, std::nullopt});
+  const std::string plain = format_model_file(first_order(), ModelMetadata{0.5, {}, {}, {}, "", {}, std::nullopt});
   EXPECT_EQ(plain.find("noise_model"), std::string::npos);
   EXPECT_EQ(plain.find("realization"), std::string::npos);
 }
