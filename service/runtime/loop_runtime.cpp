@@ -93,6 +93,7 @@ LoopRuntime::LoopRuntime(const config::LoopConfig& config, CertificateCache* cac
     : config_(config), full_(design_loop(config)) {
   ny_ = full_->ny();
   nu_ = full_->nu();
+  nd_ = full_->nd();
   ts_ns_ = static_cast<std::int64_t>(std::llround(config_.sample_time * 1e9));
   const double age = config_.timeouts.max_sample_age > 0.0 ? config_.timeouts.max_sample_age : 2.0 * config_.sample_time;
   max_age_ns_ = static_cast<std::int64_t>(std::llround(age * 1e9));
@@ -164,6 +165,7 @@ LoopRuntime::LoopRuntime(const config::LoopConfig& config, CertificateCache* cac
   y_ = Vector::Zero(ny_);
   y_used_ = Vector::Zero(ny_);
   u_prev_ = Vector::Zero(nu_);
+  d_ = Vector::Zero(nd_);
   du_ = Vector::Zero(nu_);
   u_ = Vector::Zero(nu_);
 
@@ -337,14 +339,21 @@ std::optional<Outcome> LoopRuntime::refusal(const MeasurementSample& m, std::int
                                             std::string_view writer_plant, Admission& admitted) {
   admitted = Admission{};
   if (state_ == LoopState::faulted) return reject(RejectReason::not_permitted, m.seq, "loop is faulted", false);
-  if (m.y.size() != static_cast<std::size_t>(ny_) || m.u_applied.size() != static_cast<std::size_t>(nu_) ||
-      !m.measured_disturbance.empty())
+  if (m.y.size() != static_cast<std::size_t>(ny_) || m.u_applied.size() != static_cast<std::size_t>(nu_))
     return reject(RejectReason::dimension, m.seq,
-                  "measurement has " + std::to_string(m.y.size()) + " outputs, " + std::to_string(m.u_applied.size()) +
-                      " applied inputs and " + std::to_string(m.measured_disturbance.size()) +
-                      " measured disturbances; the loop needs " + std::to_string(ny_) + ", " + std::to_string(nu_) +
-                      " and 0",
+                  "measurement has " + std::to_string(m.y.size()) + " outputs and " + std::to_string(m.u_applied.size()) +
+                      " applied inputs; the loop needs " + std::to_string(ny_) + " and " + std::to_string(nu_),
                   true);
+  // The feed-forward's measured disturbances: exactly the model's number (none: empty).
+  if (m.measured_disturbance.size() != static_cast<std::size_t>(nd_))
+    return reject(RejectReason::dimension, m.seq,
+                  "measurement for loop " + config_.loop_id + ": measured_disturbance has " +
+                      std::to_string(m.measured_disturbance.size()) + " values; the loop's model has " + std::to_string(nd_) +
+                      " measured disturbance(s)" + (nd_ ? fmt::format(" ({})", fmt::join(config_.disturbance_names, ", ")) : std::string()),
+                  true);
+  if (!finite(m.measured_disturbance))
+    return reject(RejectReason::nonfinite, m.seq,
+                  "measurement for loop " + config_.loop_id + " carries a NaN or infinite value in measured_disturbance", true);
   if (!finite(m.u_applied))
     return reject(RejectReason::nonfinite, m.seq, "measurement carries a NaN or infinite value in u_applied", true);
   const config::MeasurementRange& range = config_.measurement_range;
@@ -442,6 +451,7 @@ void LoopRuntime::accept(const MeasurementSample& m, std::int64_t now_ns, std::u
   consecutive_bad_ = 0;
   for (int i = 0; i < ny_; ++i) y_(i) = m.y[static_cast<std::size_t>(i)];
   for (int j = 0; j < nu_; ++j) u_prev_(j) = m.u_applied[static_cast<std::size_t>(j)];
+  for (int j = 0; j < nd_; ++j) d_(j) = m.measured_disturbance[static_cast<std::size_t>(j)];
 }
 
 // Hold (ordered, or no input left in service): no new control action; the move keeps the
@@ -466,13 +476,13 @@ const LoopMove& LoopRuntime::step(LoopController& controller, std::uint64_t seq)
   if (reanchor_) {
     // Bumpless start / return from a gap: the model is anchored on the applied input and the
     // current output as a steady operating point.
-    controller.reset(y_, u_prev_);
+    controller.reset(y_, u_prev_, d_);
     reanchor_ = false;
   }
   ramp_alpha();
   double alpha = 0.0, failsafe = 0.0;
   controller_weights(alpha, failsafe);
-  return controller.step(y_, u_prev_, reference_for(seq), alpha, failsafe);
+  return controller.step(y_, u_prev_, d_, reference_for(seq), alpha, failsafe);
 }
 
 // The runtime's guard of the applied move (du_, u_ where it changed it) and what it found.
