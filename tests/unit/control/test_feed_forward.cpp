@@ -257,7 +257,7 @@ TEST(FeedForward, CostWithFeedForwardIsBelowCostWithout) {
   t.control_horizon = 3;
   t.move_weight = Vector::Constant(1, 0.1);
   s.loop.controllers = {t};
-  s.loop.limits = {Vector::Constant(1, -0.5), Vector::Constant(1, 0.5), Vector::Constant(1, -5.0), Vector::Constant(1, 5.0)};
+  s.loop.limits = {Vector::Constant(1, -0.5), Vector::Constant(1, 0.5), Vector::Constant(1, -5.0), Vector::Constant(1, 5.0), {}, {}};
   s.samples = 150;
   s.setpoint.points = {{0, Vector::Constant(1, 0.0)}};
   s.measured_disturbances = {{sim::DisturbanceShape::step, 0, 40, 1.0, 1}};
