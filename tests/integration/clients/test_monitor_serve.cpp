@@ -156,7 +156,13 @@ TEST(MonitorServe, MetricsAreValidPrometheusTextWithTheLoopsCountersAndThePageNa
     std::this_thread::sleep_for(std::chrono::milliseconds(200));
     again = {{"left", moves_seen("left")}, {"right", moves_seen("right")}};
   }
-  for (int i = 0; i < 20; ++i) ASSERT_TRUE(step_both()) << service.log();
+  // Paced as a fast loop would be (40 Hz): the monitor keeps move_reader_depth (8) Moves a loop
+  // between its polls, and a loaded machine or a /metrics render stalls those polls; unpaced,
+  // lock-step here ran at over 1 kHz and the monitor saw 16 of 20.
+  for (int i = 0; i < 20; ++i) {
+    ASSERT_TRUE(step_both()) << service.log();
+    std::this_thread::sleep_for(std::chrono::milliseconds(25));
+  }
 
   // One /metrics page that shows all of it: the 20 Moves of each loop and their Status.
   ASSERT_TRUE(eventually([&] {
