@@ -110,8 +110,16 @@ summary() {  # summary LOOP CSV LATE
     { ++n; for (i = 1; i <= NF; ++i) last[i] = $i
       for (j = 1; j <= nu; ++j) { d = $col["du" j]; if (d < 0) d = -d; if (d > maxdu[j]) maxdu[j] = d }
       a = $col["alpha"] + 0
-      if (n == 1 || a != prev) { seen = seen (seen == "" ? "" : " -> ") a " (k " $col["k"] ")"; prev = a } }
+      if (n == 1 || a != prev) { ++m; ev_v[m] = a; ev_k[m] = $col["k"] + 0; prev = a } }
     END {
+      # A ramp at the certified rate (alpha moves every sample the same way) is one entry.
+      seen = ev_v[1] " (k " ev_k[1] ")"
+      for (i = 2; i <= m; i = j + 1) {
+        j = i
+        while (j < m && ev_k[j + 1] == ev_k[j] + 1 && (ev_v[j + 1] - ev_v[j]) * (ev_v[i] - ev_v[i - 1]) > 0) ++j
+        if (j - i >= 2) seen = seen " -> ramp to " ev_v[j] " (k " ev_k[i] ".." ev_k[j] ")"
+        else for (t = i; t <= j; ++t) seen = seen " -> " ev_v[t] " (k " ev_k[t] ")"
+      }
       printf "%-10s %7d %6s  ", loop, n, late
       s = ""; for (j = 1; j <= ny; ++j) { e = last[col["r" j]] - last[col["y" j]]; if (e < 0) e = -e; s = s sprintf("%s%.4f", j > 1 ? " " : "", e) }
       printf "%-16s ", s
