@@ -21,17 +21,25 @@ constexpr double kOnCircle = 1e-7;
 double radius(const Matrix& a) { return a.rows() == 0 ? 0.0 : a.eigenvalues().cwiseAbs().maxCoeff(); }
 
 // Real eigenvalues alpha of the pencil (a, b) (a v = alpha b v) in [0, 1], finite ones only.
+// From the real generalized Schur form directly (what GeneralizedEigenSolver does inside): its
+// info() asserts instead of reporting a QZ that did not converge, which aborted a Debug build.
+// A 2x2 diagonal block of S is a complex pair: no real root.
 void real_pencil_roots(const Matrix& a, const Matrix& b, std::vector<double>& out) {
   if (a.rows() == 0) return;
-  const Eigen::GeneralizedEigenSolver<Matrix> ges(a, b, false);
-  if (ges.info() != Eigen::Success) throw DesignError("segment test: the QZ iteration did not converge");
-  const auto num = ges.alphas();
-  const auto den = ges.betas();
-  for (Eigen::Index i = 0; i < num.size(); ++i) {
-    if (std::abs(den(i)) <= 1e-13 * std::abs(num(i))) continue;  // infinite
-    const Complex root = num(i) / den(i);
-    if (std::abs(root.imag()) > 1e-6 * (1.0 + std::abs(root.real()))) continue;
-    if (root.real() >= -1e-6 && root.real() <= 1.0 + 1e-6) out.push_back(root.real());
+  const Eigen::RealQZ<Matrix> qz(a, b, false);
+  if (qz.info() != Eigen::Success) throw DesignError("segment test: the QZ iteration did not converge");
+  const Matrix& s = qz.matrixS();
+  const Matrix& t = qz.matrixT();
+  const Eigen::Index n = s.rows();
+  for (Eigen::Index i = 0; i < n; ++i) {
+    if (i + 1 < n && s(i + 1, i) != 0.0) {
+      ++i;  // the pair's second row
+      continue;
+    }
+    const double num = s(i, i), den = t(i, i);
+    if (std::abs(den) <= 1e-13 * std::abs(num)) continue;  // infinite
+    const double root = num / den;
+    if (root >= -1e-6 && root <= 1.0 + 1e-6) out.push_back(root);
   }
 }
 

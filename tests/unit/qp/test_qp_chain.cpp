@@ -236,7 +236,11 @@ TEST(QpChain, ConsecutiveWarmSolvesOfOneChainMatchEnumeration) {
   // Both kinds ran: guesses certified as they were (the whole factor reused) and guesses
   // that added or dropped rows (a cut factor, extended and updated). With a full P the
   // optimal set rarely just shifts, so the first kind is the rare one.
-  EXPECT_GE(warm_first_try, 4);
+  // The counts are the full walk's (40 intervals a shape); a sanitized build's 15 a shape ran
+  // into none of the rare kind, and its check is the answers themselves.
+  if (!armpc::test::kSanitized) {
+    EXPECT_GE(warm_first_try, 4);
+  }
   EXPECT_GE(with_changes, intervals / 2);
   std::printf("[ qp ] warm walk: %d intervals, %d certified on the shifted guess, %d with changes\n", intervals,
               warm_first_try, with_changes);
