@@ -680,7 +680,9 @@ class LoopDriver {
     }
     trace_.u.col(k) = u;
     trace_.du.col(k) = du;
-    if (trace_.d.rows() != d_.size()) trace_.d.resize(d_.size(), samples_);
+    // Sized on the first sample (also with no measured disturbance: 0 rows, samples_ columns).
+    if (trace_.d.rows() != d_.size() || trace_.d.cols() != static_cast<Eigen::Index>(samples_))
+      trace_.d.resize(d_.size(), samples_);
     trace_.d.col(k) = d_;  // the measured disturbances of sample k (d1.. in the CSV)
     trace_.alpha.push_back(alpha);
     trace_.failsafe.push_back(0.0);
