@@ -74,23 +74,24 @@ TransferFunctionPlant::TransferFunctionPlant(TransferMatrix plant, std::vector<O
   y_det_ = Vector::Zero(tm_.ny);
 }
 
+namespace {
+// Every channel of `tm` at rest under the constant inputs `level`: its output at the DC gain
+// B(1)/A(1) times its input (0 for a channel with A(1) = 0, an integrator).
+void reset_at_rest(const TransferMatrix& tm, std::vector<DifferenceEquation>& channels, const Vector& level) {
+  for (int i = 0; i < tm.ny; ++i)
+    for (int j = 0; j < tm.nu; ++j) {
+      const auto& ch = tm.channel(i, j);
+      double sb = 0, sa = 0;
+      for (double v : ch.numerator) sb += v;
+      for (double v : ch.denominator) sa += v;
+      channels[static_cast<std::size_t>(i * tm.nu + j)].reset(level(j), sa != 0.0 ? sb / sa * level(j) : 0.0);
+    }
+}
+}  // namespace
+
 void TransferFunctionPlant::reset(const Vector& u0) {
-  for (int i = 0; i < tm_.ny; ++i)
-    for (int j = 0; j < tm_.nu; ++j) {
-      const auto& ch = tm_.channel(i, j);
-      double sb = 0, sa = 0;
-      for (double v : ch.numerator) sb += v;
-      for (double v : ch.denominator) sa += v;
-      channels_[static_cast<std::size_t>(i * tm_.nu + j)].reset(u0(j), sa != 0.0 ? sb / sa * u0(j) : 0.0);
-    }
-  for (int i = 0; i < dm_.ny; ++i)
-    for (int j = 0; j < dm_.nu; ++j) {
-      const auto& ch = dm_.channel(i, j);
-      double sb = 0, sa = 0;
-      for (double v : ch.numerator) sb += v;
-      for (double v : ch.denominator) sa += v;
-      d_channels_[static_cast<std::size_t>(i * dm_.nu + j)].reset(d_(j), sa != 0.0 ? sb / sa * d_(j) : 0.0);
-    }
+  reset_at_rest(tm_, channels_, u0);
+  reset_at_rest(dm_, d_channels_, d_);
   u_prev_ = u0;
   k_ = 0;
   measured_ = false;
