@@ -18,6 +18,7 @@ pkgs=(
   iproute2 procps openssl
   chromium                      # the operator page's browser test (headless, tests/integration/clients)
   clang-14 libclang-rt-14-dev   # deploy/fuzz.sh (libFuzzer, ASan, UBSan)
+  clang-format-14               # the source_format test (.clang-format)
 )
 missing=()
 for p in "${pkgs[@]}"; do

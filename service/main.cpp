@@ -168,22 +168,24 @@ void log_loops(const LoopRegistry& registry) {
     std::string certs;
     if (rt.controller().controllers() == 1) certs = " nothing to certify (one controller)";
     for (const auto& pc : rt.certificates())
-      if (pc.low != pc.high) certs += fmt::format(" ({},{}): {};", pc.low, pc.high, certificate_line(pc, c.sample_time));
+      if (pc.low != pc.high)
+        certs += fmt::format(" ({},{}): {};", pc.low, pc.high, certificate_line(pc, c.sample_time));
     if (const auto& sc = rt.surface_certificate())
       certs += fmt::format(" surface (0,1,2): {};", certificate_line(*sc, c.sample_time));
     const auto& setpoint = rt.setpoint();
-    const std::string feed_forward =
-        rt.controller().nd() > 0
-            ? fmt::format(" + {} measured disturbance(s) ({})", rt.controller().nd(), fmt::join(c.disturbance_names, ", "))
-            : std::string();
-    spdlog::info("loop {} ({}): Ts {} s, {}x{}{}, {} controller(s), alpha {}, setpoint [{}], max sample age {} s, "
-                 "certification {};{}",
-                 c.loop_id, c.source.to_string(), c.sample_time, rt.controller().ny(), rt.controller().nu(), feed_forward,
-                 rt.controller().controllers(), rt.alpha(), fmt::join(setpoint.begin(), setpoint.end(), ", "),
-                 static_cast<double>(rt.max_sample_age_ns()) * 1e-9,
-                 c.certification.required() ? fmt::format("required ({})", to_string(c.certification.require))
-                                            : std::string("not required"),
-                 certs);
+    const std::string feed_forward = rt.controller().nd() > 0
+                                         ? fmt::format(" + {} measured disturbance(s) ({})", rt.controller().nd(),
+                                                       fmt::join(c.disturbance_names, ", "))
+                                         : std::string();
+    spdlog::info(
+        "loop {} ({}): Ts {} s, {}x{}{}, {} controller(s), alpha {}, setpoint [{}], max sample age {} s, "
+        "certification {};{}",
+        c.loop_id, c.source.to_string(), c.sample_time, rt.controller().ny(), rt.controller().nu(), feed_forward,
+        rt.controller().controllers(), rt.alpha(), fmt::join(setpoint.begin(), setpoint.end(), ", "),
+        static_cast<double>(rt.max_sample_age_ns()) * 1e-9,
+        c.certification.required() ? fmt::format("required ({})", to_string(c.certification.require))
+                                   : std::string("not required"),
+        certs);
   }
 }
 
@@ -198,13 +200,13 @@ int run(LoopRegistry& registry, const armpc::runtime::ServiceOptions& options, s
       spdlog::info("signal {}: shutting down", sig);
       service.stop();
     });
-    spdlog::info("armpc-service: {} loop(s) on {} worker(s), role {}{}; ready", registry.size(), service.workers(),
-                 armpc::runtime::to_string(options.standby.role),
-                 options.standby.arbitrated()
-                     ? fmt::format(" rank {} (no takeover in the first {} ms: discovery grace)",
-                                   options.standby.effective_rank(),
-                                   options.standby.effective_discovery_grace().count())
-                     : "");
+    spdlog::info(
+        "armpc-service: {} loop(s) on {} worker(s), role {}{}; ready", registry.size(), service.workers(),
+        armpc::runtime::to_string(options.standby.role),
+        options.standby.arbitrated()
+            ? fmt::format(" rank {} (no takeover in the first {} ms: discovery grace)",
+                          options.standby.effective_rank(), options.standby.effective_discovery_grace().count())
+            : "");
     int rc = 0;
     try {
       const armpc::runtime::SystemdNotifier notifier(service);

@@ -126,29 +126,35 @@ void write_plots(const std::filesystem::path& dir, const std::string& title, con
       f << '\n';
     }
   }
-  const std::string head = "set terminal pngcairo size 900,640 enhanced font 'DejaVu Sans,11'\nset grid\nset key outside right top box opaque\n";
+  const std::string head =
+      "set terminal pngcairo size 900,640 enhanced font 'DejaVu Sans,11'\nset grid\nset key outside right top box "
+      "opaque\n";
   {
     std::ofstream g(dir / "lqg.gp");
     g << head << "set output 'lqg.png'\n"
       << "set title \"LQG trade-off curve and the controllers' points (10.5)\\n\".ARG1 noenhanced\n"
       << "set logscale xy\nset xlabel 'var(du)  (stationary, under the noise model)'\nset ylabel 'var(y)'\n"
       << "set format x '10^{%L}'\nset format y '%g'\n"
-      << "plot 'lqg_curve.dat' using 2:3 with linespoints lw 2 pt 7 ps 0.6 lc rgb '#1f4e99' title 'LQG (lambda " << format_value(curve.points.front().weight) << " .. " << format_value(curve.points.back().weight) << ")'";
+      << "plot 'lqg_curve.dat' using 2:3 with linespoints lw 2 pt 7 ps 0.6 lc rgb '#1f4e99' title 'LQG (lambda "
+      << format_value(curve.points.front().weight) << " .. " << format_value(curve.points.back().weight) << ")'";
     if (!sweep.empty())
-      g << ", 'alpha_sweep.dat' using 5:6 with linespoints lw 1.5 pt 6 ps 1.0 lc rgb '#d95f02' title 'alpha sweep 0 -> 1'";
-    g << ", 'controllers.dat' using 2:3 with points pt 5 ps 1.6 lc rgb '#1b9e77' title 'controllers', '' using 2:3:1 with labels offset 1.2,0.9 left notitle\n";
+      g << ", 'alpha_sweep.dat' using 5:6 with linespoints lw 1.5 pt 6 ps 1.0 lc rgb '#d95f02' title 'alpha sweep 0 -> "
+           "1'";
+    g << ", 'controllers.dat' using 2:3 with points pt 5 ps 1.6 lc rgb '#1b9e77' title 'controllers', '' using 2:3:1 "
+         "with labels offset 1.2,0.9 left notitle\n";
   }
   {
     std::ofstream g(dir / "robustness.gp");
     g << head << "set output 'robustness.png'\n"
       << "set title \"Robustness margin over frequency\\n\".ARG1 noenhanced\n"
-      << "set key inside bottom right box opaque\nset xlabel 'w (rad/sample)'\nset ylabel 'margin (log)'\nset logscale y\nset xrange [0:pi]\nplot ";
+      << "set key inside bottom right box opaque\nset xlabel 'w (rad/sample)'\nset ylabel 'margin (log)'\nset logscale "
+         "y\nset xrange [0:pi]\nplot ";
     for (std::size_t c = 0; c < ctrl.size(); ++c)
-      g << (c ? ", " : "") << "'robustness.dat' using 1:" << 2 + 2 * c
-        << " with lines lw 2 dt 2 lc " << c + 1 << " title '" << ctrl[c].id << ": sigma_min(A_cl - e^(jw) I)  (10.41)' noenhanced, '' using 1:"
-        << 3 + 2 * c << " with lines lw 2 lc " << c + 1 << " title '" << ctrl[c].id << ": 1/sigma_max(M(w) E)  (10.52)' noenhanced"
-        << ", '' using 1:" << 2 + 2 * ctrl.size() + c << " with lines lw 1.5 dt 3 lc " << c + 1 << " title '" << ctrl[c].id
-        << ": sigma_min, thesis coordinates (10.43)' noenhanced";
+      g << (c ? ", " : "") << "'robustness.dat' using 1:" << 2 + 2 * c << " with lines lw 2 dt 2 lc " << c + 1
+        << " title '" << ctrl[c].id << ": sigma_min(A_cl - e^(jw) I)  (10.41)' noenhanced, '' using 1:" << 3 + 2 * c
+        << " with lines lw 2 lc " << c + 1 << " title '" << ctrl[c].id << ": 1/sigma_max(M(w) E)  (10.52)' noenhanced"
+        << ", '' using 1:" << 2 + 2 * ctrl.size() + c << " with lines lw 1.5 dt 3 lc " << c + 1 << " title '"
+        << ctrl[c].id << ": sigma_min, thesis coordinates (10.43)' noenhanced";
     g << "\n";
   }
   std::vector<std::string> pngs{"lqg.png", "robustness.png"};
@@ -160,11 +166,12 @@ void write_plots(const std::filesystem::path& dir, const std::string& title, con
       << "set multiplot layout 3,1 title \"Alpha sweep " << ctrl[0].id << " (alpha = 0) -> " << ctrl[1].id
       << " (alpha = 1)\\n\".ARG1 noenhanced\n"
       << "set key outside right top\nset xrange [0:1]\nset lmargin 12\nset rmargin 30\n"
-      << "set ylabel 'robustness'\nplot " << d << " using 1:2 with linespoints lw 2 pt 7 title 'spectral radius', "
-      << d << " using 1:4 with linespoints lw 2 pt 5 title 'rho gain (Table 10.2)'\n"
+      << "set ylabel 'robustness'\nplot " << d << " using 1:2 with linespoints lw 2 pt 7 title 'spectral radius', " << d
+      << " using 1:4 with linespoints lw 2 pt 5 title 'rho gain (Table 10.2)'\n"
       << "set ylabel 'rho_{rb} (10.41)'\nset logscale y\nplot " << d
       << " using 1:3 with linespoints lw 2 pt 7 lc 3 title 'rho_{rb}'\nunset logscale y\n"
-      << "set ylabel 'variance (log)'\nset logscale y\nset xlabel 'alpha'\nset y2label 'J (6.35)'\nset ytics nomirror\nset y2tics\n"
+      << "set ylabel 'variance (log)'\nset logscale y\nset xlabel 'alpha'\nset y2label 'J (6.35)'\nset ytics "
+         "nomirror\nset y2tics\n"
       << "plot " << d << " using 1:6 with linespoints lw 2 pt 7 title 'var(y)', " << d
       << " using 1:5 with linespoints lw 2 pt 5 title 'var(du)', " << d
       << " using 1:7 axes x1y2 with linespoints lw 2 pt 9 title 'J (simulation)'\nunset multiplot\n";
@@ -196,13 +203,20 @@ void print_steady_state_weight_sweep(const sim::ClosedLoopScenario& s, double co
   out << "\nSteady-state weighting sweep of controller " << s.loop.controllers[0].id
       << " (gamma_inf = gamma_inf2, the rest of its tuning kept; Example 11.2): rho_rb (10.41) in both coordinates\n";
   TextTable t;
-  t.column("gamma_inf").column("spectral radius").column("rho_rb plant").column("at w").column("rho_rb thesis")
-      .column("at w").column("J sim (6.35)").column("settling");
+  t.column("gamma_inf")
+      .column("spectral radius")
+      .column("rho_rb plant")
+      .column("at w")
+      .column("rho_rb thesis")
+      .column("at w")
+      .column("J sim (6.35)")
+      .column("settling");
   for (const auto& p : sweep) {
     const auto& sp = p.simulated;
     t.row({format_value(p.gamma_inf, 3), format_value(p.spectral_radius, 5), format_value(p.rho_rb.rho),
-           format_value(p.rho_rb.frequency, 3), format_value(p.rho_rb_thesis.rho), format_value(p.rho_rb_thesis.frequency, 3),
-           sp ? format_value(sp->cost_j, 5) : "-", sp && sp->settling_time ? std::to_string(*sp->settling_time) : "-"});
+           format_value(p.rho_rb.frequency, 3), format_value(p.rho_rb_thesis.rho),
+           format_value(p.rho_rb_thesis.frequency, 3), sp ? format_value(sp->cost_j, 5) : "-",
+           sp && sp->settling_time ? std::to_string(*sp->settling_time) : "-"});
   }
   t.print(out);
 }
@@ -238,7 +252,8 @@ int analyze(const AnalyzeOptions& opt, std::ostream& out) {
   out << "  plant " << s.plant.ny << "x" << s.plant.nu << ", model mu = " << s.loop.model.mu()
       << ", n = " << s.loop.model.n() << "; " << tunings.size() << " controller(s)";
   if (s.loop.limits.any_finite()) out << "; the loop's limits are ignored by the matrices (unconstrained law)";
-  out << "\n  noise model: type-I disturbance d(k+1) = d(k) + w(k), var w = " << format_value(opt.noise.disturbance_variance)
+  out << "\n  noise model: type-I disturbance d(k+1) = d(k) + w(k), var w = "
+      << format_value(opt.noise.disturbance_variance)
       << ", white measurement noise var = " << format_value(opt.noise.measurement_variance) << " (per output)\n";
 
   std::vector<ControllerAnalysis> ctrl;
@@ -246,7 +261,8 @@ int analyze(const AnalyzeOptions& opt, std::ostream& out) {
   const analysis::LqgCurve curve =
       analysis::lqg_tradeoff_curve(loops[0].plant, loops[0].plant, tunings[0].q(s.plant.ny), opt.noise,
                                    {opt.lambda_min, opt.lambda_max, opt.lqg_points});
-  const std::vector<analysis::ControllerBenchmark> benchmarks = analysis::controller_benchmarks(loops, curve, opt.noise);
+  const std::vector<analysis::ControllerBenchmark> benchmarks =
+      analysis::controller_benchmarks(loops, curve, opt.noise);
   for (std::size_t i = 0; i < loops.size(); ++i) {
     ControllerAnalysis c{tunings[i].id, loops[i], analysis::closed_loop_eigenvalues(loops[i].a_cl), {}, {}, {}, {}};
     for (analysis::Mismatch m : analysis::kAllMismatches) c.bounds.push_back(analysis::robustness_bound(c.loop, m));
@@ -257,16 +273,24 @@ int analyze(const AnalyzeOptions& opt, std::ostream& out) {
   }
 
   out << "\nClosed loop per controller (10.43 with the plant's minimal realization: " << loops[0].np()
-      << " plant states + " << loops[0].ss.phi.rows() << " trajectory states + " << s.plant.nu << " u(k-1) = "
-      << loops[0].a_cl.rows() << " states; deadbeat observer)\n";
+      << " plant states + " << loops[0].ss.phi.rows() << " trajectory states + " << s.plant.nu
+      << " u(k-1) = " << loops[0].a_cl.rows() << " states; deadbeat observer)\n";
   TextTable te;
-  te.column("controller", TextTable::Align::left).column("spectral radius").column("largest eigenvalues", TextTable::Align::left);
-  for (const auto& c : ctrl) te.row({c.id, format_value(std::abs(c.eigenvalues.front()), 5), largest_eigenvalues(c.eigenvalues, 4)});
+  te.column("controller", TextTable::Align::left)
+      .column("spectral radius")
+      .column("largest eigenvalues", TextTable::Align::left);
+  for (const auto& c : ctrl)
+    te.row({c.id, format_value(std::abs(c.eigenvalues.front()), 5), largest_eigenvalues(c.eigenvalues, 4)});
   te.print(out);
 
-  out << "\nCertificate (Lemma 11.1): induced norms of each closed-loop matrix (< 1 for all certifies every alpha(k))\n";
+  out << "\nCertificate (Lemma 11.1): induced norms of each closed-loop matrix (< 1 for all certifies every "
+         "alpha(k))\n";
   TextTable tc;
-  tc.column("controller", TextTable::Align::left).column("||A||_1").column("||A||_2").column("||A||_inf").column("weighted 2-norm");
+  tc.column("controller", TextTable::Align::left)
+      .column("||A||_1")
+      .column("||A||_2")
+      .column("||A||_inf")
+      .column("weighted 2-norm");
   std::optional<AlphaCertificate> cert;
   if (ctrl.size() >= 2) cert = certify_alpha_pair(ctrl[0].loop.a_cl, ctrl[1].loop.a_cl, opt.alpha_points);
   for (std::size_t i = 0; i < ctrl.size(); ++i) {
@@ -279,11 +303,20 @@ int analyze(const AnalyzeOptions& opt, std::ostream& out) {
 
   out << "\nRobustness bounds (sufficient; larger is more robust): min over w, at w in rad/sample\n"
       << "  rho_rb (10.41) in two coordinates: plant = the closed loop above (" << loops[0].a_cl.rows()
-      << " states, with the plant's minimal realization);\n  thesis = (10.43), the model as the process, state [X; X - X*] ("
-      << loops[0].a_cl_thesis.rows() << " states: trajectory and observer error). The structured bounds are in plant coordinates\n";
+      << " states, with the plant's minimal realization);\n  thesis = (10.43), the model as the process, state [X; X - "
+         "X*] ("
+      << loops[0].a_cl_thesis.rows()
+      << " states: trajectory and observer error). The structured bounds are in plant coordinates\n";
   TextTable tr;
-  tr.column("controller", TextTable::Align::left).column("rho_rb plant").column("at w").column("rho_rb thesis")
-      .column("at w").column("general k_c (10.52)").column("slow dA_p").column("fast dB_p").column("gain |dk|");
+  tr.column("controller", TextTable::Align::left)
+      .column("rho_rb plant")
+      .column("at w")
+      .column("rho_rb thesis")
+      .column("at w")
+      .column("general k_c (10.52)")
+      .column("slow dA_p")
+      .column("fast dB_p")
+      .column("gain |dk|");
   for (const auto& c : ctrl) {
     const analysis::RobustnessBound thesis = analysis::robustness_bound(c.loop.a_cl_thesis);
     tr.row({c.id, format_value(c.bounds[0].rho), format_value(c.bounds[0].frequency, 3), format_value(thesis.rho),
@@ -295,14 +328,21 @@ int analyze(const AnalyzeOptions& opt, std::ostream& out) {
 
   out << "\nLQG benchmark (10.5): stationary variances under the noise model (Lyapunov, exact)\n";
   TextTable tl;
-  tl.column("controller", TextTable::Align::left).column("var(y)").column("var(du)").column("var(y)/LQG at same var(du)")
-      .column("log10 distance").column("J sim (6.35)").column("settling").column("overshoot %");
+  tl.column("controller", TextTable::Align::left)
+      .column("var(y)")
+      .column("var(du)")
+      .column("var(y)/LQG at same var(du)")
+      .column("log10 distance")
+      .column("J sim (6.35)")
+      .column("settling")
+      .column("overshoot %");
   for (const auto& c : ctrl) {
     std::vector<std::string> row{c.id};
     if (c.variances) {
       row.push_back(format_value(c.variances->sum_y()));
       row.push_back(format_value(c.variances->sum_du()));
-      row.push_back(std::isfinite(c.distance->variance_ratio) ? format_value(c.distance->variance_ratio) : "outside curve");
+      row.push_back(std::isfinite(c.distance->variance_ratio) ? format_value(c.distance->variance_ratio)
+                                                              : "outside curve");
       row.push_back(format_value(c.distance->log_distance, 3));
     } else {
       row.insert(row.end(), {"unstable", "-", "-", "-"});
@@ -329,13 +369,21 @@ int analyze(const AnalyzeOptions& opt, std::ostream& out) {
     out << "\nAlpha sweep " << ctrl[0].id << " (alpha = 0) -> " << ctrl[1].id
         << " (alpha = 1); J, settling, overshoot from simulating the file's scenario at that alpha\n";
     TextTable ta;
-    ta.column("alpha").column("spectral radius").column("rho_rb plant").column("rho_rb thesis").column("rho gain")
-        .column("var(y)").column("var(du)")
-        .column("J sim").column("settling").column("overshoot %");
+    ta.column("alpha")
+        .column("spectral radius")
+        .column("rho_rb plant")
+        .column("rho_rb thesis")
+        .column("rho gain")
+        .column("var(y)")
+        .column("var(du)")
+        .column("J sim")
+        .column("settling")
+        .column("overshoot %");
     for (const auto& p : sweep) {
       const auto& sp = p.simulated;
       ta.row({format_value(p.alpha, 3), format_value(p.spectral_radius, 5), format_value(p.rho_rb.rho),
-              format_value(p.rho_rb_thesis.rho), format_value(p.rho_gain.rho), p.variances ? format_value(p.variances->sum_y()) : "unstable",
+              format_value(p.rho_rb_thesis.rho), format_value(p.rho_gain.rho),
+              p.variances ? format_value(p.variances->sum_y()) : "unstable",
               p.variances ? format_value(p.variances->sum_du()) : "-", sp ? format_value(sp->cost_j, 5) : "-",
               sp && sp->settling_time ? std::to_string(*sp->settling_time) : "-",
               sp ? format_value(sp->overshoot_percent, 3) : "-"});
@@ -356,23 +404,31 @@ int analyze(const AnalyzeOptions& opt, std::ostream& out) {
 Subcommand add_analyze_command(CLI::App& app) {
   auto opt = std::make_shared<AnalyzeOptions>();
   CLI::App* cmd = app.add_subcommand(
-      "analyze", "Closed-loop eigenvalues, certificate, robustness bounds, LQG benchmark and alpha sweep of a simulation file");
+      "analyze",
+      "Closed-loop eigenvalues, certificate, robustness bounds, LQG benchmark and alpha sweep of a simulation file");
   cmd->add_option("config", opt->config, "Simulation file (YAML; docs/configuration.md)")->required();
   cmd->add_option("--out", opt->out, "Write data, gnuplot scripts and PNG plots to this directory");
-  cmd->add_option("--alpha-points", opt->alpha_points, "Points of the alpha sweep on [0, 1]")->capture_default_str()
+  cmd->add_option("--alpha-points", opt->alpha_points, "Points of the alpha sweep on [0, 1]")
+      ->capture_default_str()
       ->check(CLI::Range(2, 1001));
-  cmd->add_option("--lqg-points", opt->lqg_points, "Points of the LQG curve")->capture_default_str()->check(CLI::Range(2, 1001));
-  cmd->add_option("--lambda-min", opt->lambda_min, "Smallest LQG input weight")->capture_default_str()
+  cmd->add_option("--lqg-points", opt->lqg_points, "Points of the LQG curve")
+      ->capture_default_str()
+      ->check(CLI::Range(2, 1001));
+  cmd->add_option("--lambda-min", opt->lambda_min, "Smallest LQG input weight")
+      ->capture_default_str()
       ->check(CLI::PositiveNumber);
-  cmd->add_option("--lambda-max", opt->lambda_max, "Largest LQG input weight")->capture_default_str()
+  cmd->add_option("--lambda-max", opt->lambda_max, "Largest LQG input weight")
+      ->capture_default_str()
       ->check(CLI::PositiveNumber);
   cmd->add_option("--disturbance-variance", opt->noise.disturbance_variance,
-                  "var of w in the type-I disturbance d(k+1) = d(k) + w(k)")->capture_default_str();
+                  "var of w in the type-I disturbance d(k+1) = d(k) + w(k)")
+      ->capture_default_str();
   cmd->add_option("--measurement-variance", opt->noise.measurement_variance, "var of the white measurement noise")
       ->capture_default_str();
   cmd->add_option("--steady-state-weights", opt->steady_state_weights,
                   "Comma-separated gamma_inf values: rho_rb of controller 0 redesigned at each (Example 11.2)")
-      ->delimiter(',')->check(CLI::NonNegativeNumber);
+      ->delimiter(',')
+      ->check(CLI::NonNegativeNumber);
   return {cmd, [opt]() { return analyze(*opt, std::cout); }};
 }
 

@@ -41,13 +41,15 @@ Vector per_input(const std::string& text, int inputs, const char* option) {
       used = 0;
     }
     if (used == 0 || used != cell.size() || !std::isfinite(x))
-      throw config::ConfigError("", 0, option, "entry " + std::to_string(v.size() + 1) + " is \"" + cell + "\", not a finite number");
+      throw config::ConfigError("", 0, option,
+                                "entry " + std::to_string(v.size() + 1) + " is \"" + cell + "\", not a finite number");
     v.push_back(x);
   }
   if (v.size() == 1) return Vector::Constant(inputs, v[0]);
   if (static_cast<int>(v.size()) != inputs)
-    throw config::ConfigError("", 0, option, "give one value, or one per input (" + std::to_string(inputs) + "), got " +
-                                                 std::to_string(v.size()));
+    throw config::ConfigError(
+        "", 0, option,
+        "give one value, or one per input (" + std::to_string(inputs) + "), got " + std::to_string(v.size()));
   return Eigen::Map<const Vector>(v.data(), inputs);
 }
 
@@ -61,8 +63,9 @@ ident::ExcitationOptions parse(const ExciteOptions& o) {
   e.seed = o.seed;
   const double hold = o.switching_time / o.sample_time;
   if (std::abs(hold - std::round(hold)) > 1e-9 * std::max(1.0, hold) || std::round(hold) < 1.0)
-    throw config::ConfigError("", 0, "--switching-time", "must be a whole number (>= 1) of sample times (Ts = " +
-                                                             config::format_number(o.sample_time) + ")");
+    throw config::ConfigError(
+        "", 0, "--switching-time",
+        "must be a whole number (>= 1) of sample times (Ts = " + config::format_number(o.sample_time) + ")");
   e.switching_samples = static_cast<int>(std::round(hold));
   if (auto err = e.validate()) throw config::ConfigError("", 0, "--amplitude", *err);
   return e;
@@ -87,10 +90,10 @@ int run_excite(const ExciteOptions& o) {
   }
   config::write_csv_file(o.out, cols);
   if (!o.quiet)
-    std::cout << "armpc excite: " << o.signal << ", " << o.inputs << " input(s), " << o.samples << " samples, switching every "
-              << e.switching_samples << " sample(s)" << (o.signal == "prbs" ? ", seed " + std::to_string(o.seed) : "")
-              << "\n  " << o.out << " (columns k, t, " << (o.inputs == 1 ? std::string("u1") : "u1..u" + std::to_string(o.inputs))
-              << ")\n";
+    std::cout << "armpc excite: " << o.signal << ", " << o.inputs << " input(s), " << o.samples
+              << " samples, switching every " << e.switching_samples << " sample(s)"
+              << (o.signal == "prbs" ? ", seed " + std::to_string(o.seed) : "") << "\n  " << o.out << " (columns k, t, "
+              << (o.inputs == 1 ? std::string("u1") : "u1..u" + std::to_string(o.inputs)) << ")\n";
   return exit_ok;
 }
 
@@ -98,19 +101,23 @@ int run_excite(const ExciteOptions& o) {
 
 Subcommand add_excite_command(CLI::App& app) {
   auto o = std::make_shared<ExciteOptions>();
-  CLI::App* cmd = app.add_subcommand("excite", "Write an open-loop test signal (PRBS or steps) for armpc-plant --open-loop");
+  CLI::App* cmd =
+      app.add_subcommand("excite", "Write an open-loop test signal (PRBS or steps) for armpc-plant --open-loop");
   cmd->add_option("--out,-o", o->out, "CSV file to write (columns k, t, u1..u_nu)")->required();
   cmd->add_option("--signal", o->signal, "prbs (maximal-length sequence) or steps (one input at a time)")
       ->check(CLI::IsMember(names_of(ident::kExcitationShapeNames)))
       ->capture_default_str();
   cmd->add_option("--inputs", o->inputs, "Number of inputs nu")->check(CLI::Range(1, 64))->capture_default_str();
-  cmd->add_option("--amplitude", o->amplitude, "Amplitude around the offset: one value or one per input")->capture_default_str();
+  cmd->add_option("--amplitude", o->amplitude, "Amplitude around the offset: one value or one per input")
+      ->capture_default_str();
   cmd->add_option("--offset", o->offset, "Operating point the signal moves around: one value or one per input")
       ->capture_default_str();
   cmd->add_option("--switching-time", o->switching_time, "PRBS bit length / step hold, seconds (a multiple of Ts)")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
-  cmd->add_option("--samples", o->samples, "Length of the signal in samples")->check(CLI::Range(1L, 100000000L))->capture_default_str();
+  cmd->add_option("--samples", o->samples, "Length of the signal in samples")
+      ->check(CLI::Range(1L, 100000000L))
+      ->capture_default_str();
   cmd->add_option("--sample-time", o->sample_time, "Sample time Ts, seconds")
       ->check(CLI::Range(config::min_duration_s, config::max_duration_s))
       ->capture_default_str();

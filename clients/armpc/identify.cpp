@@ -38,7 +38,8 @@ namespace armpc::tool {
 namespace {
 
 struct IdentifyOptions {
-  std::string data, out, inputs, outputs, disturbances, n = "auto", detrend = "mean", method = "ls", era_order = "auto", plots;
+  std::string data, out, inputs, outputs, disturbances, n = "auto", detrend = "mean", method = "ls", era_order = "auto",
+                                                        plots;
   int mu = 1, n_max = 4, noise_order = 0;
   double sample_time = 1.0, validation = 0.3, confidence = 0.95, forgetting = 1.0, era_share = 0.99;
   bool type_i = false, scale = false, quiet = false;
@@ -67,10 +68,10 @@ std::optional<int> auto_or_int(const std::string& text, const char* option, int 
     std::size_t used = 0;
     const int v = std::stoi(text, &used);
     if (used == text.size() && v >= lo && v <= hi) return v;
-  } catch (const std::exception&) {
-  }
-  throw config::ConfigError("", 0, option, "expected a whole number in " + std::to_string(lo) + ".." + std::to_string(hi) +
-                                               " or auto, got \"" + text + "\"");
+  } catch (const std::exception&) {}
+  throw config::ConfigError("", 0, option,
+                            "expected a whole number in " + std::to_string(lo) + ".." + std::to_string(hi) +
+                                " or auto, got \"" + text + "\"");
 }
 
 // The training data in the identification's variables (detrended, optionally scaled) and what
@@ -103,8 +104,9 @@ PreparedData prepare(const IdentifyOptions& o, const config::CsvTable& table) {
         throw config::ConfigError("", 0, "--disturbances", "column " + name + " is named twice");
     }
     if (p.nu + static_cast<int>(p.disturbance_names.size()) > config::max_signals)
-      throw config::ConfigError("", 0, "--disturbances", "inputs and measured disturbances together exceed the limit of " +
-                                                             std::to_string(config::max_signals) + " signals");
+      throw config::ConfigError("", 0, "--disturbances",
+                                "inputs and measured disturbances together exceed the limit of " +
+                                    std::to_string(config::max_signals) + " signals");
     p.input_names.insert(p.input_names.end(), p.disturbance_names.begin(), p.disturbance_names.end());
   }
   const Matrix u_raw = table.signals(p.input_names), y_raw = table.signals(p.output_names);
@@ -139,7 +141,12 @@ int choose_order(const IdentifyOptions& o, const PreparedData& d, std::optional<
   if (!o.quiet) {
     std::cout << "\nAUDI loss per residual order (mu = " << o.mu << ", " << audi.samples << " samples)\n";
     TextTable t;
-    t.column("n").column("parameters").column("loss J/N").column("FPE").column("AIC").column("", TextTable::Align::left);
+    t.column("n")
+        .column("parameters")
+        .column("loss J/N")
+        .column("FPE")
+        .column("AIC")
+        .column("", TextTable::Align::left);
     for (const auto& row : audi.losses)
       t.row({std::to_string(row.order), std::to_string(row.parameters), num(row.loss), num(row.fpe), num(row.aic, 6),
              row.order == n ? (n_fixed ? "<- chosen (--n)" : "<- chosen (knee)") : ""});
@@ -157,9 +164,9 @@ struct RowStatistics {
 // An estimate in the identification's (scaled) variables.
 struct Estimate {
   ArmarkovModel model;
-  std::vector<RowStatistics> rows;        ///< per output; empty: no confidence bounds (rls)
+  std::vector<RowStatistics> rows;              ///< per output; empty: no confidence bounds (rls)
   std::vector<ident::LeastSquaresResult> fits;  ///< what rows point into
-  std::vector<Polynomial> noise_model;     ///< per output C_i; empty: C = 1
+  std::vector<Polynomial> noise_model;          ///< per output C_i; empty: C = 1
   std::string description;
 };
 
@@ -192,8 +199,9 @@ Estimate estimate_least_squares(const IdentifyOptions& o, const PreparedData& d,
   for (int i = 0; i < ny; ++i) e.rows.push_back({&e.fits[static_cast<std::size_t>(i)], 0});
   e.model = r.model;
   e.noise_model = r.c_polynomials;
-  e.description = "ARMarkov least squares with the noise model C of order " + std::to_string(o.noise_order) + " (7.2, " +
-                  std::to_string(r.iterations) + " iterations" + (r.converged ? "" : ", not converged") + ")";
+  e.description = "ARMarkov least squares with the noise model C of order " + std::to_string(o.noise_order) +
+                  " (7.2, " + std::to_string(r.iterations) + " iterations" + (r.converged ? "" : ", not converged") +
+                  ")";
   if (!o.quiet) {
     std::cout << "\nNoise model C_i(z^-1) (7.1), " << r.iterations << " prediction-error iterations"
               << (r.converged ? "" : " (not converged)") << "\n";
@@ -256,8 +264,8 @@ ident::StateSpaceRealization stable_era(const IdentifyOptions& o, const std::vec
     r = ident::era_realization(blocks, lower);
   }
   if (r.order < share_order && !o.quiet)
-    std::cout << "\n  the share's order " << share_order << " gave an unstable realization; the largest stable order is "
-              << r.order << "\n";
+    std::cout << "\n  the share's order " << share_order
+              << " gave an unstable realization; the largest stable order is " << r.order << "\n";
   if (spectral_radius(r.A) >= 1.0 && !o.quiet)
     std::cout << "  note: the realization is unstable (spectral radius " << num(spectral_radius(r.A))
               << "): the Markov blocks do not\n  cover the plant's slow dynamics; identify with a larger --mu\n";
@@ -274,9 +282,10 @@ Estimate estimate_era(const IdentifyOptions& o, const PreparedData& d, int n) {
   const TransferMatrix tm = transfer_matrix(r.system());
   const int n_era = minimum_residual_order(tm);
   if (n_era > config::max_residual_order || tm.ny * (o.mu + n_era) > config::max_model_memory)
-    throw config::ConfigError("", 0, "--era-order", "the realization of order " + std::to_string(r.order) +
-                                                        " needs residual order n = " + std::to_string(n_era) +
-                                                        ", more than the model limits allow; give a smaller --era-order");
+    throw config::ConfigError("", 0, "--era-order",
+                              "the realization of order " + std::to_string(r.order) +
+                                  " needs residual order n = " + std::to_string(n_era) +
+                                  ", more than the model limits allow; give a smaller --era-order");
   e.model = armarkov_from_transfer_matrix(tm, o.mu, n_era);
   e.description = "ERA realization (9.9) of order " + std::to_string(r.order) + " from the Markov blocks of " +
                   e.description + ", converted exactly (2.11-2.18) with n = " + std::to_string(n_era);
@@ -307,18 +316,23 @@ double step_halfwidth(const Estimate& e, int i, int c, int k) {
   return s.fit->t_quantile * std::sqrt(std::max(0.0, var));
 }
 
-void print_markov_table(const IdentifyOptions& o, const PreparedData& d, const Estimate& e, const ArmarkovModel& model) {
+void print_markov_table(const IdentifyOptions& o, const PreparedData& d, const Estimate& e,
+                        const ArmarkovModel& model) {
   if (o.quiet) return;
   const bool bounds = !e.rows.empty() && o.method != "era";
   std::cout << "\nMarkov blocks" << (bounds ? " with " + num(100 * o.confidence, 3) + " % confidence bounds" : "")
             << " (H_0 fixed at 0)\n";
   TextTable t;
-  t.column("j").column("output", TextTable::Align::left).column("input", TextTable::Align::left).column("h_j").column("+-");
+  t.column("j")
+      .column("output", TextTable::Align::left)
+      .column("input", TextTable::Align::left)
+      .column("h_j")
+      .column("+-");
   for (int j = 0; j < model.mu(); ++j)
     for (int i = 0; i < model.ny(); ++i)
       for (int c = 0; c < model.nu(); ++c)
-        t.row({std::to_string(j), d.output_names[static_cast<std::size_t>(i)], d.input_names[static_cast<std::size_t>(c)],
-               num(model.markov_blocks[static_cast<std::size_t>(j)](i, c)),
+        t.row({std::to_string(j), d.output_names[static_cast<std::size_t>(i)],
+               d.input_names[static_cast<std::size_t>(c)], num(model.markov_blocks[static_cast<std::size_t>(j)](i, c)),
                bounds && j > 0 ? num(d.y_scale(i) / d.u_scale(c) * markov_halfwidth(e, i, c, j)) : "-"});
   t.print(std::cout);
 }
@@ -352,8 +366,13 @@ void print_fit_table(const PreparedData& d, const RecordFit& train, const Record
   std::cout << "\nFit (NRMSE %, lower is better; prediction = the model's own " << (mu == 1 ? "one" : "mu")
             << "-step predictor, simulation = free run of the ARMarkov model, ERA = free run of the realization)\n";
   TextTable t;
-  t.column("output", TextTable::Align::left).column("train pred").column("train sim").column("valid pred").column("valid sim")
-      .column("train ERA").column("valid ERA");
+  t.column("output", TextTable::Align::left)
+      .column("train pred")
+      .column("train sim")
+      .column("valid pred")
+      .column("valid sim")
+      .column("train ERA")
+      .column("valid ERA");
   bool diverged = false;
   auto sim_cell = [&diverged](const RecordFit& f, int i) {
     if (!f.scored) return std::string("-");
@@ -364,7 +383,9 @@ void print_fit_table(const PreparedData& d, const RecordFit& train, const Record
     }
     return num(f.armarkov.simulation_nrmse_percent(i));
   };
-  auto pred_cell = [](const RecordFit& f, int i) { return f.scored ? num(f.armarkov.prediction_nrmse_percent(i)) : "-"; };
+  auto pred_cell = [](const RecordFit& f, int i) {
+    return f.scored ? num(f.armarkov.prediction_nrmse_percent(i)) : "-";
+  };
   auto era_cell = [](const RecordFit& f, int i) {
     if (!f.scored || f.realization_nrmse.size() == 0) return std::string("-");
     return f.realization_nrmse(i) < 1e3 ? num(f.realization_nrmse(i)) : std::string("diverges");
@@ -390,15 +411,21 @@ void print_step_table(const IdentifyOptions& o, const PreparedData& d, const Est
   Matrix step = Matrix::Zero(model.ny(), model.nu());
   for (const Matrix& h : model.markov_blocks) step += h;
   const bool stable = realization && spectral_radius(realization->a) < 1.0;
-  const Matrix gain = stable ? Matrix(realization->c * (Matrix::Identity(realization->a.rows(), realization->a.rows()) -
-                                                        realization->a).inverse() * realization->b + realization->d)
-                             : Matrix();
+  const Matrix gain =
+      stable ? Matrix(realization->c *
+                          (Matrix::Identity(realization->a.rows(), realization->a.rows()) - realization->a).inverse() *
+                          realization->b +
+                      realization->d)
+             : Matrix();
   const bool band = !e.rows.empty() && o.method == "ls" && last > 0;
-  std::cout << "\nStep responses (" << (o.plots.empty() ? "--plots DIR draws them" : "steps.png") << "): at k = " << last
-            << " from the Markov blocks, and the realization's steady-state gain\n";
+  std::cout << "\nStep responses (" << (o.plots.empty() ? "--plots DIR draws them" : "steps.png")
+            << "): at k = " << last << " from the Markov blocks, and the realization's steady-state gain\n";
   TextTable t;
-  t.column("output", TextTable::Align::left).column("input", TextTable::Align::left).column("step(" + std::to_string(last) + ")")
-      .column("+-").column("realization gain");
+  t.column("output", TextTable::Align::left)
+      .column("input", TextTable::Align::left)
+      .column("step(" + std::to_string(last) + ")")
+      .column("+-")
+      .column("realization gain");
   for (int i = 0; i < model.ny(); ++i)
     for (int c = 0; c < model.nu(); ++c)
       t.row({d.output_names[static_cast<std::size_t>(i)], d.input_names[static_cast<std::size_t>(c)], num(step(i, c)),
@@ -437,7 +464,8 @@ void write_plots(const IdentifyOptions& o, const PreparedData& d, const Estimate
       for (int i = 0; i < ny; ++i)
         f << ' ' << valid.measured(i, k) << ' ' << valid.armarkov.prediction(i, k) << ' '
           << (valid.armarkov.simulation_finite && std::abs(valid.armarkov.simulation(i, k)) < 1e6
-                  ? valid.armarkov.simulation(i, k) : NAN)
+                  ? valid.armarkov.simulation(i, k)
+                  : NAN)
           << ' ' << (valid.realization_run.size() ? valid.realization_run(i, k) : NAN);
       f << '\n';
     }
@@ -446,7 +474,8 @@ void write_plots(const IdentifyOptions& o, const PreparedData& d, const Estimate
       << ",1 title ARG1\nset xlabel 'sample k'\nset key outside right\n";
     for (int i = 0; i < ny; ++i) {
       const int c = 2 + 4 * i;
-      s << "set ylabel '" << "y" << i + 1 << " (deviation)'\nplot 'fit.dat' u 1:" << c
+      s << "set ylabel '"
+        << "y" << i + 1 << " (deviation)'\nplot 'fit.dat' u 1:" << c
         << " w l lw 2 lc 'black' t 'measured', '' u 1:" << c + 1 << " w l lc 'blue' t 'predictor', '' u 1:" << c + 2
         << " w l lc 'orange' t 'ARMarkov free run', '' u 1:" << c + 3 << " w l lc 'red' t 'realization free run'\n";
     }
@@ -461,7 +490,8 @@ void write_plots(const IdentifyOptions& o, const PreparedData& d, const Estimate
     f << "# k then per (output, input): data_estimate data_halfwidth realization\n";
     std::vector<Matrix> real_step(static_cast<std::size_t>(length), Matrix::Zero(ny, nu));
     for (int k = 1; k < length && realization; ++k)
-      real_step[static_cast<std::size_t>(k)] = real_step[static_cast<std::size_t>(k - 1)] + real_h[static_cast<std::size_t>(k)];
+      real_step[static_cast<std::size_t>(k)] =
+          real_step[static_cast<std::size_t>(k - 1)] + real_h[static_cast<std::size_t>(k)];
     for (int k = 0; k < length; ++k) {
       f << k;
       for (int i = 0; i < ny; ++i)
@@ -475,13 +505,15 @@ void write_plots(const IdentifyOptions& o, const PreparedData& d, const Estimate
       f << '\n';
     }
     std::ofstream s(dir / "steps.gp");
-    s << "set terminal pngcairo size " << 450 * nu << "," << 320 * ny << "\nset output 'steps.png'\nset multiplot layout "
-      << ny << "," << nu << " title ARG1\nset xlabel 'sample k'\nset key bottom right\n";
+    s << "set terminal pngcairo size " << 450 * nu << "," << 320 * ny
+      << "\nset output 'steps.png'\nset multiplot layout " << ny << "," << nu
+      << " title ARG1\nset xlabel 'sample k'\nset key bottom right\n";
     for (int i = 0; i < ny; ++i)
       for (int c = 0; c < nu; ++c) {
         const int col = 2 + 3 * (i * nu + c);
-        s << "set title '" << "u" << c + 1 << " -> y" << i + 1 << "'\nplot 'steps.dat' u 1:($" << col << "-$" << col + 1
-          << "):($" << col << "+$" << col + 1 << ") w filledcurves lc 'light-blue' t 'confidence band', '' u 1:" << col
+        s << "set title '"
+          << "u" << c + 1 << " -> y" << i + 1 << "'\nplot 'steps.dat' u 1:($" << col << "-$" << col + 1 << "):($" << col
+          << "+$" << col + 1 << ") w filledcurves lc 'light-blue' t 'confidence band', '' u 1:" << col
           << " w lp pt 7 ps 0.5 lc 'blue' t 'identified (Markov blocks)', '' u 1:" << col + 2
           << " w l lw 2 lc 'red' t 'realization'\n";
       }
@@ -498,10 +530,12 @@ void write_plots(const IdentifyOptions& o, const PreparedData& d, const Estimate
 
 void check_options(const IdentifyOptions& o) {
   if (o.mu < 1) throw config::ConfigError("", 0, "--mu", "mu must be >= 1");
-  if (!(o.validation >= 0.0 && o.validation < 0.9)) throw config::ConfigError("", 0, "--validation", "must be in [0, 0.9)");
+  if (!(o.validation >= 0.0 && o.validation < 0.9))
+    throw config::ConfigError("", 0, "--validation", "must be in [0, 0.9)");
   if (o.method == "rls" && o.noise_order > 0)
-    throw config::ConfigError("", 0, "--noise-model", "the noise model is estimated by the least-squares steps of 7.2: "
-                                                      "use --method ls or era");
+    throw config::ConfigError("", 0, "--noise-model",
+                              "the noise model is estimated by the least-squares steps of 7.2: "
+                              "use --method ls or era");
   if (o.method == "era" && o.mu < 3)
     throw config::ConfigError("", 0, "--mu", "--method era needs mu >= 3 Markov blocks for a Hankel matrix (9.2.1)");
   auto_or_int(o.n, "--n", 0, config::max_residual_order);
@@ -518,7 +552,8 @@ int run_identify(const IdentifyOptions& o) {
   const PreparedData d = prepare(o, config::read_csv_table(o.data));
   if (!o.quiet)
     std::cout << "  " << d.split.train_outputs.cols() + d.split.validation_outputs.cols() << " samples, "
-              << d.output_names.size() << " outputs, " << d.input_names.size() << " inputs, Ts = " << o.sample_time << "\n";
+              << d.output_names.size() << " outputs, " << d.input_names.size() << " inputs, Ts = " << o.sample_time
+              << "\n";
   const int n = choose_order(o, d, auto_or_int(o.n, "--n", 0, config::max_residual_order));
   progress(o.method + ", mu = " + std::to_string(o.mu) + ", n = " + std::to_string(n));
   const Estimate e = estimate(o, d, n);
@@ -571,7 +606,9 @@ void add_options(CLI::App* cmd, IdentifyOptions& o) {
   cmd->add_option("--disturbances", o.disturbances,
                   "Measured-disturbance columns, comma separated (feed-forward): extra exogenous inputs of the "
                   "regression, written as the model's disturbance blocks");
-  cmd->add_option("--mu", o.mu, "Number of Markov blocks mu")->required()->check(CLI::Range(1, config::max_markov_blocks));
+  cmd->add_option("--mu", o.mu, "Number of Markov blocks mu")
+      ->required()
+      ->check(CLI::Range(1, config::max_markov_blocks));
   cmd->add_option("--n", o.n, "Residual order n, or auto (AUDI knee)")->capture_default_str();
   cmd->add_option("--n-max", o.n_max, "Largest residual order in the AUDI table")
       ->check(CLI::Range(0, config::max_residual_order))
@@ -585,7 +622,8 @@ void add_options(CLI::App* cmd, IdentifyOptions& o) {
   cmd->add_option("--forgetting", o.forgetting, "Forgetting factor lambda of --method rls")
       ->check(CLI::Range(0.9, 1.0))
       ->capture_default_str();
-  cmd->add_option("--noise-model", o.noise_order, "Order nc of the disturbance polynomial C_i per output (7.1-7.2); 0: none")
+  cmd->add_option("--noise-model", o.noise_order,
+                  "Order nc of the disturbance polynomial C_i per output (7.1-7.2); 0: none")
       ->check(CLI::Range(0, 10))
       ->capture_default_str();
   cmd->add_option("--era-order", o.era_order, "Order of the ERA realization, or auto (singular-value share, 9.10)")

@@ -30,9 +30,10 @@ int main(int argc, char** argv) {
   log->set_pattern("armpc: %^%l%$: %v");
   spdlog::set_default_logger(log);
 
-  CLI::App app{"armpc: offline tool for ARMarkov MPC (excite, identify, design, simulate, analyze, tune).\n"
-               "Exit codes: 0 ok, 1 runtime failure, 2 configuration or command-line error.",
-               "armpc"};
+  CLI::App app{
+      "armpc: offline tool for ARMarkov MPC (excite, identify, design, simulate, analyze, tune).\n"
+      "Exit codes: 0 ok, 1 runtime failure, 2 configuration or command-line error.",
+      "armpc"};
   app.require_subcommand(1);
   std::vector<Subcommand> subcommands;
 #define ARMPC_ADD_SUBCOMMAND(name) subcommands.push_back(add_##name##_command(app));

@@ -56,9 +56,9 @@ void print_report(std::ostream& out, const config::SimulationConfig& sc, const s
   out << "  model " << describe_model(sc.model) << "\n";
   for (std::size_t i = 0; i < s.loop.controllers.size(); ++i) {
     const char* role = s.loop.controllers.size() == 1 ? ""
-                       : i == 0                         ? "  (alpha = 0)"
-                       : i == 1                         ? "  (alpha = 1)"
-                                                        : "  (fail-safe)";
+                       : i == 0                       ? "  (alpha = 0)"
+                       : i == 1                       ? "  (alpha = 1)"
+                                                      : "  (fail-safe)";
     out << "  controller " << describe_controller(s.loop.controllers[i]) << role << "\n";
   }
 
@@ -76,8 +76,14 @@ void print_report(std::ostream& out, const config::SimulationConfig& sc, const s
     out << "  none: the setpoint does not change\n";
   } else {
     TextTable t;
-    t.column("output", TextTable::Align::left).column("k").column("r from").column("r to").column("rise")
-        .column("settling").column("overshoot %").column("window");
+    t.column("output", TextTable::Align::left)
+        .column("k")
+        .column("r from")
+        .column("r to")
+        .column("rise")
+        .column("settling")
+        .column("overshoot %")
+        .column("window");
     for (const auto& m : steps) {
       const long window = m.end - m.step.k;
       t.row({"y" + std::to_string(m.step.output + 1), std::to_string(m.step.k), format_value(m.step.from),
@@ -91,7 +97,11 @@ void print_report(std::ostream& out, const config::SimulationConfig& sc, const s
   out << "\nInputs over the run\n";
   const Vector var_u = analysis::row_variance(tr.u), var_du = analysis::row_variance(tr.du);
   TextTable ti;
-  ti.column("input", TextTable::Align::left).column("var(u)").column("var(du)").column("min u").column("max u")
+  ti.column("input", TextTable::Align::left)
+      .column("var(u)")
+      .column("var(du)")
+      .column("min u")
+      .column("max u")
       .column("max |du|");
   for (int i = 0; i < nu; ++i)
     ti.row({"u" + std::to_string(i + 1), format_value(var_u(i)), format_value(var_du(i)),
@@ -102,11 +112,13 @@ void print_report(std::ostream& out, const config::SimulationConfig& sc, const s
   const double lambda = sc.cost_input_weight;
   const double j = analysis::performance_cost(tr.r, tr.y, tr.u, lambda);
   const std::string last = std::to_string(tr.y.cols() - 1);
-  out << "\nCost J (6.35), samples i = 1.." << last << ": sum (r(i-1) - y(i))'(r(i-1) - y(i)) + lambda u(i)'u(i) = "
-      << format_value(j, 6) << "   (lambda = cost_input_weight = " << format_value(lambda) << ")\n"
+  out << "\nCost J (6.35), samples i = 1.." << last
+      << ": sum (r(i-1) - y(i))'(r(i-1) - y(i)) + lambda u(i)'u(i) = " << format_value(j, 6)
+      << "   (lambda = cost_input_weight = " << format_value(lambda) << ")\n"
       << "  as the thesis counts it: y(i) against the setpoint r(i-1) the controller aimed it at, so the sample at\n"
       << "  which a setpoint step arrives (no controller can react to it) does not count\n"
-      << "  same-sample sum over k = 0.." << last << ", (r(k) - y(k))'(r(k) - y(k)) + lambda u(k)'u(k), which counts it: "
+      << "  same-sample sum over k = 0.." << last
+      << ", (r(k) - y(k))'(r(k) - y(k)) + lambda u(k)'u(k), which counts it: "
       << format_value(analysis::same_sample_cost(tr.r, tr.y, tr.u, lambda), 6) << "\n";
   if (!csv.empty()) out << "CSV: " << csv << " (" << tr.k.size() << " rows, " << csv_columns << " columns)\n";
 }
@@ -166,7 +178,8 @@ void print_feed_forward(std::ostream& out, const config::SimulationConfig& sc, c
   TextTable t;
   t.column("run", TextTable::Align::left).column("J (6.35)").column("max |r - y|");
   t.row({"with feed-forward", format_value(j_ff, 6), format_value((with.r - with.y).cwiseAbs().maxCoeff(), 4)});
-  t.row({"without (feedback only)", format_value(j_noff, 6), format_value((without.r - without.y).cwiseAbs().maxCoeff(), 4)});
+  t.row({"without (feedback only)", format_value(j_noff, 6),
+         format_value((without.r - without.y).cwiseAbs().maxCoeff(), 4)});
   t.print(out);
   out << "  J_ff / J_noff = " << (j_noff > 0.0 ? format_value(j_ff / j_noff, 4) : std::string("-")) << "\n";
 }

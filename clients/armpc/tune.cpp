@@ -95,8 +95,8 @@ int tune(const TuneOptions& opt, std::ostream& out) {
 
   // The LQG curve of the plant (same noise model) for the distance target.
   const std::vector<analysis::LoopMatrices> loops = analysis::controller_loops(base);
-  const analysis::LqgCurve curve = analysis::lqg_tradeoff_curve(loops[0].plant, loops[0].plant,
-                                                                tunings[0].q(base.plant.ny), opt.noise);
+  const analysis::LqgCurve curve =
+      analysis::lqg_tradeoff_curve(loops[0].plant, loops[0].plant, tunings[0].q(base.plant.ny), opt.noise);
 
   auto evaluate = [&](double p) {
     Evaluated ev;
@@ -176,7 +176,8 @@ int tune(const TuneOptions& opt, std::ostream& out) {
   TextTable t;
   t.column("J sim").column("var(du)").column("var(y)").column("settling").column("LQG distance").column("feasible");
   t.row({format_value(best.j, 6), format_value(best.var_du), format_value(best.var_y),
-         best.settling ? std::to_string(*best.settling) : "-", format_value(best.distance, 3), r.feasible ? "yes" : "no"});
+         best.settling ? std::to_string(*best.settling) : "-", format_value(best.distance, 3),
+         r.feasible ? "yes" : "no"});
   t.print(out);
   if (!r.feasible) {
     out << "  no value in the interval meets var(du) <= " << format_value(opt.max_var_du)

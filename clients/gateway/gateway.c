@@ -29,16 +29,19 @@ struct options {
   size_t nu;
 };
 
-static int usage(const char *why) {
-  fprintf(stderr, "armpc-gateway: %s\nusage: armpc-gateway --loop ID --sample-time TS [--input FILE] [--u0 U1,..] [--timeout S]\n", why);
+static int usage(const char* why) {
+  fprintf(
+      stderr,
+      "armpc-gateway: %s\nusage: armpc-gateway --loop ID --sample-time TS [--input FILE] [--u0 U1,..] [--timeout S]\n",
+      why);
   return 2;
 }
 
 /* Numbers separated by blanks or commas into v (at most MAX_SIGNALS); -1 on anything else. */
-static long parse_numbers(char *text, double *v) {
+static long parse_numbers(char* text, double* v) {
   long n = 0;
-  for (char *tok = strtok(text, " ,\t\r\n"); tok; tok = strtok(NULL, " ,\t\r\n")) {
-    char *end = NULL;
+  for (char* tok = strtok(text, " ,\t\r\n"); tok; tok = strtok(NULL, " ,\t\r\n")) {
+    char* end = NULL;
     errno = 0;
     const double x = strtod(tok, &end);
     if (end == tok || *end != '\0' || errno == ERANGE || n == MAX_SIGNALS || x != x) return -1;
@@ -47,7 +50,7 @@ static long parse_numbers(char *text, double *v) {
   return n;
 }
 
-static int parse_options(int argc, char **argv, struct options *o) {
+static int parse_options(int argc, char** argv, struct options* o) {
   memset(o, 0, sizeof *o);
   o->timeout = -1.0;
   for (int i = 1; i + 1 < argc; i += 2) {
@@ -76,8 +79,8 @@ static int64_t now_ns(void) {
 }
 
 /* Reliable, volatile, keep-last depth: the base of both topics' QoS. */
-static dds_qos_t *reliable_keep_last(int32_t depth) {
-  dds_qos_t *q = dds_create_qos();
+static dds_qos_t* reliable_keep_last(int32_t depth) {
+  dds_qos_t* q = dds_create_qos();
   dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, DDS_MSECS(100));
   dds_qset_history(q, DDS_HISTORY_KEEP_LAST, depth);
   dds_qset_durability(q, DDS_DURABILITY_VOLATILE);
@@ -88,17 +91,18 @@ struct wire {
   dds_entity_t participant, writer, reader, waitset;
 };
 
-static int open_wire(struct wire *w, const struct options *o) {
+static int open_wire(struct wire* w, const struct options* o) {
   const dds_duration_t ts = (dds_duration_t)(o->sample_time * 1e9);
   w->participant = dds_create_participant(DDS_DOMAIN_DEFAULT, NULL, NULL);
-  if (w->participant < 0) return fprintf(stderr, "armpc-gateway: dds_create_participant: %s\n", dds_strretcode(w->participant)), -1;
+  if (w->participant < 0)
+    return fprintf(stderr, "armpc-gateway: dds_create_participant: %s\n", dds_strretcode(w->participant)), -1;
   const dds_entity_t mt = dds_create_topic(w->participant, &armpc_Measurement_desc, "armpc_Measurement", NULL, NULL);
   const dds_entity_t vt = dds_create_topic(w->participant, &armpc_Move_desc, "armpc_Move", NULL, NULL);
-  dds_qos_t *mq = reliable_keep_last(4);
+  dds_qos_t* mq = reliable_keep_last(4);
   dds_qset_deadline(mq, 2 * ts);
   dds_qset_userdata(mq, "armpc-plant=armpc-gateway", strlen("armpc-plant=armpc-gateway"));
   w->writer = dds_create_writer(w->participant, mt, mq, NULL);
-  dds_qos_t *vq = reliable_keep_last(8);
+  dds_qos_t* vq = reliable_keep_last(8);
   dds_qset_lifespan(vq, ts);
   /* Transient-local as the service's Move writer: its answer to a sample sent before that writer
      discovered this reader still arrives (discovery runs separately in each direction). */
@@ -106,14 +110,15 @@ static int open_wire(struct wire *w, const struct options *o) {
   w->reader = dds_create_reader(w->participant, vt, vq, NULL);
   dds_delete_qos(mq);
   dds_delete_qos(vq);
-  if (w->writer < 0 || w->reader < 0) return fprintf(stderr, "armpc-gateway: cannot create the writer or the reader\n"), -1;
+  if (w->writer < 0 || w->reader < 0)
+    return fprintf(stderr, "armpc-gateway: cannot create the writer or the reader\n"), -1;
   w->waitset = dds_create_waitset(w->participant);
   dds_waitset_attach(w->waitset, dds_create_readcondition(w->reader, DDS_ANY_STATE), 0);
   return 0;
 }
 
 /* The service is there when it reads our measurements and writes moves we read. */
-static int wait_for_service(const struct wire *w, double seconds) {
+static int wait_for_service(const struct wire* w, double seconds) {
   const dds_time_t deadline = dds_time() + (dds_duration_t)(seconds * 1e9);
   dds_publication_matched_status_t pm;
   dds_subscription_matched_status_t sm;
@@ -127,16 +132,16 @@ static int wait_for_service(const struct wire *w, double seconds) {
 }
 
 /* The Move for our loop answering this seq and stamp, within the timeout: 1 found (u filled), 0 not. */
-static int await_move(const struct wire *w, const char *loop, uint64_t seq, int64_t stamp, double timeout, double *u,
+static int await_move(const struct wire* w, const char* loop, uint64_t seq, int64_t stamp, double timeout, double* u,
                       size_t nu) {
   const dds_time_t deadline = dds_time() + (dds_duration_t)(timeout * 1e9);
   for (;;) {
-    void *samples[1] = {NULL};
+    void* samples[1] = {NULL};
     dds_sample_info_t info;
     while (dds_take(w->reader, samples, &info, 1, 1) > 0) {
-      const armpc_Move *mv = samples[0];
-      int ours = info.valid_data && !strcmp(mv->loop_id, loop) && mv->seq == seq &&
-                 mv->measurement_stamp_ns == stamp && mv->u._length == nu;
+      const armpc_Move* mv = samples[0];
+      int ours = info.valid_data && !strcmp(mv->loop_id, loop) && mv->seq == seq && mv->measurement_stamp_ns == stamp &&
+                 mv->u._length == nu;
       for (size_t j = 0; ours && j < nu; ++j) ours = mv->u._buffer[j] == mv->u._buffer[j]; /* no NaN */
       if (ours) memcpy(u, mv->u._buffer, nu * sizeof *u);
       dds_return_loan(w->reader, samples, 1);
@@ -149,10 +154,10 @@ static int await_move(const struct wire *w, const char *loop, uint64_t seq, int6
   }
 }
 
-int main(int argc, char **argv) {
+int main(int argc, char** argv) {
   struct options o;
   if (parse_options(argc, argv, &o) != 0) return 2;
-  FILE *in = o.input ? fopen(o.input, "r") : stdin;
+  FILE* in = o.input ? fopen(o.input, "r") : stdin;
   if (!in) return fprintf(stderr, "armpc-gateway: cannot open %s: %s\n", o.input, strerror(errno)), 2;
   struct wire w;
   if (open_wire(&w, &o) != 0) return 1;
@@ -172,7 +177,8 @@ int main(int argc, char **argv) {
     if (line[0] == '#' || strspn(line, " \t\r\n") == strlen(line)) continue;
     const long ny = parse_numbers(line, y);
     if (ny < 1) {
-      fprintf(stderr, "armpc-gateway: %s:%ld: expected up to %d finite numbers\n", o.input ? o.input : "stdin", lineno, MAX_SIGNALS);
+      fprintf(stderr, "armpc-gateway: %s:%ld: expected up to %d finite numbers\n", o.input ? o.input : "stdin", lineno,
+              MAX_SIGNALS);
       rc = 2;
       break;
     }
@@ -199,7 +205,7 @@ int main(int argc, char **argv) {
       printf("\n");
     } else {
       ++missing;
-      printf(" | no move\n");  /* hold the input: u stays as applied */
+      printf(" | no move\n"); /* hold the input: u stays as applied */
     }
     fflush(stdout);
   }

@@ -10,7 +10,8 @@ namespace {
 
 // Latency buckets from 10 us to 10 s: a move's solve and its time from measurement to answer.
 std::vector<double> latency_bounds() {
-  return {1e-5, 2.5e-5, 5e-5, 1e-4, 2.5e-4, 5e-4, 1e-3, 2.5e-3, 5e-3, 1e-2, 2.5e-2, 5e-2, 0.1, 0.25, 0.5, 1, 2.5, 5, 10};
+  return {1e-5,   2.5e-5, 5e-5, 1e-4, 2.5e-4, 5e-4, 1e-3, 2.5e-3, 5e-3, 1e-2,
+          2.5e-2, 5e-2,   0.1,  0.25, 0.5,    1,    2.5,  5,      10};
 }
 
 std::string number(double v) {
@@ -44,7 +45,8 @@ void histogram(std::ostream& out, const char* name, const char* help, const std:
   for (const auto& [id, l] : loops) {
     const Histogram& h = l.*member;
     for (std::size_t i = 0; i < h.bounds().size(); ++i)
-      f.sample(loop_label(id) + ",le=\"" + number(h.bounds()[i]) + "\"", static_cast<double>(h.cumulative(i)), "_bucket");
+      f.sample(loop_label(id) + ",le=\"" + number(h.bounds()[i]) + "\"", static_cast<double>(h.cumulative(i)),
+               "_bucket");
     f.sample(loop_label(id) + ",le=\"+Inf\"", static_cast<double>(h.count()), "_bucket");
     f.sample(loop_label(id), h.sum(), "_sum");
     f.sample(loop_label(id), static_cast<double>(h.count()), "_count");
@@ -126,7 +128,8 @@ void write_prometheus(std::ostream& out, const std::map<std::string, LoopMetrics
       {"armpc_loop_moves_answered_total", "moves published", [](const StatusSample& s) { return s.counters.answered; }},
       {"armpc_loop_samples_rejected_total", "samples refused (every reason)",
        [](const StatusSample& s) { return s.counters.rejected.total(); }},
-      {"armpc_loop_tunings_applied_total", "Tuning orders applied", [](const StatusSample& s) { return s.counters.tunings_applied; }},
+      {"armpc_loop_tunings_applied_total", "Tuning orders applied",
+       [](const StatusSample& s) { return s.counters.tunings_applied; }},
       {"armpc_loop_solver_fallbacks_total", "intervals answered by the clip stage",
        [](const StatusSample& s) { return s.counters.solver_fallbacks; }},
       {"armpc_loop_deadline_missed_total", "measurement deadlines missed",
@@ -138,36 +141,43 @@ void write_prometheus(std::ostream& out, const std::map<std::string, LoopMetrics
       if (l.status) f.sample(loop_label(id), static_cast<double>(c.value(*l.status)));
   }
   {
-    Family f(out, "armpc_loop_solver_path_total", "counter", "controller solves by the solver stage that answered (Moves seen by this monitor)");
+    Family f(out, "armpc_loop_solver_path_total", "counter",
+             "controller solves by the solver stage that answered (Moves seen by this monitor)");
     for (const auto& [id, l] : loops)
       for (std::size_t p = 0; p < l.moves_by_path.size(); ++p)
-        f.sample(loop_label(id) + ",path=\"" + to_string(static_cast<SolverPath>(p)) + "\"", static_cast<double>(l.moves_by_path[p]));
+        f.sample(loop_label(id) + ",path=\"" + to_string(static_cast<SolverPath>(p)) + "\"",
+                 static_cast<double>(l.moves_by_path[p]));
   }
-  histogram(out, "armpc_loop_solve_seconds", "a move's total solve time (Move.total_solve_time_ns)", loops, &LoopMetrics::solve);
+  histogram(out, "armpc_loop_solve_seconds", "a move's total solve time (Move.total_solve_time_ns)", loops,
+            &LoopMetrics::solve);
   histogram(out, "armpc_loop_measurement_to_move_seconds",
             "from the measurement's source stamp to its Move's (service clock minus plant clock)", loops,
             &LoopMetrics::end_to_end);
   {
-    Family f(out, "armpc_loop_harris_index", "gauge", "minimum-variance index per output (1: minimum variance; Performance)");
+    Family f(out, "armpc_loop_harris_index", "gauge",
+             "minimum-variance index per output (1: minimum variance; Performance)");
     for (const auto& [id, l] : loops)
       if (l.performance)
         for (std::size_t i = 0; i < l.performance->harris_index.size(); ++i)
           f.sample(loop_label(id) + ",output=\"" + std::to_string(i) + "\"", l.performance->harris_index[i]);
   }
   {
-    Family f(out, "armpc_loop_harris_multivariable_index", "gauge",
-             "the loop's multivariable minimum-variance index (interactor-filtered error; loops of two or more outputs)");
+    Family f(
+        out, "armpc_loop_harris_multivariable_index", "gauge",
+        "the loop's multivariable minimum-variance index (interactor-filtered error; loops of two or more outputs)");
     for (const auto& [id, l] : loops)
       if (l.performance && l.performance->harris_multivariable)
         f.sample(loop_label(id), l.performance->harris_multivariable_index);
   }
   {
-    Family f(out, "armpc_loop_lqg_log_distance", "gauge", "distance of the loop's (var du, var y) to the design's LQG curve, log10 plane");
+    Family f(out, "armpc_loop_lqg_log_distance", "gauge",
+             "distance of the loop's (var du, var y) to the design's LQG curve, log10 plane");
     for (const auto& [id, l] : loops)
       if (l.performance) f.sample(loop_label(id), l.performance->lqg_log_distance);
   }
   {
-    Family f(out, "armpc_loop_model_mismatch", "gauge", "1 when measured variances differ from the design's beyond the ratio");
+    Family f(out, "armpc_loop_model_mismatch", "gauge",
+             "1 when measured variances differ from the design's beyond the ratio");
     for (const auto& [id, l] : loops)
       if (l.performance) f.sample(loop_label(id), l.performance->model_mismatch ? 1.0 : 0.0);
   }

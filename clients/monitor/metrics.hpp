@@ -40,8 +40,8 @@ struct LoopMetrics {
   double status_age_s = 0.0;
   bool stale = false;
   std::array<std::uint64_t, 7> moves_by_path{};  ///< per SolverPath of each controller, from the Moves seen
-  Histogram solve;        ///< Move.total_solve_time_ns, seconds
-  Histogram end_to_end;   ///< Move.source_stamp_ns - measurement_stamp_ns, seconds
+  Histogram solve;                               ///< Move.total_solve_time_ns, seconds
+  Histogram end_to_end;                          ///< Move.source_stamp_ns - measurement_stamp_ns, seconds
   std::optional<PerformanceSample> performance;
 
   void on_move(const MoveSample& m);

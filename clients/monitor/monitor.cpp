@@ -76,8 +76,7 @@ struct LastMove {
 
 class Monitor {
  public:
-  explicit Monitor(int domain)
-      : participant_(domain < 0 ? DDS_DOMAIN_DEFAULT : static_cast<dds_domainid_t>(domain)) {}
+  explicit Monitor(int domain) : participant_(domain < 0 ? DDS_DOMAIN_DEFAULT : static_cast<dds_domainid_t>(domain)) {}
 
   // Takes what arrived; calls on_status for every Status sample.
   template <class F>
@@ -102,7 +101,8 @@ class Monitor {
       lm.seq = m.seq;
       lm.solve_us = static_cast<double>(m.total_solve_time_ns) / 1e3;
       lm.path = m.controllers.empty() ? "-" : to_string(m.controllers.front().path);
-      for (std::size_t i = 1; i < m.controllers.size(); ++i) lm.path += std::string("/") + to_string(m.controllers[i].path);
+      for (std::size_t i = 1; i < m.controllers.size(); ++i)
+        lm.path += std::string("/") + to_string(m.controllers[i].path);
     });
   }
   void poll() {
@@ -111,9 +111,10 @@ class Monitor {
 
   void print_table(std::ostream& os, std::chrono::milliseconds stale_after) const {
     char line[512];
-    std::snprintf(line, sizeof line, "%-14s %-9s %6s %6s %5s %-16s %10s %-14s %9s %9s %8s %7s %7s %6s %6s %5s %9s %9s %5s\n",
-                  "loop", "state", "age_s", "alpha", "pair", "certificate", "solve_us", "path", "accepted", "answered", "rejected", "tuning",
-                  "setpt", "fallbk", "missed", "lost", "p99_us", "residual", "sat");
+    std::snprintf(line, sizeof line,
+                  "%-14s %-9s %6s %6s %5s %-16s %10s %-14s %9s %9s %8s %7s %7s %6s %6s %5s %9s %9s %5s\n", "loop",
+                  "state", "age_s", "alpha", "pair", "certificate", "solve_us", "path", "accepted", "answered",
+                  "rejected", "tuning", "setpt", "fallbk", "missed", "lost", "p99_us", "residual", "sat");
     os << line;
     for (const auto& [id, s] : status_) {
       const auto it = move_.find(id);
@@ -121,15 +122,14 @@ class Monitor {
       const auto age = std::chrono::steady_clock::now() - received_.at(id);
       const bool stale = age > stale_after;
       char certificate[32];
-      if (s.certificate_level == CertificateLevel::none)
-        std::snprintf(certificate, sizeof certificate, "none");
-      else
-        std::snprintf(certificate, sizeof certificate, "%s %.4f", to_string(s.certificate_level), s.certificate_rho);
+      if (s.certificate_level == CertificateLevel::none) std::snprintf(certificate, sizeof certificate, "none");
+      else std::snprintf(certificate, sizeof certificate, "%s %.4f", to_string(s.certificate_level), s.certificate_rho);
       std::snprintf(line, sizeof line,
-                    "%-14s %-9s %6.1f %6.3f %2u-%-2u %-16s %10.1f %-14s %9llu %9llu %8llu %7llu %7llu %6llu %6llu %5llu %9.1f %9.3g %5.2f\n",
-                    id.c_str(), stale ? "stale" : to_string(s.state), std::chrono::duration<double>(age).count(), s.alpha, static_cast<unsigned>(s.controller_low),
-                    static_cast<unsigned>(s.controller_high), certificate, lm.solve_us, lm.path.c_str(),
-                    static_cast<unsigned long long>(s.counters.accepted),
+                    "%-14s %-9s %6.1f %6.3f %2u-%-2u %-16s %10.1f %-14s %9llu %9llu %8llu %7llu %7llu %6llu %6llu "
+                    "%5llu %9.1f %9.3g %5.2f\n",
+                    id.c_str(), stale ? "stale" : to_string(s.state), std::chrono::duration<double>(age).count(),
+                    s.alpha, static_cast<unsigned>(s.controller_low), static_cast<unsigned>(s.controller_high),
+                    certificate, lm.solve_us, lm.path.c_str(), static_cast<unsigned long long>(s.counters.accepted),
                     static_cast<unsigned long long>(s.counters.answered),
                     static_cast<unsigned long long>(s.counters.rejected.total()),
                     static_cast<unsigned long long>(s.counters.tunings_applied),
@@ -148,7 +148,8 @@ class Monitor {
       if (s.move_writer_conflict ||
           (conflict != conflict_seen_.end() && std::chrono::steady_clock::now() - conflict->second <= stale_after))
         os << "  MOVE WRITER CONFLICT: two services answer this loop\n";
-      if (!s.refused_writer.empty()) os << "  refused Measurement writer: " << config::escaped(s.refused_writer) << "\n";
+      if (!s.refused_writer.empty())
+        os << "  refused Measurement writer: " << config::escaped(s.refused_writer) << "\n";
       if (!s.last_error.empty()) os << "  last error: " << config::escaped(s.last_error, 300) << "\n";
       print_service(os, s);
       if (const auto p = performance_.find(id); p != performance_.end()) print_performance(os, p->second);
@@ -189,7 +190,8 @@ class Monitor {
       os << "; design " << fmt_number(p.predicted_var_y, "%.3g") << ", " << fmt_number(p.predicted_var_du, "%.3g");
     os << ")\n";
     if (p.model_mismatch)
-      os << "  MODEL MISMATCH: measured variances differ from the design's prediction beyond performance.mismatch_ratio\n";
+      os << "  MODEL MISMATCH: measured variances differ from the design's prediction beyond "
+            "performance.mismatch_ratio\n";
   }
   static std::string fmt_number(double v, const char* format) {
     char buf[32];
@@ -246,7 +248,7 @@ class Monitor {
   std::map<std::string, monitor::TrendHistory> trend_;
   std::map<std::string, PerformanceSample> performance_;
   std::map<std::string, StatusSample> status_;
-  std::map<std::string, std::chrono::steady_clock::time_point> received_;  // of each loop's last Status
+  std::map<std::string, std::chrono::steady_clock::time_point> received_;       // of each loop's last Status
   std::map<std::string, std::chrono::steady_clock::time_point> conflict_seen_;  // last Status reporting one
   std::map<std::string, LastMove> move_;
   std::uint64_t refused_ = 0;
@@ -297,11 +299,10 @@ int record(int domain, const std::string& path, double duration) {
       out << t << ',' << s.loop_id << ',' << to_string(s.state) << ',' << s.alpha << ',' << s.controller_low << ','
           << s.controller_high << ',' << s.counters.accepted << ',' << s.counters.answered << ','
           << s.counters.rejected.total() << ',' << s.counters.tunings_applied << ',' << s.counters.setpoints_applied
-          << ',' << s.counters.solver_fallbacks << ',' << s.counters.deadline_missed << ','
-          << s.counters.samples_lost << ',' << s.metrics.mean_solve_time_us << ',' << s.metrics.p99_solve_time_us
-          << ',' << s.metrics.max_solve_time_us << ',' << (lm ? lm->solve_us : 0.0) << ','
-          << s.metrics.mean_abs_tracking_error << ',' << s.seq << ',' << s.metrics.prediction_residual << ','
-          << s.metrics.saturation << '\n';
+          << ',' << s.counters.solver_fallbacks << ',' << s.counters.deadline_missed << ',' << s.counters.samples_lost
+          << ',' << s.metrics.mean_solve_time_us << ',' << s.metrics.p99_solve_time_us << ','
+          << s.metrics.max_solve_time_us << ',' << (lm ? lm->solve_us : 0.0) << ',' << s.metrics.mean_abs_tracking_error
+          << ',' << s.seq << ',' << s.metrics.prediction_residual << ',' << s.metrics.saturation << '\n';
       ++rows;
     });
     if (rows != before) out.flush();  // rows are on disk as they arrive: `tail -f` works, a kill loses nothing
@@ -328,14 +329,15 @@ std::string overview_page(const Monitor& mon, std::chrono::milliseconds stale_af
     if (p != mon.performances().end()) {
       harris.clear();
       for (double v : p->second.harris_index) harris += (harris.empty() ? "" : " ") + config::format_number(v);
-      distance = config::format_number(p->second.lqg_log_distance) + (p->second.model_mismatch ? " MODEL MISMATCH" : "");
+      distance =
+          config::format_number(p->second.lqg_log_distance) + (p->second.model_mismatch ? " MODEL MISMATCH" : "");
     }
     os << "<tr" << (stale ? " class=\"stale\"" : "") << "><td><a href=\"/loop/" << monitor::html_escaped(id) << "\">"
-       << monitor::html_escaped(id) << "</a></td><td>"
-       << (stale ? "stale" : to_string(s.state)) << "</td><td>" << config::format_number(s.alpha) << "</td><td>"
-       << s.counters.accepted << "</td><td>" << s.counters.answered << "</td><td>" << s.counters.rejected.total()
-       << "</td><td>" << s.counters.deadline_missed << "</td><td>" << monitor::html_escaped(harris) << "</td><td>"
-       << monitor::html_escaped(distance) << "</td><td>" << monitor::html_escaped(s.last_error) << "</td></tr>\n";
+       << monitor::html_escaped(id) << "</a></td><td>" << (stale ? "stale" : to_string(s.state)) << "</td><td>"
+       << config::format_number(s.alpha) << "</td><td>" << s.counters.accepted << "</td><td>" << s.counters.answered
+       << "</td><td>" << s.counters.rejected.total() << "</td><td>" << s.counters.deadline_missed << "</td><td>"
+       << monitor::html_escaped(harris) << "</td><td>" << monitor::html_escaped(distance) << "</td><td>"
+       << monitor::html_escaped(s.last_error) << "</td></tr>\n";
   }
   os << "</table>\n<p><a href=\"/metrics\">/metrics</a> (Prometheus text)</p></body></html>\n";
   return os.str();
@@ -405,7 +407,8 @@ void order_alpha(Monitor& mon, SliderWriter& slider, const std::string& requeste
     used = 0;
   }
   const monitor::AlphaRange range = monitor::certified_alpha_range(s->second);
-  if (used == 0 || used != text.size()) return refuse(400, "alpha \"" + config::escaped(text, 40) + "\" is not a number");
+  if (used == 0 || used != text.size())
+    return refuse(400, "alpha \"" + config::escaped(text, 40) + "\" is not a number");
   if (auto problem = monitor::alpha_problem(range, alpha)) return refuse(400, *problem);
   TuningSample t;
   t.loop_id = loop;
@@ -414,7 +417,8 @@ void order_alpha(Monitor& mon, SliderWriter& slider, const std::string& requeste
   t.controller_high = s->second.controller_high;
   slider.writer->publish(t, dds::now_ns(), requester);
   spdlog::info("loop {}: tuning seq {} alpha {} from the page", loop, t.seq, alpha);
-  res.set_content("tuning seq " + std::to_string(t.seq) + " alpha " + config::format_number(alpha), "text/plain; charset=utf-8");
+  res.set_content("tuning seq " + std::to_string(t.seq) + " alpha " + config::format_number(alpha),
+                  "text/plain; charset=utf-8");
 }
 
 // armpc-monitor serve: the DDS side polls here; the HTTP threads read under the same mutex.
@@ -424,11 +428,10 @@ int serve(int domain, const ServeOptions& o) {
   int port = -1;
   try {
     if (colon != std::string::npos) port = std::stoi(listen.substr(colon + 1));
-  } catch (const std::exception&) {
-  }
+  } catch (const std::exception&) {}
   if (colon == std::string::npos || port < 0 || port > 65535) {
-    std::cerr << "armpc-monitor serve: --listen must be HOST:PORT (port 0: any free one), got '" << config::escaped(listen)
-              << "'\n";
+    std::cerr << "armpc-monitor serve: --listen must be HOST:PORT (port 0: any free one), got '"
+              << config::escaped(listen) << "'\n";
     return 2;
   }
   const std::string host = listen.substr(0, colon);
@@ -446,7 +449,8 @@ int serve(int domain, const ServeOptions& o) {
   http.set_keep_alive_timeout(2);
   // Every asset is this server's own: a browser loads nothing from elsewhere, and takes no reply
   // for another type than the one it says.
-  http.set_default_headers({{"Content-Security-Policy", "default-src 'self'; style-src 'self' 'unsafe-inline'"}, {"X-Content-Type-Options", "nosniff"}});
+  http.set_default_headers({{"Content-Security-Policy", "default-src 'self'; style-src 'self' 'unsafe-inline'"},
+                            {"X-Content-Type-Options", "nosniff"}});
   http.Get("/metrics", [&](const httplib::Request&, httplib::Response& res) {
     std::lock_guard<std::mutex> lock(mutex);
     for (const auto& [id, s] : mon.statuses()) {
@@ -601,20 +605,24 @@ int main(int argc, char** argv) {
   app.add_option("--domain", domain, "DDS domain id")->check(CLI::Range(0, 230));
   app.add_option("--log-level", log_level)->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}));
   app.add_option("--period-ms", period_ms, "table period (watch)")->check(CLI::Range(50, 60000));
-  app.add_option("--duration", duration, "seconds to run; 0 until SIGINT")->check(CLI::Range(0.0, config::max_duration_s));
+  app.add_option("--duration", duration, "seconds to run; 0 until SIGINT")
+      ->check(CLI::Range(0.0, config::max_duration_s));
   auto* watch_cmd = app.add_subcommand("watch", "live table (the default)");
   app.add_option("--stale-after-ms", stale_after_ms, "a loop without Status for this long shows as stale (watch)")
       ->check(CLI::Range(100, 3600000));
   auto* record_cmd = app.add_subcommand("record", "write every Status sample to a CSV");
   record_cmd->add_option("--csv", csv, "output CSV")->required();
   ServeOptions so;
-  auto* serve_cmd = app.add_subcommand("serve", "HTTP: an overview page, a page per loop (trends, alarms, the alpha slider) "
-                                                "and GET /metrics (Prometheus text)");
+  auto* serve_cmd = app.add_subcommand("serve",
+                                       "HTTP: an overview page, a page per loop (trends, alarms, the alpha slider) "
+                                       "and GET /metrics (Prometheus text)");
   serve_cmd->add_option("--listen", so.listen, "HOST:PORT to listen on (port 0: any free one, printed)");
-  serve_cmd->add_option("--harris-alarm", so.page.harris_alarm, "a Harris index below this is an alarm on the loop's page")
+  serve_cmd
+      ->add_option("--harris-alarm", so.page.harris_alarm, "a Harris index below this is an alarm on the loop's page")
       ->check(CLI::Range(0.0, 1.0));
   serve_cmd->add_option("--requester", so.requester, "the name the alpha slider's Tuning samples carry")
-      ->check(CLI::Validator([](std::string& v) { return config::identifier_problem(v, "requester").value_or(""); }, "ID"));
+      ->check(
+          CLI::Validator([](std::string& v) { return config::identifier_problem(v, "requester").value_or(""); }, "ID"));
   auto* plot_cmd = app.add_subcommand("plot", "gnuplot PNGs of a recording");
   plot_cmd->add_option("recording", recording, "CSV written by record")->required();
   plot_cmd->add_option("--out", out_dir, "directory of the PNGs (must exist)")->check(CLI::ExistingDirectory);

@@ -95,7 +95,8 @@ AlphaRange certified_alpha_range(const StatusSample& s) {
   std::snprintf(rho, sizeof rho, "%.4f", s.certificate_rho);
   switch (s.certificate_level) {
     case CertificateLevel::switching:
-      return {0.0, 1.0, 0.01, std::string("certified switching (rho ") + rho + "): any alpha in [0, 1], moved at any time"};
+      return {0.0, 1.0, 0.01,
+              std::string("certified switching (rho ") + rho + "): any alpha in [0, 1], moved at any time"};
     case CertificateLevel::frozen:
       return {0.0, 1.0, 0.01,
               std::string("certified frozen (rho ") + rho +
@@ -152,7 +153,8 @@ std::string loop_event_json(const LoopView& v, const PageOptions& o) {
     os << ",\"state\":" << json_string(v.stale ? "stale" : to_string(s.state)) << ",\"alpha\":" << number(s.alpha)
        << ",\"pair\":[" << s.controller_low << "," << s.controller_high << "]"
        << ",\"certificate\":" << json_string(to_string(s.certificate_level))
-       << ",\"counters\":" << counters_json(s.counters) << ",\"last_error\":" << json_string(config::escaped(s.last_error, 300))
+       << ",\"counters\":" << counters_json(s.counters)
+       << ",\"last_error\":" << json_string(config::escaped(s.last_error, 300))
        << ",\"slider\":{\"enabled\":" << (v.tuning_enabled ? "true" : "false") << ",\"min\":" << number(range.min)
        << ",\"max\":" << number(range.max) << ",\"step\":" << number(range.step)
        << ",\"note\":" << json_string(v.tuning_enabled ? range.note : v.tuning_note) << "}";
@@ -172,7 +174,8 @@ std::string loop_page(const std::string& loop_id) {
          "</title>\n<style>body{font-family:sans-serif;margin:12px}canvas{border:1px solid #ccc;margin:2px}"
          "#alarms li{color:#a00;font-weight:bold}.stale{color:#a00}td,th{padding:1px 8px;text-align:right}"
          "td:first-child,th:first-child{text-align:left}#plots{display:grid;grid-template-columns:repeat(2,490px)}"
-         "</style></head>\n<body data-loop=\"" + id + "\">\n<h1>loop <span id=\"loop-id\">" + id +
+         "</style></head>\n<body data-loop=\"" +
+         id + "\">\n<h1>loop <span id=\"loop-id\">" + id +
          "</span> <small><a href=\"/\">all loops</a></small></h1>\n"
          "<p>state <b id=\"state\">connecting</b>, alpha <b id=\"alpha\">-</b>, pair <span id=\"pair\">-</span>, "
          "certificate <span id=\"certificate\">-</span>; last interval k <span id=\"last-k\">-</span>, "

@@ -16,8 +16,8 @@ Validation probability(const char* name, double p) {
 
 bool FaultOptions::any() const {
   return drop > 0.0 || burst_loss > 0.0 || ((delay > 0.0 || delay_jitter > 0.0) && delay_probability > 0.0) ||
-         duplicate > 0.0 || reorder > 0.0 || nan > 0.0 || inf > 0.0 || spike > 0.0 || wrong_length > 0.0 || stale > 0.0 ||
-         (freeze_at >= 0 && freeze_samples > 0);
+         duplicate > 0.0 || reorder > 0.0 || nan > 0.0 || inf > 0.0 || spike > 0.0 || wrong_length > 0.0 ||
+         stale > 0.0 || (freeze_at >= 0 && freeze_samples > 0);
 }
 
 Validation FaultOptions::validate() const {
@@ -32,11 +32,15 @@ Validation FaultOptions::validate() const {
                                 {"wrong_length", wrong_length},
                                 {"stale", stale}})
     if (auto e = probability(name, p)) return e;
-  if (burst_loss >= 1.0) return std::string("burst_loss must be below 1 (a plant that loses every sample says nothing)");
-  if (!(burst_length >= 1.0 && burst_length <= 1e6)) return "burst_length must be in [1, 1e6] samples, got " + std::to_string(burst_length);
+  if (burst_loss >= 1.0)
+    return std::string("burst_loss must be below 1 (a plant that loses every sample says nothing)");
+  if (!(burst_length >= 1.0 && burst_length <= 1e6))
+    return "burst_length must be in [1, 1e6] samples, got " + std::to_string(burst_length);
   if (!(delay >= 0.0 && delay <= 3600.0)) return "delay must be in [0, 3600] s, got " + std::to_string(delay);
-  if (!(delay_jitter >= 0.0 && delay_jitter <= 3600.0)) return "delay_jitter must be in [0, 3600] s, got " + std::to_string(delay_jitter);
-  if (!(stale_age > 0.0 && stale_age <= 1e6)) return "stale_age must be in (0, 1e6] s, got " + std::to_string(stale_age);
+  if (!(delay_jitter >= 0.0 && delay_jitter <= 3600.0))
+    return "delay_jitter must be in [0, 3600] s, got " + std::to_string(delay_jitter);
+  if (!(stale_age > 0.0 && stale_age <= 1e6))
+    return "stale_age must be in (0, 1e6] s, got " + std::to_string(stale_age);
   if (!std::isfinite(spike_value))
     return "spike_value must be finite (NaN and Inf are the nan and inf faults), got " + std::to_string(spike_value);
   if (start < 0) return "start must be >= 0, got " + std::to_string(start);
@@ -82,9 +86,8 @@ SampleFault FaultInjector::next(long k) {
   }
   // The same number of draws for every sample, so one option does not shift another's faults.
   const double u_burst = uniform_(rng_), u_drop = uniform_(rng_), u_reorder = uniform_(rng_),
-               u_duplicate = uniform_(rng_), u_nan = uniform_(rng_), u_inf = uniform_(rng_),
-               u_length = uniform_(rng_), u_stale = uniform_(rng_), u_delay = uniform_(rng_),
-               u_jitter = uniform_(rng_);
+               u_duplicate = uniform_(rng_), u_nan = uniform_(rng_), u_inf = uniform_(rng_), u_length = uniform_(rng_),
+               u_stale = uniform_(rng_), u_delay = uniform_(rng_), u_jitter = uniform_(rng_);
   // Gilbert model: leave a burst with 1/L, enter one with f / ((1 - f) L), so bursts have mean
   // length L and cover the fraction f of the samples.
   if (options_.burst_loss > 0.0) {

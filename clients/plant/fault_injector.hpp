@@ -32,12 +32,12 @@ namespace armpc::plant {
 
 struct FaultOptions {
   std::uint64_t seed = 1;
-  long start = 0;              ///< first sample index a fault may hit (a fault-free warm-up before)
-  double drop = 0.0;           ///< independent loss probability
-  double burst_loss = 0.0;     ///< long-run fraction of samples lost in bursts
-  double burst_length = 5.0;   ///< mean burst length (samples, >= 1)
-  double delay = 0.0;          ///< seconds between a delayed sample's stamp and its sending
-  double delay_jitter = 0.0;   ///< extra uniform delay in [0, delay_jitter] seconds
+  long start = 0;                  ///< first sample index a fault may hit (a fault-free warm-up before)
+  double drop = 0.0;               ///< independent loss probability
+  double burst_loss = 0.0;         ///< long-run fraction of samples lost in bursts
+  double burst_length = 5.0;       ///< mean burst length (samples, >= 1)
+  double delay = 0.0;              ///< seconds between a delayed sample's stamp and its sending
+  double delay_jitter = 0.0;       ///< extra uniform delay in [0, delay_jitter] seconds
   double delay_probability = 1.0;  ///< fraction of samples delayed (when delay or jitter > 0)
   double duplicate = 0.0;
   double reorder = 0.0;
@@ -47,16 +47,29 @@ struct FaultOptions {
   double spike_value = 1e200;  ///< the finite, physically impossible value of a spike
   double wrong_length = 0.0;
   double stale = 0.0;
-  double stale_age = 60.0;     ///< seconds a stale sample's stamp lies in the past
-  long freeze_at = -1;         ///< first frozen sample (-1: no freeze)
-  long freeze_samples = 0;     ///< intervals the plant stays silent
+  double stale_age = 60.0;  ///< seconds a stale sample's stamp lies in the past
+  long freeze_at = -1;      ///< first frozen sample (-1: no freeze)
+  long freeze_samples = 0;  ///< intervals the plant stays silent
 
   bool any() const;
   /// Empty when usable, else what is wrong (naming the option).
   Validation validate() const;
 };
 
-enum class Fault : std::uint8_t { none, freeze, burst, drop, reorder, duplicate, nan, inf, spike, wrong_length, stale, delay };
+enum class Fault : std::uint8_t {
+  none,
+  freeze,
+  burst,
+  drop,
+  reorder,
+  duplicate,
+  nan,
+  inf,
+  spike,
+  wrong_length,
+  stale,
+  delay
+};
 /// The word used in the fault log and in option names ("wrong-length").
 const char* to_string(Fault f);
 

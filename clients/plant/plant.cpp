@@ -95,16 +95,16 @@ const char* to_string(Answer a) {
 
 struct LoopSpec {
   std::string loop_id;
-  std::string simulation;  // simulation file
-  std::string replay;      // CSV with y1..y_ny and u1..u_nu columns
-  std::string open_loop;   // simulation only: CSV with u1..u_nu, applied instead of moves
+  std::string simulation;    // simulation file
+  std::string replay;        // CSV with y1..y_ny and u1..u_nu columns
+  std::string open_loop;     // simulation only: CSV with u1..u_nu, applied instead of moves
   double sample_time = 0.0;  // replay only (simulation files carry it)
   std::string csv;
   bool schedules = true;
   long samples = 0;
   plant::FaultOptions faults;  // none by default
   std::string fault_log;       // per-sample record of faults and answers (CSV)
-  std::string source;  // for messages
+  std::string source;          // for messages
 };
 
 struct Options {
@@ -128,7 +128,8 @@ struct Replay {
 Replay read_replay(const std::string& path) {
   const config::CsvTable table = config::read_csv_table(path);
   std::vector<std::string> outputs;
-  while (table.has("y" + std::to_string(outputs.size() + 1))) outputs.push_back("y" + std::to_string(outputs.size() + 1));
+  while (table.has("y" + std::to_string(outputs.size() + 1)))
+    outputs.push_back("y" + std::to_string(outputs.size() + 1));
   if (outputs.empty()) throw config::ConfigError(path, 0, "", "the header has no y1 column (outputs are y1, y2, ...)");
   Replay r;
   r.ny = static_cast<int>(outputs.size());
@@ -228,7 +229,9 @@ Options read_plant_file(const std::string& path) {
   return o;
 }
 
-std::chrono::nanoseconds to_ns(double s) { return std::chrono::nanoseconds(static_cast<std::int64_t>(std::llround(s * 1e9))); }
+std::chrono::nanoseconds to_ns(double s) {
+  return std::chrono::nanoseconds(static_cast<std::int64_t>(std::llround(s * 1e9)));
+}
 
 // One loop driven by this process: its plant, its own filtered readers and its writers.
 class LoopDriver {
@@ -265,7 +268,8 @@ class LoopDriver {
     topics_.tuning.set_loop_filter(id_);
     topics_.setpoint.set_loop_filter(id_);
     // Its name in the writer's USER_DATA: a loop configured with `plant: NAME` accepts only it.
-    measurements_.emplace(participant, topics_.measurement, dds::measurement_writer_qos(to_ns(ts_), options_.requester));
+    measurements_.emplace(participant, topics_.measurement,
+                          dds::measurement_writer_qos(to_ns(ts_), options_.requester));
     moves_.emplace(participant, topics_.move, dds::move_reader_qos(to_ns(ts_)));
     statuses_.emplace(participant, topics_.status, dds::status_qos(std::chrono::seconds(3)));
     if (publishes_schedules()) {
@@ -376,12 +380,14 @@ class LoopDriver {
           const std::int64_t wait_ns =
               options_.mode == Mode::lockstep
                   ? static_cast<std::int64_t>(options_.timeout * 1e9)
-                  : std::chrono::duration_cast<std::chrono::nanoseconds>(next - std::chrono::steady_clock::now()).count();
+                  : std::chrono::duration_cast<std::chrono::nanoseconds>(next - std::chrono::steady_clock::now())
+                        .count();
           answer = wait_for_answer(m.seq, dds::now_ns() + std::max<std::int64_t>(wait_ns, 0), rejected_before);
           if (answer == Answer::none) {
             ++missing_;
             spdlog::warn("loop {}: no move for seq {} (last status: {}, reason {}: {})", id_, m.seq,
-                         to_string(status_.state), to_string(status_.last_reject_reason), config::escaped(status_.last_error, 300));
+                         to_string(status_.state), to_string(status_.last_reject_reason),
+                         config::escaped(status_.last_error, 300));
           } else if (answer == Answer::rejected && fault.kind == plant::Fault::none) {
             ++unexpected_rejects_;
             spdlog::warn("loop {}: seq {} rejected ({}): {}", id_, m.seq, to_string(status_.last_reject_reason),
@@ -418,9 +424,10 @@ class LoopDriver {
                  stray_moves_, injector_ ? " (fault injection on)" : "");
     // Two services answering one loop (a split brain): never applied, always reported.
     if (second_writer_moves_ > 0 || writer_switches_ > 0)
-      spdlog::warn("loop {}: {} moves from a second writer (another service answered a seq too; not applied), "
-                   "{} switches of the answering writer",
-                   id_, second_writer_moves_, writer_switches_);
+      spdlog::warn(
+          "loop {}: {} moves from a second writer (another service answered a seq too; not applied), "
+          "{} switches of the answering writer",
+          id_, second_writer_moves_, writer_switches_);
     return missing_ + unexpected_rejects_;
   }
 
@@ -475,7 +482,8 @@ class LoopDriver {
       take_statuses();
       have_status = have_status || status_seen_;
       if (have_status &&
-          measurements_->writer().publication_matched().current_count >= static_cast<std::uint32_t>(options_.min_readers) &&
+          measurements_->writer().publication_matched().current_count >=
+              static_cast<std::uint32_t>(options_.min_readers) &&
           moves_->reader().subscription_matched().current_count >= 1 && loop_worker_matched())
         break;
       waitset_->wait(std::chrono::milliseconds(50));
@@ -504,8 +512,8 @@ class LoopDriver {
   // back. (Matched with some service reader is not enough: with several workers, or services
   // hosting other loops, that reader may not be this loop's.)
   bool loop_worker_matched() {
-    return dds::service_endpoints_matched(statuses_->reader().handle(), status_writer_, measurements_->writer().handle(),
-                                          moves_->reader().handle());
+    return dds::service_endpoints_matched(statuses_->reader().handle(), status_writer_,
+                                          measurements_->writer().handle(), moves_->reader().handle());
   }
 
   bool publishes_schedules() const { return sim_.has_value() && spec_.schedules; }
@@ -522,8 +530,8 @@ class LoopDriver {
 
   // Waits until the service's Status reports the change applied (or rejected).
   template <class Applied>
-  void wait_for_ack(Applied applied_count, std::uint64_t before_applied, std::uint64_t before_rejected, const char* what,
-                    std::uint64_t seq) {
+  void wait_for_ack(Applied applied_count, std::uint64_t before_applied, std::uint64_t before_rejected,
+                    const char* what, std::uint64_t seq) {
     const std::int64_t deadline = dds::now_ns() + static_cast<std::int64_t>(options_.timeout * 1e9);
     for (;;) {
       take_statuses();
@@ -597,7 +605,8 @@ class LoopDriver {
             got = true;
             got_writer = w;
             const std::int64_t arrived = dds::now_ns();
-            if (w != move_writer_ && move_writer_ != 0) foreign_until = arrived - sent_ns < early_ns ? sent_ns + 2 * early_ns : arrived;
+            if (w != move_writer_ && move_writer_ != 0)
+              foreign_until = arrived - sent_ns < early_ns ? sent_ns + 2 * early_ns : arrived;
           }
         } else {
           ++stray_moves_;
@@ -615,8 +624,10 @@ class LoopDriver {
         if (got_writer != move_writer_) {
           if (move_writer_ != 0) {
             ++writer_switches_;
-            spdlog::warn("loop {}: seq {} answered by another writer ({:x}) than the previous moves; applying its moves from now on",
-                         id_, seq, got_writer);
+            spdlog::warn(
+                "loop {}: seq {} answered by another writer ({:x}) than the previous moves; applying its moves from "
+                "now on",
+                id_, seq, got_writer);
           }
           move_writer_ = got_writer;
         }
@@ -668,7 +679,9 @@ class LoopDriver {
 
   // One whole row per write, flushed: a killed plant's log is complete up to its end, and a
   // reader of the growing file sees whole rows plus at most one unfinished last line.
-  void write_fault_row(const std::string& row) { fault_log_.write(row.data(), static_cast<std::streamsize>(row.size())).flush(); }
+  void write_fault_row(const std::string& row) {
+    fault_log_.write(row.data(), static_cast<std::streamsize>(row.size())).flush();
+  }
 
   void record(long k, const Vector& r, const Vector& y, const Vector& u, const Vector& du, double alpha) {
     trace_.k.push_back(k);
@@ -764,7 +777,8 @@ int main(int argc, char** argv) {
                  "worker (default 1)")
       ->check(CLI::Range(1, 1024));
   app.add_option("--requester", options.requester, "requester name on the Tuning samples it publishes");
-  app.add_option("--domain", domain, "DDS domain id (default: the one CYCLONEDDS_URI selects)")->check(CLI::Range(0, 230));
+  app.add_option("--domain", domain, "DDS domain id (default: the one CYCLONEDDS_URI selects)")
+      ->check(CLI::Range(0, 230));
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "critical", "off"}));
   // Fault injection (fault_injector.hpp); with --config these replace every loop's `faults:`.
@@ -821,17 +835,21 @@ int main(int argc, char** argv) {
       for (auto& l : options.loops) {
         if (cli_faults) l.faults = faults;
         if (!fault_log.empty()) {
-          if (options.loops.size() > 1) throw config::ConfigError("command line", 0, "--fault-log", "one fault log per loop: use fault_log in the plant file");
+          if (options.loops.size() > 1)
+            throw config::ConfigError("command line", 0, "--fault-log",
+                                      "one fault log per loop: use fault_log in the plant file");
           l.fault_log = fault_log;
         }
       }
     } else {
       if (single.loop_id.empty()) throw config::ConfigError("command line", 0, "--loop", "give --config or --loop");
-      if (auto e = config::identifier_problem(single.loop_id, "loop id")) throw config::ConfigError("command line", 0, "--loop", *e);
+      if (auto e = config::identifier_problem(single.loop_id, "loop id"))
+        throw config::ConfigError("command line", 0, "--loop", *e);
       if (single.simulation.empty() == single.replay.empty())
         throw config::ConfigError("command line", 0, "--simulation", "give exactly one of --simulation and --replay");
       if (!single.open_loop.empty() && single.simulation.empty())
-        throw config::ConfigError("command line", 0, "--open-loop", "--open-loop drives a simulated plant; give --simulation");
+        throw config::ConfigError("command line", 0, "--open-loop",
+                                  "--open-loop drives a simulated plant; give --simulation");
       if (!single.replay.empty() && !(single.sample_time > 0.0))
         throw config::ConfigError("command line", 0, "--sample-time", "--replay needs --sample-time > 0");
       single.schedules = !no_schedules;
@@ -862,7 +880,8 @@ int main(int argc, char** argv) {
     dds::Participant participant(domain < 0 ? DDS_DOMAIN_DEFAULT : static_cast<dds_domainid_t>(domain));
     std::vector<std::unique_ptr<LoopDriver>> drivers;
     try {
-      for (const auto& spec : options.loops) drivers.push_back(std::make_unique<LoopDriver>(participant, spec, options));
+      for (const auto& spec : options.loops)
+        drivers.push_back(std::make_unique<LoopDriver>(participant, spec, options));
     } catch (const config::ConfigError& e) {
       std::fprintf(stderr, "armpc-plant: configuration error: %s\n", e.what());
       rc = 2;

@@ -42,7 +42,7 @@
 namespace armpc::supervisor {
 
 struct AutoOptions {
-  std::vector<std::string> loops;   ///< loop ids steered (each by its own policy)
+  std::vector<std::string> loops;  ///< loop ids steered (each by its own policy)
   /// false: alpha blends controllers (low, high), nominal = 1 (the aggressive one), safe = 0.
   /// true: three-controller loop as a tuning surface (thesis section 11.8): alpha is the weight of
   /// the fail-safe controller C2, nominal = 0, safe = 1, and alpha1 (C1/C3 blend) is kept.
@@ -62,7 +62,7 @@ struct AutoOptions {
   bool assessment = false;          ///< nominal alpha from the Performance assessment (AssessmentTuner)
   double assessment_step = 0.25;    ///< the tuner's first trial step of alpha
   double assessment_tolerance = 0.05;  ///< a change of lqg_log_distance below this is no change
-  double duration = 0.0;            ///< seconds to run; 0 until SIGINT / SIGTERM
+  double duration = 0.0;               ///< seconds to run; 0 until SIGINT / SIGTERM
 
   /// What is wrong, or nothing.
   std::optional<std::string> validate() const {
@@ -81,14 +81,15 @@ struct AutoOptions {
     if (!(std::isfinite(residual_leave) && residual_leave >= 0.0))
       return "residual_leave must be >= 0, got " + std::to_string(residual_leave);
     if (!(std::isfinite(residual_enter) && residual_enter > residual_leave))
-      return "residual_enter must be above residual_leave (the hysteresis band), got " + std::to_string(residual_enter) +
-             " <= " + std::to_string(residual_leave);
+      return "residual_enter must be above residual_leave (the hysteresis band), got " +
+             std::to_string(residual_enter) + " <= " + std::to_string(residual_leave);
     if (!(in01(saturation_leave) && in01(saturation_enter) && saturation_enter > saturation_leave))
-      return "saturation_leave < saturation_enter, both in [0, 1], are needed; got " + std::to_string(saturation_leave) +
-             " and " + std::to_string(saturation_enter);
+      return "saturation_leave < saturation_enter, both in [0, 1], are needed; got " +
+             std::to_string(saturation_leave) + " and " + std::to_string(saturation_enter);
     if (!(std::isfinite(calm_time) && calm_time >= 0.0 && calm_time <= config::max_duration_s))
       return "calm_time must be in [0, 1e6] s, got " + std::to_string(calm_time);
-    if (!(std::isfinite(max_rate) && max_rate > 0.0)) return "max_rate must be > 0 per s, got " + std::to_string(max_rate);
+    if (!(std::isfinite(max_rate) && max_rate > 0.0))
+      return "max_rate must be > 0 per s, got " + std::to_string(max_rate);
     if (!(std::isfinite(min_step) && min_step > 0.0 && min_step <= 1.0))
       return "min_step must be in (0, 1], got " + std::to_string(min_step);
     if (!(std::isfinite(period) && period >= 0.001 && period <= 60.0))
@@ -141,7 +142,8 @@ class AutoPolicy {
       if (!running) return std::nullopt;
       std::string why;
       if (residual > o_.residual_enter) why = "prediction residual " + fmt(residual) + " > " + fmt(o_.residual_enter);
-      else if (saturation > o_.saturation_enter) why = "saturation " + fmt(saturation) + " > " + fmt(o_.saturation_enter);
+      else if (saturation > o_.saturation_enter)
+        why = "saturation " + fmt(saturation) + " > " + fmt(o_.saturation_enter);
       if (why.empty()) return std::nullopt;
       mode_ = Mode::alarm;
       calm_since_ns_.reset();
@@ -234,11 +236,11 @@ class AssessmentTuner {
   std::optional<Decision> on_performance(const PerformanceSample& p) {
     if (p.seq == last_seq_) return std::nullopt;
     last_seq_ = p.seq;
-    paused_ = !usable_ ? "the loop is not running, or its pair's blends are not certified"
+    paused_ = !usable_           ? "the loop is not running, or its pair's blends are not certified"
               : p.model_mismatch ? "the assessment flags a model mismatch"
                                  : "";
     if (converged_ || !paused_.empty() || !applied_) return std::nullopt;
-    if (!settled_after_) {                   // the first assessment at the trial: its window is mixed
+    if (!settled_after_) {  // the first assessment at the trial: its window is mixed
       settled_after_ = p.k;
       return std::nullopt;
     }

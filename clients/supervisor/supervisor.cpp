@@ -86,14 +86,15 @@ class Supervisor {
       const StatusSample& s = status_[o.loop];
       const bool applied = s.counters.tunings_applied > before.counters.tunings_applied;
       if (applied && s.alpha == o.alpha) {
-        spdlog::info("loop {}: tuning seq {} applied: alpha {}{} (state {})", o.loop, t.seq, s.alpha, o.hold ? " hold" : "",
-                     to_string(s.state));
+        spdlog::info("loop {}: tuning seq {} applied: alpha {}{} (state {})", o.loop, t.seq, s.alpha,
+                     o.hold ? " hold" : "", to_string(s.state));
         return 0;
       }
       // A pair certified 'frozen' only: the loop ramps alpha at its rate limit (README).
       if (applied && (s.alpha - before.alpha) * (o.alpha - s.alpha) > 0.0) {
-        spdlog::info("loop {}: tuning seq {} applied: alpha ramping {} -> {} at the loop's rate limit, now {} (state {})",
-                     o.loop, t.seq, before.alpha, o.alpha, s.alpha, to_string(s.state));
+        spdlog::info(
+            "loop {}: tuning seq {} applied: alpha ramping {} -> {} at the loop's rate limit, now {} (state {})",
+            o.loop, t.seq, before.alpha, o.alpha, s.alpha, to_string(s.state));
         return 0;
       }
       if (s.counters.rejected.total() > before.counters.rejected.total() && s.last_reject_seq == t.seq) {
@@ -133,8 +134,9 @@ class Supervisor {
     sp.source_stamp_ns = dds::now_ns();
     sp.r = r;
     setpoints_->writer.write(sp);
-    return acknowledged(loop, before, sp.seq, "setpoint", deadline,
-                        [&](const StatusSample& s) { return s.counters.setpoints_applied > before.counters.setpoints_applied; });
+    return acknowledged(loop, before, sp.seq, "setpoint", deadline, [&](const StatusSample& s) {
+      return s.counters.setpoints_applied > before.counters.setpoints_applied;
+    });
   }
 
   // Publishes new limits for the loop (Limits, last by seq; empty vectors unchanged) and waits
@@ -156,8 +158,9 @@ class Supervisor {
     if (!l.move_weight.empty() || !l.output_weight.empty())
       return acknowledged(l.loop_id, before, l.seq, "weights", deadline,
                           [&](const StatusSample& s) { return s.weights_applied > before.weights_applied; });
-    return acknowledged(l.loop_id, before, l.seq, "limits", deadline,
-                        [&](const StatusSample& s) { return s.counters.limits_applied > before.counters.limits_applied; });
+    return acknowledged(l.loop_id, before, l.seq, "limits", deadline, [&](const StatusSample& s) {
+      return s.counters.limits_applied > before.counters.limits_applied;
+    });
   }
 
   // Waits for the Status of a command sample: 0 applied, 4 refused (the reason logged), 1 none by the deadline.
@@ -202,8 +205,8 @@ class Supervisor {
       return;
     }
     const StatusSample& st = status_[loop];
-    spdlog::info("loop {}: final alpha {} (pair {}-{}, state {}, {} tunings applied)", loop, st.alpha, st.controller_low,
-                 st.controller_high, to_string(st.state), st.counters.tunings_applied);
+    spdlog::info("loop {}: final alpha {} (pair {}-{}, state {}, {} tunings applied)", loop, st.alpha,
+                 st.controller_low, st.controller_high, to_string(st.state), st.counters.tunings_applied);
   }
 
   // Takes every Performance sample that arrived (auto with assessment); the reader is created at
@@ -242,7 +245,8 @@ class Supervisor {
   // its writer and a reader of its transient-local history (for the next seq).
   template <class Sample>
   struct CommandEndpoints {
-    CommandEndpoints(const dds::Participant& p, dds::Qos (*qos)()) : topic(p), writer(p, topic, qos()), history(p, topic, qos()) {}
+    CommandEndpoints(const dds::Participant& p, dds::Qos (*qos)())
+        : topic(p), writer(p, topic, qos()), history(p, topic, qos()) {}
     dds::Topic<dds::WireType<Sample>> topic;
     dds::SampleWriter<Sample> writer;
     dds::SampleReader<Sample> history;
@@ -355,24 +359,26 @@ void read_auto_file(const std::string& path, supervisor::AutoOptions& o, bool& n
 int run_auto(Supervisor& sup, const supervisor::AutoOptions& o) {
   std::map<std::string, supervisor::AutoPolicy> policies;
   std::map<std::string, supervisor::AssessmentTuner> tuners;  // with o.assessment
-  std::map<std::string, std::uint64_t> last_seq;  // this supervisor's last Tuning seq per loop
+  std::map<std::string, std::uint64_t> last_seq;              // this supervisor's last Tuning seq per loop
   std::string loop_list;
   for (const auto& l : o.loops) {
     policies.emplace(l, supervisor::AutoPolicy(o));
     if (o.assessment) tuners.emplace(l, supervisor::AssessmentTuner(o));
     loop_list += (loop_list.empty() ? "" : ", ") + l;
   }
-  spdlog::info("auto: loops {}; residual enter/leave {}/{}, saturation enter/leave {}/{}, calm {} s, max rate {}/s, "
-               "alpha nominal {} safe {}{}",
-               loop_list, o.residual_enter, o.residual_leave, o.saturation_enter, o.saturation_leave,
-               o.calm_time, o.max_rate, o.nominal_alpha, o.safe_alpha, o.failsafe ? " (fail-safe weight)" : "");
+  spdlog::info(
+      "auto: loops {}; residual enter/leave {}/{}, saturation enter/leave {}/{}, calm {} s, max rate {}/s, "
+      "alpha nominal {} safe {}{}",
+      loop_list, o.residual_enter, o.residual_leave, o.saturation_enter, o.saturation_leave, o.calm_time, o.max_rate,
+      o.nominal_alpha, o.safe_alpha, o.failsafe ? " (fail-safe weight)" : "");
   const auto start = std::chrono::steady_clock::now();
-  const auto period = std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(o.period));
+  const auto period =
+      std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(o.period));
   auto next = start;
   int rc = 0;
   std::map<std::string, double> alpha1;
-  while (!g_stop && (o.duration <= 0.0 || std::chrono::steady_clock::now() - start <
-                                              std::chrono::duration<double>(o.duration))) {
+  while (!g_stop &&
+         (o.duration <= 0.0 || std::chrono::steady_clock::now() - start < std::chrono::duration<double>(o.duration))) {
     const std::int64_t now = dds::now_ns();
     sup.poll_all([&](const StatusSample& s) {
       const auto it = policies.find(s.loop_id);
@@ -382,8 +388,8 @@ int run_auto(Supervisor& sup, const supervisor::AutoOptions& o) {
         spdlog::info("loop {}: auto starts at alpha {} (state {})", s.loop_id, s.alpha, to_string(s.state));
       }
       const auto auto_seq = last_seq.find(s.loop_id);
-      if (auto_seq != last_seq.end() && s.last_reject_seq == auto_seq->second && s.last_reject_reason != RejectReason::none &&
-          rc == 0) {
+      if (auto_seq != last_seq.end() && s.last_reject_seq == auto_seq->second &&
+          s.last_reject_reason != RejectReason::none && rc == 0) {
         spdlog::error("loop {}: tuning seq {} rejected ({}): {}", s.loop_id, auto_seq->second,
                       to_string(s.last_reject_reason), config::escaped(s.last_error, 300));
         rc = 4;
@@ -400,8 +406,8 @@ int run_auto(Supervisor& sup, const supervisor::AutoOptions& o) {
         const std::string before = t->second.paused();
         const auto d = t->second.on_performance(p);
         if (t->second.paused() != before)
-          spdlog::warn("loop {}: assessment search {}{}", p.loop_id, t->second.paused().empty() ? "resumed" : "paused: ",
-                       t->second.paused());
+          spdlog::warn("loop {}: assessment search {}{}", p.loop_id,
+                       t->second.paused().empty() ? "resumed" : "paused: ", t->second.paused());
         if (d) {
           policies.at(p.loop_id).set_nominal(d->nominal);
           spdlog::info("loop {}: assessment: {} -> nominal alpha {}", p.loop_id, d->why, d->nominal);
@@ -447,7 +453,7 @@ struct SupervisorCommand {
   std::string setpoint_loop, setpoint_values;  // setpoint
   LimitsSample new_limits;                     // limits
   std::map<std::string, std::string> limit_text;
-  std::string schedule_file;  // schedule
+  std::string schedule_file;   // schedule
   supervisor::AutoOptions ao;  // auto: defaults < file < command line, resolved by parse()
   std::string auto_file;
   std::vector<std::string> auto_loops;
@@ -460,15 +466,19 @@ CLI::Validator identifier(const char* what) {
 }
 
 CLI::App* add_limits_verb(CLI::App& app, SupervisorCommand& c) {
-  auto* limits = app.add_subcommand("limits", "publish new limits of a loop (those given; the others unchanged) and wait "
-                                             "until they are applied");
+  auto* limits = app.add_subcommand("limits",
+                                    "publish new limits of a loop (those given; the others unchanged) and wait "
+                                    "until they are applied");
   limits->add_option("loop", c.new_limits.loop_id, "loop id")->required()->check(identifier("loop id"));
   for (const char* key : {"du-min", "du-max", "u-min", "u-max", "y-min", "y-max"})
-    limits->add_option(std::string("--") + key, c.limit_text[key], "one number per input (du, u) or output (y): v1,v2,..; .inf allowed");
+    limits->add_option(std::string("--") + key, c.limit_text[key],
+                       "one number per input (du, u) or output (y): v1,v2,..; .inf allowed");
   limits->add_option("--in-service", c.limit_text["in-service"],
                      "per input 1 (in service) or 0 (out: held at its last value, moves fixed at zero): 1,0,..");
-  limits->add_option("--move-weight", c.limit_text["move-weight"], "new move weights lambda of --controller, one per input");
-  limits->add_option("--output-weight", c.limit_text["output-weight"], "new output weights q of --controller, one per output");
+  limits->add_option("--move-weight", c.limit_text["move-weight"],
+                     "new move weights lambda of --controller, one per input");
+  limits->add_option("--output-weight", c.limit_text["output-weight"],
+                     "new output weights q of --controller, one per output");
   limits->add_option("--controller", c.new_limits.weights_controller, "the controller whose weights change (default 0)")
       ->check(CLI::Range(0, 2));
   return limits;
@@ -476,11 +486,13 @@ CLI::App* add_limits_verb(CLI::App& app, SupervisorCommand& c) {
 
 CLI::App* add_auto_verb(CLI::App& app, SupervisorCommand& c) {
   supervisor::AutoOptions& ao = c.ao;
-  auto* autopilot = app.add_subcommand("auto", "fail-safe policy: alpha toward the safe end on a high prediction residual "
-                                               "or saturation, back when calm (hysteresis, calm time, rate limit)");
+  auto* autopilot = app.add_subcommand("auto",
+                                       "fail-safe policy: alpha toward the safe end on a high prediction residual "
+                                       "or saturation, back when calm (hysteresis, calm time, rate limit)");
   autopilot->add_option("--config", c.auto_file, "policy YAML (keys as the long options, with _ for -)");
   autopilot->add_option("--loop", c.auto_loops, "loop id (repeat for several loops)")->check(identifier("loop id"));
-  autopilot->add_flag("--failsafe", ao.failsafe, "three-controller loop: alpha is the fail-safe weight (tuning surface)");
+  autopilot->add_flag("--failsafe", ao.failsafe,
+                      "three-controller loop: alpha is the fail-safe weight (tuning surface)");
   autopilot->add_option("--nominal-alpha", ao.nominal_alpha, "alpha when calm (default 1; --failsafe: 0)");
   autopilot->add_option("--safe-alpha", ao.safe_alpha, "alpha under alarm (default 0; --failsafe: 1)");
   autopilot->add_option("--low", ao.low, "controller at alpha = 0")->check(CLI::Range(0, 2));
@@ -545,8 +557,8 @@ std::optional<int> resolve_auto(const CLI::App& autopilot, SupervisorCommand& c)
   if (ao.failsafe && !nominal_set) ao.nominal_alpha = 0.0;
   if (ao.failsafe && !safe_set) ao.safe_alpha = 1.0;
   if (const auto e = ao.validate()) {
-    std::fprintf(stderr, "armpc-supervisor auto%s: %s\n", c.auto_file.empty() ? "" : (" (" + c.auto_file + " and flags)").c_str(),
-                 e->c_str());
+    std::fprintf(stderr, "armpc-supervisor auto%s: %s\n",
+                 c.auto_file.empty() ? "" : (" (" + c.auto_file + " and flags)").c_str(), e->c_str());
     return 2;
   }
   return std::nullopt;
@@ -555,10 +567,14 @@ std::optional<int> resolve_auto(const CLI::App& autopilot, SupervisorCommand& c)
 // limits' numbers into c.new_limits. The exit code on an error.
 std::optional<int> resolve_limits(SupervisorCommand& c) {
   LimitsSample& l = c.new_limits;
-  const std::pair<const char*, std::vector<double>*> keys[] = {
-      {"du-min", &l.du_min}, {"du-max", &l.du_max}, {"u-min", &l.u_min},
-      {"u-max", &l.u_max},   {"y-min", &l.y_min},   {"y-max", &l.y_max},
-      {"move-weight", &l.move_weight}, {"output-weight", &l.output_weight}};
+  const std::pair<const char*, std::vector<double>*> keys[] = {{"du-min", &l.du_min},
+                                                               {"du-max", &l.du_max},
+                                                               {"u-min", &l.u_min},
+                                                               {"u-max", &l.u_max},
+                                                               {"y-min", &l.y_min},
+                                                               {"y-max", &l.y_max},
+                                                               {"move-weight", &l.move_weight},
+                                                               {"output-weight", &l.output_weight}};
   bool any = false;
   for (const auto& [key, v] : keys) {
     if (c.limit_text[key].empty()) continue;
@@ -578,7 +594,9 @@ std::optional<int> resolve_limits(SupervisorCommand& c) {
     any = true;
   }
   if (!any) {
-    std::fprintf(stderr, "armpc-supervisor limits: give at least one of --du-min .. --y-max, --in-service, --move-weight, --output-weight\n");
+    std::fprintf(stderr,
+                 "armpc-supervisor limits: give at least one of --du-min .. --y-max, --in-service, --move-weight, "
+                 "--output-weight\n");
     return 2;
   }
   return std::nullopt;
@@ -587,7 +605,8 @@ std::optional<int> resolve_limits(SupervisorCommand& c) {
 // The command line into c; the exit code when the program must end now.
 std::optional<int> parse(int argc, char** argv, SupervisorCommand& c) {
   CLI::App app{"armpc-supervisor: set or schedule alpha of armpc loops"};
-  app.add_option("--requester", c.requester, "name logged by the service with each change")->check(identifier("requester"));
+  app.add_option("--requester", c.requester, "name logged by the service with each change")
+      ->check(identifier("requester"));
   app.add_option("--domain", c.domain, "DDS domain id")->check(CLI::Range(0, 230));
   // Durations become int64 nanoseconds: bounded as in the configuration files (config/limits.hpp).
   const auto seconds = CLI::Range(config::min_duration_s, config::max_duration_s);
@@ -603,7 +622,8 @@ std::optional<int> parse(int argc, char** argv, SupervisorCommand& c) {
   set->add_flag("--hold", c.order.hold, "supervisor-ordered hold");
   set->add_option("--watch", c.watch_seconds, "then watch the loop's alpha for S seconds and log the final one")
       ->check(CLI::Range(0.0, config::max_duration_s));
-  auto* setpoint = app.add_subcommand("setpoint", "publish a Setpoint (the loop's constant reference) and wait until it is applied");
+  auto* setpoint =
+      app.add_subcommand("setpoint", "publish a Setpoint (the loop's constant reference) and wait until it is applied");
   setpoint->add_option("loop", c.setpoint_loop, "loop id")->required()->check(identifier("loop id"));
   setpoint->add_option("r", c.setpoint_values, "the reference, one number per output: r1,r2,..")->required();
   auto* limits = add_limits_verb(app, c);
@@ -613,7 +633,11 @@ std::optional<int> parse(int argc, char** argv, SupervisorCommand& c) {
   config::add_version_flag(app, "armpc-supervisor");
   if (const auto rc = config::parse_command_line(app, argc, argv)) return rc;
   using Verb = SupervisorCommand::Verb;
-  c.verb = *autopilot ? Verb::autopilot : *setpoint ? Verb::setpoint : *limits ? Verb::limits : *schedule ? Verb::schedule : Verb::set;
+  c.verb = *autopilot  ? Verb::autopilot
+           : *setpoint ? Verb::setpoint
+           : *limits   ? Verb::limits
+           : *schedule ? Verb::schedule
+                       : Verb::set;
   if (c.verb == Verb::autopilot) return resolve_auto(*autopilot, c);
   if (c.verb == Verb::limits) return resolve_limits(c);
   return std::nullopt;
@@ -648,8 +672,8 @@ int run_orders(const SupervisorCommand& c) {
     const auto start = std::chrono::steady_clock::now();
     int rc = 0;
     for (const auto& o : orders) {
-      std::this_thread::sleep_until(start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-                                                std::chrono::duration<double>(o.at)));
+      std::this_thread::sleep_until(
+          start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(o.at)));
       const int r = sup.send(o);
       if (r != 0 && rc == 0) rc = r;
     }

@@ -24,7 +24,9 @@ class TuningWriter {
   /// Creates the Tuning topic, writer and history reader: under DDS Security this throws unless
   /// the participant's permissions grant Tuning (the supervisor's identity).
   explicit TuningWriter(const dds::Participant& participant)
-      : topic_(participant), writer_(participant, topic_, dds::tuning_qos()), history_(participant, topic_, dds::tuning_qos()) {}
+      : topic_(participant),
+        writer_(participant, topic_, dds::tuning_qos()),
+        history_(participant, topic_, dds::tuning_qos()) {}
 
   /// Writes t with the next seq of its loop, the given stamp and requester; t.seq is set.
   void publish(TuningSample& t, std::int64_t stamp_ns, const std::string& requester) {

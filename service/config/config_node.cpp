@@ -41,7 +41,8 @@ ConfigNode ConfigNode::load_file(const std::string& path) {
     text.append(chunk, static_cast<std::size_t>(in.gcount()));
     if (text.size() > max_file_bytes)
       throw ConfigError(path, 0, "",
-                        "the file is larger than " + std::to_string(max_file_bytes >> 20) + " MiB (the limit of a configuration file)");
+                        "the file is larger than " + std::to_string(max_file_bytes >> 20) +
+                            " MiB (the limit of a configuration file)");
   }
   std::filesystem::path dir = std::filesystem::path(path).parent_path();
   if (dir.empty()) dir = ".";
@@ -183,7 +184,8 @@ double ConfigNode::as_seconds() const {
 long ConfigNode::as_integer(long min, long max) const {
   static const std::regex integer(R"([-+]?[0-9]+)");
   auto expectation = [&] {
-    if (min != LONG_MIN && max != LONG_MAX) return "expected an integer in [" + std::to_string(min) + ", " + std::to_string(max) + "]";
+    if (min != LONG_MIN && max != LONG_MAX)
+      return "expected an integer in [" + std::to_string(min) + ", " + std::to_string(max) + "]";
     if (min != LONG_MIN) return "expected an integer >= " + std::to_string(min);
     if (max != LONG_MAX) return "expected an integer <= " + std::to_string(max);
     return std::string("expected an integer");
@@ -232,12 +234,12 @@ void ConfigNode::fail_choices(const std::vector<std::string>& choices) const {
 
 Vector ConfigNode::as_vector(int size, bool broadcast, const std::string& what, bool allow_infinite) const {
   if (is_scalar()) {
-    if (!broadcast && size != 1)
-      fail("expected a list of " + what + ", got the single value " + describe());
+    if (!broadcast && size != 1) fail("expected a list of " + what + ", got the single value " + describe());
     return Vector::Constant(size, as_double(allow_infinite));
   }
   if (!is_sequence())
-    fail(std::string(broadcast ? "expected a number or a list of " : "expected a list of ") + what + ", got " + describe());
+    fail(std::string(broadcast ? "expected a number or a list of " : "expected a list of ") + what + ", got " +
+         describe());
   if (static_cast<int>(size_t(node_.size())) != size)
     fail("expected " + what + ", got " + std::to_string(node_.size()));
   Vector v(size);

@@ -63,16 +63,17 @@ CsvTable parse_csv_table(std::istream& in, const std::string& name, const CsvRea
     auto fields = split_csv_line(line, name, lineno);
     if (t.names.empty()) {
       for (std::size_t i = 0; i < fields.size(); ++i)
-        if (fields[i].empty()) throw ConfigError(name, lineno, "header", "column " + std::to_string(i + 1) + " has no name");
+        if (fields[i].empty())
+          throw ConfigError(name, lineno, "header", "column " + std::to_string(i + 1) + " has no name");
       t.names = std::move(fields);
       header_line = lineno;
       t.cells.assign(t.names.size(), {});
       continue;
     }
     if (fields.size() > t.names.size())
-      throw ConfigError(name, lineno, "", "expected at most " + std::to_string(t.names.size()) +
-                                              " fields (as in the header on line " + std::to_string(header_line) +
-                                              "), got " + std::to_string(fields.size()));
+      throw ConfigError(name, lineno, "",
+                        "expected at most " + std::to_string(t.names.size()) + " fields (as in the header on line " +
+                            std::to_string(header_line) + "), got " + std::to_string(fields.size()));
     fields.resize(t.names.size());
     for (std::size_t i = 0; i < fields.size(); ++i) t.cells[i].push_back(std::move(fields[i]));
     t.lines.push_back(lineno);
@@ -107,9 +108,9 @@ double CsvTable::number(std::size_t col, std::size_t row) const {
   errno = 0;
   const double v = std::strtod(f.c_str(), &end);
   if (f.empty() || end != f.c_str() + f.size() || errno == ERANGE)
-    throw ConfigError(file, lines.at(row), names[col] + " (column " + std::to_string(col + 1) + ")",
-                      f.empty() ? std::string("expected a number, the cell is empty")
-                                : "expected a number, got \"" + f + "\"");
+    throw ConfigError(
+        file, lines.at(row), names[col] + " (column " + std::to_string(col + 1) + ")",
+        f.empty() ? std::string("expected a number, the cell is empty") : "expected a number, got \"" + f + "\"");
   return v;
 }
 
@@ -127,8 +128,8 @@ Matrix CsvTable::signals(const std::vector<std::string>& columns) const {
     for (std::size_t r = 0; r < rows(); ++r) {
       const double v = number(idx, r);
       if (!std::isfinite(v))
-        throw ConfigError(file, lines[r], columns[c], "sample " + std::to_string(r) + " is " +
-                                                          (std::isnan(v) ? "NaN" : "infinite"));
+        throw ConfigError(file, lines[r], columns[c],
+                          "sample " + std::to_string(r) + " is " + (std::isnan(v) ? "NaN" : "infinite"));
       m(static_cast<Eigen::Index>(c), static_cast<Eigen::Index>(r)) = v;
     }
   }

@@ -21,9 +21,9 @@ struct CsvReadOptions {
 
 struct CsvTable {
   std::string file;
-  std::vector<std::string> names;                ///< header
-  std::vector<std::vector<std::string>> cells;   ///< per column, the text of every data row
-  std::vector<int> lines;                        ///< file line of each data row (1-based)
+  std::vector<std::string> names;               ///< header
+  std::vector<std::vector<std::string>> cells;  ///< per column, the text of every data row
+  std::vector<int> lines;                       ///< file line of each data row (1-based)
   std::size_t rows() const { return lines.size(); }
   bool has(const std::string& name) const;
   /// Index of a named column; ConfigError listing the columns when absent.

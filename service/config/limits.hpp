@@ -10,15 +10,15 @@
 
 namespace armpc::config {
 
-inline constexpr int max_signals = 16;             ///< outputs ny and inputs nu of a model
-inline constexpr int max_markov_blocks = 200;      ///< mu
-inline constexpr int max_residual_order = 20;      ///< n (ARX residual, also n: auto's search)
-inline constexpr int max_model_memory = 400;       ///< ny * (mu + n): the output history the model and its observer carry
-inline constexpr int max_delay_samples = 500;      ///< delay of a transfer-function channel
-inline constexpr int max_prediction_horizon = 500; ///< N2 (also Nd)
-inline constexpr int max_control_horizon = 50;     ///< M
-inline constexpr int max_predicted_outputs = 2000; ///< ny * N2: rows of the dynamic matrix
-inline constexpr int max_moves = 200;              ///< nu * M: columns of the dynamic matrix
+inline constexpr int max_signals = 16;         ///< outputs ny and inputs nu of a model
+inline constexpr int max_markov_blocks = 200;  ///< mu
+inline constexpr int max_residual_order = 20;  ///< n (ARX residual, also n: auto's search)
+inline constexpr int max_model_memory = 400;   ///< ny * (mu + n): the output history the model and its observer carry
+inline constexpr int max_delay_samples = 500;  ///< delay of a transfer-function channel
+inline constexpr int max_prediction_horizon = 500;  ///< N2 (also Nd)
+inline constexpr int max_control_horizon = 50;      ///< M
+inline constexpr int max_predicted_outputs = 2000;  ///< ny * N2: rows of the dynamic matrix
+inline constexpr int max_moves = 200;               ///< nu * M: columns of the dynamic matrix
 /// Every duration in seconds (sample_time, max_sample_age, time_budget, ...) lies in
 /// [min_duration_s, max_duration_s]: the runtime holds them as int64 nanoseconds (which carry
 /// 9.2e9 s) and a microsecond is below any sample interval DDS can serve.

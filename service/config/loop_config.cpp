@@ -10,7 +10,6 @@ namespace armpc::config {
 
 namespace {
 
-
 std::string num(double v) { return format_number(v); }
 
 // Entry i of a vector key: the list item, or the broadcast number itself.
@@ -37,14 +36,16 @@ std::vector<std::string> default_names(const char* prefix, int count) {
 Vector nonnegative_weights(const ConfigNode& node, int size, const std::string& what) {
   const Vector v = node.as_vector(size, true, what);
   for (int i = 0; i < size; ++i)
-    if (v(i) < 0.0) (node.is_sequence() ? node.at(static_cast<std::size_t>(i)) : node).fail("weights must be >= 0, got " + num(v(i)));
+    if (v(i) < 0.0)
+      (node.is_sequence() ? node.at(static_cast<std::size_t>(i)) : node).fail("weights must be >= 0, got " + num(v(i)));
   return v;
 }
 
 Polynomial observer(const ConfigNode& node) {
   Polynomial c = node.as_polynomial();
   if (c[0] != 1.0)
-    (node.is_sequence() ? node.at(0) : node).fail("an observer polynomial C(z^-1) starts with c_0 = 1, got " + num(c[0]));
+    (node.is_sequence() ? node.at(0) : node)
+        .fail("an observer polynomial C(z^-1) starts with c_0 = 1, got " + num(c[0]));
   return c;
 }
 
@@ -63,16 +64,16 @@ ControllerTuning parse_controller(const ConfigNode& node, std::size_t index, int
   const ConfigNode n2 = node.required("prediction_horizon");
   t.prediction_horizon = n2.as_int(1, max_prediction_horizon);
   if (ny * t.prediction_horizon > max_predicted_outputs)
-    n2.fail("ny * N2 = " + std::to_string(ny) + " * " + std::to_string(t.prediction_horizon) + " predicted outputs exceed the limit of " +
-            std::to_string(max_predicted_outputs));
+    n2.fail("ny * N2 = " + std::to_string(ny) + " * " + std::to_string(t.prediction_horizon) +
+            " predicted outputs exceed the limit of " + std::to_string(max_predicted_outputs));
   const ConfigNode m = node.required("control_horizon");
   t.control_horizon = m.as_int(1, max_control_horizon);
   if (nu * t.control_horizon > max_moves)
-    m.fail("nu * M = " + std::to_string(nu) + " * " + std::to_string(t.control_horizon) + " moves exceed the limit of " +
-           std::to_string(max_moves));
+    m.fail("nu * M = " + std::to_string(nu) + " * " + std::to_string(t.control_horizon) +
+           " moves exceed the limit of " + std::to_string(max_moves));
   if (t.control_horizon > t.prediction_horizon)
-    m.fail("control_horizon (M) = " + std::to_string(t.control_horizon) + " exceeds prediction_horizon (N2) = " +
-           std::to_string(t.prediction_horizon));
+    m.fail("control_horizon (M) = " + std::to_string(t.control_horizon) +
+           " exceeds prediction_horizon (N2) = " + std::to_string(t.prediction_horizon));
   const std::string per_output = "ny = " + std::to_string(ny) + " entries (one per output)";
   const std::string per_input = "nu = " + std::to_string(nu) + " entries (one per input)";
   if (node.has("output_weight")) t.output_weight = nonnegative_weights(node["output_weight"], ny, per_output);
@@ -80,7 +81,8 @@ ControllerTuning parse_controller(const ConfigNode& node, std::size_t index, int
   if (node.has("steady_state_weight")) {
     const ConfigNode g = node["steady_state_weight"];
     t.steady_state_weight = g.as_double();
-    if (t.steady_state_weight < 0.0) g.fail("steady_state_weight (gamma_inf) must be >= 0, got " + num(t.steady_state_weight));
+    if (t.steady_state_weight < 0.0)
+      g.fail("steady_state_weight (gamma_inf) must be >= 0, got " + num(t.steady_state_weight));
   }
   if (node.has("steady_state_weight_2")) {
     const ConfigNode g2 = node["steady_state_weight_2"];
@@ -135,7 +137,8 @@ void check_steady_state_weights(const ConfigNode& controllers, const std::vector
       controllers.at(i)["steady_state_weight"].fail(
           "steady_state_weight (gamma_inf) = " + num(tunings[i].steady_state_weight) +
           " weighs the predicted steady state, but the model integrates (I + sum A_j is singular: relative "
-          "sigma_min " + num(steady_state_conditioning(model)) + " < " + num(kSingularSteadyState) +
+          "sigma_min " +
+          num(steady_state_conditioning(model)) + " < " + num(kSingularSteadyState) +
           ", a pole at z = 1) and has none; remove steady_state_weight for an integrating output");
 }
 
@@ -153,8 +156,12 @@ MoveLimits parse_limits(const ConfigNode& node, int nu) {
   read("u_max", l.u_max);
   for (int i = 0; i < nu; ++i) {
     const std::string in = nu > 1 ? " for input " + std::to_string(i + 1) : "";
-    if (l.du_min(i) > 0.0) entry(node, "du_min", i).fail("du_min must be <= 0 (holding the input must be allowed), got " + num(l.du_min(i)) + in);
-    if (l.du_max(i) < 0.0) entry(node, "du_max", i).fail("du_max must be >= 0 (holding the input must be allowed), got " + num(l.du_max(i)) + in);
+    if (l.du_min(i) > 0.0)
+      entry(node, "du_min", i)
+          .fail("du_min must be <= 0 (holding the input must be allowed), got " + num(l.du_min(i)) + in);
+    if (l.du_max(i) < 0.0)
+      entry(node, "du_max", i)
+          .fail("du_max must be >= 0 (holding the input must be allowed), got " + num(l.du_max(i)) + in);
     check_ordered(node, "u_min", "u_max", l.u_min(i), l.u_max(i), i, in);
   }
   return l;
@@ -175,10 +182,13 @@ OutputLimits parse_output_limits(const ConfigNode& node, int ny) {
     const std::string out = ny > 1 ? " for output " + std::to_string(i + 1) : "";
     check_ordered(node, "y_min", "y_max", l.y_min(i), l.y_max(i), i, out);
     if (l.y_min(i) == l.y_max(i))
-      entry(node, "y_max", i).fail("y_min = y_max = " + num(l.y_max(i)) + out + ": a soft output band needs width (use a setpoint)");
+      entry(node, "y_max", i)
+          .fail("y_min = y_max = " + num(l.y_max(i)) + out + ": a soft output band needs width (use a setpoint)");
     for (const char* key : {"y_min_weight", "y_max_weight"}) {
       const double w = std::string(key) == "y_min_weight" ? l.y_min_weight(i) : l.y_max_weight(i);
-      if (!(w > 0.0)) entry(node, key, i).fail(std::string(key) + " must be > 0 (the penalty per unit of violation), got " + num(w) + out);
+      if (!(w > 0.0))
+        entry(node, key, i)
+            .fail(std::string(key) + " must be > 0 (the penalty per unit of violation), got " + num(w) + out);
     }
   }
   for (const char* key : {"y_min", "y_max"})
@@ -197,8 +207,8 @@ MeasurementRange parse_measurement_range(const ConfigNode& node, int ny, int nu)
   if (!node.defined()) return r;
   node.expect_keys({"y_min", "y_max", "u_applied_min", "u_applied_max"});
   auto read = [&](const char* min_key, const char* max_key, Vector& min, Vector& max, int count, const char* what) {
-    const std::string per = std::string(what[0] == 'o' ? "ny = " : "nu = ") + std::to_string(count) +
-                            " entries (one per " + what + ")";
+    const std::string per =
+        std::string(what[0] == 'o' ? "ny = " : "nu = ") + std::to_string(count) + " entries (one per " + what + ")";
     if (node.has(min_key)) min = node[min_key].as_vector(count, true, per, true);
     if (node.has(max_key)) max = node[max_key].as_vector(count, true, per, true);
     for (int i = 0; i < count; ++i)
@@ -226,8 +236,10 @@ void parse_performance(const ConfigNode& node, PerformanceConfig& p) {
   }
   if (node.has("every")) p.every = static_cast<std::uint32_t>(node["every"].as_int(1, max_performance_window));
   if (node.has("mismatch_ratio")) p.assessment.mismatch_ratio = node["mismatch_ratio"].as_double_in(1.01, 1e6);
-  if (node.has("disturbance_variance")) p.noise.disturbance_variance = node["disturbance_variance"].as_double_in(1e-12, 1e12);
-  if (node.has("measurement_variance")) p.noise.measurement_variance = node["measurement_variance"].as_double_in(1e-12, 1e12);
+  if (node.has("disturbance_variance"))
+    p.noise.disturbance_variance = node["disturbance_variance"].as_double_in(1e-12, 1e12);
+  if (node.has("measurement_variance"))
+    p.noise.measurement_variance = node["measurement_variance"].as_double_in(1e-12, 1e12);
 }
 
 // Every input the move problem may command (limits.u_min .. u_max) must be one the plant may
@@ -241,11 +253,13 @@ void check_limits_inside_range(const ConfigNode& loop, const MoveLimits& l, cons
     if (r.u_applied_min(i) > l.u_min(i))
       entry(range, "u_applied_min", i)
           .fail("u_applied_min = " + num(r.u_applied_min(i)) + in + " is above limits.u_min = " + num(l.u_min(i)) +
-                ": the service could command an input it then refuses when the plant reports it (set limits.u_min >= u_applied_min)");
+                ": the service could command an input it then refuses when the plant reports it (set limits.u_min >= "
+                "u_applied_min)");
     if (r.u_applied_max(i) < l.u_max(i))
       entry(range, "u_applied_max", i)
           .fail("u_applied_max = " + num(r.u_applied_max(i)) + in + " is below limits.u_max = " + num(l.u_max(i)) +
-                ": the service could command an input it then refuses when the plant reports it (set limits.u_max <= u_applied_max)");
+                ": the service could command an input it then refuses when the plant reports it (set limits.u_max <= "
+                "u_applied_max)");
   }
 }
 
@@ -268,7 +282,8 @@ namespace {
 // "a, b or c": the choices as a message lists them.
 std::string in_words(const std::vector<std::string>& names) {
   std::string words;
-  for (std::size_t i = 0; i < names.size(); ++i) words += (i == 0 ? "" : i + 1 == names.size() ? " or " : ", ") + names[i];
+  for (std::size_t i = 0; i < names.size(); ++i)
+    words += (i == 0 ? "" : i + 1 == names.size() ? " or " : ", ") + names[i];
   return words;
 }
 
@@ -288,13 +303,14 @@ void parse_solver(const ConfigNode& node, LoopConfig& lc) {
         s["time_budget"].fail("time_budget must be in (0, sample_time = " + num(lc.sample_time) + "] seconds, got " +
                               num(time_budget));
     }
-    if (s.has("ipopt_max_iterations")) lc.design.solver.ipopt_max_iterations = s["ipopt_max_iterations"].as_int(1, 100000);
+    if (s.has("ipopt_max_iterations"))
+      lc.design.solver.ipopt_max_iterations = s["ipopt_max_iterations"].as_int(1, 100000);
     if (s.has("mode") && !qp::parse_solver_mode(s["mode"].as_string(), lc.solver_mode))
-      s["mode"].fail("mode must be " + in_words(names_of(qp::kSolverModeNames)) + ", got '" + s["mode"].as_string() + "'");
+      s["mode"].fail("mode must be " + in_words(names_of(qp::kSolverModeNames)) + ", got '" + s["mode"].as_string() +
+                     "'");
     lc.design.solver.stages = qp::stages_of(lc.solver_mode);
     if (s.has("audit_share") || s.has("audit_tolerance")) {
-      if (lc.solver_mode != qp::SolverMode::audit)
-        s.fail("audit_share and audit_tolerance need mode: audit");
+      if (lc.solver_mode != qp::SolverMode::audit) s.fail("audit_share and audit_tolerance need mode: audit");
       if (s.has("audit_share")) {
         lc.audit.share = s["audit_share"].as_double();
         if (!(lc.audit.share > 0.0 && lc.audit.share <= 1.0))
@@ -354,9 +370,29 @@ void parse_certification_and_supervisor(const ConfigNode& node, LoopConfig& lc) 
 }  // namespace
 
 LoopConfig parse_loop(const ConfigNode& node) {
-  node.expect_keys({"loop_id", "plant", "description", "sample_time", "model", "controllers", "limits", "alpha", "failsafe",
-                    "timeouts", "seq_window", "measurement_range", "setpoint", "certification", "solver", "supervisor", "input_names",
-                    "output_names", "trend", "performance", "reference_preview", "output_service", "disturbance_names"});
+  node.expect_keys({"loop_id",
+                    "plant",
+                    "description",
+                    "sample_time",
+                    "model",
+                    "controllers",
+                    "limits",
+                    "alpha",
+                    "failsafe",
+                    "timeouts",
+                    "seq_window",
+                    "measurement_range",
+                    "setpoint",
+                    "certification",
+                    "solver",
+                    "supervisor",
+                    "input_names",
+                    "output_names",
+                    "trend",
+                    "performance",
+                    "reference_preview",
+                    "output_service",
+                    "disturbance_names"});
   LoopConfig lc;
   lc.source = node.location();
   const ConfigNode id = node.required("loop_id");
@@ -375,7 +411,8 @@ LoopConfig parse_loop(const ConfigNode& node) {
   lc.controllers_source = parse_controllers_and_limits(node, lc.design).location();
   if (node.has("alpha")) lc.alpha = node["alpha"].as_double_in(0.0, 1.0);
   if (node.has("failsafe")) {
-    if (lc.design.controllers.size() != 3) node["failsafe"].fail("failsafe needs three controllers (the third is the fail-safe)");
+    if (lc.design.controllers.size() != 3)
+      node["failsafe"].fail("failsafe needs three controllers (the third is the fail-safe)");
     lc.failsafe = node["failsafe"].as_double_in(0.0, 1.0);
   }
   if (lc.design.controllers.size() == 1 && lc.alpha != 0.0)
@@ -404,8 +441,10 @@ LoopConfig parse_loop(const ConfigNode& node) {
       const double lo = lc.measurement_range.y_min(i), hi = lc.measurement_range.y_max(i);
       if (lc.setpoint(i) < lo || lc.setpoint(i) > hi)
         entry(node, "setpoint", i)
-            .fail("setpoint " + num(lc.setpoint(i)) + (ny > 1 ? " for output " + std::to_string(i + 1) : std::string()) +
-                  " is outside measurement_range [" + num(lo) + ", " + num(hi) + "]: the output cannot be measured there");
+            .fail("setpoint " + num(lc.setpoint(i)) +
+                  (ny > 1 ? " for output " + std::to_string(i + 1) : std::string()) +
+                  " is outside measurement_range [" + num(lo) + ", " + num(hi) +
+                  "]: the output cannot be measured there");
     }
   }
   parse_solver(node, lc);
@@ -413,7 +452,8 @@ LoopConfig parse_loop(const ConfigNode& node) {
   if (node.has("trend")) {
     const ConfigNode t = node["trend"];
     t.expect_keys({"decimation"});
-    if (t.has("decimation")) lc.trend_decimation = static_cast<std::uint32_t>(t["decimation"].as_int(0, max_trend_decimation));
+    if (t.has("decimation"))
+      lc.trend_decimation = static_cast<std::uint32_t>(t["decimation"].as_int(0, max_trend_decimation));
   }
   if (node.has("performance")) parse_performance(node["performance"], lc.performance);
   const auto names = [&](const char* key, int count, const std::vector<std::string>& from_model, const char* prefix) {
@@ -429,7 +469,8 @@ LoopConfig parse_loop(const ConfigNode& node) {
   // Measured disturbances: their number is the model's (its disturbance blocks); only names here.
   const int nd = lc.design.model.nd();
   if (node.has("disturbance_names") && nd == 0)
-    node["disturbance_names"].fail("the loop's model has no measured disturbances (no disturbance blocks), so there is nothing to name");
+    node["disturbance_names"].fail(
+        "the loop's model has no measured disturbances (no disturbance blocks), so there is nothing to name");
   lc.disturbance_names = names("disturbance_names", nd, lc.model.metadata.disturbance_names, "d");
   if (auto e = lc.design.validate()) node.fail(*e);
   return lc;
@@ -481,6 +522,8 @@ std::vector<LoopConfig> parse_loops_file(const ConfigNode& root) {
   return parse_loops(root.required("loops"));
 }
 
-std::vector<LoopConfig> load_loops_file(const std::string& path) { return parse_loops_file(ConfigNode::load_file(path)); }
+std::vector<LoopConfig> load_loops_file(const std::string& path) {
+  return parse_loops_file(ConfigNode::load_file(path));
+}
 
 }  // namespace armpc::config

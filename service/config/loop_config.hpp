@@ -76,7 +76,9 @@ struct CertificationPolicy {
 /// liveliness: the supervisor process died or left (Tuning liveliness lease, dds/qos.hpp).
 enum class SupervisorLostAction { keep, failsafe, hold };
 inline constexpr std::array<EnumName<SupervisorLostAction>, 3> kSupervisorLostActionNames{
-    {{SupervisorLostAction::keep, "keep"}, {SupervisorLostAction::failsafe, "failsafe"}, {SupervisorLostAction::hold, "hold"}}};
+    {{SupervisorLostAction::keep, "keep"},
+     {SupervisorLostAction::failsafe, "failsafe"},
+     {SupervisorLostAction::hold, "hold"}}};
 struct SupervisorPolicy {
   /// keep: alpha and the pair stay as last ordered (logged). failsafe: two controllers go to
   /// alpha = failsafe_alpha on the pair (0, 1); three go entirely to the fail-safe controller
@@ -110,7 +112,7 @@ struct LoopConfig {
   /// Model, controllers (1-3; [0] at alpha = 0, [1] at alpha = 1, [2] the fail-safe) and limits
   /// (always four vectors of nu entries, +-inf where unlimited). Designed once at load time.
   LoopDesign design;
-  ModelConfig model;  ///< how the model was given (design.model is the model itself)
+  ModelConfig model;      ///< how the model was given (design.model is the model itself)
   double alpha = 0.0;     ///< alpha at start
   double failsafe = 0.0;  ///< fail-safe weight at start (three controllers)
   LoopTimeouts timeouts;
@@ -144,9 +146,9 @@ struct LoopConfig {
 
 /// Where a bare YAML node came from, for parse_loop on a document read elsewhere.
 struct ParseContext {
-  std::string file;                 ///< name used in messages
-  std::filesystem::path base_dir;   ///< resolves relative model_file paths
-  std::string key_path;             ///< key path of the node, e.g. `loops[3]`
+  std::string file;                ///< name used in messages
+  std::filesystem::path base_dir;  ///< resolves relative model_file paths
+  std::string key_path;            ///< key path of the node, e.g. `loops[3]`
 };
 
 /// One controller mapping (index is its position, for the default id C<index>).

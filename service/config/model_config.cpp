@@ -27,13 +27,16 @@ DiscreteTransferFunction parse_channel(const ConfigNode& ch, double sample_time)
   const bool discrete = ch.has("num") || ch.has("den");
   const bool continuous = ch.has("num_s") || ch.has("den_s");
   if (discrete && continuous)
-    ch.fail("a channel is either discrete (num, den, delay) or continuous (num_s, den_s, delay or dead_time), not both");
+    ch.fail(
+        "a channel is either discrete (num, den, delay) or continuous (num_s, den_s, delay or dead_time), not both");
   if (!discrete && !continuous)
-    ch.fail("a channel needs num (discrete, in powers of z^-1) or num_s and den_s (continuous, in descending powers of s)");
+    ch.fail(
+        "a channel needs num (discrete, in powers of z^-1) or num_s and den_s (continuous, in descending powers of s)");
   int delay = 0;
   if (ch.has("delay")) delay = ch["delay"].as_int(0, max_delay_samples);
   if (discrete) {
-    if (ch.has("dead_time")) ch["dead_time"].fail("dead_time applies to continuous channels (num_s/den_s); use delay (samples)");
+    if (ch.has("dead_time"))
+      ch["dead_time"].fail("dead_time applies to continuous channels (num_s/den_s); use delay (samples)");
     DiscreteTransferFunction tf;
     tf.numerator = ch.required("num").as_polynomial();
     if (ch.has("den")) {
@@ -64,7 +67,8 @@ DiscreteTransferFunction parse_channel(const ConfigNode& ch, double sample_time)
       dt.fail(m.str());
     }
     if (whole > max_delay_samples)
-      dt.fail("dead_time is " + format_number(whole) + " samples, more than the limit of " + std::to_string(max_delay_samples));
+      dt.fail("dead_time is " + format_number(whole) + " samples, more than the limit of " +
+              std::to_string(max_delay_samples));
     delay = static_cast<int>(whole);
   }
   try {
@@ -99,7 +103,8 @@ void check_memory(const ConfigNode& node, int ny, int mu, int n) {
 /// circle (1/C filters the data and the predictor: an unstable 1/C would blow up).
 std::vector<Polynomial> parse_noise_model(const ConfigNode& node, int ny) {
   if (!node.is_sequence() || static_cast<int>(node.size()) != ny)
-    node.fail("expected one polynomial [1, c_1 .. c_nc] per output (ny = " + std::to_string(ny) + "), got " + node.describe());
+    node.fail("expected one polynomial [1, c_1 .. c_nc] per output (ny = " + std::to_string(ny) + "), got " +
+              node.describe());
   std::vector<Polynomial> out;
   for (std::size_t i = 0; i < node.size(); ++i) {
     const ConfigNode c = node.at(i);
@@ -126,7 +131,8 @@ Realization parse_realization(const ConfigNode& node, int ny, int nu) {
   r.d = node.required("d").as_matrix(ny, nu, "ny x nu (" + dims(ny, nu) + ")");
   for (const char* k : {"a", "b", "c", "d"})
     if (!node[k].as_matrix().allFinite()) node[k].fail("every entry must be finite");
-  if (r.d.cwiseAbs().maxCoeff() != 0.0) node["d"].fail("d must be zero: a sampled plant with its hold has no direct feedthrough");
+  if (r.d.cwiseAbs().maxCoeff() != 0.0)
+    node["d"].fail("d must be zero: a sampled plant with its hold has no direct feedthrough");
   return r;
 }
 
@@ -142,7 +148,8 @@ void parse_disturbance_blocks(const ConfigNode& node, int nd, ArmarkovModel& m) 
   }
   if (nd == 0) dm.fail("nd is 0 but measured-disturbance blocks are given; set nd to their number (columns)");
   if (!dm.is_sequence() || dm.size() == 0)
-    dm.fail("expected a list of the measured-disturbance Markov blocks Hd_0 .. Hd_{mu-1} (each ny x nd), got " + dm.describe());
+    dm.fail("expected a list of the measured-disturbance Markov blocks Hd_0 .. Hd_{mu-1} (each ny x nd), got " +
+            dm.describe());
   const int ny = m.ny();
   if (nd < 0) {
     nd = static_cast<int>(dm.at(0).as_matrix().cols());
@@ -155,8 +162,7 @@ void parse_disturbance_blocks(const ConfigNode& node, int nd, ArmarkovModel& m) 
   if (m.disturbance_markov_blocks.size() != m.markov_blocks.size())
     dm.fail("disturbance_markov has " + std::to_string(m.disturbance_markov_blocks.size()) + " blocks but markov has " +
             std::to_string(m.markov_blocks.size()) + " (both must number mu)");
-  if (m.n() > 0 && !di.defined())
-    node.required("disturbance_input");
+  if (m.n() > 0 && !di.defined()) node.required("disturbance_input");
   if (di.defined()) {
     m.disturbance_input_blocks = parse_blocks(di, ny, nd, yd, true, max_residual_order);
     if (m.disturbance_input_blocks.size() != m.input_blocks.size())
@@ -243,7 +249,8 @@ TransferMatrix parse_transfer_matrix(const ConfigNode& node, double sample_time)
     if (static_cast<int>(row.size()) != tm.nu)
       row.fail("row " + std::to_string(i + 1) + " has " + std::to_string(row.size()) + " channels but row 1 has " +
                std::to_string(tm.nu) + " (every row needs one channel per input)");
-    for (int j = 0; j < tm.nu; ++j) tm.channels.push_back(parse_channel(row.at(static_cast<std::size_t>(j)), sample_time));
+    for (int j = 0; j < tm.nu; ++j)
+      tm.channels.push_back(parse_channel(row.at(static_cast<std::size_t>(j)), sample_time));
   }
   return tm;
 }
@@ -281,7 +288,8 @@ int parse_residual_order(const ConfigNode& n_node, int n_min) {
     n_node.fail("expected an integer >= 0 or auto, got " + n_node.describe());
   const int n = n_node.as_int(0, max_residual_order);
   if (n < n_min)
-    n_node.fail("n = " + std::to_string(n) + " is too small for the exact conversion of this transfer function: it needs n >= " +
+    n_node.fail("n = " + std::to_string(n) +
+                " is too small for the exact conversion of this transfer function: it needs n >= " +
                 std::to_string(n_min) + " (or write n: auto)");
   return n;
 }
@@ -323,10 +331,13 @@ TransferMatrix parse_disturbance_paths(const ConfigNode& node, double sample_tim
   // One output: a channel per disturbance is a row; the general form is a row per output.
   TransferMatrix tm = parse_transfer_matrix(node, sample_time);
   if (tm.ny != ny)
-    node.fail("expected one row of channels per output (ny = " + std::to_string(ny) + "), one channel per measured "
-              "disturbance; got " + dims(tm.ny, tm.nu));
+    node.fail("expected one row of channels per output (ny = " + std::to_string(ny) +
+              "), one channel per measured "
+              "disturbance; got " +
+              dims(tm.ny, tm.nu));
   if (tm.nu > max_signals)
-    node.fail(std::to_string(tm.nu) + " measured disturbances; a model has at most " + std::to_string(max_signals) + " (the limit)");
+    node.fail(std::to_string(tm.nu) + " measured disturbances; a model has at most " + std::to_string(max_signals) +
+              " (the limit)");
   return tm;
 }
 
@@ -349,22 +360,25 @@ ModelConfig parse_model(const ConfigNode& node, double sample_time, const Transf
     mc.from_realization = node.has("use") && node["use"].as_enum({"armarkov", "realization"}) == "realization";
     for (const char* k : {"ar", "input", "ny", "nu", "mu", "n", "disturbance_markov", "disturbance_input"})
       if (node.has(k) && !(mc.from_realization && (std::string(k) == "mu" || std::string(k) == "n")))
-        node[k].fail(mc.from_realization ? "use: realization takes mu and n only; remove this key"
-                                         : "the model file fixes the model; remove this key (or use: realization with mu and n)");
+        node[k].fail(mc.from_realization
+                         ? "use: realization takes mu and n only; remove this key"
+                         : "the model file fixes the model; remove this key (or use: realization with mu and n)");
     mc.form = ModelForm::model_file;
     const ConfigNode f = node["model_file"];
     ModelFile file = load_model_file(f, sample_time, mc.model_file);
     if (node.has("disturbance_transfer_function") && !mc.from_realization)
       node["disturbance_transfer_function"].fail(
-          "the model file fixes the model (its disturbance blocks too); this key goes with use: realization or transfer_function");
+          "the model file fixes the model (its disturbance blocks too); this key goes with use: realization or "
+          "transfer_function");
     if (mc.from_realization && file.model.nd() > 0 && !node.has("disturbance_transfer_function"))
-      f.fail("model file " + mc.model_file + " has measured disturbances, which its realization does not carry: give their "
+      f.fail("model file " + mc.model_file +
+             " has measured disturbances, which its realization does not carry: give their "
              "paths as disturbance_transfer_function, or use the ARMarkov blocks (use: armarkov)");
     if (mc.from_realization) {
       mc.transfer_function = transfer_matrix(realization_of(f, file, mc.model_file));
       if (node.has("disturbance_transfer_function")) {
-        mc.disturbance_transfer_function = parse_disturbance_paths(node["disturbance_transfer_function"], sample_time,
-                                                                   mc.transfer_function.ny);
+        mc.disturbance_transfer_function =
+            parse_disturbance_paths(node["disturbance_transfer_function"], sample_time, mc.transfer_function.ny);
         mc.model = exact_armarkov(node, mc.transfer_function, f, &mc.disturbance_transfer_function);
       } else {
         mc.model = exact_armarkov(node, mc.transfer_function, f);
@@ -378,7 +392,8 @@ ModelConfig parse_model(const ConfigNode& node, double sample_time, const Transf
   if (node.has("markov")) {
     if (node.has("disturbance_transfer_function"))
       node["disturbance_transfer_function"].fail(
-          "this key belongs to the transfer_function form; the markov form gives disturbance_markov and disturbance_input");
+          "this key belongs to the transfer_function form; the markov form gives disturbance_markov and "
+          "disturbance_input");
     if (node.has("ny") != node.has("nu")) node.fail("give both ny and nu (or neither: then H_0's shape decides)");
     const int ny = node.has("ny") ? node["ny"].as_int(1, max_signals) : -1;
     const int nu = node.has("nu") ? node["nu"].as_int(1, max_signals) : -1;
@@ -388,8 +403,9 @@ ModelConfig parse_model(const ConfigNode& node, double sample_time, const Transf
   }
   for (const char* k : {"ar", "input", "ny", "nu", "disturbance_markov", "disturbance_input"})
     if (node.has(k))
-      node[k].fail("this key belongs to the markov form; a transfer_function model has mu and n (and "
-                   "disturbance_transfer_function for measured disturbances) only");
+      node[k].fail(
+          "this key belongs to the markov form; a transfer_function model has mu and n (and "
+          "disturbance_transfer_function for measured disturbances) only");
   mc.form = ModelForm::transfer_function;
   const ConfigNode tf = node["transfer_function"];
   if (tf.is_scalar() && tf.as_string() == "same_as_plant") {
@@ -399,8 +415,8 @@ ModelConfig parse_model(const ConfigNode& node, double sample_time, const Transf
     mc.transfer_function = parse_transfer_matrix(tf, sample_time);
   }
   if (mc.transfer_function.ny > max_signals || mc.transfer_function.nu > max_signals)
-    tf.fail("the transfer matrix is " + dims(mc.transfer_function.ny, mc.transfer_function.nu) + "; a model has at most " +
-            std::to_string(max_signals) + " outputs and inputs (the limit)");
+    tf.fail("the transfer matrix is " + dims(mc.transfer_function.ny, mc.transfer_function.nu) +
+            "; a model has at most " + std::to_string(max_signals) + " outputs and inputs (the limit)");
   if (node.has("disturbance_transfer_function")) {
     mc.disturbance_transfer_function =
         parse_disturbance_paths(node["disturbance_transfer_function"], sample_time, mc.transfer_function.ny);
@@ -445,11 +461,13 @@ std::optional<std::string> inert_signal(const ArmarkovModel& m) {
   for (const Matrix& b : m.input_blocks) effect += b.cwiseAbs();
   for (int j = 0; j < m.nu(); ++j)
     if (effect.col(j).maxCoeff() == 0.0)
-      return "input " + std::to_string(j + 1) + " moves no output (every Markov and input block entry of its column is 0): "
+      return "input " + std::to_string(j + 1) +
+             " moves no output (every Markov and input block entry of its column is 0): "
              "a zero-gain model, the controller would never move it";
   for (int i = 0; i < m.ny(); ++i)
     if (effect.row(i).maxCoeff() == 0.0)
-      return "output " + std::to_string(i + 1) + " responds to no input (every Markov and input block entry of its row is 0): "
+      return "output " + std::to_string(i + 1) +
+             " responds to no input (every Markov and input block entry of its row is 0): "
              "a zero-gain model, the controller could never steer it";
   return std::nullopt;
 }
@@ -547,7 +565,8 @@ std::string format_model_file(const ArmarkovModel& model, const ModelMetadata& m
   if (!md.disturbance_names.empty() && static_cast<int>(md.disturbance_names.size()) != model.nd())
     throw DesignError("write_model_file: disturbance_names needs nd = " + std::to_string(model.nd()) + " names");
   if (!md.noise_model.empty() && static_cast<int>(md.noise_model.size()) != model.ny())
-    throw DesignError("write_model_file: noise_model needs one C polynomial per output (ny = " + std::to_string(model.ny()) + ")");
+    throw DesignError(
+        "write_model_file: noise_model needs one C polynomial per output (ny = " + std::to_string(model.ny()) + ")");
   if (md.realization && (md.realization->c.rows() != model.ny() || md.realization->b.cols() != model.nu()))
     throw DesignError("write_model_file: the realization's C must have ny rows and B nu columns");
   std::ostringstream os;

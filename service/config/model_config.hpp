@@ -39,12 +39,13 @@ const char* to_string(ModelForm f);
 struct ModelConfig {
   ArmarkovModel model;
   ModelForm form = ModelForm::markov;
-  bool from_realization = false;     ///< model_file with `use: realization`: the model is its realization's exact ARMarkov form
+  bool from_realization =
+      false;  ///< model_file with `use: realization`: the model is its realization's exact ARMarkov form
   TransferMatrix transfer_function;  ///< the transfer matrix converted (form transfer_function only)
   /// The measured disturbances' paths (ny x nd) converted with it (disturbance_transfer_function; nd 0: none).
   TransferMatrix disturbance_transfer_function;
-  ModelMetadata metadata;            ///< from the model file (form model_file only); else empty
-  std::string model_file;            ///< resolved path (form model_file only)
+  ModelMetadata metadata;  ///< from the model file (form model_file only); else empty
+  std::string model_file;  ///< resolved path (form model_file only)
 };
 
 /// One channel, a single channel mapping (1x1), a list of channels (one row), or a list of rows

@@ -80,8 +80,9 @@ std::vector<sim::NoiseSpec> parse_noise(const ConfigNode& node, int ny) {
       if (s.denominator[0] == 0.0) n["den"].fail("the first denominator coefficient must be nonzero");
       const double radius = pole_radius(s.denominator);
       if (!(radius < 1.0))
-        n["den"].fail("the noise filter 1/den(z^-1) must be stable (poles inside the unit circle), its largest pole has |z| = " +
-                      format_number(radius));
+        n["den"].fail(
+            "the noise filter 1/den(z^-1) must be stable (poles inside the unit circle), its largest pole has |z| = " +
+            format_number(radius));
     }
     out.push_back(s);
   }
@@ -95,22 +96,28 @@ void parse_measured_disturbances(const ConfigNode& node, const ConfigNode& model
   auto& s = sc.scenario;
   const int nd = s.loop.model.nd();
   if (nd == 0)
-    node.fail("the model has no measured disturbances: give their blocks in the model (disturbance_transfer_function, "
-              "disturbance_markov or a model file with them)");
+    node.fail(
+        "the model has no measured disturbances: give their blocks in the model (disturbance_transfer_function, "
+        "disturbance_markov or a model file with them)");
   node.expect_keys({"transfer_function", "schedule", "csv", "columns"});
   if (node.has("transfer_function")) {
     s.disturbance_paths = parse_disturbance_paths(node["transfer_function"], sc.sample_time, s.plant.ny);
     if (s.disturbance_paths.nu != nd)
-      node["transfer_function"].fail("the plant's measured-disturbance paths have " + std::to_string(s.disturbance_paths.nu) +
-                                     " columns but the model has " + std::to_string(nd) + " measured disturbance(s)");
+      node["transfer_function"].fail("the plant's measured-disturbance paths have " +
+                                     std::to_string(s.disturbance_paths.nu) + " columns but the model has " +
+                                     std::to_string(nd) + " measured disturbance(s)");
   } else if (sc.model.disturbance_transfer_function.nu == nd) {
     s.disturbance_paths = sc.model.disturbance_transfer_function;  // the model's paths are the plant's
   } else {
-    node.fail("give the plant's measured-disturbance paths as transfer_function (the model's own are known only when "
-              "it is given with disturbance_transfer_function; line " + std::to_string(model.line()) + ")");
+    node.fail(
+        "give the plant's measured-disturbance paths as transfer_function (the model's own are known only when "
+        "it is given with disturbance_transfer_function; line " +
+        std::to_string(model.line()) + ")");
   }
-  if (node.has("schedule")) s.measured_disturbances = parse_disturbances(node["schedule"], nd, s.samples, "disturbance");
-  if (node.has("columns") && !node.has("csv")) node["columns"].fail("columns name the csv file's columns; give csv too");
+  if (node.has("schedule"))
+    s.measured_disturbances = parse_disturbances(node["schedule"], nd, s.samples, "disturbance");
+  if (node.has("columns") && !node.has("csv"))
+    node["columns"].fail("columns name the csv file's columns; give csv too");
   if (node.has("csv")) {
     const ConfigNode csv = node["csv"];
     std::filesystem::path p(csv.as_string());
@@ -128,7 +135,8 @@ void parse_measured_disturbances(const ConfigNode& node, const ConfigNode& model
       csv.fail(e.what());
     }
   }
-  if (!node.has("schedule") && !node.has("csv")) node.fail("give the disturbance's signal: schedule, csv (with columns), or both");
+  if (!node.has("schedule") && !node.has("csv"))
+    node.fail("give the disturbance's signal: schedule, csv (with columns), or both");
 }
 
 }  // namespace
@@ -144,13 +152,14 @@ sim::Schedule<double> parse_scalar_schedule(const ConfigNode& node, const char* 
 sim::Schedule<Vector> parse_vector_schedule(const ConfigNode& node, const char* value_key, int size,
                                             const std::string& what, long samples) {
   if (!is_schedule(node)) return sim::Schedule<Vector>{{{0L, node.as_vector(size, false, what)}}};
-  return walk_schedule<Vector>(node, value_key, samples, [&](const ConfigNode& v) { return v.as_vector(size, false, what); });
+  return walk_schedule<Vector>(node, value_key, samples,
+                               [&](const ConfigNode& v) { return v.as_vector(size, false, what); });
 }
 
 SimulationConfig parse_simulation(const ConfigNode& root) {
-  root.expect_keys({"description", "sample_time", "samples", "seed", "plant", "model", "controllers", "limits",
-                    "alpha", "failsafe", "setpoint", "disturbances", "noise", "u0", "cost_input_weight",
-                    "reference_preview", "measured_disturbances"});
+  root.expect_keys({"description", "sample_time", "samples", "seed", "plant", "model", "controllers", "limits", "alpha",
+                    "failsafe", "setpoint", "disturbances", "noise", "u0", "cost_input_weight", "reference_preview",
+                    "measured_disturbances"});
   SimulationConfig sc;
   sc.file = root.file();
   if (root.has("description")) sc.description = root["description"].as_string();
@@ -169,9 +178,10 @@ SimulationConfig parse_simulation(const ConfigNode& root) {
     for (int j = 0; j < s.plant.nu; ++j) {
       const Polynomial b = s.plant.channel(i, j).delayed_numerator();
       if (!b.empty() && b[0] != 0.0)
-        plant[plant.has("model_file") ? "model_file" : "transfer_function"].fail("channel (" + std::to_string(i + 1) + "," + std::to_string(j + 1) +
-                                        ") has direct feedthrough; the closed loop needs a strictly proper plant "
-                                        "(a sampled plant with its hold: add delay: 1 or a leading 0 in num)");
+        plant[plant.has("model_file") ? "model_file" : "transfer_function"].fail(
+            "channel (" + std::to_string(i + 1) + "," + std::to_string(j + 1) +
+            ") has direct feedthrough; the closed loop needs a strictly proper plant "
+            "(a sampled plant with its hold: add delay: 1 or a leading 0 in num)");
     }
 
   const ConfigNode model = root.required("model");
@@ -192,10 +202,12 @@ SimulationConfig parse_simulation(const ConfigNode& root) {
     s.alpha = parse_scalar_schedule(root["alpha"], "value", 0.0, 1.0, s.samples);
     bool nonzero = false;
     for (const auto& p : s.alpha.points) nonzero = nonzero || p.second != 0.0;
-    if (nonzero && s.loop.controllers.size() == 1) root["alpha"].fail("alpha blends two controllers; this simulation has one");
+    if (nonzero && s.loop.controllers.size() == 1)
+      root["alpha"].fail("alpha blends two controllers; this simulation has one");
   }
   if (root.has("failsafe")) {
-    if (s.loop.controllers.size() != 3) root["failsafe"].fail("failsafe needs three controllers (the third is the fail-safe)");
+    if (s.loop.controllers.size() != 3)
+      root["failsafe"].fail("failsafe needs three controllers (the third is the fail-safe)");
     s.failsafe = parse_scalar_schedule(root["failsafe"], "value", 0.0, 1.0, s.samples);
   }
   if (root.has("disturbances")) s.disturbances = parse_disturbances(root["disturbances"], ny, s.samples);

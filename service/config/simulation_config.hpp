@@ -12,11 +12,11 @@
 namespace armpc::config {
 
 struct SimulationConfig {
-  std::string file;           ///< the file it was read from
+  std::string file;  ///< the file it was read from
   std::string description;
-  double sample_time = 0.0;   ///< Ts
+  double sample_time = 0.0;          ///< Ts
   sim::ClosedLoopScenario scenario;  ///< validated; ready for run_closed_loop
-  ModelConfig model;          ///< how the controller model was given
+  ModelConfig model;                 ///< how the controller model was given
   /// lambda of the performance cost J (6.35): J = sum (r-y)'(r-y) + lambda u'u. Default 0.
   double cost_input_weight = 0.0;
 };

@@ -68,12 +68,9 @@ void write_csv(std::ostream& out, const std::vector<CsvColumn>& columns) {
       std::visit(
           [&](const auto& v) {
             using T = typename std::decay_t<decltype(v)>::value_type;
-            if constexpr (std::is_same_v<T, double>)
-              out << csv_number(v[i]);
-            else if constexpr (std::is_same_v<T, long>)
-              out << v[i];
-            else
-              out << csv_text(v[i]);
+            if constexpr (std::is_same_v<T, double>) out << csv_number(v[i]);
+            else if constexpr (std::is_same_v<T, long>) out << v[i];
+            else out << csv_text(v[i]);
           },
           columns[j].cells);
     }

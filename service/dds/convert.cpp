@@ -12,21 +12,23 @@ namespace armpc::dds {
 
 namespace {
 
-static_assert(sizeof(armpc_LoopId) == loop_id_max_length + 1, "messages.hpp and armpc.idl disagree on the loop id bound");
+static_assert(sizeof(armpc_LoopId) == loop_id_max_length + 1,
+              "messages.hpp and armpc.idl disagree on the loop id bound");
 static_assert(sizeof(armpc_Name) == name_max_length + 1, "messages.hpp and armpc.idl disagree on the name bound");
 static_assert(armpc_MAX_CONTROLLERS_PER_MOVE == max_controllers_per_move,
               "messages.hpp and armpc.idl disagree on controllers per move");
 static_assert(armpc_MAX_TREND_SIGNALS == static_cast<unsigned>(config::max_signals),
               "config/limits.hpp and armpc.idl disagree on the signals a Trend carries");
 static_assert(max_service_signals == static_cast<std::size_t>(config::max_signals) &&
-                  sizeof(armpc_Status::output_out_events) / sizeof(armpc_Status::output_out_events[0]) == max_service_signals,
+                  sizeof(armpc_Status::output_out_events) / sizeof(armpc_Status::output_out_events[0]) ==
+                      max_service_signals,
               "messages.hpp, config/limits.hpp and armpc.idl disagree on the signals Status accounts for");
 
 template <std::size_t N>
 void copy_bounded(const std::string& in, char (&out)[N], const char* field) {
   if (in.size() >= N) {
-    throw ConversionError(std::string(field) + " is " + std::to_string(in.size()) + " characters, the wire carries at most " +
-                          std::to_string(N - 1));
+    throw ConversionError(std::string(field) + " is " + std::to_string(in.size()) +
+                          " characters, the wire carries at most " + std::to_string(N - 1));
   }
   std::memcpy(out, in.data(), in.size());
   out[in.size()] = '\0';
@@ -60,8 +62,8 @@ const char* string_or_empty(const char* s) { return s == nullptr ? "" : s; }
 // A Trend vector within the IDL bound (sequence<double, MAX_TREND_SIGNALS>).
 void borrow_trend_signals(const std::vector<double>& in, dds_sequence_double& out, const char* field) {
   if (in.size() > armpc_MAX_TREND_SIGNALS)
-    throw ConversionError(std::string(field) + " has " + std::to_string(in.size()) + " entries, the wire carries at most " +
-                          std::to_string(armpc_MAX_TREND_SIGNALS));
+    throw ConversionError(std::string(field) + " has " + std::to_string(in.size()) +
+                          " entries, the wire carries at most " + std::to_string(armpc_MAX_TREND_SIGNALS));
   borrow_sequence(in, out);
 }
 
@@ -75,8 +77,8 @@ void assign_trend_signals(const dds_sequence_double& in, std::vector<double>& ou
 // A Move's or Trend's controllers fit the wire (sequence<ControllerSolve, 3>), before anything is written.
 void check_controllers(const std::vector<ControllerSolve>& in, const char* field) {
   if (in.size() > max_controllers_per_move)
-    throw ConversionError(std::string(field) + " has " + std::to_string(in.size()) + " entries, the wire carries at most " +
-                          std::to_string(max_controllers_per_move));
+    throw ConversionError(std::string(field) + " has " + std::to_string(in.size()) +
+                          " entries, the wire carries at most " + std::to_string(max_controllers_per_move));
 }
 
 // ControllerSolve differs in layout from its C counterpart: copied into `storage`, which the

@@ -37,9 +37,7 @@ class Topic : public Entity {
   // The filter of a client that serves one loop: readers created afterwards get only the
   // samples whose loop_id is `loop_id`. The string is read on Cyclone's receive threads, so it
   // must outlive the readers (and not change while they exist).
-  void set_loop_filter(const std::string& loop_id) {
-    set_filter(&same_loop, const_cast<std::string*>(&loop_id));
-  }
+  void set_loop_filter(const std::string& loop_id) { set_filter(&same_loop, const_cast<std::string*>(&loop_id)); }
 
  private:
   static bool same_loop(const void* sample, void* arg) {
@@ -178,8 +176,8 @@ template <class Wire>
 class Writer : public Entity {
  public:
   Writer(const Participant& participant, const Topic<Wire>& topic, const Qos& qos)
-      : Entity(check(dds_create_writer(participant.handle(), topic.handle(), qos.get(), nullptr),
-                     "dds_create_writer")) {}
+      : Entity(
+            check(dds_create_writer(participant.handle(), topic.handle(), qos.get(), nullptr), "dds_create_writer")) {}
 
   void write(const Wire& sample) { check(dds_write(handle_, &sample), "dds_write"); }
   // With an explicit DDS source timestamp (ns on the DDS clock).

@@ -52,7 +52,9 @@ dds_domainid_t Participant::domain_id() const {
 GuardCondition::GuardCondition(const Participant& owner)
     : Entity(check(dds_create_guardcondition(owner.handle()), "dds_create_guardcondition")) {}
 
-void GuardCondition::set(bool triggered) { check(dds_set_guardcondition(handle_, triggered), "dds_set_guardcondition"); }
+void GuardCondition::set(bool triggered) {
+  check(dds_set_guardcondition(handle_, triggered), "dds_set_guardcondition");
+}
 
 bool GuardCondition::triggered() const {
   bool value = false;
@@ -69,8 +71,7 @@ bool GuardCondition::take() {
 ReadCondition::ReadCondition(const Entity& reader, std::uint32_t mask)
     : Entity(check(dds_create_readcondition(reader.handle(), mask), "dds_create_readcondition")) {}
 
-WaitSet::WaitSet(const Participant& owner)
-    : Entity(check(dds_create_waitset(owner.handle()), "dds_create_waitset")) {}
+WaitSet::WaitSet(const Participant& owner) : Entity(check(dds_create_waitset(owner.handle()), "dds_create_waitset")) {}
 
 void WaitSet::attach(const Entity& condition, dds_attach_t token) {
   check(dds_waitset_attach(handle_, condition.handle(), token), "dds_waitset_attach");
@@ -86,16 +87,16 @@ WaitSet::Triggered WaitSet::wait(std::chrono::nanoseconds timeout) {
   const dds_return_t n = check(
       dds_waitset_wait(handle_, triggered_.data(), triggered_.size(), static_cast<dds_duration_t>(timeout.count())),
       "dds_waitset_wait");
-  return Triggered{triggered_.data(), static_cast<std::size_t>(n) < triggered_.size() ? static_cast<std::size_t>(n)
-                                                                                       : triggered_.size()};
+  return Triggered{triggered_.data(),
+                   static_cast<std::size_t>(n) < triggered_.size() ? static_cast<std::size_t>(n) : triggered_.size()};
 }
 
 WaitSet::Triggered WaitSet::wait_until(std::int64_t deadline_ns) {
-  const dds_return_t n = check(
-      dds_waitset_wait_until(handle_, triggered_.data(), triggered_.size(), static_cast<dds_time_t>(deadline_ns)),
-      "dds_waitset_wait_until");
-  return Triggered{triggered_.data(), static_cast<std::size_t>(n) < triggered_.size() ? static_cast<std::size_t>(n)
-                                                                                       : triggered_.size()};
+  const dds_return_t n =
+      check(dds_waitset_wait_until(handle_, triggered_.data(), triggered_.size(), static_cast<dds_time_t>(deadline_ns)),
+            "dds_waitset_wait_until");
+  return Triggered{triggered_.data(),
+                   static_cast<std::size_t>(n) < triggered_.size() ? static_cast<std::size_t>(n) : triggered_.size()};
 }
 
 std::string guid_hex(const dds_guid_t& guid) {

@@ -29,9 +29,7 @@ Qos reliable_keep_last(std::int32_t depth, dds_durability_kind_t durability) {
 
 Qos::Qos() : qos_(create_or_throw()) {}
 
-Qos::Qos(const Qos& other) : qos_(create_or_throw()) {
-  dds_copy_qos(qos_, other.qos_);
-}
+Qos::Qos(const Qos& other) : qos_(create_or_throw()) { dds_copy_qos(qos_, other.qos_); }
 
 Qos& Qos::operator=(const Qos& other) {
   if (this != &other) {
@@ -139,7 +137,9 @@ std::int64_t start_in(const std::optional<std::string>& text) {
 int standby_rank_of(const dds_qos_t* qos) { return rank_in(user_data_field(qos, "armpc-rank")); }
 int standby_rank_of(const std::string& user_data) { return rank_in(user_data_field(user_data, "armpc-rank")); }
 std::int64_t solo_start_of(const dds_qos_t* qos) { return start_in(user_data_field(qos, "armpc-started")); }
-std::int64_t solo_start_of(const std::string& user_data) { return start_in(user_data_field(user_data, "armpc-started")); }
+std::int64_t solo_start_of(const std::string& user_data) {
+  return start_in(user_data_field(user_data, "armpc-started"));
+}
 
 Qos move_tracking_qos(std::chrono::nanoseconds sampling_interval) {
   Qos q = move_qos(sampling_interval);

@@ -15,8 +15,7 @@ StatusCounter* self(void* arg) { return static_cast<StatusCounter*>(arg); }
 // total is the newer one.
 void raise_to(std::atomic<std::uint64_t>& total, std::uint64_t value) {
   std::uint64_t seen = total.load(std::memory_order_relaxed);
-  while (seen < value && !total.compare_exchange_weak(seen, value, std::memory_order_relaxed)) {
-  }
+  while (seen < value && !total.compare_exchange_weak(seen, value, std::memory_order_relaxed)) {}
 }
 
 // Stores a current count unless a callback has already stored a fresher one.
@@ -131,8 +130,7 @@ void StatusCounter::on_requested_deadline_missed(dds_entity_t, const dds_request
   raise_to(self(arg)->deadline_missed_, s.total_count);
 }
 
-void StatusCounter::on_offered_deadline_missed(dds_entity_t, const dds_offered_deadline_missed_status_t s,
-                                               void* arg) {
+void StatusCounter::on_offered_deadline_missed(dds_entity_t, const dds_offered_deadline_missed_status_t s, void* arg) {
   raise_to(self(arg)->deadline_missed_, s.total_count);
 }
 

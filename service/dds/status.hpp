@@ -16,16 +16,16 @@ namespace armpc::dds {
 // current values mirror Cyclone's current_count fields.
 struct StatusCounts {
   // readers
-  std::uint64_t deadline_missed = 0;        // requested deadline missed (reader) or offered (writer)
-  std::uint64_t liveliness_changes = 0;     // liveliness-changed callbacks (reader)
-  std::int32_t alive_writers = 0;           // writers currently alive for this reader
-  std::int32_t not_alive_writers = 0;       // writers currently known but not alive
+  std::uint64_t deadline_missed = 0;     // requested deadline missed (reader) or offered (writer)
+  std::uint64_t liveliness_changes = 0;  // liveliness-changed callbacks (reader)
+  std::int32_t alive_writers = 0;        // writers currently alive for this reader
+  std::int32_t not_alive_writers = 0;    // writers currently known but not alive
   std::uint64_t sample_lost = 0;
   std::uint64_t sample_rejected = 0;
-  std::int32_t matched_writers = 0;         // subscription matched, current
+  std::int32_t matched_writers = 0;  // subscription matched, current
   // writers
   std::uint64_t liveliness_lost = 0;
-  std::int32_t matched_readers = 0;         // publication matched, current
+  std::int32_t matched_readers = 0;  // publication matched, current
   // either
   std::uint64_t incompatible_qos = 0;
   std::uint32_t last_incompatible_policy = 0;  // DDS_*_QOS_POLICY_ID of the last mismatch

@@ -77,12 +77,14 @@ void certify_design(const config::LoopConfig& config, const LoopController& cont
   std::vector<Matrix> loops;
   std::string loop_error;
   try {
-    for (std::size_t i = 0; i < n; ++i) loops.push_back(design_closed_loop(controller.design().model, controller.controller(i)));
+    for (std::size_t i = 0; i < n; ++i)
+      loops.push_back(design_closed_loop(controller.design().model, controller.controller(i)));
   } catch (const std::exception& e) {
     loop_error = e.what();
     loops.resize(n);  // one (empty) entry per controller: each certificate says why
   }
-  LoopCertificates lc = cache ? cache->certify(loops, loop_error, options) : certify_controllers(loops, loop_error, options);
+  LoopCertificates lc =
+      cache ? cache->certify(loops, loop_error, options) : certify_controllers(loops, loop_error, options);
   pairs = std::move(lc.pairs);
   surface = std::move(lc.surface);
 }
@@ -95,7 +97,8 @@ LoopRuntime::LoopRuntime(const config::LoopConfig& config, CertificateCache* cac
   nu_ = full_->nu();
   nd_ = full_->nd();
   ts_ns_ = static_cast<std::int64_t>(std::llround(config_.sample_time * 1e9));
-  const double age = config_.timeouts.max_sample_age > 0.0 ? config_.timeouts.max_sample_age : 2.0 * config_.sample_time;
+  const double age =
+      config_.timeouts.max_sample_age > 0.0 ? config_.timeouts.max_sample_age : 2.0 * config_.sample_time;
   max_age_ns_ = static_cast<std::int64_t>(std::llround(age * 1e9));
   // A LoopConfig built in code may leave the range empty: unbounded.
   config::MeasurementRange& range = config_.measurement_range;
@@ -104,8 +107,9 @@ LoopRuntime::LoopRuntime(const config::LoopConfig& config, CertificateCache* cac
     range = config::MeasurementRange::unbounded(ny_, nu_);
   if (range.y_min.size() != ny_ || range.y_max.size() != ny_ || range.u_applied_min.size() != nu_ ||
       range.u_applied_max.size() != nu_)
-    throw config_error(config_, "measurement_range",
-                       "needs ny = " + std::to_string(ny_) + " output and nu = " + std::to_string(nu_) + " input entries");
+    throw config_error(
+        config_, "measurement_range",
+        "needs ny = " + std::to_string(ny_) + " output and nu = " + std::to_string(nu_) + " input entries");
 
   // Certificates of every controller pair (and of the three controllers' surface), at
   // configuration time.
@@ -134,8 +138,8 @@ LoopRuntime::LoopRuntime(const config::LoopConfig& config, CertificateCache* cac
         throw config_error(config_, "solver", std::string("the audit's Ipopt chain: ") + qp::to_string(e));
       audits_.push_back(std::move(a));
     }
-  const bool blends = surface_ ? (strictly_between(alpha1_) && alpha_ < 1.0) || strictly_between(alpha_)
-                               : strictly_between(alpha_);
+  const bool blends =
+      surface_ ? (strictly_between(alpha1_) && alpha_ < 1.0) || strictly_between(alpha_) : strictly_between(alpha_);
   if (blends && !blend_permitted(surface_, 0, 1)) {
     const PairCertificate* pc = blend_certificate(surface_, 0, 1);
     throw config_error(config_, "alpha",
@@ -151,9 +155,8 @@ LoopRuntime::LoopRuntime(const config::LoopConfig& config, CertificateCache* cac
       strictly_between(config_.supervisor.failsafe_alpha) && !blend_permitted(false, 0, 1))
     throw config_error(config_, "supervisor.failsafe_alpha",
                        "failsafe_alpha = " + std::to_string(config_.supervisor.failsafe_alpha) +
-                           " blends controllers whose pair is certified '" +
-                           to_string(certificate_of(0, 1)->level()) + "', certification.require is '" +
-                           to_string(config_.certification.require) + "'");
+                           " blends controllers whose pair is certified '" + to_string(certificate_of(0, 1)->level()) +
+                           "', certification.require is '" + to_string(config_.certification.require) + "'");
 
   // The configured reference until the first Setpoint sample (a LoopConfig built in code may
   // leave it empty: zero).
@@ -275,8 +278,13 @@ void LoopRuntime::controller_weights(double& alpha, double& failsafe) const {
   else if (lo == 1 && hi == 0) alpha = 1.0 - a;
   else if (lo == 0 && hi == 2) failsafe = a;
   else if (lo == 2 && hi == 0) failsafe = 1.0 - a;
-  else if (lo == 1 && hi == 2) { alpha = 1.0; failsafe = a; }
-  else if (lo == 2 && hi == 1) { alpha = 1.0; failsafe = 1.0 - a; }
+  else if (lo == 1 && hi == 2) {
+    alpha = 1.0;
+    failsafe = a;
+  } else if (lo == 2 && hi == 1) {
+    alpha = 1.0;
+    failsafe = 1.0 - a;
+  }
 }
 
 std::uint64_t LoopRuntime::measurement_seq_ceiling(std::int64_t now_ns) const {
@@ -311,8 +319,7 @@ Outcome LoopRuntime::reject(RejectReason reason, std::uint64_t seq, const std::s
   last_reason_ = reason;
   last_reject_seq_ = seq;
   last_error_ = why;
-  if (counts_as_missing && state_ == LoopState::running &&
-      ++consecutive_bad_ >= config_.timeouts.hold_after_missing) {
+  if (counts_as_missing && state_ == LoopState::running && ++consecutive_bad_ >= config_.timeouts.hold_after_missing) {
     set_state(LoopState::holding);
     reanchor_ = true;
   }
@@ -341,19 +348,22 @@ std::optional<Outcome> LoopRuntime::refusal(const MeasurementSample& m, std::int
   if (state_ == LoopState::faulted) return reject(RejectReason::not_permitted, m.seq, "loop is faulted", false);
   if (m.y.size() != static_cast<std::size_t>(ny_) || m.u_applied.size() != static_cast<std::size_t>(nu_))
     return reject(RejectReason::dimension, m.seq,
-                  "measurement has " + std::to_string(m.y.size()) + " outputs and " + std::to_string(m.u_applied.size()) +
-                      " applied inputs; the loop needs " + std::to_string(ny_) + " and " + std::to_string(nu_),
+                  "measurement has " + std::to_string(m.y.size()) + " outputs and " +
+                      std::to_string(m.u_applied.size()) + " applied inputs; the loop needs " + std::to_string(ny_) +
+                      " and " + std::to_string(nu_),
                   true);
   // The feed-forward's measured disturbances: exactly the model's number (none: empty).
   if (m.measured_disturbance.size() != static_cast<std::size_t>(nd_))
     return reject(RejectReason::dimension, m.seq,
                   "measurement for loop " + config_.loop_id + ": measured_disturbance has " +
-                      std::to_string(m.measured_disturbance.size()) + " values; the loop's model has " + std::to_string(nd_) +
-                      " measured disturbance(s)" + (nd_ ? fmt::format(" ({})", fmt::join(config_.disturbance_names, ", ")) : std::string()),
+                      std::to_string(m.measured_disturbance.size()) + " values; the loop's model has " +
+                      std::to_string(nd_) + " measured disturbance(s)" +
+                      (nd_ ? fmt::format(" ({})", fmt::join(config_.disturbance_names, ", ")) : std::string()),
                   true);
   if (!finite(m.measured_disturbance))
-    return reject(RejectReason::nonfinite, m.seq,
-                  "measurement for loop " + config_.loop_id + " carries a NaN or infinite value in measured_disturbance", true);
+    return reject(
+        RejectReason::nonfinite, m.seq,
+        "measurement for loop " + config_.loop_id + " carries a NaN or infinite value in measured_disturbance", true);
   if (!finite(m.u_applied))
     return reject(RejectReason::nonfinite, m.seq, "measurement carries a NaN or infinite value in u_applied", true);
   const config::MeasurementRange& range = config_.measurement_range;
@@ -376,8 +386,7 @@ std::optional<Outcome> LoopRuntime::refusal(const MeasurementSample& m, std::int
                                     : "; no reduced design for these outputs out of service (output_service)";
     return reject(reason, m.seq, "measurement " + why + because, true);
   }
-  if (m.quality == Quality::bad)
-    return reject(RejectReason::bad_quality, m.seq, "measurement quality is bad", true);
+  if (m.quality == Quality::bad) return reject(RejectReason::bad_quality, m.seq, "measurement quality is bad", true);
   // The loop's plant (config `plant`): only its Measurement writers feed the loop.
   if (!config_.plant.empty() && writer_plant != config_.plant)
     return refuse_writer(m.seq, writer,
@@ -395,7 +404,8 @@ std::optional<Outcome> LoopRuntime::refusal(const MeasurementSample& m, std::int
       return refuse_writer(m.seq, writer, "measurement from a second writer while the loop's writer is active");
   }
   if (!new_writer && m.seq == last_seq_)
-    return reject(RejectReason::duplicate, m.seq, "measurement seq " + std::to_string(m.seq) + " already answered", false);
+    return reject(RejectReason::duplicate, m.seq, "measurement seq " + std::to_string(m.seq) + " already answered",
+                  false);
   if (!new_writer && last_seq_ != 0 && m.seq > measurement_seq_ceiling(now_ns)) {
     // One implausible seq must not become the loop's last (every later sample would be
     // "reordered"): refused, unless the writer's counter really moved (seq_window.resync).
@@ -411,12 +421,14 @@ std::optional<Outcome> LoopRuntime::refusal(const MeasurementSample& m, std::int
   }
   if (!new_writer && m.seq < last_seq_)
     return reject(RejectReason::reordered, m.seq,
-                  "measurement seq " + std::to_string(m.seq) + " arrived after seq " + std::to_string(last_seq_), false);
+                  "measurement seq " + std::to_string(m.seq) + " arrived after seq " + std::to_string(last_seq_),
+                  false);
   const std::int64_t age = now_ns - m.source_stamp_ns;
   if (age > max_age_ns_ || age < -max_age_ns_)
     return reject(RejectReason::stale, m.seq,
-                  "measurement seq " + std::to_string(m.seq) + " is " + std::to_string(static_cast<double>(age) * 1e-9) +
-                      " s old; the limit is " + std::to_string(static_cast<double>(max_age_ns_) * 1e-9) + " s",
+                  "measurement seq " + std::to_string(m.seq) + " is " +
+                      std::to_string(static_cast<double>(age) * 1e-9) + " s old; the limit is " +
+                      std::to_string(static_cast<double>(max_age_ns_) * 1e-9) + " s",
                   true);
   return std::nullopt;
 }
@@ -432,9 +444,10 @@ void LoopRuntime::accept(const MeasurementSample& m, std::int64_t now_ns, std::u
     if (m.seq > 1 && m.seq - 1 <= config_.seq_window.measurement) counters_.samples_lost += m.seq - 1;
     if (admitted.new_writer) {  // a new plant connection: a new sequence and a gap
       reanchor_ = true;
-      spdlog::warn("loop {}: measurement writer {:x} takes the loop over from {:x} at seq {} (takeover rule: the loop "
-                   "was not running or its writer silent for hold_after_missing intervals)",
-                   config_.loop_id, writer, writer_, m.seq);
+      spdlog::warn(
+          "loop {}: measurement writer {:x} takes the loop over from {:x} at seq {} (takeover rule: the loop "
+          "was not running or its writer silent for hold_after_missing intervals)",
+          config_.loop_id, writer, writer_, m.seq);
     }
   } else if (admitted.resync) {
     spdlog::warn("loop {}: measurement seq re-synchronised from {} to {} ({} consecutive samples beyond the window)",
@@ -515,8 +528,11 @@ LoopRuntime::MoveGuard LoopRuntime::guard(const LoopMove& mv) {
   for (const auto& r : mv.reports) saturated = saturated || r.recovering;
   for (int j = 0; j < nu_; ++j) {
     const double du = outside ? du_(j) : mv.du(j), u = outside ? u_(j) : mv.u(j);
-    auto on = [](double v, double bound) { return std::isfinite(bound) && std::abs(v - bound) <= 1e-9 * (1.0 + std::abs(bound)); };
-    saturated = saturated || on(du, lim.du_min(j)) || on(du, lim.du_max(j)) || on(u, lim.u_min(j)) || on(u, lim.u_max(j));
+    auto on = [](double v, double bound) {
+      return std::isfinite(bound) && std::abs(v - bound) <= 1e-9 * (1.0 + std::abs(bound));
+    };
+    saturated =
+        saturated || on(du, lim.du_min(j)) || on(du, lim.du_max(j)) || on(u, lim.u_min(j)) || on(u, lim.u_max(j));
   }
   return result;
 }
@@ -535,7 +551,8 @@ Outcome LoopRuntime::on_measurement(const MeasurementSample& m, std::int64_t now
   const auto t0 = std::chrono::steady_clock::now();
   const LoopMove& mv = step(controller, m.seq);
   const MoveGuard guarded = guard(mv);
-  const auto solve_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count();
+  const auto solve_ns =
+      std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count();
   bool fallback = guarded.clipped;
   for (const auto& r : mv.reports) fallback = fallback || (r.constrained && r.stage == qp::Stage::clip);
   if (fallback) ++counters_.solver_fallbacks;
@@ -567,11 +584,12 @@ void LoopRuntime::audit_last_move() {
     const auto up = chain.last_u_prev();
     const auto& mine = chain.last_solution().dU;
     const auto& ipopt = audit.ipopt_solution().dU;
-    spdlog::warn("loop {}: audit of controller {} at seq {}: the chain's move ({}) and Ipopt's differ by {:.3g} "
-                 "(tolerance {:.3g}); q = [{}], u(k-1) = [{}], chain dU = [{}], Ipopt dU = [{}]",
-                 config_.loop_id, i, move_.seq, qp::to_string(r.chain_stage), r.max_difference,
-                 audit.options().tolerance, fmt::join(q.begin(), q.end(), ", "), fmt::join(up.begin(), up.end(), ", "),
-                 fmt::join(mine.begin(), mine.end(), ", "), fmt::join(ipopt.begin(), ipopt.end(), ", "));
+    spdlog::warn(
+        "loop {}: audit of controller {} at seq {}: the chain's move ({}) and Ipopt's differ by {:.3g} "
+        "(tolerance {:.3g}); q = [{}], u(k-1) = [{}], chain dU = [{}], Ipopt dU = [{}]",
+        config_.loop_id, i, move_.seq, qp::to_string(r.chain_stage), r.max_difference, audit.options().tolerance,
+        fmt::join(q.begin(), q.end(), ", "), fmt::join(up.begin(), up.end(), ", "),
+        fmt::join(mine.begin(), mine.end(), ", "), fmt::join(ipopt.begin(), ipopt.end(), ", "));
   }
 }
 
@@ -684,10 +702,10 @@ Outcome LoopRuntime::on_tuning(const TuningSample& t, std::int64_t now_ns, std::
     return reject(RejectReason::bad_alpha, t.seq, "tuning from " + t.requester + ": alpha and alpha1 must be in [0, 1]",
                   false);
   if (t.surface && n != 3)
-    return reject(RejectReason::bad_controller, t.seq,
-                  "tuning from " + t.requester + ": a tuning surface needs three controllers, the loop has " +
-                      std::to_string(n),
-                  false);
+    return reject(
+        RejectReason::bad_controller, t.seq,
+        "tuning from " + t.requester + ": a tuning surface needs three controllers, the loop has " + std::to_string(n),
+        false);
   if (!t.surface && n >= 2 &&
       (t.controller_low >= n || t.controller_high >= n || t.controller_low == t.controller_high))
     return reject(RejectReason::bad_controller, t.seq,
@@ -695,7 +713,8 @@ Outcome LoopRuntime::on_tuning(const TuningSample& t, std::int64_t now_ns, std::
                       std::to_string(t.controller_high) + ") is not two distinct controllers of " + std::to_string(n),
                   false);
   if (n == 1 && t.alpha != 0.0)
-    return reject(RejectReason::bad_alpha, t.seq, "tuning from " + t.requester + ": the loop has one controller", false);
+    return reject(RejectReason::bad_alpha, t.seq, "tuning from " + t.requester + ": the loop has one controller",
+                  false);
   if (t.seq == tuning_seq_)
     return reject(RejectReason::duplicate, t.seq, "tuning seq " + std::to_string(t.seq) + " already applied", false);
   if (t.seq > command_seq_ceiling(now_ns, config_.seq_window.tuning))
@@ -756,28 +775,32 @@ Outcome LoopRuntime::on_setpoint(const SetpointSample& s, std::int64_t now_ns) {
   if (trajectory && (s.trajectory_steps == 0 || s.trajectory_steps > max_trajectory_steps ||
                      s.r_trajectory.size() != std::size_t{s.trajectory_steps} * ny))
     return reject(RejectReason::dimension, s.seq,
-                  "setpoint seq " + std::to_string(s.seq) + ": r_trajectory has " + std::to_string(s.r_trajectory.size()) +
-                      " entries for trajectory_steps " + std::to_string(s.trajectory_steps) + "; it needs trajectory_steps x ny = " +
-                      std::to_string(ny_) + " entries, 1 <= trajectory_steps <= " + std::to_string(max_trajectory_steps),
+                  "setpoint seq " + std::to_string(s.seq) + ": r_trajectory has " +
+                      std::to_string(s.r_trajectory.size()) + " entries for trajectory_steps " +
+                      std::to_string(s.trajectory_steps) + "; it needs trajectory_steps x ny = " + std::to_string(ny_) +
+                      " entries, 1 <= trajectory_steps <= " + std::to_string(max_trajectory_steps),
                   false);
   if (!trajectory && s.r.size() != ny)
-    return reject(RejectReason::dimension, s.seq,
-                  "setpoint has " + std::to_string(s.r.size()) + " entries, the loop has " + std::to_string(ny_) +
-                      " outputs",
-                  false);
+    return reject(
+        RejectReason::dimension, s.seq,
+        "setpoint has " + std::to_string(s.r.size()) + " entries, the loop has " + std::to_string(ny_) + " outputs",
+        false);
   const std::vector<double>& values = trajectory ? s.r_trajectory : s.r;
   if (!finite(values))
     return reject(RejectReason::nonfinite, s.seq,
-                  std::string("setpoint carries a NaN or infinite value") + (trajectory ? " in r_trajectory" : ""), false);
+                  std::string("setpoint carries a NaN or infinite value") + (trajectory ? " in r_trajectory" : ""),
+                  false);
   // A reference the sensors cannot read is a mistake, not a target.
   const config::MeasurementRange& range = config_.measurement_range;
   std::vector<double> row(ny);
   for (std::size_t i = 0; i < values.size(); i += ny) {
     std::copy_n(values.begin() + static_cast<std::ptrdiff_t>(i), ny, row.begin());
-    const std::string violation = range_violation(trajectory ? "r_trajectory" : "r", row, range.y_min, range.y_max, config_.output_names);
+    const std::string violation =
+        range_violation(trajectory ? "r_trajectory" : "r", row, range.y_min, range.y_max, config_.output_names);
     if (!violation.empty())
       return reject(RejectReason::out_of_range, s.seq,
-                    "setpoint " + violation + (trajectory ? " at step " + std::to_string(i / ny + 1) : std::string()), false);
+                    "setpoint " + violation + (trajectory ? " at step " + std::to_string(i / ny + 1) : std::string()),
+                    false);
   }
   if (s.seq == setpoint_seq_)
     return reject(RejectReason::duplicate, s.seq, "setpoint seq " + std::to_string(s.seq) + " already applied", false);
@@ -787,10 +810,10 @@ Outcome LoopRuntime::on_setpoint(const SetpointSample& s, std::int64_t now_ns) {
                       config::format_number(config_.seq_window.setpoint) + " s ahead of the clock in us)",
                   false);
   if (s.seq < setpoint_seq_)
-    return reject(RejectReason::reordered, s.seq,
-                  "setpoint seq " + std::to_string(s.seq) + " is older than the applied seq " +
-                      std::to_string(setpoint_seq_),
-                  false);
+    return reject(
+        RejectReason::reordered, s.seq,
+        "setpoint seq " + std::to_string(s.seq) + " is older than the applied seq " + std::to_string(setpoint_seq_),
+        false);
   setpoint_seq_ = s.seq;
   // A trajectory's first row is the reference one sample ahead of the next measurement; until
   // then (and once it is used up) setpoint_ holds the row in force.
@@ -820,8 +843,8 @@ Outcome LoopRuntime::on_limits(const LimitsSample& s, std::int64_t now_ns) {
   MoveLimits in = operator_limits_;
   Vector y_min = full_->design().output_limits.y_min, y_max = full_->design().output_limits.y_max;
   const std::pair<const char*, const std::vector<double>*> fields[] = {{"du_min", &s.du_min}, {"du_max", &s.du_max},
-                                                                      {"u_min", &s.u_min},   {"u_max", &s.u_max},
-                                                                      {"y_min", &s.y_min},   {"y_max", &s.y_max}};
+                                                                       {"u_min", &s.u_min},   {"u_max", &s.u_max},
+                                                                       {"y_min", &s.y_min},   {"y_max", &s.y_max}};
   Vector* targets[] = {&in.du_min, &in.du_max, &in.u_min, &in.u_max, &y_min, &y_max};
   for (std::size_t f = 0; f < 6; ++f) {
     const std::vector<double>& v = *fields[f].second;
@@ -834,7 +857,8 @@ Outcome LoopRuntime::on_limits(const LimitsSample& s, std::int64_t now_ns) {
                     false);
     for (std::size_t i = 0; i < n; ++i) {
       if (std::isnan(v[i]))
-        return reject(RejectReason::nonfinite, s.seq, what + ": " + fields[f].first + "[" + std::to_string(i) + "] is NaN", false);
+        return reject(RejectReason::nonfinite, s.seq,
+                      what + ": " + fields[f].first + "[" + std::to_string(i) + "] is NaN", false);
       (*targets[f])(static_cast<Eigen::Index>(i)) = v[i];
     }
   }
@@ -853,14 +877,15 @@ Outcome LoopRuntime::on_limits(const LimitsSample& s, std::int64_t now_ns) {
   if (s.seq > command_seq_ceiling(now_ns, config_.seq_window.tuning))
     return reject(RejectReason::seq_jump, s.seq, what + " is beyond the seq window", false);
   if (s.seq < limits_seq_)
-    return reject(RejectReason::reordered, s.seq, what + " is older than the applied seq " + std::to_string(limits_seq_), false);
+    return reject(RejectReason::reordered, s.seq,
+                  what + " is older than the applied seq " + std::to_string(limits_seq_), false);
   // As at configuration: never command an input the plant's reports would then be refused for.
   const config::MeasurementRange& range = config_.measurement_range;
   for (int j = 0; j < nu_; ++j)
     if (in.u_min(j) < range.u_applied_min(j) || in.u_max(j) > range.u_applied_max(j))
       return reject(RejectReason::out_of_range, s.seq,
-                    what + ": [u_min, u_max] of input " + std::to_string(j + 1) +
-                        " leaves measurement_range [" + config::format_number(range.u_applied_min(j)) + ", " +
+                    what + ": [u_min, u_max] of input " + std::to_string(j + 1) + " leaves measurement_range [" +
+                        config::format_number(range.u_applied_min(j)) + ", " +
                         config::format_number(range.u_applied_max(j)) + "]",
                     false);
   if (const auto e = apply_limits(in, inputs_out, y_min, y_max)) {
@@ -925,17 +950,17 @@ Outcome LoopRuntime::on_weights(const LimitsSample& s, const std::string& what, 
   const std::string weights = "weights seq " + std::to_string(s.seq) + " from " + s.requester;
   if (!s.du_min.empty() || !s.du_max.empty() || !s.u_min.empty() || !s.u_max.empty() || !s.y_min.empty() ||
       !s.y_max.empty() || !s.input_in_service.empty())
-    return reject(RejectReason::dimension, s.seq, weights + ": a weight change carries no limits (send them in another sample)",
-                  false);
+    return reject(RejectReason::dimension, s.seq,
+                  weights + ": a weight change carries no limits (send them in another sample)", false);
   LoopDesign design = full_->design();
   if (s.weights_controller >= design.controllers.size())
     return reject(RejectReason::bad_controller, s.seq,
-                  weights + ": weights_controller " + std::to_string(s.weights_controller) + " is not one of the loop's " +
-                      std::to_string(design.controllers.size()) + " controllers",
+                  weights + ": weights_controller " + std::to_string(s.weights_controller) +
+                      " is not one of the loop's " + std::to_string(design.controllers.size()) + " controllers",
                   false);
   ControllerTuning& tuning = design.controllers[s.weights_controller];
   const std::pair<const char*, const std::vector<double>*> fields[] = {{"move_weight", &s.move_weight},
-                                                                      {"output_weight", &s.output_weight}};
+                                                                       {"output_weight", &s.output_weight}};
   Vector* targets[] = {&tuning.move_weight, &tuning.output_weight};
   const int sizes[] = {nu_, ny_};
   for (std::size_t f = 0; f < 2; ++f) {
@@ -943,14 +968,14 @@ Outcome LoopRuntime::on_weights(const LimitsSample& s, const std::string& what, 
     if (v.empty()) continue;
     if (v.size() != static_cast<std::size_t>(sizes[f]))
       return reject(RejectReason::dimension, s.seq,
-                    weights + ": " + fields[f].first + " has " + std::to_string(v.size()) + " entries, the loop needs " +
-                        std::to_string(sizes[f]) + " (or none: unchanged)",
+                    weights + ": " + fields[f].first + " has " + std::to_string(v.size()) +
+                        " entries, the loop needs " + std::to_string(sizes[f]) + " (or none: unchanged)",
                     false);
     for (std::size_t i = 0; i < v.size(); ++i)
       if (!std::isfinite(v[i]) || v[i] < 0.0)
         return reject(std::isfinite(v[i]) ? RejectReason::out_of_range : RejectReason::nonfinite, s.seq,
-                      weights + ": " + fields[f].first + "[" + std::to_string(i) + "] = " + config::format_number(v[i]) +
-                          " (a weight is finite and >= 0)",
+                      weights + ": " + fields[f].first + "[" + std::to_string(i) +
+                          "] = " + config::format_number(v[i]) + " (a weight is finite and >= 0)",
                       false);
     *targets[f] = Eigen::Map<const Vector>(v.data(), sizes[f]);
   }
@@ -958,13 +983,16 @@ Outcome LoopRuntime::on_weights(const LimitsSample& s, const std::string& what, 
   if (s.seq > command_seq_ceiling(now_ns, config_.seq_window.tuning))
     return reject(RejectReason::seq_jump, s.seq, what + " is beyond the seq window", false);
   if (s.seq < limits_seq_)
-    return reject(RejectReason::reordered, s.seq, what + " is older than the applied seq " + std::to_string(limits_seq_), false);
+    return reject(RejectReason::reordered, s.seq,
+                  what + " is older than the applied seq " + std::to_string(limits_seq_), false);
   limits_seq_ = s.seq;
   Redesign r;
   r.seq = s.seq;
   r.what = weights + ": controller '" + tuning.id + "'" +
-           (s.move_weight.empty() ? std::string() : " move_weight [" + fmt::format("{}", fmt::join(s.move_weight, ", ")) + "]") +
-           (s.output_weight.empty() ? std::string() : " output_weight [" + fmt::format("{}", fmt::join(s.output_weight, ", ")) + "]");
+           (s.move_weight.empty() ? std::string()
+                                  : " move_weight [" + fmt::format("{}", fmt::join(s.move_weight, ", ")) + "]") +
+           (s.output_weight.empty() ? std::string()
+                                    : " output_weight [" + fmt::format("{}", fmt::join(s.output_weight, ", ")) + "]");
   r.design = std::move(design);
   spdlog::info("loop {}: {}: designing and certifying it off the sampling thread", config_.loop_id, r.what);
   redesign_ = std::async(std::launch::async, &LoopRuntime::redesign, config_, std::move(r));
@@ -977,7 +1005,8 @@ LoopRuntime::Redesign LoopRuntime::redesign(config::LoopConfig config, Redesign 
     for (std::size_t i = 0; i < r.full->controllers(); ++i) {  // a hostile weight (1e300) must not reach a move
       const ControllerDesign& d = r.full->controller(i);
       if (!d.hessian().allFinite() || !d.gain_error().allFinite() || !d.gain_steady_state().allFinite())
-        throw DesignError("controller '" + d.tuning().id + "': the design with these weights is not finite (a weight too large)");
+        throw DesignError("controller '" + d.tuning().id +
+                          "': the design with these weights is not finite (a weight too large)");
     }
     certify_design(config, *r.full, nullptr, r.certificates, r.surface);  // a new design: nothing to share
     r.reduced = reduced_designs(*r.full, config.loop_id);
@@ -1021,7 +1050,10 @@ void LoopRuntime::swap_design(Redesign& r) {
       if (!(n == 3 && surface_) && c.low == std::min(a, b) && c.high == std::max(a, b)) pc = &c;
     const CertificateLevel level = pc ? pc->level() : CertificateLevel::none;
     if (level < config_.certification.require)
-      r.error = std::string("the new design's ") + (n == 1 ? "closed loop" : surface_ ? "tuning surface" : "controller pair") +
+      r.error = std::string("the new design's ") +
+                (n == 1     ? "closed loop"
+                 : surface_ ? "tuning surface"
+                            : "controller pair") +
                 " is certified '" + to_string(level) + "'" + (pc && !pc->error.empty() ? " (" + pc->error + ")" : "") +
                 " and the loop requires '" + to_string(config_.certification.require) + "'";
   }
@@ -1069,7 +1101,8 @@ std::uint32_t LoopRuntime::outputs_out_after(std::uint32_t bad) const {
   std::uint32_t out = bad;
   for (int o = 0; o < ny_; ++o) {
     const std::uint32_t bit = 1u << o;
-    if ((outputs_out_ & bit) && !(bad & bit) && good_run_[static_cast<std::size_t>(o)] + 1 < config_.output_service.return_after)
+    if ((outputs_out_ & bit) && !(bad & bit) &&
+        good_run_[static_cast<std::size_t>(o)] + 1 < config_.output_service.return_after)
       out |= bit;
   }
   return out;
@@ -1128,7 +1161,8 @@ const Vector& LoopRuntime::reference_for(std::uint64_t seq) {
   const Eigen::Index steps = full_->reference_steps();
   for (Eigen::Index t = 0; t < steps; ++t) {
     const std::uint64_t row = std::min<std::uint64_t>(offset + static_cast<std::uint64_t>(t), last);
-    for (int i = 0; i < ny_; ++i) preview_(t * ny_ + i) = trajectory_[row * static_cast<std::uint64_t>(ny_) + static_cast<std::uint64_t>(i)];
+    for (int i = 0; i < ny_; ++i)
+      preview_(t * ny_ + i) = trajectory_[row * static_cast<std::uint64_t>(ny_) + static_cast<std::uint64_t>(i)];
   }
   setpoint_ = preview_.head(ny_);
   if (offset >= last) trajectory_steps_ = 0;  // used up: its last row is the constant setpoint_ from now on
@@ -1141,8 +1175,7 @@ bool LoopRuntime::on_supervisor_lost(std::uint64_t writer, bool every_writer_los
   const std::size_t n = full_->controllers();
   const double alpha_before = alpha_;
   switch (config_.supervisor.on_liveliness_lost) {
-    case config::SupervisorLostAction::keep:
-      break;
+    case config::SupervisorLostAction::keep: break;
     case config::SupervisorLostAction::failsafe:
       // alpha 0 or 1 selects one controller; a blend was certified at configuration time.
       // A frozen-certified blend ramps there; a blend it cannot ramp from goes at once (the

@@ -62,9 +62,9 @@ enum class Outcome : std::uint8_t {
 struct PairCertificate {
   std::uint32_t low = 0, high = 1;
   bool surface = false;
-  Certificate certificate;  ///< index 0 is `low`, 1 is `high` (wire summary)
-  BlendStability stability; ///< level (switching, frozen, none), rho, method, alpha rate limit
-  std::string error;        ///< non-empty when the certificate could not be computed
+  Certificate certificate;   ///< index 0 is `low`, 1 is `high` (wire summary)
+  BlendStability stability;  ///< level (switching, frozen, none), rho, method, alpha rate limit
+  std::string error;         ///< non-empty when the certificate could not be computed
   CertificateLevel level() const { return error.empty() ? stability.level : CertificateLevel::none; }
 };
 
@@ -268,12 +268,12 @@ class LoopRuntime {
 
   LoopState state_ = LoopState::waiting;
   bool supervisor_hold_ = false;
-  bool reanchor_ = true;          // reset the controller on the next accepted measurement
-  std::uint64_t last_seq_ = 0;    // last accepted measurement seq
-  std::uint64_t writer_ = 0;      // writer of the last accepted measurement
-  std::uint64_t jump_seq_ = 0;    // last seq refused as a jump, and how many consecutive ones led to it
+  bool reanchor_ = true;        // reset the controller on the next accepted measurement
+  std::uint64_t last_seq_ = 0;  // last accepted measurement seq
+  std::uint64_t writer_ = 0;    // writer of the last accepted measurement
+  std::uint64_t jump_seq_ = 0;  // last seq refused as a jump, and how many consecutive ones led to it
   int jump_run_ = 0;
-  std::uint64_t tuning_seq_ = 0;  // last applied tuning seq
+  std::uint64_t tuning_seq_ = 0;     // last applied tuning seq
   std::uint64_t tuning_writer_ = 0;  // writer of the last applied tuning (the supervisor)
   std::uint64_t setpoint_seq_ = 0;
   std::uint64_t limits_seq_ = 0;
@@ -295,7 +295,7 @@ class LoopRuntime {
   Vector preview_;  // reference_steps() ny, sized at setup
 
   Vector y_, u_prev_, du_, u_, d_;  // workspaces sized at setup (d_: the measured disturbances)
-  Vector y_used_;  // the outputs the last accepted sample stepped with
+  Vector y_used_;                   // the outputs the last accepted sample stepped with
   StatusCounters counters_;
   RejectReason last_reason_ = RejectReason::none;
   std::uint64_t last_reject_seq_ = 0;
@@ -318,10 +318,10 @@ class LoopRuntime {
   StatusSample status_;
 
   std::vector<ReducedDesign> reduced_;
-  LoopController* active_ = nullptr;       // full_ or a reduced design
+  LoopController* active_ = nullptr;  // full_ or a reduced design
   std::uint32_t outputs_out_ = 0, inputs_out_ = 0;
   std::array<int, max_service_signals> good_run_{};  // consecutive good samples of an output out
-  MoveLimits operator_limits_;             // as the configuration or the last Limits set them
+  MoveLimits operator_limits_;                       // as the configuration or the last Limits set them
   std::array<std::uint64_t, max_service_signals> output_out_events_{}, output_out_samples_{}, input_out_events_{};
 
   std::future<Redesign> redesign_;  // valid while a weight change is being designed

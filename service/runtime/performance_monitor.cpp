@@ -56,9 +56,8 @@ const PerformanceSample& PerformanceMonitor::assess(std::int64_t now_ns) {
   error_ordered_.rightCols(next_) = error_.leftCols(next_);
   du_ordered_.leftCols(tail) = du_.rightCols(tail);
   du_ordered_.rightCols(next_) = du_.leftCols(next_);
-  const analysis::LoopAssessment a =
-      analysis::assess_loop(error_ordered_, du_ordered_, delays_, design_, low_, high_, alpha_, options_,
-                            interactor_ ? &*interactor_ : nullptr);
+  const analysis::LoopAssessment a = analysis::assess_loop(error_ordered_, du_ordered_, delays_, design_, low_, high_,
+                                                           alpha_, options_, interactor_ ? &*interactor_ : nullptr);
   PerformanceSample& s = sample_;
   ++s.seq;
   s.source_stamp_ns = now_ns;

@@ -41,11 +41,11 @@ class PerformanceMonitor {
   std::optional<analysis::UnitaryInteractor> interactor_;
   Eigen::Index window_ = 0;
   std::uint64_t every_ = 1;
-  Matrix error_, du_;                 // ring buffers, ny x window and nu x window
+  Matrix error_, du_;  // ring buffers, ny x window and nu x window
   Eigen::Index next_ = 0, filled_ = 0;
   std::uint64_t since_ = 0;
   std::uint64_t last_k_ = 0;
-  std::size_t low_ = 0, high_ = 0;    // the blend of the last recorded interval
+  std::size_t low_ = 0, high_ = 0;  // the blend of the last recorded interval
   double alpha_ = 0.0;
   bool surface_ = false;
   Matrix error_ordered_, du_ordered_;

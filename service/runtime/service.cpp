@@ -29,7 +29,8 @@ Validation ServiceOptions::validate() const {
   if (workers < 1 || workers > 256) return "workers must be in 1..256, got " + std::to_string(workers);
   if (status_period.count() <= 0) return std::string("status period must be > 0");
   if (liveliness_lease <= status_period)
-    return std::string("the liveliness lease must be longer than the status period (the status heartbeat keeps the writer alive)");
+    return std::string(
+        "the liveliness lease must be longer than the status period (the status heartbeat keeps the writer alive)");
   if (domain < -1 || domain > 230) return "domain must be in 0..230, got " + std::to_string(domain);
   if (gather.count() < 0 || gather > std::chrono::milliseconds(100))
     return "gather must be in 0..100 ms, got " + std::to_string(gather.count()) + " us";
@@ -135,11 +136,11 @@ class Worker {
       const double ts = rt.sample_time();
       auto it = std::find_if(move_writers_.begin(), move_writers_.end(), [&](const auto& w) { return w.first == ts; });
       if (it == move_writers_.end()) {
-        move_writers_.emplace_back(
-            ts, std::make_unique<dds::SampleWriter<MoveSample>>(
-                    participant, topics_.move,
-                    arbitrated ? dds::move_writer_qos(to_ns(ts), options.standby.effective_rank())
-                               : dds::solo_move_writer_qos(to_ns(ts), started_ns)));
+        move_writers_.emplace_back(ts,
+                                   std::make_unique<dds::SampleWriter<MoveSample>>(
+                                       participant, topics_.move,
+                                       arbitrated ? dds::move_writer_qos(to_ns(ts), options.standby.effective_rank())
+                                                  : dds::solo_move_writer_qos(to_ns(ts), started_ns)));
         it = move_writers_.end() - 1;
       }
       s.moves = it->second.get();
@@ -155,7 +156,8 @@ class Worker {
       s.guid = s.moves->writer().guid();
       s.trend.emplace(rt.loop_id(), rt.controller().ny(), rt.controller().nu(), rt.config().trend_decimation);
       if (rt.config().performance.window > 0) s.performance.emplace(rt.config());
-      s.conflict_window_ns = (static_cast<std::int64_t>(rt.config().timeouts.hold_after_missing) + 1) * to_ns(ts).count();
+      s.conflict_window_ns =
+          (static_cast<std::int64_t>(rt.config().timeouts.hold_after_missing) + 1) * to_ns(ts).count();
       slot_of_[i] = slots_.size();
       slots_.push_back(s);
       tick_ns_ = std::min<std::int64_t>(tick_ns_, to_ns(ts).count() / 2);
@@ -163,7 +165,8 @@ class Worker {
     tick_ns_ = std::max<std::int64_t>(tick_ns_, 10'000'000);  // 10 ms
     if (slots_.size() >= options.gather_min_loops) {
       gather_ns_ = std::chrono::nanoseconds(options.gather).count();
-      for (const Slot& s : slots_) gather_ns_ = std::min<std::int64_t>(gather_ns_, to_ns(s.loop->sample_time()).count() / 100);
+      for (const Slot& s : slots_)
+        gather_ns_ = std::min<std::int64_t>(gather_ns_, to_ns(s.loop->sample_time()).count() / 100);
     }
     // The Status writer names this worker's Measurement reader and Move writers (USER_DATA
     // "armpc-endpoints=GUID GUID.."): a plant waits until its Measurement writer is matched with
@@ -198,7 +201,8 @@ class Worker {
       publish_status(slots_[i], now);
       // Heartbeats spread over the period: a tick publishes its share, not every loop's at once
       // (5,000 Status writes in one wake-up would hold up that many measurements' answers).
-      slots_[i].last_status_ns = now - period_ns * static_cast<std::int64_t>(i) / static_cast<std::int64_t>(slots_.size());
+      slots_[i].last_status_ns =
+          now - period_ns * static_cast<std::int64_t>(i) / static_cast<std::int64_t>(slots_.size());
     }
     flush();
     std::int64_t next_tick = now + tick_ns_;
@@ -207,20 +211,19 @@ class Worker {
       waitset_.wait_until(std::min(next_tick, next_answer_deadline()));
       if (stop_.triggered()) break;
       last_wake_ns_.store(dds::now_ns(), std::memory_order_relaxed);
-      tunings_->take_each([&](const TuningSample& t, const dds_sample_info_t& info) {
-        on_tuning(t, info.publication_handle);
-      });
+      tunings_->take_each(
+          [&](const TuningSample& t, const dds_sample_info_t& info) { on_tuning(t, info.publication_handle); });
       check_tuning_liveliness();
       setpoints_->take_each([&](const SetpointSample& sp, const dds_sample_info_t&) { on_setpoint(sp); });
       limits_->take_each([&](const LimitsSample& l, const dds_sample_info_t&) { on_limits(l); });
       // Other services' answers before our measurements: a held move they answered is dropped.
       if (peer_moves_)
-        peer_moves_->take_each([&](const MoveSample& mv, const dds_sample_info_t& info) {
-          on_peer_move(mv, info.publication_handle);
-        });
-      const dds::TakeCount taken = measurements_->take_each([&](const MeasurementSample& m, const dds_sample_info_t& info) {
-        on_measurement(m, info.publication_handle, info.instance_handle);
-      });
+        peer_moves_->take_each(
+            [&](const MoveSample& mv, const dds_sample_info_t& info) { on_peer_move(mv, info.publication_handle); });
+      const dds::TakeCount taken =
+          measurements_->take_each([&](const MeasurementSample& m, const dds_sample_info_t& info) {
+            on_measurement(m, info.publication_handle, info.instance_handle);
+          });
       now = dds::now_ns();
       if (peer_statuses_) {
         answer_unanswered(now);
@@ -234,7 +237,8 @@ class Worker {
             LoopRuntime& rt = *slots_[i].loop;
             if (rt.state() != LoopState::running) continue;
             rt.add_deadline_missed(n);
-            spdlog::warn("loop {}: measurement deadline missed ({} in total)", rt.loop_id(), rt.counters().deadline_missed);
+            spdlog::warn("loop {}: measurement deadline missed ({} in total)", rt.loop_id(),
+                         rt.counters().deadline_missed);
           }
         for (Slot& s : slots_) {
           if (s.performance && s.performance->due()) publish_performance(s, now);
@@ -260,13 +264,13 @@ class Worker {
     dds::SampleWriter<MoveSample>* moves = nullptr;
     std::int64_t last_status_ns = 0;
     bool status_written = false;
-    bool status_silent = false;  // tracking while another service answers: its Status unregistered
-    std::optional<TrendRecorder> trend;  // sized at setup
+    bool status_silent = false;                     // tracking while another service answers: its Status unregistered
+    std::optional<TrendRecorder> trend;             // sized at setup
     std::optional<PerformanceMonitor> performance;  // performance.window > 0
-    bool performance_failing = false;    // the last assessment failed (logged once)
+    bool performance_failing = false;               // the last assessment failed (logged once)
     // Hot standby only:
     std::optional<LoopArbiter> arbiter;
-    MoveSample held;  // the move held while tracking (a copy: the runtime's is overwritten next step)
+    MoveSample held;    // the move held while tracking (a copy: the runtime's is overwritten next step)
     dds_guid_t guid{};  // of this loop's Move writer (rule 4 tie-break, solo conflicts)
     // Solo only: another service's Moves of this loop (a conflict) and whether this one refuses.
     std::int64_t conflict_window_ns = 0;
@@ -282,7 +286,7 @@ class Worker {
   };
   // What discovery says about another service's Move writer.
   struct PeerWriter {
-    int rank = -1;  // -1: none announced (a solo service)
+    int rank = -1;                 // -1: none announced (a solo service)
     std::int64_t started_ns = -1;  // a solo service's start; -1: none announced
     dds_guid_t guid{};
   };
@@ -383,8 +387,9 @@ class Worker {
     try {
       const auto started = std::chrono::steady_clock::now();
       const PerformanceSample& p = s.performance->assess(now);
-      const bool finite = std::isfinite(p.var_y) && std::isfinite(p.var_du) && std::isfinite(p.lqg_log_distance) &&
-                          std::all_of(p.harris_index.begin(), p.harris_index.end(), [](double v) { return std::isfinite(v); });
+      const bool finite =
+          std::isfinite(p.var_y) && std::isfinite(p.var_du) && std::isfinite(p.lqg_log_distance) &&
+          std::all_of(p.harris_index.begin(), p.harris_index.end(), [](double v) { return std::isfinite(v); });
       if (!finite) throw DesignError("an index is not finite");
       performances_->write(p);
       s.performance_failing = false;
@@ -413,10 +418,11 @@ class Worker {
   }
 
   void log_unanswered_in_grace(const Slot& s, std::uint64_t seq, std::int64_t now) {
-    spdlog::warn("loop {}: seq {} unanswered by any service seen so far; no takeover in the first {} ms after the "
-                 "start ({} ms left: another service may answer that discovery has not shown yet)",
-                 s.loop->loop_id(), seq, options_.standby.effective_discovery_grace().count(),
-                 (s.arbiter->takeover_not_before_ns() - now) / 1'000'000);
+    spdlog::warn(
+        "loop {}: seq {} unanswered by any service seen so far; no takeover in the first {} ms after the "
+        "start ({} ms left: another service may answer that discovery has not shown yet)",
+        s.loop->loop_id(), seq, options_.standby.effective_discovery_grace().count(),
+        (s.arbiter->takeover_not_before_ns() - now) / 1'000'000);
   }
 
   // Held moves whose wait is over without another service's answer: publish them, take over
@@ -448,9 +454,10 @@ class Worker {
         if (!s || !s->arbiter || s->arbiter->answering()) continue;
         s->arbiter->on_peers_lost();
         if (s->status_silent) {
-          spdlog::warn("loop {}: no other service's Status writer is alive (liveliness lost); this one publishes "
-                       "the loop's Status again",
-                       s->loop->loop_id());
+          spdlog::warn(
+              "loop {}: no other service's Status writer is alive (liveliness lost); this one publishes "
+              "the loop's Status again",
+              s->loop->loop_id());
           publish_status(*s, now);
         }
       }
@@ -478,15 +485,14 @@ class Worker {
 
   // An undiscovered peer is treated as preferred.
   const PeerWriter& peer_writer(dds_instance_handle_t handle) {
-    return discovered(peers_, unknown_peer_, peer_moves_->reader().handle(), handle,
-                      [](const dds::MatchedWriter& w, PeerWriter& p) {
-                        p.rank = dds::standby_rank_of(w.user_data);
-                        p.started_ns = dds::solo_start_of(w.user_data);
-                        p.guid = w.guid;
-                        spdlog::info("another service's Move writer: rank {} ({})",
-                                     p.rank < 0 ? std::string("none (solo)") : std::to_string(p.rank),
-                                     dds::guid_hex(p.guid));
-                      });
+    return discovered(
+        peers_, unknown_peer_, peer_moves_->reader().handle(), handle, [](const dds::MatchedWriter& w, PeerWriter& p) {
+          p.rank = dds::standby_rank_of(w.user_data);
+          p.started_ns = dds::solo_start_of(w.user_data);
+          p.guid = w.guid;
+          spdlog::info("another service's Move writer: rank {} ({})",
+                       p.rank < 0 ? std::string("none (solo)") : std::to_string(p.rank), dds::guid_hex(p.guid));
+        });
   }
 
   // Solo: another service answers this loop too. The one started later (equal starts: the
@@ -494,16 +500,17 @@ class Worker {
   void on_conflicting_move(Slot& s, const MoveSample& mv, const PeerWriter& peer, std::int64_t now) {
     const bool first = s.last_conflict_ns == 0;
     s.last_conflict_ns = now;
-    const bool peer_first = peer.started_ns >= 0 &&
-                            (peer.started_ns < started_ns_ ||
-                             (peer.started_ns == started_ns_ && std::memcmp(peer.guid.v, s.guid.v, sizeof peer.guid.v) < 0));
+    const bool peer_first =
+        peer.started_ns >= 0 &&
+        (peer.started_ns < started_ns_ ||
+         (peer.started_ns == started_ns_ && std::memcmp(peer.guid.v, s.guid.v, sizeof peer.guid.v) < 0));
     if (!first && peer_first == s.refusing) return;
     s.refusing = peer_first;
     const std::string why =
         "MOVE WRITER CONFLICT: another service (Move writer " + dds::guid_hex(peer.guid) + ", " +
-        (peer.started_ns >= 0 ? "solo, started " + std::to_string((started_ns_ - peer.started_ns) / 1'000'000) +
-                                    " ms before this one"
-                              : std::string(peer.rank >= 0 ? "arbitrated" : "not yet discovered")) +
+        (peer.started_ns >= 0
+             ? "solo, started " + std::to_string((started_ns_ - peer.started_ns) / 1'000'000) + " ms before this one"
+             : std::string(peer.rank >= 0 ? "arbitrated" : "not yet discovered")) +
         ") answered seq " + std::to_string(mv.seq) + "; " +
         (peer_first ? "this service refuses to answer the loop while it does"
                     : "this service started first and answers; the other must refuse");
@@ -555,7 +562,8 @@ class Worker {
                         // A peer's name is hostile text: kept when it is an identifier (a configured
                         // plant always is), else only shown escaped in Status.refused_writer.
                         const std::string name = dds::user_data_field(m.user_data, "armpc-plant").value_or("");
-                        w.plant = name.empty() || config::is_identifier(name) ? name : "invalid:" + config::escaped(name, 40);
+                        w.plant =
+                            name.empty() || config::is_identifier(name) ? name : "invalid:" + config::escaped(name, 40);
                       });
   }
 
@@ -568,8 +576,9 @@ class Worker {
     std::uint64_t left_out = 0;
     if (throttled && !s.reject_log[static_cast<std::size_t>(rt.last_reject_reason())].allow(dds::now_ns(), left_out))
       return;
-    spdlog::log(level, "loop {}: {} {}{}", rt.loop_id(), what, describe(rt.last_reject_reason(), seq, rt.last_error()),
-                left_out ? fmt::format(" ({} more refusals of this kind since the last line)", left_out) : std::string());
+    spdlog::log(
+        level, "loop {}: {} {}{}", rt.loop_id(), what, describe(rt.last_reject_reason(), seq, rt.last_error()),
+        left_out ? fmt::format(" ({} more refusals of this kind since the last line)", left_out) : std::string());
   }
 
   void on_measurement(const MeasurementSample& m, std::uint64_t writer, dds_instance_handle_t instance) {
@@ -623,7 +632,8 @@ class Worker {
     const std::int64_t now = dds::now_ns();
     Slot* s = slot(t.loop_id);
     if (!s) {
-      on_unknown(t.loop_id, t.seq, ("tuning from '" + config::escaped(t.requester) + "'").c_str(), UnknownKind::tuning, now);
+      on_unknown(t.loop_id, t.seq, ("tuning from '" + config::escaped(t.requester) + "'").c_str(), UnknownKind::tuning,
+                 now);
       return;
     }
     if (s->loop->on_tuning(t, now, writer) == Outcome::rejected) log_reject(*s, t.seq, "tuning", false);
@@ -650,7 +660,8 @@ class Worker {
                    st.alive_count);
       for (Slot& s : slots_)
         if (s.loop->on_supervisor_ended(st.last_publication_handle))
-          spdlog::info("loop {}: supervisor '{}' ended; the loop keeps its tuning", s.loop->loop_id(), s.loop->requester());
+          spdlog::info("loop {}: supervisor '{}' ended; the loop keeps its tuning", s.loop->loop_id(),
+                       s.loop->requester());
     }
   }
 
@@ -699,9 +710,10 @@ class Worker {
         ++unknown_overflow_;
         std::uint64_t left_out = 0;
         if (overflow_log_.allow(now, left_out))
-          spdlog::warn("{} for unknown loop '{}' (seq {}); {} unknown ids seen, not tracking more ({} such samples not "
-                       "logged since the last line)",
-                       what, loop_id, seq, unknown_.size() + unknown_overflow_, left_out);
+          spdlog::warn(
+              "{} for unknown loop '{}' (seq {}); {} unknown ids seen, not tracking more ({} such samples not "
+              "logged since the last line)",
+              what, loop_id, seq, unknown_.size() + unknown_overflow_, left_out);
         return;
       }
       it = unknown_.emplace(loop_id, UnknownLoop{}).first;
@@ -771,7 +783,7 @@ class Worker {
   dds::GuardCondition stop_;
   dds::WaitSet waitset_;
   std::int64_t tick_ns_ = 0;
-  std::int64_t gather_ns_ = 0;  // 0: wake for every sample
+  std::int64_t gather_ns_ = 0;                 // 0: wake for every sample
   std::atomic<std::int64_t> last_wake_ns_{0};  // 0 until run() has entered its loop
 };
 

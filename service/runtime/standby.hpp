@@ -98,11 +98,11 @@ struct MeasurementId {
 };
 
 struct ArbiterCounters {
-  std::uint64_t takeovers = 0;   ///< tracking -> answering (an answer was missing)
-  std::uint64_t yields = 0;      ///< answering -> tracking (a preferred service answers too)
-  std::uint64_t held = 0;        ///< moves held while tracking
-  std::uint64_t answered_by_peer = 0;  ///< held moves dropped because another service answered
-  std::uint64_t superseded = 0;  ///< held moves dropped because the next measurement came first
+  std::uint64_t takeovers = 0;            ///< tracking -> answering (an answer was missing)
+  std::uint64_t yields = 0;               ///< answering -> tracking (a preferred service answers too)
+  std::uint64_t held = 0;                 ///< moves held while tracking
+  std::uint64_t answered_by_peer = 0;     ///< held moves dropped because another service answered
+  std::uint64_t superseded = 0;           ///< held moves dropped because the next measurement came first
   std::uint64_t unanswered_in_grace = 0;  ///< held moves nobody answered, dropped in the discovery grace
 };
 

@@ -39,9 +39,9 @@ void SystemdNotifier::run() {
   while (service_.oldest_worker_wake_ns() == 0)
     if (stopped_within(std::chrono::milliseconds(5))) return;
   sd_notifyf(0, "READY=1\nSTATUS=%zu worker(s) answering", service_.workers());
-  spdlog::info("systemd: READY=1 sent{}", watchdog_.count() > 0
-                                             ? " (watchdog pings every " + std::to_string(watchdog_.count() / 2000) + " ms)"
-                                             : std::string());
+  spdlog::info("systemd: READY=1 sent{}",
+               watchdog_.count() > 0 ? " (watchdog pings every " + std::to_string(watchdog_.count() / 2000) + " ms)"
+                                     : std::string());
   if (watchdog_.count() == 0) return;
   const std::chrono::microseconds half = watchdog_ / 2;
   const std::int64_t half_ns = std::chrono::nanoseconds(half).count();

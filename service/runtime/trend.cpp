@@ -28,14 +28,16 @@ const TrendSample* TrendRecorder::on_answer(const MeasurementSample& measurement
   t.k = move.seq;
   // Sizes were fixed at construction from the loop's ny and nu, which every accepted
   // measurement and every move have: copy within them (never a reallocation).
-  std::copy_n(setpoint.data(), std::min<std::size_t>(t.r.size(), static_cast<std::size_t>(setpoint.size())), t.r.begin());
+  std::copy_n(setpoint.data(), std::min<std::size_t>(t.r.size(), static_cast<std::size_t>(setpoint.size())),
+              t.r.begin());
   std::copy_n(measurement.y.begin(), std::min(t.y.size(), measurement.y.size()), t.y.begin());
   std::copy_n(move.u.begin(), std::min(t.u.size(), move.u.size()), t.u.begin());
   std::copy_n(move.du.begin(), std::min(t.du.size(), move.du.size()), t.du.begin());
   t.alpha = move.alpha;
   t.alpha1 = move.alpha1;
   t.controllers.assign(move.controllers.begin(),
-                       move.controllers.begin() + static_cast<std::ptrdiff_t>(std::min(move.controllers.size(), max_controllers_per_move)));
+                       move.controllers.begin() +
+                           static_cast<std::ptrdiff_t>(std::min(move.controllers.size(), max_controllers_per_move)));
   t.state = move.state;
   return &t;
 }

@@ -156,7 +156,7 @@ struct SetpointSample {
   std::uint64_t seq = 0;
   std::int64_t source_stamp_ns = 0;
   std::vector<double> r;
-  std::vector<double> r_trajectory;  // step-major, trajectory_steps * ny values
+  std::vector<double> r_trajectory;    // step-major, trajectory_steps * ny values
   std::uint32_t trajectory_steps = 0;  // 0: constant reference r
 };
 
@@ -299,11 +299,11 @@ struct TrendSample {
   std::string loop_id;
   std::uint64_t seq = 0;  // per loop, +1 per Trend sample
   std::int64_t source_stamp_ns = 0;
-  std::uint64_t k = 0;    // seq of the measurement and Move of the interval
-  std::vector<double> r;  // ny
-  std::vector<double> y;  // ny
-  std::vector<double> u;  // nu
-  std::vector<double> du; // nu
+  std::uint64_t k = 0;     // seq of the measurement and Move of the interval
+  std::vector<double> r;   // ny
+  std::vector<double> y;   // ny
+  std::vector<double> u;   // nu
+  std::vector<double> du;  // nu
   double alpha = 0.0;
   double alpha1 = 0.0;
   std::vector<ControllerSolve> controllers;  // at most max_controllers_per_move
@@ -318,7 +318,8 @@ struct PerformanceSample {
   std::uint32_t window = 0;
   std::vector<double> harris_index;       // ny
   std::vector<double> harris_half_width;  // ny
-  bool harris_multivariable = false;      // the multivariable index below is computed (ny > 1, window >= ny x the per-output minimum)
+  bool harris_multivariable =
+      false;  // the multivariable index below is computed (ny > 1, window >= ny x the per-output minimum)
   double harris_multivariable_index = 0.0;
   double var_y = 0.0, var_du = 0.0;
   double lqg_log_distance = 0.0, lqg_variance_ratio = 0.0;

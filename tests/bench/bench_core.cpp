@@ -41,9 +41,7 @@ using namespace armpc;
 
 namespace {
 
-TransferMatrix thesis_siso() {
-  return TransferMatrix{1, 1, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0)}};
-}
+TransferMatrix thesis_siso() { return TransferMatrix{1, 1, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0)}}; }
 
 using armpc::test::wood_berry;
 
@@ -222,8 +220,7 @@ void BM_RlsUpdate2x2(benchmark::State& state) {
   const ident::LeastSquaresOptions o = ls_options_2x2();
   const ident::Regression reg = ident::build_regression(rec.y.leftCols(1000), rec.u.leftCols(1000), o.regressor);
   const ident::Regression all = ident::build_regression(rec.y, rec.u, o.regressor);
-  ident::RecursiveLeastSquares rls =
-      ident::RecursiveLeastSquares::from_batch(ident::solve_regression(reg, o), {0.999});
+  ident::RecursiveLeastSquares rls = ident::RecursiveLeastSquares::from_batch(ident::solve_regression(reg, o), {0.999});
   Eigen::Index row = reg.regressors.rows();
   for (auto _ : state) {
     if (row >= all.regressors.rows()) row = reg.regressors.rows();
@@ -236,7 +233,8 @@ void BM_RlsUpdate2x2(benchmark::State& state) {
 
 double percentile(std::vector<double> v, double p) {
   std::sort(v.begin(), v.end());
-  const std::size_t i = std::min(v.size() - 1, static_cast<std::size_t>(std::ceil(p * static_cast<double>(v.size()))) - 1);
+  const std::size_t i =
+      std::min(v.size() - 1, static_cast<std::size_t>(std::ceil(p * static_cast<double>(v.size()))) - 1);
   return v[i];
 }
 
@@ -280,12 +278,36 @@ class TableReporter : public benchmark::ConsoleReporter {
 
 }  // namespace
 
-BENCHMARK(BM_StepUnconstrained)->Arg(0)->Arg(1)->Repetitions(30)->ComputeStatistics("p99", p99_of)->ReportAggregatesOnly(true);
-BENCHMARK(BM_StepExplicit)->Arg(0)->Arg(1)->Repetitions(30)->ComputeStatistics("p99", p99_of)->ReportAggregatesOnly(true);
-BENCHMARK(BM_FreeResponse)->Arg(0)->Arg(1)->Repetitions(30)->ComputeStatistics("p99", p99_of)->ReportAggregatesOnly(true);
+BENCHMARK(BM_StepUnconstrained)
+    ->Arg(0)
+    ->Arg(1)
+    ->Repetitions(30)
+    ->ComputeStatistics("p99", p99_of)
+    ->ReportAggregatesOnly(true);
+BENCHMARK(BM_StepExplicit)
+    ->Arg(0)
+    ->Arg(1)
+    ->Repetitions(30)
+    ->ComputeStatistics("p99", p99_of)
+    ->ReportAggregatesOnly(true);
+BENCHMARK(BM_FreeResponse)
+    ->Arg(0)
+    ->Arg(1)
+    ->Repetitions(30)
+    ->ComputeStatistics("p99", p99_of)
+    ->ReportAggregatesOnly(true);
 BENCHMARK(BM_Gain)->Arg(0)->Arg(1)->Repetitions(30)->ComputeStatistics("p99", p99_of)->ReportAggregatesOnly(true);
-BENCHMARK(BM_FloorMatVec)->Arg(0)->Arg(1)->Repetitions(30)->ComputeStatistics("p99", p99_of)->ReportAggregatesOnly(true);
-BENCHMARK(BM_BatchLeastSquares2x2)->Unit(benchmark::kMillisecond)->Repetitions(15)->ComputeStatistics("p99", p99_of)->ReportAggregatesOnly(true);
+BENCHMARK(BM_FloorMatVec)
+    ->Arg(0)
+    ->Arg(1)
+    ->Repetitions(30)
+    ->ComputeStatistics("p99", p99_of)
+    ->ReportAggregatesOnly(true);
+BENCHMARK(BM_BatchLeastSquares2x2)
+    ->Unit(benchmark::kMillisecond)
+    ->Repetitions(15)
+    ->ComputeStatistics("p99", p99_of)
+    ->ReportAggregatesOnly(true);
 BENCHMARK(BM_RlsUpdate2x2)->Repetitions(30)->ComputeStatistics("p99", p99_of)->ReportAggregatesOnly(true);
 
 int main(int argc, char** argv) {
@@ -300,7 +322,8 @@ int main(int argc, char** argv) {
   // The target applies to the ratio when a floor is named, else to the median.
   std::printf("\nCPU time per call (median and p99 over the repetitions' means); load average %s\n",
               load_average().c_str());
-  std::printf("\n| figure | median | p99 (over repetitions) | ratio to floor | target | result |\n|---|---|---|---|---|---|\n");
+  std::printf(
+      "\n| figure | median | p99 (over repetitions) | ratio to floor | target | result |\n|---|---|---|---|---|---|\n");
   auto line = [&](const std::string& figure, const std::string& bench, double scale, const char* unit,
                   const std::string& floor_bench, double target, const char* target_text) {
     if (!reporter.has(bench)) return;

@@ -52,8 +52,7 @@ namespace qpns = armpc::qp;
 namespace {
 
 std::int64_t now_ns() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(
-             std::chrono::steady_clock::now().time_since_epoch())
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
       .count();
 }
 
@@ -75,8 +74,8 @@ std::string load_average() {
 struct Sequence {
   std::string name;
   int nu = 0, M = 0;
-  Matrix P;                  // Hessian (M nu)^2
-  Matrix K;                  // unconstrained gain K_e (M nu x N2 ny), for the floor
+  Matrix P;  // Hessian (M nu)^2
+  Matrix K;  // unconstrained gain K_e (M nu x N2 ny), for the floor
   std::vector<Vector> q, u_prev, error, loop_dU;
   std::vector<qpns::Stage> loop_stage;
   qpns::MoveProblemDims dims;
@@ -187,16 +186,18 @@ Scenario siso_scenario(long samples, int M) {
   sc.tuning.prediction_horizon = M <= 10 ? 10 : 30;
   sc.tuning.control_horizon = M;
   sc.tuning.move_weight = Vector::Constant(1, 0.1);
-  sc.limits = {Vector::Constant(1, -0.2), Vector::Constant(1, 0.2), Vector::Constant(1, 0.0),
-               Vector::Constant(1, 1.5), {}, {}};  // no soft rows
+  sc.limits = {Vector::Constant(1, -0.2),
+               Vector::Constant(1, 0.2),
+               Vector::Constant(1, 0.0),
+               Vector::Constant(1, 1.5),
+               {},
+               {}};  // no soft rows
   // A setpoint step every 50 samples, some beyond the reachable 1.5 (u rests on u_max).
   const double r[] = {1.0, 0.3, 1.4, 2.0, 0.6, 1.2, 0.0, 1.6, 0.8, 0.2};
-  for (long k = 10, i = 0; k < samples; k += 50, ++i)
-    sc.setpoint.points.push_back({k, Vector::Constant(1, r[i % 10])});
+  for (long k = 10, i = 0; k < samples; k += 50, ++i) sc.setpoint.points.push_back({k, Vector::Constant(1, r[i % 10])});
   for (long k = 35; k < samples; k += 100)
     sc.disturbances.push_back({sim::DisturbanceShape::step, 0, k, (k / 100) % 2 ? -0.3 : 0.3, 1});
-  for (long k = 70; k < samples; k += 200)
-    sc.disturbances.push_back({sim::DisturbanceShape::pulse, 0, k, 0.4, 8});
+  for (long k = 70; k < samples; k += 200) sc.disturbances.push_back({sim::DisturbanceShape::pulse, 0, k, 0.4, 8});
   sc.noise.push_back({0, 1e-4, {1.0}, {1.0, -0.8}});
   return sc;
 }
@@ -249,15 +250,18 @@ Scenario mimo4_scenario(long samples, bool cycling) {
   sc.plant = plant_4x4();
   sc.model = armarkov_from_transfer_matrix(sc.plant, cycling ? 20 : 1, minimum_residual_order(sc.plant));
   if (!cycling)
-    for (int i = 0; i < 4; ++i) sc.tuning.observer_polynomial.push_back(common_denominator_row(sc.plant, i).denominator);
+    for (int i = 0; i < 4; ++i)
+      sc.tuning.observer_polynomial.push_back(common_denominator_row(sc.plant, i).denominator);
   sc.tuning.id = "4x4";
   sc.tuning.prediction_horizon = 20;
   sc.tuning.control_horizon = 10;
   sc.tuning.move_weight = Vector::Constant(4, 0.5);
-  sc.limits = {Vector::Constant(4, -0.1), Vector::Constant(4, 0.1), Vector::Constant(4, -0.5),
-               Vector::Constant(4, 0.5), {}, {}};
-  const double r[4][6] = {{1.0, 0.0, -0.5, 0.5, 0.2, -0.3}, {0.0, 0.5, 0.5, -0.5, 0.4, 0.0},
-                          {-0.5, 0.3, 0.0, 0.4, -0.4, 0.2}, {0.4, -0.4, 0.3, 0.0, 0.0, 0.5}};
+  sc.limits = {
+      Vector::Constant(4, -0.1), Vector::Constant(4, 0.1), Vector::Constant(4, -0.5), Vector::Constant(4, 0.5), {}, {}};
+  const double r[4][6] = {{1.0, 0.0, -0.5, 0.5, 0.2, -0.3},
+                          {0.0, 0.5, 0.5, -0.5, 0.4, 0.0},
+                          {-0.5, 0.3, 0.0, 0.4, -0.4, 0.2},
+                          {0.4, -0.4, 0.3, 0.0, 0.0, 0.5}};
   for (long k = 10, t = 0; k < samples; k += 80, ++t) {
     Vector v(4);
     for (int i = 0; i < 4; ++i) v[i] = r[i][t % 6];
@@ -293,8 +297,8 @@ Dist dist_of(std::vector<std::int64_t> v) {
 
 // Fixed-size summary of one replay, so a forked child can send it through a pipe.
 struct ReplaySummary {
-  Dist call;                                  // every solve() call (wall clock)
-  Dist cpu;                                   // the same calls, this thread's CPU time
+  Dist call;  // every solve() call (wall clock)
+  Dist cpu;   // the same calls, this thread's CPU time
   std::array<long, qpns::kStageCount> answered{};
   std::array<long, qpns::kStageCount> ran{};
   std::array<Dist, qpns::kStageCount> stage;  // stage time_ns where the stage ran
@@ -302,8 +306,8 @@ struct ReplaySummary {
   Dist as_iterations;                         // active-set iterations where it ran
   long as_declined = 0;                       // active set ran and declined
   long calls = 0;
-  long solved = 0;           // overall status solved (certified)
-  double max_dev = 0.0;      // max |dU - loop's dU| over answered-by-an-optimiser intervals
+  long solved = 0;       // overall status solved (certified)
+  double max_dev = 0.0;  // max |dU - loop's dU| over answered-by-an-optimiser intervals
   long compared = 0;
   char load[32] = {};
 };
@@ -359,7 +363,8 @@ ReplaySummary replay(const Sequence& s, const qpns::MoveSolverOptions& opt, int 
   r.calls = static_cast<long>(calls.size());
   r.call = dist_of(calls);
   r.cpu = dist_of(cpu);
-  for (int st = 0; st < qpns::kStageCount; ++st) r.stage[static_cast<std::size_t>(st)] = dist_of(stage_t[static_cast<std::size_t>(st)]);
+  for (int st = 0; st < qpns::kStageCount; ++st)
+    r.stage[static_cast<std::size_t>(st)] = dist_of(stage_t[static_cast<std::size_t>(st)]);
   r.iterations = dist_of(iters);
   r.as_iterations = dist_of(as_iters);
   std::snprintf(r.load, sizeof r.load, "%s", load_average().c_str());
@@ -507,7 +512,7 @@ __attribute__((noinline)) void floor_solve_call(const Eigen::LLT<Matrix>& llt, c
 }
 
 __attribute__((noinline)) const qpns::MoveSolution& chain_solve_call(qpns::MoveSolverChain& chain, const Vector& q,
-                                                                    const Vector& u_prev) {
+                                                                     const Vector& u_prev) {
   return chain.solve(q, u_prev);
 }
 
@@ -536,17 +541,20 @@ void instruction_passes(const Sequence& s) {
     dev = std::max(dev, (sol.dU - s.loop_dU[i]).lpNorm<Eigen::Infinity>());
     sink += sol.dU[0];
   }
-  std::printf("%s: %zu calls of floor_solve_call and of chain_solve_call (%ld answered past the shortcut, "
-              "%ld certified, max abs(dU - loop) %.1e)%s\n",
-              s.name.c_str(), s.q.size(), constrained, solved, dev, std::isfinite(sink) ? "" : " (non-finite!)");
+  std::printf(
+      "%s: %zu calls of floor_solve_call and of chain_solve_call (%ld answered past the shortcut, "
+      "%ld certified, max abs(dU - loop) %.1e)%s\n",
+      s.name.c_str(), s.q.size(), constrained, solved, dev, std::isfinite(sink) ? "" : " (non-finite!)");
 }
 
 // The whole chain against the per-call floor, one line per sequence.
 void summary(const std::vector<Sequence>& seqs, const std::vector<Dist>& floors,
              const std::vector<ReplaySummary>& chains) {
-  std::printf("\nWhole chain against the per-call floor (ratios chain / floor):\n\n"
-              "| sequence | variables | chain p50 / p99 us | floor per call p50 / p99 us | p50 ratio | p99 ratio | "
-              "Ipopt share | active-set declines | active-set iterations | load |\n|---|---|---|---|---|---|---|---|---|---|\n");
+  std::printf(
+      "\nWhole chain against the per-call floor (ratios chain / floor):\n\n"
+      "| sequence | variables | chain p50 / p99 us | floor per call p50 / p99 us | p50 ratio | p99 ratio | "
+      "Ipopt share | active-set declines | active-set iterations | load "
+      "|\n|---|---|---|---|---|---|---|---|---|---|\n");
   for (std::size_t i = 0; i < seqs.size() && i < floors.size() && i < chains.size(); ++i) {
     const ReplaySummary& ch = chains[i];
     const Dist& fl = floors[i];
@@ -648,36 +656,39 @@ int main(int argc, char** argv) {
     else if (std::strcmp(argv[a], "--passes") == 0 && a + 1 < argc) passes = std::atoi(argv[++a]);
     else if (std::strcmp(argv[a], "--sequence") == 0 && a + 1 < argc) only_sequence = argv[++a];
     else if (std::strcmp(argv[a], "--profile-ipopt") == 0 && a + 1 < argc) profile_intervals = std::atol(argv[++a]);
-    else if (std::strcmp(argv[a], "--variant") == 0 && a + 1 < argc) profile_variant = std::strtoul(argv[++a], nullptr, 10);
+    else if (std::strcmp(argv[a], "--variant") == 0 && a + 1 < argc)
+      profile_variant = std::strtoul(argv[++a], nullptr, 10);
     else {
-      std::fprintf(stderr, "usage: bench_qp [--quick] [--no-ipopt-sweep] [--sequences-only] [--chain-only] "
-                           "[--passes N] [--sequence NAME] [--instructions] [--profile-ipopt N [--variant K]]\n"
-                           "  --chain-only: only the floors and the whole chain (no stage alone, Ipopt, NLopt, sweep)\n"
-                           "  --passes N: N passes of each sequence for the floors and the chain (perf record)\n"
-                           "  --sequence NAME: only that sequence (e.g. \"siso M5\")\n"
-                           "  --instructions: one untimed pass of the floor and of the whole chain per sequence,\n"
-                           "                  through floor_solve_call / chain_solve_call (for valgrind\n"
-                           "                  --tool=callgrind: instructions per call, load-independent)\n"
-                           "  --profile-ipopt N: only Ipopt alone on the first N intervals of the 2x2 sequence,\n"
-                           "                     in this process (for valgrind --tool=callgrind); K indexes the\n"
-                           "                     Ipopt sweep's variants (default 0: untuned)\n");
+      std::fprintf(stderr,
+                   "usage: bench_qp [--quick] [--no-ipopt-sweep] [--sequences-only] [--chain-only] "
+                   "[--passes N] [--sequence NAME] [--instructions] [--profile-ipopt N [--variant K]]\n"
+                   "  --chain-only: only the floors and the whole chain (no stage alone, Ipopt, NLopt, sweep)\n"
+                   "  --passes N: N passes of each sequence for the floors and the chain (perf record)\n"
+                   "  --sequence NAME: only that sequence (e.g. \"siso M5\")\n"
+                   "  --instructions: one untimed pass of the floor and of the whole chain per sequence,\n"
+                   "                  through floor_solve_call / chain_solve_call (for valgrind\n"
+                   "                  --tool=callgrind: instructions per call, load-independent)\n"
+                   "  --profile-ipopt N: only Ipopt alone on the first N intervals of the 2x2 sequence,\n"
+                   "                     in this process (for valgrind --tool=callgrind); K indexes the\n"
+                   "                     Ipopt sweep's variants (default 0: untuned)\n");
       return 1;
     }
   }
   const long samples = 1000;
   if (ipopt_sweep_off) ipopt_sweep = false;
   const int fast_repeats = passes > 0 ? passes : (quick ? 3 : 20);  // shortcut / active set / chain
-  const int slow_repeats = quick ? 1 : 3;   // Ipopt / NLopt: passes of 1000 intervals
+  const int slow_repeats = quick ? 1 : 3;                           // Ipopt / NLopt: passes of 1000 intervals
 
-  std::printf("bench_qp: %ld-interval closed-loop QP sequences; times in us per solve() call "
-              "(steady_clock), load average (1/5/15 min) at the end of each row's run\n\n",
-              samples);
+  std::printf(
+      "bench_qp: %ld-interval closed-loop QP sequences; times in us per solve() call "
+      "(steady_clock), load average (1/5/15 min) at the end of each row's run\n\n",
+      samples);
   const qpns::detail::IpoptSpeedSettings untuned_speed{};  // Ipopt's defaults
   const qpns::detail::IpoptSpeedSettings tuned_speed = qpns::detail::ipopt_speed_settings();
 
-  std::vector<Scenario> scenarios = {siso_scenario(samples, 5), mimo_scenario(samples, 5), siso_scenario(samples, 20),
-                                     mimo_scenario(samples, 20), mimo4_scenario(samples, false),
-                                     mimo4_scenario(samples, true)};
+  std::vector<Scenario> scenarios = {siso_scenario(samples, 5),      mimo_scenario(samples, 5),
+                                     siso_scenario(samples, 20),     mimo_scenario(samples, 20),
+                                     mimo4_scenario(samples, false), mimo4_scenario(samples, true)};
   std::vector<Sequence> seqs;
   for (const Scenario& sc : scenarios)
     if (only_sequence.empty() || sc.name == only_sequence) seqs.push_back(record(sc));
@@ -686,11 +697,12 @@ int main(int argc, char** argv) {
     return 1;
   }
 
-  std::printf("| sequence | variables | intervals with a limit active (shortcut declines) | "
-              "applied move on a limit | u on a limit |\n|---|---|---|---|---|\n");
+  std::printf(
+      "| sequence | variables | intervals with a limit active (shortcut declines) | "
+      "applied move on a limit | u on a limit |\n|---|---|---|---|---|\n");
   for (const auto& s : seqs)
-    std::printf("| %s | %d | %.1f %% | %.1f %% | %.1f %% |\n", s.name.c_str(), s.nu * s.M,
-                100.0 * s.active_share, 100.0 * s.first_move_at_limit, 100.0 * s.u_at_limit);
+    std::printf("| %s | %d | %.1f %% | %.1f %% | %.1f %% |\n", s.name.c_str(), s.nu * s.M, 100.0 * s.active_share,
+                100.0 * s.first_move_at_limit, 100.0 * s.u_at_limit);
   if (shares_only) return 0;
   if (instructions) {
     for (const auto& s : seqs) instruction_passes(s);
@@ -721,8 +733,9 @@ int main(int argc, char** argv) {
 
   std::vector<Dist> floors;
   std::vector<ReplaySummary> chains;
-  std::printf("\n| sequence | solver | p50 us | p99 us | answered by | certified optimum | max abs(dU - loop) | load |\n"
-              "|---|---|---|---|---|---|---|---|\n");
+  std::printf(
+      "\n| sequence | solver | p50 us | p99 us | answered by | certified optimum | max abs(dU - loop) | load |\n"
+      "|---|---|---|---|---|---|---|---|\n");
   for (const auto& s : seqs) {
     auto only = [](qpns::Stage st) {
       qpns::MoveSolverOptions o = capture_options();
@@ -748,15 +761,19 @@ int main(int argc, char** argv) {
     if (!chain_only) {
       row(s.name, "shortcut alone", in_child([&] { return replay(s, only(qpns::Stage::shortcut), fast_repeats); }));
       const ReplaySummary warm = in_child([&] { return replay(s, only(qpns::Stage::active_set), fast_repeats); });
-      row(s.name, "active set alone, warm (its previous set shifted; iterations " + iterations_text(warm.as_iterations) +
-          ", declined " + pct(warm.as_declined, warm.calls) + ")", warm);
+      row(s.name,
+          "active set alone, warm (its previous set shifted; iterations " + iterations_text(warm.as_iterations) +
+              ", declined " + pct(warm.as_declined, warm.calls) + ")",
+          warm);
       const ReplaySummary cold = in_child([&] {
         qpns::MoveSolverOptions o = only(qpns::Stage::active_set);
         o.warm_start_active_set = false;
         return replay(s, o, fast_repeats);
       });
-      row(s.name, "active set alone, cold (from the empty set; iterations " + iterations_text(cold.as_iterations) +
-          ", declined " + pct(cold.as_declined, cold.calls) + ")", cold);
+      row(s.name,
+          "active set alone, cold (from the empty set; iterations " + iterations_text(cold.as_iterations) +
+              ", declined " + pct(cold.as_declined, cold.calls) + ")",
+          cold);
       const ReplaySummary ip = in_child([&] {
         qpns::detail::set_ipopt_speed_settings(tuned_speed);
         return replay(s, only(qpns::Stage::ipopt), slow_repeats, true);
@@ -769,7 +786,8 @@ int main(int argc, char** argv) {
         return replay(s, o, slow_repeats, true);
       });
       row(s.name, "ipopt alone, untuned (no mallopt, Ipopt defaults; CPU p50 " + us(ipu.cpu.p50) + ")", ipu);
-      row(s.name, "nlopt alone (LD_SLSQP)", in_child([&] { return replay(s, only(qpns::Stage::nlopt), slow_repeats); }));
+      row(s.name, "nlopt alone (LD_SLSQP)",
+          in_child([&] { return replay(s, only(qpns::Stage::nlopt), slow_repeats); }));
     }
     const ReplaySummary ch = in_child([&] {
       qpns::detail::set_ipopt_speed_settings(tuned_speed);
@@ -819,11 +837,13 @@ int main(int argc, char** argv) {
   if (ipopt_sweep) {
     // Each knob against Ipopt's defaults, Ipopt alone on both sequences, each in its own child.
     const std::vector<IpoptVariant> variants = ipopt_variants();
-    std::printf("\nIpopt alone, one reused chain, %d pass(es) of each sequence; every answer polished "
-                "(exact KKT solve on Ipopt's active set) and compared with the loop's move.\n\n"
-                "| sequence | Ipopt variant | p50 us | p99 us | CPU p50 us | iterations p50 / p99 | certified | max abs(dU - loop) | load |\n"
-                "|---|---|---|---|---|---|---|---|---|\n",
-                slow_repeats);
+    std::printf(
+        "\nIpopt alone, one reused chain, %d pass(es) of each sequence; every answer polished "
+        "(exact KKT solve on Ipopt's active set) and compared with the loop's move.\n\n"
+        "| sequence | Ipopt variant | p50 us | p99 us | CPU p50 us | iterations p50 / p99 | certified | max abs(dU - "
+        "loop) | load |\n"
+        "|---|---|---|---|---|---|---|---|---|\n",
+        slow_repeats);
     for (const auto& s : seqs)
       for (const auto& v : variants) {
         const ReplaySummary r = in_child([&] {
@@ -834,9 +854,9 @@ int main(int argc, char** argv) {
           o.stages = qpns::stage_bit(qpns::Stage::ipopt);
           return replay(s, o, slow_repeats, true);
         });
-        std::printf("| %s | %s | %s | %s | %s | %.0f / %.0f | %s | %s | %s |\n", s.name.c_str(), v.name, us(r.call.p50).c_str(),
-                    us(r.call.p99).c_str(), us(r.cpu.p50).c_str(), r.iterations.p50, r.iterations.p99, pct(r.solved, r.calls).c_str(),
-                    dev_text(r.max_dev).c_str(), r.load);
+        std::printf("| %s | %s | %s | %s | %s | %.0f / %.0f | %s | %s | %s |\n", s.name.c_str(), v.name,
+                    us(r.call.p50).c_str(), us(r.call.p99).c_str(), us(r.cpu.p50).c_str(), r.iterations.p50,
+                    r.iterations.p99, pct(r.solved, r.calls).c_str(), dev_text(r.max_dev).c_str(), r.load);
         std::fflush(stdout);
       }
   }

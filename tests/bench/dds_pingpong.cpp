@@ -60,7 +60,8 @@ Endpoints open_endpoints(const dds_topic_descriptor_t* read_desc, const char* re
   Endpoints e{};
   e.participant = checked(dds_create_participant(DDS_DOMAIN_DEFAULT, nullptr, nullptr), "dds_create_participant");
   dds_qos_t* q = pingpong_qos();
-  const dds_entity_t read_topic = checked(dds_create_topic(e.participant, read_desc, read_name, nullptr, nullptr), "dds_create_topic");
+  const dds_entity_t read_topic =
+      checked(dds_create_topic(e.participant, read_desc, read_name, nullptr, nullptr), "dds_create_topic");
   const dds_entity_t write_topic =
       checked(dds_create_topic(e.participant, write_desc, write_name, nullptr, nullptr), "dds_create_topic");
   e.reader = checked(dds_create_reader(e.participant, read_topic, q, nullptr), "dds_create_reader");

@@ -75,7 +75,8 @@ std::chrono::nanoseconds to_ns(double seconds) {
 double percentile(std::vector<double> v, double p) {
   if (v.empty()) return NAN;
   std::sort(v.begin(), v.end());
-  const std::size_t i = std::min(v.size() - 1, static_cast<std::size_t>(std::ceil(p * static_cast<double>(v.size()))) - 1);
+  const std::size_t i =
+      std::min(v.size() - 1, static_cast<std::size_t>(std::ceil(p * static_cast<double>(v.size()))) - 1);
   return v[i];
 }
 
@@ -141,8 +142,7 @@ class Service {
   Service(const ServiceRun& run, const std::string& loops_yaml)
       : dir_("load"),
         config_(dir_.write("loops.yaml", loops_yaml)),
-        child_(service_command(run, config_),
-               dir_.file("service.log")) {}
+        child_(service_command(run, config_), dir_.file("service.log")) {}
   ~Service() { stop(); }
   pid_t pid() const { return child_.pid(); }
   bool running() { return child_.running(); }
@@ -274,9 +274,10 @@ int run_latency(const ServiceRun& run, int round_trips) {
     }
   }
   const int rc = service.stop();
-  std::printf("armpc_load latency: %d lock-step round trips (after %d warm-up) through armpc-service, loop 2x2, "
-              "load average %s\n",
-              round_trips, warmup, load_average().c_str());
+  std::printf(
+      "armpc_load latency: %d lock-step round trips (after %d warm-up) through armpc-service, loop 2x2, "
+      "load average %s\n",
+      round_trips, warmup, load_average().c_str());
   std::printf("| figure | p50 us | p90 us | p99 us | max us |\n|---|---|---|---|---|\n");
   std::printf("| sample published -> move received | %.1f | %.1f | %.1f | %.1f |\n", percentile(rtt_us, 0.5),
               percentile(rtt_us, 0.9), percentile(rtt_us, 0.99), percentile(rtt_us, 1.0));
@@ -307,13 +308,13 @@ struct ScaleResult {
   double p50_us = NAN, p99_us = NAN, max_us = NAN;
   double cpu_seconds = 0.0, wall_seconds = 0.0, driver_cpu_seconds = 0.0;
   std::map<std::string, double> thread_cpu;  // service CPU seconds per thread name
-  std::array<long, 7> paths{};  // by SolverPath, per controller report
+  std::array<long, 7> paths{};               // by SolverPath, per controller report
   std::uint64_t service_rejected = 0, service_deadline_missed = 0, service_lost = 0;
   double startup_seconds = 0.0;
   long first_answered = 0;  // loops whose seq 1 was answered within Ts
   bool clean() const {
-    return misses == 0 && unanswered == 0 && answered == sent && service_rejected == 0 && service_deadline_missed == 0 &&
-           first_answered == loops;
+    return misses == 0 && unanswered == 0 && answered == sent && service_rejected == 0 &&
+           service_deadline_missed == 0 && first_answered == loops;
   }
 };
 
@@ -508,24 +509,28 @@ ScaleResult run_scale(const ServiceRun& run, const ScaleOptions& o) {
 void print_scale(const ScaleOptions& o, const ScaleResult& r, const ServiceRun& run) {
   const double cpu_share = r.cpu_seconds / r.wall_seconds;  // cores busy
   const double per_sample_us = r.sent ? r.cpu_seconds / static_cast<double>(r.sent) * 1e6 : NAN;
-  std::printf("scale %s: %d loops at %.3g Hz, %.0f s, workers %zu, driver writes %s%s (start-up %.1f s, load average %s)\n",
-              o.constrained ? "constrained" : "unconstrained", r.loops, o.rate, r.wall_seconds, run.workers,
-              o.batch_writes ? "batched" : "unbatched", run.realtime ? ", SCHED_RR" : "", r.startup_seconds,
-              load_average().c_str());
-  std::printf("  measurements %ld, moves %ld, unanswered %ld, late (> Ts) %ld, out of order %ld; service: rejected %llu, "
-              "deadline missed %llu, lost %llu -> %s\n",
-              r.sent, r.answered, r.unanswered, r.misses - r.unanswered, r.wrong_seq,
-              static_cast<unsigned long long>(r.service_rejected), static_cast<unsigned long long>(r.service_deadline_missed),
-              static_cast<unsigned long long>(r.service_lost), r.clean() ? "CLEAN" : "MISSED");
+  std::printf(
+      "scale %s: %d loops at %.3g Hz, %.0f s, workers %zu, driver writes %s%s (start-up %.1f s, load average %s)\n",
+      o.constrained ? "constrained" : "unconstrained", r.loops, o.rate, r.wall_seconds, run.workers,
+      o.batch_writes ? "batched" : "unbatched", run.realtime ? ", SCHED_RR" : "", r.startup_seconds,
+      load_average().c_str());
+  std::printf(
+      "  measurements %ld, moves %ld, unanswered %ld, late (> Ts) %ld, out of order %ld; service: rejected %llu, "
+      "deadline missed %llu, lost %llu -> %s\n",
+      r.sent, r.answered, r.unanswered, r.misses - r.unanswered, r.wrong_seq,
+      static_cast<unsigned long long>(r.service_rejected), static_cast<unsigned long long>(r.service_deadline_missed),
+      static_cast<unsigned long long>(r.service_lost), r.clean() ? "CLEAN" : "MISSED");
   std::printf("  seq 1 answered within Ts: %ld of %d loops\n", r.first_answered, r.loops);
   std::printf("  sample -> move latency p50 %.0f us, p99 %.0f us, max %.0f us\n", r.p50_us, r.p99_us, r.max_us);
   std::printf("  service CPU %.2f s over %.1f s = %.3f cores; per loop %.3f %% of a core; per sample %.1f us\n",
               r.cpu_seconds, r.wall_seconds, cpu_share, 100.0 * cpu_share / r.loops, per_sample_us);
   std::printf("  service CPU per sample by thread:");
   for (const auto& [name, seconds] : r.thread_cpu)
-    if (seconds > 0.0) std::printf(" %s %.1f us", name.c_str(), r.sent ? seconds / static_cast<double>(r.sent) * 1e6 : NAN);
+    if (seconds > 0.0)
+      std::printf(" %s %.1f us", name.c_str(), r.sent ? seconds / static_cast<double>(r.sent) * 1e6 : NAN);
   std::printf("\n  load driver CPU %.2f s = %.3f cores (%.1f us per sample)\n", r.driver_cpu_seconds,
-              r.driver_cpu_seconds / r.wall_seconds, r.sent ? r.driver_cpu_seconds / static_cast<double>(r.sent) * 1e6 : NAN);
+              r.driver_cpu_seconds / r.wall_seconds,
+              r.sent ? r.driver_cpu_seconds / static_cast<double>(r.sent) * 1e6 : NAN);
   std::printf("  controller paths:");
   const char* names[] = {"none", "unconstrained", "shortcut", "active-set", "ipopt", "nlopt", "clip"};
   for (std::size_t i = 0; i < r.paths.size(); ++i)
@@ -536,11 +541,12 @@ void print_scale(const ScaleOptions& o, const ScaleResult& r, const ServiceRun& 
 
 void print_scale_result(const char* tag, const ScaleOptions& o, const ScaleResult& r) {
   const double cpu_share = r.cpu_seconds / r.wall_seconds;
-  std::printf("RESULT %s loops=%d rate=%.3g clean=%d p50=%.0f p99=%.0f unit=us cpu_cores=%.3f cpu_per_loop_pct=%.4f "
-              "cpu_per_sample_us=%.1f ipopt=%ld active_set=%ld shortcut=%ld startup_s=%.2f first_answered=%ld\n",
-              tag, r.loops, o.rate, r.clean() ? 1 : 0, r.p50_us, r.p99_us, cpu_share, 100.0 * cpu_share / r.loops,
-              r.sent ? r.cpu_seconds / static_cast<double>(r.sent) * 1e6 : NAN, r.paths[4], r.paths[3], r.paths[2],
-              r.startup_seconds, r.first_answered);
+  std::printf(
+      "RESULT %s loops=%d rate=%.3g clean=%d p50=%.0f p99=%.0f unit=us cpu_cores=%.3f cpu_per_loop_pct=%.4f "
+      "cpu_per_sample_us=%.1f ipopt=%ld active_set=%ld shortcut=%ld startup_s=%.2f first_answered=%ld\n",
+      tag, r.loops, o.rate, r.clean() ? 1 : 0, r.p50_us, r.p99_us, cpu_share, 100.0 * cpu_share / r.loops,
+      r.sent ? r.cpu_seconds / static_cast<double>(r.sent) * 1e6 : NAN, r.paths[4], r.paths[3], r.paths[2],
+      r.startup_seconds, r.first_answered);
 }
 
 }  // namespace

@@ -74,8 +74,8 @@ inline std::vector<std::string> service_args(const std::string& config) {
 
 // A lock-step armpc-plant on loop f writing its fault log.
 inline std::vector<std::string> plant_args(const std::string& sim, const std::string& log, const std::string& samples) {
-  return {ARMPC_PLANT_EXE, "--loop", "f", "--simulation", sim, "--mode", "lockstep", "--fault-log", log,
-          "--samples", samples};
+  return {ARMPC_PLANT_EXE, "--loop",      "f", "--simulation", sim,    "--mode",
+          "lockstep",      "--fault-log", log, "--samples",    samples};
 }
 
 // A crash: SIGKILL by PID, and reaped.
@@ -165,12 +165,15 @@ class StatusWatch {
     return states_[loop].count(s) > 0;
   }
   // Waits for a Status stamped after `after_ns` (the counters then include everything before).
-  StatusSample after(const std::string& loop, std::int64_t after_ns, std::chrono::milliseconds bound = std::chrono::seconds(20)) {
+  StatusSample after(const std::string& loop, std::int64_t after_ns,
+                     std::chrono::milliseconds bound = std::chrono::seconds(20)) {
     StatusSample st;
-    eventually([&] {
-      st = latest(loop);
-      return st.source_stamp_ns > after_ns;
-    }, bound);
+    eventually(
+        [&] {
+          st = latest(loop);
+          return st.source_stamp_ns > after_ns;
+        },
+        bound);
     return st;
   }
   dds::Participant& participant() { return participant_; }

@@ -25,8 +25,8 @@ std::string replaced(std::string text, const std::string& from, const std::strin
 }
 
 // Runs the service on `text`; expects exit 2 and "<file>:<line>: <key>" in its message.
-void expect_rejected(const std::string& tag, const std::string& text, const std::string& marker,
-                     const std::string& key, const std::string& words = "") {
+void expect_rejected(const std::string& tag, const std::string& text, const std::string& marker, const std::string& key,
+                     const std::string& words = "") {
   TempDir dir(tag);
   const std::string file = dir.write("loops.yaml", text);
   ChildProcess service(service_args(file), dir.file("service.log"));
@@ -129,11 +129,13 @@ TEST(ServiceConfigErrors, SizesBeyondTheDocumentedLimits) {
   const auto started = std::chrono::steady_clock::now();
   expect_rejected("cfg-mu", replaced(fault_loops_yaml(), "mu: 10", "mu: 100000"), "mu: 100000", "loops[0].model.mu",
                   "[1, 200]");
-  expect_rejected("cfg-n2", replaced(fault_loops_yaml(), "prediction_horizon: 10, control_horizon: 1",
-                                     "prediction_horizon: 20000, control_horizon: 20000"),
+  expect_rejected("cfg-n2",
+                  replaced(fault_loops_yaml(), "prediction_horizon: 10, control_horizon: 1",
+                           "prediction_horizon: 20000, control_horizon: 20000"),
                   "prediction_horizon: 20000", "loops[0].controllers[0].prediction_horizon", "[1, 500]");
-  expect_rejected("cfg-m", replaced(fault_loops_yaml(), "prediction_horizon: 10, control_horizon: 1",
-                                    "prediction_horizon: 400, control_horizon: 400"),
+  expect_rejected("cfg-m",
+                  replaced(fault_loops_yaml(), "prediction_horizon: 10, control_horizon: 1",
+                           "prediction_horizon: 400, control_horizon: 400"),
                   "control_horizon: 400", "loops[0].controllers[0].control_horizon", "[1, 50]");
   // Not a figure to meet: a hint that none of them did the work first.
   EXPECT_LT(std::chrono::steady_clock::now() - started, std::chrono::seconds(120));

@@ -120,7 +120,9 @@ TEST(FaultInjector, BurstsCoverTheFractionWithTheMeanLength) {
   const long lost = count(v, Fault::burst);
   EXPECT_NEAR(static_cast<double>(lost) / static_cast<double>(n), 0.5, 0.05);
   long bursts = 0;
-  for (long k = 0; k < n; ++k) bursts += v[static_cast<std::size_t>(k)] == Fault::burst && (k == 0 || v[static_cast<std::size_t>(k - 1)] != Fault::burst);
+  for (long k = 0; k < n; ++k)
+    bursts += v[static_cast<std::size_t>(k)] == Fault::burst &&
+              (k == 0 || v[static_cast<std::size_t>(k - 1)] != Fault::burst);
   EXPECT_NEAR(static_cast<double>(lost) / static_cast<double>(bursts), 8.0, 1.0);
 }
 

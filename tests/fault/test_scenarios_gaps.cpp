@@ -64,7 +64,8 @@ TEST(FaultScenario, S10_PlantRestart) {
   const auto rows2 = read_fault_log(dir.file("second.csv"));
   ASSERT_EQ(rows2.size(), 60u);
   EXPECT_EQ(rows2.front().seq, 1u);
-  EXPECT_TRUE(watch.saw_state("f", LoopState::holding)) << "the silent first plant should have sent the loop to holding";
+  EXPECT_TRUE(watch.saw_state("f", LoopState::holding))
+      << "the silent first plant should have sent the loop to holding";
   long moves1 = 0, moves2 = 0;
   for (const auto& r : rows1) moves1 += r.move();
   for (const auto& r : rows2) moves2 += r.move();

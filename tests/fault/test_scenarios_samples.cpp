@@ -18,8 +18,19 @@ ScenarioRun run_with_faults(const std::string& tag, const std::vector<std::strin
   StatusWatch watch;
   ChildProcess service(service_args(loops), dir.file("service.log"));
   EXPECT_TRUE(eventually([&] { return watch.seen("f"); })) << service.log();
-  std::vector<std::string> args{ARMPC_PLANT_EXE, "--loop", "f", "--simulation", sim, "--mode", "lockstep",
-                                "--timeout", "5", "--fault-log", dir.file("faults.csv"), "--fault-start", "5"};
+  std::vector<std::string> args{ARMPC_PLANT_EXE,
+                                "--loop",
+                                "f",
+                                "--simulation",
+                                sim,
+                                "--mode",
+                                "lockstep",
+                                "--timeout",
+                                "5",
+                                "--fault-log",
+                                dir.file("faults.csv"),
+                                "--fault-start",
+                                "5"};
   args.insert(args.end(), faults.begin(), faults.end());
   ChildProcess plant(args, dir.file("plant.log"));
   ScenarioRun run;
@@ -50,7 +61,8 @@ TEST(FaultScenario, S01_Loss10Percent) {
 }
 
 TEST(FaultScenario, S02_Loss50PercentInBursts) {
-  const ScenarioRun r = run_with_faults("s02", {"--fault-seed", "12", "--burst-loss", "0.5", "--burst-length", "6"}, 200);
+  const ScenarioRun r =
+      run_with_faults("s02", {"--fault-seed", "12", "--burst-loss", "0.5", "--burst-length", "6"}, 200);
   ASSERT_EQ(r.plant_rc, 0) << logs(r);
   const long lost = count_fault(r.rows, "burst");
   EXPECT_GE(lost, 50);
@@ -69,10 +81,8 @@ TEST(FaultScenario, S02_Loss50PercentInBursts) {
 TEST(FaultScenario, S03_DelayBeyondTheSamplingInterval) {
   // 20 % of the samples arrive 0.15 .. 1.35 s (1.5 .. 13.5 Ts) after their stamp: those
   // under the age limit (1 s) are answered late, the others are rejected as stale.
-  const ScenarioRun r = run_with_faults("s03",
-                                {"--fault-seed", "13", "--delay", "0.15", "--delay-jitter", "1.2",
-                                 "--delay-probability", "0.2"},
-                                80);
+  const ScenarioRun r = run_with_faults(
+      "s03", {"--fault-seed", "13", "--delay", "0.15", "--delay-jitter", "1.2", "--delay-probability", "0.2"}, 80);
   ASSERT_EQ(r.plant_rc, 0) << logs(r);
   long late_answered = 0, too_old = 0;
   for (const auto& row : r.rows) {

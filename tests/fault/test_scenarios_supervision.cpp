@@ -16,7 +16,8 @@ namespace {
 // while a paced lock-step plant runs; returns the rows and the final Status.
 ScenarioRun supervisor_dies(const std::string& tag, const std::string& policy) {
   TempDir dir(tag);
-  const std::string loops = dir.write("loops.yaml", fault_loops_yaml("    supervisor: {on_liveliness_lost: " + policy + "}\n"));
+  const std::string loops =
+      dir.write("loops.yaml", fault_loops_yaml("    supervisor: {on_liveliness_lost: " + policy + "}\n"));
   const std::string sim = dir.write("sim.yaml", fault_simulation_yaml(200));
   const std::string schedule = dir.write("schedule.yaml",
                                          "entries:\n  - {at: 0, loop: f, alpha: 0.7}\n"
@@ -43,7 +44,8 @@ ScenarioRun supervisor_dies(const std::string& tag, const std::string& policy) {
   const double detect_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - killed).count();
   std::printf("supervisor loss seen after %.2f s\n", detect_s);
   const long seen_at = rows_logged(dir.file("faults.csv"));
-  EXPECT_TRUE(eventually([&] { return rows_logged(dir.file("faults.csv")) >= seen_at + 30; }, std::chrono::seconds(60)));
+  EXPECT_TRUE(
+      eventually([&] { return rows_logged(dir.file("faults.csv")) >= seen_at + 30; }, std::chrono::seconds(60)));
   EXPECT_EQ(plant.stop(), 0) << plant.log();
   ScenarioRun run;
   run.status = watch.after("f", dds::now_ns());

@@ -18,8 +18,9 @@ namespace {
 constexpr std::int64_t s = 1'000'000'000;
 
 config::LoopConfig loop(const std::string& extra, const char* controllers = armpc::testing::siso_controllers_yaml) {
-  std::string yaml = std::string("loops:\n  - loop_id: siso\n    sample_time: 1.0\n") + armpc::testing::siso_model_yaml +
-                     controllers + "    timeouts: {max_sample_age: 30.0, hold_after_missing: 30}\n" +
+  std::string yaml = std::string("loops:\n  - loop_id: siso\n    sample_time: 1.0\n") +
+                     armpc::testing::siso_model_yaml + controllers +
+                     "    timeouts: {max_sample_age: 30.0, hold_after_missing: 30}\n" +
                      "    certification: {require: false}\n" + extra;
   const auto root = config::ConfigNode::load_string(yaml, "test.yaml");
   return config::parse_loops(root["loops"]).at(0);

@@ -31,7 +31,7 @@ extern "C" int LLVMFuzzerInitialize(int*, char***) {
   g_base = pattern;
   // A small SISO model file: a loop may say model_file: model.yaml.
   std::ofstream(g_base / "model.yaml") << "format: armpc-model-1\nsample_time: 1\nny: 1\nnu: 1\nmu: 2\nn: 1\n"
-                                           "markov: [[[0]], [[0.5]]]\nar: [[[-0.8]]]\ninput: [[[0.1]]]\n";
+                                          "markov: [[[0]], [[0.5]]]\nar: [[[-0.8]]]\ninput: [[[0.1]]]\n";
   std::atexit([] {
     std::error_code ec;
     std::filesystem::remove_all(g_base, ec);

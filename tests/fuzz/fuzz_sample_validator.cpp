@@ -135,7 +135,8 @@ Snapshot snapshot(const runtime::LoopRuntime& rt) {
 }
 
 void check_rejected(const Snapshot& before, const runtime::LoopRuntime& rt) {
-  if (rt.alpha() != before.alpha || rt.alpha1() != before.alpha1) fail("a rejected sample changed alpha", before.alpha, rt.alpha());
+  if (rt.alpha() != before.alpha || rt.alpha1() != before.alpha1)
+    fail("a rejected sample changed alpha", before.alpha, rt.alpha());
   if (rt.setpoint() != before.setpoint) fail("a rejected sample changed the setpoint");
   if (rt.supervisor_hold() != before.hold) fail("a rejected sample changed the hold");
   const bool held = before.state == LoopState::running && rt.state() == LoopState::holding;
@@ -149,7 +150,8 @@ void check_rejected(const Snapshot& before, const runtime::LoopRuntime& rt) {
 void check_move(const runtime::LoopRuntime& rt, const MeasurementSample& m, const Snapshot& before) {
   const MoveSample& mv = rt.move();
   const MoveLimits& lim = rt.controller().design().limits;
-  if (mv.seq != m.seq) fail("the move does not carry the measurement's seq", static_cast<double>(mv.seq), static_cast<double>(m.seq));
+  if (mv.seq != m.seq)
+    fail("the move does not carry the measurement's seq", static_cast<double>(mv.seq), static_cast<double>(m.seq));
   const config::MeasurementRange& range = rt.config().measurement_range;
   auto check_inside = [](const std::vector<double>& v, const Vector& lo, const Vector& hi, const char* what) {
     for (std::size_t i = 0; i < v.size(); ++i)
@@ -194,7 +196,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   LoopUnderTest& l = g_loops[in.u8() % g_loops.size()];
   runtime::LoopRuntime& rt = *l.rt;
   const config::LoopConfig& cfg = rt.config();
-  const std::size_t ny = static_cast<std::size_t>(rt.controller().ny()), nu = static_cast<std::size_t>(rt.controller().nu());
+  const std::size_t ny = static_cast<std::size_t>(rt.controller().ny()),
+                    nu = static_cast<std::size_t>(rt.controller().nu());
   const std::int64_t ts = static_cast<std::int64_t>(cfg.sample_time * 1e9);
   std::int64_t& now = l.now;
   std::uint64_t &seq = l.seq, &tuning_seq = l.tuning_seq, &setpoint_seq = l.setpoint_seq;

@@ -9,9 +9,9 @@
 //   kind,loop,seq,writer,recv_ns,stamp_ns,u,du,y,alpha,writer_data
 // kind is M (measurement) or V (move); writer is the writer's GUID (hex) or "?" when it could
 // not be looked up; u is u_applied for a measurement and u(k) for a move, du and y are empty
-// where they do not apply, alpha is the blend a move used (empty for a measurement); vectors are ';'-separated; writer_data is the writer's USER_DATA
-// QoS as text (printable characters only; e.g. a hot-standby service's rank), empty if none.
-// Runs until SIGINT/SIGTERM or --duration.
+// where they do not apply, alpha is the blend a move used (empty for a measurement); vectors are ';'-separated;
+// writer_data is the writer's USER_DATA QoS as text (printable characters only; e.g. a hot-standby service's rank),
+// empty if none. Runs until SIGINT/SIGTERM or --duration.
 #include <pthread.h>
 #include <signal.h>
 
@@ -97,7 +97,8 @@ int main(int argc, char** argv) {
   app.add_option("--out", out_path, "CSV file to write")->required();
   app.add_option("--sample-time", ts, "longest sampling interval of the loops (s): QoS of the readers")
       ->check(CLI::PositiveNumber);
-  app.add_option("--duration", duration, "stop after this many seconds (0: until SIGTERM)")->check(CLI::NonNegativeNumber);
+  app.add_option("--duration", duration, "stop after this many seconds (0: until SIGTERM)")
+      ->check(CLI::NonNegativeNumber);
   CLI11_PARSE(app, argc, argv);
 
   sigset_t signals;

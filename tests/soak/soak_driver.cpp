@@ -143,7 +143,9 @@ class Driver {
   }
 
  private:
-  static std::chrono::nanoseconds to_ns(double s) { return std::chrono::nanoseconds(static_cast<std::int64_t>(s * 1e9)); }
+  static std::chrono::nanoseconds to_ns(double s) {
+    return std::chrono::nanoseconds(static_cast<std::int64_t>(s * 1e9));
+  }
   std::chrono::nanoseconds ts() const { return to_ns(loop_.sample_time); }
 
   void error(const std::string& what) {
@@ -236,9 +238,7 @@ class Driver {
       case Fault::duplicate:  // the last accepted sample again, as sent
         m.source_stamp_ns = last_good_.source_stamp_ns;
         break;
-      case Fault::reordered:
-        m.seq = last_good_.seq - 1;
-        break;
+      case Fault::reordered: m.seq = last_good_.seq - 1; break;
       case Fault::dimension:
         m.seq = ++seq_;
         m.y.push_back(0.0);
@@ -308,12 +308,16 @@ class Driver {
       error("service counters: accepted " + std::to_string(accepted) + ", answered " + std::to_string(answered) +
             ", good samples sent " + std::to_string(good_sent_));
     if (moves_received_ != answered_) error("moves received != good samples answered");
-    if (c.tunings_applied - base.tunings_applied != static_cast<std::uint64_t>(tunings_sent_)) error("tunings applied != sent");
+    if (c.tunings_applied - base.tunings_applied != static_cast<std::uint64_t>(tunings_sent_))
+      error("tunings applied != sent");
     std::printf("faults:");
     for (int f = 0; f < fault_kinds; ++f) {
-      const std::uint64_t counted = counter(c.rejected, static_cast<Fault>(f)) - counter(base.rejected, static_cast<Fault>(f));
-      std::printf(" %s %ld (counted %llu)", name(static_cast<Fault>(f)), faults_[f], static_cast<unsigned long long>(counted));
-      if (counted != static_cast<std::uint64_t>(faults_[f])) error(std::string("rejections counted for ") + name(static_cast<Fault>(f)));
+      const std::uint64_t counted =
+          counter(c.rejected, static_cast<Fault>(f)) - counter(base.rejected, static_cast<Fault>(f));
+      std::printf(" %s %ld (counted %llu)", name(static_cast<Fault>(f)), faults_[f],
+                  static_cast<unsigned long long>(counted));
+      if (counted != static_cast<std::uint64_t>(faults_[f]))
+        error(std::string("rejections counted for ") + name(static_cast<Fault>(f)));
     }
     std::printf("\nmoves outside the limits or not finite: %ld\n", out_of_limits_);
     long lo = std::numeric_limits<long>::max(), hi = 0;
@@ -374,14 +378,16 @@ int main(int argc, char** argv) {
   app.add_option("--tuning-every", o.tuning_every, "new alpha every N samples")->check(CLI::PositiveNumber);
   app.add_option("--rss-every", o.rss_every, "RSS sample every N samples")->check(CLI::PositiveNumber);
   app.add_option("--warmup", o.warmup, "share of the run before the RSS reference")->check(CLI::Range(0.0, 0.9));
-  app.add_option("--rss-tolerance", o.rss_tolerance, "allowed relative RSS change after warm-up")->check(CLI::PositiveNumber);
+  app.add_option("--rss-tolerance", o.rss_tolerance, "allowed relative RSS change after warm-up")
+      ->check(CLI::PositiveNumber);
   app.add_option("--timeout", o.timeout, "wait for each answer (s)")->check(CLI::PositiveNumber);
   app.add_option("--seed", o.seed, "fault and setpoint schedule seed");
   app.add_option("--rss-csv", o.rss_csv, "write the RSS samples (sample, kB) here");
   CLI11_PARSE(app, argc, argv);
   try {
     const auto loops = config::load_loops_file(o.config);
-    const auto it = std::find_if(loops.begin(), loops.end(), [&](const config::LoopConfig& l) { return l.loop_id == o.loop; });
+    const auto it =
+        std::find_if(loops.begin(), loops.end(), [&](const config::LoopConfig& l) { return l.loop_id == o.loop; });
     if (it == loops.end()) throw config::ConfigError(o.config, 0, "loops", "no loop " + o.loop);
     if (it->model.form != config::ModelForm::transfer_function)
       throw config::ConfigError(o.config, 0, "model", "the soak plant needs the loop's model as a transfer_function");

@@ -58,10 +58,10 @@ struct RandomHardQpShape {
   bool mix_mpc_hessian = false;      // one draw: random_spd or mpc_hessian, half each
   double small_optimum_share = 0.0;  // one draw: the unconstrained optimum scaled small_scale
   double small_scale = 0.05;
-  double optimum_scale = 1.0;        // unconstrained optimum x* = optimum_scale N(0, I)
-  double rate_unbounded_share = 0.0;  // each rate limit: +-inf with this probability, else
+  double optimum_scale = 1.0;               // unconstrained optimum x* = optimum_scale N(0, I)
+  double rate_unbounded_share = 0.0;        // each rate limit: +-inf with this probability, else
   double rate_base = 0.2, rate_span = 1.0;  // |du limit| = base + span U(0, 1)
-  double box_unbounded_share = 0.0;   // each absolute limit: +-inf, else u_prev -+ distance,
+  double box_unbounded_share = 0.0;         // each absolute limit: +-inf, else u_prev -+ distance,
   double box_base = 0.3, box_span = 2.0;    // distance = base + span U(0, 1)
 };
 

@@ -23,8 +23,8 @@ void require_size(const Vector& v, Eigen::Index n, const std::string& what) {
 }
 
 // Absent limits (None) are unbounded: +-infinity for each of the nu inputs.
-MoveLimits loop_limits(int nu, std::optional<Vector> du_min, std::optional<Vector> du_max,
-                       std::optional<Vector> u_min, std::optional<Vector> u_max) {
+MoveLimits loop_limits(int nu, std::optional<Vector> du_min, std::optional<Vector> du_max, std::optional<Vector> u_min,
+                       std::optional<Vector> u_max) {
   MoveLimits l = MoveLimits::unlimited(nu);
   if (du_min) l.du_min = *du_min;
   if (du_max) l.du_max = *du_max;
@@ -92,8 +92,9 @@ void bind_design(py::module_& m) {
       .def_readwrite("move_weight", &ControllerTuning::move_weight)
       .def_readwrite("steady_state_weight", &ControllerTuning::steady_state_weight)
       .def_readwrite("observer_polynomial", &ControllerTuning::observer_polynomial)
-      .def("validate", [](const ControllerTuning& t, int ny, int nu) { return t.validate(ny, nu); }, py::arg("ny"),
-           py::arg("nu"), "None when usable with ny outputs and nu inputs, else what is wrong");
+      .def(
+          "validate", [](const ControllerTuning& t, int ny, int nu) { return t.validate(ny, nu); }, py::arg("ny"),
+          py::arg("nu"), "None when usable with ny outputs and nu inputs, else what is wrong");
 
   py::class_<ControllerDesign>(m, "ControllerDesign", "Dynamic matrix, Hessian and unconstrained gains")
       .def(py::init<const ArmarkovModel&, const ControllerTuning&>(), py::arg("model"), py::arg("tuning"))
@@ -103,13 +104,16 @@ void bind_design(py::module_& m) {
       .def_property_readonly("gain_error", &ControllerDesign::gain_error)
       .def_property_readonly("gain_steady_state", &ControllerDesign::gain_steady_state)
       .def_property_readonly("steady_state_gain", &ControllerDesign::steady_state_gain)
-      .def("unconstrained_moves", [](const ControllerDesign& d, const Vector& error, const Vector& steady_error) {
-        require_size(error, d.n2() * d.ny(), "unconstrained_moves: error (N2 ny)");
-        require_size(steady_error, d.ny(), "unconstrained_moves: steady_error (ny)");
-        Vector du(d.moves_size());
-        d.unconstrained_moves(error, steady_error, du);
-        return du;
-      }, py::arg("error"), py::arg("steady_error"), "dU* = K_e (R - f) + K_inf e_inf (8.65, 8.74)");
+      .def(
+          "unconstrained_moves",
+          [](const ControllerDesign& d, const Vector& error, const Vector& steady_error) {
+            require_size(error, d.n2() * d.ny(), "unconstrained_moves: error (N2 ny)");
+            require_size(steady_error, d.ny(), "unconstrained_moves: steady_error (ny)");
+            Vector du(d.moves_size());
+            d.unconstrained_moves(error, steady_error, du);
+            return du;
+          },
+          py::arg("error"), py::arg("steady_error"), "dU* = K_e (R - f) + K_inf e_inf (8.65, 8.74)");
 
   py::class_<LoopController>(m, "LoopController", "One loop: shared history, each controller's move, the alpha blend")
       .def(py::init([](const ArmarkovModel& model, std::vector<ControllerTuning> controllers,
@@ -123,18 +127,23 @@ void bind_design(py::module_& m) {
            }),
            py::arg("model"), py::arg("controllers"), py::arg("du_min") = py::none(), py::arg("du_max") = py::none(),
            py::arg("u_min") = py::none(), py::arg("u_max") = py::none())
-      .def("reset", [](LoopController& l, const Vector& y, const Vector& u) {
-        require_size(y, l.ny(), "reset: y");
-        require_size(u, l.nu(), "reset: u_applied");
-        l.reset(y, u);
-      }, py::arg("y"), py::arg("u_applied"))
-      .def("step", [](LoopController& l, const Vector& y, const Vector& u_prev, const Vector& r, double alpha,
-                      double failsafe) {
-        require_size(y, l.ny(), "step: y");
-        require_size(u_prev, l.nu(), "step: u_applied");
-        require_size(r, l.ny(), "step: setpoint");
-        return move_dict(l.step(y, u_prev, r, alpha, failsafe));
-      }, py::arg("y"), py::arg("u_applied"), py::arg("setpoint"), py::arg("alpha") = 0.0, py::arg("failsafe") = 0.0)
+      .def(
+          "reset",
+          [](LoopController& l, const Vector& y, const Vector& u) {
+            require_size(y, l.ny(), "reset: y");
+            require_size(u, l.nu(), "reset: u_applied");
+            l.reset(y, u);
+          },
+          py::arg("y"), py::arg("u_applied"))
+      .def(
+          "step",
+          [](LoopController& l, const Vector& y, const Vector& u_prev, const Vector& r, double alpha, double failsafe) {
+            require_size(y, l.ny(), "step: y");
+            require_size(u_prev, l.nu(), "step: u_applied");
+            require_size(r, l.ny(), "step: setpoint");
+            return move_dict(l.step(y, u_prev, r, alpha, failsafe));
+          },
+          py::arg("y"), py::arg("u_applied"), py::arg("setpoint"), py::arg("alpha") = 0.0, py::arg("failsafe") = 0.0)
       .def("controller", &LoopController::controller, py::arg("index"), py::return_value_policy::reference_internal)
       .def_property_readonly("ny", &LoopController::ny)
       .def_property_readonly("nu", &LoopController::nu);
@@ -158,18 +167,21 @@ void bind_move_solver(py::module_& m) {
            }),
            py::arg("hessian"), py::arg("nu"), py::arg("control_horizon"), py::arg("du_min"), py::arg("du_max"),
            py::arg("u_min"), py::arg("u_max"))
-      .def("solve", [](MoveSolverChain& c, const Vector& q, const Vector& u_prev) {
-        require_size(q, c.dims().n_moves(), "MoveSolver.solve: q (M nu)");
-        require_size(u_prev, c.dims().nu, "MoveSolver.solve: u_prev (nu)");
-        const qp::MoveSolution& s = c.solve(q, u_prev);
-        py::dict d;
-        d["dU"] = s.dU;
-        d["status"] = qp::to_string(s.status);
-        d["stage"] = qp::to_string(s.stage);
-        d["objective"] = s.objective;
-        d["recovering"] = s.recovering;
-        return d;
-      }, py::arg("q"), py::arg("u_prev"));
+      .def(
+          "solve",
+          [](MoveSolverChain& c, const Vector& q, const Vector& u_prev) {
+            require_size(q, c.dims().n_moves(), "MoveSolver.solve: q (M nu)");
+            require_size(u_prev, c.dims().nu, "MoveSolver.solve: u_prev (nu)");
+            const qp::MoveSolution& s = c.solve(q, u_prev);
+            py::dict d;
+            d["dU"] = s.dU;
+            d["status"] = qp::to_string(s.status);
+            d["stage"] = qp::to_string(s.stage);
+            d["objective"] = s.objective;
+            d["recovering"] = s.recovering;
+            return d;
+          },
+          py::arg("q"), py::arg("u_prev"));
 }
 
 void bind_simulation(py::module_& m) {
@@ -179,12 +191,14 @@ void bind_simulation(py::module_& m) {
       .def_readonly("sample_time", &config::SimulationConfig::sample_time)
       .def_readonly("cost_input_weight", &config::SimulationConfig::cost_input_weight)
       .def_property_readonly("model", [](const config::SimulationConfig& s) { return s.scenario.loop.model; })
-      .def_property_readonly("controllers", [](const config::SimulationConfig& s) { return s.scenario.loop.controllers; })
+      .def_property_readonly("controllers",
+                             [](const config::SimulationConfig& s) { return s.scenario.loop.controllers; })
       .def_property_readonly("plant", [](const config::SimulationConfig& s) { return s.scenario.plant; })
       .def_property_readonly("samples", [](const config::SimulationConfig& s) { return s.scenario.samples; });
   m.def("load_simulation", &config::load_simulation, py::arg("path"));
-  m.def("simulate", [](const config::SimulationConfig& s) { return trace_dict(sim::run_closed_loop(s.scenario)); },
-        py::arg("simulation"), "The closed loop of the file: k, r, y, u, du (rows x samples), alpha, solver paths");
+  m.def(
+      "simulate", [](const config::SimulationConfig& s) { return trace_dict(sim::run_closed_loop(s.scenario)); },
+      py::arg("simulation"), "The closed loop of the file: k, r, y, u, du (rows x samples), alpha, solver paths");
 }
 
 }  // namespace

@@ -75,8 +75,9 @@ void bind_model(py::module_& m) {
       .def("channel", py::overload_cast<int, int>(&TransferMatrix::channel, py::const_), py::arg("output"),
            py::arg("input"))
       .def("minimum_residual_order", &minimum_residual_order)
-      .def("impulse_response",
-           [](const TransferMatrix& tm, int length) { return impulse_response(tm, length); }, py::arg("length"));
+      .def(
+          "impulse_response", [](const TransferMatrix& tm, int length) { return impulse_response(tm, length); },
+          py::arg("length"));
 
   py::class_<ArmarkovModel>(m, "ArmarkovModel",
                             "y(k) = -sum A_j y(k-mu-j+1) + sum H_j u(k-j) + sum B_j u(k-mu-j+1) (2.18)")
@@ -89,18 +90,21 @@ void bind_model(py::module_& m) {
       .def_property_readonly("nu", &ArmarkovModel::nu)
       .def_property_readonly("mu", &ArmarkovModel::mu)
       .def_property_readonly("n", &ArmarkovModel::n)
-      .def("impulse_response", [](const ArmarkovModel& a, int length) { return impulse_response(a, length); },
-           py::arg("length"))
+      .def(
+          "impulse_response", [](const ArmarkovModel& a, int length) { return impulse_response(a, length); },
+          py::arg("length"))
       .def("step_response", &step_response, py::arg("length"))
       .def("steady_state_gain", [](const ArmarkovModel& a) { return steady_state_gain(a); })
-      .def("simulate", [](const ArmarkovModel& a, const Matrix& u) { return simulate(a, u); }, py::arg("inputs"),
-           "Output over inputs (nu x N), zero initial conditions")
-      .def("minimal_realization",
-           [](const ArmarkovModel& a, double tol) {
-             const Realization r = minimal_realization(a, tol);
-             return py::make_tuple(r.a, r.b, r.c, r.d);
-           },
-           py::arg("tol") = 1e-9, "(A, B, C, D) of the model's minimal realization");
+      .def(
+          "simulate", [](const ArmarkovModel& a, const Matrix& u) { return simulate(a, u); }, py::arg("inputs"),
+          "Output over inputs (nu x N), zero initial conditions")
+      .def(
+          "minimal_realization",
+          [](const ArmarkovModel& a, double tol) {
+            const Realization r = minimal_realization(a, tol);
+            return py::make_tuple(r.a, r.b, r.c, r.d);
+          },
+          py::arg("tol") = 1e-9, "(A, B, C, D) of the model's minimal realization");
 
   m.def(
       "model_from_transfer_function",

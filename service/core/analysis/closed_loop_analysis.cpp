@@ -114,8 +114,8 @@ const char* to_string(Mismatch m) {
 
 MismatchStructure mismatch_structure(const LoopMatrices& loop, Mismatch m) {
   const Eigen::Index n = loop.a_cl.rows(), np = loop.plant.a.rows(), nu = loop.plant.b.cols();
-  const Matrix e = Matrix::Identity(n, np);        // E = [I; 0; 0]
-  const Matrix l_u = loop.a_cl.bottomRows(nu);     // u(k) = L_u s(k)
+  const Matrix e = Matrix::Identity(n, np);     // E = [I; 0; 0]
+  const Matrix l_u = loop.a_cl.bottomRows(nu);  // u(k) = L_u s(k)
   switch (m) {
     case Mismatch::unstructured: return {Matrix::Identity(n, n), Matrix::Identity(n, n)};
     case Mismatch::general: return {e, Matrix::Identity(n, n)};
@@ -196,7 +196,8 @@ LoopVariances closed_loop_variances(const Realization& plant, const DualModelSta
     if (i < np || i >= np + ny) keep.push_back(i);
   Matrix a(n, n), b_d(n, ny);  // s(k+1) = A s(k) + b_d (d(k) + v(k)) (the measurement carries d + v)
   for (Eigen::Index r = 0; r < n; ++r) {
-    for (Eigen::Index c = 0; c < n; ++c) a(r, c) = full(keep[static_cast<std::size_t>(r)], keep[static_cast<std::size_t>(c)]);
+    for (Eigen::Index c = 0; c < n; ++c)
+      a(r, c) = full(keep[static_cast<std::size_t>(r)], keep[static_cast<std::size_t>(c)]);
     b_d.row(r) = full.block(keep[static_cast<std::size_t>(r)], np, 1, ny);
   }
   // Relative to the steady state g d of a constant d, e = s - g d with (I - A) g = b_d:
@@ -211,13 +212,12 @@ LoopVariances closed_loop_variances(const Realization& plant, const DualModelSta
   c_du.rightCols(nu) -= Matrix::Identity(nu, nu);
   const Matrix d_du = b_d.bottomRows(nu);
   // Integral action: y and du return to zero for a constant d (else var y is unbounded).
-  const double offset = std::max((c_y * g + Matrix::Identity(ny, ny)).cwiseAbs().maxCoeff(),
-                                 (c_du * g + d_du).cwiseAbs().maxCoeff());
+  const double offset =
+      std::max((c_y * g + Matrix::Identity(ny, ny)).cwiseAbs().maxCoeff(), (c_du * g + d_du).cwiseAbs().maxCoeff());
   if (offset > 1e-6)
     throw DesignError("closed-loop variances: the loop leaves an offset under a constant disturbance (" +
                       std::to_string(offset) + "): the variance under a type-I disturbance is unbounded");
-  const Matrix w = noise.disturbance_variance * g * g.transpose() +
-                   noise.measurement_variance * b_d * b_d.transpose();
+  const Matrix w = noise.disturbance_variance * g * g.transpose() + noise.measurement_variance * b_d * b_d.transpose();
   const Matrix sigma = discrete_lyapunov(a, w);
   LoopVariances v;
   v.var_y = (c_y * sigma * c_y.transpose()).diagonal();

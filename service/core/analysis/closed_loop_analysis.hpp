@@ -55,7 +55,7 @@ struct LoopMatrices {
   DualModelStateSpace ss;
   Matrix k_obs;
   Matrix k_first;
-  Matrix a_cl;  ///< closed_loop_matrix(plant, ss, k_obs, k_first), state [x_p; X~; u(k-1)]
+  Matrix a_cl;         ///< closed_loop_matrix(plant, ss, k_obs, k_first), state [x_p; X~; u(k-1)]
   Matrix a_cl_thesis;  ///< thesis_closed_loop_matrix(ss, k_obs, k_first), state [X; X_e] (10.43)
   int np() const { return static_cast<int>(plant.a.rows()); }
 };
@@ -86,8 +86,8 @@ struct MismatchStructure {
 MismatchStructure mismatch_structure(const LoopMatrices& loop, Mismatch m);
 
 struct FrequencyGridOptions {
-  int grid_points = 256;           ///< w_i on [0, pi] (A_cl real: the bound is symmetric in w)
-  int refine_iterations = 60;      ///< golden-section steps around the grid minimum
+  int grid_points = 256;       ///< w_i on [0, pi] (A_cl real: the bound is symmetric in w)
+  int refine_iterations = 60;  ///< golden-section steps around the grid minimum
 };
 
 struct RobustnessBound {
@@ -114,15 +114,15 @@ Matrix discrete_lyapunov(const Matrix& a, const Matrix& w);
 /// Noise acting on the loop: a type-I disturbance d(k+1) = d(k) + w(k) on every output (the
 /// C = 1 disturbance model the controllers are designed for, 6.3) plus white measurement noise.
 struct NoiseModel {
-  double disturbance_variance = 1.0;   ///< var w (per output)
-  double measurement_variance = 0.1;   ///< var of the measurement noise (per output)
+  double disturbance_variance = 1.0;  ///< var w (per output)
+  double measurement_variance = 0.1;  ///< var of the measurement noise (per output)
   Validation validate() const;
 };
 
 /// Stationary variances per output / input. u itself follows the random-walk disturbance and is
 /// not stationary: the input side is du, the quantity the LQG objective (10.16) weighs.
 struct LoopVariances {
-  Vector var_y;   ///< of the true output C_p x_p + d (without the measurement noise)
+  Vector var_y;  ///< of the true output C_p x_p + d (without the measurement noise)
   Vector var_du;
   double sum_y() const { return var_y.sum(); }
   double sum_du() const { return var_du.sum(); }

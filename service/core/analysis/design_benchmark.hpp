@@ -23,9 +23,9 @@ std::vector<ControllerBenchmark> controller_benchmarks(const std::vector<LoopMat
                                                        const NoiseModel& noise);
 
 struct DesignBenchmark {
-  LqgCurve curve;                               ///< designed and evaluated on the model, Q of controller 0
-  std::vector<LoopMatrices> loops;              ///< each controller's closed loop with the model as the plant
-  std::vector<ControllerBenchmark> controllers; ///< in the design's order
+  LqgCurve curve;                                ///< designed and evaluated on the model, Q of controller 0
+  std::vector<LoopMatrices> loops;               ///< each controller's closed loop with the model as the plant
+  std::vector<ControllerBenchmark> controllers;  ///< in the design's order
   NoiseModel noise;
 };
 

@@ -18,11 +18,11 @@ std::vector<LoopMatrices> controller_loops(const sim::ClosedLoopScenario& scenar
 
 /// Performance from a simulation of the scenario at a constant alpha (fail-safe weight 0).
 struct SimulatedPerformance {
-  double cost_j = 0.0;                  ///< J (6.35) with the given input weight
-  std::optional<double> rise_time;      ///< of the first setpoint step (samples)
-  std::optional<long> settling_time;    ///< of the first setpoint step (samples, 2 % band)
-  double overshoot_percent = 0.0;       ///< of the first setpoint step
-  double var_u = 0.0, var_du = 0.0;     ///< over the run, summed over inputs
+  double cost_j = 0.0;                ///< J (6.35) with the given input weight
+  std::optional<double> rise_time;    ///< of the first setpoint step (samples)
+  std::optional<long> settling_time;  ///< of the first setpoint step (samples, 2 % band)
+  double overshoot_percent = 0.0;     ///< of the first setpoint step
+  double var_u = 0.0, var_du = 0.0;   ///< over the run, summed over inputs
   bool finite = true;
 };
 SimulatedPerformance simulated_performance(const sim::ClosedLoopScenario& scenario, double alpha,
@@ -39,9 +39,9 @@ struct AlphaSweepOptions {
 struct AlphaSweepPoint {
   double alpha = 0.0;
   double spectral_radius = 0.0;
-  RobustnessBound rho_rb;          ///< unstructured (10.41), plant coordinates (a_cl)
-  RobustnessBound rho_rb_thesis;   ///< unstructured (10.41), thesis coordinates (a_cl_thesis, 10.43)
-  RobustnessBound rho_gain;        ///< gain mismatch (Table 10.2)
+  RobustnessBound rho_rb;                  ///< unstructured (10.41), plant coordinates (a_cl)
+  RobustnessBound rho_rb_thesis;           ///< unstructured (10.41), thesis coordinates (a_cl_thesis, 10.43)
+  RobustnessBound rho_gain;                ///< gain mismatch (Table 10.2)
   std::optional<LoopVariances> variances;  ///< empty when the blended loop is unstable
   std::optional<SimulatedPerformance> simulated;
 };
@@ -50,7 +50,7 @@ struct AlphaSweepPoint {
 std::vector<AlphaSweepPoint> alpha_sweep(const sim::ClosedLoopScenario& scenario, const AlphaSweepOptions& options);
 
 struct SteadyStateWeightSweepOptions {
-  std::size_t controller = 0;      ///< the controller of the scenario that is redesigned
+  std::size_t controller = 0;  ///< the controller of the scenario that is redesigned
   FrequencyGridOptions frequency;
   double cost_input_weight = 0.0;  ///< lambda of J (6.35)
   bool simulate = true;            ///< also run the scenario with that controller alone
@@ -58,9 +58,9 @@ struct SteadyStateWeightSweepOptions {
 
 struct SteadyStateWeightPoint {
   double gamma_inf = 0.0;
-  double spectral_radius = 0.0;    ///< of the loop with the plant (a_cl)
-  RobustnessBound rho_rb;          ///< (10.41) in plant coordinates (a_cl)
-  RobustnessBound rho_rb_thesis;   ///< (10.41) in the thesis' coordinates (a_cl_thesis, 10.43)
+  double spectral_radius = 0.0;   ///< of the loop with the plant (a_cl)
+  RobustnessBound rho_rb;         ///< (10.41) in plant coordinates (a_cl)
+  RobustnessBound rho_rb_thesis;  ///< (10.41) in the thesis' coordinates (a_cl_thesis, 10.43)
   std::optional<SimulatedPerformance> simulated;
 };
 

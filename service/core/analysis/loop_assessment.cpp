@@ -27,9 +27,9 @@ LoopAssessment assess_loop(const Matrix& error, const Matrix& du, const std::vec
                            const LoopAssessmentOptions& options, const UnitaryInteractor* interactor) {
   if (auto e = options.validate()) throw DesignError("loop assessment: " + *e);
   if (static_cast<std::size_t>(error.rows()) != delays.size() || error.cols() != du.cols())
-    throw DesignError("loop assessment: " + std::to_string(error.rows()) + " outputs, " + std::to_string(delays.size()) +
-                      " delays; " + std::to_string(error.cols()) + " error and " + std::to_string(du.cols()) +
-                      " du samples");
+    throw DesignError("loop assessment: " + std::to_string(error.rows()) + " outputs, " +
+                      std::to_string(delays.size()) + " delays; " + std::to_string(error.cols()) + " error and " +
+                      std::to_string(du.cols()) + " du samples");
   if (low >= design.loops.size() || high >= design.loops.size())
     throw DesignError("loop assessment: controller pair beyond the design's " + std::to_string(design.loops.size()));
   if (!du.allFinite()) throw DesignError("loop assessment: du is not finite");

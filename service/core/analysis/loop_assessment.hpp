@@ -28,11 +28,11 @@ struct LoopAssessment {
   /// interactor was given (a single output, or a model without one) or the window is shorter
   /// than ny times the per-output minimum (the vector AR model's ny^2 p coefficients).
   std::optional<MultivariableMinimumVarianceIndex> multivariable;
-  TradeoffPoint measured;                     ///< sums over outputs / inputs of the window's variances
-  CurveDistance distance;                     ///< of the measured point to the design's LQG curve
-  std::optional<LoopVariances> predicted;     ///< of the blend in force (empty: that blend is unstable)
-  double ratio_y = 0.0, ratio_du = 0.0;       ///< measured / predicted (sums)
-  bool mismatch = false;                      ///< a ratio beyond mismatch_ratio either way
+  TradeoffPoint measured;                  ///< sums over outputs / inputs of the window's variances
+  CurveDistance distance;                  ///< of the measured point to the design's LQG curve
+  std::optional<LoopVariances> predicted;  ///< of the blend in force (empty: that blend is unstable)
+  double ratio_y = 0.0, ratio_du = 0.0;    ///< measured / predicted (sums)
+  bool mismatch = false;                   ///< a ratio beyond mismatch_ratio either way
 };
 
 /// `error` (ny x N: y - r) and `du` (nu x N) of the window, the outputs' delays, the design and
@@ -41,7 +41,6 @@ struct LoopAssessment {
 /// multivariable index is computed beside the per-output ones.
 LoopAssessment assess_loop(const Matrix& error, const Matrix& du, const std::vector<int>& delays,
                            const DesignBenchmark& design, std::size_t low, std::size_t high, double alpha,
-                           const LoopAssessmentOptions& options = {},
-                           const UnitaryInteractor* interactor = nullptr);
+                           const LoopAssessmentOptions& options = {}, const UnitaryInteractor* interactor = nullptr);
 
 }  // namespace armpc::analysis

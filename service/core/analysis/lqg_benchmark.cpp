@@ -33,8 +33,7 @@ double control_riccati_residual(const Matrix& phi, const Matrix& theta, const Ma
 LqgDesign lqg_design(const Realization& model, const Vector& q, double lambda, const NoiseModel& noise) {
   if (auto v = noise.validate()) throw DesignError(*v);
   if (!(lambda > 0.0)) throw DesignError("LQG: the input weight lambda must be > 0");
-  if (!(noise.measurement_variance > 0.0))
-    throw DesignError("LQG: the Kalman filter needs measurement_variance > 0");
+  if (!(noise.measurement_variance > 0.0)) throw DesignError("LQG: the Kalman filter needs measurement_variance > 0");
   LqgDesign d;
   d.weight = lambda;
   d.model = incremental_model(model);
@@ -86,8 +85,7 @@ CurveDistance distance_to_curve(const LqgCurve& curve, double var_du, double var
     const double t = len2 > 0.0 ? std::clamp(((px - ax) * dx + (py - ay) * dy) / len2, 0.0, 1.0) : 0.0;
     r.log_distance = std::min(r.log_distance, std::hypot(px - ax - t * dx, py - ay - t * dy));
     // Output variance of the curve at this var du (segment brackets px).
-    if ((ax - px) * (bx - px) <= 0.0 && dx != 0.0)
-      r.variance_ratio = var_y / std::pow(10.0, ay + (px - ax) / dx * dy);
+    if ((ax - px) * (bx - px) <= 0.0 && dx != 0.0) r.variance_ratio = var_y / std::pow(10.0, ay + (px - ax) / dx * dy);
   }
   if (pts.size() == 1) r.log_distance = std::hypot(px - std::log10(pts[0].var_du), py - std::log10(pts[0].var_y));
   return r;

@@ -30,12 +30,12 @@ namespace armpc::analysis {
 DualModelStateSpace incremental_model(const Realization& model);
 
 struct LqgDesign {
-  double weight = 0.0;           ///< lambda: R = lambda I
-  DualModelStateSpace model;     ///< incremental model (xi)
-  Matrix k_control;              ///< K_lq (nu x n_xi): du = -K_lq xi*
-  Matrix k_filter;               ///< K_f (n_xi x ny) of the filtered estimate (10.20)
+  double weight = 0.0;        ///< lambda: R = lambda I
+  DualModelStateSpace model;  ///< incremental model (xi)
+  Matrix k_control;           ///< K_lq (nu x n_xi): du = -K_lq xi*
+  Matrix k_filter;            ///< K_f (n_xi x ny) of the filtered estimate (10.20)
   RiccatiSolution control, filter;
-  double control_residual = 0.0; ///< of the control Riccati equation written out (10.19 dual)
+  double control_residual = 0.0;  ///< of the control Riccati equation written out (10.19 dual)
 };
 
 /// Steady-state LQG of the model for output weight q (ny) and input weight lambda (R = lambda I).

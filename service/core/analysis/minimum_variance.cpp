@@ -48,7 +48,8 @@ Validation MinimumVarianceOptions::validate() const {
 MinimumVarianceIndex minimum_variance_index(const Eigen::Ref<const Vector>& error, int delay,
                                             const MinimumVarianceOptions& options) {
   if (auto e = options.validate()) throw DesignError("minimum-variance index: " + *e);
-  if (delay < 1) throw DesignError("minimum-variance index: the delay must be at least 1 sample, got " + std::to_string(delay));
+  if (delay < 1)
+    throw DesignError("minimum-variance index: the delay must be at least 1 sample, got " + std::to_string(delay));
   if (error.size() < options.min_samples())
     throw DesignError("minimum-variance index: " + std::to_string(error.size()) + " samples, at least " +
                       std::to_string(options.min_samples()) + " needed (10 p per batch)");
@@ -64,7 +65,8 @@ MinimumVarianceIndex minimum_variance_index(const Eigen::Ref<const Vector>& erro
   r.index = whole.index();
   r.variance = whole.variance;
   r.mv_variance = whole.mv_variance;
-  r.half_width = ident::student_t_quantile(0.975, options.batches - 1) * spread / std::sqrt(static_cast<double>(options.batches));
+  r.half_width =
+      ident::student_t_quantile(0.975, options.batches - 1) * spread / std::sqrt(static_cast<double>(options.batches));
   return r;
 }
 
@@ -87,12 +89,14 @@ UnitaryInteractor unitary_interactor(const std::vector<Matrix>& markov_blocks, d
   const Eigen::Index ny = t.front().rows();
   double scale = 0.0;
   for (const auto& h : t) scale = std::max(scale, h.norm());
-  if (!(scale > 0.0) || !std::isfinite(scale)) throw DesignError("unitary interactor: the Markov blocks are zero or not finite");
+  if (!(scale > 0.0) || !std::isfinite(scale))
+    throw DesignError("unitary interactor: the Markov blocks are zero or not finite");
   std::vector<Matrix> d{Matrix::Identity(ny, ny)};
   for (std::size_t step = 0; step < markov_blocks.size(); ++step) {
     const Eigen::JacobiSVD<Matrix> svd(t.front(), Eigen::ComputeFullU);
     Eigen::Index rank = 0;
-    for (Eigen::Index i = 0; i < svd.singularValues().size(); ++i) rank += svd.singularValues()(i) > rank_tolerance * scale;
+    for (Eigen::Index i = 0; i < svd.singularValues().size(); ++i)
+      rank += svd.singularValues()(i) > rank_tolerance * scale;
     if (rank == ny) return {d, t.front()};
     // The rows U' puts last span the left null space of the leading coefficient: shift them.
     const Matrix rotation = svd.matrixU().transpose();
@@ -100,7 +104,8 @@ UnitaryInteractor unitary_interactor(const std::vector<Matrix>& markov_blocks, d
     for (auto& c : t) c = rotation * c;
     for (auto& c : d) c = rotation * c;
     for (std::size_t j = 0; j < t.size(); ++j)
-      t[j].bottomRows(shifted) = j + 1 < t.size() ? Matrix(t[j + 1].bottomRows(shifted)) : Matrix::Zero(shifted, t[j].cols());
+      t[j].bottomRows(shifted) =
+          j + 1 < t.size() ? Matrix(t[j + 1].bottomRows(shifted)) : Matrix::Zero(shifted, t[j].cols());
     d.push_back(Matrix::Zero(ny, ny));
     for (std::size_t i = d.size() - 1; i > 0; --i) d[i].bottomRows(shifted) = d[i - 1].bottomRows(shifted);
     d[0].bottomRows(shifted).setZero();

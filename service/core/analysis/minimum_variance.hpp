@@ -21,8 +21,8 @@
 namespace armpc::analysis {
 
 struct MinimumVarianceOptions {
-  int ar_order = 10;     ///< p of the AR model of the error
-  int batches = 8;       ///< for the confidence bound (at least 2)
+  int ar_order = 10;  ///< p of the AR model of the error
+  int batches = 8;    ///< for the confidence bound (at least 2)
   /// Shortest window: each batch needs several times p samples for its fit.
   Eigen::Index min_samples() const { return static_cast<Eigen::Index>(batches) * 10 * ar_order; }
   Validation validate() const;

@@ -29,21 +29,21 @@ const char* to_string(SearchAlgorithm a);
 
 struct ScalarSearchOptions {
   double lower = 0.0, upper = 1.0;
-  int grid_points = 11;         ///< coarse scan (>= 2), including both bounds
-  bool constrained = false;     ///< use the constraint (forces COBYLA)
+  int grid_points = 11;      ///< coarse scan (>= 2), including both bounds
+  bool constrained = false;  ///< use the constraint (forces COBYLA)
   SearchAlgorithm algorithm = SearchAlgorithm::bobyqa;
-  int max_evaluations = 60;     ///< of the NLopt stage
-  double x_tolerance = 1e-5;    ///< relative to the interval
+  int max_evaluations = 60;   ///< of the NLopt stage
+  double x_tolerance = 1e-5;  ///< relative to the interval
   Validation validate() const;
 };
 
 struct ScalarSearchResult {
   double x = 0.0;
   SearchEvaluation best;
-  bool feasible = false;       ///< best.constraint <= 0 (always true unconstrained)
+  bool feasible = false;  ///< best.constraint <= 0 (always true unconstrained)
   int evaluations = 0;
   SearchAlgorithm algorithm = SearchAlgorithm::bobyqa;
-  std::string stop_reason;     ///< NLopt's result
+  std::string stop_reason;  ///< NLopt's result
 };
 
 /// Best feasible point found (the least infeasible when none is feasible). Throws DesignError on

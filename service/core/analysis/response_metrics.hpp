@@ -23,9 +23,9 @@ struct SetpointStep {
 std::vector<SetpointStep> setpoint_steps(const Matrix& r, const Vector* before = nullptr);
 
 struct StepMetricsOptions {
-  double rise_low = 0.1;       ///< rise time from this fraction of the step ...
-  double rise_high = 0.9;      ///< ... to this one
-  double settling_band = 0.02; ///< settled when |y - to| <= band |to - from| for good
+  double rise_low = 0.1;        ///< rise time from this fraction of the step ...
+  double rise_high = 0.9;       ///< ... to this one
+  double settling_band = 0.02;  ///< settled when |y - to| <= band |to - from| for good
 };
 
 struct StepMetrics {
@@ -47,7 +47,8 @@ StepMetrics step_metrics(const Matrix& y, const SetpointStep& step, long end, co
 
 /// step_metrics for every setpoint step of r. A step's window ends at the next setpoint change on
 /// any output, at the next of `boundaries` (e.g. disturbance starts), or at the end of the trace.
-std::vector<StepMetrics> setpoint_step_metrics(const Matrix& r, const Matrix& y, const std::vector<long>& boundaries = {},
+std::vector<StepMetrics> setpoint_step_metrics(const Matrix& r, const Matrix& y,
+                                               const std::vector<long>& boundaries = {},
                                                const Vector* r_before = nullptr,
                                                const StepMetricsOptions& options = {});
 

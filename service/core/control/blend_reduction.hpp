@@ -14,7 +14,7 @@
 namespace armpc {
 
 struct BlendReduction {
-  Matrix basis;                 ///< T, orthogonal
+  Matrix basis;  ///< T, orthogonal
   Eigen::Index top = 0, varying_size = 0, bottom = 0;
   std::vector<Matrix> varying;  ///< V_i, one per vertex
   Matrix fixed_top, fixed_bottom;

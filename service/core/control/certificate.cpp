@@ -14,8 +14,8 @@ Matrix closed_loop_matrix(const Realization& p, const DualModelStateSpace& ss, c
   // y = Cp xp; X* = (I - K H) X~ + K Cp xp; du = -Kc X*; u = u_prev + du;
   // xp+ = Ap xp + Bp u; X~+ = Phi X* + theta du = (Phi - theta Kc) X*.
   const Eigen::Index np = p.a.rows(), nx = ss.phi.rows(), nu = ss.nu;
-  const Matrix mx = k_obs * p.c;                                          // X* from xp
-  const Matrix mt = Matrix::Identity(nx, nx) - k_obs * ss.h;              // X* from X~
+  const Matrix mx = k_obs * p.c;                              // X* from xp
+  const Matrix mt = Matrix::Identity(nx, nx) - k_obs * ss.h;  // X* from X~
   const Matrix closed = ss.phi - ss.theta * k_first;
   Matrix a = Matrix::Zero(np + nx + nu, np + nx + nu);
   a.block(0, 0, np, np) = p.a - p.b * k_first * mx;
@@ -127,11 +127,11 @@ bool certify_switching(const std::vector<Matrix>& vertices, const CertificateOpt
   std::vector<double> weighted;
   const double plain = best_plain_norm(vertices, name), lyap = best_weighted_norm(vertices, weighted);
   b.detail = sdp ? "no common quadratic Lyapunov function with rho < 1 (" + std::to_string(b.lyapunov.sdp_solves) +
-                       " SDP solve(s), spectral radius of the vertices up to " + format_alpha(b.lyapunov.rho_lower) + ")"
-                 : options.sdp_max_states == 0
-                       ? std::string("SDP not tried (sdp_max_states 0)")
-                       : "SDP not tried: " + std::to_string(vertices.front().rows()) + " states > sdp_max_states " +
-                             std::to_string(options.sdp_max_states);
+                       " SDP solve(s), spectral radius of the vertices up to " + format_alpha(b.lyapunov.rho_lower) +
+                       ")"
+             : options.sdp_max_states == 0 ? std::string("SDP not tried (sdp_max_states 0)")
+                                           : "SDP not tried: " + std::to_string(vertices.front().rows()) +
+                                                 " states > sdp_max_states " + std::to_string(options.sdp_max_states);
   if (std::min(plain, lyap) >= 1.0) return false;
   b.level = CertificateLevel::switching;
   b.method = plain < lyap ? "induced " + name + "-norm (Lemma 11.1)" : "Lyapunov-weighted 2-norm (Lemma 11.1)";
@@ -240,7 +240,10 @@ double frozen_alpha_rate_limit(const std::vector<Matrix>& vertices, const std::v
   // A' P A = r^2 (P - I): every frozen blend shrinks V by r^2 at least, and the slack 1 - r^2
   // (not only 1 / lambda_max(P), as with A' P A - P = -I) is what the change of P may use.
   // r halfway between the largest frozen spectral radius and 1.
-  struct Point { double w1, w2; Matrix a; };
+  struct Point {
+    double w1, w2;
+    Matrix a;
+  };
   std::vector<Point> grid;
   double largest = 0.0;
   for (int i = 0; i < points; ++i)
@@ -339,8 +342,8 @@ Matrix design_closed_loop(const ArmarkovModel& model, const ControllerDesign& de
   return closed_loop_matrix(p, ss, k_obs, state_feedback(design, ss).k_state.topRows(ss.nu));
 }
 
-AlphaCertificate certify_alpha_pair(const ArmarkovModel& model, const ControllerDesign& c0,
-                                    const ControllerDesign& c1, int grid_points) {
+AlphaCertificate certify_alpha_pair(const ArmarkovModel& model, const ControllerDesign& c0, const ControllerDesign& c1,
+                                    int grid_points) {
   return certify_alpha_pair(design_closed_loop(model, c0), design_closed_loop(model, c1), grid_points);
 }
 

@@ -31,7 +31,6 @@ struct NormSet {
 NormSet induced_norms(const Matrix& a);
 double spectral_radius(const Matrix& a);
 
-
 /// The verdict on the blends of two (a pair) or three (the tuning surface) closed loops.
 struct BlendStability {
   CertificateLevel level = CertificateLevel::none;
@@ -48,11 +47,11 @@ struct BlendStability {
 };
 
 struct AlphaCertificate {
-  NormSet norms0, norms1;       ///< induced norms of the limiting closed loops (alpha = 0, 1)
+  NormSet norms0, norms1;  ///< induced norms of the limiting closed loops (alpha = 0, 1)
   double radius0 = 0, radius1 = 0;
   /// Certified by a plain induced norm (1, 2 or inf) below 1 for both (Lemma 11.1).
   bool certified_plain = false;
-  std::string plain_norm;       ///< which norm certified ("1", "2", "inf") or empty
+  std::string plain_norm;  ///< which norm certified ("1", "2", "inf") or empty
   /// Certified by a weighted 2-norm ||P^1/2 A P^-1/2|| < 1 for both, P from a Lyapunov
   /// equation (also an induced norm, so Lemma 11.1 applies); weighted_norm0/1 are its values.
   bool certified_weighted = false;
@@ -84,17 +83,17 @@ BlendStability certify_blend(const std::vector<Matrix>& vertices, const Certific
 
 /// Slowly varying blends (the frozen-time Lyapunov argument of slowly varying systems, with
 /// the constants checked numerically): with P(w) solving A(w)' P A(w) - r^2 P = -r^2 I for each
-/// frozen blend w (r halfway between the largest frozen spectral radius and 1), V = x' P(w(k)) x decreases at every sample while each blend coordinate moves by at
-/// most weights_j delta per sample: lambda_max(P(w)^-1 A(w)' P(w') A(w)) < 1, checked on a grid
-/// of `points` blends per edge (and w' at the ends and middles of the allowed moves), in
+/// frozen blend w (r halfway between the largest frozen spectral radius and 1), V = x' P(w(k)) x decreases at every
+/// sample while each blend coordinate moves by at most weights_j delta per sample: lambda_max(P(w)^-1 A(w)' P(w') A(w))
+/// < 1, checked on a grid of `points` blends per edge (and w' at the ends and middles of the allowed moves), in
 /// balanced coordinates. Returns half the largest such delta found by bisection (the margin
 /// covers what the grid does not check), 1 when any move decreases V, 0 when a frozen blend is
 /// unstable. `weights` bounds |dw_j| / |d alpha| (pair: {1}; surface (alpha1, alpha): {2, 1}).
 double frozen_alpha_rate_limit(const std::vector<Matrix>& vertices, const std::vector<double>& weights, int points);
 
 /// Certificate for two controller designs of the same model, with the deadbeat observer.
-AlphaCertificate certify_alpha_pair(const ArmarkovModel& model, const ControllerDesign& c0,
-                                    const ControllerDesign& c1, int grid_points = 21);
+AlphaCertificate certify_alpha_pair(const ArmarkovModel& model, const ControllerDesign& c0, const ControllerDesign& c1,
+                                    int grid_points = 21);
 /// The closed-loop matrix of one design (deadbeat observer, minimal plant realization).
 Matrix design_closed_loop(const ArmarkovModel& model, const ControllerDesign& design);
 /// The same from the two limiting closed-loop matrices (affine in alpha).

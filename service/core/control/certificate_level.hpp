@@ -10,7 +10,9 @@ namespace armpc {
 enum class CertificateLevel { none = 0, frozen = 1, switching = 2 };
 
 inline constexpr std::array<EnumName<CertificateLevel>, 3> kCertificateLevelNames{
-    {{CertificateLevel::none, "none"}, {CertificateLevel::frozen, "frozen"}, {CertificateLevel::switching, "switching"}}};
+    {{CertificateLevel::none, "none"},
+     {CertificateLevel::frozen, "frozen"},
+     {CertificateLevel::switching, "switching"}}};
 
 constexpr const char* to_string(CertificateLevel level) noexcept {
   return name_in(kCertificateLevelNames, level, "none");

@@ -43,7 +43,8 @@ void ControllerDesign::design_objective(const ArmarkovModel& model) {
   if (auto e = model.validate()) throw DesignError(*e);
   if (auto e = tuning.validate(ny_, nu_)) throw DesignError(*e);
   if (model.has_feedthrough())
-    throw DesignError("controller '" + tuning.id + "': the model has direct feedthrough (H_0 != 0); "
+    throw DesignError("controller '" + tuning.id +
+                      "': the model has direct feedthrough (H_0 != 0); "
                       "ARM-MPC needs H_0 = 0 (sampled plant with its hold)");
   const int n2 = tuning.prediction_horizon, m = tuning.control_horizon;
   g_ = dynamic_matrix(step_response(model, n2 + 1), n2, m);
@@ -62,7 +63,8 @@ void ControllerDesign::design_objective(const ArmarkovModel& model) {
   hessian_.noalias() += tuning.steady_state_weight * xinf_.transpose() * xinf_;
   llt_.compute(hessian_);
   if (llt_.info() != Eigen::Success)
-    throw DesignError("controller '" + tuning.id + "': G'QG + Lambda is not positive definite; "
+    throw DesignError("controller '" + tuning.id +
+                      "': G'QG + Lambda is not positive definite; "
                       "raise move_weight or the output weights");
   xinf_weighted_t_ = tuning.gamma_inf2() * xinf_.transpose();
 }

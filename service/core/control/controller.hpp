@@ -37,7 +37,7 @@ class ControllerDesign {
   int m() const { return tuning_.control_horizon; }
   int moves_size() const { return m() * nu_; }
 
-  const Matrix& dynamic() const { return g_; }             ///< G
+  const Matrix& dynamic() const { return g_; }                ///< G
   const Matrix& steady_state_gain() const { return s_inf_; }  ///< S_inf (8.61)
   /// Hessian P = G'QG + Lambda + gamma_inf x_inf' x_inf of 1/2 dU'P dU + q'dU (8.67, 8.73).
   const Matrix& hessian() const { return hessian_; }

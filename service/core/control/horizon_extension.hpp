@@ -25,9 +25,9 @@ class HorizonExtension {
  private:
   const ControllerDesign* base_ = nullptr;
   int extra_ = 0;
-  Matrix x_;        // x_{m+n}: the extra columns of G_{m+n} (11.21)
-  Matrix xq_t_;     // x' Q
-  Matrix g3_;       // G_3 = (G'QG + Lambda + ...)^-1 G'Q x  (11.28)
+  Matrix x_;                // x_{m+n}: the extra columns of G_{m+n} (11.21)
+  Matrix xq_t_;             // x' Q
+  Matrix g3_;               // G_3 = (G'QG + Lambda + ...)^-1 G'Q x  (11.28)
   Eigen::LDLT<Matrix> g2_;  // factor of G_2^-1 = x'Qx + Lambda_n - x'Q G_m G_3  (11.27)
   Vector residual_, rhs_, tail_;
 };

@@ -32,7 +32,8 @@ Validation OutputLimits::validate(int ny) const {
     const std::string out = " for output " + std::to_string(i + 1);
     if (y_min(i) > y_max(i)) return "limits: y_min > y_max" + out;
     if (y_min(i) == y_max(i)) return "limits: y_min = y_max" + out + " (a soft band needs width)";
-    if (!(y_min_weight(i) > 0.0 && std::isfinite(y_min_weight(i))) || !(y_max_weight(i) > 0.0 && std::isfinite(y_max_weight(i))))
+    if (!(y_min_weight(i) > 0.0 && std::isfinite(y_min_weight(i))) ||
+        !(y_max_weight(i) > 0.0 && std::isfinite(y_max_weight(i))))
       return "limits: y_min_weight and y_max_weight must be positive and finite" + out;
   }
   return std::nullopt;
@@ -103,7 +104,8 @@ LoopController::LoopController(LoopDesign design) : design_(std::move(design)) {
     Matrix a = Matrix::Zero(d.moves_size() + ns, pm.outputs.rows());
     for (int step = 0; step < d.n2(); ++step)
       for (std::size_t s = 0; s < soft.size(); ++s)
-        a(d.moves_size() + step * Eigen::Index(soft.size()) + Eigen::Index(s), step * ny + soft[s].output) = -soft[s].scale;
+        a(d.moves_size() + step * Eigen::Index(soft.size()) + Eigen::Index(s), step * ny + soft[s].output) =
+            -soft[s].scale;
     if (constrained) {
       // ControllerDesign::linear_term's matrices: G'Q and gamma_inf2 x_inf', x_inf = [S_inf 0 .. 0].
       auto lin = a.topRows(d.moves_size());
@@ -236,8 +238,9 @@ Validation LoopController::update_limits(const MoveLimits& limits, const Vector&
   if (auto e = out.validate(ny())) return e;
   if (chains_.empty()) {
     if (limits.any_finite() || out.any_finite())
-      return std::string("the loop was configured without limits, so its controllers have no move problem to "
-                         "limit: configure one finite limit to change limits live");
+      return std::string(
+          "the loop was configured without limits, so its controllers have no move problem to "
+          "limit: configure one finite limit to change limits live");
   } else {
     for (Eigen::Index o = 0; o < ny(); ++o) {
       bool lower = false, upper = false;
@@ -245,15 +248,18 @@ Validation LoopController::update_limits(const MoveLimits& limits, const Vector&
         if (sr.output == o) lower = lower || sr.lower, upper = upper || sr.upper;
       const std::string which = " for output " + std::to_string(o + 1);
       if (std::isfinite(y_min(o)) && !lower)
-        return "limits: y_min" + which + " was not configured (its soft rows do not exist); configure it to change it live";
+        return "limits: y_min" + which +
+               " was not configured (its soft rows do not exist); configure it to change it live";
       if (std::isfinite(y_max(o)) && !upper)
-        return "limits: y_max" + which + " was not configured (its soft rows do not exist); configure it to change it live";
+        return "limits: y_max" + which +
+               " was not configured (its soft rows do not exist); configure it to change it live";
     }
     for (std::size_t i = 0; i < chains_.size(); ++i)  // all checked before any chain changes
       if (const std::string e = chain_limits(i, limits, y_min, y_max).validate(chains_[i].dims()); !e.empty())
         return "controller '" + designs_[i]->tuning().id + "': " + e;
     for (std::size_t i = 0; i < chains_.size(); ++i)
-      if (const auto e = chains_[i].update_limits(chain_limits(i, limits, y_min, y_max)); e != qp::MoveSolverError::none)
+      if (const auto e = chains_[i].update_limits(chain_limits(i, limits, y_min, y_max));
+          e != qp::MoveSolverError::none)
         return std::string("controller '") + designs_[i]->tuning().id + "': " + qp::to_string(e);
     for (auto& c : chains_) c.reset_active_set();  // the old working set describes the old limits
   }
@@ -290,7 +296,7 @@ void LoopController::fold_filter_update() {
     xf_row_.push_back(nl > 1 ? xr : -1);
     for (Eigen::Index o = 0; o < ny; ++o) {
       const Eigen::Index now = xf_at_[i] + o;  // x^f_o(k): column 0 of the filter state
-      if (nl > 1) {  // the row that computes x^f_o(k) for the next interval
+      if (nl > 1) {                            // the row that computes x^f_o(k) for the next interval
         f.row(xr + o).segment(lags_at, lags) = r.row(o);
         for (Eigen::Index l = 1; l < nl; ++l) f(xr + o, xf_at_[i] + l * ny + o) = -c[i](o, l);
       }
@@ -305,9 +311,7 @@ void LoopController::fold_filter_update() {
   step_out_ = Vector::Zero(step_map_.rows());
 }
 
-void LoopController::reset(const Vector& y, const Vector& u_applied) {
-  reset(y, u_applied, Vector::Zero(nd()));
-}
+void LoopController::reset(const Vector& y, const Vector& u_applied) { reset(y, u_applied, Vector::Zero(nd())); }
 
 void LoopController::reset(const Vector& y, const Vector& u_applied, const Vector& measured_disturbance) {
   history_.reset(y, u_applied, measured_disturbance);
@@ -330,8 +334,7 @@ void LoopController::reset(const Vector& y, const Vector& u_applied, const Vecto
 
 bool LoopController::continue_from(const LoopController& other) {
   if (other.state_.size() != state_.size() || other.y_at_ != y_at_ || other.u_at_ != u_at_ || other.d_at_ != d_at_ ||
-      other.xf_at_ != xf_at_ ||
-      other.xf_row_.size() != xf_row_.size())
+      other.xf_at_ != xf_at_ || other.xf_row_.size() != xf_row_.size())
     return false;
   state_ = other.state_;
   next_prediction_ = other.next_prediction_;
@@ -378,8 +381,9 @@ const LoopMove& LoopController::step(const Vector& y, const Vector& u_applied_pr
   return advance(y, u_applied_prev, &measured_disturbance, setpoint, alpha, failsafe);
 }
 
-const LoopMove& LoopController::advance(const Vector& y, const Vector& u_applied_prev, const Vector* measured_disturbance,
-                                        const Vector& setpoint, double alpha, double failsafe) {
+const LoopMove& LoopController::advance(const Vector& y, const Vector& u_applied_prev,
+                                        const Vector* measured_disturbance, const Vector& setpoint, double alpha,
+                                        double failsafe) {
   const Eigen::Index ny = design_.model.ny(), nu = design_.model.nu(), nd = design_.model.nd();
   const Eigen::Index ys = u_at_ - y_at_, us = d_at_ - u_at_, ds = xf_at_[0] - d_at_;
   move_.prediction_error = y - next_prediction_;
@@ -423,7 +427,8 @@ const LoopMove& LoopController::advance(const Vector& y, const Vector& u_applied
       continue;
     }
     linear_[i] = v;
-    const qp::MoveSolution& sol = chains_[i].solve(linear_[i], u_applied_prev, step_out_.segment(soft_at_[i], soft_rows_[i]));
+    const qp::MoveSolution& sol =
+        chains_[i].solve(linear_[i], u_applied_prev, step_out_.segment(soft_at_[i], soft_rows_[i]));
     move_.controller_moves[i] = sol.dU;
     ControllerSolveReport& rep = move_.reports[i];
     rep.constrained = true;

@@ -57,19 +57,19 @@ struct ControllerSolveReport {
   qp::SolveStatus status = qp::SolveStatus::solved;
   int iterations = 0;
   std::int64_t time_ns = 0;
-  bool recovering = false;   ///< u(k-1) outside the limits: moving back at the rate limit
+  bool recovering = false;  ///< u(k-1) outside the limits: moving back at the rate limit
 };
 const char* solver_path_name(const ControllerSolveReport& r);
 
 /// What one interval produced.
 struct LoopMove {
-  Vector du;        ///< applied move du(k) (nu)
-  Vector u;         ///< u(k) = u(k-1) + du(k)
+  Vector du;  ///< applied move du(k) (nu)
+  Vector u;   ///< u(k) = u(k-1) + du(k)
   double alpha = 0.0;
   double failsafe = 0.0;
-  std::vector<Vector> controller_moves;  ///< each controller's full dU (M_c nu)
+  std::vector<Vector> controller_moves;        ///< each controller's full dU (M_c nu)
   std::vector<ControllerSolveReport> reports;  ///< one per controller
-  Vector prediction_error;  ///< y(k) - y(k|k-1) of controller 0: model residual for supervision
+  Vector prediction_error;                     ///< y(k) - y(k|k-1) of controller 0: model residual for supervision
 };
 
 class LoopController {

@@ -48,9 +48,20 @@ Vector balancing_scale(const std::vector<Matrix>& vertices) {
       }
       if (row == 0.0 || col == 0.0) continue;
       double f = 1.0;
-      while (col < row / 2.0) { col *= 2.0; row /= 2.0; f *= 2.0; }
-      while (col > row * 2.0) { col /= 2.0; row *= 2.0; f /= 2.0; }
-      if (f != 1.0) { d(i) *= f; changed = true; }
+      while (col < row / 2.0) {
+        col *= 2.0;
+        row /= 2.0;
+        f *= 2.0;
+      }
+      while (col > row * 2.0) {
+        col /= 2.0;
+        row *= 2.0;
+        f /= 2.0;
+      }
+      if (f != 1.0) {
+        d(i) *= f;
+        changed = true;
+      }
     }
     if (!changed) break;
   }
@@ -194,7 +205,8 @@ CommonLyapunovResult common_quadratic_lyapunov(const std::vector<Matrix>& vertic
   const Vector d = balancing_scale(vertices);
   const Eigen::Index n = vertices.front().rows();
   Matrix p0 = Matrix::Zero(n, n);
-  for (const Matrix& a : vertices) p0 += lyapunov_sum(d.cwiseInverse().asDiagonal() * a * d.asDiagonal(), Matrix::Identity(n, n));
+  for (const Matrix& a : vertices)
+    p0 += lyapunov_sum(d.cwiseInverse().asDiagonal() * a * d.asDiagonal(), Matrix::Identity(n, n));
   const Eigen::LLT<Matrix> llt(0.5 * (p0 + p0.transpose()));
   Matrix t = d.cwiseInverse().asDiagonal();
   if (llt.info() == Eigen::Success && p0.allFinite()) t = Matrix(llt.matrixL()).transpose() * t;

@@ -26,14 +26,17 @@ LoopHistory::LoopHistory(const ArmarkovModel& model, int extra_lags) : model_(&m
     const int lag = model.output_lag(j);
     model_of_outputs_.middleCols(lag * ny, ny) -= model.ar_blocks[static_cast<std::size_t>(j - 1)];
     model_of_inputs_.middleCols((lag - 1) * nu, nu) += model.input_blocks[static_cast<std::size_t>(j - 1)];
-    if (nd) model_of_disturbances_.middleCols(lag * nd, nd) += model.disturbance_input_blocks[static_cast<std::size_t>(j - 1)];
+    if (nd)
+      model_of_disturbances_.middleCols(lag * nd, nd) +=
+          model.disturbance_input_blocks[static_cast<std::size_t>(j - 1)];
   }
 }
 
 void LoopHistory::reset(const Vector& y0, const Vector& u0) { reset(y0, u0, Vector::Zero(d_.rows())); }
 
 void LoopHistory::reset(const Vector& y0, const Vector& u0, const Vector& d0) {
-  if (d0.size() != d_.rows()) throw DesignError("LoopHistory::reset: the measured disturbances need " + std::to_string(d_.rows()) + " entries");
+  if (d0.size() != d_.rows())
+    throw DesignError("LoopHistory::reset: the measured disturbances need " + std::to_string(d_.rows()) + " entries");
   y_.colwise() = y0;
   u_.colwise() = u0;
   d_.colwise() = d0;
@@ -53,9 +56,11 @@ void LoopHistory::set_lags(const Matrix& outputs_by_lag, const Matrix& inputs_by
   set_lags(outputs_by_lag, inputs_by_lag, d_);
 }
 
-void LoopHistory::set_lags(const Matrix& outputs_by_lag, const Matrix& inputs_by_lag, const Matrix& disturbances_by_lag) {
+void LoopHistory::set_lags(const Matrix& outputs_by_lag, const Matrix& inputs_by_lag,
+                           const Matrix& disturbances_by_lag) {
   if (outputs_by_lag.rows() != y_.rows() || outputs_by_lag.cols() != y_.cols() || inputs_by_lag.rows() != u_.rows() ||
-      inputs_by_lag.cols() != u_.cols() || disturbances_by_lag.rows() != d_.rows() || disturbances_by_lag.cols() != d_.cols())
+      inputs_by_lag.cols() != u_.cols() || disturbances_by_lag.rows() != d_.rows() ||
+      disturbances_by_lag.cols() != d_.cols())
     throw DesignError("LoopHistory::set_lags: sizes differ from the history's");
   y_ = outputs_by_lag;
   u_ = inputs_by_lag;
@@ -241,7 +246,8 @@ void FreeResponsePredictor::predict(const LoopHistory& history, Eigen::Ref<Vecto
       const int lag = m.output_lag(j);
       out.noalias() -= m.ar_blocks[static_cast<std::size_t>(j - 1)] * traj_.col(past_ + t - lag);
       out.noalias() += m.input_blocks[static_cast<std::size_t>(j - 1)] * input(t - lag);
-      if (feed_forward) out.noalias() += m.disturbance_input_blocks[static_cast<std::size_t>(j - 1)] * measured(t - lag);
+      if (feed_forward)
+        out.noalias() += m.disturbance_input_blocks[static_cast<std::size_t>(j - 1)] * measured(t - lag);
     }
   }
   for (int t = 1; t <= n2_; ++t) free_response.segment((t - 1) * ny_, ny_) = traj_.col(past_ + t);

@@ -107,11 +107,11 @@ class FreeResponsePredictor {
   const ArmarkovModel* model_ = nullptr;
   int ny_ = 0, nu_ = 0, n2_ = 0, nd_ = 0, extended_ = 0, past_ = 0;
   DisturbanceBeyondHorizon beyond_ = DisturbanceBeyondHorizon::hold;
-  std::vector<Polynomial> c_;  // per output, c_[i][0] = 1
-  int nc_ = 0;                 // max degree of C
-  Matrix xf_;                  // ny x (nc+1): x^f(k - l)
-  Matrix traj_;                // ny x (past + extended + 1): y(k + t), column past + t
-  Matrix disturbance_;         // ny x (extended + 1): d(k + t)
+  std::vector<Polynomial> c_;             // per output, c_[i][0] = 1
+  int nc_ = 0;                            // max degree of C
+  Matrix xf_;                             // ny x (nc+1): x^f(k - l)
+  Matrix traj_;                           // ny x (past + extended + 1): y(k + t), column past + t
+  Matrix disturbance_;                    // ny x (extended + 1): d(k + t)
   Eigen::PartialPivLU<Matrix> a_at_one_;  // I + sum A_j, for the steady-state tail
   bool integrating_ = false;              // I + sum A_j singular: no steady state
   Vector tail_, tail_sum_;

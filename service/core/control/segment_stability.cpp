@@ -219,8 +219,8 @@ SegmentStability segment_crossings(const Matrix& a0, const Matrix& a1, SegmentMe
   const Eigen::Index bialternate = bialternate_pencil_size(n, s.change_rank);
   const Eigen::Index low_rank = low_rank_pencil_size(n, s.change_rank);
   s.method = method != SegmentMethod::automatic ? method
-             : low_rank < bialternate          ? SegmentMethod::low_rank
-                                               : SegmentMethod::bialternate;
+             : low_rank < bialternate           ? SegmentMethod::low_rank
+                                                : SegmentMethod::bialternate;
   s.pencil_size = s.method == SegmentMethod::low_rank ? low_rank : bialternate;
   if (s.pencil_size > kMaxSegmentPencil)
     throw DesignError("segment test not run: the blend moves " + std::to_string(n) + " states with a change of rank " +
@@ -246,9 +246,9 @@ SegmentStability segment_crossings(const Matrix& a0, const Matrix& a1, SegmentMe
     s.crossings.push_back(std::clamp(polished, 0.0, 1.0));
   }
   std::sort(s.crossings.begin(), s.crossings.end());
-  s.crossings.erase(std::unique(s.crossings.begin(), s.crossings.end(),
-                                [](double x, double y) { return std::abs(x - y) < 1e-9; }),
-                    s.crossings.end());
+  s.crossings.erase(
+      std::unique(s.crossings.begin(), s.crossings.end(), [](double x, double y) { return std::abs(x - y) < 1e-9; }),
+      s.crossings.end());
   // Between crossings the radius stays on one side of 1, so A0 (stable) decides; with no
   // crossing every alpha is stable.
   if (!s.crossings.empty()) {

@@ -33,9 +33,9 @@ struct SegmentStability {
   /// Every alpha in [0, 1] where an eigenvalue of A(alpha) is on the unit circle, ascending.
   std::vector<double> crossings;
   SegmentMethod method = SegmentMethod::automatic;  ///< the pencil used (never automatic once run)
-  Eigen::Index varying_states = 0;  ///< v: states the blend moves (blend_reduction)
-  Eigen::Index change_rank = 0;     ///< r: numerical rank of A1 - A0 on those states
-  Eigen::Index pencil_size = 0;     ///< size of the complex-pair pencil solved
+  Eigen::Index varying_states = 0;                  ///< v: states the blend moves (blend_reduction)
+  Eigen::Index change_rank = 0;                     ///< r: numerical rank of A1 - A0 on those states
+  Eigen::Index pencil_size = 0;                     ///< size of the complex-pair pencil solved
 };
 
 /// Largest complex-pair pencil solved at start-up (the bialternate one of 32 moved states).

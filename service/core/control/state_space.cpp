@@ -60,7 +60,9 @@ Matrix deadbeat_observer_gain(const ArmarkovModel& model, const DualModelStateSp
   for (int t = 1; t < d; ++t)
     for (int j = 1; j <= model.n(); ++j) {
       const int lag = model.output_lag(j);
-      if (t - lag >= 0) gamma[static_cast<std::size_t>(t)] -= model.ar_blocks[static_cast<std::size_t>(j - 1)] * gamma[static_cast<std::size_t>(t - lag)];
+      if (t - lag >= 0)
+        gamma[static_cast<std::size_t>(t)] -=
+            model.ar_blocks[static_cast<std::size_t>(j - 1)] * gamma[static_cast<std::size_t>(t - lag)];
     }
   Matrix k = Matrix::Zero(d * ny, ny);
   Matrix sum = Matrix::Zero(ny, ny);

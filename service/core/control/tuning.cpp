@@ -22,12 +22,13 @@ Validation ControllerTuning::validate(int ny, int nu) const {
     return who + "every output is out of service: no objective is left";
   if (prediction_horizon < 1) return who + "prediction_horizon (N2) must be >= 1";
   if (control_horizon < 1) return who + "control_horizon (M) must be >= 1";
-  if (control_horizon > prediction_horizon)
-    return who + "control_horizon (M) must not exceed prediction_horizon (N2)";
+  if (control_horizon > prediction_horizon) return who + "control_horizon (M) must not exceed prediction_horizon (N2)";
   if (output_weight.size() && output_weight.size() != ny)
-    return who + "output_weight has " + std::to_string(output_weight.size()) + " entries, expected ny = " + std::to_string(ny);
+    return who + "output_weight has " + std::to_string(output_weight.size()) +
+           " entries, expected ny = " + std::to_string(ny);
   if (move_weight.size() && move_weight.size() != nu)
-    return who + "move_weight has " + std::to_string(move_weight.size()) + " entries, expected nu = " + std::to_string(nu);
+    return who + "move_weight has " + std::to_string(move_weight.size()) +
+           " entries, expected nu = " + std::to_string(nu);
   if (output_weight.size() && (!output_weight.allFinite() || output_weight.minCoeff() < 0.0))
     return who + "output_weight must be finite and >= 0";
   if (move_weight.size() && (!move_weight.allFinite() || move_weight.minCoeff() < 0.0))

@@ -74,9 +74,9 @@ AudiResult audi_order_selection(const Matrix& outputs, const Matrix& inputs, con
   const Eigen::Index first = lmax.first_sample();
   const Eigen::Index rows = outputs.cols() - first;
   if (rows < pmax + 1)
-    throw DesignError("audi: too few samples: " + std::to_string(outputs.cols()) + " given; mu = " +
-                      std::to_string(mu) + ", n_max = " + std::to_string(nmax) + " needs N >= " +
-                      std::to_string(first + pmax + 1));
+    throw DesignError("audi: too few samples: " + std::to_string(outputs.cols()) +
+                      " given; mu = " + std::to_string(mu) + ", n_max = " + std::to_string(nmax) +
+                      " needs N >= " + std::to_string(first + pmax + 1));
   out.first_sample = first;
   out.samples = rows;
   const Matrix ys = options.type_I ? difference(outputs) : outputs;
@@ -86,7 +86,8 @@ AudiResult audi_order_selection(const Matrix& outputs, const Matrix& inputs, con
   for (Eigen::Index r = 0; r < rows; ++r) {
     const Eigen::Index k = first + r;
     int c = 0;
-    for (int lag = lmax.first_input_lag(); lag < mu; ++lag, c += nu) aug.row(r).segment(c, nu) = us.col(k - lag).transpose();
+    for (int lag = lmax.first_input_lag(); lag < mu; ++lag, c += nu)
+      aug.row(r).segment(c, nu) = us.col(k - lag).transpose();
     for (int j = 1; j <= nmax; ++j) {
       aug.row(r).segment(c, nu) = us.col(k - (mu + j - 1)).transpose();
       c += nu;

@@ -39,20 +39,20 @@ struct AudiOptions {
 };
 
 struct AudiLossRow {
-  int order = 0;            ///< residual order m
-  int parameters = 0;       ///< p_m per output row
-  Vector sse;               ///< per output, sum of squared residuals J_m (3.11)
-  double loss = 0.0;        ///< sum over outputs of sse / samples
+  int order = 0;               ///< residual order m
+  int parameters = 0;          ///< p_m per output row
+  Vector sse;                  ///< per output, sum of squared residuals J_m (3.11)
+  double loss = 0.0;           ///< sum over outputs of sse / samples
   Matrix residual_covariance;  ///< eps'eps / samples (ny x ny)
-  double fpe = 0.0;         ///< Akaike's final prediction error loss (N + p ny) / (N - p ny)
-  double aic = 0.0;         ///< N ln det(residual_covariance) + 2 p ny (-inf for an exact fit)
-  bool full_rank = true;    ///< false when a column up to p_m depends on the earlier ones
+  double fpe = 0.0;            ///< Akaike's final prediction error loss (N + p ny) / (N - p ny)
+  double aic = 0.0;            ///< N ln det(residual_covariance) + 2 p ny (-inf for an exact fit)
+  bool full_rank = true;       ///< false when a column up to p_m depends on the earlier ones
 };
 
 struct AudiResult {
   std::vector<AudiLossRow> losses;  ///< orders 0 .. n_max
   int suggested_order = 0;
-  Eigen::Index samples = 0;         ///< rows of the augmented data matrix
+  Eigen::Index samples = 0;  ///< rows of the augmented data matrix
   Eigen::Index first_sample = 0;
   AudiOptions options;
   int ny = 0, nu = 0;

@@ -20,8 +20,7 @@ void check_finite(const Matrix& signals, const std::string& what, const std::vec
       if (!std::isfinite(v)) {
         std::ostringstream os;
         os << what << " " << signal_name(names, what == "input" ? "u" : (what == "output" ? "y" : "s"), i) << " is "
-           << (std::isnan(v) ? "NaN" : (v > 0 ? "+Inf" : "-Inf")) << " at sample " << k
-           << " (0-based column index)";
+           << (std::isnan(v) ? "NaN" : (v > 0 ? "+Inf" : "-Inf")) << " at sample " << k << " (0-based column index)";
         throw DesignError(os.str());
       }
     }
@@ -56,8 +55,8 @@ void check_excitation(const Matrix& outputs, const Matrix& inputs, const std::ve
       const double lo = signals.row(i).minCoeff(), hi = signals.row(i).maxCoeff();
       if (hi - lo <= 1e-12 * std::max({1.0, std::abs(lo), std::abs(hi)})) {
         std::ostringstream os;
-        os << "identification data: " << what << " " << signal_name(names, prefix, i) << " is constant (" << lo << ") over all "
-           << signals.cols() << " samples: " << why;
+        os << "identification data: " << what << " " << signal_name(names, prefix, i) << " is constant (" << lo
+           << ") over all " << signals.cols() << " samples: " << why;
         throw DesignError(os.str());
       }
     }
@@ -70,8 +69,7 @@ void check_excitation(const Matrix& outputs, const Matrix& inputs, const std::ve
 Matrix Trend::values(Eigen::Index first, Eigen::Index count) const {
   const Eigen::Index rows = offset.size();
   Matrix t(rows, count);
-  for (Eigen::Index k = 0; k < count; ++k)
-    t.col(k) = offset + slope * static_cast<double>(first + k);
+  for (Eigen::Index k = 0; k < count; ++k) t.col(k) = offset + slope * static_cast<double>(first + k);
   return t;
 }
 
@@ -146,8 +144,7 @@ DataSplit split_train_validation(const Matrix& outputs, const Matrix& inputs, do
   if (outputs.cols() != inputs.cols())
     throw DesignError("split: outputs have " + std::to_string(outputs.cols()) + " samples but inputs have " +
                       std::to_string(inputs.cols()));
-  if (!(train_fraction > 0.0 && train_fraction < 1.0))
-    throw DesignError("split: train_fraction must lie in (0, 1)");
+  if (!(train_fraction > 0.0 && train_fraction < 1.0)) throw DesignError("split: train_fraction must lie in (0, 1)");
   const Eigen::Index n = outputs.cols();
   const auto split = static_cast<Eigen::Index>(std::llround(train_fraction * static_cast<double>(n)));
   if (split < 1 || split >= n)

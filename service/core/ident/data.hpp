@@ -14,8 +14,7 @@ namespace armpc::ident {
 /// (the message names the signal, e.g. "input u2", and the 0-based sample index), or fewer than
 /// `min_samples` samples. Signal names default to y1.., u1.. (1-based).
 void check_data(const Matrix& outputs, const Matrix& inputs, Eigen::Index min_samples = 1,
-                const std::vector<std::string>& output_names = {},
-                const std::vector<std::string>& input_names = {});
+                const std::vector<std::string>& output_names = {}, const std::vector<std::string>& input_names = {});
 
 /// Throws DesignError when a signal does not vary over the record (max - min at most 1e-12 of
 /// its magnitude): a constant output (a stuck sensor) carries nothing to identify, a constant

@@ -95,7 +95,8 @@ DisturbanceModelResult estimate_disturbance_model(const Matrix& outputs, const M
   DisturbanceModelResult out;
   out.weights = first.weights;
   out.loss_history.push_back(first.loss);
-  out.c_polynomials.assign(static_cast<std::size_t>(ny), Polynomial(static_cast<std::size_t>(options.c_order + 1), 0.0));
+  out.c_polynomials.assign(static_cast<std::size_t>(ny),
+                           Polynomial(static_cast<std::size_t>(options.c_order + 1), 0.0));
   for (auto& c : out.c_polynomials) c[0] = 1.0;
   out.output_fits.assign(static_cast<std::size_t>(ny), first);
   for (int it = 1; it <= options.max_iterations; ++it) {
@@ -104,10 +105,12 @@ DisturbanceModelResult estimate_disturbance_model(const Matrix& outputs, const M
     double c_change = 0.0;
     std::vector<Polynomial> c_new(static_cast<std::size_t>(ny));
     for (int i = 0; i < ny; ++i) {
-      c_new[static_cast<std::size_t>(i)] = estimate_moving_average(w_res.col(i), options.c_order, options.long_ar_order);
+      c_new[static_cast<std::size_t>(i)] =
+          estimate_moving_average(w_res.col(i), options.c_order, options.long_ar_order);
       for (int j = 1; j <= options.c_order; ++j)
-        c_change = std::max(c_change, std::abs(c_new[static_cast<std::size_t>(i)][static_cast<std::size_t>(j)] -
-                                               out.c_polynomials[static_cast<std::size_t>(i)][static_cast<std::size_t>(j)]));
+        c_change =
+            std::max(c_change, std::abs(c_new[static_cast<std::size_t>(i)][static_cast<std::size_t>(j)] -
+                                        out.c_polynomials[static_cast<std::size_t>(i)][static_cast<std::size_t>(j)]));
     }
     // Step 3: prefilter by 1/C_i and re-estimate row i.
     Matrix w_new(ny, out.weights.cols());

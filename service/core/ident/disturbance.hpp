@@ -31,14 +31,14 @@ struct DisturbanceModelOptions {
 };
 
 struct DisturbanceModelResult {
-  ArmarkovModel model;                     ///< plant part from the prefiltered LS of the last step
-  Matrix weights;                          ///< W (ny x p)
-  std::vector<Polynomial> c_polynomials;   ///< per output [1, c_1 .. c_nc], roots inside the unit circle
+  ArmarkovModel model;                          ///< plant part from the prefiltered LS of the last step
+  Matrix weights;                               ///< W (ny x p)
+  std::vector<Polynomial> c_polynomials;        ///< per output [1, c_1 .. c_nc], roots inside the unit circle
   std::vector<LeastSquaresResult> output_fits;  ///< per output: the last prefiltered LS (row i of W, statistics)
-  Vector innovation_variance;              ///< per output, variance of e^ (prefiltered residuals)
+  Vector innovation_variance;                   ///< per output, variance of e^ (prefiltered residuals)
   int iterations = 0;
   bool converged = false;
-  std::vector<double> loss_history;        ///< sum over outputs of the prefiltered loss per iteration (0: white-noise LS)
+  std::vector<double> loss_history;  ///< sum over outputs of the prefiltered loss per iteration (0: white-noise LS)
 };
 
 DisturbanceModelResult estimate_disturbance_model(const Matrix& outputs, const Matrix& inputs,

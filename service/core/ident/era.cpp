@@ -5,7 +5,8 @@
 namespace armpc::ident {
 
 Validation EraOptions::validate() const {
-  if (block_rows < 0 || block_cols < 0) return std::string("era: block_rows and block_cols must be >= 0 (0 = automatic)");
+  if (block_rows < 0 || block_cols < 0)
+    return std::string("era: block_rows and block_cols must be >= 0 (0 = automatic)");
   if (order < 0) return std::string("era: order must be >= 0 (0 = by singular-value share)");
   if (!(singular_value_share > 0.0 && singular_value_share <= 1.0))
     return std::string("era: singular_value_share (eta) must lie in (0, 1]");
@@ -24,8 +25,10 @@ StateSpaceRealization era_realization(const std::vector<Matrix>& blocks, const E
   if (ny < 1 || nu < 1) throw DesignError("era: Markov blocks must be at least 1x1");
   for (std::size_t j = 0; j < blocks.size(); ++j) {
     if (blocks[j].rows() != ny || blocks[j].cols() != nu)
-      throw DesignError("era: Markov block h_" + std::to_string(j) + " is not " + std::to_string(ny) + "x" + std::to_string(nu));
-    if (!blocks[j].allFinite()) throw DesignError("era: Markov block h_" + std::to_string(j) + " has a non-finite entry");
+      throw DesignError("era: Markov block h_" + std::to_string(j) + " is not " + std::to_string(ny) + "x" +
+                        std::to_string(nu));
+    if (!blocks[j].allFinite())
+      throw DesignError("era: Markov block h_" + std::to_string(j) + " has a non-finite entry");
   }
   const int L = static_cast<int>(blocks.size());
   if (L < 3) throw DesignError("era: at least 3 Markov blocks (h_0, h_1, h_2) are needed, got " + std::to_string(L));
@@ -57,7 +60,8 @@ StateSpaceRealization era_realization(const std::vector<Matrix>& blocks, const E
   out.block_rows = r + 1;
   out.block_cols = s + 1;
   const Vector& sv = out.singular_values;
-  if (sv.size() == 0 || !(sv(0) > 0.0)) throw DesignError("era: the Hankel matrix is zero (all Markov blocks h_1.. vanish)");
+  if (sv.size() == 0 || !(sv(0) > 0.0))
+    throw DesignError("era: the Hankel matrix is zero (all Markov blocks h_1.. vanish)");
   int numerical_rank = 0;
   for (Eigen::Index i = 0; i < sv.size(); ++i)
     if (sv(i) > options.zero_tolerance * sv(0)) ++numerical_rank;

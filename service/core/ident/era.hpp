@@ -17,9 +17,9 @@
 namespace armpc::ident {
 
 struct EraOptions {
-  int block_rows = 0;   ///< r + 1 block rows of the Hankel matrix; 0: as many as the data allow (balanced)
-  int block_cols = 0;   ///< s + 1 block columns; 0: as many as the data allow
-  int order = 0;        ///< state dimension; 0: chosen by the singular-value share
+  int block_rows = 0;  ///< r + 1 block rows of the Hankel matrix; 0: as many as the data allow (balanced)
+  int block_cols = 0;  ///< s + 1 block columns; 0: as many as the data allow
+  int order = 0;       ///< state dimension; 0: chosen by the singular-value share
   double singular_value_share = 0.99;  ///< eta of (9.10) as a fraction in (0, 1]
   /// Singular values below this fraction of sigma_1 are numerically zero and never kept.
   double zero_tolerance = 1e-12;
@@ -31,7 +31,7 @@ struct StateSpaceRealization {
   Matrix A, B, C, D;
   Vector singular_values;  ///< of H_{r,s,1}, descending
   int order = 0;
-  double share = 0.0;      ///< eta reached by the chosen order (fraction)
+  double share = 0.0;  ///< eta reached by the chosen order (fraction)
   int block_rows = 0, block_cols = 0;
 
   /// Markov blocks D, CB, CAB, .. (length blocks).

@@ -12,7 +12,8 @@ namespace armpc::ident {
 namespace {
 // One evaluation of the model equation at sample k from the signals ys (outputs used for the
 // lagged terms) and us; all in the same variables (absolute or differenced).
-void model_equation(const ArmarkovModel& m, const Matrix& ys, const Matrix& us, Eigen::Index k, Eigen::Ref<Vector> out) {
+void model_equation(const ArmarkovModel& m, const Matrix& ys, const Matrix& us, Eigen::Index k,
+                    Eigen::Ref<Vector> out) {
   out.setZero();
   for (int j = 0; j < m.mu(); ++j) out.noalias() += m.markov_blocks[static_cast<std::size_t>(j)] * us.col(k - j);
   for (int j = 1; j <= m.n(); ++j) {
@@ -44,16 +45,18 @@ Vector nrmse_percent(const Matrix& measured, const Matrix& estimated, Eigen::Ind
   return out;
 }
 
-Matrix free_run(const Realization& plant, const Matrix& outputs, const Matrix& inputs, Eigen::Index first, bool type_I) {
+Matrix free_run(const Realization& plant, const Matrix& outputs, const Matrix& inputs, Eigen::Index first,
+                bool type_I) {
   const Matrix run = simulate(plant, inputs);
   Matrix out = outputs;
-  const Vector level = type_I && first > 0 ? Vector(outputs.col(first - 1) - run.col(first - 1))
-                                           : Vector::Zero(outputs.rows());
+  const Vector level =
+      type_I && first > 0 ? Vector(outputs.col(first - 1) - run.col(first - 1)) : Vector::Zero(outputs.rows());
   for (Eigen::Index k = first; k < outputs.cols(); ++k) out.col(k) = run.col(k) + level;
   return out;
 }
 
-FitReport evaluate_fit(const ArmarkovModel& model, const Matrix& outputs, const Matrix& inputs, const FitOptions& options) {
+FitReport evaluate_fit(const ArmarkovModel& model, const Matrix& outputs, const Matrix& inputs,
+                       const FitOptions& options) {
   if (auto e = options.validate()) throw DesignError(*e);
   if (auto e = model.validate()) throw DesignError("fit: " + *e);
   check_data(outputs, inputs);

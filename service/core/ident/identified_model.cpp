@@ -22,8 +22,8 @@ std::vector<std::string> names_or_default(const std::vector<std::string>& given,
 Vector scale_or_ones(const Scaling& s, int count, const std::string& what) {
   if (s.scale.size() == 0) return Vector::Ones(count);
   if (s.scale.size() != count)
-    throw DesignError("identified model: " + what + " scaling has " + std::to_string(s.scale.size()) +
-                      " entries for " + std::to_string(count) + " signals");
+    throw DesignError("identified model: " + what + " scaling has " + std::to_string(s.scale.size()) + " entries for " +
+                      std::to_string(count) + " signals");
   return s.scale;
 }
 
@@ -69,15 +69,18 @@ void fill_from_ls(IdentificationStatistics& s, const LeastSquaresResult& fit) {
 
 Validation IdentifiedModel::validate() const {
   if (auto e = model.validate()) return e;
-  if (static_cast<int>(output_names.size()) != model.ny()) return std::string("identified model: output name count differs from ny");
-  if (static_cast<int>(input_names.size()) != model.nu()) return std::string("identified model: input name count differs from nu");
+  if (static_cast<int>(output_names.size()) != model.ny())
+    return std::string("identified model: output name count differs from ny");
+  if (static_cast<int>(input_names.size()) != model.nu())
+    return std::string("identified model: input name count differs from nu");
   std::set<std::string> seen;
   for (const auto* group : {&output_names, &input_names})
     for (const auto& n : *group) {
       if (n.empty()) return std::string("identified model: empty signal name");
       if (!seen.insert(n).second) return "identified model: signal name '" + n + "' used twice";
     }
-  if (!(sample_time > 0.0) || !std::isfinite(sample_time)) return std::string("identified model: sample_time must be > 0");
+  if (!(sample_time > 0.0) || !std::isfinite(sample_time))
+    return std::string("identified model: sample_time must be > 0");
   if (input_scale.size() != model.nu() || output_scale.size() != model.ny())
     return std::string("identified model: scale vectors must have nu and ny entries");
   if (!(input_scale.array() > 0.0).all() || !(output_scale.array() > 0.0).all() || !input_scale.allFinite() ||
@@ -107,7 +110,8 @@ IdentifiedModel make_identified_model(const DisturbanceModelResult& fit, const M
   std::vector<Matrix> se(static_cast<std::size_t>(fit.model.mu()), Matrix::Zero(ny, nu));
   for (int i = 0; i < ny && static_cast<std::size_t>(i) < fit.output_fits.size(); ++i)
     for (int j = 0; j < fit.model.mu(); ++j)
-      se[static_cast<std::size_t>(j)].row(i) = fit.output_fits[static_cast<std::size_t>(i)].markov_standard_errors[static_cast<std::size_t>(j)].row(0);
+      se[static_cast<std::size_t>(j)].row(i) =
+          fit.output_fits[static_cast<std::size_t>(i)].markov_standard_errors[static_cast<std::size_t>(j)].row(0);
   id.statistics.markov_standard_errors = se;
   id.statistics.c_polynomials = fit.c_polynomials;
   if (auto e = id.validate()) throw DesignError(*e);

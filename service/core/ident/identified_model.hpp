@@ -20,17 +20,17 @@
 namespace armpc::ident {
 
 struct IdentificationStatistics {
-  std::string method;               ///< "armarkov-ls", "armarkov-ls+C (7.2)", "audi", "rls"
+  std::string method;  ///< "armarkov-ls", "armarkov-ls+C (7.2)", "audi", "rls"
   int mu = 1, n = 0;
   bool type_I = false;
   bool include_feedthrough = false;
-  Eigen::Index samples = 0;         ///< regression rows used
-  double loss = 0.0;                ///< J (2.31)
-  Matrix residual_covariance;       ///< ny x ny (4.30)
+  Eigen::Index samples = 0;    ///< regression rows used
+  double loss = 0.0;           ///< J (2.31)
+  Matrix residual_covariance;  ///< ny x ny (4.30)
   double confidence_level = 0.95;
   double t_quantile = 0.0;
-  std::vector<Matrix> markov_standard_errors;  ///< per H_j
-  std::vector<Polynomial> c_polynomials;       ///< per output; empty: C = 1
+  std::vector<Matrix> markov_standard_errors;                                       ///< per H_j
+  std::vector<Polynomial> c_polynomials;                                            ///< per output; empty: C = 1
   Vector train_prediction_nrmse_percent, train_simulation_nrmse_percent;            ///< empty when not evaluated
   Vector validation_prediction_nrmse_percent, validation_simulation_nrmse_percent;  ///< empty when not evaluated
 };
@@ -38,9 +38,9 @@ struct IdentificationStatistics {
 struct IdentifiedModel {
   ArmarkovModel model;
   std::vector<std::string> input_names, output_names;
-  double sample_time = 1.0;  ///< Ts in seconds
-  Trend input_trend, output_trend;       ///< removed before identification (offset + slope k)
-  Vector input_scale, output_scale;      ///< divided out after detrending (ones when unscaled)
+  double sample_time = 1.0;          ///< Ts in seconds
+  Trend input_trend, output_trend;   ///< removed before identification (offset + slope k)
+  Vector input_scale, output_scale;  ///< divided out after detrending (ones when unscaled)
   IdentificationStatistics statistics;
 
   /// Sizes agree with the model, names unique and non-empty, Ts > 0, scales > 0 and finite.

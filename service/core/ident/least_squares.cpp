@@ -12,7 +12,8 @@ namespace {
 // Regularized incomplete beta I_x(a, b) by its continued fraction (modified Lentz), valid and
 // fast for x < (a + 1) / (a + b + 2); beta_inc() uses the symmetry I_x(a, b) = 1 - I_{1-x}(b, a).
 double incomplete_beta_cf(double a, double b, double x) {
-  const double front = std::exp(std::lgamma(a + b) - std::lgamma(a) - std::lgamma(b) + a * std::log(x) + b * std::log1p(-x));
+  const double front =
+      std::exp(std::lgamma(a + b) - std::lgamma(a) - std::lgamma(b) + a * std::log(x) + b * std::log1p(-x));
   const double tiny = 1e-300;
   double c = 1.0, d = 1.0 - (a + b) * x / (a + 1.0);
   if (std::abs(d) < tiny) d = tiny;
@@ -72,8 +73,8 @@ int column_rank(const Matrix& columns, double tol) {
       throw DesignError("least squares: input u" + std::to_string(i + 1) + " is not exciting: its " +
                         std::to_string(cols.cols()) + " " + form + "lagged copies in the regressor have rank " +
                         std::to_string(r) + " (constant, zero or too slowly varying over the " +
-                        std::to_string(reg.regressors.rows()) +
-                        " samples); it needs persistent excitation of order " + std::to_string(cols.cols()));
+                        std::to_string(reg.regressors.rows()) + " samples); it needs persistent excitation of order " +
+                        std::to_string(cols.cols()));
   }
   for (int i = 0; i < l.ny; ++i) {
     if (l.n == 0) break;
@@ -189,7 +190,8 @@ LeastSquaresResult solve_regression(const Regression& reg, const LeastSquaresOpt
   out.standard_errors.resize(ny, p);
   for (int i = 0; i < ny; ++i)
     for (int j = 0; j < p; ++j)
-      out.standard_errors(i, j) = std::sqrt(std::max(0.0, out.residual_covariance(i, i) * out.information_inverse(j, j)));
+      out.standard_errors(i, j) =
+          std::sqrt(std::max(0.0, out.residual_covariance(i, i) * out.information_inverse(j, j)));
   out.t_quantile = student_t_quantile(1.0 - 0.5 * (1.0 - options.confidence_level), dof);  // (4.44)
   const RegressorLayout& l = reg.layout;
   for (int lag = 0; lag < l.mu; ++lag) {

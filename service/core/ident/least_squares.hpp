@@ -28,17 +28,17 @@ struct LeastSquaresResult {
   ArmarkovModel model;
   Matrix weights;  ///< W (ny x p), (2.21)/(2.33)
   RegressorLayout layout;
-  Eigen::Index samples = 0;     ///< regression rows N used (samples first_sample .. end)
+  Eigen::Index samples = 0;  ///< regression rows N used (samples first_sample .. end)
   Eigen::Index first_sample = 0;
-  int parameters = 0;           ///< p per output row
+  int parameters = 0;  ///< p per output row
 
-  Matrix residuals;             ///< N x ny prediction errors eps(k) (2.25), row r is sample first_sample + r
-  Vector sse;                   ///< per output, sum eps_i^2 (4.28)
-  double loss = 0.0;            ///< J = (1/N) sum eps' eps (2.31) (the SISO (2.26) is half of this)
-  Matrix residual_covariance;   ///< Lambda = eps' eps / (N - p), ny x ny (4.30 per output on the diagonal)
-  Matrix information_inverse;   ///< (Phi' Phi)^-1, p x p (so cov of row i of W = Lambda_ii * this, 4.27)
-  Matrix standard_errors;       ///< ny x p, sqrt(Lambda_ii C_jj)
-  double t_quantile = 0.0;      ///< t_{alpha/2, N-p} used for the bounds (4.44)
+  Matrix residuals;            ///< N x ny prediction errors eps(k) (2.25), row r is sample first_sample + r
+  Vector sse;                  ///< per output, sum eps_i^2 (4.28)
+  double loss = 0.0;           ///< J = (1/N) sum eps' eps (2.31) (the SISO (2.26) is half of this)
+  Matrix residual_covariance;  ///< Lambda = eps' eps / (N - p), ny x ny (4.30 per output on the diagonal)
+  Matrix information_inverse;  ///< (Phi' Phi)^-1, p x p (so cov of row i of W = Lambda_ii * this, 4.27)
+  Matrix standard_errors;      ///< ny x p, sqrt(Lambda_ii C_jj)
+  double t_quantile = 0.0;     ///< t_{alpha/2, N-p} used for the bounds (4.44)
   double confidence_level = 0.95;
 
   std::vector<Matrix> markov_standard_errors;  ///< per H_j (ny x nu); zero for a forced H_0

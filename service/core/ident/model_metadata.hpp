@@ -20,7 +20,7 @@ struct ModelMetadata {
   std::vector<std::string> input_names;   ///< nu names; empty means u1 .. u_nu
   std::vector<std::string> output_names;  ///< ny names; empty means y1 .. y_ny
   std::vector<std::string> disturbance_names;  ///< nd names of the measured disturbances; empty means d1 .. d_nd
-  std::string description;               ///< free text (e.g. how it was identified)
+  std::string description;                     ///< free text (e.g. how it was identified)
   /// Per output C_i(z^-1) = [1, c_1 .. c_nc] of the disturbance model (thesis 7.1); empty: C = 1.
   std::vector<Polynomial> noise_model;
   /// A minimal state-space model of the same plant (ERA from the identified Markov blocks, 9.9),

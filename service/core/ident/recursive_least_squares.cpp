@@ -13,8 +13,7 @@ Validation RecursiveLeastSquaresOptions::validate() const {
 RecursiveLeastSquares::RecursiveLeastSquares(int parameters, int outputs, const RecursiveLeastSquaresOptions& options)
     : options_(options) {
   if (auto e = options.validate()) throw DesignError(*e);
-  if (parameters < 1 || outputs < 1)
-    throw DesignError("recursive least squares: parameters and outputs must be >= 1");
+  if (parameters < 1 || outputs < 1) throw DesignError("recursive least squares: parameters and outputs must be >= 1");
   covariance_ = Matrix::Identity(parameters, parameters) * 1e6;
   weights_ = Matrix::Zero(outputs, parameters);
   p_phi_ = Vector::Zero(parameters);
@@ -27,7 +26,8 @@ void RecursiveLeastSquares::initialize(const Matrix& P0, const Matrix& W0) {
   if (P0.rows() != p || P0.cols() != p)
     throw DesignError("recursive least squares: P0 must be " + std::to_string(p) + "x" + std::to_string(p));
   if (W0.rows() != weights_.rows() || W0.cols() != p)
-    throw DesignError("recursive least squares: W0 must be " + std::to_string(weights_.rows()) + "x" + std::to_string(p));
+    throw DesignError("recursive least squares: W0 must be " + std::to_string(weights_.rows()) + "x" +
+                      std::to_string(p));
   if (!P0.allFinite() || !W0.allFinite()) throw DesignError("recursive least squares: P0 or W0 has a non-finite entry");
   if ((P0 - P0.transpose()).cwiseAbs().maxCoeff() > 1e-9 * std::max(1.0, P0.cwiseAbs().maxCoeff()))
     throw DesignError("recursive least squares: P0 must be symmetric");

@@ -33,7 +33,8 @@ class RecursiveLeastSquares {
   /// Start from a batch estimate on the first samples (2.37): P = (Phi'Phi)^-1, W = W_batch.
   void initialize_from_batch(const LeastSquaresResult& batch);
   /// Convenience: a filter of the batch's size, initialized from it.
-  static RecursiveLeastSquares from_batch(const LeastSquaresResult& batch, const RecursiveLeastSquaresOptions& options = {});
+  static RecursiveLeastSquares from_batch(const LeastSquaresResult& batch,
+                                          const RecursiveLeastSquaresOptions& options = {});
 
   /// One step (2.36) with the measured y(t) (ny) and regressor phi(t) (p). Allocation-free.
   /// Returns false and leaves the estimate unchanged when y or phi is non-finite, the sizes

@@ -23,9 +23,7 @@ RegressorLayout RegressorLayout::of(const RegressorOptions& options, int ny, int
   return l;
 }
 
-int RegressorLayout::parameters() const {
-  return n * ny + (memory() - first_input_lag() + 1) * nu;
-}
+int RegressorLayout::parameters() const { return n * ny + (memory() - first_input_lag() + 1) * nu; }
 
 Matrix difference(const Matrix& signals) {
   Matrix d = Matrix::Zero(signals.rows(), signals.cols());
@@ -34,8 +32,8 @@ Matrix difference(const Matrix& signals) {
   return d;
 }
 
-void fill_regressor(const Eigen::Ref<const Matrix>& outputs, const Eigen::Ref<const Matrix>& inputs,
-                    Eigen::Index k, const RegressorLayout& layout, Eigen::Ref<Vector> phi) {
+void fill_regressor(const Eigen::Ref<const Matrix>& outputs, const Eigen::Ref<const Matrix>& inputs, Eigen::Index k,
+                    const RegressorLayout& layout, Eigen::Ref<Vector> phi) {
   // (2.30): y(k-mu) .. y(k-mu-n+1), then u(k - lag) for lag = first_input_lag .. memory.
   for (int j = 1; j <= layout.n; ++j)
     phi.segment(layout.output_block_column(j), layout.ny) = outputs.col(k - (layout.mu + j - 1));
@@ -53,11 +51,11 @@ Regression build_regression(const Matrix& outputs, const Matrix& inputs, const R
   const Eigen::Index first = r.layout.first_sample();
   const Eigen::Index rows = outputs.cols() - first;
   if (rows < p + 1)
-    throw DesignError("regressor: too few samples: " + std::to_string(outputs.cols()) + " given; mu = " +
-                      std::to_string(options.mu) + ", n = " + std::to_string(options.n) + " needs " +
+    throw DesignError("regressor: too few samples: " + std::to_string(outputs.cols()) +
+                      " given; mu = " + std::to_string(options.mu) + ", n = " + std::to_string(options.n) + " needs " +
                       std::to_string(first) + " start-up samples plus at least " + std::to_string(p + 1) +
-                      " regression rows (" + std::to_string(p) + " parameters per output), i.e. N >= " +
-                      std::to_string(first + p + 1));
+                      " regression rows (" + std::to_string(p) +
+                      " parameters per output), i.e. N >= " + std::to_string(first + p + 1));
   r.first_sample = first;
   r.regressors.resize(rows, p);
   r.targets.resize(rows, ny);
@@ -83,10 +81,8 @@ ArmarkovModel model_from_weights(const Matrix& weights, const RegressorLayout& l
     m.ar_blocks[static_cast<std::size_t>(j - 1)] = -weights.middleCols(l.output_block_column(j), l.ny);  // (2.21): -A_j
   for (int lag = l.first_input_lag(); lag <= l.memory(); ++lag) {
     const Matrix block = weights.middleCols(l.input_block_column(lag), l.nu);
-    if (lag < l.mu)
-      m.markov_blocks[static_cast<std::size_t>(lag)] = block;
-    else
-      m.input_blocks[static_cast<std::size_t>(lag - l.mu)] = block;
+    if (lag < l.mu) m.markov_blocks[static_cast<std::size_t>(lag)] = block;
+    else m.input_blocks[static_cast<std::size_t>(lag - l.mu)] = block;
   }
   return m;
 }
@@ -98,16 +94,19 @@ Matrix weights_from_model(const ArmarkovModel& m, const RegressorLayout& l) {
   if (!l.include_feedthrough && m.has_feedthrough())
     throw DesignError("weights_from_model: the model has H_0 != 0 but the regressor forces H_0 = 0");
   Matrix w(l.ny, l.parameters());
-  for (int j = 1; j <= l.n; ++j) w.middleCols(l.output_block_column(j), l.ny) = -m.ar_blocks[static_cast<std::size_t>(j - 1)];
+  for (int j = 1; j <= l.n; ++j)
+    w.middleCols(l.output_block_column(j), l.ny) = -m.ar_blocks[static_cast<std::size_t>(j - 1)];
   for (int lag = l.first_input_lag(); lag <= l.memory(); ++lag)
-    w.middleCols(l.input_block_column(lag), l.nu) =
-        lag < l.mu ? m.markov_blocks[static_cast<std::size_t>(lag)] : m.input_blocks[static_cast<std::size_t>(lag - l.mu)];
+    w.middleCols(l.input_block_column(lag), l.nu) = lag < l.mu ? m.markov_blocks[static_cast<std::size_t>(lag)]
+                                                               : m.input_blocks[static_cast<std::size_t>(lag - l.mu)];
   return w;
 }
 
 std::string regressor_column_name(const RegressorLayout& l, int c) {
   const std::string d = l.type_I ? "Delta " : "";
-  auto lagged = [](const std::string& s, int lag) { return lag == 0 ? s + "(k)" : s + "(k-" + std::to_string(lag) + ")"; };
+  auto lagged = [](const std::string& s, int lag) {
+    return lag == 0 ? s + "(k)" : s + "(k-" + std::to_string(lag) + ")";
+  };
   if (c < l.n * l.ny) {
     const int j = c / l.ny + 1, i = c % l.ny;
     return d + lagged("y" + std::to_string(i + 1), l.mu + j - 1);

@@ -67,8 +67,8 @@ Regression build_regression(const Matrix& outputs, const Matrix& inputs, const R
 
 /// phi(k) from signals that are already in the regression's variables (differenced for the
 /// type-I form); k >= layout.memory(). Writes into `phi` (size p), allocates nothing.
-void fill_regressor(const Eigen::Ref<const Matrix>& outputs, const Eigen::Ref<const Matrix>& inputs,
-                    Eigen::Index k, const RegressorLayout& layout, Eigen::Ref<Vector> phi);
+void fill_regressor(const Eigen::Ref<const Matrix>& outputs, const Eigen::Ref<const Matrix>& inputs, Eigen::Index k,
+                    const RegressorLayout& layout, Eigen::Ref<Vector> phi);
 
 /// W (ny x p) -> ArmarkovModel (H_0 = 0 when forced); the inverse of weights_from_model.
 ArmarkovModel model_from_weights(const Matrix& weights, const RegressorLayout& layout);

@@ -19,8 +19,8 @@ Validation ArmarkovModel::validate() const {
     if (!markov_blocks[j].allFinite()) return where.str() + " has a non-finite entry";
   }
   if (ar_blocks.size() != input_blocks.size())
-    return "model: " + std::to_string(ar_blocks.size()) + " A blocks but " +
-           std::to_string(input_blocks.size()) + " B blocks (both must number n)";
+    return "model: " + std::to_string(ar_blocks.size()) + " A blocks but " + std::to_string(input_blocks.size()) +
+           " B blocks (both must number n)";
   for (std::size_t j = 0; j < ar_blocks.size(); ++j) {
     const std::string a = "model: A_" + std::to_string(j + 1), b = "model: B_" + std::to_string(j + 1);
     if (ar_blocks[j].rows() != rows || ar_blocks[j].cols() != rows)
@@ -32,19 +32,19 @@ Validation ArmarkovModel::validate() const {
   }
   if (disturbance_markov_blocks.empty() && disturbance_input_blocks.empty()) return std::nullopt;
   if (disturbance_markov_blocks.size() != markov_blocks.size())
-    return "model: " + std::to_string(disturbance_markov_blocks.size()) + " measured-disturbance Markov blocks Hd but mu = " +
-           std::to_string(markov_blocks.size());
+    return "model: " + std::to_string(disturbance_markov_blocks.size()) +
+           " measured-disturbance Markov blocks Hd but mu = " + std::to_string(markov_blocks.size());
   if (disturbance_input_blocks.size() != ar_blocks.size())
-    return "model: " + std::to_string(disturbance_input_blocks.size()) + " measured-disturbance blocks Bd but n = " +
-           std::to_string(ar_blocks.size());
+    return "model: " + std::to_string(disturbance_input_blocks.size()) +
+           " measured-disturbance blocks Bd but n = " + std::to_string(ar_blocks.size());
   const auto nd = disturbance_markov_blocks[0].cols();
   if (nd < 1) return std::string("model: measured-disturbance blocks need at least one column");
   auto check = [&](const std::vector<Matrix>& blocks, const std::string& name, std::size_t first) -> Validation {
     for (std::size_t j = 0; j < blocks.size(); ++j) {
       const std::string b = "model: " + name + "_" + std::to_string(j + first);
       if (blocks[j].rows() != rows || blocks[j].cols() != nd)
-        return b + " has size " + std::to_string(blocks[j].rows()) + "x" + std::to_string(blocks[j].cols()) + ", expected " +
-               std::to_string(rows) + "x" + std::to_string(nd);
+        return b + " has size " + std::to_string(blocks[j].rows()) + "x" + std::to_string(blocks[j].cols()) +
+               ", expected " + std::to_string(rows) + "x" + std::to_string(nd);
       if (!blocks[j].allFinite()) return b + " has a non-finite entry";
     }
     return std::nullopt;

@@ -75,8 +75,7 @@ std::vector<double> DiscreteTransferFunction::impulse_response(int length) const
 Validation TransferMatrix::validate() const {
   if (ny < 1 || nu < 1) return std::string("transfer matrix must be at least 1x1");
   if (channels.size() != static_cast<std::size_t>(ny * nu))
-    return "transfer matrix has " + std::to_string(channels.size()) + " channels, expected " +
-           std::to_string(ny * nu);
+    return "transfer matrix has " + std::to_string(channels.size()) + " channels, expected " + std::to_string(ny * nu);
   for (int i = 0; i < ny; ++i)
     for (int j = 0; j < nu; ++j)
       if (auto e = channel(i, j).validate())
@@ -84,9 +83,8 @@ Validation TransferMatrix::validate() const {
   return std::nullopt;
 }
 
-DiscreteTransferFunction c2d_zero_order_hold(const std::vector<double>& num_s,
-                                             const std::vector<double>& den_s, double ts,
-                                             int delay_samples) {
+DiscreteTransferFunction c2d_zero_order_hold(const std::vector<double>& num_s, const std::vector<double>& den_s,
+                                             double ts, int delay_samples) {
   if (den_s.empty() || den_s[0] == 0.0) throw DesignError("c2d: leading denominator coefficient is zero");
   if (!(ts > 0.0)) throw DesignError("c2d: sample time must be > 0");
   const int n = static_cast<int>(den_s.size()) - 1;
@@ -142,7 +140,8 @@ DiscreteTransferFunction c2d_zero_order_hold(const std::vector<double>& num_s,
   out.numerator.assign(static_cast<std::size_t>(n + 1), 0.0);
   for (int i = 0; i <= n; ++i)
     for (int j = 0; j <= i; ++j)
-      out.numerator[static_cast<std::size_t>(i)] += h[static_cast<std::size_t>(j)] * out.denominator[static_cast<std::size_t>(i - j)];
+      out.numerator[static_cast<std::size_t>(i)] +=
+          h[static_cast<std::size_t>(j)] * out.denominator[static_cast<std::size_t>(i - j)];
   return out;
 }
 
@@ -207,7 +206,8 @@ ArmarkovModel armarkov_from_transfer_matrix(const TransferMatrix& tm, int mu, in
     for (int c = 0; c < tm.nu; ++c) {
       const Polynomial pb = poly_multiply(p, f.numerators[static_cast<std::size_t>(c)]);
       for (int l = 0; l < mu; ++l)
-        m.markov_blocks[static_cast<std::size_t>(l)](i, c) = static_cast<std::size_t>(l) < pb.size() ? pb[static_cast<std::size_t>(l)] : 0.0;
+        m.markov_blocks[static_cast<std::size_t>(l)](i, c) =
+            static_cast<std::size_t>(l) < pb.size() ? pb[static_cast<std::size_t>(l)] : 0.0;
       for (int j = 1; j <= n; ++j) {
         const std::size_t lag = static_cast<std::size_t>(mu + j - 1);
         m.input_blocks[static_cast<std::size_t>(j - 1)](i, c) = lag < pb.size() ? pb[lag] : 0.0;

@@ -35,18 +35,15 @@ struct TransferMatrix {
   int nu = 0;
   std::vector<DiscreteTransferFunction> channels;
 
-  const DiscreteTransferFunction& channel(int i, int j) const {
-    return channels[static_cast<std::size_t>(i * nu + j)];
-  }
+  const DiscreteTransferFunction& channel(int i, int j) const { return channels[static_cast<std::size_t>(i * nu + j)]; }
   DiscreteTransferFunction& channel(int i, int j) { return channels[static_cast<std::size_t>(i * nu + j)]; }
   Validation validate() const;
 };
 
 /// Zero-order-hold discretization of a continuous SISO transfer function num(s)/den(s)
 /// (coefficients in descending powers of s), sample time ts, extra whole-sample dead time.
-DiscreteTransferFunction c2d_zero_order_hold(const std::vector<double>& num_s,
-                                             const std::vector<double>& den_s, double ts,
-                                             int delay_samples = 0);
+DiscreteTransferFunction c2d_zero_order_hold(const std::vector<double>& num_s, const std::vector<double>& den_s,
+                                             double ts, int delay_samples = 0);
 
 /// Row i's common denominator a_i(z^-1) and the numerators b_ij over it, so that
 /// a_i(z^-1) y_i(k) = sum_j b_ij(z^-1) u_j(k). Identical channel denominators are shared,

@@ -25,14 +25,12 @@ namespace armpc::qp {
 /// `out` must already have max(dU0.size(), dU1.size()) entries (no allocation).
 /// Returns false (and leaves out untouched) when a size is not a multiple of nu, out has the
 /// wrong size, nu < 1, or alpha is not in [0, 1] / not finite.
-bool blend_moves(const Eigen::Ref<const Eigen::VectorXd>& dU0,
-                 const Eigen::Ref<const Eigen::VectorXd>& dU1, double alpha, Eigen::Index nu,
-                 Eigen::Ref<Eigen::VectorXd> out);
+bool blend_moves(const Eigen::Ref<const Eigen::VectorXd>& dU0, const Eigen::Ref<const Eigen::VectorXd>& dU1,
+                 double alpha, Eigen::Index nu, Eigen::Ref<Eigen::VectorXd> out);
 
 /// Allocating convenience form; returns an empty vector on the errors above.
-Eigen::VectorXd blend_moves(const Eigen::Ref<const Eigen::VectorXd>& dU0,
-                            const Eigen::Ref<const Eigen::VectorXd>& dU1, double alpha,
-                            Eigen::Index nu);
+Eigen::VectorXd blend_moves(const Eigen::Ref<const Eigen::VectorXd>& dU0, const Eigen::Ref<const Eigen::VectorXd>& dU1,
+                            double alpha, Eigen::Index nu);
 
 /// Three-controller tuning surface (thesis 11.8): first the "normal" blend
 ///   dU_a1 = (1 - alpha1) dU_c1 + alpha1 dU_c3      (alpha1 between C1 and C3),
@@ -42,9 +40,8 @@ Eigen::VectorXd blend_moves(const Eigen::Ref<const Eigen::VectorXd>& dU0,
 /// blend, matching docs/design.md's "alpha = 0 conservative". All padded to the longest horizon;
 /// feasible for the same reason as blend_moves (a convex combination of three points of the
 /// same convex set). `out` must have the longest size. Same error rules as blend_moves.
-bool blend_surface(const Eigen::Ref<const Eigen::VectorXd>& dU_c1,
-                   const Eigen::Ref<const Eigen::VectorXd>& dU_c2,
-                   const Eigen::Ref<const Eigen::VectorXd>& dU_c3, double alpha1, double alpha,
-                   Eigen::Index nu, Eigen::Ref<Eigen::VectorXd> out);
+bool blend_surface(const Eigen::Ref<const Eigen::VectorXd>& dU_c1, const Eigen::Ref<const Eigen::VectorXd>& dU_c2,
+                   const Eigen::Ref<const Eigen::VectorXd>& dU_c3, double alpha1, double alpha, Eigen::Index nu,
+                   Eigen::Ref<Eigen::VectorXd> out);
 
 }  // namespace armpc::qp

@@ -43,8 +43,7 @@ class MoveQpTnlp : public Ipopt::TNLP {
     row_mult_ = Eigen::VectorXd::Zero(m);
   }
 
-  bool get_nlp_info(Index& n, Index& m, Index& nnz_jac_g, Index& nnz_h_lag,
-                    IndexStyleEnum& index_style) override {
+  bool get_nlp_info(Index& n, Index& m, Index& nnz_jac_g, Index& nnz_h_lag, IndexStyleEnum& index_style) override {
     n = static_cast<Index>(qp_.H->rows());
     m = static_cast<Index>(qp_.general_rows->size());
     nnz_jac_g = static_cast<Index>(qp_.jac_row->size());
@@ -53,8 +52,7 @@ class MoveQpTnlp : public Ipopt::TNLP {
     return true;
   }
 
-  bool get_bounds_info(Index n, Number* x_l, Number* x_u, Index m, Number* g_l,
-                       Number* g_u) override {
+  bool get_bounds_info(Index n, Number* x_l, Number* x_u, Index m, Number* g_l, Number* g_u) override {
     for (Index v = 0; v < n; ++v) {
       const int row = (*qp_.var_row)[v];
       x_l[v] = row >= 0 ? to_ipopt((*qp_.lo)[row]) : -kIpoptInf;
@@ -68,8 +66,8 @@ class MoveQpTnlp : public Ipopt::TNLP {
     return true;
   }
 
-  bool get_starting_point(Index n, bool init_x, Number* x, bool init_z, Number* z_L,
-                          Number* z_U, Index m, bool init_lambda, Number* lambda) override {
+  bool get_starting_point(Index n, bool init_x, Number* x, bool init_z, Number* z_L, Number* z_U, Index m,
+                          bool init_lambda, Number* lambda) override {
     if (init_x)
       for (Index v = 0; v < n; ++v) x[v] = warm_ ? x_[v] : x0_[v];
     if (init_z)
@@ -116,8 +114,8 @@ class MoveQpTnlp : public Ipopt::TNLP {
     return true;
   }
 
-  bool eval_h(Index, const Number*, bool, Number obj_factor, Index, const Number*, bool,
-              Index nele_hess, Index* iRow, Index* jCol, Number* values) override {
+  bool eval_h(Index, const Number*, bool, Number obj_factor, Index, const Number*, bool, Index nele_hess, Index* iRow,
+              Index* jCol, Number* values) override {
     // Constraints are linear: the Lagrangian Hessian is obj_factor * H.
     if (values == nullptr) {
       for (Index e = 0; e < nele_hess; ++e) {
@@ -125,15 +123,14 @@ class MoveQpTnlp : public Ipopt::TNLP {
         jCol[e] = (*qp_.hess_col)[e];
       }
     } else {
-      for (Index e = 0; e < nele_hess; ++e)
-        values[e] = obj_factor * (*qp_.H)((*qp_.hess_row)[e], (*qp_.hess_col)[e]);
+      for (Index e = 0; e < nele_hess; ++e) values[e] = obj_factor * (*qp_.H)((*qp_.hess_row)[e], (*qp_.hess_col)[e]);
     }
     return true;
   }
 
-  void finalize_solution(Ipopt::SolverReturn status, Index n, const Number* x, const Number* z_L,
-                         const Number* z_U, Index m, const Number*, const Number* lambda,
-                         Number, const Ipopt::IpoptData*, Ipopt::IpoptCalculatedQuantities*) override {
+  void finalize_solution(Ipopt::SolverReturn status, Index n, const Number* x, const Number* z_L, const Number* z_U,
+                         Index m, const Number*, const Number* lambda, Number, const Ipopt::IpoptData*,
+                         Ipopt::IpoptCalculatedQuantities*) override {
     final_status_ = status;
     for (Index v = 0; v < n; ++v) {
       x_[v] = x[v];
@@ -253,8 +250,8 @@ bool IpoptBackend::setup(const DenseQp& qp, const MoveSolverOptions& o) {
   return true;
 }
 
-BackendResult IpoptBackend::solve(const Eigen::VectorXd& x0, double time_limit_s,
-                                  Eigen::VectorXd& x, Eigen::VectorXd& row_mult) {
+BackendResult IpoptBackend::solve(const Eigen::VectorXd& x0, double time_limit_s, Eigen::VectorXd& x,
+                                  Eigen::VectorXd& row_mult) {
   BackendResult r;
   Impl& s = *impl_;
   if (!Ipopt::IsValid(s.app) || !Ipopt::IsValid(s.tnlp)) {
@@ -290,8 +287,8 @@ BackendResult IpoptBackend::solve(const Eigen::VectorXd& x0, double time_limit_s
   r.status = map_status(st);
   // After any failure the next solve rebuilds everything (a failed build may leave stale
   // algorithm objects behind).
-  s.can_reoptimize = g_speed.reoptimize && (r.status == SolveStatus::solved ||
-                                            r.status == SolveStatus::solved_inaccurate);
+  s.can_reoptimize =
+      g_speed.reoptimize && (r.status == SolveStatus::solved || r.status == SolveStatus::solved_inaccurate);
   Ipopt::SmartPtr<Ipopt::SolveStatistics> stats = s.app->Statistics();
   r.iterations = Ipopt::IsValid(stats) ? stats->IterationCount() : 0;
   if (!s.tnlp->have_solution_) {

@@ -58,7 +58,8 @@ const AuditResult& MoveAudit::audit(const MoveSolverChain& audited) {
       !(ipopt_.soft_output_matrix().array() == audited.soft_output_matrix().array()).all() &&
       ipopt_.set_soft_output_matrix(audited.soft_output_matrix()) != MoveSolverError::none)
     return result_;
-  const MoveSolution& ref = ipopt_.solve(audited.last_linear_term(), audited.last_u_prev(), audited.last_free_response());
+  const MoveSolution& ref =
+      ipopt_.solve(audited.last_linear_term(), audited.last_u_prev(), audited.last_free_response());
   result_.ipopt_status = ref.report(Stage::ipopt).status;
   result_.ran = ref.stage == Stage::ipopt;
   if (!result_.ran) return result_;

@@ -35,8 +35,8 @@ struct AuditOptions {
 };
 
 struct AuditResult {
-  bool ran = false;          ///< Ipopt answered (solved or solved_inaccurate)
-  bool disagrees = false;    ///< both answered and the moves differ beyond the tolerance
+  bool ran = false;        ///< Ipopt answered (solved or solved_inaccurate)
+  bool disagrees = false;  ///< both answered and the moves differ beyond the tolerance
   double max_difference = 0.0;
   Stage chain_stage = Stage::clip;
   SolveStatus ipopt_status = SolveStatus::not_run;

@@ -8,9 +8,7 @@ namespace armpc::qp {
 
 namespace {
 
-std::string idx(const char* name, Eigen::Index i) {
-  return std::string(name) + "[" + std::to_string(i) + "]";
-}
+std::string idx(const char* name, Eigen::Index i) { return std::string(name) + "[" + std::to_string(i) + "]"; }
 
 }  // namespace
 
@@ -61,29 +59,25 @@ std::optional<std::string> MoveLimits::validate(int nu) const {
   }
   for (Eigen::Index i = 0; i < nu; ++i) {
     const std::string in = " for input " + std::to_string(i + 1);
-    if (du_min(i) > 0.0 || du_max(i) < 0.0) return "limits: du_min <= 0 <= du_max must hold" + in + " (holding the input must be allowed)";
+    if (du_min(i) > 0.0 || du_max(i) < 0.0)
+      return "limits: du_min <= 0 <= du_max must hold" + in + " (holding the input must be allowed)";
     if (u_min(i) > u_max(i)) return "limits: u_min > u_max" + in;
   }
   return std::nullopt;
 }
 
 std::string MoveLimits::validate(const MoveProblemDims& dims) const {
-  if (du_min.size() != dims.nu || du_max.size() != dims.nu || u_min.size() != dims.nu ||
-      u_max.size() != dims.nu)
-    return "du_min, du_max, u_min and u_max must each have nu = " + std::to_string(dims.nu) +
-           " entries";
+  if (du_min.size() != dims.nu || du_max.size() != dims.nu || u_min.size() != dims.nu || u_max.size() != dims.nu)
+    return "du_min, du_max, u_min and u_max must each have nu = " + std::to_string(dims.nu) + " entries";
   if (y_min.size() != dims.n_soft_rows || y_max.size() != dims.n_soft_rows)
-    return "y_min and y_max must each have n_soft_rows = " + std::to_string(dims.n_soft_rows) +
-           " entries";
+    return "y_min and y_max must each have n_soft_rows = " + std::to_string(dims.n_soft_rows) + " entries";
   for (Eigen::Index i = 0; i < dims.nu; ++i) {
-    if (std::isnan(du_min[i]) || std::isnan(du_max[i]) || std::isnan(u_min[i]) ||
-        std::isnan(u_max[i]))
+    if (std::isnan(du_min[i]) || std::isnan(du_max[i]) || std::isnan(u_min[i]) || std::isnan(u_max[i]))
       return "input limits of input " + std::to_string(i) + " contain NaN";
     if (!(du_min[i] <= 0.0)) return idx("du_min", i) + " must be <= 0 (holding must be allowed)";
     if (!(du_max[i] >= 0.0)) return idx("du_max", i) + " must be >= 0 (holding must be allowed)";
     if (!(u_min[i] <= u_max[i])) return idx("u_min", i) + " must be <= " + idx("u_max", i);
-    if (u_min[i] == std::numeric_limits<double>::infinity() ||
-        u_max[i] == -std::numeric_limits<double>::infinity())
+    if (u_min[i] == std::numeric_limits<double>::infinity() || u_max[i] == -std::numeric_limits<double>::infinity())
       return "absolute limits of input " + std::to_string(i) + " leave no admissible input";
   }
   for (Eigen::Index r = 0; r < dims.n_soft_rows; ++r) {
@@ -102,12 +96,10 @@ std::string MoveSolverOptions::validate() const {
   if (time_budget_ns < 0) return "time_budget_ns must not be negative (0 = no budget)";
   if (!(feasibility_tolerance > 0.0 && feasibility_tolerance < 1e-3))
     return "feasibility_tolerance must be in (0, 1e-3)";
-  if (!(multiplier_tolerance > 0.0 && multiplier_tolerance < 1e-3))
-    return "multiplier_tolerance must be in (0, 1e-3)";
+  if (!(multiplier_tolerance > 0.0 && multiplier_tolerance < 1e-3)) return "multiplier_tolerance must be in (0, 1e-3)";
   if (active_set_max_iterations < 1 || active_set_max_iterations > 100000)
     return "active_set_max_iterations must be in [1, 100000]";
-  if (!(soft_l1_weight > 0.0 && std::isfinite(soft_l1_weight)))
-    return "soft_l1_weight must be positive and finite";
+  if (!(soft_l1_weight > 0.0 && std::isfinite(soft_l1_weight))) return "soft_l1_weight must be positive and finite";
   if (!(soft_l2_weight > 0.0 && std::isfinite(soft_l2_weight)))
     return "soft_l2_weight must be positive and finite (it keeps the slack block convex)";
   if (!(ipopt_tolerance > 0.0 && ipopt_tolerance < 1e-2)) return "ipopt_tolerance must be in (0, 1e-2)";

@@ -72,10 +72,10 @@ inline constexpr int kStageCount = 5;
 constexpr std::uint32_t stage_bit(Stage s) { return 1u << static_cast<unsigned>(s); }
 inline constexpr std::uint32_t kAllStages = 0x1Fu;
 inline constexpr std::array<EnumName<Stage>, kStageCount> kStageNames{{{Stage::shortcut, "shortcut"},
-                                                                        {Stage::active_set, "active-set"},
-                                                                        {Stage::ipopt, "ipopt"},
-                                                                        {Stage::nlopt, "nlopt"},
-                                                                        {Stage::clip, "clip"}}};
+                                                                       {Stage::active_set, "active-set"},
+                                                                       {Stage::ipopt, "ipopt"},
+                                                                       {Stage::nlopt, "nlopt"},
+                                                                       {Stage::clip, "clip"}}};
 const char* to_string(Stage s);
 
 /// Outcome of one stage, or of the whole solve. Separate from MoveSolverError (errors are
@@ -87,11 +87,11 @@ enum class SolveStatus : std::uint8_t {
   infeasible,         ///< the hard problem has no solution (u_prev outside the reachable box)
   iteration_limit,
   time_limit,
-  numerical_error,    ///< singular KKT system, solver failure, or a forced failure
-  invalid_input,      ///< NaN/Inf in P, q, u_prev or f, or a solve before a Hessian was set
-  fallback,           ///< the clip stage answered: limits obeyed, optimality not claimed
-  declined,           ///< shortcut / active set ran and its candidate failed the certificate
-  not_run,            ///< stage skipped (disabled, budget exhausted, or an earlier stage answered)
+  numerical_error,  ///< singular KKT system, solver failure, or a forced failure
+  invalid_input,    ///< NaN/Inf in P, q, u_prev or f, or a solve before a Hessian was set
+  fallback,         ///< the clip stage answered: limits obeyed, optimality not claimed
+  declined,         ///< shortcut / active set ran and its candidate failed the certificate
+  not_run,          ///< stage skipped (disabled, budget exhausted, or an earlier stage answered)
 };
 inline constexpr std::array<EnumName<SolveStatus>, 10> kSolveStatusNames{{
     {SolveStatus::solved, "solved"},
@@ -197,7 +197,7 @@ struct StageReport {
   bool accepted = false;        ///< its answer is the one returned
   bool forced_failure = false;  ///< failed by MoveSolverOptions::force_fail
   SolveStatus status = SolveStatus::not_run;
-  int iterations = 0;           ///< KKT solves / Ipopt iterations / NLopt evaluations
+  int iterations = 0;  ///< KKT solves / Ipopt iterations / NLopt evaluations
   std::int64_t time_ns = 0;
   /// max of stationarity, primal violation, multiplier-sign violation and complementarity
   /// of the stage's final point (after polish); +infinity when the stage has no multipliers.
@@ -216,8 +216,8 @@ struct MoveSolution {
   /// problem is infeasible; the move drives those inputs toward [u_min, u_max] at their rate
   /// limit until the box is reached and optimises everything else (see solve()).
   bool recovering = false;
-  double objective = 0.0;        ///< 1/2 dU'P dU + q'dU (+ slack penalty) at the answer
-  std::int64_t time_ns = 0;      ///< whole solve
+  double objective = 0.0;                         ///< 1/2 dU'P dU + q'dU (+ slack penalty) at the answer
+  std::int64_t time_ns = 0;                       ///< whole solve
   std::array<StageReport, kStageCount> stages{};  ///< indexed by Stage
   std::array<Stage, kStageCount> path{};          ///< stages entered, in order
   int path_length = 0;

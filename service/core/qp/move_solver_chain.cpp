@@ -18,16 +18,15 @@ namespace armpc::qp {
 
 namespace {
 
+using detail::kInf;
+using detail::scale_of;
 using Eigen::Index;
 using Eigen::MatrixXd;
 using Eigen::VectorXd;
 using Eigen::VectorXi;
-using detail::kInf;
-using detail::scale_of;
 
 std::int64_t now_ns() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(
-             std::chrono::steady_clock::now().time_since_epoch())
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
       .count();
 }
 
@@ -36,8 +35,7 @@ bool all_finite(const Eigen::Ref<const MatrixXd>& m) { return m.allFinite(); }
 // The move of one input in one block, given the input u before it: inside the rate limits,
 // and inside [u_min, u_max] whenever one rate-limited move can reach the box; otherwise the
 // full rate step toward the box (recovery). Used by the clip stage and as the final guard.
-double clip_one(double wanted, double u, double du_min, double du_max, double u_min,
-                double u_max) {
+double clip_one(double wanted, double u, double du_min, double du_max, double u_min, double u_max) {
   const double lo = std::max(du_min, u_min - u);
   const double hi = std::min(du_max, u_max - u);
   // min(max(.)) rather than std::clamp: the same value for lo <= hi, without the branches
@@ -62,7 +60,7 @@ struct MoveSolverChain::Impl : detail::WorkingSetKkt {
   // Per-solve workspace.
   VectorXd u_prev, f;
   VectorXd clip_dU, x_start, x_backend, mult_backend;
-  VectorXi recover_blocks;      // per input: blocks with a fixed full-rate move
+  VectorXi recover_blocks;  // per input: blocks with a fixed full-rate move
   bool recovering = false;
 
   ActiveSet guess;
@@ -132,8 +130,7 @@ struct MoveSolverChain::Impl : detail::WorkingSetKkt {
       hess_col[e] = static_cast<int>(n + r);
       ++e;
     }
-    qp_view = detail::DenseQp{&H, &c, &A, &lo, &hi, &var_row, &general_rows,
-                              &jac_row, &jac_col, &hess_row, &hess_col};
+    qp_view = detail::DenseQp{&H, &c, &A, &lo, &hi, &var_row, &general_rows, &jac_row, &jac_col, &hess_row, &hess_col};
   }
 
   ActiveSet make_active_set() const {
@@ -391,13 +388,11 @@ struct MoveSolverChain::Impl : detail::WorkingSetKkt {
   }
 
   // Stage 3/4 common tail: polish or accept the raw point. True when accepted.
-  bool conclude_backend(Stage s, const detail::BackendResult& br, const VectorXd& xp,
-                        const VectorXd* mult) {
+  bool conclude_backend(Stage s, const detail::BackendResult& br, const VectorXd& xp, const VectorXd* mult) {
     StageReport& r = rep(s);
     r.iterations = br.iterations;
     r.status = br.status;
-    if (br.status != SolveStatus::solved && br.status != SolveStatus::solved_inaccurate)
-      return false;
+    if (br.status != SolveStatus::solved && br.status != SolveStatus::solved_inaccurate) return false;
     if (!xp.allFinite()) {
       r.status = SolveStatus::numerical_error;
       return false;
@@ -442,8 +437,7 @@ struct MoveSolverChain::Impl : detail::WorkingSetKkt {
   std::int64_t t_start = 0, t_mark = 0;
   double remaining_s = 0.0;  // the budget left at the last stage gate (0: no limit)
 
-  const MoveSolution& solve(const Eigen::Ref<const VectorXd>& q,
-                            const Eigen::Ref<const VectorXd>& up,
+  const MoveSolution& solve(const Eigen::Ref<const VectorXd>& q, const Eigen::Ref<const VectorXd>& up,
                             const Eigen::Ref<const VectorXd>& fr) {
     timed = opt.measure_time;
     t_start = (timed || opt.time_budget_ns > 0) ? now_ns() : 0;

@@ -90,10 +90,8 @@ class MoveSolverChain {
   /// are optimised by the chain as usual, `recovering` is set and `status` is `infeasible`;
   /// the stage reports then describe the recovery problem. The rate limits always hold.
   /// The returned reference stays valid until the next solve / setup.
-  const MoveSolution& solve(const Eigen::Ref<const Eigen::VectorXd>& q,
-                            const Eigen::Ref<const Eigen::VectorXd>& u_prev,
-                            const Eigen::Ref<const Eigen::VectorXd>& free_response =
-                                Eigen::VectorXd());
+  const MoveSolution& solve(const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& u_prev,
+                            const Eigen::Ref<const Eigen::VectorXd>& free_response = Eigen::VectorXd());
 
   /// The active set of the last answer (the guess the next solve shifts and tries).
   const ActiveSet& active_set() const;

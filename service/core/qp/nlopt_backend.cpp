@@ -36,8 +36,7 @@ struct NloptBackend::Impl {
     return 0.5 * xv.dot(hx) + s.qp.c->dot(xv);
   }
 
-  static void constraints(unsigned m, double* result, unsigned n, const double* x, double* grad,
-                          void* data) {
+  static void constraints(unsigned m, double* result, unsigned n, const double* x, double* grad, void* data) {
     const Impl& s = *static_cast<const Impl*>(data);
     const Eigen::Map<const Eigen::VectorXd> xv(x, n);
     for (unsigned t = 0; t < m; ++t) {
@@ -84,8 +83,7 @@ bool NloptBackend::setup(const DenseQp& qp, const MoveSolverOptions& o) {
 
 bool NloptBackend::apply_options(const MoveSolverOptions& o) { return impl_->apply(o); }
 
-BackendResult NloptBackend::solve(const Eigen::VectorXd& x0, double time_limit_s,
-                                  Eigen::VectorXd& x) {
+BackendResult NloptBackend::solve(const Eigen::VectorXd& x0, double time_limit_s, Eigen::VectorXd& x) {
   BackendResult r;
   Impl& s = *impl_;
   if (s.opt == nullptr) {
@@ -120,9 +118,8 @@ BackendResult NloptBackend::solve(const Eigen::VectorXd& x0, double time_limit_s
   ok &= nlopt_set_upper_bounds(s.opt, s.ub.data()) == NLOPT_SUCCESS;
   ok &= nlopt_remove_inequality_constraints(s.opt) == NLOPT_SUCCESS;
   if (!s.con_row.empty())
-    ok &= nlopt_add_inequality_mconstraint(s.opt, static_cast<unsigned>(s.con_row.size()),
-                                           &Impl::constraints, &s, s.con_tol.data()) ==
-          NLOPT_SUCCESS;
+    ok &= nlopt_add_inequality_mconstraint(s.opt, static_cast<unsigned>(s.con_row.size()), &Impl::constraints, &s,
+                                           s.con_tol.data()) == NLOPT_SUCCESS;
   // maxtime <= 0 means no limit for NLopt.
   ok &= nlopt_set_maxtime(s.opt, time_limit_s > 0.0 ? time_limit_s : 0.0) == NLOPT_SUCCESS;
   if (!ok) {

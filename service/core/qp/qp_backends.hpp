@@ -86,8 +86,7 @@ class IpoptBackend {
   bool apply_options(const MoveSolverOptions& options);
   /// x0: starting point (nx). Writes the solution x (nx) and the row multipliers
   /// row_mult (m) in the chain's sign convention: >= 0 at an upper bound, <= 0 at a lower one.
-  BackendResult solve(const Eigen::VectorXd& x0, double time_limit_s, Eigen::VectorXd& x,
-                      Eigen::VectorXd& row_mult);
+  BackendResult solve(const Eigen::VectorXd& x0, double time_limit_s, Eigen::VectorXd& x, Eigen::VectorXd& row_mult);
 
  private:
   struct Impl;

@@ -267,7 +267,8 @@ void WorkingSetKkt::working_set_from_point(const VectorXd& xp, const VectorXd* m
     const bool near_lo = std::isfinite(lo[row]) && std::abs(Ax[row] - lo[row]) <= tol * scale_of(lo[row]);
     const bool near_hi = std::isfinite(hi[row]) && std::abs(Ax[row] - hi[row]) <= tol * scale_of(hi[row]);
     int side = kInactive;
-    if (near_lo && near_hi) side = is_equality(row) ? kAtLower : (Ax[row] - lo[row] < hi[row] - Ax[row] ? kAtLower : kAtUpper);
+    if (near_lo && near_hi)
+      side = is_equality(row) ? kAtLower : (Ax[row] - lo[row] < hi[row] - Ax[row] ? kAtLower : kAtUpper);
     else if (near_lo) side = kAtLower;
     else if (near_hi) side = kAtUpper;
     if (side == kInactive) continue;
@@ -375,8 +376,16 @@ WorkingSetKkt::Check WorkingSetKkt::check_point() const {
     const double scale = scale_of(bound);
     if (!(miss > tol * scale)) continue;
     const double v = miss / scale;
-    if (v > primal) { primal = v; primal_row = row; primal_side = side; }
-    if (v > add_worst && in_W[row] < 0) { add_worst = v; add_row_found = row; add_side = side; }
+    if (v > primal) {
+      primal = v;
+      primal_row = row;
+      primal_side = side;
+    }
+    if (v > add_worst && in_W[row] < 0) {
+      add_worst = v;
+      add_row_found = row;
+      add_side = side;
+    }
   }
   Check ch;
   ch.primal = primal;
@@ -390,7 +399,10 @@ WorkingSetKkt::Check WorkingSetKkt::check_point() const {
     const double wrong = -lm[t] * W_side[t];
     if (wrong > 0.0 && !is_equality(W[t])) {  // equality: either sign
       ch.dual_abs = std::max(ch.dual_abs, wrong);
-      if (wrong / q_scale > ch.dual) { ch.dual = wrong / q_scale; ch.dual_pos = t; }
+      if (wrong / q_scale > ch.dual) {
+        ch.dual = wrong / q_scale;
+        ch.dual_pos = t;
+      }
     }
   }
   return ch;
@@ -474,8 +486,7 @@ double WorkingSetKkt::working_set_gap() const {
 }
 
 void WorkingSetKkt::refine() {
-  for (Index t = 0; t < k; ++t)
-    dl[t] = row_value(W[t], x) - bound_of(W[t], W_side[t]) - Z.col(W[t]).dot(r1);
+  for (Index t = 0; t < k; ++t) dl[t] = row_value(W[t], x) - bound_of(W[t], W_side[t]) - Z.col(W[t]).dot(r1);
   chol_solve(dl);
   h = r1;
   llt.solveInPlace(h);
@@ -486,13 +497,11 @@ void WorkingSetKkt::refine() {
   }
 }
 
-bool WorkingSetKkt::certify(double& residual) { return certify(residual, check_point());
-}
+bool WorkingSetKkt::certify(double& residual) { return certify(residual, check_point()); }
 
 bool WorkingSetKkt::certify(double& residual, Check ch) {
   // A wrong sign or a violated row outside W is no rounding: refinement cannot mend it.
-  if (!certified(ch) && (ch.dual > opt.multiplier_tolerance || in_W[ch.primal_row] < 0))
-    return false;
+  if (!certified(ch) && (ch.dual > opt.multiplier_tolerance || in_W[ch.primal_row] < 0)) return false;
   double st = stationarity();
   // Refine when stationarity or a row of W (at its bound by construction) is off by more
   // than rounding should leave.
@@ -516,7 +525,10 @@ bool WorkingSetKkt::drop_wrong_signs(int max_iterations, int& iterations) {
     for (Index t = 0; t < k; ++t) {
       if (is_equality(W[t])) continue;
       const double wrong = -lam[t] * W_side[t];
-      if (wrong > worst_v) { worst_v = wrong; worst = t; }
+      if (wrong > worst_v) {
+        worst_v = wrong;
+        worst = t;
+      }
     }
     if (worst < 0) return true;
     if (iterations >= max_iterations) return false;
@@ -541,7 +553,10 @@ bool WorkingSetKkt::add_row(Index p, int sp, int max_iterations, int& iterations
       const double rate = W_side[t] * sp * r_dir[t];
       if (!(rate > floor)) continue;
       const double ratio = std::max(0.0, W_side[t] * lam[t]) / rate;
-      if (ratio < t_partial) { t_partial = ratio; block = t; }
+      if (ratio < t_partial) {
+        t_partial = ratio;
+        block = t;
+      }
     }
     const bool indep = independent(p, d);
     const double gap = sp * (row_value(p, x) - bound_of(p, sp));  // > 0: p violated

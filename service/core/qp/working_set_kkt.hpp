@@ -96,8 +96,8 @@ inline void columns_times_fixed(const double* __restrict mat, int cols, const do
 // out = base - sum_t coef[t] * column rows[t] of mat (columns row*N), in the order t = 0..k-1.
 template <int N>
 inline void base_minus_columns_fixed(const double* __restrict base, const double* __restrict mat,
-                                     const int* __restrict rows, const double* __restrict coef,
-                                     Eigen::Index k, double* __restrict out) {
+                                     const int* __restrict rows, const double* __restrict coef, Eigen::Index k,
+                                     double* __restrict out) {
   double acc[N];
 #pragma GCC unroll 16
   for (int i = 0; i < N; ++i) acc[i] = base[i];
@@ -130,11 +130,11 @@ struct WorkingSetKkt {
   VectorXi var_row;  // the simple-bound row of each variable
 
   // Per-solve workspace.
-  VectorXd x_unc, Ax_unc;       // unconstrained point and A times it
-  VectorXd x, Ax, lam;          // current working-set solution
-  VectorXd r1, h, hx, dl;       // stationarity residual, refinement, H x
-  VectorXd v_new, r_dir, gy;    // new factor column, dual direction, Gy dU
-  MatrixXd R;                   // upper Cholesky factor of S(W, W) = R'R, top-left k x k used
+  VectorXd x_unc, Ax_unc;     // unconstrained point and A times it
+  VectorXd x, Ax, lam;        // current working-set solution
+  VectorXd r1, h, hx, dl;     // stationarity residual, refinement, H x
+  VectorXd v_new, r_dir, gy;  // new factor column, dual direction, Gy dU
+  MatrixXd R;                 // upper Cholesky factor of S(W, W) = R'R, top-left k x k used
   // 1 / R(t, t), kept with R: the triangular solves multiply by it. A division is a long
   // dependent latency, and each solve is a chain of k of them in each direction.
   VectorXd R_inv_diag;
@@ -143,8 +143,8 @@ struct WorkingSetKkt {
   // at position t leaves columns 0..t-1 as they are.
   MatrixXd R_inv;
   Index r_inv_cols = 0;
-  VectorXd w_rhs, w_mid;  // solve_on_working_set: A_W x_unc - b_W and R^{-T} of it
-  VectorXi W, W_side, in_W;     // working set: rows, sides, membership (-1 = not in W)
+  VectorXd w_rhs, w_mid;     // solve_on_working_set: A_W x_unc - b_W and R^{-T} of it
+  VectorXi W, W_side, in_W;  // working set: rows, sides, membership (-1 = not in W)
   Index k = 0;
   double q_scale = 1.0;
   double c_scale = 1.0;  // max(1, |c|_inf): the stationarity acceptance scale
@@ -168,7 +168,7 @@ struct WorkingSetKkt {
     double primal = 0.0;
     Index primal_row = -1;
     int primal_side = kInactive;
-    double dual = 0.0;    // worst scaled multiplier-sign violation
+    double dual = 0.0;  // worst scaled multiplier-sign violation
     Index dual_pos = -1;
     double primal_abs = 0.0, dual_abs = 0.0;
     // The worst row outside W violated by more than the tolerance (what the dual method adds
@@ -243,7 +243,6 @@ struct WorkingSetKkt {
 
   // Brings R_inv's columns up to k.
   void extend_inverse_factor();
-
 
   // One pass over the rows (Ax current) and the multipliers of W: the certificate's primal
   // and sign checks and the dual method's next row together.

@@ -23,12 +23,13 @@ Validation ClosedLoopScenario::validate() const {
     return std::nullopt;
   }
   if (disturbance_paths.ny != plant.ny || disturbance_paths.nu != nd)
-    return "the model has " + std::to_string(nd) + " measured disturbance(s): the plant needs " + std::to_string(plant.ny) +
-           "x" + std::to_string(nd) + " disturbance paths, got " + std::to_string(disturbance_paths.ny) + "x" +
-           std::to_string(disturbance_paths.nu);
+    return "the model has " + std::to_string(nd) + " measured disturbance(s): the plant needs " +
+           std::to_string(plant.ny) + "x" + std::to_string(nd) + " disturbance paths, got " +
+           std::to_string(disturbance_paths.ny) + "x" + std::to_string(disturbance_paths.nu);
   if (auto e = disturbance_paths.validate()) return "disturbance paths: " + *e;
   for (const auto& d : measured_disturbances)
-    if (d.output < 0 || d.output >= nd) return "measured disturbance index " + std::to_string(d.output + 1) + " out of range";
+    if (d.output < 0 || d.output >= nd)
+      return "measured disturbance index " + std::to_string(d.output + 1) + " out of range";
   if (measured_disturbance_samples.size() && measured_disturbance_samples.rows() != nd)
     return "measured-disturbance samples need " + std::to_string(nd) + " rows";
   if (!measured_disturbance_samples.allFinite()) return std::string("measured-disturbance samples must be finite");

@@ -26,11 +26,11 @@ struct ClosedLoopScenario {
   unsigned seed = 1;
   LoopDesign loop;
   long samples = 200;
-  Vector u0;                        ///< initial input (steady); zeros when empty
-  Schedule<Vector> setpoint;        ///< r(k); zeros before the first point (with loop.reference_preview
-                                    ///< the controller sees it ahead: r(k+1..k+N) at sample k)
-  Schedule<double> alpha;           ///< alpha(k); 0 before the first point
-  Schedule<double> failsafe;        ///< fail-safe weight (three controllers)
+  Vector u0;                  ///< initial input (steady); zeros when empty
+  Schedule<Vector> setpoint;  ///< r(k); zeros before the first point (with loop.reference_preview
+                              ///< the controller sees it ahead: r(k+1..k+N) at sample k)
+  Schedule<double> alpha;     ///< alpha(k); 0 before the first point
+  Schedule<double> failsafe;  ///< fail-safe weight (three controllers)
   /// Measured disturbances (nd = loop.model.nd(); none when nd = 0): how each reaches the
   /// plant's outputs (ny x nd), and its signal d(k): the sum of these shapes (`output` names the
   /// disturbance, 0-based) and, when given, the samples' column k (nd rows; held after the last).

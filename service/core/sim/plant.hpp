@@ -79,8 +79,8 @@ class TransferFunctionPlant {
 
  private:
   TransferMatrix tm_;
-  std::vector<DifferenceEquation> channels_;  // row-major ny x nu
-  TransferMatrix dm_;                         // ny x nd measured-disturbance paths (nd = 0: none)
+  std::vector<DifferenceEquation> channels_;    // row-major ny x nu
+  TransferMatrix dm_;                           // ny x nd measured-disturbance paths (nd = 0: none)
   std::vector<DifferenceEquation> d_channels_;  // row-major ny x nd
   Vector d_;
   std::vector<OutputDisturbance> disturbances_;

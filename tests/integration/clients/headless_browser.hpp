@@ -45,7 +45,8 @@ class HeadlessBrowser {
  public:
   HeadlessBrowser(const std::string& chromium, const std::string& profile_dir, const std::string& log_path) {
     int to_browser[2], from_browser[2];
-    if (pipe2(to_browser, O_CLOEXEC) != 0 || pipe2(from_browser, O_CLOEXEC) != 0) throw std::runtime_error("pipe failed");
+    if (pipe2(to_browser, O_CLOEXEC) != 0 || pipe2(from_browser, O_CLOEXEC) != 0)
+      throw std::runtime_error("pipe failed");
     const pid_t parent = getpid();
     pid_ = fork();
     if (pid_ < 0) throw std::runtime_error("fork failed");
@@ -59,12 +60,25 @@ class HeadlessBrowser {
       // Out of the way of 3 and 4 first, then onto them (dup2 clears close-on-exec).
       const int in = fcntl(to_browser[0], F_DUPFD_CLOEXEC, 10), out = fcntl(from_browser[1], F_DUPFD_CLOEXEC, 10);
       if (in < 0 || out < 0 || dup2(in, 3) != 3 || dup2(out, 4) != 4) _exit(125);
-      const std::vector<std::string> args = {
-          chromium, "--headless", "--remote-debugging-pipe", "--no-sandbox", "--disable-gpu", "--no-first-run",
-          "--no-default-browser-check", "--disable-background-networking", "--disable-component-update",
-          "--disable-sync", "--disable-domain-reliability", "--disable-default-apps", "--disable-extensions",
-          "--no-pings", "--disable-client-side-phishing-detection", "--hide-scrollbars",
-          "--host-resolver-rules=MAP * ~NOTFOUND , EXCLUDE 127.0.0.1", "--user-data-dir=" + profile_dir, "about:blank"};
+      const std::vector<std::string> args = {chromium,
+                                             "--headless",
+                                             "--remote-debugging-pipe",
+                                             "--no-sandbox",
+                                             "--disable-gpu",
+                                             "--no-first-run",
+                                             "--no-default-browser-check",
+                                             "--disable-background-networking",
+                                             "--disable-component-update",
+                                             "--disable-sync",
+                                             "--disable-domain-reliability",
+                                             "--disable-default-apps",
+                                             "--disable-extensions",
+                                             "--no-pings",
+                                             "--disable-client-side-phishing-detection",
+                                             "--hide-scrollbars",
+                                             "--host-resolver-rules=MAP * ~NOTFOUND , EXCLUDE 127.0.0.1",
+                                             "--user-data-dir=" + profile_dir,
+                                             "about:blank"};
       std::vector<char*> argv;
       for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
       argv.push_back(nullptr);
@@ -105,7 +119,8 @@ class HeadlessBrowser {
         buffer_.erase(0, end + 1);
         if (reply.rfind(prefix, 0) == 0) return reply;
       }
-      const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
+      const auto left =
+          std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
       if (left.count() <= 0) return std::nullopt;
       pollfd p{in_, POLLIN, 0};
       if (::poll(&p, 1, static_cast<int>(left.count())) <= 0) return std::nullopt;
@@ -121,11 +136,13 @@ class HeadlessBrowser {
     const auto target = call("Target.createTarget", "{\"url\":\"" + url + "\"}");
     std::smatch m;
     if (!target || !std::regex_search(*target, m, std::regex("\"targetId\":\"([^\"]+)\""))) return false;
-    const auto attached = call("Target.attachToTarget", "{\"targetId\":\"" + std::string(m[1]) + "\",\"flatten\":true}");
+    const auto attached =
+        call("Target.attachToTarget", "{\"targetId\":\"" + std::string(m[1]) + "\",\"flatten\":true}");
     if (!attached || !std::regex_search(*attached, m, std::regex("\"sessionId\":\"([^\"]+)\""))) return false;
     session_ = m[1];
-    return call("Emulation.setDeviceMetricsOverride", "{\"width\":" + std::to_string(width) + ",\"height\":" +
-                                                          std::to_string(height) + ",\"deviceScaleFactor\":1,\"mobile\":false}")
+    return call("Emulation.setDeviceMetricsOverride", "{\"width\":" + std::to_string(width) +
+                                                          ",\"height\":" + std::to_string(height) +
+                                                          ",\"deviceScaleFactor\":1,\"mobile\":false}")
         .has_value();
   }
 

@@ -21,7 +21,8 @@ struct HttpReply {
 
 // One request to 127.0.0.1:port (Connection: close). An event stream is read up to its first
 // event ("data: ...\n\n") and then closed.
-inline HttpReply http_request(int port, const std::string& method, const std::string& path, const std::string& form = "") {
+inline HttpReply http_request(int port, const std::string& method, const std::string& path,
+                              const std::string& form = "") {
   const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
   if (fd < 0) return {};
   sockaddr_in addr{};
@@ -32,7 +33,8 @@ inline HttpReply http_request(int port, const std::string& method, const std::st
   if (::connect(fd, reinterpret_cast<const sockaddr*>(&addr), sizeof addr) == 0) {
     std::string request = method + " " + path + " HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n";
     if (method == "POST")
-      request += "Content-Type: application/x-www-form-urlencoded\r\nContent-Length: " + std::to_string(form.size()) + "\r\n";
+      request +=
+          "Content-Type: application/x-www-form-urlencoded\r\nContent-Length: " + std::to_string(form.size()) + "\r\n";
     request += "\r\n" + form;
     if (::send(fd, request.data(), request.size(), 0) == static_cast<ssize_t>(request.size())) {
       char buf[8192];

@@ -95,9 +95,10 @@ TEST(FiftyLoops, OneServiceOnePlantProcessEveryMeasurementAnsweredOnceNoDeadline
     plant += "  - {loop_id: " + id + ", simulation: " + id + "-sim.yaml, csv: " + id + ".csv}\n";
   }
   const auto rt = realtime_prefix();
-  ChildProcess service(rt + std::vector<std::string>{ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", loops_yaml()),
-                                                     "--workers", "2", "--status-period-ms", "500"},
-                       dir.file("service.log"));
+  ChildProcess service(
+      rt + std::vector<std::string>{ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", loops_yaml()), "--workers",
+                                    "2", "--status-period-ms", "500"},
+      dir.file("service.log"));
   dds::Participant participant;
   dds::Topics topics(participant);
   dds::SampleReader<StatusSample> statuses(participant, topics.status, dds::status_qos(std::chrono::seconds(3)));
@@ -105,10 +106,14 @@ TEST(FiftyLoops, OneServiceOnePlantProcessEveryMeasurementAnsweredOnceNoDeadline
   auto poll = [&] {
     statuses.take_each([&](const StatusSample& s, const dds_sample_info_t&) { last[s.loop_id] = s; });
   };
-  ASSERT_TRUE(eventually([&] {
-    poll();
-    return last.size() == static_cast<std::size_t>(loops);
-  }, std::chrono::seconds(60))) << last.size() << " loops up\n" << service.log();
+  ASSERT_TRUE(eventually(
+      [&] {
+        poll();
+        return last.size() == static_cast<std::size_t>(loops);
+      },
+      std::chrono::seconds(60)))
+      << last.size() << " loops up\n"
+      << service.log();
 
   ChildProcess plant_process(rt + std::vector<std::string>{ARMPC_PLANT_EXE, "--config", dir.write("plant.yaml", plant)},
                              dir.file("plant.log"));
@@ -120,7 +125,8 @@ TEST(FiftyLoops, OneServiceOnePlantProcessEveryMeasurementAnsweredOnceNoDeadline
   // time (none without a move), and no move it did not wait for (a duplicate or late answer).
   const std::regex summary(R"(loop (l\d\d): (\d+) samples, (\d+) without a move, (\d+) stray moves)");
   std::map<std::string, bool> summarized;
-  for (auto it = std::sregex_iterator(plant_log.begin(), plant_log.end(), summary); it != std::sregex_iterator(); ++it) {
+  for (auto it = std::sregex_iterator(plant_log.begin(), plant_log.end(), summary); it != std::sregex_iterator();
+       ++it) {
     const auto& m = *it;
     summarized[m[1]] = true;
     EXPECT_EQ(std::stol(m[2]), samples) << m[1];
@@ -138,12 +144,14 @@ TEST(FiftyLoops, OneServiceOnePlantProcessEveryMeasurementAnsweredOnceNoDeadline
   // The service's accounting: the Status published after the run (a periodic one, 500 ms,
   // well after the last deadline of 2 Ts had its chance to be missed).
   const std::int64_t after = dds::now_ns() + 600'000'000;
-  ASSERT_TRUE(eventually([&] {
-    poll();
-    for (const auto& [id, s] : last)
-      if (s.source_stamp_ns < after) return false;
-    return true;
-  }, std::chrono::seconds(30)));
+  ASSERT_TRUE(eventually(
+      [&] {
+        poll();
+        for (const auto& [id, s] : last)
+          if (s.source_stamp_ns < after) return false;
+        return true;
+      },
+      std::chrono::seconds(30)));
   std::uint64_t answered = 0;
   for (const auto& [id, s] : last) {
     SCOPED_TRACE(id);

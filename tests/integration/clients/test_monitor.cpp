@@ -178,7 +178,7 @@ namespace {
 // plot directory (`..`). None is an identifier.
 std::vector<std::string> hostile_loop_ids(const std::string& marker) {
   return {"x'; print system('touch " + marker + "'); '",  // into set output '...'
-          "x'; touch " + marker + "; echo '",              // into "< grep -F -- ',LOOP,' ..."
+          "x'; touch " + marker + "; echo '",             // into "< grep -F -- ',LOOP,' ..."
           "x\"; touch " + marker + "; \"",
           "$(touch " + marker + ")",
           "`touch " + marker + "`",
@@ -203,7 +203,9 @@ TEST(Monitor, HostileLoopIdsFromTheWireRunNothingAndLeaveThePlotIntact) {
   dds::Topics topics(participant);
   dds::SampleReader<StatusSample> statuses(participant, topics.status, deep_status_qos());
   std::set<std::string> status_ids;
-  auto poll = [&] { statuses.take_each([&](const StatusSample& s, const dds_sample_info_t&) { status_ids.insert(s.loop_id); }); };
+  auto poll = [&] {
+    statuses.take_each([&](const StatusSample& s, const dds_sample_info_t&) { status_ids.insert(s.loop_id); });
+  };
   ASSERT_TRUE(eventually([&] {
     poll();
     return status_ids.count("mon") > 0;
@@ -273,20 +275,22 @@ TEST(Monitor, PlotRefusesHostileRowsOfARecordingAndPlotsTheRest) {
       "time_s,loop,state,alpha,controller_low,controller_high,accepted,answered,rejected,tunings_applied,"
       "setpoints_applied,solver_fallbacks,deadline_missed\n";
   for (int k = 0; k < 20; ++k)
-    text += std::to_string(0.1 * k) + ",good-loop,running," + (k < 10 ? "0" : "0.5") + ",0,1," + std::to_string(k) + "," +
-            std::to_string(k) + ",0,1,0,0,0\n";
+    text += std::to_string(0.1 * k) + ",good-loop,running," + (k < 10 ? "0" : "0.5") + ",0,1," + std::to_string(k) +
+            "," + std::to_string(k) + ",0,1,0,0,0\n";
   for (const auto& id : hostile_loop_ids(marker))
     if (id.find_first_of(",\n") == std::string::npos) text += "2.5," + id + ",faulted,0,0,0,0,0,1,0,0,0,0\n";
   const std::string csv = dir.write("recording.csv", text);
   ChildProcess plot({ARMPC_MONITOR_EXE, "plot", csv, "--out", dir.path().string()}, dir.file("plot.log"));
   EXPECT_EQ(plot.wait(std::chrono::seconds(60)), 2) << plot.log();
   EXPECT_FALSE(std::filesystem::exists(marker)) << "a loop id ran a command\n" << plot.log();
-  EXPECT_NE(plot.log().find(csv + ":22: loop: row refused: loop id \"x'; print system("), std::string::npos) << plot.log();
+  EXPECT_NE(plot.log().find(csv + ":22: loop: row refused: loop id \"x'; print system("), std::string::npos)
+      << plot.log();
   ASSERT_TRUE(std::filesystem::exists(dir.file("monitor-good-loop.png"))) << plot.log();
   EXPECT_GT(std::filesystem::file_size(dir.file("monitor-good-loop.png")), 2000u);
   // Only the one PNG: nothing was written under a crafted name.
   long pngs = 0;
-  for (const auto& e : std::filesystem::recursive_directory_iterator(dir.path())) pngs += e.path().extension() == ".png";
+  for (const auto& e : std::filesystem::recursive_directory_iterator(dir.path()))
+    pngs += e.path().extension() == ".png";
   EXPECT_EQ(pngs, 1);
 }
 #endif

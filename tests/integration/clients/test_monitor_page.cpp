@@ -37,7 +37,8 @@ std::string loop_yaml(const std::string& id, double setpoint, const std::string&
          "\n      mu: 10\n      n: auto\n" + armpc::testing::siso_controllers_yaml +
          "    limits: {du_min: -0.5, du_max: 0.5, u_min: -5, u_max: 5}\n"
          "    timeouts: {max_sample_age: 1.0, hold_after_missing: 20}\n"
-         "    setpoint: " + std::to_string(setpoint) + "\n" + extra;
+         "    setpoint: " +
+         std::to_string(setpoint) + "\n" + extra;
 }
 
 std::string simulation_yaml(long samples, int seed) {
@@ -64,9 +65,9 @@ long answered(int port, const std::string& loop) {
 TEST(MonitorPage, TrendsUpdateTheSliderReachesTheMovesAndAStoppedLoopShowsStale) {
   TempDir dir("monitor-page");
   const long samples = 600;
-  const std::string loops =
-      "loops:\n" + loop_yaml("left", 1.0, "    performance: {window: 80, ar_order: 1, every: 20}\n") +
-      loop_yaml("right", 0.5, "");
+  const std::string loops = "loops:\n" +
+                            loop_yaml("left", 1.0, "    performance: {window: 80, ar_order: 1, every: 20}\n") +
+                            loop_yaml("right", 0.5, "");
   ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", loops), "--status-period-ms", "200"},
                        dir.file("service.log"));
   dds::Participant participant;
@@ -74,25 +75,28 @@ TEST(MonitorPage, TrendsUpdateTheSliderReachesTheMovesAndAStoppedLoopShowsStale)
   dds::Qos deep = dds::move_reader_qos(std::chrono::seconds(1));
   dds_qset_history(deep.get(), DDS_HISTORY_KEEP_LAST, 4096);
   dds::SampleReader<MoveSample> moves(participant, topics.move, deep);
-  ChildProcess monitor({ARMPC_MONITOR_EXE, "serve", "--listen", "127.0.0.1:0", "--stale-after-ms", "1500",
-                        "--requester", "page-test"},
-                       dir.file("monitor.log"));
+  ChildProcess monitor(
+      {ARMPC_MONITOR_EXE, "serve", "--listen", "127.0.0.1:0", "--stale-after-ms", "1500", "--requester", "page-test"},
+      dir.file("monitor.log"));
   const int port = armpc::testing::served_port(monitor);
   ASSERT_GT(port, 0) << monitor.log();
-  const std::string plant_yaml = "mode: realtime\nloops:\n  - loop_id: left\n    simulation: " +
-                                 dir.write("left.yaml", simulation_yaml(samples, 3)) + "\n    schedules: false\n" +
-                                 "  - loop_id: right\n    simulation: " + dir.write("right.yaml", simulation_yaml(samples, 4)) +
-                                 "\n    schedules: false\n";
+  const std::string plant_yaml =
+      "mode: realtime\nloops:\n  - loop_id: left\n    simulation: " +
+      dir.write("left.yaml", simulation_yaml(samples, 3)) + "\n    schedules: false\n" +
+      "  - loop_id: right\n    simulation: " + dir.write("right.yaml", simulation_yaml(samples, 4)) +
+      "\n    schedules: false\n";
   ChildProcess plant({ARMPC_PLANT_EXE, "--config", dir.write("plant.yaml", plant_yaml)}, dir.file("plant.log"));
-  ASSERT_TRUE(eventually([&] { return answered(port, "left") > 20 && answered(port, "right") > 20; },
-                         std::chrono::seconds(30)))
+  ASSERT_TRUE(
+      eventually([&] { return answered(port, "left") > 20 && answered(port, "right") > 20; }, std::chrono::seconds(30)))
       << http_get(port, "/metrics") << service.log() << plant.log();
 
   // Two captures of the open page: the trend moves on, and so do the pixels.
   armpc::testing::HeadlessBrowser browser(ARMPC_CHROMIUM, dir.file("chromium-profile"), dir.file("chromium.log"));
   ASSERT_TRUE(browser.open("http://127.0.0.1:" + std::to_string(port) + "/loop/left", 1000, 860))
       << armpc::testing::read_text(dir.file("chromium.log"));
-  auto text = [&](const std::string& id) { return browser.evaluate("document.getElementById('" + id + "').textContent"); };
+  auto text = [&](const std::string& id) {
+    return browser.evaluate("document.getElementById('" + id + "').textContent");
+  };
   auto number = [&](const std::string& id) {
     const std::string t = text(id);
     return t.empty() || !std::isdigit(static_cast<unsigned char>(t[0])) ? -1L : std::stol(t);
@@ -103,7 +107,8 @@ TEST(MonitorPage, TrendsUpdateTheSliderReachesTheMovesAndAStoppedLoopShowsStale)
   EXPECT_NE(text("tuning-note").find("certified switching"), std::string::npos) << text("tuning-note");
   const long first_k = number("last-k");
   const std::string first_png = browser.screenshot();
-  ASSERT_TRUE(eventually([&] { return number("last-k") >= first_k + 5; })) << "the trend did not advance from k " << first_k;
+  ASSERT_TRUE(eventually([&] { return number("last-k") >= first_k + 5; }))
+      << "the trend did not advance from k " << first_k;
   const std::string second_png = browser.screenshot();
   ASSERT_GT(first_png.size(), 1000u);
   EXPECT_EQ(first_png.substr(1, 3), "PNG");
@@ -113,7 +118,8 @@ TEST(MonitorPage, TrendsUpdateTheSliderReachesTheMovesAndAStoppedLoopShowsStale)
   // `left` read here over DDS; those of `right` keep alpha 0.
   moves.take_each([](const MoveSample&, const dds_sample_info_t&) {});
   browser.evaluate(
-      "(() => { const s = document.getElementById('alpha-slider'); s.value = 0.7; s.dispatchEvent(new Event('change')); })()");
+      "(() => { const s = document.getElementById('alpha-slider'); s.value = 0.7; s.dispatchEvent(new "
+      "Event('change')); })()");
   EXPECT_TRUE(eventually([&] { return text("tuning-result").find("sent: tuning seq") != std::string::npos; }))
       << text("tuning-result") << monitor.log();
   std::map<std::string, std::vector<double>> alphas;
@@ -126,7 +132,8 @@ TEST(MonitorPage, TrendsUpdateTheSliderReachesTheMovesAndAStoppedLoopShowsStale)
   EXPECT_TRUE(eventually([&] { return text("alpha") == "0.7"; })) << text("alpha");
 
   // The screenshot of the page, once the assessment has come and the trends show alpha's step.
-  EXPECT_TRUE(eventually([&] { return text("performance").find("Harris") != std::string::npos; }, std::chrono::seconds(20)))
+  EXPECT_TRUE(
+      eventually([&] { return text("performance").find("Harris") != std::string::npos; }, std::chrono::seconds(20)))
       << text("performance");
   std::this_thread::sleep_for(std::chrono::seconds(3));
   const std::string shot = std::string(ARMPC_BINARY_DIR) + "/operator.png";
@@ -137,7 +144,8 @@ TEST(MonitorPage, TrendsUpdateTheSliderReachesTheMovesAndAStoppedLoopShowsStale)
   plant.stop();  // mid-run: its exit code says samples went unanswered, which is not the subject here
   EXPECT_EQ(service.stop(), 0) << service.log();
   EXPECT_TRUE(eventually([&] { return text("state") == "stale"; })) << text("state");
-  EXPECT_NE(browser.evaluate("document.getElementById('alarms').textContent").find("stale: no Status for"), std::string::npos);
+  EXPECT_NE(browser.evaluate("document.getElementById('alarms').textContent").find("stale: no Status for"),
+            std::string::npos);
   EXPECT_NE(http_get(port, "/metrics").find("armpc_loop_stale{loop=\"left\"} 1"), std::string::npos);
   EXPECT_EQ(monitor.stop(), 0) << monitor.log();
 }

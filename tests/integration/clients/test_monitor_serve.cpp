@@ -19,8 +19,8 @@
 using namespace armpc;
 using armpc::testing::ChildProcess;
 using armpc::testing::eventually;
-using armpc::testing::TempDir;
 using armpc::testing::http_get;
+using armpc::testing::TempDir;
 
 namespace {
 
@@ -96,7 +96,8 @@ std::vector<Sample> parse_prometheus(const std::string& text, std::map<std::stri
   return out;
 }
 
-double value_of(const std::vector<Sample>& samples, const std::string& name, const std::map<std::string, std::string>& labels) {
+double value_of(const std::vector<Sample>& samples, const std::string& name,
+                const std::map<std::string, std::string>& labels) {
   for (const auto& s : samples) {
     if (s.name != name) continue;
     bool match = true;
@@ -120,8 +121,9 @@ TEST(MonitorServe, MetricsAreValidPrometheusTextWithTheLoopsCountersAndThePageNa
   const int port = armpc::testing::served_port(monitor);
   ASSERT_GT(port, 0) << monitor.log();
   // The monitor has discovered the service (its Status is in /metrics) before the first sample.
-  ASSERT_TRUE(eventually([&] { return http_get(port, "/metrics").find("armpc_loop_state{loop=\"right\"") != std::string::npos; }))
-      << monitor.log();
+  ASSERT_TRUE(eventually([&] {
+    return http_get(port, "/metrics").find("armpc_loop_state{loop=\"right\"") != std::string::npos;
+  })) << monitor.log();
   // Its Move reader may match later than its Status reader (on a loaded machine the first moves
   // went by before it did): warm up until it has seen a move of each loop, then count 20 more.
   std::map<std::string, double> u{{"left", 0.0}, {"right", 0.0}};
@@ -145,7 +147,8 @@ TEST(MonitorServe, MetricsAreValidPrometheusTextWithTheLoopsCountersAndThePageNa
   bool seen = false;
   while (!seen && seq < 50) {
     ASSERT_TRUE(step_both()) << service.log();
-    seen = eventually([&] { return moves_seen("left") >= 1 && moves_seen("right") >= 1; }, std::chrono::milliseconds(500));
+    seen =
+        eventually([&] { return moves_seen("left") >= 1 && moves_seen("right") >= 1; }, std::chrono::milliseconds(500));
   }
   ASSERT_TRUE(seen) << "the monitor saw no Move in " << seq << " intervals\n" << monitor.log();
   const std::uint64_t warm = seq;
@@ -170,11 +173,14 @@ TEST(MonitorServe, MetricsAreValidPrometheusTextWithTheLoopsCountersAndThePageNa
     bool all = left == before["left"] + 20 &&
                value_of(samples, "armpc_loop_solve_seconds_count", {{"loop", "right"}}) == before["right"] + 20;
     for (const std::string loop : {"left", "right"})
-      all = all && value_of(samples, "armpc_loop_moves_answered_total", {{"loop", loop}}) == static_cast<double>(warm + 20);
+      all = all &&
+            value_of(samples, "armpc_loop_moves_answered_total", {{"loop", loop}}) == static_cast<double>(warm + 20);
     return all;
-  })) << http_get(port, "/metrics") << monitor.log();
+  })) << http_get(port, "/metrics")
+      << monitor.log();
   for (const std::string loop : {"left", "right"}) {
-    EXPECT_EQ(value_of(samples, "armpc_loop_measurements_accepted_total", {{"loop", loop}}), static_cast<double>(warm + 20));
+    EXPECT_EQ(value_of(samples, "armpc_loop_measurements_accepted_total", {{"loop", loop}}),
+              static_cast<double>(warm + 20));
     EXPECT_EQ(value_of(samples, "armpc_loop_state", {{"loop", loop}, {"state", "running"}}), 1);
     EXPECT_EQ(value_of(samples, "armpc_loop_state", {{"loop", loop}, {"state", "holding"}}), 0);
     EXPECT_EQ(value_of(samples, "armpc_loop_stale", {{"loop", loop}}), 0);

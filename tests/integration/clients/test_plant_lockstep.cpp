@@ -35,7 +35,8 @@ std::string siso_simulation_yaml(long samples) {
   return "sample_time: 1.0\nsamples: " + std::to_string(samples) +
          "\nseed: 7\n"
          "plant:\n  transfer_function: {num_s: [1], den_s: [15, 23, 9, 1]}\n" +
-         std::string(armpc::testing::siso_model_yaml).replace(std::string(armpc::testing::siso_model_yaml).find("    model:"), 10, "model:") +
+         std::string(armpc::testing::siso_model_yaml)
+             .replace(std::string(armpc::testing::siso_model_yaml).find("    model:"), 10, "model:") +
          "controllers:\n"
          "  - {id: conservative, prediction_horizon: 10, control_horizon: 1, move_weight: [1.0]}\n"
          "  - {id: aggressive, prediction_horizon: 10, control_horizon: 2, move_weight: [0.05]}\n"
@@ -112,7 +113,7 @@ TEST(PlantLockstep, ClosedLoopOverDdsEqualsTheSimulation) {
   EXPECT_EQ(st.counters.accepted, static_cast<std::uint64_t>(samples));
   EXPECT_EQ(st.counters.samples_lost, 0u);
   EXPECT_EQ(st.counters.rejected.duplicate + st.counters.rejected.reordered + st.counters.rejected.stale, 0u);
-  EXPECT_EQ(st.counters.tunings_applied, 3u);   // 0.3, 1.0, 0.0; none at k = 0 (alpha already 0)
+  EXPECT_EQ(st.counters.tunings_applied, 3u);    // 0.3, 1.0, 0.0; none at k = 0 (alpha already 0)
   EXPECT_EQ(st.counters.setpoints_applied, 3u);  // k = 0 (zero), 5, 60
   EXPECT_EQ(service.stop(), 0) << service.log();
 }
@@ -122,13 +123,15 @@ TEST(PlantLockstep, OnePlantProcessDrivesTwoLoopsOfOneService) {
   const long samples = 40;
   std::string loops = armpc::testing::siso_loops_yaml("a");
   loops += "  - loop_id: b\n    sample_time: 1.0\n" + std::string(armpc::testing::siso_model_yaml) +
-           armpc::testing::siso_controllers_yaml + "    alpha: 1.0\n    timeouts: {max_sample_age: 30.0, hold_after_missing: 30}\n";
+           armpc::testing::siso_controllers_yaml +
+           "    alpha: 1.0\n    timeouts: {max_sample_age: 30.0, hold_after_missing: 30}\n";
   const std::string loops_file = dir.write("loops.yaml", loops);
   const std::string simfile = dir.write("sim.yaml", siso_simulation_yaml(130));
-  const std::string plant_file = dir.write("plant.yaml",
-                                           "mode: lockstep\ntimeout: 5\nloops:\n"
-                                           "  - {loop_id: a, simulation: sim.yaml, csv: a.csv, samples: 40}\n"
-                                           "  - {loop_id: b, simulation: sim.yaml, csv: b.csv, schedules: false, samples: 40}\n");
+  const std::string plant_file =
+      dir.write("plant.yaml",
+                "mode: lockstep\ntimeout: 5\nloops:\n"
+                "  - {loop_id: a, simulation: sim.yaml, csv: a.csv, samples: 40}\n"
+                "  - {loop_id: b, simulation: sim.yaml, csv: b.csv, schedules: false, samples: 40}\n");
   ChildProcess service(service_args(loops_file), dir.file("service.log"));
   ChildProcess plant({ARMPC_PLANT_EXE, "--config", plant_file}, dir.file("plant.log"));
   ASSERT_EQ(plant.wait(std::chrono::seconds(150)), 0) << plant.log() << "\n--- service\n" << service.log();
@@ -150,8 +153,9 @@ TEST(PlantLockstep, OnePlantProcessDrivesTwoLoopsOfOneService) {
 TEST(PlantLockstep, MissingServiceIsReportedNotHung) {
   TempDir dir("plant-noservice");
   const std::string simfile = dir.write("sim.yaml", siso_simulation_yaml(130));
-  ChildProcess plant({ARMPC_PLANT_EXE, "--loop", "nobody", "--simulation", simfile, "--samples", "10", "--timeout", "0.2"},
-                     dir.file("plant.log"));
+  ChildProcess plant(
+      {ARMPC_PLANT_EXE, "--loop", "nobody", "--simulation", simfile, "--samples", "10", "--timeout", "0.2"},
+      dir.file("plant.log"));
   // No service: the plant gives up waiting for a Status (30 s) with exit code 1.
   EXPECT_EQ(plant.wait(std::chrono::seconds(60)), 1) << plant.log();
   EXPECT_NE(plant.log().find("no Status"), std::string::npos) << plant.log();

@@ -51,10 +51,12 @@ TEST(Supervisor, SetScheduleAndRefusal) {
   dds::SampleReader<StatusSample> statuses(participant, topics.status, dds::status_qos(std::chrono::seconds(3)));
   double alpha = -1.0;
 
-  EXPECT_EQ(run({ARMPC_SUPERVISOR_EXE, "set", "--loop", "free", "--alpha", "0.4", "--requester", "op-1"}, dir, "s1.log"), 0);
+  EXPECT_EQ(
+      run({ARMPC_SUPERVISOR_EXE, "set", "--loop", "free", "--alpha", "0.4", "--requester", "op-1"}, dir, "s1.log"), 0);
   EXPECT_TRUE(eventually([&] { return status_alpha(statuses, "free", alpha) == 0.4; }));
   // A second supervisor process: its seq continues from the topic's history, so it wins.
-  EXPECT_EQ(run({ARMPC_SUPERVISOR_EXE, "set", "--loop", "free", "--alpha", "0.9", "--requester", "op-2"}, dir, "s2.log"), 0);
+  EXPECT_EQ(
+      run({ARMPC_SUPERVISOR_EXE, "set", "--loop", "free", "--alpha", "0.9", "--requester", "op-2"}, dir, "s2.log"), 0);
   EXPECT_TRUE(eventually([&] { return status_alpha(statuses, "free", alpha) == 0.9; }));
   EXPECT_NE(service.log().find("op-2"), std::string::npos);
 
@@ -65,8 +67,8 @@ TEST(Supervisor, SetScheduleAndRefusal) {
   EXPECT_NE(armpc::testing::read_text(dir.file("s3.log")).find("not-permitted"), std::string::npos);
   EXPECT_EQ(run({ARMPC_SUPERVISOR_EXE, "set", "--loop", "strict", "--alpha", "1"}, dir, "s4.log"), 0);
 
-  const std::string sched = dir.write("schedule.yaml",
-                                      "entries:\n  - {at: 0.0, loop: free, alpha: 0.2}\n  - {at: 0.3, loop: free, alpha: 0.7}\n");
+  const std::string sched = dir.write(
+      "schedule.yaml", "entries:\n  - {at: 0.0, loop: free, alpha: 0.2}\n  - {at: 0.3, loop: free, alpha: 0.7}\n");
   EXPECT_EQ(run({ARMPC_SUPERVISOR_EXE, "schedule", sched}, dir, "s5.log"), 0);
   EXPECT_TRUE(eventually([&] { return status_alpha(statuses, "free", alpha) == 0.7; }));
   EXPECT_NE(armpc::testing::read_text(dir.file("s5.log")).find("alpha 0.2"), std::string::npos);
@@ -127,8 +129,8 @@ TEST(Supervisor, LimitsVerbIsAppliedOrRefusedWithTheReason) {
                        dir.file("service.log"));
   armpc::testing::Peer peer;
   ASSERT_TRUE(peer.connected("lim")) << service.log();
-  EXPECT_EQ(run({ARMPC_SUPERVISOR_EXE, "limits", "lim", "--u-max", "0.5", "--du-min", "-.inf", "--requester", "op-7"}, dir,
-                "l1.log"),
+  EXPECT_EQ(run({ARMPC_SUPERVISOR_EXE, "limits", "lim", "--u-max", "0.5", "--du-min", "-.inf", "--requester", "op-7"},
+                dir, "l1.log"),
             0);
   ASSERT_TRUE(peer.status_where("lim", [](const StatusSample& s) { return s.counters.limits_applied == 1; }));
   EXPECT_NE(service.log().find("op-7"), std::string::npos);
@@ -170,18 +172,20 @@ TEST(Supervisor, DemoLoopsBlendAtHalf) {
   };
   // The service certifies both blends before it publishes a Status (seconds of CPU for the 2x2
   // pair, more on a loaded machine): the supervisor's 30 s wait starts once the loops are up.
-  ASSERT_TRUE(eventually([&] { return alpha_of("demo-siso") >= 0.0 && alpha_of("demo-2x2") >= 0.0; },
-                         std::chrono::seconds(90)))
+  ASSERT_TRUE(
+      eventually([&] { return alpha_of("demo-siso") >= 0.0 && alpha_of("demo-2x2") >= 0.0; }, std::chrono::seconds(90)))
       << service.log();
   // The plant after them: it waits 30 s for a service, and on a loaded machine the design
   // alone took 39 s (the plant had given up, and the 2x2 loop's alpha, which ramps per sample,
   // never moved).
   ChildProcess plant({ARMPC_PLANT_EXE, "--config", plant_file, "--no-schedules"}, dir.file("plant.log"));
   for (const std::string loop : {"demo-siso", "demo-2x2"}) {
-    EXPECT_EQ(run({ARMPC_SUPERVISOR_EXE, "set", "--loop", loop, "--alpha", "0.5", "--wait", "30"}, dir, loop + ".log"), 0)
+    EXPECT_EQ(run({ARMPC_SUPERVISOR_EXE, "set", "--loop", loop, "--alpha", "0.5", "--wait", "30"}, dir, loop + ".log"),
+              0)
         << armpc::testing::read_text(dir.file(loop + ".log"));
     EXPECT_TRUE(eventually([&] { return alpha_of(loop) == 0.5; }, std::chrono::seconds(60)))
-        << loop << " alpha " << alpha_of(loop) << "\n" << service.log();
+        << loop << " alpha " << alpha_of(loop) << "\n"
+        << service.log();
   }
   // Status carries each blend's certificate level and rho.
   ASSERT_EQ(last.count("demo-2x2"), 1u);
@@ -228,10 +232,12 @@ TEST(Supervisor, TwoSupervisorsAndAMonitorOnOneLoopAllSeeTheLastTuningBySeq) {
   ChildProcess monitor({ARMPC_MONITOR_EXE, "record", "--csv", csv}, dir.file("monitor.log"));
 
   // Both at once: whichever Tuning has the higher seq must win, in whatever order they arrive.
-  ChildProcess a({ARMPC_SUPERVISOR_EXE, "set", "--loop", "race", "--alpha", "0.25", "--requester", "op-a", "--watch", "2"},
-                 dir.file("a.log"));
-  ChildProcess b({ARMPC_SUPERVISOR_EXE, "set", "--loop", "race", "--alpha", "0.75", "--requester", "op-b", "--watch", "2"},
-                 dir.file("b.log"));
+  ChildProcess a(
+      {ARMPC_SUPERVISOR_EXE, "set", "--loop", "race", "--alpha", "0.25", "--requester", "op-a", "--watch", "2"},
+      dir.file("a.log"));
+  ChildProcess b(
+      {ARMPC_SUPERVISOR_EXE, "set", "--loop", "race", "--alpha", "0.75", "--requester", "op-b", "--watch", "2"},
+      dir.file("b.log"));
   const int rc_a = a.wait(std::chrono::seconds(60)), rc_b = b.wait(std::chrono::seconds(60));
   std::map<std::string, TuningSample> sent;
   tunings.take_each([&](const TuningSample& t, const dds_sample_info_t&) { sent[t.requester] = t; });
@@ -240,7 +246,8 @@ TEST(Supervisor, TwoSupervisorsAndAMonitorOnOneLoopAllSeeTheLastTuningBySeq) {
   const TuningSample& win = sent["op-a"].seq > sent["op-b"].seq ? sent["op-a"] : sent["op-b"];
   const bool a_wins = &win == &sent["op-a"];
   const std::string won = a_wins ? "0.25" : "0.75";
-  SCOPED_TRACE("winner " + win.requester + " seq " + std::to_string(win.seq) + "\n--- a\n" + a.log() + "\n--- b\n" + b.log());
+  SCOPED_TRACE("winner " + win.requester + " seq " + std::to_string(win.seq) + "\n--- a\n" + a.log() + "\n--- b\n" +
+               b.log());
   // The winner's order was applied; the other was applied first and replaced (0), refused as
   // older (4), or seen superseded (5).
   EXPECT_EQ(a_wins ? rc_a : rc_b, 0);
@@ -284,7 +291,8 @@ TEST(Supervisor, ANormalSetThatEndsIsNoSupervisorLoss) {
     });
     return last;
   };
-  ASSERT_EQ(run({ARMPC_SUPERVISOR_EXE, "set", "--loop", "ends", "--alpha", "0.4", "--requester", "op"}, dir, "s1.log"), 0);
+  ASSERT_EQ(run({ARMPC_SUPERVISOR_EXE, "set", "--loop", "ends", "--alpha", "0.4", "--requester", "op"}, dir, "s1.log"),
+            0);
   const std::uint64_t heartbeat = latest().heartbeat;
   // Three leases (dds::tuning_liveliness_lease) of Status heartbeats after the exit.
   EXPECT_TRUE(eventually([&] { return latest().heartbeat >= heartbeat + 30; }, std::chrono::seconds(30)));
@@ -293,8 +301,9 @@ TEST(Supervisor, ANormalSetThatEndsIsNoSupervisorLoss) {
   EXPECT_EQ(service.log().find("lost"), std::string::npos) << service.log();
   EXPECT_NE(service.log().find("supervisor 'op' ended"), std::string::npos) << service.log();
 
-  ChildProcess killed({ARMPC_SUPERVISOR_EXE, "set", "--loop", "ends", "--alpha", "0.8", "--requester", "op-2", "--watch", "60"},
-                      dir.file("s2.log"));
+  ChildProcess killed(
+      {ARMPC_SUPERVISOR_EXE, "set", "--loop", "ends", "--alpha", "0.8", "--requester", "op-2", "--watch", "60"},
+      dir.file("s2.log"));
   ASSERT_TRUE(eventually([&] { return latest().alpha == 0.8; })) << killed.log() << service.log();
   ::kill(killed.pid(), SIGKILL);
   EXPECT_TRUE(eventually([&] { return latest().last_error.find("lost") != std::string::npos; })) << service.log();

@@ -39,7 +39,8 @@ const char* model_yaml = R"(
 )";
 
 std::string loops_yaml() {
-  return std::string("loops:\n  - loop_id: auto\n    sample_time: 0.1\n") + model_yaml + armpc::testing::siso_controllers_yaml +
+  return std::string("loops:\n  - loop_id: auto\n    sample_time: 0.1\n") + model_yaml +
+         armpc::testing::siso_controllers_yaml +
          "    alpha: 1.0\n"
          "    timeouts: {max_sample_age: 1.0, hold_after_missing: 20}\n"
          "    certification: {require: false}\n";
@@ -80,14 +81,14 @@ TEST(SupervisorAuto, AlphaGoesConservativeOnAHighResidualAndBackWhenCalmWithinTh
   TempDir dir("supervisor-auto");
   const long samples = 300;
   const double max_rate = 0.5;
-  ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", loops_yaml()), "--status-period-ms", "100"},
-                       dir.file("service.log"));
+  ChildProcess service(
+      {ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", loops_yaml()), "--status-period-ms", "100"},
+      dir.file("service.log"));
   dds::Participant participant;
   dds::Topics topics(participant);
   dds::SampleReader<MoveSample> moves(participant, topics.move, deep(dds::move_qos(std::chrono::seconds(1))));
   dds::SampleReader<TuningSample> tunings(participant, topics.tuning, deep(dds::tuning_qos()));
-  dds::SampleReader<StatusSample> statuses(participant, topics.status,
-                                           deep(dds::status_qos(std::chrono::seconds(3))));
+  dds::SampleReader<StatusSample> statuses(participant, topics.status, deep(dds::status_qos(std::chrono::seconds(3))));
   std::map<std::uint64_t, double> move_alpha;  // measurement seq (k + 1) -> alpha used
   std::vector<TuningSample> sent;
   std::vector<StatusSample> seen;
@@ -113,9 +114,10 @@ TEST(SupervisorAuto, AlphaGoesConservativeOnAHighResidualAndBackWhenCalmWithinTh
   ChildProcess supervisor({ARMPC_SUPERVISOR_EXE, "auto", "--config", policy, "--max-rate", std::to_string(max_rate),
                            "--requester", "auto-test"},
                           dir.file("supervisor.log"));
-  ChildProcess plant({ARMPC_PLANT_EXE, "--loop", "auto", "--simulation", dir.write("sim.yaml", simulation_yaml(samples)),
-                      "--mode", "realtime", "--csv", dir.file("trace.csv")},
-                     dir.file("plant.log"));
+  ChildProcess plant(
+      {ARMPC_PLANT_EXE, "--loop", "auto", "--simulation", dir.write("sim.yaml", simulation_yaml(samples)), "--mode",
+       "realtime", "--csv", dir.file("trace.csv")},
+      dir.file("plant.log"));
   while (plant.running()) {
     poll();
     std::this_thread::sleep_for(std::chrono::milliseconds(2));
@@ -229,15 +231,32 @@ TEST(SupervisorAuto, TheAssessmentSearchDecidesOnSettledWindowsOfThePerformanceT
     });
     performances.take_each([&](const PerformanceSample& p, const dds_sample_info_t&) { assessed.push_back(p); });
   };
-  ChildProcess supervisor({ARMPC_SUPERVISOR_EXE, "auto", "--loop", "tuned", "--assessment", "--assessment-step", "0.4",
-                           "--assessment-tolerance", "0", "--max-rate", std::to_string(max_rate), "--min-step", "0.05",
-                           "--residual-enter", "10", "--residual-leave", "5", "--period", "0.05", "--requester",
+  ChildProcess supervisor({ARMPC_SUPERVISOR_EXE,
+                           "auto",
+                           "--loop",
+                           "tuned",
+                           "--assessment",
+                           "--assessment-step",
+                           "0.4",
+                           "--assessment-tolerance",
+                           "0",
+                           "--max-rate",
+                           std::to_string(max_rate),
+                           "--min-step",
+                           "0.05",
+                           "--residual-enter",
+                           "10",
+                           "--residual-leave",
+                           "5",
+                           "--period",
+                           "0.05",
+                           "--requester",
                            "assess-test"},
                           dir.file("supervisor.log"));
   std::string sim = simulation_yaml(samples);
   sim = sim.substr(0, sim.find("disturbances:")) + "noise: [{output: 1, variance: 1.0e-3}]\n";
-  ChildProcess plant({ARMPC_PLANT_EXE, "--loop", "tuned", "--simulation", dir.write("sim.yaml", sim), "--mode", "realtime",
-                      "--no-schedules"},
+  ChildProcess plant({ARMPC_PLANT_EXE, "--loop", "tuned", "--simulation", dir.write("sim.yaml", sim), "--mode",
+                      "realtime", "--no-schedules"},
                      dir.file("plant.log"));
   while (plant.running()) {
     poll();

@@ -344,7 +344,8 @@ TEST(Convert, TrendRoundTripsAndItsVectorsAreBoundedBothWays) {
   t.du = ramp(3, 0.125);
   t.alpha = 0.25;
   t.alpha1 = 0.75;
-  t.controllers = {{0, SolverPath::active_set, SolverStatus::solved, 4, 1200}, {1, SolverPath::clip, SolverStatus::fallback, 0, 90}};
+  t.controllers = {{0, SolverPath::active_set, SolverStatus::solved, 4, 1200},
+                   {1, SolverPath::clip, SolverStatus::fallback, 0, 90}};
   t.state = LoopState::holding;
   WireView<TrendSample> view;
   TrendSample back;

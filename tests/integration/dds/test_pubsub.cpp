@@ -253,7 +253,8 @@ TEST_F(TwoParticipants, ALoopFilterPassesOnlyThatLoopsSamples) {
   Topic<armpc_Measurement> filtered_topic(client_side);
   filtered_topic.set_loop_filter(loop);
   SampleReader<MeasurementSample> filtered(client_side, filtered_topic, measurement_qos(sampling_interval));
-  SampleReader<MeasurementSample> unfiltered(service_side, service_topics.measurement, measurement_qos(sampling_interval));
+  SampleReader<MeasurementSample> unfiltered(service_side, service_topics.measurement,
+                                             measurement_qos(sampling_interval));
   SampleWriter<MeasurementSample> writer(plant_side, plant_topics.measurement, measurement_qos(sampling_interval));
   ASSERT_TRUE(writer.writer().wait_for_readers(2, 10s));
 

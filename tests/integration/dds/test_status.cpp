@@ -158,7 +158,8 @@ TEST_F(Statuses, MatchingIsCountedAndIncompatibleQosIsNamed) {
   StatusCounter good_counter(good_writer.writer());
   EXPECT_TRUE(eventually([&] { return good_counter.counts().matched_readers == 1; }));
   EXPECT_TRUE(eventually([&] { return reader_counter.counts().matched_writers == 1; }));
-  EXPECT_EQ(reader.reader().incompatible_qos().last_policy_id, static_cast<std::uint32_t>(DDS_DURABILITY_QOS_POLICY_ID));
+  EXPECT_EQ(reader.reader().incompatible_qos().last_policy_id,
+            static_cast<std::uint32_t>(DDS_DURABILITY_QOS_POLICY_ID));
 }
 
 TEST(StatusMask, NamesEveryBit) {

@@ -107,8 +107,8 @@ TEST_F(TwoProcesses, EveryMeasurementIsAnsweredInLockStep) {
         }
       });
       return answered;
-    }))
-        << "no move for seq " << k;
+    })) << "no move for seq "
+        << k;
     EXPECT_EQ(answer.loop_id, m.loop_id);
     EXPECT_EQ(answer.u, m.u_applied);
     EXPECT_EQ(answer.measurement_stamp_ns, m.source_stamp_ns);

@@ -27,19 +27,21 @@ struct Peer {
   dds::SampleWriter<SetpointSample> setpoints{participant, topics.setpoint, dds::setpoint_qos()};
   std::map<std::string, StatusSample> last_status;
   std::map<std::string, dds_instance_handle_t> status_writer;  // of the last status per loop
-  std::vector<dds_instance_handle_t> ignored_writers;         // e.g. of a service that has stopped
+  std::vector<dds_instance_handle_t> ignored_writers;          // e.g. of a service that has stopped
   std::vector<MoveSample> received;
 
   void poll() {
     statuses.take_each([&](const StatusSample& s, const dds_sample_info_t& info) {
-      if (std::find(ignored_writers.begin(), ignored_writers.end(), info.publication_handle) != ignored_writers.end()) return;
+      if (std::find(ignored_writers.begin(), ignored_writers.end(), info.publication_handle) != ignored_writers.end())
+        return;
       last_status[s.loop_id] = s;
       status_writer[s.loop_id] = info.publication_handle;
     });
     moves.take_each([&](const MoveSample& m, const dds_sample_info_t&) { received.push_back(m); });
   }
   template <class Pred>
-  bool status_where(const std::string& loop, Pred pred, std::chrono::milliseconds bound = std::chrono::milliseconds(20000)) {
+  bool status_where(const std::string& loop, Pred pred,
+                    std::chrono::milliseconds bound = std::chrono::milliseconds(20000)) {
     return eventually(
         [&] {
           poll();

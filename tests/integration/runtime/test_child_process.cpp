@@ -63,9 +63,9 @@ ProbeRun run_probe(const std::string& mode) {
   const std::string pidfile = dir.file("child.pid");
   ProbeRun run;
   {
-    ChildProcess probe({"/usr/bin/env", "ARMPC_PROBE_MODE=" + mode, "ARMPC_PROBE_PIDFILE=" + pidfile,
-                        ARMPC_CHILD_PROCESS_PROBE_EXE},
-                       dir.file("probe.log"));
+    ChildProcess probe(
+        {"/usr/bin/env", "ARMPC_PROBE_MODE=" + mode, "ARMPC_PROBE_PIDFILE=" + pidfile, ARMPC_CHILD_PROCESS_PROBE_EXE},
+        dir.file("probe.log"));
     run.exit_status = probe.wait(std::chrono::seconds(60));
     run.log = probe.log();
   }

@@ -40,8 +40,8 @@ std::string loops_yaml() {
 )";
   return std::string("loops:\n  - loop_id: ff") + loop +
          "    model:\n      transfer_function: {num_s: [1], den_s: [15, 23, 9, 1]}\n      mu: 10\n      n: auto\n"
-         "      disturbance_transfer_function: " + kDisturbancePath + "\n    disturbance_names: [feed_flow]\n" +
-         "  - loop_id: noff" + loop +
+         "      disturbance_transfer_function: " +
+         kDisturbancePath + "\n    disturbance_names: [feed_flow]\n" + "  - loop_id: noff" + loop +
          "    model:\n      transfer_function: {num_s: [1], den_s: [15, 23, 9, 1]}\n      mu: 10\n      n: auto\n";
 }
 

@@ -206,7 +206,8 @@ TEST(LoopRuntime, MeasurementOutsideItsRangeIsRefusedAndChangesNothing) {
   // The input limits lie inside the applied-input range (a configuration rule); both loops have them.
   const std::string limits = "    limits: {u_min: -1000, u_max: 1000}\n";
   LoopRuntime clean(siso_config(limits)),
-      ranged(siso_config(limits + "    measurement_range: {y_min: -5, y_max: 5, u_applied_min: -1000, u_applied_max: 1000}\n"));
+      ranged(siso_config(limits +
+                         "    measurement_range: {y_min: -5, y_max: 5, u_applied_min: -1000, u_applied_max: 1000}\n"));
   clean.on_setpoint(setpoint(1, 1.0), 0);
   ranged.on_setpoint(setpoint(1, 1.0), 0);
   ClosedLoop cl;
@@ -221,8 +222,9 @@ TEST(LoopRuntime, MeasurementOutsideItsRangeIsRefusedAndChangesNothing) {
         EXPECT_EQ(ranged.last_reject_reason(), RejectReason::out_of_range);
         ++refused;
       }
-      EXPECT_NE(ranged.status(cl.t).last_error.find("measurement y[0] (y1) = -1e+200 is outside measurement_range [-5, 5]"),
-                std::string::npos)
+      EXPECT_NE(
+          ranged.status(cl.t).last_error.find("measurement y[0] (y1) = -1e+200 is outside measurement_range [-5, 5]"),
+          std::string::npos)
           << ranged.status(cl.t).last_error;
       for (double u : {1000.5, -1e200}) {
         auto bad = m;
@@ -231,8 +233,9 @@ TEST(LoopRuntime, MeasurementOutsideItsRangeIsRefusedAndChangesNothing) {
         EXPECT_EQ(ranged.last_reject_reason(), RejectReason::out_of_range);
         ++refused;
       }
-      EXPECT_NE(ranged.status(cl.t).last_error.find("u_applied[0] (u1) = -1e+200 is outside measurement_range [-1000, 1000]"),
-                std::string::npos)
+      EXPECT_NE(
+          ranged.status(cl.t).last_error.find("u_applied[0] (u1) = -1e+200 is outside measurement_range [-1000, 1000]"),
+          std::string::npos)
           << ranged.status(cl.t).last_error;
       EXPECT_EQ(ranged.state(), LoopState::running);
     }
@@ -371,7 +374,8 @@ TEST(LoopRuntime, FrozenCertifiedPairRampsAlphaAtItsRateLimit) {
   // Example 11.1's pair (M = 1 / M = 2, lambda 0). Without the SDP (sdp_max_states 0) its
   // certificate is the exact segment test alone: its plain and weighted norms are above 1.
   std::string text = armpc::testing::siso_loops_yaml("siso");
-  text.replace(text.find(armpc::testing::siso_controllers_yaml), std::string(armpc::testing::siso_controllers_yaml).size(),
+  text.replace(text.find(armpc::testing::siso_controllers_yaml),
+               std::string(armpc::testing::siso_controllers_yaml).size(),
                "\n    controllers:\n      - {id: m1, prediction_horizon: 10, control_horizon: 1}\n"
                "      - {id: m2, prediction_horizon: 10, control_horizon: 2}\n");
   text.replace(text.find("{require: false}"), 16, "{require: frozen, sdp_max_states: 0}");
@@ -537,7 +541,8 @@ TEST(LoopRuntime, ConstrainedMovesStayInsideTheLimitsAndReportTheirSolverPath) {
     for (const auto& c : mv.controllers) {
       EXPECT_NE(c.path, SolverPath::unconstrained);
       EXPECT_NE(c.path, SolverPath::none);
-      EXPECT_TRUE(c.status == SolverStatus::solved || c.status == SolverStatus::solved_inaccurate) << to_string(c.status);
+      EXPECT_TRUE(c.status == SolverStatus::solved || c.status == SolverStatus::solved_inaccurate)
+          << to_string(c.status);
     }
     on_bound = on_bound || std::abs(mv.du[0] - 0.05) < 1e-9 || std::abs(mv.u[0] - 0.7) < 1e-9;
     cl.apply(mv);
@@ -577,12 +582,13 @@ TEST(LoopRuntime, StatusReportsTheRecentPredictionResidualAndSaturation) {
   for (; k <= 40; ++k) step(k);  // samples 0..39: the model's own plant
   EXPECT_LT(loop.status(t).metrics.prediction_residual, 1e-9);
   EXPECT_EQ(loop.status(t).metrics.saturation, 0.0);  // no limits
-  for (; k <= 80; ++k) step(k);  // the ramp
+  for (; k <= 80; ++k) step(k);                       // the ramp
   const double ramping = loop.status(t).metrics.prediction_residual;
   EXPECT_GT(ramping, 0.5 * slope);
   EXPECT_LT(ramping, 2.0 * slope);
-  for (; k <= 180; ++k) step(k);  // a constant disturbance again: predicted exactly once its
-                                   // step has passed the model's lags (mu + n), then forgotten
+  for (; k <= 180; ++k)
+    step(k);  // a constant disturbance again: predicted exactly once its
+              // step has passed the model's lags (mu + n), then forgotten
   EXPECT_LT(loop.status(t).metrics.prediction_residual, 0.05 * slope);
 
   // Tight rate limit, large setpoint step: the moves sit on du_max, the share approaches 1.
@@ -601,11 +607,12 @@ TEST(LoopRuntime, StatusReportsTheRecentPredictionResidualAndSaturation) {
 }
 
 TEST(LoopRegistry, FindsLoopsByIdAndPartitionsThemAcrossWorkers) {
-  const auto root = config::ConfigNode::load_string(
-      armpc::testing::siso_loops_yaml("a") +
-          "  - loop_id: b\n    sample_time: 0.5\n" + armpc::testing::siso_model_yaml + armpc::testing::siso_controllers_yaml +
-          "  - loop_id: c\n    sample_time: 2.0\n" + armpc::testing::siso_model_yaml + armpc::testing::siso_controllers_yaml,
-      "test.yaml");
+  const auto root =
+      config::ConfigNode::load_string(armpc::testing::siso_loops_yaml("a") + "  - loop_id: b\n    sample_time: 0.5\n" +
+                                          armpc::testing::siso_model_yaml + armpc::testing::siso_controllers_yaml +
+                                          "  - loop_id: c\n    sample_time: 2.0\n" + armpc::testing::siso_model_yaml +
+                                          armpc::testing::siso_controllers_yaml,
+                                      "test.yaml");
   runtime::LoopRegistry reg(config::parse_loops(root["loops"]));
   ASSERT_EQ(reg.size(), 3u);
   ASSERT_NE(reg.find("b"), nullptr);
@@ -614,7 +621,7 @@ TEST(LoopRegistry, FindsLoopsByIdAndPartitionsThemAcrossWorkers) {
   const auto parts = reg.partition(2);
   ASSERT_EQ(parts.size(), 2u);
   EXPECT_EQ(parts[0].size() + parts[1].size(), 3u);
-  EXPECT_EQ(reg.partition(8).size(), 3u);  // never a worker without a loop
+  EXPECT_EQ(reg.partition(8).size(), 3u);                        // never a worker without a loop
   EXPECT_EQ(reg.find("b")->max_sample_age_ns(), 1'000'000'000);  // default 2 Ts
   // Built in code (no parser in front): any order is found, a duplicate id is refused by name
   // before anything is designed.
@@ -648,7 +655,8 @@ TEST(LoopRuntime, NewWriterStartsANewSequenceOnlyWhenTheOldOneIsSilent) {
   LoopRuntime fresh(siso_config());
   ASSERT_EQ(fresh.on_measurement(restart, later, 7), Outcome::move);
   EXPECT_EQ(loop.move().du, fresh.move().du);  // re-anchored: bumpless
-  EXPECT_EQ(loop.on_measurement(measurement(6, 0.0, 0.0, later), later, 1), Outcome::rejected);  // the old writer is now foreign
+  EXPECT_EQ(loop.on_measurement(measurement(6, 0.0, 0.0, later), later, 1),
+            Outcome::rejected);  // the old writer is now foreign
 }
 
 // seq_window.measurement: a seq more than the elapsed intervals + window ahead is refused
@@ -656,7 +664,8 @@ TEST(LoopRuntime, NewWriterStartsANewSequenceOnlyWhenTheOldOneIsSilent) {
 TEST(LoopRuntime, MeasurementSeqJumpsBeyondTheWindowAreRefusedUnlessTheyContinueEachOther) {
   LoopRuntime rt(siso_config("    seq_window: {measurement: 10, resync: 3}\n"));
   std::int64_t t = 100 * s;
-  for (std::uint64_t seq = 1; seq <= 5; ++seq, t += s) ASSERT_EQ(rt.on_measurement(measurement(seq, 0, 0, t), t), Outcome::move);
+  for (std::uint64_t seq = 1; seq <= 5; ++seq, t += s)
+    ASSERT_EQ(rt.on_measurement(measurement(seq, 0, 0, t), t), Outcome::move);
   t -= s;  // the last accepted one was at t
   // One interval later, the ceiling is 5 + 1 + 1 + 10 = 17.
   const std::int64_t later = t + s;
@@ -715,7 +724,7 @@ TEST(LoopRuntime, TuningAndSetpointSeqsBeyondTheClockWindowAreRefused) {
   EXPECT_EQ(rt.last_reject_reason(), RejectReason::seq_jump);
   EXPECT_EQ(rt.alpha(), 0.0);
   EXPECT_EQ(rt.on_tuning(tuning(now_us + 60'000'001, 1.0), now), Outcome::rejected);
-  EXPECT_EQ(rt.on_tuning(tuning(1'000'000, 0.25), now), Outcome::applied);  // a counter
+  EXPECT_EQ(rt.on_tuning(tuning(1'000'000, 0.25), now), Outcome::applied);           // a counter
   EXPECT_EQ(rt.on_tuning(tuning(now_us + 60'000'000, 0.5), now), Outcome::applied);  // on the edge
   EXPECT_EQ(rt.on_tuning(tuning(now_us + 60'000'000 + 60'000'000, 1.0), now), Outcome::rejected) << "no ratchet";
   EXPECT_EQ(rt.alpha(), 0.5);

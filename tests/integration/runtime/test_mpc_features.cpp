@@ -145,15 +145,16 @@ TEST(MpcFeatures, SoftOutputLimitOverDds) {
 // exactly once; every move equals the in-process loop's with the same changes.
 TEST(MpcFeatures, LiveLimitsAndSetpointDuringARun) {
   TempDir dir("mpc-live");
-  const std::string text =
-      armpc::testing::siso_loops_yaml("live", "    limits: {du_min: -0.5, du_max: 0.5, u_min: -5, u_max: 5}\n    setpoint: 1.0\n");
+  const std::string text = armpc::testing::siso_loops_yaml(
+      "live", "    limits: {du_min: -0.5, du_max: 0.5, u_min: -5, u_max: 5}\n    setpoint: 1.0\n");
   ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", text), "--status-period-ms", "200"},
                        dir.file("service.log"));
   Peer peer;
   dds::Topic<armpc_Limits> limits_topic(peer.participant);
   dds::SampleWriter<LimitsSample> limits_writer(peer.participant, limits_topic, dds::limits_qos());
   ASSERT_TRUE(peer.connected("live")) << service.log();
-  ASSERT_TRUE(armpc::testing::eventually([&] { return limits_writer.writer().publication_matched().current_count >= 1; }));
+  ASSERT_TRUE(
+      armpc::testing::eventually([&] { return limits_writer.writer().publication_matched().current_count >= 1; }));
   runtime::LoopRuntime reference(loop_config(text));
   const int change = 12, setpoint_change = 40;
   auto before = [&](int k) {
@@ -189,7 +190,8 @@ TEST(MpcFeatures, LiveLimitsAndSetpointDuringARun) {
   for (int k = change; k < 70; ++k) {
     const double du = u[static_cast<std::size_t>(k)] - u[static_cast<std::size_t>(k - 1)];
     EXPECT_LE(std::abs(du), 0.05 + 1e-12) << "k " << k << ": the new rate limit from the last applied input";
-    if (u[static_cast<std::size_t>(k - 1)] > 0.3 + 0.05) EXPECT_NEAR(du, -0.05, 1e-12) << "k " << k << ": back at the rate limit";
+    if (u[static_cast<std::size_t>(k - 1)] > 0.3 + 0.05)
+      EXPECT_NEAR(du, -0.05, 1e-12) << "k " << k << ": back at the rate limit";
     else EXPECT_LE(u[static_cast<std::size_t>(k)], 0.3 + 1e-12) << "k " << k;
   }
   EXPECT_LT(u.at(setpoint_change + 1), u.at(setpoint_change - 1)) << "toward the new setpoint -0.2";
@@ -232,7 +234,8 @@ TEST(MpcFeatures, MvOutOfServiceIsHeldWhileTheOtherControls) {
   dds::Topic<armpc_Limits> limits_topic(peer.participant);
   dds::SampleWriter<LimitsSample> limits_writer(peer.participant, limits_topic, dds::limits_qos());
   ASSERT_TRUE(peer.connected("mv")) << service.log();
-  ASSERT_TRUE(armpc::testing::eventually([&] { return limits_writer.writer().publication_matched().current_count >= 1; }));
+  ASSERT_TRUE(
+      armpc::testing::eventually([&] { return limits_writer.writer().publication_matched().current_count >= 1; }));
   runtime::LoopRuntime reference(loop_config(text));
   const TransferMatrix wb = armpc::test::wood_berry();
   sim::TransferFunctionPlant plant(wb);
@@ -272,10 +275,12 @@ TEST(MpcFeatures, MvOutOfServiceIsHeldWhileTheOtherControls) {
   double u1_travel = 0.0, u2_after_back = 0.0;
   for (int k = out; k < back; ++k) {
     EXPECT_EQ(u[static_cast<std::size_t>(k)](1), u[static_cast<std::size_t>(out - 1)](1)) << "k " << k << ": u2 held";
-    u1_travel = std::max(u1_travel, std::abs(u[static_cast<std::size_t>(k)](0) - u[static_cast<std::size_t>(out - 1)](0)));
+    u1_travel =
+        std::max(u1_travel, std::abs(u[static_cast<std::size_t>(k)](0) - u[static_cast<std::size_t>(out - 1)](0)));
   }
   for (int k = back; k < samples; ++k)
-    u2_after_back = std::max(u2_after_back, std::abs(u[static_cast<std::size_t>(k)](1) - u[static_cast<std::size_t>(back - 1)](1)));
+    u2_after_back =
+        std::max(u2_after_back, std::abs(u[static_cast<std::size_t>(k)](1) - u[static_cast<std::size_t>(back - 1)](1)));
   EXPECT_GT(u1_travel, 0.01) << "u1 keeps controlling";
   EXPECT_GT(u2_after_back, 1e-3) << "u2 back in service moves again";
 }

@@ -38,7 +38,7 @@ config::LoopConfig siso_config(const std::string& extra) {
 
 struct Counts {
   long measurement = 0, status = 0, moves = 0, trend = 0, performance = 0;
-  int trends = 0;  // Trend samples made (decimation 3: the first interval, then every third)
+  int trends = 0;              // Trend samples made (decimation 3: the first interval, then every third)
   int constrained_stages = 0;  // intervals answered by shortcut or active set under binding limits
   int bound_active = 0;        // of which the applied move sat on a limit
 };
@@ -143,10 +143,12 @@ TEST(RuntimeAllocations, UnconstrainedMeasurementAndStatusAllocateNothing) {
 TEST(RuntimeAllocations, ConstrainedMeasurementAndStatusAllocateNothing) {
   if (!test::counts_malloc()) GTEST_SKIP() << "AddressSanitizer owns malloc: Eigen's allocations cannot be counted";
   // Tight rate limit and an upper input limit below what the 3.0 setpoint needs: both bind.
-  const Counts c = run_closed_loop(siso_config("    limits: {du_min: -0.05, du_max: 0.05, u_min: -2, u_max: 2}\n"), 40, 160);
+  const Counts c =
+      run_closed_loop(siso_config("    limits: {du_min: -0.05, du_max: 0.05, u_min: -2, u_max: 2}\n"), 40, 160);
   EXPECT_EQ(c.moves, 160);
   // Two controllers per move; every counted interval answered by shortcut or active set.
-  EXPECT_EQ(c.constrained_stages, 2 * 160) << "a slower stage answered: the count below would not be about the hot path";
+  EXPECT_EQ(c.constrained_stages, 2 * 160)
+      << "a slower stage answered: the count below would not be about the hot path";
   EXPECT_GT(c.bound_active, 20) << "the limits must bind, or this is the unconstrained test again";
   EXPECT_EQ(c.measurement, 0) << "LoopRuntime::on_measurement";
   EXPECT_EQ(c.status, 0) << "LoopRuntime::status";
@@ -158,9 +160,11 @@ TEST(RuntimeAllocations, OutputLimitsAndPreviewMeasurementAndStatusAllocateNothi
   // Setpoint trajectories to 3.0 on a loop with a preview, the rate limit and a soft y_max of
   // 2.5 that the trajectory crosses: soft rows in every solve, binding ones in many.
   const Counts c = run_closed_loop(
-      siso_config("    reference_preview: true\n    limits: {du_min: -0.05, du_max: 0.05, y_max: 2.5}\n"), 40, 160, true);
+      siso_config("    reference_preview: true\n    limits: {du_min: -0.05, du_max: 0.05, y_max: 2.5}\n"), 40, 160,
+      true);
   EXPECT_EQ(c.moves, 160);
-  EXPECT_EQ(c.constrained_stages, 2 * 160) << "a slower stage answered: the count below would not be about the hot path";
+  EXPECT_EQ(c.constrained_stages, 2 * 160)
+      << "a slower stage answered: the count below would not be about the hot path";
   EXPECT_GT(c.bound_active, 20) << "the rate limit must bind";
   EXPECT_EQ(c.measurement, 0) << "LoopRuntime::on_measurement";
   EXPECT_EQ(c.status, 0) << "LoopRuntime::status";
@@ -172,10 +176,11 @@ TEST(RuntimeAllocations, OutputLimitsAndPreviewMeasurementAndStatusAllocateNothi
 // where one goes out or comes back are events (logged) and are not counted.
 TEST(RuntimeAllocations, OutputAndInputOutOfServiceMeasurementAndStatusAllocateNothing) {
   if (!test::counts_malloc()) GTEST_SKIP() << "AddressSanitizer owns malloc: Eigen's allocations cannot be counted";
-  const std::string text = std::string("loops:\n  - loop_id: wb\n    sample_time: 1.0") + armpc::testing::wood_berry_model_yaml +
-                           "    controllers:\n      - {id: only, prediction_horizon: 30, control_horizon: 3, move_weight: 1}\n"
-                           "    limits: {du_min: -0.05, du_max: 0.05}\n    setpoint: [1.0, -0.5]\n"
-                           "    output_service: {return_after: 5}\n    certification: {require: none}\n";
+  const std::string text =
+      std::string("loops:\n  - loop_id: wb\n    sample_time: 1.0") + armpc::testing::wood_berry_model_yaml +
+      "    controllers:\n      - {id: only, prediction_horizon: 30, control_horizon: 3, move_weight: 1}\n"
+      "    limits: {du_min: -0.05, du_max: 0.05}\n    setpoint: [1.0, -0.5]\n"
+      "    output_service: {return_after: 5}\n    certification: {require: none}\n";
   LoopRuntime rt(config::parse_loops(config::ConfigNode::load_string(text, "test.yaml")["loops"]).at(0));
   const TransferMatrix wb = armpc::test::wood_berry();
   sim::TransferFunctionPlant plant(wb);

@@ -36,16 +36,17 @@ int run(ChildProcess& p) { return p.wait(std::chrono::seconds(300)); }
 
 TEST_F(ServiceCheckConfig, ValidConfigurationExitsZeroNamingTheLoopsWithoutDds) {
   TempDir dir("check-config");
-  const std::string text = armpc::testing::siso_loops_yaml("line1") +
-                           armpc::testing::siso_loops_yaml("line2", "    setpoint: 0.7\n")
-                               .substr(std::string("loops:\n").size());
+  const std::string text =
+      armpc::testing::siso_loops_yaml("line1") +
+      armpc::testing::siso_loops_yaml("line2", "    setpoint: 0.7\n").substr(std::string("loops:\n").size());
   const std::string file = dir.write("loops.yaml", text);
   ChildProcess check({ARMPC_SERVICE_EXE, "--check-config", "--config", file}, dir.file("check.log"));
   EXPECT_EQ(run(check), 0) << check.log();
   const std::string log = check.log();
   EXPECT_NE(log.find("configuration valid, 2 loop(s): line1 line2"), std::string::npos) << log;
   EXPECT_NE(log.find("certification not required"), std::string::npos) << log;
-  EXPECT_NE(log.find("loop line1 (" + file + ":2): Ts 1 s, 1x1, 2 controller(s), alpha 0, setpoint [0],"), std::string::npos)
+  EXPECT_NE(log.find("loop line1 (" + file + ":2): Ts 1 s, 1x1, 2 controller(s), alpha 0, setpoint [0],"),
+            std::string::npos)
       << log;
   EXPECT_NE(log.find("loop line2 ("), std::string::npos) << log;
   EXPECT_NE(log.find("alpha 0, setpoint [0.7],"), std::string::npos) << log;
@@ -119,7 +120,8 @@ TEST_F(ServiceCheckConfig, ShippedLoopsFilesCertifyAtTheDocumentedLevel) {
       EXPECT_EQ(text.find("require: false"), std::string::npos) << e.path();
       EXPECT_EQ(text.find("require: none"), std::string::npos) << e.path();
       if (text.find("loops:") == std::string::npos || text.find("controllers:") == std::string::npos) continue;
-      EXPECT_EQ(files.count(std::string(sub) + "/" + e.path().filename().string()), 1u) << e.path() << " is not checked";
+      EXPECT_EQ(files.count(std::string(sub) + "/" + e.path().filename().string()), 1u)
+          << e.path() << " is not checked";
     }
   int i = 0;
   for (const auto& [file, loops] : files) {
@@ -153,11 +155,13 @@ TEST_F(ServiceCheckConfig, StandbyAnswerWaitMustEndWithinTheSamplingInterval) {
   // A standby (rank 1) waits 2 answer slots: 2 x 400 ms fits Ts = 1 s, 2 x 600 ms does not.
   TempDir dir("check-config-standby");
   const std::string file = dir.write("loops.yaml", armpc::testing::siso_loops_yaml("siso"));
-  ChildProcess fits({ARMPC_SERVICE_EXE, "--check-config", "--config", file, "--role", "standby", "--answer-slot-ms", "400"},
-                    dir.file("fits.log"));
+  ChildProcess fits(
+      {ARMPC_SERVICE_EXE, "--check-config", "--config", file, "--role", "standby", "--answer-slot-ms", "400"},
+      dir.file("fits.log"));
   EXPECT_EQ(run(fits), 0) << fits.log();
-  ChildProcess late({ARMPC_SERVICE_EXE, "--check-config", "--config", file, "--role", "standby", "--answer-slot-ms", "600"},
-                    dir.file("late.log"));
+  ChildProcess late(
+      {ARMPC_SERVICE_EXE, "--check-config", "--config", file, "--role", "standby", "--answer-slot-ms", "600"},
+      dir.file("late.log"));
   EXPECT_EQ(run(late), 2) << late.log();
   EXPECT_NE(late.log().find("not less than the sampling interval"), std::string::npos) << late.log();
 }

@@ -21,10 +21,10 @@
 
 using namespace armpc;
 using armpc::testing::ChildProcess;
-using armpc::testing::Peer;
-using armpc::testing::ts;
 using armpc::testing::eventually;
+using armpc::testing::Peer;
 using armpc::testing::TempDir;
+using armpc::testing::ts;
 
 namespace {
 
@@ -64,14 +64,16 @@ TEST(ServiceDds, EveryAcceptedMeasurementIsAnsweredExactlyOnceAndRejectedOnesByS
     if (seq % 7 == 0) {
       peer.send("siso", seq, y, u);  // duplicate
       ++duplicates;
-      ASSERT_TRUE(peer.status_where("siso", [&](const StatusSample& s) { return s.counters.rejected.duplicate == duplicates; }));
+      ASSERT_TRUE(peer.status_where(
+          "siso", [&](const StatusSample& s) { return s.counters.rejected.duplicate == duplicates; }));
       EXPECT_EQ(peer.last_status["siso"].last_reject_reason, RejectReason::duplicate);
       EXPECT_EQ(peer.last_status["siso"].last_reject_seq, seq);
     }
     if (seq == 20) {
       peer.send("siso", 3, y, u);  // reordered
       ++reordered;
-      ASSERT_TRUE(peer.status_where("siso", [&](const StatusSample& s) { return s.counters.rejected.reordered == reordered; }));
+      ASSERT_TRUE(
+          peer.status_where("siso", [&](const StatusSample& s) { return s.counters.rejected.reordered == reordered; }));
     }
     u = mv->u[0];
     y = 0.9 * y + 0.1 * u;  // any deterministic response will do
@@ -164,8 +166,9 @@ TEST(ServiceDds, TuningLastBySeqWinsAcrossWritersAndReachesALateService) {
   peer.tune("siso", 2, 0.4, "supervisor-a");  // newer in time, older by seq
   {
     ChildProcess service(service_args(config), dir.file("service1.log"));
-    ASSERT_TRUE(peer.status_where("siso", [](const StatusSample& s) { return s.alpha == 0.8 && s.counters.tunings_applied >= 1; }))
-        << service.log();
+    ASSERT_TRUE(peer.status_where("siso", [](const StatusSample& s) {
+      return s.alpha == 0.8 && s.counters.tunings_applied >= 1;
+    })) << service.log();
     // Live: a newer seq from writer a wins, an older one from b is refused.
     peer.tune("siso", 6, 0.6, "supervisor-a");
     ASSERT_TRUE(peer.status_where("siso", [](const StatusSample& s) { return s.alpha == 0.6; })) << service.log();
@@ -230,7 +233,8 @@ TEST(ServiceDds, MissedMeasurementDeadlinesAreCountedPerLoop) {
   m.loop_id = "busy";
   fast.dispose(m);  // a plant that is done: no deadline is watched for a disposed instance
   ASSERT_TRUE(peer.status_where("quiet", [](const StatusSample& s) { return s.counters.deadline_missed >= 3; }))
-      << peer.last_status["quiet"].counters.deadline_missed << "\n" << service.log();
+      << peer.last_status["quiet"].counters.deadline_missed << "\n"
+      << service.log();
   ASSERT_TRUE(peer.status_where("busy", [&](const StatusSample& s) { return s.counters.accepted == seq; }));
   EXPECT_EQ(peer.last_status["busy"].counters.deadline_missed, 0u);
   EXPECT_NE(service.log().find("loop quiet: "), std::string::npos);
@@ -441,7 +445,8 @@ TEST(ServiceDds, ATuningWithAHostileRequesterIsRefusedAndShownEscaped) {
   const StatusSample& st = peer.last_status[loop];
   EXPECT_EQ(st.alpha, 0.0);
   EXPECT_EQ(st.counters.tunings_applied, 0u);
-  EXPECT_NE(st.last_error.find("requester \"\\x1b[2J$(touch x)\" must start with a letter"), std::string::npos) << st.last_error;
+  EXPECT_NE(st.last_error.find("requester \"\\x1b[2J$(touch x)\" must start with a letter"), std::string::npos)
+      << st.last_error;
   for (char c : st.last_error) EXPECT_TRUE(c >= 0x20 && c < 0x7f) << static_cast<int>(c);
   // The same order from a well-named requester is applied.
   t.seq += 1;
@@ -543,8 +548,9 @@ TEST(ServiceDds, TheMonitorShowsAKilledServicesLoopsAsStale) {
   ASSERT_TRUE(peer.connected(loop)) << service.log();
   peer.send(loop, 1, 0.0, 0.0);
   ASSERT_TRUE(peer.move_for(loop, 1)) << service.log();
-  ChildProcess monitor({ARMPC_MONITOR_EXE, "watch", "--duration", "8", "--period-ms", "250", "--stale-after-ms", "1500"},
-                       served.dir.file("monitor.log"));
+  ChildProcess monitor(
+      {ARMPC_MONITOR_EXE, "watch", "--duration", "8", "--period-ms", "250", "--stale-after-ms", "1500"},
+      served.dir.file("monitor.log"));
   auto shown = [&](const char* state) {
     const auto states = states_shown(monitor.log(), loop);
     return std::find(states.begin(), states.end(), state) != states.end();
@@ -567,17 +573,17 @@ TEST(ServiceDds, TheMonitorShowsAKilledServicesLoopsAsStale) {
 TEST(ServiceDds, EachWorkersStatusWriterNamesItsEndpointsAndAPlantStartedAtOnceGetsSeqOneAnswered) {
   TempDir dir("svc-endpoints");
   const std::string a = unique_id("ep-a"), b = a + "-b";  // loop 0 on worker 0, loop 1 on worker 1
-  const std::string loops = armpc::testing::siso_loops_yaml(a) +
-                            armpc::testing::siso_loops_yaml(b).substr(std::string("loops:\n").size());
+  const std::string loops =
+      armpc::testing::siso_loops_yaml(a) + armpc::testing::siso_loops_yaml(b).substr(std::string("loops:\n").size());
   const std::string sim = dir.write("sim.yaml", [] {
     std::string model = armpc::testing::siso_model_yaml;
     model.replace(model.find("    model:"), 10, "model:");
     return "sample_time: 1.0\nsamples: 3\nplant:\n  transfer_function: {num_s: [1], den_s: [15, 23, 9, 1]}\n" + model +
            "controllers:\n  - {id: c, prediction_horizon: 10, control_horizon: 1, move_weight: [1.0]}\n";
   }());
-  const std::string plant_file = dir.write("plant.yaml", "mode: lockstep\ntimeout: 5\nloops:\n  - {loop_id: " + a +
-                                                             ", simulation: sim.yaml}\n  - {loop_id: " + b +
-                                                             ", simulation: sim.yaml}\n");
+  const std::string plant_file =
+      dir.write("plant.yaml", "mode: lockstep\ntimeout: 5\nloops:\n  - {loop_id: " + a +
+                                  ", simulation: sim.yaml}\n  - {loop_id: " + b + ", simulation: sim.yaml}\n");
   ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", loops), "--workers", "2"},
                        dir.file("service.log"));
   ChildProcess plant({ARMPC_PLANT_EXE, "--config", plant_file, "--no-schedules"}, dir.file("plant.log"));

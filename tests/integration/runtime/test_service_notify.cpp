@@ -110,7 +110,8 @@ TEST(ServiceNotify, ReadyWhenAnsweringThenWatchdogPingsThenStopping) {
   measurements.write(MeasurementSample{loop, 1, dds::now_ns(), {0.0}, {0.0}, {}, Quality::good});
   bool answered = false;
   EXPECT_TRUE(eventually([&] {
-    moves.take_each([&](const MoveSample& mv, const dds_sample_info_t&) { answered |= mv.loop_id == loop && mv.seq == 1; });
+    moves.take_each(
+        [&](const MoveSample& mv, const dds_sample_info_t&) { answered |= mv.loop_id == loop && mv.seq == 1; });
     return answered;
   })) << service.log();
 
@@ -130,8 +131,8 @@ TEST(ServiceNotify, AConfigurationErrorExitsTwoWithoutReady) {
   TempDir dir("svc-notify-bad");
   NotifySocket notify(dir.file("notify"));
   const std::string config = dir.write("loops.yaml", "loops:\n  - loop_id: bad\n    sample_time: -1\n");
-  ChildProcess service = start_notified({ARMPC_SERVICE_EXE, "--config", config}, dir.file("service.log"),
-                                        dir.file("notify"), "400000");
+  ChildProcess service =
+      start_notified({ARMPC_SERVICE_EXE, "--config", config}, dir.file("service.log"), dir.file("notify"), "400000");
   EXPECT_EQ(service.wait(std::chrono::seconds(30)), 2) << service.log();
   EXPECT_EQ(notify.next(std::chrono::milliseconds(200)), "");
 }

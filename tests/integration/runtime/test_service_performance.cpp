@@ -74,7 +74,8 @@ TEST(ServicePerformance, TheAssessmentOnTheWireIsTheWindowsAndTheMonitorShowsIt)
     const Vector dw = du_all.segment(static_cast<Eigen::Index>(p.k) - 800, 800);
     double mean_e = 0, mean_du = 0, var_e = 0, var_du = 0;
     for (int i = 0; i < 800; ++i) mean_e += e(i) / 800, mean_du += dw(i) / 800;
-    for (int i = 0; i < 800; ++i) var_e += (e(i) - mean_e) * (e(i) - mean_e) / 800, var_du += (dw(i) - mean_du) * (dw(i) - mean_du) / 800;
+    for (int i = 0; i < 800; ++i)
+      var_e += (e(i) - mean_e) * (e(i) - mean_e) / 800, var_du += (dw(i) - mean_du) * (dw(i) - mean_du) / 800;
     EXPECT_NEAR(p.var_y, var_e, 1e-9 * var_e) << "seq " << p.k;
     EXPECT_NEAR(p.var_du, var_du, 1e-9 * var_du) << "seq " << p.k;
     const int delay = analysis::output_delays(config.design.model.markov_blocks).at(0);

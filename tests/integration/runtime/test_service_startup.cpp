@@ -129,18 +129,22 @@ TEST(ServiceStartup, EveryLoopAnswersItsFirstSample) {
   dds::SampleReader<StatusSample> statuses(participant, topics.status, dds::status_qos(std::chrono::seconds(3)));
   std::set<std::string> up;
   std::set<dds_instance_handle_t> workers;
-  ASSERT_TRUE(eventually([&] {
-    statuses.take_each([&](const StatusSample& s, const dds_sample_info_t& info) {
-      up.insert(s.loop_id);
-      workers.insert(info.publication_handle);
-    });
-    if (up.size() < static_cast<std::size_t>(loops)) return false;
-    for (dds_instance_handle_t w : workers)
-      if (!dds::service_endpoints_matched(statuses.reader().handle(), w, measurements.writer().handle(),
-                                          moves.reader().handle()))
-        return false;
-    return true;
-  }, std::chrono::seconds(60))) << up.size() << " loops up, " << workers.size() << " workers\n" << service.log();
+  ASSERT_TRUE(eventually(
+      [&] {
+        statuses.take_each([&](const StatusSample& s, const dds_sample_info_t& info) {
+          up.insert(s.loop_id);
+          workers.insert(info.publication_handle);
+        });
+        if (up.size() < static_cast<std::size_t>(loops)) return false;
+        for (dds_instance_handle_t w : workers)
+          if (!dds::service_endpoints_matched(statuses.reader().handle(), w, measurements.writer().handle(),
+                                              moves.reader().handle()))
+            return false;
+        return true;
+      },
+      std::chrono::seconds(60)))
+      << up.size() << " loops up, " << workers.size() << " workers\n"
+      << service.log();
   EXPECT_EQ(workers.size(), 4u);  // one Status writer per worker
 
   MeasurementSample m;
@@ -153,10 +157,12 @@ TEST(ServiceStartup, EveryLoopAnswersItsFirstSample) {
     measurements.write(m);
   }
   std::map<std::string, std::uint64_t> answered;
-  eventually([&] {
-    moves.take_each([&](const MoveSample& mv, const dds_sample_info_t&) { answered.emplace(mv.loop_id, mv.seq); });
-    return answered.size() >= static_cast<std::size_t>(loops);
-  }, std::chrono::seconds(20));
+  eventually(
+      [&] {
+        moves.take_each([&](const MoveSample& mv, const dds_sample_info_t&) { answered.emplace(mv.loop_id, mv.seq); });
+        return answered.size() >= static_cast<std::size_t>(loops);
+      },
+      std::chrono::seconds(20));
   EXPECT_EQ(answered.size(), static_cast<std::size_t>(loops)) << service.log();
   for (const auto& [id, seq] : answered) EXPECT_EQ(seq, 1u) << id;
   // Four designs: four certificate computations, the other loops reuse one.

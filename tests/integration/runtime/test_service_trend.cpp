@@ -16,8 +16,9 @@ using armpc::testing::TempDir;
 
 TEST(ServiceTrend, DecimatedTrendEqualsTheMovesAndTheWriterNeverWaits) {
   TempDir dir("svc-trend");
-  const std::string loops = armpc::testing::siso_loops_yaml("trended", "    trend: {decimation: 2}\n    setpoint: 0.5\n") +
-                            armpc::testing::siso_loops_yaml("quiet", "    trend: {decimation: 0}\n").substr(std::string("loops:\n").size());
+  const std::string loops =
+      armpc::testing::siso_loops_yaml("trended", "    trend: {decimation: 2}\n    setpoint: 0.5\n") +
+      armpc::testing::siso_loops_yaml("quiet", "    trend: {decimation: 0}\n").substr(std::string("loops:\n").size());
   ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", loops), "--status-period-ms", "200"},
                        dir.file("service.log"));
   armpc::testing::WirePeer peer;
@@ -58,10 +59,12 @@ TEST(ServiceTrend, DecimatedTrendEqualsTheMovesAndTheWriterNeverWaits) {
     }
   }
   // Best-effort over loopback: allow a lost sample, but not a pattern of them.
-  eventually([&] {
-    trends.take_each([&](const TrendSample& t, const dds_sample_info_t&) { trended[t.loop_id][t.k] = t; });
-    return trended["trended"].size() >= 6;
-  }, std::chrono::milliseconds(3000));
+  eventually(
+      [&] {
+        trends.take_each([&](const TrendSample& t, const dds_sample_info_t&) { trended[t.loop_id][t.k] = t; });
+        return trended["trended"].size() >= 6;
+      },
+      std::chrono::milliseconds(3000));
   EXPECT_TRUE(trended["quiet"].empty()) << "decimation 0 publishes no Trend";
   EXPECT_GE(trended["trended"].size(), 5u);
   for (const auto& [k, t] : trended["trended"]) {

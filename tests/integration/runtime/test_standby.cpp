@@ -62,8 +62,8 @@ TEST(StandbyArbiter, TrackingHoldsTheMoveAndDropsItWhenAnotherServiceAnswers) {
 TEST(StandbyArbiter, AnAnswerToAnotherMeasurementDoesNotCount) {
   LoopArbiter a(500 * ms, 10'000 * ms);
   a.on_accepted({7, 1000}, 0);
-  a.on_peer_move({6, 900}, true, 1 * ms);    // the previous sample
-  a.on_peer_move({7, 555}, true, 2 * ms);    // seq 7 of another plant (restarted): other stamp
+  a.on_peer_move({6, 900}, true, 1 * ms);  // the previous sample
+  a.on_peer_move({7, 555}, true, 2 * ms);  // seq 7 of another plant (restarted): other stamp
   EXPECT_TRUE(a.pending());
   EXPECT_FALSE(a.take_over_due(499 * ms));
   EXPECT_TRUE(a.take_over_due(500 * ms));
@@ -314,8 +314,8 @@ TEST(StandbyFailover, PrimaryKilledStandbyTakesOverBumplessPrimaryBackTracksThen
   TempDir dir("standby");
   const std::string loop = "standby-siso";  // an id no other test uses
   const long samples = 40;
-  const std::uint64_t kill_after = 9;      // SIGKILL the primary once it answered this seq
-  const std::uint64_t restart_after = 13;  // start it again once the standby answered this seq
+  const std::uint64_t kill_after = 9;       // SIGKILL the primary once it answered this seq
+  const std::uint64_t restart_after = 13;   // start it again once the standby answered this seq
   const std::uint64_t handback_after = 29;  // then stop the standby (SIGTERM) once it answered this seq
   const std::string loops = dir.write("loops.yaml", armpc::testing::siso_loops_yaml(loop, limits_yaml("    ")));
   const std::string simfile = dir.write("sim.yaml", simulation_yaml(samples));
@@ -323,9 +323,10 @@ TEST(StandbyFailover, PrimaryKilledStandbyTakesOverBumplessPrimaryBackTracksThen
   MoveRecorder recorder;
   auto primary = std::make_unique<ChildProcess>(service_args(loops, "primary"), dir.file("primary.log"));
   ChildProcess standby(service_args(loops, "standby"), dir.file("standby.log"));
-  ASSERT_TRUE(eventually([&] { return primary->log().find("ready") != std::string::npos &&
-                                      standby.log().find("ready") != std::string::npos; }))
-      << primary->log() << standby.log();
+  ASSERT_TRUE(eventually([&] {
+    return primary->log().find("ready") != std::string::npos && standby.log().find("ready") != std::string::npos;
+  })) << primary->log()
+      << standby.log();
   let_discovery_grace_pass();
   ChildProcess plant({ARMPC_PLANT_EXE, "--loop", loop, "--simulation", simfile, "--csv", dir.file("trace.csv"),
                       "--mode", "realtime", "--no-schedules", "--min-readers", "2"},
@@ -350,9 +351,10 @@ TEST(StandbyFailover, PrimaryKilledStandbyTakesOverBumplessPrimaryBackTracksThen
   EXPECT_EQ(primary->log().find("TAKEOVER"), std::string::npos) << "took over while the standby answered";
   EXPECT_EQ(standby.stop(), 0) << standby.log();
 
-  ASSERT_EQ(plant.wait(std::chrono::seconds(120)), 0)
-      << plant.log() << "\n--- primary\n" << primary_log << "\n--- standby\n" << standby.log() << "\n--- primary again\n"
-      << primary->log();
+  ASSERT_EQ(plant.wait(std::chrono::seconds(120)), 0) << plant.log() << "\n--- primary\n"
+                                                      << primary_log << "\n--- standby\n"
+                                                      << standby.log() << "\n--- primary again\n"
+                                                      << primary->log();
   const std::string again_log = primary->log();
   const std::string standby_log = standby.log();
   std::this_thread::sleep_for(std::chrono::milliseconds(300));  // the last moves reach the recorder
@@ -370,7 +372,8 @@ TEST(StandbyFailover, PrimaryKilledStandbyTakesOverBumplessPrimaryBackTracksThen
     ++per_seq[a.move.seq];
     if (writers.empty() || writers.back() != a.writer) {
       ASSERT_EQ(std::find(writers.begin(), writers.end(), a.writer), writers.end())
-          << "a writer answered again after another one took over\n" << logs;
+          << "a writer answered again after another one took over\n"
+          << logs;
       writers.push_back(a.writer);
       first_seq.push_back(a.move.seq);
       last_seq.push_back(a.move.seq);
@@ -437,13 +440,17 @@ TEST(StandbyFailover, TwoServicesAnsweringAtOnceSettleOnOneWriter) {
                  dir.file("a.log"));
   ChildProcess b({ARMPC_SERVICE_EXE, "--config", loops, "--role", "standby", "--rank", "1", "--answer-slot-ms", "150"},
                  dir.file("b.log"));
-  ASSERT_TRUE(eventually([&] { return a.log().find("ready") != std::string::npos && b.log().find("ready") != std::string::npos; }))
-      << a.log() << b.log();
+  ASSERT_TRUE(eventually([&] {
+    return a.log().find("ready") != std::string::npos && b.log().find("ready") != std::string::npos;
+  })) << a.log()
+      << b.log();
   let_discovery_grace_pass();
-  ChildProcess plant({ARMPC_PLANT_EXE, "--loop", loop, "--simulation", simfile, "--csv", dir.file("trace.csv"), "--mode",
-                      "lockstep", "--timeout", "5", "--no-schedules", "--min-readers", "2"},
+  ChildProcess plant({ARMPC_PLANT_EXE, "--loop", loop, "--simulation", simfile, "--csv", dir.file("trace.csv"),
+                      "--mode", "lockstep", "--timeout", "5", "--no-schedules", "--min-readers", "2"},
                      dir.file("plant.log"));
-  ASSERT_EQ(plant.wait(std::chrono::seconds(120)), 0) << plant.log() << "\n--- a\n" << a.log() << "\n--- b\n" << b.log();
+  ASSERT_EQ(plant.wait(std::chrono::seconds(120)), 0) << plant.log() << "\n--- a\n"
+                                                      << a.log() << "\n--- b\n"
+                                                      << b.log();
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   const auto answers = recorder.answers();
   const std::string logs = "--- a\n" + a.log() + "\n--- b\n" + b.log();
@@ -497,11 +504,13 @@ TEST(StandbyFailover, AJustStartedServiceTakesOverOnlyAfterItsDiscoveryGrace) {
                        dir.file("primary.log"));
   ASSERT_TRUE(eventually([&] { return primary.log().find("ready") != std::string::npos; })) << primary.log();
   const auto ready = std::chrono::steady_clock::now();
-  EXPECT_NE(primary.log().find("no takeover in the first 3000 ms: discovery grace"), std::string::npos) << primary.log();
+  EXPECT_NE(primary.log().find("no takeover in the first 3000 ms: discovery grace"), std::string::npos)
+      << primary.log();
 
   dds::Participant participant;
   dds::Topics topics(participant);
-  dds::SampleWriter<MeasurementSample> measurements(participant, topics.measurement, dds::measurement_qos(std::chrono::seconds(1)));
+  dds::SampleWriter<MeasurementSample> measurements(participant, topics.measurement,
+                                                    dds::measurement_qos(std::chrono::seconds(1)));
   dds::SampleReader<MoveSample> moves(participant, topics.move, dds::move_qos(std::chrono::seconds(1)));
   ASSERT_TRUE(eventually([&] {
     return measurements.writer().publication_matched().current_count >= 1 &&
@@ -547,27 +556,32 @@ TEST(StandbyFailover, StandbyPublishesTheLoopStatusAgainWhenThePrimaryIsLost) {
   const std::string loop = "standby-status";
   const std::string loops = dir.write("loops.yaml", armpc::testing::siso_loops_yaml(loop));
   auto args = [&](const char* role) {
-    return std::vector<std::string>{ARMPC_SERVICE_EXE, "--config", loops, "--role", role, "--status-period-ms", "200",
-                                    "--liveliness-lease-ms", "800"};
+    return std::vector<std::string>{
+        ARMPC_SERVICE_EXE,       "--config", loops, "--role", role, "--status-period-ms", "200",
+        "--liveliness-lease-ms", "800"};
   };
   ChildProcess primary(args("primary"), dir.file("primary.log"));
   ChildProcess standby(args("standby"), dir.file("standby.log"));
-  ASSERT_TRUE(eventually([&] { return primary.log().find("ready") != std::string::npos &&
-                                      standby.log().find("ready") != std::string::npos; }))
-      << primary.log() << standby.log();
+  ASSERT_TRUE(eventually([&] {
+    return primary.log().find("ready") != std::string::npos && standby.log().find("ready") != std::string::npos;
+  })) << primary.log()
+      << standby.log();
   let_discovery_grace_pass();
 
   dds::Participant participant;
   dds::Topics topics(participant);
-  dds::SampleWriter<MeasurementSample> measurements(participant, topics.measurement, dds::measurement_qos(std::chrono::seconds(1)));
+  dds::SampleWriter<MeasurementSample> measurements(participant, topics.measurement,
+                                                    dds::measurement_qos(std::chrono::seconds(1)));
   dds::SampleReader<MoveSample> moves(participant, topics.move, dds::move_qos(std::chrono::seconds(1)));
   dds::SampleReader<StatusSample> statuses(participant, topics.status, dds::status_qos(std::chrono::seconds(3)));
   std::map<dds_instance_handle_t, std::int64_t> last_status_from;  // writer -> arrival (ns)
   std::size_t instance_notifications = 0;  // disposed / no-writers seen by this plant-side reader
   auto poll_status = [&] {
-    instance_notifications += statuses.take_each([&](const StatusSample& st, const dds_sample_info_t& info) {
-      if (st.loop_id == loop) last_status_from[info.publication_handle] = dds::now_ns();
-    }).notifications;
+    instance_notifications += statuses
+                                  .take_each([&](const StatusSample& st, const dds_sample_info_t& info) {
+                                    if (st.loop_id == loop) last_status_from[info.publication_handle] = dds::now_ns();
+                                  })
+                                  .notifications;
   };
   ASSERT_TRUE(eventually([&] {
     return measurements.writer().publication_matched().current_count >= 2 &&
@@ -588,7 +602,8 @@ TEST(StandbyFailover, StandbyPublishesTheLoopStatusAgainWhenThePrimaryIsLost) {
         if (mv.loop_id == loop && mv.seq == seq) answered = true;
       });
       return answered;
-    })) << primary.log() << standby.log();
+    })) << primary.log()
+        << standby.log();
   }
   ASSERT_TRUE(eventually([&] { return standby.log().find("tracking, another service answers") != std::string::npos; }))
       << standby.log();
@@ -606,15 +621,18 @@ TEST(StandbyFailover, StandbyPublishesTheLoopStatusAgainWhenThePrimaryIsLost) {
   EXPECT_EQ(primary.wait(std::chrono::seconds(10)), 128 + SIGKILL);
   const std::int64_t killed = dds::now_ns();
   // The standby's Status again, well before the 31 s window of rule 5 would have let it.
-  EXPECT_TRUE(eventually([&] {
-    poll_status();
-    for (const auto& [writer, at] : last_status_from)
-      if (writer != primary_status && at > killed) return true;
-    return false;
-  }, std::chrono::seconds(15)))
+  EXPECT_TRUE(eventually(
+      [&] {
+        poll_status();
+        for (const auto& [writer, at] : last_status_from)
+          if (writer != primary_status && at > killed) return true;
+        return false;
+      },
+      std::chrono::seconds(15)))
       << standby.log();
   for (const auto& [writer, at] : last_status_from)
-    if (writer != primary_status) std::cout << "standby Status " << static_cast<double>(at - killed) * 1e-9 << " s after the kill\n";
+    if (writer != primary_status)
+      std::cout << "standby Status " << static_cast<double>(at - killed) * 1e-9 << " s after the kill\n";
   EXPECT_NE(standby.log().find("liveliness lost"), std::string::npos) << standby.log();
   EXPECT_EQ(standby.stop(), 0) << standby.log();
 }
@@ -646,8 +664,8 @@ TEST(SoloConflict, TheSecondSoloServiceRefusesAndThePlantNeverAppliesItsMoves) {
                      dir.file("plant.log"));
   ASSERT_TRUE(eventually([&] { return recorder.last_seq() >= 8; }, std::chrono::seconds(60))) << plant.log();
   ChildProcess b(service_args(second, "solo"), dir.file("b.log"));
-  ASSERT_TRUE(eventually([&] { return b.log().find("refuses to answer") != std::string::npos; },
-                         std::chrono::seconds(30)))
+  ASSERT_TRUE(
+      eventually([&] { return b.log().find("refuses to answer") != std::string::npos; }, std::chrono::seconds(30)))
       << b.log();
   // The monitor shows the conflict while both run.
   ChildProcess monitor({ARMPC_MONITOR_EXE, "watch", "--duration", "2", "--period-ms", "500"}, dir.file("monitor.log"));
@@ -669,7 +687,8 @@ TEST(SoloConflict, TheSecondSoloServiceRefusesAndThePlantNeverAppliesItsMoves) {
   // answer and never answer at all.)
   if (!second_seqs.empty()) {
     EXPECT_LE(*second_seqs.rbegin() - *second_seqs.begin(), 1u)
-        << "the second service answered for more than one interval\n" << logs;
+        << "the second service answered for more than one interval\n"
+        << logs;
   }
   // Both say so: the second refuses, the first knows it is the one that answers.
   if (!second_seqs.empty()) {

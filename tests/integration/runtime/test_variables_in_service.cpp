@@ -35,7 +35,8 @@ using armpc::test::wood_berry;
 
 std::string wood_berry_yaml(const std::string& id, const std::string& extra) {
   return R"(loops:
-  - loop_id: )" + id + "\n    sample_time: 1.0" + armpc::testing::wood_berry_model_yaml + R"(    controllers:
+  - loop_id: )" +
+         id + "\n    sample_time: 1.0" + armpc::testing::wood_berry_model_yaml + R"(    controllers:
       - {id: only, prediction_horizon: 30, control_horizon: 3, move_weight: 1}
     limits: {du_min: -0.5, du_max: 0.5}
     setpoint: [1.0, 0.0]
@@ -131,7 +132,8 @@ TEST(VariablesInService, A2x2LoopLosesY2For50SamplesAndKeepsControllingY1) {
     if (k == 130 && !monitor_checked) {
       ASSERT_TRUE(peer.status_where("cv", [](const StatusSample& s) { return s.outputs_out_of_service == 0b10; }))
           << service.log();
-      ChildProcess monitor({ARMPC_MONITOR_EXE, "watch", "--duration", "1", "--period-ms", "250"}, dir.file("monitor.log"));
+      ChildProcess monitor({ARMPC_MONITOR_EXE, "watch", "--duration", "1", "--period-ms", "250"},
+                           dir.file("monitor.log"));
       EXPECT_EQ(monitor.wait(std::chrono::seconds(20)), 0) << monitor.log();
       EXPECT_NE(monitor.log().find("in/out of service: y2 OUT (out 1x"), std::string::npos) << monitor.log();
       monitor_checked = true;
@@ -139,7 +141,8 @@ TEST(VariablesInService, A2x2LoopLosesY2For50SamplesAndKeepsControllingY1) {
   }
   std::string trace;
   for (int k = lose; k < regain; ++k) trace += " " + config::format_number(y1[static_cast<std::size_t>(k)]);
-  for (int k = regain - 10; k < regain; ++k) EXPECT_NEAR(y1[static_cast<std::size_t>(k)], 1.0, 0.02) << "k " << k << trace;
+  for (int k = regain - 10; k < regain; ++k)
+    EXPECT_NEAR(y1[static_cast<std::size_t>(k)], 1.0, 0.02) << "k " << k << trace;
   EXPECT_GT(*std::max_element(y1.begin() + 102, y1.begin() + 110), 1.1) << "the disturbance moved y1 first";
   ASSERT_TRUE(peer.status_where("cv", [&](const StatusSample& s) { return s.counters.answered == samples; }))
       << service.log();
@@ -231,10 +234,12 @@ TEST(VariablesInService, AnInputOutOfServiceIsHeldWhileTheOtherControls) {
     if (k >= both && k < both + 3) {
       EXPECT_EQ(u[static_cast<std::size_t>(k)](0), u[static_cast<std::size_t>(both - 1)](0));
     }
-    u1_travel = std::max(u1_travel, std::abs(u[static_cast<std::size_t>(k)](0) - u[static_cast<std::size_t>(out - 1)](0)));
+    u1_travel =
+        std::max(u1_travel, std::abs(u[static_cast<std::size_t>(k)](0) - u[static_cast<std::size_t>(out - 1)](0)));
   }
   for (int k = back; k < samples; ++k)
-    u2_after_back = std::max(u2_after_back, std::abs(u[static_cast<std::size_t>(k)](1) - u[static_cast<std::size_t>(back - 1)](1)));
+    u2_after_back =
+        std::max(u2_after_back, std::abs(u[static_cast<std::size_t>(k)](1) - u[static_cast<std::size_t>(back - 1)](1)));
   EXPECT_GT(u1_travel, 1e-3) << "u1 keeps controlling";
   EXPECT_GT(u2_after_back, 1e-3) << "u2 back in service moves again";
   ASSERT_TRUE(peer.status_where("mv-state", [&](const StatusSample& s) { return s.counters.answered == samples; }));
@@ -245,7 +250,8 @@ TEST(VariablesInService, AnInputOutOfServiceIsHeldWhileTheOtherControls) {
   LimitsSample bad = limits_sample("mv-state", 5);
   bad.input_in_service = {false};
   limits.writer.write(bad);
-  ASSERT_TRUE(peer.status_where("mv-state", [](const StatusSample& s) { return s.last_reject_seq == 5; })) << service.log();
+  ASSERT_TRUE(peer.status_where("mv-state", [](const StatusSample& s) { return s.last_reject_seq == 5; }))
+      << service.log();
   EXPECT_NE(peer.last_status["mv-state"].last_error.find("input_in_service has 1 entries"), std::string::npos)
       << peer.last_status["mv-state"].last_error;
   EXPECT_EQ(peer.last_status["mv-state"].inputs_out_of_service, 0u);
@@ -256,7 +262,8 @@ namespace {
 
 std::string two_controller_yaml(const std::string& id, double aggressive_move_weight) {
   return R"(loops:
-  - loop_id: )" + id + R"(
+  - loop_id: )" +
+         id + R"(
     sample_time: 1.0
     model:
       transfer_function: {num_s: [1], den_s: [15, 23, 9, 1]}
@@ -333,7 +340,9 @@ TEST(VariablesInService, ALiveWeightChangeIsSwappedInAndAnUncertifiedOneRefused)
     const double expected = k < change ? before.move().du.at(0) : after.move().du.at(0);
     EXPECT_NEAR(mv->du.at(0), expected, 1e-9) << "seq " << m.seq;
     EXPECT_LE(std::abs(mv->du.at(0)), 0.5 + 1e-12) << "seq " << m.seq;
-    if (k < change) largest_difference_before = std::max(largest_difference_before, std::abs(before.move().du.at(0) - after.move().du.at(0)));
+    if (k < change)
+      largest_difference_before =
+          std::max(largest_difference_before, std::abs(before.move().du.at(0) - after.move().du.at(0)));
     plant.apply(Vector::Constant(1, mv->u.at(0)));
   }
   EXPECT_GT(largest_difference_before, 1e-3) << "the two designs must move differently";
@@ -386,7 +395,8 @@ TEST(VariablesInService, WeightChangesAreValidatedAtOnceAndSwappedWhenDesigned) 
 // output_service in a loops file: return_after a count of at least one; an unknown key or a bad
 // value is an error naming the file, the line and the key.
 TEST(VariablesInService, OutputServiceConfigurationIsValidatedWithFileLineAndKey) {
-  EXPECT_EQ(loop_config(wood_berry_yaml("cfg", "    output_service: {return_after: 25}\n")).output_service.return_after, 25);
+  EXPECT_EQ(loop_config(wood_berry_yaml("cfg", "    output_service: {return_after: 25}\n")).output_service.return_after,
+            25);
   EXPECT_EQ(loop_config(wood_berry_yaml("cfg", "")).output_service.return_after, 10);
   for (const std::string& bad : {std::string("    output_service: {return_after: 0}\n"),
                                  std::string("    output_service: {return_after: 2.5}\n"),

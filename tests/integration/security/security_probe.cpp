@@ -80,7 +80,8 @@ int main(int argc, char** argv) {
   if (attempt("move-topic", [&] { move_topic.emplace(p); }))
     attempt("move-reader", [&] { move_reader.emplace(p, *move_topic, dds::move_qos(ts)); });
   if (attempt("status-topic", [&] { status_topic.emplace(p); }))
-    attempt("status-reader", [&] { status_reader.emplace(p, *status_topic, dds::status_qos(std::chrono::seconds(3))); });
+    attempt("status-reader",
+            [&] { status_reader.emplace(p, *status_topic, dds::status_qos(std::chrono::seconds(3))); });
 
   if (tuning_writer) {
     // Transient-local: a service that matches later still gets it.
@@ -115,10 +116,11 @@ int main(int argc, char** argv) {
         last_alpha = s.alpha;
       });
   }
-  std::printf("measurements-written: %ld\nmoves: %ld\nstatuses: %ld\nlast-status-alpha: %g\n", written, moves,
-              statuses, last_alpha);
-  std::printf("matched-measurement-readers: %d\n",
-              measurement_writer ? static_cast<int>(measurement_writer->writer().publication_matched().current_count) : -1);
+  std::printf("measurements-written: %ld\nmoves: %ld\nstatuses: %ld\nlast-status-alpha: %g\n", written, moves, statuses,
+              last_alpha);
+  std::printf(
+      "matched-measurement-readers: %d\n",
+      measurement_writer ? static_cast<int>(measurement_writer->writer().publication_matched().current_count) : -1);
   std::printf("matched-tuning-readers: %d\n",
               tuning_writer ? static_cast<int>(tuning_writer->writer().publication_matched().current_count) : -1);
   std::printf("matched-move-writers: %d\n",

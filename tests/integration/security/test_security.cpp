@@ -92,8 +92,8 @@ class Security : public ::testing::Test {
     participant_.emplace();
     status_topic_.emplace(*participant_);
     statuses_.emplace(*participant_, *status_topic_, dds::status_qos(std::chrono::seconds(3)));
-    ASSERT_TRUE(eventually([&] { return poll(); }, std::chrono::seconds(60)))
-        << "no Status from the secure service\n" << service_->log();
+    ASSERT_TRUE(eventually([&] { return poll(); }, std::chrono::seconds(60))) << "no Status from the secure service\n"
+                                                                              << service_->log();
   }
   void TearDown() override {
     statuses_.reset();
@@ -130,7 +130,8 @@ class Security : public ::testing::Test {
     std::vector<std::string> argv = {ARMPC_SECURITY_PROBE_EXE, "--loop", loop};
     argv.insert(argv.end(), args.begin(), args.end());
     std::string text;
-    EXPECT_EQ(run(as(identity, argv, dir), "probe-" + (identity.empty() ? "none" : identity) + ".log", &text), 0) << text;
+    EXPECT_EQ(run(as(identity, argv, dir), "probe-" + (identity.empty() ? "none" : identity) + ".log", &text), 0)
+        << text;
     return report(text);
   }
   // armpc-plant with the plant identity, lock-step, without schedules (it may not write Tuning).
@@ -229,30 +230,39 @@ TEST_F(Security, TuningFromANonSupervisorIdentityNeverReachesTheLoop) {
 // the slider is disabled and why, and POST /tuning is refused with the same words; with the
 // supervisor's identity the page's order reaches the loop.
 TEST_F(Security, TheMonitorPagesSliderNeedsTheSupervisorsCredentials) {
-  ChildProcess readonly(as("monitor", {ARMPC_MONITOR_EXE, "serve", "--listen", "127.0.0.1:0"}), dir_->file("monitor-ro.log"));
+  ChildProcess readonly(as("monitor", {ARMPC_MONITOR_EXE, "serve", "--listen", "127.0.0.1:0"}),
+                        dir_->file("monitor-ro.log"));
   const int ro = armpc::testing::served_port(readonly);
   ASSERT_GT(ro, 0) << readonly.log();
   const std::string events = std::string("/events?loop=") + loop;
   armpc::testing::HttpReply page;
-  ASSERT_TRUE(eventually([&] {
-    page = armpc::testing::http_request(ro, "GET", events);
-    return page.body.find("\"counters\"") != std::string::npos;
-  }, std::chrono::seconds(60))) << page.body << readonly.log();
+  ASSERT_TRUE(eventually(
+      [&] {
+        page = armpc::testing::http_request(ro, "GET", events);
+        return page.body.find("\"counters\"") != std::string::npos;
+      },
+      std::chrono::seconds(60)))
+      << page.body << readonly.log();
   EXPECT_NE(page.body.find("\"enabled\":false"), std::string::npos) << page.body;
   EXPECT_NE(page.body.find("alpha slider disabled: this monitor may not write Tuning"), std::string::npos) << page.body;
   const auto refused = armpc::testing::http_request(ro, "POST", "/tuning", std::string("loop=") + loop + "&alpha=1");
   EXPECT_EQ(refused.status, 403) << refused.body;
-  EXPECT_NE(refused.body.find("run armpc-monitor serve with the supervisor's credentials"), std::string::npos) << refused.body;
+  EXPECT_NE(refused.body.find("run armpc-monitor serve with the supervisor's credentials"), std::string::npos)
+      << refused.body;
 
   const std::uint64_t applied = settle().counters.tunings_applied;
-  ChildProcess operator_page(as("supervisor", {ARMPC_MONITOR_EXE, "serve", "--listen", "127.0.0.1:0", "--requester", "page"}),
-                             dir_->file("monitor-rw.log"));
+  ChildProcess operator_page(
+      as("supervisor", {ARMPC_MONITOR_EXE, "serve", "--listen", "127.0.0.1:0", "--requester", "page"}),
+      dir_->file("monitor-rw.log"));
   const int rw = armpc::testing::served_port(operator_page);
   ASSERT_GT(rw, 0) << operator_page.log();
-  ASSERT_TRUE(eventually([&] {
-    page = armpc::testing::http_request(rw, "GET", events);
-    return page.body.find("\"counters\"") != std::string::npos;
-  }, std::chrono::seconds(60))) << page.body << operator_page.log();
+  ASSERT_TRUE(eventually(
+      [&] {
+        page = armpc::testing::http_request(rw, "GET", events);
+        return page.body.find("\"counters\"") != std::string::npos;
+      },
+      std::chrono::seconds(60)))
+      << page.body << operator_page.log();
   EXPECT_NE(page.body.find("\"enabled\":true"), std::string::npos) << page.body;
   const auto sent = armpc::testing::http_request(rw, "POST", "/tuning", std::string("loop=") + loop + "&alpha=1");
   EXPECT_EQ(sent.status, 200) << sent.body << operator_page.log();

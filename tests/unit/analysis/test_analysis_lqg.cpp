@@ -43,7 +43,8 @@ TEST(Lqg, RiccatiSolutionsSatisfyTheirEquations) {
     EXPECT_LE(d.control_residual, 1e-9);
     Matrix g = Matrix::Zero(d.model.phi.rows(), 1);
     g(g.rows() - 1, 0) = 1.0;
-    EXPECT_LE(filter_residual(d.model.phi, d.model.h, g * g.transpose(), 0.1 * Matrix::Identity(1, 1), d.filter.p), 1e-9);
+    EXPECT_LE(filter_residual(d.model.phi, d.model.h, g * g.transpose(), 0.1 * Matrix::Identity(1, 1), d.filter.p),
+              1e-9);
     // Both loops stable: the LQ regulator and the estimator error dynamics (I - K_f H) Phi.
     EXPECT_LT(spectral_radius(d.model.phi - d.model.theta * d.k_control), 1.0);
     const Matrix eye = Matrix::Identity(d.model.phi.rows(), d.model.phi.rows());
@@ -68,7 +69,8 @@ TEST(Lqg, MpcGainApproachesTheLqgGainAsTheHorizonsGrow) {
       const Matrix k_mpc = state_feedback(d, ss).k_state.topRows(1) * o;
       error.push_back((k_mpc - lqg.k_control).norm() / lqg.k_control.norm());
     }
-    for (std::size_t i = 1; i < error.size(); ++i) EXPECT_LT(error[i], error[i - 1]) << "lambda " << lambda << " step " << i;
+    for (std::size_t i = 1; i < error.size(); ++i)
+      EXPECT_LT(error[i], error[i - 1]) << "lambda " << lambda << " step " << i;
     EXPECT_LT(error.back(), 1e-6) << "lambda " << lambda;
     EXPECT_GT(error.front(), 1e-3) << "lambda " << lambda;  // short horizons really differ
   }
@@ -86,7 +88,8 @@ TEST(Lqg, LyapunovVariancesMatchALongSimulationOfTheLoopController) {
   LoopController loop(LoopDesign{model, {t}, {}, {}});
   loop.reset(Vector::Zero(1), Vector::Zero(1));
   std::mt19937_64 rng(2024);
-  std::normal_distribution<double> w(0.0, std::sqrt(noise.disturbance_variance)), v(0.0, std::sqrt(noise.measurement_variance));
+  std::normal_distribution<double> w(0.0, std::sqrt(noise.disturbance_variance)),
+      v(0.0, std::sqrt(noise.measurement_variance));
   Vector x = Vector::Zero(plant.a.rows()), u = Vector::Zero(1), y(1);
   const Vector r = Vector::Zero(1);
   double d = 0.0, sy = 0, syy = 0, sdu = 0, sdudu = 0;

@@ -141,7 +141,8 @@ TEST(Robustness, ThesisTrendsRhoRbRisesWithGammaInfAndFallsWithM) {
     std::vector<double> by_gamma;
     for (double gamma : {0.0, 0.2, 0.5, 1.0})
       by_gamma.push_back(robustness_bound(thesis_loop(thesis_tuning(m, gamma)), Mismatch::general).rho);
-    for (std::size_t i = 1; i < by_gamma.size(); ++i) EXPECT_GT(by_gamma[i], by_gamma[i - 1]) << "M " << m << " gamma step " << i;
+    for (std::size_t i = 1; i < by_gamma.size(); ++i)
+      EXPECT_GT(by_gamma[i], by_gamma[i - 1]) << "M " << m << " gamma step " << i;
     // The detuning is strongest in the low range of gamma_inf (11.6).
     EXPECT_GT(by_gamma[1] - by_gamma[0], by_gamma[3] - by_gamma[2]) << "M " << m;
   }

@@ -77,8 +77,11 @@ TEST(Tune, FindsTheMinimumOfAQuadratic) {
   ScalarSearchOptions o;
   o.lower = 0.0;
   o.upper = 1.0;
-  const auto r = search_scalar([](double x) { return SearchEvaluation{(x - 0.3183) * (x - 0.3183) + 2.0, -1.0}; }, o,
-                               [&](int n, double, const SearchEvaluation&) { calls = n; });
+  const auto r = search_scalar(
+      [](double x) {
+        return SearchEvaluation{(x - 0.3183) * (x - 0.3183) + 2.0, -1.0};
+      },
+      o, [&](int n, double, const SearchEvaluation&) { calls = n; });
   EXPECT_NEAR(r.x, 0.3183, 1e-4);
   EXPECT_NEAR(r.best.objective, 2.0, 1e-8);
   EXPECT_TRUE(r.feasible);
@@ -106,6 +109,10 @@ TEST(Tune, AlphaForATargetInputVarianceOfTheThesisLoop) {
   auto var_du = [&](double a) { return closed_loop_variances(blended_loop(loops[0], loops[1], a), noise).sum_du(); };
   const double target = var_du(0.37);
   ScalarSearchOptions o;
-  const auto r = search_scalar([&](double a) { return SearchEvaluation{std::pow(std::log(var_du(a) / target), 2), -1.0}; }, o);
+  const auto r = search_scalar(
+      [&](double a) {
+        return SearchEvaluation{std::pow(std::log(var_du(a) / target), 2), -1.0};
+      },
+      o);
   EXPECT_NEAR(r.x, 0.37, 1e-3);
 }

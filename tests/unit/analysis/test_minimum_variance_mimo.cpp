@@ -44,7 +44,8 @@ std::vector<Matrix> textbook_blocks(int count) {
 Matrix gram(const UnitaryInteractor& d, int shift) {
   const auto& c = d.coefficients;
   Matrix g = Matrix::Zero(c.front().cols(), c.front().cols());
-  for (std::size_t i = 0; i + static_cast<std::size_t>(shift) < c.size(); ++i) g += c[i].transpose() * c[i + static_cast<std::size_t>(shift)];
+  for (std::size_t i = 0; i + static_cast<std::size_t>(shift) < c.size(); ++i)
+    g += c[i].transpose() * c[i + static_cast<std::size_t>(shift)];
   return g;
 }
 
@@ -65,7 +66,8 @@ std::vector<Matrix> invariant_terms(const std::vector<Matrix>& d, const std::vec
     Matrix t = Matrix::Zero(2, 2);
     for (int i = 0; i <= order; ++i) {
       const int m = j - order + i;
-      if (m >= 0 && m < static_cast<int>(g.size())) t += d[static_cast<std::size_t>(i)] * g[static_cast<std::size_t>(m)];
+      if (m >= 0 && m < static_cast<int>(g.size()))
+        t += d[static_cast<std::size_t>(i)] * g[static_cast<std::size_t>(m)];
     }
     f.push_back(t);
   }
@@ -108,7 +110,8 @@ TEST(UnitaryInteractor, TheTextbookPlantsInteractorInClosedForm) {
   expected[2].row(1) << s, -c;
   for (int i = 0; i <= 2; ++i)
     for (int j = 0; j <= 2; ++j) {
-      const Matrix got = d.coefficients[static_cast<std::size_t>(i)].transpose() * d.coefficients[static_cast<std::size_t>(j)];
+      const Matrix got =
+          d.coefficients[static_cast<std::size_t>(i)].transpose() * d.coefficients[static_cast<std::size_t>(j)];
       const Matrix want = expected[static_cast<std::size_t>(i)].transpose() * expected[static_cast<std::size_t>(j)];
       EXPECT_LT((got - want).norm(), 1e-12) << "D_" << i << "' D_" << j;
     }
@@ -209,5 +212,6 @@ TEST(MultivariableMinimumVariance, BadInputIsRefusedWithTheReason) {
   const UnitaryInteractor d = unitary_interactor(textbook_blocks(12));
   EXPECT_THROW(multivariable_minimum_variance_index(Matrix::Ones(2, 5000), d), DesignError) << "constant";
   EXPECT_THROW(multivariable_minimum_variance_index(Matrix::Random(2, 50), d), DesignError) << "too short";
-  EXPECT_THROW(multivariable_minimum_variance_index(Matrix::Random(3, 5000), d), DesignError) << "3 outputs, 2x2 interactor";
+  EXPECT_THROW(multivariable_minimum_variance_index(Matrix::Random(3, 5000), d), DesignError)
+      << "3 outputs, 2x2 interactor";
 }

@@ -49,8 +49,8 @@ TEST(ResponseMetrics, DownwardStepIsMeasuredFromTheOldSetpoint) {
 TEST(ResponseMetrics, UnsettledAndUnreachedAreEmpty) {
   const Matrix y = row({0, 0, 0.3, 0.6, 0.85, 0.88});
   const auto m = step_metrics(y, {0, 1, 0.0, 1.0}, 6);
-  EXPECT_FALSE(m.rise_time);       // 90 % never reached
-  EXPECT_FALSE(m.settling_time);   // still outside the band at the last sample
+  EXPECT_FALSE(m.rise_time);      // 90 % never reached
+  EXPECT_FALSE(m.settling_time);  // still outside the band at the last sample
   EXPECT_EQ(m.overshoot_percent, 0.0);
 }
 
@@ -64,13 +64,13 @@ TEST(ResponseMetrics, WindowsEndAtTheNextEvent) {
   const auto m = setpoint_step_metrics(r, y, {6});
   ASSERT_EQ(m.size(), 2u);
   EXPECT_EQ(m[0].step.output, 0);
-  EXPECT_EQ(m[0].end, 4);   // ends at y2's step
+  EXPECT_EQ(m[0].end, 4);                  // ends at y2's step
   EXPECT_EQ(m[0].overshoot_percent, 0.0);  // y1 = 3 at k = 6 is outside its window
   EXPECT_EQ(m[0].settling_time, 1);
   EXPECT_EQ(m[1].step.output, 1);
   EXPECT_EQ(m[1].step.from, 0.0);
   EXPECT_EQ(m[1].step.to, 2.0);
-  EXPECT_EQ(m[1].end, 6);   // ends at the boundary
+  EXPECT_EQ(m[1].end, 6);  // ends at the boundary
   EXPECT_EQ(m[1].settling_time, 1);
 }
 

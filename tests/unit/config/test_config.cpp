@@ -43,9 +43,8 @@ std::string env_dir(const char* name, const char* compiled) {
 std::string source_dir() { return env_dir("ARMPC_SOURCE_DIR", ARMPC_SOURCE_DIR); }
 
 std::filesystem::path scratch_dir() {
-  auto p = std::filesystem::temp_directory_path() /
-           ("armpc_test_config_" + std::to_string(::getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+  auto p = std::filesystem::temp_directory_path() / ("armpc_test_config_" + std::to_string(::getpid()) + "_" +
+                                                     ::testing::UnitTest::GetInstance()->current_test_info()->name());
   std::filesystem::create_directories(p);
   return p;
 }
@@ -127,7 +126,7 @@ TEST(ConfigLoops, ValidLoopParses) {
   EXPECT_EQ(l.design.controllers[1].control_horizon, 2);
   EXPECT_EQ(l.design.limits.u_max.size(), 1);
   EXPECT_TRUE(std::isinf(l.design.limits.u_max(0)));
-  EXPECT_DOUBLE_EQ(l.timeouts.max_sample_age, 2.0);  // default 2 Ts
+  EXPECT_DOUBLE_EQ(l.timeouts.max_sample_age, 2.0);              // default 2 Ts
   EXPECT_EQ(l.certification.require, CertificateLevel::frozen);  // the default: some certificate
   EXPECT_EQ(l.input_names, std::vector<std::string>{"u1"});
   EXPECT_EQ(l.source.to_string(), "loops.yaml:2");
@@ -141,8 +140,8 @@ TEST(ConfigLoops, CertificationRequireTakesALevelOrTheBooleanAliases) {
                                                             {"true", CertificateLevel::frozen},
                                                             {"false", CertificateLevel::none}};
   for (const auto& [text, level] : cases) {
-    const auto loops = parse_loops(ConfigNode::load_string(
-        kLoops + "    certification: {require: " + text + "}\n", "loops.yaml")["loops"]);
+    const auto loops = parse_loops(
+        ConfigNode::load_string(kLoops + "    certification: {require: " + text + "}\n", "loops.yaml")["loops"]);
     EXPECT_EQ(loops[0].certification.require, level) << text;
   }
   const auto e = loops_error(kLoops + "    certification:\n      require: always\n");
@@ -154,12 +153,14 @@ TEST(ConfigLoops, CertificationRequireTakesALevelOrTheBooleanAliases) {
 TEST(ConfigLoops, SolverBudgetDefaultsToHalfTheIntervalAndIsChecked) {
   const auto def = parse_loops(ConfigNode::load_string(kLoops, "loops.yaml")["loops"]);
   EXPECT_EQ(def[0].design.solver.time_budget_ns, 500000000);  // 0.5 Ts, Ts = 1 s
-  EXPECT_TRUE(def[0].design.solver.measure_time);  // each Move carries every controller's solve time
-  const std::string given = replace(kLoops, "    controllers:\n", "    solver: {time_budget: 0.02, ipopt_max_iterations: 50}\n    controllers:\n");
+  EXPECT_TRUE(def[0].design.solver.measure_time);             // each Move carries every controller's solve time
+  const std::string given = replace(kLoops, "    controllers:\n",
+                                    "    solver: {time_budget: 0.02, ipopt_max_iterations: 50}\n    controllers:\n");
   const auto set = parse_loops(ConfigNode::load_string(given, "loops.yaml")["loops"]);
   EXPECT_EQ(set[0].design.solver.time_budget_ns, 20000000);
   EXPECT_EQ(set[0].design.solver.ipopt_max_iterations, 50);
-  const auto e = loops_error(replace(kLoops, "    controllers:\n", "    solver: {time_budget: 2.5}\n    controllers:\n"));
+  const auto e =
+      loops_error(replace(kLoops, "    controllers:\n", "    solver: {time_budget: 2.5}\n    controllers:\n"));
   EXPECT_EQ(e.key_path(), "loops[0].solver.time_budget");
   EXPECT_EQ(e.line(), 8);
   EXPECT_NE(e.message().find("(0, sample_time = 1] seconds, got 2.5"), std::string::npos) << e.what();
@@ -212,9 +213,10 @@ TEST(ConfigLoops, MeasurementRangeDefaultsToUnboundedAndIsChecked) {
   EXPECT_EQ(d.u_applied_min(0), -inf);
   EXPECT_EQ(d.u_applied_max(0), inf);
 
-  const auto set = parse_loops(ConfigNode::load_string(
-      kLoops + "    limits: {u_min: -2.5}\n    measurement_range: {y_min: -5, y_max: [120], u_applied_max: .inf, u_applied_min: -2.5}\n",
-      "loops.yaml")["loops"]);
+  const auto set =
+      parse_loops(ConfigNode::load_string(kLoops + "    limits: {u_min: -2.5}\n    measurement_range: {y_min: -5, "
+                                                   "y_max: [120], u_applied_max: .inf, u_applied_min: -2.5}\n",
+                                          "loops.yaml")["loops"]);
   const MeasurementRange& r = set[0].measurement_range;
   EXPECT_EQ(r.y_min(0), -5.0);
   EXPECT_EQ(r.y_max(0), 120.0);
@@ -282,7 +284,8 @@ TEST(ConfigLoops, SetpointDefaultsToZeroAndMustBeMeasurable) {
   EXPECT_EQ(nan.key_path(), "loops[0].setpoint");
   const auto inf = loops_error(kLoops + "    setpoint: .inf\n");
   EXPECT_NE(inf.message().find("infinity is not allowed"), std::string::npos) << inf.what();
-  const auto outside = loops_error(kLoops + "    measurement_range: {y_min: 0, y_max: 10}\n    setpoint:\n      - -1\n");
+  const auto outside =
+      loops_error(kLoops + "    measurement_range: {y_min: 0, y_max: 10}\n    setpoint:\n      - -1\n");
   EXPECT_EQ(outside.key_path(), "loops[0].setpoint[0]");
   EXPECT_EQ(outside.line(), 17);
   EXPECT_NE(outside.message().find("setpoint -1 is outside measurement_range [0, 10]"), std::string::npos)
@@ -328,14 +331,16 @@ TEST(ConfigErrors, WrongTypeNamesKeyLineAndValue) {
   EXPECT_EQ(e.file(), "loops.yaml");
   EXPECT_EQ(e.line(), 14);
   EXPECT_EQ(e.key_path(), "loops[0].controllers[1].control_horizon");
-  EXPECT_STREQ(e.what(), "loops.yaml:14: loops[0].controllers[1].control_horizon: expected an integer in [1, 50], got \"x\"");
+  EXPECT_STREQ(e.what(),
+               "loops.yaml:14: loops[0].controllers[1].control_horizon: expected an integer in [1, 50], got \"x\"");
 }
 
 TEST(ConfigErrors, NumbersAreStrict) {
   // 1.5 is not an integer, "3" quoted is text, 010 is not octal 8, .nan is never a value.
   EXPECT_EQ(loops_error(replace(kLoops, "control_horizon: 2", "control_horizon: 1.5")).key_path(),
             "loops[0].controllers[1].control_horizon");
-  EXPECT_NE(std::string(loops_error(replace(kLoops, "mu: 10", "mu: \"10\"")).what()).find("got \"10\""), std::string::npos);
+  EXPECT_NE(std::string(loops_error(replace(kLoops, "mu: 10", "mu: \"10\"")).what()).find("got \"10\""),
+            std::string::npos);
   const auto loops = parse_loops(ConfigNode::load_string(replace(kLoops, "mu: 10", "mu: 010"), "loops.yaml")["loops"]);
   EXPECT_EQ(loops[0].design.model.mu(), 10);
   const auto nan = loops_error(replace(kLoops, "sample_time: 1.0", "sample_time: .nan"));
@@ -366,7 +371,8 @@ TEST(ConfigErrors, DuplicateKey) {
 }
 
 TEST(ConfigErrors, MissingKeyNamesTheKeyAtTheMappingsLine) {
-  const auto e = loops_error(replace(kLoops, "        prediction_horizon: 10\n        control_horizon: 1\n", "        control_horizon: 1\n"));
+  const auto e = loops_error(
+      replace(kLoops, "        prediction_horizon: 10\n        control_horizon: 1\n", "        control_horizon: 1\n"));
   EXPECT_EQ(e.key_path(), "loops[0].controllers[0].prediction_horizon");
   EXPECT_EQ(e.line(), 9);  // the controller's mapping starts at `id: slow`
   EXPECT_EQ(e.message(), "missing required key");
@@ -409,13 +415,14 @@ TEST(ConfigLoops, SourceLocationsOfTheLoopAndItsControllers) {
   EXPECT_EQ(loops[0].controllers_source.key_path, "loops[0].controllers");
   EXPECT_GT(loops[0].controllers_source.line, loops[0].source.line);
   const ConfigError at(loops[0].controllers_source, "why");
-  EXPECT_EQ(std::string(at.what()), "loops.yaml:" + std::to_string(loops[0].controllers_source.line) +
-                                        ": loops[0].controllers: why");
+  EXPECT_EQ(std::string(at.what()),
+            "loops.yaml:" + std::to_string(loops[0].controllers_source.line) + ": loops[0].controllers: why");
   EXPECT_EQ((SourceLocation{"f.yaml", 0, ""}).to_string(), "f.yaml");
 }
 
 TEST(ConfigErrors, BadEnumListsTheChoices) {
-  const auto e = loops_error(replace(kLoops, "control_horizon: 2", "control_horizon: 2\n        beyond_disturbance_horizon: forever"));
+  const auto e = loops_error(
+      replace(kLoops, "control_horizon: 2", "control_horizon: 2\n        beyond_disturbance_horizon: forever"));
   EXPECT_EQ(e.line(), 15);
   EXPECT_EQ(e.key_path(), "loops[0].controllers[1].beyond_disturbance_horizon");
   EXPECT_EQ(e.message(), "expected one of (hold, fade), got \"forever\"");
@@ -435,14 +442,16 @@ TEST(ConfigErrors, WrongDimensionsSaySizes) {
   EXPECT_EQ(r.key_path(), "setpoint[0].r");
   EXPECT_EQ(r.line(), 14);
 
-  const auto row = simulation_error(replace(kSim, "{num: [0, 1], den: [1, -0.6]}]", "{num: [0, 1], den: [1, -0.6]}, {num: [0, 1]}]"));
+  const auto row = simulation_error(
+      replace(kSim, "{num: [0, 1], den: [1, -0.6]}]", "{num: [0, 1], den: [1, -0.6]}, {num: [0, 1]}]"));
   EXPECT_EQ(row.key_path(), "plant.transfer_function[1]");
   EXPECT_EQ(row.line(), 6);
   EXPECT_NE(row.message().find("row 2 has 3 channels but row 1 has 2"), std::string::npos);
 
   // Markov blocks must all be ny x nu (ny and nu from H_0 when not given).
-  const std::string blocks = replace(kLoops, "transfer_function: {num_s: [1], den_s: [15, 23, 9, 1]}\n      mu: 10\n      n: 3",
-                                     "markov: [[[0, 0]], [[1, 2]], [[1, 2], [3, 4]]]");
+  const std::string blocks =
+      replace(kLoops, "transfer_function: {num_s: [1], den_s: [15, 23, 9, 1]}\n      mu: 10\n      n: 3",
+              "markov: [[[0, 0]], [[1, 2]], [[1, 2], [3, 4]]]");
   const auto m = loops_error(blocks);
   EXPECT_EQ(m.key_path(), "loops[0].model.markov[2]");
   EXPECT_EQ(m.line(), 5);
@@ -463,7 +472,8 @@ TEST(ConfigErrors, ConsistencyBetweenKeys) {
   EXPECT_EQ(forms.key_path(), "loops[0].model");
   EXPECT_NE(forms.message().find("only one of"), std::string::npos);
 
-  const auto dead = simulation_error(replace(kSim, "{num: [0, 1], den: [1, -0.5]}", "{num_s: [1], den_s: [2, 1], dead_time: 1.5}"));
+  const auto dead =
+      simulation_error(replace(kSim, "{num: [0, 1], den: [1, -0.5]}", "{num_s: [1], den_s: [2, 1], dead_time: 1.5}"));
   EXPECT_EQ(dead.key_path(), "plant.transfer_function[0][0].dead_time");
   EXPECT_NE(dead.message().find("not a whole number of samples"), std::string::npos);
 
@@ -486,14 +496,16 @@ TEST(ConfigErrors, ConsistencyBetweenKeys) {
   EXPECT_EQ(lim.key_path(), "loops[0].limits.du_min");
   EXPECT_EQ(lim.line(), 15);
 
-  const auto same = loops_error(replace(kLoops, "transfer_function: {num_s: [1], den_s: [15, 23, 9, 1]}", "transfer_function: same_as_plant"));
+  const auto same = loops_error(
+      replace(kLoops, "transfer_function: {num_s: [1], den_s: [15, 23, 9, 1]}", "transfer_function: same_as_plant"));
   EXPECT_EQ(same.key_path(), "loops[0].model.transfer_function");
 
   const auto dup = loops_error(replace(kLoops, "id: fast", "id: slow"));
   EXPECT_EQ(dup.key_path(), "loops[0].controllers[1]");
   EXPECT_EQ(dup.line(), 12);
 
-  const auto two = loops_error(kLoops + replace(replace(kLoops, "loops:\n", ""), "sample_time: 1.0", "sample_time: 2.0"));
+  const auto two =
+      loops_error(kLoops + replace(replace(kLoops, "loops:\n", ""), "sample_time: 1.0", "sample_time: 2.0"));
   EXPECT_EQ(two.key_path(), "loops[1].loop_id");
   EXPECT_NE(two.message().find("already used at loops.yaml:2"), std::string::npos);
 }
@@ -509,7 +521,8 @@ TEST(ConfigErrors, YamlSyntaxAndFileErrors) {
 }
 
 TEST(ConfigLimits, BroadcastPerInputAndInfinity) {
-  const auto sc = parse_simulation(ConfigNode::load_string(kSim + "limits: {du_max: 0.5, du_min: [-0.5, -.inf], u_max: [.inf, 3]}\n", "sim.yaml"));
+  const auto sc = parse_simulation(
+      ConfigNode::load_string(kSim + "limits: {du_max: 0.5, du_min: [-0.5, -.inf], u_max: [.inf, 3]}\n", "sim.yaml"));
   const MoveLimits& l = sc.scenario.loop.limits;
   EXPECT_EQ(l.du_max, Vector::Constant(2, 0.5));
   EXPECT_EQ(l.du_min(0), -0.5);
@@ -544,7 +557,8 @@ TEST(ConfigController, EveryKeyReachesTheTuning) {
   EXPECT_EQ(t.observer_polynomial[1], (Polynomial{1}));
   EXPECT_EQ(t.nd(), 6);
   EXPECT_EQ(t.beyond_disturbance_horizon, DisturbanceBeyondHorizon::fade);
-  const auto c0 = error_of([&] { parse_controllers(ConfigNode::load_string(replace(text, "[1, -0.8]", "[2, -0.8]"), "c.yaml"), 2, 2); });
+  const auto c0 = error_of(
+      [&] { parse_controllers(ConfigNode::load_string(replace(text, "[1, -0.8]", "[2, -0.8]"), "c.yaml"), 2, 2); });
   EXPECT_EQ(c0.key_path(), "[0].observer_polynomial[0][0]");
   EXPECT_EQ(c0.line(), 8);
 }
@@ -565,7 +579,8 @@ input: [[0.2, 0.1]]
   EXPECT_EQ(m.model.n(), 1);
   EXPECT_EQ(m.model.markov_blocks[1](1, 0), 0.5);
   EXPECT_EQ(m.model.input_blocks[0](1, 0), 0.1);
-  const auto e = error_of([&] { parse_model(ConfigNode::load_string(replace(text, "input: [[0.2, 0.1]]\n", ""), "m.yaml"), 1.0); });
+  const auto e = error_of(
+      [&] { parse_model(ConfigNode::load_string(replace(text, "input: [[0.2, 0.1]]\n", ""), "m.yaml"), 1.0); });
   EXPECT_EQ(e.key_path(), "ar");
   EXPECT_NE(e.message().find("input is missing"), std::string::npos);
 }
@@ -616,9 +631,12 @@ TEST(ConfigModelFile, RoundTripIsExact) {
 // Measured disturbances in the model file: written and read back exactly, named, and every
 // inconsistency named with its line and key; in a loop the count comes from the model.
 TEST(ConfigModelFile, MeasuredDisturbanceBlocksRoundTripAndAreChecked) {
-  const TransferMatrix joint{1, 2, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0),
-                                    c2d_zero_order_hold({0.8}, {8.0, 6.0, 1.0}, 1.0)}};
-  const ArmarkovModel model = split_measured_disturbances(armarkov_from_transfer_matrix(joint, 6, minimum_residual_order(joint)), 1);
+  const TransferMatrix joint{
+      1,
+      2,
+      {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0), c2d_zero_order_hold({0.8}, {8.0, 6.0, 1.0}, 1.0)}};
+  const ArmarkovModel model =
+      split_measured_disturbances(armarkov_from_transfer_matrix(joint, 6, minimum_residual_order(joint)), 1);
   ASSERT_EQ(model.nd(), 1);
   ModelMetadata md;
   md.sample_time = 1.0;
@@ -627,8 +645,10 @@ TEST(ConfigModelFile, MeasuredDisturbanceBlocksRoundTripAndAreChecked) {
   write_model_file(path, model, md);
   const ModelFile back = read_model_file(path);
   ASSERT_EQ(back.model.nd(), 1);
-  for (int j = 0; j < model.mu(); ++j) EXPECT_EQ(back.model.disturbance_markov_blocks[j], model.disturbance_markov_blocks[j]);
-  for (int j = 0; j < model.n(); ++j) EXPECT_EQ(back.model.disturbance_input_blocks[j], model.disturbance_input_blocks[j]);
+  for (int j = 0; j < model.mu(); ++j)
+    EXPECT_EQ(back.model.disturbance_markov_blocks[j], model.disturbance_markov_blocks[j]);
+  for (int j = 0; j < model.n(); ++j)
+    EXPECT_EQ(back.model.disturbance_input_blocks[j], model.disturbance_input_blocks[j]);
   EXPECT_EQ(back.metadata.disturbance_names, md.disturbance_names);
   std::ofstream(scratch_dir() / "loops.yaml")
       << "loops:\n  - loop_id: ff\n    sample_time: 1\n    model: {model_file: ff.yaml}\n"
@@ -637,40 +657,47 @@ TEST(ConfigModelFile, MeasuredDisturbanceBlocksRoundTripAndAreChecked) {
   EXPECT_EQ(loops[0].design.model.nd(), 1);
   EXPECT_EQ(loops[0].disturbance_names, md.disturbance_names);
 
-  const std::string text = "format: armpc-model-1\nsample_time: 1\nny: 1\nnu: 1\nmu: 2\nn: 1\nmarkov: [0, 0.5]\n"
-                           "ar: [-0.8]\ninput: [0.4]\nnd: 1\ndisturbance_markov: [0.1, 0.2]\ndisturbance_input: [0.3]\n";
+  const std::string text =
+      "format: armpc-model-1\nsample_time: 1\nny: 1\nnu: 1\nmu: 2\nn: 1\nmarkov: [0, 0.5]\n"
+      "ar: [-0.8]\ninput: [0.4]\nnd: 1\ndisturbance_markov: [0.1, 0.2]\ndisturbance_input: [0.3]\n";
   EXPECT_EQ(parse_model_file(ConfigNode::load_string(text, "m.yaml")).model.nd(), 1);
   const auto count = error_of([&] {
-    parse_model_file(ConfigNode::load_string(replace(text, "disturbance_markov: [0.1, 0.2]", "disturbance_markov: [0.1]"), "m.yaml"));
+    parse_model_file(ConfigNode::load_string(
+        replace(text, "disturbance_markov: [0.1, 0.2]", "disturbance_markov: [0.1]"), "m.yaml"));
   });
   EXPECT_EQ(count.key_path(), "disturbance_markov");
   EXPECT_EQ(count.line(), 11);
   EXPECT_NE(count.message().find("both must number mu"), std::string::npos) << count.what();
   const auto shape = error_of([&] {
-    parse_model_file(ConfigNode::load_string(replace(text, "disturbance_input: [0.3]", "disturbance_input: [[[0.3, 1]]]"), "m.yaml"));
+    parse_model_file(ConfigNode::load_string(
+        replace(text, "disturbance_input: [0.3]", "disturbance_input: [[[0.3, 1]]]"), "m.yaml"));
   });
   EXPECT_EQ(shape.key_path(), "disturbance_input[0]");
   EXPECT_EQ(shape.line(), 12);
-  const auto missing = error_of([&] {
-    parse_model_file(ConfigNode::load_string(replace(text, "disturbance_input: [0.3]\n", ""), "m.yaml"));
-  });
+  const auto missing = error_of(
+      [&] { parse_model_file(ConfigNode::load_string(replace(text, "disturbance_input: [0.3]\n", ""), "m.yaml")); });
   EXPECT_EQ(missing.key_path(), "disturbance_input");
-  const auto zero = error_of([&] { parse_model_file(ConfigNode::load_string(replace(text, "nd: 1", "nd: 0"), "m.yaml")); });
+  const auto zero =
+      error_of([&] { parse_model_file(ConfigNode::load_string(replace(text, "nd: 1", "nd: 0"), "m.yaml")); });
   EXPECT_EQ(zero.key_path(), "disturbance_markov");
   EXPECT_EQ(zero.line(), 11);
 
   // The transfer-function form converts y from [u; d] exactly; a loop without disturbances
   // refuses disturbance_names.
-  const std::string loop = "loops:\n  - loop_id: a\n    sample_time: 1\n    model:\n"
-                           "      transfer_function: {num_s: [1], den_s: [15, 23, 9, 1]}\n      mu: 6\n      n: auto\n"
-                           "      disturbance_transfer_function: {num_s: [0.8], den_s: [8, 6, 1]}\n"
-                           "    controllers: [{prediction_horizon: 15, control_horizon: 2, move_weight: 1}]\n";
+  const std::string loop =
+      "loops:\n  - loop_id: a\n    sample_time: 1\n    model:\n"
+      "      transfer_function: {num_s: [1], den_s: [15, 23, 9, 1]}\n      mu: 6\n      n: auto\n"
+      "      disturbance_transfer_function: {num_s: [0.8], den_s: [8, 6, 1]}\n"
+      "    controllers: [{prediction_horizon: 15, control_horizon: 2, move_weight: 1}]\n";
   const auto tf = parse_loops(ConfigNode::load_string(loop, "loops.yaml")["loops"]);
   ASSERT_EQ(tf[0].design.model.nd(), 1);
-  EXPECT_LT((tf[0].design.model.disturbance_markov_blocks[5] - model.disturbance_markov_blocks[5]).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_LT(
+      (tf[0].design.model.disturbance_markov_blocks[5] - model.disturbance_markov_blocks[5]).cwiseAbs().maxCoeff(),
+      1e-12);
   EXPECT_EQ(tf[0].disturbance_names, std::vector<std::string>{"d1"});
-  const auto names = loops_error(replace(loop, "      disturbance_transfer_function: {num_s: [0.8], den_s: [8, 6, 1]}\n", "") +
-                                 "    disturbance_names: [x]\n");
+  const auto names =
+      loops_error(replace(loop, "      disturbance_transfer_function: {num_s: [0.8], den_s: [8, 6, 1]}\n", "") +
+                  "    disturbance_names: [x]\n");
   EXPECT_EQ(names.key_path(), "loops[0].disturbance_names");
   EXPECT_EQ(names.line(), 9);
   std::filesystem::remove_all(scratch_dir());
@@ -679,13 +706,16 @@ TEST(ConfigModelFile, MeasuredDisturbanceBlocksRoundTripAndAreChecked) {
 TEST(ConfigModelFile, ErrorsPointIntoTheModelFile) {
   const std::string text = "format: armpc-model-1\nsample_time: 1\nny: 1\nnu: 1\nmu: 3\nn: 0\nmarkov: [0, 1, 2]\n";
   EXPECT_EQ(parse_model_file(ConfigNode::load_string(text, "m.yaml")).model.mu(), 3);
-  const auto mu = error_of([&] { parse_model_file(ConfigNode::load_string(replace(text, "mu: 3", "mu: 4"), "m.yaml")); });
+  const auto mu =
+      error_of([&] { parse_model_file(ConfigNode::load_string(replace(text, "mu: 3", "mu: 4"), "m.yaml")); });
   EXPECT_EQ(mu.key_path(), "mu");
   EXPECT_EQ(mu.line(), 5);
   EXPECT_NE(mu.message().find("markov has 3 blocks"), std::string::npos);
-  const auto fmt = error_of([&] { parse_model_file(ConfigNode::load_string(replace(text, "armpc-model-1", "armpc-model-9"), "m.yaml")); });
+  const auto fmt = error_of(
+      [&] { parse_model_file(ConfigNode::load_string(replace(text, "armpc-model-1", "armpc-model-9"), "m.yaml")); });
   EXPECT_EQ(fmt.key_path(), "format");
-  const auto ts = error_of([&] { parse_model_file(ConfigNode::load_string(replace(text, "sample_time: 1\n", ""), "m.yaml")); });
+  const auto ts =
+      error_of([&] { parse_model_file(ConfigNode::load_string(replace(text, "sample_time: 1\n", ""), "m.yaml")); });
   EXPECT_EQ(ts.key_path(), "sample_time");
 }
 
@@ -693,10 +723,12 @@ TEST(ConfigModelFile, ErrorsPointIntoTheModelFile) {
 // output depends on (the all-zero model a stuck sensor yields) is refused.
 TEST(ConfigModelFile, LimitsAndZeroGain) {
   const std::string text = "format: armpc-model-1\nsample_time: 1\nny: 1\nnu: 1\nmu: 3\nn: 0\nmarkov: [0, 1, 2]\n";
-  const auto ny = error_of([&] { parse_model_file(ConfigNode::load_string(replace(text, "ny: 1", "ny: 1000000"), "m.yaml")); });
+  const auto ny =
+      error_of([&] { parse_model_file(ConfigNode::load_string(replace(text, "ny: 1", "ny: 1000000"), "m.yaml")); });
   EXPECT_EQ(ny.key_path(), "ny");
   EXPECT_NE(ny.message().find("[1, 16]"), std::string::npos) << ny.what();
-  const auto mu = error_of([&] { parse_model_file(ConfigNode::load_string(replace(text, "mu: 3", "mu: 201"), "m.yaml")); });
+  const auto mu =
+      error_of([&] { parse_model_file(ConfigNode::load_string(replace(text, "mu: 3", "mu: 201"), "m.yaml")); });
   EXPECT_EQ(mu.key_path(), "mu");
   const auto zero = error_of([&] {
     parse_model_file(ConfigNode::load_string(replace(text, "markov: [0, 1, 2]", "markov: [0, 0, 0]"), "m.yaml"));
@@ -743,7 +775,8 @@ TEST(ConfigLimits, SizesDurationsAndIdentifiersAreBounded) {
   EXPECT_EQ(m.key_path(), "loops[0].controllers[1].control_horizon");
   const auto delay = loops_error(replace(kLoops, "den_s: [15, 23, 9, 1]}", "den_s: [15, 23, 9, 1], delay: 100000}"));
   EXPECT_EQ(delay.key_path(), "loops[0].model.transfer_function.delay");
-  const auto age = loops_error(replace(kLoops, "    controllers:", "    timeouts: {max_sample_age: 1e10}\n    controllers:"));
+  const auto age =
+      loops_error(replace(kLoops, "    controllers:", "    timeouts: {max_sample_age: 1e10}\n    controllers:"));
   EXPECT_EQ(age.key_path(), "loops[0].timeouts.max_sample_age");
   EXPECT_NE(age.message().find("duration in seconds"), std::string::npos) << age.what();
   // The largest duration accepted still fits int64 nanoseconds.
@@ -769,13 +802,15 @@ TEST(ConfigLimits, SizesDurationsAndIdentifiersAreBounded) {
 
 TEST(ConfigLoops, InputLimitsMustLieInsideTheMeasurementRange) {
   // kLoops has no limits; with 0 <= u <= 1.5 the range must include [0, 1.5].
-  const std::string limited = replace(kLoops, "    controllers:", "    limits: {u_min: 0, u_max: 1.5}\n    controllers:");
-  const auto narrow = loops_error(replace(limited, "    controllers:",
-                                          "    measurement_range: {u_applied_min: -1, u_applied_max: 1.2}\n    controllers:"));
+  const std::string limited =
+      replace(kLoops, "    controllers:", "    limits: {u_min: 0, u_max: 1.5}\n    controllers:");
+  const auto narrow = loops_error(replace(
+      limited, "    controllers:", "    measurement_range: {u_applied_min: -1, u_applied_max: 1.2}\n    controllers:"));
   EXPECT_EQ(narrow.key_path(), "loops[0].measurement_range.u_applied_max");
   EXPECT_NE(narrow.message().find("below limits.u_max = 1.5"), std::string::npos) << narrow.what();
   // Unbounded limits but a bounded range: the controller could command beyond it.
-  const auto unbounded = loops_error(replace(kLoops, "    controllers:", "    measurement_range: {u_applied_min: -1}\n    controllers:"));
+  const auto unbounded =
+      loops_error(replace(kLoops, "    controllers:", "    measurement_range: {u_applied_min: -1}\n    controllers:"));
   EXPECT_EQ(unbounded.key_path(), "loops[0].measurement_range.u_applied_min");
   // Equal ends and a wider range are fine.
   for (const char* range : {"{u_applied_min: 0, u_applied_max: 1.5}", "{u_applied_min: -1, u_applied_max: 2}"})
@@ -791,8 +826,10 @@ TEST(ConfigSimulation, NoiseFilterMustBeStable) {
   EXPECT_EQ(unstable.key_path(), "noise[0].den");
   EXPECT_NE(unstable.message().find("|z| = 1.01"), std::string::npos) << unstable.what();
   // A double pole at 0.9 is stable, a pair on the unit circle (z^2 + 1) is not.
-  EXPECT_NO_THROW(parse_simulation(ConfigNode::load_string(kSim + "noise: [{output: 1, variance: 0.1, den: [1, -1.8, 0.81]}]\n", "s.yaml")));
-  EXPECT_EQ(simulation_error(kSim + "noise: [{output: 2, variance: 0.1, den: [1, 0, 1]}]\n").key_path(), "noise[0].den");
+  EXPECT_NO_THROW(parse_simulation(
+      ConfigNode::load_string(kSim + "noise: [{output: 1, variance: 0.1, den: [1, -1.8, 0.81]}]\n", "s.yaml")));
+  EXPECT_EQ(simulation_error(kSim + "noise: [{output: 2, variance: 0.1, den: [1, 0, 1]}]\n").key_path(),
+            "noise[0].den");
 }
 
 TEST(ConfigFiles, DevicesAndHugeFilesAreRefusedUnread) {
@@ -844,7 +881,8 @@ TEST(ConfigExamples, ShippedExamplesLoad) {
   EXPECT_EQ(loops[1].output_names, (std::vector<std::string>{"top", "bottom"}));
   // The shipped model file is the exact form of the thesis plant.
   const ArmarkovModel exact = armarkov_from_transfer_matrix(siso.scenario.plant, 10, 3);
-  for (int j = 0; j < 10; ++j) EXPECT_NEAR(loops[0].design.model.markov_blocks[j](0, 0), exact.markov_blocks[j](0, 0), 1e-15);
+  for (int j = 0; j < 10; ++j)
+    EXPECT_NEAR(loops[0].design.model.markov_blocks[j](0, 0), exact.markov_blocks[j](0, 0), 1e-15);
 }
 
 TEST(ConfigParseContext, BareYamlNodeKeepsFileAndPath) {
@@ -853,7 +891,9 @@ TEST(ConfigParseContext, BareYamlNodeKeepsFileAndPath) {
   EXPECT_EQ(l.loop_id, "a");
   const YAML::Node bad = YAML::Load(replace(kLoops, "control_horizon: 2", "control_horizon: -1"));
   const auto e = error_of([&] { parse_loop(bad["loops"][0], ParseContext{"service.yaml", ".", "service.loops[0]"}); });
-  EXPECT_STREQ(e.what(), "service.yaml:14: service.loops[0].controllers[1].control_horizon: expected an integer in [1, 50], got \"-1\"");
+  EXPECT_STREQ(
+      e.what(),
+      "service.yaml:14: service.loops[0].controllers[1].control_horizon: expected an integer in [1, 50], got \"-1\"");
 }
 
 TEST(TraceCsv, StandardAndExtraColumns) {
@@ -901,7 +941,8 @@ ProcessResult run_armpc(const std::string& args) {
 
 TEST(ArmpcSimulate, ThesisExampleWritesTheTrace) {
   const auto csv = scratch_dir() / "thesis.csv";
-  const ProcessResult r = run_armpc("simulate '" + source_dir() + "/deploy/examples/thesis-siso.yaml' --csv '" + csv.string() + "'");
+  const ProcessResult r =
+      run_armpc("simulate '" + source_dir() + "/deploy/examples/thesis-siso.yaml' --csv '" + csv.string() + "'");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("Setpoint steps"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("Cost J (6.35)"), std::string::npos) << r.output;
@@ -926,7 +967,8 @@ TEST(ArmpcSimulate, ThesisExampleWritesTheTrace) {
 // limit can be met), resting on it while the setpoint 1.5 lies above.
 TEST(ArmpcSimulate, PreviewExampleMovesAheadAndKeepsTheOutputLimit) {
   const auto csv = scratch_dir() / "preview.csv";
-  const ProcessResult r = run_armpc("simulate '" + source_dir() + "/deploy/examples/thesis-siso-preview.yaml' --csv '" + csv.string() + "'");
+  const ProcessResult r = run_armpc("simulate '" + source_dir() + "/deploy/examples/thesis-siso-preview.yaml' --csv '" +
+                                    csv.string() + "'");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   auto trace = armpc::testing::read_csv_columns(csv.string(), {"y1", "u1"});
   const std::vector<double> y = trace["y1"], u = trace["u1"];
@@ -946,7 +988,8 @@ TEST(ArmpcSimulate, BrokenConfigExitsTwoNamingTheKey) {
   const ProcessResult r = run_armpc("simulate '" + file.string() + "' --quiet");
   EXPECT_EQ(r.exit_code, 2) << r.output;
   EXPECT_NE(r.output.find("broken.yaml:"), std::string::npos) << r.output;
-  EXPECT_NE(r.output.find("controllers[0].control_horizon: expected an integer in [1, 50], got \"one\""), std::string::npos)
+  EXPECT_NE(r.output.find("controllers[0].control_horizon: expected an integer in [1, 50], got \"one\""),
+            std::string::npos)
       << r.output;
   const ProcessResult usage = run_armpc("simulate");
   EXPECT_EQ(usage.exit_code, 2) << usage.output;
@@ -968,9 +1011,11 @@ TEST(ConfigReadme, ExamplesInTheConfigurationReferenceParse) {
     blocks.push_back(section.substr(from, section.find("```", from) - from));
   }
   ASSERT_EQ(blocks.size(), 2u);
-  const SimulationConfig sim = parse_simulation(ConfigNode::load_string(blocks[0], "docs/configuration.md simulation example"));
+  const SimulationConfig sim =
+      parse_simulation(ConfigNode::load_string(blocks[0], "docs/configuration.md simulation example"));
   EXPECT_EQ(sim.scenario.samples, 200);
-  const ModelFile model = parse_model_file(ConfigNode::load_string(blocks[1], "docs/configuration.md model-file example"));
+  const ModelFile model =
+      parse_model_file(ConfigNode::load_string(blocks[1], "docs/configuration.md model-file example"));
   EXPECT_EQ(model.model.mu(), 2);
   EXPECT_EQ(model.model.ar_blocks[0](0, 0), -0.8);
   EXPECT_EQ(model.metadata.output_names, std::vector<std::string>{"temperature"});
@@ -989,7 +1034,8 @@ double number_after(const std::string& text, const std::string& label) {
 
 TEST(ArmpcSimulate, PrintedCostIsTheThesisSumOverTheTrace) {
   const auto csv = scratch_dir() / "thesis.csv";
-  const ProcessResult r = run_armpc("simulate '" + source_dir() + "/deploy/examples/thesis-siso.yaml' --csv '" + csv.string() + "'");
+  const ProcessResult r =
+      run_armpc("simulate '" + source_dir() + "/deploy/examples/thesis-siso.yaml' --csv '" + csv.string() + "'");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   // (6.35) from the trace: sum over i = 1 .. N-1 of (y_sp(i) - y(i))^2, y_sp(i) = r(i-1), lambda = 0.
   const auto trace = armpc::testing::read_csv_columns(csv.string(), {"r1", "y1"});
@@ -1013,10 +1059,11 @@ TEST(ArmpcSimulate, PrintedCostIsTheThesisSumOverTheTrace) {
 // half the feedback-only J.
 TEST(ArmpcSimulate, MeasuredDisturbanceReportsJWithAndWithoutFeedForward) {
   const auto csv = scratch_dir() / "ff.csv";
-  const ProcessResult r =
-      run_armpc("simulate '" + source_dir() + "/deploy/examples/thesis-siso-feed-forward.yaml' --csv '" + csv.string() + "'");
+  const ProcessResult r = run_armpc("simulate '" + source_dir() +
+                                    "/deploy/examples/thesis-siso-feed-forward.yaml' --csv '" + csv.string() + "'");
   ASSERT_EQ(r.exit_code, 0) << r.output;
-  const double j_ff = number_after(r.output, "with feed-forward"), j_noff = number_after(r.output, "without (feedback only)");
+  const double j_ff = number_after(r.output, "with feed-forward"),
+               j_noff = number_after(r.output, "without (feedback only)");
   ASSERT_GT(j_ff, 0.0) << r.output;
   EXPECT_LT(j_ff, 0.5 * j_noff) << r.output;
   const auto trace = armpc::testing::read_csv_columns(csv.string(), {"r1", "y1", "d1"});
@@ -1034,11 +1081,13 @@ TEST(ArmpcSimulate, MeasuredDisturbanceReportsJWithAndWithoutFeedForward) {
 // measured_disturbances in a simulation file goes with a model that has disturbance blocks, and
 // each mistake names its key and line.
 TEST(ConfigSimulation, MeasuredDisturbancesNeedTheModelsBlocksAndASignal) {
-  const std::string base = "sample_time: 1\nsamples: 50\nplant:\n  transfer_function: {num_s: [1], den_s: [15, 23, 9, 1]}\n"
-                           "model:\n  transfer_function: same_as_plant\n  mu: 6\n  n: auto\n"
-                           "  disturbance_transfer_function: {num_s: [0.8], den_s: [8, 6, 1]}\n"
-                           "controllers: [{prediction_horizon: 10, control_horizon: 2, move_weight: 1}]\n";
-  const std::string signal = "measured_disturbances:\n  schedule: [{shape: step, disturbance: 1, start: 10, amplitude: 1}]\n";
+  const std::string base =
+      "sample_time: 1\nsamples: 50\nplant:\n  transfer_function: {num_s: [1], den_s: [15, 23, 9, 1]}\n"
+      "model:\n  transfer_function: same_as_plant\n  mu: 6\n  n: auto\n"
+      "  disturbance_transfer_function: {num_s: [0.8], den_s: [8, 6, 1]}\n"
+      "controllers: [{prediction_horizon: 10, control_horizon: 2, move_weight: 1}]\n";
+  const std::string signal =
+      "measured_disturbances:\n  schedule: [{shape: step, disturbance: 1, start: 10, amplitude: 1}]\n";
   const SimulationConfig ok = parse_simulation(ConfigNode::load_string(base + signal, "sim.yaml"));
   EXPECT_EQ(ok.scenario.measured_disturbance(9)(0), 0.0);
   EXPECT_EQ(ok.scenario.measured_disturbance(10)(0), 1.0);
@@ -1049,7 +1098,8 @@ TEST(ConfigSimulation, MeasuredDisturbancesNeedTheModelsBlocksAndASignal) {
   const auto index = simulation_error(base + replace(signal, "disturbance: 1", "disturbance: 2"));
   EXPECT_EQ(index.key_path(), "measured_disturbances.schedule[0].disturbance");
   EXPECT_EQ(index.line(), 12);
-  const auto none = simulation_error(replace(base, "  disturbance_transfer_function: {num_s: [0.8], den_s: [8, 6, 1]}\n", "") + signal);
+  const auto none = simulation_error(
+      replace(base, "  disturbance_transfer_function: {num_s: [0.8], den_s: [8, 6, 1]}\n", "") + signal);
   EXPECT_EQ(none.key_path(), "measured_disturbances");
   const auto no_signal = simulation_error(base + "measured_disturbances: {}\n");
   EXPECT_EQ(no_signal.key_path(), "measured_disturbances");
@@ -1078,15 +1128,16 @@ setpoint:
 }  // namespace
 
 TEST(ConfigController, SteadyStateWeightOnAnIntegratingOutputNamesTheKey) {
-  const ConfigError e =
-      simulation_error(replace(kIntegrating, "    move_weight: 0.1\n", "    move_weight: 0.1\n    steady_state_weight: 1\n"));
+  const ConfigError e = simulation_error(
+      replace(kIntegrating, "    move_weight: 0.1\n", "    move_weight: 0.1\n    steady_state_weight: 1\n"));
   EXPECT_EQ(e.key_path(), "controllers[0].steady_state_weight") << e.what();
   EXPECT_EQ(e.line(), 14);
   EXPECT_NE(e.message().find("the model integrates"), std::string::npos) << e.what();
   // The same on a service loop.
-  const std::string loop = "loops:\n  - loop_id: tank\n    sample_time: 1\n    model:\n"
-                           "      transfer_function: {num_s: [0.1], den_s: [5, 1, 0]}\n      mu: 4\n      n: auto\n"
-                           "    controllers:\n      - {id: c, prediction_horizon: 10, control_horizon: 2, steady_state_weight: 0.5}\n";
+  const std::string loop =
+      "loops:\n  - loop_id: tank\n    sample_time: 1\n    model:\n"
+      "      transfer_function: {num_s: [0.1], den_s: [5, 1, 0]}\n      mu: 4\n      n: auto\n"
+      "    controllers:\n      - {id: c, prediction_horizon: 10, control_horizon: 2, steady_state_weight: 0.5}\n";
   const ConfigError l = loops_error(loop);
   EXPECT_EQ(l.key_path(), "loops[0].controllers[0].steady_state_weight") << l.what();
   EXPECT_EQ(l.line(), 9);
@@ -1127,7 +1178,8 @@ TEST(ConfigLoops, TrendAndPerformanceDefaultAndAreChecked) {
   EXPECT_EQ(set[0].performance.assessment.mismatch_ratio, 2.0);
   EXPECT_EQ(set[0].performance.noise.disturbance_variance, 0.01);
   EXPECT_EQ(set[0].performance.noise.measurement_variance, 0.001);
-  const auto quarter = parse_loops(ConfigNode::load_string(kLoops + "    performance: {window: 800}\n", "loops.yaml")["loops"]);
+  const auto quarter =
+      parse_loops(ConfigNode::load_string(kLoops + "    performance: {window: 800}\n", "loops.yaml")["loops"]);
   EXPECT_EQ(quarter[0].performance.every_intervals(), 200u);
   EXPECT_EQ(loops_error(kLoops + "    trend: {decimation: -1}\n").key_path(), "loops[0].trend.decimation");
   EXPECT_EQ(loops_error(kLoops + "    trend: {every: 2}\n").key_path(), "loops[0].trend.every");
@@ -1136,6 +1188,7 @@ TEST(ConfigLoops, TrendAndPerformanceDefaultAndAreChecked) {
   EXPECT_EQ(short_window.key_path(), "loops[0].performance.window");
   EXPECT_NE(short_window.message().find("at least 800"), std::string::npos) << short_window.what();
   EXPECT_EQ(loops_error(kLoops + "    performance: {window: 200000}\n").key_path(), "loops[0].performance.window");
-  EXPECT_EQ(loops_error(kLoops + "    performance: {mismatch_ratio: 1}\n").key_path(), "loops[0].performance.mismatch_ratio");
+  EXPECT_EQ(loops_error(kLoops + "    performance: {mismatch_ratio: 1}\n").key_path(),
+            "loops[0].performance.mismatch_ratio");
   EXPECT_EQ(loops_error(kLoops + "    performance: {windows: 800}\n").key_path(), "loops[0].performance.windows");
 }

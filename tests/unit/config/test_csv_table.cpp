@@ -41,8 +41,9 @@ TEST(CsvTable, TextColumnsAreIgnoredUnlessSelected) {
 }
 
 TEST(CsvTable, QuotedNamesCommentsAndBlankLines) {
-  const CsvTable t = parse("# logged by the historian\n\n\"flow, kg/s\",\"say \"\"hi\"\"\", plain \n"
-                           "# a comment between rows\n 1 , \"2\" ,x\n\n3,4,y\n");
+  const CsvTable t = parse(
+      "# logged by the historian\n\n\"flow, kg/s\",\"say \"\"hi\"\"\", plain \n"
+      "# a comment between rows\n 1 , \"2\" ,x\n\n3,4,y\n");
   ASSERT_EQ(t.names.size(), 3u);
   EXPECT_EQ(t.names[0], "flow, kg/s");
   EXPECT_EQ(t.names[1], "say \"hi\"");

@@ -60,16 +60,20 @@ TEST(ModelFileRealization, BadEntriesNameTheLineAndKey) {
   const std::string head = kHead;
   EXPECT_EQ(error_of(head + "noise_model:\n  - [1, -1.5]\n"),
             "m.yaml:8: noise_model[0]: C_1 has a root on or outside the unit circle (1/C would be unstable)");
-  EXPECT_EQ(error_of(head + "noise_model:\n  - [2, 0.5]\n"), "m.yaml:8: noise_model[0]: C_1 must start with 1 (monic, thesis 7.1)");
-  EXPECT_NE(error_of(head + "noise_model: [[1, 0.5], [1, 0.2]]\n").find("one polynomial [1, c_1 .. c_nc] per output (ny = 1)"),
+  EXPECT_EQ(error_of(head + "noise_model:\n  - [2, 0.5]\n"),
+            "m.yaml:8: noise_model[0]: C_1 must start with 1 (monic, thesis 7.1)");
+  EXPECT_NE(error_of(head + "noise_model: [[1, 0.5], [1, 0.2]]\n")
+                .find("one polynomial [1, c_1 .. c_nc] per output (ny = 1)"),
             std::string::npos);
-  EXPECT_NE(error_of(head + "realization: {order: 2, a: [[0.5]], b: [[1]], c: [[1]], d: [[0]]}\n").find("realization.a"),
-            std::string::npos);
-  EXPECT_NE(error_of(head + "realization: {order: 1, a: [[0.5]], b: [[1]], c: [[1]], d: [[0.1]]}\n")
-                .find("d must be zero"),
-            std::string::npos);
-  EXPECT_NE(error_of(head + "realization: {order: 1, a: [[.nan]], b: [[1]], c: [[1]], d: [[0]]}\n").find("realization.a"),
-            std::string::npos);
+  EXPECT_NE(
+      error_of(head + "realization: {order: 2, a: [[0.5]], b: [[1]], c: [[1]], d: [[0]]}\n").find("realization.a"),
+      std::string::npos);
+  EXPECT_NE(
+      error_of(head + "realization: {order: 1, a: [[0.5]], b: [[1]], c: [[1]], d: [[0.1]]}\n").find("d must be zero"),
+      std::string::npos);
+  EXPECT_NE(
+      error_of(head + "realization: {order: 1, a: [[.nan]], b: [[1]], c: [[1]], d: [[0]]}\n").find("realization.a"),
+      std::string::npos);
 }
 
 // plant: {model_file} runs the realization as the plant; use: realization makes the model its
@@ -77,13 +81,15 @@ TEST(ModelFileRealization, BadEntriesNameTheLineAndKey) {
 TEST(ModelFileRealization, SimulationTakesTheRealizationAsPlantAndModel) {
   ModelMetadata md;
   md.sample_time = 1.0;
-  Realization r{Matrix::Constant(1, 1, 0.8), Matrix::Constant(1, 1, 1.0), Matrix::Constant(1, 1, 0.5), Matrix::Zero(1, 1)};
+  Realization r{Matrix::Constant(1, 1, 0.8), Matrix::Constant(1, 1, 1.0), Matrix::Constant(1, 1, 0.5),
+                Matrix::Zero(1, 1)};
   md.realization = r;
   const std::string dir = ::testing::TempDir();
   write_model_file(dir + "/real.yaml", first_order(), md);
-  const std::string sim = "sample_time: 1\nsamples: 20\nplant: {model_file: real.yaml}\n"
-                          "model: {model_file: real.yaml, use: realization, mu: 3, n: auto}\n"
-                          "controllers: [{id: c, prediction_horizon: 5, control_horizon: 1}]\n";
+  const std::string sim =
+      "sample_time: 1\nsamples: 20\nplant: {model_file: real.yaml}\n"
+      "model: {model_file: real.yaml, use: realization, mu: 3, n: auto}\n"
+      "controllers: [{id: c, prediction_horizon: 5, control_horizon: 1}]\n";
   const std::string path = dir + "/sim.yaml";
   std::ofstream(path) << sim;
   const SimulationConfig sc = load_simulation(path);
@@ -101,6 +107,7 @@ TEST(ModelFileRealization, SimulationTakesTheRealizationAsPlantAndModel) {
     load_simulation(path);
     ADD_FAILURE() << "accepted ar with use: realization";
   } catch (const ConfigError& e) {
-    EXPECT_NE(std::string(e.what()).find("model.ar: use: realization takes mu and n only"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("model.ar: use: realization takes mu and n only"), std::string::npos)
+        << e.what();
   }
 }

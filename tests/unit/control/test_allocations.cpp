@@ -34,10 +34,17 @@ TEST(Allocations, LoopStepAllocatesNothing) {
   TransferMatrix p3{2, 3, {}};
   p3.channels = {p2.channel(0, 0), p2.channel(0, 1), c2d_zero_order_hold({3.8}, {14.9, 1.0}, 1.0, 2),
                  p2.channel(1, 0), p2.channel(1, 1), c2d_zero_order_hold({4.9}, {13.2, 1.0}, 1.0, 1)};
-  LoopDesign featured_design{split_measured_disturbances(armarkov_from_transfer_matrix(p3, 26, minimum_residual_order(p3)), 2),
-                             {a, b}, {}, {}};
-  featured_design.limits = {Vector::Constant(2, -0.2), Vector::Constant(2, 0.2), Vector::Constant(2, -1.0),
-                            Vector::Constant(2, 1.0), {}, {}};  // no soft rows in the input limits
+  LoopDesign featured_design{
+      split_measured_disturbances(armarkov_from_transfer_matrix(p3, 26, minimum_residual_order(p3)), 2),
+      {a, b},
+      {},
+      {}};
+  featured_design.limits = {Vector::Constant(2, -0.2),
+                            Vector::Constant(2, 0.2),
+                            Vector::Constant(2, -1.0),
+                            Vector::Constant(2, 1.0),
+                            {},
+                            {}};  // no soft rows in the input limits
   featured_design.output_limits = OutputLimits::none(2);
   featured_design.output_limits.y_max.setConstant(50.0);  // loose: the soft rows are in the problem, inactive
   featured_design.output_limits.y_min.setConstant(-50.0);

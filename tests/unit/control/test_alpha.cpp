@@ -69,8 +69,8 @@ TEST(Alpha, CertificateMatchesHandComputedNormsOnSmallCase) {
     const double a = c.alpha_grid[i];
     const Matrix m = (1 - a) * a0 + a * a1;
     const double tr = m.trace(), dt = m.determinant(), disc = tr * tr / 4 - dt;
-    const double rho = disc >= 0 ? std::max(std::abs(tr / 2 + std::sqrt(disc)), std::abs(tr / 2 - std::sqrt(disc)))
-                                 : std::sqrt(dt);
+    const double rho =
+        disc >= 0 ? std::max(std::abs(tr / 2 + std::sqrt(disc)), std::abs(tr / 2 - std::sqrt(disc))) : std::sqrt(dt);
     EXPECT_NEAR(c.radius_grid[i], rho, 1e-12);
   }
   // A pair whose plain norms all exceed 1 though both are stable: the weighted norm decides.
@@ -99,7 +99,8 @@ TEST(Alpha, ThreeControllerSurfaceBlendsTowardTheFailSafe) {
   const ArmarkovModel model = armarkov_from_transfer_matrix(thesis_plant(), 10, 3);
   const auto c1 = tuning("C1", 1, 0.0, 0.0), c3 = tuning("C3", 2, 0.0, 0.0), c2 = tuning("C2-failsafe", 1, 1.0, 1.0);
   LoopController surface(LoopDesign{model, {c1, c3, c2}, {}, {}});
-  LoopController a(LoopDesign{model, {c1}, {}, {}}), b(LoopDesign{model, {c3}, {}, {}}), f(LoopDesign{model, {c2}, {}, {}});
+  LoopController a(LoopDesign{model, {c1}, {}, {}}), b(LoopDesign{model, {c3}, {}, {}}),
+      f(LoopDesign{model, {c2}, {}, {}});
   const Vector y = Vector::Constant(1, 0.2), u = Vector::Zero(1), r = Vector::Constant(1, 1.0);
   const double alpha1 = 0.5, w = 0.25;
   const double expect = (1 - w) * ((1 - alpha1) * a.step(y, u, r, 0).du(0) + alpha1 * b.step(y, u, r, 0).du(0)) +

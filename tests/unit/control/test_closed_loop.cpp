@@ -75,7 +75,8 @@ TEST(ThesisExample, ConstrainedLimitsHoldAndReachableSetpointsAreReached) {
   c1.id = "aggressive";
   c1.control_horizon = 3;
   s.loop.controllers = {c0, c1};
-  s.loop.limits = {Vector::Constant(1, -0.2), Vector::Constant(1, 0.2), Vector::Constant(1, 0.0), Vector::Constant(1, 1.5), {}, {}};
+  s.loop.limits = {
+      Vector::Constant(1, -0.2), Vector::Constant(1, 0.2), Vector::Constant(1, 0.0), Vector::Constant(1, 1.5), {}, {}};
   s.samples = 300;
   s.setpoint.points = {{10, Vector::Constant(1, 1.0)}, {80, Vector::Constant(1, 2.0)}, {160, Vector::Constant(1, 0.5)}};
   s.alpha.points = {{0, 0.0}, {40, 0.6}, {200, 1.0}};

@@ -31,8 +31,8 @@ Poly mul(const Poly& a, const Poly& b) {
 struct NoisyPlant {
   sim::TransferFunctionPlant plant;
   explicit NoisyPlant(unsigned seed)
-      : plant(thesis_plant(), {{sim::DisturbanceShape::step, 0, 40, 0.3, 1}},
-              {{0, 1e-3, {1.0, -0.5}, {1.0, -0.9}}}, seed) {
+      : plant(thesis_plant(), {{sim::DisturbanceShape::step, 0, 40, 0.3, 1}}, {{0, 1e-3, {1.0, -0.5}, {1.0, -0.9}}},
+              seed) {
     plant.reset(Vector::Zero(1));
   }
 };
@@ -53,7 +53,8 @@ TEST(Equivalence, MuOneEqualsDiophantineGpc) {
 
   // Independent GPC: A y = B u + e / Delta, A~ = A Delta, 1 = E_j A~ + z^-j F_j, G_j = E_j B'.
   const Poly a = {1.0, model.ar_blocks[0](0, 0), model.ar_blocks[1](0, 0), model.ar_blocks[2](0, 0)};
-  const Poly bp = {model.input_blocks[0](0, 0), model.input_blocks[1](0, 0), model.input_blocks[2](0, 0)};  // B = z^-1 B'
+  const Poly bp = {model.input_blocks[0](0, 0), model.input_blocks[1](0, 0),
+                   model.input_blocks[2](0, 0)};  // B = z^-1 B'
   const Poly at = mul(a, {1.0, -1.0});
   std::vector<Poly> e(n2 + 1), f(n2 + 1), g(n2 + 1);
   for (int j = 1; j <= n2; ++j) {

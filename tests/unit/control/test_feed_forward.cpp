@@ -24,11 +24,13 @@ struct Plant {
 };
 Plant two_by_two() {
   Plant p;
-  p.inputs.channels = {c2d_zero_order_hold({12.8}, {16.7, 1.0}, 1.0, 1), c2d_zero_order_hold({-18.9}, {16.7, 1.0}, 1.0, 3),
-                       c2d_zero_order_hold({6.6}, {14.4, 1.0}, 1.0, 7), c2d_zero_order_hold({-19.4}, {14.4, 1.0}, 1.0, 3)};
+  p.inputs.channels = {
+      c2d_zero_order_hold({12.8}, {16.7, 1.0}, 1.0, 1), c2d_zero_order_hold({-18.9}, {16.7, 1.0}, 1.0, 3),
+      c2d_zero_order_hold({6.6}, {14.4, 1.0}, 1.0, 7), c2d_zero_order_hold({-19.4}, {14.4, 1.0}, 1.0, 3)};
   DiscreteTransferFunction within{{0.5, 0.2}, {1.0, -0.6}, 0};
   p.disturbances.channels = {c2d_zero_order_hold({3.8}, {16.7, 1.0}, 1.0, 2), within,
-                             c2d_zero_order_hold({4.9}, {14.4, 1.0}, 1.0, 1), c2d_zero_order_hold({1.0}, {20.0, 9.0, 1.0}, 1.0)};
+                             c2d_zero_order_hold({4.9}, {14.4, 1.0}, 1.0, 1),
+                             c2d_zero_order_hold({1.0}, {20.0, 9.0, 1.0}, 1.0)};
   return p;
 }
 
@@ -40,7 +42,8 @@ ArmarkovModel model_of(const Plant& p, int mu) {
     for (int j = 0; j < p.inputs.nu; ++j) joint.channels.push_back(p.inputs.channel(i, j));
     for (int j = 0; j < p.disturbances.nu; ++j) joint.channels.push_back(p.disturbances.channel(i, j));
   }
-  return split_measured_disturbances(armarkov_from_transfer_matrix(joint, mu, minimum_residual_order(joint)), p.inputs.nu);
+  return split_measured_disturbances(armarkov_from_transfer_matrix(joint, mu, minimum_residual_order(joint)),
+                                     p.inputs.nu);
 }
 
 double scale_of(const Vector& v) { return 1.0 + v.cwiseAbs().maxCoeff(); }
@@ -67,7 +70,8 @@ TEST(FeedForward, SplitModelReproducesThePlantDrivenByUAndD) {
   std::mt19937 rng(3);
   std::normal_distribution<double> g(0.0, 1.0);
   const int T = 120;
-  const Matrix u = Matrix::NullaryExpr(2, T, [&] { return g(rng); }), d = Matrix::NullaryExpr(2, T, [&] { return g(rng); });
+  const Matrix u = Matrix::NullaryExpr(2, T, [&] { return g(rng); }),
+               d = Matrix::NullaryExpr(2, T, [&] { return g(rng); });
   sim::TransferFunctionPlant plant(p.inputs);
   plant.set_disturbance_paths(p.disturbances);
   plant.reset(Vector::Zero(2));
@@ -186,8 +190,8 @@ TEST(FeedForward, StepMapEqualsTheExplicitPathWithMeasuredDisturbances) {
   for (const auto& t : {a, b}) {
     ControllerDesign d(loop.design().model, t);
     const Eigen::Index n = d.n2() * d.ny();
-    ref.push_back({d, LoopHistory(loop.design().model, 0), FreeResponsePredictor(loop.design().model, t), Vector::Zero(n),
-                   Vector::Zero(2), Vector::Zero(n), Vector::Zero(2), Vector::Zero(d.moves_size())});
+    ref.push_back({d, LoopHistory(loop.design().model, 0), FreeResponsePredictor(loop.design().model, t),
+                   Vector::Zero(n), Vector::Zero(2), Vector::Zero(n), Vector::Zero(2), Vector::Zero(d.moves_size())});
   }
   std::mt19937 rng(5);
   std::normal_distribution<double> g(0.0, 1.0);
@@ -249,7 +253,8 @@ TEST(FeedForward, CostWithFeedForwardIsBelowCostWithout) {
   s.plant = {1, 1, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0)}};
   Plant p;
   p.inputs = s.plant;
-  p.disturbances = {1, 1, {c2d_zero_order_hold({0.8}, {8.0, 6.0, 1.0}, 1.0)}};  // d reaches y through 0.8/((2s+1)(4s+1))
+  p.disturbances = {
+      1, 1, {c2d_zero_order_hold({0.8}, {8.0, 6.0, 1.0}, 1.0)}};  // d reaches y through 0.8/((2s+1)(4s+1))
   s.loop.model = model_of(p, 10);
   s.disturbance_paths = p.disturbances;
   ControllerTuning t;
@@ -257,7 +262,8 @@ TEST(FeedForward, CostWithFeedForwardIsBelowCostWithout) {
   t.control_horizon = 3;
   t.move_weight = Vector::Constant(1, 0.1);
   s.loop.controllers = {t};
-  s.loop.limits = {Vector::Constant(1, -0.5), Vector::Constant(1, 0.5), Vector::Constant(1, -5.0), Vector::Constant(1, 5.0), {}, {}};
+  s.loop.limits = {
+      Vector::Constant(1, -0.5), Vector::Constant(1, 0.5), Vector::Constant(1, -5.0), Vector::Constant(1, 5.0), {}, {}};
   s.samples = 150;
   s.setpoint.points = {{0, Vector::Constant(1, 0.0)}};
   s.measured_disturbances = {{sim::DisturbanceShape::step, 0, 40, 1.0, 1}};

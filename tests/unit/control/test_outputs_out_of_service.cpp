@@ -49,8 +49,10 @@ ControllerTuning tuning(int n2, int m, double lambda, double gamma_inf) {
 
 LoopDesign design(double gamma_inf, bool rate_limited) {
   const TransferMatrix p = wood_berry();
-  LoopDesign d{armarkov_from_transfer_matrix(p, 26, minimum_residual_order(p)), {tuning(20, 3, 0.5, gamma_inf)},
-               MoveLimits::unlimited(2), {}};
+  LoopDesign d{armarkov_from_transfer_matrix(p, 26, minimum_residual_order(p)),
+               {tuning(20, 3, 0.5, gamma_inf)},
+               MoveLimits::unlimited(2),
+               {}};
   if (rate_limited) {
     d.limits.du_min.setConstant(-0.02);
     d.limits.du_max.setConstant(0.02);
@@ -84,8 +86,10 @@ TEST(OutputsOutOfService, ReducedMoveIsTheDirectSolveWithTheRowsDeleted) {
   const double e1 = r(0) - y0(0);
   const Vector expected = h.ldlt().solve(q1 * g1.transpose() * Vector::Constant(n2, e1) + gamma * x1.transpose() * e1);
   EXPECT_LT((du_reduced - expected).cwiseAbs().maxCoeff(), 1e-7 * expected.cwiseAbs().maxCoeff())
-      << du_reduced.transpose() << "\nvs\n" << expected.transpose();
-  EXPECT_GT((du_full - du_reduced).cwiseAbs().maxCoeff(), 1e-3) << "output 2's error must have weighed in the full design";
+      << du_reduced.transpose() << "\nvs\n"
+      << expected.transpose();
+  EXPECT_GT((du_full - du_reduced).cwiseAbs().maxCoeff(), 1e-3)
+      << "output 2's error must have weighed in the full design";
 }
 
 // Rate limited (a move problem per interval): the reduced design switched in between two

@@ -78,7 +78,8 @@ qp_test::DenseProblem move_problem(const Matrix& g, double lambda, const Vector&
 }
 
 // The output limits as hard rows lo <= f + G dU <= hi.
-qp_test::DenseProblem with_hard_outputs(qp_test::DenseProblem d, const Matrix& g, const Vector& f, double lo, double hi) {
+qp_test::DenseProblem with_hard_outputs(qp_test::DenseProblem d, const Matrix& g, const Vector& f, double lo,
+                                        double hi) {
   const Eigen::Index mh = d.C.rows(), n2 = g.rows();
   d.C.conservativeResize(mh + n2, Eigen::NoChange);
   d.lo.conservativeResize(mh + n2);
@@ -187,7 +188,8 @@ TEST(Preview, UnconstrainedMoveIsTheLeastSquaresMoveOnTheTrajectory) {
                               .ldlt()
                               .solve(g.transpose() * (traj - Vector::Constant(n2, y0)));
   EXPECT_LT((mv.controller_moves[0] - expected).cwiseAbs().maxCoeff(), 1e-9)
-      << mv.controller_moves[0].transpose() << "\nvs\n" << expected.transpose();
+      << mv.controller_moves[0].transpose() << "\nvs\n"
+      << expected.transpose();
   // And the preview is used: the same loop without it sees only traj(0) = y0 and does not move.
   LoopController flat(siso_design(n2, m, lambda));
   flat.reset(Vector::Constant(1, y0), Vector::Constant(1, u0));
@@ -216,7 +218,8 @@ TEST(OutputLimitsSoft, FeasibleLimitsHoldAsHardRows) {
   const qp_test::Reference ref = qp_test::Enumerator(with_hard_outputs(plain, g, f, -qp_test::kInf, y_max)).solve();
   ASSERT_TRUE(ref.found);
   EXPECT_LT((mv.controller_moves[0] - ref.x).cwiseAbs().maxCoeff(), 1e-7)
-      << mv.controller_moves[0].transpose() << "\nvs\n" << ref.x.transpose();
+      << mv.controller_moves[0].transpose() << "\nvs\n"
+      << ref.x.transpose();
   EXPECT_LE((g * mv.controller_moves[0]).maxCoeff(), y_max + 1e-8);
 
   sim::TransferFunctionPlant plant(thesis_plant());
@@ -253,11 +256,13 @@ TEST(OutputLimitsSoft, InfeasibleLimitIsViolatedByTheLeastWeightedAmount) {
   const Vector r = Vector::Ones(n2), f = Vector::Zero(n2);
   loop.reset(Vector::Zero(1), Vector::Zero(1));
   const LoopMove& mv = loop.step(Vector::Zero(1), Vector::Zero(1), Vector::Ones(1), 0.0);
-  const qp_test::DenseProblem pen = with_penalised_outputs(move_problem(g, lambda, r, f, du_max), g, f, d.output_limits, d.solver);
+  const qp_test::DenseProblem pen =
+      with_penalised_outputs(move_problem(g, lambda, r, f, du_max), g, f, d.output_limits, d.solver);
   const qp_test::Reference ref = qp_test::Enumerator(pen).solve();
   ASSERT_TRUE(ref.found);
   EXPECT_LT((mv.controller_moves[0] - ref.x.head(m)).cwiseAbs().maxCoeff(), 1e-7)
-      << mv.controller_moves[0].transpose() << "\nvs\n" << ref.x.head(m).transpose();
+      << mv.controller_moves[0].transpose() << "\nvs\n"
+      << ref.x.head(m).transpose();
   EXPECT_GT(ref.x.tail(n2).maxCoeff(), 0.1) << "the limit cannot be met";
   EXPECT_NEAR(mv.controller_moves[0](0), du_max, 1e-9) << "pushed to the rate limit, never past it";
   EXPECT_LE(mv.controller_moves[0].cwiseAbs().maxCoeff(), du_max + 1e-12);
@@ -283,8 +288,8 @@ TEST(OutputLimitsSoft, RandomStatesSatisfyThePenaltyProblemsKkt) {
     loop.reset(Vector::Constant(1, y0), Vector::Constant(1, u0));
     const LoopMove& mv = loop.step(Vector::Constant(1, y0), Vector::Constant(1, u0), Vector::Constant(1, r0), 0.0);
     const Vector f = Vector::Constant(n2, y0), dU = mv.controller_moves[0];
-    const qp_test::DenseProblem pen =
-        with_penalised_outputs(move_problem(g, lambda, Vector::Constant(n2, r0), f, du_max), g, f, d.output_limits, d.solver);
+    const qp_test::DenseProblem pen = with_penalised_outputs(
+        move_problem(g, lambda, Vector::Constant(n2, r0), f, du_max), g, f, d.output_limits, d.solver);
     Vector x(pen.H.rows());
     const Vector y = f + g * dU;
     x.head(m) = dU;

@@ -40,7 +40,8 @@ struct Explicit {
     history.push(y, u_prev);
     predictor.update(history);
     predictor.predict(history, f, ss);
-    for (int t = 0; t < design.n2(); ++t) e.segment(t * design.ny(), design.ny()) = r - f.segment(t * design.ny(), design.ny());
+    for (int t = 0; t < design.n2(); ++t)
+      e.segment(t * design.ny(), design.ny()) = r - f.segment(t * design.ny(), design.ny());
     einf = r - ss;
     design.unconstrained_moves(e, einf, moves);
     design.linear_term(e, einf, q);
@@ -104,7 +105,7 @@ TEST(StepMap, UnconstrainedMovesEqualTheExplicitPath) {
     worst_prediction = std::max(worst_prediction, (mv.prediction_error - (y - next_prediction)).cwiseAbs().maxCoeff());
     next_prediction = ref[0].f.head(2) + loop.controller(0).dynamic().topLeftCorner(2, 2) * mv.du;
     u = mv.u + 0.05 * Vector::NullaryExpr(2, [&] { return nd(rng); });  // the plant reports what it applied
-    if (k == 150) {  // a re-anchor in the middle
+    if (k == 150) {                                                     // a re-anchor in the middle
       loop.reset(y, u);
       for (auto& e : ref) e.reset(y, u);
       next_prediction = y;

@@ -19,8 +19,10 @@ inline Vector filter(const Polynomial& num, const Polynomial& den, const Vector&
   Vector y = Vector::Zero(x.size());
   for (Eigen::Index k = 0; k < x.size(); ++k) {
     double v = 0.0;
-    for (std::size_t j = 0; j < num.size() && static_cast<Eigen::Index>(j) <= k; ++j) v += num[j] * x(k - static_cast<Eigen::Index>(j));
-    for (std::size_t j = 1; j < den.size() && static_cast<Eigen::Index>(j) <= k; ++j) v -= den[j] * y(k - static_cast<Eigen::Index>(j));
+    for (std::size_t j = 0; j < num.size() && static_cast<Eigen::Index>(j) <= k; ++j)
+      v += num[j] * x(k - static_cast<Eigen::Index>(j));
+    for (std::size_t j = 1; j < den.size() && static_cast<Eigen::Index>(j) <= k; ++j)
+      v -= den[j] * y(k - static_cast<Eigen::Index>(j));
     y(k) = v / den[0];
   }
   return y;

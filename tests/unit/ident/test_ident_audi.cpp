@@ -42,11 +42,11 @@ TEST(IdentAudi, Example31KneeAtOrderTwoAndTable32Parameters) {
   print_table("(3.12), mu = 1, n_max = 4", r);
   ASSERT_EQ(r.losses.size(), 5u);
   const double j1 = r.losses[1].loss, j2 = r.losses[2].loss, j3 = r.losses[3].loss, j4 = r.losses[4].loss;
-  EXPECT_GT(j1 / j2, 5.0);                 // the knee: order 2 removes almost all of the order-1 loss
-  EXPECT_LT((j2 - j4) / j2, 0.01);         // and higher orders add almost nothing
+  EXPECT_GT(j1 / j2, 5.0);          // the knee: order 2 removes almost all of the order-1 loss
+  EXPECT_LT((j2 - j4) / j2, 0.01);  // and higher orders add almost nothing
   EXPECT_GE(j2, j3);
   EXPECT_GE(j3, j4);
-  EXPECT_NEAR(j2, 0.01, 0.0015);           // the noise variance
+  EXPECT_NEAR(j2, 0.01, 0.0015);  // the noise variance
   EXPECT_EQ(r.suggested_order, 2);
   const ArmarkovModel m2 = r.model(2);
   std::printf("[ AUDI (3.12) ] order-2 parameters: b2 %.4f a2 %.4f b1 %.4f a1 %.4f (Table 3.2: 0.5 0.7 1.0 -1.5)\n",

@@ -53,10 +53,12 @@ TEST(IdentDisturbance, ArmaxNoiseCIsFoundAndRemovesTheLsBias) {
   const DisturbanceModelResult r = estimate_disturbance_model(y, u, o);
   LeastSquaresOptions white = o.least_squares;
   const LeastSquaresResult ls = estimate_armarkov(y, u, white);
-  std::printf("[ C (7.2) ] C = 1 + %.4f z^-1 (true 0.7) after %d iterations (converged %d); max plant error %.4f vs white-noise LS %.4f;"
-              " innovation variance %.4f (true 0.09)\n",
-              r.c_polynomials[0][1], r.iterations, r.converged ? 1 : 0, max_plant_error(r.model), max_plant_error(ls.model),
-              r.innovation_variance(0));
+  std::printf(
+      "[ C (7.2) ] C = 1 + %.4f z^-1 (true 0.7) after %d iterations (converged %d); max plant error %.4f vs "
+      "white-noise LS %.4f;"
+      " innovation variance %.4f (true 0.09)\n",
+      r.c_polynomials[0][1], r.iterations, r.converged ? 1 : 0, max_plant_error(r.model), max_plant_error(ls.model),
+      r.innovation_variance(0));
   EXPECT_NEAR(r.c_polynomials[0][1], 0.7, 0.05);
   EXPECT_TRUE(r.converged);
   EXPECT_LT(max_plant_error(r.model), 0.03);
@@ -78,8 +80,8 @@ TEST(IdentDisturbance, TypeIWithObserverPolynomial) {
   o.least_squares.regressor.type_I = true;
   o.c_order = 1;
   const DisturbanceModelResult r = estimate_disturbance_model(y, u, o);
-  std::printf("[ C (7.2), type-I ] C = 1 + %.4f z^-1 (true -0.6), plant error %.4f, %d iterations\n", r.c_polynomials[0][1],
-              max_plant_error(r.model), r.iterations);
+  std::printf("[ C (7.2), type-I ] C = 1 + %.4f z^-1 (true -0.6), plant error %.4f, %d iterations\n",
+              r.c_polynomials[0][1], max_plant_error(r.model), r.iterations);
   EXPECT_NEAR(r.c_polynomials[0][1], -0.6, 0.05);
   EXPECT_LT(max_plant_error(r.model), 0.02);
 }

@@ -20,7 +20,8 @@ TEST(IdentExcitation, MaximalLengthSequencesHaveTheirPeriodBalanceAndAutocorrela
     // maximal only if no shift repeats it.
     for (long shift = 1; shift < std::min<long>(n, 200); ++shift) {
       long r = 0;
-      for (long k = 0; k < n; ++k) r += (2 * s[static_cast<std::size_t>(k)] - 1) * (2 * s[static_cast<std::size_t>((k + shift) % n)] - 1);
+      for (long k = 0; k < n; ++k)
+        r += (2 * s[static_cast<std::size_t>(k)] - 1) * (2 * s[static_cast<std::size_t>((k + shift) % n)] - 1);
       ASSERT_EQ(r, -1) << "degree " << m << ", shift " << shift;
     }
   }

@@ -145,7 +145,7 @@ TEST(IdentFit, LongFreeRunOfAnArmarkovModelWithUnstableCancellingRootsIsExact) {
 TEST(IdentFit, IdentifiedModelCarriesMetadataAndEngineeringUnits) {
   const TransferMatrix tm{1, 1, {thesis_plant_2_38()}};
   const Eigen::Index N = 1000;
-  const Matrix u_eng = 40.0 + 10.0 * prbs(1, N, 201).array();   // valve %
+  const Matrix u_eng = 40.0 + 10.0 * prbs(1, N, 201).array();                // valve %
   const Matrix y_eng = 60.0 + 25.0 * simulate(tm, prbs(1, N, 201)).array();  // deg C
   // The operating point (60 deg C at 40 %) is known: removed as a constant trend.
   Detrended yd, ud;

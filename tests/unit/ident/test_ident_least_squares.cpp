@@ -130,9 +130,10 @@ TEST(IdentLeastSquares, ColoredNoiseArmarkovMarkovParametersBeatArxLongDivision)
     err_arx += e2 / runs;
     if (e1 < e2) ++armarkov_wins;
   }
-  std::printf("[ colored noise, %d runs, N = %ld ] mean |h_j - h_j,true| over j = 0..%d: ARMarkov(mu=%d,n=%d) %.3e,"
-              " ARX(n=%d, long division) %.3e; ARMarkov better in %d of %d runs\n",
-              runs, static_cast<long>(N), mu - 1, mu, n, err_armarkov, n, err_arx, armarkov_wins, runs);
+  std::printf(
+      "[ colored noise, %d runs, N = %ld ] mean |h_j - h_j,true| over j = 0..%d: ARMarkov(mu=%d,n=%d) %.3e,"
+      " ARX(n=%d, long division) %.3e; ARMarkov better in %d of %d runs\n",
+      runs, static_cast<long>(N), mu - 1, mu, n, err_armarkov, n, err_arx, armarkov_wins, runs);
   EXPECT_LT(err_armarkov, err_arx);
 }
 
@@ -167,7 +168,8 @@ TEST(IdentLeastSquares, Thesis2x2PlantFirstTwoMarkovBlocksAtHighSnr) {
   EXPECT_LE((r.model.markov_blocks[2] - h[2]).cwiseAbs().maxCoeff(), 2e-3);
   // And the true blocks lie inside the 95 % bounds (4.44) up to a few standard errors.
   for (int j = 1; j <= 2; ++j)
-    EXPECT_LE(((r.model.markov_blocks[j] - h[j]).cwiseAbs().array() / r.markov_standard_errors[j].array()).maxCoeff(), 5.0);
+    EXPECT_LE(((r.model.markov_blocks[j] - h[j]).cwiseAbs().array() / r.markov_standard_errors[j].array()).maxCoeff(),
+              5.0);
 }
 
 TEST(IdentLeastSquares, StandardErrorsMatchMonteCarloSpreadAndIndependentFormula) {
@@ -208,8 +210,8 @@ TEST(IdentLeastSquares, StandardErrorsMatchMonteCarloSpreadAndIndependentFormula
   double mean = 0.0, var = 0.0;
   for (double v : h1) mean += v / runs;
   for (double v : h1) var += (v - mean) * (v - mean) / (runs - 1);
-  std::printf("[ covariance ] Monte-Carlo sd(h_1) %.4e, mean predicted se %.4e, 95%% coverage %d/%d\n",
-              std::sqrt(var), se_mean, covered, runs);
+  std::printf("[ covariance ] Monte-Carlo sd(h_1) %.4e, mean predicted se %.4e, 95%% coverage %d/%d\n", std::sqrt(var),
+              se_mean, covered, runs);
   EXPECT_NEAR(std::sqrt(var) / se_mean, 1.0, 0.12);
   EXPECT_NEAR(static_cast<double>(covered) / runs, 0.95, 0.035);
 }
@@ -255,8 +257,9 @@ TEST(IdentLeastSquares, TypeIFormHandlesRandomWalkAndDrift) {
       EXPECT_NEAR(diff.residual_covariance(0, 0), 1e-4, 2e-5);
     }
   }
-  std::printf("[ type-I ] mean over %d runs of max |h_j error|, mu = %d, n = 0: differenced (6.4) %.2e, absolute (2.19) %.2e\n",
-              runs, mu, e_diff, e_abs);
+  std::printf(
+      "[ type-I ] mean over %d runs of max |h_j error|, mu = %d, n = 0: differenced (6.4) %.2e, absolute (2.19) %.2e\n",
+      runs, mu, e_diff, e_abs);
   EXPECT_LT(e_diff, 5e-3);
   EXPECT_LT(4.0 * e_diff, e_abs);
 }

@@ -53,8 +53,9 @@ TEST(IdentRls, ForgettingOneFromBatchStartEqualsBatch) {
   const double diff = (rls.weights() - batch.weights).cwiseAbs().maxCoeff();
   const double pdiff = (rls.covariance() - batch.information_inverse).cwiseAbs().maxCoeff() /
                        batch.information_inverse.cwiseAbs().maxCoeff();
-  std::printf("[ RLS ] from batch on %ld samples, %ld updates: max |W_rls - W_batch| = %.2e, rel |P - (Phi'Phi)^-1| = %.2e\n",
-              static_cast<long>(t0), rls.updates(), diff, pdiff);
+  std::printf(
+      "[ RLS ] from batch on %ld samples, %ld updates: max |W_rls - W_batch| = %.2e, rel |P - (Phi'Phi)^-1| = %.2e\n",
+      static_cast<long>(t0), rls.updates(), diff, pdiff);
   EXPECT_LT(diff, 1e-6);
   EXPECT_LT(pdiff, 1e-6);
 }
@@ -92,8 +93,8 @@ TEST(IdentRls, ForgettingFactorTracksAGainChange) {
     tracking.update(all.targets.row(row).transpose(), all.regressors.row(row).transpose());
     averaging.update(all.targets.row(row).transpose(), all.regressors.row(row).transpose());
   }
-  EXPECT_NEAR(tracking.weights()(0, 0), 1.0, 0.02);   // h_1 = 0.5 * 2
-  EXPECT_NEAR(tracking.weights()(0, 1), 0.5, 0.02);   // h_2 = 0.25 * 2
+  EXPECT_NEAR(tracking.weights()(0, 0), 1.0, 0.02);  // h_1 = 0.5 * 2
+  EXPECT_NEAR(tracking.weights()(0, 1), 0.5, 0.02);  // h_2 = 0.25 * 2
   EXPECT_NEAR(averaging.weights()(0, 0), 0.75, 0.03);
 }
 

@@ -108,7 +108,9 @@ TEST(ArmarkovModel, SteadyStateGainTwoWaysAgreeAndEqualTransferFunctionAtOne) {
   for (int trial = 0; trial < 20; ++trial) {
     ArmarkovModel r;
     const int ny = 1 + trial % 3, nu = 1 + (trial / 3) % 3, mu = 1 + trial % 5, n = trial % 4;
-    for (int j = 0; j < mu; ++j) r.markov_blocks.push_back(j == 0 ? Matrix::Zero(ny, nu) : Matrix(Matrix::NullaryExpr(ny, nu, [&] { return nd(rng); })));
+    for (int j = 0; j < mu; ++j)
+      r.markov_blocks.push_back(j == 0 ? Matrix::Zero(ny, nu)
+                                       : Matrix(Matrix::NullaryExpr(ny, nu, [&] { return nd(rng); })));
     for (int j = 0; j < n; ++j) {
       r.ar_blocks.push_back(Matrix::NullaryExpr(ny, ny, [&] { return 0.15 * nd(rng); }));
       r.input_blocks.push_back(Matrix::NullaryExpr(ny, nu, [&] { return nd(rng); }));

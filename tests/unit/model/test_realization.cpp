@@ -45,7 +45,8 @@ TEST(Realization, LargestRootModulusOfKnownRoots) {
 // The transfer matrix's impulse response (its own recursion over the common denominator) is
 // the realization's C A^(k-1) B far beyond the n + 1 terms used to build it.
 TEST(Realization, TransferMatrixHasTheRealizationsMarkovBlocks) {
-  for (const auto& [order, ny, nu] : {std::tuple{1, 1, 1}, std::tuple{5, 1, 1}, std::tuple{7, 2, 2}, std::tuple{4, 3, 2}}) {
+  for (const auto& [order, ny, nu] :
+       {std::tuple{1, 1, 1}, std::tuple{5, 1, 1}, std::tuple{7, 2, 2}, std::tuple{4, 3, 2}}) {
     const Realization r = random_realization(order, ny, nu, 11u + static_cast<unsigned>(order));
     const TransferMatrix tm = transfer_matrix(r);
     ASSERT_FALSE(tm.validate()) << *tm.validate();

@@ -30,8 +30,8 @@ using armpc::test::random_spd;
 
 // Rows: rate(j,i) then absolute(j,i) for j = 0..M-1 (block 0's absolute row kept as its own
 // row: the reference does not merge anything).
-inline DenseProblem hard_problem(const Eigen::MatrixXd& P, const Eigen::VectorXd& q,
-                                 const Limits& lim, const Eigen::VectorXd& u_prev, int nu, int M) {
+inline DenseProblem hard_problem(const Eigen::MatrixXd& P, const Eigen::VectorXd& q, const Limits& lim,
+                                 const Eigen::VectorXd& u_prev, int nu, int M) {
   const int n = nu * M;
   DenseProblem d;
   d.H = P;
@@ -57,7 +57,7 @@ struct Reference {
   Eigen::VectorXd x;
   std::vector<int> rows, sides;  // the certified active set
   double objective = 0.0;
-  long systems = 0;              // equality QPs solved
+  long systems = 0;  // equality QPs solved
 };
 
 class Enumerator {
@@ -176,8 +176,8 @@ inline double kkt_violation(const DenseProblem& p, const Eigen::VectorXd& x, dou
 }
 
 // Absolute input trajectory u_prev + cumulative moves; true when every limit holds to tol.
-inline bool within_limits(const Eigen::VectorXd& dU, const Eigen::VectorXd& u_prev,
-                          const Limits& lim, int nu, double tol) {
+inline bool within_limits(const Eigen::VectorXd& dU, const Eigen::VectorXd& u_prev, const Limits& lim, int nu,
+                          double tol) {
   const int M = static_cast<int>(dU.size()) / nu;
   for (int i = 0; i < nu; ++i) {
     double u = u_prev[i];

@@ -60,11 +60,11 @@ TEST(QpAllocations, ShortcutAndActiveSetSolvesDoNotAllocate) {
   const Eigen::VectorXd u = Eigen::VectorXd::Zero(nu);
   const Eigen::VectorXd f = Eigen::VectorXd::Zero(ny * N2);
   Eigen::VectorXd x_small = Eigen::VectorXd::Constant(nu * M, 0.01);
-  const Eigen::VectorXd q_free = -P * x_small;     // unconstrained optimum feasible
+  const Eigen::VectorXd q_free = -P * x_small;  // unconstrained optimum feasible
   Eigen::VectorXd x_big = Eigen::VectorXd::Zero(nu * M);
   x_big[0] = 2.0;
   x_big[3] = -1.5;
-  const Eigen::VectorXd q_bound = -P * x_big;      // rate limits bind
+  const Eigen::VectorXd q_bound = -P * x_big;  // rate limits bind
 
   // Warm up both paths.
   for (int k = 0; k < 3; ++k) {

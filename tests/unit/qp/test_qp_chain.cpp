@@ -153,12 +153,14 @@ TEST(QpChain, EveryStageMatchesExhaustiveEnumerationOn500RandomProblems) {
   // The sample must exercise both regimes, or the test proves little.
   EXPECT_GE(constrained, trials * 2 / 5);
   EXPECT_GE(unconstrained, trials / 10);
-  std::printf("[ qp ] problems: %d constrained, %d unconstrained, max active %ld; "
-              "active set from empty answered %d\n",
-              constrained, unconstrained, max_active, active_from_empty);
-  std::printf("[ qp ] median stage time (ns, n<=6, unoptimised by warm state): shortcut %.0f, "
-              "active_set %.0f, ipopt %.0f, nlopt %.0f\n",
-              median(t_short), median(t_active), median(t_ipopt), median(t_nlopt));
+  std::printf(
+      "[ qp ] problems: %d constrained, %d unconstrained, max active %ld; "
+      "active set from empty answered %d\n",
+      constrained, unconstrained, max_active, active_from_empty);
+  std::printf(
+      "[ qp ] median stage time (ns, n<=6, unoptimised by warm state): shortcut %.0f, "
+      "active_set %.0f, ipopt %.0f, nlopt %.0f\n",
+      median(t_short), median(t_active), median(t_ipopt), median(t_nlopt));
 }
 
 // nu = 1, M = 2, P = I, q = (-5, 0): unconstrained (5, 0); with du_max = 1 the optimum is
@@ -215,8 +217,7 @@ TEST(QpChain, ConsecutiveWarmSolvesOfOneChainMatchEnumeration) {
       SCOPED_TRACE("interval " + std::to_string(k));
       for (int t = 0; t < n; ++t) target[t] = plan[static_cast<std::size_t>(k * nu + t)];
       const Eigen::VectorXd q = -P * target;
-      const qp_test::Reference ref =
-          qp_test::Enumerator(qp_test::hard_problem(P, q, lim, u_prev, nu, M)).solve();
+      const qp_test::Reference ref = qp_test::Enumerator(qp_test::hard_problem(P, q, lim, u_prev, nu, M)).solve();
       ASSERT_TRUE(ref.found);
       const MoveSolution& s = chain.solve(q, u_prev);
       ASSERT_EQ(s.status, SolveStatus::solved) << to_string(s.stage);
@@ -394,8 +395,7 @@ TEST(QpChain, OptionsAndLimitsValidationSayWhatIsWrong) {
   MoveSolverChain chain;
   EXPECT_EQ(chain.setup(d, l), MoveSolverError::invalid_limits);
   EXPECT_EQ(chain.update_hessian(Eigen::MatrixXd::Identity(6, 6)), MoveSolverError::not_set_up);
-  for (int s = 0; s < armpc::qp::kStageCount; ++s)
-    EXPECT_STRNE(to_string(static_cast<Stage>(s)), "unknown_stage");
+  for (int s = 0; s < armpc::qp::kStageCount; ++s) EXPECT_STRNE(to_string(static_cast<Stage>(s)), "unknown_stage");
   for (int s = 0; s <= static_cast<int>(SolveStatus::not_run); ++s)
     EXPECT_STRNE(to_string(static_cast<SolveStatus>(s)), "unknown_status");
   for (int e = 0; e <= static_cast<int>(MoveSolverError::nlopt_setup_failed); ++e)

@@ -104,9 +104,10 @@ TEST(QpDual, RandomProblemsUpTo60VariablesAgreeWithIpopt) {
   }
   EXPECT_GE(binding, trials * 9 / 10) << "most problems must have binding limits";
   EXPECT_GE(max_active, 20);
-  std::printf("[ qp ] %d of %d problems binding, max %d active rows; the warm start took fewer "
-              "iterations than the cold one on %d\n",
-              binding, trials, max_active, warm_saved);
+  std::printf(
+      "[ qp ] %d of %d problems binding, max %d active rows; the warm start took fewer "
+      "iterations than the cold one on %d\n",
+      binding, trials, max_active, warm_saved);
 }
 
 // The termination proof's bound: every full step raises the dual objective strictly, so the

@@ -77,8 +77,8 @@ TEST(QpFaults, ForcedIpoptFailureFallsThroughToNlopt) {
 TEST(QpFaults, AllOptimisersFailedGivesClipWithinLimits) {
   Fixture fx;
   MoveSolverOptions o;
-  o.force_fail = stage_bit(Stage::shortcut) | stage_bit(Stage::active_set) |
-                 stage_bit(Stage::ipopt) | stage_bit(Stage::nlopt);
+  o.force_fail =
+      stage_bit(Stage::shortcut) | stage_bit(Stage::active_set) | stage_bit(Stage::ipopt) | stage_bit(Stage::nlopt);
   MoveSolverChain chain;
   ASSERT_EQ(chain.setup(fx.dims(), fx.limits, o), MoveSolverError::none);
   ASSERT_EQ(chain.update_hessian(fx.P), MoveSolverError::none);
@@ -144,8 +144,8 @@ TEST(QpFaults, InfeasibleHardProblemRecoversAtTheRateLimit) {
   Fixture fx;
   // Input 0 far above its box (needs 5 full rate steps of 0.5), input 1 normal.
   const Eigen::VectorXd u_prev = Eigen::Vector2d(3.4, 0.0);
-  for (std::uint32_t stages : {armpc::qp::kAllStages, stage_bit(Stage::ipopt), stage_bit(Stage::nlopt),
-                               stage_bit(Stage::active_set), 0u}) {
+  for (std::uint32_t stages :
+       {armpc::qp::kAllStages, stage_bit(Stage::ipopt), stage_bit(Stage::nlopt), stage_bit(Stage::active_set), 0u}) {
     SCOPED_TRACE("stages mask " + std::to_string(stages));
     MoveSolverOptions o;
     o.stages = stages;

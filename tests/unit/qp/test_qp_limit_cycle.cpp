@@ -65,8 +65,12 @@ LoopFigures run_loop(int mu, bool c_equals_a, double noise_variance) {
   LoopDesign ld;
   ld.model = model;
   ld.controllers = {t};
-  ld.limits = {Vector::Constant(4, -0.1), Vector::Constant(4, 0.1), Vector::Constant(4, -0.5),
-               Vector::Constant(4, 0.5), {}, {}};  // no soft rows
+  ld.limits = {Vector::Constant(4, -0.1),
+               Vector::Constant(4, 0.1),
+               Vector::Constant(4, -0.5),
+               Vector::Constant(4, 0.5),
+               {},
+               {}};  // no soft rows
   LoopController loop(ld);
   LoopHistory hist(model, 0);
   FreeResponsePredictor pred(model, t);
@@ -80,8 +84,10 @@ LoopFigures run_loop(int mu, bool c_equals_a, double noise_variance) {
   hist.reset(y0, Vector::Zero(4));
   pred.reset(hist);
   Vector f = Vector::Zero(80), ss = Vector::Zero(4), last = Vector::Zero(4), r = Vector::Zero(4);
-  const double steps[4][5] = {{0.3, -0.2, 0.1, 0.25, -0.1}, {-0.1, 0.2, 0.3, -0.2, 0.1},
-                              {0.2, 0.1, -0.3, 0.0, 0.2}, {0.0, -0.25, 0.2, 0.1, -0.2}};
+  const double steps[4][5] = {{0.3, -0.2, 0.1, 0.25, -0.1},
+                              {-0.1, 0.2, 0.3, -0.2, 0.1},
+                              {0.2, 0.1, -0.3, 0.0, 0.2},
+                              {0.0, -0.25, 0.2, 0.1, -0.2}};
   LoopFigures out;
   for (int k = 0; k < 400; ++k) {
     if (k % 80 == 10)
@@ -103,8 +109,7 @@ LoopFigures run_loop(int mu, bool c_equals_a, double noise_variance) {
     const ControllerSolveReport& rep = mv.reports[0];
     out.certified += rep.status == qp::SolveStatus::solved &&
                      (rep.stage == qp::Stage::shortcut || rep.stage == qp::Stage::active_set);
-    for (int i = 0; i < 4; ++i)
-      out.sign_flips += std::abs(std::abs(mv.du[i]) - 0.1) < 1e-9 && mv.du[i] * last[i] < 0.0;
+    for (int i = 0; i < 4; ++i) out.sign_flips += std::abs(std::abs(mv.du[i]) - 0.1) < 1e-9 && mv.du[i] * last[i] < 0.0;
     last = mv.du;
     ++out.intervals;
     plant.apply(mv.u);
@@ -174,9 +179,10 @@ TEST(QpLimitCycle, ExactFormAmplifiesMeasurementNoiseInTheFreeResponse) {
   const double g20_observer = free_response_noise_gain(m20, t20_observer);
   const double g1 = free_response_noise_gain(m1, tuning_4x4(m1, false));
   const double g1_observer = free_response_noise_gain(m1, tuning_4x4(m1, true));
-  std::printf("[ qp ] 4x4 free-response noise gain: mu 20, C = 1: %.4g (closed form %.4g); mu 20, C = a_i: "
-              "%.4g; mu 1, C = 1: %.4g; mu 1, C = A: %.4g\n",
-              g20, g20_closed, g20_observer, g1, g1_observer);
+  std::printf(
+      "[ qp ] 4x4 free-response noise gain: mu 20, C = 1: %.4g (closed form %.4g); mu 20, C = a_i: "
+      "%.4g; mu 1, C = 1: %.4g; mu 1, C = A: %.4g\n",
+      g20, g20_closed, g20_observer, g1, g1_observer);
   EXPECT_NEAR(g20, g20_closed, 1e-9 * g20_closed);
   EXPECT_GT(g20, 100.0);
   EXPECT_GT(g20_observer, 100.0);  // the measured outputs mu back bypass 1/C
@@ -192,11 +198,12 @@ TEST(QpLimitCycle, FourByFourCycleComesFromTheDisturbanceModelNotTheSolverOrPred
   const LoopFigures noisy = run_loop(20, false, variance);
   const LoopFigures arx = run_loop(1, false, variance);
   const LoopFigures observer = run_loop(1, true, variance);
-  std::printf("[ qp ] 4x4, 400 samples: free-response error / rate-limit sign flips: noise free mu 20 "
-              "%.2e / %d; noisy mu 20, C = 1: %.3g / %d; noisy mu 1, C = 1: %.3g / %d; noisy mu 1, "
-              "C = A: %.3g / %d\n",
-              clean.free_response_error, clean.sign_flips, noisy.free_response_error, noisy.sign_flips,
-              arx.free_response_error, arx.sign_flips, observer.free_response_error, observer.sign_flips);
+  std::printf(
+      "[ qp ] 4x4, 400 samples: free-response error / rate-limit sign flips: noise free mu 20 "
+      "%.2e / %d; noisy mu 20, C = 1: %.3g / %d; noisy mu 1, C = 1: %.3g / %d; noisy mu 1, "
+      "C = A: %.3g / %d\n",
+      clean.free_response_error, clean.sign_flips, noisy.free_response_error, noisy.sign_flips, arx.free_response_error,
+      arx.sign_flips, observer.free_response_error, observer.sign_flips);
   // The solver answers every interval exactly, cycle or not.
   for (const LoopFigures* l : {&clean, &noisy, &arx, &observer}) EXPECT_EQ(l->certified, l->intervals);
   // The predictor is exact on the noise-free loop, which does not cycle.

@@ -15,8 +15,8 @@ using namespace armpc::qp;
 
 // The extended problem written independently: x = [dU; s].
 qp_test::DenseProblem soft_problem(const qp_test::DenseProblem& hard, const Eigen::MatrixXd& Gy,
-                                   const Eigen::VectorXd& f, const Eigen::VectorXd& y_min,
-                                   const Eigen::VectorXd& y_max, double rho, double w) {
+                                   const Eigen::VectorXd& f, const Eigen::VectorXd& y_min, const Eigen::VectorXd& y_max,
+                                   double rho, double w) {
   const int n = static_cast<int>(hard.H.rows());
   const int ns = static_cast<int>(Gy.rows());
   const int mh = static_cast<int>(hard.C.rows());
@@ -107,8 +107,8 @@ TEST(QpSoft, EveryStageMatchesEnumerationWithSoftRows) {
       const MoveSolution& s = chain.solve(q, u_prev, f);
       if (stages == stage_bit(Stage::nlopt)) {
         // SLSQP converges poorly on the rho = 1e5 penalty (its BFGS model starts from I while
-        // the slack gradient is 1e5); it often stops at a point whose polish does not verify. What it must never do is call a wrong answer solved: an
-        // unverified point is solved_inaccurate, a failure goes to the clip.
+        // the slack gradient is 1e5); it often stops at a point whose polish does not verify. What it must never do is
+        // call a wrong answer solved: an unverified point is solved_inaccurate, a failure goes to the clip.
         ++nlopt_runs;
         if (s.status != SolveStatus::solved) {
           EXPECT_TRUE(s.status == SolveStatus::solved_inaccurate || s.stage == Stage::clip);
@@ -128,8 +128,8 @@ TEST(QpSoft, EveryStageMatchesEnumerationWithSoftRows) {
   // active-set changes from SLSQP's point; the polish is now the dual active-set method from
   // that point, which reaches the optimum from any start (measured 120 of 120).
   EXPECT_GE(nlopt_solved, nlopt_runs * 3 / 4) << nlopt_solved << " of " << nlopt_runs;
-  std::printf("[ qp ] soft rows: %d of 120 need slack; NLopt alone verified %d of %d\n", violated,
-              nlopt_solved, nlopt_runs);
+  std::printf("[ qp ] soft rows: %d of 120 need slack; NLopt alone verified %d of %d\n", violated, nlopt_solved,
+              nlopt_runs);
   EXPECT_GE(violated, 20) << "some problems must need positive slacks";
   EXPECT_GE(120 - violated, 20) << "some problems must meet the soft limits";
 }

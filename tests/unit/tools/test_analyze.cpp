@@ -45,8 +45,10 @@ std::vector<std::vector<std::string>> table_after(const std::string& output, con
 TEST(ThesisExample11_2, ShippedModelIsIdentifiedFromTheShippedDataOf1131) {
   const fs::path dir = fs::temp_directory_path() / ("armpc-analyze-" + std::to_string(::getpid()));
   fs::create_directories(dir);
-  const auto id = armpc::testing::run_armpc_tool("identify " + kExamples + "thesis-11-31-prbs.csv --inputs u1 --outputs y1 "
-                                                 "--mu 10 --n 3 --out " + (dir / "model.yaml").string());
+  const auto id = armpc::testing::run_armpc_tool("identify " + kExamples +
+                                                 "thesis-11-31-prbs.csv --inputs u1 --outputs y1 "
+                                                 "--mu 10 --n 3 --out " +
+                                                 (dir / "model.yaml").string());
   ASSERT_EQ(id.status, 0) << id.output;
   const config::ModelFile fresh = config::read_model_file((dir / "model.yaml").string());
   const config::ModelFile shipped = config::read_model_file(kExamples + "thesis-11-31-model.yaml");
@@ -148,7 +150,8 @@ TEST(ThesisExample11_1, TheDesignBenchmarkIsWhatAnalyzePrints) {
   // mu 10, n 3): design_benchmark, which armpc-service computes at configuration time, gives
   // each controller the var(y), var(du) and LQG distance `armpc analyze` prints.
   const std::string file = kExamples + "thesis-alpha.yaml";
-  const auto r = armpc::testing::run_armpc_tool("analyze " + file + " --lqg-points 17 --lambda-min 1e-5 --lambda-max 1e3");
+  const auto r =
+      armpc::testing::run_armpc_tool("analyze " + file + " --lqg-points 17 --lambda-min 1e-5 --lambda-max 1e3");
   ASSERT_EQ(r.status, 0) << r.output;
   const auto rows = table_after(r.output, "LQG benchmark (10.5)");
   const config::SimulationConfig sc = config::load_simulation(file);
@@ -165,6 +168,7 @@ TEST(ThesisExample11_1, TheDesignBenchmarkIsWhatAnalyzePrints) {
     // Printed with 4 significant digits (var) and 3 (distance).
     EXPECT_NEAR(std::stod(rows[i][1]), b.variances->sum_y(), 5e-4 * b.variances->sum_y()) << r.output;
     EXPECT_NEAR(std::stod(rows[i][2]), b.variances->sum_du(), 5e-4 * b.variances->sum_du()) << r.output;
-    EXPECT_NEAR(std::stod(rows[i][4]), b.distance->log_distance, 5e-3 * std::max(1e-3, b.distance->log_distance)) << r.output;
+    EXPECT_NEAR(std::stod(rows[i][4]), b.distance->log_distance, 5e-3 * std::max(1e-3, b.distance->log_distance))
+        << r.output;
   }
 }

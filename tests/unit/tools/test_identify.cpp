@@ -51,7 +51,8 @@ class Identify : public ::testing::Test {
     for (int k = 0; k < samples; ++k) {
       const double y = plant.measure()(0);
       if (flip(rng)) u = -u;
-      out << k << "," << u + 2.0 << "," << ((with_nan && k == 123) ? std::string("nan") : std::to_string(y + 5.0)) << "\n";
+      out << k << "," << u + 2.0 << "," << ((with_nan && k == 123) ? std::string("nan") : std::to_string(y + 5.0))
+          << "\n";
       plant.apply(Vector::Constant(1, u));
     }
   }
@@ -62,7 +63,8 @@ class Identify : public ::testing::Test {
 TEST_F(Identify, IdentifiedModelControlsThePlantAsWellAsTheExactModel) {
   const fs::path data = dir_ / "plant.csv", model = dir_ / "model.yaml";
   write_data(data, 3000);
-  const ToolRun id = run("identify " + data.string() + " --inputs u1 --outputs y1 --mu 10 --n auto --out " + model.string());
+  const ToolRun id =
+      run("identify " + data.string() + " --inputs u1 --outputs y1 --mu 10 --n auto --out " + model.string());
   ASSERT_EQ(id.status, 0) << id.output;
   EXPECT_NE(id.output.find("AUDI loss per residual order"), std::string::npos) << id.output;
   EXPECT_NE(id.output.find("confidence bounds"), std::string::npos);
@@ -92,14 +94,17 @@ TEST_F(Identify, IdentifiedModelControlsThePlantAsWellAsTheExactModel) {
 TEST_F(Identify, BadDataNamesTheColumnAndLine) {
   const fs::path data = dir_ / "bad.csv";
   write_data(data, 400, true);
-  const ToolRun nan = run("identify " + data.string() + " --inputs u1 --outputs y1 --mu 5 --n 2 --out " + (dir_ / "m.yaml").string());
+  const ToolRun nan =
+      run("identify " + data.string() + " --inputs u1 --outputs y1 --mu 5 --n 2 --out " + (dir_ / "m.yaml").string());
   EXPECT_EQ(nan.status, 2);
   EXPECT_NE(nan.output.find("bad.csv:125: y1: sample 123 is NaN"), std::string::npos) << nan.output;
-  const ToolRun missing = run("identify " + data.string() + " --inputs u9 --outputs y1 --mu 5 --out " + (dir_ / "m.yaml").string());
+  const ToolRun missing =
+      run("identify " + data.string() + " --inputs u9 --outputs y1 --mu 5 --out " + (dir_ / "m.yaml").string());
   EXPECT_EQ(missing.status, 2);
   EXPECT_NE(missing.output.find("u9: no such column; the file has: time, u1, y1"), std::string::npos) << missing.output;
   write_data(data, 12);
-  const ToolRun few = run("identify " + data.string() + " --inputs u1 --outputs y1 --mu 10 --n 3 --out " + (dir_ / "m.yaml").string());
+  const ToolRun few =
+      run("identify " + data.string() + " --inputs u1 --outputs y1 --mu 10 --n 3 --out " + (dir_ / "m.yaml").string());
   EXPECT_EQ(few.status, 2) << few.output;
   EXPECT_FALSE(fs::exists(dir_ / "m.yaml"));
 }
@@ -114,7 +119,8 @@ TEST_F(Identify, ConstantOutputOrInputIsRefused) {
     out << "time,u1,y1\n";
     for (int k = 0; k < 400; ++k) out << k << "," << ((k / 7) % 2 ? 1.0 : -1.0) << ",5.25\n";
   }
-  const ToolRun stuck = run("identify " + data.string() + " --inputs u1 --outputs y1 --mu 5 --n 2 --out " + model.string());
+  const ToolRun stuck =
+      run("identify " + data.string() + " --inputs u1 --outputs y1 --mu 5 --n 2 --out " + model.string());
   EXPECT_EQ(stuck.status, 2) << stuck.output;
   EXPECT_NE(stuck.output.find("output y1 is constant (5.25) over all"), std::string::npos) << stuck.output;
   EXPECT_FALSE(fs::exists(model));
@@ -123,7 +129,8 @@ TEST_F(Identify, ConstantOutputOrInputIsRefused) {
     out << "time,u1,y1\n";
     for (int k = 0; k < 400; ++k) out << k << ",2," << std::sin(0.3 * k) << "\n";
   }
-  const ToolRun idle = run("identify " + data.string() + " --inputs u1 --outputs y1 --mu 5 --n 2 --out " + model.string());
+  const ToolRun idle =
+      run("identify " + data.string() + " --inputs u1 --outputs y1 --mu 5 --n 2 --out " + model.string());
   EXPECT_EQ(idle.status, 2) << idle.output;
   EXPECT_NE(idle.output.find("input u1 is constant (2)"), std::string::npos) << idle.output;
   EXPECT_FALSE(fs::exists(model));
@@ -133,8 +140,9 @@ TEST_F(Identify, ConstantOutputOrInputIsRefused) {
 // naming the option. --sample-time 0 was once noticed only after the whole fit.
 TEST(ArmpcOptions, IdentifyChecksItsOptionsFirst) {
   const std::string base = "identify /nonexistent/plant.csv --inputs u1 --outputs y1 --out /nonexistent/m.yaml ";
-  for (const std::string bad : {"--mu 5 --sample-time 0", "--mu 5 --sample-time -1", "--mu 0", "--mu 1000",
-                                 "--mu 5 --n 50", "--mu 5 --n-max 100", "--mu 5 --confidence 1", "--mu 5 --validation 0.95"}) {
+  for (const std::string bad :
+       {"--mu 5 --sample-time 0", "--mu 5 --sample-time -1", "--mu 0", "--mu 1000", "--mu 5 --n 50",
+        "--mu 5 --n-max 100", "--mu 5 --confidence 1", "--mu 5 --validation 0.95"}) {
     const ToolRun r = run(base + bad);
     EXPECT_EQ(r.status, 2) << bad << "\n" << r.output;
     const std::string option = bad.substr(bad.rfind("--"), bad.find(' ', bad.rfind("--")) - bad.rfind("--"));
@@ -201,14 +209,16 @@ TEST_F(Identify, ReadsTheCsvThatSimulateWrites) {
   const ToolRun sim = run("simulate " + std::string(ARMPC_SOURCE_DIR) + "/deploy/examples/thesis-siso.yaml --csv " +
                           csv.string() + " --quiet");
   ASSERT_EQ(sim.status, 0) << sim.output;
-  const ToolRun id = run("identify " + csv.string() + " --inputs u1 --outputs y1 --mu 10 --n 3 --out " + model.string());
+  const ToolRun id =
+      run("identify " + csv.string() + " --inputs u1 --outputs y1 --mu 10 --n 3 --out " + model.string());
   ASSERT_EQ(id.status, 0) << id.output;
   EXPECT_TRUE(fs::exists(model));
   // A selected text column is named with its line and column.
   const ToolRun text = run("identify " + csv.string() + " --inputs path_armpc --outputs y1 --mu 10 --n 3 --out " +
                            (dir_ / "x.yaml").string());
   EXPECT_EQ(text.status, 2) << text.output;
-  EXPECT_NE(text.output.find("out.csv:2: path_armpc (column 7): expected a number, got \"unconstrained\""), std::string::npos)
+  EXPECT_NE(text.output.find("out.csv:2: path_armpc (column 7): expected a number, got \"unconstrained\""),
+            std::string::npos)
       << text.output;
 }
 
@@ -225,8 +235,9 @@ TEST_F(Identify, EachMethodRecoversAKnownPlant) {
   for (const auto& h : h_true) h_max = std::max(h_max, h.cwiseAbs().maxCoeff());
   for (const std::string method : {"ls", "rls", "era"}) {
     const fs::path model = dir_ / ("m-" + method + ".yaml");
-    const ToolRun id = run("identify " + data.string() + " --inputs u1 --outputs y1 --mu 10 --n 3 --detrend none --method " +
-                           method + (method == "era" ? " --era-order 3" : "") + " --out " + model.string());
+    const ToolRun id =
+        run("identify " + data.string() + " --inputs u1 --outputs y1 --mu 10 --n 3 --detrend none --method " + method +
+            (method == "era" ? " --era-order 3" : "") + " --out " + model.string());
     ASSERT_EQ(id.status, 0) << method << "\n" << id.output;
     const config::ModelFile f = config::read_model_file(model.string());
     const double err = max_abs_difference(f.model.markov_blocks, h_true);
@@ -250,8 +261,9 @@ TEST_F(Identify, NoiseModelIsWrittenAndReadBack) {
   const TransferMatrix tm{1, 1, {ident_test::thesis_plant_2_38()}};
   const fs::path data = dir_ / "coloured.csv", model = dir_ / "m.yaml";
   write_plant_data(data, tm, 5000, 0.05, 31, {1.0, 0.7}, tm.channels[0].denominator);
-  const ToolRun id = run("identify " + data.string() + " --inputs u1 --outputs y1 --mu 1 --n 3 --noise-model 1 --detrend none --out " +
-                         model.string());
+  const ToolRun id =
+      run("identify " + data.string() + " --inputs u1 --outputs y1 --mu 1 --n 3 --noise-model 1 --detrend none --out " +
+          model.string());
   ASSERT_EQ(id.status, 0) << id.output;
   EXPECT_NE(id.output.find("Noise model C_i(z^-1) (7.1)"), std::string::npos) << id.output;
   const config::ModelFile f = config::read_model_file(model.string());
@@ -260,8 +272,9 @@ TEST_F(Identify, NoiseModelIsWrittenAndReadBack) {
   std::printf("C(z^-1) = 1 + %.4f z^-1 (true 1 + 0.7 z^-1)\n", f.metadata.noise_model[0][1]);
   EXPECT_NEAR(f.metadata.noise_model[0][1], 0.7, 0.08);
   // And --method rls has no noise model to offer.
-  const ToolRun rls = run("identify " + data.string() + " --inputs u1 --outputs y1 --mu 6 --n 3 --noise-model 1 --method rls --out " +
-                          model.string());
+  const ToolRun rls =
+      run("identify " + data.string() + " --inputs u1 --outputs y1 --mu 6 --n 3 --noise-model 1 --method rls --out " +
+          model.string());
   EXPECT_EQ(rls.status, 2);
   EXPECT_NE(rls.output.find("--noise-model"), std::string::npos) << rls.output;
 }
@@ -291,8 +304,10 @@ std::string closed_loop_file(const std::string& plant, const std::string& model)
 TEST_F(Identify, RealizationFreeRunMatchesThePredictorOnA2x2Plant) {
   const fs::path data = dir_ / "plant2x2.csv", model = dir_ / "m.yaml";
   write_plant_data(data, ident_test::thesis_plant_2_40(), 3000, 0.05, 41);
-  const ToolRun id = run("identify " + data.string() + " --inputs u1,u2 --outputs y1,y2 --mu 20 --n auto --detrend none "
-                         "--validation 0.3 --out " + model.string() + " --plots " + (dir_ / "plots").string());
+  const ToolRun id = run("identify " + data.string() +
+                         " --inputs u1,u2 --outputs y1,y2 --mu 20 --n auto --detrend none "
+                         "--validation 0.3 --out " +
+                         model.string() + " --plots " + (dir_ / "plots").string());
   ASSERT_EQ(id.status, 0) << id.output;
   const config::ModelFile f = config::read_model_file(model.string());
   ASSERT_TRUE(f.metadata.realization.has_value());
@@ -309,9 +324,10 @@ TEST_F(Identify, RealizationFreeRunMatchesThePredictorOnA2x2Plant) {
   const Matrix free_run = simulate(r, uv);  // from rest at the record's start, inputs only
   const Vector era = ident::nrmse_percent(yv, free_run, armarkov.first_sample);
   for (int i = 0; i < 2; ++i) {
-    std::printf("y%d: NRMSE %%, validation: predictor %.2f, ARMarkov free run %.2f, realization (order %ld) free run %.2f\n",
-                i + 1, armarkov.prediction_nrmse_percent(i), armarkov.simulation_nrmse_percent(i),
-                static_cast<long>(r.a.rows()), era(i));
+    std::printf(
+        "y%d: NRMSE %%, validation: predictor %.2f, ARMarkov free run %.2f, realization (order %ld) free run %.2f\n",
+        i + 1, armarkov.prediction_nrmse_percent(i), armarkov.simulation_nrmse_percent(i),
+        static_cast<long>(r.a.rows()), era(i));
     EXPECT_LT(era(i), armarkov.prediction_nrmse_percent(i) + 1.0) << "y" << i + 1;
   }
   EXPECT_TRUE(fs::exists(dir_ / "plots" / "fit.dat"));
@@ -330,11 +346,14 @@ TEST_F(Identify, RealizationFreeRunMatchesThePredictorOnA2x2Plant) {
   std::printf("cost J: true plant %.5g, realization as the plant %.5g\n", j_true, j_real);
   ASSERT_GT(j_true, 0.0);
   EXPECT_LT(std::abs(j_real - j_true), 0.1 * j_true);
-  const ToolRun analyze = run("analyze " + (dir_ / "realization-plant.yaml").string() + " --out " + (dir_ / "an").string());
+  const ToolRun analyze =
+      run("analyze " + (dir_ / "realization-plant.yaml").string() + " --out " + (dir_ / "an").string());
   EXPECT_EQ(analyze.status, 0) << analyze.output;
   // A model file without a realization cannot be a plant; the message says why.
   const fs::path short_mu = dir_ / "short.yaml";
-  ASSERT_EQ(run("identify " + data.string() + " --inputs u1,u2 --outputs y1,y2 --mu 2 --n 4 --out " + short_mu.string()).status, 0);
+  ASSERT_EQ(run("identify " + data.string() + " --inputs u1,u2 --outputs y1,y2 --mu 2 --n 4 --out " + short_mu.string())
+                .status,
+            0);
   std::ofstream(dir_ / "no-realization.yaml") << closed_loop_file("plant: {model_file: short.yaml}\n", use_realization);
   const ToolRun none = run("simulate " + (dir_ / "no-realization.yaml").string());
   EXPECT_EQ(none.status, 2);
@@ -348,8 +367,9 @@ TEST(ArmpcExcite, WritesAHeldPrbsAndRefusesBadOptions) {
   const fs::path dir = fs::temp_directory_path() / ("armpc-excite-" + std::to_string(::getpid()));
   fs::create_directories(dir);
   const fs::path out = dir / "test.csv";
-  const ToolRun ok = run("excite --inputs 2 --amplitude 0.5,2 --offset 1 --switching-time 4 --sample-time 2 --samples 90 --out " +
-                         out.string());
+  const ToolRun ok =
+      run("excite --inputs 2 --amplitude 0.5,2 --offset 1 --switching-time 4 --sample-time 2 --samples 90 --out " +
+          out.string());
   ASSERT_EQ(ok.status, 0) << ok.output;
   const config::CsvTable t = config::read_csv_table(out.string());
   const Matrix u = t.signals({"u1", "u2"});
@@ -442,8 +462,9 @@ TEST_F(Identify, DisturbancesRecoverTheDisturbanceBlocksOfAKnownPlant) {
   const double plain_misfit = residual(g.model);
   EXPECT_FALSE(plain_misfit < 0.05) << "without d the model cannot predict its effect: " << plain_misfit;
   // A column that is both an input and a disturbance is refused, naming the option.
-  const ToolRun twice = run("identify " + data.string() + " --inputs u1 --outputs y1 --disturbances u1 --mu 4 --n 1 --out " +
-                            (dir_ / "x.yaml").string());
+  const ToolRun twice =
+      run("identify " + data.string() + " --inputs u1 --outputs y1 --disturbances u1 --mu 4 --n 1 --out " +
+          (dir_ / "x.yaml").string());
   EXPECT_EQ(twice.status, 2) << twice.output;
   EXPECT_NE(twice.output.find("--disturbances"), std::string::npos) << twice.output;
 }

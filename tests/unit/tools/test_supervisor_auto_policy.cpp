@@ -48,7 +48,8 @@ struct Command {
 };
 
 // Runs the policy every 100 ms over a residual profile (one value per step).
-std::vector<Command> run(AutoPolicy& p, const std::vector<double>& residual, const std::vector<double>& saturation = {}) {
+std::vector<Command> run(AutoPolicy& p, const std::vector<double>& residual,
+                         const std::vector<double>& saturation = {}) {
   std::vector<Command> out;
   for (std::size_t i = 0; i < residual.size(); ++i) {
     const std::int64_t t = static_cast<std::int64_t>(i) * 100 * ms;
