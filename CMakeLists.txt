@@ -48,6 +48,20 @@ find_package(yaml-cpp REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(CycloneDDS REQUIRED)
+# tcmalloc (libtcmalloc-minimal4, the runtime library: no -dev package needed) is the allocator of
+# armpc-service and of the load driver. Cyclone allocates and frees a sample's serialization per
+# write and frees it on its own threads: with glibc's malloc that was a fifth of a worker's time
+# at thousands of loops, and 35 % of the service's CPU per sample (docs/performance-notes.md).
+# A sanitizer build keeps the sanitizer's allocator (a user option, not a missing dependency).
+if(NOT ARMPC_SANITIZE)
+  find_library(ARMPC_TCMALLOC NAMES tcmalloc_minimal libtcmalloc_minimal.so.4 REQUIRED)
+endif()
+function(armpc_link_allocator target)
+  if(NOT ARMPC_SANITIZE)
+    # Linked even though nothing names a symbol of it: it replaces malloc for the whole process.
+    target_link_libraries(${target} PRIVATE -Wl,--push-state,--no-as-needed ${ARMPC_TCMALLOC} -Wl,--pop-state)
+  endif()
+endfunction()
 
 # Warning flags for the project's own targets only (never for third-party headers).
 if(CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
@@ -234,7 +248,9 @@ set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
 set(CPACK_DEBIAN_PACKAGE_DEPENDS "libdsdp-5.8gf")
 # gnuplot draws the plots of `armpc analyze --out` and `armpc-monitor plot` (armpc package only).
 # libsystemd0: sd_notify of armpc-service (READY, watchdog); libcpp-httplib0.11: armpc-monitor serve.
-set(CPACK_DEBIAN_RUNTIME_PACKAGE_DEPENDS "${CPACK_DEBIAN_PACKAGE_DEPENDS}, libsystemd0, libcpp-httplib0.11, gnuplot-nox | gnuplot")
+# libtcmalloc-minimal4: armpc-service's allocator.
+set(CPACK_DEBIAN_RUNTIME_PACKAGE_DEPENDS
+  "${CPACK_DEBIAN_PACKAGE_DEPENDS}, libsystemd0, libcpp-httplib0.11, libtcmalloc-minimal4, gnuplot-nox | gnuplot")
 set(CPACK_DEBIAN_RUNTIME_PACKAGE_CONTROL_EXTRA ${CMAKE_BINARY_DIR}/debian/conffiles)
 set(CPACK_GENERATOR DEB)
 include(CPack)

@@ -66,6 +66,13 @@
            default). A Move lives for one sampling interval (its lifespan), so with the default
            the answer to a plant's first sample could expire before it is resent. -->
       <NackDelay>10ms</NackDelay>
+      <!-- The sockets' receive buffer: Cyclone's default asks for 1 MiB and goes on with what the
+           kernel grants. A service of thousands of loops receives bursts larger than that at
+           start-up (every loop's first sample and Status within one interval): a full buffer
+           drops datagrams, and their resends come after the answers' lifespan. ARMPC_DDS_RCVBUF
+           (e.g. 4MiB; at most net.core.rmem_max, else the participant is not created) asks for
+           more; the load driver sets it (docs/deploy.md). -->
+      <SocketReceiveBufferSize min="${ARMPC_DDS_RCVBUF:-default}"/>
     </Internal>
     <Tracing>
       <Verbosity>warning</Verbosity>

@@ -220,6 +220,9 @@ class Worker {
       if (peer_moves_)
         peer_moves_->take_each(
             [&](const MoveSample& mv, const dds_sample_info_t& info) { on_peer_move(mv, info.publication_handle); });
+      // A best-effort volatile Trend that no reader is matched with reaches nobody: not written
+      // (its serialization was a tenth of the worker's time at thousands of loops).
+      trend_readers_ = trends_->writer().publication_matched().current_count > 0;
       const dds::TakeCount taken =
           measurements_->take_each([&](const MeasurementSample& m, const dds_sample_info_t& info) {
             on_measurement(m, info.publication_handle, info.instance_handle);
@@ -373,7 +376,7 @@ class Worker {
   void write_trend(Slot& s, const MeasurementSample& m) {
     const LoopRuntime& rt = *s.loop;
     const TrendSample* t = s.trend->on_answer(m, rt.move(), rt.setpoint());
-    if (!t) return;
+    if (!t || !trend_readers_) return;
     try {
       trends_->write(*t);
     } catch (const std::exception& e) {
@@ -784,6 +787,7 @@ class Worker {
   dds::WaitSet waitset_;
   std::int64_t tick_ns_ = 0;
   std::int64_t gather_ns_ = 0;                 // 0: wake for every sample
+  bool trend_readers_ = false;                 // a Trend reader is matched (at this wake-up)
   std::atomic<std::int64_t> last_wake_ns_{0};  // 0 until run() has entered its loop
 };
 

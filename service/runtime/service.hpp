@@ -44,7 +44,7 @@ struct ServiceOptions {
   /// a monitor matched just before the first samples missed 4 of a loop's first 20 Moves
   /// (MonitorServe test; the plant got all of them), and at 2000 loops it saved no measurable
   /// CPU once workers gather (docs/performance-notes.md).
-  bool batch_writes = false;
+  bool batch_writes = true;
   /// A worker of at least `gather_min_loops` loops that answered measurements sleeps this long
   /// before it waits again, so that the next wake-up answers what arrived meanwhile in one go
   /// (one wake-up, one take, one flush for many samples instead of one each: at thousands of

@@ -39,3 +39,4 @@ armpc_add_benchmark(armpc_load SOURCES load_driver.cpp LIBRARIES armpc_dds armpc
 target_include_directories(armpc_load PRIVATE ${PROJECT_SOURCE_DIR}/tests/integration/runtime)
 target_compile_definitions(armpc_load PRIVATE ARMPC_LOOPBACK_XML="${ARMPC_LOOPBACK_XML}")
 add_dependencies(armpc_load armpc-service)
+armpc_link_allocator(armpc_load)

@@ -299,6 +299,10 @@ struct ScaleOptions {
   double seconds = 20.0;
   bool constrained = false;
   bool batch_writes = true;  // the sender's writes share datagrams per wake-up (--unbatched: one each)
+  // The sender wakes at most once per send period and sends what is due (a plant gateway polls
+  // its I/O at a fixed rate): at 10,000 loops at 10 Hz a sample is due every 10 us, and a wake-up
+  // per sample would be a datagram and a system call per sample on each side.
+  long send_period_us = 1000;
   int designs = 1;           // distinct designs among the loops (the conservative move weight varies)
 };
 
@@ -312,6 +316,7 @@ struct ScaleResult {
   std::uint64_t service_rejected = 0, service_deadline_missed = 0, service_lost = 0;
   double startup_seconds = 0.0;
   long first_answered = 0;  // loops whose seq 1 was answered within Ts
+  std::vector<std::pair<long, long>> short_intervals;  // (seq, moves missing or late) where any were
   bool clean() const {
     return misses == 0 && unanswered == 0 && answered == sent && service_rejected == 0 &&
            service_deadline_missed == 0 && first_answered == loops;
@@ -384,6 +389,8 @@ ScaleResult run_scale(const ServiceRun& run, const ScaleOptions& o) {
   latency_us.reserve(static_cast<std::size_t>(o.seconds * o.rate * n * 1.1));
   std::array<long, 7> paths{};
   long received = 0, late = 0, wrong = 0, first = 0;
+  // Moves in time per interval (seq): where the misses fall (start-up burst or steady state).
+  std::vector<long> on_time_by_seq(static_cast<std::size_t>(std::lround(o.seconds * o.rate)), 0);
   std::thread receiver([&] {
     dds::ReadCondition ready(moves.reader());
     dds::WaitSet ws(participant);
@@ -405,6 +412,7 @@ ScaleResult run_scale(const ServiceRun& run, const ScaleOptions& o) {
         latency_us.push_back(static_cast<double>(lat) * 1e-3);
         if (lat > ts_ns) ++late;
         else if (mv.seq == 1) ++first;
+        if (lat <= ts_ns && mv.seq <= on_time_by_seq.size()) ++on_time_by_seq[mv.seq - 1];
         ++received;
         for (const auto& c : mv.controllers) ++paths[static_cast<std::size_t>(c.path) % paths.size()];
       });
@@ -427,6 +435,7 @@ ScaleResult run_scale(const ServiceRun& run, const ScaleOptions& o) {
   const double cpu0 = process_cpu_seconds(service.pid());
   const auto threads0 = thread_cpu_seconds(service.pid());
   const double driver0 = process_cpu_seconds(getpid());
+  auto next_wake = t0;
   for (long k = 0; k < intervals; ++k) {
     for (int i = 0; i < n; ++i) {
       const auto due = t0 + std::chrono::nanoseconds(k * ts_ns + static_cast<std::int64_t>(i) * ts_ns / n);
@@ -434,7 +443,8 @@ ScaleResult run_scale(const ServiceRun& run, const ScaleOptions& o) {
         // What is due so far leaves now, in as few datagrams as it fits (o.batch_writes).
         measurements.flush();
         setpoints.flush();
-        std::this_thread::sleep_until(due);
+        next_wake = std::max(due, next_wake + std::chrono::microseconds(o.send_period_us));
+        std::this_thread::sleep_until(next_wake);
       }
       const std::size_t ii = static_cast<std::size_t>(i);
       if ((k + i) % setpoint_period == 0) {
@@ -492,6 +502,8 @@ ScaleResult run_scale(const ServiceRun& run, const ScaleOptions& o) {
     res.service_lost += c.samples_lost;
   }
   res.answered = received;
+  for (std::size_t k = 0; k < on_time_by_seq.size(); ++k)
+    if (on_time_by_seq[k] < n) res.short_intervals.emplace_back(static_cast<long>(k + 1), n - on_time_by_seq[k]);
   res.wrong_seq = wrong;
   res.first_answered = first;
   res.unanswered = res.sent - received;
@@ -521,6 +533,14 @@ void print_scale(const ScaleOptions& o, const ScaleResult& r, const ServiceRun& 
       static_cast<unsigned long long>(r.service_rejected), static_cast<unsigned long long>(r.service_deadline_missed),
       static_cast<unsigned long long>(r.service_lost), r.clean() ? "CLEAN" : "MISSED");
   std::printf("  seq 1 answered within Ts: %ld of %d loops\n", r.first_answered, r.loops);
+  if (!r.short_intervals.empty()) {
+    std::printf("  intervals with moves missing or late (seq: count):");
+    const std::size_t shown = std::min<std::size_t>(r.short_intervals.size(), 12);
+    for (std::size_t i = 0; i < shown; ++i)
+      std::printf(" %ld: %ld", r.short_intervals[i].first, r.short_intervals[i].second);
+    if (shown < r.short_intervals.size()) std::printf(" (+%zu more)", r.short_intervals.size() - shown);
+    std::printf("\n");
+  }
   std::printf("  sample -> move latency p50 %.0f us, p99 %.0f us, max %.0f us\n", r.p50_us, r.p99_us, r.max_us);
   std::printf("  service CPU %.2f s over %.1f s = %.3f cores; per loop %.3f %% of a core; per sample %.1f us\n",
               r.cpu_seconds, r.wall_seconds, cpu_share, 100.0 * cpu_share / r.loops, per_sample_us);
@@ -551,6 +571,20 @@ void print_scale_result(const char* tag, const ScaleOptions& o, const ScaleResul
 
 }  // namespace
 
+// The sockets' receive buffer of this process and the service (ARMPC_DDS_RCVBUF, read by the
+// loopback configuration): 4 MiB or the kernel's limit, net.core.rmem_max, when that is lower
+// (Cyclone refuses to start when it cannot get the minimum it is given). Thousands of loops'
+// first samples and Status arrive within one interval; Cyclone's default 1 MiB drops some.
+void set_receive_buffer() {
+  if (std::getenv("ARMPC_DDS_RCVBUF")) return;
+  long long limit = 0;
+  std::ifstream("/proc/sys/net/core/rmem_max") >> limit;
+  const long long bytes = std::min<long long>(limit, 4LL << 20);
+  if (bytes <= 0) return;  // unknown limit: Cyclone's default
+  setenv("ARMPC_DDS_RCVBUF", (std::to_string(bytes) + "B").c_str(), 1);
+  std::printf("socket receive buffer: %lld bytes (ARMPC_DDS_RCVBUF; net.core.rmem_max %lld)\n", bytes, limit);
+}
+
 int main(int argc, char** argv) {
   CLI::App app{"armpc_load: drives armpc-service over DDS and measures it"};
   ServiceRun run;
@@ -575,6 +609,9 @@ int main(int argc, char** argv) {
     sub->add_option("--rate", so.rate, "samples per second per loop")->check(CLI::Range(0.1, 1000.0));
     sub->add_option("--seconds", so.seconds, "measured time per run")->check(CLI::Range(1.0, 3600.0));
     sub->add_flag("--constrained", so.constrained, "rate and input limits that bind (constrained move problem)");
+    sub->add_option("--send-period", so.send_period_us,
+                    "the sender wakes at most once per period (us) and sends what is due; 0: at each sample's phase")
+        ->check(CLI::Range(0, 100000));
     sub->add_flag("!--unbatched", so.batch_writes,
                   "one datagram per Measurement (default: the measurements due at one wake-up of the sender share "
                   "datagrams, as a plant gateway sends them)");
@@ -600,6 +637,7 @@ int main(int argc, char** argv) {
   // Loopback only, whatever the caller's environment lacks; the child service inherits both.
   if (!std::getenv("CYCLONEDDS_URI")) setenv("CYCLONEDDS_URI", "file://" ARMPC_LOOPBACK_XML, 1);
   if (!std::getenv("ARMPC_DDS_DOMAIN")) setenv("ARMPC_DDS_DOMAIN", "200", 1);
+  set_receive_buffer();
   try {
     if (lat->parsed()) return run_latency(run, round_trips);
     const char* tag = so.constrained ? "scale_constrained" : "scale_unconstrained";

@@ -25,3 +25,11 @@ if(ARMPC_BUILD_PYTHON)
   set_tests_properties(package_gateway PROPERTIES TIMEOUT 600 LABELS "package;dds"
     ENVIRONMENT "CYCLONEDDS_URI=file://${ARMPC_LOOPBACK_XML};ARMPC_DDS_DOMAIN=200" RESOURCE_LOCK armpc_dds_domain_200)
 endif()
+# armpc-service runs on tcmalloc (the top CMakeLists.txt says why): the executable needs it, so a
+# link that dropped it (an --as-needed default) fails here, not only in a benchmark.
+if(NOT ARMPC_SANITIZE)
+  add_test(NAME service_allocator
+    COMMAND sh -c "readelf -d \"$1\" | grep -q 'NEEDED.*libtcmalloc_minimal' || { echo \"$1 does not link libtcmalloc_minimal\"; exit 1; }"
+            service_allocator $<TARGET_FILE:armpc-service>)
+  set_tests_properties(service_allocator PROPERTIES LABELS "package")
+endif()
