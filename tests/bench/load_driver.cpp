@@ -303,7 +303,7 @@ struct ScaleOptions {
   // its I/O at a fixed rate): at 10,000 loops at 10 Hz a sample is due every 10 us, and a wake-up
   // per sample would be a datagram and a system call per sample on each side.
   long send_period_us = 1000;
-  int designs = 1;           // distinct designs among the loops (the conservative move weight varies)
+  int designs = 1;  // distinct designs among the loops (the conservative move weight varies)
 };
 
 struct ScaleResult {
@@ -315,7 +315,7 @@ struct ScaleResult {
   std::array<long, 7> paths{};               // by SolverPath, per controller report
   std::uint64_t service_rejected = 0, service_deadline_missed = 0, service_lost = 0;
   double startup_seconds = 0.0;
-  long first_answered = 0;  // loops whose seq 1 was answered within Ts
+  long first_answered = 0;                             // loops whose seq 1 was answered within Ts
   std::vector<std::pair<long, long>> short_intervals;  // (seq, moves missing or late) where any were
   bool clean() const {
     return misses == 0 && unanswered == 0 && answered == sent && service_rejected == 0 &&
