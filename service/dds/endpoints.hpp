@@ -184,7 +184,13 @@ class Writer : public Entity {
   void write(const Wire& sample, std::int64_t source_timestamp_ns) {
     check(dds_write_ts(handle_, &sample, static_cast<dds_time_t>(source_timestamp_ns)), "dds_write_ts");
   }
-  // Only the key fields of the sample matter for these two.
+  // Only the key fields of the sample matter for these three. register_instance makes the
+  // instance's bookkeeping (key hash, instance maps) at setup, not at its first write: a writer
+  // of thousands of instances would otherwise pay it all in its first interval.
+  void register_instance(const Wire& key) {
+    dds_instance_handle_t ih = 0;
+    check(dds_register_instance(handle_, &ih, &key), "dds_register_instance");
+  }
   void dispose(const Wire& key) { check(dds_dispose(handle_, &key), "dds_dispose"); }
   void unregister(const Wire& key) { check(dds_unregister_instance(handle_, &key), "dds_unregister_instance"); }
 

@@ -59,6 +59,7 @@ class SampleWriter {
   // Serializes straight from the sample's own storage (WireView); throws ConversionError
   // when the sample does not fit the wire type and Error when the write fails.
   void write(const Sample& sample) { writer_.write(view_.borrow(sample)); }
+  void register_instance(const Sample& key) { writer_.register_instance(view_.borrow(key)); }
   void dispose(const Sample& key) { writer_.dispose(view_.borrow(key)); }
   void unregister(const Sample& key) { writer_.unregister(view_.borrow(key)); }
   void flush() noexcept { writer_.flush(); }

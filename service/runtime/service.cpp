@@ -98,7 +98,8 @@ class Worker {
     // every plant's offered deadline (2 Ts of its own loop) is compatible.
     measurements_.emplace(participant, topics_.measurement, dds::measurement_qos(to_ns(reader_ts)),
                           measurement_take_batch);
-    slots_count_ = loops.size();  // one slot per loop (below)
+    slots_count_ = loops.size();        // one slot per loop (below)
+    status_due_.reserve(slots_count_);  // each slot at most once: pushing never allocates
     deadlines_ = std::make_unique<DeadlineSlot[]>(slots_count_);
     // Measurement deadlines missed, per instance (loop), counted on Cyclone's thread and
     // handed to the loops on the worker's tick (Status counters.deadline_missed).
@@ -208,7 +209,9 @@ class Worker {
     std::int64_t next_tick = now + tick_ns_;
     last_wake_ns_.store(now, std::memory_order_relaxed);
     while (!stop_.triggered()) {
-      waitset_.wait_until(std::min(next_tick, next_answer_deadline()));
+      // Changed Status still waiting (a burst larger than status_burst): the next wake-up soon.
+      const std::int64_t soon = statuses_due() ? dds::now_ns() + 1'000'000 : next_tick;
+      waitset_.wait_until(std::min({next_tick, soon, next_answer_deadline()}));
       if (stop_.triggered()) break;
       last_wake_ns_.store(dds::now_ns(), std::memory_order_relaxed);
       tunings_->take_each(
@@ -253,7 +256,9 @@ class Worker {
         }
         next_tick = now + tick_ns_;
       }
-      flush();  // this wake-up's Moves and Status in as few datagrams as they fit
+      flush_moves();  // this wake-up's answers first
+      publish_due_statuses(now);
+      flush();  // the rest of this wake-up's writes in as few datagrams as they fit
       // Let the next measurements gather (ServiceOptions::gather): a busy worker then wakes
       // once per window, not once per sample.
       if (gather_ns_ > 0 && taken.samples > 0) std::this_thread::sleep_for(std::chrono::nanoseconds(gather_ns_));
@@ -267,6 +272,7 @@ class Worker {
     dds::SampleWriter<MoveSample>* moves = nullptr;
     std::int64_t last_status_ns = 0;
     bool status_written = false;
+    bool status_due = false;                        // in status_due_: a change waits to be published
     bool status_silent = false;                     // tracking while another service answers: its Status unregistered
     std::optional<TrendRecorder> trend;             // sized at setup
     std::optional<PerformanceMonitor> performance;  // performance.window > 0
@@ -315,8 +321,11 @@ class Worker {
   }
 
   // Sends what the writers queued (dds::batch_writes); nothing to do when writes are not batched.
-  void flush() noexcept {
+  void flush_moves() noexcept {
     for (auto& w : move_writers_) w.second->flush();
+  }
+  void flush() noexcept {
+    flush_moves();
     statuses_->flush();
     trends_->flush();
     performances_->flush();
@@ -363,6 +372,34 @@ class Worker {
       spdlog::error("loop {}: status write failed: {}", s.loop->loop_id(), e.what());
     }
   }
+
+  // A Status that a measurement or a setpoint changed: published after this wake-up's Moves, at
+  // most status_burst a wake-up. Thousands of loops that start together (waiting -> running at
+  // seq 1) would otherwise put thousands of Status writes in front of their first answers.
+  void status_changed(Slot& s) {
+    if (s.status_due) return;
+    s.status_due = true;
+    if (status_due_.size() == status_due_.capacity()) {  // compact: never grows past one per slot
+      status_due_.erase(status_due_.begin(), status_due_.begin() + static_cast<std::ptrdiff_t>(status_due_head_));
+      status_due_head_ = 0;
+    }
+    status_due_.push_back(static_cast<std::uint32_t>(&s - slots_.data()));
+  }
+
+  void publish_due_statuses(std::int64_t now) {
+    const std::size_t end = std::min(status_due_.size(), status_due_head_ + status_burst);
+    for (; status_due_head_ < end; ++status_due_head_) {
+      Slot& s = slots_[status_due_[status_due_head_]];
+      s.status_due = false;
+      publish_status(s, now);
+    }
+    if (status_due_head_ == status_due_.size()) {
+      status_due_.clear();  // keeps its capacity
+      status_due_head_ = 0;
+    }
+  }
+
+  bool statuses_due() const { return status_due_head_ < status_due_.size(); }
 
   void write_move(Slot& s, const MoveSample& mv) {
     try {
@@ -614,7 +651,7 @@ class Worker {
       }
       if (s->loop->state() != before) {
         spdlog::info("loop {}: {} -> {}", s->loop->loop_id(), to_string(before), to_string(s->loop->state()));
-        publish_status(*s, now);
+        status_changed(*s);
       }
       s->loop->audit_last_move();  // solver.mode audit: after the move is out
     } else {
@@ -627,7 +664,7 @@ class Worker {
       log_reject(*s, m.seq, "measurement", true);
       if (s->loop->state() != before)
         spdlog::warn("loop {}: {} -> {}", s->loop->loop_id(), to_string(before), to_string(s->loop->state()));
-      publish_status(*s, now);
+      status_changed(*s);
     }
   }
 
@@ -677,7 +714,7 @@ class Worker {
     }
     if (s->loop->on_setpoint(sp, now) == Outcome::rejected) log_reject(*s, sp.seq, "setpoint", false);
     else spdlog::info("loop {}: setpoint seq {} applied", s->loop->loop_id(), sp.seq);
-    publish_status(*s, now);
+    status_changed(*s);
   }
 
   void on_limits(const LimitsSample& l) {
@@ -773,6 +810,9 @@ class Worker {
   std::map<dds_instance_handle_t, MeasurementWriter> measurement_writers_;
   MeasurementWriter unknown_writer_;
   std::vector<Slot> slots_;
+  std::vector<std::uint32_t> status_due_;  // slots whose changed Status waits (from status_due_head_)
+  std::size_t status_due_head_ = 0;
+  static constexpr std::size_t status_burst = 256;
   std::vector<std::size_t> slot_of_;
   struct UnknownLoop {
     StatusSample status;

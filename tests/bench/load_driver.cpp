@@ -317,6 +317,7 @@ struct ScaleResult {
   double startup_seconds = 0.0;
   long first_answered = 0;                             // loops whose seq 1 was answered within Ts
   std::vector<std::pair<long, long>> short_intervals;  // (seq, moves missing or late) where any were
+  std::array<double, 6> sender_lag_ms{};  // the first intervals: the latest a measurement left after its phase
   bool clean() const {
     return misses == 0 && unanswered == 0 && answered == sent && service_rejected == 0 &&
            service_deadline_missed == 0 && first_answered == loops;
@@ -363,6 +364,10 @@ ScaleResult run_scale(const ServiceRun& run, const ScaleOptions& o) {
                                                                   std::vector<sim::NoiseSpec>{{0, 1e-4}},
                                                                   static_cast<unsigned>(i + 1)));
     plants.back()->reset(Vector::Zero(1));
+    // y(0) now (measure() keeps it until apply): each plant's first noise draw fills its
+    // generator's whole state (312 words of mt19937_64), 40 % of the first interval's sending
+    // at 10,000 loops, which would then start behind its phases.
+    plants.back()->measure();
   }
   std::vector<std::atomic<double>> latest_u(static_cast<std::size_t>(n));
   std::vector<std::atomic<std::uint64_t>> answered_seq(static_cast<std::size_t>(n));
@@ -383,6 +388,15 @@ ScaleResult run_scale(const ServiceRun& run, const ScaleOptions& o) {
                    std::chrono::seconds(600));
   res.startup_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
 
+  // Every loop's Measurement instance registered before the first sample (as a plant gateway
+  // sets up its loops): the first interval then costs what the others cost.
+  {
+    MeasurementSample key;
+    for (int i = 0; i < n; ++i) {
+      key.loop_id = loop_name(i);
+      measurements.register_instance(key);
+    }
+  }
   // Receiver: every Move, its latency against its measurement's stamp.
   std::atomic<bool> stop{false};
   std::vector<double> latency_us;
@@ -465,6 +479,10 @@ ScaleResult run_scale(const ServiceRun& run, const ScaleOptions& o) {
       m.source_stamp_ns = dds::now_ns();
       measurements.write(m);
       ++res.sent;
+      if (k < static_cast<long>(res.sender_lag_ms.size()))
+        res.sender_lag_ms[static_cast<std::size_t>(k)] =
+            std::max(res.sender_lag_ms[static_cast<std::size_t>(k)],
+                     std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - due).count());
     }
   }
   measurements.flush();
@@ -533,6 +551,9 @@ void print_scale(const ScaleOptions& o, const ScaleResult& r, const ServiceRun& 
       static_cast<unsigned long long>(r.service_rejected), static_cast<unsigned long long>(r.service_deadline_missed),
       static_cast<unsigned long long>(r.service_lost), r.clean() ? "CLEAN" : "MISSED");
   std::printf("  seq 1 answered within Ts: %ld of %d loops\n", r.first_answered, r.loops);
+  std::printf("  sender lag in the first intervals (ms):");
+  for (double lag : r.sender_lag_ms) std::printf(" %.1f", lag);
+  std::printf("\n");
   if (!r.short_intervals.empty()) {
     std::printf("  intervals with moves missing or late (seq: count):");
     const std::size_t shown = std::min<std::size_t>(r.short_intervals.size(), 12);
