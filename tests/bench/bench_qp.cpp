@@ -28,6 +28,7 @@
 #include "core/qp/qp_backends.hpp"
 #include "core/sim/closed_loop.hpp"
 #include "core/sim/plant.hpp"
+#include "support/machine_load.hpp"
 #include "support/plant_fixtures.hpp"
 
 #include <sys/wait.h>
@@ -62,12 +63,7 @@ std::int64_t thread_cpu_ns() {
   return static_cast<std::int64_t>(ts.tv_sec) * 1000000000 + ts.tv_nsec;
 }
 
-std::string load_average() {
-  std::ifstream f("/proc/loadavg");
-  std::string a, b, c;
-  f >> a >> b >> c;
-  return a + " " + b + " " + c;
-}
+using armpc::test::load_average;
 
 // ---- recorded sequences ------------------------------------------------------------------
 

@@ -60,6 +60,7 @@
 #include "dds/qos.hpp"
 #include "dds/sample_endpoints.hpp"
 #include "runtime_test_support.hpp"
+#include "../support/machine_load.hpp"
 #include "../support/plant_fixtures.hpp"
 
 using namespace armpc;
@@ -113,12 +114,7 @@ std::map<std::string, double> thread_cpu_seconds(pid_t pid) {
   return out;
 }
 
-std::string load_average() {
-  std::ifstream f("/proc/loadavg");
-  std::string a, b, c;
-  f >> a >> b >> c;
-  return a + " " + b + " " + c;
-}
+using armpc::test::load_average;
 
 struct ServiceRun {
   std::string exe;
@@ -189,18 +185,9 @@ void wait_for_service(Service& service, dds::SampleReader<StatusSample>& statuse
 
 // ---- latency ----------------------------------------------------------------------------
 
-const char* wood_berry_yaml = R"(loops:
-  - loop_id: e2e-2x2
-    sample_time: 1.0
-    model:
-      transfer_function:
-        - - {num_s: [12.8], den_s: [16.7, 1], dead_time: 1}
-          - {num_s: [-18.9], den_s: [21.0, 1], dead_time: 3}
-        - - {num_s: [6.6], den_s: [10.9, 1], dead_time: 7}
-          - {num_s: [-19.4], den_s: [14.4, 1], dead_time: 3}
-      mu: 26
-      n: auto
-    controllers:
+// The Wood-Berry column's loop (the runtime tests' model of it: delays in samples at Ts 1).
+const std::string wood_berry_yaml = std::string("loops:\n  - loop_id: e2e-2x2\n    sample_time: 1.0") +
+                                    armpc::testing::wood_berry_model_yaml + R"(    controllers:
       - {id: conservative, prediction_horizon: 30, control_horizon: 5, move_weight: 10}
       - {id: aggressive, prediction_horizon: 30, control_horizon: 5, move_weight: 1}
     alpha: 0.5

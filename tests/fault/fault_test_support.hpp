@@ -19,6 +19,7 @@
 #include "dds/qos.hpp"
 #include "dds/sample_endpoints.hpp"
 #include "../support/csv.hpp"
+#include "../support/samples.hpp"
 #include "runtime_test_support.hpp"
 
 namespace armpc::fault_testing {
@@ -72,10 +73,20 @@ inline std::vector<std::string> service_args(const std::string& config) {
   return {ARMPC_SERVICE_EXE, "--config", config, "--status-period-ms", "200"};
 }
 
+// The service's arguments with `more` after them.
+inline std::vector<std::string> service_args(const std::string& config, const std::vector<std::string>& more) {
+  std::vector<std::string> args = service_args(config);
+  args.insert(args.end(), more.begin(), more.end());
+  return args;
+}
+
 // A lock-step armpc-plant on loop f writing its fault log.
-inline std::vector<std::string> plant_args(const std::string& sim, const std::string& log, const std::string& samples) {
-  return {ARMPC_PLANT_EXE, "--loop",      "f", "--simulation", sim,    "--mode",
-          "lockstep",      "--fault-log", log, "--samples",    samples};
+inline std::vector<std::string> plant_args(const std::string& sim, const std::string& log, const std::string& samples,
+                                           const std::vector<std::string>& more = {}) {
+  std::vector<std::string> args = {ARMPC_PLANT_EXE, "--loop",      "f", "--simulation", sim,    "--mode",
+                                   "lockstep",      "--fault-log", log, "--samples",    samples};
+  args.insert(args.end(), more.begin(), more.end());
+  return args;
 }
 
 // A crash: SIGKILL by PID, and reaped.
@@ -195,6 +206,37 @@ class StatusWatch {
   dds::SampleReader<StatusSample> reader_;
   std::map<std::string, StatusSample> latest_;
   std::map<std::string, std::set<LoopState>> states_;
+};
+
+// A scenario's set-up: its directory, the loops file (loop f, `loop_extra` appended to it), the
+// plant's simulation of `samples`, the Status watch (made first, so that it sees the service's
+// first Status) and armpc-service on the loops file (with `service_extra` arguments), its output
+// in service.log.
+struct FaultLoopService {
+  FaultLoopService(const std::string& tag, long samples, const std::string& loop_extra = "",
+                   const std::vector<std::string>& service_extra = {})
+      : dir(tag),
+        loops(dir.write("loops.yaml", fault_loops_yaml(loop_extra))),
+        sim(dir.write("sim.yaml", fault_simulation_yaml(samples))),
+        service(service_args(loops, service_extra), dir.file("service.log")) {}
+  // The loop's first Status has been seen.
+  bool up() {
+    return eventually([&] { return watch.seen("f"); });
+  }
+  // The run's end: the Status after now (its counters include everything before), the plant's
+  // fault log, the service stopped (exit 0).
+  ScenarioRun finish() {
+    ScenarioRun run;
+    run.status = watch.after("f", dds::now_ns());
+    run.rows = read_fault_log(dir.file("faults.csv"));
+    EXPECT_EQ(service.stop(), 0) << service.log();
+    run.service_log = service.log();
+    return run;
+  }
+  TempDir dir;
+  std::string loops, sim;
+  StatusWatch watch;
+  ChildProcess service;
 };
 
 // The trace never carries a NaN, an input outside [-u_max, u_max] or a move beyond the rate

@@ -9,15 +9,11 @@ using namespace armpc;
 using namespace armpc::fault_testing;
 
 TEST(FaultScenario, S09_FrozenPlantHoldsThenResumesBumplessly) {
-  TempDir dir("s09");
-  const std::string loops = dir.write("loops.yaml", fault_loops_yaml());
-  const std::string sim = dir.write("sim.yaml", fault_simulation_yaml(120));
-  StatusWatch watch;
-  ChildProcess service(service_args(loops), dir.file("service.log"));
-  ASSERT_TRUE(eventually([&] { return watch.seen("f"); })) << service.log();
+  FaultLoopService run("s09", 120);
+  auto& [dir, loops, sim, watch, service] = run;
+  ASSERT_TRUE(run.up()) << service.log();
   // Silent for 15 intervals (1.5 s) from sample 40: far beyond hold_after_missing (5) + 1.
-  auto args = plant_args(sim, dir.file("faults.csv"), "120");
-  args.insert(args.end(), {"--timeout", "5", "--freeze-at", "40", "--freeze-samples", "15"});
+  const auto args = plant_args(sim, dir.file("faults.csv"), "120", {"--timeout", "5", "--freeze-at", "40", "--freeze-samples", "15"});
   ChildProcess plant(args, dir.file("plant.log"));
   ASSERT_EQ(plant.wait(std::chrono::seconds(150)), 0) << plant.log() << service.log();
   const StatusSample st = watch.after("f", dds::now_ns());
@@ -39,16 +35,12 @@ TEST(FaultScenario, S09_FrozenPlantHoldsThenResumesBumplessly) {
 }
 
 TEST(FaultScenario, S10_PlantRestart) {
-  TempDir dir("s10");
-  const std::string loops = dir.write("loops.yaml", fault_loops_yaml());
-  const std::string sim = dir.write("sim.yaml", fault_simulation_yaml(200));
-  StatusWatch watch;
-  ChildProcess service(service_args(loops), dir.file("service.log"));
-  ASSERT_TRUE(eventually([&] { return watch.seen("f"); })) << service.log();
+  FaultLoopService run("s10", 200);
+  auto& [dir, loops, sim, watch, service] = run;
+  ASSERT_TRUE(run.up()) << service.log();
   // The first plant is paced (every sample 20 ms late, well under the age limit) so that it is
   // still running when it is killed.
-  auto first_args = plant_args(sim, dir.file("first.csv"), "2000");
-  first_args.insert(first_args.end(), {"--delay", "0.02", "--timeout", "5"});
+  const auto first_args = plant_args(sim, dir.file("first.csv"), "2000", {"--delay", "0.02", "--timeout", "5"});
   ChildProcess first(first_args, dir.file("first.log"));
   ASSERT_TRUE(eventually([&] { return rows_logged(dir.file("first.csv")) >= 50; }, std::chrono::seconds(60)))
       << first.log() << service.log();
@@ -100,17 +92,11 @@ TEST(FaultScenario, S11_ServiceKilledAndRestartedResumesFromDurableTuning) {
   ASSERT_TRUE(eventually([&] { return watch.latest("f").alpha == 0.6; })) << supervisor.log() << service->log();
   // A durable setpoint too, from the test's own writer (transient-local, alive all along).
   dds::SampleWriter<SetpointSample> setpoints(watch.participant(), watch.topics().setpoint, dds::setpoint_qos());
-  SetpointSample sp;
-  sp.loop_id = "f";
-  sp.seq = 1;
-  sp.source_stamp_ns = dds::now_ns();
-  sp.r = {0.8};
-  setpoints.write(sp);
+  setpoints.write(armpc::testing::setpoint("f", 1, {0.8}, dds::now_ns()));
   ASSERT_TRUE(eventually([&] { return watch.latest("f").counters.setpoints_applied == 1; })) << service->log();
 
   // Paced lock-step plant without its own schedules; a short answer timeout rides the outage.
-  auto args = plant_args(sim, dir.file("faults.csv"), "250");
-  args.insert(args.end(), {"--no-schedules", "--timeout", "0.3", "--delay", "0.02"});
+  const auto args = plant_args(sim, dir.file("faults.csv"), "250", {"--no-schedules", "--timeout", "0.3", "--delay", "0.02"});
   ChildProcess plant(args, dir.file("plant.log"));
   ASSERT_TRUE(eventually([&] { return rows_logged(dir.file("faults.csv")) >= 60; }, std::chrono::seconds(60)))
       << plant.log() << service->log();

@@ -12,12 +12,9 @@ namespace {
 // One service, one plant with the given fault options (seeded), until the plant is done.
 ScenarioRun run_with_faults(const std::string& tag, const std::vector<std::string>& faults, long samples,
                             const std::string& loop_extra = "") {
-  TempDir dir(tag);
-  const std::string loops = dir.write("loops.yaml", fault_loops_yaml(loop_extra));
-  const std::string sim = dir.write("sim.yaml", fault_simulation_yaml(samples));
-  StatusWatch watch;
-  ChildProcess service(service_args(loops), dir.file("service.log"));
-  EXPECT_TRUE(eventually([&] { return watch.seen("f"); })) << service.log();
+  FaultLoopService scenario(tag, samples, loop_extra);
+  auto& [dir, loops, sim, watch, service] = scenario;
+  EXPECT_TRUE(scenario.up()) << service.log();
   std::vector<std::string> args{ARMPC_PLANT_EXE,
                                 "--loop",
                                 "f",

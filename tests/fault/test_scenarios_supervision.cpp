@@ -15,22 +15,17 @@ namespace {
 // Scenario 12 with the given policy: the supervisor sets alpha 0.7 and is killed (SIGKILL)
 // while a paced lock-step plant runs; returns the rows and the final Status.
 ScenarioRun supervisor_dies(const std::string& tag, const std::string& policy) {
-  TempDir dir(tag);
-  const std::string loops =
-      dir.write("loops.yaml", fault_loops_yaml("    supervisor: {on_liveliness_lost: " + policy + "}\n"));
-  const std::string sim = dir.write("sim.yaml", fault_simulation_yaml(200));
+  FaultLoopService scenario(tag, 200, "    supervisor: {on_liveliness_lost: " + policy + "}\n");
+  auto& [dir, loops, sim, watch, service] = scenario;
   const std::string schedule = dir.write("schedule.yaml",
                                          "entries:\n  - {at: 0, loop: f, alpha: 0.7}\n"
                                          "  - {at: 3600, loop: f, alpha: 0.7}\n");
-  StatusWatch watch;
-  ChildProcess service(service_args(loops), dir.file("service.log"));
-  EXPECT_TRUE(eventually([&] { return watch.seen("f"); })) << service.log();
+  EXPECT_TRUE(scenario.up()) << service.log();
   ChildProcess supervisor({ARMPC_SUPERVISOR_EXE, "schedule", schedule, "--requester", "fault-supervisor"},
                           dir.file("supervisor.log"));
   EXPECT_TRUE(eventually([&] { return watch.latest("f").alpha == 0.7; })) << supervisor.log() << service.log();
   // Paced (every sample 20 ms late): the plant outlives the liveliness lease; stopped below.
-  auto args = plant_args(sim, dir.file("faults.csv"), "5000");
-  args.insert(args.end(), {"--timeout", "5", "--no-schedules", "--delay", "0.02"});
+  const auto args = plant_args(sim, dir.file("faults.csv"), "5000", {"--timeout", "5", "--no-schedules", "--delay", "0.02"});
   ChildProcess plant(args, dir.file("plant.log"));
   EXPECT_TRUE(eventually([&] { return rows_logged(dir.file("faults.csv")) >= 30; }, std::chrono::seconds(60)))
       << plant.log();
@@ -47,12 +42,7 @@ ScenarioRun supervisor_dies(const std::string& tag, const std::string& policy) {
   EXPECT_TRUE(
       eventually([&] { return rows_logged(dir.file("faults.csv")) >= seen_at + 30; }, std::chrono::seconds(60)));
   EXPECT_EQ(plant.stop(), 0) << plant.log();
-  ScenarioRun run;
-  run.status = watch.after("f", dds::now_ns());
-  run.rows = read_fault_log(dir.file("faults.csv"));
-  EXPECT_EQ(service.stop(), 0);
-  run.service_log = service.log();
-  return run;
+  return scenario.finish();
 }
 
 }  // namespace
@@ -98,22 +88,11 @@ TEST(FaultScenario, S12_SupervisorDiesKeepPolicy) {
 namespace {
 
 ScenarioRun with_failed_stages(const std::string& tag, const std::string& stages) {
-  TempDir dir(tag);
-  const std::string loops = dir.write("loops.yaml", fault_loops_yaml());
-  const std::string sim = dir.write("sim.yaml", fault_simulation_yaml(80));
-  StatusWatch watch;
-  auto args = service_args(loops);
-  args.insert(args.end(), {"--inject-solver-failure", stages});
-  ChildProcess service(args, dir.file("service.log"));
-  EXPECT_TRUE(eventually([&] { return watch.seen("f"); })) << service.log();
-  ChildProcess plant(plant_args(sim, dir.file("faults.csv"), "80"), dir.file("plant.log"));
-  EXPECT_EQ(plant.wait(std::chrono::seconds(150)), 0) << plant.log() << service.log();
-  ScenarioRun run;
-  run.status = watch.after("f", dds::now_ns());
-  run.rows = read_fault_log(dir.file("faults.csv"));
-  EXPECT_EQ(service.stop(), 0);
-  run.service_log = service.log();
-  return run;
+  FaultLoopService scenario(tag, 80, "", {"--inject-solver-failure", stages});
+  EXPECT_TRUE(scenario.up()) << scenario.service.log();
+  ChildProcess plant(plant_args(scenario.sim, scenario.dir.file("faults.csv"), "80"), scenario.dir.file("plant.log"));
+  EXPECT_EQ(plant.wait(std::chrono::seconds(150)), 0) << plant.log() << scenario.service.log();
+  return scenario.finish();
 }
 
 // The solver paths of one move ("nlopt/clip" -> {nlopt, clip}).
@@ -164,14 +143,10 @@ TEST(FaultScenario, S13_EverySolverFailsTheClipStageAnswers) {
 }
 
 TEST(FaultScenario, S14_BadAlphaAndUnknownLoopIdsAreRejectedAndAudited) {
-  TempDir dir("s14");
-  const std::string loops = dir.write("loops.yaml", fault_loops_yaml());
-  const std::string sim = dir.write("sim.yaml", fault_simulation_yaml(100));
-  StatusWatch watch;
-  ChildProcess service(service_args(loops), dir.file("service.log"));
-  ASSERT_TRUE(eventually([&] { return watch.seen("f"); })) << service.log();
-  auto args = plant_args(sim, dir.file("faults.csv"), "100");
-  args.insert(args.end(), {"--timeout", "5", "--delay", "0.02"});
+  FaultLoopService run("s14", 100);
+  auto& [dir, loops, sim, watch, service] = run;
+  ASSERT_TRUE(run.up()) << service.log();
+  const auto args = plant_args(sim, dir.file("faults.csv"), "100", {"--timeout", "5", "--delay", "0.02"});
   ChildProcess plant(args, dir.file("plant.log"));
   ASSERT_TRUE(eventually([&] { return rows_logged(dir.file("faults.csv")) >= 10; }, std::chrono::seconds(60)));
 
@@ -182,28 +157,11 @@ TEST(FaultScenario, S14_BadAlphaAndUnknownLoopIdsAreRejectedAndAudited) {
                                                     dds::measurement_qos(std::chrono::milliseconds(100)));
   std::uint64_t seq = 0;
   for (double alpha : {1.5, -0.2, std::numeric_limits<double>::quiet_NaN()}) {
-    TuningSample t;
-    t.loop_id = "f";
-    t.seq = ++seq;
-    t.source_stamp_ns = dds::now_ns();
-    t.requester = "rogue-operator";
-    t.alpha = alpha;
-    tunings.write(t);
+    tunings.write(armpc::testing::tuning("f", ++seq, alpha, "rogue-operator", dds::now_ns()));
     ASSERT_TRUE(eventually([&] { return watch.latest("f").counters.rejected.bad_alpha == seq; })) << service.log();
   }
-  TuningSample ghost_tuning;
-  ghost_tuning.loop_id = "ghost";
-  ghost_tuning.seq = 1;
-  ghost_tuning.requester = "ghost-operator";
-  ghost_tuning.alpha = 0.5;
-  tunings.write(ghost_tuning);
-  MeasurementSample ghost;
-  ghost.loop_id = "ghost";
-  ghost.seq = 1;
-  ghost.source_stamp_ns = dds::now_ns();
-  ghost.y = {0.0};
-  ghost.u_applied = {0.0};
-  measurements.write(ghost);
+  tunings.write(armpc::testing::tuning("ghost", 1, 0.5, "ghost-operator", 0));
+  measurements.write(armpc::testing::measurement("ghost", 1, {0.0}, {0.0}));
   ASSERT_TRUE(eventually([&] { return watch.latest("ghost").counters.rejected.unknown_loop == 2; })) << service.log();
 
   ASSERT_EQ(plant.wait(std::chrono::seconds(150)), 0) << plant.log();

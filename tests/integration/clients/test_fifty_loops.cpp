@@ -21,9 +21,7 @@
 #include "runtime_test_support.hpp"
 
 using namespace armpc;
-using armpc::testing::ChildProcess;
-using armpc::testing::eventually;
-using armpc::testing::TempDir;
+using namespace armpc::testing;
 
 namespace {
 

@@ -16,9 +16,7 @@
 #include "runtime_test_support.hpp"
 
 using namespace armpc;
-using armpc::testing::ChildProcess;
-using armpc::testing::eventually;
-using armpc::testing::TempDir;
+using namespace armpc::testing;
 
 #ifdef ARMPC_MONITOR_EXE
 namespace {

@@ -21,10 +21,7 @@
 #include "dds/sample_endpoints.hpp"
 
 using namespace armpc;
-using armpc::testing::ChildProcess;
-using armpc::testing::eventually;
-using armpc::testing::http_get;
-using armpc::testing::TempDir;
+using namespace armpc::testing;
 
 namespace {
 
@@ -68,8 +65,7 @@ TEST(MonitorPage, TrendsUpdateTheSliderReachesTheMovesAndAStoppedLoopShowsStale)
   const std::string loops = "loops:\n" +
                             loop_yaml("left", 1.0, "    performance: {window: 80, ar_order: 1, every: 20}\n") +
                             loop_yaml("right", 0.5, "");
-  ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", loops), "--status-period-ms", "200"},
-                       dir.file("service.log"));
+  ChildProcess service = start_service(dir, loops);
   dds::Participant participant;
   dds::Topics topics(participant);
   dds::Qos deep = dds::move_reader_qos(std::chrono::seconds(1));

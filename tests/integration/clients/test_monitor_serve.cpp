@@ -17,10 +17,7 @@
 #include "wire_peer.hpp"
 
 using namespace armpc;
-using armpc::testing::ChildProcess;
-using armpc::testing::eventually;
-using armpc::testing::http_get;
-using armpc::testing::TempDir;
+using namespace armpc::testing;
 
 namespace {
 
@@ -113,9 +110,8 @@ TEST(MonitorServe, MetricsAreValidPrometheusTextWithTheLoopsCountersAndThePageNa
   TempDir dir("monitor-serve");
   const std::string loops = armpc::testing::siso_loops_yaml("left") +
                             armpc::testing::siso_loops_yaml("right").substr(std::string("loops:\n").size());
-  ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", loops), "--status-period-ms", "200"},
-                       dir.file("service.log"));
-  armpc::testing::WirePeer peer;
+  ChildProcess service = start_service(dir, loops);
+  WirePeer peer;
   ASSERT_TRUE(peer.matched()) << service.log();
   ChildProcess monitor({ARMPC_MONITOR_EXE, "serve", "--listen", "127.0.0.1:0"}, dir.file("monitor.log"));
   const int port = armpc::testing::served_port(monitor);

@@ -20,12 +20,7 @@
 #include "runtime_test_support.hpp"
 
 using namespace armpc;
-using armpc::testing::ChildProcess;
-using armpc::testing::Csv;
-using armpc::testing::eventually;
-using armpc::testing::read_csv;
-using armpc::testing::read_csv_columns;
-using armpc::testing::TempDir;
+using namespace armpc::testing;
 
 namespace {
 

@@ -19,9 +19,7 @@
 #include "service_peer.hpp"
 
 using namespace armpc;
-using armpc::testing::ChildProcess;
-using armpc::testing::eventually;
-using armpc::testing::TempDir;
+using namespace armpc::testing;
 
 #ifdef ARMPC_SUPERVISOR_EXE
 namespace {
@@ -44,8 +42,7 @@ TEST(Supervisor, SetScheduleAndRefusal) {
   std::string loops = armpc::testing::siso_loops_yaml("free");
   loops += "  - loop_id: strict\n    sample_time: 1.0\n" + std::string(armpc::testing::siso_model_yaml) +
            armpc::testing::siso_controllers_yaml + "    certification: {require: switching, sdp_max_states: 0}\n";
-  ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", loops), "--status-period-ms", "200"},
-                       dir.file("service.log"));
+  ChildProcess service = start_service(dir, loops);
   dds::Participant participant;
   dds::Topics topics(participant);
   dds::SampleReader<StatusSample> statuses(participant, topics.status, dds::status_qos(std::chrono::seconds(3)));
@@ -83,8 +80,7 @@ TEST(Supervisor, SetScheduleAndRefusal) {
 TEST(Supervisor, SetpointVerbIsAppliedOrRefusedWithTheReason) {
   TempDir dir("supervisor-setpoint");
   const std::string loops = armpc::testing::siso_loops_yaml("sp");
-  ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", loops), "--status-period-ms", "200"},
-                       dir.file("service.log"));
+  ChildProcess service = start_service(dir, loops);
   armpc::testing::Peer peer;
   ASSERT_TRUE(peer.connected("sp")) << service.log();
   EXPECT_EQ(run({ARMPC_SUPERVISOR_EXE, "setpoint", "sp", "1.5"}, dir, "p1.log"), 0);
@@ -125,8 +121,7 @@ TEST(Supervisor, SetpointVerbIsAppliedOrRefusedWithTheReason) {
 TEST(Supervisor, LimitsVerbIsAppliedOrRefusedWithTheReason) {
   TempDir dir("supervisor-limits");
   const std::string loops = armpc::testing::siso_loops_yaml("lim", "    limits: {du_min: -0.5, du_max: 0.5}\n");
-  ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", loops), "--status-period-ms", "200"},
-                       dir.file("service.log"));
+  ChildProcess service = start_service(dir, loops);
   armpc::testing::Peer peer;
   ASSERT_TRUE(peer.connected("lim")) << service.log();
   EXPECT_EQ(run({ARMPC_SUPERVISOR_EXE, "limits", "lim", "--u-max", "0.5", "--du-min", "-.inf", "--requester", "op-7"},
@@ -279,8 +274,7 @@ TEST(Supervisor, ANormalSetThatEndsIsNoSupervisorLoss) {
   TempDir dir("supervisor-ends");
   const std::string loops =
       armpc::testing::siso_loops_yaml("ends", "    supervisor: {on_liveliness_lost: failsafe, failsafe_alpha: 0}\n");
-  ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", loops), "--status-period-ms", "200"},
-                       dir.file("service.log"));
+  ChildProcess service = start_service(dir, loops);
   dds::Participant participant;
   dds::Topics topics(participant);
   dds::SampleReader<StatusSample> statuses(participant, topics.status, dds::status_qos(std::chrono::seconds(3)));

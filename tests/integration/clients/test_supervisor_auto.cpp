@@ -22,9 +22,7 @@
 #include "runtime_test_support.hpp"
 
 using namespace armpc;
-using armpc::testing::ChildProcess;
-using armpc::testing::eventually;
-using armpc::testing::TempDir;
+using namespace armpc::testing;
 
 #ifdef ARMPC_SUPERVISOR_EXE
 namespace {
@@ -69,6 +67,25 @@ dds::Qos deep(dds::Qos q) {
   return q;
 }
 
+// What a supervisor under test did, as the wire shows it (deep histories: nothing missed): the
+// alpha each Move used, by measurement seq (k + 1), and the Tunings its requester sent.
+struct SupervisedWire {
+  explicit SupervisedWire(std::string requester_name) : requester(std::move(requester_name)) {}
+  std::string requester;
+  dds::Participant participant;
+  dds::Topics topics{participant};
+  dds::SampleReader<MoveSample> moves{participant, topics.move, deep(dds::move_qos(std::chrono::seconds(1)))};
+  dds::SampleReader<TuningSample> tunings{participant, topics.tuning, deep(dds::tuning_qos())};
+  std::map<std::uint64_t, double> move_alpha;
+  std::vector<TuningSample> sent;
+  void poll() {
+    moves.take_each([&](const MoveSample& m, const dds_sample_info_t&) { move_alpha[m.seq] = m.alpha; });
+    tunings.take_each([&](const TuningSample& t, const dds_sample_info_t&) {
+      if (t.requester == requester) sent.push_back(t);
+    });
+  }
+};
+
 std::size_t count(const std::string& text, const std::string& what) {
   std::size_t n = 0;
   for (auto p = text.find(what); p != std::string::npos; p = text.find(what, p + 1)) ++n;
@@ -81,22 +98,15 @@ TEST(SupervisorAuto, AlphaGoesConservativeOnAHighResidualAndBackWhenCalmWithinTh
   TempDir dir("supervisor-auto");
   const long samples = 300;
   const double max_rate = 0.5;
-  ChildProcess service(
-      {ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", loops_yaml()), "--status-period-ms", "100"},
-      dir.file("service.log"));
-  dds::Participant participant;
-  dds::Topics topics(participant);
-  dds::SampleReader<MoveSample> moves(participant, topics.move, deep(dds::move_qos(std::chrono::seconds(1))));
-  dds::SampleReader<TuningSample> tunings(participant, topics.tuning, deep(dds::tuning_qos()));
-  dds::SampleReader<StatusSample> statuses(participant, topics.status, deep(dds::status_qos(std::chrono::seconds(3))));
-  std::map<std::uint64_t, double> move_alpha;  // measurement seq (k + 1) -> alpha used
-  std::vector<TuningSample> sent;
+  ChildProcess service = start_service(dir, loops_yaml(), 100);
+  SupervisedWire wire("auto-test");
+  dds::SampleReader<StatusSample> statuses(wire.participant, wire.topics.status,
+                                           deep(dds::status_qos(std::chrono::seconds(3))));
+  const auto& move_alpha = wire.move_alpha;
+  const auto& sent = wire.sent;
   std::vector<StatusSample> seen;
   auto poll = [&] {
-    moves.take_each([&](const MoveSample& m, const dds_sample_info_t&) { move_alpha[m.seq] = m.alpha; });
-    tunings.take_each([&](const TuningSample& t, const dds_sample_info_t&) {
-      if (t.requester == "auto-test") sent.push_back(t);
-    });
+    wire.poll();
     statuses.take_each([&](const StatusSample& s, const dds_sample_info_t&) {
       if (s.loop_id == "auto") seen.push_back(s);
     });
@@ -213,22 +223,15 @@ TEST(SupervisorAuto, TheAssessmentSearchDecidesOnSettledWindowsOfThePerformanceT
                             "    timeouts: {max_sample_age: 1.0, hold_after_missing: 20}\n"
                             // The search mechanics, not the noise model: no mismatch flag.
                             "    performance: {window: 80, ar_order: 1, every: 20, mismatch_ratio: 1.0e6}\n";
-  ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", loops), "--status-period-ms", "100"},
-                       dir.file("service.log"));
-  dds::Participant participant;
-  dds::Topics topics(participant);
-  dds::SampleReader<MoveSample> moves(participant, topics.move, deep(dds::move_qos(std::chrono::seconds(1))));
-  dds::SampleReader<TuningSample> tunings(participant, topics.tuning, deep(dds::tuning_qos()));
-  const dds::Topic<armpc_Performance> performance_topic(participant);
-  dds::SampleReader<PerformanceSample> performances(participant, performance_topic, deep(dds::performance_qos()));
-  std::map<std::uint64_t, double> move_alpha;
-  std::vector<TuningSample> sent;
+  ChildProcess service = start_service(dir, loops, 100);
+  SupervisedWire wire("assess-test");
+  const dds::Topic<armpc_Performance> performance_topic(wire.participant);
+  dds::SampleReader<PerformanceSample> performances(wire.participant, performance_topic, deep(dds::performance_qos()));
+  auto& move_alpha = wire.move_alpha;
+  const auto& sent = wire.sent;
   std::vector<PerformanceSample> assessed;
   auto poll = [&] {
-    moves.take_each([&](const MoveSample& m, const dds_sample_info_t&) { move_alpha[m.seq] = m.alpha; });
-    tunings.take_each([&](const TuningSample& t, const dds_sample_info_t&) {
-      if (t.requester == "assess-test") sent.push_back(t);
-    });
+    wire.poll();
     performances.take_each([&](const PerformanceSample& p, const dds_sample_info_t&) { assessed.push_back(p); });
   };
   ChildProcess supervisor({ARMPC_SUPERVISOR_EXE,

@@ -301,32 +301,22 @@ TEST(Convert, UnknownEnumeratorsFromTheWireMapToTheSafeEnd) {
     EXPECT_EQ(from_wire(armpc::dds::to_wire(l)), l);
 }
 
+// Every enumerator of E from 0 to `last`: unchanged through the wire and back, and named.
+template <class E>
+void expect_each_enumerator_round_trips_and_is_named(E last) {
+  for (int i = 0; i <= static_cast<int>(last); ++i) {
+    const auto e = static_cast<E>(i);
+    EXPECT_EQ(from_wire(armpc::dds::to_wire(e)), e) << i;
+    EXPECT_STRNE(to_string(e), "unknown") << i;
+  }
+}
+
 TEST(Convert, EveryEnumeratorSurvivesTheRoundTripAndHasAName) {
-  for (int i = 0; i <= static_cast<int>(LoopState::faulted); ++i) {
-    const auto s = static_cast<LoopState>(i);
-    EXPECT_EQ(from_wire(armpc::dds::to_wire(s)), s);
-    EXPECT_STRNE(to_string(s), "unknown");
-  }
-  for (int i = 0; i <= static_cast<int>(SolverPath::clip); ++i) {
-    const auto p = static_cast<SolverPath>(i);
-    EXPECT_EQ(from_wire(armpc::dds::to_wire(p)), p);
-    EXPECT_STRNE(to_string(p), "unknown");
-  }
-  for (int i = 0; i <= static_cast<int>(SolverStatus::fallback); ++i) {
-    const auto s = static_cast<SolverStatus>(i);
-    EXPECT_EQ(from_wire(armpc::dds::to_wire(s)), s);
-    EXPECT_STRNE(to_string(s), "unknown");
-  }
-  for (int i = 0; i <= static_cast<int>(RejectReason::seq_jump); ++i) {
-    const auto r = static_cast<RejectReason>(i);
-    EXPECT_EQ(from_wire(armpc::dds::to_wire(r)), r);
-    EXPECT_STRNE(to_string(r), "unknown");
-  }
-  for (int i = 0; i <= static_cast<int>(Quality::bad); ++i) {
-    const auto q = static_cast<Quality>(i);
-    EXPECT_EQ(from_wire(armpc::dds::to_wire(q)), q);
-    EXPECT_STRNE(to_string(q), "unknown");
-  }
+  expect_each_enumerator_round_trips_and_is_named(LoopState::faulted);
+  expect_each_enumerator_round_trips_and_is_named(SolverPath::clip);
+  expect_each_enumerator_round_trips_and_is_named(SolverStatus::fallback);
+  expect_each_enumerator_round_trips_and_is_named(RejectReason::seq_jump);
+  expect_each_enumerator_round_trips_and_is_named(Quality::bad);
   EXPECT_STREQ(to_string(LoopState::holding), "holding");
 }
 

@@ -18,8 +18,7 @@ namespace {
 using namespace std::chrono_literals;
 using namespace armpc;
 using namespace armpc::dds;
-using armpc::dds::testing::eventually;
-using armpc::dds::testing::unique_loop_id;
+using namespace armpc::dds::testing;
 
 constexpr auto sampling_interval = 200ms;
 

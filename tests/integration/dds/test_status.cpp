@@ -21,9 +21,7 @@ namespace {
 using namespace std::chrono_literals;
 using namespace armpc;
 using namespace armpc::dds;
-using armpc::dds::testing::eventually;
-using armpc::dds::testing::unique_loop_id;
-using armpc::dds::testing::with_growing_time_base;
+using namespace armpc::dds::testing;
 
 struct Statuses : ::testing::Test {
   Participant plant_side;

@@ -23,8 +23,7 @@ namespace {
 using namespace std::chrono_literals;
 using namespace armpc;
 using namespace armpc::dds;
-using armpc::dds::testing::eventually;
-using armpc::dds::testing::unique_loop_id;
+using namespace armpc::dds::testing;
 
 // A child process that is killed (by PID) and reaped when this goes out of scope, so a
 // failing assertion never leaves it behind.

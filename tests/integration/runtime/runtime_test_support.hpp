@@ -140,13 +140,23 @@ class ChildProcess {
   int status_ = -1;
 };
 
-// The thesis SISO example (8.78): 1/((s+1)(3s+1)(5s+1)), Ts = 1, ZOH; two controllers.
-inline const char* siso_model_yaml = R"(
-    model:
-      transfer_function: {num_s: [1], den_s: [15, 23, 9, 1]}
-      mu: 10
-      n: auto
-)";
+#ifdef ARMPC_SERVICE_EXE
+// armpc-service on the loops file `loops_yaml` (written to dir/loops.yaml), publishing Status
+// every `status_period_ms`, its output in dir/service.log.
+inline ChildProcess start_service(const TempDir& dir, const std::string& loops_yaml, int status_period_ms = 200) {
+  return ChildProcess({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", loops_yaml), "--status-period-ms",
+                       std::to_string(status_period_ms)},
+                      dir.file("service.log"));
+}
+#endif
+
+// The thesis SISO example (8.78): 1/((s+1)(3s+1)(5s+1)), Ts = 1, ZOH, as a loop's model: mu 10
+// Markov blocks and an ARX residual of order `n` (a number, or auto: the plant's order).
+inline std::string thesis_siso_model_yaml(const std::string& n) {
+  return "\n    model:\n      transfer_function: {num_s: [1], den_s: [15, 23, 9, 1]}\n      mu: 10\n      n: " + n + "\n";
+}
+// The thesis example with n auto, and two controllers.
+inline const std::string siso_model_yaml = thesis_siso_model_yaml("auto");
 inline const char* siso_controllers_yaml = R"(
     controllers:
       - {id: conservative, prediction_horizon: 10, control_horizon: 1, move_weight: [1.0]}

@@ -8,8 +8,12 @@
 #include <string>
 #include <vector>
 
+#include <gtest/gtest.h>
+
 #include "dds/qos.hpp"
 #include "dds/sample_endpoints.hpp"
+#include "runtime/loop_runtime.hpp"
+#include "../../support/samples.hpp"
 #include "runtime_test_support.hpp"
 
 namespace armpc::testing {
@@ -63,13 +67,7 @@ struct Peer {
     send(loop, seq, std::vector<double>{y}, std::vector<double>{u});
   }
   void send(const std::string& loop, std::uint64_t seq, const std::vector<double>& y, const std::vector<double>& u) {
-    MeasurementSample m;
-    m.loop_id = loop;
-    m.seq = seq;
-    m.source_stamp_ns = dds::now_ns();
-    m.y = y;
-    m.u_applied = u;
-    measurements.write(m);
+    measurements.write(measurement(loop, seq, y, u));
   }
   std::optional<MoveSample> move_for(const std::string& loop, std::uint64_t seq) {
     std::optional<MoveSample> found;
@@ -81,15 +79,62 @@ struct Peer {
     });
     return found;
   }
+  // Lock-step: writes the plant's measurement and waits for its Move.
+  std::optional<MoveSample> step(const MeasurementSample& m) {
+    measurements.write(m);
+    return move_for(m.loop_id, m.seq);
+  }
   void tune(const std::string& loop, std::uint64_t seq, double alpha, const std::string& who) {
-    TuningSample t;
-    t.loop_id = loop;
-    t.seq = seq;
-    t.source_stamp_ns = dds::now_ns();
-    t.requester = who;
-    t.alpha = alpha;
-    tunings.write(t);
+    tunings.write(tuning(loop, seq, alpha, who, dds::now_ns()));
   }
 };
+
+#ifdef ARMPC_SERVICE_EXE
+// A test that drives armpc-service: its directory, the service on `loops_yaml` (Status every
+// `status_period_ms`) and this test's Peer.
+struct ServiceUnderTest {
+  ServiceUnderTest(const std::string& tag, const std::string& loops_yaml, int status_period_ms = 200)
+      : dir(tag), service(start_service(dir, loops_yaml, status_period_ms)) {}
+  TempDir dir;
+  ChildProcess service;
+  Peer peer;
+};
+#endif
+
+// An operator's Limits writer beside a Peer, on its participant.
+struct LimitsPeer {
+  dds::Topic<armpc_Limits> topic;
+  dds::SampleWriter<LimitsSample> writer;
+  explicit LimitsPeer(Peer& peer) : topic(peer.participant), writer(peer.participant, topic, dds::limits_qos()) {}
+  bool matched() {
+    return eventually([&] { return writer.writer().publication_matched().current_count >= 1; });
+  }
+};
+
+// A Limits sample of the operator's for `loop`, stamped now, changing nothing yet.
+inline LimitsSample limits_sample(const std::string& loop, std::uint64_t seq) {
+  auto l = addressed<LimitsSample>(loop, seq, dds::now_ns());
+  l.requester = "operator";
+  return l;
+}
+
+// Lock-step against an in-process twin: the service's Move for the plant's measurement `m`, every
+// du equal (to 1e-12) to the move of `reference` fed the same sample. No Move, or a twin that does
+// not move, is a failure and returns nothing (the caller asserts).
+inline std::optional<MoveSample> move_like_reference(Peer& peer, const ChildProcess& service,
+                                                     runtime::LoopRuntime& reference, const MeasurementSample& m) {
+  const auto mv = peer.step(m);
+  if (!mv) {
+    ADD_FAILURE() << "no move for seq " << m.seq << "\n" << service.log();
+    return std::nullopt;
+  }
+  if (reference.on_measurement(m, m.source_stamp_ns) != runtime::Outcome::move) {
+    ADD_FAILURE() << "the in-process loop did not move at seq " << m.seq;
+    return std::nullopt;
+  }
+  for (std::size_t j = 0; j < reference.move().du.size(); ++j)
+    EXPECT_NEAR(mv->du.at(j), reference.move().du.at(j), 1e-12) << "seq " << m.seq << ", du[" << j << "]";
+  return mv;
+}
 
 }  // namespace armpc::testing

@@ -15,8 +15,7 @@
 
 #include "runtime_test_support.hpp"
 
-using armpc::testing::ChildProcess;
-using armpc::testing::TempDir;
+using namespace armpc::testing;
 
 namespace {
 

@@ -19,9 +19,7 @@
 #include "service_peer.hpp"
 
 using namespace armpc;
-using armpc::testing::ChildProcess;
-using armpc::testing::Peer;
-using armpc::testing::TempDir;
+using namespace armpc::testing;
 
 namespace {
 
@@ -73,11 +71,8 @@ MeasurementSample measurement(const std::string& loop, std::uint64_t seq, const 
 }  // namespace
 
 TEST(FeedForwardDds, MovesAsTheMeasuredDisturbanceStepsAndWrongLengthsAreRefused) {
-  TempDir dir("svc-ff");
   const std::string text = loops_yaml();
-  ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", text), "--status-period-ms", "200"},
-                       dir.file("service.log"));
-  Peer peer;
+  auto&& [dir, service, peer] = ServiceUnderTest("svc-ff", text);
   ASSERT_TRUE(peer.connected("ff")) << service.log();
   ASSERT_TRUE(peer.connected("noff")) << service.log();
   runtime::LoopRuntime reference(loop_config(text, 0));

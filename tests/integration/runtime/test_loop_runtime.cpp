@@ -214,29 +214,24 @@ TEST(LoopRuntime, MeasurementOutsideItsRangeIsRefusedAndChangesNothing) {
   std::uint64_t refused = 0;
   for (int k = 0; k < 30; ++k) {
     const auto m = cl.next();
+    // m with each of `values` in its field[0] in turn: each refused as out of range, the last
+    // one named in Status by `named`.
+    auto refuse = [&](std::vector<double> MeasurementSample::*field, std::initializer_list<double> values,
+                      const std::string& named) {
+      for (double v : values) {
+        auto bad = m;
+        (bad.*field)[0] = v;
+        ASSERT_EQ(ranged.on_measurement(bad, cl.t), Outcome::rejected) << v;
+        EXPECT_EQ(ranged.last_reject_reason(), RejectReason::out_of_range);
+        ++refused;
+      }
+      EXPECT_NE(ranged.status(cl.t).last_error.find(named), std::string::npos) << ranged.status(cl.t).last_error;
+    };
     if (k > 0) {
-      for (double y : {5.0 + 1e-9, -5.0 - 1e-9, 1e200, -1e200}) {
-        auto bad = m;
-        bad.y[0] = y;
-        ASSERT_EQ(ranged.on_measurement(bad, cl.t), Outcome::rejected) << y;
-        EXPECT_EQ(ranged.last_reject_reason(), RejectReason::out_of_range);
-        ++refused;
-      }
-      EXPECT_NE(
-          ranged.status(cl.t).last_error.find("measurement y[0] (y1) = -1e+200 is outside measurement_range [-5, 5]"),
-          std::string::npos)
-          << ranged.status(cl.t).last_error;
-      for (double u : {1000.5, -1e200}) {
-        auto bad = m;
-        bad.u_applied[0] = u;
-        ASSERT_EQ(ranged.on_measurement(bad, cl.t), Outcome::rejected) << u;
-        EXPECT_EQ(ranged.last_reject_reason(), RejectReason::out_of_range);
-        ++refused;
-      }
-      EXPECT_NE(
-          ranged.status(cl.t).last_error.find("u_applied[0] (u1) = -1e+200 is outside measurement_range [-1000, 1000]"),
-          std::string::npos)
-          << ranged.status(cl.t).last_error;
+      ASSERT_NO_FATAL_FAILURE(refuse(&MeasurementSample::y, {5.0 + 1e-9, -5.0 - 1e-9, 1e200, -1e200},
+                                     "measurement y[0] (y1) = -1e+200 is outside measurement_range [-5, 5]"));
+      ASSERT_NO_FATAL_FAILURE(refuse(&MeasurementSample::u_applied, {1000.5, -1e200},
+                                     "u_applied[0] (u1) = -1e+200 is outside measurement_range [-1000, 1000]"));
       EXPECT_EQ(ranged.state(), LoopState::running);
     }
     ASSERT_EQ(clean.on_measurement(m, cl.t), Outcome::move);

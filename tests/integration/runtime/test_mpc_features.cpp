@@ -17,9 +17,7 @@
 #include "../../support/plant_fixtures.hpp"
 
 using namespace armpc;
-using armpc::testing::ChildProcess;
-using armpc::testing::Peer;
-using armpc::testing::TempDir;
+using namespace armpc::testing;
 
 namespace {
 
@@ -45,20 +43,9 @@ std::vector<double> run_lockstep(Peer& peer, const ChildProcess& service, const 
     const std::uint64_t seq = static_cast<std::uint64_t>(k) + 1;
     const Vector y = plant.measure();
     ys.push_back(y(0));
-    MeasurementSample m;
-    m.loop_id = id;
-    m.seq = seq;
-    m.source_stamp_ns = dds::now_ns();
-    m.y = as_std(y);
-    m.u_applied = as_std(plant.applied_input());
-    peer.measurements.write(m);
-    const auto mv = peer.move_for(id, seq);
-    if (!mv) {
-      ADD_FAILURE() << "no move for seq " << seq << "\n" << service.log();
-      return ys;
-    }
-    EXPECT_EQ(reference.on_measurement(m, m.source_stamp_ns), runtime::Outcome::move);
-    EXPECT_NEAR(mv->du.at(0), reference.move().du.at(0), 1e-12) << "seq " << seq;
+    const auto mv = move_like_reference(peer, service, reference,
+                                        measurement(id, seq, as_std(y), as_std(plant.applied_input())));
+    if (!mv) return ys;
     if (u_out) u_out->push_back(mv->u.at(0));
     plant.apply(Vector::Constant(1, mv->u.at(0)));
   }
@@ -66,11 +53,7 @@ std::vector<double> run_lockstep(Peer& peer, const ChildProcess& service, const 
 }
 
 SetpointSample trajectory(const std::string& loop, std::uint64_t seq, const std::vector<double>& rows) {
-  SetpointSample s;
-  s.loop_id = loop;
-  s.seq = seq;
-  s.source_stamp_ns = dds::now_ns();
-  s.r = {rows.front()};
+  SetpointSample s = setpoint(loop, seq, {rows.front()}, dds::now_ns());
   s.r_trajectory = rows;
   s.trajectory_steps = static_cast<std::uint32_t>(rows.size());
   return s;
@@ -82,12 +65,9 @@ SetpointSample trajectory(const std::string& loop, std::uint64_t seq, const std:
 // before the step reaches it (it sees it ahead), ends at the last row, and a loop without
 // reference_preview refuses the same trajectory, saying how to accept it.
 TEST(MpcFeatures, SetpointPreviewOverDds) {
-  TempDir dir("mpc-preview");
   const std::string text = armpc::testing::siso_loops_yaml("preview", "    reference_preview: true\n") +
                            armpc::testing::siso_loops_yaml("flat").substr(std::string("loops:\n").size());
-  ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", text), "--status-period-ms", "200"},
-                       dir.file("service.log"));
-  Peer peer;
+  auto&& [dir, service, peer] = ServiceUnderTest("mpc-preview", text);
   ASSERT_TRUE(peer.connected("preview")) << service.log();
   ASSERT_TRUE(peer.status_where("flat", [](const StatusSample&) { return true; })) << service.log();
 
@@ -119,12 +99,9 @@ TEST(MpcFeatures, SetpointPreviewOverDds) {
 // y_max 0.6 below the setpoint 1: the output approaches the limit and never exceeds it
 // (exact model, no disturbance); the rate limit holds on every move.
 TEST(MpcFeatures, SoftOutputLimitOverDds) {
-  TempDir dir("mpc-ylim");
   const std::string text = armpc::testing::siso_loops_yaml(
       "ylim", "    limits: {du_min: -0.5, du_max: 0.5, y_max: 0.6, y_max_weight: 1e5}\n    setpoint: 1.0\n");
-  ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", text), "--status-period-ms", "200"},
-                       dir.file("service.log"));
-  Peer peer;
+  auto&& [dir, service, peer] = ServiceUnderTest("mpc-ylim", text);
   ASSERT_TRUE(peer.connected("ylim")) << service.log();
   runtime::LoopRuntime reference(loop_config(text));
   std::vector<double> u;
@@ -144,40 +121,27 @@ TEST(MpcFeatures, SoftOutputLimitOverDds) {
 // from the last applied input, then stays inside), then a setpoint. Every sample is answered
 // exactly once; every move equals the in-process loop's with the same changes.
 TEST(MpcFeatures, LiveLimitsAndSetpointDuringARun) {
-  TempDir dir("mpc-live");
   const std::string text = armpc::testing::siso_loops_yaml(
       "live", "    limits: {du_min: -0.5, du_max: 0.5, u_min: -5, u_max: 5}\n    setpoint: 1.0\n");
-  ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", text), "--status-period-ms", "200"},
-                       dir.file("service.log"));
-  Peer peer;
-  dds::Topic<armpc_Limits> limits_topic(peer.participant);
-  dds::SampleWriter<LimitsSample> limits_writer(peer.participant, limits_topic, dds::limits_qos());
+  auto&& [dir, service, peer] = ServiceUnderTest("mpc-live", text);
+  LimitsPeer limits(peer);
   ASSERT_TRUE(peer.connected("live")) << service.log();
-  ASSERT_TRUE(
-      armpc::testing::eventually([&] { return limits_writer.writer().publication_matched().current_count >= 1; }));
+  ASSERT_TRUE(limits.matched());
   runtime::LoopRuntime reference(loop_config(text));
   const int change = 12, setpoint_change = 40;
   auto before = [&](int k) {
     if (k == change) {
-      LimitsSample l;
-      l.loop_id = "live";
-      l.seq = 1;
-      l.source_stamp_ns = dds::now_ns();
-      l.requester = "operator";
+      LimitsSample l = limits_sample("live", 1);
       l.du_min = {-0.05};
       l.du_max = {0.05};
       l.u_max = {0.3};
-      limits_writer.write(l);
+      limits.writer.write(l);
       ASSERT_TRUE(peer.status_where("live", [](const StatusSample& s) { return s.counters.limits_applied == 1; }))
           << service.log();
       ASSERT_EQ(reference.on_limits(l, dds::now_ns()), runtime::Outcome::applied) << reference.last_error();
     }
     if (k == setpoint_change) {
-      SetpointSample sp;
-      sp.loop_id = "live";
-      sp.seq = 1;
-      sp.source_stamp_ns = dds::now_ns();
-      sp.r = {-0.2};
+      const SetpointSample sp = setpoint("live", 1, {-0.2}, dds::now_ns());
       peer.setpoints.write(sp);
       ASSERT_TRUE(peer.status_where("live", [](const StatusSample& s) { return s.counters.setpoints_applied == 1; }));
       ASSERT_EQ(reference.on_setpoint(sp, dds::now_ns()), runtime::Outcome::applied);
@@ -202,13 +166,9 @@ TEST(MpcFeatures, LiveLimitsAndSetpointDuringARun) {
   EXPECT_EQ(answers.size(), 70u);
   for (const auto& [seq, n] : answers) EXPECT_EQ(n, 1) << "seq " << seq;
   // Refused, with the reason, changing nothing: a y_max the loop was configured without.
-  LimitsSample bad;
-  bad.loop_id = "live";
-  bad.seq = 2;
-  bad.source_stamp_ns = dds::now_ns();
-  bad.requester = "operator";
+  LimitsSample bad = limits_sample("live", 2);
   bad.y_max = {0.5};
-  limits_writer.write(bad);
+  limits.writer.write(bad);
   ASSERT_TRUE(peer.status_where("live", [](const StatusSample& s) { return s.last_reject_seq == 2; })) << service.log();
   EXPECT_NE(peer.last_status["live"].last_error.find("was not configured"), std::string::npos)
       << peer.last_status["live"].last_error;
@@ -219,7 +179,6 @@ TEST(MpcFeatures, LiveLimitsAndSetpointDuringARun) {
 // LOOP --du-min -0.5,0 --du-max 0.5,0): that input stays where it is while the other keeps
 // controlling (a 2x2 Wood-Berry loop in lock-step); back in service with its limits restored.
 TEST(MpcFeatures, MvOutOfServiceIsHeldWhileTheOtherControls) {
-  TempDir dir("mpc-mv");
   const std::string text = std::string("loops:\n  - loop_id: mv\n    sample_time: 1.0") +
                            armpc::testing::wood_berry_model_yaml + R"(    controllers:
       - {id: only, prediction_horizon: 30, control_horizon: 3, move_weight: 1}
@@ -228,27 +187,19 @@ TEST(MpcFeatures, MvOutOfServiceIsHeldWhileTheOtherControls) {
     timeouts: {max_sample_age: 30.0, hold_after_missing: 30}
     certification: {require: none}
 )";
-  ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", text), "--status-period-ms", "200"},
-                       dir.file("service.log"));
-  Peer peer;
-  dds::Topic<armpc_Limits> limits_topic(peer.participant);
-  dds::SampleWriter<LimitsSample> limits_writer(peer.participant, limits_topic, dds::limits_qos());
+  auto&& [dir, service, peer] = ServiceUnderTest("mpc-mv", text);
+  LimitsPeer operator_limits(peer);
   ASSERT_TRUE(peer.connected("mv")) << service.log();
-  ASSERT_TRUE(
-      armpc::testing::eventually([&] { return limits_writer.writer().publication_matched().current_count >= 1; }));
+  ASSERT_TRUE(operator_limits.matched());
   runtime::LoopRuntime reference(loop_config(text));
   const TransferMatrix wb = armpc::test::wood_berry();
   sim::TransferFunctionPlant plant(wb);
   plant.reset(Vector::Zero(2));
   auto limits = [&](std::uint64_t seq, double du2) {
-    LimitsSample l;
-    l.loop_id = "mv";
-    l.seq = seq;
-    l.source_stamp_ns = dds::now_ns();
-    l.requester = "operator";
+    LimitsSample l = limits_sample("mv", seq);
     l.du_min = {-0.5, -du2};
     l.du_max = {0.5, du2};
-    limits_writer.write(l);
+    operator_limits.writer.write(l);
     ASSERT_TRUE(peer.status_where("mv", [&](const StatusSample& s) { return s.counters.limits_applied == seq; }))
         << service.log();
     ASSERT_EQ(reference.on_limits(l, dds::now_ns()), runtime::Outcome::applied) << reference.last_error();
@@ -258,17 +209,10 @@ TEST(MpcFeatures, MvOutOfServiceIsHeldWhileTheOtherControls) {
   for (int k = 0; k < samples; ++k) {
     if (k == out) limits(1, 0.0);
     if (k == back) limits(2, 0.5);
-    MeasurementSample m;
-    m.loop_id = "mv";
-    m.seq = static_cast<std::uint64_t>(k) + 1;
-    m.source_stamp_ns = dds::now_ns();
-    m.y = as_std(plant.measure());
-    m.u_applied = as_std(plant.applied_input());
-    peer.measurements.write(m);
-    const auto mv = peer.move_for("mv", m.seq);
-    ASSERT_TRUE(mv) << "seq " << m.seq << "\n" << service.log();
-    ASSERT_EQ(reference.on_measurement(m, m.source_stamp_ns), runtime::Outcome::move);
-    for (std::size_t j = 0; j < 2; ++j) EXPECT_NEAR(mv->du.at(j), reference.move().du.at(j), 1e-12) << "seq " << m.seq;
+    const std::uint64_t seq = static_cast<std::uint64_t>(k) + 1;
+    const auto mv = move_like_reference(peer, service, reference,
+                                        measurement("mv", seq, as_std(plant.measure()), as_std(plant.applied_input())));
+    ASSERT_TRUE(mv);
     u.push_back(Eigen::Map<const Vector>(mv->u.data(), 2));
     plant.apply(u.back());
   }
@@ -290,10 +234,7 @@ TEST(MpcFeatures, MvOutOfServiceIsHeldWhileTheOtherControls) {
 TEST(MpcFeatures, LimitsFromARequesterThatIsNoIdentifierAreRefused) {
   const std::string text = armpc::testing::siso_loops_yaml("named", "    limits: {du_min: -0.5, du_max: 0.5}\n");
   runtime::LoopRuntime loop(loop_config(text));
-  LimitsSample l;
-  l.loop_id = "named";
-  l.seq = 1;
-  l.source_stamp_ns = dds::now_ns();
+  LimitsSample l = limits_sample("named", 1);
   l.requester = "op\n\x1b[2J";
   l.du_max = {0.1};
   EXPECT_EQ(loop.on_limits(l, dds::now_ns()), runtime::Outcome::rejected);

@@ -119,6 +119,18 @@ Counts run_closed_loop(const config::LoopConfig& config, int warmup, int counted
   return c;
 }
 
+// A run of 160 counted intervals with two controllers and binding limits (`why_bound` says
+// which): each interval answered by the shortcut or the active set (two stages a move), and
+// neither the measurement nor the Status allocates.
+void expect_constrained_hot_path_allocates_nothing(const Counts& c, const char* why_bound) {
+  EXPECT_EQ(c.moves, 160);
+  EXPECT_EQ(c.constrained_stages, 2 * 160)
+      << "a slower stage answered: the count below would not be about the hot path";
+  EXPECT_GT(c.bound_active, 20) << why_bound;
+  EXPECT_EQ(c.measurement, 0) << "LoopRuntime::on_measurement";
+  EXPECT_EQ(c.status, 0) << "LoopRuntime::status";
+}
+
 }  // namespace
 
 TEST(RuntimeAllocations, CounterSeesAllocations) {
@@ -145,13 +157,7 @@ TEST(RuntimeAllocations, ConstrainedMeasurementAndStatusAllocateNothing) {
   // Tight rate limit and an upper input limit below what the 3.0 setpoint needs: both bind.
   const Counts c =
       run_closed_loop(siso_config("    limits: {du_min: -0.05, du_max: 0.05, u_min: -2, u_max: 2}\n"), 40, 160);
-  EXPECT_EQ(c.moves, 160);
-  // Two controllers per move; every counted interval answered by shortcut or active set.
-  EXPECT_EQ(c.constrained_stages, 2 * 160)
-      << "a slower stage answered: the count below would not be about the hot path";
-  EXPECT_GT(c.bound_active, 20) << "the limits must bind, or this is the unconstrained test again";
-  EXPECT_EQ(c.measurement, 0) << "LoopRuntime::on_measurement";
-  EXPECT_EQ(c.status, 0) << "LoopRuntime::status";
+  expect_constrained_hot_path_allocates_nothing(c, "the limits must bind, or this is the unconstrained test again");
   EXPECT_EQ(c.trend, 0) << "TrendRecorder::on_answer";
 }
 
@@ -162,12 +168,7 @@ TEST(RuntimeAllocations, OutputLimitsAndPreviewMeasurementAndStatusAllocateNothi
   const Counts c = run_closed_loop(
       siso_config("    reference_preview: true\n    limits: {du_min: -0.05, du_max: 0.05, y_max: 2.5}\n"), 40, 160,
       true);
-  EXPECT_EQ(c.moves, 160);
-  EXPECT_EQ(c.constrained_stages, 2 * 160)
-      << "a slower stage answered: the count below would not be about the hot path";
-  EXPECT_GT(c.bound_active, 20) << "the rate limit must bind";
-  EXPECT_EQ(c.measurement, 0) << "LoopRuntime::on_measurement";
-  EXPECT_EQ(c.status, 0) << "LoopRuntime::status";
+  expect_constrained_hot_path_allocates_nothing(c, "the rate limit must bind");
 }
 
 // A 2x2 loop (Wood-Berry, rate limits) whose y2 sensor fails (NaN) for samples 60..119 and

@@ -11,8 +11,7 @@
 
 #include "runtime_test_support.hpp"
 
-using armpc::testing::ChildProcess;
-using armpc::testing::TempDir;
+using namespace armpc::testing;
 
 namespace {
 
@@ -33,6 +32,12 @@ class ServiceCheckConfig : public ::testing::Test {
 // A bound for a hung process, not a speed check: the shipped files' certificates (SDPs, segment
 // tests) took over 60 s on a machine loaded 13 deep.
 int run(ChildProcess& p) { return p.wait(std::chrono::seconds(300)); }
+
+// armpc-service --check-config on `text`, written to dir/<file>; its output in dir/<log>.
+ChildProcess check_config(const TempDir& dir, const std::string& file, const std::string& text,
+                          const std::string& log = "check.log") {
+  return ChildProcess({ARMPC_SERVICE_EXE, "--check-config", "--config", dir.write(file, text)}, dir.file(log));
+}
 
 TEST_F(ServiceCheckConfig, ValidConfigurationExitsZeroNamingTheLoopsWithoutDds) {
   TempDir dir("check-config");
@@ -60,8 +65,7 @@ TEST_F(ServiceCheckConfig, SyntaxErrorExitsTwoNamingLineAndKey) {
   TempDir dir("check-config-bad");
   std::string text = armpc::testing::siso_loops_yaml("siso");
   text.replace(text.find("sample_time: 1.0"), 16, "sample_time: -1.0");
-  ChildProcess check({ARMPC_SERVICE_EXE, "--check-config", "--config", dir.write("loops.yaml", text)},
-                     dir.file("check.log"));
+  ChildProcess check = check_config(dir, "loops.yaml", text);
   EXPECT_EQ(run(check), 2) << check.log();
   const std::string log = check.log();
   EXPECT_NE(log.find("loops.yaml:3"), std::string::npos) << log;
@@ -75,16 +79,14 @@ TEST_F(ServiceCheckConfig, BlendWeakerThanRequiredExitsTwo) {
   TempDir dir("check-config-cert");
   std::string text = armpc::testing::siso_loops_yaml("strict", "    alpha: 0.5\n");
   text.replace(text.find("{require: false}"), 16, "{require: switching, sdp_max_states: 0}");
-  ChildProcess check({ARMPC_SERVICE_EXE, "--check-config", "--config", dir.write("loops.yaml", text)},
-                     dir.file("check.log"));
+  ChildProcess check = check_config(dir, "loops.yaml", text);
   EXPECT_EQ(run(check), 2) << check.log();
   EXPECT_NE(check.log().find("certified 'frozen'"), std::string::npos) << check.log();
   EXPECT_NE(check.log().find("loops.yaml:2: alpha"), std::string::npos) << check.log();
 
   // At alpha 0 the pair is not blended: the same loop is valid, and the check prints the level.
   text.replace(text.find("alpha: 0.5"), 10, "alpha: 0.0");
-  ChildProcess ok({ARMPC_SERVICE_EXE, "--check-config", "--config", dir.write("loops0.yaml", text)},
-                  dir.file("ok.log"));
+  ChildProcess ok = check_config(dir, "loops0.yaml", text, "ok.log");
   EXPECT_EQ(run(ok), 0) << ok.log();
   EXPECT_NE(ok.log().find("certification required (switching); (0,1): frozen, rho "), std::string::npos) << ok.log();
   EXPECT_NE(ok.log().find("exact segment test"), std::string::npos) << ok.log();
@@ -144,8 +146,7 @@ TEST_F(ServiceCheckConfig, OneControllerHasNothingToCertify) {
   std::string text = armpc::testing::siso_loops_yaml("single");
   const std::string two = "      - {id: aggressive, prediction_horizon: 10, control_horizon: 2, move_weight: [0.05]}\n";
   text.erase(text.find(two), two.size());
-  ChildProcess check({ARMPC_SERVICE_EXE, "--check-config", "--config", dir.write("loops.yaml", text)},
-                     dir.file("check.log"));
+  ChildProcess check = check_config(dir, "loops.yaml", text);
   EXPECT_EQ(run(check), 0) << check.log();
   EXPECT_NE(check.log().find("nothing to certify (one controller)"), std::string::npos) << check.log();
   EXPECT_EQ(check.log().find("(0,0)"), std::string::npos) << check.log();

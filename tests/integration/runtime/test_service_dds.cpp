@@ -18,13 +18,10 @@
 #include "runtime/loop_runtime.hpp"
 #include "runtime_test_support.hpp"
 #include "service_peer.hpp"
+#include "../../support/samples.hpp"
 
 using namespace armpc;
-using armpc::testing::ChildProcess;
-using armpc::testing::eventually;
-using armpc::testing::Peer;
-using armpc::testing::TempDir;
-using armpc::testing::ts;
+using namespace armpc::testing;
 
 namespace {
 
@@ -53,12 +50,7 @@ TEST(ServiceDds, EveryAcceptedMeasurementIsAnsweredExactlyOnceAndRejectedOnesByS
     peer.send("siso", seq, y, u);
     auto mv = peer.move_for("siso", seq);
     ASSERT_TRUE(mv) << "no move for seq " << seq << "\n" << service.log();
-    MeasurementSample m;
-    m.loop_id = "siso";
-    m.seq = seq;
-    m.source_stamp_ns = dds::now_ns();
-    m.y = {y};
-    m.u_applied = {u};
+    const MeasurementSample m = measurement("siso", seq, {y}, {u});
     ASSERT_EQ(reference.on_measurement(m, m.source_stamp_ns), runtime::Outcome::move);
     EXPECT_EQ(mv->du, reference.move().du) << "seq " << seq;  // the wire adds nothing
     if (seq % 7 == 0) {
@@ -101,10 +93,7 @@ TEST(ServiceDds, MoveAtAlphaPointThreeIsTheBlendOfTheTwoControllersMoves) {
   ASSERT_TRUE(peer.status_where("siso", [](const StatusSample& s) { return s.counters.tunings_applied == 1; }))
       << service.log();
   EXPECT_DOUBLE_EQ(peer.last_status["siso"].alpha, 0.3);
-  SetpointSample sp;
-  sp.loop_id = "siso";
-  sp.seq = 1;
-  sp.r = {1.0};
+  const SetpointSample sp = setpoint("siso", 1, {1.0}, 0);
   peer.setpoints.write(sp);
   ASSERT_TRUE(peer.status_where("siso", [](const StatusSample& s) { return s.counters.setpoints_applied == 1; }));
 
@@ -123,12 +112,7 @@ TEST(ServiceDds, MoveAtAlphaPointThreeIsTheBlendOfTheTwoControllersMoves) {
     peer.send("siso", seq, y, u);
     auto mv = peer.move_for("siso", seq);
     ASSERT_TRUE(mv) << service.log();
-    MeasurementSample m;
-    m.loop_id = "siso";
-    m.seq = seq;
-    m.source_stamp_ns = dds::now_ns();
-    m.y = {y};
-    m.u_applied = {u};
+    const MeasurementSample m = measurement("siso", seq, {y}, {u});
     ASSERT_EQ(c0.on_measurement(m, m.source_stamp_ns), runtime::Outcome::move);
     ASSERT_EQ(c1.on_measurement(m, m.source_stamp_ns), runtime::Outcome::move);
     const double expected = 0.7 * c0.move().du[0] + 0.3 * c1.move().du[0];
@@ -157,11 +141,7 @@ TEST(ServiceDds, TuningLastBySeqWinsAcrossWritersAndReachesALateService) {
   dds::SampleWriter<TuningSample> second(peer.participant, peer.topics.tuning, dds::tuning_qos());
   // Published before any service runs: a late joiner must still get the current alpha.
   peer.tune("siso", 1, 0.2, "supervisor-a");
-  TuningSample b;
-  b.loop_id = "siso";
-  b.seq = 5;
-  b.requester = "supervisor-b";
-  b.alpha = 0.8;
+  TuningSample b = tuning("siso", 5, 0.8, "supervisor-b", 0);
   second.write(b);
   peer.tune("siso", 2, 0.4, "supervisor-a");  // newer in time, older by seq
   {
@@ -284,23 +264,12 @@ namespace {
 
 std::string unique_id(const char* what) { return armpc::dds::testing::unique_loop_id(what); }
 
+// The hostile tests' own supervisor, stamping now.
 TuningSample tuning(const std::string& loop, std::uint64_t seq, double alpha) {
-  TuningSample t;
-  t.loop_id = loop;
-  t.seq = seq;
-  t.source_stamp_ns = dds::now_ns();
-  t.requester = "hostile-test";
-  t.alpha = alpha;
-  return t;
+  return armpc::testing::tuning(loop, seq, alpha, "hostile-test", dds::now_ns());
 }
-
 SetpointSample setpoint(const std::string& loop, std::uint64_t seq, double r) {
-  SetpointSample s;
-  s.loop_id = loop;
-  s.seq = seq;
-  s.source_stamp_ns = dds::now_ns();
-  s.r = {r};
-  return s;
+  return armpc::testing::setpoint(loop, seq, {r}, dds::now_ns());
 }
 
 // A service with one SISO loop of a unique id (`extra` appended to it), and this test's peer.
@@ -316,13 +285,22 @@ struct ServedLoop {
   Peer peer;
 };
 
+// Every state the monitor's table showed for `loop`, in order.
+std::vector<std::string> states_shown(const std::string& table, const std::string& loop) {
+  std::vector<std::string> states;
+  std::istringstream in(table);
+  for (std::string line; std::getline(in, line);) {
+    std::istringstream row(line);
+    std::string id, state;
+    if (row >> id >> state && id == loop) states.push_back(state);
+  }
+  return states;
+}
+
 }  // namespace
 
 TEST(ServiceDds, OneMeasurementWithAHugeSeqIsRefusedAndTheLoopGoesOn) {
-  ServedLoop served("seqjump");
-  const std::string& loop = served.loop;
-  ChildProcess& service = served.service;
-  Peer& peer = served.peer;
+  auto&& [dir, loop, service, peer] = ServedLoop("seqjump");
   ASSERT_TRUE(peer.connected(loop)) << service.log();
   for (std::uint64_t seq = 1; seq <= 5; ++seq) {
     peer.send(loop, seq, 0.0, 0.0);
@@ -351,10 +329,7 @@ TEST(ServiceDds, OneMeasurementWithAHugeSeqIsRefusedAndTheLoopGoesOn) {
 }
 
 TEST(ServiceDds, TuningAndSetpointWithSeqUint64MaxAreRefusedAndLaterOnesApplied) {
-  ServedLoop served("cmdjump");
-  const std::string& loop = served.loop;
-  ChildProcess& service = served.service;
-  Peer& peer = served.peer;
+  auto&& [dir, loop, service, peer] = ServedLoop("cmdjump");
   ASSERT_TRUE(peer.connected(loop)) << service.log();
   const std::uint64_t max = std::numeric_limits<std::uint64_t>::max();
   peer.tunings.write(tuning(loop, max, 1.0));
@@ -380,10 +355,7 @@ TEST(ServiceDds, TuningAndSetpointWithSeqUint64MaxAreRefusedAndLaterOnesApplied)
 }
 
 TEST(ServiceDds, ALoopBoundToItsPlantRefusesEveryOtherWriterAndNamesItInStatus) {
-  ServedLoop served("bound", "    plant: line-plant\n");
-  const std::string& loop = served.loop;
-  ChildProcess& service = served.service;
-  Peer& peer = served.peer;
+  auto&& [dir, loop, service, peer] = ServedLoop("bound", "    plant: line-plant\n");
   ASSERT_TRUE(peer.connected(loop)) << service.log();
   for (std::uint64_t seq = 1; seq <= 3; ++seq) peer.send(loop, seq, 0.0, 0.0);
   ASSERT_TRUE(peer.status_where(loop, [](const StatusSample& s) { return s.counters.rejected.not_permitted == 3; }))
@@ -432,16 +404,14 @@ TEST(ServiceDds, ALoopBoundToItsPlantRefusesEveryOtherWriterAndNamesItInStatus) 
 // A requester name is logged and shown in Status: one with a terminal escape and a command is
 // refused (not-permitted), changes nothing, and reaches Status only escaped.
 TEST(ServiceDds, ATuningWithAHostileRequesterIsRefusedAndShownEscaped) {
-  ServedLoop served("badreq");
-  const std::string& loop = served.loop;
-  Peer& peer = served.peer;
-  ASSERT_TRUE(peer.connected(loop)) << served.service.log();
+  auto&& [dir, loop, service, peer] = ServedLoop("badreq");
+  ASSERT_TRUE(peer.connected(loop)) << service.log();
   TuningSample t = tuning(loop, next_command_seq(0, dds::now_ns()), 0.5);
   t.requester = "\x1b[2J$(touch x)";
   peer.tunings.write(t);
   ASSERT_TRUE(peer.status_where(loop, [&](const StatusSample& s) {
     return s.last_reject_seq == t.seq && s.last_reject_reason == RejectReason::not_permitted;
-  })) << served.service.log();
+  })) << service.log();
   const StatusSample& st = peer.last_status[loop];
   EXPECT_EQ(st.alpha, 0.0);
   EXPECT_EQ(st.counters.tunings_applied, 0u);
@@ -453,42 +423,31 @@ TEST(ServiceDds, ATuningWithAHostileRequesterIsRefusedAndShownEscaped) {
   t.requester = "operator-1";
   peer.tunings.write(t);
   ASSERT_TRUE(peer.status_where(loop, [](const StatusSample& s) { return s.counters.tunings_applied == 1; }))
-      << served.service.log();
+      << service.log();
   EXPECT_EQ(peer.last_status[loop].alpha, 0.5);
-  EXPECT_EQ(served.service.stop(), 0) << served.service.log();
+  EXPECT_EQ(service.stop(), 0) << service.log();
 }
 
 // A writer's USER_DATA name is hostile text too: one carrying a terminal escape and a command is
 // refused like any other stranger and reaches Status only escaped (printable ASCII).
 TEST(ServiceDds, AHostileWriterNameReachesStatusOnlyEscaped) {
-  ServedLoop served("badname", "    plant: line-plant\n");
-  const std::string& loop = served.loop;
-  Peer& peer = served.peer;
-  ASSERT_TRUE(peer.connected(loop)) << served.service.log();
+  auto&& [dir, loop, service, peer] = ServedLoop("badname", "    plant: line-plant\n");
+  ASSERT_TRUE(peer.connected(loop)) << service.log();
   dds::SampleWriter<MeasurementSample> rogue(peer.participant, peer.topics.measurement,
                                              dds::measurement_writer_qos(ts, "p\x1b[2J$(id)"));
   ASSERT_TRUE(eventually([&] { return rogue.writer().publication_matched().current_count >= 1; }));
-  MeasurementSample m;
-  m.loop_id = loop;
-  m.seq = 1;
-  m.source_stamp_ns = dds::now_ns();
-  m.y = {0.0};
-  m.u_applied = {0.0};
-  rogue.write(m);
+  rogue.write(measurement(loop, 1, {0.0}, {0.0}));
   ASSERT_TRUE(peer.status_where(loop, [](const StatusSample& s) { return s.counters.rejected.not_permitted == 1; }))
-      << served.service.log();
+      << service.log();
   const std::string& name = peer.last_status[loop].refused_writer;
   EXPECT_NE(name.find("invalid:p\\x1b[2J$(id)"), std::string::npos) << name;
   for (char c : name) EXPECT_TRUE(c >= 0x20 && c < 0x7f) << static_cast<int>(c);
   EXPECT_EQ(peer.last_status[loop].counters.accepted, 0u);
-  EXPECT_EQ(served.service.stop(), 0) << served.service.log();
+  EXPECT_EQ(service.stop(), 0) << service.log();
 }
 
 TEST(ServiceDds, WarningsForUnknownLoopIdsAreRateLimitedWithACount) {
-  ServedLoop served("flood");
-  const std::string& loop = served.loop;
-  ChildProcess& service = served.service;
-  Peer& peer = served.peer;
+  auto&& [dir, loop, service, peer] = ServedLoop("flood");
   ASSERT_TRUE(peer.connected(loop)) << service.log();
   const std::string ghost = loop + "-ghost";
   const std::uint64_t n = 2000;
@@ -512,10 +471,7 @@ TEST(ServiceDds, WarningsForUnknownLoopIdsAreRateLimitedWithACount) {
 }
 
 TEST(ServiceDds, SeqsBeforeTheFirstAcceptedMeasurementCountAsLost) {
-  ServedLoop served("firstlost");
-  const std::string& loop = served.loop;
-  ChildProcess& service = served.service;
-  Peer& peer = served.peer;
+  auto&& [dir, loop, service, peer] = ServedLoop("firstlost");
   ASSERT_TRUE(peer.connected(loop)) << service.log();
   peer.send(loop, 3, 0.0, 0.0);  // seq 1 and 2 never reached the service
   ASSERT_TRUE(peer.move_for(loop, 3)) << service.log();
@@ -524,33 +480,14 @@ TEST(ServiceDds, SeqsBeforeTheFirstAcceptedMeasurementCountAsLost) {
   EXPECT_EQ(service.stop(), 0) << service.log();
 }
 
-namespace {
-
-// Every state the monitor's table showed for `loop`, in order.
-std::vector<std::string> states_shown(const std::string& table, const std::string& loop) {
-  std::vector<std::string> states;
-  std::istringstream in(table);
-  for (std::string line; std::getline(in, line);) {
-    std::istringstream row(line);
-    std::string id, state;
-    if (row >> id >> state && id == loop) states.push_back(state);
-  }
-  return states;
-}
-
-}  // namespace
-
 TEST(ServiceDds, TheMonitorShowsAKilledServicesLoopsAsStale) {
-  ServedLoop served("stale");
-  const std::string& loop = served.loop;
-  ChildProcess& service = served.service;
-  Peer& peer = served.peer;
+  auto&& [dir, loop, service, peer] = ServedLoop("stale");
   ASSERT_TRUE(peer.connected(loop)) << service.log();
   peer.send(loop, 1, 0.0, 0.0);
   ASSERT_TRUE(peer.move_for(loop, 1)) << service.log();
   ChildProcess monitor(
       {ARMPC_MONITOR_EXE, "watch", "--duration", "8", "--period-ms", "250", "--stale-after-ms", "1500"},
-      served.dir.file("monitor.log"));
+      dir.file("monitor.log"));
   auto shown = [&](const char* state) {
     const auto states = states_shown(monitor.log(), loop);
     return std::find(states.begin(), states.end(), state) != states.end();

@@ -15,11 +15,10 @@
 #include "dds/qos.hpp"
 #include "dds/sample_endpoints.hpp"
 #include "runtime_test_support.hpp"
+#include "wire_peer.hpp"
 
 using namespace armpc;
-using armpc::testing::ChildProcess;
-using armpc::testing::eventually;
-using armpc::testing::TempDir;
+using namespace armpc::testing;
 
 namespace {
 
@@ -98,22 +97,9 @@ TEST(ServiceNotify, ReadyWhenAnsweringThenWatchdogPingsThenStopping) {
   EXPECT_EQ(seen.size(), 1u) << "nothing before READY=1: " << seen.front();
 
   // Ready means answering: a measurement now gets its Move.
-  dds::Participant participant;
-  dds::Topics topics(participant);
-  dds::SampleWriter<MeasurementSample> measurements(participant, topics.measurement,
-                                                    dds::measurement_qos(std::chrono::seconds(1)));
-  dds::SampleReader<MoveSample> moves(participant, topics.move, dds::move_qos(std::chrono::seconds(1)));
-  ASSERT_TRUE(eventually([&] {
-    return measurements.writer().publication_matched().current_count >= 1 &&
-           moves.reader().subscription_matched().current_count >= 1;
-  })) << service.log();
-  measurements.write(MeasurementSample{loop, 1, dds::now_ns(), {0.0}, {0.0}, {}, Quality::good});
-  bool answered = false;
-  EXPECT_TRUE(eventually([&] {
-    moves.take_each(
-        [&](const MoveSample& mv, const dds_sample_info_t&) { answered |= mv.loop_id == loop && mv.seq == 1; });
-    return answered;
-  })) << service.log();
+  WirePeer plant(dds::move_qos(std::chrono::seconds(1)));
+  ASSERT_TRUE(plant.matched()) << service.log();
+  EXPECT_TRUE(plant.step(loop, 1, 0.0, 0.0)) << service.log();
 
   // WATCHDOG_USEC 400 ms: a ping about every 200 ms. Three within 3 s, and no second READY.
   seen.clear();

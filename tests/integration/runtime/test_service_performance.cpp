@@ -18,16 +18,13 @@
 #include "wire_peer.hpp"
 
 using namespace armpc;
-using armpc::testing::ChildProcess;
-using armpc::testing::eventually;
-using armpc::testing::TempDir;
+using namespace armpc::testing;
 
 TEST(ServicePerformance, TheAssessmentOnTheWireIsTheWindowsAndTheMonitorShowsIt) {
   TempDir dir("svc-perf");
   const std::string text = armpc::testing::siso_loops_yaml("assessed", "    performance: {window: 800, every: 200}\n");
-  ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", text), "--status-period-ms", "200"},
-                       dir.file("service.log"));
-  armpc::testing::WirePeer peer;
+  ChildProcess service = start_service(dir, text);
+  WirePeer peer;
   const dds::Topic<armpc_Performance> performance_topic(peer.participant);
   dds::Qos deep = dds::performance_qos();
   dds_qset_history(deep.get(), DDS_HISTORY_KEEP_LAST, 16);

@@ -14,11 +14,10 @@
 #include "runtime/certificate_cache.hpp"
 #include "runtime/registry.hpp"
 #include "runtime_test_support.hpp"
+#include "wire_peer.hpp"
 
 using namespace armpc;
-using armpc::testing::ChildProcess;
-using armpc::testing::eventually;
-using armpc::testing::TempDir;
+using namespace armpc::testing;
 
 namespace {
 
@@ -121,12 +120,11 @@ TEST(ServiceStartup, EveryLoopAnswersItsFirstSample) {
   TempDir dir("startup");
   ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", loops_yaml(loops)), "--workers", "4"},
                        dir.file("service.log"));
-  dds::Participant participant;
-  dds::Topics topics(participant);
-  dds::SampleWriter<MeasurementSample> measurements(participant, topics.measurement,
-                                                    dds::measurement_qos(std::chrono::seconds(1)));
-  dds::SampleReader<MoveSample> moves(participant, topics.move, dds::move_reader_qos(std::chrono::seconds(10)));
-  dds::SampleReader<StatusSample> statuses(participant, topics.status, dds::status_qos(std::chrono::seconds(3)));
+  WirePeer plant(dds::move_reader_qos(std::chrono::seconds(10)));
+  auto& measurements = plant.measurements;
+  auto& moves = plant.moves;
+  dds::SampleReader<StatusSample> statuses(plant.participant, plant.topics.status,
+                                           dds::status_qos(std::chrono::seconds(3)));
   std::set<std::string> up;
   std::set<dds_instance_handle_t> workers;
   ASSERT_TRUE(eventually(

@@ -10,18 +10,15 @@
 #include "wire_peer.hpp"
 
 using namespace armpc;
-using armpc::testing::ChildProcess;
-using armpc::testing::eventually;
-using armpc::testing::TempDir;
+using namespace armpc::testing;
 
 TEST(ServiceTrend, DecimatedTrendEqualsTheMovesAndTheWriterNeverWaits) {
   TempDir dir("svc-trend");
   const std::string loops =
       armpc::testing::siso_loops_yaml("trended", "    trend: {decimation: 2}\n    setpoint: 0.5\n") +
       armpc::testing::siso_loops_yaml("quiet", "    trend: {decimation: 0}\n").substr(std::string("loops:\n").size());
-  ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", loops), "--status-period-ms", "200"},
-                       dir.file("service.log"));
-  armpc::testing::WirePeer peer;
+  ChildProcess service = start_service(dir, loops);
+  WirePeer peer;
   // Deeper than the writer's keep-last 1 so that this test sees every sample that arrives.
   dds::Qos deep = dds::trend_qos();
   dds_qset_history(deep.get(), DDS_HISTORY_KEEP_LAST, 64);

@@ -25,18 +25,16 @@
 #include "dds/sample_endpoints.hpp"
 #include "runtime/standby.hpp"
 #include "../../support/csv.hpp"
+#include "../../support/samples.hpp"
 #include "runtime_test_support.hpp"
+#include "wire_peer.hpp"
 
 using namespace armpc;
 using armpc::runtime::LoopArbiter;
 using armpc::runtime::MeasurementId;
 using armpc::runtime::Role;
 using armpc::runtime::StandbyOptions;
-using armpc::testing::ChildProcess;
-using armpc::testing::Csv;
-using armpc::testing::eventually;
-using armpc::testing::read_csv;
-using armpc::testing::TempDir;
+using namespace armpc::testing;
 
 namespace {
 
@@ -507,27 +505,12 @@ TEST(StandbyFailover, AJustStartedServiceTakesOverOnlyAfterItsDiscoveryGrace) {
   EXPECT_NE(primary.log().find("no takeover in the first 3000 ms: discovery grace"), std::string::npos)
       << primary.log();
 
-  dds::Participant participant;
-  dds::Topics topics(participant);
-  dds::SampleWriter<MeasurementSample> measurements(participant, topics.measurement,
-                                                    dds::measurement_qos(std::chrono::seconds(1)));
-  dds::SampleReader<MoveSample> moves(participant, topics.move, dds::move_qos(std::chrono::seconds(1)));
-  ASSERT_TRUE(eventually([&] {
-    return measurements.writer().publication_matched().current_count >= 1 &&
-           moves.reader().subscription_matched().current_count >= 1;
-  }));
-  auto send = [&](std::uint64_t seq) {
-    MeasurementSample m;
-    m.loop_id = loop;
-    m.seq = seq;
-    m.source_stamp_ns = dds::now_ns();
-    m.y = {0.1};
-    m.u_applied = {0.0};
-    measurements.write(m);
-  };
+  WirePeer plant(dds::move_qos(std::chrono::seconds(1)));
+  ASSERT_TRUE(plant.matched());
+  auto send = [&](std::uint64_t seq) { plant.measurements.write(measurement(loop, seq, {0.1}, {0.0})); };
   auto answered = [&](std::uint64_t seq) {
     bool got = false;
-    moves.take_each([&](const MoveSample& mv, const dds_sample_info_t&) {
+    plant.moves.take_each([&](const MoveSample& mv, const dds_sample_info_t&) {
       if (mv.loop_id == loop && mv.seq == seq) got = true;
     });
     return got;
@@ -568,12 +551,9 @@ TEST(StandbyFailover, StandbyPublishesTheLoopStatusAgainWhenThePrimaryIsLost) {
       << standby.log();
   let_discovery_grace_pass();
 
-  dds::Participant participant;
-  dds::Topics topics(participant);
-  dds::SampleWriter<MeasurementSample> measurements(participant, topics.measurement,
-                                                    dds::measurement_qos(std::chrono::seconds(1)));
-  dds::SampleReader<MoveSample> moves(participant, topics.move, dds::move_qos(std::chrono::seconds(1)));
-  dds::SampleReader<StatusSample> statuses(participant, topics.status, dds::status_qos(std::chrono::seconds(3)));
+  WirePeer plant(dds::move_qos(std::chrono::seconds(1)));
+  dds::SampleReader<StatusSample> statuses(plant.participant, plant.topics.status,
+                                           dds::status_qos(std::chrono::seconds(3)));
   std::map<dds_instance_handle_t, std::int64_t> last_status_from;  // writer -> arrival (ns)
   std::size_t instance_notifications = 0;  // disposed / no-writers seen by this plant-side reader
   auto poll_status = [&] {
@@ -583,28 +563,11 @@ TEST(StandbyFailover, StandbyPublishesTheLoopStatusAgainWhenThePrimaryIsLost) {
                                   })
                                   .notifications;
   };
-  ASSERT_TRUE(eventually([&] {
-    return measurements.writer().publication_matched().current_count >= 2 &&
-           moves.reader().subscription_matched().current_count >= 1;
-  }));
+  // Both services' Measurement readers matched.
+  ASSERT_TRUE(plant.matched([&] { return plant.measurements.writer().publication_matched().current_count >= 2; }));
   // Three samples answered by the primary: the standby sees its Moves and goes quiet.
-  for (std::uint64_t seq = 1; seq <= 3; ++seq) {
-    MeasurementSample m;
-    m.loop_id = loop;
-    m.seq = seq;
-    m.source_stamp_ns = dds::now_ns();
-    m.y = {0.1 * static_cast<double>(seq)};
-    m.u_applied = {0.0};
-    measurements.write(m);
-    bool answered = false;
-    ASSERT_TRUE(eventually([&] {
-      moves.take_each([&](const MoveSample& mv, const dds_sample_info_t&) {
-        if (mv.loop_id == loop && mv.seq == seq) answered = true;
-      });
-      return answered;
-    })) << primary.log()
-        << standby.log();
-  }
+  for (std::uint64_t seq = 1; seq <= 3; ++seq)
+    ASSERT_TRUE(plant.step(loop, seq, 0.1 * static_cast<double>(seq), 0.0)) << primary.log() << standby.log();
   ASSERT_TRUE(eventually([&] { return standby.log().find("tracking, another service answers") != std::string::npos; }))
       << standby.log();
   // While the primary is alive, Status of the loop comes from one writer only.

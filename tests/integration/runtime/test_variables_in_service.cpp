@@ -19,9 +19,7 @@
 #include "../../support/plant_fixtures.hpp"
 
 using namespace armpc;
-using armpc::testing::ChildProcess;
-using armpc::testing::Peer;
-using armpc::testing::TempDir;
+using namespace armpc::testing;
 
 namespace {
 
@@ -45,24 +43,6 @@ std::string wood_berry_yaml(const std::string& id, const std::string& extra) {
 )" + extra;
 }
 
-struct LimitsPeer {
-  dds::Topic<armpc_Limits> topic;
-  dds::SampleWriter<LimitsSample> writer;
-  explicit LimitsPeer(Peer& peer) : topic(peer.participant), writer(peer.participant, topic, dds::limits_qos()) {}
-  bool matched() {
-    return armpc::testing::eventually([&] { return writer.writer().publication_matched().current_count >= 1; });
-  }
-};
-
-LimitsSample limits_sample(const std::string& loop, std::uint64_t seq) {
-  LimitsSample l;
-  l.loop_id = loop;
-  l.seq = seq;
-  l.source_stamp_ns = dds::now_ns();
-  l.requester = "operator";
-  return l;
-}
-
 // Every Move of `loop` arrived exactly once for seqs 1..n.
 void expect_each_answered_once(Peer& peer, const std::string& loop, std::size_t n) {
   peer.poll();
@@ -82,11 +62,8 @@ void expect_each_answered_once(Peer& peer, const std::string& loop, std::size_t 
 // two LoopControllers driven here: the full design, and from sample 100 to y2's return the
 // design with y2's rows deleted, continuing the same history with y2 held at its last value.
 TEST(VariablesInService, A2x2LoopLosesY2For50SamplesAndKeepsControllingY1) {
-  TempDir dir("svc-y2-out");
   const std::string text = wood_berry_yaml("cv", "    output_service: {return_after: 5}\n");
-  ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", text), "--status-period-ms", "200"},
-                       dir.file("service.log"));
-  Peer peer;
+  auto&& [dir, service, peer] = ServiceUnderTest("svc-y2-out", text);
   ASSERT_TRUE(peer.connected("cv")) << service.log();
   const config::LoopConfig lc = loop_config(text);
   LoopController full(lc.design), reduced(without_outputs(lc.design, 0b10));
@@ -102,15 +79,9 @@ TEST(VariablesInService, A2x2LoopLosesY2For50SamplesAndKeepsControllingY1) {
     Vector y = plant.measure();
     if (k >= 102) y(0) += 0.3;  // an unmeasured disturbance on y1 while y2 is out
     y1.push_back(y(0));
-    MeasurementSample m;
-    m.loop_id = "cv";
-    m.seq = static_cast<std::uint64_t>(k) + 1;
-    m.source_stamp_ns = dds::now_ns();
-    m.y = as_std(y);
+    MeasurementSample m = measurement("cv", static_cast<std::uint64_t>(k) + 1, as_std(y), as_std(plant.applied_input()));
     if (k >= lose && k < regain) m.y[1] = std::numeric_limits<double>::quiet_NaN();
-    m.u_applied = as_std(plant.applied_input());
-    peer.measurements.write(m);
-    const auto mv = peer.move_for("cv", m.seq);
+    const auto mv = peer.step(m);
     ASSERT_TRUE(mv) << "seq " << m.seq << "\n" << service.log();
     EXPECT_EQ(mv->state, LoopState::running) << "seq " << m.seq;
     // The computation here: which design, and y2 from the model while its sensor is out.
@@ -183,11 +154,8 @@ TEST(VariablesInService, NoOutputLeftRefusesTheSample) {
 // exactly where it was while u1 keeps controlling; Status counts it; both inputs out holds the
 // loop (Move state holding, du = 0). Each move equals the in-process loop's with the same commands.
 TEST(VariablesInService, AnInputOutOfServiceIsHeldWhileTheOtherControls) {
-  TempDir dir("svc-u2-out");
   const std::string text = wood_berry_yaml("mv-state", "");
-  ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", text), "--status-period-ms", "200"},
-                       dir.file("service.log"));
-  Peer peer;
+  auto&& [dir, service, peer] = ServiceUnderTest("svc-u2-out", text);
   LimitsPeer limits(peer);
   ASSERT_TRUE(peer.connected("mv-state")) << service.log();
   ASSERT_TRUE(limits.matched());
@@ -213,17 +181,10 @@ TEST(VariablesInService, AnInputOutOfServiceIsHeldWhileTheOtherControls) {
     if (k == both) in_service(2, {false, false});
     if (k == both + 3) in_service(3, {true, false});
     if (k == back) in_service(4, {true, true});
-    MeasurementSample m;
-    m.loop_id = "mv-state";
-    m.seq = static_cast<std::uint64_t>(k) + 1;
-    m.source_stamp_ns = dds::now_ns();
-    m.y = as_std(plant.measure());
-    m.u_applied = as_std(plant.applied_input());
-    peer.measurements.write(m);
-    const auto mv = peer.move_for("mv-state", m.seq);
-    ASSERT_TRUE(mv) << "seq " << m.seq << "\n" << service.log();
-    ASSERT_EQ(reference.on_measurement(m, m.source_stamp_ns), runtime::Outcome::move);
-    for (std::size_t j = 0; j < 2; ++j) EXPECT_NEAR(mv->du.at(j), reference.move().du.at(j), 1e-12) << "seq " << m.seq;
+    const std::uint64_t seq = static_cast<std::uint64_t>(k) + 1;
+    const auto mv = move_like_reference(
+        peer, service, reference, measurement("mv-state", seq, as_std(plant.measure()), as_std(plant.applied_input())));
+    ASSERT_TRUE(mv);
     EXPECT_EQ(mv->state, k >= both && k < both + 3 ? LoopState::holding : LoopState::running) << "k " << k;
     u.push_back(Eigen::Map<const Vector>(mv->u.data(), 2));
     plant.apply(u.back());
@@ -263,13 +224,7 @@ namespace {
 std::string two_controller_yaml(const std::string& id, double aggressive_move_weight) {
   return R"(loops:
   - loop_id: )" +
-         id + R"(
-    sample_time: 1.0
-    model:
-      transfer_function: {num_s: [1], den_s: [15, 23, 9, 1]}
-      mu: 10
-      n: 3
-    controllers:
+         id + "\n    sample_time: 1.0" + armpc::testing::thesis_siso_model_yaml("3") + R"(    controllers:
       - {id: conservative, prediction_horizon: 10, control_horizon: 1, move_weight: 1.0}
       - {id: aggressive, prediction_horizon: 10, control_horizon: 2, move_weight: )" +
          config::format_number(aggressive_move_weight) + R"(}
@@ -290,11 +245,8 @@ std::string two_controller_yaml(const std::string& id, double aggressive_move_we
 // input. At sample 40, 0.001 would leave the pair certified 'frozen' only: refused with that
 // reason in Status, nothing changed (the moves stay those of 0.01). No sample missed or doubled.
 TEST(VariablesInService, ALiveWeightChangeIsSwappedInAndAnUncertifiedOneRefused) {
-  TempDir dir("svc-weights");
   const std::string text = two_controller_yaml("weights", 0.1);
-  ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", text), "--status-period-ms", "100"},
-                       dir.file("service.log"));
-  Peer peer;
+  auto&& [dir, service, peer] = ServiceUnderTest("svc-weights", text, 100);
   LimitsPeer limits(peer);
   ASSERT_TRUE(peer.connected("weights")) << service.log();
   ASSERT_TRUE(limits.matched());
@@ -326,14 +278,9 @@ TEST(VariablesInService, ALiveWeightChangeIsSwappedInAndAnUncertifiedOneRefused)
       EXPECT_NE(s.last_error.find("requires 'switching'"), std::string::npos) << s.last_error;
       EXPECT_EQ(s.weights_applied, 1u);
     }
-    MeasurementSample m;
-    m.loop_id = "weights";
-    m.seq = static_cast<std::uint64_t>(k) + 1;
-    m.source_stamp_ns = dds::now_ns();
-    m.y = as_std(plant.measure());
-    m.u_applied = as_std(plant.applied_input());
-    peer.measurements.write(m);
-    const auto mv = peer.move_for("weights", m.seq);
+    const MeasurementSample m = measurement("weights", static_cast<std::uint64_t>(k) + 1, as_std(plant.measure()),
+                                            as_std(plant.applied_input()));
+    const auto mv = peer.step(m);
     ASSERT_TRUE(mv) << "seq " << m.seq << "\n" << service.log();
     ASSERT_EQ(before.on_measurement(m, m.source_stamp_ns), runtime::Outcome::move);
     ASSERT_EQ(after.on_measurement(m, m.source_stamp_ns), runtime::Outcome::move);

@@ -1,6 +1,7 @@
 // The plant's side of the wire for tests that drive armpc-service themselves: a Measurement
 // writer and a Move reader on the test's own participant, lock-step (one sample, wait for its
-// Move). Ts 1 s QoS, as the test loops (runtime_test_support.hpp) use.
+// Move). Ts 1 s QoS, as the test loops (runtime_test_support.hpp) use; the Move reader's QoS may
+// be another (a plant reader of depth 1, or of a longer lifespan).
 #pragma once
 
 #include <chrono>
@@ -14,11 +15,13 @@
 namespace armpc::testing {
 
 struct WirePeer {
+  explicit WirePeer(const dds::Qos& move_reader = dds::move_reader_qos(std::chrono::seconds(1)))
+      : moves(participant, topics.move, move_reader) {}
   dds::Participant participant;
   dds::Topics topics{participant};
   dds::SampleWriter<MeasurementSample> measurements{participant, topics.measurement,
                                                     dds::measurement_qos(std::chrono::seconds(1))};
-  dds::SampleReader<MoveSample> moves{participant, topics.move, dds::move_reader_qos(std::chrono::seconds(1))};
+  dds::SampleReader<MoveSample> moves;
 
   /// Both directions matched with a service (and `more`, e.g. another reader, when given).
   template <class More>

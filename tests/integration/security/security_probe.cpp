@@ -37,6 +37,18 @@ bool attempt(const char* what, Emplace&& emplace) {
   }
 }
 
+// One topic and one endpoint on it, each created on its own, so that one refusal does not hide
+// the others.
+template <class Wire, class Endpoint>
+struct Attempted {
+  std::optional<dds::Topic<Wire>> topic;
+  std::optional<Endpoint> endpoint;
+  // The topic (reported as `topic_what`), then, if DDS allowed it, the endpoint (as `what`).
+  void open(const dds::Participant& p, const char* topic_what, const char* what, const dds::Qos& qos) {
+    if (attempt(topic_what, [&] { topic.emplace(p); })) attempt(what, [&] { endpoint.emplace(p, *topic, qos); });
+  }
+};
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -64,24 +76,18 @@ int main(int argc, char** argv) {
   if (!attempt("participant", [&] { participant.emplace(); })) return 0;
   const dds::Participant& p = *participant;
   const auto ts = std::chrono::seconds(1);
-  // Each topic and endpoint on its own, so that one refusal does not hide the others.
-  std::optional<dds::Topic<armpc_Measurement>> measurement_topic;
-  std::optional<dds::Topic<armpc_Tuning>> tuning_topic;
-  std::optional<dds::Topic<armpc_Move>> move_topic;
-  std::optional<dds::Topic<armpc_Status>> status_topic;
-  std::optional<dds::SampleWriter<MeasurementSample>> measurement_writer;
-  std::optional<dds::SampleWriter<TuningSample>> tuning_writer;
-  std::optional<dds::SampleReader<MoveSample>> move_reader;
-  std::optional<dds::SampleReader<StatusSample>> status_reader;
-  if (measurements && attempt("measurement-topic", [&] { measurement_topic.emplace(p); }))
-    attempt("measurement-writer", [&] { measurement_writer.emplace(p, *measurement_topic, dds::measurement_qos(ts)); });
-  if (tuning_alpha >= 0.0 && attempt("tuning-topic", [&] { tuning_topic.emplace(p); }))
-    attempt("tuning-writer", [&] { tuning_writer.emplace(p, *tuning_topic, dds::tuning_qos()); });
-  if (attempt("move-topic", [&] { move_topic.emplace(p); }))
-    attempt("move-reader", [&] { move_reader.emplace(p, *move_topic, dds::move_qos(ts)); });
-  if (attempt("status-topic", [&] { status_topic.emplace(p); }))
-    attempt("status-reader",
-            [&] { status_reader.emplace(p, *status_topic, dds::status_qos(std::chrono::seconds(3))); });
+  Attempted<armpc_Measurement, dds::SampleWriter<MeasurementSample>> measurement;
+  Attempted<armpc_Tuning, dds::SampleWriter<TuningSample>> tuning;
+  Attempted<armpc_Move, dds::SampleReader<MoveSample>> move;
+  Attempted<armpc_Status, dds::SampleReader<StatusSample>> status;
+  if (measurements) measurement.open(p, "measurement-topic", "measurement-writer", dds::measurement_qos(ts));
+  if (tuning_alpha >= 0.0) tuning.open(p, "tuning-topic", "tuning-writer", dds::tuning_qos());
+  move.open(p, "move-topic", "move-reader", dds::move_qos(ts));
+  status.open(p, "status-topic", "status-reader", dds::status_qos(std::chrono::seconds(3)));
+  auto& measurement_writer = measurement.endpoint;
+  auto& tuning_writer = tuning.endpoint;
+  auto& move_reader = move.endpoint;
+  auto& status_reader = status.endpoint;
 
   if (tuning_writer) {
     // Transient-local: a service that matches later still gets it.

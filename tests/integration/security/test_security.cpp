@@ -23,10 +23,7 @@
 #include "runtime_test_support.hpp"
 
 using namespace armpc;
-using armpc::testing::ChildProcess;
-using armpc::testing::eventually;
-using armpc::testing::read_text;
-using armpc::testing::TempDir;
+using namespace armpc::testing;
 
 namespace {
 
@@ -60,6 +57,15 @@ std::map<std::string, std::string> report(const std::string& text) {
     if (colon != std::string::npos && line.find(' ') > colon) r[line.substr(0, colon)] = line.substr(colon + 2);
   }
   return r;
+}
+
+// Every key of `expected` has its value in the probe's report `got` (a missing key reads "").
+void expect_report(const std::map<std::string, std::string>& got, const std::map<std::string, std::string>& expected,
+                   const char* who) {
+  for (const auto& [key, value] : expected) {
+    const auto it = got.find(key);
+    EXPECT_EQ(it == got.end() ? std::string() : it->second, value) << who << ": " << key;
+  }
 }
 
 std::string simulation_yaml(long samples) {
@@ -141,6 +147,19 @@ class Security : public ::testing::Test {
                             "lockstep", "--timeout", "10"}),
                "plant.log", text);
   }
+  // The loop's events page of the monitor serving on `port`, once it shows the loop's counters
+  // (the last reply after 60 s otherwise).
+  armpc::testing::HttpReply events_page(int port) {
+    const std::string events = std::string("/events?loop=") + loop;
+    armpc::testing::HttpReply page;
+    eventually(
+        [&] {
+          page = armpc::testing::http_request(port, "GET", events);
+          return page.body.find("\"counters\"") != std::string::npos;
+        },
+        std::chrono::seconds(60));
+    return page;
+  }
   int supervise(const std::string& identity, double alpha, std::string* text) {
     return run(as(identity, {ARMPC_SUPERVISOR_EXE, "set", "--loop", loop, "--alpha", std::to_string(alpha), "--wait",
                              "20", "--requester", "as-" + identity}),
@@ -198,13 +217,15 @@ TEST_F(Security, TuningFromANonSupervisorIdentityNeverReachesTheLoop) {
   // The rogue with permissions that grant everything, signed by its own permissions CA: it writes,
   // the service refuses the participant (its permissions do not verify against the real CA).
   auto forged = probe("rogue", {"--tuning-alpha", "0.77", "--seconds", "8"}, pki() + "/forged");
-  EXPECT_EQ(forged["participant"], "created");
-  EXPECT_EQ(forged["tuning-writer"], "created");
-  EXPECT_EQ(forged["measurement-writer"], "created");
-  EXPECT_EQ(forged["matched-tuning-readers"], "0");
-  EXPECT_EQ(forged["matched-measurement-readers"], "0");
-  EXPECT_EQ(forged["statuses"], "0");
-  EXPECT_EQ(forged["moves"], "0");
+  expect_report(forged,
+                {{"participant", "created"},
+                 {"tuning-writer", "created"},
+                 {"measurement-writer", "created"},
+                 {"matched-tuning-readers", "0"},
+                 {"matched-measurement-readers", "0"},
+                 {"statuses", "0"},
+                 {"moves", "0"}},
+                "forged");
   // The plant identity through the probe: measurements in and moves out (the probe works), its
   // Tuning writer refused.
   auto plant = probe("plant", {"--tuning-alpha", "0.66", "--seconds", "6"});
@@ -234,15 +255,8 @@ TEST_F(Security, TheMonitorPagesSliderNeedsTheSupervisorsCredentials) {
                         dir_->file("monitor-ro.log"));
   const int ro = armpc::testing::served_port(readonly);
   ASSERT_GT(ro, 0) << readonly.log();
-  const std::string events = std::string("/events?loop=") + loop;
-  armpc::testing::HttpReply page;
-  ASSERT_TRUE(eventually(
-      [&] {
-        page = armpc::testing::http_request(ro, "GET", events);
-        return page.body.find("\"counters\"") != std::string::npos;
-      },
-      std::chrono::seconds(60)))
-      << page.body << readonly.log();
+  armpc::testing::HttpReply page = events_page(ro);
+  ASSERT_NE(page.body.find("\"counters\""), std::string::npos) << page.body << readonly.log();
   EXPECT_NE(page.body.find("\"enabled\":false"), std::string::npos) << page.body;
   EXPECT_NE(page.body.find("alpha slider disabled: this monitor may not write Tuning"), std::string::npos) << page.body;
   const auto refused = armpc::testing::http_request(ro, "POST", "/tuning", std::string("loop=") + loop + "&alpha=1");
@@ -256,13 +270,8 @@ TEST_F(Security, TheMonitorPagesSliderNeedsTheSupervisorsCredentials) {
       dir_->file("monitor-rw.log"));
   const int rw = armpc::testing::served_port(operator_page);
   ASSERT_GT(rw, 0) << operator_page.log();
-  ASSERT_TRUE(eventually(
-      [&] {
-        page = armpc::testing::http_request(rw, "GET", events);
-        return page.body.find("\"counters\"") != std::string::npos;
-      },
-      std::chrono::seconds(60)))
-      << page.body << operator_page.log();
+  page = events_page(rw);
+  ASSERT_NE(page.body.find("\"counters\""), std::string::npos) << page.body << operator_page.log();
   EXPECT_NE(page.body.find("\"enabled\":true"), std::string::npos) << page.body;
   const auto sent = armpc::testing::http_request(rw, "POST", "/tuning", std::string("loop=") + loop + "&alpha=1");
   EXPECT_EQ(sent.status, 200) << sent.body << operator_page.log();
@@ -277,15 +286,17 @@ TEST_F(Security, TheMonitorPagesSliderNeedsTheSupervisorsCredentials) {
 TEST_F(Security, ParticipantWithoutCredentialsNeitherReadsNorWrites) {
   auto plain = probe("", {"--tuning-alpha", "0.9", "--seconds", "8"});
   // Nothing stops it locally (it has no security at all), yet it matches nobody.
-  EXPECT_EQ(plain["participant"], "created");
-  EXPECT_EQ(plain["tuning-writer"], "created");
-  EXPECT_EQ(plain["measurement-writer"], "created");
-  EXPECT_EQ(plain["matched-measurement-readers"], "0");
-  EXPECT_EQ(plain["matched-tuning-readers"], "0");
-  EXPECT_EQ(plain["matched-move-writers"], "0");
-  EXPECT_EQ(plain["matched-status-writers"], "0");
-  EXPECT_EQ(plain["statuses"], "0");
-  EXPECT_EQ(plain["moves"], "0");
+  expect_report(plain,
+                {{"participant", "created"},
+                 {"tuning-writer", "created"},
+                 {"measurement-writer", "created"},
+                 {"matched-measurement-readers", "0"},
+                 {"matched-tuning-readers", "0"},
+                 {"matched-move-writers", "0"},
+                 {"matched-status-writers", "0"},
+                 {"statuses", "0"},
+                 {"moves", "0"}},
+                "no credentials");
   EXPECT_GT(std::stol(plain["measurements-written"]), 50);
   StatusSample s = settle();
   EXPECT_EQ(s.counters.accepted, 0u);

@@ -8,6 +8,7 @@
 #include "config/config_error.hpp"
 #include "config/csv_table.hpp"
 #include "config/trace_csv.hpp"
+#include "support/error_message.hpp"
 
 using namespace armpc;
 using namespace armpc::config;
@@ -17,14 +18,7 @@ CsvTable parse(const std::string& text, const CsvReadOptions& o = {}) {
   std::istringstream in(text);
   return parse_csv_table(in, "data.csv", o);
 }
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const ConfigError& e) {
-    return e.what();
-  }
-  return "no error";
-}
+std::string error_of(const std::function<void()>& f) { return armpc::test::message_of<ConfigError>(f, "no error"); }
 }  // namespace
 
 TEST(CsvTable, TextColumnsAreIgnoredUnlessSelected) {

@@ -49,6 +49,17 @@ inline Matrix prbs(int rows, Eigen::Index n, unsigned seed, double amplitude = 1
   return u;
 }
 
+// A 2x2 plant whose rows have the same order (2) and different denominators (McMillan degree
+// 4), so the shared MIMO regressor at n = 2 has full rank for noise-free data.
+inline armpc::TransferMatrix full_rank_2x2() {
+  armpc::TransferMatrix tm{2, 2, {}};
+  tm.channels = {{{0.0, 0.5, 0.2}, {1.0, -1.1, 0.24}, 0},
+                 {{0.0, -0.3, 0.1}, {1.0, -1.1, 0.24}, 0},
+                 {{0.0, 0.2, 0.1}, {1.0, -1.2, 0.4}, 0},
+                 {{0.0, 0.6, -0.2}, {1.0, -1.2, 0.4}, 0}};
+  return tm;
+}
+
 inline Matrix white_noise(int rows, Eigen::Index n, unsigned seed, double sigma) {
   std::mt19937 gen(seed);
   std::normal_distribution<double> nd(0.0, sigma);

@@ -89,11 +89,7 @@ TEST(IdentAudi, Example32ArmarkovResidualOrderWithTenMarkovParameters) {
 }
 
 TEST(IdentAudi, MimoLossesMatchSeparateFits) {
-  TransferMatrix tm{2, 2, {}};
-  tm.channels = {{{0.0, 0.5, 0.2}, {1.0, -1.1, 0.24}, 0},
-                 {{0.0, -0.3, 0.1}, {1.0, -1.1, 0.24}, 0},
-                 {{0.0, 0.2, 0.1}, {1.0, -1.2, 0.4}, 0},
-                 {{0.0, 0.6, -0.2}, {1.0, -1.2, 0.4}, 0}};
+  const TransferMatrix tm = full_rank_2x2();
   const Eigen::Index N = 1000;
   const Matrix u = prbs(2, N, 91);
   const Matrix y = simulate(tm, u) + white_noise(2, N, 92, 0.01);

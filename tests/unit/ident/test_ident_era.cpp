@@ -88,11 +88,7 @@ TEST(IdentEra, ShareSelectsTheSmallestSufficientOrder) {
 
 TEST(IdentEra, MimoRealizationFromIdentifiedMarkovBlocks) {
   // A 2x2 plant with McMillan degree 4; Markov blocks from noise-free ARMarkov LS (mu = 12).
-  TransferMatrix tm{2, 2, {}};
-  tm.channels = {{{0.0, 0.5, 0.2}, {1.0, -1.1, 0.24}, 0},
-                 {{0.0, -0.3, 0.1}, {1.0, -1.1, 0.24}, 0},
-                 {{0.0, 0.2, 0.1}, {1.0, -1.2, 0.4}, 0},
-                 {{0.0, 0.6, -0.2}, {1.0, -1.2, 0.4}, 0}};
+  const TransferMatrix tm = full_rank_2x2();
   const Matrix u = prbs(2, 1000, 141);
   const Matrix y = simulate(tm, u);
   LeastSquaresOptions lo;

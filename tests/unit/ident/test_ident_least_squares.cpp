@@ -7,6 +7,7 @@
 
 #include "core/ident/least_squares.hpp"
 #include "core/model/transfer_function.hpp"
+#include "support/error_message.hpp"
 #include "unit/ident/ident_test_support.hpp"
 
 using namespace armpc;
@@ -33,24 +34,8 @@ void expect_models_near(const ArmarkovModel& a, const ArmarkovModel& b, double t
   }
 }
 
-// A 2x2 plant whose rows have the same order (2) and different denominators, so the shared
-// MIMO regressor at n = 2 has full rank for noise-free data.
-TransferMatrix full_rank_2x2() {
-  TransferMatrix tm{2, 2, {}};
-  tm.channels = {{{0.0, 0.5, 0.2}, {1.0, -1.1, 0.24}, 0},
-                 {{0.0, -0.3, 0.1}, {1.0, -1.1, 0.24}, 0},
-                 {{0.0, 0.2, 0.1}, {1.0, -1.2, 0.4}, 0},
-                 {{0.0, 0.6, -0.2}, {1.0, -1.2, 0.4}, 0}};
-  return tm;
-}
-
 std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const DesignError& e) {
-    return e.what();
-  }
-  return "(no DesignError)";
+  return armpc::test::message_of<DesignError>(f, "(no DesignError)");
 }
 }  // namespace
 

@@ -19,6 +19,16 @@ inline armpc::qp::MoveLimits to_limits(const Limits& l) {
   return m;
 }
 
+// The chain's limits for a problem of `dims` (its soft rows unbounded) with the hard limits of `l`.
+inline armpc::qp::MoveLimits to_limits(const armpc::qp::MoveProblemDims& dims, const Limits& l) {
+  armpc::qp::MoveLimits m = armpc::qp::MoveLimits::unbounded(dims);
+  m.du_min = l.du_min;
+  m.du_max = l.du_max;
+  m.u_min = l.u_min;
+  m.u_max = l.u_max;
+  return m;
+}
+
 // Default options with only the given stages enabled.
 inline armpc::qp::MoveSolverOptions only(std::uint32_t stages) {
   armpc::qp::MoveSolverOptions o;

@@ -2,6 +2,7 @@
 // optima with the same limits satisfies every limit, also when the horizons differ.
 #include "core/qp/blend.hpp"
 #include "core/qp/move_solver_chain.hpp"
+#include "unit/qp/chain_test_support.hpp"
 #include "unit/qp/qp_reference.hpp"
 
 #include <gtest/gtest.h>
@@ -47,11 +48,7 @@ TEST(QpBlend, BlendOfConstrainedControllersSatisfiesEveryLimit) {
     bool binding = true;
     for (int a = 0; a < 2; ++a) {
       const MoveProblemDims d{nu, Ms[a], 0, 0};
-      MoveLimits l = MoveLimits::unbounded(d);
-      l.du_min = lim.du_min;
-      l.du_max = lim.du_max;
-      l.u_min = lim.u_min;
-      l.u_max = lim.u_max;
+      const MoveLimits l = qp_test::to_limits(d, lim);
       ASSERT_EQ(c[a].chain.setup(d, l), MoveSolverError::none);
       c[a].P = qp_test::random_spd(rng, nu * Ms[a]);
       Eigen::VectorXd x_star(nu * Ms[a]);
@@ -102,11 +99,7 @@ TEST(QpBlend, ThreeControllerSurfaceIsFeasibleAndHasTheRightCorners) {
   for (int a = 0; a < 3; ++a) {
     MoveSolverChain chain;
     const MoveProblemDims d{nu, Ms[a], 0, 0};
-    MoveLimits l = MoveLimits::unbounded(d);
-    l.du_min = lim.du_min;
-    l.du_max = lim.du_max;
-    l.u_min = lim.u_min;
-    l.u_max = lim.u_max;
+    const MoveLimits l = qp_test::to_limits(d, lim);
     ASSERT_EQ(chain.setup(d, l), MoveSolverError::none);
     const Eigen::MatrixXd P = qp_test::random_spd(rng, nu * Ms[a]);
     Eigen::VectorXd x_star(nu * Ms[a]);

@@ -126,27 +126,17 @@ TEST(QpChain, EveryStageMatchesExhaustiveEnumerationOn500RandomProblems) {
       EXPECT_LT(s.report(Stage::active_set).kkt_residual, 1e-9);
       t_active.push_back(static_cast<double>(s.report(Stage::active_set).time_ns));
     }
-    // Ipopt alone (after its polish).
-    {
-      ASSERT_EQ(chain.update_options(timed_only(stage_bit(Stage::ipopt))), MoveSolverError::none);
+    // Ipopt alone, then NLopt alone (each after its polish).
+    for (const auto& [stage, times] :
+         {std::pair<Stage, std::vector<double>*>{Stage::ipopt, &t_ipopt}, {Stage::nlopt, &t_nlopt}}) {
+      ASSERT_EQ(chain.update_options(timed_only(stage_bit(stage))), MoveSolverError::none);
       chain.reset_active_set();
       const MoveSolution& s = chain.solve(p.q, p.u_prev);
-      ASSERT_EQ(s.stage, Stage::ipopt) << to_string(s.report(Stage::ipopt).status);
+      ASSERT_EQ(s.stage, stage) << to_string(s.report(stage).status);
       EXPECT_EQ(s.status, SolveStatus::solved);
       EXPECT_LT((s.dU - ref.x).lpNorm<Eigen::Infinity>(), 1e-8);
-      EXPECT_LT(s.report(Stage::ipopt).kkt_residual, 1e-9);
-      t_ipopt.push_back(static_cast<double>(s.report(Stage::ipopt).time_ns));
-    }
-    // NLopt alone (after its polish).
-    {
-      ASSERT_EQ(chain.update_options(timed_only(stage_bit(Stage::nlopt))), MoveSolverError::none);
-      chain.reset_active_set();
-      const MoveSolution& s = chain.solve(p.q, p.u_prev);
-      ASSERT_EQ(s.stage, Stage::nlopt) << to_string(s.report(Stage::nlopt).status);
-      EXPECT_EQ(s.status, SolveStatus::solved);
-      EXPECT_LT((s.dU - ref.x).lpNorm<Eigen::Infinity>(), 1e-8);
-      EXPECT_LT(s.report(Stage::nlopt).kkt_residual, 1e-9);
-      t_nlopt.push_back(static_cast<double>(s.report(Stage::nlopt).time_ns));
+      EXPECT_LT(s.report(stage).kkt_residual, 1e-9);
+      times->push_back(static_cast<double>(s.report(stage).time_ns));
     }
     (void)n;
   }

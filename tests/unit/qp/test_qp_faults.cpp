@@ -1,6 +1,7 @@
 // Fall-through and safe degradation of the move-problem chain: forced stage failures, bad
 // numbers, an infeasible hard problem (recovery), and an exhausted time budget.
 #include "core/qp/move_solver_chain.hpp"
+#include "unit/qp/chain_test_support.hpp"
 #include "unit/qp/qp_reference.hpp"
 
 #include <gtest/gtest.h>
@@ -32,17 +33,18 @@ struct Fixture {
     lim.du_max = Eigen::Vector2d(0.5, 0.5);
     lim.u_min = Eigen::Vector2d(-1.0, -0.6);
     lim.u_max = Eigen::Vector2d(1.0, 1.0);
-    limits = MoveLimits::unbounded(MoveProblemDims{nu, M, 0, 0});
-    limits.du_min = lim.du_min;
-    limits.du_max = lim.du_max;
-    limits.u_min = lim.u_min;
-    limits.u_max = lim.u_max;
+    limits = qp_test::to_limits(dims(), lim);
   }
   qp_test::Reference reference() const {
     const qp_test::DenseProblem d = qp_test::hard_problem(P, q, lim, u_prev, nu, M);
     return qp_test::Enumerator(d).solve();
   }
   MoveProblemDims dims() const { return MoveProblemDims{nu, M, 0, 0}; }
+  // `chain` set up for this problem with options `o`, its Hessian P given.
+  void set_up(MoveSolverChain& chain, const MoveSolverOptions& o) const {
+    ASSERT_EQ(chain.setup(dims(), limits, o), MoveSolverError::none);
+    ASSERT_EQ(chain.update_hessian(P), MoveSolverError::none);
+  }
 };
 
 TEST(QpFaults, ForcedIpoptFailureFallsThroughToNlopt) {
@@ -56,8 +58,7 @@ TEST(QpFaults, ForcedIpoptFailureFallsThroughToNlopt) {
   o.active_set_max_iterations = 1;
   o.force_fail = stage_bit(Stage::ipopt);
   MoveSolverChain chain;
-  ASSERT_EQ(chain.setup(fx.dims(), fx.limits, o), MoveSolverError::none);
-  ASSERT_EQ(chain.update_hessian(fx.P), MoveSolverError::none);
+  ASSERT_NO_FATAL_FAILURE(fx.set_up(chain, o));
   const MoveSolution& s = chain.solve(fx.q, fx.u_prev);
   EXPECT_EQ(s.report(Stage::shortcut).status, SolveStatus::declined);
   EXPECT_EQ(s.report(Stage::active_set).status, SolveStatus::declined);
@@ -80,8 +81,7 @@ TEST(QpFaults, AllOptimisersFailedGivesClipWithinLimits) {
   o.force_fail =
       stage_bit(Stage::shortcut) | stage_bit(Stage::active_set) | stage_bit(Stage::ipopt) | stage_bit(Stage::nlopt);
   MoveSolverChain chain;
-  ASSERT_EQ(chain.setup(fx.dims(), fx.limits, o), MoveSolverError::none);
-  ASSERT_EQ(chain.update_hessian(fx.P), MoveSolverError::none);
+  ASSERT_NO_FATAL_FAILURE(fx.set_up(chain, o));
   const MoveSolution& s = chain.solve(fx.q, fx.u_prev);
   EXPECT_EQ(s.stage, Stage::clip);
   EXPECT_EQ(s.status, SolveStatus::fallback);
@@ -150,8 +150,7 @@ TEST(QpFaults, InfeasibleHardProblemRecoversAtTheRateLimit) {
     MoveSolverOptions o;
     o.stages = stages;
     MoveSolverChain chain;
-    ASSERT_EQ(chain.setup(fx.dims(), fx.limits, o), MoveSolverError::none);
-    ASSERT_EQ(chain.update_hessian(fx.P), MoveSolverError::none);
+    ASSERT_NO_FATAL_FAILURE(fx.set_up(chain, o));
     const MoveSolution& s = chain.solve(fx.q, u_prev);
     EXPECT_TRUE(s.recovering);
     EXPECT_EQ(s.status, SolveStatus::infeasible);
@@ -219,8 +218,7 @@ TEST(QpFaults, ExhaustedTimeBudgetStopsTheChainAndClips) {
   MoveSolverOptions o;
   o.time_budget_ns = 1;  // gone before the first stage
   MoveSolverChain chain;
-  ASSERT_EQ(chain.setup(fx.dims(), fx.limits, o), MoveSolverError::none);
-  ASSERT_EQ(chain.update_hessian(fx.P), MoveSolverError::none);
+  ASSERT_NO_FATAL_FAILURE(fx.set_up(chain, o));
   const MoveSolution& s = chain.solve(fx.q, fx.u_prev);
   EXPECT_EQ(s.stage, Stage::clip);
   EXPECT_EQ(s.status, SolveStatus::fallback);

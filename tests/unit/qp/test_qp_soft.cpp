@@ -2,6 +2,7 @@
 // rho * sum(s) + (w/2) s's: every stage against the exhaustive enumeration over (dU, s), and
 // exactness (s = 0, same move as the hard problem) when the soft limits can be met.
 #include "core/qp/move_solver_chain.hpp"
+#include "unit/qp/chain_test_support.hpp"
 #include "unit/qp/qp_reference.hpp"
 
 #include <gtest/gtest.h>
@@ -87,11 +88,7 @@ TEST(QpSoft, EveryStageMatchesEnumerationWithSoftRows) {
     violated += ref.x.tail(ns).maxCoeff() > 1e-9 ? 1 : 0;
 
     const MoveProblemDims dims{nu, M, ns, 0};
-    MoveLimits l = MoveLimits::unbounded(dims);
-    l.du_min = lim.du_min;
-    l.du_max = lim.du_max;
-    l.u_min = lim.u_min;
-    l.u_max = lim.u_max;
+    MoveLimits l = qp_test::to_limits(dims, lim);
     l.y_min = y_min;
     l.y_max = y_max;
     MoveSolverChain chain;
@@ -158,11 +155,7 @@ TEST(QpSoft, PenaltyIsExactWhenTheSoftLimitsCanBeMet) {
   const Eigen::VectorXd f = Eigen::Vector3d(0.3, -0.2, 0.1);
   const Eigen::VectorXd y_at = f + Gy * hard.x;
   const MoveProblemDims dims{nu, M, ns, 0};
-  MoveLimits l = MoveLimits::unbounded(dims);
-  l.du_min = lim.du_min;
-  l.du_max = lim.du_max;
-  l.u_min = lim.u_min;
-  l.u_max = lim.u_max;
+  MoveLimits l = qp_test::to_limits(dims, lim);
   l.y_min = y_at.array() - 0.05;
   l.y_max = y_at.array() + 0.05;
   MoveSolverChain chain;

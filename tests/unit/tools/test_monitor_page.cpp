@@ -52,33 +52,31 @@ class JsonChecker {
     if (c == 'n') return literal("null");
     return number();
   }
-  bool object() {
+  // An object's or an array's elements, separated by ',', up to `close`.
+  template <class Element>
+  bool elements(char close, Element&& element) {
     ++i_;
     blanks();
-    if (i_ < s_.size() && s_[i_] == '}') return ++i_, true;
+    if (i_ < s_.size() && s_[i_] == close) return ++i_, true;
     for (;;) {
+      if (!element()) return false;
+      blanks();
+      if (i_ >= s_.size()) return false;
+      if (s_[i_] == close) return ++i_, true;
+      if (s_[i_++] != ',') return false;
+    }
+  }
+  bool object() {
+    return elements('}', [&] {
       blanks();
       if (!string()) return false;
       blanks();
       if (i_ >= s_.size() || s_[i_++] != ':') return false;
-      if (!value()) return false;
-      blanks();
-      if (i_ >= s_.size()) return false;
-      if (s_[i_] == '}') return ++i_, true;
-      if (s_[i_++] != ',') return false;
-    }
+      return value();
+    });
   }
   bool array() {
-    ++i_;
-    blanks();
-    if (i_ < s_.size() && s_[i_] == ']') return ++i_, true;
-    for (;;) {
-      if (!value()) return false;
-      blanks();
-      if (i_ >= s_.size()) return false;
-      if (s_[i_] == ']') return ++i_, true;
-      if (s_[i_++] != ',') return false;
-    }
+    return elements(']', [&] { return value(); });
   }
   bool string() {
     if (i_ >= s_.size() || s_[i_] != '"') return false;
