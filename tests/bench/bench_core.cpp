@@ -36,12 +36,13 @@
 #include "core/model/transfer_function.hpp"
 #include "core/sim/plant.hpp"
 #include "../support/plant_fixtures.hpp"
+#include "../support/tunings.hpp"
 
 using namespace armpc;
 
 namespace {
 
-TransferMatrix thesis_siso() { return TransferMatrix{1, 1, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0)}}; }
+using armpc::test::thesis_plant;
 
 using armpc::test::wood_berry;
 
@@ -88,19 +89,11 @@ struct StepCase {
 
 const StepCase& step_case(int which) {
   static const StepCase siso = [] {
-    ControllerTuning t;
-    t.id = "siso";
-    t.prediction_horizon = 10;
-    t.control_horizon = 2;
-    t.move_weight = Vector::Constant(1, 0.1);
-    return StepCase{"siso", armarkov_from_transfer_matrix(thesis_siso(), 10, 3), t};
+    return StepCase{"siso", armarkov_from_transfer_matrix(thesis_plant(), 10, 3),
+                    armpc::test::controller_tuning("siso", 10, 2, 1, 0.1)};
   }();
   static const StepCase mimo = [] {
-    ControllerTuning t;
-    t.id = "2x2";
-    t.prediction_horizon = 30;
-    t.control_horizon = 5;
-    t.move_weight = Vector::Constant(2, 1.0);
+    const ControllerTuning t = armpc::test::controller_tuning("2x2", 30, 5, 2, 1.0);
     const ident::LeastSquaresResult ls = ident::estimate_armarkov(record_2x2().y, record_2x2().u, ls_options_2x2());
     return StepCase{"2x2", ls.model, t};
   }();

@@ -176,7 +176,7 @@ Scenario siso_scenario(long samples, int M) {
   Scenario sc;
   sc.name = "siso M" + std::to_string(M);
   sc.samples = samples;
-  sc.plant = {1, 1, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0)}};
+  sc.plant = armpc::test::thesis_plant();
   sc.model = armarkov_from_transfer_matrix(sc.plant, 10, 3);
   sc.tuning.id = "siso";
   sc.tuning.prediction_horizon = M <= 10 ? 10 : 30;

@@ -13,7 +13,8 @@ TEST(FaultScenario, S09_FrozenPlantHoldsThenResumesBumplessly) {
   auto& [dir, loops, sim, watch, service] = run;
   ASSERT_TRUE(run.up()) << service.log();
   // Silent for 15 intervals (1.5 s) from sample 40: far beyond hold_after_missing (5) + 1.
-  const auto args = plant_args(sim, dir.file("faults.csv"), "120", {"--timeout", "5", "--freeze-at", "40", "--freeze-samples", "15"});
+  const auto args =
+      plant_args(sim, dir.file("faults.csv"), "120", {"--timeout", "5", "--freeze-at", "40", "--freeze-samples", "15"});
   ChildProcess plant(args, dir.file("plant.log"));
   ASSERT_EQ(plant.wait(std::chrono::seconds(150)), 0) << plant.log() << service.log();
   const StatusSample st = watch.after("f", dds::now_ns());
@@ -96,7 +97,8 @@ TEST(FaultScenario, S11_ServiceKilledAndRestartedResumesFromDurableTuning) {
   ASSERT_TRUE(eventually([&] { return watch.latest("f").counters.setpoints_applied == 1; })) << service->log();
 
   // Paced lock-step plant without its own schedules; a short answer timeout rides the outage.
-  const auto args = plant_args(sim, dir.file("faults.csv"), "250", {"--no-schedules", "--timeout", "0.3", "--delay", "0.02"});
+  const auto args =
+      plant_args(sim, dir.file("faults.csv"), "250", {"--no-schedules", "--timeout", "0.3", "--delay", "0.02"});
   ChildProcess plant(args, dir.file("plant.log"));
   ASSERT_TRUE(eventually([&] { return rows_logged(dir.file("faults.csv")) >= 60; }, std::chrono::seconds(60)))
       << plant.log() << service->log();

@@ -25,7 +25,8 @@ ScenarioRun supervisor_dies(const std::string& tag, const std::string& policy) {
                           dir.file("supervisor.log"));
   EXPECT_TRUE(eventually([&] { return watch.latest("f").alpha == 0.7; })) << supervisor.log() << service.log();
   // Paced (every sample 20 ms late): the plant outlives the liveliness lease; stopped below.
-  const auto args = plant_args(sim, dir.file("faults.csv"), "5000", {"--timeout", "5", "--no-schedules", "--delay", "0.02"});
+  const auto args =
+      plant_args(sim, dir.file("faults.csv"), "5000", {"--timeout", "5", "--no-schedules", "--delay", "0.02"});
   ChildProcess plant(args, dir.file("plant.log"));
   EXPECT_TRUE(eventually([&] { return rows_logged(dir.file("faults.csv")) >= 30; }, std::chrono::seconds(60)))
       << plant.log();

@@ -5,6 +5,10 @@
 
 namespace armpc::test {
 
+// The thesis plant (8.78), 1/((s+1)(3s+1)(5s+1)) = 1/(15s^3 + 23s^2 + 9s + 1), ZOH at Ts = 1:
+// the SISO plant of the examples (Example 8.1), the tests and the benchmarks.
+inline TransferMatrix thesis_plant() { return {1, 1, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0)}}; }
+
 // The Wood-Berry distillation column (2x2, ZOH at Ts = 1; DC gains 12.8, -18.9 / 6.6, -19.4,
 // delays 1, 3 / 7, 3 samples): the MIMO plant of the examples, the tests and the benchmarks.
 inline TransferMatrix wood_berry() {

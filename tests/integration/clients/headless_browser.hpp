@@ -8,9 +8,6 @@
 
 #include <fcntl.h>
 #include <poll.h>
-#include <signal.h>
-#include <sys/prctl.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -20,6 +17,8 @@
 #include <string>
 #include <thread>
 #include <vector>
+
+#include "../../support/process.hpp"
 
 namespace armpc::testing {
 
@@ -41,65 +40,36 @@ inline std::string base64_decoded(const std::string& in) {
   return out;
 }
 
-class HeadlessBrowser {
- public:
-  HeadlessBrowser(const std::string& chromium, const std::string& profile_dir, const std::string& log_path) {
-    int to_browser[2], from_browser[2];
+// The two pipes of the DevTools protocol, made before the browser starts (close-on-exec: only
+// the copies the browser gets on fds 3 and 4 survive its exec).
+struct DevToolsPipes {
+  DevToolsPipes() {
     if (pipe2(to_browser, O_CLOEXEC) != 0 || pipe2(from_browser, O_CLOEXEC) != 0)
       throw std::runtime_error("pipe failed");
-    const pid_t parent = getpid();
-    pid_ = fork();
-    if (pid_ < 0) throw std::runtime_error("fork failed");
-    if (pid_ == 0) {
-      if (prctl(PR_SET_PDEATHSIG, SIGKILL) != 0 || getppid() != parent) _exit(126);
-      const int log = open(log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-      if (log >= 0) {
-        dup2(log, 1);
-        dup2(log, 2);
-      }
-      // Out of the way of 3 and 4 first, then onto them (dup2 clears close-on-exec).
-      const int in = fcntl(to_browser[0], F_DUPFD_CLOEXEC, 10), out = fcntl(from_browser[1], F_DUPFD_CLOEXEC, 10);
-      if (in < 0 || out < 0 || dup2(in, 3) != 3 || dup2(out, 4) != 4) _exit(125);
-      const std::vector<std::string> args = {chromium,
-                                             "--headless",
-                                             "--remote-debugging-pipe",
-                                             "--no-sandbox",
-                                             "--disable-gpu",
-                                             "--no-first-run",
-                                             "--no-default-browser-check",
-                                             "--disable-background-networking",
-                                             "--disable-component-update",
-                                             "--disable-sync",
-                                             "--disable-domain-reliability",
-                                             "--disable-default-apps",
-                                             "--disable-extensions",
-                                             "--no-pings",
-                                             "--disable-client-side-phishing-detection",
-                                             "--hide-scrollbars",
-                                             "--host-resolver-rules=MAP * ~NOTFOUND , EXCLUDE 127.0.0.1",
-                                             "--user-data-dir=" + profile_dir,
-                                             "about:blank"};
-      std::vector<char*> argv;
-      for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-      argv.push_back(nullptr);
-      execv(argv[0], argv.data());
-      _exit(127);
-    }
-    close(to_browser[0]);
-    close(from_browser[1]);
-    out_ = to_browser[1];
-    in_ = from_browser[0];
   }
+  int to_browser[2] = {-1, -1}, from_browser[2] = {-1, -1};
+};
+
+class HeadlessBrowser {
+ public:
+  HeadlessBrowser(const std::string& chromium, const std::string& profile_dir, const std::string& log_path)
+      : browser_(arguments(chromium, profile_dir), log_path, [this] {
+          // Out of the way of 3 and 4 first, then onto them (dup2 clears close-on-exec).
+          const int in = fcntl(pipes_.to_browser[0], F_DUPFD_CLOEXEC, 10);
+          const int out = fcntl(pipes_.from_browser[1], F_DUPFD_CLOEXEC, 10);
+          if (in < 0 || out < 0 || dup2(in, 3) != 3 || dup2(out, 4) != 4) _exit(125);
+        }) {
+    close(pipes_.to_browser[0]);
+    close(pipes_.from_browser[1]);
+    out_ = pipes_.to_browser[1];
+    in_ = pipes_.from_browser[0];
+  }
+  // The pipes closed first (the browser sees its end of the protocol), then the browser ended
+  // by its PID.
   ~HeadlessBrowser() {
     close(out_);
     close(in_);
-    kill(pid_, SIGTERM);
-    for (int i = 0; i < 500 && waitpid(pid_, nullptr, WNOHANG) == 0; ++i)
-      std::this_thread::sleep_for(std::chrono::milliseconds(10));
-    if (waitpid(pid_, nullptr, WNOHANG) == 0) {
-      kill(pid_, SIGKILL);
-      waitpid(pid_, nullptr, 0);
-    }
+    browser_.stop(std::chrono::seconds(5));
   }
   HeadlessBrowser(const HeadlessBrowser&) = delete;
   HeadlessBrowser& operator=(const HeadlessBrowser&) = delete;
@@ -168,10 +138,33 @@ class HeadlessBrowser {
     return base64_decoded(reply->substr(begin + key.size(), end - begin - key.size()));
   }
 
-  pid_t pid() const { return pid_; }
+  pid_t pid() const { return browser_.pid(); }
 
  private:
-  pid_t pid_ = -1;
+  static std::vector<std::string> arguments(const std::string& chromium, const std::string& profile_dir) {
+    return {chromium,
+            "--headless",
+            "--remote-debugging-pipe",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--no-first-run",
+            "--no-default-browser-check",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--disable-domain-reliability",
+            "--disable-default-apps",
+            "--disable-extensions",
+            "--no-pings",
+            "--disable-client-side-phishing-detection",
+            "--hide-scrollbars",
+            "--host-resolver-rules=MAP * ~NOTFOUND , EXCLUDE 127.0.0.1",
+            "--user-data-dir=" + profile_dir,
+            "about:blank"};
+  }
+
+  DevToolsPipes pipes_;
+  ChildProcess browser_;
   int out_ = -1, in_ = -1;
   int id_ = 0;
   std::string session_;

@@ -7,21 +7,17 @@
 #include <cstdlib>
 #include <string>
 #include <thread>
+#include <utility>
+
+#include "../../support/waiting.hpp"
 
 namespace armpc::dds::testing {
 
-// Polls pred until it holds or the bound passes. Discovery and delivery are asynchronous,
-// so tests wait for a condition, never for a fixed time.
+// The support library's wait for a condition, bounded by 10 s unless told: the DDS layer's own
+// discovery and delivery on loopback take milliseconds.
 template <class Predicate>
 bool eventually(Predicate&& pred, std::chrono::milliseconds bound = std::chrono::milliseconds(10000)) {
-  const auto deadline = std::chrono::steady_clock::now() + bound;
-  while (!pred()) {
-    if (std::chrono::steady_clock::now() >= deadline) {
-      return pred();
-    }
-    std::this_thread::sleep_for(std::chrono::milliseconds(2));
-  }
-  return true;
+  return armpc::testing::eventually(std::forward<Predicate>(pred), bound);
 }
 
 // Runs a timing-sensitive attempt with a time base that doubles on each failed try, the way

@@ -3,7 +3,6 @@
 #include <gtest/gtest.h>
 
 #include <signal.h>
-#include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -14,9 +13,8 @@
 #include "dds/qos.hpp"
 #include "dds/sample_endpoints.hpp"
 #include "dds/status.hpp"
+#include "../../support/process.hpp"
 #include "dds_test_support.hpp"
-
-extern char** environ;
 
 namespace {
 
@@ -25,55 +23,14 @@ using namespace armpc;
 using namespace armpc::dds;
 using namespace armpc::dds::testing;
 
-// A child process that is killed (by PID) and reaped when this goes out of scope, so a
-// failing assertion never leaves it behind.
-class ChildProcess {
- public:
-  explicit ChildProcess(const char* path) {
-    char* argv[] = {const_cast<char*>(path), nullptr};
-    if (posix_spawn(&pid_, path, nullptr, nullptr, argv, environ) != 0) {
-      pid_ = -1;
-    }
-  }
-  ChildProcess(const ChildProcess&) = delete;
-  ChildProcess& operator=(const ChildProcess&) = delete;
-  ~ChildProcess() {
-    if (running()) {
-      kill(pid_, SIGKILL);
-      wait_for_exit(10s);
-    }
-  }
-
-  bool started() const { return pid_ > 0; }
-  bool running() const { return pid_ > 0 && !exited_; }
-  void signal(int sig) {
-    if (running()) {
-      kill(pid_, sig);
-    }
-  }
-  // Returns the wait status, or -1 if it did not exit in time.
-  int wait_for_exit(std::chrono::milliseconds bound) {
-    int status = -1;
-    eventually(
-        [&] {
-          const pid_t r = waitpid(pid_, &status, WNOHANG);
-          if (r == pid_) {
-            exited_ = true;
-          }
-          return exited_;
-        },
-        bound);
-    return exited_ ? status : -1;
-  }
-
- private:
-  pid_t pid_ = -1;
-  bool exited_ = false;
-};
+using armpc::testing::ChildProcess;
 
 constexpr auto ts = 100ms;
 
 struct TwoProcesses : ::testing::Test {
+  // The echo peer, a child of this test ended by its PID, its output in the test's directory.
+  ChildProcess echo_peer(const std::string& log) const { return ChildProcess({ARMPC_DDS_ECHO_PEER}, dir.file(log)); }
+  armpc::testing::TempDir dir{"two-process"};
   Participant participant;
   Topics topics{participant};
   SampleWriter<MeasurementSample> measurements{participant, topics.measurement, measurement_qos(ts)};
@@ -81,8 +38,8 @@ struct TwoProcesses : ::testing::Test {
 };
 
 TEST_F(TwoProcesses, EveryMeasurementIsAnsweredInLockStep) {
-  ChildProcess peer(ARMPC_DDS_ECHO_PEER);
-  ASSERT_TRUE(peer.started());
+  ChildProcess peer = echo_peer("peer.log");
+  ASSERT_TRUE(peer.running()) << peer.log();
   ASSERT_TRUE(measurements.writer().wait_for_readers(1, 20s)) << "the peer process was not discovered";
   ASSERT_TRUE(wait_for_writers(moves.reader(), 1, 20s));
 
@@ -113,23 +70,23 @@ TEST_F(TwoProcesses, EveryMeasurementIsAnsweredInLockStep) {
     EXPECT_EQ(answer.measurement_stamp_ns, m.source_stamp_ns);
   }
 
-  peer.signal(SIGTERM);
-  const int status = peer.wait_for_exit(10s);
+  kill(peer.pid(), SIGTERM);
+  const int status = peer.wait(10s);  // the exit code, 128 + signal, or -1 while running
   ASSERT_NE(status, -1) << "the peer ignored SIGTERM";
-  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+  EXPECT_EQ(status, 0) << peer.log();
   // A clean exit says goodbye: the match goes away without waiting for a lease.
   EXPECT_TRUE(eventually([&] { return measurements.writer().publication_matched().current_count == 0; }, 10s));
 }
 
 TEST_F(TwoProcesses, AKilledPeerIsDetectedWithinTheParticipantLease) {
   StatusCounter counter(moves.reader());
-  ChildProcess peer(ARMPC_DDS_ECHO_PEER);
-  ASSERT_TRUE(peer.started());
+  ChildProcess peer = echo_peer("peer.log");
+  ASSERT_TRUE(peer.running()) << peer.log();
   ASSERT_TRUE(wait_for_writers(moves.reader(), 1, 20s));
   ASSERT_TRUE(eventually([&] { return moves.reader().liveliness_changed().alive_count == 1; }, 10s));
 
-  peer.signal(SIGKILL);
-  ASSERT_NE(peer.wait_for_exit(10s), -1);
+  kill(peer.pid(), SIGKILL);
+  ASSERT_NE(peer.wait(10s), -1);
   // No goodbye from a killed process: loopback.xml's 5 s participant lease must expire.
   // Allow three leases for a loaded machine.
   EXPECT_TRUE(eventually([&] { return moves.reader().liveliness_changed().alive_count == 0; }, 15s));
@@ -144,17 +101,17 @@ TEST_F(TwoProcesses, APeerWithAnotherDiscoveryTagIsNeverSeen) {
   ASSERT_NE(own, nullptr) << "run through ctest, which sets ARMPC_DDS_TAG per build tree";
   const std::string saved = own;
   setenv("ARMPC_DDS_TAG", (saved + "-other").c_str(), 1);
-  ChildProcess stranger(ARMPC_DDS_ECHO_PEER);
+  ChildProcess stranger = echo_peer("stranger.log");
   setenv("ARMPC_DDS_TAG", saved.c_str(), 1);
-  ASSERT_TRUE(stranger.started());
+  ASSERT_TRUE(stranger.running()) << stranger.log();
   // Discovery on loopback takes well under a second (SPDP every 1 s); a same-tag peer is
   // matched within that time in the tests above. Give the stranger five SPDP periods.
   EXPECT_FALSE(eventually([&] { return measurements.writer().publication_matched().current_count > 0; }, 5s))
       << "a participant with another discovery tag was matched";
   EXPECT_EQ(moves.reader().subscription_matched().current_count, 0u);
 
-  ChildProcess peer(ARMPC_DDS_ECHO_PEER);
-  ASSERT_TRUE(peer.started());
+  ChildProcess peer = echo_peer("peer.log");
+  ASSERT_TRUE(peer.running()) << peer.log();
   EXPECT_TRUE(measurements.writer().wait_for_readers(1, 20s)) << "the same-tag peer was not discovered";
   EXPECT_EQ(measurements.writer().publication_matched().current_count, 1u) << "the stranger matched too";
 }

@@ -17,6 +17,7 @@
 #include "runtime/loop_runtime.hpp"
 #include "runtime_test_support.hpp"
 #include "service_peer.hpp"
+#include "../../support/plant_fixtures.hpp"
 
 using namespace armpc;
 using namespace armpc::testing;
@@ -50,7 +51,7 @@ config::LoopConfig loop_config(const std::string& text, std::size_t i) {
 std::vector<double> as_std(const Vector& v) { return {v.data(), v.data() + v.size()}; }
 
 sim::TransferFunctionPlant plant_with_disturbance() {
-  sim::TransferFunctionPlant p({1, 1, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0)}});
+  sim::TransferFunctionPlant p(armpc::test::thesis_plant());
   p.set_disturbance_paths({1, 1, {c2d_zero_order_hold({0.8}, {8.0, 6.0, 1.0}, 1.0)}});
   p.reset(Vector::Zero(1));
   return p;

@@ -12,6 +12,7 @@
 #include "runtime/loop_runtime.hpp"
 #include "runtime/registry.hpp"
 #include "runtime_test_support.hpp"
+#include "../../support/plant_fixtures.hpp"
 
 using namespace armpc;
 using runtime::LoopRuntime;
@@ -26,7 +27,7 @@ config::LoopConfig siso_config(const std::string& extra = "") {
   return config::parse_loops(root["loops"]).at(0);
 }
 
-TransferMatrix siso_plant() { return {1, 1, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0)}}; }
+using armpc::test::thesis_plant;
 
 MeasurementSample measurement(std::uint64_t seq, double y, double u, std::int64_t stamp) {
   MeasurementSample m;
@@ -57,7 +58,7 @@ SetpointSample setpoint(std::uint64_t seq, double r) {
 
 // Drives the runtime in closed loop with the thesis plant for `n` samples from seq `first`.
 struct ClosedLoop {
-  sim::TransferFunctionPlant plant{siso_plant()};
+  sim::TransferFunctionPlant plant{thesis_plant()};
   std::uint64_t seq = 0;
   std::int64_t t = 100 * s;
   ClosedLoop() { plant.reset(Vector::Zero(1)); }
@@ -564,7 +565,7 @@ TEST(LoopRuntime, StatusReportsTheRecentPredictionResidualAndSaturation) {
   up.amplitude = slope;
   level.start = 80;
   level.amplitude = -slope;  // the two ramps add up to a constant from k = 80 on
-  sim::TransferFunctionPlant plant(siso_plant(), {up, level});
+  sim::TransferFunctionPlant plant(thesis_plant(), {up, level});
   plant.reset(Vector::Zero(1));
   std::int64_t t = 100 * s;
   auto step = [&](std::uint64_t k) {

@@ -25,7 +25,7 @@ config::LoopConfig loop_config(const std::string& text, std::size_t i = 0) {
   return config::parse_loops(config::ConfigNode::load_string(text, "loops.yaml")["loops"]).at(i);
 }
 
-TransferMatrix thesis_plant() { return {1, 1, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0)}}; }
+using armpc::test::thesis_plant;
 
 std::vector<double> as_std(const Vector& v) { return {v.data(), v.data() + v.size()}; }
 
@@ -43,8 +43,8 @@ std::vector<double> run_lockstep(Peer& peer, const ChildProcess& service, const 
     const std::uint64_t seq = static_cast<std::uint64_t>(k) + 1;
     const Vector y = plant.measure();
     ys.push_back(y(0));
-    const auto mv = move_like_reference(peer, service, reference,
-                                        measurement(id, seq, as_std(y), as_std(plant.applied_input())));
+    const auto mv =
+        move_like_reference(peer, service, reference, measurement(id, seq, as_std(y), as_std(plant.applied_input())));
     if (!mv) return ys;
     if (u_out) u_out->push_back(mv->u.at(0));
     plant.apply(Vector::Constant(1, mv->u.at(0)));

@@ -51,7 +51,7 @@ Counts run_closed_loop(const config::LoopConfig& config, int warmup, int counted
   config::LoopConfig assessed = config;
   assessed.performance.window = 800;
   runtime::PerformanceMonitor performance(assessed);
-  sim::TransferFunctionPlant plant({1, 1, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0)}});
+  sim::TransferFunctionPlant plant(armpc::test::thesis_plant());
   plant.reset(Vector::Zero(1));
   SetpointSample sp;
   sp.loop_id = "siso";

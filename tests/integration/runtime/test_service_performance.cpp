@@ -16,6 +16,7 @@
 #include "core/sim/plant.hpp"
 #include "runtime/performance_monitor.hpp"
 #include "wire_peer.hpp"
+#include "../../support/plant_fixtures.hpp"
 
 using namespace armpc;
 using namespace armpc::testing;
@@ -32,7 +33,7 @@ TEST(ServicePerformance, TheAssessmentOnTheWireIsTheWindowsAndTheMonitorShowsIt)
   ASSERT_TRUE(peer.matched([&] { return performances.reader().subscription_matched().current_count >= 1; }))
       << service.log();
 
-  sim::TransferFunctionPlant plant({1, 1, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0)}});
+  sim::TransferFunctionPlant plant(armpc::test::thesis_plant());
   plant.reset(Vector::Zero(1));
   std::mt19937_64 rng(2024);
   std::normal_distribution<double> w(0.0, 0.1), v(0.0, 0.05);

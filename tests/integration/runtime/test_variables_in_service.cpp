@@ -79,7 +79,8 @@ TEST(VariablesInService, A2x2LoopLosesY2For50SamplesAndKeepsControllingY1) {
     Vector y = plant.measure();
     if (k >= 102) y(0) += 0.3;  // an unmeasured disturbance on y1 while y2 is out
     y1.push_back(y(0));
-    MeasurementSample m = measurement("cv", static_cast<std::uint64_t>(k) + 1, as_std(y), as_std(plant.applied_input()));
+    MeasurementSample m =
+        measurement("cv", static_cast<std::uint64_t>(k) + 1, as_std(y), as_std(plant.applied_input()));
     if (k >= lose && k < regain) m.y[1] = std::numeric_limits<double>::quiet_NaN();
     const auto mv = peer.step(m);
     ASSERT_TRUE(mv) << "seq " << m.seq << "\n" << service.log();
@@ -251,7 +252,7 @@ TEST(VariablesInService, ALiveWeightChangeIsSwappedInAndAnUncertifiedOneRefused)
   ASSERT_TRUE(peer.connected("weights")) << service.log();
   ASSERT_TRUE(limits.matched());
   runtime::LoopRuntime before(loop_config(text)), after(loop_config(two_controller_yaml("weights", 0.01)));
-  sim::TransferFunctionPlant plant({1, 1, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0)}});
+  sim::TransferFunctionPlant plant(armpc::test::thesis_plant());
   plant.reset(Vector::Zero(1));
   auto weights = [&](std::uint64_t seq, double w) {
     LimitsSample l = limits_sample("weights", seq);

@@ -3,18 +3,16 @@
 
 #include "core/control/certificate.hpp"
 #include "core/control/loop_controller.hpp"
+#include "support/plant_fixtures.hpp"
+#include "support/tunings.hpp"
 
 using namespace armpc;
 
 namespace {
-TransferMatrix thesis_plant() { return {1, 1, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0)}}; }
+using armpc::test::thesis_plant;
 ControllerTuning tuning(const char* id, int m, double gamma, double lambda) {
-  ControllerTuning t;
-  t.id = id;
-  t.prediction_horizon = 10;
-  t.control_horizon = m;
+  ControllerTuning t = armpc::test::controller_tuning(id, 10, m, 1, lambda);
   t.steady_state_weight = gamma;
-  t.move_weight = Vector::Constant(1, lambda);
   return t;
 }
 }  // namespace

@@ -262,7 +262,7 @@ TEST(CertificateLevels, TriangleOfThreeClosedLoops) {
 
 TEST(CertificateLevels, ThesisAlphaPairHasACommonLyapunovFunction) {
   // Example 11.1: plant (8.78), mu 10, n 3, N2 10, lambda 0, M = 1 vs M = 2 (thesis-alpha.yaml).
-  const TransferMatrix plant{1, 1, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0)}};
+  const TransferMatrix plant = armpc::test::thesis_plant();
   const ArmarkovModel model = armarkov_from_transfer_matrix(plant, 10, 3);
   ControllerTuning t0, t1;
   t0.prediction_horizon = t1.prediction_horizon = 10;

@@ -7,10 +7,7 @@
 using namespace armpc;
 
 namespace {
-TransferMatrix thesis_plant() {
-  // (8.78): 1/((s+1)(3s+1)(5s+1)) with Ts = 1, discretized here by ZOH.
-  return {1, 1, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0)}};
-}
+using armpc::test::thesis_plant;
 
 // Samples after `from` until |r - y| stays below tol for the rest of [from, to).
 long settle_samples(const sim::ClosedLoopTrace& tr, int out, long from, long to, double tol) {

@@ -17,7 +17,7 @@ using namespace armpc;
 namespace {
 using Poly = std::vector<double>;
 
-TransferMatrix thesis_plant() { return {1, 1, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0)}}; }
+using armpc::test::thesis_plant;
 
 Poly mul(const Poly& a, const Poly& b) {
   Poly c(a.size() + b.size() - 1, 0.0);

@@ -11,6 +11,8 @@
 #include "core/control/loop_controller.hpp"
 #include "core/model/transfer_function.hpp"
 #include "core/sim/closed_loop.hpp"
+#include "support/plant_fixtures.hpp"
+#include "support/tunings.hpp"
 
 using namespace armpc;
 
@@ -112,10 +114,7 @@ TEST(FeedForward, SplitModelReproducesThePlantDrivenByUAndD) {
 TEST(FeedForward, FreeResponseEqualsTheSimulatedPlantWithDHeld) {
   const Plant p = two_by_two();
   const ArmarkovModel m = model_of(p, 6);
-  ControllerTuning t;
-  t.prediction_horizon = 25;
-  t.control_horizon = 3;
-  t.move_weight = Vector::Constant(2, 1.0);
+  const ControllerTuning t = armpc::test::controller_tuning("C0", 25, 3, 2, 1.0);
   LoopHistory history(m, 0);
   FreeResponsePredictor predictor(m, t);
   history.reset(Vector::Zero(2), Vector::Zero(2), Vector::Zero(2));
@@ -168,14 +167,8 @@ TEST(FeedForward, FreeResponseEqualsTheSimulatedPlantWithDHeld) {
 TEST(FeedForward, StepMapEqualsTheExplicitPathWithMeasuredDisturbances) {
   const Plant p = two_by_two();
   const ArmarkovModel m = model_of(p, 10);
-  ControllerTuning a, b;
-  a.id = "a";
-  b.id = "b";
-  a.prediction_horizon = 20;
-  b.prediction_horizon = 15;
-  a.control_horizon = 4;
-  b.control_horizon = 2;
-  a.move_weight = b.move_weight = Vector::Constant(2, 0.5);
+  const ControllerTuning a = armpc::test::controller_tuning("a", 20, 4, 2, 0.5);
+  ControllerTuning b = armpc::test::controller_tuning("b", 15, 2, 2, 0.5);
   b.steady_state_weight = 1.0;
   b.observer_polynomial = {{1.0, -0.7}, {1.0, -0.4}};
   LoopController loop(LoopDesign{m, {a, b}, {}, {}});
@@ -228,10 +221,7 @@ TEST(FeedForward, StepMapEqualsTheExplicitPathWithMeasuredDisturbances) {
 TEST(FeedForward, StepWithoutDHoldsTheLastMeasurement) {
   const Plant p = two_by_two();
   const ArmarkovModel m = model_of(p, 6);
-  ControllerTuning t;
-  t.prediction_horizon = 15;
-  t.control_horizon = 2;
-  t.move_weight = Vector::Constant(2, 1.0);
+  const ControllerTuning t = armpc::test::controller_tuning("C0", 15, 2, 2, 1.0);
   LoopController held(LoopDesign{m, {t}, {}, {}}), given(LoopDesign{m, {t}, {}, {}});
   Vector y(2), u = Vector::Zero(2), r = Vector::Zero(2), d(2);
   y << 0.1, -0.2;
@@ -250,7 +240,7 @@ TEST(FeedForward, StepWithoutDHoldsTheLastMeasurement) {
 // without feed-forward. With it the controller acts as d arrives, before y shows the effect.
 TEST(FeedForward, CostWithFeedForwardIsBelowCostWithout) {
   sim::ClosedLoopScenario s;
-  s.plant = {1, 1, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0)}};
+  s.plant = armpc::test::thesis_plant();
   Plant p;
   p.inputs = s.plant;
   p.disturbances = {

@@ -8,6 +8,7 @@
 #include "core/control/loop_controller.hpp"
 #include "core/sim/plant.hpp"
 #include "support/plant_fixtures.hpp"
+#include "support/tunings.hpp"
 
 using namespace armpc;
 
@@ -37,11 +38,7 @@ Matrix dynamic_matrix_from_plant(const TransferMatrix& tm, int n2, int m) {
 }
 
 ControllerTuning tuning(int n2, int m, double lambda, double gamma_inf) {
-  ControllerTuning t;
-  t.id = "c";
-  t.prediction_horizon = n2;
-  t.control_horizon = m;
-  t.move_weight = Vector::Constant(2, lambda);
+  ControllerTuning t = armpc::test::controller_tuning("c", n2, m, 2, lambda);
   t.output_weight = (Vector(2) << 1.0, 2.0).finished();
   t.steady_state_weight = gamma_inf;
   return t;

@@ -12,12 +12,13 @@
 #include "core/sim/plant.hpp"
 #include "unit/qp/qp_reference.hpp"
 #include "support/plant_fixtures.hpp"
+#include "support/tunings.hpp"
 
 using namespace armpc;
 
 namespace {
 
-TransferMatrix thesis_plant() { return {1, 1, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0)}}; }
+using armpc::test::thesis_plant;
 
 // G (N2 x M) of a SISO plant from its simulated unit step response s_1..s_N2.
 Matrix dynamic_matrix_from_plant(const TransferMatrix& tm, int n2, int m) {
@@ -36,14 +37,7 @@ Matrix dynamic_matrix_from_plant(const TransferMatrix& tm, int n2, int m) {
   return g;
 }
 
-ControllerTuning tuning(int n2, int m, double lambda) {
-  ControllerTuning t;
-  t.id = "c";
-  t.prediction_horizon = n2;
-  t.control_horizon = m;
-  t.move_weight = Vector::Constant(1, lambda);
-  return t;
-}
+ControllerTuning tuning(int n2, int m, double lambda) { return armpc::test::controller_tuning("c", n2, m, 1, lambda); }
 
 LoopDesign siso_design(int n2, int m, double lambda) {
   LoopDesign d{armarkov_from_transfer_matrix(thesis_plant(), 10, 3), {tuning(n2, m, lambda)}, {}, {}};

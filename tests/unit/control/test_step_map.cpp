@@ -12,6 +12,7 @@
 #include "core/model/transfer_function.hpp"
 #include "core/qp/move_solver_chain.hpp"
 #include "support/plant_fixtures.hpp"
+#include "support/tunings.hpp"
 
 using namespace armpc;
 
@@ -56,17 +57,9 @@ ArmarkovModel wood_berry(int mu) {
 // Three controllers exercising every part of the prediction: plain, steady-state weighting
 // with a gamma_inf split, and an observer polynomial with a faded disturbance horizon.
 std::vector<ControllerTuning> three_tunings() {
-  ControllerTuning a, b, c;
-  a.id = "a";
-  b.id = "b";
-  c.id = "c";
-  a.prediction_horizon = 30;
-  b.prediction_horizon = 20;
-  c.prediction_horizon = 25;
-  a.control_horizon = 5;
-  b.control_horizon = 2;
-  c.control_horizon = 3;
-  a.move_weight = b.move_weight = c.move_weight = Vector::Constant(2, 1.0);
+  const ControllerTuning a = armpc::test::controller_tuning("a", 30, 5, 2, 1.0);
+  ControllerTuning b = armpc::test::controller_tuning("b", 20, 2, 2, 1.0);
+  ControllerTuning c = armpc::test::controller_tuning("c", 25, 3, 2, 1.0);
   b.steady_state_weight = 2.0;
   b.steady_state_weight_2 = 1.5;
   c.observer_polynomial = {{1.0, -0.8}, {1.0, -0.5, 0.06}};

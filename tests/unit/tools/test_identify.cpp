@@ -18,6 +18,7 @@
 #include "core/sim/plant.hpp"
 #include "unit/ident/ident_test_support.hpp"
 #include "unit/tools/tool_test_support.hpp"
+#include "support/plant_fixtures.hpp"
 
 using namespace armpc;
 namespace fs = std::filesystem;
@@ -40,8 +41,7 @@ class Identify : public ::testing::Test {
   void TearDown() override { fs::remove_all(dir_); }
   // Open-loop data from the thesis plant (8.78): PRBS input, small coloured noise, a mean offset.
   void write_data(const fs::path& path, int samples, bool with_nan = false) {
-    sim::TransferFunctionPlant plant({1, 1, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0)}}, {},
-                                     {{0, 1e-6, {1.0}, {1.0, -0.5}}}, 4);
+    sim::TransferFunctionPlant plant(armpc::test::thesis_plant(), {}, {{0, 1e-6, {1.0}, {1.0, -0.5}}}, 4);
     plant.reset(Vector::Constant(1, 0.0));
     std::mt19937 rng(17);
     std::bernoulli_distribution flip(0.15);
@@ -399,7 +399,7 @@ TEST(ArmpcExcite, WritesAHeldPrbsAndRefusesBadOptions) {
 // responses from u and from d, and the model (its disturbance blocks included) reproduces the
 // data; without --disturbances the same data leave a residual that the disturbance explains.
 TEST_F(Identify, DisturbancesRecoverTheDisturbanceBlocksOfAKnownPlant) {
-  const TransferMatrix inputs{1, 1, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0)}};
+  const TransferMatrix inputs = armpc::test::thesis_plant();
   const TransferMatrix paths{1, 1, {c2d_zero_order_hold({0.8}, {8.0, 6.0, 1.0}, 1.0, 1)}};
   const TransferMatrix joint{1, 2, {inputs.channel(0, 0), paths.channel(0, 0)}};
   const int mu = 8, n = minimum_residual_order(joint);
