@@ -18,10 +18,15 @@ if(ARMPC_FUZZ_CORE_LIBRARY)
   # The code under test (service/config, runtime/loop_runtime.cpp) is compiled here with the fuzz
   # flags; the mathematics come prebuilt and uninstrumented (deploy/fuzz.sh --core-from).
   file(GLOB fuzz_config_sources CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/service/config/*.cpp)
-  add_library(fuzz_code_under_test STATIC ${fuzz_config_sources} ${PROJECT_SOURCE_DIR}/service/runtime/loop_runtime.cpp)
+  add_library(fuzz_code_under_test STATIC ${fuzz_config_sources} ${PROJECT_SOURCE_DIR}/service/runtime/loop_runtime.cpp
+    ${PROJECT_SOURCE_DIR}/service/runtime/certificate_cache.cpp)
   armpc_fuzz_include_roots(fuzz_code_under_test PUBLIC armpc_core armpc_config armpc_wire armpc_runtime)
+  # config::version() (command_line.cpp) is the release number: service/config sets it as a
+  # property of that source, which holds only for the targets of its own directory.
+  target_compile_definitions(fuzz_code_under_test PRIVATE ARMPC_VERSION="${PROJECT_VERSION}")
+  # The prebuilt core's own dependencies come along by name (a library file carries none).
   target_link_libraries(fuzz_code_under_test PUBLIC ${ARMPC_FUZZ_CORE_LIBRARY} Eigen3::Eigen PkgConfig::IPOPT
-    NLopt::nlopt yaml-cpp spdlog::spdlog)
+    NLopt::nlopt armpc::dsdp yaml-cpp spdlog::spdlog)
   armpc_target_defaults(fuzz_code_under_test)
   set(fuzz_config_lib fuzz_code_under_test)
   set(fuzz_runtime_lib fuzz_code_under_test)
