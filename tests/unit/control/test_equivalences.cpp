@@ -11,6 +11,7 @@
 #include "core/control/state_space.hpp"
 #include "core/sim/plant.hpp"
 #include "support/plant_fixtures.hpp"
+#include "support/tunings.hpp"
 
 using namespace armpc;
 
@@ -38,6 +39,28 @@ struct NoisyPlant {
 };
 
 double setpoint_at(long k) { return k < 5 ? 0.0 : (k < 60 ? 1.0 : -0.5); }
+
+// 120 samples of `loop` on the noisy plant (`seed`), each first move against the textbook law
+// du = K (r - f), f the textbook free response `free_response(k, y(0..k), du(0..k-1))` over N2:
+// the largest difference.
+template <class FreeResponse>
+double largest_difference_from_textbook(LoopController& loop, unsigned seed, const Matrix& gain,
+                                        FreeResponse&& free_response) {
+  NoisyPlant p(seed);
+  std::vector<double> ys, dus;
+  double max_diff = 0.0;
+  for (long k = 0; k < 120; ++k) {
+    ys.push_back(p.plant.measure()(0));
+    const Vector r = Vector::Constant(1, setpoint_at(k));
+    const LoopMove& mv = loop.step(p.plant.measure(), p.plant.applied_input(), r, 0.0);
+    const Vector free = free_response(k, ys, dus);
+    const Vector du = gain * (Vector::Constant(free.size(), r(0)) - free);
+    max_diff = std::max(max_diff, std::abs(du(0) - mv.du(0)));
+    dus.push_back(mv.du(0));
+    p.plant.apply(mv.u);
+  }
+  return max_diff;
+}
 }  // namespace
 
 // ---------------------------------------------------------------- GPC (mu = 1)
@@ -45,11 +68,7 @@ TEST(Equivalence, MuOneEqualsDiophantineGpc) {
   const int n2 = 8, m = 3;
   const double lambda = 0.1;
   const ArmarkovModel model = armarkov_from_transfer_matrix(thesis_plant(), 1, 3);
-  ControllerTuning t;
-  t.prediction_horizon = n2;
-  t.control_horizon = m;
-  t.move_weight = Vector::Constant(1, lambda);
-  LoopController loop(LoopDesign{model, {t}, {}, {}});
+  LoopController loop(LoopDesign{model, {armpc::test::controller_tuning("C0", n2, m, 1, lambda)}, {}, {}});
 
   // Independent GPC: A y = B u + e / Delta, A~ = A Delta, 1 = E_j A~ + z^-j F_j, G_j = E_j B'.
   const Poly a = {1.0, model.ar_blocks[0](0, 0), model.ar_blocks[1](0, 0), model.ar_blocks[2](0, 0)};
@@ -74,14 +93,8 @@ TEST(Equivalence, MuOneEqualsDiophantineGpc) {
     for (int l = 1; l <= std::min(i, m); ++l) gm(i - 1, l - 1) = g[i][i - l];
   const Matrix kgpc = (gm.transpose() * gm + lambda * Matrix::Identity(m, m)).ldlt().solve(gm.transpose());
 
-  NoisyPlant p(11);
-  std::vector<double> ys, dus;  // y(0..k), du(0..k-1)
-  double max_diff = 0.0;
-  for (long k = 0; k < 120; ++k) {
-    const double y = p.plant.measure()(0);
-    ys.push_back(y);
-    const Vector r = Vector::Constant(1, setpoint_at(k));
-    const LoopMove& mv = loop.step(p.plant.measure(), p.plant.applied_input(), r, 0.0);
+  // f_j = F_j y(k) + (G_j - its first j terms) du(k-1 ...), y(0..k) and du(0..k-1) known.
+  auto gpc_free = [&](long k, const std::vector<double>& ys, const std::vector<double>& dus) {
     auto yat = [&](long tt) { return tt >= 0 ? ys[tt] : 0.0; };
     auto duat = [&](long tt) { return tt >= 0 && tt < long(dus.size()) ? dus[tt] : 0.0; };
     Vector free(n2);
@@ -91,12 +104,9 @@ TEST(Equivalence, MuOneEqualsDiophantineGpc) {
       for (std::size_t i = j; i < g[j].size(); ++i) v += g[j][i] * duat(k + j - 1 - long(i));
       free(j - 1) = v;
     }
-    const Vector du = kgpc * (Vector::Constant(n2, r(0)) - free);
-    max_diff = std::max(max_diff, std::abs(du(0) - mv.du(0)));
-    dus.push_back(mv.du(0));
-    p.plant.apply(mv.u);
-  }
-  EXPECT_LT(max_diff, 1e-9);
+    return free;
+  };
+  EXPECT_LT(largest_difference_from_textbook(loop, 11, kgpc, gpc_free), 1e-9);
 }
 
 // ---------------------------------------------------------------- DMC (mu = N2 + 1, n = 0)
@@ -106,11 +116,7 @@ TEST(Equivalence, MuN2PlusOneNoResidualEqualsTextbookDmc) {
   ArmarkovModel fir = model;  // truncate the residual: n = 0 (FIR of N2 coefficients)
   fir.ar_blocks.clear();
   fir.input_blocks.clear();
-  ControllerTuning t;
-  t.prediction_horizon = n2;
-  t.control_horizon = m;
-  t.move_weight = Vector::Constant(1, 0.05);
-  LoopController loop(LoopDesign{fir, {t}, {}, {}});
+  LoopController loop(LoopDesign{fir, {armpc::test::controller_tuning("C0", n2, m, 1, 0.05)}, {}, {}});
 
   // Textbook DMC: S_j from the FIR, f_i = y(k) + sum_{j=1}^{N-1} (S_{i+j} - S_j) du(k-j), S_j = S_N beyond N.
   std::vector<double> s(3 * n2 + 2, 0.0);
@@ -120,28 +126,19 @@ TEST(Equivalence, MuN2PlusOneNoResidualEqualsTextbookDmc) {
     for (int l = 1; l <= std::min(i, m); ++l) gm(i - 1, l - 1) = s[i - l + 1];
   const Matrix kdmc = (gm.transpose() * gm + 0.05 * Matrix::Identity(m, m)).ldlt().solve(gm.transpose());
 
-  NoisyPlant p(12);
-  std::vector<double> dus;
-  double max_diff = 0.0;
-  for (long k = 0; k < 120; ++k) {
-    const double y = p.plant.measure()(0);
-    const Vector r = Vector::Constant(1, setpoint_at(k));
-    const LoopMove& mv = loop.step(p.plant.measure(), p.plant.applied_input(), r, 0.0);
+  auto dmc_free = [&](long k, const std::vector<double>& ys, const std::vector<double>& dus) {
     Vector free(n2);
     for (int i = 1; i <= n2; ++i) {
-      double v = y;
+      double v = ys[k];
       for (int j = 1; j < n2; ++j) {
         const long t_ = k - j;
         if (t_ >= 0) v += (s[i + j] - s[j]) * dus[t_];
       }
       free(i - 1) = v;
     }
-    const Vector du = kdmc * (Vector::Constant(n2, r(0)) - free);
-    max_diff = std::max(max_diff, std::abs(du(0) - mv.du(0)));
-    dus.push_back(mv.du(0));
-    p.plant.apply(mv.u);
-  }
-  EXPECT_LT(max_diff, 1e-9);
+    return free;
+  };
+  EXPECT_LT(largest_difference_from_textbook(loop, 12, kdmc, dmc_free), 1e-9);
 }
 
 // ---------------------------------------------------------------- chapter 6 vs chapter 7

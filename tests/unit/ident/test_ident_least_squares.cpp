@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <map>
 
 #include "core/ident/least_squares.hpp"
 #include "core/model/transfer_function.hpp"
@@ -37,16 +38,27 @@ void expect_models_near(const ArmarkovModel& a, const ArmarkovModel& b, double t
 std::string error_of(const std::function<void()>& f) {
   return armpc::test::message_of<DesignError>(f, "(no DesignError)");
 }
+// The least-squares estimate at each mu of `mus` (residual order n) from `samples` of the
+// noise-free response of `tm` to a PRBS (`seed`): the exact ARMarkov model to 1e-8. The
+// estimates, by mu, for the caller's further checks.
+std::map<int, LeastSquaresResult> expect_exact_recovery(const TransferMatrix& tm, int n, std::initializer_list<int> mus,
+                                                        Eigen::Index samples, unsigned seed, const std::string& what) {
+  const Matrix u = prbs(tm.nu, samples, seed);
+  const Matrix y = simulate(tm, u);
+  std::map<int, LeastSquaresResult> estimates;
+  for (int mu : mus) {
+    const ArmarkovModel exact = armarkov_from_transfer_matrix(tm, mu, n);
+    const LeastSquaresResult r = estimate_armarkov(y, u, ls_options(mu, n));
+    expect_models_near(r.model, exact, 1e-8, what + "mu " + std::to_string(mu));
+    estimates.emplace(mu, r);
+  }
+  return estimates;
+}
 }  // namespace
 
 TEST(IdentLeastSquares, NoiseFreeSisoRecoversExactArmarkovParameters) {
   const TransferMatrix tm{1, 1, {thesis_plant_2_38()}};
-  const Matrix u = prbs(1, 600, 11);
-  const Matrix y = simulate(tm, u);
-  for (int mu : {1, 3, 10}) {
-    const ArmarkovModel exact = armarkov_from_transfer_matrix(tm, mu, 3);
-    const LeastSquaresResult r = estimate_armarkov(y, u, ls_options(mu, 3));
-    expect_models_near(r.model, exact, 1e-8, "mu " + std::to_string(mu));
+  for (const auto& [mu, r] : expect_exact_recovery(tm, 3, {1, 3, 10}, 600, 11, "")) {
     EXPECT_LT(r.loss, 1e-20);
     EXPECT_EQ(r.parameters, 3 + (mu + 3 - 1));
   }
@@ -55,13 +67,7 @@ TEST(IdentLeastSquares, NoiseFreeSisoRecoversExactArmarkovParameters) {
 TEST(IdentLeastSquares, NoiseFree2x2RecoversExactArmarkovBlocks) {
   const TransferMatrix tm = full_rank_2x2();
   ASSERT_EQ(minimum_residual_order(tm), 2);
-  const Matrix u = prbs(2, 800, 12);
-  const Matrix y = simulate(tm, u);
-  for (int mu : {1, 3, 6}) {
-    const ArmarkovModel exact = armarkov_from_transfer_matrix(tm, mu, 2);
-    const LeastSquaresResult r = estimate_armarkov(y, u, ls_options(mu, 2));
-    expect_models_near(r.model, exact, 1e-8, "2x2 mu " + std::to_string(mu));
-  }
+  expect_exact_recovery(tm, 2, {1, 3, 6}, 800, 12, "2x2 ");
 }
 
 TEST(IdentLeastSquares, FeedthroughIsEstimatedWhenAsked) {
