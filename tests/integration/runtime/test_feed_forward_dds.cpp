@@ -17,11 +17,10 @@
 #include "runtime/loop_runtime.hpp"
 #include "runtime_test_support.hpp"
 #include "service_peer.hpp"
+#include "../../support/plant_fixtures.hpp"
 
 using namespace armpc;
-using armpc::testing::ChildProcess;
-using armpc::testing::Peer;
-using armpc::testing::TempDir;
+using namespace armpc::testing;
 
 namespace {
 
@@ -52,7 +51,7 @@ config::LoopConfig loop_config(const std::string& text, std::size_t i) {
 std::vector<double> as_std(const Vector& v) { return {v.data(), v.data() + v.size()}; }
 
 sim::TransferFunctionPlant plant_with_disturbance() {
-  sim::TransferFunctionPlant p({1, 1, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0)}});
+  sim::TransferFunctionPlant p(armpc::test::thesis_plant());
   p.set_disturbance_paths({1, 1, {c2d_zero_order_hold({0.8}, {8.0, 6.0, 1.0}, 1.0)}});
   p.reset(Vector::Zero(1));
   return p;
@@ -73,11 +72,8 @@ MeasurementSample measurement(const std::string& loop, std::uint64_t seq, const 
 }  // namespace
 
 TEST(FeedForwardDds, MovesAsTheMeasuredDisturbanceStepsAndWrongLengthsAreRefused) {
-  TempDir dir("svc-ff");
   const std::string text = loops_yaml();
-  ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", text), "--status-period-ms", "200"},
-                       dir.file("service.log"));
-  Peer peer;
+  auto&& [dir, service, peer] = ServiceUnderTest("svc-ff", text);
   ASSERT_TRUE(peer.connected("ff")) << service.log();
   ASSERT_TRUE(peer.connected("noff")) << service.log();
   runtime::LoopRuntime reference(loop_config(text, 0));

@@ -12,6 +12,7 @@
 #include "runtime/loop_runtime.hpp"
 #include "runtime/registry.hpp"
 #include "runtime_test_support.hpp"
+#include "../../support/plant_fixtures.hpp"
 
 using namespace armpc;
 using runtime::LoopRuntime;
@@ -26,7 +27,7 @@ config::LoopConfig siso_config(const std::string& extra = "") {
   return config::parse_loops(root["loops"]).at(0);
 }
 
-TransferMatrix siso_plant() { return {1, 1, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0)}}; }
+using armpc::test::thesis_plant;
 
 MeasurementSample measurement(std::uint64_t seq, double y, double u, std::int64_t stamp) {
   MeasurementSample m;
@@ -57,7 +58,7 @@ SetpointSample setpoint(std::uint64_t seq, double r) {
 
 // Drives the runtime in closed loop with the thesis plant for `n` samples from seq `first`.
 struct ClosedLoop {
-  sim::TransferFunctionPlant plant{siso_plant()};
+  sim::TransferFunctionPlant plant{thesis_plant()};
   std::uint64_t seq = 0;
   std::int64_t t = 100 * s;
   ClosedLoop() { plant.reset(Vector::Zero(1)); }
@@ -214,29 +215,24 @@ TEST(LoopRuntime, MeasurementOutsideItsRangeIsRefusedAndChangesNothing) {
   std::uint64_t refused = 0;
   for (int k = 0; k < 30; ++k) {
     const auto m = cl.next();
+    // m with each of `values` in its field[0] in turn: each refused as out of range, the last
+    // one named in Status by `named`.
+    auto refuse = [&](std::vector<double> MeasurementSample::*field, std::initializer_list<double> values,
+                      const std::string& named) {
+      for (double v : values) {
+        auto bad = m;
+        (bad.*field)[0] = v;
+        ASSERT_EQ(ranged.on_measurement(bad, cl.t), Outcome::rejected) << v;
+        EXPECT_EQ(ranged.last_reject_reason(), RejectReason::out_of_range);
+        ++refused;
+      }
+      EXPECT_NE(ranged.status(cl.t).last_error.find(named), std::string::npos) << ranged.status(cl.t).last_error;
+    };
     if (k > 0) {
-      for (double y : {5.0 + 1e-9, -5.0 - 1e-9, 1e200, -1e200}) {
-        auto bad = m;
-        bad.y[0] = y;
-        ASSERT_EQ(ranged.on_measurement(bad, cl.t), Outcome::rejected) << y;
-        EXPECT_EQ(ranged.last_reject_reason(), RejectReason::out_of_range);
-        ++refused;
-      }
-      EXPECT_NE(
-          ranged.status(cl.t).last_error.find("measurement y[0] (y1) = -1e+200 is outside measurement_range [-5, 5]"),
-          std::string::npos)
-          << ranged.status(cl.t).last_error;
-      for (double u : {1000.5, -1e200}) {
-        auto bad = m;
-        bad.u_applied[0] = u;
-        ASSERT_EQ(ranged.on_measurement(bad, cl.t), Outcome::rejected) << u;
-        EXPECT_EQ(ranged.last_reject_reason(), RejectReason::out_of_range);
-        ++refused;
-      }
-      EXPECT_NE(
-          ranged.status(cl.t).last_error.find("u_applied[0] (u1) = -1e+200 is outside measurement_range [-1000, 1000]"),
-          std::string::npos)
-          << ranged.status(cl.t).last_error;
+      ASSERT_NO_FATAL_FAILURE(refuse(&MeasurementSample::y, {5.0 + 1e-9, -5.0 - 1e-9, 1e200, -1e200},
+                                     "measurement y[0] (y1) = -1e+200 is outside measurement_range [-5, 5]"));
+      ASSERT_NO_FATAL_FAILURE(refuse(&MeasurementSample::u_applied, {1000.5, -1e200},
+                                     "u_applied[0] (u1) = -1e+200 is outside measurement_range [-1000, 1000]"));
       EXPECT_EQ(ranged.state(), LoopState::running);
     }
     ASSERT_EQ(clean.on_measurement(m, cl.t), Outcome::move);
@@ -569,7 +565,7 @@ TEST(LoopRuntime, StatusReportsTheRecentPredictionResidualAndSaturation) {
   up.amplitude = slope;
   level.start = 80;
   level.amplitude = -slope;  // the two ramps add up to a constant from k = 80 on
-  sim::TransferFunctionPlant plant(siso_plant(), {up, level});
+  sim::TransferFunctionPlant plant(thesis_plant(), {up, level});
   plant.reset(Vector::Zero(1));
   std::int64_t t = 100 * s;
   auto step = [&](std::uint64_t k) {

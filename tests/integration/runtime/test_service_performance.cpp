@@ -16,18 +16,16 @@
 #include "core/sim/plant.hpp"
 #include "runtime/performance_monitor.hpp"
 #include "wire_peer.hpp"
+#include "../../support/plant_fixtures.hpp"
 
 using namespace armpc;
-using armpc::testing::ChildProcess;
-using armpc::testing::eventually;
-using armpc::testing::TempDir;
+using namespace armpc::testing;
 
 TEST(ServicePerformance, TheAssessmentOnTheWireIsTheWindowsAndTheMonitorShowsIt) {
   TempDir dir("svc-perf");
   const std::string text = armpc::testing::siso_loops_yaml("assessed", "    performance: {window: 800, every: 200}\n");
-  ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", text), "--status-period-ms", "200"},
-                       dir.file("service.log"));
-  armpc::testing::WirePeer peer;
+  ChildProcess service = start_service(dir, text);
+  WirePeer peer;
   const dds::Topic<armpc_Performance> performance_topic(peer.participant);
   dds::Qos deep = dds::performance_qos();
   dds_qset_history(deep.get(), DDS_HISTORY_KEEP_LAST, 16);
@@ -35,7 +33,7 @@ TEST(ServicePerformance, TheAssessmentOnTheWireIsTheWindowsAndTheMonitorShowsIt)
   ASSERT_TRUE(peer.matched([&] { return performances.reader().subscription_matched().current_count >= 1; }))
       << service.log();
 
-  sim::TransferFunctionPlant plant({1, 1, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0)}});
+  sim::TransferFunctionPlant plant(armpc::test::thesis_plant());
   plant.reset(Vector::Zero(1));
   std::mt19937_64 rng(2024);
   std::normal_distribution<double> w(0.0, 0.1), v(0.0, 0.05);

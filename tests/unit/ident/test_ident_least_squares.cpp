@@ -4,9 +4,11 @@
 
 #include <cmath>
 #include <cstdio>
+#include <map>
 
 #include "core/ident/least_squares.hpp"
 #include "core/model/transfer_function.hpp"
+#include "support/error_message.hpp"
 #include "unit/ident/ident_test_support.hpp"
 
 using namespace armpc;
@@ -33,35 +35,30 @@ void expect_models_near(const ArmarkovModel& a, const ArmarkovModel& b, double t
   }
 }
 
-// A 2x2 plant whose rows have the same order (2) and different denominators, so the shared
-// MIMO regressor at n = 2 has full rank for noise-free data.
-TransferMatrix full_rank_2x2() {
-  TransferMatrix tm{2, 2, {}};
-  tm.channels = {{{0.0, 0.5, 0.2}, {1.0, -1.1, 0.24}, 0},
-                 {{0.0, -0.3, 0.1}, {1.0, -1.1, 0.24}, 0},
-                 {{0.0, 0.2, 0.1}, {1.0, -1.2, 0.4}, 0},
-                 {{0.0, 0.6, -0.2}, {1.0, -1.2, 0.4}, 0}};
-  return tm;
-}
-
 std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const DesignError& e) {
-    return e.what();
+  return armpc::test::message_of<DesignError>(f, "(no DesignError)");
+}
+// The least-squares estimate at each mu of `mus` (residual order n) from `samples` of the
+// noise-free response of `tm` to a PRBS (`seed`): the exact ARMarkov model to 1e-8. The
+// estimates, by mu, for the caller's further checks.
+std::map<int, LeastSquaresResult> expect_exact_recovery(const TransferMatrix& tm, int n, std::initializer_list<int> mus,
+                                                        Eigen::Index samples, unsigned seed, const std::string& what) {
+  const Matrix u = prbs(tm.nu, samples, seed);
+  const Matrix y = simulate(tm, u);
+  std::map<int, LeastSquaresResult> estimates;
+  for (int mu : mus) {
+    const ArmarkovModel exact = armarkov_from_transfer_matrix(tm, mu, n);
+    const LeastSquaresResult r = estimate_armarkov(y, u, ls_options(mu, n));
+    expect_models_near(r.model, exact, 1e-8, what + "mu " + std::to_string(mu));
+    estimates.emplace(mu, r);
   }
-  return "(no DesignError)";
+  return estimates;
 }
 }  // namespace
 
 TEST(IdentLeastSquares, NoiseFreeSisoRecoversExactArmarkovParameters) {
   const TransferMatrix tm{1, 1, {thesis_plant_2_38()}};
-  const Matrix u = prbs(1, 600, 11);
-  const Matrix y = simulate(tm, u);
-  for (int mu : {1, 3, 10}) {
-    const ArmarkovModel exact = armarkov_from_transfer_matrix(tm, mu, 3);
-    const LeastSquaresResult r = estimate_armarkov(y, u, ls_options(mu, 3));
-    expect_models_near(r.model, exact, 1e-8, "mu " + std::to_string(mu));
+  for (const auto& [mu, r] : expect_exact_recovery(tm, 3, {1, 3, 10}, 600, 11, "")) {
     EXPECT_LT(r.loss, 1e-20);
     EXPECT_EQ(r.parameters, 3 + (mu + 3 - 1));
   }
@@ -70,13 +67,7 @@ TEST(IdentLeastSquares, NoiseFreeSisoRecoversExactArmarkovParameters) {
 TEST(IdentLeastSquares, NoiseFree2x2RecoversExactArmarkovBlocks) {
   const TransferMatrix tm = full_rank_2x2();
   ASSERT_EQ(minimum_residual_order(tm), 2);
-  const Matrix u = prbs(2, 800, 12);
-  const Matrix y = simulate(tm, u);
-  for (int mu : {1, 3, 6}) {
-    const ArmarkovModel exact = armarkov_from_transfer_matrix(tm, mu, 2);
-    const LeastSquaresResult r = estimate_armarkov(y, u, ls_options(mu, 2));
-    expect_models_near(r.model, exact, 1e-8, "2x2 mu " + std::to_string(mu));
-  }
+  expect_exact_recovery(tm, 2, {1, 3, 6}, 800, 12, "2x2 ");
 }
 
 TEST(IdentLeastSquares, FeedthroughIsEstimatedWhenAsked) {
