@@ -19,6 +19,7 @@ pkgs=(
   chromium                      # the operator page's browser test (headless, tests/integration/clients)
   clang-14 libclang-rt-14-dev   # deploy/fuzz.sh (libFuzzer, ASan, UBSan)
   clang-format-14               # the source_format test (.clang-format)
+  universal-ctags               # layers_function_length_checker: an independent parser to check the checker against
 )
 missing=()
 for p in "${pkgs[@]}"; do

@@ -11,3 +11,15 @@ find_program(ARMPC_CLANG_FORMAT NAMES clang-format-14 REQUIRED)
 add_test(NAME source_format
   COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/check_format.py ${ARMPC_CLANG_FORMAT} ${PROJECT_SOURCE_DIR})
 set_tests_properties(source_format PROPERTIES TIMEOUT 300 LABELS "layers")
+# No function of service/ or clients/ is longer than 80 lines without a `// Long: <reason>`
+# comment (docs/design.md section 8); function_length_allow.txt names the ones left for now.
+add_test(NAME layers_function_length
+  COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/check_function_length.py ${PROJECT_SOURCE_DIR}
+    --allow ${CMAKE_CURRENT_SOURCE_DIR}/function_length_allow.txt)
+set_tests_properties(layers_function_length PROPERTIES TIMEOUT 120 LABELS "layers")
+# The check itself: it fails on a fixture's long function and agrees with universal-ctags, an
+# independent parser, on where every function of the tree ends.
+find_program(ARMPC_CTAGS NAMES ctags-universal universal-ctags REQUIRED)
+add_test(NAME layers_function_length_checker
+  COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/test_check_function_length.py ${ARMPC_CTAGS} ${PROJECT_SOURCE_DIR})
+set_tests_properties(layers_function_length_checker PROPERTIES TIMEOUT 120 LABELS "layers")
