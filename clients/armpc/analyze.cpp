@@ -78,10 +78,10 @@ void plot_script(const std::filesystem::path& dir, const std::string& script, co
     spdlog::warn("gnuplot failed on {}; the data and script are kept", (dir / script).string());
 }
 
-void write_plots(const std::filesystem::path& dir, const std::string& title, const analysis::LqgCurve& curve,
-                 const std::vector<ControllerAnalysis>& ctrl, const std::vector<analysis::AlphaSweepPoint>& sweep,
-                 std::ostream& out) {
-  std::filesystem::create_directories(dir);
+// The plots' data: the LQG curve, the controllers' points, the alpha sweep and the robustness
+// margins over frequency, in round-trip digits.
+void write_plot_data(const std::filesystem::path& dir, const analysis::LqgCurve& curve,
+                     const std::vector<ControllerAnalysis>& ctrl, const std::vector<analysis::AlphaSweepPoint>& sweep) {
   {
     std::ofstream f(dir / "lqg_curve.dat");
     f.precision(17);  // round-trip digits: the data files are compared with other computations
@@ -126,55 +126,76 @@ void write_plots(const std::filesystem::path& dir, const std::string& title, con
       f << '\n';
     }
   }
-  const std::string head =
-      "set terminal pngcairo size 900,640 enhanced font 'DejaVu Sans,11'\nset grid\nset key outside right top box "
-      "opaque\n";
-  {
-    std::ofstream g(dir / "lqg.gp");
-    g << head << "set output 'lqg.png'\n"
-      << "set title \"LQG trade-off curve and the controllers' points (10.5)\\n\".ARG1 noenhanced\n"
-      << "set logscale xy\nset xlabel 'var(du)  (stationary, under the noise model)'\nset ylabel 'var(y)'\n"
-      << "set format x '10^{%L}'\nset format y '%g'\n"
-      << "plot 'lqg_curve.dat' using 2:3 with linespoints lw 2 pt 7 ps 0.6 lc rgb '#1f4e99' title 'LQG (lambda "
-      << format_value(curve.points.front().weight) << " .. " << format_value(curve.points.back().weight) << ")'";
-    if (!sweep.empty())
-      g << ", 'alpha_sweep.dat' using 5:6 with linespoints lw 1.5 pt 6 ps 1.0 lc rgb '#d95f02' title 'alpha sweep 0 -> "
-           "1'";
-    g << ", 'controllers.dat' using 2:3 with points pt 5 ps 1.6 lc rgb '#1b9e77' title 'controllers', '' using 2:3:1 "
-         "with labels offset 1.2,0.9 left notitle\n";
-  }
-  {
-    std::ofstream g(dir / "robustness.gp");
-    g << head << "set output 'robustness.png'\n"
-      << "set title \"Robustness margin over frequency\\n\".ARG1 noenhanced\n"
-      << "set key inside bottom right box opaque\nset xlabel 'w (rad/sample)'\nset ylabel 'margin (log)'\nset logscale "
-         "y\nset xrange [0:pi]\nplot ";
-    for (std::size_t c = 0; c < ctrl.size(); ++c)
-      g << (c ? ", " : "") << "'robustness.dat' using 1:" << 2 + 2 * c << " with lines lw 2 dt 2 lc " << c + 1
-        << " title '" << ctrl[c].id << ": sigma_min(A_cl - e^(jw) I)  (10.41)' noenhanced, '' using 1:" << 3 + 2 * c
-        << " with lines lw 2 lc " << c + 1 << " title '" << ctrl[c].id << ": 1/sigma_max(M(w) E)  (10.52)' noenhanced"
-        << ", '' using 1:" << 2 + 2 * ctrl.size() + c << " with lines lw 1.5 dt 3 lc " << c + 1 << " title '"
-        << ctrl[c].id << ": sigma_min, thesis coordinates (10.43)' noenhanced";
-    g << "\n";
-  }
+}
+
+// The terminal, grid and key of the LQG and robustness plots.
+const char* const plot_head =
+    "set terminal pngcairo size 900,640 enhanced font 'DejaVu Sans,11'\nset grid\nset key outside right top box "
+    "opaque\n";
+
+// lqg.gp: the LQG trade-off curve with the controllers' points and the alpha sweep (10.5).
+void write_lqg_script(const std::filesystem::path& dir, const analysis::LqgCurve& curve,
+                      const std::vector<analysis::AlphaSweepPoint>& sweep) {
+  std::ofstream g(dir / "lqg.gp");
+  g << plot_head << "set output 'lqg.png'\n"
+    << "set title \"LQG trade-off curve and the controllers' points (10.5)\\n\".ARG1 noenhanced\n"
+    << "set logscale xy\nset xlabel 'var(du)  (stationary, under the noise model)'\nset ylabel 'var(y)'\n"
+    << "set format x '10^{%L}'\nset format y '%g'\n"
+    << "plot 'lqg_curve.dat' using 2:3 with linespoints lw 2 pt 7 ps 0.6 lc rgb '#1f4e99' title 'LQG (lambda "
+    << format_value(curve.points.front().weight) << " .. " << format_value(curve.points.back().weight) << ")'";
+  if (!sweep.empty())
+    g << ", 'alpha_sweep.dat' using 5:6 with linespoints lw 1.5 pt 6 ps 1.0 lc rgb '#d95f02' title 'alpha sweep 0 -> "
+         "1'";
+  g << ", 'controllers.dat' using 2:3 with points pt 5 ps 1.6 lc rgb '#1b9e77' title 'controllers', '' using 2:3:1 "
+       "with labels offset 1.2,0.9 left notitle\n";
+}
+
+// robustness.gp: each controller's margins over frequency (10.41, 10.52, 10.43).
+void write_robustness_script(const std::filesystem::path& dir, const std::vector<ControllerAnalysis>& ctrl) {
+  std::ofstream g(dir / "robustness.gp");
+  g << plot_head << "set output 'robustness.png'\n"
+    << "set title \"Robustness margin over frequency\\n\".ARG1 noenhanced\n"
+    << "set key inside bottom right box opaque\nset xlabel 'w (rad/sample)'\nset ylabel 'margin (log)'\nset logscale "
+       "y\nset xrange [0:pi]\nplot ";
+  for (std::size_t c = 0; c < ctrl.size(); ++c)
+    g << (c ? ", " : "") << "'robustness.dat' using 1:" << 2 + 2 * c << " with lines lw 2 dt 2 lc " << c + 1
+      << " title '" << ctrl[c].id << ": sigma_min(A_cl - e^(jw) I)  (10.41)' noenhanced, '' using 1:" << 3 + 2 * c
+      << " with lines lw 2 lc " << c + 1 << " title '" << ctrl[c].id << ": 1/sigma_max(M(w) E)  (10.52)' noenhanced"
+      << ", '' using 1:" << 2 + 2 * ctrl.size() + c << " with lines lw 1.5 dt 3 lc " << c + 1 << " title '"
+      << ctrl[c].id << ": sigma_min, thesis coordinates (10.43)' noenhanced";
+  g << "\n";
+}
+
+// alpha.gp: robustness, rho_rb and the variances and J over the alpha sweep (Figures 11.5, 11.6).
+void write_alpha_script(const std::filesystem::path& dir, const std::vector<ControllerAnalysis>& ctrl) {
+  std::ofstream g(dir / "alpha.gp");
+  const std::string d = "'alpha_sweep.dat'";
+  g << "set terminal pngcairo size 900,900 enhanced font 'DejaVu Sans,11'\nset grid\n"
+    << "set output 'alpha.png'\n"
+    << "set multiplot layout 3,1 title \"Alpha sweep " << ctrl[0].id << " (alpha = 0) -> " << ctrl[1].id
+    << " (alpha = 1)\\n\".ARG1 noenhanced\n"
+    << "set key outside right top\nset xrange [0:1]\nset lmargin 12\nset rmargin 30\n"
+    << "set ylabel 'robustness'\nplot " << d << " using 1:2 with linespoints lw 2 pt 7 title 'spectral radius', " << d
+    << " using 1:4 with linespoints lw 2 pt 5 title 'rho gain (Table 10.2)'\n"
+    << "set ylabel 'rho_{rb} (10.41)'\nset logscale y\nplot " << d
+    << " using 1:3 with linespoints lw 2 pt 7 lc 3 title 'rho_{rb}'\nunset logscale y\n"
+    << "set ylabel 'variance (log)'\nset logscale y\nset xlabel 'alpha'\nset y2label 'J (6.35)'\nset ytics "
+       "nomirror\nset y2tics\n"
+    << "plot " << d << " using 1:6 with linespoints lw 2 pt 7 title 'var(y)', " << d
+    << " using 1:5 with linespoints lw 2 pt 5 title 'var(du)', " << d
+    << " using 1:7 axes x1y2 with linespoints lw 2 pt 9 title 'J (simulation)'\nunset multiplot\n";
+}
+
+void write_plots(const std::filesystem::path& dir, const std::string& title, const analysis::LqgCurve& curve,
+                 const std::vector<ControllerAnalysis>& ctrl, const std::vector<analysis::AlphaSweepPoint>& sweep,
+                 std::ostream& out) {
+  std::filesystem::create_directories(dir);
+  write_plot_data(dir, curve, ctrl, sweep);
+  write_lqg_script(dir, curve, sweep);
+  write_robustness_script(dir, ctrl);
   std::vector<std::string> pngs{"lqg.png", "robustness.png"};
   if (!sweep.empty()) {
-    std::ofstream g(dir / "alpha.gp");
-    const std::string d = "'alpha_sweep.dat'";
-    g << "set terminal pngcairo size 900,900 enhanced font 'DejaVu Sans,11'\nset grid\n"
-      << "set output 'alpha.png'\n"
-      << "set multiplot layout 3,1 title \"Alpha sweep " << ctrl[0].id << " (alpha = 0) -> " << ctrl[1].id
-      << " (alpha = 1)\\n\".ARG1 noenhanced\n"
-      << "set key outside right top\nset xrange [0:1]\nset lmargin 12\nset rmargin 30\n"
-      << "set ylabel 'robustness'\nplot " << d << " using 1:2 with linespoints lw 2 pt 7 title 'spectral radius', " << d
-      << " using 1:4 with linespoints lw 2 pt 5 title 'rho gain (Table 10.2)'\n"
-      << "set ylabel 'rho_{rb} (10.41)'\nset logscale y\nplot " << d
-      << " using 1:3 with linespoints lw 2 pt 7 lc 3 title 'rho_{rb}'\nunset logscale y\n"
-      << "set ylabel 'variance (log)'\nset logscale y\nset xlabel 'alpha'\nset y2label 'J (6.35)'\nset ytics "
-         "nomirror\nset y2tics\n"
-      << "plot " << d << " using 1:6 with linespoints lw 2 pt 7 title 'var(y)', " << d
-      << " using 1:5 with linespoints lw 2 pt 5 title 'var(du)', " << d
-      << " using 1:7 axes x1y2 with linespoints lw 2 pt 9 title 'J (simulation)'\nunset multiplot\n";
+    write_alpha_script(dir, ctrl);
     pngs.push_back("alpha.png");
   }
   for (const char* s : {"lqg.gp", "robustness.gp", "alpha.gp"})
@@ -242,9 +263,8 @@ void print_certificate_levels(std::ostream& out, const std::vector<ControllerAna
   }
 }
 
-int analyze(const AnalyzeOptions& opt, std::ostream& out) {
-  if (auto e = opt.noise.validate()) throw usage_error(opt.config, *e);
-  const config::SimulationConfig sc = config::load_simulation(opt.config);
+// What is analysed, and under which noise model.
+void print_header(const config::SimulationConfig& sc, const AnalyzeOptions& opt, std::ostream& out) {
   const sim::ClosedLoopScenario& s = sc.scenario;
   const auto& tunings = s.loop.controllers;
   out << "armpc analyze " << sc.file << "\n";
@@ -255,14 +275,18 @@ int analyze(const AnalyzeOptions& opt, std::ostream& out) {
   out << "\n  noise model: type-I disturbance d(k+1) = d(k) + w(k), var w = "
       << format_value(opt.noise.disturbance_variance)
       << ", white measurement noise var = " << format_value(opt.noise.measurement_variance) << " (per output)\n";
+}
 
-  std::vector<ControllerAnalysis> ctrl;
-  const std::vector<analysis::LoopMatrices> loops = analysis::controller_loops(s);
-  const analysis::LqgCurve curve =
-      analysis::lqg_tradeoff_curve(loops[0].plant, loops[0].plant, tunings[0].q(s.plant.ny), opt.noise,
-                                   {opt.lambda_min, opt.lambda_max, opt.lqg_points});
+// Each controller's closed loop with the true plant: eigenvalues, robustness bounds, its
+// variances and distance to the LQG curve, and (the first two) its simulated performance.
+std::vector<ControllerAnalysis> analyze_controllers(const config::SimulationConfig& sc,
+                                                    const std::vector<analysis::LoopMatrices>& loops,
+                                                    const analysis::LqgCurve& curve, const AnalyzeOptions& opt) {
+  const sim::ClosedLoopScenario& s = sc.scenario;
+  const auto& tunings = s.loop.controllers;
   const std::vector<analysis::ControllerBenchmark> benchmarks =
       analysis::controller_benchmarks(loops, curve, opt.noise);
+  std::vector<ControllerAnalysis> ctrl;
   for (std::size_t i = 0; i < loops.size(); ++i) {
     ControllerAnalysis c{tunings[i].id, loops[i], analysis::closed_loop_eigenvalues(loops[i].a_cl), {}, {}, {}, {}};
     for (analysis::Mismatch m : analysis::kAllMismatches) c.bounds.push_back(analysis::robustness_bound(c.loop, m));
@@ -271,7 +295,12 @@ int analyze(const AnalyzeOptions& opt, std::ostream& out) {
     if (i < 2) c.simulated = analysis::simulated_performance(s, i == 0 ? 0.0 : 1.0, sc.cost_input_weight);
     ctrl.push_back(std::move(c));
   }
+  return ctrl;
+}
 
+// The closed loops' sizes and their largest eigenvalues.
+void print_eigenvalues(const sim::ClosedLoopScenario& s, const std::vector<analysis::LoopMatrices>& loops,
+                       const std::vector<ControllerAnalysis>& ctrl, std::ostream& out) {
   out << "\nClosed loop per controller (10.43 with the plant's minimal realization: " << loops[0].np()
       << " plant states + " << loops[0].ss.phi.rows() << " trajectory states + " << s.plant.nu
       << " u(k-1) = " << loops[0].a_cl.rows() << " states; deadbeat observer)\n";
@@ -282,7 +311,11 @@ int analyze(const AnalyzeOptions& opt, std::ostream& out) {
   for (const auto& c : ctrl)
     te.row({c.id, format_value(std::abs(c.eigenvalues.front()), 5), largest_eigenvalues(c.eigenvalues, 4)});
   te.print(out);
+}
 
+// The induced norms of Lemma 11.1 and the pair's certificate (none with one controller).
+std::optional<AlphaCertificate> print_certificate(const std::vector<ControllerAnalysis>& ctrl,
+                                                  const AnalyzeOptions& opt, double sample_time, std::ostream& out) {
   out << "\nCertificate (Lemma 11.1): induced norms of each closed-loop matrix (< 1 for all certifies every "
          "alpha(k))\n";
   TextTable tc;
@@ -299,8 +332,13 @@ int analyze(const AnalyzeOptions& opt, std::ostream& out) {
     tc.row({ctrl[i].id, format_value(n.one), format_value(n.two), format_value(n.inf), w});
   }
   tc.print(out);
-  print_certificate_levels(out, ctrl, cert, sc.sample_time);
+  print_certificate_levels(out, ctrl, cert, sample_time);
+  return cert;
+}
 
+// rho_rb (10.41) in both coordinates and the structured bounds (10.52, Table 10.2).
+void print_robustness(const std::vector<analysis::LoopMatrices>& loops, const std::vector<ControllerAnalysis>& ctrl,
+                      std::ostream& out) {
   out << "\nRobustness bounds (sufficient; larger is more robust): min over w, at w in rad/sample\n"
       << "  rho_rb (10.41) in two coordinates: plant = the closed loop above (" << loops[0].a_cl.rows()
       << " states, with the plant's minimal realization);\n  thesis = (10.43), the model as the process, state [X; X - "
@@ -324,8 +362,11 @@ int analyze(const AnalyzeOptions& opt, std::ostream& out) {
             format_value(c.bounds[3].rho), format_value(c.bounds[4].rho)});
   }
   tr.print(out);
-  if (!opt.steady_state_weights.empty()) print_steady_state_weight_sweep(s, sc.cost_input_weight, opt, out);
+}
 
+// The controllers' stationary variances against the LQG curve (10.5), and the curve.
+void print_lqg_benchmark(const analysis::LqgCurve& curve, const std::vector<ControllerAnalysis>& ctrl,
+                         std::ostream& out) {
   out << "\nLQG benchmark (10.5): stationary variances under the noise model (Lyapunov, exact)\n";
   TextTable tl;
   tl.column("controller", TextTable::Align::left)
@@ -358,7 +399,13 @@ int analyze(const AnalyzeOptions& opt, std::ostream& out) {
   tq.column("lambda").column("var(y)").column("var(du)");
   for (const auto& p : curve.points) tq.row({format_value(p.weight, 3), format_value(p.var_y), format_value(p.var_du)});
   tq.print(out, "    ");
+}
 
+// The alpha sweep between controllers 0 and 1 (Figures 11.5, 11.6); empty with one controller.
+std::vector<analysis::AlphaSweepPoint> print_alpha_sweep(const config::SimulationConfig& sc,
+                                                         const std::vector<ControllerAnalysis>& ctrl,
+                                                         const AnalyzeOptions& opt, std::ostream& out) {
+  const sim::ClosedLoopScenario& s = sc.scenario;
   std::vector<analysis::AlphaSweepPoint> sweep;
   if (ctrl.size() >= 2) {
     analysis::AlphaSweepOptions ao;
@@ -392,6 +439,25 @@ int analyze(const AnalyzeOptions& opt, std::ostream& out) {
   } else {
     out << "\nAlpha sweep: the file has one controller (add a second to sweep alpha)\n";
   }
+  return sweep;
+}
+
+int analyze(const AnalyzeOptions& opt, std::ostream& out) {
+  if (auto e = opt.noise.validate()) throw usage_error(opt.config, *e);
+  const config::SimulationConfig sc = config::load_simulation(opt.config);
+  const sim::ClosedLoopScenario& s = sc.scenario;
+  print_header(sc, opt, out);
+  const std::vector<analysis::LoopMatrices> loops = analysis::controller_loops(s);
+  const analysis::LqgCurve curve =
+      analysis::lqg_tradeoff_curve(loops[0].plant, loops[0].plant, s.loop.controllers[0].q(s.plant.ny), opt.noise,
+                                   {opt.lambda_min, opt.lambda_max, opt.lqg_points});
+  const std::vector<ControllerAnalysis> ctrl = analyze_controllers(sc, loops, curve, opt);
+  print_eigenvalues(s, loops, ctrl, out);
+  const std::optional<AlphaCertificate> cert = print_certificate(ctrl, opt, sc.sample_time, out);
+  print_robustness(loops, ctrl, out);
+  if (!opt.steady_state_weights.empty()) print_steady_state_weight_sweep(s, sc.cost_input_weight, opt, out);
+  print_lqg_benchmark(curve, ctrl, out);
+  const std::vector<analysis::AlphaSweepPoint> sweep = print_alpha_sweep(sc, ctrl, opt, out);
   if (!opt.out.empty()) {
     write_plots(opt.out, sc.description.empty() ? sc.file : sc.description, curve, ctrl, sweep, out);
     if (cert) write_certificate(opt.out, *cert);

@@ -8,6 +8,7 @@
 #include <iostream>
 #include <map>
 #include <memory>
+#include <vector>
 
 #include "config/command_line.hpp"
 #include "config/config_error.hpp"
@@ -76,12 +77,9 @@ analysis::ScalarSearchOptions search_options(const TuneOptions& opt) {
   return so;
 }
 
-int tune(const TuneOptions& opt, std::ostream& out) {
-  if (auto e = opt.noise.validate()) throw usage_error(opt.config, *e);
-  const analysis::ScalarSearchOptions so = search_options(opt);
-  const config::SimulationConfig sc = config::load_simulation(opt.config);
-  const sim::ClosedLoopScenario& base = sc.scenario;
-  const auto& tunings = base.loop.controllers;
+// Which controller a lambda or gamma_inf search retunes (the first unless --controller names
+// one); an alpha search needs two controllers.
+std::size_t tuned_controller(const TuneOptions& opt, const std::vector<ControllerTuning>& tunings) {
   std::size_t index = 0;
   if (opt.parameter == Parameter::alpha) {
     if (tunings.size() < 2) throw usage_error(opt.config, "tune --parameter alpha needs a file with two controllers");
@@ -91,86 +89,101 @@ int tune(const TuneOptions& opt, std::ostream& out) {
       if (tunings[i].id == opt.controller) index = i;
     if (index == tunings.size()) throw usage_error(opt.config, "tune: no controller with id '" + opt.controller + "'");
   }
-  const bool constrained = so.constrained;
+  return index;
+}
 
-  // The LQG curve of the plant (same noise model) for the distance target.
-  const std::vector<analysis::LoopMatrices> loops = analysis::controller_loops(base);
-  const analysis::LqgCurve curve =
-      analysis::lqg_tradeoff_curve(loops[0].plant, loops[0].plant, tunings[0].q(base.plant.ny), opt.noise);
+// One point of the search: the closed loop at the parameter's value, its stationary variances
+// and distance to the plant's LQG curve (same noise model; none when unstable), and the
+// simulated J (6.35) and settling time.
+class TuneEvaluator {
+ public:
+  TuneEvaluator(const TuneOptions& opt, const config::SimulationConfig& sc, std::size_t index)
+      : opt_(opt),
+        sc_(sc),
+        index_(index),
+        loops_(analysis::controller_loops(sc.scenario)),
+        curve_(analysis::lqg_tradeoff_curve(loops_[0].plant, loops_[0].plant,
+                                            sc.scenario.loop.controllers[0].q(sc.scenario.plant.ny), opt.noise)) {}
 
-  auto evaluate = [&](double p) {
+  Evaluated operator()(double p) const {
+    const sim::ClosedLoopScenario& base = sc_.scenario;
     Evaluated ev;
     sim::ClosedLoopScenario s = base;
     double alpha = 0.0;
     analysis::LoopMatrices loop;
-    if (opt.parameter == Parameter::alpha) {
+    if (opt_.parameter == Parameter::alpha) {
       alpha = p;
-      loop = analysis::blended_loop(loops[0], loops[1], p);
+      loop = analysis::blended_loop(loops_[0], loops_[1], p);
     } else {
-      ControllerTuning t = tunings[index];
-      if (opt.parameter == Parameter::lambda) t.move_weight = Vector::Constant(base.plant.nu, p);
+      ControllerTuning t = base.loop.controllers[index_];
+      if (opt_.parameter == Parameter::lambda) t.move_weight = Vector::Constant(base.plant.nu, p);
       else t.steady_state_weight = p;
       s.loop.controllers = {t};  // the controller alone
-      loop = analysis::loop_matrices(loops[0].plant, base.loop.model, ControllerDesign(base.loop.model, t));
+      loop = analysis::loop_matrices(loops_[0].plant, base.loop.model, ControllerDesign(base.loop.model, t));
     }
     ev.stable = spectral_radius(loop.a_cl) < 1.0;
     if (ev.stable) {
-      const analysis::LoopVariances v = analysis::closed_loop_variances(loop, opt.noise);
+      const analysis::LoopVariances v = analysis::closed_loop_variances(loop, opt_.noise);
       ev.var_du = v.sum_du();
       ev.var_y = v.sum_y();
-      ev.distance = analysis::distance_to_curve(curve, ev.var_du, ev.var_y).log_distance;
+      ev.distance = analysis::distance_to_curve(curve_, ev.var_du, ev.var_y).log_distance;
     }
-    const analysis::SimulatedPerformance sp = analysis::simulated_performance(s, alpha, sc.cost_input_weight);
+    const analysis::SimulatedPerformance sp = analysis::simulated_performance(s, alpha, sc_.cost_input_weight);
     ev.j = sp.finite ? sp.cost_j : INFINITY;
     ev.settling = sp.settling_time;
     return ev;
-  };
+  }
 
+ private:
+  const TuneOptions& opt_;
+  const config::SimulationConfig& sc_;
+  std::size_t index_;
+  std::vector<analysis::LoopMatrices> loops_;
+  analysis::LqgCurve curve_;
+};
+
+// What is searched, over which interval, for which target, by which algorithm.
+void print_tune_header(const config::SimulationConfig& sc, const TuneOptions& opt,
+                       const analysis::ScalarSearchOptions& so, std::size_t index, std::ostream& out) {
   out << "armpc tune " << sc.file << ": " << parameter_name(opt.parameter);
-  if (opt.parameter != Parameter::alpha) out << " of controller " << tunings[index].id;
+  if (opt.parameter != Parameter::alpha) out << " of controller " << sc.scenario.loop.controllers[index].id;
   out << " in [" << format_value(so.lower) << ", " << format_value(so.upper) << "], target ";
   switch (opt.target) {
     case Target::min_cost:
       out << "minimise J (6.35, simulated)";
-      if (constrained) out << " subject to var(du) <= " << format_value(opt.max_var_du) << " (stationary, noise model)";
+      if (so.constrained)
+        out << " subject to var(du) <= " << format_value(opt.max_var_du) << " (stationary, noise model)";
       break;
     case Target::settling: out << "settling time " << format_value(opt.settling_time) << " samples"; break;
     case Target::lqg_distance: out << "smallest distance to the LQG curve"; break;
   }
   out << "\n  coarse grid of " << so.grid_points << " points, then NLopt "
-      << analysis::to_string(constrained ? analysis::SearchAlgorithm::cobyla : so.algorithm) << "\n";
+      << analysis::to_string(so.constrained ? analysis::SearchAlgorithm::cobyla : so.algorithm) << "\n";
+}
 
-  Evaluated last;
-  std::map<double, Evaluated> seen;
-  const long samples = base.samples;
-  auto objective = [&](double p) {
-    last = evaluate(p);
-    seen[p] = last;
-    analysis::SearchEvaluation e;
-    switch (opt.target) {
-      case Target::min_cost:
-        e.objective = last.stable ? last.j : INFINITY;
-        e.constraint = constrained ? (last.stable ? last.var_du - opt.max_var_du : INFINITY) : -1.0;
-        break;
-      case Target::settling: {
-        const double ts = last.settling ? double(*last.settling) : double(samples);
-        // Squared miss plus a small share of J: ties on the integer settling time go to the lower cost.
-        e.objective = last.stable ? (ts - opt.settling_time) * (ts - opt.settling_time) + 1e-6 * last.j : INFINITY;
-        break;
-      }
-      case Target::lqg_distance: e.objective = last.stable ? last.distance : INFINITY; break;
+// The search's objective (and constraint, <= 0 when feasible) at an evaluated point: an unstable
+// loop is infinitely bad.
+analysis::SearchEvaluation target_value(const TuneOptions& opt, bool constrained, long samples, const Evaluated& ev) {
+  analysis::SearchEvaluation e;
+  switch (opt.target) {
+    case Target::min_cost:
+      e.objective = ev.stable ? ev.j : INFINITY;
+      e.constraint = constrained ? (ev.stable ? ev.var_du - opt.max_var_du : INFINITY) : -1.0;
+      break;
+    case Target::settling: {
+      const double ts = ev.settling ? double(*ev.settling) : double(samples);
+      // Squared miss plus a small share of J: ties on the integer settling time go to the lower cost.
+      e.objective = ev.stable ? (ts - opt.settling_time) * (ts - opt.settling_time) + 1e-6 * ev.j : INFINITY;
+      break;
     }
-    return e;
-  };
-  auto progress = [&](int n, double p, const analysis::SearchEvaluation& e) {
-    out << "  eval " << n << ": " << parameter_name(opt.parameter) << " = " << format_value(p, 6)
-        << "  J = " << format_value(last.j, 6) << "  var(du) = " << format_value(last.var_du)
-        << "  settling = " << (last.settling ? std::to_string(*last.settling) : "-")
-        << "  LQG distance = " << format_value(last.distance, 3) << "  objective = " << format_value(e.objective, 6)
-        << (constrained ? (e.constraint <= 0 ? "  feasible" : "  infeasible") : "") << "\n";
-  };
-  const analysis::ScalarSearchResult r = analysis::search_scalar(objective, so, progress);
-  const Evaluated best = seen.count(r.x) ? seen[r.x] : evaluate(r.x);
+    case Target::lqg_distance: e.objective = ev.stable ? ev.distance : INFINITY; break;
+  }
+  return e;
+}
+
+// The value found and its figures; a runtime failure when no value meets the constraint.
+int print_tune_result(const TuneOptions& opt, const analysis::ScalarSearchResult& r, const Evaluated& best,
+                      std::ostream& out) {
   out << "\nResult: " << parameter_name(opt.parameter) << " = " << format_value(r.x, 6) << " after " << r.evaluations
       << " evaluations (" << analysis::to_string(r.algorithm) << ": " << r.stop_reason << ")\n";
   TextTable t;
@@ -185,6 +198,32 @@ int tune(const TuneOptions& opt, std::ostream& out) {
     return exit_runtime_failure;
   }
   return exit_ok;
+}
+
+int tune(const TuneOptions& opt, std::ostream& out) {
+  if (auto e = opt.noise.validate()) throw usage_error(opt.config, *e);
+  const analysis::ScalarSearchOptions so = search_options(opt);
+  const config::SimulationConfig sc = config::load_simulation(opt.config);
+  const std::size_t index = tuned_controller(opt, sc.scenario.loop.controllers);
+  const TuneEvaluator evaluate(opt, sc, index);
+  print_tune_header(sc, opt, so, index, out);
+  Evaluated last;
+  std::map<double, Evaluated> seen;
+  auto objective = [&](double p) {
+    last = evaluate(p);
+    seen[p] = last;
+    return target_value(opt, so.constrained, sc.scenario.samples, last);
+  };
+  auto progress = [&](int n, double p, const analysis::SearchEvaluation& e) {
+    out << "  eval " << n << ": " << parameter_name(opt.parameter) << " = " << format_value(p, 6)
+        << "  J = " << format_value(last.j, 6) << "  var(du) = " << format_value(last.var_du)
+        << "  settling = " << (last.settling ? std::to_string(*last.settling) : "-")
+        << "  LQG distance = " << format_value(last.distance, 3) << "  objective = " << format_value(e.objective, 6)
+        << (so.constrained ? (e.constraint <= 0 ? "  feasible" : "  infeasible") : "") << "\n";
+  };
+  const analysis::ScalarSearchResult r = analysis::search_scalar(objective, so, progress);
+  const Evaluated best = seen.count(r.x) ? seen[r.x] : evaluate(r.x);
+  return print_tune_result(opt, r, best, out);
 }
 
 }  // namespace

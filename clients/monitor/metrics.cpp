@@ -95,7 +95,10 @@ std::string escape_label_value(const std::string& value) {
   return out;
 }
 
-void write_prometheus(std::ostream& out, const std::map<std::string, LoopMetrics>& loops) {
+namespace {
+
+// The families of the loops' Status: state, staleness, alpha and the counters.
+void write_status_families(std::ostream& out, const std::map<std::string, LoopMetrics>& loops) {
   {
     Family f(out, "armpc_loop_state", "gauge", "1 for the loop's state in its last Status, 0 for the others");
     for (const auto& [id, l] : loops) {
@@ -140,6 +143,10 @@ void write_prometheus(std::ostream& out, const std::map<std::string, LoopMetrics
     for (const auto& [id, l] : loops)
       if (l.status) f.sample(loop_label(id), static_cast<double>(c.value(*l.status)));
   }
+}
+
+// The families of the Moves this monitor saw: solver stages and the two latency histograms.
+void write_move_families(std::ostream& out, const std::map<std::string, LoopMetrics>& loops) {
   {
     Family f(out, "armpc_loop_solver_path_total", "counter",
              "controller solves by the solver stage that answered (Moves seen by this monitor)");
@@ -153,6 +160,10 @@ void write_prometheus(std::ostream& out, const std::map<std::string, LoopMetrics
   histogram(out, "armpc_loop_measurement_to_move_seconds",
             "from the measurement's source stamp to its Move's (service clock minus plant clock)", loops,
             &LoopMetrics::end_to_end);
+}
+
+// The families of the loops' live assessment (Performance).
+void write_performance_families(std::ostream& out, const std::map<std::string, LoopMetrics>& loops) {
   {
     Family f(out, "armpc_loop_harris_index", "gauge",
              "minimum-variance index per output (1: minimum variance; Performance)");
@@ -181,6 +192,14 @@ void write_prometheus(std::ostream& out, const std::map<std::string, LoopMetrics
     for (const auto& [id, l] : loops)
       if (l.performance) f.sample(loop_label(id), l.performance->model_mismatch ? 1.0 : 0.0);
   }
+}
+
+}  // namespace
+
+void write_prometheus(std::ostream& out, const std::map<std::string, LoopMetrics>& loops) {
+  write_status_families(out, loops);
+  write_move_families(out, loops);
+  write_performance_families(out, loops);
 }
 
 }  // namespace armpc::monitor

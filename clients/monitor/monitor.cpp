@@ -41,6 +41,7 @@
 #include <sstream>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include "config/command_line.hpp"
@@ -421,54 +422,79 @@ void order_alpha(Monitor& mon, SliderWriter& slider, const std::string& requeste
                   "text/plain; charset=utf-8");
 }
 
-// armpc-monitor serve: the DDS side polls here; the HTTP threads read under the same mutex.
-int serve(int domain, const ServeOptions& o) {
-  const std::string& listen = o.listen;
+// The host and port of --listen HOST:PORT (port 0: any free one), or nothing when it is not that.
+std::optional<std::pair<std::string, int>> listen_address(const std::string& listen) {
   const auto colon = listen.rfind(':');
   int port = -1;
   try {
     if (colon != std::string::npos) port = std::stoi(listen.substr(colon + 1));
   } catch (const std::exception&) {}
-  if (colon == std::string::npos || port < 0 || port > 65535) {
-    std::cerr << "armpc-monitor serve: --listen must be HOST:PORT (port 0: any free one), got '"
-              << config::escaped(listen) << "'\n";
-    return 2;
+  if (colon == std::string::npos || port < 0 || port > 65535) return std::nullopt;
+  return std::make_pair(listen.substr(0, colon), port);
+}
+
+// What the HTTP threads share with the DDS side: the DDS side polls, the HTTP threads read,
+// under the one mutex.
+struct Served {
+  Served(int domain, const ServeOptions& o) : options(o), mon(domain), slider(mon.participant()) {
+    mon.on_move([this](const MoveSample& m) { loops[m.loop_id].on_move(m); });
   }
-  const std::string host = listen.substr(0, colon);
-  Monitor mon(domain);
-  SliderWriter slider(mon.participant());
+  const ServeOptions& options;
+  Monitor mon;
+  SliderWriter slider;
   std::mutex mutex;
   std::atomic<bool> stopping{false};
   std::map<std::string, monitor::LoopMetrics> loops;
-  mon.on_move([&](const MoveSample& m) { loops[m.loop_id].on_move(m); });
-  httplib::Server http;
-  // A connection holds a worker thread for as long as it is open: each page's event stream, and
-  // every idle keep-alive socket a browser opens ahead. The default 8 threads would make a page
-  // wait for the keep-alive timeout of another's idle sockets.
-  http.new_task_queue = [] { return new httplib::ThreadPool(32); };
-  http.set_keep_alive_timeout(2);
-  // Every asset is this server's own: a browser loads nothing from elsewhere, and takes no reply
-  // for another type than the one it says.
-  http.set_default_headers({{"Content-Security-Policy", "default-src 'self'; style-src 'self' 'unsafe-inline'"},
-                            {"X-Content-Type-Options", "nosniff"}});
-  http.Get("/metrics", [&](const httplib::Request&, httplib::Response& res) {
-    std::lock_guard<std::mutex> lock(mutex);
-    for (const auto& [id, s] : mon.statuses()) {
-      monitor::LoopMetrics& l = loops[id];
-      l.status = s;
-      l.status_age_s = std::chrono::duration<double>(mon.status_age(id)).count();
-      l.stale = mon.status_age(id) > o.stale_after;
+};
+
+// GET /metrics: every loop's figures in the Prometheus text format.
+void answer_metrics(Served& s, httplib::Response& res) {
+  std::lock_guard<std::mutex> lock(s.mutex);
+  for (const auto& [id, status] : s.mon.statuses()) {
+    monitor::LoopMetrics& l = s.loops[id];
+    l.status = status;
+    l.status_age_s = std::chrono::duration<double>(s.mon.status_age(id)).count();
+    l.stale = s.mon.status_age(id) > s.options.stale_after;
+  }
+  for (const auto& [id, p] : s.mon.performances()) s.loops[id].performance = p;
+  std::ostringstream os;
+  monitor::write_prometheus(os, s.loops);
+  res.set_content(os.str(), "text/plain; version=0.0.4; charset=utf-8");
+}
+
+// GET /events?loop=ID: server-sent events, one per event period with what changed since the
+// last one.
+void stream_events(Served& s, const httplib::Request& req, httplib::Response& res) {
+  const std::string id = req.get_param_value("loop");
+  if (auto problem = config::identifier_problem(id, "loop")) {
+    res.status = 400;
+    res.set_content(config::escaped(*problem, 200), "text/plain; charset=utf-8");
+    return;
+  }
+  res.set_header("Cache-Control", "no-cache");
+  auto sent = std::make_shared<std::uint64_t>(0);  // the newest Trend seq this client has
+  res.set_chunked_content_provider("text/event-stream", [&s, id, sent](std::size_t offset, httplib::DataSink& sink) {
+    if (offset > 0) std::this_thread::sleep_for(s.options.event_period);
+    if (s.stopping) return false;
+    std::string data;
+    {
+      std::lock_guard<std::mutex> lock(s.mutex);
+      const monitor::LoopView v = loop_view(s.mon, id, s.slider, s.options.stale_after, *sent);
+      if (!v.trend.empty()) *sent = v.trend.back().seq;
+      data = "data: " + monitor::loop_event_json(v, s.options.page) + "\n\n";
     }
-    for (const auto& [id, p] : mon.performances()) loops[id].performance = p;
-    std::ostringstream os;
-    monitor::write_prometheus(os, loops);
-    res.set_content(os.str(), "text/plain; version=0.0.4; charset=utf-8");
+    return sink.write(data.data(), data.size());
   });
-  http.Get("/", [&](const httplib::Request&, httplib::Response& res) {
-    std::lock_guard<std::mutex> lock(mutex);
-    res.set_content(overview_page(mon, o.stale_after), "text/html; charset=utf-8");
+}
+
+// The pages, the script, the metrics, the event stream and the slider's POST.
+void add_routes(httplib::Server& http, Served& s) {
+  http.Get("/metrics", [&s](const httplib::Request&, httplib::Response& res) { answer_metrics(s, res); });
+  http.Get("/", [&s](const httplib::Request&, httplib::Response& res) {
+    std::lock_guard<std::mutex> lock(s.mutex);
+    res.set_content(overview_page(s.mon, s.options.stale_after), "text/html; charset=utf-8");
   });
-  http.Get(R"(/loop/([^/]+))", [&](const httplib::Request& req, httplib::Response& res) {
+  http.Get(R"(/loop/([^/]+))", [](const httplib::Request& req, httplib::Response& res) {
     const std::string id = req.matches[1];
     if (auto problem = config::identifier_problem(id, "loop")) {
       res.status = 404;
@@ -480,36 +506,39 @@ int serve(int domain, const ServeOptions& o) {
   http.Get("/assets/loop.js", [](const httplib::Request&, httplib::Response& res) {
     res.set_content(monitor::loop_script, "text/javascript; charset=utf-8");
   });
-  // Server-sent events: one per event period with what changed since the last one.
-  http.Get("/events", [&](const httplib::Request& req, httplib::Response& res) {
-    const std::string id = req.get_param_value("loop");
-    if (auto problem = config::identifier_problem(id, "loop")) {
-      res.status = 400;
-      res.set_content(config::escaped(*problem, 200), "text/plain; charset=utf-8");
-      return;
-    }
-    res.set_header("Cache-Control", "no-cache");
-    auto sent = std::make_shared<std::uint64_t>(0);  // the newest Trend seq this client has
-    res.set_chunked_content_provider("text/event-stream", [&, id, sent](std::size_t offset, httplib::DataSink& sink) {
-      if (offset > 0) std::this_thread::sleep_for(o.event_period);
-      if (stopping) return false;
-      std::string data;
-      {
-        std::lock_guard<std::mutex> lock(mutex);
-        const monitor::LoopView v = loop_view(mon, id, slider, o.stale_after, *sent);
-        if (!v.trend.empty()) *sent = v.trend.back().seq;
-        data = "data: " + monitor::loop_event_json(v, o.page) + "\n\n";
-      }
-      return sink.write(data.data(), data.size());
-    });
+  http.Get("/events", [&s](const httplib::Request& req, httplib::Response& res) { stream_events(s, req, res); });
+  http.Post("/tuning", [&s](const httplib::Request& req, httplib::Response& res) {
+    std::lock_guard<std::mutex> lock(s.mutex);
+    order_alpha(s.mon, s.slider, s.options.requester, req, res);
   });
-  http.Post("/tuning", [&](const httplib::Request& req, httplib::Response& res) {
-    std::lock_guard<std::mutex> lock(mutex);
-    order_alpha(mon, slider, o.requester, req, res);
-  });
+}
+
+// armpc-monitor serve: the DDS side polls here until the duration ends (or a signal); the
+// HTTP threads answer meanwhile.
+int serve(int domain, const ServeOptions& o) {
+  const auto address = listen_address(o.listen);
+  if (!address) {
+    std::cerr << "armpc-monitor serve: --listen must be HOST:PORT (port 0: any free one), got '"
+              << config::escaped(o.listen) << "'\n";
+    return 2;
+  }
+  const std::string host = address->first;
+  const int port = address->second;
+  Served served(domain, o);
+  httplib::Server http;
+  // A connection holds a worker thread for as long as it is open: each page's event stream, and
+  // every idle keep-alive socket a browser opens ahead. The default 8 threads would make a page
+  // wait for the keep-alive timeout of another's idle sockets.
+  http.new_task_queue = [] { return new httplib::ThreadPool(32); };
+  http.set_keep_alive_timeout(2);
+  // Every asset is this server's own: a browser loads nothing from elsewhere, and takes no reply
+  // for another type than the one it says.
+  http.set_default_headers({{"Content-Security-Policy", "default-src 'self'; style-src 'self' 'unsafe-inline'"},
+                            {"X-Content-Type-Options", "nosniff"}});
+  add_routes(http, served);
   const int bound = port == 0 ? http.bind_to_any_port(host) : (http.bind_to_port(host, port) ? port : -1);
   if (bound <= 0) {
-    std::cerr << "armpc-monitor serve: cannot listen on " << config::escaped(listen) << "\n";
+    std::cerr << "armpc-monitor serve: cannot listen on " << config::escaped(o.listen) << "\n";
     return 1;
   }
   std::thread server([&http] { http.listen_after_bind(); });
@@ -518,12 +547,12 @@ int serve(int domain, const ServeOptions& o) {
   const auto end = std::chrono::steady_clock::now() + std::chrono::milliseconds(static_cast<long>(o.duration * 1e3));
   while (running(end, forever)) {
     {
-      std::lock_guard<std::mutex> lock(mutex);
-      mon.poll();
+      std::lock_guard<std::mutex> lock(served.mutex);
+      served.mon.poll();
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
-  stopping = true;
+  served.stopping = true;
   http.stop();
   server.join();
   return 0;

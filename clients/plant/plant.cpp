@@ -302,7 +302,6 @@ class LoopDriver {
   long run() {
     if (open_loop_.size()) return run_open_loop();
     wait_for_service();
-    const auto& sched = sim_ ? &sim_->scenario : nullptr;
     Vector r = Vector::Zero(ny_);
     double alpha = status_.alpha;
     if (plant_) {
@@ -317,101 +316,142 @@ class LoopDriver {
     const Vector zero_r = Vector::Zero(ny_);
     auto next = std::chrono::steady_clock::now();
     for (long k = 0; k < samples_ && !g_stop; ++k) {
-      if (sched && publishes_schedules()) {
-        // The simulation's schedules (zero reference and alpha 0 before their first points),
-        // published before the measurement of the sample they start at.
-        // (Schedule::at by pointer: GCC 12 flags a false use-after-free in the copying version.)
-        const Vector* rp = &zero_r;
-        for (const auto& point : sched->setpoint.points)
-          if (point.first <= k) rp = &point.second;
-        const Vector& rk = *rp;
-        if (k == 0 || rk != r) publish_setpoint(rk);
-        r = rk;
-        const double ak = sched->alpha.at(k, 0.0);
-        if ((k == 0 && ak != status_.alpha) || (k > 0 && ak != alpha)) publish_tuning(ak);
-        alpha = ak;
-      }
-      if (options_.mode == Mode::realtime) {
-        std::this_thread::sleep_until(next);
-        next += to_ns(ts_);
-      }
-      // y(k), and the input the plant applied over the last interval.
-      Vector y;
-      if (plant_) {
-        if (k > 0) measure_disturbance(k);
-        y = plant_->measure();
-        u_applied = plant_->applied_input();
-      } else {
-        y = replay_.y.col(k);
-      }
+      if (publishes_schedules()) follow_schedules(k, zero_r, r, alpha);
+      pace(next);
+      const Vector y = measure(k, u_applied);
       const plant::SampleFault fault = injector_ ? injector_->next(k) : plant::SampleFault{};
-      Answer answer = Answer::withheld;
-      int copies = 0;
-      std::uint64_t seq = 0;
-      if (fault.kind == plant::Fault::freeze) {
-        // Silent for one interval: no sample, no seq. Lock-step lets the interval pass in real
-        // time too, so the service sees the silence.
-        if (options_.mode == Mode::lockstep) std::this_thread::sleep_for(to_ns(ts_));
-      } else {
-        seq = m.seq = ++seq_;
-        m.source_stamp_ns = dds::now_ns();
-        if (seq == 1) first_stamp_ns_ = m.source_stamp_ns;
-        m.y.assign(y.data(), y.data() + y.size());
-        m.u_applied.assign(u_applied.data(), u_applied.data() + u_applied.size());
-        if (plant_) m.measured_disturbance.assign(d_.data(), d_.data() + d_.size());
-        corrupt(m, fault);
-        if (fault.kind == plant::Fault::reorder) {
-          held_ = m;  // sent right after the next sample
-          answer = Answer::held;
-        } else if (!fault.withheld()) {
-          if (fault.kind == plant::Fault::delay) std::this_thread::sleep_for(to_ns(fault.delay_s));
-          take_statuses();
-          const std::uint64_t rejected_before = rejected_total();
-          measurements_->write(m);
-          copies = 1;
-          if (fault.kind == plant::Fault::duplicate) {
-            measurements_->write(m);
-            copies = 2;
-          }
-          if (held_) {
-            measurements_->write(*held_);
-            held_.reset();
-          }
-          const std::int64_t wait_ns =
-              options_.mode == Mode::lockstep
-                  ? static_cast<std::int64_t>(options_.timeout * 1e9)
-                  : std::chrono::duration_cast<std::chrono::nanoseconds>(next - std::chrono::steady_clock::now())
-                        .count();
-          answer = wait_for_answer(m.seq, dds::now_ns() + std::max<std::int64_t>(wait_ns, 0), rejected_before);
-          if (answer == Answer::none) {
-            ++missing_;
-            spdlog::warn("loop {}: no move for seq {} (last status: {}, reason {}: {})", id_, m.seq,
-                         to_string(status_.state), to_string(status_.last_reject_reason),
-                         config::escaped(status_.last_error, 300));
-          } else if (answer == Answer::rejected && fault.kind == plant::Fault::none) {
-            ++unexpected_rejects_;
-            spdlog::warn("loop {}: seq {} rejected ({}): {}", id_, m.seq, to_string(status_.last_reject_reason),
-                         config::escaped(status_.last_error, 300));
-          }
-        }
-      }
-      const bool got = answer == Answer::move;
-      // Apply the move (or hold the input), record the row.
-      Vector u = u_applied;  // held unless a move arrives
-      Vector du = Vector::Zero(u.size());
-      double used_alpha = alpha;
-      if (got && static_cast<int>(move_.u.size()) == u.size()) {
-        for (Eigen::Index j = 0; j < u.size(); ++j) {
-          u(j) = move_.u[static_cast<std::size_t>(j)];
-          du(j) = move_.du[static_cast<std::size_t>(j)];
-        }
-        used_alpha = move_.alpha;
-      }
-      record(k, r, y, u, du, used_alpha);
-      log_sample(k, seq, fault, copies, answer, y, u, du, used_alpha);
-      if (plant_) plant_->apply(u);
-      else u_applied = u;
+      const Sent sent = send(m, fault, y, u_applied, next);
+      apply_answer(k, r, y, alpha, fault, sent, u_applied);
     }
+    finish(m);
+    return missing_ + unexpected_rejects_;
+  }
+
+  const std::string& loop_id() const { return id_; }
+
+ private:
+  // d(k) of the simulation's measured disturbances into the plant and d_ (none: empty).
+  void measure_disturbance(long k) {
+    if (!sim_ || sim_->scenario.loop.model.nd() == 0) return;
+    d_ = sim_->scenario.measured_disturbance(k);
+    plant_->set_measured_disturbance(d_);
+  }
+  Vector d_ = Vector::Zero(0);
+
+  // What became of one sample on the wire: its answer, the copies written, its seq (0: none).
+  struct Sent {
+    Answer answer = Answer::withheld;
+    int copies = 0;
+    std::uint64_t seq = 0;
+  };
+
+  // The simulation's schedules (zero reference and alpha 0 before their first points),
+  // published before the measurement of the sample they start at.
+  // (Schedule::at by pointer: GCC 12 flags a false use-after-free in the copying version.)
+  void follow_schedules(long k, const Vector& zero_r, Vector& r, double& alpha) {
+    const sim::ClosedLoopScenario& sched = sim_->scenario;
+    const Vector* rp = &zero_r;
+    for (const auto& point : sched.setpoint.points)
+      if (point.first <= k) rp = &point.second;
+    const Vector& rk = *rp;
+    if (k == 0 || rk != r) publish_setpoint(rk);
+    r = rk;
+    const double ak = sched.alpha.at(k, 0.0);
+    if ((k == 0 && ak != status_.alpha) || (k > 0 && ak != alpha)) publish_tuning(ak);
+    alpha = ak;
+  }
+
+  // In real time, waits for the sample's instant and sets the next one; lock-step runs at once.
+  void pace(std::chrono::steady_clock::time_point& next) const {
+    if (options_.mode != Mode::realtime) return;
+    std::this_thread::sleep_until(next);
+    next += to_ns(ts_);
+  }
+
+  // y(k), and the input the plant applied over the last interval (a replay's is the last move).
+  Vector measure(long k, Vector& u_applied) {
+    if (!plant_) return replay_.y.col(k);
+    if (k > 0) measure_disturbance(k);
+    Vector y = plant_->measure();
+    u_applied = plant_->applied_input();
+    return y;
+  }
+
+  // Sends sample k with its injected fault and waits for its answer (lock-step: up to the
+  // timeout; real time: up to the next sample).
+  Sent send(MeasurementSample& m, const plant::SampleFault& fault, const Vector& y, const Vector& u_applied,
+            std::chrono::steady_clock::time_point next) {
+    Sent sent;
+    if (fault.kind == plant::Fault::freeze) {
+      // Silent for one interval: no sample, no seq. Lock-step lets the interval pass in real
+      // time too, so the service sees the silence.
+      if (options_.mode == Mode::lockstep) std::this_thread::sleep_for(to_ns(ts_));
+      return sent;
+    }
+    sent.seq = m.seq = ++seq_;
+    m.source_stamp_ns = dds::now_ns();
+    if (sent.seq == 1) first_stamp_ns_ = m.source_stamp_ns;
+    m.y.assign(y.data(), y.data() + y.size());
+    m.u_applied.assign(u_applied.data(), u_applied.data() + u_applied.size());
+    if (plant_) m.measured_disturbance.assign(d_.data(), d_.data() + d_.size());
+    corrupt(m, fault);
+    if (fault.kind == plant::Fault::reorder) {
+      held_ = m;  // sent right after the next sample
+      sent.answer = Answer::held;
+      return sent;
+    }
+    if (fault.withheld()) return sent;
+    if (fault.kind == plant::Fault::delay) std::this_thread::sleep_for(to_ns(fault.delay_s));
+    take_statuses();
+    const std::uint64_t rejected_before = rejected_total();
+    measurements_->write(m);
+    sent.copies = 1;
+    if (fault.kind == plant::Fault::duplicate) {
+      measurements_->write(m);
+      sent.copies = 2;
+    }
+    if (held_) {
+      measurements_->write(*held_);
+      held_.reset();
+    }
+    const std::int64_t wait_ns =
+        options_.mode == Mode::lockstep
+            ? static_cast<std::int64_t>(options_.timeout * 1e9)
+            : std::chrono::duration_cast<std::chrono::nanoseconds>(next - std::chrono::steady_clock::now()).count();
+    sent.answer = wait_for_answer(m.seq, dds::now_ns() + std::max<std::int64_t>(wait_ns, 0), rejected_before);
+    if (sent.answer == Answer::none) {
+      ++missing_;
+      spdlog::warn("loop {}: no move for seq {} (last status: {}, reason {}: {})", id_, m.seq, to_string(status_.state),
+                   to_string(status_.last_reject_reason), config::escaped(status_.last_error, 300));
+    } else if (sent.answer == Answer::rejected && fault.kind == plant::Fault::none) {
+      ++unexpected_rejects_;
+      spdlog::warn("loop {}: seq {} rejected ({}): {}", id_, m.seq, to_string(status_.last_reject_reason),
+                   config::escaped(status_.last_error, 300));
+    }
+    return sent;
+  }
+
+  // Applies the move that answered sample k (or holds the input) and records the row.
+  void apply_answer(long k, const Vector& r, const Vector& y, double alpha, const plant::SampleFault& fault,
+                    const Sent& sent, Vector& u_applied) {
+    Vector u = u_applied;  // held unless a move arrives
+    Vector du = Vector::Zero(u.size());
+    double used_alpha = alpha;
+    if (sent.answer == Answer::move && static_cast<int>(move_.u.size()) == u.size()) {
+      for (Eigen::Index j = 0; j < u.size(); ++j) {
+        u(j) = move_.u[static_cast<std::size_t>(j)];
+        du(j) = move_.du[static_cast<std::size_t>(j)];
+      }
+      used_alpha = move_.alpha;
+    }
+    record(k, r, y, u, du, used_alpha);
+    log_sample(k, sent.seq, fault, sent.copies, sent.answer, y, u, du, used_alpha);
+    if (plant_) plant_->apply(u);
+    else u_applied = u;
+  }
+
+  // The run's end: a sample still held back goes out, the trace is written, the counts logged.
+  void finish(const MeasurementSample& m) {
     if (held_) {  // a sample held back at the very end: it goes out late all the same
       measurements_->write(*held_);
       held_.reset();
@@ -428,19 +468,8 @@ class LoopDriver {
           "loop {}: {} moves from a second writer (another service answered a seq too; not applied), "
           "{} switches of the answering writer",
           id_, second_writer_moves_, writer_switches_);
-    return missing_ + unexpected_rejects_;
   }
 
-  const std::string& loop_id() const { return id_; }
-
- private:
-  // d(k) of the simulation's measured disturbances into the plant and d_ (none: empty).
-  void measure_disturbance(long k) {
-    if (!sim_ || sim_->scenario.loop.model.nd() == 0) return;
-    d_ = sim_->scenario.measured_disturbance(k);
-    plant_->set_measured_disturbance(d_);
-  }
-  Vector d_ = Vector::Zero(0);
   // The plant test: u(k) from the test signal, y(k) measured and published, nothing awaited.
   long run_open_loop() {
     measure_disturbance(0);
@@ -452,10 +481,7 @@ class LoopDriver {
     Vector u_prev = u0_;
     auto next = std::chrono::steady_clock::now();
     for (long k = 0; k < samples_ && !g_stop; ++k) {
-      if (options_.mode == Mode::realtime) {
-        std::this_thread::sleep_until(next);
-        next += to_ns(ts_);
-      }
+      pace(next);
       if (k > 0) measure_disturbance(k);
       const Vector y = plant_->measure();
       m.measured_disturbance.assign(d_.data(), d_.data() + d_.size());
@@ -751,16 +777,28 @@ class LoopDriver {
   sim::ClosedLoopTrace trace_;
 };
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  CLI::App app{"armpc-plant: simulated or replayed plant on the armpc wire"};
+// The command line: one loop's options, or a plant file and what overrides its values.
+struct CommandLine {
   std::string config_path, mode = "lockstep", log_level = "info";
   LoopSpec single;
-  Options options;
+  Options options;  // mode, timeout, min_readers and requester as given (or their defaults)
   int domain = -1;
   bool no_schedules = false;
-  app.add_option("--config", config_path, "plant file (several loops)");
+  // Fault injection (fault_injector.hpp); with --config these replace every loop's `faults:`.
+  plant::FaultOptions faults;
+  std::string fault_log;
+  bool cli_faults = false;  // some fault option was given
+  bool cli_mode = false, cli_timeout = false, cli_min_readers = false, cli_requester = false;
+};
+
+// Parses the command line into cl; an exit code when the program ends here (help, version, a
+// usage error).
+std::optional<int> read_command_line(int argc, char** argv, CommandLine& cl) {
+  CLI::App app{"armpc-plant: simulated or replayed plant on the armpc wire"};
+  LoopSpec& single = cl.single;
+  Options& options = cl.options;
+  plant::FaultOptions& faults = cl.faults;
+  app.add_option("--config", cl.config_path, "plant file (several loops)");
   app.add_option("--loop", single.loop_id, "loop id (single loop without --config)");
   app.add_option("--simulation", single.simulation, "simulation file: plant, disturbances, noise, u0, schedules");
   app.add_option("--replay", single.replay, "CSV with columns y1..y_ny, one row per sample");
@@ -769,21 +807,18 @@ int main(int argc, char** argv) {
   app.add_option("--open-loop", single.open_loop,
                  "with --simulation: apply this test signal's u1..u_nu (armpc excite) instead of moves, no service");
   app.add_option("--samples", single.samples, "number of samples (default: all)")->check(CLI::Range(1L, 100000000L));
-  app.add_flag("--no-schedules", no_schedules, "do not publish the simulation's setpoint and alpha schedules");
-  app.add_option("--mode", mode, "lockstep or realtime")->check(CLI::IsMember(names_of(kModeNames)));
+  app.add_flag("--no-schedules", cl.no_schedules, "do not publish the simulation's setpoint and alpha schedules");
+  app.add_option("--mode", cl.mode, "lockstep or realtime")->check(CLI::IsMember(names_of(kModeNames)));
   app.add_option("--timeout", options.timeout, "lock-step wait for each move (s)")->check(CLI::PositiveNumber);
   app.add_option("--min-readers", options.min_readers,
                  "matched Measurement readers to wait for before the first sample; a service has one per "
                  "worker (default 1)")
       ->check(CLI::Range(1, 1024));
   app.add_option("--requester", options.requester, "requester name on the Tuning samples it publishes");
-  app.add_option("--domain", domain, "DDS domain id (default: the one CYCLONEDDS_URI selects)")
+  app.add_option("--domain", cl.domain, "DDS domain id (default: the one CYCLONEDDS_URI selects)")
       ->check(CLI::Range(0, 230));
-  app.add_option("--log-level", log_level, "trace, debug, info, warn, error")
+  app.add_option("--log-level", cl.log_level, "trace, debug, info, warn, error")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "critical", "off"}));
-  // Fault injection (fault_injector.hpp); with --config these replace every loop's `faults:`.
-  plant::FaultOptions faults;
-  std::string fault_log;
   std::vector<CLI::Option*> fault_flags{
       app.add_option("--fault-seed", faults.seed, "seed of the fault decisions (reproducible runs)"),
       app.add_option("--fault-start", faults.start, "first sample index a fault may hit"),
@@ -804,78 +839,124 @@ int main(int argc, char** argv) {
       app.add_option("--stale-age", faults.stale_age, "age of a stale stamp (s)"),
       app.add_option("--freeze-at", faults.freeze_at, "sample index at which the plant goes silent"),
       app.add_option("--freeze-samples", faults.freeze_samples, "intervals the plant stays silent")};
-  app.add_option("--fault-log", fault_log, "per-sample CSV of injected faults and the answers");
+  app.add_option("--fault-log", cl.fault_log, "per-sample CSV of injected faults and the answers");
   config::add_version_flag(app, "armpc-plant");
-  if (const auto rc = config::parse_command_line(app, argc, argv)) return *rc;
-  bool cli_faults = false;
-  for (const auto* o : fault_flags) cli_faults = cli_faults || o->count() > 0;
-  if (auto e = faults.validate()) {
-    std::fprintf(stderr, "armpc-plant: configuration error: command line: fault options: %s\n", e->c_str());
-    return 2;
-  }
-  spdlog::set_default_logger(spdlog::stderr_color_mt("armpc-plant"));
-  spdlog::set_level(spdlog::level::from_str(log_level));
-  spdlog::set_pattern("%Y-%m-%dT%H:%M:%S.%e %^%l%$ %v");
+  if (const auto rc = config::parse_command_line(app, argc, argv)) return rc;
+  for (const auto* o : fault_flags) cl.cli_faults = cl.cli_faults || o->count() > 0;
+  cl.cli_mode = app.count("--mode") > 0;
+  cl.cli_timeout = app.count("--timeout") > 0;
+  cl.cli_min_readers = app.count("--min-readers") > 0;
+  cl.cli_requester = app.count("--requester") > 0;
+  return std::nullopt;
+}
 
-  try {
-    if (!config_path.empty()) {
-      const bool cli_mode = app.count("--mode") > 0, cli_timeout = app.count("--timeout") > 0;
-      const double timeout = options.timeout;
-      const std::string requester = options.requester;
-      const int min_readers = options.min_readers;
-      options = read_plant_file(config_path);
-      if (app.count("--min-readers")) options.min_readers = min_readers;
-      if (cli_mode) options.mode = *parse_name(kModeNames, mode);  // IsMember let only its names through
-      if (cli_timeout) options.timeout = timeout;
-      if (app.count("--requester")) options.requester = requester;
+// The one loop the command line describes (no --config).
+LoopSpec single_loop(const CommandLine& cl) {
+  LoopSpec single = cl.single;
+  if (single.loop_id.empty()) throw config::ConfigError("command line", 0, "--loop", "give --config or --loop");
+  if (auto e = config::identifier_problem(single.loop_id, "loop id"))
+    throw config::ConfigError("command line", 0, "--loop", *e);
+  if (single.simulation.empty() == single.replay.empty())
+    throw config::ConfigError("command line", 0, "--simulation", "give exactly one of --simulation and --replay");
+  if (!single.open_loop.empty() && single.simulation.empty())
+    throw config::ConfigError("command line", 0, "--open-loop",
+                              "--open-loop drives a simulated plant; give --simulation");
+  if (!single.replay.empty() && !(single.sample_time > 0.0))
+    throw config::ConfigError("command line", 0, "--sample-time", "--replay needs --sample-time > 0");
+  single.schedules = !cl.no_schedules;
+  single.faults = cl.faults;
+  single.fault_log = cl.fault_log;
+  single.source = "command line";
+  return single;
+}
+
+// The plant's options: the plant file's with the command line's overrides, or the one loop of
+// the command line.
+Options plant_options(const CommandLine& cl) {
+  Options options = cl.options;
+  if (!cl.config_path.empty()) {
+    options = read_plant_file(cl.config_path);
+    if (cl.cli_min_readers) options.min_readers = cl.options.min_readers;
+    if (cl.cli_mode) options.mode = *parse_name(kModeNames, cl.mode);  // IsMember let only its names through
+    if (cl.cli_timeout) options.timeout = cl.options.timeout;
+    if (cl.cli_requester) options.requester = cl.options.requester;
+  }
+  if (auto e = config::identifier_problem(options.requester, "requester"))
+    throw config::ConfigError("command line", 0, "--requester", *e);
+  if (cl.config_path.empty()) {
+    options.mode = *parse_name(kModeNames, cl.mode);
+    options.loops.push_back(single_loop(cl));
+    return options;
+  }
+  for (auto& l : options.loops) {
+    if (cl.cli_faults) l.faults = cl.faults;
+    if (!cl.fault_log.empty()) {
+      if (options.loops.size() > 1)
+        throw config::ConfigError("command line", 0, "--fault-log",
+                                  "one fault log per loop: use fault_log in the plant file");
+      l.fault_log = cl.fault_log;
     }
-    if (auto e = config::identifier_problem(options.requester, "requester"))
-      throw config::ConfigError("command line", 0, "--requester", *e);
-    if (!config_path.empty()) {
-      for (auto& l : options.loops) {
-        if (cli_faults) l.faults = faults;
-        if (!fault_log.empty()) {
-          if (options.loops.size() > 1)
-            throw config::ConfigError("command line", 0, "--fault-log",
-                                      "one fault log per loop: use fault_log in the plant file");
-          l.fault_log = fault_log;
-        }
+  }
+  return options;
+}
+
+// SIGINT and SIGTERM, blocked in every thread started after it, set g_stop from a thread of
+// their own: a run in progress finishes its sample and writes its trace.
+class StopOnSignal {
+ public:
+  StopOnSignal() {
+    sigemptyset(&signals_);
+    sigaddset(&signals_, SIGINT);
+    sigaddset(&signals_, SIGTERM);
+    pthread_sigmask(SIG_BLOCK, &signals_, nullptr);
+    waiter_ = std::thread([this] {
+      int sig = 0;
+      sigwait(&signals_, &sig);
+      g_stop = true;
+    });
+  }
+  ~StopOnSignal() {
+    pthread_kill(waiter_.native_handle(), SIGTERM);
+    waiter_.join();
+  }
+  StopOnSignal(const StopOnSignal&) = delete;
+  StopOnSignal& operator=(const StopOnSignal&) = delete;
+
+ private:
+  sigset_t signals_;
+  std::thread waiter_;
+};
+
+// Runs every driver on a thread of its own; the exit code: 1 when a run failed, 3 when moves
+// were missing, else 0.
+int run_drivers(const std::vector<std::unique_ptr<LoopDriver>>& drivers) {
+  std::vector<long> missing(drivers.size(), 0);
+  std::vector<std::string> errors(drivers.size());
+  std::vector<std::thread> threads;
+  for (std::size_t i = 0; i < drivers.size(); ++i)
+    threads.emplace_back([&, i] {
+      try {
+        missing[i] = drivers[i]->run();
+      } catch (const std::exception& e) {
+        errors[i] = e.what();
       }
-    } else {
-      if (single.loop_id.empty()) throw config::ConfigError("command line", 0, "--loop", "give --config or --loop");
-      if (auto e = config::identifier_problem(single.loop_id, "loop id"))
-        throw config::ConfigError("command line", 0, "--loop", *e);
-      if (single.simulation.empty() == single.replay.empty())
-        throw config::ConfigError("command line", 0, "--simulation", "give exactly one of --simulation and --replay");
-      if (!single.open_loop.empty() && single.simulation.empty())
-        throw config::ConfigError("command line", 0, "--open-loop",
-                                  "--open-loop drives a simulated plant; give --simulation");
-      if (!single.replay.empty() && !(single.sample_time > 0.0))
-        throw config::ConfigError("command line", 0, "--sample-time", "--replay needs --sample-time > 0");
-      single.schedules = !no_schedules;
-      single.faults = faults;
-      single.fault_log = fault_log;
-      single.source = "command line";
-      options.mode = *parse_name(kModeNames, mode);
-      options.loops.push_back(single);
-    }
-  } catch (const config::ConfigError& e) {
-    std::fprintf(stderr, "armpc-plant: configuration error: %s\n", e.what());
-    return 2;
-  }
-
-  sigset_t signals;
-  sigemptyset(&signals);
-  sigaddset(&signals, SIGINT);
-  sigaddset(&signals, SIGTERM);
-  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
-  std::thread waiter([&signals] {
-    int sig = 0;
-    sigwait(&signals, &sig);
-    g_stop = true;
-  });
-
+    });
+  for (auto& t : threads) t.join();
   int rc = 0;
+  for (std::size_t i = 0; i < drivers.size(); ++i) {
+    if (!errors[i].empty()) {
+      spdlog::error("loop {}: {}", drivers[i]->loop_id(), errors[i]);
+      rc = 1;
+    } else if (missing[i] > 0 && rc == 0) {
+      rc = 3;
+    }
+  }
+  return rc;
+}
+
+// Drives every loop of the options on one participant; the exit code (2: a loop's files are
+// wrong).
+int drive_loops(const Options& options, int domain) {
   try {
     dds::Participant participant(domain < 0 ? DDS_DOMAIN_DEFAULT : static_cast<dds_domainid_t>(domain));
     std::vector<std::unique_ptr<LoopDriver>> drivers;
@@ -884,35 +965,34 @@ int main(int argc, char** argv) {
         drivers.push_back(std::make_unique<LoopDriver>(participant, spec, options));
     } catch (const config::ConfigError& e) {
       std::fprintf(stderr, "armpc-plant: configuration error: %s\n", e.what());
-      rc = 2;
+      return 2;
     }
-    if (rc == 0) {
-      std::vector<long> missing(drivers.size(), 0);
-      std::vector<std::string> errors(drivers.size());
-      std::vector<std::thread> threads;
-      for (std::size_t i = 0; i < drivers.size(); ++i)
-        threads.emplace_back([&, i] {
-          try {
-            missing[i] = drivers[i]->run();
-          } catch (const std::exception& e) {
-            errors[i] = e.what();
-          }
-        });
-      for (auto& t : threads) t.join();
-      for (std::size_t i = 0; i < drivers.size(); ++i) {
-        if (!errors[i].empty()) {
-          spdlog::error("loop {}: {}", drivers[i]->loop_id(), errors[i]);
-          rc = 1;
-        } else if (missing[i] > 0 && rc == 0) {
-          rc = 3;
-        }
-      }
-    }
+    return run_drivers(drivers);
   } catch (const std::exception& e) {
     spdlog::critical("{}", e.what());
-    rc = 1;
+    return 1;
   }
-  pthread_kill(waiter.native_handle(), SIGTERM);
-  waiter.join();
-  return rc;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CommandLine cl;
+  if (const auto rc = read_command_line(argc, argv, cl)) return *rc;
+  if (auto e = cl.faults.validate()) {
+    std::fprintf(stderr, "armpc-plant: configuration error: command line: fault options: %s\n", e->c_str());
+    return 2;
+  }
+  spdlog::set_default_logger(spdlog::stderr_color_mt("armpc-plant"));
+  spdlog::set_level(spdlog::level::from_str(cl.log_level));
+  spdlog::set_pattern("%Y-%m-%dT%H:%M:%S.%e %^%l%$ %v");
+  Options options;
+  try {
+    options = plant_options(cl);
+  } catch (const config::ConfigError& e) {
+    std::fprintf(stderr, "armpc-plant: configuration error: %s\n", e.what());
+    return 2;
+  }
+  const StopOnSignal stop;
+  return drive_loops(options, cl.domain);
 }

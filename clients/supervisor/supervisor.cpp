@@ -354,92 +354,119 @@ void read_auto_file(const std::string& path, supervisor::AutoOptions& o, bool& n
   if (root.has("assessment_tolerance")) o.assessment_tolerance = root["assessment_tolerance"].as_double_in(0.0, 1e3);
 }
 
-// Runs the policy of every loop until --duration or SIGINT / SIGTERM. 0, or 4 when the service
-// refused one of its Tuning samples, 1 when a loop never reported a Status.
-int run_auto(Supervisor& sup, const supervisor::AutoOptions& o) {
-  std::map<std::string, supervisor::AutoPolicy> policies;
-  std::map<std::string, supervisor::AssessmentTuner> tuners;  // with o.assessment
-  std::map<std::string, std::uint64_t> last_seq;              // this supervisor's last Tuning seq per loop
-  std::string loop_list;
-  for (const auto& l : o.loops) {
-    policies.emplace(l, supervisor::AutoPolicy(o));
-    if (o.assessment) tuners.emplace(l, supervisor::AssessmentTuner(o));
-    loop_list += (loop_list.empty() ? "" : ", ") + l;
+// The automatic policy over every loop it steers: each loop's policy (and, with o.assessment,
+// its assessment search), this supervisor's last Tuning seq per loop, and the exit code so far.
+class AutoSupervision {
+ public:
+  explicit AutoSupervision(const supervisor::AutoOptions& o) : o_(o) {
+    std::string loop_list;
+    for (const auto& l : o.loops) {
+      policies_.emplace(l, supervisor::AutoPolicy(o));
+      if (o.assessment) tuners_.emplace(l, supervisor::AssessmentTuner(o));
+      loop_list += (loop_list.empty() ? "" : ", ") + l;
+    }
+    spdlog::info(
+        "auto: loops {}; residual enter/leave {}/{}, saturation enter/leave {}/{}, calm {} s, max rate {}/s, "
+        "alpha nominal {} safe {}{}",
+        loop_list, o.residual_enter, o.residual_leave, o.saturation_enter, o.saturation_leave, o.calm_time, o.max_rate,
+        o.nominal_alpha, o.safe_alpha, o.failsafe ? " (fail-safe weight)" : "");
   }
-  spdlog::info(
-      "auto: loops {}; residual enter/leave {}/{}, saturation enter/leave {}/{}, calm {} s, max rate {}/s, "
-      "alpha nominal {} safe {}{}",
-      loop_list, o.residual_enter, o.residual_leave, o.saturation_enter, o.saturation_leave, o.calm_time, o.max_rate,
-      o.nominal_alpha, o.safe_alpha, o.failsafe ? " (fail-safe weight)" : "");
-  const auto start = std::chrono::steady_clock::now();
-  const auto period =
-      std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(o.period));
-  auto next = start;
-  int rc = 0;
-  std::map<std::string, double> alpha1;
-  while (!g_stop &&
-         (o.duration <= 0.0 || std::chrono::steady_clock::now() - start < std::chrono::duration<double>(o.duration))) {
-    const std::int64_t now = dds::now_ns();
-    sup.poll_all([&](const StatusSample& s) {
-      const auto it = policies.find(s.loop_id);
-      if (it == policies.end()) return;
-      if (!it->second.started()) {
-        alpha1[s.loop_id] = o.alpha1 ? *o.alpha1 : s.alpha1;
-        spdlog::info("loop {}: auto starts at alpha {} (state {})", s.loop_id, s.alpha, to_string(s.state));
-      }
-      const auto auto_seq = last_seq.find(s.loop_id);
-      if (auto_seq != last_seq.end() && s.last_reject_seq == auto_seq->second &&
-          s.last_reject_reason != RejectReason::none && rc == 0) {
-        spdlog::error("loop {}: tuning seq {} rejected ({}): {}", s.loop_id, auto_seq->second,
-                      to_string(s.last_reject_reason), config::escaped(s.last_error, 300));
-        rc = 4;
-      }
-      if (const auto tr = it->second.on_status(s, now))
-        spdlog::warn("loop {}: {} -> alpha toward {} ({})", s.loop_id,
-                     tr->to == supervisor::AutoPolicy::Mode::alarm ? "ALARM" : "calm", it->second.target(), tr->why);
-      if (const auto t = tuners.find(s.loop_id); t != tuners.end()) t->second.on_status(s);
-    });
-    if (o.assessment)
-      sup.poll_performance([&](const PerformanceSample& p) {
-        const auto t = tuners.find(p.loop_id);
-        if (t == tuners.end()) return;
-        const std::string before = t->second.paused();
-        const auto d = t->second.on_performance(p);
-        if (t->second.paused() != before)
-          spdlog::warn("loop {}: assessment search {}{}", p.loop_id,
-                       t->second.paused().empty() ? "resumed" : "paused: ", t->second.paused());
-        if (d) {
-          policies.at(p.loop_id).set_nominal(d->nominal);
-          spdlog::info("loop {}: assessment: {} -> nominal alpha {}", p.loop_id, d->why, d->nominal);
-        }
-      });
-    for (auto& [loop, policy] : policies) {
+
+  // A loop's Status: its policy's alarm or calm, a refusal of this supervisor's last Tuning.
+  void on_status(const StatusSample& s, std::int64_t now) {
+    const auto it = policies_.find(s.loop_id);
+    if (it == policies_.end()) return;
+    if (!it->second.started()) {
+      alpha1_[s.loop_id] = o_.alpha1 ? *o_.alpha1 : s.alpha1;
+      spdlog::info("loop {}: auto starts at alpha {} (state {})", s.loop_id, s.alpha, to_string(s.state));
+    }
+    const auto auto_seq = last_seq_.find(s.loop_id);
+    if (auto_seq != last_seq_.end() && s.last_reject_seq == auto_seq->second &&
+        s.last_reject_reason != RejectReason::none && rc_ == 0) {
+      spdlog::error("loop {}: tuning seq {} rejected ({}): {}", s.loop_id, auto_seq->second,
+                    to_string(s.last_reject_reason), config::escaped(s.last_error, 300));
+      rc_ = 4;
+    }
+    if (const auto tr = it->second.on_status(s, now))
+      spdlog::warn("loop {}: {} -> alpha toward {} ({})", s.loop_id,
+                   tr->to == supervisor::AutoPolicy::Mode::alarm ? "ALARM" : "calm", it->second.target(), tr->why);
+    if (const auto t = tuners_.find(s.loop_id); t != tuners_.end()) t->second.on_status(s);
+  }
+
+  // A loop's assessment: the search may move the policy's nominal alpha, or pause.
+  void on_performance(const PerformanceSample& p) {
+    const auto t = tuners_.find(p.loop_id);
+    if (t == tuners_.end()) return;
+    const std::string before = t->second.paused();
+    const auto d = t->second.on_performance(p);
+    if (t->second.paused() != before)
+      spdlog::warn("loop {}: assessment search {}{}", p.loop_id,
+                   t->second.paused().empty() ? "resumed" : "paused: ", t->second.paused());
+    if (d) {
+      policies_.at(p.loop_id).set_nominal(d->nominal);
+      spdlog::info("loop {}: assessment: {} -> nominal alpha {}", p.loop_id, d->why, d->nominal);
+    }
+  }
+
+  // The Tuning of every loop whose policy moves alpha now.
+  void command(Supervisor& sup, std::int64_t now) {
+    for (auto& [loop, policy] : policies_) {
       const auto alpha = policy.command(now);
       if (!alpha) continue;
       TuningSample t;
       t.loop_id = loop;
       t.alpha = *alpha;
-      if (o.failsafe) {
+      if (o_.failsafe) {
         t.surface = true;
-        t.alpha1 = alpha1[loop];
+        t.alpha1 = alpha1_[loop];
       } else {
-        t.controller_low = o.low;
-        t.controller_high = o.high;
+        t.controller_low = o_.low;
+        t.controller_high = o_.high;
       }
       sup.publish(t, now);
-      last_seq[loop] = t.seq;
+      last_seq_[loop] = t.seq;
       spdlog::info("loop {}: tuning seq {} alpha {:.4f} ({})", loop, t.seq, t.alpha,
                    policy.mode() == supervisor::AutoPolicy::Mode::alarm ? "alarm" : "nominal");
     }
+  }
+
+  // 0, 4 when the service refused one of the Tunings, 1 when a loop never reported a Status.
+  int exit_code() {
+    for (const auto& [loop, policy] : policies_)
+      if (!policy.started()) {
+        spdlog::error("loop {}: no Status from a service", loop);
+        if (rc_ == 0) rc_ = 1;
+      }
+    return rc_;
+  }
+
+ private:
+  const supervisor::AutoOptions& o_;
+  std::map<std::string, supervisor::AutoPolicy> policies_;
+  std::map<std::string, supervisor::AssessmentTuner> tuners_;  // with o.assessment
+  std::map<std::string, std::uint64_t> last_seq_;              // this supervisor's last Tuning seq per loop
+  std::map<std::string, double> alpha1_;
+  int rc_ = 0;
+};
+
+// Runs the policy of every loop until --duration or SIGINT / SIGTERM. 0, or 4 when the service
+// refused one of its Tuning samples, 1 when a loop never reported a Status.
+int run_auto(Supervisor& sup, const supervisor::AutoOptions& o) {
+  AutoSupervision supervision(o);
+  const auto start = std::chrono::steady_clock::now();
+  const auto period =
+      std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(o.period));
+  auto next = start;
+  while (!g_stop &&
+         (o.duration <= 0.0 || std::chrono::steady_clock::now() - start < std::chrono::duration<double>(o.duration))) {
+    const std::int64_t now = dds::now_ns();
+    sup.poll_all([&](const StatusSample& s) { supervision.on_status(s, now); });
+    if (o.assessment) sup.poll_performance([&](const PerformanceSample& p) { supervision.on_performance(p); });
+    supervision.command(sup, now);
     next += period;
     std::this_thread::sleep_until(next);
   }
-  for (const auto& [loop, policy] : policies)
-    if (!policy.started()) {
-      spdlog::error("loop {}: no Status from a service", loop);
-      if (rc == 0) rc = 1;
-    }
-  return rc;
+  return supervision.exit_code();
 }
 
 // Everything the command line sets: the common options, then each verb's.
