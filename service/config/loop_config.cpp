@@ -367,6 +367,91 @@ void parse_certification_and_supervisor(const ConfigNode& node, LoopConfig& lc) 
   }
 }
 
+// `loop_id`, `plant` (the only writer the loop accepts, when set) and `description`.
+void parse_identity(const ConfigNode& node, LoopConfig& lc) {
+  const ConfigNode id = node.required("loop_id");
+  lc.loop_id = id.as_string();
+  if (auto e = identifier_problem(lc.loop_id, "loop_id")) id.fail(*e);
+  if (node.has("plant")) {
+    // The plant's name (armpc-plant --requester) travels in Status.refused_writer: an identifier too.
+    lc.plant = node["plant"].as_string();
+    if (auto e = identifier_problem(lc.plant, "plant")) node["plant"].fail(*e);
+  }
+  if (node.has("description")) lc.description = node["description"].as_string();
+}
+
+// `alpha` and `failsafe`, the blend the loop starts with (a single controller blends nothing).
+void parse_blend(const ConfigNode& node, LoopConfig& lc) {
+  if (node.has("alpha")) lc.alpha = node["alpha"].as_double_in(0.0, 1.0);
+  if (node.has("failsafe")) {
+    if (lc.design.controllers.size() != 3)
+      node["failsafe"].fail("failsafe needs three controllers (the third is the fail-safe)");
+    lc.failsafe = node["failsafe"].as_double_in(0.0, 1.0);
+  }
+  if (lc.design.controllers.size() == 1 && lc.alpha != 0.0)
+    node["alpha"].fail("alpha blends two controllers; this loop has one");
+}
+
+// `timeouts` (a sample's age limit, default 2 Ts; missing samples before holding), `seq_window`
+// and `output_service` (good samples before an output returns).
+void parse_timeouts(const ConfigNode& node, LoopConfig& lc) {
+  lc.timeouts.max_sample_age = 2.0 * lc.sample_time;
+  if (node.has("timeouts")) {
+    const ConfigNode t = node["timeouts"];
+    t.expect_keys({"max_sample_age", "hold_after_missing"});
+    if (t.has("max_sample_age")) {
+      lc.timeouts.max_sample_age = t["max_sample_age"].as_seconds();
+    }
+    if (t.has("hold_after_missing")) lc.timeouts.hold_after_missing = t["hold_after_missing"].as_int(1, 1000000);
+  }
+  if (node.has("seq_window")) lc.seq_window = parse_seq_windows(node["seq_window"]);
+  if (node.has("output_service")) {
+    const ConfigNode os = node["output_service"];
+    os.expect_keys({"return_after"});
+    if (os.has("return_after")) lc.output_service.return_after = os["return_after"].as_int(1, 1000000);
+  }
+}
+
+// `setpoint`, one per output, each inside its output's measurement range (zero by default).
+void parse_setpoint(const ConfigNode& node, LoopConfig& lc) {
+  const int ny = lc.design.model.ny();
+  lc.setpoint = Vector::Zero(ny);
+  if (node.has("setpoint")) {
+    lc.setpoint = node["setpoint"].as_vector(ny, true, "ny = " + std::to_string(ny) + " entries (one per output)");
+    for (int i = 0; i < ny; ++i) {
+      const double lo = lc.measurement_range.y_min(i), hi = lc.measurement_range.y_max(i);
+      if (lc.setpoint(i) < lo || lc.setpoint(i) > hi)
+        entry(node, "setpoint", i)
+            .fail("setpoint " + num(lc.setpoint(i)) +
+                  (ny > 1 ? " for output " + std::to_string(i + 1) : std::string()) +
+                  " is outside measurement_range [" + num(lo) + ", " + num(hi) +
+                  "]: the output cannot be measured there");
+    }
+  }
+}
+
+// `input_names`, `output_names` and `disturbance_names`: as given, else the model file's, else
+// u1.., y1.., d1...
+void parse_signal_names(const ConfigNode& node, LoopConfig& lc) {
+  const int ny = lc.design.model.ny(), nu = lc.design.model.nu();
+  const auto names = [&](const char* key, int count, const std::vector<std::string>& from_model, const char* prefix) {
+    const ConfigNode n = node[key];
+    if (!n.defined()) return from_model.empty() ? default_names(prefix, count) : from_model;
+    auto v = n.as_string_list();
+    if (static_cast<int>(v.size()) != count)
+      n.fail("expected " + std::to_string(count) + " names, got " + std::to_string(v.size()));
+    return v;
+  };
+  lc.input_names = names("input_names", nu, lc.model.metadata.input_names, "u");
+  lc.output_names = names("output_names", ny, lc.model.metadata.output_names, "y");
+  // Measured disturbances: their number is the model's (its disturbance blocks); only names here.
+  const int nd = lc.design.model.nd();
+  if (node.has("disturbance_names") && nd == 0)
+    node["disturbance_names"].fail(
+        "the loop's model has no measured disturbances (no disturbance blocks), so there is nothing to name");
+  lc.disturbance_names = names("disturbance_names", nd, lc.model.metadata.disturbance_names, "d");
+}
+
 }  // namespace
 
 LoopConfig parse_loop(const ConfigNode& node) {
@@ -395,58 +480,16 @@ LoopConfig parse_loop(const ConfigNode& node) {
                     "disturbance_names"});
   LoopConfig lc;
   lc.source = node.location();
-  const ConfigNode id = node.required("loop_id");
-  lc.loop_id = id.as_string();
-  if (auto e = identifier_problem(lc.loop_id, "loop_id")) id.fail(*e);
-  if (node.has("plant")) {
-    // The plant's name (armpc-plant --requester) travels in Status.refused_writer: an identifier too.
-    lc.plant = node["plant"].as_string();
-    if (auto e = identifier_problem(lc.plant, "plant")) node["plant"].fail(*e);
-  }
-  if (node.has("description")) lc.description = node["description"].as_string();
+  parse_identity(node, lc);
   lc.sample_time = node.required("sample_time").as_seconds();
   lc.model = parse_model(node.required("model"), lc.sample_time);
   lc.design.model = lc.model.model;
-  const int ny = lc.design.model.ny(), nu = lc.design.model.nu();
   lc.controllers_source = parse_controllers_and_limits(node, lc.design).location();
-  if (node.has("alpha")) lc.alpha = node["alpha"].as_double_in(0.0, 1.0);
-  if (node.has("failsafe")) {
-    if (lc.design.controllers.size() != 3)
-      node["failsafe"].fail("failsafe needs three controllers (the third is the fail-safe)");
-    lc.failsafe = node["failsafe"].as_double_in(0.0, 1.0);
-  }
-  if (lc.design.controllers.size() == 1 && lc.alpha != 0.0)
-    node["alpha"].fail("alpha blends two controllers; this loop has one");
-  lc.timeouts.max_sample_age = 2.0 * lc.sample_time;
-  if (node.has("timeouts")) {
-    const ConfigNode t = node["timeouts"];
-    t.expect_keys({"max_sample_age", "hold_after_missing"});
-    if (t.has("max_sample_age")) {
-      lc.timeouts.max_sample_age = t["max_sample_age"].as_seconds();
-    }
-    if (t.has("hold_after_missing")) lc.timeouts.hold_after_missing = t["hold_after_missing"].as_int(1, 1000000);
-  }
-  if (node.has("seq_window")) lc.seq_window = parse_seq_windows(node["seq_window"]);
-  if (node.has("output_service")) {
-    const ConfigNode os = node["output_service"];
-    os.expect_keys({"return_after"});
-    if (os.has("return_after")) lc.output_service.return_after = os["return_after"].as_int(1, 1000000);
-  }
-  lc.measurement_range = parse_measurement_range(node["measurement_range"], ny, nu);
+  parse_blend(node, lc);
+  parse_timeouts(node, lc);
+  lc.measurement_range = parse_measurement_range(node["measurement_range"], lc.design.model.ny(), lc.design.model.nu());
   check_limits_inside_range(node, lc.design.limits, lc.measurement_range);
-  lc.setpoint = Vector::Zero(ny);
-  if (node.has("setpoint")) {
-    lc.setpoint = node["setpoint"].as_vector(ny, true, "ny = " + std::to_string(ny) + " entries (one per output)");
-    for (int i = 0; i < ny; ++i) {
-      const double lo = lc.measurement_range.y_min(i), hi = lc.measurement_range.y_max(i);
-      if (lc.setpoint(i) < lo || lc.setpoint(i) > hi)
-        entry(node, "setpoint", i)
-            .fail("setpoint " + num(lc.setpoint(i)) +
-                  (ny > 1 ? " for output " + std::to_string(i + 1) : std::string()) +
-                  " is outside measurement_range [" + num(lo) + ", " + num(hi) +
-                  "]: the output cannot be measured there");
-    }
-  }
+  parse_setpoint(node, lc);
   parse_solver(node, lc);
   parse_certification_and_supervisor(node, lc);
   if (node.has("trend")) {
@@ -456,22 +499,7 @@ LoopConfig parse_loop(const ConfigNode& node) {
       lc.trend_decimation = static_cast<std::uint32_t>(t["decimation"].as_int(0, max_trend_decimation));
   }
   if (node.has("performance")) parse_performance(node["performance"], lc.performance);
-  const auto names = [&](const char* key, int count, const std::vector<std::string>& from_model, const char* prefix) {
-    const ConfigNode n = node[key];
-    if (!n.defined()) return from_model.empty() ? default_names(prefix, count) : from_model;
-    auto v = n.as_string_list();
-    if (static_cast<int>(v.size()) != count)
-      n.fail("expected " + std::to_string(count) + " names, got " + std::to_string(v.size()));
-    return v;
-  };
-  lc.input_names = names("input_names", nu, lc.model.metadata.input_names, "u");
-  lc.output_names = names("output_names", ny, lc.model.metadata.output_names, "y");
-  // Measured disturbances: their number is the model's (its disturbance blocks); only names here.
-  const int nd = lc.design.model.nd();
-  if (node.has("disturbance_names") && nd == 0)
-    node["disturbance_names"].fail(
-        "the loop's model has no measured disturbances (no disturbance blocks), so there is nothing to name");
-  lc.disturbance_names = names("disturbance_names", nd, lc.model.metadata.disturbance_names, "d");
+  parse_signal_names(node, lc);
   if (auto e = lc.design.validate()) node.fail(*e);
   return lc;
 }

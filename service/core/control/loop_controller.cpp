@@ -58,10 +58,10 @@ LoopDesign without_outputs(LoopDesign design, std::uint32_t outputs_out_of_servi
   return design;
 }
 
-// Setup, one piece of about 130 lines on purpose: the controllers are designed, folded into one
-// step map (each block placed at the row and column offsets the previous ones leave) and given
-// their solver chains from the soft rows counted on the way; split up, those offsets and
-// counts would travel between the parts as a dozen out-parameters.
+// Long: setup, one piece of about 130 lines on purpose: the controllers are designed, folded
+// into one step map (each block placed at the row and column offsets the previous ones leave)
+// and given their solver chains from the soft rows counted on the way; split up, those offsets
+// and counts would travel between the parts as a dozen out-parameters.
 LoopController::LoopController(LoopDesign design) : design_(std::move(design)) {
   if (design_.limits.du_min.size() == 0) design_.limits = MoveLimits::unlimited(design_.model.nu());
   if (design_.output_limits.y_min.size() == 0) design_.output_limits = OutputLimits::none(design_.model.ny());

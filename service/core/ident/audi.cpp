@@ -61,27 +61,13 @@ Matrix AudiResult::weights(int order) const {
 
 ArmarkovModel AudiResult::model(int order) const { return model_from_weights(weights(order), layout(order)); }
 
-AudiResult audi_order_selection(const Matrix& outputs, const Matrix& inputs, const AudiOptions& options) {
-  if (auto e = options.validate()) throw DesignError(*e);
-  check_data(outputs, inputs);
-  AudiResult out;
-  out.options = options;
-  out.ny = static_cast<int>(outputs.rows());
-  out.nu = static_cast<int>(inputs.rows());
-  const int ny = out.ny, nu = out.nu, mu = options.mu, nmax = options.max_order;
-  const int pmax = out.parameters(nmax);
-  const RegressorLayout lmax = out.layout(nmax);
-  const Eigen::Index first = lmax.first_sample();
-  const Eigen::Index rows = outputs.cols() - first;
-  if (rows < pmax + 1)
-    throw DesignError("audi: too few samples: " + std::to_string(outputs.cols()) +
-                      " given; mu = " + std::to_string(mu) + ", n_max = " + std::to_string(nmax) +
-                      " needs N >= " + std::to_string(first + pmax + 1));
-  out.first_sample = first;
-  out.samples = rows;
-  const Matrix ys = options.type_I ? difference(outputs) : outputs;
-  const Matrix us = options.type_I ? difference(inputs) : inputs;
-  // Augmented data matrix in the nested AUDI arrangement (3.14), targets last.
+namespace {
+
+// The augmented data matrix in the nested AUDI arrangement (3.14): row r the regressor of
+// sample first + r (inputs at the Markov lags, then u and y per order), its targets y last.
+Matrix augmented_data(const Matrix& ys, const Matrix& us, const RegressorLayout& lmax, int mu, int nmax, int pmax,
+                      Eigen::Index first, Eigen::Index rows) {
+  const int ny = static_cast<int>(ys.rows()), nu = static_cast<int>(us.rows());
   Matrix aug(rows, pmax + ny);
   for (Eigen::Index r = 0; r < rows; ++r) {
     const Eigen::Index k = first + r;
@@ -96,6 +82,65 @@ AudiResult audi_order_selection(const Matrix& outputs, const Matrix& inputs, con
     }
     aug.row(r).segment(c, ny) = ys.col(k).transpose();
   }
+  return aug;
+}
+
+// One order's losses from the factor alone: the targets' part orthogonal to that order's span.
+AudiLossRow loss_row(const AudiResult& out, int order, int first_dependent, double n_rows) {
+  const int ny = out.ny, pmax = out.parameters(out.options.max_order);
+  AudiLossRow row;
+  row.order = order;
+  row.parameters = out.parameters(order);
+  const int pm = row.parameters;
+  const Matrix tail = out.factor.block(pm, pmax, pmax + ny - pm, ny);  // target part orthogonal to order-m span
+  row.sse = tail.colwise().squaredNorm().transpose();
+  row.loss = row.sse.sum() / n_rows;
+  row.residual_covariance = tail.transpose() * tail / n_rows;
+  const double ptot = static_cast<double>(pm) * ny;
+  row.fpe = n_rows > ptot ? row.loss * (n_rows + ptot) / (n_rows - ptot) : std::numeric_limits<double>::infinity();
+  const double det = row.residual_covariance.determinant();
+  row.aic = det > 0.0 ? n_rows * std::log(det) + 2.0 * ptot : -std::numeric_limits<double>::infinity();
+  row.full_rank = pm <= first_dependent;
+  return row;
+}
+
+// The lowest full-rank order whose loss is within knee_fraction of the whole drop from order 0
+// to the highest (the highest when none is).
+int knee_order(const AudiResult& out) {
+  const int nmax = out.options.max_order;
+  const double j_last = out.losses.back().loss;
+  const double whole_drop = out.losses.front().loss - j_last;
+  for (int order = 0; order <= nmax; ++order) {
+    const double jm = out.losses[static_cast<std::size_t>(order)].loss;
+    if (out.losses[static_cast<std::size_t>(order)].full_rank && jm - j_last <= out.options.knee_fraction * whole_drop)
+      return order;
+  }
+  return nmax;
+}
+
+}  // namespace
+
+AudiResult audi_order_selection(const Matrix& outputs, const Matrix& inputs, const AudiOptions& options) {
+  if (auto e = options.validate()) throw DesignError(*e);
+  check_data(outputs, inputs);
+  AudiResult out;
+  out.options = options;
+  out.ny = static_cast<int>(outputs.rows());
+  out.nu = static_cast<int>(inputs.rows());
+  const int ny = out.ny, mu = options.mu, nmax = options.max_order;
+  const int pmax = out.parameters(nmax);
+  const RegressorLayout lmax = out.layout(nmax);
+  const Eigen::Index first = lmax.first_sample();
+  const Eigen::Index rows = outputs.cols() - first;
+  if (rows < pmax + 1)
+    throw DesignError("audi: too few samples: " + std::to_string(outputs.cols()) +
+                      " given; mu = " + std::to_string(mu) + ", n_max = " + std::to_string(nmax) +
+                      " needs N >= " + std::to_string(first + pmax + 1));
+  out.first_sample = first;
+  out.samples = rows;
+  const Matrix ys = options.type_I ? difference(outputs) : outputs;
+  const Matrix us = options.type_I ? difference(inputs) : inputs;
+  Matrix aug = augmented_data(ys, us, lmax, mu, nmax, pmax, first, rows);
   out.column_scale = Vector::Ones(pmax);
   for (int j = 0; j < pmax; ++j) {
     const double nj = aug.col(j).norm();
@@ -117,32 +162,8 @@ AudiResult audi_order_selection(const Matrix& outputs, const Matrix& inputs, con
       break;
     }
   const double n_rows = static_cast<double>(rows);
-  for (int order = 0; order <= nmax; ++order) {
-    AudiLossRow row;
-    row.order = order;
-    row.parameters = out.parameters(order);
-    const int pm = row.parameters;
-    const Matrix tail = out.factor.block(pm, pmax, pmax + ny - pm, ny);  // target part orthogonal to order-m span
-    row.sse = tail.colwise().squaredNorm().transpose();
-    row.loss = row.sse.sum() / n_rows;
-    row.residual_covariance = tail.transpose() * tail / n_rows;
-    const double ptot = static_cast<double>(pm) * ny;
-    row.fpe = n_rows > ptot ? row.loss * (n_rows + ptot) / (n_rows - ptot) : std::numeric_limits<double>::infinity();
-    const double det = row.residual_covariance.determinant();
-    row.aic = det > 0.0 ? n_rows * std::log(det) + 2.0 * ptot : -std::numeric_limits<double>::infinity();
-    row.full_rank = pm <= first_dependent;
-    out.losses.push_back(row);
-  }
-  const double j_last = out.losses.back().loss;
-  const double whole_drop = out.losses.front().loss - j_last;
-  out.suggested_order = nmax;
-  for (int order = 0; order <= nmax; ++order) {
-    const double jm = out.losses[static_cast<std::size_t>(order)].loss;
-    if (out.losses[static_cast<std::size_t>(order)].full_rank && jm - j_last <= options.knee_fraction * whole_drop) {
-      out.suggested_order = order;
-      break;
-    }
-  }
+  for (int order = 0; order <= nmax; ++order) out.losses.push_back(loss_row(out, order, first_dependent, n_rows));
+  out.suggested_order = knee_order(out);
   return out;
 }
 
