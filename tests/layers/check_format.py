@@ -14,8 +14,9 @@ ROOTS = ("service", "clients", "tests")
 ENDINGS = (".cpp", ".hpp", ".h", ".c")
 
 
-def sources(top):
-    for root in ROOTS:
+def sources(top, roots=ROOTS):
+    """Every C and C++ source below the roots of top, in a stable order."""
+    for root in roots:
         for folder, dirs, files in os.walk(os.path.join(top, root)):
             dirs[:] = sorted(d for d in dirs if not d.startswith("."))
             for name in sorted(files):

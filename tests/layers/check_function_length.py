@@ -21,8 +21,9 @@ import os
 import re
 import sys
 
+import check_format  # the same walk over the sources as the format check
+
 ROOTS = ("service", "clients")
-ENDINGS = (".cpp", ".hpp", ".h", ".c")
 LONG_REASON = re.compile(r"^\s*//\s*Long:\s*\S")
 
 IDENT = re.compile(r"[A-Za-z_][A-Za-z_0-9]*")
@@ -435,12 +436,7 @@ def has_reason(lines, start_line, open_line):
 
 
 def sources(top):
-    for root in ROOTS:
-        for folder, dirs, files in os.walk(os.path.join(top, root)):
-            dirs[:] = sorted(d for d in dirs if not d.startswith("."))
-            for name in sorted(files):
-                if name.endswith(ENDINGS):
-                    yield os.path.join(folder, name)
+    return check_format.sources(top, ROOTS)
 
 
 def read_allow_list(path):
