@@ -623,25 +623,31 @@ int plot(const std::string& csv, const std::string& dir) {
   return refused && rc == 0 ? 2 : rc;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  CLI::App app{"armpc-monitor: live Status of every loop, recording and plots"};
-  app.fallthrough();  // inherited by the subcommands: --domain, --duration, ... also after them
+// The command line: the verb and every option (each verb reads those it needs).
+struct MonitorCommand {
+  enum class Verb { watch, record, serve, plot } verb = Verb::watch;
   int domain = -1, period_ms = 1000, stale_after_ms = 3000;
   double duration = 0.0;
   std::string log_level = "warn", csv, recording, out_dir = ".";
-  app.add_option("--domain", domain, "DDS domain id")->check(CLI::Range(0, 230));
-  app.add_option("--log-level", log_level)->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}));
-  app.add_option("--period-ms", period_ms, "table period (watch)")->check(CLI::Range(50, 60000));
-  app.add_option("--duration", duration, "seconds to run; 0 until SIGINT")
+  ServeOptions serve;
+};
+
+// Parses the command line into c; an exit code when the program ends here (help, version, a
+// usage error).
+std::optional<int> read_command_line(int argc, char** argv, MonitorCommand& c) {
+  CLI::App app{"armpc-monitor: live Status of every loop, recording and plots"};
+  app.fallthrough();  // inherited by the subcommands: --domain, --duration, ... also after them
+  ServeOptions& so = c.serve;
+  app.add_option("--domain", c.domain, "DDS domain id")->check(CLI::Range(0, 230));
+  app.add_option("--log-level", c.log_level)->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}));
+  app.add_option("--period-ms", c.period_ms, "table period (watch)")->check(CLI::Range(50, 60000));
+  app.add_option("--duration", c.duration, "seconds to run; 0 until SIGINT")
       ->check(CLI::Range(0.0, config::max_duration_s));
-  auto* watch_cmd = app.add_subcommand("watch", "live table (the default)");
-  app.add_option("--stale-after-ms", stale_after_ms, "a loop without Status for this long shows as stale (watch)")
+  app.add_subcommand("watch", "live table (the default)");
+  app.add_option("--stale-after-ms", c.stale_after_ms, "a loop without Status for this long shows as stale (watch)")
       ->check(CLI::Range(100, 3600000));
   auto* record_cmd = app.add_subcommand("record", "write every Status sample to a CSV");
-  record_cmd->add_option("--csv", csv, "output CSV")->required();
-  ServeOptions so;
+  record_cmd->add_option("--csv", c.csv, "output CSV")->required();
   auto* serve_cmd = app.add_subcommand("serve",
                                        "HTTP: an overview page, a page per loop (trends, alarms, the alpha slider) "
                                        "and GET /metrics (Prometheus text)");
@@ -653,25 +659,41 @@ int main(int argc, char** argv) {
       ->check(
           CLI::Validator([](std::string& v) { return config::identifier_problem(v, "requester").value_or(""); }, "ID"));
   auto* plot_cmd = app.add_subcommand("plot", "gnuplot PNGs of a recording");
-  plot_cmd->add_option("recording", recording, "CSV written by record")->required();
-  plot_cmd->add_option("--out", out_dir, "directory of the PNGs (must exist)")->check(CLI::ExistingDirectory);
+  plot_cmd->add_option("recording", c.recording, "CSV written by record")->required();
+  plot_cmd->add_option("--out", c.out_dir, "directory of the PNGs (must exist)")->check(CLI::ExistingDirectory);
   app.require_subcommand(0, 1);
   config::add_version_flag(app, "armpc-monitor");
-  if (const auto rc = config::parse_command_line(app, argc, argv)) return *rc;
-  (void)watch_cmd;
+  if (const auto rc = config::parse_command_line(app, argc, argv)) return rc;
+  if (*plot_cmd) c.verb = MonitorCommand::Verb::plot;
+  else if (*record_cmd) c.verb = MonitorCommand::Verb::record;
+  else if (*serve_cmd) c.verb = MonitorCommand::Verb::serve;
+  so.duration = c.duration;
+  so.stale_after = std::chrono::milliseconds(c.stale_after_ms);
+  return std::nullopt;
+}
+
+// Runs the verb; its exit code.
+int run(const MonitorCommand& c) {
+  switch (c.verb) {
+    case MonitorCommand::Verb::plot: return plot(c.recording, c.out_dir);
+    case MonitorCommand::Verb::record: return record(c.domain, c.csv, c.duration);
+    case MonitorCommand::Verb::serve: return serve(c.domain, c.serve);
+    case MonitorCommand::Verb::watch: break;
+  }
+  return watch(c.domain, c.period_ms, c.duration, std::chrono::milliseconds(c.stale_after_ms));
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  MonitorCommand command;
+  if (const auto rc = read_command_line(argc, argv, command)) return *rc;
   spdlog::set_default_logger(spdlog::stderr_color_mt("armpc-monitor"));
-  spdlog::set_level(spdlog::level::from_str(log_level));
+  spdlog::set_level(spdlog::level::from_str(command.log_level));
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
   try {
-    if (*plot_cmd) return plot(recording, out_dir);
-    if (*record_cmd) return record(domain, csv, duration);
-    if (*serve_cmd) {
-      so.duration = duration;
-      so.stale_after = std::chrono::milliseconds(stale_after_ms);
-      return serve(domain, so);
-    }
-    return watch(domain, period_ms, duration, std::chrono::milliseconds(stale_after_ms));
+    return run(command);
   } catch (const std::exception& e) {
     spdlog::error("{}", e.what());
     std::cerr << "armpc-monitor: " << e.what() << "\n";
