@@ -41,6 +41,7 @@
 #include <sstream>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include "config/command_line.hpp"
@@ -421,54 +422,79 @@ void order_alpha(Monitor& mon, SliderWriter& slider, const std::string& requeste
                   "text/plain; charset=utf-8");
 }
 
-// armpc-monitor serve: the DDS side polls here; the HTTP threads read under the same mutex.
-int serve(int domain, const ServeOptions& o) {
-  const std::string& listen = o.listen;
+// The host and port of --listen HOST:PORT (port 0: any free one), or nothing when it is not that.
+std::optional<std::pair<std::string, int>> listen_address(const std::string& listen) {
   const auto colon = listen.rfind(':');
   int port = -1;
   try {
     if (colon != std::string::npos) port = std::stoi(listen.substr(colon + 1));
   } catch (const std::exception&) {}
-  if (colon == std::string::npos || port < 0 || port > 65535) {
-    std::cerr << "armpc-monitor serve: --listen must be HOST:PORT (port 0: any free one), got '"
-              << config::escaped(listen) << "'\n";
-    return 2;
+  if (colon == std::string::npos || port < 0 || port > 65535) return std::nullopt;
+  return std::make_pair(listen.substr(0, colon), port);
+}
+
+// What the HTTP threads share with the DDS side: the DDS side polls, the HTTP threads read,
+// under the one mutex.
+struct Served {
+  Served(int domain, const ServeOptions& o) : options(o), mon(domain), slider(mon.participant()) {
+    mon.on_move([this](const MoveSample& m) { loops[m.loop_id].on_move(m); });
   }
-  const std::string host = listen.substr(0, colon);
-  Monitor mon(domain);
-  SliderWriter slider(mon.participant());
+  const ServeOptions& options;
+  Monitor mon;
+  SliderWriter slider;
   std::mutex mutex;
   std::atomic<bool> stopping{false};
   std::map<std::string, monitor::LoopMetrics> loops;
-  mon.on_move([&](const MoveSample& m) { loops[m.loop_id].on_move(m); });
-  httplib::Server http;
-  // A connection holds a worker thread for as long as it is open: each page's event stream, and
-  // every idle keep-alive socket a browser opens ahead. The default 8 threads would make a page
-  // wait for the keep-alive timeout of another's idle sockets.
-  http.new_task_queue = [] { return new httplib::ThreadPool(32); };
-  http.set_keep_alive_timeout(2);
-  // Every asset is this server's own: a browser loads nothing from elsewhere, and takes no reply
-  // for another type than the one it says.
-  http.set_default_headers({{"Content-Security-Policy", "default-src 'self'; style-src 'self' 'unsafe-inline'"},
-                            {"X-Content-Type-Options", "nosniff"}});
-  http.Get("/metrics", [&](const httplib::Request&, httplib::Response& res) {
-    std::lock_guard<std::mutex> lock(mutex);
-    for (const auto& [id, s] : mon.statuses()) {
-      monitor::LoopMetrics& l = loops[id];
-      l.status = s;
-      l.status_age_s = std::chrono::duration<double>(mon.status_age(id)).count();
-      l.stale = mon.status_age(id) > o.stale_after;
+};
+
+// GET /metrics: every loop's figures in the Prometheus text format.
+void answer_metrics(Served& s, httplib::Response& res) {
+  std::lock_guard<std::mutex> lock(s.mutex);
+  for (const auto& [id, status] : s.mon.statuses()) {
+    monitor::LoopMetrics& l = s.loops[id];
+    l.status = status;
+    l.status_age_s = std::chrono::duration<double>(s.mon.status_age(id)).count();
+    l.stale = s.mon.status_age(id) > s.options.stale_after;
+  }
+  for (const auto& [id, p] : s.mon.performances()) s.loops[id].performance = p;
+  std::ostringstream os;
+  monitor::write_prometheus(os, s.loops);
+  res.set_content(os.str(), "text/plain; version=0.0.4; charset=utf-8");
+}
+
+// GET /events?loop=ID: server-sent events, one per event period with what changed since the
+// last one.
+void stream_events(Served& s, const httplib::Request& req, httplib::Response& res) {
+  const std::string id = req.get_param_value("loop");
+  if (auto problem = config::identifier_problem(id, "loop")) {
+    res.status = 400;
+    res.set_content(config::escaped(*problem, 200), "text/plain; charset=utf-8");
+    return;
+  }
+  res.set_header("Cache-Control", "no-cache");
+  auto sent = std::make_shared<std::uint64_t>(0);  // the newest Trend seq this client has
+  res.set_chunked_content_provider("text/event-stream", [&s, id, sent](std::size_t offset, httplib::DataSink& sink) {
+    if (offset > 0) std::this_thread::sleep_for(s.options.event_period);
+    if (s.stopping) return false;
+    std::string data;
+    {
+      std::lock_guard<std::mutex> lock(s.mutex);
+      const monitor::LoopView v = loop_view(s.mon, id, s.slider, s.options.stale_after, *sent);
+      if (!v.trend.empty()) *sent = v.trend.back().seq;
+      data = "data: " + monitor::loop_event_json(v, s.options.page) + "\n\n";
     }
-    for (const auto& [id, p] : mon.performances()) loops[id].performance = p;
-    std::ostringstream os;
-    monitor::write_prometheus(os, loops);
-    res.set_content(os.str(), "text/plain; version=0.0.4; charset=utf-8");
+    return sink.write(data.data(), data.size());
   });
-  http.Get("/", [&](const httplib::Request&, httplib::Response& res) {
-    std::lock_guard<std::mutex> lock(mutex);
-    res.set_content(overview_page(mon, o.stale_after), "text/html; charset=utf-8");
+}
+
+// The pages, the script, the metrics, the event stream and the slider's POST.
+void add_routes(httplib::Server& http, Served& s) {
+  http.Get("/metrics", [&s](const httplib::Request&, httplib::Response& res) { answer_metrics(s, res); });
+  http.Get("/", [&s](const httplib::Request&, httplib::Response& res) {
+    std::lock_guard<std::mutex> lock(s.mutex);
+    res.set_content(overview_page(s.mon, s.options.stale_after), "text/html; charset=utf-8");
   });
-  http.Get(R"(/loop/([^/]+))", [&](const httplib::Request& req, httplib::Response& res) {
+  http.Get(R"(/loop/([^/]+))", [](const httplib::Request& req, httplib::Response& res) {
     const std::string id = req.matches[1];
     if (auto problem = config::identifier_problem(id, "loop")) {
       res.status = 404;
@@ -480,36 +506,39 @@ int serve(int domain, const ServeOptions& o) {
   http.Get("/assets/loop.js", [](const httplib::Request&, httplib::Response& res) {
     res.set_content(monitor::loop_script, "text/javascript; charset=utf-8");
   });
-  // Server-sent events: one per event period with what changed since the last one.
-  http.Get("/events", [&](const httplib::Request& req, httplib::Response& res) {
-    const std::string id = req.get_param_value("loop");
-    if (auto problem = config::identifier_problem(id, "loop")) {
-      res.status = 400;
-      res.set_content(config::escaped(*problem, 200), "text/plain; charset=utf-8");
-      return;
-    }
-    res.set_header("Cache-Control", "no-cache");
-    auto sent = std::make_shared<std::uint64_t>(0);  // the newest Trend seq this client has
-    res.set_chunked_content_provider("text/event-stream", [&, id, sent](std::size_t offset, httplib::DataSink& sink) {
-      if (offset > 0) std::this_thread::sleep_for(o.event_period);
-      if (stopping) return false;
-      std::string data;
-      {
-        std::lock_guard<std::mutex> lock(mutex);
-        const monitor::LoopView v = loop_view(mon, id, slider, o.stale_after, *sent);
-        if (!v.trend.empty()) *sent = v.trend.back().seq;
-        data = "data: " + monitor::loop_event_json(v, o.page) + "\n\n";
-      }
-      return sink.write(data.data(), data.size());
-    });
+  http.Get("/events", [&s](const httplib::Request& req, httplib::Response& res) { stream_events(s, req, res); });
+  http.Post("/tuning", [&s](const httplib::Request& req, httplib::Response& res) {
+    std::lock_guard<std::mutex> lock(s.mutex);
+    order_alpha(s.mon, s.slider, s.options.requester, req, res);
   });
-  http.Post("/tuning", [&](const httplib::Request& req, httplib::Response& res) {
-    std::lock_guard<std::mutex> lock(mutex);
-    order_alpha(mon, slider, o.requester, req, res);
-  });
+}
+
+// armpc-monitor serve: the DDS side polls here until the duration ends (or a signal); the
+// HTTP threads answer meanwhile.
+int serve(int domain, const ServeOptions& o) {
+  const auto address = listen_address(o.listen);
+  if (!address) {
+    std::cerr << "armpc-monitor serve: --listen must be HOST:PORT (port 0: any free one), got '"
+              << config::escaped(o.listen) << "'\n";
+    return 2;
+  }
+  const std::string host = address->first;
+  const int port = address->second;
+  Served served(domain, o);
+  httplib::Server http;
+  // A connection holds a worker thread for as long as it is open: each page's event stream, and
+  // every idle keep-alive socket a browser opens ahead. The default 8 threads would make a page
+  // wait for the keep-alive timeout of another's idle sockets.
+  http.new_task_queue = [] { return new httplib::ThreadPool(32); };
+  http.set_keep_alive_timeout(2);
+  // Every asset is this server's own: a browser loads nothing from elsewhere, and takes no reply
+  // for another type than the one it says.
+  http.set_default_headers({{"Content-Security-Policy", "default-src 'self'; style-src 'self' 'unsafe-inline'"},
+                            {"X-Content-Type-Options", "nosniff"}});
+  add_routes(http, served);
   const int bound = port == 0 ? http.bind_to_any_port(host) : (http.bind_to_port(host, port) ? port : -1);
   if (bound <= 0) {
-    std::cerr << "armpc-monitor serve: cannot listen on " << config::escaped(listen) << "\n";
+    std::cerr << "armpc-monitor serve: cannot listen on " << config::escaped(o.listen) << "\n";
     return 1;
   }
   std::thread server([&http] { http.listen_after_bind(); });
@@ -518,12 +547,12 @@ int serve(int domain, const ServeOptions& o) {
   const auto end = std::chrono::steady_clock::now() + std::chrono::milliseconds(static_cast<long>(o.duration * 1e3));
   while (running(end, forever)) {
     {
-      std::lock_guard<std::mutex> lock(mutex);
-      mon.poll();
+      std::lock_guard<std::mutex> lock(served.mutex);
+      served.mon.poll();
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
-  stopping = true;
+  served.stopping = true;
   http.stop();
   server.join();
   return 0;
@@ -594,25 +623,31 @@ int plot(const std::string& csv, const std::string& dir) {
   return refused && rc == 0 ? 2 : rc;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  CLI::App app{"armpc-monitor: live Status of every loop, recording and plots"};
-  app.fallthrough();  // inherited by the subcommands: --domain, --duration, ... also after them
+// The command line: the verb and every option (each verb reads those it needs).
+struct MonitorCommand {
+  enum class Verb { watch, record, serve, plot } verb = Verb::watch;
   int domain = -1, period_ms = 1000, stale_after_ms = 3000;
   double duration = 0.0;
   std::string log_level = "warn", csv, recording, out_dir = ".";
-  app.add_option("--domain", domain, "DDS domain id")->check(CLI::Range(0, 230));
-  app.add_option("--log-level", log_level)->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}));
-  app.add_option("--period-ms", period_ms, "table period (watch)")->check(CLI::Range(50, 60000));
-  app.add_option("--duration", duration, "seconds to run; 0 until SIGINT")
+  ServeOptions serve;
+};
+
+// Parses the command line into c; an exit code when the program ends here (help, version, a
+// usage error).
+std::optional<int> read_command_line(int argc, char** argv, MonitorCommand& c) {
+  CLI::App app{"armpc-monitor: live Status of every loop, recording and plots"};
+  app.fallthrough();  // inherited by the subcommands: --domain, --duration, ... also after them
+  ServeOptions& so = c.serve;
+  app.add_option("--domain", c.domain, "DDS domain id")->check(CLI::Range(0, 230));
+  app.add_option("--log-level", c.log_level)->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}));
+  app.add_option("--period-ms", c.period_ms, "table period (watch)")->check(CLI::Range(50, 60000));
+  app.add_option("--duration", c.duration, "seconds to run; 0 until SIGINT")
       ->check(CLI::Range(0.0, config::max_duration_s));
-  auto* watch_cmd = app.add_subcommand("watch", "live table (the default)");
-  app.add_option("--stale-after-ms", stale_after_ms, "a loop without Status for this long shows as stale (watch)")
+  app.add_subcommand("watch", "live table (the default)");
+  app.add_option("--stale-after-ms", c.stale_after_ms, "a loop without Status for this long shows as stale (watch)")
       ->check(CLI::Range(100, 3600000));
   auto* record_cmd = app.add_subcommand("record", "write every Status sample to a CSV");
-  record_cmd->add_option("--csv", csv, "output CSV")->required();
-  ServeOptions so;
+  record_cmd->add_option("--csv", c.csv, "output CSV")->required();
   auto* serve_cmd = app.add_subcommand("serve",
                                        "HTTP: an overview page, a page per loop (trends, alarms, the alpha slider) "
                                        "and GET /metrics (Prometheus text)");
@@ -624,25 +659,41 @@ int main(int argc, char** argv) {
       ->check(
           CLI::Validator([](std::string& v) { return config::identifier_problem(v, "requester").value_or(""); }, "ID"));
   auto* plot_cmd = app.add_subcommand("plot", "gnuplot PNGs of a recording");
-  plot_cmd->add_option("recording", recording, "CSV written by record")->required();
-  plot_cmd->add_option("--out", out_dir, "directory of the PNGs (must exist)")->check(CLI::ExistingDirectory);
+  plot_cmd->add_option("recording", c.recording, "CSV written by record")->required();
+  plot_cmd->add_option("--out", c.out_dir, "directory of the PNGs (must exist)")->check(CLI::ExistingDirectory);
   app.require_subcommand(0, 1);
   config::add_version_flag(app, "armpc-monitor");
-  if (const auto rc = config::parse_command_line(app, argc, argv)) return *rc;
-  (void)watch_cmd;
+  if (const auto rc = config::parse_command_line(app, argc, argv)) return rc;
+  if (*plot_cmd) c.verb = MonitorCommand::Verb::plot;
+  else if (*record_cmd) c.verb = MonitorCommand::Verb::record;
+  else if (*serve_cmd) c.verb = MonitorCommand::Verb::serve;
+  so.duration = c.duration;
+  so.stale_after = std::chrono::milliseconds(c.stale_after_ms);
+  return std::nullopt;
+}
+
+// Runs the verb; its exit code.
+int run(const MonitorCommand& c) {
+  switch (c.verb) {
+    case MonitorCommand::Verb::plot: return plot(c.recording, c.out_dir);
+    case MonitorCommand::Verb::record: return record(c.domain, c.csv, c.duration);
+    case MonitorCommand::Verb::serve: return serve(c.domain, c.serve);
+    case MonitorCommand::Verb::watch: break;
+  }
+  return watch(c.domain, c.period_ms, c.duration, std::chrono::milliseconds(c.stale_after_ms));
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  MonitorCommand command;
+  if (const auto rc = read_command_line(argc, argv, command)) return *rc;
   spdlog::set_default_logger(spdlog::stderr_color_mt("armpc-monitor"));
-  spdlog::set_level(spdlog::level::from_str(log_level));
+  spdlog::set_level(spdlog::level::from_str(command.log_level));
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
   try {
-    if (*plot_cmd) return plot(recording, out_dir);
-    if (*record_cmd) return record(domain, csv, duration);
-    if (*serve_cmd) {
-      so.duration = duration;
-      so.stale_after = std::chrono::milliseconds(stale_after_ms);
-      return serve(domain, so);
-    }
-    return watch(domain, period_ms, duration, std::chrono::milliseconds(stale_after_ms));
+    return run(command);
   } catch (const std::exception& e) {
     spdlog::error("{}", e.what());
     std::cerr << "armpc-monitor: " << e.what() << "\n";
