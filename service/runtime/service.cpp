@@ -446,6 +446,7 @@ class Worker {
   // Earliest end of a held move's wait (INT64_MAX when none is held).
   std::int64_t next_answer_deadline() const {
     std::int64_t t = std::numeric_limits<std::int64_t>::max();
+    if (!peer_statuses_) return t;  // a solo service holds no move (no arbiters): no walk over the loops
     for (const Slot& s : slots_)
       if (s.arbiter && s.arbiter->pending()) t = std::min(t, s.arbiter->deadline_ns());
     return t;

@@ -167,3 +167,56 @@ TEST(ServiceStartup, EveryLoopAnswersItsFirstSample) {
   EXPECT_NE(service.log().find("200 loop(s) designed in"), std::string::npos) << service.log();
   EXPECT_NE(service.log().find("4 distinct certificate computation(s), 196 loop(s) reused one"), std::string::npos);
 }
+
+// A worker whose loops all start in one wake-up publishes their waiting -> running Status after
+// the wake-up's Moves, at most 256 a wake-up: with 600 loops on one worker the rest follow at
+// the next wake-ups, and every loop's Status says running (none is lost to the cap). The
+// heartbeat is ten minutes, so only the published changes can say it.
+TEST(ServiceStartup, EveryLoopsRunningStatusFollowsItsFirstAnswer) {
+  constexpr int loops = 600;
+  TempDir dir("startup-status");
+  ChildProcess service({ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", loops_yaml(loops)), "--workers", "1",
+                        "--status-period-ms", "600000", "--liveliness-lease-ms", "1200000"},
+                       dir.file("service.log"));
+  WirePeer plant(dds::move_reader_qos(std::chrono::seconds(10)));
+  // The reader's lease at least the writer's (liveliness is requested vs offered).
+  dds::SampleReader<StatusSample> statuses(plant.participant, plant.topics.status,
+                                           dds::status_qos(std::chrono::seconds(1300)));
+  std::map<std::string, LoopState> state;
+  const auto take_statuses = [&] {
+    statuses.take_each([&](const StatusSample& s, const dds_sample_info_t&) { state[s.loop_id] = s.state; });
+  };
+  ASSERT_TRUE(eventually(
+      [&] {
+        take_statuses();
+        return state.size() >= static_cast<std::size_t>(loops) &&
+               plant.measurements.writer().publication_matched().current_count > 0 &&
+               plant.moves.reader().subscription_matched().current_count > 0;
+      },
+      std::chrono::seconds(60)))
+      << state.size() << " loops up\n"
+      << service.log();
+  for (const auto& [id, s] : state) ASSERT_EQ(s, LoopState::waiting) << id;
+
+  MeasurementSample m;
+  m.seq = 1;
+  m.y = {0.0};
+  m.u_applied = {0.0};
+  for (int i = 0; i < loops; ++i) {
+    m.loop_id = loop_id(i);
+    m.source_stamp_ns = dds::now_ns();
+    plant.measurements.write(m);
+  }
+  std::set<std::string> answered;
+  const bool all = eventually(
+      [&] {
+        plant.moves.take_each([&](const MoveSample& mv, const dds_sample_info_t&) { answered.insert(mv.loop_id); });
+        take_statuses();
+        return answered.size() >= static_cast<std::size_t>(loops) &&
+               std::all_of(state.begin(), state.end(), [](const auto& e) { return e.second == LoopState::running; });
+      },
+      std::chrono::seconds(20));
+  const auto running =
+      std::count_if(state.begin(), state.end(), [](const auto& e) { return e.second == LoopState::running; });
+  EXPECT_TRUE(all) << answered.size() << " of " << loops << " answered, " << running << " running\n" << service.log();
+}
