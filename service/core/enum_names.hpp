@@ -42,4 +42,14 @@ std::vector<std::string> names_of(const std::array<EnumName<E>, N>& table) {
   return names;
 }
 
+/// A mirror's table spelled by the table of what it mirrors: `to` with entry at + i taking the
+/// name of from[i], for an enum To numbered densely from 0 whose value at + i mirrors from[i]
+/// (the wire's SolverPath and SolverStatus, from the solver's Stage and SolveStatus).
+template <class To, std::size_t N, class From, std::size_t M>
+constexpr std::array<EnumName<To>, N> mirrored_names(const std::array<EnumName<From>, M>& from,
+                                                     std::array<EnumName<To>, N> to, std::size_t at) {
+  for (std::size_t i = 0; i < M && at + i < N; ++i) to[at + i] = {static_cast<To>(at + i), from[i].name};
+  return to;
+}
+
 }  // namespace armpc

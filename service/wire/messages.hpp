@@ -14,6 +14,8 @@
 #include <vector>
 
 #include "config/identifier.hpp"
+#include "core/enum_names.hpp"
+#include "core/qp/solve_outcome.hpp"
 #include "core/control/certificate_level.hpp"
 
 namespace armpc {
@@ -75,71 +77,46 @@ enum class RejectReason : std::uint8_t {
   seq_jump,      ///< seq beyond the loop's plausibility window (LoopConfig::seq_window)
 };
 
-// Lower-case words as used in logs, the monitor and configuration files ("holding").
-constexpr const char* to_string(Quality q) noexcept {
-  switch (q) {
-    case Quality::good: return "good";
-    case Quality::uncertain: return "uncertain";
-    case Quality::bad: return "bad";
-  }
-  return "unknown";
-}
+// One name table per enum (core/enum_names.hpp): lower-case words, hyphenated ("active-set",
+// "bad-alpha"), as logs, the monitor, /metrics and files print them.
+inline constexpr std::array<EnumName<Quality>, 3> kQualityNames{
+    {{Quality::good, "good"}, {Quality::uncertain, "uncertain"}, {Quality::bad, "bad"}}};
+inline constexpr std::array<EnumName<LoopState>, 4> kLoopStateNames{{{LoopState::waiting, "waiting"},
+                                                                     {LoopState::running, "running"},
+                                                                     {LoopState::holding, "holding"},
+                                                                     {LoopState::faulted, "faulted"}}};
+// The solver stages' paths spelled as the stages (qp::kStageNames), after the two that are no
+// stage; a whole solve's outcomes numbered and spelled as qp::SolveStatus's first eight.
+static_assert(static_cast<int>(SolverPath::shortcut) == 2 + static_cast<int>(qp::Stage::shortcut) &&
+              static_cast<int>(SolverPath::clip) == 2 + static_cast<int>(qp::Stage::clip));
+static_assert(static_cast<int>(SolverStatus::fallback) == static_cast<int>(qp::SolveStatus::fallback));
+inline constexpr std::array<EnumName<SolverPath>, 7> kSolverPathNames = mirrored_names(
+    qp::kStageNames,
+    std::array<EnumName<SolverPath>, 7>{{{SolverPath::none, "none"}, {SolverPath::unconstrained, "unconstrained"}}}, 2);
+inline constexpr std::array<EnumName<SolverStatus>, 8> kSolverStatusNames =
+    mirrored_names(qp::kSolveStatusNames, std::array<EnumName<SolverStatus>, 8>{}, 0);
+inline constexpr std::array<EnumName<RejectReason>, 13> kRejectReasonNames{{
+    {RejectReason::none, "none"},
+    {RejectReason::dimension, "dimension"},
+    {RejectReason::nonfinite, "nonfinite"},
+    {RejectReason::duplicate, "duplicate"},
+    {RejectReason::reordered, "reordered"},
+    {RejectReason::stale, "stale"},
+    {RejectReason::unknown_loop, "unknown-loop"},
+    {RejectReason::bad_alpha, "bad-alpha"},
+    {RejectReason::bad_controller, "bad-controller"},
+    {RejectReason::bad_quality, "bad-quality"},
+    {RejectReason::not_permitted, "not-permitted"},
+    {RejectReason::out_of_range, "out-of-range"},
+    {RejectReason::seq_jump, "seq-jump"},
+}};
 
-constexpr const char* to_string(LoopState s) noexcept {
-  switch (s) {
-    case LoopState::waiting: return "waiting";
-    case LoopState::running: return "running";
-    case LoopState::holding: return "holding";
-    case LoopState::faulted: return "faulted";
-  }
-  return "unknown";
-}
-
-constexpr const char* to_string(SolverPath p) noexcept {
-  switch (p) {
-    case SolverPath::none: return "none";
-    case SolverPath::unconstrained: return "unconstrained";
-    case SolverPath::shortcut: return "shortcut";
-    case SolverPath::active_set: return "active-set";
-    case SolverPath::ipopt: return "ipopt";
-    case SolverPath::nlopt: return "nlopt";
-    case SolverPath::clip: return "clip";
-  }
-  return "unknown";
-}
-
-constexpr const char* to_string(SolverStatus s) noexcept {
-  switch (s) {
-    case SolverStatus::solved: return "solved";
-    case SolverStatus::solved_inaccurate: return "solved-inaccurate";
-    case SolverStatus::infeasible: return "infeasible";
-    case SolverStatus::iteration_limit: return "iteration-limit";
-    case SolverStatus::time_limit: return "time-limit";
-    case SolverStatus::numerical_error: return "numerical-error";
-    case SolverStatus::invalid_input: return "invalid-input";
-    case SolverStatus::fallback: return "fallback";
-  }
-  return "unknown";
-}
-
-constexpr const char* to_string(RejectReason r) noexcept {
-  switch (r) {
-    case RejectReason::none: return "none";
-    case RejectReason::dimension: return "dimension";
-    case RejectReason::nonfinite: return "nonfinite";
-    case RejectReason::duplicate: return "duplicate";
-    case RejectReason::reordered: return "reordered";
-    case RejectReason::stale: return "stale";
-    case RejectReason::unknown_loop: return "unknown-loop";
-    case RejectReason::bad_alpha: return "bad-alpha";
-    case RejectReason::bad_controller: return "bad-controller";
-    case RejectReason::bad_quality: return "bad-quality";
-    case RejectReason::not_permitted: return "not-permitted";
-    case RejectReason::out_of_range: return "out-of-range";
-    case RejectReason::seq_jump: return "seq-jump";
-  }
-  return "unknown";
-}
+// A value outside its table (a cast from a foreign number) is "unknown".
+constexpr const char* to_string(Quality q) noexcept { return name_in(kQualityNames, q, "unknown"); }
+constexpr const char* to_string(LoopState s) noexcept { return name_in(kLoopStateNames, s, "unknown"); }
+constexpr const char* to_string(SolverPath p) noexcept { return name_in(kSolverPathNames, p, "unknown"); }
+constexpr const char* to_string(SolverStatus s) noexcept { return name_in(kSolverStatusNames, s, "unknown"); }
+constexpr const char* to_string(RejectReason r) noexcept { return name_in(kRejectReasonNames, r, "unknown"); }
 
 struct MeasurementSample {
   std::string loop_id;
@@ -208,18 +185,10 @@ struct TuningSample {
   bool hold = false;
 };
 
+// One counter per RejectReason (but none), in the enumeration's order.
 struct RejectCounters {
-  std::uint64_t dimension = 0;
-  std::uint64_t nonfinite = 0;
-  std::uint64_t duplicate = 0;
-  std::uint64_t reordered = 0;
-  std::uint64_t stale = 0;
-  std::uint64_t unknown_loop = 0;
-  std::uint64_t bad_alpha = 0;
-  std::uint64_t bad_controller = 0;
-  std::uint64_t bad_quality = 0;
-  std::uint64_t not_permitted = 0;
-  std::uint64_t out_of_range = 0;
+  std::uint64_t dimension = 0, nonfinite = 0, duplicate = 0, reordered = 0, stale = 0, unknown_loop = 0;
+  std::uint64_t bad_alpha = 0, bad_controller = 0, bad_quality = 0, not_permitted = 0, out_of_range = 0;
   std::uint64_t seq_jump = 0;
   /// Every refusal, whatever its reason: a client sees its sample refused when this grows.
   std::uint64_t total() const {

@@ -476,6 +476,24 @@ TEST(LoopRuntime, EverySolverStageHasOneSpellingFromCoreToWire) {
   EXPECT_STREQ(qp::to_string(qp::Stage::active_set), "active-set");
 }
 
+// A solve's status has one spelling too: the wire's SolverStatus prints as the core's SolveStatus
+// it reports, hyphenated like the stages.
+TEST(LoopRuntime, EverySolverStatusHasOneSpellingFromCoreToWire) {
+  const std::pair<qp::SolveStatus, SolverStatus> mirrors[] = {
+      {qp::SolveStatus::solved, SolverStatus::solved},
+      {qp::SolveStatus::solved_inaccurate, SolverStatus::solved_inaccurate},
+      {qp::SolveStatus::infeasible, SolverStatus::infeasible},
+      {qp::SolveStatus::iteration_limit, SolverStatus::iteration_limit},
+      {qp::SolveStatus::time_limit, SolverStatus::time_limit},
+      {qp::SolveStatus::numerical_error, SolverStatus::numerical_error},
+      {qp::SolveStatus::invalid_input, SolverStatus::invalid_input},
+      {qp::SolveStatus::fallback, SolverStatus::fallback}};
+  ASSERT_EQ(std::size(mirrors), kSolverStatusNames.size());
+  for (const auto& [core, wire] : mirrors) EXPECT_STREQ(qp::to_string(core), to_string(wire));
+  EXPECT_STREQ(to_string(SolverStatus::solved_inaccurate), "solved-inaccurate");
+  EXPECT_STREQ(qp::to_string(qp::SolveStatus::not_run), "not-run");
+}
+
 TEST(LoopRuntime, OneControllerHasNothingToCertify) {
   std::string text = armpc::testing::siso_loops_yaml("siso");
   const std::string two = "      - {id: aggressive, prediction_horizon: 10, control_horizon: 2, move_weight: [0.05]}\n";
