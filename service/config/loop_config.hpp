@@ -144,6 +144,20 @@ struct LoopConfig {
   SourceLocation controllers_source;
 };
 
+/// A loop's one design, made where the loop runs (LoopRuntime, a simulation's run), not by its
+/// parser: `design()`'s DesignError becomes a configuration error at the loop's controllers,
+/// "the controller design failed: ...", the file, line and key a parser would name; a design
+/// built in code (no location) keeps its DesignError.
+template <class Design>
+auto designed_at(const SourceLocation& controllers, Design&& design) -> decltype(design()) {
+  try {
+    return design();
+  } catch (const DesignError& e) {
+    if (controllers.file.empty()) throw;
+    throw ConfigError(controllers, std::string("the controller design failed: ") + e.what());
+  }
+}
+
 /// Where a bare YAML node came from, for parse_loop on a document read elsewhere.
 struct ParseContext {
   std::string file;                ///< name used in messages

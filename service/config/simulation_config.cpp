@@ -192,7 +192,7 @@ SimulationConfig parse_simulation(const ConfigNode& root) {
     model.fail("the model is " + std::to_string(ny) + "x" + std::to_string(nu) + " (ny x nu) but the plant is " +
                std::to_string(s.plant.ny) + "x" + std::to_string(s.plant.nu));
 
-  const ConfigNode controllers = parse_controllers_and_limits(root, s.loop);
+  sc.controllers_source = parse_controllers_and_limits(root, s.loop).location();
   s.loop.solver.measure_time = true;  // the trace and the summary report every solve's time
 
   const std::string per_output = "ny = " + std::to_string(ny) + " entries (one per output)";
@@ -229,14 +229,13 @@ SimulationConfig parse_simulation(const ConfigNode& root) {
         root["u0"].fail("u0 = " + format_number(s.u0(i)) + " for input " + std::to_string(i + 1) +
                         " lies outside [u_min, u_max]");
   if (auto e = s.validate()) root.fail(*e);
-  try {
-    LoopController check(s.loop);  // design errors surface here, with the controllers' line
-  } catch (const DesignError& e) {
-    controllers.fail(std::string("the controller design failed: ") + e.what());
-  }
   return sc;
 }
 
 SimulationConfig load_simulation(const std::string& path) { return parse_simulation(ConfigNode::load_file(path)); }
+
+sim::ClosedLoopTrace run_simulation(const SimulationConfig& sc) {
+  return designed_at(sc.controllers_source, [&] { return sim::run_closed_loop(sc.scenario); });
+}
 
 }  // namespace armpc::config

@@ -19,10 +19,17 @@ struct SimulationConfig {
   ModelConfig model;                 ///< how the controller model was given
   /// lambda of the performance cost J (6.35): J = sum (r-y)'(r-y) + lambda u'u. Default 0.
   double cost_input_weight = 0.0;
+  /// Where the controllers are: a design that fails when the simulation runs is refused there.
+  SourceLocation controllers_source;
 };
 
+/// Every check the file's keys need on their own and together; the loop is not designed here
+/// (that happens once, where it runs: run_simulation).
 SimulationConfig parse_simulation(const ConfigNode& root);
 SimulationConfig load_simulation(const std::string& path);
+/// run_closed_loop on the scenario, which designs its loop once; a design that fails is a
+/// ConfigError at the file's controllers ("the controller design failed: ...").
+sim::ClosedLoopTrace run_simulation(const SimulationConfig& sc);
 
 /// Event schedules: a constant, or a list of {k, <value_key>} entries with strictly increasing k
 /// in [0, samples).

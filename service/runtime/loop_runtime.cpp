@@ -50,16 +50,9 @@ config::ConfigError config_error(const config::LoopConfig& c, const std::string&
   return config::ConfigError(c.source, key, message);
 }
 
-// The loop's one design. A design error of a loop read from a file is a configuration error at
-// its controllers (what --check-config and start-up both print); a LoopConfig built in code
-// keeps the DesignError.
+// The loop's one design (what --check-config and start-up both print when it fails).
 std::unique_ptr<LoopController> design_loop(const config::LoopConfig& c) {
-  try {
-    return std::make_unique<LoopController>(c.design);
-  } catch (const DesignError& e) {
-    if (c.controllers_source.file.empty()) throw;
-    throw config::ConfigError(c.controllers_source, std::string("the controller design failed: ") + e.what());
-  }
+  return config::designed_at(c.controllers_source, [&] { return std::make_unique<LoopController>(c.design); });
 }
 
 bool strictly_between(double a) { return a > 0.0 && a < 1.0; }
@@ -1215,6 +1208,7 @@ bool LoopRuntime::on_tick(std::int64_t now_ns) {
   return false;
 }
 
+// Field by field from the runtime's own figures: runs alike in shape, each copying other fields (no shared logic).
 const StatusSample& LoopRuntime::status(std::int64_t now_ns) {
   ++status_.seq;
   ++status_.heartbeat;

@@ -832,6 +832,22 @@ TEST(ConfigSimulation, NoiseFilterMustBeStable) {
             "noise[0].den");
 }
 
+// The simulation's loop is designed once, where it runs (parse_simulation checks keys): a design
+// that fails is a configuration error at the file's controllers, with their line.
+TEST(ConfigSimulation, ADesignThatFailsIsAConfigurationErrorAtTheControllers) {
+  // No output weight and no move weight: G'QG + Lambda is singular (the controller cannot be designed).
+  const SimulationConfig sc = parse_simulation(ConfigNode::load_string(
+      replace(kSim, "move_weight: [0.1, 0.1], output_weight: 1", "move_weight: 0, output_weight: 0"), "sim.yaml"));
+  const ConfigError e = error_of([&] { run_simulation(sc); });
+  EXPECT_EQ(e.file(), "sim.yaml");
+  EXPECT_EQ(e.line(), 12);
+  EXPECT_EQ(e.key_path(), "controllers");
+  EXPECT_EQ(e.message().rfind("the controller design failed: ", 0), 0u) << e.what();
+  // The same scenario run directly keeps the core's DesignError.
+  EXPECT_THROW(sim::run_closed_loop(sc.scenario), DesignError);
+  EXPECT_NO_THROW(run_simulation(parse_simulation(ConfigNode::load_string(kSim, "sim.yaml"))));
+}
+
 TEST(ConfigFiles, DevicesAndHugeFilesAreRefusedUnread) {
   const auto dev = error_of([] { ConfigNode::load_file("/dev/zero"); });
   EXPECT_NE(dev.message().find("not a regular file"), std::string::npos) << dev.what();
