@@ -404,6 +404,7 @@ void from_wire(const armpc_Status& in, StatusSample& out) {
 
 // ---- sending ----
 
+template <>
 const armpc_Measurement& WireView<MeasurementSample>::borrow(const MeasurementSample& in) {
   copy_bounded(in.loop_id, wire_.loop_id, "Measurement.loop_id");
   wire_.seq = in.seq;
@@ -415,6 +416,7 @@ const armpc_Measurement& WireView<MeasurementSample>::borrow(const MeasurementSa
   return wire_;
 }
 
+template <>
 const armpc_Setpoint& WireView<SetpointSample>::borrow(const SetpointSample& in) {
   copy_bounded(in.loop_id, wire_.loop_id, "Setpoint.loop_id");
   wire_.seq = in.seq;
@@ -425,6 +427,7 @@ const armpc_Setpoint& WireView<SetpointSample>::borrow(const SetpointSample& in)
   return wire_;
 }
 
+template <>
 const armpc_Limits& WireView<LimitsSample>::borrow(const LimitsSample& in) {
   copy_bounded(in.loop_id, wire_.loop_id, "Limits.loop_id");
   copy_bounded(in.requester, wire_.requester, "Limits.requester");
@@ -438,9 +441,9 @@ const armpc_Limits& WireView<LimitsSample>::borrow(const LimitsSample& in) {
   borrow_sequence(in.y_max, wire_.y_max);
   // std::vector<bool> is packed: copied into this view's own buffer (a command, not the hot path).
   const std::size_t n_in = in.input_in_service.size();
-  input_in_service_ = std::make_unique<bool[]>(std::max<std::size_t>(n_in, 1));
-  std::copy(in.input_in_service.begin(), in.input_in_service.end(), input_in_service_.get());
-  wire_.input_in_service._buffer = n_in ? input_in_service_.get() : nullptr;
+  copies_.input_in_service = std::make_unique<bool[]>(std::max<std::size_t>(n_in, 1));
+  std::copy(in.input_in_service.begin(), in.input_in_service.end(), copies_.input_in_service.get());
+  wire_.input_in_service._buffer = n_in ? copies_.input_in_service.get() : nullptr;
   wire_.input_in_service._length = wire_.input_in_service._maximum = static_cast<std::uint32_t>(n_in);
   wire_.input_in_service._release = false;
   wire_.weights_controller = in.weights_controller;
@@ -449,6 +452,7 @@ const armpc_Limits& WireView<LimitsSample>::borrow(const LimitsSample& in) {
   return wire_;
 }
 
+template <>
 const armpc_Move& WireView<MoveSample>::borrow(const MoveSample& in) {
   copy_bounded(in.loop_id, wire_.loop_id, "Move.loop_id");
   check_controllers(in.controllers, "Move.controllers");
@@ -459,12 +463,13 @@ const armpc_Move& WireView<MoveSample>::borrow(const MoveSample& in) {
   borrow_sequence(in.u, wire_.u);
   wire_.alpha = in.alpha;
   wire_.alpha1 = in.alpha1;
-  borrow_controllers(in.controllers, controllers_, wire_.controllers);
+  borrow_controllers(in.controllers, copies_.controllers, wire_.controllers);
   wire_.total_solve_time_ns = in.total_solve_time_ns;
   wire_.state = to_wire(in.state);
   return wire_;
 }
 
+template <>
 const armpc_Tuning& WireView<TuningSample>::borrow(const TuningSample& in) {
   copy_bounded(in.loop_id, wire_.loop_id, "Tuning.loop_id");
   copy_bounded(in.requester, wire_.requester, "Tuning.requester");
@@ -479,6 +484,7 @@ const armpc_Tuning& WireView<TuningSample>::borrow(const TuningSample& in) {
   return wire_;
 }
 
+template <>
 const armpc_Status& WireView<StatusSample>::borrow(const StatusSample& in) {
   copy_bounded(in.loop_id, wire_.loop_id, "Status.loop_id");
   wire_.seq = in.seq;
@@ -573,6 +579,7 @@ void from_wire(const armpc_Trend& in, TrendSample& out) {
   out.state = from_wire(in.state);
 }
 
+template <>
 const armpc_Trend& WireView<TrendSample>::borrow(const TrendSample& in) {
   copy_bounded(in.loop_id, wire_.loop_id, "Trend.loop_id");
   check_controllers(in.controllers, "Trend.controllers");
@@ -585,7 +592,7 @@ const armpc_Trend& WireView<TrendSample>::borrow(const TrendSample& in) {
   borrow_trend_signals(in.du, wire_.du, "Trend.du");
   wire_.alpha = in.alpha;
   wire_.alpha1 = in.alpha1;
-  borrow_controllers(in.controllers, controllers_, wire_.controllers);
+  borrow_controllers(in.controllers, copies_.controllers, wire_.controllers);
   wire_.state = to_wire(in.state);
   return wire_;
 }
@@ -610,6 +617,7 @@ void from_wire(const armpc_Performance& in, PerformanceSample& out) {
   out.model_mismatch = in.model_mismatch;
 }
 
+template <>
 const armpc_Performance& WireView<PerformanceSample>::borrow(const PerformanceSample& in) {
   copy_bounded(in.loop_id, wire_.loop_id, "Performance.loop_id");
   wire_.seq = in.seq;

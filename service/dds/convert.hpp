@@ -12,6 +12,7 @@
 #include <array>
 #include <memory>
 #include <stdexcept>
+#include <utility>
 
 #include "armpc.h"
 #include "wire/messages.hpp"
@@ -25,43 +26,18 @@ class ConversionError : public std::invalid_argument {
   using std::invalid_argument::invalid_argument;
 };
 
-// The wire type of each C++ sample type.
+// The wire type of each C++ sample type: one declaration a pair, never defined (read by
+// decltype only).
+armpc_Measurement wire_type_of(const MeasurementSample&);
+armpc_Setpoint wire_type_of(const SetpointSample&);
+armpc_Move wire_type_of(const MoveSample&);
+armpc_Tuning wire_type_of(const TuningSample&);
+armpc_Limits wire_type_of(const LimitsSample&);
+armpc_Status wire_type_of(const StatusSample&);
+armpc_Trend wire_type_of(const TrendSample&);
+armpc_Performance wire_type_of(const PerformanceSample&);
 template <class Sample>
-struct WireTypeOf;
-template <>
-struct WireTypeOf<MeasurementSample> {
-  using type = armpc_Measurement;
-};
-template <>
-struct WireTypeOf<SetpointSample> {
-  using type = armpc_Setpoint;
-};
-template <>
-struct WireTypeOf<MoveSample> {
-  using type = armpc_Move;
-};
-template <>
-struct WireTypeOf<TuningSample> {
-  using type = armpc_Tuning;
-};
-template <>
-struct WireTypeOf<LimitsSample> {
-  using type = armpc_Limits;
-};
-template <>
-struct WireTypeOf<StatusSample> {
-  using type = armpc_Status;
-};
-template <>
-struct WireTypeOf<TrendSample> {
-  using type = armpc_Trend;
-};
-template <>
-struct WireTypeOf<PerformanceSample> {
-  using type = armpc_Performance;
-};
-template <class Sample>
-using WireType = typename WireTypeOf<Sample>::type;
+using WireType = decltype(wire_type_of(std::declval<const Sample&>()));
 
 void from_wire(const armpc_Measurement& in, MeasurementSample& out);
 void from_wire(const armpc_Setpoint& in, SetpointSample& out);
@@ -88,85 +64,52 @@ armpc_SolverPath to_wire(SolverPath p) noexcept;
 armpc_SolverStatus to_wire(SolverStatus s) noexcept;
 armpc_RejectReason to_wire(RejectReason r) noexcept;
 
+// What a view keeps beside its C sample: the parts whose C layout differs from the C++
+// sample's and so are copied, not borrowed (a few controller records; the packed
+// std::vector<bool> of the inputs in service). Nothing for the other samples.
 template <class Sample>
-class WireView;
-
+struct WireViewCopies {};
+struct ControllerCopies {
+  std::array<armpc_ControllerSolve, max_controllers_per_move> controllers{};
+};
 template <>
-class WireView<MeasurementSample> {
- public:
-  // Throws ConversionError when the sample does not fit the wire type.
-  const armpc_Measurement& borrow(const MeasurementSample& in);
-
- private:
-  armpc_Measurement wire_{};
+struct WireViewCopies<MoveSample> : ControllerCopies {};
+template <>
+struct WireViewCopies<TrendSample> : ControllerCopies {};
+template <>
+struct WireViewCopies<LimitsSample> {
+  std::unique_ptr<bool[]> input_in_service;
 };
 
-template <>
-class WireView<SetpointSample> {
+template <class Sample>
+class WireView {
  public:
-  const armpc_Setpoint& borrow(const SetpointSample& in);
+  // Throws ConversionError when the sample does not fit the wire type (a loop id or name
+  // longer than its IDL bound, more controllers than a Move carries, a Trend or Performance
+  // vector longer than MAX_TREND_SIGNALS).
+  const WireType<Sample>& borrow(const Sample& in);
 
  private:
-  armpc_Setpoint wire_{};
+  WireType<Sample> wire_{};
+  WireViewCopies<Sample> copies_;
 };
 
+// Each sample type's borrow(), in convert.cpp.
 template <>
-class WireView<MoveSample> {
- public:
-  const armpc_Move& borrow(const MoveSample& in);
-
- private:
-  armpc_Move wire_{};
-  // ControllerSolve differs in layout from its C counterpart, so these few are copied.
-  std::array<armpc_ControllerSolve, max_controllers_per_move> controllers_{};
-};
-
+const armpc_Measurement& WireView<MeasurementSample>::borrow(const MeasurementSample& in);
 template <>
-class WireView<TuningSample> {
- public:
-  const armpc_Tuning& borrow(const TuningSample& in);
-
- private:
-  armpc_Tuning wire_{};
-};
-
+const armpc_Setpoint& WireView<SetpointSample>::borrow(const SetpointSample& in);
 template <>
-class WireView<LimitsSample> {
- public:
-  const armpc_Limits& borrow(const LimitsSample& in);
-
- private:
-  armpc_Limits wire_{};
-  std::unique_ptr<bool[]> input_in_service_;  // unpacked from std::vector<bool>
-};
-
+const armpc_Move& WireView<MoveSample>::borrow(const MoveSample& in);
 template <>
-class WireView<StatusSample> {
- public:
-  const armpc_Status& borrow(const StatusSample& in);
-
- private:
-  armpc_Status wire_{};
-};
-
+const armpc_Tuning& WireView<TuningSample>::borrow(const TuningSample& in);
 template <>
-class WireView<TrendSample> {
- public:
-  // Throws ConversionError when a vector is longer than the wire's bound (MAX_TREND_SIGNALS).
-  const armpc_Trend& borrow(const TrendSample& in);
-
- private:
-  armpc_Trend wire_{};
-  std::array<armpc_ControllerSolve, max_controllers_per_move> controllers_{};
-};
-
+const armpc_Limits& WireView<LimitsSample>::borrow(const LimitsSample& in);
 template <>
-class WireView<PerformanceSample> {
- public:
-  const armpc_Performance& borrow(const PerformanceSample& in);
-
- private:
-  armpc_Performance wire_{};
-};
+const armpc_Status& WireView<StatusSample>::borrow(const StatusSample& in);
+template <>
+const armpc_Trend& WireView<TrendSample>::borrow(const TrendSample& in);
+template <>
+const armpc_Performance& WireView<PerformanceSample>::borrow(const PerformanceSample& in);
 
 }  // namespace armpc::dds
