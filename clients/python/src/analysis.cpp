@@ -16,6 +16,7 @@
 #include "core/model/realization.hpp"
 
 namespace py = pybind11;
+using namespace pybind11::literals;  // "name"_a = value: a dict entry, a keyword argument
 
 namespace armpc::python {
 
@@ -40,13 +41,7 @@ Realization realization(const ident::StateSpaceRealization& s) { return {s.A, s.
 
 py::tuple bound(const analysis::RobustnessBound& b) { return py::make_tuple(b.rho, b.frequency); }
 
-py::dict norms(const NormSet& n) {
-  py::dict d;
-  d["one"] = n.one;
-  d["two"] = n.two;
-  d["inf"] = n.inf;
-  return d;
-}
+py::dict norms(const NormSet& n) { return py::dict("one"_a = n.one, "two"_a = n.two, "inf"_a = n.inf); }
 
 void bind_loops(py::module_& m) {
   using L = analysis::LoopMatrices;
@@ -192,16 +187,11 @@ void bind_sweeps(py::module_& m) {
         o.cost_input_weight = s.cost_input_weight;
         py::list out;
         for (const auto& p : analysis::alpha_sweep(s.scenario, o)) {
-          py::dict d;
-          d["alpha"] = p.alpha;
-          d["spectral_radius"] = p.spectral_radius;
-          d["rho_rb"] = p.rho_rb.rho;
-          d["rho_rb_thesis"] = p.rho_rb_thesis.rho;
-          d["rho_gain"] = p.rho_gain.rho;
-          d["var_y"] = p.variances ? py::cast(p.variances->sum_y()) : py::none();
-          d["var_du"] = p.variances ? py::cast(p.variances->sum_du()) : py::none();
-          d["cost_j"] = p.simulated ? py::cast(p.simulated->cost_j) : py::none();
-          out.append(d);
+          out.append(py::dict("alpha"_a = p.alpha, "spectral_radius"_a = p.spectral_radius, "rho_rb"_a = p.rho_rb.rho,
+                              "rho_rb_thesis"_a = p.rho_rb_thesis.rho, "rho_gain"_a = p.rho_gain.rho,
+                              "var_y"_a = p.variances ? py::cast(p.variances->sum_y()) : py::none(),
+                              "var_du"_a = p.variances ? py::cast(p.variances->sum_du()) : py::none(),
+                              "cost_j"_a = p.simulated ? py::cast(p.simulated->cost_j) : py::none()));
         }
         return out;
       },

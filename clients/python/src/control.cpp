@@ -11,6 +11,7 @@
 #include "core/sim/closed_loop.hpp"
 
 namespace py = pybind11;
+using namespace pybind11::literals;  // "name"_a = value: a dict entry, a keyword argument
 
 namespace armpc::python {
 
@@ -34,35 +35,23 @@ MoveLimits loop_limits(int nu, std::optional<Vector> du_min, std::optional<Vecto
   return l;
 }
 
-py::dict move_dict(const LoopMove& mv) {
-  py::dict d;
-  d["du"] = mv.du;
-  d["u"] = mv.u;
-  d["alpha"] = mv.alpha;
-  d["failsafe"] = mv.failsafe;
-  d["controller_moves"] = mv.controller_moves;
+// Each controller's solver path of one interval, by name.
+std::vector<std::string> solver_paths(const std::vector<ControllerSolveReport>& reports) {
   std::vector<std::string> paths;
-  for (const auto& r : mv.reports) paths.emplace_back(solver_path_name(r));
-  d["solver_paths"] = paths;
-  return d;
+  for (const auto& r : reports) paths.emplace_back(solver_path_name(r));
+  return paths;
+}
+
+py::dict move_dict(const LoopMove& mv) {
+  return py::dict("du"_a = mv.du, "u"_a = mv.u, "alpha"_a = mv.alpha, "failsafe"_a = mv.failsafe,
+                  "controller_moves"_a = mv.controller_moves, "solver_paths"_a = solver_paths(mv.reports));
 }
 
 py::dict trace_dict(const sim::ClosedLoopTrace& tr) {
-  py::dict d;
-  d["k"] = tr.k;
-  d["r"] = tr.r;
-  d["y"] = tr.y;
-  d["u"] = tr.u;
-  d["du"] = tr.du;
-  d["alpha"] = tr.alpha;
-  d["failsafe"] = tr.failsafe;
   std::vector<std::vector<std::string>> paths;
-  for (const auto& reps : tr.reports) {
-    paths.emplace_back();
-    for (const auto& r : reps) paths.back().emplace_back(solver_path_name(r));
-  }
-  d["solver_paths"] = paths;
-  return d;
+  for (const auto& reports : tr.reports) paths.push_back(solver_paths(reports));
+  return py::dict("k"_a = tr.k, "r"_a = tr.r, "y"_a = tr.y, "u"_a = tr.u, "du"_a = tr.du, "alpha"_a = tr.alpha,
+                  "failsafe"_a = tr.failsafe, "solver_paths"_a = paths);
 }
 
 void bind_design(py::module_& m) {
@@ -173,13 +162,8 @@ void bind_move_solver(py::module_& m) {
             require_size(q, c.dims().n_moves(), "MoveSolver.solve: q (M nu)");
             require_size(u_prev, c.dims().nu, "MoveSolver.solve: u_prev (nu)");
             const qp::MoveSolution& s = c.solve(q, u_prev);
-            py::dict d;
-            d["dU"] = s.dU;
-            d["status"] = qp::to_string(s.status);
-            d["stage"] = qp::to_string(s.stage);
-            d["objective"] = s.objective;
-            d["recovering"] = s.recovering;
-            return d;
+            return py::dict("dU"_a = s.dU, "status"_a = qp::to_string(s.status), "stage"_a = qp::to_string(s.stage),
+                            "objective"_a = s.objective, "recovering"_a = s.recovering);
           },
           py::arg("q"), py::arg("u_prev"));
 }
@@ -197,7 +181,7 @@ void bind_simulation(py::module_& m) {
       .def_property_readonly("samples", [](const config::SimulationConfig& s) { return s.scenario.samples; });
   m.def("load_simulation", &config::load_simulation, py::arg("path"));
   m.def(
-      "simulate", [](const config::SimulationConfig& s) { return trace_dict(sim::run_closed_loop(s.scenario)); },
+      "simulate", [](const config::SimulationConfig& s) { return trace_dict(config::run_simulation(s)); },
       py::arg("simulation"), "The closed loop of the file: k, r, y, u, du (rows x samples), alpha, solver paths");
 }
 

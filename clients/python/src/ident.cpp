@@ -17,6 +17,7 @@
 #include "core/ident/regressor.hpp"
 
 namespace py = pybind11;
+using namespace pybind11::literals;  // "name"_a = value: a dict entry, a keyword argument
 
 namespace armpc::python {
 
@@ -39,15 +40,8 @@ ident::DetrendKind detrend_kind(const std::string& kind) {
 }
 
 py::dict audi_row(const ident::AudiLossRow& r) {
-  py::dict d;
-  d["order"] = r.order;
-  d["parameters"] = r.parameters;
-  d["sse"] = r.sse;
-  d["loss"] = r.loss;
-  d["fpe"] = r.fpe;
-  d["aic"] = r.aic;
-  d["full_rank"] = r.full_rank;
-  return d;
+  return py::dict("order"_a = r.order, "parameters"_a = r.parameters, "sse"_a = r.sse, "loss"_a = r.loss,
+                  "fpe"_a = r.fpe, "aic"_a = r.aic, "full_rank"_a = r.full_rank);
 }
 
 void bind_data(py::module_& m) {
@@ -80,13 +74,9 @@ void bind_data(py::module_& m) {
       "split_train_validation",
       [](const Matrix& y, const Matrix& u, double fraction) {
         const ident::DataSplit s = ident::split_train_validation(y, u, fraction);
-        py::dict d;
-        d["train_outputs"] = s.train_outputs;
-        d["train_inputs"] = s.train_inputs;
-        d["validation_outputs"] = s.validation_outputs;
-        d["validation_inputs"] = s.validation_inputs;
-        d["split"] = s.split;
-        return d;
+        return py::dict("train_outputs"_a = s.train_outputs, "train_inputs"_a = s.train_inputs,
+                        "validation_outputs"_a = s.validation_outputs, "validation_inputs"_a = s.validation_inputs,
+                        "split"_a = s.split);
       },
       py::arg("outputs"), py::arg("inputs"), py::arg("train_fraction"));
   m.def(
@@ -214,14 +204,9 @@ void bind_orders_and_realization(py::module_& m) {
         o.c_order = c_order;
         if (auto e = o.validate()) throw DesignError(*e);
         const ident::DisturbanceModelResult r = ident::estimate_disturbance_model(y, u, o);
-        py::dict d;
-        d["model"] = r.model;
-        d["c_polynomials"] = r.c_polynomials;
-        d["innovation_variance"] = r.innovation_variance;
-        d["iterations"] = r.iterations;
-        d["converged"] = r.converged;
-        d["loss_history"] = r.loss_history;
-        return d;
+        return py::dict("model"_a = r.model, "c_polynomials"_a = r.c_polynomials,
+                        "innovation_variance"_a = r.innovation_variance, "iterations"_a = r.iterations,
+                        "converged"_a = r.converged, "loss_history"_a = r.loss_history);
       },
       py::arg("outputs"), py::arg("inputs"), py::arg("mu"), py::arg("n"), py::arg("c_order") = 1,
       py::arg("type_I") = false, "Plant model and per-output C polynomial by the prediction-error steps of 7.2");
@@ -230,14 +215,10 @@ void bind_orders_and_realization(py::module_& m) {
       "evaluate_fit",
       [](const ArmarkovModel& model, const Matrix& y, const Matrix& u, bool type_I) {
         const ident::FitReport f = ident::evaluate_fit(model, y, u, {type_I});
-        py::dict d;
-        d["prediction"] = f.prediction;
-        d["simulation"] = f.simulation;
-        d["prediction_nrmse_percent"] = f.prediction_nrmse_percent;
-        d["simulation_nrmse_percent"] = f.simulation_nrmse_percent;
-        d["simulation_finite"] = f.simulation_finite;
-        d["first_sample"] = f.first_sample;
-        return d;
+        return py::dict("prediction"_a = f.prediction, "simulation"_a = f.simulation,
+                        "prediction_nrmse_percent"_a = f.prediction_nrmse_percent,
+                        "simulation_nrmse_percent"_a = f.simulation_nrmse_percent,
+                        "simulation_finite"_a = f.simulation_finite, "first_sample"_a = f.first_sample);
       },
       py::arg("model"), py::arg("outputs"), py::arg("inputs"), py::arg("type_I") = false);
 }

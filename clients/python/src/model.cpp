@@ -10,6 +10,7 @@
 #include "core/model/transfer_function.hpp"
 
 namespace py = pybind11;
+using namespace pybind11::literals;  // "name"_a = value: a dict entry, a keyword argument
 
 namespace armpc::python {
 
@@ -40,12 +41,8 @@ TransferMatrix make_transfer_matrix(const std::vector<std::vector<DiscreteTransf
 }
 
 py::dict metadata_dict(const config::ModelMetadata& meta) {
-  py::dict d;
-  d["sample_time"] = meta.sample_time;
-  d["input_names"] = meta.input_names;
-  d["output_names"] = meta.output_names;
-  d["description"] = meta.description;
-  return d;
+  return py::dict("sample_time"_a = meta.sample_time, "input_names"_a = meta.input_names,
+                  "output_names"_a = meta.output_names, "description"_a = meta.description);
 }
 
 }  // namespace
