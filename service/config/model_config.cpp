@@ -304,26 +304,30 @@ TransferMatrix joint_transfer_matrix(const TransferMatrix& inputs, const Transfe
   return joint;
 }
 
-// The exact ARMarkov form of a transfer matrix with the node's mu and n; with measured
-// disturbances (ny x nd paths), of y from [u; d] (one common denominator per row), split.
-ArmarkovModel exact_armarkov(const ConfigNode& node, const TransferMatrix& inputs, const ConfigNode& what,
-                             const TransferMatrix* disturbances = nullptr) {
-  const TransferMatrix tm = disturbances ? joint_transfer_matrix(inputs, *disturbances) : inputs;
+// The exact ARMarkov form of mc.transfer_function with the node's mu and n, into mc.model. With
+// measured disturbances (the node's disturbance_transfer_function, ny x nd paths, into
+// mc.disturbance_transfer_function): of y from [u; d] (one common denominator per row), split.
+// `what` is the key a model with an inert signal is refused at.
+void set_exact_armarkov(const ConfigNode& node, double sample_time, const ConfigNode& what, ModelConfig& mc) {
+  const TransferMatrix& inputs = mc.transfer_function;
+  const bool measured = node.has("disturbance_transfer_function");
+  if (measured)
+    mc.disturbance_transfer_function =
+        parse_disturbance_paths(node["disturbance_transfer_function"], sample_time, inputs.ny);
+  const TransferMatrix tm = measured ? joint_transfer_matrix(inputs, mc.disturbance_transfer_function) : inputs;
   const int mu = node.required("mu").as_int(1, max_markov_blocks);
   const int n = parse_residual_order(node.required("n"), minimum_residual_order(tm));
   check_memory(node["mu"], tm.ny, mu, n);
   if (n > max_residual_order)
     node["n"].fail("the exact conversion of this transfer function needs n = " + std::to_string(n) +
                    ", more than the limit of " + std::to_string(max_residual_order));
-  ArmarkovModel m;
   try {
-    m = armarkov_from_transfer_matrix(tm, mu, n);
-    if (disturbances) m = split_measured_disturbances(m, inputs.nu);
+    mc.model = armarkov_from_transfer_matrix(tm, mu, n);
+    if (measured) mc.model = split_measured_disturbances(mc.model, inputs.nu);
   } catch (const DesignError& e) {
     node.fail(e.what());
   }
-  if (auto e = inert_signal(m)) what.fail(*e);
-  return m;
+  if (auto e = inert_signal(mc.model)) what.fail(*e);
 }
 }  // namespace
 
@@ -376,13 +380,7 @@ ModelConfig parse_model(const ConfigNode& node, double sample_time, const Transf
              "paths as disturbance_transfer_function, or use the ARMarkov blocks (use: armarkov)");
     if (mc.from_realization) {
       mc.transfer_function = transfer_matrix(realization_of(f, file, mc.model_file));
-      if (node.has("disturbance_transfer_function")) {
-        mc.disturbance_transfer_function =
-            parse_disturbance_paths(node["disturbance_transfer_function"], sample_time, mc.transfer_function.ny);
-        mc.model = exact_armarkov(node, mc.transfer_function, f, &mc.disturbance_transfer_function);
-      } else {
-        mc.model = exact_armarkov(node, mc.transfer_function, f);
-      }
+      set_exact_armarkov(node, sample_time, f, mc);
     } else {
       mc.model = std::move(file.model);
     }
@@ -417,13 +415,7 @@ ModelConfig parse_model(const ConfigNode& node, double sample_time, const Transf
   if (mc.transfer_function.ny > max_signals || mc.transfer_function.nu > max_signals)
     tf.fail("the transfer matrix is " + dims(mc.transfer_function.ny, mc.transfer_function.nu) +
             "; a model has at most " + std::to_string(max_signals) + " outputs and inputs (the limit)");
-  if (node.has("disturbance_transfer_function")) {
-    mc.disturbance_transfer_function =
-        parse_disturbance_paths(node["disturbance_transfer_function"], sample_time, mc.transfer_function.ny);
-    mc.model = exact_armarkov(node, mc.transfer_function, tf, &mc.disturbance_transfer_function);
-  } else {
-    mc.model = exact_armarkov(node, mc.transfer_function, tf);
-  }
+  set_exact_armarkov(node, sample_time, tf, mc);
   return mc;
 }
 
