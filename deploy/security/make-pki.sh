@@ -150,25 +150,19 @@ new_ca "$out" permissions_ca "armpc permissions CA"
 governance_xml >"$out/governance.xml"
 sign "$out" permissions_ca "$out/governance.xml" "$out/governance.p7s"
 
-declare -A publish=(
-  [service]="Move Status Trend Performance"
-  [plant]="Measurement"
-  [supervisor]="Tuning Setpoint Limits"
-  [monitor]=""
-  [rogue]=""
-)
-declare -A subscribe=(
-  [service]="Measurement Tuning Setpoint Limits Move Status"
-  [plant]="Move Status Tuning Setpoint"
-  [supervisor]="Tuning Setpoint Limits Status Move Trend Performance"
-  [monitor]="Status Move Trend Performance"
-  [rogue]="Status"
-)
-for id in service plant supervisor monitor rogue; do
+# What each identity may do, a row each: its id | the topics it publishes | the topics it subscribes
+# to (read on descriptor 3, so that openssl in the loop cannot take the rows from stdin).
+while IFS='|' read -r id publish subscribe <&3; do
   new_identity "$id"
-  permissions_xml "$id" "${publish[$id]}" "${subscribe[$id]}" >"$out/$id.permissions.xml"
+  permissions_xml "$id" "$publish" "$subscribe" >"$out/$id.permissions.xml"
   sign "$out" permissions_ca "$out/$id.permissions.xml" "$out/$id.permissions.p7s"
-done
+done 3<<'RULES'
+service|Move Status Trend Performance|Measurement Tuning Setpoint Limits Move Status
+plant|Measurement|Move Status Tuning Setpoint
+supervisor|Tuning Setpoint Limits|Tuning Setpoint Limits Status Move Trend Performance
+monitor||Status Move Trend Performance
+rogue||Status
+RULES
 
 # forged/: the rogue's real identity certificate, with a governance and permissions (everything
 # granted) signed by a permissions CA nobody else trusts.
