@@ -231,6 +231,7 @@ CommonLyapunovResult common_quadratic_lyapunov(const std::vector<Matrix>& vertic
       best.last_outcome = SdpOutcome::infeasible;
       return false;
     }
+    // The verified rho's certificate, field by field (alike in shape only to other record fills).
     best.last_outcome = SdpOutcome::feasible;
     best.found = true;
     best.rho = rho;

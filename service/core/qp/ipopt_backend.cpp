@@ -173,6 +173,7 @@ SolveStatus map_status(Ipopt::ApplicationReturnStatus s) {
 
 // The backend's settings: measured by tests/bench/bench_qp (instruction counts under
 // callgrind and CPU time per solve, both sequences; docs/benchmarks.md).
+// Field by field: a line a setting, each measured on its own (alike in shape only to other record fills).
 IpoptSpeedSettings tuned_speed_settings() {
   IpoptSpeedSettings s;
   s.mumps_mem_percent = 5;

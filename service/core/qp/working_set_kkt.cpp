@@ -387,6 +387,7 @@ WorkingSetKkt::Check WorkingSetKkt::check_point() const {
       add_side = side;
     }
   }
+  // The loop's locals stored once; alike in shape only to other records filled field by field.
   Check ch;
   ch.primal = primal;
   ch.primal_abs = primal_abs;
