@@ -288,6 +288,7 @@ std::uint64_t LoopRuntime::measurement_seq_ceiling(std::int64_t now_ns) const {
   return last_seq_ > UINT64_MAX - ahead ? UINT64_MAX : last_seq_ + ahead;
 }
 
+// One case per reason and its counter: the cases alike in shape are the enumeration, not repeated logic.
 void LoopRuntime::count(RejectReason reason) {
   RejectCounters& r = counters_.rejected;
   switch (reason) {
@@ -889,7 +890,7 @@ Outcome LoopRuntime::on_limits(const LimitsSample& s, std::int64_t now_ns) {
   for (int j = 0; j < nu_; ++j) {
     const std::uint32_t bit = 1u << j;
     if ((inputs_out & bit) == (inputs_out_ & bit)) continue;
-    if (inputs_out & bit) ++input_out_events_[static_cast<std::size_t>(j)];
+    if (inputs_out & bit) ++status_.input_out_events[static_cast<std::size_t>(j)];
     spdlog::info("loop {}: input {} {} by {}", config_.loop_id, j + 1,
                  (inputs_out & bit) ? "out of service (held at its value)" : "back in service", s.requester);
   }
@@ -1051,7 +1052,7 @@ void LoopRuntime::swap_design(Redesign& r) {
                 " and the loop requires '" + to_string(config_.certification.require) + "'";
   }
   if (!r.error.empty()) {
-    ++weights_refused_;
+    ++status_.weights_refused;
     spdlog::warn("loop {}: {} refused, nothing changed: {}", config_.loop_id, r.what, r.error);
     reject(RejectReason::not_permitted, r.seq, r.what + " refused, nothing changed: " + r.error, false);
     return;
@@ -1066,7 +1067,7 @@ void LoopRuntime::swap_design(Redesign& r) {
   if (config_.solver_mode == qp::SolverMode::audit) audits_.swap(r.audits);
   active_ = next;
   config_.design = r.design;
-  ++weights_applied_;
+  ++status_.weights_applied;
   spdlog::info("loop {}: {} swapped in", config_.loop_id, r.what);
 }
 
@@ -1111,7 +1112,7 @@ LoopController& LoopRuntime::take_outputs(std::uint32_t bad, std::uint32_t out) 
       y_(o) = y_used_(o);
       good_run_[i] = 0;
       if (!(outputs_out_ & bit)) {
-        ++output_out_events_[i];
+        ++status_.output_out_events[i];
         spdlog::warn("loop {}: output {} out of service (bad measurement at seq {}); the others keep controlling",
                      config_.loop_id, o + 1, last_seq_);
       }
@@ -1123,7 +1124,7 @@ LoopController& LoopRuntime::take_outputs(std::uint32_t bad, std::uint32_t out) 
                      config_.output_service.return_after);
       }
     }
-    if (out & bit) ++output_out_samples_[i];
+    if (out & bit) ++status_.output_out_samples[i];
   }
   y_used_ = y_;
   outputs_out_ = out;
@@ -1250,11 +1251,6 @@ const StatusSample& LoopRuntime::status(std::int64_t now_ns) {
   mt.saturation = recent_saturation_;
   status_.outputs_out_of_service = outputs_out_;
   status_.inputs_out_of_service = inputs_out_;
-  status_.output_out_events = output_out_events_;
-  status_.output_out_samples = output_out_samples_;
-  status_.input_out_events = input_out_events_;
-  status_.weights_applied = weights_applied_;
-  status_.weights_refused = weights_refused_;
   return status_;
 }
 

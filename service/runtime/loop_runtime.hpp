@@ -315,6 +315,7 @@ class LoopRuntime {
   double recent_residual_sq_ = 0.0, recent_saturation_ = 0.0;
 
   MoveSample move_;
+  // Its variables-in-service events and samples and its weight changes are counted in place.
   StatusSample status_;
 
   std::vector<ReducedDesign> reduced_;
@@ -322,10 +323,8 @@ class LoopRuntime {
   std::uint32_t outputs_out_ = 0, inputs_out_ = 0;
   std::array<int, max_service_signals> good_run_{};  // consecutive good samples of an output out
   MoveLimits operator_limits_;                       // as the configuration or the last Limits set them
-  std::array<std::uint64_t, max_service_signals> output_out_events_{}, output_out_samples_{}, input_out_events_{};
 
   std::future<Redesign> redesign_;  // valid while a weight change is being designed
-  std::uint64_t weights_applied_ = 0, weights_refused_ = 0;
 
   std::vector<qp::MoveAudit> audits_;  // one per constrained controller in audit mode
   bool audit_pending_ = false;         // the last accepted measurement ran the controllers
