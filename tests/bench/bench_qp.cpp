@@ -28,6 +28,7 @@
 #include "core/qp/qp_backends.hpp"
 #include "core/sim/closed_loop.hpp"
 #include "core/sim/plant.hpp"
+#include "support/machine_load.hpp"
 #include "support/plant_fixtures.hpp"
 
 #include <sys/wait.h>
@@ -62,12 +63,7 @@ std::int64_t thread_cpu_ns() {
   return static_cast<std::int64_t>(ts.tv_sec) * 1000000000 + ts.tv_nsec;
 }
 
-std::string load_average() {
-  std::ifstream f("/proc/loadavg");
-  std::string a, b, c;
-  f >> a >> b >> c;
-  return a + " " + b + " " + c;
-}
+using armpc::test::load_average;
 
 // ---- recorded sequences ------------------------------------------------------------------
 
@@ -180,7 +176,7 @@ Scenario siso_scenario(long samples, int M) {
   Scenario sc;
   sc.name = "siso M" + std::to_string(M);
   sc.samples = samples;
-  sc.plant = {1, 1, {c2d_zero_order_hold({1.0}, {15.0, 23.0, 9.0, 1.0}, 1.0)}};
+  sc.plant = armpc::test::thesis_plant();
   sc.model = armarkov_from_transfer_matrix(sc.plant, 10, 3);
   sc.tuning.id = "siso";
   sc.tuning.prediction_horizon = M <= 10 ? 10 : 30;
