@@ -447,7 +447,9 @@ int analyze(const AnalyzeOptions& opt, std::ostream& out) {
   const config::SimulationConfig sc = config::load_simulation(opt.config);
   const sim::ClosedLoopScenario& s = sc.scenario;
   print_header(sc, opt, out);
-  const std::vector<analysis::LoopMatrices> loops = analysis::controller_loops(s);
+  // The file's design, once: a failure is a configuration error at its controllers.
+  const std::vector<analysis::LoopMatrices> loops =
+      config::designed_at(sc.controllers_source, [&] { return analysis::controller_loops(s); });
   const analysis::LqgCurve curve =
       analysis::lqg_tradeoff_curve(loops[0].plant, loops[0].plant, s.loop.controllers[0].q(s.plant.ny), opt.noise,
                                    {opt.lambda_min, opt.lambda_max, opt.lqg_points});

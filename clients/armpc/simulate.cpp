@@ -194,12 +194,13 @@ Subcommand add_simulate_command(CLI::App& app) {
   cmd->add_flag("-q,--quiet", opt->quiet, "Print nothing but errors");
   return {cmd, [opt]() {
             const config::SimulationConfig sc = config::load_simulation(opt->config);
-            const sim::ClosedLoopTrace tr = sim::run_closed_loop(sc.scenario);
+            // run_simulation: a design that fails is a configuration error at the file's controllers.
+            const sim::ClosedLoopTrace tr = config::run_simulation(sc);
             std::optional<sim::ClosedLoopTrace> without_feed_forward;
             if (sc.scenario.loop.model.nd() > 0) {
-              sim::ClosedLoopScenario plain = sc.scenario;
-              plain.feed_forward = false;
-              without_feed_forward = sim::run_closed_loop(plain);
+              config::SimulationConfig plain = sc;
+              plain.scenario.feed_forward = false;
+              without_feed_forward = config::run_simulation(plain);
             }
             const bool failsafe = sc.scenario.loop.controllers.size() == 3;
             std::size_t columns = 0;

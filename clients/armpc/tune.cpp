@@ -101,7 +101,8 @@ class TuneEvaluator {
       : opt_(opt),
         sc_(sc),
         index_(index),
-        loops_(analysis::controller_loops(sc.scenario)),
+        // The file's own design, once: a failure is a configuration error at its controllers.
+        loops_(config::designed_at(sc.controllers_source, [&] { return analysis::controller_loops(sc.scenario); })),
         curve_(analysis::lqg_tradeoff_curve(loops_[0].plant, loops_[0].plant,
                                             sc.scenario.loop.controllers[0].q(sc.scenario.plant.ny), opt.noise)) {}
 

@@ -81,3 +81,33 @@ TEST(CommandLine, MonitorPlotIntoAMissingDirectoryIsAnError) {
   EXPECT_EQ(out.find("PNG"), std::string::npos) << "no image bytes on the terminal";
   EXPECT_FALSE(std::filesystem::exists(missing));
 }
+
+// A simulation file whose controller cannot be designed: every offline command that designs it
+// (simulate, analyze, tune) refuses it as a configuration error at the file's controllers line,
+// exit 2, before any output of its own work.
+TEST(CommandLine, AnUndesignableControllerIsAnErrorAtItsLineInEveryOfflineCommand) {
+  TempDir dir("cli-design");
+  const std::string file = dir.write("bad.yaml",
+                                     "sample_time: 1\n"
+                                     "samples: 50\n"
+                                     "plant:\n"
+                                     "  transfer_function:\n"
+                                     "    - [{num: [0, 1], den: [1, -0.5]}]\n"
+                                     "model:\n"
+                                     "  transfer_function: same_as_plant\n"
+                                     "  mu: 5\n"
+                                     "  n: auto\n"
+                                     "controllers:\n"
+                                     "  - {id: c0, prediction_horizon: 10, control_horizon: 2, move_weight: 0, "
+                                     "output_weight: 0}\n");
+  const std::vector<std::vector<std::string>> commands = {
+      {"simulate", file},
+      {"analyze", file, "--lqg-points", "3"},
+      {"tune", file, "--parameter", "lambda", "--target", "min-cost"}};
+  for (const auto& args : commands) {
+    std::string out;
+    EXPECT_EQ(run(ARMPC_CLI_EXE, args, dir, out), 2) << args[0] << ": " << out;
+    EXPECT_NE(out.find("bad.yaml:11: controllers: the controller design failed"), std::string::npos)
+        << args[0] << ": " << out;
+  }
+}
