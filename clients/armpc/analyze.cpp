@@ -224,14 +224,8 @@ void print_steady_state_weight_sweep(const sim::ClosedLoopScenario& s, double co
   out << "\nSteady-state weighting sweep of controller " << s.loop.controllers[0].id
       << " (gamma_inf = gamma_inf2, the rest of its tuning kept; Example 11.2): rho_rb (10.41) in both coordinates\n";
   TextTable t;
-  t.column("gamma_inf")
-      .column("spectral radius")
-      .column("rho_rb plant")
-      .column("at w")
-      .column("rho_rb thesis")
-      .column("at w")
-      .column("J sim (6.35)")
-      .column("settling");
+  t.columns(
+      {"gamma_inf", "spectral radius", "rho_rb plant", "at w", "rho_rb thesis", "at w", "J sim (6.35)", "settling"});
   for (const auto& p : sweep) {
     const auto& sp = p.simulated;
     t.row({format_value(p.gamma_inf, 3), format_value(p.spectral_radius, 5), format_value(p.rho_rb.rho),
@@ -416,16 +410,8 @@ std::vector<analysis::AlphaSweepPoint> print_alpha_sweep(const config::Simulatio
     out << "\nAlpha sweep " << ctrl[0].id << " (alpha = 0) -> " << ctrl[1].id
         << " (alpha = 1); J, settling, overshoot from simulating the file's scenario at that alpha\n";
     TextTable ta;
-    ta.column("alpha")
-        .column("spectral radius")
-        .column("rho_rb plant")
-        .column("rho_rb thesis")
-        .column("rho gain")
-        .column("var(y)")
-        .column("var(du)")
-        .column("J sim")
-        .column("settling")
-        .column("overshoot %");
+    ta.columns({"alpha", "spectral radius", "rho_rb plant", "rho_rb thesis", "rho gain", "var(y)", "var(du)", "J sim",
+                "settling", "overshoot %"});
     for (const auto& p : sweep) {
       const auto& sp = p.simulated;
       ta.row({format_value(p.alpha, 3), format_value(p.spectral_radius, 5), format_value(p.rho_rb.rho),

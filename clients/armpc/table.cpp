@@ -13,6 +13,11 @@ TextTable& TextTable::column(std::string heading, Align align) {
   return *this;
 }
 
+TextTable& TextTable::columns(std::initializer_list<const char*> headings) {
+  for (const char* h : headings) column(h);
+  return *this;
+}
+
 TextTable& TextTable::row(std::vector<std::string> cells) {
   if (cells.size() != headings_.size()) throw std::logic_error("TextTable: row has the wrong number of cells");
   rows_.push_back(std::move(cells));

@@ -1,6 +1,7 @@
 // Aligned plain-text tables for the offline tool's reports.
 #pragma once
 
+#include <initializer_list>
 #include <ostream>
 #include <string>
 #include <vector>
@@ -12,6 +13,8 @@ class TextTable {
   enum class Align { left, right };
   /// One column: heading and alignment of its cells (headings follow their cells).
   TextTable& column(std::string heading, Align align = Align::right);
+  /// Several right-aligned columns, in order.
+  TextTable& columns(std::initializer_list<const char*> headings);
   /// One row; must have one cell per column.
   TextTable& row(std::vector<std::string> cells);
   bool empty() const { return rows_.empty(); }
