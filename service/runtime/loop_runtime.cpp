@@ -340,6 +340,12 @@ std::optional<Outcome> LoopRuntime::refusal(const MeasurementSample& m, std::int
                                             std::string_view writer_plant, Admission& admitted) {
   admitted = Admission{};
   if (state_ == LoopState::faulted) return reject(RejectReason::not_permitted, m.seq, "loop is faulted", false);
+  if (auto refused = content_refusal(m, admitted)) return refused;
+  return origin_refusal(m, now_ns, writer, writer_plant, admitted);
+}
+
+// What the sample carries: sizes, finite values, ranges, the outputs' validity, its quality.
+std::optional<Outcome> LoopRuntime::content_refusal(const MeasurementSample& m, Admission& admitted) {
   if (m.y.size() != static_cast<std::size_t>(ny_) || m.u_applied.size() != static_cast<std::size_t>(nu_))
     return reject(RejectReason::dimension, m.seq,
                   "measurement has " + std::to_string(m.y.size()) + " outputs and " +
@@ -381,6 +387,13 @@ std::optional<Outcome> LoopRuntime::refusal(const MeasurementSample& m, std::int
     return reject(reason, m.seq, "measurement " + why + because, true);
   }
   if (m.quality == Quality::bad) return reject(RejectReason::bad_quality, m.seq, "measurement quality is bad", true);
+  return std::nullopt;
+}
+
+// Where and when the sample comes from: its writer, its seq, its age.
+std::optional<Outcome> LoopRuntime::origin_refusal(const MeasurementSample& m, std::int64_t now_ns,
+                                                   std::uint64_t writer, std::string_view writer_plant,
+                                                   Admission& admitted) {
   // The loop's plant (config `plant`): only its Measurement writers feed the loop.
   if (!config_.plant.empty() && writer_plant != config_.plant)
     return refuse_writer(m.seq, writer,

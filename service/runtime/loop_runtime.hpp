@@ -203,6 +203,9 @@ class LoopRuntime {
   };
   std::optional<Outcome> refusal(const MeasurementSample& m, std::int64_t now_ns, std::uint64_t writer,
                                  std::string_view writer_plant, Admission& admitted);
+  std::optional<Outcome> content_refusal(const MeasurementSample& m, Admission& admitted);
+  std::optional<Outcome> origin_refusal(const MeasurementSample& m, std::int64_t now_ns, std::uint64_t writer,
+                                        std::string_view writer_plant, Admission& admitted);
   void accept(const MeasurementSample& m, std::int64_t now_ns, std::uint64_t writer, const Admission& admitted);
   Outcome answer_holding(const MeasurementSample& m, std::int64_t now_ns);
   const LoopMove& step(LoopController& controller, std::uint64_t seq);

@@ -80,89 +80,10 @@ class Worker {
         stop_(participant),
         waitset_(participant) {
     const bool arbitrated = options.standby.arbitrated();
-    // Filters first, readers after (Cyclone applies a topic filter to readers created later).
-    // A sole worker takes every sample (its own loops' and the unknown ones): no filter, which
-    // also spares Cyclone's receive thread a deserialization of every sample to run it.
-    const bool sole = std::all_of(owner.begin(), owner.end(), [](std::size_t w) { return w == 0; });
-    if (!sole) {
-      topics_.measurement.set_filter(&Worker::filter<armpc_Measurement>, this);
-      topics_.tuning.set_filter(&Worker::filter<armpc_Tuning>, this);
-      topics_.setpoint.set_filter(&Worker::filter<armpc_Setpoint>, this);
-      limits_topic_.set_filter(&Worker::filter<armpc_Limits>, this);
-      // Every service reads the other services' Moves of its loops: arbitrated ones to
-      // arbitrate, solo ones to detect a second solo service on a loop (a conflict).
-      topics_.move.set_filter(&Worker::filter<armpc_Move>, this);
-      if (arbitrated) topics_.status.set_filter(&Worker::filter<armpc_Status>, this);
-    }
-    // One reader serves all loops of the worker: its deadline is the longest loop's 2 Ts, so
-    // every plant's offered deadline (2 Ts of its own loop) is compatible.
-    measurements_.emplace(participant, topics_.measurement, dds::measurement_qos(to_ns(reader_ts)),
-                          measurement_take_batch);
-    slots_count_ = loops.size();        // one slot per loop (below)
-    status_due_.reserve(slots_count_);  // each slot at most once: pushing never allocates
-    deadlines_ = std::make_unique<DeadlineSlot[]>(slots_count_);
-    // Measurement deadlines missed, per instance (loop), counted on Cyclone's thread and
-    // handed to the loops on the worker's tick (Status counters.deadline_missed).
-    measurements_->reader().on_deadline_missed(&Worker::on_deadline_missed, this);
-    tunings_.emplace(participant, topics_.tuning, command_reader_qos(dds::tuning_qos()));
-    setpoints_.emplace(participant, topics_.setpoint, command_reader_qos(dds::setpoint_qos()));
-    measurement_ready_.emplace(measurements_->reader());
-    tuning_ready_.emplace(tunings_->reader());
-    setpoint_ready_.emplace(setpoints_->reader());
-    limits_.emplace(participant, limits_topic_, command_reader_qos(dds::limits_qos()));
-    limits_ready_.emplace(limits_->reader());
-    waitset_.attach(*limits_ready_, 6);
-    waitset_.attach(stop_, 0);
-    waitset_.attach(*measurement_ready_, 1);
-    waitset_.attach(*tuning_ready_, 2);
-    waitset_.attach(*setpoint_ready_, 3);
-    peer_moves_.emplace(participant, topics_.move, dds::move_tracking_qos(to_ns(reader_ts)));
-    peer_move_ready_.emplace(peer_moves_->reader());
-    waitset_.attach(*peer_move_ready_, 4);
-    if (arbitrated) {
-      peer_statuses_.emplace(participant, topics_.status, dds::status_tracking_qos(options.liveliness_lease));
-      peer_status_ready_.emplace(*peer_statuses_);
-      waitset_.attach(*peer_status_ready_, 5);
-    }
-    // A supervisor (Tuning writer) that dies or leaves: liveliness-changed on the tuning reader.
-    tunings_->reader().set_status_mask(DDS_LIVELINESS_CHANGED_STATUS);
-    waitset_.attach(tunings_->reader(), 5);
-
+    filter_by_owner(arbitrated);
+    create_readers(participant, options, reader_ts, loops.size(), arbitrated);
     tick_ns_ = std::chrono::nanoseconds(options.status_period).count() / 2;
-    for (std::size_t i : loops) {
-      LoopRuntime& rt = registry.at(i);
-      Slot s;
-      s.loop = &rt;
-      // One Move writer per distinct sampling interval (Move lifespan = Ts).
-      const double ts = rt.sample_time();
-      auto it = std::find_if(move_writers_.begin(), move_writers_.end(), [&](const auto& w) { return w.first == ts; });
-      if (it == move_writers_.end()) {
-        move_writers_.emplace_back(ts,
-                                   std::make_unique<dds::SampleWriter<MoveSample>>(
-                                       participant, topics_.move,
-                                       arbitrated ? dds::move_writer_qos(to_ns(ts), options.standby.effective_rank())
-                                                  : dds::solo_move_writer_qos(to_ns(ts), started_ns)));
-        it = move_writers_.end() - 1;
-      }
-      s.moves = it->second.get();
-      if (arbitrated) {
-        const std::int64_t ts_ns = to_ns(ts).count();
-        const std::int64_t window = (static_cast<std::int64_t>(rt.config().timeouts.hold_after_missing) + 1) * ts_ns;
-        // The grace runs from here: the participant exists, discovery has begun (rule 3).
-        const std::int64_t grace_ns = std::chrono::nanoseconds(options.standby.effective_discovery_grace()).count();
-        const std::int64_t wait_ns = options.standby.answer_wait_ns(ts_ns);
-        s.arbiter.emplace(wait_ns, window, dds::now_ns() + grace_ns, (ts_ns + wait_ns) / 2);
-        s.held = rt.move();  // sized at setup
-      }
-      s.guid = s.moves->writer().guid();
-      s.trend.emplace(rt.loop_id(), rt.controller().ny(), rt.controller().nu(), rt.config().trend_decimation);
-      if (rt.config().performance.window > 0) s.performance.emplace(rt.config());
-      s.conflict_window_ns =
-          (static_cast<std::int64_t>(rt.config().timeouts.hold_after_missing) + 1) * to_ns(ts).count();
-      slot_of_[i] = slots_.size();
-      slots_.push_back(s);
-      tick_ns_ = std::min<std::int64_t>(tick_ns_, to_ns(ts).count() / 2);
-    }
+    for (std::size_t i : loops) add_slot(i, participant, options, started_ns, arbitrated);
     tick_ns_ = std::max<std::int64_t>(tick_ns_, 10'000'000);  // 10 ms
     if (slots_.size() >= options.gather_min_loops) {
       gather_ns_ = std::chrono::nanoseconds(options.gather).count();
@@ -267,6 +188,97 @@ class Worker {
   }
 
  private:
+  // Filters first, readers after (Cyclone applies a topic filter to readers created later).
+  void filter_by_owner(bool arbitrated) {
+    // A sole worker takes every sample (its own loops' and the unknown ones): no filter, which
+    // also spares Cyclone's receive thread a deserialization of every sample to run it.
+    const bool sole = std::all_of(owner_.begin(), owner_.end(), [](std::size_t w) { return w == 0; });
+    if (!sole) {
+      topics_.measurement.set_filter(&Worker::filter<armpc_Measurement>, this);
+      topics_.tuning.set_filter(&Worker::filter<armpc_Tuning>, this);
+      topics_.setpoint.set_filter(&Worker::filter<armpc_Setpoint>, this);
+      limits_topic_.set_filter(&Worker::filter<armpc_Limits>, this);
+      // Every service reads the other services' Moves of its loops: arbitrated ones to
+      // arbitrate, solo ones to detect a second solo service on a loop (a conflict).
+      topics_.move.set_filter(&Worker::filter<armpc_Move>, this);
+      if (arbitrated) topics_.status.set_filter(&Worker::filter<armpc_Status>, this);
+    }
+  }
+
+  // The worker's readers, their conditions in the waitset, the deadline listener.
+  void create_readers(const dds::Participant& participant, const ServiceOptions& options, double reader_ts,
+                      std::size_t loops, bool arbitrated) {
+    // One reader serves all loops of the worker: its deadline is the longest loop's 2 Ts, so
+    // every plant's offered deadline (2 Ts of its own loop) is compatible.
+    measurements_.emplace(participant, topics_.measurement, dds::measurement_qos(to_ns(reader_ts)),
+                          measurement_take_batch);
+    slots_count_ = loops;               // one slot per loop (add_slot)
+    status_due_.reserve(slots_count_);  // each slot at most once: pushing never allocates
+    deadlines_ = std::make_unique<DeadlineSlot[]>(slots_count_);
+    // Measurement deadlines missed, per instance (loop), counted on Cyclone's thread and
+    // handed to the loops on the worker's tick (Status counters.deadline_missed).
+    measurements_->reader().on_deadline_missed(&Worker::on_deadline_missed, this);
+    tunings_.emplace(participant, topics_.tuning, command_reader_qos(dds::tuning_qos()));
+    setpoints_.emplace(participant, topics_.setpoint, command_reader_qos(dds::setpoint_qos()));
+    measurement_ready_.emplace(measurements_->reader());
+    tuning_ready_.emplace(tunings_->reader());
+    setpoint_ready_.emplace(setpoints_->reader());
+    limits_.emplace(participant, limits_topic_, command_reader_qos(dds::limits_qos()));
+    limits_ready_.emplace(limits_->reader());
+    waitset_.attach(*limits_ready_, 6);
+    waitset_.attach(stop_, 0);
+    waitset_.attach(*measurement_ready_, 1);
+    waitset_.attach(*tuning_ready_, 2);
+    waitset_.attach(*setpoint_ready_, 3);
+    peer_moves_.emplace(participant, topics_.move, dds::move_tracking_qos(to_ns(reader_ts)));
+    peer_move_ready_.emplace(peer_moves_->reader());
+    waitset_.attach(*peer_move_ready_, 4);
+    if (arbitrated) {
+      peer_statuses_.emplace(participant, topics_.status, dds::status_tracking_qos(options.liveliness_lease));
+      peer_status_ready_.emplace(*peer_statuses_);
+      waitset_.attach(*peer_status_ready_, 5);
+    }
+    // A supervisor (Tuning writer) that dies or leaves: liveliness-changed on the tuning reader.
+    tunings_->reader().set_status_mask(DDS_LIVELINESS_CHANGED_STATUS);
+    waitset_.attach(tunings_->reader(), 5);
+  }
+
+  // Loop `i` of the registry: its slot, its Move writer (one per distinct Ts), arbiter, Trend and
+  // Performance recorders.
+  void add_slot(std::size_t i, const dds::Participant& participant, const ServiceOptions& options,
+                std::int64_t started_ns, bool arbitrated) {
+    LoopRuntime& rt = registry_.at(i);
+    Slot s;
+    s.loop = &rt;
+    // One Move writer per distinct sampling interval (Move lifespan = Ts).
+    const double ts = rt.sample_time();
+    auto it = std::find_if(move_writers_.begin(), move_writers_.end(), [&](const auto& w) { return w.first == ts; });
+    if (it == move_writers_.end()) {
+      move_writers_.emplace_back(ts, std::make_unique<dds::SampleWriter<MoveSample>>(
+                                         participant, topics_.move,
+                                         arbitrated ? dds::move_writer_qos(to_ns(ts), options.standby.effective_rank())
+                                                    : dds::solo_move_writer_qos(to_ns(ts), started_ns)));
+      it = move_writers_.end() - 1;
+    }
+    s.moves = it->second.get();
+    if (arbitrated) {
+      const std::int64_t ts_ns = to_ns(ts).count();
+      const std::int64_t window = (static_cast<std::int64_t>(rt.config().timeouts.hold_after_missing) + 1) * ts_ns;
+      // The grace runs from here: the participant exists, discovery has begun (rule 3).
+      const std::int64_t grace_ns = std::chrono::nanoseconds(options.standby.effective_discovery_grace()).count();
+      const std::int64_t wait_ns = options.standby.answer_wait_ns(ts_ns);
+      s.arbiter.emplace(wait_ns, window, dds::now_ns() + grace_ns, (ts_ns + wait_ns) / 2);
+      s.held = rt.move();  // sized at setup
+    }
+    s.guid = s.moves->writer().guid();
+    s.trend.emplace(rt.loop_id(), rt.controller().ny(), rt.controller().nu(), rt.config().trend_decimation);
+    if (rt.config().performance.window > 0) s.performance.emplace(rt.config());
+    s.conflict_window_ns = (static_cast<std::int64_t>(rt.config().timeouts.hold_after_missing) + 1) * to_ns(ts).count();
+    slot_of_[i] = slots_.size();
+    slots_.push_back(s);
+    tick_ns_ = std::min<std::int64_t>(tick_ns_, to_ns(ts).count() / 2);
+  }
+
   struct Slot {
     LoopRuntime* loop = nullptr;
     dds::SampleWriter<MoveSample>* moves = nullptr;
