@@ -12,6 +12,11 @@ foreach(src ${ARMPC_UNIT_TESTS})
   # Core tests link the core alone; tests of the configuration layer and the tools link it too.
   if(src MATCHES "/unit/(config|tools)/")
     target_link_libraries(${name} PRIVATE armpc_config GTest::gtest_main GTest::gmock)
+  elseif(src MATCHES "/unit/runtime/")
+    # The runtime's own classes, without a DDS entity: LoopRuntime, its registry, its allocations.
+    # Their loops come from the runtime tests' fixtures (tests/integration/runtime).
+    target_link_libraries(${name} PRIVATE armpc_runtime GTest::gtest_main GTest::gmock)
+    target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/integration/runtime)
   else()
     target_link_libraries(${name} PRIVATE armpc_core GTest::gtest_main GTest::gmock)
   endif()

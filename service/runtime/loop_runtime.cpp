@@ -93,6 +93,19 @@ LoopRuntime::LoopRuntime(const config::LoopConfig& config, CertificateCache* cac
   const double age =
       config_.timeouts.max_sample_age > 0.0 ? config_.timeouts.max_sample_age : 2.0 * config_.sample_time;
   max_age_ns_ = static_cast<std::int64_t>(std::llround(age * 1e9));
+  check_measurement_range();
+  // Certificates of every controller pair (and of the three controllers' surface), at
+  // configuration time.
+  certify_design(config_, *full_, cache, certificates_, surface_certificate_);
+  const std::size_t n = full_->controllers();
+  set_initial_blend(n);
+  set_up_audits(n);
+  check_configured_blends(n);
+  size_loop_state();
+}
+
+// measurement_range: one entry per output and input (a LoopConfig built in code may leave it empty).
+void LoopRuntime::check_measurement_range() {
   // A LoopConfig built in code may leave the range empty: unbounded.
   config::MeasurementRange& range = config_.measurement_range;
   if (range.y_min.size() == 0 && range.y_max.size() == 0 && range.u_applied_min.size() == 0 &&
@@ -103,12 +116,9 @@ LoopRuntime::LoopRuntime(const config::LoopConfig& config, CertificateCache* cac
     throw config_error(
         config_, "measurement_range",
         "needs ny = " + std::to_string(ny_) + " output and nu = " + std::to_string(nu_) + " input entries");
+}
 
-  // Certificates of every controller pair (and of the three controllers' surface), at
-  // configuration time.
-  certify_design(config_, *full_, cache, certificates_, surface_certificate_);
-  const std::size_t n = full_->controllers();
-
+void LoopRuntime::set_initial_blend(std::size_t n) {
   // Initial blend from the configuration.
   if (n == 3 && config_.failsafe != 0.0) {
     surface_ = true;
@@ -122,6 +132,10 @@ LoopRuntime::LoopRuntime(const config::LoopConfig& config, CertificateCache* cac
   low_ = 0;
   high_ = n >= 2 ? 1 : 0;
   requester_ = "configuration";
+}
+
+// solver.mode audit: an Ipopt chain beside each constrained controller.
+void LoopRuntime::set_up_audits(std::size_t n) {
   if (config_.solver_mode == qp::SolverMode::audit)
     for (std::size_t i = 0; i < n; ++i) {
       const qp::MoveSolverChain* chain = full_->chain(i);
@@ -131,6 +145,10 @@ LoopRuntime::LoopRuntime(const config::LoopConfig& config, CertificateCache* cac
         throw config_error(config_, "solver", std::string("the audit's Ipopt chain: ") + qp::to_string(e));
       audits_.push_back(std::move(a));
     }
+}
+
+// A configured alpha (or failsafe alpha) strictly between controllers needs a certified pair.
+void LoopRuntime::check_configured_blends(std::size_t n) {
   const bool blends =
       surface_ ? (strictly_between(alpha1_) && alpha_ < 1.0) || strictly_between(alpha_) : strictly_between(alpha_);
   if (blends && !blend_permitted(surface_, 0, 1)) {
@@ -150,7 +168,10 @@ LoopRuntime::LoopRuntime(const config::LoopConfig& config, CertificateCache* cac
                        "failsafe_alpha = " + std::to_string(config_.supervisor.failsafe_alpha) +
                            " blends controllers whose pair is certified '" + to_string(certificate_of(0, 1)->level()) +
                            "', certification.require is '" + to_string(config_.certification.require) + "'");
+}
 
+// The state vectors and samples at their sizes, at setup: the step allocates nothing.
+void LoopRuntime::size_loop_state() {
   // The configured reference until the first Setpoint sample (a LoopConfig built in code may
   // leave it empty: zero).
   if (config_.setpoint.size() == 0) config_.setpoint = Vector::Zero(ny_);

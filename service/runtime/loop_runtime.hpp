@@ -203,6 +203,11 @@ class LoopRuntime {
   };
   std::optional<Outcome> refusal(const MeasurementSample& m, std::int64_t now_ns, std::uint64_t writer,
                                  std::string_view writer_plant, Admission& admitted);
+  void check_measurement_range();
+  void set_initial_blend(std::size_t n);
+  void set_up_audits(std::size_t n);
+  void check_configured_blends(std::size_t n);
+  void size_loop_state();
   std::optional<Outcome> content_refusal(const MeasurementSample& m, Admission& admitted);
   std::optional<Outcome> origin_refusal(const MeasurementSample& m, std::int64_t now_ns, std::uint64_t writer,
                                         std::string_view writer_plant, Admission& admitted);

@@ -40,10 +40,10 @@ struct ServiceOptions {
   int domain = -1;
   /// Moves and Status written in one wake-up of a worker leave in as few datagrams as they fit
   /// (dds::batch_writes, flushed at the end of the wake-up) instead of one datagram each.
-  /// Process-wide: only for a process whose every DDS writer is the service's. Off: with it on,
-  /// a monitor matched just before the first samples missed 4 of a loop's first 20 Moves
-  /// (MonitorServe test; the plant got all of them), and at 2000 loops it saved no measurable
-  /// CPU once workers gather (docs/performance-notes.md).
+  /// Process-wide: only for a process whose every DDS writer is the service's. Each worker
+  /// flushes its Move writers first, then the rest. Without it every Move was a system call of
+  /// its own: 1.12 sendmsg a sample, about half of the service's CPU at 2000 loops
+  /// (docs/performance-notes.md, "Scale, second pass").
   bool batch_writes = true;
   /// A worker of at least `gather_min_loops` loops that answered measurements sleeps this long
   /// before it waits again, so that the next wake-up answers what arrived meanwhile in one go

@@ -54,7 +54,8 @@ py::dict trace_dict(const sim::ClosedLoopTrace& tr) {
                   "failsafe"_a = tr.failsafe, "solver_paths"_a = paths);
 }
 
-void bind_design(py::module_& m) {
+// ControllerTuning and ControllerDesign.
+static void bind_tuning_and_design(py::module_& m) {
   py::class_<ControllerTuning>(m, "ControllerTuning", "Tuning of one ARM-MPC controller (chapters 6-8)")
       .def(py::init([](std::string id, int n2, int m_, std::optional<Vector> q, std::optional<Vector> lambda,
                        double gamma_inf, double gamma_inf2, std::vector<Polynomial> c, int nd) {
@@ -103,7 +104,10 @@ void bind_design(py::module_& m) {
             return du;
           },
           py::arg("error"), py::arg("steady_error"), "dU* = K_e (R - f) + K_inf e_inf (8.65, 8.74)");
+}
 
+// LoopController.
+static void bind_loop_controller(py::module_& m) {
   py::class_<LoopController>(m, "LoopController", "One loop: shared history, each controller's move, the alpha blend")
       .def(py::init([](const ArmarkovModel& model, std::vector<ControllerTuning> controllers,
                        std::optional<Vector> du_min, std::optional<Vector> du_max, std::optional<Vector> u_min,
@@ -136,6 +140,11 @@ void bind_design(py::module_& m) {
       .def("controller", &LoopController::controller, py::arg("index"), py::return_value_policy::reference_internal)
       .def_property_readonly("ny", &LoopController::ny)
       .def_property_readonly("nu", &LoopController::nu);
+}
+
+void bind_design(py::module_& m) {
+  bind_tuning_and_design(m);
+  bind_loop_controller(m);
 }
 
 void bind_move_solver(py::module_& m) {

@@ -47,7 +47,8 @@ py::dict metadata_dict(const config::ModelMetadata& meta) {
 
 }  // namespace
 
-void bind_model(py::module_& m) {
+// DiscreteTransferFunction, c2d and TransferMatrix.
+static void bind_transfer_functions(py::module_& m) {
   py::class_<DiscreteTransferFunction>(m, "DiscreteTransferFunction",
                                        "G(z) = z^-delay num(z^-1) / den(z^-1), coefficients in powers of z^-1")
       .def(py::init([](Polynomial num, Polynomial den, int delay) {
@@ -75,7 +76,10 @@ void bind_model(py::module_& m) {
       .def(
           "impulse_response", [](const TransferMatrix& tm, int length) { return impulse_response(tm, length); },
           py::arg("length"));
+}
 
+// ArmarkovModel and the functions that make and read one.
+static void bind_armarkov_model(py::module_& m) {
   py::class_<ArmarkovModel>(m, "ArmarkovModel",
                             "y(k) = -sum A_j y(k-mu-j+1) + sum H_j u(k-j) + sum B_j u(k-mu-j+1) (2.18)")
       .def(py::init(&make_model), py::arg("markov"), py::arg("ar") = std::vector<Matrix>{},
@@ -131,6 +135,11 @@ void bind_model(py::module_& m) {
       },
       py::arg("path"), py::arg("model"), py::arg("sample_time"), py::arg("input_names") = std::vector<std::string>{},
       py::arg("output_names") = std::vector<std::string>{}, py::arg("description") = "");
+}
+
+void bind_model(py::module_& m) {
+  bind_transfer_functions(m);
+  bind_armarkov_model(m);
 }
 
 }  // namespace armpc::python

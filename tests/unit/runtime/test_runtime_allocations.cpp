@@ -20,8 +20,8 @@
 #include "runtime/performance_monitor.hpp"
 #include "runtime/trend.hpp"
 #include "runtime_test_support.hpp"
-#include "../../support/allocation_counter.hpp"
-#include "../../support/plant_fixtures.hpp"
+#include "support/allocation_counter.hpp"
+#include "support/plant_fixtures.hpp"
 
 using namespace armpc;
 using runtime::LoopRuntime;

@@ -12,7 +12,7 @@
 #include "runtime/loop_runtime.hpp"
 #include "runtime/registry.hpp"
 #include "runtime_test_support.hpp"
-#include "../../support/plant_fixtures.hpp"
+#include "support/plant_fixtures.hpp"
 
 using namespace armpc;
 using runtime::LoopRuntime;
