@@ -3,7 +3,7 @@
 # Release with -DARMPC_BUILD_BENCHMARKS=ON, runs every benchmark, and ends with one table of
 # every figure against its target (medians, p99, ratios).
 #
-#   deploy/bench.sh                 # build + run all benchmarks (about 15-20 minutes on 2 cores)
+#   deploy/bench.sh                 # build + run all benchmarks (about 50 minutes on 2 cores)
 #   ARMPC_BENCH_BUILD_DIR=dir ...   # build directory (default build-bench)
 #   ARMPC_BENCH_JOBS=N ...          # parallel compile jobs (default 2)
 #   ARMPC_BENCH_QUICK=1 ...         # fewer repetitions and short scale runs, for a smoke run
@@ -142,7 +142,7 @@ for size in siso 2x2; do
   f=$(kv "floor_matvec_$size" median)
   echo "| unconstrained step, $size (floor: K_e E mat-vec, $f us) | $m us | $p us | ${r}x floor | <= 5x floor | $(verdict "$r" "<=" 5) |"
 done
-for size in siso 2x2; do
+for size in "siso M5" "2x2 M5"; do
   m=$(chain "$size" 1); p=$(chain "$size" 2)
   echo "| constrained move, whole chain per interval, $size | $m us | $p us | - | p50 <= 20 us | $(verdict "$m" "<=" 20) |"
 done
