@@ -76,7 +76,10 @@ endif()
 function(armpc_target_defaults target)
   target_compile_options(${target} PRIVATE ${ARMPC_WARNINGS})
   if(ARMPC_SANITIZE)
-    target_compile_options(${target} PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+    # GCC 12 reports std::regex's std::function members as maybe uninitialized in a sanitized
+    # build (a false positive inside libstdc++'s regex compiler, not in our code).
+    target_compile_options(${target} PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined
+      $<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized>)
     target_link_options(${target} PRIVATE -fsanitize=address,undefined)
   endif()
 endfunction()
