@@ -67,6 +67,20 @@ void expect_same_certificates(const runtime::LoopRuntime& a, const runtime::Loop
   }
 }
 
+// Seq 1 of every loop m000.., one after the other (y 0, u 0).
+template <class Writer>
+void write_first_samples(Writer& measurements, int loops) {
+  MeasurementSample m;
+  m.seq = 1;
+  m.y = {0.0};
+  m.u_applied = {0.0};
+  for (int i = 0; i < loops; ++i) {
+    m.loop_id = loop_id(i);
+    m.source_stamp_ns = dds::now_ns();
+    measurements.write(m);
+  }
+}
+
 }  // namespace
 
 TEST(CertificateCache, EqualDesignsShareOneComputationEqualToTheDirectOne) {
@@ -145,15 +159,7 @@ TEST(ServiceStartup, EveryLoopAnswersItsFirstSample) {
       << service.log();
   EXPECT_EQ(workers.size(), 4u);  // one Status writer per worker
 
-  MeasurementSample m;
-  m.seq = 1;
-  m.y = {0.0};
-  m.u_applied = {0.0};
-  for (int i = 0; i < loops; ++i) {
-    m.loop_id = loop_id(i);
-    m.source_stamp_ns = dds::now_ns();
-    measurements.write(m);
-  }
+  write_first_samples(measurements, loops);
   std::map<std::string, std::uint64_t> answered;
   eventually(
       [&] {
@@ -198,15 +204,7 @@ TEST(ServiceStartup, EveryLoopsRunningStatusFollowsItsFirstAnswer) {
       << service.log();
   for (const auto& [id, s] : state) ASSERT_EQ(s, LoopState::waiting) << id;
 
-  MeasurementSample m;
-  m.seq = 1;
-  m.y = {0.0};
-  m.u_applied = {0.0};
-  for (int i = 0; i < loops; ++i) {
-    m.loop_id = loop_id(i);
-    m.source_stamp_ns = dds::now_ns();
-    plant.measurements.write(m);
-  }
+  write_first_samples(plant.measurements, loops);
   std::set<std::string> answered;
   const bool all = eventually(
       [&] {
