@@ -889,6 +889,7 @@ Options plant_options(const CommandLine& cl) {
     return options;
   }
   for (auto& l : options.loops) {
+    if (cl.no_schedules) l.schedules = false;  // the command line wins over the file's `schedules`
     if (cl.cli_faults) l.faults = cl.faults;
     if (!cl.fault_log.empty()) {
       if (options.loops.size() > 1)

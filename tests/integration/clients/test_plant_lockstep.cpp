@@ -145,6 +145,27 @@ TEST(PlantLockstep, OnePlantProcessDrivesTwoLoopsOfOneService) {
   EXPECT_EQ(service.stop(), 0) << service.log();
 }
 
+// --no-schedules overrides a plant file's loops (their `schedules` defaults to true): without it
+// the plant published its alpha 0 at k = 0 over a supervisor's order given meanwhile.
+TEST(PlantLockstep, NoSchedulesOnTheCommandLineOverridesThePlantFile) {
+  TempDir dir("plant-noschedules");
+  const std::string loops_file = dir.write("loops.yaml", armpc::testing::siso_loops_yaml("a"));
+  dir.write("sim.yaml", siso_simulation_yaml(130));
+  const std::string plant_file = dir.write(
+      "plant.yaml",
+      "mode: lockstep\ntimeout: 5\nloops:\n  - {loop_id: a, simulation: sim.yaml, csv: a.csv, samples: 40}\n");
+  ChildProcess service(service_args(loops_file), dir.file("service.log"));
+  ChildProcess plant({ARMPC_PLANT_EXE, "--config", plant_file, "--no-schedules"}, dir.file("plant.log"));
+  ASSERT_EQ(plant.wait(std::chrono::seconds(150)), 0) << plant.log() << "\n--- service\n" << service.log();
+  const Csv a = read_csv(dir.file("a.csv"));
+  ASSERT_EQ(a.rows.size(), 40u);
+  // The file's schedules would give r = 1 from k = 5 and alpha 0.3 from k = 30.
+  EXPECT_EQ(a.rows[10][a.col("r1")], 0.0);
+  EXPECT_EQ(a.rows[35][a.col("alpha")], 0.0);
+  EXPECT_EQ(service.log().find("from 'armpc-plant'"), std::string::npos) << service.log();
+  EXPECT_EQ(service.stop(), 0) << service.log();
+}
+
 TEST(PlantLockstep, MissingServiceIsReportedNotHung) {
   TempDir dir("plant-noservice");
   const std::string simfile = dir.write("sim.yaml", siso_simulation_yaml(130));
