@@ -269,7 +269,7 @@ class LoopDriver {
     topics_.setpoint.set_loop_filter(id_);
     // Its name in the writer's USER_DATA: a loop configured with `plant: NAME` accepts only it.
     measurements_.emplace(participant, topics_.measurement,
-                          dds::measurement_writer_qos(to_ns(ts_), options_.requester));
+                          dds::measurement_writer_qos(to_ns(ts_), options_.requester, id_));
     moves_.emplace(participant, topics_.move, dds::move_reader_qos(to_ns(ts_)));
     statuses_.emplace(participant, topics_.status, dds::status_qos(std::chrono::seconds(3)));
     if (publishes_schedules()) {
@@ -510,7 +510,8 @@ class LoopDriver {
       if (have_status &&
           measurements_->writer().publication_matched().current_count >=
               static_cast<std::uint32_t>(options_.min_readers) &&
-          moves_->reader().subscription_matched().current_count >= 1 && loop_worker_matched())
+          moves_->reader().subscription_matched().current_count >= 1 && loop_worker_matched() &&
+          status_.plant_writers >= 1)
         break;
       waitset_->wait(std::chrono::milliseconds(50));
     }

@@ -358,6 +358,7 @@ void from_wire(const armpc_Status& in, StatusSample& out) {
   out.last_error.assign(string_or_empty(in.last_error));
   assign_bounded(in.refused_writer, out.refused_writer);
   out.move_writer_conflict = in.move_writer_conflict;
+  out.plant_writers = in.plant_writers;
   out.alpha = in.alpha;
   out.alpha1 = in.alpha1;
   out.controller_low = in.controller_low;
@@ -523,6 +524,7 @@ const armpc_Status& WireView<StatusSample>::borrow(const StatusSample& in) {
   wire_.last_error = const_cast<char*>(in.last_error.c_str());
   copy_bounded(in.refused_writer, wire_.refused_writer, "Status.refused_writer");
   wire_.move_writer_conflict = in.move_writer_conflict;
+  wire_.plant_writers = in.plant_writers;
   wire_.alpha = in.alpha;
   wire_.alpha1 = in.alpha1;
   wire_.controller_low = in.controller_low;

@@ -116,19 +116,20 @@ std::string guid_hex_of(dds_entity_t entity) {
   return guid_hex(g);
 }
 
-bool matched_with(dds_entity_t endpoint, bool is_writer, const std::string& remote_guid_hex) {
+std::vector<dds_instance_handle_t> matched_endpoints(dds_entity_t endpoint, bool is_writer) {
   std::vector<dds_instance_handle_t> handles(64);
   for (;;) {
     const dds_return_t n = is_writer ? dds_get_matched_subscriptions(endpoint, handles.data(), handles.size())
                                      : dds_get_matched_publications(endpoint, handles.data(), handles.size());
-    if (n < 0) return false;
-    if (static_cast<std::size_t>(n) <= handles.size()) {
-      handles.resize(static_cast<std::size_t>(n));
-      break;
-    }
+    if (n < 0) return {};
+    const bool fits = static_cast<std::size_t>(n) <= handles.size();
     handles.resize(static_cast<std::size_t>(n));
+    if (fits) return handles;
   }
-  for (dds_instance_handle_t h : handles) {
+}
+
+bool matched_with(dds_entity_t endpoint, bool is_writer, const std::string& remote_guid_hex) {
+  for (dds_instance_handle_t h : matched_endpoints(endpoint, is_writer)) {
     dds_builtintopic_endpoint_t* ep =
         is_writer ? dds_get_matched_subscription_data(endpoint, h) : dds_get_matched_publication_data(endpoint, h);
     if (ep == nullptr) continue;

@@ -132,6 +132,9 @@ std::string guid_hex_of(dds_entity_t entity);
 // Whether a local writer (its matched subscriptions) or reader (its matched publications) is
 // matched with the remote endpoint of that GUID.
 bool matched_with(dds_entity_t endpoint, bool is_writer, const std::string& remote_guid_hex);
+// The instance handles of the remote endpoints a writer (its readers) or a reader (its writers)
+// has matched now; empty on an error.
+std::vector<dds_instance_handle_t> matched_endpoints(dds_entity_t endpoint, bool is_writer);
 // An armpc-service worker names the endpoints serving its loops in its Status writer's USER_DATA
 // ("armpc-endpoints=GUID GUID..": its Measurement reader, then its Move writers). Whether the
 // local `measurement_writer` is matched with that reader and `move_reader` with those writers,

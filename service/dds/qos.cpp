@@ -93,14 +93,24 @@ Qos solo_move_writer_qos(std::chrono::nanoseconds sampling_interval, std::int64_
   return with_user_data(move_qos(sampling_interval), "armpc-started=" + std::to_string(started_ns));
 }
 
-Qos measurement_writer_qos(std::chrono::nanoseconds sampling_interval, const std::string& plant) {
-  return with_user_data(measurement_qos(sampling_interval), "armpc-plant=" + plant);
+Qos measurement_writer_qos(std::chrono::nanoseconds sampling_interval, const std::string& plant,
+                           const std::string& loop_id) {
+  std::string text = "armpc-plant=" + plant;
+  if (!loop_id.empty()) text += " armpc-loop=" + loop_id;
+  return with_user_data(measurement_qos(sampling_interval), text);
 }
 
 std::optional<std::string> user_data_field(const std::string& text, const std::string& key) {
   const std::string prefix = key + "=";
-  if (text.compare(0, prefix.size(), prefix) != 0) return std::nullopt;
-  return text.substr(prefix.size());
+  std::size_t at = 0;
+  while (text.compare(at, prefix.size(), prefix) != 0) {
+    at = text.find(" " + prefix, at);
+    if (at == std::string::npos) return std::nullopt;
+    ++at;
+  }
+  const std::size_t begin = at + prefix.size();
+  const std::size_t end = text.find(" armpc-", begin);  // the next field's start, or the end
+  return text.substr(begin, end == std::string::npos ? std::string::npos : end - begin);
 }
 
 std::optional<std::string> user_data_field(const dds_qos_t* qos, const std::string& key) {

@@ -81,11 +81,15 @@ Qos solo_move_writer_qos(std::chrono::nanoseconds sampling_interval, std::int64_
 std::int64_t solo_start_of(const dds_qos_t* qos);
 std::int64_t solo_start_of(const std::string& user_data);
 // armpc_Measurement of a plant: measurement_qos with the plant's name in USER_DATA
-// ("armpc-plant=NAME"): a loop configured with `plant: NAME` accepts only such writers.
-Qos measurement_writer_qos(std::chrono::nanoseconds sampling_interval, const std::string& plant);
-// q with USER_DATA `text` ("KEY=VALUE"; what discovery shows of an endpoint).
+// ("armpc-plant=NAME"): a loop configured with `plant: NAME` accepts only such writers. With a
+// loop id ("armpc-plant=NAME armpc-loop=ID"), the service counts the writer as that loop's
+// (Status.plant_writers: it has discovered the plant, whose first sample then reaches it).
+Qos measurement_writer_qos(std::chrono::nanoseconds sampling_interval, const std::string& plant,
+                           const std::string& loop_id = {});
+// q with USER_DATA `text` ("KEY=VALUE", fields joined by " "; what discovery shows of an endpoint).
 Qos with_user_data(Qos q, const std::string& text);
-// The value of "KEY=VALUE" in a writer's USER_DATA as discovery reports it, when it is KEY's.
+// The value of "KEY=VALUE" in a writer's USER_DATA as discovery reports it, when it has KEY: the
+// text after "KEY=" up to the next " armpc-" field or the end.
 std::optional<std::string> user_data_field(const dds_qos_t* qos, const std::string& key);
 std::optional<std::string> user_data_field(const std::string& user_data, const std::string& key);
 // armpc_Move reader of an arbitrated service: the other services' Moves (its own participant's

@@ -1255,6 +1255,7 @@ const StatusSample& LoopRuntime::status(std::int64_t now_ns) {
   status_.last_error = last_error_;
   status_.refused_writer = refused_writer_;
   status_.move_writer_conflict = move_writer_conflict_;
+  status_.plant_writers = plant_writers_;
   status_.alpha = alpha_;
   status_.alpha1 = surface_ ? alpha1_ : 0.0;
   status_.controller_low = surface_ ? 0 : low_;

@@ -115,6 +115,9 @@ class LoopRuntime {
   /// says so (move_writer_conflict, and `why` in last_error when not empty).
   void set_move_writer_conflict(bool conflict, const std::string& why);
   bool move_writer_conflict() const { return move_writer_conflict_; }
+  /// Measurement writers naming this loop that the service's reader has matched (Status.plant_writers).
+  void set_plant_writers(std::uint32_t n) { plant_writers_ = n; }
+  std::uint32_t plant_writers() const { return plant_writers_; }
   /// `writer`: the Tuning's DDS publication handle (0 when unknown); the writer of the last
   /// applied Tuning is the loop's supervisor for on_supervisor_lost().
   Outcome on_tuning(const TuningSample& t, std::int64_t now_ns, std::uint64_t writer = 0);
@@ -311,6 +314,7 @@ class LoopRuntime {
   std::uint64_t refused_writer_handle_ = 0;
   std::string refused_writer_;
   bool move_writer_conflict_ = false;
+  std::uint32_t plant_writers_ = 0;
 
   // Running metrics: sums and a ring of the latest solve times for the p99.
   static constexpr std::size_t metric_window = 1024;

@@ -147,6 +147,7 @@ class Worker {
       // A best-effort volatile Trend that no reader is matched with reaches nobody: not written
       // (its serialization was a tenth of the worker's time at thousands of loops).
       trend_readers_ = trends_->writer().publication_matched().current_count > 0;
+      count_plant_writers();
       const dds::TakeCount taken =
           measurements_->take_each([&](const MeasurementSample& m, const dds_sample_info_t& info) {
             on_measurement(m, info.publication_handle, info.instance_handle);
@@ -238,6 +239,9 @@ class Worker {
       peer_status_ready_.emplace(*peer_statuses_);
       waitset_.attach(*peer_status_ready_, 5);
     }
+    // A plant's Measurement writer discovered or gone: Status.plant_writers (count_plant_writers).
+    measurements_->reader().set_status_mask(DDS_SUBSCRIPTION_MATCHED_STATUS);
+    waitset_.attach(measurements_->reader(), 7);
     // A supervisor (Tuning writer) that dies or leaves: liveliness-changed on the tuning reader.
     tunings_->reader().set_status_mask(DDS_LIVELINESS_CHANGED_STATUS);
     waitset_.attach(tunings_->reader(), 5);
@@ -300,10 +304,12 @@ class Worker {
     std::uint64_t refused_writer = 0;  // the last Measurement writer whose identity Status names
     std::array<LogThrottle, static_cast<std::size_t>(RejectReason::seq_jump) + 1> reject_log{};
   };
-  // A Measurement writer as discovery shows it: its GUID and the plant name it gives.
+  // A Measurement writer as discovery shows it: its GUID, the plant name it gives and the loop
+  // it names (USER_DATA armpc-loop; empty when it names none or not an identifier).
   struct MeasurementWriter {
     std::string guid;
     std::string plant;
+    std::string loop;
   };
   // What discovery says about another service's Move writer.
   struct PeerWriter {
@@ -617,7 +623,32 @@ class Worker {
                         const std::string name = dds::user_data_field(m.user_data, "armpc-plant").value_or("");
                         w.plant =
                             name.empty() || config::is_identifier(name) ? name : "invalid:" + config::escaped(name, 40);
+                        const std::string loop = dds::user_data_field(m.user_data, "armpc-loop").value_or("");
+                        if (config::is_identifier(loop)) w.loop = loop;
                       });
+  }
+
+  // Status.plant_writers: when the Measurement reader's matched writers change (discovery, never
+  // the per-interval path), each loop's count of the writers naming it. A plant waits for its
+  // own before its seq 1: discovery runs both ways, and until this reader has discovered the
+  // plant's writer a sample from it arrives late (seen across network namespaces: 200 ms).
+  void count_plant_writers() {
+    const dds_subscription_matched_status_t st = measurements_->reader().subscription_matched();
+    if (st.total_count == matched_total_ && st.current_count == matched_current_) return;
+    matched_total_ = st.total_count;
+    matched_current_ = st.current_count;
+    std::vector<std::uint32_t> count(slots_.size(), 0);
+    for (dds_instance_handle_t h : dds::matched_endpoints(measurements_->reader().handle(), false)) {
+      const MeasurementWriter& w = measurement_writer(h);
+      if (Slot* s = w.loop.empty() ? nullptr : slot(w.loop)) ++count[static_cast<std::size_t>(s - slots_.data())];
+    }
+    for (std::size_t i = 0; i < slots_.size(); ++i) {
+      LoopRuntime& rt = *slots_[i].loop;
+      if (rt.plant_writers() == count[i]) continue;
+      rt.set_plant_writers(count[i]);
+      spdlog::debug("loop {}: {} plant Measurement writer(s) matched", rt.loop_id(), count[i]);
+      status_changed(slots_[i]);
+    }
   }
 
   // A refused Measurement (one per interval from a broken or rogue writer) is logged once per
@@ -821,6 +852,8 @@ class Worker {
   std::map<dds_instance_handle_t, PeerWriter> peers_;
   PeerWriter unknown_peer_;
   std::map<dds_instance_handle_t, MeasurementWriter> measurement_writers_;
+  std::uint32_t matched_total_ = 0;  // the Measurement reader's matched writers when last counted
+  std::uint32_t matched_current_ = 0;
   MeasurementWriter unknown_writer_;
   std::vector<Slot> slots_;
   std::vector<std::uint32_t> status_due_;  // slots whose changed Status waits (from status_due_head_)

@@ -245,6 +245,7 @@ struct StatusSample {
   std::string last_error;
   std::string refused_writer;  // at most name_max_length characters
   bool move_writer_conflict = false;
+  std::uint32_t plant_writers = 0;  // matched Measurement writers naming this loop (idl/armpc.idl)
   double alpha = 0.0;
   double alpha1 = 0.0;
   std::uint32_t controller_low = 0;

@@ -194,6 +194,7 @@ TEST(Convert, StatusRoundTripsEveryCounterAndTheCertificate) {
   in.last_error = "alpha 1.5 outside [0, 1] from supervisor@host-a";
   in.refused_writer = "0110d64a816e9121f585416400000b02 line-plant";
   in.move_writer_conflict = true;
+  in.plant_writers = 3;
   in.alpha = 0.3;
   in.alpha1 = 0.6;
   in.controller_low = 1;
@@ -224,6 +225,7 @@ TEST(Convert, StatusRoundTripsEveryCounterAndTheCertificate) {
   EXPECT_EQ(out.counters.rejected.seq_jump, 20u);
   EXPECT_EQ(out.refused_writer, in.refused_writer);
   EXPECT_TRUE(out.move_writer_conflict);
+  EXPECT_EQ(out.plant_writers, 3u);
   EXPECT_EQ(out.counters.tunings_applied, 13u);
   EXPECT_EQ(out.counters.setpoints_applied, 14u);
   EXPECT_EQ(out.counters.solver_fallbacks, 15u);

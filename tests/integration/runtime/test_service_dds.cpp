@@ -354,6 +354,45 @@ TEST(ServiceDds, TuningAndSetpointWithSeqUint64MaxAreRefusedAndLaterOnesApplied)
   EXPECT_EQ(service.stop(), 0) << service.log();
 }
 
+// USER_DATA fields: "KEY=VALUE" joined by " "; a value runs to the next " armpc-" field.
+TEST(ServiceDds, UserDataFieldsAreFoundByTheirKeys) {
+  const std::string two = "armpc-plant=line plant armpc-loop=line1";
+  EXPECT_EQ(dds::user_data_field(two, "armpc-plant"), "line plant");
+  EXPECT_EQ(dds::user_data_field(two, "armpc-loop"), "line1");
+  EXPECT_EQ(dds::user_data_field(two, "armpc-rank"), std::nullopt);
+  EXPECT_EQ(dds::user_data_field("xarmpc-loop=a", "armpc-loop"), std::nullopt);
+  EXPECT_EQ(dds::user_data_field("armpc-endpoints=0a 0b", "armpc-endpoints"), "0a 0b");
+  const dds::Qos q = dds::measurement_writer_qos(ts, "p", "line1");
+  EXPECT_EQ(dds::user_data_field(q.get(), "armpc-plant"), "p");
+  EXPECT_EQ(dds::user_data_field(q.get(), "armpc-loop"), "line1");
+  EXPECT_EQ(dds::user_data_field(dds::measurement_writer_qos(ts, "p").get(), "armpc-loop"), std::nullopt);
+}
+
+// Status.plant_writers counts the Measurement writers naming the loop (USER_DATA armpc-loop)
+// that the service has discovered: armpc-plant waits for its own before its seq 1, since
+// discovery runs both ways and a sample written before the service knows the writer is late.
+TEST(ServiceDds, StatusCountsTheDiscoveredPlantWritersThatNameTheLoop) {
+  auto&& [dir, loop, service, peer] = ServedLoop("plantw");
+  ASSERT_TRUE(peer.connected(loop)) << service.log();
+  ASSERT_TRUE(peer.status_where(loop, [](const StatusSample& s) { return s.plant_writers == 0; }));
+  {
+    // Writers naming another loop, or a loop id that is not an identifier, count for nobody.
+    dds::SampleWriter<MeasurementSample> other(peer.participant, peer.topics.measurement,
+                                               dds::measurement_writer_qos(ts, "p", "another-loop"));
+    dds::SampleWriter<MeasurementSample> garbled(peer.participant, peer.topics.measurement,
+                                                 dds::measurement_writer_qos(ts, "p", loop + "\x1b[2J"));
+    dds::SampleWriter<MeasurementSample> plant(peer.participant, peer.topics.measurement,
+                                               dds::measurement_writer_qos(ts, "p", loop));
+    ASSERT_TRUE(peer.status_where(loop, [](const StatusSample& s) { return s.plant_writers == 1; })) << service.log();
+    dds::SampleWriter<MeasurementSample> second(peer.participant, peer.topics.measurement,
+                                                dds::measurement_writer_qos(ts, "p2", loop));
+    ASSERT_TRUE(peer.status_where(loop, [](const StatusSample& s) { return s.plant_writers == 2; })) << service.log();
+  }
+  // Gone with their participant's writers.
+  ASSERT_TRUE(peer.status_where(loop, [](const StatusSample& s) { return s.plant_writers == 0; })) << service.log();
+  EXPECT_EQ(service.stop(), 0) << service.log();
+}
+
 TEST(ServiceDds, ALoopBoundToItsPlantRefusesEveryOtherWriterAndNamesItInStatus) {
   auto&& [dir, loop, service, peer] = ServedLoop("bound", "    plant: line-plant\n");
   ASSERT_TRUE(peer.connected(loop)) << service.log();
