@@ -19,6 +19,7 @@
 #include <string_view>
 
 #include "config/identifier.hpp"
+#include "core/qp/move_solver_chain.hpp"
 #include "dds/qos.hpp"
 #include "dds/sample_endpoints.hpp"
 #include "runtime/log_throttle.hpp"
@@ -117,6 +118,7 @@ class Worker {
   std::int64_t last_wake_ns() const { return last_wake_ns_.load(std::memory_order_relaxed); }
 
   void run() {
+    qp::prepare_solvers_for_this_thread();  // not at the first Ipopt solve of this worker's loops
     std::int64_t now = dds::now_ns();
     const std::int64_t period_ns = std::chrono::nanoseconds(options_.status_period).count();
     for (std::size_t i = 0; i < slots_.size(); ++i) {

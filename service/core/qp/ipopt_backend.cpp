@@ -9,7 +9,9 @@
 
 #include <malloc.h>
 
+#include <chrono>
 #include <cmath>
+#include <mutex>
 #include <string>
 
 namespace armpc::qp::detail {
@@ -188,27 +190,32 @@ IpoptSpeedSettings tuned_speed_settings() {
 
 IpoptSpeedSettings g_speed = tuned_speed_settings();
 
-}  // namespace
+// Every IpoptApplication the factory makes registers Ipopt's ~300 options anew: 650 us and a
+// map of its own (two a constrained loop: 6 s of a 5000-loop service's start-up). One made on a
+// thread's registry costs a few microseconds. Ipopt's reference counts are not atomic, so the
+// registry is per thread and a chain's application is made at its first Ipopt solve, on the
+// thread that solves with it (one thread uses a chain).
+Ipopt::SmartPtr<Ipopt::IpoptApplication> thread_application() {
+  thread_local const Ipopt::SmartPtr<Ipopt::IpoptApplication> registry = IpoptApplicationFactory();
+  Ipopt::SmartPtr<Ipopt::Journalist> journalist = new Ipopt::Journalist();  // no journal: prints nothing
+  Ipopt::SmartPtr<Ipopt::OptionsList> options = new Ipopt::OptionsList();
+  options->SetRegisteredOptions(registry->RegOptions());
+  options->SetJournalist(journalist);
+  return new Ipopt::IpoptApplication(registry->RegOptions(), options, journalist);
+}
 
-const IpoptSpeedSettings& ipopt_speed_settings() { return g_speed; }
-void set_ipopt_speed_settings(const IpoptSpeedSettings& s) { g_speed = s; }
+// MUMPS, Ipopt's linear solver here (Debian's sequential build), keeps its state in Fortran module
+// variables: two Ipopt solves at once corrupt the heap (two service workers falling back to
+// Ipopt together; the test of two solving threads crashed in DMUMPS_LOAD_INIT). So one Ipopt solve
+// (or application's end, which ends its MUMPS instance) at a time in the process.
+std::timed_mutex& mumps_turn() {
+  static std::timed_mutex turn;
+  return turn;
+}
 
-struct IpoptBackend::Impl {
-  Ipopt::SmartPtr<Ipopt::IpoptApplication> app;
-  Ipopt::SmartPtr<MoveQpTnlp> tnlp;
-  DenseQp qp;
-  bool warm_start = false;
-  // ReOptimizeTNLP bookkeeping (IpoptSpeedSettings::reoptimize).
-  bool can_reoptimize = false;  // an OptimizeTNLP succeeded and nothing changed since
-  Eigen::MatrixXd H_seen, A_seen;
-};
-
-IpoptBackend::IpoptBackend() : impl_(std::make_unique<Impl>()) {}
-IpoptBackend::~IpoptBackend() = default;
-
-bool IpoptBackend::apply_options(const MoveSolverOptions& o) {
-  if (!Ipopt::IsValid(impl_->app)) return false;
-  Ipopt::SmartPtr<Ipopt::OptionsList> ol = impl_->app->Options();
+// The chain's options on an application, then its Initialize: false when Ipopt refuses one.
+bool configure(Ipopt::IpoptApplication& app, const MoveSolverOptions& o) {
+  Ipopt::SmartPtr<Ipopt::OptionsList> ol = app.Options();
   bool ok = true;
   ok &= ol->SetStringValue("sb", "yes");  // no banner
   ok &= ol->SetIntegerValue("print_level", 0);
@@ -232,17 +239,51 @@ bool IpoptBackend::apply_options(const MoveSolverOptions& o) {
   if (sp.no_nlp_scaling) ok &= ol->SetStringValue("nlp_scaling_method", "none");
   if (sp.fast_step) ok &= ol->SetStringValue("fast_step_computation", "yes");
   if (sp.no_ls_mult_init) ok &= ol->SetNumericValue("constr_mult_init_max", 0.0);
+  // "" skips the ipopt.opt params file: the core reads no files.
+  return ok && app.Initialize(std::string()) == Ipopt::Solve_Succeeded;
+}
+
+}  // namespace
+
+const IpoptSpeedSettings& ipopt_speed_settings() { return g_speed; }
+void set_ipopt_speed_settings(const IpoptSpeedSettings& s) { g_speed = s; }
+
+void prepare_ipopt_for_this_thread() { (void)thread_application(); }
+
+struct IpoptBackend::Impl {
+  Ipopt::SmartPtr<Ipopt::IpoptApplication> app;  // made at the first solve (thread_application)
+  MoveSolverOptions options;
+  Ipopt::SmartPtr<MoveQpTnlp> tnlp;
+  DenseQp qp;
+  bool warm_start = false;
+  // ReOptimizeTNLP bookkeeping (IpoptSpeedSettings::reoptimize).
+  bool can_reoptimize = false;  // an OptimizeTNLP succeeded and nothing changed since
+  Eigen::MatrixXd H_seen, A_seen;
+};
+
+IpoptBackend::IpoptBackend() : impl_(std::make_unique<Impl>()) {}
+IpoptBackend::~IpoptBackend() {
+  std::lock_guard<std::timed_mutex> turn(mumps_turn());
+  impl_.reset();
+}
+
+// Checked on a throw-away application of this thread's registry; the chain's own application
+// takes them now when it exists, else when it is made.
+bool IpoptBackend::apply_options(const MoveSolverOptions& o) {
+  impl_->options = o;
   impl_->warm_start = o.ipopt_warm_start;
   impl_->can_reoptimize = false;  // options take effect through a fresh OptimizeTNLP
-  return ok;
+  if (Ipopt::IsValid(impl_->app)) return configure(*impl_->app, o);
+  return configure(*thread_application(), o);
 }
 
 bool IpoptBackend::setup(const DenseQp& qp, const MoveSolverOptions& o) {
   if (o.tune_heap && g_speed.mmap_threshold) mallopt(M_MMAP_THRESHOLD, 64 * 1024 * 1024);
-  impl_->app = IpoptApplicationFactory();
+  {
+    std::lock_guard<std::timed_mutex> turn(mumps_turn());
+    impl_->app = nullptr;
+  }
   if (!apply_options(o)) return false;
-  // "" skips the ipopt.opt params file: the core reads no files.
-  if (impl_->app->Initialize(std::string()) != Ipopt::Solve_Succeeded) return false;
   impl_->tnlp = new MoveQpTnlp(qp);
   impl_->qp = qp;
   impl_->H_seen = *qp.H;
@@ -255,9 +296,34 @@ BackendResult IpoptBackend::solve(const Eigen::VectorXd& x0, double time_limit_s
                                   Eigen::VectorXd& row_mult) {
   BackendResult r;
   Impl& s = *impl_;
-  if (!Ipopt::IsValid(s.app) || !Ipopt::IsValid(s.tnlp)) {
+  if (!Ipopt::IsValid(s.tnlp)) {
     r.status = SolveStatus::numerical_error;
     return r;
+  }
+  if (!Ipopt::IsValid(s.app)) {
+    s.app = thread_application();
+    if (!configure(*s.app, s.options)) {
+      s.app = nullptr;
+      r.status = SolveStatus::invalid_input;
+      return r;
+    }
+  }
+  // MUMPS's turn (mumps_turn), waited for within the time budget: a solve that does not get it
+  // in time declines, and the chain goes on to its next stage.
+  std::unique_lock<std::timed_mutex> turn(mumps_turn(), std::defer_lock);
+  if (time_limit_s > 0.0) {
+    const auto asked = std::chrono::steady_clock::now();
+    if (!turn.try_lock_for(std::chrono::duration<double>(time_limit_s))) {
+      r.status = SolveStatus::time_limit;
+      return r;
+    }
+    time_limit_s -= std::chrono::duration<double>(std::chrono::steady_clock::now() - asked).count();
+    if (time_limit_s <= 0.0) {
+      r.status = SolveStatus::time_limit;
+      return r;
+    }
+  } else {
+    turn.lock();
   }
   Ipopt::SmartPtr<Ipopt::OptionsList> ol = s.app->Options();
   // max_cpu_time is Ipopt's own budget; 1e6 s stands for none.

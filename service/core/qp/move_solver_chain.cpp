@@ -781,4 +781,6 @@ const MoveLimits& MoveSolverChain::limits() const { return impl_->limits; }
 const MoveSolverOptions& MoveSolverChain::options() const { return impl_->opt; }
 const MoveSolution& MoveSolverChain::last_solution() const { return impl_->sol; }
 
+void prepare_solvers_for_this_thread() { detail::prepare_ipopt_for_this_thread(); }
+
 }  // namespace armpc::qp

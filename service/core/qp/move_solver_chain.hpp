@@ -4,7 +4,7 @@
 // Usage from the controller (one chain per controller):
 //
 //   armpc::qp::MoveSolverChain chain;
-//   chain.setup(dims, limits, options);      // allocates every workspace; Ipopt/NLopt created
+//   chain.setup(dims, limits, options);      // allocates every workspace; NLopt created, Ipopt's options checked
 //   chain.update_hessian(P);                 // P = G'QG + Lambda (+ gamma_inf terms), SPD
 //   chain.set_soft_output_matrix(Gy);        // only with soft rows: the dynamic matrix rows
 //   ...every interval:
@@ -25,8 +25,10 @@
 //              problem; the working set's Cholesky factor is updated by one row per change.
 //              Accepted only with the exact KKT certificate; declines on numerical trouble or
 //              at active_set_max_iterations.
-//   ipopt      TNLP with constant derivatives, one IpoptApplication per chain; the answer is
-//              polished by an exact KKT solve on the active set Ipopt found.
+//   ipopt      TNLP with constant derivatives, one IpoptApplication per chain (made at the
+//              chain's first Ipopt solve, on the solving thread's option registry: see
+//              prepare_solvers_for_this_thread); the answer is polished by an exact KKT solve on
+//              the active set Ipopt found.
 //   nlopt      LD_SLSQP with analytic gradients; polished the same way.
 //   clip       the unconstrained move clipped block by block to the rate and absolute limits
 //              (cumulatively), status fallback. Always available; never NaN.
@@ -38,7 +40,9 @@
 // Clock: solve() reads steady_clock only with MoveSolverOptions::measure_time (then time_ns
 // of the solution and of each stage are filled) or a time budget; otherwise not at all.
 //
-// Not thread-safe: one chain belongs to one controller and is used by one thread at a time.
+// Not thread-safe: one chain belongs to one controller and is used by one thread (the one whose
+// first Ipopt solve made its Ipopt application: Ipopt's reference counts are not atomic, and the
+// thread's applications share its option registry).
 #pragma once
 
 #include "core/qp/move_problem.hpp"
@@ -122,5 +126,10 @@ class MoveSolverChain {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
+
+/// Prepares this thread for solving: Ipopt's option registry, which each thread makes once
+/// (about a millisecond) and every chain's Ipopt application solved on the thread shares. Without
+/// it the first Ipopt solve on a thread pays that. A service worker calls it when it starts.
+void prepare_solvers_for_this_thread();
 
 }  // namespace armpc::qp

@@ -72,9 +72,12 @@ struct IpoptSpeedSettings {
 const IpoptSpeedSettings& ipopt_speed_settings();
 /// Benchmark hook: takes effect at the next IpoptBackend::setup / apply_options.
 void set_ipopt_speed_settings(const IpoptSpeedSettings& s);
+/// Makes this thread's Ipopt option registry now (about a millisecond, once a thread) rather
+/// than at the first Ipopt solve on it.
+void prepare_ipopt_for_this_thread();
 
-/// One IpoptApplication for the life of the chain (created and initialised in setup,
-/// OptimizeTNLP per solve).
+/// One IpoptApplication for the life of the chain (made and initialised at its first solve, on
+/// the solving thread's option registry; setup checks the options; OptimizeTNLP per solve).
 class IpoptBackend {
  public:
   IpoptBackend();

@@ -2,6 +2,7 @@
 // (tests/unit/qp/qp_reference.hpp) on 500 random feasible problems, and the shortcut /
 // active-set stages declining wrong guesses.
 #include "core/qp/move_solver_chain.hpp"
+#include "core/qp/qp_backends.hpp"
 #include "support/random_qp.hpp"
 #include "support/sanitizer.hpp"
 #include "unit/qp/chain_test_support.hpp"
@@ -12,6 +13,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <random>
+#include <thread>
 #include <vector>
 
 namespace {
@@ -401,6 +403,72 @@ TEST(QpChain, HessianMustBePositiveDefinite) {
   EXPECT_EQ(chain.update_hessian(P), MoveSolverError::not_positive_definite);
   EXPECT_FALSE(chain.has_hessian());
   EXPECT_EQ(chain.update_hessian(Eigen::Matrix3d::Identity()), MoveSolverError::size_mismatch);
+}
+
+// Ipopt's applications are made at a chain's first Ipopt solve, on the solving thread's option
+// registry (Ipopt's reference counts are not atomic). Chains set up on this thread and solved by
+// Ipopt alone on two threads at once answer what one thread answers (the sanitized build checks
+// the memory too), and solving again (Ipopt's re-optimization) changes nothing.
+TEST(QpChain, IpoptChainsSolvedOnTwoThreadsAtOnceAnswerAsOnOne) {
+  std::mt19937 rng(20261225u);
+  const int per_thread = armpc::test::kSanitized ? 8 : 24;
+  std::vector<RandomProblem> problems;
+  for (int i = 0; i < 2 * per_thread; ++i) problems.push_back(make_problem(rng));
+  auto set_up = [&](std::vector<MoveSolverChain>& chains) {
+    chains.clear();
+    for (const RandomProblem& p : problems) {
+      chains.emplace_back();
+      ASSERT_EQ(chains.back().setup(MoveProblemDims{p.nu, p.M, 0, 0}, to_limits(p.lim),
+                                    only(stage_bit(Stage::ipopt) | stage_bit(Stage::clip))),
+                MoveSolverError::none);
+      ASSERT_EQ(chains.back().update_hessian(p.P), MoveSolverError::none);
+    }
+  };
+  auto solve_range = [&](std::vector<MoveSolverChain>& chains, int from, int to, std::vector<Eigen::VectorXd>& out) {
+    for (int round = 0; round < 3; ++round)
+      for (int i = from; i < to; ++i) {
+        const RandomProblem& p = problems[static_cast<std::size_t>(i)];
+        const MoveSolution& s = chains[static_cast<std::size_t>(i)].solve(p.q, p.u_prev);
+        if (round == 2) out[static_cast<std::size_t>(i)] = s.stage == Stage::ipopt ? s.dU : Eigen::VectorXd();
+      }
+  };
+  const std::size_t n = problems.size();
+  std::vector<MoveSolverChain> chains;
+  set_up(chains);
+  std::vector<Eigen::VectorXd> one(n), two(n);
+  solve_range(chains, 0, static_cast<int>(n), one);
+  set_up(chains);
+  std::thread a([&] { solve_range(chains, 0, per_thread, two); });
+  std::thread b([&] { solve_range(chains, per_thread, static_cast<int>(n), two); });
+  a.join();
+  b.join();
+  int by_ipopt = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    ASSERT_EQ(one[i].size(), two[i].size()) << "problem " << i;
+    if (one[i].size() == 0) continue;
+    ++by_ipopt;
+    EXPECT_LT((one[i] - two[i]).lpNorm<Eigen::Infinity>(), 1e-12) << "problem " << i;
+  }
+  EXPECT_GE(by_ipopt, static_cast<int>(n) - 2);  // Ipopt answers (nearly) every one
+}
+
+// Setup still checks Ipopt's options although the application comes at the first solve: one
+// Ipopt refuses (a negative MUMPS memory share) fails setup and update_options.
+TEST(QpChain, IpoptOptionsAreCheckedAtSetup) {
+  const detail::IpoptSpeedSettings kept = detail::ipopt_speed_settings();
+  detail::IpoptSpeedSettings bad = kept;
+  bad.mumps_mem_percent = -5;
+  const MoveProblemDims d{1, 2, 0, 0};
+  MoveSolverChain chain;
+  detail::set_ipopt_speed_settings(bad);
+  const MoveSolverError refused = chain.setup(d, MoveLimits::unbounded(d));
+  detail::set_ipopt_speed_settings(kept);
+  EXPECT_EQ(refused, MoveSolverError::ipopt_setup_failed);
+  ASSERT_EQ(chain.setup(d, MoveLimits::unbounded(d)), MoveSolverError::none);
+  detail::set_ipopt_speed_settings(bad);
+  const MoveSolverError refused_later = chain.update_options(MoveSolverOptions{});
+  detail::set_ipopt_speed_settings(kept);
+  EXPECT_EQ(refused_later, MoveSolverError::ipopt_setup_failed);
 }
 
 }  // namespace
