@@ -134,7 +134,8 @@ class Worker {
     while (!stop_.triggered()) {
       // Changed Status still waiting (a burst larger than status_burst): the next wake-up soon.
       const std::int64_t soon = statuses_due() ? dds::now_ns() + 1'000'000 : next_tick;
-      waitset_.wait_until(std::min({next_tick, soon, next_answer_deadline()}));
+      const std::int64_t recount = plant_count_due_ns_ != 0 ? plant_count_due_ns_ : next_tick;
+      waitset_.wait_until(std::min({next_tick, soon, next_answer_deadline(), recount}));
       if (stop_.triggered()) break;
       last_wake_ns_.store(dds::now_ns(), std::memory_order_relaxed);
       tunings_->take_each(
@@ -149,7 +150,7 @@ class Worker {
       // A best-effort volatile Trend that no reader is matched with reaches nobody: not written
       // (its serialization was a tenth of the worker's time at thousands of loops).
       trend_readers_ = trends_->writer().publication_matched().current_count > 0;
-      count_plant_writers();
+      count_plant_writers(dds::now_ns());
       const dds::TakeCount taken =
           measurements_->take_each([&](const MeasurementSample& m, const dds_sample_info_t& info) {
             on_measurement(m, info.publication_handle, info.instance_handle);
@@ -634,11 +635,18 @@ class Worker {
   // the per-interval path), each loop's count of the writers naming it. A plant waits for its
   // own before its seq 1: discovery runs both ways, and until this reader has discovered the
   // plant's writer a sample from it arrives late (seen across network namespaces: 200 ms).
-  void count_plant_writers() {
+  // A count walks every matched writer, so while thousands are discovered it runs at most
+  // every plant_count_interval_ns, not at every change.
+  void count_plant_writers(std::int64_t now) {
     const dds_subscription_matched_status_t st = measurements_->reader().subscription_matched();
-    if (st.total_count == matched_total_ && st.current_count == matched_current_) return;
-    matched_total_ = st.total_count;
-    matched_current_ = st.current_count;
+    if (st.total_count != matched_total_ || st.current_count != matched_current_) {
+      matched_total_ = st.total_count;
+      matched_current_ = st.current_count;
+      if (plant_count_due_ns_ == 0) plant_count_due_ns_ = std::max(now, last_plant_count_ns_ + plant_count_interval_ns);
+    }
+    if (plant_count_due_ns_ == 0 || now < plant_count_due_ns_) return;
+    plant_count_due_ns_ = 0;
+    last_plant_count_ns_ = now;
     std::vector<std::uint32_t> count(slots_.size(), 0);
     for (dds_instance_handle_t h : dds::matched_endpoints(measurements_->reader().handle(), false)) {
       const MeasurementWriter& w = measurement_writer(h);
@@ -856,6 +864,9 @@ class Worker {
   std::map<dds_instance_handle_t, MeasurementWriter> measurement_writers_;
   std::uint32_t matched_total_ = 0;  // the Measurement reader's matched writers when last counted
   std::uint32_t matched_current_ = 0;
+  static constexpr std::int64_t plant_count_interval_ns = 20'000'000;  // 20 ms
+  std::int64_t plant_count_due_ns_ = 0;                                // 0: no count due
+  std::int64_t last_plant_count_ns_ = 0;
   MeasurementWriter unknown_writer_;
   std::vector<Slot> slots_;
   std::vector<std::uint32_t> status_due_;  // slots whose changed Status waits (from status_due_head_)
