@@ -345,6 +345,16 @@ ScaleResult run_scale(const ServiceRun& run, const ScaleOptions& o) {
   ScaleResult res;
   res.loops = n;
   const TransferMatrix tf{1, 1, {c2d_zero_order_hold({1.0}, {15 * ts * ts * ts, 23 * ts * ts, 9 * ts, 1.0}, ts)}};
+  std::vector<std::atomic<double>> latest_u(static_cast<std::size_t>(n));
+  std::vector<std::atomic<std::uint64_t>> answered_seq(static_cast<std::size_t>(n));
+  for (auto& u : latest_u) u = 0.0;
+  for (auto& a : answered_seq) a = 0;
+
+  const auto t_start = std::chrono::steady_clock::now();
+  Service service(run, scale_yaml(o));
+  // The plants after the service's fork: pages written before it are copy-on-write after it, and
+  // the first write to each (every plant's first apply, at 10,000 loops) was a page fault that
+  // kept the sender 120-200 ms behind its phases in the second interval.
   std::vector<std::unique_ptr<sim::TransferFunctionPlant>> plants;
   for (int i = 0; i < n; ++i) {
     plants.push_back(std::make_unique<sim::TransferFunctionPlant>(tf, std::vector<sim::OutputDisturbance>{},
@@ -356,13 +366,6 @@ ScaleResult run_scale(const ServiceRun& run, const ScaleOptions& o) {
     // at 10,000 loops, which would then start behind its phases.
     plants.back()->measure();
   }
-  std::vector<std::atomic<double>> latest_u(static_cast<std::size_t>(n));
-  std::vector<std::atomic<std::uint64_t>> answered_seq(static_cast<std::size_t>(n));
-  for (auto& u : latest_u) u = 0.0;
-  for (auto& a : answered_seq) a = 0;
-
-  const auto t_start = std::chrono::steady_clock::now();
-  Service service(run, scale_yaml(o));
   dds::Participant participant;
   // A plant gateway's way: the measurements due at one wake-up of the sender share datagrams.
   dds::batch_writes(o.batch_writes);
