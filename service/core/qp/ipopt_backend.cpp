@@ -208,9 +208,10 @@ Ipopt::SmartPtr<Ipopt::IpoptApplication> thread_application() {
 // variables: two Ipopt solves at once corrupt the heap (two service workers falling back to
 // Ipopt together; the test of two solving threads crashed in DMUMPS_LOAD_INIT). So one Ipopt solve
 // (or application's end, which ends its MUMPS instance) at a time in the process.
+// Never destroyed: a chain in a static object may end after function-local statics do.
 std::timed_mutex& mumps_turn() {
-  static std::timed_mutex turn;
-  return turn;
+  static std::timed_mutex* const turn = new std::timed_mutex;
+  return *turn;
 }
 
 // The chain's options on an application, then its Initialize: false when Ipopt refuses one.
