@@ -503,19 +503,22 @@ class LoopDriver {
 
   void wait_for_service() {
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
-    bool have_status = false;
+    bool have_status = false, matched = false;
     while (!g_stop && std::chrono::steady_clock::now() < deadline) {
       take_statuses();
       have_status = have_status || status_seen_;
-      if (have_status &&
-          measurements_->writer().publication_matched().current_count >=
-              static_cast<std::uint32_t>(options_.min_readers) &&
-          moves_->reader().subscription_matched().current_count >= 1 && loop_worker_matched() &&
-          status_.plant_writers >= 1)
-        break;
+      matched = measurements_->writer().publication_matched().current_count >=
+                    static_cast<std::uint32_t>(options_.min_readers) &&
+                moves_->reader().subscription_matched().current_count >= 1 && loop_worker_matched();
+      if (have_status && matched && status_.plant_writers >= 1) break;
       waitset_->wait(std::chrono::milliseconds(50));
     }
     if (!have_status) throw std::runtime_error("loop " + id_ + ": no Status from a service within 30 s");
+    // Going on is still right (a service that does not count plant writers), but seq 1 may then
+    // arrive before the service has discovered this writer: say so.
+    if (!g_stop && (!matched || status_.plant_writers == 0))
+      spdlog::warn("loop {}: starting after 30 s without {}", id_,
+                   !matched ? "every endpoint of the service matched" : "the service counting this plant's writer");
     // The Tuning and Setpoint seq continue from the highest already on the topics (transient-local),
     // so that this writer's samples are the newest by seq (the service applies the last by seq).
     if (publishes_schedules()) {

@@ -4,12 +4,14 @@
 // every measurement is answered exactly once, and one plant process drives two loops.
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <map>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "config/simulation_config.hpp"
@@ -175,4 +177,30 @@ TEST(PlantLockstep, MissingServiceIsReportedNotHung) {
   // No service: the plant gives up waiting for a Status (30 s) with exit code 1.
   EXPECT_EQ(plant.wait(std::chrono::seconds(60)), 1) << plant.log();
   EXPECT_NE(plant.log().find("no Status"), std::string::npos) << plant.log();
+}
+
+TEST(PlantLockstep, AStartWithoutTheServiceMatchedIsNamedInTheLog) {
+  TempDir dir("plant-unmatched");
+  const std::string simfile = dir.write("sim.yaml", siso_simulation_yaml(130));
+  // A Status of the loop and nothing else: no Measurement reader, no Move writer, no writer
+  // counted. The plant waits its 30 s, then starts and says what it did not find.
+  dds::Participant participant;
+  dds::Topics topics(participant);
+  // The plant reader's liveliness lease is 3 s: a writer must offer no longer.
+  dds::SampleWriter<StatusSample> statuses(participant, topics.status, dds::status_qos(std::chrono::seconds(2)));
+  StatusSample st;
+  st.loop_id = "unmatched";
+  st.state = LoopState::running;
+  ChildProcess plant(
+      {ARMPC_PLANT_EXE, "--loop", "unmatched", "--simulation", simfile, "--samples", "2", "--timeout", "0.2"},
+      dir.file("plant.log"));
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (plant.running() && std::chrono::steady_clock::now() < deadline) {
+    ++st.seq;
+    statuses.write(st);
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  }
+  ASSERT_NE(plant.wait(std::chrono::seconds(5)), -1) << plant.log();
+  EXPECT_NE(plant.log().find("starting after 30 s without every endpoint of the service matched"), std::string::npos)
+      << plant.log();
 }
