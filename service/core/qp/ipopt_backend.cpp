@@ -314,12 +314,9 @@ BackendResult IpoptBackend::solve(const Eigen::VectorXd& x0, double time_limit_s
   std::unique_lock<std::timed_mutex> turn(mumps_turn(), std::defer_lock);
   if (time_limit_s > 0.0) {
     const auto asked = std::chrono::steady_clock::now();
-    if (!turn.try_lock_for(std::chrono::duration<double>(time_limit_s))) {
-      r.status = SolveStatus::time_limit;
-      return r;
-    }
+    const bool got_turn = turn.try_lock_for(std::chrono::duration<double>(time_limit_s));
     time_limit_s -= std::chrono::duration<double>(std::chrono::steady_clock::now() - asked).count();
-    if (time_limit_s <= 0.0) {
+    if (!got_turn || time_limit_s <= 0.0) {
       r.status = SolveStatus::time_limit;
       return r;
     }
