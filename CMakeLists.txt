@@ -48,7 +48,7 @@ find_package(yaml-cpp REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(CycloneDDS REQUIRED)
-# tcmalloc (libtcmalloc-minimal4, the runtime library: no -dev package needed) is the allocator of
+# tcmalloc (libtcmalloc-minimal4; its header for the system allocator from libgoogle-perftools-dev) is the allocator of
 # armpc-service and of the load driver. Cyclone allocates and frees a sample's serialization per
 # write and frees it on its own threads: with glibc's malloc that was a fifth of a worker's time
 # at thousands of loops, and 35 % of the service's CPU per sample (docs/performance-notes.md).
@@ -60,6 +60,8 @@ function(armpc_link_allocator target)
   if(NOT ARMPC_SANITIZE)
     # Linked even though nothing names a symbol of it: it replaces malloc for the whole process.
     target_link_libraries(${target} PRIVATE -Wl,--push-state,--no-as-needed ${ARMPC_TCMALLOC} -Wl,--pop-state)
+    # Its memory in transparent huge pages (the file says why).
+    target_sources(${target} PRIVATE ${PROJECT_SOURCE_DIR}/service/allocator/huge_pages.cpp)
   endif()
 endfunction()
 

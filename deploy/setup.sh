@@ -13,6 +13,7 @@ pkgs=(
   gnuplot-nox
   libsystemd-dev                # sd_notify: READY and watchdog pings of armpc-service
   libtcmalloc-minimal4          # armpc-service's allocator (docs/performance-notes.md)
+  libgoogle-perftools-dev       # its system-allocator header: tcmalloc's memory in huge pages
   pybind11-dev python3-dev python3-numpy python3-pytest python3-matplotlib   # the Python module
   lintian                       # checks the .deb packages (docs/deploy.md)
   libcpp-httplib-dev            # armpc-monitor serve (overview page, /metrics)
