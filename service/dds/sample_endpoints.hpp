@@ -86,10 +86,19 @@ class SampleReader {
   // sample (its vectors keep their capacity), so copy what must outlive the call.
   template <class OnSample>
   TakeCount take_each(OnSample&& on_sample) {
+    return take_each(std::forward<OnSample>(on_sample), [](const Wire&, int) {});
+  }
+  // The same, with a look-ahead: before each sample is handed on, ahead(sample, distance) is
+  // called on the taken samples one and two places further (as the wire has them), to fetch
+  // into the cache what they will need.
+  template <class OnSample, class Ahead>
+  TakeCount take_each(OnSample&& on_sample, Ahead&& ahead) {
     TakeCount count;
     for (;;) {
       const std::size_t n = reader_.take();
       for (std::size_t i = 0; i < n; ++i) {
+        if (i + 2 < n) ahead(reader_.sample(i + 2), 2);
+        if (i + 1 < n) ahead(reader_.sample(i + 1), 1);
         const dds_sample_info_t& info = reader_.info(i);
         if (!info.valid_data) {
           ++count.notifications;

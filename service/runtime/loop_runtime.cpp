@@ -1100,6 +1100,7 @@ void LoopRuntime::swap_design(Redesign& r) {
   std::swap(surface_certificate_, r.surface);
   if (config_.solver_mode == qp::SolverMode::audit) audits_.swap(r.audits);
   active_ = next;
+  ++design_generation_;
   config_.design = r.design;
   ++status_.weights_applied;
   spdlog::info("loop {}: {} swapped in", config_.loop_id, r.what);
@@ -1164,7 +1165,10 @@ LoopController& LoopRuntime::take_outputs(std::uint32_t bad, std::uint32_t out) 
   outputs_out_ = out;
   LoopController* next = design_for(out);  // exists: on_measurement checked before accepting
   // Switching designs at this interval boundary: the new one continues the same history.
-  if (next != active_ && !reanchor_) next->continue_from(*active_);
+  if (next != active_) {
+    if (!reanchor_) next->continue_from(*active_);
+    ++design_generation_;
+  }
   active_ = next;
   return *active_;
 }
@@ -1291,6 +1295,18 @@ const StatusSample& LoopRuntime::status(std::int64_t now_ns) {
 
 std::string describe(RejectReason reason, std::uint64_t seq, const std::string& why) {
   return std::string("rejected seq ") + std::to_string(seq) + " (" + to_string(reason) + "): " + why;
+}
+
+void LoopRuntime::plan_prefetch(PrefetchPlan& plan) const {
+  plan.add(this, sizeof(*this), 8 * cache_line);
+  const char* first = reinterpret_cast<const char*>(&max_age_ns_);
+  plan.add(first, static_cast<std::size_t>(reinterpret_cast<const char*>(&counters_ + 1) - first), 12 * cache_line);
+  plan.add(&move_, sizeof(move_));
+  plan.add(move_.du.data(), move_.du.size() * sizeof(double), cache_line);
+  plan.add(move_.u.data(), move_.u.size() * sizeof(double), cache_line);
+  for (const auto* v : {&setpoint_, &y_, &y_used_, &u_prev_, &du_, &u_}) plan.add_data(*v, cache_line);
+  plan.add(&active_, sizeof(active_));
+  if (active_) active_->plan_prefetch(plan);
 }
 
 }  // namespace armpc::runtime

@@ -148,6 +148,11 @@ class LoopRuntime {
 
   /// The answer to the last accepted measurement.
   const MoveSample& move() const { return move_; }
+  /// Adds the lines the next on_measurement reads first (the worker's look-ahead, core/prefetch.hpp),
+  /// valid while design_generation() stays the same.
+  void plan_prefetch(PrefetchPlan& plan) const;
+  /// Changes whenever the loop steps with another design (a swap, outputs out of service).
+  std::uint64_t design_generation() const { return design_generation_; }
   /// solver.mode audit, called after the move was published (off the sampling path): when
   /// this interval is due, Ipopt re-solves each controller's last problem; the audits and the
   /// disagreements beyond solver.audit_tolerance are counted in Status, each disagreement
@@ -331,7 +336,8 @@ class LoopRuntime {
   StatusSample status_;
 
   std::vector<ReducedDesign> reduced_;
-  LoopController* active_ = nullptr;  // full_ or a reduced design
+  LoopController* active_ = nullptr;     // full_ or a reduced design
+  std::uint64_t design_generation_ = 1;  // counts the changes of active_ (plan_prefetch)
   std::uint32_t outputs_out_ = 0, inputs_out_ = 0;
   std::array<int, max_service_signals> good_run_{};  // consecutive good samples of an output out
   MoveLimits operator_limits_;                       // as the configuration or the last Limits set them

@@ -11,12 +11,28 @@ namespace armpc::runtime {
 
 LoopRegistry::LoopRegistry(const std::vector<config::LoopConfig>& loops, std::size_t threads) {
   // Duplicates first (before any design work): the parser's check (a parsed list has none), here
-  // for lists built in code. Then one sort: 10,000 loops start in O(N log N).
+  // for lists built in code. Then the table: 10,000 loops start in O(N).
   if (const auto twice = config::duplicate_loop_id(loops))
     throw std::invalid_argument("loop_id \"" + loops[twice->second].loop_id + "\" is defined twice");
-  for (std::size_t i = 0; i < loops.size(); ++i) sorted_.emplace_back(loops[i].loop_id, i);
-  std::sort(sorted_.begin(), sorted_.end());
+  std::size_t slots = 16;
+  while (slots < 2 * loops.size()) slots *= 2;
+  table_.resize(slots);
+  for (std::size_t i = 0; i < loops.size(); ++i) {
+    ids_.push_back(loops[i].loop_id);
+    const std::uint64_t h = hash_of(loops[i].loop_id);
+    std::size_t at = h & (slots - 1);
+    while (table_[at].index_plus_one != 0) at = (at + 1) & (slots - 1);
+    table_[at] = Entry{h, static_cast<std::uint32_t>(i + 1)};
+  }
   build(loops, threads);
+}
+
+// FNV-1a, 64 bits: ids are short identifiers from our own configuration, so a simple hash
+// spreads them well and nobody on the wire chooses the table (a foreign id costs one probe run).
+std::uint64_t LoopRegistry::hash_of(std::string_view id) {
+  std::uint64_t h = 14695981039346656037ull;
+  for (const char c : id) h = (h ^ static_cast<unsigned char>(c)) * 1099511628211ull;
+  return h;
 }
 
 void LoopRegistry::build(const std::vector<config::LoopConfig>& loops, std::size_t threads) {
@@ -43,9 +59,13 @@ void LoopRegistry::build(const std::vector<config::LoopConfig>& loops, std::size
 }
 
 std::size_t LoopRegistry::index_of(std::string_view loop_id) const {
-  auto it = std::lower_bound(sorted_.begin(), sorted_.end(), loop_id,
-                             [](const auto& entry, std::string_view id) { return std::string_view(entry.first) < id; });
-  return it != sorted_.end() && it->first == loop_id ? it->second : loops_.size();
+  const std::uint64_t h = hash_of(loop_id);
+  const std::size_t mask = table_.size() - 1;
+  for (std::size_t at = h & mask;; at = (at + 1) & mask) {
+    const Entry& e = table_[at];
+    if (e.index_plus_one == 0) return loops_.size();
+    if (e.hash == h && ids_[e.index_plus_one - 1] == loop_id) return e.index_plus_one - 1;
+  }
 }
 
 bool LoopRegistry::known(std::string_view loop_id) const { return index_of(loop_id) < loops_.size(); }

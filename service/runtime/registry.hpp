@@ -2,6 +2,7 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 #include <memory>
 #include <string>
 #include <string_view>
@@ -22,7 +23,7 @@ class LoopRegistry {
   std::size_t size() const { return loops_.size(); }
   LoopRuntime& at(std::size_t i) { return *loops_[i]; }
   const LoopRuntime& at(std::size_t i) const { return *loops_[i]; }
-  /// nullptr when the id is not hosted here. No allocation (ids kept sorted).
+  /// nullptr when the id is not hosted here. No allocation (an open-addressing table of the ids).
   LoopRuntime* find(std::string_view loop_id);
   bool known(std::string_view loop_id) const;
   /// Index of the loop in the registry, or size() when unknown.
@@ -39,7 +40,17 @@ class LoopRegistry {
   void build(const std::vector<config::LoopConfig>& loops, std::size_t threads);
   CertificateCache certificates_;
   std::vector<std::unique_ptr<LoopRuntime>> loops_;
-  std::vector<std::pair<std::string, std::size_t>> sorted_;  // (loop_id, index)
+  // The ids by index and an open-addressing table over them: every Measurement is looked up
+  // by each worker's reader filter and by the worker that answers it, so one lookup costs one
+  // or two cache lines of the table and one of ids_ (a binary search over 10,000 ids touched
+  // fourteen, docs/performance-notes.md "Scale, fourth pass").
+  struct Entry {
+    std::uint64_t hash = 0;
+    std::uint32_t index_plus_one = 0;  // 0: empty
+  };
+  static std::uint64_t hash_of(std::string_view id);
+  std::vector<std::string> ids_;
+  std::vector<Entry> table_;  // a power of two, at most half full
 };
 
 }  // namespace armpc::runtime

@@ -151,10 +151,11 @@ class Worker {
       // (its serialization was a tenth of the worker's time at thousands of loops).
       trend_readers_ = trends_->writer().publication_matched().current_count > 0;
       count_plant_writers(dds::now_ns());
-      const dds::TakeCount taken =
-          measurements_->take_each([&](const MeasurementSample& m, const dds_sample_info_t& info) {
+      const dds::TakeCount taken = measurements_->take_each(
+          [&](const MeasurementSample& m, const dds_sample_info_t& info) {
             on_measurement(m, info.publication_handle, info.instance_handle);
-          });
+          },
+          [&](const armpc_Measurement& next, int distance) { look_ahead(bounded(next.loop_id), distance); });
       now = dds::now_ns();
       if (peer_statuses_) {
         answer_unanswered(now);
@@ -283,6 +284,7 @@ class Worker {
     s.conflict_window_ns = (static_cast<std::int64_t>(rt.config().timeouts.hold_after_missing) + 1) * to_ns(ts).count();
     slot_of_[i] = slots_.size();
     slots_.push_back(s);
+    plan_prefetch(slots_.back());
     tick_ns_ = std::min<std::int64_t>(tick_ns_, to_ns(ts).count() / 2);
   }
 
@@ -306,6 +308,7 @@ class Worker {
     bool refusing = false;
     std::uint64_t refused_writer = 0;  // the last Measurement writer whose identity Status names
     std::array<LogThrottle, static_cast<std::size_t>(RejectReason::seq_jump) + 1> reject_log{};
+    PrefetchPlan plan;  // the look-ahead's lines of the loop (rebuilt when its design changes)
   };
   // A Measurement writer as discovery shows it: its GUID, the plant name it gives and the loop
   // it names (USER_DATA armpc-loop; empty when it names none or not an identifier).
@@ -359,6 +362,27 @@ class Worker {
     const std::size_t i = self->registry_.index_of(bounded(static_cast<const Wire*>(sample)->loop_id));
     if (i >= self->owner_.size()) return self->index_ == 0;  // unknown loop ids: worker 0 answers
     return self->owner_[i] == self->index_;
+  }
+
+  // The look-ahead (core/prefetch.hpp): two samples ahead, the loop's slot and plan are fetched;
+  // one sample ahead, the plan's lines. Each is reached by index, without following a pointer
+  // into memory not yet fetched.
+  void look_ahead(std::string_view loop_id, int distance) const {
+    const std::size_t i = registry_.index_of(loop_id);
+    if (i >= slot_of_.size() || slot_of_[i] == no_slot) return;
+    const Slot& s = slots_[slot_of_[i]];
+    if (distance > 1) {
+      for (std::size_t o = 0; o < 4 * cache_line; o += cache_line)
+        __builtin_prefetch(reinterpret_cast<const char*>(&s) + o);
+      s.plan.issue_self();
+    } else {
+      s.plan.issue();
+    }
+  }
+  static void plan_prefetch(Slot& s) {
+    s.plan.clear();
+    s.loop->plan_prefetch(s.plan);
+    s.plan.generation = s.loop->design_generation();
   }
 
   Slot* slot(const std::string& loop_id) {
@@ -686,6 +710,7 @@ class Worker {
     const LoopState before = s->loop->state();
     const MeasurementWriter* w = s->loop->config().plant.empty() ? nullptr : &measurement_writer(writer);
     const Outcome o = s->loop->on_measurement(m, now, writer, w ? std::string_view(w->plant) : std::string_view());
+    if (s->plan.generation != s->loop->design_generation()) plan_prefetch(*s);
     if (o == Outcome::move) {
       bool answer = !s->refusing;  // a solo service in a conflict it lost answers nothing
       if (s->arbiter) {

@@ -2,6 +2,8 @@
 // free response and move, and the alpha blend (11.1; the tuning surface of 11.8 with three).
 #pragma once
 
+#include <algorithm>
+#include <array>
 #include <memory>
 
 #include "core/control/controller.hpp"
@@ -101,6 +103,8 @@ class LoopController {
   const LoopMove& step(const Vector& y, const Vector& u_applied_prev, const Vector& measured_disturbance,
                        const Vector& setpoint, double alpha, double failsafe = 0.0);
   const LoopMove& last() const { return move_; }
+  /// Adds the lines the next step() reads first: the look-ahead's plan (core/prefetch.hpp).
+  void plan_prefetch(PrefetchPlan& plan) const;
   /// Takes over `other`'s history, filter states and last move (a design of the same model and
   /// observers, e.g. the same loop with an output out of service): switching between the two
   /// at an interval boundary is bumpless. No heap allocation. False (nothing changed) when
@@ -153,14 +157,29 @@ class LoopController {
   Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> step_map_;
   Vector state_, step_out_;
   Eigen::Index y_at_ = 0, u_at_ = 0, d_at_ = 0;  // d lags: measured disturbances (empty without)
-  std::vector<Eigen::Index> xf_at_, out_at_;
+  // Per controller (at most three) offsets and sizes, inline in the object: every interval reads
+  // them, and at 10,000 loops each separate heap block is a cache miss of its own
+  // (docs/performance-notes.md, "Scale, fourth pass").
+  struct PerController {
+    std::array<Eigen::Index, 3> at{};
+    std::size_t n = 0;
+    void push_back(Eigen::Index v) { at[n++] = v; }
+    std::size_t size() const { return n; }
+    Eigen::Index operator[](std::size_t i) const { return at[i]; }
+    bool operator!=(const PerController& o) const {
+      return n != o.n || !std::equal(at.begin(), at.begin() + static_cast<std::ptrdiff_t>(n), o.at.begin());
+    }
+  };
+  PerController xf_at_, out_at_, moves_size_;
+  Eigen::Index ny_ = 0, nu_ = 0, nd_ = 0;
+  const Matrix* s1_ = nullptr;  // controller 0's S (its first ny rows: S_1), owned by designs_[0]
   int reference_steps_ = 1;
   // Per controller: the first row of step_out_ that holds its soft rows' scaled free response
   // (scale times f of (6.15) at the limited outputs), and how many there are.
-  std::vector<Eigen::Index> soft_at_, soft_rows_;
+  PerController soft_at_, soft_rows_;
   // Per controller: the first row of step_out_ that holds x^f(k) (-1 when C = 1: no filter
   // state is carried) and the size of its filter state in state_ (see fold_filter_update).
-  std::vector<Eigen::Index> xf_row_, xf_size_;
+  PerController xf_row_, xf_size_;
   std::vector<Vector> linear_;
   std::vector<qp::MoveSolverChain> chains_;  // empty when every limit is infinite
   Vector next_prediction_;

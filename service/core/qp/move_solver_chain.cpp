@@ -783,4 +783,13 @@ const MoveSolution& MoveSolverChain::last_solution() const { return impl_->sol; 
 
 void prepare_solvers_for_this_thread() { detail::prepare_ipopt_for_this_thread(); }
 
+void MoveSolverChain::plan_prefetch(PrefetchPlan& plan) const {
+  if (!impl_) return;
+  const Impl& m = *impl_;
+  m.WorkingSetKkt::plan_prefetch(plan);
+  const char* own = reinterpret_cast<const char*>(&m.set_up);  // the chain's members after the base
+  plan.add(own, static_cast<std::size_t>(reinterpret_cast<const char*>(&m.ipopt) - own), 8 * cache_line);
+  for (const auto* v : {&m.u_prev, &m.f, &m.clip_dU, &m.x_start, &m.sol.dU}) plan.add_data(*v, cache_line);
+}
+
 }  // namespace armpc::qp

@@ -45,6 +45,7 @@
 // thread's applications share its option registry).
 #pragma once
 
+#include "core/prefetch.hpp"
 #include "core/qp/move_problem.hpp"
 
 #include <Eigen/Core>
@@ -61,6 +62,9 @@ class MoveSolverChain {
   MoveSolverChain& operator=(MoveSolverChain&&) noexcept;
   MoveSolverChain(const MoveSolverChain&) = delete;
   MoveSolverChain& operator=(const MoveSolverChain&) = delete;
+
+  /// Adds the lines the next solve reads first: the look-ahead's plan (core/prefetch.hpp).
+  void plan_prefetch(PrefetchPlan& plan) const;
 
   /// Validates and stores dims, limits and options, allocates every workspace, creates and
   /// initialises the IpoptApplication and the NLopt optimiser. Discards any previous Hessian,

@@ -21,6 +21,14 @@ constexpr double kAcceptResidual = 1e-7;
 
 }  // namespace
 
+void WorkingSetKkt::plan_prefetch(PrefetchPlan& plan) const {
+  plan.add(this, sizeof(*this), 12 * cache_line);
+  for (const auto* v : {&c, &lo, &hi, &x_unc, &Ax_unc, &x, &Ax, &lam, &hx, &R_inv_diag, &w_rhs, &w_mid})
+    plan.add_data(*v, 2 * cache_line);
+  for (const auto* v : {&var_row, &W, &W_side, &in_W}) plan.add_data(*v, cache_line);
+  for (const auto* m : {&H, &Z, &R_inv}) plan.add_data(*m, 2 * cache_line);
+}
+
 void WorkingSetKkt::allocate_rows() {
   n = nu * M;
   nx = n + ns;

@@ -25,6 +25,7 @@
 // product with A. Iterative refinement on the full KKT system runs only when the
 #pragma once
 
+#include "core/prefetch.hpp"
 #include "core/qp/move_problem.hpp"
 
 #include <Eigen/Cholesky>
@@ -148,6 +149,9 @@ struct WorkingSetKkt {
   Index k = 0;
   double q_scale = 1.0;
   double c_scale = 1.0;  // max(1, |c|_inf): the stationarity acceptance scale
+
+  /// Adds the lines one solve reads first: the look-ahead's plan (core/prefetch.hpp).
+  void plan_prefetch(PrefetchPlan& plan) const;
 
   // ---- structure -------------------------------------------------------------------------
   Index rate_row(Index j, Index i) const { return j * nu + i; }

@@ -243,6 +243,42 @@ TEST_F(TwoParticipants, KeyedInstancesStayApart) {
   }
 }
 
+// The service's look-ahead: before each sample of a take is handed on, the samples one and two
+// places further in the same take are shown (distance 1 and 2), so the worker can fetch their
+// loops' data into the cache; the last two of a take have fewer ahead of them.
+TEST_F(TwoParticipants, TakeEachShowsTheNextTwoSamplesOfTheTakeAheadOfEach) {
+  SampleWriter<MeasurementSample> writer(plant_side, plant_topics.measurement, measurement_qos(sampling_interval));
+  SampleReader<MeasurementSample> reader(service_side, service_topics.measurement, measurement_qos(sampling_interval));
+  ASSERT_TRUE(writer.writer().wait_for_readers(1, 10s));
+  MeasurementSample m;
+  m.y = {0.0};
+  m.u_applied = {0.0};
+  m.seq = 1;
+  const int n = 6;
+  for (int i = 0; i < n; ++i) {
+    m.loop_id = unique_loop_id(("ahead-" + std::to_string(i)).c_str());
+    writer.write(m);
+  }
+  eventually([&] { return reader.reader().read() == n; });  // all in the cache: one take gets them
+  std::vector<std::string> events, taken;
+  const TakeCount c = reader.take_each(
+      [&](const MeasurementSample& s, const dds_sample_info_t&) {
+        taken.push_back(s.loop_id);
+        events.push_back("take " + s.loop_id);
+      },
+      [&](const armpc_Measurement& next, int distance) {
+        events.push_back("ahead " + std::to_string(distance) + " " + next.loop_id);
+      });
+  ASSERT_EQ(c.samples, static_cast<std::size_t>(n));
+  std::vector<std::string> expected;
+  for (int i = 0; i < n; ++i) {
+    if (i + 2 < n) expected.push_back("ahead 2 " + taken[i + 2]);
+    if (i + 1 < n) expected.push_back("ahead 1 " + taken[i + 1]);
+    expected.push_back("take " + taken[i]);
+  }
+  EXPECT_EQ(events, expected);
+}
+
 // A client serving one loop (armpc-plant) filters its topics by loop id: its readers get only
 // that loop's samples, not another loop's nor one whose id merely starts with it. An unfiltered
 // reader of the same writer gets them all, so the samples were on the wire.

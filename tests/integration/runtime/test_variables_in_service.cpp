@@ -144,10 +144,13 @@ TEST(VariablesInService, NoOutputLeftRefusesTheSample) {
   EXPECT_EQ(loop.last_reject_reason(), RejectReason::nonfinite);
   EXPECT_NE(loop.last_error().find("y[0] (y1)"), std::string::npos) << loop.last_error();
   EXPECT_EQ(loop.outputs_out_of_service(), 0u) << "a refused sample changes nothing";
+  const std::uint64_t full_design = loop.design_generation();
   m.seq = 3;
   m.y = {0.0, std::nan("")};
   EXPECT_EQ(loop.on_measurement(m, m.source_stamp_ns), runtime::Outcome::move);
   EXPECT_EQ(loop.outputs_out_of_service(), 0b10u);
+  // It steps with the reduced design now: the worker's look-ahead plan of the loop is stale.
+  EXPECT_NE(loop.design_generation(), full_design);
   EXPECT_EQ(loop.status(dds::now_ns()).output_out_events[1], 1u);
 }
 

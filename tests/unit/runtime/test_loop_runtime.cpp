@@ -652,6 +652,19 @@ TEST(LoopRegistry, FindsLoopsByIdAndPartitionsThemAcrossWorkers) {
   }
 }
 
+// Every sample is looked up by its loop id (each worker's reader filter, then the worker): among
+// 300 ids every one is found at its configuration index, and no near miss of one (a prefix, a
+// longer id, another case, the empty id) is taken for it.
+TEST(LoopRegistry, FindsEveryIdAmongManyAndNoNearMiss) {
+  std::vector<config::LoopConfig> configs(300, siso_config());
+  for (std::size_t i = 0; i < configs.size(); ++i) configs[i].loop_id = "line-" + std::to_string(i + 1);
+  const runtime::LoopRegistry reg(configs, 2);
+  for (std::size_t i = 0; i < configs.size(); ++i) ASSERT_EQ(reg.index_of(configs[i].loop_id), i) << configs[i].loop_id;
+  for (const char* miss : {"line-", "line-3000", "line-01", "Line-1", "line-1 ", "", "line-300x", "line-0"})
+    EXPECT_EQ(reg.index_of(miss), reg.size()) << "'" << miss << "'";
+  EXPECT_EQ(reg.index_of(std::string(63, 'x')), reg.size());
+}
+
 // seq is per writer: a restarted plant (new writer, seq from 1) is accepted once the old writer
 // has gone quiet, and re-anchored; a second writer on a running loop is refused.
 TEST(LoopRuntime, NewWriterStartsANewSequenceOnlyWhenTheOldOneIsSilent) {
