@@ -38,6 +38,16 @@ class Topic : public Entity {
   // samples whose loop_id is `loop_id`. The string is read on Cyclone's receive threads, so it
   // must outlive the readers (and not change while they exist).
   void set_loop_filter(const std::string& loop_id) { set_filter(&same_loop, const_cast<std::string*>(&loop_id)); }
+  // A filter that sees only the sample's info, chiefly its instance handle: Cyclone does not
+  // deserialize the sample to run it (a sample filter costs a deserialization per reader).
+  using InfoFilter = bool (*)(const dds_sample_info_t* info, void* arg);
+  void set_info_filter(InfoFilter accept, void* arg) {
+    dds_topic_filter f{};
+    f.mode = DDS_TOPIC_FILTER_SAMPLEINFO_ARG;
+    f.f.sampleinfo_arg = accept;
+    f.arg = arg;
+    check(dds_set_topic_filter_extended(handle_, &f), "dds_set_topic_filter_extended");
+  }
 
  private:
   static bool same_loop(const void* sample, void* arg) {
@@ -101,6 +111,9 @@ class Reader : public Entity {
                                  "dds_read");
     return static_cast<std::size_t>(n);
   }
+
+  // The handle of the key's instance in this domain's instance table, 0 when there is none.
+  dds_instance_handle_t lookup_instance(const Wire& key) const { return dds_lookup_instance(handle_, &key); }
 
   const Wire& sample(std::size_t i) const noexcept { return samples_[i]; }
   const dds_sample_info_t& info(std::size_t i) const noexcept { return infos_[i]; }
@@ -187,9 +200,10 @@ class Writer : public Entity {
   // Only the key fields of the sample matter for these three. register_instance makes the
   // instance's bookkeeping (key hash, instance maps) at setup, not at its first write: a writer
   // of thousands of instances would otherwise pay it all in its first interval.
-  void register_instance(const Wire& key) {
+  dds_instance_handle_t register_instance(const Wire& key) {
     dds_instance_handle_t ih = 0;
     check(dds_register_instance(handle_, &ih, &key), "dds_register_instance");
+    return ih;
   }
   void dispose(const Wire& key) { check(dds_dispose(handle_, &key), "dds_dispose"); }
   void unregister(const Wire& key) { check(dds_unregister_instance(handle_, &key), "dds_unregister_instance"); }

@@ -21,6 +21,7 @@
 #include "config/identifier.hpp"
 #include "core/qp/move_solver_chain.hpp"
 #include "dds/qos.hpp"
+#include "dds/instance_routes.hpp"
 #include "dds/sample_endpoints.hpp"
 #include "runtime/log_throttle.hpp"
 
@@ -63,15 +64,18 @@ dds::Qos command_reader_qos(dds::Qos qos) { return dds::with_history_depth(std::
 
 }  // namespace
 
+using MeasurementRoutes = dds::InstanceRoutes<armpc_Measurement>;
+
 class Worker {
  public:
   Worker(std::size_t index, const dds::Participant& participant, LoopRegistry& registry,
-         const std::vector<std::size_t>& loops, const std::vector<std::size_t>& owner, const ServiceOptions& options,
-         double reader_ts, std::int64_t started_ns)
+         const std::vector<std::size_t>& loops, const std::vector<std::size_t>& owner, const MeasurementRoutes* routes,
+         const ServiceOptions& options, double reader_ts, std::int64_t started_ns)
       : index_(index),
         started_ns_(started_ns),
         registry_(registry),
         owner_(owner),
+        routes_(routes),
         options_(options),
         topics_(participant),
         trend_topic_(participant),
@@ -199,7 +203,9 @@ class Worker {
     // also spares Cyclone's receive thread a deserialization of every sample to run it.
     const bool sole = std::all_of(owner_.begin(), owner_.end(), [](std::size_t w) { return w == 0; });
     if (!sole) {
-      topics_.measurement.set_filter(&Worker::filter<armpc_Measurement>, this);
+      // Measurements by instance handle when the routes hold (dds/instance_routes.hpp), else by loop id.
+      if (routes_) topics_.measurement.set_info_filter(&Worker::owns_instance, this);
+      else topics_.measurement.set_filter(&Worker::filter<armpc_Measurement>, this);
       topics_.tuning.set_filter(&Worker::filter<armpc_Tuning>, this);
       topics_.setpoint.set_filter(&Worker::filter<armpc_Setpoint>, this);
       limits_topic_.set_filter(&Worker::filter<armpc_Limits>, this);
@@ -383,6 +389,12 @@ class Worker {
     s.plan.clear();
     s.loop->plan_prefetch(s.plan);
     s.plan.generation = s.loop->design_generation();
+  }
+
+  // Runs on Cyclone's receive threads; reads only immutable data.
+  static bool owns_instance(const dds_sample_info_t* info, void* arg) {
+    const auto* self = static_cast<const Worker*>(arg);
+    return self->routes_->owner_of(info->instance_handle, 0) == self->index_;  // unknown: worker 0
   }
 
   Slot* slot(const std::string& loop_id) {
@@ -862,6 +874,7 @@ class Worker {
   std::int64_t started_ns_;  // the service's start (solo Move writers announce it)
   LoopRegistry& registry_;
   const std::vector<std::size_t>& owner_;
+  const MeasurementRoutes* routes_;  // nullptr: the Measurement filter reads the loop id
   const ServiceOptions& options_;
   dds::Topics topics_;
   // Only the service writes these (and under DDS Security only it may create them).
@@ -927,7 +940,8 @@ struct Service::Impl {
   LoopRegistry& registry;
   ServiceOptions options;
   dds::Participant participant;
-  std::vector<std::size_t> owner;  // registry index -> worker
+  std::vector<std::size_t> owner;             // registry index -> worker
+  std::unique_ptr<MeasurementRoutes> routes;  // several workers and verified: the Measurement filter's table
   std::vector<std::unique_ptr<Worker>> workers;
   std::mutex mutex;
   std::exception_ptr failure;
@@ -950,14 +964,25 @@ Service::Service(LoopRegistry& registry, ServiceOptions options) {
   if (max_ts <= 0.0) max_ts = 1.0;
   for (std::size_t w = 0; w < parts.size(); ++w)
     for (std::size_t i : parts[w]) impl_->owner[i] = w;
+  if (parts.size() > 1) make_routes(registry);
   const std::int64_t started_ns = dds::now_ns();
   for (std::size_t w = 0; w < parts.size(); ++w) {
     impl_->workers.push_back(std::make_unique<Worker>(w, impl_->participant, registry, parts[w], impl_->owner,
-                                                      impl_->options, max_ts, started_ns));
+                                                      impl_->routes.get(), impl_->options, max_ts, started_ns));
     std::string ids;
     for (std::size_t i : parts[w]) ids += (ids.empty() ? "" : ", ") + registry.at(i).loop_id();
     spdlog::info("worker {}: loops {}", w, ids.empty() ? "(none)" : ids);
   }
+}
+
+void Service::make_routes(const LoopRegistry& registry) {
+  std::vector<std::string> ids;
+  ids.reserve(registry.size());
+  for (std::size_t i = 0; i < registry.size(); ++i) ids.push_back(registry.at(i).loop_id());
+  impl_->routes = std::make_unique<MeasurementRoutes>(impl_->participant, ids, impl_->owner);
+  if (impl_->routes->verified()) return;
+  spdlog::warn("Measurement routing by instance handle did not verify; the workers filter by loop id");
+  impl_->routes.reset();
 }
 
 Service::~Service() = default;

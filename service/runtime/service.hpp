@@ -87,6 +87,7 @@ class Service {
   std::int64_t oldest_worker_wake_ns() const;
 
  private:
+  void make_routes(const LoopRegistry& registry);
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

@@ -9,6 +9,7 @@
 #include <thread>
 #include <vector>
 
+#include "dds/instance_routes.hpp"
 #include "dds/sample_endpoints.hpp"
 #include "dds/qos.hpp"
 #include "dds_test_support.hpp"
@@ -277,6 +278,42 @@ TEST_F(TwoParticipants, TakeEachShowsTheNextTwoSamplesOfTheTakeAheadOfEach) {
     expected.push_back("take " + taken[i]);
   }
   EXPECT_EQ(events, expected);
+}
+
+// The routes register each loop's key on a private writer and map its instance handle to a
+// worker: a reader of another participant sees every loop's samples under exactly those handles,
+// and a loop that was not registered is not mistaken for one that was.
+TEST_F(TwoParticipants, InstanceRoutesKnowTheHandleEveryReaderSees) {
+  std::vector<std::string> ids;
+  std::vector<std::size_t> owner;
+  for (std::size_t i = 0; i < 40; ++i) {
+    ids.push_back(unique_loop_id(("route-" + std::to_string(i)).c_str()));
+    owner.push_back(i % 3);
+  }
+  const InstanceRoutes<armpc_Measurement> routes(service_side, ids, owner);
+  ASSERT_TRUE(routes.verified());
+  SampleWriter<MeasurementSample> writer(plant_side, plant_topics.measurement, measurement_qos(sampling_interval));
+  SampleReader<MeasurementSample> reader(service_side, service_topics.measurement, measurement_qos(sampling_interval));
+  ASSERT_TRUE(writer.writer().wait_for_readers(1, 10s));
+  MeasurementSample m;
+  m.y = {0.0};
+  m.u_applied = {0.0};
+  m.seq = 1;
+  std::string stranger = unique_loop_id("route-stranger");
+  for (std::string* id : {&ids[0], &ids[1], &ids[2], &ids[39], &stranger}) {
+    m.loop_id = *id;
+    writer.write(m);
+  }
+  std::map<std::string, dds_instance_handle_t> seen;
+  eventually([&] {
+    reader.take_each(
+        [&](const MeasurementSample& s, const dds_sample_info_t& info) { seen[s.loop_id] = info.instance_handle; });
+    return seen.size() == 5;
+  });
+  ASSERT_EQ(seen.size(), 5u);
+  for (std::size_t i : {0u, 1u, 2u, 39u}) EXPECT_EQ(routes.owner_of(seen[ids[i]], 99), owner[i]) << ids[i];
+  EXPECT_EQ(routes.owner_of(seen[stranger], 99), 99u);
+  EXPECT_EQ(routes.owner_of(0, 99), 99u);
 }
 
 // A client serving one loop (armpc-plant) filters its topics by loop id: its readers get only

@@ -542,6 +542,43 @@ TEST(ServiceDds, TheMonitorShowsAKilledServicesLoopsAsStale) {
   EXPECT_NE(log.find("(the last one said running)"), std::string::npos) << log;
 }
 
+// Three workers route each Measurement by its instance handle (dds/instance_routes.hpp): every
+// loop's samples reach the worker that hosts it and each is answered once, and a loop id the
+// service does not host still reaches a worker that answers it by Status.
+TEST(ServiceDds, ThreeWorkersAnswerEachLoopOnceAndAnUnknownIdByStatus) {
+  TempDir dir("svc-routes");
+  const std::string base = unique_id("route");
+  std::string loops = "loops:\n";
+  std::vector<std::string> ids;
+  for (int i = 0; i < 6; ++i) {
+    ids.push_back(base + "-" + std::to_string(i));
+    loops += armpc::testing::siso_loops_yaml(ids.back()).substr(std::string("loops:\n").size());
+  }
+  ChildProcess service(
+      {ARMPC_SERVICE_EXE, "--config", dir.write("loops.yaml", loops), "--workers", "3", "--status-period-ms", "200"},
+      dir.file("service.log"));
+  Peer peer;
+  for (const std::string& id : ids) ASSERT_TRUE(peer.connected(id)) << id << "\n" << service.log();
+  for (std::uint64_t seq = 1; seq <= 3; ++seq)
+    for (const std::string& id : ids) {
+      peer.send(id, seq, 0.0, 0.0);
+      ASSERT_TRUE(peer.move_for(id, seq)) << id << " seq " << seq << "\n" << service.log();
+    }
+  const std::string ghost = base + "-ghost";
+  peer.send(ghost, 1, 0.0, 0.0);
+  ASSERT_TRUE(peer.status_where(ghost, [](const StatusSample& s) { return s.counters.rejected.unknown_loop == 1; }))
+      << service.log();
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  peer.poll();
+  std::map<std::string, int> answers;
+  for (const MoveSample& m : peer.received) ++answers[m.loop_id + " " + std::to_string(m.seq)];
+  for (const auto& [key, n] : answers) EXPECT_EQ(n, 1) << key << " answered " << n << " times";
+  EXPECT_EQ(answers.size(), ids.size() * 3);
+  const std::string log = service.log();
+  EXPECT_EQ(log.find("did not verify"), std::string::npos) << "routing by instance handle is in force\n" << log;
+  EXPECT_EQ(service.stop(), 0) << log;
+}
+
 // Seq 1 at start-up with several workers: a plant whose writer is matched with *some* reader of
 // the service may write seq 1 before the reader of its loop's worker has matched it (137 of 300
 // loops once missed their seq 1). Each worker's Status writer names its Measurement reader and
