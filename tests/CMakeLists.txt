@@ -27,6 +27,9 @@ foreach(src ${ARMPC_UNIT_TESTS})
     ARMPC_LOOPBACK_XML="${ARMPC_LOOPBACK_XML}")
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "CYCLONEDDS_URI=file://${ARMPC_LOOPBACK_XML}")
 endforeach()
+# The allocator of the service (tcmalloc in huge pages), linked as the service links it.
+armpc_link_allocator(test_huge_pages)
+target_link_libraries(test_huge_pages PRIVATE ${CMAKE_DL_LIBS})
 # The operator page's formatting is a library of the monitor's.
 target_link_libraries(test_monitor_page PRIVATE armpc_monitor_page)
 # The supervisor's automatic policy reads Status samples (the wire's C++ mirrors).
