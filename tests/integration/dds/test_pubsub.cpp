@@ -244,17 +244,33 @@ TEST_F(TwoParticipants, KeyedInstancesStayApart) {
   }
 }
 
-// The service's look-ahead: before each sample of a take is handed on, the samples one and two
-// places further in the same take are shown (distance 1 and 2), so the worker can fetch their
-// loops' data into the cache; the last two of a take have fewer ahead of them.
-TEST_F(TwoParticipants, TakeEachShowsTheNextTwoSamplesOfTheTakeAheadOfEach) {
-  SampleWriter<MeasurementSample> writer(plant_side, plant_topics.measurement, measurement_qos(sampling_interval));
-  SampleReader<MeasurementSample> reader(service_side, service_topics.measurement, measurement_qos(sampling_interval));
-  ASSERT_TRUE(writer.writer().wait_for_readers(1, 10s));
+// A plant's Measurement writer and a service's reader of it (the look-ahead and routing tests).
+struct MeasurementLink {
+  explicit MeasurementLink(TwoParticipants& t)
+      : writer(t.plant_side, t.plant_topics.measurement, measurement_qos(sampling_interval)),
+        reader(t.service_side, t.service_topics.measurement, measurement_qos(sampling_interval)) {}
+  bool matched() { return writer.writer().wait_for_readers(1, 10s); }
+  SampleWriter<MeasurementSample> writer;
+  SampleReader<MeasurementSample> reader;
+};
+
+// A SISO loop's seq 1 (its loop_id still to be set).
+MeasurementSample siso_measurement() {
   MeasurementSample m;
   m.y = {0.0};
   m.u_applied = {0.0};
   m.seq = 1;
+  return m;
+}
+
+// The service's look-ahead: before each sample of a take is handed on, the samples one and two
+// places further in the same take are shown (distance 1 and 2), so the worker can fetch their
+// loops' data into the cache; the last two of a take have fewer ahead of them.
+TEST_F(TwoParticipants, TakeEachShowsTheNextTwoSamplesOfTheTakeAheadOfEach) {
+  MeasurementLink link(*this);
+  ASSERT_TRUE(link.matched());
+  auto& [writer, reader] = link;
+  MeasurementSample m = siso_measurement();
   const int n = 6;
   for (int i = 0; i < n; ++i) {
     m.loop_id = unique_loop_id(("ahead-" + std::to_string(i)).c_str());
@@ -292,13 +308,10 @@ TEST_F(TwoParticipants, InstanceRoutesKnowTheHandleEveryReaderSees) {
   }
   const InstanceRoutes<armpc_Measurement> routes(service_side, ids, owner);
   ASSERT_TRUE(routes.verified());
-  SampleWriter<MeasurementSample> writer(plant_side, plant_topics.measurement, measurement_qos(sampling_interval));
-  SampleReader<MeasurementSample> reader(service_side, service_topics.measurement, measurement_qos(sampling_interval));
-  ASSERT_TRUE(writer.writer().wait_for_readers(1, 10s));
-  MeasurementSample m;
-  m.y = {0.0};
-  m.u_applied = {0.0};
-  m.seq = 1;
+  MeasurementLink link(*this);
+  ASSERT_TRUE(link.matched());
+  auto& [writer, reader] = link;
+  MeasurementSample m = siso_measurement();
   std::string stranger = unique_loop_id("route-stranger");
   for (std::string* id : {&ids[0], &ids[1], &ids[2], &ids[39], &stranger}) {
     m.loop_id = *id;
