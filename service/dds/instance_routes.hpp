@@ -19,18 +19,20 @@
 #include <dds/dds.h>
 
 #include <cstdint>
-#include <cstring>
 #include <string>
 #include <vector>
 
+#include "dds/convert.hpp"
 #include "dds/endpoints.hpp"
 #include "dds/qos.hpp"
 
 namespace armpc::dds {
 
-template <class Wire>
+template <class Sample>
 class InstanceRoutes {
  public:
+  using Wire = WireType<Sample>;
+
   /// Registers the key of each of `loop_ids` (owner[i]: the worker of loop_ids[i]).
   InstanceRoutes(const Participant& participant, const std::vector<std::string>& loop_ids,
                  const std::vector<std::size_t>& owner)
@@ -40,11 +42,13 @@ class InstanceRoutes {
     table_.resize(slots);
     Reader<Wire> probe(participant, topic_, private_qos(), 1);
     verified_ = true;
+    WireView<Sample> view;
+    Sample key;
     for (std::size_t i = 0; i < loop_ids.size(); ++i) {
-      Wire key{};
-      std::strncpy(key.loop_id, loop_ids[i].c_str(), sizeof key.loop_id - 1);
-      const dds_instance_handle_t h = writer_.register_instance(key);
-      if (h == 0 || probe.lookup_instance(key) != h || !insert(h, owner[i])) verified_ = false;
+      key.loop_id = loop_ids[i];
+      const Wire& wire = view.borrow(key);  // ConversionError for an id beyond the IDL bound
+      const dds_instance_handle_t h = writer_.register_instance(wire);
+      if (h == 0 || probe.lookup_instance(wire) != h || !insert(h, owner[i])) verified_ = false;
     }
   }
   InstanceRoutes(const InstanceRoutes&) = delete;

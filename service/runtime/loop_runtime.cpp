@@ -1299,6 +1299,7 @@ std::string describe(RejectReason reason, std::uint64_t seq, const std::string& 
 
 void LoopRuntime::plan_prefetch(PrefetchPlan& plan) const {
   plan.add(this, sizeof(*this), 8 * cache_line);
+  // The per-sample scalars, declared together from max_age_ns_ to counters_ (loop_runtime.hpp).
   const char* first = reinterpret_cast<const char*>(&max_age_ns_);
   plan.add(first, static_cast<std::size_t>(reinterpret_cast<const char*>(&counters_ + 1) - first), 12 * cache_line);
   plan.add(&move_, sizeof(move_));

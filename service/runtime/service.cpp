@@ -64,7 +64,7 @@ dds::Qos command_reader_qos(dds::Qos qos) { return dds::with_history_depth(std::
 
 }  // namespace
 
-using MeasurementRoutes = dds::InstanceRoutes<armpc_Measurement>;
+using MeasurementRoutes = dds::InstanceRoutes<MeasurementSample>;
 
 class Worker {
  public:

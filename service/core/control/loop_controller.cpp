@@ -150,7 +150,6 @@ LoopController::LoopController(LoopDesign design) : design_(std::move(design)) {
     rows_i.middleCols(d_at_, ds).noalias() = -a * pm.disturbances;
     rows_i.middleCols(col, pm.filter.cols()).noalias() = -a * pm.filter;
     out_at_.push_back(row);
-    moves_size_.push_back(designs_[i]->moves_size());
     soft_at_.push_back(row + designs_[i]->moves_size());
     soft_rows_.push_back(a.rows() - designs_[i]->moves_size());
     xf_at_.push_back(col);
@@ -195,10 +194,6 @@ LoopController::LoopController(LoopDesign design) : design_(std::move(design)) {
     }
   }
   move_.reports.assign(designs_.size(), ControllerSolveReport{});
-  ny_ = model.ny();
-  nu_ = model.nu();
-  nd_ = model.nd();
-  s1_ = &designs_[0]->dynamic();
   next_prediction_ = Vector::Zero(model.ny());
   move_.du = Vector::Zero(model.nu());
   move_.u = Vector::Zero(model.nu());
@@ -389,7 +384,7 @@ const LoopMove& LoopController::step(const Vector& y, const Vector& u_applied_pr
 const LoopMove& LoopController::advance(const Vector& y, const Vector& u_applied_prev,
                                         const Vector* measured_disturbance, const Vector& setpoint, double alpha,
                                         double failsafe) {
-  const Eigen::Index ny = ny_, nu = nu_, nd = nd_;
+  const Eigen::Index ny = design_.model.ny(), nu = design_.model.nu(), nd = design_.model.nd();
   const Eigen::Index ys = u_at_ - y_at_, us = d_at_ - u_at_, ds = xf_at_[0] - d_at_;
   move_.prediction_error = y - next_prediction_;
   // The history lives in state_: shift its lags one interval in place (y(k-l) becomes
@@ -426,7 +421,7 @@ const LoopMove& LoopController::advance(const Vector& y, const Vector& u_applied
     if (xf_row_[i] >= 0) state_.segment(xf_at_[i], ny) = step_out_.segment(xf_row_[i], ny);
   next_prediction_ = step_out_.tail(ny);
   for (std::size_t i = 0; i < designs_.size(); ++i) {
-    const auto v = step_out_.segment(out_at_[i], moves_size_[i]);
+    const auto v = step_out_.segment(out_at_[i], designs_[i]->moves_size());
     if (chains_.empty()) {
       move_.controller_moves[i] = v;
       continue;
@@ -464,7 +459,7 @@ const LoopMove& LoopController::advance(const Vector& y, const Vector& u_applied
   move_.failsafe = designs_.size() == 3 ? failsafe : 0.0;
   // One-step prediction for the next sample's residual check: f(k+1|k) + S_1 du(k) (a few
   // multiply-adds: written out, a dynamic-size product costs more in dispatch than in flops).
-  const Matrix& s1 = *s1_;
+  const Matrix& s1 = designs_[0]->dynamic();
   for (Eigen::Index j = 0; j < nu; ++j)
     for (Eigen::Index o = 0; o < ny; ++o) next_prediction_(o) += s1(o, j) * move_.du(j);
   return move_;
@@ -475,7 +470,8 @@ void LoopController::plan_prefetch(PrefetchPlan& plan) const {
   plan.add_data(state_, 4 * cache_line);
   plan.add_data(step_map_, 16 * cache_line);
   for (const auto* v : {&step_out_, &next_prediction_, &move_.du, &move_.u}) plan.add_data(*v, cache_line);
-  plan.add_data(*s1_, cache_line);
+  for (const auto& d : designs_) plan.add(d.get(), sizeof(ControllerDesign), cache_line);  // moves_size()
+  plan.add_data(designs_[0]->dynamic(), cache_line);
   plan.add(linear_.data(), linear_.size() * sizeof(Vector));
   for (const auto& l : linear_) plan.add_data(l, cache_line);
   plan.add(move_.controller_moves.data(), move_.controller_moves.size() * sizeof(Vector));

@@ -170,9 +170,7 @@ class LoopController {
       return n != o.n || !std::equal(at.begin(), at.begin() + static_cast<std::ptrdiff_t>(n), o.at.begin());
     }
   };
-  PerController xf_at_, out_at_, moves_size_;
-  Eigen::Index ny_ = 0, nu_ = 0, nd_ = 0;
-  const Matrix* s1_ = nullptr;  // controller 0's S (its first ny rows: S_1), owned by designs_[0]
+  PerController xf_at_, out_at_;
   int reference_steps_ = 1;
   // Per controller: the first row of step_out_ that holds its soft rows' scaled free response
   // (scale times f of (6.15) at the limited outputs), and how many there are.

@@ -306,7 +306,7 @@ TEST_F(TwoParticipants, InstanceRoutesKnowTheHandleEveryReaderSees) {
     ids.push_back(unique_loop_id(("route-" + std::to_string(i)).c_str()));
     owner.push_back(i % 3);
   }
-  const InstanceRoutes<armpc_Measurement> routes(service_side, ids, owner);
+  const InstanceRoutes<MeasurementSample> routes(service_side, ids, owner);
   ASSERT_TRUE(routes.verified());
   MeasurementLink link(*this);
   ASSERT_TRUE(link.matched());
